@@ -1,0 +1,43 @@
+"""dpdesign: design and verification of observer-based differentially private consensus.
+
+Implements, checks and corrects Zong, Wang, Wang and Zhang, "Observer-based
+Differentially Private Consensus for Linear Multi-agent Systems".
+"""
+
+from .design import Condition, Design, analyze, design_gains
+from .errors import (
+    BudgetInfeasibleError,
+    DpdesignInputError,
+    GraphError,
+    InfeasibleDesignError,
+    NotConsensusableError,
+    NotDetectableError,
+    NotStabilizableError,
+    SolverFailedError,
+)
+from .network import Network, as_network
+from .synthesis import critical_gamma, solve_mare
+from .system import System, as_system
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "design_gains",
+    "analyze",
+    "Design",
+    "Condition",
+    "solve_mare",
+    "critical_gamma",
+    "System",
+    "as_system",
+    "Network",
+    "as_network",
+    "DpdesignInputError",
+    "GraphError",
+    "NotStabilizableError",
+    "NotDetectableError",
+    "InfeasibleDesignError",
+    "NotConsensusableError",
+    "BudgetInfeasibleError",
+    "SolverFailedError",
+]

@@ -1,0 +1,139 @@
+"""Budget solver: the noise decay g_i (and amplitude c_i) that meets eps_star.
+
+Like ``dp_accounting``'s ``calibrate_dp_mechanism`` this is a bracketed root search:
+for the sound accountant ``epsilon_i(g) = m F_i(g) / c_i`` is decreasing in g on
+``(max(rho(M_i), alpha), 1)``, so g_i is a 1-D root and the least c_i for a given g_i
+is explicit.  The paper's recipe solves the quadratics in the proofs of Theorems
+``CDP1`` (full order) and ``CDP2`` (reduced order).
+
+References
+----------
+Zong et al., Theorems ``CDP1``, ``CDP2`` and Corollaries ``CDPP``, ``CDPPP``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import BudgetInfeasibleError, explain
+from .privacy import Adjacency, ExponentialSchedule, ImpulseNorms, tight_epsilon
+
+__all__ = ["tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN"]
+
+#: g is kept this far above the singular point max(rho(M_i), alpha) when c is chosen.
+G_MARGIN = 1e-3
+_ONE = 1.0 - 1e-12
+
+
+def _agents_text(agents: np.ndarray, values: np.ndarray, fmt: str = ".4g", limit: int = 6) -> str:
+    parts = [f"agent {int(i)}: {values[k]:{fmt}}" for k, i in enumerate(agents[:limit])]
+    return ", ".join(parts) + (f" (and {agents.size - limit} more)" if agents.size > limit else "")
+
+
+def _infeasible(agents: np.ndarray, c: np.ndarray, eps_at_one: np.ndarray, eps_star: float, m: float, accountant: str) -> BudgetInfeasibleError:
+    c_min = c * eps_at_one / eps_star
+    m_max = m * eps_star / eps_at_one
+    return BudgetInfeasibleError(
+        explain("eps_star", f"a budget reachable with noise decay g_i < 1 ({accountant} accountant)",
+                f"even g_i -> 1 gives epsilon_i above {eps_star:g} for {agents.size} agent(s)",
+                f"Raise c above: {_agents_text(agents, c_min)}; or lower m below {np.min(m_max):.4g}; "
+                f"or raise eps_star above {np.max(eps_at_one):.4g}.")
+    )
+
+
+def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: float, adjacency: Adjacency, floor: np.ndarray) -> np.ndarray:
+    """Smallest ``g_i >= floor_i`` with sound ``epsilon_i(g_i) <= eps_star``.
+
+    Bisection on each distinct (degree, c_i) pair, vectorised, to machine precision,
+    so ``epsilon_i`` is within 1e-9 of eps_star unless g_i sits at its floor.
+
+    Raises
+    ------
+    BudgetInfeasibleError
+        Naming the agents and the least c_i (largest m) that would be feasible.
+    """
+    idx = np.asarray(idx)
+    keys, inverse = np.unique(np.column_stack([idx, c]), axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    k_idx, k_c = keys[:, 0].astype(int), keys[:, 1]
+    lower = np.maximum(norms.radius()[k_idx], adjacency.alpha)
+
+    def eps(g: np.ndarray) -> np.ndarray:
+        return tight_epsilon(norms, k_idx, ExponentialSchedule(k_c, g), adjacency)
+
+    at_one = eps(np.full(k_idx.size, _ONE)) if np.all(lower < _ONE) else np.full(k_idx.size, np.inf)
+    bad = at_one > eps_star
+    if np.any(bad | (lower >= _ONE)):
+        agents = np.flatnonzero((bad | (lower >= _ONE))[inverse])
+        return_eps = at_one[inverse][agents]
+        raise _infeasible(agents, c[agents], return_eps, eps_star, adjacency.m, "tight")
+    lo, hi = lower.copy(), np.full(k_idx.size, _ONE)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        ok = eps(mid) <= eps_star
+        hi = np.where(ok, mid, hi)
+        lo = np.where(ok, lo, mid)
+        if np.all(hi - lo <= 4e-16 * hi):
+            break
+    return np.maximum(hi[inverse], floor)
+
+
+def tight_amplitude(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, eps_star: float, adjacency: Adjacency) -> np.ndarray:
+    """Least ``c_i`` with sound ``epsilon_i <= eps_star`` at the given decays ``g_i`` (explicit: epsilon is 1/c)."""
+    unit = tight_epsilon(norms, idx, ExponentialSchedule(np.ones_like(g), g), adjacency)
+    return unit / eps_star
+
+
+def paper_decay_full(l: np.ndarray, L_norm: float, c: np.ndarray, eps_star: float, m: float, alpha: float) -> np.ndarray:
+    """Root of Theorem ``CDP1``'s quadratic ``eps c g^2 - [eps c (alpha + l) + m||L||] g + eps c alpha l`` in (max(l, alpha), 1).
+
+    Exists iff ``m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i)`` (eq. ``mL1``) and ``l_i < 1``.
+    """
+    a = eps_star * c
+    b = eps_star * c * (alpha + l) + m * L_norm
+    disc = np.maximum(b * b - 4 * a * (eps_star * c * alpha * l), 0.0)
+    root = (b + np.sqrt(disc)) / (2 * a)
+    ok = (m * L_norm < eps_star * c * (1 - alpha) * (1 - l)) & (l < 1)
+    if not np.all(ok):
+        agents = np.flatnonzero(~ok)
+        need = m * L_norm / (eps_star * (1 - alpha) * np.maximum(1 - l[agents], 1e-300))
+        raise BudgetInfeasibleError(
+            explain("eps_star", "m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem CDP1, eq. mL1)",
+                    f"violated for {agents.size} agent(s)",
+                    f"Raise c above: {_agents_text(agents, need)} (needs l_i < 1), or use accountant='tight'.")
+        )
+    return root
+
+
+def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: float, m: float, alpha: float) -> np.ndarray:
+    """Root of Theorem ``CDP2``'s quadratic in (max(v_i, alpha), 1).
+
+    ``(eps c - m) g^2 - [eps c (alpha + v) + m (w - v)] g + eps c alpha v = 0``; it exists
+    when ``m (w + 1 - v) < eps_star c (1 - alpha)(1 - v)``.  Example 2 has alpha > v_i, so
+    the root is taken above both.
+    """
+    a = eps_star * c - m
+    b = -(eps_star * c * (alpha + v) + m * (w - v))
+    c0 = eps_star * c * alpha * v
+    ok = (m * (w + 1 - v) < eps_star * c * (1 - alpha) * (1 - v)) & (v < 1)
+    if not np.all(ok):
+        agents = np.flatnonzero(~ok)
+        need = m * (w[agents] + 1 - v[agents]) / (eps_star * (1 - alpha) * np.maximum(1 - v[agents], 1e-300))
+        raise BudgetInfeasibleError(
+            explain("eps_star", "m (w_i + 1 - v_i) < eps_star c_i (1 - alpha)(1 - v_i) (Theorem CDP2)",
+                    f"violated for {agents.size} agent(s)", f"Raise c above: {_agents_text(agents, need)}, or use accountant='tight'.")
+        )
+    roots = np.empty_like(v)
+    floor = np.maximum(v, alpha)
+    for i in range(v.size):
+        cand = np.roots([a[i], b[i], c0[i]]) if abs(a[i]) > 1e-300 else np.array([-c0[i] / b[i]])
+        cand = np.real(cand[np.abs(np.imag(cand)) < 1e-12])
+        cand = cand[(cand > floor[i]) & (cand < 1)]
+        roots[i] = np.min(cand) if cand.size else np.nan
+    if np.any(~np.isfinite(roots)):
+        agents = np.flatnonzero(~np.isfinite(roots))
+        raise BudgetInfeasibleError(
+            explain("eps_star", "a root of the CDP2 quadratic in (max(v_i, alpha), 1)", f"none for agents {agents[:6].tolist()}",
+                    "Raise c or eps_star, or use accountant='tight'.")
+        )
+    return roots

@@ -1,0 +1,57 @@
+"""Every error dpdesign raises, in one place.
+
+Bad input and infeasible designs derive from :class:`ValueError`; solver failures
+derive from :class:`RuntimeError`.  Every message names the argument, what was
+expected, what was found and what to change, in that order.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DpdesignInputError",
+    "GraphError",
+    "NotStabilizableError",
+    "NotDetectableError",
+    "InfeasibleDesignError",
+    "NotConsensusableError",
+    "BudgetInfeasibleError",
+    "SolverFailedError",
+    "explain",
+]
+
+
+def explain(argument: str, expected: str, found: str, fix: str) -> str:
+    """Format the four parts every dpdesign error message carries."""
+    return f"{argument}: expected {expected}; found {found}. {fix}"
+
+
+class DpdesignInputError(ValueError):
+    """An argument does not have the form, size or value dpdesign needs."""
+
+
+class GraphError(DpdesignInputError):
+    """The communication graph is not undirected, weighted-nonnegative and connected."""
+
+
+class NotStabilizableError(DpdesignInputError):
+    """(A, B) fails the PBH stabilisability test."""
+
+
+class NotDetectableError(DpdesignInputError):
+    """(A, C) fails the PBH detectability test."""
+
+
+class InfeasibleDesignError(ValueError):
+    """The inputs are valid but no design of the requested kind exists."""
+
+
+class NotConsensusableError(InfeasibleDesignError):
+    """No consensus gain of the requested kind stabilises every Laplacian mode."""
+
+
+class BudgetInfeasibleError(InfeasibleDesignError):
+    """No noise decay g_i < 1 meets the privacy budget eps_star for some agents."""
+
+
+class SolverFailedError(RuntimeError):
+    """A numerical solver (Clarabel through cvxpy, an iteration) did not finish."""

@@ -1,0 +1,17 @@
+"""Gain synthesis: consensus gains K (Riccati or LMI) and observer gains L / Lbar."""
+
+from .riccati import critical_gamma, riccati_interval, solve_mare
+from .consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain
+from .observer import ObserverGain, observer_gain
+
+__all__ = [
+    "solve_mare",
+    "critical_gamma",
+    "riccati_interval",
+    "ConsensusGain",
+    "consensus_gain",
+    "consensus_radius",
+    "given_consensus_gain",
+    "ObserverGain",
+    "observer_gain",
+]

@@ -1,0 +1,114 @@
+"""LMI programs (cvxpy with Clarabel) behind the critical value and the LMI consensus gain.
+
+Clarabel is called only through :func:`solve`, which turns every solver failure,
+including the ``pyo3_runtime.PanicException`` that derives from ``BaseException``,
+into :class:`~dpdesign.errors.SolverFailedError`.  All programs are written as
+"maximise a margin t" with bounded variables, which Clarabel solves reliably where a
+zero-objective feasibility problem does not (measured, DESIGN.md section 7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import SolverFailedError, explain
+
+__all__ = ["solve", "MarginProgram", "critical_gamma_program", "consensus_program", "MARGIN_TOL"]
+
+#: A margin program is feasible when its optimal margin exceeds this value.
+MARGIN_TOL = 1e-7
+#: Bound on the entries of free matrix variables (keeps the programs compact).
+VARIABLE_BOUND = 1e4
+
+
+def solve(problem: cp.Problem, *, what: str) -> float:
+    """Solve with Clarabel and return the optimal value, or raise SolverFailedError."""
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except BaseException as exc:  # noqa: BLE001 - Clarabel panics derive from BaseException
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        raise SolverFailedError(
+            explain(what, "Clarabel to solve the LMI", f"{type(exc).__name__}: {str(exc)[:200]}",
+                    "Rescale A and B, or use method='paper' (Riccati) which needs no LMI solver.")
+        ) from None
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or problem.value is None:
+        raise SolverFailedError(
+            explain(what, "an optimal LMI solution", f"status {problem.status!r}",
+                    "Rescale A and B, or use method='paper' (Riccati) which needs no LMI solver.")
+        )
+    return float(problem.value)
+
+
+def _sym(M: cp.Expression) -> cp.Expression:
+    return (M + M.T) / 2
+
+
+@dataclass
+class MarginProgram:
+    """A compiled margin LMI with one scalar parameter, re-solved across a bisection (DPP)."""
+
+    problem: cp.Problem
+    parameter: cp.Parameter
+    variables: dict
+
+    def margin(self, value: float, *, what: str) -> float:
+        self.parameter.value = value
+        return solve(self.problem, what=what)
+
+
+def critical_gamma_program(A: np.ndarray, B: np.ndarray) -> MarginProgram:
+    """Sinopoli et al. 2004, Theorem 5, in control (dual) form: ``A -> A'``, ``C -> B'``.
+
+    Feasible with margin > 0 iff ``gamma`` exceeds the critical value of the modified
+    Riccati equation.  The parameter is ``sqrt(gamma)``; ``sqrt(1 - gamma)`` enters
+    through a second parameter tied to it.
+    """
+    n, r = B.shape
+    At, Ct = A.T, B.T
+    Y = cp.Variable((n, n), symmetric=True)
+    Z = cp.Variable((n, r))
+    t = cp.Variable()
+    sg = cp.Parameter(nonneg=True)
+    sc = cp.Parameter(nonneg=True)
+    zero = np.zeros((n, n))
+    M = cp.bmat([
+        [Y, sg * (Y @ At + Z @ Ct), sc * (Y @ At)],
+        [sg * (Y @ At + Z @ Ct).T, Y, zero],
+        [sc * (Y @ At).T, zero, Y],
+    ])
+    cons = [_sym(M) >> t * np.eye(3 * n), Y << np.eye(n), cp.abs(Z) <= VARIABLE_BOUND, t <= 1]
+    prob = cp.Problem(cp.Maximize(t), cons)
+
+    class _Program(MarginProgram):
+        def margin(self, value: float, *, what: str) -> float:
+            sg.value = np.sqrt(value)
+            sc.value = np.sqrt(max(0.0, 1.0 - value))
+            return solve(self.problem, what=what)
+
+    return _Program(prob, sg, {"Y": Y, "Z": Z, "t": t})
+
+
+def consensus_program(A: np.ndarray, B: np.ndarray, lambdas: np.ndarray) -> MarginProgram:
+    """Common Lyapunov LMI for ``A - lambda B K`` at the given Laplacian eigenvalues.
+
+    With ``Q = P^-1`` and ``W = K Q``,
+    ``[[rho Q, A Q - lambda B W], [*, rho Q]] > 0`` is affine in lambda, so holding at
+    ``lambda_2`` and ``lambda_N`` certifies ``rho(A - lambda B K) < rho`` on the whole
+    interval between them.  The parameter is the target radius ``rho``.
+    """
+    n, r = B.shape
+    Q = cp.Variable((n, n), symmetric=True)
+    W = cp.Variable((r, n))
+    t = cp.Variable()
+    rho = cp.Parameter(nonneg=True)
+    cons = [Q << np.eye(n), cp.abs(W) <= VARIABLE_BOUND, t <= 1, Q >> t * np.eye(n)]
+    for lam in lambdas:
+        off = A @ Q - lam * (B @ W)
+        M = cp.bmat([[rho * Q, off], [off.T, rho * Q]])
+        cons.append(_sym(M) >> t * np.eye(2 * n))
+    prob = cp.Problem(cp.Maximize(t), cons)
+    return MarginProgram(prob, rho, {"Q": Q, "W": W, "t": t})

@@ -1,0 +1,154 @@
+"""Observer gains: full-order L by pole placement, reduced-order Lbar on (A11, A21).
+
+Placement works on the observable part only (an orthogonal observability
+decomposition), so detectable but unobservable pairs such as the paper's Example 2
+(``A21 = 0``) are handled: unobservable modes keep their (stable) eigenvalues.
+Single outputs use Ackermann's formula, which places repeated poles; several outputs
+use scipy's Kautsky-Nichols/Tits-Yang method, which places a pole at most q times.
+
+References
+----------
+Zong et al., observers (``obser``) and (``obser2``), Theorems ``consen1`` and ``consen2``.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+import control
+import numpy as np
+import scipy.signal
+
+from ..errors import DpdesignInputError, explain
+from ..system import ReducedCoordinates, System
+
+__all__ = ["ObserverGain", "observer_gain", "place_observer", "default_poles", "DEFAULT_POLE_RADIUS"]
+
+#: Default observer poles: eigenvalues of A outside this radius are pulled onto it.
+DEFAULT_POLE_RADIUS = 0.5
+
+
+@dataclass(frozen=True, eq=False)
+class ObserverGain:
+    """An observer gain and its certificate.
+
+    Attributes
+    ----------
+    L : full order (n, q) gain, or Lbar ((n - q), q) for the reduced observer.
+    observer : "full" or "reduced".
+    radius : ``rho(A - LC)`` or ``rho(A11 - Lbar A21)`` (must be < 1).
+    poles : eigenvalues of the error dynamics.
+    coordinates : the reduced-order coordinates (None for full order).
+    """
+
+    L: np.ndarray
+    observer: str
+    radius: float
+    poles: np.ndarray
+    coordinates: ReducedCoordinates | None = None
+
+
+def _observability_split(A: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, int]:
+    """Orthogonal V = [Vo Vu] with range(Vu) = unobservable subspace, and dim of the observable part."""
+    n = A.shape[0]
+    O = control.obsv(A, C)
+    _, s, vt = np.linalg.svd(O)
+    rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
+    return vt.T, rank
+
+
+def default_poles(eigs: np.ndarray, radius: float = DEFAULT_POLE_RADIUS) -> np.ndarray:
+    """Eigenvalues pulled inside ``radius`` (angle kept), repeated ones spread by 5% so any q places them."""
+    poles = np.where(np.abs(eigs) > radius, eigs * radius / np.maximum(np.abs(eigs), 1e-300), eigs)
+    seen: Counter = Counter()
+    out = []
+    for p in poles:
+        key = (round(p.real, 8), round(abs(p.imag), 8))
+        out.append(p * (1 - 0.05 * seen[key]))
+        seen[key] += 1
+    return np.array(out)
+
+
+def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str = "poles") -> np.ndarray:
+    """Gain L with ``eig(A - L C)`` = poles on the observable part, unobservable modes kept.
+
+    Parameters
+    ----------
+    poles : sequence of ``rank(obsv(A, C))`` complex numbers (conjugate pairs), or None
+        for :func:`default_poles` of the observable part.
+    """
+    n, q = A.shape[0], C.shape[0]
+    V, ro = _observability_split(A, C)
+    if ro == 0:
+        return np.zeros((n, q))
+    At = V.T @ A @ V
+    Ct = C @ V
+    Aoo, Co = At[:ro, :ro], Ct[:, :ro]
+    if poles is None:
+        poles = default_poles(np.linalg.eigvals(Aoo))
+    else:
+        poles = np.atleast_1d(np.asarray(poles, dtype=complex))
+        if poles.size != ro:
+            raise DpdesignInputError(
+                explain(name, f"{ro} poles (the observable part of (A, C) has dimension {ro})", f"{poles.size} poles",
+                        "Give one pole per observable mode; unobservable modes keep their eigenvalues.")
+            )
+        if np.any(np.abs(poles) >= 1):
+            raise DpdesignInputError(explain(name, "poles inside the unit circle", f"{poles.tolist()}", "Pick |pole| < 1."))
+        if not np.allclose(np.sort_complex(poles), np.sort_complex(poles.conj())):
+            raise DpdesignInputError(explain(name, "conjugate pairs of complex poles", f"{poles.tolist()}", "Add the missing conjugates."))
+    q_eff = np.linalg.matrix_rank(Co)
+    if q_eff == 1:
+        row = _output_row(Co)
+        Lo = np.real(np.atleast_2d(control.acker(Aoo.T, row.T, poles))).reshape(1, -1).T
+        Lo = Lo @ np.linalg.pinv(Co @ np.linalg.pinv(row))
+    else:
+        mult = max(Counter(np.round(poles, 8)).values())
+        if mult > q_eff:
+            raise DpdesignInputError(
+                explain(name, f"each pole repeated at most {q_eff} times (rank of C)", f"a pole repeated {mult} times",
+                        "Spread the repeated poles slightly, e.g. 0.5, 0.49, 0.48.")
+            )
+        Lo = scipy.signal.place_poles(Aoo.T, Co.T, poles).gain_matrix.T
+    Lt = np.vstack([Lo, np.zeros((n - ro, q))])
+    return np.real(V @ Lt)
+
+
+def _output_row(Co: np.ndarray) -> np.ndarray:
+    """One nonzero row spanning the row space of a rank-1 output matrix.
+
+    With ``Co = w row`` the gain ``l w^+`` for the q outputs equals the Ackermann gain
+    l for the single output ``row``, since ``l w^+ w row = l row``.
+    """
+    k = int(np.argmax(np.linalg.norm(Co, axis=1)))
+    return Co[k : k + 1]
+
+
+def observer_gain(system: System, *, observer: str = "full", poles: Any = None, L: Any = None, T: Any = None) -> ObserverGain:
+    """Full-order L (``rho(A - LC) < 1``) or reduced-order Lbar (``rho(A11 - Lbar A21) < 1``).
+
+    Parameters
+    ----------
+    observer : "full" or "reduced"
+    poles : optional observer poles (observable part); default :func:`default_poles`.
+    L : optional given gain (kept as is and only certified).
+    T : optional reduced-order transform (validated by :meth:`System.reduced`).
+    """
+    if observer == "full":
+        A, C, coords = system.A, system.C, None
+        shape, label = (system.n, system.q), "L"
+    else:
+        coords = system.reduced(T)
+        A, C = coords.A11, coords.A21
+        shape, label = (coords.p, coords.q), "L"
+    if L is None:
+        gain = place_observer(A, C, poles)
+    else:
+        from ..validation import as_matrix
+
+        gain = as_matrix(label, L, rows=shape[0], cols=shape[1])
+    err = A - gain @ C
+    eig = np.linalg.eigvals(err)
+    return ObserverGain(gain, observer, float(np.max(np.abs(eig))), eig, coords)

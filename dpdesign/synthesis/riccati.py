@@ -1,0 +1,231 @@
+"""The parameterised (modified) Riccati equation and its critical value.
+
+``P = A'PA - gamma A'PB (I + B'PB)^-1 B'PA + I`` is the control dual of the
+modified ARE of Sinopoli et al. (2004).  It has a positive definite solution iff
+``gamma`` exceeds the critical value ``gamma*`` (their Theorem 1).
+
+References
+----------
+Zong et al., remark after Theorem ``mscr1``.  B. Sinopoli et al., "Kalman filtering
+with intermittent observations", IEEE TAC 49(9), 2004, Theorems 1, 3 and 5.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
+from ..validation import as_matrix
+from .lmi import MARGIN_TOL, critical_gamma_program
+
+__all__ = ["solve_mare", "critical_gamma", "mare_residual", "riccati_interval", "mare_gain"]
+
+_RESIDUAL_TOL = 1e-9
+_DIVERGED = 1e12
+
+
+def _check_pair(A, B) -> tuple[np.ndarray, np.ndarray]:
+    A = as_matrix("A", A)
+    if A.shape[0] != A.shape[1]:
+        raise DpdesignInputError(explain("A", "a square matrix", f"shape {A.shape}", "A must be n x n."))
+    B = as_matrix("B", B, rows=A.shape[0], cols=1 if np.ndim(B) == 1 else None)
+    return A, B
+
+
+def mare_gain(A: np.ndarray, B: np.ndarray, P: np.ndarray) -> np.ndarray:
+    """``F = (I + B'PB)^-1 B'PA`` (the Riccati consensus gain with s = 1)."""
+    r = B.shape[1]
+    return np.linalg.solve(np.eye(r) + B.T @ P @ B, B.T @ P @ A)
+
+
+def _mare_map(A: np.ndarray, B: np.ndarray, P: np.ndarray, gamma: float) -> np.ndarray:
+    F = mare_gain(A, B, P)
+    out = A.T @ P @ A - gamma * (A.T @ P @ B) @ F + np.eye(A.shape[0])
+    return (out + out.T) / 2
+
+
+def mare_residual(A, B, P, gamma: float) -> float:
+    """Relative residual ``||Phi(P) - P||_F / ||P||_F`` of the modified ARE."""
+    A, B = _check_pair(A, B)
+    P = np.asarray(P, dtype=float)
+    return float(np.linalg.norm(_mare_map(A, B, P, gamma) - P) / np.linalg.norm(P))
+
+
+def _policy_step(A: np.ndarray, B: np.ndarray, F: np.ndarray, gamma: float) -> np.ndarray | None:
+    """Solve ``P = (1-g) A'PA + g (A-BF)'P(A-BF) + g F'F + I`` for fixed F, or None if unstable.
+
+    The MARE's right-hand side is the minimum over F of this linear map, so iterating
+    F -> P -> F is Newton's method (Hewer's algorithm for gamma = 1).
+    """
+    n = A.shape[0]
+    Acl = A - B @ F
+    T = (1 - gamma) * np.kron(A.T, A.T) + gamma * np.kron(Acl.T, Acl.T)
+    if np.max(np.abs(np.linalg.eigvals(T))) >= 1 - 1e-12:
+        return None
+    Q = gamma * F.T @ F + np.eye(n)
+    p = np.linalg.solve(np.eye(n * n) - T, Q.reshape(-1))
+    P = p.reshape(n, n)
+    return (P + P.T) / 2
+
+
+def solve_mare(A, B, gamma: float, *, max_iter: int = 20000) -> np.ndarray:
+    """Solve the parameterised Riccati equation of the remark after Theorem ``mscr1``.
+
+    Parameters
+    ----------
+    A : (n, n) array
+    B : (n, r) array
+    gamma : float in (0, 1]
+        Must exceed :func:`critical_gamma`.
+
+    Returns
+    -------
+    P : (n, n) symmetric positive definite array with relative residual below 1e-9.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        When gamma is at or below the critical value (the iteration diverges).
+
+    Notes
+    -----
+    Fixed-point iteration from ``P = 0`` (monotone, Sinopoli et al. Theorem 1), switched
+    to Newton (policy) iteration as soon as the current gain makes the linear map stable.
+    """
+    A, B = _check_pair(A, B)
+    try:
+        gamma = float(gamma)
+    except (TypeError, ValueError):
+        raise DpdesignInputError(explain("gamma", "a number in (0, 1]", repr(gamma), "Pass gamma as a float.")) from None
+    if not (0 < gamma <= 1):
+        raise DpdesignInputError(explain("gamma", "a number in (0, 1]", repr(gamma), "Pass 0 < gamma <= 1."))
+    if B.shape[1] == 1 or _unstable_moduli(A).size == 0:
+        crit = critical_gamma(A, B)
+        if gamma <= crit:
+            raise _below_critical(gamma, crit)
+    P = np.eye(A.shape[0])
+    for it in range(max_iter):
+        if it % 10 == 0:
+            Pn = _newton(A, B, P, gamma)
+            if Pn is not None:
+                return Pn
+        P_next = _mare_map(A, B, P, gamma)
+        if not np.all(np.isfinite(P_next)) or np.linalg.norm(P_next) > _DIVERGED:
+            raise _below_critical(gamma, critical_gamma(A, B))
+        if np.linalg.norm(P_next - P) <= 1e-13 * np.linalg.norm(P_next):
+            return P_next
+        P = P_next
+    raise _below_critical(gamma, critical_gamma(A, B))
+
+
+def _newton(A: np.ndarray, B: np.ndarray, P: np.ndarray, gamma: float) -> np.ndarray | None:
+    """Newton (policy) iteration from the gain of P; None when that gain is not stabilising."""
+    for _ in range(100):
+        P_new = _policy_step(A, B, mare_gain(A, B, P), gamma)
+        if P_new is None:
+            return None
+        done = np.linalg.norm(P_new - P) <= 1e-14 * np.linalg.norm(P_new)
+        P = P_new
+        if done:
+            break
+    res = np.linalg.norm(_mare_map(A, B, P, gamma) - P) / np.linalg.norm(P)
+    return P if res < _RESIDUAL_TOL and np.all(np.linalg.eigvalsh(P) > 0) else None
+
+
+def _polish_critical(A: np.ndarray, B: np.ndarray, hi: float, lower: float) -> float:
+    """Refine an LMI upper estimate of gamma* by extrapolating ``1/lambda_max(P(gamma))`` to 0.
+
+    ``lambda_max(P(gamma))`` has a simple pole at gamma*, so its reciprocal is
+    asymptotically linear and secant steps from above converge superlinearly.  Each
+    step warm-starts Newton from the previous solution and never goes below gamma*
+    (a step that would is halved back), so every gamma visited is certified solvable.
+    """
+    g1 = hi
+    P1 = solve_mare(A, B, g1)
+    g2 = min(1.0, g1 + 0.02) if g1 < 1.0 else g1 - 1e-3
+    P2 = solve_mare(A, B, g2)
+    f1, f2 = 1 / np.linalg.eigvalsh(P1)[-1], 1 / np.linalg.eigvalsh(P2)[-1]
+    estimate = hi
+    for _ in range(60):
+        if f1 == f2:
+            break
+        estimate = max(lower, g1 - f1 * (g2 - g1) / (f2 - f1))
+        if g1 - estimate < 1e-9:
+            break
+        candidate = estimate + 0.1 * (g1 - estimate)
+        Pc = _newton(A, B, P1, candidate)
+        while Pc is None and g1 - candidate > 1e-12:
+            candidate = (candidate + g1) / 2
+            Pc = _newton(A, B, P1, candidate)
+        if Pc is None:
+            break
+        g2, f2 = g1, f1
+        g1, f1, P1 = candidate, 1 / np.linalg.eigvalsh(Pc)[-1], Pc
+    return float(min(max(estimate, lower), hi))
+
+
+def _below_critical(gamma: float, crit: float) -> InfeasibleDesignError:
+    return InfeasibleDesignError(
+        explain("gamma", f"a value above the critical value gamma* = {crit:.6g}", f"gamma = {gamma:.6g}",
+                f"Pick gamma in ({crit:.6g}, 1]; below gamma* the modified Riccati equation has no solution.")
+    )
+
+
+def _unstable_moduli(A: np.ndarray) -> np.ndarray:
+    mod = np.abs(np.linalg.eigvals(A))
+    return mod[mod >= 1.0]
+
+
+def critical_gamma(A, B, *, general: bool = False) -> float:
+    """Critical value ``gamma*`` of the parameterised Riccati equation.
+
+    Closed forms where they are exact: 0 for a Schur-stable A;
+    ``1 - 1/prod|lambda_u|^2`` for a single input; ``1 - 1/max|lambda|^2`` when B is
+    square and invertible or A has a single unstable eigenvalue (Sinopoli et al.,
+    Theorem 3).  Otherwise bisection on the LMI of their Theorem 5 (control dual),
+    solved with Clarabel, between the Theorem 3 bounds, to 2e-3; the LMI margin is
+    too flat near gamma* for more (Y becomes singular), so the bracket is then refined
+    on the Riccati equation itself (``_polish_critical``) to about 1e-9.
+
+    Parameters
+    ----------
+    general : bool
+        Skip the closed forms and run the LMI path (used to test one against the other).
+
+    Raises
+    ------
+    InfeasibleDesignError
+        When (A, B) is not stabilisable (no gamma <= 1 works).
+    """
+    A, B = _check_pair(A, B)
+    unstable = _unstable_moduli(A)
+    if unstable.size == 0:
+        return 0.0
+    lower = 1.0 - 1.0 / np.max(unstable) ** 2
+    n, r = B.shape
+    if not general and r == 1:
+        return float(1.0 - 1.0 / np.prod(unstable) ** 2)
+    if not general and (unstable.size == 1 or (r == n and np.linalg.matrix_rank(B) == n)):
+        return float(lower)
+    program = critical_gamma_program(A, B)
+    hi = 1.0
+    if program.margin(hi, what="critical_gamma") <= MARGIN_TOL:
+        raise InfeasibleDesignError(
+            explain("(A, B)", "a pair whose modified Riccati equation is solvable for some gamma <= 1",
+                    "no feasible gamma", "Check that (A, B) is stabilisable.")
+        )
+    lo = lower
+    while hi - lo > 2e-3:
+        mid = (lo + hi) / 2
+        if program.margin(mid, what="critical_gamma") > MARGIN_TOL:
+            hi = mid
+        else:
+            lo = mid
+    return _polish_critical(A, B, hi, lower)
+
+
+def riccati_interval(gamma: float, lambda_2: float, lambda_N: float) -> tuple[float, float] | None:
+    """The remark's interval ``[(1 - sqrt(1-gamma))/lambda_2, (1 + sqrt(1-gamma))/lambda_N]`` or None if empty."""
+    root = np.sqrt(max(0.0, 1.0 - gamma))
+    lo, hi = (1.0 - root) / lambda_2, (1.0 + root) / lambda_N
+    return (float(lo), float(hi)) if lo <= hi else None

@@ -1,0 +1,229 @@
+"""The agent model ``x(k+1) = A x(k) + B u(k), y(k) = C x(k)`` and its checks.
+
+References
+----------
+Zong, Wang, Wang, Zhang, "Observer-based Differentially Private Consensus for Linear
+Multi-agent Systems", eq. (``mainagent``) and, for the reduced-order coordinates,
+eq. (``resys1``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import DpdesignInputError, NotDetectableError, NotStabilizableError, explain
+from .validation import as_matrix
+
+__all__ = ["System", "ReducedCoordinates", "as_system", "PBH_TOLERANCE"]
+
+#: Relative tolerance of the PBH rank tests: a mode is uncontrollable (unobservable)
+#: when the smallest singular value of ``[lambda I - A, B]`` is below
+#: ``PBH_TOLERANCE * max(1, norm)``; a mode counts as marginal or unstable when
+#: ``|lambda| >= 1 - PBH_TOLERANCE``.
+PBH_TOLERANCE = 1e-8
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _pbh_defective_modes(A: np.ndarray, M: np.ndarray, *, stack: str) -> list[complex]:
+    """Eigenvalues of A outside the open disc (less the tolerance) where the PBH matrix loses rank."""
+    n = A.shape[0]
+    bad = []
+    for lam in np.linalg.eigvals(A):
+        if abs(lam) < 1.0 - PBH_TOLERANCE:
+            continue
+        shifted = lam * np.eye(n) - A
+        pbh = np.hstack([shifted, M]) if stack == "h" else np.vstack([shifted, M])
+        s = np.linalg.svd(pbh, compute_uv=False)
+        # Both stackings have exactly n singular values; rank n fails when the last is ~0.
+        if s[-1] <= PBH_TOLERANCE * max(1.0, s[0]):
+            bad.append(complex(lam))
+    return bad
+
+
+@dataclass(frozen=True, eq=False)
+class ReducedCoordinates:
+    """Coordinates ``xbar = T x`` with ``C T^-1 = [0 I_q]`` and the partition of eq. (``resys1``).
+
+    Attributes
+    ----------
+    T : (n, n) transform; ``Abar = T A T^-1``, ``Bbar = T B``.
+    A11, A12, A21, A22, B1, B2 : blocks of ``Abar`` and ``Bbar``; block 1 has
+        ``n - q`` rows (the unmeasured part), block 2 the ``q`` measured outputs.
+    """
+
+    T: np.ndarray
+    Abar: np.ndarray
+    Bbar: np.ndarray
+    q: int
+
+    @property
+    def p(self) -> int:
+        """Dimension ``n - q`` of the estimated part."""
+        return self.Abar.shape[0] - self.q
+
+    @property
+    def A11(self) -> np.ndarray:
+        return self.Abar[: self.p, : self.p]
+
+    @property
+    def A12(self) -> np.ndarray:
+        return self.Abar[: self.p, self.p :]
+
+    @property
+    def A21(self) -> np.ndarray:
+        return self.Abar[self.p :, : self.p]
+
+    @property
+    def A22(self) -> np.ndarray:
+        return self.Abar[self.p :, self.p :]
+
+    @property
+    def B1(self) -> np.ndarray:
+        return self.Bbar[: self.p]
+
+    @property
+    def B2(self) -> np.ndarray:
+        return self.Bbar[self.p :]
+
+
+@dataclass(frozen=True, eq=False)
+class System:
+    """A validated discrete-time agent model (A, B, C).
+
+    Build it with :func:`as_system`, which accepts arrays or a discrete-time
+    ``control.StateSpace``.  The arrays are read-only.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    _checked: bool = field(default=False, repr=False)
+
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return self.A.shape[0]
+
+    @property
+    def r(self) -> int:
+        """Number of inputs."""
+        return self.B.shape[1]
+
+    @property
+    def q(self) -> int:
+        """Number of outputs."""
+        return self.C.shape[0]
+
+    def uncontrollable_modes(self) -> list[complex]:
+        """Eigenvalues with ``|lambda| >= 1`` that B cannot reach (PBH test)."""
+        return _pbh_defective_modes(self.A, self.B, stack="h")
+
+    def unobservable_modes(self) -> list[complex]:
+        """Eigenvalues with ``|lambda| >= 1`` that C cannot see (PBH test)."""
+        return _pbh_defective_modes(self.A, self.C, stack="v")
+
+    def is_stabilizable(self) -> bool:
+        return not self.uncontrollable_modes()
+
+    def is_detectable(self) -> bool:
+        return not self.unobservable_modes()
+
+    def reduced(self, T: Any = None) -> ReducedCoordinates:
+        """Coordinates for the reduced-order observer (eq. ``resys1``).
+
+        Parameters
+        ----------
+        T : (n, n) array, optional
+            The user's transform; it must be invertible with ``C T^-1 = [0 I_q]``.
+            By default ``T^-1 = [N, C^+]`` with N an orthonormal basis of ker C.
+        """
+        n, q = self.n, self.q
+        if q >= n:
+            raise DpdesignInputError(
+                explain("observer", "q < n outputs for a reduced-order observer", f"q = {q}, n = {n}",
+                        "Use observer='full' (with q = n every state is measured).")
+            )
+        if np.linalg.matrix_rank(self.C) < q:
+            raise DpdesignInputError(
+                explain("C", "full row rank for a reduced-order observer", f"rank {np.linalg.matrix_rank(self.C)} < q = {q}",
+                        "Remove redundant output rows, or use observer='full'.")
+            )
+        target = np.hstack([np.zeros((q, n - q)), np.eye(q)])
+        if T is None:
+            _, _, vt = np.linalg.svd(self.C)
+            kernel = vt[q:].T
+            Tinv = np.hstack([kernel, np.linalg.pinv(self.C)])
+            T = np.linalg.inv(Tinv)
+        else:
+            T = as_matrix("T", T, rows=n, cols=n)
+            if np.linalg.cond(T) > 1e12:
+                raise DpdesignInputError(explain("T", "an invertible matrix", f"condition number {np.linalg.cond(T):.3g}", "Pass a well-conditioned T."))
+            Tinv = np.linalg.inv(T)
+            err = np.max(np.abs(self.C @ Tinv - target))
+            if err > 1e-8 * max(1.0, np.max(np.abs(self.C))):
+                raise DpdesignInputError(
+                    explain("T", "C @ inv(T) == [0 I_q]", f"C @ inv(T) = {np.round(self.C @ Tinv, 6).tolist()}",
+                            "Choose T whose last q rows are C (then C inv(T) = [0 I]) or pass T=None to have it computed.")
+                )
+        return ReducedCoordinates(T=_readonly(T), Abar=_readonly(T @ self.A @ Tinv), Bbar=_readonly(T @ self.B), q=q)
+
+    def require_stabilizable_detectable(self) -> None:
+        """Raise a clear error when (A, B) is not stabilisable or (A, C) not detectable."""
+        bad = self.uncontrollable_modes()
+        if bad:
+            raise NotStabilizableError(
+                explain("(A, B)", "a stabilisable pair (PBH test, tolerance 1e-8)",
+                        f"uncontrollable modes with |lambda| >= 1: {[complex(round(z.real, 6), round(z.imag, 6)) for z in bad]}",
+                        "Add an input that reaches these modes (change B); no gain K can make the agents agree otherwise.")
+            )
+        bad = self.unobservable_modes()
+        if bad:
+            raise NotDetectableError(
+                explain("(A, C)", "a detectable pair (PBH test, tolerance 1e-8)",
+                        f"unobservable modes with |lambda| >= 1: {[complex(round(z.real, 6), round(z.imag, 6)) for z in bad]}",
+                        "Measure an output that sees these modes (change C); no observer gain can track them otherwise.")
+            )
+
+
+def as_system(A: Any, B: Any = None, C: Any = None, *, check: bool = True) -> System:
+    """Validate (A, B, C), or a discrete-time ``control.StateSpace`` passed as ``A``.
+
+    Raises
+    ------
+    DpdesignInputError
+        Shapes, non-numeric, empty, NaN/inf entries, or a continuous-time StateSpace.
+    NotStabilizableError, NotDetectableError
+        When ``check`` and the PBH tests fail.
+    """
+    if isinstance(A, System):
+        return A
+    if B is None and C is None and hasattr(A, "A") and hasattr(A, "B") and hasattr(A, "C"):
+        dt = getattr(A, "dt", None)
+        if dt is None or dt == 0 or dt is False:
+            raise DpdesignInputError(
+                explain("A", "a discrete-time control.StateSpace (dt=True or dt > 0)", f"dt = {dt!r}",
+                        "Discretise first, e.g. control.c2d(sys, Ts), or pass the matrices.")
+            )
+        if np.any(np.abs(np.asarray(A.D)) > 0):
+            raise DpdesignInputError(explain("A.D", "a zero feedthrough matrix D", "nonzero D", "The paper's model has y = C x; drop D."))
+        A, B, C = A.A, A.B, A.C
+    if B is None or C is None:
+        raise DpdesignInputError(explain("B, C", "matrices B and C (or a StateSpace as the first argument)", "None", "Pass A, B and C."))
+    A = as_matrix("A", A)
+    if A.shape[0] != A.shape[1]:
+        raise DpdesignInputError(explain("A", "a square matrix", f"shape {A.shape}", "A must be n x n."))
+    n = A.shape[0]
+    B = as_matrix("B", B, rows=n, cols=1 if np.ndim(B) == 1 else None)
+    C = as_matrix("C", C, cols=n)
+    system = System(_readonly(A), _readonly(B), _readonly(C))
+    if check:
+        system.require_stabilizable_detectable()
+    return system
