@@ -100,7 +100,9 @@ def paper_decay_full(l: np.ndarray, L_norm: float, c: np.ndarray, eps_star: floa
         raise BudgetInfeasibleError(
             explain("eps_star", "m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem CDP1, eq. mL1)",
                     f"violated for {agents.size} agent(s)",
-                    f"Raise c above: {_agents_text(agents, need)} (needs l_i < 1), or use accountant='tight'.")
+                    (f"Raise c above: {_agents_text(agents, need)}, or use accountant='tight'." if np.all(l[agents] < 1) else
+                     f"l_i = ||A - LC - d_i BK||_1 >= 1 for agents {agents[l[agents] >= 1][:6].tolist()} "
+                     f"(max {np.max(l[agents]):.4g}): no c works under the paper's accountant; use accountant='tight'."))
         )
     return root
 

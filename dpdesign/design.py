@@ -46,16 +46,22 @@ OBSERVERS = ("full", "reduced")
 
 @dataclass(frozen=True)
 class Condition:
-    """One named certificate: ``holds`` is ``value < bound`` (or ``<=`` when ``strict`` is False)."""
+    """One named certificate: ``holds`` is ``value < bound`` (or ``<=`` when ``strict`` is False).
+
+    ``required`` is False for conditions shown for comparison only (the paper's
+    hypotheses under the tight accountant, and vice versa).
+    """
 
     name: str
     value: float
     bound: float
     holds: bool
     theorem: str
+    required: bool = True
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "value": _num(self.value), "bound": _num(self.bound), "holds": bool(self.holds), "theorem": self.theorem}
+        return {"name": self.name, "value": _num(self.value), "bound": _num(self.bound), "holds": bool(self.holds),
+                "theorem": self.theorem, "required": self.required}
 
 
 def _num(x: float) -> float | str:
@@ -63,9 +69,9 @@ def _num(x: float) -> float | str:
     return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
 
 
-def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True) -> Condition:
+def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
     holds = bool(value < bound) if strict else bool(value <= bound)
-    return Condition(name, float(value), float(bound), holds, theorem)
+    return Condition(name, float(value), float(bound), holds, theorem, required)
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,8 +124,8 @@ class Design:
 
     @property
     def certified(self) -> bool:
-        """True when every condition holds."""
-        return all(c.holds for c in self.conditions)
+        """True when every required condition holds."""
+        return all(c.holds for c in self.conditions if c.required)
 
     @property
     def coordinates(self):
@@ -154,7 +160,9 @@ class Design:
         lines.append("")
         lines.append(f"  {'condition':58s} {'value':>11} {'bound':>9}  holds  theorem")
         for c in self.conditions:
-            lines.append(f"  {c.name:58s} {c.value:>11.5g} {c.bound:>9.4g}  {'yes' if c.holds else 'NO ':5s}  {c.theorem}")
+            mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
+            lines.append(f"  {c.name:58s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
+        lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
         for note in self.notes:
             lines.append(f"  note: {note}")
         return "\n".join(lines)
@@ -169,6 +177,7 @@ class Design:
             "edges": [[int(i), int(j), float(w)] for i, j, w in zip(adj.row[upper], adj.col[upper], adj.data[upper])],
             "K": self.K.tolist(), "L": self.L.tolist(), "T": None if self.T is None else self.T.tolist(),
             "g": self.g.tolist(), "c": self.c.tolist(), "m": self.m, "alpha": self.alpha,
+            "lyapunov": None if self.consensus.lyapunov is None else self.consensus.lyapunov.tolist(),
             "observer": self.observer, "accountant": self.accountant, "method": self.method,
             "eps_star": self.eps_star, "max_onset": self.max_onset,
             "epsilon": _num(self.epsilon), "epsilon_i": [_num(x) for x in self.epsilon_i],
@@ -188,7 +197,7 @@ class Design:
         adj = sp.coo_array((np.r_[e[:, 2], e[:, 2]], (np.r_[e[:, 0], e[:, 1]].astype(int), np.r_[e[:, 1], e[:, 0]].astype(int))), shape=(N, N))
         d = analyze(data["A"], data["B"], data["C"], adj, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                     m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
-                    max_onset=data.get("max_onset"), eps_star=data.get("eps_star"))
+                    max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"))
         return _replace(d, method=data["method"], notes=tuple(data.get("notes", ())))
 
     def to_json(self) -> str:
@@ -235,6 +244,8 @@ def _paper_epsilon(priv: _Privacy, observer: str, c: np.ndarray, g: np.ndarray, 
     l = priv.paper_l[priv.idx]
     ok = (l < g) & (alpha < g)
     out = np.full(g.shape, np.nan)
+    if not np.any(ok):
+        return out
     if observer == "full":
         out[ok] = epsilon_cdpp(l[ok], priv.L_norm, m, c[ok], g[ok], alpha)
     else:
@@ -265,12 +276,16 @@ def _conditions(system, network, cons: ConsensusGain, obs: ObserverGain, priv: _
         conds.append(_cond("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0, "Lyapunov (convex in lambda)"))
     conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary con1"))
     rho_m = priv.norms.radius()[priv.idx]
-    conds.append(_cond("tight accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0, "DESIGN.md s.5"))
+    tight, paper = accountant == "tight", accountant == "paper"
+    conds.append(_cond("tight accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
+                       "DESIGN.md s.5", required=tight))
     lname = "l_i = ||A - LC - d_i BK||_1" if full else "v_i = ||A11 - d_i B1 K1||_1"
     lvals = priv.paper_l[priv.idx]
-    conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary CDPP" if full else "Corollary CDPPP"))
+    conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary CDPP" if full else "Corollary CDPPP",
+                       required=paper))
     if full:
-        conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary CDPP (l_i > alpha)"))
+        conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary CDPP (l_i > alpha)",
+                           required=False))
     eps = eps_tight if accountant == "tight" else eps_paper
     if eps_star is not None:
         conds.append(_cond(f"privacy: epsilon ({accountant})", float(np.max(eps)), eps_star * (1 + 1e-9), "Theorem DPC", strict=False))
@@ -328,7 +343,8 @@ def _consensus_pair(system: System, observer: str, T: Any):
 
 
 def analyze(A, B, C, graph, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
-            accountant: str = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None) -> Design:
+            accountant: str = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
+            lyapunov=None) -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
     Parameters
@@ -342,6 +358,7 @@ def analyze(A, B, C, graph, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, o
     T : reduced-order transform (default: computed).
     eps_star : optional budget, adds the condition epsilon <= eps_star.
     max_onset : optional onset horizon (tight accountant only).
+    lyapunov : optional P > 0 to check as a consensus certificate on [lambda_2, lambda_N].
 
     References
     ----------
@@ -352,7 +369,8 @@ def analyze(A, B, C, graph, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, o
     K = as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
     obs = observer_gain(system, observer=observer, L=as_matrix("L", L, rows=l_shape[0], cols=l_shape[1]), T=T)
     Ac, Bc = _consensus_pair(system, observer, T)
-    cons = given_consensus_gain(Ac, Bc, K, network)
+    P = None if lyapunov is None else as_matrix("lyapunov", lyapunov, rows=Ac.shape[0], cols=Ac.shape[0])
+    cons = given_consensus_gain(Ac, Bc, K, network, P)
     g = per_agent("g", g, network.N, check=open_unit_interval)
     c = per_agent("c", c, network.N)
     if eps_star is not None:

@@ -202,7 +202,9 @@ class ImpulseNorms:
 
     ``lag[t]`` = ||coefficient of dy(k - t) in x(k)||_1 for an interior step (all
     three terms), ``first[t]`` = the same for ``dy(0)`` (no ``E`` term, because
-    ``y(0)`` only enters through ``G``), ``power[t]`` = ||F^t||_1.  All are (D, T).
+    ``y(0)`` only enters through ``G``), ``power[t]`` = ||F^t||_1.  All are (D, T);
+    ``log_lag``, ``log_first``, ``log_power`` are their logarithms, kept exact far
+    below the floating-point range.
     """
 
     dyn: DifferenceDynamics
@@ -210,31 +212,46 @@ class ImpulseNorms:
     lag: np.ndarray = field(default=None, repr=False)
     first: np.ndarray = field(default=None, repr=False)
     power: np.ndarray = field(default=None, repr=False)
+    log_lag: np.ndarray = field(default=None, repr=False)
+    log_first: np.ndarray = field(default=None, repr=False)
+    log_power: np.ndarray = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         self.extend(_T_START)
 
     def extend(self, T: int) -> None:
-        """Compute the norms up to lag T (doubling caches; vectorised over degrees)."""
+        """Compute the norms up to lag T (doubling caches; vectorised over degrees).
+
+        Powers of F are renormalised whenever they fall below 1e-100 and the scale is
+        carried in log space: unscaled powers would sink into subnormal numbers, where
+        ``0.53 * 5e-324`` rounds back to ``5e-324`` and the tail would never decay.
+        """
         if T <= self.T:
             return
         F, G, E = self.dyn.F, self.dyn.G, self.dyn.E
         D, n = F.shape[0], F.shape[1]
-        lag = np.empty((D, T))
-        first = np.empty((D, T))
-        power = np.empty((D, T))
+        logs = {key: np.empty((D, T)) for key in ("lag", "first", "power")}
         Fp = np.broadcast_to(np.eye(n), F.shape).copy()
+        log_scale = np.zeros(D)
         # x(k) = sum_s [F^(k-1-s) G + F^(k-s) E] dy(s) for 1 <= s <= k-1, E dy(k), F^(k-1) G dy(0)
         GE = G + F @ E
-        lag[:, 0] = induced_1norm(E)
-        first[:, 0] = 0.0
-        power[:, 0] = induced_1norm(Fp)
-        for t in range(1, T):
-            lag[:, t] = induced_1norm(Fp @ GE)
-            first[:, t] = induced_1norm(Fp @ G)
-            Fp = F @ Fp
-            power[:, t] = induced_1norm(Fp)
-        self.T, self.lag, self.first, self.power = T, lag, first, power
+        with np.errstate(divide="ignore"):
+            logs["lag"][:, 0] = np.log(induced_1norm(E))
+            logs["first"][:, 0] = -np.inf
+            logs["power"][:, 0] = 0.0
+            for t in range(1, T):
+                logs["lag"][:, t] = np.log(induced_1norm(Fp @ GE)) + log_scale
+                logs["first"][:, t] = np.log(induced_1norm(Fp @ G)) + log_scale
+                Fp = F @ Fp
+                size = induced_1norm(Fp)
+                logs["power"][:, t] = np.log(size) + log_scale
+                small = (size < 1e-100) & (size > 0)
+                if np.any(small):
+                    Fp[small] *= 1e100
+                    log_scale[small] -= 100 * np.log(10.0)
+        self.T = T
+        self.log_lag, self.log_first, self.log_power = logs["lag"], logs["first"], logs["power"]
+        self.lag, self.first, self.power = np.exp(self.log_lag), np.exp(self.log_first), np.exp(self.log_power)
 
     def radius(self) -> np.ndarray:
         """Spectral radius of F per degree."""
@@ -258,13 +275,13 @@ class ImpulseNorms:
             self.extend(2 * self.T)
 
     def _sum_with_tail(self, which: str, g: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        seq = (self.lag if which == "lag" else self.first)[idx]  # (P, T)
-        pw = self.power[idx]
+        log_seq = (self.log_lag if which == "lag" else self.log_first)[idx]  # (P, T)
+        log_pw = self.log_power[idx]
         t = np.arange(self.T)
         logg = np.log(g)[:, None]
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            terms = np.exp(np.log(seq) - t[None, :] * logg)
-            qs = np.exp(np.log(pw) - t[None, :] * logg)
+            terms = np.exp(log_seq - t[None, :] * logg)
+            qs = np.exp(log_pw - t[None, :] * logg)
         terms = np.nan_to_num(terms, nan=0.0, posinf=np.inf)
         half = self.T // 2
         candidates = qs[:, 1 : half + 1] < 1.0
@@ -343,13 +360,13 @@ def _tight_exponential(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, g: n
     return base
 
 
-def _geometric_bound(seq: np.ndarray, power: np.ndarray, rate: float) -> np.ndarray:
+def _geometric_bound(log_seq: np.ndarray, log_power: np.ndarray, rate: float) -> np.ndarray:
     """C with ``seq[t] <= C rate^t`` for all t (same p-step argument as the tail), or inf."""
-    T = seq.shape[1]
+    T = log_seq.shape[1]
     t = np.arange(T)
     with np.errstate(divide="ignore", over="ignore"):
-        scaled = np.exp(np.log(seq) - t[None, :] * np.log(rate))
-        qs = np.exp(np.log(power) - t[None, :] * np.log(rate))
+        scaled = np.exp(log_seq - t[None, :] * np.log(rate))
+        qs = np.exp(log_power - t[None, :] * np.log(rate))
     cand = qs[:, 1 : T // 2 + 1] < 1.0
     return np.where(cand.any(axis=1), np.max(scaled, axis=1), np.inf)
 
@@ -386,8 +403,8 @@ def _tight_generic(norms: ImpulseNorms, idx: np.ndarray, schedule, adj: Adjacenc
         if agents.size == 0:
             continue
         mu = max(rho_bar[j], adj.alpha)
-        cg = _geometric_bound(norms.lag[j : j + 1, :T], norms.power[j : j + 1, :T], rho_bar[j])[0]
-        c0 = _geometric_bound(norms.first[j : j + 1, :T], norms.power[j : j + 1, :T], rho_bar[j])[0] if norms.dyn.released else 0.0
+        cg = _geometric_bound(norms.log_lag[j : j + 1, :T], norms.log_power[j : j + 1, :T], rho_bar[j])[0]
+        c0 = _geometric_bound(norms.log_first[j : j + 1, :T], norms.log_power[j : j + 1, :T], rho_bar[j])[0] if norms.dyn.released else 0.0
         Dk = h_scale * (cg / mu + c0 / mu + (1.0 if norms.dyn.released else 0.0))
         ratio = schedule.growth_bound(T) * (T + 2.0) / (T + 1.0) * mu
         head = adj.m * weights[agents] @ conv[j]
@@ -400,6 +417,14 @@ def _tight_generic(norms: ImpulseNorms, idx: np.ndarray, schedule, adj: Adjacenc
 
 
 # --------------------------------------------------------------------------- paper's closed forms
+
+
+def _ratio_sum(num: np.ndarray, den: np.ndarray | None = None, *, log_den: np.ndarray | None = None) -> float:
+    """``sum num / den`` in log space; a term whose numerator and denominator both underflow counts 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_den = np.log(den) if log_den is None else log_den
+        terms = np.exp(np.log(num) - log_den)
+    return float(np.sum(np.nan_to_num(terms, nan=0.0)))
 
 
 def _require(cond: bool, name: str, expected: str, found: str, theorem: str) -> None:
@@ -415,7 +440,7 @@ def epsilon_dp1(l: float, L_norm: float, m: float, c: float, h: Callable, p: Cal
     k = np.arange(1, horizon)
     hb = np.asarray(h(np.arange(horizon - 1, dtype=float)), dtype=float)
     conv = np.convolve(l ** np.arange(horizon - 1, dtype=float), hb)[: horizon - 1]
-    return float(L_norm * m * np.sum(conv / (c * np.asarray(p(k.astype(float)), dtype=float))))
+    return L_norm * m * _ratio_sum(conv, c * np.asarray(p(k.astype(float)), dtype=float))
 
 
 def epsilon_con2(l: float, L_norm: float, m: float, c: float, h: Callable, *, horizon: int = 20000) -> float:
@@ -430,7 +455,7 @@ def epsilon_con3(l: float, L_norm: float, m: float, c: float, g: float, h: Calla
     """Corollary ``con3`` (b = c g^k): ``||L|| m / (c (g - l)) sum_b h(b) g^-b``."""
     _require(l < g, "l_i", "l_i < g_i", f"l_i = {l:.6g}, g_i = {g:.6g}", "Corollary con3")
     b = np.arange(horizon, dtype=float)
-    return float(L_norm * m / (c * (g - l)) * np.sum(np.asarray(h(b), dtype=float) * g ** (-b)))
+    return L_norm * m / (c * (g - l)) * _ratio_sum(np.asarray(h(b), dtype=float), log_den=b * np.log(g))
 
 
 def epsilon_cdpp(l, L_norm, m, c, g, alpha):
@@ -447,7 +472,7 @@ def epsilon_dp2(v: float, w: float, m: float, c: float, h: Callable, p: Callable
     hk = np.asarray(h(k), dtype=float)
     pk = np.asarray(p(k), dtype=float)
     conv = np.convolve(v ** k[:-1], hk[:-1])[: horizon - 1]
-    return float(m * w * np.sum(conv / (c * pk[1:])) + m * np.sum(hk / (c * pk)))
+    return m * w * _ratio_sum(conv, c * pk[1:]) + m * _ratio_sum(hk, c * pk)
 
 
 def epsilon_con4(v: float, w: float, m: float, c: float, h: Callable, *, horizon: int = 20000) -> float:
@@ -463,7 +488,7 @@ def epsilon_con5(v: float, w: float, m: float, c: float, g: float, h: Callable, 
     """Corollary ``con5`` (b = c g^k): ``m (w + g - v) / (c (g - v)) sum_b h(b) g^-b``."""
     _require(v < g, "v_i", "v_i < g_i", f"v_i = {v:.6g}, g_i = {g:.6g}", "Corollary con5")
     b = np.arange(horizon, dtype=float)
-    return float(m * (w + g - v) / (c * (g - v)) * np.sum(np.asarray(h(b), dtype=float) * g ** (-b)))
+    return m * (w + g - v) / (c * (g - v)) * _ratio_sum(np.asarray(h(b), dtype=float), log_den=b * np.log(g))
 
 
 def epsilon_cdppp(v, w, m, c, g, alpha):

@@ -163,7 +163,11 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     return min(candidates, key=lambda g: g.radius)
 
 
-def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: Network) -> ConsensusGain:
-    """Wrap a user's K with its spectral radius (no Lyapunov certificate is searched)."""
+def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: Network,
+                         lyapunov: np.ndarray | None = None) -> ConsensusGain:
+    """Wrap a user's K with its spectral radius, and check the user's Lyapunov matrix if one is given."""
     rad = consensus_radius(A, B, K, _spectrum(network))
-    return ConsensusGain(K, "given", rad, None, float("nan"))
+    if lyapunov is None:
+        return ConsensusGain(K, "given", rad, None, float("nan"))
+    P = np.asarray(lyapunov, dtype=float)
+    return ConsensusGain(K, "given", rad, P, lyapunov_radius(A, B, K, P, (network.lambda_2, network.lambda_N)))

@@ -65,7 +65,8 @@ def default_poles(eigs: np.ndarray, radius: float = DEFAULT_POLE_RADIUS) -> np.n
     seen: Counter = Counter()
     out = []
     for p in poles:
-        key = (round(p.real, 8), round(abs(p.imag), 8))
+        # Conjugates have distinct keys but equal counts, so pairs stay conjugate.
+        key = (round(p.real, 8), round(p.imag, 8))
         out.append(p * (1 - 0.05 * seen[key]))
         seen[key] += 1
     return np.array(out)
@@ -111,7 +112,11 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str
                 explain(name, f"each pole repeated at most {q_eff} times (rank of C)", f"a pole repeated {mult} times",
                         "Spread the repeated poles slightly, e.g. 0.5, 0.49, 0.48.")
             )
-        Lo = scipy.signal.place_poles(Aoo.T, Co.T, poles).gain_matrix.T
+        try:
+            Lo = scipy.signal.place_poles(Aoo.T, Co.T, poles).gain_matrix.T
+        except ValueError as exc:
+            raise DpdesignInputError(explain(name, "poles that scipy.signal.place_poles can assign", f"{np.round(poles, 6).tolist()} ({exc})",
+                                             "Pass distinct poles, each conjugate pair complete.")) from None
     Lt = np.vstack([Lo, np.zeros((n - ro, q))])
     return np.real(V @ Lt)
 

@@ -1,0 +1,110 @@
+import json
+
+import networkx as nx
+import numpy as np
+import pytest
+
+import dpdesign as dp
+from dpdesign.budget import G_MARGIN
+from dpdesign.examples import example1, example2
+from dpdesign.verify import worst_pair
+
+
+def test_example2_close_to_paper():
+    ex = example2()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                   observer="reduced", T=ex.T, accountant="paper")
+    # paper: epsilon = 4.4 with g_i ~ U[0.9, 0.95], c_i ~ U[0.5, 0.54]; the spread of those draws is 4.1..4.7
+    assert 4.0 < d.epsilon < 4.8
+    assert d.certified
+
+
+def test_example1_both_accountants():
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    # l_i = |0.7 - 0.18 d| + 0.45 = 0.61 for degree 3; Corollary CDPP by hand for agent 0:
+    l = 0.61
+    by_hand = ex.m * ex.g * 0.95 / (ex.c * (ex.g - l) * (ex.g - ex.alpha))
+    assert np.allclose(d.epsilon_i_paper, by_hand)
+    assert np.all(d.epsilon_i_tight < d.epsilon_i_paper)
+    assert d.certified
+
+
+def test_budget_is_spent():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=ex.c, m=ex.m, alpha=ex.alpha)
+    floor = max(d.rate_parts["consensus"], d.rate_parts["observer"])
+    spent = np.abs(d.epsilon_i - 3.0) < 1e-9
+    assert np.all(spent | np.isclose(d.g, floor))
+    assert d.epsilon <= 3.0 * (1 + 1e-12)
+
+
+def test_paper_method_solves_cdp1_quadratic():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper")
+    assert d.accountant == "paper"
+    assert np.allclose(d.epsilon_i_paper, 5.0)
+
+
+def test_c_none_meets_budget_at_fastest_rate():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, c=None, m=ex.m, alpha=ex.alpha)
+    assert np.allclose(d.epsilon_i, 2.0)
+    # g sits at the fastest decay the gains allow: their rate, or just above rho(M_i) and alpha
+    floor = max(d.rate_parts["consensus"], d.rate_parts["observer"])
+    domain = next(c for c in d.conditions if c.name.startswith("tight accountant domain"))
+    assert np.all(np.isclose(d.g, floor) | np.isclose(domain.value, -G_MARGIN))
+
+
+def test_infeasible_budget_names_least_c():
+    ex = example1()
+    with pytest.raises(dp.BudgetInfeasibleError, match="Raise c above"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 0.01, c=1.0, m=ex.m, alpha=ex.alpha)
+
+
+def test_paper_reduced_formula_too_small_tight_sound():
+    """A system where CDPPP (Lbar terms dropped) is beaten by an adjacent pair."""
+    A = np.array([[0.3, 0.1], [0.8, 1.05]])
+    B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
+    d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]],
+                        c=1.0, method="paper")
+    loss, _ = worst_pair(d, 0, rng=0)
+    assert d.epsilon_i_paper[0] < loss
+    assert loss <= d.epsilon_i_tight[0] * (1 + 1e-9)
+
+
+def test_to_dict_round_trip():
+    ex = example2()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)
+    data = json.loads(json.dumps(d.to_dict()))
+    again = dp.Design.from_dict(data).to_dict()
+    assert again == data
+    assert "epsilon" in d.report()
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        ({"eps_star": -1}, dp.DpdesignInputError, "eps_star"),
+        ({"m": 0}, dp.DpdesignInputError, "m:"),
+        ({"alpha": 1.0}, dp.DpdesignInputError, "alpha"),
+        ({"c": [1.0, 2.0]}, dp.DpdesignInputError, "10 numbers"),
+        ({"c": -1.0}, dp.DpdesignInputError, "c:"),
+        ({"observer": "half"}, dp.DpdesignInputError, "observer"),
+        ({"method": "magic"}, dp.DpdesignInputError, "method"),
+        ({"accountant": "loose"}, dp.DpdesignInputError, "accountant"),
+    ],
+)
+def test_bad_design_arguments(kwargs, exc, match):
+    ex = example1()
+    args = {"eps_star": 5.0}
+    args.update(kwargs)
+    eps = args.pop("eps_star")
+    with pytest.raises(exc, match=match):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, eps, **args)
+
+
+def test_unknown_keyword_is_type_error():
+    ex = example1()
+    with pytest.raises(TypeError):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, gamma=0.3)

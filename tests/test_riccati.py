@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+import dpdesign as dp
+from dpdesign.synthesis.riccati import mare_residual
+
+
+def brute_force_mare(A, B, gamma, iters=200000):
+    P = np.zeros_like(A)
+    for _ in range(iters):
+        P_new = A.T @ P @ A - gamma * A.T @ P @ B @ np.linalg.solve(np.eye(B.shape[1]) + B.T @ P @ B, B.T @ P @ A) + np.eye(A.shape[0])
+        if np.linalg.norm(P_new - P) < 1e-13 * np.linalg.norm(P_new):
+            return P_new
+        P = P_new
+    return P
+
+
+def random_pair(seed, n, r, radius=1.3):
+    g = np.random.default_rng(seed)
+    A = g.standard_normal((n, n))
+    A *= radius / np.max(np.abs(np.linalg.eigvals(A)))
+    return A, g.standard_normal((n, r))
+
+
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 5), r=st.integers(1, 3))
+def test_mare_residual_and_fixed_point(seed, n, r):
+    A, B = random_pair(seed, n, r)
+    gamma = min(1.0, dp.critical_gamma(A, B) + 0.05)
+    P = dp.solve_mare(A, B, gamma)
+    assert mare_residual(A, B, P, gamma) < 1e-9
+    assert np.all(np.linalg.eigvalsh(P) > 0)
+    assert np.allclose(P, brute_force_mare(A, B, gamma), rtol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lmi_critical_value_matches_single_input_closed_form(seed):
+    A, B = random_pair(seed, 3 + seed % 2, 1)
+    unstable = np.abs(np.linalg.eigvals(A))
+    closed = 1 - 1 / np.prod(unstable[unstable >= 1]) ** 2
+    assert abs(dp.critical_gamma(A, B, general=True) - closed) < 1e-4
+
+
+def test_critical_value_of_invertible_B():
+    A = np.array([[1.2, 0], [0, 0.5]])
+    assert np.isclose(dp.critical_gamma(A, np.eye(2)), 1 - 1 / 1.44)
+    assert abs(dp.critical_gamma(A, np.eye(2), general=True) - (1 - 1 / 1.44)) < 1e-4
+
+
+def test_below_critical_is_a_clear_error():
+    A, B = random_pair(1, 3, 1)
+    crit = dp.critical_gamma(A, B)
+    with pytest.raises(dp.InfeasibleDesignError, match="critical value"):
+        dp.solve_mare(A, B, crit * 0.9)
+    with pytest.raises(dp.DpdesignInputError, match="gamma"):
+        dp.solve_mare(A, B, 1.5)

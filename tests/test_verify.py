@@ -1,0 +1,61 @@
+import networkx as nx
+import numpy as np
+import pytest
+
+import dpdesign as dp
+from dpdesign.examples import example1, example2
+from dpdesign.simulate import simulate
+from dpdesign.verify import verify
+
+
+def example_design(which):
+    ex = example1() if which == 1 else example2()
+    return dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                      observer=ex.observer, T=ex.T)
+
+
+def test_simulation_matches_independent_loop():
+    """The vectorised simulator against a plain per-agent loop of eqs. (mainagent), (obser), (control)."""
+    d = example_design(1)
+    sim = simulate(d, steps=5, trials=1, rng=3)
+    A, B, C, K, L = d.system.A, d.system.B, d.system.C, d.K, d.L
+    Adj = d.network.adjacency.toarray()
+    x, xh = sim.x[0, :, 0].copy(), np.zeros((10, 2))
+    for k in range(5):
+        theta = sim.theta[k, :, 0]
+        u = np.array([K @ sum(Adj[i, j] * (theta[j] - xh[i]) for j in range(10)) for i in range(10)])
+        xh = np.array([A @ xh[i] + B @ u[i] + L @ (C @ x[i] - C @ xh[i]) for i in range(10)])
+        x = np.array([A @ x[i] + B @ u[i] for i in range(10)])
+        assert np.allclose(sim.x[k + 1, :, 0], x) and np.allclose(sim.xhat[k + 1, :, 0], xh)
+
+
+def test_noise_reproducible_and_scaled():
+    d = example_design(1)
+    a = simulate(d, steps=3, trials=4000, rng=1)
+    b = simulate(d, steps=3, trials=4000, rng=1)
+    assert np.array_equal(a.theta, b.theta)
+    eta = a.theta[2] - a.xhat[2]
+    # Laplace(b) has mean |eta| = b
+    assert np.allclose(np.mean(np.abs(eta), axis=(1, 2)), d.c * d.g**2, rtol=0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("which", [1, 2])
+def test_examples_confirmed(which):
+    d = example_design(which)
+    r = verify(d, trials=400, steps=100, rng=0)
+    assert r.holds
+    assert abs(r.consensus.empirical_rate - r.consensus.theoretical_rate) < 0.03
+    assert r.privacy.worst_loss <= d.epsilon_i.max()
+    assert r.privacy.audit_lower <= d.epsilon
+
+
+@pytest.mark.slow
+def test_false_claim_caught():
+    A = np.array([[0.3, 0.1], [0.8, 1.05]])
+    B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
+    d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")
+    r = verify(d, trials=200, steps=60, rng=0)
+    assert not r.privacy.holds and not r.holds
+    assert r.privacy.worst_loss > r.privacy.claimed_epsilon
+    assert "violating pair" in r.report()
