@@ -137,7 +137,7 @@ def _extreme_eigenvalues(lap: sp.csr_array, rng_seed: int = 0) -> tuple[float, f
     x0 = np.random.default_rng(rng_seed).standard_normal((n, 2))
     x0 -= ones @ (ones.T @ x0)
     inv_deg = sp.diags_array(1.0 / lap.diagonal())
-    vals, vecs = sla.lobpcg(lap, x0, Y=ones, M=inv_deg, largest=False, tol=1e-9, maxiter=5000)
+    vals, vecs = sla.lobpcg(lap, x0, Y=ones, M=inv_deg, largest=False, tol=1e-7, maxiter=800)
     order = np.argsort(vals)
     lam2, vec = float(vals[order[0]]), vecs[:, order[0]]
     residual = float(np.linalg.norm(lap @ vec - lam2 * vec) / np.linalg.norm(vec))

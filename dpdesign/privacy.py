@@ -325,7 +325,10 @@ def tight_epsilon(norms: ImpulseNorms, degree_idx: np.ndarray, schedule, adjacen
     """
     degree_idx = np.asarray(degree_idx)
     if isinstance(schedule, ExponentialSchedule) and adjacency.h is None:
-        return _tight_exponential(norms, degree_idx, schedule.c, schedule.g, adjacency)
+        # Agents sharing (degree, c, g) share epsilon: evaluate each distinct triple once.
+        keys, inverse = np.unique(np.column_stack([degree_idx, schedule.c, schedule.g]), axis=0, return_inverse=True)
+        eps = _tight_exponential(norms, keys[:, 0].astype(int), keys[:, 1], keys[:, 2], adjacency)
+        return eps[inverse.ravel()]
     if adjacency.max_onset:
         raise DpdesignInputError(
             explain("max_onset", "None for non-exponential schedules or general envelopes", repr(adjacency.max_onset),

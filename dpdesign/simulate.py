@@ -131,7 +131,8 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     P = protocol_matrices(design)
     gen = as_rng(rng)
     N, n = design.network.N, P.A.shape[0]
-    adj = design.network.adjacency
+    # A dense product is faster than a sparse one for small graphs; large graphs stay sparse.
+    adj = design.network.adjacency.toarray() if N <= 256 else design.network.adjacency
     deg = design.network.degrees[:, None, None]
     x = np.empty((N, trials, n))
     x[:] = gen.standard_normal((N, 1, n)) if x0 is None else np.asarray(x0, float)[:, None, :]
@@ -158,8 +159,9 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     for k in steps_iter:
         xhat = estimate(P, x1hat, y)
         dev = x - x.mean(axis=0, keepdims=True)
-        cons[k] = np.sum(dev**2, axis=(0, 2))
-        obs[k] = np.mean(np.sum((x - xhat) ** 2, axis=(0, 2)))
+        cons[k] = np.einsum("itd,itd->t", dev, dev)
+        err = x - xhat
+        obs[k] = np.einsum("itd,itd->", err, err) / trials
         if keep:
             xs[k], hs[k] = x, xhat
         if k == steps:
