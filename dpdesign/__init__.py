@@ -16,6 +16,8 @@ from .errors import (
     SolverFailedError,
 )
 from .network import Network, as_network
+from .simulate import simulate
+from .verify import VerificationReport, verify
 from .synthesis import critical_gamma, solve_mare
 from .system import System, as_system
 
@@ -26,6 +28,9 @@ __all__ = [
     "analyze",
     "Design",
     "Condition",
+    "simulate",
+    "verify",
+    "VerificationReport",
     "solve_mare",
     "critical_gamma",
     "System",
