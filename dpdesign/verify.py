@@ -319,12 +319,13 @@ def verify(design, *, trials: int = 500, steps: int = 100, rng=None, tolerance: 
     paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
     paper_loss = pair_loss(design, 0, paper_dy)
     order = list(dict.fromkeys([int(np.argmax(design.epsilon_i)), 0]))[: max(1, search_agents)]
-    worst, worst_dy, worst_agent, holds = -np.inf, None, 0, paper_loss <= design.epsilon_i[0] * (1 + 1e-9)
+    holds = paper_loss <= design.epsilon_i[0] * (1 + 1e-9)
+    found = []  # (loss - claim, loss, agent, dy): the pair closest to (or furthest past) its agent's claim
     for agent in order:
         loss, dy = worst_pair(design, agent, rng=gen)
         holds = holds and loss <= design.epsilon_i[agent] * (1 + 1e-9)
-        if loss - design.epsilon_i[agent] > worst - (design.epsilon_i[worst_agent] if worst > -np.inf else 0):
-            worst, worst_dy, worst_agent = loss, dy, agent
+        found.append((loss - design.epsilon_i[agent], loss, agent, dy))
+    _, worst, worst_agent, worst_dy = max(found, key=lambda f: f[0])
     lower, k_star, samples = audit(design, trials=audit_trials or max(trials, 1000), rng=gen)
     holds = bool(holds and lower <= design.epsilon)
     priv = PrivacyCheck(holds, design.epsilon, paper_loss, float(worst), worst_agent, worst_dy, lower, k_star)
