@@ -13,7 +13,7 @@ Zong et al., Theorems ``consen1``, ``mscr1``, ``DPC``, ``CDP1``, ``CDP2`` and Co
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -198,16 +198,10 @@ class Design:
         d = analyze(data["A"], data["B"], data["C"], adj, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                     m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
                     max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"))
-        return _replace(d, method=data["method"], notes=tuple(data.get("notes", ())))
+        return replace(d, method=data["method"], notes=tuple(data.get("notes", ())))
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict())
-
-
-def _replace(design: Design, **changes: Any) -> Design:
-    from dataclasses import replace
-
-    return replace(design, **changes)
 
 
 # --------------------------------------------------------------------------- internals

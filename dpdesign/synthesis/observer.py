@@ -23,6 +23,7 @@ import scipy.signal
 
 from ..errors import DpdesignInputError, explain
 from ..system import ReducedCoordinates, System
+from ..validation import as_matrix
 
 __all__ = ["ObserverGain", "observer_gain", "place_observer", "default_poles", "DEFAULT_POLE_RADIUS"]
 
@@ -151,8 +152,6 @@ def observer_gain(system: System, *, observer: str = "full", poles: Any = None, 
     if L is None:
         gain = place_observer(A, C, poles)
     else:
-        from ..validation import as_matrix
-
         gain = as_matrix(label, L, rows=shape[0], cols=shape[1])
     err = A - gain @ C
     eig = np.linalg.eigvals(err)
