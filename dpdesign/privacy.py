@@ -59,6 +59,10 @@ def induced_1norm(M: np.ndarray) -> np.ndarray:
     return np.max(np.sum(np.abs(M), axis=-2), axis=-1)
 
 
+def _norm1(M: np.ndarray) -> np.ndarray:
+    return np.abs(M).sum(axis=-2).max(axis=-1)
+
+
 # --------------------------------------------------------------------------- relation
 
 
@@ -194,6 +198,11 @@ def reduced_order_dynamics(coords, K, Lbar, degrees) -> DifferenceDynamics:
 _T_START = 256
 _T_MAX = 1 << 17
 _REL_TAIL = 1e-13
+#: Lags processed per vectorised block in ImpulseNorms.extend.
+_BLOCK = 2048
+#: Powers F^j, j < _POWER_BLOCK, multiply a renormalised anchor F^(q _POWER_BLOCK); small
+#: enough that F^j stays far from underflow unless rho(F) < 1e-9.
+_POWER_BLOCK = 16
 
 
 @dataclass(eq=False)
@@ -220,38 +229,84 @@ class ImpulseNorms:
         self.extend(_T_START)
 
     def extend(self, T: int) -> None:
-        """Compute the norms up to lag T (doubling caches; vectorised over degrees).
+        """Compute the norms up to lag T (incremental, vectorised over degrees and lag blocks).
 
-        Powers of F are renormalised whenever they fall below 1e-100 and the scale is
-        carried in log space: unscaled powers would sink into subnormal numbers, where
-        ``0.53 * 5e-324`` rounds back to ``5e-324`` and the tail would never decay.
+        Powers of F are kept renormalised with their scale in log space: unscaled powers
+        would sink into subnormal numbers, where ``0.53 * 5e-324`` rounds back to
+        ``5e-324`` and the tail would never decay.  Products with ``G + F E`` and ``G``
+        and all norms are taken per block of lags at once.
         """
         if T <= self.T:
             return
         F, G, E = self.dyn.F, self.dyn.G, self.dyn.E
-        D, n = F.shape[0], F.shape[1]
-        logs = {key: np.empty((D, T)) for key in ("lag", "first", "power")}
-        Fp = np.broadcast_to(np.eye(n), F.shape).copy()
-        log_scale = np.zeros(D)
-        # x(k) = sum_s [F^(k-1-s) G + F^(k-s) E] dy(s) for 1 <= s <= k-1, E dy(k), F^(k-1) G dy(0)
+        D = F.shape[0]
+        if self.T == 0:
+            self._base = None
+            self._logs = {key: np.empty((D, 0)) for key in ("lag", "first", "power")}
         GE = G + F @ E
-        with np.errstate(divide="ignore"):
-            logs["lag"][:, 0] = np.log(induced_1norm(E))
-            logs["first"][:, 0] = -np.inf
-            logs["power"][:, 0] = 0.0
-            for t in range(1, T):
-                logs["lag"][:, t] = np.log(induced_1norm(Fp @ GE)) + log_scale
-                logs["first"][:, t] = np.log(induced_1norm(Fp @ G)) + log_scale
-                Fp = F @ Fp
-                size = induced_1norm(Fp)
-                logs["power"][:, t] = np.log(size) + log_scale
-                small = (size < 1e-100) & (size > 0)
-                if np.any(small):
-                    Fp[small] *= 1e100
-                    log_scale[small] -= 100 * np.log(10.0)
+        new = {key: np.empty((D, T - self.T)) for key in ("lag", "first", "power")}
+        for a in range(0, T - self.T, _BLOCK):
+            width = min(_BLOCK, T - self.T - a)
+            powers, scales = self._next_powers(self.T + a, width)
+            # x(k) = sum_s [F^(k-1-s) G + F^(k-s) E] dy(s) for 1 <= s <= k-1, E dy(k), F^(k-1) G dy(0):
+            # lag[t] = ||F^(t-1) (G + F E)||, first[t] = ||F^(t-1) G||, power[t] = ||F^t|| (t >= 1).
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new["lag"][:, a : a + width] = np.log(_norm1(powers @ GE[:, None])) + scales
+                new["first"][:, a : a + width] = np.log(_norm1(powers @ G[:, None])) + scales
+                new["power"][:, a : a + width] = np.log(_norm1(F[:, None] @ powers)) + scales
+        if self.T == 0:
+            with np.errstate(divide="ignore"):
+                new["lag"][:, 0] = np.log(_norm1(E))
+            new["first"][:, 0] = -np.inf
+            new["power"][:, 0] = 0.0
+        for key in new:
+            self._logs[key] = np.concatenate([self._logs[key], new[key]], axis=1)
         self.T = T
-        self.log_lag, self.log_first, self.log_power = logs["lag"], logs["first"], logs["power"]
+        self.log_lag, self.log_first, self.log_power = self._logs["lag"], self._logs["first"], self._logs["power"]
         self.lag, self.first, self.power = np.exp(self.log_lag), np.exp(self.log_first), np.exp(self.log_power)
+
+    def _next_powers(self, start: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled ``F^(t-1)`` and their log scales for t in [start, start + width) (t = 0: a NaN dummy).
+
+        ``F^(qB + j) = F^(qB) F^j``: the sequential recurrence runs once per block of
+        _POWER_BLOCK lags on the anchor ``F^(qB)``, which is renormalised to unit size
+        with its scale in log space; the rest is one batched product per block.
+        """
+        F = self.dyn.F
+        D, n = F.shape[0], F.shape[1]
+        B = _POWER_BLOCK
+        if self._base is None:
+            base = np.empty((D, B + 1, n, n))
+            base[:, 0] = np.eye(n)
+            for j in range(1, B + 1):
+                base[:, j] = F @ base[:, j - 1]
+            self._base, self._anchor, self._anchor_log, self._anchor_q = base, base[:, 0].copy(), np.zeros(D), 0
+        e = np.maximum(np.arange(start - 1, start + width - 1), 0)
+        q_last = int(e[-1]) // B
+        anchors, logs = [], []
+        while self._anchor_q < int(e[0]) // B:
+            self._advance_anchor()
+        q_first = self._anchor_q
+        for _ in range(q_first, q_last + 1):
+            anchors.append(self._anchor)
+            logs.append(self._anchor_log)
+            if self._anchor_q < q_last:
+                self._advance_anchor()
+        anchors, logs = np.stack(anchors, axis=1), np.stack(logs, axis=1)  # (D, blocks, n, n), (D, blocks)
+        k = e // B - q_first
+        powers = anchors[:, k] @ self._base[:, e - (e // B) * B]
+        scales = logs[:, k]
+        if start == 0:
+            powers[:, 0] = np.nan
+        return powers, scales
+
+    def _advance_anchor(self) -> None:
+        anchor = self._anchor @ self._base[:, _POWER_BLOCK]
+        size = np.abs(anchor).max(axis=(-2, -1))
+        size = np.where(size > 0, size, 1.0)
+        self._anchor = anchor / size[:, None, None]
+        self._anchor_log = self._anchor_log + np.log(size)
+        self._anchor_q += 1
 
     def radius(self) -> np.ndarray:
         """Spectral radius of F per degree."""
@@ -279,18 +334,19 @@ class ImpulseNorms:
         log_pw = self.log_power[idx]
         t = np.arange(self.T)
         logg = np.log(g)[:, None]
+        half = self.T // 2
+        rows = np.arange(len(g))
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             terms = np.exp(log_seq - t[None, :] * logg)
-            qs = np.exp(log_pw - t[None, :] * logg)
+            # q_p = ||F^p|| g^-p < 1 is decided in log space; only the chosen q_p is exponentiated.
+            candidates = (log_pw[:, 1 : half + 1] - t[None, 1 : half + 1] * logg) < 0.0
         terms = np.nan_to_num(terms, nan=0.0, posinf=np.inf)
-        half = self.T // 2
-        candidates = qs[:, 1 : half + 1] < 1.0
         has = candidates.any(axis=1)
         p = np.where(has, np.argmax(candidates, axis=1) + 1, 1)
-        q = qs[np.arange(len(g)), p]
+        q = np.exp(log_pw[rows, p] - p * logg[:, 0])
         T0 = self.T - p
-        cum = np.concatenate([np.zeros((len(g), 1)), np.cumsum(terms, axis=1)], axis=1)
-        head = cum[np.arange(len(g)), T0]
+        cum = np.cumsum(terms, axis=1)
+        head = np.where(T0 > 0, cum[rows, np.maximum(T0 - 1, 0)], 0.0)
         last = cum[:, -1] - head
         with np.errstate(divide="ignore", invalid="ignore"):
             tail = np.where(has, last / (1.0 - q), np.inf)
