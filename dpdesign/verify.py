@@ -140,29 +140,27 @@ def _pair_losses(design, P: ProtocolMatrices, agent: int, dy: np.ndarray, horizo
     """Exact losses of a batch of adjacent pairs for one agent, by running its observer twice.
 
     ``dy`` is (R, H, q): output differences for the first H steps (zero afterwards).
-    Both copies see the same broadcasts of the neighbours (their sum is drawn once and
-    shared, and cancels exactly, as the definition requires), so the loss is
-    ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)``.
+    Both copies see the same broadcasts of the neighbours, which cancel exactly, as the
+    definition requires, so the loss is ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)``.
+    The observer is affine, so that difference does not depend on y or on the
+    neighbours; the copy under y runs on y = 0 with silent neighbours.  Subtracting two
+    trajectories driven by a random y would leave a 1e-16 rounding residue that
+    ``1 / b(k) = g^-k / c`` blows up over long horizons (1e60 was seen at k = 5000).
     """
     R, H, q = dy.shape
-    gen = np.random.default_rng(12345)
     d = design.network.degrees[agent]
     c, g = design.c[agent], design.g[agent]
-    n = P.A.shape[0]
     x1, x1p = np.zeros((R, P.p)), np.zeros((R, P.p))
-    y = gen.standard_normal((horizon + 1, 1, q))
+    zero = np.zeros((R, q))
     loss = np.zeros(R)
     for k in range(horizon):
-        dk = dy[:, k] if k < H else 0.0
-        dk1 = dy[:, k + 1] if k + 1 < H else 0.0
-        yk, yk1 = np.broadcast_to(y[k], (R, q)), np.broadcast_to(y[k + 1], (R, q))
-        xh, xhp = estimate(P, x1, yk), estimate(P, x1p, yk + dk)
+        dk = dy[:, k] if k < H else zero
+        dk1 = dy[:, k + 1] if k + 1 < H else zero
+        xh, xhp = estimate(P, x1, zero), estimate(P, x1p, dk)
         loss += np.sum(np.abs(xh - xhp), axis=1) / (c * g**k)
-        neighbours = gen.standard_normal((1, n))
-        u = (neighbours - d * xh) @ P.K.T
-        up = (neighbours - d * xhp) @ P.K.T
-        x1 = observer_step(P, x1, yk, yk1, u)
-        x1p = observer_step(P, x1p, yk + dk, yk1 + dk1, up)
+        u, up = (-d * xh) @ P.K.T, (-d * xhp) @ P.K.T
+        x1 = observer_step(P, x1, zero, zero, u)
+        x1p = observer_step(P, x1p, dk, dk1, up)
     return loss
 
 
