@@ -20,6 +20,7 @@ from .simulate import simulate
 from .verify import VerificationReport, verify
 from .synthesis import critical_gamma, solve_mare
 from .system import System, as_system
+from .tradeoff import AmplitudeTradeoff, RateTradeoff, amplitude_tradeoff, rate_tradeoff
 
 __version__ = "0.1.0"
 
@@ -31,6 +32,10 @@ __all__ = [
     "simulate",
     "verify",
     "VerificationReport",
+    "rate_tradeoff",
+    "amplitude_tradeoff",
+    "RateTradeoff",
+    "AmplitudeTradeoff",
     "solve_mare",
     "critical_gamma",
     "System",

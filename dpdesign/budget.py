@@ -13,12 +13,30 @@ Zong et al., Theorems ``CDP1``, ``CDP2`` and Corollaries ``CDPP``, ``CDPPP``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .errors import BudgetInfeasibleError, explain
-from .privacy import Adjacency, ExponentialSchedule, ImpulseNorms, tight_epsilon
+from .network import Network
+from .privacy import (
+    Adjacency,
+    ExponentialSchedule,
+    ImpulseNorms,
+    epsilon_cdpp,
+    epsilon_cdppp,
+    full_order_dynamics,
+    induced_1norm,
+    reduced_order_dynamics,
+    tight_epsilon,
+)
+from .synthesis.observer import ObserverGain
+from .system import System
 
-__all__ = ["tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN"]
+__all__ = [
+    "tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN",
+    "GainPrivacy", "gain_privacy", "paper_design_epsilon", "tight_design_epsilon", "noise_schedule",
+]
 
 #: g is kept this far above the singular point max(rho(M_i), alpha) when c is chosen.
 G_MARGIN = 1e-3
@@ -41,11 +59,15 @@ def _infeasible(agents: np.ndarray, c: np.ndarray, eps_at_one: np.ndarray, eps_s
     )
 
 
-def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: float, adjacency: Adjacency, floor: np.ndarray) -> np.ndarray:
-    """Smallest ``g_i >= floor_i`` with sound ``epsilon_i(g_i) <= eps_star``.
+def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+                *, xtol: float = 4e-16) -> np.ndarray:
+    """Smallest ``g_i >= max(floor_i, max(rho(M_i), alpha) + G_MARGIN)`` with sound ``epsilon_i(g_i) <= eps_star``.
 
     Bisection on each distinct (degree, c_i) pair, vectorised, to machine precision,
-    so ``epsilon_i`` is within 1e-9 of eps_star unless g_i sits at its floor.
+    so ``epsilon_i`` is within 1e-9 of eps_star unless g_i sits at that lower limit
+    (closer to the singular point the accountant's horizon grows like 1/(g - rho)).
+    ``xtol`` is the relative width at which bisection stops; the returned g always meets
+    the budget, a larger xtol only makes it up to that much slower (searches use 1e-7).
 
     Raises
     ------
@@ -67,13 +89,19 @@ def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: f
         agents = np.flatnonzero((bad | (lower >= _ONE))[inverse])
         return_eps = at_one[inverse][agents]
         raise _infeasible(agents, c[agents], return_eps, eps_star, adjacency.m, "tight")
-    lo, hi = lower.copy(), np.full(k_idx.size, _ONE)
+    # The loss series needs a horizon ~ 1/log(g/rho(M)): never search below the agents'
+    # floor (the gains' own rate) nor within G_MARGIN of the singular point.
+    k_floor = np.full(k_idx.size, _ONE)
+    np.minimum.at(k_floor, inverse, np.asarray(floor, dtype=float))
+    k_floor = np.minimum(np.maximum(k_floor, lower + G_MARGIN), _ONE)
+    done = eps(k_floor) <= eps_star
+    lo, hi = np.where(done, k_floor, np.maximum(lower, k_floor)), np.where(done, k_floor, _ONE)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         ok = eps(mid) <= eps_star
         hi = np.where(ok, mid, hi)
         lo = np.where(ok, lo, mid)
-        if np.all(hi - lo <= 4e-16 * hi):
+        if np.all(hi - lo <= xtol * hi):
             break
     return np.maximum(hi[inverse], floor)
 
@@ -139,3 +167,93 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
                     "Raise c or eps_star, or use accountant='tight'.")
         )
     return roots
+
+
+# --------------------------------------------------------------------------- a design's accounting inputs
+
+
+@dataclass(frozen=True, eq=False)
+class GainPrivacy:
+    """Accounting inputs of one gain pair (K, L): difference dynamics per distinct degree.
+
+    ``norms`` are the impulse norms (one row per distinct degree), ``idx`` maps agents to
+    rows, ``paper_l`` is l_i (full order) or v_i (reduced), ``paper_w`` is w_i (reduced).
+    """
+
+    norms: ImpulseNorms
+    idx: np.ndarray
+    paper_l: np.ndarray  # l_i (full) or v_i (reduced) per distinct degree
+    paper_w: np.ndarray | None  # w_i per distinct degree (reduced)
+    L_norm: float
+
+
+def gain_privacy(system: System, network: Network, K: np.ndarray, obs: ObserverGain) -> GainPrivacy:
+    """What the accountants need of (K, L): Theorems ``DP1`` / ``DP2`` dynamics and the paper's norms."""
+    degrees = network.distinct_degrees
+    if obs.observer == "full":
+        dyn = full_order_dynamics(system.A, system.B, system.C, K, obs.L, degrees)
+        l = induced_1norm(dyn.F)
+        return GainPrivacy(ImpulseNorms(dyn), network.degree_index, l, None, float(induced_1norm(obs.L)))
+    coords = obs.coordinates
+    dyn = reduced_order_dynamics(coords, K, obs.L, degrees)
+    p = coords.p
+    d = degrees[:, None, None]
+    v = induced_1norm(coords.A11[None] - d * (coords.B1 @ K[:, :p])[None])
+    w = induced_1norm(coords.A12[None] - d * (coords.B1 @ K[:, p:])[None])
+    return GainPrivacy(ImpulseNorms(dyn), network.degree_index, v, w, float(induced_1norm(obs.L)))
+
+
+def paper_design_epsilon(priv: GainPrivacy, observer: str, c: np.ndarray, g: np.ndarray, m: float, alpha: float) -> np.ndarray:
+    """The paper's closed form per agent (nan where its corollary's hypotheses fail)."""
+    l = priv.paper_l[priv.idx]
+    ok = (l < g) & (alpha < g)
+    out = np.full(g.shape, np.nan)
+    if not np.any(ok):
+        return out
+    if observer == "full":
+        out[ok] = epsilon_cdpp(l[ok], priv.L_norm, m, c[ok], g[ok], alpha)
+    else:
+        out[ok] = epsilon_cdppp(l[ok], priv.paper_w[priv.idx][ok], m, c[ok], g[ok], alpha)
+    return out
+
+
+def tight_design_epsilon(priv: GainPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Adjacency) -> np.ndarray:
+    """Sound epsilon_i of every agent (inf where g_i is outside the accountant's domain)."""
+    rho = priv.norms.radius()[priv.idx]
+    ok = (g > rho) & (g > adjacency.alpha) & (g < 1)
+    out = np.full(g.shape, np.inf)
+    if np.any(ok):
+        sub = tight_epsilon(priv.norms, priv.idx[ok], ExponentialSchedule(c[ok], g[ok]), adjacency)
+        out[ok] = sub
+    return out
+
+
+def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+                   *, xtol: float = 4e-16):
+    """g_i (and c_i when c is None) for the budget under the chosen accountant.
+
+    With c given: the smallest g_i >= floor_i meeting eps_star (Theorem ``CDP1`` /
+    ``CDP2`` for the paper's accountant).  With c None: g_i at the fastest rate the gains
+    allow and the least c_i there.
+    """
+    N = priv.idx.size
+    m, alpha = adjacency.m, adjacency.alpha
+    if c is None:
+        lower = np.maximum(priv.norms.radius()[priv.idx], alpha)
+        if accountant == "paper":
+            lower = np.maximum(lower, priv.paper_l[priv.idx])
+        g = np.maximum(floor, lower + G_MARGIN)
+        g = np.minimum(g, 1 - 1e-9)
+        if accountant == "tight":
+            c = tight_amplitude(priv.norms, priv.idx, g, eps_star, adjacency)
+        else:
+            c = paper_design_epsilon(priv, observer, np.ones(N), g, m, alpha) / eps_star
+        return g, c
+    if accountant == "tight":
+        return tight_decay(priv.norms, priv.idx, c, eps_star, adjacency, floor, xtol=xtol), c
+    l = priv.paper_l[priv.idx]
+    if observer == "full":
+        g = paper_decay_full(l, priv.L_norm, c, eps_star, m, alpha)
+    else:
+        g = paper_decay_reduced(l, priv.paper_w[priv.idx], c, eps_star, m, alpha)
+    return g, c

@@ -18,22 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from . import budget as _budget
+from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
 from .errors import DpdesignInputError, InfeasibleDesignError, explain
 from .network import Network, as_network
 from .privacy import (
     Adjacency,
-    ExponentialSchedule,
-    ImpulseNorms,
-    epsilon_cdpp,
-    epsilon_cdppp,
-    full_order_dynamics,
-    induced_1norm,
-    reduced_order_dynamics,
-    tight_epsilon,
 )
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
-from .synthesis.consensus import lyapunov_radius
+from .synthesis.joint import JointSearch, privacy_aware_search
 from .system import System, as_system
 from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
@@ -207,57 +199,7 @@ class Design:
 # --------------------------------------------------------------------------- internals
 
 
-@dataclass(frozen=True, eq=False)
-class _Privacy:
-    """Accounting inputs of one gain pair: difference dynamics per distinct degree."""
-
-    norms: ImpulseNorms
-    idx: np.ndarray
-    paper_l: np.ndarray  # l_i (full) or v_i (reduced) per distinct degree
-    paper_w: np.ndarray | None  # w_i per distinct degree (reduced)
-    L_norm: float
-
-
-def _privacy_inputs(system: System, network: Network, K: np.ndarray, obs: ObserverGain) -> _Privacy:
-    degrees = network.distinct_degrees
-    if obs.observer == "full":
-        dyn = full_order_dynamics(system.A, system.B, system.C, K, obs.L, degrees)
-        l = induced_1norm(dyn.F)
-        return _Privacy(ImpulseNorms(dyn), network.degree_index, l, None, float(induced_1norm(obs.L)))
-    coords = obs.coordinates
-    dyn = reduced_order_dynamics(coords, K, obs.L, degrees)
-    p = coords.p
-    d = degrees[:, None, None]
-    v = induced_1norm(coords.A11[None] - d * (coords.B1 @ K[:, :p])[None])
-    w = induced_1norm(coords.A12[None] - d * (coords.B1 @ K[:, p:])[None])
-    return _Privacy(ImpulseNorms(dyn), network.degree_index, v, w, float(induced_1norm(obs.L)))
-
-
-def _paper_epsilon(priv: _Privacy, observer: str, c: np.ndarray, g: np.ndarray, m: float, alpha: float) -> np.ndarray:
-    """The paper's closed form per agent (nan where its corollary's hypotheses fail)."""
-    l = priv.paper_l[priv.idx]
-    ok = (l < g) & (alpha < g)
-    out = np.full(g.shape, np.nan)
-    if not np.any(ok):
-        return out
-    if observer == "full":
-        out[ok] = epsilon_cdpp(l[ok], priv.L_norm, m, c[ok], g[ok], alpha)
-    else:
-        out[ok] = epsilon_cdppp(l[ok], priv.paper_w[priv.idx][ok], m, c[ok], g[ok], alpha)
-    return out
-
-
-def _tight(priv: _Privacy, c: np.ndarray, g: np.ndarray, adjacency: Adjacency) -> np.ndarray:
-    rho = priv.norms.radius()[priv.idx]
-    ok = (g > rho) & (g > adjacency.alpha) & (g < 1)
-    out = np.full(g.shape, np.inf)
-    if np.any(ok):
-        sub = tight_epsilon(priv.norms, priv.idx[ok], ExponentialSchedule(c[ok], g[ok]), adjacency)
-        out[ok] = sub
-    return out
-
-
-def _conditions(system, network, cons: ConsensusGain, obs: ObserverGain, priv: _Privacy, g, c, eps_tight, eps_paper,
+def _conditions(system, network, cons: ConsensusGain, obs: ObserverGain, priv: GainPrivacy, g, c, eps_tight, eps_paper,
                 accountant: str, eps_star: float | None, alpha: float, m: float) -> tuple[Condition, ...]:
     full = obs.observer == "full"
     conds = [
@@ -312,10 +254,10 @@ def _gain_shapes(system: System, observer: str) -> tuple[tuple[int, int], tuple[
 
 
 def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()):
-    priv = _privacy_inputs(system, network, cons.K, obs)
+    priv = gain_privacy(system, network, cons.K, obs)
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
-    eps_tight = _tight(priv, c, g, adjacency)
-    eps_paper = _paper_epsilon(priv, observer, c, g, m, alpha)
+    eps_tight = tight_design_epsilon(priv, c, g, adjacency)
+    eps_paper = paper_design_epsilon(priv, observer, c, g, m, alpha)
     if max_onset:
         eps_paper = np.full_like(eps_paper, np.nan)
     eps = eps_tight if accountant == "tight" else eps_paper
@@ -386,8 +328,11 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     m, alpha : adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
     c : noise amplitude, scalar or per agent; None picks the least c_i that meets
         eps_star at the fastest rate the gains allow.
-    method : "auto" (best of Riccati and LMI consensus gains), "paper" (Riccati K, placed
-        L, the paper's accountant and quadratic), "riccati" or "lmi".
+    method : "auto" (default): the privacy-aware joint search of
+        :mod:`dpdesign.synthesis.joint` over Riccati and LMI consensus gains and
+        observer gains from a convex program, fastest certified rate under the budget;
+        "paper": Riccati K, placed L, the paper's accountant and quadratic;
+        "riccati" or "lmi": that consensus gain with the placed L.
     accountant : "tight" (sound, default) or "paper".
     K, L, T : gains or transform to keep; the rest is designed.
     poles : observer poles for placement (default: A's eigenvalues pulled inside 0.5).
@@ -418,48 +363,39 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
             raise DpdesignInputError(explain("max_onset", "None with method='paper'", repr(max_onset), "Use method='auto' for onset protection."))
     c_arr = None if c is None else per_agent("c", c, network.N)
     k_shape, l_shape = _gain_shapes(system, observer)
-    obs = observer_gain(system, observer=observer, poles=poles, T=T,
-                        L=None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1]))
-    if obs.radius >= 1:
-        raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {obs.radius:.6g}", "Pass other poles or another L."))
+    L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
     Ac, Bc = _consensus_pair(system, observer, T)
-    if K is not None:
-        cons = given_consensus_gain(Ac, Bc, as_matrix("K", K, rows=k_shape[0], cols=k_shape[1]), network)
-    else:
-        cons = consensus_gain(Ac, Bc, network, method={"paper": "riccati"}.get(method, method))
-    if cons.radius >= 1:
-        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{cons.radius:.6g}", "Pass another K or let dpdesign design it."))
-    priv = _privacy_inputs(system, network, cons.K, obs)
+    given_K = None if K is None else given_consensus_gain(Ac, Bc, as_matrix("K", K, rows=k_shape[0], cols=k_shape[1]), network)
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
-    floor = np.full(network.N, max(cons.radius, obs.radius))
-    g, c_arr = _schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
     notes = []
-    if obs.observer == "reduced" and accountant == "paper":
+    if observer == "reduced" and accountant == "paper":
         notes.append("the paper's reduced-order formula (CDPPP) drops the Lbar terms of the observer as implemented; "
                      "it can be below the loss of an adjacent pair (see accountant='tight')")
+    if method == "auto":
+        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=c_arr, adjacency=adjacency,
+                                      accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
+        return _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
+    obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
+    if obs.radius >= 1:
+        raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {obs.radius:.6g}", "Pass other poles or another L."))
+    cons = given_K if given_K is not None else consensus_gain(Ac, Bc, network, method={"paper": "riccati"}.get(method, method))
+    if cons.radius >= 1:
+        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{cons.radius:.6g}", "Pass another K or let dpdesign design it."))
+    priv = gain_privacy(system, network, cons.K, obs)
+    floor = np.full(network.N, max(cons.radius, obs.radius))
+    g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
     return _build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes)
 
 
-def _schedule(priv: _Privacy, observer: str, accountant: str, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray):
-    """g_i (and c_i when c is None) for the budget under the chosen accountant."""
-    N = priv.idx.size
-    m, alpha = adjacency.m, adjacency.alpha
-    if c is None:
-        lower = np.maximum(priv.norms.radius()[priv.idx], alpha)
-        if accountant == "paper":
-            lower = np.maximum(lower, priv.paper_l[priv.idx])
-        g = np.maximum(floor, lower + _budget.G_MARGIN)
-        g = np.minimum(g, 1 - 1e-9)
-        if accountant == "tight":
-            c = _budget.tight_amplitude(priv.norms, priv.idx, g, eps_star, adjacency)
-        else:
-            c = _paper_epsilon(priv, observer, np.ones(N), g, m, alpha) / eps_star
-        return g, c
-    if accountant == "tight":
-        return _budget.tight_decay(priv.norms, priv.idx, c, eps_star, adjacency, floor), c
-    l = priv.paper_l[priv.idx]
-    if observer == "full":
-        g = _budget.paper_decay_full(l, priv.L_norm, c, eps_star, m, alpha)
-    else:
-        g = _budget.paper_decay_reduced(l, priv.paper_w[priv.idx], c, eps_star, m, alpha)
-    return g, c
+def _certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes) -> Design:
+    """Re-certify the search's candidates from scratch, best rate first, and return the first that holds."""
+    notes = [*notes, search.summary()]
+    first = None
+    for cand in search.candidates:
+        design = _build(system, network, cand.consensus, cand.observer, cand.g, cand.c, m, alpha, observer, accountant,
+                        "auto", eps_star, max_onset, notes)
+        if design.certified:
+            return design
+        first = first or design
+    failed = "; ".join(cond.name for cond in first.conditions if cond.required and not cond.holds)
+    return replace(first, notes=(*first.notes, f"no candidate re-certified; failing: {failed}"))

@@ -16,7 +16,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as sla
 
-from .errors import DpdesignInputError, GraphError, SolverFailedError, explain
+from .errors import GraphError, SolverFailedError, explain
 
 __all__ = ["Network", "as_network", "DENSE_SPECTRUM_LIMIT"]
 

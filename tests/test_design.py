@@ -1,4 +1,5 @@
 import json
+import re
 
 import networkx as nx
 import numpy as np
@@ -56,10 +57,15 @@ def test_c_none_meets_budget_at_fastest_rate():
     assert np.all(np.isclose(d.g, floor) | np.isclose(domain.value, -G_MARGIN))
 
 
-def test_infeasible_budget_names_least_c():
+@pytest.mark.parametrize("method", ["auto", "riccati"])
+def test_infeasible_budget_names_a_c_that_works(method):
     ex = example1()
-    with pytest.raises(dp.BudgetInfeasibleError, match="Raise c above"):
-        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 0.01, c=1.0, m=ex.m, alpha=ex.alpha)
+    with pytest.raises(dp.BudgetInfeasibleError, match="Raise c above") as info:
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 0.01, c=1.0, m=ex.m, alpha=ex.alpha, method=method)
+    found = re.findall(r"(?:Raise c above:? |agent \d+: )([0-9.]+(?:e[+-]?\d+)?)", str(info.value))
+    c_needed = max(float(x) for x in found)
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 0.01, c=1.01 * c_needed, m=ex.m, alpha=ex.alpha, method=method)
+    assert d.certified
 
 
 def test_paper_reduced_formula_too_small_tight_sound():

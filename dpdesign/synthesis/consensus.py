@@ -23,7 +23,7 @@ from ..network import Network
 from .lmi import MARGIN_TOL, consensus_program
 from .riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
 
-__all__ = ["ConsensusGain", "consensus_gain", "consensus_radius", "lyapunov_radius", "riccati_threshold", "INTERVAL_GRID"]
+__all__ = ["ConsensusGain", "consensus_gain", "privacy_aware_consensus_gain", "consensus_radius", "lyapunov_radius", "riccati_threshold", "INTERVAL_GRID"]
 
 #: Points on [lambda_2, lambda_N] used for the rate when the full spectrum is unknown.
 INTERVAL_GRID = 64
@@ -108,9 +108,9 @@ def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
     return ConsensusGain(K, "riccati", rad, P, lyapunov_radius(A, B, K, P, ends), gamma, s, interval)
 
 
-def _lmi(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
+def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi") -> ConsensusGain:
     ends = np.array([network.lambda_2, network.lambda_N])
-    program = consensus_program(A, B, ends)
+    program = consensus_program(A, B, ends, extra)
     hi = 1.0 - 1e-6
     if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
         raise NotConsensusableError(
@@ -136,7 +136,19 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
     P = np.linalg.inv(Q)
     P = (P + P.T) / 2
     rad = consensus_radius(A, B, K, _spectrum(network))
-    return ConsensusGain(K, "lmi", rad, P, lyapunov_radius(A, B, K, P, tuple(ends)))
+    return ConsensusGain(K, method, rad, P, lyapunov_radius(A, B, K, P, tuple(ends)))
+
+
+def privacy_aware_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, observer_error: np.ndarray) -> ConsensusGain:
+    """LMI consensus gain that also keeps ``observer_error - d BK`` stable at every degree d.
+
+    ``observer_error`` is ``A - LC`` of a fixed observer gain; the extra family makes the
+    estimate-difference dynamics of Theorem ``DP1`` stable, which a consensus-only K
+    often does not (method ``"lmi-privacy"``).
+    """
+    degrees = network.distinct_degrees
+    extra = ((observer_error, np.array([degrees.min(), degrees.max()])),)
+    return _lmi(A, B, network, extra, method="lmi-privacy")
 
 
 def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: str = "auto") -> ConsensusGain:

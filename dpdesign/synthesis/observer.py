@@ -53,7 +53,6 @@ class ObserverGain:
 
 def _observability_split(A: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, int]:
     """Orthogonal V = [Vo Vu] with range(Vu) = unobservable subspace, and dim of the observable part."""
-    n = A.shape[0]
     O = control.obsv(A, C)
     _, s, vt = np.linalg.svd(O)
     rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
+from ..errors import DpdesignInputError, InfeasibleDesignError, explain
 from ..validation import as_matrix
 from .lmi import MARGIN_TOL, critical_gamma_program
 

@@ -1,0 +1,283 @@
+"""Privacy-aware joint synthesis of K, L (or Lbar) and the noise decay (``method="auto"``).
+
+The paper picks K for consensus and L for the observer separately.  Privacy, however,
+is charged on the estimate-difference dynamics ``M_d = A - LC - d BK`` of every
+distinct degree d, which neither choice controls: with a Riccati K and a placed L,
+``M_d`` is often unstable for the largest degrees and no noise decay g < 1 gives a
+finite epsilon.  This module searches, for each consensus gain candidate (Riccati,
+LMI, and for full order the LMI gain that also stabilises ``A - L0 C - d BK`` for the
+placed L0; all certified on [lambda_2, lambda_N]), over observer gains from the convex
+program :class:`~dpdesign.synthesis.lmi.PrivacyObserverProgram` at a range of target
+rates, solves the sound budget for each, and keeps the pair whose convergence rate
+``max(rho consensus, rho observer, max g_i)`` is smallest.
+
+The programs only propose gains.  Every candidate is re-evaluated from its matrices
+(spectral radii, the sound accountant, the budget), and :func:`dpdesign.design_gains`
+re-certifies the one it returns from scratch.
+
+References
+----------
+Zong et al., Theorems ``consen1``, ``mscr1``, ``DP1``, ``DP2``, ``CDP1``, ``CDP2``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ..budget import GainPrivacy, gain_privacy, noise_schedule, tight_design_epsilon
+from ..errors import BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
+from ..network import Network
+from ..privacy import Adjacency
+from ..system import System
+from .consensus import ConsensusGain, consensus_gain, privacy_aware_consensus_gain
+from .lmi import PrivacyObserverProgram
+from .observer import ObserverGain, observer_gain
+
+__all__ = ["Attempt", "Candidate", "JointSearch", "privacy_aware_search", "RATE_GRID"]
+
+#: Target rates tried for the observer program between max(alpha, rho consensus) and this bound.
+RATE_CEILING = 0.995
+#: Coarse target rates; the best one's neighbourhood then gets REFINE_POINTS more.
+RATE_GRID = 8
+REFINE_POINTS = 4
+#: Relative bisection width for g during the search; the winner is re-solved to machine precision.
+SEARCH_XTOL = 1e-7
+#: g_i -> 1 is evaluated this close to 1 to tell "budget unreachable" from "reachable".
+_NEAR_ONE = 1.0 - 1e-9
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One (K, L) pair the search evaluated, and what became of it.
+
+    ``rate`` is nan and ``reason`` says why when the pair gave no design;
+    ``epsilon_at_one`` is the sound epsilon as g_i -> 1 (inf when some M_d is unstable).
+    """
+
+    consensus: str
+    observer: str
+    rate: float
+    reason: str
+    epsilon_at_one: float
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """A pair that meets the budget: gains, noise schedule and its rate."""
+
+    consensus: ConsensusGain
+    observer: ObserverGain
+    g: np.ndarray
+    c: np.ndarray
+    rate: float
+    label: str
+    privacy: GainPrivacy
+    floor: np.ndarray
+
+    def refined(self, problem: "_Problem") -> "Candidate":
+        """The same gains with g_i solved to machine precision (the search stops at SEARCH_XTOL)."""
+        g, c = noise_schedule(self.privacy, problem.observer, problem.accountant, problem.c, problem.eps_star,
+                              problem.adjacency, self.floor)
+        rate = float(max(self.consensus.radius, self.observer.radius, np.max(g)))
+        return replace(self, g=g, c=c, rate=rate)
+
+
+@dataclass(frozen=True, eq=False)
+class JointSearch:
+    """Result of :func:`privacy_aware_search`: feasible candidates (best first) and every attempt."""
+
+    candidates: tuple[Candidate, ...]
+    attempts: tuple[Attempt, ...]
+
+    def summary(self) -> str:
+        """One line on what was tried and what won."""
+        ok = [a for a in self.attempts if np.isfinite(a.rate)]
+        best = self.candidates[0].label if self.candidates else "none"
+        return (f"auto: {len(self.attempts)} (K, L) pairs tried, {len(ok)} met the budget; "
+                f"best {best} with rate {self.candidates[0].rate:.4f}" if self.candidates else
+                f"auto: {len(self.attempts)} (K, L) pairs tried, none met the budget")
+
+
+@dataclass(frozen=True)
+class _Problem:
+    system: System
+    network: Network
+    observer: str
+    T: Any
+    eps_star: float
+    c: np.ndarray | None
+    adjacency: Adjacency
+    accountant: str
+
+
+def _consensus_candidates(problem: _Problem, Ac: np.ndarray, Bc: np.ndarray, K: ConsensusGain | None,
+                          L: np.ndarray | None, poles: Any, attempts: list[Attempt]) -> list[ConsensusGain]:
+    """Riccati and LMI gains, and (full order) the LMI gain that also stabilises A - LC - d BK for the placed or given L."""
+    if K is not None:
+        return [K]
+    designs = [("riccati", lambda: consensus_gain(Ac, Bc, problem.network, method="riccati")),
+               ("lmi", lambda: consensus_gain(Ac, Bc, problem.network, method="lmi"))]
+    if problem.observer == "full":
+        s = problem.system
+        L0 = L if L is not None else observer_gain(s, observer="full", poles=poles).L
+        designs.append(("lmi-privacy", lambda: privacy_aware_consensus_gain(Ac, Bc, problem.network, s.A - L0 @ s.C)))
+    found, errors = [], []
+    for method, design in designs:
+        try:
+            gain = design()
+        except (NotConsensusableError, SolverFailedError) as exc:
+            errors.append(str(exc))
+            attempts.append(Attempt(method, "-", float("nan"), f"no consensus gain: {str(exc)[:120]}", float("inf")))
+            continue
+        if gain.radius < 1:
+            found.append(gain)
+    if not found:
+        raise NotConsensusableError(" | ".join(errors[:2]) or "no consensus gain with radius < 1")
+    return found
+
+
+def _family(problem: _Problem, K: np.ndarray) -> PrivacyObserverProgram:
+    """The observer program of one K: ``F(d) = (A0 - d A1) - L (C0 - d C1)``."""
+    degrees = problem.network.distinct_degrees
+    ends = (float(degrees.min()), float(degrees.max()))
+    s = problem.system
+    if problem.observer == "full":
+        return PrivacyObserverProgram(s.A, s.B @ K, s.C, np.zeros_like(s.C), ends)
+    co = s.reduced(problem.T)
+    K1 = K[:, : co.p]
+    return PrivacyObserverProgram(co.A11, co.B1 @ K1, co.A21, co.B2 @ K1, ends)
+
+
+def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
+              attempts: list[Attempt]) -> Candidate | None:
+    """Certify (K, L) from its matrices and solve the budget; None (with a recorded reason) if it fails."""
+    obs = observer_gain(problem.system, observer=problem.observer, L=L, T=problem.T)
+    if not np.all(np.isfinite(obs.L)) or obs.radius >= 1:
+        attempts.append(Attempt(cons.method, label, float("nan"), f"observer radius {obs.radius:.4g} >= 1", float("inf")))
+        return None
+    priv = gain_privacy(problem.system, problem.network, cons.K, obs)
+    rho_m = float(np.max(priv.norms.radius()))
+    if rho_m >= 1:
+        attempts.append(Attempt(cons.method, label, float("nan"), f"rho(M_d) = {rho_m:.4g} >= 1 for some degree", float("inf")))
+        return None
+    floor = np.full(problem.network.N, max(cons.radius, obs.radius))
+    try:
+        g, c = noise_schedule(priv, problem.observer, problem.accountant, problem.c, problem.eps_star, problem.adjacency, floor,
+                              xtol=SEARCH_XTOL)
+    except BudgetInfeasibleError as exc:
+        c_probe = problem.c if problem.c is not None else np.ones(problem.network.N)
+        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, _NEAR_ONE), problem.adjacency)))
+        attempts.append(Attempt(cons.method, label, float("nan"), f"budget: {str(exc)[:120]}", at_one))
+        return None
+    rate = float(max(cons.radius, obs.radius, np.max(g)))
+    attempts.append(Attempt(cons.method, label, rate, "", float("nan")))
+    return Candidate(cons, obs, g, c, rate, f"K {cons.method}, L {label}", priv, floor)
+
+
+def _observer_search(problem: _Problem, cons: ConsensusGain, poles: Any, attempts: list[Attempt]) -> list[Candidate]:
+    """Placed L, then the privacy-aware program on a grid of target rates, refined around the best."""
+    found: list[Candidate] = []
+    placed = observer_gain(problem.system, observer=problem.observer, poles=poles, T=problem.T)
+    cand = _evaluate(problem, cons, placed.L, "placed", attempts)
+    if cand is not None:
+        found.append(cand)
+    program = _family(problem, cons.K)
+    low = max(problem.adjacency.alpha, cons.radius) + 1e-3
+    if low >= RATE_CEILING:
+        return found
+
+    def trial(r: float) -> float:
+        L = program.gain(r)
+        if L is None:
+            attempts.append(Attempt(cons.method, f"lmi r={r:.4f}", float("nan"), "observer LMI infeasible", float("inf")))
+            return np.inf
+        got = _evaluate(problem, cons, L, f"lmi r={r:.4f}", attempts)
+        if got is None:
+            return np.inf
+        found.append(got)
+        return got.rate
+
+    grid = np.linspace(low, RATE_CEILING, RATE_GRID)
+    values = [trial(r) for r in grid]
+    k = int(np.argmin(values))
+    if np.isfinite(values[k]):
+        # The rate is not unimodal in the target, so refine on a finer local grid, not by bisection.
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+        for r in np.linspace(lo, hi, REFINE_POINTS + 2)[1:-1]:
+            if not np.any(np.isclose(r, grid)):
+                trial(float(r))
+    return found
+
+
+def privacy_aware_search(system: System, network: Network, *, observer: str, T: Any, eps_star: float,
+                         c: np.ndarray | None, adjacency: Adjacency, accountant: str, consensus_pair: tuple[np.ndarray, np.ndarray],
+                         K: ConsensusGain | None = None, L: np.ndarray | None = None, poles: Any = None) -> JointSearch:
+    """Search consensus and observer gains for the fastest certified rate under the budget.
+
+    Parameters
+    ----------
+    system, network : the validated model.
+    observer : "full" or "reduced".
+    T : reduced-order transform (None: computed).
+    eps_star, c, adjacency, accountant : the budget problem (c None: least c_i at the fastest rate).
+    consensus_pair : (A, B) in the coordinates K acts on (``(Abar, Bbar)`` for reduced order).
+    K : a consensus gain to keep, or None to try the Riccati and LMI designs.
+    L : an observer gain to keep, or None to search.
+    poles : observer poles for the placed candidate.
+
+    Returns
+    -------
+    JointSearch
+        Candidates sorted by rate (ties: smaller largest c_i), and every attempt.
+
+    Raises
+    ------
+    NotConsensusableError
+        Neither consensus design exists (the messages of both).
+    BudgetInfeasibleError, InfeasibleDesignError
+        No pair meets the budget; the message names the closest pair and what would fix it.
+    """
+    problem = _Problem(system, network, observer, T, eps_star, c, adjacency, accountant)
+    attempts: list[Attempt] = []
+    found: list[Candidate] = []
+    for cons in sorted(_consensus_candidates(problem, *consensus_pair, K, L, poles, attempts), key=lambda k: k.radius):
+        if found and cons.radius >= min(cd.rate for cd in found):
+            # The rate is at least the consensus radius: this K cannot beat what is found.
+            attempts.append(Attempt(cons.method, "-", float("nan"), f"skipped: consensus radius {cons.radius:.4g} >= best rate", float("inf")))
+            continue
+        if L is not None:
+            cand = _evaluate(problem, cons, L, "given", attempts)
+            found.extend([] if cand is None else [cand])
+        else:
+            found.extend(_observer_search(problem, cons, poles, attempts))
+    if not found:
+        raise _no_design(problem, attempts)
+    found.sort(key=lambda cd: (cd.rate, float(np.max(cd.c))))
+    return JointSearch((found[0].refined(problem), *found[1:]), tuple(attempts))
+
+
+def _no_design(problem: _Problem, attempts: list[Attempt]) -> InfeasibleDesignError:
+    """The most useful error: the pair closest to the budget, with the c or eps_star that would do."""
+    budget = [a for a in attempts if np.isfinite(a.epsilon_at_one)]
+    if budget:
+        best = min(budget, key=lambda a: a.epsilon_at_one)
+        factor = best.epsilon_at_one / problem.eps_star
+        c_now = 1.0 if problem.c is None else float(np.max(problem.c))
+        return BudgetInfeasibleError(
+            explain("eps_star", f"a (K, L) pair whose sound epsilon reaches eps_star = {problem.eps_star:g} with g_i < 1",
+                    f"{len(attempts)} pairs tried; the closest (K {best.consensus}, L {best.observer}) still has "
+                    f"epsilon {best.epsilon_at_one:.4g} as g_i -> 1 with c_i <= {c_now:.4g}",
+                    f"Raise c above {c_now * factor:.4g} (epsilon is proportional to 1/c), "
+                    f"lower m below {problem.adjacency.m / factor:.4g}, or raise eps_star above {best.epsilon_at_one:.4g}.")
+        )
+    reasons = sorted({a.reason.split(":")[0] if a.reason.startswith("no consensus") else a.reason.split(" for")[0]
+                      for a in attempts if a.reason})
+    return InfeasibleDesignError(
+        explain("(A, B, C, graph)", "gains with rho(A - LC) < 1, consensus and stable estimate-difference dynamics "
+                "rho(A - LC - d BK) < 1 at every degree d", f"{len(attempts)} pairs tried: " + "; ".join(reasons)[:300],
+                "A graph with a narrower degree range (lambda_N / lambda_2 closer to 1), more inputs or outputs, "
+                "or your own K and L through analyze().")
+    )
