@@ -125,7 +125,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...).
     """
     eps = _budgets(eps_stars)
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     rate, parts, reasons = {}, {}, {}
     bar = tqdm(total=eps.size * len(methods), desc="trade-off", disable=not progress)

@@ -276,8 +276,18 @@ def audit(design, *, agent: int = 0, trials: int = 2000, step: int | None = None
 
 
 def _fit_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, tuple[float, float]]:
-    steps = trials_err.shape[0] - 1
-    k = np.arange(steps // 2, steps + 1)
+    """Log-linear fit of the mean-square error over the second half of its decay.
+
+    The window ends where the mean-square error is smallest: with an unstable A the
+    agreement value grows like rho(A)^k and the disagreement, a difference of large
+    numbers, hits a rounding floor that then grows with it (seen: 1e-20 at k = 60 on
+    Example 1, rising at 1.2 per step after it), which is not the protocol's rate.
+    """
+    ms_all = np.mean(trials_err, axis=1)
+    end = int(np.argmin(np.where(np.isfinite(ms_all), ms_all, np.inf)))
+    if end < 20:
+        end = trials_err.shape[0] - 1
+    k = np.arange(end // 2, end + 1)
 
     def rate(sample: np.ndarray) -> float:
         ms = np.mean(sample[k], axis=1)

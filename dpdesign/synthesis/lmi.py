@@ -9,6 +9,7 @@ zero-objective feasibility problem does not (measured, DESIGN.md section 7).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -27,7 +28,10 @@ VARIABLE_BOUND = 1e4
 def solve(problem: cp.Problem, *, what: str) -> float:
     """Solve with Clarabel and return the optimal value, or raise SolverFailedError."""
     try:
-        problem.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():
+            # "Solution may be inaccurate": every gain is re-certified from its matrices afterwards.
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            problem.solve(solver=cp.CLARABEL)
     except BaseException as exc:  # noqa: BLE001 - Clarabel panics derive from BaseException
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
