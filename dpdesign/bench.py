@@ -37,6 +37,7 @@ class BenchRecord:
     reason: str
     epsilon: float
     paper_epsilon: float
+    tight_epsilon: float
     rate: float
     seconds: float
     verified: bool | None
@@ -89,18 +90,20 @@ def run_case(args: tuple) -> list[BenchRecord]:
             ok, reason = d.certified, "" if d.certified else "; ".join(c.name for c in d.conditions if not c.holds)
             eps, rate = d.epsilon, d.rate
             paper = float(np.nanmax(d.epsilon_i_paper)) if np.any(np.isfinite(d.epsilon_i_paper)) else float("nan")
+            tight = float(np.max(d.epsilon_i_tight))
             verified = None
             if ok and opts["verify"]:
                 verified = verify(d, trials=opts["verify"], steps=60, rng=rng, progress=False).holds
         except (ValueError, RuntimeError) as exc:
-            ok, reason, eps, rate, paper, verified = False, f"{type(exc).__name__}: {str(exc)[:160]}", float("nan"), float("nan"), float("nan"), None
+            ok, reason, verified = False, f"{type(exc).__name__}: {str(exc)[:160]}", None
+            eps = rate = paper = tight = float("nan")
         out.append(BenchRecord(index, A.shape[0], B.shape[1], C.shape[0], G.number_of_nodes(), opts["graph"], method, opts["observer"],
-                               bool(ok), reason, float(eps), paper, float(rate), time.perf_counter() - t0, verified))
+                               bool(ok), reason, float(eps), paper, tight, float(rate), time.perf_counter() - t0, verified))
     return out
 
 
-def summarise(records: list[BenchRecord]) -> dict:
-    """Per method: share designed, median time, median rate, median paper/tight epsilon ratio."""
+def summarise(records: list[BenchRecord], eps_star: float) -> dict:
+    """Per method: share designed, share designed with a sound epsilon <= eps_star, median time, rate, epsilon ratio."""
     summary = {}
     for method in sorted({r.method for r in records}):
         rs = [r for r in records if r.method == method]
@@ -112,6 +115,8 @@ def summarise(records: list[BenchRecord]) -> dict:
             "median_seconds": float(np.median([r.seconds for r in rs])) if rs else float("nan"),
             "median_rate": float(np.median([r.rate for r in good])) if good else float("nan"),
             "median_paper_to_tight_epsilon": float(np.median(ratios)) if ratios else float("nan"),
+            # Designed AND sound: the sound epsilon also meets the budget (the paper's reduced-order claim may not).
+            "sound_share": sum(r.tight_epsilon <= eps_star * (1 + 1e-9) for r in good) / len(rs) if rs else 0.0,
             "verified_share": (float(np.mean([r.verified for r in good if r.verified is not None]))
                                if any(r.verified is not None for r in good) else None),
         }
@@ -136,7 +141,7 @@ def run_bench(opts: dict, *, jobs: int = 1, progress: bool = True) -> dict:
             bar.update()
     bar.close()
     records.sort(key=lambda r: (r.system, r.method))
-    return {"records": [asdict(r) for r in records], "summary": summarise(records), "options": {k: v for k, v in opts.items()}}
+    return {"records": [asdict(r) for r in records], "summary": summarise(records, opts["eps_star"]), "options": {k: v for k, v in opts.items()}}
 
 
 def _range(text: str) -> tuple[int, int] | tuple[float, float]:
@@ -152,10 +157,10 @@ def _bench(args: argparse.Namespace) -> int:
         "c": args.c, "m": args.m, "alpha": args.alpha, "methods": args.methods.split(","), "verify": args.verify,
     }
     result = run_bench(opts, jobs=args.jobs, progress=not args.no_progress and sys.stderr.isatty())
-    print(f"{'method':8s} {'designed':>9s} {'median s':>9s} {'median rate':>12s} {'paper/tight eps':>16s} {'verified':>9s}")
+    print(f"{'method':8s} {'designed':>9s} {'sound':>7s} {'median s':>9s} {'median rate':>12s} {'paper/tight eps':>16s} {'verified':>9s}")
     for method, s in result["summary"].items():
         ver = "-" if s["verified_share"] is None else f"{100 * s['verified_share']:.0f}%"
-        print(f"{method:8s} {100 * s['designed_share']:>8.1f}% {s['median_seconds']:>9.3f} {s['median_rate']:>12.4f} "
+        print(f"{method:8s} {100 * s['designed_share']:>8.1f}% {100 * s['sound_share']:>6.1f}% {s['median_seconds']:>9.3f} {s['median_rate']:>12.4f} "
               f"{s['median_paper_to_tight_epsilon']:>16.3f} {ver:>9s}")
     if args.json:
         with open(args.json, "w") as fh:

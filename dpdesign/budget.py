@@ -95,7 +95,7 @@ def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: f
     np.minimum.at(k_floor, inverse, np.asarray(floor, dtype=float))
     k_floor = np.minimum(np.maximum(k_floor, lower + G_MARGIN), _ONE)
     done = eps(k_floor) <= eps_star
-    lo, hi = np.where(done, k_floor, np.maximum(lower, k_floor)), np.where(done, k_floor, _ONE)
+    lo, hi = k_floor.copy(), np.where(done, k_floor, _ONE)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         ok = eps(mid) <= eps_star

@@ -26,6 +26,7 @@ import numpy as np
 from .budget import gain_privacy, tight_amplitude
 from .design import Design, design_gains
 from .errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
+from .plots import _axes
 from .privacy import Adjacency
 
 __all__ = ["RateTradeoff", "AmplitudeTradeoff", "rate_tradeoff", "amplitude_tradeoff"]
@@ -37,14 +38,6 @@ def _budgets(eps_stars: Any) -> np.ndarray:
         raise DpdesignInputError(explain("eps_stars", "a non-empty 1-D sequence of positive budgets", repr(eps_stars)[:80],
                                          "Pass e.g. numpy.geomspace(0.5, 20, 12)."))
     return np.sort(eps)
-
-
-def _axes(ax):
-    if ax is None:
-        import matplotlib.pyplot as plt
-
-        _, ax = plt.subplots()
-    return ax
 
 
 @dataclass(frozen=True, eq=False)

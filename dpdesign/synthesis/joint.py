@@ -93,12 +93,21 @@ class JointSearch:
     attempts: tuple[Attempt, ...]
 
     def summary(self) -> str:
-        """One line on what was tried and what won."""
+        """What was tried and what won: one line overall, then the best rate per consensus gain."""
         ok = [a for a in self.attempts if np.isfinite(a.rate)]
-        best = self.candidates[0].label if self.candidates else "none"
-        return (f"auto: {len(self.attempts)} (K, L) pairs tried, {len(ok)} met the budget; "
-                f"best {best} with rate {self.candidates[0].rate:.4f}" if self.candidates else
-                f"auto: {len(self.attempts)} (K, L) pairs tried, none met the budget")
+        head = f"auto: {len(self.attempts)} (K, L) pairs tried, {len(ok)} met the budget"
+        if self.candidates:
+            head += f"; best K {self.candidates[0].label.split('K ', 1)[1]} with rate {self.candidates[0].rate:.4f}"
+        per_k = []
+        for method in dict.fromkeys(a.consensus for a in self.attempts):
+            mine = [a for a in self.attempts if a.consensus == method]
+            good = [a for a in mine if np.isfinite(a.rate)]
+            if good:
+                best = min(good, key=lambda a: a.rate)
+                per_k.append(f"K {method}: best rate {best.rate:.4f} (L {best.observer})")
+            else:
+                per_k.append(f"K {method}: {mine[-1].reason.split(':')[0] if mine[-1].reason else 'no pair met the budget'}")
+        return head + "; " + "; ".join(per_k)
 
 
 @dataclass(frozen=True)
@@ -114,15 +123,14 @@ class _Problem:
 
 
 def _consensus_candidates(problem: _Problem, Ac: np.ndarray, Bc: np.ndarray, K: ConsensusGain | None,
-                          L: np.ndarray | None, poles: Any, attempts: list[Attempt]) -> list[ConsensusGain]:
-    """Riccati and LMI gains, and (full order) the LMI gain that also stabilises A - LC - d BK for the placed or given L."""
+                          L0: np.ndarray, attempts: list[Attempt]) -> list[ConsensusGain]:
+    """Riccati and LMI gains, and (full order) the LMI gain that also stabilises A - L0 C - d BK (L0 placed or given)."""
     if K is not None:
         return [K]
     designs = [("riccati", lambda: consensus_gain(Ac, Bc, problem.network, method="riccati")),
                ("lmi", lambda: consensus_gain(Ac, Bc, problem.network, method="lmi"))]
     if problem.observer == "full":
         s = problem.system
-        L0 = L if L is not None else observer_gain(s, observer="full", poles=poles).L
         designs.append(("lmi-privacy", lambda: privacy_aware_consensus_gain(Ac, Bc, problem.network, s.A - L0 @ s.C)))
     found, errors = [], []
     for method, design in designs:
@@ -177,11 +185,10 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
     return Candidate(cons, obs, g, c, rate, f"K {cons.method}, L {label}", priv, floor)
 
 
-def _observer_search(problem: _Problem, cons: ConsensusGain, poles: Any, attempts: list[Attempt]) -> list[Candidate]:
-    """Placed L, then the privacy-aware program on a grid of target rates, refined around the best."""
+def _observer_search(problem: _Problem, cons: ConsensusGain, placed: np.ndarray, attempts: list[Attempt]) -> list[Candidate]:
+    """The placed L, then the privacy-aware program on a grid of target rates, refined around the best."""
     found: list[Candidate] = []
-    placed = observer_gain(problem.system, observer=problem.observer, poles=poles, T=problem.T)
-    cand = _evaluate(problem, cons, placed.L, "placed", attempts)
+    cand = _evaluate(problem, cons, placed, "placed", attempts)
     if cand is not None:
         found.append(cand)
     program = _family(problem, cons.K)
@@ -243,7 +250,8 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
     problem = _Problem(system, network, observer, T, eps_star, c, adjacency, accountant)
     attempts: list[Attempt] = []
     found: list[Candidate] = []
-    for cons in sorted(_consensus_candidates(problem, *consensus_pair, K, L, poles, attempts), key=lambda k: k.radius):
+    L0 = L if L is not None else observer_gain(system, observer=observer, poles=poles, T=T).L
+    for cons in sorted(_consensus_candidates(problem, *consensus_pair, K, L0, attempts), key=lambda k: k.radius):
         if found and cons.radius >= min(cd.rate for cd in found):
             # The rate is at least the consensus radius: this K cannot beat what is found.
             attempts.append(Attempt(cons.method, "-", float("nan"), f"skipped: consensus radius {cons.radius:.4g} >= best rate", float("inf")))
@@ -252,7 +260,7 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
             cand = _evaluate(problem, cons, L, "given", attempts)
             found.extend([] if cand is None else [cand])
         else:
-            found.extend(_observer_search(problem, cons, poles, attempts))
+            found.extend(_observer_search(problem, cons, L0, attempts))
     if not found:
         raise _no_design(problem, attempts)
     found.sort(key=lambda cd: (cd.rate, float(np.max(cd.c))))
