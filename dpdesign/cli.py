@@ -7,6 +7,7 @@ import sys
 
 from . import __version__
 from .design import analyze, design_gains
+from .errors import DpdesignInputError, explain
 from .examples import example1, example2
 
 __all__ = ["main"]
@@ -48,6 +49,76 @@ def _example2(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load_system(args: argparse.Namespace):
+    """(A, B, C, graph, observer options) from --system FILE.npz or --example."""
+    if args.system:
+        import numpy as np
+
+        try:
+            data = np.load(args.system)
+        except (OSError, ValueError) as exc:
+            raise DpdesignInputError(explain("--system", "an .npz file with arrays A, B, C and adjacency", args.system,
+                                             f"Write it with numpy.savez(path, A=A, B=B, C=C, adjacency=W) ({exc}).")) from None
+        missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
+        if missing:
+            raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
+                                             f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
+        return data["A"], data["B"], data["C"], data["adjacency"], {}
+    ex = example1() if args.example == "1" else example2()
+    return ex.A, ex.B, ex.C, ex.graph, ({"observer": "reduced", "T": ex.T} if ex.observer == "reduced" else {})
+
+
+def _tradeoff(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .tradeoff import amplitude_tradeoff, rate_tradeoff
+
+    A, B, C, graph, extra = _load_system(args)
+    lo, hi, count = _budget_grid(args.eps)
+    budgets = np.geomspace(lo, hi, count)
+    options = {"c": args.c, "m": args.m, "alpha": args.alpha, **extra}
+    methods = tuple(args.methods.split(","))
+    rt = rate_tradeoff(A, B, C, graph, budgets, methods=methods, progress=not args.no_progress and sys.stderr.isatty(), **options)
+    print(f"{'eps*':>9s} " + " ".join(f"{m + ' rate':>14s}" for m in methods))
+    for k, e in enumerate(rt.eps_star):
+        print(f"{e:9.4g} " + " ".join(f"{rt.rate[m][k]:14.4f}" for m in methods))
+    reference = design_gains(A, B, C, graph, float(np.median(budgets)), **options)
+    at = amplitude_tradeoff(reference, budgets)
+    print(f"\nleast noise amplitude max_i c_i for the auto gains at eps* = {np.median(budgets):.4g}:")
+    print(f"{'eps*':>9s} " + " ".join(f"{'g=' + format(g, '.3f'):>10s}" for g in at.decay))
+    for k, e in enumerate(at.eps_star):
+        print(f"{e:9.4g} " + " ".join(f"{c:10.4g}" for c in at.amplitude[:, k]))
+    if args.json:
+        import json
+
+        with open(args.json, "w") as fh:
+            json.dump({"rate": rt.to_dict(), "amplitude": at.to_dict()}, fh, indent=1)
+    if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+        rt.plot(axes[0])
+        at.plot(axes[1])
+        fig.tight_layout()
+        fig.savefig(args.figure, dpi=110)
+        print(f"\nfigure written: {args.figure}")
+    return 0
+
+
+def _budget_grid(text: str) -> tuple[float, float, int]:
+    parts = text.split(":")
+    try:
+        lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2]) if len(parts) > 2 else 8
+    except (IndexError, ValueError):
+        raise DpdesignInputError(explain("--eps", "LO:HI[:COUNT] with 0 < LO < HI", repr(text), "Use e.g. --eps 0.5:20:8.")) from None
+    if not (0 < lo < hi) or count < 2:
+        raise DpdesignInputError(explain("--eps", "LO:HI[:COUNT] with 0 < LO < HI and COUNT >= 2", repr(text), "Use e.g. --eps 0.5:20:8."))
+    return lo, hi, count
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
     parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
@@ -62,6 +133,20 @@ def build_parser() -> argparse.ArgumentParser:
     ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants")
     ex2.add_argument("--seed", type=int, default=0)
     ex2.set_defaults(func=_example2)
+    tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",
+                        description="Design one system over a range of budgets with each method; print and plot the trade-offs.")
+    source = tr.add_mutually_exclusive_group()
+    source.add_argument("--example", choices=("1", "2"), default="1", help="the paper's Example 1 (default) or 2")
+    source.add_argument("--system", metavar="FILE.npz", help="your system: an .npz with arrays A, B, C and adjacency")
+    tr.add_argument("--eps", default="0.5:20:8", help="budgets LO:HI[:COUNT], log-spaced (default 0.5:20:8)")
+    tr.add_argument("--methods", default="auto,paper", help="comma-separated design methods (default auto,paper)")
+    tr.add_argument("--c", type=float, default=1.2, help="noise amplitude c_i for the rate curve (default 1.2)")
+    tr.add_argument("--m", type=float, default=0.5, help="adjacency amplitude m (default 0.5)")
+    tr.add_argument("--alpha", type=float, default=0.5, help="adjacency decay alpha (default 0.5)")
+    tr.add_argument("--json", metavar="FILE", help="write both curves as JSON")
+    tr.add_argument("--figure", metavar="FILE", help="write both plots (PNG, PDF, ...)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=_tradeoff)
     from .bench import add_bench_parser
 
     add_bench_parser(sub)

@@ -154,6 +154,9 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     decays : noise decays g in (max(rho(M_i), alpha), 1); default ``count`` values from just
         above that bound (or the gains' own rate, whichever is larger) to 0.99.
     """
+    if not isinstance(design, Design):
+        raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
+                                         "Pass the result of dp.design_gains(...)."))
     eps = _budgets(eps_stars)
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
     adjacency = Adjacency(m=design.m, alpha=design.alpha, max_onset=design.max_onset)

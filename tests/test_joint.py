@@ -51,6 +51,24 @@ def test_auto_designs_are_certified_from_scratch(seed):
     assert d.rate == max(d.rate_parts.values())
 
 
+@settings(max_examples=4)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_auto_reduced_order_designs_hold_against_pairs(seed):
+    """Reduced order: independent radii in xbar coordinates, and no adjacent pair beats the claim."""
+    A, B, C, G = _small_case(seed)
+    try:
+        d = dp.design_gains(A, B, C, G, 5.0, c=10.0, observer="reduced")
+    except dp.InfeasibleDesignError:
+        return
+    co = d.coordinates
+    assert d.certified
+    assert _spectral_radius(co.A11 - d.L @ co.A21) < 1
+    assert _brute_consensus_radius(co.Abar, co.Bbar, d.K, G) == pytest.approx(d.rate_parts["consensus"], abs=1e-9)
+    agent = int(np.argmax(d.epsilon_i))
+    loss, _ = worst_pair(d, agent, rng=0, candidates=64, sweeps=1)
+    assert loss <= d.epsilon_i[agent] * (1 + 1e-9)
+
+
 def test_auto_never_slower_than_riccati_recipe(rng):
     """The Riccati K with the placed L is one of auto's candidates."""
     for _ in range(3):
@@ -158,7 +176,9 @@ def test_rate_tradeoff_auto_against_paper():
     assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"}
 
 
-def test_tradeoff_bad_budgets():
+def test_tradeoff_bad_input():
     ex = example1()
     with pytest.raises(dp.DpdesignInputError, match="eps_stars"):
         dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0, -2.0])
+    with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
+        dp.amplitude_tradeoff({"K": ex.K}, [1.0])
