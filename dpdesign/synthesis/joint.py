@@ -163,7 +163,7 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
               attempts: list[Attempt]) -> Candidate | None:
     """Certify (K, L) from its matrices and solve the budget; None (with a recorded reason) if it fails."""
     obs = observer_gain(problem.system, observer=problem.observer, L=L, T=problem.T)
-    if not np.all(np.isfinite(obs.L)) or obs.radius >= 1:
+    if obs.radius >= 1:
         attempts.append(Attempt(cons.method, label, float("nan"), f"observer radius {obs.radius:.4g} >= 1", float("inf")))
         return None
     priv = gain_privacy(problem.system, problem.network, cons.K, obs)

@@ -174,6 +174,7 @@ class PrivacyObserverProgram:
         if P is None or W is None:
             return None
         try:
-            return np.linalg.solve((P + P.T) / 2, W)
+            L = np.linalg.solve((P + P.T) / 2, W)
         except np.linalg.LinAlgError:
             return None
+        return L if np.all(np.isfinite(L)) else None
