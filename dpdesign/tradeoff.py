@@ -116,6 +116,14 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     methods : design methods to compare, e.g. ``("auto", "paper")``.
     progress : show a tqdm bar.
     **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...).
+
+    Returns
+    -------
+    RateTradeoff
+
+    References
+    ----------
+    Zong et al., Theorem ``mscr1`` (the rate), Theorems ``CDP1`` / ``CDP2`` (the paper's recipe).
     """
     eps = _budgets(eps_stars)
     from tqdm import tqdm
@@ -153,6 +161,14 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     eps_stars : budgets.
     decays : noise decays g in (max(rho(M_i), alpha), 1); default ``count`` values from just
         above that bound (or the gains' own rate, whichever is larger) to 0.99.
+
+    Returns
+    -------
+    AmplitudeTradeoff
+
+    References
+    ----------
+    Zong et al., Theorem ``DPC`` with ``b_i(k) = c_i g^k`` (Corollaries ``CDPP``, ``CDPPP``).
     """
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
