@@ -24,10 +24,11 @@ from typing import Any
 import numpy as np
 
 from .budget import gain_privacy, tight_amplitude
-from .design import Design, design_gains
+from .design import METHODS, Design, design_gains
 from .errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
 from .plots import _axes
 from .privacy import Adjacency
+from .validation import choice
 
 __all__ = ["RateTradeoff", "AmplitudeTradeoff", "rate_tradeoff", "amplitude_tradeoff"]
 
@@ -126,6 +127,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     Zong et al., Theorem ``mscr1`` (the rate), Theorems ``CDP1`` / ``CDP2`` (the paper's recipe).
     """
     eps = _budgets(eps_stars)
+    methods = tuple(choice("methods", m, METHODS) for m in methods)
     from tqdm import tqdm
 
     rate, parts, reasons = {}, {}, {}

@@ -180,5 +180,7 @@ def test_tradeoff_bad_input():
     ex = example1()
     with pytest.raises(dp.DpdesignInputError, match="eps_stars"):
         dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0, -2.0])
+    with pytest.raises(dp.DpdesignInputError, match="methods: expected one of"):
+        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0], methods=("auto", "fast"))
     with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
         dp.amplitude_tradeoff({"K": ex.K}, [1.0])
