@@ -110,6 +110,21 @@ def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next:
     return x1hat @ At[:p, :p] + y @ At[p:, :p] + u @ Bt[:, :p] + (ybar - x1hat @ At[:p, p:]) @ Lt
 
 
+def _remove_agreement(P: ProtocolMatrices, x: np.ndarray, y: np.ndarray, x1hat: np.ndarray, Ct: np.ndarray):
+    """Subtract the network average of the states (and the matching observer states).
+
+    "Every agent at xbar(k) with an exact estimate and no noise" solves the closed loop
+    (its inputs are zero), so by superposition subtracting it leaves every disagreement
+    and every estimation error unchanged.  It keeps them above the rounding level: with
+    an unstable A the average grows like rho(A)^k and, unremoved, the disagreement became
+    a difference of numbers that large (seen: a floor rising from 1e-20 at k = 65 with
+    rho(A) = 1.2, and from 5e-6 at k = 270 with rho(A) = 1.09).
+    """
+    mean = x.mean(axis=0, keepdims=True)
+    # x1hat estimates xbar1 (reduced order) or x (full order): its exact value is the mean's first p entries
+    return x - mean, y - mean @ Ct, x1hat - mean[..., : P.p]
+
+
 def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.ndarray | None = None,
              record: str = "all", output_offset=None, outputs: np.ndarray | None = None, progress: bool = False) -> Simulation:
     """Simulate the closed loop of ``design``.
@@ -121,7 +136,9 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     x0 : optional (N, n) initial states (xbar coordinates for reduced); default N(0, I).
         The observers start at zero (``xhat(0) = 0``, ``x1hat(0) = 0``).
     record : "all" returns the arrays; "stats" keeps only running statistics (for
-        large networks whose arrays would not fit in memory).
+        large networks whose arrays would not fit in memory) and, when the plant closes the
+        loop, removes the agreement trajectory each step, which changes no statistic in
+        exact arithmetic and keeps them above the rounding level for unstable A.
     output_offset : optional callable ``k -> (N, q)`` added to the *measured* outputs.
     outputs : optional (steps + 1, N, q) exogenous output trajectory: the mechanism
         (observers, controllers, noise) runs on these data instead of the plant's
@@ -150,6 +167,9 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
         y = xk @ Ct if outputs is None else np.broadcast_to(np.asarray(outputs[k], float)[:, None, :], (N, trials, Ct.shape[1]))
         return y if output_offset is None else y + np.asarray(output_offset(k), float)[:, None, :]
 
+    # With only statistics kept and the plant closing the loop, the agreement trajectory can be
+    # removed each step (see _remove_agreement); exogenous outputs pin the absolute states.
+    recentre = not keep and outputs is None and output_offset is None
     steps_iter = range(steps + 1)
     if progress:
         from tqdm.auto import tqdm
@@ -174,4 +194,6 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
         y_next = measured(x_next, k + 1)
         x1hat = observer_step(P, x1hat, y, y_next, u)
         x, y = x_next, y_next
+        if recentre:
+            x, y, x1hat = _remove_agreement(P, x, y, x1hat, Ct)
     return Simulation(xs, hs, ths, cons.mean(axis=1), obs, cons[-1], cons)

@@ -165,12 +165,19 @@ def _pair_losses(design, P: ProtocolMatrices, agent: int, dy: np.ndarray, horizo
 
 
 def _horizon(design, agent: int) -> int:
-    """Steps after which the remaining terms are below 1e-12 of the first (b decays like g^k)."""
+    """Steps after which the remaining terms are below 1e-12 of the first (b decays like g^k).
+
+    Capped at 5000 steps and where g^k leaves the normal float range; a truncated loss is
+    a lower bound of the exact loss, so the check against the claim stays valid.
+    """
     P = protocol_matrices(design)
     g = design.g[agent]
     rho = max(float(np.max(np.abs(np.linalg.eigvals(_difference_matrix(design, P, agent))))), design.alpha)
     ratio = max(rho / g, 1e-3)
-    return int(min(5000, max(60, np.ceil(np.log(1e-12) / np.log(ratio)) if ratio < 1 else 5000)))
+    wanted = np.ceil(np.log(1e-12) / np.log(ratio)) if ratio < 1 else 5000
+    # b(k) = c g^k must stay a normal float: past g^k ~ 1e-300 the terms are 0/0.
+    representable = np.floor(690.0 / -np.log(g))
+    return int(min(5000, representable, max(60, wanted)))
 
 
 def _difference_matrix(design, P: ProtocolMatrices, agent: int) -> np.ndarray:

@@ -29,6 +29,22 @@ def test_simulation_matches_independent_loop():
         assert np.allclose(sim.x[k + 1, :, 0], x) and np.allclose(sim.xhat[k + 1, :, 0], xh)
 
 
+@pytest.mark.parametrize("which", [1, 2])
+def test_statistics_mode_removes_only_the_agreement(which):
+    """record="stats" recentres on the network average: same errors as the full arrays, no rounding floor."""
+    ex = example1() if which == 1 else example2()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=1.0, m=ex.m, alpha=ex.alpha, observer=ex.observer, T=ex.T)
+    stats = simulate(d, steps=25, trials=40, rng=3, record="stats")
+    arrays = simulate(d, steps=25, trials=40, rng=3, record="all")
+    dev = arrays.x - arrays.x.mean(axis=1, keepdims=True)
+    assert np.allclose(stats.consensus_ms, np.einsum("kitd,kitd->kt", dev, dev).mean(axis=1), rtol=1e-8)
+    assert np.allclose(stats.consensus_ms, arrays.consensus_ms, rtol=1e-8)
+    # A has the eigenvalue 1.2: without recentring the error stops at a rounding floor near k = 65
+    long = simulate(d, steps=150, trials=40, rng=3, record="stats").consensus_ms
+    slope = np.exp(np.polyfit(np.arange(100, 151), np.log(long[100:]), 1)[0] / 2)
+    assert slope == pytest.approx(d.rate, abs=0.01)
+
+
 def test_noise_reproducible_and_scaled():
     d = example_design(1)
     a = simulate(d, steps=3, trials=4000, rng=1)
