@@ -72,15 +72,6 @@ def random_case(rng: np.random.Generator, *, n_range=(2, 5), radius_range=(0.9, 
     return A, B, C, _graph(graph, N, rng)
 
 
-def verification_steps(rate: float) -> int:
-    """Steps for the Monte Carlo check: long enough for rate^k to fall by 1e-8 (60 to 400).
-
-    A slow design (rate 0.95) is still in its transient after 60 steps, and the
-    almost-sure test (final error below 1e-3 of the initial) would fail for that reason.
-    """
-    return int(min(400, max(60, np.ceil(np.log(1e-8) / np.log(max(rate, 1e-3))))))
-
-
 def run_case(args: tuple) -> list[BenchRecord]:
     """Design one case with every method (a top-level function so processes can run it)."""
     index, seed, opts = args
@@ -102,7 +93,7 @@ def run_case(args: tuple) -> list[BenchRecord]:
             tight = float(np.max(d.epsilon_i_tight))
             verified = None
             if ok and opts["verify"]:
-                verified = verify(d, trials=opts["verify"], steps=verification_steps(d.rate), rng=rng, progress=False).holds
+                verified = verify(d, trials=opts["verify"], rng=rng, progress=False).holds
         except (ValueError, RuntimeError) as exc:
             ok, reason, verified = False, f"{type(exc).__name__}: {str(exc)[:160]}", None
             eps = rate = paper = tight = float("nan")

@@ -25,7 +25,7 @@ from scipy import stats
 from .simulate import ProtocolMatrices, estimate, observer_step, protocol_matrices, simulate
 from .validation import as_rng
 
-__all__ = ["ConsensusCheck", "PrivacyCheck", "VerificationReport", "verify", "pair_loss", "worst_pair", "audit"]
+__all__ = ["ConsensusCheck", "PrivacyCheck", "VerificationReport", "verify", "verification_steps", "pair_loss", "worst_pair", "audit"]
 
 
 @dataclass(frozen=True)
@@ -305,13 +305,22 @@ def _fit_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, 
     return est, (float(np.quantile(boots, 0.025)), float(np.quantile(boots, 0.975)))
 
 
-def verify(design, *, trials: int = 500, steps: int = 100, rng=None, tolerance: float | None = None,
+def verification_steps(rate: float) -> int:
+    """Default Monte Carlo horizon: long enough for rate^k to fall by 1e-8 (60 to 400 steps).
+
+    A slow design (rate 0.95) is still in its transient after 60 steps, and the
+    almost-sure test (final error below 1e-3 of the initial) would fail for that reason.
+    """
+    return int(min(400, max(60, np.ceil(np.log(1e-8) / np.log(min(max(rate, 1e-3), 1 - 1e-9))))))
+
+
+def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tolerance: float | None = None,
            search_agents: int = 2, audit_trials: int | None = None, progress: bool | None = None) -> VerificationReport:
     """Check a Design: consensus by Monte Carlo, privacy by exact pair losses and an audit.
 
     Parameters
     ----------
-    trials, steps : Monte Carlo size.
+    trials, steps : Monte Carlo size; steps None picks :func:`verification_steps` of the design's rate.
     rng : None, int or Generator; everything is reproducible from it.
     tolerance : almost-sure threshold on the final consensus error (default: 1e-3 of the initial).
     search_agents : agents searched for a worst pair (largest claimed epsilon_i first, plus agent 0).
@@ -320,6 +329,8 @@ def verify(design, *, trials: int = 500, steps: int = 100, rng=None, tolerance: 
     gen = as_rng(rng)
     if progress is None:
         progress = sys.stderr.isatty()
+    if steps is None:
+        steps = verification_steps(design.rate)
     sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress)
     est, interval = _fit_rate(sim.consensus_trials, gen)
     tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance

@@ -45,6 +45,14 @@ def test_statistics_mode_removes_only_the_agreement(which):
     assert slope == pytest.approx(d.rate, abs=0.01)
 
 
+def test_default_horizon_follows_the_rate():
+    from dpdesign.verify import verification_steps
+
+    assert verification_steps(0.5) == 60 and verification_steps(0.999) == 400
+    k = verification_steps(0.95)
+    assert 0.95**k <= 1e-8 < 0.95 ** (k - 1)
+
+
 def test_noise_reproducible_and_scaled():
     d = example_design(1)
     a = simulate(d, steps=3, trials=4000, rng=1)
