@@ -21,9 +21,7 @@ import numpy as np
 from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
 from .errors import DpdesignInputError, InfeasibleDesignError, explain
 from .network import Network, as_network
-from .privacy import (
-    Adjacency,
-)
+from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
 from .synthesis.joint import JointSearch, privacy_aware_search
 from .system import System, as_system
@@ -366,6 +364,14 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
     Ac, Bc = _consensus_pair(system, observer, T)
     given_K = None if K is None else given_consensus_gain(Ac, Bc, as_matrix("K", K, rows=k_shape[0], cols=k_shape[1]), network)
+    if given_K is not None and given_K.radius >= 1:
+        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{given_K.radius:.6g}",
+                                            "Pass another K or let dpdesign design it."))
+    if L is not None:
+        given_obs = observer_gain(system, observer=observer, T=T, L=L)
+        if given_obs.radius >= 1:
+            raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given_obs.radius:.6g}",
+                                                "Pass other poles or another L, or let dpdesign design it."))
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
     notes = []
     if observer == "reduced" and accountant == "paper":
@@ -377,10 +383,11 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
         return _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
-        raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {obs.radius:.6g}", "Pass other poles or another L."))
+        raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
     cons = given_K if given_K is not None else consensus_gain(Ac, Bc, network, method={"paper": "riccati"}.get(method, method))
     if cons.radius >= 1:
-        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{cons.radius:.6g}", "Pass another K or let dpdesign design it."))
+        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{cons.radius:.6g}",
+                                            "Use method='auto' or 'lmi', or a better-connected graph."))
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
     g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)

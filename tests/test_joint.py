@@ -112,6 +112,15 @@ def test_auto_keeps_given_gains():
     assert d.certified
 
 
+@pytest.mark.parametrize("method", ["auto", "riccati"])
+def test_given_gains_without_stability_rejected(method):
+    ex = example1()
+    with pytest.raises(dp.InfeasibleDesignError, match="K: expected rho"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, K=np.zeros((2, 2)), method=method)
+    with pytest.raises(dp.InfeasibleDesignError, match="L: expected an observer gain"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, L=np.zeros((2, 1)), method=method)
+
+
 def test_no_design_error_names_what_failed():
     """A case with no stable estimate-difference dynamics: the error names the matrices and the fixes."""
     A, B, C, G = random_case(np.random.default_rng([0, 7]))
