@@ -121,9 +121,21 @@ def test_given_gains_without_stability_rejected(method):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, L=np.zeros((2, 1)), method=method)
 
 
+def test_nonsmooth_fallback_designs_what_the_lmis_cannot():
+    """Common Lyapunov matrices are conservative: here only the Nelder-Mead fallback finds a pair."""
+    A, B, C, G = random_case(np.random.default_rng([1, 77]))
+    d = dp.design_gains(A, B, C, G, 5.0, c=10.0)
+    assert d.certified and d.consensus.method in ("nonsmooth", "lmi-privacy-refit")
+    brute = _brute_consensus_radius(A, B, d.K, G)
+    assert brute == pytest.approx(d.rate_parts["consensus"], abs=1e-9) and brute < 1
+    agent = int(np.argmax(d.epsilon_i))
+    loss, _ = worst_pair(d, agent, rng=0, candidates=64, sweeps=1)
+    assert loss <= d.epsilon_i[agent] * (1 + 1e-9)
+
+
 def test_no_design_error_names_what_failed():
     """A case with no stable estimate-difference dynamics: the error names the matrices and the fixes."""
-    A, B, C, G = random_case(np.random.default_rng([0, 7]))
+    A, B, C, G = random_case(np.random.default_rng([0, 53]))
     with pytest.raises(dp.InfeasibleDesignError) as info:
         dp.design_gains(A, B, C, G, 5.0, c=10.0)
     text = str(info.value)

@@ -11,7 +11,10 @@ program :class:`~dpdesign.synthesis.lmi.PrivacyObserverProgram` at a range of ta
 rates, solves the sound budget for each, and keeps the pair whose convergence rate
 ``max(rho consensus, rho observer, max g_i)`` is smallest.  For the full-order observer one
 alternation follows: K is refitted to the winner's L (consensus and ``A - LC - d BK`` with one
-Lyapunov matrix) and the observer search runs again for it.
+Lyapunov matrix) and the observer search runs again for it.  When no pair comes out of
+the convex programs (their common Lyapunov matrices are conservative), a Nelder-Mead
+search on the largest spectral radius over the actual spectrum and degrees is the last
+resort (small graphs, whose whole spectrum is known).
 
 The programs only propose gains.  Every candidate is re-evaluated from its matrices
 (spectral radii, the sound accountant, the budget), and :func:`dpdesign.design_gains`
@@ -28,13 +31,14 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import scipy.optimize
 
 from ..budget import GainPrivacy, gain_privacy, noise_schedule, tight_design_epsilon
 from ..errors import BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from ..network import Network
-from ..privacy import Adjacency
+from ..privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
 from ..system import System
-from .consensus import ConsensusGain, consensus_gain, privacy_aware_consensus_gain
+from .consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
 from .lmi import PrivacyObserverProgram
 from .observer import ObserverGain, observer_gain
 
@@ -45,6 +49,9 @@ RATE_CEILING = 0.995
 #: Coarse target rates; the best one's neighbourhood then gets REFINE_POINTS more.
 RATE_GRID = 8
 REFINE_POINTS = 4
+#: Nelder-Mead fallback: restarts (each from the last best point) and evaluations per run.
+NONSMOOTH_RESTARTS = 3
+NONSMOOTH_EVALUATIONS = 3000
 #: Relative bisection width for g during the search; the winner is re-solved to machine precision.
 SEARCH_XTOL = 1e-7
 #: g_i -> 1 is evaluated this close to 1 to tell "budget unreachable" from "reachable".
@@ -261,7 +268,11 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
     attempts: list[Attempt] = []
     found: list[Candidate] = []
     L0 = L if L is not None else observer_gain(system, observer=observer, poles=poles, T=T).L
-    for cons in sorted(_consensus_candidates(problem, *consensus_pair, K, L0, attempts), key=lambda k: k.radius):
+    try:
+        gains = _consensus_candidates(problem, *consensus_pair, K, L0, attempts)
+    except NotConsensusableError as exc:
+        gains, no_consensus = [], exc
+    for cons in sorted(gains, key=lambda k: k.radius):
         if found and cons.radius >= min(cd.rate for cd in found):
             # The rate is at least the consensus radius: this K cannot beat what is found.
             attempts.append(Attempt(cons.method, "-", float("nan"), f"skipped: consensus radius {cons.radius:.4g} >= best rate", float("inf")))
@@ -271,12 +282,63 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
             found.extend([] if cand is None else [cand])
         else:
             found.extend(_observer_search(problem, cons, L0, attempts))
+    if not found and K is None and L is None:
+        starts = [g.K for g in gains] or [np.zeros((consensus_pair[1].shape[1], consensus_pair[0].shape[0]))]
+        found.extend(_nonsmooth_fallback(problem, consensus_pair, starts, L0, attempts))
     if not found:
-        raise _no_design(problem, attempts)
+        raise no_consensus if not gains else _no_design(problem, attempts)
     if K is None and L is None and observer == "full":
         found.extend(_refit_round(problem, consensus_pair, min(found, key=lambda cd: cd.rate), attempts))
     found.sort(key=lambda cd: (cd.rate, float(np.max(cd.c))))
     return JointSearch((found[0].refined(problem), *found[1:]), tuple(attempts))
+
+
+def _difference_radii(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray, L: np.ndarray) -> float:
+    """``max`` of the consensus, observer and estimate-difference spectral radii of (K, L)."""
+    s, degrees = problem.system, problem.network.distinct_degrees
+    if problem.observer == "full":
+        err, F = s.A - L @ s.C, full_order_dynamics(s.A, s.B, s.C, K, L, degrees).F
+    else:
+        co = s.reduced(problem.T)
+        err, F = co.A11 - L @ co.A21, reduced_order_dynamics(co, K, L, degrees).F
+    radii = (consensus_radius(*consensus_pair, K, problem.network.consensus_eigenvalues),
+             np.max(np.abs(np.linalg.eigvals(err))), np.max(np.abs(np.linalg.eigvals(F))))
+    return float(max(radii))
+
+
+def _nonsmooth_fallback(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], starts: list[np.ndarray],
+                        L0: np.ndarray, attempts: list[Attempt]) -> list[Candidate]:
+    """Last resort when no LMI-based pair works: Nelder-Mead on the largest spectral radius.
+
+    The common Lyapunov matrices behind the programs are conservative; the radii over the
+    actual spectrum and degrees need not be.  Minimising ``max(rho consensus, rho observer,
+    max_d rho(M_d))`` over the entries of (K, L) from the best start recovered 10 of the
+    13 random systems (of 200) the LMI search could not design.  It needs the whole
+    Laplacian spectrum, since the result has no Lyapunov certificate on [lambda_2, lambda_N].
+    """
+    if problem.network.eigenvalues is None:
+        return []
+    shape_K, shape_L = starts[0].shape, L0.shape
+
+    def worst(z: np.ndarray) -> float:
+        return _difference_radii(problem, consensus_pair, z[: starts[0].size].reshape(shape_K), z[starts[0].size :].reshape(shape_L))
+
+    z = min((np.concatenate([K.ravel(), L0.ravel()]) for K in starts), key=worst)
+    value = worst(z)
+    for _ in range(NONSMOOTH_RESTARTS):
+        res = scipy.optimize.minimize(worst, z, method="Nelder-Mead",
+                                      options={"maxfev": NONSMOOTH_EVALUATIONS, "xatol": 1e-6, "fatol": 1e-8, "adaptive": True})
+        if res.fun < value - 1e-6:
+            z, value = res.x, float(res.fun)
+        else:
+            break
+    if value >= 1:
+        attempts.append(Attempt("nonsmooth", "nonsmooth", float("nan"), f"rho(M_d) = {value:.4g} >= 1 at best (Nelder-Mead)", float("inf")))
+        return []
+    K, L = z[: starts[0].size].reshape(shape_K), z[starts[0].size :].reshape(shape_L)
+    cons = replace(given_consensus_gain(*consensus_pair, K, problem.network), method="nonsmooth")
+    cand = _evaluate(problem, cons, L, "nonsmooth", attempts)
+    return [] if cand is None else [cand]
 
 
 def _refit_round(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], best: Candidate,
