@@ -306,12 +306,12 @@ def _fit_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, 
 
 
 def verification_steps(rate: float) -> int:
-    """Default Monte Carlo horizon: long enough for rate^k to fall by 1e-8 (60 to 400 steps).
+    """Default Monte Carlo horizon: long enough for rate^k to fall by 1e-8 (60 to 5000 steps).
 
     A slow design (rate 0.95) is still in its transient after 60 steps, and the
     almost-sure test (final error below 1e-3 of the initial) would fail for that reason.
     """
-    return int(min(400, max(60, np.ceil(np.log(1e-8) / np.log(min(max(rate, 1e-3), 1 - 1e-9))))))
+    return int(min(5000, max(60, np.ceil(np.log(1e-8) / np.log(min(max(rate, 1e-3), 1 - 1e-9))))))
 
 
 def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tolerance: float | None = None,

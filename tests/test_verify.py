@@ -48,7 +48,7 @@ def test_statistics_mode_removes_only_the_agreement(which):
 def test_default_horizon_follows_the_rate():
     from dpdesign.verify import verification_steps
 
-    assert verification_steps(0.5) == 60 and verification_steps(0.999) == 400
+    assert verification_steps(0.5) == 60 and verification_steps(0.9999) == 5000
     k = verification_steps(0.95)
     assert 0.95**k <= 1e-8 < 0.95 ** (k - 1)
 
