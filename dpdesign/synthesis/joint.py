@@ -28,6 +28,7 @@ Zong et al., Theorems ``consen1``, ``mscr1``, ``DP1``, ``DP2``, ``CDP1``, ``CDP2
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -130,6 +131,11 @@ class _Problem:
     adjacency: Adjacency
     accountant: str
 
+    @cached_property
+    def coordinates(self):
+        """Reduced-order coordinates (computed once; the fallback evaluates thousands of gains)."""
+        return self.system.reduced(self.T)
+
 
 def _consensus_candidates(problem: _Problem, Ac: np.ndarray, Bc: np.ndarray, K: ConsensusGain | None,
                           L0: np.ndarray, attempts: list[Attempt]) -> list[ConsensusGain]:
@@ -163,7 +169,7 @@ def _family(problem: _Problem, K: np.ndarray) -> PrivacyObserverProgram:
     s = problem.system
     if problem.observer == "full":
         return PrivacyObserverProgram(s.A, s.B @ K, s.C, np.zeros_like(s.C), ends)
-    co = s.reduced(problem.T)
+    co = problem.coordinates
     K1 = K[:, : co.p]
     return PrivacyObserverProgram(co.A11, co.B1 @ K1, co.A21, co.B2 @ K1, ends)
 
@@ -268,6 +274,7 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
     attempts: list[Attempt] = []
     found: list[Candidate] = []
     L0 = L if L is not None else observer_gain(system, observer=observer, poles=poles, T=T).L
+    no_consensus: NotConsensusableError | None = None
     try:
         gains = _consensus_candidates(problem, *consensus_pair, K, L0, attempts)
     except NotConsensusableError as exc:
@@ -286,7 +293,7 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
         starts = [g.K for g in gains] or [np.zeros((consensus_pair[1].shape[1], consensus_pair[0].shape[0]))]
         found.extend(_nonsmooth_fallback(problem, consensus_pair, starts, L0, attempts))
     if not found:
-        raise no_consensus if not gains else _no_design(problem, attempts)
+        raise no_consensus if no_consensus is not None else _no_design(problem, attempts)
     if K is None and L is None and observer == "full":
         found.extend(_refit_round(problem, consensus_pair, min(found, key=lambda cd: cd.rate), attempts))
     found.sort(key=lambda cd: (cd.rate, float(np.max(cd.c))))
@@ -299,7 +306,7 @@ def _difference_radii(problem: _Problem, consensus_pair: tuple[np.ndarray, np.nd
     if problem.observer == "full":
         err, F = s.A - L @ s.C, full_order_dynamics(s.A, s.B, s.C, K, L, degrees).F
     else:
-        co = s.reduced(problem.T)
+        co = problem.coordinates
         err, F = co.A11 - L @ co.A21, reduced_order_dynamics(co, K, L, degrees).F
     radii = (consensus_radius(*consensus_pair, K, problem.network.consensus_eigenvalues),
              np.max(np.abs(np.linalg.eigvals(err))), np.max(np.abs(np.linalg.eigvals(F))))
