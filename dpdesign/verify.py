@@ -137,30 +137,30 @@ class VerificationReport:
 
 
 def _pair_losses(design, P: ProtocolMatrices, agent: int, dy: np.ndarray, horizon: int) -> np.ndarray:
-    """Exact losses of a batch of adjacent pairs for one agent, by running its observer twice.
+    """Exact losses of a batch of adjacent pairs for one agent, by running its observer.
 
     ``dy`` is (R, H, q): output differences for the first H steps (zero afterwards).
-    Both copies see the same broadcasts of the neighbours, which cancel exactly, as the
-    definition requires, so the loss is ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)``.
-    The observer is affine, so that difference does not depend on y or on the
-    neighbours; the copy under y runs on y = 0 with silent neighbours.  Subtracting two
-    trajectories driven by a random y would leave a 1e-16 rounding residue that
-    ``1 / b(k) = g^-k / c`` blows up over long horizons (1e60 was seen at k = 5000).
+    Both copies of the agent see the same broadcasts of the neighbours, which cancel
+    exactly, as the definition requires, so the loss is
+    ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)``.  The observer is affine, so that
+    difference does not depend on y or on the neighbours: it is the estimate of one
+    copy run on the output dy with silent neighbours (the copy under y = 0 stays at 0).
+    Subtracting two trajectories driven by a random y would leave a 1e-16 rounding
+    residue that ``1 / b(k) = g^-k / c`` blows up over long horizons (1e60 was seen at
+    k = 5000).
     """
     R, H, q = dy.shape
     d = design.network.degrees[agent]
     c, g = design.c[agent], design.g[agent]
-    x1, x1p = np.zeros((R, P.p)), np.zeros((R, P.p))
+    x1 = np.zeros((R, P.p))
     zero = np.zeros((R, q))
     loss = np.zeros(R)
     for k in range(horizon):
         dk = dy[:, k] if k < H else zero
         dk1 = dy[:, k + 1] if k + 1 < H else zero
-        xh, xhp = estimate(P, x1, zero), estimate(P, x1p, dk)
-        loss += np.sum(np.abs(xh - xhp), axis=1) / (c * g**k)
-        u, up = (-d * xh) @ P.K.T, (-d * xhp) @ P.K.T
-        x1 = observer_step(P, x1, zero, zero, u)
-        x1p = observer_step(P, x1p, dk, dk1, up)
+        beta = estimate(P, x1, dk)
+        loss += np.sum(np.abs(beta), axis=1) / (c * g**k)
+        x1 = observer_step(P, x1, dk, dk1, (-d * beta) @ P.K.T)
     return loss
 
 

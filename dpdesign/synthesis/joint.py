@@ -91,8 +91,7 @@ class Candidate:
         """The same gains with g_i solved to machine precision (the search stops at SEARCH_XTOL)."""
         g, c = noise_schedule(self.privacy, problem.observer, problem.accountant, problem.c, problem.eps_star,
                               problem.adjacency, self.floor)
-        rate = float(max(self.consensus.radius, self.observer.radius, np.max(g)))
-        return replace(self, g=g, c=c, rate=rate)
+        return replace(self, g=g, c=c, rate=_rate(self.consensus, self.observer, g))
 
 
 @dataclass(frozen=True, eq=False)
@@ -118,6 +117,16 @@ class JointSearch:
             else:
                 per_k.append(f"K {method}: {mine[-1].reason.split(':')[0] if mine[-1].reason else 'no pair met the budget'}")
         return head + "; " + "; ".join(per_k)
+
+
+def _rate(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> float:
+    """Convergence rate of Theorem ``mscr1``: ``max(rho consensus, rho observer, max g_i)``."""
+    return float(max(cons.radius, obs.radius, np.max(g)))
+
+
+def _skipped(cons: ConsensusGain) -> Attempt:
+    """The rate is at least the consensus radius, so this K cannot beat a pair already found."""
+    return Attempt(cons.method, "-", float("nan"), f"skipped: consensus radius {cons.radius:.4g} >= best rate", float("inf"))
 
 
 @dataclass(frozen=True)
@@ -195,7 +204,7 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
         at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, _NEAR_ONE), problem.adjacency)))
         attempts.append(Attempt(cons.method, label, float("nan"), f"budget: {str(exc)[:120]}", at_one))
         return None
-    rate = float(max(cons.radius, obs.radius, np.max(g)))
+    rate = _rate(cons, obs, g)
     attempts.append(Attempt(cons.method, label, rate, "", float("nan")))
     return Candidate(cons, obs, g, c, rate, f"K {cons.method}, L {label}", priv, floor)
 
@@ -281,8 +290,7 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
         gains, no_consensus = [], exc
     for cons in sorted(gains, key=lambda k: k.radius):
         if found and cons.radius >= min(cd.rate for cd in found):
-            # The rate is at least the consensus radius: this K cannot beat what is found.
-            attempts.append(Attempt(cons.method, "-", float("nan"), f"skipped: consensus radius {cons.radius:.4g} >= best rate", float("inf")))
+            attempts.append(_skipped(cons))
             continue
         if L is not None:
             cand = _evaluate(problem, cons, L, "given", attempts)
@@ -363,7 +371,7 @@ def _refit_round(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray
         return []
     refit = replace(refit, method="lmi-privacy-refit")
     if refit.radius >= best.rate:
-        attempts.append(Attempt(refit.method, "-", float("nan"), f"skipped: consensus radius {refit.radius:.4g} >= best rate", float("inf")))
+        attempts.append(_skipped(refit))
         return []
     return _observer_search(problem, refit, best.observer.L, attempts, first_label=f"of {best.label}")
 
