@@ -7,6 +7,7 @@ Differentially Private Consensus for Linear Multi-agent Systems".
 from .design import Condition, Design, analyze, design_gains
 from .errors import (
     BudgetInfeasibleError,
+    DpdesignError,
     DpdesignInputError,
     GraphError,
     InfeasibleDesignError,
@@ -14,6 +15,7 @@ from .errors import (
     NotDetectableError,
     NotStabilizableError,
     SolverFailedError,
+    UnsoundClaimError,
 )
 from .network import Network, as_network
 from .simulate import simulate
@@ -42,6 +44,7 @@ __all__ = [
     "as_system",
     "Network",
     "as_network",
+    "DpdesignError",
     "DpdesignInputError",
     "GraphError",
     "NotStabilizableError",
@@ -50,4 +53,5 @@ __all__ = [
     "NotConsensusableError",
     "BudgetInfeasibleError",
     "SolverFailedError",
+    "UnsoundClaimError",
 ]

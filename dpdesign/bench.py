@@ -18,6 +18,8 @@ from dataclasses import asdict, dataclass
 import networkx as nx
 import numpy as np
 
+from .linalg import spectral_radius
+
 __all__ = ["BenchRecord", "random_case", "run_case", "run_bench", "add_bench_parser", "GRAPHS"]
 
 GRAPHS = ("erdos-renyi", "watts-strogatz", "random-regular", "ring")
@@ -65,7 +67,7 @@ def random_case(rng: np.random.Generator, *, n_range=(2, 5), radius_range=(0.9, 
     r = int(rng.integers(1, max(1, n - 1) + 1))
     q = int(rng.integers(1, max(1, n - 1) + 1))
     A = rng.standard_normal((n, n))
-    A *= rng.uniform(*radius_range) / np.max(np.abs(np.linalg.eigvals(A)))
+    A *= rng.uniform(*radius_range) / spectral_radius(A)
     B = rng.standard_normal((n, r))
     C = rng.standard_normal((q, n))
     N = int(rng.integers(agents_range[0], agents_range[1] + 1))

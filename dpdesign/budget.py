@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import BudgetInfeasibleError, explain
+from .linalg import ALMOST_ONE
 from .network import Network
 from .privacy import (
     Adjacency,
@@ -40,7 +41,6 @@ __all__ = [
 
 #: g is kept this far above the singular point max(rho(M_i), alpha) when c is chosen.
 G_MARGIN = 1e-3
-_ONE = 1.0 - 1e-12
 
 
 def _agents_text(agents: np.ndarray, values: np.ndarray, fmt: str = ".4g", limit: int = 6) -> str:
@@ -83,19 +83,19 @@ def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: f
     def eps(g: np.ndarray) -> np.ndarray:
         return tight_epsilon(norms, k_idx, ExponentialSchedule(k_c, g), adjacency)
 
-    at_one = eps(np.full(k_idx.size, _ONE)) if np.all(lower < _ONE) else np.full(k_idx.size, np.inf)
+    at_one = eps(np.full(k_idx.size, ALMOST_ONE)) if np.all(lower < ALMOST_ONE) else np.full(k_idx.size, np.inf)
     bad = at_one > eps_star
-    if np.any(bad | (lower >= _ONE)):
-        agents = np.flatnonzero((bad | (lower >= _ONE))[inverse])
+    if np.any(bad | (lower >= ALMOST_ONE)):
+        agents = np.flatnonzero((bad | (lower >= ALMOST_ONE))[inverse])
         return_eps = at_one[inverse][agents]
         raise _infeasible(agents, c[agents], return_eps, eps_star, adjacency.m, "tight")
     # The loss series needs a horizon ~ 1/log(g/rho(M)): never search below the agents'
     # floor (the gains' own rate) nor within G_MARGIN of the singular point.
-    k_floor = np.full(k_idx.size, _ONE)
+    k_floor = np.full(k_idx.size, ALMOST_ONE)
     np.minimum.at(k_floor, inverse, np.asarray(floor, dtype=float))
-    k_floor = np.minimum(np.maximum(k_floor, lower + G_MARGIN), _ONE)
+    k_floor = np.minimum(np.maximum(k_floor, lower + G_MARGIN), ALMOST_ONE)
     done = eps(k_floor) <= eps_star
-    lo, hi = k_floor.copy(), np.where(done, k_floor, _ONE)
+    lo, hi = k_floor.copy(), np.where(done, k_floor, ALMOST_ONE)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
         ok = eps(mid) <= eps_star
@@ -243,7 +243,7 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
         if accountant == "paper":
             lower = np.maximum(lower, priv.paper_l[priv.idx])
         g = np.maximum(floor, lower + G_MARGIN)
-        g = np.minimum(g, 1 - 1e-9)
+        g = np.minimum(g, ALMOST_ONE)
         if accountant == "tight":
             c = tight_amplitude(priv.norms, priv.idx, g, eps_star, adjacency)
         else:

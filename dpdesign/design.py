@@ -23,7 +23,7 @@ from .errors import DpdesignInputError, InfeasibleDesignError, explain
 from .network import Network, as_network
 from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
-from .synthesis.joint import JointSearch, privacy_aware_search
+from .search import JointSearch, privacy_aware_search
 from .system import System, as_system
 from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
@@ -327,7 +327,7 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     c : noise amplitude, scalar or per agent; None picks the least c_i that meets
         eps_star at the fastest rate the gains allow.
     method : "auto" (default): the privacy-aware joint search of
-        :mod:`dpdesign.synthesis.joint` over Riccati and LMI consensus gains and
+        :mod:`dpdesign.search` over Riccati and LMI consensus gains and
         observer gains from a convex program, fastest certified rate under the budget;
         "paper": Riccati K, placed L, the paper's accountant and quadratic;
         "riccati" or "lmi": that consensus gain with the placed L.

@@ -1,13 +1,16 @@
 """Every error dpdesign raises, in one place.
 
-Bad input and infeasible designs derive from :class:`ValueError`; solver failures
-derive from :class:`RuntimeError`.  Every message names the argument, what was
+Every error derives from :class:`DpdesignError`.  Bad input and infeasible designs
+also derive from :class:`ValueError`; solver failures also derive from
+:class:`RuntimeError`.  Every message names the argument, what was
 expected, what was found and what to change, in that order.
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "DpdesignError",
+    "UnsoundClaimError",
     "DpdesignInputError",
     "GraphError",
     "NotStabilizableError",
@@ -25,7 +28,11 @@ def explain(argument: str, expected: str, found: str, fix: str) -> str:
     return f"{argument}: expected {expected}; found {found}. {fix}"
 
 
-class DpdesignInputError(ValueError):
+class DpdesignError(Exception):
+    """Root of every error dpdesign raises: ``except dpdesign.DpdesignError`` catches them all."""
+
+
+class DpdesignInputError(DpdesignError, ValueError):
     """An argument does not have the form, size or value dpdesign needs."""
 
 
@@ -41,7 +48,7 @@ class NotDetectableError(DpdesignInputError):
     """(A, C) fails the PBH detectability test."""
 
 
-class InfeasibleDesignError(ValueError):
+class InfeasibleDesignError(DpdesignError, ValueError):
     """The inputs are valid but no design of the requested kind exists."""
 
 
@@ -53,5 +60,9 @@ class BudgetInfeasibleError(InfeasibleDesignError):
     """No noise decay g_i < 1 meets the privacy budget eps_star for some agents."""
 
 
-class SolverFailedError(RuntimeError):
+class SolverFailedError(DpdesignError, RuntimeError):
     """A numerical solver (Clarabel through cvxpy, an iteration) did not finish."""
+
+
+class UnsoundClaimError(InfeasibleDesignError):
+    """The claimed epsilon (the paper's formula) is below the sound accountant's: an adjacent pair may beat it."""

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import DpdesignInputError, InfeasibleDesignError, explain
+from .linalg import induced_1norm, spectral_radius
 
 __all__ = [
     "Adjacency",
@@ -54,13 +55,6 @@ __all__ = [
 ]
 
 
-def induced_1norm(M: np.ndarray) -> np.ndarray:
-    """Induced 1-norm (max column sum) of a matrix or a stack of matrices (last two axes)."""
-    return np.max(np.sum(np.abs(M), axis=-2), axis=-1)
-
-
-def _norm1(M: np.ndarray) -> np.ndarray:
-    return np.abs(M).sum(axis=-2).max(axis=-1)
 
 
 # --------------------------------------------------------------------------- relation
@@ -251,12 +245,12 @@ class ImpulseNorms:
             # x(k) = sum_s [F^(k-1-s) G + F^(k-s) E] dy(s) for 1 <= s <= k-1, E dy(k), F^(k-1) G dy(0):
             # lag[t] = ||F^(t-1) (G + F E)||, first[t] = ||F^(t-1) G||, power[t] = ||F^t|| (t >= 1).
             with np.errstate(divide="ignore", invalid="ignore"):
-                new["lag"][:, a : a + width] = np.log(_norm1(powers @ GE[:, None])) + scales
-                new["first"][:, a : a + width] = np.log(_norm1(powers @ G[:, None])) + scales
-                new["power"][:, a : a + width] = np.log(_norm1(F[:, None] @ powers)) + scales
+                new["lag"][:, a : a + width] = np.log(induced_1norm(powers @ GE[:, None])) + scales
+                new["first"][:, a : a + width] = np.log(induced_1norm(powers @ G[:, None])) + scales
+                new["power"][:, a : a + width] = np.log(induced_1norm(F[:, None] @ powers)) + scales
         if self.T == 0:
             with np.errstate(divide="ignore"):
-                new["lag"][:, 0] = np.log(_norm1(E))
+                new["lag"][:, 0] = np.log(induced_1norm(E))
             new["first"][:, 0] = -np.inf
             new["power"][:, 0] = 0.0
         for key in new:
@@ -310,7 +304,7 @@ class ImpulseNorms:
 
     def radius(self) -> np.ndarray:
         """Spectral radius of F per degree."""
-        return np.max(np.abs(np.linalg.eigvals(self.dyn.F)), axis=-1)
+        return spectral_radius(self.dyn.F)
 
     def weighted_sum(self, which: str, g: np.ndarray, degree_idx: np.ndarray) -> np.ndarray:
         """Rigorous upper bound of ``sum_t seq[t] g^-t`` for each (g, degree) pair.

@@ -23,6 +23,7 @@ import numpy as np
 from scipy import stats
 
 from .simulate import ProtocolMatrices, estimate, observer_step, protocol_matrices, simulate
+from .linalg import spectral_radius
 from .validation import as_rng
 
 __all__ = ["ConsensusCheck", "PrivacyCheck", "VerificationReport", "verify", "verification_steps", "pair_loss", "worst_pair", "audit"]
@@ -172,7 +173,7 @@ def _horizon(design, agent: int) -> int:
     """
     P = protocol_matrices(design)
     g = design.g[agent]
-    rho = max(float(np.max(np.abs(np.linalg.eigvals(_difference_matrix(design, P, agent))))), design.alpha)
+    rho = max(spectral_radius(_difference_matrix(design, P, agent)), design.alpha)
     ratio = max(rho / g, 1e-3)
     wanted = np.ceil(np.log(1e-12) / np.log(ratio)) if ratio < 1 else 5000
     # b(k) = c g^k must stay a normal float: past g^k ~ 1e-300 the terms are 0/0.

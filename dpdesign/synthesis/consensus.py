@@ -19,6 +19,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import NotConsensusableError, SolverFailedError, explain
+from ..linalg import spectral_radius
 from ..network import Network
 from .lmi import MARGIN_TOL, consensus_program
 from .riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
@@ -63,7 +64,7 @@ def consensus_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, lambdas: np.nd
     """``max_lambda rho(A - lambda B K)``, i.e. ``rho(I (x) A - Lambda (x) BK)`` for Lambda = diag(lambdas)."""
     BK = B @ K
     stack = A[None] - np.asarray(lambdas, dtype=float)[:, None, None] * BK[None]
-    return float(np.max(np.abs(np.linalg.eigvals(stack))))
+    return float(np.max(spectral_radius(stack)))
 
 
 def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[float, float]) -> float:
@@ -116,7 +117,7 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
         raise NotConsensusableError(
             explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
                     f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
-                    f"max |eig A| = {np.max(np.abs(np.linalg.eigvals(A))):.4g})",
+                    f"max |eig A| = {spectral_radius(A):.4g})",
                     "Unstable modes of A shrink the set of graphs a single K can serve: "
                     "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
         )

@@ -22,6 +22,7 @@ import numpy as np
 import scipy.signal
 
 from ..errors import DpdesignInputError, explain
+from ..linalg import spectral_radius
 from ..system import ReducedCoordinates, System
 from ..validation import as_matrix
 
@@ -153,5 +154,4 @@ def observer_gain(system: System, *, observer: str = "full", poles: Any = None, 
     else:
         gain = as_matrix(label, L, rows=shape[0], cols=shape[1])
     err = A - gain @ C
-    eig = np.linalg.eigvals(err)
-    return ObserverGain(gain, observer, float(np.max(np.abs(eig))), eig, coords)
+    return ObserverGain(gain, observer, spectral_radius(err), np.linalg.eigvals(err), coords)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DpdesignInputError, InfeasibleDesignError, explain
+from ..linalg import spectral_radius
 from ..validation import as_matrix
 from .lmi import MARGIN_TOL, critical_gamma_program
 
@@ -60,7 +61,7 @@ def _policy_step(A: np.ndarray, B: np.ndarray, F: np.ndarray, gamma: float) -> n
     n = A.shape[0]
     Acl = A - B @ F
     T = (1 - gamma) * np.kron(A.T, A.T) + gamma * np.kron(Acl.T, Acl.T)
-    if np.max(np.abs(np.linalg.eigvals(T))) >= 1 - 1e-12:
+    if spectral_radius(T) >= 1 - 1e-12:
         return None
     Q = gamma * F.T @ F + np.eye(n)
     p = np.linalg.solve(np.eye(n * n) - T, Q.reshape(-1))

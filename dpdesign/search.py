@@ -34,14 +34,15 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
-from ..budget import GainPrivacy, gain_privacy, noise_schedule, tight_design_epsilon
-from ..errors import BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
-from ..network import Network
-from ..privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
-from ..system import System
-from .consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
-from .lmi import PrivacyObserverProgram
-from .observer import ObserverGain, observer_gain
+from .budget import GainPrivacy, gain_privacy, noise_schedule, tight_design_epsilon
+from .errors import BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
+from .linalg import ALMOST_ONE, spectral_radius
+from .network import Network
+from .privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
+from .system import System
+from .synthesis.consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
+from .synthesis.lmi import PrivacyObserverProgram
+from .synthesis.observer import ObserverGain, observer_gain
 
 __all__ = ["Attempt", "Candidate", "JointSearch", "privacy_aware_search", "RATE_GRID"]
 
@@ -55,8 +56,6 @@ NONSMOOTH_RESTARTS = 3
 NONSMOOTH_EVALUATIONS = 3000
 #: Relative bisection width for g during the search; the winner is re-solved to machine precision.
 SEARCH_XTOL = 1e-7
-#: g_i -> 1 is evaluated this close to 1 to tell "budget unreachable" from "reachable".
-_NEAR_ONE = 1.0 - 1e-9
 
 
 @dataclass(frozen=True)
@@ -201,7 +200,7 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
                               xtol=SEARCH_XTOL)
     except BudgetInfeasibleError as exc:
         c_probe = problem.c if problem.c is not None else np.ones(problem.network.N)
-        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, _NEAR_ONE), problem.adjacency)))
+        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, ALMOST_ONE), problem.adjacency)))
         attempts.append(Attempt(cons.method, label, float("nan"), f"budget: {str(exc)[:120]}", at_one))
         return None
     rate = _rate(cons, obs, g)
@@ -317,7 +316,7 @@ def _difference_radii(problem: _Problem, consensus_pair: tuple[np.ndarray, np.nd
         co = problem.coordinates
         err, F = co.A11 - L @ co.A21, reduced_order_dynamics(co, K, L, degrees).F
     radii = (consensus_radius(*consensus_pair, K, problem.network.consensus_eigenvalues),
-             np.max(np.abs(np.linalg.eigvals(err))), np.max(np.abs(np.linalg.eigvals(F))))
+             spectral_radius(err), float(np.max(spectral_radius(F))))
     return float(max(radii))
 
 
