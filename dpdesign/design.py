@@ -13,13 +13,15 @@ Zong et al., Theorems ``consen1``, ``mscr1``, ``DPC``, ``CDP1``, ``CDP2`` and Co
 from __future__ import annotations
 
 import json
+import textwrap
 from dataclasses import dataclass, field, replace
-from typing import Any
+from types import MappingProxyType
+from typing import Any, Mapping
 
 import numpy as np
 
 from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
-from .errors import DpdesignInputError, InfeasibleDesignError, explain
+from .errors import DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from .network import Network, as_network
 from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
@@ -100,7 +102,7 @@ class Design:
     epsilon_i_tight: np.ndarray
     epsilon_i_paper: np.ndarray
     rate: float
-    rate_parts: dict
+    rate_parts: Mapping[str, float]
     conditions: tuple[Condition, ...]
     consensus: ConsensusGain = field(repr=False)
     observer_gain: ObserverGain = field(repr=False)
@@ -123,7 +125,7 @@ class Design:
 
     def report(self) -> str:
         """A readable table: gains, schedule, per-agent epsilon under both accountants, rate, conditions."""
-        fmt = lambda M: np.array2string(np.asarray(M), precision=4, suppress_small=True, separator=", ").replace("\n", "\n" + " " * 12)
+        fmt = _format_matrix
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
             f"  agents N = {self.network.N}, lambda_2 = {self.network.lambda_2:.4g}, lambda_N = {self.network.lambda_N:.4g}, "
@@ -143,8 +145,9 @@ class Design:
         N = self.network.N
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
         for i in show:
+            paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
             lines.append(f"  {i:>5} {self.network.degrees[i]:>7.4g} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
-                         f"{self.epsilon_i_tight[i]:>11.5g} {self.epsilon_i_paper[i]:>11.5g}")
+                         f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
         if N > 20:
             lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
         lines.append("")
@@ -153,9 +156,19 @@ class Design:
             mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
             lines.append(f"  {c.name:58s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
         lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
+        if not np.all(np.isfinite(self.epsilon_i_paper)):
+            lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
         for note in self.notes:
-            lines.append(f"  note: {note}")
+            for k, part in enumerate(note.splitlines()):
+                lines.extend(textwrap.wrap(part, width=100, initial_indent="  note: " if k == 0 else "        ",
+                                           subsequent_indent="        "))
+        lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
         return "\n".join(lines)
+
+    @property
+    def failing(self) -> tuple[str, ...]:
+        """Names of the required conditions that do not hold (empty for a certified design)."""
+        return tuple(c.name for c in self.conditions if c.required and not c.holds)
 
     def to_dict(self) -> dict:
         """JSON-serialisable record; :meth:`from_dict` rebuilds and re-certifies it."""
@@ -178,13 +191,19 @@ class Design:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Design":
-        """Rebuild a Design from :meth:`to_dict` output by re-running :func:`analyze` on its gains."""
+    def from_dict(cls, data: Mapping[str, Any]) -> "Design":
+        """Rebuild a Design from :meth:`to_dict` output by re-running :func:`analyze` on its gains.
+
+        Every field is checked: a missing key, a wrong type or an edge list that does not
+        describe a graph on ``agents`` nodes raises :class:`~dpdesign.errors.DpdesignInputError`.
+        """
         import scipy.sparse as sp
 
-        N = int(data["agents"])
-        e = np.asarray(data["edges"], dtype=float).reshape(-1, 3)
-        adj = sp.coo_array((np.r_[e[:, 2], e[:, 2]], (np.r_[e[:, 0], e[:, 1]].astype(int), np.r_[e[:, 1], e[:, 0]].astype(int))), shape=(N, N))
+        data = _record(data)
+        N = data["agents"]
+        e = _edge_list(data["edges"], N)
+        adj = sp.coo_array((np.r_[e[:, 2], e[:, 2]], (np.r_[e[:, 0], e[:, 1]].astype(int), np.r_[e[:, 1], e[:, 0]].astype(int))),
+                           shape=(N, N))
         d = analyze(data["A"], data["B"], data["C"], adj, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                     m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
                     max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"))
@@ -196,23 +215,98 @@ class Design:
 
 # --------------------------------------------------------------------------- internals
 
+#: Relative slack of "epsilon <= bound" comparisons (the budget is met to ~1e-12).
+_EPS_SLACK = 1e-9
+#: Keys a :meth:`Design.to_dict` record must carry.
+_RECORD_KEYS = ("A", "B", "C", "agents", "edges", "K", "L", "T", "g", "c", "m", "alpha", "observer", "accountant", "method")
 
-def _conditions(system, network, cons: ConsensusGain, obs: ObserverGain, priv: GainPrivacy, g, c, eps_tight, eps_paper,
-                accountant: str, eps_star: float | None, alpha: float, m: float) -> tuple[Condition, ...]:
+
+def _format_matrix(M: np.ndarray) -> str:
+    """Rows of a gain as python-control prints them, with rounding residue shown as 0 (never ``-0.``)."""
+    M = np.array(M, dtype=float)
+    M[np.abs(M) < 1e-12 * max(1.0, float(np.max(np.abs(M))))] = 0.0
+    return np.array2string(M + 0.0, precision=4, suppress_small=True, separator=", ").replace("\n", "\n" + " " * 12)
+
+
+def _num(x: float) -> float | str:
+    x = float(x)
+    return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
+
+
+def _frozen(a: np.ndarray | None) -> np.ndarray | None:
+    """A read-only copy: a Design's arrays must keep describing the design it certified."""
+    if a is None:
+        return None
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
+    holds = bool(value < bound) if strict else bool(value <= bound)
+    return Condition(name, float(value), float(bound), holds, theorem, required)
+
+
+def _record(data: Any) -> dict:
+    if not isinstance(data, Mapping):
+        raise DpdesignInputError(explain("data", "a dict from Design.to_dict()", type(data).__name__, "Pass json.load(...) of a saved design."))
+    missing = [k for k in _RECORD_KEYS if k not in data]
+    if missing:
+        raise DpdesignInputError(explain("data", f"the keys {list(_RECORD_KEYS)}", f"missing {missing}",
+                                         "Pass the unchanged output of Design.to_dict()."))
+    agents = data["agents"]
+    if isinstance(agents, bool) or not isinstance(agents, (int, np.integer)) or agents < 2:
+        raise DpdesignInputError(explain("data['agents']", "an integer >= 2", repr(agents)[:40], "Pass the unchanged output of Design.to_dict()."))
+    for key in ("observer", "accountant", "method"):
+        if not isinstance(data[key], str):
+            raise DpdesignInputError(explain(f"data[{key!r}]", "a string", repr(data[key])[:40], "Pass the unchanged output of Design.to_dict()."))
+    notes = data.get("notes", ())
+    if not isinstance(notes, (list, tuple)) or not all(isinstance(n, str) for n in notes):
+        raise DpdesignInputError(explain("data['notes']", "a list of strings", repr(notes)[:40], "Pass the unchanged output of Design.to_dict()."))
+    return dict(data)
+
+
+def _edge_list(edges: Any, N: int) -> np.ndarray:
+    """Validate ``[[i, j, w], ...]`` (i < j integers below N, w > 0 finite, no repeats)."""
+    fix = "Pass the unchanged output of Design.to_dict()."
+    try:
+        e = np.array(edges, dtype=float).reshape(-1, 3)
+    except (TypeError, ValueError):
+        raise DpdesignInputError(explain("data['edges']", "a list of [i, j, weight] triples", repr(edges)[:60], fix)) from None
+    ij = e[:, :2]
+    if e.size == 0 or not np.all(np.isfinite(e)) or np.any(ij != np.round(ij)) or np.any(ij < 0) or np.any(ij >= N) \
+            or np.any(e[:, 0] >= e[:, 1]) or np.any(e[:, 2] <= 0):
+        raise DpdesignInputError(explain("data['edges']", f"triples [i, j, w] with integers 0 <= i < j < {N} and w > 0",
+                                         f"{len(e)} rows, not all of that form", fix))
+    if len(np.unique(ij, axis=0)) != len(ij):
+        raise DpdesignInputError(explain("data['edges']", "each edge once", "repeated edges", fix))
+    return e
+
+
+def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: GainPrivacy, g: np.ndarray, c: np.ndarray,
+                eps_sound: np.ndarray, eps_paper: np.ndarray, accountant: str, eps_star: float | None,
+                alpha: float) -> tuple[Condition, ...]:
     full = obs.observer == "full"
+    exact = network.eigenvalues is not None
     conds = [
         _cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
               "Theorem consen1" if full else "Theorem consen2"),
-        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + ("" if network.eigenvalues is not None else " on [l2, lN] grid"),
-              cons.radius, 1.0, "Theorem consen1"),
+        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + ("" if exact else " at lambda_2, lambda_N"), cons.radius, 1.0, "Theorem consen1"),
     ]
     if cons.lyapunov is not None:
-        conds.append(_cond("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0, "Lyapunov (convex in lambda)"))
+        conds.append(_cond("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0,
+                           "Lyapunov (convex in lambda)"))
+    elif not exact:
+        # Without the whole spectrum, radii at sample points prove nothing between them.
+        conds.append(_cond("consensus certificate on [lambda_2, lambda_N]: none (not proven)", float("inf"), 1.0,
+                           "Lyapunov (convex in lambda)"))
     conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary con1"))
+    conds.append(_cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
+                       float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
     rho_m = priv.norms.radius()[priv.idx]
-    tight, paper = accountant == "tight", accountant == "paper"
-    conds.append(_cond("tight accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
-                       "DESIGN.md s.5", required=tight))
+    sound, paper = accountant != "paper", accountant == "paper"
+    conds.append(_cond("sound accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
+                       "dpdesign sound accountant", required=sound))
     lname = "l_i = ||A - LC - d_i BK||_1" if full else "v_i = ||A11 - d_i B1 K1||_1"
     lvals = priv.paper_l[priv.idx]
     conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary CDPP" if full else "Corollary CDPPP",
@@ -220,29 +314,69 @@ def _conditions(system, network, cons: ConsensusGain, obs: ObserverGain, priv: G
     if full:
         conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary CDPP (l_i > alpha)",
                            required=False))
-    eps = eps_tight if accountant == "tight" else eps_paper
+    claim = eps_sound if sound else eps_paper
+    conds.append(_cond(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem DPC"))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = _max_or_nan(eps_sound / claim)
+    conds.append(_cond("no adjacent pair beats the claim: max_i sound epsilon_i / claimed epsilon_i", ratio, 1.0 + _EPS_SLACK,
+                       "dpdesign sound accountant", strict=False))
     if eps_star is not None:
-        conds.append(_cond(f"privacy: epsilon ({accountant})", float(np.max(eps)), eps_star * (1 + 1e-9), "Theorem DPC", strict=False))
+        conds.append(_cond(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + _EPS_SLACK), "Theorem DPC",
+                           strict=False))
     return tuple(conds)
 
 
-def _rate_parts(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> dict:
-    return {"consensus": cons.radius, "observer": obs.radius, "noise": float(np.max(g))}
+def _max_or_nan(x: np.ndarray) -> float:
+    """``max(x)``, but NaN if any entry is NaN (so a NaN never passes a ``<=`` test)."""
+    x = np.asarray(x, dtype=float)
+    return float("nan") if np.any(np.isnan(x)) else float(np.max(x))
 
 
-def _validate_common(A, B, C, graph, observer, accountant, m, alpha, max_onset):
+def _rate_parts(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
+    return MappingProxyType({"consensus": float(cons.radius), "observer": float(obs.radius), "noise": float(np.max(g))})
+
+
+def _is_statespace(value: Any) -> bool:
+    return all(hasattr(value, name) for name in ("A", "B", "C", "dt"))
+
+
+def _split_model(A: Any, B: Any, C: Any, graph: Any, rest: Any = None) -> tuple[Any, Any, Any, Any, Any]:
+    """Accept ``f(A, B, C, graph, ...)`` and the python-control style ``f(sys, graph, ...)``.
+
+    With a StateSpace first, the positional slots shift: ``f(sys, graph, eps_star)`` puts
+    the graph in ``B`` and the budget in ``C``.
+    """
+    if not _is_statespace(A):
+        return A, B, C, graph, rest
+    if graph is not None and (B is not None or C is not None):
+        raise DpdesignInputError(explain("B, C", "None when the first argument is a control.StateSpace",
+                                         f"B = {type(B).__name__}, C = {type(C).__name__}, graph given",
+                                         "Call design_gains(sys, graph, eps_star, ...) or design_gains(A, B, C, graph, eps_star, ...)."))
+    if graph is None:
+        graph, rest, B, C = B, (C if rest is None else rest), None, None
+    return A, None, None, graph, rest
+
+
+def _validate_common(A, B, C, graph, observer, accountant, method, m, alpha, max_onset, T):
     system = as_system(A, B, C)
+    if graph is None:
+        raise DpdesignInputError(explain("graph", "a networkx graph or an adjacency matrix", "None", "Pass the communication graph."))
     network = as_network(graph)
     observer = choice("observer", observer, OBSERVERS)
+    if accountant is None:
+        accountant = "paper" if method == "paper" else "tight"
     accountant = choice("accountant", accountant, ACCOUNTANTS)
     m = positive_finite("m", m)
     alpha = open_unit_interval("alpha", alpha)
     if max_onset is not None:
-        if not isinstance(max_onset, (int, np.integer)) or max_onset < 1:
+        if isinstance(max_onset, bool) or not isinstance(max_onset, (int, np.integer)) or max_onset < 1:
             raise DpdesignInputError(explain("max_onset", "None or an integer >= 1", repr(max_onset), "Pass the largest onset step to protect, e.g. 10."))
         if accountant == "paper":
-            raise DpdesignInputError(explain("max_onset", "the tight accountant", "accountant='paper'",
+            raise DpdesignInputError(explain("max_onset", "a sound accountant (accountant='tight')", "accountant='paper'",
                                              "The paper's corollaries drop the onset (their proof of DP1 is wrong there); use accountant='tight'."))
+    if T is not None and observer == "full":
+        raise DpdesignInputError(explain("T", "None for the full-order observer", "a transform",
+                                         "T is the reduced-order coordinate change; drop it, or pass observer='reduced'."))
     return system, network, observer, accountant, m, alpha
 
 
@@ -251,19 +385,57 @@ def _gain_shapes(system: System, observer: str) -> tuple[tuple[int, int], tuple[
     return (r, n), ((n, q) if observer == "full" else (n - q, q))
 
 
-def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()):
+def _require_transform(observer: str, T: Any, given: list[str]) -> None:
+    """Reduced-order gains only mean something in the coordinates they were written in."""
+    if observer == "reduced" and given and T is None:
+        raise DpdesignInputError(
+            explain("T", f"the transform xbar = T x that the given {' and '.join(given)} act(s) in", "T=None",
+                    "Pass T (e.g. the paper's Example 2 uses T = [[1, 1], [1, 0]], or T=design.T of an earlier design); "
+                    "dpdesign's own default T is only used when it designs every gain itself.")
+        )
+
+
+def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()) -> Design:
     priv = gain_privacy(system, network, cons.K, obs)
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
-    eps_tight = tight_design_epsilon(priv, c, g, adjacency)
-    eps_paper = paper_design_epsilon(priv, observer, c, g, m, alpha)
-    if max_onset:
-        eps_paper = np.full_like(eps_paper, np.nan)
-    eps = eps_tight if accountant == "tight" else eps_paper
-    conds = _conditions(system, network, cons, obs, priv, g, c, eps_tight, eps_paper, accountant, eps_star, alpha, m)
+    g, c = _frozen(g), _frozen(c)
+    eps_sound = tight_design_epsilon(priv, c, g, adjacency)
+    eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
+    eps = eps_sound if accountant != "paper" else eps_paper
+    conds = _conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star, alpha)
     parts = _rate_parts(cons, obs, g)
     coords = obs.coordinates
-    return Design(system, network, cons.K, obs.L, None if coords is None else coords.T, g, c, m, alpha, observer, accountant,
-                  method, eps_star, eps, eps_tight, eps_paper, max(parts.values()), parts, conds, cons, obs, max_onset, tuple(notes))
+    return Design(system, network, _frozen(cons.K), _frozen(obs.L), None if coords is None else _frozen(coords.T), g, c, m, alpha,
+                  observer, accountant, method, eps_star, _frozen(eps), _frozen(eps_sound), _frozen(eps_paper), max(parts.values()),
+                  parts, conds, cons, obs, max_onset, tuple(notes))
+
+
+def _refusal(design: Design) -> InfeasibleDesignError:
+    """Why a built design is not returned, with its numbers and what to do.
+
+    The refused Design rides along as ``error.design`` so that it can be inspected
+    (never used by mistake: it is only reachable by catching the error).
+    """
+    error = _refusal_error(design)
+    error.design = design
+    return error
+
+
+def _refusal_error(design: Design) -> InfeasibleDesignError:
+    failing = [c for c in design.conditions if c.required and not c.holds]
+    if any(c.name.startswith("no adjacent pair") for c in failing):
+        i = int(np.nanargmax(design.epsilon_i_tight / design.epsilon_i))
+        return UnsoundClaimError(
+            explain("accountant", f"a claim no adjacent pair can beat (sound epsilon_i <= claimed epsilon_i)",
+                    f"agent {i}: the {design.accountant} accountant claims {design.epsilon_i[i]:.6g}, the sound accountant gives "
+                    f"{design.epsilon_i_tight[i]:.6g}",
+                    "Use accountant='tight' (sound); analyze(..., accountant='paper') still shows the paper's formula for comparison.")
+        )
+    text = "; ".join(f"{c.name} = {c.value:.6g} (bound {c.bound:.6g})" for c in failing)
+    return InfeasibleDesignError(
+        explain("design", "every required condition to hold with finite epsilon_i, c_i and g_i", text,
+                "Use method='auto' with accountant='tight', raise c or eps_star, or pass other gains.")
+    )
 
 
 def _consensus_pair(system: System, observer: str, T: Any):
@@ -276,29 +448,64 @@ def _consensus_pair(system: System, observer: str, T: Any):
 # --------------------------------------------------------------------------- public API
 
 
-def analyze(A, B, C, graph, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
+def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
             accountant: str = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
             lyapunov=None) -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
+    Unlike :func:`design_gains`, ``analyze`` describes any design, certified or not:
+    ``certified`` is False when a required condition fails (``Design.failing`` names
+    them), and a divergent epsilon is ``inf``, never NaN.
+
     Parameters
     ----------
-    A, B, C : system matrices (or a discrete-time StateSpace as A with B = C = None).
-    graph : networkx graph or symmetric adjacency matrix.
-    K, L : consensus and observer gains (Lbar for ``observer="reduced"``, with K on xbar).
-    g, c : noise decay and amplitude, scalars or one per agent.
-    m, alpha : adjacency envelope ``m alpha^k``.
-    accountant : "tight" (sound, default) or "paper" (Corollary CDPP / CDPPP).
-    T : reduced-order transform (default: computed).
-    eps_star : optional budget, adds the condition epsilon <= eps_star.
-    max_onset : optional onset horizon (tight accountant only).
-    lyapunov : optional P > 0 to check as a consensus certificate on [lambda_2, lambda_N].
+    A, B, C : array_like or control.StateSpace
+        System matrices, or a discrete-time StateSpace as ``A`` (then ``analyze(sys, graph, ...)``).
+    graph : networkx.Graph or array_like
+        Undirected graph or symmetric adjacency matrix.
+    K, L : array_like
+        Consensus and observer gains (Lbar for ``observer="reduced"``, with K on xbar = T x).
+    g, c : float or array_like
+        Noise decay and amplitude, scalars or one per agent.
+    m, alpha : float
+        Adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
+    observer : {"full", "reduced"}
+    accountant : {"tight", "paper"}
+        "tight" (sound, default) or "paper" (Corollary CDPP / CDPPP).
+    T : array_like, optional
+        Reduced-order transform the gains are written in; required for ``observer="reduced"``.
+    eps_star : float, optional
+        Budget; adds the condition epsilon <= eps_star.
+    max_onset : int, optional
+        Onset horizon (sound accountant only).
+    lyapunov : array_like, optional
+        P > 0 to check as a consensus certificate on [lambda_2, lambda_N].
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    DpdesignInputError
+        Bad input (named argument, expected, found, fix).
 
     References
     ----------
     Theorems ``mscr1``, ``DPC``; Corollaries ``CDPP``, ``CDPPP``.
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> bool(d.certified), round(d.epsilon, 2) < round(float(np.max(d.epsilon_i_paper)), 2)
+    (True, True)
     """
-    system, network, observer, accountant, m, alpha = _validate_common(A, B, C, graph, observer, accountant, m, alpha, max_onset)
+    A, B, C, graph, _ = _split_model(A, B, C, graph)
+    system, network, observer, accountant, m, alpha = _validate_common(A, B, C, graph, observer, accountant, "given", m, alpha,
+                                                                       max_onset, T)
+    _require_transform(observer, T, ["K", "Lbar"])
     k_shape, l_shape = _gain_shapes(system, observer)
     K = as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
     obs = observer_gain(system, observer=observer, L=as_matrix("L", L, rows=l_shape[0], cols=l_shape[1]), T=T)
@@ -312,53 +519,82 @@ def analyze(A, B, C, graph, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, o
     return _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset)
 
 
-def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: float = 1.0, alpha: float = 0.5,
-                 c: Any = 1.0, method: str = "auto", accountant: str = "tight", K=None, L=None, T=None,
-                 poles=None, max_onset: int | None = None, rng=None) -> Design:
+def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *, observer: str = "full", m: float = 1.0,
+                 alpha: float = 0.5, c: Any = 1.0, method: str = "auto", accountant: str | None = None, K=None, L=None, T=None,
+                 poles=None, max_onset: int | None = None) -> Design:
     """Design K, L (or Lbar) and the noise schedule for an epsilon*-private consensus.
+
+    The returned Design is certified: every required condition holds and epsilon_i,
+    c_i, g_i are finite.  Otherwise a :class:`~dpdesign.errors.DpdesignError` says why
+    and what would fix it, with numbers.
 
     Parameters
     ----------
-    A, B, C : system matrices, or a discrete-time ``control.StateSpace`` as A.
-    graph : networkx graph or symmetric adjacency (weights allowed).
-    eps_star : privacy budget > 0.
-    observer : "full" (eq. ``obser``) or "reduced" (eq. ``obser2``).
-    m, alpha : adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
-    c : noise amplitude, scalar or per agent; None picks the least c_i that meets
+    A, B, C : array_like or control.StateSpace
+        System matrices, or a discrete-time StateSpace as ``A``: ``design_gains(sys, graph, eps_star)``.
+    graph : networkx.Graph or array_like
+        Undirected graph or symmetric adjacency (weights allowed).
+    eps_star : float
+        Privacy budget > 0.
+    observer : {"full", "reduced"}
+        Full-order observer (eq. ``obser``) or reduced-order (eq. ``obser2``).
+    m, alpha : float
+        Adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
+    c : float, array_like or None
+        Noise amplitude, scalar or per agent; None picks the least c_i that meets
         eps_star at the fastest rate the gains allow.
-    method : "auto" (default): the privacy-aware joint search of
-        :mod:`dpdesign.search` over Riccati and LMI consensus gains and
-        observer gains from a convex program, fastest certified rate under the budget;
+    method : {"auto", "paper", "riccati", "lmi"}
+        "auto" (default): the privacy-aware joint search of :mod:`dpdesign.search`;
         "paper": Riccati K, placed L, the paper's accountant and quadratic;
         "riccati" or "lmi": that consensus gain with the placed L.
-    accountant : "tight" (sound, default) or "paper".
-    K, L, T : gains or transform to keep; the rest is designed.
-    poles : observer poles for placement (default: A's eigenvalues pulled inside 0.5).
-    max_onset : protect onsets up to this step as well (tight accountant).
-    rng : unused by the deterministic design; accepted for a uniform API.
+    accountant : {"tight", "paper"} or None
+        None (default) means the method's own: "paper" for ``method="paper"``, else the
+        sound "tight".  An explicit value is honoured.  A claim under "paper" must still
+        be at least the sound epsilon of every agent, or the design is refused.
+    K, L, T : array_like, optional
+        Gains or transform to keep; the rest is designed.  Reduced-order gains need the
+        T they are written in.
+    poles : array_like, optional
+        Observer poles for placement (default: A's eigenvalues pulled inside 0.5).
+    max_onset : int, optional
+        Protect onsets up to this step as well (sound accountant).
 
     Returns
     -------
     Design
+        Certified.
 
     Raises
     ------
     DpdesignInputError, NotStabilizableError, NotDetectableError, GraphError
         Bad input.
-    NotConsensusableError, BudgetInfeasibleError
+    NotConsensusableError, BudgetInfeasibleError, InfeasibleDesignError
         No design, with the numbers that would make one.
+    UnsoundClaimError
+        The requested accountant claims less than the sound epsilon of some agent.
 
     References
     ----------
     Remark after Theorem ``mscr1`` (Riccati K); Theorems ``CDP1``, ``CDP2``.
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha)
+    >>> bool(d.certified), d.epsilon <= 5.0 * (1 + 1e-9)
+    (True, True)
     """
-    system, network, observer, accountant, m, alpha = _validate_common(A, B, C, graph, observer, accountant, m, alpha, max_onset)
+    A, B, C, graph, eps_star = _split_model(A, B, C, graph, eps_star)
     method = choice("method", method, METHODS)
+    system, network, observer, accountant, m, alpha = _validate_common(A, B, C, graph, observer, accountant, method, m, alpha,
+                                                                       max_onset, T)
+    if eps_star is None:
+        raise DpdesignInputError(explain("eps_star", "a privacy budget > 0", "None", "Pass eps_star, e.g. design_gains(A, B, C, G, 5.0)."))
     eps_star = positive_finite("eps_star", eps_star)
-    if method == "paper":
-        accountant = "paper"
-        if max_onset:
-            raise DpdesignInputError(explain("max_onset", "None with method='paper'", repr(max_onset), "Use method='auto' for onset protection."))
+    _require_transform(observer, T, [name for name, v in (("K", K), ("Lbar", L)) if v is not None])
+    if method == "paper" and max_onset:
+        raise DpdesignInputError(explain("max_onset", "None with method='paper'", repr(max_onset), "Use method='auto' for onset protection."))
     c_arr = None if c is None else per_agent("c", c, network.N)
     k_shape, l_shape = _gain_shapes(system, observer)
     L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
@@ -391,11 +627,14 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
     g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
-    return _build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes)
+    design = _build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes)
+    if not design.certified:
+        raise _refusal(design)
+    return design
 
 
 def _certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes) -> Design:
-    """Re-certify the search's candidates from scratch, best rate first, and return the first that holds."""
+    """Re-certify the search's candidates from scratch, best rate first; the first that holds, or a refusal."""
     notes = [*notes, search.summary()]
     first = None
     for cand in search.candidates:
@@ -404,5 +643,6 @@ def _certified_candidate(system, network, search: JointSearch, m, alpha, observe
         if design.certified:
             return design
         first = first or design
-    failed = "; ".join(cond.name for cond in first.conditions if cond.required and not cond.holds)
-    return replace(first, notes=(*first.notes, f"no candidate re-certified; failing: {failed}"))
+    if first is None:
+        raise InfeasibleDesignError(explain("design", "at least one (K, L) pair from the search", "none", search.summary()))
+    raise _refusal(first)

@@ -49,7 +49,13 @@ class NotDetectableError(DpdesignInputError):
 
 
 class InfeasibleDesignError(DpdesignError, ValueError):
-    """The inputs are valid but no design of the requested kind exists."""
+    """The inputs are valid but no design of the requested kind exists.
+
+    When a design was built and then refused, ``design`` holds it (uncertified) for
+    inspection; otherwise it is None.
+    """
+
+    design = None
 
 
 class NotConsensusableError(InfeasibleDesignError):

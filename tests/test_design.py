@@ -53,7 +53,7 @@ def test_c_none_meets_budget_at_fastest_rate():
     assert np.allclose(d.epsilon_i, 2.0)
     # g sits at the fastest decay the gains allow: their rate, or just above rho(M_i) and alpha
     floor = max(d.rate_parts["consensus"], d.rate_parts["observer"])
-    domain = next(c for c in d.conditions if c.name.startswith("tight accountant domain"))
+    domain = next(c for c in d.conditions if c.name.startswith("sound accountant domain"))
     assert np.all(np.isclose(d.g, floor) | np.isclose(domain.value, -G_MARGIN))
 
 
@@ -68,15 +68,30 @@ def test_infeasible_budget_names_a_c_that_works(method):
     assert d.certified
 
 
-def test_paper_reduced_formula_too_small_tight_sound():
-    """A system where CDPPP (Lbar terms dropped) is beaten by an adjacent pair."""
+def _cdppp_counterexample():
     A = np.array([[0.3, 0.1], [0.8, 1.05]])
-    B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
-    d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]],
-                        c=1.0, method="paper")
+    return A, np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
+
+
+def test_paper_reduced_formula_too_small_is_refused():
+    """A system where CDPPP (Lbar terms dropped) is beaten by an adjacent pair: design_gains refuses it."""
+    A, B, C = _cdppp_counterexample()
+    with pytest.raises(dp.UnsoundClaimError, match="claims 5, the sound accountant gives 6.655") as info:
+        dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")
+    refused = info.value.design
+    assert not refused.certified and any(name.startswith("no adjacent pair") for name in refused.failing)
+    # the pair search (independent of the accountants) beats the claim, and the sound value covers it
+    loss, _ = worst_pair(refused, 0, rng=0)
+    assert refused.epsilon_i_paper[0] < loss <= refused.epsilon_i_tight[0] * (1 + 1e-9)
+
+
+def test_paper_method_with_sound_accountant_is_honoured():
+    A, B, C = _cdppp_counterexample()
+    d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper",
+                        accountant="tight")
+    assert d.accountant == "tight" and d.certified and d.epsilon <= 5.0 * (1 + 1e-9)
     loss, _ = worst_pair(d, 0, rng=0)
-    assert d.epsilon_i_paper[0] < loss
-    assert loss <= d.epsilon_i_tight[0] * (1 + 1e-9)
+    assert loss <= d.epsilon_i[0] * (1 + 1e-9)
 
 
 def test_to_dict_round_trip():

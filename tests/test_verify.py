@@ -78,7 +78,9 @@ def test_examples_confirmed(which):
 def test_false_claim_caught():
     A = np.array([[0.3, 0.1], [0.8, 1.05]])
     B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
-    d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")
+    with pytest.raises(dp.UnsoundClaimError) as info:
+        dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")
+    d = info.value.design
     r = verify(d, trials=200, steps=60, rng=0)
     assert not r.privacy.holds and not r.holds
     assert r.privacy.worst_loss > r.privacy.claimed_epsilon
