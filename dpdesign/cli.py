@@ -5,12 +5,45 @@ from __future__ import annotations
 import argparse
 import sys
 
+import numpy as np
+
 from . import __version__
 from .design import analyze, design_gains
-from .errors import DpdesignInputError, explain
+from .errors import DpdesignError, DpdesignInputError, explain
 from .examples import example1, example2
 
-__all__ = ["main"]
+__all__ = ["main", "positive_float", "positive_int", "seed_int"]
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0 (the option is named by argparse in its error)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0; found {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0; found {text!r}")
+    return value
+
+
+def _integer(text: str, minimum: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}; found {text!r}") from None
+    if value < minimum:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}; found {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    return _integer(text, 1)
+
+
+def seed_int(text: str) -> int:
+    """argparse type: a seed, an integer >= 0."""
+    return _integer(text, 0)
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -32,7 +65,11 @@ def _demo(args: argparse.Namespace) -> int:
         print("\n4. Verification by closed-loop Monte Carlo:")
         print(report.report())
         if args.figures:
-            paths = report.save_figures(args.figures)
+            try:
+                paths = report.save_figures(args.figures)
+            except OSError as exc:
+                raise DpdesignInputError(explain("--figures", "a folder dpdesign can create and write", repr(args.figures),
+                                                 f"Pass another folder ({exc.strerror or exc}).")) from None
             print("\nfigures written:")
             for p in paths:
                 print(f"  {p}")
@@ -41,11 +78,21 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _example2(args: argparse.Namespace) -> int:
     ex = example2(rng=args.seed)
-    for acc in ("paper", "tight"):
-        d = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
-                    observer="reduced", T=ex.T, accountant=acc)
+    print("dpdesign example2: the paper's Example 2 (reduced-order observer, T = [[1, 1], [1, 0]]) with its own gains and noise\n")
+    designs = {}
+    for k, acc in enumerate(("paper", "tight"), start=1):
+        designs[acc] = d = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                                   observer="reduced", T=ex.T, accountant=acc)
+        title = "the paper's accountant (Corollary CDPPP)" if acc == "paper" else "dpdesign's sound accountant"
+        print(f"{k}. {title}:")
         print(d.report())
         print()
+    paper, sound = designs["paper"], designs["tight"]
+    i = int(np.argmax(sound.epsilon_i / paper.epsilon_i))
+    verdict = ("the paper's claim holds here (every agent's sound epsilon is at most its claim)" if paper.certified else
+               f"the paper's claim does NOT hold: agent {i} claims {paper.epsilon_i[i]:.4g}, the sound value is {sound.epsilon_i[i]:.4g}")
+    print(f"Verdict: paper epsilon = {paper.epsilon:.4g} (the paper prints {ex.paper_epsilon:g}), sound epsilon = {sound.epsilon:.4g}; "
+          f"{verdict}.")
     return 0
 
 
@@ -124,14 +171,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="design, report and verify the paper's Example 1 on the Petersen graph")
-    demo.add_argument("--eps-star", type=float, default=5.0, help="privacy budget epsilon* (default 5)")
-    demo.add_argument("--seed", type=int, default=0, help="seed for the paper's random c_i, g_i and the simulation")
-    demo.add_argument("--trials", type=int, default=500, help="Monte Carlo trials for the verification (default 500)")
+    demo.add_argument("--eps-star", type=positive_float, default=5.0, help="privacy budget epsilon* > 0 (default 5)")
+    demo.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i and the simulation")
+    demo.add_argument("--trials", type=positive_int, default=500, help="Monte Carlo trials >= 1 for the verification (default 500)")
     demo.add_argument("--no-verify", action="store_true", help="skip the simulation")
     demo.add_argument("--figures", metavar="DIR", default="dpdesign-output", help="folder for figures (default dpdesign-output)")
     demo.set_defaults(func=_demo)
     ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants")
-    ex2.add_argument("--seed", type=int, default=0)
+    ex2.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i")
     ex2.set_defaults(func=_example2)
     tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",
                         description="Design one system over a range of budgets with each method; print and plot the trade-offs.")
@@ -158,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, RuntimeError) as exc:
+    except DpdesignError as exc:
         print(f"dpdesign: error: {exc}", file=sys.stderr)
         return 2
 

@@ -9,7 +9,7 @@ eq. (``resys1``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -17,13 +17,16 @@ import numpy as np
 from .errors import DpdesignInputError, NotDetectableError, NotStabilizableError, explain
 from .validation import as_matrix
 
-__all__ = ["System", "ReducedCoordinates", "as_system", "PBH_TOLERANCE"]
+__all__ = ["System", "ReducedCoordinates", "as_system", "uncontrollable_modes", "PBH_TOLERANCE"]
 
 #: Relative tolerance of the PBH rank tests: a mode is uncontrollable (unobservable)
 #: when the smallest singular value of ``[lambda I - A, B]`` is below
 #: ``PBH_TOLERANCE * max(1, norm)``; a mode counts as marginal or unstable when
 #: ``|lambda| >= 1 - PBH_TOLERANCE``.
 PBH_TOLERANCE = 1e-8
+#: Largest entry modulus accepted in A, B, C: products of such matrices (Riccati, impulse
+#: responses) must stay far inside the float range.
+MAX_ENTRY = 1e100
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -46,6 +49,11 @@ def _pbh_defective_modes(A: np.ndarray, M: np.ndarray, *, stack: str) -> list[co
         if s[-1] <= PBH_TOLERANCE * max(1.0, s[0]):
             bad.append(complex(lam))
     return bad
+
+
+def uncontrollable_modes(A: np.ndarray, B: np.ndarray) -> list[complex]:
+    """Eigenvalues of A with ``|lambda| >= 1`` that B cannot reach (PBH rank test)."""
+    return _pbh_defective_modes(A, B, stack="h")
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,7 +113,6 @@ class System:
     A: np.ndarray
     B: np.ndarray
     C: np.ndarray
-    _checked: bool = field(default=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -124,7 +131,7 @@ class System:
 
     def uncontrollable_modes(self) -> list[complex]:
         """Eigenvalues with ``|lambda| >= 1`` that B cannot reach (PBH test)."""
-        return _pbh_defective_modes(self.A, self.B, stack="h")
+        return uncontrollable_modes(self.A, self.B)
 
     def unobservable_modes(self) -> list[complex]:
         """Eigenvalues with ``|lambda| >= 1`` that C cannot see (PBH test)."""
@@ -223,6 +230,11 @@ def as_system(A: Any, B: Any = None, C: Any = None, *, check: bool = True) -> Sy
     n = A.shape[0]
     B = as_matrix("B", B, rows=n, cols=1 if np.ndim(B) == 1 else None)
     C = as_matrix("C", C, cols=n)
+    for name, M in (("A", A), ("B", B), ("C", C)):
+        big = float(np.max(np.abs(M)))
+        if big > MAX_ENTRY:
+            raise DpdesignInputError(explain(name, f"entries of modulus at most {MAX_ENTRY:.0e}", f"max |entry| = {big:.3g}",
+                                             "Rescale the units of the states, inputs or outputs."))
     system = System(_readonly(A), _readonly(B), _readonly(C))
     if check:
         system.require_stabilizable_detectable()

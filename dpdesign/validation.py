@@ -19,6 +19,7 @@ __all__ = [
     "open_unit_interval",
     "per_agent",
     "choice",
+    "positive_int",
     "as_rng",
 ]
 
@@ -36,12 +37,7 @@ def as_matrix(name: str, value: Any, *, rows: int | None = None, cols: int | Non
     A 1-D input is read as a column for ``B``/``L``-like arguments only when
     ``cols == 1``; scalars become 1 x 1 matrices.
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise DpdesignInputError(
-            explain(name, "a numeric matrix", _describe(value), f"Pass {name} as a list of lists or a numpy array of numbers.")
-        ) from None
+    arr = _real_array(name, value, "a numeric matrix", f"Pass {name} as a list of lists or a numpy array of numbers.")
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
@@ -64,12 +60,37 @@ def as_matrix(name: str, value: Any, *, rows: int | None = None, cols: int | Non
     return arr
 
 
-def positive_finite(name: str, value: Any) -> float:
-    """Return ``value`` as a positive finite float."""
+def _real_array(name: str, value: Any, expected: str, fix: str) -> np.ndarray:
+    """``value`` as a float array; strings, None, objects and complex numbers with an imaginary part are refused."""
+    if value is None or isinstance(value, (str, bytes)):
+        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
     try:
-        x = float(value)
+        arr = np.asarray(value)
     except (TypeError, ValueError):
-        raise DpdesignInputError(explain(name, "a positive finite number", _describe(value), f"Pass {name} as a number > 0.")) from None
+        raise DpdesignInputError(explain(name, expected, _describe(value), fix)) from None
+    if arr.dtype.kind not in "biufc":
+        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
+    if arr.dtype.kind == "c":
+        if np.any(np.imag(arr) != 0):
+            raise DpdesignInputError(explain(name, expected + " (real)", "complex entries with nonzero imaginary part",
+                                             f"Pass the real {name}; dpdesign's models are real."))
+        arr = np.real(arr)
+    arr = np.array(arr, dtype=float)
+    return arr
+
+
+def _real_scalar(name: str, value: Any, expected: str, fix: str) -> float:
+    if isinstance(value, (bool, np.bool_)):
+        raise DpdesignInputError(explain(name, expected, repr(value), fix))
+    arr = _real_array(name, value, expected, fix)
+    if arr.ndim != 0 and arr.size != 1:
+        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
+    return float(arr.reshape(()))
+
+
+def positive_finite(name: str, value: Any) -> float:
+    """Return ``value`` as a positive finite float (strings, booleans and complex numbers are refused)."""
+    x = _real_scalar(name, value, "a positive finite number", f"Pass {name} as a number > 0.")
     if not np.isfinite(x) or x <= 0:
         raise DpdesignInputError(explain(name, "a positive finite number", repr(x), f"Pass {name} > 0 and finite."))
     return x
@@ -77,10 +98,7 @@ def positive_finite(name: str, value: Any) -> float:
 
 def open_unit_interval(name: str, value: Any) -> float:
     """Return ``value`` as a float strictly inside (0, 1)."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise DpdesignInputError(explain(name, "a number in (0, 1)", _describe(value), f"Pass {name} strictly between 0 and 1.")) from None
+    x = _real_scalar(name, value, "a number in (0, 1)", f"Pass {name} strictly between 0 and 1.")
     if not (0.0 < x < 1.0):
         raise DpdesignInputError(explain(name, "a number in (0, 1)", repr(x), f"Pass {name} strictly between 0 and 1."))
     return x
@@ -90,10 +108,11 @@ def per_agent(name: str, value: Any, n_agents: int, *, check=positive_finite) ->
     """Broadcast a scalar or length-N sequence to a length-N float array, each entry checked."""
     if np.ndim(value) == 0:
         return np.full(n_agents, check(name, value))
-    try:
-        arr = np.asarray(value, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise DpdesignInputError(explain(name, f"a number or {n_agents} numbers", _describe(value), f"Pass {name} as a scalar or a length-{n_agents} list.")) from None
+    arr = _real_array(name, value, f"a number or {n_agents} numbers", f"Pass {name} as a scalar or a length-{n_agents} list.")
+    if arr.ndim != 1:
+        raise DpdesignInputError(
+            explain(name, f"a number or a 1-D list of {n_agents} numbers", f"an array of shape {arr.shape}", f"Pass {name} as a scalar or a length-{n_agents} list.")
+        )
     if arr.size != n_agents:
         raise DpdesignInputError(
             explain(name, f"a number or {n_agents} numbers (one per agent)", f"{arr.size} values", f"Pass {name} as a scalar or a length-{n_agents} list.")
@@ -101,6 +120,15 @@ def per_agent(name: str, value: Any, n_agents: int, *, check=positive_finite) ->
     for i, x in enumerate(arr):
         check(f"{name}[{i}]", x)
     return arr
+
+
+def positive_int(name: str, value: Any, *, minimum: int = 1, maximum: int | None = None) -> int:
+    """Return ``value`` as an int in [minimum, maximum] (booleans and floats refused)."""
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+    if not ok or value < minimum or (maximum is not None and value > maximum):
+        span = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise DpdesignInputError(explain(name, f"an integer {span}", _describe(value), f"Pass {name} as an integer {span}."))
+    return int(value)
 
 
 def choice(name: str, value: Any, options: Sequence[str]) -> str:

@@ -2,6 +2,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from dpdesign.cli import main
 
 
@@ -28,10 +30,28 @@ def test_bench_reproducible_records(tmp_path):
     assert set(a["summary"]) == {"auto", "paper"}
 
 
-def test_module_entry_point_errors_cleanly():
-    out = subprocess.run([sys.executable, "-m", "dpdesign", "demo", "--eps-star", "-1", "--no-verify"],
-                         capture_output=True, text=True)
-    assert out.returncode == 2 and "eps_star" in out.stderr and "Traceback" not in out.stderr
+@pytest.mark.parametrize("argv, option", [(["demo", "--eps-star", "-1"], "--eps-star"), (["demo", "--trials", "0"], "--trials"),
+                                          (["demo", "--eps-star", "nan"], "--eps-star"), (["example2", "--seed", "-3"], "--seed")])
+def test_module_entry_point_errors_cleanly(argv, option):
+    """Bad options fail before any output, with exit code 2 and the option's name."""
+    out = subprocess.run([sys.executable, "-m", "dpdesign", *argv], capture_output=True, text=True)
+    assert out.returncode == 2 and option in out.stderr and "Traceback" not in out.stderr
+    assert out.stdout == ""
+
+
+def test_example2_prints_a_verdict(capsys):
+    assert main(["example2"]) == 0
+    out = capsys.readouterr().out
+    verdict = [line for line in out.splitlines() if line.startswith("Verdict:")]
+    # Example 2's Lbar terms are small: the sound value (4.625) stays below the paper's claim (4.648)
+    assert len(verdict) == 1 and "claim holds" in verdict[0] and "4.4" in verdict[0]
+
+
+def test_demo_unwritable_figures_folder(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["demo", "--trials", "20", "--figures", str(blocker / "sub")]) == 2
+    assert "--figures" in capsys.readouterr().err
 
 
 def test_tradeoff_from_a_system_file(tmp_path, capsys):

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignInputError, InfeasibleDesignError, explain
+from ..errors import DpdesignInputError, InfeasibleDesignError, NotStabilizableError, explain
 from ..linalg import spectral_radius
+from ..system import uncontrollable_modes
 from ..validation import as_matrix
 from .lmi import MARGIN_TOL, critical_gamma_program
 
@@ -30,6 +31,12 @@ def _check_pair(A, B) -> tuple[np.ndarray, np.ndarray]:
     if A.shape[0] != A.shape[1]:
         raise DpdesignInputError(explain("A", "a square matrix", f"shape {A.shape}", "A must be n x n."))
     B = as_matrix("B", B, rows=A.shape[0], cols=1 if np.ndim(B) == 1 else None)
+    bad = uncontrollable_modes(A, B)
+    if bad:
+        raise NotStabilizableError(
+            explain("(A, B)", "a stabilisable pair (PBH test)", f"uncontrollable modes with |lambda| >= 1: {[complex(z) for z in bad]}",
+                    "No gamma <= 1 solves the modified Riccati equation; change B so it reaches these modes.")
+        )
     return A, B
 
 
