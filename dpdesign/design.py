@@ -301,8 +301,6 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
         conds.append(_cond("consensus certificate on [lambda_2, lambda_N]: none (not proven)", float("inf"), 1.0,
                            "Lyapunov (convex in lambda)"))
     conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary con1"))
-    conds.append(_cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
-                       float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
     rho_m = priv.norms.radius()[priv.idx]
     sound, paper = accountant != "paper", accountant == "paper"
     conds.append(_cond("sound accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
@@ -314,6 +312,8 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
     if full:
         conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary CDPP (l_i > alpha)",
                            required=False))
+    conds.append(_cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
+                       float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
     claim = eps_sound if sound else eps_paper
     conds.append(_cond(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem DPC"))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -423,19 +423,25 @@ def _refusal(design: Design) -> InfeasibleDesignError:
 
 def _refusal_error(design: Design) -> InfeasibleDesignError:
     failing = [c for c in design.conditions if c.required and not c.holds]
-    if any(c.name.startswith("no adjacent pair") for c in failing):
-        i = int(np.nanargmax(design.epsilon_i_tight / design.epsilon_i))
+    if any(c.name.startswith("no adjacent pair") for c in failing) and np.all(np.isfinite(design.epsilon_i)):
+        i = int(np.argmax(design.epsilon_i_tight / design.epsilon_i))
         return UnsoundClaimError(
             explain("accountant", f"a claim no adjacent pair can beat (sound epsilon_i <= claimed epsilon_i)",
                     f"agent {i}: the {design.accountant} accountant claims {design.epsilon_i[i]:.6g}, the sound accountant gives "
                     f"{design.epsilon_i_tight[i]:.6g}",
                     "Use accountant='tight' (sound); analyze(..., accountant='paper') still shows the paper's formula for comparison.")
         )
-    text = "; ".join(f"{c.name} = {c.value:.6g} (bound {c.bound:.6g})" for c in failing)
-    return InfeasibleDesignError(
-        explain("design", "every required condition to hold with finite epsilon_i, c_i and g_i", text,
-                "Use method='auto' with accountant='tight', raise c or eps_star, or pass other gains.")
-    )
+    # Conditions are ordered from the gains to the claim: the first failure is the cause, the rest follow from it.
+    first = failing[0]
+    text = f"{first.name} = {first.value:.6g} (bound {first.bound:.6g}, {first.theorem})"
+    if len(failing) > 1:
+        text += f", and as a consequence {len(failing) - 1} more: " + "; ".join(c.name.split(":")[0] for c in failing[1:])
+    if first.name.startswith("paper:"):
+        fix = ("The paper's corollary needs l_i < g_i < 1 (v_i for the reduced observer), which these gains cannot meet; "
+               "use accountant='tight' (sound, defined whenever rho(M_i) < g_i) or method='auto'.")
+    else:
+        fix = "Use method='auto' with accountant='tight', raise c or eps_star, or pass other gains."
+    return InfeasibleDesignError(explain("design", "every required condition to hold with finite epsilon_i, c_i and g_i", text, fix))
 
 
 def _consensus_pair(system: System, observer: str, T: Any):

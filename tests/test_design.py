@@ -129,3 +129,137 @@ def test_unknown_keyword_is_type_error():
     ex = example1()
     with pytest.raises(TypeError):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, gamma=0.3)
+
+
+# --------------------------------------------------------------------------- issue 11 regressions: nothing wrong comes back silently
+
+
+def test_design_arrays_are_read_only():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha)
+    for name in ("K", "L", "g", "c", "epsilon_i", "epsilon_i_tight", "epsilon_i_paper"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(d, name)[...] = 0.1
+    with pytest.raises(TypeError):
+        d.rate_parts["noise"] = 0.1
+    for name in ("A", "B", "C"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(d.system, name)[0, 0] = 9.0
+
+
+@pytest.mark.parametrize("method", ["paper", "riccati", "lmi"])
+def test_paper_accountant_with_c_none_is_finite_or_refused(method, rng):
+    """Random systems: c=None under the paper's accountant returned c = nan, epsilon = nan (30 of 30) before."""
+    from dpdesign.bench import random_case
+
+    outcomes = []
+    for _ in range(6):
+        A, B, C, G = random_case(rng)
+        try:
+            d = dp.design_gains(A, B, C, G, 5.0, c=None, method=method, accountant="paper")
+        except dp.DpdesignError as exc:
+            outcomes.append(type(exc).__name__)
+            continue
+        assert d.certified and np.all(np.isfinite(d.c)) and np.all(np.isfinite(d.epsilon_i)) and d.epsilon <= 5 * (1 + 1e-9)
+        # the sound accountant must not exceed the claim (the rule that makes a paper claim acceptable)
+        assert np.all(d.epsilon_i_tight <= d.epsilon_i * (1 + 1e-9))
+        outcomes.append("certified")
+    assert len(outcomes) == 6
+
+
+def test_explicit_accountant_is_honoured():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper", accountant="tight")
+    assert d.accountant == "tight" and np.allclose(d.epsilon_i, d.epsilon_i_tight)
+    assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper").accountant == "paper"
+    assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati").accountant == "tight"
+
+
+@pytest.mark.parametrize("given", [{"K": np.diag([0.05, -0.02])}, {"L": [[0.03]]}])
+def test_reduced_gains_need_their_transform(given):
+    ex = example2()
+    with pytest.raises(dp.DpdesignInputError, match=r"^T: .*Example 2 uses T"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", c=ex.c, m=ex.m, alpha=ex.alpha, **given)
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha, **given)
+    assert d.certified and np.allclose(d.T, ex.T)
+    with pytest.raises(dp.DpdesignInputError, match="^T: "):
+        dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, observer="reduced")
+
+
+def test_transform_with_full_observer_is_refused():
+    ex = example1()
+    with pytest.raises(dp.DpdesignInputError, match="^T: expected None for the full-order observer"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, T=np.eye(2))
+
+
+def test_huge_onset_is_inf_and_uncertified():
+    """analyze(max_onset=10**9) reported certified=True with epsilon inf; the loss of a late onset grows like g^-k0."""
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, max_onset=10**9)
+    assert d.epsilon == np.inf and not d.certified
+    assert any(name.startswith("claimed epsilon finite") for name in d.failing)
+    assert "certified: NO" in d.report()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"eps_star": "5"}, "^eps_star: expected a positive finite number; found '5'"),
+    ({"eps_star": True}, "^eps_star"),
+    ({"c": np.ones((2, 5))}, r"^c: .*shape \(2, 5\)"),
+    ({"m": 1 + 2j}, "^m: "),
+    ({"max_onset": True}, "^max_onset"),
+    ({"accountant": "tight ", "method": "paper"}, "^accountant"),
+])
+def test_bad_values_are_refused_at_the_door(kwargs, match):
+    ex = example1()
+    args = {"eps_star": 5.0, **kwargs}
+    with pytest.raises(dp.DpdesignInputError, match=match):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, args.pop("eps_star"), **args)
+
+
+def test_complex_and_missing_matrices_are_named():
+    ex = example1()
+    with pytest.raises(dp.DpdesignInputError, match="^A: .*complex"):
+        dp.design_gains(np.array(ex.A) + 1e-3j, ex.B, ex.C, ex.graph, 5.0)
+    with pytest.raises(dp.DpdesignInputError, match="^A: expected a numeric matrix; found None"):
+        dp.design_gains(None, ex.B, ex.C, ex.graph, 5.0)
+    with pytest.raises(dp.DpdesignInputError, match="^B: expected entries of modulus at most"):
+        dp.design_gains(ex.A, 1e200 * np.eye(2), ex.C, ex.graph, 5.0)
+
+
+def test_python_control_call_style():
+    import control
+
+    ex = example1()
+    sys_ = control.ss(ex.A, ex.B, ex.C, 0, dt=True)
+    a = dp.design_gains(sys_, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha)
+    b = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha)
+    assert np.allclose(a.K, b.K) and np.allclose(a.g, b.g)
+    keyword = dp.design_gains(sys_, graph=ex.graph, eps_star=5.0, c=1.2, m=ex.m, alpha=ex.alpha)
+    assert np.allclose(keyword.g, b.g)
+    given = dp.analyze(sys_, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    assert np.isclose(given.epsilon, dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m,
+                                                alpha=ex.alpha).epsilon)
+
+
+def test_report_has_no_negative_zero():
+    ex = example2()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)
+    assert not re.search(r"-0\.(?!\d*[1-9])", d.report())
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda r: r.pop("K"), "missing \\['K'\\]"),
+    (lambda r: r.__setitem__("edges", [[0, 1.5, 1.0]]), "data\\['edges'\\]"),
+    (lambda r: r.__setitem__("edges", [[0, 10, 1.0]]), "data\\['edges'\\]"),
+    (lambda r: r.__setitem__("edges", [[0, 1, 1.0], [0, 1, 1.0]]), "each edge once"),
+    (lambda r: r.__setitem__("agents", "10"), "data\\['agents'\\]"),
+    (lambda r: r.__setitem__("g", "fast"), "^g: "),
+])
+def test_from_dict_validates(edit, match):
+    ex = example1()
+    record = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha).to_dict()
+    edit(record)
+    with pytest.raises(dp.DpdesignInputError, match=match):
+        dp.Design.from_dict(record)
+    with pytest.raises(dp.DpdesignInputError, match="^data: "):
+        dp.Design.from_dict([1, 2])
