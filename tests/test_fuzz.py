@@ -1,0 +1,189 @@
+"""Fuzz every public entry point: the only exceptions are DpdesignErrors, nothing hangs, no NaN or uncertified design escapes.
+
+Each example starts from a valid call and replaces one or two arguments by hostile values
+(wrong types, shapes, NaN/inf, extreme magnitudes, complex numbers, strings, booleans).
+A call either returns a correct result or raises a :class:`dpdesign.DpdesignError`; a raw
+numpy/scipy exception, a hang (a 60 s alarm) or a returned design that is not certified or
+has a non-finite epsilon fails the test.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import warnings
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import dpdesign as dp
+from dpdesign.cli import main
+from dpdesign.examples import example1
+
+EX = example1()
+GRAPH = nx.cycle_graph(5)
+CALL_SECONDS = 60
+
+HOSTILE = st.one_of(
+    st.none(), st.booleans(), st.text(max_size=4), st.just("5"),
+    st.sampled_from([0, -1, 1, 2, 10**9, 10**30]),
+    st.sampled_from([0.0, -1.0, 1.0, 1.5, np.nan, np.inf, -np.inf, 1e300, 1e-300, 0.5 + 0.5j]),
+    st.just([]), st.just([[1.0, 2.0, 3.0]]), st.just(np.full((2, 2), np.nan)), st.just(np.ones((2, 5))),
+    st.just({"a": 1}), st.just(np.eye(2) * 1e200), st.just(np.eye(2, dtype=complex) * (1 + 1j)),
+)
+
+
+@contextlib.contextmanager
+def deadline(seconds: int = CALL_SECONDS):
+    """Turn a hang into a test failure (SIGALRM: the suite runs on Linux)."""
+    def hang(*_):
+        raise AssertionError(f"call did not return within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def contract(result):
+    """What a successful call may return: a certified, finite design (or anything else that is not a Design)."""
+    if isinstance(result, dp.Design) and result.method != "given":
+        assert result.certified, result.failing
+        assert np.all(np.isfinite(result.epsilon_i)) and np.all(np.isfinite(result.c)) and np.all(np.isfinite(result.g))
+    if isinstance(result, dp.Design):
+        assert not np.any(np.isnan(result.epsilon_i)), "a divergent epsilon must be inf, never NaN"
+        if not result.certified:
+            assert result.failing
+
+
+def attempt(fn, *args, **kwargs):
+    with deadline(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            result = fn(*args, **kwargs)
+        except dp.DpdesignError as exc:
+            assert str(exc), "an error must say why"
+            return None
+    contract(result)
+    return result
+
+
+def mutate(base: dict, data, names: list[str]) -> dict:
+    kwargs = dict(base)
+    for name in data.draw(st.lists(st.sampled_from(names), min_size=1, max_size=2, unique=True), label="mutated"):
+        kwargs[name] = data.draw(HOSTILE, label=name)
+    return kwargs
+
+
+SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+DESIGN_BASE = {"A": EX.A, "B": EX.B, "C": EX.C, "graph": GRAPH, "eps_star": 5.0, "c": 1.2, "m": 0.5, "alpha": 0.5,
+               "method": "riccati", "observer": "full"}
+
+
+@SETTINGS
+@given(data=st.data())
+def test_fuzz_design_gains(data):
+    kwargs = mutate(DESIGN_BASE, data, ["A", "B", "C", "graph", "eps_star", "c", "m", "alpha", "method", "observer",
+                                        "accountant", "K", "L", "T", "poles", "max_onset"])
+    attempt(dp.design_gains, **kwargs)
+
+
+ANALYZE_BASE = {"A": EX.A, "B": EX.B, "C": EX.C, "graph": EX.graph, "K": EX.K, "L": EX.L, "g": EX.g, "c": EX.c, "m": 0.5,
+                "alpha": 0.5}
+
+
+@SETTINGS
+@given(data=st.data())
+def test_fuzz_analyze(data):
+    kwargs = mutate(ANALYZE_BASE, data, ["A", "B", "C", "graph", "K", "L", "g", "c", "m", "alpha", "observer", "accountant",
+                                         "T", "eps_star", "max_onset", "lyapunov"])
+    attempt(dp.analyze, **kwargs)
+
+
+@SETTINGS
+@given(data=st.data())
+def test_fuzz_model_and_synthesis(data):
+    which = data.draw(st.sampled_from(["critical_gamma", "solve_mare", "as_system", "as_network"]))
+    if which == "critical_gamma":
+        kwargs = mutate({"A": EX.A, "B": EX.B}, data, ["A", "B"])
+        attempt(dp.critical_gamma, kwargs["A"], kwargs["B"])
+    elif which == "solve_mare":
+        kwargs = mutate({"A": EX.A, "B": EX.B, "gamma": 0.5}, data, ["A", "B", "gamma"])
+        attempt(dp.solve_mare, kwargs["A"], kwargs["B"], kwargs["gamma"])
+    elif which == "as_system":
+        kwargs = mutate({"A": EX.A, "B": EX.B, "C": EX.C}, data, ["A", "B", "C"])
+        attempt(dp.as_system, kwargs["A"], kwargs["B"], kwargs["C"])
+    else:
+        attempt(dp.as_network, data.draw(HOSTILE))
+
+
+@pytest.fixture(scope="module")
+def small_design():
+    return dp.analyze(EX.A, EX.B, EX.C, EX.graph, K=EX.K, L=EX.L, g=EX.g, c=EX.c, m=0.5, alpha=0.5)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzz_simulate_and_verify(small_design, data):
+    which = data.draw(st.sampled_from(["simulate", "verify"]))
+    if which == "simulate":
+        kwargs = mutate({"design": small_design, "steps": 5, "trials": 3, "rng": 0}, data,
+                        ["design", "steps", "trials", "rng", "x0", "record", "outputs"])
+        attempt(dp.simulate, kwargs.pop("design"), **kwargs)
+    else:
+        kwargs = mutate({"design": small_design, "steps": 20, "trials": 20, "rng": 0, "audit_trials": 50}, data,
+                        ["design", "steps", "trials", "rng", "tolerance", "search_agents", "audit_trials"])
+        attempt(dp.verify, kwargs.pop("design"), **kwargs)
+
+
+@SETTINGS
+@given(data=st.data())
+def test_fuzz_tradeoffs(small_design, data):
+    if data.draw(st.booleans(), label="rate"):
+        kwargs = mutate({"eps_stars": [2.0, 5.0], "methods": ("riccati",)}, data, ["eps_stars", "methods"])
+        attempt(dp.rate_tradeoff, EX.A, EX.B, EX.C, GRAPH, kwargs["eps_stars"], methods=kwargs["methods"], c=1.2, m=0.5)
+    else:
+        kwargs = mutate({"eps_stars": [2.0, 5.0], "decays": None, "count": 3}, data, ["eps_stars", "decays", "count"])
+        attempt(dp.amplitude_tradeoff, small_design, kwargs["eps_stars"], decays=kwargs["decays"], count=kwargs["count"])
+
+
+@SETTINGS
+@given(data=st.data())
+def test_fuzz_from_dict(small_design, data):
+    record = small_design.to_dict()
+    key = data.draw(st.sampled_from(sorted(record)), label="key")
+    record[key] = data.draw(HOSTILE, label="value")
+    attempt(dp.Design.from_dict, record)
+
+
+BAD_OPTIONS = {
+    "demo": {"--eps-star": ["-1", "0", "nan", "inf", "abc"], "--trials": ["0", "-1", "1.5", "abc"], "--seed": ["-1", "abc"]},
+    "example2": {"--seed": ["-1", "abc"]},
+    "tradeoff": {"--eps": ["5:2", "abc", "1:2:100000", "0:1"], "--methods": ["auto,foo", ""], "--c": ["-1", "0", "nan"],
+                 "--m": ["0", "-1"], "--alpha": ["1.5", "0", "-1"], "--example": ["3"]},
+    "bench": {"--systems": ["0", "-1", "abc"], "--seed": ["-1"], "--n": ["5:2", "0:3", "abc"], "--agents": ["5:2", "1:3"],
+              "--eps-star": ["-1", "0"], "--c": ["0", "-1"], "--alpha": ["1.5", "0"], "--methods": ["auto,foo"],
+              "--jobs": ["0", "-1"], "--verify": ["-5"]},
+}
+CLI_CASES = [(command, option, value) for command, options in BAD_OPTIONS.items() for option, values in options.items()
+             for value in values]
+
+
+@pytest.mark.parametrize("command, option, value", CLI_CASES)
+def test_bad_cli_option_exits_2_naming_it(command, option, value, capsys):
+    """Every bad option fails at the door: exit code 2, the option named, no traceback, no work done."""
+    with deadline(30):
+        try:
+            code = main([command, f"{option}={value}"])
+        except SystemExit as exc:
+            code = exc.code
+    captured = capsys.readouterr()
+    assert code == 2, (command, option, value, captured.out[-300:])
+    assert option in captured.err and "Traceback" not in captured.err

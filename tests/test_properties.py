@@ -1,0 +1,81 @@
+"""The rule over every way of calling design_gains: a certified, finite, sound design or a DpdesignError.
+
+method x accountant x observer x (c given or None) x (K / L given or not), on random
+systems whose matrices hypothesis draws itself (so a failure shrinks to a small system)
+and on small connected graphs.  For each returned design, an adversarial adjacent pair
+(the verifier's vertex search, independent of both accountants) must not beat the sound
+epsilon of the attacked agent, and the claim must not be below the sound epsilon.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import networkx as nx
+import numpy as np
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import dpdesign as dp
+from dpdesign.verify import worst_pair
+
+ENTRY = st.floats(-2.0, 2.0, allow_nan=False, width=32)
+GRAPHS = [nx.cycle_graph(6), nx.petersen_graph(), nx.complete_graph(5), nx.path_graph(5), nx.star_graph(4),
+          nx.circular_ladder_graph(4)]
+
+
+@st.composite
+def systems(draw):
+    n = draw(st.integers(2, 3))
+    r = draw(st.integers(1, 2))
+    q = draw(st.integers(1, n - 1))
+    A = draw(arrays(np.float64, (n, n), elements=ENTRY))
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    assume(rho > 1e-3)
+    A = A * draw(st.floats(0.6, 1.15)) / rho
+    B = draw(arrays(np.float64, (n, r), elements=ENTRY))
+    C = draw(arrays(np.float64, (q, n), elements=ENTRY))
+    assume(np.linalg.matrix_rank(C) == q and np.linalg.matrix_rank(B) >= 1)
+    return A, B, C
+
+
+def _sound_against_adversary(d: dp.Design) -> None:
+    assert d.certified, d.failing
+    assert np.all(np.isfinite(d.epsilon_i)) and np.all(np.isfinite(d.c)) and np.all(np.isfinite(d.g))
+    assert d.epsilon <= d.eps_star * (1 + 1e-9)
+    assert np.all(d.epsilon_i_tight <= d.epsilon_i * (1 + 1e-9)), "the claim is below the sound epsilon"
+    for agent in {0, int(np.argmax(d.network.degrees))}:
+        loss, _ = worst_pair(d, agent, rng=0)
+        assert loss <= d.epsilon_i_tight[agent] * (1 + 1e-7), (agent, loss, d.epsilon_i_tight[agent])
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(system=systems(), graph=st.sampled_from(GRAPHS), method=st.sampled_from(["auto", "paper", "riccati", "lmi"]),
+       accountant=st.sampled_from([None, "tight", "paper"]), observer=st.sampled_from(["full", "reduced"]),
+       c=st.one_of(st.none(), st.floats(1.0, 30.0)), keep=st.sampled_from(["none", "K", "L", "both"]))
+def test_every_call_is_certified_sound_or_refused(system, graph, method, accountant, observer, c, keep):
+    A, B, C = system
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            base = dp.design_gains(A, B, C, graph, 20.0, observer=observer, c=10.0, method="lmi")
+        except dp.DpdesignError:
+            base = None
+        kwargs = {}
+        if base is not None and keep in ("K", "both"):
+            kwargs["K"] = base.K
+        if base is not None and keep in ("L", "both"):
+            kwargs["L"] = base.L
+        if kwargs and observer == "reduced":
+            kwargs["T"] = base.T
+        try:
+            d = dp.design_gains(A, B, C, graph, 5.0, observer=observer, c=c, method=method, accountant=accountant, **kwargs)
+        except dp.DpdesignError as exc:
+            assert str(exc)
+            return
+    expected = accountant or ("paper" if method == "paper" else "tight")
+    assert d.accountant == expected
+    for name, value in kwargs.items():
+        assert np.allclose(getattr(d, name), value)
+    _sound_against_adversary(d)
