@@ -4,6 +4,7 @@ Implements, checks and corrects Zong, Wang, Wang and Zhang, "Observer-based
 Differentially Private Consensus for Linear Multi-agent Systems".
 """
 
+from .accuracy import Accuracy, accuracy
 from .design import Condition, Design, analyze, design_gains
 from .errors import (
     BudgetInfeasibleError,
@@ -22,7 +23,8 @@ from .simulate import simulate
 from .verify import VerificationReport, verify
 from .synthesis import critical_gamma, solve_mare
 from .system import System, as_system
-from .tradeoff import AmplitudeTradeoff, RateTradeoff, amplitude_tradeoff, rate_tradeoff
+from .stabilizer import NoisyStabilizer, noisy_stabilizer
+from .tradeoff import AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
 
 __version__ = "0.1.0"
 
@@ -38,6 +40,12 @@ __all__ = [
     "amplitude_tradeoff",
     "RateTradeoff",
     "AmplitudeTradeoff",
+    "accuracy",
+    "Accuracy",
+    "accuracy_tradeoff",
+    "AccuracyTradeoff",
+    "noisy_stabilizer",
+    "NoisyStabilizer",
     "solve_mare",
     "critical_gamma",
     "System",

@@ -52,32 +52,76 @@ def _example2(args: argparse.Namespace) -> int:
 def _load_system(args: argparse.Namespace):
     """(A, B, C, graph, observer options) from --system FILE.npz or --example."""
     if args.system:
+        import zipfile
+
         import numpy as np
 
+        fix = "Write it with numpy.savez(path, A=A, B=B, C=C, adjacency=W)"
         try:
-            data = np.load(args.system)
-        except (OSError, ValueError) as exc:
-            raise DpdesignInputError(explain("--system", "an .npz file with arrays A, B, C and adjacency", args.system,
-                                             f"Write it with numpy.savez(path, A=A, B=B, C=C, adjacency=W) ({exc}).")) from None
-        missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
-        if missing:
-            raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
-                                             f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
-        return data["A"], data["B"], data["C"], data["adjacency"], {}
+            data = np.load(args.system, allow_pickle=False)
+            if not hasattr(data, "files"):  # a bare .npy array
+                raise DpdesignInputError(explain("--system", "an .npz archive (numpy.savez)", "a single array (.npy)", f"{fix}."))
+            with data:
+                missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
+                if missing:
+                    raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
+                                                     f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
+                arrays = [np.array(data[k]) for k in ("A", "B", "C", "adjacency")]
+        except DpdesignInputError:
+            raise
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+            # A missing, unreadable, truncated or corrupted file: say so instead of numpy's or zipfile's exception.
+            raise DpdesignInputError(explain("--system", "a readable .npz file with arrays A, B, C and adjacency", repr(args.system),
+                                             f"{fix} ({type(exc).__name__}: {str(exc)[:120]}).")) from None
+        return (*arrays, {})
     ex = example1() if args.example == "1" else example2()
     return ex.A, ex.B, ex.C, ex.graph, ({"observer": "reduced", "T": ex.T} if ex.observer == "reduced" else {})
+
+
+def _writable(option: str, path: str | None) -> None:
+    """Refuse an output path that cannot be written before the (long) computation starts."""
+    import os
+
+    if path is None:
+        return
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path) or not os.path.isdir(folder) or not os.access(folder, os.W_OK) or (
+            os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise DpdesignInputError(explain(option, "a writable file path", repr(path),
+                                         "Pass a file in an existing folder you can write to."))
+
+
+def _write(option: str, path: str, write) -> None:
+    """Run ``write(path)``; an OSError becomes an error naming the option."""
+    try:
+        write(path)
+    except OSError as exc:
+        raise DpdesignInputError(explain(option, "a writable file path", repr(path), f"Writing failed ({exc.strerror or exc}).")) from None
+
+
+def _methods_option(text: str) -> tuple[str, ...]:
+    from .design import METHODS
+
+    methods = tuple(m.strip() for m in text.split(","))
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods or len(set(methods)) != len(methods):
+        raise DpdesignInputError(explain("--methods", "distinct names from " + ", ".join(METHODS) + ", comma-separated", repr(text),
+                                         "Use e.g. --methods auto,paper."))
+    return methods
 
 
 def _tradeoff(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .tradeoff import amplitude_tradeoff, rate_tradeoff
+    from .tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
 
-    A, B, C, graph, extra = _load_system(args)
     lo, hi, count = _budget_grid(args.eps)
+    methods = _methods_option(args.methods)
+    _writable("--json", args.json)
+    _writable("--figure", args.figure)
+    A, B, C, graph, extra = _load_system(args)
     budgets = np.geomspace(lo, hi, count)
     options = {"c": args.c, "m": args.m, "alpha": args.alpha, **extra}
-    methods = tuple(args.methods.split(","))
     rt = rate_tradeoff(A, B, C, graph, budgets, methods=methods, progress=not args.no_progress and sys.stderr.isatty(), **options)
     print(f"{'eps*':>9s} " + " ".join(f"{m + ' rate':>14s}" for m in methods))
     for k, e in enumerate(rt.eps_star):
@@ -88,34 +132,62 @@ def _tradeoff(args: argparse.Namespace) -> int:
     print(f"{'eps*':>9s} " + " ".join(f"{'g=' + format(g, '.3f'):>10s}" for g in at.decay))
     for k, e in enumerate(at.eps_star):
         print(f"{e:9.4g} " + " ".join(f"{c:10.4g}" for c in at.amplitude[:, k]))
+    acc = None
+    if args.accuracy:
+        acc_methods = tuple(m for m in methods if m != "paper") or ("auto",)
+        acc = accuracy_tradeoff(A, B, C, graph, budgets, methods=acc_methods, m=args.m, alpha=args.alpha, max_rate=args.max_rate, **extra)
+        keys = list(acc.rate)
+        print(f"\nrate and agreement deviation ({acc.deviation_kind}) on the budget curve c_i = eps_1,i(g_i) / eps*:")
+        print(f"{'eps*':>9s} " + " ".join(f"{k + ' rate':>22s} {k + ' dev':>22s}" for k in keys))
+        for j, e in enumerate(acc.eps_star):
+            print(f"{e:9.4g} " + " ".join(f"{acc.rate[k][j]:22.4f} {acc.deviation[k][j]:22.4g}" for k in keys))
     if args.json:
         import json
 
-        with open(args.json, "w") as fh:
-            json.dump({"rate": rt.to_dict(), "amplitude": at.to_dict()}, fh, indent=1)
+        record = {"rate": rt.to_dict(), "amplitude": at.to_dict(), **({"accuracy": acc.to_dict()} if acc is not None else {})}
+
+        def dump(path: str) -> None:
+            with open(path, "w") as fh:
+                json.dump(record, fh, indent=1)
+
+        _write("--json", args.json, dump)
     if args.figure:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-        rt.plot(axes[0])
-        at.plot(axes[1])
+        fig, axes = plt.subplots(2 if acc is not None else 1, 3 if acc is not None else 2, figsize=(15 if acc is not None else 12,
+                                                                                                   9 if acc is not None else 4.5), squeeze=False)
+        rt.plot(axes[0, 0])
+        at.plot(axes[0, 1])
+        if acc is not None:
+            axes[0, 2].set_axis_off()
+            acc.plot(axes[1])
         fig.tight_layout()
-        fig.savefig(args.figure, dpi=110)
+        _write("--figure", args.figure, lambda path: fig.savefig(path, dpi=110))
+        plt.close(fig)
         print(f"\nfigure written: {args.figure}")
     return 0
+
+
+#: Largest --eps COUNT: each budget is a whole design per method.
+MAX_BUDGETS = 200
 
 
 def _budget_grid(text: str) -> tuple[float, float, int]:
     parts = text.split(":")
     try:
+        if len(parts) > 3:
+            raise ValueError
         lo, hi, count = float(parts[0]), float(parts[1]), int(parts[2]) if len(parts) > 2 else 8
     except (IndexError, ValueError):
         raise DpdesignInputError(explain("--eps", "LO:HI[:COUNT] with 0 < LO < HI", repr(text), "Use e.g. --eps 0.5:20:8.")) from None
-    if not (0 < lo < hi) or count < 2:
-        raise DpdesignInputError(explain("--eps", "LO:HI[:COUNT] with 0 < LO < HI and COUNT >= 2", repr(text), "Use e.g. --eps 0.5:20:8."))
+    if not (0 < lo < hi < float("inf")) or count < 2:
+        raise DpdesignInputError(explain("--eps", "LO:HI[:COUNT] with 0 < LO < HI finite and COUNT >= 2", repr(text), "Use e.g. --eps 0.5:20:8."))
+    if count > MAX_BUDGETS:
+        raise DpdesignInputError(explain("--eps", f"COUNT <= {MAX_BUDGETS} (each budget is a whole design per method)", f"COUNT = {count}",
+                                         "Use fewer budgets, e.g. --eps 0.5:20:12."))
     return lo, hi, count
 
 
@@ -146,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--json", metavar="FILE", help="write both curves as JSON")
     tr.add_argument("--figure", metavar="FILE", help="write both plots (PNG, PDF, ...)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.add_argument("--accuracy", action="store_true",
+                    help="also the three-way trade-off: rate and agreement deviation for the rate and accuracy objectives")
+    tr.add_argument("--max-rate", type=float, default=None, help="rate ceiling on g_i for the accuracy objective (with --accuracy)")
     tr.set_defaults(func=_tradeoff)
     from .bench import add_bench_parser
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .agreement import accuracy_schedule
 from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
 from .errors import DpdesignInputError, InfeasibleDesignError, explain
 from .network import Network, as_network
@@ -314,7 +315,8 @@ def analyze(A, B, C, graph, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, o
 
 def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: float = 1.0, alpha: float = 0.5,
                  c: Any = 1.0, method: str = "auto", accountant: str = "tight", K=None, L=None, T=None,
-                 poles=None, max_onset: int | None = None, rng=None) -> Design:
+                 poles=None, max_onset: int | None = None, rng=None, objective: str = "rate",
+                 max_rate: float | None = None) -> Design:
     """Design K, L (or Lbar) and the noise schedule for an epsilon*-private consensus.
 
     Parameters
@@ -336,6 +338,11 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     poles : observer poles for placement (default: A's eigenvalues pulled inside 0.5).
     max_onset : protect onsets up to this step as well (tight accountant).
     rng : unused by the deterministic design; accepted for a uniform API.
+    objective : "rate" (default) or "accuracy": with c None, the point of the sound budget
+        curve ``c_i = eps_1,i(g_i) / eps_star`` whose noise moves the agents' agreement least
+        (:func:`dpdesign.agreement.accuracy_schedule`; for method="auto" the gains the
+        search picks get that schedule).  With c given both objectives coincide.
+    max_rate : optional ceiling on the noise decays g_i for objective="accuracy".
 
     Returns
     -------
@@ -355,6 +362,7 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     system, network, observer, accountant, m, alpha = _validate_common(A, B, C, graph, observer, accountant, m, alpha, max_onset)
     method = choice("method", method, METHODS)
     eps_star = positive_finite("eps_star", eps_star)
+    objective, max_rate = _check_objective(objective, max_rate, accountant if method != "paper" else "paper")
     if method == "paper":
         accountant = "paper"
         if max_onset:
@@ -380,7 +388,16 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
     if method == "auto":
         search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=c_arr, adjacency=adjacency,
                                       accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
-        return _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
+        best = _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
+        if objective == "accuracy" and c_arr is None and best.certified:
+            # The search ranks gains by rate; the chosen gains then get the accuracy schedule.
+            priv = gain_privacy(system, network, best.K, best.observer_gain)
+            floor = np.full(network.N, max(best.consensus.radius, best.observer_gain.radius))
+            g, c_acc = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=best.coordinates,
+                                         K=best.K, network=network, max_rate=max_rate)
+            return _build(system, network, best.consensus, best.observer_gain, g, c_acc, m, alpha, observer, accountant, "auto",
+                          eps_star, max_onset, best.notes)
+        return best
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
@@ -390,8 +407,24 @@ def design_gains(A, B, C, graph, eps_star: float, *, observer: str = "full", m: 
                                             "Use method='auto' or 'lmi', or a better-connected graph."))
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
-    g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
+    if objective == "accuracy" and c_arr is None:
+        g, c_arr = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
+                                     network=network, max_rate=max_rate)
+    else:
+        g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
     return _build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes)
+
+
+def _check_objective(objective: Any, max_rate: Any, accountant: str) -> tuple[str, float | None]:
+    objective = choice("objective", objective, ("rate", "accuracy"))
+    if max_rate is not None:
+        if objective != "accuracy":
+            raise DpdesignInputError(explain("max_rate", "None unless objective='accuracy'", repr(max_rate), "Pass objective='accuracy'."))
+        max_rate = open_unit_interval("max_rate", max_rate)
+    if objective == "accuracy" and accountant != "tight":
+        raise DpdesignInputError(explain("objective", "'accuracy' with the sound accountant", f"accountant={accountant!r}",
+                                         "Use accountant='tight' (the accuracy schedule lies on the sound budget curve)."))
+    return objective, max_rate
 
 
 def _certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes) -> Design:

@@ -1,4 +1,4 @@
-"""Trade-off curves for one system: epsilon* against the convergence rate, and c against epsilon*.
+"""Trade-off curves for one system: epsilon* against the rate, the noise amplitude and the accuracy.
 
 * :func:`rate_tradeoff` designs the system at each budget (any methods, e.g. ``"auto"``
   against ``"paper"``) and records the certified rate ``max(rho consensus, rho
@@ -9,7 +9,13 @@
   sound accountant epsilon is proportional to 1/c at fixed g, so each curve is the
   hyperbola ``c = epsilon_1(g) / epsilon*`` with ``epsilon_1`` the loss at c = 1.
 
-Both return frozen dataclasses with ``to_dict()`` and ``plot(ax=None)``.
+* :func:`accuracy_tradeoff` is the three-way curve: at each budget the certified rate
+  and the agreement deviation of :func:`dpdesign.accuracy`, for the rate and the accuracy
+  objectives of :func:`dpdesign.design_gains`.
+
+All return frozen dataclasses with ``to_dict()`` and ``plot()``.  The points of a sweep are
+independent tasks: ``executor=`` runs them on any ``concurrent.futures`` executor (or a
+Dask client) with the same result as serially.
 
 References
 ----------
@@ -23,22 +29,65 @@ from typing import Any
 
 import numpy as np
 
+from .accuracy import accuracy
 from .budget import gain_privacy, tight_amplitude
 from .design import METHODS, Design, design_gains
 from .errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
+from .parallel import run_tasks
 from .plots import _axes
 from .privacy import Adjacency
 from .validation import choice
 
-__all__ = ["RateTradeoff", "AmplitudeTradeoff", "rate_tradeoff", "amplitude_tradeoff"]
+__all__ = ["RateTradeoff", "AmplitudeTradeoff", "AccuracyTradeoff", "rate_tradeoff", "amplitude_tradeoff", "accuracy_tradeoff",
+           "MAX_POINTS"]
+
+#: Most budgets (or decays) one trade-off accepts: each point is a whole design.
+MAX_POINTS = 200
+
+
+def _numbers(name: str, values: Any, example: str) -> np.ndarray:
+    """A non-empty 1-D float array of at most MAX_POINTS real numbers (no strings, booleans or complex)."""
+    raw = np.atleast_1d(np.asarray(values, dtype=object))
+    bad = [v for v in raw.ravel() if isinstance(v, (str, bytes, bool, np.bool_, complex, np.complexfloating))
+           or not isinstance(v, (int, float, np.integer, np.floating))]
+    if raw.ndim != 1 or raw.size == 0 or bad:
+        raise DpdesignInputError(explain(name, "a non-empty 1-D sequence of real numbers", repr(values)[:80], f"Pass e.g. {example}."))
+    if raw.size > MAX_POINTS:
+        raise DpdesignInputError(explain(name, f"at most {MAX_POINTS} points (each is a whole design)", f"{raw.size} points",
+                                         f"Use fewer points, e.g. {example}."))
+    return raw.astype(float)
 
 
 def _budgets(eps_stars: Any) -> np.ndarray:
-    eps = np.atleast_1d(np.asarray(eps_stars, dtype=float))
-    if eps.ndim != 1 or eps.size == 0 or not np.all(np.isfinite(eps)) or np.any(eps <= 0):
-        raise DpdesignInputError(explain("eps_stars", "a non-empty 1-D sequence of positive budgets", repr(eps_stars)[:80],
+    eps = _numbers("eps_stars", eps_stars, "numpy.geomspace(0.5, 20, 12)")
+    if not np.all(np.isfinite(eps)) or np.any(eps <= 0):
+        raise DpdesignInputError(explain("eps_stars", "positive finite budgets", np.array2string(eps, precision=4)[:80],
                                          "Pass e.g. numpy.geomspace(0.5, 20, 12)."))
     return np.sort(eps)
+
+
+def _methods(methods: Any) -> tuple[str, ...]:
+    """One method name or a non-empty sequence of distinct names from METHODS."""
+    if isinstance(methods, str):
+        methods = (methods,)
+    if not isinstance(methods, (tuple, list)) or not methods:
+        raise DpdesignInputError(explain("methods", "a method name or a non-empty tuple of them", repr(methods)[:60],
+                                         "Pass e.g. methods=('auto', 'paper')."))
+    out = tuple(choice("methods", m, METHODS) for m in methods)
+    if len(set(out)) != len(out):
+        raise DpdesignInputError(explain("methods", "distinct method names", repr(methods)[:60], "Drop the repeated names."))
+    return out
+
+
+def _design_point(A, B, C, graph, eps: float, method: str, options: dict) -> tuple[float, dict, str]:
+    """One point of the rate curve: (rate, rate parts, reason), NaN with the reason where no design."""
+    try:
+        d = design_gains(A, B, C, graph, eps, method=method, **options)
+    except (InfeasibleDesignError, SolverFailedError) as exc:
+        return float("nan"), {}, f"{type(exc).__name__}: {exc}"
+    if not d.certified:
+        return float("nan"), {}, "not certified: " + "; ".join(c.name for c in d.conditions if c.required and not c.holds)
+    return float(d.rate), dict(d.rate_parts), ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,15 +156,17 @@ class AmplitudeTradeoff:
 
 
 def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("auto",), progress: bool = False,
-                  **design_options) -> RateTradeoff:
+                  executor: Any = None, **design_options) -> RateTradeoff:
     """Design at each budget with each method and record the certified rate.
 
     Parameters
     ----------
     A, B, C, graph : as for :func:`dpdesign.design_gains`.
-    eps_stars : budgets (sorted on output).
+    eps_stars : budgets (at most ``MAX_POINTS``; sorted on output).
     methods : design methods to compare, e.g. ``("auto", "paper")``.
-    progress : show a tqdm bar.
+    progress : show a tqdm bar (serial runs only).
+    executor : None (serial) or a ``concurrent.futures`` executor / Dask client; each
+        (method, budget) point is one task, the result is the same.
     **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...).
 
     Returns
@@ -127,42 +178,43 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     Zong et al., Theorem ``mscr1`` (the rate), Theorems ``CDP1`` / ``CDP2`` (the paper's recipe).
     """
     eps = _budgets(eps_stars)
-    methods = tuple(choice("methods", m, METHODS) for m in methods)
-    from tqdm import tqdm
-
+    methods = _methods(methods)
+    tasks = [(A, B, C, graph, float(e), method, design_options) for method in methods for e in eps]
+    points = _run(_design_point, tasks, executor, progress, "trade-off")
     rate, parts, reasons = {}, {}, {}
-    bar = tqdm(total=eps.size * len(methods), desc="trade-off", disable=not progress)
-    for method in methods:
-        r = np.full(eps.size, np.nan)
-        p = {key: np.full(eps.size, np.nan) for key in ("consensus", "observer", "noise")}
-        why = []
-        for k, e in enumerate(eps):
-            try:
-                d = design_gains(A, B, C, graph, float(e), method=method, **design_options)
-                if d.certified:
-                    r[k] = d.rate
-                    for key in p:
-                        p[key][k] = d.rate_parts[key]
-                    why.append("")
-                else:
-                    why.append("not certified: " + "; ".join(c.name for c in d.conditions if c.required and not c.holds))
-            except (InfeasibleDesignError, SolverFailedError) as exc:
-                why.append(f"{type(exc).__name__}: {exc}")
-            bar.update()
-        rate[method], parts[method], reasons[method] = r, p, tuple(why)
-    bar.close()
+    for k, method in enumerate(methods):
+        block = points[k * eps.size:(k + 1) * eps.size]
+        rate[method] = np.array([p[0] for p in block])
+        parts[method] = {key: np.array([p[1].get(key, np.nan) for p in block]) for key in ("consensus", "observer", "noise")}
+        reasons[method] = tuple(p[2] for p in block)
     return RateTradeoff(eps, rate, parts, reasons)
 
 
-def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: int = 4) -> AmplitudeTradeoff:
+def _run(fn, tasks: list, executor: Any, progress: bool, label: str) -> list:
+    """``run_tasks`` with a tqdm bar when serial and asked for."""
+    if executor is not None or not progress:
+        return run_tasks(fn, tasks, executor)
+    from tqdm import tqdm
+
+    return [fn(*t) for t in tqdm(tasks, desc=label)]
+
+
+def _unit_amplitude(priv, adjacency: Adjacency, N: int, g: float) -> float:
+    """Largest sound epsilon_i at c = 1 and common decay g (one point of the amplitude sweep)."""
+    return float(np.max(tight_amplitude(priv.norms, priv.idx, np.full(N, g), 1.0, adjacency)))
+
+
+def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: int = 4, executor: Any = None) -> AmplitudeTradeoff:
     """Least ``max_i c_i`` for each budget at each noise decay, keeping the design's gains.
 
     Parameters
     ----------
     design : a Design (its K, L, graph, m, alpha and onset are kept; the sound accountant is used).
-    eps_stars : budgets.
+    eps_stars : budgets (at most ``MAX_POINTS``).
     decays : noise decays g in (max(rho(M_i), alpha), 1); default ``count`` values from just
         above that bound (or the gains' own rate, whichever is larger) to 0.99.
+    count : number of default decays, an integer in [1, MAX_POINTS].
+    executor : None or an executor; each decay is one task.
 
     Returns
     -------
@@ -176,6 +228,8 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
         raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
                                          "Pass the result of dp.design_gains(...)."))
     eps = _budgets(eps_stars)
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_POINTS:
+        raise DpdesignInputError(explain("count", f"an integer in [1, {MAX_POINTS}]", repr(count)[:40], "Pass e.g. count=4."))
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
     adjacency = Adjacency(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
     gains_rate = max(design.rate_parts["consensus"], design.rate_parts["observer"])
@@ -185,15 +239,136 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
         if start >= 0.99:
             raise InfeasibleDesignError(explain("design", "gains whose rate leaves room below g = 0.99", f"lower limit {start:.4g}",
                                                 "Pass decays explicitly."))
-        decays = np.linspace(start, 0.99, count)
-    decays = np.atleast_1d(np.asarray(decays, dtype=float))
-    if np.any(decays <= lower) or np.any(decays >= 1):
+        decays = np.linspace(start, 0.99, int(count))
+    decays = _numbers("decays", decays, "[0.9, 0.95, 0.99]")
+    if not np.all(np.isfinite(decays)) or np.any(decays <= lower) or np.any(decays >= 1):
         raise DpdesignInputError(explain("decays", f"values in ({lower:.4g}, 1) (above max(rho(M_i), alpha))",
                                          np.array2string(decays, precision=4), "Drop the decays at or below the bound."))
-    N = design.network.N
-    amplitude = np.empty((decays.size, eps.size))
-    for k, g in enumerate(decays):
-        unit = tight_amplitude(priv.norms, priv.idx, np.full(N, g), 1.0, adjacency)  # epsilon at c = 1
-        amplitude[k] = np.max(unit) / eps
+    unit = np.array(run_tasks(_unit_amplitude, [(priv, adjacency, design.network.N, float(g)) for g in decays], executor))
+    amplitude = unit[:, None] / eps[None, :]
     rate = np.maximum(gains_rate, decays)
     return AmplitudeTradeoff(eps, decays, amplitude, rate)
+
+
+# --------------------------------------------------------------------------- three-way: budget, rate, accuracy
+
+
+OBJECTIVES = ("rate", "accuracy")
+
+
+@dataclass(frozen=True, eq=False)
+class AccuracyTradeoff:
+    """Budget against certified rate and agreement deviation, per (method, objective).
+
+    Attributes
+    ----------
+    eps_star : (P,) budgets, increasing.
+    rate : "method/objective" -> (P,) certified rate (NaN where no design).
+    deviation : "method/objective" -> (P,) the deviation of :func:`dpdesign.accuracy`
+        (``E||zeta||^2`` for an A with unstable or marginal modes, ``sum_k E||delta(k)||^2``
+        for a Schur A; ``deviation_kind`` says which).
+    epsilon : "method/objective" -> (P,) the designs' epsilon (at most eps_star).
+    deviation_kind : "offset" or "energy".
+    reasons : "method/objective" -> P strings ("" where designed).
+    """
+
+    eps_star: np.ndarray
+    rate: dict[str, np.ndarray]
+    deviation: dict[str, np.ndarray]
+    epsilon: dict[str, np.ndarray]
+    deviation_kind: str
+    reasons: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def ratio(self, method: str = "auto") -> np.ndarray:
+        """Deviation of the rate objective over that of the accuracy objective (>= 1 where both designed)."""
+        return self.deviation[f"{method}/rate"] / self.deviation[f"{method}/accuracy"]
+
+    def to_dict(self) -> dict:
+        as_list = lambda d: {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in d.items()}
+        return {"eps_star": self.eps_star.tolist(), "rate": as_list(self.rate), "deviation": as_list(self.deviation),
+                "epsilon": as_list(self.epsilon), "deviation_kind": self.deviation_kind,
+                "reasons": {k: list(v) for k, v in self.reasons.items()}}
+
+    def plot(self, axes=None):
+        """Three panels: rate against epsilon*, deviation against epsilon*, and deviation against rate."""
+        if axes is None:
+            import matplotlib.pyplot as plt
+
+            _, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+        ax_rate, ax_dev, ax_pareto = axes
+        for key in self.rate:
+            style = "o-" if key.endswith("/rate") else "s--"
+            (line,) = ax_rate.semilogx(self.eps_star, self.rate[key], style, label=key)
+            ax_dev.loglog(self.eps_star, self.deviation[key], style, color=line.get_color(), label=key)
+            ax_pareto.semilogy(self.rate[key], self.deviation[key], style, color=line.get_color(), label=key)
+            for e, r, d in zip(self.eps_star, self.rate[key], self.deviation[key]):
+                if np.isfinite(r) and np.isfinite(d):
+                    ax_pareto.annotate(f"{e:.3g}", (r, d), fontsize=7, alpha=0.7)
+        ax_rate.set(xlabel="epsilon*", ylabel="certified rate", title="Budget against rate")
+        ylabel = "E||zeta||^2 (agreement offset)" if self.deviation_kind == "offset" else "sum_k E||xbar - xbar_0||^2"
+        ax_dev.set(xlabel="epsilon*", ylabel=ylabel, title="Budget against accuracy")
+        ax_pareto.set(xlabel="certified rate", ylabel=ylabel, title="Rate against accuracy (labels: epsilon*)")
+        for ax in axes:
+            ax.legend(fontsize=8)
+        return axes
+
+
+def _accuracy_point(A, B, C, graph, eps: float, method: str, objective: str, options: dict) -> tuple[float, float, float, str, str]:
+    """(rate, deviation, epsilon, deviation kind, reason) of one design; NaN with the reason where none."""
+    try:
+        d = design_gains(A, B, C, graph, eps, method=method, objective=objective, **options)
+    except (InfeasibleDesignError, SolverFailedError) as exc:
+        return float("nan"), float("nan"), float("nan"), "", f"{type(exc).__name__}: {exc}"
+    if not d.certified:
+        return float("nan"), float("nan"), float("nan"), "", "not certified"
+    acc = accuracy(d, steps=1)
+    return float(d.rate), float(acc.deviation), float(d.epsilon), acc.deviation_kind, ""
+
+
+def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("auto",), objectives: tuple[str, ...] = OBJECTIVES,
+                      executor: Any = None, progress: bool = False, **design_options) -> AccuracyTradeoff:
+    """Epsilon* against the certified rate and the agreement deviation, for each method and objective.
+
+    Parameters
+    ----------
+    A, B, C, graph : as for :func:`dpdesign.design_gains`.
+    eps_stars : budgets (at most ``MAX_POINTS``).
+    methods : design methods; "paper" has no accuracy objective (its accountant is the paper's).
+    objectives : subset of ("rate", "accuracy").
+    executor : None or an executor; each (method, objective, budget) point is one task.
+    progress : tqdm bar (serial runs only).
+    **design_options : passed to :func:`dpdesign.design_gains`; ``c`` defaults to None (the
+        budget curve), which the accuracy objective needs; ``max_rate`` applies to it.
+
+    Returns
+    -------
+    AccuracyTradeoff
+
+    References
+    ----------
+    Zong et al., Theorem ``mscr1`` (rate) and eq. (``control``) (the average's dynamics).
+    """
+    eps = _budgets(eps_stars)
+    methods = _methods(methods)
+    if isinstance(objectives, str):
+        objectives = (objectives,)
+    if not isinstance(objectives, (tuple, list)) or not objectives:
+        raise DpdesignInputError(explain("objectives", "a non-empty tuple of 'rate' and 'accuracy'", repr(objectives)[:60],
+                                         "Pass objectives=('rate', 'accuracy')."))
+    objectives = tuple(dict.fromkeys(choice("objectives", o, OBJECTIVES) for o in objectives))
+    options = {"c": None, **design_options}
+    max_rate = options.pop("max_rate", None)
+    pairs = [(m, o) for m in methods for o in objectives if not (m == "paper" and o == "accuracy")]
+    tasks = [(A, B, C, graph, float(e), m, o, {**options, **({"max_rate": max_rate} if o == "accuracy" else {})})
+             for m, o in pairs for e in eps]
+    points = _run(_accuracy_point, tasks, executor, progress, "accuracy trade-off")
+    rate, dev, epsilon, reasons = {}, {}, {}, {}
+    kinds = {p[3] for p in points if p[3]}
+    for k, (m, o) in enumerate(pairs):
+        block = points[k * eps.size:(k + 1) * eps.size]
+        key = f"{m}/{o}"
+        rate[key] = np.array([p[0] for p in block])
+        dev[key] = np.array([p[1] for p in block])
+        epsilon[key] = np.array([p[2] for p in block])
+        reasons[key] = tuple(p[4] for p in block)
+    return AccuracyTradeoff(eps, rate, dev, epsilon, kinds.pop() if len(kinds) == 1 else "offset", reasons)

@@ -1,0 +1,190 @@
+"""Accuracy, the price of privacy: how far the noise moves the point the agents agree on.
+
+:func:`accuracy` reads a :class:`~dpdesign.design.Design` and returns, exactly and without
+simulation (the formulas are in :mod:`dpdesign.agreement`):
+
+* ``agreement_msd``: ``E||xbar(k) - xbar_0(k)||^2`` of the network average against the
+  noiseless run, in the plant's own coordinates (mapped back through T^-1 for the reduced
+  observer);
+* the offset the noise adds to the agreement's initial condition on the unstable and
+  marginal modes of A, its covariance, and the limit of the deviation where it exists;
+* the transient cost of disagreement the noise adds,
+  ``E sum_k sum_i ||x_i(k) - xbar(k)||^2`` minus its noiseless value.
+
+References
+----------
+Zong et al., eqs. (``mainagent``), (``control``), Theorem ``mscr1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .agreement import (
+    AgreementOffset,
+    agreement_msd,
+    agreement_offset,
+    average_amplitude,
+    deviation,
+    disagreement_cost,
+    disagreement_ms,
+    protocol_pair,
+)
+from .errors import DpdesignInputError, explain
+from .linalg import spectral_radius
+from .network import DENSE_SPECTRUM_LIMIT
+from .plots import _axes
+
+__all__ = ["Accuracy", "accuracy", "MAX_STEPS"]
+
+#: Largest horizon :func:`accuracy` accepts (the recursions are O(steps N n^3)).
+MAX_STEPS = 100_000
+
+
+def _default_steps(rate: float, growth: float) -> int:
+    """Long enough for the slowest term to fall by 1e-6 (50 to 5000 steps), short enough that
+    an unstable average (``growth = rho(A) > 1``) stays below 1e100."""
+    steps = 200 if not 0 < rate < 1 else int(np.clip(np.ceil(np.log(1e-6) / np.log(rate)), 50, 5000))
+    if growth > 1:
+        steps = min(steps, max(50, int(np.log(1e100) / (2 * np.log(growth)))))
+    return steps
+
+
+@dataclass(frozen=True, eq=False)
+class Accuracy:
+    """How far privacy moves the agreement of one design (frozen; arrays read-only).
+
+    Attributes
+    ----------
+    steps : horizon of the arrays.
+    agreement_msd : (steps + 1,) ``E||xbar(k) - xbar_0(k)||^2``, plant coordinates.
+    offset : the noise's offset on the unstable and marginal modes (covariance, kind, limit).
+    deviation : the number ``objective="accuracy"`` minimises; ``deviation_kind`` says which:
+        "offset" (``E||zeta||^2``, A not Schur) or "energy" (``sum_k E||delta(k)||^2``, A Schur).
+    disagreement_ms : (steps + 1,) noise part of ``E sum_i ||x_i(k) - xbar(k)||^2``, or None
+        for graphs above ``DENSE_SPECTRUM_LIMIT`` agents.
+    disagreement_cost : its sum over all k >= 0 (None as above).
+    epsilon, rate : of the design, for the summary.
+    """
+
+    steps: int
+    agreement_msd: np.ndarray
+    offset: AgreementOffset
+    deviation: float
+    deviation_kind: str
+    disagreement_ms: np.ndarray | None
+    disagreement_cost: float | None
+    epsilon: float
+    rate: float
+
+    @property
+    def limit(self) -> float | None:
+        """``lim_k E||xbar(k) - xbar_0(k)||^2`` where it exists (see :class:`~dpdesign.agreement.AgreementOffset`)."""
+        return self.offset.limit
+
+    def summary_line(self) -> str:
+        """One line for ``Design.report()`` and ``verify``: the accuracy beside epsilon and rate."""
+        lim = self.offset.limit
+        limit = "no limit (oscillates)" if lim is None else f"limit {lim:.4g}"
+        dis = "" if self.disagreement_cost is None else f", added disagreement cost {self.disagreement_cost:.4g}"
+        return (f"accuracy: agreement offset E||zeta||^2 = {self.offset.mean_square:.4g} ({self.offset.kind} modes; "
+                f"{limit}), {self.deviation_kind} {self.deviation:.4g}{dis}")
+
+    def report(self) -> str:
+        """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost."""
+        k = np.unique(np.linspace(0, self.steps, 6).astype(int))
+        lines = [f"dpdesign accuracy (epsilon = {self.epsilon:.6g}, rate = {self.rate:.6g})",
+                 "  " + self.summary_line(),
+                 f"  offset on {self.offset.dimension} unstable/marginal mode(s): covariance (plant coordinates)",
+                 "    " + np.array2string(self.offset.covariance, precision=4, separator=", ").replace("\n", "\n    "),
+                 f"  {'k':>6} {'E||xbar - xbar_0||^2':>22}" + ("" if self.disagreement_ms is None else f" {'added disagreement':>20}")]
+        for kk in k:
+            row = f"  {kk:>6} {self.agreement_msd[kk]:>22.6g}"
+            if self.disagreement_ms is not None:
+                row += f" {self.disagreement_ms[kk]:>20.6g}"
+            lines.append(row)
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        def num(x):
+            return None if x is None else (float(x) if np.isfinite(x) else ("inf" if x > 0 else "-inf"))
+
+        return {
+            "steps": self.steps, "agreement_msd": self.agreement_msd.tolist(),
+            "offset": {"covariance": self.offset.covariance.tolist(), "mean_square": self.offset.mean_square,
+                       "kind": self.offset.kind, "limit": num(self.offset.limit), "dimension": self.offset.dimension},
+            "deviation": num(self.deviation), "deviation_kind": self.deviation_kind,
+            "disagreement_ms": None if self.disagreement_ms is None else self.disagreement_ms.tolist(),
+            "disagreement_cost": num(self.disagreement_cost), "epsilon": num(self.epsilon), "rate": self.rate,
+        }
+
+    def plot(self, ax=None):
+        """The deviation of the agreement (and the added disagreement) against k, log scale."""
+        ax = _axes(ax)
+        k = np.arange(self.steps + 1)
+        ax.semilogy(k[1:], self.agreement_msd[1:], label="E||xbar(k) - xbar_0(k)||^2")
+        if self.disagreement_ms is not None:
+            ax.semilogy(k[1:], self.disagreement_ms[1:], "--", label="added E sum_i ||x_i - xbar||^2")
+        if self.offset.limit is not None and 0 < self.offset.limit < np.inf:
+            ax.axhline(self.offset.limit, color="k", ls=":", label=f"limit {self.offset.limit:.3g}")
+        ax.set(xlabel="k", ylabel="mean square", title="What the privacy noise does to the agreement")
+        ax.legend()
+        return ax
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def accuracy(design, *, steps: int | None = None) -> Accuracy:
+    """The exact accuracy of a design: the agreement's deviation, its offset and the added disagreement.
+
+    Parameters
+    ----------
+    design : a :class:`~dpdesign.design.Design` (from ``design_gains`` or ``analyze``).
+    steps : horizon of the per-step arrays (default: until the slowest term falls by 1e-6).
+
+    Returns
+    -------
+    Accuracy
+
+    Raises
+    ------
+    DpdesignInputError
+        ``design`` is not a Design, or ``steps`` is not an integer in [1, MAX_STEPS].
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> dp.accuracy(d).offset.kind
+    'unstable'
+    """
+    from .design import Design
+
+    if not isinstance(design, Design):
+        raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
+                                         "Pass the result of dp.design_gains(...)."))
+    A, B, back = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
+    if steps is None:
+        steps = _default_steps(design.rate, spectral_radius(A))
+    elif isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= MAX_STEPS:
+        raise DpdesignInputError(explain("steps", f"None or an integer in [1, {MAX_STEPS}]", repr(steps)[:40], "Pass e.g. steps=200."))
+    steps = int(steps)
+    G = B @ design.K
+    amp = average_amplitude(design.network, design.c)
+    msd = agreement_msd(A, G, amp, design.g, steps, back=back)
+    offset = agreement_offset(A, G, amp, design.g, back=back)
+    kind, dev = deviation(A, G, amp, design.g, back=back)
+    small = design.network.N <= DENSE_SPECTRUM_LIMIT
+    dis = disagreement_ms(A, G, design.network, design.c, design.g, steps, back=back) if small else None
+    cost = disagreement_cost(A, G, design.network, design.c, design.g, back=back) if small else None
+    offset = AgreementOffset(_readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
+    return Accuracy(steps, _readonly(msd), offset, dev, kind, None if dis is None else _readonly(dis), cost,
+                    float(design.epsilon), float(design.rate))

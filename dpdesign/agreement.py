@@ -1,0 +1,431 @@
+"""Where the agents agree: the deviation the privacy noise adds to the network average.
+
+With ``u_i = K sum_j a_ij (theta_j - xhat_i)`` and ``theta_j = xhat_j + eta_j`` the
+estimates cancel in any weighted sum ``sum_i r_i u_i`` whose weights satisfy
+``r^T L_G = 0`` (then ``sum_i r_i a_ij = r_j d_j``), so the weighted average
+``xbar_r = sum_i r_i x_i`` obeys, exactly,
+
+    xbar_r(k+1) = A xbar_r(k) + B K sum_j r_j d_j eta_j(k).
+
+On an undirected graph ``r = 1/N``.  Its deviation from the noiseless run,
+``delta(k) = xbar_r(k) - xbar_r,0(k)``, is driven by ``w(k) = sum_j r_j d_j eta_j(k)``,
+whose coordinates are independent with variance ``2 sum_j (r_j d_j c_j)^2 g_j^(2k)``
+(Laplace noise of scale b has variance 2 b^2).  Everything here is therefore a sum over
+agents of ``amplitude_j^2 phi(g_j)`` with ``amplitude_j = r_j d_j c_j`` and one unit
+response ``phi`` that does not depend on the agent.
+
+* :func:`agreement_msd`: ``E||delta(k)||^2`` by the covariance recursion
+  ``S(k+1) = A S(k) A' + 2 s(k) G G'`` with ``G = B K``.
+* :func:`agreement_offset`: on the unstable and marginal modes the noise is never undone:
+  ``delta(k) - A^k zeta -> 0`` in mean square, where the offset ``zeta`` added to the
+  initial condition has the covariance of a Stein equation per decay g (finite for every
+  g < 1, marginal modes included, since ``rho(g A_u^-1) = g / min |lambda_u| < 1``).
+* :func:`disagreement_ms` / :func:`disagreement_cost`: the noise part of
+  ``E sum_i ||x_i(k) - xbar(k)||^2`` per Laplacian mode ``A - lambda_l B K``
+  (undirected graphs, dense eigen-decomposition, N <= ``DENSE_SPECTRUM_LIMIT``).
+* :func:`accuracy_schedule`: on the sound budget curve ``c_i = eps_1,i(g_i) / eps_star``
+  (``eps_1`` the loss at c = 1) the noise that moves the agreement least.
+
+Coordinates: the protocol runs in ``z = T x`` for the reduced observer (the broadcast is
+the n-dimensional ``[x1hat; y]`` in those coordinates), so A, B are ``(Abar, Bbar)`` there
+and every quantity is mapped back to the plant's x by ``back = T^-1``.
+
+References
+----------
+Zong et al., eqs. (``mainagent``), (``control``), (``obser``), (``obser2``), (``u2``);
+Theorem ``mscr1`` (consensus of the disagreement modes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from .budget import G_MARGIN, GainPrivacy, tight_design_epsilon
+from .errors import DpdesignInputError, InfeasibleDesignError, explain
+from .linalg import ALMOST_ONE, spectral_radius
+from .network import DENSE_SPECTRUM_LIMIT, Network
+from .privacy import Adjacency
+from .system import ReducedCoordinates, System
+
+__all__ = [
+    "MARGINAL_TOLERANCE", "AgreementOffset", "average_amplitude", "agreement_msd", "agreement_offset", "agreement_energy",
+    "disagreement_ms", "disagreement_cost", "unit_deviation", "deviation", "accuracy_schedule", "protocol_pair",
+]
+
+#: An eigenvalue of A counts as marginal when ``| |lambda| - 1 | <= MARGINAL_TOLERANCE``.
+MARGINAL_TOLERANCE = 1e-9
+#: Coarse grid points per degree class before the bounded 1-D refinement.
+SCHEDULE_GRID = 40
+
+
+def _back(back: np.ndarray | None, n: int) -> np.ndarray:
+    return np.eye(n) if back is None else np.asarray(back, dtype=float)
+
+
+def protocol_pair(system: System, coords: ReducedCoordinates | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, back) in the coordinates the protocol runs in; ``back`` maps them to the plant's x."""
+    if coords is None:
+        return system.A, system.B, np.eye(system.n)
+    return coords.Abar, coords.Bbar, np.linalg.inv(coords.T)
+
+
+def average_amplitude(network: Network, c: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """``r_j d_j c_j``: how much of agent j's noise reaches the weighted average (r = 1/N by default)."""
+    r = np.full(network.N, 1.0 / network.N) if weights is None else np.asarray(weights, dtype=float)
+    return r * network.degrees * np.asarray(c, dtype=float)
+
+
+def _grouped(amplitude: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct decays and the summed squared amplitudes of each (agents sharing g share the response)."""
+    gu, inv = np.unique(np.asarray(g, dtype=float), return_inverse=True)
+    return gu, np.bincount(inv.ravel(), weights=np.asarray(amplitude, dtype=float) ** 2, minlength=gu.size)
+
+
+def agreement_msd(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, steps: int, *,
+                  back: np.ndarray | None = None) -> np.ndarray:
+    """``E||back delta(k)||^2`` for k = 0..steps, exactly, by the covariance recursion.
+
+    Parameters
+    ----------
+    A, G : the average's dynamics and input matrix ``G = B K`` (protocol coordinates).
+    amplitude : (N,) ``r_j d_j c_j`` (see :func:`average_amplitude`).
+    g : (N,) noise decays.
+    steps : horizon.
+    back : map to the plant's coordinates (``T^-1`` for the reduced observer).
+
+    Returns
+    -------
+    (steps + 1,) array, starting at 0.
+    """
+    n = A.shape[0]
+    M = _back(back, n)
+    gu, a2 = _grouped(amplitude, g)
+    s = 2.0 * (gu[None, :] ** (2.0 * np.arange(steps)[:, None])) @ a2  # (steps,) input variance per coordinate
+    GG = G @ G.T
+    S = np.zeros((n, n))
+    out = np.zeros(steps + 1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps):
+            S = A @ S @ A.T + s[k] * GG
+            out[k + 1] = np.trace(M @ S @ M.T)
+            if not np.isfinite(out[k + 1]):
+                out[k + 1 :] = np.inf  # beyond the float range (unstable A): the deviation is that large
+                break
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class _Split:
+    """Real Schur split of A: unstable-or-marginal block S11 first, with the oblique projector onto it."""
+
+    Qu: np.ndarray  # (n, nu) basis of the unstable invariant subspace
+    S11: np.ndarray  # (nu, nu)
+    Eu: np.ndarray  # (nu, n): coordinates on Qu along the stable invariant subspace
+    moduli: np.ndarray  # |eigenvalues| of S11
+
+
+def _split(A: np.ndarray) -> _Split:
+    n = A.shape[0]
+    S, Q, nu = scipy.linalg.schur(A, output="real", sort=lambda re, im: np.hypot(re, im) >= 1.0 - MARGINAL_TOLERANCE)
+    S11, S12, S22 = S[:nu, :nu], S[:nu, nu:], S[nu:, nu:]
+    # Y with S11 Y - Y S22 = -S12 block-diagonalises S; the unstable coordinate of v is (Q'v)_u - Y (Q'v)_s.
+    Y = scipy.linalg.solve_sylvester(S11, -S22, -S12) if 0 < nu < n else np.zeros((nu, n - nu))
+    Eu = np.hstack([np.eye(nu), -Y]) @ Q.T
+    return _Split(Q[:, :nu], S11, Eu, np.abs(np.linalg.eigvals(S11)) if nu else np.zeros(0))
+
+
+@dataclass(frozen=True, eq=False)
+class AgreementOffset:
+    """The shift the noise adds to the agreement's initial condition on the unstable and marginal modes.
+
+    Attributes
+    ----------
+    covariance : (n, n) ``E zeta zeta'`` in the plant's coordinates; ``delta(k) - A^k zeta -> 0``.
+    mean_square : ``E||zeta||^2`` (trace of ``covariance``).
+    kind : "stable" (A Schur: no offset, the deviation tends to 0), "marginal" (every
+        non-stable eigenvalue is a semisimple 1: the deviation tends to ``limit``),
+        "oscillating" (semisimple unit-modulus eigenvalues other than 1: bounded, no limit),
+        "unstable" (|lambda| > 1 or a Jordan block on the unit circle: the deviation grows
+        like the noiseless trajectory does).
+    limit : ``lim E||delta(k)||^2`` where it exists (0, a finite value, or inf), else None.
+    dimension : dimension of the unstable-or-marginal invariant subspace.
+    """
+
+    covariance: np.ndarray
+    mean_square: float
+    kind: str
+    limit: float | None
+    dimension: int
+
+
+def _offset_unit(split: _Split, G: np.ndarray, M: np.ndarray, g: float) -> float:
+    """``2 tr(M Qu X Qu' M')`` with ``X = sum_t g^2t S11^-(t+1) H H' S11^-(t+1)'``, ``H = Eu G`` (a Stein equation)."""
+    Si = np.linalg.inv(split.S11)
+    H = Si @ split.Eu @ G
+    X = scipy.linalg.solve_discrete_lyapunov(g * Si, H @ H.T)
+    P = M @ split.Qu
+    return float(2.0 * np.trace(P @ X @ P.T))
+
+
+def _offset_covariance(split: _Split, G: np.ndarray, M: np.ndarray, gu: np.ndarray, a2: np.ndarray) -> np.ndarray:
+    n = M.shape[0]
+    if split.S11.size == 0:
+        return np.zeros((n, n))
+    Si = np.linalg.inv(split.S11)
+    H = Si @ split.Eu @ G
+    X = sum(2.0 * w * scipy.linalg.solve_discrete_lyapunov(gj * Si, H @ H.T) for gj, w in zip(gu, a2))
+    P = M @ split.Qu
+    cov = P @ X @ P.T
+    return (cov + cov.T) / 2
+
+
+def _limit_kind(split: _Split) -> str:
+    if split.S11.size == 0:
+        return "stable"
+    if np.any(split.moduli > 1.0 + MARGINAL_TOLERANCE):
+        return "unstable"
+    # Unit-modulus only: a Jordan block grows polynomially; ||S11^(2^20)|| shows it.
+    P = split.S11.copy()
+    for _ in range(20):
+        P = P @ P
+        if not np.all(np.isfinite(P)) or np.max(np.abs(P)) > 1e6:
+            return "unstable"
+    return "marginal" if np.allclose(split.S11, np.eye(split.S11.shape[0]), atol=1e-8) else "oscillating"
+
+
+def agreement_offset(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *,
+                     back: np.ndarray | None = None) -> AgreementOffset:
+    """Covariance of the offset the noise adds to the agreement on the unstable and marginal modes.
+
+    ``zeta = Qu sum_t S11^-(t+1) Eu G w(t)`` (real Schur form, unstable block first), so per
+    distinct decay g its covariance solves ``X = (g S11^-1) X (g S11^-1)' + S11^-1 H H' S11^-T``.
+
+    Returns
+    -------
+    AgreementOffset
+    """
+    n = A.shape[0]
+    M = _back(back, n)
+    split = _split(np.asarray(A, dtype=float))
+    gu, a2 = _grouped(amplitude, g)
+    cov = _offset_covariance(split, G, M, gu, a2)
+    kind = _limit_kind(split)
+    ms = float(np.trace(cov))
+    limit = {"stable": 0.0, "marginal": ms, "oscillating": None, "unstable": float("inf") if ms > 0 else 0.0}[kind]
+    return AgreementOffset(cov, ms, kind, limit, int(split.S11.shape[0]))
+
+
+def agreement_energy(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *, back: np.ndarray | None = None) -> float:
+    """``sum_k E||back delta(k)||^2`` over k >= 0 for a Schur A (inf otherwise).
+
+    With ``S(0) = 0`` the sum ``P = sum_k S(k)`` solves ``P = A P A' + 2 (sum_j a_j^2 / (1 - g_j^2)) G G'``.
+    """
+    if spectral_radius(A) >= 1.0 - MARGINAL_TOLERANCE:
+        return float("inf")
+    M = _back(back, A.shape[0])
+    gu, a2 = _grouped(amplitude, g)
+    P = scipy.linalg.solve_discrete_lyapunov(A, G @ G.T)
+    return float(2.0 * np.sum(a2 / (1.0 - gu**2)) * np.trace(M @ P @ M.T))
+
+
+# --------------------------------------------------------------------------- disagreement
+
+
+def _modes(network: Network) -> tuple[np.ndarray, np.ndarray]:
+    """Laplacian eigenvalues l >= 2 and the squared entries of ``U' A_G`` (rows: modes, columns: agents)."""
+    if network.N > DENSE_SPECTRUM_LIMIT:
+        raise DpdesignInputError(explain("network", f"at most {DENSE_SPECTRUM_LIMIT} agents for the disagreement cost",
+                                         f"N = {network.N}", "It needs the whole Laplacian eigen-decomposition; use a smaller graph."))
+    lap = network.laplacian.toarray()
+    lam, U = np.linalg.eigh(lap)
+    W = (U.T @ network.adjacency.toarray()) ** 2
+    return lam[1:], W[1:]
+
+
+def disagreement_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, steps: int, *,
+                    back: np.ndarray | None = None) -> np.ndarray:
+    """Noise part of ``E sum_i ||back (x_i(k) - xbar(k))||^2``, k = 0..steps.
+
+    In Laplacian modes ``U' x``, mode l evolves by ``A - lambda_l G`` driven by
+    ``(U' A_G eta)_l``, whose coordinates have variance ``2 sum_j (U' A_G)_lj^2 c_j^2 g_j^2k``;
+    the estimation errors do not see the noise (u is known to the observer), so only the
+    diagonal blocks of the mode covariance are needed, one n x n recursion per mode.
+    """
+    n = A.shape[0]
+    Mb = _back(back, n)
+    lam, W = _modes(network)
+    gu, inv = np.unique(np.asarray(g, dtype=float), return_inverse=True)
+    onehot = np.zeros((network.N, gu.size))
+    onehot[np.arange(network.N), inv.ravel()] = np.asarray(c, dtype=float) ** 2
+    Wg = W @ onehot  # (modes, distinct g)
+    Ml = A[None] - lam[:, None, None] * G[None]
+    GG = G @ G.T
+    S = np.zeros((lam.size, n, n))
+    out = np.zeros(steps + 1)
+    for k in range(steps):
+        v = 2.0 * Wg @ gu ** (2.0 * k)
+        S = Ml @ S @ Ml.transpose(0, 2, 1) + v[:, None, None] * GG[None]
+        out[k + 1] = np.einsum("ij,ljk,ik->", Mb, S, Mb)
+    return out
+
+
+def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, *,
+                      back: np.ndarray | None = None) -> float:
+    """``sum_k`` of :func:`disagreement_ms` over k >= 0: one Stein equation per distinct Laplacian eigenvalue.
+
+    inf when a disagreement mode ``A - lambda_l G`` is not Schur.
+    """
+    Mb = _back(back, A.shape[0])
+    lam, W = _modes(network)
+    weight = 2.0 * W @ (np.asarray(c, dtype=float) ** 2 / (1.0 - np.asarray(g, dtype=float) ** 2))
+    keys, inv = np.unique(np.round(lam, 10), return_inverse=True)
+    per = np.bincount(inv.ravel(), weights=weight, minlength=keys.size)
+    total = 0.0
+    GG = G @ G.T
+    for value, wt in zip(keys, per):
+        Ml = A - value * G
+        if spectral_radius(Ml) >= 1.0:
+            return float("inf")
+        P = scipy.linalg.solve_discrete_lyapunov(Ml, GG)
+        total += wt * float(np.trace(Mb @ P @ Mb.T))
+    return total
+
+
+# --------------------------------------------------------------------------- the accuracy objective
+
+
+def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = None, horizon: int | None = None):
+    """``(kind, phi)``: the deviation is ``sum_j amplitude_j^2 phi(g_j)`` for one of three measures.
+
+    * ``horizon`` given: ``E||delta(horizon)||^2`` ("msd at k = horizon");
+    * A with unstable or marginal modes: ``E||zeta||^2``, the mean-square offset ("offset");
+    * A Schur: ``sum_k E||delta(k)||^2`` ("energy").
+
+    ``phi`` maps an array of decays to an array of unit responses.
+    """
+    n = A.shape[0]
+    M = _back(back, n)
+    if horizon is not None:
+        q = np.empty(horizon)
+        P = G.copy()
+        for s in range(horizon):  # q_s = ||M A^s G||_F^2
+            q[s] = np.sum((M @ P) ** 2)
+            P = A @ P
+        powers = np.arange(horizon)
+
+        def phi_h(g: np.ndarray) -> np.ndarray:
+            return 2.0 * (np.asarray(g, dtype=float)[:, None] ** (2.0 * powers[None, :])) @ q[::-1]
+
+        return f"msd at k = {horizon}", phi_h
+    split = _split(np.asarray(A, dtype=float))
+    if split.S11.size:
+        return "offset", lambda g: np.array([_offset_unit(split, G, M, float(x)) for x in np.atleast_1d(g)])
+    P = scipy.linalg.solve_discrete_lyapunov(A, G @ G.T)
+    base = 2.0 * float(np.trace(M @ P @ M.T))
+    return "energy", lambda g: base / (1.0 - np.asarray(g, dtype=float) ** 2)
+
+
+def deviation(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *, back: np.ndarray | None = None,
+              horizon: int | None = None) -> tuple[str, float]:
+    """The measure :func:`accuracy_schedule` minimises, for given amplitudes and decays."""
+    kind, phi = unit_deviation(A, G, back=back, horizon=horizon)
+    gu, a2 = _grouped(amplitude, g)
+    return kind, float(np.sum(a2 * phi(gu)))
+
+
+def _unit_epsilon(priv: GainPrivacy, cls: np.ndarray, g: np.ndarray, adjacency: Adjacency, bound: Any) -> np.ndarray:
+    """Sound epsilon at c = 1 of degree classes ``cls`` at decays ``g`` (one value per pair)."""
+    sub = replace(priv, idx=np.asarray(cls, dtype=int))
+    ones = np.ones(np.size(g))
+    g = np.asarray(g, dtype=float)
+    if bound is None:
+        return tight_design_epsilon(sub, ones, g, adjacency)
+    return tight_design_epsilon(sub, ones, g, adjacency, bound=bound)
+
+
+def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacency: Adjacency, floor: np.ndarray, *,
+                      system: System, coords: ReducedCoordinates | None = None, K: np.ndarray, network: Network,
+                      max_rate: float | None = None, bound: Any = None, horizon: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The noise schedule on the sound budget curve that moves the agreement least.
+
+    On ``c_i = eps_1,i(g_i) / eps_star`` (``eps_1`` the sound loss at c = 1, so epsilon_i
+    is exactly eps_star) the deviation is ``sum_j (r_j d_j)^2 eps_1,j(g_j)^2 phi(g_j) /
+    eps_star^2`` (see :func:`unit_deviation`): it separates over agents, so each distinct
+    degree minimises ``eps_1(g)^2 phi(g)`` on its own.  Slower decay needs less noise
+    (eps_1 falls) but keeps it longer (phi rises), so the best g is often interior.  A
+    coarse grid of ``SCHEDULE_GRID`` points, then a bounded Brent search around the best
+    one, and the rate objective's choice ``max(floor_i, max(rho(M_i), alpha) + G_MARGIN)``
+    is always a candidate, so the result is never worse than it.
+
+    Parameters
+    ----------
+    priv : accounting inputs of the gains (:func:`dpdesign.budget.gain_privacy`).
+    observer : "full" or "reduced".
+    eps_star : budget.
+    adjacency : the neighbouring relation.
+    floor : (N,) the gains' own rate per agent (the rate objective's g).
+    system, coords : the model and, for the reduced observer, its coordinates.
+    K : consensus gain (on ``T x`` for the reduced observer).
+    network : the graph.
+    max_rate : optional ceiling on g_i (and so on the noise part of the rate).
+    bound : passed to :func:`dpdesign.budget.tight_design_epsilon` when given.
+    horizon : minimise the deviation at this step instead of the offset / energy.
+
+    The weights ``(r_j d_j)^2`` of the average only scale each agent's term, so the
+    schedule is the same for every weighting r (a digraph's left null vector included).
+
+    Returns
+    -------
+    g, c : (N,) arrays; every agent meets eps_star with equality.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        When ``max_rate`` leaves no decay in the accountant's domain.
+    """
+    if (observer == "reduced") != (coords is not None):
+        raise DpdesignInputError(explain("coords", "the reduced coordinates exactly when observer='reduced'",
+                                         f"observer={observer!r}, coords {'given' if coords is not None else 'None'}",
+                                         "Pass obs.coordinates of the observer gain."))
+    A, B, back = protocol_pair(system, coords)
+    G = B @ np.asarray(K, dtype=float)
+    floor = np.asarray(floor, dtype=float)
+    classes = np.unique(priv.idx)
+    lower = np.maximum(priv.norms.radius()[classes], adjacency.alpha) + G_MARGIN
+    rate_g = np.full(classes.size, ALMOST_ONE)
+    np.minimum.at(rate_g, np.searchsorted(classes, priv.idx), floor)
+    rate_g = np.minimum(np.maximum(rate_g, lower), ALMOST_ONE)  # what noise_schedule picks for c = None
+    hi = ALMOST_ONE if max_rate is None else min(float(max_rate), ALMOST_ONE)
+    if max_rate is not None and (hi < np.max(floor) or np.any(hi < lower)):
+        raise InfeasibleDesignError(explain("max_rate", f"a rate ceiling at or above the gains' rate {np.max(floor):.6g} and "
+                                            f"the accountant's lower limit {np.max(lower):.6g}", f"{max_rate:g}",
+                                            "Raise max_rate, or let the rate objective pick the fastest schedule."))
+    _, phi = unit_deviation(A, G, back=back, horizon=horizon)
+
+    def cost(cls: np.ndarray, g: np.ndarray) -> np.ndarray:
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _unit_epsilon(priv, cls, g, adjacency, bound) ** 2 * phi(g)
+
+    best_g = np.minimum(rate_g, hi)
+    best = cost(classes, best_g)
+    grid = np.linspace(0.0, 1.0, SCHEDULE_GRID)[None, :] * (hi - lower)[:, None] + lower[:, None]  # (classes, grid)
+    values = cost(np.repeat(classes, SCHEDULE_GRID), grid.ravel()).reshape(grid.shape)
+    values[~np.isfinite(values)] = np.inf
+    for k, cls in enumerate(classes):
+        j = int(np.argmin(values[k]))
+        if values[k, j] < best[k]:
+            best[k], best_g[k] = values[k, j], grid[k, j]
+        a, b = grid[k, max(j - 1, 0)], grid[k, min(j + 1, SCHEDULE_GRID - 1)]
+        if b > a and np.isfinite(values[k, j]):
+            res = scipy.optimize.minimize_scalar(lambda x: float(cost(np.array([cls]), np.array([x]))[0]), bounds=(a, b),
+                                                 method="bounded", options={"xatol": 1e-10 * max(b, 1e-300)})
+            if np.isfinite(res.fun) and res.fun < best[k]:
+                best[k], best_g[k] = float(res.fun), float(res.x)
+    g = best_g[np.searchsorted(classes, priv.idx)]
+    c = _unit_epsilon(priv, priv.idx, g, adjacency, bound) / eps_star
+    return g, c
