@@ -202,11 +202,11 @@ class NoisyStabilizer:
 
     def report(self) -> str:
         """The gains, the three radii, the rate and the conditions."""
-        fmt = lambda M: np.array2string(np.asarray(M), precision=4, suppress_small=True, separator=", ")
+        fmt = lambda M: np.array2string(np.asarray(M), precision=4, suppress_small=True, separator=", ").replace("\n", "\n" + " " * 9)
         lines = [f"dpdesign noisy stabiliser ({self.observer}-order observer), noise b(k) = {self.c:g} * {self.g:g}^k",
-                 f"  K = {fmt(self.K)}", f"  {'Lbar' if self.T is not None else 'L'} = {fmt(self.L)}"]
+                 f"  K    = {fmt(self.K)}", f"  {'Lbar' if self.T is not None else 'L':4s} = {fmt(self.L)}"]
         if self.T is not None:
-            lines.append(f"  T = {fmt(self.T)}")
+            lines.append(f"  T    = {fmt(self.T)}")
         lines.append(f"  rate = {self.rate:.6g} (controller {self.controller_radius:.4g}, observer {self.observer_radius:.4g}, noise {self.g:.4g})")
         for cond in self.conditions:
             lines.append(f"  {cond.name:40s} {cond.value:>10.5g} < {cond.bound:g}  {'yes' if cond.holds else 'NO'}  {cond.theorem}")
