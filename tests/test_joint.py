@@ -1,4 +1,4 @@
-"""The privacy-aware joint synthesis (method="auto") and the trade-off tools (issue 4)."""
+"""The privacy-aware joint synthesis (method="auto") (issue 4); the trade-off tools are tested in test_tradeoff.py."""
 
 import networkx as nx
 import numpy as np
@@ -160,48 +160,3 @@ def test_privacy_observer_program_certificate(seed):
         return
     for d in np.concatenate([[0.0], np.linspace(lo, hi, 9)]):
         assert _spectral_radius(A - d * B @ K - L @ C) < r + 1e-6
-
-
-def test_amplitude_tradeoff_is_the_sound_hyperbola():
-    ex = example1()
-    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, c=1.0, m=ex.m, alpha=ex.alpha)
-    eps = np.array([0.5, 1.0, 2.0, 8.0])
-    at = dp.amplitude_tradeoff(d, eps, count=3)
-    # epsilon is proportional to 1/c at fixed g: c * eps* is constant along each curve
-    products = at.amplitude * at.eps_star[None, :]
-    assert np.allclose(products, products[:, :1], rtol=1e-12)
-    # slower decay needs less noise
-    assert np.all(np.diff(at.amplitude[:, 0]) < 0)
-    # the budget solver agrees: with c from the curve it needs exactly that decay (or less)
-    g, c = at.decay[1], at.amplitude[1, 2]
-    again = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, float(at.eps_star[2]), c=c * (1 + 1e-9), m=ex.m, alpha=ex.alpha,
-                            K=d.K, L=d.L)
-    assert np.max(again.g) <= g + 1e-9
-
-
-def test_rate_tradeoff_auto_against_paper():
-    ex = example1()
-    eps = [1.0, 4.0, 16.0]
-    rt = dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, eps, methods=("auto", "riccati"), c=1.0, m=ex.m, alpha=ex.alpha)
-    assert set(rt.rate) == {"auto", "riccati"}
-    for method, rate in rt.rate.items():
-        ok = np.isfinite(rate)
-        parts = np.vstack([rt.parts[method][k] for k in ("consensus", "observer", "noise")])
-        assert np.allclose(rate[ok], parts[:, ok].max(axis=0))
-        assert all(bool(r) != bool(o) for r, o in zip(rt.reasons[method], ok))
-    # fixed gains (Riccati K, placed L): a larger budget can only allow a faster decay
-    ric = rt.rate["riccati"][np.isfinite(rt.rate["riccati"])]
-    assert np.all(np.diff(ric) <= 1e-12)
-    both = np.isfinite(rt.rate["riccati"])
-    assert np.all(rt.rate["auto"][both] <= rt.rate["riccati"][both] * (1 + 1e-6))
-    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"}
-
-
-def test_tradeoff_bad_input():
-    ex = example1()
-    with pytest.raises(dp.DpdesignInputError, match="eps_stars"):
-        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0, -2.0])
-    with pytest.raises(dp.DpdesignInputError, match="methods: expected one of"):
-        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0], methods=("auto", "fast"))
-    with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
-        dp.amplitude_tradeoff({"K": ex.K}, [1.0])
