@@ -135,9 +135,10 @@ def _tradeoff(args: argparse.Namespace) -> int:
     acc = None
     if args.accuracy:
         acc_methods = tuple(m for m in methods if m != "paper") or ("auto",)
-        acc = accuracy_tradeoff(A, B, C, graph, budgets, methods=acc_methods, m=args.m, alpha=args.alpha, max_rate=args.max_rate, **extra)
+        acc = accuracy_tradeoff(A, B, C, graph, budgets, methods=acc_methods, max_rate=args.max_rate, **options)
         keys = list(acc.rate)
-        print(f"\nrate and agreement deviation ({acc.deviation_kind}) on the budget curve c_i = eps_1,i(g_i) / eps*:")
+        print(f"\nrate and agreement deviation ({acc.deviation_kind}); rate objective at c = {args.c:g}, "
+              "accuracy objective on the budget curve c_i = eps_1,i(g_i) / eps*:")
         print(f"{'eps*':>9s} " + " ".join(f"{k + ' rate':>22s} {k + ' dev':>22s}" for k in keys))
         for j, e in enumerate(acc.eps_star):
             print(f"{e:9.4g} " + " ".join(f"{acc.rate[k][j]:22.4f} {acc.deviation[k][j]:22.4g}" for k in keys))

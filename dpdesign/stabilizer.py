@@ -276,9 +276,9 @@ def noisy_stabilizer(A, B, C, *, c: float, g: float, observer: str = "full", K=N
     full = observer == "full"
     conds = (
         Condition("controller: rho(A - BK)" if full else "controller: rho(Abar - Bbar K)", rho_k, 1.0, True,
-                  "Corollary corostab" if full else "Corollary (reduced-order stabilisation)"),
+                  "Corollary (stabilisation, full order)" if full else "Corollary (stabilisation, reduced order)"),
         Condition("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0, True,
-                  "Corollary corostab" if full else "Corollary (reduced-order stabilisation)"),
+                  "Corollary (stabilisation, full order)" if full else "Corollary (stabilisation, reduced order)"),
         Condition("noise decays: g", g, 1.0, True, "b(k) = c g^k"),
     )
     return NoisyStabilizer(system.A, system.B, system.C, _readonly(K), _readonly(obs.L), None if coords is None else coords.T,

@@ -337,8 +337,11 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     objectives : subset of ("rate", "accuracy").
     executor : None or an executor; each (method, objective, budget) point is one task.
     progress : tqdm bar (serial runs only).
-    **design_options : passed to :func:`dpdesign.design_gains`; ``c`` defaults to None (the
-        budget curve), which the accuracy objective needs; ``max_rate`` applies to it.
+    **design_options : passed to :func:`dpdesign.design_gains`.  ``c`` (default None, the
+        budget curve) applies to the rate objective only: with a fixed amplitude, as in the
+        paper, g and the rate follow the budget; the accuracy objective always chooses c on
+        the budget curve (there the best g does not depend on eps*, and the deviation falls
+        like 1/eps*^2).  ``max_rate`` applies to the accuracy objective.
 
     Returns
     -------
@@ -359,8 +362,8 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     options = {"c": None, **design_options}
     max_rate = options.pop("max_rate", None)
     pairs = [(m, o) for m in methods for o in objectives if not (m == "paper" and o == "accuracy")]
-    tasks = [(A, B, C, graph, float(e), m, o, {**options, **({"max_rate": max_rate} if o == "accuracy" else {})})
-             for m, o in pairs for e in eps]
+    per_objective = {"rate": options, "accuracy": {**options, "c": None, "max_rate": max_rate}}
+    tasks = [(A, B, C, graph, float(e), m, o, per_objective[o]) for m, o in pairs for e in eps]
     points = _run(_accuracy_point, tasks, executor, progress, "accuracy trade-off")
     rate, dev, epsilon, reasons = {}, {}, {}, {}
     kinds = {p[3] for p in points if p[3]}
