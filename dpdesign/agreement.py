@@ -189,13 +189,31 @@ def _limit_kind(split: _Split) -> str:
         return "stable"
     if np.any(split.moduli > 1.0 + MARGINAL_TOLERANCE):
         return "unstable"
-    # Unit-modulus only: a Jordan block grows polynomially; ||S11^(2^20)|| shows it.
-    P = split.S11.copy()
-    for _ in range(20):
-        P = P @ P
-        if not np.all(np.isfinite(P)) or np.max(np.abs(P)) > 1e6:
-            return "unstable"
+    if not _semisimple(split.S11):
+        return "unstable"  # a Jordan block on the unit circle grows polynomially
     return "marginal" if np.allclose(split.S11, np.eye(split.S11.shape[0]), atol=1e-8) else "oscillating"
+
+
+def _semisimple(S: np.ndarray, *, cluster: float = 1e-6, rank_tol: float = 1e-8) -> bool:
+    """Every eigenvalue's geometric multiplicity equals its algebraic one (rank test per cluster).
+
+    Eigenvalues of a Jordan block are computed to about sqrt(machine epsilon), hence the
+    cluster radius; the rank of ``S - lambda I`` is taken relative to ``max(1, ||S||)``.
+    """
+    nu = S.shape[0]
+    lam = np.linalg.eigvals(S)
+    tol = rank_tol * max(1.0, float(np.linalg.norm(S, 2)))
+    seen = np.zeros(nu, dtype=bool)
+    for i in range(nu):
+        if seen[i]:
+            continue
+        near = np.abs(lam - lam[i]) < cluster
+        seen |= near
+        centre = lam[near].mean()
+        geometric = nu - np.linalg.matrix_rank(S - centre * np.eye(nu), tol=tol)
+        if geometric < int(near.sum()):
+            return False
+    return True
 
 
 def agreement_offset(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *,

@@ -189,8 +189,13 @@ def test_offset_on_non_normal_matrices():
     A = np.array([[np.cos(0.3), -np.sin(0.3), 0.0], [np.sin(0.3), np.cos(0.3), 0.0], [0.0, 0.0, 0.5]])
     assert agreement_offset(A, G, amp, g).kind == "oscillating" and agreement_offset(A, G, amp, g).limit is None
     # a Jordan block at 1 grows polynomially
-    A = np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.5]])
-    assert agreement_offset(A, G, amp, g).kind == "unstable"
+    for coupling in (1.0, 1e-3):  # a small coupling grows slowly, but grows (a double integrator's Jordan block)
+        A = np.array([[1.0, coupling, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.5]])
+        off = agreement_offset(A, G, amp, g)
+        assert off.kind == "unstable" and off.limit == np.inf
+        k = 2000
+        Ak = np.linalg.matrix_power(A, k)
+        assert agreement_msd(A, G, amp, g, k)[k] == pytest.approx(np.trace(Ak @ off.covariance @ Ak.T), rel=1e-6)
 
 
 def test_unstable_example_offset_is_the_scaled_limit():
