@@ -89,8 +89,9 @@ class Accuracy:
         lim = self.offset.limit
         limit = "no limit (oscillates)" if lim is None else f"limit {lim:.4g}"
         dis = "" if self.disagreement_cost is None else f", added disagreement cost {self.disagreement_cost:.4g}"
+        energy = "" if self.deviation_kind == "offset" else f", agreement energy sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
         return (f"accuracy: agreement offset E||zeta||^2 = {self.offset.mean_square:.4g} ({self.offset.kind} modes; "
-                f"{limit}), {self.deviation_kind} {self.deviation:.4g}{dis}")
+                f"{limit}){energy}{dis}")
 
     def report(self) -> str:
         """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost."""

@@ -410,6 +410,9 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacen
         raise DpdesignInputError(explain("coords", "the reduced coordinates exactly when observer='reduced'",
                                          f"observer={observer!r}, coords {'given' if coords is not None else 'None'}",
                                          "Pass obs.coordinates of the observer gain."))
+    if priv.idx.size != network.N or np.size(floor) != network.N:
+        raise DpdesignInputError(explain("priv, floor", f"one entry per agent (N = {network.N})",
+                                         f"{priv.idx.size} and {np.size(floor)}", "Build them from the same network."))
     A, B, back = protocol_pair(system, coords)
     G = B @ np.asarray(K, dtype=float)
     floor = np.asarray(floor, dtype=float)

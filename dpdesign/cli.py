@@ -99,6 +99,13 @@ def _write(option: str, path: str, write) -> None:
         raise DpdesignInputError(explain(option, "a writable file path", repr(path), f"Writing failed ({exc.strerror or exc}).")) from None
 
 
+def _number_option(option: str, value: float, expected: str, ok) -> None:
+    import math
+
+    if not (math.isfinite(value) and ok(value)):
+        raise DpdesignInputError(explain(option, expected, repr(value), f"Pass {option} {expected.split(' ', 1)[1]}."))
+
+
 def _methods_option(text: str) -> tuple[str, ...]:
     from .design import METHODS
 
@@ -117,6 +124,13 @@ def _tradeoff(args: argparse.Namespace) -> int:
 
     lo, hi, count = _budget_grid(args.eps)
     methods = _methods_option(args.methods)
+    _number_option("--c", args.c, "a positive number", lambda x: x > 0)
+    _number_option("--m", args.m, "a positive number", lambda x: x > 0)
+    _number_option("--alpha", args.alpha, "a number in (0, 1)", lambda x: 0 < x < 1)
+    if args.max_rate is not None:
+        if not args.accuracy:
+            raise DpdesignInputError(explain("--max-rate", "--accuracy as well", "--max-rate alone", "Add --accuracy, or drop --max-rate."))
+        _number_option("--max-rate", args.max_rate, "a number in (0, 1)", lambda x: 0 < x < 1)
     _writable("--json", args.json)
     _writable("--figure", args.figure)
     A, B, C, graph, extra = _load_system(args)

@@ -199,9 +199,15 @@ def _run(fn, tasks: list, executor: Any, progress: bool, label: str) -> list:
     return [fn(*t) for t in tqdm(tasks, desc=label)]
 
 
-def _unit_amplitude(priv, adjacency: Adjacency, N: int, g: float) -> float:
-    """Largest sound epsilon_i at c = 1 and common decay g (one point of the amplitude sweep)."""
-    return float(np.max(tight_amplitude(priv.norms, priv.idx, np.full(N, g), 1.0, adjacency)))
+def _unit_amplitude(design: Design, g: float) -> float:
+    """Largest sound epsilon_i at c = 1 and common decay g (one point of the amplitude sweep).
+
+    Each task builds its own accounting inputs: the impulse norms extend a cache as they go,
+    which threads must not share.
+    """
+    priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
+    adjacency = Adjacency(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
+    return float(np.max(tight_amplitude(priv.norms, priv.idx, np.full(design.network.N, g), 1.0, adjacency)))
 
 
 def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: int = 4, executor: Any = None) -> AmplitudeTradeoff:
@@ -231,7 +237,6 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_POINTS:
         raise DpdesignInputError(explain("count", f"an integer in [1, {MAX_POINTS}]", repr(count)[:40], "Pass e.g. count=4."))
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
-    adjacency = Adjacency(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
     gains_rate = max(design.rate_parts["consensus"], design.rate_parts["observer"])
     lower = float(max(np.max(priv.norms.radius()), design.alpha))
     if decays is None:
@@ -244,7 +249,7 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     if not np.all(np.isfinite(decays)) or np.any(decays <= lower) or np.any(decays >= 1):
         raise DpdesignInputError(explain("decays", f"values in ({lower:.4g}, 1) (above max(rho(M_i), alpha))",
                                          np.array2string(decays, precision=4), "Drop the decays at or below the bound."))
-    unit = np.array(run_tasks(_unit_amplitude, [(priv, adjacency, design.network.N, float(g)) for g in decays], executor))
+    unit = np.array(run_tasks(_unit_amplitude, [(design, float(g)) for g in decays], executor))
     amplitude = unit[:, None] / eps[None, :]
     rate = np.maximum(gains_rate, decays)
     return AmplitudeTradeoff(eps, decays, amplitude, rate)

@@ -193,3 +193,11 @@ def test_cli_accuracy_tradeoff(tmp_path, capsys):
     assert set(record) == {"rate", "amplitude", "accuracy"}
     dev = record["accuracy"]["deviation"]
     assert all(a <= r for a, r in zip(dev["riccati/accuracy"], dev["riccati/rate"]))
+
+
+def test_cli_number_options(capsys):
+    for argv, option in ((["--c", "0"], "--c"), (["--m", "-1"], "--m"), (["--alpha", "1.5"], "--alpha"),
+                         (["--max-rate", "0.9"], "--max-rate"), (["--accuracy", "--max-rate", "2"], "--max-rate"),
+                         (["--c", "nan"], "--c")):
+        assert main(["tradeoff", *argv]) == 2
+        assert option in capsys.readouterr().err
