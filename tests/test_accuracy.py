@@ -167,6 +167,21 @@ def test_marginal_scalar_offset_by_simulation():
     assert acc.agreement_msd[120] == pytest.approx(acc.limit, rel=1e-9)  # 0.8^240 is far below 1e-9
 
 
+def test_offset_and_energy_by_simulation():
+    """Unstable a = 1.1: a^-k delta(k) -> zeta, so E (a^-k avg(k))^2 estimates E zeta^2; Schur a = 0.8: the energy
+    sum_k E avg(k)^2 (the tail after 150 steps is below 0.9^300)."""
+    d = _scalar_design(1.1, 0.15, 6, 0.8, 0.9)
+    avg, _ = _monte_carlo(d, 150, 4000, seed=8)
+    ok, info = _within_ci(accuracy(d, steps=1).offset.mean_square, avg[150] / 1.1**300)
+    assert ok, info
+    d = _scalar_design(0.8, 0.15, 6, 0.8, 0.9)
+    avg, _ = _monte_carlo(d, 150, 4000, seed=9)
+    acc = accuracy(d, steps=1)
+    assert acc.deviation_kind == "energy"
+    ok, info = _within_ci(acc.deviation, avg.sum(axis=0))
+    assert ok, info
+
+
 def test_offset_on_non_normal_matrices():
     """Oblique projection onto the unstable/marginal subspace, against long recursions.
 
