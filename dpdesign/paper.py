@@ -26,8 +26,6 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
 
-from .errors import DpdesignInputError, explain
-
 __all__ = ["PaperResult", "RESULTS", "LABELS", "cite", "result"]
 
 KINDS = ("Theorem", "Corollary", "Definition", "Lemma", "Remark", "eq.")
@@ -169,6 +167,8 @@ def cite(label: str, *, name: bool = True) -> str:
     >>> cite("adjacent", name=False)
     'Definition 3'
     """
+    from .errors import DpdesignInputError, explain  # here, so tools can load this table without the package
+
     try:
         return LABELS[label].cite(name=name)
     except (KeyError, TypeError):
@@ -200,6 +200,8 @@ def result(kind: str, number: int) -> PaperResult:
     >>> result("Theorem", 7).cite()
     'Theorem 7 (mean-square rate, reduced order)'
     """
+    from .errors import DpdesignInputError, explain
+
     for item in RESULTS:
         if item.kind == kind and item.number == number:
             return item

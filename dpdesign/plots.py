@@ -99,11 +99,11 @@ def plot_observer_errors(report: Any, ax=None, *, design: Any = None):
     ax.semilogy(k, err, color="C0", lw=2, label=f"Monte Carlo mean of {report.trials} runs")
     if design is not None:
         rho = float(design.rate_parts["observer"])
-        _reference(ax, k, err[0], rho, f"slope of rho_obs^(2k), rho_obs = {rho:.4g}", color="k", ls="--", lw=1)
+        _reference(ax, k, 10 * err[0], rho, f"slope rho_obs^(2k), rho_obs = {rho:.4g} (drawn x10 above)", color="k", ls="--", lw=1)
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - xhat_i(k)||^2")
     _title(ax, "Observation error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; "
                                      "the estimates converge to the states")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="lower left")
     return ax
 
 
@@ -129,14 +129,14 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
     err = np.asarray(c.ms_error, float)
     k = np.arange(err.size)
     ax.semilogy(k, err, color="C0", lw=2, label=f"Monte Carlo mean of {report.trials} runs")
-    _reference(ax, k, err[0], float(c.theoretical_rate),
-               f"slope of the certified rate^(2k), rate = {c.theoretical_rate:.4g} ({_rate_theorem(design)})",
+    _reference(ax, k, 10 * err[0], float(c.theoretical_rate),
+               f"slope rate^(2k), certified rate {c.theoretical_rate:.4g} ({_rate_theorem(design)}, drawn x10 above)",
                color="k", ls="--", lw=1)
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - mean_j x_j(k)||^2")
     verdict = "consensus holds" if c.holds else "consensus NOT shown"
     _title(ax, "Consensus error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}, "
                                    f"{100 * c.as_share:.0f}% of runs below {c.tolerance:.2g} at the end")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="lower left")
     return ax
 
 
@@ -226,7 +226,7 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
         "measured faster than certified" if hi < c.theoretical_rate else "measured SLOWER than certified")
     _title(ax, "Convergence rate: fit against the certified rate",
            f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}")
-    ax.legend(fontsize=8, loc="upper right")
+    ax.legend(fontsize=8, loc="lower left")
     return ax
 
 

@@ -97,7 +97,7 @@ def test_rate_fit_lines_have_the_rates_their_labels_give_and_stay_apart(verified
     k_fit, y_fit = fit.get_data()
     assert y_fit[0] == pytest.approx(c.ms_error[int(k_fit[0])])
     assert np.all(theory.get_ydata() / y_fit >= 3.0 * np.minimum(1.0, (c.theoretical_rate / c.empirical_rate) ** (2 * (k_fit - k_fit[0]))))
-    assert "mscr1" not in " ".join(ln.get_label() for ln in ax.get_lines())
+    assert "mscr" not in " ".join(ln.get_label() for ln in ax.get_lines()), "a raw LaTeX label in a legend"
 
 
 def test_histograms_count_their_samples_and_use_typeset_labels(verified, ax):

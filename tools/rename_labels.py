@@ -30,6 +30,7 @@ or a numbered issue of the tracker.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import io
 import json
 import re
@@ -38,9 +39,18 @@ import tokenize
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from dpdesign.paper import LABELS, PaperResult  # noqa: E402
+
+def _load_table():
+    """dpdesign/paper.py on its own: the table needs nothing of the package (and cvxpy is slow to import)."""
+    spec = importlib.util.spec_from_file_location("_dpdesign_paper_table", ROOT / "dpdesign" / "paper.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look the module up while the class is built
+    spec.loader.exec_module(module)
+    return module.LABELS, module.PaperResult
+
+
+LABELS, PaperResult = _load_table()
 
 SKIP_MARK = "rename-labels: skip"
 DEFAULT_PATHS = ("dpdesign", "tests", "tools", "notebooks", "docs", "benchmarks", "README.md")
@@ -132,6 +142,38 @@ def _python_spans(source: str) -> list[tuple[int, int]] | None:
     return spans
 
 
+_FSTRING_PREFIX = re.compile(r"^[rRbBuU]*[fF][rRbBuU]*['\"]")
+
+
+def _rewrite_string_token(text: str) -> str:
+    """Rewrite a string or comment token; in an f-string, only outside its ``{...}`` fields."""
+    if not _FSTRING_PREFIX.match(text):
+        return rewrite_prose(text)
+    out, literal, depth, i = [], [], 0, 0
+    while i < len(text):
+        ch = text[i]
+        if depth == 0 and text.startswith("{{", i):
+            literal.append("{{")
+            i += 2
+            continue
+        if ch == "{":
+            if depth == 0:
+                out.append(rewrite_prose("".join(literal)))
+                literal = []
+            depth += 1
+            out.append(ch)
+        elif ch == "}" and depth > 0:
+            depth -= 1
+            out.append(ch)
+        elif depth > 0:
+            out.append(ch)
+        else:
+            literal.append(ch)
+        i += 1
+    out.append(rewrite_prose("".join(literal)))
+    return "".join(out)
+
+
 def rewrite_python(source: str) -> str:
     """Rewrite labels inside the strings and comments of Python source only."""
     spans = _python_spans(source)
@@ -140,7 +182,7 @@ def rewrite_python(source: str) -> str:
     out, last = [], 0
     for a, b in spans:
         out.append(source[last:a])
-        out.append(rewrite_prose(source[a:b]))
+        out.append(_rewrite_string_token(source[a:b]))
         last = b
     out.append(source[last:])
     return "".join(out)
@@ -177,12 +219,16 @@ def rewrite_file(path: Path) -> bool:
 
 
 def _findings(text: str, where: str) -> list[str]:
-    """Raw labels and outside references left in a piece of text."""
+    """Raw labels and outside references left in a piece of text (one entry per place)."""
     found = []
     for lineno, line in enumerate(text.splitlines(), 1):
-        hits = [m.group(0) for pat in (_REMARK, _RUN, _BACKTICK, _BARE, _OUTSIDE) for m in pat.finditer(line)]
-        for hit in dict.fromkeys(hits):
-            found.append(f"{where}:{lineno}: {hit.strip()}")
+        spans = sorted(((m.start(), m.end(), m.group(0)) for pat in (_REMARK, _RUN, _BACKTICK, _BARE, _OUTSIDE)
+                        for m in pat.finditer(line)), key=lambda s: (s[0], -s[1]))
+        end = -1
+        for a, b, hit in spans:
+            if a >= end:
+                found.append(f"{where}:{lineno}: {hit.strip()}")
+            end = max(end, b)
     return found
 
 

@@ -1,0 +1,111 @@
+"""Sphinx configuration for the dpdesign documentation.
+
+Build: ``python -m pip install ".[docs]"`` then ``python -m sphinx -W -b html docs docs/_build/html``.
+The notebooks are rendered from their committed outputs (myst-nb, execution off); they are
+copied from ``../notebooks`` at build time so that the repository keeps one copy.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT))
+
+import dpdesign  # noqa: E402
+
+project = "dpdesign"
+author = "the dpdesign developers"
+copyright = "2026, the dpdesign developers"
+version = release = dpdesign.__version__
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.viewcode",
+    "numpydoc",
+    "myst_nb",
+]
+
+# Notebooks: show what is committed, never execute during the build.
+nb_execution_mode = "off"
+nb_merge_streams = True
+myst_enable_extensions = ["dollarmath", "amsmath"]
+source_suffix = {".rst": "restructuredtext", ".ipynb": "myst-nb", ".md": "myst-nb"}
+
+autosummary_generate = True
+autodoc_default_options = {"members": True, "inherited-members": False}
+autodoc_typehints = "none"  # numpydoc shows the types of the docstrings
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+numpydoc_validation_checks: set[str] = set()
+
+templates_path: list[str] = []
+exclude_patterns = ["_build", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
+suppress_warnings = ["mystnb.unknown_mime_type"]
+
+html_theme = "pydata_sphinx_theme"
+html_title = f"dpdesign {release}"
+html_theme_options = {
+    "navbar_align": "left",
+    "show_toc_level": 2,
+    "secondary_sidebar_items": ["page-toc"],
+}
+html_static_path: list[str] = []
+
+
+def _copy_notebooks() -> None:
+    """Mirror ../notebooks/*.ipynb into docs/notebooks/ (ignored by git)."""
+    target = HERE / "notebooks"
+    target.mkdir(exist_ok=True)
+    wanted = {p.name for p in (ROOT / "notebooks").glob("*.ipynb")}
+    for old in target.glob("*.ipynb"):
+        if old.name not in wanted:
+            old.unlink()
+    for src in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        dst = target / src.name
+        if not dst.exists() or dst.read_bytes() != src.read_bytes():
+            shutil.copyfile(src, dst)
+
+
+API_HEADER = """API reference
+=============
+
+.. This page is written by conf.py from ``dpdesign.__all__`` at every build (names come and go with the code).
+
+Everything ``import dpdesign`` exports:
+
+.. autosummary::
+   :toctree: generated
+   :nosignatures:
+
+"""
+
+API_MODULES = """
+Modules
+-------
+
+.. autosummary::
+   :toctree: generated
+   :nosignatures:
+
+   dpdesign.paper
+   dpdesign.plots
+"""
+
+
+def _write_api_page() -> None:
+    """docs/api.rst lists ``dpdesign.__all__`` as it is at build time."""
+    text = API_HEADER + "".join(f"   dpdesign.{name}\n" for name in dpdesign.__all__) + API_MODULES
+    path = HERE / "api.rst"
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+
+
+_copy_notebooks()
+_write_api_page()
