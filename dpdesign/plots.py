@@ -258,14 +258,17 @@ def plot_privacy_loss(design: Any, ax=None, *, report: Any = None):
     tight = np.asarray(design.epsilon_i_tight, float)
     paper = np.asarray(design.epsilon_i_paper, float)
     applies = np.isfinite(paper)
+    extra = []  # legend entries without an artist in the axes
     ax.bar(i - 0.2, tight, width=0.4, color="C0", label=f"sound accountant (max {np.max(tight):.4g})")
     missing = "" if applies.all() else f"; not applicable to {int(np.sum(~applies))} of {N} agents"
     paper_label = f"paper's Corollary {'5' if design.observer == 'full' else '10'}"
     if applies.any():
         ax.bar(i[applies] + 0.2, paper[applies], width=0.4, color="C1",
                label=f"{paper_label} (max {np.max(paper[applies]):.4g}){missing}")
-    else:
-        ax.bar([], [], color="C1", label=f"{paper_label}: not applicable to any agent")
+    else:  # no bar to draw: a hatched proxy in the legend says why
+        from matplotlib.patches import Patch
+
+        extra.append((Patch(facecolor="white", edgecolor="C1", hatch="///", lw=1), f"{paper_label}: not applicable to any agent"))
     if design.eps_star:
         ax.axhline(design.eps_star, color="k", ls="--", lw=1, label=f"budget eps_star = {design.eps_star:g}")
     if report is not None:
@@ -277,6 +280,9 @@ def plot_privacy_loss(design: Any, ax=None, *, report: Any = None):
     shown = [tight, paper[applies], [design.eps_star or 0.0], [report.privacy.worst_loss if report is not None else 0.0]]
     top = max(float(np.max(np.concatenate([np.ravel(x) for x in shown]))), 1e-12)
     ax.set_ylim(0, top / 0.6)  # the top 40% stays free for the legend, so it never covers a bar
-    ax.legend(fontsize=8, loc="upper center", ncol=2)
+    handles, labels = ax.get_legend_handles_labels()
+    wide = ax.figure.get_figwidth() * ax.get_position().width > 5.5  # inches: room for two columns
+    ax.legend(handles + [h for h, _ in extra], labels + [t for _, t in extra], fontsize=8, loc="upper center",
+              ncol=2 if wide else 1)
     _title(ax, "Privacy loss per agent", f"{_design_text(design)}accountant = {design.accountant}")
     return ax

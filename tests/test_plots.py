@@ -139,8 +139,9 @@ def test_privacy_loss_says_where_the_paper_does_not_apply(ax):
     design = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=0.55, c=ex.c, m=ex.m, alpha=ex.alpha)
     assert not np.any(np.isfinite(design.epsilon_i_paper))  # l_i = 0.61 > g: the paper's corollary is silent
     plots.plot_privacy_loss(design, ax=ax)
-    assert any("not applicable to any agent" in text for text in _legend(ax))
-    assert len(ax.containers[1]) == 0
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("not applicable to any agent" in text for text in texts)
+    assert len(ax.containers) == 1  # no paper bar is drawn
 
 
 def test_figures_refuse_what_they_cannot_draw(ax):
