@@ -65,7 +65,7 @@ def test_run_notebooks_detects_stale_outputs():
 
 @pytest.mark.xfail(strict=False, reason="labels in other modules are renamed at merge")
 def test_no_raw_labels():
-    """No raw LaTeX label, no reference to DESIGN.md or the issue tracker: python tools/rename_labels.py --check."""
+    """No raw LaTeX label and no reference outside the repository: python tools/rename_labels.py --check."""
     rename = _tool("rename_labels")
     found = [hit for f in rename.iter_files([ROOT / p for p in rename.DEFAULT_PATHS]) for hit in rename.check_file(f)]
     assert not found, "\n".join(found[:40]) + "\nFix with: python tools/rename_labels.py --rewrite"

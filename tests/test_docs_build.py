@@ -1,4 +1,7 @@
-"""The documentation site builds with warnings as errors, from the repository alone."""
+"""The documentation site builds with warnings as errors, from the repository alone.
+
+rename-labels: skip (the test below spells the outside references it looks for)
+"""
 
 import subprocess
 import sys

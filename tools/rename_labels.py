@@ -55,7 +55,8 @@ LABELS, PaperResult = _load_table()
 SKIP_MARK = "rename-labels: skip"
 DEFAULT_PATHS = ("dpdesign", "tests", "tools", "notebooks", "docs", "benchmarks", "README.md")
 SUFFIXES = {".py", ".md", ".rst", ".txt", ".ipynb"}
-SKIP_DIRS = {"_build", ".ipynb_checkpoints", "__pycache__", ".git", "_generated", "generated", "notebooks_rendered"}
+SKIP_DIRS = {"_build", ".ipynb_checkpoints", "__pycache__", ".git", "generated", ".ci-venv"}
+BUILD_COPIES = (ROOT / "docs" / "notebooks",)  # the docs build copies the notebooks here (ignored by git)
 
 # How freely a label may be matched: bare in prose, in backticks, or only after a kind word.
 _COMMON_WORDS = {"observer", "control", "lap", "adjacent", "adj", "pp", "ca", "hp", "epi", "singles", "feedbacks",
@@ -256,7 +257,8 @@ def iter_files(paths) -> list[Path]:
             files.append(p)
         elif p.is_dir():
             files += [f for f in sorted(p.rglob("*")) if f.is_file() and f.suffix in SUFFIXES
-                      and not SKIP_DIRS.intersection(f.parts)]
+                      and not SKIP_DIRS.intersection(f.parts)
+                      and not any(f.resolve().is_relative_to(c) for c in BUILD_COPIES)]
     return files
 
 
