@@ -64,10 +64,12 @@ def _rate_theorem(design: Any) -> str:
     return "Theorem 7" if design is not None and design.observer == "reduced" else RATE_THEOREM
 
 
-def _require_report(report: Any) -> None:
+def _require_report(report: Any, design: Any = None) -> Any:
+    """Check the report at the door; return the design to name (given, or the report's own if it keeps one)."""
     if not hasattr(report, "consensus") or not hasattr(report, "trials"):
         raise DpdesignInputError(explain("report", "a VerificationReport from dpdesign.verify", type(report).__name__,
                                          "Pass the result of dp.verify(design, ...)."))
+    return design if design is not None else getattr(report, "design", None)
 
 
 def _reference(ax, k: np.ndarray, start: float, rate: float, label: str, **style) -> None:
@@ -92,7 +94,7 @@ def plot_observer_errors(report: Any, ax=None, *, design: Any = None):
     -------
     matplotlib.axes.Axes
     """
-    _require_report(report)
+    design = _require_report(report, design)
     ax = _axes(ax)
     err = np.asarray(report.consensus.observer_error, float)
     k = np.arange(err.size)
@@ -123,7 +125,7 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
     -------
     matplotlib.axes.Axes
     """
-    _require_report(report)
+    design = _require_report(report, design)
     ax = _axes(ax)
     c = report.consensus
     err = np.asarray(c.ms_error, float)
@@ -163,7 +165,7 @@ def plot_histograms(report: Any, ax=None, bins: int = 40, *, design: Any = None)
     DpdesignInputError
         The report carries no broadcast samples.
     """
-    _require_report(report)
+    design = _require_report(report, design)
     samples = getattr(report, "audit_samples", ())
     if len(samples) != 2:
         raise DpdesignInputError(explain("report", "a VerificationReport with audit_samples (two arrays)",
@@ -205,7 +207,7 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
     -------
     matplotlib.axes.Axes
     """
-    _require_report(report)
+    design = _require_report(report, design)
     ax = _axes(ax)
     c = report.consensus
     ms = np.asarray(c.ms_error, float)

@@ -149,3 +149,12 @@ def test_figures_refuse_what_they_cannot_draw(ax):
         plots.plot_rate_fit({}, ax=ax)
     with pytest.raises(dp.DpdesignInputError):
         plots.plot_privacy_loss(object(), ax=ax)
+
+
+def test_figures_name_the_design_a_report_carries(verified, ax):
+    from types import SimpleNamespace
+
+    design, report = verified
+    carrying = SimpleNamespace(**vars(report), design=design)
+    plots.plot_rate_fit(carrying, ax=ax)
+    assert f"N = {design.network.N}, method = {design.method}" in ax.texts[0].get_text().replace("\n", " ")
