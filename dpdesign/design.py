@@ -22,7 +22,7 @@ import numpy as np
 
 from .agreement import accuracy_schedule
 from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
-from .errors import DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
+from .errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from .network import Network, as_network
 from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
@@ -141,6 +141,7 @@ class Design:
         lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
                      f"noise max g_i {self.rate_parts['noise']:.4g}; Theorem mscr1)")
+        lines.append(f"  {self._accuracy_line()}")
         lines.append("")
         lines.append(f"  {'agent':>5} {'degree':>7} {'c_i':>9} {'g_i':>9} {'eps tight':>11} {'eps paper':>11}")
         N = self.network.N
@@ -152,10 +153,11 @@ class Design:
         if N > 20:
             lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
         lines.append("")
-        lines.append(f"  {'condition':58s} {'value':>11} {'bound':>9}  holds  theorem")
+        width = max(len(c.name) for c in self.conditions)
+        lines.append(f"  {'condition':{width}s} {'value':>11} {'bound':>9}  holds  theorem")
         for c in self.conditions:
             mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
-            lines.append(f"  {c.name:58s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
+            lines.append(f"  {c.name:{width}s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
         lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
         if not np.all(np.isfinite(self.epsilon_i_paper)):
             lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
@@ -165,6 +167,15 @@ class Design:
                                            subsequent_indent="        "))
         lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
         return "\n".join(lines)
+
+    def _accuracy_line(self) -> str:
+        """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
+        from .accuracy import accuracy  # accuracy is a layer above Design
+
+        try:
+            return accuracy(self).summary_line()
+        except DpdesignError as exc:
+            return f"accuracy: not available ({str(exc).split('. ')[0]})"
 
     @property
     def failing(self) -> tuple[str, ...]:
