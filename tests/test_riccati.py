@@ -54,3 +54,20 @@ def test_below_critical_is_a_clear_error():
         dp.solve_mare(A, B, crit * 0.9)
     with pytest.raises(dp.DpdesignInputError, match="gamma"):
         dp.solve_mare(A, B, 1.5)
+
+
+def test_gamma_one_with_gain_matches_control_dare(rng):
+    """At gamma = 1 the modified ARE is the standard DARE with Q = R = I: python-control is the reference."""
+    import control
+
+    A = rng.standard_normal((3, 3))
+    B = rng.standard_normal((3, 2))
+    P, poles, F = dp.solve_mare(A, B, 1.0, return_gain=True)
+    X, L, G = control.dare(A, B, np.eye(3), np.eye(2))
+    assert np.allclose(P, X, rtol=1e-8) and np.allclose(F, G, rtol=1e-8)
+    assert np.allclose(np.sort_complex(poles), np.sort_complex(L))
+
+
+def test_gamma_as_text_is_refused():
+    with pytest.raises(dp.DpdesignInputError, match="^gamma: "):
+        dp.solve_mare(np.eye(2) * 1.1, np.eye(2), "0.5")

@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import DpdesignInputError, InfeasibleDesignError, NotStabilizableError, explain
 from ..linalg import spectral_radius
 from ..system import uncontrollable_modes
-from ..validation import as_matrix
+from ..validation import as_matrix, positive_finite
 from .lmi import MARGIN_TOL, critical_gamma_program
 
 __all__ = ["solve_mare", "critical_gamma", "mare_residual", "riccati_interval", "mare_gain"]
@@ -76,8 +76,11 @@ def _policy_step(A: np.ndarray, B: np.ndarray, F: np.ndarray, gamma: float) -> n
     return (P + P.T) / 2
 
 
-def solve_mare(A, B, gamma: float, *, max_iter: int = 20000) -> np.ndarray:
+def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
+               return_gain: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Solve the parameterised Riccati equation of the remark after Theorem ``mscr1``.
+
+    ``P = A'PA - gamma A'PB (I + B'PB)^-1 B'PA + I``.
 
     Parameters
     ----------
@@ -85,10 +88,19 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000) -> np.ndarray:
     B : (n, r) array
     gamma : float in (0, 1]
         Must exceed :func:`critical_gamma`.
+    max_iter : int
+        Fixed-point iterations before giving up.
+    return_gain : bool
+        Also return the closed-loop poles and the gain, as ``control.dare`` returns
+        ``(X, L, G)``.
 
     Returns
     -------
     P : (n, n) symmetric positive definite array with relative residual below 1e-9.
+    poles : (n,) complex array, only with ``return_gain``
+        Eigenvalues of ``A - B F``.
+    F : (r, n) array, only with ``return_gain``
+        ``(I + B'PB)^-1 B'PA``: the consensus gain for coupling s = 1 (``K = s F``).
 
     Raises
     ------
@@ -101,12 +113,17 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000) -> np.ndarray:
     to Newton (policy) iteration as soon as the current gain makes the linear map stable.
     """
     A, B = _check_pair(A, B)
-    try:
-        gamma = float(gamma)
-    except (TypeError, ValueError):
-        raise DpdesignInputError(explain("gamma", "a number in (0, 1]", repr(gamma), "Pass gamma as a float.")) from None
-    if not (0 < gamma <= 1):
+    gamma = positive_finite("gamma", gamma)
+    if not gamma <= 1:
         raise DpdesignInputError(explain("gamma", "a number in (0, 1]", repr(gamma), "Pass 0 < gamma <= 1."))
+    P = _mare_solution(A, B, gamma, max_iter)
+    if not return_gain:
+        return P
+    F = mare_gain(A, B, P)
+    return P, np.linalg.eigvals(A - B @ F), F
+
+
+def _mare_solution(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int) -> np.ndarray:
     if B.shape[1] == 1 or _unstable_moduli(A).size == 0:
         crit = critical_gamma(A, B)
         if gamma <= crit:
