@@ -32,19 +32,27 @@ def test_example1_both_accountants():
 
 
 def test_budget_is_spent():
+    """g_i is the smallest decay that meets the budget: a slightly faster decay, analysed afresh, overspends it."""
     ex = example1()
-    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=ex.c, m=ex.m, alpha=ex.alpha)
-    floor = max(d.rate_parts["consensus"], d.rate_parts["observer"])
-    spent = np.abs(d.epsilon_i - 3.0) < 1e-9
-    assert np.all(spent | np.isclose(d.g, floor))
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=ex.c, m=ex.m, alpha=ex.alpha, method="riccati")
     assert d.epsilon <= 3.0 * (1 + 1e-12)
+    floor = max(d.rate_parts["consensus"], d.rate_parts["observer"])
+    free = ~np.isclose(d.g, floor)
+    assert np.any(free)
+    faster = np.where(free, d.g * (1 - 1e-6), d.g)
+    again = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=d.K, L=d.L, g=faster, c=ex.c, m=ex.m, alpha=ex.alpha)
+    assert np.all(again.epsilon_i[free] > 3.0)
 
 
 def test_paper_method_solves_cdp1_quadratic():
+    """Theorem CDP1's g_i puts Corollary CDPP's closed form, evaluated here by hand from K and L, exactly on the budget."""
     ex = example1()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper")
     assert d.accountant == "paper"
-    assert np.allclose(d.epsilon_i_paper, 5.0)
+    M = ex.A - d.L @ ex.C - 3.0 * ex.B @ d.K  # Petersen graph: every degree is 3
+    l, L_norm = np.abs(M).sum(axis=0).max(), np.abs(d.L).sum(axis=0).max()
+    by_hand = ex.m * d.g * L_norm / (1.2 * (d.g - l) * (d.g - ex.alpha))
+    assert np.allclose(by_hand, 5.0, rtol=1e-9)
 
 
 def test_c_none_meets_budget_at_fastest_rate():
