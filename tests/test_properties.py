@@ -11,33 +11,16 @@ from __future__ import annotations
 
 import warnings
 
-import networkx as nx
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
 
 import dpdesign as dp
 from dpdesign.verify import worst_pair
 
-ENTRY = st.floats(-2.0, 2.0, allow_nan=False, width=32)
-GRAPHS = [nx.cycle_graph(6), nx.petersen_graph(), nx.complete_graph(5), nx.path_graph(5), nx.star_graph(4),
-          nx.circular_ladder_graph(4)]
+from .strategies import connected_graphs, systems
 
-
-@st.composite
-def systems(draw):
-    n = draw(st.integers(2, 3))
-    r = draw(st.integers(1, 2))
-    q = draw(st.integers(1, n - 1))
-    A = draw(arrays(np.float64, (n, n), elements=ENTRY))
-    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-    assume(rho > 1e-3)
-    A = A * draw(st.floats(0.6, 1.15)) / rho
-    B = draw(arrays(np.float64, (n, r), elements=ENTRY))
-    C = draw(arrays(np.float64, (q, n), elements=ENTRY))
-    assume(np.linalg.matrix_rank(C) == q and np.linalg.matrix_rank(B) >= 1)
-    return A, B, C
+GRAPHS = connected_graphs(agents=(4, 8))
 
 
 def _sound_against_adversary(d: dp.Design) -> None:
@@ -51,7 +34,7 @@ def _sound_against_adversary(d: dp.Design) -> None:
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(system=systems(), graph=st.sampled_from(GRAPHS), method=st.sampled_from(["auto", "paper", "riccati", "lmi"]),
+@given(system=systems(), graph=GRAPHS, method=st.sampled_from(["auto", "paper", "riccati", "lmi"]),
        accountant=st.sampled_from([None, "tight", "paper"]), observer=st.sampled_from(["full", "reduced"]),
        c=st.one_of(st.none(), st.floats(1.0, 30.0)), keep=st.sampled_from(["none", "K", "L", "both"]))
 def test_every_call_is_certified_sound_or_refused(system, graph, method, accountant, observer, c, keep):

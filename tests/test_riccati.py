@@ -1,9 +1,11 @@
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import assume, given, strategies as st
 
 import dpdesign as dp
 from dpdesign.synthesis.riccati import mare_residual
+
+from .strategies import pairs
 
 
 def brute_force_mare(A, B, gamma, iters=200000):
@@ -23,9 +25,10 @@ def random_pair(seed, n, r, radius=1.3):
     return A, g.standard_normal((n, r))
 
 
-@given(seed=st.integers(0, 10_000), n=st.integers(2, 5), r=st.integers(1, 3))
-def test_mare_residual_and_fixed_point(seed, n, r):
-    A, B = random_pair(seed, n, r)
+@given(pair=pairs())
+def test_mare_residual_and_fixed_point(pair):
+    A, B = pair
+    assume(dp.as_system(A, B, np.eye(A.shape[0]), check=False).is_stabilizable())
     gamma = min(1.0, dp.critical_gamma(A, B) + 0.05)
     P = dp.solve_mare(A, B, gamma)
     assert mare_residual(A, B, P, gamma) < 1e-9

@@ -9,6 +9,8 @@ from dpdesign.synthesis import consensus_gain, observer_gain
 from dpdesign.synthesis.consensus import riccati_threshold
 from dpdesign.system import as_system
 
+from .strategies import connected_graphs, systems
+
 
 def kron_radius(A, B, K, net):
     lam = np.diag(net.eigenvalues[1:])
@@ -50,28 +52,14 @@ def test_reduced_observer_unobservable_example2():
     assert np.allclose(o.coordinates.A21, 0) and np.isclose(o.radius, 0.5)
 
 
-def random_case(seed):
-    g = np.random.default_rng(seed)
-    n = int(g.integers(2, 7))
-    r, q = int(g.integers(1, n + 1)), int(g.integers(1, n + 1))
-    A = g.standard_normal((n, n))
-    A *= g.uniform(0.8, 1.2) / np.max(np.abs(np.linalg.eigvals(A)))
-    G = nx.gnp_random_graph(int(g.integers(4, 12)), 0.5, seed=int(g.integers(1000)))
-    return A, g.standard_normal((n, r)), g.standard_normal((q, n)), G
-
-
-@given(seed=st.integers(0, 100_000))
-def test_every_gain_is_certified_or_explained(seed):
-    A, B, C, G = random_case(seed)
-    if not nx.is_connected(G):
-        with pytest.raises(dp.GraphError):
-            as_network(G)
-        return
+@given(system=systems(n=(2, 6), r=(1, 3), radius=(0.8, 1.2), reducible=False), G=connected_graphs(agents=(4, 11)))
+def test_every_gain_is_certified_or_explained(system, G):
+    A, B, C = system
     s, net = as_system(A, B, C, check=False), as_network(G)
     o = observer_gain(s)
     if s.is_detectable():
         # the estimation error e(k+1) = (A - LC) e(k) of a simulated run dies out at the certified rate
-        e = np.random.default_rng(seed).standard_normal(A.shape[0])
+        e = np.ones(A.shape[0])
         for _ in range(400):
             e = (A - o.L @ C) @ e
         assert o.radius < 1 and np.linalg.norm(e) <= 1e6 * max(o.radius, 0.99) ** 400 * (1 + 400) ** A.shape[0]

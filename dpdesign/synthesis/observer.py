@@ -61,16 +61,36 @@ def _observability_split(A: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, int]
 
 
 def default_poles(eigs: np.ndarray, radius: float = DEFAULT_POLE_RADIUS) -> np.ndarray:
-    """Eigenvalues pulled inside ``radius`` (angle kept), repeated ones spread by 5% so any q places them."""
+    """Eigenvalues pulled inside ``radius`` (angle kept), repeated ones spread so that any q places them.
+
+    Real poles and the upper members of conjugate pairs are spread separately (5% per
+    repeat, or a small shift for poles at 0, which scaling cannot move), and the
+    conjugates are then mirrored, so pairs stay exact conjugates.
+    """
+    eigs = _real_where_real(np.asarray(eigs, dtype=complex))
     poles = np.where(np.abs(eigs) > radius, eigs * radius / np.maximum(np.abs(eigs), 1e-300), eigs)
+    real = _spread(poles[poles.imag == 0].real, radius)
+    upper = _spread(poles[poles.imag > 0], radius)
+    return np.concatenate([real.astype(complex), upper, upper.conj()])
+
+
+def _spread(values: np.ndarray, radius: float) -> np.ndarray:
     seen: Counter = Counter()
     out = []
-    for p in poles:
-        # Conjugates have distinct keys but equal counts, so pairs stay conjugate.
-        key = (round(p.real, 8), round(p.imag, 8))
-        out.append(p * (1 - 0.05 * seen[key]))
+    for p in values:
+        key = (round(float(np.real(p)), 8), round(float(np.imag(p)), 8))
+        k = seen[key]
+        out.append(p * (1 - 0.05 * k) if abs(p) > 1e-3 * radius else p + 0.02 * radius * k)
         seen[key] += 1
-    return np.array(out)
+    return np.array(out, dtype=values.dtype)
+
+
+def _real_where_real(z: np.ndarray) -> np.ndarray:
+    """Drop imaginary parts that are rounding residue (eig returns ``-0j`` or ``1e-9j`` for real, defective eigenvalues):
+    scipy's placement would read them as complex poles without an exact conjugate."""
+    # A defective eigenvalue of multiplicity m splits by about eps^(1/m): 1e-8 for a 2 x 2 Jordan block.
+    tiny = np.abs(z.imag) <= 1e-6 * np.maximum(1.0, np.abs(z))
+    return np.where(tiny, z.real + 0j, z)
 
 
 def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str = "poles") -> np.ndarray:
@@ -91,7 +111,7 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str
     if poles is None:
         poles = default_poles(np.linalg.eigvals(Aoo))
     else:
-        poles = np.atleast_1d(np.asarray(poles, dtype=complex))
+        poles = _real_where_real(np.atleast_1d(np.asarray(poles, dtype=complex)))
         if poles.size != ro:
             raise DpdesignInputError(
                 explain(name, f"{ro} poles (the observable part of (A, C) has dimension {ro})", f"{poles.size} poles",
@@ -114,7 +134,7 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str
                         "Spread the repeated poles slightly, e.g. 0.5, 0.49, 0.48.")
             )
         try:
-            Lo = scipy.signal.place_poles(Aoo.T, Co.T, poles).gain_matrix.T
+            Lo = scipy.signal.place_poles(Aoo.T, Co.T, poles.real if np.all(poles.imag == 0) else poles).gain_matrix.T
         except ValueError as exc:
             raise DpdesignInputError(explain(name, "poles that scipy.signal.place_poles can assign", f"{np.round(poles, 6).tolist()} ({exc})",
                                              "Pass distinct poles, each conjugate pair complete.")) from None

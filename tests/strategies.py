@@ -1,0 +1,61 @@
+"""Hypothesis strategies that draw systems and graphs themselves, so that a failure shrinks to a small case.
+
+A seed-based strategy shrinks to "seed 0", which says nothing; these draw the matrix
+entries and the edges, so hypothesis reports the smallest system and graph that fail.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+from hypothesis import assume
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+ENTRY = st.floats(-2.0, 2.0, allow_nan=False, width=32)
+
+
+@st.composite
+def matrices(draw, rows: int, cols: int) -> np.ndarray:
+    return draw(arrays(np.float64, (rows, cols), elements=ENTRY))
+
+
+@st.composite
+def state_matrices(draw, n: int, radius: tuple[float, float] = (0.6, 1.15)) -> np.ndarray:
+    """An n x n A rescaled to a spectral radius drawn from ``radius``."""
+    A = draw(matrices(n, n))
+    rho = float(np.max(np.abs(np.linalg.eigvals(A))))
+    assume(rho > 1e-3)
+    return A * draw(st.floats(*radius)) / rho
+
+
+@st.composite
+def systems(draw, n: tuple[int, int] = (2, 3), r: tuple[int, int] = (1, 2), radius: tuple[float, float] = (0.6, 1.15),
+            reducible: bool = True):
+    """(A, B, C) with rank-q C; q < n when ``reducible`` (so the reduced observer applies)."""
+    size = draw(st.integers(*n))
+    inputs = draw(st.integers(*r))
+    outputs = draw(st.integers(1, size - 1 if reducible else size))
+    A = draw(state_matrices(size, radius))
+    B, C = draw(matrices(size, inputs)), draw(matrices(outputs, size))
+    assume(np.linalg.matrix_rank(C) == outputs and np.linalg.matrix_rank(B) >= 1)
+    return A, B, C
+
+
+@st.composite
+def pairs(draw, n: tuple[int, int] = (2, 5), r: tuple[int, int] = (1, 3), radius: tuple[float, float] = (0.6, 1.4)):
+    size = draw(st.integers(*n))
+    return draw(state_matrices(size, radius)), draw(matrices(size, draw(st.integers(*r))))
+
+
+@st.composite
+def connected_graphs(draw, agents: tuple[int, int] = (4, 9)) -> nx.Graph:
+    """A connected graph: a random spanning tree (drawn parents) plus drawn extra edges."""
+    N = draw(st.integers(*agents))
+    G = nx.Graph()
+    G.add_nodes_from(range(N))
+    for i in range(1, N):
+        G.add_edge(i, draw(st.integers(0, i - 1)))
+    extra = draw(st.lists(st.tuples(st.integers(0, N - 1), st.integers(0, N - 1)), max_size=2 * N))
+    G.add_edges_from((i, j) for i, j in extra if i != j)
+    return G
