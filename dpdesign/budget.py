@@ -19,24 +19,22 @@ import numpy as np
 
 from .errors import BudgetInfeasibleError, explain
 from .linalg import ALMOST_ONE
-from .network import Network
 from .privacy import (
+    BOUNDS,
     Adjacency,
     ExponentialSchedule,
+    GainPrivacy,
     ImpulseNorms,
     epsilon_cdpp,
     epsilon_cdppp,
-    full_order_dynamics,
-    induced_1norm,
-    reduced_order_dynamics,
+    gain_privacy,
     tight_epsilon,
 )
-from .synthesis.observer import ObserverGain
-from .system import System
+from .privacy.sound import check_bound
 
 __all__ = [
     "tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN",
-    "GainPrivacy", "gain_privacy", "paper_design_epsilon", "tight_design_epsilon", "noise_schedule",
+    "GainPrivacy", "gain_privacy", "paper_design_epsilon", "tight_design_epsilon", "noise_schedule", "BOUNDS",
 ]
 
 #: g is kept this far above the singular point max(rho(M_i), alpha) when c is chosen.
@@ -171,36 +169,8 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
 
 # --------------------------------------------------------------------------- a design's accounting inputs
 
-
-@dataclass(frozen=True, eq=False)
-class GainPrivacy:
-    """Accounting inputs of one gain pair (K, L): difference dynamics per distinct degree.
-
-    ``norms`` are the impulse norms (one row per distinct degree), ``idx`` maps agents to
-    rows, ``paper_l`` is l_i (full order) or v_i (reduced), ``paper_w`` is w_i (reduced).
-    """
-
-    norms: ImpulseNorms
-    idx: np.ndarray
-    paper_l: np.ndarray  # l_i (full) or v_i (reduced) per distinct degree
-    paper_w: np.ndarray | None  # w_i per distinct degree (reduced)
-    L_norm: float
-
-
-def gain_privacy(system: System, network: Network, K: np.ndarray, obs: ObserverGain) -> GainPrivacy:
-    """What the accountants need of (K, L): Theorems ``DP1`` / ``DP2`` dynamics and the paper's norms."""
-    degrees = network.distinct_degrees
-    if obs.observer == "full":
-        dyn = full_order_dynamics(system.A, system.B, system.C, K, obs.L, degrees)
-        l = induced_1norm(dyn.F)
-        return GainPrivacy(ImpulseNorms(dyn), network.degree_index, l, None, float(induced_1norm(obs.L)))
-    coords = obs.coordinates
-    dyn = reduced_order_dynamics(coords, K, obs.L, degrees)
-    p = coords.p
-    d = degrees[:, None, None]
-    v = induced_1norm(coords.A11[None] - d * (coords.B1 @ K[:, :p])[None])
-    w = induced_1norm(coords.A12[None] - d * (coords.B1 @ K[:, p:])[None])
-    return GainPrivacy(ImpulseNorms(dyn), network.degree_index, v, w, float(induced_1norm(obs.L)))
+# GainPrivacy and gain_privacy live in dpdesign.privacy.dynamics (they are accounting
+# inputs); they stay importable from here.
 
 
 def paper_design_epsilon(priv: GainPrivacy, observer: str, c: np.ndarray, g: np.ndarray, m: float, alpha: float) -> np.ndarray:

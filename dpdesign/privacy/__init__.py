@@ -1,0 +1,71 @@
+"""Privacy accounting: the epsilon of a given design, pure functions, no simulation.
+
+Two accountants:
+
+* ``"paper"`` -- the closed forms of the paper, each under its theorem's name
+  (:mod:`dpdesign.privacy.paper`).
+* ``"tight"`` (the default) -- a sound bound built from the impulse response of the
+  estimate difference ``beta = xhat_y - xhat_y'`` of the observer *as implemented from
+  measured outputs*, with a choice of bound (:data:`BOUNDS`): ``"vertex"`` (default,
+  the exact worst vertex sequence of the first steps plus a proven remainder,
+  :mod:`dpdesign.privacy.vertex`) or ``"triangle"`` (:mod:`dpdesign.privacy.triangle`).
+  Either is never below the exact loss of any adjacent pair and, for the full-order
+  observer, never above the paper's value.
+
+Modules, one job each: :mod:`~dpdesign.privacy.adjacency` (the neighbouring relation
+and the noise schedules), :mod:`~dpdesign.privacy.dynamics` (the estimate-difference
+dynamics and a gain pair's accounting inputs), :mod:`~dpdesign.privacy.impulse`
+(cached impulse-response norms and their weighted sums), :mod:`~dpdesign.privacy.lyapunov`
+(a closed-form geometric tail), :mod:`~dpdesign.privacy.triangle`,
+:mod:`~dpdesign.privacy.vertex`, :mod:`~dpdesign.privacy.sound` (the sound accountant)
+and :mod:`~dpdesign.privacy.paper`.
+
+The neighbouring relation is the explicit object :class:`Adjacency`: one agent's
+output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
+optionally for every onset up to ``max_onset`` (Definition ``adjacent`` with a finite
+onset; unbounded onsets admit no finite epsilon with decaying noise).
+
+References
+----------
+Zong et al., Theorems ``DP1``, ``DP2``, Corollaries ``con2``-``con5``, ``CDPP``, ``CDPPP``.
+"""
+
+from ..linalg import induced_1norm
+from .adjacency import Adjacency, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
+from .dynamics import DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics
+from .impulse import ImpulseNorms
+from .paper import (
+    epsilon_cdpp,
+    epsilon_cdppp,
+    epsilon_con2,
+    epsilon_con3,
+    epsilon_con4,
+    epsilon_con5,
+    epsilon_dp1,
+    epsilon_dp2,
+)
+from .sound import BOUNDS, tight_epsilon
+
+__all__ = [
+    "Adjacency",
+    "ExponentialSchedule",
+    "PolynomialSchedule",
+    "GeneralSchedule",
+    "DifferenceDynamics",
+    "full_order_dynamics",
+    "reduced_order_dynamics",
+    "GainPrivacy",
+    "gain_privacy",
+    "ImpulseNorms",
+    "BOUNDS",
+    "tight_epsilon",
+    "epsilon_dp1",
+    "epsilon_con2",
+    "epsilon_con3",
+    "epsilon_cdpp",
+    "epsilon_dp2",
+    "epsilon_con4",
+    "epsilon_con5",
+    "epsilon_cdppp",
+    "induced_1norm",
+]

@@ -1,0 +1,109 @@
+"""Difference dynamics of the attacked agent's estimate, and a gain pair's accounting inputs.
+
+With the same broadcasts, only the attacked agent's estimate moves when its outputs
+change from y to an adjacent y'; :class:`DifferenceDynamics` is the linear system that
+maps ``dy = y - y'`` to the estimate difference ``beta``, per distinct degree.
+:func:`gain_privacy` gathers what both accountants need of a gain pair (K, L).
+
+References
+----------
+Zong et al., proofs of Theorems ``DP1`` (full order) and ``DP2`` (reduced order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..linalg import induced_1norm
+from ..network import Network
+from ..system import System
+from .impulse import ImpulseNorms
+
+if TYPE_CHECKING:  # only for the annotation: privacy sits below synthesis' users, not above synthesis
+    from ..synthesis.observer import ObserverGain
+
+__all__ = ["DifferenceDynamics", "full_order_dynamics", "reduced_order_dynamics", "GainPrivacy", "gain_privacy"]
+
+
+@dataclass(frozen=True, eq=False)
+class DifferenceDynamics:
+    """Dynamics of the estimate difference of one agent, per distinct degree.
+
+    ``x(k+1) = F x(k) + G dy(k) + E dy(k+1)``, ``beta(k) = [x(k); R dy(k)]`` with
+    ``x(0) = 0``.  Full order: ``F = M_d = A - LC - d BK``, ``G = L``, ``E = 0``, R empty.
+    Reduced order (as implemented from measurements): ``F = A11 - Lbar A21 - d (B1 -
+    Lbar B2) K1``, ``G = A12 - Lbar A22 - d (B1 - Lbar B2) K2``, ``E = Lbar``, ``R = I_q``.
+    Arrays are stacked over the distinct degrees on axis 0.
+    """
+
+    F: np.ndarray
+    G: np.ndarray
+    E: np.ndarray
+    released: bool
+
+    @property
+    def n_degrees(self) -> int:
+        return self.F.shape[0]
+
+
+def full_order_dynamics(A, B, C, K, L, degrees) -> DifferenceDynamics:
+    """Difference dynamics of the full-order observer (proof of Theorem ``DP1``)."""
+    d = np.asarray(degrees, dtype=float)[:, None, None]
+    F = (A - L @ C)[None] - d * (B @ K)[None]
+    G = np.broadcast_to(L, (d.shape[0],) + L.shape).copy()
+    return DifferenceDynamics(F, G, np.zeros_like(G), released=False)
+
+
+def reduced_order_dynamics(coords, K, Lbar, degrees) -> DifferenceDynamics:
+    """Difference dynamics of the reduced observer as implemented from measured outputs.
+
+    The paper's Theorem ``DP2`` drops the Lbar terms, which is right only when y' is
+    also an output of the plant; here ``ybar(k) = y(k+1) - A22 y(k) - B2 u(k)`` is
+    formed from the (adjacent) measurements, as a real agent would.
+    """
+    p = coords.p
+    K1, K2 = K[:, :p], K[:, p:]
+    d = np.asarray(degrees, dtype=float)[:, None, None]
+    Bl = coords.B1 - Lbar @ coords.B2
+    F = (coords.A11 - Lbar @ coords.A21)[None] - d * (Bl @ K1)[None]
+    G = (coords.A12 - Lbar @ coords.A22)[None] - d * (Bl @ K2)[None]
+    E = np.broadcast_to(Lbar, (d.shape[0],) + Lbar.shape).copy()
+    return DifferenceDynamics(F, G, E, released=True)
+
+
+@dataclass(frozen=True, eq=False)
+class GainPrivacy:
+    """Accounting inputs of one gain pair (K, L): difference dynamics per distinct degree.
+
+    ``norms`` are the impulse norms (one row per distinct degree), ``idx`` maps agents to
+    rows, ``paper_l`` is l_i (full order) or v_i (reduced), ``paper_w`` is w_i (reduced).
+    """
+
+    norms: ImpulseNorms
+    idx: np.ndarray
+    paper_l: np.ndarray  # l_i (full) or v_i (reduced) per distinct degree
+    paper_w: np.ndarray | None  # w_i per distinct degree (reduced)
+    L_norm: float
+
+
+def gain_privacy(system: System, network: Network, K: np.ndarray, obs: "ObserverGain") -> GainPrivacy:
+    """What the accountants need of (K, L): Theorems ``DP1`` / ``DP2`` dynamics and the paper's norms.
+
+    ``obs`` is used duck-typed: its ``observer`` ("full" or "reduced"), gain ``L`` and
+    reduced ``coordinates``.
+    """
+    degrees = network.distinct_degrees
+    if obs.observer == "full":
+        dyn = full_order_dynamics(system.A, system.B, system.C, K, obs.L, degrees)
+        l = induced_1norm(dyn.F)
+        return GainPrivacy(ImpulseNorms(dyn), network.degree_index, l, None, float(induced_1norm(obs.L)))
+    coords = obs.coordinates
+    dyn = reduced_order_dynamics(coords, K, obs.L, degrees)
+    p = coords.p
+    d = degrees[:, None, None]
+    v = induced_1norm(coords.A11[None] - d * (coords.B1 @ K[:, :p])[None])
+    w = induced_1norm(coords.A12[None] - d * (coords.B1 @ K[:, p:])[None])
+    return GainPrivacy(ImpulseNorms(dyn), network.degree_index, v, w, float(induced_1norm(obs.L)))
