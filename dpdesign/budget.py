@@ -58,20 +58,26 @@ def _infeasible(agents: np.ndarray, c: np.ndarray, eps_at_one: np.ndarray, eps_s
 
 
 def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
-                *, xtol: float = 4e-16) -> np.ndarray:
+                *, xtol: float = 4e-16, bound: str = "vertex") -> np.ndarray:
     """Smallest ``g_i >= max(floor_i, max(rho(M_i), alpha) + G_MARGIN)`` with sound ``epsilon_i(g_i) <= eps_star``.
 
     Bisection on each distinct (degree, c_i) pair, vectorised, to machine precision,
-    so ``epsilon_i`` is within 1e-9 of eps_star unless g_i sits at that lower limit
-    (closer to the singular point the accountant's horizon grows like 1/(g - rho)).
-    ``xtol`` is the relative width at which bisection stops; the returned g always meets
+    so ``epsilon_i`` is within 1e-9 of eps_star unless g_i sits at that lower limit.
+    ``xtol`` is the relative width at which the search stops; the returned g always meets
     the budget, a larger xtol only makes it up to that much slower (searches use 1e-7).
+
+    With ``bound="vertex"`` the triangle root is found first (the vertex bound is never
+    above the triangle bound, so it meets the budget); the vertex root lies between the
+    lower limit and it and is found per (degree, c_i) by the Illinois method on
+    ``log epsilon(g)``, starting from that bracket; agents whose lower limit already
+    meets the budget cost one evaluation, or none when the triangle bound meets it.
 
     Raises
     ------
     BudgetInfeasibleError
         Naming the agents and the least c_i (largest m) that would be feasible.
     """
+    check_bound(bound)
     idx = np.asarray(idx)
     keys, inverse = np.unique(np.column_stack([idx, c]), axis=0, return_inverse=True)
     inverse = inverse.ravel()
@@ -79,14 +85,24 @@ def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: f
     lower = np.maximum(norms.radius()[k_idx], adjacency.alpha)
 
     def eps(g: np.ndarray) -> np.ndarray:
-        return tight_epsilon(norms, k_idx, ExponentialSchedule(k_c, g), adjacency)
+        return tight_epsilon(norms, k_idx, ExponentialSchedule(k_c, g), adjacency, bound="triangle")
 
-    at_one = eps(np.full(k_idx.size, ALMOST_ONE)) if np.all(lower < ALMOST_ONE) else np.full(k_idx.size, np.inf)
-    bad = at_one > eps_star
-    if np.any(bad | (lower >= ALMOST_ONE)):
-        agents = np.flatnonzero((bad | (lower >= ALMOST_ONE))[inverse])
-        return_eps = at_one[inverse][agents]
-        raise _infeasible(agents, c[agents], return_eps, eps_star, adjacency.m, "tight")
+    reachable = lower < ALMOST_ONE
+    at_one = np.full(k_idx.size, np.inf)
+    if np.any(reachable):
+        at_one[reachable] = eps(np.full(int(reachable.sum()), ALMOST_ONE)) if np.all(reachable) else \
+            tight_epsilon(norms, k_idx[reachable], ExponentialSchedule(k_c[reachable], np.full(int(reachable.sum()), ALMOST_ONE)),
+                          adjacency, bound="triangle")
+    tri_one = at_one.copy()
+    # The vertex bound is never above the triangle bound: evaluate it only where the triangle bound fails.
+    retry = reachable & (at_one > eps_star)
+    if bound == "vertex" and np.any(retry):
+        at_one[retry] = tight_epsilon(norms, k_idx[retry], ExponentialSchedule(k_c[retry], np.full(int(retry.sum()), ALMOST_ONE)),
+                                      adjacency, bound="vertex")
+    bad = ~reachable | (at_one > eps_star)
+    if np.any(bad):
+        agents = np.flatnonzero(bad[inverse])
+        raise _infeasible(agents, c[agents], at_one[inverse][agents], eps_star, adjacency.m, "tight")
     # The loss series needs a horizon ~ 1/log(g/rho(M)): never search below the agents'
     # floor (the gains' own rate) nor within G_MARGIN of the singular point.
     k_floor = np.full(k_idx.size, ALMOST_ONE)
@@ -94,19 +110,82 @@ def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: f
     k_floor = np.minimum(np.maximum(k_floor, lower + G_MARGIN), ALMOST_ONE)
     done = eps(k_floor) <= eps_star
     lo, hi = k_floor.copy(), np.where(done, k_floor, ALMOST_ONE)
+    active = ~done & (tri_one <= eps_star)  # the vertex-only-feasible keys keep hi = ALMOST_ONE
     for _ in range(200):
+        if not np.any(active & (hi - lo > xtol * hi)):
+            break
         mid = 0.5 * (lo + hi)
         ok = eps(mid) <= eps_star
-        hi = np.where(ok, mid, hi)
-        lo = np.where(ok, lo, mid)
-        if np.all(hi - lo <= xtol * hi):
-            break
+        hi = np.where(active & ok, mid, hi)
+        lo = np.where(active & ~ok, mid, lo)
+    if bound == "vertex":
+        for j in np.unique(k_idx[~done]):
+            rows = np.flatnonzero((k_idx == j) & ~done)
+            hi[rows] = _vertex_roots(norms, int(j), k_c[rows] * eps_star, k_floor[rows], hi[rows], adjacency, xtol)
     return np.maximum(hi[inverse], floor)
 
 
-def tight_amplitude(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, eps_star: float, adjacency: Adjacency) -> np.ndarray:
+def _vertex_roots(norms: ImpulseNorms, j: int, targets: np.ndarray, lows: np.ndarray, highs: np.ndarray, adjacency: Adjacency,
+                  xtol: float) -> np.ndarray:
+    """Per target, the least g in [low, high] with the vertex loss U(g) (c = 1) at most the target.
+
+    ``U(high) <= target`` is known (the triangle bound meets it).  Every evaluation of U
+    for degree j is kept, so each target starts from the tightest bracket the earlier ones
+    left; within it the Illinois method on ``log U - log target`` stops when ``U(hi)`` is
+    within 1e-10 of the target (relative) or the bracket is below xtol.  hi always meets
+    the target.
+    """
+    seen: dict[float, float] = {}
+
+    def U(g: float) -> float:
+        if g not in seen:
+            seen[g] = float(tight_epsilon(norms, np.array([j]), ExponentialSchedule(np.ones(1), np.array([g])), adjacency, bound="vertex")[0])
+        return seen[g]
+
+    out = np.empty(targets.size)
+    for k in np.argsort(-targets):  # largest target first: its root is lowest, its bracket the widest
+        target, low = float(targets[k]), float(lows[k])
+        if U(low) <= target:
+            out[k] = low
+            continue
+        above = [g for g, u in seen.items() if u > target and g >= low]
+        below = [g for g, u in seen.items() if u <= target and g <= highs[k]] + [float(highs[k])]
+        lo, hi = max(above), min(below)
+        out[k] = _illinois(lambda g: float(np.log(U(g) / target)), lo, hi, xtol)
+    return out
+
+
+def _illinois(phi, lo: float, hi: float, xtol: float) -> float:
+    """Root bracket search for a decreasing phi with phi(lo) > 0 >= phi(hi); returns a hi with phi(hi) <= 0."""
+    f_lo, f_hi = phi(lo), phi(hi)
+    if f_hi > 0:  # cannot happen for a sound cap by the triangle bound; keep the budget met regardless
+        return hi
+    side = 0
+    for _ in range(100):
+        if f_hi >= -1e-10 or hi - lo <= xtol * hi:
+            break
+        mid = hi - f_hi * (hi - lo) / (f_hi - f_lo) if np.isfinite(f_lo) and f_lo > f_hi else 0.5 * (lo + hi)
+        # Keep the step inside the bracket and off its ends, so the bracket always shrinks.
+        width = hi - lo
+        mid = float(np.clip(mid, lo + 1e-3 * width, hi - 1e-3 * width))
+        f_mid = phi(mid)
+        if f_mid <= 0:
+            hi, f_hi = mid, f_mid
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        else:
+            lo, f_lo = mid, f_mid
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+    return hi
+
+
+def tight_amplitude(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, eps_star: float, adjacency: Adjacency,
+                    *, bound: str = "vertex") -> np.ndarray:
     """Least ``c_i`` with sound ``epsilon_i <= eps_star`` at the given decays ``g_i`` (explicit: epsilon is 1/c)."""
-    unit = tight_epsilon(norms, idx, ExponentialSchedule(np.ones_like(g), g), adjacency)
+    unit = tight_epsilon(norms, idx, ExponentialSchedule(np.ones_like(g), g), adjacency, bound=bound)
     return unit / eps_star
 
 
@@ -187,25 +266,28 @@ def paper_design_epsilon(priv: GainPrivacy, observer: str, c: np.ndarray, g: np.
     return out
 
 
-def tight_design_epsilon(priv: GainPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Adjacency) -> np.ndarray:
+def tight_design_epsilon(priv: GainPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Adjacency, *, bound: str = "vertex") -> np.ndarray:
     """Sound epsilon_i of every agent (inf where g_i is outside the accountant's domain)."""
+    check_bound(bound)
     rho = priv.norms.radius()[priv.idx]
     ok = (g > rho) & (g > adjacency.alpha) & (g < 1)
     out = np.full(g.shape, np.inf)
     if np.any(ok):
-        sub = tight_epsilon(priv.norms, priv.idx[ok], ExponentialSchedule(c[ok], g[ok]), adjacency)
+        sub = tight_epsilon(priv.norms, priv.idx[ok], ExponentialSchedule(c[ok], g[ok]), adjacency, bound=bound)
         out[ok] = sub
     return out
 
 
 def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
-                   *, xtol: float = 4e-16):
+                   *, xtol: float = 4e-16, bound: str = "vertex"):
     """g_i (and c_i when c is None) for the budget under the chosen accountant.
 
     With c given: the smallest g_i >= floor_i meeting eps_star (Theorem ``CDP1`` /
     ``CDP2`` for the paper's accountant).  With c None: g_i at the fastest rate the gains
-    allow and the least c_i there.
+    allow and the least c_i there.  ``bound`` selects the sound accountant's bound
+    (:data:`dpdesign.privacy.BOUNDS`); the paper's accountant ignores it.
     """
+    check_bound(bound)
     N = priv.idx.size
     m, alpha = adjacency.m, adjacency.alpha
     if c is None:
@@ -215,12 +297,12 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
         g = np.maximum(floor, lower + G_MARGIN)
         g = np.minimum(g, ALMOST_ONE)
         if accountant == "tight":
-            c = tight_amplitude(priv.norms, priv.idx, g, eps_star, adjacency)
+            c = tight_amplitude(priv.norms, priv.idx, g, eps_star, adjacency, bound=bound)
         else:
             c = paper_design_epsilon(priv, observer, np.ones(N), g, m, alpha) / eps_star
         return g, c
     if accountant == "tight":
-        return tight_decay(priv.norms, priv.idx, c, eps_star, adjacency, floor, xtol=xtol), c
+        return tight_decay(priv.norms, priv.idx, c, eps_star, adjacency, floor, xtol=xtol, bound=bound), c
     l = priv.paper_l[priv.idx]
     if observer == "full":
         g = paper_decay_full(l, priv.L_norm, c, eps_star, m, alpha)

@@ -71,6 +71,7 @@ class ImpulseNorms:
         if self.T == 0:
             self._base = None
             self._lyap: dict[tuple, float] = {}
+            self._suffixes: dict[tuple, tuple[int, np.ndarray]] = {}
             self._logs = {key: np.empty((D, 0)) for key in ("lag", "first", "power")}
         GE = G + F @ E
         new = {key: np.empty((D, T - self.T)) for key in ("lag", "first", "power")}
@@ -162,12 +163,36 @@ class ImpulseNorms:
         return np.where(np.isfinite(tail), head + tail, np.inf)
 
     def weighted_tail(self, which: str, g: np.ndarray, degree_idx: np.ndarray, begin: np.ndarray | int) -> np.ndarray:
-        """Rigorous upper bound of ``sum_{t >= begin} seq[t] g^-t`` (same tail as :meth:`weighted_sum`)."""
-        terms, start, tail = self._settle(which, np.asarray(g, dtype=float), np.asarray(degree_idx))
-        begin = np.broadcast_to(np.asarray(begin), start.shape)
-        t = np.arange(self.T)
-        mid = np.sum(np.where((t[None, :] >= begin[:, None]) & (t[None, :] < start[:, None]), terms, 0.0), axis=1)
-        return np.where(np.isfinite(tail), mid + tail, np.inf)
+        """Rigorous upper bound of ``sum_{t >= begin} seq[t] g^-t`` (same tail as :meth:`weighted_sum`).
+
+        ``begin`` (scalar or one per row) is clipped to the cached horizon; past it the
+        bound is the proven tail itself.
+        """
+        g = np.atleast_1d(np.asarray(g, dtype=float))
+        degree_idx = np.atleast_1d(np.asarray(degree_idx))
+        begin = np.broadcast_to(np.asarray(begin), g.shape)
+        out = np.empty(g.shape)
+        for row in range(g.size):
+            suffix = self._suffix(which, float(g[row]), int(degree_idx[row]))
+            out[row] = suffix[min(max(int(begin[row]), 0), suffix.size - 1)]
+        return out
+
+    def _suffix(self, which: str, g: float, j: int) -> np.ndarray:
+        """``suffix[t]`` bounds ``sum_{u >= t} seq[u] g^-u`` for t <= T (cached per (which, g, degree, T))."""
+        key = (which, g, j)
+        hit = self._suffixes.get(key)
+        if hit is not None and hit[0] == self.T:
+            return hit[1]
+        terms, start, tail = self._settle(which, np.array([g]), np.array([j]))
+        a = int(start[0])
+        suffix = np.empty(self.T + 1)
+        suffix[a:] = tail[0]
+        # Summed from the end: each entry is the head sum of the terms from t to a, plus the tail.
+        suffix[:a] = tail[0] + np.cumsum(terms[0, :a][::-1])[::-1]
+        if len(self._suffixes) > 4096:  # a long bisection: keep memory bounded
+            self._suffixes.clear()
+        self._suffixes[key] = (self.T, suffix)
+        return suffix
 
     def _settle(self, which: str, g: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Extend T until the tail is negligible; (terms, tail start a, bound of sum_{t >= a})."""
