@@ -157,9 +157,7 @@ class ImpulseNorms:
         :mod:`dpdesign.privacy.lyapunov`), so the result is finite whenever g > rho(F).
         Returns inf only where g <= rho(F).
         """
-        terms, start, tail = self._settle(which, np.asarray(g, dtype=float), np.asarray(degree_idx))
-        t = np.arange(self.T)
-        head = np.sum(np.where(t[None, :] < start[:, None], terms, 0.0), axis=1)
+        _, _, tail, head = self._settle(which, np.asarray(g, dtype=float), np.asarray(degree_idx))
         return np.where(np.isfinite(tail), head + tail, np.inf)
 
     def weighted_tail(self, which: str, g: np.ndarray, degree_idx: np.ndarray, begin: np.ndarray | int) -> np.ndarray:
@@ -183,7 +181,7 @@ class ImpulseNorms:
         hit = self._suffixes.get(key)
         if hit is not None and hit[0] == self.T:
             return hit[1]
-        terms, start, tail = self._settle(which, np.array([g]), np.array([j]))
+        terms, start, tail, _ = self._settle(which, np.array([g]), np.array([j]))
         a = int(start[0])
         suffix = np.empty(self.T + 1)
         suffix[a:] = tail[0]
@@ -194,15 +192,14 @@ class ImpulseNorms:
         self._suffixes[key] = (self.T, suffix)
         return suffix
 
-    def _settle(self, which: str, g: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Extend T until the tail is negligible; (terms, tail start a, bound of sum_{t >= a})."""
+    def _settle(self, which: str, g: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Extend T until the tail is negligible; (terms, tail start a, bound of sum_{t >= a}, sum_{t < a})."""
         while True:
             final = self.T >= _T_MAX
-            terms, start, tail = self._sum_with_tail(which, g, idx, lyapunov=final)
-            head = np.sum(np.where(np.arange(self.T)[None, :] < start[:, None], terms, 0.0), axis=1)
+            terms, start, tail, head = self._sum_with_tail(which, g, idx, lyapunov=final)
             ok = np.isfinite(tail) & (tail <= _REL_TAIL * np.maximum(head + tail, 1e-300))
             if final or np.all(ok):
-                return terms, start, tail
+                return terms, start, tail, head
             self.extend(2 * self.T)
 
     def _sequence(self, which: str) -> np.ndarray:
@@ -225,14 +222,16 @@ class ImpulseNorms:
         p = np.where(has, np.argmax(candidates, axis=1) + 1, 1)
         q = np.exp(log_pw[rows, p] - p * logg[:, 0])
         start = self.T - p
-        last = np.sum(np.where(t[None, :] >= start[:, None], terms, 0.0), axis=1)
+        cum = np.cumsum(terms, axis=1)
+        head = np.where(start > 0, cum[rows, np.maximum(start - 1, 0)], 0.0)
+        last = np.maximum(cum[:, -1] - head, 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             tail = np.where(has, last / (1.0 - q), np.inf)
         if lyapunov:
-            start, tail = self._lyapunov_alternative(terms, start, tail, g, idx)
-        return terms, start, tail
+            start, tail, head = self._lyapunov_alternative(terms, start, tail, head, cum, g, idx)
+        return terms, start, tail, head
 
-    def _lyapunov_alternative(self, terms, start, tail, g, idx) -> tuple[np.ndarray, np.ndarray]:
+    def _lyapunov_alternative(self, terms, start, tail, head, cum, g, idx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per row, the smaller of the p-step tail and the Lyapunov tail from a = T - 1.
 
         ``sum_{t >= a} seq[t] g^-t = g^-a sum_j ||F^j Y||_1 g^-j`` with ``Y = F^(a-1) X``
@@ -240,9 +239,8 @@ class ImpulseNorms:
         """
         a = self.T - 1
         rho = self.radius()
-        start, tail = start.copy(), tail.copy()
-        head_p = np.sum(np.where(np.arange(self.T)[None, :] < start[:, None], terms, 0.0), axis=1)
-        head_l = np.sum(terms[:, :a], axis=1)
+        start, tail, head = start.copy(), tail.copy(), head.copy()
+        head_l = cum[:, a - 1]
         for row in range(len(g)):
             j, gr = int(idx[row]), float(g[row])
             key = (j, gr, self._which, self.T)
@@ -253,6 +251,6 @@ class ImpulseNorms:
                 with np.errstate(over="ignore"):
                     self._lyap[key] = lyapunov_tail(F, float(rho[j]), gr, Y) * np.exp(self._last_log[j] - a * np.log(gr))
             tail_l = self._lyap[key]
-            if np.isfinite(tail_l) and not (head_p[row] + tail[row] <= head_l[row] + tail_l):
-                start[row], tail[row] = a, tail_l
-        return start, tail
+            if np.isfinite(tail_l) and not (head[row] + tail[row] <= head_l[row] + tail_l):
+                start[row], tail[row], head[row] = a, tail_l, head_l[row]
+        return start, tail, head
