@@ -132,7 +132,7 @@ def _vertex_roots(norms: ImpulseNorms, j: int, targets: np.ndarray, lows: np.nda
     ``U(high) <= target`` is known (the triangle bound meets it).  Every evaluation of U
     for degree j is kept, so each target starts from the tightest bracket the earlier ones
     left; within it the Illinois method on ``log U - log target`` stops when ``U(hi)`` is
-    within 1e-10 of the target (relative) or the bracket is below xtol.  hi always meets
+    within max(1e-10, xtol) of the target (relative) or the bracket is below xtol.  hi always meets
     the target.
     """
     seen: dict[float, float] = {}
@@ -158,11 +158,13 @@ def _vertex_roots(norms: ImpulseNorms, j: int, targets: np.ndarray, lows: np.nda
 def _illinois(phi, lo: float, hi: float, xtol: float) -> float:
     """Root bracket search for a decreasing phi with phi(lo) > 0 >= phi(hi); returns a hi with phi(hi) <= 0."""
     f_lo, f_hi = phi(lo), phi(hi)
+    # epsilon(hi) within max(1e-10, xtol) of the target: searches (xtol 1e-7) stop earlier than the final schedule.
+    f_tol = max(1e-10, xtol)
     if f_hi > 0:  # cannot happen for a sound cap by the triangle bound; keep the budget met regardless
         return hi
     side = 0
     for _ in range(100):
-        if f_hi >= -1e-10 or hi - lo <= xtol * hi:
+        if f_hi >= -f_tol or hi - lo <= xtol * hi:
             break
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo) if np.isfinite(f_lo) and f_lo > f_hi else 0.5 * (lo + hi)
         # Keep the step inside the bracket and off its ends, so the bracket always shrinks.

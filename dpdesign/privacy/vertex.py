@@ -263,12 +263,8 @@ def _take(queue: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.nd
 
 
 def _doll_sizes(J: int) -> list[int]:
-    """Sizes solved exactly before J (1, 2, 4, ...); other sizes get the recursion bound."""
-    sizes, k = [], 1
-    while k < J:
-        sizes.append(k)
-        k *= 2
-    return sizes + [J]
+    """Sizes solved exactly before J (1, J/4, J/2); other sizes get the recursion bound."""
+    return sorted({1, max(1, J // 4), max(1, J // 2), J})
 
 
 def vertex_bound(norms: ImpulseNorms, j: int, g: float, adj: Adjacency) -> VertexBound:
