@@ -91,9 +91,11 @@ def test_tight_between_pairs_and_paper(seed):
     c, m, alpha = 1.3, 0.7, 0.5
     norms = ImpulseNorms(full_order_dynamics(A, B, C, K, L, [2.0]))
     eps = tight_epsilon(norms, [0], ExponentialSchedule(np.array([c]), np.array([gi])), Adjacency(m, alpha))[0]
+    triangle = tight_epsilon(norms, [0], ExponentialSchedule(np.array([c]), np.array([gi])), Adjacency(m, alpha), bound="triangle")[0]
+    assert eps <= triangle * (1 + 1e-12)
     l = induced_1norm(F)
     if l < gi:
-        assert eps <= epsilon_cdpp(l, induced_1norm(L), m, c, gi, alpha) * (1 + 1e-12)
+        assert triangle <= epsilon_cdpp(l, induced_1norm(L), m, c, gi, alpha) * (1 + 1e-12)
     # adversarial vertices of the l1 balls, written independently of the accountant
     q = L.shape[1]
     steps = 300

@@ -69,6 +69,9 @@ _NODE_BUDGET = 60_000
 _BATCH = 256
 #: Pruning slack: a node survives only if its bound beats the incumbent by this factor.
 _PRUNE = 1e-12
+#: Memory caps, in doubles: the J shifted responses, and the queued nodes of one search.
+_VEC_DOUBLES = 1 << 23
+_QUEUE_DOUBLES = 1 << 24
 
 
 @dataclass(frozen=True)
@@ -218,7 +221,8 @@ def _branch_and_bound(vecs: list[np.ndarray], rest: np.ndarray, r: float, start:
         live = [d for d in range(J) if queues[d]]
         if not live:
             return inc, inc, best[0], best[1], nodes, True
-        if nodes >= budget:
+        queued = sum(e[0].shape[0] for qd in queues for e in qd)
+        if nodes >= budget or queued * L > _QUEUE_DOUBLES:
             open_bound = max(float(np.max(b)) for qd in queues for (_, _, b) in qd)
             return max(inc, open_bound), inc, best[0], best[1], nodes, False
         d = live[-1]
@@ -275,6 +279,12 @@ def vertex_bound(norms: ImpulseNorms, j: int, g: float, adj: Adjacency) -> Verte
     r = adj.alpha / g
     J = _choose_J(r)
     H = _choose_H(norms, j, g, J)
+    while J * q * H * n > _VEC_DOUBLES and (J > 8 or H > J + 1):
+        # Large systems: fewer exact steps, then a shorter horizon; the proven remainders grow, soundness does not change.
+        if J > 8:
+            J //= 2
+        else:
+            H = max(J + 1, H // 2)
     tri_base, tri_int = (float(x[0]) * 1.0 for x in triangle_parts(norms, np.array([j]), np.array([g]), Adjacency(1.0, adj.alpha)))
     base_int = vertex_response(F, G + F @ E, E, g, H)
     vecs_int = [_shifted(base_int, s, n, r) for s in range(J)]
