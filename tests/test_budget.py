@@ -99,3 +99,13 @@ def test_privacy_and_budget_do_not_import_upper_layers():
     for f in files:
         for mod in imported_modules(f):
             assert not any(layer in mod for layer in ("synthesis", "search", "design")), (f.name, mod)
+
+
+def test_adjacency_checked_at_the_door():
+    for bad in ({"m": 0.0}, {"m": float("nan")}, {"alpha": 1.0}, {"alpha": 0.0}, {"h_constant": -1.0}):
+        with pytest.raises(DpdesignInputError):
+            Adjacency(**bad)
+
+
+def test_gain_privacy_moved_but_same_object():
+    assert budget.GainPrivacy is privacy.GainPrivacy and budget.gain_privacy is privacy.gain_privacy
