@@ -237,7 +237,8 @@ def _format_matrix(M: np.ndarray) -> str:
     """Rows of a gain as python-control prints them, with rounding residue shown as 0 (never ``-0.``)."""
     M = np.array(M, dtype=float)
     M[np.abs(M) < 1e-12 * max(1.0, float(np.max(np.abs(M))))] = 0.0
-    return np.array2string(M + 0.0, precision=4, suppress_small=True, separator=", ").replace("\n", "\n" + " " * 12)
+    text = np.array2string(M + 0.0, separator=", ", formatter={"float_kind": lambda x: f"{x:.4g}"})
+    return text.replace("\n", "\n" + " " * 12)
 
 
 def _num(x: float) -> float | str:

@@ -28,6 +28,7 @@ import scipy.linalg
 from .design import Condition
 from .errors import DpdesignInputError, InfeasibleDesignError, explain
 from .linalg import spectral_radius
+from .paper import cite, result
 from .synthesis.observer import observer_gain
 from .system import ReducedCoordinates, as_system
 from .validation import as_matrix, as_rng, choice, open_unit_interval, positive_finite
@@ -276,9 +277,9 @@ def noisy_stabilizer(A, B, C, *, c: float, g: float, observer: str = "full", K=N
     full = observer == "full"
     conds = (
         Condition("controller: rho(A - BK)" if full else "controller: rho(Abar - Bbar K)", rho_k, 1.0, True,
-                  "Corollary (stabilisation, full order)" if full else "Corollary (stabilisation, reduced order)"),
+                  cite("corostab") if full else result("Corollary", 7).cite()),
         Condition("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0, True,
-                  "Corollary (stabilisation, full order)" if full else "Corollary (stabilisation, reduced order)"),
+                  cite("corostab") if full else result("Corollary", 7).cite()),
         Condition("noise decays: g", g, 1.0, True, "b(k) = c g^k"),
     )
     return NoisyStabilizer(system.A, system.B, system.C, _readonly(K), _readonly(obs.L), None if coords is None else coords.T,

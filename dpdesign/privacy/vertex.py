@@ -9,7 +9,7 @@ through G alone; full order: E = 0 and both coincide).  The loss of the pair is
 
     ``ell(v) = sum_k g^-k ||x(k)||_1 + [released] sum_k r^k ||v(k)||_1``.
 
-**Theorem (soundness).**  Let ``a_{s,j}`` be the response of ``v(s) = e_j`` weighted by
+**Proposition (soundness).**  Let ``a_{s,j}`` be the response of ``v(s) = e_j`` weighted by
 ``g^-k`` and cut at the horizon H (a vector over k < H), ``W_J`` the maximum of
 ``||sum_{s<J} sigma_s a_{s,j_s}||_1`` over vertex sequences (``j_s`` an output, ``sigma_s = +-1``),
 ``tau(t) = sum_{k >= t} g^-k ||H(k)||_1`` (the triangle tail of one input), and ``V*`` the
