@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss"]
+__all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness"]
 
 
 def _axes(ax):
@@ -73,4 +73,28 @@ def plot_privacy_loss(design, ax=None):
         ax.axhline(design.eps_star, color="k", ls="--", label="eps_star")
     ax.set(xlabel="agent", ylabel="epsilon_i", title="Privacy loss per agent")
     ax.legend()
+    return ax
+
+
+def plot_tightness(report, ax=None):
+    """The tightness certificate: per agent class, the interval [worst pair found, sound epsilon].
+
+    The exact worst adjacent pair of each class lies in its interval; the claimed epsilon is
+    marked, so a claim below the interval's left end is beaten by a pair.
+    """
+    ax = _axes(ax)
+    rows = report.privacy.tightness
+    x = np.arange(len(rows))
+    lo = np.array([r.worst_found for r in rows])
+    hi = np.array([r.sound_epsilon for r in rows])
+    ax.vlines(x, lo, hi, lw=6, alpha=0.5, label="[worst pair found, sound epsilon]")
+    ax.plot(x, lo, "v", label="worst pair found")
+    ax.plot(x, hi, "^", label="sound epsilon (epsilon_i_tight)")
+    ax.plot(x, [r.claimed_epsilon for r in rows], "k_", ms=14, label="claimed epsilon_i")
+    ax.set_xticks(x, [f"{r.agents[0]}" + ("+" if len(r.agents) > 1 else "") for r in rows])
+    gaps = np.array([r.gap for r in rows])
+    n = report.privacy.total_classes
+    ax.set(xlabel="agent class (first agent)", ylabel="epsilon",
+           title=f"Tightness per agent class ({len(rows)} of {n} searched): median gap {100 * np.median(gaps):.1f}%")
+    ax.legend(fontsize="small")
     return ax

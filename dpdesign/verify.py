@@ -1,15 +1,17 @@
-"""Verifier: confirms a Design by simulation and by exact losses of adjacent pairs.
+"""Verifier: confirms a Design by simulation, by a worst adjacent pair and by a statistical audit.
 
-It never re-derives the design.  Consensus comes from :func:`~dpdesign.simulate.simulate`;
-privacy from the protocol's own observer update run twice on adjacent outputs with
-the same broadcasts, whose loss ``sum_k ||beta(k)||_1 / b(k)`` is exact for that pair
-(the sup of the Laplace log-likelihood ratio).  The statistical audit (threshold events
-with Clopper-Pearson bounds, as in DP-Sniper and StatDP) can only find violations.
+It never re-derives the design.  Consensus comes from :func:`~dpdesign.simulate.simulate`
+and is compared with the claimed rate.  Privacy comes from the protocol's own observer run on
+adjacent outputs with the same broadcasts, whose loss ``sum_k ||beta(k)||_1 / b(k)`` is exact
+for that pair (:mod:`dpdesign.pairs` searches every agent class for the worst one), and from a
+black-box audit of the simulated broadcasts (:mod:`dpdesign.audit`), which can only find
+violations.  Every verification carries a tightness certificate: per agent class the interval
+[worst pair found, sound epsilon] that contains the exact worst case.
 
 References
 ----------
-Zong et al., Theorems ``consen1``, ``mscr1``, ``DP1``, ``DP2``; Bichsel et al., S&P 2021;
-Ding et al., CCS 2018.
+Zong et al., Theorem 1 (consensus), Theorem 3 (mean-square rate), Theorems on differential
+privacy of the full- and reduced-order protocols; Bichsel et al., S&P 2021.
 """
 
 from __future__ import annotations
@@ -20,23 +22,34 @@ import sys
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy import stats
 
-from .simulate import ProtocolMatrices, estimate, observer_step, protocol_matrices, simulate
-from .linalg import spectral_radius
+from .audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
+from .audit import AuditResult, audit, auditable_pair
+from .errors import DpdesignInputError, explain
+from .pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
+from .simulate import simulate
 from .validation import as_rng
 
-__all__ = ["ConsensusCheck", "PrivacyCheck", "VerificationReport", "verify", "verification_steps", "pair_loss", "worst_pair", "audit"]
+__all__ = ["ConsensusCheck", "PrivacyCheck", "ClassTightness", "VerificationReport", "verify", "verification_steps",
+           "pair_loss", "worst_pair", "audit"]
+
+#: Largest Monte Carlo size verify accepts: simulate holds (steps, N, trials, n) noise values.
+MAX_ELEMENTS = 500_000_000
+MAX_STEPS = 1_000_000
+MAX_TRIALS = 10_000_000
 
 
 @dataclass(frozen=True)
 class ConsensusCheck:
-    """Monte Carlo consensus evidence.
+    """Monte Carlo consensus evidence, and the measured rate against the claimed one.
 
     ``ms_error[k]`` = mean over runs of ``sum_i ||x_i(k) - mean_j x_j(k)||^2``;
-    ``empirical_rate`` is ``exp(slope / 2)`` of ``log ms_error`` fitted on the second half,
-    with a bootstrap 95% interval over runs; ``as_share`` is the share of runs whose
-    final consensus error is below ``tolerance`` (almost-sure evidence).
+    ``empirical_rate`` is ``exp(slope / 2)`` of ``log ms_error`` fitted on the second half of the
+    decay, with a bootstrap 95% interval over runs; ``poly_rate`` / ``poly_interval`` / ``poly_power``
+    the fit ``log ms = a + 2 k log r + p log k`` that allows the polynomial factor ``k^p`` of
+    coinciding radii.  ``rate_holds`` is False when both intervals lie above the claimed rate
+    by more than ``rate_tolerance``.  ``as_share`` is the share of runs whose final consensus
+    error is below ``tolerance`` (almost-sure evidence).
     """
 
     holds: bool
@@ -47,11 +60,37 @@ class ConsensusCheck:
     theoretical_rate: float
     as_share: float
     tolerance: float
+    rate_holds: bool = True
+    rate_tolerance: float = 0.0
+    poly_rate: float = float("nan")
+    poly_interval: tuple[float, float] = (float("nan"), float("nan"))
+    poly_power: float = float("nan")
+    coincident: bool = False
+    rate_note: str = ""
+
+
+@dataclass(frozen=True)
+class ClassTightness:
+    """One agent class (same degree, g_i, c_i): the exact worst pair lies in [worst_found, sound_epsilon].
+
+    ``gap`` = ``sound_epsilon / worst_found - 1``: how much the sound accountant can overstate the
+    loss; ``neglected`` bounds what the search horizons can hide.
+    """
+
+    agents: tuple[int, ...]
+    degree: float
+    g: float
+    c: float
+    worst_found: float
+    sound_epsilon: float
+    claimed_epsilon: float
+    gap: float
+    neglected: float
 
 
 @dataclass(frozen=True)
 class PrivacyCheck:
-    """Exact pair losses against the claim, and the statistical audit's lower bound."""
+    """Worst pairs against the claim, the tightness certificate, and the audit's lower bound."""
 
     holds: bool
     claimed_epsilon: float
@@ -59,13 +98,32 @@ class PrivacyCheck:
     worst_loss: float
     worst_agent: int
     worst_pair: np.ndarray = field(repr=False)
-    audit_lower: float
-    audit_step: int
+    audit_lower: float = 0.0
+    audit_step: int = 0
+    tightness: tuple[ClassTightness, ...] = ()
+    sound_holds: bool = True
+    audit: AuditResult | None = field(repr=False, default=None)
+    searched_classes: int = 0
+    total_classes: int = 0
+
+
+def _clean(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (tuple, list)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return "inf" if obj > 0 else ("-inf" if obj < 0 else "nan")
+    return obj
 
 
 @dataclass(frozen=True)
 class VerificationReport:
-    """Result of :func:`verify`; ``holds`` is consensus and privacy together."""
+    """Result of :func:`verify`; ``holds`` is consensus (with the rate) and privacy together."""
 
     holds: bool
     consensus: ConsensusCheck
@@ -78,39 +136,54 @@ class VerificationReport:
     def report(self) -> str:
         c, p = self.consensus, self.privacy
         lo, hi = c.rate_interval
+        plo, phi = c.poly_interval
         lines = [
             f"verification over {self.trials} runs x {self.steps} steps: {'HOLDS' if self.holds else 'FAILS'}",
-            f"  consensus: {'holds' if c.holds else 'FAILS'}; empirical ms rate {c.empirical_rate:.4f} "
-            f"(95% CI {lo:.4f}..{hi:.4f}) vs Theorem mscr1 {c.theoretical_rate:.4f}; "
-            f"{100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
-            f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; claimed epsilon {p.claimed_epsilon:.5g}; "
-            f"paper's pair (y1' = y1 + m alpha^k) loses {p.paper_pair_loss:.5g}; "
-            f"worst pair found loses {p.worst_loss:.5g} (agent {p.worst_agent}); audit lower bound {p.audit_lower:.4g} at k = {p.audit_step}",
+            f"  consensus: {'holds' if c.holds else 'FAILS'}; {100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
+            f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed (Theorem 3, mean-square rate) {c.theoretical_rate:.4f}; "
+            f"measured {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}), with a k^p factor {c.poly_rate:.4f} "
+            f"(95% CI {plo:.4f}..{phi:.4f}, p = {c.poly_power:.2f}); tolerance {c.rate_tolerance:g}",
         ]
+        if c.rate_note:
+            lines.append(f"             {c.rate_note}")
+        lines.append(f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; claimed epsilon {p.claimed_epsilon:.5g}; "
+                     f"paper's pair (y1' = y1 + m alpha^k) loses {p.paper_pair_loss:.5g}; "
+                     f"worst pair found loses {p.worst_loss:.5g} (agent {p.worst_agent})")
+        if p.audit is not None:
+            a = p.audit
+            lines.append(f"  audit:     lower bound {a.lower:.4g} ({100 * a.confidence:.0f}% confidence) on agent {a.agent} "
+                         f"from {a.trials} broadcast sequences per hypothesis over {a.steps} steps; its pair loses "
+                         f"{a.pair_loss:.4g} (power {a.power:.2f})")
+        else:
+            lines.append("  audit:     skipped (audit_trials=0)")
+        lines.append(f"  tightness: exact worst pair in [found, sound epsilon] per agent class "
+                     f"({p.searched_classes} of {p.total_classes} classes searched)")
+        lines.append(f"    {'agents':>14} {'degree':>7} {'g_i':>9} {'c_i':>8} {'found':>10} {'sound':>10} {'claimed':>10} {'gap':>8}")
+        for t in p.tightness:
+            who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
+            lines.append(f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} {t.worst_found:>10.5g} {t.sound_epsilon:>10.5g} "
+                         f"{t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
+        if not p.sound_holds:
+            lines.append("  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
         if not p.holds:
             lines.append(f"  violating pair (agent {p.worst_agent}), dy(k) for the first steps: {np.round(p.worst_pair[:6], 5).tolist()}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        def clean(obj):
-            if isinstance(obj, np.ndarray):
-                return obj.tolist()
-            if isinstance(obj, dict):
-                return {k: clean(v) for k, v in obj.items()}
-            if isinstance(obj, (tuple, list)):
-                return [clean(v) for v in obj]
-            if isinstance(obj, (np.floating, np.integer, np.bool_)):
-                return obj.item()
-            return obj
-
+        priv = asdict(self.privacy)
+        audit_d = priv.pop("audit")
+        if audit_d is not None:
+            audit_d.pop("samples", None)
+            audit_d.pop("llr", None)
+        priv["audit"] = audit_d
         return {"holds": self.holds, "trials": self.trials, "steps": self.steps,
-                "consensus": clean(asdict(self.consensus)), "privacy": clean(asdict(self.privacy))}
+                "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv)}
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict())
 
     def save_figures(self, folder: str) -> list[str]:
-        """Write the paper's figures (observation and consensus errors, histograms, rate fit) as PNG."""
+        """Write the paper's figures (observation and consensus errors, histograms, rate fit) and the tightness figure as PNG."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -120,10 +193,13 @@ class VerificationReport:
 
         os.makedirs(folder, exist_ok=True)
         paths = []
-        for name, draw in (("observation_errors", lambda ax: plots.plot_observer_errors(self, ax=ax)),
-                           ("consensus_errors", lambda ax: plots.plot_consensus_errors(self, ax=ax)),
-                           ("rate_fit", lambda ax: plots.plot_rate_fit(self, ax=ax)),
-                           ("theta_histograms", lambda ax: plots.plot_histograms(self, ax=ax))):
+        figures = [("observation_errors", lambda ax: plots.plot_observer_errors(self, ax=ax)),
+                   ("consensus_errors", lambda ax: plots.plot_consensus_errors(self, ax=ax)),
+                   ("rate_fit", lambda ax: plots.plot_rate_fit(self, ax=ax)),
+                   ("tightness", lambda ax: plots.plot_tightness(self, ax=ax))]
+        if self.audit_samples:
+            figures.append(("theta_histograms", lambda ax: plots.plot_histograms(self, ax=ax)))
+        for name, draw in figures:
             fig, ax = plt.subplots(figsize=(5, 3.2))
             draw(ax)
             fig.tight_layout()
@@ -132,152 +208,6 @@ class VerificationReport:
             plt.close(fig)
             paths.append(path)
         return paths
-
-
-# --------------------------------------------------------------------------- exact pair losses
-
-
-def _pair_losses(design, P: ProtocolMatrices, agent: int, dy: np.ndarray, horizon: int) -> np.ndarray:
-    """Exact losses of a batch of adjacent pairs for one agent, by running its observer.
-
-    ``dy`` is (R, H, q): output differences for the first H steps (zero afterwards).
-    Both copies of the agent see the same broadcasts of the neighbours, which cancel
-    exactly, as the definition requires, so the loss is
-    ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)``.  The observer is affine, so that
-    difference does not depend on y or on the neighbours: it is the estimate of one
-    copy run on the output dy with silent neighbours (the copy under y = 0 stays at 0).
-    Subtracting two trajectories driven by a random y would leave a 1e-16 rounding
-    residue that ``1 / b(k) = g^-k / c`` blows up over long horizons (1e60 was seen at
-    k = 5000).
-    """
-    R, H, q = dy.shape
-    d = design.network.degrees[agent]
-    c, g = design.c[agent], design.g[agent]
-    x1 = np.zeros((R, P.p))
-    zero = np.zeros((R, q))
-    loss = np.zeros(R)
-    for k in range(horizon):
-        dk = dy[:, k] if k < H else zero
-        dk1 = dy[:, k + 1] if k + 1 < H else zero
-        beta = estimate(P, x1, dk)
-        loss += np.sum(np.abs(beta), axis=1) / (c * g**k)
-        x1 = observer_step(P, x1, dk, dk1, (-d * beta) @ P.K.T)
-    return loss
-
-
-def _horizon(design, agent: int) -> int:
-    """Steps after which the remaining terms are below 1e-12 of the first (b decays like g^k).
-
-    Capped at 5000 steps and where g^k leaves the normal float range; a truncated loss is
-    a lower bound of the exact loss, so the check against the claim stays valid.
-    """
-    P = protocol_matrices(design)
-    g = design.g[agent]
-    rho = max(spectral_radius(_difference_matrix(design, P, agent)), design.alpha)
-    ratio = max(rho / g, 1e-3)
-    wanted = np.ceil(np.log(1e-12) / np.log(ratio)) if ratio < 1 else 5000
-    # b(k) = c g^k must stay a normal float: past g^k ~ 1e-300 the terms are 0/0.
-    representable = np.floor(690.0 / -np.log(g))
-    return int(min(5000, representable, max(60, wanted)))
-
-
-def _difference_matrix(design, P: ProtocolMatrices, agent: int) -> np.ndarray:
-    d = design.network.degrees[agent]
-    if not P.reduced:
-        return P.A - P.L @ P.C - d * P.B @ P.K
-    p = P.p
-    A11, A21, B1, B2 = P.A[:p, :p], P.A[p:, :p], P.B[:p], P.B[p:]
-    return A11 - P.L @ A21 - d * (B1 - P.L @ B2) @ P.K[:, :p]
-
-
-def pair_loss(design, agent: int, dy: np.ndarray) -> float:
-    """Exact privacy loss of one adjacent pair: agent ``agent``'s outputs differ by ``dy`` (H, q)."""
-    P = protocol_matrices(design)
-    dy = np.asarray(dy, float)
-    return float(_pair_losses(design, P, agent, dy[None], max(_horizon(design, agent), dy.shape[0] + 1))[0])
-
-
-def worst_pair(design, agent: int, *, rng=None, candidates: int = 256, sweeps: int = 2) -> tuple[float, np.ndarray]:
-    """Adversarial search over vertices of the l1 balls ``||dy(k)||_1 <= m alpha^k``.
-
-    The loss is convex in dy, so its maximum over the product of l1 balls is at a
-    vertex ``dy(k) = +-m alpha^k e_j``.  Random vertices, then coordinate ascent over the
-    steps (2q choices per step).  Returns the best loss found and its dy (H, q).
-    """
-    gen = as_rng(rng)
-    P = protocol_matrices(design)
-    q = P.C.shape[0]
-    H = int(min(60, max(10, np.ceil(np.log(1e-12) / np.log(design.alpha / design.g[agent])))))
-    horizon = max(_horizon(design, agent), H + 1)
-    env = design.m * design.alpha ** np.arange(H)
-    options = np.concatenate([np.eye(q), -np.eye(q)])  # (2q, q)
-    choice = gen.integers(0, 2 * q, size=(candidates, H))
-    choice[0] = 0  # the paper's pair: +m alpha^k on the first output
-    for j in range(min(2 * q, candidates - 1)):
-        choice[1 + j] = j
-    dy = options[choice] * env[None, :, None]
-    losses = _pair_losses(design, P, agent, dy, horizon)
-    best = int(np.argmax(losses))
-    best_choice, best_loss = choice[best].copy(), float(losses[best])
-    for _ in range(sweeps):
-        for k in range(H):
-            trial = np.repeat(best_choice[None], 2 * q, axis=0)
-            trial[:, k] = np.arange(2 * q)
-            vals = _pair_losses(design, P, agent, options[trial] * env[None, :, None], horizon)
-            j = int(np.argmax(vals))
-            if vals[j] > best_loss:
-                best_loss, best_choice = float(vals[j]), trial[j]
-    return best_loss, options[best_choice] * env[:, None]
-
-
-# --------------------------------------------------------------------------- statistical audit
-
-
-def _clopper_pearson(k: np.ndarray, n: int, conf: float) -> tuple[np.ndarray, np.ndarray]:
-    a = 1 - conf
-    lo = np.where(k > 0, stats.beta.ppf(a, k, n - k + 1), 0.0)
-    hi = np.where(k < n, stats.beta.ppf(1 - a, k + 1, n - k), 1.0)
-    return lo, hi
-
-
-def audit(design, *, agent: int = 0, trials: int = 2000, step: int | None = None, rng=None, confidence: float = 0.95) -> tuple[float, int, tuple]:
-    """Lower confidence bound on epsilon from broadcast samples of ``theta_agent^a(step)``.
-
-    The mechanism runs on an exogenous output trajectory y and on y' with agent's
-    first output shifted by ``m alpha^k``.  Half the samples choose a threshold event,
-    the other half bound ``log P_y(E) - log P_y'(E)`` with Clopper-Pearson intervals
-    (confidence split between the two), both directions tried.
-    """
-    gen = as_rng(rng)
-    N, q = design.network.N, design.system.q
-    steps = 8 if step is None else step + 1
-    k_star = min(2, steps - 1) if step is None else step
-    base = gen.standard_normal((steps + 1, N, q))
-    shift = np.zeros((steps + 1, N, q))
-    shift[:, agent, 0] = design.m * design.alpha ** np.arange(steps + 1)
-    s1 = simulate(design, steps=steps, trials=trials, rng=gen, outputs=base)
-    s2 = simulate(design, steps=steps, trials=trials, rng=gen, outputs=base + shift)
-    a, b = s1.theta[k_star, agent, :, 0], s2.theta[k_star, agent, :, 0]
-    half = trials // 2
-    per = (1 - confidence) / 2
-    best, best_t, best_sign = -np.inf, 0.0, 1.0
-    for sign in (1.0, -1.0):
-        for thr in np.quantile(np.r_[a[:half], b[:half]], np.linspace(0.02, 0.98, 49)):
-            k1, k2 = np.sum(sign * a[:half] > sign * thr), np.sum(sign * b[:half] > sign * thr)
-            for x1, x2 in ((k1, k2), (k2, k1)):
-                val = np.log((x1 + 1) / (x2 + 1))
-                if val > best:
-                    best, best_t, best_sign = val, thr, sign
-    lower = 0.0
-    for x, y in ((a[half:], b[half:]), (b[half:], a[half:])):
-        n = x.size
-        k1 = np.sum(best_sign * x > best_sign * best_t)
-        k2 = np.sum(best_sign * y > best_sign * best_t)
-        p1_lo, _ = _clopper_pearson(np.array(k1), n, 1 - per)
-        _, p2_hi = _clopper_pearson(np.array(k2), n, 1 - per)
-        if p1_lo > 0:
-            lower = max(lower, float(np.log(p1_lo / p2_hi)))
-    return lower, k_star, (a, b)
 
 
 # --------------------------------------------------------------------------- verify
@@ -315,45 +245,165 @@ def verification_steps(rate: float) -> int:
     return int(min(5000, max(60, np.ceil(np.log(1e-8) / np.log(min(max(rate, 1e-3), 1 - 1e-9))))))
 
 
+def _fit_poly_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, tuple[float, float], float]:
+    """Fit ``log ms = a + 2 k log r + p log k`` on the same window as :func:`_fit_rate`.
+
+    When two of the rate's radii coincide (or a closed-loop matrix has a Jordan block) the
+    error decays like ``k^p r^(2k)``; a log-linear fit then reads ``r exp(p / (2 k))`` instead.
+    """
+    ms_all = np.mean(trials_err, axis=1)
+    end = int(np.argmin(np.where(np.isfinite(ms_all), ms_all, np.inf)))
+    if end < 20:
+        end = trials_err.shape[0] - 1
+    k = np.arange(max(1, end // 2), end + 1)
+    X = np.stack([np.ones(k.size), k, np.log(k)], axis=1)
+
+    def fit(sample: np.ndarray) -> np.ndarray:
+        ms = np.mean(sample[k], axis=1)
+        return np.linalg.lstsq(X, np.log(np.maximum(ms, 1e-300)), rcond=None)[0]
+
+    coef = fit(trials_err)
+    boots = np.array([fit(trials_err[:, rng.integers(0, trials_err.shape[1], trials_err.shape[1])])[1] for _ in range(200)])
+    rates = np.exp(boots / 2)
+    return float(np.exp(coef[1] / 2)), (float(np.quantile(rates, 0.025)), float(np.quantile(rates, 0.975))), float(coef[2])
+
+
+def _coincident(design) -> bool:
+    parts = sorted(float(v) for v in design.rate_parts.values())
+    top = parts[-1]
+    return any(abs(top - v) <= 1e-6 * max(top, 1e-300) for v in parts[:-1])
+
+
+def _rate_check(design, sim, gen, rate_tolerance: float):
+    est, interval = _fit_rate(sim.consensus_trials, gen)
+    prate, pinterval, power = _fit_poly_rate(sim.consensus_trials, gen)
+    claim = float(design.rate)
+    # the claim fails only when every fitted model puts its whole interval above it
+    fails = interval[0] > claim + rate_tolerance and pinterval[0] > claim + rate_tolerance
+    coincident = _coincident(design)
+    note = ("the certified rate r is an upper bound: E sum_i ||x_i - mean x||^2 <= C_r' r'^(2k) for every r' > r"
+            + ("; here two of its radii coincide, so the error decays like k^p r^(2k) and the log-linear fit reads high "
+               "by about p / (2k); the k^p fit is the one to compare" if coincident else ""))
+    return est, interval, prate, pinterval, power, not fails, coincident, note
+
+
+def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress):
+    check_design(design)
+    trials = check_int("trials", trials, low=2, high=MAX_TRIALS, fix="Pass the number of Monte Carlo runs, e.g. 500.")
+    if steps is not None:
+        steps = check_int("steps", steps, low=2, high=MAX_STEPS, fix="Pass a horizon such as 200, or None for verification_steps(design.rate).")
+    size = (steps or verification_steps(design.rate)) * trials * design.network.N * design.system.n
+    if size > MAX_ELEMENTS:
+        raise DpdesignInputError(explain("steps x trials", f"at most {MAX_ELEMENTS:.0e} simulated values (steps x trials x N x n)",
+                                         f"{size:.3g} ({size * 8 / 2**30:.1f} GiB of noise)", "Reduce steps or trials."))
+    if tolerance is not None:
+        try:
+            tol = float(tolerance)
+        except (TypeError, ValueError):
+            tol = float("nan")
+        if not (np.isfinite(tol) and tol > 0):
+            raise DpdesignInputError(explain("tolerance", "None or a positive finite number", repr(tolerance),
+                                             "Pass the almost-sure threshold on the final consensus error, e.g. 1e-6."))
+        tolerance = tol
+    if search_agents is not None:
+        search_agents = check_int("search_agents", search_agents, low=1, high=10**9,
+                                  fix="Pass how many agent classes to search (None: all of them).")
+    if audit_trials is not None:
+        audit_trials = int(check_int("audit_trials", audit_trials, low=0, high=10**7, fix="Pass 0 to skip the audit or at least 200 samples."))
+        if 0 < audit_trials < 200:
+            raise DpdesignInputError(explain("audit_trials", "0 (skip) or at least 200", repr(audit_trials), "Pass 0 or a number >= 200."))
+    try:
+        rtol = float(rate_tolerance)
+    except (TypeError, ValueError):
+        rtol = float("nan")
+    if not (np.isfinite(rtol) and 0 <= rtol < 1):
+        raise DpdesignInputError(explain("rate_tolerance", "a number in [0, 1)", repr(rate_tolerance), "Pass e.g. rate_tolerance=1e-3."))
+    if progress is not None and not isinstance(progress, (bool, np.bool_)):
+        raise DpdesignInputError(explain("progress", "None, True or False", repr(progress), "Pass progress=False to hide the bar."))
+    return trials, steps, tolerance, search_agents, audit_trials, rtol
+
+
 def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tolerance: float | None = None,
-           search_agents: int = 2, audit_trials: int | None = None, progress: bool | None = None) -> VerificationReport:
-    """Check a Design: consensus by Monte Carlo, privacy by exact pair losses and an audit.
+           search_agents: int | None = None, audit_trials: int | None = None, rate_tolerance: float = 1e-3,
+           progress: bool | None = None, executor=None) -> VerificationReport:
+    """Check a Design: consensus and its rate by Monte Carlo, privacy by worst pairs and an audit.
 
     Parameters
     ----------
+    design : Design
     trials, steps : Monte Carlo size; steps None picks :func:`verification_steps` of the design's rate.
+        ``steps x trials x N x n`` is limited to 5e8 simulated values.
     rng : None, int or Generator; everything is reproducible from it.
     tolerance : almost-sure threshold on the final consensus error (default: 1e-3 of the initial).
-    search_agents : agents searched for a worst pair (largest claimed epsilon_i first, plus agent 0).
+    search_agents : agent classes (same degree, g_i, c_i) searched for a worst pair, largest claimed
+        epsilon first; None (default) searches every class.
+    audit_trials : broadcast sequences per hypothesis for the audit (default that of
+        :func:`~dpdesign.audit.audit`); 0 skips it.
+    rate_tolerance : the rate claim fails when the measured intervals lie above it by more than this.
     progress : tqdm bar; default on only when stderr is a terminal.
+    executor : passed to :func:`~dpdesign.simulate.simulate` (and the audit) when given.
+
+    Returns
+    -------
+    VerificationReport
+
+    Raises
+    ------
+    DpdesignInputError
+        For any argument out of its range, with what to change.
     """
+    trials, steps, tolerance, search_agents, audit_trials, rate_tolerance = _check_verify_args(
+        design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress)
     gen = as_rng(rng)
     if progress is None:
         progress = sys.stderr.isatty()
     if steps is None:
         steps = verification_steps(design.rate)
-    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress)
-    est, interval = _fit_rate(sim.consensus_trials, gen)
+    extra = {} if executor is None else {"executor": executor}
+    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=bool(progress), **extra)
+    est, interval, prate, pinterval, power, rate_ok, coincident, note = _rate_check(design, sim, gen, rate_tolerance)
     tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance
     share = float(np.mean(sim.consensus_final < tol))
     finite = bool(np.all(np.isfinite(sim.consensus_ms)))
-    cons = ConsensusCheck(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95,
-                          sim.consensus_ms, sim.observer_ms, est, interval, design.rate, share, tol)
-    P = protocol_matrices(design)
-    q = P.C.shape[0]
+    converges = bool(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95)
+    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, float(design.rate), share, tol,
+                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
+    priv = _privacy_check(design, gen, search_agents, audit_trials, extra)
+    samples = () if priv.audit is None else priv.audit.samples
+    return VerificationReport(bool(cons.holds and priv.holds), cons, priv, trials, steps, sim, samples)
+
+
+def _privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCheck:
+    q = design.system.q
     H = 60
     paper_dy = np.zeros((H, q))
     paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
+    claim = np.asarray(design.epsilon_i, float)
     paper_loss = pair_loss(design, 0, paper_dy)
-    order = list(dict.fromkeys([int(np.argmax(design.epsilon_i)), 0]))[: max(1, search_agents)]
-    holds = paper_loss <= design.epsilon_i[0] * (1 + 1e-9)
-    found = []  # (loss - claim, loss, agent, dy): the pair closest to (or furthest past) its agent's claim
-    for agent in order:
-        loss, dy = worst_pair(design, agent, rng=gen)
-        holds = holds and loss <= design.epsilon_i[agent] * (1 + 1e-9)
-        found.append((loss - design.epsilon_i[agent], loss, agent, dy))
+    holds = bool(paper_loss <= claim[0] * (1 + 1e-9))
+    classes = sorted(agent_classes(design), key=lambda cl: (-float(np.max(claim[list(cl)])), cl[0]))
+    chosen = classes if search_agents is None else classes[: min(search_agents, len(classes))]
+    rows, found = [], []
+    sound_holds = True
+    for cl in chosen:
+        rep = cl[0]
+        res = search_worst_pair(design, rep, rng=gen)
+        sound = float(design.epsilon_i_tight[rep])
+        gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
+        rows.append(ClassTightness(tuple(int(i) for i in cl), float(design.network.degrees[rep]), float(design.g[rep]),
+                                   float(design.c[rep]), res.loss, sound, float(claim[rep]), gap, res.neglected))
+        holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
+        sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
+        found.append((res.loss - claim[rep], res.loss, rep, res.dy))
     _, worst, worst_agent, worst_dy = max(found, key=lambda f: f[0])
-    lower, k_star, samples = audit(design, trials=audit_trials or max(trials, 1000), rng=gen)
-    holds = bool(holds and lower <= design.epsilon)
-    priv = PrivacyCheck(holds, design.epsilon, paper_loss, float(worst), worst_agent, worst_dy, lower, k_star)
-    return VerificationReport(bool(cons.holds and priv.holds), cons, priv, trials, steps, sim, samples)
+    result = None
+    if audit_trials != 0:
+        # audit the agent whose pair came closest to (or past) its claim, on the pair it can certify best
+        n_audit = DEFAULT_AUDIT_TRIALS if audit_trials is None else audit_trials
+        _, _, target, target_dy = max(found, key=lambda f: (f[0] > 0, f[1]))  # a violation, else the largest loss
+        dy = auditable_pair(design, target, target_dy, n_audit, 0.95, gen)
+        result = audit(design, agent=target, dy=dy, trials=n_audit, rng=gen, **extra)
+        holds = holds and result.lower <= claim[result.agent] * (1 + 1e-9)
+    return PrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), float(worst), int(worst_agent), worst_dy,
+                        0.0 if result is None else float(result.lower), 0 if result is None else int(result.step),
+                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes))

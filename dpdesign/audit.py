@@ -1,0 +1,318 @@
+"""A black-box statistical audit of the protocol as it runs: a lower confidence bound on epsilon.
+
+The mechanism is run by :func:`~dpdesign.simulate.simulate` on an output database ``y`` and on
+an adjacent ``y' = y + dy`` (one agent's outputs differ; ``dy`` defaults to the worst pair the
+search finds).  The attacker sees every broadcast.  Given the broadcasts only the attacked
+agent's estimate depends on its outputs, so the log-likelihood ratio of the whole broadcast
+sequence is computable by replaying that agent's observer under both hypotheses:
+
+    LLR = sum_k (||theta_i(k) - xhat_y'(k)||_1 - ||theta_i(k) - xhat_y(k)||_1) / b_i(k).
+
+The event ``{LLR >= tau}`` is the Neyman-Pearson (optimal) test.  As in DP-Sniper (Bichsel
+et al., S&P 2021) the threshold and direction are chosen on one half of the samples; on the
+other half Clopper-Pearson bounds give ``eps_lcb = log(p1_lcb) - log(p2_ucb)``, the
+confidence split between the two, so ``P(eps_lcb > true epsilon) <= 1 - confidence`` whatever
+statistic is used.  Because the samples come from the simulator, the audit also checks that
+the protocol that runs is the one the accountant models.  An audit can only find violations;
+it never proves privacy.
+
+References
+----------
+Bichsel, Steffen, Bogunovic, Vechev, "DP-Sniper", IEEE S&P 2021; Ding et al., "Detecting
+violations of differential privacy", CCS 2018.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from .errors import DpdesignInputError, explain
+from .pairs import check_agent, check_design, check_dy, check_int, pair_losses, search_worst_pair
+from .simulate import estimate, observer_step, protocol_matrices, simulate
+from .validation import as_rng
+
+__all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon"]
+
+#: Samples per hypothesis by default (half choose the event, half bound it).
+DEFAULT_TRIALS = 20000
+#: Largest number of audit samples per hypothesis.
+MAX_TRIALS = 10_000_000
+#: Longest audited trajectory.
+MAX_STEPS = 5000
+#: Float elements per simulated chunk (three arrays of this size are alive at once).
+_CHUNK_ELEMENTS = 4_000_000
+
+
+@dataclass(frozen=True)
+class AuditResult:
+    """Result of :func:`audit`.
+
+    ``lower`` is the lower confidence bound on epsilon (0 when nothing is detected);
+    ``pair_loss`` the exact loss of the audited pair (the largest value any event can reach);
+    ``counts`` = (events under y, events under y', samples per hypothesis) on the test half.
+    ``samples`` holds the attacked agent's first broadcast coordinate at ``step`` under y and y'
+    (the paper's histograms); ``llr`` the statistic's test-half samples under y and y'.
+    """
+
+    lower: float
+    agent: int
+    claimed: float
+    pair_loss: float
+    threshold: float
+    direction: int
+    counts: tuple[int, int, int]
+    trials: int
+    steps: int
+    confidence: float
+    seconds: float
+    step: int = 0
+    replay_error: float = 0.0
+    samples: tuple = field(repr=False, default=())
+    llr: tuple = field(repr=False, default=())
+
+    @property
+    def power(self) -> float:
+        """``lower / pair_loss``: the share of the audited pair's loss the audit certifies."""
+        return float(self.lower / self.pair_loss) if self.pair_loss > 0 else 0.0
+
+
+def clopper_pearson(k: np.ndarray, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided Clopper-Pearson bounds at ``level``: ``P(p >= lo) >= level`` and ``P(p <= hi) >= level``."""
+    k = np.asarray(k)
+    a = 1.0 - level
+    lo = np.where(k > 0, stats.beta.ppf(a, np.maximum(k, 1), n - k + 1), 0.0)
+    hi = np.where(k < n, stats.beta.ppf(1 - a, k + 1, np.maximum(n - k, 1)), 1.0)
+    return lo, hi
+
+
+def _loss_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
+    """Per-step terms ``||beta(k)||_1 / b(k)`` of one pair for k < steps (the protocol's observer)."""
+    P = protocol_matrices(design)
+    d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
+    q = P.C.shape[0]
+    full = np.zeros((steps + 1, q))
+    full[: min(len(dy), steps + 1)] = dy[: steps + 1]
+    scaled = full * np.exp(-np.arange(steps + 1) * np.log(g))[:, None]
+    z = np.zeros((1, P.p))
+    out = np.empty(steps)
+    for k in range(steps):
+        out[k] = np.abs(estimate(P, z, scaled[None, k])).sum() / c
+        beta = estimate(P, z, scaled[None, k])
+        z = observer_step(P, z, scaled[None, k], scaled[None, k + 1] * g, (-d * beta) @ P.K.T) / g
+    return out
+
+
+def audit_horizon(design, agent: int, dy: np.ndarray) -> int:
+    """Steps that carry all but 1e-3 of the pair's loss, kept where ``g^k >= 1e-8`` (at most 5000).
+
+    Past ``g^k ~ 1e-8`` the noise is eight orders below the states and a float broadcast
+    starts to carry the estimate itself; the audit stays in the range where the floating-point
+    protocol is the mathematical one.
+    """
+    g = float(design.g[agent])
+    cap = int(min(MAX_STEPS, max(2, np.floor(np.log(1e-8) / np.log(g)))))
+    terms = _loss_terms(design, agent, dy, cap)
+    total = float(pair_losses(design, agent, dy[None])[0])
+    cum = np.cumsum(terms)
+    hit = np.flatnonzero(cum >= (1 - 1e-3) * total)
+    return int(max(2, hit[0] + 1 if hit.size else cap))
+
+
+def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
+    """``|beta_i(k)| / b(k)`` for every coordinate and step (flattened), by the protocol's observer."""
+    P = protocol_matrices(design)
+    d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
+    q = P.C.shape[0]
+    full = np.zeros((steps + 1, q))
+    full[: min(len(dy), steps + 1)] = dy[: steps + 1]
+    scaled = full * np.exp(-np.arange(steps + 1) * np.log(g))[:, None]
+    z = np.zeros((1, P.p))
+    out = []
+    for k in range(steps):
+        beta = estimate(P, z, scaled[None, k])
+        out.append(np.abs(beta[0]) / c)
+        z = observer_step(P, z, scaled[None, k], scaled[None, k + 1] * g, (-d * beta) @ P.K.T) / g
+    return np.concatenate(out)
+
+
+def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Generator) -> float:
+    """The audit's bound if the protocol were exactly the Laplace model with per-coordinate shifts w.
+
+    Used only to choose which pair to audit (never for the bound itself, which comes from the
+    simulator's samples), so a wrong model costs power, not validity.
+    """
+    w = w[w > 1e-6 * max(w.max(), 1e-300)]
+    eta = gen.laplace(size=(2, trials, w.size))
+    a = (np.abs(eta[0] + w) - np.abs(eta[0])).sum(axis=1)
+    b = (np.abs(eta[1]) - np.abs(eta[1] - w)).sum(axis=1)
+    return _sniper(a, b, conf)[0]
+
+
+def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float, rng=None) -> np.ndarray:
+    """Among ``dy`` cut after its first K steps (K = 1, 2, ...), the pair an audit of this size bounds best.
+
+    A sampled bound reaches near a pair's loss only if the loss sits in few terms (each
+    coordinate's term is at its maximum with probability 1/2); a shorter pair may lose less but
+    be certified higher.
+    """
+    gen = as_rng(rng)
+    steps = audit_horizon(design, agent, dy)
+    H = int(np.max(np.flatnonzero(np.any(dy != 0, axis=1)), initial=0)) + 1
+    best, best_dy = -1.0, dy
+    for K in sorted(set([1, 2, 3, 4, 6, 8, 12, 16, H])):
+        if K > H:
+            continue
+        cut = dy[:K]
+        w = _terms_per_coordinate(design, agent, cut, steps)
+        val = _predicted_lower(w, min(trials, 20000), conf, gen)
+        if val > best:
+            best, best_dy = val, cut
+    return best_dy
+
+
+def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sum_k ||theta_i(k) - xhat_i(k)||_1 / b(k)`` with the agent's observer replayed on the broadcasts.
+
+    theta: (steps, N, trials, n); y: (steps + 1, q) the hypothesised outputs of the agent.
+    Returns (the sum per trial, the replayed estimates (steps, trials, n)).
+    """
+    steps, N, trials, n = theta.shape
+    row = design.network.adjacency[[agent], :].toarray()[0]
+    nbrs = np.flatnonzero(row)
+    d = float(design.network.degrees[agent])
+    x1 = np.zeros((trials, P.p))
+    total = np.zeros(trials)
+    ests = np.empty((steps, trials, n))
+    for k in range(steps):
+        yk, yk1 = np.broadcast_to(y[k], (trials, y.shape[1])), np.broadcast_to(y[k + 1], (trials, y.shape[1]))
+        est = estimate(P, x1, yk)
+        ests[k] = est
+        total += np.abs(theta[k, agent] - est).sum(axis=1) / b[k]
+        heard = np.einsum("j,jtn->tn", row[nbrs], theta[k, nbrs])
+        x1 = observer_step(P, x1, yk, yk1, (heard - d * est) @ P.K.T)
+    return total, ests
+
+
+def _check_audit_args(design, agent, dy, trials, steps, confidence):
+    check_design(design)
+    agent = None if agent is None else check_agent(design, agent)
+    trials = check_int("trials", trials, low=200, high=MAX_TRIALS, fix="Pass the number of samples per hypothesis, e.g. 20000.")
+    if steps is not None:
+        steps = check_int("steps", steps, low=2, high=MAX_STEPS, fix=f"Pass a horizon between 2 and {MAX_STEPS}, or None.")
+    try:
+        conf = float(confidence)
+    except (TypeError, ValueError):
+        conf = float("nan")
+    if not 0.5 <= conf < 1.0:
+        raise DpdesignInputError(explain("confidence", "a number in [0.5, 1)", repr(confidence), "Pass e.g. confidence=0.95."))
+    if dy is not None:
+        dy = check_dy(design, dy)
+    return agent, dy, trials, steps, conf
+
+
+def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TRIALS, steps: int | None = None, rng=None,
+          confidence: float = 0.95, executor=None) -> AuditResult:
+    """Lower confidence bound on epsilon from simulated broadcasts under adjacent outputs.
+
+    Parameters
+    ----------
+    design : Design
+    agent : attacked agent; default the one with the largest claimed epsilon_i.
+    dy : (steps, q) output difference; default the worst pair :func:`~dpdesign.pairs.search_worst_pair` finds.
+    trials : samples per hypothesis (half choose the event, half bound it).
+    steps : audited horizon; default :func:`audit_horizon`.
+    rng : None, int or Generator.
+    confidence : level of the bound (split between the two Clopper-Pearson intervals).
+    executor : passed to :func:`~dpdesign.simulate.simulate` when given.
+
+    Returns
+    -------
+    AuditResult
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> import dpdesign as dp
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> r = audit(d, trials=2000, rng=0)
+    >>> bool(0 <= r.lower <= d.epsilon_i_tight[r.agent])
+    True
+    """
+    start = time.perf_counter()
+    agent, dy, trials, steps, conf = _check_audit_args(design, agent, dy, trials, steps, confidence)
+    gen = as_rng(rng)
+    if agent is None:
+        agent = int(np.argmax(design.epsilon_i))
+    if dy is None:
+        dy = auditable_pair(design, agent, search_worst_pair(design, agent, rng=gen).dy, trials, conf, gen)
+    loss = float(pair_losses(design, agent, dy[None])[0])
+    if steps is None:
+        steps = audit_horizon(design, agent, dy)
+    P = protocol_matrices(design)
+    N, q, n = design.network.N, design.system.q, P.A.shape[0]
+    # a random database (its value does not matter in exact arithmetic); y' moves one agent
+    y0 = design.m * gen.standard_normal((steps + 1, N, q))
+    shift = np.zeros((steps + 1, q))
+    shift[: min(len(dy), steps + 1)] = dy[: steps + 1]
+    y1 = y0.copy()
+    y1[:, agent] += shift
+    b = design.c[agent] * design.g[agent] ** np.arange(steps)
+    chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // ((steps + 1) * N * n))))
+    k_star = int(min(2, steps - 1))
+    llr = {0: [], 1: []}
+    hist = {0: [], 1: []}
+    replay_error = 0.0
+    extra = {} if executor is None else {"executor": executor}
+    for h, y in enumerate((y0, y1)):
+        done = 0
+        while done < trials:
+            size = min(chunk, trials - done)
+            sim = simulate(design, steps=steps, trials=size, rng=gen, outputs=y, record="all", **extra)
+            s_y, est = _replay(P, design, agent, sim.theta, y0[:, agent], b)
+            s_y1, _ = _replay(P, design, agent, sim.theta, y1[:, agent], b)
+            llr[h].append(s_y1 - s_y)
+            hist[h].append(sim.theta[k_star, agent, :, 0].copy())
+            if h == 0:
+                # the replay must reproduce the simulator's own estimates (same protocol, same code path)
+                replay_error = max(replay_error, float(np.max(np.abs(est - sim.xhat[:steps, agent]))))
+            done += size
+    a, b_ = np.concatenate(llr[0]), np.concatenate(llr[1])
+    lower, tau, direction, counts = _sniper(a, b_, conf)
+    return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
+                       time.perf_counter() - start, k_star, replay_error,
+                       (np.concatenate(hist[0]), np.concatenate(hist[1])), (a[trials // 2 :], b_[trials // 2 :]))
+
+
+def _sniper(a: np.ndarray, b: np.ndarray, conf: float) -> tuple[float, float, int, tuple[int, int, int]]:
+    """Choose (direction, threshold) on the first halves, bound it on the second halves.
+
+    Direction +1 is the event ``{LLR >= tau}`` (likely under y), -1 ``{LLR <= -tau}`` (likely under y').
+    """
+    half = a.size // 2
+    level = 1.0 - (1.0 - conf) / 2.0
+    best = (-np.inf, 0.0, 1)
+    for direction, (p, r) in ((1, (a, b)), (-1, (-b, -a))):
+        sel_p, sel_r = np.sort(p[:half]), np.sort(r[:half])
+        taus = np.unique(np.quantile(sel_p, np.linspace(0.0, 0.999, 400)))
+        k1 = half - np.searchsorted(sel_p, taus, side="left")
+        k2 = half - np.searchsorted(sel_r, taus, side="left")
+        lo, _ = clopper_pearson(k1, half, level)
+        _, hi = clopper_pearson(k2, half, level)
+        with np.errstate(divide="ignore"):
+            val = np.log(lo) - np.log(hi)
+        i = int(np.argmax(val))
+        if val[i] > best[0]:
+            best = (float(val[i]), float(taus[i]), direction)
+    _, tau, direction = best
+    p, r = (a[half:], b[half:]) if direction == 1 else (-b[half:], -a[half:])
+    n = p.size
+    k1, k2 = int(np.sum(p >= tau)), int(np.sum(r >= tau))
+    lo, _ = clopper_pearson(np.array(k1), n, level)
+    _, hi = clopper_pearson(np.array(k2), n, level)
+    lower = float(np.log(lo) - np.log(hi)) if lo > 0 else 0.0
+    return max(0.0, lower), tau, direction, (k1, k2, n)
