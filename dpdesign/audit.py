@@ -41,6 +41,8 @@ __all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_h
 DEFAULT_TRIALS = 20000
 #: Largest number of audit samples per hypothesis.
 MAX_TRIALS = 10_000_000
+#: Longest default horizon (any horizon gives a valid bound; longer ones cost time).
+DEFAULT_MAX_STEPS = 400
 #: Longest audited trajectory.
 MAX_STEPS = 5000
 #: Float elements per simulated chunk (three arrays of this size are alive at once).
@@ -107,14 +109,14 @@ def _loss_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
 
 
 def audit_horizon(design, agent: int, dy: np.ndarray) -> int:
-    """Steps that carry all but 1e-3 of the pair's loss, kept where ``g^k >= 1e-8`` (at most 5000).
+    """Steps that carry all but 1e-3 of the pair's loss, kept where ``g^k >= 1e-8`` (at most 400).
 
     Past ``g^k ~ 1e-8`` the noise is eight orders below the states and a float broadcast
     starts to carry the estimate itself; the audit stays in the range where the floating-point
     protocol is the mathematical one.
     """
     g = float(design.g[agent])
-    cap = int(min(MAX_STEPS, max(2, np.floor(np.log(1e-8) / np.log(g)))))
+    cap = int(min(DEFAULT_MAX_STEPS, max(2, np.floor(np.log(1e-8) / np.log(g)))))
     terms = _loss_terms(design, agent, dy, cap)
     total = float(pair_losses(design, agent, dy[None])[0])
     cum = np.cumsum(terms)

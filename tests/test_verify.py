@@ -67,7 +67,7 @@ def test_noise_reproducible_and_scaled():
 @pytest.mark.parametrize("which", [1, 2])
 def test_examples_confirmed(which):
     d = example_design(which)
-    r = verify(d, trials=400, steps=100, rng=0)
+    r = verify(d, trials=400, steps=100, rng=0, audit_trials=4000)
     assert r.holds
     assert abs(r.consensus.empirical_rate - r.consensus.theoretical_rate) < 0.03
     assert r.privacy.worst_loss <= d.epsilon_i.max()
@@ -79,7 +79,72 @@ def test_false_claim_caught():
     A = np.array([[0.3, 0.1], [0.8, 1.05]])
     B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
     d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")
-    r = verify(d, trials=200, steps=60, rng=0)
+    r = verify(d, trials=200, steps=60, rng=0, audit_trials=4000)
     assert not r.privacy.holds and not r.holds
     assert r.privacy.worst_loss > r.privacy.claimed_epsilon
     assert "violating pair" in r.report()
+
+
+def test_falsely_small_rate_fails():
+    import dataclasses
+
+    d = example_design(1)
+    honest = verify(d, trials=200, steps=100, rng=0, audit_trials=0)
+    assert honest.consensus.rate_holds and honest.consensus.holds
+    lie = verify(dataclasses.replace(d, rate=d.rate - 0.02), trials=200, steps=100, rng=0, audit_trials=0)
+    assert not lie.consensus.rate_holds and not lie.consensus.holds and not lie.holds
+    assert "rate:      FAILS" in lie.report()
+
+
+def test_search_agents_honoured_and_tightness_certificate():
+    d = example_design(1)  # random g_i: ten classes
+    r = verify(d, trials=50, steps=60, rng=0, search_agents=5, audit_trials=0)
+    assert r.privacy.searched_classes == 5 and r.privacy.total_classes == 10
+    full = verify(d, trials=50, steps=60, rng=0, audit_trials=0)
+    assert len(full.privacy.tightness) == 10
+    for t in full.privacy.tightness:
+        assert t.worst_found <= t.sound_epsilon * (1 + 1e-9)
+        assert t.gap == pytest.approx(t.sound_epsilon / t.worst_found - 1)
+    data = full.to_dict()
+    import json
+
+    json.dumps(data)
+    assert len(data["privacy"]["tightness"]) == 10 and "gap" in full.report()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from dpdesign.plots import plot_tightness
+
+    ax = plot_tightness(full)
+    assert "Tightness" in ax.get_title() and "10 of 10" in ax.get_title()
+
+
+def test_verify_runs_the_audit():
+    d = example_design(1)
+    r = verify(d, trials=50, steps=60, rng=0, audit_trials=2000)
+    assert r.privacy.audit is not None and 0 <= r.privacy.audit_lower <= d.epsilon_i_tight.max()
+    assert len(r.audit_samples) == 2
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"trials": 0}, "trials"),
+    ({"trials": "5"}, "trials"),
+    ({"steps": -1}, "steps"),
+    ({"steps": 10**9}, "steps"),
+    ({"steps": 100000, "trials": 100000}, "steps x trials"),
+    ({"tolerance": -1.0}, "tolerance"),
+    ({"search_agents": 0}, "search_agents"),
+    ({"audit_trials": 5}, "audit_trials"),
+    ({"rate_tolerance": 2.0}, "rate_tolerance"),
+    ({"rng": "garbage"}, "rng"),
+    ({"progress": "yes"}, "progress"),
+])
+def test_verify_door_checks(kwargs, match):
+    d = example_design(1)
+    with pytest.raises(dp.DpdesignInputError, match=match):
+        verify(d, **kwargs)
+
+
+def test_verify_rejects_non_design():
+    with pytest.raises(dp.DpdesignInputError, match="design"):
+        verify({})
