@@ -43,8 +43,8 @@ __all__ = ["Response", "PairSearch", "ExactPair", "impulse_response", "pair_loss
 NEGLECT = 1e-6
 #: Longest response computed (lags); past it the tail bound is reported, not reduced.
 MAX_LAGS = 1 << 18
-#: Longest dy horizon searched.
-MAX_DY = 4096
+#: Longest dy horizon searched (past it the neglected bound is reported, not reduced).
+MAX_DY = 512
 
 
 # --------------------------------------------------------------------------- checks at the door
