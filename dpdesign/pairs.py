@@ -583,9 +583,9 @@ def agent_classes(design) -> list[tuple[int, ...]]:
 class ExactPair:
     """The exact worst vertex pair over the first ``horizon`` steps, from a MILP (HiGHS).
 
-    ``lower`` is the exact loss of ``dy`` (an adjacent pair); ``upper`` is a proven bound on every
-    adjacent pair's loss: the MILP's dual bound on the modelled lags, plus the tails past them
-    and past ``horizon`` (triangle inequality).  ``optimal`` is False when HiGHS stopped at its
+    ``lower`` is the exact loss of ``dy`` (an adjacent pair); ``upper`` bounds every adjacent
+    pair's loss: the MILP's dual bound on the modelled lags, plus the tails past them and past
+    ``horizon`` (triangle inequality), plus 1e-5 relative for the solver's tolerances.  ``optimal`` is False when HiGHS stopped at its
     time limit (the interval is still valid).
     """
 
@@ -707,4 +707,6 @@ def exact_worst_pair(design, agent: int, horizon: int = 12, *, lags: int | None 
     past_first = np.abs(resp.first[Tm:]).sum(axis=(0, 1)).max() + float(np.max(resp.tail_first))
     eval_tail = resp.weight * (past_first + sum(resp.a**s for s in range(1, H)) * past)
     rest = float(np.max(resp.total_lag)) * resp.weight * resp.a**H / (1 - resp.a) if resp.a < 1 else float("inf")
-    return ExactPair(agent, lower, dual + eval_tail + rest, dy, H, Tm, bool(res.status == 0), seconds)
+    # HiGHS works to feasibility and gap tolerances near 1e-7 on rows scaled by big-M: 1e-5 covers them
+    upper = (dual + eval_tail + rest) * (1 + 1e-5)
+    return ExactPair(agent, lower, upper, dy, H, Tm, bool(res.status == 0), seconds)
