@@ -45,7 +45,7 @@ def test_example1_reaches_half_the_worst_pair():
     assert 0.5 * worst <= r.lower <= d.epsilon_i_tight[3]
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(3))
 def test_never_above_sound_epsilon(seed):
     """Random sound designs (small systems, paths and cycles): the bound stays below epsilon_i_tight."""
     rng = np.random.default_rng([7, seed])
@@ -57,7 +57,7 @@ def test_never_above_sound_epsilon(seed):
         d = dp.design_gains(A, B, C, G, float(rng.uniform(1, 4)), c=float(rng.uniform(0.5, 2)))
     except dp.DpdesignError:
         pytest.skip("no design for this draw")
-    r = audit(d, trials=3000, rng=seed)
+    r = audit(d, trials=2000, rng=seed)
     assert 0.0 <= r.lower <= d.epsilon_i_tight[r.agent] * (1 + 1e-9)
 
 

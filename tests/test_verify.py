@@ -96,6 +96,21 @@ def test_falsely_small_rate_fails():
     assert "rate:      FAILS" in lie.report()
 
 
+def test_coincident_radii_rate_not_a_false_alarm():
+    """Paper's gains at eps* = 3, c = 1.2: g_i = consensus radius = 0.84, so ms error ~ k^p 0.84^(2k).
+
+    The log-linear fit reads 0.844 (its whole CI above 0.84 + 0.001); the fit with log k does not.
+    """
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=1.2, m=ex.m, alpha=ex.alpha, K=ex.K, L=ex.L)
+    assert d.rate_parts["noise"] == pytest.approx(d.rate_parts["consensus"])
+    r = verify(d, trials=200, steps=60, rng=0, audit_trials=0)
+    c = r.consensus
+    assert c.coincident and c.rate_interval[0] > d.rate + 1e-3
+    assert c.poly_interval[0] <= d.rate + 1e-3
+    assert c.rate_holds and "k^p" in r.report()
+
+
 def test_search_agents_honoured_and_tightness_certificate():
     d = example_design(1)  # random g_i: ten classes
     r = verify(d, trials=50, steps=60, rng=0, search_agents=5, audit_trials=0)
