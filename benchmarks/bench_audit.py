@@ -30,7 +30,7 @@ def audit_power() -> None:
     print("audit power: lower bound / worst pair found, by samples per hypothesis")
     for name, (d, agent) in designs().items():
         worst = search_worst_pair(d, agent, rng=0).loss
-        for n in (2000, 5000, 20000, 50000):
+        for n in (2000, 5000, 20000, 40000, 80000):
             t = time.perf_counter()
             r = audit(d, agent=agent, trials=n, rng=0)
             print(f"  {name:48s} n = {n:6d}: lower {r.lower:.3f} / worst {worst:.3f} = {r.lower / worst:.2f}; "

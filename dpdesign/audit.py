@@ -9,10 +9,11 @@ sequence is computable by replaying that agent's observer under both hypotheses:
     LLR = sum_k (||theta_i(k) - xhat_y'(k)||_1 - ||theta_i(k) - xhat_y(k)||_1) / b_i(k).
 
 The event ``{LLR >= tau}`` is the Neyman-Pearson (optimal) test.  As in DP-Sniper (Bichsel
-et al., S&P 2021) the threshold and direction are chosen on one half of the samples; on the
-other half Clopper-Pearson bounds give ``eps_lcb = log(p1_lcb) - log(p2_ucb)``, the
-confidence split between the two, so ``P(eps_lcb > true epsilon) <= 1 - confidence`` whatever
-statistic is used.  Because the samples come from the simulator, the audit also checks that
+et al., S&P 2021) the threshold and direction are fixed on samples that are not used again
+(by default draws of the Laplace model of the pair; or, with ``select="half"``, one half of
+the simulated samples); on the simulated samples Clopper-Pearson bounds give
+``eps_lcb = log(p1_lcb) - log(p2_ucb)``, the confidence split between the two, so
+``P(eps_lcb > true epsilon) <= 1 - confidence`` whatever statistic or event is used.  Because the samples come from the simulator, the audit also checks that
 the protocol that runs is the one the accountant models.  An audit can only find violations;
 it never proves privacy.
 
@@ -37,14 +38,16 @@ from .validation import as_rng
 
 __all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon"]
 
-#: Samples per hypothesis by default (half choose the event, half bound it).
-DEFAULT_TRIALS = 20000
+#: Simulated samples per hypothesis by default.
+DEFAULT_TRIALS = 40000
 #: Largest number of audit samples per hypothesis.
 MAX_TRIALS = 10_000_000
 #: Longest default horizon (any horizon gives a valid bound; longer ones cost time).
 DEFAULT_MAX_STEPS = 400
 #: Longest audited trajectory.
 MAX_STEPS = 5000
+#: Draws of the Laplace model that fix the audited event (select="model").
+MODEL_DRAWS = 400_000
 #: Float elements per simulated chunk (three arrays of this size are alive at once).
 _CHUNK_ELEMENTS = 4_000_000
 
@@ -55,9 +58,9 @@ class AuditResult:
 
     ``lower`` is the lower confidence bound on epsilon (0 when nothing is detected);
     ``pair_loss`` the exact loss of the audited pair (the largest value any event can reach);
-    ``counts`` = (events under y, events under y', samples per hypothesis) on the test half.
+    ``counts`` = (events under y, events under y', samples per hypothesis) on the bounding samples.
     ``samples`` holds the attacked agent's first broadcast coordinate at ``step`` under y and y'
-    (the paper's histograms); ``llr`` the statistic's test-half samples under y and y'.
+    (the paper's histograms); ``llr`` the statistic's bounding samples under y and y'.
     """
 
     lower: float
@@ -141,17 +144,25 @@ def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.
     return np.concatenate(out)
 
 
-def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Generator) -> float:
-    """The audit's bound if the protocol were exactly the Laplace model with per-coordinate shifts w.
+def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The LLR under y and under y' if the protocol were the Laplace model with per-coordinate shifts w."""
+    w = w[w > 1e-6 * max(float(w.max()), 1e-300)]
+    a, b = np.empty(draws), np.empty(draws)
+    step = max(1, 4_000_000 // max(1, w.size))
+    for lo in range(0, draws, step):
+        eta = gen.laplace(size=(2, min(step, draws - lo), w.size))
+        a[lo : lo + step] = (np.abs(eta[0] + w) - np.abs(eta[0])).sum(axis=1)
+        b[lo : lo + step] = (np.abs(eta[1]) - np.abs(eta[1] - w)).sum(axis=1)
+    return a, b
 
-    Used only to choose which pair to audit (never for the bound itself, which comes from the
+
+def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Generator) -> float:
+    """The bound an audit of ``trials`` samples per hypothesis should reach if the protocol is the model.
+
+    Used only to choose what to audit (never for the bound itself, which comes from the
     simulator's samples), so a wrong model costs power, not validity.
     """
-    w = w[w > 1e-6 * max(w.max(), 1e-300)]
-    eta = gen.laplace(size=(2, trials, w.size))
-    a = (np.abs(eta[0] + w) - np.abs(eta[0])).sum(axis=1)
-    b = (np.abs(eta[1]) - np.abs(eta[1] - w)).sum(axis=1)
-    return _sniper(a, b, conf)[0]
+    return _choose(*_model_statistic(w, MODEL_DRAWS // 8, gen), trials, conf)[0]
 
 
 def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float, rng=None) -> np.ndarray:
@@ -170,7 +181,7 @@ def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float,
             continue
         cut = dy[:K]
         w = _terms_per_coordinate(design, agent, cut, steps)
-        val = _predicted_lower(w, min(trials, 20000), conf, gen)
+        val = _predicted_lower(w, trials, conf, gen)
         if val > best:
             best, best_dy = val, cut
     return best_dy
@@ -217,7 +228,7 @@ def _check_audit_args(design, agent, dy, trials, steps, confidence):
 
 
 def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TRIALS, steps: int | None = None, rng=None,
-          confidence: float = 0.95, executor=None) -> AuditResult:
+          confidence: float = 0.95, select: str = "model", executor=None) -> AuditResult:
     """Lower confidence bound on epsilon from simulated broadcasts under adjacent outputs.
 
     Parameters
@@ -225,10 +236,15 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     design : Design
     agent : attacked agent; default the one with the largest claimed epsilon_i.
     dy : (steps, q) output difference; default the worst pair :func:`~dpdesign.pairs.search_worst_pair` finds.
-    trials : samples per hypothesis (half choose the event, half bound it).
+    trials : simulated samples per hypothesis.
     steps : audited horizon; default :func:`audit_horizon`.
     rng : None, int or Generator.
     confidence : level of the bound (split between the two Clopper-Pearson intervals).
+    select : how the event (threshold and direction) is fixed before the samples that bound it:
+        "model" (default) from draws of the Laplace model of the pair, independent of the simulated
+        broadcasts, so all of them go to the bound; "half" from the first half of the simulated
+        samples, as DP-Sniper does (the second half bounds it).  Both are valid; a wrong model
+        only costs power.
     executor : passed to :func:`~dpdesign.simulate.simulate` when given.
 
     Returns
@@ -247,6 +263,8 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     """
     start = time.perf_counter()
     agent, dy, trials, steps, conf = _check_audit_args(design, agent, dy, trials, steps, confidence)
+    if select not in ("model", "half"):
+        raise DpdesignInputError(explain("select", "'model' or 'half'", repr(select), "Pass select='model' or select='half'."))
     gen = as_rng(rng)
     if agent is None:
         agent = int(np.argmax(design.epsilon_i))
@@ -284,37 +302,59 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
                 replay_error = max(replay_error, float(np.max(np.abs(est - sim.xhat[:steps, agent]))))
             done += size
     a, b_ = np.concatenate(llr[0]), np.concatenate(llr[1])
-    lower, tau, direction, counts = _sniper(a, b_, conf)
+    if select == "half":
+        lower, tau, direction, counts = _sniper(a, b_, conf)
+        a, b_ = a[trials // 2 :], b_[trials // 2 :]
+    else:
+        # the event is fixed by model draws that never see the simulated broadcasts: all of them bound it
+        w = _terms_per_coordinate(design, agent, dy, steps)
+        _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
+        lower, counts = _bound(a, b_, tau, direction, conf)
     return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
                        time.perf_counter() - start, k_star, replay_error,
-                       (np.concatenate(hist[0]), np.concatenate(hist[1])), (a[trials // 2 :], b_[trials // 2 :]))
+                       (np.concatenate(hist[0]), np.concatenate(hist[1])), (a, b_))
 
 
-def _sniper(a: np.ndarray, b: np.ndarray, conf: float) -> tuple[float, float, int, tuple[int, int, int]]:
-    """Choose (direction, threshold) on the first halves, bound it on the second halves.
+def _choose(a: np.ndarray, b: np.ndarray, n_test: int, conf: float) -> tuple[float, float, int]:
+    """(predicted bound, threshold, direction) that maximise the bound expected on ``n_test`` fresh samples.
 
-    Direction +1 is the event ``{LLR >= tau}`` (likely under y), -1 ``{LLR <= -tau}`` (likely under y').
+    ``a``, ``b``: selection samples of the statistic under y and y'.  Direction +1 is the event
+    ``{LLR >= tau}`` (likely under y), -1 ``{LLR <= -tau}`` (likely under y').  The expected test
+    counts are the selection frequencies times ``n_test``, so a threshold is not picked for a
+    lucky small count in the selection samples.
     """
-    half = a.size // 2
     level = 1.0 - (1.0 - conf) / 2.0
     best = (-np.inf, 0.0, 1)
     for direction, (p, r) in ((1, (a, b)), (-1, (-b, -a))):
-        sel_p, sel_r = np.sort(p[:half]), np.sort(r[:half])
-        taus = np.unique(np.quantile(sel_p, np.linspace(0.0, 0.999, 400)))
-        k1 = half - np.searchsorted(sel_p, taus, side="left")
-        k2 = half - np.searchsorted(sel_r, taus, side="left")
-        lo, _ = clopper_pearson(k1, half, level)
-        _, hi = clopper_pearson(k2, half, level)
+        sel_p, sel_r = np.sort(p), np.sort(r)
+        taus = np.unique(np.quantile(sel_p, np.linspace(0.0, 1.0 - 2.0 / p.size, 400)))
+        f1 = (p.size - np.searchsorted(sel_p, taus, side="left")) / p.size
+        f2 = (r.size - np.searchsorted(sel_r, taus, side="left")) / r.size
+        lo, _ = clopper_pearson(np.round(f1 * n_test).astype(int), n_test, level)
+        _, hi = clopper_pearson(np.round(f2 * n_test).astype(int), n_test, level)
         with np.errstate(divide="ignore"):
             val = np.log(lo) - np.log(hi)
         i = int(np.argmax(val))
         if val[i] > best[0]:
             best = (float(val[i]), float(taus[i]), direction)
-    _, tau, direction = best
-    p, r = (a[half:], b[half:]) if direction == 1 else (-b[half:], -a[half:])
+    return best
+
+
+def _bound(a: np.ndarray, b: np.ndarray, tau: float, direction: int, conf: float) -> tuple[float, tuple[int, int, int]]:
+    """``log(p1_lcb) - log(p2_ucb)`` of the fixed event on test samples, confidence split between the two."""
+    level = 1.0 - (1.0 - conf) / 2.0
+    p, r = (a, b) if direction == 1 else (-b, -a)
     n = p.size
     k1, k2 = int(np.sum(p >= tau)), int(np.sum(r >= tau))
     lo, _ = clopper_pearson(np.array(k1), n, level)
     _, hi = clopper_pearson(np.array(k2), n, level)
     lower = float(np.log(lo) - np.log(hi)) if lo > 0 else 0.0
-    return max(0.0, lower), tau, direction, (k1, k2, n)
+    return max(0.0, lower), (k1, k2, n)
+
+
+def _sniper(a: np.ndarray, b: np.ndarray, conf: float) -> tuple[float, float, int, tuple[int, int, int]]:
+    """Choose the event on the first halves of the samples, bound it on the second halves."""
+    half = a.size // 2
+    _, tau, direction = _choose(a[:half], b[:half], a.size - half, conf)
+    lower, counts = _bound(a[half:], b[half:], tau, direction, conf)
+    return lower, tau, direction, counts

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import DpdesignInputError, SolverFailedError, explain
-from .linalg import induced_1norm, spectral_radius
+from .linalg import induced_1norm
 from .simulate import ProtocolMatrices, estimate, observer_step, protocol_matrices
 from .validation import as_rng
 

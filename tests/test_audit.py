@@ -3,7 +3,6 @@
 import networkx as nx
 import numpy as np
 import pytest
-from scipy import stats
 
 import dpdesign as dp
 from dpdesign.audit import audit, clopper_pearson
@@ -35,6 +34,17 @@ def test_detects_false_reduced_order_claim():
     assert r.lower <= r.pair_loss <= d.epsilon_i_tight[0] * (1 + 1e-9)
     assert r.replay_error < 1e-9  # the replayed observer is the simulator's
     assert r.seconds < 60
+
+
+def test_half_split_selection_is_also_valid_and_detects():
+    """select="half" (DP-Sniper's split of the simulated samples) on the same false claim."""
+    A = np.array([[0.3, 0.1], [0.8, 1.05]])
+    B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
+    d = dp.analyze(A, B, C, nx.petersen_graph(), K=[[0.3082, 0.3276]], L=[[1.0]], T=np.eye(2), g=0.7, c=1.0,
+                   observer="reduced", accountant="paper")
+    r = audit(d, trials=20000, rng=1, select="half")
+    assert d.epsilon_i[0] < r.lower <= d.epsilon_i_tight[0]
+    assert r.counts[2] == 10000
 
 
 def test_example1_reaches_half_the_worst_pair():
@@ -69,6 +79,7 @@ def test_never_above_sound_epsilon(seed):
     ({"steps": 10**7}, "steps"),
     ({"dy": np.zeros((3, 4))}, "dy"),
     ({"rng": "garbage"}, "rng"),
+    ({"select": "all"}, "select"),
 ])
 def test_door_checks(kwargs, match):
     ex = example1()
