@@ -42,9 +42,9 @@ def test_half_split_selection_is_also_valid_and_detects():
     B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
     d = dp.analyze(A, B, C, nx.petersen_graph(), K=[[0.3082, 0.3276]], L=[[1.0]], T=np.eye(2), g=0.7, c=1.0,
                    observer="reduced", accountant="paper")
-    r = audit(d, trials=20000, rng=1, select="half")
+    r = audit(d, rng=1, select="half")
     assert d.epsilon_i[0] < r.lower <= d.epsilon_i_tight[0]
-    assert r.counts[2] == 10000
+    assert r.counts[2] == 20000
 
 
 def test_example1_reaches_half_the_worst_pair():
