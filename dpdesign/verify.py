@@ -398,7 +398,7 @@ def _privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCh
     _, worst, worst_agent, worst_dy = max(found, key=lambda f: f[0])
     result = None
     if audit_trials != 0:
-        # audit the agent whose pair came closest to (or past) its claim, on the pair it can certify best
+        # audit an agent whose pair beats its claim if any, else the largest loss, on the pair it can certify best
         n_audit = DEFAULT_AUDIT_TRIALS if audit_trials is None else audit_trials
         _, _, target, target_dy = max(found, key=lambda f: (f[0] > 0, f[1]))  # a violation, else the largest loss
         dy = auditable_pair(design, target, target_dy, n_audit, 0.95, gen)
