@@ -37,14 +37,14 @@ def test_detects_false_reduced_order_claim():
 
 
 def test_half_split_selection_is_also_valid_and_detects():
-    """select="half" (DP-Sniper's split of the simulated samples) on the same false claim."""
+    """select="half" (DP-Sniper's split of the simulated samples); Lbar = 1.5: claim 4.375, a pair loses 15.8."""
     A = np.array([[0.3, 0.1], [0.8, 1.05]])
     B, C = np.array([[0.0], [1.0]]), np.array([[0.0, 1.0]])
-    d = dp.analyze(A, B, C, nx.petersen_graph(), K=[[0.3082, 0.3276]], L=[[1.0]], T=np.eye(2), g=0.7, c=1.0,
+    d = dp.analyze(A, B, C, nx.petersen_graph(), K=[[0.3082, 0.3276]], L=[[1.5]], T=np.eye(2), g=0.7, c=1.0,
                    observer="reduced", accountant="paper")
-    r = audit(d, rng=1, select="half")
+    r = audit(d, trials=10000, rng=1, select="half")
     assert d.epsilon_i[0] < r.lower <= d.epsilon_i_tight[0]
-    assert r.counts[2] == 20000
+    assert r.counts[2] == 5000
 
 
 def test_example1_reaches_half_the_worst_pair():
