@@ -47,7 +47,7 @@ DEFAULT_MAX_STEPS = 400
 #: Longest audited trajectory.
 MAX_STEPS = 5000
 #: Draws of the Laplace model that fix the audited event (select="model").
-MODEL_DRAWS = 400_000
+MODEL_DRAWS = 200_000
 #: Float elements per simulated chunk (three arrays of this size are alive at once).
 _CHUNK_ELEMENTS = 4_000_000
 
@@ -146,7 +146,10 @@ def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.
 
 def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """The LLR under y and under y' if the protocol were the Laplace model with per-coordinate shifts w."""
-    w = w[w > 1e-6 * max(float(w.max()), 1e-300)]
+    # the terms that carry all but 1e-3 of the loss (at most 200): only the choice of the event uses this
+    w = np.sort(w)[::-1]
+    keep = int(np.searchsorted(np.cumsum(w), (1 - 1e-3) * w.sum())) + 1
+    w = w[: min(keep, 200)]
     a, b = np.empty(draws), np.empty(draws)
     step = max(1, 4_000_000 // max(1, w.size))
     for lo in range(0, draws, step):
