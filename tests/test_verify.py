@@ -67,7 +67,7 @@ def test_noise_reproducible_and_scaled():
 @pytest.mark.parametrize("which", [1, 2])
 def test_examples_confirmed(which):
     d = example_design(which)
-    r = verify(d, trials=400, steps=100, rng=0)
+    r = verify(d, trials=400, steps=100, rng=0, audit_trials=4000)
     assert r.holds
     assert abs(r.consensus.empirical_rate - r.consensus.theoretical_rate) < 0.03
     assert r.privacy.worst_loss <= d.epsilon_i.max()
@@ -81,7 +81,87 @@ def test_false_claim_caught():
     with pytest.raises(dp.UnsoundClaimError) as info:
         dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")
     d = info.value.design
-    r = verify(d, trials=200, steps=60, rng=0)
+    r = verify(d, trials=200, steps=60, rng=0, audit_trials=4000)
     assert not r.privacy.holds and not r.holds
     assert r.privacy.worst_loss > r.privacy.claimed_epsilon
     assert "violating pair" in r.report()
+
+
+def test_falsely_small_rate_fails():
+    import dataclasses
+
+    d = example_design(1)
+    honest = verify(d, trials=200, steps=100, rng=0, audit_trials=0)
+    assert honest.consensus.rate_holds and honest.consensus.holds
+    lie = verify(dataclasses.replace(d, rate=d.rate - 0.02), trials=200, steps=100, rng=0, audit_trials=0)
+    assert not lie.consensus.rate_holds and not lie.consensus.holds and not lie.holds
+    assert "rate:      FAILS" in lie.report()
+
+
+def test_coincident_radii_rate_not_a_false_alarm():
+    """Paper's gains at eps* = 3, c = 1.2: g_i = consensus radius = 0.84, so ms error ~ k^p 0.84^(2k).
+
+    The log-linear fit reads 0.844 (its whole CI above 0.84 + 0.001); the fit with log k does not.
+    """
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=1.2, m=ex.m, alpha=ex.alpha, K=ex.K, L=ex.L)
+    assert d.rate_parts["noise"] == pytest.approx(d.rate_parts["consensus"])
+    r = verify(d, trials=200, steps=60, rng=0, audit_trials=0)
+    c = r.consensus
+    assert c.coincident and c.rate_interval[0] > d.rate + 1e-3
+    assert c.poly_interval[0] <= d.rate + 1e-3
+    assert c.rate_holds and "k^p" in r.report()
+
+
+def test_search_agents_honoured_and_tightness_certificate():
+    d = example_design(1)  # random g_i: ten classes
+    r = verify(d, trials=50, steps=60, rng=0, search_agents=5, audit_trials=0)
+    assert r.privacy.searched_classes == 5 and r.privacy.total_classes == 10
+    full = verify(d, trials=50, steps=60, rng=0, audit_trials=0)
+    assert len(full.privacy.tightness) == 10
+    for t in full.privacy.tightness:
+        assert t.worst_found <= t.sound_epsilon * (1 + 1e-9)
+        assert t.gap == pytest.approx(t.sound_epsilon / t.worst_found - 1)
+    data = full.to_dict()
+    import json
+
+    json.dumps(data)
+    assert len(data["privacy"]["tightness"]) == 10 and "gap" in full.report()
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from dpdesign.plots import plot_tightness
+
+    ax = plot_tightness(full)
+    assert "Tightness" in ax.get_title() and "10 of 10" in ax.get_title()
+
+
+def test_verify_runs_the_audit():
+    d = example_design(1)
+    r = verify(d, trials=50, steps=60, rng=0, audit_trials=2000)
+    assert r.privacy.audit is not None and 0 <= r.privacy.audit_lower <= d.epsilon_i_tight.max()
+    assert len(r.audit_samples) == 2
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"trials": 0}, "trials"),
+    ({"trials": "5"}, "trials"),
+    ({"steps": -1}, "steps"),
+    ({"steps": 10**9}, "steps"),
+    ({"steps": 100000, "trials": 100000}, "steps x trials"),
+    ({"tolerance": -1.0}, "tolerance"),
+    ({"search_agents": 0}, "search_agents"),
+    ({"audit_trials": 5}, "audit_trials"),
+    ({"rate_tolerance": 2.0}, "rate_tolerance"),
+    ({"rng": "garbage"}, "rng"),
+    ({"progress": "yes"}, "progress"),
+])
+def test_verify_door_checks(kwargs, match):
+    d = example_design(1)
+    with pytest.raises(dp.DpdesignInputError, match=match):
+        verify(d, **kwargs)
+
+
+def test_verify_rejects_non_design():
+    with pytest.raises(dp.DpdesignInputError, match="design"):
+        verify({})
