@@ -109,7 +109,10 @@ def vertex_exponential(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, adj:
     out = np.empty(len(g))
     for i, (j, gi) in enumerate(zip(np.asarray(idx), np.asarray(g, dtype=float))):
         vb = vertex_bound(norms, int(j), float(gi), adj)
-        out[i] = max(vb.value, vb.interior * gi ** (-float(adj.max_onset))) if adj.max_onset else vb.value
+        # g^-K0 overflows to inf for absurd onsets: that is the honest value, not a warning.
+        with np.errstate(over="ignore"):
+            onset_factor = float(np.exp(-adj.max_onset * np.log(gi))) if adj.max_onset else 1.0
+        out[i] = max(vb.value, vb.interior * onset_factor) if adj.max_onset else vb.value
     return out
 
 
