@@ -16,19 +16,34 @@ the convex programs (their common Lyapunov matrices are conservative), a Nelder-
 search on the largest spectral radius over the actual spectrum and degrees is the last
 resort (small graphs, whose whole spectrum is known).
 
+Speed.  The programs are compiled once per shape (:mod:`dpdesign.synthesis.lmi`) and
+only re-solved.  A pair is charged only as far as it can still beat the best rate found
+so far (the incumbent): its rate is at least ``max(rho consensus, rho observer)`` and at
+least ``max(rho(M_d), alpha)``, all cheap eigenvalues, and it beats the incumbent only
+if the budget is met at ``g = incumbent``, one accountant evaluation; a pair that
+cannot is recorded as skipped.  The target-rate grid is scanned upward and stops once
+those floors pass the incumbent (the observer radius follows the target).  The
+inner loop charges the cheap sound bound :data:`SEARCH_BOUND`; the winner is re-solved
+with the accountant's default bound.
+
 The programs only propose gains.  Every candidate is re-evaluated from its matrices
 (spectral radii, the sound accountant, the budget), and :func:`dpdesign.design_gains`
 re-certifies the one it returns from scratch.
 
 References
 ----------
-Zong et al., Theorems ``consen1``, ``mscr1``, ``DP1``, ``DP2``, ``CDP1``, ``CDP2``.
+Zong et al., the consensus theorems (full and reduced order), the mean-square rate
+theorem, the privacy theorems for both observers and their budget corollaries.
 """
 
 from __future__ import annotations
 
+import inspect
+from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from functools import cached_property
+from enum import Enum
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -40,11 +55,11 @@ from .linalg import ALMOST_ONE, spectral_radius
 from .network import Network
 from .privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
 from .system import System
-from .synthesis.consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
+from .synthesis.consensus import LMI_RADIUS_TOL, ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
 from .synthesis.lmi import PrivacyObserverProgram
 from .synthesis.observer import ObserverGain, observer_gain
 
-__all__ = ["Attempt", "Candidate", "JointSearch", "privacy_aware_search", "RATE_GRID"]
+__all__ = ["Attempt", "AttemptOutcome", "Candidate", "JointSearch", "privacy_aware_search", "RATE_GRID", "SEARCH_BOUND"]
 
 #: Target rates tried for the observer program between max(alpha, rho consensus) and this bound.
 RATE_CEILING = 0.995
@@ -56,21 +71,49 @@ NONSMOOTH_RESTARTS = 3
 NONSMOOTH_EVALUATIONS = 3000
 #: Relative bisection width for g during the search; the winner is re-solved to machine precision.
 SEARCH_XTOL = 1e-7
+#: The sound accountant's bound charged inside the search (cheap); the winner gets the default one.
+SEARCH_BOUND = "triangle"
+
+
+class AttemptOutcome(Enum):
+    """What became of one (K, L) pair the search tried."""
+
+    MET_BUDGET = "met the budget"
+    OBSERVER_UNSTABLE = "observer unstable"
+    DIFFERENCE_UNSTABLE = "estimate-difference dynamics unstable"
+    BUDGET_UNREACHABLE = "budget unreachable with g < 1"
+    LMI_INFEASIBLE = "observer LMI infeasible"
+    SOLVER_FAILED = "solver failed"
+    NO_CONSENSUS_GAIN = "no consensus gain"
+    SKIPPED = "skipped (cannot beat the best rate)"
 
 
 @dataclass(frozen=True)
 class Attempt:
     """One (K, L) pair the search evaluated, and what became of it.
 
-    ``rate`` is nan and ``reason`` says why when the pair gave no design;
-    ``epsilon_at_one`` is the sound epsilon as g_i -> 1 (inf when some M_d is unstable).
+    Attributes
+    ----------
+    consensus, observer : labels of K (its method) and of L.
+    outcome : what happened.
+    rate : the pair's rate when the budget was met, else nan.
+    detail : the numbers behind the outcome (a radius, the solver's message, ...).
+    epsilon_at_one : the sound epsilon as g_i -> 1 (only for BUDGET_UNREACHABLE; else nan).
     """
 
     consensus: str
     observer: str
-    rate: float
-    reason: str
-    epsilon_at_one: float
+    outcome: AttemptOutcome
+    rate: float = float("nan")
+    detail: str = ""
+    epsilon_at_one: float = float("nan")
+
+    @property
+    def reason(self) -> str:
+        """Empty when the budget was met, else the outcome and its numbers."""
+        if self.outcome is AttemptOutcome.MET_BUDGET:
+            return ""
+        return f"{self.outcome.value}: {self.detail}" if self.detail else self.outcome.value
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +130,7 @@ class Candidate:
     floor: np.ndarray
 
     def refined(self, problem: "_Problem") -> "Candidate":
-        """The same gains with g_i solved to machine precision (the search stops at SEARCH_XTOL)."""
+        """The same gains with g_i solved to machine precision under the accountant's default bound."""
         g, c = noise_schedule(self.privacy, problem.observer, problem.accountant, problem.c, problem.eps_star,
                               problem.adjacency, self.floor)
         return replace(self, g=g, c=c, rate=_rate(self.consensus, self.observer, g))
@@ -100,32 +143,51 @@ class JointSearch:
     candidates: tuple[Candidate, ...]
     attempts: tuple[Attempt, ...]
 
+    def counts(self) -> dict[AttemptOutcome, int]:
+        """Number of attempts per outcome (outcomes that occurred, in the enum's order)."""
+        seen = Counter(a.outcome for a in self.attempts)
+        return {o: seen[o] for o in AttemptOutcome if seen[o]}
+
     def summary(self) -> str:
-        """What was tried and what won: one line overall, then the best rate per consensus gain."""
-        ok = [a for a in self.attempts if np.isfinite(a.rate)]
-        head = f"auto: {len(self.attempts)} (K, L) pairs tried, {len(ok)} met the budget"
+        """A short multi-line text: pairs tried, counts per outcome, the winner, the best rate per K."""
+        lines = [f"auto: {len(self.attempts)} (K, L) pairs tried"]
+        lines.append("  " + ", ".join(f"{n} {o.value}" for o, n in self.counts().items()))
         if self.candidates:
-            head += f"; best K {self.candidates[0].label.split('K ', 1)[1]} with rate {self.candidates[0].rate:.4f}"
-        per_k = []
+            best = self.candidates[0]
+            lines.append(f"  best: K {best.consensus.method}, L {best.label.split(', L ', 1)[-1]}, rate {best.rate:.4f}")
         for method in dict.fromkeys(a.consensus for a in self.attempts):
             mine = [a for a in self.attempts if a.consensus == method]
-            good = [a for a in mine if np.isfinite(a.rate)]
+            good = [a for a in mine if a.outcome is AttemptOutcome.MET_BUDGET]
             if good:
-                best = min(good, key=lambda a: a.rate)
-                per_k.append(f"K {method}: best rate {best.rate:.4f} (L {best.observer})")
+                top = min(good, key=lambda a: a.rate)
+                lines.append(f"  K {method}: best rate {top.rate:.4f} (L {top.observer})")
             else:
-                per_k.append(f"K {method}: {mine[-1].reason.split(':')[0] if mine[-1].reason else 'no pair met the budget'}")
-        return head + "; " + "; ".join(per_k)
+                common = Counter(a.outcome for a in mine).most_common(1)[0][0]
+                lines.append(f"  K {method}: no pair met the budget (mostly {common.value})")
+        return "\n".join(lines)
+
+
+@lru_cache(maxsize=None)
+def _accepts_bound(function: Callable) -> bool:
+    try:
+        return "bound" in inspect.signature(function).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _bound_kw(bound: str, function: Callable = noise_schedule) -> dict[str, str]:
+    """``{"bound": bound}`` if ``function`` takes a ``bound`` keyword (the vertex/triangle accountant), else {}."""
+    return {"bound": bound} if _accepts_bound(function) else {}
 
 
 def _rate(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> float:
-    """Convergence rate of Theorem ``mscr1``: ``max(rho consensus, rho observer, max g_i)``."""
+    """Convergence rate of the mean-square rate theorem: ``max(rho consensus, rho observer, max g_i)``."""
     return float(max(cons.radius, obs.radius, np.max(g)))
 
 
-def _skipped(cons: ConsensusGain) -> Attempt:
+def _skipped_gain(cons: ConsensusGain) -> Attempt:
     """The rate is at least the consensus radius, so this K cannot beat a pair already found."""
-    return Attempt(cons.method, "-", float("nan"), f"skipped: consensus radius {cons.radius:.4g} >= best rate", float("inf"))
+    return Attempt(cons.method, "-", AttemptOutcome.SKIPPED, detail=f"consensus radius {cons.radius:.4g} >= best rate")
 
 
 @dataclass(frozen=True)
@@ -144,30 +206,117 @@ class _Problem:
         """Reduced-order coordinates (computed once; the fallback evaluates thousands of gains)."""
         return self.system.reduced(self.T)
 
+    def observer_of(self, L: np.ndarray) -> ObserverGain:
+        """The ObserverGain of L (what observer_gain returns for a given L, with the cached coordinates)."""
+        if self.observer == "full":
+            err, coords = self.system.A - L @ self.system.C, None
+        else:
+            coords = self.coordinates
+            err = coords.A11 - L @ coords.A21
+        return ObserverGain(L, self.observer, spectral_radius(err), np.linalg.eigvals(err), coords)
+
+    def difference_radii(self, K: np.ndarray, L: np.ndarray) -> np.ndarray:
+        """``rho(M_d)`` per distinct degree (the estimate-difference dynamics the accountant charges)."""
+        degrees = self.network.distinct_degrees
+        if self.observer == "full":
+            s = self.system
+            return spectral_radius(full_order_dynamics(s.A, s.B, s.C, K, L, degrees).F)
+        return spectral_radius(reduced_order_dynamics(self.coordinates, K, L, degrees).F)
+
+
+@dataclass(frozen=True, eq=False)
+class _Evaluation:
+    """A candidate (or None) and a lower bound on the pair's rate (inf when it gives no design at all)."""
+
+    candidate: Candidate | None
+    bound: float
+
 
 def _consensus_candidates(problem: _Problem, Ac: np.ndarray, Bc: np.ndarray, K: ConsensusGain | None,
-                          L0: np.ndarray, attempts: list[Attempt]) -> list[ConsensusGain]:
-    """Riccati and LMI gains, and (full order) the LMI gain that also stabilises A - L0 C - d BK (L0 placed or given)."""
+                          attempts: list[Attempt]) -> list[ConsensusGain]:
+    """The Riccati and LMI gains (or the given K); the privacy-aware LMI gains come later (:func:`_privacy_gain`)."""
     if K is not None:
         return [K]
     designs = [("riccati", lambda: consensus_gain(Ac, Bc, problem.network, method="riccati")),
                ("lmi", lambda: consensus_gain(Ac, Bc, problem.network, method="lmi"))]
-    if problem.observer == "full":
-        s = problem.system
-        designs.append(("lmi-privacy", lambda: privacy_aware_consensus_gain(Ac, Bc, problem.network, s.A - L0 @ s.C)))
-    found, errors = [], []
+    found = []
     for method, design in designs:
         try:
             gain = design()
-        except (NotConsensusableError, SolverFailedError) as exc:
-            errors.append(str(exc))
-            attempts.append(Attempt(method, "-", float("nan"), f"no consensus gain: {str(exc)[:120]}", float("inf")))
+        except NotConsensusableError as exc:
+            attempts.append(Attempt(method, "-", AttemptOutcome.NO_CONSENSUS_GAIN, detail=_without_fix(str(exc))))
+            continue
+        except SolverFailedError as exc:
+            attempts.append(Attempt(method, "-", AttemptOutcome.SOLVER_FAILED, detail=_without_fix(str(exc))))
             continue
         if gain.radius < 1:
             found.append(gain)
-    if not found:
-        raise NotConsensusableError(" | ".join(errors[:2]) or "no consensus gain with radius < 1")
+        else:
+            attempts.append(Attempt(method, "-", AttemptOutcome.NO_CONSENSUS_GAIN, detail=f"consensus radius {gain.radius:.4g} >= 1"))
     return found
+
+
+def _lmi_floor(gains: list[ConsensusGain], attempts: list[Attempt]) -> float | None:
+    """A radius below the privacy-aware LMIs' optimum (the consensus LMI's), or None when the consensus LMI is infeasible.
+
+    Those programs are the consensus LMI with one more family of constraints.
+    """
+    if any(a.consensus == "lmi" and a.outcome is AttemptOutcome.NO_CONSENSUS_GAIN for a in attempts):
+        return None
+    return next((g.certified_radius - LMI_RADIUS_TOL for g in gains if g.method == "lmi"), 0.0)
+
+
+def _privacy_gain(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], L: np.ndarray, method: str,
+                  attempts: list[Attempt], cutoff: float, lower: float | None) -> ConsensusGain | None:
+    """The LMI gain that also stabilises ``A - LC - d BK``, or None (recorded) when there is none or it cannot beat ``cutoff``.
+
+    ``lower`` is :func:`_lmi_floor`: None skips the program (a superset of an infeasible one).
+    """
+    if lower is None:
+        attempts.append(Attempt(method, "-", AttemptOutcome.NO_CONSENSUS_GAIN, detail="the consensus LMI alone is infeasible"))
+        return None
+    s = problem.system
+    try:
+        gain = privacy_aware_consensus_gain(*consensus_pair, problem.network, s.A - L @ s.C, lower=lower)
+    except NotConsensusableError as exc:
+        attempts.append(Attempt(method, "-", AttemptOutcome.NO_CONSENSUS_GAIN, detail=_without_fix(str(exc))))
+        return None
+    except SolverFailedError as exc:
+        attempts.append(Attempt(method, "-", AttemptOutcome.SOLVER_FAILED, detail=_without_fix(str(exc))))
+        return None
+    gain = replace(gain, method=method)
+    if gain.radius >= 1:
+        attempts.append(Attempt(method, "-", AttemptOutcome.NO_CONSENSUS_GAIN, detail=f"consensus radius {gain.radius:.4g} >= 1"))
+        return None
+    if gain.radius >= cutoff:
+        attempts.append(_skipped_gain(gain))
+        return None
+    return gain
+
+
+def _without_fix(message: str) -> str:
+    """The "argument: expected ...; found ..." part of an :func:`~dpdesign.errors.explain` message.
+
+    The fix of a single route's error ("use method='lmi' (or 'auto')") is wrong advice
+    once auto has tried every route, so auto's own error gives its own.
+    """
+    return message.split(". ", 1)[0][:200]
+
+
+def _no_consensus(attempts: list[Attempt]) -> NotConsensusableError:
+    """No consensus gain from any route: what each route found, and advice that does not send the user back to auto."""
+    routes = [a for a in attempts if a.outcome in (AttemptOutcome.NO_CONSENSUS_GAIN, AttemptOutcome.SOLVER_FAILED)
+              or a.consensus == "nonsmooth"]
+    found = " | ".join(f"{a.consensus}: {a.outcome.value} ({a.detail})" for a in routes)[:600]
+    if any(a.outcome is AttemptOutcome.SOLVER_FAILED for a in routes):
+        fix = ("The LMI solver failed, which proves nothing: rescale A and B (entries of order 1), or pass your own K "
+               "(and L) through design_gains(K=...) or analyze().")
+    else:
+        fix = ("Use a better-connected graph (lambda_N / lambda_2 closer to 1) or more inputs, or pass your own K "
+               "through design_gains(K=...) or analyze().")
+    return NotConsensusableError(
+        explain("(A, B, graph)", "a consensus gain with rho(A - lambda BK) < 1 from the Riccati design, the consensus LMIs "
+                "or the Nelder-Mead fallback", found or "none", fix))
 
 
 def _family(problem: _Problem, K: np.ndarray) -> PrivacyObserverProgram:
@@ -182,57 +331,97 @@ def _family(problem: _Problem, K: np.ndarray) -> PrivacyObserverProgram:
     return PrivacyObserverProgram(co.A11, co.B1 @ K1, co.A21, co.B2 @ K1, ends)
 
 
-def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
-              attempts: list[Attempt]) -> Candidate | None:
-    """Certify (K, L) from its matrices and solve the budget; None (with a recorded reason) if it fails."""
-    obs = observer_gain(problem.system, observer=problem.observer, L=L, T=problem.T)
+def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str, attempts: list[Attempt],
+              incumbent: float = np.inf) -> _Evaluation:
+    """Certify (K, L) from its matrices and solve the budget, stopping as soon as it cannot beat ``incumbent``."""
+    def fail(outcome: AttemptOutcome, detail: str, bound: float = np.inf, at_one: float = float("nan")) -> _Evaluation:
+        attempts.append(Attempt(cons.method, label, outcome, detail=detail, epsilon_at_one=at_one))
+        return _Evaluation(None, bound)
+
+    obs = problem.observer_of(L)
     if obs.radius >= 1:
-        attempts.append(Attempt(cons.method, label, float("nan"), f"observer radius {obs.radius:.4g} >= 1", float("inf")))
-        return None
-    priv = gain_privacy(problem.system, problem.network, cons.K, obs)
-    rho_m = float(np.max(priv.norms.radius()))
+        return fail(AttemptOutcome.OBSERVER_UNSTABLE, f"observer radius {obs.radius:.4g} >= 1")
+    floor_value = max(cons.radius, obs.radius)
+    if floor_value >= incumbent:
+        return fail(AttemptOutcome.SKIPPED, f"max(rho consensus, rho observer) = {floor_value:.4g} >= best rate {incumbent:.4g}",
+                    floor_value)
+    rho_m = float(np.max(problem.difference_radii(cons.K, L)))
     if rho_m >= 1:
-        attempts.append(Attempt(cons.method, label, float("nan"), f"rho(M_d) = {rho_m:.4g} >= 1 for some degree", float("inf")))
-        return None
-    floor = np.full(problem.network.N, max(cons.radius, obs.radius))
+        return fail(AttemptOutcome.DIFFERENCE_UNSTABLE, f"rho(M_d) = {rho_m:.4g} >= 1 for some degree d")
+    # g_i > max(rho(M_i), alpha) under either accountant (the paper's l_i >= rho(M_i)).
+    bound = max(floor_value, rho_m, problem.adjacency.alpha)
+    if bound >= incumbent:
+        return fail(AttemptOutcome.SKIPPED, f"rate floor {bound:.4g} >= best rate {incumbent:.4g}", bound)
+    priv = gain_privacy(problem.system, problem.network, cons.K, obs)
+    if np.isfinite(incumbent) and problem.c is not None and problem.accountant == "tight":
+        # epsilon_i falls with g: if g = incumbent misses the budget, every g_i that meets it is slower.
+        at_best = tight_design_epsilon(priv, problem.c, np.full(problem.network.N, incumbent), problem.adjacency,
+                                       **_bound_kw(SEARCH_BOUND, tight_design_epsilon))
+        if np.any(at_best > problem.eps_star):
+            return fail(AttemptOutcome.SKIPPED, f"epsilon {float(np.max(at_best)):.4g} > eps_star at g = best rate {incumbent:.4g}",
+                        incumbent)
+    floor = np.full(problem.network.N, floor_value)
     try:
         g, c = noise_schedule(priv, problem.observer, problem.accountant, problem.c, problem.eps_star, problem.adjacency, floor,
-                              xtol=SEARCH_XTOL)
+                              xtol=SEARCH_XTOL, **_bound_kw(SEARCH_BOUND))
     except BudgetInfeasibleError as exc:
         c_probe = problem.c if problem.c is not None else np.ones(problem.network.N)
-        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, ALMOST_ONE), problem.adjacency)))
-        attempts.append(Attempt(cons.method, label, float("nan"), f"budget: {str(exc)[:120]}", at_one))
-        return None
+        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, ALMOST_ONE), problem.adjacency,
+                                                   **_bound_kw(SEARCH_BOUND, tight_design_epsilon))))
+        return fail(AttemptOutcome.BUDGET_UNREACHABLE, str(exc)[:160], at_one=at_one)
     rate = _rate(cons, obs, g)
-    attempts.append(Attempt(cons.method, label, rate, "", float("nan")))
-    return Candidate(cons, obs, g, c, rate, f"K {cons.method}, L {label}", priv, floor)
+    attempts.append(Attempt(cons.method, label, AttemptOutcome.MET_BUDGET, rate=rate))
+    return _Evaluation(Candidate(cons, obs, g, c, rate, f"K {cons.method}, L {label}", priv, floor), rate)
+
+
+def _best_rate(found: list[Candidate], incumbent: float) -> float:
+    return min([incumbent, *(cd.rate for cd in found)])
 
 
 def _observer_search(problem: _Problem, cons: ConsensusGain, first: np.ndarray, attempts: list[Attempt],
-                     first_label: str = "placed") -> list[Candidate]:
-    """A first L (the placed one), then the privacy-aware program on a grid of target rates, refined around the best."""
-    found: list[Candidate] = []
-    cand = _evaluate(problem, cons, first, first_label, attempts)
-    if cand is not None:
-        found.append(cand)
-    program = _family(problem, cons.K)
-    low = max(problem.adjacency.alpha, cons.radius) + 1e-3
-    if low >= RATE_CEILING:
-        return found
+                     first_label: str = "placed", incumbent: float = np.inf) -> list[Candidate]:
+    """A first L (the placed one), then the privacy-aware program on a grid of target rates, refined around the best.
 
-    def trial(r: float) -> float:
-        L = program.gain(r)
+    The grid is scanned upward and stops once a pair's rate floor passes the best rate
+    (``incumbent`` or better): the observer radius follows the target.  Targets at or
+    below one the program proved infeasible are not solved again (its feasible set
+    grows with the target).
+    """
+    found: list[Candidate] = []
+    got = _evaluate(problem, cons, first, first_label, attempts, incumbent)
+    found.extend([] if got.candidate is None else [got.candidate])
+    low = max(problem.adjacency.alpha, cons.radius) + 1e-3
+    if low >= RATE_CEILING or low >= _best_rate(found, incumbent):
+        return found
+    program = _family(problem, cons.K)
+    infeasible = [-np.inf]
+
+    def trial(r: float) -> _Evaluation:
+        label = f"lmi r={r:.4f}"
+        if r <= infeasible[0]:
+            attempts.append(Attempt(cons.method, label, AttemptOutcome.LMI_INFEASIBLE, detail=f"implied by r={infeasible[0]:.4f}"))
+            return _Evaluation(None, np.inf)
+        try:
+            L = program.gain(r)
+        except SolverFailedError as exc:
+            attempts.append(Attempt(cons.method, label, AttemptOutcome.SOLVER_FAILED, detail=str(exc)[:160]))
+            return _Evaluation(None, np.inf)
         if L is None:
-            attempts.append(Attempt(cons.method, f"lmi r={r:.4f}", float("nan"), "observer LMI infeasible", float("inf")))
-            return np.inf
-        got = _evaluate(problem, cons, L, f"lmi r={r:.4f}", attempts)
-        if got is None:
-            return np.inf
-        found.append(got)
-        return got.rate
+            infeasible[0] = max(infeasible[0], r)
+            attempts.append(Attempt(cons.method, label, AttemptOutcome.LMI_INFEASIBLE, detail="Clarabel: infeasible"))
+            return _Evaluation(None, np.inf)
+        ev = _evaluate(problem, cons, L, label, attempts, _best_rate(found, incumbent))
+        found.extend([] if ev.candidate is None else [ev.candidate])
+        return ev
 
     grid = np.linspace(low, RATE_CEILING, RATE_GRID)
-    values = [trial(r) for r in grid]
+    values = np.full(grid.size, np.inf)
+    for k, r in enumerate(grid):
+        ev = trial(float(r))
+        # A skipped pair's rate floor ranks it for the refinement: its neighbours may still win.
+        values[k] = ev.bound
+        if ev.candidate is None and np.isfinite(ev.bound) and ev.bound >= _best_rate(found, incumbent):
+            break
     k = int(np.argmin(values))
     if np.isfinite(values[k]):
         # The rate is not unimodal in the target, so refine on a finer local grid, not by bisection.
@@ -267,56 +456,59 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
     Raises
     ------
     NotConsensusableError
-        Neither consensus design exists (the messages of both).
+        No route gives a consensus gain (what each found; advice that does not name auto).
     BudgetInfeasibleError, InfeasibleDesignError
         No pair meets the budget; the message names the closest pair and what would fix it.
 
     References
     ----------
-    Zong et al., Theorems ``consen1``, ``mscr1`` (rate), ``DP1`` / ``DP2`` (the dynamics
-    the accountant charges); the observer program is a common-Lyapunov LMI with an
-    observability-Gramian bound (Boyd, El Ghaoui, Feron, Balakrishnan, *Linear Matrix
-    Inequalities in System and Control Theory*, SIAM 1994, ch. 5 and 6).
+    Zong et al., the consensus and mean-square rate theorems, and the privacy theorems
+    (the dynamics the accountant charges); the observer program is a common-Lyapunov LMI
+    with an observability-Gramian bound (Boyd, El Ghaoui, Feron, Balakrishnan, *Linear
+    Matrix Inequalities in System and Control Theory*, SIAM 1994, ch. 5 and 6).
     """
     problem = _Problem(system, network, observer, T, eps_star, c, adjacency, accountant)
     attempts: list[Attempt] = []
     found: list[Candidate] = []
     L0 = L if L is not None else observer_gain(system, observer=observer, poles=poles, T=T).L
-    no_consensus: NotConsensusableError | None = None
-    try:
-        gains = _consensus_candidates(problem, *consensus_pair, K, L0, attempts)
-    except NotConsensusableError as exc:
-        gains, no_consensus = [], exc
-    for cons in sorted(gains, key=lambda k: k.radius):
-        if found and cons.radius >= min(cd.rate for cd in found):
-            attempts.append(_skipped(cons))
-            continue
-        if L is not None:
-            cand = _evaluate(problem, cons, L, "given", attempts)
-            found.extend([] if cand is None else [cand])
+    gains = _consensus_candidates(problem, *consensus_pair, K, attempts)
+    lower = _lmi_floor(gains, attempts)
+
+    def search(cons: ConsensusGain, first: np.ndarray, first_label: str = "placed") -> None:
+        best = _best_rate(found, np.inf)
+        if cons.radius >= best:
+            attempts.append(_skipped_gain(cons))
+        elif L is not None:
+            got = _evaluate(problem, cons, L, "given", attempts, best)
+            found.extend([] if got.candidate is None else [got.candidate])
         else:
-            found.extend(_observer_search(problem, cons, L0, attempts))
+            found.extend(_observer_search(problem, cons, first, attempts, first_label=first_label, incumbent=best))
+
+    for cons in sorted(gains, key=lambda k: k.radius):
+        search(cons, L0)
+    if K is None and observer == "full":
+        # Only worth its bisection if it can beat the best rate so far.
+        extra = _privacy_gain(problem, consensus_pair, L0, "lmi-privacy", attempts, _best_rate(found, np.inf), lower)
+        if extra is not None:
+            gains.append(extra)
+            search(extra, L0)
     if not found and K is None and L is None:
         starts = [g.K for g in gains] or [np.zeros((consensus_pair[1].shape[1], consensus_pair[0].shape[0]))]
         found.extend(_nonsmooth_fallback(problem, consensus_pair, starts, L0, attempts))
     if not found:
-        raise no_consensus if no_consensus is not None else _no_design(problem, attempts)
+        raise _no_consensus(attempts) if not gains else _no_design(problem, attempts)
     if K is None and L is None and observer == "full":
-        found.extend(_refit_round(problem, consensus_pair, min(found, key=lambda cd: cd.rate), attempts))
+        found.extend(_refit_round(problem, consensus_pair, min(found, key=lambda cd: cd.rate), attempts, lower))
     found.sort(key=lambda cd: (cd.rate, float(np.max(cd.c))))
     return JointSearch((found[0].refined(problem), *found[1:]), tuple(attempts))
 
 
 def _difference_radii(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray, L: np.ndarray) -> float:
     """``max`` of the consensus, observer and estimate-difference spectral radii of (K, L)."""
-    s, degrees = problem.system, problem.network.distinct_degrees
-    if problem.observer == "full":
-        err, F = s.A - L @ s.C, full_order_dynamics(s.A, s.B, s.C, K, L, degrees).F
-    else:
-        co = problem.coordinates
-        err, F = co.A11 - L @ co.A21, reduced_order_dynamics(co, K, L, degrees).F
+    s = problem.system
+    err = s.A - L @ s.C if problem.observer == "full" else problem.coordinates.A11 - L @ problem.coordinates.A21
     radii = (consensus_radius(*consensus_pair, K, problem.network.consensus_eigenvalues),
-             spectral_radius(err), float(np.max(spectral_radius(F))))
+             spectral_radius(err), float(np.max(problem.difference_radii(K, L))))
     return float(max(radii))
 
 
@@ -347,37 +539,31 @@ def _nonsmooth_fallback(problem: _Problem, consensus_pair: tuple[np.ndarray, np.
         else:
             break
     if value >= 1:
-        attempts.append(Attempt("nonsmooth", "nonsmooth", float("nan"), f"rho(M_d) = {value:.4g} >= 1 at best (Nelder-Mead)", float("inf")))
+        attempts.append(Attempt("nonsmooth", "nonsmooth", AttemptOutcome.DIFFERENCE_UNSTABLE,
+                                detail=f"rho(M_d) = {value:.4g} >= 1 at best (Nelder-Mead)"))
         return []
     K, L = z[: starts[0].size].reshape(shape_K), z[starts[0].size :].reshape(shape_L)
     cons = replace(given_consensus_gain(*consensus_pair, K, problem.network), method="nonsmooth")
-    cand = _evaluate(problem, cons, L, "nonsmooth", attempts)
-    return [] if cand is None else [cand]
+    got = _evaluate(problem, cons, L, "nonsmooth", attempts)
+    return [] if got.candidate is None else [got.candidate]
 
 
 def _refit_round(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], best: Candidate,
-                 attempts: list[Attempt]) -> list[Candidate]:
+                 attempts: list[Attempt], lower: float | None) -> list[Candidate]:
     """One alternation: refit K for the best pair's L (consensus and A - LC - d BK), then search L again.
 
-    Measured on 25 random systems: a faster rate in 9 of them (by up to 0.04), for about
-    0.7 s more per design; further rounds rarely gained more.
+    Measured on 25 random systems: a faster rate in 9 of them (by up to 0.04); further
+    rounds rarely gained more.
     """
-    s = problem.system
-    try:
-        refit = privacy_aware_consensus_gain(*consensus_pair, problem.network, s.A - best.observer.L @ s.C)
-    except (NotConsensusableError, SolverFailedError) as exc:
-        attempts.append(Attempt("lmi-privacy-refit", "-", float("nan"), f"no consensus gain: {str(exc)[:120]}", float("inf")))
+    refit = _privacy_gain(problem, consensus_pair, best.observer.L, "lmi-privacy-refit", attempts, best.rate, lower)
+    if refit is None:
         return []
-    refit = replace(refit, method="lmi-privacy-refit")
-    if refit.radius >= best.rate:
-        attempts.append(_skipped(refit))
-        return []
-    return _observer_search(problem, refit, best.observer.L, attempts, first_label=f"of {best.label}")
+    return _observer_search(problem, refit, best.observer.L, attempts, first_label=f"of {best.label}", incumbent=best.rate)
 
 
 def _no_design(problem: _Problem, attempts: list[Attempt]) -> InfeasibleDesignError:
     """The most useful error: the pair closest to the budget, with the c or eps_star that would do."""
-    budget = [a for a in attempts if np.isfinite(a.epsilon_at_one)]
+    budget = [a for a in attempts if a.outcome is AttemptOutcome.BUDGET_UNREACHABLE and np.isfinite(a.epsilon_at_one)]
     if budget:
         best = min(budget, key=lambda a: a.epsilon_at_one)
         factor = best.epsilon_at_one / problem.eps_star
@@ -389,11 +575,17 @@ def _no_design(problem: _Problem, attempts: list[Attempt]) -> InfeasibleDesignEr
                     f"Raise c above {c_now * factor:.4g} (epsilon is proportional to 1/c), "
                     f"lower m below {problem.adjacency.m / factor:.4g}, or raise eps_star above {best.epsilon_at_one:.4g}.")
         )
-    reasons = sorted({a.reason.split(":")[0] if a.reason.startswith("no consensus") else a.reason.split(" for")[0]
-                      for a in attempts if a.reason})
+    seen = Counter(a.outcome for a in attempts)
+    found = "; ".join(f"{n} {o.value}" for o, n in seen.items())
+    examples = {o: next(a.detail for a in attempts if a.outcome is o) for o in seen if o is not AttemptOutcome.SKIPPED}
+    detail = "; ".join(f"{o.value}: {d}" for o, d in examples.items() if d)[:300]
+    if seen[AttemptOutcome.SOLVER_FAILED] and not seen[AttemptOutcome.LMI_INFEASIBLE]:
+        fix = ("The LMI solver failed rather than proving infeasibility: rescale A, B and C (entries near 1), "
+               "or pass your own K and L through analyze().")
+    else:
+        fix = ("A graph with a narrower degree range (lambda_N / lambda_2 closer to 1), more inputs or outputs, "
+               "or your own K and L through analyze().")
     return InfeasibleDesignError(
         explain("(A, B, C, graph)", "gains with rho(A - LC) < 1, consensus and stable estimate-difference dynamics "
-                "rho(A - LC - d BK) < 1 at every degree d", f"{len(attempts)} pairs tried: " + "; ".join(reasons)[:300],
-                "A graph with a narrower degree range (lambda_N / lambda_2 closer to 1), more inputs or outputs, "
-                "or your own K and L through analyze().")
+                "rho(A - LC - d BK) < 1 at every degree d", f"{len(attempts)} pairs tried ({found}); {detail}", fix)
     )

@@ -4,11 +4,13 @@ Both come with a certificate: a Lyapunov matrix P and a radius ``rho_c`` with
 ``(A - lambda B K)' P (A - lambda B K) <= rho_c^2 P`` at ``lambda_2`` and
 ``lambda_N``.  The left side is convex in lambda, so the bound holds on the whole
 interval, which is what lets large graphs use only their two extreme eigenvalues.
+A given K on a graph whose whole spectrum is unknown gets such a certificate too
+(a Stein-equation P, else a common-Lyapunov LMI), or is marked as not proven.
 
 References
 ----------
-Zong et al., Theorem ``mscr1`` and the remark after it; Hengster-Movric, You, Lewis,
-Xie, Automatica 2013.
+Zong et al., the mean-square rate theorem and the remark after it; Hengster-Movric,
+You, Lewis, Xie, Automatica 2013.
 """
 
 from __future__ import annotations
@@ -18,16 +20,22 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import NotConsensusableError, SolverFailedError, explain
-from ..linalg import spectral_radius
+from ..errors import DpdesignInputError, NotConsensusableError, SolverFailedError, explain
+from ..linalg import ALMOST_ONE, spectral_radius
 from ..network import Network
-from .lmi import MARGIN_TOL, consensus_program
+from .lmi import MARGIN_TOL, consensus_program, lyapunov_program
 from .riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
 
-__all__ = ["ConsensusGain", "consensus_gain", "privacy_aware_consensus_gain", "consensus_radius", "lyapunov_radius", "riccati_threshold", "INTERVAL_GRID"]
+__all__ = ["ConsensusGain", "consensus_gain", "privacy_aware_consensus_gain", "consensus_radius", "lyapunov_radius",
+           "riccati_threshold", "given_consensus_gain", "INTERVAL_GRID", "LMI_RADIUS_TOL"]
 
-#: Points on [lambda_2, lambda_N] used for the rate when the full spectrum is unknown.
+#: Points on [lambda_2, lambda_N] at which the radius is sampled when the full spectrum is unknown.
 INTERVAL_GRID = 64
+#: The consensus LMI's bisection on its radius stops at this width.  The gain kept is the
+#: feasible one with the smallest radius over the spectrum, computed from its eigenvalues.
+LMI_RADIUS_TOL = 1e-3
+#: Relative asymmetry tolerated in a user's Lyapunov matrix.
+SYMMETRY_RTOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,10 +45,17 @@ class ConsensusGain:
     Attributes
     ----------
     K : (r, n) gain.
-    method : "riccati", "lmi" or "given".
-    radius : ``rho(I (x) A - Lambda (x) BK)`` over the known spectrum (Theorem ``mscr1``).
-    lyapunov : P > 0 of the certificate, or None for a given K without one.
-    certified_radius : ``rho_c`` of the certificate on [lambda_2, lambda_N] (< 1 certifies).
+    method : "riccati", "lmi", "lmi-privacy", "given", ... (how K was found).
+    radius : ``rho(I (x) A - Lambda (x) BK)`` over the known spectrum (the mean-square
+        rate theorem); a sample on INTERVAL_GRID points of [lambda_2, lambda_N] when
+        the whole spectrum is unknown.
+    lyapunov : P > 0 of the certificate, or None when K has none.
+    certified_radius : ``rho_c`` of the certificate on [lambda_2, lambda_N] (< 1 certifies;
+        nan without one).  It bounds ``rho(A - lambda BK)`` on the whole interval.
+    proven : consensus (``rho(A - lambda BK) < 1`` at every nonzero Laplacian
+        eigenvalue) is proven: ``radius < 1`` over the whole known spectrum, or
+        ``certified_radius < 1`` on [lambda_2, lambda_N].  False means only a sample
+        says so.
     gamma, s, s_interval : the Riccati parameters (None for other methods).
     """
 
@@ -49,6 +64,7 @@ class ConsensusGain:
     radius: float
     lyapunov: np.ndarray | None
     certified_radius: float
+    proven: bool = False
     gamma: float | None = None
     s: float | None = None
     s_interval: tuple[float, float] | None = None
@@ -60,6 +76,16 @@ def _spectrum(network: Network) -> np.ndarray:
     return np.linspace(network.lambda_2, network.lambda_N, INTERVAL_GRID)
 
 
+def _ends(network: Network) -> tuple[float, float]:
+    return (network.lambda_2, network.lambda_N)
+
+
+def _proven(network: Network, radius: float, certified_radius: float) -> bool:
+    """Exact radius over the whole spectrum, or a Lyapunov certificate on the interval."""
+    exact = network.eigenvalues is not None and radius < 1
+    return bool(exact or (np.isfinite(certified_radius) and certified_radius < 1))
+
+
 def consensus_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, lambdas: np.ndarray) -> float:
     """``max_lambda rho(A - lambda B K)``, i.e. ``rho(I (x) A - Lambda (x) BK)`` for Lambda = diag(lambdas)."""
     BK = B @ K
@@ -67,8 +93,8 @@ def consensus_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, lambdas: np.nd
     return float(np.max(spectral_radius(stack)))
 
 
-def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[float, float]) -> float:
-    """Smallest ``rho_c`` with ``(A - lambda BK)' P (A - lambda BK) <= rho_c^2 P`` at both ends."""
+def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[float, ...]) -> float:
+    """Smallest ``rho_c`` with ``(A - lambda BK)' P (A - lambda BK) <= rho_c^2 P`` at the given lambdas (P > 0)."""
     worst = 0.0
     for lam in ends:
         Acl = A - lam * B @ K
@@ -77,9 +103,13 @@ def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, 
 
 
 def riccati_threshold(network: Network) -> float:
-    """``4 lambda_2 lambda_N / (lambda_2 + lambda_N)^2``: the Riccati design needs gamma* below it."""
-    l2, ln = network.lambda_2, network.lambda_N
-    return 4 * l2 * ln / (l2 + ln) ** 2
+    """``4 lambda_2 lambda_N / (lambda_2 + lambda_N)^2``: the Riccati design needs gamma* below it.
+
+    Computed from the ratio ``q = lambda_2 / lambda_N`` as ``4 q / (1 + q)^2``, which is
+    scale-free: graph weights of 1e200 do not overflow.
+    """
+    q = network.lambda_2 / network.lambda_N
+    return 4 * q / (1 + q) ** 2
 
 
 def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
@@ -94,23 +124,40 @@ def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
     lambdas = _spectrum(network)
     best = None
     for gamma in crit + (top - crit) * np.linspace(0.05, 1.0, 12):
-        P = solve_mare(A, B, min(gamma, 1.0))
-        F = mare_gain(A, B, P)
         interval = riccati_interval(gamma, network.lambda_2, network.lambda_N)
         if interval is None:
             continue
-        for s in np.linspace(*interval, 25):
-            rad = consensus_radius(A, B, s * F, lambdas)
-            if best is None or rad < best[0]:
-                best = (rad, gamma, s, interval, P, F)
+        P = solve_mare(A, B, min(gamma, 1.0))
+        F = mare_gain(A, B, P)
+        s_grid = np.linspace(*interval, 25)
+        # Every (s, lambda) of this gamma in one batched eigenvalue call (it was 25 calls).
+        BK = B[None] @ (s_grid[:, None, None] * F[None])
+        radii = np.max(spectral_radius(A[None, None] - lambdas[None, :, None, None] * BK[:, None]), axis=1)
+        k = int(np.argmin(radii))
+        if best is None or radii[k] < best[0]:
+            best = (float(radii[k]), gamma, float(s_grid[k]), interval, P, F)
     rad, gamma, s, interval, P, F = best
     K = s * F
-    ends = (network.lambda_2, network.lambda_N)
-    return ConsensusGain(K, "riccati", rad, P, lyapunov_radius(A, B, K, P, ends), gamma, s, interval)
+    cert = lyapunov_radius(A, B, K, P, _ends(network))
+    return ConsensusGain(K, "riccati", rad, P, cert, _proven(network, rad, cert), gamma, s, interval)
 
 
-def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi") -> ConsensusGain:
-    ends = np.array([network.lambda_2, network.lambda_N])
+def _family_radius(families: tuple[tuple[np.ndarray, np.ndarray], ...], B: np.ndarray, K: np.ndarray, P: np.ndarray) -> float:
+    """Smallest rho at which (P, K) satisfies every family of the consensus program."""
+    return max(lyapunov_radius(F0, B, K, P, tuple(mus)) for F0, mus in families)
+
+
+def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
+         lower: float = 0.0) -> ConsensusGain:
+    """Bisection on the LMI radius; each feasible solve also lowers the bracket to its own (Q, W)'s radius.
+
+    ``lower`` is a radius at or below the optimum (a program with fewer constraints gave
+    it).  The bisection runs to the end even when the LMI radius exceeds a caller's
+    target: the spectral radius of K is often far below its Lyapunov radius (0.69
+    against 0.80 on one benchmark system).
+    """
+    ends = np.array(_ends(network))
+    families = ((A, ends), *extra)
     program = consensus_program(A, B, ends, extra)
     hi = 1.0 - 1e-6
     if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
@@ -121,39 +168,71 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
                     "Unstable modes of A shrink the set of graphs a single K can serve: "
                     "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
         )
-    lo = 0.0
-    for _ in range(18):
+    lambdas = _spectrum(network)
+
+    def scored(solution: dict) -> tuple[float, np.ndarray, np.ndarray]:
+        K, P = _gain_of(solution)
+        return consensus_radius(A, B, K, lambdas), K, P
+
+    # Every feasible solve gives a certified K; keep the one with the smallest radius over the
+    # spectrum, which need not be the last (the Lyapunov radius is only an upper bound).
+    best = scored(program.solution)
+    hi = min(hi, _family_radius(families, B, best[1], best[2]))
+    lo = min(max(lower, 0.0), hi)
+    for _ in range(40):
+        if hi - lo <= LMI_RADIUS_TOL:
+            break
         mid = (lo + hi) / 2
         if program.margin(mid, what="consensus LMI") > MARGIN_TOL:
-            hi = mid
+            got = scored(program.solution)
+            best = min(best, got, key=lambda item: item[0])
+            # (Q, W) is feasible down to its own radius: a jump, not a halving.
+            hi = min(mid, _family_radius(families, B, got[1], got[2]))
         else:
             lo = mid
-    program.margin(hi, what="consensus LMI")
-    Q, W = program.variables["Q"].value, program.variables["W"].value
+    return _consensus_of(A, B, network, best[1], best[2], method)
+
+
+def _consensus_of(A: np.ndarray, B: np.ndarray, network: Network, K: np.ndarray, P: np.ndarray, method: str) -> ConsensusGain:
+    rad = consensus_radius(A, B, K, _spectrum(network))
+    cert = lyapunov_radius(A, B, K, P, _ends(network))
+    return ConsensusGain(K, method, rad, P, cert, _proven(network, rad, cert))
+
+
+def _gain_of(solution: dict) -> tuple[np.ndarray, np.ndarray]:
+    """K = W Q^-1 and P = Q^-1 from a consensus-program solution."""
+    Q, W = solution.get("Q"), solution.get("W")
     if Q is None or W is None:
         raise SolverFailedError(explain("consensus LMI", "a solution", "no variable values", "Rescale A and B."))
     Q = (Q + Q.T) / 2
-    K = np.linalg.solve(Q.T, W.T).T
-    P = np.linalg.inv(Q)
-    P = (P + P.T) / 2
-    rad = consensus_radius(A, B, K, _spectrum(network))
-    return ConsensusGain(K, method, rad, P, lyapunov_radius(A, B, K, P, tuple(ends)))
+    try:
+        K = np.linalg.solve(Q.T, W.T).T
+        P = np.linalg.inv(Q)
+    except np.linalg.LinAlgError:
+        raise SolverFailedError(explain("consensus LMI", "a nonsingular Q", "a singular Q", "Rescale A and B.")) from None
+    return K, (P + P.T) / 2
 
 
-def privacy_aware_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, observer_error: np.ndarray) -> ConsensusGain:
+def privacy_aware_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, observer_error: np.ndarray, *,
+                                 lower: float = 0.0) -> ConsensusGain:
     """LMI consensus gain that also keeps ``observer_error - d BK`` stable at every degree d.
 
     ``observer_error`` is ``A - LC`` of a fixed observer gain; the extra family makes the
-    estimate-difference dynamics of Theorem ``DP1`` stable, which a consensus-only K
+    estimate-difference dynamics of the privacy theorem stable, which a consensus-only K
     often does not (method ``"lmi-privacy"``).
+
+    Parameters
+    ----------
+    lower : a radius below this program's optimum, e.g. the consensus-only LMI's
+        ``certified_radius - LMI_RADIUS_TOL`` (this program has more constraints).
     """
     degrees = network.distinct_degrees
     extra = ((observer_error, np.array([degrees.min(), degrees.max()])),)
-    return _lmi(A, B, network, extra, method="lmi-privacy")
+    return _lmi(A, B, network, extra, method="lmi-privacy", lower=lower)
 
 
 def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: str = "auto") -> ConsensusGain:
-    """Design K so that ``rho(I (x) A - Lambda (x) BK) < 1`` (Theorem ``consen1``).
+    """Design K so that ``rho(I (x) A - Lambda (x) BK) < 1`` (the consensus theorem).
 
     Parameters
     ----------
@@ -176,11 +255,89 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     return min(candidates, key=lambda g: g.radius)
 
 
+def _checked_lyapunov(lyapunov: np.ndarray) -> np.ndarray:
+    """A user's P must be symmetric (relative 1e-9) and positive definite; symmetrised on the way in."""
+    P = np.asarray(lyapunov, dtype=float)
+    scale = float(np.max(np.abs(P))) if P.size else 0.0
+    asym = float(np.max(np.abs(P - P.T))) if P.size else 0.0
+    if not np.all(np.isfinite(P)) or asym > SYMMETRY_RTOL * scale:
+        raise DpdesignInputError(
+            explain("lyapunov", f"a symmetric matrix (|P - P'| <= {SYMMETRY_RTOL:g} max|P|)",
+                    f"max |P - P'| = {asym:.3g} with max |P| = {scale:.3g}", "Pass (P + P') / 2, or the P of your certificate.")
+        )
+    P = (P + P.T) / 2
+    low = float(np.min(np.linalg.eigvalsh(P))) if P.size else 0.0
+    if not low > 0:
+        raise DpdesignInputError(
+            explain("lyapunov", "a positive definite matrix", f"smallest eigenvalue {low:.3g}",
+                    "A Lyapunov certificate needs P > 0; omit lyapunov= to let dpdesign look for one.")
+        )
+    return P
+
+
+def _interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tuple[float, float]) -> tuple[np.ndarray | None, float]:
+    """A P with ``rho_c < 1`` on [lambda_2, lambda_N] for a given K, or (None, nan) when none is found.
+
+    Stein-equation matrices at the two ends and the middle first (no solver); then a
+    common-Lyapunov LMI at both ends, sound on the interval since the inequality is
+    convex in lambda.
+    """
+    best: tuple[np.ndarray | None, float] = (None, float("nan"))
+    for lam in (ends[0], 0.5 * (ends[0] + ends[1]), ends[1]):
+        Acl = A - lam * B @ K
+        if spectral_radius(Acl) >= 1:
+            return best  # an end (or the middle) is unstable: nothing can certify the interval
+        try:
+            P = sla.solve_discrete_lyapunov(Acl.T, np.eye(A.shape[0]))
+            P = (P + P.T) / 2
+            cert = lyapunov_radius(A, B, K, P, ends)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if np.isfinite(cert) and (best[0] is None or cert < best[1]):
+            best = (P, cert)
+    if best[0] is not None and best[1] < 1:
+        return best
+    program = lyapunov_program(tuple(A - lam * B @ K for lam in ends))
+    try:
+        if program.margin(ALMOST_ONE, what="consensus certificate LMI") <= MARGIN_TOL:
+            return best
+    except SolverFailedError:
+        return best
+    P = program.solution.get("P")
+    if P is None:
+        return best
+    P = (P + P.T) / 2
+    try:
+        cert = lyapunov_radius(A, B, K, P, ends)
+    except (np.linalg.LinAlgError, ValueError):
+        return best
+    return (P, cert) if best[0] is None or cert < best[1] else best
+
+
 def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: Network,
                          lyapunov: np.ndarray | None = None) -> ConsensusGain:
-    """Wrap a user's K with its spectral radius, and check the user's Lyapunov matrix if one is given."""
+    """Wrap a user's K with its spectral radius and certificate.
+
+    Parameters
+    ----------
+    A, B : the pair K acts on; K : (r, n) gain.
+    network : the graph.
+    lyapunov : the user's P to check on [lambda_2, lambda_N], or None.  Without one,
+        and when the whole spectrum is unknown (large graphs), a certificate is searched
+        for; ``proven`` says whether one was found.
+
+    Raises
+    ------
+    DpdesignInputError
+        ``lyapunov`` not symmetric (relative 1e-9) or not positive definite.
+    """
     rad = consensus_radius(A, B, K, _spectrum(network))
-    if lyapunov is None:
-        return ConsensusGain(K, "given", rad, None, float("nan"))
-    P = np.asarray(lyapunov, dtype=float)
-    return ConsensusGain(K, "given", rad, P, lyapunov_radius(A, B, K, P, (network.lambda_2, network.lambda_N)))
+    ends = _ends(network)
+    if lyapunov is not None:
+        P = _checked_lyapunov(lyapunov)
+        cert = lyapunov_radius(A, B, K, P, ends)
+        return ConsensusGain(K, "given", rad, P, cert, _proven(network, rad, cert))
+    if network.eigenvalues is not None or rad >= 1:
+        return ConsensusGain(K, "given", rad, None, float("nan"), _proven(network, rad, float("nan")))
+    P, cert = _interval_certificate(A, B, K, ends)
+    return ConsensusGain(K, "given", rad, P, cert, _proven(network, rad, cert))

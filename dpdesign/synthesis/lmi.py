@@ -1,99 +1,300 @@
-"""LMI programs (cvxpy with Clarabel) behind the critical value and the LMI consensus gain.
+"""LMI programs behind the critical value, the LMI consensus gain and the observer search (Clarabel).
 
-Clarabel is called only through :func:`solve`, which turns every solver failure,
+The programs are small (n <= a few dozen, a handful of blocks) and are re-solved
+hundreds of times per design with new numbers in the same structure, so they are
+assembled here directly in Clarabel's conic form: each affine matrix expression is a
+constant plus one coefficient matrix per scalar unknown (:class:`_Affine`), stacked with
+numpy.  A modelling layer (cvxpy) took as long as the solver itself on these sizes
+and compiled every program again.
+
+Clarabel is called only through :func:`solve_conic`, which turns every solver failure,
 including the ``pyo3_runtime.PanicException`` that derives from ``BaseException``,
-into :class:`~dpdesign.errors.SolverFailedError`.  All programs are written as
-"maximise a margin t" with bounded variables, which Clarabel solves reliably where a
-zero-objective feasibility problem does not (measured, DESIGN.md section 7).
+into :class:`~dpdesign.errors.SolverFailedError`, and tells it apart from a program
+Clarabel proves infeasible.  All margin programs are written as "maximise a margin
+t" with bounded variables, which Clarabel solves reliably where a zero-objective
+feasibility problem does not.
+
+References
+----------
+Boyd, El Ghaoui, Feron, Balakrishnan, *Linear Matrix Inequalities in System and
+Control Theory*, SIAM 1994; Goulart and Chen, *Clarabel: An interior-point solver for
+conic programs with quadratic objectives*, 2024 (the PSD-triangle cone convention).
 """
 
 from __future__ import annotations
 
-import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
-import cvxpy as cp
+import clarabel
 import numpy as np
+import scipy.sparse as sp
 
 from ..errors import SolverFailedError, explain
 
-__all__ = ["solve", "MarginProgram", "critical_gamma_program", "consensus_program", "PrivacyObserverProgram", "MARGIN_TOL"]
+__all__ = ["solve_conic", "MarginProgram", "critical_gamma_program", "consensus_program", "lyapunov_program",
+           "PrivacyObserverProgram", "MARGIN_TOL"]
 
 #: A margin program is feasible when its optimal margin exceeds this value.
 MARGIN_TOL = 1e-7
 #: Bound on the entries of free matrix variables (keeps the programs compact).
 VARIABLE_BOUND = 1e4
 
+_FIX = "Rescale A and B, or use method='paper' (Riccati) which needs no LMI solver."
+_SOLVED = ("Solved", "AlmostSolved")
+_INFEASIBLE = ("PrimalInfeasible", "AlmostPrimalInfeasible")
+_INACCURATE = ("NumericalError", "InsufficientProgress", "MaxIterations")
 
-def solve(problem: cp.Problem, *, what: str) -> float:
-    """Solve with Clarabel and return the optimal value, or raise SolverFailedError."""
+
+# --------------------------------------------------------------------------- affine matrix expressions
+
+
+@dataclass(frozen=True, eq=False)
+class _Affine:
+    """``const + sum_i x_i coef[i]``: an affine matrix function of the unknown vector x."""
+
+    const: np.ndarray  # (a, b)
+    coef: np.ndarray  # (nv, a, b)
+
+    __array_ufunc__ = None  # ndarray @ _Affine must call __rmatmul__
+
+    @property
+    def T(self) -> "_Affine":
+        return _Affine(self.const.T, np.swapaxes(self.coef, 1, 2))
+
+    def __add__(self, other: "_Affine | np.ndarray") -> "_Affine":
+        if isinstance(other, _Affine):
+            return _Affine(self.const + other.const, self.coef + other.coef)
+        return _Affine(self.const + other, self.coef)
+
+    def __sub__(self, other: "_Affine | np.ndarray") -> "_Affine":
+        if isinstance(other, _Affine):
+            return _Affine(self.const - other.const, self.coef - other.coef)
+        return _Affine(self.const - other, self.coef)
+
+    def __mul__(self, scalar: float) -> "_Affine":
+        return _Affine(self.const * scalar, self.coef * scalar)
+
+    __rmul__ = __mul__
+
+    def __matmul__(self, M: np.ndarray) -> "_Affine":
+        return _Affine(self.const @ M, self.coef @ M)
+
+    def __rmatmul__(self, M: np.ndarray) -> "_Affine":
+        return _Affine(M @ self.const, M @ self.coef)
+
+
+def _bmat(rows: list[list[_Affine]]) -> _Affine:
+    const = np.block([[blk.const for blk in row] for row in rows])
+    coef = np.concatenate([np.concatenate([blk.coef for blk in row], axis=2) for row in rows], axis=1)
+    return _Affine(const, coef)
+
+
+class _Unknowns:
+    """Lays out scalar unknowns: symmetric matrices (upper triangle, row by row) and general matrices."""
+
+    def __init__(self) -> None:
+        self._parts: list[tuple[str, bool, tuple[int, int], int, int]] = []
+        self.size = 0
+
+    def add(self, name: str, a: int, b: int | None = None) -> int:
+        """A symmetric a x a unknown (b None) or a general a x b one; returns its handle."""
+        count = a * (a + 1) // 2 if b is None else a * b
+        self._parts.append((name, b is None, (a, a if b is None else b), self.size, count))
+        self.size += count
+        return len(self._parts) - 1
+
+    def start(self, k: int) -> int:
+        return self._parts[k][3]
+
+    def expr(self, k: int) -> _Affine:
+        """The unknown as an affine expression over the whole vector."""
+        _, symmetric, (a, b), start, count = self._parts[k]
+        coef = np.zeros((self.size, a, b))
+        idx = start + np.arange(count)
+        if symmetric:
+            iu, ju = np.triu_indices(a)
+            coef[idx, iu, ju] = 1.0
+            coef[idx, ju, iu] = 1.0
+        else:
+            rows, cols = np.unravel_index(np.arange(count), (a, b))
+            coef[idx, rows, cols] = 1.0
+        return _Affine(np.zeros((a, b)), coef)
+
+    def value(self, k: int, x: np.ndarray) -> np.ndarray:
+        _, symmetric, (a, b), start, count = self._parts[k]
+        seg = x[start : start + count]
+        if symmetric:
+            M = np.zeros((a, a))
+            M[np.triu_indices(a)] = seg
+            return M + np.triu(M, 1).T
+        return seg.reshape(a, b).copy()
+
+    def values(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        return {part[0]: self.value(k, x) for k, part in enumerate(self._parts)}
+
+
+def _svec(M: _Affine) -> tuple[np.ndarray, np.ndarray]:
+    """Clarabel's PSD-triangle vector of a symmetric affine matrix: upper triangle by columns, off-diagonals x sqrt 2."""
+    k = M.const.shape[0]
+    rows, cols = np.triu_indices(k)
+    order = np.lexsort((rows, cols))  # by column, then row
+    rows, cols = rows[order], cols[order]
+    scale = np.where(rows == cols, 1.0, np.sqrt(2.0))
+    sym_const = 0.5 * (M.const + M.const.T)
+    sym_coef = 0.5 * (M.coef + np.swapaxes(M.coef, 1, 2))
+    return scale * sym_const[rows, cols], scale[None] * sym_coef[:, rows, cols]
+
+
+@dataclass(frozen=True, eq=False)
+class _Conic:
+    """``min c'x`` subject to ``G x <= h`` and ``M_j(x) >= 0`` (PSD) for affine M_j."""
+
+    c: np.ndarray
+    G: np.ndarray
+    h: np.ndarray
+    psd: tuple[_Affine, ...]
+
+
+def solve_conic(program: _Conic, *, what: str) -> tuple[str, np.ndarray | None]:
+    """Solve with Clarabel: ("optimal", x), ("inaccurate", x) or ("infeasible", None).
+
+    "inaccurate" is a finite point where Clarabel stopped short of its tolerances
+    (NumericalError, InsufficientProgress, MaxIterations): usable as a candidate that is
+    certified from its matrices afterwards, never as a proof of anything.
+
+    Raises
+    ------
+    SolverFailedError
+        Clarabel raised or panicked, or stopped without a finite point and without
+        proving the program infeasible.
+    """
+    b_parts, A_parts, cones = [program.h], [program.G], [clarabel.NonnegativeConeT(program.h.size)]
+    for M in program.psd:
+        const, coef = _svec(M)
+        # s = b - A x = svec(M(x)) in the PSD cone.
+        b_parts.append(const)
+        A_parts.append(-coef.T)
+        cones.append(clarabel.PSDTriangleConeT(M.const.shape[0]))
+    A = sp.csc_matrix(np.vstack(A_parts))
+    b = np.concatenate(b_parts)
+    nv = program.c.size
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
     try:
-        with warnings.catch_warnings():
-            # "Solution may be inaccurate": every gain is re-certified from its matrices afterwards.
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            problem.solve(solver=cp.CLARABEL)
-    except BaseException as exc:  # noqa: BLE001 - Clarabel panics derive from BaseException
+        solver = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), program.c, A, b, cones, settings)
+        solution = solver.solve()
+        status = str(solution.status).split(".")[-1]
+        x = np.array(solution.x, dtype=float)
+    except BaseException as exc:  # noqa: BLE001 - Clarabel panics (pyo3_runtime.PanicException) derive from BaseException
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
         raise SolverFailedError(
-            explain(what, "Clarabel to solve the LMI", f"{type(exc).__name__}: {str(exc)[:200]}",
-                    "Rescale A and B, or use method='paper' (Riccati) which needs no LMI solver.")
+            explain(what, "Clarabel to solve the LMI", f"{type(exc).__name__}: {str(exc)[:200]}", _FIX)
         ) from None
-    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or problem.value is None:
-        raise SolverFailedError(
-            explain(what, "an optimal LMI solution", f"status {problem.status!r}",
-                    "Rescale A and B, or use method='paper' (Riccati) which needs no LMI solver.")
-        )
-    return float(problem.value)
+    if status in _INFEASIBLE:
+        return "infeasible", None
+    finite = x.size == nv and bool(np.all(np.isfinite(x)))
+    if status in _SOLVED and finite:
+        return "optimal", x
+    if status in _INACCURATE and finite:
+        return "inaccurate", x
+    raise SolverFailedError(explain(what, "an optimal LMI solution", f"Clarabel status {status}", _FIX))
 
 
-def _sym(M: cp.Expression) -> cp.Expression:
-    return (M + M.T) / 2
+def _bounded(unknowns: _Unknowns, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``|entries of unknown k| <= VARIABLE_BOUND`` as rows of G x <= h."""
+    count, start = unknowns._parts[k][4], unknowns.start(k)
+    G = np.zeros((2 * count, unknowns.size))
+    idx = np.arange(count)
+    G[idx, start + idx] = 1.0
+    G[count + idx, start + idx] = -1.0
+    return G, np.full(2 * count, VARIABLE_BOUND)
 
 
-@dataclass
+def _margin_rows(unknowns: _Unknowns, kt: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Objective ``max t`` and the row ``t <= 1`` of a margin program."""
+    c = np.zeros(unknowns.size)
+    c[unknowns.start(kt)] = -1.0
+    G = np.zeros((1, unknowns.size))
+    G[0, unknowns.start(kt)] = 1.0
+    return c, G, np.ones(1)
+
+
+def _eye(nv: int, k: int, scale: float = 1.0) -> _Affine:
+    return _Affine(scale * np.eye(k), np.zeros((nv, k, k)))
+
+
+def _zeros(nv: int, a: int, b: int) -> _Affine:
+    return _Affine(np.zeros((a, b)), np.zeros((nv, a, b)))
+
+
+def _times_eye(t: _Affine, k: int) -> _Affine:
+    """``t I_k`` for a scalar unknown t."""
+    return _Affine(t.const[0, 0] * np.eye(k), t.coef[:, :1, :1] * np.eye(k)[None])
+
+
+# --------------------------------------------------------------------------- margin programs
+
+
 class MarginProgram:
-    """A compiled margin LMI with one scalar parameter, re-solved across a bisection (DPP)."""
+    """A margin LMI in one swept scalar (a bisection variable): ``max t`` at each value.
 
-    problem: cp.Problem
-    parameter: cp.Parameter
-    variables: dict
+    Parameters
+    ----------
+    build : maps the swept value to the conic program (unknown t is the margin).
+    unknowns : the layout of the unknowns, to read their values.
+    margin_index : which unknown is t.
+    """
+
+    def __init__(self, build: Callable[[float], _Conic], unknowns: _Unknowns, margin_index: int):
+        self._build, self._unknowns, self._t = build, unknowns, margin_index
+        self.solution: dict[str, np.ndarray] = {}
 
     def margin(self, value: float, *, what: str) -> float:
-        self.parameter.value = value
-        return solve(self.problem, what=what)
+        """Optimal margin at ``value``; the unknowns' values are kept in ``solution``.
+
+        Raises
+        ------
+        SolverFailedError
+            Clarabel failed, or stopped inaccurately with a margin that decides nothing.
+        """
+        status, x = solve_conic(self._build(value), what=what)
+        if status == "infeasible":  # t is free below: a margin program is always feasible
+            raise SolverFailedError(explain(what, "a feasible margin program", "Clarabel reports it infeasible", _FIX))
+        t = float(self._unknowns.value(self._t, x)[0, 0])
+        if status == "inaccurate" and t <= MARGIN_TOL:
+            # A positive margin is checked afterwards from the matrices; a non-positive one proves nothing.
+            raise SolverFailedError(explain(what, "an accurate margin", f"an inaccurate solve with margin {t:.3g}", _FIX))
+        self.solution = self._unknowns.values(x)
+        return t
 
 
 def critical_gamma_program(A: np.ndarray, B: np.ndarray) -> MarginProgram:
     """Sinopoli et al. 2004, Theorem 5, in control (dual) form: ``A -> A'``, ``C -> B'``.
 
     Feasible with margin > 0 iff ``gamma`` exceeds the critical value of the modified
-    Riccati equation.  The parameter is ``sqrt(gamma)``; ``sqrt(1 - gamma)`` enters
-    through a second parameter tied to it.
+    Riccati equation.  The swept value is ``gamma``.
     """
     n, r = B.shape
-    At, Ct = A.T, B.T
-    Y = cp.Variable((n, n), symmetric=True)
-    Z = cp.Variable((n, r))
-    t = cp.Variable()
-    sg = cp.Parameter(nonneg=True)
-    sc = cp.Parameter(nonneg=True)
-    zero = np.zeros((n, n))
-    M = cp.bmat([
-        [Y, sg * (Y @ At + Z @ Ct), sc * (Y @ At)],
-        [sg * (Y @ At + Z @ Ct).T, Y, zero],
-        [sc * (Y @ At).T, zero, Y],
-    ])
-    cons = [_sym(M) >> t * np.eye(3 * n), Y << np.eye(n), cp.abs(Z) <= VARIABLE_BOUND, t <= 1]
-    prob = cp.Problem(cp.Maximize(t), cons)
+    At, Ct = np.asarray(A, dtype=float).T, np.asarray(B, dtype=float).T
+    u = _Unknowns()
+    kY, kZ, kt = u.add("Y", n), u.add("Z", n, r), u.add("t", 1, 1)
+    Y, Z, t = u.expr(kY), u.expr(kZ), u.expr(kt)
+    nv = u.size
+    Gz, hz = _bounded(u, kZ)
+    c, Gt, ht = _margin_rows(u, kt)
+    G, h = np.vstack([Gz, Gt]), np.concatenate([hz, ht])
+    zero, cap, tI = _zeros(nv, n, n), _eye(nv, n) - Y, _times_eye(t, 3 * n)
 
-    class _Program(MarginProgram):
-        def margin(self, value: float, *, what: str) -> float:
-            sg.value = np.sqrt(value)
-            sc.value = np.sqrt(max(0.0, 1.0 - value))
-            return solve(self.problem, what=what)
+    def build(gamma: float) -> _Conic:
+        sg, sc = np.sqrt(gamma), np.sqrt(max(0.0, 1.0 - gamma))
+        top = Y @ (sg * At) + Z @ (sg * Ct)
+        right = Y @ (sc * At)
+        M = _bmat([[Y, top, right], [top.T, Y, zero], [right.T, zero, Y]]) - tI
+        return _Conic(c, G, h, (M, cap))
 
-    return _Program(prob, sg, {"Y": Y, "Z": Z, "t": t})
+    return MarginProgram(build, u, kt)
 
 
 def consensus_program(A: np.ndarray, B: np.ndarray, lambdas: np.ndarray,
@@ -103,25 +304,53 @@ def consensus_program(A: np.ndarray, B: np.ndarray, lambdas: np.ndarray,
     With ``Q = P^-1`` and ``W = K Q``,
     ``[[rho Q, A Q - lambda B W], [*, rho Q]] > 0`` is affine in lambda, so holding at
     ``lambda_2`` and ``lambda_N`` certifies ``rho(A - lambda B K) < rho`` on the whole
-    interval between them.  The parameter is the target radius ``rho``.
+    interval between them.  The swept value is the target radius ``rho``.
 
     ``extra`` adds families ``(F0, mus)``: ``rho(F0 - mu B K) < rho`` for mu in mus with
     the same Q.  The privacy-aware design uses ``F0 = A - L C`` and the extreme degrees,
     which makes the estimate-difference dynamics ``A - LC - d BK`` stable for a fixed L.
     """
     n, r = B.shape
-    Q = cp.Variable((n, n), symmetric=True)
-    W = cp.Variable((r, n))
-    t = cp.Variable()
-    rho = cp.Parameter(nonneg=True)
-    cons = [Q << np.eye(n), cp.abs(W) <= VARIABLE_BOUND, t <= 1, Q >> t * np.eye(n)]
-    for F0, mus in ((A, lambdas), *extra):
-        for mu in mus:
-            off = F0 @ Q - mu * (B @ W)
-            M = cp.bmat([[rho * Q, off], [off.T, rho * Q]])
-            cons.append(_sym(M) >> t * np.eye(2 * n))
-    prob = cp.Problem(cp.Maximize(t), cons)
-    return MarginProgram(prob, rho, {"Q": Q, "W": W, "t": t})
+    B = np.asarray(B, dtype=float)
+    u = _Unknowns()
+    kQ, kW, kt = u.add("Q", n), u.add("W", r, n), u.add("t", 1, 1)
+    Q, W, t = u.expr(kQ), u.expr(kW), u.expr(kt)
+    nv = u.size
+    Gw, hw = _bounded(u, kW)
+    c, Gt, ht = _margin_rows(u, kt)
+    G, h = np.vstack([Gw, Gt]), np.concatenate([hw, ht])
+    offs = [np.asarray(F0, dtype=float) @ Q - (mu * B) @ W
+            for F0, mus in ((A, lambdas), *extra) for mu in np.asarray(mus, dtype=float).ravel()]
+    fixed, tI = (_eye(nv, n) - Q, Q - _times_eye(t, n)), _times_eye(t, 2 * n)
+
+    def build(rho: float) -> _Conic:
+        blocks = tuple(_bmat([[rho * Q, off], [off.T, rho * Q]]) - tI for off in offs)
+        return _Conic(c, G, h, fixed + blocks)
+
+    return MarginProgram(build, u, kt)
+
+
+def lyapunov_program(closed_loops: tuple[np.ndarray, ...]) -> MarginProgram:
+    """Common Lyapunov matrix of fixed matrices: ``[[rho P, P F], [F' P, rho P]] > 0`` for each F.
+
+    Feasible with margin > 0 iff ``F' P F < rho^2 P`` for one ``0 < P <= I`` and every F;
+    with ``F = A - lambda B K`` at lambda_2 and lambda_N this certifies a given K on the
+    whole interval (the inequality is convex in lambda).  The swept value is ``rho``.
+    """
+    n = closed_loops[0].shape[0]
+    u = _Unknowns()
+    kP, kt = u.add("P", n), u.add("t", 1, 1)
+    P, t = u.expr(kP), u.expr(kt)
+    nv = u.size
+    c, G, h = _margin_rows(u, kt)
+    offs = [P @ np.asarray(F, dtype=float) for F in closed_loops]
+    fixed, tI = (_eye(nv, n) - P, P - _times_eye(t, n)), _times_eye(t, 2 * n)
+
+    def build(rho: float) -> _Conic:
+        blocks = tuple(_bmat([[rho * P, off], [off.T, rho * P]]) - tI for off in offs)
+        return _Conic(c, G, h, fixed + blocks)
+
+    return MarginProgram(build, u, kt)
 
 
 class PrivacyObserverProgram:
@@ -146,35 +375,49 @@ class PrivacyObserverProgram:
 
     def __init__(self, A0: np.ndarray, A1: np.ndarray, C0: np.ndarray, C1: np.ndarray, degrees: tuple[float, float]):
         n, q = A0.shape[0], C0.shape[0]
-        eye = np.eye(n)
-        self._P = cp.Variable((n, n), symmetric=True)
-        self._W = cp.Variable((n, q))
-        Z = cp.Variable((q, q), symmetric=True)
-        self._inv_rate = cp.Parameter(nonneg=True)
-        self._rate = cp.Parameter(nonneg=True)
-        P, W = self._P, self._W
-        cons = [P << VARIABLE_BOUND * eye, cp.abs(W) <= VARIABLE_BOUND]
-        for d in sorted(set(degrees)):
-            off = self._inv_rate * (P @ (A0 - d * A1) - W @ (C0 - d * C1))
-            cons.append(_sym(cp.bmat([[P - eye, off.T], [off, P]])) >> 0)
+        A0, A1 = np.asarray(A0, dtype=float), np.asarray(A1, dtype=float)
+        C0, C1 = np.asarray(C0, dtype=float), np.asarray(C1, dtype=float)
+        u = _Unknowns()
+        self._u = u
+        self._kP, self._kW, kZ = u.add("P", n), u.add("W", n, q), u.add("Z", q)
+        P, W, Z = u.expr(self._kP), u.expr(self._kW), u.expr(kZ)
+        nv = u.size
+        G, h = _bounded(u, self._kW)
+        c = np.zeros(nv)
+        iu, ju = np.triu_indices(q)
+        c[u.start(kZ) + np.flatnonzero(iu == ju)] = 1.0  # trace Z
+        ends = sorted(set(float(d) for d in degrees))
+        # Each end's block is (P F(d) - W G(d)) / r: keep the unscaled off-diagonal, scale per rate.
+        offs = [P @ (A0 - d * A1) - W @ (C0 - d * C1) for d in ends]
+        eye = _eye(nv, n)
         err = P @ A0 - W @ C0
-        cons.append(_sym(cp.bmat([[self._rate * P, err.T], [err, self._rate * P]])) >> MARGIN_TOL * np.eye(2 * n))
-        cons.append(_sym(cp.bmat([[Z, W.T], [W, P]])) >> 0)
-        self._problem = cp.Problem(cp.Minimize(cp.trace(Z)), cons)
+        gram = _bmat([[Z, W.T], [W, P]])
+        cap = _eye(nv, n, VARIABLE_BOUND) - P
+
+        def build(rate: float) -> _Conic:
+            blocks = [_bmat([[P - eye, (1.0 / rate) * off.T], [(1.0 / rate) * off, P]]) for off in offs]
+            blocks.append(_bmat([[rate * P, err.T], [err, rate * P]]) - _eye(nv, 2 * n, MARGIN_TOL))
+            return _Conic(c, G, h, (cap, *blocks, gram))
+
+        self._build = build
 
     def gain(self, rate: float) -> np.ndarray | None:
-        """The surrogate-optimal L for target rate ``rate``, or None when the LMI is infeasible there."""
-        self._rate.value = rate
-        self._inv_rate.value = 1.0 / rate
-        try:
-            solve(self._problem, what="privacy-aware observer LMI")
-        except SolverFailedError:
+        """The surrogate-optimal L for target rate ``rate``, or None when Clarabel proves the LMI infeasible there.
+
+        Raises
+        ------
+        SolverFailedError
+            Clarabel failed (an error, a panic, a status that is neither solved nor
+            infeasible, or a singular P): not a proof of infeasibility.
+        """
+        status, x = solve_conic(self._build(rate), what="privacy-aware observer LMI")
+        if status == "infeasible":
             return None
-        P, W = self._P.value, self._W.value
-        if P is None or W is None:
-            return None
+        P, W = self._u.value(self._kP, x), self._u.value(self._kW, x)
         try:
-            L = np.linalg.solve((P + P.T) / 2, W)
+            L = np.linalg.solve(P, W)
         except np.linalg.LinAlgError:
-            return None
-        return L if np.all(np.isfinite(L)) else None
+            raise SolverFailedError(explain("privacy-aware observer LMI", "a nonsingular P", "a singular P", _FIX)) from None
+        if not np.all(np.isfinite(L)):
+            raise SolverFailedError(explain("privacy-aware observer LMI", "a finite L = P^-1 W", "non-finite entries", _FIX))
+        return L
