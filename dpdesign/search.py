@@ -226,10 +226,13 @@ class _Problem:
 
 @dataclass(frozen=True, eq=False)
 class _Evaluation:
-    """A candidate (or None) and a lower bound on the pair's rate (inf when it gives no design at all)."""
+    """A candidate (or None), a lower bound on the pair's rate (inf: no design at all), and whether
+    the bound is a radius floor (``max(rho consensus, rho observer, rho(M_d), alpha)``, which rises
+    with the observer program's target rate) that already reaches the best rate."""
 
     candidate: Candidate | None
     bound: float
+    floor_reached: bool = False
 
 
 def _consensus_candidates(problem: _Problem, Ac: np.ndarray, Bc: np.ndarray, K: ConsensusGain | None,
@@ -334,9 +337,10 @@ def _family(problem: _Problem, K: np.ndarray) -> PrivacyObserverProgram:
 def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str, attempts: list[Attempt],
               incumbent: float = np.inf) -> _Evaluation:
     """Certify (K, L) from its matrices and solve the budget, stopping as soon as it cannot beat ``incumbent``."""
-    def fail(outcome: AttemptOutcome, detail: str, bound: float = np.inf, at_one: float = float("nan")) -> _Evaluation:
+    def fail(outcome: AttemptOutcome, detail: str, bound: float = np.inf, at_one: float = float("nan"),
+             floor_reached: bool = False) -> _Evaluation:
         attempts.append(Attempt(cons.method, label, outcome, detail=detail, epsilon_at_one=at_one))
-        return _Evaluation(None, bound)
+        return _Evaluation(None, bound, floor_reached)
 
     obs = problem.observer_of(L)
     if obs.radius >= 1:
@@ -344,14 +348,14 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
     floor_value = max(cons.radius, obs.radius)
     if floor_value >= incumbent:
         return fail(AttemptOutcome.SKIPPED, f"max(rho consensus, rho observer) = {floor_value:.4g} >= best rate {incumbent:.4g}",
-                    floor_value)
+                    floor_value, floor_reached=True)
     rho_m = float(np.max(problem.difference_radii(cons.K, L)))
     if rho_m >= 1:
         return fail(AttemptOutcome.DIFFERENCE_UNSTABLE, f"rho(M_d) = {rho_m:.4g} >= 1 for some degree d")
     # g_i > max(rho(M_i), alpha) under either accountant (the paper's l_i >= rho(M_i)).
     bound = max(floor_value, rho_m, problem.adjacency.alpha)
     if bound >= incumbent:
-        return fail(AttemptOutcome.SKIPPED, f"rate floor {bound:.4g} >= best rate {incumbent:.4g}", bound)
+        return fail(AttemptOutcome.SKIPPED, f"rate floor {bound:.4g} >= best rate {incumbent:.4g}", bound, floor_reached=True)
     priv = gain_privacy(problem.system, problem.network, cons.K, obs)
     if np.isfinite(incumbent) and problem.c is not None and problem.accountant == "tight":
         # epsilon_i falls with g: if g = incumbent misses the budget, every g_i that meets it is slower.
@@ -420,7 +424,7 @@ def _observer_search(problem: _Problem, cons: ConsensusGain, first: np.ndarray, 
         ev = trial(float(r))
         # A skipped pair's rate floor ranks it for the refinement: its neighbours may still win.
         values[k] = ev.bound
-        if ev.candidate is None and np.isfinite(ev.bound) and ev.bound >= _best_rate(found, incumbent):
+        if ev.floor_reached:
             break
     k = int(np.argmin(values))
     if np.isfinite(values[k]):

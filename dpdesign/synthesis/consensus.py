@@ -33,7 +33,7 @@ __all__ = ["ConsensusGain", "consensus_gain", "privacy_aware_consensus_gain", "c
 INTERVAL_GRID = 64
 #: The consensus LMI's bisection on its radius stops at this width.  The gain kept is the
 #: feasible one with the smallest radius over the spectrum, computed from its eigenvalues.
-LMI_RADIUS_TOL = 1e-3
+LMI_RADIUS_TOL = 1e-4
 #: Relative asymmetry tolerated in a user's Lyapunov matrix.
 SYMMETRY_RTOL = 1e-9
 
