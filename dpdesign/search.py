@@ -161,8 +161,10 @@ class JointSearch:
             if good:
                 top = min(good, key=lambda a: a.rate)
                 lines.append(f"  K {method}: best rate {top.rate:.4f} (L {top.observer})")
+            elif all(a.outcome is AttemptOutcome.SKIPPED for a in mine):
+                lines.append(f"  K {method}: {AttemptOutcome.SKIPPED.value}")
             else:
-                common = Counter(a.outcome for a in mine).most_common(1)[0][0]
+                common = Counter(a.outcome for a in mine if a.outcome is not AttemptOutcome.SKIPPED).most_common(1)[0][0]
                 lines.append(f"  K {method}: no pair met the budget (mostly {common.value})")
         return "\n".join(lines)
 
@@ -175,9 +177,11 @@ def _accepts_bound(function: Callable) -> bool:
         return False
 
 
-def _bound_kw(bound: str, function: Callable = noise_schedule) -> dict[str, str]:
-    """``{"bound": bound}`` if ``function`` takes a ``bound`` keyword (the vertex/triangle accountant), else {}."""
-    return {"bound": bound} if _accepts_bound(function) else {}
+def _bound_kw(bound: str, function: Callable | None = None) -> dict[str, str]:
+    """``{"bound": bound}`` if ``function`` (default: :func:`~dpdesign.budget.noise_schedule`) takes a
+    ``bound`` keyword (the sound accountant's vertex or triangle bound), else {}: the search runs
+    with budget modules from before and after that keyword."""
+    return {"bound": bound} if _accepts_bound(noise_schedule if function is None else function) else {}
 
 
 def _rate(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> float:

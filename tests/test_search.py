@@ -1,4 +1,4 @@
-"""The privacy-aware joint synthesis (method="auto") and the trade-off tools (issue 4)."""
+"""The privacy-aware joint search (method="auto", dpdesign.search) and the trade-off tools (issue 4)."""
 
 import networkx as nx
 import numpy as np
@@ -33,22 +33,55 @@ def _small_case(seed):
     return random_case(rng, n_range=(2, 4), agents_range=(8, 12))
 
 
+def _pair_loss(A, B, C, K, L, degree, c, g, m, alpha, steps=3000):
+    """Privacy loss of adjacent pairs, simulated: dy(s) = m alpha^s e_j, the worst output j.
+
+    beta(k+1) = M beta(k) + L dy(k), M = A - LC - d BK, loss = sum_k ||beta(k)||_1 / (c g^k),
+    run on the scaled state beta(k) / g^k (all outputs j at once).  Every pair's loss is a
+    lower bound on a sound epsilon.
+    """
+    M = (A - L @ C - degree * B @ K) / g
+    scaled, loss = np.zeros((A.shape[0], C.shape[0])), np.zeros(C.shape[0])
+    for k in range(steps):
+        loss += np.abs(scaled).sum(axis=0) / c
+        scaled = M @ scaled + L * (m * (alpha / g) ** k / g)
+    return float(loss.max())
+
+
+def _triangle_epsilon(A, B, C, K, L, degree, c, g, m, alpha, terms=3000):
+    """The triangle bound summed directly: (m / (c (g - alpha))) sum_t ||M^t L||_1 g^-t (full order)."""
+    M = (A - L @ C - degree * B @ K) / g
+    total, power = 0.0, L.copy()
+    for _ in range(terms):
+        total += np.abs(power).sum(axis=0).max()
+        power = M @ power
+    return m / (c * (g - alpha)) * total
+
+
 @settings(max_examples=6)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_auto_designs_are_certified_from_scratch(seed):
-    """Every auto design holds up against independent checks of its matrices."""
+    """Every auto design holds up against independent checks: radii from numpy eigenvalues of the
+    matrices, and a simulated adjacent pair's loss <= epsilon_i <= the triangle bound summed directly."""
     A, B, C, G = _small_case(seed)
     try:
         d = dp.design_gains(A, B, C, G, 5.0, c=10.0)
     except dp.InfeasibleDesignError:
         return  # some random systems have no design; the benchmark measures how many
     assert d.certified
-    assert _spectral_radius(A - d.L @ C) < 1
-    assert _brute_consensus_radius(A, B, d.K, G) == pytest.approx(d.rate_parts["consensus"], abs=1e-9)
-    degrees = np.array([deg for _, deg in G.degree()], dtype=float)
-    assert max(_spectral_radius(A - d.L @ C - k * B @ d.K) for k in set(degrees)) < np.min(d.g)
-    assert d.epsilon <= 5.0 * (1 + 1e-9)
-    assert d.rate == max(d.rate_parts.values())
+    observer = _spectral_radius(A - d.L @ C)
+    consensus = _brute_consensus_radius(A, B, d.K, G)
+    assert observer < 1 and consensus < 1
+    degrees = np.array([deg for _, deg in sorted(G.degree())], dtype=float)
+    # Each agent's noise decays slower than its estimate-difference dynamics M_i = A - LC - d_i BK.
+    assert all(_spectral_radius(A - d.L @ C - k * B @ d.K) < g for k, g in zip(degrees, d.g))
+    # The rate of the mean-square rate theorem, from the independent radii.
+    assert d.rate == pytest.approx(max(consensus, observer, float(np.max(d.g))), abs=1e-9)
+    agent = int(np.argmax(degrees))
+    args = (A, B, C, d.K, d.L, degrees[agent], 10.0, float(d.g[agent]), 1.0, 0.5)
+    assert _pair_loss(*args) <= d.epsilon_i[agent] * (1 + 1e-9)
+    assert d.epsilon_i[agent] <= _triangle_epsilon(*args) * (1 + 1e-6)
+    assert np.max(d.epsilon_i) <= 5.0 * (1 + 1e-9)
 
 
 @settings(max_examples=4)
@@ -106,10 +139,16 @@ def test_auto_reduced_order_example2_not_slower_than_paper():
 
 
 def test_auto_keeps_given_gains():
+    """Given K and L: the noise schedule alone is designed, and meets the budget by independent sums."""
     ex = example1()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.0, m=ex.m, alpha=ex.alpha, K=ex.K, L=ex.L)
-    assert np.array_equal(d.K, ex.K) and np.array_equal(d.L, ex.L)
-    assert d.certified
+    assert np.array_equal(d.K, ex.K) and np.array_equal(d.L, ex.L) and d.certified
+    degrees = dict(ex.graph.degree())
+    for agent in {min(degrees, key=degrees.get), max(degrees, key=degrees.get)}:
+        args = (ex.A, ex.B, ex.C, ex.K, ex.L, float(degrees[agent]), 1.0, float(d.g[agent]), ex.m, ex.alpha)
+        assert _pair_loss(*args) <= d.epsilon_i[agent] * (1 + 1e-9)
+        assert d.epsilon_i[agent] <= _triangle_epsilon(*args) * (1 + 1e-6)
+        assert d.epsilon_i[agent] <= 5.0 * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("method", ["auto", "riccati"])
@@ -205,3 +244,101 @@ def test_tradeoff_bad_input():
         dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0], methods=("auto", "fast"))
     with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
         dp.amplitude_tradeoff({"K": ex.K}, [1.0])
+
+
+# --------------------------------------------------------------------------- issue 11: outcomes, failures, bounds
+
+
+class _FakePanic(BaseException):
+    """Stands in for pyo3_runtime.PanicException (a BaseException)."""
+
+
+def _unconsensusable():
+    """gamma* = 0.75 above the star graph's Riccati threshold 0.31, and no K serves lambda = 1 and 11."""
+    A, B, C = np.diag([2.0, 0.5]), np.array([[1.0], [1.0]]), np.array([[1.0, 1.0]])
+    return A, B, C, nx.star_graph(10)
+
+
+def test_solver_failure_is_not_reported_as_infeasible(monkeypatch):
+    """Clarabel panics: the attempts say SOLVER_FAILED and the error advises rescaling, not a method auto already tried."""
+    from dpdesign.synthesis import lmi
+
+    class Solver:
+        def __init__(self, *args, **kwargs):
+            raise _FakePanic("panicked")
+
+    monkeypatch.setattr(lmi.clarabel, "DefaultSolver", Solver)
+    A, B, C, G = _unconsensusable()
+    with pytest.raises(dp.NotConsensusableError) as info:
+        dp.design_gains(A, B, C, G, 5.0, c=10.0)
+    text = str(info.value)
+    assert "solver failed" in text and "rescale" in text
+    assert "method='lmi'" not in text and "'auto'" not in text
+
+
+def test_infeasible_consensus_error_does_not_send_auto_back_to_itself():
+    A, B, C, G = _unconsensusable()
+    with pytest.raises(dp.NotConsensusableError) as info:
+        dp.design_gains(A, B, C, G, 5.0, c=10.0)
+    text = str(info.value)
+    assert "no consensus gain" in text and "better-connected graph" in text
+    assert "method='lmi'" not in text and "'auto'" not in text
+
+
+def _search(case, **kw):
+    from dpdesign.network import as_network
+    from dpdesign.privacy import Adjacency
+    from dpdesign.search import privacy_aware_search
+    from dpdesign.system import as_system
+
+    A, B, C, G = case
+    s, net = as_system(A, B, C), as_network(G)
+    return privacy_aware_search(s, net, observer="full", T=None, eps_star=5.0, c=np.full(net.N, 10.0),
+                                adjacency=Adjacency(m=1.0, alpha=0.5), accountant="tight", consensus_pair=(s.A, s.B), **kw)
+
+
+def test_summary_is_short_lines_with_counts_per_outcome():
+    from dpdesign.search import AttemptOutcome
+
+    result = _search(random_case(np.random.default_rng([0, 1])))
+    text = result.summary()
+    lines = text.splitlines()
+    assert 3 <= len(lines) <= 12 and max(map(len, lines)) < 160
+    for outcome in AttemptOutcome:
+        n = sum(a.outcome is outcome for a in result.attempts)
+        assert (f"{n} {outcome.value}" in lines[1]) == (n > 0)
+    met = [a for a in result.attempts if a.outcome is AttemptOutcome.MET_BUDGET]
+    assert all(np.isfinite(a.rate) and a.reason == "" for a in met)
+    assert all(np.isnan(a.rate) and a.reason for a in result.attempts if a.outcome is not AttemptOutcome.MET_BUDGET)
+    assert lines[2].startswith("  best: ") and f"rate {result.candidates[0].rate:.4f}" in lines[2]
+
+
+def test_bound_keyword_only_when_the_budget_takes_it():
+    from dpdesign.search import _bound_kw
+
+    def old(priv, *, xtol=1.0):
+        return priv
+
+    def new(priv, *, xtol=1.0, bound="vertex"):
+        return priv
+
+    assert _bound_kw("triangle", old) == {}
+    assert _bound_kw("triangle", new) == {"bound": "triangle"}
+
+
+def test_search_charges_the_cheap_bound_and_the_winner_the_default(monkeypatch):
+    """Inner budget solves get bound=SEARCH_BOUND; the refined winner is solved without (the default bound)."""
+    import dpdesign.search as search
+
+    calls = []
+    real = search.noise_schedule
+
+    def recording(*args, bound=None, **kwargs):
+        calls.append(bound)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(search, "noise_schedule", recording)
+    result = _search(random_case(np.random.default_rng([0, 1])))
+    assert result.candidates
+    assert calls[-1] is None  # the refined winner
+    assert calls[:-1] and set(calls[:-1]) == {search.SEARCH_BOUND}
