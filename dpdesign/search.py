@@ -55,7 +55,7 @@ from .linalg import ALMOST_ONE, spectral_radius
 from .network import Network
 from .privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
 from .system import System
-from .synthesis.consensus import LMI_RADIUS_TOL, ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
+from .synthesis.consensus import LMI_RADIUS_TOL, ConsensusGain, consensus_gain, lmi_consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
 from .synthesis.lmi import PrivacyObserverProgram
 from .synthesis.observer import ObserverGain, observer_gain
 
@@ -69,8 +69,9 @@ REFINE_POINTS = 4
 #: Nelder-Mead fallback: restarts (each from the last best point) and evaluations per run.
 NONSMOOTH_RESTARTS = 3
 NONSMOOTH_EVALUATIONS = 3000
-#: Relative bisection width for g during the search; the winner is re-solved to machine precision.
-SEARCH_XTOL = 1e-7
+#: Relative bisection width for g during the search (the rate it ranks by is then high by at most
+#: this much); the winner is re-solved to machine precision.
+SEARCH_XTOL = 1e-5
 #: The sound accountant's bound charged inside the search (cheap); the winner gets the default one.
 SEARCH_BOUND = "triangle"
 
@@ -244,9 +245,14 @@ def _consensus_candidates(problem: _Problem, Ac: np.ndarray, Bc: np.ndarray, K: 
     """The Riccati and LMI gains (or the given K); the privacy-aware LMI gains come later (:func:`_privacy_gain`)."""
     if K is not None:
         return [K]
-    designs = [("riccati", lambda: consensus_gain(Ac, Bc, problem.network, method="riccati")),
-               ("lmi", lambda: consensus_gain(Ac, Bc, problem.network, method="lmi"))]
-    found = []
+    found: list[ConsensusGain] = []
+
+    def lmi() -> ConsensusGain:
+        # The Riccati gain's certificate is feasible for the consensus LMI: start its bisection there.
+        upper = min((g.certified_radius for g in found if np.isfinite(g.certified_radius)), default=None)
+        return lmi_consensus_gain(Ac, Bc, problem.network, upper=upper)
+
+    designs = [("riccati", lambda: consensus_gain(Ac, Bc, problem.network, method="riccati")), ("lmi", lmi)]
     for method, design in designs:
         try:
             gain = design()
@@ -435,8 +441,8 @@ def _observer_search(problem: _Problem, cons: ConsensusGain, first: np.ndarray, 
         # The rate is not unimodal in the target, so refine on a finer local grid, not by bisection.
         lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
         for r in np.linspace(lo, hi, REFINE_POINTS + 2)[1:-1]:
-            if not np.any(np.isclose(r, grid)):
-                trial(float(r))
+            if not np.any(np.isclose(r, grid)) and trial(float(r)).floor_reached:
+                break  # upward, as in the scan: the floors only rise from here
     return found
 
 

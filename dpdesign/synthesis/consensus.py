@@ -26,14 +26,14 @@ from ..network import Network
 from .lmi import MARGIN_TOL, consensus_program, lyapunov_program
 from .riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
 
-__all__ = ["ConsensusGain", "consensus_gain", "privacy_aware_consensus_gain", "consensus_radius", "lyapunov_radius",
+__all__ = ["ConsensusGain", "consensus_gain", "lmi_consensus_gain", "privacy_aware_consensus_gain", "consensus_radius", "lyapunov_radius",
            "riccati_threshold", "given_consensus_gain", "INTERVAL_GRID", "LMI_RADIUS_TOL"]
 
 #: Points on [lambda_2, lambda_N] at which the radius is sampled when the full spectrum is unknown.
 INTERVAL_GRID = 64
 #: The consensus LMI's bisection on its radius stops at this width.  The gain kept is the
 #: feasible one with the smallest radius over the spectrum, computed from its eigenvalues.
-LMI_RADIUS_TOL = 1e-4
+LMI_RADIUS_TOL = 1e-3
 #: Relative asymmetry tolerated in a user's Lyapunov matrix.
 SYMMETRY_RTOL = 1e-9
 
@@ -148,49 +148,77 @@ def _family_radius(families: tuple[tuple[np.ndarray, np.ndarray], ...], B: np.nd
 
 
 def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
-         lower: float = 0.0) -> ConsensusGain:
+         lower: float = 0.0, upper: float | None = None) -> ConsensusGain:
     """Bisection on the LMI radius; each feasible solve also lowers the bracket to its own (Q, W)'s radius.
 
     ``lower`` is a radius at or below the optimum (a program with fewer constraints gave
-    it).  The bisection runs to the end even when the LMI radius exceeds a caller's
-    target: the spectral radius of K is often far below its Lyapunov radius (0.69
-    against 0.80 on one benchmark system).
+    it); ``upper`` one at which the program is known to be feasible (another gain's
+    Lyapunov certificate).  The bisection runs to the end even when the LMI radius
+    exceeds a caller's target: the spectral radius of K is often far below its Lyapunov
+    radius (0.69 against 0.80 on one benchmark system).
     """
     ends = np.array(_ends(network))
     families = ((A, ends), *extra)
     program = consensus_program(A, B, ends, extra)
-    hi = 1.0 - 1e-6
-    if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
-        raise NotConsensusableError(
-            explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
-                    f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
-                    f"max |eig A| = {spectral_radius(A):.4g})",
-                    "Unstable modes of A shrink the set of graphs a single K can serve: "
-                    "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
-        )
     lambdas = _spectrum(network)
 
     def scored(solution: dict) -> tuple[float, np.ndarray, np.ndarray]:
         K, P = _gain_of(solution)
         return consensus_radius(A, B, K, lambdas), K, P
 
+    best = None
+    if upper is not None and upper < 1.0 - 1e-6:
+        hi = float(upper) + 1e-9
+    else:
+        hi = 1.0 - 1e-6
+        if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
+            raise NotConsensusableError(
+                explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
+                        f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
+                        f"max |eig A| = {spectral_radius(A):.4g})",
+                        "Unstable modes of A shrink the set of graphs a single K can serve: "
+                        "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
+            )
+        best = scored(program.solution)
+        hi = min(hi, _family_radius(families, B, best[1], best[2]))
+    lo = min(max(lower, 0.0), hi)
     # Every feasible solve gives a certified K; keep the one with the smallest radius over the
     # spectrum, which need not be the last (the Lyapunov radius is only an upper bound).
-    best = scored(program.solution)
-    hi = min(hi, _family_radius(families, B, best[1], best[2]))
-    lo = min(max(lower, 0.0), hi)
     for _ in range(40):
         if hi - lo <= LMI_RADIUS_TOL:
             break
         mid = (lo + hi) / 2
         if program.margin(mid, what="consensus LMI") > MARGIN_TOL:
             got = scored(program.solution)
-            best = min(best, got, key=lambda item: item[0])
+            best = got if best is None else min(best, got, key=lambda item: item[0])
             # (Q, W) is feasible down to its own radius: a jump, not a halving.
             hi = min(mid, _family_radius(families, B, got[1], got[2]))
         else:
             lo = mid
+    if best is None:  # every midpoint was infeasible: solve where feasibility is known
+        if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
+            # The certificate did not fit the program's variable bounds: search from scratch.
+            return _lmi(A, B, network, extra, method, lower=lower)
+        best = scored(program.solution)
     return _consensus_of(A, B, network, best[1], best[2], method)
+
+
+def lmi_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, upper: float | None = None) -> ConsensusGain:
+    """The LMI consensus gain (method ``"lmi"``): smallest common-Lyapunov radius at lambda_2 and lambda_N.
+
+    Parameters
+    ----------
+    upper : a radius at which a common Lyapunov matrix is known to exist, e.g. the Riccati
+        gain's ``certified_radius`` (it is feasible for this program); starts the bisection there.
+
+    Raises
+    ------
+    NotConsensusableError
+        No common Lyapunov matrix with radius < 1.
+    SolverFailedError
+        Clarabel failed.
+    """
+    return _lmi(A, B, network, upper=upper)
 
 
 def _consensus_of(A: np.ndarray, B: np.ndarray, network: Network, K: np.ndarray, P: np.ndarray, method: str) -> ConsensusGain:
@@ -243,7 +271,7 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     if method == "riccati":
         return _riccati(A, B, network)
     if method == "lmi":
-        return _lmi(A, B, network)
+        return lmi_consensus_gain(A, B, network)
     candidates, errors = [], []
     for design in (_riccati, _lmi):
         try:
