@@ -308,38 +308,33 @@ def _interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tup
 
     Stein-equation matrices at the two ends and the middle first (no solver); then a
     common-Lyapunov LMI at both ends, sound on the interval since the inequality is
-    convex in lambda.
+    convex in lambda.  A certificate with ``rho_c >= 1`` proves nothing and is dropped.
     """
-    best: tuple[np.ndarray | None, float] = (None, float("nan"))
+    found: list[tuple[float, np.ndarray]] = []
     for lam in (ends[0], 0.5 * (ends[0] + ends[1]), ends[1]):
         Acl = A - lam * B @ K
         if spectral_radius(Acl) >= 1:
-            return best  # an end (or the middle) is unstable: nothing can certify the interval
+            return None, float("nan")  # unstable at lam: nothing can certify the interval
         try:
             P = sla.solve_discrete_lyapunov(Acl.T, np.eye(A.shape[0]))
             P = (P + P.T) / 2
-            cert = lyapunov_radius(A, B, K, P, ends)
+            found.append((lyapunov_radius(A, B, K, P, ends), P))
         except (np.linalg.LinAlgError, ValueError):
             continue
-        if np.isfinite(cert) and (best[0] is None or cert < best[1]):
-            best = (P, cert)
-    if best[0] is not None and best[1] < 1:
-        return best
-    program = lyapunov_program(tuple(A - lam * B @ K for lam in ends))
-    try:
-        if program.margin(ALMOST_ONE, what="consensus certificate LMI") <= MARGIN_TOL:
-            return best
-    except SolverFailedError:
-        return best
-    P = program.solution.get("P")
-    if P is None:
-        return best
-    P = (P + P.T) / 2
-    try:
-        cert = lyapunov_radius(A, B, K, P, ends)
-    except (np.linalg.LinAlgError, ValueError):
-        return best
-    return (P, cert) if best[0] is None or cert < best[1] else best
+    if not any(cert < 1 for cert, _ in found):
+        program = lyapunov_program(tuple(A - lam * B @ K for lam in ends))
+        try:
+            if program.margin(ALMOST_ONE, what="consensus certificate LMI") > MARGIN_TOL:
+                P = program.solution["P"]
+                P = (P + P.T) / 2
+                found.append((lyapunov_radius(A, B, K, P, ends), P))
+        except (SolverFailedError, np.linalg.LinAlgError, ValueError):
+            pass
+    good = [(cert, P) for cert, P in found if np.isfinite(cert) and cert < 1]
+    if not good:
+        return None, float("nan")
+    cert, P = min(good, key=lambda item: item[0])
+    return P, float(cert)
 
 
 def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: Network,
