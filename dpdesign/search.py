@@ -55,7 +55,7 @@ from .linalg import ALMOST_ONE, spectral_radius
 from .network import Network
 from .privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
 from .system import System
-from .synthesis.consensus import LMI_RADIUS_TOL, ConsensusGain, consensus_gain, lmi_consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
+from .synthesis.consensus import ConsensusGain, consensus_gain, lmi_consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
 from .synthesis.lmi import PrivacyObserverProgram
 from .synthesis.observer import ObserverGain, observer_gain
 
@@ -276,7 +276,7 @@ def _lmi_floor(gains: list[ConsensusGain], attempts: list[Attempt]) -> float | N
     """
     if any(a.consensus == "lmi" and a.outcome is AttemptOutcome.NO_CONSENSUS_GAIN for a in attempts):
         return None
-    return next((g.certified_radius - LMI_RADIUS_TOL for g in gains if g.method == "lmi"), 0.0)
+    return next((g.infeasible_below for g in gains if g.method == "lmi"), 0.0)
 
 
 def _privacy_gain(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarray], L: np.ndarray, method: str,

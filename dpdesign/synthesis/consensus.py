@@ -15,7 +15,7 @@ You, Lewis, Xie, Automatica 2013.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -33,7 +33,7 @@ __all__ = ["ConsensusGain", "consensus_gain", "lmi_consensus_gain", "privacy_awa
 INTERVAL_GRID = 64
 #: The consensus LMI's bisection on its radius stops at this width.  The gain kept is the
 #: feasible one with the smallest radius over the spectrum, computed from its eigenvalues.
-LMI_RADIUS_TOL = 1e-3
+LMI_RADIUS_TOL = 3e-3
 #: Relative asymmetry tolerated in a user's Lyapunov matrix.
 SYMMETRY_RTOL = 1e-9
 
@@ -57,6 +57,8 @@ class ConsensusGain:
         ``certified_radius < 1`` on [lambda_2, lambda_N].  False means only a sample
         says so.
     gamma, s, s_interval : the Riccati parameters (None for other methods).
+    infeasible_below : for LMI gains, a radius at which the LMI was proven infeasible
+        (every program with more constraints is infeasible there too); 0 otherwise.
     """
 
     K: np.ndarray
@@ -68,6 +70,7 @@ class ConsensusGain:
     gamma: float | None = None
     s: float | None = None
     s_interval: tuple[float, float] | None = None
+    infeasible_below: float = 0.0
 
 
 def _spectrum(network: Network) -> np.ndarray:
@@ -200,7 +203,7 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
             # The certificate did not fit the program's variable bounds: search from scratch.
             return _lmi(A, B, network, extra, method, lower=lower)
         best = scored(program.solution)
-    return _consensus_of(A, B, network, best[1], best[2], method)
+    return replace(_consensus_of(A, B, network, best[1], best[2], method), infeasible_below=lo)
 
 
 def lmi_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, upper: float | None = None) -> ConsensusGain:
@@ -251,8 +254,8 @@ def privacy_aware_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network,
 
     Parameters
     ----------
-    lower : a radius below this program's optimum, e.g. the consensus-only LMI's
-        ``certified_radius - LMI_RADIUS_TOL`` (this program has more constraints).
+    lower : a radius below this program's optimum, e.g. the consensus-only LMI gain's
+        ``infeasible_below`` (this program has more constraints).
     """
     degrees = network.distinct_degrees
     extra = ((observer_error, np.array([degrees.min(), degrees.max()])),)
