@@ -181,71 +181,6 @@ def test_no_design_error_names_what_failed():
     assert "rho(M_d)" in text and "pairs tried" in text and "analyze()" in text
 
 
-@settings(max_examples=10)
-@given(seed=st.integers(0, 2**32 - 1))
-def test_privacy_observer_program_certificate(seed):
-    """rho(F(d)) < r on the whole degree interval and rho(F(0)) < r whenever the LMI returns L."""
-    gen = np.random.default_rng(seed)
-    n, q = int(gen.integers(2, 5)), 1
-    A = gen.standard_normal((n, n))
-    A *= 1.05 / _spectral_radius(A)
-    B, C = gen.standard_normal((n, 1)), gen.standard_normal((q, n))
-    K = 0.05 * gen.standard_normal((1, n))
-    lo, hi = 2.0, 6.0
-    prog = PrivacyObserverProgram(A, B @ K, C, np.zeros_like(C), (lo, hi))
-    r = 0.95
-    L = prog.gain(r)
-    if L is None:
-        return
-    for d in np.concatenate([[0.0], np.linspace(lo, hi, 9)]):
-        assert _spectral_radius(A - d * B @ K - L @ C) < r + 1e-6
-
-
-def test_amplitude_tradeoff_is_the_sound_hyperbola():
-    ex = example1()
-    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, c=1.0, m=ex.m, alpha=ex.alpha)
-    eps = np.array([0.5, 1.0, 2.0, 8.0])
-    at = dp.amplitude_tradeoff(d, eps, count=3)
-    # epsilon is proportional to 1/c at fixed g: c * eps* is constant along each curve
-    products = at.amplitude * at.eps_star[None, :]
-    assert np.allclose(products, products[:, :1], rtol=1e-12)
-    # slower decay needs less noise
-    assert np.all(np.diff(at.amplitude[:, 0]) < 0)
-    # the budget solver agrees: with c from the curve it needs exactly that decay (or less)
-    g, c = at.decay[1], at.amplitude[1, 2]
-    again = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, float(at.eps_star[2]), c=c * (1 + 1e-9), m=ex.m, alpha=ex.alpha,
-                            K=d.K, L=d.L)
-    assert np.max(again.g) <= g + 1e-9
-
-
-def test_rate_tradeoff_auto_against_paper():
-    ex = example1()
-    eps = [1.0, 4.0, 16.0]
-    rt = dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, eps, methods=("auto", "riccati"), c=1.0, m=ex.m, alpha=ex.alpha)
-    assert set(rt.rate) == {"auto", "riccati"}
-    for method, rate in rt.rate.items():
-        ok = np.isfinite(rate)
-        parts = np.vstack([rt.parts[method][k] for k in ("consensus", "observer", "noise")])
-        assert np.allclose(rate[ok], parts[:, ok].max(axis=0))
-        assert all(bool(r) != bool(o) for r, o in zip(rt.reasons[method], ok))
-    # fixed gains (Riccati K, placed L): a larger budget can only allow a faster decay
-    ric = rt.rate["riccati"][np.isfinite(rt.rate["riccati"])]
-    assert np.all(np.diff(ric) <= 1e-12)
-    both = np.isfinite(rt.rate["riccati"])
-    assert np.all(rt.rate["auto"][both] <= rt.rate["riccati"][both] * (1 + 1e-6))
-    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"}
-
-
-def test_tradeoff_bad_input():
-    ex = example1()
-    with pytest.raises(dp.DpdesignInputError, match="eps_stars"):
-        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0, -2.0])
-    with pytest.raises(dp.DpdesignInputError, match="methods: expected one of"):
-        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0], methods=("auto", "fast"))
-    with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
-        dp.amplitude_tradeoff({"K": ex.K}, [1.0])
-
-
 # --------------------------------------------------------------------------- issue 11: outcomes, failures, bounds
 
 
@@ -342,3 +277,68 @@ def test_search_charges_the_cheap_bound_and_the_winner_the_default(monkeypatch):
     assert result.candidates
     assert calls[-1] is None  # the refined winner
     assert calls[:-1] and set(calls[:-1]) == {search.SEARCH_BOUND}
+
+
+@settings(max_examples=10)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_privacy_observer_program_certificate(seed):
+    """rho(F(d)) < r on the whole degree interval and rho(F(0)) < r whenever the LMI returns L."""
+    gen = np.random.default_rng(seed)
+    n, q = int(gen.integers(2, 5)), 1
+    A = gen.standard_normal((n, n))
+    A *= 1.05 / _spectral_radius(A)
+    B, C = gen.standard_normal((n, 1)), gen.standard_normal((q, n))
+    K = 0.05 * gen.standard_normal((1, n))
+    lo, hi = 2.0, 6.0
+    prog = PrivacyObserverProgram(A, B @ K, C, np.zeros_like(C), (lo, hi))
+    r = 0.95
+    L = prog.gain(r)
+    if L is None:
+        return
+    for d in np.concatenate([[0.0], np.linspace(lo, hi, 9)]):
+        assert _spectral_radius(A - d * B @ K - L @ C) < r + 1e-6
+
+
+def test_amplitude_tradeoff_is_the_sound_hyperbola():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, c=1.0, m=ex.m, alpha=ex.alpha)
+    eps = np.array([0.5, 1.0, 2.0, 8.0])
+    at = dp.amplitude_tradeoff(d, eps, count=3)
+    # epsilon is proportional to 1/c at fixed g: c * eps* is constant along each curve
+    products = at.amplitude * at.eps_star[None, :]
+    assert np.allclose(products, products[:, :1], rtol=1e-12)
+    # slower decay needs less noise
+    assert np.all(np.diff(at.amplitude[:, 0]) < 0)
+    # the budget solver agrees: with c from the curve it needs exactly that decay (or less)
+    g, c = at.decay[1], at.amplitude[1, 2]
+    again = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, float(at.eps_star[2]), c=c * (1 + 1e-9), m=ex.m, alpha=ex.alpha,
+                            K=d.K, L=d.L)
+    assert np.max(again.g) <= g + 1e-9
+
+
+def test_rate_tradeoff_auto_against_paper():
+    ex = example1()
+    eps = [1.0, 4.0, 16.0]
+    rt = dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, eps, methods=("auto", "riccati"), c=1.0, m=ex.m, alpha=ex.alpha)
+    assert set(rt.rate) == {"auto", "riccati"}
+    for method, rate in rt.rate.items():
+        ok = np.isfinite(rate)
+        parts = np.vstack([rt.parts[method][k] for k in ("consensus", "observer", "noise")])
+        assert np.allclose(rate[ok], parts[:, ok].max(axis=0))
+        assert all(bool(r) != bool(o) for r, o in zip(rt.reasons[method], ok))
+    # fixed gains (Riccati K, placed L): a larger budget can only allow a faster decay
+    ric = rt.rate["riccati"][np.isfinite(rt.rate["riccati"])]
+    assert np.all(np.diff(ric) <= 1e-12)
+    both = np.isfinite(rt.rate["riccati"])
+    assert np.all(rt.rate["auto"][both] <= rt.rate["riccati"][both] * (1 + 1e-6))
+    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"}
+
+
+def test_tradeoff_bad_input():
+    ex = example1()
+    with pytest.raises(dp.DpdesignInputError, match="eps_stars"):
+        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0, -2.0])
+    with pytest.raises(dp.DpdesignInputError, match="methods: expected one of"):
+        dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [1.0], methods=("auto", "fast"))
+    with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
+        dp.amplitude_tradeoff({"K": ex.K}, [1.0])
