@@ -304,7 +304,8 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
     conds = [
         _cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
               "Theorem consen1" if full else "Theorem consen2"),
-        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + ("" if exact else " at lambda_2, lambda_N"), cons.radius, 1.0, "Theorem consen1"),
+        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + ("" if exact else " sampled on [lambda_2, lambda_N]"), cons.radius, 1.0,
+              "Theorem consen1"),
     ]
     if cons.lyapunov is not None:
         conds.append(_cond("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0,

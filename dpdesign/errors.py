@@ -67,7 +67,7 @@ class BudgetInfeasibleError(InfeasibleDesignError):
 
 
 class SolverFailedError(DpdesignError, RuntimeError):
-    """A numerical solver (Clarabel through cvxpy, an iteration) did not finish."""
+    """A numerical solver (Clarabel, an iteration) did not finish."""
 
 
 class UnsoundClaimError(InfeasibleDesignError):
