@@ -10,8 +10,8 @@ violations.  Every verification carries a tightness certificate: per agent class
 
 References
 ----------
-Zong et al., Theorem 1 (consensus), Theorem 3 (mean-square rate), Theorems on differential
-privacy of the full- and reduced-order protocols; Bichsel et al., S&P 2021.
+Zong et al., Theorem 1 (consensus, full order), Theorem 2 (mean-square rate, full order), Theorems 3 and 8
+(differential privacy of the full- and reduced-order protocols); Bichsel et al., S&P 2021.
 """
 
 from __future__ import annotations
@@ -25,13 +25,19 @@ import numpy as np
 
 from .audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
 from .audit import AuditResult, audit, auditable_pair
-from .errors import DpdesignInputError, explain
+from .accuracy import accuracy
+from .errors import DpdesignError, DpdesignInputError, explain
 from .pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
+from .paper import cite, result
 from .simulate import simulate
 from .validation import as_rng
 
-__all__ = ["ConsensusCheck", "PrivacyCheck", "ClassTightness", "VerificationReport", "verify", "verification_steps",
+__all__ = ["ConsensusCheck", "PrivacyCheck", "AccuracyCheck", "ClassTightness", "VerificationReport", "verify", "verification_steps",
            "pair_loss", "worst_pair", "audit"]
+
+RATE_CITATION = cite("mscr1", name=False) + " / " + result("Theorem", 7).cite(name=False) + ", mean-square rate"
+#: Noise-only runs that measure the agreement's deviation hold at most this many values (steps x N x trials x n).
+ACCURACY_ELEMENTS = 4_000_000
 
 #: Largest Monte Carlo size verify accepts: simulate holds (steps, N, trials, n) noise values.
 MAX_ELEMENTS = 500_000_000
@@ -67,6 +73,26 @@ class ConsensusCheck:
     poly_power: float = float("nan")
     coincident: bool = False
     rate_note: str = ""
+
+
+@dataclass(frozen=True)
+class AccuracyCheck:
+    """Where the agents agree: the exact ``E||xbar(k) - xbar_0(k)||^2`` against a noise-only simulation.
+
+    With ``x0 = 0`` the noiseless run is identically zero, so the simulated network average
+    is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
+    the measured mean at every checkpoint ``steps``; ``measured`` is False-free evidence only
+    when ``trials > 0`` (large networks skip it and say so in ``note``).
+    """
+
+    holds: bool
+    steps: tuple[int, ...]
+    predicted: np.ndarray
+    measured: np.ndarray
+    stderr: np.ndarray
+    trials: int
+    summary: str
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -132,6 +158,7 @@ class VerificationReport:
     steps: int
     simulation: object = field(repr=False, default=None)
     audit_samples: tuple = field(repr=False, default=())
+    accuracy: AccuracyCheck | None = None
 
     def report(self) -> str:
         c, p = self.consensus, self.privacy
@@ -140,7 +167,7 @@ class VerificationReport:
         lines = [
             f"verification over {self.trials} runs x {self.steps} steps: {'HOLDS' if self.holds else 'FAILS'}",
             f"  consensus: {'holds' if c.holds else 'FAILS'}; {100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
-            f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed (Theorem 3, mean-square rate) {c.theoretical_rate:.4f}; "
+            f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed ({RATE_CITATION}) {c.theoretical_rate:.4f}; "
             f"measured {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}), with a k^p factor {c.poly_rate:.4f} "
             f"(95% CI {plo:.4f}..{phi:.4f}, p = {c.poly_power:.2f}); tolerance {c.rate_tolerance:g}",
         ]
@@ -163,6 +190,15 @@ class VerificationReport:
             who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
             lines.append(f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} {t.worst_found:>10.5g} {t.sound_epsilon:>10.5g} "
                          f"{t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
+        if self.accuracy is not None:
+            a = self.accuracy
+            lines.append(f"  {a.summary}")
+            if a.trials:
+                pairs = ", ".join(f"k={k}: {pr:.4g} vs {me:.4g} +- {se:.2g}" for k, pr, me, se in zip(a.steps, a.predicted, a.measured, a.stderr))
+                lines.append(f"  accuracy check: {'holds' if a.holds else 'FAILS'}; exact E||xbar - xbar_0||^2 vs a noise-only run of "
+                             f"{a.trials} trials ({pairs})")
+            elif a.note:
+                lines.append(f"  accuracy check: {a.note}")
         if not p.sound_holds:
             lines.append("  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
         if not p.holds:
@@ -177,7 +213,8 @@ class VerificationReport:
             audit_d.pop("llr", None)
         priv["audit"] = audit_d
         return {"holds": self.holds, "trials": self.trials, "steps": self.steps,
-                "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv)}
+                "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv),
+                "accuracy": None if self.accuracy is None else _clean(asdict(self.accuracy))}
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict())
@@ -370,7 +407,34 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
                           bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
     priv = _privacy_check(design, gen, search_agents, audit_trials, extra)
     samples = () if priv.audit is None else priv.audit.samples
-    return VerificationReport(bool(cons.holds and priv.holds), cons, priv, trials, steps, sim, samples)
+    acc = _accuracy_check(design, steps, trials, gen)
+    holds = bool(cons.holds and priv.holds and (acc is None or acc.holds))
+    return VerificationReport(holds, cons, priv, trials, steps, sim, samples, acc)
+
+
+def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -> AccuracyCheck | None:
+    """Measure the agreement's deviation on a noise-only run and compare it with :func:`dpdesign.accuracy`."""
+    try:
+        exact = accuracy(design, steps=min(steps, 60))
+    except DpdesignError as exc:
+        return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, "accuracy: not available", str(exc).split(". ")[0])
+    N, n = design.network.N, design.system.n
+    horizon = exact.steps
+    runs = int(min(trials, 400, ACCURACY_ELEMENTS // max(1, (horizon + 1) * N * n)))
+    if runs < 50:
+        return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, exact.summary_line(),
+                             f"not measured: a noise-only run of {N} agents over {horizon} steps exceeds the memory set aside for it")
+    sim = simulate(design, steps=horizon, trials=runs, rng=gen, x0=np.zeros((N, n)), record="all")
+    average = sim.x.mean(axis=1)  # (steps + 1, trials, n): the network average (undirected: weights 1/N)
+    if design.T is not None:
+        average = average @ np.linalg.inv(design.T).T  # back to the plant's coordinates x = T^-1 xbar
+    sq = np.sum(average**2, axis=-1)
+    checkpoints = tuple(sorted({max(1, horizon // 4), max(1, horizon // 2), horizon}))
+    idx = list(checkpoints)
+    measured, stderr = sq[idx].mean(axis=1), sq[idx].std(axis=1, ddof=1) / np.sqrt(runs)
+    predicted = exact.agreement_msd[idx]
+    holds = bool(np.all(np.abs(measured - predicted) <= 4 * stderr + 1e-9 * predicted))
+    return AccuracyCheck(holds, checkpoints, predicted, measured, stderr, runs, exact.summary_line())
 
 
 def _privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCheck:

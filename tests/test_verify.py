@@ -165,3 +165,24 @@ def test_verify_door_checks(kwargs, match):
 def test_verify_rejects_non_design():
     with pytest.raises(dp.DpdesignInputError, match="design"):
         verify({})
+
+
+def test_verify_measures_the_agreement_deviation(monkeypatch):
+    """verify's noise-only run measures E||xbar - xbar_0||^2; a wrong prediction (doubled) is caught."""
+    from dataclasses import replace
+
+    import dpdesign.verify as V
+    from dpdesign.examples import example2
+
+    ex = example2()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)
+    r = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
+    acc = r.accuracy
+    assert acc.holds and acc.trials == 200 and "accuracy check: holds" in r.report()
+    assert np.all(np.abs(acc.measured - acc.predicted) <= 4 * acc.stderr)
+    assert r.to_dict()["accuracy"]["trials"] == 200
+    real = V.accuracy
+    monkeypatch.setattr(V, "accuracy", lambda design, steps=None: replace(real(design, steps=steps),
+                                                                          agreement_msd=2 * real(design, steps=steps).agreement_msd))
+    wrong = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
+    assert not wrong.accuracy.holds and not wrong.holds
