@@ -171,8 +171,11 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
     """verify's noise-only run measures E||xbar - xbar_0||^2; a wrong prediction (doubled) is caught."""
     from dataclasses import replace
 
-    import dpdesign.verify as V
+    import sys
+
     from dpdesign.examples import example2
+
+    V = sys.modules["dpdesign.verify"]  # the package exports the function verify under the module's name
 
     ex = example2()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)
