@@ -13,7 +13,7 @@ simulation (the formulas are in :mod:`dpdesign.agreement`):
 
 References
 ----------
-Zong et al., eqs. (``mainagent``), (``control``), Theorem ``mscr1``.
+Zong et al., eqs. (1), (4), Theorem 2 (mean-square rate, full order).
 """
 
 from __future__ import annotations

@@ -32,8 +32,8 @@ and every quantity is mapped back to the plant's x by ``back = T^-1``.
 
 References
 ----------
-Zong et al., eqs. (``mainagent``), (``control``), (``obser``), (``obser2``), (``u2``);
-Theorem ``mscr1`` (consensus of the disagreement modes).
+Zong et al., eqs. (1), (4), (6), (24), (26);
+Theorem 2 (mean-square rate, full order) (consensus of the disagreement modes).
 """
 
 from __future__ import annotations

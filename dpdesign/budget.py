@@ -3,12 +3,11 @@
 Like ``dp_accounting``'s ``calibrate_dp_mechanism`` this is a bracketed root search:
 for the sound accountant ``epsilon_i(g) = m F_i(g) / c_i`` is decreasing in g on
 ``(max(rho(M_i), alpha), 1)``, so g_i is a 1-D root and the least c_i for a given g_i
-is explicit.  The paper's recipe solves the quadratics in the proofs of Theorems
-``CDP1`` (full order) and ``CDP2`` (reduced order).
+is explicit.  The paper's recipe solves the quadratics in the proofs of Theorem 5 (design for a privacy budget, full order) and Theorem 10 (design for a privacy budget, reduced order).
 
 References
 ----------
-Zong et al., Theorems ``CDP1``, ``CDP2`` and Corollaries ``CDPP``, ``CDPPP``.
+Zong et al., Theorems 5 (design for a privacy budget, full order), 10 (design for a privacy budget, reduced order) and Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
 from __future__ import annotations
@@ -192,9 +191,9 @@ def tight_amplitude(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, eps_sta
 
 
 def paper_decay_full(l: np.ndarray, L_norm: float, c: np.ndarray, eps_star: float, m: float, alpha: float) -> np.ndarray:
-    """Root of Theorem ``CDP1``'s quadratic ``eps c g^2 - [eps c (alpha + l) + m||L||] g + eps c alpha l`` in (max(l, alpha), 1).
+    """Root of Theorem 5 (design for a privacy budget, full order)'s quadratic ``eps c g^2 - [eps c (alpha + l) + m||L||] g + eps c alpha l`` in (max(l, alpha), 1).
 
-    Exists iff ``m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i)`` (eq. ``mL1``) and ``l_i < 1``.
+    Exists iff ``m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i)`` (eq. (21)) and ``l_i < 1``.
     """
     a = eps_star * c
     b = eps_star * c * (alpha + l) + m * L_norm
@@ -205,7 +204,7 @@ def paper_decay_full(l: np.ndarray, L_norm: float, c: np.ndarray, eps_star: floa
         agents = np.flatnonzero(~ok)
         need = m * L_norm / (eps_star * (1 - alpha) * np.maximum(1 - l[agents], 1e-300))
         raise BudgetInfeasibleError(
-            explain("eps_star", "m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem CDP1, eq. mL1)",
+            explain("eps_star", "m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem 5 (design for a privacy budget, full order), eq. (21))",
                     f"violated for {agents.size} agent(s)",
                     (f"Raise c above: {_agents_text(agents, need)}, or use accountant='tight'." if np.all(l[agents] < 1) else
                      f"l_i = ||A - LC - d_i BK||_1 >= 1 for agents {agents[l[agents] >= 1][:6].tolist()} "
@@ -215,7 +214,7 @@ def paper_decay_full(l: np.ndarray, L_norm: float, c: np.ndarray, eps_star: floa
 
 
 def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: float, m: float, alpha: float) -> np.ndarray:
-    """Root of Theorem ``CDP2``'s quadratic in (max(v_i, alpha), 1).
+    """Root of Theorem 10 (design for a privacy budget, reduced order)'s quadratic in (max(v_i, alpha), 1).
 
     ``(eps c - m) g^2 - [eps c (alpha + v) + m (w - v)] g + eps c alpha v = 0``; it exists
     when ``m (w + 1 - v) < eps_star c (1 - alpha)(1 - v)``.  Example 2 has alpha > v_i, so
@@ -229,7 +228,7 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
         agents = np.flatnonzero(~ok)
         need = m * (w[agents] + 1 - v[agents]) / (eps_star * (1 - alpha) * np.maximum(1 - v[agents], 1e-300))
         raise BudgetInfeasibleError(
-            explain("eps_star", "m (w_i + 1 - v_i) < eps_star c_i (1 - alpha)(1 - v_i) (Theorem CDP2)",
+            explain("eps_star", "m (w_i + 1 - v_i) < eps_star c_i (1 - alpha)(1 - v_i) (Theorem 10 (design for a privacy budget, reduced order))",
                     f"violated for {agents.size} agent(s)", f"Raise c above: {_agents_text(agents, need)}, or use accountant='tight'.")
         )
     roots = np.empty_like(v)
@@ -242,7 +241,7 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
     if np.any(~np.isfinite(roots)):
         agents = np.flatnonzero(~np.isfinite(roots))
         raise BudgetInfeasibleError(
-            explain("eps_star", "a root of the CDP2 quadratic in (max(v_i, alpha), 1)", f"none for agents {agents[:6].tolist()}",
+            explain("eps_star", "a root of the Theorem 10 (design for a privacy budget, reduced order) quadratic in (max(v_i, alpha), 1)", f"none for agents {agents[:6].tolist()}",
                     "Raise c or eps_star, or use accountant='tight'.")
         )
     return roots
@@ -284,8 +283,8 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
                    *, xtol: float = 4e-16, bound: str = "vertex"):
     """g_i (and c_i when c is None) for the budget under the chosen accountant.
 
-    With c given: the smallest g_i >= floor_i meeting eps_star (Theorem ``CDP1`` /
-    ``CDP2`` for the paper's accountant).  With c None: g_i at the fastest rate the gains
+    With c given: the smallest g_i >= floor_i meeting eps_star (Theorems 5 (design for a privacy budget, full order) /
+    10 (design for a privacy budget, reduced order) for the paper's accountant).  With c None: g_i at the fastest rate the gains
     allow and the least c_i there.  ``bound`` selects the sound accountant's bound
     (:data:`dpdesign.privacy.BOUNDS`); the paper's accountant ignores it.
     """

@@ -83,7 +83,7 @@ def _example2(args: argparse.Namespace) -> int:
     for k, acc in enumerate(("paper", "tight"), start=1):
         designs[acc] = d = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
                                    observer="reduced", T=ex.T, accountant=acc)
-        title = "the paper's accountant (Corollary CDPPP)" if acc == "paper" else "dpdesign's sound accountant"
+        title = "the paper's accountant (Corollary 10 (closed-form epsilon, reduced order))" if acc == "paper" else "dpdesign's sound accountant"
         print(f"{k}. {title}:")
         print(d.report())
         print()

@@ -6,8 +6,7 @@ conditions that certify it; nothing in it is recomputed later.
 
 References
 ----------
-Zong et al., Theorems ``consen1``, ``mscr1``, ``DPC``, ``CDP1``, ``CDP2`` and Corollaries
-``CDPP``, ``CDPPP``.
+Zong et al., Theorems 1 (consensus, full order), 2 (mean-square rate, full order), 4 (private consensus, full order), 5 (design for a privacy budget, full order), 10 (design for a privacy budget, reduced order) and Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
 from __future__ import annotations
@@ -82,7 +81,7 @@ class Design:
     epsilon_i : per-agent epsilon under ``accountant``; ``epsilon`` = max.
     epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
         corollary does not apply).
-    rate : mean-square rate of Theorem ``mscr1``; ``rate_parts`` its three terms.
+    rate : mean-square rate of Theorem 2 (mean-square rate, full order); ``rate_parts`` its three terms.
     conditions : named certificates.
     """
 
@@ -140,7 +139,7 @@ class Design:
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
         lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
-                     f"noise max g_i {self.rate_parts['noise']:.4g}; Theorem mscr1)")
+                     f"noise max g_i {self.rate_parts['noise']:.4g}; Theorem 2 (mean-square rate, full order))")
         lines.append(f"  {self._accuracy_line()}")
         lines.append("")
         lines.append(f"  {'agent':>5} {'degree':>7} {'c_i':>9} {'g_i':>9} {'eps tight':>11} {'eps paper':>11}")
@@ -303,9 +302,9 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
     exact = network.eigenvalues is not None
     conds = [
         _cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
-              "Theorem consen1" if full else "Theorem consen2"),
+              "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
         _cond("consensus: rho(I (x) A - Lambda (x) BK)" + ("" if exact else " sampled on [lambda_2, lambda_N]"), cons.radius, 1.0,
-              "Theorem consen1"),
+              "Theorem 1 (consensus, full order)"),
     ]
     if cons.lyapunov is not None:
         conds.append(_cond("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0,
@@ -314,28 +313,28 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
         # Without the whole spectrum, radii at sample points prove nothing between them.
         conds.append(_cond("consensus certificate on [lambda_2, lambda_N]: none (not proven)", float("inf"), 1.0,
                            "Lyapunov (convex in lambda)"))
-    conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary con1"))
+    conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"))
     rho_m = priv.norms.radius()[priv.idx]
     sound, paper = accountant != "paper", accountant == "paper"
     conds.append(_cond("sound accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
                        "dpdesign sound accountant", required=sound))
     lname = "l_i = ||A - LC - d_i BK||_1" if full else "v_i = ||A11 - d_i B1 K1||_1"
     lvals = priv.paper_l[priv.idx]
-    conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary CDPP" if full else "Corollary CDPPP",
+    conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary 5 (closed-form epsilon, full order)" if full else "Corollary 10 (closed-form epsilon, reduced order)",
                        required=paper))
     if full:
-        conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary CDPP (l_i > alpha)",
+        conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary 5 (closed-form epsilon, full order) (l_i > alpha)",
                            required=False))
     conds.append(_cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
                        float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
     claim = eps_sound if sound else eps_paper
-    conds.append(_cond(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem DPC"))
+    conds.append(_cond(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem 4 (private consensus, full order)"))
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = _max_or_nan(eps_sound / claim)
     conds.append(_cond("no adjacent pair beats the claim: max_i sound epsilon_i / claimed epsilon_i", ratio, 1.0 + _EPS_SLACK,
                        "dpdesign sound accountant", strict=False))
     if eps_star is not None:
-        conds.append(_cond(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + _EPS_SLACK), "Theorem DPC",
+        conds.append(_cond(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + _EPS_SLACK), "Theorem 4 (private consensus, full order)",
                            strict=False))
     return tuple(conds)
 
@@ -387,7 +386,7 @@ def _validate_common(A, B, C, graph, observer, accountant, method, m, alpha, max
             raise DpdesignInputError(explain("max_onset", "None or an integer >= 1", repr(max_onset), "Pass the largest onset step to protect, e.g. 10."))
         if accountant == "paper":
             raise DpdesignInputError(explain("max_onset", "a sound accountant (accountant='tight')", "accountant='paper'",
-                                             "The paper's corollaries drop the onset (their proof of DP1 is wrong there); use accountant='tight'."))
+                                             "The paper's corollaries drop the onset (their proof of Theorem 3 (differential privacy, full order) is wrong there); use accountant='tight'."))
     if T is not None and observer == "full":
         raise DpdesignInputError(explain("T", "None for the full-order observer", "a transform",
                                          "T is the reduced-order coordinate change; drop it, or pass observer='reduced'."))
@@ -491,7 +490,7 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
         Adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
     observer : {"full", "reduced"}
     accountant : {"tight", "paper"}
-        "tight" (sound, default) or "paper" (Corollary CDPP / CDPPP).
+        "tight" (sound, default) or "paper" (Corollaries 5 (closed-form epsilon, full order) / 10 (closed-form epsilon, reduced order)).
     T : array_like, optional
         Reduced-order transform the gains are written in; required for ``observer="reduced"``.
     eps_star : float, optional
@@ -512,7 +511,7 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
 
     References
     ----------
-    Theorems ``mscr1``, ``DPC``; Corollaries ``CDPP``, ``CDPPP``.
+    Theorems 2 (mean-square rate, full order), 4 (private consensus, full order); Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 
     Examples
     --------
@@ -557,7 +556,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     eps_star : float
         Privacy budget > 0.
     observer : {"full", "reduced"}
-        Full-order observer (eq. ``obser``) or reduced-order (eq. ``obser2``).
+        Full-order observer (eq. (6)) or reduced-order (eq. (24)).
     m, alpha : float
         Adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
     c : float, array_like or None
@@ -603,7 +602,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
 
     References
     ----------
-    Remark after Theorem ``mscr1`` (Riccati K); Theorems ``CDP1``, ``CDP2``.
+    Remark 10 (the Riccati consensus gain) (Riccati K); Theorems 5 (design for a privacy budget, full order), 10 (design for a privacy budget, reduced order).
 
     Examples
     --------
@@ -640,7 +639,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
     notes = []
     if observer == "reduced" and accountant == "paper":
-        notes.append("the paper's reduced-order formula (CDPPP) drops the Lbar terms of the observer as implemented; "
+        notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
                      "it can be below the loss of an adjacent pair (see accountant='tight')")
     if method == "auto":
         search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=c_arr, adjacency=adjacency,

@@ -22,7 +22,7 @@ are chosen below ``1e-6`` of a pair's loss; :class:`PairSearch` records the boun
 
 References
 ----------
-Zong et al., Definition of adjacent outputs, Theorems ``DP1`` and ``DP2``.
+Zong et al., Definition of adjacent outputs, Theorems 3 (differential privacy, full order) and 8 (differential privacy, reduced order).
 """
 
 from __future__ import annotations

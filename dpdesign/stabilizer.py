@@ -13,8 +13,8 @@ and the state converges in mean square and almost surely at the rate
 
 References
 ----------
-Zong et al., Corollary ``corostab`` (full order) and its reduced-order twin after
-Corollary ``coro6``.
+Zong et al., Corollary 2 (noisy observer-based stabilisation, full order) and its reduced-order twin after
+Corollary 6 (consensus under exponentially decaying noise, reduced order).
 """
 
 from __future__ import annotations
@@ -192,7 +192,7 @@ class NoisyStabilizer:
         return StabilizerRun(xs, np.mean(np.sum(xs**2, axis=2), axis=1))
 
     def _observer_step(self, xhat: np.ndarray, y: np.ndarray, y_next: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Full order ``A xhat + B u + L (y - C xhat)``; reduced order from measurements (eq. ``obser2``)."""
+        """Full order ``A xhat + B u + L (y - C xhat)``; reduced order from measurements (eq. (24))."""
         if self.T is None:
             return xhat @ self.A.T + u @ self.B.T + (y - xhat @ self.C.T) @ self.L.T
         A, B, _ = self._protocol()
@@ -246,7 +246,7 @@ def noisy_stabilizer(A, B, C, *, c: float, g: float, observer: str = "full", K=N
 
     References
     ----------
-    Zong et al., Corollary ``corostab`` and its reduced-order twin.
+    Zong et al., Corollary 2 (noisy observer-based stabilisation, full order) and its reduced-order twin.
 
     Examples
     --------

@@ -3,8 +3,8 @@
 References
 ----------
 Zong, Wang, Wang, Zhang, "Observer-based Differentially Private Consensus for Linear
-Multi-agent Systems", eq. (``mainagent``) and, for the reduced-order coordinates,
-eq. (``resys1``).
+Multi-agent Systems", eq. (1) and, for the reduced-order coordinates,
+eq. (22).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def uncontrollable_modes(A: np.ndarray, B: np.ndarray) -> list[complex]:
 
 @dataclass(frozen=True, eq=False)
 class ReducedCoordinates:
-    """Coordinates ``xbar = T x`` with ``C T^-1 = [0 I_q]`` and the partition of eq. (``resys1``).
+    """Coordinates ``xbar = T x`` with ``C T^-1 = [0 I_q]`` and the partition of eq. (22).
 
     Attributes
     ----------
@@ -144,7 +144,7 @@ class System:
         return not self.unobservable_modes()
 
     def reduced(self, T: Any = None) -> ReducedCoordinates:
-        """Coordinates for the reduced-order observer (eq. ``resys1``).
+        """Coordinates for the reduced-order observer (eq. (22)).
 
         Parameters
         ----------

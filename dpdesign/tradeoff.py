@@ -19,7 +19,7 @@ Dask client) with the same result as serially.
 
 References
 ----------
-Zong et al., Theorems ``mscr1`` (rate) and ``DPC``, Corollaries ``CDPP``, ``CDPPP``.
+Zong et al., Theorem 2 (mean-square rate, full order) (rate) and Theorem 4 (private consensus, full order), Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
 from __future__ import annotations
@@ -175,7 +175,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
 
     References
     ----------
-    Zong et al., Theorem ``mscr1`` (the rate), Theorems ``CDP1`` / ``CDP2`` (the paper's recipe).
+    Zong et al., Theorem 2 (mean-square rate, full order) (the rate), Theorems 5 (design for a privacy budget, full order) / 10 (design for a privacy budget, reduced order) (the paper's recipe).
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)
@@ -228,7 +228,7 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
 
     References
     ----------
-    Zong et al., Theorem ``DPC`` with ``b_i(k) = c_i g^k`` (Corollaries ``CDPP``, ``CDPPP``).
+    Zong et al., Theorem 4 (private consensus, full order) with ``b_i(k) = c_i g^k`` (Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order)).
     """
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
@@ -354,7 +354,7 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
 
     References
     ----------
-    Zong et al., Theorem ``mscr1`` (rate) and eq. (``control``) (the average's dynamics).
+    Zong et al., Theorem 2 (mean-square rate, full order) (rate) and eq. (4) (the average's dynamics).
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)

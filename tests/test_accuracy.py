@@ -1,4 +1,4 @@
-"""Accuracy (issue 14): the deviation of the agreement, its offset, the added disagreement, and objective="accuracy".
+"""Accuracy: the deviation of the agreement, its offset, the added disagreement, and objective="accuracy".
 
 References used here, none of them the implementation's own recursion:
 * the whole N n-dimensional closed loop of the noise-driven states, covariance propagated
@@ -42,7 +42,7 @@ def _irregular_design(observer):
 
 
 def _full_closed_loop(design, steps):
-    """Independent reference: covariance of the noise-driven N n-dim plant state, from eq. (control).
+    """Independent reference: covariance of the noise-driven N n-dim plant state, from eq. (4).
 
     x(k+1) = (I (x) A - Lap (x) BK) x + (Adj (x) BK) eta, e unaffected by the noise; Cov eta = 2 diag(b_j^2) (x) I.
     The disagreement runs in z = (Q' (x) I) x with Q an orthonormal basis of 1-perp (Lap Q Q' = Lap), so

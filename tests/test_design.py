@@ -23,7 +23,7 @@ def test_example2_close_to_paper():
 def test_example1_both_accountants():
     ex = example1()
     d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
-    # l_i = |0.7 - 0.18 d| + 0.45 = 0.61 for degree 3; Corollary CDPP by hand for agent 0:
+    # l_i = |0.7 - 0.18 d| + 0.45 = 0.61 for degree 3; Corollary 5 (closed-form epsilon, full order) by hand for agent 0:
     l = 0.61
     by_hand = ex.m * ex.g * 0.95 / (ex.c * (ex.g - l) * (ex.g - ex.alpha))
     assert np.allclose(d.epsilon_i_paper, by_hand)
@@ -45,7 +45,7 @@ def test_budget_is_spent():
 
 
 def test_paper_method_solves_cdp1_quadratic():
-    """Theorem CDP1's g_i puts Corollary CDPP's closed form, evaluated here by hand from K and L, exactly on the budget."""
+    """Theorem 5 (design for a privacy budget, full order)'s g_i puts Corollary 5 (closed-form epsilon, full order)'s closed form, evaluated here by hand from K and L, exactly on the budget."""
     ex = example1()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper")
     assert d.accountant == "paper"
@@ -82,7 +82,7 @@ def _cdppp_counterexample():
 
 
 def test_paper_reduced_formula_too_small_is_refused():
-    """A system where CDPPP (Lbar terms dropped) is beaten by an adjacent pair: design_gains refuses it."""
+    """A system where Corollary 10 (closed-form epsilon, reduced order) (Lbar terms dropped) is beaten by an adjacent pair: design_gains refuses it."""
     A, B, C = _cdppp_counterexample()
     with pytest.raises(dp.UnsoundClaimError, match="claims 5, the sound accountant gives 6.655") as info:
         dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper")

@@ -101,7 +101,7 @@ def test_rewrite_python_touches_strings_and_comments_only():
 def test_check_and_rewrite_on_files(tmp_path):
     (tmp_path / "a.md").write_text("Theorem ``DP1`` and Corollary CDPPP.\n")
     nb = {"cells": [{"cell_type": "markdown", "metadata": {}, "source": ["eq. `obser`\n"]},
-                    {"cell_type": "code", "metadata": {}, "execution_count": 1, "source": ["print('CDP1')"],
+                    {"cell_type": "code", "metadata": {}, "execution_count": 1, "source": ["print(cite('CDP1'), 'by Theorem CDP1')"],
                      "outputs": [{"output_type": "stream", "name": "stdout", "text": ["Theorem mscr1\n"]}]}],
           "metadata": {}, "nbformat": 4, "nbformat_minor": 5}
     (tmp_path / "n.ipynb").write_text(json.dumps(nb))
@@ -114,7 +114,8 @@ def test_check_and_rewrite_on_files(tmp_path):
                                                "Corollary 10 (closed-form epsilon, reduced order).\n")
     cells = json.loads((tmp_path / "n.ipynb").read_text())["cells"]
     assert cells[0]["source"] == ["eq. (6)\n"]
-    assert cells[1]["source"] == ["print('Theorem 5 (design for a privacy budget, full order)')"]
+    # a string that is only a label is data (an argument of cite) and stays; prose around a label is rewritten
+    assert cells[1]["source"] == ["print(cite('CDP1'), 'by Theorem 5 (design for a privacy budget, full order)')"]
     after = subprocess.run([*tool, "--check", str(tmp_path)], capture_output=True, text=True)
     assert after.stdout.count("\n") == 2 and "cell 1 output" in after.stdout  # outputs wait for a re-run
     assert "skip.py" not in after.stdout

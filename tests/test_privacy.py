@@ -26,7 +26,7 @@ H = 4000
 
 
 def series_dp1(l, Ln, m, c, h, p):
-    """Theorem DP1's double sum written out term by term."""
+    """Theorem 3 (differential privacy, full order)'s double sum written out term by term."""
     total = 0.0
     for k in range(1, 400):
         total += sum(l ** (k - b - 1) * h(b) for b in range(k)) / (c * p(k))

@@ -1,4 +1,4 @@
-"""noisy_stabilizer: Corollary corostab (full order) and its reduced-order twin.
+"""noisy_stabilizer: Corollary 2 (noisy observer-based stabilisation, full order) and its reduced-order twin.
 
 References: eigenvalues of matrices the test builds itself, python-control's dlqr, a scalar
 closed form derived by hand, and Monte Carlo of the stabiliser's own simulator.

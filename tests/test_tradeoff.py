@@ -107,7 +107,7 @@ def test_accuracy_tradeoff_three_way():
     assert len(axes) == 3 and all(ax.get_lines() for ax in axes)
 
 
-# --------------------------------------------------------------------------- door checks (issue 11)
+# --------------------------------------------------------------------------- door checks
 
 
 @pytest.mark.parametrize("bad", [[], [[1.0, 2.0]], ["5"], [1.0, float("nan")], [True], [1 + 2j], np.ones(MAX_POINTS + 1)])

@@ -15,7 +15,7 @@ def example_design(which):
 
 
 def test_simulation_matches_independent_loop():
-    """The vectorised simulator against a plain per-agent loop of eqs. (mainagent), (obser), (control)."""
+    """The vectorised simulator against a plain per-agent loop of eqs. (1), (6), (4)."""
     d = example_design(1)
     sim = simulate(d, steps=5, trials=1, rng=3)
     A, B, C, K, L = d.system.A, d.system.B, d.system.C, d.K, d.L

@@ -146,8 +146,17 @@ def _python_spans(source: str) -> list[tuple[int, int]] | None:
 _FSTRING_PREFIX = re.compile(r"^[rRbBuU]*[fF][rRbBuU]*['\"]")
 
 
+_BARE_STRING = re.compile(r"[rRbBuU]*(['\"])([A-Za-z0-9_:]+)\1")
+
+
 def _rewrite_string_token(text: str) -> str:
-    """Rewrite a string or comment token; in an f-string, only outside its ``{...}`` fields."""
+    """Rewrite a string or comment token; in an f-string, only outside its ``{...}`` fields.
+
+    A string that is nothing but a label (``cite("mscr1")``) is data, not prose: it stays.
+    """
+    bare = _BARE_STRING.fullmatch(text)
+    if bare and bare.group(2) in LABELS:
+        return text
     if not _FSTRING_PREFIX.match(text):
         return rewrite_prose(text)
     out, literal, depth, i = [], [], 0, 0
@@ -219,10 +228,14 @@ def rewrite_file(path: Path) -> bool:
     return False
 
 
+_CITE_CALL = re.compile(r"""cite\(\s*(['"])[A-Za-z0-9_:]+\1""")
+
+
 def _findings(text: str, where: str) -> list[str]:
     """Raw labels and outside references left in a piece of text (one entry per place)."""
     found = []
     for lineno, line in enumerate(text.splitlines(), 1):
+        line = _CITE_CALL.sub("cite(", line)  # a label passed to cite() is data, not a raw citation
         spans = sorted(((m.start(), m.end(), m.group(0)) for pat in (_REMARK, _RUN, _BACKTICK, _BARE, _OUTSIDE)
                         for m in pat.finditer(line)), key=lambda s: (s[0], -s[1]))
         end = -1

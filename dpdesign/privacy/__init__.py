@@ -22,12 +22,12 @@ and :mod:`~dpdesign.privacy.paper`.
 
 The neighbouring relation is the explicit object :class:`Adjacency`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
-optionally for every onset up to ``max_onset`` (Definition ``adjacent`` with a finite
+optionally for every onset up to ``max_onset`` (Definition 3 (adjacent outputs) with a finite
 onset; unbounded onsets admit no finite epsilon with decaying noise).
 
 References
 ----------
-Zong et al., Theorems ``DP1``, ``DP2``, Corollaries ``con2``-``con5``, ``CDPP``, ``CDPPP``.
+Zong et al., Theorems 3 (differential privacy, full order), 8 (differential privacy, reduced order), Corollaries 3 (privacy under polynomially decaying noise, full order), 4 (privacy under exponentially decaying noise, full order), 8 (privacy under polynomially decaying noise, reduced order), 9 (privacy under exponentially decaying noise, reduced order), 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
 from ..linalg import induced_1norm

@@ -9,7 +9,7 @@ accountant's tail bound needs.
 
 References
 ----------
-Zong et al., Definition ``adjacent``; Theorem ``DP1``; Corollaries ``con2``, ``con3``.
+Zong et al., Definition 3 (adjacent outputs); Theorem 3 (differential privacy, full order); Corollaries 3 (privacy under polynomially decaying noise, full order), 4 (privacy under exponentially decaying noise, full order).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ __all__ = ["Adjacency", "ExponentialSchedule", "PolynomialSchedule", "GeneralSch
 
 @dataclass(frozen=True)
 class Adjacency:
-    """Adjacent outputs: one agent's ``||y(k) - y'(k)||_1 <= m h(k)`` (Definition ``adjacent``).
+    """Adjacent outputs: one agent's ``||y(k) - y'(k)||_1 <= m h(k)`` (Definition 3 (adjacent outputs)).
 
     Parameters
     ----------
@@ -70,7 +70,7 @@ class Adjacency:
 
 @dataclass(frozen=True)
 class ExponentialSchedule:
-    """``b_i(k) = c_i g_i^k`` (Corollaries ``con3``, ``CDPP``, ``con5``, ``CDPPP``)."""
+    """``b_i(k) = c_i g_i^k`` (Corollaries 4 (privacy under exponentially decaying noise, full order), 5 (closed-form epsilon, full order), 9 (privacy under exponentially decaying noise, reduced order), 10 (closed-form epsilon, reduced order))."""
 
     c: np.ndarray
     g: np.ndarray
@@ -91,7 +91,7 @@ class ExponentialSchedule:
 
 @dataclass(frozen=True)
 class PolynomialSchedule:
-    """``b_i(k) = c_i / (k + 1)^power`` (Corollaries ``con2``, ``con4`` use power 2)."""
+    """``b_i(k) = c_i / (k + 1)^power`` (Corollaries 3 (privacy under polynomially decaying noise, full order), 8 (privacy under polynomially decaying noise, reduced order) use power 2)."""
 
     c: np.ndarray
     power: float = 2.0
@@ -109,7 +109,7 @@ class PolynomialSchedule:
 
 @dataclass(frozen=True)
 class GeneralSchedule:
-    """``b_i(k) = c_i p(k)`` for a user function p (Theorem ``DP1``).
+    """``b_i(k) = c_i p(k)`` for a user function p (Theorem 3 (differential privacy, full order)).
 
     ``ratio`` is the user's promise ``p(k)/p(k+1) <= ratio`` for ``k >= horizon``; the
     sound accountant needs it to bound the tail.

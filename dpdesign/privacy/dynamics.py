@@ -7,7 +7,7 @@ maps ``dy = y - y'`` to the estimate difference ``beta``, per distinct degree.
 
 References
 ----------
-Zong et al., proofs of Theorems ``DP1`` (full order) and ``DP2`` (reduced order).
+Zong et al., proofs of Theorem 3 (differential privacy, full order) and Theorem 8 (differential privacy, reduced order).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class DifferenceDynamics:
 
 
 def full_order_dynamics(A, B, C, K, L, degrees) -> DifferenceDynamics:
-    """Difference dynamics of the full-order observer (proof of Theorem ``DP1``)."""
+    """Difference dynamics of the full-order observer (proof of Theorem 3 (differential privacy, full order))."""
     d = np.asarray(degrees, dtype=float)[:, None, None]
     F = (A - L @ C)[None] - d * (B @ K)[None]
     G = np.broadcast_to(L, (d.shape[0],) + L.shape).copy()
@@ -60,7 +60,7 @@ def full_order_dynamics(A, B, C, K, L, degrees) -> DifferenceDynamics:
 def reduced_order_dynamics(coords, K, Lbar, degrees) -> DifferenceDynamics:
     """Difference dynamics of the reduced observer as implemented from measured outputs.
 
-    The paper's Theorem ``DP2`` drops the Lbar terms, which is right only when y' is
+    The paper's Theorem 8 (differential privacy, reduced order) drops the Lbar terms, which is right only when y' is
     also an output of the plant; here ``ybar(k) = y(k+1) - A22 y(k) - B2 u(k)`` is
     formed from the (adjacent) measurements, as a real agent would.
     """
@@ -90,7 +90,7 @@ class GainPrivacy:
 
 
 def gain_privacy(system: System, network: Network, K: np.ndarray, obs: "ObserverGain") -> GainPrivacy:
-    """What the accountants need of (K, L): Theorems ``DP1`` / ``DP2`` dynamics and the paper's norms.
+    """What the accountants need of (K, L): Theorems 3 (differential privacy, full order) / 8 (differential privacy, reduced order) dynamics and the paper's norms.
 
     ``obs`` is used duck-typed: its ``observer`` ("full" or "reduced"), gain ``L`` and
     reduced ``coordinates``.

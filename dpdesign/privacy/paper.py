@@ -1,6 +1,6 @@
 """The paper's closed forms, each under its theorem's name (``accountant="paper"``).
 
-Full order: :func:`epsilon_dp1` (Theorem ``DP1``'s series), :func:`epsilon_con2`,
+Full order: :func:`epsilon_dp1` (Theorem 3 (differential privacy, full order)'s series), :func:`epsilon_con2`,
 :func:`epsilon_con3`, :func:`epsilon_cdpp`; reduced order: :func:`epsilon_dp2`,
 :func:`epsilon_con4`, :func:`epsilon_con5`, :func:`epsilon_cdppp`.  They bound
 ``||M^j L||_1`` by ``||M||_1^j ||L||_1`` and, for the reduced observer, drop the Lbar
@@ -8,7 +8,7 @@ terms; the sound accountant is never above them for the full order.
 
 References
 ----------
-Zong et al., Theorems ``DP1``, ``DP2``, Corollaries ``con2``-``con5``, ``CDPP``, ``CDPPP``.
+Zong et al., Theorems 3 (differential privacy, full order), 8 (differential privacy, reduced order), Corollaries 3 (privacy under polynomially decaying noise, full order), 4 (privacy under exponentially decaying noise, full order), 8 (privacy under polynomially decaying noise, reduced order), 9 (privacy under exponentially decaying noise, reduced order), 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ def _require(cond: bool, name: str, expected: str, found: str, theorem: str) -> 
 
 
 def epsilon_dp1(l: float, L_norm: float, m: float, c: float, h: Callable, p: Callable, *, horizon: int = 5000) -> float:
-    """Theorem ``DP1``'s series ``||L||_1 m sum_{k>=1} sum_{b<k} l^(k-b-1) h(b) / (c p(k))``, truncated at ``horizon``.
+    """Theorem 3 (differential privacy, full order)'s series ``||L||_1 m sum_{k>=1} sum_{b<k} l^(k-b-1) h(b) / (c p(k))``, truncated at ``horizon``.
 
     This is the paper's general series evaluated as written (a truncation, not a bound).
     """
@@ -47,30 +47,30 @@ def epsilon_dp1(l: float, L_norm: float, m: float, c: float, h: Callable, p: Cal
 
 
 def epsilon_con2(l: float, L_norm: float, m: float, c: float, h: Callable, *, horizon: int = 20000) -> float:
-    """Corollary ``con2`` (b = c/(k+1)^2): ``||L|| m sum_b h(b) [(b+2)^2 - (2b^2+6b+3) l + (b+1)^2 l^2] / (c (1-l)^3)``."""
-    _require(l < 1, "l_i", "l_i = ||A - LC - d_i BK||_1 < 1", f"l_i = {l:.6g}", "Corollary con2")
+    """Corollary 3 (privacy under polynomially decaying noise, full order) (b = c/(k+1)^2): ``||L|| m sum_b h(b) [(b+2)^2 - (2b^2+6b+3) l + (b+1)^2 l^2] / (c (1-l)^3)``."""
+    _require(l < 1, "l_i", "l_i = ||A - LC - d_i BK||_1 < 1", f"l_i = {l:.6g}", "Corollary 3 (privacy under polynomially decaying noise, full order)")
     b = np.arange(horizon, dtype=float)
     poly = (b + 2) ** 2 - (2 * b**2 + 6 * b + 3) * l + (b + 1) ** 2 * l**2
     return float(L_norm * m * np.sum(np.asarray(h(b), dtype=float) * poly) / (c * (1 - l) ** 3))
 
 
 def epsilon_con3(l: float, L_norm: float, m: float, c: float, g: float, h: Callable, *, horizon: int = 20000) -> float:
-    """Corollary ``con3`` (b = c g^k): ``||L|| m / (c (g - l)) sum_b h(b) g^-b``."""
-    _require(l < g, "l_i", "l_i < g_i", f"l_i = {l:.6g}, g_i = {g:.6g}", "Corollary con3")
+    """Corollary 4 (privacy under exponentially decaying noise, full order) (b = c g^k): ``||L|| m / (c (g - l)) sum_b h(b) g^-b``."""
+    _require(l < g, "l_i", "l_i < g_i", f"l_i = {l:.6g}, g_i = {g:.6g}", "Corollary 4 (privacy under exponentially decaying noise, full order)")
     b = np.arange(horizon, dtype=float)
     return L_norm * m / (c * (g - l)) * _ratio_sum(np.asarray(h(b), dtype=float), log_den=b * np.log(g))
 
 
 def epsilon_cdpp(l, L_norm, m, c, g, alpha):
-    """Corollary ``CDPP``: ``m g ||L||_1 / (c (g - l)(g - alpha))``; needs ``l_i, alpha < g_i`` (vectorised)."""
+    """Corollary 5 (closed-form epsilon, full order): ``m g ||L||_1 / (c (g - l)(g - alpha))``; needs ``l_i, alpha < g_i`` (vectorised)."""
     l, g, c = np.asarray(l, float), np.asarray(g, float), np.asarray(c, float)
-    _require(bool(np.all(l < g)), "l_i", "l_i < g_i", f"max(l_i - g_i) = {np.max(l - g):.6g}", "Corollary CDPP")
-    _require(bool(np.all(alpha < g)), "alpha", "alpha < g_i", f"alpha = {alpha}, min g_i = {np.min(g):.6g}", "Corollary CDPP")
+    _require(bool(np.all(l < g)), "l_i", "l_i < g_i", f"max(l_i - g_i) = {np.max(l - g):.6g}", "Corollary 5 (closed-form epsilon, full order)")
+    _require(bool(np.all(alpha < g)), "alpha", "alpha < g_i", f"alpha = {alpha}, min g_i = {np.min(g):.6g}", "Corollary 5 (closed-form epsilon, full order)")
     return m * g * L_norm / (c * (g - l) * (g - alpha))
 
 
 def epsilon_dp2(v: float, w: float, m: float, c: float, h: Callable, p: Callable, *, horizon: int = 5000) -> float:
-    """Theorem ``DP2``'s series ``m sum_{k>=1} w sum_{l<k} v^(k-l-1) h(l) / (c p(k)) + m sum_k h(k)/(c p(k))``, truncated."""
+    """Theorem 8 (differential privacy, reduced order)'s series ``m sum_{k>=1} w sum_{l<k} v^(k-l-1) h(l) / (c p(k)) + m sum_k h(k)/(c p(k))``, truncated."""
     k = np.arange(horizon, dtype=float)
     hk = np.asarray(h(k), dtype=float)
     pk = np.asarray(p(k), dtype=float)
@@ -79,8 +79,8 @@ def epsilon_dp2(v: float, w: float, m: float, c: float, h: Callable, p: Callable
 
 
 def epsilon_con4(v: float, w: float, m: float, c: float, h: Callable, *, horizon: int = 20000) -> float:
-    """Corollary ``con4`` (b = c/(k+1)^2)."""
-    _require(v < 1, "v_i", "v_i = ||A11 - d_i B1 K1||_1 < 1", f"v_i = {v:.6g}", "Corollary con4")
+    """Corollary 8 (privacy under polynomially decaying noise, reduced order) (b = c/(k+1)^2)."""
+    _require(v < 1, "v_i", "v_i = ||A11 - d_i B1 K1||_1 < 1", f"v_i = {v:.6g}", "Corollary 8 (privacy under polynomially decaying noise, reduced order)")
     b = np.arange(horizon, dtype=float)
     hb = np.asarray(h(b), dtype=float)
     poly = (b + 2) ** 2 - (2 * b**2 + 6 * b + 3) * v + (b + 1) ** 2 * v**2
@@ -88,15 +88,15 @@ def epsilon_con4(v: float, w: float, m: float, c: float, h: Callable, *, horizon
 
 
 def epsilon_con5(v: float, w: float, m: float, c: float, g: float, h: Callable, *, horizon: int = 20000) -> float:
-    """Corollary ``con5`` (b = c g^k): ``m (w + g - v) / (c (g - v)) sum_b h(b) g^-b``."""
-    _require(v < g, "v_i", "v_i < g_i", f"v_i = {v:.6g}, g_i = {g:.6g}", "Corollary con5")
+    """Corollary 9 (privacy under exponentially decaying noise, reduced order) (b = c g^k): ``m (w + g - v) / (c (g - v)) sum_b h(b) g^-b``."""
+    _require(v < g, "v_i", "v_i < g_i", f"v_i = {v:.6g}, g_i = {g:.6g}", "Corollary 9 (privacy under exponentially decaying noise, reduced order)")
     b = np.arange(horizon, dtype=float)
     return m * (w + g - v) / (c * (g - v)) * _ratio_sum(np.asarray(h(b), dtype=float), log_den=b * np.log(g))
 
 
 def epsilon_cdppp(v, w, m, c, g, alpha):
-    """Corollary ``CDPPP``: ``m g (w + g - v) / (c (g - v)(g - alpha))``; needs ``v_i, alpha < g_i`` (vectorised)."""
+    """Corollary 10 (closed-form epsilon, reduced order): ``m g (w + g - v) / (c (g - v)(g - alpha))``; needs ``v_i, alpha < g_i`` (vectorised)."""
     v, w, g, c = (np.asarray(x, float) for x in (v, w, g, c))
-    _require(bool(np.all(v < g)), "v_i", "v_i < g_i", f"max(v_i - g_i) = {np.max(v - g):.6g}", "Corollary CDPPP")
-    _require(bool(np.all(alpha < g)), "alpha", "alpha < g_i", f"alpha = {alpha}, min g_i = {np.min(g):.6g}", "Corollary CDPPP")
+    _require(bool(np.all(v < g)), "v_i", "v_i < g_i", f"max(v_i - g_i) = {np.max(v - g):.6g}", "Corollary 10 (closed-form epsilon, reduced order)")
+    _require(bool(np.all(alpha < g)), "alpha", "alpha < g_i", f"alpha = {alpha}, min g_i = {np.min(g):.6g}", "Corollary 10 (closed-form epsilon, reduced order)")
     return m * g * (w + g - v) / (c * (g - v) * (g - alpha))

@@ -8,7 +8,7 @@ bound of :mod:`dpdesign.privacy.vertex` is never above it.
 
 References
 ----------
-Zong et al., Theorems ``DP1``, ``DP2``; Corollaries ``CDPP``, ``CDPPP``.
+Zong et al., Theorems 3 (differential privacy, full order), 8 (differential privacy, reduced order); Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def triangle_exponential(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, g:
     """Closed form for ``b = c g^k``, ``h = alpha^k``.
 
     With ``S_lag(g) = sum_t lag[t] g^-t`` (so ``g S_lag = sum_t ||F^t L||_1 g^-t`` for full order):
-    full order ``(m/c) g S_lag(g) / (g - alpha)``, which equals Corollary ``CDPP`` when
+    full order ``(m/c) g S_lag(g) / (g - alpha)``, which equals Corollary 5 (closed-form epsilon, full order) when
     ``||F^t L||_1 = ||F||_1^t ||L||_1``.
     Reduced: ``(m/c) [g/(g-alpha) + S_first(g) + alpha/(g-alpha) S_lag(g)]`` (the three
     terms: the released output, dy(0) through G only, later dy through G and Lbar).

@@ -8,7 +8,7 @@ use scipy's Kautsky-Nichols/Tits-Yang method, which places a pole at most q time
 
 References
 ----------
-Zong et al., observers (``obser``) and (``obser2``), Theorems ``consen1`` and ``consen2``.
+Zong et al., observers (eq. (6)) and (eq. (24)), Theorems 1 (consensus, full order) and 6 (consensus, reduced order).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ modified ARE of Sinopoli et al. (2004).  It has a positive definite solution iff
 
 References
 ----------
-Zong et al., remark after Theorem ``mscr1``.  B. Sinopoli et al., "Kalman filtering
+Zong et al., Remark 10 (the Riccati consensus gain).  B. Sinopoli et al., "Kalman filtering
 with intermittent observations", IEEE TAC 49(9), 2004, Theorems 1, 3 and 5.
 """
 
@@ -78,7 +78,7 @@ def _policy_step(A: np.ndarray, B: np.ndarray, F: np.ndarray, gamma: float) -> n
 
 def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
                return_gain: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Solve the parameterised Riccati equation of the remark after Theorem ``mscr1``.
+    """Solve the parameterised Riccati equation of Remark 10 (the Riccati consensus gain).
 
     ``P = A'PA - gamma A'PB (I + B'PB)^-1 B'PA + I``.
 
