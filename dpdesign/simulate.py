@@ -8,6 +8,20 @@ xhat_i)``.  Arrays are laid out (agents, trials, dim) so one sparse product with
 adjacency couples all agents of all trials; there is no Python loop over agents or
 trials in the time loop.
 
+Memory.  The noise is drawn step by step, so ``record="stats"`` needs memory for a few
+(N, trials, n) arrays plus the (steps + 1, trials) statistics, whatever the horizon.
+When that working set would exceed ``max_memory`` the trials are split into chunks run
+one after the other (or on an executor), and the per-trial statistics are joined.
+
+Randomness.  All Laplace variates come from one PCG64 stream seeded from ``rng``; the
+variate of (step k, trial t, agent i, coordinate d) sits at position
+``((k * trials + t) * N + i) * n + d`` of that stream.  A chunk of trials jumps to its
+positions (``PCG64.advance``), so the result is bit-identical whatever the chunking and
+the executor.  Each variate uses exactly one uniform double (a symmetric inverse-CDF
+transform, never rejected), which is what makes the positions exact.  This layout
+replaced one stream per agent (drawn all at once, (steps, N, trials, n) in memory):
+for the same ``rng`` the noise, hence every trajectory, differs from dpdesign 0.1.0's.
+
 References
 ----------
 Zong et al., eqs. (``mainagent``), (``lap``), (``control``), (``obser``), (``obser2``), (``u2``).
@@ -15,13 +29,40 @@ Zong et al., eqs. (``mainagent``), (``lap``), (``control``), (``obser``), (``obs
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
-from .validation import as_rng
+from .errors import DpdesignInputError, explain
+from .parallel import as_executor, run_tasks
+from .validation import as_rng, choice
 
-__all__ = ["Simulation", "simulate", "protocol_matrices", "ProtocolMatrices", "agent_noise", "estimate", "observer_step"]
+__all__ = [
+    "Simulation",
+    "simulate",
+    "protocol_matrices",
+    "ProtocolMatrices",
+    "agent_noise",
+    "estimate",
+    "observer_step",
+    "DEFAULT_MAX_MEMORY",
+    "memory_needed",
+]
+
+#: Default working-set budget of :func:`simulate`, in bytes (2 GiB).
+DEFAULT_MAX_MEMORY = 2 * 1024**3
+
+# (N, trials, n)-sized float arrays alive at once in one time step (states, estimates,
+# broadcasts, noise, control, products and temporaries), counted generously.
+_ARRAYS_PER_STEP = 16
+# Below this many agents a dense product with the adjacency beats the sparse one.
+_DENSE_AGENTS = 256
+# 0.5 - 2^-54: shifts the uniforms j 2^-53 onto the symmetric grid (j + 1/2) 2^-53 - 1/2.
+_HALF_MINUS = 0.5 - 2.0**-54
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,24 +88,6 @@ def protocol_matrices(design) -> ProtocolMatrices:
     return ProtocolMatrices(co.Abar, co.Bbar, Cbar, design.K, design.L, True, co.p)
 
 
-def agent_noise(design, steps: int, trials: int, rng) -> np.ndarray:
-    """Laplace noise (steps, N, trials, n) with ``b_i(k) = c_i g_i^k``; one independent stream per agent.
-
-    The streams come from ``SeedSequence.spawn`` of one seed drawn from ``rng``, so the
-    run is reproducible from a single argument and agent i's noise does not depend on N.
-    """
-    gen = as_rng(rng)
-    N, n = design.network.N, design.system.n
-    seed = np.random.SeedSequence(int(gen.integers(2**63)))
-    out = np.empty((steps, N, trials, n))
-    for i, child in enumerate(seed.spawn(N)):
-        out[:, i] = np.random.default_rng(child).laplace(0.0, 1.0, size=(steps, trials, n))
-    k = np.arange(steps, dtype=float)
-    scale = design.c[None, :] * design.g[None, :] ** k[:, None]  # (steps, N)
-    out *= scale[:, :, None, None]
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class Simulation:
     """Result of :func:`simulate`.
@@ -72,13 +95,15 @@ class Simulation:
     Attributes
     ----------
     x : (steps + 1, N, trials, n) plant states (in xbar = T x for the reduced observer),
-        or None when ``record="stats"``.
+        or None when ``record="stats"``; only the agents in ``agents`` when given.
     xhat : (steps + 1, N, trials, n) estimates ``[x1hat; y]`` / ``xhat``, or None.
     theta : (steps, N, trials, n) broadcasts, or None.
     consensus_ms : (steps + 1,) mean over trials of ``sum_i ||x_i - mean_j x_j||^2``.
     observer_ms : (steps + 1,) mean over trials of ``sum_i ||x_i - xhat_i||^2``.
     consensus_final : (trials,) ``sum_i ||x_i - mean x||^2`` at the last step, per run.
     consensus_trials : (steps + 1, trials) the same quantity at every step.
+    observer_trials : (steps + 1, trials) ``sum_i ||x_i - xhat_i||^2`` per run.
+    chunks : number of trial chunks the run was split into.
     """
 
     x: np.ndarray | None
@@ -88,6 +113,13 @@ class Simulation:
     observer_ms: np.ndarray
     consensus_final: np.ndarray
     consensus_trials: np.ndarray
+    observer_trials: np.ndarray | None = None
+    chunks: int = 1
+
+
+def _mm(a: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``a @ M`` over the last axis as one 2-D product (numpy's stacked matmul is slower)."""
+    return (a.reshape(-1, a.shape[-1]) @ M).reshape(a.shape[:-1] + (M.shape[1],))
 
 
 def estimate(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -104,10 +136,10 @@ def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next:
     """
     At, Bt, Lt = P.A.T, P.B.T, P.L.T
     if not P.reduced:
-        return x1hat @ At + u @ Bt + (y - x1hat @ P.C.T) @ Lt
+        return _mm(x1hat, At) + _mm(u, Bt) + _mm(y - _mm(x1hat, P.C.T), Lt)
     p = P.p
-    ybar = y_next - y @ At[p:, p:] - u @ Bt[:, p:]
-    return x1hat @ At[:p, :p] + y @ At[p:, :p] + u @ Bt[:, :p] + (ybar - x1hat @ At[:p, p:]) @ Lt
+    ybar = y_next - _mm(y, At[p:, p:]) - _mm(u, Bt[:, p:])
+    return _mm(x1hat, At[:p, :p]) + _mm(y, At[p:, :p]) + _mm(u, Bt[:, :p]) + _mm(ybar - _mm(x1hat, At[:p, p:]), Lt)
 
 
 def _remove_agreement(P: ProtocolMatrices, x: np.ndarray, y: np.ndarray, x1hat: np.ndarray, Ct: np.ndarray):
@@ -122,78 +154,368 @@ def _remove_agreement(P: ProtocolMatrices, x: np.ndarray, y: np.ndarray, x1hat: 
     """
     mean = x.mean(axis=0, keepdims=True)
     # x1hat estimates xbar1 (reduced order) or x (full order): its exact value is the mean's first p entries
-    return x - mean, y - mean @ Ct, x1hat - mean[..., : P.p]
+    return x - mean, y - _mm(mean, Ct), x1hat - mean[..., : P.p]
+
+
+# --------------------------------------------------------------------------- noise stream
+
+
+def _laplace_in_place(u: np.ndarray) -> np.ndarray:
+    """Standard Laplace variates from uniforms ``u = j 2^-53`` (one each, never rejected).
+
+    ``w = u - 1/2 + 2^-54`` takes the values ``(j + 1/2) 2^-53 - 1/2``, symmetric about 0 and
+    never 0 or +-1/2, so ``sign(w) * -log(1 - 2|w|)`` is finite; every step is exact
+    except the logarithm.
+    """
+    u -= _HALF_MINUS
+    mag = np.abs(u)
+    mag *= -2.0
+    np.log1p(mag, out=mag)
+    return np.copysign(mag, u, out=mag)
+
+
+class _NoiseStream:
+    """The Laplace variates of trials [t0, t1) of a run, one step at a time."""
+
+    def __init__(self, entropy: int, N: int, n: int, trials: int, t0: int, t1: int):
+        self._bits = np.random.PCG64(np.random.SeedSequence(entropy))
+        self._gen = np.random.Generator(self._bits)
+        self._shape = (t1 - t0, N, n)
+        self._skip = (trials - (t1 - t0)) * N * n
+        if t0:
+            self._bits.advance(t0 * N * n)
+
+    def next(self) -> np.ndarray:
+        """Standard Laplace variates of the next step, laid out (N, t1 - t0, n) (C order)."""
+        Tc, N, n = self._shape
+        drawn = _laplace_in_place(self._gen.random(self._shape))
+        if self._skip:
+            self._bits.advance(self._skip)
+        # Transposing (trials, agents) with each agent's n coordinates as one opaque item is
+        # an order of magnitude faster than numpy's strided float transpose for small n.
+        items = drawn.view(np.dtype((np.void, 8 * n))).reshape(Tc, N)
+        return np.ascontiguousarray(items.T).view(np.float64).reshape(N, Tc, n)
+
+
+def agent_noise(design, steps: int, trials: int, rng) -> np.ndarray:
+    """The Laplace noise (steps, N, trials, n) that :func:`simulate` adds, ``b_i(k) = c_i g_i^k``.
+
+    ``rng`` contributes one draw of entropy, as in :func:`simulate` after the initial
+    states; the whole array is in memory, so this is for small runs and tests.
+    """
+    gen = as_rng(rng)
+    N, n = design.network.N, protocol_matrices(design).A.shape[0]
+    stream = _NoiseStream(int(gen.integers(2**63)), N, n, trials, 0, trials)
+    out = np.empty((steps, N, trials, n))
+    for k in range(steps):
+        out[k] = stream.next() * (design.c * design.g**k)[:, None, None]
+    return out
+
+
+# --------------------------------------------------------------------------- one chunk of trials
+
+
+@dataclass(frozen=True, eq=False)
+class _Chunk:
+    """Everything one chunk of trials needs (picklable, for process and cluster executors)."""
+
+    P: ProtocolMatrices
+    adjacency: Any
+    degrees: np.ndarray
+    c: np.ndarray
+    g: np.ndarray
+    x0: np.ndarray
+    entropy: int
+    trials: int
+    t0: int
+    t1: int
+    steps: int
+    keep: bool
+    agents: np.ndarray | None
+    outputs: np.ndarray | None
+    output_offset: Callable | None
+    recentre: bool
+
+
+@dataclass(frozen=True, eq=False)
+class _Partial:
+    t0: int
+    t1: int
+    cons: np.ndarray
+    obs: np.ndarray
+    xs: np.ndarray | None
+    hs: np.ndarray | None
+    ths: np.ndarray | None
+
+
+def _per_trial_squares(a: np.ndarray) -> np.ndarray:
+    """``sum_{i, d} a[i, t, d]^2`` for each trial t (summed over agents first: a fast inner loop)."""
+    flat = a.reshape(a.shape[0], -1)
+    return np.einsum("ij,ij->j", flat, flat).reshape(a.shape[1], a.shape[2]).sum(axis=1)
+
+
+def _run_chunk(job: _Chunk, tick: Callable[[], None] | None = None) -> _Partial:
+    """Simulate trials [t0, t1): per-trial statistics and, if kept, the recorded arrays."""
+    P, N, Tc, steps = job.P, job.x0.shape[0], job.t1 - job.t0, job.steps
+    n = P.A.shape[0]
+    adj, deg = job.adjacency, job.degrees[:, None, None]
+    At, Bt, Ct, Kt, Lt = P.A.T, P.B.T, P.C.T, P.K.T, P.L.T
+    ALCt = (P.A - P.L @ P.C).T
+    noise = _NoiseStream(job.entropy, N, n, job.trials, job.t0, job.t1)
+    sel = slice(None) if job.agents is None else job.agents
+    Na = N if job.agents is None else len(job.agents)
+    xs = np.empty((steps + 1, Na, Tc, n)) if job.keep else None
+    hs = np.empty((steps + 1, Na, Tc, n)) if job.keep else None
+    ths = np.empty((steps, Na, Tc, n)) if job.keep else None
+    cons = np.empty((steps + 1, Tc))
+    obs = np.empty((steps + 1, Tc))
+
+    def measured(xk: np.ndarray, k: int) -> np.ndarray:
+        if job.outputs is None:
+            y = _mm(xk, Ct)
+        else:
+            y = np.broadcast_to(job.outputs[k][:, None, :], (N, Tc, Ct.shape[1]))
+        return y if job.output_offset is None else y + np.asarray(job.output_offset(k), float)[:, None, :]
+
+    x = np.empty((N, Tc, n))
+    x[:] = job.x0[:, None, :]
+    x1hat = np.zeros((N, Tc, P.p))
+    y = measured(x, 0)
+    for k in range(steps + 1):
+        xhat = estimate(P, x1hat, y)
+        # once recentred, x is its own deviation from the network mean (up to rounding)
+        dev = x if job.recentre and k else x - x.mean(axis=0, keepdims=True)
+        cons[k] = _per_trial_squares(dev)
+        obs[k] = _per_trial_squares(x - xhat)
+        if job.keep:
+            xs[k], hs[k] = x[sel], xhat[sel]
+        if tick is not None:
+            tick()
+        if k == steps:
+            break
+        theta = noise.next()
+        theta *= (job.c * job.g**k)[:, None, None]
+        theta += xhat
+        if job.keep:
+            ths[k] = theta[sel]
+        u = _mm((adj @ theta.reshape(N, -1)).reshape(N, Tc, n) - deg * xhat, Kt)
+        uB = _mm(u, Bt)
+        x_next = _mm(x, At)
+        x_next += uB
+        y_next = measured(x_next, k + 1)
+        if P.reduced:
+            x1hat = observer_step(P, x1hat, y, y_next, u)
+        else:  # obser: xhat+ = (A - LC) xhat + B u + L y, sharing B u with the plant
+            x1hat = _mm(x1hat, ALCt)
+            x1hat += uB
+            x1hat += _mm(y, Lt)
+        x, y = x_next, y_next
+        if job.recentre:
+            x, y, x1hat = _remove_agreement(P, x, y, x1hat, Ct)
+    return _Partial(job.t0, job.t1, cons, obs, xs, hs, ths)
+
+
+# --------------------------------------------------------------------------- checks at the door
+
+
+def _count(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise DpdesignInputError(explain(name, f"an integer >= {minimum}", repr(value)[:60], f"Pass {name} as a whole number >= {minimum}."))
+    return int(value)
+
+
+def _finite_array(name: str, value: Any, shape: tuple[int, ...], meaning: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DpdesignInputError(explain(name, f"a numeric array of shape {shape} ({meaning})", type(value).__name__,
+                                         f"Pass {name} as a numpy array of shape {shape}.")) from None
+    if arr.shape != shape:
+        raise DpdesignInputError(explain(name, f"shape {shape} ({meaning})", f"shape {arr.shape}", f"Pass {name} with shape {shape}."))
+    if not np.all(np.isfinite(arr)):
+        raise DpdesignInputError(explain(name, "finite entries", "NaN or inf", f"Replace the NaN/inf entries of {name}."))
+    arr.setflags(write=False)
+    return arr
+
+
+def _check_design(design: Any) -> None:
+    from .design import Design
+
+    if not isinstance(design, Design):
+        raise DpdesignInputError(explain("design", "a dpdesign.Design (from design_gains or analyze)", type(design).__name__,
+                                         "Build one with dpdesign.design_gains(A, B, C, graph, eps_star) or dpdesign.analyze(...)."))
+
+
+def _gib(nbytes: float) -> str:
+    return f"{nbytes / 1024**3:.3g} GiB"
+
+
+def _physical_memory() -> float:
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: no check
+        return float("inf")
+
+
+def memory_needed(N: int, n: int, trials: int, steps: int, *, record: str = "stats", agents: int | None = None) -> tuple[float, float]:
+    """Bytes of (working set per trial, kept results) for a run of :func:`simulate`.
+
+    The working set is ``_ARRAYS_PER_STEP`` arrays of (N, n) floats per trial; the kept
+    results are the two (steps + 1, trials) statistics and, for ``record="all"``, the
+    three (steps + 1, agents, trials, n) arrays.
+    """
+    per_trial = 8.0 * _ARRAYS_PER_STEP * N * n
+    kept = 8.0 * 2 * (steps + 1) * trials
+    if record == "all":
+        kept += 8.0 * 3 * (steps + 1) * (N if agents is None else agents) * trials * n
+    return per_trial, kept
+
+
+def _plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, chunks: int | None, pool: Any) -> int:
+    """Number of trial chunks: as few as the budget allows, at least a few per worker on an executor."""
+    if kept > _physical_memory():
+        raise DpdesignInputError(explain(
+            "steps, trials", f"results that fit in this machine's {_gib(_physical_memory())} of memory",
+            f"{_gib(kept)} needed for the kept statistics and arrays",
+            "Use record='stats', fewer steps or trials, or record a few agents with agents=[...]."))
+    fit = int(max_memory // per_trial)
+    if fit < 1:
+        raise DpdesignInputError(explain("max_memory", f"at least {_gib(per_trial)} (one trial's working set)",
+                                         f"{_gib(max_memory)}", f"Pass max_memory >= {int(np.ceil(per_trial))} bytes."))
+    needed = -(-trials // fit)
+    if chunks is None and pool is not None:
+        chunks = 2 * int(getattr(pool, "_max_workers", 0) or 4)
+    return int(min(trials, max(needed, chunks or 1)))
+
+
+# --------------------------------------------------------------------------- simulate
 
 
 def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.ndarray | None = None,
-             record: str = "all", output_offset=None, outputs: np.ndarray | None = None, progress: bool = False) -> Simulation:
+             record: str = "all", output_offset: Callable | None = None, outputs: np.ndarray | None = None,
+             progress: bool = False, max_memory: float = DEFAULT_MAX_MEMORY, executor: Any = None,
+             chunks: int | None = None, agents: Sequence[int] | None = None) -> Simulation:
     """Simulate the closed loop of ``design``.
 
     Parameters
     ----------
-    steps, trials : horizon and number of Monte Carlo runs.
-    rng : None, int or Generator (reproducible noise and initial states).
-    x0 : optional (N, n) initial states (xbar coordinates for reduced); default N(0, I).
-        The observers start at zero (``xhat(0) = 0``, ``x1hat(0) = 0``).
-    record : "all" returns the arrays; "stats" keeps only running statistics (for
-        large networks whose arrays would not fit in memory) and, when the plant closes the
-        loop, removes the agreement trajectory each step, which changes no statistic in
-        exact arithmetic and keeps them above the rounding level for unstable A.
-    output_offset : optional callable ``k -> (N, q)`` added to the *measured* outputs.
-    outputs : optional (steps + 1, N, q) exogenous output trajectory: the mechanism
-        (observers, controllers, noise) runs on these data instead of the plant's
-        outputs, which is the setting of the privacy definition (y is the database).
-    progress : show a tqdm bar over the time steps.
+    design : Design
+        From :func:`~dpdesign.design_gains` or :func:`~dpdesign.analyze`.
+    steps, trials : int
+        Horizon (>= 1) and number of Monte Carlo runs (>= 1).
+    rng : None, int, SeedSequence or Generator
+        Reproducible noise and initial states.
+    x0 : (N, n) array, optional
+        Initial states (xbar coordinates for reduced); default N(0, I), the same in every
+        run.  The observers start at zero (``xhat(0) = 0``, ``x1hat(0) = 0``).
+    record : {"all", "stats"}
+        "all" returns the arrays; "stats" keeps only running statistics (memory
+        independent of ``steps``) and, when the plant closes the loop, removes the
+        agreement trajectory each step, which changes no statistic in exact arithmetic
+        and keeps them above the rounding level for unstable A.
+    output_offset : callable ``k -> (N, q)``, optional
+        Added to the *measured* outputs (runs in process; not sent to an executor's workers
+        unless it pickles).
+    outputs : (steps + 1, N, q) array, optional
+        Exogenous output trajectory: the mechanism (observers, controllers, noise) runs on
+        these data instead of the plant's outputs, which is the setting of the privacy
+        definition (y is the database).
+    progress : bool
+        Show a tqdm bar over the time steps (serial runs).
+    max_memory : float
+        Working-set budget in bytes (default 2 GiB); trials are split into chunks that fit.
+    executor : None, concurrent.futures.Executor or dask.distributed.Client
+        Runs the chunks; default serial in process.  The result does not depend on it.
+    chunks : int, optional
+        Number of trial chunks (at least the budget's); default 1 serially, 2 per worker
+        on an executor.  The result does not depend on it.
+    agents : sequence of int, optional
+        With ``record="all"``, record only these agents (the statistics still cover all).
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    DpdesignInputError
+        A bad argument, or results that cannot fit in memory (the message gives the size).
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> s = simulate(d, steps=50, trials=20, rng=0, record="stats")
+    >>> bool(s.consensus_ms[-1] < s.consensus_ms[0])
+    True
     """
-    P = protocol_matrices(design)
+    _check_design(design)
+    steps, trials = _count("steps", steps, 1), _count("trials", trials, 1)
+    record = choice("record", record, ("all", "stats"))
     gen = as_rng(rng)
-    N, n = design.network.N, P.A.shape[0]
-    # A dense product is faster than a sparse one for small graphs; large graphs stay sparse.
-    adj = design.network.adjacency.toarray() if N <= 256 else design.network.adjacency
-    deg = design.network.degrees[:, None, None]
-    x = np.empty((N, trials, n))
-    x[:] = gen.standard_normal((N, 1, n)) if x0 is None else np.asarray(x0, float)[:, None, :]
-    x1hat = np.zeros((N, trials, P.p))
-    noise = agent_noise(design, steps, trials, gen)
-    keep = record == "all"
-    xs = np.empty((steps + 1, N, trials, n)) if keep else None
-    hs = np.empty((steps + 1, N, trials, n)) if keep else None
-    ths = np.empty((steps, N, trials, n)) if keep else None
-    cons = np.empty((steps + 1, trials))
-    obs = np.empty(steps + 1)
-    At, Bt, Ct, Kt = P.A.T, P.B.T, P.C.T, P.K.T
+    if not (isinstance(max_memory, (int, float, np.integer, np.floating)) and not isinstance(max_memory, bool)
+            and np.isfinite(max_memory) and max_memory > 0):
+        raise DpdesignInputError(explain("max_memory", "a positive number of bytes", repr(max_memory)[:60], "Pass e.g. max_memory=2 * 1024**3."))
+    if chunks is not None:
+        chunks = _count("chunks", chunks, 1)
+    if output_offset is not None and not callable(output_offset):
+        raise DpdesignInputError(explain("output_offset", "None or a callable k -> (N, q) array", type(output_offset).__name__,
+                                         "Pass a function of the step, e.g. lambda k: offsets[k]."))
+    pool = as_executor(executor)
+    P = protocol_matrices(design)
+    N, n, q = design.network.N, P.A.shape[0], P.C.shape[0]
+    if x0 is not None:
+        x0 = _finite_array("x0", x0, (N, n), "one initial state per agent")
+    if outputs is not None:
+        outputs = _finite_array("outputs", outputs, (steps + 1, N, q), "one output per step and agent")
+    if agents is not None:
+        idx = np.asarray(agents)
+        if idx.ndim != 1 or idx.size == 0 or idx.dtype.kind not in "iu" or idx.min() < 0 or idx.max() >= N:
+            raise DpdesignInputError(explain("agents", f"a non-empty list of agent indices in 0..{N - 1}", repr(agents)[:60],
+                                             "Pass e.g. agents=[0] to record agent 0 only."))
+        agents = idx.astype(np.intp)
+    per_trial, kept = memory_needed(N, n, trials, steps, record=record, agents=None if agents is None else len(agents))
+    n_chunks = _plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool)
 
-    def measured(xk: np.ndarray, k: int) -> np.ndarray:
-        y = xk @ Ct if outputs is None else np.broadcast_to(np.asarray(outputs[k], float)[:, None, :], (N, trials, Ct.shape[1]))
-        return y if output_offset is None else y + np.asarray(output_offset(k), float)[:, None, :]
-
+    start = gen.standard_normal((N, n)) if x0 is None else x0
+    entropy = int(gen.integers(2**63))
+    adj = design.network.adjacency
+    adj = adj.toarray() if N <= _DENSE_AGENTS else sp.csr_array(adj)
     # With only statistics kept and the plant closing the loop, the agreement trajectory can be
     # removed each step (see _remove_agreement); exogenous outputs pin the absolute states.
+    keep = record == "all"
     recentre = not keep and outputs is None and output_offset is None
-    steps_iter = range(steps + 1)
-    if progress:
-        from tqdm.auto import tqdm
+    bounds = np.linspace(0, trials, n_chunks + 1).round().astype(int)
+    jobs = [_Chunk(P, adj, np.asarray(design.network.degrees, float), np.asarray(design.c, float), np.asarray(design.g, float),
+                   start, entropy, trials, int(a), int(b), steps, keep, agents, outputs, output_offset, recentre)
+            for a, b in zip(bounds[:-1], bounds[1:])]
+    parts = _run_jobs(jobs, pool, progress, steps)
+    return _assemble(parts, steps, trials, keep, n_chunks)
 
-        steps_iter = tqdm(steps_iter, desc="simulate", unit="step", leave=False)
-    y = measured(x, 0)
-    for k in steps_iter:
-        xhat = estimate(P, x1hat, y)
-        dev = x - x.mean(axis=0, keepdims=True)
-        cons[k] = np.einsum("itd,itd->t", dev, dev)
-        err = x - xhat
-        obs[k] = np.einsum("itd,itd->", err, err) / trials
+
+def _run_jobs(jobs: list[_Chunk], pool: Any, progress: bool, steps: int) -> list[_Partial]:
+    if pool is not None:
+        return run_tasks(_run_chunk, [(job,) for job in jobs], pool)
+    if not progress:
+        return [_run_chunk(job) for job in jobs]
+    from tqdm.auto import tqdm
+
+    with tqdm(total=len(jobs) * (steps + 1), desc="simulate", unit="step", leave=False) as bar:
+        return [_run_chunk(job, bar.update) for job in jobs]
+
+
+def _assemble(parts: list[_Partial], steps: int, trials: int, keep: bool, n_chunks: int) -> Simulation:
+    """Join the chunks' per-trial results; every mean is taken here, over all trials at once."""
+    cons = np.empty((steps + 1, trials))
+    obs = np.empty((steps + 1, trials))
+    first = parts[0]
+    xs = np.empty(first.xs.shape[:2] + (trials,) + first.xs.shape[3:]) if keep else None
+    hs = np.empty(first.hs.shape[:2] + (trials,) + first.hs.shape[3:]) if keep else None
+    ths = np.empty(first.ths.shape[:2] + (trials,) + first.ths.shape[3:]) if keep else None
+    for part in parts:
+        cons[:, part.t0:part.t1], obs[:, part.t0:part.t1] = part.cons, part.obs
         if keep:
-            xs[k], hs[k] = x, xhat
-        if k == steps:
-            break
-        theta = xhat + noise[k]
-        if keep:
-            ths[k] = theta
-        u = ((adj @ theta.reshape(N, -1)).reshape(N, trials, n) - deg * xhat) @ Kt
-        x_next = x @ At + u @ Bt
-        y_next = measured(x_next, k + 1)
-        x1hat = observer_step(P, x1hat, y, y_next, u)
-        x, y = x_next, y_next
-        if recentre:
-            x, y, x1hat = _remove_agreement(P, x, y, x1hat, Ct)
-    return Simulation(xs, hs, ths, cons.mean(axis=1), obs, cons[-1], cons)
+            xs[:, :, part.t0:part.t1], hs[:, :, part.t0:part.t1], ths[:, :, part.t0:part.t1] = part.xs, part.hs, part.ths
+    return Simulation(xs, hs, ths, cons.mean(axis=1), obs.mean(axis=1), cons[-1].copy(), cons, obs, n_chunks)
