@@ -12,15 +12,22 @@ import csv
 import json
 import sys
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import networkx as nx
 import numpy as np
 
+from .errors import DpdesignError, DpdesignInputError, explain
 from .linalg import spectral_radius
+from .parallel import as_executor, spawn_seeds
 
-__all__ = ["BenchRecord", "random_case", "run_case", "run_bench", "add_bench_parser", "GRAPHS"]
+__all__ = ["BenchRecord", "random_case", "run_case", "run_bench", "summarise", "failure_reasons", "connect_scheduler",
+           "add_bench_parser", "GRAPHS", "METHODS"]
+
+METHODS = ("auto", "paper", "riccati", "lmi")
 
 GRAPHS = ("erdos-renyi", "watts-strogatz", "random-regular", "ring")
 
@@ -80,7 +87,7 @@ def run_case(args: tuple) -> list[BenchRecord]:
     from .design import design_gains
     from .verify import verify
 
-    rng = np.random.default_rng([seed, index])
+    rng = np.random.default_rng(seed)  # seed: this case's child of SeedSequence(opts seed).spawn
     A, B, C, G = random_case(rng, n_range=opts["n_range"], radius_range=opts["radius_range"],
                              agents_range=opts["agents_range"], graph=opts["graph"])
     out = []
@@ -96,7 +103,7 @@ def run_case(args: tuple) -> list[BenchRecord]:
             verified = None
             if ok and opts["verify"]:
                 verified = verify(d, trials=opts["verify"], rng=rng, progress=False).holds
-        except (ValueError, RuntimeError) as exc:
+        except (DpdesignError, ValueError, RuntimeError) as exc:
             ok, reason, verified = False, f"{type(exc).__name__}: {str(exc)[:160]}", None
             eps = rate = paper = tight = float("nan")
         out.append(BenchRecord(index, A.shape[0], B.shape[1], C.shape[0], G.number_of_nodes(), opts["graph"], method, opts["observer"],
@@ -125,45 +132,166 @@ def summarise(records: list[BenchRecord], eps_star: float) -> dict:
     return summary
 
 
-def run_bench(opts: dict, *, jobs: int = 1, progress: bool = True) -> dict:
-    """Run ``opts['systems']`` random cases and return ``{"records": [...], "summary": {...}}``."""
-    tasks = [(i, opts["seed"], opts) for i in range(opts["systems"])]
-    records: list[BenchRecord] = []
+def failure_reasons(records: list[BenchRecord], method: str) -> list[tuple[str, int]]:
+    """Why ``method`` failed, most frequent first: the error class and what was expected, counted.
+
+    Messages carry numbers (``found ...``), so they are grouped on the part before ``; found``.
+    """
+    def key(reason: str) -> str:
+        head = reason.split("; found")[0]
+        return head if len(head) <= 110 else head[:107] + "..."
+
+    counts = Counter(key(r.reason) or "not certified" for r in records if r.method == method and not r.success)
+    return counts.most_common()
+
+
+def run_bench(opts: dict, *, jobs: int = 1, progress: bool = True, executor: Any = None) -> dict:
+    """Run ``opts['systems']`` random cases and return ``{"records": [...], "summary": {...}}``.
+
+    Parameters
+    ----------
+    opts : the options of ``dpdesign bench`` (see :func:`add_bench_parser`).
+    jobs : local worker processes when no ``executor`` is given (1: serial, in process).
+    progress : tqdm bar over the systems.
+    executor : None, a :class:`concurrent.futures.Executor` or a ``dask.distributed.Client``.
+
+    Each case draws from its own child of ``SeedSequence(opts["seed"]).spawn(systems)``,
+    so the records are identical whatever the executor and the number of workers.
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise DpdesignInputError(explain("jobs", "an integer >= 1", repr(jobs), "Pass jobs=1 (serial) or the number of processes."))
+    if executor is not None and jobs > 1:
+        raise DpdesignInputError(explain("jobs, executor", "one of them", f"jobs={jobs} and an executor",
+                                         "Pass either jobs (a local process pool) or executor."))
+    seeds = spawn_seeds(opts["seed"], opts["systems"])
+    tasks = [((i, seed, opts),) for i, seed in enumerate(seeds)]
     from tqdm.auto import tqdm
 
-    bar = tqdm(total=len(tasks), desc="bench", unit="system", disable=not progress)
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for recs in pool.map(run_case, tasks):
-                records.extend(recs)
+    own_pool = ProcessPoolExecutor(max_workers=int(jobs)) if executor is None and jobs > 1 else None
+    pool = as_executor(executor) if own_pool is None else own_pool
+    try:
+        with tqdm(total=len(tasks), desc="bench", unit="system", disable=not progress) as bar:
+            def case(task):
+                out = run_case(task)
                 bar.update()
-    else:
-        for task in tasks:
-            records.extend(run_case(task))
-            bar.update()
-    bar.close()
-    records.sort(key=lambda r: (r.system, r.method))
-    return {"records": [asdict(r) for r in records], "summary": summarise(records, opts["eps_star"]), "options": {k: v for k, v in opts.items()}}
+                return out
+
+            results = [case(*t) for t in tasks] if pool is None else _gather(pool, tasks, bar)
+    finally:
+        if own_pool is not None:
+            own_pool.shutdown()
+    records = sorted((r for recs in results for r in recs), key=lambda r: (r.system, r.method))
+    return {"records": [asdict(r) for r in records], "summary": summarise(records, opts["eps_star"]),
+            "failures": {m: failure_reasons(records, m) for m in sorted({r.method for r in records})},
+            "options": {k: v for k, v in opts.items()}}
 
 
-def _range(text: str) -> tuple[int, int] | tuple[float, float]:
-    lo, _, hi = text.partition(":")
-    cast = float if "." in text else int
-    return (cast(lo), cast(hi or lo))
+def _gather(pool: Any, tasks: list, bar) -> list:
+    futures = [pool.submit(run_case, *t) for t in tasks]
+    out = []
+    for future in futures:  # in order: the records do not depend on which worker finished first
+        out.append(future.result())
+        bar.update()
+    return out
+
+
+def connect_scheduler(address: str) -> Any:
+    """A ``dask.distributed.Client`` connected to a running scheduler (dask is an optional extra)."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise DpdesignInputError(explain("--scheduler", "dask.distributed installed", "no dask module",
+                                         'Install it with pip install "dpdesign[dask]".')) from None
+    try:
+        return Client(address, timeout=10)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise DpdesignInputError(explain("--scheduler", "the address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786)",
+                                         f"{address!r} ({type(exc).__name__}: {str(exc)[:80]})",
+                                         "Start one with: dask scheduler --host 127.0.0.1, and dask worker ADDRESS.")) from None
+
+
+def _number(kind: type, low: float, *, strict: bool, high: float | None = None, what: str = ""):
+    """An argparse type: a number of ``kind`` above ``low`` (and below ``high``); argparse names the option."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what or kind.__name__}; found {text!r}") from None
+        if not np.isfinite(value) or (value <= low if strict else value < low) or (high is not None and value >= high):
+            raise argparse.ArgumentTypeError(f"expected {what}; found {text!r}")
+        return value
+
+    return parse
+
+
+def _range_of(kind: type, low: float, what: str):
+    """An argparse type for LO:HI with low <= LO <= HI."""
+    def parse(text: str):
+        lo, _, hi = text.partition(":")
+        try:
+            pair = (kind(lo), kind(hi or lo))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected LO:HI with {what}; found {text!r}") from None
+        if not (np.isfinite(pair[0]) and np.isfinite(pair[1])) or pair[0] < low or pair[0] > pair[1] or (kind is float and pair[0] <= 0):
+            raise argparse.ArgumentTypeError(f"expected LO:HI with {what} and LO <= HI; found {text!r}")
+        return pair
+
+    return parse
+
+
+def _methods(text: str) -> list[str]:
+    methods = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in METHODS]
+    if not methods or unknown:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(METHODS)}; found {unknown or text!r}")
+    return list(dict.fromkeys(methods))
+
+
+def _cell(value: float, fmt: str, width: int) -> str:
+    """A number, or 'n/a' (explained under the table) when nothing was designed."""
+    return f"{'n/a':>{width}s}" if not np.isfinite(value) else f"{value:>{width}{fmt}}"
+
+
+def print_summary(result: dict, verify_trials: int, out=sys.stdout) -> None:
+    """The summary table, what its 'n/a' and '-' mean, and why each method failed (counted)."""
+    print(f"{'method':8s} {'designed':>9s} {'sound':>7s} {'median s':>9s} {'median rate':>12s} {'paper/tight eps':>16s} {'verified':>9s}", file=out)
+    for method, s in result["summary"].items():
+        ver = "-" if s["verified_share"] is None else f"{100 * s['verified_share']:.0f}%"
+        print(f"{method:8s} {100 * s['designed_share']:>8.1f}% {100 * s['sound_share']:>6.1f}% {s['median_seconds']:>9.3f} "
+              f"{_cell(s['median_rate'], '.4f', 12)} {_cell(s['median_paper_to_tight_epsilon'], '.3f', 16)} {ver:>9s}", file=out)
+    notes = []
+    if any(not np.isfinite(s["median_rate"]) for s in result["summary"].values()):
+        notes.append("n/a in 'median rate': the method designed no system")
+    if any(not np.isfinite(s["median_paper_to_tight_epsilon"]) for s in result["summary"].values()):
+        notes.append("n/a in 'paper/tight eps': no design with a finite paper epsilon (none designed, or the paper's formula does not apply)")
+    if any(s["verified_share"] is None for s in result["summary"].values()):
+        notes.append("- in 'verified': " + ("not requested (pass --verify TRIALS)" if not verify_trials else "no certified design to verify"))
+    for note in notes:
+        print(f"  {note}", file=out)
+    for method, reasons in result["failures"].items():
+        if reasons:
+            total = sum(n for _, n in reasons)
+            print(f"{method} failed on {total} system{'s' if total > 1 else ''}:", file=out)
+            for reason, n in reasons:
+                print(f"  {n:>4d} x {reason}", file=out)
 
 
 def _bench(args: argparse.Namespace) -> int:
     opts = {
-        "systems": args.systems, "seed": args.seed, "n_range": _range(args.n), "radius_range": _range(args.radius),
-        "agents_range": _range(args.agents), "graph": args.graph, "observer": args.observer, "eps_star": args.eps_star,
-        "c": args.c, "m": args.m, "alpha": args.alpha, "methods": args.methods.split(","), "verify": args.verify,
+        "systems": args.systems, "seed": args.seed, "n_range": args.n, "radius_range": args.radius,
+        "agents_range": args.agents, "graph": args.graph, "observer": args.observer, "eps_star": args.eps_star,
+        "c": args.c, "m": args.m, "alpha": args.alpha, "methods": args.methods, "verify": args.verify,
     }
-    result = run_bench(opts, jobs=args.jobs, progress=not args.no_progress and sys.stderr.isatty())
-    print(f"{'method':8s} {'designed':>9s} {'sound':>7s} {'median s':>9s} {'median rate':>12s} {'paper/tight eps':>16s} {'verified':>9s}")
-    for method, s in result["summary"].items():
-        ver = "-" if s["verified_share"] is None else f"{100 * s['verified_share']:.0f}%"
-        print(f"{method:8s} {100 * s['designed_share']:>8.1f}% {100 * s['sound_share']:>6.1f}% {s['median_seconds']:>9.3f} {s['median_rate']:>12.4f} "
-              f"{s['median_paper_to_tight_epsilon']:>16.3f} {ver:>9s}")
+    progress = not args.no_progress and sys.stderr.isatty()
+    if args.scheduler:
+        client = connect_scheduler(args.scheduler)
+        try:
+            result = run_bench(opts, progress=progress, executor=client)
+        finally:
+            client.close()
+    else:
+        result = run_bench(opts, jobs=args.jobs, progress=progress)
+    print_summary(result, args.verify)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=1, default=float)
@@ -178,20 +306,25 @@ def _bench(args: argparse.Namespace) -> int:
 def add_bench_parser(sub) -> None:
     p = sub.add_parser("bench", help="design random systems with several methods and summarise",
                        description="Generate random systems and graphs, design each with every method, verify a sample, report.")
-    p.add_argument("--systems", type=int, default=20, help="number of random systems (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed; results are reproducible from it")
-    p.add_argument("--n", default="2:5", help="state dimension range LO:HI (default 2:5); inputs and outputs are drawn in 1..n-1")
-    p.add_argument("--radius", default="0.9:1.15", help="spectral radius range of A (default 0.9:1.15)")
-    p.add_argument("--agents", default="8:30", help="number of agents range LO:HI (default 8:30)")
+    p.add_argument("--systems", type=_number(int, 1, strict=False, what="an integer >= 1"), default=20, help="number of random systems (default 20)")
+    p.add_argument("--seed", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, help="seed; results are reproducible from it")
+    p.add_argument("--n", type=_range_of(int, 1, "integers >= 1"), default=(2, 5),
+                   help="state dimension range LO:HI (default 2:5); inputs and outputs are drawn in 1..n-1")
+    p.add_argument("--radius", type=_range_of(float, 0, "numbers > 0"), default=(0.9, 1.15), help="spectral radius range of A (default 0.9:1.15)")
+    p.add_argument("--agents", type=_range_of(int, 5, "integers >= 5"), default=(8, 30), help="number of agents range LO:HI (default 8:30)")
     p.add_argument("--graph", choices=GRAPHS, default="erdos-renyi", help="random graph family (default erdos-renyi)")
     p.add_argument("--observer", choices=("full", "reduced"), default="full", help="observer order (default full)")
-    p.add_argument("--eps-star", type=float, default=5.0, help="privacy budget (default 5)")
-    p.add_argument("--c", type=float, default=10.0, help="noise amplitude c_i (default 10)")
-    p.add_argument("--m", type=float, default=1.0, help="adjacency amplitude m (default 1)")
-    p.add_argument("--alpha", type=float, default=0.5, help="adjacency decay alpha (default 0.5)")
-    p.add_argument("--methods", default="auto,paper", help="comma-separated methods: auto, paper, riccati, lmi (default auto,paper)")
-    p.add_argument("--verify", type=int, default=0, metavar="TRIALS", help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")
-    p.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
+    p.add_argument("--eps-star", type=_number(float, 0, strict=True, what="a number > 0"), default=5.0, help="privacy budget (default 5)")
+    p.add_argument("--c", type=_number(float, 0, strict=True, what="a number > 0"), default=10.0, help="noise amplitude c_i (default 10)")
+    p.add_argument("--m", type=_number(float, 0, strict=True, what="a number > 0"), default=1.0, help="adjacency amplitude m (default 1)")
+    p.add_argument("--alpha", type=_number(float, 0, strict=True, high=1, what="a number in (0, 1)"), default=0.5,
+                   help="adjacency decay alpha in (0, 1) (default 0.5)")
+    p.add_argument("--methods", type=_methods, default=["auto", "paper"], help="comma-separated methods: auto, paper, riccati, lmi (default auto,paper)")
+    p.add_argument("--verify", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, metavar="TRIALS",
+                   help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")
+    workers = p.add_mutually_exclusive_group()
+    workers.add_argument("--jobs", type=_number(int, 1, strict=False, what="an integer >= 1"), default=1, help="local worker processes (default 1)")
+    workers.add_argument("--scheduler", metavar="ADDRESS", help='run on a Dask cluster: the address of a running scheduler (pip install "dpdesign[dask]")')
     p.add_argument("--json", metavar="FILE", help="write records and summary as JSON")
     p.add_argument("--csv", metavar="FILE", help="write records as CSV")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

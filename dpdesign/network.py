@@ -2,8 +2,8 @@
 
 Privacy depends on an agent only through its (weighted) degree ``d_i``; consensus
 depends on the Laplacian eigenvalues ``lambda_2 .. lambda_N``.  :class:`Network`
-therefore keeps the distinct degrees and, for large graphs, only ``lambda_2`` and
-``lambda_N`` from sparse eigensolvers.
+therefore keeps the distinct degrees and, for large graphs, only proven bounds on
+``lambda_2`` and ``lambda_N`` (see :func:`spectral_bounds`).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
-import scipy.sparse.linalg as sla
+from scipy.linalg import eigvalsh_tridiagonal
 
-from .errors import GraphError, SolverFailedError, explain
+from .errors import GraphError, explain
 
-__all__ = ["Network", "as_network", "DENSE_SPECTRUM_LIMIT"]
+__all__ = ["Network", "as_network", "DENSE_SPECTRUM_LIMIT", "SpectrumBounds", "spectral_bounds"]
 
 #: Graphs with at most this many agents get the full dense Laplacian spectrum.
 DENSE_SPECTRUM_LIMIT = 2000
@@ -35,7 +35,13 @@ class Network:
     distinct_degrees : sorted distinct degrees; ``degree_index[i]`` maps agent i into it.
     eigenvalues : all Laplacian eigenvalues (ascending) when N <= DENSE_SPECTRUM_LIMIT,
         else None.
-    lambda_2, lambda_N : the extreme nonzero Laplacian eigenvalues.
+    lambda_2, lambda_N : the extreme nonzero Laplacian eigenvalues when ``spectrum_exact``;
+        otherwise a proven lower bound of lambda_2 and upper bound of lambda_N (see
+        :func:`spectral_bounds`), so ``[lambda_2, lambda_N]`` holds every nonzero eigenvalue.
+    spectrum_exact : True when the whole spectrum was computed (small graphs).
+    spectrum_proof : how lambda_2 and lambda_N were obtained or proven.
+
+    Every array (including the adjacency's data, indices and indptr) is read-only.
     """
 
     adjacency: sp.csr_array
@@ -45,6 +51,8 @@ class Network:
     eigenvalues: np.ndarray | None
     lambda_2: float
     lambda_N: float
+    spectrum_exact: bool = True
+    spectrum_proof: str = ""
 
     @property
     def N(self) -> int:
@@ -58,15 +66,13 @@ class Network:
 
     @property
     def consensus_eigenvalues(self) -> np.ndarray:
-        """The nonzero Laplacian eigenvalues known exactly (all, or the two extremes)."""
+        """The nonzero Laplacian eigenvalues (all), or the two ends of the proven interval."""
         if self.eigenvalues is not None:
             return np.unique(np.round(self.eigenvalues[1:], 12))
         return np.array([self.lambda_2, self.lambda_N])
 
 
 def _from_networkx(graph: Any) -> sp.csr_array:
-    import networkx as nx
-
     if graph.is_directed():
         raise GraphError(
             explain("graph", "an undirected graph", f"a directed {type(graph).__name__}",
@@ -74,17 +80,28 @@ def _from_networkx(graph: Any) -> sp.csr_array:
         )
     if graph.number_of_nodes() == 0:
         raise GraphError(explain("graph", "at least 2 agents", "an empty graph", "Add agents and edges."))
-    weights = [d.get("weight", 1) for _, _, d in graph.edges(data=True)]
+    # Built from the edge list directly: networkx's to_scipy_sparse_array spends ~8 s on 10^5 agents.
+    nodes = list(graph)
+    N = len(nodes)
+    position = None if nodes == list(range(N)) else {node: i for i, node in enumerate(nodes)}
+    edges = list(graph.edges(data="weight", default=1))
     try:
-        np.asarray(weights, dtype=float)
+        weights = np.fromiter((w for _, _, w in edges), dtype=float, count=len(edges))
     except (TypeError, ValueError):
-        raise GraphError(explain("graph", "numeric edge weights", f"weights {weights[:3]}...", "Set edge attribute 'weight' to numbers.")) from None
-    return sp.csr_array(nx.to_scipy_sparse_array(graph, weight="weight", dtype=float, format="csr"))
+        raise GraphError(explain("graph", "numeric edge weights", f"weights {[w for _, _, w in edges[:3]]}...",
+                                 "Set edge attribute 'weight' to numbers.")) from None
+    ends = np.array([(u, v) for u, v, _ in edges] if position is None else [(position[u], position[v]) for u, v, _ in edges],
+                    dtype=np.intp).reshape(-1, 2)
+    loops = ends[:, 0] == ends[:, 1]
+    rows = np.concatenate([ends[:, 0], ends[~loops, 1]])
+    cols = np.concatenate([ends[:, 1], ends[~loops, 0]])
+    data = np.concatenate([weights, weights[~loops]])
+    return sp.csr_array(sp.coo_array((data, (rows, cols)), shape=(N, N)))  # parallel edges (multigraphs) add up
 
 
 def _from_matrix(graph: Any) -> sp.csr_array:
     if sp.issparse(graph):
-        mat = sp.csr_array(graph, dtype=float)
+        mat = sp.csr_array(graph, dtype=float, copy=True)
     else:
         try:
             dense = np.array(graph, dtype=float)
@@ -124,29 +141,126 @@ def _check_adjacency(adj: sp.csr_array) -> None:
                                  "Add edges between the components; disconnected groups cannot agree."))
 
 
-def _extreme_eigenvalues(lap: sp.csr_array, rng_seed: int = 0) -> tuple[float, float]:
-    """lambda_2 and lambda_N of a large sparse Laplacian.
+#: Failure probability of the randomised certificate for lambda_2 on large graphs.
+SPECTRUM_FAILURE_PROBABILITY = 1e-9
+# Lanczos steps for the lambda_2 certificate: stop once the bound is within this share of the
+# Ritz estimate, or after MAX_LANCZOS_STEPS matrix-vector products.
+_TARGET_SHARE = 0.95
+MAX_LANCZOS_STEPS = 1500
 
-    lambda_N comes from Lanczos (ARPACK); lambda_2 from LOBPCG restricted to the
-    complement of the constant vector.  The residual norm of the LOBPCG pair is
-    subtracted from lambda_2 so the returned value errs on the safe (low) side.
+
+@dataclass(frozen=True)
+class SpectrumBounds:
+    """A proven interval ``[lambda_2_lower, lambda_N_upper]`` holding the nonzero Laplacian spectrum.
+
+    Attributes
+    ----------
+    lambda_2_lower, lambda_N_upper : the bounds.
+    lambda_2_estimate : a Ritz value, an upper bound of lambda_2 (how loose the lower bound is).
+    proof : how each bound was proven.
     """
-    n = lap.shape[0]
-    lam_n = float(sla.eigsh(lap, k=1, which="LA", return_eigenvectors=False, tol=1e-10)[0])
-    ones = np.ones((n, 1)) / np.sqrt(n)
-    x0 = np.random.default_rng(rng_seed).standard_normal((n, 2))
-    x0 -= ones @ (ones.T @ x0)
-    inv_deg = sp.diags_array(1.0 / lap.diagonal())
-    vals, vecs = sla.lobpcg(lap, x0, Y=ones, M=inv_deg, largest=False, tol=1e-7, maxiter=800)
-    order = np.argsort(vals)
-    lam2, vec = float(vals[order[0]]), vecs[:, order[0]]
-    residual = float(np.linalg.norm(lap @ vec - lam2 * vec) / np.linalg.norm(vec))
-    if not np.isfinite(lam2) or lam2 - residual <= 0:
-        raise SolverFailedError(
-            explain("graph", "a converged estimate of lambda_2", f"lambda_2 ~ {lam2:g} with residual {residual:g}",
-                    "The graph may be nearly disconnected; pass a smaller graph or check connectivity.")
-        )
-    return lam2 - residual, lam_n + 1e-9 * lam_n
+
+    lambda_2_lower: float
+    lambda_N_upper: float
+    lambda_2_estimate: float
+    proof: str
+
+
+def _upper_lambda_n(adj: sp.csr_array, degrees: np.ndarray) -> tuple[float, str]:
+    """Gershgorin's bound on L and on its similar matrix D^-1 L D (deterministic).
+
+    The rows of ``D^-1 L D`` have diagonal ``d_i`` and off-diagonal mass ``sum_j a_ij d_j / d_i``,
+    so every eigenvalue is at most ``max_i (d_i + sum_j a_ij d_j / d_i)``; Gershgorin on L
+    itself gives ``2 max_i d_i``.  A relative 1e-12 covers the rounding of the sums.
+    """
+    gersh = 2.0 * float(degrees.max())
+    merris = float(np.max(degrees + (adj @ degrees) / degrees))
+    bound = min(gersh, merris) * (1 + 1e-12)
+    which = "Gershgorin on D^-1 L D: max_i (d_i + sum_j a_ij d_j / d_i)" if merris < gersh else "Gershgorin: 2 max_i d_i"
+    return bound, which
+
+
+def _mohar_lower(adj: sp.csr_array) -> tuple[float, str]:
+    """Mohar's bound lambda_2 >= 4 / (N diam) for the unweighted graph, times the least weight.
+
+    ``L_w >= w_min L_unweighted`` in the PSD order, and ``diam <= 2 ecc(0)`` from one
+    breadth-first search; deterministic but loose (a safety net).
+    """
+    N = adj.shape[0]
+    ecc = float(np.max(csgraph.shortest_path(adj, unweighted=True, indices=0)))
+    w_min = float(adj.data.min())
+    return w_min * 4.0 / (N * 2.0 * ecc), f"Mohar: lambda_2 >= 4 w_min / (N diam), diam <= 2 ecc(0) = {2 * ecc:g}"
+
+
+def _kw_epsilon(N: int, steps: int, delta: float) -> float:
+    """Relative error that k Lanczos steps miss with probability <= delta (Kuczynski-Wozniakowski).
+
+    For a PSD matrix of order N and a start uniform on the sphere, after k steps
+    ``P(theta_k < (1 - eps) lambda_max) <= 1.648 sqrt(N) exp(-sqrt(eps) (2k - 1))``
+    (SIAM J. Matrix Anal. Appl. 13, 1992, Thm 4.2).  Solved for eps, with k - 1 for k as margin.
+    """
+    root = np.log(1.648 * np.sqrt(N) / delta) / (2 * (steps - 1) - 1)
+    return float(min(1.0, root**2))
+
+
+def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0,
+                    delta: float = SPECTRUM_FAILURE_PROBABILITY, max_steps: int = MAX_LANCZOS_STEPS) -> SpectrumBounds:
+    """Proven bounds on lambda_2 and lambda_N of a large sparse Laplacian, without eigensolver guesses.
+
+    lambda_N <= sigma is Gershgorin's (deterministic).  Then ``M = sigma I - L`` is PSD on the
+    complement of the constant vector, with largest eigenvalue ``sigma - lambda_2``.  Lanczos
+    from a random start in that complement gives a Ritz value theta; with probability at
+    least ``1 - delta`` over the start, ``theta >= (1 - eps) (sigma - lambda_2)``, i.e.
+    ``lambda_2 >= sigma - theta / (1 - eps)``.  Ritz values never exceed the largest
+    eigenvalue, so ``sigma - theta`` is an upper bound of lambda_2.  Rounding in Lanczos
+    without reorthogonalisation only raises theta (extra copies of converged Ritz
+    values), which lowers the bound: the safe side.  Mohar's deterministic bound is the
+    floor when the randomised one is not positive (nearly disconnected graphs).
+
+    Parameters
+    ----------
+    adj : symmetric adjacency; degrees : its row sums.
+    rng_seed : seed of the start vector.
+    delta : allowed failure probability of the lambda_2 certificate.
+    max_steps : most Lanczos steps (one sparse product each).
+    """
+    N = adj.shape[0]
+    sigma, upper_proof = _upper_lambda_n(adj, degrees)
+    lap = sp.csr_array(sp.diags_array(degrees) - adj)
+    q = np.random.default_rng(rng_seed).standard_normal(N)
+    q -= q.mean()
+    q /= np.sqrt(np.sum(q * q))
+    q_prev = np.zeros(N)
+    alphas, betas = [], []
+    beta, theta, lower, steps = 0.0, 0.0, -np.inf, 0
+    for steps in range(1, max_steps + 1):
+        w = sigma * q - lap @ q
+        w -= w.mean()  # rounding reintroduces the constant vector, M's top eigenvector: keep it out
+        a = float(np.sum(q * w))  # not BLAS: its threads spin on a loaded machine (25 ms per dot seen)
+        w -= a * q + beta * q_prev
+        alphas.append(a)
+        beta = float(np.sqrt(np.sum(w * w)))
+        invariant = beta <= 1e-12 * sigma
+        if steps >= 8 and (steps % 25 == 0 or invariant or steps == max_steps):
+            theta = float(eigvalsh_tridiagonal(np.array(alphas), np.array(betas), select="i",
+                                               select_range=(steps - 1, steps - 1))[0])
+            eps = _kw_epsilon(N, steps, delta)
+            lower = sigma - theta / (1 - eps) if eps < 1 else -np.inf
+            if invariant or lower >= _TARGET_SHARE * (sigma - theta):
+                break
+        if invariant:
+            break
+        betas.append(beta)
+        q_prev, q = q, w / beta
+    mohar, mohar_proof = _mohar_lower(adj)
+    estimate = sigma - theta
+    if lower >= mohar:
+        lower_proof = (f"Lanczos ({steps} steps, seeded random start) on sigma I - L over 1-perp with the "
+                       f"Kuczynski-Wozniakowski bound: holds with probability >= 1 - {delta:g} over the start vector")
+    else:
+        lower, lower_proof = mohar, mohar_proof + f" (the randomised bound after {steps} steps was not larger)"
+    proof = f"lambda_2 >= {lower:.6g} by {lower_proof}; lambda_N <= {sigma:.6g} by {upper_proof} (deterministic)"
+    return SpectrumBounds(float(lower), float(sigma), float(estimate), proof)
 
 
 def as_network(graph: Any) -> Network:
@@ -166,15 +280,20 @@ def as_network(graph: Any) -> Network:
         adj = _from_matrix(graph)
     adj.eliminate_zeros()
     _check_adjacency(adj)
+    adj.sum_duplicates()  # canonical CSR: later scipy calls never sort the (read-only) indices in place
     degrees = np.asarray(adj.sum(axis=1)).ravel()
     distinct, index = np.unique(degrees, return_inverse=True)
-    lap = sp.csr_array(sp.diags_array(degrees) - adj)
     if adj.shape[0] <= DENSE_SPECTRUM_LIMIT:
+        lap = sp.csr_array(sp.diags_array(degrees) - adj)
         eig = np.linalg.eigvalsh(lap.toarray())
         eig[0] = 0.0
         lam2, lamn = float(eig[1]), float(eig[-1])
+        exact, proof = True, "all eigenvalues from the dense symmetric eigensolver (LAPACK syevd, backward stable)"
     else:
         eig = None
-        lam2, lamn = _extreme_eigenvalues(lap)
-    degrees.setflags(write=False)
-    return Network(adj, degrees, distinct, index, eig, lam2, lamn)
+        bounds = spectral_bounds(adj, degrees)
+        lam2, lamn, exact, proof = bounds.lambda_2_lower, bounds.lambda_N_upper, False, bounds.proof
+    for arr in (degrees, distinct, index, eig, adj.data, adj.indices, adj.indptr):
+        if arr is not None:
+            arr.setflags(write=False)
+    return Network(adj, degrees, distinct, index, eig, lam2, lamn, exact, proof)

@@ -4,7 +4,7 @@ import pytest
 import scipy.sparse as sp
 
 import dpdesign as dp
-from dpdesign.network import _extreme_eigenvalues, as_network
+from dpdesign.network import _kw_epsilon, as_network, spectral_bounds
 
 
 def test_petersen_spectrum_closed_form():
@@ -37,10 +37,74 @@ def test_bad_graphs(graph, match):
         as_network(graph)
 
 
-def test_sparse_extremes_match_dense(rng):
-    G = nx.connected_watts_strogatz_graph(400, 6, 0.2, seed=3)
+def _adjacency(G):
+    return sp.csr_array(nx.to_scipy_sparse_array(G, format="csr", dtype=float))
+
+
+@pytest.mark.parametrize("G", [nx.connected_watts_strogatz_graph(400, 6, 0.2, seed=3), nx.random_regular_graph(4, 300, seed=1),
+                               nx.barbell_graph(30, 5), nx.path_graph(60)])
+def test_sparse_bounds_hold_against_the_dense_spectrum(G):
+    adj = _adjacency(G)
+    deg = adj.sum(axis=1)
     dense = np.linalg.eigvalsh(nx.laplacian_matrix(G).toarray().astype(float))
-    lap = sp.csr_array(nx.laplacian_matrix(G).astype(float))
-    l2, ln = _extreme_eigenvalues(lap)
-    assert l2 <= dense[1] + 1e-9 and dense[1] - l2 < 1e-5
-    assert ln >= dense[-1] - 1e-9 and ln - dense[-1] < 1e-5
+    b = spectral_bounds(adj, deg)
+    assert 0 < b.lambda_2_lower <= dense[1] <= b.lambda_2_estimate + 1e-9
+    assert b.lambda_N_upper >= dense[-1]
+    assert "Gershgorin" in b.proof and "lambda_2 >=" in b.proof
+
+
+def test_weighted_bounds_hold(rng):
+    G = nx.random_regular_graph(5, 200, seed=4)
+    for u, v in G.edges:
+        G[u][v]["weight"] = float(rng.uniform(0.1, 3.0))
+    adj = _adjacency(G)
+    dense = np.linalg.eigvalsh((sp.diags_array(adj.sum(axis=1)) - adj).toarray())
+    b = spectral_bounds(adj, adj.sum(axis=1))
+    assert b.lambda_2_lower <= dense[1] and b.lambda_N_upper >= dense[-1]
+
+
+def test_kuczynski_wozniakowski_epsilon_meets_its_probability():
+    # the failure probability 1.648 sqrt(N) exp(-sqrt(eps)(2k - 1)) at the eps returned (k - 1 steps) is <= delta
+    for N, k, delta in ((10**4, 100, 1e-9), (10**6, 400, 1e-6)):
+        eps = _kw_epsilon(N, k, delta)
+        assert 1.648 * np.sqrt(N) * np.exp(-np.sqrt(eps) * (2 * k - 1)) <= delta
+
+
+def test_large_graph_records_a_proof_without_warnings(monkeypatch):
+    import warnings
+
+    import dpdesign.network as network
+
+    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 100)
+    G = nx.random_regular_graph(6, 500, seed=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        net = as_network(G)
+    dense = np.linalg.eigvalsh(nx.laplacian_matrix(G).toarray().astype(float))
+    assert not net.spectrum_exact and net.eigenvalues is None
+    assert net.lambda_2 <= dense[1] and net.lambda_N >= dense[-1]
+    assert "probability" in net.spectrum_proof
+    assert as_network(nx.petersen_graph()).spectrum_exact
+
+
+def test_network_arrays_are_read_only():
+    net = as_network(nx.petersen_graph())
+    for arr in (net.degrees, net.distinct_degrees, net.degree_index, net.eigenvalues,
+                net.adjacency.data, net.adjacency.indices, net.adjacency.indptr):
+        with pytest.raises(ValueError):
+            arr[0] = 7
+
+
+def test_user_sparse_matrix_stays_writable():
+    W = sp.csr_array(nx.to_scipy_sparse_array(nx.cycle_graph(5), format="csr", dtype=float))
+    as_network(W)
+    W.data[0] = 1.0  # the network keeps its own copy
+
+
+def test_networkx_conversion_matches_networkx():
+    G = nx.MultiGraph([(0, 1), (0, 1), (1, 2), (2, 3)])
+    G.add_edge(3, 0, weight=2.5)
+    H = nx.relabel_nodes(G, {0: "a", 1: "b", 2: "c", 3: "d"})
+    for graph in (G, H):
+        expected = nx.to_scipy_sparse_array(graph, weight="weight", dtype=float).toarray()
+        assert np.array_equal(as_network(graph).adjacency.toarray(), expected)
