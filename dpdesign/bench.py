@@ -203,7 +203,7 @@ def connect_scheduler(address: str) -> Any:
         raise DpdesignInputError(explain("--scheduler", "dask.distributed installed", "no dask module",
                                          'Install it with pip install "dpdesign[dask]".')) from None
     try:
-        return Client(address, timeout=10)
+        return Client(address, timeout=5)
     except (OSError, TimeoutError, ValueError) as exc:
         raise DpdesignInputError(explain("--scheduler", "the address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786)",
                                          f"{address!r} ({type(exc).__name__}: {str(exc)[:80]})",
@@ -252,8 +252,9 @@ def _cell(value: float, fmt: str, width: int) -> str:
     return f"{'n/a':>{width}s}" if not np.isfinite(value) else f"{value:>{width}{fmt}}"
 
 
-def print_summary(result: dict, verify_trials: int, out=sys.stdout) -> None:
+def print_summary(result: dict, verify_trials: int, out=None) -> None:
     """The summary table, what its 'n/a' and '-' mean, and why each method failed (counted)."""
+    out = sys.stdout if out is None else out
     print(f"{'method':8s} {'designed':>9s} {'sound':>7s} {'median s':>9s} {'median rate':>12s} {'paper/tight eps':>16s} {'verified':>9s}", file=out)
     for method, s in result["summary"].items():
         ver = "-" if s["verified_share"] is None else f"{100 * s['verified_share']:.0f}%"
