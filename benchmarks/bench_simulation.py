@@ -1,12 +1,16 @@
-"""Simulation throughput against raw numpy Laplace sampling, measured in one run.
+"""Simulation throughput against raw numpy Laplace sampling, and memory against the horizon.
 
-2,000 trials x 10 agents x 100 steps (the paper's Example 1 on the Petersen graph), and a
-100,000-agent sparse network for 100 steps with running statistics only.
+1. 2,000 trials x 10 agents x 100 steps (the paper's Example 1 on the Petersen graph) with
+   running statistics, against ``Generator.laplace`` of the same number of variates, in one run.
+2. Peak traced memory of ``simulate(record="stats")`` on a 10,000-agent random 6-regular network
+   (10 trials) at 100 and 1000 steps: streaming keeps it independent of the horizon.
+3. A 100,000-agent network for 100 steps with running statistics only.
 """
 
 from __future__ import annotations
 
 import time
+import tracemalloc
 
 import networkx as nx
 import numpy as np
@@ -16,7 +20,7 @@ from dpdesign.examples import example1
 from dpdesign.simulate import simulate
 
 
-def best_of(fn, repeat: int = 3) -> float:
+def best_of(fn, repeat: int = 5) -> float:
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -34,7 +38,21 @@ def main() -> None:
     sim = best_of(lambda: simulate(d, steps=steps, trials=trials, rng=1, record="stats"))
     print(f"laplace draws {steps * N * trials * n:,}: numpy {raw:.3f} s, simulate {sim:.3f} s, "
           f"simulation runs at {100 * raw / sim:.0f}% of the raw sampling rate")
-    G = nx.random_regular_graph(6, 100_000, seed=2)  # lambda_2 ~ 1.53 > 1.11: the paper K agrees
+
+    G = nx.random_regular_graph(6, 10_000, seed=2)  # lambda_2 ~ 1.5 > 1.11: the paper's K agrees
+    mid = dp.analyze(ex.A, ex.B, ex.C, G, K=ex.K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
+    peaks = {}
+    for horizon in (100, 1000):
+        tracemalloc.start()
+        simulate(mid, steps=horizon, trials=10, rng=0, record="stats")
+        peaks[horizon] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    upfront = 1000 * 10_000 * 10 * 2 * 8
+    print(f"10,000 agents x 10 trials, record='stats': peak {peaks[100] / 2**20:.1f} MiB at 100 steps, "
+          f"{peaks[1000] / 2**20:.1f} MiB at 1000 steps (ratio {peaks[1000] / peaks[100]:.2f}; "
+          f"the noise drawn up front would take {upfront / 2**20:.0f} MiB at 1000 steps)")
+
+    G = nx.random_regular_graph(6, 100_000, seed=2)
     t0 = time.perf_counter()
     big = dp.analyze(ex.A, ex.B, ex.C, G, K=ex.K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
     t1 = time.perf_counter()

@@ -9,6 +9,7 @@ therefore keeps the distinct degrees and, for large graphs, only proven bounds o
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -80,23 +81,26 @@ def _from_networkx(graph: Any) -> sp.csr_array:
         )
     if graph.number_of_nodes() == 0:
         raise GraphError(explain("graph", "at least 2 agents", "an empty graph", "Add agents and edges."))
-    # Built from the edge list directly: networkx's to_scipy_sparse_array spends ~8 s on 10^5 agents.
+    # Built from the adjacency dicts directly (each undirected edge seen from both ends, which is
+    # the symmetric CSR): networkx's to_scipy_sparse_array spends ~8 s on 10^5 agents.
     nodes = list(graph)
     N = len(nodes)
     position = None if nodes == list(range(N)) else {node: i for i, node in enumerate(nodes)}
-    edges = list(graph.edges(data="weight", default=1))
+    rows = [graph._adj[u] for u in nodes]
+    multi = graph.is_multigraph()
+    weight = (lambda e: sum(d.get("weight", 1) for d in e.values())) if multi else (lambda e: e.get("weight", 1))
+    indptr = np.zeros(N + 1, dtype=np.intp)
+    np.cumsum([len(r) for r in rows], out=indptr[1:])
+    keys = chain.from_iterable(rows)
+    indices = np.fromiter(keys if position is None else (position[v] for v in keys), dtype=np.intp, count=indptr[-1])
     try:
-        weights = np.fromiter((w for _, _, w in edges), dtype=float, count=len(edges))
+        data = np.fromiter((weight(e) for r in rows for e in r.values()), dtype=float, count=indptr[-1])
     except (TypeError, ValueError):
-        raise GraphError(explain("graph", "numeric edge weights", f"weights {[w for _, _, w in edges[:3]]}...",
+        raise GraphError(explain("graph", "numeric edge weights", "a non-numeric 'weight' attribute",
                                  "Set edge attribute 'weight' to numbers.")) from None
-    ends = np.array([(u, v) for u, v, _ in edges] if position is None else [(position[u], position[v]) for u, v, _ in edges],
-                    dtype=np.intp).reshape(-1, 2)
-    loops = ends[:, 0] == ends[:, 1]
-    rows = np.concatenate([ends[:, 0], ends[~loops, 1]])
-    cols = np.concatenate([ends[:, 1], ends[~loops, 0]])
-    data = np.concatenate([weights, weights[~loops]])
-    return sp.csr_array(sp.coo_array((data, (rows, cols)), shape=(N, N)))  # parallel edges (multigraphs) add up
+    adj = sp.csr_array((data, indices, indptr), shape=(N, N))
+    adj.sort_indices()
+    return adj
 
 
 def _from_matrix(graph: Any) -> sp.csr_array:

@@ -126,3 +126,9 @@ def test_recording_a_few_agents_matches_the_full_record(design):
     few = simulate(design, steps=6, trials=4, rng=3, agents=[2, 5])
     assert np.array_equal(few.theta, full.theta[:, [2, 5]]) and np.array_equal(few.x, full.x[:, [2, 5]])
     assert np.array_equal(few.consensus_trials, full.consensus_trials)
+
+
+def test_progress_bar_changes_nothing(design):
+    a = simulate(design, steps=5, trials=3, rng=2, record="stats", progress=True, chunks=2)
+    b = simulate(design, steps=5, trials=3, rng=2, record="stats")
+    assert np.array_equal(a.consensus_trials, b.consensus_trials)
