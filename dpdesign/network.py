@@ -216,10 +216,13 @@ def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0
     from a random start in that complement gives a Ritz value theta; with probability at
     least ``1 - delta`` over the start, ``theta >= (1 - eps) (sigma - lambda_2)``, i.e.
     ``lambda_2 >= sigma - theta / (1 - eps)``.  Ritz values never exceed the largest
-    eigenvalue, so ``sigma - theta`` is an upper bound of lambda_2.  Rounding in Lanczos
-    without reorthogonalisation only raises theta (extra copies of converged Ritz
-    values), which lowers the bound: the safe side.  Mohar's deterministic bound is the
-    floor when the randomised one is not positive (nearly disconnected graphs).
+    eigenvalue, so ``sigma - theta`` is an upper bound of lambda_2.  In floating point,
+    Lanczos without reorthogonalisation behaves like exact Lanczos on a matrix whose
+    eigenvalues lie in tiny intervals around the true ones (Greenbaum, 1989), so the
+    bound holds up to rounding of that order; a Ritz value can exceed the largest
+    eigenvalue only by O(k eps ||M||) (Paige), which lowers the bound: the safe side.
+    Mohar's deterministic bound is the floor when the randomised one is not larger
+    (nearly disconnected graphs).
 
     Parameters
     ----------

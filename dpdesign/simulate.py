@@ -60,7 +60,7 @@ DEFAULT_MAX_MEMORY = 2 * 1024**3
 # broadcasts, noise, control, products and temporaries), counted generously.
 _ARRAYS_PER_STEP = 16
 # Below this many agents a dense product with the adjacency beats the sparse one.
-_DENSE_AGENTS = 256
+_DENSE_AGENTS = 64
 # 0.5 - 2^-54: shifts the uniforms j 2^-53 onto the symmetric grid (j + 1/2) 2^-53 - 1/2.
 _HALF_MINUS = 0.5 - 2.0**-54
 
@@ -117,9 +117,24 @@ class Simulation:
     chunks: int = 1
 
 
+# Rows per BLAS call in _mm, per entry of the small matrix.
+_BLOCK_ENTRIES = 262_144
+
+
 def _mm(a: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """``a @ M`` over the last axis as one 2-D product (numpy's stacked matmul is slower)."""
-    return (a.reshape(-1, a.shape[-1]) @ M).reshape(a.shape[:-1] + (M.shape[1],))
+    """``a @ M`` over the last axis, as 2-D products over blocks of rows.
+
+    One product over millions of rows with a 2 x 2 matrix makes OpenBLAS start its threads,
+    which on a shared machine spin for their turn: 1.6 s instead of 0.04 s was seen for
+    (3e6, 2) @ (2, 2).  Blocks below its threading threshold avoid that; rows are independent,
+    so the result is the same.
+    """
+    rows = a.reshape(-1, a.shape[-1])
+    out = np.empty((rows.shape[0], M.shape[1]))
+    block = max(1024, _BLOCK_ENTRIES // max(1, M.size))
+    for start in range(0, rows.shape[0], block):
+        np.matmul(rows[start:start + block], M, out=out[start:start + block])
+    return out.reshape(a.shape[:-1] + (M.shape[1],))
 
 
 def estimate(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray) -> np.ndarray:
