@@ -74,8 +74,9 @@ def audit_one_agent() -> None:
     This is the change proposed for verify.audit: pass ``agents=[agent]`` to simulate and read
     ``theta[k_star, 0]``.  The audit uses agent 0, so the wrapper gives the same samples.
     """
-    import dpdesign.verify as verify_module
     from dpdesign.simulate import simulate
+
+    verify_module = sys.modules["dpdesign.verify"]  # dpdesign.verify the attribute is the function
 
     def one_agent(design, **kw):
         return simulate(design, agents=[0], **kw) if kw.get("outputs") is not None else simulate(design, **kw)
@@ -83,7 +84,7 @@ def audit_one_agent() -> None:
     verify_module.simulate = one_agent
 
 
-def run_case(family: str, N: int, verify_trials: int) -> dict:
+def run_case(family: str, N: int, verify_trials: int, audit_trials: int | None = None) -> dict:
     import dpdesign as dp
 
     t0 = time.perf_counter()
@@ -99,13 +100,14 @@ def run_case(family: str, N: int, verify_trials: int) -> dict:
     if verify_trials:
         audit_one_agent()
         t3, c3 = time.perf_counter(), time.process_time()
-        rep = dp.verify(d, trials=verify_trials, rng=0, progress=False)
+        rep = dp.verify(d, trials=verify_trials, rng=0, progress=False, audit_trials=audit_trials)
         out.update(verify_s=time.perf_counter() - t3, verify_cpu_s=time.process_time() - c3, verify_peak_gib=peak_gib(), verify_steps=rep.steps, verify_trials=verify_trials,
-                   holds=bool(rep.holds), empirical_rate=rep.consensus.empirical_rate)
+                   holds=bool(rep.holds), empirical_rate=rep.consensus.empirical_rate, audit_trials=audit_trials or max(verify_trials, 1000))
     return out
 
 
-TABLE = [("regular", 10_000, 100), ("regular", 100_000, 100), ("regular", 1_000_000, 0),
+# The 10^5-agent verification (>= 100 trials) runs on its own: --case regular 100000 --verify-trials 100 --audit-trials 100
+TABLE = [("regular", 10_000, 100), ("regular", 100_000, 0), ("regular", 1_000_000, 0),
          ("geometric", 10_000, 100), ("geometric", 100_000, 0), ("geometric", 1_000_000, 0)]
 
 
@@ -113,9 +115,10 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--case", nargs=2, metavar=("FAMILY", "N"))
     parser.add_argument("--verify-trials", type=int, default=0)
+    parser.add_argument("--audit-trials", type=int, default=None, help="verify's audit_trials (default max(trials, 1000))")
     args = parser.parse_args()
     if args.case:
-        print(json.dumps(run_case(args.case[0], int(args.case[1]), args.verify_trials)))
+        print(json.dumps(run_case(args.case[0], int(args.case[1]), args.verify_trials, args.audit_trials)))
         return
     print("times: wall (CPU) seconds; peak: resident GiB of the case's process")
     print(f"{'graph':>9} {'agents':>8} {'graph s':>8} {'design s':>14} {'peak':>6} {'lambda_2 >=':>11} {'lambda_N <=':>11} "
