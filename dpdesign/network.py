@@ -207,6 +207,13 @@ def _kw_epsilon(N: int, steps: int, delta: float) -> float:
     return float(min(1.0, root**2))
 
 
+def _kw_steps(N: int, eps: float, delta: float) -> float:
+    """Fewest Lanczos steps k with ``_kw_epsilon(N, k, delta) <= eps`` (inf when eps <= 0)."""
+    if eps <= 0:
+        return float("inf")
+    return (np.log(1.648 * np.sqrt(N) / delta) / np.sqrt(eps) + 1) / 2 + 1
+
+
 def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0,
                     delta: float = SPECTRUM_FAILURE_PROBABILITY, max_steps: int = MAX_LANCZOS_STEPS) -> SpectrumBounds:
     """Proven bounds on lambda_2 and lambda_N of a large sparse Laplacian, without eigensolver guesses.
@@ -254,6 +261,10 @@ def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0
             eps = _kw_epsilon(N, steps, delta)
             lower = sigma - theta / (1 - eps) if eps < 1 else -np.inf
             if invariant or lower >= _TARGET_SHARE * (sigma - theta):
+                break
+            # theta only grows, so a positive bound needs at least the steps at which eps < 1 - theta / sigma:
+            # when that is past max_steps (lambda_2 tiny against sigma), stop and keep Mohar's bound.
+            if _kw_steps(N, 1 - theta / sigma, delta) > max_steps:
                 break
         if invariant:
             break

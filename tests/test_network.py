@@ -108,3 +108,20 @@ def test_networkx_conversion_matches_networkx():
     for graph in (G, H):
         expected = nx.to_scipy_sparse_array(graph, weight="weight", dtype=float).toarray()
         assert np.array_equal(as_network(graph).adjacency.toarray(), expected)
+
+
+def test_kw_steps_inverts_kw_epsilon():
+    from dpdesign.network import _kw_steps
+
+    for N, eps in ((10**4, 0.01), (10**6, 1e-4)):
+        k = int(np.ceil(_kw_steps(N, eps, 1e-9)))
+        assert _kw_epsilon(N, k, 1e-9) <= eps < _kw_epsilon(N, k - 1, 1e-9)
+
+
+def test_hopeless_certificate_stops_early_on_mohar():
+    G = nx.path_graph(3000)  # lambda_2 ~ 1e-6 against sigma = 4: no randomised bound within the step cap
+    b = spectral_bounds(_adjacency(G), _adjacency(G).sum(axis=1))
+    import re
+
+    assert "Mohar" in b.proof and int(re.search(r"after (\d+) steps", b.proof).group(1)) < 1500
+    assert 0 < b.lambda_2_lower <= 2 - 2 * np.cos(np.pi / 3000)
