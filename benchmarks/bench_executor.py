@@ -44,9 +44,14 @@ def main() -> None:
     ex = example1()
     d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
 
+    parts: dict = {}
+
     def workload(executor):
+        t0 = time.perf_counter()
         bench = run_bench(options(args.systems), progress=False, executor=executor)
+        t1 = time.perf_counter()
         sim = simulate(d, steps=200, trials=20_000, rng=0, record="stats", executor=executor, chunks=8)
+        parts["bench"], parts["simulate"] = t1 - t0, time.perf_counter() - t1
         return strip(bench), sim.consensus_trials
 
     reference = workload(None)
@@ -67,10 +72,13 @@ def main() -> None:
                     workload(client)
                     times[workers], out = timed(lambda: workload(client))
             assert out[0] == reference[0] and np.array_equal(out[1], reference[1]), "results depend on the executor"
-        rows.append((name, times[1], times[2]))
-    print(f"{'executor':>18} {'1 worker s':>11} {'2 workers s':>12} {'speedup':>8}")
-    for name, t1, t2 in rows:
-        print(f"{name:>18} {t1:>11.2f} {t2:>12.2f} {t1 / t2:>8.2f}")
+            times[workers, "parts"] = dict(parts)
+        rows.append((name, times))
+    print(f"{'executor':>18} {'1 worker s':>11} {'2 workers s':>12} {'speedup':>8}   bench part 1 -> 2 workers, simulate part")
+    for name, t in rows:
+        p1, p2 = t[1, "parts"], t[2, "parts"]
+        print(f"{name:>18} {t[1]:>11.2f} {t[2]:>12.2f} {t[1] / t[2]:>8.2f}   {p1['bench']:.2f} -> {p2['bench']:.2f} s, "
+              f"{p1['simulate']:.2f} -> {p2['simulate']:.2f} s ({p1['simulate'] / p2['simulate']:.2f}x)")
     print("records and statistics identical to the serial run on every executor")
 
 
