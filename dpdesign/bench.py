@@ -139,7 +139,7 @@ def failure_reasons(records: list[BenchRecord], method: str) -> list[tuple[str, 
     """
     def key(reason: str) -> str:
         head = reason.split("; found")[0]
-        return head if len(head) <= 110 else head[:107] + "..."
+        return head if len(head) <= 160 else head[:157] + "..."
 
     counts = Counter(key(r.reason) or "not certified" for r in records if r.method == method and not r.success)
     return counts.most_common()
