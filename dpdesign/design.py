@@ -292,6 +292,10 @@ def _edge_list(edges: Any, N: int) -> np.ndarray:
                                          f"{len(e)} rows, not all of that form", fix))
     if len(np.unique(ij, axis=0)) != len(ij):
         raise DpdesignInputError(explain("data['edges']", "each edge once", "repeated edges", fix))
+    if len(e) < N - 1:
+        # a connected graph on N agents has at least N - 1 edges (this also bounds what N may allocate)
+        raise DpdesignInputError(explain("data['agents']", f"at most {len(e) + 1} agents for {len(e)} edges (a connected graph)",
+                                         f"agents = {N}", fix))
     return e
 
 

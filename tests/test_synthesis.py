@@ -65,6 +65,9 @@ def test_every_gain_is_certified_or_explained(system, G):
         assert o.radius < 1 and np.linalg.norm(e) <= 1e6 * max(o.radius, 0.99) ** 400 * (1 + 400) ** A.shape[0]
     try:
         gain = consensus_gain(A, B, net)
+    except dp.NotStabilizableError:
+        assert not s.is_stabilizable()
+        return
     except dp.NotConsensusableError as exc:
         assert "lambda" in str(exc)
         return

@@ -85,6 +85,20 @@ def _spread(values: np.ndarray, radius: float) -> np.ndarray:
     return np.array(out, dtype=values.dtype)
 
 
+def _pole_array(name: str, poles: Any) -> np.ndarray:
+    """A 1-D array of (complex) poles, or a clear error for strings, None, objects or nested lists."""
+    fix = f"Pass {name} as a list of numbers inside the unit circle, conjugate pairs complete, e.g. [0.3, 0.4]."
+    if isinstance(poles, (str, bytes, dict)):
+        raise DpdesignInputError(explain(name, "a list of numbers", repr(poles)[:40], fix))
+    try:
+        arr = np.asarray(poles)
+    except (TypeError, ValueError):
+        raise DpdesignInputError(explain(name, "a list of numbers", repr(poles)[:40], fix)) from None
+    if arr.dtype.kind not in "biufc" or arr.ndim > 1 or not np.all(np.isfinite(arr)):
+        raise DpdesignInputError(explain(name, "a flat list of finite numbers", repr(poles)[:40], fix))
+    return np.atleast_1d(arr.astype(complex))
+
+
 def _real_where_real(z: np.ndarray) -> np.ndarray:
     """Drop imaginary parts that are rounding residue (eig returns ``-0j`` or ``1e-9j`` for real, defective eigenvalues):
     scipy's placement would read them as complex poles without an exact conjugate."""
@@ -111,7 +125,7 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str
     if poles is None:
         poles = default_poles(np.linalg.eigvals(Aoo))
     else:
-        poles = _real_where_real(np.atleast_1d(np.asarray(poles, dtype=complex)))
+        poles = _real_where_real(_pole_array(name, poles))
         if poles.size != ro:
             raise DpdesignInputError(
                 explain(name, f"{ro} poles (the observable part of (A, C) has dimension {ro})", f"{poles.size} poles",
