@@ -190,15 +190,28 @@ def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float,
     return best_dy
 
 
-def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _neighbourhood(design, agent: int) -> np.ndarray:
+    """The agent and its neighbours, sorted: the only broadcasts its observer hears."""
+    row = design.network.adjacency[[agent], :].toarray()[0]
+    return np.unique(np.r_[agent, np.flatnonzero(row)])
+
+
+def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarray,
+            recorded: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``sum_k ||theta_i(k) - xhat_i(k)||_1 / b(k)`` with the agent's observer replayed on the broadcasts.
 
-    theta: (steps, N, trials, n); y: (steps + 1, q) the hypothesised outputs of the agent.
+    theta: (steps, N, trials, n), or only the ``recorded`` agents' columns (sorted global
+    indices); y: (steps + 1, q) the hypothesised outputs of the agent.
     Returns (the sum per trial, the replayed estimates (steps, trials, n)).
     """
-    steps, N, trials, n = theta.shape
+    steps, _, trials, n = theta.shape
     row = design.network.adjacency[[agent], :].toarray()[0]
     nbrs = np.flatnonzero(row)
+    if recorded is not None:
+        # theta holds only the recorded agents: read the agent and its neighbours at their columns
+        theta = theta[:, np.searchsorted(recorded, np.r_[agent, nbrs])]
+        row = np.r_[0.0, row[nbrs]]
+        agent, nbrs = 0, np.arange(1, nbrs.size + 1)
     d = float(design.network.degrees[agent])
     x1 = np.zeros((trials, P.p))
     total = np.zeros(trials)
@@ -285,7 +298,10 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     y1 = y0.copy()
     y1[:, agent] += shift
     b = design.c[agent] * design.g[agent] ** np.arange(steps)
-    chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // ((steps + 1) * N * n))))
+    # record only the broadcasts the attacked agent hears: memory does not grow with N
+    recorded = _neighbourhood(design, agent)
+    here = int(np.searchsorted(recorded, agent))
+    chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // ((steps + 1) * recorded.size * n))))
     k_star = int(min(2, steps - 1))
     llr = {0: [], 1: []}
     hist = {0: [], 1: []}
@@ -295,14 +311,14 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
         done = 0
         while done < trials:
             size = min(chunk, trials - done)
-            sim = simulate(design, steps=steps, trials=size, rng=gen, outputs=y, record="all", **extra)
-            s_y, est = _replay(P, design, agent, sim.theta, y0[:, agent], b)
-            s_y1, _ = _replay(P, design, agent, sim.theta, y1[:, agent], b)
+            sim = simulate(design, steps=steps, trials=size, rng=gen, outputs=y, record="all", agents=recorded, **extra)
+            s_y, est = _replay(P, design, agent, sim.theta, y0[:, agent], b, recorded)
+            s_y1, _ = _replay(P, design, agent, sim.theta, y1[:, agent], b, recorded)
             llr[h].append(s_y1 - s_y)
-            hist[h].append(sim.theta[k_star, agent, :, 0].copy())
+            hist[h].append(sim.theta[k_star, here, :, 0].copy())
             if h == 0:
                 # the replay must reproduce the simulator's own estimates (same protocol, same code path)
-                replay_error = max(replay_error, float(np.max(np.abs(est - sim.xhat[:steps, agent]))))
+                replay_error = max(replay_error, float(np.max(np.abs(est - sim.xhat[:steps, here]))))
             done += size
     a, b_ = np.concatenate(llr[0]), np.concatenate(llr[1])
     if select == "half":

@@ -129,10 +129,12 @@ class Design:
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
             f"  agents N = {self.network.N}, lambda_2 = {self.network.lambda_2:.4g}, lambda_N = {self.network.lambda_N:.4g}, "
-            f"degrees {sorted(set(np.round(self.network.degrees, 6).tolist()))}",
-            f"  K       = {fmt(self.K)}",
-            f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}",
+            f"degrees {np.round(self.network.distinct_degrees, 6).tolist()[:12]}"
+            + (" ..." if self.network.distinct_degrees.size > 12 else ""),
         ]
+        if not self.network.spectrum_exact:
+            lines.append(f"  spectrum: {self.network.spectrum_proof}")
+        lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
         if self.T is not None:
             lines.append(f"  T       = {fmt(self.T)}")
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
