@@ -1,6 +1,6 @@
 """Speedup of 2 workers over 1, in one run: a local process pool and a local Dask cluster.
 
-The workload is `run_bench` of SYSTEMS random systems with `method="auto"` (issue 4's
+The workload is `run_bench` of SYSTEMS random systems with `method="auto"` (the benchmark recipe's
 recipe), then a chunked `simulate` of the paper's Example 1; the records and statistics
 are checked identical across executors.  Usage:
 

@@ -2,7 +2,7 @@
 
 The "before" package is the tree of a git revision (default: the commit the speed-ups
 started from), extracted with ``git archive`` into a temporary directory and imported
-under another name, so both versions design the same random systems (issue 4's recipe,
+under another name, so both versions design the same random systems (the benchmark recipe,
 as ``dpdesign bench``: eps* = 5, c = 10, m = 1, alpha = 0.5) back to back, in alternating
 order, under the same machine load.  Printed: median and 90th-percentile seconds per
 system, certified share, median rate over the certified designs, and how the rates of

@@ -2,7 +2,7 @@
 
 The simulator reads only the gains, the schedule and the graph from a Design and runs
 the protocol as an agent would: plant, observer from measured outputs (full order
-``obser``, or reduced order ``obser2`` with ``ybar(k) = y(k+1) - A22 y(k) - B2 u(k)``),
+eq. (6), or reduced order eq. (24) with ``ybar(k) = y(k+1) - A22 y(k) - B2 u(k)``),
 broadcasts ``theta_i = xhat_i + eta_i`` and the control ``u_i = K sum_j a_ij (theta_j -
 xhat_i)``.  Arrays are laid out (agents, trials, dim) so one sparse product with the
 adjacency couples all agents of all trials; there is no Python loop over agents or
@@ -24,7 +24,7 @@ for the same ``rng`` the noise, hence every trajectory, differs from dpdesign 0.
 
 References
 ----------
-Zong et al., eqs. (``mainagent``), (``lap``), (``control``), (``obser``), (``obser2``), (``u2``).
+Zong et al., eqs. (1), (3), (4), (6), (24), (26).
 """
 
 from __future__ import annotations
@@ -140,15 +140,15 @@ def _mm(a: np.ndarray, M: np.ndarray) -> np.ndarray:
 
 
 def estimate(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """What an agent broadcasts before noise: ``xhat`` (full) or ``[x1hat; y]`` (reduced, eq. ``addlap2``)."""
+    """What an agent broadcasts before noise: ``xhat`` (full) or ``[x1hat; y]`` (reduced, eq. (25))."""
     return np.concatenate([x1hat, y], axis=-1) if P.reduced else x1hat
 
 
 def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next: np.ndarray, u: np.ndarray) -> np.ndarray:
     """One observer update from measured outputs (row-vector layout, any leading axes).
 
-    Full order (``obser``): ``xhat+ = A xhat + B u + L (y - C xhat)``.  Reduced order
-    (``obser2``): ``x1hat+ = A11 x1hat + A12 y + B1 u + Lbar (ybar - A21 x1hat)`` with
+    Full order (eq. (6)): ``xhat+ = A xhat + B u + L (y - C xhat)``.  Reduced order
+    (eq. (24)): ``x1hat+ = A11 x1hat + A12 y + B1 u + Lbar (ybar - A21 x1hat)`` with
     ``ybar = y(k+1) - A22 y(k) - B2 u(k)`` formed from the measurements.
     """
     At, Bt, Lt = P.A.T, P.B.T, P.L.T
@@ -322,7 +322,7 @@ def _run_chunk(job: _Chunk, tick: Callable[[], None] | None = None) -> _Partial:
         y_next = measured(x_next, k + 1)
         if P.reduced:
             x1hat = observer_step(P, x1hat, y, y_next, u)
-        else:  # obser: xhat+ = (A - LC) xhat + B u + L y, sharing B u with the plant
+        else:  # eq. (6): xhat+ = (A - LC) xhat + B u + L y, sharing B u with the plant
             x1hat = _mm(x1hat, ALCt)
             x1hat += uB
             x1hat += _mm(y, Lt)

@@ -174,7 +174,7 @@ def test_bound_keyword_is_validated():
         tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Adjacency(), bound="sdp")
 
 
-# ----------------------------------------------------------------------------- issue 11 regressions
+# ----------------------------------------------------------------------------- regressions: nothing wrong comes back silently
 
 
 def pair_loss_scalar(f, weight, steps=60_000):

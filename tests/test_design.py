@@ -139,7 +139,7 @@ def test_unknown_keyword_is_type_error():
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, gamma=0.3)
 
 
-# --------------------------------------------------------------------------- issue 11 regressions: nothing wrong comes back silently
+# --------------------------------------------------------------------------- regressions: nothing wrong comes back silently
 
 
 def test_design_arrays_are_read_only():

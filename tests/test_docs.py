@@ -63,7 +63,6 @@ def test_run_notebooks_detects_stale_outputs():
     assert "execution counts" in run_notebooks.problems({"cells": [skipped]})[0]
 
 
-@pytest.mark.xfail(strict=False, reason="labels in other modules are renamed at merge")
 def test_no_raw_labels():
     """No raw LaTeX label and no reference outside the repository: python tools/rename_labels.py --check."""
     rename = _tool("rename_labels")

@@ -181,7 +181,7 @@ def test_no_design_error_names_what_failed():
     assert "rho(M_d)" in text and "pairs tried" in text and "analyze()" in text
 
 
-# --------------------------------------------------------------------------- issue 11: outcomes, failures, bounds
+# --------------------------------------------------------------------------- outcomes, failures, bounds
 
 
 class _FakePanic(BaseException):

@@ -100,7 +100,7 @@ def test_same_seed_same_run_other_seed_other_run(design):
 
 
 def test_broadcast_noise_is_laplace_with_the_schedule(design):
-    # theta - xhat of agent i at step k must be Laplace(0, c_i g_i^k) (eq. lap), whatever the layout
+    # theta - xhat of agent i at step k must be Laplace(0, c_i g_i^k) (eq. (3)), whatever the layout
     sim = simulate(design, steps=4, trials=3000, rng=9)
     for k, i in ((0, 0), (3, 7)):
         sample = (sim.theta[k, i] - sim.xhat[k, i]).ravel()
