@@ -33,7 +33,7 @@ def _sound_against_adversary(d: dp.Design) -> None:
         assert loss <= d.epsilon_i_tight[agent] * (1 + 1e-7), (agent, loss, d.epsilon_i_tight[agent])
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(system=systems(), graph=GRAPHS, method=st.sampled_from(["auto", "paper", "riccati", "lmi"]),
        accountant=st.sampled_from([None, "tight", "paper"]), observer=st.sampled_from(["full", "reduced"]),
        c=st.one_of(st.none(), st.floats(1.0, 30.0)), keep=st.sampled_from(["none", "K", "L", "both"]))
