@@ -96,19 +96,7 @@ def clopper_pearson(k: np.ndarray, n: int, level: float) -> tuple[np.ndarray, np
 
 def _loss_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
     """Per-step terms ``||beta(k)||_1 / b(k)`` of one pair for k < steps (the protocol's observer)."""
-    P = protocol_matrices(design)
-    d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
-    q = P.C.shape[0]
-    full = np.zeros((steps + 1, q))
-    full[: min(len(dy), steps + 1)] = dy[: steps + 1]
-    scaled = full * np.exp(-np.arange(steps + 1) * np.log(g))[:, None]
-    z = np.zeros((1, P.p))
-    out = np.empty(steps)
-    for k in range(steps):
-        out[k] = np.abs(estimate(P, z, scaled[None, k])).sum() / c
-        beta = estimate(P, z, scaled[None, k])
-        z = observer_step(P, z, scaled[None, k], scaled[None, k + 1] * g, (-d * beta) @ P.K.T) / g
-    return out
+    return _coordinate_terms(design, agent, dy, steps).sum(axis=1)
 
 
 def audit_horizon(design, agent: int, dy: np.ndarray) -> int:
@@ -127,13 +115,14 @@ def audit_horizon(design, agent: int, dy: np.ndarray) -> int:
     return int(max(2, hit[0] + 1 if hit.size else cap))
 
 
-def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
-    """``|beta_i(k)| / b(k)`` for every coordinate and step (flattened), by the protocol's observer."""
+def _coordinate_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
+    """``|beta_i(k)| / b(k)`` as a (steps, n) array, by the protocol's observer run on the scaled difference."""
     P = protocol_matrices(design)
     d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
     q = P.C.shape[0]
     full = np.zeros((steps + 1, q))
     full[: min(len(dy), steps + 1)] = dy[: steps + 1]
+    # beta(k) / g^k keeps the recursion in range; b(k) = c g^k leaves the factor 1/c
     scaled = full * np.exp(-np.arange(steps + 1) * np.log(g))[:, None]
     z = np.zeros((1, P.p))
     out = []
@@ -141,7 +130,12 @@ def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.
         beta = estimate(P, z, scaled[None, k])
         out.append(np.abs(beta[0]) / c)
         z = observer_step(P, z, scaled[None, k], scaled[None, k + 1] * g, (-d * beta) @ P.K.T) / g
-    return np.concatenate(out)
+    return np.array(out)
+
+
+def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
+    """``|beta_i(k)| / b(k)`` for every coordinate and step (flattened)."""
+    return _coordinate_terms(design, agent, dy, steps).ravel()
 
 
 def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
