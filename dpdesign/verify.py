@@ -28,6 +28,7 @@ from .audit import AuditResult, audit, auditable_pair
 from .accuracy import accuracy
 from .errors import DpdesignError, DpdesignInputError, explain
 from .pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
+from .linalg import ALMOST_ONE
 from .paper import cite, result
 from .simulate import simulate
 from .validation import as_rng
@@ -279,7 +280,7 @@ def verification_steps(rate: float) -> int:
     A slow design (rate 0.95) is still in its transient after 60 steps, and the
     almost-sure test (final error below 1e-3 of the initial) would fail for that reason.
     """
-    return int(min(5000, max(60, np.ceil(np.log(1e-8) / np.log(min(max(rate, 1e-3), 1 - 1e-9))))))
+    return int(min(5000, max(60, np.ceil(np.log(1e-8) / np.log(min(max(rate, 1e-3), ALMOST_ONE))))))
 
 
 def _fit_poly_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, tuple[float, float], float]:

@@ -12,6 +12,8 @@ from dpdesign.examples import example1, example2
 from dpdesign.synthesis.lmi import PrivacyObserverProgram
 from dpdesign.verify import worst_pair
 
+from .strategies import connected_graphs, systems
+
 
 def _spectral_radius(M):
     return float(np.max(np.abs(np.linalg.eigvals(M))))
@@ -28,9 +30,8 @@ def _brute_consensus_radius(A, B, K, graph):
     return _spectral_radius(Pr.T @ big @ Pr)
 
 
-def _small_case(seed):
-    rng = np.random.default_rng(seed)
-    return random_case(rng, n_range=(2, 4), agents_range=(8, 12))
+#: The benchmark class, drawn entry by entry so that a failure shrinks to a small system and graph.
+SMALL_CASES = st.tuples(systems(n=(2, 4), r=(1, 2), radius=(0.9, 1.15)), connected_graphs(agents=(8, 12)))
 
 
 def _pair_loss(A, B, C, K, L, degree, c, g, m, alpha, steps=3000):
@@ -59,11 +60,11 @@ def _triangle_epsilon(A, B, C, K, L, degree, c, g, m, alpha, terms=3000):
 
 
 @settings(max_examples=6)
-@given(seed=st.integers(0, 2**32 - 1))
-def test_auto_designs_are_certified_from_scratch(seed):
+@given(case=SMALL_CASES)
+def test_auto_designs_are_certified_from_scratch(case):
     """Every auto design holds up against independent checks: radii from numpy eigenvalues of the
     matrices, and a simulated adjacent pair's loss <= epsilon_i <= the triangle bound summed directly."""
-    A, B, C, G = _small_case(seed)
+    (A, B, C), G = case
     try:
         d = dp.design_gains(A, B, C, G, 5.0, c=10.0)
     except dp.InfeasibleDesignError:
@@ -85,10 +86,10 @@ def test_auto_designs_are_certified_from_scratch(seed):
 
 
 @settings(max_examples=4)
-@given(seed=st.integers(0, 2**32 - 1))
-def test_auto_reduced_order_designs_hold_against_pairs(seed):
+@given(case=SMALL_CASES)
+def test_auto_reduced_order_designs_hold_against_pairs(case):
     """Reduced order: independent radii in xbar coordinates, and no adjacent pair beats the claim."""
-    A, B, C, G = _small_case(seed)
+    (A, B, C), G = case
     try:
         d = dp.design_gains(A, B, C, G, 5.0, c=10.0, observer="reduced")
     except dp.InfeasibleDesignError:
