@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .agreement import accuracy_schedule
+from .agreement import accuracy_schedule, average_amplitude, deviation, protocol_pair
 from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
 from .errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from .network import Network, as_network
@@ -652,13 +652,8 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
                                       accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
         best = _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
         if objective == "accuracy" and c_arr is None:
-            # The search ranks gains by rate; the chosen gains then get the accuracy schedule.
-            priv = gain_privacy(system, network, best.K, best.observer_gain)
-            floor = np.full(network.N, max(best.consensus.radius, best.observer_gain.radius))
-            g, c_acc = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=best.coordinates,
-                                         K=best.K, network=network, max_rate=max_rate)
-            return _certified(_build(system, network, best.consensus, best.observer_gain, g, c_acc, m, alpha, observer, accountant,
-                                     "auto", eps_star, max_onset, best.notes))
+            return _most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, adjacency,
+                                  max_rate)
         return best
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
@@ -675,6 +670,35 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     else:
         g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
     return _certified(_build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes))
+
+
+#: Gain pairs of the auto search (fastest first) that objective="accuracy" compares by their deviation.
+ACCURACY_CANDIDATES = 6
+
+
+def _most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
+                   adjacency, max_rate) -> Design:
+    """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
+    its own accuracy schedule, the certified design whose noise moves the agreement least."""
+    pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
+    chosen, least = None, np.inf
+    for cons, obs in pairs[:ACCURACY_CANDIDATES]:
+        priv = gain_privacy(system, network, cons.K, obs)
+        floor = np.full(network.N, max(cons.radius, obs.radius))
+        try:
+            g, c = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
+                                     network=network, max_rate=max_rate)
+        except DpdesignError:
+            continue
+        design = _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "auto", eps_star, max_onset, best.notes)
+        A, B, back = protocol_pair(system, obs.coordinates)
+        _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back)
+        if design.certified and dev < least:
+            chosen, least = design, dev
+    if chosen is None:
+        raise InfeasibleDesignError(explain("objective", "an accuracy schedule for one of the search's gain pairs",
+                                            "none certified", "Use objective='rate', or pass c."))
+    return chosen
 
 
 def _certified(design: Design) -> Design:
