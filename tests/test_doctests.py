@@ -1,0 +1,26 @@
+"""The Examples sections of dpdesign's docstrings run as doctests in the suite (they are documentation that must work)."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import pkgutil
+
+import pytest
+
+import dpdesign
+
+MODULES = sorted(m.name for m in pkgutil.walk_packages(dpdesign.__path__, "dpdesign.") if not m.name.endswith("__main__"))
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_docstring_examples_run(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, report=False)
+    assert result.failed == 0, f"{result.failed} of {result.attempted} doctest examples in {name} fail"
+
+
+def test_the_main_entry_points_carry_examples():
+    """The calls a new user starts with show a runnable example (python-control's docstring habit)."""
+    for name in ("design_gains", "analyze", "simulate", "accuracy", "noisy_stabilizer"):
+        assert "Examples\n    --------\n    >>>" in (getattr(dpdesign, name).__doc__ or ""), name
