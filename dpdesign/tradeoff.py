@@ -24,6 +24,8 @@ Zong et al., Theorem 2 (mean-square rate, full order) (rate) and Theorem 4 (priv
 
 from __future__ import annotations
 
+import textwrap
+
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -113,14 +115,31 @@ class RateTradeoff:
                 "reasons": {k: list(v) for k, v in self.reasons.items()}}
 
     def plot(self, ax=None):
-        """Rate against epsilon* (log x), one line per method; the noise part dashed."""
+        """Certified rate against epsilon* (log x), one line per method.
+
+        The noise part ``max g_i`` is drawn (dashed) only where it differs from the rate; a
+        budget with no design is marked with an x at the top of the axes, and a method with
+        no design at any budget gets one legend entry that says so and why.
+        """
         ax = _axes(ax)
         for method, rate in self.rate.items():
-            (line,) = ax.semilogx(self.eps_star, rate, "o-", label=f"{method}: rate")
-            ax.semilogx(self.eps_star, self.parts[method]["noise"], "--", color=line.get_color(), alpha=0.6,
-                        label=f"{method}: max g_i")
-        ax.set(xlabel="epsilon*", ylabel="convergence rate", title="Privacy budget against convergence rate")
-        ax.legend()
+            ok = np.isfinite(rate)
+            if not np.any(ok):
+                reason = next((r for r in self.reasons.get(method, ()) if r), "no certified design")
+                ax.plot([], [], " ", label=f"{method}: no design at any budget ({textwrap.shorten(reason, 60)})")
+                continue
+            (line,) = ax.semilogx(self.eps_star[ok], rate[ok], "o-", label=f"{method}: certified rate")
+            noise = self.parts[method]["noise"]
+            differs = ok & ~np.isclose(noise, rate, rtol=1e-6, atol=0.0)
+            if np.any(differs):
+                ax.semilogx(self.eps_star[differs], noise[differs], "--", color=line.get_color(), alpha=0.6,
+                            label=f"{method}: noise decay max g_i (where below the rate)")
+            if np.any(~ok):
+                ax.semilogx(self.eps_star[~ok], np.full(int(np.sum(~ok)), 1.0), "x", color=line.get_color(),
+                            label=f"{method}: no design at {int(np.sum(~ok))} budget(s)")
+        ax.set(xlabel="privacy budget epsilon*", ylabel="certified rate (smaller is faster)",
+               title=f"Certified convergence rate against the privacy budget ({self.eps_star.size} budgets)")
+        ax.legend(fontsize=8)
         return ax
 
 
@@ -146,12 +165,18 @@ class AmplitudeTradeoff:
                 "rate": self.rate.tolist()}
 
     def plot(self, ax=None):
-        """c against epsilon* on log-log axes, one line per decay."""
+        """Least noise amplitude against epsilon* on log-log axes, one line per decay.
+
+        Each legend entry names its decay once (and the certified rate only where the gains,
+        not the decay, set it); the legend sits outside the data.
+        """
         ax = _axes(ax)
         for g, c, r in zip(self.decay, self.amplitude, self.rate):
-            ax.loglog(self.eps_star, c, "o-", label=f"g = {g:.3f} (rate {r:.3f})")
-        ax.set(xlabel="epsilon*", ylabel="least noise amplitude max_i c_i", title="Noise amplitude against privacy budget")
-        ax.legend()
+            label = f"g = {g:.3f}" + ("" if np.isclose(g, r) else f" (rate {r:.3f}, set by the gains)")
+            ax.loglog(self.eps_star, c, "o-", label=label)
+        ax.set(xlabel="privacy budget epsilon*", ylabel="least noise amplitude max_i c_i",
+               title="Least noise amplitude against the privacy budget (fixed gains; c is proportional to 1/epsilon*)")
+        ax.legend(title="noise decay g (= certified rate)", fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         return ax
 
 
