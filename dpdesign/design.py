@@ -38,10 +38,20 @@ OBSERVERS = ("full", "reduced")
 
 @dataclass(frozen=True)
 class Condition:
-    """One named certificate: ``holds`` is ``value < bound`` (or ``<=`` when ``strict`` is False).
+    """One named certificate: ``holds`` is ``value < bound`` (or ``value <= bound`` for budgets).
 
-    ``required`` is False for conditions shown for comparison only (the paper's
-    hypotheses under the tight accountant, and vice versa).
+    Attributes
+    ----------
+    name : str
+        What is checked, in words and symbols.
+    value, bound : float
+        The computed value and its bound.
+    holds : bool
+    theorem : str
+        The paper's result (printed number and plain name) or dpdesign's own rule.
+    required : bool
+        False for conditions shown for comparison only (the paper's hypotheses under the
+        sound accountant, and vice versa).
     """
 
     name: str

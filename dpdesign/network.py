@@ -284,6 +284,23 @@ def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0
 def as_network(graph: Any) -> Network:
     """Validate a networkx graph, a symmetric adjacency matrix (dense or sparse), or a Network.
 
+    Parameters
+    ----------
+    graph : networkx.Graph, array_like, scipy sparse matrix or Network
+        Undirected, connected, nonnegatively weighted, at least 2 agents, no self-loops.
+
+    Returns
+    -------
+    Network
+        Degrees, the exact Laplacian spectrum (N <= 2000) or proven bounds on lambda_2 and lambda_N.
+
+    Examples
+    --------
+    >>> import networkx as nx
+    >>> net = as_network(nx.petersen_graph())
+    >>> net.N, round(net.lambda_2, 9), round(net.lambda_N, 9), net.distinct_degrees.tolist()
+    (10, 2.0, 5.0, [3.0])
+
     Raises
     ------
     GraphError

@@ -104,10 +104,18 @@ class ReducedCoordinates:
 
 @dataclass(frozen=True, eq=False)
 class System:
-    """A validated discrete-time agent model (A, B, C).
+    """A validated discrete-time agent model ``x(k+1) = A x(k) + B u(k)``, ``y(k) = C x(k)``.
 
     Build it with :func:`as_system`, which accepts arrays or a discrete-time
-    ``control.StateSpace``.  The arrays are read-only.
+    ``control.StateSpace``.
+
+    Attributes
+    ----------
+    A : (n, n) ndarray, read-only
+    B : (n, r) ndarray, read-only
+    C : (q, n) ndarray, read-only
+    n, r, q : int
+        States, inputs and outputs.
     """
 
     A: np.ndarray
@@ -203,12 +211,32 @@ class System:
 def as_system(A: Any, B: Any = None, C: Any = None, *, check: bool = True) -> System:
     """Validate (A, B, C), or a discrete-time ``control.StateSpace`` passed as ``A``.
 
+    Parameters
+    ----------
+    A : array_like (n, n), control.StateSpace or System
+        State matrix, or a discrete-time StateSpace (then B and C are None), or a System.
+    B : array_like (n, r), optional
+    C : array_like (q, n), optional
+    check : bool
+        Run the PBH stabilisability and detectability tests (default True).
+
+    Returns
+    -------
+    System
+        With read-only arrays.
+
     Raises
     ------
     DpdesignInputError
-        Shapes, non-numeric, empty, NaN/inf entries, or a continuous-time StateSpace.
+        Shapes, non-numeric, empty, NaN/inf or complex entries, or a continuous-time StateSpace.
     NotStabilizableError, NotDetectableError
         When ``check`` and the PBH tests fail.
+
+    Examples
+    --------
+    >>> s = as_system([[1.2, 0.0], [0.0, 0.5]], np.eye(2), [[1.0, 0.0]])
+    >>> (s.n, s.r, s.q)
+    (2, 2, 1)
     """
     if isinstance(A, System):
         return A

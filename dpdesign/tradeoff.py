@@ -198,6 +198,14 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     -------
     RateTradeoff
 
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> rt = rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [2.0, 5.0], methods=("riccati",), c=1.2, m=0.5)
+    >>> rt.rate["riccati"].shape
+    (2,)
+
     References
     ----------
     Zong et al., Theorem 2 (mean-square rate, full order) (the rate), Theorems 5 (design for a privacy budget, full order) / 10 (design for a privacy budget, reduced order) (the paper's recipe).
@@ -250,6 +258,15 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     Returns
     -------
     AmplitudeTradeoff
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati")
+    >>> amplitude_tradeoff(d, [2.0, 5.0]).amplitude.shape  # 4 decays x 2 budgets
+    (4, 2)
 
     References
     ----------
@@ -376,6 +393,13 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     Returns
     -------
     AccuracyTradeoff
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> sorted(accuracy_tradeoff(ex.A, ex.B, ex.C, ex.graph, [3.0], methods=("riccati",), m=0.5).rate)
+    ['riccati/accuracy', 'riccati/rate']
 
     References
     ----------

@@ -150,7 +150,23 @@ def _clean(obj):
 
 @dataclass(frozen=True)
 class VerificationReport:
-    """Result of :func:`verify`; ``holds`` is consensus (with the rate) and privacy together."""
+    """Result of :func:`verify`.
+
+    Attributes
+    ----------
+    holds : bool
+        Consensus (with the rate), privacy and accuracy checks together.
+    consensus : ConsensusCheck
+    privacy : PrivacyCheck
+    trials, steps : int
+        Monte Carlo size.
+    simulation : Simulation
+        The run the consensus check used.
+    audit_samples : tuple
+        The audit's broadcast samples under y and y' (for the histogram figure).
+    accuracy : AccuracyCheck or None
+        The exact agreement deviation against a noise-only run.
+    """
 
     holds: bool
     consensus: ConsensusCheck
@@ -384,6 +400,16 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     Returns
     -------
     VerificationReport
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati")
+    >>> report = verify(d, trials=50, steps=30, rng=0, audit_trials=0)
+    >>> report.privacy.holds
+    True
 
     Raises
     ------

@@ -102,6 +102,12 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
     F : (r, n) array, only with ``return_gain``
         ``(I + B'PB)^-1 B'PA``: the consensus gain for coupling s = 1 (``K = s F``).
 
+    Examples
+    --------
+    >>> P = solve_mare([[1.2, 0.0], [0.0, 0.5]], np.eye(2), 0.5)
+    >>> bool(np.all(np.linalg.eigvalsh(P) > 0))
+    True
+
     Raises
     ------
     InfeasibleDesignError
@@ -216,6 +222,16 @@ def critical_gamma(A, B, *, general: bool = False) -> float:
     ----------
     general : bool
         Skip the closed forms and run the LMI path (used to test one against the other).
+
+    Returns
+    -------
+    float
+        gamma* in [0, 1): the modified Riccati equation is solvable exactly for gamma > gamma*.
+
+    Examples
+    --------
+    >>> round(critical_gamma([[1.2, 0.0], [0.0, 0.5]], [[1.0], [0.0]]), 6)  # 1 - 1/1.2^2
+    0.305556
 
     Raises
     ------
