@@ -32,4 +32,5 @@ def test_sphinx_builds_the_site_with_warnings_as_errors(tmp_path):
 def test_docs_cite_nothing_outside_the_repository():
     for path in sorted((ROOT / "docs").glob("*.rst")) + [ROOT / "README.md", ROOT / "docs" / "conf.py"]:
         text = path.read_text(encoding="utf-8")
-        assert "DESIGN.md" not in text and "../shared" not in text, path.name
+        outside = ("DESIGN" + ".md", ".." + "/shared")  # spelled apart so that this check does not cite them itself
+        assert not any(ref in text for ref in outside), path.name

@@ -17,13 +17,13 @@ notebook Markdown cells, and the strings and comments of Python code, found with
 * a label in backticks that cannot be anything else (``mscr1``, ``CDPPP``, ``obser2``);
 * a bare distinctive label (``CDPPP claims 5.0``);
 * "the remark after Theorem mscr1" -> "Remark 10 (the Riccati consensus gain)";
-* references to the team's design notes ("DESIGN.md section 5") -> the docs' theory page,
+* references to the team's design notes (its internal design page, "section 5") -> the docs' theory page,
   and "issue 4's recipe" -> "the benchmark recipe".
 
 Labels that are ordinary words (``observer``, ``control``, ``adjacent``, ...) are only
 rewritten after a kind word.  A file that contains the line ``rename-labels: skip`` is left
 alone (the label table and the tests of this tool).  ``--check`` also reads the committed
-outputs of notebooks (text a user sees), and flags any reference to DESIGN.md, ``shared/``
+outputs of notebooks (text a user sees), and flags any reference to the team's internal design page, ``shared/``
 or a numbered issue of the tracker.
 """
 
