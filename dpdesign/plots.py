@@ -308,7 +308,13 @@ def plot_tightness(report, ax=None):
     ax.set_xticks(x, [f"{r.agents[0]}" + ("+" if len(r.agents) > 1 else "") for r in rows])
     gaps = np.array([r.gap for r in rows])
     n = report.privacy.total_classes
-    ax.set(xlabel="agent class (first agent)", ylabel="epsilon",
-           title=f"Tightness per agent class ({len(rows)} of {n} searched): median gap {100 * np.median(gaps):.1f}%")
-    ax.legend(fontsize="small")
+    # Start the axis at 0 and drop matplotlib's offset notation: a 1e-9 gap drawn over the
+    # whole axis would look like a wide interval.
+    top = float(np.nanmax(np.r_[hi, [r.claimed_epsilon for r in rows]]))
+    ax.set_ylim(0.0, 1.25 * top if np.isfinite(top) and top > 0 else 1.0)
+    ax.ticklabel_format(axis="y", useOffset=False)
+    ax.set(xlabel="agent class (first agent)", ylabel="epsilon (privacy loss)",
+           title=f"Tightness: the exact worst pair lies in [found, sound]\n"
+                 f"{len(rows)} of {n} classes searched, median gap {100 * np.median(gaps):.2g}%")
+    ax.legend(fontsize="small", loc="lower right")
     return ax
