@@ -44,28 +44,11 @@ def contraction_constant(F: np.ndarray, r: float) -> float:
     F : (n, n) matrix with ``rho(F) < r``.
     r : the contraction rate.
     """
-    n = F.shape[0]
-    try:
-        P = scipy.linalg.solve_discrete_lyapunov((F / r).T, np.eye(n))
-        P = 0.5 * (P + P.T)
-        eig = np.linalg.eigvalsh(P)
-        if not np.all(np.isfinite(P)) or eig[0] <= 0:
-            return float("inf")
-        # The Stein residual is checked, not assumed: the inequality F'PF <= r^2 P is what the proof uses.
-        gap = np.linalg.eigvalsh(r * r * P - F.T @ P @ F)
-        if gap[0] < -1e-9 * eig[-1]:
-            return float("inf")
-        Pinv = np.linalg.inv(P)
-    except (np.linalg.LinAlgError, ValueError):
+    found = _weighted_norm(F, r)
+    if found is None:
         return float("inf")
-    c1 = float(np.sqrt(np.max(np.diag(P))))
-    if n <= _EXACT_SIGNS:
-        signs = np.array([(1.0,) + s for s in product((1.0, -1.0), repeat=n - 1)])
-        c2 = float(np.sqrt(np.max(np.einsum("ki,ij,kj->k", signs, Pinv, signs))))
-    else:
-        c2 = float(np.sqrt(np.sum(np.abs(Pinv))))
-    # Rounding in the Stein solve: a relative margin keeps the constant an upper bound.
-    return c1 * c2 * (1.0 + 1e-9 * n)
+    P, c2 = found
+    return float(np.sqrt(np.max(np.diag(P)))) * c2
 
 
 def _weighted_norm(F: np.ndarray, r: float) -> tuple[np.ndarray, float] | None:
