@@ -25,7 +25,9 @@ def state_matrices(draw, n: int, radius: tuple[float, float] = (0.6, 1.15)) -> n
     """An n x n A rescaled to a spectral radius drawn from ``radius``."""
     A = draw(matrices(n, n))
     rho = float(np.max(np.abs(np.linalg.eigvals(A))))
-    assume(rho > 1e-3)
+    # A nearly nilpotent draw rescaled to radius ~1 has entries ~1e3 and a defective spectrum:
+    # hostile input is the fuzz test's job; these strategies draw well-posed models.
+    assume(rho > 1e-3 and rho >= 0.1 * float(np.max(np.abs(A))))
     return A * draw(st.floats(*radius)) / rho
 
 
@@ -43,9 +45,12 @@ def systems(draw, n: tuple[int, int] = (2, 3), r: tuple[int, int] = (1, 2), radi
 
 
 @st.composite
-def pairs(draw, n: tuple[int, int] = (2, 5), r: tuple[int, int] = (1, 3), radius: tuple[float, float] = (0.6, 1.4)):
+def pairs(draw, n: tuple[int, int] = (2, 5), r: tuple[int, int] = (1, 3), radius: tuple[float, float] = (1.05, 1.4)):
+    """(A, B) with B of rank >= 1; by default A has an unstable mode, as the Riccati design needs."""
     size = draw(st.integers(*n))
-    return draw(state_matrices(size, radius)), draw(matrices(size, draw(st.integers(*r))))
+    A, B = draw(state_matrices(size, radius)), draw(matrices(size, draw(st.integers(*r))))
+    assume(np.linalg.matrix_rank(B) >= 1)
+    return A, B
 
 
 @st.composite
