@@ -1,9 +1,15 @@
 """The communication graph: adjacency, degrees and the Laplacian spectrum.
 
-Privacy depends on an agent only through its (weighted) degree ``d_i``; consensus
-depends on the Laplacian eigenvalues ``lambda_2 .. lambda_N``.  :class:`Network`
-therefore keeps the distinct degrees and, for large graphs, only proven bounds on
-``lambda_2`` and ``lambda_N`` (see :func:`spectral_bounds`).
+Convention (undirected and directed alike): row i of the adjacency holds agent i's
+in-neighbours, ``a_ij > 0`` when agent i receives agent j's broadcast (the edge
+``j -> i``), ``d_i = sum_j a_ij`` is the (in-)degree and ``L = D - A``.
+
+Privacy depends on an agent only through its degree ``d_i``; consensus depends on the
+nonzero Laplacian eigenvalues (complex for directed graphs).  :class:`Network`
+therefore keeps the distinct degrees and a proven region of the complex plane that
+holds every nonzero eigenvalue: the interval ``[lambda_2, lambda_N]`` for undirected
+graphs (for large ones only proven bounds, see :func:`spectral_bounds`), a convex
+polygon for directed graphs.
 """
 
 from __future__ import annotations
@@ -27,20 +33,36 @@ DENSE_SPECTRUM_LIMIT = 2000
 
 @dataclass(frozen=True, eq=False)
 class Network:
-    """A validated undirected, connected, nonnegatively weighted graph of N >= 2 agents.
+    """A validated nonnegatively weighted graph of N >= 2 agents in which consensus is possible.
+
+    Undirected graphs must be connected; directed graphs must have a directed spanning
+    tree (one agent whose broadcasts reach every other agent).
 
     Attributes
     ----------
-    adjacency : scipy.sparse.csr_array, (N, N), symmetric, zero diagonal.
-    degrees : (N,) weighted degrees ``d_i = sum_j a_ij``.
+    adjacency : scipy.sparse.csr_array, (N, N), zero diagonal; ``a_ij`` is the weight with
+        which agent i receives agent j (edge ``j -> i``).  Symmetric iff not ``directed``.
+    degrees : (N,) weighted in-degrees ``d_i = sum_j a_ij`` (row sums).
     distinct_degrees : sorted distinct degrees; ``degree_index[i]`` maps agent i into it.
-    eigenvalues : all Laplacian eigenvalues (ascending) when N <= DENSE_SPECTRUM_LIMIT,
-        else None.
-    lambda_2, lambda_N : the extreme nonzero Laplacian eigenvalues when ``spectrum_exact``;
-        otherwise a proven lower bound of lambda_2 and upper bound of lambda_N (see
-        :func:`spectral_bounds`), so ``[lambda_2, lambda_N]`` holds every nonzero eigenvalue.
-    spectrum_exact : True when the whole spectrum was computed (small graphs).
-    spectrum_proof : how lambda_2 and lambda_N were obtained or proven.
+    eigenvalues : all Laplacian eigenvalues when N <= DENSE_SPECTRUM_LIMIT, else None;
+        ``eigenvalues[0] = 0``.  Real and ascending for undirected graphs; complex, sorted
+        by real part, for directed graphs (computed, not proven: see ``region``).
+    lambda_2, lambda_N : undirected: the extreme nonzero Laplacian eigenvalues when
+        ``spectrum_exact``, otherwise a proven lower bound of lambda_2 and upper bound of
+        lambda_N (see :func:`spectral_bounds`).  Directed: a proven lower bound of the
+        smallest real part and upper bound of the largest modulus of the nonzero
+        eigenvalues (the extremes of ``region``).
+    spectrum_exact : True when the whole spectrum was computed by a backward-stable
+        symmetric eigensolver (small undirected graphs).  Always False for directed
+        graphs, whose Laplacian eigenvalues can be ill-conditioned.
+    spectrum_proof : how lambda_2 and lambda_N (and the region) were obtained or proven.
+    directed : the adjacency is not symmetric.
+    region : complex vertices of a convex polygon, closed under conjugation, proven to
+        hold every nonzero Laplacian eigenvalue; ``[lambda_2, lambda_N]`` (two real
+        points) for undirected graphs.  Consensus certificates are checked at these
+        vertices (the Lyapunov inequality is convex in lambda).
+    left_vector : ``r >= 0`` with ``r' L = 0`` and ``sum r = 1`` (the weights of the
+        agreement value; ``1/N`` for undirected graphs), or None when not computed.
 
     Every array (including the adjacency's data, indices and indptr) is read-only.
     """
@@ -54,6 +76,9 @@ class Network:
     lambda_N: float
     spectrum_exact: bool = True
     spectrum_proof: str = ""
+    directed: bool = False
+    region: np.ndarray | None = None
+    left_vector: np.ndarray | None = None
 
     @property
     def N(self) -> int:
@@ -67,26 +92,31 @@ class Network:
 
     @property
     def consensus_eigenvalues(self) -> np.ndarray:
-        """The nonzero Laplacian eigenvalues (all), or the two ends of the proven interval."""
+        """The nonzero Laplacian eigenvalues (all; complex for directed graphs), or the region's vertices."""
         if self.eigenvalues is not None:
             return np.unique(np.round(self.eigenvalues[1:], 12))
+        if self.directed:
+            return np.asarray(self.region)
         return np.array([self.lambda_2, self.lambda_N])
+
+    @property
+    def region_vertices(self) -> np.ndarray:
+        """The region's vertices with ``Im >= 0`` (real data: a vertex's conjugate gives the conjugate inequality)."""
+        reg = np.asarray(self.region)
+        return reg[reg.imag >= 0] if np.iscomplexobj(reg) else reg
 
 
 def _from_networkx(graph: Any) -> sp.csr_array:
-    if graph.is_directed():
-        raise GraphError(
-            explain("graph", "an undirected graph", f"a directed {type(graph).__name__}",
-                    "Use graph.to_undirected() if the links are two-way; the paper's results need a symmetric Laplacian.")
-        )
     if graph.number_of_nodes() == 0:
         raise GraphError(explain("graph", "at least 2 agents", "an empty graph", "Add agents and edges."))
     # Built from the adjacency dicts directly (each undirected edge seen from both ends, which is
-    # the symmetric CSR): networkx's to_scipy_sparse_array spends ~8 s on 10^5 agents.
+    # the symmetric CSR): networkx's to_scipy_sparse_array spends ~8 s on 10^5 agents.  A
+    # directed edge j -> i puts a_ij in row i: row i lists i's predecessors (whom i hears).
     nodes = list(graph)
     N = len(nodes)
     position = None if nodes == list(range(N)) else {node: i for i, node in enumerate(nodes)}
-    rows = [graph._adj[u] for u in nodes]
+    heard = graph._pred if graph.is_directed() else graph._adj
+    rows = [heard[u] for u in nodes]
     multi = graph.is_multigraph()
     weight = (lambda e: sum(d.get("weight", 1) for d in e.values())) if multi else (lambda e: e.get("weight", 1))
     indptr = np.zeros(N + 1, dtype=np.intp)
@@ -134,15 +164,58 @@ def _check_adjacency(adj: sp.csr_array) -> None:
     if np.any(diag != 0):
         i = int(np.flatnonzero(diag)[0])
         raise GraphError(explain("graph", "no self-loops", f"a_ii = {diag[i]:g} at agent {i}", "Remove self-loops; they do not change the Laplacian in the paper's model."))
+    if _is_symmetric(adj):
+        n_comp, labels = csgraph.connected_components(adj, directed=False)
+        if n_comp > 1:
+            sizes = np.bincount(labels)
+            raise GraphError(explain("graph", "a connected graph", f"{n_comp} components of sizes {sorted(sizes.tolist(), reverse=True)[:5]}",
+                                     "Add edges between the components; disconnected groups cannot agree."))
+    else:
+        _check_spanning_tree(adj)
+
+
+def _is_symmetric(adj: sp.csr_array) -> bool:
     asym = abs(adj - adj.T)
-    if asym.nnz and asym.max() > 1e-12 * max(1.0, abs(adj).max()):
-        raise GraphError(explain("graph", "a symmetric adjacency (undirected graph)", f"max |a_ij - a_ji| = {asym.max():g}",
-                                 "Symmetrise the weights, e.g. (A + A.T) / 2, if the links are two-way."))
-    n_comp, labels = csgraph.connected_components(adj, directed=False)
-    if n_comp > 1:
-        sizes = np.bincount(labels)
-        raise GraphError(explain("graph", "a connected graph", f"{n_comp} components of sizes {sorted(sizes.tolist(), reverse=True)[:5]}",
-                                 "Add edges between the components; disconnected groups cannot agree."))
+    return not (asym.nnz and asym.max() > 1e-12 * max(1.0, abs(adj).max()))
+
+
+def _reached_from(adj: sp.csr_array, roots: np.ndarray) -> np.ndarray:
+    """Boolean mask of the agents that roots' broadcasts reach (along edges j -> i, i.e. a_ij > 0)."""
+    # csgraph walks row -> column; a broadcast travels column j -> row i, so walk the transpose.
+    _, pred = csgraph.breadth_first_order(sp.csr_array(adj.T), int(roots[0]), directed=True, return_predecessors=True)
+    reached = pred != -9999
+    reached[int(roots[0])] = True
+    return reached
+
+
+def _check_spanning_tree(adj: sp.csr_array) -> None:
+    """A directed graph reaches consensus only with a directed spanning tree: one root SCC reaching all.
+
+    The strongly connected components that hear nobody outside themselves are the
+    condensation's sources; a spanning tree exists iff there is exactly one.
+    """
+    n_comp, labels = csgraph.connected_components(adj, directed=True, connection="strong")
+    coo = adj.tocoo()
+    external = labels[coo.row] != labels[coo.col]
+    hears_outside = np.zeros(n_comp, bool)
+    hears_outside[labels[coo.row[external]]] = True
+    sources = np.flatnonzero(~hears_outside)
+    if len(sources) == 1:
+        return
+    # Name the agents the best candidate root cannot reach (the source reaching the most agents).
+    best = None
+    for src in sources[:20]:
+        reached = _reached_from(adj, np.flatnonzero(labels == src))
+        if best is None or reached.sum() > best.sum():
+            best = reached
+    missed = np.flatnonzero(~best)
+    shown = ", ".join(str(i) for i in missed[:10]) + (" ..." if len(missed) > 10 else "")
+    raise GraphError(explain(
+        "graph", "a directed spanning tree (one agent whose broadcasts reach every agent, edge j -> i: i hears j)",
+        f"{len(sources)} groups that hear no one outside themselves; the best root reaches {int(best.sum())} of "
+        f"{adj.shape[0]} agents and cannot reach agents {shown}",
+        "Add an edge into each unreached group from the rest (a_ij > 0 with i unreached), or reverse edges "
+        "that point the wrong way: row i of the adjacency lists the agents i receives from."))
 
 
 #: Failure probability of the randomised certificate for lambda_2 on large graphs.
@@ -281,6 +354,75 @@ def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0
     return SpectrumBounds(float(lower), float(sigma), float(estimate), proof)
 
 
+@dataclass(frozen=True, eq=False)
+class DirectedSpectrum:
+    """The spectrum of a directed Laplacian and a proven region holding its nonzero part.
+
+    Attributes
+    ----------
+    eigenvalues : (N,) complex, computed (not proven), ``eigenvalues[0] = 0``; None for large graphs.
+    region : complex vertices of a convex polygon, closed under conjugation, holding every
+        nonzero eigenvalue.
+    lambda_2, lambda_N : ``min Re`` and ``max |z|`` over the region.
+    proof : how the region was proven.
+    left_vector : ``r >= 0``, ``r' L = 0``, ``sum r = 1``.
+    """
+
+    eigenvalues: np.ndarray | None
+    region: np.ndarray
+    lambda_2: float
+    lambda_N: float
+    proof: str
+    left_vector: np.ndarray | None
+
+
+def _left_null_vector(lap: np.ndarray) -> np.ndarray:
+    """``r' L = 0``, ``sum r = 1`` by least squares (unique with a directed spanning tree)."""
+    N = lap.shape[0]
+    system = np.vstack([lap.T, np.ones((1, N))])
+    rhs = np.zeros(N + 1)
+    rhs[-1] = 1.0
+    r = np.linalg.lstsq(system, rhs, rcond=None)[0]
+    r[np.abs(r) < 1e-14] = 0.0
+    return r
+
+
+def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectrum:
+    """Eigenvalues of ``L = D - A`` for a directed graph and a region holding the nonzero ones.
+
+    PROVISIONAL: the region is the convex hull of the computed eigenvalues widened by
+    1e-8 of the largest degree, not yet a proof.
+    """
+    lap = (sp.diags_array(degrees) - adj).toarray()
+    eig = np.linalg.eigvals(lap)
+    zero = int(np.argmin(np.abs(eig)))
+    rest = np.delete(eig, zero)
+    eig = np.concatenate([[0.0], rest[np.lexsort((rest.imag, rest.real))]])
+    margin = 1e-8 * float(degrees.max())
+    pts = np.concatenate([rest, rest.conj()])
+    angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    support = np.max(np.real(np.exp(-1j * angles)[:, None] * pts[None]), axis=1) + margin
+    region = _polygon_from_support(angles, support)
+    return DirectedSpectrum(eig, region, float(region.real.min()), float(np.abs(region).max()),
+                            "PROVISIONAL hull of computed eigenvalues", _left_null_vector(lap))
+
+
+def _polygon_from_support(angles: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Vertices of ``{z : Re(e^(-i theta_k) z) <= h_k for all k}`` for sorted angles spanning less than pi per step.
+
+    Consecutive half-planes meet at ``z = e^(i t)(h_k + i (h_k cos d - h_(k+1)) / -sin d)`` ...
+    solved here as 2 x 2 systems.
+    """
+    m = len(angles)
+    verts = np.empty(m, complex)
+    for k in range(m):
+        a1, a2 = angles[k], angles[(k + 1) % m]
+        M = np.array([[np.cos(a1), np.sin(a1)], [np.cos(a2), np.sin(a2)]])
+        x, y = np.linalg.solve(M, [support[k], support[(k + 1) % m]])
+        verts[k] = x + 1j * y
+    return verts
+
+
 def as_network(graph: Any) -> Network:
     """Validate a networkx graph, a symmetric adjacency matrix (dense or sparse), or a Network.
 
@@ -318,7 +460,12 @@ def as_network(graph: Any) -> Network:
     adj.sum_duplicates()  # canonical CSR: later scipy calls never sort the (read-only) indices in place
     degrees = np.asarray(adj.sum(axis=1)).ravel()
     distinct, index = np.unique(degrees, return_inverse=True)
-    if adj.shape[0] <= DENSE_SPECTRUM_LIMIT:
+    directed = not _is_symmetric(adj)
+    if directed:
+        spec = directed_spectrum(adj, degrees)
+        eig, lam2, lamn, exact, proof = spec.eigenvalues, spec.lambda_2, spec.lambda_N, False, spec.proof
+        region, left = spec.region, spec.left_vector
+    elif adj.shape[0] <= DENSE_SPECTRUM_LIMIT:
         lap = sp.csr_array(sp.diags_array(degrees) - adj)
         eig = np.linalg.eigvalsh(lap.toarray())
         eig[0] = 0.0
@@ -328,7 +475,10 @@ def as_network(graph: Any) -> Network:
         eig = None
         bounds = spectral_bounds(adj, degrees)
         lam2, lamn, exact, proof = bounds.lambda_2_lower, bounds.lambda_N_upper, False, bounds.proof
-    for arr in (degrees, distinct, index, eig, adj.data, adj.indices, adj.indptr):
+    if not directed:
+        region = np.array([lam2, lamn])
+        left = np.full(adj.shape[0], 1.0 / adj.shape[0])
+    for arr in (degrees, distinct, index, eig, adj.data, adj.indices, adj.indptr, region, left):
         if arr is not None:
             arr.setflags(write=False)
-    return Network(adj, degrees, distinct, index, eig, lam2, lamn, exact, proof)
+    return Network(adj, degrees, distinct, index, eig, lam2, lamn, exact, proof, directed, region, left)

@@ -23,8 +23,8 @@ def test_weighted_adjacency_matrix():
 @pytest.mark.parametrize(
     "graph, match",
     [
-        (nx.DiGraph([(0, 1), (1, 0)]), "undirected"),
-        ([[0, 1], [0, 0]], "symmetric"),
+        (nx.DiGraph([(0, 1), (2, 1)]), "spanning tree"),
+        ([[0, 0, 0], [1, 0, 1], [0, 0, 0]], "cannot reach agents"),
         ([[1, 1], [1, 0]], "self-loops"),
         ([[0, -1], [-1, 0]], "nonnegative"),
         ([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]], "connected"),
