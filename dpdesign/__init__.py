@@ -19,6 +19,7 @@ from .errors import (
     UnsoundClaimError,
 )
 from .network import Network, as_network
+from .switching import SwitchingNetwork, as_switching_network
 from .simulate import simulate
 from .verify import VerificationReport, verify
 from .synthesis import critical_gamma, solve_mare
@@ -52,6 +53,8 @@ __all__ = [
     "as_system",
     "Network",
     "as_network",
+    "SwitchingNetwork",
+    "as_switching_network",
     "DpdesignError",
     "DpdesignInputError",
     "GraphError",
