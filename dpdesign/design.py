@@ -23,9 +23,13 @@ from .agreement import accuracy_schedule, average_amplitude, deviation, protocol
 from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
 from .errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from .network import Network, as_network
+from .switching import SwitchingNetwork, as_switching_network, as_topology
 from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
 from .search import JointSearch, privacy_aware_search
+from .design_switching import analyze_switching, design_switching, switching_conditions
+from .design_switching import rate_parts as switching_rate_parts
+from .privacy.switching import switching_epsilon
 from .system import System, as_system
 from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
@@ -92,7 +96,13 @@ class Design:
     epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
         corollary does not apply).
     rate : mean-square rate of Theorem 2 (mean-square rate, full order); ``rate_parts`` its three terms.
+        For switching designs the consensus term is the per-step contraction of the
+        switching certificate (a bound on the worst rate over all signals).
     conditions : named certificates.
+    network : the graph (:class:`~dpdesign.network.Network`), or the graphs of a
+        switching design (:class:`~dpdesign.switching.SwitchingNetwork`).
+    switching_certificate : for switching designs, the consensus certificate for
+        arbitrary switching (:func:`dpdesign.synthesis.switching_consensus_certificate`).
     """
 
     system: System
@@ -118,6 +128,12 @@ class Design:
     observer_gain: ObserverGain = field(repr=False)
     max_onset: int | None = None
     notes: tuple[str, ...] = ()
+    switching_certificate: Any = field(default=None, repr=False)
+
+    @property
+    def switching(self) -> bool:
+        """True when the design is certified for switching among several graphs (``network`` is a SwitchingNetwork)."""
+        return isinstance(self.network, SwitchingNetwork)
 
     @property
     def epsilon(self) -> float:
@@ -138,12 +154,8 @@ class Design:
         fmt = _format_matrix
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
-            f"  agents N = {self.network.N}, lambda_2 = {self.network.lambda_2:.4g}, lambda_N = {self.network.lambda_N:.4g}, "
-            f"degrees {np.round(self.network.distinct_degrees, 6).tolist()[:12]}"
-            + (" ..." if self.network.distinct_degrees.size > 12 else ""),
+            *_topology_lines(self.network),
         ]
-        if not self.network.spectrum_exact:
-            lines.append(f"  spectrum: {self.network.spectrum_proof}")
         lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
         if self.T is not None:
             lines.append(f"  T       = {fmt(self.T)}")
@@ -159,7 +171,7 @@ class Design:
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
         for i in show:
             paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
-            lines.append(f"  {i:>5} {self.network.degrees[i]:>7.4g} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
+            lines.append(f"  {i:>5} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
                          f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
         if N > 20:
             lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
@@ -179,6 +191,12 @@ class Design:
         lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
         return "\n".join(lines)
 
+    @property
+    def degrees(self) -> np.ndarray:
+        """Each agent's (in-)degree, (N,); for a switching design the (s, N) table over its graphs."""
+        net = self.network
+        return net.degree_table if isinstance(net, SwitchingNetwork) else net.degrees
+
     def _accuracy_line(self) -> str:
         """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
         from .accuracy import accuracy  # accuracy is a layer above Design
@@ -195,12 +213,19 @@ class Design:
 
     def to_dict(self) -> dict:
         """JSON-serialisable record; :meth:`from_dict` rebuilds and re-certifies it."""
-        adj = self.network.adjacency.tocoo()
-        upper = adj.row < adj.col
+        net = self.network
+        graphs = net.graphs if isinstance(net, SwitchingNetwork) else (net,)
+        topology = {"agents": int(net.N), **_graph_record(graphs[0])}
+        if isinstance(net, SwitchingNetwork):
+            topology["switching"] = {
+                "graphs": [_graph_record(g) for g in graphs],
+                "signal": None if net.signal is None else net.signal.tolist(),
+                "transition": None if net.transition is None else net.transition.tolist(),
+                "initial": None if net.initial is None else net.initial.tolist(),
+            }
         return {
             "A": self.system.A.tolist(), "B": self.system.B.tolist(), "C": self.system.C.tolist(),
-            "agents": int(self.network.N),
-            "edges": [[int(i), int(j), float(w)] for i, j, w in zip(adj.row[upper], adj.col[upper], adj.data[upper])],
+            **topology,
             "K": self.K.tolist(), "L": self.L.tolist(), "T": None if self.T is None else self.T.tolist(),
             "g": self.g.tolist(), "c": self.c.tolist(), "m": self.m, "alpha": self.alpha,
             "lyapunov": None if self.consensus.lyapunov is None else self.consensus.lyapunov.tolist(),
@@ -220,14 +245,17 @@ class Design:
         Every field is checked: a missing key, a wrong type or an edge list that does not
         describe a graph on ``agents`` nodes raises :class:`~dpdesign.errors.DpdesignInputError`.
         """
-        import scipy.sparse as sp
-
         data = _record(data)
         N = data["agents"]
-        e = _edge_list(data["edges"], N)
-        adj = sp.coo_array((np.r_[e[:, 2], e[:, 2]], (np.r_[e[:, 0], e[:, 1]].astype(int), np.r_[e[:, 1], e[:, 0]].astype(int))),
-                           shape=(N, N))
-        d = analyze(data["A"], data["B"], data["C"], adj, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
+        topology = _graph_from_record(data, N)
+        if data.get("switching") is not None:
+            sw = data["switching"]
+            if not isinstance(sw, Mapping) or not isinstance(sw.get("graphs"), (list, tuple)) or not sw["graphs"]:
+                raise DpdesignInputError(explain("data['switching']", "a dict with a non-empty 'graphs' list", repr(sw)[:60],
+                                                 "Pass the unchanged output of Design.to_dict()."))
+            graphs = [_graph_from_record(g, N, f"data['switching']['graphs'][{l}]") for l, g in enumerate(sw["graphs"])]
+            topology = as_switching_network(graphs, signal=sw.get("signal"), transition=sw.get("transition"), initial=sw.get("initial"))
+        d = analyze(data["A"], data["B"], data["C"], topology, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                     m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
                     max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"))
         return replace(d, method=data["method"], notes=tuple(data.get("notes", ())))
@@ -242,6 +270,32 @@ class Design:
 _EPS_SLACK = 1e-9
 #: Keys a :meth:`Design.to_dict` record must carry.
 _RECORD_KEYS = ("A", "B", "C", "agents", "edges", "K", "L", "T", "g", "c", "m", "alpha", "observer", "accountant", "method")
+
+
+def _topology_lines(network: "Network | SwitchingNetwork") -> list[str]:
+    """The report's lines on the graph(s): size, spectrum (or its proven region), degrees."""
+    if isinstance(network, SwitchingNetwork):
+        lines = [f"  switching among {network.count} graphs over N = {network.N} agents (certified for arbitrary switching; "
+                 f"runs use: {network.kind})"]
+        for l, net in enumerate(network.graphs):
+            lines.extend("  " + line if k else f"  graph {l}:" + line[1:] for k, line in enumerate(_topology_lines(net)))
+        return lines
+    degrees = np.round(network.distinct_degrees, 6).tolist()
+    shown = f"{degrees[:12]}" + (" ..." if len(degrees) > 12 else "")
+    if network.directed:
+        lines = [f"  agents N = {network.N}, directed (edge j -> i: i hears j), min Re lambda >= {network.lambda_2:.4g}, "
+                 f"max |lambda| <= {network.lambda_N:.4g}, in-degrees {shown}"]
+    else:
+        lines = [f"  agents N = {network.N}, lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, degrees {shown}"]
+    if not network.spectrum_exact:
+        lines.append(f"  spectrum: {network.spectrum_proof}")
+    return lines
+
+
+def _degree_text(network: "Network | SwitchingNetwork", agent: int) -> str:
+    if isinstance(network, SwitchingNetwork):
+        return "/".join(f"{d:.3g}" for d in network.degree_table[:, agent])
+    return f"{network.degrees[agent]:.4g}"
 
 
 def _format_matrix(M: np.ndarray) -> str:
@@ -290,22 +344,48 @@ def _record(data: Any) -> dict:
     return dict(data)
 
 
-def _edge_list(edges: Any, N: int) -> np.ndarray:
-    """Validate ``[[i, j, w], ...]`` (i < j integers below N, w > 0 finite, no repeats)."""
+def _graph_record(network: Network) -> dict:
+    """Undirected: each edge once as [i, j, w] with i < j.  Directed: every a_ij > 0 as [i, j, w] (i hears j)."""
+    adj = network.adjacency.tocoo()
+    keep = adj.row != adj.col if network.directed else adj.row < adj.col
+    return {"directed": bool(network.directed),
+            "edges": [[int(i), int(j), float(w)] for i, j, w in zip(adj.row[keep], adj.col[keep], adj.data[keep])]}
+
+
+def _graph_from_record(data: Mapping[str, Any], N: int, where: str = "data") -> Any:
+    """The sparse adjacency a :func:`_graph_record` describes (validated)."""
+    import scipy.sparse as sp
+
+    if not isinstance(data, Mapping) or "edges" not in data:
+        raise DpdesignInputError(explain(where, "a dict with 'edges'", repr(data)[:60], "Pass the unchanged output of Design.to_dict()."))
+    directed = data.get("directed", False)
+    if not isinstance(directed, bool):
+        raise DpdesignInputError(explain(f"{where}['directed']", "true or false", repr(directed)[:40], "Pass the unchanged output of Design.to_dict()."))
+    e = _edge_list(data["edges"], N, directed=directed, where=f"{where}['edges']")
+    rows, cols, w = e[:, 0].astype(int), e[:, 1].astype(int), e[:, 2]
+    if not directed:
+        rows, cols, w = np.r_[rows, cols], np.r_[cols, rows], np.r_[w, w]
+    return sp.coo_array((w, (rows, cols)), shape=(N, N))
+
+
+def _edge_list(edges: Any, N: int, *, directed: bool = False, where: str = "data['edges']") -> np.ndarray:
+    """Validate ``[[i, j, w], ...]`` (integers below N, i < j undirected or i != j directed, w > 0 finite, no repeats)."""
     fix = "Pass the unchanged output of Design.to_dict()."
     try:
         e = np.array(edges, dtype=float).reshape(-1, 3)
     except (TypeError, ValueError):
-        raise DpdesignInputError(explain("data['edges']", "a list of [i, j, weight] triples", repr(edges)[:60], fix)) from None
+        raise DpdesignInputError(explain(where, "a list of [i, j, weight] triples", repr(edges)[:60], fix)) from None
     ij = e[:, :2]
+    order = (e[:, 0] == e[:, 1]) if directed else (e[:, 0] >= e[:, 1])
     if e.size == 0 or not np.all(np.isfinite(e)) or np.any(ij != np.round(ij)) or np.any(ij < 0) or np.any(ij >= N) \
-            or np.any(e[:, 0] >= e[:, 1]) or np.any(e[:, 2] <= 0):
-        raise DpdesignInputError(explain("data['edges']", f"triples [i, j, w] with integers 0 <= i < j < {N} and w > 0",
+            or np.any(order) or np.any(e[:, 2] <= 0):
+        form = f"0 <= i, j < {N}, i != j" if directed else f"0 <= i < j < {N}"
+        raise DpdesignInputError(explain(where, f"triples [i, j, w] with integers {form} and w > 0",
                                          f"{len(e)} rows, not all of that form", fix))
     if len(np.unique(ij, axis=0)) != len(ij):
-        raise DpdesignInputError(explain("data['edges']", "each edge once", "repeated edges", fix))
+        raise DpdesignInputError(explain(where, "each edge once", "repeated edges", fix))
     if len(e) < N - 1:
-        # a connected graph on N agents has at least N - 1 edges (this also bounds what N may allocate)
+        # a connected graph (or a directed spanning tree) on N agents has at least N - 1 edges (this also bounds what N may allocate)
         raise DpdesignInputError(explain("data['agents']", f"at most {len(e) + 1} agents for {len(e)} edges (a connected graph)",
                                          f"agents = {N}", fix))
     return e
@@ -315,19 +395,20 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
                 eps_sound: np.ndarray, eps_paper: np.ndarray, accountant: str, eps_star: float | None,
                 alpha: float) -> tuple[Condition, ...]:
     full = obs.observer == "full"
-    exact = network.eigenvalues is not None
+    exact = network.spectrum_exact
+    where = _region_name(network)
+    sampled = "" if exact else (" at the computed eigenvalues" if network.eigenvalues is not None else f" sampled on {where}")
     conds = [
         _cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
               "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
-        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + ("" if exact else " sampled on [lambda_2, lambda_N]"), cons.radius, 1.0,
-              "Theorem 1 (consensus, full order)"),
+        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + sampled, cons.radius, 1.0, "Theorem 1 (consensus, full order)"),
     ]
     if cons.lyapunov is not None:
-        conds.append(_cond("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0,
+        conds.append(_cond(f"consensus certificate: Lyapunov radius on {where}", cons.certified_radius, 1.0,
                            "Lyapunov (convex in lambda)"))
     elif not exact:
-        # Without the whole spectrum, radii at sample points prove nothing between them.
-        conds.append(_cond("consensus certificate on [lambda_2, lambda_N]: none (not proven)", float("inf"), 1.0,
+        # Without the whole (proven) spectrum, radii at sample points prove nothing between them.
+        conds.append(_cond(f"consensus certificate on {where}: none (not proven)", float("inf"), 1.0,
                            "Lyapunov (convex in lambda)"))
     conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"))
     rho_m = priv.norms.radius()[priv.idx]
@@ -353,6 +434,13 @@ def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: 
         conds.append(_cond(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + _EPS_SLACK), "Theorem 4 (private consensus, full order)",
                            strict=False))
     return tuple(conds)
+
+
+def _region_name(network: Network) -> str:
+    """Where consensus certificates are checked: the interval, or the directed graph's proven polygon."""
+    if network.directed:
+        return f"the spectral region ({len(network.region)}-gon holding every eigenvalue)"
+    return "[lambda_2, lambda_N]"
 
 
 def _max_or_nan(x: np.ndarray) -> float:
@@ -390,7 +478,7 @@ def _validate_common(A, B, C, graph, observer, accountant, method, m, alpha, max
     system = as_system(A, B, C)
     if graph is None:
         raise DpdesignInputError(explain("graph", "a networkx graph or an adjacency matrix", "None", "Pass the communication graph."))
-    network = as_network(graph)
+    network = as_topology(graph)
     observer = choice("observer", observer, OBSERVERS)
     if accountant is None:
         accountant = "paper" if method == "paper" else "tight"
@@ -546,11 +634,16 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     obs = observer_gain(system, observer=observer, L=as_matrix("L", L, rows=l_shape[0], cols=l_shape[1]), T=T)
     Ac, Bc = _consensus_pair(system, observer, T)
     P = None if lyapunov is None else as_matrix("lyapunov", lyapunov, rows=Ac.shape[0], cols=Ac.shape[0])
-    cons = given_consensus_gain(Ac, Bc, K, network, P)
     g = per_agent("g", g, network.N, check=open_unit_interval)
     c = per_agent("c", c, network.N)
     if eps_star is not None:
         eps_star = positive_finite("eps_star", eps_star)
+    if isinstance(network, SwitchingNetwork):
+        _switching_options(accountant, max_onset)
+        adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+        cons, cert, priv, eps = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P)
+        return _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, "given", eps_star, max_onset)
+    cons = given_consensus_gain(Ac, Bc, K, network, P)
     return _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset)
 
 
@@ -643,7 +736,9 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     k_shape, l_shape = _gain_shapes(system, observer)
     L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
     Ac, Bc = _consensus_pair(system, observer, T)
-    given_K = None if K is None else given_consensus_gain(Ac, Bc, as_matrix("K", K, rows=k_shape[0], cols=k_shape[1]), network)
+    K = None if K is None else as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
+    graphs = network.graphs if isinstance(network, SwitchingNetwork) else (network,)
+    given_K = None if K is None else max((given_consensus_gain(Ac, Bc, K, net) for net in graphs), key=lambda gain: gain.radius)
     if given_K is not None and given_K.radius >= 1:
         raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{given_K.radius:.6g}",
                                             "Pass another K or let dpdesign design it."))
@@ -653,6 +748,9 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
             raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given_obs.radius:.6g}",
                                                 "Pass other poles or another L, or let dpdesign design it."))
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+    if isinstance(network, SwitchingNetwork):
+        return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
+                                     accountant, max_onset, objective)
     notes = []
     if observer == "reduced" and accountant == "paper":
         notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
@@ -709,6 +807,53 @@ def _most_accurate(system, network, search: JointSearch, best: Design, m, alpha,
         raise InfeasibleDesignError(explain("objective", "an accuracy schedule for one of the search's gain pairs",
                                             "none certified", "Use objective='rate', or pass c."))
     return chosen
+
+
+def _switching_options(accountant: str, max_onset: int | None) -> None:
+    """The switching accountant is dpdesign's own: the paper's formulas do not apply."""
+    if accountant == "paper":
+        raise DpdesignInputError(explain("accountant", "'tight' for switching graphs", "'paper'",
+                                         "The paper's formulas assume one fixed graph; use accountant='tight' (sound for every switching signal)."))
+
+
+def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=()) -> Design:
+    g, c, eps = _frozen(g), _frozen(c), _frozen(eps)
+    conds = switching_conditions(cons, cert, obs, priv, g, c, eps, eps_star, alpha, _cond)
+    parts = switching_rate_parts(cert, obs, g)
+    coords = obs.coordinates
+    nan = _frozen(np.full(g.shape, np.nan))
+    return Design(system, network, _frozen(cons.K), _frozen(obs.L), None if coords is None else _frozen(coords.T), g, c, m, alpha,
+                  obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
+                  tuple(notes), cert)
+
+
+def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
+                          max_onset, objective) -> Design:
+    """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design_switching.design_switching`."""
+    _switching_options(accountant, max_onset)
+    if objective != "rate":
+        raise DpdesignInputError(explain("objective", "'rate' for switching graphs", repr(objective),
+                                         "The agreement value depends on the switching signal unless all graphs share r; use objective='rate'."))
+    if method == "paper":
+        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
+                                         "The paper's recipe is for one fixed graph; use method='auto'."))
+    obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
+    if obs.radius >= 1:
+        raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
+    found = design_switching(system, network, pair, eps_star=eps_star, c=c_arr, adjacency=adjacency, method=method, observer=obs,
+                             T=T, K=K, given_L=L is not None)
+    first = None
+    for cand in found:
+        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, cand.privacy, cand.g, cand.c,
+                                  switching_epsilon(cand.privacy, cand.c, cand.g, adjacency), adjacency.m, adjacency.alpha, method,
+                                  eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",))
+        if design.certified:
+            return design
+        first = first or design
+    if first is None:
+        raise InfeasibleDesignError(explain("design", "a gain pair whose noise meets eps_star for every switching signal", "none",
+                                            "Raise eps_star or c, or use fewer graphs (each graph's degrees widen the joint spectral radius)."))
+    raise _refusal(first)
 
 
 def _certified(design: Design) -> Design:

@@ -17,7 +17,7 @@ import numpy as np
 from .errors import DpdesignInputError, GraphError, explain
 from .network import Network, as_network
 
-__all__ = ["SwitchingNetwork", "as_switching_network"]
+__all__ = ["SwitchingNetwork", "as_switching_network", "as_topology"]
 
 #: Row sums of a transition matrix may differ from 1 by this much.
 _STOCHASTIC_TOL = 1e-9
@@ -190,3 +190,39 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if p0 is not None and P is None:
         raise DpdesignInputError(explain("initial", "a transition matrix with it", "initial alone", "Pass transition= too, or drop initial=."))
     return SwitchingNetwork(tuple(nets), sig, P, p0)
+
+
+def _is_graph_list(graph: Any) -> bool:
+    """A list or tuple of graphs (networkx graphs, Networks, or 2-D adjacency matrices), not one nested-list matrix."""
+    if not isinstance(graph, (list, tuple)) or len(graph) == 0:
+        return False
+    first = graph[0]
+    if isinstance(first, Network) or hasattr(first, "is_directed") or hasattr(first, "tocsr"):
+        return True
+    try:
+        return np.asarray(first, dtype=float).ndim == 2
+    except (TypeError, ValueError):
+        return False
+
+
+def as_topology(graph: Any) -> Network | SwitchingNetwork:
+    """One graph (a :class:`Network`) or switching graphs (a :class:`SwitchingNetwork`), validated.
+
+    Parameters
+    ----------
+    graph : a networkx graph, an adjacency matrix or a Network (one fixed graph); a
+        SwitchingNetwork, or a list of graphs (switching among them).
+
+    Returns
+    -------
+    Network or SwitchingNetwork
+
+    Examples
+    --------
+    >>> import networkx as nx
+    >>> type(as_topology(nx.cycle_graph(3))).__name__, type(as_topology([nx.cycle_graph(3), nx.path_graph(3)])).__name__
+    ('Network', 'SwitchingNetwork')
+    """
+    if isinstance(graph, SwitchingNetwork) or _is_graph_list(graph):
+        return as_switching_network(graph)
+    return as_network(graph)

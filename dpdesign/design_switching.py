@@ -1,0 +1,228 @@
+"""Designs for switching topologies: gains and noise certified for every switching signal.
+
+The paper covers one fixed undirected graph.  Here the graph active at step k is any of
+``G_1 .. G_s`` (undirected or directed), chosen by an arbitrary signal.  A design is
+certified when
+
+* one Lyapunov function proves consensus under arbitrary switching
+  (:func:`dpdesign.synthesis.switching_consensus_certificate`);
+* each agent's noise decay g_i exceeds a proven bound on the joint spectral radius of
+  its estimate-difference dynamics ``A - LC - d_i(G_l) BK`` over the graphs; and
+* its epsilon_i is sound for every switching sequence
+  (:func:`dpdesign.privacy.switching_epsilon`), within the budget.
+
+:func:`design_switching` searches a few gain pairs (Riccati and LMI consensus gains;
+placed and privacy-aware observers over the degree interval of all graphs) and keeps the
+certified pair with the fastest rate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
+from .linalg import ALMOST_ONE
+from .privacy import Adjacency
+from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon, switching_privacy
+from .switching import SwitchingNetwork
+from .synthesis import ConsensusGain, ObserverGain, observer_gain, switching_consensus_certificate, switching_consensus_gain
+from .synthesis.lmi import PrivacyObserverProgram
+from .system import System
+
+__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions"]
+
+#: Target observer rates the privacy-aware observer LMI is solved at (over all graphs' degrees).
+OBSERVER_TARGETS = (0.6, 0.75, 0.85, 0.92, 0.97)
+#: g_i sits this far above its proven floor when c is free (the accountant diverges at the floor).
+G_MARGIN = 2e-3
+
+
+@dataclass(frozen=True, eq=False)
+class SwitchingCandidate:
+    """One certified-or-not gain pair of the switching search.
+
+    Attributes
+    ----------
+    consensus, observer : the gains.
+    certificate : the switching-consensus certificate of K.
+    privacy : the switching accounting inputs of (K, L).
+    g, c : the noise schedule meeting the budget.
+    rate : ``max(consensus contraction, observer radius, max g_i)``.
+    label : how the pair was made.
+    """
+
+    consensus: ConsensusGain
+    observer: ObserverGain
+    certificate: Any
+    privacy: SwitchingPrivacy
+    g: np.ndarray
+    c: np.ndarray
+    rate: float
+    label: str
+
+
+def _degree_ends(switching: SwitchingNetwork) -> tuple[float, float]:
+    table = switching.degree_table
+    return float(table.min()), float(table.max())
+
+
+def _observer_program(system: System, K: np.ndarray, obs: ObserverGain, ends: tuple[float, float]) -> PrivacyObserverProgram:
+    """The privacy-aware observer LMI over every degree any graph gives (a common P proves the joint rate)."""
+    if obs.observer == "full":
+        return PrivacyObserverProgram(system.A, system.B @ K, system.C, np.zeros_like(system.C), ends)
+    co = obs.coordinates
+    K1 = K[:, : co.p]
+    return PrivacyObserverProgram(co.A11, co.B1 @ K1, co.A21, co.B2 @ K1, ends)
+
+
+def _observers(system: System, K: np.ndarray, placed: ObserverGain, switching: SwitchingNetwork, T: Any,
+               given_L: bool) -> list[tuple[ObserverGain, str]]:
+    """The placed (or given) observer, then the privacy-aware LMI's gains at a few target rates."""
+    out = [(placed, "given" if given_L else "placed")]
+    if given_L:
+        return out
+    program = _observer_program(system, K, placed, _degree_ends(switching))
+    for rate in OBSERVER_TARGETS:
+        try:
+            L = program.gain(rate)
+        except SolverFailedError:
+            continue
+        if L is None:
+            continue
+        obs = observer_gain(system, observer=placed.observer, L=L, T=T)
+        if obs.radius < 1:
+            out.append((obs, f"lmi r={rate:g}"))
+    return out
+
+
+def _schedule(priv: SwitchingPrivacy, c: np.ndarray | None, eps_star: float, adjacency: Adjacency,
+              floor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """g, c for the budget: with c given the least noise meeting eps_star; with c free the fastest g and least c there."""
+    if c is not None:
+        return switching_decay(priv, c, eps_star, adjacency, floor), c
+    # the accountant needs g_i above the common-Lyapunov rate it prices the tail with
+    g = np.minimum(np.maximum(floor, np.maximum(priv.rate_lyapunov, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
+    # epsilon is exactly proportional to 1/c: price c = 1 and rescale.
+    c = switching_epsilon(priv, np.ones_like(g), g, adjacency) / eps_star
+    return g, c
+
+
+def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency) -> SwitchingCandidate | None:
+    priv = switching_privacy(system, switching.degree_table, cons.K, obs)
+    floor = np.full(switching.N, max(cert.radius, obs.radius))
+    if np.any(np.maximum(priv.rate_lyapunov, adjacency.alpha) >= ALMOST_ONE) or np.any(floor >= 1):
+        return None
+    try:
+        g, c = _schedule(priv, c, eps_star, adjacency, floor)
+    except DpdesignError:
+        return None
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(c))):
+        return None
+    rate = float(max(cert.radius, obs.radius, np.max(g)))
+    return SwitchingCandidate(cons, obs, cert, priv, g, c, rate, label)
+
+
+def design_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], *,
+                     eps_star: float, c: np.ndarray | None, adjacency: Adjacency, method: str, observer: ObserverGain,
+                     T: Any, K: np.ndarray | None = None, given_L: bool = False) -> list[SwitchingCandidate]:
+    """Gain pairs certified for arbitrary switching, fastest rate first (empty when none is).
+
+    Parameters
+    ----------
+    system : the plant; switching : the graphs.
+    consensus_pair : (A, B) K acts on (``(Abar, Bbar)`` for the reduced observer).
+    eps_star : budget; c : amplitudes or None (free).
+    adjacency : the neighbouring relation.
+    method : "auto" (Riccati and LMI), "riccati" or "lmi".
+    observer : the placed (or given) observer gain; ``given_L`` keeps it as the only one.
+    T : reduced-order transform.
+    K : a given consensus gain, or None.
+
+    Returns
+    -------
+    list of SwitchingCandidate
+
+    Raises
+    ------
+    NotConsensusableError
+        No K with a proven switching-consensus certificate, with the reasons.
+    """
+    Ac, Bc = consensus_pair
+    gains, reasons = [], []
+    if K is not None:
+        gains.append(_given(Ac, Bc, K, switching))
+    else:
+        for kind in (("riccati", "lmi") if method == "auto" else (method,)):
+            try:
+                gains.append(switching_consensus_gain(Ac, Bc, switching, method=kind))
+            except (NotConsensusableError, SolverFailedError) as exc:
+                reasons.append(f"{kind}: {exc}")
+    found = []
+    for cons in gains:
+        cert = switching_consensus_certificate(Ac, Bc, cons.K, switching, lyapunov=cons.lyapunov)
+        if not cert.proven:
+            reasons.append(f"{cons.method}: switching consensus not proven ({cert.proof})")
+            continue
+        for obs, label in _observers(system, cons.K, observer, switching, T, given_L):
+            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency)
+            if cand is not None:
+                found.append(cand)
+    if not gains or (not found and reasons):
+        raise NotConsensusableError(
+            explain("(A, B, graphs)", "a consensus gain proven for arbitrary switching among the graphs",
+                    " | ".join(reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
+    return sorted(found, key=lambda cand: cand.rate)
+
+
+def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork) -> ConsensusGain:
+    from .synthesis.consensus import given_consensus_gain
+
+    radii = [given_consensus_gain(Ac, Bc, K, net) for net in switching.graphs]
+    worst = max(radii, key=lambda gain: gain.radius)
+    return worst
+
+
+def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv: SwitchingPrivacy, g: np.ndarray,
+                         c: np.ndarray, eps: np.ndarray, eps_star: float | None, alpha: float, cond) -> tuple:
+    """The named certificates of a switching design, from the gains to the claim."""
+    full = obs.observer == "full"
+    per_graph = float(np.max(cert.per_graph_radius))
+    conds = [
+        cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
+             "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
+        cond("consensus, every graph: max_l rho(I (x) A - Lambda_l (x) BK)", per_graph, 1.0, "Theorem 1 (consensus, full order)"),
+        cond(f"consensus under arbitrary switching: Lyapunov contraction ({cert.method})", cert.radius if cert.proven else float("inf"),
+             1.0, "dpdesign switching certificate (common Lyapunov function)"),
+        cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"),
+        cond("switching accountant domain: max_i (max(common Lyapunov rate_i, alpha) - g_i)",
+             float(np.max(np.maximum(priv.rate_lyapunov, alpha) - g)), 0.0, "dpdesign switching accountant"),
+        cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"), float("inf"),
+             "noise schedule b_i(k) = c_i g_i^k"),
+        cond("claimed epsilon finite: max_i epsilon_i (sound for every switching sequence)",
+             float(np.max(eps)) if not np.any(np.isnan(eps)) else float("nan"), float("inf"), "Theorem 4 (private consensus, full order)"),
+    ]
+    if eps_star is not None:
+        conds.append(cond("privacy: epsilon (every switching sequence) <= eps_star", float(np.max(eps)), eps_star * (1 + 1e-9),
+                          "Theorem 4 (private consensus, full order)", strict=False))
+    return tuple(conds)
+
+
+def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray,
+                      obs: ObserverGain, g: np.ndarray, c: np.ndarray, adjacency: Adjacency,
+                      lyapunov: np.ndarray | None = None) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
+    """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs."""
+    Ac, Bc = consensus_pair
+    cons = _given(Ac, Bc, K, switching)
+    cert = switching_consensus_certificate(Ac, Bc, K, switching, lyapunov=lyapunov)
+    priv = switching_privacy(system, switching.degree_table, K, obs)
+    eps = switching_epsilon(priv, c, g, adjacency)
+    return cons, cert, priv, eps
+
+
+def rate_parts(cert: Any, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
+    """Consensus contraction of the switching certificate, observer radius, slowest noise decay."""
+    return MappingProxyType({"consensus": float(cert.radius), "observer": float(obs.radius), "noise": float(np.max(g))})
