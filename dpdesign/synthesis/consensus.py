@@ -73,35 +73,96 @@ class ConsensusGain:
     infeasible_below: float = 0.0
 
 
+def _region_sample(region: np.ndarray, count: int = INTERVAL_GRID) -> np.ndarray:
+    """Points of a convex polygon with ``Im >= 0``: its vertices, its boundary and two inner rings.
+
+    A sample only (``rho(A - lambda BK)`` is not convex in lambda): the proof comes from
+    the Lyapunov certificate at the vertices.
+    """
+    verts = np.asarray(region, dtype=complex)
+    per_edge = max(2, count // (2 * max(len(verts), 1)))
+    t = np.linspace(0.0, 1.0, per_edge, endpoint=False)
+    edges = verts[:, None] + t[None, :] * (np.roll(verts, -1)[:, None] - verts[:, None])
+    boundary = edges.ravel()
+    centre = verts.mean()
+    rings = [centre + scale * (boundary - centre) for scale in (0.5, 0.0)]
+    pts = np.concatenate([boundary, *rings])
+    return np.unique(np.round(pts[pts.imag >= -1e-15].real + 1j * np.abs(pts[pts.imag >= -1e-15].imag), 14))
+
+
 def _spectrum(network: Network) -> np.ndarray:
+    """The nonzero eigenvalues (complex for digraphs), else a sample of the interval or region."""
     if network.eigenvalues is not None:
         return network.consensus_eigenvalues
+    if network.directed:
+        return _region_sample(network.region)
     return np.linspace(network.lambda_2, network.lambda_N, INTERVAL_GRID)
 
 
-def _ends(network: Network) -> tuple[float, float]:
+def _ends(network: Network) -> tuple[complex, ...]:
+    """Where certificates are checked: lambda_2 and lambda_N, or a directed graph's region vertices with Im >= 0."""
+    if network.directed:
+        return tuple(complex(z) for z in network.region_vertices)
     return (network.lambda_2, network.lambda_N)
 
 
 def _proven(network: Network, radius: float, certified_radius: float) -> bool:
-    """Exact radius over the whole spectrum, or a Lyapunov certificate on the interval."""
-    exact = network.eigenvalues is not None and radius < 1
+    """Exact radius over a proven (exactly computed) spectrum, or a Lyapunov certificate on the interval or region.
+
+    A directed graph's eigenvalues are computed, not proven (``spectrum_exact`` is
+    False), so only its certificate proves consensus.
+    """
+    exact = network.eigenvalues is not None and network.spectrum_exact and radius < 1
     return bool(exact or (np.isfinite(certified_radius) and certified_radius < 1))
 
 
+def _as_points(lambdas) -> np.ndarray:
+    """Real array for real points (the undirected path, unchanged), complex otherwise."""
+    pts = np.asarray(lambdas).ravel()
+    if np.iscomplexobj(pts) and np.all(pts.imag == 0):
+        return pts.real.astype(float)
+    return pts if np.iscomplexobj(pts) else pts.astype(float)
+
+
 def consensus_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, lambdas: np.ndarray) -> float:
-    """``max_lambda rho(A - lambda B K)``, i.e. ``rho(I (x) A - Lambda (x) BK)`` for Lambda = diag(lambdas)."""
+    """``max_lambda rho(A - lambda B K)``, i.e. ``rho(I (x) A - Lambda (x) BK)`` for Lambda = diag(lambdas).
+
+    Parameters
+    ----------
+    A, B, K : the pair and the gain.
+    lambdas : real or complex Laplacian eigenvalues (complex for directed graphs, whose
+        Laplacian is similar to a block-triangular Jordan form, so the closed loop's
+        spectrum is the union of those of ``A - lambda BK``).
+
+    Returns
+    -------
+    float
+        The largest spectral radius.
+
+    Examples
+    --------
+    >>> A, B, K = np.array([[1.1]]), np.array([[1.0]]), np.array([[0.5]])
+    >>> round(consensus_radius(A, B, K, np.array([1.0 + 1.0j, 2.0])), 6)  # |1.1 - 0.5 - 0.5j|
+    0.781025
+    """
     BK = B @ K
-    stack = A[None] - np.asarray(lambdas, dtype=float)[:, None, None] * BK[None]
+    stack = A[None] - _as_points(lambdas)[:, None, None] * BK[None]
     return float(np.max(spectral_radius(stack)))
 
 
-def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[float, ...]) -> float:
-    """Smallest ``rho_c`` with ``(A - lambda BK)' P (A - lambda BK) <= rho_c^2 P`` at the given lambdas (P > 0)."""
+def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[complex, ...]) -> float:
+    """Smallest ``rho_c`` with ``(A - lambda BK)^* P (A - lambda BK) <= rho_c^2 P`` at the given lambdas (P > 0 real symmetric).
+
+    Complex lambdas (directed graphs) use the Hermitian form.  The map
+    ``lambda -> ||P^1/2 (A - lambda BK) P^-1/2||_2`` is convex (a norm of an affine
+    function), so the value at a polygon's vertices bounds it on the whole polygon,
+    and with it ``rho(A - lambda BK)`` at every eigenvalue inside.
+    """
     worst = 0.0
-    for lam in ends:
+    for lam in _as_points(ends):
         Acl = A - lam * B @ K
-        worst = max(worst, float(np.max(sla.eigvalsh(Acl.T @ P @ Acl, P))))
+        M = Acl.conj().T @ P @ Acl
+        worst = max(worst, float(np.max(sla.eigvalsh((M + M.conj().T) / 2, P))))
     return float(np.sqrt(max(worst, 0.0)))
 
 
@@ -306,21 +367,27 @@ def _checked_lyapunov(lyapunov: np.ndarray) -> np.ndarray:
     return P
 
 
-def _interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tuple[float, float]) -> tuple[np.ndarray | None, float]:
-    """A P with ``rho_c < 1`` on [lambda_2, lambda_N] for a given K, or (None, nan) when none is found.
+def _interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tuple[complex, ...]) -> tuple[np.ndarray | None, float]:
+    """A P with ``rho_c < 1`` on the interval or polygon spanned by ``ends`` for a given K, or (None, nan).
 
-    Stein-equation matrices at the two ends and the middle first (no solver); then a
-    common-Lyapunov LMI at both ends, sound on the interval since the inequality is
-    convex in lambda.  A certificate with ``rho_c >= 1`` proves nothing and is dropped.
+    Stein-equation matrices at the ends and at their mean first (no solver; a complex
+    point's Hermitian solution contributes its real part, the average of the solutions
+    at the point and its conjugate, as a candidate); then a common-Lyapunov LMI at the
+    ends, sound on the whole convex hull since the inequality is convex in lambda.
+    Every candidate is checked from its matrices; one with ``rho_c >= 1`` proves
+    nothing and is dropped.
     """
     found: list[tuple[float, np.ndarray]] = []
-    for lam in (ends[0], 0.5 * (ends[0] + ends[1]), ends[1]):
+    pts = _as_points(ends)
+    centre = pts.mean().real if np.iscomplexobj(pts) else 0.5 * (pts[0] + pts[-1])
+    candidates = (pts[0], centre, pts[-1]) if not np.iscomplexobj(pts) else (centre, *pts)
+    for lam in candidates:
         Acl = A - lam * B @ K
         if spectral_radius(Acl) >= 1:
-            return None, float("nan")  # unstable at lam: nothing can certify the interval
+            return None, float("nan")  # unstable at lam: nothing can certify the interval or polygon
         try:
-            P = sla.solve_discrete_lyapunov(Acl.T, np.eye(A.shape[0]))
-            P = (P + P.T) / 2
+            P = sla.solve_discrete_lyapunov(Acl.conj().T, np.eye(A.shape[0]))
+            P = np.real(P + P.conj().T) / 2
             found.append((lyapunov_radius(A, B, K, P, ends), P))
         except (np.linalg.LinAlgError, ValueError):
             continue
@@ -363,7 +430,7 @@ def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: N
         P = _checked_lyapunov(lyapunov)
         cert = lyapunov_radius(A, B, K, P, ends)
         return ConsensusGain(K, "given", rad, P, cert, _proven(network, rad, cert))
-    if network.eigenvalues is not None or rad >= 1:
+    if (network.eigenvalues is not None and network.spectrum_exact) or rad >= 1:
         return ConsensusGain(K, "given", rad, None, float("nan"), _proven(network, rad, float("nan")))
     P, cert = _interval_certificate(A, B, K, ends)
     return ConsensusGain(K, "given", rad, P, cert, _proven(network, rad, cert))

@@ -297,14 +297,42 @@ def critical_gamma_program(A: np.ndarray, B: np.ndarray) -> MarginProgram:
     return MarginProgram(build, u, kt)
 
 
+def _hermitian_block(diag: _Affine, off_re: _Affine, off_im: _Affine | None) -> _Affine:
+    """The real symmetric matrix whose positivity is that of ``[[D, O], [O^*, D]]`` (D real symmetric).
+
+    With ``O = O_re + i O_im`` the Hermitian matrix is ``H = X + iY``,
+    ``X = [[D, O_re], [O_re', D]]``, ``Y = [[0, O_im], [-O_im', 0]]``, and for every
+    complex vector ``v = a + ib``, ``v^* H v = [a; b]' [[X, -Y], [Y, X]] [a; b]``
+    (Y is antisymmetric), so ``H > 0`` iff the real ``[[X, -Y], [Y, X]] > 0`` (twice the
+    size, same smallest eigenvalue: its spectrum is H's, each eigenvalue twice).  Real
+    data (``off_im`` None) keep the ``2n`` block of today.
+    """
+    X = _bmat([[diag, off_re], [off_re.T, diag]])
+    if off_im is None:
+        return X
+    nv, n = diag.coef.shape[0], diag.const.shape[0]
+    zero = _zeros(nv, n, n)
+    Y = _bmat([[zero, off_im], [off_im.T * -1.0, zero]])
+    return _bmat([[X, Y * -1.0], [Y, X]])
+
+
+def _is_complex(mu: complex) -> bool:
+    return bool(np.imag(mu) != 0)
+
+
 def consensus_program(A: np.ndarray, B: np.ndarray, lambdas: np.ndarray,
                       extra: tuple[tuple[np.ndarray, np.ndarray], ...] = ()) -> MarginProgram:
-    """Common Lyapunov LMI for ``A - lambda B K`` at the given Laplacian eigenvalues.
+    """Common Lyapunov LMI for ``A - lambda B K`` at the given (real or complex) Laplacian eigenvalues.
 
     With ``Q = P^-1`` and ``W = K Q``,
-    ``[[rho Q, A Q - lambda B W], [*, rho Q]] > 0`` is affine in lambda, so holding at
-    ``lambda_2`` and ``lambda_N`` certifies ``rho(A - lambda B K) < rho`` on the whole
-    interval between them.  The swept value is the target radius ``rho``.
+    ``[[rho Q, A Q - lambda B W], [*, rho Q]] > 0`` (Hermitian) is affine in lambda, so
+    holding at the vertices of a convex set (``lambda_2`` and ``lambda_N``, or a
+    polygon's vertices for a directed graph) certifies
+    ``(A - lambda BK)^* P (A - lambda BK) < rho^2 P`` on the whole set.  A complex
+    lambda enters through the equivalent real block ``[[X, -Y], [Y, X]] > 0`` (X, Y the
+    real and imaginary parts, see :func:`_hermitian_block`); for real data the
+    conjugate point gives the conjugate block, so only vertices with ``Im >= 0`` are
+    needed.  Real points keep their ``2n`` block.  The swept value is the target radius ``rho``.
 
     ``extra`` adds families ``(F0, mus)``: ``rho(F0 - mu B K) < rho`` for mu in mus with
     the same Q.  The privacy-aware design uses ``F0 = A - L C`` and the extreme degrees,
@@ -319,23 +347,26 @@ def consensus_program(A: np.ndarray, B: np.ndarray, lambdas: np.ndarray,
     Gw, hw = _bounded(u, kW)
     c, Gt, ht = _margin_rows(u, kt)
     G, h = np.vstack([Gw, Gt]), np.concatenate([hw, ht])
-    offs = [np.asarray(F0, dtype=float) @ Q - (mu * B) @ W
-            for F0, mus in ((A, lambdas), *extra) for mu in np.asarray(mus, dtype=float).ravel()]
-    fixed, tI = (_eye(nv, n) - Q, Q - _times_eye(t, n)), _times_eye(t, 2 * n)
+    offs = [(np.asarray(F0, dtype=float) @ Q - (float(np.real(mu)) * B) @ W,
+             (-float(np.imag(mu)) * B) @ W if _is_complex(mu) else None)
+            for F0, mus in ((A, lambdas), *extra) for mu in np.asarray(mus).ravel()]
+    fixed = (_eye(nv, n) - Q, Q - _times_eye(t, n))
 
     def build(rho: float) -> _Conic:
-        blocks = tuple(_bmat([[rho * Q, off], [off.T, rho * Q]]) - tI for off in offs)
+        blocks = tuple(_hermitian_block(rho * Q, re, im) - _times_eye(t, (2 if im is None else 4) * n) for re, im in offs)
         return _Conic(c, G, h, fixed + blocks)
 
     return MarginProgram(build, u, kt)
 
 
 def lyapunov_program(closed_loops: tuple[np.ndarray, ...]) -> MarginProgram:
-    """Common Lyapunov matrix of fixed matrices: ``[[rho P, P F], [F' P, rho P]] > 0`` for each F.
+    """Common Lyapunov matrix of fixed (real or complex) matrices: ``[[rho P, P F], [F^* P, rho P]] > 0`` for each F.
 
-    Feasible with margin > 0 iff ``F' P F < rho^2 P`` for one ``0 < P <= I`` and every F;
-    with ``F = A - lambda B K`` at lambda_2 and lambda_N this certifies a given K on the
-    whole interval (the inequality is convex in lambda).  The swept value is ``rho``.
+    Feasible with margin > 0 iff ``F^* P F < rho^2 P`` for one real ``0 < P <= I`` and
+    every F; with ``F = A - lambda B K`` at lambda_2 and lambda_N (or a directed
+    graph's region vertices, complex) this certifies a given K on the whole interval or
+    polygon (the inequality is convex in lambda).  A complex F enters through the
+    equivalent real ``4n`` block (:func:`_hermitian_block`).  The swept value is ``rho``.
     """
     n = closed_loops[0].shape[0]
     u = _Unknowns()
@@ -343,11 +374,15 @@ def lyapunov_program(closed_loops: tuple[np.ndarray, ...]) -> MarginProgram:
     P, t = u.expr(kP), u.expr(kt)
     nv = u.size
     c, G, h = _margin_rows(u, kt)
-    offs = [P @ np.asarray(F, dtype=float) for F in closed_loops]
-    fixed, tI = (_eye(nv, n) - P, P - _times_eye(t, n)), _times_eye(t, 2 * n)
+    offs = []
+    for F in closed_loops:
+        F = np.asarray(F)
+        complex_ = np.iscomplexobj(F) and bool(np.any(F.imag != 0))
+        offs.append((P @ np.ascontiguousarray(F.real, dtype=float), P @ np.ascontiguousarray(F.imag, dtype=float) if complex_ else None))
+    fixed = (_eye(nv, n) - P, P - _times_eye(t, n))
 
     def build(rho: float) -> _Conic:
-        blocks = tuple(_bmat([[rho * P, off], [off.T, rho * P]]) - tI for off in offs)
+        blocks = tuple(_hermitian_block(rho * P, re, im) - _times_eye(t, (2 if im is None else 4) * n) for re, im in offs)
         return _Conic(c, G, h, fixed + blocks)
 
     return MarginProgram(build, u, kt)
