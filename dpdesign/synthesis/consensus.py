@@ -166,29 +166,106 @@ def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, 
     return float(np.sqrt(max(worst, 0.0)))
 
 
-def riccati_threshold(network: Network) -> float:
-    """``4 lambda_2 lambda_N / (lambda_2 + lambda_N)^2``: the Riccati design needs gamma* below it.
+def _points_threshold(points: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """``max_(s > 0) min_l (2 s Re l - s^2 |l|^2)``, its maximiser s* and the binding points.
 
-    Computed from the ratio ``q = lambda_2 / lambda_N`` as ``4 q / (1 + q)^2``, which is
-    scale-free: graph weights of 1e200 do not overflow.
+    ``s l`` lies in the disc ``|1 - sigma| <= sqrt(1 - gamma)`` iff
+    ``phi_l(s) = 2 s Re l - s^2 |l|^2 >= gamma``, so this is the largest gamma for which
+    one coupling serves every point.  Each ``phi_l`` is a concave parabola, so their
+    minimum is concave and piecewise quadratic: its maximum sits at the apex
+    ``s = Re l / |l|^2`` of one piece (value ``cos^2(arg l)``) or where two pieces cross
+    (``s = 2 (Re a - Re b) / (|a|^2 - |b|^2)``); all candidates are evaluated.  Points are
+    scaled by their largest modulus first (the threshold is scale-free; s scales back).
     """
-    q = network.lambda_2 / network.lambda_N
-    return 4 * q / (1 + q) ** 2
+    pts = np.asarray(points, dtype=complex).ravel()
+    scale = float(np.max(np.abs(pts)))
+    u = pts / scale
+    re, mod2 = u.real, np.abs(u) ** 2
+    cand = [re / mod2]
+    da, db = np.subtract.outer(re, re), np.subtract.outer(mod2, mod2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = 2 * da / db
+    cand.append(cross[np.isfinite(cross)])
+    s_all = np.concatenate(cand)
+    s_all = s_all[s_all > 0]
+    if s_all.size == 0:
+        return -np.inf, float("nan"), np.ones(pts.size, bool)
+    phi = 2 * s_all[:, None] * re[None] - s_all[:, None] ** 2 * mod2[None]
+    worst = phi.min(axis=1)
+    k = int(np.argmax(worst))
+    binding = phi[k] <= worst[k] + 1e-9 * max(1.0, abs(worst[k]))
+    return float(worst[k]), float(s_all[k] / scale), binding
 
 
-def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
-    crit = critical_gamma(A, B)
-    top = riccati_threshold(network)
-    if crit >= top:
-        raise NotConsensusableError(
-            explain("(A, B, graph)", f"gamma* < 4 l2 lN/(l2 + lN)^2 = {top:.6g} for the Riccati design",
-                    f"gamma* = {crit:.6g} (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g})",
-                    "Use method='lmi' (or 'auto'), or a better-connected graph (larger lambda_2/lambda_N).")
-        )
-    lambdas = _spectrum(network)
+def riccati_threshold(network: Network | np.ndarray) -> float:
+    """The largest gamma for which one coupling s puts ``s lambda`` in the Riccati disc at every point.
+
+    Undirected graphs: ``4 lambda_2 lambda_N / (lambda_2 + lambda_N)^2``, computed from
+    the ratio ``q = lambda_2 / lambda_N`` as ``4 q / (1 + q)^2``, which is scale-free:
+    graph weights of 1e200 do not overflow.  Directed graphs (or an array of region
+    vertices): ``max_s min_l (2 s Re l - s^2 |l|^2)`` over the region's vertices (see
+    :func:`riccati_interval`), at most ``min_l cos^2(arg l)``.  The Riccati design needs
+    ``gamma*`` below it.
+
+    Parameters
+    ----------
+    network : a Network, or an array of real or complex points (e.g. the union of a
+        switching set's regions).
+
+    Returns
+    -------
+    float
+        The threshold; ``-inf`` when some point has ``Re <= 0``.
+
+    Examples
+    --------
+    >>> round(riccati_threshold(np.array([1.0, 3.0])), 6)  # 4 * 3 / 16
+    0.75
+    """
+    if isinstance(network, Network):
+        if not network.directed:
+            q = network.lambda_2 / network.lambda_N
+            return 4 * q / (1 + q) ** 2
+        network = network.region_vertices
+    return _points_threshold(np.asarray(network))[0]
+
+
+def _deg(z: complex) -> float:
+    return float(np.degrees(abs(np.angle(z))))
+
+
+def _no_coupling(crit: float, points: np.ndarray, what: str) -> NotConsensusableError:
+    """Why no coupling s fits the (complex) points, with the numbers and what would fix it."""
+    top, s_star, binding = _points_threshold(points)
+    pts = np.asarray(points, dtype=complex)
+    cos2 = (pts.real / np.abs(pts)) ** 2 * np.sign(pts.real)
+    widest = int(np.argmin(cos2))
+    bound_angle = float(np.degrees(np.arccos(np.sqrt(crit)))) if crit <= 1 else 0.0
+    named = ", ".join(f"{complex(z):.4g}" for z in pts[binding][:4])
+    if cos2[widest] <= crit:
+        found = (f"gamma* = {crit:.6g}: the {what}'s widest angle |arg lambda| = {_deg(pts[widest]):.3g} deg "
+                 f"(at lambda = {complex(pts[widest]):.4g}) needs gamma* < cos^2 = {max(cos2[widest], 0.0):.4g}")
+    else:
+        found = (f"gamma* = {crit:.6g}: every angle fits (cos^2(arg lambda) >= {cos2[widest]:.4g}) but the moduli spread: "
+                 f"one s serves the {what}'s vertices only for gamma < {top:.4g} (binding at lambda = {named})")
+    return NotConsensusableError(
+        explain("(A, B, graph)", f"gamma* < {max(top, 0.0):.6g}, the largest gamma for which one coupling s puts s lambda "
+                f"in the disc |1 - sigma| <= sqrt(1 - gamma) at every vertex of the {what}", found,
+                f"Use method='lmi' (or 'auto'), or a graph whose nonzero Laplacian eigenvalues lie in the sector "
+                f"|arg lambda| < acos(sqrt(gamma*)) = {bound_angle:.3g} deg with closer moduli, or a pair (A, B) "
+                f"with a smaller gamma* (fewer or slower unstable modes, more inputs).")
+    )
+
+
+def _riccati_core(A: np.ndarray, B: np.ndarray, crit: float, lambdas: np.ndarray, top: float,
+                  interval_of) -> tuple[float, float, float, tuple[float, float], np.ndarray, np.ndarray] | None:
+    """Search gamma on ``(gamma*, top]`` and s on its interval; the smallest radius over ``lambdas``.
+
+    Returns ``(radius, gamma, s, interval, P, F)``, or None when no gamma of the grid has an interval.
+    """
     best = None
     for gamma in crit + (top - crit) * np.linspace(0.05, 1.0, 12):
-        interval = riccati_interval(gamma, network.lambda_2, network.lambda_N)
+        interval = interval_of(gamma)
         if interval is None:
             continue
         P = solve_mare(A, B, min(gamma, 1.0))
@@ -200,6 +277,47 @@ def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
         k = int(np.argmin(radii))
         if best is None or radii[k] < best[0]:
             best = (float(radii[k]), gamma, float(s_grid[k]), interval, P, F)
+    return best
+
+
+def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
+    """The Riccati consensus gain ``K = s F`` (Remark 10 (the Riccati consensus gain), extended to digraphs).
+
+    With ``P = P_gamma`` the modified Riccati solution and ``F = (I + B'PB)^-1 B'PA``,
+    for every complex sigma with ``|1 - sigma| <= sqrt(1 - gamma)``:
+    ``B'PA = (I + B'PB) F`` gives
+    ``(A - sigma BF)^* P (A - sigma BF) = A'PA - (2 Re sigma - |sigma|^2) F'(I + B'PB)F - |sigma|^2 F'F``
+    ``<= A'PA - gamma F'(I + B'PB)F = P - I < P``, because
+    ``2 Re sigma - |sigma|^2 = 1 - |1 - sigma|^2 >= gamma``.  So ``s lambda`` in that disc
+    for every vertex of the region (the disc is convex, so then for the whole polygon,
+    hence every eigenvalue) makes ``A - lambda B K`` contract in the P-norm; for
+    undirected graphs the s interval is the remark's.  The certificate is checked from
+    the matrices afterwards (``certified_radius``).
+
+    Raises
+    ------
+    NotConsensusableError
+        No coupling fits: ``gamma*`` is at or above :func:`riccati_threshold` (the
+        message names the binding angle or vertices and what would fix it).
+    """
+    crit = critical_gamma(A, B)
+    top = riccati_threshold(network)
+    lambdas = _spectrum(network)
+    if not network.directed:
+        if crit >= top:
+            raise NotConsensusableError(
+                explain("(A, B, graph)", f"gamma* < 4 l2 lN/(l2 + lN)^2 = {top:.6g} for the Riccati design",
+                        f"gamma* = {crit:.6g} (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g})",
+                        "Use method='lmi' (or 'auto'), or a better-connected graph (larger lambda_2/lambda_N).")
+            )
+        best = _riccati_core(A, B, crit, lambdas, top, lambda g: riccati_interval(g, network.lambda_2, network.lambda_N))
+    else:
+        verts = np.asarray(network.region_vertices, dtype=complex)
+        if crit >= top:
+            raise _no_coupling(crit, verts, "region")
+        best = _riccati_core(A, B, crit, lambdas, top, lambda g: riccati_interval(g, verts))
+        if best is None:
+            raise _no_coupling(crit, verts, "region")
     rad, gamma, s, interval, P, F = best
     K = s * F
     cert = lyapunov_radius(A, B, K, P, _ends(network))
@@ -209,6 +327,28 @@ def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
 def _family_radius(families: tuple[tuple[np.ndarray, np.ndarray], ...], B: np.ndarray, K: np.ndarray, P: np.ndarray) -> float:
     """Smallest rho at which (P, K) satisfies every family of the consensus program."""
     return max(lyapunov_radius(F0, B, K, P, tuple(mus)) for F0, mus in families)
+
+
+def _lmi_infeasible(A: np.ndarray, network: Network) -> NotConsensusableError:
+    if not network.directed:
+        return NotConsensusableError(
+            explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
+                    f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
+                    f"max |eig A| = {spectral_radius(A):.4g})",
+                    "Unstable modes of A shrink the set of graphs a single K can serve: "
+                    "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
+        )
+    verts = np.asarray(network.region_vertices, dtype=complex)
+    widest = verts[int(np.argmax(np.abs(np.angle(verts))))]
+    return NotConsensusableError(
+        explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at the vertices of the directed graph's eigenvalue region",
+                f"an infeasible LMI ({len(verts)} vertices with Im >= 0, min Re = {network.lambda_2:.4g}, "
+                f"max |lambda| = {network.lambda_N:.4g}, widest |arg lambda| = {_deg(widest):.3g} deg; "
+                f"max |eig A| = {spectral_radius(A):.4g})",
+                "Unstable modes of A shrink the set of eigenvalues a single K can serve: use a graph whose "
+                "eigenvalues lie in a narrower sector around the positive real axis with closer moduli "
+                "(e.g. more reciprocal edges), or more inputs.")
+    )
 
 
 def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
@@ -236,13 +376,7 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
     else:
         hi = 1.0 - 1e-6
         if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
-            raise NotConsensusableError(
-                explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
-                        f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
-                        f"max |eig A| = {spectral_radius(A):.4g})",
-                        "Unstable modes of A shrink the set of graphs a single K can serve: "
-                        "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
-            )
+            raise _lmi_infeasible(A, network)
         best = scored(program.solution)
         hi = min(hi, _family_radius(families, B, best[1], best[2]))
     lo = min(max(lower, 0.0), hi)

@@ -265,8 +265,63 @@ def critical_gamma(A, B, *, general: bool = False) -> float:
     return _polish_critical(A, B, hi, lower)
 
 
-def riccati_interval(gamma: float, lambda_2: float, lambda_N: float) -> tuple[float, float] | None:
-    """The remark's interval ``[(1 - sqrt(1-gamma))/lambda_2, (1 + sqrt(1-gamma))/lambda_N]`` or None if empty."""
-    root = np.sqrt(max(0.0, 1.0 - gamma))
-    lo, hi = (1.0 - root) / lambda_2, (1.0 + root) / lambda_N
+def _point_interval(gamma: float, lam: complex) -> tuple[float, float] | None:
+    """The couplings s > 0 with ``|1 - s lambda|^2 <= 1 - gamma``, i.e. ``s^2 |l|^2 - 2 s Re(l) + gamma <= 0``.
+
+    A real lambda keeps the remark's ``[(1 - sqrt(1-gamma))/l, (1 + sqrt(1-gamma))/l]``
+    bit for bit.  A complex one has roots ``(Re l -+ sqrt(Re(l)^2 - gamma |l|^2)) / |l|^2``,
+    real iff ``cos^2(arg l) >= gamma``; the smaller root is computed as
+    ``gamma / (Re l + sqrt(.))`` (the product of the roots is ``gamma / |l|^2``), which
+    does not cancel.
+    """
+    lam = complex(lam)
+    if lam.imag == 0:
+        root = np.sqrt(max(0.0, 1.0 - gamma))
+        return (float((1.0 - root) / lam.real), float((1.0 + root) / lam.real)) if lam.real > 0 else None
+    # Scale-free: with l = m u, |u| = 1, the interval is that of u divided by m.
+    m = abs(lam)
+    c = lam.real / m
+    disc = c * c - gamma
+    if c <= 0 or disc < 0:
+        return None
+    root = np.sqrt(disc)
+    return float(gamma / (c + root) / m), float((c + root) / m)
+
+
+def riccati_interval(gamma: float, lambda_2, lambda_N=None) -> tuple[float, float] | None:
+    """Couplings s for which ``K = s F`` meets the Riccati bound at every given Laplacian eigenvalue, or None.
+
+    ``riccati_interval(gamma, lambda_2, lambda_N)`` is the remark's interval
+    ``[(1 - sqrt(1-gamma))/lambda_2, (1 + sqrt(1-gamma))/lambda_N]`` (undirected graphs).
+    ``riccati_interval(gamma, points)`` with an array of real or complex points (a
+    directed graph's region vertices) intersects, over the points l,
+    ``{s > 0 : s^2 |l|^2 - 2 s Re(l) + gamma <= 0}``: exactly the s for which
+    ``s l`` lies in the disc ``|1 - sigma| <= sqrt(1 - gamma)``, which is convex, so it
+    then holds on the whole convex hull of the points.
+
+    Parameters
+    ----------
+    gamma : float in (0, 1]
+    lambda_2, lambda_N : the extreme eigenvalues; or ``lambda_2`` an array of points and
+        ``lambda_N`` None.
+
+    Returns
+    -------
+    (s_min, s_max) or None when no s fits.
+
+    Examples
+    --------
+    >>> riccati_interval(0.75, 1.0, 2.0)
+    (0.5, 0.75)
+    >>> lo, hi = riccati_interval(0.25, np.array([1 + 1j, 1 - 1j]))  # cos^2(45 deg) = 0.5 > 0.25
+    >>> round(lo, 6), round(hi, 6)
+    (0.146447, 0.853553)
+    """
+    points = (lambda_2, lambda_N) if lambda_N is not None else tuple(np.asarray(lambda_2).ravel())
+    lo, hi = 0.0, np.inf
+    for lam in points:
+        got = _point_interval(gamma, lam)
+        if got is None:
+            return None
+        lo, hi = max(lo, got[0]), min(hi, got[1])
     return (float(lo), float(hi)) if lo <= hi else None
