@@ -11,9 +11,15 @@ import networkx as nx
 import numpy as np
 import pytest
 
+import scipy.sparse as sp
+from scipy.signal import place_poles
+
 import dpdesign
-from dpdesign.network import as_network
-from dpdesign.synthesis.consensus import consensus_radius, given_consensus_gain, lmi_consensus_gain, lyapunov_radius
+from dpdesign.errors import NotConsensusableError
+from dpdesign.network import Network, as_network
+from dpdesign.synthesis.consensus import (consensus_gain, consensus_radius, given_consensus_gain, lmi_consensus_gain,
+                                          privacy_aware_consensus_gain, riccati_threshold)
+from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
 
 
 def _ring_with_chords(N: int = 7) -> nx.DiGraph:
@@ -93,3 +99,134 @@ def test_analyze_accepts_a_digraph():
     d = dpdesign.analyze(A, B, C, G, K=K, L=np.array([[0.5], [0.45]]), g=0.9, c=1.0)
     assert d.consensus.proven
     assert d.consensus.radius < 1
+
+
+# --------------------------------------------------------------------------- designed gains
+
+
+
+def _one_unstable_pair(rng, n=3, r=2, unstable=1.1):
+    """A random (A, B) with one unstable mode (gamma* = 1 - 1/1.1^2 ~ 0.17)."""
+    V = rng.standard_normal((n, n)) + 2 * np.eye(n)
+    A = V @ np.diag([unstable, 0.5, -0.3][:n]) @ np.linalg.inv(V)
+    return A, rng.standard_normal((n, r))
+
+
+def _independent_eigs(net):
+    eig = np.linalg.eigvals(net.laplacian.toarray())
+    return eig[np.argsort(np.abs(eig))[1:]]
+
+
+GRAPHS = {"ring-chords": lambda rng: _ring_with_chords(), "unbalanced": _unbalanced, "tree": lambda rng: _tree()}
+
+
+@pytest.mark.parametrize("graph", sorted(GRAPHS))
+@pytest.mark.parametrize("method", ["riccati", "lmi", "auto"])
+def test_designed_gain_stabilises_the_kronecker_disagreement(rng, graph, method):
+    net = as_network(GRAPHS[graph](rng))
+    A, B = _one_unstable_pair(rng)
+    gain = consensus_gain(A, B, net, method=method)
+    K = gain.K
+    assert gain.proven
+    kron = kron_disagreement_radius(A, B, K, net)
+    assert kron < 1
+    eig = _independent_eigs(net)
+    expected = max(np.max(np.abs(np.linalg.eigvals(A - lam * B @ K))) for lam in eig)
+    # The tree's Laplacian is defective (a Jordan block at 1) and an LMI gain can make A - BK nearly
+    # nilpotent: computed eigenvalues of such matrices move by ~eps^(1/k), so compare absolutely there.
+    tol = dict(abs=5e-3) if graph == "tree" else dict(rel=1e-8)
+    assert gain.radius == pytest.approx(expected, **tol)
+    assert kron == pytest.approx(expected, **tol)
+    P, rc = gain.lyapunov, gain.certified_radius
+    assert rc < 1
+    for lam in eig:
+        Acl = A - lam * B @ K
+        assert np.max(np.linalg.eigvalsh(Acl.conj().T @ P @ Acl - (rc**2 + 1e-9) * P)) <= 1e-9 * np.max(np.linalg.eigvalsh(P))
+    if gain.method == "riccati":
+        # s lambda in the disc |1 - sigma| <= sqrt(1 - gamma) at every eigenvalue (the Riccati proof's hypothesis).
+        assert np.all(np.abs(1 - gain.s * eig) <= np.sqrt(1 - gain.gamma) + 1e-9)
+        lo, hi = gain.s_interval
+        assert lo <= gain.s <= hi
+
+
+def test_riccati_interval_matches_the_disc_by_brute_force(rng):
+    pts = rng.uniform(0.5, 3, 5) + 1j * rng.uniform(-1, 1, 5)
+    for gamma in (0.05, 0.2, 0.4):
+        s = np.linspace(1e-4, 3, 30001)
+        inside = np.all(np.abs(1 - s[:, None] * pts[None]) <= np.sqrt(1 - gamma), axis=1)
+        got = riccati_interval(gamma, pts)
+        if not inside.any():
+            assert got is None
+            continue
+        assert got[0] == pytest.approx(s[inside].min(), abs=2e-4)
+        assert got[1] == pytest.approx(s[inside].max(), abs=2e-4)
+    # The threshold is the largest gamma with a nonempty interval.
+    top = riccati_threshold(pts)
+    assert riccati_interval(top * (1 - 1e-9), pts) is not None
+    assert riccati_interval(top * (1 + 1e-6), pts) is None
+
+
+def test_riccati_threshold_of_real_points_is_the_remarks_closed_form():
+    assert riccati_threshold(np.array([1.0, 2.0, 5.0])) == pytest.approx(4 * 5 / 36, rel=1e-12)
+    assert riccati_interval(0.3, 1.0, 5.0) == riccati_interval(0.3, np.array([1.0, 5.0]))
+
+
+def test_no_coupling_fits_a_wide_region_and_the_error_names_the_numbers():
+    # Directed 5-ring: eigenvalues 1 - exp(2 pi i k / 5), the widest at |arg| = 54 deg, cos^2 = 0.345.
+    net = as_network(nx.DiGraph([(i, (i + 1) % 5) for i in range(5)]))
+    A, B = np.array([[1.336, 0.0], [0.0, 0.2]]), np.array([[1.0], [1.0]])
+    crit = critical_gamma(A, B)
+    assert crit == pytest.approx(1 - 1 / 1.336**2)
+    assert crit > riccati_threshold(net)
+    with pytest.raises(NotConsensusableError) as info:
+        consensus_gain(A, B, net, method="riccati")
+    msg = str(info.value)
+    assert "54 deg" in msg and "cos^2 = 0.345" in msg and f"{crit:.6g}" in msg and "method='lmi'" in msg
+
+
+def test_privacy_aware_gain_on_a_digraph_keeps_every_degree_stable(rng):
+    net = as_network(_unbalanced(rng))
+    A, B = _one_unstable_pair(rng)
+    C = rng.standard_normal((1, 3))
+    # An observer error matrix A - LC with a placed L (any Schur-stable matrix serves the test).
+    L = place_poles(A.T, C.T, [0.1, 0.2, 0.3]).gain_matrix.T
+    gain = privacy_aware_consensus_gain(A, B, net, A - L @ C)
+    assert gain.proven and kron_disagreement_radius(A, B, gain.K, net) < 1
+    for d in net.distinct_degrees:
+        assert np.max(np.abs(np.linalg.eigvals(A - L @ C - d * B @ gain.K))) < 1
+
+
+def _large_leader_follower(N: int, rng) -> Network:
+    """Agent i >= 1 hears agent 0 and agent i-1: L is lower triangular, its eigenvalues are the degrees.
+
+    The region is a rectangle around [min d, max d] (Im within +-0.05): proven, since the
+    spectrum is exactly the degrees; eigenvalues are left out (the large-graph path).
+    """
+    i = np.arange(1, N)
+    w0, w1 = rng.uniform(0.8, 1.2, N - 1), rng.uniform(0.8, 1.2, N - 1)
+    rows = np.concatenate([i, i[1:]])
+    cols = np.concatenate([np.zeros(N - 1, int), i[1:] - 1])
+    data = np.concatenate([w0, w1[1:]])
+    adj = sp.csr_array((data, (rows, cols)), shape=(N, N))
+    adj.sum_duplicates()
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+    distinct, index = np.unique(deg, return_inverse=True)
+    lo, hi = float(deg[1:].min()), float(deg[1:].max())
+    region = np.array([hi + 0.05j, lo + 0.05j, lo - 0.05j, hi - 0.05j])
+    left = np.zeros(N)
+    left[0] = 1.0
+    return Network(adj, deg, distinct, index, None, lo, float(np.abs(region).max()), False,
+                   "test: lower-triangular Laplacian", True, region, left)
+
+
+def test_lmi_certificate_on_a_large_digraph_with_only_its_region(rng):
+    net = _large_leader_follower(2500, rng)
+    A, B = _one_unstable_pair(rng)
+    gain = consensus_gain(A, B, net, method="lmi")
+    assert gain.proven and gain.certified_radius < 1
+    P, rc = gain.lyapunov, gain.certified_radius
+    for lam in np.unique(np.round(net.degrees[1:], 3)):  # the exact eigenvalues (rounded: a sample of them)
+        Acl = A - lam * B @ gain.K
+        assert np.max(np.linalg.eigvalsh(Acl.T @ P @ Acl - (rc**2 + 1e-9) * P)) <= 0
+    ric = consensus_gain(A, B, net, method="riccati")
+    assert ric.proven and np.all(np.abs(1 - ric.s * net.region) <= np.sqrt(1 - ric.gamma) + 1e-12)
