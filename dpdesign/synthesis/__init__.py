@@ -3,6 +3,7 @@
 from .riccati import critical_gamma, riccati_interval, solve_mare
 from .consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain
 from .observer import ObserverGain, observer_gain
+from .switched import SwitchingConsensus, switching_consensus_certificate, switching_consensus_gain
 
 __all__ = [
     "solve_mare",
@@ -14,4 +15,7 @@ __all__ = [
     "given_consensus_gain",
     "ObserverGain",
     "observer_gain",
+    "SwitchingConsensus",
+    "switching_consensus_gain",
+    "switching_consensus_certificate",
 ]

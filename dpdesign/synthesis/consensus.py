@@ -16,6 +16,7 @@ You, Lewis, Xie, Automatica 2013.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -59,6 +60,9 @@ class ConsensusGain:
     gamma, s, s_interval : the Riccati parameters (None for other methods).
     infeasible_below : for LMI gains, a radius at which the LMI was proven infeasible
         (every program with more constraints is infeasible there too); 0 otherwise.
+    switching : for :func:`~dpdesign.synthesis.switched.switching_consensus_gain`, the
+        :class:`~dpdesign.synthesis.switched.SwitchingConsensus` certificate under
+        arbitrary switching (then ``proven`` means consensus under every signal); None otherwise.
     """
 
     K: np.ndarray
@@ -71,6 +75,7 @@ class ConsensusGain:
     s: float | None = None
     s_interval: tuple[float, float] | None = None
     infeasible_below: float = 0.0
+    switching: Any = None
 
 
 def _region_sample(region: np.ndarray, count: int = INTERVAL_GRID) -> np.ndarray:
@@ -351,20 +356,20 @@ def _lmi_infeasible(A: np.ndarray, network: Network) -> NotConsensusableError:
     )
 
 
-def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
-         lower: float = 0.0, upper: float | None = None) -> ConsensusGain:
-    """Bisection on the LMI radius; each feasible solve also lowers the bracket to its own (Q, W)'s radius.
+def _lmi_search(A: np.ndarray, B: np.ndarray, ends: np.ndarray, lambdas: np.ndarray, extra: tuple, infeasible,
+                *, lower: float = 0.0, upper: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Bisection on the LMI radius at the certificate points ``ends``; returns ``(K, P, infeasible_below)``.
 
-    ``lower`` is a radius at or below the optimum (a program with fewer constraints gave
-    it); ``upper`` one at which the program is known to be feasible (another gain's
-    Lyapunov certificate).  The bisection runs to the end even when the LMI radius
-    exceeds a caller's target: the spectral radius of K is often far below its Lyapunov
-    radius (0.69 against 0.80 on one benchmark system).
+    Each feasible solve also lowers the bracket to its own (Q, W)'s radius.  ``lower``
+    is a radius at or below the optimum (a program with fewer constraints gave it);
+    ``upper`` one at which the program is known to be feasible (another gain's Lyapunov
+    certificate).  The bisection runs to the end even when the LMI radius exceeds a
+    caller's target: the spectral radius of K is often far below its Lyapunov radius
+    (0.69 against 0.80 on one benchmark system).  ``infeasible()`` builds the error
+    raised when no radius below 1 is feasible.
     """
-    ends = np.array(_ends(network))
     families = ((A, ends), *extra)
     program = consensus_program(A, B, ends, extra)
-    lambdas = _spectrum(network)
 
     def scored(solution: dict) -> tuple[float, np.ndarray, np.ndarray]:
         K, P = _gain_of(solution)
@@ -376,7 +381,7 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
     else:
         hi = 1.0 - 1e-6
         if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
-            raise _lmi_infeasible(A, network)
+            raise infeasible()
         best = scored(program.solution)
         hi = min(hi, _family_radius(families, B, best[1], best[2]))
     lo = min(max(lower, 0.0), hi)
@@ -396,9 +401,17 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
     if best is None:  # every midpoint was infeasible: solve where feasibility is known
         if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
             # The certificate did not fit the program's variable bounds: search from scratch.
-            return _lmi(A, B, network, extra, method, lower=lower)
+            return _lmi_search(A, B, ends, lambdas, extra, infeasible, lower=lower)
         best = scored(program.solution)
-    return replace(_consensus_of(A, B, network, best[1], best[2], method), infeasible_below=lo)
+    return best[1], best[2], lo
+
+
+def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
+         lower: float = 0.0, upper: float | None = None) -> ConsensusGain:
+    """The LMI gain at the network's certificate points (lambda_2 and lambda_N, or the region's vertices)."""
+    K, P, lo = _lmi_search(A, B, np.array(_ends(network)), _spectrum(network), extra, lambda: _lmi_infeasible(A, network),
+                           lower=lower, upper=upper)
+    return replace(_consensus_of(A, B, network, K, P, method), infeasible_below=lo)
 
 
 def lmi_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, upper: float | None = None) -> ConsensusGain:
