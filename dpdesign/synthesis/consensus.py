@@ -252,7 +252,7 @@ def _no_coupling(crit: float, points: np.ndarray, what: str) -> NotConsensusable
                  f"(at lambda = {complex(pts[widest]):.4g}) needs gamma* < cos^2 = {max(cos2[widest], 0.0):.4g}")
     else:
         found = (f"gamma* = {crit:.6g}: every angle fits (cos^2(arg lambda) >= {cos2[widest]:.4g}) but the moduli spread: "
-                 f"one s serves the {what}'s vertices only for gamma < {top:.4g} (binding at lambda = {named})")
+                 f"one s serves every vertex of the {what} only for gamma < {top:.4g} (binding at lambda = {named})")
     return NotConsensusableError(
         explain("(A, B, graph)", f"gamma* < {max(top, 0.0):.6g}, the largest gamma for which one coupling s puts s lambda "
                 f"in the disc |1 - sigma| <= sqrt(1 - gamma) at every vertex of the {what}", found,
