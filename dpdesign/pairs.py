@@ -37,7 +37,7 @@ from .simulate import ProtocolMatrices, estimate, observer_step, protocol_matric
 from .validation import as_rng
 
 __all__ = ["Response", "PairSearch", "ExactPair", "impulse_response", "pair_losses", "pair_loss", "worst_pair",
-           "search_worst_pair", "exact_worst_pair", "agent_classes"]
+           "search_worst_pair", "exact_worst_pair", "agent_classes", "check_degrees"]
 
 #: Share of a pair's loss the horizons may neglect (provably).
 NEGLECT = 1e-6
@@ -120,6 +120,93 @@ def _contraction(Fs: np.ndarray, max_power: int = 1 << 22) -> tuple[int, float]:
     return 0, float("inf")
 
 
+#: Longest degree period accepted (steps); the tail proof works per period.
+MAX_PERIOD = 4096
+
+
+def check_degrees(design, agent: int, degrees=None, sequence=None) -> np.ndarray:
+    """Agent ``agent``'s in-degree at each step of one period (repeated forever), validated.
+
+    ``degrees`` wins; else ``sequence`` (graph indices) reads the agent's column of
+    ``design.network.degree_table`` (a switching network); else the fixed degree of
+    ``design.network.degrees`` (length 1).
+    """
+    if degrees is not None and sequence is not None:
+        raise DpdesignInputError(explain("degrees, sequence", "one of them", "both",
+                                         "Pass the agent's degrees per step, or the graph indices, not both."))
+    if sequence is not None:
+        table = getattr(design.network, "degree_table", None)
+        if table is None:
+            raise DpdesignInputError(explain("sequence", "a design whose network switches (has degree_table)",
+                                             type(design.network).__name__, "Pass degrees= instead, or use a switching design."))
+        seq = _index_array("sequence", sequence, len(table))
+        return np.asarray(table, float)[seq, agent]
+    if degrees is None:
+        if not hasattr(design.network, "degrees"):
+            raise DpdesignInputError(explain("degrees", "the agent's degree per step (the network switches)", "None",
+                                             "Pass degrees= or sequence= (graph indices) for a switching design."))
+        return np.array([float(design.network.degrees[agent])])
+    try:
+        arr = np.array(degrees, dtype=float).reshape(-1) if np.ndim(degrees) <= 1 else None
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.size < 1 or arr.size > MAX_PERIOD or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise DpdesignInputError(explain("degrees", f"a 1-D array of 1..{MAX_PERIOD} finite nonnegative degrees",
+                                         repr(degrees)[:60], "Pass the agent's in-degree at each step of one period."))
+    return arr
+
+
+def _index_array(name: str, value, count: int) -> np.ndarray:
+    arr = np.asarray(value).reshape(-1) if np.ndim(value) <= 1 else np.zeros(0)
+    if arr.size < 1 or arr.size > MAX_PERIOD or not np.issubdtype(arr.dtype, np.integer) or arr.min() < 0 or arr.max() >= count:
+        raise DpdesignInputError(explain(name, f"1..{MAX_PERIOD} graph indices in 0..{count - 1}", repr(value)[:60],
+                                         "Index the graphs from 0."))
+    return arr.astype(np.intp)
+
+
+def _free_matrices(P: ProtocolMatrices, degs: np.ndarray) -> np.ndarray:
+    """(period, p, p): F(d(t)) in column layout for each step of the period."""
+    return np.stack([_free_matrix(P, float(d)) for d in degs])
+
+
+def _period_contraction(Fs: np.ndarray) -> tuple[int, float]:
+    """Lags ``w`` (a multiple of the period) with ``||Phi(t + w, t)||_1 <= qn <= 1/2`` for every t; (0, inf) if none.
+
+    ``Fs`` (period, p, p) holds the scaled ``F(d(t))/g``; the w-step transition from phase phi
+    is the w/period-th power of the period product started at phi, so every phase's product
+    is contracted by repeated squaring and the worst norm kept.
+    """
+    per = Fs.shape[0]
+    if per == 1:
+        return _contraction(Fs[0])
+    prods = []
+    for phi in range(per):
+        M = np.eye(Fs.shape[1])
+        for t in range(per):
+            M = Fs[(phi + t) % per] @ M
+        prods.append(M)
+    prods = np.stack(prods)
+    p = 1
+    while p * per <= (1 << 22):
+        nrm = float(np.max(induced_1norm(prods)))
+        if nrm <= 0.5:
+            return p * per, nrm
+        if not np.isfinite(nrm):
+            break
+        prods, p = prods @ prods, 2 * p
+    return 0, float("inf")
+
+
+def _seq_powers(Fs_T: np.ndarray, phase: int, T: int) -> np.ndarray:
+    """Row-layout transitions from ``phase``: ``out[t] = Fs_T[phase] @ ... @ Fs_T[phase + t - 1]`` (mod period)."""
+    per, n = Fs_T.shape[0], Fs_T.shape[1]
+    out = np.empty((T, n, n))
+    out[0] = np.eye(n)
+    for t in range(1, T):
+        out[t] = out[t - 1] @ Fs_T[(phase + t - 1) % per]
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class Response:
     """Scaled impulse responses of one agent's estimate difference.
@@ -127,6 +214,12 @@ class Response:
     ``first[t]`` (nb, q): ``g^-t beta(t)`` for ``dy(0) = e_j``; ``lag[t]``: the same for an impulse
     at any step ``s >= 1`` seen ``t`` steps later.  ``tail_*[j]`` bound ``sum_{t >= T} ||.[t] e_j||_1``;
     ``total_*[j]`` = full sums including that bound.  ``a = alpha / g``, ``weight = m / c``.
+
+    With time-varying degrees (``degrees``, one period, repeated) the response to an impulse
+    at step s depends on the phase ``s mod period``: ``lag_phase[phi]`` is it for phase phi
+    (``lag = lag_phase[0]``) and ``powers_phase[phi][t]`` the row-layout transition of t
+    autonomous steps started at phase phi (``powers = powers_phase[0]``); tails and totals
+    are maxima over phases, and ``power`` counts lags (a multiple of the period).
     """
 
     first: np.ndarray = field(repr=False)
@@ -141,6 +234,9 @@ class Response:
     g: float
     power: int
     contraction: float
+    degrees: np.ndarray = field(default_factory=lambda: np.zeros(1), repr=False)
+    lag_phase: np.ndarray | None = field(default=None, repr=False)
+    powers_phase: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def length(self) -> int:
@@ -149,6 +245,18 @@ class Response:
     @property
     def q(self) -> int:
         return self.lag.shape[2]
+
+    @property
+    def period(self) -> int:
+        return 1 if self.lag_phase is None else self.lag_phase.shape[0]
+
+    def lag_at(self, s: int) -> np.ndarray:
+        """Response to an impulse at step s >= 1 (its phase's)."""
+        return self.lag if self.lag_phase is None else self.lag_phase[s % self.period]
+
+    def powers_at(self, k: int) -> np.ndarray:
+        """Autonomous transitions started at step k (its phase's)."""
+        return self.powers if self.powers_phase is None else self.powers_phase[k % self.period]
 
 
 def _powers(P: ProtocolMatrices, d: float, g: float, T: int) -> np.ndarray:
@@ -161,23 +269,33 @@ def _powers(P: ProtocolMatrices, d: float, g: float, T: int) -> np.ndarray:
     return out
 
 
-def _responses(P: ProtocolMatrices, d: float, g: float, powers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Scaled responses (T, nb, q) to ``dy(0) = e_j`` and to an impulse at a later step."""
-    T = powers.shape[0]
+def _responses(P: ProtocolMatrices, degs: np.ndarray, g: float, powers: np.ndarray, phase: int = 0,
+               first: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Scaled responses (T, nb, q) to ``dy(0) = e_j`` and to an impulse at a later step of phase ``phase``.
+
+    ``powers`` (period, T, p, p) are the transitions per starting phase (period 1: fixed degree).
+    """
+    T = powers.shape[1]
+    per = len(degs)
+    d = float(degs[phase % per])
+    after = powers[(phase + 1) % per]
     q = P.C.shape[0]
     eye, zero = np.eye(q), np.zeros((q, q))
     out = []
-    for first in (True, False):
+    for is_first in (True, False):
+        if first is not None and is_first != first:
+            out.append(None)
+            continue
         resp = np.empty((T, q, P.p + (q if P.reduced else 0)))
-        if first:
+        if is_first:
             resp[0] = estimate(P, np.zeros((q, P.p)), eye)
             x = _step(P, d, np.zeros((q, P.p)), eye, zero) / g
         else:
             x0 = _step(P, d, np.zeros((q, P.p)), zero, eye)  # E e_j: dy(s) reaches x(s) through Lbar
             resp[0] = estimate(P, x0, eye)
             x = _step(P, d, x0, eye, zero) / g
-        # after the impulse the update is autonomous: x(t) = x(1) ((F/g)^T)^(t-1)
-        states = np.einsum("jp,tpr->tjr", x, powers[: T - 1])
+        # after the impulse the update is autonomous: x(t) = x(1) Phi(t, 1)
+        states = np.einsum("jp,tpr->tjr", x, after[: T - 1])
         resp[1:] = estimate(P, states, np.zeros((T - 1, q, q)))
         out.append(np.swapaxes(resp, 1, 2))  # (T, nb, q)
     return out[0], out[1]
@@ -192,7 +310,7 @@ def _tail(resp: np.ndarray, p: int, qn: float) -> np.ndarray:
     return last * qn / (1.0 - qn)
 
 
-def impulse_response(design, agent: int, *, length: int | None = None) -> Response:
+def impulse_response(design, agent: int, *, length: int | None = None, degrees=None, sequence=None) -> Response:
     """Scaled impulse responses of ``agent``'s estimate difference, long enough for a 1e-6 tail.
 
     Parameters
@@ -201,6 +319,10 @@ def impulse_response(design, agent: int, *, length: int | None = None) -> Respon
     agent : int
     length : optional number of lags; default: doubled from 64 until the neglected tail of any
         vertex pair is below ``1e-6`` of the single-impulse pair's loss (at most 2^18).
+    degrees : optional 1-D array, the agent's in-degree at each step of one period repeated
+        forever (default: its fixed degree); ``design.network.degrees`` is not read then.
+    sequence : optional graph indices of one period (switching designs): the degrees are
+        the agent's column of ``design.network.degree_table``.
 
     Returns
     -------
@@ -208,22 +330,32 @@ def impulse_response(design, agent: int, *, length: int | None = None) -> Respon
     """
     check_design(design)
     agent = check_agent(design, agent)
+    degs = check_degrees(design, agent, degrees, sequence)
     P = protocol_matrices(design)
-    d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
+    g, c = float(design.g[agent]), float(design.c[agent])
     a = design.alpha / g
-    Fs = _free_matrix(P, d) / g
-    p, qn = _contraction(Fs)
+    Fs = _free_matrices(P, degs) / g
+    per = len(degs)
+    p, qn = _period_contraction(Fs)
+    Fs_T = np.swapaxes(Fs, 1, 2)
     T = max(64, 4 * p) if length is None else int(length)
     while True:
         T = min(T, MAX_LAGS)
-        powers = _powers(P, d, g, T)
-        first, lag = _responses(P, d, g, powers)
-        tf, tl = _tail(first, p, qn), _tail(lag, p, qn)
-        nf, nl = np.abs(first).sum(axis=(0, 1)), np.abs(lag).sum(axis=(0, 1))
+        if per == 1:
+            powers = _powers(P, float(degs[0]), g, T)[None]
+        else:
+            powers = np.stack([_seq_powers(Fs_T, phi, T) for phi in range(per)])
+        first, lag = _responses(P, degs, g, powers)
+        lags = [lag] + [_responses(P, degs, g, powers, phi, first=False)[1] for phi in range(1, per)]
+        tf = _tail(first, p, qn)
+        tl = np.max([_tail(x, p, qn) for x in lags], axis=0)
+        nf = np.abs(first).sum(axis=(0, 1))
+        nl = np.max([np.abs(x).sum(axis=(0, 1)) for x in lags], axis=0)
         ref = max(float(np.max(nf)), float(np.max(nl)) * min(a, 1.0), 1e-300)  # a single-impulse pair's loss / weight
         neglected = max(float(np.max(tf)), float(np.max(tl))) / max(1.0 - a, 1e-12)
         if length is not None or T >= MAX_LAGS or neglected <= 0.5 * NEGLECT * ref:
-            return Response(first, lag, powers, tf, tl, nf + tf, nl + tl, a, design.m / c, g, p, qn)
+            phased = (None, None) if per == 1 else (np.stack(lags), powers)
+            return Response(first, lag, powers[0], tf, tl, nf + tf, nl + tl, a, design.m / c, g, p, qn, degs, *phased)
         T *= 2
 
 
@@ -259,13 +391,13 @@ class _Vertices:
         self.head = np.zeros((H, 2 * q, H, nb))
         self.state = np.empty((H, 2 * q, self.p))
         for s in range(H):
-            base = resp.first if (s == 0 and not onset) else resp.lag
+            base = resp.first if (s == 0 and not onset) else resp.lag_at(s)
             w = min(H - s, T)
             self.head[s, :, s : s + w] = resp.a**s * np.einsum("tij,oj->oti", base[:w], unit)
             lag = H - s
             st = base[lag, : self.p] if lag < T else np.zeros((self.p, q))
             self.state[s] = resp.a**s * (unit @ st.T)
-        self.powers = resp.powers  # (T, p, p), row-vector layout: z(H + t) = z(H) @ powers[t]
+        self.powers = resp.powers_at(H)  # (T, p, p), row-vector layout: z(H + t) = z(H) @ powers[t]
         self.chunk = max(1, int(2_000_000 // max(1, T * self.p)))
 
     def parts(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -354,7 +486,7 @@ class _Vertices:
                 for j in range(q):
                     row = np.full(H, j)
                     for t in range(min(H, k + 1)):
-                        base = resp.first if (t == 0 and not self.onset) else resp.lag
+                        base = resp.first if (t == 0 and not self.onset) else resp.lag_at(t)
                         if k - t < resp.length and base[k - t, i, j] < 0:
                             row[t] = j + q
                     rows.append(row)
@@ -366,19 +498,29 @@ class _Vertices:
 # --------------------------------------------------------------------------- exact pair losses
 
 
-def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False):
+def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False, degrees=None, sequence=None):
     """Exact losses of a batch of adjacent pairs ``dy`` (R, H, q) of one agent.
 
     Runs the protocol's observer on ``dy`` with silent neighbours in scaled coordinates
     ``z(k) = x(k) g^-k`` (no underflow of ``b(k) = c g^k``), then the autonomous part in blocks
-    of powers of ``F/g`` until the proven tail is below ``1e-12`` of the loss.
+    of transitions of ``F(d(k))/g`` until the proven tail is below ``1e-12`` of the loss.
+
+    With time-varying degrees (``degrees``: the agent's in-degree at each step of one period,
+    repeated forever from step 0; or ``sequence``: graph indices read through
+    ``design.network.degree_table``) the step k update uses ``d(k)``.  Tail proof: blocks start
+    at a period boundary; with w lags (a multiple of the period) such that the w-step
+    transition from every phase has induced 1-norm ``<= qn <= 1/2`` (the period products of
+    every phase, raised to w/period), each term of the next w lags is at most qn times the
+    term w lags before, so the rest is at most ``qn / (1 - qn)`` times the last w lags.
 
     Returns
     -------
     ndarray (R,), or (losses, upper bounds) with ``with_bound=True``.
     """
     P = protocol_matrices(design)
-    d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
+    degs = check_degrees(design, agent, degrees, sequence)
+    per = len(degs)
+    g, c = float(design.g[agent]), float(design.c[agent])
     dy = np.asarray(dy, float)
     R, H, q = dy.shape
     logg = np.log(g)
@@ -392,14 +534,18 @@ def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False)
     for t in range(H):
         # z(t+1) = step(z(t), dy(t) g^-t, dy(t+1) g^-t) / g: the update is linear in all three
         loss += np.abs(estimate(P, z, scaled[:, t])).sum(axis=1)
-        z = _step(P, d, z, scaled[:, t], scaled[:, t + 1] * g) / g
-    Fs_T = _free_matrix(P, d).T / g
-    p, qn = _contraction(Fs_T.T)
+        z = _step(P, float(degs[t % per]), z, scaled[:, t], scaled[:, t + 1] * g) / g
+    Fs = _free_matrices(P, degs) / g
+    Fs_T = np.swapaxes(Fs, 1, 2)
+    p, qn = _period_contraction(Fs)
+    # autonomous steps up to the next period boundary, one at a time (beta = [x; 0] after the support)
+    for t in range(H, H + (-H) % per):
+        loss += np.abs(z).sum(axis=1)
+        z = z @ Fs_T[t % per]
     B = int(min(max(512, p), 8192))
-    powers = np.empty((B, P.p, P.p))
-    powers[0] = np.eye(P.p)
-    for j in range(1, B):
-        powers[j] = powers[j - 1] @ Fs_T
+    B = -(-B // per) * per
+    powers = _seq_powers(Fs_T, 0, B)
+    last = Fs_T[(B - 1) % per]
     done = 0
     upper = np.full(R, np.inf)
     while done < MAX_LAGS:
@@ -407,7 +553,7 @@ def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False)
         terms = np.abs(block).sum(axis=2)
         loss += terms.sum(axis=1)
         done += B
-        z = block[:, -1] @ Fs_T
+        z = block[:, -1] @ last
         if p and p <= B:
             tail = terms[:, B - p :].sum(axis=1) * qn / (1 - qn)
             upper = loss + tail
@@ -420,7 +566,7 @@ def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False)
     return (loss, upper) if with_bound else loss
 
 
-def pair_loss(design, agent: int, dy) -> float:
+def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
     """Exact privacy loss of one adjacent pair: agent ``agent``'s outputs differ by ``dy`` (steps, q).
 
     Parameters
@@ -428,6 +574,7 @@ def pair_loss(design, agent: int, dy) -> float:
     design : Design
     agent : int, the agent whose output differs.
     dy : array (steps, q) (a 1-D array when q = 1); zero after the last row.
+    degrees, sequence : optional time-varying degrees, as for :func:`pair_losses`.
 
     Returns
     -------
@@ -445,7 +592,7 @@ def pair_loss(design, agent: int, dy) -> float:
     check_design(design)
     agent = check_agent(design, agent)
     dy = check_dy(design, dy)
-    return float(pair_losses(design, agent, dy[None])[0])
+    return float(pair_losses(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])
 
 
 # --------------------------------------------------------------------------- worst-pair search
@@ -457,7 +604,8 @@ class PairSearch:
 
     ``loss`` is the exact loss of ``dy`` (a real adjacent pair, so a lower bound on the worst);
     ``neglected`` bounds what the horizons can hide (the worst pair is at most the best pair
-    on the horizons plus it); ``onset`` is the step where dy starts.
+    on the horizons plus it); ``onset`` is the step where dy starts; ``degrees`` the agent's
+    degree period the search ran along (from step 0).
     """
 
     agent: int
@@ -468,6 +616,7 @@ class PairSearch:
     neglected: float
     onset: int
     starts: int
+    degrees: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _vertex_dy(design, code: np.ndarray, q: int, onset: int) -> np.ndarray:
@@ -478,7 +627,7 @@ def _vertex_dy(design, code: np.ndarray, q: int, onset: int) -> np.ndarray:
 
 
 def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4,
-                      horizon: int | None = None, onset: int | None = None) -> PairSearch:
+                      horizon: int | None = None, onset: int | None = None, degrees=None, sequence=None) -> PairSearch:
     """Adversarial search for the adjacent pair with the largest loss for ``agent``.
 
     Structured starts (all mass on one output, alternating signs, signs matched to the impulse
@@ -496,6 +645,10 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
     horizon : dy steps searched; default from ``alpha / g`` so later steps add < 1e-6 of the loss.
     onset : step where dy starts; default the design's ``max_onset`` (the worst onset, since the
         loss of a later onset is ``g^-k0`` times larger) or 0.
+    degrees : optional 1-D array, the agent's in-degree at each step of one period repeated
+        forever from step 0 (default: its fixed degree; ``design.network.degrees`` is then not read).
+    sequence : optional graph indices of one period (switching designs), read through
+        ``design.network.degree_table``.
 
     Returns
     -------
@@ -509,7 +662,9 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
     if horizon is not None:
         horizon = check_int("horizon", horizon, low=1, high=MAX_DY, fix=f"Pass a dy horizon between 1 and {MAX_DY}, or None.")
     k0 = int(design.max_onset or 0) if onset is None else check_int("onset", onset, low=0, high=100_000, fix="Pass an onset step >= 0.")
-    resp = impulse_response(design, agent)
+    degs = check_degrees(design, agent, degrees, sequence)
+    # the search runs in the onset's time frame: the degrees seen from step k0 on
+    resp = impulse_response(design, agent, degrees=np.roll(degs, -(k0 % len(degs))))
     q = resp.q
     late = k0 > 0
     shift = resp.g ** (-k0) if late else 1.0
@@ -521,10 +676,12 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
         rest = float(np.max(resp.total_lag)) * resp.weight * resp.a**H / (1 - resp.a) if resp.a < 1 else float("inf")
     # The search ranks sequences on the lags that carry all but 1e-5 of the response (the final
     # value is re-evaluated exactly); long responses get fewer random starts.
-    norms = np.abs(resp.lag).sum(axis=(1, 2))
+    norms = np.abs(resp.lag if resp.lag_phase is None else resp.lag_phase).sum(axis=(-2, -1)).reshape(-1, resp.length).max(axis=0)
     remaining = np.cumsum(norms[::-1])[::-1]
     Ts = int(min(resp.length, max(64, H + 2, int(np.argmax(remaining <= 1e-5 * remaining[0])) or resp.length)))
-    view = replace(resp, first=resp.first[:Ts], lag=resp.lag[:Ts], powers=resp.powers[:Ts])
+    view = replace(resp, first=resp.first[:Ts], lag=resp.lag[:Ts], powers=resp.powers[:Ts],
+                   lag_phase=None if resp.lag_phase is None else resp.lag_phase[:, :Ts],
+                   powers_phase=None if resp.powers_phase is None else resp.powers_phase[:, :Ts])
     vx = _Vertices(view, H, late)
     codes = vx.alternate(vx.starts(gen, candidates if Ts <= 4096 else max(4, candidates * 4096 // Ts)))
     losses = vx.losses(codes)
@@ -542,13 +699,13 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
         if val > best:
             best, best_code = val, code
     dy = _vertex_dy(design, best_code, q, k0)
-    exact = float(pair_losses(design, agent, dy[None])[0])
+    exact = float(pair_losses(design, agent, dy[None], degrees=degs)[0])
     eval_tail = resp.weight * max(float(np.max(resp.tail_first)), float(np.max(resp.tail_lag))) / max(1 - min(resp.a, 1 - 1e-12), 1e-12)
-    return PairSearch(agent, exact, dy, H, resp.length, shift * (rest + eval_tail), k0, int(len(codes)))
+    return PairSearch(agent, exact, dy, H, resp.length, shift * (rest + eval_tail), k0, int(len(codes)), degs)
 
 
 def worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4,
-               horizon: int | None = None) -> tuple[float, np.ndarray]:
+               horizon: int | None = None, degrees=None, sequence=None) -> tuple[float, np.ndarray]:
     """The worst adjacent pair found for ``agent``: ``(exact loss, dy)``; see :func:`search_worst_pair`.
 
     Examples
@@ -561,7 +718,8 @@ def worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: in
     >>> bool(loss <= d.epsilon_i_tight[3])
     True
     """
-    found = search_worst_pair(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon)
+    found = search_worst_pair(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon,
+                              degrees=degrees, sequence=sequence)
     return found.loss, found.dy
 
 
