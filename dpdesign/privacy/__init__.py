@@ -45,6 +45,17 @@ from .paper import (
     epsilon_dp2,
 )
 from .sound import BOUNDS, tight_epsilon
+from .switching import (
+    ClassLooseness,
+    SwitchingBound,
+    SwitchingClass,
+    SwitchingPrivacy,
+    switching_bound,
+    switching_decay,
+    switching_epsilon,
+    switching_looseness,
+    switching_privacy,
+)
 
 __all__ = [
     "Adjacency",
@@ -68,4 +79,13 @@ __all__ = [
     "epsilon_con5",
     "epsilon_cdppp",
     "induced_1norm",
+    "SwitchingClass",
+    "SwitchingPrivacy",
+    "SwitchingBound",
+    "ClassLooseness",
+    "switching_privacy",
+    "switching_bound",
+    "switching_epsilon",
+    "switching_decay",
+    "switching_looseness",
 ]
