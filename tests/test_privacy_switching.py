@@ -1,0 +1,229 @@
+"""The switching accountant against exact pair losses along fixed, periodic and random signals, the fixed accountant and the budget."""
+
+import dataclasses
+from types import SimpleNamespace
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+import dpdesign as dp
+from dpdesign.errors import BudgetInfeasibleError
+from dpdesign.examples import example1, example2
+from dpdesign.pairs import search_worst_pair
+from dpdesign.privacy import (
+    Adjacency,
+    full_order_dynamics,
+    switching_bound,
+    switching_decay,
+    switching_epsilon,
+    switching_looseness,
+    switching_privacy,
+)
+from dpdesign.privacy.switching import periodic_degree_sequences, product_rates
+from dpdesign.switching import as_switching_network
+
+from .strategies import state_matrices
+
+
+def small_design(A, B, C, K, L, g, alpha=0.5, c=1.0, max_onset=None):
+    return dp.analyze(A, B, C, nx.path_graph(4), K=K, L=L, g=g, c=c, m=1.0, alpha=alpha, max_onset=max_onset)
+
+
+def case_full():
+    """A 3-state full-order case whose switched rate exceeds both fixed rates (seeded search, kept)."""
+    A = np.array([[0.9, 0.3, 0.0], [-0.2, 0.7, 0.25], [0.1, 0.0, 0.8]])
+    B = np.array([[0.0], [0.4], [1.0]])
+    C = np.array([[1.0, 0.0, 0.5]])
+    K = np.array([[0.05, 0.1, 0.12]])
+    L = np.array([[0.3], [0.1], [0.2]])
+    return A, B, C, K, L
+
+
+def switching_of(design, graphs):
+    sw = as_switching_network(graphs)
+    priv = switching_privacy(design.system, sw.degree_table, design.K, design.observer_gain)
+    return sw, priv, dataclasses.replace(design, network=sw)
+
+
+def signals(degrees, rng, random=2, length=9):
+    seqs = periodic_degree_sequences(degrees, 3)
+    seqs += [np.array(degrees, float)[rng.integers(0, len(degrees), size=length)] for _ in range(random)]
+    return seqs
+
+
+def worst_along(design, agent, seqs, candidates=8):
+    return max(search_worst_pair(design, agent, rng=0, candidates=candidates, degrees=s).loss for s in seqs)
+
+
+# --------------------------------------------------------------------------- rates
+
+
+@settings(max_examples=15)
+@given(A=state_matrices(3, (0.3, 0.9)), scale=st.floats(0.02, 0.3), seed=st.integers(0, 2**16))
+def test_rates_are_ordered_and_the_lyapunov_rate_is_checked_from_its_matrices(A, scale, seed):
+    gen = np.random.default_rng(seed)
+    B, C = gen.normal(size=(3, 1)), gen.normal(size=(1, 3))
+    K, L = scale * gen.normal(size=(1, 3)), scale * gen.normal(size=(3, 1))
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None)
+    sys_ = dp.system.as_system(A, B, C)
+    priv = switching_privacy(sys_, np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0]]), K, obs)
+    for cl in priv.classes:
+        F = full_order_dynamics(A, B, C, K, L, np.array(cl.degrees)).F
+        fixed = max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F)
+        assert cl.rate_fixed == pytest.approx(fixed, rel=1e-9)
+        assert cl.rate_upper >= cl.rate_lower * (1 - 1e-12) and cl.rate_lower >= fixed * (1 - 1e-12)
+        # brute force: every product of length 2 has rho^(1/2) <= JSR <= rate_upper
+        for f1 in F:
+            for f2 in F:
+                assert float(np.max(np.abs(np.linalg.eigvals(f1 @ f2)))) ** 0.5 <= cl.rate_upper * (1 + 1e-9)
+        P = 0.5 * (cl.P + cl.P.T)
+        assert np.linalg.eigvalsh(P)[0] > 0
+        for f in F:
+            gap = np.linalg.eigvalsh(cl.rate_lyapunov**2 * P - f.T @ P @ f)[0]
+            assert gap >= -1e-10 * np.linalg.eigvalsh(P)[-1]
+        assert cl.rate_upper <= cl.rate_lyapunov * (1 + 1e-12)
+
+
+def test_product_rates_of_a_known_pair():
+    # two nilpotent-like shears whose product has radius 4: JSR = 2 (Jungers' classic pair, scaled)
+    F = np.array([[[0.0, 1.0], [0.0, 0.0]], [[0.0, 0.0], [1.0, 0.0]]]) * 0.5
+    lower, upper = product_rates(F)
+    assert lower == pytest.approx(0.5, rel=1e-12)  # rho(F1 F2)^(1/2) = 0.5, every product of the pair
+    assert upper >= 0.5 * (1 - 1e-12)
+
+
+# --------------------------------------------------------------------------- soundness against real pairs
+
+
+def test_sound_against_pairs_along_signals_full_order(rng):
+    A, B, C, K, L = case_full()
+    d = small_design(A, B, C, K, L, g=0.9)
+    sw, priv, dsw = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    for cl in priv.classes:
+        rep = cl.agents[0]
+        worst = worst_along(dsw, rep, signals(cl.degrees, rng))
+        assert worst <= eps[rep] * (1 + 1e-9)
+
+
+def test_sound_against_pairs_reduced_order(rng):
+    ex = example2()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
+    sw, priv, dsw = switching_of(d, [ex.graph, nx.star_graph(d.network.N - 1)])
+    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    for cl in priv.classes:
+        rep = cl.agents[0]
+        worst = worst_along(dsw, rep, signals(cl.degrees, rng, random=1))
+        assert worst <= eps[rep] * (1 + 1e-9)
+
+
+def test_sound_with_onsets(rng):
+    A, B, C, K, L = case_full()
+    d = small_design(A, B, C, K, L, g=0.93, max_onset=4)
+    sw, priv, dsw = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha, max_onset=4))
+    eps0 = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    assert np.all(eps >= eps0)
+    cl = priv.classes[0]
+    rep = cl.agents[0]
+    for seq in signals(cl.degrees, rng, random=1):
+        for k0 in (1, 4):
+            found = search_worst_pair(dsw, rep, rng=0, candidates=8, degrees=seq, onset=k0)
+            assert found.loss <= eps[rep] * (1 + 1e-9)
+
+
+@settings(max_examples=6)
+@given(A=state_matrices(2, (0.3, 0.85)), scale=st.floats(0.05, 0.4), seed=st.integers(0, 2**16),
+       degrees=st.lists(st.integers(1, 4), min_size=2, max_size=3, unique=True))
+def test_sound_on_drawn_systems(A, scale, seed, degrees):
+    gen = np.random.default_rng(seed)
+    B, C = gen.normal(size=(2, 1)), gen.normal(size=(1, 2))
+    K, L = scale * gen.normal(size=(1, 2)), scale * gen.normal(size=(2, 1))
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None)
+    table = np.array([[float(x)] * 4 for x in degrees])  # every agent sees every degree
+    priv = switching_privacy(dp.system.as_system(A, B, C), table, K, obs)
+    cl = priv.classes[0]
+    assume(cl.rate_lyapunov < 0.9)
+    g = 0.5 * (max(cl.rate_lyapunov, 0.5) + 1.0)
+    d = small_design(A, B, C, K, L, g=g)
+    dsw = dataclasses.replace(d, network=SimpleNamespace(N=4, degree_table=table))
+    eps = switching_epsilon(priv, d.c, d.g, Adjacency(1.0, 0.5))
+    seqs = periodic_degree_sequences(cl.degrees, 2) + [np.array(cl.degrees, float)[gen.integers(0, len(cl.degrees), size=7)]]
+    worst = worst_along(dsw, 0, seqs, candidates=4)
+    assert worst <= eps[0] * (1 + 1e-9)
+    # the vertex search never exceeds its own one-input (triangle) case
+    tri = switching_epsilon(priv, d.c, d.g, Adjacency(1.0, 0.5), bound="triangle")
+    assert eps[0] <= tri[0] * (1 + 1e-12)
+
+
+# --------------------------------------------------------------------------- against the fixed accountant
+
+
+def test_equals_fixed_accountant_when_the_degree_never_changes():
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    # two different graphs in which every agent has the same degree (3-regular on 10 nodes)
+    G2 = nx.random_regular_graph(3, 10, seed=4)
+    assert np.all(np.array([G2.degree(i) for i in range(10)]) == d.network.degrees)
+    sw, priv, _ = switching_of(d, [ex.graph, G2])
+    assert all(cl.fixed for cl in priv.classes)
+    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    np.testing.assert_allclose(eps, d.epsilon_i_tight, rtol=1e-12)
+
+
+def test_at_least_the_fixed_lower_bounds_and_monotone_in_g():
+    A, B, C, K, L = case_full()
+    d = small_design(A, B, C, K, L, g=0.9)
+    sw, priv, dsw = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    adj = Adjacency(1.0, 0.5)
+    cl = priv.classes[0]
+    values = [switching_bound(cl, g, adj).value for g in (0.85, 0.88, 0.9, 0.93, 0.96, 0.99)]
+    assert all(a >= b * (1 - 1e-9) for a, b in zip(values, values[1:]))
+    sb = switching_bound(cl, 0.9, adj)
+    assert sb.lower <= sb.value and sb.lower > 0
+    below = switching_bound(cl, cl.rate_lyapunov * 0.999, adj)
+    assert below.value == np.inf and "common-Lyapunov rate" in below.reason
+
+
+# --------------------------------------------------------------------------- the budget
+
+
+def test_budget_meets_eps_star_and_is_close():
+    A, B, C, K, L = case_full()
+    d = small_design(A, B, C, K, L, g=0.9)
+    _, priv, _ = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    adj = Adjacency(1.0, 0.5)
+    c = np.full(4, 2.0)
+    eps_star = 6.0
+    g = switching_decay(priv, c, eps_star, adj, floor=np.zeros(4))
+    eps = switching_epsilon(priv, c, g, adj)
+    assert np.all(eps <= eps_star * (1 + 1e-12))
+    assert np.all(eps >= eps_star * (1 - 1e-3))
+    with pytest.raises(BudgetInfeasibleError, match="Raise c above"):
+        switching_decay(priv, c, 0.05, adj, floor=np.zeros(4))
+
+
+# --------------------------------------------------------------------------- looseness
+
+
+@pytest.mark.parametrize("which", ["full", "example2"])
+def test_looseness_report(which, capsys):
+    if which == "full":
+        A, B, C, K, L = case_full()
+        d = small_design(A, B, C, K, L, g=0.93)
+        graphs = [nx.path_graph(4), nx.star_graph(3)]
+    else:
+        ex = example2()
+        d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
+        graphs = [ex.graph, nx.star_graph(d.network.N - 1)]
+    _, priv, dsw = switching_of(d, graphs)
+    rows = switching_looseness(dsw, priv=priv, max_period=3, candidates=8)
+    with capsys.disabled():
+        for r in rows:
+            print(f"\n{which} degrees {r.degrees}: sound {r.sound:.6g}  fixed-graph bound {r.fixed_worst:.6g}  "
+                  f"worst periodic pair {r.periodic_worst:.6g} along {r.periodic_sequence}  ratio {r.ratio:.5f}")
+    for r in rows:
+        assert r.periodic_worst <= r.sound * (1 + 1e-9) and r.ratio >= 1 - 1e-9
