@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
+import scipy.sparse.linalg as spla
 from scipy.linalg import eigvalsh_tridiagonal
 
 from .errors import GraphError, explain
@@ -287,6 +288,47 @@ def _kw_steps(N: int, eps: float, delta: float) -> float:
     return (np.log(1.648 * np.sqrt(N) / delta) / np.sqrt(eps) + 1) / 2 + 1
 
 
+def _lanczos_top(apply: Any, project: Any, N: int, sigma: float, *, rng_seed: int, delta: float,
+                 max_steps: int) -> tuple[float, float, int]:
+    """Lanczos on the PSD operator ``w = project(apply(q))`` over a subspace; bound of ``sigma - lambda_max``.
+
+    ``apply(q)`` is ``sigma q - M q`` and ``project`` the orthogonal projection onto the
+    subspace (of dimension about N) on which it is PSD.  Returns the top Ritz value theta,
+    the randomised lower bound ``sigma - theta / (1 - eps)`` of ``lambda_min(M)`` on the
+    subspace (Kuczynski-Wozniakowski, failure probability ``delta``; -inf if none) and the
+    number of steps.  Stops once the bound is within ``_TARGET_SHARE`` of the Ritz
+    estimate, or when no positive bound is reachable within ``max_steps``.
+    """
+    q = project(np.random.default_rng(rng_seed).standard_normal(N))
+    q /= np.sqrt(np.sum(q * q))
+    q_prev = np.zeros(N)
+    alphas, betas = [], []
+    beta, theta, lower, steps = 0.0, 0.0, -np.inf, 0
+    for steps in range(1, max_steps + 1):
+        w = project(apply(q))
+        a = float(np.sum(q * w))  # not BLAS: its threads spin on a loaded machine (25 ms per dot seen)
+        w -= a * q + beta * q_prev
+        alphas.append(a)
+        beta = float(np.sqrt(np.sum(w * w)))
+        invariant = beta <= 1e-12 * sigma
+        if steps >= 8 and (steps % 25 == 0 or invariant or steps == max_steps):
+            theta = float(eigvalsh_tridiagonal(np.array(alphas), np.array(betas), select="i",
+                                               select_range=(steps - 1, steps - 1))[0])
+            eps = _kw_epsilon(N, steps, delta)
+            lower = sigma - theta / (1 - eps) if eps < 1 else -np.inf
+            if invariant or lower >= _TARGET_SHARE * (sigma - theta):
+                break
+            # theta only grows, so a positive bound needs at least the steps at which eps < 1 - theta / sigma:
+            # when that is past max_steps (lambda_min tiny against sigma), stop.
+            if _kw_steps(N, 1 - theta / sigma, delta) > max_steps:
+                break
+        if invariant:
+            break
+        betas.append(beta)
+        q_prev, q = q, w / beta
+    return theta, lower, steps
+
+
 def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0,
                     delta: float = SPECTRUM_FAILURE_PROBABILITY, max_steps: int = MAX_LANCZOS_STEPS) -> SpectrumBounds:
     """Proven bounds on lambda_2 and lambda_N of a large sparse Laplacian, without eigensolver guesses.
@@ -314,35 +356,9 @@ def spectral_bounds(adj: sp.csr_array, degrees: np.ndarray, *, rng_seed: int = 0
     N = adj.shape[0]
     sigma, upper_proof = _upper_lambda_n(adj, degrees)
     lap = sp.csr_array(sp.diags_array(degrees) - adj)
-    q = np.random.default_rng(rng_seed).standard_normal(N)
-    q -= q.mean()
-    q /= np.sqrt(np.sum(q * q))
-    q_prev = np.zeros(N)
-    alphas, betas = [], []
-    beta, theta, lower, steps = 0.0, 0.0, -np.inf, 0
-    for steps in range(1, max_steps + 1):
-        w = sigma * q - lap @ q
-        w -= w.mean()  # rounding reintroduces the constant vector, M's top eigenvector: keep it out
-        a = float(np.sum(q * w))  # not BLAS: its threads spin on a loaded machine (25 ms per dot seen)
-        w -= a * q + beta * q_prev
-        alphas.append(a)
-        beta = float(np.sqrt(np.sum(w * w)))
-        invariant = beta <= 1e-12 * sigma
-        if steps >= 8 and (steps % 25 == 0 or invariant or steps == max_steps):
-            theta = float(eigvalsh_tridiagonal(np.array(alphas), np.array(betas), select="i",
-                                               select_range=(steps - 1, steps - 1))[0])
-            eps = _kw_epsilon(N, steps, delta)
-            lower = sigma - theta / (1 - eps) if eps < 1 else -np.inf
-            if invariant or lower >= _TARGET_SHARE * (sigma - theta):
-                break
-            # theta only grows, so a positive bound needs at least the steps at which eps < 1 - theta / sigma:
-            # when that is past max_steps (lambda_2 tiny against sigma), stop and keep Mohar's bound.
-            if _kw_steps(N, 1 - theta / sigma, delta) > max_steps:
-                break
-        if invariant:
-            break
-        betas.append(beta)
-        q_prev, q = q, w / beta
+    # rounding reintroduces the constant vector, M's top eigenvector: keep it out
+    theta, lower, steps = _lanczos_top(lambda q: sigma * q - lap @ q, lambda w: w - w.mean(), N, sigma,
+                                       rng_seed=rng_seed, delta=delta, max_steps=max_steps)
     mohar, mohar_proof = _mohar_lower(adj)
     estimate = sigma - theta
     if lower >= mohar:
@@ -360,12 +376,14 @@ class DirectedSpectrum:
 
     Attributes
     ----------
-    eigenvalues : (N,) complex, computed (not proven), ``eigenvalues[0] = 0``; None for large graphs.
-    region : complex vertices of a convex polygon, closed under conjugation, holding every
-        nonzero eigenvalue.
+    eigenvalues : (N,) complex, computed (not proven), ``eigenvalues[0] = 0``, sorted by real
+        part; None for large graphs.  Agents outside the root component contribute their
+        diagonal blocks' eigenvalues (exactly ``d_i`` for a singleton component).
+    region : complex vertices of a convex polygon (counterclockwise, closed under
+        conjugation, at most 32 vertices) proven to hold every nonzero eigenvalue.
     lambda_2, lambda_N : ``min Re`` and ``max |z|`` over the region.
-    proof : how the region was proven.
-    left_vector : ``r >= 0``, ``r' L = 0``, ``sum r = 1``.
+    proof : how the region was proven (one sentence per kind of block).
+    left_vector : ``r >= 0``, ``r' L = 0``, ``sum r = 1``, zero outside the root component.
     """
 
     eigenvalues: np.ndarray | None
@@ -376,51 +394,496 @@ class DirectedSpectrum:
     left_vector: np.ndarray | None
 
 
-def _left_null_vector(lap: np.ndarray) -> np.ndarray:
-    """``r' L = 0``, ``sum r = 1`` by least squares (unique with a directed spanning tree)."""
-    N = lap.shape[0]
-    system = np.vstack([lap.T, np.ones((1, N))])
-    rhs = np.zeros(N + 1)
-    rhs[-1] = 1.0
-    r = np.linalg.lstsq(system, rhs, rcond=None)[0]
-    r[np.abs(r) < 1e-14] = 0.0
+_U = np.finfo(float).eps / 2  # unit roundoff
+#: Most vertices of a directed graph's region.
+MAX_REGION_VERTICES = 32
+# A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale.
+_EIGVEC_SHARE = 1e-6
+# Largest block whose computed eigenvectors are used (eig + SVD of 2000 x 2000 take ~10 s on one core); larger blocks
+# get the weighted numerical range.
+_EIGVEC_LIMIT = 1000
+# Largest block whose weighted numerical range is evaluated at 9 angles (complex Hermitian eigensolves); larger
+# blocks get the real directions and the imaginary axis only.
+_RANGE_FULL_LIMIT = 300
+# Backward error assumed for LAPACK's symmetric eigen- and singular value solvers: the computed values are exact
+# for a matrix within _SOLVER_C n u ||X||_F of X (a generous version of the textbook O(n u ||X||_2)).
+_SOLVER_C = 10.0
+# Relative widening of the final half-planes: covers every rounding in forming the polygons (< 1e-12 relative).
+_WIDEN = 1e-10
+
+
+def _gamma(k: int) -> float:
+    """Higham's ``gamma_k = k u / (1 - k u)``: relative error bound of a floating sum or dot product of k terms."""
+    return k * _U / (1 - k * _U)
+
+
+@dataclass(frozen=True)
+class _Enclosure:
+    """Every eigenvalue of a block lies in ``conv(points) + disc(radius)``; ``how`` says why."""
+
+    points: np.ndarray
+    radius: float
+    how: str
+
+    def support(self, angles: np.ndarray) -> np.ndarray:
+        """Upper bounds of ``max Re(e^(-i theta) lambda)`` over the block's eigenvalues, one per angle."""
+        return np.max(np.real(np.exp(-1j * angles)[:, None] * self.points[None, :]), axis=1) + self.radius
+
+
+def _convex_hull(pts: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull, counterclockwise, no collinear or repeated points (Andrew's monotone chain)."""
+    p = np.unique(np.round(pts, 15))  # sorts by real then imaginary part
+    if len(p) <= 2:
+        return p
+
+    def cross(o: complex, a: complex, b: complex) -> float:
+        return (a.real - o.real) * (b.imag - o.imag) - (a.imag - o.imag) * (b.real - o.real)
+
+    lower: list[complex] = []
+    upper: list[complex] = []
+    for z in p:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], z) <= 0:
+            lower.pop()
+        lower.append(z)
+    for z in p[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], z) <= 0:
+            upper.pop()
+        upper.append(z)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _polygon(angles: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Vertices of ``{z : Re(e^(-i a_k) z) <= h_k for all k}`` (bounded), counterclockwise, conjugate-symmetric.
+
+    Every pairwise intersection of the boundary lines that satisfies all the constraints (up
+    to 1e-9 of the scale, which can only add points) is a candidate; the vertices are their
+    convex hull with its conjugate, so a (angles, h) closed under conjugation gives a
+    polygon closed under conjugation.  Angles closer than 1e-3 rad are never both passed,
+    so each 2 x 2 solve has condition below 2e3 and its rounding stays below 1e-12 of the scale.
+    """
+    c, s = np.cos(angles), np.sin(angles)
+    i, j = np.triu_indices(len(angles), 1)
+    det = c[i] * s[j] - s[i] * c[j]
+    ok = np.abs(det) > 1e-4
+    i, j, det = i[ok], j[ok], det[ok]
+    pts = (h[i] * s[j] - s[i] * h[j]) / det + 1j * (c[i] * h[j] - h[i] * c[j]) / det
+    scale = max(float(np.max(np.abs(h))), 1e-300)
+    inside = np.all(c[:, None] * pts.real[None] + s[:, None] * pts.imag[None] <= h[:, None] + 1e-9 * scale, axis=0)
+    hull = _convex_hull(np.concatenate([pts[inside], pts[inside].conj()]))
+    tol = 1e-12 * scale
+    upper = hull[hull.imag > tol]
+    real = np.unique(hull[np.abs(hull.imag) <= tol].real).astype(complex)
+    verts = np.concatenate([upper, real, upper.conj()])
+    centre = np.mean(verts.real)
+    return verts[np.argsort(np.angle(verts - centre))]
+
+
+def _region_angles(points: np.ndarray) -> np.ndarray:
+    """Directions of the region's half-planes: the outward normals of the points' hull (at most 32, closed under conjugation).
+
+    The normals of the hull's edges make the polygon hug the hull; gaps wider than pi/8 are
+    filled (a disc's radius grows a vertex by 1/cos(gap/2)); angles within 1e-3 rad merge.
+    With more than 32 edges the polygon is the regular 32-gon's directions (k pi / 16).
+    """
+    hull = _convex_hull(np.concatenate([points, points.conj()]))
+    normals = np.angle(-1j * (np.roll(hull, -1) - hull)) if len(hull) >= 3 else np.array([np.pi / 2])
+    upper = np.concatenate([[0.0, np.pi], normals[(normals >= 0) & (normals <= np.pi)]])
+    upper = np.sort(upper)
+    upper = upper[np.concatenate([[True], np.diff(upper) > 1e-3])]
+    if upper[-1] < np.pi - 1e-3:
+        upper = np.append(upper, np.pi)
+    else:
+        upper[-1] = np.pi
+    filled = [upper[0]]
+    for a in upper[1:]:
+        pieces = int(np.ceil((a - filled[-1]) / (np.pi / 8) - 1e-9))
+        filled.extend(filled[-1] + (a - filled[-1]) * np.arange(1, pieces + 1) / pieces)
+    upper = np.array(filled)
+    if 2 * (len(upper) - 1) > MAX_REGION_VERTICES:
+        upper = np.arange(MAX_REGION_VERTICES // 2 + 1) * np.pi / (MAX_REGION_VERTICES // 2)
+    return np.concatenate([upper, -upper[1:-1][::-1]])
+
+
+def _diag_error(adj: sp.csr_array, degrees: np.ndarray) -> np.ndarray:
+    """Bound of ``|d_i - fl(d_i)|``: the stored degree is a floating sum of the row's weights."""
+    return _gamma(max(int(np.max(np.diff(adj.indptr))), 1)) * degrees
+
+
+def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.ndarray, _Enclosure | None]:
+    """Computed eigenvalues of a block and, when its eigenvectors are well conditioned, a proven enclosure.
+
+    Let ``T`` be the computed eigenvector matrix (grounded block) or ``[c 1, V_2]`` (root
+    block: the exact null vector 1 and the eigenvectors of the other eigenvalues), and
+    ``E = M V_2 - V_2 Lambda_2`` the exact residual of the exact block (whose diagonal differs
+    from the stored one by at most ``derr``; ``M 1 = 0`` exactly for the root).  Then
+    ``T^-1 M T = Lambda + T^-1 [0, E]`` (block upper-triangular for the root, the zero
+    eigenvalue split off exactly), so by ``W(Lambda + F) in W(Lambda) + W(F)`` every other
+    eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.  ``|E|`` is
+    bounded elementwise by the computed residual plus ``4 gamma_(n+2) (|M||V| + |V||Lambda|)
+    + derr |V|``; sigma_min(T) is bounded below by the computed one minus
+    ``_SOLVER_C n u ||T||_F`` (backward-stable SVD).
+    """
+    n = M.shape[0]
+    if n > _EIGVEC_LIMIT:
+        w = np.linalg.eigvals(M)
+        return (np.concatenate([[0.0], np.delete(w, int(np.argmin(np.abs(w))))]) if root else w), None
+    w, V = np.linalg.eig(M)
+    if root:
+        keep = np.arange(n) != int(np.argmin(np.abs(w)))
+        w2, V2 = w[keep], V[:, keep]
+        T = np.column_stack([np.full(n, 1 / np.sqrt(n)), V2])
+        eig = np.concatenate([[0.0], w2])
+    else:
+        w2, V2, T, eig = w, V, V, w
+    if not np.all(np.isfinite(V)):
+        return eig, None
+    absV = np.abs(V2)
+    bound = (np.abs(M @ V2 - V2 * w2) + 4 * _gamma(n + 2) * (np.abs(M) @ absV + absV * np.abs(w2))
+             + derr[:, None] * absV)
+    s = np.linalg.svd(T, compute_uv=False)
+    smin = s[-1] - _SOLVER_C * n * _U * float(np.linalg.norm(T))
+    scale = max(float(np.max(np.abs(w2))), float(np.max(np.abs(np.diag(M)))))
+    if smin <= 0:
+        return eig, None
+    radius = float(np.linalg.norm(bound)) / smin * (1 + 1e-8)
+    if radius > _EIGVEC_SHARE * scale:
+        return eig, None
+    return eig, _Enclosure(w2, radius, "computed eigenvectors (Bauer-Fike type disc of radius "
+                                       f"{radius:.1e} around the computed eigenvalues)")
+
+
+def _gershgorin_support(centres: np.ndarray, radii: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Support of the union of discs ``|z - c_i| <= r_i`` (real centres) at each angle."""
+    return np.max(np.cos(angles)[:, None] * centres[None, :] + radii[None, :], axis=1)
+
+
+def _range_enclosure(M: np.ndarray, derr: np.ndarray, root: bool, r: np.ndarray | None) -> _Enclosure:
+    """A proven enclosure of a block from a weighted numerical range, Gershgorin discs and a half-plane.
+
+    With a positive diagonal ``G`` every eigenvalue of M lies in the numerical range of
+    ``K = G M G^-1`` (similar to M), whose support at angle theta is ``lambda_max`` of the
+    Hermitian part of ``e^(-i theta) K``, and in the union of K's Gershgorin discs.  Grounded
+    block: ``G = diag(sqrt(x / y))``, ``x = M^-T 1``, ``y = M^-1 1`` (the weight that makes
+    ``H M + M' H`` positive definite for an M-matrix), and discs scaled by ``y`` (radius
+    ``d_i - 1 / y_i``).  Root block: ``G = diag(v)``, ``v = sqrt(r)``, and the half-plane
+    ``Re z >= mu``: a left eigenvector y of a nonzero eigenvalue has ``1'y = 0`` exactly, so
+    ``w = G^-1 y`` is orthogonal to v and ``Re lambda = w* sym(K) w / w* w >= min over v-perp``,
+    which is at least ``lambda_min(sym(K) + tau v v')``.  Any positive weights are valid (the
+    computed ones only make the bounds tight).  Margins: the rounding of K (2u |K|), of
+    its Hermitian parts (2 gamma_4 ||K||_F), the eigensolver (``_SOLVER_C n u ||.||_F``) and
+    the stored diagonal (``max derr``).
+    """
+    n = M.shape[0]
+    one = np.ones(n)
+    if root:
+        g = np.sqrt(np.maximum(r, 0))
+        scaling = "sqrt(r)"
+    else:
+        x, y = np.linalg.solve(M.T, one), np.abs(np.linalg.solve(M, one))
+        y = np.where(np.isfinite(y) & (y > 0), y, 1.0)
+        g = np.sqrt(np.abs(x) / y)
+        scaling = "sqrt(x / y), x = M^-T 1, y = M^-1 1"
+    g = np.where(np.isfinite(g) & (g > 0), g, 1.0)
+    K = (g[:, None] * M) / g[None, :]
+    normK = float(np.linalg.norm(K))
+    kerr = 2 * _gamma(2) * normK + float(np.max(derr))
+    margin = kerr + (2 * _gamma(4) + _SOLVER_C * n * _U) * normK
+    angles = np.arange(16) * np.pi / 8
+    sym = (K + K.T) / 2
+    if root:
+        # B >= sym(K), and w' B w = w' sym(K) w on v-perp: one eigensolve bounds both real directions
+        v = g
+        tau = float(np.max(np.diag(M))) / float(v @ v)
+        B = sym + tau * np.outer(v, v)
+        ev = np.linalg.eigvalsh(B)
+        lift = kerr + 2 * _gamma(3) * tau * float(v @ v) + (2 * _gamma(4) + _SOLVER_C * n * _U) * float(np.linalg.norm(B))
+        mu = float(ev[0]) - lift
+        upper = {0: float(ev[-1]) + lift, 8: -mu}
+    else:
+        ev = np.linalg.eigvalsh(sym)
+        upper = {0: float(ev[-1]) + margin, 8: -float(ev[0]) + margin}
+    if n <= _RANGE_FULL_LIMIT:
+        for k in range(1, 8):
+            herm = (np.exp(-1j * angles[k]) * K + np.exp(1j * angles[k]) * K.T) / 2
+            upper[k] = float(np.linalg.eigvalsh(herm)[-1]) + margin
+    else:
+        # Hermitian part of -i K is -i S, S = (K - K') / 2 real skew: its top eigenvalue is ||S||_2 = sqrt(lambda_max(S'S))
+        skew = (K - K.T) / 2
+        gram = skew.T @ skew
+        top = float(np.linalg.eigvalsh(gram)[-1]) + (_gamma(n) + _SOLVER_C * n * _U) * float(np.sum(skew * skew))
+        upper[4] = float(np.sqrt(max(top, 0.0))) + kerr + _gamma(2) * normK
+    h_range = np.full(16, np.inf)
+    for k, val in upper.items():
+        h_range[k] = h_range[(16 - k) % 16] = val  # real K: the range is closed under conjugation
+    off = np.abs(K - np.diag(np.diag(K)))
+    radii = off.sum(axis=1) * (1 + _gamma(n)) + 2 * _gamma(2) * np.abs(np.diag(K)) + derr
+    h_gersh = _gershgorin_support(np.diag(M), radii, angles)
+    how = f"the numerical range of G M G^-1 with G = diag({scaling}) and its Gershgorin discs"
+    if root:
+        how += f", cut by Re z >= {mu:.6g} (left eigenvectors of nonzero eigenvalues are orthogonal to 1)"
+    else:
+        offy = (np.abs(M - np.diag(np.diag(M))) @ y) / y * (1 + _gamma(n + 2))
+        h_gersh = np.minimum(h_gersh, _gershgorin_support(np.diag(M), offy + derr, angles))
+    verts = _polygon(angles, np.minimum(h_range, h_gersh))
+    return _Enclosure(verts, 0.0, how)
+
+
+def _root_component(adj: sp.csr_array) -> tuple[np.ndarray, int]:
+    """Strong component labels and the root component (the one hearing no one outside it; unique, checked before)."""
+    n_comp, labels = csgraph.connected_components(adj, directed=True, connection="strong")
+    coo = adj.tocoo()
+    external = labels[coo.row] != labels[coo.col]
+    hears_outside = np.zeros(n_comp, bool)
+    hears_outside[labels[coo.row[external]]] = True
+    return labels, int(np.flatnonzero(~hears_outside)[0])
+
+
+def _left_vector(adj: sp.csr_array, degrees: np.ndarray, in_root: np.ndarray) -> np.ndarray:
+    """``r >= 0``, ``r' L = 0``, ``sum r = 1``: zero off the root component, the root block's left null vector on it.
+
+    Agents outside the root component hear it but are not heard by it, so ``r' L = 0``
+    forces r = 0 there.  On the root component (strongly connected), small: fix ``r_0 = 1``
+    and solve the remaining equations, whose matrix is a nonsingular M-matrix (inverse >= 0,
+    so r >= 0), with one step of iterative refinement.  Large: ``pi = r * d`` is the
+    stationary distribution of the chain ``P = D^-1 A`` (``r' L = 0`` iff ``pi' P = pi'``),
+    found by the lazy power iteration ``pi <- (pi + pi P) / 2``, which converges for a
+    strongly connected graph at the chain's mixing rate; a slowly mixing one falls back to
+    a sparse LU solve (at most 50000 agents) or GMRES started at the iterate.
+    """
+    N = adj.shape[0]
+    idx = np.flatnonzero(in_root)
+    r = np.zeros(N)
+    n = len(idx)
+    if n == 1:
+        r[idx] = 1.0
+        return r
+    sub = sp.csr_array(adj[idx][:, idx])
+    d = degrees[idx]
+    lap_t = sp.csr_array((sp.diags_array(d) - sub).T)
+    x = _stationary(sp.csr_array(sub.T), d) if n > DENSE_SPECTRUM_LIMIT else None
+    if x is None:
+        reduced = sp.csc_array(lap_t[1:][:, 1:])
+        rhs = -lap_t[1:][:, [0]].toarray().ravel()
+        if n <= DENSE_SPECTRUM_LIMIT:
+            dense = reduced.toarray()
+            solve = lambda b: np.linalg.solve(dense, b)  # noqa: E731
+        elif n <= 50_000:
+            solve = spla.splu(reduced).solve
+        else:
+            solve = lambda b: spla.gmres(reduced, b, rtol=1e-14, atol=0.0, restart=30, maxiter=50)[0]  # noqa: E731
+        x = np.concatenate([[1.0], solve(rhs)])
+        x[1:] -= solve((lap_t @ x)[1:])
+    x = np.maximum(x, 0.0)
+    r[idx] = x / x.sum()
     return r
 
 
+def _stationary(adj_t: sp.csr_array, degrees: np.ndarray, max_steps: int = 3000) -> np.ndarray | None:
+    """r with ``r' L = 0`` from the lazy power iteration on ``pi = r * d`` (None if not converged to 1e-14)."""
+    pi = np.full(len(degrees), 1.0 / len(degrees))
+    for step in range(1, max_steps + 1):
+        pi = (pi + adj_t @ (pi / degrees)) / 2  # (pi P)_j = sum_i pi_i a_ij / d_i
+        if step % 20 == 0:
+            r = pi / degrees
+            if np.max(np.abs(degrees * r - adj_t @ r)) <= 1e-14 * np.max(pi):
+                return r
+    return None
+
+
+def _region(enclosures: list[_Enclosure], angles: np.ndarray | None = None,
+            support: np.ndarray | None = None) -> np.ndarray:
+    """The polygon circumscribing the union of the enclosures (and half-planes ``support`` at ``angles``)."""
+    if angles is None:
+        angles = _region_angles(np.concatenate([e.points for e in enclosures]))
+    h = np.full(len(angles), -np.inf) if support is None else support.copy()
+    for e in enclosures:
+        h = np.maximum(h, e.support(angles))
+    h = np.maximum(h, h[(len(angles) - np.arange(len(angles))) % len(angles)])  # the spectrum of a real L is
+    h += _WIDEN * float(np.max(np.abs(h)))                                       # closed under conjugation
+    return _polygon(angles, h)
+
+
+def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, root: int,
+                    left: np.ndarray) -> DirectedSpectrum:
+    """Computed eigenvalues and a proven region block by block (see :func:`directed_spectrum`)."""
+    derr = _diag_error(adj, degrees)
+    counts = np.bincount(labels)
+    single = (counts[labels] == 1) & (labels != root)
+    enclosures, eig, kinds = [], [np.zeros(1, complex)], {}
+    if single.any():
+        d = degrees[single]
+        enclosures.append(_Enclosure(d.astype(complex), float(np.max(derr[single])), "singleton components"))
+        eig.append(d.astype(complex))
+        kinds["a singleton component: its in-degree, exactly"] = int(single.sum())
+    order = np.argsort(labels, kind="stable")
+    for block in np.split(order, np.cumsum(counts)[:-1]):  # loop over components, not agents
+        if len(block) == 1:
+            continue
+        is_root = bool(labels[block[0]] == root)
+        M = np.diag(degrees[block]) - adj[block][:, block].toarray()
+        vals, enc = _eigvec_enclosure(M, derr[block], is_root)
+        eig.append(vals[1:] if is_root else vals)
+        if enc is None:
+            enc = _range_enclosure(M, derr[block], is_root, left[block] if is_root else None)
+            kind = ("a block with ill-conditioned eigenvectors: " + enc.how)
+        else:
+            kind = "a block with well-conditioned eigenvectors: the computed eigenvalues, each within a disc of radius " \
+                   "||residual||_F / sigma_min(eigenvectors) (numerical range of the similar matrix)"
+        kinds[kind] = kinds.get(kind, 0) + 1
+        enclosures.append(enc)
+    rest = np.concatenate(eig[1:])
+    eigenvalues = np.concatenate([[0.0], rest[np.lexsort((rest.imag, rest.real))]]).astype(complex)
+    region = _region(enclosures)
+    parts = "; ".join(f"{count} x {kind}" for kind, count in kinds.items())
+    proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
+             "nonzero eigenvalues are those of the diagonal blocks (the root block's zero split off exactly by its "
+             f"null vector 1): {parts}; the region circumscribes their union with {len(region)} half-planes widened "
+             f"by {_WIDEN:g} of the scale")
+    return DirectedSpectrum(eigenvalues, region, float(region.real.min()), float(np.abs(region).max()), proof, left)
+
+
+def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, root: int, left: np.ndarray, *,
+                     rng_seed: int = 0, delta: float = SPECTRUM_FAILURE_PROBABILITY) -> DirectedSpectrum:
+    """A proven region for a large sparse digraph without dense eigensolvers (see :func:`directed_spectrum`)."""
+    N = adj.shape[0]
+    angles = np.arange(MAX_REGION_VERTICES) * 2 * np.pi / MAX_REGION_VERTICES
+    derr = _diag_error(adj, degrees)
+    counts = np.bincount(labels)
+    in_root = labels == root
+    single = (counts[labels] == 1) & ~in_root
+    enclosures, proofs = [], []
+    h = np.full(len(angles), -np.inf)
+    if single.any():
+        enclosures.append(_Enclosure(degrees[single].astype(complex), float(np.max(derr[single])), "singletons"))
+        proofs.append(f"{int(single.sum())} singleton components: their in-degrees, exactly")
+    grounded = ~in_root & ~single
+    if grounded.any():
+        idx = np.flatnonzero(grounded)
+        sub = sp.csr_array(adj[idx][:, idx])
+        M = sp.csc_array(sp.diags_array(degrees[idx]) - sub)
+        y = np.abs(spla.splu(M).solve(np.ones(len(idx))))
+        y = np.where(np.isfinite(y) & (y > 0), y, 1.0)
+        grow = 1 + _gamma(int(np.max(np.diff(sub.indptr), initial=0)) + 2)
+        plain = _gershgorin_support(degrees[idx], np.asarray(sub.sum(axis=1)).ravel() * grow + derr[idx], angles)
+        scaled = _gershgorin_support(degrees[idx], (sub @ y) / y * grow + derr[idx], angles)
+        h = np.maximum(h, np.minimum(plain, scaled))
+        proofs.append(f"{len(idx)} agents in downstream components: the Gershgorin discs of Y^-1 M Y, Y = diag(M^-1 1) "
+                      "(M the nonsingular M-matrix of their rows and columns; radius d_i - 1/y_i)")
+    if in_root.sum() > 1:
+        idx = np.flatnonzero(in_root)
+        hr, proof = _sparse_root_support(sp.csr_array(adj[idx][:, idx]), degrees[idx], derr[idx], left[idx], angles,
+                                         rng_seed=rng_seed, delta=delta)
+        h = np.maximum(h, hr)
+        proofs.append(proof)
+    region = _region(enclosures, angles, h)
+    proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
+             "nonzero eigenvalues are those of the root block (zero split off) and of the rest: " + "; ".join(proofs))
+    return DirectedSpectrum(None, region, float(region.real.min()), float(np.abs(region).max()), proof, left)
+
+
+def _sparse_root_support(adj: sp.csr_array, degrees: np.ndarray, derr: np.ndarray, r: np.ndarray, angles: np.ndarray,
+                         *, rng_seed: int, delta: float) -> tuple[np.ndarray, str]:
+    """Support of a proven region of the root block's nonzero eigenvalues: Gershgorin cut by ``Re z >= mu``.
+
+    With ``v = sqrt(r) > 0`` and ``K = V L V^-1``: a left eigenvector y of a nonzero
+    eigenvalue has ``1'y = 0`` exactly, so ``w = V^-1 y`` is orthogonal to v and
+    ``Re lambda = w* sym(K) w / w* w >= mu = min over v-perp of sym(K)`` (any v > 0 is valid;
+    ``v = sqrt(r)`` makes v the null vector of sym(K), so mu is its second eigenvalue).  mu is
+    bounded below by Lanczos on ``sigma I - sym(K)`` over v-perp (sigma from Gershgorin) with
+    the Kuczynski-Wozniakowski bound, as in :func:`spectral_bounds`.  The discs are those of
+    the rows of L, of K and of the columns of L (out-weights).
+    """
+    n = adj.shape[0]
+    v = np.sqrt(np.maximum(r, 0))
+    v = np.where(v > 0, v, float(np.min(v[v > 0])))
+    vhat = v / np.sqrt(np.sum(v * v))
+    lap = sp.csr_array(sp.diags_array(degrees) - adj)
+    lap_t = sp.csr_array(lap.T)
+    scaled = sp.csr_array(sp.diags_array(v) @ adj @ sp.diags_array(1 / v))
+    grow = 1 + _gamma(int(np.max(np.diff(adj.indptr))) + 4)
+    row_k = np.asarray(scaled.sum(axis=1)).ravel() * grow
+    col_k = np.asarray(scaled.sum(axis=0)).ravel() * grow
+    sigma = float(np.max(degrees + derr + (row_k + col_k) / 2)) * (1 + 1e-12)
+
+    def apply(q: np.ndarray) -> np.ndarray:
+        return sigma * q - (v * (lap @ (q / v)) + (lap_t @ (v * q)) / v) / 2
+
+    theta, lower, steps = _lanczos_top(apply, lambda w: w - vhat * np.sum(vhat * w), n, sigma,
+                                       rng_seed=rng_seed, delta=delta, max_steps=MAX_LANCZOS_STEPS)
+    mu = lower - float(np.max(derr)) - 10 * steps * _U * sigma  # rounding of the Lanczos recurrence (Paige)
+    if not mu > 0:
+        raise GraphError(explain(
+            "graph", "a directed graph whose root component's spectrum can be proven away from 0",
+            f"a randomised bound of Re(lambda_2) that is not positive after {steps} Lanczos steps on {n} agents "
+            f"(Ritz estimate {sigma - theta:.3g} against sigma = {sigma:.3g})",
+            f"Add edges (the graph mixes too slowly to certify), or pass at most {DENSE_SPECTRUM_LIMIT} agents."))
+    col = np.asarray(adj.sum(axis=0)).ravel() * grow
+    h = np.minimum.reduce([_gershgorin_support(degrees, degrees * grow + derr, angles),
+                           _gershgorin_support(degrees, row_k + derr, angles),
+                           _gershgorin_support(degrees, col + derr, angles)])
+    h[np.isclose(angles, np.pi)] = np.minimum(h[np.isclose(angles, np.pi)], -mu)
+    proof = (f"root component ({n} agents): Gershgorin discs of L, of V L V^-1 (V = diag(sqrt(r))) and of L', cut by "
+             f"Re z >= {mu:.6g}, the least eigenvalue of sym(V L V^-1) over sqrt(r)-perp (left eigenvectors of nonzero "
+             f"eigenvalues are orthogonal to 1) by Lanczos ({steps} steps, seeded random start) with the "
+             f"Kuczynski-Wozniakowski bound: holds with probability >= 1 - {delta:g} over the start vector")
+    return h, proof
+
+
 def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectrum:
-    """Eigenvalues of ``L = D - A`` for a directed graph and a region holding the nonzero ones.
+    """Eigenvalues of ``L = D - A`` for a directed graph and a proven region holding the nonzero ones.
 
-    PROVISIONAL: the region is the convex hull of the computed eigenvalues widened by
-    1e-8 of the largest degree, not yet a proof.
+    Proof.  In a topological order of the strongly connected components (upstream first), a
+    row i has entries only in its own and upstream components, so L is block
+    lower-triangular and its spectrum is the union of the diagonal blocks' spectra.  The
+    root component hears no one outside: its block is a Laplacian with the simple
+    eigenvalue 0 (eigenvector 1 exactly); every other block ``M = D_c - A_cc`` is a
+    nonsingular M-matrix (its rows hear upstream), a singleton's block is ``[d_i]``: its
+    eigenvalue is d_i exactly (every eigenvalue of a tree is exact).  Each other block gets a
+    proven enclosure (below); the region is the polygon of half-planes
+    ``Re(e^(-i theta_k) z) <= h_k`` with ``h_k`` the largest of the blocks' support bounds
+    (the conjugate angle's too, as the spectrum of a real L is closed under conjugation),
+    widened by 1e-10 of the scale to cover the rounding of the polygon.  Its directions
+    are the normals of the hull of the blocks' enclosures (at most 32 of them, gaps filled
+    to pi/8) for small graphs, the 32 directions ``k pi / 16`` for large ones.
+
+    Blocks (N <= DENSE_SPECTRUM_LIMIT): with computed eigenvectors V, a Bauer-Fike type
+    disc around each computed eigenvalue of radius ``||E||_F / sigma_min(T)`` (see
+    :func:`_eigvec_enclosure`; the root block uses ``T = [1, V_2]``, splitting off the zero
+    eigenvalue exactly) when that radius is at most 1e-6 of the block's scale; otherwise
+    (Jordan-like blocks) a weighted numerical range with Gershgorin discs and, for the root,
+    the half-plane ``Re z >= mu`` (see :func:`_range_enclosure`).  Large graphs: Gershgorin
+    discs (scaled by ``M^-1 1`` downstream) and, for the root component, the randomised
+    half-plane of :func:`_sparse_root_support` (failure probability
+    ``SPECTRUM_FAILURE_PROBABILITY``).  Rounding of every formed quantity is bounded with
+    Higham's gamma_k; eigen- and singular value solvers are taken to be backward stable
+    with constant ``_SOLVER_C n u``.
+
+    Parameters
+    ----------
+    adj : sparse (N, N) adjacency, row i listing i's in-neighbours, with a directed spanning tree.
+    degrees : its row sums.
+
+    Returns
+    -------
+    DirectedSpectrum
+
+    Raises
+    ------
+    GraphError
+        When the region cannot be proven to exclude 0 (a large graph mixing too slowly for
+        the randomised certificate).
     """
-    lap = (sp.diags_array(degrees) - adj).toarray()
-    eig = np.linalg.eigvals(lap)
-    zero = int(np.argmin(np.abs(eig)))
-    rest = np.delete(eig, zero)
-    eig = np.concatenate([[0.0], rest[np.lexsort((rest.imag, rest.real))]])
-    margin = 1e-8 * float(degrees.max())
-    pts = np.concatenate([rest, rest.conj()])
-    angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-    support = np.max(np.real(np.exp(-1j * angles)[:, None] * pts[None]), axis=1) + margin
-    region = _polygon_from_support(angles, support)
-    return DirectedSpectrum(eig, region, float(region.real.min()), float(np.abs(region).max()),
-                            "PROVISIONAL hull of computed eigenvalues", _left_null_vector(lap))
-
-
-def _polygon_from_support(angles: np.ndarray, support: np.ndarray) -> np.ndarray:
-    """Vertices of ``{z : Re(e^(-i theta_k) z) <= h_k for all k}`` for sorted angles spanning less than pi per step.
-
-    Consecutive half-planes meet at ``z = e^(i t)(h_k + i (h_k cos d - h_(k+1)) / -sin d)`` ...
-    solved here as 2 x 2 systems.
-    """
-    m = len(angles)
-    verts = np.empty(m, complex)
-    for k in range(m):
-        a1, a2 = angles[k], angles[(k + 1) % m]
-        M = np.array([[np.cos(a1), np.sin(a1)], [np.cos(a2), np.sin(a2)]])
-        x, y = np.linalg.solve(M, [support[k], support[(k + 1) % m]])
-        verts[k] = x + 1j * y
-    return verts
+    labels, root = _root_component(adj)
+    left = _left_vector(adj, degrees, labels == root)
+    if adj.shape[0] > DENSE_SPECTRUM_LIMIT:
+        spec = _sparse_directed(adj, degrees, labels, root, left)
+    else:
+        spec = _dense_directed(adj, degrees, labels, root, left)
+    if not spec.lambda_2 > 0:
+        raise GraphError(explain("graph", "a directed graph whose nonzero eigenvalues can be proven to have Re > 0",
+                                 f"a proven region reaching Re z = {spec.lambda_2:.3g}",
+                                 "Strengthen the weakest edges; the spectrum is too ill-conditioned to separate from 0."))
+    return spec
 
 
 def as_network(graph: Any) -> Network:
