@@ -6,7 +6,17 @@ eq. (6), or reduced order eq. (24) with ``ybar(k) = y(k+1) - A22 y(k) - B2 u(k)`
 broadcasts ``theta_i = xhat_i + eta_i`` and the control ``u_i = K sum_j a_ij (theta_j -
 xhat_i)``.  Arrays are laid out (agents, trials, dim) so one sparse product with the
 adjacency couples all agents of all trials; there is no Python loop over agents or
-trials in the time loop.
+trials in the time loop.  Directed graphs need nothing else: row i of the adjacency
+lists agent i's in-neighbours, so ``A_G @ theta`` is what each agent hears.
+
+Switching topologies.  When a graph ``G_sigma(k)`` of a
+:class:`~dpdesign.switching.SwitchingNetwork` is active at step k, agent i applies
+``u_i = K (sum_j a_ij(sigma(k)) theta_j - d_i(sigma(k)) xhat_i)``.  Each trial may follow
+its own sequence: per step the trials are sorted by active graph and each graph's
+product runs once on its contiguous block (a loop over the s graphs, none over trials
+or agents).  The sequences are drawn before the trials are split into chunks, from
+their own seed taken from ``rng`` after the noise's, so they do not depend on the
+chunking or the executor either; :attr:`Simulation.switching` records them.
 
 Memory.  The noise is drawn step by step, so ``record="stats"`` needs memory for a few
 (N, trials, n) arrays plus the (steps + 1, trials) statistics, whatever the horizon.
@@ -31,7 +41,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -106,6 +116,13 @@ class Simulation:
     consensus_trials : (steps + 1, trials) the same quantity at every step.
     observer_trials : (steps + 1, trials) ``sum_i ||x_i - xhat_i||^2`` per run.
     chunks : number of trial chunks the run was split into.
+    switching : (trials, steps) read-only graph indices ``sigma(k)`` of each run (step k
+        used graph ``switching[t, k]``), or None for a fixed graph.
+    graphs : the graphs ``switching`` indexes (a SwitchingNetwork), or None.
+
+    The consensus statistic measures the deviation from the plain network mean
+    ``(1/N) sum_j x_j`` on every graph, directed and switching ones included: it is zero
+    exactly at agreement, whatever value the agents agree on.
     """
 
     x: np.ndarray | None
@@ -117,6 +134,8 @@ class Simulation:
     consensus_trials: np.ndarray
     observer_trials: np.ndarray | None = None
     chunks: int = 1
+    switching: np.ndarray | None = None
+    graphs: Any = None
 
 
 # Rows per BLAS call in _mm, per entry of the small matrix.
@@ -252,6 +271,11 @@ class _Chunk:
     outputs: np.ndarray | None
     output_offset: Callable | None
     recentre: bool
+    # Switching: one adjacency per graph, the (s, N) degree table and the chunk's (Tc, steps)
+    # graph indices ((1, steps) when every trial follows the same sequence).
+    adjacencies: tuple | None = None
+    degree_table: np.ndarray | None = None
+    sequence: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,7 +339,11 @@ def _run_chunk(job: _Chunk, tick: Callable[[], None] | None = None) -> _Partial:
         theta += xhat
         if job.keep:
             ths[k] = theta[sel]
-        u = _mm((adj @ theta.reshape(N, -1)).reshape(N, Tc, n) - deg * xhat, Kt)
+        if job.sequence is None:
+            heard = (adj @ theta.reshape(N, -1)).reshape(N, Tc, n) - deg * xhat
+        else:
+            heard = _switched_coupling(job, k, theta, xhat)
+        u = _mm(heard, Kt)
         uB = _mm(u, Bt)
         x_next = _mm(x, At)
         x_next += uB
@@ -330,6 +358,33 @@ def _run_chunk(job: _Chunk, tick: Callable[[], None] | None = None) -> _Partial:
         if job.recentre:
             x, y, x1hat = _remove_agreement(P, x, y, x1hat, Ct)
     return _Partial(job.t0, job.t1, cons, obs, xs, hs, ths)
+
+
+def _switched_coupling(job: _Chunk, k: int, theta: np.ndarray, xhat: np.ndarray) -> np.ndarray:
+    """``sum_j a_ij(sigma_t(k)) theta_j - d_i(sigma_t(k)) xhat_i`` for every agent i and trial t.
+
+    Trials are sorted by their active graph once, so each graph multiplies one contiguous
+    block; the degrees come from the table by one gather.
+    """
+    N, Tc, n = theta.shape
+    col = job.sequence[:, k]
+    if col.size == 1:  # every trial on the same graph
+        l = int(col[0])
+        out = (job.adjacencies[l] @ theta.reshape(N, -1)).reshape(N, Tc, n)
+        out -= job.degree_table[l][:, None, None] * xhat
+        return out
+    order = np.argsort(col, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(col, minlength=len(job.adjacencies)))])
+    sorted_theta = theta[:, order]
+    heard = np.empty_like(sorted_theta)
+    for l, adj in enumerate(job.adjacencies):
+        a, b = int(bounds[l]), int(bounds[l + 1])
+        if b > a:
+            heard[:, a:b] = (adj @ sorted_theta[:, a:b].reshape(N, -1)).reshape(N, b - a, n)
+    out = np.empty_like(heard)
+    out[:, order] = heard
+    out -= job.degree_table[col].T[:, :, None] * xhat
+    return out
 
 
 # --------------------------------------------------------------------------- checks at the door
@@ -407,14 +462,79 @@ def _plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, 
     return int(min(trials, max(needed, chunks)))
 
 
+def _is_switching(obj: Any) -> bool:
+    from .switching import SwitchingNetwork
+
+    return isinstance(obj, SwitchingNetwork)
+
+
+def _index_array(value: Any, steps: int, trials: int, count: int) -> np.ndarray:
+    """Graph indices of shape (steps,) or (trials, steps) in 0..count-1, as (1 or trials, steps)."""
+    arr = np.asarray(value)
+    fix = f"Pass one graph index in 0..{count - 1} per step: shape ({steps},) or ({trials}, {steps})."
+    if arr.dtype.kind not in "iu" or arr.shape not in ((steps,), (trials, steps)):
+        raise DpdesignInputError(explain("switching", f"integer graph indices of shape ({steps},) or ({trials}, {steps})",
+                                         f"dtype {arr.dtype}, shape {arr.shape}", fix))
+    if arr.size and (arr.min() < 0 or arr.max() >= count):
+        raise DpdesignInputError(explain("switching", f"graph indices in 0..{count - 1} ({count} graphs)",
+                                         f"indices from {arr.min()} to {arr.max()}", fix))
+    return arr.reshape(-1, steps)
+
+
+def _check_graphs(graphs: Any, N: int) -> Any:
+    from .errors import GraphError
+    from .switching import as_switching_network
+
+    try:
+        sw = as_switching_network(graphs)
+    except (DpdesignInputError, GraphError) as exc:
+        raise DpdesignInputError(explain("switching", "graphs over the design's agents (a SwitchingNetwork or a list of graphs)",
+                                         str(exc)[:200], "Build them with dpdesign.switching.as_switching_network([G1, G2, ...]).")) from None
+    if sw.N != N:
+        raise DpdesignInputError(explain("switching", f"graphs over the design's N = {N} agents", f"graphs of {sw.N} agents",
+                                         "Switch among graphs over the same agents as the design."))
+    return sw
+
+
+def _switching_plan(design: Any, switching: Any, steps: int, trials: int) -> tuple[Any, np.ndarray | None, bool]:
+    """(graphs, indices, draw): the SwitchingNetwork, given (1 or trials, steps) indices, and whether to draw them.
+
+    ``draw`` means the indices come from the graphs' own signal, chain or uniform draws.
+    A fixed design with ``switching=None`` gives ``(None, None, False)``.
+    """
+    own = design.network if _is_switching(design.network) else None
+    N = design.network.N
+    if switching is None:
+        return own, None, own is not None
+    if _is_switching(switching):
+        return _check_graphs(switching, N), None, True
+    if isinstance(switching, tuple) and len(switching) == 2:
+        sw = _check_graphs(switching[0], N)
+        return sw, _index_array(switching[1], steps, trials, sw.count), False
+    if own is None:
+        try:
+            indices = np.asarray(switching).dtype.kind in "iu"
+        except (TypeError, ValueError):
+            indices = False
+        found = "graph indices without graphs (the design has one fixed graph)" if indices else type(switching).__name__
+        raise DpdesignInputError(explain("switching", "None, a SwitchingNetwork over the design's agents, or (graphs, indices)",
+                                         found, "Pass switching=as_switching_network([G1, G2], signal=[...]) or "
+                                                "switching=(graphs, indices) with indices of shape (steps,) or (trials, steps)."))
+    return own, _index_array(switching, steps, trials, own.count), False
+
+
+def _adjacency_for_products(adj: Any, N: int) -> Any:
+    return adj.toarray() if N <= _DENSE_AGENTS else sp.csr_array(adj)
+
+
 # --------------------------------------------------------------------------- simulate
 
 
 def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.ndarray | None = None,
              record: str = "all", output_offset: Callable | None = None, outputs: np.ndarray | None = None,
              progress: bool = False, max_memory: float = DEFAULT_MAX_MEMORY, executor: Any = None,
-             chunks: int | None = None, agents: Sequence[int] | None = None) -> Simulation:
-    """Simulate the closed loop of ``design``.
+             chunks: int | None = None, agents: Sequence[int] | None = None, switching: Any = None) -> Simulation:
+    """Simulate the closed loop of ``design``, on a fixed, directed or switching graph.
 
     Parameters
     ----------
@@ -451,6 +571,15 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
         The result does not depend on it.
     agents : sequence of int, optional
         With ``record="all"``, record only these agents (the statistics still cover all).
+    switching : None, SwitchingNetwork, int array or (graphs, int array), optional
+        The graph active at each step.  None: the design's own graph; a design whose
+        ``network`` is a SwitchingNetwork switches by its signal, its Markov chain or
+        uniformly at random (independently per trial).  A SwitchingNetwork over the
+        design's N agents: switch among its graphs the same way.  Integer indices of shape
+        (steps,) (every trial) or (trials, steps) (one sequence per trial): into the
+        design's own graphs (switching designs only).  ``(graphs, indices)``: indices into
+        the given graphs (a SwitchingNetwork or a list of graphs), for any design.  Drawn
+        sequences are reproducible from ``rng`` and independent of chunks and executors.
 
     Returns
     -------
@@ -459,7 +588,9 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     Raises
     ------
     DpdesignInputError
-        A bad argument, or results that cannot fit in memory (the message gives the size).
+        A bad argument (a switching set over other agents, indices out of range or of the
+        wrong shape, indices without graphs for a fixed design), or results that cannot fit
+        in memory (the message gives the size).
 
     Examples
     --------
@@ -470,6 +601,12 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     >>> s = simulate(d, steps=50, trials=20, rng=0, record="stats")
     >>> bool(s.consensus_ms[-1] < s.consensus_ms[0])
     True
+    >>> import networkx as nx
+    >>> from dpdesign.switching import as_switching_network
+    >>> sw = as_switching_network([ex.graph, nx.complete_graph(10)])
+    >>> s = simulate(d, steps=5, trials=3, rng=0, record="stats", switching=sw)
+    >>> s.switching.shape
+    (3, 5)
     """
     _check_design(design)
     steps, trials = _count("steps", steps, 1), _count("trials", trials, 1)
@@ -496,23 +633,49 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
             raise DpdesignInputError(explain("agents", f"a non-empty list of agent indices in 0..{N - 1}", repr(agents)[:60],
                                              "Pass e.g. agents=[0] to record agent 0 only."))
         agents = idx.astype(np.intp)
+    graphs, given, draw = _switching_plan(design, switching, steps, trials)
     per_trial, kept = memory_needed(N, n, trials, steps, record=record, agents=None if agents is None else len(agents))
+    if graphs is not None:
+        kept += float(trials * steps * np.dtype(np.intp).itemsize)  # the recorded sequences
     n_chunks = _plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool)
 
     start = gen.standard_normal((N, n)) if x0 is None else x0
     entropy = int(gen.integers(2**63))
-    adj = design.network.adjacency
-    adj = adj.toarray() if N <= _DENSE_AGENTS else sp.csr_array(adj)
+    sequence = None
+    if graphs is not None:
+        # drawn after the noise's entropy, so fixed-graph runs keep their streams
+        seed = int(gen.integers(2**63))
+        sequence = _sequence(graphs, given, draw, steps, trials, seed)
+        adjacencies = tuple(_adjacency_for_products(net.adjacency, N) for net in graphs.graphs)
+        table = np.asarray(graphs.degree_table, float)
+        adj, degrees = adjacencies[0], table[0]
+    else:
+        adjacencies = table = None
+        adj, degrees = _adjacency_for_products(design.network.adjacency, N), np.asarray(design.network.degrees, float)
     # With only statistics kept and the plant closing the loop, the agreement trajectory can be
     # removed each step (see _remove_agreement); exogenous outputs pin the absolute states.
     keep = record == "all"
     recentre = not keep and outputs is None and output_offset is None
     bounds = np.linspace(0, trials, n_chunks + 1).round().astype(int)
-    jobs = [_Chunk(P, adj, np.asarray(design.network.degrees, float), np.asarray(design.c, float), np.asarray(design.g, float),
-                   start, entropy, trials, int(a), int(b), steps, keep, agents, outputs, output_offset, recentre)
+    jobs = [_Chunk(P, adj, degrees, np.asarray(design.c, float), np.asarray(design.g, float),
+                   start, entropy, trials, int(a), int(b), steps, keep, agents, outputs, output_offset, recentre,
+                   adjacencies, table, None if sequence is None else (sequence if sequence.shape[0] == 1 else sequence[a:b]))
             for a, b in zip(bounds[:-1], bounds[1:])]
     parts = _run_jobs(jobs, pool, progress, steps)
-    return _assemble(parts, steps, trials, keep, n_chunks)
+    sim = _assemble(parts, steps, trials, keep, n_chunks)
+    if sequence is None:
+        return sim
+    # a read-only view: a shared sequence stays one row in memory
+    return replace(sim, switching=np.broadcast_to(sequence, (trials, steps)), graphs=graphs)
+
+
+def _sequence(graphs: Any, given: np.ndarray | None, draw: bool, steps: int, trials: int, seed: int) -> np.ndarray:
+    """(1 or trials, steps) graph indices: given ones, the graphs' cycled signal, or per-trial draws from ``seed``."""
+    if given is not None:
+        return np.ascontiguousarray(given, dtype=np.intp)
+    if graphs.signal is not None:  # the same for every trial
+        return np.resize(np.asarray(graphs.signal, np.intp), steps)[None]
+    return np.ascontiguousarray(graphs.sequence(steps, rng=np.random.default_rng(seed), trials=trials), dtype=np.intp)
 
 
 def _run_jobs(jobs: list[_Chunk], pool: Any, progress: bool, steps: int) -> list[_Partial]:

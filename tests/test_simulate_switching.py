@@ -1,0 +1,197 @@
+"""Simulation on switching topologies, against a naive loop over steps and agents with the same noise."""
+
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
+
+import networkx as nx
+import numpy as np
+import pytest
+
+import dpdesign as dp
+from dpdesign.examples import example1
+from dpdesign.simulate import simulate
+from dpdesign.switching import as_switching_network
+from dpdesign.synthesis.consensus import lmi_consensus_gain, lyapunov_radius
+
+
+@pytest.fixture(scope="module")
+def design():
+    ex = example1()
+    return dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+
+
+def _graphs(N: int = 10):
+    # three connected graphs over the same agents with different neighbours and degrees
+    return [nx.petersen_graph(), nx.complete_graph(N), nx.circulant_graph(N, [1, 2])]
+
+
+@pytest.fixture(scope="module")
+def sw():
+    return as_switching_network(_graphs())
+
+
+def naive_run(design, adjacencies, sequence, x0, eta):
+    """The full-order protocol agent by agent and step by step: x (steps + 1, N, trials, n).
+
+    ``sequence[t, k]`` is trial t's graph at step k; ``eta[k, j, t]`` agent j's noise.
+    """
+    A, B, C, K, L = (np.asarray(M, float) for M in (design.system.A, design.system.B, design.system.C, design.K, design.L))
+    steps, N, trials, n = eta.shape
+    out = np.zeros((steps + 1, N, trials, n))
+    for t in range(trials):
+        x = [x0[i].copy() for i in range(N)]
+        xh = [np.zeros(n) for _ in range(N)]
+        out[0, :, t] = x
+        for k in range(steps):
+            adj = adjacencies[sequence[t, k]]
+            theta = [xh[j] + eta[k, j, t] for j in range(N)]
+            u = []
+            for i in range(N):
+                heard = sum(adj[i, j] * theta[j] for j in range(N))
+                u.append(K @ (heard - adj[i].sum() * xh[i]))
+            xh = [A @ xh[i] + B @ u[i] + L @ (C @ x[i] - C @ xh[i]) for i in range(N)]
+            x = [A @ x[i] + B @ u[i] for i in range(N)]
+            out[k + 1, :, t] = x
+    return out
+
+
+def _dense(graphs):
+    return [np.asarray(net.adjacency.toarray()) for net in graphs.graphs]
+
+
+def _check_against_naive(design, sim, graphs):
+    eta = sim.theta - sim.xhat[:-1]
+    ref = naive_run(design, _dense(graphs), np.asarray(sim.switching), sim.x[0, :, 0], eta)
+    scale = np.max(np.abs(ref), axis=(1, 2, 3), keepdims=True)
+    assert np.allclose(sim.x, ref, rtol=0, atol=1e-9 * scale.max())
+
+
+def test_a_given_sequence_for_all_trials_matches_the_naive_loop(design, sw):
+    steps = 12
+    seq = np.array([0, 1, 2, 2, 1, 0, 0, 2, 1, 1, 0, 2])
+    sim = simulate(design, steps=steps, trials=3, rng=5, switching=(sw, seq))
+    assert sim.switching.shape == (3, steps) and np.array_equal(sim.switching, np.tile(seq, (3, 1)))
+    _check_against_naive(design, sim, sw)
+
+
+def test_per_trial_sequences_match_the_naive_loop(design, sw, rng):
+    steps, trials = 10, 4
+    seq = rng.integers(0, 3, size=(trials, steps))
+    sim = simulate(design, steps=steps, trials=trials, rng=6, switching=(sw, seq))
+    assert np.array_equal(sim.switching, seq)
+    _check_against_naive(design, sim, sw)
+    # same noise and sequences, chunked and on threads: bit-identical
+    with ThreadPoolExecutor(2) as pool:
+        other = simulate(design, steps=steps, trials=trials, rng=6, switching=(sw, seq), executor=pool, chunks=3)
+    assert np.array_equal(other.x, sim.x)
+
+
+def test_a_markov_chain_matches_the_naive_loop(design):
+    P = np.array([[0.8, 0.1, 0.1], [0.2, 0.5, 0.3], [0.3, 0.3, 0.4]])
+    chain = as_switching_network(_graphs(), transition=P)
+    sim = simulate(design, steps=10, trials=4, rng=7, switching=chain)
+    _check_against_naive(design, sim, chain)
+
+
+def test_markov_switching_has_the_transition_frequencies():
+    P = np.array([[0.7, 0.2, 0.1], [0.25, 0.5, 0.25], [0.05, 0.15, 0.8]])
+    p0 = np.array([0.2, 0.3, 0.5])
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    chain = as_switching_network(_graphs(), transition=P, initial=p0)
+    sim = simulate(replace(d, network=chain), steps=100, trials=2000, rng=8, record="stats")
+    seq = np.asarray(sim.switching)
+    counts = np.zeros((3, 3))
+    np.add.at(counts, (seq[:, :-1].ravel(), seq[:, 1:].ravel()), 1)
+    rows = counts.sum(axis=1, keepdims=True)
+    freq = counts / rows
+    se = np.sqrt(P * (1 - P) / rows)
+    assert np.all(np.abs(freq - P) <= 5 * se), (freq, P)
+    first = np.bincount(seq[:, 0], minlength=3) / seq.shape[0]
+    assert np.all(np.abs(first - p0) <= 5 * np.sqrt(p0 * (1 - p0) / seq.shape[0]))
+
+
+def test_a_switching_design_switches_by_default_and_reproducibly(design, sw):
+    sdesign = replace(design, network=sw)
+    a = simulate(sdesign, steps=30, trials=9, rng=3, record="stats")
+    b = simulate(sdesign, steps=30, trials=9, rng=3, record="stats", chunks=4)
+    c = simulate(sdesign, steps=30, trials=9, rng=4, record="stats")
+    assert a.switching.shape == (9, 30) and a.graphs is sw
+    assert np.array_equal(a.switching, b.switching) and np.array_equal(a.consensus_trials, b.consensus_trials)
+    assert not np.array_equal(a.switching, c.switching)
+    assert len({tuple(row) for row in np.asarray(a.switching)}) == 9  # each trial its own uniform sequence
+    counts = np.bincount(np.asarray(a.switching).ravel(), minlength=3)
+    assert np.all(np.abs(counts / counts.sum() - 1 / 3) < 0.1)
+    # indices into the design's own graphs
+    seq = np.zeros(30, int)
+    fixed = simulate(sdesign, steps=30, trials=9, rng=3, record="stats", switching=seq)
+    plain = simulate(design, steps=30, trials=9, rng=3, record="stats")
+    assert np.allclose(fixed.consensus_trials, plain.consensus_trials, rtol=1e-9, atol=1e-300)
+
+
+def test_a_given_signal_is_cycled_for_every_trial(design):
+    sig = as_switching_network(_graphs(), signal=[2, 0, 1, 1])
+    sim = simulate(design, steps=10, trials=3, rng=1, record="stats", switching=sig)
+    assert np.array_equal(sim.switching, np.tile([2, 0, 1, 1, 2, 0, 1, 1, 2, 0], (3, 1)))
+
+
+def test_one_graph_switching_is_the_fixed_run(design):
+    # the switching path with a single graph must reproduce the fixed-graph path bit for bit
+    one = as_switching_network([design.network])
+    a = simulate(design, steps=15, trials=6, rng=2)
+    b = simulate(design, steps=15, trials=6, rng=2, switching=one)
+    assert a.switching is None and np.array_equal(a.x, b.x) and np.array_equal(a.theta, b.theta)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.zeros(8, int), "graph indices without graphs"),
+    ("graphs", "found str"),
+    ((None, np.zeros(8, int)), "graphs over the design's agents"),
+    ((_graphs(), np.zeros(7, int)), r"shape \(8,\) or \(3, 8\)"),
+    ((_graphs(), np.full(8, 3)), "indices in 0..2"),
+    ((_graphs(), np.zeros(8)), "integer graph indices"),
+    ((_graphs(), -np.ones(8, int)), "indices in 0..2"),
+])
+def test_bad_switching_is_named(design, bad, match):
+    with pytest.raises(dp.DpdesignInputError, match=match) as info:
+        simulate(design, steps=8, trials=3, switching=bad)
+    assert str(info.value).startswith("switching")
+
+
+def test_switching_over_other_agents_is_refused(design):
+    with pytest.raises(dp.DpdesignInputError, match="N = 10 agents"):
+        simulate(design, steps=8, trials=3, switching=as_switching_network([nx.path_graph(4), nx.cycle_graph(4)]))
+
+
+def _switching_design():
+    """Example 1's plant with an LMI gain certified on the hull of every graph's spectrum."""
+    ex = example1()
+    graphs = [nx.petersen_graph(), nx.circulant_graph(10, [1, 2]), nx.circulant_graph(10, [1, 3])]
+    sw = as_switching_network(graphs)
+    lo = min(net.lambda_2 for net in sw.graphs)
+    hi = max(net.lambda_N for net in sw.graphs)
+    hull = replace(sw.graphs[0], lambda_2=lo, lambda_N=hi, eigenvalues=None)
+    gain = lmi_consensus_gain(ex.A, ex.B, hull)
+    # the certificate, checked from its matrices: one P for A - lambda BK on [lo, hi] (convex in
+    # lambda), hence V = sum over modes of the disagreement decreases on every undirected graph
+    rho_c = lyapunov_radius(ex.A, ex.B, gain.K, gain.lyapunov, (lo, hi))
+    assert rho_c < 1
+    d = dp.analyze(ex.A, ex.B, ex.C, graphs[0], K=gain.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    return replace(d, network=sw, c=np.zeros(10)), gain.lyapunov, rho_c
+
+
+def test_noise_free_consensus_under_thousands_of_random_switches():
+    d, P, rho_c = _switching_design()
+    trials, steps = 2000, 300
+    sim = simulate(d, steps=steps, trials=trials, rng=11, record="stats")
+    seq = np.asarray(sim.switching)
+    assert len({tuple(row[:40]) for row in seq}) == trials  # every trial its own sequence
+    cons = sim.consensus_trials
+    assert np.all(np.isfinite(cons))
+    # once the observer error is negligible the disagreement contracts at the certified rate in
+    # the P-norm; in the Euclidean norm up to the condition number of P
+    k0 = 150
+    cond = np.linalg.cond(P)
+    bound = cond * rho_c ** (2 * (steps - k0)) * cons[k0]
+    assert np.all(cons[-1] <= 1.01 * bound + 1e-300)
+    assert np.all(cons[-1] < 1e-12 * cons[0])
