@@ -3,13 +3,25 @@
 :func:`accuracy` reads a :class:`~dpdesign.design.Design` and returns, exactly and without
 simulation (the formulas are in :mod:`dpdesign.agreement`):
 
-* ``agreement_msd``: ``E||xbar(k) - xbar_0(k)||^2`` of the network average against the
-  noiseless run, in the plant's own coordinates (mapped back through T^-1 for the reduced
-  observer);
+* ``agreement_msd``: ``E||xbar(k) - xbar_0(k)||^2`` of the agreement value ``xbar = sum_i
+  r_i x_i`` against the noiseless run, in the plant's own coordinates (mapped back through
+  T^-1 for the reduced observer); ``r`` is the network's left vector (``r' L = 0``,
+  ``sum r = 1``): ``1/N`` on undirected graphs, the digraph's own weights otherwise;
 * the offset the noise adds to the agreement's initial condition on the unstable and
   marginal modes of A, its covariance, and the limit of the deviation where it exists;
 * the transient cost of disagreement the noise adds,
   ``E sum_k sum_i ||x_i(k) - xbar(k)||^2`` minus its noiseless value.
+
+Switching topologies.  When every graph of a
+:class:`~dpdesign.switching.SwitchingNetwork` has the same left vector r (e.g. all
+undirected), ``xbar_r`` still obeys ``xbar_r(k+1) = A xbar_r(k) + BK sum_j r_j d_j(sigma(k))
+eta_j(k)``, and averaged over the noise and a switching signal independent of it, agent
+j's amplitude squared is ``r_j^2 c_j^2 E[d_j(sigma)^2]``: exact for uniform random switching
+and for a Markov chain started in its stationary distribution (both have a constant
+marginal).  Graphs with different left vectors make the agreement value depend on the
+sequence itself (the weights change with it), and a given signal or a chain out of
+stationarity make the amplitude time-varying: :func:`accuracy` refuses those and says
+to estimate by simulation.  The disagreement cost is not available under switching.
 
 References
 ----------
@@ -32,6 +44,7 @@ from .agreement import (
     disagreement_ms,
     protocol_pair,
 )
+from .agreement import DIRECTED_DISAGREEMENT_LIMIT
 from .errors import DpdesignInputError, explain
 from .linalg import spectral_radius
 from .network import DENSE_SPECTRUM_LIMIT
@@ -63,9 +76,11 @@ class Accuracy:
     offset : the noise's offset on the unstable and marginal modes (covariance, kind, limit).
     deviation : the number ``objective="accuracy"`` minimises; ``deviation_kind`` says which:
         "offset" (``E||zeta||^2``, A not Schur) or "energy" (``sum_k E||delta(k)||^2``, A Schur).
-    disagreement_ms : (steps + 1,) noise part of ``E sum_i ||x_i(k) - xbar(k)||^2``, or None
-        for graphs above ``DENSE_SPECTRUM_LIMIT`` agents.
+    disagreement_ms : (steps + 1,) noise part of ``E sum_i ||x_i(k) - mean_j x_j(k)||^2``, or
+        None for undirected graphs above ``DENSE_SPECTRUM_LIMIT`` agents, directed graphs
+        with ``(N - 1) n`` above ``DIRECTED_DISAGREEMENT_LIMIT``, and switching networks.
     disagreement_cost : its sum over all k >= 0 (None as above).
+    weights : (N,) the left vector r whose weighted average ``sum_i r_i x_i`` is the agreement value.
     epsilon, rate : of the design, for the summary.
     """
 
@@ -78,6 +93,7 @@ class Accuracy:
     disagreement_cost: float | None
     epsilon: float
     rate: float
+    weights: np.ndarray | None = None
 
     @property
     def limit(self) -> float | None:
@@ -156,7 +172,9 @@ def accuracy(design, *, steps: int | None = None) -> Accuracy:
     Raises
     ------
     DpdesignInputError
-        ``design`` is not a Design, or ``steps`` is not an integer in [1, MAX_STEPS].
+        ``design`` is not a Design, or ``steps`` is not an integer in [1, MAX_STEPS], or a
+        switching network whose agreement value depends on the sequence (graphs with
+        different left vectors, a given signal, a Markov chain out of stationarity).
 
     Examples
     --------
@@ -179,13 +197,67 @@ def accuracy(design, *, steps: int | None = None) -> Accuracy:
         raise DpdesignInputError(explain("steps", f"None or an integer in [1, {MAX_STEPS}]", repr(steps)[:40], "Pass e.g. steps=200."))
     steps = int(steps)
     G = B @ design.K
-    amp = average_amplitude(design.network, design.c)
+    weights, amp = _weights_and_amplitude(design)
     msd = agreement_msd(A, G, amp, design.g, steps, back=back)
     offset = agreement_offset(A, G, amp, design.g, back=back)
     kind, dev = deviation(A, G, amp, design.g, back=back)
-    small = design.network.N <= DENSE_SPECTRUM_LIMIT
-    dis = disagreement_ms(A, G, design.network, design.c, design.g, steps, back=back) if small else None
-    cost = disagreement_cost(A, G, design.network, design.c, design.g, back=back) if small else None
+    dis = cost = None
+    if _has_disagreement(design.network, A.shape[0]):
+        dis = disagreement_ms(A, G, design.network, design.c, design.g, steps, back=back)
+        cost = disagreement_cost(A, G, design.network, design.c, design.g, back=back)
     offset = AgreementOffset(_readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
     return Accuracy(steps, _readonly(msd), offset, dev, kind, None if dis is None else _readonly(dis), cost,
-                    float(design.epsilon), float(design.rate))
+                    float(design.epsilon), float(design.rate), _readonly(weights))
+
+
+def _has_disagreement(network, n: int) -> bool:
+    """The disagreement formulas apply: a fixed graph small enough for them."""
+    from .switching import SwitchingNetwork
+
+    if isinstance(network, SwitchingNetwork):
+        return False
+    if network.directed:
+        return (network.N - 1) * n <= DIRECTED_DISAGREEMENT_LIMIT
+    return network.N <= DENSE_SPECTRUM_LIMIT
+
+
+#: Left vectors of a switching set's graphs count as equal within this (absolute, they sum to 1).
+LEFT_VECTOR_TOL = 1e-9
+
+
+def _weights_and_amplitude(design) -> tuple[np.ndarray, np.ndarray]:
+    """The agreement weights r and the amplitudes ``r_j d_j c_j`` (switching: ``r_j c_j sqrt(E d_j^2)``)."""
+    from .switching import SwitchingNetwork
+
+    net = design.network
+    if not isinstance(net, SwitchingNetwork):
+        r = np.asarray(net.left_vector, float)
+        return r, average_amplitude(net, design.c, r)
+    lefts = np.stack([np.asarray(g.left_vector, float) for g in net.graphs])
+    spread = float(np.max(np.abs(lefts - lefts[0])))
+    estimate = "Estimate it by Monte Carlo: dpdesign.simulate(design, ...) and the r-weighted average of sim.x."
+    if spread > LEFT_VECTOR_TOL:
+        raise DpdesignInputError(explain(
+            "design.network", "switching graphs with one common left vector r (r' L_l = 0 for every graph l)",
+            f"left vectors that differ by up to {spread:.3g}",
+            "The agreement value then depends on the switching sequence itself and has no closed form. " + estimate))
+    marginal = _switching_marginal(net)
+    if marginal is None:
+        raise DpdesignInputError(explain(
+            "design.network", "uniform random switching or a Markov chain started in its stationary distribution",
+            f"a {net.kind}" + (" out of stationarity" if net.kind == "Markov chain" else ""),
+            "The noise's weight on the agreement then changes with the step and the sequence. " + estimate))
+    r = lefts[0]
+    mean_d2 = marginal @ (np.asarray(net.degree_table, float) ** 2)
+    return r, r * np.sqrt(mean_d2) * np.asarray(design.c, float)
+
+
+def _switching_marginal(net) -> np.ndarray | None:
+    """The constant distribution of sigma(k), or None when it is not constant (a given signal, a chain out of stationarity)."""
+    if net.kind == "uniform random":
+        return np.full(net.count, 1.0 / net.count)
+    if net.kind == "Markov chain":
+        p0 = net._initial()
+        if np.max(np.abs(p0 @ net.transition - p0)) <= 1e-9:
+            return np.asarray(p0, float)
+    return None

@@ -7,7 +7,9 @@ estimates cancel in any weighted sum ``sum_i r_i u_i`` whose weights satisfy
 
     xbar_r(k+1) = A xbar_r(k) + B K sum_j r_j d_j eta_j(k).
 
-On an undirected graph ``r = 1/N``.  Its deviation from the noiseless run,
+On an undirected graph ``r = 1/N``; on a digraph with a directed spanning tree r is the
+network's ``left_vector`` (nonnegative, unique), and the agents agree on ``xbar_r``, not on
+the plain mean.  Its deviation from the noiseless run,
 ``delta(k) = xbar_r(k) - xbar_r,0(k)``, is driven by ``w(k) = sum_j r_j d_j eta_j(k)``,
 whose coordinates are independent with variance ``2 sum_j (r_j d_j c_j)^2 g_j^(2k)``
 (Laplace noise of scale b has variance 2 b^2).  Everything here is therefore a sum over
@@ -21,8 +23,10 @@ response ``phi`` that does not depend on the agent.
   initial condition has the covariance of a Stein equation per decay g (finite for every
   g < 1, marginal modes included, since ``rho(g A_u^-1) = g / min |lambda_u| < 1``).
 * :func:`disagreement_ms` / :func:`disagreement_cost`: the noise part of
-  ``E sum_i ||x_i(k) - xbar(k)||^2`` per Laplacian mode ``A - lambda_l B K``
-  (undirected graphs, dense eigen-decomposition, N <= ``DENSE_SPECTRUM_LIMIT``).
+  ``E sum_i ||x_i(k) - mean_j x_j(k)||^2``; undirected graphs per Laplacian mode
+  ``A - lambda_l B K`` (dense eigen-decomposition, N <= ``DENSE_SPECTRUM_LIMIT``),
+  directed graphs by an eigenvector-free formula on the disagreement subspace
+  (``(N - 1) n <= DIRECTED_DISAGREEMENT_LIMIT``; a directed Laplacian may be defective).
 * :func:`accuracy_schedule`: on the sound budget curve ``c_i = eps_1,i(g_i) / eps_star``
   (``eps_1`` the loss at c = 1) the noise that moves the agreement least.
 
@@ -55,7 +59,11 @@ from .system import ReducedCoordinates, System
 __all__ = [
     "MARGINAL_TOLERANCE", "AgreementOffset", "average_amplitude", "agreement_msd", "agreement_offset", "agreement_energy",
     "disagreement_ms", "disagreement_cost", "unit_deviation", "deviation", "accuracy_schedule", "protocol_pair",
+    "DIRECTED_DISAGREEMENT_LIMIT",
 ]
+
+#: Largest ``(N - 1) n`` for the directed disagreement (dense recursions of that order per step).
+DIRECTED_DISAGREEMENT_LIMIT = 120
 
 #: An eigenvalue of A counts as marginal when ``| |lambda| - 1 | <= MARGINAL_TOLERANCE``.
 MARGINAL_TOLERANCE = 1e-9
@@ -255,7 +263,10 @@ def agreement_energy(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.
 
 
 def _modes(network: Network) -> tuple[np.ndarray, np.ndarray]:
-    """Laplacian eigenvalues l >= 2 and the squared entries of ``U' A_G`` (rows: modes, columns: agents)."""
+    """Laplacian eigenvalues l >= 2 and the squared entries of ``U' A_G`` (rows: modes, columns: agents).
+
+    Undirected graphs only: the modes are orthogonal, so the disagreement splits over them.
+    """
     if network.N > DENSE_SPECTRUM_LIMIT:
         raise DpdesignInputError(explain("network", f"at most {DENSE_SPECTRUM_LIMIT} agents for the disagreement cost",
                                          f"N = {network.N}", "It needs the whole Laplacian eigen-decomposition; use a smaller graph."))
@@ -265,17 +276,93 @@ def _modes(network: Network) -> tuple[np.ndarray, np.ndarray]:
     return lam[1:], W[1:]
 
 
+@dataclass(frozen=True, eq=False)
+class _Subspace:
+    """The disagreement of a (directed) graph in coordinates ``w = W' x`` of ``r^perp``.
+
+    ``x - 1 xbar_r`` lies in ``r^perp`` (``r' L = 0``), which L maps into itself, so with an
+    orthonormal basis W of it the disagreement obeys ``w+ = (I (x) A - Lw (x) G) w + (Y (x) G) eta``
+    with ``Lw = W' L W`` (its eigenvalues are L's nonzero ones) and
+    ``Y = W' (I - 1 r') A_G``; the measured quantity ``x_i - mean_j x_j`` is ``(Pi W (x) I) w``
+    with ``Pi = I - 11'/N``.  No eigenvectors are needed, so defective Laplacians are fine.
+    """
+
+    F: np.ndarray  # ((N-1) n, (N-1) n) closed loop of w
+    Y: np.ndarray  # (N-1, N) noise map
+    R: np.ndarray  # (N-1, N-1) W' Pi W: the measure's weight
+
+
+def _subspace(network: Network, A: np.ndarray, G: np.ndarray) -> _Subspace:
+    N, n = network.N, A.shape[0]
+    if (N - 1) * n > DIRECTED_DISAGREEMENT_LIMIT:
+        raise DpdesignInputError(explain(
+            "network", f"(N - 1) n <= {DIRECTED_DISAGREEMENT_LIMIT} for the disagreement of a directed graph",
+            f"N = {N}, n = {n}", "The directed formula runs dense recursions of order (N - 1) n; use a smaller graph "
+                                 "or estimate the disagreement with dpdesign.simulate."))
+    r = np.asarray(network.left_vector, dtype=float)
+    W = scipy.linalg.null_space(r[None, :])  # (N, N - 1), orthonormal
+    lap = network.laplacian.toarray()
+    adj = network.adjacency.toarray()
+    Y = W.T @ adj - np.outer(W.T @ np.ones(N), r @ adj)
+    Z = W - np.ones((N, 1)) @ W.mean(axis=0, keepdims=True)  # Pi W
+    F = np.kron(np.eye(N - 1), A) - np.kron(W.T @ lap @ W, G)
+    return _Subspace(F, Y, Z.T @ Z)
+
+
+def _directed_inputs(sub: _Subspace, G: np.ndarray, c: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Distinct decays and, per decay, ``(Y C_g^2 Y') (x) G G'`` (C_g: the c_j of the agents with that decay)."""
+    gu, inv = np.unique(np.asarray(g, dtype=float), return_inverse=True)
+    c2 = np.asarray(c, dtype=float) ** 2
+    GG = G @ G.T
+    blocks = []
+    for l in range(gu.size):
+        w = np.where(inv.ravel() == l, c2, 0.0)
+        blocks.append(np.kron((sub.Y * w) @ sub.Y.T, GG))
+    return gu, blocks
+
+
+def _directed_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, steps: int,
+                 Mb: np.ndarray) -> np.ndarray:
+    sub = _subspace(network, A, G)
+    gu, blocks = _directed_inputs(sub, G, c, g)
+    Q = np.kron(sub.R, Mb.T @ Mb)
+    S = np.zeros_like(sub.F)
+    out = np.zeros(steps + 1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(steps):
+            S = sub.F @ S @ sub.F.T + sum(2.0 * gl ** (2.0 * k) * Wl for gl, Wl in zip(gu, blocks))
+            out[k + 1] = float(np.sum(Q * S))
+            if not np.isfinite(out[k + 1]):
+                out[k + 1:] = np.inf
+                break
+    return out
+
+
+def _directed_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, Mb: np.ndarray) -> float:
+    sub = _subspace(network, A, G)
+    if spectral_radius(sub.F) >= 1.0:
+        return float("inf")
+    gu, blocks = _directed_inputs(sub, G, c, g)
+    # sum_k S(k) solves one Stein equation whose input sums 2 W_g / (1 - g^2) over the decays
+    X = scipy.linalg.solve_discrete_lyapunov(sub.F, sum(2.0 / (1.0 - gl**2) * Wl for gl, Wl in zip(gu, blocks)))
+    return float(np.sum(np.kron(sub.R, Mb.T @ Mb) * X))
+
+
 def disagreement_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, steps: int, *,
                     back: np.ndarray | None = None) -> np.ndarray:
-    """Noise part of ``E sum_i ||back (x_i(k) - xbar(k))||^2``, k = 0..steps.
+    """Noise part of ``E sum_i ||back (x_i(k) - mean_j x_j(k))||^2``, k = 0..steps.
 
     In Laplacian modes ``U' x``, mode l evolves by ``A - lambda_l G`` driven by
     ``(U' A_G eta)_l``, whose coordinates have variance ``2 sum_j (U' A_G)_lj^2 c_j^2 g_j^2k``;
     the estimation errors do not see the noise (u is known to the observer), so only the
     diagonal blocks of the mode covariance are needed, one n x n recursion per mode.
+    Directed graphs: the covariance recursion of the disagreement subspace (see
+    :class:`_Subspace`), for ``(N - 1) n <= DIRECTED_DISAGREEMENT_LIMIT``.
     """
     n = A.shape[0]
     Mb = _back(back, n)
+    if network.directed:
+        return _directed_ms(A, G, network, c, g, steps, Mb)
     lam, W = _modes(network)
     gu, inv = np.unique(np.asarray(g, dtype=float), return_inverse=True)
     onehot = np.zeros((network.N, gu.size))
@@ -296,9 +383,12 @@ def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndar
                       back: np.ndarray | None = None) -> float:
     """``sum_k`` of :func:`disagreement_ms` over k >= 0: one Stein equation per distinct Laplacian eigenvalue.
 
-    inf when a disagreement mode ``A - lambda_l G`` is not Schur.
+    inf when a disagreement mode ``A - lambda_l G`` is not Schur.  Directed graphs: one
+    Stein equation on the disagreement subspace.
     """
     Mb = _back(back, A.shape[0])
+    if network.directed:
+        return _directed_cost(A, G, network, c, g, Mb)
     lam, W = _modes(network)
     weight = 2.0 * W @ (np.asarray(c, dtype=float) ** 2 / (1.0 - np.asarray(g, dtype=float) ** 2))
     keys, inv = np.unique(np.round(lam, 10), return_inverse=True)

@@ -452,7 +452,8 @@ def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, exact.summary_line(),
                              f"not measured: a noise-only run of {N} agents over {horizon} steps exceeds the memory set aside for it")
     sim = simulate(design, steps=horizon, trials=runs, rng=gen, x0=np.zeros((N, n)), record="all")
-    average = sim.x.mean(axis=1)  # (steps + 1, trials, n): the network average (undirected: weights 1/N)
+    # (steps + 1, trials, n): the agreement value sum_i r_i x_i (r = 1/N undirected, the left vector of a digraph)
+    average = np.einsum("i,kitd->ktd", np.asarray(exact.weights, float), sim.x)
     if design.T is not None:
         average = average @ np.linalg.inv(design.T).T  # back to the plant's coordinates x = T^-1 xbar
     sq = np.sum(average**2, axis=-1)
