@@ -34,7 +34,7 @@ from .simulate import simulate
 from .validation import as_rng
 
 __all__ = ["ConsensusCheck", "PrivacyCheck", "AccuracyCheck", "ClassTightness", "VerificationReport", "verify", "verification_steps",
-           "pair_loss", "worst_pair", "audit"]
+           "claimed_rate", "pair_loss", "worst_pair", "audit"]
 
 RATE_CITATION = cite("mscr1", name=False) + " / " + result("Theorem", 7).cite(name=False) + ", mean-square rate"
 #: Noise-only runs that measure the agreement's deviation hold at most this many values (steps x N x trials x n).
@@ -328,17 +328,78 @@ def _coincident(design) -> bool:
     return any(abs(top - v) <= 1e-6 * max(top, 1e-300) for v in parts[:-1])
 
 
-def _rate_check(design, sim, gen, rate_tolerance: float):
+def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = None):
     est, interval = _fit_rate(sim.consensus_trials, gen)
     prate, pinterval, power = _fit_poly_rate(sim.consensus_trials, gen)
-    claim = float(design.rate)
-    # the claim fails only when every fitted model puts its whole interval above it
+    claim = float(design.rate) if claim is None else float(claim)
+    # the claim fails only when every fitted model puts its whole interval above it (never for a nan claim: none made)
     fails = interval[0] > claim + rate_tolerance and pinterval[0] > claim + rate_tolerance
     coincident = _coincident(design)
     note = ("the certified rate r is an upper bound: E sum_i ||x_i - mean x||^2 <= C_r' r'^(2k) for every r' > r"
             + ("; here two of its radii coincide, so the error decays like k^p r^(2k) and the log-linear fit reads high "
                "by about p / (2k); the k^p fit is the one to compare" if coincident else ""))
+    if not np.isfinite(claim):
+        note = ("no certificate covers this switching (the design's rate is for its own graph): the rate is measured, "
+                "not compared")
     return est, interval, prate, pinterval, power, not fails, coincident, note
+
+
+def _is_switching(network) -> bool:
+    from .switching import SwitchingNetwork
+
+    return isinstance(network, SwitchingNetwork)
+
+
+def _covered(design, switching) -> bool:
+    """The design's certificate covers the run: its own graph, or any switching among its own graphs."""
+    own = design.network
+    if switching is None:
+        return True
+    if not _is_switching(own):
+        return False
+    if switching is own:
+        return True
+    if isinstance(switching, tuple) and len(switching) == 2:
+        return switching[0] is own
+    return not _is_switching(switching)  # indices into the design's own graphs
+
+
+def claimed_rate(design, switching=None) -> float:
+    """The mean-square rate the design's certificates promise for a run with ``switching`` (nan: none do).
+
+    A fixed graph: ``design.rate`` (Theorem 2 (mean-square rate, full order)).  A switching
+    design run among its own graphs: the common Lyapunov certificate's per-step contraction
+    ``design.consensus.certified_radius`` in place of the consensus radius (arbitrary
+    switching), with the observer's radius and the noise decay.  Graphs the design was not
+    certified for: nan.
+
+    Parameters
+    ----------
+    design : Design
+    switching : as for :func:`~dpdesign.simulate.simulate`.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> claimed_rate(d) == d.rate
+    True
+    """
+    if not _covered(design, switching):
+        return float("nan")
+    if not _is_switching(design.network):
+        return float(design.rate)
+    cert = float(getattr(design.consensus, "certified_radius", float("nan")))
+    if not (np.isfinite(cert) and cert < 1):
+        return float("nan")
+    parts = design.rate_parts
+    return float(max(cert, float(parts["observer"]), float(parts["noise"])))
 
 
 def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress):
@@ -379,7 +440,7 @@ def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_tr
 
 def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tolerance: float | None = None,
            search_agents: int | None = None, audit_trials: int | None = None, rate_tolerance: float = 1e-3,
-           progress: bool | None = None, executor=None) -> VerificationReport:
+           progress: bool | None = None, executor=None, switching=None) -> VerificationReport:
     """Check a Design: consensus and its rate by Monte Carlo, privacy by worst pairs and an audit.
 
     Parameters
@@ -396,6 +457,15 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     rate_tolerance : the rate claim fails when the measured intervals lie above it by more than this.
     progress : tqdm bar; default on only when stderr is a terminal.
     executor : passed to :func:`~dpdesign.simulate.simulate` (and the audit) when given.
+    switching : the graphs the consensus runs use, as for :func:`~dpdesign.simulate.simulate`.
+        None: the design's own graph; a switching design switches by its own signal or
+        chain, or uniformly at random and independently per run when it has neither.  The
+        claimed rate is :func:`claimed_rate`: for switching among a switching design's own
+        graphs the certificate's per-step contraction; for graphs a fixed design was not
+        certified for none (the rate is then measured, not compared, and the report says so).
+        Directed graphs need nothing special: the consensus error is the deviation from
+        the plain mean, zero exactly at agreement; the accuracy check weighs the agreement
+        value by the left vector r.
 
     Returns
     -------
@@ -422,21 +492,38 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     if progress is None:
         progress = sys.stderr.isatty()
     if steps is None:
-        steps = verification_steps(design.rate)
+        claim = claimed_rate(design, switching)
+        steps = verification_steps(claim if np.isfinite(claim) else design.rate)
     extra = {} if executor is None else {"executor": executor}
-    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=bool(progress), **extra)
-    est, interval, prate, pinterval, power, rate_ok, coincident, note = _rate_check(design, sim, gen, rate_tolerance)
-    tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance
-    share = float(np.mean(sim.consensus_final < tol))
-    finite = bool(np.all(np.isfinite(sim.consensus_ms)))
-    converges = bool(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95)
-    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, float(design.rate), share, tol,
-                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
+    cons, sim = _consensus_check(design, steps, trials, gen, tolerance, rate_tolerance, bool(progress), extra, switching)
     priv = _privacy_check(design, gen, search_agents, audit_trials, extra)
     samples = () if priv.audit is None else priv.audit.samples
     acc = _accuracy_check(design, steps, trials, gen)
     holds = bool(cons.holds and priv.holds and (acc is None or acc.holds))
     return VerificationReport(holds, cons, priv, trials, steps, sim, samples, acc)
+
+
+def _consensus_check(design, steps: int, trials: int, gen: np.random.Generator, tolerance: float | None, rate_tolerance: float,
+                     progress: bool, extra: dict, switching=None):
+    """Monte Carlo consensus (under ``switching``) against :func:`claimed_rate`: (ConsensusCheck, Simulation)."""
+    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress, switching=switching, **extra)
+    claim = claimed_rate(design, switching)
+    est, interval, prate, pinterval, power, rate_ok, coincident, note = _rate_check(design, sim, gen, rate_tolerance, claim)
+    tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance
+    share = float(np.mean(sim.consensus_final < tol))
+    finite = bool(np.all(np.isfinite(sim.consensus_ms)))
+    converges = bool(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95)
+    if sim.switching is not None:
+        note += f"; runs switched among {sim.graphs.count} graphs ({_switching_kind(sim.graphs, switching)})"
+    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, claim, share, tol,
+                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
+    return cons, sim
+
+
+def _switching_kind(graphs, switching) -> str:
+    if switching is not None and not _is_switching(switching):
+        return "given indices"
+    return graphs.kind + (", independently per run" if graphs.kind != "given signal" else "")
 
 
 def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -> AccuracyCheck | None:

@@ -177,7 +177,9 @@ def _switching_design():
     rho_c = lyapunov_radius(ex.A, ex.B, gain.K, gain.lyapunov, (lo, hi))
     assert rho_c < 1
     d = dp.analyze(ex.A, ex.B, ex.C, graphs[0], K=gain.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
-    return replace(d, network=sw, c=np.zeros(10)), gain.lyapunov, rho_c
+    # the certificate the design carries: the LMI gain's, on the hull of all graphs' spectra
+    assert gain.certified_radius == pytest.approx(rho_c, rel=1e-9)
+    return replace(d, network=sw, c=np.zeros(10), consensus=gain), gain.lyapunov, rho_c
 
 
 def test_noise_free_consensus_under_thousands_of_random_switches():
@@ -195,3 +197,39 @@ def test_noise_free_consensus_under_thousands_of_random_switches():
     bound = cond * rho_c ** (2 * (steps - k0)) * cons[k0]
     assert np.all(cons[-1] <= 1.01 * bound + 1e-300)
     assert np.all(cons[-1] < 1e-12 * cons[0])
+
+
+# --------------------------------------------------------------------------- verify under switching
+
+
+def test_verify_a_switching_design_against_its_certificate():
+    from dpdesign.verify import _consensus_check, claimed_rate
+
+    d, P, rho_c = _switching_design()
+    ex = example1()
+    noisy = replace(d, c=np.asarray(ex.c, float))
+    claim = claimed_rate(noisy)
+    assert claim == pytest.approx(max(noisy.consensus.certified_radius, noisy.rate_parts["observer"], noisy.rate_parts["noise"]))
+    cons, sim = _consensus_check(noisy, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
+    assert sim.switching.shape == (300, 200) and cons.theoretical_rate == claim
+    assert cons.holds and cons.rate_holds and cons.empirical_rate <= claim + 1e-3, cons
+    assert "uniform random" in cons.rate_note
+    # a claim below what the runs show is caught: certificate contraction and decays far too small
+    false = replace(noisy, consensus=replace(noisy.consensus, certified_radius=0.3),
+                    rate_parts={"consensus": 0.3, "observer": 0.3, "noise": 0.3})
+    false_obs = claimed_rate(false)
+    bad, _ = _consensus_check(false, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
+    assert bad.theoretical_rate == false_obs and not bad.rate_holds and not bad.holds
+
+
+def test_verify_a_fixed_design_under_foreign_switching_measures_without_claiming(design, sw):
+    from dpdesign.verify import claimed_rate, verify
+
+    assert np.isnan(claimed_rate(design, sw))
+    report = verify(design, trials=60, steps=80, rng=2, audit_trials=0, search_agents=1, switching=sw)
+    c = report.consensus
+    assert np.isnan(c.theoretical_rate) and c.rate_holds and "no certificate covers this switching" in c.rate_note
+    assert report.simulation.switching.shape == (60, 80)
+    assert "nan" in report.report()
+    with pytest.raises(dp.DpdesignInputError, match="switching"):
+        verify(design, trials=10, steps=10, rng=2, audit_trials=0, switching=np.zeros(10, int))
