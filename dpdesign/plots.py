@@ -31,7 +31,8 @@ import numpy as np
 
 from .errors import DpdesignInputError, explain
 
-__all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness"]
+__all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
+           "plot_spectrum", "plot_trajectories"]
 
 RATE_THEOREM = "Theorem 2"  # the paper's mean-square rate (Theorem 7 for the reduced observer)
 
@@ -317,4 +318,168 @@ def plot_tightness(report, ax=None):
            title=f"Tightness: the exact worst pair lies in [found, sound]\n"
                  f"{len(rows)} of {n} classes searched, median gap {100 * np.median(gaps):.2g}%")
     ax.legend(fontsize="small", loc="lower right")
+    return ax
+
+
+# --------------------------------------------------------------------------- spectrum and trajectories
+
+#: Grid points per axis of the stability contour in :func:`plot_spectrum`.
+STABILITY_GRID = 160
+
+
+def _graphs_of(network: Any) -> list:
+    """The graphs of a Network (one) or a SwitchingNetwork (all)."""
+    return list(network.graphs) if hasattr(network, "graphs") else [network]
+
+
+def _closed_polygon(region: np.ndarray) -> np.ndarray:
+    """The region's vertices in angular order around their centre, closed (first vertex repeated)."""
+    z = np.asarray(region, complex)
+    z = z[np.argsort(np.angle(z - z.mean()))]
+    return np.r_[z, z[:1]]
+
+
+def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
+    """Nonzero Laplacian eigenvalues in the complex plane, the proven region, and where K makes consensus.
+
+    Undirected graphs put their eigenvalues on the real axis and their region is the
+    segment ``[lambda_2, lambda_N]``; directed graphs have complex eigenvalues and a
+    polygon region.  A switching network draws every graph in its own colour.  With
+    ``contour`` the curve ``rho(A - lambda B K) = 1`` (protocol coordinates) bounds the
+    lambdas at which the consensus gain contracts: every region should lie inside it.
+
+    Parameters
+    ----------
+    design : Design, Network or SwitchingNetwork
+        A design (adds the stability contour of its K) or just a graph.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure when None.
+    contour : bool, default True
+        Draw the stability boundary of the design's K.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Raises
+    ------
+    DpdesignInputError
+        ``design`` is neither a Design nor a graph.
+    """
+    network = getattr(design, "network", design)
+    if not (hasattr(network, "graphs") or hasattr(network, "region")):
+        raise DpdesignInputError(explain("design", "a Design, Network or SwitchingNetwork", type(design).__name__,
+                                         "Pass the result of dp.design_gains(...) or dp.as_network(graph)."))
+    ax = _axes(ax)
+    graphs = _graphs_of(network)
+    points = []
+    for l, net in enumerate(graphs):
+        colour = f"C{l % 10}"
+        name = f"graph {l}: " if len(graphs) > 1 else ""
+        eig = net.consensus_eigenvalues if net.eigenvalues is not None else np.zeros(0)
+        eig = np.asarray(eig, complex)
+        if eig.size:
+            ax.plot(eig.real, eig.imag, "o", color=colour, ms=5, label=f"{name}{eig.size} distinct nonzero eigenvalues"
+                    + (" (computed)" if net.directed else ""))
+        region = np.asarray(net.region, complex)
+        if net.directed:
+            poly = _closed_polygon(region)
+            ax.plot(poly.real, poly.imag, "-", color=colour, lw=1.2, label=f"{name}region ({region.size} vertices)")
+        else:
+            ax.plot(region.real, np.zeros(region.size), "|-", color=colour, lw=2, ms=12,
+                    label=f"{name}[lambda_2, lambda_N] = [{region.real.min():.3g}, {region.real.max():.3g}]")
+        points.append(np.r_[eig, region])
+    re, im = _box(np.concatenate(points))
+    if contour and hasattr(design, "K"):
+        _stability_contour(ax, design, re, im)
+    ax.axhline(0, color="0.7", lw=0.6)
+    ax.set(xlabel="Re lambda", ylabel="Im lambda", xlim=(re[0], re[-1]), ylim=(im[0], im[-1]))
+    kind = "switching among %d graphs" % len(graphs) if len(graphs) > 1 else ("directed" if graphs[0].directed else "undirected")
+    _title(ax, "Laplacian spectrum and consensus region", f"{_design_text(design) if hasattr(design, 'K') else ''}"
+           f"N = {graphs[0].N}, {kind}; consensus needs every nonzero eigenvalue inside rho(A - lambda BK) < 1")
+    # below the axes: inside, it would hide the top of a region
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    return ax
+
+
+def _box(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Grids of Re and Im covering the origin and every drawn point with a margin."""
+    lo_re, hi_re = min(0.0, float(pts.real.min())), float(pts.real.max())
+    width = hi_re - lo_re + 1e-9
+    half = max(float(np.abs(pts.imag).max()), 0.3 * width)
+    return (np.linspace(lo_re - 0.2 * width, hi_re + 0.3 * width, STABILITY_GRID),
+            np.linspace(-1.3 * half, 1.3 * half, STABILITY_GRID))
+
+
+def _stability_contour(ax, design: Any, re: np.ndarray, im: np.ndarray) -> None:
+    """The level set ``rho(A - lambda B K) = 1`` over the box."""
+    from .agreement import protocol_pair
+
+    A, B, _ = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
+    BK = B @ np.asarray(design.K, float)
+    lam = re[None, :] + 1j * im[:, None]
+    stack = A[None] - lam.reshape(-1, 1, 1) * BK[None]
+    rho = np.max(np.abs(np.linalg.eigvals(stack)), axis=-1).reshape(lam.shape)
+    if rho.min() < 1 < rho.max():
+        ax.contour(re, im, rho, levels=[1.0], colors="k", linestyles="--", linewidths=1)
+        ax.plot([], [], "k--", lw=1, label="rho(A - lambda BK) = 1 (inside: consensus mode stable)")
+
+
+def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0, design: Any = None):
+    """Every recorded agent's state coordinate over time in one run, with the switching signal below it.
+
+    Parameters
+    ----------
+    sim : Simulation
+        From :func:`dpdesign.simulate` with ``record="all"``.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure when None.  When the run switched, a strip showing
+        the active graph ``sigma(k)`` is added below it (sharing the step axis).
+    trial, coordinate : int
+        Which run and which state coordinate.
+    design : Design, optional
+        Names the design in the title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The trajectory axes (the strip, when drawn, is ``ax.switching_strip``).
+
+    Raises
+    ------
+    DpdesignInputError
+        No recorded states (``record="stats"``), or a trial or coordinate out of range.
+    """
+    x = getattr(sim, "x", None)
+    if x is None:
+        raise DpdesignInputError(explain("sim", "a Simulation with recorded states (record='all')",
+                                         "no states" if hasattr(sim, "consensus_ms") else type(sim).__name__,
+                                         "Run dp.simulate(design, record='all', ...)."))
+    steps1, Na, T, n = x.shape
+    for name, value, size in (("trial", trial, T), ("coordinate", coordinate, n)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < size:
+            raise DpdesignInputError(explain(name, f"an integer in 0..{size - 1}", repr(value), f"Pass {name}=0."))
+    ax = _axes(ax)
+    k = np.arange(steps1)
+    for i in range(Na):
+        ax.plot(k, x[:, i, trial, coordinate], lw=1, color=f"C{i % 10}", label=f"agent {i}" if i < 8 else None)
+    ax.set(xlabel="step k", ylabel=f"x_i(k), coordinate {coordinate}")
+    seq = getattr(sim, "switching", None)
+    detail = f"{_design_text(design)}run {trial} of {T}, {Na} agents recorded"
+    if seq is not None:
+        sigma = np.asarray(seq)[trial]
+        count = sim.graphs.count if getattr(sim, "graphs", None) is not None else int(sigma.max()) + 1
+        strip = ax.inset_axes([0.0, -0.32, 1.0, 0.12], sharex=ax)
+        strip.step(np.arange(sigma.size), sigma, where="post", color="k", lw=1)
+        strip.set_yticks(range(count))
+        strip.set_ylim(-0.5, count - 0.5)
+        strip.set_ylabel("sigma(k)", fontsize=8)
+        strip.tick_params(labelsize=7)
+        ax.tick_params(labelbottom=False)
+        ax.set_xlabel("")
+        strip.set_xlabel("step k")
+        ax.switching_strip = strip
+        detail += f"; switching among {count} graphs (strip: the active graph sigma(k))"
+    _title(ax, "State trajectories", detail)
+    ax.legend(fontsize=8, loc="best", ncol=2)
     return ax

@@ -110,3 +110,37 @@ def test_statistics_mode_on_a_digraph_keeps_the_disagreement(observer):
     dev = np.sum((x - x.mean(axis=1, keepdims=True)) ** 2, axis=(1, 3))
     assert np.allclose(stats.consensus_trials, dev, rtol=1e-7, atol=1e-12)
     assert np.allclose(stats.observer_trials, full.observer_trials, rtol=1e-7, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- the spectrum figure
+
+
+def test_spectrum_figure_draws_the_complex_eigenvalues_and_the_region_polygon():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dpdesign import plots
+
+    d = _design(UNBALANCED)
+    fig, ax = plt.subplots()
+    try:
+        plots.plot_spectrum(d, ax=ax)
+        lines = {ln.get_label(): ln for ln in ax.get_lines()}
+        eig = next(ln for label, ln in lines.items() if "eigenvalues" in label)
+        drawn = np.asarray(eig.get_xdata()) + 1j * np.asarray(eig.get_ydata())
+        want = UNBALANCED.eigenvalues[1:]
+        assert drawn.size == np.unique(np.round(want, 12)).size
+        assert all(np.min(np.abs(drawn - w)) < 1e-9 for w in want)  # every eigenvalue, complex ones included
+        poly = next(ln for label, ln in lines.items() if "region" in label)
+        z = np.asarray(poly.get_xdata()) + 1j * np.asarray(poly.get_ydata())
+        assert z[0] == z[-1] and set(np.round(z[:-1], 12)) == set(np.round(UNBALANCED.region, 12))
+        assert any("rho(A - lambda BK) = 1" in t.get_text() for t in ax.get_legend().get_texts())
+        # the region must lie inside the drawn stability boundary: rho < 1 at every vertex
+        BK = d.system.B @ d.K
+        assert max(np.max(np.abs(np.linalg.eigvals(d.system.A - v * BK))) for v in UNBALANCED.region) < 1
+    finally:
+        plt.close(fig)
+    with pytest.raises(dp.DpdesignInputError, match="design"):
+        plots.plot_spectrum("graph")

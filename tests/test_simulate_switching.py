@@ -233,3 +233,35 @@ def test_verify_a_fixed_design_under_foreign_switching_measures_without_claiming
     assert "nan" in report.report()
     with pytest.raises(dp.DpdesignInputError, match="switching"):
         verify(design, trials=10, steps=10, rng=2, audit_trials=0, switching=np.zeros(10, int))
+
+
+def test_trajectory_figure_adds_the_switching_strip(design, sw):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dpdesign import plots
+
+    sim = simulate(design, steps=20, trials=3, rng=1, switching=sw)
+    fig, ax = plt.subplots()
+    try:
+        plots.plot_trajectories(sim, ax=ax, trial=2)
+        data = [ln for ln in ax.get_lines() if ln.get_label() == "agent 3"][0]
+        assert np.array_equal(data.get_ydata(), sim.x[:, 3, 2, 0])
+        strip = ax.switching_strip.get_lines()[0]
+        assert np.array_equal(strip.get_ydata(), sim.switching[2])
+        assert "switching among 3 graphs" in " ".join(t.get_text() for t in ax.texts)
+    finally:
+        plt.close(fig)
+    fixed = simulate(design, steps=5, trials=1, rng=1)
+    fig, ax = plt.subplots()
+    try:
+        plots.plot_trajectories(fixed, ax=ax)
+        assert not hasattr(ax, "switching_strip")
+    finally:
+        plt.close(fig)
+    with pytest.raises(dp.DpdesignInputError, match="record='all'"):
+        plots.plot_trajectories(simulate(design, steps=5, trials=1, rng=1, record="stats"))
+    with pytest.raises(dp.DpdesignInputError, match="trial"):
+        plots.plot_trajectories(fixed, trial=4)
