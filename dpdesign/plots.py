@@ -365,6 +365,17 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
     ------
     DpdesignInputError
         ``design`` is neither a Design nor a graph.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import networkx as nx
+    >>> import dpdesign as dp
+    >>> G = nx.DiGraph([(0, 1), (1, 2), (2, 0), (0, 2)])
+    >>> ax = plot_spectrum(dp.as_network(G))
+    >>> ax.get_xlabel(), ax.get_ylabel()
+    ('Re lambda', 'Im lambda')
     """
     network = getattr(design, "network", design)
     if not (hasattr(network, "graphs") or hasattr(network, "region")):
@@ -449,6 +460,21 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
     ------
     DpdesignInputError
         No recorded states (``record="stats"``), or a trial or coordinate out of range.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import networkx as nx
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> from dpdesign.switching import as_switching_network
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> sim = dp.simulate(d, steps=20, trials=1, rng=0, switching=as_switching_network([ex.graph, nx.complete_graph(10)]))
+    >>> ax = plot_trajectories(sim)
+    >>> ax.switching_strip.get_ylabel()
+    'sigma(k)'
     """
     x = getattr(sim, "x", None)
     if x is None:
