@@ -16,6 +16,7 @@ You, Lewis, Xie, Automatica 2013.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -59,6 +60,9 @@ class ConsensusGain:
     gamma, s, s_interval : the Riccati parameters (None for other methods).
     infeasible_below : for LMI gains, a radius at which the LMI was proven infeasible
         (every program with more constraints is infeasible there too); 0 otherwise.
+    switching : for :func:`~dpdesign.synthesis.switched.switching_consensus_gain`, the
+        :class:`~dpdesign.synthesis.switched.SwitchingConsensus` certificate under
+        arbitrary switching (then ``proven`` means consensus under every signal); None otherwise.
     """
 
     K: np.ndarray
@@ -71,63 +75,202 @@ class ConsensusGain:
     s: float | None = None
     s_interval: tuple[float, float] | None = None
     infeasible_below: float = 0.0
+    switching: Any = None
+
+
+def _region_sample(region: np.ndarray, count: int = INTERVAL_GRID) -> np.ndarray:
+    """Points of a convex polygon with ``Im >= 0``: its vertices, its boundary and two inner rings.
+
+    A sample only (``rho(A - lambda BK)`` is not convex in lambda): the proof comes from
+    the Lyapunov certificate at the vertices.
+    """
+    verts = np.asarray(region, dtype=complex)
+    per_edge = max(2, count // (2 * max(len(verts), 1)))
+    t = np.linspace(0.0, 1.0, per_edge, endpoint=False)
+    edges = verts[:, None] + t[None, :] * (np.roll(verts, -1)[:, None] - verts[:, None])
+    boundary = edges.ravel()
+    centre = verts.mean()
+    rings = [centre + scale * (boundary - centre) for scale in (0.5, 0.0)]
+    pts = np.concatenate([boundary, *rings])
+    return np.unique(np.round(pts[pts.imag >= -1e-15].real + 1j * np.abs(pts[pts.imag >= -1e-15].imag), 14))
 
 
 def _spectrum(network: Network) -> np.ndarray:
+    """The nonzero eigenvalues (complex for digraphs), else a sample of the interval or region."""
     if network.eigenvalues is not None:
         return network.consensus_eigenvalues
+    if network.directed:
+        return _region_sample(network.region)
     return np.linspace(network.lambda_2, network.lambda_N, INTERVAL_GRID)
 
 
-def _ends(network: Network) -> tuple[float, float]:
+def _ends(network: Network) -> tuple[complex, ...]:
+    """Where certificates are checked: lambda_2 and lambda_N, or a directed graph's region vertices with Im >= 0."""
+    if network.directed:
+        return tuple(complex(z) for z in network.region_vertices)
     return (network.lambda_2, network.lambda_N)
 
 
 def _proven(network: Network, radius: float, certified_radius: float) -> bool:
-    """Exact radius over the whole spectrum, or a Lyapunov certificate on the interval."""
-    exact = network.eigenvalues is not None and radius < 1
+    """Exact radius over a proven (exactly computed) spectrum, or a Lyapunov certificate on the interval or region.
+
+    A directed graph's eigenvalues are computed, not proven (``spectrum_exact`` is
+    False), so only its certificate proves consensus.
+    """
+    exact = network.eigenvalues is not None and network.spectrum_exact and radius < 1
     return bool(exact or (np.isfinite(certified_radius) and certified_radius < 1))
 
 
+def _as_points(lambdas) -> np.ndarray:
+    """Real array for real points (the undirected path, unchanged), complex otherwise."""
+    pts = np.asarray(lambdas).ravel()
+    if np.iscomplexobj(pts) and np.all(pts.imag == 0):
+        return pts.real.astype(float)
+    return pts if np.iscomplexobj(pts) else pts.astype(float)
+
+
 def consensus_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, lambdas: np.ndarray) -> float:
-    """``max_lambda rho(A - lambda B K)``, i.e. ``rho(I (x) A - Lambda (x) BK)`` for Lambda = diag(lambdas)."""
+    """``max_lambda rho(A - lambda B K)``, i.e. ``rho(I (x) A - Lambda (x) BK)`` for Lambda = diag(lambdas).
+
+    Parameters
+    ----------
+    A, B, K : the pair and the gain.
+    lambdas : real or complex Laplacian eigenvalues (complex for directed graphs, whose
+        Laplacian is similar to a block-triangular Jordan form, so the closed loop's
+        spectrum is the union of those of ``A - lambda BK``).
+
+    Returns
+    -------
+    float
+        The largest spectral radius.
+
+    Examples
+    --------
+    >>> A, B, K = np.array([[1.1]]), np.array([[1.0]]), np.array([[0.5]])
+    >>> round(consensus_radius(A, B, K, np.array([1.0 + 1.0j, 2.0])), 6)  # |1.1 - 0.5 - 0.5j|
+    0.781025
+    """
     BK = B @ K
-    stack = A[None] - np.asarray(lambdas, dtype=float)[:, None, None] * BK[None]
+    stack = A[None] - _as_points(lambdas)[:, None, None] * BK[None]
     return float(np.max(spectral_radius(stack)))
 
 
-def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[float, ...]) -> float:
-    """Smallest ``rho_c`` with ``(A - lambda BK)' P (A - lambda BK) <= rho_c^2 P`` at the given lambdas (P > 0)."""
+def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, ends: tuple[complex, ...]) -> float:
+    """Smallest ``rho_c`` with ``(A - lambda BK)^* P (A - lambda BK) <= rho_c^2 P`` at the given lambdas (P > 0 real symmetric).
+
+    Complex lambdas (directed graphs) use the Hermitian form.  The map
+    ``lambda -> ||P^1/2 (A - lambda BK) P^-1/2||_2`` is convex (a norm of an affine
+    function), so the value at a polygon's vertices bounds it on the whole polygon,
+    and with it ``rho(A - lambda BK)`` at every eigenvalue inside.
+    """
     worst = 0.0
-    for lam in ends:
+    for lam in _as_points(ends):
         Acl = A - lam * B @ K
-        worst = max(worst, float(np.max(sla.eigvalsh(Acl.T @ P @ Acl, P))))
+        M = Acl.conj().T @ P @ Acl
+        worst = max(worst, float(np.max(sla.eigvalsh((M + M.conj().T) / 2, P))))
     return float(np.sqrt(max(worst, 0.0)))
 
 
-def riccati_threshold(network: Network) -> float:
-    """``4 lambda_2 lambda_N / (lambda_2 + lambda_N)^2``: the Riccati design needs gamma* below it.
+def _points_threshold(points: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """``max_(s > 0) min_l (2 s Re l - s^2 |l|^2)``, its maximiser s* and the binding points.
 
-    Computed from the ratio ``q = lambda_2 / lambda_N`` as ``4 q / (1 + q)^2``, which is
-    scale-free: graph weights of 1e200 do not overflow.
+    ``s l`` lies in the disc ``|1 - sigma| <= sqrt(1 - gamma)`` iff
+    ``phi_l(s) = 2 s Re l - s^2 |l|^2 >= gamma``, so this is the largest gamma for which
+    one coupling serves every point.  Each ``phi_l`` is a concave parabola, so their
+    minimum is concave and piecewise quadratic: its maximum sits at the apex
+    ``s = Re l / |l|^2`` of one piece (value ``cos^2(arg l)``) or where two pieces cross
+    (``s = 2 (Re a - Re b) / (|a|^2 - |b|^2)``); all candidates are evaluated.  Points are
+    scaled by their largest modulus first (the threshold is scale-free; s scales back).
     """
-    q = network.lambda_2 / network.lambda_N
-    return 4 * q / (1 + q) ** 2
+    pts = np.asarray(points, dtype=complex).ravel()
+    scale = float(np.max(np.abs(pts)))
+    u = pts / scale
+    re, mod2 = u.real, np.abs(u) ** 2
+    cand = [re / mod2]
+    da, db = np.subtract.outer(re, re), np.subtract.outer(mod2, mod2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = 2 * da / db
+    cand.append(cross[np.isfinite(cross)])
+    s_all = np.concatenate(cand)
+    s_all = s_all[s_all > 0]
+    if s_all.size == 0:
+        return -np.inf, float("nan"), np.ones(pts.size, bool)
+    phi = 2 * s_all[:, None] * re[None] - s_all[:, None] ** 2 * mod2[None]
+    worst = phi.min(axis=1)
+    k = int(np.argmax(worst))
+    binding = phi[k] <= worst[k] + 1e-9 * max(1.0, abs(worst[k]))
+    return float(worst[k]), float(s_all[k] / scale), binding
 
 
-def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
-    crit = critical_gamma(A, B)
-    top = riccati_threshold(network)
-    if crit >= top:
-        raise NotConsensusableError(
-            explain("(A, B, graph)", f"gamma* < 4 l2 lN/(l2 + lN)^2 = {top:.6g} for the Riccati design",
-                    f"gamma* = {crit:.6g} (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g})",
-                    "Use method='lmi' (or 'auto'), or a better-connected graph (larger lambda_2/lambda_N).")
-        )
-    lambdas = _spectrum(network)
+def riccati_threshold(network: Network | np.ndarray) -> float:
+    """The largest gamma for which one coupling s puts ``s lambda`` in the Riccati disc at every point.
+
+    Undirected graphs: ``4 lambda_2 lambda_N / (lambda_2 + lambda_N)^2``, computed from
+    the ratio ``q = lambda_2 / lambda_N`` as ``4 q / (1 + q)^2``, which is scale-free:
+    graph weights of 1e200 do not overflow.  Directed graphs (or an array of region
+    vertices): ``max_s min_l (2 s Re l - s^2 |l|^2)`` over the region's vertices (see
+    :func:`riccati_interval`), at most ``min_l cos^2(arg l)``.  The Riccati design needs
+    ``gamma*`` below it.
+
+    Parameters
+    ----------
+    network : a Network, or an array of real or complex points (e.g. the union of a
+        switching set's regions).
+
+    Returns
+    -------
+    float
+        The threshold; ``-inf`` when some point has ``Re <= 0``.
+
+    Examples
+    --------
+    >>> round(riccati_threshold(np.array([1.0, 3.0])), 6)  # 4 * 3 / 16
+    0.75
+    """
+    if isinstance(network, Network):
+        if not network.directed:
+            q = network.lambda_2 / network.lambda_N
+            return 4 * q / (1 + q) ** 2
+        network = network.region_vertices
+    return _points_threshold(np.asarray(network))[0]
+
+
+def _deg(z: complex) -> float:
+    return float(np.degrees(abs(np.angle(z))))
+
+
+def _no_coupling(crit: float, points: np.ndarray, what: str) -> NotConsensusableError:
+    """Why no coupling s fits the (complex) points, with the numbers and what would fix it."""
+    top, s_star, binding = _points_threshold(points)
+    pts = np.asarray(points, dtype=complex)
+    cos2 = (pts.real / np.abs(pts)) ** 2 * np.sign(pts.real)
+    widest = int(np.argmin(cos2))
+    bound_angle = float(np.degrees(np.arccos(np.sqrt(crit)))) if crit <= 1 else 0.0
+    named = ", ".join(f"{complex(z):.4g}" for z in pts[binding][:4])
+    if cos2[widest] <= crit:
+        found = (f"gamma* = {crit:.6g}: the {what}'s widest angle |arg lambda| = {_deg(pts[widest]):.3g} deg "
+                 f"(at lambda = {complex(pts[widest]):.4g}) needs gamma* < cos^2 = {max(cos2[widest], 0.0):.4g}")
+    else:
+        found = (f"gamma* = {crit:.6g}: every angle fits (cos^2(arg lambda) >= {cos2[widest]:.4g}) but the moduli spread: "
+                 f"one s serves every vertex of the {what} only for gamma < {top:.4g} (binding at lambda = {named})")
+    return NotConsensusableError(
+        explain("(A, B, graph)", f"gamma* < {max(top, 0.0):.6g}, the largest gamma for which one coupling s puts s lambda "
+                f"in the disc |1 - sigma| <= sqrt(1 - gamma) at every vertex of the {what}", found,
+                f"Use method='lmi' (or 'auto'), or a graph whose nonzero Laplacian eigenvalues lie in the sector "
+                f"|arg lambda| < acos(sqrt(gamma*)) = {bound_angle:.3g} deg with closer moduli, or a pair (A, B) "
+                f"with a smaller gamma* (fewer or slower unstable modes, more inputs).")
+    )
+
+
+def _riccati_core(A: np.ndarray, B: np.ndarray, crit: float, lambdas: np.ndarray, top: float,
+                  interval_of) -> tuple[float, float, float, tuple[float, float], np.ndarray, np.ndarray] | None:
+    """Search gamma on ``(gamma*, top]`` and s on its interval; the smallest radius over ``lambdas``.
+
+    Returns ``(radius, gamma, s, interval, P, F)``, or None when no gamma of the grid has an interval.
+    """
     best = None
     for gamma in crit + (top - crit) * np.linspace(0.05, 1.0, 12):
-        interval = riccati_interval(gamma, network.lambda_2, network.lambda_N)
+        interval = interval_of(gamma)
         if interval is None:
             continue
         P = solve_mare(A, B, min(gamma, 1.0))
@@ -139,6 +282,47 @@ def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
         k = int(np.argmin(radii))
         if best is None or radii[k] < best[0]:
             best = (float(radii[k]), gamma, float(s_grid[k]), interval, P, F)
+    return best
+
+
+def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
+    """The Riccati consensus gain ``K = s F`` (Remark 10 (the Riccati consensus gain), extended to digraphs).
+
+    With ``P = P_gamma`` the modified Riccati solution and ``F = (I + B'PB)^-1 B'PA``,
+    for every complex sigma with ``|1 - sigma| <= sqrt(1 - gamma)``:
+    ``B'PA = (I + B'PB) F`` gives
+    ``(A - sigma BF)^* P (A - sigma BF) = A'PA - (2 Re sigma - |sigma|^2) F'(I + B'PB)F - |sigma|^2 F'F``
+    ``<= A'PA - gamma F'(I + B'PB)F = P - I < P``, because
+    ``2 Re sigma - |sigma|^2 = 1 - |1 - sigma|^2 >= gamma``.  So ``s lambda`` in that disc
+    for every vertex of the region (the disc is convex, so then for the whole polygon,
+    hence every eigenvalue) makes ``A - lambda B K`` contract in the P-norm; for
+    undirected graphs the s interval is the remark's.  The certificate is checked from
+    the matrices afterwards (``certified_radius``).
+
+    Raises
+    ------
+    NotConsensusableError
+        No coupling fits: ``gamma*`` is at or above :func:`riccati_threshold` (the
+        message names the binding angle or vertices and what would fix it).
+    """
+    crit = critical_gamma(A, B)
+    top = riccati_threshold(network)
+    lambdas = _spectrum(network)
+    if not network.directed:
+        if crit >= top:
+            raise NotConsensusableError(
+                explain("(A, B, graph)", f"gamma* < 4 l2 lN/(l2 + lN)^2 = {top:.6g} for the Riccati design",
+                        f"gamma* = {crit:.6g} (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g})",
+                        "Use method='lmi' (or 'auto'), or a better-connected graph (larger lambda_2/lambda_N).")
+            )
+        best = _riccati_core(A, B, crit, lambdas, top, lambda g: riccati_interval(g, network.lambda_2, network.lambda_N))
+    else:
+        verts = np.asarray(network.region_vertices, dtype=complex)
+        if crit >= top:
+            raise _no_coupling(crit, verts, "region")
+        best = _riccati_core(A, B, crit, lambdas, top, lambda g: riccati_interval(g, verts))
+        if best is None:
+            raise _no_coupling(crit, verts, "region")
     rad, gamma, s, interval, P, F = best
     K = s * F
     cert = lyapunov_radius(A, B, K, P, _ends(network))
@@ -150,20 +334,42 @@ def _family_radius(families: tuple[tuple[np.ndarray, np.ndarray], ...], B: np.nd
     return max(lyapunov_radius(F0, B, K, P, tuple(mus)) for F0, mus in families)
 
 
-def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
-         lower: float = 0.0, upper: float | None = None) -> ConsensusGain:
-    """Bisection on the LMI radius; each feasible solve also lowers the bracket to its own (Q, W)'s radius.
+def _lmi_infeasible(A: np.ndarray, network: Network) -> NotConsensusableError:
+    if not network.directed:
+        return NotConsensusableError(
+            explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
+                    f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
+                    f"max |eig A| = {spectral_radius(A):.4g})",
+                    "Unstable modes of A shrink the set of graphs a single K can serve: "
+                    "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
+        )
+    verts = np.asarray(network.region_vertices, dtype=complex)
+    widest = verts[int(np.argmax(np.abs(np.angle(verts))))]
+    return NotConsensusableError(
+        explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at the vertices of the directed graph's eigenvalue region",
+                f"an infeasible LMI ({len(verts)} vertices with Im >= 0, min Re = {network.lambda_2:.4g}, "
+                f"max |lambda| = {network.lambda_N:.4g}, widest |arg lambda| = {_deg(widest):.3g} deg; "
+                f"max |eig A| = {spectral_radius(A):.4g})",
+                "Unstable modes of A shrink the set of eigenvalues a single K can serve: use a graph whose "
+                "eigenvalues lie in a narrower sector around the positive real axis with closer moduli "
+                "(e.g. more reciprocal edges), or more inputs.")
+    )
 
-    ``lower`` is a radius at or below the optimum (a program with fewer constraints gave
-    it); ``upper`` one at which the program is known to be feasible (another gain's
-    Lyapunov certificate).  The bisection runs to the end even when the LMI radius
-    exceeds a caller's target: the spectral radius of K is often far below its Lyapunov
-    radius (0.69 against 0.80 on one benchmark system).
+
+def _lmi_search(A: np.ndarray, B: np.ndarray, ends: np.ndarray, lambdas: np.ndarray, extra: tuple, infeasible,
+                *, lower: float = 0.0, upper: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """Bisection on the LMI radius at the certificate points ``ends``; returns ``(K, P, infeasible_below)``.
+
+    Each feasible solve also lowers the bracket to its own (Q, W)'s radius.  ``lower``
+    is a radius at or below the optimum (a program with fewer constraints gave it);
+    ``upper`` one at which the program is known to be feasible (another gain's Lyapunov
+    certificate).  The bisection runs to the end even when the LMI radius exceeds a
+    caller's target: the spectral radius of K is often far below its Lyapunov radius
+    (0.69 against 0.80 on one benchmark system).  ``infeasible()`` builds the error
+    raised when no radius below 1 is feasible.
     """
-    ends = np.array(_ends(network))
     families = ((A, ends), *extra)
     program = consensus_program(A, B, ends, extra)
-    lambdas = _spectrum(network)
 
     def scored(solution: dict) -> tuple[float, np.ndarray, np.ndarray]:
         K, P = _gain_of(solution)
@@ -175,13 +381,7 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
     else:
         hi = 1.0 - 1e-6
         if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
-            raise NotConsensusableError(
-                explain("(A, B, graph)", "a common Lyapunov matrix for A - lambda B K at lambda_2 and lambda_N",
-                        f"an infeasible LMI (lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, "
-                        f"max |eig A| = {spectral_radius(A):.4g})",
-                        "Unstable modes of A shrink the set of graphs a single K can serve: "
-                        "use a graph with lambda_N/lambda_2 closer to 1, or more inputs.")
-            )
+            raise infeasible()
         best = scored(program.solution)
         hi = min(hi, _family_radius(families, B, best[1], best[2]))
     lo = min(max(lower, 0.0), hi)
@@ -201,9 +401,17 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
     if best is None:  # every midpoint was infeasible: solve where feasibility is known
         if program.margin(hi, what="consensus LMI") <= MARGIN_TOL:
             # The certificate did not fit the program's variable bounds: search from scratch.
-            return _lmi(A, B, network, extra, method, lower=lower)
+            return _lmi_search(A, B, ends, lambdas, extra, infeasible, lower=lower)
         best = scored(program.solution)
-    return replace(_consensus_of(A, B, network, best[1], best[2], method), infeasible_below=lo)
+    return best[1], best[2], lo
+
+
+def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), method: str = "lmi", *,
+         lower: float = 0.0, upper: float | None = None) -> ConsensusGain:
+    """The LMI gain at the network's certificate points (lambda_2 and lambda_N, or the region's vertices)."""
+    K, P, lo = _lmi_search(A, B, np.array(_ends(network)), _spectrum(network), extra, lambda: _lmi_infeasible(A, network),
+                           lower=lower, upper=upper)
+    return replace(_consensus_of(A, B, network, K, P, method), infeasible_below=lo)
 
 
 def lmi_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, upper: float | None = None) -> ConsensusGain:
@@ -306,21 +514,27 @@ def _checked_lyapunov(lyapunov: np.ndarray) -> np.ndarray:
     return P
 
 
-def _interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tuple[float, float]) -> tuple[np.ndarray | None, float]:
-    """A P with ``rho_c < 1`` on [lambda_2, lambda_N] for a given K, or (None, nan) when none is found.
+def _interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tuple[complex, ...]) -> tuple[np.ndarray | None, float]:
+    """A P with ``rho_c < 1`` on the interval or polygon spanned by ``ends`` for a given K, or (None, nan).
 
-    Stein-equation matrices at the two ends and the middle first (no solver); then a
-    common-Lyapunov LMI at both ends, sound on the interval since the inequality is
-    convex in lambda.  A certificate with ``rho_c >= 1`` proves nothing and is dropped.
+    Stein-equation matrices at the ends and at their mean first (no solver; a complex
+    point's Hermitian solution contributes its real part, the average of the solutions
+    at the point and its conjugate, as a candidate); then a common-Lyapunov LMI at the
+    ends, sound on the whole convex hull since the inequality is convex in lambda.
+    Every candidate is checked from its matrices; one with ``rho_c >= 1`` proves
+    nothing and is dropped.
     """
     found: list[tuple[float, np.ndarray]] = []
-    for lam in (ends[0], 0.5 * (ends[0] + ends[1]), ends[1]):
+    pts = _as_points(ends)
+    centre = pts.mean().real if np.iscomplexobj(pts) else 0.5 * (pts[0] + pts[-1])
+    candidates = (pts[0], centre, pts[-1]) if not np.iscomplexobj(pts) else (centre, *pts)
+    for lam in candidates:
         Acl = A - lam * B @ K
         if spectral_radius(Acl) >= 1:
-            return None, float("nan")  # unstable at lam: nothing can certify the interval
+            return None, float("nan")  # unstable at lam: nothing can certify the interval or polygon
         try:
-            P = sla.solve_discrete_lyapunov(Acl.T, np.eye(A.shape[0]))
-            P = (P + P.T) / 2
+            P = sla.solve_discrete_lyapunov(Acl.conj().T, np.eye(A.shape[0]))
+            P = np.real(P + P.conj().T) / 2
             found.append((lyapunov_radius(A, B, K, P, ends), P))
         except (np.linalg.LinAlgError, ValueError):
             continue
@@ -363,7 +577,7 @@ def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: N
         P = _checked_lyapunov(lyapunov)
         cert = lyapunov_radius(A, B, K, P, ends)
         return ConsensusGain(K, "given", rad, P, cert, _proven(network, rad, cert))
-    if network.eigenvalues is not None or rad >= 1:
+    if (network.eigenvalues is not None and network.spectrum_exact) or rad >= 1:
         return ConsensusGain(K, "given", rad, None, float("nan"), _proven(network, rad, float("nan")))
     P, cert = _interval_certificate(A, B, K, ends)
     return ConsensusGain(K, "given", rad, P, cert, _proven(network, rad, cert))
