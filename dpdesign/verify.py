@@ -395,11 +395,36 @@ def claimed_rate(design, switching=None) -> float:
         return float("nan")
     if not _is_switching(design.network):
         return float(design.rate)
-    cert = float(getattr(design.consensus, "certified_radius", float("nan")))
+    cert = _switching_contraction(design)
     if not (np.isfinite(cert) and cert < 1):
         return float("nan")
     parts = design.rate_parts
     return float(max(cert, float(parts["observer"]), float(parts["noise"])))
+
+
+def _switching_contraction(design) -> float:
+    """The per-step contraction a switching design's consensus certificate proves, or nan.
+
+    A switching certificate attached to the gain (``design.consensus.switching``, from
+    :func:`~dpdesign.synthesis.switched.switching_consensus_gain`) counts when proven.
+    Without one, the gain's own n x n Lyapunov matrix P proves switching consensus only
+    for undirected graphs and only at the ends of the union of their spectra (one P for
+    every Laplacian mode, whatever the graph); that is checked here from the matrices.
+    """
+    from .agreement import protocol_pair
+    from .synthesis.consensus import lyapunov_radius
+
+    cons = design.consensus
+    cert = getattr(cons, "switching", None)
+    if cert is not None:
+        return float(cert.radius) if cert.proven else float("nan")
+    net, P = design.network, getattr(cons, "lyapunov", None)
+    if net.directed or P is None:
+        return float("nan")
+    A, B, _ = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
+    ends = (min(g.lambda_2 for g in net.graphs), max(g.lambda_N for g in net.graphs))
+    rho = lyapunov_radius(A, B, np.asarray(design.K, float), np.asarray(P, float), ends)
+    return float(rho) if rho < 1 else float("nan")
 
 
 def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress):

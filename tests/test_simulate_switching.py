@@ -2,6 +2,7 @@
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
+from types import SimpleNamespace
 
 import networkx as nx
 import numpy as np
@@ -215,7 +216,8 @@ def test_verify_a_switching_design_against_its_certificate():
     assert cons.holds and cons.rate_holds and cons.empirical_rate <= claim + 1e-3, cons
     assert "uniform random" in cons.rate_note
     # a claim below what the runs show is caught: certificate contraction and decays far too small
-    false = replace(noisy, consensus=replace(noisy.consensus, certified_radius=0.3),
+    fake = SimpleNamespace(proven=True, radius=0.3)  # a switching certificate claiming far too much
+    false = replace(noisy, consensus=replace(noisy.consensus, switching=fake),
                     rate_parts={"consensus": 0.3, "observer": 0.3, "noise": 0.3})
     false_obs = claimed_rate(false)
     bad, _ = _consensus_check(false, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
@@ -265,3 +267,47 @@ def test_trajectory_figure_adds_the_switching_strip(design, sw):
         plots.plot_trajectories(simulate(design, steps=5, trials=1, rng=1, record="stats"))
     with pytest.raises(dp.DpdesignInputError, match="trial"):
         plots.plot_trajectories(fixed, trial=4)
+
+
+def test_claimed_rate_needs_a_proof_for_the_switching():
+    from dpdesign.verify import claimed_rate
+
+    d, P, rho_c = _switching_design()
+    assert claimed_rate(d) == pytest.approx(max(rho_c, d.rate_parts["observer"], d.rate_parts["noise"]))
+    # an unproven switching certificate claims nothing
+    unproven = replace(d, consensus=replace(d.consensus, switching=SimpleNamespace(proven=False, radius=0.5)))
+    assert np.isnan(claimed_rate(unproven))
+    # Example 1's own gain and P are certified on the Petersen graph only; with K_10 (lambda = 10) in the set
+    # the P check at the union's ends fails, so no rate is claimed
+    ex = example1()
+    own = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    wide = replace(own, network=as_switching_network([ex.graph, nx.complete_graph(10)]))
+    assert np.isnan(claimed_rate(wide))
+    # directed graphs: an n x n P proves nothing under switching
+    chain = nx.DiGraph([(i, i + 1) for i in range(9)])
+    directed = replace(d, network=as_switching_network([ex.graph, chain]))
+    assert np.isnan(claimed_rate(directed))
+
+
+def test_a_synthesised_switching_design_on_digraphs_agrees_under_random_switching():
+    from dpdesign.synthesis.switched import switching_consensus_gain
+    from dpdesign.verify import claimed_rate
+
+    ex = example1()
+    chord = nx.DiGraph(nx.complete_graph(6))
+    chord.remove_edges_from([(3, 0), (4, 1)])  # two links heard one way only: a directed graph
+    sw = as_switching_network([nx.circulant_graph(6, [1, 2]), chord])
+    assert sw.directed
+    try:
+        gain = switching_consensus_gain(ex.A, ex.B, sw, method="riccati")
+    except dp.NotConsensusableError as exc:
+        pytest.skip(f"no switching gain for this set: {exc}")
+    if not gain.proven:
+        pytest.skip("the switching certificate was not proven for this set")
+    base = dp.analyze(ex.A, ex.B, ex.C, nx.complete_graph(6), K=ex.K, L=ex.L, g=0.93, c=1.2, m=ex.m, alpha=ex.alpha)
+    d = replace(base, K=gain.K, consensus=gain, network=sw, c=np.zeros(6))
+    claim = claimed_rate(d)
+    assert claim == pytest.approx(max(gain.switching.radius, d.rate_parts["observer"], d.rate_parts["noise"]))
+    sim = simulate(d, steps=300, trials=500, rng=12, record="stats")
+    cons = sim.consensus_trials
+    assert np.all(np.isfinite(cons)) and np.all(cons[-1] < 1e-8 * cons[0])
