@@ -219,3 +219,18 @@ def test_switching_whose_agreement_depends_on_the_sequence_is_refused(kind, matc
     with pytest.raises(dp.DpdesignInputError, match=match) as info:
         accuracy(replace(base, network=sw))
     assert "simulate" in str(info.value)
+
+
+def test_an_analyzed_digraph_design_matches_the_stacked_closed_loop_and_verifies():
+    """dpdesign.analyze on a networkx DiGraph (complex spectrum): accuracy exact, verify's r-weighted check holds."""
+    ex = example1()
+    G = nx.DiGraph()
+    G.add_weighted_edges_from([(i, j, 3.0 * w) for i, j, w in UNBALANCED])
+    d = dp.analyze(ex.A, ex.B, ex.C, G, K=ex.K, L=ex.L, g=0.95, c=1.2, m=ex.m, alpha=ex.alpha)
+    assert d.network.directed and d.consensus.proven
+    acc = accuracy(d, steps=30)
+    agree, dis = kron_moments(d, 30)
+    assert np.allclose(acc.agreement_msd, agree, rtol=1e-9)
+    assert np.allclose(acc.disagreement_ms, dis, rtol=1e-6)
+    report = dp.verify(d, trials=100, steps=150, rng=0, audit_trials=0, search_agents=1)
+    assert report.consensus.holds and report.accuracy.trials >= 50 and report.accuracy.holds
