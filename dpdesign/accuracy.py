@@ -135,6 +135,7 @@ class Accuracy:
             "deviation": num(self.deviation), "deviation_kind": self.deviation_kind,
             "disagreement_ms": None if self.disagreement_ms is None else self.disagreement_ms.tolist(),
             "disagreement_cost": num(self.disagreement_cost), "epsilon": num(self.epsilon), "rate": self.rate,
+            "weights": None if self.weights is None else self.weights.tolist(),
         }
 
     def plot(self, ax=None):

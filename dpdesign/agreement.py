@@ -83,8 +83,16 @@ def protocol_pair(system: System, coords: ReducedCoordinates | None) -> tuple[np
 
 
 def average_amplitude(network: Network, c: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
-    """``r_j d_j c_j``: how much of agent j's noise reaches the weighted average (r = 1/N by default)."""
-    r = np.full(network.N, 1.0 / network.N) if weights is None else np.asarray(weights, dtype=float)
+    """``r_j d_j c_j``: how much of agent j's noise reaches the weighted average.
+
+    By default r is the network's ``left_vector`` (the agreement weights: 1/N on an
+    undirected graph), or 1/N when it was not computed.
+    """
+    if weights is None:
+        left = getattr(network, "left_vector", None)
+        r = np.full(network.N, 1.0 / network.N) if left is None else np.asarray(left, dtype=float)
+    else:
+        r = np.asarray(weights, dtype=float)
     return r * network.degrees * np.asarray(c, dtype=float)
 
 

@@ -80,8 +80,9 @@ class ConsensusCheck:
 class AccuracyCheck:
     """Where the agents agree: the exact ``E||xbar(k) - xbar_0(k)||^2`` against a noise-only simulation.
 
-    With ``x0 = 0`` the noiseless run is identically zero, so the simulated network average
-    is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
+    ``xbar = sum_i r_i x_i`` with r the network's left vector (1/N on undirected graphs, the
+    digraph's own weights otherwise).  With ``x0 = 0`` the noiseless run is identically
+    zero, so the simulated weighted average is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
     the measured mean at every checkpoint ``steps``; ``measured`` is False-free evidence only
     when ``trials > 0`` (large networks skip it and say so in ``note``).
     """

@@ -311,3 +311,13 @@ def test_a_synthesised_switching_design_on_digraphs_agrees_under_random_switchin
     sim = simulate(d, steps=300, trials=500, rng=12, record="stats")
     cons = sim.consensus_trials
     assert np.all(np.isfinite(cons)) and np.all(cons[-1] < 1e-8 * cons[0])
+
+
+def test_statistics_mode_under_switching_keeps_the_disagreement(design, sw):
+    """record="stats" subtracts a common trajectory each step: valid on every graph, so under any switching."""
+    full = simulate(design, steps=40, trials=6, rng=9, switching=sw)
+    stats = simulate(design, steps=40, trials=6, rng=9, switching=sw, record="stats")
+    assert np.array_equal(full.switching, stats.switching)
+    dev = np.sum((full.x - full.x.mean(axis=1, keepdims=True)) ** 2, axis=(1, 3))
+    assert np.allclose(stats.consensus_trials, dev, rtol=1e-7, atol=1e-12)
+    assert np.allclose(stats.observer_trials, full.observer_trials, rtol=1e-7, atol=1e-12)
