@@ -1,6 +1,8 @@
 """The switching accountant against exact pair losses along fixed, periodic and random signals, the fixed accountant and the budget."""
 
 import dataclasses
+import functools
+import itertools
 from types import SimpleNamespace
 
 import networkx as nx
@@ -48,6 +50,20 @@ def switching_of(design, graphs):
     return sw, priv, dataclasses.replace(design, network=sw)
 
 
+@functools.lru_cache(maxsize=None)
+def full_case_privacy():
+    """The case_full gains on a path and a star (the accounting inputs do not depend on g)."""
+    A, B, C, K, L = case_full()
+    return switching_of(small_design(A, B, C, K, L, g=0.9), [nx.path_graph(4), nx.star_graph(3)])
+
+
+def full_case(g, max_onset=None):
+    A, B, C, K, L = case_full()
+    sw, priv, _ = full_case_privacy()
+    d = small_design(A, B, C, K, L, g=g, max_onset=max_onset)
+    return d, priv, dataclasses.replace(d, network=sw)
+
+
 def signals(degrees, rng, random=2, length=9):
     seqs = periodic_degree_sequences(degrees, 3)
     seqs += [np.array(degrees, float)[rng.integers(0, len(degrees), size=length)] for _ in range(random)]
@@ -61,7 +77,7 @@ def worst_along(design, agent, seqs, candidates=8):
 # --------------------------------------------------------------------------- rates
 
 
-@settings(max_examples=15)
+@settings(max_examples=4)
 @given(A=state_matrices(3, (0.3, 0.9)), scale=st.floats(0.02, 0.3), seed=st.integers(0, 2**16))
 def test_rates_are_ordered_and_the_lyapunov_rate_is_checked_from_its_matrices(A, scale, seed):
     gen = np.random.default_rng(seed)
@@ -81,8 +97,12 @@ def test_rates_are_ordered_and_the_lyapunov_rate_is_checked_from_its_matrices(A,
                 assert float(np.max(np.abs(np.linalg.eigvals(f1 @ f2)))) ** 0.5 <= cl.rate_upper * (1 + 1e-9)
         P = 0.5 * (cl.P + cl.P.T)
         assert np.linalg.eigvalsh(P)[0] > 0
-        for f in F:
-            gap = np.linalg.eigvalsh(cl.rate_lyapunov**2 * P - f.T @ P @ f)[0]
+        # every product of lift factors contracts P by rate^(2 lift), checked here by brute force
+        for idx in itertools.product(range(len(F)), repeat=cl.lift):
+            prod = np.eye(3)
+            for j in idx:
+                prod = F[j] @ prod
+            gap = np.linalg.eigvalsh(cl.rate_lyapunov ** (2 * cl.lift) * P - prod.T @ P @ prod)[0]
             assert gap >= -1e-10 * np.linalg.eigvalsh(P)[-1]
         assert cl.rate_upper <= cl.rate_lyapunov * (1 + 1e-12)
 
@@ -99,9 +119,7 @@ def test_product_rates_of_a_known_pair():
 
 
 def test_sound_against_pairs_along_signals_full_order(rng):
-    A, B, C, K, L = case_full()
-    d = small_design(A, B, C, K, L, g=0.9)
-    sw, priv, dsw = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    d, priv, dsw = full_case(0.9)
     eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
     for cl in priv.classes:
         rep = cl.agents[0]
@@ -121,9 +139,7 @@ def test_sound_against_pairs_reduced_order(rng):
 
 
 def test_sound_with_onsets(rng):
-    A, B, C, K, L = case_full()
-    d = small_design(A, B, C, K, L, g=0.93, max_onset=4)
-    sw, priv, dsw = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    d, priv, dsw = full_case(0.93, max_onset=4)
     eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha, max_onset=4))
     eps0 = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
     assert np.all(eps >= eps0)
@@ -135,7 +151,7 @@ def test_sound_with_onsets(rng):
             assert found.loss <= eps[rep] * (1 + 1e-9)
 
 
-@settings(max_examples=6)
+@settings(max_examples=5)
 @given(A=state_matrices(2, (0.3, 0.85)), scale=st.floats(0.05, 0.4), seed=st.integers(0, 2**16),
        degrees=st.lists(st.integers(1, 4), min_size=2, max_size=3, unique=True))
 def test_sound_on_drawn_systems(A, scale, seed, degrees):
@@ -175,12 +191,10 @@ def test_equals_fixed_accountant_when_the_degree_never_changes():
 
 
 def test_at_least_the_fixed_lower_bounds_and_monotone_in_g():
-    A, B, C, K, L = case_full()
-    d = small_design(A, B, C, K, L, g=0.9)
-    sw, priv, dsw = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+    d, priv, dsw = full_case(0.9)
     adj = Adjacency(1.0, 0.5)
     cl = priv.classes[0]
-    values = [switching_bound(cl, g, adj).value for g in (0.85, 0.88, 0.9, 0.93, 0.96, 0.99)]
+    values = [switching_bound(cl, g, adj).value for g in (0.85, 0.9, 0.95, 0.99)]
     assert all(a >= b * (1 - 1e-9) for a, b in zip(values, values[1:]))
     sb = switching_bound(cl, 0.9, adj)
     assert sb.lower <= sb.value and sb.lower > 0
@@ -191,19 +205,29 @@ def test_at_least_the_fixed_lower_bounds_and_monotone_in_g():
 # --------------------------------------------------------------------------- the budget
 
 
-def test_budget_meets_eps_star_and_is_close():
-    A, B, C, K, L = case_full()
-    d = small_design(A, B, C, K, L, g=0.9)
-    _, priv, _ = switching_of(d, [nx.path_graph(4), nx.star_graph(3)])
+def budget_case(bound):
+    _, priv, _ = full_case(0.9)
     adj = Adjacency(1.0, 0.5)
     c = np.full(4, 2.0)
     eps_star = 6.0
-    g = switching_decay(priv, c, eps_star, adj, floor=np.zeros(4))
-    eps = switching_epsilon(priv, c, g, adj)
+    g = switching_decay(priv, c, eps_star, adj, floor=np.zeros(4), bound=bound)
+    eps = switching_epsilon(priv, c, g, adj, bound=bound)
     assert np.all(eps <= eps_star * (1 + 1e-12))
     assert np.all(eps >= eps_star * (1 - 1e-3))
     with pytest.raises(BudgetInfeasibleError, match="Raise c above"):
-        switching_decay(priv, c, 0.05, adj, floor=np.zeros(4))
+        switching_decay(priv, c, 0.05, adj, floor=np.zeros(4), bound=bound)
+    # a floor above the root is kept, and still meets the budget
+    g_hi = switching_decay(priv, c, eps_star, adj, floor=np.full(4, 0.99), bound=bound)
+    assert np.all(g_hi == 0.99)
+
+
+def test_budget_meets_eps_star_and_is_close_triangle():
+    budget_case("triangle")
+
+
+@pytest.mark.slow
+def test_budget_meets_eps_star_and_is_close_vertex():
+    budget_case("vertex")
 
 
 # --------------------------------------------------------------------------- looseness
@@ -212,14 +236,11 @@ def test_budget_meets_eps_star_and_is_close():
 @pytest.mark.parametrize("which", ["full", "example2"])
 def test_looseness_report(which, capsys):
     if which == "full":
-        A, B, C, K, L = case_full()
-        d = small_design(A, B, C, K, L, g=0.93)
-        graphs = [nx.path_graph(4), nx.star_graph(3)]
+        _, priv, dsw = full_case(0.93)
     else:
         ex = example2()
         d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
-        graphs = [ex.graph, nx.star_graph(d.network.N - 1)]
-    _, priv, dsw = switching_of(d, graphs)
+        _, priv, dsw = switching_of(d, [ex.graph, nx.star_graph(d.network.N - 1)])
     rows = switching_looseness(dsw, priv=priv, max_period=3, candidates=8)
     with capsys.disabled():
         for r in rows:

@@ -12,15 +12,21 @@ first output ``y(0)`` enters through G only: ``z(0) = 0``).  The loss of a pair 
 switching signal sigma is ``ell = sum_k ||z(k)||_1 + [released] sum_k r^k ||v(k)||_1``; the
 claim is ``sup over sigma and v``, so the adversary may know (or pick) the signal.
 
-**Common Lyapunov norm.**  ``P > 0`` with ``F(d)' P F(d) <= rho_P^2 P`` for every degree d
-(the LMI of :func:`~dpdesign.synthesis.lmi.lyapunov_program`, the rate re-checked from the
-matrices as ``max_d ||R F(d) R^-1||_2`` with ``P = R'R``); with ``c2 = max_{|x|_P <= 1} ||x||_1``
-(a maximum over sign vectors) and ``rt = rho_P / g < 1``,
+**Common Lyapunov norm.**  For a lift p (1 to 4), ``P > 0`` with ``Pi' P Pi <= rho^(2p) P`` for
+every product Pi of p of the F(d) (the LMI of :func:`~dpdesign.synthesis.lmi.lyapunov_program`
+applied to the products, its rate re-checked from the matrices as ``(max_Pi ||R Pi R^-1||_2)^(1/p)``
+with ``P = R'R``).  The norm ``|y|_* = max_{l < p, Pi of length l} |Pi y|_P / rho^l`` then
+contracts under every F(d) by rho: for ``l < p - 1`` the product ``Pi F(d)`` has length
+``l + 1 < p`` and ``|Pi F(d) y|_P / rho^l <= rho |y|_*``; for ``l = p - 1`` it has length p and
+``|Pi F(d) y|_P <= rho^p |y|_P <= rho^p |y|_*``.  (p = 1 is a common quadratic Lyapunov
+function; longer lifts approach the joint spectral radius.)  With
+``c2 = max_{|x|_P <= 1} ||x||_1`` (a maximum over sign vectors), ``||y||_1 <= c2 |y|_P <= c2 |y|_*``,
+and with ``rt = rho / g < 1``,
 
-    ``Ubar(y) = c2 |y|_P / (1 - rt)``  bounds the free loss ``sum_t ||Phi(t) y||_1`` of every signal,
+    ``Ubar(y) = c2 |y|_* / (1 - rt)``  bounds the free loss ``sum_t ||Phi(t) y||_1`` of every signal,
 
 and satisfies the Bellman inequality ``||y||_1 + Ubar(Ft_d y) <= Ubar(y)`` for every d
-(``||y||_1 <= c2 |y|_P`` and ``|Ft_d y|_P <= rt |y|_P``).  The operator
+(``||y||_1 <= c2 |y|_*`` and ``|Ft_d y|_* <= rt |y|_*``).  The operator
 ``T[U](y) = ||y||_1 + max_d U(Ft_d y)`` is monotone, so ``U_j = T^j[Ubar]`` is again such a
 supersolution, decreasing in j, and still an upper bound of the free loss; ``U_j`` is
 sublinear (a maximum of sums of norms), hence subadditive.
@@ -94,13 +100,13 @@ _LOWER_LENGTH = 4
 #: Relative slack on the re-checked Lyapunov rate (rounding in the check itself).
 _RATE_SLACK = 1e-9
 #: Bisection steps of the LMI rate.
-_LMI_STEPS = 30
-#: Free steps enumerated inside the supersolution U_2, and free steps searched after the inputs.
-_U_STEPS = 2
+_LMI_STEPS = 16
+#: Free steps enumerated inside the supersolution U (T^_U_STEPS[Ubar]), and free steps searched after the inputs.
+_U_STEPS = 1
 _FREE_MAX = 12
 #: Input sizes searched exactly (others by recursion); node budget per search; batch size.
 _SIZES = (1, 2, 3, 4, 6, 8, 12, 16, 24)
-_NODE_BUDGET = 40_000
+_NODE_BUDGET = 120_000
 _BATCH = 512
 _PRUNE = 1e-12
 #: g is kept this far above the singular point max(rho_P, alpha) by the budget solve.
@@ -120,8 +126,12 @@ class SwitchingClass:
     degrees : the distinct in-degrees (sorted) an agent of the class takes across the graphs;
         under arbitrary switching only this set matters.
     dyn : the difference dynamics at each of ``degrees`` (stacked on axis 0).
-    P : the common Lyapunov matrix (``F(d)' P F(d) <= rate_lyapunov^2 P`` for every d, re-checked).
-    rate_lyapunov : ``max_d ||R F(d) R^-1||_2`` with ``P = R'R`` (the rate the accountant uses).
+    P : the common Lyapunov matrix of the products of length ``lift``:
+        ``Pi' P Pi <= rate_lyapunov^(2 lift) P`` for every product Pi of ``lift`` of the F(d) (re-checked).
+    lift : the product length p of that certificate (1: a common Lyapunov matrix of the F(d)).
+    rate_lyapunov : ``(max_Pi ||R Pi R^-1||_2)^(1/lift)`` with ``P = R'R``: the rate of the norm
+        ``|y|_* = max_{l < lift, Pi of length l} |Pi y|_P / rate^l``, in which every F(d) contracts
+        by ``rate_lyapunov`` (the rate the accountant uses).
     rate_products : ``min_p max_sigma ||F_sigma(p) ... F_sigma(1)||^(1/p)`` over enumerated products
         (2-norm and P-norm; a proven joint spectral radius bound).
     rate_upper : ``min(rate_lyapunov, rate_products)``, a proven bound of the joint spectral radius.
@@ -134,6 +144,7 @@ class SwitchingClass:
     degrees: tuple[float, ...]
     dyn: DifferenceDynamics = field(repr=False)
     P: np.ndarray = field(repr=False)
+    lift: int
     rate_lyapunov: float
     rate_products: float
     rate_upper: float
@@ -186,6 +197,8 @@ def _dynamics(system: System, K: np.ndarray, obs: "ObserverGain", degrees: np.nd
 
 
 def _sequences(D: int, p: int) -> np.ndarray:
+    if p == 0:
+        return np.zeros((1, 0), dtype=int)
     return np.array(list(product(range(D), repeat=p)), dtype=int).reshape(-1, p)
 
 
@@ -255,7 +268,8 @@ def _common_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndar
     if F.shape[0] == 1 or not np.isfinite(upper):
         return best
     program = lyapunov_program(tuple(F))
-    lo, hi = lower, max(upper, lower) * 1.0001 + 1e-12
+    # P = I is feasible at any rate above max_d ||F_d||_2: the bracket's top
+    lo, hi = lower, min(max(upper, lower), float(np.max(np.linalg.norm(F, 2, axis=(1, 2))))) * 1.001 + 1e-12
     for _ in range(_LMI_STEPS):
         if hi - lo <= 1e-7 * hi:
             break
@@ -271,6 +285,28 @@ def _common_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndar
             hi = mid
         else:
             lo = mid
+    return best
+
+
+def _lifted_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndarray, int, float]:
+    """The common Lyapunov certificate of the products of length p = 1..4 (at most 16 products) with the least rate.
+
+    The rate of length p is ``(max_Pi ||R Pi R^-1||_2)^(1/p)``, re-checked from P; a longer
+    lift is kept only when it lowers the rate by more than 1e-3 (relative): its norm costs
+    more products to evaluate.
+    """
+    D = F.shape[0]
+    P, rate = _common_lyapunov(F, lower, float(np.max(np.linalg.norm(F, 2, axis=(1, 2)))))
+    best = (P, 1, rate)
+    for p in range(2, 5):
+        if D == 1 or D**p > 16 or best[2] <= lower * (1 + 1e-3):
+            break
+        prods = _products(F, p)
+        lo = float(np.max(np.atleast_1d(spectral_radius(prods))))
+        hi = float(np.max(np.linalg.norm(prods, 2, axis=(1, 2))))
+        Pp, rate_p = _common_lyapunov(prods, lo, hi)
+        if rate_p ** (1.0 / p) < best[2] * (1 - 1e-3):
+            best = (Pp, p, rate_p ** (1.0 / p))
     return best
 
 
@@ -358,12 +394,12 @@ def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: "Observer
         fixed_rate = float(np.max(np.atleast_1d(spectral_radius(F))))
         lower, upper0 = product_rates(F)
         lower = max(lower, fixed_rate)
-        P, rate_P = _common_lyapunov(F, lower, upper0)
-        checked = _lyapunov_rate(F, P)
+        P, lift, rate_P = _lifted_lyapunov(F, lower, upper0)
+        checked = _lyapunov_rate(_products(F, lift), P)
         R = checked[1] if checked is not None else None
         _, upper_P = product_rates(F, R)
         upper = min(rate_P, upper_P, upper0)
-        classes.append(SwitchingClass(tuple(int(i) for i in np.flatnonzero(class_of == ci)), degs, dyn, P, rate_P,
+        classes.append(SwitchingClass(tuple(int(i) for i in np.flatnonzero(class_of == ci)), degs, dyn, P, lift, rate_P,
                                       min(upper_P, upper0), max(upper, lower), lower, fixed_rate, _c2(P)))
     return SwitchingPrivacy(table, tuple(classes), class_of, bool(classes[0].dyn.released))
 
@@ -380,28 +416,40 @@ class _Problem:
         self.D, self.n, self.q = dyn.F.shape[0], dyn.F.shape[1], dyn.G.shape[2]
         self.r = alpha / g
         self.rt = cl.rate_lyapunov / g
-        self.R = scipy.linalg.cholesky(0.5 * (cl.P + cl.P.T), lower=False)
+        R = scipy.linalg.cholesky(0.5 * (cl.P + cl.P.T), lower=False)
+        # |y|_* = max over products Pi of length l < lift of |R Pi y|_2 / rate^l (rows of Wn stacked)
+        self.Wn = np.concatenate([R[None] @ _products(dyn.F, l) / cl.rate_lyapunov**l for l in range(cl.lift)])
         self.scale = cl.c2 / (1.0 - self.rt)
-        # U_2: the free steps enumerated inside the supersolution (D^2 signals), products (S, steps + 1, n, n)
+        # U: the free steps enumerated inside the supersolution (D^j signals), products (S, j + 1, n, n)
         seqs = _sequences(self.D, _U_STEPS)
         Phi = np.empty((len(seqs), _U_STEPS + 1, self.n, self.n))
         Phi[:, 0] = np.eye(self.n)
         for t in range(_U_STEPS):
             Phi[:, t + 1] = self.Ft[seqs[:, t]] @ Phi[:, t]
         self.Phi = Phi
+        S, M = len(seqs), self.Wn.shape[0]
+        # U as two matrix products: the l1 part of the first steps, and the terminal norm (all Pi, all m)
+        self._head = Phi[:, :-1].reshape(S * _U_STEPS * self.n, self.n).T.copy()
+        self._term = np.einsum("mij,sjk->smik", self.Wn, Phi[:, -1]).reshape(S * M * self.n, self.n).T.copy()
+        self._wflat = self.Wn.reshape(M * self.n, self.n).T.copy()
+        self._S, self._M = S, M
         self.units = np.concatenate([np.eye(self.q), -np.eye(self.q)])
         # free steps searched after the inputs: until rt^T <= 1/20, at most _FREE_MAX, and D^T <= 2^12
         T = int(np.ceil(np.log(0.05) / np.log(max(self.rt, 1e-300)))) if self.rt > 0 else 0
         self.free = int(max(0, min(_FREE_MAX, T, int(12 / np.log2(max(self.D, 2))))))
 
     def ubar(self, y: np.ndarray) -> np.ndarray:
-        return self.scale * np.linalg.norm(y @ self.R.T, axis=-1)
+        """``c2 |y|_* / (1 - rt)`` for y (b, n): a supersolution (``||y||_1 <= c2 |y|_*``, ``|Ft_d y|_* <= rt |y|_*``)."""
+        Y = (y @ self._wflat).reshape(y.shape[0], self._M, self.n)
+        return self.scale * np.sqrt(np.einsum("bmi,bmi->bm", Y, Y).max(axis=1))
 
     def U(self, y: np.ndarray) -> np.ndarray:
-        """``T^2[Ubar](y)``: the best of the D^2 two-step free continuations, then Ubar (a supersolution)."""
-        Y = np.einsum("stij,bj->bsti", self.Phi, y)
-        vals = np.abs(Y[:, :, :-1]).sum(axis=(2, 3)) + self.ubar(Y[:, :, -1])
-        return vals.max(axis=1)
+        """``T^j[Ubar](y)`` (j = _U_STEPS) for y (b, n): the best of the D^j free continuations, then Ubar (a supersolution)."""
+        b = y.shape[0]
+        head = np.abs(y @ self._head).reshape(b, self._S, -1) @ np.ones(_U_STEPS * self.n)
+        T = (y @ self._term).reshape(b, self._S, self._M, self.n)
+        tail = self.scale * np.sqrt(np.einsum("bsmi,bsmi->bsm", T, T).max(axis=2))
+        return np.max(head + tail, axis=1)
 
 
 def _take(queue: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -545,8 +593,24 @@ def _fixed_unit(cl: SwitchingClass, g: np.ndarray, adjacency: Adjacency, bound: 
     return out
 
 
+#: Recent unit values: (id(class), g, m, alpha, max_onset, bound) -> (class, value); the class is kept so its id stays its own.
+_CACHE: dict[tuple, tuple[SwitchingClass, float]] = {}
+
+
 def _unit(cl: SwitchingClass, g: float, adjacency: Adjacency, bound: str) -> float:
-    """Sound epsilon of one class at c = 1, onsets included."""
+    """Sound epsilon of one class at c = 1, onsets included (cached: the budget solve and the checks repeat g's)."""
+    key = (id(cl), float(g), float(adjacency.m), float(adjacency.alpha), adjacency.max_onset, bound)
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] is cl:
+        return hit[1]
+    if len(_CACHE) > 4096:
+        _CACHE.clear()
+    value = _unit_uncached(cl, g, adjacency, bound)
+    _CACHE[key] = (cl, value)
+    return value
+
+
+def _unit_uncached(cl: SwitchingClass, g: float, adjacency: Adjacency, bound: str) -> float:
     if cl.fixed:
         return float(_fixed_unit(cl, np.array([g]), adjacency, bound)[0])
     sb = switching_bound(cl, g, adjacency, bound=bound)
@@ -673,21 +737,27 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjac
         lo = max(float(np.min(floor[rows])), max(cl.rate_lyapunov if not cl.fixed else cl.rate_fixed, adjacency.alpha) + G_MARGIN)
         lo = min(lo, ALMOST_ONE)
 
-        def eps(gv: float) -> float:
-            return _unit(cl, gv, adjacency, bound) / ck
+        def eps(gv: float, which: str = bound) -> float:
+            return _unit(cl, gv, adjacency, which) / ck
 
         if eps(lo) <= eps_star:
             out_key[kk] = lo
             continue
-        hi = ALMOST_ONE
-        for _ in range(60):
-            if hi - lo <= xtol * hi:
-                break
-            mid = 0.5 * (lo + hi)
-            if eps(mid) <= eps_star:
-                hi = mid
-            else:
-                lo = mid
+        # the one-input (triangle) bound is cheap and never below the vertex bound: its root brackets ours
+        hi, a = ALMOST_ONE, lo
+        if eps(ALMOST_ONE, "triangle") <= eps_star:
+            for _ in range(60):
+                if hi - a <= xtol * hi:
+                    break
+                mid = 0.5 * (a + hi)
+                if eps(mid, "triangle") <= eps_star:
+                    hi = mid
+                else:
+                    a = mid
+        if bound == "vertex" and hi > lo:
+            from ..budget import _illinois
+
+            hi = _illinois(lambda gv: float(np.log(eps(gv) / eps_star)), lo, hi, xtol)
         out_key[kk] = hi
     return np.maximum(out_key[inverse], floor)
 
