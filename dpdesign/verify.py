@@ -464,7 +464,93 @@ def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -
     return AccuracyCheck(holds, checkpoints, predicted, measured, stderr, runs, exact.summary_line())
 
 
+@dataclass(frozen=True)
+class SwitchingPrivacyCheck(PrivacyCheck):
+    """:class:`PrivacyCheck` of a design on switching graphs: the worst pair over the signals tried.
+
+    ``worst_sequence`` is the worst signal found (graph indices of one period, repeated from
+    step 0); ``sequences`` the number of signals searched per agent class (each graph fixed,
+    every periodic signal of period <= 3 over the agent's distinct degrees, and random ones).
+    ``tightness`` rows carry the largest of the class's degrees in ``degree``.
+    """
+
+    worst_sequence: tuple[int, ...] = ()
+    sequences: int = 0
+
+
+#: Random signals tried per class, and their period (steps), by the switching privacy check.
+SWITCHING_RANDOM_SIGNALS = 3
+SWITCHING_RANDOM_PERIOD = 12
+
+
+def _switching_classes(design) -> list[tuple[int, ...]]:
+    """Agents grouped by (set of degrees across the graphs, g_i, c_i): one worst pair per group."""
+    table = np.asarray(design.network.degree_table, float)
+    groups: dict[tuple, list[int]] = {}
+    for i in range(design.network.N):
+        key = (tuple(sorted(set(table[:, i].tolist()))), float(design.g[i]), float(design.c[i]))
+        groups.setdefault(key, []).append(i)
+    return [tuple(v) for v in sorted(groups.values(), key=lambda v: v[0])]
+
+
+def _switching_signals(table: np.ndarray, agent: int, gen: np.random.Generator) -> list[np.ndarray]:
+    """Graph-index signals for one agent: each graph, every primitive period <= 3 of its distinct degrees, random ones."""
+    from .privacy.switching import periodic_degree_sequences
+
+    col = table[:, agent]
+    degrees = tuple(sorted(set(col.tolist())))
+    graph_of = {d: int(np.flatnonzero(col == d)[0]) for d in degrees}  # a graph giving the agent that degree
+    seqs = [np.array([l]) for l in range(table.shape[0])]
+    seqs += [np.array([graph_of[d] for d in seq]) for seq in periodic_degree_sequences(degrees, 3) if len(seq) > 1]
+    seqs += [gen.integers(0, table.shape[0], size=SWITCHING_RANDOM_PERIOD) for _ in range(SWITCHING_RANDOM_SIGNALS)]
+    return seqs
+
+
+def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyCheck:
+    """Worst pairs along fixed, periodic and random signals against the claim (the claim must hold for every signal).
+
+    The audit runs the fixed-graph protocol and is skipped here (``audit`` None); the paper's
+    single-output pair is evaluated with graph 0 held.
+    """
+    q = design.system.q
+    table = np.asarray(design.network.degree_table, float)
+    H = 60
+    paper_dy = np.zeros((H, q))
+    paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
+    claim = np.asarray(design.epsilon_i, float)
+    sound_eps = np.asarray(design.epsilon_i_tight, float)
+    paper_loss = pair_loss(design, 0, paper_dy, sequence=[0])
+    holds = bool(paper_loss <= claim[0] * (1 + 1e-9))
+    classes = sorted(_switching_classes(design), key=lambda cl: (-float(np.max(claim[list(cl)])), cl[0]))
+    chosen = classes if search_agents is None else classes[: min(search_agents, len(classes))]
+    rows, found = [], []
+    sound_holds = True
+    count = 0
+    for cl in chosen:
+        rep = cl[0]
+        signals = _switching_signals(table, rep, gen)
+        count = max(count, len(signals))
+        best = None
+        for seq in signals:
+            res = search_worst_pair(design, rep, rng=gen, sequence=seq)
+            if best is None or res.loss > best[0].loss:
+                best = (res, seq)
+        res, seq = best
+        sound = float(sound_eps[rep])
+        gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
+        rows.append(ClassTightness(tuple(int(i) for i in cl), float(np.max(table[:, rep])), float(design.g[rep]),
+                                   float(design.c[rep]), res.loss, sound, float(claim[rep]), gap, res.neglected))
+        holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
+        sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
+        found.append((res.loss - claim[rep], res.loss, rep, res.dy, tuple(int(x) for x in seq)))
+    _, worst, worst_agent, worst_dy, worst_seq = max(found, key=lambda f: f[0])
+    return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), float(worst), int(worst_agent), worst_dy,
+                                 0.0, 0, tuple(rows), bool(sound_holds), None, len(chosen), len(classes), worst_seq, count)
+
+
 def _privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCheck:
+    if hasattr(design.network, "graphs"):
+        return _switching_privacy_check(design, gen, search_agents)
     q = design.system.q
     H = 60
     paper_dy = np.zeros((H, q))

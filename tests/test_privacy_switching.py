@@ -248,3 +248,29 @@ def test_looseness_report(which, capsys):
                   f"worst periodic pair {r.periodic_worst:.6g} along {r.periodic_sequence}  ratio {r.ratio:.5f}")
     for r in rows:
         assert r.periodic_worst <= r.sound * (1 + 1e-9) and r.ratio >= 1 - 1e-9
+
+
+# --------------------------------------------------------------------------- verify's privacy check on switching designs
+
+
+def test_verify_privacy_check_on_a_switching_design():
+    from dpdesign.verify import SwitchingPrivacyCheck, _privacy_check
+
+    d, priv, dsw = full_case(0.93)
+    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    honest = dataclasses.replace(dsw, epsilon_i=eps, epsilon_i_tight=eps)
+    check = _privacy_check(honest, np.random.default_rng(0), 2, 0, {})
+    assert isinstance(check, SwitchingPrivacyCheck)
+    assert check.holds and check.sound_holds and check.audit is None
+    assert check.total_classes == 3 and check.searched_classes == 2 and check.sequences >= 2 + 2 + 3
+    # the worst pair is real: its loss along its own signal, recomputed independently
+    seq = np.array(check.worst_sequence)
+    table = dsw.network.degree_table
+    again = search_worst_pair(dsw, check.worst_agent, rng=0, degrees=table[seq, check.worst_agent])
+    assert check.worst_loss <= eps[check.worst_agent] * (1 + 1e-9) and again.loss <= eps[check.worst_agent] * (1 + 1e-9)
+    for row in check.tightness:
+        assert row.worst_found <= row.sound_epsilon * (1 + 1e-9)
+    # a claim below a fixed graph's worst pair is caught
+    fixed_worst = max(search_worst_pair(dsw, 0, rng=0, sequence=[l]).loss for l in range(2))
+    bad = dataclasses.replace(honest, epsilon_i=np.full(4, 0.97 * fixed_worst))
+    assert not _privacy_check(bad, np.random.default_rng(0), 1, 0, {}).holds
