@@ -30,10 +30,12 @@ from .privacy import (
     tight_epsilon,
 )
 from .privacy.sound import check_bound
+from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon
 
 __all__ = [
     "tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN",
     "GainPrivacy", "gain_privacy", "paper_design_epsilon", "tight_design_epsilon", "noise_schedule", "BOUNDS",
+    "switching_decay", "switching_epsilon", "switching_amplitude", "switching_noise_schedule",
 ]
 
 #: g is kept this far above the singular point max(rho(M_i), alpha) when c is chosen.
@@ -310,3 +312,33 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
     else:
         g = paper_decay_reduced(l, priv.paper_w[priv.idx], c, eps_star, m, alpha)
     return g, c
+
+
+# --------------------------------------------------------------------------- switching graphs
+
+
+def switching_amplitude(priv: SwitchingPrivacy, g: np.ndarray, eps_star: float, adjacency: Adjacency, *,
+                        bound: str = "vertex") -> np.ndarray:
+    """Least ``c_i`` with the switching epsilon (every signal) at most eps_star at the decays ``g_i`` (epsilon is 1/c)."""
+    return switching_epsilon(priv, np.ones(priv.N), g, adjacency, bound=bound) / eps_star
+
+
+def switching_noise_schedule(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+                             *, bound: str = "vertex", xtol: float = 1e-6):
+    """g_i (and c_i when c is None) meeting eps_star for every switching signal (the sound accountant only).
+
+    With c given: the smallest g_i >= floor_i that meets it (:func:`switching_decay`).  With c
+    None: g_i at the fastest rate the gains allow (``max(floor_i, max(rate_lyapunov_i, alpha) + G_MARGIN)``)
+    and the least c_i there.
+
+    Raises
+    ------
+    BudgetInfeasibleError
+        From :func:`switching_decay`, naming the agents and the c_i, m or eps_star that would do.
+    """
+    check_bound(bound)
+    if c is None:
+        fixed = np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[priv.class_of]
+        g = np.minimum(np.maximum(np.asarray(floor, dtype=float), np.maximum(fixed, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
+        return g, switching_amplitude(priv, g, eps_star, adjacency, bound=bound)
+    return switching_decay(priv, c, eps_star, adjacency, floor, bound=bound, xtol=xtol), np.asarray(c, dtype=float)

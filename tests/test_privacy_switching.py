@@ -274,3 +274,16 @@ def test_verify_privacy_check_on_a_switching_design():
     fixed_worst = max(search_worst_pair(dsw, 0, rng=0, sequence=[l]).loss for l in range(2))
     bad = dataclasses.replace(honest, epsilon_i=np.full(4, 0.97 * fixed_worst))
     assert not _privacy_check(bad, np.random.default_rng(0), 1, 0, {}).holds
+
+
+def test_noise_schedule_for_switching_graphs():
+    from dpdesign.budget import switching_noise_schedule
+
+    _, priv, _ = full_case(0.9)
+    adj = Adjacency(1.0, 0.5)
+    g, c = switching_noise_schedule(priv, None, 5.0, adj, np.zeros(4), bound="triangle")
+    eps = switching_epsilon(priv, c, g, adj, bound="triangle")
+    np.testing.assert_allclose(eps, 5.0, rtol=1e-12)  # c is explicit: epsilon is proportional to 1/c
+    assert np.all(g > priv.rate_lyapunov)
+    g2, c2 = switching_noise_schedule(priv, np.full(4, 2.0), 6.0, adj, np.zeros(4), bound="triangle")
+    assert np.all(switching_epsilon(priv, c2, g2, adj, bound="triangle") <= 6.0)

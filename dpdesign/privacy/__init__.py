@@ -20,6 +20,11 @@ dynamics and a gain pair's accounting inputs), :mod:`~dpdesign.privacy.impulse`
 :mod:`~dpdesign.privacy.vertex`, :mod:`~dpdesign.privacy.sound` (the sound accountant)
 and :mod:`~dpdesign.privacy.paper`.
 
+Switching topologies: :mod:`~dpdesign.privacy.switching` prices every switching signal among
+a set of graphs at once (:func:`switching_privacy`, :func:`switching_epsilon`,
+:func:`switching_decay`, :func:`switching_looseness`): a common Lyapunov norm of the degree
+dynamics replaces the time invariance the fixed accountant's remainder uses.
+
 The neighbouring relation is the explicit object :class:`Adjacency`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
 optionally for every onset up to ``max_onset`` (Definition 3 (adjacent outputs) with a finite
