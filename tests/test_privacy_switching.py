@@ -284,6 +284,7 @@ def test_noise_schedule_for_switching_graphs():
     g, c = switching_noise_schedule(priv, None, 5.0, adj, np.zeros(4), bound="triangle")
     eps = switching_epsilon(priv, c, g, adj, bound="triangle")
     np.testing.assert_allclose(eps, 5.0, rtol=1e-12)  # c is explicit: epsilon is proportional to 1/c
-    assert np.all(g > priv.rate_lyapunov)
+    domain = np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[priv.class_of]
+    assert np.all(g > np.maximum(domain, 0.5))
     g2, c2 = switching_noise_schedule(priv, np.full(4, 2.0), 6.0, adj, np.zeros(4), bound="triangle")
     assert np.all(switching_epsilon(priv, c2, g2, adj, bound="triangle") <= 6.0)
