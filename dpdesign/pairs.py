@@ -724,8 +724,14 @@ def worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: in
 
 
 def agent_classes(design) -> list[tuple[int, ...]]:
-    """Agents grouped by (degree, g_i, c_i): agents of one class have the same worst pair."""
-    keys = np.stack([design.network.degrees, design.g, design.c], axis=1)
+    """Agents grouped by (degree, g_i, c_i): agents of one class have the same worst pair.
+
+    On switching graphs (a network with ``degree_table``) the degree is the agent's column of
+    the table (its degree in each graph).
+    """
+    table = getattr(design.network, "degree_table", None)
+    degrees = np.asarray(design.network.degrees, float)[:, None] if table is None else np.asarray(table, float).T
+    keys = np.concatenate([degrees, np.asarray(design.g, float)[:, None], np.asarray(design.c, float)[:, None]], axis=1)
     _, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = np.asarray(inverse).ravel()
     groups: dict[int, list[int]] = {}

@@ -177,3 +177,12 @@ def test_directed_fixed_graph_uses_in_degree(rng):
         got = pair_losses(dd, agent, dy)
         want = [naive_full(d, agent, dy[r], [indeg[agent]]) for r in range(2)]
         np.testing.assert_allclose(got, want, rtol=1e-10)
+
+
+def test_agent_classes_on_switching_graphs():
+    from dpdesign.pairs import agent_classes
+
+    d = full_design()
+    assert agent_classes(d) == [(0, 3), (1, 2)]  # path of 4: degrees 1, 2, 2, 1
+    sw = as_switching_network([nx.path_graph(4), nx.star_graph(3)])  # star: 3, 1, 1, 1
+    assert agent_classes(dataclasses.replace(d, network=sw)) == [(0,), (1, 2), (3,)]
