@@ -20,6 +20,11 @@ dynamics and a gain pair's accounting inputs), :mod:`~dpdesign.privacy.impulse`
 :mod:`~dpdesign.privacy.vertex`, :mod:`~dpdesign.privacy.sound` (the sound accountant)
 and :mod:`~dpdesign.privacy.paper`.
 
+Switching topologies: :mod:`~dpdesign.privacy.switching` prices every switching signal among
+a set of graphs at once (:func:`switching_privacy`, :func:`switching_epsilon`,
+:func:`switching_decay`, :func:`switching_looseness`): a common Lyapunov norm of the degree
+dynamics replaces the time invariance the fixed accountant's remainder uses.
+
 The neighbouring relation is the explicit object :class:`Adjacency`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
 optionally for every onset up to ``max_onset`` (Definition 3 (adjacent outputs) with a finite
@@ -45,6 +50,17 @@ from .paper import (
     epsilon_dp2,
 )
 from .sound import BOUNDS, tight_epsilon
+from .switching import (
+    ClassLooseness,
+    SwitchingBound,
+    SwitchingClass,
+    SwitchingPrivacy,
+    switching_bound,
+    switching_decay,
+    switching_epsilon,
+    switching_looseness,
+    switching_privacy,
+)
 
 __all__ = [
     "Adjacency",
@@ -68,4 +84,13 @@ __all__ = [
     "epsilon_con5",
     "epsilon_cdppp",
     "induced_1norm",
+    "SwitchingClass",
+    "SwitchingPrivacy",
+    "SwitchingBound",
+    "ClassLooseness",
+    "switching_privacy",
+    "switching_bound",
+    "switching_epsilon",
+    "switching_decay",
+    "switching_looseness",
 ]
