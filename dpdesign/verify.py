@@ -34,7 +34,7 @@ from .simulate import simulate
 from .validation import as_rng
 
 __all__ = ["ConsensusCheck", "PrivacyCheck", "AccuracyCheck", "ClassTightness", "VerificationReport", "verify", "verification_steps",
-           "pair_loss", "worst_pair", "audit"]
+           "claimed_rate", "pair_loss", "worst_pair", "audit"]
 
 RATE_CITATION = cite("mscr1", name=False) + " / " + result("Theorem", 7).cite(name=False) + ", mean-square rate"
 #: Noise-only runs that measure the agreement's deviation hold at most this many values (steps x N x trials x n).
@@ -80,8 +80,9 @@ class ConsensusCheck:
 class AccuracyCheck:
     """Where the agents agree: the exact ``E||xbar(k) - xbar_0(k)||^2`` against a noise-only simulation.
 
-    With ``x0 = 0`` the noiseless run is identically zero, so the simulated network average
-    is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
+    ``xbar = sum_i r_i x_i`` with r the network's left vector (1/N on undirected graphs, the
+    digraph's own weights otherwise).  With ``x0 = 0`` the noiseless run is identically
+    zero, so the simulated weighted average is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
     the measured mean at every checkpoint ``steps``; ``measured`` is False-free evidence only
     when ``trials > 0`` (large networks skip it and say so in ``note``).
     """
@@ -328,17 +329,103 @@ def _coincident(design) -> bool:
     return any(abs(top - v) <= 1e-6 * max(top, 1e-300) for v in parts[:-1])
 
 
-def _rate_check(design, sim, gen, rate_tolerance: float):
+def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = None):
     est, interval = _fit_rate(sim.consensus_trials, gen)
     prate, pinterval, power = _fit_poly_rate(sim.consensus_trials, gen)
-    claim = float(design.rate)
-    # the claim fails only when every fitted model puts its whole interval above it
+    claim = float(design.rate) if claim is None else float(claim)
+    # the claim fails only when every fitted model puts its whole interval above it (never for a nan claim: none made)
     fails = interval[0] > claim + rate_tolerance and pinterval[0] > claim + rate_tolerance
     coincident = _coincident(design)
     note = ("the certified rate r is an upper bound: E sum_i ||x_i - mean x||^2 <= C_r' r'^(2k) for every r' > r"
             + ("; here two of its radii coincide, so the error decays like k^p r^(2k) and the log-linear fit reads high "
                "by about p / (2k); the k^p fit is the one to compare" if coincident else ""))
+    if not np.isfinite(claim):
+        note = ("no certificate covers this switching (the design's rate is for its own graph): the rate is measured, "
+                "not compared")
     return est, interval, prate, pinterval, power, not fails, coincident, note
+
+
+def _is_switching(network) -> bool:
+    from .switching import SwitchingNetwork
+
+    return isinstance(network, SwitchingNetwork)
+
+
+def _covered(design, switching) -> bool:
+    """The design's certificate covers the run: its own graph, or any switching among its own graphs."""
+    own = design.network
+    if switching is None:
+        return True
+    if not _is_switching(own):
+        return False
+    if switching is own:
+        return True
+    if isinstance(switching, tuple) and len(switching) == 2:
+        return switching[0] is own
+    return not _is_switching(switching)  # indices into the design's own graphs
+
+
+def claimed_rate(design, switching=None) -> float:
+    """The mean-square rate the design's certificates promise for a run with ``switching`` (nan: none do).
+
+    A fixed graph: ``design.rate`` (Theorem 2 (mean-square rate, full order)).  A switching
+    design run among its own graphs: the common Lyapunov certificate's per-step contraction
+    ``design.consensus.certified_radius`` in place of the consensus radius (arbitrary
+    switching), with the observer's radius and the noise decay.  Graphs the design was not
+    certified for: nan.
+
+    Parameters
+    ----------
+    design : Design
+    switching : as for :func:`~dpdesign.simulate.simulate`.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> claimed_rate(d) == d.rate
+    True
+    """
+    if not _covered(design, switching):
+        return float("nan")
+    if not _is_switching(design.network):
+        return float(design.rate)
+    cert = _switching_contraction(design)
+    if not (np.isfinite(cert) and cert < 1):
+        return float("nan")
+    parts = design.rate_parts
+    return float(max(cert, float(parts["observer"]), float(parts["noise"])))
+
+
+def _switching_contraction(design) -> float:
+    """The per-step contraction a switching design's consensus certificate proves, or nan.
+
+    A switching certificate attached to the gain (``design.consensus.switching``, from
+    :func:`~dpdesign.synthesis.switched.switching_consensus_gain`) counts when proven.
+    Without one, the gain's own n x n Lyapunov matrix P proves switching consensus only
+    for undirected graphs and only at the ends of the union of their spectra (one P for
+    every Laplacian mode, whatever the graph); that is checked here from the matrices.
+    """
+    from .agreement import protocol_pair
+    from .synthesis.consensus import lyapunov_radius
+
+    cons = design.consensus
+    cert = getattr(cons, "switching", None)
+    if cert is not None:
+        return float(cert.radius) if cert.proven else float("nan")
+    net, P = design.network, getattr(cons, "lyapunov", None)
+    if net.directed or P is None:
+        return float("nan")
+    A, B, _ = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
+    ends = (min(g.lambda_2 for g in net.graphs), max(g.lambda_N for g in net.graphs))
+    rho = lyapunov_radius(A, B, np.asarray(design.K, float), np.asarray(P, float), ends)
+    return float(rho) if rho < 1 else float("nan")
 
 
 def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress):
@@ -379,7 +466,7 @@ def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_tr
 
 def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tolerance: float | None = None,
            search_agents: int | None = None, audit_trials: int | None = None, rate_tolerance: float = 1e-3,
-           progress: bool | None = None, executor=None) -> VerificationReport:
+           progress: bool | None = None, executor=None, switching=None) -> VerificationReport:
     """Check a Design: consensus and its rate by Monte Carlo, privacy by worst pairs and an audit.
 
     Parameters
@@ -396,6 +483,15 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     rate_tolerance : the rate claim fails when the measured intervals lie above it by more than this.
     progress : tqdm bar; default on only when stderr is a terminal.
     executor : passed to :func:`~dpdesign.simulate.simulate` (and the audit) when given.
+    switching : the graphs the consensus runs use, as for :func:`~dpdesign.simulate.simulate`.
+        None: the design's own graph; a switching design switches by its own signal or
+        chain, or uniformly at random and independently per run when it has neither.  The
+        claimed rate is :func:`claimed_rate`: for switching among a switching design's own
+        graphs the certificate's per-step contraction; for graphs a fixed design was not
+        certified for none (the rate is then measured, not compared, and the report says so).
+        Directed graphs need nothing special: the consensus error is the deviation from
+        the plain mean, zero exactly at agreement; the accuracy check weighs the agreement
+        value by the left vector r.
 
     Returns
     -------
@@ -422,21 +518,38 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     if progress is None:
         progress = sys.stderr.isatty()
     if steps is None:
-        steps = verification_steps(design.rate)
+        claim = claimed_rate(design, switching)
+        steps = verification_steps(claim if np.isfinite(claim) else design.rate)
     extra = {} if executor is None else {"executor": executor}
-    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=bool(progress), **extra)
-    est, interval, prate, pinterval, power, rate_ok, coincident, note = _rate_check(design, sim, gen, rate_tolerance)
-    tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance
-    share = float(np.mean(sim.consensus_final < tol))
-    finite = bool(np.all(np.isfinite(sim.consensus_ms)))
-    converges = bool(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95)
-    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, float(design.rate), share, tol,
-                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
+    cons, sim = _consensus_check(design, steps, trials, gen, tolerance, rate_tolerance, bool(progress), extra, switching)
     priv = _privacy_check(design, gen, search_agents, audit_trials, extra)
     samples = () if priv.audit is None else priv.audit.samples
     acc = _accuracy_check(design, steps, trials, gen)
     holds = bool(cons.holds and priv.holds and (acc is None or acc.holds))
     return VerificationReport(holds, cons, priv, trials, steps, sim, samples, acc)
+
+
+def _consensus_check(design, steps: int, trials: int, gen: np.random.Generator, tolerance: float | None, rate_tolerance: float,
+                     progress: bool, extra: dict, switching=None):
+    """Monte Carlo consensus (under ``switching``) against :func:`claimed_rate`: (ConsensusCheck, Simulation)."""
+    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress, switching=switching, **extra)
+    claim = claimed_rate(design, switching)
+    est, interval, prate, pinterval, power, rate_ok, coincident, note = _rate_check(design, sim, gen, rate_tolerance, claim)
+    tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance
+    share = float(np.mean(sim.consensus_final < tol))
+    finite = bool(np.all(np.isfinite(sim.consensus_ms)))
+    converges = bool(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95)
+    if sim.switching is not None:
+        note += f"; runs switched among {sim.graphs.count} graphs ({_switching_kind(sim.graphs, switching)})"
+    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, claim, share, tol,
+                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
+    return cons, sim
+
+
+def _switching_kind(graphs, switching) -> str:
+    if switching is not None and not _is_switching(switching):
+        return "given indices"
+    return graphs.kind + (", independently per run" if graphs.kind != "given signal" else "")
 
 
 def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -> AccuracyCheck | None:
@@ -452,7 +565,8 @@ def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, exact.summary_line(),
                              f"not measured: a noise-only run of {N} agents over {horizon} steps exceeds the memory set aside for it")
     sim = simulate(design, steps=horizon, trials=runs, rng=gen, x0=np.zeros((N, n)), record="all")
-    average = sim.x.mean(axis=1)  # (steps + 1, trials, n): the network average (undirected: weights 1/N)
+    # (steps + 1, trials, n): the agreement value sum_i r_i x_i (r = 1/N undirected, the left vector of a digraph)
+    average = np.einsum("i,kitd->ktd", np.asarray(exact.weights, float), sim.x)
     if design.T is not None:
         average = average @ np.linalg.inv(design.T).T  # back to the plant's coordinates x = T^-1 xbar
     sq = np.sum(average**2, axis=-1)
@@ -464,7 +578,93 @@ def _accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -
     return AccuracyCheck(holds, checkpoints, predicted, measured, stderr, runs, exact.summary_line())
 
 
+@dataclass(frozen=True)
+class SwitchingPrivacyCheck(PrivacyCheck):
+    """:class:`PrivacyCheck` of a design on switching graphs: the worst pair over the signals tried.
+
+    ``worst_sequence`` is the worst signal found (graph indices of one period, repeated from
+    step 0); ``sequences`` the number of signals searched per agent class (each graph fixed,
+    every periodic signal of period <= 3 over the agent's distinct degrees, and random ones).
+    ``tightness`` rows carry the largest of the class's degrees in ``degree``.
+    """
+
+    worst_sequence: tuple[int, ...] = ()
+    sequences: int = 0
+
+
+#: Random signals tried per class, and their period (steps), by the switching privacy check.
+SWITCHING_RANDOM_SIGNALS = 3
+SWITCHING_RANDOM_PERIOD = 12
+
+
+def _switching_classes(design) -> list[tuple[int, ...]]:
+    """Agents grouped by (set of degrees across the graphs, g_i, c_i): one worst pair per group."""
+    table = np.asarray(design.network.degree_table, float)
+    groups: dict[tuple, list[int]] = {}
+    for i in range(design.network.N):
+        key = (tuple(sorted(set(table[:, i].tolist()))), float(design.g[i]), float(design.c[i]))
+        groups.setdefault(key, []).append(i)
+    return [tuple(v) for v in sorted(groups.values(), key=lambda v: v[0])]
+
+
+def _switching_signals(table: np.ndarray, agent: int, gen: np.random.Generator) -> list[np.ndarray]:
+    """Graph-index signals for one agent: each graph, every primitive period <= 3 of its distinct degrees, random ones."""
+    from .privacy.switching import periodic_degree_sequences
+
+    col = table[:, agent]
+    degrees = tuple(sorted(set(col.tolist())))
+    graph_of = {d: int(np.flatnonzero(col == d)[0]) for d in degrees}  # a graph giving the agent that degree
+    seqs = [np.array([l]) for l in range(table.shape[0])]
+    seqs += [np.array([graph_of[d] for d in seq]) for seq in periodic_degree_sequences(degrees, 3) if len(seq) > 1]
+    seqs += [gen.integers(0, table.shape[0], size=SWITCHING_RANDOM_PERIOD) for _ in range(SWITCHING_RANDOM_SIGNALS)]
+    return seqs
+
+
+def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyCheck:
+    """Worst pairs along fixed, periodic and random signals against the claim (the claim must hold for every signal).
+
+    The audit runs the fixed-graph protocol and is skipped here (``audit`` None); the paper's
+    single-output pair is evaluated with graph 0 held.
+    """
+    q = design.system.q
+    table = np.asarray(design.network.degree_table, float)
+    H = 60
+    paper_dy = np.zeros((H, q))
+    paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
+    claim = np.asarray(design.epsilon_i, float)
+    sound_eps = np.asarray(design.epsilon_i_tight, float)
+    paper_loss = pair_loss(design, 0, paper_dy, sequence=[0])
+    holds = bool(paper_loss <= claim[0] * (1 + 1e-9))
+    classes = sorted(_switching_classes(design), key=lambda cl: (-float(np.max(claim[list(cl)])), cl[0]))
+    chosen = classes if search_agents is None else classes[: min(search_agents, len(classes))]
+    rows, found = [], []
+    sound_holds = True
+    count = 0
+    for cl in chosen:
+        rep = cl[0]
+        signals = _switching_signals(table, rep, gen)
+        count = max(count, len(signals))
+        best = None
+        for seq in signals:
+            res = search_worst_pair(design, rep, rng=gen, sequence=seq)
+            if best is None or res.loss > best[0].loss:
+                best = (res, seq)
+        res, seq = best
+        sound = float(sound_eps[rep])
+        gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
+        rows.append(ClassTightness(tuple(int(i) for i in cl), float(np.max(table[:, rep])), float(design.g[rep]),
+                                   float(design.c[rep]), res.loss, sound, float(claim[rep]), gap, res.neglected))
+        holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
+        sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
+        found.append((res.loss - claim[rep], res.loss, rep, res.dy, tuple(int(x) for x in seq)))
+    _, worst, worst_agent, worst_dy, worst_seq = max(found, key=lambda f: f[0])
+    return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), float(worst), int(worst_agent), worst_dy,
+                                 0.0, 0, tuple(rows), bool(sound_holds), None, len(chosen), len(classes), worst_seq, count)
+
+
 def _privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCheck:
+    if hasattr(design.network, "graphs"):
+        return _switching_privacy_check(design, gen, search_agents)
     q = design.system.q
     H = 60
     paper_dy = np.zeros((H, q))
