@@ -162,11 +162,15 @@ class Design:
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
         lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
+        source = ("worst case over all switching signals: the certificate's contraction" if self.switching
+                  else "Theorem 2 (mean-square rate, full order)")
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
-                     f"noise max g_i {self.rate_parts['noise']:.4g}; Theorem 2 (mean-square rate, full order))")
+                     f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
         lines.append(f"  {self._accuracy_line()}")
         lines.append("")
-        lines.append(f"  {'agent':>5} {'degree':>7} {'c_i':>9} {'g_i':>9} {'eps tight':>11} {'eps paper':>11}")
+        eps_head = "eps (any signal)" if self.switching else "eps tight"
+        degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
+        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
         N = self.network.N
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
         for i in show:
@@ -182,7 +186,9 @@ class Design:
             mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
             lines.append(f"  {c.name:{width}s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
         lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
-        if not np.all(np.isfinite(self.epsilon_i_paper)):
+        if self.switching:
+            lines.append("  eps paper n/a: the paper's formulas assume one fixed graph; degrees are listed per graph")
+        elif not np.all(np.isfinite(self.epsilon_i_paper)):
             lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
         for note in self.notes:
             for k, part in enumerate(note.splitlines()):
