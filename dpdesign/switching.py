@@ -25,7 +25,7 @@ _STOCHASTIC_TOL = 1e-9
 
 @dataclass(frozen=True, eq=False)
 class SwitchingNetwork:
-    """Graphs ``G_1 .. G_s`` over the same N agents, and optionally how they switch.
+    """A set of graphs over the same N agents, and optionally how they switch.
 
     Attributes
     ----------
