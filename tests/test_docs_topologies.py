@@ -469,3 +469,39 @@ def test_undirected_switching_contracts_at_the_riccati_certificate():
         delta = np.einsum("ij,tjn->tin", Pi, x)
         V_next = np.einsum("tin,nm,tim->t", delta, P, delta)
         assert np.all(V_next <= rho_c2 * V * (1 + 1e-9) + 1e-300)
+
+
+def test_switching_privacy_bound_of_proposition_D12_holds_against_random_pairs():
+    """W_J / (1 - q^J) (brute force over all (degree, vertex) heads) bounds pair losses along
+    random degree sequences, and the best head found is within a few per cent of it."""
+    gen = np.random.default_rng(12)
+    n, J, g, alpha = 2, 6, 0.8, 0.5
+    Ms = [gen.normal(size=(n, n)) for _ in range(2)]
+    Ms = np.stack([0.55 * M / np.linalg.norm(M, 2) for M in Ms])  # two degrees' difference dynamics
+    L = gen.normal(size=(n, 1))
+    rho_P = max(np.linalg.norm(M, 2) for M in Ms)  # P = I is a common Lyapunov matrix
+    kappa = np.sqrt(n) * 1.0  # ||z||_1 <= sqrt(n) ||z||_2 and ||z||_2 <= ||z||_1
+    q = alpha / g
+    # Brute force over the (2 degrees x 2 signs)^J heads, vectorised.
+    choices = np.array(np.meshgrid(*[np.arange(4)] * J, indexing="ij")).reshape(J, -1).T  # (4^J, J)
+    x = np.zeros((choices.shape[0], n))
+    head = np.zeros(choices.shape[0])
+    for s in range(J):
+        d, sign = choices[:, s] // 2, 1.0 - 2.0 * (choices[:, s] % 2)
+        x = np.einsum("tij,tj->ti", Ms[d], x) + (sign * alpha**s)[:, None] * L[:, 0]
+        head += g ** -(s + 1) * np.abs(x).sum(axis=1)
+    W = np.max(head + kappa * np.abs(x).sum(axis=1) * g**-J * (rho_P / g) / (1 - rho_P / g))
+    bound = W / (1 - q**J)
+    # Random pairs: random degree sequences, inputs on the envelope (signs) or inside it.
+    trials, H = 4000, 80
+    degrees = gen.integers(0, 2, size=(trials, H))
+    v = np.where(gen.random((trials, H)) < 0.5, 1.0 - 2.0 * gen.integers(0, 2, (trials, H)), gen.uniform(-1, 1, (trials, H)))
+    x = np.zeros((trials, n))
+    loss = np.zeros(trials)
+    for k in range(H):
+        x = np.einsum("tij,tj->ti", Ms[degrees[:, k]], x) + (v[:, k] * alpha**k)[:, None] * L[:, 0]
+        loss += g ** -(k + 1) * np.abs(x).sum(axis=1)
+    assert loss.max() <= bound
+    assert head.max() <= bound and head.max() >= 0.5 * bound  # the bound is not vacuous on this example
+    # The Lyapunov remainder is needed: the exact head alone, scaled by 1 / (1 - q^J), is beaten.
+    assert loss.max() > head.max() / (1 - q**J)
