@@ -250,6 +250,51 @@ def test_generalised_fiedler_value_and_gershgorin_hold_every_eigenvalue():
         assert np.all(np.abs(ev - d.max()) <= d.max() * (1 + 1e-9))
 
 
+ANGLES = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+
+
+def _inside(points: np.ndarray, support: np.ndarray, slack: float) -> bool:
+    """Every point satisfies Re(e^-i theta z) <= support(theta) at the sampled angles (a necessary condition)."""
+    proj = np.real(np.exp(-1j * ANGLES)[:, None] * np.asarray(points)[None])
+    return bool(np.all(proj <= support[:, None] + slack))
+
+
+def test_computed_eigenvectors_enclosure_holds_every_eigenvalue():
+    """Proposition D4 with deliberately perturbed eigenvectors and eigenvalues (errors 1e-5)."""
+    gen = np.random.default_rng(4)
+    for _ in range(20):
+        N = int(gen.integers(3, 15))
+        M = _laplacian(_random_strong_digraph(gen, N)) + np.diag(gen.uniform(0.1, 1.0, N))  # a grounded block
+        lam, V = np.linalg.eig(M)
+        V = V + 1e-5 * (gen.normal(size=V.shape) + 1j * gen.normal(size=V.shape))
+        lam = lam + 1e-5 * (gen.normal(size=N) + 1j * gen.normal(size=N))
+        radius = np.linalg.norm(M @ V - V * lam, "fro") / np.linalg.svd(V, compute_uv=False).min()
+        support = np.max(np.real(np.exp(-1j * ANGLES)[:, None] * lam[None]), axis=1) + radius
+        exact = np.linalg.eigvals(M)  # well-conditioned here: the reference
+        assert _inside(exact, support, 1e-9)
+        assert radius < 0.01 * np.abs(exact).max()  # and not vacuous
+
+
+def test_weighted_numerical_range_of_the_root_block_holds_every_eigenvalue():
+    """Proposition D5 for a strongly connected block: H = diag(r) restricted to r-perp, support from the pencil."""
+    gen = np.random.default_rng(9)
+    for _ in range(20):
+        N = int(gen.integers(3, 15))
+        M = _laplacian(_random_strong_digraph(gen, N))
+        r = _left_null(M)
+        H = np.diag(r)
+        U = sla.null_space(r[None])  # a basis of r-perp
+        support = np.empty(len(ANGLES))
+        for k, phi in enumerate(ANGLES):
+            X = np.exp(-1j * phi) * H @ M
+            herm = U.T @ ((X + X.conj().T) / 2) @ U
+            support[k] = sla.eigh(herm, U.T @ H @ U, eigvals_only=True)[-1]
+        ev = np.linalg.eigvals(M)
+        ev = ev[np.argsort(np.abs(ev))][1:]
+        assert _inside(ev, support, 1e-8 * M.diagonal().max())
+        assert support[len(ANGLES) // 2] < 0  # the direction -1: the region stays in Re z > 0
+
+
 def test_diagonal_inner_product_of_a_grounded_block_is_positive():
     """Proposition D5: H = diag(p/q), p = M^-T 1, q = M^-1 1 makes HM + M'H positive definite."""
     gen = np.random.default_rng(5)
