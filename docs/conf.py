@@ -7,6 +7,7 @@ copied from ``../notebooks`` at build time so that the repository keeps one copy
 
 from __future__ import annotations
 
+import importlib.util
 import shutil
 import sys
 from pathlib import Path
@@ -94,14 +95,31 @@ Modules
    :toctree: generated
    :nosignatures:
 
-   dpdesign.paper
-   dpdesign.plots
 """
+
+#: Modules with a page of their own (their docstrings carry the proofs the theory pages cite);
+#: listed when the package has them, like the names of ``__all__``.
+API_MODULE_NAMES = (
+    "dpdesign.network",
+    "dpdesign.switching",
+    "dpdesign.synthesis.switched",
+    "dpdesign.privacy.switching",
+    "dpdesign.paper",
+    "dpdesign.plots",
+)
+
+
+def _present(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
 
 
 def _write_api_page() -> None:
     """docs/api.rst lists ``dpdesign.__all__`` as it is at build time."""
-    text = API_HEADER + "".join(f"   dpdesign.{name}\n" for name in dpdesign.__all__) + API_MODULES
+    modules = "".join(f"   {name}\n" for name in API_MODULE_NAMES if _present(name))
+    text = API_HEADER + "".join(f"   dpdesign.{name}\n" for name in dpdesign.__all__) + API_MODULES + modules
     path = HERE / "api.rst"
     if not path.exists() or path.read_text() != text:
         path.write_text(text)

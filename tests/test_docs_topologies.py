@@ -31,9 +31,9 @@ _SYNTH = "comes with the consensus-synthesis branch (synth)"
 _PRIVACY = "comes with the switching-privacy branch (privacy)"
 PENDING = {
     "simulate(switching=)": "the keyword switching= of dpdesign.simulate comes with the simulation branch (sim)",
-    "dpdesign.synthesis.switching_consensus_gain": _SYNTH,
-    "dpdesign.synthesis.switching_consensus_certificate": _SYNTH,
-    "dpdesign.synthesis.SwitchingConsensus": _SYNTH,
+    "dpdesign.synthesis.switched.switching_consensus_gain": _SYNTH,
+    "dpdesign.synthesis.switched.switching_consensus_certificate": _SYNTH,
+    "dpdesign.synthesis.switched.SwitchingConsensus": _SYNTH,
     "dpdesign.privacy.switching.switching_epsilon": _PRIVACY,
     "dpdesign.privacy.switching.switching_decay": _PRIVACY,
     "dpdesign.privacy.switching.switching_looseness": _PRIVACY,
@@ -120,6 +120,15 @@ def test_pending_names_are_still_cited():
     cited = _cited_names()
     stale = [name for name in PENDING if name.startswith("dpdesign.") and name not in cited]
     assert not stale, stale
+
+
+def test_the_api_reference_lists_the_switching_names_and_modules():
+    """docs/conf.py writes the API page from dpdesign.__all__ and the module list."""
+    source = (ROOT / "docs" / "conf.py").read_text(encoding="utf-8")
+    assert {"SwitchingNetwork", "as_switching_network", "Network", "as_network"} <= set(dp.__all__)
+    listed = re.search(r"API_MODULE_NAMES = \(([^)]*)\)", source).group(1)
+    for module in ("dpdesign.network", "dpdesign.switching", "dpdesign.privacy.switching", "dpdesign.synthesis.switched"):
+        assert f'"{module}"' in listed, module
 
 
 def test_attributes_used_in_the_examples_exist():
