@@ -321,3 +321,15 @@ def test_statistics_mode_under_switching_keeps_the_disagreement(design, sw):
     dev = np.sum((full.x - full.x.mean(axis=1, keepdims=True)) ** 2, axis=(1, 3))
     assert np.allclose(stats.consensus_trials, dev, rtol=1e-7, atol=1e-12)
     assert np.allclose(stats.observer_trials, full.observer_trials, rtol=1e-7, atol=1e-12)
+
+
+def test_verify_end_to_end_on_a_switching_design_catches_a_fixed_graph_privacy_claim():
+    """Consensus and accuracy hold under uniform switching; the epsilon analysed on graph 0 alone is beaten."""
+    d, _, _ = _switching_design()
+    noisy = replace(d, c=np.asarray(example1().c, float))
+    report = dp.verify(noisy, trials=60, steps=100, rng=0, audit_trials=0, search_agents=1)
+    assert report.simulation.switching.shape == (60, 100)
+    assert report.consensus.holds and report.accuracy is not None and report.accuracy.trials >= 50 and report.accuracy.holds
+    # the claim was computed for the Petersen graph (degree 3); K_10 gives the agents degree 9
+    assert not report.privacy.holds and not report.holds
+    assert "switched among 3 graphs" in report.report()
