@@ -496,21 +496,21 @@ def _check_graphs(graphs: Any, N: int) -> Any:
     return sw
 
 
-def _switching_plan(design: Any, switching: Any, steps: int, trials: int) -> tuple[Any, np.ndarray | None, bool]:
-    """(graphs, indices, draw): the SwitchingNetwork, given (1 or trials, steps) indices, and whether to draw them.
+def _switching_plan(design: Any, switching: Any, steps: int, trials: int) -> tuple[Any, np.ndarray | None]:
+    """(graphs, indices): the SwitchingNetwork and the given (1 or trials, steps) indices, or None to draw them.
 
-    ``draw`` means the indices come from the graphs' own signal, chain or uniform draws.
-    A fixed design with ``switching=None`` gives ``(None, None, False)``.
+    Without given indices the run uses the graphs' own signal, chain or uniform draws;
+    a fixed design with ``switching=None`` gives ``(None, None)``.
     """
     own = design.network if _is_switching(design.network) else None
     N = design.network.N
     if switching is None:
-        return own, None, own is not None
+        return own, None
     if _is_switching(switching):
-        return _check_graphs(switching, N), None, True
+        return _check_graphs(switching, N), None
     if isinstance(switching, tuple) and len(switching) == 2:
         sw = _check_graphs(switching[0], N)
-        return sw, _index_array(switching[1], steps, trials, sw.count), False
+        return sw, _index_array(switching[1], steps, trials, sw.count)
     if own is None:
         try:
             indices = np.asarray(switching).dtype.kind in "iu"
@@ -520,7 +520,7 @@ def _switching_plan(design: Any, switching: Any, steps: int, trials: int) -> tup
         raise DpdesignInputError(explain("switching", "None, a SwitchingNetwork over the design's agents, or (graphs, indices)",
                                          found, "Pass switching=as_switching_network([G1, G2], signal=[...]) or "
                                                 "switching=(graphs, indices) with indices of shape (steps,) or (trials, steps)."))
-    return own, _index_array(switching, steps, trials, own.count), False
+    return own, _index_array(switching, steps, trials, own.count)
 
 
 def _adjacency_for_products(adj: Any, N: int) -> Any:
@@ -633,10 +633,10 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
             raise DpdesignInputError(explain("agents", f"a non-empty list of agent indices in 0..{N - 1}", repr(agents)[:60],
                                              "Pass e.g. agents=[0] to record agent 0 only."))
         agents = idx.astype(np.intp)
-    graphs, given, draw = _switching_plan(design, switching, steps, trials)
+    graphs, given = _switching_plan(design, switching, steps, trials)
     per_trial, kept = memory_needed(N, n, trials, steps, record=record, agents=None if agents is None else len(agents))
     if graphs is not None:
-        kept += float(trials * steps * np.dtype(np.intp).itemsize)  # the recorded sequences
+        kept += float(trials * steps * np.dtype(_index_dtype(graphs.count)).itemsize)  # the recorded sequences
     n_chunks = _plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool)
 
     start = gen.standard_normal((N, n)) if x0 is None else x0
@@ -645,7 +645,7 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     if graphs is not None:
         # drawn after the noise's entropy, so fixed-graph runs keep their streams
         seed = int(gen.integers(2**63))
-        sequence = _sequence(graphs, given, draw, steps, trials, seed)
+        sequence = _sequence(graphs, given, steps, trials, seed)
         adjacencies = tuple(_adjacency_for_products(net.adjacency, N) for net in graphs.graphs)
         table = np.asarray(graphs.degree_table, float)
         adj, degrees = adjacencies[0], table[0]
@@ -669,13 +669,19 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     return replace(sim, switching=np.broadcast_to(sequence, (trials, steps)), graphs=graphs)
 
 
-def _sequence(graphs: Any, given: np.ndarray | None, draw: bool, steps: int, trials: int, seed: int) -> np.ndarray:
+def _index_dtype(count: int) -> type:
+    """The smallest unsigned integer type holding graph indices 0..count-1 (the sequences are trials x steps)."""
+    return np.uint8 if count <= 256 else (np.uint16 if count <= 65536 else np.intp)
+
+
+def _sequence(graphs: Any, given: np.ndarray | None, steps: int, trials: int, seed: int) -> np.ndarray:
     """(1 or trials, steps) graph indices: given ones, the graphs' cycled signal, or per-trial draws from ``seed``."""
+    dtype = _index_dtype(graphs.count)
     if given is not None:
-        return np.ascontiguousarray(given, dtype=np.intp)
+        return np.ascontiguousarray(given, dtype=dtype)
     if graphs.signal is not None:  # the same for every trial
-        return np.resize(np.asarray(graphs.signal, np.intp), steps)[None]
-    return np.ascontiguousarray(graphs.sequence(steps, rng=np.random.default_rng(seed), trials=trials), dtype=np.intp)
+        return np.resize(np.asarray(graphs.signal, dtype), steps)[None]
+    return np.ascontiguousarray(graphs.sequence(steps, rng=np.random.default_rng(seed), trials=trials), dtype=dtype)
 
 
 def _run_jobs(jobs: list[_Chunk], pool: Any, progress: bool, steps: int) -> list[_Partial]:
