@@ -132,9 +132,12 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
     err = np.asarray(c.ms_error, float)
     k = np.arange(err.size)
     ax.semilogy(k, err, color="C0", lw=2, label=f"Monte Carlo mean of {report.trials} runs")
-    _reference(ax, k, 10 * err[0], float(c.theoretical_rate),
-               f"slope rate^(2k), certified rate {c.theoretical_rate:.4g} ({_rate_theorem(design)}, drawn x10 above)",
-               color="k", ls="--", lw=1)
+    if np.isfinite(c.theoretical_rate):
+        _reference(ax, k, 10 * err[0], float(c.theoretical_rate),
+                   f"slope rate^(2k), certified rate {c.theoretical_rate:.4g} ({_rate_theorem(design)}, drawn x10 above)",
+                   color="k", ls="--", lw=1)
+    else:  # runs on graphs the design was not certified for: nothing to compare with
+        ax.plot([], [], " ", label="no certified rate for these graphs (measured only)")
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - mean_j x_j(k)||^2")
     verdict = "consensus holds" if c.holds else "consensus NOT shown"
     _title(ax, "Consensus error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}, "
@@ -221,12 +224,16 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
     ax.semilogy(k, ms, color="C0", lw=1.5, alpha=0.7, label=f"Monte Carlo mean of {report.trials} runs")
     ax.semilogy(window, ms[k0] * c.empirical_rate ** (2.0 * (window - k0)), color="C3", lw=2.5,
                 label=f"fit on k = {k0}..{end}: rate {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f})")
-    ax.semilogy(window, 4 * ms[k0] * c.theoretical_rate ** (2.0 * (window - k0)), color="k", ls="--", lw=1.5,
-                label=f"certified rate {c.theoretical_rate:.4f} ({_rate_theorem(design)}), shifted x4")
+    certified = bool(np.isfinite(c.theoretical_rate))
+    if certified:
+        ax.semilogy(window, 4 * ms[k0] * c.theoretical_rate ** (2.0 * (window - k0)), color="k", ls="--", lw=1.5,
+                    label=f"certified rate {c.theoretical_rate:.4f} ({_rate_theorem(design)}), shifted x4")
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - mean_j x_j(k)||^2")
     inside = lo <= c.theoretical_rate <= hi
     verdict = "certified rate inside the fit's interval" if inside else (
         "measured faster than certified" if hi < c.theoretical_rate else "measured SLOWER than certified")
+    if not certified:
+        verdict = "no certified rate for these graphs: measured only"
     _title(ax, "Convergence rate: fit against the certified rate",
            f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}")
     ax.legend(fontsize=8, loc="lower left")

@@ -333,3 +333,25 @@ def test_verify_end_to_end_on_a_switching_design_catches_a_fixed_graph_privacy_c
     # the claim was computed for the Petersen graph (degree 3); K_10 gives the agents degree 9
     assert not report.privacy.holds and not report.holds
     assert "switched among 3 graphs" in report.report()
+
+
+def test_consensus_figures_of_an_uncertified_switching_run_draw_no_rate(design, sw):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dpdesign import plots
+    from dpdesign.verify import verify
+
+    report = verify(design, trials=30, steps=60, rng=3, audit_trials=0, search_agents=1, switching=sw)
+    for draw in (plots.plot_consensus_errors, plots.plot_rate_fit):
+        fig, ax = plt.subplots()
+        try:
+            draw(report, ax=ax)
+            for line in ax.get_lines():
+                assert np.all(np.isfinite(np.asarray(line.get_ydata(), float))), line.get_label()
+            text = " ".join([t.get_text() for t in ax.get_legend().get_texts()] + [t.get_text() for t in ax.texts])
+            assert "no certified rate" in text
+        finally:
+            plt.close(fig)
