@@ -144,3 +144,50 @@ def test_spectrum_figure_draws_the_complex_eigenvalues_and_the_region_polygon():
         plt.close(fig)
     with pytest.raises(dp.DpdesignInputError, match="design"):
         plots.plot_spectrum("graph")
+
+
+# --------------------------------------------------------------------------- random digraphs and switching
+
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def digraph_sets(draw):
+    """2-3 random weighted digraphs over N agents, each with a directed spanning tree from agent 0."""
+    N = draw(st.integers(3, 7))
+    count = draw(st.integers(1, 3))
+    graphs = []
+    for _ in range(count):
+        G = nx.DiGraph()
+        G.add_nodes_from(range(N))
+        for child in range(1, N):  # a tree: every agent hears an earlier one
+            G.add_edge(draw(st.integers(0, child - 1)), child, weight=draw(st.floats(0.2, 2.0)))
+        for _ in range(draw(st.integers(0, N))):
+            u, v = draw(st.integers(0, N - 1)), draw(st.integers(0, N - 1))
+            if u != v:
+                G.add_edge(u, v, weight=draw(st.floats(0.2, 2.0)))
+        graphs.append(G)
+    seed = draw(st.integers(0, 2**31))
+    return N, graphs, seed
+
+
+@given(digraph_sets())
+def test_random_switching_digraphs_equal_the_kronecker_products(case):
+    N, graphs, seed = case
+    rng = np.random.default_rng(seed)
+    sw = as_switching_network(graphs)
+    ex = example1()
+    base = dp.analyze(ex.A, ex.B, ex.C, nx.complete_graph(N), K=ex.K, L=ex.L, g=0.93, c=1.2, m=ex.m, alpha=ex.alpha)
+    d = replace(base, K=rng.uniform(-0.3, 0.3, (2, 2)), L=rng.uniform(-0.5, 0.5, (2, 1)), c=np.zeros(N))
+    steps, trials = 12, 3
+    seq = rng.integers(0, sw.count, size=(trials, steps))
+    x0 = rng.standard_normal((N, 2))
+    sim = simulate(d, steps=steps, trials=trials, rng=0, x0=x0, switching=(sw, seq))
+    Ms = [closed_loop(d, net.adjacency.toarray()) for net in sw.graphs]
+    for t in range(trials):
+        z = np.concatenate([x0.ravel(), np.zeros(2 * N)])
+        for k in range(steps):
+            z = Ms[seq[t, k]] @ z
+            assert np.allclose(sim.x[k + 1, :, t], z[: 2 * N].reshape(N, 2), rtol=1e-9, atol=1e-9)

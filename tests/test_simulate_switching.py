@@ -355,3 +355,18 @@ def test_consensus_figures_of_an_uncertified_switching_run_draw_no_rate(design, 
             assert "no certified rate" in text
         finally:
             plt.close(fig)
+
+
+def test_grouped_sparse_products_equal_one_run_per_trial():
+    """N = 80 (sparse products): grouping the trials by graph equals running each trial's sequence alone."""
+    ex = example1()
+    graphs = [nx.random_regular_graph(6, 80, seed=1), nx.random_regular_graph(8, 80, seed=2), nx.circulant_graph(80, [1, 2, 5])]
+    sw = as_switching_network(graphs)
+    base = dp.analyze(ex.A, ex.B, ex.C, graphs[0], K=ex.K, L=ex.L, g=0.93, c=1.2, m=ex.m, alpha=ex.alpha)
+    d = replace(base, c=np.zeros(80))
+    seq = np.random.default_rng(4).integers(0, 3, size=(5, 15))
+    x0 = np.random.default_rng(5).standard_normal((80, 2))
+    together = simulate(d, steps=15, trials=5, rng=0, x0=x0, switching=(sw, seq))
+    for t in range(5):
+        alone = simulate(d, steps=15, trials=1, rng=0, x0=x0, switching=(sw, seq[t]))
+        assert np.allclose(together.x[:, :, t], alone.x[:, :, 0], rtol=1e-12, atol=1e-12)
