@@ -358,11 +358,29 @@ def _covered(design, switching) -> bool:
         return True
     if not _is_switching(own):
         return False
-    if switching is own:
-        return True
+    if _is_switching(switching):
+        return _same_graphs(switching, own)
     if isinstance(switching, tuple) and len(switching) == 2:
-        return switching[0] is own
-    return not _is_switching(switching)  # indices into the design's own graphs
+        return _is_switching(switching[0]) and _same_graphs(switching[0], own)
+    return True  # indices into the design's own graphs
+
+
+def _same_graphs(a, b) -> bool:
+    """The two switching sets hold the same graphs (the certificate covers every signal among them)."""
+    return len(a.graphs) == len(b.graphs) and all(x is y for x, y in zip(a.graphs, b.graphs))
+
+
+def _default_switching(design, switching):
+    """verify's default for a switching design: uniform random switching among its graphs, independently per run.
+
+    The certificate claims consensus for every signal, so runs that draw a fresh random
+    signal each test more of them than one given signal or one chain would.
+    """
+    if switching is not None or not _is_switching(design.network):
+        return switching
+    from .switching import SwitchingNetwork
+
+    return SwitchingNetwork(design.network.graphs)
 
 
 def claimed_rate(design, switching=None) -> float:
@@ -484,8 +502,9 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     progress : tqdm bar; default on only when stderr is a terminal.
     executor : passed to :func:`~dpdesign.simulate.simulate` (and the audit) when given.
     switching : the graphs the consensus runs use, as for :func:`~dpdesign.simulate.simulate`.
-        None: the design's own graph; a switching design switches by its own signal or
-        chain, or uniformly at random and independently per run when it has neither.  The
+        None: the design's own graph; for a switching design uniform random switching
+        among its graphs, independently per run (pass ``switching=design.network`` to run
+        its own signal or Markov chain instead).  The
         claimed rate is :func:`claimed_rate`: for switching among a switching design's own
         graphs the certificate's per-step contraction; for graphs a fixed design was not
         certified for none (the rate is then measured, not compared, and the report says so).
@@ -517,6 +536,7 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     gen = as_rng(rng)
     if progress is None:
         progress = sys.stderr.isatty()
+    switching = _default_switching(design, switching)
     if steps is None:
         claim = claimed_rate(design, switching)
         steps = verification_steps(claim if np.isfinite(claim) else design.rate)

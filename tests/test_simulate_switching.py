@@ -370,3 +370,19 @@ def test_grouped_sparse_products_equal_one_run_per_trial():
     for t in range(5):
         alone = simulate(d, steps=15, trials=1, rng=0, x0=x0, switching=(sw, seq[t]))
         assert np.allclose(together.x[:, :, t], alone.x[:, :, 0], rtol=1e-12, atol=1e-12)
+
+
+def test_verify_switches_a_signalled_design_at_random_by_default():
+    from dpdesign.verify import _default_switching, claimed_rate
+
+    d, _, _ = _switching_design()
+    signalled = replace(d, network=as_switching_network(list(d.network.graphs), signal=[0, 1, 2]))
+    drawn = _default_switching(signalled, None)
+    assert drawn.kind == "uniform random" and drawn.graphs is signalled.network.graphs
+    # the certificate covers every signal among the same graphs, so the claim stands for the random runs
+    assert claimed_rate(signalled, drawn) == claimed_rate(signalled) and np.isfinite(claimed_rate(signalled))
+    report = dp.verify(replace(signalled, c=np.asarray(example1().c, float)), trials=40, steps=250, rng=1,
+                       audit_trials=0, search_agents=1)
+    seq = np.asarray(report.simulation.switching)
+    assert len({tuple(row) for row in seq}) == 40 and report.consensus.holds
+    assert report.accuracy.trials == 0  # a given signal's accuracy has no closed form: not claimed
