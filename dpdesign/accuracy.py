@@ -106,7 +106,9 @@ class Accuracy:
         limit = "no limit (oscillates)" if lim is None else f"limit {lim:.4g}"
         dis = "" if self.disagreement_cost is None else f", added disagreement cost {self.disagreement_cost:.4g}"
         energy = "" if self.deviation_kind == "offset" else f", agreement energy sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
-        return (f"accuracy: agreement offset E||zeta||^2 = {self.offset.mean_square:.4g} ({self.offset.kind} modes; "
+        w = self.weights
+        weighted = "" if w is None or np.allclose(w, 1.0 / w.size) else " (agreement value r'x, r the left vector)"
+        return (f"accuracy{weighted}: agreement offset E||zeta||^2 = {self.offset.mean_square:.4g} ({self.offset.kind} modes; "
                 f"{limit}){energy}{dis}")
 
     def report(self) -> str:
