@@ -57,6 +57,12 @@ class ConsensusCheck:
     coinciding radii.  ``rate_holds`` is False when both intervals lie above the claimed rate
     by more than ``rate_tolerance``.  ``as_share`` is the share of runs whose final consensus
     error is below ``tolerance`` (almost-sure evidence).
+
+    On digraphs the error is still measured from the plain mean (zero exactly at
+    agreement, whatever value the agents agree on).  Under switching the runs' graph
+    sequences are in the report's ``simulation.switching``; ``theoretical_rate`` is
+    :func:`claimed_rate`, nan when no certificate covers the graphs that were run (then the
+    rate is measured, not compared, and ``rate_note`` says so).
     """
 
     holds: bool
