@@ -288,3 +288,33 @@ def test_noise_schedule_for_switching_graphs():
     assert np.all(g > np.maximum(domain, 0.5))
     g2, c2 = switching_noise_schedule(priv, np.full(4, 2.0), 6.0, adj, np.zeros(4), bound="triangle")
     assert np.all(switching_epsilon(priv, c2, g2, adj, bound="triangle") <= 6.0)
+
+
+def test_sound_and_close_against_brute_force_over_signals_and_signs():
+    """Every sign sequence of 6 inputs and every degree sequence of 10 steps (then held): a vectorised naive simulation."""
+    A = np.array([[0.6, 0.5], [-0.3, 0.7]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[1.0, 0.3]])
+    K = np.array([[0.1, 0.15]])
+    L = np.array([[0.3], [0.2]])
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None)
+    priv = switching_privacy(dp.system.as_system(A, B, C), np.array([[1.0], [3.0]]), K, obs)
+    g, alpha = 0.9, 0.5
+    eps = float(switching_epsilon(priv, [1.0], [g], Adjacency(1.0, alpha))[0])
+    J, S, T = 6, 10, 300
+    signs = np.array(list(itertools.product([1.0, -1.0], repeat=J - 1)))
+    signs = np.hstack([np.ones((len(signs), 1)), signs])  # dy and -dy lose the same
+    degs = np.array(list(itertools.product([1.0, 3.0], repeat=S)))
+    F = {d: A - L @ C - d * B @ K for d in (1.0, 3.0)}
+    # x for every (degree sequence, sign sequence): (D, R, n)
+    x = np.zeros((len(degs), len(signs), 2))
+    loss = np.zeros((len(degs), len(signs)))
+    for k in range(T):
+        loss += np.abs(x).sum(axis=2) / g**k
+        dk = degs[:, min(k, S - 1)]
+        Fk = np.where(dk[:, None, None] == 1.0, F[1.0], F[3.0])  # (D, n, n)
+        u = (signs[:, k] * alpha**k)[None, :, None] * L[:, 0][None, None, :] if k < J else 0.0
+        x = np.einsum("dij,drj->dri", Fk, x) + u
+    brute = float(loss.max())
+    assert brute <= eps * (1 + 1e-9)
+    assert eps <= 1.25 * brute  # the bound is not far above real pairs
