@@ -318,3 +318,19 @@ def test_sound_and_close_against_brute_force_over_signals_and_signs():
     brute = float(loss.max())
     assert brute <= eps * (1 + 1e-9)
     assert eps <= 1.25 * brute  # the bound is not far above real pairs
+
+
+def test_budget_refuses_jointly_unstable_dynamics_with_numbers():
+    # each F(d) alone is stable (radius 0.5), but their products grow: no g < 1 prices every signal
+    F0, F2 = np.array([[0.3, 1.5], [0.0, 0.3]]), np.array([[0.3, 0.0], [1.5, 0.3]])  # F(0), F(2); rho(F0 F2)^(1/2) > 1.5
+    L = 0.5 * np.eye(2)
+    A, B, C = F0 + L, np.eye(2), np.eye(2)
+    K = (F0 - F2) / 2.0  # F(d) = A - LC - d BK
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None)
+    priv = switching_privacy(dp.system.as_system(A, B, C), np.array([[0.0], [2.0]]), K, obs)
+    cl = priv.classes[0]
+    F = full_order_dynamics(A, B, C, K, L, np.array([0.0, 2.0])).F
+    assert max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F) < 1 <= cl.rate_lower
+    with pytest.raises(BudgetInfeasibleError, match="joint spectral radius"):
+        switching_decay(priv, [1.0], 5.0, Adjacency(1.0, 0.5), floor=[0.0])
+    assert switching_bound(cl, 0.99, Adjacency(1.0, 0.5)).value == np.inf

@@ -721,6 +721,15 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjac
     for kk, (ci, ck) in enumerate(keys):
         cl = priv.classes[int(ci)]
         at_one[kk] = _unit(cl, ALMOST_ONE, adjacency, bound) / ck
+    unstable = ~np.isfinite(at_one)
+    if np.any(unstable):
+        cl = priv.classes[int(keys[int(np.argmax(unstable)), 0])]
+        raise BudgetInfeasibleError(explain(
+            "eps_star", "difference dynamics that contract under every switching signal (a rate below 1)",
+            f"agents {list(cl.agents)[:6]} (degrees {cl.degrees}): certified rate {cl.rate_lyapunov:.6g}, joint spectral radius in "
+            f"[{cl.rate_lower:.6g}, {cl.rate_upper:.6g}], alpha = {adjacency.alpha:g}",
+            "No noise decay g < 1 prices every signal: choose gains whose A - LC - d BK are jointly stable over the degrees "
+            "the agent takes, or graphs that give it fewer distinct degrees."))
     bad = at_one > eps_star
     if np.any(bad):
         agents = np.flatnonzero(bad[inverse])
