@@ -26,6 +26,7 @@ from dpdesign.privacy import (
 )
 from dpdesign.privacy.switching import periodic_degree_sequences, product_rates
 from dpdesign.switching import as_switching_network
+from dpdesign.synthesis.lmi import lyapunov_program
 
 from .strategies import state_matrices
 
@@ -46,7 +47,7 @@ def case_full():
 
 def switching_of(design, graphs):
     sw = as_switching_network(graphs)
-    priv = switching_privacy(design.system, sw.degree_table, design.K, design.observer_gain)
+    priv = switching_privacy(design.system, sw.degree_table, design.K, design.observer_gain, lyapunov_program=lyapunov_program)
     return sw, priv, dataclasses.replace(design, network=sw)
 
 
@@ -85,8 +86,13 @@ def test_rates_are_ordered_and_the_lyapunov_rate_is_checked_from_its_matrices(A,
     K, L = scale * gen.normal(size=(1, 3)), scale * gen.normal(size=(3, 1))
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
     sys_ = dp.system.as_system(A, B, C)
-    priv = switching_privacy(sys_, np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0]]), K, obs)
-    for cl in priv.classes:
+    table = np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0]])
+    priv = switching_privacy(sys_, table, K, obs, lyapunov_program=lyapunov_program)
+    plain = switching_privacy(sys_, table, K, obs)  # Stein certificates only: sound, possibly a higher rate
+    for cl, cp in zip(priv.classes, plain.classes):
+        assert cl.rate_lyapunov <= cp.rate_lyapunov * (1 + 1e-9) or cl.lift != cp.lift
+        assert cp.rate_upper >= cl.rate_lower * (1 - 1e-12)
+    for cl in plain.classes + priv.classes:
         F = full_order_dynamics(A, B, C, K, L, np.array(cl.degrees)).F
         fixed = max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F)
         assert cl.rate_fixed == pytest.approx(fixed, rel=1e-9)

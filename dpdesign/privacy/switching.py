@@ -13,8 +13,8 @@ switching signal sigma is ``ell = sum_k ||z(k)||_1 + [released] sum_k r^k ||v(k)
 claim is ``sup over sigma and v``, so the adversary may know (or pick) the signal.
 
 **Common Lyapunov norm.**  For a lift p (1 to 4), ``P > 0`` with ``Pi' P Pi <= rho^(2p) P`` for
-every product Pi of p of the F(d) (the LMI of :func:`~dpdesign.synthesis.lmi.lyapunov_program`
-applied to the products, its rate re-checked from the matrices as ``(max_Pi ||R Pi R^-1||_2)^(1/p)``
+every product Pi of p of the F(d) (from Stein equations, or the LMI of :func:`~dpdesign.synthesis.lmi.lyapunov_program`
+applied to the products when the caller passes it; its rate re-checked from the matrices as ``(max_Pi ||R Pi R^-1||_2)^(1/p)``
 with ``P = R'R``).  The norm ``|y|_* = max_{l < p, Pi of length l} |Pi y|_P / rho^l`` then
 contracts under every F(d) by rho: for ``l < p - 1`` the product ``Pi F(d)`` has length
 ``l + 1 < p`` and ``|Pi F(d) y|_P / rho^l <= rho |y|_*``; for ``l = p - 1`` it has length p and
@@ -99,8 +99,9 @@ _MAX_PRODUCTS = 4096
 _LOWER_LENGTH = 4
 #: Relative slack on the re-checked Lyapunov rate (rounding in the check itself).
 _RATE_SLACK = 1e-9
-#: Bisection steps of the LMI rate.
+#: Bisection steps of the LMI rate, and the margin an LMI solve must exceed (that of dpdesign.synthesis.lmi).
 _LMI_STEPS = 16
+_MARGIN_TOL = 1e-7
 #: Free steps enumerated inside the supersolution U (T^_U_STEPS[Ubar]), and free steps searched after the inputs.
 _U_STEPS = 1
 _FREE_MAX = 12
@@ -251,23 +252,24 @@ def _lyapunov_rate(F: np.ndarray, P: np.ndarray) -> tuple[float, np.ndarray] | N
     return rate * (1.0 + _RATE_SLACK), R
 
 
-def _common_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndarray, float]:
-    """A common Lyapunov matrix P of the F's and its re-checked rate (bisection on the LMI rate).
+def _common_lyapunov(F: np.ndarray, lower: float, upper: float, program_factory=None) -> tuple[np.ndarray, float]:
+    """A common Lyapunov matrix P of the F's and its re-checked rate.
 
-    Candidates: the LMI solution at each feasible rate, and (fallback, also for one matrix)
-    the Stein solution of the first matrix; the one with the least re-checked rate is kept.
+    Candidates, each re-checked by :func:`_lyapunov_rate` (the least rate is kept): P = I;
+    Stein solutions (of each matrix, of their sum, and of the switched Stein equation
+    ``P = I + sum_d F_d' P F_d / r^2`` at rates r above its threshold); and, given
+    ``program_factory`` (the synthesis layer's ``lyapunov_program``, passed in by callers above
+    this layer), the LMI solution at each feasible rate of a bisection.
     """
-    from ..synthesis.lmi import MARGIN_TOL, lyapunov_program
-
     n = F.shape[1]
     best: tuple[np.ndarray, float] = (np.eye(n), float(np.max(np.linalg.norm(F, 2, axis=(1, 2)))) * (1 + _RATE_SLACK))
     for cand in _stein_candidates(F, lower):
         checked = _lyapunov_rate(F, cand)
         if checked is not None and checked[0] < best[1]:
             best = (cand, checked[0])
-    if F.shape[0] == 1 or not np.isfinite(upper):
+    if F.shape[0] == 1 or program_factory is None:
         return best
-    program = lyapunov_program(tuple(F))
+    program = program_factory(tuple(F))
     # P = I is feasible at any rate above max_d ||F_d||_2: the bracket's top
     lo, hi = lower, min(max(upper, lower), float(np.max(np.linalg.norm(F, 2, axis=(1, 2))))) * 1.001 + 1e-12
     for _ in range(_LMI_STEPS):
@@ -278,7 +280,7 @@ def _common_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndar
             t = program.margin(mid, what="common Lyapunov matrix of the switching difference dynamics")
         except SolverFailedError:
             t = -1.0
-        if t > MARGIN_TOL:
+        if t > _MARGIN_TOL:
             checked = _lyapunov_rate(F, program.solution["P"])
             if checked is not None and checked[0] < best[1]:
                 best = (program.solution["P"], checked[0])
@@ -288,7 +290,7 @@ def _common_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndar
     return best
 
 
-def _lifted_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndarray, int, float]:
+def _lifted_lyapunov(F: np.ndarray, lower: float, program_factory=None) -> tuple[np.ndarray, int, float]:
     """The common Lyapunov certificate of the products of length p = 1..4 (at most 16 products) with the least rate.
 
     The rate of length p is ``(max_Pi ||R Pi R^-1||_2)^(1/p)``, re-checked from P; a longer
@@ -296,7 +298,7 @@ def _lifted_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndar
     more products to evaluate.
     """
     D = F.shape[0]
-    P, rate = _common_lyapunov(F, lower, float(np.max(np.linalg.norm(F, 2, axis=(1, 2)))))
+    P, rate = _common_lyapunov(F, lower, float(np.max(np.linalg.norm(F, 2, axis=(1, 2)))), program_factory)
     best = (P, 1, rate)
     for p in range(2, 5):
         if D == 1 or D**p > 16 or best[2] <= lower * (1 + 1e-3):
@@ -304,29 +306,46 @@ def _lifted_lyapunov(F: np.ndarray, lower: float, upper: float) -> tuple[np.ndar
         prods = _products(F, p)
         lo = float(np.max(np.atleast_1d(spectral_radius(prods))))
         hi = float(np.max(np.linalg.norm(prods, 2, axis=(1, 2))))
-        Pp, rate_p = _common_lyapunov(prods, lo, hi)
+        Pp, rate_p = _common_lyapunov(prods, lo, hi, program_factory)
         if rate_p ** (1.0 / p) < best[2] * (1 - 1e-3):
             best = (Pp, p, rate_p ** (1.0 / p))
     return best
 
 
 def _stein_candidates(F: np.ndarray, lower: float) -> list[np.ndarray]:
+    """Candidate Lyapunov matrices from linear equations only (no solver); each is re-checked by the caller."""
+    n = F.shape[1]
     out = []
     for theta in (1.02, 1.1, 1.3):
         r = max(lower * theta, 1e-6)
         try:
-            P = scipy.linalg.solve_discrete_lyapunov((F[0] / r).T, np.eye(F.shape[1]))
+            for Fd in F:
+                P = scipy.linalg.solve_discrete_lyapunov((Fd / r).T, np.eye(n))
+                if np.all(np.isfinite(P)):
+                    out.append(0.5 * (P + P.T))
         except (np.linalg.LinAlgError, ValueError):
             continue
-        if np.all(np.isfinite(P)):
-            out.append(0.5 * (P + P.T))
     if F.shape[0] > 1:
         try:
-            S = sum(scipy.linalg.solve_discrete_lyapunov((Fd / max(lower * 1.1, 1e-6)).T, np.eye(F.shape[1])) for Fd in F)
+            S = sum(scipy.linalg.solve_discrete_lyapunov((Fd / max(lower * 1.1, 1e-6)).T, np.eye(n)) for Fd in F)
             if np.all(np.isfinite(S)):
                 out.append(0.5 * (S + S.T))
         except (np.linalg.LinAlgError, ValueError):
             pass
+        # switched Stein equation P = I + sum_d F_d' P F_d / r^2: solvable with P > 0 for r^2 above
+        # rho(sum_d F_d' (x) F_d'), and then F_d' P F_d <= r^2 (P - I) for every d
+        if n * n <= 400:
+            M = sum(np.kron(Fd.T, Fd.T) for Fd in F)
+            rs = float(np.max(np.abs(np.linalg.eigvals(M)))) ** 0.5
+            for theta in (1.001, 1.01, 1.05, 1.2):
+                r = max(rs * theta, 1e-12)
+                try:
+                    vec = np.linalg.solve(np.eye(n * n) - M / r**2, np.eye(n).reshape(-1))
+                except np.linalg.LinAlgError:
+                    continue
+                P = vec.reshape(n, n)
+                if np.all(np.isfinite(P)):
+                    out.append(0.5 * (P + P.T))
     return out
 
 
@@ -342,7 +361,8 @@ def _c2(P: np.ndarray) -> float:
     return val * (1.0 + 1e-9 * n)
 
 
-def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: "ObserverGain") -> SwitchingPrivacy:
+def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: "ObserverGain", *,
+                      lyapunov_program=None) -> SwitchingPrivacy:
     """The difference dynamics of every agent on switching graphs, and their joint-spectral-radius bounds.
 
     Parameters
@@ -351,6 +371,11 @@ def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: "Observer
     degree_sets : (s, N) in-degree table (``SwitchingNetwork.degree_table``), or a SwitchingNetwork.
     K : consensus gain.
     obs : the observer gain (``observer`` "full" or "reduced", ``L``, ``coordinates``), duck-typed.
+    lyapunov_program : optional factory of the common-Lyapunov margin LMI,
+        :func:`dpdesign.synthesis.lmi.lyapunov_program` (this layer does not import the synthesis
+        layer; callers above it pass it in).  It lowers the certified rate (typically by a few
+        percent); without it the certificate comes from Stein equations.  Either way the rate
+        is re-checked from the matrices.
 
     Returns
     -------
@@ -394,7 +419,7 @@ def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: "Observer
         fixed_rate = float(np.max(np.atleast_1d(spectral_radius(F))))
         lower, upper0 = product_rates(F)
         lower = max(lower, fixed_rate)
-        P, lift, rate_P = _lifted_lyapunov(F, lower, upper0)
+        P, lift, rate_P = _lifted_lyapunov(F, lower, lyapunov_program)
         checked = _lyapunov_rate(_products(F, lift), P)
         R = checked[1] if checked is not None else None
         _, upper_P = product_rates(F, R)
@@ -813,7 +838,7 @@ def periodic_degree_sequences(degrees: tuple[float, ...], max_period: int) -> li
 
 
 def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: str = "vertex", max_period: int = 3,
-                        rng=0, candidates: int = 16) -> tuple[ClassLooseness, ...]:
+                        rng=0, candidates: int = 16, lyapunov_program=None) -> tuple[ClassLooseness, ...]:
     """Per class: the sound switching epsilon, the worst fixed-graph epsilon and the worst periodic pair found.
 
     Parameters
@@ -823,6 +848,7 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     bound : the switching bound.
     max_period : longest periodic signal tried (all primitive sequences of the class's degrees).
     rng, candidates : the worst-pair search's random starts.
+    lyapunov_program : passed to :func:`switching_privacy` when ``priv`` is None.
 
     Returns
     -------
@@ -831,7 +857,8 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     from ..pairs import search_worst_pair
 
     if priv is None:
-        priv = switching_privacy(design.system, design.network.degree_table, design.K, design.observer_gain)
+        priv = switching_privacy(design.system, design.network.degree_table, design.K, design.observer_gain,
+                                 lyapunov_program=lyapunov_program)
     adj = Adjacency(design.m, design.alpha, max_onset=design.max_onset)
     eps = switching_epsilon(priv, design.c, design.g, adj, bound=bound)
     out = []
