@@ -26,6 +26,7 @@ from dpdesign.privacy import (
 )
 from dpdesign.privacy.switching import periodic_degree_sequences, product_rates
 from dpdesign.switching import as_switching_network
+from dpdesign.synthesis.lmi import lyapunov_program
 
 from .strategies import state_matrices
 
@@ -46,7 +47,7 @@ def case_full():
 
 def switching_of(design, graphs):
     sw = as_switching_network(graphs)
-    priv = switching_privacy(design.system, sw.degree_table, design.K, design.observer_gain)
+    priv = switching_privacy(design.system, sw.degree_table, design.K, design.observer_gain, lyapunov_program=lyapunov_program)
     return sw, priv, dataclasses.replace(design, network=sw)
 
 
@@ -85,8 +86,13 @@ def test_rates_are_ordered_and_the_lyapunov_rate_is_checked_from_its_matrices(A,
     K, L = scale * gen.normal(size=(1, 3)), scale * gen.normal(size=(3, 1))
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
     sys_ = dp.system.as_system(A, B, C)
-    priv = switching_privacy(sys_, np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0]]), K, obs)
-    for cl in priv.classes:
+    table = np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0]])
+    priv = switching_privacy(sys_, table, K, obs, lyapunov_program=lyapunov_program)
+    plain = switching_privacy(sys_, table, K, obs)  # Stein certificates only: sound, possibly a higher rate
+    for cl, cp in zip(priv.classes, plain.classes):
+        assert cl.rate_lyapunov <= cp.rate_lyapunov * (1 + 1e-9) or cl.lift != cp.lift
+        assert cp.rate_upper >= cl.rate_lower * (1 - 1e-12)
+    for cl in plain.classes + priv.classes:
         F = full_order_dynamics(A, B, C, K, L, np.array(cl.degrees)).F
         fixed = max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F)
         assert cl.rate_fixed == pytest.approx(fixed, rel=1e-9)
@@ -288,3 +294,49 @@ def test_noise_schedule_for_switching_graphs():
     assert np.all(g > np.maximum(domain, 0.5))
     g2, c2 = switching_noise_schedule(priv, np.full(4, 2.0), 6.0, adj, np.zeros(4), bound="triangle")
     assert np.all(switching_epsilon(priv, c2, g2, adj, bound="triangle") <= 6.0)
+
+
+def test_sound_and_close_against_brute_force_over_signals_and_signs():
+    """Every sign sequence of 6 inputs and every degree sequence of 10 steps (then held): a vectorised naive simulation."""
+    A = np.array([[0.6, 0.5], [-0.3, 0.7]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[1.0, 0.3]])
+    K = np.array([[0.1, 0.15]])
+    L = np.array([[0.3], [0.2]])
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None)
+    priv = switching_privacy(dp.system.as_system(A, B, C), np.array([[1.0], [3.0]]), K, obs)
+    g, alpha = 0.9, 0.5
+    eps = float(switching_epsilon(priv, [1.0], [g], Adjacency(1.0, alpha))[0])
+    J, S, T = 6, 10, 300
+    signs = np.array(list(itertools.product([1.0, -1.0], repeat=J - 1)))
+    signs = np.hstack([np.ones((len(signs), 1)), signs])  # dy and -dy lose the same
+    degs = np.array(list(itertools.product([1.0, 3.0], repeat=S)))
+    F = {d: A - L @ C - d * B @ K for d in (1.0, 3.0)}
+    # x for every (degree sequence, sign sequence): (D, R, n)
+    x = np.zeros((len(degs), len(signs), 2))
+    loss = np.zeros((len(degs), len(signs)))
+    for k in range(T):
+        loss += np.abs(x).sum(axis=2) / g**k
+        dk = degs[:, min(k, S - 1)]
+        Fk = np.where(dk[:, None, None] == 1.0, F[1.0], F[3.0])  # (D, n, n)
+        u = (signs[:, k] * alpha**k)[None, :, None] * L[:, 0][None, None, :] if k < J else 0.0
+        x = np.einsum("dij,drj->dri", Fk, x) + u
+    brute = float(loss.max())
+    assert brute <= eps * (1 + 1e-9)
+    assert eps <= 1.25 * brute  # the bound is not far above real pairs
+
+
+def test_budget_refuses_jointly_unstable_dynamics_with_numbers():
+    # each F(d) alone is stable (radius 0.5), but their products grow: no g < 1 prices every signal
+    F0, F2 = np.array([[0.3, 1.5], [0.0, 0.3]]), np.array([[0.3, 0.0], [1.5, 0.3]])  # F(0), F(2); rho(F0 F2)^(1/2) > 1.5
+    L = 0.5 * np.eye(2)
+    A, B, C = F0 + L, np.eye(2), np.eye(2)
+    K = (F0 - F2) / 2.0  # F(d) = A - LC - d BK
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None)
+    priv = switching_privacy(dp.system.as_system(A, B, C), np.array([[0.0], [2.0]]), K, obs)
+    cl = priv.classes[0]
+    F = full_order_dynamics(A, B, C, K, L, np.array([0.0, 2.0])).F
+    assert max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F) < 1 <= cl.rate_lower
+    with pytest.raises(BudgetInfeasibleError, match="joint spectral radius"):
+        switching_decay(priv, [1.0], 5.0, Adjacency(1.0, 0.5), floor=[0.0])
+    assert switching_bound(cl, 0.99, Adjacency(1.0, 0.5)).value == np.inf

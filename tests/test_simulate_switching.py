@@ -321,3 +321,68 @@ def test_statistics_mode_under_switching_keeps_the_disagreement(design, sw):
     dev = np.sum((full.x - full.x.mean(axis=1, keepdims=True)) ** 2, axis=(1, 3))
     assert np.allclose(stats.consensus_trials, dev, rtol=1e-7, atol=1e-12)
     assert np.allclose(stats.observer_trials, full.observer_trials, rtol=1e-7, atol=1e-12)
+
+
+def test_verify_end_to_end_on_a_switching_design_catches_a_fixed_graph_privacy_claim():
+    """Consensus and accuracy hold under uniform switching; the epsilon analysed on graph 0 alone is beaten."""
+    d, _, _ = _switching_design()
+    noisy = replace(d, c=np.asarray(example1().c, float))
+    report = dp.verify(noisy, trials=60, steps=100, rng=0, audit_trials=0, search_agents=1)
+    assert report.simulation.switching.shape == (60, 100)
+    assert report.consensus.holds and report.accuracy is not None and report.accuracy.trials >= 50 and report.accuracy.holds
+    # the claim was computed for the Petersen graph (degree 3); K_10 gives the agents degree 9
+    assert not report.privacy.holds and not report.holds
+    assert "switched among 3 graphs" in report.report()
+
+
+def test_consensus_figures_of_an_uncertified_switching_run_draw_no_rate(design, sw):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dpdesign import plots
+    from dpdesign.verify import verify
+
+    report = verify(design, trials=30, steps=60, rng=3, audit_trials=0, search_agents=1, switching=sw)
+    for draw in (plots.plot_consensus_errors, plots.plot_rate_fit):
+        fig, ax = plt.subplots()
+        try:
+            draw(report, ax=ax)
+            for line in ax.get_lines():
+                assert np.all(np.isfinite(np.asarray(line.get_ydata(), float))), line.get_label()
+            text = " ".join([t.get_text() for t in ax.get_legend().get_texts()] + [t.get_text() for t in ax.texts])
+            assert "no certified rate" in text
+        finally:
+            plt.close(fig)
+
+
+def test_grouped_sparse_products_equal_one_run_per_trial():
+    """N = 80 (sparse products): grouping the trials by graph equals running each trial's sequence alone."""
+    ex = example1()
+    graphs = [nx.random_regular_graph(6, 80, seed=1), nx.random_regular_graph(8, 80, seed=2), nx.circulant_graph(80, [1, 2, 5])]
+    sw = as_switching_network(graphs)
+    base = dp.analyze(ex.A, ex.B, ex.C, graphs[0], K=ex.K, L=ex.L, g=0.93, c=1.2, m=ex.m, alpha=ex.alpha)
+    d = replace(base, c=np.zeros(80))
+    seq = np.random.default_rng(4).integers(0, 3, size=(5, 15))
+    x0 = np.random.default_rng(5).standard_normal((80, 2))
+    together = simulate(d, steps=15, trials=5, rng=0, x0=x0, switching=(sw, seq))
+    for t in range(5):
+        alone = simulate(d, steps=15, trials=1, rng=0, x0=x0, switching=(sw, seq[t]))
+        assert np.allclose(together.x[:, :, t], alone.x[:, :, 0], rtol=1e-12, atol=1e-12)
+
+
+def test_verify_switches_a_signalled_design_at_random_by_default():
+    from dpdesign.verify import _default_switching, claimed_rate
+
+    d, _, _ = _switching_design()
+    signalled = replace(d, network=as_switching_network(list(d.network.graphs), signal=[0, 1, 2]))
+    drawn = _default_switching(signalled, None)
+    assert drawn.kind == "uniform random" and drawn.graphs is signalled.network.graphs
+    # the certificate covers every signal among the same graphs, so the claim stands for the random runs
+    assert claimed_rate(signalled, drawn) == claimed_rate(signalled) and np.isfinite(claimed_rate(signalled))
+    report = dp.verify(replace(signalled, c=np.asarray(example1().c, float)), trials=40, steps=250, rng=1,
+                       audit_trials=0, search_agents=1)
+    seq = np.asarray(report.simulation.switching)
+    assert len({tuple(row) for row in seq}) == 40 and report.consensus.holds
+    assert report.accuracy.trials == 0  # a given signal's accuracy has no closed form: not claimed
