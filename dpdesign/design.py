@@ -101,8 +101,9 @@ class Design:
     conditions : named certificates.
     network : the graph (:class:`~dpdesign.network.Network`), or the graphs of a
         switching design (:class:`~dpdesign.switching.SwitchingNetwork`).
-    switching_certificate : for switching designs, the consensus certificate for
-        arbitrary switching (:func:`dpdesign.synthesis.switching_consensus_certificate`).
+    consensus : the consensus gain and its certificate; for switching designs
+        ``consensus.switching`` is the certificate for arbitrary switching
+        (:func:`dpdesign.synthesis.switching_consensus_certificate`).
     """
 
     system: System
@@ -128,7 +129,6 @@ class Design:
     observer_gain: ObserverGain = field(repr=False)
     max_onset: int | None = None
     notes: tuple[str, ...] = ()
-    switching_certificate: Any = field(default=None, repr=False)
 
     @property
     def switching(self) -> bool:
@@ -830,7 +830,7 @@ def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha
     nan = _frozen(np.full(g.shape, np.nan))
     return Design(system, network, _frozen(cons.K), _frozen(obs.L), None if coords is None else _frozen(coords.T), g, c, m, alpha,
                   obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
-                  tuple(notes), cert)
+                  tuple(notes))
 
 
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,

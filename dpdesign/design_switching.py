@@ -18,7 +18,7 @@ certified pair with the fastest rate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -29,7 +29,7 @@ from .linalg import ALMOST_ONE
 from .privacy import Adjacency
 from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon, switching_privacy
 from .switching import SwitchingNetwork
-from .synthesis import ConsensusGain, ObserverGain, observer_gain, switching_consensus_certificate, switching_consensus_gain
+from .synthesis import ConsensusGain, ObserverGain, given_consensus_gain, observer_gain, switching_consensus_certificate, switching_consensus_gain
 from .synthesis.lmi import PrivacyObserverProgram
 from .system import System
 
@@ -163,7 +163,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
                 reasons.append(f"{kind}: {exc}")
     found = []
     for cons in gains:
-        cert = switching_consensus_certificate(Ac, Bc, cons.K, switching, lyapunov=cons.lyapunov)
+        cert = cons.switching
         if not cert.proven:
             reasons.append(f"{cons.method}: switching consensus not proven ({cert.proof})")
             continue
@@ -174,16 +174,17 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     if not gains or (not found and reasons):
         raise NotConsensusableError(
             explain("(A, B, graphs)", "a consensus gain proven for arbitrary switching among the graphs",
-                    " | ".join(reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
+                    " | ".join(r.rstrip(". ") for r in reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
     return sorted(found, key=lambda cand: cand.rate)
 
 
-def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork) -> ConsensusGain:
-    from .synthesis.consensus import given_consensus_gain
-
-    radii = [given_consensus_gain(Ac, Bc, K, net) for net in switching.graphs]
-    worst = max(radii, key=lambda gain: gain.radius)
-    return worst
+def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork,
+           lyapunov: np.ndarray | None = None) -> ConsensusGain:
+    """A given K on switching graphs: its worst graph's radius, and its switching certificate (``proven`` = for every signal)."""
+    worst = max((given_consensus_gain(Ac, Bc, K, net) for net in switching.graphs), key=lambda gain: gain.radius)
+    cert = switching_consensus_certificate(Ac, Bc, K, switching, lyapunov=lyapunov)
+    return replace(worst, method="given", proven=bool(cert.proven), switching=cert,
+                   lyapunov=cert.lyapunov if cert.lyapunov is not None and cert.lyapunov.shape == Ac.shape else worst.lyapunov)
 
 
 def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv: SwitchingPrivacy, g: np.ndarray,
@@ -216,8 +217,8 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
                       lyapunov: np.ndarray | None = None) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
     """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs."""
     Ac, Bc = consensus_pair
-    cons = _given(Ac, Bc, K, switching)
-    cert = switching_consensus_certificate(Ac, Bc, K, switching, lyapunov=lyapunov)
+    cons = _given(Ac, Bc, K, switching, lyapunov)
+    cert = cons.switching
     priv = switching_privacy(system, switching.degree_table, K, obs)
     eps = switching_epsilon(priv, c, g, adjacency)
     return cons, cert, priv, eps
