@@ -124,6 +124,34 @@ def test_fuzz_model_and_synthesis(data):
         attempt(dp.as_network, data.draw(HOSTILE))
 
 
+SWITCH_GRAPHS = [nx.cycle_graph(5), nx.complete_graph(5)]
+DIGRAPH = nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 4), (4, 0), (0, 2)])
+TOPOLOGY_HOSTILE = st.one_of(
+    HOSTILE, st.just([nx.cycle_graph(5), nx.cycle_graph(4)]), st.just([nx.cycle_graph(5), None]), st.just([[]]),
+    st.just([nx.cycle_graph(5), nx.DiGraph([(0, 1), (2, 1), (3, 4)])]), st.just(nx.DiGraph([(0, 1), (2, 1)])),
+    st.just(np.triu(np.ones((4, 4)), 1)), st.just([np.ones((3, 3))]), st.just([nx.empty_graph(5), nx.cycle_graph(5)]),
+)
+
+
+@SETTINGS
+@given(data=st.data())
+def test_fuzz_topologies(data):
+    """Switching sets and digraphs: bad graphs, signals and chains are DpdesignErrors; good ones give certified designs."""
+    which = data.draw(st.sampled_from(["as_switching_network", "design", "analyze"]))
+    if which == "as_switching_network":
+        kwargs = mutate({"graphs": SWITCH_GRAPHS, "signal": [0, 1], "transition": None, "initial": None}, data,
+                        ["graphs", "signal", "transition", "initial"])
+        attempt(dp.as_switching_network, kwargs.pop("graphs"), **kwargs)
+    elif which == "design":
+        graph = data.draw(st.one_of(st.just(SWITCH_GRAPHS), st.just(DIGRAPH), TOPOLOGY_HOSTILE), label="graph")
+        kwargs = mutate({**DESIGN_BASE, "graph": graph, "method": "lmi"}, data, ["eps_star", "c", "method", "accountant", "K", "L"])
+        attempt(dp.design_gains, **kwargs)
+    else:
+        graph = data.draw(st.one_of(st.just(SWITCH_GRAPHS), st.just(DIGRAPH), TOPOLOGY_HOSTILE), label="graph")
+        kwargs = mutate({**ANALYZE_BASE, "graph": graph}, data, ["K", "g", "c", "lyapunov", "eps_star"])
+        attempt(dp.analyze, **kwargs)
+
+
 @pytest.fixture(scope="module")
 def small_design():
     return dp.analyze(EX.A, EX.B, EX.C, EX.graph, K=EX.K, L=EX.L, g=EX.g, c=EX.c, m=0.5, alpha=0.5)
