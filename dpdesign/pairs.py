@@ -179,6 +179,8 @@ def _period_contraction(Fs: np.ndarray) -> tuple[int, float]:
     per = Fs.shape[0]
     if per == 1:
         return _contraction(Fs[0])
+    if per > _EXACT_PHASES:
+        return _long_period_contraction(Fs)
     prods = []
     for phi in range(per):
         M = np.eye(Fs.shape[1])
@@ -194,6 +196,40 @@ def _period_contraction(Fs: np.ndarray) -> tuple[int, float]:
         if not np.isfinite(nrm):
             break
         prods, p = prods @ prods, 2 * p
+    return 0, float("inf")
+
+
+#: Periods up to this get every phase's product exactly; longer ones the prefix/suffix bound.
+_EXACT_PHASES = 16
+#: Longest period of the impulse responses behind the worst-pair search (one response per phase).
+MAX_SEARCH_PERIOD = 64
+
+
+def _long_period_contraction(Fs: np.ndarray) -> tuple[int, float]:
+    """The contraction of :func:`_period_contraction` for a long period, in O(period) products.
+
+    From phase phi, ``j + 1`` periods are ``Phi = Q_phi Pi^j S_phi`` with the prefix ``Q_phi =
+    F(phi - 1) ... F(0)`` and the suffix ``S_phi = F(per - 1) ... F(phi)`` (``Pi = S_0`` the period
+    product from phase 0), so ``||Phi||_1 <= c ||Pi^j||_1`` with ``c = max_phi ||Q_phi||_1 ||S_phi||_1``.
+    """
+    per, n = Fs.shape[0], Fs.shape[1]
+    Q = np.empty((per, n, n))
+    Q[0] = np.eye(n)
+    for t in range(1, per):
+        Q[t] = Fs[t - 1] @ Q[t - 1]
+    S = np.empty((per, n, n))
+    S[per - 1] = Fs[per - 1]
+    for t in range(per - 2, -1, -1):
+        S[t] = S[t + 1] @ Fs[t]
+    c = float(np.max(induced_1norm(Q) * induced_1norm(S)))
+    M, j = S[0].copy(), 1
+    while (j + 1) * per <= (1 << 22) and np.isfinite(c):
+        nrm = c * float(induced_1norm(M))
+        if nrm <= 0.5:
+            return (j + 1) * per, nrm
+        if not np.isfinite(nrm):
+            break
+        M, j = M @ M, 2 * j
     return 0, float("inf")
 
 
@@ -331,6 +367,9 @@ def impulse_response(design, agent: int, *, length: int | None = None, degrees=N
     check_design(design)
     agent = check_agent(design, agent)
     degs = check_degrees(design, agent, degrees, sequence)
+    if len(degs) > MAX_SEARCH_PERIOD:
+        raise DpdesignInputError(explain("degrees", f"a period of at most {MAX_SEARCH_PERIOD} steps for impulse responses and the search",
+                                         f"{len(degs)} steps", "Search along a shorter period; pair_losses accepts longer ones."))
     P = protocol_matrices(design)
     g, c = float(design.g[agent]), float(design.c[agent])
     a = design.alpha / g

@@ -251,9 +251,10 @@ def test_looseness_report(which, capsys):
     with capsys.disabled():
         for r in rows:
             print(f"\n{which} degrees {r.degrees}: sound {r.sound:.6g}  fixed-graph bound {r.fixed_worst:.6g}  "
-                  f"worst periodic pair {r.periodic_worst:.6g} along {r.periodic_sequence}  ratio {r.ratio:.5f}")
+                  f"worst periodic pair {r.periodic_worst:.6g} along {r.periodic_sequence}  search lower {r.search_lower:.6g}  "
+                  f"ratio {r.ratio:.5f}")
     for r in rows:
-        assert r.periodic_worst <= r.sound * (1 + 1e-9) and r.ratio >= 1 - 1e-9
+        assert r.periodic_worst <= r.sound * (1 + 1e-9) and r.search_lower <= r.sound * (1 + 1e-9) and r.ratio >= 1 - 1e-9
 
 
 # --------------------------------------------------------------------------- verify's privacy check on switching designs
@@ -340,3 +341,26 @@ def test_budget_refuses_jointly_unstable_dynamics_with_numbers():
     with pytest.raises(BudgetInfeasibleError, match="joint spectral radius"):
         switching_decay(priv, [1.0], 5.0, Adjacency(1.0, 0.5), floor=[0.0])
     assert switching_bound(cl, 0.99, Adjacency(1.0, 0.5)).value == np.inf
+
+
+def test_the_search_lower_bound_is_a_real_pair():
+    """The pair behind SwitchingBound.lower, priced by pairs (the protocol's observer) along its signal, loses at least lower."""
+    from dpdesign.pairs import MAX_PERIOD, pair_loss
+
+    for which in ("full", "reduced"):
+        if which == "full":
+            d, priv, dsw = full_case(0.93)
+        else:
+            ex = example2()
+            d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
+            _, priv, dsw = switching_of(d, [ex.graph, nx.star_graph(d.network.N - 1)])
+        adj = Adjacency(d.m, d.alpha)
+        for cl in priv.classes:
+            if cl.fixed:
+                continue
+            rep = cl.agents[0]
+            sb = switching_bound(cl, float(d.g[rep]), adj)
+            held = np.array(sb.signal + (sb.signal[-1],) * (MAX_PERIOD - len(sb.signal)))
+            exact = pair_loss(dsw, rep, sb.dy, degrees=held)
+            assert sb.lower / d.c[rep] <= exact * (1 + 1e-9)
+            assert exact <= sb.value / d.c[rep] * (1 + 1e-9)

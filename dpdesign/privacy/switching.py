@@ -477,39 +477,52 @@ class _Problem:
         return np.max(head + tail, axis=1)
 
 
-def _take(queue: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    w = np.concatenate([e[0] for e in queue])
-    lam = np.concatenate([e[1] for e in queue])
-    bnd = np.concatenate([e[2] for e in queue])
+def _take(queue: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+    """Up to _BATCH nodes of one depth, best bounds first (the rest stays queued)."""
+    parts = [np.concatenate([e[j] for e in queue]) for j in range(len(queue[0]))]
     queue.clear()
+    bnd = parts[2]
     if bnd.size > _BATCH:
         order = np.argsort(-bnd)
         now, later = order[:_BATCH], order[_BATCH:]
-        queue.append((w[later], lam[later], bnd[later]))
-        w, lam, bnd = w[now], lam[now], bnd[now]
-    return w, lam, bnd
+        queue.append(tuple(x[later] for x in parts))
+        parts = [x[now] for x in parts]
+    return tuple(parts)
 
 
-def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> tuple[float, float, int, bool]:
-    """``(upper, lower, nodes, exact)``: What_k (module docstring) and a real pair's truncated loss."""
+@dataclass(frozen=True)
+class _Found:
+    """A search's result: ``upper`` (What_k or an open node's bound), ``lower`` and the path that reaches it."""
+
+    upper: float
+    lower: float
+    nodes: int
+    exact: bool
+    path: np.ndarray  # per step: degree index * (2q + 1) + input code (2q: no input)
+
+
+def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _Found:
+    """What_k (module docstring), and the truncated loss of the best real pair met (with its path)."""
     depth = k + pb.free
+    width = 2 * pb.q + 1
     queues: list[list] = [[] for _ in range(depth)]
-    queues[0].append((np.zeros((1, pb.n)), np.zeros(1), np.array([np.inf])))
+    queues[0].append((np.zeros((1, pb.n)), np.zeros(1), np.array([np.inf]), np.zeros((1, 0), dtype=np.int64)))
     inc, low, nodes = 0.0, 0.0, 0
+    best_path = np.zeros(0, dtype=np.int64)
     r = pb.r
     while True:
         live = [d for d in range(depth) if queues[d]]
         if not live:
-            return inc, low, nodes, True
+            return _Found(inc, low, nodes, True, best_path)
         if nodes >= budget:
-            open_bound = max(float(np.max(b)) for qd in queues for (_, _, b) in qd)
-            return max(inc, open_bound), low, nodes, False
+            open_bound = max(float(np.max(e[2])) for qd in queues for e in qd)
+            return _Found(max(inc, open_bound), low, nodes, False, best_path)
         t = live[-1]
-        w, lam, bnd = _take(queues[t])
+        w, lam, bnd, path = _take(queues[t])
         keep = bnd > inc * (1 + _PRUNE)
         if not np.any(keep):
             continue
-        w, lam = w[keep], lam[keep]
+        w, lam, path = w[keep], lam[keep], path[keep]
         if t < k:
             units = pb.units[: pb.q] if t == 0 else pb.units  # ell(v) = ell(-v): fix the first sign
             Ev = np.zeros((len(units), pb.n)) if (first and t == 0) else r**t * units @ pb.E.T
@@ -518,14 +531,20 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> tu
             Gv = r**t * np.einsum("dnq,oq->don", pb.Gt, units)
             w2 = np.einsum("dnm,bom->bdon", pb.Ft, z) + Gv[None]
             lam2 = np.broadcast_to(lam2[:, None, :], w2.shape[:3])
+            codes = (np.arange(pb.D)[:, None] * width + np.arange(len(units))[None, :]).reshape(-1)
         else:
             lam2 = np.broadcast_to((lam + np.abs(w).sum(axis=1))[:, None], (w.shape[0], pb.D))
             w2 = np.einsum("dnm,bm->bdn", pb.Ft, w)
+            codes = np.arange(pb.D) * width + 2 * pb.q
         w2, lam2 = w2.reshape(-1, pb.n), np.ascontiguousarray(lam2).reshape(-1)
+        b = w.shape[0]
+        path2 = np.concatenate([np.repeat(path, codes.size, axis=0), np.tile(codes, b)[:, None]], axis=1)
         nodes += lam2.size
         t2 = t + 1
         if t2 >= k:
-            low = max(low, float(np.max(lam2)))
+            top = int(np.argmax(lam2))
+            if lam2[top] > low:
+                low, best_path = float(lam2[top]), path2[top].copy()
         vals = lam2 + pb.U(w2)
         if t2 == depth:
             inc = max(inc, float(np.max(vals)))
@@ -533,7 +552,7 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> tu
         bound = vals + (r**t2 * W[k - t2] if t2 < k else 0.0)
         alive = np.flatnonzero(bound > inc * (1 + _PRUNE))
         if alive.size:
-            queues[t2].append((w2[alive], lam2[alive], bound[alive]))
+            queues[t2].append((w2[alive], lam2[alive], bound[alive], path2[alive]))
 
 
 @dataclass(frozen=True)
@@ -548,6 +567,8 @@ class SwitchingBound:
     sizes : input counts k searched exactly; ``best_k`` the one giving ``value``.
     nodes : nodes expanded; ``exact`` False if some search ran out of budget (still sound).
     reason : why the value is inf ("" otherwise).
+    signal : the degrees of the pair behind ``lower``, step by step (any continuation keeps its loss
+        at least ``lower``); ``dy`` (steps, q) its output difference (vertices ``+-m alpha^s e_j``).
     """
 
     value: float
@@ -558,6 +579,8 @@ class SwitchingBound:
     nodes: int
     exact: bool
     reason: str = ""
+    signal: tuple[float, ...] = ()
+    dy: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)), repr=False, compare=False)
 
 
 def switching_bound(cl: SwitchingClass, g: float, adjacency: Adjacency, *, bound: str = "vertex") -> SwitchingBound:
@@ -578,33 +601,42 @@ def switching_bound(cl: SwitchingClass, g: float, adjacency: Adjacency, *, bound
     kmax = sizes[-1]
     W = np.full(kmax + 1, np.inf)
     W[0] = 0.0
-    searched, lows, nodes, exact = [], {}, 0, True
+    searched, nodes, exact = [], 0, True
+    lower, path = 0.0, np.zeros(0, dtype=np.int64)
     for k in range(1, kmax + 1):
         W[k] = min((W[a] + r**a * W[k - a] for a in searched), default=np.inf)
         if k in sizes:
-            up, lo, nk, ok = _search(pb, k, False, W, _NODE_BUDGET)
-            W[k], nodes, exact = min(W[k], up), nodes + nk, exact and ok
+            found = _search(pb, k, False, W, _NODE_BUDGET)
+            W[k], nodes, exact = min(W[k], found.upper), nodes + found.nodes, exact and found.exact
             searched.append(k)
-            lows[k] = lo
-            if not ok or r**k < 1e-4:
+            if not cl.dyn.released and found.lower > lower:  # full order: interior and first pairs coincide (E = 0)
+                lower, path = found.lower, found.path
+            if not found.exact or r**k < 1e-4:
                 break
     released = bool(cl.dyn.released)
     rel = [float(np.sum(r ** np.arange(k))) if released else 0.0 for k in range(kmax + 1)]
     interior, best_k = min(((W[k] + rel[k]) / (1 - r**k), k) for k in searched)
-    lower = lows[best_k] + rel[best_k]
     if released:
-        value, lower = float("inf"), 0.0  # interior pairs are not pairs of the base problem: use the first-step searches
+        value = float("inf")  # interior pairs are not pairs of the base problem: lower from the first-step searches
         for k in searched:
-            up, lo, nk, ok = _search(pb, k, True, W, _NODE_BUDGET)
-            nodes, exact = nodes + nk, exact and ok
-            val = up + rel[k] + r**k * interior
+            found = _search(pb, k, True, W, _NODE_BUDGET)
+            nodes, exact = nodes + found.nodes, exact and found.exact
+            val = found.upper + rel[k] + r**k * interior
             if val < value:
                 value, best_k = val, k
-            lower = max(lower, lo + rel[k])
+            if found.lower + rel[k] > lower:
+                lower, path = found.lower + rel[k], found.path
     else:
         value = interior
+    width = 2 * pb.q + 1
+    signal = tuple(float(cl.degrees[int(c) // width]) for c in path)
+    codes = path % width
+    codes = codes[codes < 2 * pb.q]
+    dy = np.zeros((codes.size, pb.q))
+    dy[np.arange(codes.size), codes % pb.q] = np.where(codes < pb.q, 1.0, -1.0) * adjacency.m * alpha ** np.arange(codes.size)
     m = adjacency.m
-    return SwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes), bool(exact))
+    return SwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes), bool(exact),
+                          "", signal, dy)
 
 
 def _fixed_unit(cl: SwitchingClass, g: np.ndarray, adjacency: Adjacency, bound: str) -> np.ndarray:
@@ -813,7 +845,10 @@ class ClassLooseness:
     periodic_worst : the largest loss of a real adjacent pair found along periodic signals
         (worst-pair search along each): a lower bound on the true sup.
     periodic_sequence : the degrees (one period) of that worst signal.
-    ratio : ``sound / periodic_worst`` (1 = tight).
+    search_lower : the exact loss (:func:`dpdesign.pairs.pair_loss`) of the best real pair the
+        switching bound's own search met, along its signal then holding the last degree
+        (0 for classes whose degree never changes).
+    ratio : ``sound / max(periodic_worst, search_lower)`` (1 = tight; the exact sup lies between).
     """
 
     agents: tuple[int, ...]
@@ -822,6 +857,7 @@ class ClassLooseness:
     fixed_worst: float
     periodic_worst: float
     periodic_sequence: tuple[float, ...]
+    search_lower: float
     ratio: float
 
 
@@ -854,7 +890,7 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     -------
     tuple of ClassLooseness
     """
-    from ..pairs import search_worst_pair
+    from ..pairs import MAX_PERIOD, pair_loss, search_worst_pair
 
     if priv is None:
         priv = switching_privacy(design.system, design.network.degree_table, design.K, design.observer_gain,
@@ -872,7 +908,15 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
             if found.loss > worst:
                 worst, worst_seq = found.loss, tuple(float(x) for x in seq)
         sound = float(eps[rep])
-        out.append(ClassLooseness(cl.agents, cl.degrees, sound, fixed, worst, worst_seq, sound / worst if worst > 0 else float("inf")))
+        lower = 0.0
+        if not cl.fixed:
+            # the real pair behind the search's lower bound, priced exactly along its signal (then held)
+            sb = switching_bound(cl, g, adj, bound=bound)
+            if sb.dy.shape[0]:
+                held = np.array(sb.signal + (sb.signal[-1],) * (MAX_PERIOD - len(sb.signal)))
+                lower = float(pair_loss(design, rep, sb.dy, degrees=held))
+        best = max(worst, lower)
+        out.append(ClassLooseness(cl.agents, cl.degrees, sound, fixed, worst, worst_seq, lower, sound / best if best > 0 else float("inf")))
     return tuple(out)
 
 
