@@ -431,8 +431,12 @@ class _Enclosure:
 
 
 def _convex_hull(pts: np.ndarray) -> np.ndarray:
-    """Vertices of the convex hull, counterclockwise, no collinear or repeated points (Andrew's monotone chain)."""
-    p = np.unique(np.round(pts, 15))  # sorts by real then imaginary part
+    """Vertices of the convex hull, counterclockwise, no collinear or repeated points (Andrew's monotone chain).
+
+    Vertices within 1e-12 of the scale of their predecessor are merged (the callers widen
+    their half-planes by far more than that).
+    """
+    p = np.unique(pts)  # sorts by real then imaginary part
     if len(p) <= 2:
         return p
 
@@ -449,7 +453,10 @@ def _convex_hull(pts: np.ndarray) -> np.ndarray:
         while len(upper) >= 2 and cross(upper[-2], upper[-1], z) <= 0:
             upper.pop()
         upper.append(z)
-    return np.array(lower[:-1] + upper[:-1])
+    hull = np.array(lower[:-1] + upper[:-1])
+    close = np.abs(hull - np.roll(hull, 1)) <= 1e-12 * float(np.max(np.abs(hull)))
+    close[0] = False
+    return hull[~close]
 
 
 def _polygon(angles: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -472,10 +479,45 @@ def _polygon(angles: np.ndarray, h: np.ndarray) -> np.ndarray:
     hull = _convex_hull(np.concatenate([pts[inside], pts[inside].conj()]))
     tol = 1e-12 * scale
     upper = hull[hull.imag > tol]
-    real = np.unique(hull[np.abs(hull.imag) <= tol].real).astype(complex)
-    verts = np.concatenate([upper, real, upper.conj()])
-    centre = np.mean(verts.real)
-    return verts[np.argsort(np.angle(verts - centre))]
+    real = np.unique(hull[np.abs(hull.imag) <= tol].real)
+    # the upper chain of a convex polygon is monotone in Re: right to left, up a vertical edge on the right and
+    # down one on the left (sorting by angle about a centre is ambiguous for thin polygons)
+    centre = float(np.mean(hull.real))
+    upper = upper[np.lexsort((np.where(upper.real > centre, upper.imag, -upper.imag), -upper.real))]
+    right = real[real > centre].astype(complex)
+    left = real[real <= centre].astype(complex)
+    if len(upper):  # the chain's neighbours: the real end vertices, or the first and last vertices' mirrors
+        ends = (right[-1:] if len(right) else upper[:1].conj(), left[:1] if len(left) else upper[-1:].conj())
+        upper = _merge_clusters(np.concatenate([ends[0], upper, ends[1]]), 1e-8 * scale)[1:-1]
+    return np.concatenate([left[:1], upper.conj()[::-1], right[-1:], upper, left[1:]])
+
+
+def _merge_clusters(chain: np.ndarray, eta: float) -> np.ndarray:
+    """Replace runs of consecutive vertices of a convex chain closer than eta by the meeting point of the edges around them.
+
+    A corner widened by the final margin becomes a run of tiny edges whose directions are
+    rounding noise.  The lines of the long edges entering and leaving the run meet at X,
+    and the run lies in the triangle (first, X, last), so replacing it by X only enlarges
+    the polygon; it is done only when those edges are longer than eta and X lies within
+    100 eta of the run (not for the nearly flat ends of a thin polygon).  The chain's first and last points are kept.
+    """
+    out = list(chain)
+    k = 1
+    while k < len(out) - 2:
+        end = k
+        while end + 1 < len(out) - 1 and abs(out[end + 1] - out[k]) <= eta:
+            end += 1
+        if end > k:
+            a, b, c, d = out[k - 1], out[k], out[end], out[end + 1]
+            u, w = b - a, d - c
+            det = u.real * w.imag - u.imag * w.real
+            if abs(det) > 1e-3 * abs(u) * abs(w) and abs(u) > eta and abs(w) > eta:
+                t = ((c - a).real * w.imag - (c - a).imag * w.real) / det
+                x = a + t * u
+                if abs(x - b) <= 100 * eta and abs(x - c) <= 100 * eta:
+                    out[k:end + 1] = [x]
+        k += 1
+    return np.array(out)
 
 
 def _region_angles(points: np.ndarray) -> np.ndarray:
