@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
-from scipy.linalg import eigvalsh_tridiagonal
+from scipy.linalg import eigvalsh_tridiagonal, matrix_balance
 
 from .errors import GraphError, explain
 
@@ -397,11 +397,14 @@ class DirectedSpectrum:
 _U = np.finfo(float).eps / 2  # unit roundoff
 #: Most vertices of a directed graph's region.
 MAX_REGION_VERTICES = 32
-# A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale.
-_EIGVEC_SHARE = 1e-6
+# A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale
+# (and keeps the disc off 0); the weighted numerical range that replaces it is much looser on Jordan-like blocks.
+_EIGVEC_SHARE = 1e-3
 # Largest block whose computed eigenvectors are used (eig + SVD of 2000 x 2000 take ~10 s on one core); larger blocks
 # get the weighted numerical range.
 _EIGVEC_LIMIT = 1000
+# Largest Jordan-like block that gets Osborne's balancing to convergence before the weighted numerical range.
+_OSBORNE_LIMIT = 500
 # Largest block whose weighted numerical range is evaluated at 9 angles (complex Hermitian eigensolves); larger
 # blocks get the real directions and the imaginary axis only.
 _RANGE_FULL_LIMIT = 300
@@ -551,13 +554,36 @@ def _diag_error(adj: sp.csr_array, degrees: np.ndarray) -> np.ndarray:
     return _gamma(max(int(np.max(np.diff(adj.indptr))), 1)) * degrees
 
 
-def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.ndarray, _Enclosure | None]:
+def _osborne_scaling(M: np.ndarray, steps: int = 3000, tol: float = 1e-2) -> np.ndarray:
+    """Powers of 2 ``s`` that nearly equalise the off-diagonal row and column norms of ``S^-1 M S`` (Osborne).
+
+    LAPACK's balancing stops early on a cycle with one weak link (a Jordan-like block);
+    iterated to convergence, Osborne's scaling spreads the weak link evenly around the
+    cycle, which makes the block nearly normal.  Damped simultaneous updates
+    ``s_i <- s_i (r_i / c_i)^(1/8)`` on the logarithms, rounded to powers of 2 (exact similarity).
+    """
+    off2 = np.abs(M) ** 2
+    np.fill_diagonal(off2, 0.0)
+    logs = np.zeros(len(M))
+    for _ in range(steps):  # iterations of a vectorised update, not a loop over agents
+        b2 = off2 * np.exp(2 * (logs[None, :] - logs[:, None]))
+        gap = np.log(b2.sum(axis=1)) - np.log(b2.sum(axis=0))
+        if np.max(np.abs(gap)) < tol:
+            break
+        logs += gap / 8
+    return np.exp2(np.round(logs / np.log(2)))
+
+
+def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,
+                      scaling: np.ndarray | None = None) -> tuple[np.ndarray, _Enclosure | None]:
     """Computed eigenvalues of a block and, when its eigenvectors are well conditioned, a proven enclosure.
 
-    Let ``T`` be the computed eigenvector matrix (grounded block) or ``[c 1, V_2]`` (root
-    block: the exact null vector 1 and the eigenvectors of the other eigenvalues), and
+    The block is first balanced, ``M <- S^-1 M S`` with S a diagonal of powers of 2 (exact,
+    same diagonal, root null vector ``S^-1 1``; LAPACK's balancing, or ``scaling``).  Let ``T`` be the computed eigenvector
+    matrix (grounded block) or ``[c S^-1 1, V_2]`` (root block: the exact null vector and
+    the eigenvectors of the other eigenvalues), and
     ``E = M V_2 - V_2 Lambda_2`` the exact residual of the exact block (whose diagonal differs
-    from the stored one by at most ``derr``; ``M 1 = 0`` exactly for the root).  Then
+    from the stored one by at most ``derr``; ``M S^-1 1 = 0`` exactly for the root).  Then
     ``T^-1 M T = Lambda + T^-1 [0, E]`` (block upper-triangular for the root, the zero
     eigenvalue split off exactly), so by ``W(Lambda + F) in W(Lambda) + W(F)`` every other
     eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.  ``|E|`` is
@@ -569,11 +595,18 @@ def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.n
     if n > _EIGVEC_LIMIT:
         w = np.linalg.eigvals(M)
         return (np.concatenate([[0.0], np.delete(w, int(np.argmin(np.abs(w))))]) if root else w), None
+    # Balancing by powers of 2 (LAPACK gebal, or the given Osborne scaling) is an exact similarity B = S^-1 M S;
+    # the root's null vector is S^-1 1.
+    if scaling is None:
+        M, (scaling, _) = matrix_balance(M, permute=False, separate=True)
+    else:
+        M = (M * scaling[None, :]) / scaling[:, None]
     w, V = np.linalg.eig(M)
     if root:
         keep = np.arange(n) != int(np.argmin(np.abs(w)))
         w2, V2 = w[keep], V[:, keep]
-        T = np.column_stack([np.full(n, 1 / np.sqrt(n)), V2])
+        null = 1 / scaling
+        T = np.column_stack([null / np.sqrt(float(null @ null)), V2])  # scaled by a float: still exactly S^-1 1 times c
         eig = np.concatenate([[0.0], w2])
     else:
         w2, V2, T, eig = w, V, V, w
@@ -588,7 +621,7 @@ def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.n
     if smin <= 0:
         return eig, None
     radius = float(np.linalg.norm(bound)) / smin * (1 + 1e-8)
-    if radius > _EIGVEC_SHARE * scale:
+    if radius > _EIGVEC_SHARE * scale or float(np.min(w2.real)) <= radius:
         return eig, None
     return eig, _Enclosure(w2, radius, "computed eigenvectors (Bauer-Fike type disc of radius "
                                        f"{radius:.1e} around the computed eigenvalues)")
@@ -764,6 +797,8 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
         is_root = bool(labels[block[0]] == root)
         M = np.diag(degrees[block]) - adj[block][:, block].toarray()
         vals, enc = _eigvec_enclosure(M, derr[block], is_root)
+        if enc is None and len(block) <= _OSBORNE_LIMIT:
+            vals, enc = _eigvec_enclosure(M, derr[block], is_root, _osborne_scaling(M))
         eig.append(vals[1:] if is_root else vals)
         if enc is None:
             enc = _range_enclosure(M, derr[block], is_root, left[block] if is_root else None)
@@ -891,7 +926,9 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     Blocks (N <= DENSE_SPECTRUM_LIMIT): with computed eigenvectors V, a Bauer-Fike type
     disc around each computed eigenvalue of radius ``||E||_F / sigma_min(T)`` (see
     :func:`_eigvec_enclosure`; the root block uses ``T = [1, V_2]``, splitting off the zero
-    eigenvalue exactly) when that radius is at most 1e-6 of the block's scale; otherwise
+    eigenvalue exactly) when that radius is at most 1e-3 of the block's scale, after LAPACK's
+    balancing or else Osborne's balancing to convergence (:func:`_osborne_scaling`: it
+    makes a cycle with a weak link nearly normal); otherwise
     (Jordan-like blocks) a weighted numerical range with Gershgorin discs and, for the root,
     the half-plane ``Re z >= mu`` (see :func:`_range_enclosure`).  Large graphs: Gershgorin
     discs (scaled by ``M^-1 1`` downstream) and, for the root component, the randomised

@@ -300,35 +300,40 @@ def _weak_ring(N: int, eps: float) -> np.ndarray:
 
 def _balanced_eigenvalues(L: np.ndarray, N: int, eps: float) -> np.ndarray:
     """Eigenvalues of S L S^-1 with S = diag(s^i), s = eps^(1/N): every ring weight becomes eps^(1/N) (near normal)."""
-    s = eps ** (1 / N) * np.ones(N)
-    S = np.cumprod(np.r_[1.0, 1 / s[:-1]])
+    S = eps ** (np.arange(N) / N)
     return np.linalg.eigvals((S[:, None] * L) / S[None, :])
 
 
-def test_jordan_like_root_block_uses_the_weighted_range():
-    N, eps = 30, 1e-8
+@pytest.mark.parametrize("N, eps", [(40, 1e-14), (200, 1e-30)])
+def test_jordan_like_root_block(N, eps):
+    """A ring with one weak link: eigenvalues on a circle of radius ~eps^(1/(N-1)) around 1, eigenvectors ill-conditioned."""
     net = as_network(_weak_ring(N, eps))
     L = net.laplacian.toarray()
+    assert np.linalg.cond(np.linalg.eig(L)[1]) > 1e10
     ref = _balanced_eigenvalues(L, N, eps)
     ref = ref[np.abs(ref) > 1e-6]
     assert len(ref) == N - 1
     _check_region(net)
     assert _holds(net, ref, tol=1e-9)
-    assert "ill-conditioned" in net.spectrum_proof and "Re z >=" in net.spectrum_proof
+    if N == 40:  # Osborne's balancing makes the block nearly normal: a tight region
+        assert "well-conditioned" in net.spectrum_proof
+        assert net.lambda_2 == pytest.approx(ref.real.min(), rel=1e-6)
+    else:  # balancing does not converge in its budget: the weighted numerical range, loose but proven
+        assert "ill-conditioned" in net.spectrum_proof and "Re z >=" in net.spectrum_proof
 
 
-def test_jordan_like_grounded_block():
-    N, eps = 30, 1e-8
-    ring = _weak_ring(N, eps)
+@pytest.mark.parametrize("N, eps", [(40, 1e-14), (200, 1e-30)])
+def test_jordan_like_grounded_block(N, eps):
     A = np.zeros((N + 1, N + 1))
-    A[1:, 1:] = ring
+    A[1:, 1:] = _weak_ring(N, eps)
     A[1, 0] = 1.0  # the ring hears agent 0, the root
     net = as_network(A)
     L = net.laplacian.toarray()
     ref = _balanced_eigenvalues(L[1:, 1:], N, eps)
     _check_region(net)
     assert _holds(net, ref, tol=1e-9)
-    assert net.left_vector[0] == 1 and "ill-conditioned" in net.spectrum_proof
+    assert net.left_vector[0] == 1
+    assert ("well-conditioned" if N == 40 else "ill-conditioned") in net.spectrum_proof
 
 
 def test_left_vector_is_the_stationary_distribution(rng):
