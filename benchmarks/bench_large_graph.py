@@ -16,6 +16,10 @@ graph) is its own.  Verification is `verify(design, trials=T)` with the audit re
 
     python benchmarks/bench_large_graph.py                  # the whole table
     python benchmarks/bench_large_graph.py --case regular 100000 --verify-trials 100
+    python benchmarks/bench_large_graph.py --directed 2000 3000 100000   # as_network on random digraphs
+
+The directed cases time `as_network` alone (its proven spectral region) on a random digraph: each agent hears
+4 uniformly drawn agents (weights uniform in [0.5, 2]) and its ring predecessor (strongly connected, unbalanced).
 """
 
 from __future__ import annotations
@@ -62,6 +66,26 @@ def random_geometric(N: int, seed: int) -> sp.csr_array:
     _, labels = connected_components(adj, directed=False)
     keep = np.flatnonzero(labels == np.argmax(np.bincount(labels)))
     return sp.csr_array(adj[keep][:, keep])
+
+
+def random_digraph(N: int, k: int, seed: int) -> sp.csr_array:
+    rng = np.random.default_rng(seed)
+    rows, cols = np.repeat(np.arange(N), k), rng.integers(0, N, k * N)
+    keep = rows != cols
+    adj = sp.csr_array((rng.uniform(0.5, 2.0, keep.sum()), (rows[keep], cols[keep])), shape=(N, N))
+    ring = sp.csr_array((np.ones(N), ((np.arange(N) + 1) % N, np.arange(N))), shape=(N, N))
+    return sp.csr_array(adj + ring)
+
+
+def directed_case(N: int) -> dict:
+    import dpdesign as dp
+
+    adj = random_digraph(N, 4, seed=1)
+    t0, c0 = time.perf_counter(), time.process_time()
+    net = dp.as_network(adj)
+    return {"agents": N, "network_s": time.perf_counter() - t0, "network_cpu_s": time.process_time() - c0,
+            "vertices": len(net.region), "lambda_2": net.lambda_2, "lambda_N": net.lambda_N, "peak_gib": peak_gib(),
+            "proof": net.spectrum_proof}
 
 
 def peak_gib() -> float:
@@ -115,8 +139,21 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--case", nargs=2, metavar=("FAMILY", "N"))
     parser.add_argument("--verify-trials", type=int, default=0)
+    parser.add_argument("--directed-one", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--directed", nargs="+", type=int, metavar="N", help="time as_network on random digraphs")
     parser.add_argument("--audit-trials", type=int, default=None, help="verify's audit_trials (default max(trials, 1000))")
     args = parser.parse_args()
+    if args.directed:
+        print(f"{'agents':>8} {'as_network s':>16} {'vertices':>8} {'Re >=':>8} {'|z| <=':>8} {'peak':>6}")
+        for N in args.directed:
+            res = subprocess.run([sys.executable, __file__, "--directed-one", str(N)], capture_output=True, text=True)
+            r = json.loads(res.stdout.strip().splitlines()[-1])
+            print(f"{N:>8} {r['network_s']:>7.2f} ({r['network_cpu_s']:>5.2f}) {r['vertices']:>8} {r['lambda_2']:>8.4g} "
+                  f"{r['lambda_N']:>8.4g} {r['peak_gib']:>6.2f}", flush=True)
+        return
+    if args.directed_one:
+        print(json.dumps(directed_case(args.directed_one)))
+        return
     if args.case:
         print(json.dumps(run_case(args.case[0], int(args.case[1]), args.verify_trials, args.audit_trials)))
         return

@@ -966,17 +966,21 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
 
 
 def as_network(graph: Any) -> Network:
-    """Validate a networkx graph, a symmetric adjacency matrix (dense or sparse), or a Network.
+    """Validate a networkx graph (undirected or directed), an adjacency matrix (dense or sparse), or a Network.
 
     Parameters
     ----------
-    graph : networkx.Graph, array_like, scipy sparse matrix or Network
-        Undirected, connected, nonnegatively weighted, at least 2 agents, no self-loops.
+    graph : networkx.Graph, networkx.DiGraph, array_like, scipy sparse matrix or Network
+        Nonnegatively weighted, at least 2 agents, no self-loops; undirected graphs connected,
+        directed ones (a networkx DiGraph, edge ``j -> i`` when i hears j, or a non-symmetric
+        adjacency whose row i lists i's in-neighbours) with a directed spanning tree.
 
     Returns
     -------
     Network
-        Degrees, the exact Laplacian spectrum (N <= 2000) or proven bounds on lambda_2 and lambda_N.
+        Degrees; undirected: the exact Laplacian spectrum (N <= 2000) or proven bounds on
+        lambda_2 and lambda_N; directed: a proven polygon holding every nonzero eigenvalue
+        (see :func:`directed_spectrum`) and the left null vector.
 
     Examples
     --------
@@ -984,12 +988,16 @@ def as_network(graph: Any) -> Network:
     >>> net = as_network(nx.petersen_graph())
     >>> net.N, round(net.lambda_2, 9), round(net.lambda_N, 9), net.distinct_degrees.tolist()
     (10, 2.0, 5.0, [3.0])
+    >>> ring = as_network(nx.DiGraph([(0, 1), (1, 2), (2, 0)]))  # eigenvalues 0 and 3/2 +- i sqrt(3)/2
+    >>> round(ring.lambda_2, 6), ring.left_vector.round(6).tolist()
+    (1.5, [0.333333, 0.333333, 0.333333])
 
     Raises
     ------
     GraphError
-        Directed/asymmetric, self-loops, negative or non-finite weights, disconnected,
-        fewer than 2 agents.
+        Self-loops, negative or non-finite weights, disconnected (undirected) or without a
+        directed spanning tree (directed: names the agents the best root cannot reach),
+        fewer than 2 agents, or a directed spectrum that cannot be proven away from 0.
     """
     if isinstance(graph, Network):
         return graph
