@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
-from scipy.linalg import eigvalsh_tridiagonal
+from scipy.linalg import eigvalsh_tridiagonal, matrix_balance
 
 from .errors import GraphError, explain
 
@@ -397,11 +397,14 @@ class DirectedSpectrum:
 _U = np.finfo(float).eps / 2  # unit roundoff
 #: Most vertices of a directed graph's region.
 MAX_REGION_VERTICES = 32
-# A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale.
-_EIGVEC_SHARE = 1e-6
+# A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale
+# (and keeps the disc off 0); the weighted numerical range that replaces it is much looser on Jordan-like blocks.
+_EIGVEC_SHARE = 1e-3
 # Largest block whose computed eigenvectors are used (eig + SVD of 2000 x 2000 take ~10 s on one core); larger blocks
 # get the weighted numerical range.
 _EIGVEC_LIMIT = 1000
+# Largest Jordan-like block that gets Osborne's balancing to convergence before the weighted numerical range.
+_OSBORNE_LIMIT = 500
 # Largest block whose weighted numerical range is evaluated at 9 angles (complex Hermitian eigensolves); larger
 # blocks get the real directions and the imaginary axis only.
 _RANGE_FULL_LIMIT = 300
@@ -431,8 +434,12 @@ class _Enclosure:
 
 
 def _convex_hull(pts: np.ndarray) -> np.ndarray:
-    """Vertices of the convex hull, counterclockwise, no collinear or repeated points (Andrew's monotone chain)."""
-    p = np.unique(np.round(pts, 15))  # sorts by real then imaginary part
+    """Vertices of the convex hull, counterclockwise, no collinear or repeated points (Andrew's monotone chain).
+
+    Vertices within 1e-12 of the scale of their predecessor are merged (the callers widen
+    their half-planes by far more than that).
+    """
+    p = np.unique(pts)  # sorts by real then imaginary part
     if len(p) <= 2:
         return p
 
@@ -449,7 +456,10 @@ def _convex_hull(pts: np.ndarray) -> np.ndarray:
         while len(upper) >= 2 and cross(upper[-2], upper[-1], z) <= 0:
             upper.pop()
         upper.append(z)
-    return np.array(lower[:-1] + upper[:-1])
+    hull = np.array(lower[:-1] + upper[:-1])
+    close = np.abs(hull - np.roll(hull, 1)) <= 1e-12 * float(np.max(np.abs(hull)))
+    close[0] = False
+    return hull[~close]
 
 
 def _polygon(angles: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -472,10 +482,45 @@ def _polygon(angles: np.ndarray, h: np.ndarray) -> np.ndarray:
     hull = _convex_hull(np.concatenate([pts[inside], pts[inside].conj()]))
     tol = 1e-12 * scale
     upper = hull[hull.imag > tol]
-    real = np.unique(hull[np.abs(hull.imag) <= tol].real).astype(complex)
-    verts = np.concatenate([upper, real, upper.conj()])
-    centre = np.mean(verts.real)
-    return verts[np.argsort(np.angle(verts - centre))]
+    real = np.unique(hull[np.abs(hull.imag) <= tol].real)
+    # the upper chain of a convex polygon is monotone in Re: right to left, up a vertical edge on the right and
+    # down one on the left (sorting by angle about a centre is ambiguous for thin polygons)
+    centre = float(np.mean(hull.real))
+    upper = upper[np.lexsort((np.where(upper.real > centre, upper.imag, -upper.imag), -upper.real))]
+    right = real[real > centre].astype(complex)
+    left = real[real <= centre].astype(complex)
+    if len(upper):  # the chain's neighbours: the real end vertices, or the first and last vertices' mirrors
+        ends = (right[-1:] if len(right) else upper[:1].conj(), left[:1] if len(left) else upper[-1:].conj())
+        upper = _merge_clusters(np.concatenate([ends[0], upper, ends[1]]), 1e-8 * scale)[1:-1]
+    return np.concatenate([left[:1], upper.conj()[::-1], right[-1:], upper, left[1:]])
+
+
+def _merge_clusters(chain: np.ndarray, eta: float) -> np.ndarray:
+    """Replace runs of consecutive vertices of a convex chain closer than eta by the meeting point of the edges around them.
+
+    A corner widened by the final margin becomes a run of tiny edges whose directions are
+    rounding noise.  The lines of the long edges entering and leaving the run meet at X,
+    and the run lies in the triangle (first, X, last), so replacing it by X only enlarges
+    the polygon; it is done only when those edges are longer than eta and X lies within
+    100 eta of the run (not for the nearly flat ends of a thin polygon).  The chain's first and last points are kept.
+    """
+    out = list(chain)
+    k = 1
+    while k < len(out) - 2:
+        end = k
+        while end + 1 < len(out) - 1 and abs(out[end + 1] - out[k]) <= eta:
+            end += 1
+        if end > k:
+            a, b, c, d = out[k - 1], out[k], out[end], out[end + 1]
+            u, w = b - a, d - c
+            det = u.real * w.imag - u.imag * w.real
+            if abs(det) > 1e-3 * abs(u) * abs(w) and abs(u) > eta and abs(w) > eta:
+                t = ((c - a).real * w.imag - (c - a).imag * w.real) / det
+                x = a + t * u
+                if abs(x - b) <= 100 * eta and abs(x - c) <= 100 * eta:
+                    out[k:end + 1] = [x]
+        k += 1
+    return np.array(out)
 
 
 def _region_angles(points: np.ndarray) -> np.ndarray:
@@ -509,13 +554,36 @@ def _diag_error(adj: sp.csr_array, degrees: np.ndarray) -> np.ndarray:
     return _gamma(max(int(np.max(np.diff(adj.indptr))), 1)) * degrees
 
 
-def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.ndarray, _Enclosure | None]:
+def _osborne_scaling(M: np.ndarray, steps: int = 3000, tol: float = 1e-2) -> np.ndarray:
+    """Powers of 2 ``s`` that nearly equalise the off-diagonal row and column norms of ``S^-1 M S`` (Osborne).
+
+    LAPACK's balancing stops early on a cycle with one weak link (a Jordan-like block);
+    iterated to convergence, Osborne's scaling spreads the weak link evenly around the
+    cycle, which makes the block nearly normal.  Damped simultaneous updates
+    ``s_i <- s_i (r_i / c_i)^(1/8)`` on the logarithms, rounded to powers of 2 (exact similarity).
+    """
+    off2 = np.abs(M) ** 2
+    np.fill_diagonal(off2, 0.0)
+    logs = np.zeros(len(M))
+    for _ in range(steps):  # iterations of a vectorised update, not a loop over agents
+        b2 = off2 * np.exp(2 * (logs[None, :] - logs[:, None]))
+        gap = np.log(b2.sum(axis=1)) - np.log(b2.sum(axis=0))
+        if np.max(np.abs(gap)) < tol:
+            break
+        logs += gap / 8
+    return np.exp2(np.round(logs / np.log(2)))
+
+
+def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,
+                      scaling: np.ndarray | None = None) -> tuple[np.ndarray, _Enclosure | None]:
     """Computed eigenvalues of a block and, when its eigenvectors are well conditioned, a proven enclosure.
 
-    Let ``T`` be the computed eigenvector matrix (grounded block) or ``[c 1, V_2]`` (root
-    block: the exact null vector 1 and the eigenvectors of the other eigenvalues), and
+    The block is first balanced, ``M <- S^-1 M S`` with S a diagonal of powers of 2 (exact,
+    same diagonal, root null vector ``S^-1 1``; LAPACK's balancing, or ``scaling``).  Let ``T`` be the computed eigenvector
+    matrix (grounded block) or ``[c S^-1 1, V_2]`` (root block: the exact null vector and
+    the eigenvectors of the other eigenvalues), and
     ``E = M V_2 - V_2 Lambda_2`` the exact residual of the exact block (whose diagonal differs
-    from the stored one by at most ``derr``; ``M 1 = 0`` exactly for the root).  Then
+    from the stored one by at most ``derr``; ``M S^-1 1 = 0`` exactly for the root).  Then
     ``T^-1 M T = Lambda + T^-1 [0, E]`` (block upper-triangular for the root, the zero
     eigenvalue split off exactly), so by ``W(Lambda + F) in W(Lambda) + W(F)`` every other
     eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.  ``|E|`` is
@@ -527,11 +595,18 @@ def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.n
     if n > _EIGVEC_LIMIT:
         w = np.linalg.eigvals(M)
         return (np.concatenate([[0.0], np.delete(w, int(np.argmin(np.abs(w))))]) if root else w), None
+    # Balancing by powers of 2 (LAPACK gebal, or the given Osborne scaling) is an exact similarity B = S^-1 M S;
+    # the root's null vector is S^-1 1.
+    if scaling is None:
+        M, (scaling, _) = matrix_balance(M, permute=False, separate=True)
+    else:
+        M = (M * scaling[None, :]) / scaling[:, None]
     w, V = np.linalg.eig(M)
     if root:
         keep = np.arange(n) != int(np.argmin(np.abs(w)))
         w2, V2 = w[keep], V[:, keep]
-        T = np.column_stack([np.full(n, 1 / np.sqrt(n)), V2])
+        null = 1 / scaling
+        T = np.column_stack([null / np.sqrt(float(null @ null)), V2])  # scaled by a float: still exactly S^-1 1 times c
         eig = np.concatenate([[0.0], w2])
     else:
         w2, V2, T, eig = w, V, V, w
@@ -546,7 +621,7 @@ def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool) -> tuple[np.n
     if smin <= 0:
         return eig, None
     radius = float(np.linalg.norm(bound)) / smin * (1 + 1e-8)
-    if radius > _EIGVEC_SHARE * scale:
+    if radius > _EIGVEC_SHARE * scale or float(np.min(w2.real)) <= radius:
         return eig, None
     return eig, _Enclosure(w2, radius, "computed eigenvectors (Bauer-Fike type disc of radius "
                                        f"{radius:.1e} around the computed eigenvalues)")
@@ -722,6 +797,8 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
         is_root = bool(labels[block[0]] == root)
         M = np.diag(degrees[block]) - adj[block][:, block].toarray()
         vals, enc = _eigvec_enclosure(M, derr[block], is_root)
+        if enc is None and len(block) <= _OSBORNE_LIMIT:
+            vals, enc = _eigvec_enclosure(M, derr[block], is_root, _osborne_scaling(M))
         eig.append(vals[1:] if is_root else vals)
         if enc is None:
             enc = _range_enclosure(M, derr[block], is_root, left[block] if is_root else None)
@@ -849,7 +926,9 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     Blocks (N <= DENSE_SPECTRUM_LIMIT): with computed eigenvectors V, a Bauer-Fike type
     disc around each computed eigenvalue of radius ``||E||_F / sigma_min(T)`` (see
     :func:`_eigvec_enclosure`; the root block uses ``T = [1, V_2]``, splitting off the zero
-    eigenvalue exactly) when that radius is at most 1e-6 of the block's scale; otherwise
+    eigenvalue exactly) when that radius is at most 1e-3 of the block's scale, after LAPACK's
+    balancing or else Osborne's balancing to convergence (:func:`_osborne_scaling`: it
+    makes a cycle with a weak link nearly normal); otherwise
     (Jordan-like blocks) a weighted numerical range with Gershgorin discs and, for the root,
     the half-plane ``Re z >= mu`` (see :func:`_range_enclosure`).  Large graphs: Gershgorin
     discs (scaled by ``M^-1 1`` downstream) and, for the root component, the randomised
@@ -887,17 +966,21 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
 
 
 def as_network(graph: Any) -> Network:
-    """Validate a networkx graph, a symmetric adjacency matrix (dense or sparse), or a Network.
+    """Validate a networkx graph (undirected or directed), an adjacency matrix (dense or sparse), or a Network.
 
     Parameters
     ----------
-    graph : networkx.Graph, array_like, scipy sparse matrix or Network
-        Undirected, connected, nonnegatively weighted, at least 2 agents, no self-loops.
+    graph : networkx.Graph, networkx.DiGraph, array_like, scipy sparse matrix or Network
+        Nonnegatively weighted, at least 2 agents, no self-loops; undirected graphs connected,
+        directed ones (a networkx DiGraph, edge ``j -> i`` when i hears j, or a non-symmetric
+        adjacency whose row i lists i's in-neighbours) with a directed spanning tree.
 
     Returns
     -------
     Network
-        Degrees, the exact Laplacian spectrum (N <= 2000) or proven bounds on lambda_2 and lambda_N.
+        Degrees; undirected: the exact Laplacian spectrum (N <= 2000) or proven bounds on
+        lambda_2 and lambda_N; directed: a proven polygon holding every nonzero eigenvalue
+        (see :func:`directed_spectrum`) and the left null vector.
 
     Examples
     --------
@@ -905,12 +988,16 @@ def as_network(graph: Any) -> Network:
     >>> net = as_network(nx.petersen_graph())
     >>> net.N, round(net.lambda_2, 9), round(net.lambda_N, 9), net.distinct_degrees.tolist()
     (10, 2.0, 5.0, [3.0])
+    >>> ring = as_network(nx.DiGraph([(0, 1), (1, 2), (2, 0)]))  # eigenvalues 0 and 3/2 +- i sqrt(3)/2
+    >>> round(ring.lambda_2, 6), ring.left_vector.round(6).tolist()
+    (1.5, [0.333333, 0.333333, 0.333333])
 
     Raises
     ------
     GraphError
-        Directed/asymmetric, self-loops, negative or non-finite weights, disconnected,
-        fewer than 2 agents.
+        Self-loops, negative or non-finite weights, disconnected (undirected) or without a
+        directed spanning tree (directed: names the agents the best root cannot reach),
+        fewer than 2 agents, or a directed spectrum that cannot be proven away from 0.
     """
     if isinstance(graph, Network):
         return graph
