@@ -30,7 +30,7 @@ from .privacy import Adjacency
 from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon, switching_privacy
 from .switching import SwitchingNetwork
 from .synthesis import ConsensusGain, ObserverGain, given_consensus_gain, observer_gain, switching_consensus_certificate, switching_consensus_gain
-from .synthesis.lmi import PrivacyObserverProgram
+from .synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from .system import System
 
 __all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions"]
@@ -111,8 +111,8 @@ def _schedule(priv: SwitchingPrivacy, c: np.ndarray | None, eps_star: float, adj
     return g, c
 
 
-def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency) -> SwitchingCandidate | None:
-    priv = switching_privacy(system, switching.degree_table, cons.K, obs)
+def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None) -> SwitchingCandidate | None:
+    priv = switching_privacy(system, switching.degree_table, cons.K, obs, lyapunov_program=program)
     floor = np.full(switching.N, max(cert.radius, obs.radius))
     if np.any(np.maximum(priv.rate_lyapunov, adjacency.alpha) >= ALMOST_ONE) or np.any(floor >= 1):
         return None
@@ -175,7 +175,16 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
         raise NotConsensusableError(
             explain("(A, B, graphs)", "a consensus gain proven for arbitrary switching among the graphs",
                     " | ".join(r.rstrip(". ") for r in reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
-    return sorted(found, key=lambda cand: cand.rate)
+    found.sort(key=lambda cand: cand.rate)
+    if found:
+        # The common-Lyapunov LMI lowers the certified joint rate by a few percent but costs seconds a
+        # pair: spend it on the winner of the (Stein-certified) search only.
+        best = found[0]
+        sharper = _candidate(system, switching, best.consensus, best.certificate, best.observer, best.label + " (LMI rate)", c,
+                             eps_star, adjacency, program=lyapunov_program)
+        if sharper is not None and sharper.rate <= best.rate:
+            found.insert(0, sharper)
+    return found
 
 
 def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork,

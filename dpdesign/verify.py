@@ -184,6 +184,10 @@ class VerificationReport:
     audit_samples: tuple = field(repr=False, default=())
     accuracy: AccuracyCheck | None = None
 
+    def _rate_source(self) -> str:
+        switched = self.simulation is not None and getattr(self.simulation, "switching", None) is not None
+        return "switching certificate: worst case over all signals" if switched else RATE_CITATION
+
     def report(self) -> str:
         c, p = self.consensus, self.privacy
         lo, hi = c.rate_interval
@@ -191,7 +195,7 @@ class VerificationReport:
         lines = [
             f"verification over {self.trials} runs x {self.steps} steps: {'HOLDS' if self.holds else 'FAILS'}",
             f"  consensus: {'holds' if c.holds else 'FAILS'}; {100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
-            f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed ({RATE_CITATION}) {c.theoretical_rate:.4f}; "
+            f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed ({self._rate_source()}) {c.theoretical_rate:.4f}; "
             f"measured {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}), with a k^p factor {c.poly_rate:.4f} "
             f"(95% CI {plo:.4f}..{phi:.4f}, p = {c.poly_power:.2f}); tolerance {c.rate_tolerance:g}",
         ]
@@ -209,7 +213,9 @@ class VerificationReport:
             lines.append("  audit:     skipped (audit_trials=0)")
         lines.append(f"  tightness: exact worst pair in [found, sound epsilon] per agent class "
                      f"({p.searched_classes} of {p.total_classes} classes searched)")
-        lines.append(f"    {'agents':>14} {'degree':>7} {'g_i':>9} {'c_i':>8} {'found':>10} {'sound':>10} {'claimed':>10} {'gap':>8}")
+        switching = hasattr(p, "worst_sequence")
+        lines.append(f"    {'agents':>14} {'max deg' if switching else 'degree':>7} {'g_i':>9} {'c_i':>8} {'found':>10} {'sound':>10} "
+                     f"{'claimed':>10} {'gap':>8}")
         for t in p.tightness:
             who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
             lines.append(f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} {t.worst_found:>10.5g} {t.sound_epsilon:>10.5g} "
