@@ -691,7 +691,7 @@ def _range_enclosure(M: np.ndarray, derr: np.ndarray, root: bool, r: np.ndarray 
     for k, val in upper.items():
         h_range[k] = h_range[(16 - k) % 16] = val  # real K: the range is closed under conjugation
     off = np.abs(K - np.diag(np.diag(K)))
-    radii = off.sum(axis=1) * (1 + _gamma(n)) + 2 * _gamma(2) * np.abs(np.diag(K)) + derr
+    radii = off.sum(axis=1) * (1 + _gamma(n + 2)) + derr  # K's entries (2 roundings) and their sum
     h_gersh = _gershgorin_support(np.diag(M), radii, angles)
     how = f"the numerical range of G M G^-1 with G = diag({scaling}) and its Gershgorin discs"
     if root:

@@ -291,6 +291,24 @@ def test_random_digraphs_region_holds_the_exact_eigenvalues(A):
     assert np.abs(r @ net.laplacian.toarray()).max() <= 1e-13 * np.abs(A).max()
 
 
+@pytest.mark.parametrize("N, p, seed", [(15, 0.3, 1), (60, 0.08, 2), (150, 0.03, 3)])
+def test_random_weighted_digraphs_tight_against_the_transpose(N, p, seed):
+    rng = np.random.default_rng(seed)
+    A = (rng.random((N, N)) < p) * rng.uniform(0.1, 3.0, (N, N))
+    np.fill_diagonal(A, 0)
+    A[np.arange(1, N), rng.integers(0, np.arange(1, N))] += 1.0  # a random spanning tree rooted at 0
+    net = as_network(A)
+    L = net.laplacian.toarray()
+    ref = np.linalg.eigvals(L.T)  # a separate eigensolve (the transpose is reduced to Hessenberg form differently)
+    ref = ref[np.abs(ref) > 1e-9]
+    _check_region(net)
+    assert _holds(net, ref, tol=1e-9)
+    assert net.lambda_2 == pytest.approx(ref.real.min(), rel=1e-6)  # tight
+    assert net.lambda_N == pytest.approx(np.abs(ref).max(), rel=1e-2)
+    r = net.left_vector
+    assert np.abs(r @ L).max() <= 1e-14 * np.abs(A).sum(axis=1).max()
+
+
 def _weak_ring(N: int, eps: float) -> np.ndarray:
     A = np.zeros((N, N))
     A[np.arange(1, N), np.arange(N - 1)] = 1.0  # i hears i - 1
