@@ -893,7 +893,9 @@ def _sparse_root_support(adj: sp.csr_array, degrees: np.ndarray, derr: np.ndarra
             "graph", "a directed graph whose root component's spectrum can be proven away from 0",
             f"a randomised bound of Re(lambda_2) that is not positive after {steps} Lanczos steps on {n} agents "
             f"(Ritz estimate {sigma - theta:.3g} against sigma = {sigma:.3g})",
-            f"Add edges (the graph mixes too slowly to certify), or pass at most {DENSE_SPECTRUM_LIMIT} agents."))
+            f"Add edges so that the graph mixes faster (a long cycle has Re(lambda_2) ~ 1/N^2, below what "
+            f"{MAX_LANCZOS_STEPS} Lanczos steps certify); graphs of at most {DENSE_SPECTRUM_LIMIT} agents get the "
+            "deterministic dense proof instead."))
     col = np.asarray(adj.sum(axis=0)).ravel() * grow
     h = np.minimum.reduce([_gershgorin_support(degrees, degrees * grow + derr, angles),
                            _gershgorin_support(degrees, row_k + derr, angles),

@@ -421,3 +421,14 @@ def test_no_spanning_tree_names_the_unreached_agents():
     with pytest.raises(dp.GraphError, match="spanning tree") as err:
         as_network(G)
     assert "cannot reach agents 3, 4" in str(err.value)
+
+
+def test_large_slowly_mixing_digraph_is_refused_with_a_reason(monkeypatch):
+    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 100)
+    ring = nx.DiGraph([(i, (i + 1) % 600) for i in range(600)])  # Re(lambda_2) = 1 - cos(2 pi / 600) ~ 5e-5
+    with pytest.raises(dp.GraphError, match="Lanczos") as err:
+        as_network(ring)
+    assert "mixes faster" in str(err.value)
+    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 2000)
+    net = as_network(ring)  # the dense proof: a circulant, exact up to rounding
+    assert 0 < net.lambda_2 <= 1 - np.cos(2 * np.pi / 600) < net.lambda_2 + 1e-9  # widened by 1e-10 of the scale
