@@ -784,7 +784,7 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
     derr = _diag_error(adj, degrees)
     counts = np.bincount(labels)
     single = (counts[labels] == 1) & (labels != root)
-    enclosures, eig, kinds = [], [np.zeros(1, complex)], {}
+    enclosures, eig, kinds, widest = [], [np.zeros(1, complex)], {}, 0.0
     if single.any():
         d = degrees[single]
         enclosures.append(_Enclosure(d.astype(complex), float(np.max(derr[single])), "singleton components"))
@@ -802,27 +802,29 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
         eig.append(vals[1:] if is_root else vals)
         if enc is None:
             enc = _range_enclosure(M, derr[block], is_root, left[block] if is_root else None)
-            kind = ("a block with ill-conditioned eigenvectors: " + enc.how)
+            kind = (f"a block with ill-conditioned eigenvectors (or over {_EIGVEC_LIMIT} agents): " + enc.how)
         else:
-            kind = "a block with well-conditioned eigenvectors: the computed eigenvalues, each within a disc of radius " \
-                   "||residual||_F / sigma_min(eigenvectors) (numerical range of the similar matrix)"
+            kind = ("a block with well-conditioned eigenvectors after exact balancing: the computed eigenvalues, each "
+                    "within a disc of radius ||residual||_F / sigma_min(eigenvectors) (numerical range of the similar "
+                    "matrix)")
+            widest = max(widest, enc.radius)
         kinds[kind] = kinds.get(kind, 0) + 1
         enclosures.append(enc)
     rest = np.concatenate(eig[1:])
     eigenvalues = np.concatenate([[0.0], rest[np.lexsort((rest.imag, rest.real))]]).astype(complex)
     region = _region(enclosures)
     parts = "; ".join(f"{count} x {kind}" for kind, count in kinds.items())
+    discs = f" (largest disc radius {widest:.1e})" if widest else ""
     proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
              "nonzero eigenvalues are those of the diagonal blocks (the root block's zero split off exactly by its "
-             f"null vector 1): {parts}; the region circumscribes their union with {len(region)} half-planes widened "
-             f"by {_WIDEN:g} of the scale")
+             f"null vector 1): {parts}{discs}; the region is a {len(region)}-gon circumscribing their union, its "
+             f"half-planes widened by {_WIDEN:g} of the scale to cover rounding")
     return DirectedSpectrum(eigenvalues, region, float(region.real.min()), float(np.abs(region).max()), proof, left)
 
 
 def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, root: int, left: np.ndarray, *,
                      rng_seed: int = 0, delta: float = SPECTRUM_FAILURE_PROBABILITY) -> DirectedSpectrum:
     """A proven region for a large sparse digraph without dense eigensolvers (see :func:`directed_spectrum`)."""
-    N = adj.shape[0]
     angles = np.arange(MAX_REGION_VERTICES) * 2 * np.pi / MAX_REGION_VERTICES
     derr = _diag_error(adj, degrees)
     counts = np.bincount(labels)
