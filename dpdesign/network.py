@@ -523,12 +523,12 @@ def _merge_clusters(chain: np.ndarray, eta: float) -> np.ndarray:
     return np.array(out)
 
 
-def _region_angles(points: np.ndarray) -> np.ndarray:
+def _region_angles(points: np.ndarray, max_gap: float = np.pi / 8) -> np.ndarray:
     """Directions of the region's half-planes: the outward normals of the points' hull (at most 32, closed under conjugation).
 
-    The normals of the hull's edges make the polygon hug the hull; gaps wider than pi/8 are
-    filled (a disc's radius grows a vertex by 1/cos(gap/2)); angles within 1e-3 rad merge.
-    With more than 32 edges the polygon is the regular 32-gon's directions (k pi / 16).
+    The normals of the hull's edges make the polygon hug the hull; gaps wider than max_gap
+    are filled (a disc's radius grows a vertex by 1/cos(gap/2)); angles within 1e-3 rad
+    merge.  With more than 32 edges the polygon is the regular 32-gon's directions (k pi / 16).
     """
     hull = _convex_hull(np.concatenate([points, points.conj()]))
     normals = np.angle(-1j * (np.roll(hull, -1) - hull)) if len(hull) >= 3 else np.array([np.pi / 2])
@@ -541,7 +541,7 @@ def _region_angles(points: np.ndarray) -> np.ndarray:
         upper[-1] = np.pi
     filled = [upper[0]]
     for a in upper[1:]:
-        pieces = int(np.ceil((a - filled[-1]) / (np.pi / 8) - 1e-9))
+        pieces = int(np.ceil((a - filled[-1]) / max_gap - 1e-9))
         filled.extend(filled[-1] + (a - filled[-1]) * np.arange(1, pieces + 1) / pieces)
     upper = np.array(filled)
     if 2 * (len(upper) - 1) > MAX_REGION_VERTICES:
@@ -769,7 +769,10 @@ def _region(enclosures: list[_Enclosure], angles: np.ndarray | None = None,
             support: np.ndarray | None = None) -> np.ndarray:
     """The polygon circumscribing the union of the enclosures (and half-planes ``support`` at ``angles``)."""
     if angles is None:
-        angles = _region_angles(np.concatenate([e.points for e in enclosures]))
+        points = np.concatenate([e.points for e in enclosures])
+        # discs of rounding size need no fill: then a segment of real eigenvalues (a tree) gets a thin rectangle
+        tiny = max(e.radius for e in enclosures) <= 1e-9 * float(np.max(np.abs(points)))
+        angles = _region_angles(points, np.pi / 2 if tiny else np.pi / 8)
     h = np.full(len(angles), -np.inf) if support is None else support.copy()
     for e in enclosures:
         h = np.maximum(h, e.support(angles))
@@ -925,7 +928,7 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     (the conjugate angle's too, as the spectrum of a real L is closed under conjugation),
     widened by 1e-10 of the scale to cover the rounding of the polygon.  Its directions
     are the normals of the hull of the blocks' enclosures (at most 32 of them, gaps filled
-    to pi/8) for small graphs, the 32 directions ``k pi / 16`` for large ones.
+    to pi/8, or pi/2 when every disc is of rounding size) for small graphs, the 32 directions ``k pi / 16`` for large ones.
 
     Blocks (N <= DENSE_SPECTRUM_LIMIT): with computed eigenvectors V, a Bauer-Fike type
     disc around each computed eigenvalue of radius ``||E||_F / sigma_min(T)`` (see
