@@ -58,12 +58,14 @@ class Network:
         graphs, whose Laplacian eigenvalues can be ill-conditioned.
     spectrum_proof : how lambda_2 and lambda_N (and the region) were obtained or proven.
     directed : the adjacency is not symmetric.
-    region : complex vertices of a convex polygon, closed under conjugation, proven to
-        hold every nonzero Laplacian eigenvalue; ``[lambda_2, lambda_N]`` (two real
-        points) for undirected graphs.  Consensus certificates are checked at these
-        vertices (the Lyapunov inequality is convex in lambda).
+    region : complex vertices of a convex polygon (counterclockwise, closed under
+        conjugation, at most 32 vertices, all with ``Re > 0``) proven to hold every nonzero
+        Laplacian eigenvalue (see :func:`directed_spectrum` for the proof);
+        ``[lambda_2, lambda_N]`` (two real points) for undirected graphs.  Consensus
+        certificates are checked at these vertices (the Lyapunov inequality is convex in lambda).
     left_vector : ``r >= 0`` with ``r' L = 0`` and ``sum r = 1`` (the weights of the
-        agreement value; ``1/N`` for undirected graphs), or None when not computed.
+        agreement value; ``1/N`` for undirected graphs; for directed graphs exactly zero
+        outside the root strongly connected component), or None when not computed.
 
     Every array (including the adjacency's data, indices and indptr) is read-only.
     """
