@@ -845,8 +845,7 @@ def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray,
         idx = np.flatnonzero(grounded)
         sub = sp.csr_array(adj[idx][:, idx])
         M = sp.csc_array(sp.diags_array(degrees[idx]) - sub)
-        y = np.abs(spla.splu(M).solve(np.ones(len(idx))))
-        y = np.where(np.isfinite(y) & (y > 0), y, 1.0)
+        y = _grounded_solve(M)
         grow = 1 + _gamma(int(np.max(np.diff(sub.indptr), initial=0)) + 2)
         plain = _gershgorin_support(degrees[idx], np.asarray(sub.sum(axis=1)).ravel() * grow + derr[idx], angles)
         scaled = _gershgorin_support(degrees[idx], (sub @ y) / y * grow + derr[idx], angles)
@@ -863,6 +862,23 @@ def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray,
     proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
              "nonzero eigenvalues are those of the root block (zero split off) and of the rest: " + "; ".join(proofs))
     return DirectedSpectrum(None, region, float(region.real.min()), float(np.abs(region).max()), proof, left)
+
+
+def _grounded_solve(M: sp.csc_array) -> np.ndarray:
+    """A positive approximation of ``M^-1 1`` (sparse LU up to 50000 agents, else Jacobi-preconditioned GMRES).
+
+    Any positive y gives valid scaled Gershgorin discs; the closer to ``M^-1 1``, the further
+    they stay from 0.
+    """
+    n = M.shape[0]
+    one = np.ones(n)
+    if n <= 50_000:
+        y = spla.splu(M).solve(one)
+    else:
+        jacobi = spla.LinearOperator(M.shape, matvec=lambda x: x / M.diagonal())
+        y = spla.gmres(M, one, M=jacobi, rtol=1e-10, atol=0.0, restart=30, maxiter=20)[0]
+    y = np.abs(y)
+    return np.where(np.isfinite(y) & (y > 0), y, 1.0)
 
 
 def _sparse_root_support(adj: sp.csr_array, degrees: np.ndarray, derr: np.ndarray, r: np.ndarray, angles: np.ndarray,
