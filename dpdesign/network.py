@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
-from scipy.linalg import eigvalsh_tridiagonal, matrix_balance
+from scipy.linalg import cho_solve, eigvalsh_tridiagonal, matrix_balance
 
 from .errors import GraphError, explain
 
@@ -402,9 +402,9 @@ MAX_REGION_VERTICES = 32
 # A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale
 # (and keeps the disc off 0); the weighted numerical range that replaces it is much looser on Jordan-like blocks.
 _EIGVEC_SHARE = 1e-3
-# Largest block whose computed eigenvectors are used (eig + SVD of 2000 x 2000 take ~10 s on one core); larger blocks
-# get the weighted numerical range.
-_EIGVEC_LIMIT = 1000
+# Largest block whose computed eigenvectors are used (LAPACK's eig of 2000 x 2000 takes ~5 s on one core, the proof
+# ~2 s more); larger blocks (only when DENSE_SPECTRUM_LIMIT is raised) get the weighted numerical range.
+_EIGVEC_LIMIT = 2000
 # Largest Jordan-like block that gets Osborne's balancing to convergence before the weighted numerical range.
 _OSBORNE_LIMIT = 500
 # Largest block whose weighted numerical range is evaluated at 9 angles (complex Hermitian eigensolves); larger
@@ -576,22 +576,55 @@ def _osborne_scaling(M: np.ndarray, steps: int = 3000, tol: float = 1e-2) -> np.
     return np.exp2(np.round(logs / np.log(2)))
 
 
+def _sigma_min_lower(T: np.ndarray) -> float:
+    """A proven lower bound of the smallest singular value of a real T (0.0 when none is found).
+
+    ``lambda_min(T'T) >= s^2`` once the floating-point Cholesky factorisation of
+    ``fl(T'T) - (s^2 + c) I`` runs to completion, with c covering the rounding of
+    ``T'T`` (``gamma_n ||T||_F^2``) and of the factorisation (twice Rump's
+    ``gamma_(n+1) tr`` shift, BIT 46, 2006).  s^2 is a fraction of the Rayleigh quotient
+    after inverse iteration with the Cholesky factor of ``T'T``.
+    """
+    n = T.shape[1]
+    G = T.T @ T
+    shift = _gamma(n) * float(np.sum(T * T)) + 2 * _gamma(n + 1) * float(np.trace(G)) + 1e-300
+    try:
+        factor = (np.linalg.cholesky(G), True)
+    except np.linalg.LinAlgError:
+        return 0.0
+    x = np.random.default_rng(0).standard_normal(n)
+    for _ in range(8):  # inverse iteration towards the smallest eigenvalue of T'T (an estimate is enough)
+        x = cho_solve(factor, x)
+        x /= np.sqrt(float(x @ x))
+    estimate = float(x @ (G @ x))
+    eye = np.eye(n)
+    for share in (0.9, 0.5, 0.1, 0.01):
+        try:
+            np.linalg.cholesky(G - (share * estimate + shift) * eye)
+        except np.linalg.LinAlgError:
+            continue
+        return float(np.sqrt(share * estimate))
+    return 0.0
+
+
 def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,
                       scaling: np.ndarray | None = None) -> tuple[np.ndarray, _Enclosure | None]:
     """Computed eigenvalues of a block and, when its eigenvectors are well conditioned, a proven enclosure.
 
     The block is first balanced, ``M <- S^-1 M S`` with S a diagonal of powers of 2 (exact,
-    same diagonal, root null vector ``S^-1 1``; LAPACK's balancing, or ``scaling``).  Let ``T`` be the computed eigenvector
-    matrix (grounded block) or ``[c S^-1 1, V_2]`` (root block: the exact null vector and
-    the eigenvectors of the other eigenvalues), and
-    ``E = M V_2 - V_2 Lambda_2`` the exact residual of the exact block (whose diagonal differs
-    from the stored one by at most ``derr``; ``M S^-1 1 = 0`` exactly for the root).  Then
-    ``T^-1 M T = Lambda + T^-1 [0, E]`` (block upper-triangular for the root, the zero
-    eigenvalue split off exactly), so by ``W(Lambda + F) in W(Lambda) + W(F)`` every other
-    eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.  ``|E|`` is
-    bounded elementwise by the computed residual plus ``4 gamma_(n+2) (|M||V| + |V||Lambda|)
-    + derr |V|``; sigma_min(T) is bounded below by the computed one minus
-    ``_SOLVER_C n u ||T||_F`` (backward-stable SVD).
+    same diagonal, root null vector ``S^-1 1``; LAPACK's balancing, or ``scaling``).  In
+    real form, a complex pair ``a +- ib`` with eigenvector ``x + iy`` gives the columns
+    ``x, y`` and the block ``[[a, b], [-b, a]]`` (normal, numerical range the segment
+    between ``a +- ib``).  Let ``T`` be the real eigenvector matrix (grounded block) or
+    ``[c S^-1 1, V_2]`` (root block: the exact null vector and the other eigenvectors),
+    ``Lambda_2`` the real block-diagonal form and ``E = M V_2 - V_2 Lambda_2`` the exact
+    residual of the exact block (whose diagonal differs from the stored one by at most
+    ``derr``; ``M S^-1 1 = 0`` exactly for the root).  Then ``T^-1 M T = Lambda + T^-1 [0, E]``
+    (block upper-triangular for the root, the zero eigenvalue split off exactly), so by
+    ``W(Lambda + F) in W(Lambda) + W(F)`` and ``W(Lambda) = conv(eigenvalues)`` (Lambda
+    normal) every other eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.
+    ``||E||_F`` is bounded by the computed residual's plus ``2 gamma_(n+2) (||M||_F ||V||_F
+    + || |V||Lambda| ||_F) + || derr |V| ||_F``; sigma_min(T) from below by :func:`_sigma_min_lower`.
     """
     n = M.shape[0]
     if n > _EIGVEC_LIMIT:
@@ -604,25 +637,41 @@ def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,
     else:
         M = (M * scaling[None, :]) / scaling[:, None]
     w, V = np.linalg.eig(M)
-    if root:
-        keep = np.arange(n) != int(np.argmin(np.abs(w)))
-        w2, V2 = w[keep], V[:, keep]
-        null = 1 / scaling
-        T = np.column_stack([null / np.sqrt(float(null @ null)), V2])  # scaled by a float: still exactly S^-1 1 times c
-        eig = np.concatenate([[0.0], w2])
-    else:
-        w2, V2, T, eig = w, V, V, w
-    if not np.all(np.isfinite(V)):
+    zero = int(np.argmin(np.abs(w)))
+    eig = np.concatenate([[0.0], np.delete(w, zero)]) if root else w
+    pos = np.flatnonzero(w.imag > 0)
+    if (not np.all(np.isfinite(V)) or np.any(pos + 1 >= n) or not np.array_equal(w[np.minimum(pos + 1, n - 1)],
+                                                                                  np.conj(w[pos]))
+            or (root and w[zero].imag != 0)):
         return eig, None
-    absV = np.abs(V2)
-    bound = (np.abs(M @ V2 - V2 * w2) + 4 * _gamma(n + 2) * (np.abs(M) @ absV + absV * np.abs(w2))
-             + derr[:, None] * absV)
-    s = np.linalg.svd(T, compute_uv=False)
-    smin = s[-1] - _SOLVER_C * n * _U * float(np.linalg.norm(T))
+    Vr = V.real.copy()
+    Vr[:, pos + 1] = V[:, pos].imag
+    b = w[pos].imag
+    VL = Vr * w.real[None, :]
+    VL[:, pos] -= Vr[:, pos + 1] * b
+    VL[:, pos + 1] += Vr[:, pos] * b
+    absV = np.abs(Vr)
+    absVL = absV * np.abs(w.real)[None, :]
+    absVL[:, pos] += absV[:, pos + 1] * b
+    absVL[:, pos + 1] += absV[:, pos] * b
+    keep = np.arange(n) != zero if root else np.ones(n, bool)
+    # ||E||_F <= ||computed residual||_F + 2 gamma_(n+2) (|| |M||V| ||_F + || |V||Lambda| ||_F) + ||derr |V| ||_F,
+    # and || |M||V| ||_F <= ||M||_F ||V||_F (cheaper than the product |M| |V|)
+    resid = float(np.linalg.norm((M @ Vr - VL)[:, keep]))
+    rounding = 2 * _gamma(n + 2) * (float(np.linalg.norm(M)) * float(np.linalg.norm(absV[:, keep]))
+                                    + float(np.linalg.norm(absVL[:, keep])))
+    bound = (resid + rounding + float(np.linalg.norm(derr[:, None] * absV[:, keep]))) * (1 + 1e-10)
+    if root:
+        w2 = w[keep]
+        null = 1 / scaling
+        T = np.column_stack([null / np.sqrt(float(null @ null)), Vr[:, keep]])  # a float times S^-1 1: exact
+    else:
+        w2, T = w, Vr
+    smin = _sigma_min_lower(T)
     scale = max(float(np.max(np.abs(w2))), float(np.max(np.abs(np.diag(M)))))
     if smin <= 0:
         return eig, None
-    radius = float(np.linalg.norm(bound)) / smin * (1 + 1e-8)
+    radius = bound / smin * (1 + 1e-8)
     if radius > _EIGVEC_SHARE * scale or float(np.min(w2.real)) <= radius:
         return eig, None
     return eig, _Enclosure(w2, radius, "computed eigenvectors (Bauer-Fike type disc of radius "
