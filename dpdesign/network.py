@@ -995,12 +995,14 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     (the conjugate angle's too, as the spectrum of a real L is closed under conjugation),
     widened by 1e-10 of the scale to cover the rounding of the polygon.  Its directions
     are the normals of the hull of the blocks' enclosures (at most 32 of them, gaps filled
-    to pi/8, or pi/2 when every disc is of rounding size) for small graphs, the 32 directions ``k pi / 16`` for large ones.
+    to pi/8, or pi/2 when every disc is of rounding size) for small graphs, the 32
+    directions ``k pi / 16`` for large ones.
 
     Blocks (N <= DENSE_SPECTRUM_LIMIT): with computed eigenvectors V, a Bauer-Fike type
     disc around each computed eigenvalue of radius ``||E||_F / sigma_min(T)`` (see
     :func:`_eigvec_enclosure`; the root block uses ``T = [1, V_2]``, splitting off the zero
-    eigenvalue exactly) when that radius is at most 1e-3 of the block's scale, after LAPACK's
+    eigenvalue exactly) for blocks of at most 2000 agents when that radius is at most 1e-3
+    of the block's scale, after LAPACK's
     balancing or else Osborne's balancing to convergence (:func:`_osborne_scaling`: it
     makes a cycle with a weak link nearly normal); otherwise
     (Jordan-like blocks) a weighted numerical range with Gershgorin discs and, for the root,
@@ -1008,8 +1010,9 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     discs (scaled by ``M^-1 1`` downstream) and, for the root component, the randomised
     half-plane of :func:`_sparse_root_support` (failure probability
     ``SPECTRUM_FAILURE_PROBABILITY``).  Rounding of every formed quantity is bounded with
-    Higham's gamma_k; eigen- and singular value solvers are taken to be backward stable
-    with constant ``_SOLVER_C n u``.
+    Higham's gamma_k; the smallest singular value of the eigenvectors is certified by a
+    shifted Cholesky factorisation (Rump's criterion); the symmetric eigensolvers of the
+    weighted numerical range are taken to be backward stable with constant ``_SOLVER_C n u``.
 
     Parameters
     ----------
