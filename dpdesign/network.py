@@ -22,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
-from scipy.linalg import eigvalsh_tridiagonal, matrix_balance
+from scipy.linalg import cho_solve, eigvalsh_tridiagonal, matrix_balance
 
 from .errors import GraphError, explain
 
@@ -58,12 +58,14 @@ class Network:
         graphs, whose Laplacian eigenvalues can be ill-conditioned.
     spectrum_proof : how lambda_2 and lambda_N (and the region) were obtained or proven.
     directed : the adjacency is not symmetric.
-    region : complex vertices of a convex polygon, closed under conjugation, proven to
-        hold every nonzero Laplacian eigenvalue; ``[lambda_2, lambda_N]`` (two real
-        points) for undirected graphs.  Consensus certificates are checked at these
-        vertices (the Lyapunov inequality is convex in lambda).
+    region : complex vertices of a convex polygon (counterclockwise, closed under
+        conjugation, at most 32 vertices, all with ``Re > 0``) proven to hold every nonzero
+        Laplacian eigenvalue (see :func:`directed_spectrum` for the proof);
+        ``[lambda_2, lambda_N]`` (two real points) for undirected graphs.  Consensus
+        certificates are checked at these vertices (the Lyapunov inequality is convex in lambda).
     left_vector : ``r >= 0`` with ``r' L = 0`` and ``sum r = 1`` (the weights of the
-        agreement value; ``1/N`` for undirected graphs), or None when not computed.
+        agreement value; ``1/N`` for undirected graphs; for directed graphs exactly zero
+        outside the root strongly connected component), or None when not computed.
 
     Every array (including the adjacency's data, indices and indptr) is read-only.
     """
@@ -400,9 +402,9 @@ MAX_REGION_VERTICES = 32
 # A block's computed eigenvectors prove its region when the Bauer-Fike type radius is at most this share of its scale
 # (and keeps the disc off 0); the weighted numerical range that replaces it is much looser on Jordan-like blocks.
 _EIGVEC_SHARE = 1e-3
-# Largest block whose computed eigenvectors are used (eig + SVD of 2000 x 2000 take ~10 s on one core); larger blocks
-# get the weighted numerical range.
-_EIGVEC_LIMIT = 1000
+# Largest block whose computed eigenvectors are used (LAPACK's eig of 2000 x 2000 takes ~5 s on one core, the proof
+# ~2 s more); larger blocks (only when DENSE_SPECTRUM_LIMIT is raised) get the weighted numerical range.
+_EIGVEC_LIMIT = 2000
 # Largest Jordan-like block that gets Osborne's balancing to convergence before the weighted numerical range.
 _OSBORNE_LIMIT = 500
 # Largest block whose weighted numerical range is evaluated at 9 angles (complex Hermitian eigensolves); larger
@@ -523,12 +525,12 @@ def _merge_clusters(chain: np.ndarray, eta: float) -> np.ndarray:
     return np.array(out)
 
 
-def _region_angles(points: np.ndarray) -> np.ndarray:
+def _region_angles(points: np.ndarray, max_gap: float = np.pi / 8) -> np.ndarray:
     """Directions of the region's half-planes: the outward normals of the points' hull (at most 32, closed under conjugation).
 
-    The normals of the hull's edges make the polygon hug the hull; gaps wider than pi/8 are
-    filled (a disc's radius grows a vertex by 1/cos(gap/2)); angles within 1e-3 rad merge.
-    With more than 32 edges the polygon is the regular 32-gon's directions (k pi / 16).
+    The normals of the hull's edges make the polygon hug the hull; gaps wider than max_gap
+    are filled (a disc's radius grows a vertex by 1/cos(gap/2)); angles within 1e-3 rad
+    merge.  With more than 32 edges the polygon is the regular 32-gon's directions (k pi / 16).
     """
     hull = _convex_hull(np.concatenate([points, points.conj()]))
     normals = np.angle(-1j * (np.roll(hull, -1) - hull)) if len(hull) >= 3 else np.array([np.pi / 2])
@@ -541,7 +543,7 @@ def _region_angles(points: np.ndarray) -> np.ndarray:
         upper[-1] = np.pi
     filled = [upper[0]]
     for a in upper[1:]:
-        pieces = int(np.ceil((a - filled[-1]) / (np.pi / 8) - 1e-9))
+        pieces = int(np.ceil((a - filled[-1]) / max_gap - 1e-9))
         filled.extend(filled[-1] + (a - filled[-1]) * np.arange(1, pieces + 1) / pieces)
     upper = np.array(filled)
     if 2 * (len(upper) - 1) > MAX_REGION_VERTICES:
@@ -574,22 +576,55 @@ def _osborne_scaling(M: np.ndarray, steps: int = 3000, tol: float = 1e-2) -> np.
     return np.exp2(np.round(logs / np.log(2)))
 
 
+def _sigma_min_lower(T: np.ndarray) -> float:
+    """A proven lower bound of the smallest singular value of a real T (0.0 when none is found).
+
+    ``lambda_min(T'T) >= s^2`` once the floating-point Cholesky factorisation of
+    ``fl(T'T) - (s^2 + c) I`` runs to completion, with c covering the rounding of
+    ``T'T`` (``gamma_n ||T||_F^2``) and of the factorisation (twice Rump's
+    ``gamma_(n+1) tr`` shift, BIT 46, 2006).  s^2 is a fraction of the Rayleigh quotient
+    after inverse iteration with the Cholesky factor of ``T'T``.
+    """
+    n = T.shape[1]
+    G = T.T @ T
+    shift = _gamma(n) * float(np.sum(T * T)) + 2 * _gamma(n + 1) * float(np.trace(G)) + 1e-300
+    try:
+        factor = (np.linalg.cholesky(G), True)
+    except np.linalg.LinAlgError:
+        return 0.0
+    x = np.random.default_rng(0).standard_normal(n)
+    for _ in range(8):  # inverse iteration towards the smallest eigenvalue of T'T (an estimate is enough)
+        x = cho_solve(factor, x)
+        x /= np.sqrt(float(x @ x))
+    estimate = float(x @ (G @ x))
+    eye = np.eye(n)
+    for share in (0.9, 0.5, 0.1, 0.01):
+        try:
+            np.linalg.cholesky(G - (share * estimate + shift) * eye)
+        except np.linalg.LinAlgError:
+            continue
+        return float(np.sqrt(share * estimate))
+    return 0.0
+
+
 def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,
                       scaling: np.ndarray | None = None) -> tuple[np.ndarray, _Enclosure | None]:
     """Computed eigenvalues of a block and, when its eigenvectors are well conditioned, a proven enclosure.
 
     The block is first balanced, ``M <- S^-1 M S`` with S a diagonal of powers of 2 (exact,
-    same diagonal, root null vector ``S^-1 1``; LAPACK's balancing, or ``scaling``).  Let ``T`` be the computed eigenvector
-    matrix (grounded block) or ``[c S^-1 1, V_2]`` (root block: the exact null vector and
-    the eigenvectors of the other eigenvalues), and
-    ``E = M V_2 - V_2 Lambda_2`` the exact residual of the exact block (whose diagonal differs
-    from the stored one by at most ``derr``; ``M S^-1 1 = 0`` exactly for the root).  Then
-    ``T^-1 M T = Lambda + T^-1 [0, E]`` (block upper-triangular for the root, the zero
-    eigenvalue split off exactly), so by ``W(Lambda + F) in W(Lambda) + W(F)`` every other
-    eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.  ``|E|`` is
-    bounded elementwise by the computed residual plus ``4 gamma_(n+2) (|M||V| + |V||Lambda|)
-    + derr |V|``; sigma_min(T) is bounded below by the computed one minus
-    ``_SOLVER_C n u ||T||_F`` (backward-stable SVD).
+    same diagonal, root null vector ``S^-1 1``; LAPACK's balancing, or ``scaling``).  In
+    real form, a complex pair ``a +- ib`` with eigenvector ``x + iy`` gives the columns
+    ``x, y`` and the block ``[[a, b], [-b, a]]`` (normal, numerical range the segment
+    between ``a +- ib``).  Let ``T`` be the real eigenvector matrix (grounded block) or
+    ``[c S^-1 1, V_2]`` (root block: the exact null vector and the other eigenvectors),
+    ``Lambda_2`` the real block-diagonal form and ``E = M V_2 - V_2 Lambda_2`` the exact
+    residual of the exact block (whose diagonal differs from the stored one by at most
+    ``derr``; ``M S^-1 1 = 0`` exactly for the root).  Then ``T^-1 M T = Lambda + T^-1 [0, E]``
+    (block upper-triangular for the root, the zero eigenvalue split off exactly), so by
+    ``W(Lambda + F) in W(Lambda) + W(F)`` and ``W(Lambda) = conv(eigenvalues)`` (Lambda
+    normal) every other eigenvalue lies in ``conv(Lambda_2) + disc(||E||_F / sigma_min(T))``.
+    ``||E||_F`` is bounded by the computed residual's plus ``2 gamma_(n+2) (||M||_F ||V||_F
+    + || |V||Lambda| ||_F) + || derr |V| ||_F``; sigma_min(T) from below by :func:`_sigma_min_lower`.
     """
     n = M.shape[0]
     if n > _EIGVEC_LIMIT:
@@ -602,25 +637,41 @@ def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,
     else:
         M = (M * scaling[None, :]) / scaling[:, None]
     w, V = np.linalg.eig(M)
-    if root:
-        keep = np.arange(n) != int(np.argmin(np.abs(w)))
-        w2, V2 = w[keep], V[:, keep]
-        null = 1 / scaling
-        T = np.column_stack([null / np.sqrt(float(null @ null)), V2])  # scaled by a float: still exactly S^-1 1 times c
-        eig = np.concatenate([[0.0], w2])
-    else:
-        w2, V2, T, eig = w, V, V, w
-    if not np.all(np.isfinite(V)):
+    zero = int(np.argmin(np.abs(w)))
+    eig = np.concatenate([[0.0], np.delete(w, zero)]) if root else w
+    pos = np.flatnonzero(w.imag > 0)
+    if (not np.all(np.isfinite(V)) or np.any(pos + 1 >= n) or not np.array_equal(w[np.minimum(pos + 1, n - 1)],
+                                                                                  np.conj(w[pos]))
+            or (root and w[zero].imag != 0)):
         return eig, None
-    absV = np.abs(V2)
-    bound = (np.abs(M @ V2 - V2 * w2) + 4 * _gamma(n + 2) * (np.abs(M) @ absV + absV * np.abs(w2))
-             + derr[:, None] * absV)
-    s = np.linalg.svd(T, compute_uv=False)
-    smin = s[-1] - _SOLVER_C * n * _U * float(np.linalg.norm(T))
+    Vr = V.real.copy()
+    Vr[:, pos + 1] = V[:, pos].imag
+    b = w[pos].imag
+    VL = Vr * w.real[None, :]
+    VL[:, pos] -= Vr[:, pos + 1] * b
+    VL[:, pos + 1] += Vr[:, pos] * b
+    absV = np.abs(Vr)
+    absVL = absV * np.abs(w.real)[None, :]
+    absVL[:, pos] += absV[:, pos + 1] * b
+    absVL[:, pos + 1] += absV[:, pos] * b
+    keep = np.arange(n) != zero if root else np.ones(n, bool)
+    # ||E||_F <= ||computed residual||_F + 2 gamma_(n+2) (|| |M||V| ||_F + || |V||Lambda| ||_F) + ||derr |V| ||_F,
+    # and || |M||V| ||_F <= ||M||_F ||V||_F (cheaper than the product |M| |V|)
+    resid = float(np.linalg.norm((M @ Vr - VL)[:, keep]))
+    rounding = 2 * _gamma(n + 2) * (float(np.linalg.norm(M)) * float(np.linalg.norm(absV[:, keep]))
+                                    + float(np.linalg.norm(absVL[:, keep])))
+    bound = (resid + rounding + float(np.linalg.norm(derr[:, None] * absV[:, keep]))) * (1 + 1e-10)
+    if root:
+        w2 = w[keep]
+        null = 1 / scaling
+        T = np.column_stack([null / np.sqrt(float(null @ null)), Vr[:, keep]])  # a float times S^-1 1: exact
+    else:
+        w2, T = w, Vr
+    smin = _sigma_min_lower(T)
     scale = max(float(np.max(np.abs(w2))), float(np.max(np.abs(np.diag(M)))))
     if smin <= 0:
         return eig, None
-    radius = float(np.linalg.norm(bound)) / smin * (1 + 1e-8)
+    radius = bound / smin * (1 + 1e-8)
     if radius > _EIGVEC_SHARE * scale or float(np.min(w2.real)) <= radius:
         return eig, None
     return eig, _Enclosure(w2, radius, "computed eigenvectors (Bauer-Fike type disc of radius "
@@ -691,7 +742,7 @@ def _range_enclosure(M: np.ndarray, derr: np.ndarray, root: bool, r: np.ndarray 
     for k, val in upper.items():
         h_range[k] = h_range[(16 - k) % 16] = val  # real K: the range is closed under conjugation
     off = np.abs(K - np.diag(np.diag(K)))
-    radii = off.sum(axis=1) * (1 + _gamma(n)) + 2 * _gamma(2) * np.abs(np.diag(K)) + derr
+    radii = off.sum(axis=1) * (1 + _gamma(n + 2)) + derr  # K's entries (2 roundings) and their sum
     h_gersh = _gershgorin_support(np.diag(M), radii, angles)
     how = f"the numerical range of G M G^-1 with G = diag({scaling}) and its Gershgorin discs"
     if root:
@@ -769,7 +820,10 @@ def _region(enclosures: list[_Enclosure], angles: np.ndarray | None = None,
             support: np.ndarray | None = None) -> np.ndarray:
     """The polygon circumscribing the union of the enclosures (and half-planes ``support`` at ``angles``)."""
     if angles is None:
-        angles = _region_angles(np.concatenate([e.points for e in enclosures]))
+        points = np.concatenate([e.points for e in enclosures])
+        # discs of rounding size need no fill: then a segment of real eigenvalues (a tree) gets a thin rectangle
+        tiny = max(e.radius for e in enclosures) <= 1e-9 * float(np.max(np.abs(points)))
+        angles = _region_angles(points, np.pi / 2 if tiny else np.pi / 8)
     h = np.full(len(angles), -np.inf) if support is None else support.copy()
     for e in enclosures:
         h = np.maximum(h, e.support(angles))
@@ -784,7 +838,7 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
     derr = _diag_error(adj, degrees)
     counts = np.bincount(labels)
     single = (counts[labels] == 1) & (labels != root)
-    enclosures, eig, kinds = [], [np.zeros(1, complex)], {}
+    enclosures, eig, kinds, widest = [], [np.zeros(1, complex)], {}, 0.0
     if single.any():
         d = degrees[single]
         enclosures.append(_Enclosure(d.astype(complex), float(np.max(derr[single])), "singleton components"))
@@ -802,27 +856,29 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
         eig.append(vals[1:] if is_root else vals)
         if enc is None:
             enc = _range_enclosure(M, derr[block], is_root, left[block] if is_root else None)
-            kind = ("a block with ill-conditioned eigenvectors: " + enc.how)
+            kind = (f"a block with ill-conditioned eigenvectors (or over {_EIGVEC_LIMIT} agents): " + enc.how)
         else:
-            kind = "a block with well-conditioned eigenvectors: the computed eigenvalues, each within a disc of radius " \
-                   "||residual||_F / sigma_min(eigenvectors) (numerical range of the similar matrix)"
+            kind = ("a block with well-conditioned eigenvectors after exact balancing: the computed eigenvalues, each "
+                    "within a disc of radius ||residual||_F / sigma_min(eigenvectors) (numerical range of the similar "
+                    "matrix)")
+            widest = max(widest, enc.radius)
         kinds[kind] = kinds.get(kind, 0) + 1
         enclosures.append(enc)
     rest = np.concatenate(eig[1:])
     eigenvalues = np.concatenate([[0.0], rest[np.lexsort((rest.imag, rest.real))]]).astype(complex)
     region = _region(enclosures)
     parts = "; ".join(f"{count} x {kind}" for kind, count in kinds.items())
+    discs = f" (largest disc radius {widest:.1e})" if widest else ""
     proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
              "nonzero eigenvalues are those of the diagonal blocks (the root block's zero split off exactly by its "
-             f"null vector 1): {parts}; the region circumscribes their union with {len(region)} half-planes widened "
-             f"by {_WIDEN:g} of the scale")
+             f"null vector 1): {parts}{discs}; the region is a {len(region)}-gon circumscribing their union, its "
+             f"half-planes widened by {_WIDEN:g} of the scale to cover rounding")
     return DirectedSpectrum(eigenvalues, region, float(region.real.min()), float(np.abs(region).max()), proof, left)
 
 
 def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, root: int, left: np.ndarray, *,
                      rng_seed: int = 0, delta: float = SPECTRUM_FAILURE_PROBABILITY) -> DirectedSpectrum:
     """A proven region for a large sparse digraph without dense eigensolvers (see :func:`directed_spectrum`)."""
-    N = adj.shape[0]
     angles = np.arange(MAX_REGION_VERTICES) * 2 * np.pi / MAX_REGION_VERTICES
     derr = _diag_error(adj, degrees)
     counts = np.bincount(labels)
@@ -838,8 +894,7 @@ def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray,
         idx = np.flatnonzero(grounded)
         sub = sp.csr_array(adj[idx][:, idx])
         M = sp.csc_array(sp.diags_array(degrees[idx]) - sub)
-        y = np.abs(spla.splu(M).solve(np.ones(len(idx))))
-        y = np.where(np.isfinite(y) & (y > 0), y, 1.0)
+        y = _grounded_solve(M)
         grow = 1 + _gamma(int(np.max(np.diff(sub.indptr), initial=0)) + 2)
         plain = _gershgorin_support(degrees[idx], np.asarray(sub.sum(axis=1)).ravel() * grow + derr[idx], angles)
         scaled = _gershgorin_support(degrees[idx], (sub @ y) / y * grow + derr[idx], angles)
@@ -856,6 +911,23 @@ def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray,
     proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
              "nonzero eigenvalues are those of the root block (zero split off) and of the rest: " + "; ".join(proofs))
     return DirectedSpectrum(None, region, float(region.real.min()), float(np.abs(region).max()), proof, left)
+
+
+def _grounded_solve(M: sp.csc_array) -> np.ndarray:
+    """A positive approximation of ``M^-1 1`` (sparse LU up to 50000 agents, else Jacobi-preconditioned GMRES).
+
+    Any positive y gives valid scaled Gershgorin discs; the closer to ``M^-1 1``, the further
+    they stay from 0.
+    """
+    n = M.shape[0]
+    one = np.ones(n)
+    if n <= 50_000:
+        y = spla.splu(M).solve(one)
+    else:
+        jacobi = spla.LinearOperator(M.shape, matvec=lambda x: x / M.diagonal())
+        y = spla.gmres(M, one, M=jacobi, rtol=1e-10, atol=0.0, restart=30, maxiter=20)[0]
+    y = np.abs(y)
+    return np.where(np.isfinite(y) & (y > 0), y, 1.0)
 
 
 def _sparse_root_support(adj: sp.csr_array, degrees: np.ndarray, derr: np.ndarray, r: np.ndarray, angles: np.ndarray,
@@ -893,7 +965,9 @@ def _sparse_root_support(adj: sp.csr_array, degrees: np.ndarray, derr: np.ndarra
             "graph", "a directed graph whose root component's spectrum can be proven away from 0",
             f"a randomised bound of Re(lambda_2) that is not positive after {steps} Lanczos steps on {n} agents "
             f"(Ritz estimate {sigma - theta:.3g} against sigma = {sigma:.3g})",
-            f"Add edges (the graph mixes too slowly to certify), or pass at most {DENSE_SPECTRUM_LIMIT} agents."))
+            f"Add edges so that the graph mixes faster (a long cycle has Re(lambda_2) ~ 1/N^2, below what "
+            f"{MAX_LANCZOS_STEPS} Lanczos steps certify); graphs of at most {DENSE_SPECTRUM_LIMIT} agents get the "
+            "deterministic dense proof instead."))
     col = np.asarray(adj.sum(axis=0)).ravel() * grow
     h = np.minimum.reduce([_gershgorin_support(degrees, degrees * grow + derr, angles),
                            _gershgorin_support(degrees, row_k + derr, angles),
@@ -921,12 +995,14 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     (the conjugate angle's too, as the spectrum of a real L is closed under conjugation),
     widened by 1e-10 of the scale to cover the rounding of the polygon.  Its directions
     are the normals of the hull of the blocks' enclosures (at most 32 of them, gaps filled
-    to pi/8) for small graphs, the 32 directions ``k pi / 16`` for large ones.
+    to pi/8, or pi/2 when every disc is of rounding size) for small graphs, the 32
+    directions ``k pi / 16`` for large ones.
 
     Blocks (N <= DENSE_SPECTRUM_LIMIT): with computed eigenvectors V, a Bauer-Fike type
     disc around each computed eigenvalue of radius ``||E||_F / sigma_min(T)`` (see
     :func:`_eigvec_enclosure`; the root block uses ``T = [1, V_2]``, splitting off the zero
-    eigenvalue exactly) when that radius is at most 1e-3 of the block's scale, after LAPACK's
+    eigenvalue exactly) for blocks of at most 2000 agents when that radius is at most 1e-3
+    of the block's scale, after LAPACK's
     balancing or else Osborne's balancing to convergence (:func:`_osborne_scaling`: it
     makes a cycle with a weak link nearly normal); otherwise
     (Jordan-like blocks) a weighted numerical range with Gershgorin discs and, for the root,
@@ -934,8 +1010,9 @@ def directed_spectrum(adj: sp.csr_array, degrees: np.ndarray) -> DirectedSpectru
     discs (scaled by ``M^-1 1`` downstream) and, for the root component, the randomised
     half-plane of :func:`_sparse_root_support` (failure probability
     ``SPECTRUM_FAILURE_PROBABILITY``).  Rounding of every formed quantity is bounded with
-    Higham's gamma_k; eigen- and singular value solvers are taken to be backward stable
-    with constant ``_SOLVER_C n u``.
+    Higham's gamma_k; the smallest singular value of the eigenvectors is certified by a
+    shifted Cholesky factorisation (Rump's criterion); the symmetric eigensolvers of the
+    weighted numerical range are taken to be backward stable with constant ``_SOLVER_C n u``.
 
     Parameters
     ----------
