@@ -590,8 +590,9 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     ----------
     A, B, C : array_like or control.StateSpace
         System matrices, or a discrete-time StateSpace as ``A`` (then ``analyze(sys, graph, ...)``).
-    graph : networkx.Graph or array_like
-        Undirected graph or symmetric adjacency matrix.
+    graph : networkx.Graph, networkx.DiGraph, array_like, list of graphs or SwitchingNetwork
+        One graph (row i of an adjacency lists whom agent i hears: edge ``j -> i``), or the
+        graphs of a switching topology (certified for every switching signal).
     K, L : array_like
         Consensus and observer gains (Lbar for ``observer="reduced"``, with K on xbar = T x).
     g, c : float or array_like
@@ -666,8 +667,12 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     ----------
     A, B, C : array_like or control.StateSpace
         System matrices, or a discrete-time StateSpace as ``A``: ``design_gains(sys, graph, eps_star)``.
-    graph : networkx.Graph or array_like
-        Undirected graph or symmetric adjacency (weights allowed).
+    graph : networkx.Graph, networkx.DiGraph, array_like, list of graphs or SwitchingNetwork
+        Undirected (connected) or directed (with a directed spanning tree; edge ``j -> i``
+        means agent i hears agent j, row i of an adjacency lists i's in-neighbours), weights
+        allowed; or a list of graphs over the same agents / a
+        :class:`~dpdesign.switching.SwitchingNetwork`: gains and noise certified for
+        arbitrary switching among them (sound accountant only).
     eps_star : float
         Privacy budget > 0.
     observer : {"full", "reduced"}

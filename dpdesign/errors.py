@@ -37,7 +37,7 @@ class DpdesignInputError(DpdesignError, ValueError):
 
 
 class GraphError(DpdesignInputError):
-    """The communication graph is not undirected, weighted-nonnegative and connected."""
+    """The communication graph cannot carry consensus: bad weights, self-loops, disconnected, or (directed) no spanning tree."""
 
 
 class NotStabilizableError(DpdesignInputError):
