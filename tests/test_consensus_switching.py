@@ -123,3 +123,25 @@ def test_a_large_directed_set_is_not_claimed():
     K = np.array([[0.3]])
     cert = switching_consensus_certificate(np.array([[0.5]]), np.array([[1.0]]), K, sw)
     assert not cert.proven and "not proven" in cert.proof
+
+
+def test_product_certificate_bounds_every_switched_product():
+    from dpdesign.synthesis.switched import _product_certificate
+    M1 = np.array([[0.5, 0.8], [0.0, 0.5]])
+    D = np.diag([1.0, -1.0])
+    mats = [M1, D @ M1 @ D]
+    assert np.linalg.norm(M1, 2) > 1  # the identity is no one-step Lyapunov matrix
+    rho, P, k = _product_certificate(mats, [np.eye(2)])
+    assert k == 2 and rho < 1
+    # Brute force: every product of k factors has 2-norm <= rho^k, and random signals obey
+    # ||Pi_t|| <= C rho^t with C = max_(j < k) max ||Pi_j|| rho^-j (the extremal norm's constant).
+    for a in mats:
+        for b in mats:
+            assert np.linalg.norm(a @ b, 2) <= rho**2 * (1 + 1e-12)
+    C = max(1.0, max(np.linalg.norm(M, 2) for M in mats) / rho)
+    seq = np.random.default_rng(0).integers(0, 2, (500, 40))
+    prods = np.broadcast_to(np.eye(2), (500, 2, 2)).copy()
+    stack = np.stack(mats)
+    for t in range(40):
+        prods = stack[seq[:, t]] @ prods
+        assert np.max(np.linalg.norm(prods, 2, axis=(1, 2))) <= C * rho ** (t + 1) * (1 + 1e-9)

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from ..errors import SolverFailedError, explain
 
-__all__ = ["solve_conic", "MarginProgram", "critical_gamma_program", "consensus_program", "lyapunov_program",
+__all__ = ["solve_conic", "MarginProgram", "critical_gamma_program", "consensus_program", "lyapunov_program", "stein_program",
            "PrivacyObserverProgram", "MARGIN_TOL"]
 
 #: A margin program is feasible when its optimal margin exceeds this value.
@@ -384,6 +384,30 @@ def lyapunov_program(closed_loops: tuple[np.ndarray, ...]) -> MarginProgram:
     def build(rho: float) -> _Conic:
         blocks = tuple(_hermitian_block(rho * P, re, im) - _times_eye(t, (2 if im is None else 4) * n) for re, im in offs)
         return _Conic(c, G, h, fixed + blocks)
+
+    return MarginProgram(build, u, kt)
+
+
+def stein_program(matrices: tuple[np.ndarray, ...]) -> MarginProgram:
+    """Common Lyapunov matrix of fixed real matrices in Stein form: ``rho^2 P - M' P M > 0`` for each M.
+
+    For fixed M the Stein inequality is already linear in P, so each block has the order
+    m of M instead of the ``2m`` of :func:`lyapunov_program` (whose block form is needed
+    only when the gain is an unknown): about 16 times less work per interior-point step
+    for the network-level certificates of switching topologies.  Feasible with margin
+    > 0 iff ``M' P M < rho^2 P`` for one ``0 < P <= I`` and every M.  The swept value is ``rho``.
+    """
+    m = matrices[0].shape[0]
+    u = _Unknowns()
+    kP, kt = u.add("P", m), u.add("t", 1, 1)
+    P, t = u.expr(kP), u.expr(kt)
+    nv = u.size
+    c, G, h = _margin_rows(u, kt)
+    grams = [np.asarray(M, dtype=float).T @ P @ np.asarray(M, dtype=float) for M in matrices]
+    fixed, tI = (_eye(nv, m) - P, P - _times_eye(t, m)), _times_eye(t, m)
+
+    def build(rho: float) -> _Conic:
+        return _Conic(c, G, h, fixed + tuple((rho * rho) * P - gram - tI for gram in grams))
 
     return MarginProgram(build, u, kt)
 

@@ -25,7 +25,7 @@ two proofs, both checked from their matrices:
   ``e(k+1) = M_l e(k)`` with ``M_l = I (x) A - Lbar_l (x) BK``, and consensus is
   ``e -> 0``.  A ``P_net > 0`` with ``M_l' P_net M_l <= rho^2 P_net`` for every l proves
   ``e' P_net e`` shrinks by ``rho^2`` per step under any signal.  Candidates are the
-  LMI :func:`~dpdesign.synthesis.lmi.lyapunov_program` of size ``(N-1) n`` (small
+  Stein LMI :func:`~dpdesign.synthesis.lmi.stein_program` of order ``(N-1) n`` (small
   networks) and structured ``S (x) P`` (S a common Lyapunov matrix of the
   ``I - tau Lbar_l``); each is accepted only after its check.
 
@@ -52,7 +52,7 @@ from ..linalg import ALMOST_ONE, spectral_radius
 from ..switching import SwitchingNetwork, as_switching_network
 from .consensus import (ConsensusGain, _deg, _ends, _interval_certificate, _lmi_search, _no_coupling, _points_threshold,
                         _riccati_core, _spectrum, consensus_radius, lyapunov_radius)
-from .lmi import MARGIN_TOL, lyapunov_program
+from .lmi import MARGIN_TOL, stein_program
 from .riccati import critical_gamma, riccati_interval
 
 __all__ = ["SwitchingConsensus", "switching_consensus_gain", "switching_consensus_certificate", "reduced_laplacian",
@@ -61,6 +61,10 @@ __all__ = ["SwitchingConsensus", "switching_consensus_gain", "switching_consensu
 #: Largest (N - 1) n for which the network-level Lyapunov LMI is solved (Clarabel's PSD
 #: cone of order 2 (N - 1) n has a dense scaling of order ((N - 1) n)^4).
 NETWORK_LMI_LIMIT = 40
+#: Up to this (N - 1) n the LMI also runs to tighten a structured certificate that is looser
+#: than LMI_LOOSENESS times the periodic lower bound.
+NETWORK_LMI_TIGHTEN = 24
+LMI_LOOSENESS = 1.01
 #: Largest (N - 1) n for which network matrices are formed and checked densely.
 NETWORK_CHECK_LIMIT = 600
 #: At most this many periodic products enter the lower bound (all signals of length p for p = 1, 2, ...).
@@ -80,7 +84,8 @@ class SwitchingConsensus:
         ``-> 0``), by the proof in ``proof``.  False means not proven (never that
         consensus fails, unless ``periodic_lower_bound >= 1``).
     radius : per-step contraction of the common Lyapunov function,
-        ``V(k+1) <= radius^2 V(k)`` under any signal (< 1 when proven; nan without a certificate).
+        ``V(k+1) <= radius^2 V(k)`` under any signal (< 1 when proven; nan without a
+        certificate); an upper bound of the worst-case rate (the joint spectral radius).
     per_graph_radius : ``rho(A - lambda BK)`` over each graph's eigenvalues (a sample of
         its interval or region when the spectrum is unknown): the rate if that graph
         were active forever.
@@ -90,7 +95,9 @@ class SwitchingConsensus:
         so ``periodic_lower_bound <= radius``; nan when not computed (large networks).
     periodic_witness : the periodic signal (graph indices) attaining it.
     method : "common-lyapunov" (undirected set), "network-lyapunov" (some graph
-        directed) or "none".
+        directed: a common quadratic Lyapunov function), "network-products" (some graph
+        directed: every product of k steps contracts in a quadratic norm, which makes a
+        non-quadratic norm contract by ``radius`` per step) or "none".
     proof : one sentence: what was proven and how, or why nothing was.
     lyapunov : the certificate's matrix: P (n x n, ``V = delta' (I (x) P) delta``) for
         "common-lyapunov", ``P_net`` ((N-1) n square, ``V = e' P_net e``) for
@@ -158,22 +165,42 @@ def _check_network(P: np.ndarray, mats: list[np.ndarray]) -> tuple[float, float]
     return float(np.sqrt(max(worst, 0.0))), float(slack)
 
 
-def _lmi_candidate(mats: list[np.ndarray]) -> np.ndarray | None:
-    """The common Lyapunov matrix of the M_l from the LMI, bisected on its radius (None when infeasible at ALMOST_ONE)."""
-    program = lyapunov_program(tuple(mats))
+def _best_checked(candidates: list[np.ndarray], mats: list[np.ndarray]) -> tuple[float, np.ndarray] | None:
+    """The candidate with the smallest checked radius among those that prove contraction (rho^2 < 1 - slack)."""
+    best = None
+    for P in candidates:
+        rho, slack = _check_network(P, mats)
+        if rho**2 < 1 - slack and (best is None or rho < best[0]):
+            best = (rho, P)
+    return best
+
+
+def _lmi_candidate(mats: list[np.ndarray], lower: float = 0.0) -> np.ndarray | None:
+    """The common Lyapunov matrix of the M_l from the Stein LMI, bisected on its radius (None when infeasible at ALMOST_ONE).
+
+    ``lower`` is a radius no common quadratic Lyapunov function can beat (the periodic
+    lower bound of the joint spectral radius); each feasible solve lowers the bracket to
+    its own matrix's checked radius.
+    """
+    program = stein_program(tuple(mats))
     try:
         if program.margin(ALMOST_ONE, what="network Lyapunov LMI") <= MARGIN_TOL:
             return None
         best = program.solution["P"]
-        lo, hi = 0.0, ALMOST_ONE
+        hi = min(ALMOST_ONE, _check_network(best, mats)[0])
+        lo = min(max(lower, 0.0), hi)
         for _ in range(12):  # a coarse radius: the check reports the exact one of the matrix kept
-            mid = (lo + hi) / 2
-            if program.margin(mid, what="network Lyapunov LMI") > MARGIN_TOL:
-                best, hi = program.solution["P"], mid
-            else:
-                lo = mid
             if hi - lo < 5e-3:
                 break
+            mid = (lo + hi) / 2
+            if program.margin(mid, what="network Lyapunov LMI") > MARGIN_TOL:
+                P = program.solution["P"]
+                rho = _check_network(P, mats)[0]
+                if rho < _check_network(best, mats)[0]:
+                    best = P
+                hi = min(mid, rho)
+            else:
+                lo = mid
         return (best + best.T) / 2
     except (SolverFailedError, np.linalg.LinAlgError, ValueError):
         return None
@@ -198,7 +225,7 @@ def _kron_candidates(switching: SwitchingNetwork, P: np.ndarray | None, taus: tu
         return []
     out = []
     for tau in taus:
-        program = lyapunov_program(tuple(np.eye(m) - tau * Lb for Lb in bars))
+        program = stein_program(tuple(np.eye(m) - tau * Lb for Lb in bars))
         for rate in rates:
             try:
                 if program.margin(rate, what="reduced-Laplacian Lyapunov LMI") > MARGIN_TOL:
@@ -208,6 +235,45 @@ def _kron_candidates(switching: SwitchingNetwork, P: np.ndarray | None, taus: tu
             except (SolverFailedError, np.linalg.LinAlgError, ValueError):
                 continue
     return out
+
+
+def _product_certificate(mats: list[np.ndarray], candidates: list[np.ndarray],
+                         max_length: int = 8) -> tuple[float, np.ndarray, int] | None:
+    """``(rho, P, k)`` with ``||Pi||_P <= rho^k < 1`` for every product Pi of k of the M_l, or None.
+
+    A joint-spectral-radius upper bound: the norm ``|||e||| = max_(j < k) max_Pi rho^-j ||Pi e||_P``
+    (Pi over products of j factors, j = 0 the identity) satisfies
+    ``|||M_l e||| = rho max_(1 <= j <= k) max_Pi rho^-j ||Pi e||_P <= rho max(|||e|||, ||e||_P) = rho |||e|||``,
+    so it is a Lyapunov function contracting by rho per step under every signal.  The P
+    of each candidate is tried with products of 2 .. ``max_length`` factors, within the
+    periodic budget; norms come from the singular values of ``C' Pi C^-T`` (``P = C C'``)
+    and carry the rounding slack of :func:`_check_network`.
+    """
+    s, m = len(mats), mats[0].shape[0]
+    budget = max(s, min(PERIODIC_LIMIT, int(2e7 / m**3)))
+    best = None
+    for P in candidates:
+        P = (P + P.T) / 2
+        try:
+            C = np.linalg.cholesky(P)
+        except np.linalg.LinAlgError:
+            continue
+        ev = np.linalg.eigvalsh(P)
+        slack = _CHECK_SLACK * m * np.finfo(float).eps * float(ev[-1] / ev[0])
+        Cinv_T = np.linalg.inv(C).T
+        scaled = [C.T @ M @ Cinv_T for M in mats]  # ||M||_P = ||C' M C^-T||_2
+        layer = scaled
+        for k in range(2, max_length + 1):
+            if len(layer) * s > budget:
+                break
+            layer = [M @ Pk for Pk in layer for M in scaled]
+            norms = np.linalg.norm(np.stack(layer), ord=2, axis=(1, 2))
+            rho = float(np.max(norms)) ** (1.0 / k)
+            if rho**2 < 1 - slack:
+                if best is None or rho < best[0]:
+                    best = (rho, P, k)
+                break
+    return best
 
 
 def _periodic_bound(mats: list[np.ndarray]) -> tuple[float, tuple[int, ...]]:
@@ -344,26 +410,35 @@ def _directed_certificate(A, B, K, switching, P0, mats, base) -> SwitchingConsen
     if base["worst_graph_radius"] >= 1:
         return SwitchingConsensus(False, float("nan"), method="none", lyapunov=None, **base,
                                   proof=f"not proven: a graph is unstable on its own (radius {base['worst_graph_radius']:.4g})")
-    candidates = []
+    candidates = [np.kron(np.eye(switching.N - 1), np.eye(n) if P0 is None else P0)]
     if P0 is not None:
-        candidates.append(np.kron(np.eye(switching.N - 1), P0))
         candidates += _kron_candidates(switching, P0, _taus(switching))
-    if m <= NETWORK_LMI_LIMIT:
-        lmi = _lmi_candidate(mats)
+    low = base["periodic_lower_bound"]
+    best = _best_checked(candidates, mats)
+    # The Stein LMI costs seconds to minutes from (N-1) n ~ 25 on: run it when the structured
+    # candidates prove nothing, or when the network is small and they are loose.
+    loose = best is None or not np.isfinite(low) or best[0] > LMI_LOOSENESS * low
+    if m <= NETWORK_LMI_LIMIT and (best is None or (m <= NETWORK_LMI_TIGHTEN and loose)):
+        lmi = _lmi_candidate(mats, low if np.isfinite(low) else 0.0)
         if lmi is not None:
             candidates.append(lmi)
-    best = None
-    for P in candidates:
-        rho, slack = _check_network(P, mats)
-        if rho**2 < 1 - slack and (best is None or rho < best[0]):
-            best = (rho, P)
-    low = base["periodic_lower_bound"]
+            best = _best_checked(candidates, mats)
+    if best is None and not low >= 1:  # a periodic witness >= 1 rules out every certificate
+        products = _product_certificate(mats, candidates)
+        if products is not None:
+            rho, P, k = products
+            proof = (f"every product of {k} steps has ||M_(l_k) ... M_(l_1)||_P <= rho^{k} with rho = {rho:.6g} in the norm "
+                     f"||e||_P = sqrt(e' P_net e) of the reduced disagreement e = (Q (x) I) x, so the norm "
+                     f"|||e||| = max over products Pi of j < {k} steps of rho^-j ||Pi e||_P contracts by rho at every step "
+                     f"under every graph (|||M_l e||| <= rho max(|||e|||, rho^-{k} ||Pi_{k} e||_P) <= rho |||e|||); "
+                     f"checked from a Cholesky factor of P_net and singular values of all {len(mats)}^{k} products")
+            return SwitchingConsensus(True, float(rho), method="network-products", proof=proof, lyapunov=P, **base)
     if best is None:
         why = (f"a periodic signal ({', '.join(map(str, base['periodic_witness']))}) has rho^(1/p) = {low:.4g} >= 1: "
                f"switching defeats consensus although every graph is stable on its own"
                if np.isfinite(low) and low >= 1 else
-               (f"no common quadratic Lyapunov function of the (N-1) n = {m} disagreement dynamics was found "
-                f"({len(candidates)} candidates checked{'' if m <= NETWORK_LMI_LIMIT else f'; the network LMI needs (N-1) n <= {NETWORK_LMI_LIMIT}'})"))
+               (f"no common quadratic Lyapunov function of the (N-1) n = {m} disagreement dynamics was found, "
+                f"nor a norm in which every product of a few steps contracts ({len(candidates)} candidates checked{'' if m <= NETWORK_LMI_LIMIT else f'; the network LMI needs (N-1) n <= {NETWORK_LMI_LIMIT}'})"))
         return SwitchingConsensus(False, float("nan"), method="none", lyapunov=None, **base, proof="not proven: " + why)
     rho, P = best
     proof = (f"V(e) = e' P_net e on the reduced disagreement e = (Q (x) I) x (e_i = x_i - x_N) decreases by rho^2 = {rho**2:.6g} "
