@@ -1,11 +1,21 @@
 """Consensus gains K: the Riccati design of the paper's remark, and an LMI design.
 
-Both come with a certificate: a Lyapunov matrix P and a radius ``rho_c`` with
-``(A - lambda B K)' P (A - lambda B K) <= rho_c^2 P`` at ``lambda_2`` and
-``lambda_N``.  The left side is convex in lambda, so the bound holds on the whole
-interval, which is what lets large graphs use only their two extreme eigenvalues.
-A given K on a graph whose whole spectrum is unknown gets such a certificate too
-(a Stein-equation P, else a common-Lyapunov LMI), or is marked as not proven.
+Consensus holds iff ``rho(A - lambda B K) < 1`` at every nonzero Laplacian eigenvalue
+(Theorem 1 (consensus, full order) and Theorem 2 (mean-square rate, full order) for
+undirected graphs).  For a directed graph with a directed spanning tree, L is similar
+to a block-triangular (Jordan) form ``T^-1 L T = diag(0, J)``, so
+``I (x) A - L (x) BK`` is similar to a block-triangular matrix whose diagonal blocks
+are the ``A - lambda BK``: the same condition holds with complex lambda.
+
+Both designs come with a certificate: a real Lyapunov matrix P and a radius
+``rho_c`` with ``(A - lambda B K)^* P (A - lambda B K) <= rho_c^2 P`` at ``lambda_2``
+and ``lambda_N`` (undirected), or at the vertices of the network's region (directed:
+a convex polygon proven to hold every nonzero eigenvalue).  The map
+``lambda -> ||P^1/2 (A - lambda BK) P^-1/2||`` is convex, so the bound holds on the
+whole interval or polygon, which is what lets large graphs use only their extreme
+eigenvalues or region.  A given K on a graph whose whole spectrum is not proven
+(large graphs, every directed graph) gets such a certificate too (a Stein-equation
+P, else a common-Lyapunov LMI), or is marked as not proven.
 
 References
 ----------
@@ -47,16 +57,19 @@ class ConsensusGain:
     ----------
     K : (r, n) gain.
     method : "riccati", "lmi", "lmi-privacy", "given", ... (how K was found).
-    radius : ``rho(I (x) A - Lambda (x) BK)`` over the known spectrum (the mean-square
-        rate theorem); a sample on INTERVAL_GRID points of [lambda_2, lambda_N] when
-        the whole spectrum is unknown.
-    lyapunov : P > 0 of the certificate, or None when K has none.
-    certified_radius : ``rho_c`` of the certificate on [lambda_2, lambda_N] (< 1 certifies;
-        nan without one).  It bounds ``rho(A - lambda BK)`` on the whole interval.
+    radius : ``rho(I (x) A - Lambda (x) BK)`` over the known spectrum (Theorem 2
+        (mean-square rate, full order)), complex eigenvalues for directed graphs; a
+        sample on INTERVAL_GRID points of [lambda_2, lambda_N] (or of the region's
+        boundary and interior for a directed graph) when the whole spectrum is unknown.
+    lyapunov : real P > 0 of the certificate, or None when K has none.
+    certified_radius : ``rho_c`` of the certificate on [lambda_2, lambda_N] or on the
+        directed graph's region (< 1 certifies; nan without one).  It bounds
+        ``rho(A - lambda BK)`` on the whole interval or polygon.
     proven : consensus (``rho(A - lambda BK) < 1`` at every nonzero Laplacian
-        eigenvalue) is proven: ``radius < 1`` over the whole known spectrum, or
-        ``certified_radius < 1`` on [lambda_2, lambda_N].  False means only a sample
-        says so.
+        eigenvalue) is proven: ``radius < 1`` over the whole exactly computed spectrum
+        (``spectrum_exact``: small undirected graphs), or ``certified_radius < 1`` on
+        the interval or region.  False means only a sample (or a computed, unproven
+        directed spectrum) says so.
     gamma, s, s_interval : the Riccati parameters (None for other methods).
     infeasible_below : for LMI gains, a radius at which the LMI was proven infeasible
         (every program with more constraints is infeasible there too); 0 otherwise.
@@ -415,12 +428,30 @@ def _lmi(A: np.ndarray, B: np.ndarray, network: Network, extra: tuple = (), meth
 
 
 def lmi_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, upper: float | None = None) -> ConsensusGain:
-    """The LMI consensus gain (method ``"lmi"``): smallest common-Lyapunov radius at lambda_2 and lambda_N.
+    """The LMI consensus gain (method ``"lmi"``): smallest common-Lyapunov radius at the certificate points.
+
+    The points are lambda_2 and lambda_N, or a directed graph's region vertices with
+    ``Im >= 0`` (complex: see :func:`~dpdesign.synthesis.lmi.consensus_program`).
 
     Parameters
     ----------
+    A, B : the consensus pair; network : the graph.
     upper : a radius at which a common Lyapunov matrix is known to exist, e.g. the Riccati
         gain's ``certified_radius`` (it is feasible for this program); starts the bisection there.
+
+    Returns
+    -------
+    ConsensusGain
+        Method "lmi", with its Lyapunov certificate.
+
+    Examples
+    --------
+    >>> import networkx as nx
+    >>> from dpdesign.network import as_network
+    >>> net = as_network(nx.DiGraph([(0, 1), (1, 2), (2, 0), (0, 2)]))
+    >>> gain = lmi_consensus_gain(np.array([[1.1]]), np.array([[1.0]]), net)
+    >>> gain.proven, bool(gain.certified_radius < 1)
+    (True, True)
 
     Raises
     ------
@@ -460,10 +491,28 @@ def privacy_aware_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network,
     estimate-difference dynamics of the privacy theorem stable, which a consensus-only K
     often does not (method ``"lmi-privacy"``).
 
+    The degree family is real for directed graphs too (in-degrees), next to the
+    complex region vertices of the consensus family.
+
     Parameters
     ----------
+    A, B : the consensus pair; network : the graph.
+    observer_error : (n, n) ``A - LC``.
     lower : a radius below this program's optimum, e.g. the consensus-only LMI gain's
         ``infeasible_below`` (this program has more constraints).
+
+    Returns
+    -------
+    ConsensusGain
+        Method "lmi-privacy"; ``rho(observer_error - d BK) <= certified_radius`` for
+        every d in [d_min, d_max] with the same P.
+
+    Raises
+    ------
+    NotConsensusableError
+        No common Lyapunov matrix with radius < 1.
+    SolverFailedError
+        Clarabel failed.
     """
     degrees = network.distinct_degrees
     extra = ((observer_error, np.array([degrees.min(), degrees.max()])),)
@@ -471,13 +520,36 @@ def privacy_aware_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network,
 
 
 def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: str = "auto") -> ConsensusGain:
-    """Design K so that ``rho(I (x) A - Lambda (x) BK) < 1`` (the consensus theorem).
+    """Design K so that ``rho(I (x) A - Lambda (x) BK) < 1`` (Theorem 1 (consensus, full order)).
+
+    Undirected and directed graphs alike: for a directed graph both designs are
+    certified on its region (complex vertices), which holds every eigenvalue.
 
     Parameters
     ----------
+    A, B : the consensus pair; network : the graph.
     method : "riccati", "lmi" or "auto"
         "auto" tries the Riccati design and falls back on the LMI when the Riccati
         interval is empty; it returns the smaller radius when both succeed.
+
+    Returns
+    -------
+    ConsensusGain
+        The gain with its certificate.
+
+    Raises
+    ------
+    NotConsensusableError
+        Neither design applies (the messages say why, with the numbers).
+
+    Examples
+    --------
+    >>> import networkx as nx
+    >>> from dpdesign.network import as_network
+    >>> net = as_network(nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]))
+    >>> gain = consensus_gain(np.array([[1.2, 0.0], [0.0, 0.5]]), np.eye(2), net, method="riccati")
+    >>> gain.proven, bool(np.all(np.abs(1 - gain.s * net.region) <= np.sqrt(1 - gain.gamma) + 1e-12))
+    (True, True)
     """
     if method == "riccati":
         return _riccati(A, B, network)
@@ -562,9 +634,15 @@ def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: N
     ----------
     A, B : the pair K acts on; K : (r, n) gain.
     network : the graph.
-    lyapunov : the user's P to check on [lambda_2, lambda_N], or None.  Without one,
-        and when the whole spectrum is unknown (large graphs), a certificate is searched
-        for; ``proven`` says whether one was found.
+    lyapunov : the user's P to check on [lambda_2, lambda_N] (or a directed graph's
+        region), or None.  Without one, and when the whole spectrum is not proven
+        (large graphs, directed graphs), a certificate is searched for; ``proven`` says
+        whether one was found.
+
+    Returns
+    -------
+    ConsensusGain
+        Method "given".
 
     Raises
     ------
