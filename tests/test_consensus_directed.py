@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.signal import place_poles
 
 import dpdesign
@@ -20,6 +22,8 @@ from dpdesign.network import Network, as_network
 from dpdesign.synthesis.consensus import (consensus_gain, consensus_radius, given_consensus_gain, lmi_consensus_gain,
                                           privacy_aware_consensus_gain, riccati_threshold)
 from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
+
+from .strategies import pairs
 
 
 def _ring_with_chords(N: int = 7) -> nx.DiGraph:
@@ -230,3 +234,38 @@ def test_lmi_certificate_on_a_large_digraph_with_only_its_region(rng):
         assert np.max(np.linalg.eigvalsh(Acl.T @ P @ Acl - (rc**2 + 1e-9) * P)) <= 0
     ric = consensus_gain(A, B, net, method="riccati")
     assert ric.proven and np.all(np.abs(1 - ric.s * net.region) <= np.sqrt(1 - ric.gamma) + 1e-12)
+
+
+# --------------------------------------------------------------------------- property: any proven design is stable
+
+
+
+@st.composite
+def digraphs(draw, agents=(3, 6)):
+    """A digraph with a directed spanning tree: random parents (j -> i, j < i) plus drawn weighted extra edges."""
+    N = draw(st.integers(*agents))
+    G = nx.DiGraph()
+    G.add_nodes_from(range(N))
+    for i in range(1, N):
+        G.add_edge(draw(st.integers(0, i - 1)), i, weight=draw(st.floats(0.3, 2.0)))
+    for j, i in draw(st.lists(st.tuples(st.integers(0, N - 1), st.integers(0, N - 1)), max_size=N)):
+        if i != j:
+            G.add_edge(j, i, weight=draw(st.floats(0.3, 2.0)))
+    return G
+
+
+@settings(max_examples=8)
+@given(pair=pairs(n=(2, 3), r=(1, 2), radius=(1.02, 1.2)), graph=digraphs())
+def test_every_proven_directed_design_stabilises_the_kronecker_loop(pair, graph):
+    A, B = pair
+    net = as_network(graph)
+    try:
+        gain = consensus_gain(A, B, net, method="auto")
+    except (NotConsensusableError, dpdesign.errors.SolverFailedError):
+        return
+    if gain.proven:
+        assert kron_disagreement_radius(A, B, gain.K, net) < 1 + 1e-6
+        # The certificate bounds the closed loop at every computed eigenvalue.
+        for lam in _independent_eigs(net):
+            Acl = A - lam * B @ gain.K
+            assert np.max(np.abs(np.linalg.eigvals(Acl))) <= gain.certified_radius + 1e-6
