@@ -261,7 +261,7 @@ def test_every_proven_directed_design_stabilises_the_kronecker_loop(pair, graph)
     net = as_network(graph)
     try:
         gain = consensus_gain(A, B, net, method="auto")
-    except (NotConsensusableError, dpdesign.errors.SolverFailedError):
+    except dpdesign.errors.DpdesignError:  # unstabilisable or not consensusable: explained refusals
         return
     if gain.proven:
         assert kron_disagreement_radius(A, B, gain.K, net) < 1 + 1e-6
@@ -269,3 +269,23 @@ def test_every_proven_directed_design_stabilises_the_kronecker_loop(pair, graph)
         for lam in _independent_eigs(net):
             Acl = A - lam * B @ gain.K
             assert np.max(np.abs(np.linalg.eigvals(Acl))) <= gain.certified_radius + 1e-6
+
+
+def test_critical_gamma_of_a_nearly_single_input_pair_terminates():
+    # Its second input column is 1e-7: the Riccati iteration disagreed with the LMI bracket and
+    # explaining the failure recomputed gamma* inside gamma*'s own computation, forever.
+    from dpdesign.synthesis.riccati import solve_mare
+    A = np.array([[-0.02123877, -0.02948169, -0.32741863], [0.0, 0.94302564, 1.01508387], [-0.60873053, -0.32741863, 0.98145679]])
+    B = np.array([[1.89721847, -1e-15], [0.240173548, 1.1920929e-07], [1.40830159, 0.0]])
+    crit = critical_gamma(A, B)
+    unstable = np.abs(np.linalg.eigvals(A))
+    unstable = unstable[unstable >= 1]
+    # An extra input only helps: gamma* lies between Sinopoli's lower bound and the first input's closed form.
+    assert 1 - 1 / unstable.max() ** 2 - 1e-12 <= crit <= 1 - 1 / np.prod(unstable) ** 2 + 1e-9
+    assert np.all(np.linalg.eigvalsh(solve_mare(A, B, 0.5)) > 0)
+    net = as_network(_ring_with_chords())
+    try:
+        gain = consensus_gain(A, B, net, method="riccati")
+    except NotConsensusableError:
+        return  # a numerical gamma* the Riccati iteration cannot reach is refused, not looped on
+    assert gain.proven and kron_disagreement_radius(A, B, gain.K, net) < 1

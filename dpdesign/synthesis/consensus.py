@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import DpdesignInputError, NotConsensusableError, SolverFailedError, explain
+from ..errors import DpdesignInputError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from ..linalg import ALMOST_ONE, spectral_radius
 from ..network import Network
 from .lmi import MARGIN_TOL, consensus_program, lyapunov_program
@@ -286,7 +286,10 @@ def _riccati_core(A: np.ndarray, B: np.ndarray, crit: float, lambdas: np.ndarray
         interval = interval_of(gamma)
         if interval is None:
             continue
-        P = solve_mare(A, B, min(gamma, 1.0))
+        try:
+            P = solve_mare(A, B, min(gamma, 1.0))
+        except InfeasibleDesignError:  # gamma* was estimated numerically: skip a gamma the equation refuses
+            continue
         F = mare_gain(A, B, P)
         s_grid = np.linspace(*interval, 25)
         # Every (s, lambda) of this gamma in one batched eigenvalue call (it was 25 calls).
@@ -329,6 +332,11 @@ def _riccati(A: np.ndarray, B: np.ndarray, network: Network) -> ConsensusGain:
                         "Use method='lmi' (or 'auto'), or a better-connected graph (larger lambda_2/lambda_N).")
             )
         best = _riccati_core(A, B, crit, lambdas, top, lambda g: riccati_interval(g, network.lambda_2, network.lambda_N))
+        if best is None:
+            raise NotConsensusableError(
+                explain("(A, B, graph)", f"a modified Riccati solution for some gamma in (gamma*, {top:.6g}]",
+                        f"none of 12 values solved (gamma* = {crit:.6g} estimated numerically)",
+                        "Use method='lmi' (or 'auto'), or rescale B (nearly dependent input columns)."))
     else:
         verts = np.asarray(network.region_vertices, dtype=complex)
         if crit >= top:

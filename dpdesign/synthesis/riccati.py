@@ -129,8 +129,14 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
     return P, np.linalg.eigvals(A - B @ F), F
 
 
-def _mare_solution(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int) -> np.ndarray:
-    if B.shape[1] == 1 or _unstable_moduli(A).size == 0:
+def _mare_solution(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int, crit: float | None = None) -> np.ndarray:
+    """The MARE solution at gamma; ``crit`` (when known) names gamma* in the error without computing it.
+
+    ``critical_gamma`` itself passes ``crit`` while it refines its estimate: computing
+    gamma* to explain a failed solve inside gamma*'s own computation recursed forever
+    (a pair whose second input column is 1e-7).
+    """
+    if crit is None and (B.shape[1] == 1 or _unstable_moduli(A).size == 0):
         crit = critical_gamma(A, B)
         if gamma <= crit:
             raise _below_critical(gamma, crit)
@@ -142,11 +148,11 @@ def _mare_solution(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int) ->
                 return Pn
         P_next = _mare_map(A, B, P, gamma)
         if not np.all(np.isfinite(P_next)) or np.linalg.norm(P_next) > _DIVERGED:
-            raise _below_critical(gamma, critical_gamma(A, B))
+            raise _below_critical(gamma, critical_gamma(A, B) if crit is None else crit)
         if np.linalg.norm(P_next - P) <= 1e-13 * np.linalg.norm(P_next):
             return P_next
         P = P_next
-    raise _below_critical(gamma, critical_gamma(A, B))
+    raise _below_critical(gamma, critical_gamma(A, B) if crit is None else crit)
 
 
 def _newton(A: np.ndarray, B: np.ndarray, P: np.ndarray, gamma: float) -> np.ndarray | None:
@@ -171,10 +177,22 @@ def _polish_critical(A: np.ndarray, B: np.ndarray, hi: float, lower: float) -> f
     step warm-starts Newton from the previous solution and never goes below gamma*
     (a step that would is halved back), so every gamma visited is certified solvable.
     """
-    g1 = hi
-    P1 = solve_mare(A, B, g1)
+    g1, P1 = hi, None
+    # The LMI's bracket end should be solvable; when the Riccati iteration disagrees
+    # (badly scaled inputs), move up until it is: gamma* is then at least that far up.
+    while P1 is None:
+        try:
+            P1 = _mare_solution(A, B, g1, 20000, crit=g1)
+        except InfeasibleDesignError:
+            if g1 >= 1.0:
+                raise
+            g1 = min(1.0, g1 + max(1e-3, 0.25 * (1.0 - g1)))
+    hi = g1
     g2 = min(1.0, g1 + 0.02) if g1 < 1.0 else g1 - 1e-3
-    P2 = solve_mare(A, B, g2)
+    try:
+        P2 = _mare_solution(A, B, g2, 20000, crit=g1)
+    except InfeasibleDesignError:
+        return float(hi)
     f1, f2 = 1 / np.linalg.eigvalsh(P1)[-1], 1 / np.linalg.eigvalsh(P2)[-1]
     estimate = hi
     for _ in range(60):
