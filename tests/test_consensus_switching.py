@@ -11,6 +11,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from dpdesign.errors import NotConsensusableError
 from dpdesign.switching import as_switching_network
 from dpdesign.synthesis import SwitchingConsensus, switching_consensus_certificate, switching_consensus_gain
 from dpdesign.synthesis.switched import reduced_laplacian
@@ -145,3 +146,26 @@ def test_product_certificate_bounds_every_switched_product():
     for t in range(40):
         prods = stack[seq[:, t]] @ prods
         assert np.max(np.linalg.norm(prods, 2, axis=(1, 2))) <= C * rho ** (t + 1) * (1 + 1e-9)
+
+
+def test_a_single_directed_graph_is_certified_by_its_own_stein_matrix():
+    ring = nx.DiGraph([(i, (i + 1) % 5) for i in range(5)] + [(0, 2)])
+    sw = as_switching_network([ring])
+    K = np.array([[0.4]])
+    cert = switching_consensus_certificate(np.array([[1.0]]), np.array([[1.0]]), K, sw)
+    lam = np.linalg.eigvals(sw.graphs[0].laplacian.toarray())
+    lam = lam[np.abs(lam) > 1e-9]
+    assert cert.proven and cert.radius < 1
+    assert cert.periodic_lower_bound == pytest.approx(np.max(np.abs(1 - 0.4 * lam)), rel=1e-9)
+
+
+def test_switching_design_refusals_name_the_numbers():
+    sw = as_switching_network([nx.path_graph(8), nx.complete_graph(8)])
+    A, B = np.array([[1.5]]), np.array([[1.0]])
+    with pytest.raises(NotConsensusableError) as info:
+        switching_consensus_gain(A, B, sw, method="riccati")
+    msg = str(info.value)
+    assert "gamma* = 0.555556" in msg and "method='lmi'" in msg
+    with pytest.raises(NotConsensusableError) as info:
+        switching_consensus_gain(A, B, sw, method="lmi")
+    assert "infeasible LMI" in str(info.value) and "max |lambda| = 8" in str(info.value)

@@ -175,6 +175,23 @@ def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, 
     ``lambda -> ||P^1/2 (A - lambda BK) P^-1/2||_2`` is convex (a norm of an affine
     function), so the value at a polygon's vertices bounds it on the whole polygon,
     and with it ``rho(A - lambda BK)`` at every eigenvalue inside.
+
+    Parameters
+    ----------
+    A, B, K : the pair and the gain.
+    P : (n, n) real symmetric positive definite.
+    ends : the points (real or complex), e.g. lambda_2 and lambda_N or region vertices.
+
+    Returns
+    -------
+    float
+        ``max_lambda sqrt(lambda_max((A - lambda BK)^* P (A - lambda BK), P))``.
+
+    Examples
+    --------
+    >>> A, B, K = np.array([[1.1]]), np.array([[1.0]]), np.array([[0.5]])
+    >>> round(lyapunov_radius(A, B, K, np.eye(1), (1.0 + 1.0j, 2.0)), 6)  # max(|0.6 - 0.5j|, |0.1|)
+    0.781025
     """
     worst = 0.0
     for lam in _as_points(ends):

@@ -165,6 +165,27 @@ def _check_network(P: np.ndarray, mats: list[np.ndarray]) -> tuple[float, float]
     return float(np.sqrt(max(worst, 0.0))), float(slack)
 
 
+def _stein_candidates(mats: list[np.ndarray]) -> list[np.ndarray]:
+    """Each graph's own Lyapunov matrix ``M_l' P M_l - P = -I`` (exists iff rho(M_l) < 1), and their mean.
+
+    For a single graph this is a proof whenever the graph is stable; for several it is a
+    cheap candidate (checked like the others).
+    """
+    out = []
+    for M in mats:
+        if spectral_radius(M) >= 1:
+            continue
+        try:
+            P = sla.solve_discrete_lyapunov(M.T, np.eye(M.shape[0]))
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if np.all(np.isfinite(P)):
+            out.append((P + P.T) / 2 / float(np.max(np.abs(P))))
+    if len(out) > 1:
+        out.append(sum(out) / len(out))
+    return out
+
+
 def _best_checked(candidates: list[np.ndarray], mats: list[np.ndarray]) -> tuple[float, np.ndarray] | None:
     """The candidate with the smallest checked radius among those that prove contraction (rho^2 < 1 - slack)."""
     best = None
@@ -410,7 +431,7 @@ def _directed_certificate(A, B, K, switching, P0, mats, base) -> SwitchingConsen
     if base["worst_graph_radius"] >= 1:
         return SwitchingConsensus(False, float("nan"), method="none", lyapunov=None, **base,
                                   proof=f"not proven: a graph is unstable on its own (radius {base['worst_graph_radius']:.4g})")
-    candidates = [np.kron(np.eye(switching.N - 1), np.eye(n) if P0 is None else P0)]
+    candidates = [np.kron(np.eye(switching.N - 1), np.eye(n) if P0 is None else P0), *_stein_candidates(mats)]
     if P0 is not None:
         candidates += _kron_candidates(switching, P0, _taus(switching))
     low = base["periodic_lower_bound"]
