@@ -276,7 +276,15 @@ def _no_coupling(crit: float, points: np.ndarray, what: str) -> NotConsensusable
     cos2 = (pts.real / np.abs(pts)) ** 2 * np.sign(pts.real)
     widest = int(np.argmin(cos2))
     bound_angle = float(np.degrees(np.arccos(np.sqrt(crit)))) if crit <= 1 else 0.0
-    named = ", ".join(f"{complex(z):.4g}" for z in pts[binding][:4])
+    named = ", ".join(f"{complex(z):.4g}" for z in np.unique(pts[binding])[:4])
+    if np.all(pts.imag == 0) and np.all(pts.real > 0):
+        lo, hi = float(pts.real.min()), float(pts.real.max())
+        return NotConsensusableError(
+            explain("(A, B, graph)", f"gamma* < 4 l2 lN/(l2 + lN)^2 = {top:.6g} over the {what} for the Riccati design",
+                    f"gamma* = {crit:.6g} (smallest lambda_2 = {lo:.4g}, largest lambda_N = {hi:.4g}, ratio {hi / lo:.4g})",
+                    "Use method='lmi' (or 'auto'), or better-connected graphs (larger min lambda_2 / max lambda_N), "
+                    "or a pair (A, B) with a smaller gamma*.")
+        )
     if cos2[widest] <= crit:
         found = (f"gamma* = {crit:.6g}: the {what}'s widest angle |arg lambda| = {_deg(pts[widest]):.3g} deg "
                  f"(at lambda = {complex(pts[widest]):.4g}) needs gamma* < cos^2 = {max(cos2[widest], 0.0):.4g}")

@@ -24,10 +24,16 @@ two proofs, both checked from their matrices:
   for the reduced Laplacian ``Lbar_l = Q L_l [I; 0]`` (because ``L_l 1 = 0``), so
   ``e(k+1) = M_l e(k)`` with ``M_l = I (x) A - Lbar_l (x) BK``, and consensus is
   ``e -> 0``.  A ``P_net > 0`` with ``M_l' P_net M_l <= rho^2 P_net`` for every l proves
-  ``e' P_net e`` shrinks by ``rho^2`` per step under any signal.  Candidates are the
-  Stein LMI :func:`~dpdesign.synthesis.lmi.stein_program` of order ``(N-1) n`` (small
-  networks) and structured ``S (x) P`` (S a common Lyapunov matrix of the
-  ``I - tau Lbar_l``); each is accepted only after its check.
+  ``e' P_net e`` shrinks by ``rho^2`` per step under any signal.  Candidates are
+  ``I (x) P``, each graph's own Stein matrix, structured ``S (x) P`` (S a common
+  Lyapunov matrix of the ``I - tau Lbar_l``, a proof by itself for the Riccati gain)
+  and the Stein LMI :func:`~dpdesign.synthesis.lmi.stein_program` of order
+  ``(N-1) n`` (small networks); each is accepted only after its check (a Cholesky
+  factorisation and the generalised eigenvalues, with a rounding margin).  When no
+  quadratic function contracts in one step, products of k steps may still contract
+  in one of these norms: ``||Pi||_P <= rho^k`` for every product of k factors makes
+  the norm ``|||e||| = max_(j < k) max_Pi rho^-j ||Pi e||_P`` contract by rho per step
+  (a joint-spectral-radius upper bound).
 
 A lower bound of the worst-case rate (the joint spectral radius of the ``M_l``) comes
 from periodic signals: ``rho(M_(l_p) ... M_(l_1))^(1/p)``; it shows how loose the
