@@ -34,7 +34,6 @@ def _ring_with_chords(N: int = 7) -> nx.DiGraph:
 
 def _unbalanced(rng) -> nx.DiGraph:
     G = nx.DiGraph()
-    N = 6
     edges = [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0), (0, 2), (3, 1), (5, 2)]
     G.add_weighted_edges_from([(j, i, float(w)) for (j, i), w in zip(edges, rng.uniform(0.3, 2.5, len(edges)))])
     return G

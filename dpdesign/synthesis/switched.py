@@ -48,7 +48,6 @@ quadratic Lyapunov functions).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from itertools import product
 
 import numpy as np
 import scipy.linalg as sla
