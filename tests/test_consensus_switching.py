@@ -169,3 +169,10 @@ def test_switching_design_refusals_name_the_numbers():
     with pytest.raises(NotConsensusableError) as info:
         switching_consensus_gain(A, B, sw, method="lmi")
     assert "infeasible LMI" in str(info.value) and "max |lambda| = 8" in str(info.value)
+
+
+@pytest.mark.parametrize("K, match", [(np.array([[np.nan]]), "finite"), (np.ones((2, 2)), "shapes"), ("x", "numeric")])
+def test_bad_gains_are_refused_with_an_explanation(K, match):
+    from dpdesign.errors import DpdesignInputError
+    with pytest.raises(DpdesignInputError, match=match):
+        switching_consensus_certificate(np.eye(1), np.eye(1), K, _undirected_set())

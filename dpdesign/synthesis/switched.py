@@ -339,6 +339,16 @@ def _union_spectrum(switching: SwitchingNetwork) -> np.ndarray:
     return pts.real.copy() if not switching.directed else pts
 
 
+def _finite(name: str, value) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DpdesignInputError(explain(name, "a numeric matrix", type(value).__name__, f"Pass {name} as a 2-D array of numbers.")) from None
+    if arr.ndim == 0 or not np.all(np.isfinite(arr)):
+        raise DpdesignInputError(explain(name, "a finite 2-D matrix", "NaN, inf or a scalar", f"Pass {name} as a finite 2-D array."))
+    return np.atleast_2d(arr)
+
+
 def switching_consensus_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, switching,
                                     lyapunov: np.ndarray | None = None) -> SwitchingConsensus:
     """Certify (or refuse) consensus of a given K under arbitrary switching among the graphs.
@@ -371,14 +381,14 @@ def switching_consensus_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray,
     (True, 'common-lyapunov', 0.765685)
     """
     switching = as_switching_network(switching)
-    A, B, K = (np.asarray(M, dtype=float) for M in (A, B, K))
+    A, B, K = (_finite(name, M) for name, M in (("A", A), ("B", B), ("K", K)))
     n = A.shape[0]
-    if A.shape != (n, n) or B.shape[0] != n or K.shape != (B.shape[1], n):
+    if A.ndim != 2 or A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n or K.ndim != 2 or K.shape != (B.shape[1], n):
         raise DpdesignInputError(explain("(A, B, K)", "A n x n, B n x r, K r x n", f"shapes {A.shape}, {B.shape}, {K.shape}",
                                          "Pass the consensus pair and a gain of matching sizes."))
     P0 = None
     if lyapunov is not None:
-        P0 = np.asarray(lyapunov, dtype=float)
+        P0 = _finite("lyapunov", lyapunov)
         if P0.shape != (n, n):
             raise DpdesignInputError(explain("lyapunov", f"an {n} x {n} matrix", f"shape {P0.shape}", "Pass the n x n P of the consensus certificate."))
         P0 = (P0 + P0.T) / 2
@@ -520,7 +530,7 @@ def switching_consensus_gain(A: np.ndarray, B: np.ndarray, switching, *, method:
     (True, 'common-lyapunov')
     """
     switching = as_switching_network(switching)
-    A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+    A, B = _finite("A", A), _finite("B", B)
     if method not in ("riccati", "lmi", "auto"):
         raise DpdesignInputError(explain("method", "'riccati', 'lmi' or 'auto'", repr(method), "Pick one of them."))
     designs = {"riccati": (_switching_riccati,), "lmi": (_switching_lmi,), "auto": (_switching_riccati, _switching_lmi)}[method]
