@@ -173,7 +173,8 @@ def test_riccati_threshold_of_real_points_is_the_remarks_closed_form():
     assert riccati_threshold(np.array([1.0, 2.0, 5.0])) == pytest.approx(4 * 5 / 36, rel=1e-12)
     assert riccati_interval(0.3, 1.0, 5.0) == riccati_interval(0.3, np.array([1.0, 5.0]))
     # The undirected interval is the remark's, bit for bit.
-    for gamma, l2, lN in ((0.3, 1.0, 5.0), (0.77, 0.382, 3.7), (0.01, 1e-3, 1e3)):
+    assert riccati_interval(0.77, 0.382, 3.7) is None
+    for gamma, l2, lN in ((0.3, 1.0, 5.0), (0.2, 0.382, 1.7), (0.01, 1e-3, 0.3)):
         root = np.sqrt(1.0 - gamma)
         assert riccati_interval(gamma, l2, lN) == ((1.0 - root) / l2, (1.0 + root) / lN)
 
