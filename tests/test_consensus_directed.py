@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.signal import place_poles
 
 import dpdesign
@@ -20,6 +22,8 @@ from dpdesign.network import Network, as_network
 from dpdesign.synthesis.consensus import (consensus_gain, consensus_radius, given_consensus_gain, lmi_consensus_gain,
                                           privacy_aware_consensus_gain, riccati_threshold)
 from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
+
+from .strategies import pairs
 
 
 def _ring_with_chords(N: int = 7) -> nx.DiGraph:
@@ -30,7 +34,6 @@ def _ring_with_chords(N: int = 7) -> nx.DiGraph:
 
 def _unbalanced(rng) -> nx.DiGraph:
     G = nx.DiGraph()
-    N = 6
     edges = [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0), (0, 2), (3, 1), (5, 2)]
     G.add_weighted_edges_from([(j, i, float(w)) for (j, i), w in zip(edges, rng.uniform(0.3, 2.5, len(edges)))])
     return G
@@ -169,6 +172,11 @@ def test_riccati_interval_matches_the_disc_by_brute_force(rng):
 def test_riccati_threshold_of_real_points_is_the_remarks_closed_form():
     assert riccati_threshold(np.array([1.0, 2.0, 5.0])) == pytest.approx(4 * 5 / 36, rel=1e-12)
     assert riccati_interval(0.3, 1.0, 5.0) == riccati_interval(0.3, np.array([1.0, 5.0]))
+    # The undirected interval is the remark's, bit for bit.
+    assert riccati_interval(0.77, 0.382, 3.7) is None
+    for gamma, l2, lN in ((0.3, 1.0, 5.0), (0.2, 0.382, 1.7), (0.01, 1e-3, 0.3)):
+        root = np.sqrt(1.0 - gamma)
+        assert riccati_interval(gamma, l2, lN) == ((1.0 - root) / l2, (1.0 + root) / lN)
 
 
 def test_no_coupling_fits_a_wide_region_and_the_error_names_the_numbers():
@@ -230,3 +238,58 @@ def test_lmi_certificate_on_a_large_digraph_with_only_its_region(rng):
         assert np.max(np.linalg.eigvalsh(Acl.T @ P @ Acl - (rc**2 + 1e-9) * P)) <= 0
     ric = consensus_gain(A, B, net, method="riccati")
     assert ric.proven and np.all(np.abs(1 - ric.s * net.region) <= np.sqrt(1 - ric.gamma) + 1e-12)
+
+
+# --------------------------------------------------------------------------- property: any proven design is stable
+
+
+
+@st.composite
+def digraphs(draw, agents=(3, 6)):
+    """A digraph with a directed spanning tree: random parents (j -> i, j < i) plus drawn weighted extra edges."""
+    N = draw(st.integers(*agents))
+    G = nx.DiGraph()
+    G.add_nodes_from(range(N))
+    for i in range(1, N):
+        G.add_edge(draw(st.integers(0, i - 1)), i, weight=draw(st.floats(0.3, 2.0)))
+    for j, i in draw(st.lists(st.tuples(st.integers(0, N - 1), st.integers(0, N - 1)), max_size=N)):
+        if i != j:
+            G.add_edge(j, i, weight=draw(st.floats(0.3, 2.0)))
+    return G
+
+
+@settings(max_examples=8)
+@given(pair=pairs(n=(2, 3), r=(1, 2), radius=(1.02, 1.2)), graph=digraphs())
+def test_every_proven_directed_design_stabilises_the_kronecker_loop(pair, graph):
+    A, B = pair
+    net = as_network(graph)
+    try:
+        gain = consensus_gain(A, B, net, method="auto")
+    except dpdesign.errors.DpdesignError:  # unstabilisable or not consensusable: explained refusals
+        return
+    if gain.proven:
+        assert kron_disagreement_radius(A, B, gain.K, net) < 1 + 1e-6
+        # The certificate bounds the closed loop at every computed eigenvalue.
+        for lam in _independent_eigs(net):
+            Acl = A - lam * B @ gain.K
+            assert np.max(np.abs(np.linalg.eigvals(Acl))) <= gain.certified_radius + 1e-6
+
+
+def test_critical_gamma_of_a_nearly_single_input_pair_terminates():
+    # Its second input column is 1e-7: the Riccati iteration disagreed with the LMI bracket and
+    # explaining the failure recomputed gamma* inside gamma*'s own computation, forever.
+    from dpdesign.synthesis.riccati import solve_mare
+    A = np.array([[-0.02123877, -0.02948169, -0.32741863], [0.0, 0.94302564, 1.01508387], [-0.60873053, -0.32741863, 0.98145679]])
+    B = np.array([[1.89721847, -1e-15], [0.240173548, 1.1920929e-07], [1.40830159, 0.0]])
+    crit = critical_gamma(A, B)
+    unstable = np.abs(np.linalg.eigvals(A))
+    unstable = unstable[unstable >= 1]
+    # An extra input only helps: gamma* lies between Sinopoli's lower bound and the first input's closed form.
+    assert 1 - 1 / unstable.max() ** 2 - 1e-12 <= crit <= 1 - 1 / np.prod(unstable) ** 2 + 1e-9
+    assert np.all(np.linalg.eigvalsh(solve_mare(A, B, 0.5)) > 0)
+    net = as_network(_ring_with_chords())
+    try:
+        gain = consensus_gain(A, B, net, method="riccati")
+    except NotConsensusableError:
+        return  # a numerical gamma* the Riccati iteration cannot reach is refused, not looped on
+    assert gain.proven and kron_disagreement_radius(A, B, gain.K, net) < 1

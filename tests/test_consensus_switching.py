@@ -11,6 +11,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from dpdesign.errors import NotConsensusableError
 from dpdesign.switching import as_switching_network
 from dpdesign.synthesis import SwitchingConsensus, switching_consensus_certificate, switching_consensus_gain
 from dpdesign.synthesis.switched import reduced_laplacian
@@ -123,3 +124,55 @@ def test_a_large_directed_set_is_not_claimed():
     K = np.array([[0.3]])
     cert = switching_consensus_certificate(np.array([[0.5]]), np.array([[1.0]]), K, sw)
     assert not cert.proven and "not proven" in cert.proof
+
+
+def test_product_certificate_bounds_every_switched_product():
+    from dpdesign.synthesis.switched import _product_certificate
+    M1 = np.array([[0.5, 0.8], [0.0, 0.5]])
+    D = np.diag([1.0, -1.0])
+    mats = [M1, D @ M1 @ D]
+    assert np.linalg.norm(M1, 2) > 1  # the identity is no one-step Lyapunov matrix
+    rho, P, k = _product_certificate(mats, [np.eye(2)])
+    assert k == 2 and rho < 1
+    # Brute force: every product of k factors has 2-norm <= rho^k, and random signals obey
+    # ||Pi_t|| <= C rho^t with C = max_(j < k) max ||Pi_j|| rho^-j (the extremal norm's constant).
+    for a in mats:
+        for b in mats:
+            assert np.linalg.norm(a @ b, 2) <= rho**2 * (1 + 1e-12)
+    C = max(1.0, max(np.linalg.norm(M, 2) for M in mats) / rho)
+    seq = np.random.default_rng(0).integers(0, 2, (500, 40))
+    prods = np.broadcast_to(np.eye(2), (500, 2, 2)).copy()
+    stack = np.stack(mats)
+    for t in range(40):
+        prods = stack[seq[:, t]] @ prods
+        assert np.max(np.linalg.norm(prods, 2, axis=(1, 2))) <= C * rho ** (t + 1) * (1 + 1e-9)
+
+
+def test_a_single_directed_graph_is_certified_by_its_own_stein_matrix():
+    ring = nx.DiGraph([(i, (i + 1) % 5) for i in range(5)] + [(0, 2)])
+    sw = as_switching_network([ring])
+    K = np.array([[0.4]])
+    cert = switching_consensus_certificate(np.array([[1.0]]), np.array([[1.0]]), K, sw)
+    lam = np.linalg.eigvals(sw.graphs[0].laplacian.toarray())
+    lam = lam[np.abs(lam) > 1e-9]
+    assert cert.proven and cert.radius < 1
+    assert cert.periodic_lower_bound == pytest.approx(np.max(np.abs(1 - 0.4 * lam)), rel=1e-9)
+
+
+def test_switching_design_refusals_name_the_numbers():
+    sw = as_switching_network([nx.path_graph(8), nx.complete_graph(8)])
+    A, B = np.array([[1.5]]), np.array([[1.0]])
+    with pytest.raises(NotConsensusableError) as info:
+        switching_consensus_gain(A, B, sw, method="riccati")
+    msg = str(info.value)
+    assert "gamma* = 0.555556" in msg and "method='lmi'" in msg
+    with pytest.raises(NotConsensusableError) as info:
+        switching_consensus_gain(A, B, sw, method="lmi")
+    assert "infeasible LMI" in str(info.value) and "max |lambda| = 8" in str(info.value)
+
+
+@pytest.mark.parametrize("K, match", [(np.array([[np.nan]]), "finite"), (np.ones((2, 2)), "shapes"), ("x", "numeric")])
+def test_bad_gains_are_refused_with_an_explanation(K, match):
+    from dpdesign.errors import DpdesignInputError
+    with pytest.raises(DpdesignInputError, match=match):
+        switching_consensus_certificate(np.eye(1), np.eye(1), K, _undirected_set())
