@@ -534,9 +534,11 @@ def _nonsmooth_fallback(problem: _Problem, consensus_pair: tuple[np.ndarray, np.
     actual spectrum and degrees need not be.  Minimising ``max(rho consensus, rho observer,
     max_d rho(M_d))`` over the entries of (K, L) from the best start recovered 10 of the
     13 random systems (of 200) the LMI search could not design.  It needs the whole
-    Laplacian spectrum, since the result has no Lyapunov certificate on [lambda_2, lambda_N].
+    Laplacian spectrum, proven (undirected graphs of at most DENSE_SPECTRUM_LIMIT agents), since
+    the result has no Lyapunov certificate on [lambda_2, lambda_N]; the computed eigenvalues of a
+    directed graph are not a proof.
     """
-    if problem.network.eigenvalues is None:
+    if not problem.network.spectrum_exact:
         return []
     shape_K, shape_L = starts[0].shape, L0.shape
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignInputError, InfeasibleDesignError, NotStabilizableError, explain
+from ..errors import DpdesignInputError, InfeasibleDesignError, NotStabilizableError, SolverFailedError, explain
 from ..linalg import spectral_radius
 from ..system import uncontrollable_modes
 from ..validation import as_matrix, positive_finite
@@ -140,6 +140,22 @@ def _mare_solution(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int, cr
         crit = critical_gamma(A, B)
         if gamma <= crit:
             raise _below_critical(gamma, crit)
+    unstable = _unstable_moduli(A)
+    # 1 - (1/|lambda|)^2: the square of a huge modulus overflows, the square of its inverse only underflows
+    necessary = 1.0 - (1.0 / float(np.max(unstable))) ** 2 if unstable.size else 0.0
+    if gamma <= necessary:
+        # gamma* >= 1 - 1/max|lambda_u|^2 for every B (Sinopoli et al.): no iteration needed
+        raise _below_critical(gamma, necessary if crit is None else crit)
+    try:
+        return _iterate(A, B, gamma, max_iter, crit)
+    except (np.linalg.LinAlgError, ValueError):
+        raise SolverFailedError(explain("(A, B)", "a Riccati iteration in floating-point range",
+                                        f"overflow (max |A| = {np.max(np.abs(A)):.3g}, max |B| = {np.max(np.abs(B)):.3g})",
+                                        "Rescale the model (time or state units) so that its entries are moderate.")) from None
+
+
+def _iterate(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int, crit: float | None) -> np.ndarray:
+    """Fixed-point iteration from P = I, switched to Newton as soon as the current gain stabilises."""
     P = np.eye(A.shape[0])
     for it in range(max_iter):
         if it % 10 == 0:
