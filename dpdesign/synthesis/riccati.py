@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignInputError, InfeasibleDesignError, NotStabilizableError, SolverFailedError, explain
+from ..errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, NotStabilizableError, SolverFailedError, explain
 from ..linalg import spectral_radius
 from ..system import uncontrollable_modes
 from ..validation import as_matrix, positive_finite
@@ -148,6 +148,8 @@ def _mare_solution(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int, cr
         raise _below_critical(gamma, necessary if crit is None else crit)
     try:
         return _iterate(A, B, gamma, max_iter, crit)
+    except DpdesignError:
+        raise  # InfeasibleDesignError is also a ValueError: keep "below gamma*" as it is
     except (np.linalg.LinAlgError, ValueError):
         raise SolverFailedError(explain("(A, B)", "a Riccati iteration in floating-point range",
                                         f"overflow (max |A| = {np.max(np.abs(A)):.3g}, max |B| = {np.max(np.abs(B)):.3g})",
