@@ -74,3 +74,14 @@ def test_gamma_one_with_gain_matches_control_dare(rng):
 def test_gamma_as_text_is_refused():
     with pytest.raises(dp.DpdesignInputError, match="^gamma: "):
         dp.solve_mare(np.eye(2) * 1.1, np.eye(2), "0.5")
+
+
+@pytest.mark.parametrize("scale", [1e150, 1e200, 1e300])
+def test_solve_mare_on_huge_models_refuses_cleanly(scale):
+    """A huge unstable mode is refused with a DpdesignError (gamma* >= 1 - 1/max|lambda_u|^2 for every B,
+    or the PBH test at that scale), never an overflow from inside the iteration."""
+    A = np.diag([1.2, 0.5]) * scale
+    with pytest.raises(dp.DpdesignError, match="critical value|stabilisable"):
+        dp.solve_mare(A, np.eye(2), 0.5)
+    with pytest.raises(dp.DpdesignError, match="critical value|stabilisable"):
+        dp.solve_mare(A, np.eye(2) * scale, 0.5)
