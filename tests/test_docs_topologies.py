@@ -25,22 +25,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "topologies.rst"
 TEXT = PAGE.read_text(encoding="utf-8")
 
-# Names the page cites that arrive with branches merged after this one.  Each entry says what
-# provides it; a name that resolves is checked, one that does not is skipped with this reason.
-_SYNTH = "comes with the consensus-synthesis branch (synth)"
-_PRIVACY = "comes with the switching-privacy branch (privacy)"
-PENDING = {
-    "simulate(switching=)": "the keyword switching= of dpdesign.simulate comes with the simulation branch (sim)",
-    "dpdesign.synthesis.switched.switching_consensus_gain": _SYNTH,
-    "dpdesign.synthesis.switched.switching_consensus_certificate": _SYNTH,
-    "dpdesign.synthesis.switched.SwitchingConsensus": _SYNTH,
-    "dpdesign.privacy.switching.switching_epsilon": _PRIVACY,
-    "dpdesign.privacy.switching.switching_decay": _PRIVACY,
-    "dpdesign.privacy.switching.switching_looseness": _PRIVACY,
-    "dpdesign.privacy.switching": _PRIVACY,
-}
-
-
 # --- the page is part of the site --------------------------------------------------------
 
 
@@ -111,15 +95,8 @@ def _cited_names() -> set[str]:
 def test_every_cited_dpdesign_name_exists():
     names = _cited_names()
     assert {"dpdesign.design_gains", "dpdesign.as_switching_network", "dpdesign.SwitchingNetwork"} <= names
-    missing = sorted(n for n in names - set(PENDING) if not _resolve(n))
+    missing = sorted(n for n in names if not _resolve(n))
     assert not missing, f"the page cites names the package does not have: {missing}"
-
-
-def test_pending_names_are_still_cited():
-    """A PENDING entry the page no longer cites is stale."""
-    cited = _cited_names()
-    stale = [name for name in PENDING if name.startswith("dpdesign.") and name not in cited]
-    assert not stale, stale
 
 
 def test_the_api_reference_lists_the_switching_names_and_modules():
@@ -141,16 +118,9 @@ def test_attributes_used_in_the_examples_exist():
     assert sw.sequence(10, rng=0).shape == (10,) and sw.degree_table.shape == (2, 4)
 
 
-@pytest.mark.parametrize("name", sorted(PENDING))
-def test_pending_names_once_merged(name):
-    """Each name the page cites ahead of a merge: skipped (with what provides it) until it exists."""
-    if name == "simulate(switching=)":
-        present = "switching" in inspect.signature(dp.simulate).parameters
-    else:
-        present = _resolve(name)
-    if not present:
-        pytest.skip(PENDING[name])
-    assert name.split("(")[0].split(".")[-1] in TEXT
+def test_simulate_takes_the_switching_keyword_the_page_shows():
+    assert "simulate(design, switching=" in TEXT or "switching=" in TEXT
+    assert "switching" in inspect.signature(dp.simulate).parameters
 
 
 def test_no_spanning_tree_error_is_the_one_the_page_shows():
