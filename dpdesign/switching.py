@@ -165,7 +165,7 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if isinstance(graphs, (str, bytes)) or not hasattr(graphs, "__len__") or len(graphs) == 0:
         raise DpdesignInputError(explain("graphs", "a non-empty list of graphs", repr(graphs)[:60], "Pass [G1, G2, ...]."))
     nets = []
-    for l, graph in enumerate(graphs):
+    for l, graph in enumerate(_aligned(list(graphs))):
         try:
             nets.append(as_network(graph))
         except GraphError as exc:
@@ -190,6 +190,39 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if p0 is not None and P is None:
         raise DpdesignInputError(explain("initial", "a transition matrix with it", "initial alone", "Pass transition= too, or drop initial=."))
     return SwitchingNetwork(tuple(nets), sig, P, p0)
+
+
+def _aligned(graphs: list[Any]) -> list[Any]:
+    """networkx graphs put on the first networkx graph's node order (agents are matched by label, not position).
+
+    ``as_network`` numbers a networkx graph's agents in its node order, so the same agents
+    listed in another order would otherwise be silently matched by position.
+
+    Raises
+    ------
+    GraphError
+        Two networkx graphs have different node sets.
+    """
+    ref = next((g for g in graphs if hasattr(g, "is_directed") and hasattr(g, "nodes")), None)
+    if ref is None:
+        return graphs
+    order = list(ref)
+    labels = set(order)
+    out = []
+    for l, graph in enumerate(graphs):
+        if graph is ref or not (hasattr(graph, "is_directed") and hasattr(graph, "nodes")) or list(graph) == order:
+            out.append(graph)
+            continue
+        if set(graph) != labels:
+            missing, extra = [v for v in order if v not in graph][:4], [v for v in graph if v not in labels][:4]
+            raise GraphError(explain("graphs", "networkx graphs over the same node labels (agents are matched by label)",
+                                     f"graph {l} lacks nodes {missing} and has nodes {extra} that the first graph lacks",
+                                     "Give every graph the same nodes (add isolated nodes, or relabel with networkx.relabel_nodes)."))
+        same = graph.__class__()
+        same.add_nodes_from(order)
+        same.add_edges_from(graph.edges(keys=True, data=True) if graph.is_multigraph() else graph.edges(data=True))
+        out.append(same)
+    return out
 
 
 def _is_graph_list(graph: Any) -> bool:

@@ -1,0 +1,40 @@
+"""Review fixes of the switching entry points: each test failed before its fix."""
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from dpdesign.errors import GraphError
+from dpdesign.switching import as_switching_network
+
+
+def _digraph(nodes, edges):
+    G = nx.DiGraph()
+    G.add_nodes_from(nodes)
+    G.add_edges_from(edges)
+    return G
+
+
+def test_graphs_matched_by_label_not_node_order():
+    # the same digraph listed with its nodes in two orders is one graph: identical Laplacians
+    edges = [("a", "b"), ("b", "c"), ("c", "a"), ("a", "c")]
+    sw = as_switching_network([_digraph("abc", edges), _digraph("cba", edges)])
+    L0, L1 = (g.laplacian.toarray() for g in sw.graphs)
+    np.testing.assert_array_equal(L0, L1)
+    # brute force: agent i is the i-th node of the first graph; its in-degree counts its predecessors
+    np.testing.assert_array_equal(sw.degree_table[1], [1.0, 1.0, 2.0])
+
+
+def test_graphs_with_different_labels_refused():
+    with pytest.raises(GraphError, match="same node labels"):
+        as_switching_network([_digraph("abc", [("a", "b"), ("b", "c"), ("c", "a")]),
+                              nx.cycle_graph(3, create_using=nx.DiGraph)])
+
+
+def test_integer_labels_in_another_order_are_aligned():
+    P = nx.path_graph(4)
+    Q = nx.Graph()
+    Q.add_nodes_from([3, 1, 0, 2])
+    Q.add_edges_from(P.edges)
+    sw = as_switching_network([P, Q])
+    np.testing.assert_array_equal(sw.graphs[0].laplacian.toarray(), sw.graphs[1].laplacian.toarray())
