@@ -841,13 +841,14 @@ def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
                           max_onset, objective) -> Design:
     """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design_switching.design_switching`."""
+    # method first: method="paper" implies accountant="paper", and the method is what the user chose
+    if method == "paper":
+        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
+                                         "The paper's recipe is for one fixed graph; use method='auto'."))
     _switching_options(accountant, max_onset)
     if objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' for switching graphs", repr(objective),
                                          "The agreement value depends on the switching signal unless all graphs share r; use objective='rate'."))
-    if method == "paper":
-        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
-                                         "The paper's recipe is for one fixed graph; use method='auto'."))
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))

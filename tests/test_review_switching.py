@@ -38,3 +38,16 @@ def test_integer_labels_in_another_order_are_aligned():
     Q.add_edges_from(P.edges)
     sw = as_switching_network([P, Q])
     np.testing.assert_array_equal(sw.graphs[0].laplacian.toarray(), sw.graphs[1].laplacian.toarray())
+
+
+A2 = np.array([[1.0, 0.1], [0.0, 1.0]])
+B2 = np.array([[0.0], [1.0]])
+
+
+def test_method_paper_on_switching_names_the_method():
+    from dpdesign import design_gains
+    from dpdesign.errors import DpdesignInputError
+
+    # method="paper" implied accountant="paper"; the refusal blamed the accountant the user never passed
+    with pytest.raises(DpdesignInputError, match=r"^method: "):
+        design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="paper")
