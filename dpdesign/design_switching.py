@@ -30,6 +30,7 @@ from .privacy import Adjacency
 from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon, switching_privacy
 from .switching import SwitchingNetwork
 from .synthesis import ConsensusGain, ObserverGain, given_consensus_gain, observer_gain, switching_consensus_certificate, switching_consensus_gain
+from .synthesis.consensus import _checked_lyapunov
 from .synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from .system import System
 
@@ -190,6 +191,9 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
 def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork,
            lyapunov: np.ndarray | None = None) -> ConsensusGain:
     """A given K on switching graphs: its worst graph's radius, and its switching certificate (``proven`` = for every signal)."""
+    if lyapunov is not None:
+        # a user's P is checked as on one fixed graph (it was silently skipped when not P > 0)
+        lyapunov = _checked_lyapunov(lyapunov)
     worst = max((given_consensus_gain(Ac, Bc, K, net) for net in switching.graphs), key=lambda gain: gain.radius)
     cert = switching_consensus_certificate(Ac, Bc, K, switching, lyapunov=lyapunov)
     return replace(worst, method="given", proven=bool(cert.proven), switching=cert,

@@ -51,3 +51,16 @@ def test_method_paper_on_switching_names_the_method():
     # method="paper" implied accountant="paper"; the refusal blamed the accountant the user never passed
     with pytest.raises(DpdesignInputError, match=r"^method: "):
         design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="paper")
+
+
+@pytest.mark.parametrize("P", [-np.eye(2), np.array([[1.0, 2.0], [0.0, 1.0]])])
+def test_analyze_switching_refuses_a_bad_lyapunov_like_one_graph(P):
+    from dpdesign import analyze
+    from dpdesign.errors import DpdesignInputError
+
+    kw = dict(K=[[0.1, 0.3]], L=0.5 * np.eye(2), g=0.95, c=1.0, lyapunov=P)
+    with pytest.raises(DpdesignInputError, match="lyapunov") as fixed:
+        analyze(A2, B2, np.eye(2), nx.path_graph(4), **kw)
+    with pytest.raises(DpdesignInputError, match="lyapunov") as switched:
+        analyze(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], **kw)
+    assert str(switched.value) == str(fixed.value)
