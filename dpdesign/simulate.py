@@ -462,6 +462,19 @@ def _plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, 
     return int(min(trials, max(needed, chunks)))
 
 
+def _is_graph_list(obj: Any) -> bool:
+    from .switching import _is_graph_list as graph_list
+
+    return graph_list(obj)
+
+
+def _is_one_graph(obj: Any) -> bool:
+    """A networkx graph, a sparse matrix or a Network (never graph indices)."""
+    from .network import Network
+
+    return isinstance(obj, Network) or hasattr(obj, "is_directed") or hasattr(obj, "tocsr")
+
+
 def _is_switching(obj: Any) -> bool:
     from .switching import SwitchingNetwork
 
@@ -506,11 +519,16 @@ def _switching_plan(design: Any, switching: Any, steps: int, trials: int) -> tup
     N = design.network.N
     if switching is None:
         return own, None
-    if _is_switching(switching):
-        return _check_graphs(switching, N), None
-    if isinstance(switching, tuple) and len(switching) == 2:
+    if isinstance(switching, tuple) and len(switching) == 2 and not _is_one_graph(switching[1]):
         sw = _check_graphs(switching[0], N)
         return sw, _index_array(switching[1], steps, trials, sw.count)
+    if _is_switching(switching) or _is_graph_list(switching):
+        return _check_graphs(switching, N), None
+    if _is_one_graph(switching):
+        # one graph is not indices (a networkx graph iterates over its integer nodes)
+        raise DpdesignInputError(explain("switching", "None, graph indices, a SwitchingNetwork or a list of graphs, or (graphs, indices)",
+                                         f"one graph ({type(switching).__name__})",
+                                         "Pass switching=[G1, G2, ...] to switch among graphs; a fixed graph needs its own design."))
     if own is None:
         try:
             indices = np.asarray(switching).dtype.kind in "iu"
@@ -574,8 +592,8 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     switching : None, SwitchingNetwork, int array or (graphs, int array), optional
         The graph active at each step.  None: the design's own graph; a design whose
         ``network`` is a SwitchingNetwork switches by its signal, its Markov chain or
-        uniformly at random (independently per trial).  A SwitchingNetwork over the
-        design's N agents: switch among its graphs the same way.  Integer indices of shape
+        uniformly at random (independently per trial).  A SwitchingNetwork (or a list of
+        graphs) over the design's N agents: switch among its graphs the same way.  Integer indices of shape
         (steps,) (every trial) or (trials, steps) (one sequence per trial): into the
         design's own graphs (switching designs only).  ``(graphs, indices)``: indices into
         the given graphs (a SwitchingNetwork or a list of graphs), for any design.  Drawn

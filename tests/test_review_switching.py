@@ -64,3 +64,32 @@ def test_analyze_switching_refuses_a_bad_lyapunov_like_one_graph(P):
     with pytest.raises(DpdesignInputError, match="lyapunov") as switched:
         analyze(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], **kw)
     assert str(switched.value) == str(fixed.value)
+
+
+@pytest.fixture(scope="module")
+def switched_design():
+    from dpdesign import design_gains
+
+    return design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, K=[[0.1, 0.3]], L=0.5 * np.eye(2))
+
+
+def test_simulate_accepts_a_list_of_graphs_like_design_gains(switched_design):
+    from dpdesign import simulate
+    from dpdesign.switching import as_switching_network
+
+    graphs = [nx.cycle_graph(4), nx.path_graph(4)]
+    listed = simulate(switched_design, steps=6, trials=2, rng=3, switching=graphs)
+    wrapped = simulate(switched_design, steps=6, trials=2, rng=3, switching=as_switching_network(graphs))
+    np.testing.assert_array_equal(listed.switching, wrapped.switching)
+    np.testing.assert_array_equal(listed.x, wrapped.x)
+
+
+def test_simulate_refuses_one_graph_as_indices(switched_design):
+    from dpdesign import simulate
+    from dpdesign.errors import DpdesignInputError
+
+    # nx.path_graph(2) iterates over 0, 1: it was silently run as the index sequence [0, 1]
+    with pytest.raises(DpdesignInputError, match="found one graph"):
+        simulate(switched_design, steps=2, trials=1, switching=nx.path_graph(2))
+    with pytest.raises(DpdesignInputError, match="found one graph"):
+        simulate(switched_design, steps=4, trials=2, switching=nx.to_scipy_sparse_array(nx.path_graph(4)))
