@@ -338,7 +338,6 @@ def switching_noise_schedule(priv: SwitchingPrivacy, c, eps_star: float, adjacen
     """
     check_bound(bound)
     if c is None:
-        fixed = np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[priv.class_of]
-        g = np.minimum(np.maximum(np.asarray(floor, dtype=float), np.maximum(fixed, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
+        g = np.minimum(np.maximum(np.asarray(floor, dtype=float), np.maximum(priv.rate_domain, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
         return g, switching_amplitude(priv, g, eps_star, adjacency, bound=bound)
     return switching_decay(priv, c, eps_star, adjacency, floor, bound=bound, xtol=xtol), np.asarray(c, dtype=float)

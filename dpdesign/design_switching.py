@@ -212,8 +212,9 @@ def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv
         cond(f"consensus under arbitrary switching: Lyapunov contraction ({cert.method})", cert.radius if cert.proven else float("inf"),
              1.0, "dpdesign switching certificate (common Lyapunov function)"),
         cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"),
-        cond("switching accountant domain: max_i (max(common Lyapunov rate_i, alpha) - g_i)",
-             float(np.max(np.maximum(priv.rate_lyapunov, alpha) - g)), 0.0, "dpdesign switching accountant"),
+        # an agent whose degree never changes is priced by the fixed accountant: g_i > rho(F(d_i)) suffices
+        cond("switching accountant domain: max_i (max(rate_i, alpha) - g_i) (rate_i: common Lyapunov, or rho(F) at a fixed degree)",
+             float(np.max(np.maximum(priv.rate_domain, alpha) - g)), 0.0, "dpdesign switching accountant"),
         cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"), float("inf"),
              "noise schedule b_i(k) = c_i g_i^k"),
         cond("claimed epsilon finite: max_i epsilon_i (sound for every switching sequence)",

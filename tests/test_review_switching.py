@@ -93,3 +93,24 @@ def test_simulate_refuses_one_graph_as_indices(switched_design):
         simulate(switched_design, steps=2, trials=1, switching=nx.path_graph(2))
     with pytest.raises(DpdesignInputError, match="found one graph"):
         simulate(switched_design, steps=4, trials=2, switching=nx.to_scipy_sparse_array(nx.path_graph(4)))
+
+
+def test_fixed_degree_agents_need_only_their_own_rate():
+    from dpdesign import analyze
+    from dpdesign.privacy.switching import switching_privacy
+    from dpdesign.synthesis import observer_gain
+    from dpdesign.system import as_system
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4)]  # agents 1, 2 have degree 2 in both graphs
+    K, L = np.array([[0.1, 0.3]]), 0.2 * np.eye(2)
+    system = as_system(A2, B2, np.eye(2))
+    priv = switching_privacy(system, np.array([[1.0, 2, 2, 1], [2, 2, 2, 2]]), K, observer_gain(system, L=L))
+    fixed = priv.classes[priv.class_of[1]]
+    assert fixed.fixed and fixed.rate_fixed < fixed.rate_lyapunov
+    # independent: the fixed agents' rate is rho(A - LC - 2 BK)
+    assert fixed.rate_fixed == pytest.approx(max(abs(np.linalg.eigvals(A2 - L - 2 * B2 @ K))))
+    g_mid = 0.5 * (fixed.rate_fixed + fixed.rate_lyapunov)
+    d = analyze(A2, B2, np.eye(2), graphs, K=K, L=L, g=[0.99, g_mid, g_mid, 0.99], c=1.0)
+    # their epsilon is finite (the fixed accountant), so no condition may fail: it was refused
+    assert np.all(np.isfinite(d.epsilon_i))
+    assert d.certified, [c.name for c in d.conditions if not c.holds]

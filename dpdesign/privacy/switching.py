@@ -187,8 +187,14 @@ class SwitchingPrivacy:
 
     @property
     def rate_lyapunov(self) -> np.ndarray:
-        """(N,) the common-Lyapunov rate: the accountant needs ``g_i`` above it."""
+        """(N,) the common-Lyapunov rate: the switching accountant needs ``g_i`` above it."""
         return np.array([cl.rate_lyapunov for cl in self.classes])[self.class_of]
+
+    @property
+    def rate_domain(self) -> np.ndarray:
+        """(N,) the rate ``g_i`` must exceed for a finite epsilon_i: ``rho(F(d))`` for an agent whose
+        degree never changes (it is priced by the fixed accountant), else the common-Lyapunov rate."""
+        return np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in self.classes])[self.class_of]
 
 
 def _dynamics(system: System, K: np.ndarray, obs: "ObserverGain", degrees: np.ndarray) -> DifferenceDynamics:
