@@ -365,21 +365,33 @@ def _is_switching(network) -> bool:
 
 def _covered(design, switching) -> bool:
     """The design's certificate covers the run: its own graph, or any switching among its own graphs."""
+    from .errors import DpdesignError
+    from .simulate import _is_graph_list, _is_one_graph
+    from .switching import as_switching_network
+
     own = design.network
     if switching is None:
         return True
     if not _is_switching(own):
         return False
-    if _is_switching(switching):
-        return _same_graphs(switching, own)
-    if isinstance(switching, tuple) and len(switching) == 2:
-        return _is_switching(switching[0]) and _same_graphs(switching[0], own)
-    return True  # indices into the design's own graphs
+    pair = isinstance(switching, tuple) and len(switching) == 2 and not _is_one_graph(switching[1])
+    graphs = switching[0] if pair else switching
+    if not pair and not (_is_switching(graphs) or _is_graph_list(graphs)):
+        return True  # indices into the design's own graphs
+    try:
+        run = as_switching_network(graphs)
+    except DpdesignError:
+        return False
+    return _among(run, own)
 
 
-def _same_graphs(a, b) -> bool:
-    """The two switching sets hold the same graphs (the certificate covers every signal among them)."""
-    return len(a.graphs) == len(b.graphs) and all(x is y for x, y in zip(a.graphs, b.graphs))
+def _among(run, own) -> bool:
+    """Every graph of ``run`` is one of ``own``'s (same adjacency): the certificate covers every signal among
+    ``own``'s graphs, hence every signal among any of them."""
+    def same(a, b) -> bool:
+        return a is b or (a.adjacency.shape == b.adjacency.shape and (a.adjacency != b.adjacency).nnz == 0)
+
+    return all(any(same(g, h) for h in own.graphs) for g in run.graphs)
 
 
 def _default_switching(design, switching):

@@ -114,3 +114,19 @@ def test_fixed_degree_agents_need_only_their_own_rate():
     # their epsilon is finite (the fixed accountant), so no condition may fail: it was refused
     assert np.all(np.isfinite(d.epsilon_i))
     assert d.certified, [c.name for c in d.conditions if not c.holds]
+
+
+def test_claimed_rate_only_for_the_designs_own_graphs(switched_design):
+    from dpdesign.switching import as_switching_network
+    from dpdesign.verify import claimed_rate
+
+    own = claimed_rate(switched_design)
+    assert np.isfinite(own)
+    # graphs the certificate never saw: no claim (a list of them was read as indices into the design's graphs)
+    other = [nx.star_graph(3), nx.complete_graph(4)]
+    assert np.isnan(claimed_rate(switched_design, other))
+    assert np.isnan(claimed_rate(switched_design, (other, np.zeros(5, int))))
+    # the same graphs rebuilt, or a subset of them, are covered: every signal among them is a signal among the design's
+    assert claimed_rate(switched_design, [nx.cycle_graph(4), nx.path_graph(4)]) == own
+    assert claimed_rate(switched_design, as_switching_network([nx.cycle_graph(4)], signal=[0])) == own
+    assert claimed_rate(switched_design, ([nx.path_graph(4)], np.zeros(5, int))) == own
