@@ -130,3 +130,30 @@ def test_claimed_rate_only_for_the_designs_own_graphs(switched_design):
     assert claimed_rate(switched_design, [nx.cycle_graph(4), nx.path_graph(4)]) == own
     assert claimed_rate(switched_design, as_switching_network([nx.cycle_graph(4)], signal=[0])) == own
     assert claimed_rate(switched_design, ([nx.path_graph(4)], np.zeros(5, int))) == own
+
+
+def test_riccati_skips_a_gamma_whose_riccati_equation_overflows():
+    from dpdesign.synthesis import switching_consensus_gain
+    from dpdesign.synthesis.consensus import lyapunov_radius
+
+    # union of spectra [2, 6.8e3]: gamma in (0, 5.9e-4]; P_gamma overflowed at the smallest gamma of the grid and
+    # the whole Riccati design was refused ("Rescale the model"), though larger gammas of the grid work
+    heavy = nx.from_numpy_array(2e3 * nx.to_numpy_array(nx.path_graph(4)))
+    sw = [heavy, nx.cycle_graph(4)]
+    gain = switching_consensus_gain(A2, B2, sw, method="riccati")
+    assert gain.proven
+    # independent check of the common certificate at the union's ends (convex in lambda)
+    lam = np.concatenate([np.linalg.eigvalsh(nx.laplacian_matrix(G).toarray())[1:] for G in sw])
+    assert lyapunov_radius(A2, B2, gain.K, gain.lyapunov, (lam.min(), lam.max())) < 1
+
+
+@pytest.mark.slow
+def test_riccati_on_a_too_wide_union_says_so():
+    from dpdesign.errors import NotConsensusableError
+    from dpdesign.synthesis import switching_consensus_gain
+
+    # lambda_N / lambda_2 of the union = 3.4e8 / 2: the refusal names the ratio, not the model's scale
+    heavy = nx.from_numpy_array(1e8 * nx.to_numpy_array(nx.path_graph(4)))
+    with pytest.raises(NotConsensusableError, match="ratio") as info:
+        switching_consensus_gain(A2, B2, [heavy, nx.cycle_graph(4)], method="riccati")
+    assert "Rescale the model" not in str(info.value)

@@ -313,7 +313,9 @@ def _riccati_core(A: np.ndarray, B: np.ndarray, crit: float, lambdas: np.ndarray
             continue
         try:
             P = solve_mare(A, B, min(gamma, 1.0))
-        except InfeasibleDesignError:  # gamma* was estimated numerically: skip a gamma the equation refuses
+        except (InfeasibleDesignError, SolverFailedError):
+            # gamma* was estimated numerically, and just above it P_gamma is huge (it overflows when the
+            # spectrum's spread leaves gamma* < gamma <= top only a sliver): skip a gamma the equation refuses
             continue
         F = mare_gain(A, B, P)
         s_grid = np.linspace(*interval, 25)
