@@ -137,6 +137,9 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     ----------
     graphs : a SwitchingNetwork (returned as is), or a sequence of at least one graph
         (networkx graph, adjacency matrix or Network; each must allow consensus on its own).
+        networkx graphs are matched by node label: agent i is the i-th node of the first
+        networkx graph, whatever order the others list their nodes in (they must have the
+        same nodes); matrices and Networks are matched by position.
     signal : graph indices (0-based), one per step, repeated periodically.
     transition : (s, s) row-stochastic matrix of a Markov chain over the graphs.
     initial : (s,) initial distribution of that chain (uniform by default).
@@ -149,7 +152,8 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     Raises
     ------
     GraphError
-        A graph is invalid, or the graphs have different numbers of agents.
+        A graph is invalid, the graphs have different numbers of agents, or networkx graphs
+        have different node labels.
     DpdesignInputError
         Both a signal and a chain, indices out of range, non-stochastic matrices.
 
