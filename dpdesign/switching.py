@@ -214,13 +214,15 @@ def _aligned(graphs: list[Any]) -> list[Any]:
     labels = set(order)
     out = []
     for l, graph in enumerate(graphs):
-        if graph is ref or not (hasattr(graph, "is_directed") and hasattr(graph, "nodes")) or list(graph) == order:
+        nx_graph = hasattr(graph, "is_directed") and hasattr(graph, "nodes")
+        # other sizes are refused with the agent counts by the caller
+        if graph is ref or not nx_graph or len(graph) != len(order) or list(graph) == order:
             out.append(graph)
             continue
         if set(graph) != labels:
             missing, extra = [v for v in order if v not in graph][:4], [v for v in graph if v not in labels][:4]
             raise GraphError(explain("graphs", "networkx graphs over the same node labels (agents are matched by label)",
-                                     f"graph {l} lacks nodes {missing} and has nodes {extra} that the first graph lacks",
+                                     f"graph {l} has nodes {extra} where the first graph has {missing}",
                                      "Give every graph the same nodes (add isolated nodes, or relabel with networkx.relabel_nodes)."))
         same = graph.__class__()
         same.add_nodes_from(order)
