@@ -112,16 +112,30 @@ def _schedule(priv: SwitchingPrivacy, c: np.ndarray | None, eps_star: float, adj
     return g, c
 
 
-def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None) -> SwitchingCandidate | None:
+def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None,
+               why: list | None = None) -> SwitchingCandidate | None:
+    """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``)."""
     priv = switching_privacy(system, switching.degree_table, cons.K, obs, lyapunov_program=program)
     floor = np.full(switching.N, max(cert.radius, obs.radius))
-    if np.any(np.maximum(priv.rate_lyapunov, adjacency.alpha) >= ALMOST_ONE) or np.any(floor >= 1):
-        return None
-    try:
-        g, c = _schedule(priv, c, eps_star, adjacency, floor)
-    except DpdesignError:
-        return None
-    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(c))):
+    slowest = float(np.max(np.maximum(priv.rate_lyapunov, adjacency.alpha)))
+    reason = None
+    if slowest >= ALMOST_ONE or np.any(floor >= 1):
+        reason = InfeasibleDesignError(explain(
+            "(K, L)", "difference dynamics and consensus contracting below 1 under every switching signal",
+            f"max_i max(common Lyapunov rate_i, alpha) = {slowest:.6g}, consensus/observer floor {float(floor[0]):.6g}",
+            "Use gains whose A - LC - d BK are jointly stable over each agent's degrees, or a smaller alpha."))
+    else:
+        try:
+            g, c = _schedule(priv, c, eps_star, adjacency, floor)
+        except DpdesignError as exc:
+            reason = exc
+        else:
+            if not (np.all(np.isfinite(g)) and np.all(np.isfinite(c))):
+                reason = InfeasibleDesignError(explain("(g, c)", "a finite noise schedule", "non-finite g_i or c_i",
+                                                       "Raise eps_star or c."))
+    if reason is not None:
+        if why is not None:
+            why.append((label, reason))
         return None
     rate = float(max(cert.radius, obs.radius, np.max(g)))
     return SwitchingCandidate(cons, obs, cert, priv, g, c, rate, label)
@@ -151,6 +165,9 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     ------
     NotConsensusableError
         No K with a proven switching-consensus certificate, with the reasons.
+    BudgetInfeasibleError, InfeasibleDesignError
+        Consensus is proven but no gain pair's noise meets eps_star (the first pair's
+        reason, with the c, m or eps_star that would do).
     """
     Ac, Bc = consensus_pair
     gains, reasons = [], []
@@ -162,20 +179,25 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
                 gains.append(switching_consensus_gain(Ac, Bc, switching, method=kind))
             except (NotConsensusableError, SolverFailedError) as exc:
                 reasons.append(f"{kind}: {exc}")
-    found = []
+    found, budget, proven = [], [], 0
     for cons in gains:
         cert = cons.switching
         if not cert.proven:
             reasons.append(f"{cons.method}: switching consensus not proven ({cert.proof})")
             continue
+        proven += 1
         for obs, label in _observers(system, cons.K, observer, switching, T, given_L):
-            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency)
+            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency, why=budget)
             if cand is not None:
                 found.append(cand)
-    if not gains or (not found and reasons):
+    if not proven:
         raise NotConsensusableError(
             explain("(A, B, graphs)", "a consensus gain proven for arbitrary switching among the graphs",
                     " | ".join(r.rstrip(". ") for r in reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
+    if not found:
+        # consensus is proven: the budget is what fails; say so with the first pair's numbers (and its error class)
+        label, exc = budget[0]
+        raise type(exc)(f"{exc} (the first of {len(budget)} gain pairs with proven switching consensus: {label})") from None
     found.sort(key=lambda cand: cand.rate)
     if found:
         # The common-Lyapunov LMI lowers the certified joint rate by a few percent but costs seconds a

@@ -1,5 +1,7 @@
 """Review fixes of the switching entry points: each test failed before its fix."""
 
+import re
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -157,3 +159,24 @@ def test_riccati_on_a_too_wide_union_says_so():
     with pytest.raises(NotConsensusableError, match="ratio") as info:
         switching_consensus_gain(A2, B2, [heavy, nx.cycle_graph(4)], method="riccati")
     assert "Rescale the model" not in str(info.value)
+
+
+def test_an_unreachable_budget_says_what_would_reach_it():
+    from dpdesign import design_gains
+    from dpdesign.errors import BudgetInfeasibleError
+    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy.switching import switching_epsilon, switching_privacy
+    from dpdesign.synthesis import observer_gain
+    from dpdesign.system import as_system
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4)]
+    K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
+    # consensus is proven, the budget is not reachable: the refusal was "found none", without numbers
+    with pytest.raises(BudgetInfeasibleError, match=r"Raise c above") as info:
+        design_gains(A2, B2, np.eye(2), graphs, 1e-6, K=K, L=L)
+    # the least eps_star it names is the switching epsilon at g -> 1 (independently recomputed here)
+    system = as_system(A2, B2, np.eye(2))
+    priv = switching_privacy(system, np.array([[1.0, 2, 2, 1], [2, 2, 2, 2]]), K, observer_gain(system, L=L))
+    at_one = switching_epsilon(priv, np.ones(4), np.full(4, 1 - 1e-9), Adjacency(1.0, 0.5))
+    named = float(re.search(r"raise eps_star above ([0-9.e+-]+?)\.?\s", str(info.value)).group(1))
+    assert named == pytest.approx(float(np.max(at_one)), rel=1e-3)
