@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import DpdesignInputError, GraphError, explain
 from .network import Network, as_network
+from .validation import as_rng, positive_int
 
 __all__ = ["SwitchingNetwork", "as_switching_network", "as_topology"]
 
@@ -79,13 +80,19 @@ class SwitchingNetwork:
         """Graph indices for ``steps`` steps: (steps,), or (trials, steps) when ``trials`` is given.
 
         The given signal (cycled, the same for every trial), else Markov-chain or uniform
-        draws from ``rng`` (independent per trial).
+        draws from ``rng`` (None, an int seed or a numpy Generator; independent per trial).
+
+        Raises
+        ------
+        DpdesignInputError
+            ``steps`` or ``trials`` not a nonnegative integer, or an ``rng`` numpy cannot seed from.
         """
-        shape = (1 if trials is None else int(trials), int(steps))
+        steps = positive_int("steps", steps, minimum=0)
+        shape = (1 if trials is None else positive_int("trials", trials, minimum=0), steps)
         if self.signal is not None:
             seq = np.resize(self.signal, shape[1])[None].repeat(shape[0], axis=0)
         else:
-            gen = np.random.default_rng(rng)
+            gen = as_rng(rng)
             if self.transition is None:
                 seq = gen.integers(0, self.count, size=shape)
             else:

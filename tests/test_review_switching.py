@@ -180,3 +180,21 @@ def test_an_unreachable_budget_says_what_would_reach_it():
     at_one = switching_epsilon(priv, np.ones(4), np.full(4, 1 - 1e-9), Adjacency(1.0, 0.5))
     named = float(re.search(r"raise eps_star above ([0-9.e+-]+?)\.?\s", str(info.value)).group(1))
     assert named == pytest.approx(float(np.max(at_one)), rel=1e-3)
+
+
+@pytest.mark.parametrize("kwargs, name", [(dict(steps=-1), "steps"), (dict(steps=2.5), "steps"), (dict(steps=3, trials=-2), "trials"),
+                                          (dict(steps=3, rng="x"), "rng")])
+def test_sequence_refuses_bad_arguments_by_name(kwargs, name):
+    from dpdesign.errors import DpdesignInputError
+
+    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=[[0.5, 0.5], [0.5, 0.5]])
+    with pytest.raises(DpdesignInputError, match=f"^{name}: "):
+        sw.sequence(**kwargs)
+
+
+def test_sequence_draws_unchanged_by_the_checks():
+    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=[[0.9, 0.1], [0.2, 0.8]])
+    seq = sw.sequence(50, rng=7, trials=3)
+    again = sw.sequence(50, rng=np.random.default_rng(7), trials=3)
+    np.testing.assert_array_equal(seq, again)
+    assert seq.shape == (3, 50) and sw.sequence(0).shape == (0,)
