@@ -222,6 +222,10 @@ def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarr
 
 def _check_audit_args(design, agent, dy, trials, steps, confidence):
     check_design(design)
+    if hasattr(design.network, "degree_table"):
+        # the audit replays the fixed-graph protocol of one agent's neighbourhood
+        raise DpdesignInputError(explain("design", "a design on one fixed graph", "a design on switching graphs",
+                                         "Use verify(design): it searches worst pairs along fixed, periodic and random signals."))
     agent = None if agent is None else check_agent(design, agent)
     trials = check_int("trials", trials, low=200, high=MAX_TRIALS, fix="Pass the number of samples per hypothesis, e.g. 20000.")
     if steps is not None:

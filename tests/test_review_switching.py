@@ -198,3 +198,13 @@ def test_sequence_draws_unchanged_by_the_checks():
     again = sw.sequence(50, rng=np.random.default_rng(7), trials=3)
     np.testing.assert_array_equal(seq, again)
     assert seq.shape == (3, 50) and sw.sequence(0).shape == (0,)
+
+
+def test_audit_of_a_switching_design_says_it_needs_one_graph(switched_design):
+    from dpdesign.audit import audit
+    from dpdesign.errors import DpdesignInputError
+
+    # it named an argument audit does not have ("Pass degrees= or sequence=")
+    with pytest.raises(DpdesignInputError, match="^design: .*switching graphs.*verify") as info:
+        audit(switched_design, trials=200, steps=10, rng=0)
+    assert "degrees=" not in str(info.value)
