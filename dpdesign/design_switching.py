@@ -261,5 +261,7 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
 
 
 def rate_parts(cert: Any, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
-    """Consensus contraction of the switching certificate, observer radius, slowest noise decay."""
-    return MappingProxyType({"consensus": float(cert.radius), "observer": float(obs.radius), "noise": float(np.max(g))})
+    """Consensus contraction of the switching certificate (inf when none is proven: no rate is), observer radius,
+    slowest noise decay."""
+    consensus = float(cert.radius) if cert.proven and np.isfinite(cert.radius) else float("inf")
+    return MappingProxyType({"consensus": consensus, "observer": float(obs.radius), "noise": float(np.max(g))})

@@ -208,3 +208,13 @@ def test_audit_of_a_switching_design_says_it_needs_one_graph(switched_design):
     with pytest.raises(DpdesignInputError, match="^design: .*switching graphs.*verify") as info:
         audit(switched_design, trials=200, steps=10, rng=0)
     assert "degrees=" not in str(info.value)
+
+
+def test_unproven_switching_consensus_has_an_infinite_rate_not_nan():
+    from dpdesign import analyze
+
+    d = analyze(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], K=[[10.0, 30.0]], L=0.5 * np.eye(2), g=0.95, c=1.0)
+    # K = [10, 30] is unstable on each graph alone (independent: the largest |eig| at lambda_N = 4)
+    assert max(abs(np.linalg.eigvals(A2 - 4 * B2 @ np.array([[10.0, 30.0]])))) > 1
+    assert not d.certified and not d.consensus.switching.proven
+    assert d.rate == np.inf and d.rate_parts["consensus"] == np.inf
