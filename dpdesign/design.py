@@ -28,8 +28,8 @@ from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
 from .search import JointSearch, privacy_aware_search
 from .design_switching import analyze_switching, design_switching, switching_conditions
+from .design_switching import priced as switching_priced
 from .design_switching import rate_parts as switching_rate_parts
-from .privacy.switching import switching_epsilon
 from .system import System, as_system
 from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
@@ -856,8 +856,10 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
                              T=T, K=K, given_L=L is not None)
     first = None
     for cand in found:
-        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, cand.privacy, cand.g, cand.c,
-                                  switching_epsilon(cand.privacy, cand.c, cand.g, adjacency), adjacency.m, adjacency.alpha, method,
+        # priced like analyze prices it (from_dict reproduces the claim); never above the candidate's own sound epsilon
+        priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency)
+        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, cand.c,
+                                  eps, adjacency.m, adjacency.alpha, method,
                                   eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",))
         if design.certified:
             return design

@@ -34,7 +34,7 @@ from .synthesis.consensus import _checked_lyapunov
 from .synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from .system import System
 
-__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions"]
+__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions", "priced"]
 
 #: Target observer rates the privacy-aware observer LMI is solved at (over all graphs' degrees).
 OBSERVER_TARGETS = (0.6, 0.75, 0.85, 0.92, 0.97)
@@ -255,9 +255,33 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
     Ac, Bc = consensus_pair
     cons = _given(Ac, Bc, K, switching, lyapunov)
     cert = cons.switching
-    priv = switching_privacy(system, switching.degree_table, K, obs)
-    eps = switching_epsilon(priv, c, g, adjacency)
+    priv, eps = priced(system, switching, K, obs, g, c, adjacency)
     return cons, cert, priv, eps
+
+
+def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: ObserverGain, g: np.ndarray, c: np.ndarray,
+           adjacency: Adjacency) -> tuple[SwitchingPrivacy, np.ndarray]:
+    """The accounting of (K, L) at (g, c), and its sound epsilon: per class the better of the Stein and LMI certificates.
+
+    Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two
+    accountings is sound; the LMI's lower rate does not always give the smaller epsilon (its P
+    can have a larger c2), hence the comparison.  design_gains and analyze both price through
+    here, so analyze (and Design.from_dict) reproduces a design's epsilon.
+    """
+    table = switching.degree_table
+    stein = switching_privacy(system, table, K, obs)
+    lmi = switching_privacy(system, table, K, obs, lyapunov_program=lyapunov_program)
+    eps_s, eps_l = switching_epsilon(stein, c, g, adjacency), switching_epsilon(lmi, c, g, adjacency)
+    if not np.array_equal(stein.class_of, lmi.class_of):
+        return stein, eps_s
+    classes, eps = [], eps_s.copy()
+    for ci, (cs, cl) in enumerate(zip(stein.classes, lmi.classes)):
+        rows = stein.class_of == ci
+        better = bool(np.max(eps_l[rows]) < np.max(eps_s[rows]))
+        classes.append(cl if better else cs)
+        if better:
+            eps[rows] = eps_l[rows]
+    return replace(stein, classes=tuple(classes)), eps
 
 
 def rate_parts(cert: Any, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:

@@ -218,3 +218,35 @@ def test_unproven_switching_consensus_has_an_infinite_rate_not_nan():
     assert max(abs(np.linalg.eigvals(A2 - 4 * B2 @ np.array([[10.0, 30.0]])))) > 1
     assert not d.certified and not d.consensus.switching.proven
     assert d.rate == np.inf and d.rate_parts["consensus"] == np.inf
+
+
+def test_from_dict_reproduces_a_switching_designs_epsilon():
+    from dpdesign import design_gains
+    from dpdesign.design import Design
+
+    d = design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="riccati")
+    again = Design.from_dict(d.to_dict())
+    # analyze priced the gains with the Stein certificate only (3.2630 where the design claimed 3.2551); with
+    # method="lmi" on a directed set it came back above eps_star and refused
+    assert again.certified, again.failing
+    np.testing.assert_allclose(again.epsilon_i, d.epsilon_i, rtol=1e-12)
+
+
+def test_analyze_takes_the_better_certificate_per_class():
+    from dpdesign import analyze
+    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy.switching import switching_epsilon, switching_privacy
+    from dpdesign.synthesis import observer_gain
+    from dpdesign.synthesis.lmi import lyapunov_program
+    from dpdesign.system import as_system
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4), nx.star_graph(3)]
+    K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
+    d = analyze(A2, B2, np.eye(2), graphs, K=K, L=L, g=0.97, c=1.0)
+    system = as_system(A2, B2, np.eye(2))
+    table = d.network.degree_table
+    each = [switching_epsilon(switching_privacy(system, table, K, observer_gain(system, L=L), lyapunov_program=p),
+                              np.ones(4), np.full(4, 0.97), Adjacency(1.0, 0.5)) for p in (None, lyapunov_program)]
+    # both are sound; the claim is never above either, and equals one of them for every agent
+    assert np.all(d.epsilon_i <= np.minimum(*each) * (1 + 1e-12))
+    assert np.all(np.isclose(d.epsilon_i, each[0], rtol=1e-12) | np.isclose(d.epsilon_i, each[1], rtol=1e-12))
