@@ -250,3 +250,19 @@ def test_analyze_takes_the_better_certificate_per_class():
     # both are sound; the claim is never above either, and equals one of them for every agent
     assert np.all(d.epsilon_i <= np.minimum(*each) * (1 + 1e-12))
     assert np.all(np.isclose(d.epsilon_i, each[0], rtol=1e-12) | np.isclose(d.epsilon_i, each[1], rtol=1e-12))
+
+
+def test_consensus_gain_takes_a_networkx_graph_and_checks_its_method():
+    from dpdesign.errors import DpdesignInputError
+    from dpdesign.network import as_network
+    from dpdesign.synthesis import consensus_gain, given_consensus_gain
+
+    G = nx.path_graph(4)
+    # like switching_consensus_gain, which takes anything as_switching_network does (an AttributeError before)
+    net = as_network(G)
+    raw, wrapped = consensus_gain(A2, B2, G, method="riccati"), consensus_gain(A2, B2, net, method="riccati")
+    np.testing.assert_array_equal(raw.K, wrapped.K)
+    assert given_consensus_gain(A2, B2, raw.K, G).radius == wrapped.radius
+    # an unknown method ran "auto" silently
+    with pytest.raises(DpdesignInputError, match="^method: "):
+        consensus_gain(A2, B2, net, method="Riccati")

@@ -33,7 +33,7 @@ import scipy.linalg as sla
 
 from ..errors import DpdesignInputError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from ..linalg import ALMOST_ONE, spectral_radius
-from ..network import Network
+from ..network import Network, as_network
 from .lmi import MARGIN_TOL, consensus_program, lyapunov_program
 from .riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
 
@@ -562,7 +562,8 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
 
     Parameters
     ----------
-    A, B : the consensus pair; network : the graph.
+    A, B : the consensus pair; network : the graph (a Network, or what
+        :func:`~dpdesign.network.as_network` accepts).
     method : "riccati", "lmi" or "auto"
         "auto" tries the Riccati design and falls back on the LMI when the Riccati
         interval is empty; it returns the smaller radius when both succeed.
@@ -576,6 +577,8 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     ------
     NotConsensusableError
         Neither design applies (the messages say why, with the numbers).
+    DpdesignInputError, GraphError
+        Unknown method, or an invalid graph.
 
     Examples
     --------
@@ -586,6 +589,9 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     >>> gain.proven, bool(np.all(np.abs(1 - gain.s * net.region) <= np.sqrt(1 - gain.gamma) + 1e-12))
     (True, True)
     """
+    network = as_network(network)
+    if method not in ("riccati", "lmi", "auto"):
+        raise DpdesignInputError(explain("method", "'riccati', 'lmi' or 'auto'", repr(method), "Pick one of them."))
     if method == "riccati":
         return _riccati(A, B, network)
     if method == "lmi":
@@ -684,6 +690,7 @@ def given_consensus_gain(A: np.ndarray, B: np.ndarray, K: np.ndarray, network: N
     DpdesignInputError
         ``lyapunov`` not symmetric (relative 1e-9) or not positive definite.
     """
+    network = as_network(network)
     rad = consensus_radius(A, B, K, _spectrum(network))
     ends = _ends(network)
     if lyapunov is not None:
