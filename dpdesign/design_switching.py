@@ -227,24 +227,28 @@ def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv
     """The named certificates of a switching design, from the gains to the claim."""
     full = obs.observer == "full"
     per_graph = float(np.max(cert.per_graph_radius))
+    # the paper's privacy theorem is for one fixed graph; every signal is dpdesign's switching accountant
+    privacy = ("dpdesign switching accountant (every switching sequence), extending "
+               + ("Theorem 4 (private consensus, full order)" if full else "Theorem 9 (private consensus, reduced order)"))
     conds = [
         cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
              "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
         cond("consensus, every graph: max_l rho(I (x) A - Lambda_l (x) BK)", per_graph, 1.0, "Theorem 1 (consensus, full order)"),
         cond(f"consensus under arbitrary switching: Lyapunov contraction ({cert.method})", cert.radius if cert.proven else float("inf"),
              1.0, "dpdesign switching certificate (common Lyapunov function)"),
-        cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"),
+        cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)" if full
+             else "Corollary 6 (consensus under exponentially decaying noise, reduced order)"),
         # an agent whose degree never changes is priced by the fixed accountant: g_i > rho(F(d_i)) suffices
         cond("switching accountant domain: max_i (max(rate_i, alpha) - g_i) (rate_i: common Lyapunov, or rho(F) at a fixed degree)",
              float(np.max(np.maximum(priv.rate_domain, alpha) - g)), 0.0, "dpdesign switching accountant"),
         cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"), float("inf"),
              "noise schedule b_i(k) = c_i g_i^k"),
         cond("claimed epsilon finite: max_i epsilon_i (sound for every switching sequence)",
-             float(np.max(eps)) if not np.any(np.isnan(eps)) else float("nan"), float("inf"), "Theorem 4 (private consensus, full order)"),
+             float(np.max(eps)) if not np.any(np.isnan(eps)) else float("nan"), float("inf"), privacy),
     ]
     if eps_star is not None:
         conds.append(cond("privacy: epsilon (every switching sequence) <= eps_star", float(np.max(eps)), eps_star * (1 + 1e-9),
-                          "Theorem 4 (private consensus, full order)", strict=False))
+                          privacy, strict=False))
     return tuple(conds)
 
 

@@ -266,3 +266,13 @@ def test_consensus_gain_takes_a_networkx_graph_and_checks_its_method():
     # an unknown method ran "auto" silently
     with pytest.raises(DpdesignInputError, match="^method: "):
         consensus_gain(A2, B2, net, method="Riccati")
+
+
+def test_switching_conditions_cite_the_observer_they_use():
+    from dpdesign import design_gains
+
+    d = design_gains(A2, B2, np.array([[1.0, 0.0]]), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, observer="reduced",
+                     method="riccati")
+    cited = " ".join(c.theorem for c in d.conditions)
+    assert "full order" not in cited.replace("Theorem 1 (consensus, full order)", ""), cited
+    assert "Theorem 9 (private consensus, reduced order)" in cited and "switching accountant" in cited
