@@ -29,6 +29,7 @@ from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consen
 from .search import JointSearch, privacy_aware_search
 from .design_switching import analyze_switching, design_switching, switching_conditions
 from .design_switching import priced as switching_priced
+from .privacy.switching import switching_epsilon
 from .design_switching import rate_parts as switching_rate_parts
 from .system import System, as_system
 from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
@@ -858,7 +859,12 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
     for cand in found:
         # priced like analyze prices it (from_dict reproduces the claim); never above the candidate's own sound epsilon
         priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency)
-        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, cand.c,
+        c = cand.c
+        if c_arr is None and np.all(np.isfinite(eps)):
+            # c free: the least c for this pricing (epsilon is exactly 1/c), so every epsilon_i is the budget again
+            c = np.asarray(cand.c, float) * eps / eps_star
+            eps = switching_epsilon(priv, c, cand.g, adjacency)
+        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, c,
                                   eps, adjacency.m, adjacency.alpha, method,
                                   eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",))
         if design.certified:

@@ -276,3 +276,15 @@ def test_switching_conditions_cite_the_observer_they_use():
     cited = " ".join(c.theorem for c in d.conditions)
     assert "full order" not in cited.replace("Theorem 1 (consensus, full order)", ""), cited
     assert "Theorem 9 (private consensus, reduced order)" in cited and "switching accountant" in cited
+
+
+def test_free_c_meets_the_budget_exactly_after_pricing():
+    from dpdesign import analyze, design_gains
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4), nx.star_graph(3)]
+    d = design_gains(A2, B2, np.eye(2), graphs, 4.0, c=None, method="riccati")
+    # c = None picks the least c_i: every epsilon_i is the budget (epsilon is exactly 1/c)
+    np.testing.assert_allclose(d.epsilon_i, 4.0, rtol=1e-9)
+    again = analyze(A2, B2, np.eye(2), graphs, K=d.K, L=d.L, g=d.g, c=d.c, eps_star=4.0)
+    assert again.certified
+    np.testing.assert_allclose(again.epsilon_i, d.epsilon_i, rtol=1e-12)
