@@ -28,8 +28,9 @@ from .privacy import Adjacency
 from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
 from .search import JointSearch, privacy_aware_search
 from .design_switching import analyze_switching, design_switching, switching_conditions
-from .design_switching import rate_parts as switching_rate_parts
+from .design_switching import priced as switching_priced
 from .privacy.switching import switching_epsilon
+from .design_switching import rate_parts as switching_rate_parts
 from .system import System, as_system
 from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
@@ -841,13 +842,14 @@ def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
                           max_onset, objective) -> Design:
     """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design_switching.design_switching`."""
+    # method first: method="paper" implies accountant="paper", and the method is what the user chose
+    if method == "paper":
+        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
+                                         "The paper's recipe is for one fixed graph; use method='auto'."))
     _switching_options(accountant, max_onset)
     if objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' for switching graphs", repr(objective),
                                          "The agreement value depends on the switching signal unless all graphs share r; use objective='rate'."))
-    if method == "paper":
-        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
-                                         "The paper's recipe is for one fixed graph; use method='auto'."))
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
@@ -855,8 +857,15 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
                              T=T, K=K, given_L=L is not None)
     first = None
     for cand in found:
-        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, cand.privacy, cand.g, cand.c,
-                                  switching_epsilon(cand.privacy, cand.c, cand.g, adjacency), adjacency.m, adjacency.alpha, method,
+        # priced like analyze prices it (from_dict reproduces the claim); never above the candidate's own sound epsilon
+        priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency)
+        c = cand.c
+        if c_arr is None and np.all(np.isfinite(eps)):
+            # c free: the least c for this pricing (epsilon is exactly 1/c), so every epsilon_i is the budget again
+            c = np.asarray(cand.c, float) * eps / eps_star
+            eps = switching_epsilon(priv, c, cand.g, adjacency)
+        design = _build_switching(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, c,
+                                  eps, adjacency.m, adjacency.alpha, method,
                                   eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",))
         if design.certified:
             return design

@@ -30,10 +30,11 @@ from .privacy import Adjacency
 from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon, switching_privacy
 from .switching import SwitchingNetwork
 from .synthesis import ConsensusGain, ObserverGain, given_consensus_gain, observer_gain, switching_consensus_certificate, switching_consensus_gain
+from .synthesis.consensus import _checked_lyapunov
 from .synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from .system import System
 
-__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions"]
+__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions", "priced"]
 
 #: Target observer rates the privacy-aware observer LMI is solved at (over all graphs' degrees).
 OBSERVER_TARGETS = (0.6, 0.75, 0.85, 0.92, 0.97)
@@ -111,16 +112,30 @@ def _schedule(priv: SwitchingPrivacy, c: np.ndarray | None, eps_star: float, adj
     return g, c
 
 
-def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None) -> SwitchingCandidate | None:
+def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None,
+               why: list | None = None) -> SwitchingCandidate | None:
+    """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``)."""
     priv = switching_privacy(system, switching.degree_table, cons.K, obs, lyapunov_program=program)
     floor = np.full(switching.N, max(cert.radius, obs.radius))
-    if np.any(np.maximum(priv.rate_lyapunov, adjacency.alpha) >= ALMOST_ONE) or np.any(floor >= 1):
-        return None
-    try:
-        g, c = _schedule(priv, c, eps_star, adjacency, floor)
-    except DpdesignError:
-        return None
-    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(c))):
+    slowest = float(np.max(np.maximum(priv.rate_lyapunov, adjacency.alpha)))
+    reason = None
+    if slowest >= ALMOST_ONE or np.any(floor >= 1):
+        reason = InfeasibleDesignError(explain(
+            "(K, L)", "difference dynamics and consensus contracting below 1 under every switching signal",
+            f"max_i max(common Lyapunov rate_i, alpha) = {slowest:.6g}, consensus/observer floor {float(floor[0]):.6g}",
+            "Use gains whose A - LC - d BK are jointly stable over each agent's degrees, or a smaller alpha."))
+    else:
+        try:
+            g, c = _schedule(priv, c, eps_star, adjacency, floor)
+        except DpdesignError as exc:
+            reason = exc
+        else:
+            if not (np.all(np.isfinite(g)) and np.all(np.isfinite(c))):
+                reason = InfeasibleDesignError(explain("(g, c)", "a finite noise schedule", "non-finite g_i or c_i",
+                                                       "Raise eps_star or c."))
+    if reason is not None:
+        if why is not None:
+            why.append((label, reason))
         return None
     rate = float(max(cert.radius, obs.radius, np.max(g)))
     return SwitchingCandidate(cons, obs, cert, priv, g, c, rate, label)
@@ -150,6 +165,9 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     ------
     NotConsensusableError
         No K with a proven switching-consensus certificate, with the reasons.
+    BudgetInfeasibleError, InfeasibleDesignError
+        Consensus is proven but no gain pair's noise meets eps_star (the first pair's
+        reason, with the c, m or eps_star that would do).
     """
     Ac, Bc = consensus_pair
     gains, reasons = [], []
@@ -161,20 +179,25 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
                 gains.append(switching_consensus_gain(Ac, Bc, switching, method=kind))
             except (NotConsensusableError, SolverFailedError) as exc:
                 reasons.append(f"{kind}: {exc}")
-    found = []
+    found, budget, proven = [], [], 0
     for cons in gains:
         cert = cons.switching
         if not cert.proven:
             reasons.append(f"{cons.method}: switching consensus not proven ({cert.proof})")
             continue
+        proven += 1
         for obs, label in _observers(system, cons.K, observer, switching, T, given_L):
-            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency)
+            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency, why=budget)
             if cand is not None:
                 found.append(cand)
-    if not gains or (not found and reasons):
+    if not proven:
         raise NotConsensusableError(
             explain("(A, B, graphs)", "a consensus gain proven for arbitrary switching among the graphs",
                     " | ".join(r.rstrip(". ") for r in reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
+    if not found:
+        # consensus is proven: the budget is what fails; say so with the first pair's numbers (and its error class)
+        label, exc = budget[0]
+        raise type(exc)(f"{exc} (the first of {len(budget)} gain pairs with proven switching consensus: {label})") from None
     found.sort(key=lambda cand: cand.rate)
     if found:
         # The common-Lyapunov LMI lowers the certified joint rate by a few percent but costs seconds a
@@ -190,6 +213,9 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
 def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork,
            lyapunov: np.ndarray | None = None) -> ConsensusGain:
     """A given K on switching graphs: its worst graph's radius, and its switching certificate (``proven`` = for every signal)."""
+    if lyapunov is not None:
+        # a user's P is checked as on one fixed graph (it was silently skipped when not P > 0)
+        lyapunov = _checked_lyapunov(lyapunov)
     worst = max((given_consensus_gain(Ac, Bc, K, net) for net in switching.graphs), key=lambda gain: gain.radius)
     cert = switching_consensus_certificate(Ac, Bc, K, switching, lyapunov=lyapunov)
     return replace(worst, method="given", proven=bool(cert.proven), switching=cert,
@@ -201,23 +227,28 @@ def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv
     """The named certificates of a switching design, from the gains to the claim."""
     full = obs.observer == "full"
     per_graph = float(np.max(cert.per_graph_radius))
+    # the paper's privacy theorem is for one fixed graph; every signal is dpdesign's switching accountant
+    privacy = ("dpdesign switching accountant (every switching sequence), extending "
+               + ("Theorem 4 (private consensus, full order)" if full else "Theorem 9 (private consensus, reduced order)"))
     conds = [
         cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
              "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
         cond("consensus, every graph: max_l rho(I (x) A - Lambda_l (x) BK)", per_graph, 1.0, "Theorem 1 (consensus, full order)"),
         cond(f"consensus under arbitrary switching: Lyapunov contraction ({cert.method})", cert.radius if cert.proven else float("inf"),
              1.0, "dpdesign switching certificate (common Lyapunov function)"),
-        cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"),
-        cond("switching accountant domain: max_i (max(common Lyapunov rate_i, alpha) - g_i)",
-             float(np.max(np.maximum(priv.rate_lyapunov, alpha) - g)), 0.0, "dpdesign switching accountant"),
+        cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)" if full
+             else "Corollary 6 (consensus under exponentially decaying noise, reduced order)"),
+        # an agent whose degree never changes is priced by the fixed accountant: g_i > rho(F(d_i)) suffices
+        cond("switching accountant domain: max_i (max(rate_i, alpha) - g_i) (rate_i: common Lyapunov, or rho(F) at a fixed degree)",
+             float(np.max(np.maximum(priv.rate_domain, alpha) - g)), 0.0, "dpdesign switching accountant"),
         cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"), float("inf"),
              "noise schedule b_i(k) = c_i g_i^k"),
         cond("claimed epsilon finite: max_i epsilon_i (sound for every switching sequence)",
-             float(np.max(eps)) if not np.any(np.isnan(eps)) else float("nan"), float("inf"), "Theorem 4 (private consensus, full order)"),
+             float(np.max(eps)) if not np.any(np.isnan(eps)) else float("nan"), float("inf"), privacy),
     ]
     if eps_star is not None:
         conds.append(cond("privacy: epsilon (every switching sequence) <= eps_star", float(np.max(eps)), eps_star * (1 + 1e-9),
-                          "Theorem 4 (private consensus, full order)", strict=False))
+                          privacy, strict=False))
     return tuple(conds)
 
 
@@ -228,11 +259,37 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
     Ac, Bc = consensus_pair
     cons = _given(Ac, Bc, K, switching, lyapunov)
     cert = cons.switching
-    priv = switching_privacy(system, switching.degree_table, K, obs)
-    eps = switching_epsilon(priv, c, g, adjacency)
+    priv, eps = priced(system, switching, K, obs, g, c, adjacency)
     return cons, cert, priv, eps
 
 
+def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: ObserverGain, g: np.ndarray, c: np.ndarray,
+           adjacency: Adjacency) -> tuple[SwitchingPrivacy, np.ndarray]:
+    """The accounting of (K, L) at (g, c), and its sound epsilon: per class the better of the Stein and LMI certificates.
+
+    Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two
+    accountings is sound; the LMI's lower rate does not always give the smaller epsilon (its P
+    can have a larger c2), hence the comparison.  design_gains and analyze both price through
+    here, so analyze (and Design.from_dict) reproduces a design's epsilon.
+    """
+    table = switching.degree_table
+    stein = switching_privacy(system, table, K, obs)
+    lmi = switching_privacy(system, table, K, obs, lyapunov_program=lyapunov_program)
+    eps_s, eps_l = switching_epsilon(stein, c, g, adjacency), switching_epsilon(lmi, c, g, adjacency)
+    if not np.array_equal(stein.class_of, lmi.class_of):
+        return stein, eps_s
+    classes, eps = [], eps_s.copy()
+    for ci, (cs, cl) in enumerate(zip(stein.classes, lmi.classes)):
+        rows = stein.class_of == ci
+        better = bool(np.max(eps_l[rows]) < np.max(eps_s[rows]))
+        classes.append(cl if better else cs)
+        if better:
+            eps[rows] = eps_l[rows]
+    return replace(stein, classes=tuple(classes)), eps
+
+
 def rate_parts(cert: Any, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
-    """Consensus contraction of the switching certificate, observer radius, slowest noise decay."""
-    return MappingProxyType({"consensus": float(cert.radius), "observer": float(obs.radius), "noise": float(np.max(g))})
+    """Consensus contraction of the switching certificate (inf when none is proven: no rate is), observer radius,
+    slowest noise decay."""
+    consensus = float(cert.radius) if cert.proven and np.isfinite(cert.radius) else float("inf")
+    return MappingProxyType({"consensus": consensus, "observer": float(obs.radius), "noise": float(np.max(g))})

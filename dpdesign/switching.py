@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import DpdesignInputError, GraphError, explain
 from .network import Network, as_network
+from .validation import as_rng, positive_int
 
 __all__ = ["SwitchingNetwork", "as_switching_network", "as_topology"]
 
@@ -79,13 +80,19 @@ class SwitchingNetwork:
         """Graph indices for ``steps`` steps: (steps,), or (trials, steps) when ``trials`` is given.
 
         The given signal (cycled, the same for every trial), else Markov-chain or uniform
-        draws from ``rng`` (independent per trial).
+        draws from ``rng`` (None, an int seed or a numpy Generator; independent per trial).
+
+        Raises
+        ------
+        DpdesignInputError
+            ``steps`` or ``trials`` not a nonnegative integer, or an ``rng`` numpy cannot seed from.
         """
-        shape = (1 if trials is None else int(trials), int(steps))
+        steps = positive_int("steps", steps, minimum=0)
+        shape = (1 if trials is None else positive_int("trials", trials, minimum=0), steps)
         if self.signal is not None:
             seq = np.resize(self.signal, shape[1])[None].repeat(shape[0], axis=0)
         else:
-            gen = np.random.default_rng(rng)
+            gen = as_rng(rng)
             if self.transition is None:
                 seq = gen.integers(0, self.count, size=shape)
             else:
@@ -137,6 +144,9 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     ----------
     graphs : a SwitchingNetwork (returned as is), or a sequence of at least one graph
         (networkx graph, adjacency matrix or Network; each must allow consensus on its own).
+        networkx graphs are matched by node label: agent i is the i-th node of the first
+        networkx graph, whatever order the others list their nodes in (they must have the
+        same nodes); matrices and Networks are matched by position.
     signal : graph indices (0-based), one per step, repeated periodically.
     transition : (s, s) row-stochastic matrix of a Markov chain over the graphs.
     initial : (s,) initial distribution of that chain (uniform by default).
@@ -149,7 +159,8 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     Raises
     ------
     GraphError
-        A graph is invalid, or the graphs have different numbers of agents.
+        A graph is invalid, the graphs have different numbers of agents, or networkx graphs
+        have different node labels.
     DpdesignInputError
         Both a signal and a chain, indices out of range, non-stochastic matrices.
 
@@ -165,7 +176,7 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if isinstance(graphs, (str, bytes)) or not hasattr(graphs, "__len__") or len(graphs) == 0:
         raise DpdesignInputError(explain("graphs", "a non-empty list of graphs", repr(graphs)[:60], "Pass [G1, G2, ...]."))
     nets = []
-    for l, graph in enumerate(graphs):
+    for l, graph in enumerate(_aligned(list(graphs))):
         try:
             nets.append(as_network(graph))
         except GraphError as exc:
@@ -190,6 +201,41 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if p0 is not None and P is None:
         raise DpdesignInputError(explain("initial", "a transition matrix with it", "initial alone", "Pass transition= too, or drop initial=."))
     return SwitchingNetwork(tuple(nets), sig, P, p0)
+
+
+def _aligned(graphs: list[Any]) -> list[Any]:
+    """networkx graphs put on the first networkx graph's node order (agents are matched by label, not position).
+
+    ``as_network`` numbers a networkx graph's agents in its node order, so the same agents
+    listed in another order would otherwise be silently matched by position.
+
+    Raises
+    ------
+    GraphError
+        Two networkx graphs have different node sets.
+    """
+    ref = next((g for g in graphs if hasattr(g, "is_directed") and hasattr(g, "nodes")), None)
+    if ref is None:
+        return graphs
+    order = list(ref)
+    labels = set(order)
+    out = []
+    for l, graph in enumerate(graphs):
+        nx_graph = hasattr(graph, "is_directed") and hasattr(graph, "nodes")
+        # other sizes are refused with the agent counts by the caller
+        if graph is ref or not nx_graph or len(graph) != len(order) or list(graph) == order:
+            out.append(graph)
+            continue
+        if set(graph) != labels:
+            missing, extra = [v for v in order if v not in graph][:4], [v for v in graph if v not in labels][:4]
+            raise GraphError(explain("graphs", "networkx graphs over the same node labels (agents are matched by label)",
+                                     f"graph {l} has nodes {extra} where the first graph has {missing}",
+                                     "Give every graph the same nodes (add isolated nodes, or relabel with networkx.relabel_nodes)."))
+        same = graph.__class__()
+        same.add_nodes_from(order)
+        same.add_edges_from(graph.edges(keys=True, data=True) if graph.is_multigraph() else graph.edges(data=True))
+        out.append(same)
+    return out
 
 
 def _is_graph_list(graph: Any) -> bool:

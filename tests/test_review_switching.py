@@ -1,0 +1,290 @@
+"""Review fixes of the switching entry points: each test failed before its fix."""
+
+import re
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from dpdesign.errors import GraphError
+from dpdesign.switching import as_switching_network
+
+
+def _digraph(nodes, edges):
+    G = nx.DiGraph()
+    G.add_nodes_from(nodes)
+    G.add_edges_from(edges)
+    return G
+
+
+def test_graphs_matched_by_label_not_node_order():
+    # the same digraph listed with its nodes in two orders is one graph: identical Laplacians
+    edges = [("a", "b"), ("b", "c"), ("c", "a"), ("a", "c")]
+    sw = as_switching_network([_digraph("abc", edges), _digraph("cba", edges)])
+    L0, L1 = (g.laplacian.toarray() for g in sw.graphs)
+    np.testing.assert_array_equal(L0, L1)
+    # brute force: agent i is the i-th node of the first graph; its in-degree counts its predecessors
+    np.testing.assert_array_equal(sw.degree_table[1], [1.0, 1.0, 2.0])
+
+
+def test_graphs_with_different_labels_refused():
+    with pytest.raises(GraphError, match="same node labels"):
+        as_switching_network([_digraph("abc", [("a", "b"), ("b", "c"), ("c", "a")]),
+                              nx.cycle_graph(3, create_using=nx.DiGraph)])
+
+
+def test_integer_labels_in_another_order_are_aligned():
+    P = nx.path_graph(4)
+    Q = nx.Graph()
+    Q.add_nodes_from([3, 1, 0, 2])
+    Q.add_edges_from(P.edges)
+    sw = as_switching_network([P, Q])
+    np.testing.assert_array_equal(sw.graphs[0].laplacian.toarray(), sw.graphs[1].laplacian.toarray())
+
+
+A2 = np.array([[1.0, 0.1], [0.0, 1.0]])
+B2 = np.array([[0.0], [1.0]])
+
+
+def test_method_paper_on_switching_names_the_method():
+    from dpdesign import design_gains
+    from dpdesign.errors import DpdesignInputError
+
+    # method="paper" implied accountant="paper"; the refusal blamed the accountant the user never passed
+    with pytest.raises(DpdesignInputError, match=r"^method: "):
+        design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="paper")
+
+
+@pytest.mark.parametrize("P", [-np.eye(2), np.array([[1.0, 2.0], [0.0, 1.0]])])
+def test_analyze_switching_refuses_a_bad_lyapunov_like_one_graph(P):
+    from dpdesign import analyze
+    from dpdesign.errors import DpdesignInputError
+
+    kw = dict(K=[[0.1, 0.3]], L=0.5 * np.eye(2), g=0.95, c=1.0, lyapunov=P)
+    with pytest.raises(DpdesignInputError, match="lyapunov") as fixed:
+        analyze(A2, B2, np.eye(2), nx.path_graph(4), **kw)
+    with pytest.raises(DpdesignInputError, match="lyapunov") as switched:
+        analyze(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], **kw)
+    assert str(switched.value) == str(fixed.value)
+
+
+@pytest.fixture(scope="module")
+def switched_design():
+    from dpdesign import design_gains
+
+    return design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, K=[[0.1, 0.3]], L=0.5 * np.eye(2))
+
+
+def test_simulate_accepts_a_list_of_graphs_like_design_gains(switched_design):
+    from dpdesign import simulate
+    from dpdesign.switching import as_switching_network
+
+    graphs = [nx.cycle_graph(4), nx.path_graph(4)]
+    listed = simulate(switched_design, steps=6, trials=2, rng=3, switching=graphs)
+    wrapped = simulate(switched_design, steps=6, trials=2, rng=3, switching=as_switching_network(graphs))
+    np.testing.assert_array_equal(listed.switching, wrapped.switching)
+    np.testing.assert_array_equal(listed.x, wrapped.x)
+
+
+def test_simulate_refuses_one_graph_as_indices(switched_design):
+    from dpdesign import simulate
+    from dpdesign.errors import DpdesignInputError
+
+    # nx.path_graph(2) iterates over 0, 1: it was silently run as the index sequence [0, 1]
+    with pytest.raises(DpdesignInputError, match="found one graph"):
+        simulate(switched_design, steps=2, trials=1, switching=nx.path_graph(2))
+    with pytest.raises(DpdesignInputError, match="found one graph"):
+        simulate(switched_design, steps=4, trials=2, switching=nx.to_scipy_sparse_array(nx.path_graph(4)))
+
+
+def test_fixed_degree_agents_need_only_their_own_rate():
+    from dpdesign import analyze
+    from dpdesign.privacy.switching import switching_privacy
+    from dpdesign.synthesis import observer_gain
+    from dpdesign.system import as_system
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4)]  # agents 1, 2 have degree 2 in both graphs
+    K, L = np.array([[0.1, 0.3]]), 0.2 * np.eye(2)
+    system = as_system(A2, B2, np.eye(2))
+    priv = switching_privacy(system, np.array([[1.0, 2, 2, 1], [2, 2, 2, 2]]), K, observer_gain(system, L=L))
+    fixed = priv.classes[priv.class_of[1]]
+    assert fixed.fixed and fixed.rate_fixed < fixed.rate_lyapunov
+    # independent: the fixed agents' rate is rho(A - LC - 2 BK)
+    assert fixed.rate_fixed == pytest.approx(max(abs(np.linalg.eigvals(A2 - L - 2 * B2 @ K))))
+    g_mid = 0.5 * (fixed.rate_fixed + fixed.rate_lyapunov)
+    d = analyze(A2, B2, np.eye(2), graphs, K=K, L=L, g=[0.99, g_mid, g_mid, 0.99], c=1.0)
+    # their epsilon is finite (the fixed accountant), so no condition may fail: it was refused
+    assert np.all(np.isfinite(d.epsilon_i))
+    assert d.certified, [c.name for c in d.conditions if not c.holds]
+
+
+def test_claimed_rate_only_for_the_designs_own_graphs(switched_design):
+    from dpdesign.switching import as_switching_network
+    from dpdesign.verify import claimed_rate
+
+    own = claimed_rate(switched_design)
+    assert np.isfinite(own)
+    # graphs the certificate never saw: no claim (a list of them was read as indices into the design's graphs)
+    other = [nx.star_graph(3), nx.complete_graph(4)]
+    assert np.isnan(claimed_rate(switched_design, other))
+    assert np.isnan(claimed_rate(switched_design, (other, np.zeros(5, int))))
+    # the same graphs rebuilt, or a subset of them, are covered: every signal among them is a signal among the design's
+    assert claimed_rate(switched_design, [nx.cycle_graph(4), nx.path_graph(4)]) == own
+    assert claimed_rate(switched_design, as_switching_network([nx.cycle_graph(4)], signal=[0])) == own
+    assert claimed_rate(switched_design, ([nx.path_graph(4)], np.zeros(5, int))) == own
+
+
+def test_riccati_skips_a_gamma_whose_riccati_equation_overflows():
+    from dpdesign.synthesis import switching_consensus_gain
+    from dpdesign.synthesis.consensus import lyapunov_radius
+
+    # union of spectra [2, 6.8e3]: gamma in (0, 5.9e-4]; P_gamma overflowed at the smallest gamma of the grid and
+    # the whole Riccati design was refused ("Rescale the model"), though larger gammas of the grid work
+    heavy = nx.from_numpy_array(2e3 * nx.to_numpy_array(nx.path_graph(4)))
+    sw = [heavy, nx.cycle_graph(4)]
+    gain = switching_consensus_gain(A2, B2, sw, method="riccati")
+    assert gain.proven
+    # independent check of the common certificate at the union's ends (convex in lambda)
+    lam = np.concatenate([np.linalg.eigvalsh(nx.laplacian_matrix(G).toarray())[1:] for G in sw])
+    assert lyapunov_radius(A2, B2, gain.K, gain.lyapunov, (lam.min(), lam.max())) < 1
+
+
+@pytest.mark.slow
+def test_riccati_on_a_too_wide_union_says_so():
+    from dpdesign.errors import NotConsensusableError
+    from dpdesign.synthesis import switching_consensus_gain
+
+    # lambda_N / lambda_2 of the union = 3.4e8 / 2: the refusal names the ratio, not the model's scale
+    heavy = nx.from_numpy_array(1e8 * nx.to_numpy_array(nx.path_graph(4)))
+    with pytest.raises(NotConsensusableError, match="ratio") as info:
+        switching_consensus_gain(A2, B2, [heavy, nx.cycle_graph(4)], method="riccati")
+    assert "Rescale the model" not in str(info.value)
+
+
+def test_an_unreachable_budget_says_what_would_reach_it():
+    from dpdesign import design_gains
+    from dpdesign.errors import BudgetInfeasibleError
+    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy.switching import switching_epsilon, switching_privacy
+    from dpdesign.synthesis import observer_gain
+    from dpdesign.system import as_system
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4)]
+    K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
+    # consensus is proven, the budget is not reachable: the refusal was "found none", without numbers
+    with pytest.raises(BudgetInfeasibleError, match=r"Raise c above") as info:
+        design_gains(A2, B2, np.eye(2), graphs, 1e-6, K=K, L=L)
+    # the least eps_star it names is the switching epsilon at g -> 1 (independently recomputed here)
+    system = as_system(A2, B2, np.eye(2))
+    priv = switching_privacy(system, np.array([[1.0, 2, 2, 1], [2, 2, 2, 2]]), K, observer_gain(system, L=L))
+    at_one = switching_epsilon(priv, np.ones(4), np.full(4, 1 - 1e-9), Adjacency(1.0, 0.5))
+    named = float(re.search(r"raise eps_star above ([0-9.e+-]+?)\.?\s", str(info.value)).group(1))
+    assert named == pytest.approx(float(np.max(at_one)), rel=1e-3)
+
+
+@pytest.mark.parametrize("kwargs, name", [(dict(steps=-1), "steps"), (dict(steps=2.5), "steps"), (dict(steps=3, trials=-2), "trials"),
+                                          (dict(steps=3, rng="x"), "rng")])
+def test_sequence_refuses_bad_arguments_by_name(kwargs, name):
+    from dpdesign.errors import DpdesignInputError
+
+    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=[[0.5, 0.5], [0.5, 0.5]])
+    with pytest.raises(DpdesignInputError, match=f"^{name}: "):
+        sw.sequence(**kwargs)
+
+
+def test_sequence_draws_unchanged_by_the_checks():
+    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=[[0.9, 0.1], [0.2, 0.8]])
+    seq = sw.sequence(50, rng=7, trials=3)
+    again = sw.sequence(50, rng=np.random.default_rng(7), trials=3)
+    np.testing.assert_array_equal(seq, again)
+    assert seq.shape == (3, 50) and sw.sequence(0).shape == (0,)
+
+
+def test_audit_of_a_switching_design_says_it_needs_one_graph(switched_design):
+    from dpdesign.audit import audit
+    from dpdesign.errors import DpdesignInputError
+
+    # it named an argument audit does not have ("Pass degrees= or sequence=")
+    with pytest.raises(DpdesignInputError, match="^design: .*switching graphs.*verify") as info:
+        audit(switched_design, trials=200, steps=10, rng=0)
+    assert "degrees=" not in str(info.value)
+
+
+def test_unproven_switching_consensus_has_an_infinite_rate_not_nan():
+    from dpdesign import analyze
+
+    d = analyze(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], K=[[10.0, 30.0]], L=0.5 * np.eye(2), g=0.95, c=1.0)
+    # K = [10, 30] is unstable on each graph alone (independent: the largest |eig| at lambda_N = 4)
+    assert max(abs(np.linalg.eigvals(A2 - 4 * B2 @ np.array([[10.0, 30.0]])))) > 1
+    assert not d.certified and not d.consensus.switching.proven
+    assert d.rate == np.inf and d.rate_parts["consensus"] == np.inf
+
+
+def test_from_dict_reproduces_a_switching_designs_epsilon():
+    from dpdesign import design_gains
+    from dpdesign.design import Design
+
+    d = design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="riccati")
+    again = Design.from_dict(d.to_dict())
+    # analyze priced the gains with the Stein certificate only (3.2630 where the design claimed 3.2551); with
+    # method="lmi" on a directed set it came back above eps_star and refused
+    assert again.certified, again.failing
+    np.testing.assert_allclose(again.epsilon_i, d.epsilon_i, rtol=1e-12)
+
+
+def test_analyze_takes_the_better_certificate_per_class():
+    from dpdesign import analyze
+    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy.switching import switching_epsilon, switching_privacy
+    from dpdesign.synthesis import observer_gain
+    from dpdesign.synthesis.lmi import lyapunov_program
+    from dpdesign.system import as_system
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4), nx.star_graph(3)]
+    K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
+    d = analyze(A2, B2, np.eye(2), graphs, K=K, L=L, g=0.97, c=1.0)
+    system = as_system(A2, B2, np.eye(2))
+    table = d.network.degree_table
+    each = [switching_epsilon(switching_privacy(system, table, K, observer_gain(system, L=L), lyapunov_program=p),
+                              np.ones(4), np.full(4, 0.97), Adjacency(1.0, 0.5)) for p in (None, lyapunov_program)]
+    # both are sound; the claim is never above either, and equals one of them for every agent
+    assert np.all(d.epsilon_i <= np.minimum(*each) * (1 + 1e-12))
+    assert np.all(np.isclose(d.epsilon_i, each[0], rtol=1e-12) | np.isclose(d.epsilon_i, each[1], rtol=1e-12))
+
+
+def test_consensus_gain_takes_a_networkx_graph_and_checks_its_method():
+    from dpdesign.errors import DpdesignInputError
+    from dpdesign.network import as_network
+    from dpdesign.synthesis import consensus_gain, given_consensus_gain
+
+    G = nx.path_graph(4)
+    # like switching_consensus_gain, which takes anything as_switching_network does (an AttributeError before)
+    net = as_network(G)
+    raw, wrapped = consensus_gain(A2, B2, G, method="riccati"), consensus_gain(A2, B2, net, method="riccati")
+    np.testing.assert_array_equal(raw.K, wrapped.K)
+    assert given_consensus_gain(A2, B2, raw.K, G).radius == wrapped.radius
+    # an unknown method ran "auto" silently
+    with pytest.raises(DpdesignInputError, match="^method: "):
+        consensus_gain(A2, B2, net, method="Riccati")
+
+
+def test_switching_conditions_cite_the_observer_they_use():
+    from dpdesign import design_gains
+
+    d = design_gains(A2, B2, np.array([[1.0, 0.0]]), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, observer="reduced",
+                     method="riccati")
+    cited = " ".join(c.theorem for c in d.conditions)
+    assert "full order" not in cited.replace("Theorem 1 (consensus, full order)", ""), cited
+    assert "Theorem 9 (private consensus, reduced order)" in cited and "switching accountant" in cited
+
+
+def test_free_c_meets_the_budget_exactly_after_pricing():
+    from dpdesign import analyze, design_gains
+
+    graphs = [nx.path_graph(4), nx.cycle_graph(4), nx.star_graph(3)]
+    d = design_gains(A2, B2, np.eye(2), graphs, 4.0, c=None, method="riccati")
+    # c = None picks the least c_i: every epsilon_i is the budget (epsilon is exactly 1/c)
+    np.testing.assert_allclose(d.epsilon_i, 4.0, rtol=1e-9)
+    again = analyze(A2, B2, np.eye(2), graphs, K=d.K, L=d.L, g=d.g, c=d.c, eps_star=4.0)
+    assert again.certified
+    np.testing.assert_allclose(again.epsilon_i, d.epsilon_i, rtol=1e-12)
