@@ -71,11 +71,6 @@ class Condition:
                 "theorem": self.theorem, "required": self.required}
 
 
-def _num(x: float) -> float | str:
-    x = float(x)
-    return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
-
-
 def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
     holds = bool(value < bound) if strict else bool(value <= bound)
     return Condition(name, float(value), float(bound), holds, theorem, required)
@@ -102,6 +97,8 @@ class Design:
     conditions : named certificates.
     network : the graph (:class:`~dpdesign.network.Network`), or the graphs of a
         switching design (:class:`~dpdesign.switching.SwitchingNetwork`).
+    switching_privacy : for switching designs, the accounting inputs their epsilon was priced
+        with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.
     consensus : the consensus gain and its certificate; for switching designs
         ``consensus.switching`` is the certificate for arbitrary switching
         (:func:`dpdesign.synthesis.switching_consensus_certificate`).
@@ -130,6 +127,7 @@ class Design:
     observer_gain: ObserverGain = field(repr=False)
     max_onset: int | None = None
     notes: tuple[str, ...] = ()
+    switching_privacy: Any = field(default=None, repr=False)
 
     @property
     def switching(self) -> bool:
@@ -325,11 +323,6 @@ def _frozen(a: np.ndarray | None) -> np.ndarray | None:
     out = np.array(a, dtype=float)
     out.setflags(write=False)
     return out
-
-
-def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
-    holds = bool(value < bound) if strict else bool(value <= bound)
-    return Condition(name, float(value), float(bound), holds, theorem, required)
 
 
 def _record(data: Any) -> dict:
@@ -836,7 +829,7 @@ def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha
     nan = _frozen(np.full(g.shape, np.nan))
     return Design(system, network, _frozen(cons.K), _frozen(obs.L), None if coords is None else _frozen(coords.T), g, c, m, alpha,
                   obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
-                  tuple(notes))
+                  tuple(notes), priv)
 
 
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,

@@ -27,7 +27,8 @@ import numpy as np
 from .errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from .linalg import ALMOST_ONE
 from .privacy import Adjacency
-from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon, switching_privacy
+from .budget import switching_noise_schedule
+from .privacy.switching import SwitchingPrivacy, switching_epsilon, switching_privacy
 from .switching import SwitchingNetwork
 from .synthesis import ConsensusGain, ObserverGain, given_consensus_gain, observer_gain, switching_consensus_certificate, switching_consensus_gain
 from .synthesis.consensus import _checked_lyapunov
@@ -38,8 +39,6 @@ __all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switc
 
 #: Target observer rates the privacy-aware observer LMI is solved at (over all graphs' degrees).
 OBSERVER_TARGETS = (0.6, 0.75, 0.85, 0.92, 0.97)
-#: g_i sits this far above its proven floor when c is free (the accountant diverges at the floor).
-G_MARGIN = 2e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,18 +99,6 @@ def _observers(system: System, K: np.ndarray, placed: ObserverGain, switching: S
     return out
 
 
-def _schedule(priv: SwitchingPrivacy, c: np.ndarray | None, eps_star: float, adjacency: Adjacency,
-              floor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """g, c for the budget: with c given the least noise meeting eps_star; with c free the fastest g and least c there."""
-    if c is not None:
-        return switching_decay(priv, c, eps_star, adjacency, floor), c
-    # the accountant needs g_i above the common-Lyapunov rate it prices the tail with
-    g = np.minimum(np.maximum(floor, np.maximum(priv.rate_lyapunov, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
-    # epsilon is exactly proportional to 1/c: price c = 1 and rescale.
-    c = switching_epsilon(priv, np.ones_like(g), g, adjacency) / eps_star
-    return g, c
-
-
 def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None,
                why: list | None = None) -> SwitchingCandidate | None:
     """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``)."""
@@ -126,7 +113,7 @@ def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency
             "Use gains whose A - LC - d BK are jointly stable over each agent's degrees, or a smaller alpha."))
     else:
         try:
-            g, c = _schedule(priv, c, eps_star, adjacency, floor)
+            g, c = switching_noise_schedule(priv, c, eps_star, adjacency, floor)
         except DpdesignError as exc:
             reason = exc
         else:

@@ -886,7 +886,8 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     Parameters
     ----------
     design : a Design whose ``network`` switches (has ``degree_table``); its K, L, g, c, m, alpha are used.
-    priv : its :func:`switching_privacy` (computed when None).
+    priv : its :func:`switching_privacy`; by default the design's own (``design.switching_privacy``,
+        what its epsilon was priced with), else computed.
     bound : the switching bound.
     max_period : longest periodic signal tried (all primitive sequences of the class's degrees).
     rng, candidates : the worst-pair search's random starts.
@@ -898,6 +899,8 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     """
     from ..pairs import MAX_PERIOD, pair_loss, search_worst_pair
 
+    if priv is None:
+        priv = getattr(design, "switching_privacy", None)
     if priv is None:
         priv = switching_privacy(design.system, design.network.degree_table, design.K, design.observer_gain,
                                  lyapunov_program=lyapunov_program)

@@ -395,7 +395,7 @@ def switching_consensus_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray,
     per = _per_graph(A, B, K, switching)
     m = (switching.N - 1) * n
     mats = _network_matrices(A, B, K, switching) if m <= NETWORK_CHECK_LIMIT else None
-    exact = all(g.eigenvalues is not None for g in switching.graphs)
+    exact = all(g.spectrum_exact for g in switching.graphs)  # a digraph's computed eigenvalues are not lower bounds
     if mats is not None:
         low, witness = _periodic_bound(mats)
     elif exact:  # one-graph signals: the per-graph radii over exact eigenvalues are lower bounds
@@ -419,7 +419,8 @@ def _undirected_certificate(A, B, K, switching, P0, base) -> SwitchingConsensus:
         P, cert = _interval_certificate(A, B, K, ends)
         if P is not None:
             found.append((cert, P))
-    good = [(c, P) for c, P in found if np.isfinite(c) and c < 1]
+    # rounding in the generalised eigenvalues of the radius: demand a margin below 1, as the directed check does
+    good = [(c, P) for c, P in found if np.isfinite(c) and c < ALMOST_ONE]
     if not good:
         return SwitchingConsensus(False, float("nan"), method="none", lyapunov=None, **base,
                                   proof=(f"not proven: no P with (A - lambda BK)' P (A - lambda BK) < P on "
