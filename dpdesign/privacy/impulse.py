@@ -94,7 +94,8 @@ class ImpulseNorms:
             self._logs[key] = np.concatenate([self._logs[key], new[key]], axis=1)
         self.T = T
         self.log_lag, self.log_first, self.log_power = self._logs["lag"], self._logs["first"], self._logs["power"]
-        self.lag, self.first, self.power = np.exp(self.log_lag), np.exp(self.log_first), np.exp(self.log_power)
+        with np.errstate(over="ignore"):  # unstable dynamics: the norms are inf on purpose (the logs stay finite)
+            self.lag, self.first, self.power = np.exp(self.log_lag), np.exp(self.log_first), np.exp(self.log_power)
 
     def _next_powers(self, start: int, width: int) -> tuple[np.ndarray, np.ndarray]:
         """Scaled ``F^(t-1)`` and their log scales for t in [start, start + width) (t = 0: a NaN dummy).
