@@ -135,7 +135,8 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
 
     Parameters
     ----------
-    system : the plant; switching : the graphs.
+    system : the plant.
+    switching : the graphs.
     consensus_pair : (A, B) K acts on (``(Abar, Bbar)`` for the reduced observer).
     eps_star : budget; c : amplitudes or None (free).
     adjacency : the neighbouring relation.
@@ -211,7 +212,23 @@ def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNe
 
 def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv: SwitchingPrivacy, g: np.ndarray,
                          c: np.ndarray, eps: np.ndarray, eps_star: float | None, alpha: float, cond) -> tuple:
-    """The named certificates of a switching design, from the gains to the claim."""
+    """The named certificates of a switching design, from the gains to the claim.
+
+    Parameters
+    ----------
+    cons : the consensus gain; cert : its :class:`~dpdesign.synthesis.SwitchingConsensus`.
+    obs : the observer gain.
+    priv : the accounting inputs the epsilon was priced with.
+    g, c : the noise schedule; eps : the sound epsilon_i for every switching signal.
+    eps_star : the budget, or None.
+    alpha : the adjacency envelope's decay.
+    cond : the Condition factory of :mod:`dpdesign.design`.
+
+    Returns
+    -------
+    tuple of Condition
+        Ordered so that the first failing one is the cause of the others.
+    """
     full = obs.observer == "full"
     per_graph = float(np.max(cert.per_graph_radius))
     # the paper's privacy theorem is for one fixed graph; every signal is dpdesign's switching accountant
@@ -242,7 +259,23 @@ def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv
 def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray,
                       obs: ObserverGain, g: np.ndarray, c: np.ndarray, adjacency: Adjacency,
                       lyapunov: np.ndarray | None = None) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
-    """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs."""
+    """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs.
+
+    Parameters
+    ----------
+    system : the agents' model.
+    switching : the graphs.
+    consensus_pair : (A, B) that K acts on.
+    K, obs : the gains.
+    g, c : the noise schedule.
+    adjacency : the neighbouring relation.
+    lyapunov : a P to check as the switching consensus certificate, or None.
+
+    Returns
+    -------
+    (ConsensusGain, SwitchingConsensus, SwitchingPrivacy, ndarray)
+        The gain with its certificate attached, the certificate, the accounting and epsilon_i.
+    """
     Ac, Bc = consensus_pair
     cons = _given(Ac, Bc, K, switching, lyapunov)
     cert = cons.switching
@@ -258,6 +291,19 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
     accountings is sound; the LMI's lower rate does not always give the smaller epsilon (its P
     can have a larger c2), hence the comparison.  design_gains and analyze both price through
     here, so analyze (and Design.from_dict) reproduces a design's epsilon.
+
+    Parameters
+    ----------
+    system : the agents' model.
+    switching : the graphs.
+    K, obs : the gains.
+    g, c : the noise schedule.
+    adjacency : the neighbouring relation.
+
+    Returns
+    -------
+    (SwitchingPrivacy, ndarray)
+        The accounting (per class the sharper certificate) and the sound epsilon_i.
     """
     table = switching.degree_table
     stein = switching_privacy(system, table, K, obs)
