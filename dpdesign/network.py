@@ -576,8 +576,8 @@ def _osborne_scaling(M: np.ndarray, steps: int = 3000, tol: float = 1e-2) -> np.
     return np.exp2(np.round(logs / np.log(2)))
 
 
-def _sigma_min_lower(T: np.ndarray) -> float:
-    """A proven lower bound of the smallest singular value of a real T (0.0 when none is found).
+def _cholesky_sigma_min_lower(T: np.ndarray) -> float:
+    """A proven lower bound of the smallest singular value of a real T from Cholesky (0.0 when none is found).
 
     ``lambda_min(T'T) >= s^2`` once the floating-point Cholesky factorisation of
     ``fl(T'T) - (s^2 + c) I`` runs to completion, with c covering the rounding of
@@ -605,6 +605,31 @@ def _sigma_min_lower(T: np.ndarray) -> float:
             continue
         return float(np.sqrt(share * estimate))
     return 0.0
+
+
+#: Blocks up to this order whose Cholesky certificate fails (T'T squares kappa(T)) get an SVD one.
+_SVD_SIGMA_LIMIT = 500
+
+
+def _sigma_min_lower(T: np.ndarray) -> float:
+    """A proven lower bound of the smallest singular value of a real T (0.0 when none is found).
+
+    First the Cholesky certificate (:func:`_cholesky_sigma_min_lower`), which works on
+    ``T'T`` and so fails once ``kappa(T)^2`` reaches ``1/eps`` (a nearly defective
+    eigenvalue, e.g. a double in-degree with a Jordan-like block).  Then, for blocks up to
+    _SVD_SIGMA_LIMIT, the singular values themselves: the SVD is backward stable, its values
+    are exact for ``T + dT`` with ``||dT||_2 <= p(n) u ||T||_2``, and Weyl's inequality gives
+    ``sigma_min(T) >= sigma_min_computed - ||dT||_2``; ``p(n) = 10 n`` is the margin taken.
+    """
+    lower = _cholesky_sigma_min_lower(T)
+    if lower > 0 or T.shape[1] > _SVD_SIGMA_LIMIT:
+        return lower
+    try:
+        sigma = np.linalg.svd(T, compute_uv=False)
+    except np.linalg.LinAlgError:
+        return 0.0
+    margin = 10 * T.shape[1] * np.finfo(float).eps * float(np.linalg.norm(T))
+    return max(float(sigma[-1]) - margin, 0.0)
 
 
 def _eigvec_enclosure(M: np.ndarray, derr: np.ndarray, root: bool,

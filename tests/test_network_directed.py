@@ -432,3 +432,21 @@ def test_large_slowly_mixing_digraph_is_refused_with_a_reason(monkeypatch):
     monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 2000)
     net = as_network(ring)  # the dense proof: a circulant, exact up to rounding
     assert 0 < net.lambda_2 <= 1 - np.cos(2 * np.pi / 600) < net.lambda_2 + 1e-9  # widened by 1e-10 of the scale
+
+
+@pytest.mark.parametrize("chords", [[(0, 2), (3, 5), (1, 4)], [(0, 2), (2, 4), (3, 0)], [(0, 3), (1, 3), (4, 1)]])
+def test_nearly_defective_double_eigenvalue_keeps_a_tight_region(chords):
+    """Rings with chords whose in-degree 2 is a double, Jordan-like eigenvalue (eigenvector condition ~1e8).
+
+    The Cholesky certificate of sigma_min(T) squares that condition and fails; the SVD one keeps the
+    eigenvector discs (radius ~1e-6), so the region stays tight instead of falling back to a loose
+    numerical range (min Re 0.79 against 1.23 for the first ring).
+    """
+    G = nx.DiGraph([(i, (i + 1) % 6) for i in range(6)] + chords)
+    net = as_network(G)
+    L = np.diag(net.degrees) - net.adjacency.toarray()
+    assert np.linalg.cond(np.linalg.eig(L)[1]) > 1e6  # nearly defective indeed
+    exact = _exact_nonzero_eigenvalues(L)  # the distinct roots, the double one once
+    _check_region(net)
+    assert _holds(net, exact)
+    assert min(exact.real) - 1e-5 <= net.lambda_2 <= min(exact.real)
