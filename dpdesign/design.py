@@ -196,12 +196,6 @@ class Design:
         lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
         return "\n".join(lines)
 
-    @property
-    def degrees(self) -> np.ndarray:
-        """Each agent's (in-)degree, (N,); for a switching design the (s, N) table over its graphs."""
-        net = self.network
-        return net.degree_table if isinstance(net, SwitchingNetwork) else net.degrees
-
     def _accuracy_line(self) -> str:
         """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
         from .accuracy import accuracy  # accuracy is a layer above Design
@@ -640,7 +634,7 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     if eps_star is not None:
         eps_star = positive_finite("eps_star", eps_star)
     if isinstance(network, SwitchingNetwork):
-        _switching_options(accountant, max_onset)
+        _switching_options(accountant)
         adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
         cons, cert, priv, eps = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P)
         return _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, "given", eps_star, max_onset)
@@ -814,7 +808,7 @@ def _most_accurate(system, network, search: JointSearch, best: Design, m, alpha,
     return chosen
 
 
-def _switching_options(accountant: str, max_onset: int | None) -> None:
+def _switching_options(accountant: str) -> None:
     """The switching accountant is dpdesign's own: the paper's formulas do not apply."""
     if accountant == "paper":
         raise DpdesignInputError(explain("accountant", "'tight' for switching graphs", "'paper'",
@@ -839,7 +833,7 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
     if method == "paper":
         raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
                                          "The paper's recipe is for one fixed graph; use method='auto'."))
-    _switching_options(accountant, max_onset)
+    _switching_options(accountant)
     if objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' for switching graphs", repr(objective),
                                          "The agreement value depends on the switching signal unless all graphs share r; use objective='rate'."))
