@@ -167,6 +167,8 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
                 gains.append(switching_consensus_gain(Ac, Bc, switching, method=kind))
             except (NotConsensusableError, SolverFailedError) as exc:
                 reasons.append(f"{kind}: {exc}")
+    if K is None and switching.directed:
+        gains = _with_smaller_gains(Ac, Bc, gains, switching)
     found, budget, proven = [], [], 0
     for cons in gains:
         cert = cons.switching
@@ -181,7 +183,10 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     if not proven:
         raise NotConsensusableError(
             explain("(A, B, graphs)", "a consensus gain proven for arbitrary switching among the graphs",
-                    " | ".join(r.rstrip(". ") for r in reasons) or "none", "Use fewer or better-connected graphs, or more inputs."))
+                    " | ".join(r.rstrip(". ") for r in reasons) or "none",
+                    "Pass a gentler K of your own (design_gains(..., K=...) certifies it), use fewer or better-connected "
+                    "graphs, or more inputs." + (f" Gains scaled by {', '.join(f'{t:g}' for t in GAIN_SHARES)} were tried too."
+                                                  if switching.directed and K is None else "")))
     if not found:
         # consensus is proven: the budget is what fails; say so with the first pair's numbers (and its error class)
         label, exc = budget[0]
@@ -196,6 +201,31 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
         if sharper is not None and sharper.rate <= best.rate:
             found.insert(0, sharper)
     return found
+
+
+#: Shares of an unproven gain tried when some graph is directed (a gentler coupling often switches safely).
+GAIN_SHARES = (0.6, 0.35, 0.2, 0.1)
+
+
+def _with_smaller_gains(Ac: np.ndarray, Bc: np.ndarray, gains: list[ConsensusGain], switching: SwitchingNetwork) -> list[ConsensusGain]:
+    """Each gain whose switching consensus is not proven, followed by its scaled copies ``t K`` that are.
+
+    The per-eigenvalue designs place ``s lambda`` or ``A - lambda BK`` well inside the unit disc
+    graph by graph; on directed sets the products of the graphs' loops can still grow (the
+    alternation of two stable digraph loops), and a smaller coupling often removes that growth
+    while every graph stays stable (then the network certificate proves it).
+    """
+    out = []
+    for cons in gains:
+        out.append(cons)
+        if cons.switching.proven:
+            continue
+        for share in GAIN_SHARES:
+            scaled = _given(Ac, Bc, share * cons.K, switching)
+            if scaled.switching.proven:
+                out.append(replace(scaled, method=f"{cons.method} x {share:g}"))
+                break
+    return out
 
 
 def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNetwork,

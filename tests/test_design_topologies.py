@@ -179,3 +179,26 @@ def test_report_names_the_topology(directed_design, switching_design):
     assert "directed (edge j -> i: i hears j)" in directed_design.report()
     text = switching_design.report()
     assert "switching among 3 graphs" in text and "eps (any signal)" in text
+
+
+def test_directed_switching_set_gets_a_gentler_gain_when_the_designed_one_switches_badly():
+    """Two 3-agent digraphs whose per-eigenvalue gains grow under alternation (rho^(1/2) = 1.045 for (0, 1)).
+
+    The search then tries shares of the gain; a gentler one is proven by a network Lyapunov function.
+    Checked here from the reduced disagreement loops I (x) A - Lbar_l (x) BK themselves: every product
+    of up to 6 factors has rho^(1/p) below the certified contraction.
+    """
+    A1 = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    A2 = np.array([[0.0, 0.0, 3.0], [3.0, 0.0, 0.3], [0.0, 0.0, 0.0]])
+    one = np.eye(1)
+    d = dp.design_gains(one, one, one, [A1, A2], 1.0, c=None)
+    assert d.certified and d.consensus.switching.proven
+    loops = [np.kron(np.eye(2), one) - np.kron(_reduced_laplacian(a), one @ d.K) for a in (A1, A2)]
+    worst = 0.0
+    for p in range(1, 7):
+        for word in np.ndindex(*(2,) * p):
+            prod = np.eye(2)
+            for l in word:
+                prod = loops[l] @ prod
+            worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(prod)))) ** (1 / p))
+    assert worst <= d.consensus.switching.radius + 1e-12 < 1
