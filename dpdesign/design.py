@@ -845,7 +845,7 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
     first = None
     for cand in found:
         # priced like analyze prices it (from_dict reproduces the claim); never above the candidate's own sound epsilon
-        priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency)
+        priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency, cand.accountings)
         c = cand.c
         if c_arr is None and np.all(np.isfinite(eps)):
             # c free: the least c for this pricing (epsilon is exactly 1/c), so every epsilon_i is the budget again

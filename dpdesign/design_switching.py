@@ -53,6 +53,8 @@ class SwitchingCandidate:
     g, c : the noise schedule meeting the budget.
     rate : ``max(consensus contraction, observer radius, max g_i)``.
     label : how the pair was made.
+    accountings : (Stein, LMI) accountings of (K, L) when the search computed both (the
+        winner), so that :func:`priced` need not compute them again; () otherwise.
     """
 
     consensus: ConsensusGain
@@ -63,6 +65,7 @@ class SwitchingCandidate:
     c: np.ndarray
     rate: float
     label: str
+    accountings: tuple = ()
 
 
 def _degree_ends(switching: SwitchingNetwork) -> tuple[float, float]:
@@ -99,10 +102,14 @@ def _observers(system: System, K: np.ndarray, placed: ObserverGain, switching: S
     return out
 
 
-def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, program=None,
+def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, priv: SwitchingPrivacy | None = None,
                why: list | None = None) -> SwitchingCandidate | None:
-    """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``)."""
-    priv = switching_privacy(system, switching.degree_table, cons.K, obs, lyapunov_program=program)
+    """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``).
+
+    ``priv`` is the pair's accounting when already computed (default: the Stein-certified one).
+    """
+    if priv is None:
+        priv = switching_privacy(system, switching.degree_table, cons.K, obs)
     floor = np.full(switching.N, max(cert.radius, obs.radius))
     slowest = float(np.max(np.maximum(priv.rate_lyapunov, adjacency.alpha)))
     reason = None
@@ -196,10 +203,13 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
         # The common-Lyapunov LMI lowers the certified joint rate by a few percent but costs seconds a
         # pair: spend it on the winner of the (Stein-certified) search only.
         best = found[0]
+        lmi = switching_privacy(system, switching.degree_table, best.consensus.K, best.observer, lyapunov_program=lyapunov_program)
+        both = (best.privacy, lmi)
+        found[0] = replace(best, accountings=both)
         sharper = _candidate(system, switching, best.consensus, best.certificate, best.observer, best.label + " (LMI rate)", c,
-                             eps_star, adjacency, program=lyapunov_program)
+                             eps_star, adjacency, priv=lmi)
         if sharper is not None and sharper.rate <= best.rate:
-            found.insert(0, sharper)
+            found.insert(0, replace(sharper, accountings=both))
     return found
 
 
@@ -314,7 +324,7 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
 
 
 def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: ObserverGain, g: np.ndarray, c: np.ndarray,
-           adjacency: Adjacency) -> tuple[SwitchingPrivacy, np.ndarray]:
+           adjacency: Adjacency, accountings: tuple = ()) -> tuple[SwitchingPrivacy, np.ndarray]:
     """The accounting of (K, L) at (g, c), and its sound epsilon: per class the better of the Stein and LMI certificates.
 
     Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two
@@ -329,15 +339,19 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
     K, obs : the gains.
     g, c : the noise schedule.
     adjacency : the neighbouring relation.
+    accountings : (Stein, LMI) accountings of (K, L) already computed, or () to compute them.
 
     Returns
     -------
     (SwitchingPrivacy, ndarray)
         The accounting (per class the sharper certificate) and the sound epsilon_i.
     """
-    table = switching.degree_table
-    stein = switching_privacy(system, table, K, obs)
-    lmi = switching_privacy(system, table, K, obs, lyapunov_program=lyapunov_program)
+    if accountings:
+        stein, lmi = accountings
+    else:
+        table = switching.degree_table
+        stein = switching_privacy(system, table, K, obs)
+        lmi = switching_privacy(system, table, K, obs, lyapunov_program=lyapunov_program)
     eps_s, eps_l = switching_epsilon(stein, c, g, adjacency), switching_epsilon(lmi, c, g, adjacency)
     if not np.array_equal(stein.class_of, lmi.class_of):
         return stein, eps_s
