@@ -316,6 +316,11 @@ def _hermitian_block(diag: _Affine, off_re: _Affine, off_im: _Affine | None) -> 
     return _bmat([[X, Y * -1.0], [Y, X]])
 
 
+def _margin_blocks(diag: _Affine, offs: list[tuple[_Affine, _Affine | None]], t: _Affine, n: int) -> tuple[_Affine, ...]:
+    """``[[D, O], [O^*, D]] - t I`` for each off-diagonal ``O = re + i im`` (real ``2n`` or embedded ``4n`` blocks)."""
+    return tuple(_hermitian_block(diag, re, im) - _times_eye(t, (2 if im is None else 4) * n) for re, im in offs)
+
+
 def _is_complex(mu: complex) -> bool:
     return bool(np.imag(mu) != 0)
 
@@ -353,8 +358,7 @@ def consensus_program(A: np.ndarray, B: np.ndarray, lambdas: np.ndarray,
     fixed = (_eye(nv, n) - Q, Q - _times_eye(t, n))
 
     def build(rho: float) -> _Conic:
-        blocks = tuple(_hermitian_block(rho * Q, re, im) - _times_eye(t, (2 if im is None else 4) * n) for re, im in offs)
-        return _Conic(c, G, h, fixed + blocks)
+        return _Conic(c, G, h, fixed + _margin_blocks(rho * Q, offs, t, n))
 
     return MarginProgram(build, u, kt)
 
@@ -382,8 +386,7 @@ def lyapunov_program(closed_loops: tuple[np.ndarray, ...]) -> MarginProgram:
     fixed = (_eye(nv, n) - P, P - _times_eye(t, n))
 
     def build(rho: float) -> _Conic:
-        blocks = tuple(_hermitian_block(rho * P, re, im) - _times_eye(t, (2 if im is None else 4) * n) for re, im in offs)
-        return _Conic(c, G, h, fixed + blocks)
+        return _Conic(c, G, h, fixed + _margin_blocks(rho * P, offs, t, n))
 
     return MarginProgram(build, u, kt)
 
