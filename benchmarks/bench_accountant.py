@@ -12,7 +12,9 @@ import time
 
 import numpy as np
 
-from dpdesign.privacy import Adjacency, DifferenceDynamics, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon
+from dpdesign.privacy import (
+    Adjacency, DifferenceDynamics, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon,
+)
 
 
 def main() -> None:

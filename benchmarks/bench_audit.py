@@ -11,9 +11,9 @@ import networkx as nx
 import numpy as np
 
 import dpdesign as dp
-from dpdesign.audit import audit
+from dpdesign.analysis.audit import audit
 from dpdesign.examples import example1
-from dpdesign.pairs import exact_worst_pair, search_worst_pair
+from dpdesign.analysis.pairs import exact_worst_pair, search_worst_pair
 
 
 def designs():

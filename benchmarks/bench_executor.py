@@ -18,7 +18,7 @@ import numpy as np
 import dpdesign as dp
 from dpdesign.bench import run_bench
 from dpdesign.examples import example1
-from dpdesign.simulate import simulate
+from dpdesign.analysis.simulation import simulate
 
 
 def options(systems: int) -> dict:

@@ -98,7 +98,7 @@ def audit_one_agent() -> None:
     This is the change proposed for verify.audit: pass ``agents=[agent]`` to simulate and read
     ``theta[k_star, 0]``.  The audit uses agent 0, so the wrapper gives the same samples.
     """
-    from dpdesign.simulate import simulate
+    from dpdesign.analysis.simulation import simulate
 
     verify_module = sys.modules["dpdesign.verify"]  # dpdesign.verify the attribute is the function
 

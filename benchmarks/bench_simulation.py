@@ -17,7 +17,7 @@ import numpy as np
 
 import dpdesign as dp
 from dpdesign.examples import example1
-from dpdesign.simulate import simulate
+from dpdesign.analysis.simulation import simulate
 
 
 def best_of(fn, repeat: int = 5) -> float:

@@ -4,28 +4,22 @@ Implements, checks and corrects Zong, Wang, Wang and Zhang, "Observer-based
 Differentially Private Consensus for Linear Multi-agent Systems".
 """
 
-from .accuracy import Accuracy, accuracy
-from .design import Condition, Design, analyze, design_gains
-from .errors import (
-    BudgetInfeasibleError,
-    DpdesignError,
-    DpdesignInputError,
-    GraphError,
-    InfeasibleDesignError,
-    NotConsensusableError,
-    NotDetectableError,
-    NotStabilizableError,
-    SolverFailedError,
-    UnsoundClaimError,
+from dpdesign.analysis.accuracy import Accuracy, accuracy
+from dpdesign.design.api import Condition, Design, analyze, design_gains
+from dpdesign.core.errors import (
+    BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
+    NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
 )
-from .network import Network, as_network
-from .switching import SwitchingNetwork, as_switching_network
-from .simulate import simulate
-from .verify import VerificationReport, verify
-from .synthesis import critical_gamma, solve_mare
-from .system import System, as_system
-from .stabilizer import NoisyStabilizer, noisy_stabilizer
-from .tradeoff import AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
+from dpdesign.model.network import Network, as_network
+from dpdesign.model.switching import SwitchingNetwork, as_switching_network
+from dpdesign.analysis.simulation import simulate
+from dpdesign.analysis.verification import VerificationReport, verify
+from dpdesign.synthesis import critical_gamma, solve_mare
+from dpdesign.model.system import System, as_system
+from dpdesign.design.stabilizer import NoisyStabilizer, noisy_stabilizer
+from dpdesign.tradeoff import (
+    AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff,
+)
 
 __version__ = "0.1.0"
 

@@ -20,9 +20,9 @@ from typing import Any
 import networkx as nx
 import numpy as np
 
-from .errors import DpdesignError, DpdesignInputError, explain
-from .linalg import spectral_radius
-from .parallel import as_executor, spawn_seeds
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
+from dpdesign.core.linalg import spectral_radius
+from dpdesign.core.parallel import as_executor, spawn_seeds
 
 __all__ = ["BenchRecord", "random_case", "run_case", "run_bench", "summarise", "failure_reasons", "connect_scheduler",
            "add_bench_parser", "GRAPHS", "METHODS"]
@@ -84,8 +84,8 @@ def random_case(rng: np.random.Generator, *, n_range=(2, 5), radius_range=(0.9, 
 def run_case(args: tuple) -> list[BenchRecord]:
     """Design one case with every method (a top-level function so processes can run it)."""
     index, seed, opts = args
-    from .design import design_gains
-    from .verify import verify
+    from dpdesign.design.api import design_gains
+    from dpdesign.analysis.verification import verify
 
     rng = np.random.default_rng(seed)  # seed: this case's child of SeedSequence(opts seed).spawn
     A, B, C, G = random_case(rng, n_range=opts["n_range"], radius_range=opts["radius_range"],

@@ -7,10 +7,10 @@ import sys
 
 import numpy as np
 
-from . import __version__
-from .design import analyze, design_gains
-from .errors import DpdesignError, DpdesignInputError, explain
-from .examples import example1, example2
+from dpdesign import __version__
+from dpdesign.design.api import analyze, design_gains
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
+from dpdesign.examples import example1, example2
 
 __all__ = ["main", "positive_float", "positive_int", "seed_int"]
 
@@ -59,7 +59,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"\n3. The paper's recipe (method='paper') for the same budget reaches rate {paper.rate:.4f}; "
           f"dpdesign's default reaches {design.rate:.4f}.")
     if not args.no_verify:
-        from .verify import verify
+        from dpdesign.analysis.verification import verify
 
         report = verify(design, trials=args.trials, steps=60, rng=args.seed, progress=False)
         print("\n4. Verification by closed-loop Monte Carlo:")
@@ -154,7 +154,7 @@ def _number_option(option: str, value: float, expected: str, ok) -> None:
 
 
 def _methods_option(text: str) -> tuple[str, ...]:
-    from .design import METHODS
+    from dpdesign.design.api import METHODS
 
     methods = tuple(m.strip() for m in text.split(","))
     bad = [m for m in methods if m not in METHODS]
@@ -167,7 +167,7 @@ def _methods_option(text: str) -> tuple[str, ...]:
 def _tradeoff(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from .tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
+    from dpdesign.tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
 
     lo, hi, count = _budget_grid(args.eps)
     methods = _methods_option(args.methods)
@@ -284,7 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also the three-way trade-off: rate and agreement deviation for the rate and accuracy objectives")
     tr.add_argument("--max-rate", type=float, default=None, help="rate ceiling on g_i for the accuracy objective (with --accuracy)")
     tr.set_defaults(func=_tradeoff)
-    from .bench import add_bench_parser
+    from dpdesign.bench import add_bench_parser
 
     add_bench_parser(sub)
     return parser

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from .validation import as_rng
+from dpdesign.core.validation import as_rng
 
 __all__ = ["PaperExample", "example1", "example2", "example1_graph", "example2_graph"]
 

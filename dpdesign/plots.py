@@ -1,7 +1,7 @@
 """Figures (matplotlib) that say what they show.
 
 Every function takes ``ax=None`` (a new figure when None) and returns the Axes.  The
-paper's Figs 2-7 come from a :class:`~dpdesign.verify.VerificationReport`: observation
+paper's Figs 2-7 come from a :class:`~dpdesign.analysis.verification.VerificationReport`: observation
 errors, consensus errors and histograms of agent 0's broadcasts under adjacent outputs;
 dpdesign adds the rate fit and the per-agent privacy loss.  Each title names what was
 run (the design, when given as ``design=``, and the number of Monte Carlo runs) and each
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DpdesignInputError, explain
+from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
            "plot_spectrum", "plot_trajectories"]
@@ -431,7 +431,7 @@ def _box(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _stability_contour(ax, design: Any, re: np.ndarray, im: np.ndarray) -> None:
     """The level set ``rho(A - lambda B K) = 1`` over the box."""
-    from .agreement import protocol_pair
+    from dpdesign.model.agreement import protocol_pair
 
     A, B, _ = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
     BK = B @ np.asarray(design.K, float)
@@ -475,7 +475,7 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
     >>> import networkx as nx
     >>> import dpdesign as dp
     >>> from dpdesign.examples import example1
-    >>> from dpdesign.switching import as_switching_network
+    >>> from dpdesign.model.switching import as_switching_network
     >>> ex = example1()
     >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
     >>> sim = dp.simulate(d, steps=20, trials=1, rng=0, switching=as_switching_network([ex.graph, nx.complete_graph(10)]))

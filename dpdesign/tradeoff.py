@@ -31,14 +31,15 @@ from typing import Any
 
 import numpy as np
 
-from .accuracy import accuracy
-from .budget import gain_privacy, tight_amplitude
-from .design import METHODS, Design, design_gains
-from .errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
-from .parallel import run_tasks
-from .plots import _axes
-from .privacy import Adjacency
-from .validation import choice
+from dpdesign.analysis.accuracy import accuracy
+from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.budget.fixed import tight_amplitude
+from dpdesign.design.api import METHODS, Design, design_gains
+from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
+from dpdesign.core.parallel import run_tasks
+from dpdesign.plots import _axes
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.core.validation import choice
 
 __all__ = ["RateTradeoff", "AmplitudeTradeoff", "AccuracyTradeoff", "rate_tradeoff", "amplitude_tradeoff", "accuracy_tradeoff",
            "MAX_POINTS"]

@@ -12,18 +12,11 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from dpdesign.errors import DpdesignInputError
+from dpdesign.core.errors import DpdesignInputError
 from dpdesign.examples import example1
 from dpdesign.privacy import (
-    BOUNDS,
-    Adjacency,
-    DifferenceDynamics,
-    ExponentialSchedule,
-    GeneralSchedule,
-    ImpulseNorms,
-    PolynomialSchedule,
-    full_order_dynamics,
-    tight_epsilon,
+    BOUNDS, Adjacency, DifferenceDynamics, ExponentialSchedule, GeneralSchedule, ImpulseNorms, PolynomialSchedule,
+    full_order_dynamics, tight_epsilon,
 )
 
 

@@ -16,11 +16,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dpdesign as dp
-from dpdesign.accuracy import accuracy
-from dpdesign.agreement import agreement_msd, agreement_offset, average_amplitude
+from dpdesign.analysis.accuracy import accuracy
+from dpdesign.model.agreement import agreement_msd, agreement_offset, average_amplitude
 from dpdesign.bench import random_case
 from dpdesign.examples import example1, example2
-from dpdesign.simulate import simulate
+from dpdesign.analysis.simulation import simulate
 
 
 def _design(which, **kw):

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.accuracy import accuracy
-from dpdesign.agreement import _directed_cost, _directed_ms, disagreement_cost, disagreement_ms
+from dpdesign.analysis.accuracy import accuracy
+from dpdesign.model.agreement import _directed_cost, _directed_ms, disagreement_cost, disagreement_ms
 from dpdesign.examples import example1
-from dpdesign.simulate import simulate
-from dpdesign.switching import as_switching_network
+from dpdesign.analysis.simulation import simulate
+from dpdesign.model.switching import as_switching_network
 
 I2 = np.eye(2)
 
@@ -152,7 +152,7 @@ def test_digraph_accuracy_matches_a_noise_only_simulation():
 
 
 def test_verify_measures_the_weighted_agreement_on_a_digraph():
-    from dpdesign.verify import _accuracy_check
+    from dpdesign.analysis.verification import _accuracy_check
 
     net = _digraph([(i, j, 3.0 * w) for i, j, w in UNBALANCED])
     d = _example(net)

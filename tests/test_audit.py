@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.audit import audit, clopper_pearson
+from dpdesign.analysis.audit import audit, clopper_pearson
 from dpdesign.examples import example1
-from dpdesign.pairs import search_worst_pair
+from dpdesign.analysis.pairs import search_worst_pair
 
 
 def test_clopper_pearson_closed_forms():

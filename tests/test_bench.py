@@ -108,7 +108,7 @@ def dask_client():
 
 def test_a_real_dask_cluster_gives_the_serial_results(dask_client):
     from dpdesign.examples import example1
-    from dpdesign.simulate import simulate
+    from dpdesign.analysis.simulation import simulate
 
     assert strip(run_bench(options(), progress=False, executor=dask_client)) == strip(run_bench(options(), progress=False))
     ex = example1()

@@ -8,7 +8,7 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.examples import example1
-from dpdesign.network import as_network
+from dpdesign.model.network import as_network
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain, riccati_threshold
 
 

@@ -17,10 +17,12 @@ from hypothesis import strategies as st
 from scipy.signal import place_poles
 
 import dpdesign
-from dpdesign.errors import NotConsensusableError
-from dpdesign.network import Network, as_network
-from dpdesign.synthesis.consensus import (consensus_gain, consensus_radius, given_consensus_gain, lmi_consensus_gain,
-                                          privacy_aware_consensus_gain, riccati_threshold)
+from dpdesign.core.errors import NotConsensusableError
+from dpdesign.model.network import Network, as_network
+from dpdesign.synthesis.consensus import (
+    consensus_gain, consensus_radius, given_consensus_gain, lmi_consensus_gain, privacy_aware_consensus_gain,
+    riccati_threshold,
+)
 from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
 
 from .strategies import pairs
@@ -265,7 +267,7 @@ def test_every_proven_directed_design_stabilises_the_kronecker_loop(pair, graph)
     net = as_network(graph)
     try:
         gain = consensus_gain(A, B, net, method="auto")
-    except dpdesign.errors.DpdesignError:  # unstabilisable or not consensusable: explained refusals
+    except dpdesign.core.errors.DpdesignError:  # unstabilisable or not consensusable: explained refusals
         return
     if gain.proven:
         assert kron_disagreement_radius(A, B, gain.K, net) < 1 + 1e-6

@@ -11,8 +11,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from dpdesign.errors import NotConsensusableError
-from dpdesign.switching import as_switching_network
+from dpdesign.core.errors import NotConsensusableError
+from dpdesign.model.switching import as_switching_network
 from dpdesign.synthesis import SwitchingConsensus, switching_consensus_certificate, switching_consensus_gain
 from dpdesign.synthesis.switched import reduced_laplacian
 
@@ -173,6 +173,6 @@ def test_switching_design_refusals_name_the_numbers():
 
 @pytest.mark.parametrize("K, match", [(np.array([[np.nan]]), "finite"), (np.ones((2, 2)), "shapes"), ("x", "numeric")])
 def test_bad_gains_are_refused_with_an_explanation(K, match):
-    from dpdesign.errors import DpdesignInputError
+    from dpdesign.core.errors import DpdesignInputError
     with pytest.raises(DpdesignInputError, match=match):
         switching_consensus_certificate(np.eye(1), np.eye(1), K, _undirected_set())

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.budget import G_MARGIN
+from dpdesign.budget.fixed import G_MARGIN
 from dpdesign.examples import example1, example2
-from dpdesign.verify import worst_pair
+from dpdesign.analysis.pairs import worst_pair
 
 
 def test_example2_close_to_paper():

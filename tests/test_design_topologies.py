@@ -4,7 +4,7 @@
   reduced Laplacian (``Q L = Lbar Q``, ``Q = [I, -1]``), not from per-eigenvalue code;
 * switching: the noise-free protocol (plants and observers) simulated here under
   thousands of random switches;
-* privacy: adversarial pairs (:mod:`dpdesign.pairs`) along fixed, periodic and random
+* privacy: adversarial pairs (:mod:`dpdesign.analysis.pairs`) along fixed, periodic and random
   degree sequences never lose more than the claim.
 """
 
@@ -16,7 +16,7 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.examples import example1
-from dpdesign.pairs import agent_classes, search_worst_pair
+from dpdesign.analysis.pairs import agent_classes, search_worst_pair
 
 EX = example1()
 OPTS = dict(m=EX.m, alpha=EX.alpha)

@@ -4,7 +4,7 @@ import pytest
 import scipy.sparse as sp
 
 import dpdesign as dp
-from dpdesign.network import _kw_epsilon, as_network, spectral_bounds
+from dpdesign.model.network import _kw_epsilon, as_network, spectral_bounds
 
 
 def test_petersen_spectrum_closed_form():
@@ -73,7 +73,7 @@ def test_kuczynski_wozniakowski_epsilon_meets_its_probability():
 def test_large_graph_records_a_proof_without_warnings(monkeypatch):
     import warnings
 
-    import dpdesign.network as network
+    import dpdesign.model.network as network
 
     monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 100)
     G = nx.random_regular_graph(6, 500, seed=2)
@@ -111,7 +111,7 @@ def test_networkx_conversion_matches_networkx():
 
 
 def test_kw_steps_inverts_kw_epsilon():
-    from dpdesign.network import _kw_steps
+    from dpdesign.model.network import _kw_steps
 
     for N, eps in ((10**4, 0.01), (10**6, 1e-4)):
         k = int(np.ceil(_kw_steps(N, eps, 1e-9)))

@@ -19,8 +19,8 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import dpdesign as dp
-import dpdesign.network as network
-from dpdesign.network import as_network
+import dpdesign.model.network as network
+from dpdesign.model.network import as_network
 
 
 # ---------------------------------------------------------------- polygon helpers

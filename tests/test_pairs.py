@@ -8,7 +8,7 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.examples import example1
-from dpdesign.pairs import agent_classes, exact_worst_pair, pair_loss, search_worst_pair, worst_pair
+from dpdesign.analysis.pairs import agent_classes, exact_worst_pair, pair_loss, search_worst_pair, worst_pair
 
 
 def paper_gains(c=1.0):

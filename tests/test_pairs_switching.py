@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.errors import DpdesignInputError
+from dpdesign.core.errors import DpdesignInputError
 from dpdesign.examples import example1
-from dpdesign.network import as_network
-from dpdesign.pairs import impulse_response, pair_loss, pair_losses, search_worst_pair, worst_pair
-from dpdesign.switching import as_switching_network
+from dpdesign.model.network import as_network
+from dpdesign.analysis.pairs import impulse_response, pair_loss, pair_losses, search_worst_pair, worst_pair
+from dpdesign.model.switching import as_switching_network
 
 
 def full_design(g=0.9):
@@ -180,7 +180,7 @@ def test_directed_fixed_graph_uses_in_degree(rng):
 
 
 def test_agent_classes_on_switching_graphs():
-    from dpdesign.pairs import agent_classes
+    from dpdesign.analysis.pairs import agent_classes
 
     d = full_design()
     assert agent_classes(d) == [(0, 3), (1, 2)]  # path of 4: degrees 1, 2, 2, 1

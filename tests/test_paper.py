@@ -1,4 +1,4 @@
-"""The paper's numbering (dpdesign.paper) and the label rewriter (tools/rename_labels.py).
+"""The paper's numbering (dpdesign.core.citations) and the label rewriter (tools/rename_labels.py).
 
 rename-labels: skip (this file spells raw labels on purpose)
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from dpdesign import DpdesignInputError
-from dpdesign.paper import LABELS, RESULTS, cite, result
+from dpdesign.core.citations import LABELS, RESULTS, cite, result
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("rename_labels", ROOT / "tools" / "rename_labels.py")
@@ -56,7 +56,7 @@ def test_cite_covers_every_label_the_repository_cites():
         for label in CITED.findall(text):
             if not label[0].isdigit() and label not in LABELS and label not in {"after", "of", "by", "in"}:
                 unknown.add((path.name, label))
-    assert not unknown, f"labels cited but not in dpdesign.paper: {sorted(unknown)}"
+    assert not unknown, f"labels cited but not in dpdesign.core.citations: {sorted(unknown)}"
 
 
 @pytest.mark.parametrize("raw, printed", [
@@ -144,9 +144,9 @@ def test_doctests_of_the_documentation_modules():
     import matplotlib
 
     matplotlib.use("Agg")
-    import dpdesign.paper
+    import dpdesign.core.citations
     import dpdesign.plots
 
-    for module in (dpdesign.paper, dpdesign.plots):
+    for module in (dpdesign.core.citations, dpdesign.plots):
         failed, tried = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
         assert tried > 0 and failed == 0, module.__name__

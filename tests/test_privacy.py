@@ -5,20 +5,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from dpdesign.privacy import (
-    Adjacency,
-    ExponentialSchedule,
-    ImpulseNorms,
-    PolynomialSchedule,
-    epsilon_cdpp,
-    epsilon_cdppp,
-    epsilon_con2,
-    epsilon_con3,
-    epsilon_con4,
-    epsilon_con5,
-    epsilon_dp1,
-    epsilon_dp2,
-    full_order_dynamics,
-    induced_1norm,
+    Adjacency, ExponentialSchedule, ImpulseNorms, PolynomialSchedule, epsilon_cdpp, epsilon_cdppp, epsilon_con2,
+    epsilon_con3, epsilon_con4, epsilon_con5, epsilon_dp1, epsilon_dp2, full_order_dynamics, induced_1norm,
     tight_epsilon,
 )
 

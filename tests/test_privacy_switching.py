@@ -12,20 +12,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import dpdesign as dp
-from dpdesign.errors import BudgetInfeasibleError
+from dpdesign.core.errors import BudgetInfeasibleError
 from dpdesign.examples import example1, example2
-from dpdesign.pairs import search_worst_pair
+from dpdesign.analysis.pairs import search_worst_pair
 from dpdesign.privacy import (
-    Adjacency,
-    full_order_dynamics,
-    switching_bound,
-    switching_decay,
-    switching_epsilon,
-    switching_looseness,
+    Adjacency, full_order_dynamics, switching_bound, switching_decay, switching_epsilon, switching_looseness,
     switching_privacy,
 )
 from dpdesign.privacy.switching import periodic_degree_sequences, product_rates
-from dpdesign.switching import as_switching_network
+from dpdesign.model.switching import as_switching_network
 from dpdesign.synthesis.lmi import lyapunov_program
 
 from .strategies import state_matrices
@@ -85,7 +80,7 @@ def test_rates_are_ordered_and_the_lyapunov_rate_is_checked_from_its_matrices(A,
     B, C = gen.normal(size=(3, 1)), gen.normal(size=(1, 3))
     K, L = scale * gen.normal(size=(1, 3)), scale * gen.normal(size=(3, 1))
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
-    sys_ = dp.system.as_system(A, B, C)
+    sys_ = dp.as_system(A, B, C)
     table = np.array([[1.0, 2.0, 3.0], [3.0, 2.0, 1.0]])
     priv = switching_privacy(sys_, table, K, obs, lyapunov_program=lyapunov_program)
     plain = switching_privacy(sys_, table, K, obs)  # Stein certificates only: sound, possibly a higher rate
@@ -166,7 +161,7 @@ def test_sound_on_drawn_systems(A, scale, seed, degrees):
     K, L = scale * gen.normal(size=(1, 2)), scale * gen.normal(size=(2, 1))
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
     table = np.array([[float(x)] * 4 for x in degrees])  # every agent sees every degree
-    priv = switching_privacy(dp.system.as_system(A, B, C), table, K, obs)
+    priv = switching_privacy(dp.as_system(A, B, C), table, K, obs)
     cl = priv.classes[0]
     assume(cl.rate_lyapunov < 0.9)
     g = 0.5 * (max(cl.rate_lyapunov, 0.5) + 1.0)
@@ -261,7 +256,7 @@ def test_looseness_report(which, capsys):
 
 
 def test_verify_privacy_check_on_a_switching_design():
-    from dpdesign.verify import SwitchingPrivacyCheck, _privacy_check
+    from dpdesign.analysis.verification import SwitchingPrivacyCheck, _privacy_check
 
     d, priv, dsw = full_case(0.93)
     eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
@@ -284,7 +279,7 @@ def test_verify_privacy_check_on_a_switching_design():
 
 
 def test_noise_schedule_for_switching_graphs():
-    from dpdesign.budget import switching_noise_schedule
+    from dpdesign.budget.fixed import switching_noise_schedule
 
     _, priv, _ = full_case(0.9)
     adj = Adjacency(1.0, 0.5)
@@ -305,7 +300,7 @@ def test_sound_and_close_against_brute_force_over_signals_and_signs():
     K = np.array([[0.1, 0.15]])
     L = np.array([[0.3], [0.2]])
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
-    priv = switching_privacy(dp.system.as_system(A, B, C), np.array([[1.0], [3.0]]), K, obs)
+    priv = switching_privacy(dp.as_system(A, B, C), np.array([[1.0], [3.0]]), K, obs)
     g, alpha = 0.9, 0.5
     eps = float(switching_epsilon(priv, [1.0], [g], Adjacency(1.0, alpha))[0])
     J, S, T = 6, 10, 300
@@ -334,7 +329,7 @@ def test_budget_refuses_jointly_unstable_dynamics_with_numbers():
     A, B, C = F0 + L, np.eye(2), np.eye(2)
     K = (F0 - F2) / 2.0  # F(d) = A - LC - d BK
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
-    priv = switching_privacy(dp.system.as_system(A, B, C), np.array([[0.0], [2.0]]), K, obs)
+    priv = switching_privacy(dp.as_system(A, B, C), np.array([[0.0], [2.0]]), K, obs)
     cl = priv.classes[0]
     F = full_order_dynamics(A, B, C, K, L, np.array([0.0, 2.0])).F
     assert max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F) < 1 <= cl.rate_lower
@@ -345,7 +340,7 @@ def test_budget_refuses_jointly_unstable_dynamics_with_numbers():
 
 def test_the_search_lower_bound_is_a_real_pair():
     """The pair behind SwitchingBound.lower, priced by pairs (the protocol's observer) along its signal, loses at least lower."""
-    from dpdesign.pairs import MAX_PERIOD, pair_loss
+    from dpdesign.analysis.pairs import MAX_PERIOD, pair_loss
 
     for which in ("full", "reduced"):
         if which == "full":

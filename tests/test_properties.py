@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import dpdesign as dp
-from dpdesign.verify import worst_pair
+from dpdesign.analysis.pairs import worst_pair
 
 from .strategies import connected_graphs, systems
 

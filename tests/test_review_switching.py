@@ -6,8 +6,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from dpdesign.errors import GraphError
-from dpdesign.switching import as_switching_network
+from dpdesign.core.errors import GraphError
+from dpdesign.model.switching import as_switching_network
 
 
 def _digraph(nodes, edges):
@@ -48,7 +48,7 @@ B2 = np.array([[0.0], [1.0]])
 
 def test_method_paper_on_switching_names_the_method():
     from dpdesign import design_gains
-    from dpdesign.errors import DpdesignInputError
+    from dpdesign.core.errors import DpdesignInputError
 
     # method="paper" implied accountant="paper"; the refusal blamed the accountant the user never passed
     with pytest.raises(DpdesignInputError, match=r"^method: "):
@@ -58,7 +58,7 @@ def test_method_paper_on_switching_names_the_method():
 @pytest.mark.parametrize("P", [-np.eye(2), np.array([[1.0, 2.0], [0.0, 1.0]])])
 def test_analyze_switching_refuses_a_bad_lyapunov_like_one_graph(P):
     from dpdesign import analyze
-    from dpdesign.errors import DpdesignInputError
+    from dpdesign.core.errors import DpdesignInputError
 
     kw = dict(K=[[0.1, 0.3]], L=0.5 * np.eye(2), g=0.95, c=1.0, lyapunov=P)
     with pytest.raises(DpdesignInputError, match="lyapunov") as fixed:
@@ -77,7 +77,7 @@ def switched_design():
 
 def test_simulate_accepts_a_list_of_graphs_like_design_gains(switched_design):
     from dpdesign import simulate
-    from dpdesign.switching import as_switching_network
+    from dpdesign.model.switching import as_switching_network
 
     graphs = [nx.cycle_graph(4), nx.path_graph(4)]
     listed = simulate(switched_design, steps=6, trials=2, rng=3, switching=graphs)
@@ -88,7 +88,7 @@ def test_simulate_accepts_a_list_of_graphs_like_design_gains(switched_design):
 
 def test_simulate_refuses_one_graph_as_indices(switched_design):
     from dpdesign import simulate
-    from dpdesign.errors import DpdesignInputError
+    from dpdesign.core.errors import DpdesignInputError
 
     # nx.path_graph(2) iterates over 0, 1: it was silently run as the index sequence [0, 1]
     with pytest.raises(DpdesignInputError, match="found one graph"):
@@ -101,7 +101,7 @@ def test_fixed_degree_agents_need_only_their_own_rate():
     from dpdesign import analyze
     from dpdesign.privacy.switching import switching_privacy
     from dpdesign.synthesis import observer_gain
-    from dpdesign.system import as_system
+    from dpdesign.model.system import as_system
 
     graphs = [nx.path_graph(4), nx.cycle_graph(4)]  # agents 1, 2 have degree 2 in both graphs
     K, L = np.array([[0.1, 0.3]]), 0.2 * np.eye(2)
@@ -119,8 +119,8 @@ def test_fixed_degree_agents_need_only_their_own_rate():
 
 
 def test_claimed_rate_only_for_the_designs_own_graphs(switched_design):
-    from dpdesign.switching import as_switching_network
-    from dpdesign.verify import claimed_rate
+    from dpdesign.model.switching import as_switching_network
+    from dpdesign.analysis.verification import claimed_rate
 
     own = claimed_rate(switched_design)
     assert np.isfinite(own)
@@ -151,7 +151,7 @@ def test_riccati_skips_a_gamma_whose_riccati_equation_overflows():
 
 @pytest.mark.slow
 def test_riccati_on_a_too_wide_union_says_so():
-    from dpdesign.errors import NotConsensusableError
+    from dpdesign.core.errors import NotConsensusableError
     from dpdesign.synthesis import switching_consensus_gain
 
     # lambda_N / lambda_2 of the union = 3.4e8 / 2: the refusal names the ratio, not the model's scale
@@ -163,11 +163,11 @@ def test_riccati_on_a_too_wide_union_says_so():
 
 def test_an_unreachable_budget_says_what_would_reach_it():
     from dpdesign import design_gains
-    from dpdesign.errors import BudgetInfeasibleError
+    from dpdesign.core.errors import BudgetInfeasibleError
     from dpdesign.privacy import Adjacency
     from dpdesign.privacy.switching import switching_epsilon, switching_privacy
     from dpdesign.synthesis import observer_gain
-    from dpdesign.system import as_system
+    from dpdesign.model.system import as_system
 
     graphs = [nx.path_graph(4), nx.cycle_graph(4)]
     K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
@@ -185,7 +185,7 @@ def test_an_unreachable_budget_says_what_would_reach_it():
 @pytest.mark.parametrize("kwargs, name", [(dict(steps=-1), "steps"), (dict(steps=2.5), "steps"), (dict(steps=3, trials=-2), "trials"),
                                           (dict(steps=3, rng="x"), "rng")])
 def test_sequence_refuses_bad_arguments_by_name(kwargs, name):
-    from dpdesign.errors import DpdesignInputError
+    from dpdesign.core.errors import DpdesignInputError
 
     sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=[[0.5, 0.5], [0.5, 0.5]])
     with pytest.raises(DpdesignInputError, match=f"^{name}: "):
@@ -201,8 +201,8 @@ def test_sequence_draws_unchanged_by_the_checks():
 
 
 def test_audit_of_a_switching_design_says_it_needs_one_graph(switched_design):
-    from dpdesign.audit import audit
-    from dpdesign.errors import DpdesignInputError
+    from dpdesign.analysis.audit import audit
+    from dpdesign.core.errors import DpdesignInputError
 
     # it named an argument audit does not have ("Pass degrees= or sequence=")
     with pytest.raises(DpdesignInputError, match="^design: .*switching graphs.*verify") as info:
@@ -222,7 +222,7 @@ def test_unproven_switching_consensus_has_an_infinite_rate_not_nan():
 
 def test_from_dict_reproduces_a_switching_designs_epsilon():
     from dpdesign import design_gains
-    from dpdesign.design import Design
+    from dpdesign.design.api import Design
 
     d = design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="riccati")
     again = Design.from_dict(d.to_dict())
@@ -238,7 +238,7 @@ def test_analyze_takes_the_better_certificate_per_class():
     from dpdesign.privacy.switching import switching_epsilon, switching_privacy
     from dpdesign.synthesis import observer_gain
     from dpdesign.synthesis.lmi import lyapunov_program
-    from dpdesign.system import as_system
+    from dpdesign.model.system import as_system
 
     graphs = [nx.path_graph(4), nx.cycle_graph(4), nx.star_graph(3)]
     K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
@@ -253,8 +253,8 @@ def test_analyze_takes_the_better_certificate_per_class():
 
 
 def test_consensus_gain_takes_a_networkx_graph_and_checks_its_method():
-    from dpdesign.errors import DpdesignInputError
-    from dpdesign.network import as_network
+    from dpdesign.core.errors import DpdesignInputError
+    from dpdesign.model.network import as_network
     from dpdesign.synthesis import consensus_gain, given_consensus_gain
 
     G = nx.path_graph(4)

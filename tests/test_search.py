@@ -1,4 +1,4 @@
-"""The privacy-aware joint search (method="auto", dpdesign.search); the trade-off tools are tested in test_tradeoff.py."""
+"""The privacy-aware joint search (method="auto", dpdesign.design.search); the trade-off tools are tested in test_tradeoff.py."""
 
 import networkx as nx
 import numpy as np
@@ -10,7 +10,7 @@ import dpdesign as dp
 from dpdesign.bench import random_case
 from dpdesign.examples import example1, example2
 from dpdesign.synthesis.lmi import PrivacyObserverProgram
-from dpdesign.verify import worst_pair
+from dpdesign.analysis.pairs import worst_pair
 
 from .strategies import connected_graphs, systems
 
@@ -222,10 +222,10 @@ def test_infeasible_consensus_error_does_not_send_auto_back_to_itself():
 
 
 def _search(case, **kw):
-    from dpdesign.network import as_network
+    from dpdesign.model.network import as_network
     from dpdesign.privacy import Adjacency
-    from dpdesign.search import privacy_aware_search
-    from dpdesign.system import as_system
+    from dpdesign.design.search import privacy_aware_search
+    from dpdesign.model.system import as_system
 
     A, B, C, G = case
     s, net = as_system(A, B, C), as_network(G)
@@ -234,7 +234,7 @@ def _search(case, **kw):
 
 
 def test_summary_is_short_lines_with_counts_per_outcome():
-    from dpdesign.search import AttemptOutcome
+    from dpdesign.design.search import AttemptOutcome
 
     result = _search(random_case(np.random.default_rng([0, 1])))
     text = result.summary()
@@ -250,7 +250,7 @@ def test_summary_is_short_lines_with_counts_per_outcome():
 
 
 def test_bound_keyword_only_when_the_budget_takes_it():
-    from dpdesign.search import _bound_kw
+    from dpdesign.design.search import _bound_kw
 
     def old(priv, *, xtol=1.0):
         return priv
@@ -264,7 +264,7 @@ def test_bound_keyword_only_when_the_budget_takes_it():
 
 def test_search_charges_the_cheap_bound_and_the_winner_the_default(monkeypatch):
     """Inner budget solves get bound=SEARCH_BOUND; the refined winner is solved without (the default bound)."""
-    import dpdesign.search as search
+    import dpdesign.design.search as search
 
     calls = []
     real = search.noise_schedule

@@ -10,7 +10,7 @@ from scipy import stats
 
 import dpdesign as dp
 from dpdesign.examples import example1, example2
-from dpdesign.simulate import _laplace_in_place, memory_needed, simulate
+from dpdesign.analysis.simulation import _laplace_in_place, memory_needed, simulate
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.examples import example1, example2
-from dpdesign.simulate import simulate
-from dpdesign.switching import as_switching_network
+from dpdesign.analysis.simulation import simulate
+from dpdesign.model.switching import as_switching_network
 
 
 def _digraph(edges):

@@ -10,8 +10,8 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.examples import example1
-from dpdesign.simulate import simulate
-from dpdesign.switching import as_switching_network
+from dpdesign.analysis.simulation import simulate
+from dpdesign.model.switching import as_switching_network
 from dpdesign.synthesis.consensus import lmi_consensus_gain, lyapunov_radius
 
 
@@ -204,7 +204,7 @@ def test_noise_free_consensus_under_thousands_of_random_switches():
 
 
 def test_verify_a_switching_design_against_its_certificate():
-    from dpdesign.verify import _consensus_check, claimed_rate
+    from dpdesign.analysis.verification import _consensus_check, claimed_rate
 
     d, P, rho_c = _switching_design()
     ex = example1()
@@ -225,7 +225,7 @@ def test_verify_a_switching_design_against_its_certificate():
 
 
 def test_verify_a_fixed_design_under_foreign_switching_measures_without_claiming(design, sw):
-    from dpdesign.verify import claimed_rate, verify
+    from dpdesign.analysis.verification import claimed_rate, verify
 
     assert np.isnan(claimed_rate(design, sw))
     report = verify(design, trials=60, steps=80, rng=2, audit_trials=0, search_agents=1, switching=sw)
@@ -270,7 +270,7 @@ def test_trajectory_figure_adds_the_switching_strip(design, sw):
 
 
 def test_claimed_rate_needs_a_proof_for_the_switching():
-    from dpdesign.verify import claimed_rate
+    from dpdesign.analysis.verification import claimed_rate
 
     d, P, rho_c = _switching_design()
     assert claimed_rate(d) == pytest.approx(max(rho_c, d.rate_parts["observer"], d.rate_parts["noise"]))
@@ -291,7 +291,7 @@ def test_claimed_rate_needs_a_proof_for_the_switching():
 
 def test_a_synthesised_switching_design_on_digraphs_agrees_under_random_switching():
     from dpdesign.synthesis.switched import switching_consensus_gain
-    from dpdesign.verify import claimed_rate
+    from dpdesign.analysis.verification import claimed_rate
 
     ex = example1()
     chord = nx.DiGraph(nx.complete_graph(6))
@@ -342,7 +342,7 @@ def test_consensus_figures_of_an_uncertified_switching_run_draw_no_rate(design, 
     import matplotlib.pyplot as plt
 
     from dpdesign import plots
-    from dpdesign.verify import verify
+    from dpdesign.analysis.verification import verify
 
     report = verify(design, trials=30, steps=60, rng=3, audit_trials=0, search_agents=1, switching=sw)
     for draw in (plots.plot_consensus_errors, plots.plot_rate_fit):
@@ -373,7 +373,7 @@ def test_grouped_sparse_products_equal_one_run_per_trial():
 
 
 def test_verify_switches_a_signalled_design_at_random_by_default():
-    from dpdesign.verify import _default_switching, claimed_rate
+    from dpdesign.analysis.verification import _default_switching, claimed_rate
 
     d, _, _ = _switching_design()
     signalled = replace(d, network=as_switching_network(list(d.network.graphs), signal=[0, 1, 2]))

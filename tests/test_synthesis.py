@@ -4,10 +4,10 @@ import pytest
 from hypothesis import given, strategies as st
 
 import dpdesign as dp
-from dpdesign.network import as_network
+from dpdesign.model.network import as_network
 from dpdesign.synthesis import consensus_gain, observer_gain
 from dpdesign.synthesis.consensus import riccati_threshold
-from dpdesign.system import as_system
+from dpdesign.model.system import as_system
 
 from .strategies import connected_graphs, systems
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.system import as_system
+from dpdesign.model.system import as_system
 
 
 def test_statespace_and_arrays_agree():

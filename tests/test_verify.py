@@ -4,8 +4,8 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.examples import example1, example2
-from dpdesign.simulate import simulate
-from dpdesign.verify import verify
+from dpdesign.analysis.simulation import simulate
+from dpdesign.analysis.verification import verify
 
 
 def example_design(which):
@@ -46,7 +46,7 @@ def test_statistics_mode_removes_only_the_agreement(which):
 
 
 def test_default_horizon_follows_the_rate():
-    from dpdesign.verify import verification_steps
+    from dpdesign.analysis.verification import verification_steps
 
     assert verification_steps(0.5) == 60 and verification_steps(0.9999) == 5000
     k = verification_steps(0.95)
@@ -175,7 +175,7 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
 
     from dpdesign.examples import example2
 
-    V = sys.modules["dpdesign.verify"]  # the package exports the function verify under the module's name
+    import dpdesign.analysis.verification as V
 
     ex = example2()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)

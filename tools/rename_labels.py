@@ -42,8 +42,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _load_table():
-    """dpdesign/paper.py on its own: the table needs nothing of the package (and the package is slow to import)."""
-    spec = importlib.util.spec_from_file_location("_dpdesign_paper_table", ROOT / "dpdesign" / "paper.py")
+    """dpdesign/core/citations.py on its own: the table needs nothing of the package (and the package is slow to import)."""
+    spec = importlib.util.spec_from_file_location("_dpdesign_paper_table", ROOT / "dpdesign" / "core" / "citations.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look the module up while the class is built
     spec.loader.exec_module(module)

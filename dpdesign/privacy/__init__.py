@@ -35,31 +35,19 @@ References
 Zong et al., Theorems 3 (differential privacy, full order), 8 (differential privacy, reduced order), Corollaries 3 (privacy under polynomially decaying noise, full order), 4 (privacy under exponentially decaying noise, full order), 8 (privacy under polynomially decaying noise, reduced order), 9 (privacy under exponentially decaying noise, reduced order), 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order).
 """
 
-from ..linalg import induced_1norm
-from .adjacency import Adjacency, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
-from .dynamics import DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics
-from .impulse import ImpulseNorms
-from .paper import (
-    epsilon_cdpp,
-    epsilon_cdppp,
-    epsilon_con2,
-    epsilon_con3,
-    epsilon_con4,
-    epsilon_con5,
-    epsilon_dp1,
-    epsilon_dp2,
+from dpdesign.core.linalg import induced_1norm
+from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
+from dpdesign.privacy.dynamics import (
+    DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics,
 )
-from .sound import BOUNDS, tight_epsilon
-from .switching import (
-    ClassLooseness,
-    SwitchingBound,
-    SwitchingClass,
-    SwitchingPrivacy,
-    switching_bound,
-    switching_decay,
-    switching_epsilon,
-    switching_looseness,
-    switching_privacy,
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.paper import (
+    epsilon_cdpp, epsilon_cdppp, epsilon_con2, epsilon_con3, epsilon_con4, epsilon_con5, epsilon_dp1, epsilon_dp2,
+)
+from dpdesign.privacy.sound import BOUNDS, tight_epsilon
+from dpdesign.privacy.switching import (
+    ClassLooseness, SwitchingBound, SwitchingClass, SwitchingPrivacy, switching_bound, switching_decay,
+    switching_epsilon, switching_looseness, switching_privacy,
 )
 
 __all__ = [

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import DpdesignInputError, explain
+from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["Adjacency", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
 

@@ -17,13 +17,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..linalg import induced_1norm
-from ..network import Network
-from ..system import System
-from .impulse import ImpulseNorms
+from dpdesign.core.linalg import induced_1norm
+from dpdesign.model.network import Network
+from dpdesign.model.system import System
+from dpdesign.privacy.impulse import ImpulseNorms
 
 if TYPE_CHECKING:  # only for the annotation: privacy sits below synthesis' users, not above synthesis
-    from ..synthesis.observer import ObserverGain
+    from dpdesign.synthesis.observer import ObserverGain
 
 __all__ = ["DifferenceDynamics", "full_order_dynamics", "reduced_order_dynamics", "GainPrivacy", "gain_privacy"]
 

@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..linalg import induced_1norm, spectral_radius
-from .lyapunov import lyapunov_tail
+from dpdesign.core.linalg import induced_1norm, spectral_radius
+from dpdesign.privacy.lyapunov import lyapunov_tail
 
 if TYPE_CHECKING:
-    from .dynamics import DifferenceDynamics
+    from dpdesign.privacy.dynamics import DifferenceDynamics
 
 __all__ = ["ImpulseNorms"]
 

@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..errors import InfeasibleDesignError, explain
+from dpdesign.core.errors import InfeasibleDesignError, explain
 
 __all__ = ["epsilon_dp1", "epsilon_con2", "epsilon_con3", "epsilon_cdpp", "epsilon_dp2", "epsilon_con4", "epsilon_con5", "epsilon_cdppp"]
 

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignInputError, explain
-from .adjacency import Adjacency, ExponentialSchedule
-from .impulse import ImpulseNorms
-from .triangle import check_domain, triangle_exponential, triangle_generic
-from .vertex import vertex_exponential
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.triangle import check_domain, triangle_exponential, triangle_generic
+from dpdesign.privacy.vertex import vertex_exponential
 
 __all__ = ["BOUNDS", "tight_epsilon", "check_bound"]
 

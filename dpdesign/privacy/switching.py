@@ -78,16 +78,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.linalg
 
-from ..errors import BudgetInfeasibleError, DpdesignInputError, SolverFailedError, explain
-from ..linalg import ALMOST_ONE, spectral_radius
-from ..system import System
-from .adjacency import Adjacency, ExponentialSchedule
-from .dynamics import DifferenceDynamics, full_order_dynamics, reduced_order_dynamics
-from .impulse import ImpulseNorms
-from .sound import check_bound, tight_epsilon
+from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError, SolverFailedError, explain
+from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
+from dpdesign.model.system import System
+from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.dynamics import DifferenceDynamics, full_order_dynamics, reduced_order_dynamics
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.sound import check_bound, tight_epsilon
 
 if TYPE_CHECKING:
-    from ..synthesis.observer import ObserverGain
+    from dpdesign.synthesis.observer import ObserverGain
 
 __all__ = ["SwitchingClass", "SwitchingPrivacy", "SwitchingBound", "ClassLooseness", "switching_privacy", "switching_bound",
            "switching_epsilon", "switching_decay", "switching_looseness", "product_rates"]
@@ -396,7 +396,7 @@ def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: "Observer
     --------
     >>> import numpy as np
     >>> from types import SimpleNamespace
-    >>> from dpdesign.system import as_system
+    >>> from dpdesign.model.system import as_system
     >>> sys_ = as_system(np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [1.0]]), np.eye(2))
     >>> obs = SimpleNamespace(observer="full", L=0.5 * np.eye(2), coordinates=None)
     >>> priv = switching_privacy(sys_, np.array([[1.0, 2.0], [2.0, 2.0]]), np.array([[0.1, 0.3]]), obs)
@@ -712,7 +712,7 @@ def switching_epsilon(priv: SwitchingPrivacy, c, g, adjacency: Adjacency, *, bou
     --------
     >>> import numpy as np
     >>> from types import SimpleNamespace
-    >>> from dpdesign.system import as_system
+    >>> from dpdesign.model.system import as_system
     >>> from dpdesign.privacy import Adjacency
     >>> sys_ = as_system(np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [1.0]]), np.eye(2))
     >>> obs = SimpleNamespace(observer="full", L=0.5 * np.eye(2), coordinates=None)
@@ -827,7 +827,7 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjac
                 else:
                     a = mid
         if bound == "vertex" and hi > lo:
-            from ..budget import _illinois
+            from dpdesign.budget.fixed import _illinois
 
             hi = _illinois(lambda gv: float(np.log(eps(gv) / eps_star)), lo, hi, xtol)
         out_key[kk] = hi
@@ -851,7 +851,7 @@ class ClassLooseness:
     periodic_worst : the largest loss of a real adjacent pair found along periodic signals
         (worst-pair search along each): a lower bound on the true sup.
     periodic_sequence : the degrees (one period) of that worst signal.
-    search_lower : the exact loss (:func:`dpdesign.pairs.pair_loss`) of the best real pair the
+    search_lower : the exact loss (:func:`dpdesign.analysis.pairs.pair_loss`) of the best real pair the
         switching bound's own search met, along its signal then holding the last degree
         (0 for classes whose degree never changes).
     ratio : ``sound / max(periodic_worst, search_lower)`` (1 = tight; the exact sup lies between).
@@ -897,7 +897,7 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     -------
     tuple of ClassLooseness
     """
-    from ..pairs import MAX_PERIOD, pair_loss, search_worst_pair
+    from dpdesign.analysis.pairs import MAX_PERIOD, pair_loss, search_worst_pair
 
     if priv is None:
         priv = getattr(design, "switching_privacy", None)

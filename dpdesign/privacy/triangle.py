@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignInputError, InfeasibleDesignError, explain
-from .adjacency import Adjacency, ExponentialSchedule
-from .impulse import ImpulseNorms
+from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
+from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.impulse import ImpulseNorms
 
 __all__ = ["triangle_exponential", "triangle_generic", "check_domain"]
 

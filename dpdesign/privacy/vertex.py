@@ -51,9 +51,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .adjacency import Adjacency
-from .impulse import ImpulseNorms
-from .triangle import triangle_parts
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.triangle import triangle_parts
 
 __all__ = ["VertexBound", "vertex_exponential", "vertex_bound", "vertex_response"]
 

@@ -31,11 +31,13 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import DpdesignInputError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
-from ..linalg import ALMOST_ONE, spectral_radius
-from ..network import Network, as_network
-from .lmi import MARGIN_TOL, consensus_program, lyapunov_program
-from .riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
+from dpdesign.core.errors import (
+    DpdesignInputError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain,
+)
+from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
+from dpdesign.model.network import Network, as_network
+from dpdesign.synthesis.lmi import MARGIN_TOL, consensus_program, lyapunov_program
+from dpdesign.synthesis.riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
 
 __all__ = ["ConsensusGain", "consensus_gain", "lmi_consensus_gain", "privacy_aware_consensus_gain", "consensus_radius", "lyapunov_radius",
            "riccati_threshold", "given_consensus_gain", "INTERVAL_GRID", "LMI_RADIUS_TOL"]
@@ -482,7 +484,7 @@ def lmi_consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, upper:
     Examples
     --------
     >>> import networkx as nx
-    >>> from dpdesign.network import as_network
+    >>> from dpdesign.model.network import as_network
     >>> net = as_network(nx.DiGraph([(0, 1), (1, 2), (2, 0), (0, 2)]))
     >>> gain = lmi_consensus_gain(np.array([[1.1]]), np.array([[1.0]]), net)
     >>> gain.proven, bool(gain.certified_radius < 1)
@@ -563,7 +565,7 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     Parameters
     ----------
     A, B : the consensus pair; network : the graph (a Network, or what
-        :func:`~dpdesign.network.as_network` accepts).
+        :func:`~dpdesign.model.network.as_network` accepts).
     method : "riccati", "lmi" or "auto"
         "auto" tries the Riccati design and falls back on the LMI when the Riccati
         interval is empty; it returns the smaller radius when both succeed.
@@ -583,7 +585,7 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     Examples
     --------
     >>> import networkx as nx
-    >>> from dpdesign.network import as_network
+    >>> from dpdesign.model.network import as_network
     >>> net = as_network(nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 0), (0, 2)]))
     >>> gain = consensus_gain(np.array([[1.2, 0.0], [0.0, 0.5]]), np.eye(2), net, method="riccati")
     >>> gain.proven, bool(np.all(np.abs(1 - gain.s * net.region) <= np.sqrt(1 - gain.gamma) + 1e-12))

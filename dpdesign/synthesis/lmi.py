@@ -9,7 +9,7 @@ and compiled every program again.
 
 Clarabel is called only through :func:`solve_conic`, which turns every solver failure,
 including the ``pyo3_runtime.PanicException`` that derives from ``BaseException``,
-into :class:`~dpdesign.errors.SolverFailedError`, and tells it apart from a program
+into :class:`~dpdesign.core.errors.SolverFailedError`, and tells it apart from a program
 Clarabel proves infeasible.  All margin programs are written as "maximise a margin
 t" with bounded variables, which Clarabel solves reliably where a zero-objective
 feasibility problem does not.
@@ -30,7 +30,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import SolverFailedError, explain
+from dpdesign.core.errors import SolverFailedError, explain
 
 __all__ = ["solve_conic", "MarginProgram", "critical_gamma_program", "consensus_program", "lyapunov_program", "stein_program",
            "PrivacyObserverProgram", "MARGIN_TOL"]

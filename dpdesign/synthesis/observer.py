@@ -21,10 +21,10 @@ import control
 import numpy as np
 import scipy.signal
 
-from ..errors import DpdesignInputError, explain
-from ..linalg import spectral_radius
-from ..system import ReducedCoordinates, System
-from ..validation import as_matrix
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.core.linalg import spectral_radius
+from dpdesign.model.system import ReducedCoordinates, System
+from dpdesign.core.validation import as_matrix
 
 __all__ = ["ObserverGain", "observer_gain", "place_observer", "default_poles", "DEFAULT_POLE_RADIUS"]
 

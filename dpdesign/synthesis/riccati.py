@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, NotStabilizableError, SolverFailedError, explain
-from ..linalg import spectral_radius
-from ..system import uncontrollable_modes
-from ..validation import as_matrix, positive_finite
-from .lmi import MARGIN_TOL, critical_gamma_program
+from dpdesign.core.errors import (
+    DpdesignError, DpdesignInputError, InfeasibleDesignError, NotStabilizableError, SolverFailedError, explain,
+)
+from dpdesign.core.linalg import spectral_radius
+from dpdesign.model.system import uncontrollable_modes
+from dpdesign.core.validation import as_matrix, positive_finite
+from dpdesign.synthesis.lmi import MARGIN_TOL, critical_gamma_program
 
 __all__ = ["solve_mare", "critical_gamma", "mare_residual", "riccati_interval", "mare_gain"]
 

@@ -52,13 +52,15 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import DpdesignInputError, NotConsensusableError, SolverFailedError, explain
-from ..linalg import ALMOST_ONE, spectral_radius
-from ..switching import SwitchingNetwork, as_switching_network
-from .consensus import (ConsensusGain, _deg, _ends, _interval_certificate, _lmi_search, _no_coupling, _points_threshold,
-                        _riccati_core, _spectrum, consensus_radius, lyapunov_radius)
-from .lmi import MARGIN_TOL, stein_program
-from .riccati import critical_gamma, riccati_interval
+from dpdesign.core.errors import DpdesignInputError, NotConsensusableError, SolverFailedError, explain
+from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
+from dpdesign.model.switching import SwitchingNetwork, as_switching_network
+from dpdesign.synthesis.consensus import (
+    ConsensusGain, _deg, _ends, _interval_certificate, _lmi_search, _no_coupling, _points_threshold, _riccati_core,
+    _spectrum, consensus_radius, lyapunov_radius,
+)
+from dpdesign.synthesis.lmi import MARGIN_TOL, stein_program
+from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
 
 __all__ = ["SwitchingConsensus", "switching_consensus_gain", "switching_consensus_certificate", "reduced_laplacian",
            "NETWORK_LMI_LIMIT", "PERIODIC_LIMIT"]
@@ -356,8 +358,8 @@ def switching_consensus_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray,
     Parameters
     ----------
     A, B : (n, n), (n, r) the pair K acts on; K : (r, n) gain.
-    switching : a :class:`~dpdesign.switching.SwitchingNetwork` (or what
-        :func:`~dpdesign.switching.as_switching_network` accepts).
+    switching : a :class:`~dpdesign.model.switching.SwitchingNetwork` (or what
+        :func:`~dpdesign.model.switching.as_switching_network` accepts).
     lyapunov : optional n x n P > 0 to try first: the common certificate for an
         undirected set, the factor of ``I (x) P`` / ``S (x) P`` candidates otherwise.
 

@@ -11,7 +11,7 @@ rename-labels: skip (this file is the label table itself)
 
 Examples
 --------
->>> from dpdesign.paper import cite
+>>> from dpdesign.core.citations import cite
 >>> cite("CDPP")
 'Corollary 5 (closed-form epsilon, full order)'
 >>> cite("obser2")
@@ -167,12 +167,12 @@ def cite(label: str, *, name: bool = True) -> str:
     >>> cite("adjacent", name=False)
     'Definition 3'
     """
-    from .errors import DpdesignInputError, explain  # here, so tools can load this table without the package
+    from dpdesign.core.errors import DpdesignInputError, explain  # here, so tools can load this table without the package
 
     try:
         return LABELS[label].cite(name=name)
     except (KeyError, TypeError):
-        raise DpdesignInputError(explain("label", "one of the paper's labels (dpdesign.paper.LABELS)", repr(label),
+        raise DpdesignInputError(explain("label", "one of the paper's labels (dpdesign.core.citations.LABELS)", repr(label),
                                          "Use e.g. 'mscr1' or 'CDPP'.")) from None
 
 
@@ -200,10 +200,10 @@ def result(kind: str, number: int) -> PaperResult:
     >>> result("Theorem", 7).cite()
     'Theorem 7 (mean-square rate, reduced order)'
     """
-    from .errors import DpdesignInputError, explain
+    from dpdesign.core.errors import DpdesignInputError, explain
 
     for item in RESULTS:
         if item.kind == kind and item.number == number:
             return item
     raise DpdesignInputError(explain("kind, number", f"a numbered item of the paper (kinds {', '.join(KINDS)})",
-                                     f"{kind!r} {number!r}", "See dpdesign.paper.RESULTS for the table."))
+                                     f"{kind!r} {number!r}", "See dpdesign.core.citations.RESULTS for the table."))

@@ -14,9 +14,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .errors import DpdesignInputError, GraphError, explain
-from .network import Network, as_network
-from .validation import as_rng, positive_int
+from dpdesign.core.errors import DpdesignInputError, GraphError, explain
+from dpdesign.model.network import Network, as_network
+from dpdesign.core.validation import as_rng, positive_int
 
 __all__ = ["SwitchingNetwork", "as_switching_network", "as_topology"]
 
@@ -30,7 +30,7 @@ class SwitchingNetwork:
 
     Attributes
     ----------
-    graphs : the validated graphs (each a :class:`~dpdesign.network.Network`, undirected
+    graphs : the validated graphs (each a :class:`~dpdesign.model.network.Network`, undirected
         or directed with a directed spanning tree).
     signal : a given switching signal (graph indices, 0-based), repeated periodically
         when a run is longer; or None.

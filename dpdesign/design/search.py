@@ -49,15 +49,22 @@ from typing import Any
 import numpy as np
 import scipy.optimize
 
-from .budget import GainPrivacy, gain_privacy, noise_schedule, tight_design_epsilon
-from .errors import BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
-from .linalg import ALMOST_ONE, spectral_radius
-from .network import Network
-from .privacy import Adjacency, full_order_dynamics, reduced_order_dynamics
-from .system import System
-from .synthesis.consensus import ConsensusGain, consensus_gain, lmi_consensus_gain, consensus_radius, given_consensus_gain, privacy_aware_consensus_gain
-from .synthesis.lmi import PrivacyObserverProgram
-from .synthesis.observer import ObserverGain, observer_gain
+from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
+from dpdesign.budget.fixed import noise_schedule, tight_design_epsilon
+from dpdesign.core.errors import (
+    BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain,
+)
+from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
+from dpdesign.model.network import Network
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.dynamics import full_order_dynamics, reduced_order_dynamics
+from dpdesign.model.system import System
+from dpdesign.synthesis.consensus import (
+    ConsensusGain, consensus_gain, lmi_consensus_gain, consensus_radius, given_consensus_gain,
+    privacy_aware_consensus_gain,
+)
+from dpdesign.synthesis.lmi import PrivacyObserverProgram
+from dpdesign.synthesis.observer import ObserverGain, observer_gain
 
 __all__ = ["Attempt", "AttemptOutcome", "Candidate", "JointSearch", "privacy_aware_search", "RATE_GRID", "SEARCH_BOUND"]
 
@@ -308,7 +315,7 @@ def _privacy_gain(problem: _Problem, consensus_pair: tuple[np.ndarray, np.ndarra
 
 
 def _without_fix(message: str) -> str:
-    """The "argument: expected ...; found ..." part of an :func:`~dpdesign.errors.explain` message.
+    """The "argument: expected ...; found ..." part of an :func:`~dpdesign.core.errors.explain` message.
 
     The fix of a single route's error ("use method='lmi' (or 'auto')") is wrong advice
     once auto has tried every route, so auto's own error gives its own.

@@ -1,7 +1,7 @@
 """Accuracy, the price of privacy: how far the noise moves the point the agents agree on.
 
 :func:`accuracy` reads a :class:`~dpdesign.design.Design` and returns, exactly and without
-simulation (the formulas are in :mod:`dpdesign.agreement`):
+simulation (the formulas are in :mod:`dpdesign.model.agreement`):
 
 * ``agreement_msd``: ``E||xbar(k) - xbar_0(k)||^2`` of the agreement value ``xbar = sum_i
   r_i x_i`` against the noiseless run, in the plant's own coordinates (mapped back through
@@ -13,7 +13,7 @@ simulation (the formulas are in :mod:`dpdesign.agreement`):
   ``E sum_k sum_i ||x_i(k) - xbar(k)||^2`` minus its noiseless value.
 
 Switching topologies.  When every graph of a
-:class:`~dpdesign.switching.SwitchingNetwork` has the same left vector r (e.g. all
+:class:`~dpdesign.model.switching.SwitchingNetwork` has the same left vector r (e.g. all
 undirected), ``xbar_r`` still obeys ``xbar_r(k+1) = A xbar_r(k) + BK sum_j r_j d_j(sigma(k))
 eta_j(k)``, and averaged over the noise and a switching signal independent of it, agent
 j's amplitude squared is ``r_j^2 c_j^2 E[d_j(sigma)^2]``: exact for uniform random switching
@@ -34,21 +34,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .agreement import (
-    AgreementOffset,
-    agreement_msd,
-    agreement_offset,
-    average_amplitude,
-    deviation,
-    disagreement_cost,
-    disagreement_ms,
+from dpdesign.model.agreement import (
+    AgreementOffset, agreement_msd, agreement_offset, average_amplitude, deviation, disagreement_cost, disagreement_ms,
     protocol_pair,
 )
-from .agreement import DIRECTED_DISAGREEMENT_LIMIT
-from .errors import DpdesignInputError, explain
-from .linalg import spectral_radius
-from .network import DENSE_SPECTRUM_LIMIT
-from .plots import _axes
+from dpdesign.model.agreement import DIRECTED_DISAGREEMENT_LIMIT
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.core.linalg import spectral_radius
+from dpdesign.model.network import DENSE_SPECTRUM_LIMIT
+from dpdesign.plots import _axes
 
 __all__ = ["Accuracy", "accuracy", "MAX_STEPS"]
 
@@ -97,7 +91,7 @@ class Accuracy:
 
     @property
     def limit(self) -> float | None:
-        """``lim_k E||xbar(k) - xbar_0(k)||^2`` where it exists (see :class:`~dpdesign.agreement.AgreementOffset`)."""
+        """``lim_k E||xbar(k) - xbar_0(k)||^2`` where it exists (see :class:`~dpdesign.model.agreement.AgreementOffset`)."""
         return self.offset.limit
 
     def summary_line(self) -> str:
@@ -188,7 +182,7 @@ def accuracy(design, *, steps: int | None = None) -> Accuracy:
     >>> dp.accuracy(d).offset.kind
     'unstable'
     """
-    from .design import Design
+    from dpdesign.design.api import Design
 
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
@@ -215,7 +209,7 @@ def accuracy(design, *, steps: int | None = None) -> Accuracy:
 
 def _has_disagreement(network, n: int) -> bool:
     """The disagreement formulas apply: a fixed graph small enough for them."""
-    from .switching import SwitchingNetwork
+    from dpdesign.model.switching import SwitchingNetwork
 
     if isinstance(network, SwitchingNetwork):
         return False
@@ -230,7 +224,7 @@ LEFT_VECTOR_TOL = 1e-9
 
 def _weights_and_amplitude(design) -> tuple[np.ndarray, np.ndarray]:
     """The agreement weights r and the amplitudes ``r_j d_j c_j`` (switching: ``r_j c_j sqrt(E d_j^2)``)."""
-    from .switching import SwitchingNetwork
+    from dpdesign.model.switching import SwitchingNetwork
 
     net = design.network
     if not isinstance(net, SwitchingNetwork):

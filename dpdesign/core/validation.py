@@ -1,6 +1,6 @@
 """Argument checks shared by the modules that meet user input.
 
-Each function either returns a clean value or raises a :mod:`dpdesign.errors` error
+Each function either returns a clean value or raises a :mod:`dpdesign.core.errors` error
 whose message names the argument; nothing from numpy reaches the user.
 """
 
@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DpdesignInputError, explain
+from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = [
     "as_matrix",

@@ -16,26 +16,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BudgetInfeasibleError, explain
-from .linalg import ALMOST_ONE
-from .privacy import (
-    BOUNDS,
-    Adjacency,
-    ExponentialSchedule,
-    GainPrivacy,
-    ImpulseNorms,
-    epsilon_cdpp,
-    epsilon_cdppp,
-    gain_privacy,
-    tight_epsilon,
-)
-from .privacy.sound import check_bound
-from .privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon
+from dpdesign.core.errors import BudgetInfeasibleError, explain
+from dpdesign.core.linalg import ALMOST_ONE
+from dpdesign.privacy.sound import BOUNDS, tight_epsilon
+from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.paper import epsilon_cdpp, epsilon_cdppp
+from dpdesign.privacy.sound import check_bound
+from dpdesign.privacy.switching import SwitchingPrivacy, switching_decay, switching_epsilon
 
 __all__ = [
     "tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN",
-    "GainPrivacy", "gain_privacy", "paper_design_epsilon", "tight_design_epsilon", "noise_schedule", "BOUNDS",
-    "switching_decay", "switching_epsilon", "switching_amplitude", "switching_noise_schedule",
+    "paper_design_epsilon", "tight_design_epsilon", "noise_schedule",
+    "switching_amplitude", "switching_noise_schedule",
 ]
 
 #: g is kept this far above the singular point max(rho(M_i), alpha) when c is chosen.

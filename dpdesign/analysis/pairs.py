@@ -5,7 +5,7 @@ other broadcast equal) is ``sum_k ||beta(k)||_1 / b_i(k)`` where ``beta = xhat_y
 is the difference of the agent's two estimates.  Given the broadcasts the observer is
 affine, so ``beta`` is the estimate of one copy run on ``dy`` with silent neighbours; every
 response below is produced by the protocol's own observer update
-(:func:`~dpdesign.simulate.observer_step`), never by the accountant's formulas, so a wrong
+(:func:`~dpdesign.analysis.simulation.observer_step`), never by the accountant's formulas, so a wrong
 model in the accountant shows up as a pair that beats it.
 
 Scaled coordinates.  With ``dy(s) = m alpha^s v(s)`` and ``||v(s)||_1 <= 1`` the loss is
@@ -31,10 +31,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import DpdesignInputError, SolverFailedError, explain
-from .linalg import induced_1norm
-from .simulate import ProtocolMatrices, estimate, observer_step, protocol_matrices
-from .validation import as_rng
+from dpdesign.core.errors import DpdesignInputError, SolverFailedError, explain
+from dpdesign.core.linalg import induced_1norm
+from dpdesign.analysis.simulation import ProtocolMatrices, estimate, observer_step, protocol_matrices
+from dpdesign.core.validation import as_rng
 
 __all__ = ["Response", "PairSearch", "ExactPair", "impulse_response", "pair_losses", "pair_loss", "worst_pair",
            "search_worst_pair", "exact_worst_pair", "agent_classes", "check_degrees"]
@@ -51,7 +51,7 @@ MAX_DY = 512
 
 
 def check_design(design, name: str = "design"):
-    from .design import Design
+    from dpdesign.design.api import Design
 
     if not isinstance(design, Design):
         raise DpdesignInputError(explain(name, "a dpdesign.Design (from design_gains or analyze)", f"{type(design).__name__}",

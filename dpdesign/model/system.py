@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DpdesignInputError, NotDetectableError, NotStabilizableError, explain
-from .validation import as_matrix
+from dpdesign.core.errors import DpdesignInputError, NotDetectableError, NotStabilizableError, explain
+from dpdesign.core.validation import as_matrix
 
 __all__ = ["System", "ReducedCoordinates", "as_system", "uncontrollable_modes", "PBH_TOLERANCE"]
 

@@ -49,12 +49,13 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from .budget import G_MARGIN, GainPrivacy, tight_design_epsilon
-from .errors import DpdesignInputError, InfeasibleDesignError, explain
-from .linalg import ALMOST_ONE, spectral_radius
-from .network import DENSE_SPECTRUM_LIMIT, Network
-from .privacy import Adjacency
-from .system import ReducedCoordinates, System
+from dpdesign.budget.fixed import G_MARGIN, tight_design_epsilon
+from dpdesign.privacy.dynamics import GainPrivacy
+from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
+from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
+from dpdesign.model.network import DENSE_SPECTRUM_LIMIT, Network
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.model.system import ReducedCoordinates, System
 
 __all__ = [
     "MARGINAL_TOLERANCE", "AgreementOffset", "average_amplitude", "agreement_msd", "agreement_offset", "agreement_energy",

@@ -1,10 +1,10 @@
 """Verifier: confirms a Design by simulation, by a worst adjacent pair and by a statistical audit.
 
-It never re-derives the design.  Consensus comes from :func:`~dpdesign.simulate.simulate`
+It never re-derives the design.  Consensus comes from :func:`~dpdesign.analysis.simulation.simulate`
 and is compared with the claimed rate.  Privacy comes from the protocol's own observer run on
 adjacent outputs with the same broadcasts, whose loss ``sum_k ||beta(k)||_1 / b(k)`` is exact
-for that pair (:mod:`dpdesign.pairs` searches every agent class for the worst one), and from a
-black-box audit of the simulated broadcasts (:mod:`dpdesign.audit`), which can only find
+for that pair (:mod:`dpdesign.analysis.pairs` searches every agent class for the worst one), and from a
+black-box audit of the simulated broadcasts (:mod:`dpdesign.analysis.audit`), which can only find
 violations.  Every verification carries a tightness certificate: per agent class the interval
 [worst pair found, sound epsilon] that contains the exact worst case.
 
@@ -23,15 +23,15 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
-from .audit import AuditResult, audit, auditable_pair
-from .accuracy import accuracy
-from .errors import DpdesignError, DpdesignInputError, explain
-from .pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
-from .linalg import ALMOST_ONE
-from .paper import cite, result
-from .simulate import simulate
-from .validation import as_rng
+from dpdesign.analysis.audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
+from dpdesign.analysis.audit import AuditResult, audit, auditable_pair
+from dpdesign.analysis.accuracy import accuracy
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
+from dpdesign.analysis.pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
+from dpdesign.core.linalg import ALMOST_ONE
+from dpdesign.core.citations import cite, result
+from dpdesign.analysis.simulation import simulate
+from dpdesign.core.validation import as_rng
 
 __all__ = ["ConsensusCheck", "PrivacyCheck", "AccuracyCheck", "ClassTightness", "VerificationReport", "verify", "verification_steps",
            "claimed_rate", "pair_loss", "worst_pair", "audit"]
@@ -256,7 +256,7 @@ class VerificationReport:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from . import plots
+        from dpdesign import plots
 
         os.makedirs(folder, exist_ok=True)
         paths = []
@@ -358,16 +358,16 @@ def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = N
 
 
 def _is_switching(network) -> bool:
-    from .switching import SwitchingNetwork
+    from dpdesign.model.switching import SwitchingNetwork
 
     return isinstance(network, SwitchingNetwork)
 
 
 def _covered(design, switching) -> bool:
     """The design's certificate covers the run: its own graph, or any switching among its own graphs."""
-    from .errors import DpdesignError
-    from .simulate import _is_graph_list, _is_one_graph
-    from .switching import as_switching_network
+    from dpdesign.core.errors import DpdesignError
+    from dpdesign.analysis.simulation import _is_graph_list, _is_one_graph
+    from dpdesign.model.switching import as_switching_network
 
     own = design.network
     if switching is None:
@@ -402,7 +402,7 @@ def _default_switching(design, switching):
     """
     if switching is not None or not _is_switching(design.network):
         return switching
-    from .switching import SwitchingNetwork
+    from dpdesign.model.switching import SwitchingNetwork
 
     return SwitchingNetwork(design.network.graphs)
 
@@ -419,7 +419,7 @@ def claimed_rate(design, switching=None) -> float:
     Parameters
     ----------
     design : Design
-    switching : as for :func:`~dpdesign.simulate.simulate`.
+    switching : as for :func:`~dpdesign.analysis.simulation.simulate`.
 
     Returns
     -------
@@ -454,8 +454,8 @@ def _switching_contraction(design) -> float:
     for undirected graphs and only at the ends of the union of their spectra (one P for
     every Laplacian mode, whatever the graph); that is checked here from the matrices.
     """
-    from .agreement import protocol_pair
-    from .synthesis.consensus import lyapunov_radius
+    from dpdesign.model.agreement import protocol_pair
+    from dpdesign.synthesis.consensus import lyapunov_radius
 
     cons = design.consensus
     cert = getattr(cons, "switching", None)
@@ -521,11 +521,11 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     search_agents : agent classes (same degree, g_i, c_i) searched for a worst pair, largest claimed
         epsilon first; None (default) searches every class.
     audit_trials : broadcast sequences per hypothesis for the audit (default that of
-        :func:`~dpdesign.audit.audit`); 0 skips it.
+        :func:`~dpdesign.analysis.audit.audit`); 0 skips it.
     rate_tolerance : the rate claim fails when the measured intervals lie above it by more than this.
     progress : tqdm bar; default on only when stderr is a terminal.
-    executor : passed to :func:`~dpdesign.simulate.simulate` (and the audit) when given.
-    switching : the graphs the consensus runs use, as for :func:`~dpdesign.simulate.simulate`.
+    executor : passed to :func:`~dpdesign.analysis.simulation.simulate` (and the audit) when given.
+    switching : the graphs the consensus runs use, as for :func:`~dpdesign.analysis.simulation.simulate`.
         None: the design's own graph; for a switching design uniform random switching
         among its graphs, independently per run (pass ``switching=design.network`` to run
         its own signal or Markov chain instead).  The
@@ -653,7 +653,7 @@ def _switching_classes(design) -> list[tuple[int, ...]]:
 
 def _switching_signals(table: np.ndarray, agent: int, gen: np.random.Generator) -> list[np.ndarray]:
     """Graph-index signals for one agent: each graph, every primitive period <= 3 of its distinct degrees, random ones."""
-    from .privacy.switching import periodic_degree_sequences
+    from dpdesign.privacy.switching import periodic_degree_sequences
 
     col = table[:, agent]
     degrees = tuple(sorted(set(col.tolist())))

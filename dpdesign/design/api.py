@@ -19,20 +19,22 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .agreement import accuracy_schedule, average_amplitude, deviation, protocol_pair
-from .budget import GainPrivacy, gain_privacy, noise_schedule, paper_design_epsilon, tight_design_epsilon
-from .errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
-from .network import Network, as_network
-from .switching import SwitchingNetwork, as_switching_network, as_topology
-from .privacy import Adjacency
-from .synthesis import ConsensusGain, ObserverGain, consensus_gain, given_consensus_gain, observer_gain
-from .search import JointSearch, privacy_aware_search
-from .design_switching import analyze_switching, design_switching, switching_conditions
-from .design_switching import priced as switching_priced
-from .privacy.switching import switching_epsilon
-from .design_switching import rate_parts as switching_rate_parts
-from .system import System, as_system
-from .validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
+from dpdesign.model.agreement import accuracy_schedule, average_amplitude, deviation, protocol_pair
+from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
+from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
+from dpdesign.model.network import Network, as_network
+from dpdesign.model.switching import SwitchingNetwork, as_switching_network, as_topology
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.synthesis.consensus import ConsensusGain, consensus_gain, given_consensus_gain
+from dpdesign.synthesis.observer import ObserverGain, observer_gain
+from dpdesign.design.search import JointSearch, privacy_aware_search
+from dpdesign.design.switching import analyze_switching, design_switching, switching_conditions
+from dpdesign.design.switching import priced as switching_priced
+from dpdesign.privacy.switching import switching_epsilon
+from dpdesign.design.switching import rate_parts as switching_rate_parts
+from dpdesign.model.system import System, as_system
+from dpdesign.core.validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
 __all__ = ["Condition", "Design", "design_gains", "analyze", "METHODS", "ACCOUNTANTS", "OBSERVERS"]
 
@@ -95,8 +97,8 @@ class Design:
         For switching designs the consensus term is the per-step contraction of the
         switching certificate (a bound on the worst rate over all signals).
     conditions : named certificates.
-    network : the graph (:class:`~dpdesign.network.Network`), or the graphs of a
-        switching design (:class:`~dpdesign.switching.SwitchingNetwork`).
+    network : the graph (:class:`~dpdesign.model.network.Network`), or the graphs of a
+        switching design (:class:`~dpdesign.model.switching.SwitchingNetwork`).
     switching_privacy : for switching designs, the accounting inputs their epsilon was priced
         with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.
     consensus : the consensus gain and its certificate; for switching designs
@@ -198,7 +200,7 @@ class Design:
 
     def _accuracy_line(self) -> str:
         """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
-        from .accuracy import accuracy  # accuracy is a layer above Design
+        from dpdesign.analysis.accuracy import accuracy  # accuracy is a layer above Design
 
         try:
             return accuracy(self).summary_line()
@@ -242,7 +244,7 @@ class Design:
         """Rebuild a Design from :meth:`to_dict` output by re-running :func:`analyze` on its gains.
 
         Every field is checked: a missing key, a wrong type or an edge list that does not
-        describe a graph on ``agents`` nodes raises :class:`~dpdesign.errors.DpdesignInputError`.
+        describe a graph on ``agents`` nodes raises :class:`~dpdesign.core.errors.DpdesignInputError`.
         """
         data = _record(data)
         N = data["agents"]
@@ -648,7 +650,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     """Design K, L (or Lbar) and the noise schedule for an epsilon*-private consensus.
 
     The returned Design is certified: every required condition holds and epsilon_i,
-    c_i, g_i are finite.  Otherwise a :class:`~dpdesign.errors.DpdesignError` says why
+    c_i, g_i are finite.  Otherwise a :class:`~dpdesign.core.errors.DpdesignError` says why
     and what would fix it, with numbers.
 
     Parameters
@@ -659,7 +661,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         Undirected (connected) or directed (with a directed spanning tree; edge ``j -> i``
         means agent i hears agent j, row i of an adjacency lists i's in-neighbours), weights
         allowed; or a list of graphs over the same agents / a
-        :class:`~dpdesign.switching.SwitchingNetwork`: gains and noise certified for
+        :class:`~dpdesign.model.switching.SwitchingNetwork`: gains and noise certified for
         arbitrary switching among them (sound accountant only).
     eps_star : float
         Privacy budget > 0.
@@ -671,7 +673,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         Noise amplitude, scalar or per agent; None picks the least c_i that meets
         eps_star at the fastest rate the gains allow.
     method : {"auto", "paper", "riccati", "lmi"}
-        "auto" (default): the privacy-aware joint search of :mod:`dpdesign.search`;
+        "auto" (default): the privacy-aware joint search of :mod:`dpdesign.design.search`;
         "paper": Riccati K, placed L, the paper's accountant and quadratic;
         "riccati" or "lmi": that consensus gain with the placed L.
     accountant : {"tight", "paper"} or None
@@ -689,7 +691,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         With c None: "rate" (default) takes the fastest decay the gains allow;
         "accuracy" takes the point of the sound budget curve ``c_i = eps_1,i(g_i) / eps_star``
         whose noise moves the agents' agreement least
-        (:func:`dpdesign.agreement.accuracy_schedule`; for method="auto" the gains the
+        (:func:`dpdesign.model.agreement.accuracy_schedule`; for method="auto" the gains the
         search picks get that schedule).  With c given both objectives coincide.
     max_rate : float, optional
         Ceiling on the noise decays g_i for ``objective="accuracy"``.
@@ -828,7 +830,7 @@ def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha
 
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
                           max_onset, objective) -> Design:
-    """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design_switching.design_switching`."""
+    """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design.switching.design_switching`."""
     # method first: method="paper" implies accountant="paper", and the method is what the user chose
     if method == "paper":
         raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",

@@ -24,16 +24,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
-from .linalg import ALMOST_ONE
-from .privacy import Adjacency
-from .budget import switching_noise_schedule
-from .privacy.switching import SwitchingPrivacy, switching_epsilon, switching_privacy
-from .switching import SwitchingNetwork
-from .synthesis import ConsensusGain, ObserverGain, given_consensus_gain, observer_gain, switching_consensus_certificate, switching_consensus_gain
-from .synthesis.consensus import _checked_lyapunov
-from .synthesis.lmi import PrivacyObserverProgram, lyapunov_program
-from .system import System
+from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
+from dpdesign.core.linalg import ALMOST_ONE
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.budget.fixed import switching_noise_schedule
+from dpdesign.privacy.switching import SwitchingPrivacy, switching_epsilon, switching_privacy
+from dpdesign.model.switching import SwitchingNetwork
+from dpdesign.synthesis.consensus import ConsensusGain, given_consensus_gain
+from dpdesign.synthesis.observer import ObserverGain, observer_gain
+from dpdesign.synthesis.switched import switching_consensus_certificate, switching_consensus_gain
+from dpdesign.synthesis.consensus import _checked_lyapunov
+from dpdesign.synthesis.lmi import PrivacyObserverProgram, lyapunov_program
+from dpdesign.model.system import System
 
 __all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions", "priced"]
 

@@ -1,6 +1,6 @@
 """A black-box statistical audit of the protocol as it runs: a lower confidence bound on epsilon.
 
-The mechanism is run by :func:`~dpdesign.simulate.simulate` on an output database ``y`` and on
+The mechanism is run by :func:`~dpdesign.analysis.simulation.simulate` on an output database ``y`` and on
 an adjacent ``y' = y + dy`` (one agent's outputs differ; ``dy`` defaults to the worst pair the
 search finds).  The attacker sees every broadcast.  Given the broadcasts only the attacked
 agent's estimate depends on its outputs, so the log-likelihood ratio of the whole broadcast
@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from .errors import DpdesignInputError, explain
-from .pairs import check_agent, check_design, check_dy, check_int, pair_losses, search_worst_pair
-from .simulate import estimate, observer_step, protocol_matrices, simulate
-from .validation import as_rng
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.analysis.pairs import check_agent, check_design, check_dy, check_int, pair_losses, search_worst_pair
+from dpdesign.analysis.simulation import estimate, observer_step, protocol_matrices, simulate
+from dpdesign.core.validation import as_rng
 
 __all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon"]
 
@@ -249,7 +249,7 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     ----------
     design : Design
     agent : attacked agent; default the one with the largest claimed epsilon_i.
-    dy : (steps, q) output difference; default the worst pair :func:`~dpdesign.pairs.search_worst_pair` finds.
+    dy : (steps, q) output difference; default the worst pair :func:`~dpdesign.analysis.pairs.search_worst_pair` finds.
     trials : simulated samples per hypothesis.
     steps : audited horizon; default :func:`audit_horizon`.
     rng : None, int or Generator.
@@ -259,7 +259,7 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
         broadcasts, so all of them go to the bound; "half" from the first half of the simulated
         samples, as DP-Sniper does (the second half bounds it).  Both are valid; a wrong model
         only costs power.
-    executor : passed to :func:`~dpdesign.simulate.simulate` when given.
+    executor : passed to :func:`~dpdesign.analysis.simulation.simulate` when given.
 
     Returns
     -------

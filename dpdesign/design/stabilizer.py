@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from .design import Condition
-from .errors import DpdesignInputError, InfeasibleDesignError, explain
-from .linalg import spectral_radius
-from .paper import cite, result
-from .synthesis.observer import observer_gain
-from .system import ReducedCoordinates, as_system
-from .validation import as_matrix, as_rng, choice, open_unit_interval, positive_finite
+from dpdesign.design.api import Condition
+from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
+from dpdesign.core.linalg import spectral_radius
+from dpdesign.core.citations import cite, result
+from dpdesign.synthesis.observer import observer_gain
+from dpdesign.model.system import ReducedCoordinates, as_system
+from dpdesign.core.validation import as_matrix, as_rng, choice, open_unit_interval, positive_finite
 
 __all__ = ["NoisyStabilizer", "StabilizerRun", "noisy_stabilizer", "MAX_STEPS"]
 

@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .errors import DpdesignInputError, explain
+from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["as_executor", "run_tasks", "spawn_seeds"]
 

@@ -24,7 +24,7 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from scipy.linalg import cho_solve, eigvalsh_tridiagonal, matrix_balance
 
-from .errors import GraphError, explain
+from dpdesign.core.errors import GraphError, explain
 
 __all__ = ["Network", "as_network", "DENSE_SPECTRUM_LIMIT", "SpectrumBounds", "spectral_bounds"]
 

@@ -10,7 +10,7 @@ trials in the time loop.  Directed graphs need nothing else: row i of the adjace
 lists agent i's in-neighbours, so ``A_G @ theta`` is what each agent hears.
 
 Switching topologies.  When a graph ``G_sigma(k)`` of a
-:class:`~dpdesign.switching.SwitchingNetwork` is active at step k, agent i applies
+:class:`~dpdesign.model.switching.SwitchingNetwork` is active at step k, agent i applies
 ``u_i = K (sum_j a_ij(sigma(k)) theta_j - d_i(sigma(k)) xhat_i)``.  Each trial may follow
 its own sequence: per step the trials are sorted by active graph and each graph's
 product runs once on its contiguous block (a loop over the s graphs, none over trials
@@ -47,9 +47,9 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import DpdesignInputError, explain
-from .parallel import as_executor, run_tasks
-from .validation import as_rng, choice
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.core.parallel import as_executor, run_tasks
+from dpdesign.core.validation import as_rng, choice
 
 __all__ = [
     "Simulation",
@@ -411,7 +411,7 @@ def _finite_array(name: str, value: Any, shape: tuple[int, ...], meaning: str) -
 
 
 def _check_design(design: Any) -> None:
-    from .design import Design
+    from dpdesign.design.api import Design
 
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a dpdesign.Design (from design_gains or analyze)", type(design).__name__,
@@ -463,20 +463,20 @@ def _plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, 
 
 
 def _is_graph_list(obj: Any) -> bool:
-    from .switching import _is_graph_list as graph_list
+    from dpdesign.model.switching import _is_graph_list as graph_list
 
     return graph_list(obj)
 
 
 def _is_one_graph(obj: Any) -> bool:
     """A networkx graph, a sparse matrix or a Network (never graph indices)."""
-    from .network import Network
+    from dpdesign.model.network import Network
 
     return isinstance(obj, Network) or hasattr(obj, "is_directed") or hasattr(obj, "tocsr")
 
 
 def _is_switching(obj: Any) -> bool:
-    from .switching import SwitchingNetwork
+    from dpdesign.model.switching import SwitchingNetwork
 
     return isinstance(obj, SwitchingNetwork)
 
@@ -495,14 +495,14 @@ def _index_array(value: Any, steps: int, trials: int, count: int) -> np.ndarray:
 
 
 def _check_graphs(graphs: Any, N: int) -> Any:
-    from .errors import GraphError
-    from .switching import as_switching_network
+    from dpdesign.core.errors import GraphError
+    from dpdesign.model.switching import as_switching_network
 
     try:
         sw = as_switching_network(graphs)
     except (DpdesignInputError, GraphError) as exc:
         raise DpdesignInputError(explain("switching", "graphs over the design's agents (a SwitchingNetwork or a list of graphs)",
-                                         str(exc)[:200], "Build them with dpdesign.switching.as_switching_network([G1, G2, ...]).")) from None
+                                         str(exc)[:200], "Build them with dpdesign.model.switching.as_switching_network([G1, G2, ...]).")) from None
     if sw.N != N:
         raise DpdesignInputError(explain("switching", f"graphs over the design's N = {N} agents", f"graphs of {sw.N} agents",
                                          "Switch among graphs over the same agents as the design."))
@@ -620,7 +620,7 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     >>> bool(s.consensus_ms[-1] < s.consensus_ms[0])
     True
     >>> import networkx as nx
-    >>> from dpdesign.switching import as_switching_network
+    >>> from dpdesign.model.switching import as_switching_network
     >>> sw = as_switching_network([ex.graph, nx.complete_graph(10)])
     >>> s = simulate(d, steps=5, trials=3, rng=0, record="stats", switching=sw)
     >>> s.switching.shape
