@@ -4,8 +4,10 @@ Implements, checks and corrects Zong, Wang, Wang and Zhang, "Observer-based
 Differentially Private Consensus for Linear Multi-agent Systems".
 """
 
-from dpdesign.analysis.accuracy import Accuracy, accuracy
-from dpdesign.design.api import Condition, Design, analyze, design_gains
+from dpdesign.design.accuracy import Accuracy
+from dpdesign.design.api import accuracy, analyze, design_gains
+from dpdesign.design.record import load_design
+from dpdesign.design.result import Condition, Design
 from dpdesign.core.errors import (
     BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
     NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
@@ -26,6 +28,7 @@ __version__ = "0.1.0"
 __all__ = [
     "design_gains",
     "analyze",
+    "load_design",
     "Design",
     "Condition",
     "simulate",

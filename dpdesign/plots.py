@@ -29,21 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from dpdesign.core.figures import new_axes
 from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
            "plot_spectrum", "plot_trajectories"]
 
 RATE_THEOREM = "Theorem 2"  # the paper's mean-square rate (Theorem 7 for the reduced observer)
-
-
-def _axes(ax=None):
-    """The given Axes, or a new figure's."""
-    if ax is None:
-        import matplotlib.pyplot as plt
-
-        _, ax = plt.subplots(figsize=(6.4, 4.0))
-    return ax
 
 
 def _title(ax, main: str, detail: str) -> None:
@@ -96,7 +88,7 @@ def plot_observer_errors(report: Any, ax=None, *, design: Any = None):
     matplotlib.axes.Axes
     """
     design = _require_report(report, design)
-    ax = _axes(ax)
+    ax = new_axes(ax)
     err = np.asarray(report.consensus.observer_error, float)
     k = np.arange(err.size)
     ax.semilogy(k, err, color="C0", lw=2, label=f"Monte Carlo mean of {report.trials} runs")
@@ -127,7 +119,7 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
     matplotlib.axes.Axes
     """
     design = _require_report(report, design)
-    ax = _axes(ax)
+    ax = new_axes(ax)
     c = report.consensus
     err = np.asarray(c.ms_error, float)
     k = np.arange(err.size)
@@ -174,7 +166,7 @@ def plot_histograms(report: Any, ax=None, bins: int = 40, *, design: Any = None)
     if len(samples) != 2:
         raise DpdesignInputError(explain("report", "a VerificationReport with audit_samples (two arrays)",
                                          f"{len(samples)} arrays", "Run dp.verify with its default audit."))
-    ax = _axes(ax)
+    ax = new_axes(ax)
     a, b = (np.asarray(s, float).ravel() for s in samples)
     step = getattr(report.privacy, "audit_step", None)
     at = "" if step is None else f" at k = {step}"
@@ -212,7 +204,7 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
     matplotlib.axes.Axes
     """
     design = _require_report(report, design)
-    ax = _axes(ax)
+    ax = new_axes(ax)
     c = report.consensus
     ms = np.asarray(c.ms_error, float)
     k = np.arange(ms.size)
@@ -262,7 +254,7 @@ def plot_privacy_loss(design: Any, ax=None, *, report: Any = None):
     """
     if not hasattr(design, "epsilon_i_tight"):
         raise DpdesignInputError(explain("design", "a Design", type(design).__name__, "Pass the result of dp.design_gains(...)."))
-    ax = _axes(ax)
+    ax = new_axes(ax)
     N = design.network.N
     i = np.arange(N)
     tight = np.asarray(design.epsilon_i_tight, float)
@@ -304,7 +296,7 @@ def plot_tightness(report, ax=None):
     The exact worst adjacent pair of each class lies in its interval; the claimed epsilon is
     marked, so a claim below the interval's left end is beaten by a pair.
     """
-    ax = _axes(ax)
+    ax = new_axes(ax)
     rows = report.privacy.tightness
     x = np.arange(len(rows))
     lo = np.array([r.worst_found for r in rows])
@@ -388,7 +380,7 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
     if not (hasattr(network, "graphs") or hasattr(network, "region")):
         raise DpdesignInputError(explain("design", "a Design, Network or SwitchingNetwork", type(design).__name__,
                                          "Pass the result of dp.design_gains(...) or dp.as_network(graph)."))
-    ax = _axes(ax)
+    ax = new_axes(ax)
     graphs = _graphs_of(network)
     points = []
     for l, net in enumerate(graphs):
@@ -492,7 +484,7 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
     for name, value, size in (("trial", trial, T), ("coordinate", coordinate, n)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < size:
             raise DpdesignInputError(explain(name, f"an integer in 0..{size - 1}", repr(value), f"Pass {name}=0."))
-    ax = _axes(ax)
+    ax = new_axes(ax)
     k = np.arange(steps1)
     for i in range(Na):
         ax.plot(k, x[:, i, trial, coordinate], lw=1, color=f"C{i % 10}", label=f"agent {i}" if i < 8 else None)

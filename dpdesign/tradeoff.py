@@ -31,13 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.analysis.accuracy import accuracy
+from dpdesign.design.api import accuracy
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import tight_amplitude
-from dpdesign.design.api import METHODS, Design, design_gains
+from dpdesign.design.api import METHODS, design_gains
+from dpdesign.design.result import Design
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
 from dpdesign.core.parallel import run_tasks
-from dpdesign.plots import _axes
+from dpdesign.core.figures import new_axes
 from dpdesign.privacy.adjacency import Adjacency
 from dpdesign.core.validation import choice
 
@@ -122,7 +123,7 @@ class RateTradeoff:
         budget with no design is marked with an x at the top of the axes, and a method with
         no design at any budget gets one legend entry that says so and why.
         """
-        ax = _axes(ax)
+        ax = new_axes(ax)
         for method, rate in self.rate.items():
             ok = np.isfinite(rate)
             if not np.any(ok):
@@ -171,7 +172,7 @@ class AmplitudeTradeoff:
         Each legend entry names its decay once (and the certified rate only where the gains,
         not the decay, set it); the legend sits outside the data.
         """
-        ax = _axes(ax)
+        ax = new_axes(ax)
         for g, c, r in zip(self.decay, self.amplitude, self.rate):
             label = f"g = {g:.3f}" + ("" if np.isclose(g, r) else f" (rate {r:.3f}, set by the gains)")
             ax.loglog(self.eps_star, c, "o-", label=label)

@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dpdesign as dp
-from dpdesign.analysis.accuracy import accuracy
+from dpdesign.design.api import accuracy
 from dpdesign.model.agreement import agreement_msd, agreement_offset, average_amplitude
 from dpdesign.bench import random_case
 from dpdesign.examples import example1, example2

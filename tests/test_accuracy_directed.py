@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.analysis.accuracy import accuracy
+from dpdesign.design.api import accuracy
 from dpdesign.model.agreement import _directed_cost, _directed_ms, disagreement_cost, disagreement_ms
 from dpdesign.examples import example1
 from dpdesign.analysis.simulation import simulate

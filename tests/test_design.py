@@ -106,7 +106,7 @@ def test_to_dict_round_trip():
     ex = example2()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)
     data = json.loads(json.dumps(d.to_dict()))
-    again = dp.Design.from_dict(data).to_dict()
+    again = dp.load_design(data).to_dict()
     assert again == data
     assert "epsilon" in d.report()
 
@@ -263,11 +263,11 @@ def test_report_has_no_negative_zero():
     (lambda r: r.__setitem__("agents", "10"), "data\\['agents'\\]"),
     (lambda r: r.__setitem__("g", "fast"), "^g: "),
 ])
-def test_from_dict_validates(edit, match):
+def test_load_design_validates(edit, match):
     ex = example1()
     record = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha).to_dict()
     edit(record)
     with pytest.raises(dp.DpdesignInputError, match=match):
-        dp.Design.from_dict(record)
+        dp.load_design(record)
     with pytest.raises(dp.DpdesignInputError, match="^data: "):
-        dp.Design.from_dict([1, 2])
+        dp.load_design([1, 2])

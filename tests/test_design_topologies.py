@@ -83,7 +83,7 @@ def test_directed_design_no_pair_beats_the_claim(directed_design, rng):
 
 
 def test_directed_design_round_trips_through_a_record(directed_design):
-    again = dp.Design.from_dict(directed_design.to_dict())
+    again = dp.load_design(directed_design.to_dict())
     assert again.network.directed and again.certified
     assert np.array_equal(again.network.adjacency.toarray(), directed_design.network.adjacency.toarray())
     assert again.epsilon == pytest.approx(directed_design.epsilon, rel=1e-12)
@@ -141,7 +141,7 @@ def test_switching_analyze_reproduces_the_design_and_round_trips(switching_desig
     d = switching_design
     again = dp.analyze(EX.A, EX.B, EX.C, d.network, K=d.K, L=d.L, g=d.g, c=d.c, **OPTS)
     assert again.certified and again.epsilon == pytest.approx(d.epsilon, rel=1e-9)
-    back = dp.Design.from_dict(d.to_dict())
+    back = dp.load_design(d.to_dict())
     assert back.switching and back.network.count == 3 and back.epsilon == pytest.approx(d.epsilon, rel=1e-9)
 
 

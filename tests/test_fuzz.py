@@ -184,11 +184,11 @@ def test_fuzz_tradeoffs(small_design, data):
 
 @SETTINGS
 @given(data=st.data())
-def test_fuzz_from_dict(small_design, data):
+def test_fuzz_load_design(small_design, data):
     record = small_design.to_dict()
     key = data.draw(st.sampled_from(sorted(record)), label="key")
     record[key] = data.draw(HOSTILE, label="value")
-    attempt(dp.Design.from_dict, record)
+    attempt(dp.load_design, record)
 
 
 BAD_OPTIONS = {

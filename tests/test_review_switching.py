@@ -6,6 +6,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
+import dpdesign as dp
+
 from dpdesign.core.errors import GraphError
 from dpdesign.model.switching import as_switching_network
 
@@ -220,12 +222,9 @@ def test_unproven_switching_consensus_has_an_infinite_rate_not_nan():
     assert d.rate == np.inf and d.rate_parts["consensus"] == np.inf
 
 
-def test_from_dict_reproduces_a_switching_designs_epsilon():
-    from dpdesign import design_gains
-    from dpdesign.design.api import Design
-
-    d = design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="riccati")
-    again = Design.from_dict(d.to_dict())
+def test_load_design_reproduces_a_switching_designs_epsilon():
+    d = dp.design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="riccati")
+    again = dp.load_design(d.to_dict())
     # analyze priced the gains with the Stein certificate only (3.2630 where the design claimed 3.2551); with
     # method="lmi" on a directed set it came back above eps_star and refused
     assert again.certified, again.failing
@@ -269,9 +268,7 @@ def test_consensus_gain_takes_a_networkx_graph_and_checks_its_method():
 
 
 def test_switching_conditions_cite_the_observer_they_use():
-    from dpdesign import design_gains
-
-    d = design_gains(A2, B2, np.array([[1.0, 0.0]]), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, observer="reduced",
+    d = dp.design_gains(A2, B2, np.array([[1.0, 0.0]]), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, observer="reduced",
                      method="riccati")
     cited = " ".join(c.theorem for c in d.conditions)
     assert "full order" not in cited.replace("Theorem 1 (consensus, full order)", ""), cited

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import assume, given, strategies as st
+from hypothesis import assume, given
 
 import dpdesign as dp
 from dpdesign.synthesis.riccati import mare_residual

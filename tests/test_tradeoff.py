@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.analysis.accuracy import accuracy
+from dpdesign.design.api import accuracy
 from dpdesign.cli import main
 from dpdesign.examples import example1
 from dpdesign.tradeoff import MAX_POINTS

@@ -171,7 +171,6 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
     """verify's noise-only run measures E||xbar - xbar_0||^2; a wrong prediction (doubled) is caught."""
     from dataclasses import replace
 
-    import sys
 
     from dpdesign.examples import example2
 

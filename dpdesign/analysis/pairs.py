@@ -51,7 +51,7 @@ MAX_DY = 512
 
 
 def check_design(design, name: str = "design"):
-    from dpdesign.design.api import Design
+    from dpdesign.design.result import Design
 
     if not isinstance(design, Design):
         raise DpdesignInputError(explain(name, "a dpdesign.Design (from design_gains or analyze)", f"{type(design).__name__}",

@@ -411,7 +411,7 @@ def _finite_array(name: str, value: Any, shape: tuple[int, ...], meaning: str) -
 
 
 def _check_design(design: Any) -> None:
-    from dpdesign.design.api import Design
+    from dpdesign.design.result import Design
 
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a dpdesign.Design (from design_gains or analyze)", type(design).__name__,

@@ -25,7 +25,7 @@ import numpy as np
 
 from dpdesign.analysis.audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
 from dpdesign.analysis.audit import AuditResult, audit, auditable_pair
-from dpdesign.analysis.accuracy import accuracy
+from dpdesign.design.api import accuracy
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.analysis.pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
 from dpdesign.core.linalg import ALMOST_ONE

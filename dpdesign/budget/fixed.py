@@ -12,15 +12,14 @@ Zong et al., Theorems 5 (design for a privacy budget, full order), 10 (design fo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
 from dpdesign.core.errors import BudgetInfeasibleError, explain
 from dpdesign.core.linalg import ALMOST_ONE
-from dpdesign.privacy.sound import BOUNDS, tight_epsilon
+from dpdesign.privacy.sound import tight_epsilon
 from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
-from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
+from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.paper import epsilon_cdpp, epsilon_cdppp
 from dpdesign.privacy.sound import check_bound

@@ -19,7 +19,8 @@ __all__ = [
     "open_unit_interval",
     "per_agent",
     "choice",
-    "positive_int",
+    "integer",
+    "readonly",
     "as_rng",
 ]
 
@@ -122,13 +123,24 @@ def per_agent(name: str, value: Any, n_agents: int, *, check=positive_finite) ->
     return arr
 
 
-def positive_int(name: str, value: Any, *, minimum: int = 1, maximum: int | None = None) -> int:
-    """Return ``value`` as an int in [minimum, maximum] (booleans and floats refused)."""
+def integer(name: str, value: Any, *, minimum: int = 1, maximum: int | None = None, fix: str | None = None) -> int:
+    """Return ``value`` as an int in [minimum, maximum]: the one integer check of dpdesign.
+
+    Booleans, floats (even whole ones) and strings are refused with a message that names
+    ``name``, the range expected and what was found; ``fix`` replaces the default advice.
+    """
     ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     if not ok or value < minimum or (maximum is not None and value > maximum):
         span = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
-        raise DpdesignInputError(explain(name, f"an integer {span}", _describe(value), f"Pass {name} as an integer {span}."))
+        raise DpdesignInputError(explain(name, f"an integer {span}", _describe(value), fix or f"Pass {name} as an integer {span}."))
     return int(value)
+
+
+def readonly(a: Any) -> np.ndarray:
+    """A read-only float copy: arrays kept in a frozen result must keep describing what it certified."""
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
 
 
 def choice(name: str, value: Any, options: Sequence[str]) -> str:

@@ -11,23 +11,21 @@ Zong et al., Theorems 1 (consensus, full order), 2 (mean-square rate, full order
 
 from __future__ import annotations
 
-import json
-import textwrap
-from dataclasses import dataclass, field, replace
-from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from dpdesign.model.agreement import accuracy_schedule, average_amplitude, deviation, protocol_pair
-from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
+from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
+from dpdesign.design.accuracy import Accuracy, design_accuracy
+from dpdesign.design.result import Design, _cond, _frozen, check_design
+from dpdesign.design.conditions import _conditions, _rate_parts
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
-from dpdesign.model.network import Network, as_network
-from dpdesign.model.switching import SwitchingNetwork, as_switching_network, as_topology
+from dpdesign.model.switching import SwitchingNetwork, as_topology
 from dpdesign.privacy.adjacency import Adjacency
-from dpdesign.synthesis.consensus import ConsensusGain, consensus_gain, given_consensus_gain
-from dpdesign.synthesis.observer import ObserverGain, observer_gain
+from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
+from dpdesign.synthesis.observer import observer_gain
 from dpdesign.design.search import JointSearch, privacy_aware_search
 from dpdesign.design.switching import analyze_switching, design_switching, switching_conditions
 from dpdesign.design.switching import priced as switching_priced
@@ -36,417 +34,49 @@ from dpdesign.design.switching import rate_parts as switching_rate_parts
 from dpdesign.model.system import System, as_system
 from dpdesign.core.validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
 
-__all__ = ["Condition", "Design", "design_gains", "analyze", "METHODS", "ACCOUNTANTS", "OBSERVERS"]
+__all__ = ["design_gains", "analyze", "accuracy", "METHODS", "RECORD_METHODS", "ACCOUNTANTS", "OBSERVERS"]
 
 METHODS = ("auto", "paper", "riccati", "lmi")
+#: Methods a record may carry besides METHODS: "given" for gains priced by :func:`analyze`.
+RECORD_METHODS = ("given",)
 ACCOUNTANTS = ("tight", "paper")
 OBSERVERS = ("full", "reduced")
 
 
-@dataclass(frozen=True)
-class Condition:
-    """One named certificate: ``holds`` is ``value < bound`` (or ``value <= bound`` for budgets).
-
-    Attributes
-    ----------
-    name : str
-        What is checked, in words and symbols.
-    value, bound : float
-        The computed value and its bound.
-    holds : bool
-    theorem : str
-        The paper's result (printed number and plain name) or dpdesign's own rule.
-    required : bool
-        False for conditions shown for comparison only (the paper's hypotheses under the
-        sound accountant, and vice versa).
-    """
-
-    name: str
-    value: float
-    bound: float
-    holds: bool
-    theorem: str
-    required: bool = True
-
-    def to_dict(self) -> dict:
-        return {"name": self.name, "value": _num(self.value), "bound": _num(self.bound), "holds": bool(self.holds),
-                "theorem": self.theorem, "required": self.required}
 
 
-def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
-    holds = bool(value < bound) if strict else bool(value <= bound)
-    return Condition(name, float(value), float(bound), holds, theorem, required)
 
 
-@dataclass(frozen=True, eq=False)
-class Design:
-    """A certified observer-based differentially private consensus design.
-
-    Attributes
-    ----------
-    K : consensus gain (r x n); for the reduced observer it acts on ``xbar = T x``.
-    L : observer gain: L (n x q), or Lbar ((n-q) x q) for the reduced observer.
-    T : reduced-order transform (None for full order).
-    g, c : noise schedule ``b_i(k) = c_i g_i^k`` per agent.
-    m, alpha : adjacency envelope ``m alpha^k``.
-    observer, accountant, method : how it was made.
-    epsilon_i : per-agent epsilon under ``accountant``; ``epsilon`` = max.
-    epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
-        corollary does not apply).
-    rate : mean-square rate of Theorem 2 (mean-square rate, full order); ``rate_parts`` its three terms.
-        For switching designs the consensus term is the per-step contraction of the
-        switching certificate (a bound on the worst rate over all signals).
-    conditions : named certificates.
-    network : the graph (:class:`~dpdesign.model.network.Network`), or the graphs of a
-        switching design (:class:`~dpdesign.model.switching.SwitchingNetwork`).
-    switching_privacy : for switching designs, the accounting inputs their epsilon was priced
-        with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.
-    consensus : the consensus gain and its certificate; for switching designs
-        ``consensus.switching`` is the certificate for arbitrary switching
-        (:func:`dpdesign.synthesis.switching_consensus_certificate`).
-    """
-
-    system: System
-    network: Network
-    K: np.ndarray
-    L: np.ndarray
-    T: np.ndarray | None
-    g: np.ndarray
-    c: np.ndarray
-    m: float
-    alpha: float
-    observer: str
-    accountant: str
-    method: str
-    eps_star: float | None
-    epsilon_i: np.ndarray
-    epsilon_i_tight: np.ndarray
-    epsilon_i_paper: np.ndarray
-    rate: float
-    rate_parts: Mapping[str, float]
-    conditions: tuple[Condition, ...]
-    consensus: ConsensusGain = field(repr=False)
-    observer_gain: ObserverGain = field(repr=False)
-    max_onset: int | None = None
-    notes: tuple[str, ...] = ()
-    switching_privacy: Any = field(default=None, repr=False)
-
-    @property
-    def switching(self) -> bool:
-        """True when the design is certified for switching among several graphs (``network`` is a SwitchingNetwork)."""
-        return isinstance(self.network, SwitchingNetwork)
-
-    @property
-    def epsilon(self) -> float:
-        """``max_i epsilon_i``: the privacy level the design claims."""
-        return float(np.max(self.epsilon_i))
-
-    @property
-    def certified(self) -> bool:
-        """True when every required condition holds."""
-        return all(c.holds for c in self.conditions if c.required)
-
-    @property
-    def coordinates(self):
-        return self.observer_gain.coordinates
-
-    def report(self) -> str:
-        """A readable table: gains, schedule, per-agent epsilon under both accountants, rate, conditions."""
-        fmt = _format_matrix
-        lines = [
-            f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
-            *_topology_lines(self.network),
-        ]
-        lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
-        if self.T is not None:
-            lines.append(f"  T       = {fmt(self.T)}")
-        lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
-                     + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
-        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
-        source = ("worst case over all switching signals: the certificate's contraction" if self.switching
-                  else "Theorem 2 (mean-square rate, full order)")
-        lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
-                     f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
-        lines.append(f"  {self._accuracy_line()}")
-        lines.append("")
-        eps_head = "eps (any signal)" if self.switching else "eps tight"
-        degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
-        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
-        N = self.network.N
-        show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
-        for i in show:
-            paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
-            lines.append(f"  {i:>5} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
-                         f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
-        if N > 20:
-            lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
-        lines.append("")
-        width = max(len(c.name) for c in self.conditions)
-        lines.append(f"  {'condition':{width}s} {'value':>11} {'bound':>9}  holds  theorem")
-        for c in self.conditions:
-            mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
-            lines.append(f"  {c.name:{width}s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
-        lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
-        if self.switching:
-            lines.append("  eps paper n/a: the paper's formulas assume one fixed graph; degrees are listed per graph")
-        elif not np.all(np.isfinite(self.epsilon_i_paper)):
-            lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
-        for note in self.notes:
-            for k, part in enumerate(note.splitlines()):
-                lines.extend(textwrap.wrap(part, width=100, initial_indent="  note: " if k == 0 else "        ",
-                                           subsequent_indent="        "))
-        lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
-        return "\n".join(lines)
-
-    def _accuracy_line(self) -> str:
-        """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
-        from dpdesign.analysis.accuracy import accuracy  # accuracy is a layer above Design
-
-        try:
-            return accuracy(self).summary_line()
-        except DpdesignError as exc:
-            return f"accuracy: not available ({str(exc).split('. ')[0]})"
-
-    @property
-    def failing(self) -> tuple[str, ...]:
-        """Names of the required conditions that do not hold (empty for a certified design)."""
-        return tuple(c.name for c in self.conditions if c.required and not c.holds)
-
-    def to_dict(self) -> dict:
-        """JSON-serialisable record; :meth:`from_dict` rebuilds and re-certifies it."""
-        net = self.network
-        graphs = net.graphs if isinstance(net, SwitchingNetwork) else (net,)
-        topology = {"agents": int(net.N), **_graph_record(graphs[0])}
-        if isinstance(net, SwitchingNetwork):
-            topology["switching"] = {
-                "graphs": [_graph_record(g) for g in graphs],
-                "signal": None if net.signal is None else net.signal.tolist(),
-                "transition": None if net.transition is None else net.transition.tolist(),
-                "initial": None if net.initial is None else net.initial.tolist(),
-            }
-        return {
-            "A": self.system.A.tolist(), "B": self.system.B.tolist(), "C": self.system.C.tolist(),
-            **topology,
-            "K": self.K.tolist(), "L": self.L.tolist(), "T": None if self.T is None else self.T.tolist(),
-            "g": self.g.tolist(), "c": self.c.tolist(), "m": self.m, "alpha": self.alpha,
-            "lyapunov": None if self.consensus.lyapunov is None else self.consensus.lyapunov.tolist(),
-            "observer": self.observer, "accountant": self.accountant, "method": self.method,
-            "eps_star": self.eps_star, "max_onset": self.max_onset,
-            "epsilon": _num(self.epsilon), "epsilon_i": [_num(x) for x in self.epsilon_i],
-            "epsilon_i_tight": [_num(x) for x in self.epsilon_i_tight], "epsilon_i_paper": [_num(x) for x in self.epsilon_i_paper],
-            "rate": self.rate, "rate_parts": {k: float(v) for k, v in self.rate_parts.items()},
-            "conditions": [c.to_dict() for c in self.conditions],
-            "notes": list(self.notes),
-        }
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Design":
-        """Rebuild a Design from :meth:`to_dict` output by re-running :func:`analyze` on its gains.
-
-        Every field is checked: a missing key, a wrong type or an edge list that does not
-        describe a graph on ``agents`` nodes raises :class:`~dpdesign.core.errors.DpdesignInputError`.
-        """
-        data = _record(data)
-        N = data["agents"]
-        topology = _graph_from_record(data, N)
-        if data.get("switching") is not None:
-            sw = data["switching"]
-            if not isinstance(sw, Mapping) or not isinstance(sw.get("graphs"), (list, tuple)) or not sw["graphs"]:
-                raise DpdesignInputError(explain("data['switching']", "a dict with a non-empty 'graphs' list", repr(sw)[:60],
-                                                 "Pass the unchanged output of Design.to_dict()."))
-            graphs = [_graph_from_record(g, N, f"data['switching']['graphs'][{l}]") for l, g in enumerate(sw["graphs"])]
-            topology = as_switching_network(graphs, signal=sw.get("signal"), transition=sw.get("transition"), initial=sw.get("initial"))
-        d = analyze(data["A"], data["B"], data["C"], topology, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
-                    m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
-                    max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"))
-        return replace(d, method=data["method"], notes=tuple(data.get("notes", ())))
-
-    def to_json(self) -> str:
-        return json.dumps(self.to_dict())
 
 
 # --------------------------------------------------------------------------- internals
 
-#: Relative slack of "epsilon <= bound" comparisons (the budget is met to ~1e-12).
-_EPS_SLACK = 1e-9
-#: Keys a :meth:`Design.to_dict` record must carry.
-_RECORD_KEYS = ("A", "B", "C", "agents", "edges", "K", "L", "T", "g", "c", "m", "alpha", "observer", "accountant", "method")
 
 
-def _topology_lines(network: "Network | SwitchingNetwork") -> list[str]:
-    """The report's lines on the graph(s): size, spectrum (or its proven region), degrees."""
-    if isinstance(network, SwitchingNetwork):
-        lines = [f"  switching among {network.count} graphs over N = {network.N} agents (certified for arbitrary switching; "
-                 f"runs use: {network.kind})"]
-        for l, net in enumerate(network.graphs):
-            lines.extend("  " + line if k else f"  graph {l}:" + line[1:] for k, line in enumerate(_topology_lines(net)))
-        return lines
-    degrees = np.round(network.distinct_degrees, 6).tolist()
-    shown = f"{degrees[:12]}" + (" ..." if len(degrees) > 12 else "")
-    if network.directed:
-        lines = [f"  agents N = {network.N}, directed (edge j -> i: i hears j), min Re lambda >= {network.lambda_2:.4g}, "
-                 f"max |lambda| <= {network.lambda_N:.4g}, in-degrees {shown}"]
-    else:
-        lines = [f"  agents N = {network.N}, lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, degrees {shown}"]
-    if not network.spectrum_exact:
-        lines.append(f"  spectrum: {network.spectrum_proof}")
-    return lines
 
 
-def _degree_text(network: "Network | SwitchingNetwork", agent: int) -> str:
-    if isinstance(network, SwitchingNetwork):
-        return "/".join(f"{d:.3g}" for d in network.degree_table[:, agent])
-    return f"{network.degrees[agent]:.4g}"
 
 
-def _format_matrix(M: np.ndarray) -> str:
-    """Rows of a gain as python-control prints them, with rounding residue shown as 0 (never ``-0.``)."""
-    M = np.array(M, dtype=float)
-    M[np.abs(M) < 1e-12 * max(1.0, float(np.max(np.abs(M))))] = 0.0
-    text = np.array2string(M + 0.0, separator=", ", formatter={"float_kind": lambda x: f"{x:.4g}"})
-    return text.replace("\n", "\n" + " " * 12)
 
 
-def _num(x: float) -> float | str:
-    x = float(x)
-    return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
 
 
-def _frozen(a: np.ndarray | None) -> np.ndarray | None:
-    """A read-only copy: a Design's arrays must keep describing the design it certified."""
-    if a is None:
-        return None
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
-def _record(data: Any) -> dict:
-    if not isinstance(data, Mapping):
-        raise DpdesignInputError(explain("data", "a dict from Design.to_dict()", type(data).__name__, "Pass json.load(...) of a saved design."))
-    missing = [k for k in _RECORD_KEYS if k not in data]
-    if missing:
-        raise DpdesignInputError(explain("data", f"the keys {list(_RECORD_KEYS)}", f"missing {missing}",
-                                         "Pass the unchanged output of Design.to_dict()."))
-    agents = data["agents"]
-    if isinstance(agents, bool) or not isinstance(agents, (int, np.integer)) or agents < 2:
-        raise DpdesignInputError(explain("data['agents']", "an integer >= 2", repr(agents)[:40], "Pass the unchanged output of Design.to_dict()."))
-    for key in ("observer", "accountant", "method"):
-        if not isinstance(data[key], str):
-            raise DpdesignInputError(explain(f"data[{key!r}]", "a string", repr(data[key])[:40], "Pass the unchanged output of Design.to_dict()."))
-    notes = data.get("notes", ())
-    if not isinstance(notes, (list, tuple)) or not all(isinstance(n, str) for n in notes):
-        raise DpdesignInputError(explain("data['notes']", "a list of strings", repr(notes)[:40], "Pass the unchanged output of Design.to_dict()."))
-    return dict(data)
 
 
-def _graph_record(network: Network) -> dict:
-    """Undirected: each edge once as [i, j, w] with i < j.  Directed: every a_ij > 0 as [i, j, w] (i hears j)."""
-    adj = network.adjacency.tocoo()
-    keep = adj.row != adj.col if network.directed else adj.row < adj.col
-    return {"directed": bool(network.directed),
-            "edges": [[int(i), int(j), float(w)] for i, j, w in zip(adj.row[keep], adj.col[keep], adj.data[keep])]}
 
 
-def _graph_from_record(data: Mapping[str, Any], N: int, where: str = "data") -> Any:
-    """The sparse adjacency a :func:`_graph_record` describes (validated)."""
-    import scipy.sparse as sp
-
-    if not isinstance(data, Mapping) or "edges" not in data:
-        raise DpdesignInputError(explain(where, "a dict with 'edges'", repr(data)[:60], "Pass the unchanged output of Design.to_dict()."))
-    directed = data.get("directed", False)
-    if not isinstance(directed, bool):
-        raise DpdesignInputError(explain(f"{where}['directed']", "true or false", repr(directed)[:40], "Pass the unchanged output of Design.to_dict()."))
-    e = _edge_list(data["edges"], N, directed=directed, where=f"{where}['edges']")
-    rows, cols, w = e[:, 0].astype(int), e[:, 1].astype(int), e[:, 2]
-    if not directed:
-        rows, cols, w = np.r_[rows, cols], np.r_[cols, rows], np.r_[w, w]
-    return sp.coo_array((w, (rows, cols)), shape=(N, N))
 
 
-def _edge_list(edges: Any, N: int, *, directed: bool = False, where: str = "data['edges']") -> np.ndarray:
-    """Validate ``[[i, j, w], ...]`` (integers below N, i < j undirected or i != j directed, w > 0 finite, no repeats)."""
-    fix = "Pass the unchanged output of Design.to_dict()."
-    try:
-        e = np.array(edges, dtype=float).reshape(-1, 3)
-    except (TypeError, ValueError):
-        raise DpdesignInputError(explain(where, "a list of [i, j, weight] triples", repr(edges)[:60], fix)) from None
-    ij = e[:, :2]
-    order = (e[:, 0] == e[:, 1]) if directed else (e[:, 0] >= e[:, 1])
-    if e.size == 0 or not np.all(np.isfinite(e)) or np.any(ij != np.round(ij)) or np.any(ij < 0) or np.any(ij >= N) \
-            or np.any(order) or np.any(e[:, 2] <= 0):
-        form = f"0 <= i, j < {N}, i != j" if directed else f"0 <= i < j < {N}"
-        raise DpdesignInputError(explain(where, f"triples [i, j, w] with integers {form} and w > 0",
-                                         f"{len(e)} rows, not all of that form", fix))
-    if len(np.unique(ij, axis=0)) != len(ij):
-        raise DpdesignInputError(explain(where, "each edge once", "repeated edges", fix))
-    if len(e) < N - 1:
-        # a connected graph (or a directed spanning tree) on N agents has at least N - 1 edges (this also bounds what N may allocate)
-        raise DpdesignInputError(explain("data['agents']", f"at most {len(e) + 1} agents for {len(e)} edges (a connected graph)",
-                                         f"agents = {N}", fix))
-    return e
 
 
-def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: GainPrivacy, g: np.ndarray, c: np.ndarray,
-                eps_sound: np.ndarray, eps_paper: np.ndarray, accountant: str, eps_star: float | None,
-                alpha: float) -> tuple[Condition, ...]:
-    full = obs.observer == "full"
-    exact = network.spectrum_exact
-    where = _region_name(network)
-    sampled = "" if exact else (" at the computed eigenvalues" if network.eigenvalues is not None else f" sampled on {where}")
-    conds = [
-        _cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
-              "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
-        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + sampled, cons.radius, 1.0, "Theorem 1 (consensus, full order)"),
-    ]
-    if cons.lyapunov is not None:
-        conds.append(_cond(f"consensus certificate: Lyapunov radius on {where}", cons.certified_radius, 1.0,
-                           "Lyapunov (convex in lambda)"))
-    elif not exact:
-        # Without the whole (proven) spectrum, radii at sample points prove nothing between them.
-        conds.append(_cond(f"consensus certificate on {where}: none (not proven)", float("inf"), 1.0,
-                           "Lyapunov (convex in lambda)"))
-    conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"))
-    rho_m = priv.norms.radius()[priv.idx]
-    sound, paper = accountant != "paper", accountant == "paper"
-    conds.append(_cond("sound accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
-                       "dpdesign sound accountant", required=sound))
-    lname = "l_i = ||A - LC - d_i BK||_1" if full else "v_i = ||A11 - d_i B1 K1||_1"
-    lvals = priv.paper_l[priv.idx]
-    conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary 5 (closed-form epsilon, full order)" if full else "Corollary 10 (closed-form epsilon, reduced order)",
-                       required=paper))
-    if full:
-        conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary 5 (closed-form epsilon, full order) (l_i > alpha)",
-                           required=False))
-    conds.append(_cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
-                       float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
-    claim = eps_sound if sound else eps_paper
-    conds.append(_cond(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem 4 (private consensus, full order)"))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = _max_or_nan(eps_sound / claim)
-    conds.append(_cond("no adjacent pair beats the claim: max_i sound epsilon_i / claimed epsilon_i", ratio, 1.0 + _EPS_SLACK,
-                       "dpdesign sound accountant", strict=False))
-    if eps_star is not None:
-        conds.append(_cond(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + _EPS_SLACK), "Theorem 4 (private consensus, full order)",
-                           strict=False))
-    return tuple(conds)
 
 
-def _region_name(network: Network) -> str:
-    """Where consensus certificates are checked: the interval, or the directed graph's proven polygon."""
-    if network.directed:
-        return f"the spectral region ({len(network.region)}-gon holding every eigenvalue)"
-    return "[lambda_2, lambda_N]"
 
 
-def _max_or_nan(x: np.ndarray) -> float:
-    """``max(x)``, but NaN if any entry is NaN (so a NaN never passes a ``<=`` test)."""
-    x = np.asarray(x, dtype=float)
-    return float("nan") if np.any(np.isnan(x)) else float(np.max(x))
 
 
-def _rate_parts(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
-    return MappingProxyType({"consensus": float(cons.radius), "observer": float(obs.radius), "noise": float(np.max(g))})
 
 
 def _is_statespace(value: Any) -> bool:
@@ -539,7 +169,7 @@ def _refusal_error(design: Design) -> InfeasibleDesignError:
     if any(c.name.startswith("no adjacent pair") for c in failing) and np.all(np.isfinite(design.epsilon_i)):
         i = int(np.argmax(design.epsilon_i_tight / design.epsilon_i))
         return UnsoundClaimError(
-            explain("accountant", f"a claim no adjacent pair can beat (sound epsilon_i <= claimed epsilon_i)",
+            explain("accountant", "a claim no adjacent pair can beat (sound epsilon_i <= claimed epsilon_i)",
                     f"agent {i}: the {design.accountant} accountant claims {design.epsilon_i[i]:.6g}, the sound accountant gives "
                     f"{design.epsilon_i_tight[i]:.6g}",
                     "Use accountant='tight' (sound); analyze(..., accountant='paper') still shows the paper's formula for comparison.")
@@ -846,7 +476,7 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
                              T=T, K=K, given_L=L is not None)
     first = None
     for cand in found:
-        # priced like analyze prices it (from_dict reproduces the claim); never above the candidate's own sound epsilon
+        # priced like analyze prices it (load_design reproduces the claim); never above the candidate's own sound epsilon
         priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency, cand.accountings)
         c = cand.c
         if c_arr is None and np.all(np.isfinite(eps)):
@@ -897,3 +527,38 @@ def _certified_candidate(system, network, search: JointSearch, m, alpha, observe
     if first is None:
         raise InfeasibleDesignError(explain("design", "at least one (K, L) pair from the search", "none", search.summary()))
     raise _refusal(first)
+
+
+def accuracy(design: Design, *, steps: int | None = None) -> Accuracy:
+    """The exact accuracy of a design: the agreement's deviation, its offset and the added disagreement.
+
+    Exact (no simulation): the network average obeys ``xbar(k+1) = A xbar(k) + (1/N) B K
+    sum_j d_j eta_j(k)`` on an undirected graph (the r-weighted average on a digraph), so its
+    deviation is a Stein-type sum over the noise schedule.
+
+    Parameters
+    ----------
+    design : a :class:`~dpdesign.design.Design` (from ``design_gains``, ``analyze`` or ``load_design``).
+    steps : horizon of the per-step arrays (default: until the slowest term falls by 1e-6).
+
+    Returns
+    -------
+    Accuracy
+
+    Raises
+    ------
+    DpdesignInputError
+        ``design`` is not a Design, or ``steps`` is not an integer in [1, MAX_STEPS], or a
+        switching network whose agreement value depends on the sequence (graphs with
+        different left vectors, a given signal, a Markov chain out of stationarity).
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> dp.accuracy(d).offset.kind
+    'unstable'
+    """
+    return design_accuracy(check_design(design), steps=steps)

@@ -25,33 +25,19 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from dpdesign.design.api import Condition
+from dpdesign.design.result import Condition
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.core.citations import cite, result
 from dpdesign.synthesis.observer import observer_gain
 from dpdesign.model.system import ReducedCoordinates, as_system
-from dpdesign.core.validation import as_matrix, as_rng, choice, open_unit_interval, positive_finite
+from dpdesign.core.validation import integer, readonly, as_matrix, as_rng, choice, open_unit_interval, positive_finite
 
 __all__ = ["NoisyStabilizer", "StabilizerRun", "noisy_stabilizer", "MAX_STEPS"]
 
 #: Largest horizon (and steps x trials budget) the exact trajectory and the simulator accept.
 MAX_STEPS = 100_000
 MAX_SAMPLES = 50_000_000
-
-
-def _readonly(a: np.ndarray | None) -> np.ndarray | None:
-    if a is None:
-        return None
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-def _count(name: str, value: Any, upper: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= upper:
-        raise DpdesignInputError(explain(name, f"an integer in [1, {upper}]", repr(value)[:40], f"Pass e.g. {name}=100."))
-    return int(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,7 +99,7 @@ class NoisyStabilizer:
         ``P(k+1) = Acl P(k) Acl' + 2 c^2 g^2k (BK)(BK)'`` with ``Acl = A - BK`` (protocol
         coordinates), mapped back to x.
         """
-        steps = _count("steps", steps, MAX_STEPS)
+        steps = integer("steps", steps, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. steps=100.")
         A, B, back = self._protocol()
         G = B @ self.K
         Acl, GG = A - G, G @ G.T
@@ -138,7 +124,7 @@ class NoisyStabilizer:
         return np.zeros(n) if x0 is None else as_matrix("x0", x0, rows=n, cols=1).ravel()
 
     def _noiseless(self, steps: int, x0: np.ndarray) -> np.ndarray:
-        steps = _count("steps", steps, MAX_STEPS)
+        steps = integer("steps", steps, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. steps=100.")
         A, B, back = self._protocol()
         G = B @ self.K
         z = np.linalg.solve(back, x0)  # protocol coordinates
@@ -165,8 +151,8 @@ class NoisyStabilizer:
         rng : None, int or Generator.
         x0 : initial plant state (default 0); the observer starts at zero.
         """
-        steps = _count("steps", steps, MAX_STEPS)
-        trials = _count("trials", trials, MAX_STEPS)
+        steps = integer("steps", steps, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. steps=100.")
+        trials = integer("trials", trials, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. trials=100.")
         n = self.A.shape[0]
         if steps * trials * n > MAX_SAMPLES:
             raise DpdesignInputError(explain("steps, trials", f"steps * trials * n <= {MAX_SAMPLES:g}", f"{steps * trials * n:g}",
@@ -282,5 +268,5 @@ def noisy_stabilizer(A, B, C, *, c: float, g: float, observer: str = "full", K=N
                   cite("corostab") if full else result("Corollary", 7).cite()),
         Condition("noise decays: g", g, 1.0, True, "b(k) = c g^k"),
     )
-    return NoisyStabilizer(system.A, system.B, system.C, _readonly(K), _readonly(obs.L), None if coords is None else coords.T,
+    return NoisyStabilizer(system.A, system.B, system.C, readonly(K), readonly(obs.L), None if coords is None else coords.T,
                            observer, c, g, rho_k, obs.radius, max(rho_k, obs.radius, g), conds)

@@ -332,7 +332,7 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
     Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two
     accountings is sound; the LMI's lower rate does not always give the smaller epsilon (its P
     can have a larger c2), hence the comparison.  design_gains and analyze both price through
-    here, so analyze (and Design.from_dict) reproduces a design's epsilon.
+    here, so analyze (and load_design) reproduces a design's epsilon.
 
     Parameters
     ----------

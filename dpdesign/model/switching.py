@@ -16,7 +16,7 @@ import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, GraphError, explain
 from dpdesign.model.network import Network, as_network
-from dpdesign.core.validation import as_rng, positive_int
+from dpdesign.core.validation import as_rng, integer
 
 __all__ = ["SwitchingNetwork", "as_switching_network", "as_topology"]
 
@@ -87,8 +87,8 @@ class SwitchingNetwork:
         DpdesignInputError
             ``steps`` or ``trials`` not a nonnegative integer, or an ``rng`` numpy cannot seed from.
         """
-        steps = positive_int("steps", steps, minimum=0)
-        shape = (1 if trials is None else positive_int("trials", trials, minimum=0), steps)
+        steps = integer("steps", steps, minimum=0)
+        shape = (1 if trials is None else integer("trials", trials, minimum=0), steps)
         if self.signal is not None:
             seq = np.resize(self.signal, shape[1])[None].repeat(shape[0], axis=0)
         else:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, NotDetectableError, NotStabilizableError, explain
-from dpdesign.core.validation import as_matrix
+from dpdesign.core.validation import as_matrix, readonly
 
 __all__ = ["System", "ReducedCoordinates", "as_system", "uncontrollable_modes", "PBH_TOLERANCE"]
 
@@ -27,12 +27,6 @@ PBH_TOLERANCE = 1e-8
 #: Largest entry modulus accepted in A, B, C: products of such matrices (Riccati, impulse
 #: responses) must stay far inside the float range.
 MAX_ENTRY = 1e100
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 def _pbh_defective_modes(A: np.ndarray, M: np.ndarray, *, stack: str) -> list[complex]:
@@ -188,7 +182,7 @@ class System:
                     explain("T", "C @ inv(T) == [0 I_q]", f"C @ inv(T) = {np.round(self.C @ Tinv, 6).tolist()}",
                             "Choose T whose last q rows are C (then C inv(T) = [0 I]) or pass T=None to have it computed.")
                 )
-        return ReducedCoordinates(T=_readonly(T), Abar=_readonly(T @ self.A @ Tinv), Bbar=_readonly(T @ self.B), q=q)
+        return ReducedCoordinates(T=readonly(T), Abar=readonly(T @ self.A @ Tinv), Bbar=readonly(T @ self.B), q=q)
 
     def require_stabilizable_detectable(self) -> None:
         """Raise a clear error when (A, B) is not stabilisable or (A, C) not detectable."""
@@ -263,7 +257,7 @@ def as_system(A: Any, B: Any = None, C: Any = None, *, check: bool = True) -> Sy
         if big > MAX_ENTRY:
             raise DpdesignInputError(explain(name, f"entries of modulus at most {MAX_ENTRY:.0e}", f"max |entry| = {big:.3g}",
                                              "Rescale the units of the states, inputs or outputs."))
-    system = System(_readonly(A), _readonly(B), _readonly(C))
+    system = System(readonly(A), readonly(B), readonly(C))
     if check:
         system.require_stabilizable_detectable()
     return system

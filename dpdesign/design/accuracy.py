@@ -39,12 +39,13 @@ from dpdesign.model.agreement import (
     protocol_pair,
 )
 from dpdesign.model.agreement import DIRECTED_DISAGREEMENT_LIMIT
+from dpdesign.core.validation import integer, readonly
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.model.network import DENSE_SPECTRUM_LIMIT
-from dpdesign.plots import _axes
+from dpdesign.core.figures import new_axes
 
-__all__ = ["Accuracy", "accuracy", "MAX_STEPS"]
+__all__ = ["Accuracy", "design_accuracy", "MAX_STEPS"]
 
 #: Largest horizon :func:`accuracy` accepts (the recursions are O(steps N n^3)).
 MAX_STEPS = 100_000
@@ -136,7 +137,7 @@ class Accuracy:
 
     def plot(self, ax=None):
         """The deviation of the agreement (and the added disagreement) against k, log scale."""
-        ax = _axes(ax)
+        ax = new_axes(ax)
         k = np.arange(self.steps + 1)
         ax.semilogy(k[1:], self.agreement_msd[1:], label="E||xbar(k) - xbar_0(k)||^2")
         if self.disagreement_ms is not None:
@@ -148,14 +149,11 @@ class Accuracy:
         return ax
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
+def design_accuracy(design, *, steps: int | None = None) -> Accuracy:
+    """The exact accuracy of a checked design: the agreement's deviation, its offset and the added disagreement.
 
-
-def accuracy(design, *, steps: int | None = None) -> Accuracy:
-    """The exact accuracy of a design: the agreement's deviation, its offset and the added disagreement.
+    The public entry point is :func:`dpdesign.accuracy`, which checks that ``design`` is a
+    Design first; :meth:`Design.report` calls this directly (its own design needs no check).
 
     Parameters
     ----------
@@ -182,17 +180,11 @@ def accuracy(design, *, steps: int | None = None) -> Accuracy:
     >>> dp.accuracy(d).offset.kind
     'unstable'
     """
-    from dpdesign.design.api import Design
-
-    if not isinstance(design, Design):
-        raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
-                                         "Pass the result of dp.design_gains(...)."))
     A, B, back = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
     if steps is None:
         steps = _default_steps(design.rate, spectral_radius(A))
-    elif isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= MAX_STEPS:
-        raise DpdesignInputError(explain("steps", f"None or an integer in [1, {MAX_STEPS}]", repr(steps)[:40], "Pass e.g. steps=200."))
-    steps = int(steps)
+    else:
+        steps = integer("steps", steps, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. steps=200, or None for the default.")
     G = B @ design.K
     weights, amp = _weights_and_amplitude(design)
     msd = agreement_msd(A, G, amp, design.g, steps, back=back)
@@ -202,9 +194,9 @@ def accuracy(design, *, steps: int | None = None) -> Accuracy:
     if _has_disagreement(design.network, A.shape[0]):
         dis = disagreement_ms(A, G, design.network, design.c, design.g, steps, back=back)
         cost = disagreement_cost(A, G, design.network, design.c, design.g, back=back)
-    offset = AgreementOffset(_readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
-    return Accuracy(steps, _readonly(msd), offset, dev, kind, None if dis is None else _readonly(dis), cost,
-                    float(design.epsilon), float(design.rate), _readonly(weights))
+    offset = AgreementOffset(readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
+    return Accuracy(steps, readonly(msd), offset, dev, kind, None if dis is None else readonly(dis), cost,
+                    float(design.epsilon), float(design.rate), readonly(weights))
 
 
 def _has_disagreement(network, n: int) -> bool:

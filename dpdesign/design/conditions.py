@@ -1,0 +1,79 @@
+"""The named conditions that certify a fixed-graph design, each citing the paper's result by number.
+
+References
+----------
+Zong et al., Theorems 1 and 4 (full order), 6 and 9 (reduced order), Corollaries 5 and 10.
+"""
+
+from __future__ import annotations
+from types import MappingProxyType
+from typing import Mapping
+import numpy as np
+from dpdesign.privacy.dynamics import GainPrivacy
+from dpdesign.design.result import Condition, _cond, _EPS_SLACK
+from dpdesign.model.network import Network
+from dpdesign.synthesis.consensus import ConsensusGain
+from dpdesign.synthesis.observer import ObserverGain
+
+
+
+def _conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, priv: GainPrivacy, g: np.ndarray, c: np.ndarray,
+                eps_sound: np.ndarray, eps_paper: np.ndarray, accountant: str, eps_star: float | None,
+                alpha: float) -> tuple[Condition, ...]:
+    full = obs.observer == "full"
+    exact = network.spectrum_exact
+    where = _region_name(network)
+    sampled = "" if exact else (" at the computed eigenvalues" if network.eigenvalues is not None else f" sampled on {where}")
+    conds = [
+        _cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
+              "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
+        _cond("consensus: rho(I (x) A - Lambda (x) BK)" + sampled, cons.radius, 1.0, "Theorem 1 (consensus, full order)"),
+    ]
+    if cons.lyapunov is not None:
+        conds.append(_cond(f"consensus certificate: Lyapunov radius on {where}", cons.certified_radius, 1.0,
+                           "Lyapunov (convex in lambda)"))
+    elif not exact:
+        # Without the whole (proven) spectrum, radii at sample points prove nothing between them.
+        conds.append(_cond(f"consensus certificate on {where}: none (not proven)", float("inf"), 1.0,
+                           "Lyapunov (convex in lambda)"))
+    conds.append(_cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"))
+    rho_m = priv.norms.radius()[priv.idx]
+    sound, paper = accountant != "paper", accountant == "paper"
+    conds.append(_cond("sound accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
+                       "dpdesign sound accountant", required=sound))
+    lname = "l_i = ||A - LC - d_i BK||_1" if full else "v_i = ||A11 - d_i B1 K1||_1"
+    lvals = priv.paper_l[priv.idx]
+    conds.append(_cond(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary 5 (closed-form epsilon, full order)" if full else "Corollary 10 (closed-form epsilon, reduced order)",
+                       required=paper))
+    if full:
+        conds.append(_cond(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary 5 (closed-form epsilon, full order) (l_i > alpha)",
+                           required=False))
+    conds.append(_cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
+                       float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
+    claim = eps_sound if sound else eps_paper
+    conds.append(_cond(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem 4 (private consensus, full order)"))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = _max_or_nan(eps_sound / claim)
+    conds.append(_cond("no adjacent pair beats the claim: max_i sound epsilon_i / claimed epsilon_i", ratio, 1.0 + _EPS_SLACK,
+                       "dpdesign sound accountant", strict=False))
+    if eps_star is not None:
+        conds.append(_cond(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + _EPS_SLACK), "Theorem 4 (private consensus, full order)",
+                           strict=False))
+    return tuple(conds)
+
+
+def _region_name(network: Network) -> str:
+    """Where consensus certificates are checked: the interval, or the directed graph's proven polygon."""
+    if network.directed:
+        return f"the spectral region ({len(network.region)}-gon holding every eigenvalue)"
+    return "[lambda_2, lambda_N]"
+
+
+def _max_or_nan(x: np.ndarray) -> float:
+    """``max(x)``, but NaN if any entry is NaN (so a NaN never passes a ``<=`` test)."""
+    x = np.asarray(x, dtype=float)
+    return float("nan") if np.any(np.isnan(x)) else float(np.max(x))
+
+
+def _rate_parts(cons: ConsensusGain, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
+    return MappingProxyType({"consensus": float(cons.radius), "observer": float(obs.radius), "noise": float(np.max(g))})

@@ -1,0 +1,287 @@
+"""The frozen result of a design: :class:`Condition` (one named certificate) and :class:`Design`.
+
+A Design holds its inputs, gains, noise schedule, per-agent epsilon, rate and the named
+conditions that certify it; nothing in it is recomputed later.
+
+References
+----------
+Zong et al., Theorems 1 (consensus, full order), 2 (mean-square rate, full order) and 4
+(private consensus, full order), and their reduced-order counterparts, Theorems 6, 7 and 9.
+"""
+
+from __future__ import annotations
+import textwrap
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+import numpy as np
+from dpdesign.design.accuracy import design_accuracy
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
+from dpdesign.model.network import Network
+from dpdesign.model.switching import SwitchingNetwork
+from dpdesign.synthesis.consensus import ConsensusGain
+from dpdesign.synthesis.observer import ObserverGain
+from dpdesign.model.system import System
+
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One named certificate: ``holds`` is ``value < bound`` (or ``value <= bound`` for budgets).
+
+    Attributes
+    ----------
+    name : str
+        What is checked, in words and symbols.
+    value, bound : float
+        The computed value and its bound.
+    holds : bool
+    theorem : str
+        The paper's result (printed number and plain name) or dpdesign's own rule.
+    required : bool
+        False for conditions shown for comparison only (the paper's hypotheses under the
+        sound accountant, and vice versa).
+    """
+
+    name: str
+    value: float
+    bound: float
+    holds: bool
+    theorem: str
+    required: bool = True
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "value": _num(self.value), "bound": _num(self.bound), "holds": bool(self.holds),
+                "theorem": self.theorem, "required": self.required}
+
+
+def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
+    holds = bool(value < bound) if strict else bool(value <= bound)
+    return Condition(name, float(value), float(bound), holds, theorem, required)
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A certified observer-based differentially private consensus design.
+
+    Attributes
+    ----------
+    K : consensus gain (r x n); for the reduced observer it acts on ``xbar = T x``.
+    L : observer gain: L (n x q), or Lbar ((n-q) x q) for the reduced observer.
+    T : reduced-order transform (None for full order).
+    g, c : noise schedule ``b_i(k) = c_i g_i^k`` per agent.
+    m, alpha : adjacency envelope ``m alpha^k``.
+    observer, accountant, method : how it was made.
+    epsilon_i : per-agent epsilon under ``accountant``; ``epsilon`` = max.
+    epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
+        corollary does not apply).
+    rate : mean-square rate of Theorem 2 (mean-square rate, full order); ``rate_parts`` its three terms.
+        For switching designs the consensus term is the per-step contraction of the
+        switching certificate (a bound on the worst rate over all signals).
+    conditions : named certificates.
+    network : the graph (:class:`~dpdesign.model.network.Network`), or the graphs of a
+        switching design (:class:`~dpdesign.model.switching.SwitchingNetwork`).
+    switching_privacy : for switching designs, the accounting inputs their epsilon was priced
+        with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.
+    consensus : the consensus gain and its certificate; for switching designs
+        ``consensus.switching`` is the certificate for arbitrary switching
+        (:func:`dpdesign.synthesis.switching_consensus_certificate`).
+    """
+
+    system: System
+    network: Network
+    K: np.ndarray
+    L: np.ndarray
+    T: np.ndarray | None
+    g: np.ndarray
+    c: np.ndarray
+    m: float
+    alpha: float
+    observer: str
+    accountant: str
+    method: str
+    eps_star: float | None
+    epsilon_i: np.ndarray
+    epsilon_i_tight: np.ndarray
+    epsilon_i_paper: np.ndarray
+    rate: float
+    rate_parts: Mapping[str, float]
+    conditions: tuple[Condition, ...]
+    consensus: ConsensusGain = field(repr=False)
+    observer_gain: ObserverGain = field(repr=False)
+    max_onset: int | None = None
+    notes: tuple[str, ...] = ()
+    switching_privacy: Any = field(default=None, repr=False)
+
+    @property
+    def switching(self) -> bool:
+        """True when the design is certified for switching among several graphs (``network`` is a SwitchingNetwork)."""
+        return isinstance(self.network, SwitchingNetwork)
+
+    @property
+    def epsilon(self) -> float:
+        """``max_i epsilon_i``: the privacy level the design claims."""
+        return float(np.max(self.epsilon_i))
+
+    @property
+    def certified(self) -> bool:
+        """True when every required condition holds."""
+        return all(c.holds for c in self.conditions if c.required)
+
+    @property
+    def coordinates(self):
+        return self.observer_gain.coordinates
+
+    def report(self) -> str:
+        """A readable table: gains, schedule, per-agent epsilon under both accountants, rate, conditions."""
+        fmt = _format_matrix
+        lines = [
+            f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
+            *_topology_lines(self.network),
+        ]
+        lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
+        if self.T is not None:
+            lines.append(f"  T       = {fmt(self.T)}")
+        lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
+                     + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
+        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
+        source = ("worst case over all switching signals: the certificate's contraction" if self.switching
+                  else "Theorem 2 (mean-square rate, full order)")
+        lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
+                     f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
+        lines.append(f"  {self._accuracy_line()}")
+        lines.append("")
+        eps_head = "eps (any signal)" if self.switching else "eps tight"
+        degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
+        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
+        N = self.network.N
+        show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
+        for i in show:
+            paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
+            lines.append(f"  {i:>5} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
+                         f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
+        if N > 20:
+            lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
+        lines.append("")
+        width = max(len(c.name) for c in self.conditions)
+        lines.append(f"  {'condition':{width}s} {'value':>11} {'bound':>9}  holds  theorem")
+        for c in self.conditions:
+            mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
+            lines.append(f"  {c.name:{width}s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
+        lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
+        if self.switching:
+            lines.append("  eps paper n/a: the paper's formulas assume one fixed graph; degrees are listed per graph")
+        elif not np.all(np.isfinite(self.epsilon_i_paper)):
+            lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
+        for note in self.notes:
+            for k, part in enumerate(note.splitlines()):
+                lines.extend(textwrap.wrap(part, width=100, initial_indent="  note: " if k == 0 else "        ",
+                                           subsequent_indent="        "))
+        lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
+        return "\n".join(lines)
+
+    def _accuracy_line(self) -> str:
+        """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
+        try:
+            return design_accuracy(self).summary_line()
+        except DpdesignError as exc:
+            return f"accuracy: not available ({str(exc).split('. ')[0]})"
+
+    @property
+    def failing(self) -> tuple[str, ...]:
+        """Names of the required conditions that do not hold (empty for a certified design)."""
+        return tuple(c.name for c in self.conditions if c.required and not c.holds)
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable record; :func:`dpdesign.load_design` rebuilds and re-certifies it."""
+        net = self.network
+        graphs = net.graphs if isinstance(net, SwitchingNetwork) else (net,)
+        topology = {"agents": int(net.N), **_graph_record(graphs[0])}
+        if isinstance(net, SwitchingNetwork):
+            topology["switching"] = {
+                "graphs": [_graph_record(g) for g in graphs],
+                "signal": None if net.signal is None else net.signal.tolist(),
+                "transition": None if net.transition is None else net.transition.tolist(),
+                "initial": None if net.initial is None else net.initial.tolist(),
+            }
+        return {
+            "A": self.system.A.tolist(), "B": self.system.B.tolist(), "C": self.system.C.tolist(),
+            **topology,
+            "K": self.K.tolist(), "L": self.L.tolist(), "T": None if self.T is None else self.T.tolist(),
+            "g": self.g.tolist(), "c": self.c.tolist(), "m": self.m, "alpha": self.alpha,
+            "lyapunov": None if self.consensus.lyapunov is None else self.consensus.lyapunov.tolist(),
+            "observer": self.observer, "accountant": self.accountant, "method": self.method,
+            "eps_star": self.eps_star, "max_onset": self.max_onset,
+            "epsilon": _num(self.epsilon), "epsilon_i": [_num(x) for x in self.epsilon_i],
+            "epsilon_i_tight": [_num(x) for x in self.epsilon_i_tight], "epsilon_i_paper": [_num(x) for x in self.epsilon_i_paper],
+            "rate": self.rate, "rate_parts": {k: float(v) for k, v in self.rate_parts.items()},
+            "conditions": [c.to_dict() for c in self.conditions],
+            "notes": list(self.notes),
+        }
+
+
+#: Relative slack of "epsilon <= bound" comparisons (the budget is met to ~1e-12).
+_EPS_SLACK = 1e-9
+
+
+def _topology_lines(network: "Network | SwitchingNetwork") -> list[str]:
+    """The report's lines on the graph(s): size, spectrum (or its proven region), degrees."""
+    if isinstance(network, SwitchingNetwork):
+        lines = [f"  switching among {network.count} graphs over N = {network.N} agents (certified for arbitrary switching; "
+                 f"runs use: {network.kind})"]
+        for l, net in enumerate(network.graphs):
+            lines.extend("  " + line if k else f"  graph {l}:" + line[1:] for k, line in enumerate(_topology_lines(net)))
+        return lines
+    degrees = np.round(network.distinct_degrees, 6).tolist()
+    shown = f"{degrees[:12]}" + (" ..." if len(degrees) > 12 else "")
+    if network.directed:
+        lines = [f"  agents N = {network.N}, directed (edge j -> i: i hears j), min Re lambda >= {network.lambda_2:.4g}, "
+                 f"max |lambda| <= {network.lambda_N:.4g}, in-degrees {shown}"]
+    else:
+        lines = [f"  agents N = {network.N}, lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, degrees {shown}"]
+    if not network.spectrum_exact:
+        lines.append(f"  spectrum: {network.spectrum_proof}")
+    return lines
+
+
+def _degree_text(network: "Network | SwitchingNetwork", agent: int) -> str:
+    if isinstance(network, SwitchingNetwork):
+        return "/".join(f"{d:.3g}" for d in network.degree_table[:, agent])
+    return f"{network.degrees[agent]:.4g}"
+
+
+def _format_matrix(M: np.ndarray) -> str:
+    """Rows of a gain as python-control prints them, with rounding residue shown as 0 (never ``-0.``)."""
+    M = np.array(M, dtype=float)
+    M[np.abs(M) < 1e-12 * max(1.0, float(np.max(np.abs(M))))] = 0.0
+    text = np.array2string(M + 0.0, separator=", ", formatter={"float_kind": lambda x: f"{x:.4g}"})
+    return text.replace("\n", "\n" + " " * 12)
+
+
+def _num(x: float) -> float | str:
+    x = float(x)
+    return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
+
+
+def _frozen(a: np.ndarray | None) -> np.ndarray | None:
+    """A read-only copy: a Design's arrays must keep describing the design it certified."""
+    if a is None:
+        return None
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+def _graph_record(network: Network) -> dict:
+    """Undirected: each edge once as [i, j, w] with i < j.  Directed: every a_ij > 0 as [i, j, w] (i hears j)."""
+    adj = network.adjacency.tocoo()
+    keep = adj.row != adj.col if network.directed else adj.row < adj.col
+    return {"directed": bool(network.directed),
+            "edges": [[int(i), int(j), float(w)] for i, j, w in zip(adj.row[keep], adj.col[keep], adj.data[keep])]}
+
+
+def check_design(design: Any, name: str = "design") -> Design:
+    """The one check that an argument is a :class:`Design` (from ``design_gains``, ``analyze`` or ``load_design``)."""
+    if not isinstance(design, Design):
+        raise DpdesignInputError(explain(name, "a Design from dp.design_gains, dp.analyze or dp.load_design",
+                                         type(design).__name__, "Pass the result of dp.design_gains(...)."))
+    return design
