@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from dpdesign.model.switching import is_graph_list, is_one_graph
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.parallel import as_executor, run_tasks
 from dpdesign.core.validation import as_rng, choice
@@ -462,19 +463,6 @@ def _plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, 
     return int(min(trials, max(needed, chunks)))
 
 
-def _is_graph_list(obj: Any) -> bool:
-    from dpdesign.model.switching import _is_graph_list as graph_list
-
-    return graph_list(obj)
-
-
-def _is_one_graph(obj: Any) -> bool:
-    """A networkx graph, a sparse matrix or a Network (never graph indices)."""
-    from dpdesign.model.network import Network
-
-    return isinstance(obj, Network) or hasattr(obj, "is_directed") or hasattr(obj, "tocsr")
-
-
 def _is_switching(obj: Any) -> bool:
     from dpdesign.model.switching import SwitchingNetwork
 
@@ -519,12 +507,12 @@ def _switching_plan(design: Any, switching: Any, steps: int, trials: int) -> tup
     N = design.network.N
     if switching is None:
         return own, None
-    if isinstance(switching, tuple) and len(switching) == 2 and not _is_one_graph(switching[1]):
+    if isinstance(switching, tuple) and len(switching) == 2 and not is_one_graph(switching[1]):
         sw = _check_graphs(switching[0], N)
         return sw, _index_array(switching[1], steps, trials, sw.count)
-    if _is_switching(switching) or _is_graph_list(switching):
+    if _is_switching(switching) or is_graph_list(switching):
         return _check_graphs(switching, N), None
-    if _is_one_graph(switching):
+    if is_one_graph(switching):
         # one graph is not indices (a networkx graph iterates over its integer nodes)
         raise DpdesignInputError(explain("switching", "None, graph indices, a SwitchingNetwork or a list of graphs, or (graphs, indices)",
                                          f"one graph ({type(switching).__name__})",

@@ -26,6 +26,7 @@ import numpy as np
 from dpdesign.analysis.audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
 from dpdesign.analysis.audit import AuditResult, audit, auditable_pair
 from dpdesign.design.api import accuracy
+from dpdesign.model.switching import is_graph_list, is_one_graph
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.analysis.pairs import agent_classes, check_design, check_int, pair_loss, search_worst_pair, worst_pair
 from dpdesign.core.linalg import ALMOST_ONE
@@ -366,7 +367,6 @@ def _is_switching(network) -> bool:
 def _covered(design, switching) -> bool:
     """The design's certificate covers the run: its own graph, or any switching among its own graphs."""
     from dpdesign.core.errors import DpdesignError
-    from dpdesign.analysis.simulation import _is_graph_list, _is_one_graph
     from dpdesign.model.switching import as_switching_network
 
     own = design.network
@@ -374,9 +374,9 @@ def _covered(design, switching) -> bool:
         return True
     if not _is_switching(own):
         return False
-    pair = isinstance(switching, tuple) and len(switching) == 2 and not _is_one_graph(switching[1])
+    pair = isinstance(switching, tuple) and len(switching) == 2 and not is_one_graph(switching[1])
     graphs = switching[0] if pair else switching
-    if not pair and not (_is_switching(graphs) or _is_graph_list(graphs)):
+    if not pair and not (_is_switching(graphs) or is_graph_list(graphs)):
         return True  # indices into the design's own graphs
     try:
         run = as_switching_network(graphs)

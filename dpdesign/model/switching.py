@@ -18,7 +18,7 @@ from dpdesign.core.errors import DpdesignInputError, GraphError, explain
 from dpdesign.model.network import Network, as_network
 from dpdesign.core.validation import as_rng, integer
 
-__all__ = ["SwitchingNetwork", "as_switching_network", "as_topology"]
+__all__ = ["SwitchingNetwork", "as_switching_network", "as_topology", "is_graph_list", "is_one_graph"]
 
 #: Row sums of a transition matrix may differ from 1 by this much.
 _STOCHASTIC_TOL = 1e-9
@@ -238,12 +238,17 @@ def _aligned(graphs: list[Any]) -> list[Any]:
     return out
 
 
-def _is_graph_list(graph: Any) -> bool:
+def is_one_graph(obj: Any) -> bool:
+    """A networkx graph, a sparse matrix or a Network: one graph, never a list of them or graph indices."""
+    return isinstance(obj, Network) or hasattr(obj, "is_directed") or hasattr(obj, "tocsr")
+
+
+def is_graph_list(graph: Any) -> bool:
     """A list or tuple of graphs (networkx graphs, Networks, or 2-D adjacency matrices), not one nested-list matrix."""
     if not isinstance(graph, (list, tuple)) or len(graph) == 0:
         return False
     first = graph[0]
-    if isinstance(first, Network) or hasattr(first, "is_directed") or hasattr(first, "tocsr"):
+    if is_one_graph(first):
         return True
     try:
         return np.asarray(first, dtype=float).ndim == 2
@@ -269,6 +274,6 @@ def as_topology(graph: Any) -> Network | SwitchingNetwork:
     >>> type(as_topology(nx.cycle_graph(3))).__name__, type(as_topology([nx.cycle_graph(3), nx.path_graph(3)])).__name__
     ('Network', 'SwitchingNetwork')
     """
-    if isinstance(graph, SwitchingNetwork) or _is_graph_list(graph):
+    if isinstance(graph, SwitchingNetwork) or is_graph_list(graph):
         return as_switching_network(graph)
     return as_network(graph)
