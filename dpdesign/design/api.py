@@ -19,20 +19,19 @@ from dpdesign.model.agreement import accuracy_schedule, average_amplitude, devia
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
 from dpdesign.design.accuracy import Accuracy, design_accuracy
-from dpdesign.design.result import Design, _cond, _frozen, check_design
-from dpdesign.design.conditions import _conditions, _rate_parts
+from dpdesign.design.result import Design, check_design
+from dpdesign.design.conditions import fixed_conditions, fixed_rate_parts, switching_conditions, switching_rate_parts
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from dpdesign.model.switching import SwitchingNetwork, as_topology
 from dpdesign.privacy.adjacency import Adjacency
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
 from dpdesign.design.search import JointSearch, privacy_aware_search
-from dpdesign.design.switching import analyze_switching, design_switching, switching_conditions
+from dpdesign.design.switching import analyze_switching, design_switching
 from dpdesign.design.switching import priced as switching_priced
 from dpdesign.privacy.switching import switching_epsilon
-from dpdesign.design.switching import rate_parts as switching_rate_parts
 from dpdesign.model.system import System, as_system
-from dpdesign.core.validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite
+from dpdesign.core.validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite, readonly
 
 __all__ = ["design_gains", "analyze", "accuracy", "METHODS", "RECORD_METHODS", "ACCOUNTANTS", "OBSERVERS"]
 
@@ -141,15 +140,15 @@ def _require_transform(observer: str, T: Any, given: list[str]) -> None:
 def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()) -> Design:
     priv = gain_privacy(system, network, cons.K, obs)
     adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
-    g, c = _frozen(g), _frozen(c)
+    g, c = readonly(g), readonly(c)
     eps_sound = tight_design_epsilon(priv, c, g, adjacency)
     eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
     eps = eps_sound if accountant != "paper" else eps_paper
-    conds = _conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star, alpha)
-    parts = _rate_parts(cons, obs, g)
+    conds = fixed_conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star, alpha)
+    parts = fixed_rate_parts(cons, obs, g)
     coords = obs.coordinates
-    return Design(system, network, _frozen(cons.K), _frozen(obs.L), None if coords is None else _frozen(coords.T), g, c, m, alpha,
-                  observer, accountant, method, eps_star, _frozen(eps), _frozen(eps_sound), _frozen(eps_paper), max(parts.values()),
+    return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
+                  observer, accountant, method, eps_star, readonly(eps), readonly(eps_sound), readonly(eps_paper), max(parts.values()),
                   parts, conds, cons, obs, max_onset, tuple(notes))
 
 
@@ -448,12 +447,12 @@ def _switching_options(accountant: str) -> None:
 
 
 def _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=()) -> Design:
-    g, c, eps = _frozen(g), _frozen(c), _frozen(eps)
-    conds = switching_conditions(cons, cert, obs, priv, g, c, eps, eps_star, alpha, _cond)
+    g, c, eps = readonly(g), readonly(c), readonly(eps)
+    conds = switching_conditions(cert, obs, priv, g, c, eps, eps_star, alpha)
     parts = switching_rate_parts(cert, obs, g)
     coords = obs.coordinates
-    nan = _frozen(np.full(g.shape, np.nan))
-    return Design(system, network, _frozen(cons.K), _frozen(obs.L), None if coords is None else _frozen(coords.T), g, c, m, alpha,
+    nan = readonly(np.full(g.shape, np.nan))
+    return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
                   tuple(notes), priv)
 

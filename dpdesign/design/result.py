@@ -54,7 +54,7 @@ class Condition:
                 "theorem": self.theorem, "required": self.required}
 
 
-def _cond(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
+def condition(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
     holds = bool(value < bound) if strict else bool(value <= bound)
     return Condition(name, float(value), float(bound), holds, theorem, required)
 
@@ -220,7 +220,7 @@ class Design:
 
 
 #: Relative slack of "epsilon <= bound" comparisons (the budget is met to ~1e-12).
-_EPS_SLACK = 1e-9
+EPS_SLACK = 1e-9
 
 
 def _topology_lines(network: "Network | SwitchingNetwork") -> list[str]:
@@ -260,15 +260,6 @@ def _format_matrix(M: np.ndarray) -> str:
 def _num(x: float) -> float | str:
     x = float(x)
     return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
-
-
-def _frozen(a: np.ndarray | None) -> np.ndarray | None:
-    """A read-only copy: a Design's arrays must keep describing the design it certified."""
-    if a is None:
-        return None
-    out = np.array(a, dtype=float)
-    out.setflags(write=False)
-    return out
 
 
 def _graph_record(network: Network) -> dict:

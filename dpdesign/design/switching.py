@@ -19,8 +19,7 @@ certified pair with the fastest rate.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -37,7 +36,7 @@ from dpdesign.synthesis.consensus import _checked_lyapunov
 from dpdesign.synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from dpdesign.model.system import System
 
-__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "switching_conditions", "priced"]
+__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "priced"]
 
 #: Target observer rates the privacy-aware observer LMI is solved at (over all graphs' degrees).
 OBSERVER_TARGETS = (0.6, 0.75, 0.85, 0.92, 0.97)
@@ -252,50 +251,6 @@ def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNe
                    lyapunov=cert.lyapunov if cert.lyapunov is not None and cert.lyapunov.shape == Ac.shape else worst.lyapunov)
 
 
-def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv: SwitchingPrivacy, g: np.ndarray,
-                         c: np.ndarray, eps: np.ndarray, eps_star: float | None, alpha: float, cond) -> tuple:
-    """The named certificates of a switching design, from the gains to the claim.
-
-    Parameters
-    ----------
-    cons : the consensus gain; cert : its :class:`~dpdesign.synthesis.SwitchingConsensus`.
-    obs : the observer gain.
-    priv : the accounting inputs the epsilon was priced with.
-    g, c : the noise schedule; eps : the sound epsilon_i for every switching signal.
-    eps_star : the budget, or None.
-    alpha : the adjacency envelope's decay.
-    cond : the Condition factory of :mod:`dpdesign.design`.
-
-    Returns
-    -------
-    tuple of Condition
-        Ordered so that the first failing one is the cause of the others.
-    """
-    full = obs.observer == "full"
-    per_graph = float(np.max(cert.per_graph_radius))
-    # the paper's privacy theorem is for one fixed graph; every signal is dpdesign's switching accountant
-    privacy = ("dpdesign switching accountant (every switching sequence), extending "
-               + ("Theorem 4 (private consensus, full order)" if full else "Theorem 9 (private consensus, reduced order)"))
-    conds = [
-        cond("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
-             "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
-        cond("consensus, every graph: max_l rho(I (x) A - Lambda_l (x) BK)", per_graph, 1.0, "Theorem 1 (consensus, full order)"),
-        cond(f"consensus under arbitrary switching: Lyapunov contraction ({cert.method})", cert.radius if cert.proven else float("inf"),
-             1.0, "dpdesign switching certificate (common Lyapunov function)"),
-        cond("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)" if full
-             else "Corollary 6 (consensus under exponentially decaying noise, reduced order)"),
-        # an agent whose degree never changes is priced by the fixed accountant: g_i > rho(F(d_i)) suffices
-        cond("switching accountant domain: max_i (max(rate_i, alpha) - g_i) (rate_i: common Lyapunov, or rho(F) at a fixed degree)",
-             float(np.max(np.maximum(priv.rate_domain, alpha) - g)), 0.0, "dpdesign switching accountant"),
-        cond("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"), float("inf"),
-             "noise schedule b_i(k) = c_i g_i^k"),
-        cond("claimed epsilon finite: max_i epsilon_i (sound for every switching sequence)",
-             float(np.max(eps)) if not np.any(np.isnan(eps)) else float("nan"), float("inf"), privacy),
-    ]
-    if eps_star is not None:
-        conds.append(cond("privacy: epsilon (every switching sequence) <= eps_star", float(np.max(eps)), eps_star * (1 + 1e-9),
-                          privacy, strict=False))
-    return tuple(conds)
 
 
 def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray,
@@ -367,8 +322,3 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
     return replace(stein, classes=tuple(classes)), eps
 
 
-def rate_parts(cert: Any, obs: ObserverGain, g: np.ndarray) -> Mapping[str, float]:
-    """Consensus contraction of the switching certificate (inf when none is proven: no rate is), observer radius,
-    slowest noise decay."""
-    consensus = float(cert.radius) if cert.proven and np.isfinite(cert.radius) else float("inf")
-    return MappingProxyType({"consensus": consensus, "observer": float(obs.radius), "noise": float(np.max(g))})
