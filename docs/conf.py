@@ -88,24 +88,34 @@ Everything ``import dpdesign`` exports:
 """
 
 API_MODULES = """
-Modules
--------
+Modules, layer by layer
+-----------------------
+
+Each layer imports only the layers below it (an import-linter contract in pyproject.toml,
+run by the tests): core, model, synthesis, privacy, budget, design, analysis, and on top
+the plots, trade-offs, benchmark and command line.
 
 .. autosummary::
    :toctree: generated
    :nosignatures:
+   :recursive:
 
 """
 
-#: Modules with a page of their own (their docstrings carry the proofs the theory pages cite);
-#: listed when the package has them, like the names of ``__all__``.
+#: Every layer with a page of its own, recursively down to each module (their docstrings carry
+#: the proofs the theory pages cite); listed when the package has them, like ``__all__``.
 API_MODULE_NAMES = (
-    "dpdesign.network",
-    "dpdesign.switching",
-    "dpdesign.synthesis.switched",
-    "dpdesign.privacy.switching",
-    "dpdesign.paper",
+    "dpdesign.core",
+    "dpdesign.model",
+    "dpdesign.synthesis",
+    "dpdesign.privacy",
+    "dpdesign.budget",
+    "dpdesign.design",
+    "dpdesign.analysis",
     "dpdesign.plots",
+    "dpdesign.tradeoff",
+    "dpdesign.bench",
+    "dpdesign.examples",
 )
 
 
@@ -127,3 +137,14 @@ def _write_api_page() -> None:
 
 _copy_notebooks()
 _write_api_page()
+
+
+def _skip_exported(app, what, name, obj, skip, options):
+    """A name ``import dpdesign`` exports has its own API page: its module's page lists it without a second entry."""
+    if what == "module" and name in dpdesign.__all__ and getattr(dpdesign, name, None) is obj:
+        return True
+    return None
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_exported)

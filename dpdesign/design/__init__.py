@@ -5,8 +5,8 @@ user already has, :func:`load_design` rebuilds a saved record; each returns a fr
 :class:`Design` whose named :class:`Condition` s certify it.
 """
 
-from dpdesign.design.api import METHODS, accuracy, analyze, design_gains
+from dpdesign.design.api import METHODS, analyze, design_gains
 from dpdesign.design.record import load_design
 from dpdesign.design.result import Condition, Design
 
-__all__ = ["METHODS", "Condition", "Design", "accuracy", "analyze", "design_gains", "load_design"]
+__all__ = ["METHODS", "Condition", "Design", "analyze", "design_gains", "load_design"]

@@ -167,7 +167,7 @@ class AgreementOffset:
     kind : "stable" (A Schur: no offset, the deviation tends to 0), "marginal" (every
         non-stable eigenvalue is a semisimple 1: the deviation tends to ``limit``),
         "oscillating" (semisimple unit-modulus eigenvalues other than 1: bounded, no limit),
-        "unstable" (|lambda| > 1 or a Jordan block on the unit circle: the deviation grows
+        "unstable" (``|lambda| > 1`` or a Jordan block on the unit circle: the deviation grows
         like the noiseless trajectory does).
     limit : ``lim E||delta(k)||^2`` where it exists (0, a finite value, or inf), else None.
     dimension : dimension of the unstable-or-marginal invariant subspace.

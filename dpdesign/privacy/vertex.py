@@ -83,7 +83,7 @@ class VertexBound:
     value : the sound bound (capped by the triangle bound).
     lower : loss of the best vertex pair found (a lower bound on the worst pair).
     triangle : the triangle bound, for comparison.
-    interior : the bound on an all-interior pair (the onset case), ``<= `` its triangle bound.
+    interior : the bound on an all-interior pair (the onset case), at most its triangle bound.
     J, H : steps searched exactly and response horizon.
     nodes : branch-and-bound nodes expanded; ``exact`` False if the budget ran out.
     outputs, signs : the best vertex sequence, ``dy(s) = signs[s] alpha^s e_{outputs[s]}``.
