@@ -12,7 +12,7 @@ from dpdesign.core.errors import (
     BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
     NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
 )
-from dpdesign.model.network import Network, as_network
+from dpdesign.model.network.graph import Network, as_network
 from dpdesign.model.switching import SwitchingNetwork, as_switching_network
 from dpdesign.analysis.simulation import simulate
 from dpdesign.analysis.verification import VerificationReport, verify

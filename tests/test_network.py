@@ -4,7 +4,9 @@ import pytest
 import scipy.sparse as sp
 
 import dpdesign as dp
-from dpdesign.model.network import _kw_epsilon, as_network, spectral_bounds
+from dpdesign.model.network import as_network, spectral_bounds
+from dpdesign.model.network import graph as graph_module
+from dpdesign.model.network.lanczos import kw_epsilon, kw_steps
 
 
 def test_petersen_spectrum_closed_form():
@@ -66,16 +68,14 @@ def test_weighted_bounds_hold(rng):
 def test_kuczynski_wozniakowski_epsilon_meets_its_probability():
     # the failure probability 1.648 sqrt(N) exp(-sqrt(eps)(2k - 1)) at the eps returned (k - 1 steps) is <= delta
     for N, k, delta in ((10**4, 100, 1e-9), (10**6, 400, 1e-6)):
-        eps = _kw_epsilon(N, k, delta)
+        eps = kw_epsilon(N, k, delta)
         assert 1.648 * np.sqrt(N) * np.exp(-np.sqrt(eps) * (2 * k - 1)) <= delta
 
 
 def test_large_graph_records_a_proof_without_warnings(monkeypatch):
     import warnings
 
-    import dpdesign.model.network as network
-
-    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 100)
+    monkeypatch.setattr(graph_module, "DENSE_SPECTRUM_LIMIT", 100)
     G = nx.random_regular_graph(6, 500, seed=2)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -110,12 +110,10 @@ def test_networkx_conversion_matches_networkx():
         assert np.array_equal(as_network(graph).adjacency.toarray(), expected)
 
 
-def test_kw_steps_inverts_kw_epsilon():
-    from dpdesign.model.network import _kw_steps
-
+def testkw_steps_invertskw_epsilon():
     for N, eps in ((10**4, 0.01), (10**6, 1e-4)):
-        k = int(np.ceil(_kw_steps(N, eps, 1e-9)))
-        assert _kw_epsilon(N, k, 1e-9) <= eps < _kw_epsilon(N, k - 1, 1e-9)
+        k = int(np.ceil(kw_steps(N, eps, 1e-9)))
+        assert kw_epsilon(N, k, 1e-9) <= eps < kw_epsilon(N, k - 1, 1e-9)
 
 
 def test_hopeless_certificate_stops_early_on_mohar():

@@ -19,9 +19,9 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 import dpdesign as dp
-import dpdesign.model.network as network
 from dpdesign.model.network import as_network
-
+from dpdesign.model.network import graph as graph_module
+from dpdesign.model.network.polygon import MAX_REGION_VERTICES, convex_hull
 
 # ---------------------------------------------------------------- polygon helpers
 
@@ -61,7 +61,7 @@ def _holds(net, z: np.ndarray, tol: float = 1e-12) -> bool:
 
 def _distance_to_hull(points: np.ndarray, z: complex) -> float:
     """Distance from z to the convex hull of points (0 inside)."""
-    hull = network._convex_hull(np.asarray(points, complex))
+    hull = convex_hull(np.asarray(points, complex))
     if len(hull) < 3:
         a, b = hull[0], hull[-1]
         t = 0.0 if a == b else float(np.clip(np.real((z - a) * np.conj(b - a)) / abs(b - a) ** 2, 0, 1))
@@ -76,9 +76,9 @@ def _distance_to_hull(points: np.ndarray, z: complex) -> float:
 def _check_region(net) -> None:
     """Convex, counterclockwise, closed under conjugation, no repeated vertices, <= 32, excludes 0, attributes agree."""
     reg = net.region
-    assert 3 <= len(reg) <= network.MAX_REGION_VERTICES
+    assert 3 <= len(reg) <= MAX_REGION_VERTICES
     assert len(np.unique(reg)) == len(reg)
-    start, edge = _edges(reg)
+    _, edge = _edges(reg)
     turn = edge.real * np.roll(edge, -1).imag - edge.imag * np.roll(edge, -1).real
     # convex up to rounding: no vertex lies more than 1e-13 of the scale inside its neighbours' chord
     scale = float(np.max(np.abs(reg)))
@@ -398,7 +398,7 @@ def test_large_strongly_connected_digraph_against_sparse_eigensolver():
 
 
 def test_sparse_path_with_several_components_against_dense(monkeypatch):
-    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 20)
+    monkeypatch.setattr(graph_module, "DENSE_SPECTRUM_LIMIT", 20)
     root = _random_digraph(150, 3, 5).toarray()
     N = 150 + 40 + 10
     A = np.zeros((N, N))
@@ -424,12 +424,12 @@ def test_no_spanning_tree_names_the_unreached_agents():
 
 
 def test_large_slowly_mixing_digraph_is_refused_with_a_reason(monkeypatch):
-    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 100)
+    monkeypatch.setattr(graph_module, "DENSE_SPECTRUM_LIMIT", 100)
     ring = nx.DiGraph([(i, (i + 1) % 600) for i in range(600)])  # Re(lambda_2) = 1 - cos(2 pi / 600) ~ 5e-5
     with pytest.raises(dp.GraphError, match="Lanczos") as err:
         as_network(ring)
     assert "mixes faster" in str(err.value)
-    monkeypatch.setattr(network, "DENSE_SPECTRUM_LIMIT", 2000)
+    monkeypatch.setattr(graph_module, "DENSE_SPECTRUM_LIMIT", 2000)
     net = as_network(ring)  # the dense proof: a circulant, exact up to rounding
     assert 0 < net.lambda_2 <= 1 - np.cos(2 * np.pi / 600) < net.lambda_2 + 1e-9  # widened by 1e-10 of the scale
 

@@ -42,7 +42,7 @@ from dpdesign.model.agreement import DIRECTED_DISAGREEMENT_LIMIT
 from dpdesign.core.validation import integer, readonly
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
-from dpdesign.model.network import DENSE_SPECTRUM_LIMIT
+from dpdesign.model.network.graph import DENSE_SPECTRUM_LIMIT
 from dpdesign.core.figures import new_axes
 
 __all__ = ["Accuracy", "design_accuracy", "MAX_STEPS"]

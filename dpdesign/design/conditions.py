@@ -13,7 +13,7 @@ from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.privacy.switching import SwitchingPrivacy
 from dpdesign.synthesis.switched import SwitchingConsensus
 from dpdesign.design.result import Condition, condition, EPS_SLACK
-from dpdesign.model.network import Network
+from dpdesign.model.network.graph import Network
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
 

@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.accuracy import design_accuracy
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
-from dpdesign.model.network import Network
+from dpdesign.model.network.graph import Network
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
@@ -78,7 +78,7 @@ class Design:
         For switching designs the consensus term is the per-step contraction of the
         switching certificate (a bound on the worst rate over all signals).
     conditions : named certificates.
-    network : the graph (:class:`~dpdesign.model.network.Network`), or the graphs of a
+    network : the graph (:class:`~dpdesign.Network`), or the graphs of a
         switching design (:class:`~dpdesign.model.switching.SwitchingNetwork`).
     switching_privacy : for switching designs, the accounting inputs their epsilon was priced
         with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.

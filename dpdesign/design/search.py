@@ -55,7 +55,7 @@ from dpdesign.core.errors import (
     BudgetInfeasibleError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain,
 )
 from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
-from dpdesign.model.network import Network
+from dpdesign.model.network.graph import Network
 from dpdesign.privacy.adjacency import Adjacency
 from dpdesign.privacy.dynamics import full_order_dynamics, reduced_order_dynamics
 from dpdesign.model.system import System

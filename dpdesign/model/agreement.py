@@ -53,7 +53,7 @@ from dpdesign.budget.fixed import G_MARGIN, tight_design_epsilon
 from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
 from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
-from dpdesign.model.network import DENSE_SPECTRUM_LIMIT, Network
+from dpdesign.model.network.graph import DENSE_SPECTRUM_LIMIT, Network
 from dpdesign.privacy.adjacency import Adjacency
 from dpdesign.model.system import ReducedCoordinates, System
 

@@ -15,7 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, GraphError, explain
-from dpdesign.model.network import Network, as_network
+from dpdesign.model.network.graph import Network, as_network
 from dpdesign.core.validation import as_rng, integer
 
 __all__ = ["SwitchingNetwork", "as_switching_network", "as_topology", "is_graph_list", "is_one_graph"]
@@ -30,7 +30,7 @@ class SwitchingNetwork:
 
     Attributes
     ----------
-    graphs : the validated graphs (each a :class:`~dpdesign.model.network.Network`, undirected
+    graphs : the validated graphs (each a :class:`~dpdesign.Network`, undirected
         or directed with a directed spanning tree).
     signal : a given switching signal (graph indices, 0-based), repeated periodically
         when a run is longer; or None.

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dpdesign.core.linalg import induced_1norm
-from dpdesign.model.network import Network
+from dpdesign.model.network.graph import Network
 from dpdesign.model.system import System
 from dpdesign.privacy.impulse import ImpulseNorms
 

@@ -35,7 +35,7 @@ from dpdesign.core.errors import (
     DpdesignInputError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain,
 )
 from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
-from dpdesign.model.network import Network, as_network
+from dpdesign.model.network.graph import Network, as_network
 from dpdesign.synthesis.lmi import MARGIN_TOL, consensus_program, lyapunov_program
 from dpdesign.synthesis.riccati import critical_gamma, mare_gain, riccati_interval, solve_mare
 
@@ -565,7 +565,7 @@ def consensus_gain(A: np.ndarray, B: np.ndarray, network: Network, *, method: st
     Parameters
     ----------
     A, B : the consensus pair; network : the graph (a Network, or what
-        :func:`~dpdesign.model.network.as_network` accepts).
+        :func:`~dpdesign.as_network` accepts).
     method : "riccati", "lmi" or "auto"
         "auto" tries the Riccati design and falls back on the LMI when the Riccati
         interval is empty; it returns the smaller radius when both succeed.
