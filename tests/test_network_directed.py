@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 import dpdesign as dp
 from dpdesign.model.network import as_network
 from dpdesign.model.network import graph as graph_module
+from dpdesign.model.network.directed import directed_spectrum
 from dpdesign.model.network.polygon import MAX_REGION_VERTICES, convex_hull
 
 # ---------------------------------------------------------------- polygon helpers
@@ -89,6 +90,37 @@ def _check_region(net) -> None:
     assert net.lambda_N == pytest.approx(np.abs(reg).max())
     assert np.array_equal(net.region_vertices, reg[reg.imag >= 0])
     assert not net.spectrum_exact and net.directed
+
+
+def _tight_min_real(net, reference: np.ndarray, *, exact: bool) -> None:
+    """The region's least real part against a reference spectrum, within the certificate's own slack.
+
+    The region is cut by ``Re z >= min over blocks of (min Re(points) - radius) - rounding``
+    (``DirectedSpectrum.disc_radius`` and ``.rounding``), the points of an eigenvector- or
+    singleton-certified block being its computed eigenvalues; so it lies at most
+    ``disc_radius + |computed - reference| + rounding`` below the reference's least real part.
+    An exact reference is also a sound bound (the region holds it) and lies within the disc
+    radius of the computed value (Bauer-Fike: an isolated disc holds one exact eigenvalue).
+    A few ulps of the scale cover the subtractions here.
+    """
+    spec = directed_spectrum(net.adjacency, net.degrees, dense_limit=graph_module.DENSE_SPECTRUM_LIMIT)
+    assert spec.lambda_2 == net.lambda_2 and spec.disc_radius is not None
+    ref_min = float(np.min(np.real(reference)))
+    computed_min = float(np.min(net.eigenvalues[1:].real))
+    gap = abs(computed_min - ref_min)
+    ulps = 8 * np.finfo(float).eps * net.lambda_N
+    if exact:
+        assert net.lambda_2 <= ref_min + ulps
+        assert gap <= spec.disc_radius + ulps
+    else:
+        assert net.lambda_2 <= ref_min + gap + ulps
+    assert ref_min - net.lambda_2 <= spec.disc_radius + gap + spec.rounding + ulps
+
+
+def _corner_slack(net) -> float:
+    """How far a vertex of a thin region (a segment of real eigenvalues: gaps of pi/2) lies from the segment."""
+    spec = directed_spectrum(net.adjacency, net.degrees, dense_limit=graph_module.DENSE_SPECTRUM_LIMIT)
+    return np.sqrt(2) * (spec.disc_radius + spec.rounding) + 8 * np.finfo(float).eps * net.lambda_N
 
 
 def _match(computed: np.ndarray, reference: np.ndarray, tol: float) -> None:
@@ -196,7 +228,7 @@ def test_weighted_unbalanced_digraph_against_exact_characteristic_polynomial():
     _match(net.eigenvalues[1:], exact, 1e-9)
     _check_region(net)
     assert _holds(net, exact)
-    assert net.lambda_2 >= min(exact.real) - 1e-8
+    _tight_min_real(net, exact, exact=True)
 
 
 @pytest.mark.parametrize("N", [50, 200])
@@ -209,7 +241,8 @@ def test_directed_path_eigenvalues_are_the_in_degrees(N, rng):
     assert np.all(net.eigenvalues.imag == 0)
     _check_region(net)
     assert _holds(net, weights)
-    assert net.lambda_2 >= weights.min() * (1 - 1e-8) and net.lambda_N <= weights.max() * (1 + 1e-8)
+    _tight_min_real(net, weights, exact=True)  # a tree's eigenvalues are its in-degrees, exactly
+    assert net.lambda_N <= weights.max() + _corner_slack(net)
     assert net.left_vector[0] == 1 and np.all(net.left_vector[1:] == 0)
 
 
@@ -225,7 +258,7 @@ def test_shuffled_unit_path_is_a_jordan_block_yet_exact(rng):
     assert np.linalg.matrix_rank(np.linalg.matrix_power(L - np.eye(N), N - 2)) == 2
     assert np.linalg.matrix_rank(np.linalg.matrix_power(L - np.eye(N), N - 1)) == 1
     assert np.all(net.eigenvalues[1:] == 1)
-    assert _holds(net, [1.0]) and np.max(np.abs(net.region - 1)) < 1e-8
+    assert _holds(net, [1.0]) and np.max(np.abs(net.region - 1)) <= _corner_slack(net)
 
 
 def test_random_tree_eigenvalues_exact(rng):
@@ -303,7 +336,7 @@ def test_random_weighted_digraphs_tight_against_the_transpose(N, p, seed):
     ref = ref[np.abs(ref) > 1e-9]
     _check_region(net)
     assert _holds(net, ref, tol=1e-9)
-    assert net.lambda_2 == pytest.approx(ref.real.min(), rel=1e-6)  # tight
+    _tight_min_real(net, ref, exact=False)
     assert net.lambda_N == pytest.approx(np.abs(ref).max(), rel=1e-2)
     r = net.left_vector
     assert np.abs(r @ L).max() <= 1e-14 * np.abs(A).sum(axis=1).max()
@@ -335,7 +368,7 @@ def test_jordan_like_root_block(N, eps):
     assert _holds(net, ref, tol=1e-9)
     if N == 40:  # Osborne's balancing makes the block nearly normal: a tight region
         assert "well-conditioned" in net.spectrum_proof
-        assert net.lambda_2 == pytest.approx(ref.real.min(), rel=1e-6)
+        _tight_min_real(net, ref, exact=False)
     else:  # balancing does not converge in its budget: the weighted numerical range, loose but proven
         assert "ill-conditioned" in net.spectrum_proof and "Re z >=" in net.spectrum_proof
 
@@ -436,11 +469,12 @@ def test_large_slowly_mixing_digraph_is_refused_with_a_reason(monkeypatch):
 
 @pytest.mark.parametrize("chords", [[(0, 2), (3, 5), (1, 4)], [(0, 2), (2, 4), (3, 0)], [(0, 3), (1, 3), (4, 1)]])
 def test_nearly_defective_double_eigenvalue_keeps_a_tight_region(chords):
-    """Rings with chords whose in-degree 2 is a double, Jordan-like eigenvalue (eigenvector condition ~1e8).
+    """Rings with chords whose in-degree 2 is a multiple, Jordan-like eigenvalue (eigenvector condition ~1e8).
 
     The Cholesky certificate of sigma_min(T) squares that condition and fails; the SVD one keeps the
-    eigenvector discs (radius ~1e-6), so the region stays tight instead of falling back to a loose
-    numerical range (min Re 0.79 against 1.23 for the first ring).
+    eigenvector discs (radius ~1e-6 to ~1e-5, depending on the LAPACK build's eigenvectors), so the
+    region stays tight within its own disc radius instead of falling back to a loose numerical range
+    (min Re 0.79 against 1.23 for the first ring).
     """
     G = nx.DiGraph([(i, (i + 1) % 6) for i in range(6)] + chords)
     net = as_network(G)
@@ -449,4 +483,5 @@ def test_nearly_defective_double_eigenvalue_keeps_a_tight_region(chords):
     exact = _exact_nonzero_eigenvalues(L)  # the distinct roots, the double one once
     _check_region(net)
     assert _holds(net, exact)
-    assert min(exact.real) - 1e-5 <= net.lambda_2 <= min(exact.real)
+    assert "well-conditioned" in net.spectrum_proof
+    _tight_min_real(net, exact, exact=True)

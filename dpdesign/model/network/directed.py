@@ -65,8 +65,10 @@ class DirectedSpectrum:
         eigenvalues of a block proven by its eigenvectors, whose radius is the Bauer-Fike type
         ``||E||_F / sigma_min(T)`` with its rounding margins); None for large graphs, whose
         region comes from Gershgorin discs and a half-plane instead.
-    widening : the distance by which every half-plane of the region was moved outwards to
-        cover the rounding of the polygon (``1e-10`` of the largest support value).
+    rounding : how far the region reaches beyond the blocks' enclosures in each of its
+        directions ``theta_k``: the widening of its half-planes (``1e-10`` of the largest
+        support value) plus the most any vertex lies outside them (the polygon's tolerances).
+        So ``min Re(region) >= min over blocks of (min Re(points) - radius) - rounding``.
     """
 
     eigenvalues: np.ndarray | None
@@ -76,12 +78,16 @@ class DirectedSpectrum:
     proof: str
     left_vector: np.ndarray | None
     disc_radius: float | None
-    widening: float
+    rounding: float
 
 
 def _region(enclosures: list[Enclosure], angles: np.ndarray | None = None,
             support: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """The polygon circumscribing the union of the enclosures (and half-planes ``support`` at ``angles``), and its widening."""
+    """The polygon circumscribing the union of the enclosures (and half-planes ``support`` at ``angles``).
+
+    Also returns how far it reaches beyond their supports: the widening plus the largest
+    excess of a vertex over a half-plane (see ``DirectedSpectrum.rounding``).
+    """
     if angles is None:
         points = np.concatenate([e.points for e in enclosures])
         # discs of rounding size need no fill: then a segment of real eigenvalues (a tree) gets a thin rectangle
@@ -92,7 +98,9 @@ def _region(enclosures: list[Enclosure], angles: np.ndarray | None = None,
         h = np.maximum(h, e.support(angles))
     h = np.maximum(h, h[(len(angles) - np.arange(len(angles))) % len(angles)])  # the spectrum of a real L is
     widening = _WIDEN * float(np.max(np.abs(h)))                                 # closed under conjugation
-    return half_plane_polygon(angles, h + widening), widening
+    region = half_plane_polygon(angles, h + widening)
+    excess = np.real(np.exp(-1j * angles)[:, None] * region[None, :]) - (h + widening)[:, None]
+    return region, widening + max(float(np.max(excess)), 0.0)
 
 
 def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, root: int,
@@ -129,7 +137,7 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
         enclosures.append(enc)
     rest = np.concatenate(eig[1:])
     eigenvalues = np.concatenate([[0.0], rest[np.lexsort((rest.imag, rest.real))]]).astype(complex)
-    region, widening = _region(enclosures)
+    region, rounding = _region(enclosures)
     parts = "; ".join(f"{count} x {kind}" for kind, count in kinds.items())
     discs = f" (largest disc radius {widest:.1e})" if widest else ""
     proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
@@ -137,7 +145,7 @@ def _dense_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, 
              f"null vector 1): {parts}{discs}; the region is a {len(region)}-gon circumscribing their union, its "
              f"half-planes widened by {_WIDEN:g} of the scale to cover rounding")
     return DirectedSpectrum(eigenvalues, region, float(region.real.min()), float(np.abs(region).max()), proof, left,
-                            max(e.radius for e in enclosures), widening)
+                            max(e.radius for e in enclosures), rounding)
 
 
 def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray, root: int, left: np.ndarray, *,
@@ -171,11 +179,11 @@ def _sparse_directed(adj: sp.csr_array, degrees: np.ndarray, labels: np.ndarray,
                                          dense_limit=dense_limit, rng=rng, delta=delta)
         h = np.maximum(h, hr)
         proofs.append(proof)
-    region, widening = _region(enclosures, angles, h)
+    region, rounding = _region(enclosures, angles, h)
     proof = ("L is block lower-triangular in a topological order of the strongly connected components, so its "
              "nonzero eigenvalues are those of the root block (zero split off) and of the rest: " + "; ".join(proofs))
     return DirectedSpectrum(None, region, float(region.real.min()), float(np.abs(region).max()), proof, left, None,
-                            widening)
+                            rounding)
 
 
 def _grounded_solve(M: sp.csc_array) -> np.ndarray:
