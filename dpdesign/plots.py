@@ -423,7 +423,7 @@ def _box(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _stability_contour(ax, design: Any, re: np.ndarray, im: np.ndarray) -> None:
     """The level set ``rho(A - lambda B K) = 1`` over the box."""
-    from dpdesign.model.agreement import protocol_pair
+    from dpdesign.model.protocol import protocol_pair
 
     A, B, _ = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
     BK = B @ np.asarray(design.K, float)

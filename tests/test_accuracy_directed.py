@@ -152,11 +152,11 @@ def test_digraph_accuracy_matches_a_noise_only_simulation():
 
 
 def test_verify_measures_the_weighted_agreement_on_a_digraph():
-    from dpdesign.analysis.verification import _accuracy_check
+    from dpdesign.analysis.verification.checks import accuracy_check
 
     net = _digraph([(i, j, 3.0 * w) for i, j, w in UNBALANCED])
     d = _example(net)
-    check = _accuracy_check(d, 60, 400, np.random.default_rng(5))
+    check = accuracy_check(d, 60, 400, np.random.default_rng(5))
     assert check.trials >= 50 and check.holds, check
 
 

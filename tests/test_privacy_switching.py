@@ -256,12 +256,13 @@ def test_looseness_report(which, capsys):
 
 
 def test_verify_privacy_check_on_a_switching_design():
-    from dpdesign.analysis.verification import SwitchingPrivacyCheck, _privacy_check
+    from dpdesign.analysis.verification.checks import privacy_check
+    from dpdesign.analysis.verification.report import SwitchingPrivacyCheck
 
     d, priv, dsw = full_case(0.93)
     eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
     honest = dataclasses.replace(dsw, epsilon_i=eps, epsilon_i_tight=eps)
-    check = _privacy_check(honest, np.random.default_rng(0), 2, 0, {})
+    check = privacy_check(honest, np.random.default_rng(0), 2, 0, {})
     assert isinstance(check, SwitchingPrivacyCheck)
     assert check.holds and check.sound_holds and check.audit is None
     assert check.total_classes == 3 and check.searched_classes == 2 and check.sequences >= 2 + 2 + 3
@@ -275,7 +276,7 @@ def test_verify_privacy_check_on_a_switching_design():
     # a claim below a fixed graph's worst pair is caught
     fixed_worst = max(search_worst_pair(dsw, 0, rng=0, sequence=[l]).loss for l in range(2))
     bad = dataclasses.replace(honest, epsilon_i=np.full(4, 0.97 * fixed_worst))
-    assert not _privacy_check(bad, np.random.default_rng(0), 1, 0, {}).holds
+    assert not privacy_check(bad, np.random.default_rng(0), 1, 0, {}).holds
 
 
 def test_noise_schedule_for_switching_graphs():

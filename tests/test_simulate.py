@@ -9,8 +9,9 @@ import pytest
 from scipy import stats
 
 import dpdesign as dp
+from dpdesign.analysis.simulation import memory_needed, simulate
+from dpdesign.analysis.simulation.noise import laplace_in_place
 from dpdesign.examples import example1, example2
-from dpdesign.analysis.simulation import _laplace_in_place, memory_needed, simulate
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_bad_arguments_are_named(design, kwargs, argument):
 
 def test_design_type_is_checked():
     for bad in ({}, None, "design"):
-        with pytest.raises(dp.DpdesignInputError, match="design: expected a dpdesign.Design"):
+        with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
             simulate(bad, steps=3, trials=2)
 
 
@@ -114,7 +115,7 @@ def test_laplace_transform_is_the_inverse_cdf_on_a_symmetric_grid():
     import math
 
     js = [0, 1, 2**20, 2**52 - 1, 2**52, 2**53 - 2, 2**53 - 1]
-    out = _laplace_in_place(np.array(js, dtype=float) * 2.0**-53)
+    out = laplace_in_place(np.array(js, dtype=float) * 2.0**-53)
     # reference in exact integers: w = (j + 1/2) 2^-53 - 1/2, so 1 - 2|w| = (2^53 - |2j + 1 - 2^53|) / 2^53
     ref = [math.copysign(-math.log((2**53 - abs(2 * j + 1 - 2**53)) / 2**53), 2 * j + 1 - 2**53) for j in js]
     assert np.allclose(out, ref, rtol=1e-12, atol=1e-300)

@@ -204,14 +204,15 @@ def test_noise_free_consensus_under_thousands_of_random_switches():
 
 
 def test_verify_a_switching_design_against_its_certificate():
-    from dpdesign.analysis.verification import _consensus_check, claimed_rate
+    from dpdesign.analysis.verification import claimed_rate
+    from dpdesign.analysis.verification.checks import consensus_check
 
     d, P, rho_c = _switching_design()
     ex = example1()
     noisy = replace(d, c=np.asarray(ex.c, float))
     claim = claimed_rate(noisy)
     assert claim == pytest.approx(max(noisy.consensus.certified_radius, noisy.rate_parts["observer"], noisy.rate_parts["noise"]))
-    cons, sim = _consensus_check(noisy, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
+    cons, sim = consensus_check(noisy, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
     assert sim.switching.shape == (300, 200) and cons.theoretical_rate == claim
     assert cons.holds and cons.rate_holds and cons.empirical_rate <= claim + 1e-3, cons
     assert "uniform random" in cons.rate_note
@@ -220,7 +221,7 @@ def test_verify_a_switching_design_against_its_certificate():
     false = replace(noisy, consensus=replace(noisy.consensus, switching=fake),
                     rate_parts={"consensus": 0.3, "observer": 0.3, "noise": 0.3})
     false_obs = claimed_rate(false)
-    bad, _ = _consensus_check(false, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
+    bad, _ = consensus_check(false, 200, 300, np.random.default_rng(1), None, 1e-3, False, {})
     assert bad.theoretical_rate == false_obs and not bad.rate_holds and not bad.holds
 
 
@@ -373,11 +374,12 @@ def test_grouped_sparse_products_equal_one_run_per_trial():
 
 
 def test_verify_switches_a_signalled_design_at_random_by_default():
-    from dpdesign.analysis.verification import _default_switching, claimed_rate
+    from dpdesign.analysis.verification import claimed_rate
+    from dpdesign.analysis.verification.claims import default_switching
 
     d, _, _ = _switching_design()
     signalled = replace(d, network=as_switching_network(list(d.network.graphs), signal=[0, 1, 2]))
-    drawn = _default_switching(signalled, None)
+    drawn = default_switching(signalled, None)
     assert drawn.kind == "uniform random" and drawn.graphs is signalled.network.graphs
     # the certificate covers every signal among the same graphs, so the claim stands for the random runs
     assert claimed_rate(signalled, drawn) == claimed_rate(signalled) and np.isfinite(claimed_rate(signalled))

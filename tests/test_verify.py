@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.examples import example1, example2
 from dpdesign.analysis.simulation import simulate
 from dpdesign.analysis.verification import verify
+from dpdesign.examples import example1, example2
 
 
 def example_design(which):
@@ -171,10 +171,8 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
     """verify's noise-only run measures E||xbar - xbar_0||^2; a wrong prediction (doubled) is caught."""
     from dataclasses import replace
 
-
+    import dpdesign.analysis.verification.checks as V
     from dpdesign.examples import example2
-
-    import dpdesign.analysis.verification as V
 
     ex = example2()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)

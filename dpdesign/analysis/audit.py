@@ -31,10 +31,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
+from dpdesign.analysis.pairs.checks import check_agent, check_dy
+from dpdesign.analysis.pairs.contraction import silent_step
+from dpdesign.analysis.pairs.losses import pair_losses
+from dpdesign.analysis.pairs.search import search_worst_pair
+from dpdesign.analysis.simulation.api import simulate
 from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.analysis.pairs import check_agent, check_design, check_dy, check_int, pair_losses, search_worst_pair
-from dpdesign.analysis.simulation import estimate, observer_step, protocol_matrices, simulate
-from dpdesign.core.validation import as_rng
+from dpdesign.core.validation import as_rng, integer
+from dpdesign.design.result import check_design
+from dpdesign.model.protocol import control, estimate, observer_step, protocol_matrices
 
 __all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon"]
 
@@ -129,7 +134,7 @@ def _coordinate_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndar
     for k in range(steps):
         beta = estimate(P, z, scaled[None, k])
         out.append(np.abs(beta[0]) / c)
-        z = observer_step(P, z, scaled[None, k], scaled[None, k + 1] * g, (-d * beta) @ P.K.T) / g
+        z = silent_step(P, d, z, scaled[None, k], scaled[None, k + 1] * g) / g
     return np.array(out)
 
 
@@ -216,7 +221,7 @@ def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarr
         ests[k] = est
         total += np.abs(theta[k, agent] - est).sum(axis=1) / b[k]
         heard = np.einsum("j,jtn->tn", row[nbrs], theta[k, nbrs])
-        x1 = observer_step(P, x1, yk, yk1, (heard - d * est) @ P.K.T)
+        x1 = observer_step(P, x1, yk, yk1, control(P, heard - d * est))
     return total, ests
 
 
@@ -227,9 +232,9 @@ def _check_audit_args(design, agent, dy, trials, steps, confidence):
         raise DpdesignInputError(explain("design", "a design on one fixed graph", "a design on switching graphs",
                                          "Use verify(design): it searches worst pairs along fixed, periodic and random signals."))
     agent = None if agent is None else check_agent(design, agent)
-    trials = check_int("trials", trials, low=200, high=MAX_TRIALS, fix="Pass the number of samples per hypothesis, e.g. 20000.")
+    trials = integer("trials", trials, minimum=200, maximum=MAX_TRIALS, fix="Pass the number of samples per hypothesis, e.g. 20000.")
     if steps is not None:
-        steps = check_int("steps", steps, low=2, high=MAX_STEPS, fix=f"Pass a horizon between 2 and {MAX_STEPS}, or None.")
+        steps = integer("steps", steps, minimum=2, maximum=MAX_STEPS, fix=f"Pass a horizon between 2 and {MAX_STEPS}, or None.")
     try:
         conf = float(confidence)
     except (TypeError, ValueError):

@@ -36,8 +36,8 @@ import numpy as np
 
 from dpdesign.model.agreement import (
     AgreementOffset, agreement_msd, agreement_offset, average_amplitude, deviation, disagreement_cost, disagreement_ms,
-    protocol_pair,
 )
+from dpdesign.model.protocol import protocol_pair
 from dpdesign.model.agreement import DIRECTED_DISAGREEMENT_LIMIT
 from dpdesign.core.validation import integer, readonly
 from dpdesign.core.errors import DpdesignInputError, explain

@@ -54,12 +54,13 @@ from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
 from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
 from dpdesign.model.network import DENSE_SPECTRUM_LIMIT, Network
+from dpdesign.model.protocol import back_map, protocol_pair
 from dpdesign.privacy.adjacency import Adjacency
 from dpdesign.model.system import ReducedCoordinates, System
 
 __all__ = [
     "MARGINAL_TOLERANCE", "AgreementOffset", "average_amplitude", "agreement_msd", "agreement_offset", "agreement_energy",
-    "disagreement_ms", "disagreement_cost", "unit_deviation", "deviation", "accuracy_schedule", "protocol_pair",
+    "disagreement_ms", "disagreement_cost", "unit_deviation", "deviation", "accuracy_schedule",
     "DIRECTED_DISAGREEMENT_LIMIT",
 ]
 
@@ -70,17 +71,6 @@ DIRECTED_DISAGREEMENT_LIMIT = 120
 MARGINAL_TOLERANCE = 1e-9
 #: Coarse grid points per degree class before the bounded 1-D refinement.
 SCHEDULE_GRID = 40
-
-
-def _back(back: np.ndarray | None, n: int) -> np.ndarray:
-    return np.eye(n) if back is None else np.asarray(back, dtype=float)
-
-
-def protocol_pair(system: System, coords: ReducedCoordinates | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, back) in the coordinates the protocol runs in; ``back`` maps them to the plant's x."""
-    if coords is None:
-        return system.A, system.B, np.eye(system.n)
-    return coords.Abar, coords.Bbar, np.linalg.inv(coords.T)
 
 
 def average_amplitude(network: Network, c: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
@@ -120,7 +110,7 @@ def agreement_msd(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.nda
     (steps + 1,) array, starting at 0.
     """
     n = A.shape[0]
-    M = _back(back, n)
+    M = back_map(back, n)
     gu, a2 = _grouped(amplitude, g)
     s = 2.0 * (gu[None, :] ** (2.0 * np.arange(steps)[:, None])) @ a2  # (steps,) input variance per coordinate
     GG = G @ G.T
@@ -245,7 +235,7 @@ def agreement_offset(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.
     AgreementOffset
     """
     n = A.shape[0]
-    M = _back(back, n)
+    M = back_map(back, n)
     split = _split(np.asarray(A, dtype=float))
     gu, a2 = _grouped(amplitude, g)
     cov = _offset_covariance(split, G, M, gu, a2)
@@ -262,7 +252,7 @@ def agreement_energy(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.
     """
     if spectral_radius(A) >= 1.0 - MARGINAL_TOLERANCE:
         return float("inf")
-    M = _back(back, A.shape[0])
+    M = back_map(back, A.shape[0])
     gu, a2 = _grouped(amplitude, g)
     P = scipy.linalg.solve_discrete_lyapunov(A, G @ G.T)
     return float(2.0 * np.sum(a2 / (1.0 - gu**2)) * np.trace(M @ P @ M.T))
@@ -369,7 +359,7 @@ def disagreement_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarra
     :class:`_Subspace`), for ``(N - 1) n <= DIRECTED_DISAGREEMENT_LIMIT``.
     """
     n = A.shape[0]
-    Mb = _back(back, n)
+    Mb = back_map(back, n)
     if network.directed:
         return _directed_ms(A, G, network, c, g, steps, Mb)
     lam, W = _modes(network)
@@ -395,7 +385,7 @@ def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndar
     inf when a disagreement mode ``A - lambda_l G`` is not Schur.  Directed graphs: one
     Stein equation on the disagreement subspace.
     """
-    Mb = _back(back, A.shape[0])
+    Mb = back_map(back, A.shape[0])
     if network.directed:
         return _directed_cost(A, G, network, c, g, Mb)
     lam, W = _modes(network)
@@ -426,7 +416,7 @@ def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = No
     ``phi`` maps an array of decays to an array of unit responses.
     """
     n = A.shape[0]
-    M = _back(back, n)
+    M = back_map(back, n)
     if horizon is not None:
         q = np.empty(horizon)
         P = G.copy()

@@ -1,0 +1,27 @@
+"""Adjacent pairs: exact losses, an adversarial worst-pair search and an exact small MILP.
+
+The privacy loss of one adjacent pair (agent ``i`` sees ``y`` or ``y' = y + dy``, every
+other broadcast equal) is ``sum_k ||beta(k)||_1 / b_i(k)`` where ``beta = xhat_y - xhat_y'``
+is the difference of the agent's two estimates.  Every response is produced by the
+protocol's own observer update (:mod:`dpdesign.model.protocol`), never by the accountant's
+formulas, so a wrong model in the accountant shows up as a pair that beats it.
+
+``checks`` holds the checks at the door; ``contraction`` the estimate difference's update
+and the proofs that it contracts; ``responses`` the impulse responses with proven tails;
+``losses`` the exact loss of given pairs; ``vertices`` the fast evaluation of vertex pairs;
+``search`` the adversarial search; ``milp`` the exact worst pair on a short horizon.
+
+References
+----------
+Zong et al., Definition of adjacent outputs, Theorems 3 (differential privacy, full order) and 8 (differential privacy, reduced order).
+"""
+
+from dpdesign.analysis.pairs.checks import MAX_LAGS, MAX_PERIOD, check_agent, check_degrees, check_dy
+from dpdesign.analysis.pairs.losses import pair_loss, pair_losses
+from dpdesign.analysis.pairs.milp import ExactPair, exact_worst_pair
+from dpdesign.analysis.pairs.responses import MAX_DY, NEGLECT, Response, dy_horizon, impulse_response
+from dpdesign.analysis.pairs.search import PairSearch, agent_classes, search_worst_pair, worst_pair
+
+__all__ = ["Response", "PairSearch", "ExactPair", "impulse_response", "pair_losses", "pair_loss", "worst_pair",
+           "search_worst_pair", "exact_worst_pair", "agent_classes", "check_agent", "check_dy", "check_degrees", "dy_horizon",
+           "NEGLECT", "MAX_LAGS", "MAX_DY", "MAX_PERIOD"]

@@ -1,0 +1,120 @@
+"""Exact privacy losses of given adjacent pairs.
+
+The loss of one adjacent pair (agent ``i`` sees ``y`` or ``y' = y + dy``, every other
+broadcast equal) is ``sum_k ||beta(k)||_1 / b_i(k)`` where ``beta = xhat_y - xhat_y'`` is
+the difference of the agent's two estimates, produced by the protocol's own observer update
+(:mod:`dpdesign.model.protocol`), never by the accountant's formulas, so a wrong model in the
+accountant shows up as a pair that beats it.
+
+References
+----------
+Zong et al., Definition of adjacent outputs, Theorems 3 (differential privacy, full order) and 8 (differential privacy, reduced order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpdesign.analysis.pairs.checks import MAX_LAGS, check_agent, check_degrees, check_dy
+from dpdesign.analysis.pairs.contraction import free_matrices, period_contraction, sequence_powers, silent_step
+from dpdesign.design.result import check_design
+from dpdesign.model.protocol import estimate, protocol_matrices
+
+__all__ = ["pair_losses", "pair_loss"]
+
+
+def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False, degrees=None, sequence=None):
+    """Exact losses of a batch of adjacent pairs ``dy`` (R, H, q) of one agent.
+
+    Runs the protocol's observer on ``dy`` with silent neighbours in scaled coordinates
+    ``z(k) = x(k) g^-k`` (no underflow of ``b(k) = c g^k``), then the autonomous part in blocks
+    of transitions of ``F(d(k))/g`` until the proven tail is below ``1e-12`` of the loss.
+
+    With time-varying degrees (``degrees``: the agent's in-degree at each step of one period,
+    repeated forever from step 0; or ``sequence``: graph indices read through
+    ``design.network.degree_table``) the step k update uses ``d(k)``.  Tail proof: blocks start
+    at a period boundary; with w lags (a multiple of the period) such that the w-step
+    transition from every phase has induced 1-norm ``<= qn <= 1/2`` (the period products of
+    every phase, raised to w/period), each term of the next w lags is at most qn times the
+    term w lags before, so the rest is at most ``qn / (1 - qn)`` times the last w lags.
+
+    Returns
+    -------
+    ndarray (R,), or (losses, upper bounds) with ``with_bound=True``.
+    """
+    P = protocol_matrices(design)
+    degs = check_degrees(design, agent, degrees, sequence)
+    per = len(degs)
+    g, c = float(design.g[agent]), float(design.c[agent])
+    dy = np.asarray(dy, float)
+    R, H, q = dy.shape
+    logg = np.log(g)
+    k = np.arange(H + 1)
+    # dy(k) g^-k without overflow: a huge g^-k only meets a dy that is tiny or zero
+    with np.errstate(divide="ignore", over="ignore", under="ignore", invalid="ignore"):
+        scaled = np.where(dy == 0, 0.0, np.sign(dy) * np.exp(np.log(np.abs(dy)) - k[:H, None] * logg))
+    scaled = np.concatenate([scaled, np.zeros((R, 1, q))], axis=1)
+    z = np.zeros((R, P.p))
+    loss = np.zeros(R)
+    for t in range(H):
+        # z(t+1) = step(z(t), dy(t) g^-t, dy(t+1) g^-t) / g: the update is linear in all three
+        loss += np.abs(estimate(P, z, scaled[:, t])).sum(axis=1)
+        z = silent_step(P, float(degs[t % per]), z, scaled[:, t], scaled[:, t + 1] * g) / g
+    Fs = free_matrices(P, degs) / g
+    Fs_T = np.swapaxes(Fs, 1, 2)
+    p, qn = period_contraction(Fs)
+    # autonomous steps up to the next period boundary, one at a time (beta = [x; 0] after the support)
+    for t in range(H, H + (-H) % per):
+        loss += np.abs(z).sum(axis=1)
+        z = z @ Fs_T[t % per]
+    B = int(min(max(512, p), 8192))
+    B = -(-B // per) * per
+    powers = sequence_powers(Fs_T, 0, B)
+    last = Fs_T[(B - 1) % per]
+    done = 0
+    upper = np.full(R, np.inf)
+    while done < MAX_LAGS:
+        block = np.einsum("rp,bpq->rbq", z, powers)  # (R, B, p), beta = [x; 0] after the support
+        terms = np.abs(block).sum(axis=2)
+        loss += terms.sum(axis=1)
+        done += B
+        z = block[:, -1] @ last
+        if p and p <= B:
+            tail = terms[:, B - p :].sum(axis=1) * qn / (1 - qn)
+            upper = loss + tail
+            if np.all(tail <= 1e-12 * np.maximum(loss, 1e-300)):
+                break
+        elif np.all(np.abs(z).sum(axis=1) == 0):
+            upper = loss.copy()
+            break
+    loss, upper = loss / c, upper / c
+    return (loss, upper) if with_bound else loss
+
+
+def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
+    """Exact privacy loss of one adjacent pair: agent ``agent``'s outputs differ by ``dy`` (steps, q).
+
+    Parameters
+    ----------
+    design : Design
+    agent : int, the agent whose output differs.
+    dy : array (steps, q) (a 1-D array when q = 1); zero after the last row.
+    degrees, sequence : optional time-varying degrees, as for :func:`pair_losses`.
+
+    Returns
+    -------
+    float, ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)`` to 1e-12 relative.
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> import dpdesign as dp
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> round(pair_loss(d, 0, [[0.5]]), 6) > 0
+    True
+    """
+    check_design(design)
+    agent = check_agent(design, agent)
+    dy = check_dy(design, dy)
+    return float(pair_losses(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])

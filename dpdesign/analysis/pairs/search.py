@@ -1,0 +1,156 @@
+"""Adversarial search for the adjacent pair with the largest loss, and the agent classes that share it.
+
+References
+----------
+Zong et al., Definition of adjacent outputs, Theorems 3 (differential privacy, full order) and 8 (differential privacy, reduced order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from dpdesign.analysis.pairs.checks import check_agent, check_degrees
+from dpdesign.analysis.pairs.losses import pair_losses
+from dpdesign.analysis.pairs.responses import MAX_DY, dy_horizon, impulse_response
+from dpdesign.analysis.pairs.vertices import Vertices, vertex_dy
+from dpdesign.core.validation import as_rng, integer
+from dpdesign.design.result import check_design
+
+__all__ = ["PairSearch", "search_worst_pair", "worst_pair", "agent_classes"]
+
+
+@dataclass(frozen=True)
+class PairSearch:
+    """Result of :func:`search_worst_pair` for one agent.
+
+    ``loss`` is the exact loss of ``dy`` (a real adjacent pair, so a lower bound on the worst);
+    ``neglected`` bounds what the horizons can hide (the worst pair is at most the best pair
+    on the horizons plus it); ``onset`` is the step where dy starts; ``degrees`` the agent's
+    degree period the search ran along (from step 0).
+    """
+
+    agent: int
+    loss: float
+    dy: np.ndarray = field(repr=False)
+    horizon: int
+    lags: int
+    neglected: float
+    onset: int
+    starts: int
+    degrees: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+
+def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4,
+                      horizon: int | None = None, onset: int | None = None, degrees=None, sequence=None) -> PairSearch:
+    """Adversarial search for the adjacent pair with the largest loss for ``agent``.
+
+    Structured starts (all mass on one output, alternating signs, signs matched to the impulse
+    response at reference times, greedy lag by lag) and ``candidates`` random vertex sequences,
+    each improved by alternating maximisation; the best few then by coordinate ascent
+    (``sweeps`` passes) alternated with further alternating maximisation.
+
+    Parameters
+    ----------
+    design : Design
+    agent : int
+    rng : None, int or Generator (random starts).
+    candidates : number of random starts (>= 0).
+    sweeps : coordinate-ascent passes (>= 0).
+    horizon : dy steps searched; default from ``alpha / g`` so later steps add < 1e-6 of the loss.
+    onset : step where dy starts; default the design's ``max_onset`` (the worst onset, since the
+        loss of a later onset is ``g^-k0`` times larger) or 0.
+    degrees : optional 1-D array, the agent's in-degree at each step of one period repeated
+        forever from step 0 (default: its fixed degree; ``design.network.degrees`` is then not read).
+    sequence : optional graph indices of one period (switching designs), read through
+        ``design.network.degree_table``.
+
+    Returns
+    -------
+    PairSearch
+    """
+    check_design(design)
+    agent = check_agent(design, agent)
+    gen = as_rng(rng)
+    candidates = integer("candidates", candidates, minimum=0, maximum=1_000_000, fix="Pass a number of random starts such as 64.")
+    sweeps = integer("sweeps", sweeps, minimum=0, maximum=10_000, fix="Pass a number of coordinate-ascent passes such as 4.")
+    if horizon is not None:
+        horizon = integer("horizon", horizon, minimum=1, maximum=MAX_DY, fix=f"Pass a dy horizon between 1 and {MAX_DY}, or None.")
+    k0 = int(design.max_onset or 0) if onset is None else integer("onset", onset, minimum=0, maximum=100_000, fix="Pass an onset step >= 0.")
+    degs = check_degrees(design, agent, degrees, sequence)
+    # the search runs in the onset's time frame: the degrees seen from step k0 on
+    resp = impulse_response(design, agent, degrees=np.roll(degs, -(k0 % len(degs))))
+    q = resp.q
+    late = k0 > 0
+    shift = resp.g ** (-k0) if late else 1.0
+    # the loss of one impulse at the first step is a real pair's loss: a lower bound on the worst
+    reference = resp.weight * float(np.max(np.abs(resp.lag if late else resp.first).sum(axis=(0, 1))))
+    H, rest = dy_horizon(resp, reference)
+    if horizon is not None:
+        H = horizon
+        rest = float(np.max(resp.total_lag)) * resp.weight * resp.a**H / (1 - resp.a) if resp.a < 1 else float("inf")
+    # The search ranks sequences on the lags that carry all but 1e-5 of the response (the final
+    # value is re-evaluated exactly); long responses get fewer random starts.
+    norms = np.abs(resp.lag if resp.lag_phase is None else resp.lag_phase).sum(axis=(-2, -1)).reshape(-1, resp.length).max(axis=0)
+    remaining = np.cumsum(norms[::-1])[::-1]
+    Ts = int(min(resp.length, max(64, H + 2, int(np.argmax(remaining <= 1e-5 * remaining[0])) or resp.length)))
+    view = replace(resp, first=resp.first[:Ts], lag=resp.lag[:Ts], powers=resp.powers[:Ts],
+                   lag_phase=None if resp.lag_phase is None else resp.lag_phase[:, :Ts],
+                   powers_phase=None if resp.powers_phase is None else resp.powers_phase[:, :Ts])
+    vx = Vertices(view, H, late)
+    codes = vx.alternate(vx.starts(gen, candidates if Ts <= 4096 else max(4, candidates * 4096 // Ts)))
+    losses = vx.losses(codes)
+    order = np.argsort(-losses)[: min(4, len(codes))]
+    best_code, best = codes[order[0]], float(losses[order[0]])
+    for idx in order:
+        code = codes[idx]
+        for _ in range(8):
+            code = vx.coordinate_ascent(code, sweeps)
+            again = vx.alternate(code[None])[0]
+            if np.array_equal(again, code):
+                break
+            code = again
+        val = float(vx.losses(code[None])[0])
+        if val > best:
+            best, best_code = val, code
+    dy = vertex_dy(design, best_code, q, k0)
+    exact = float(pair_losses(design, agent, dy[None], degrees=degs)[0])
+    eval_tail = resp.weight * max(float(np.max(resp.tail_first)), float(np.max(resp.tail_lag))) / max(1 - min(resp.a, 1 - 1e-12), 1e-12)
+    return PairSearch(agent, exact, dy, H, resp.length, shift * (rest + eval_tail), k0, int(len(codes)), degs)
+
+
+def worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4,
+               horizon: int | None = None, degrees=None, sequence=None) -> tuple[float, np.ndarray]:
+    """The worst adjacent pair found for ``agent``: ``(exact loss, dy)``; see :func:`search_worst_pair`.
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> import dpdesign as dp
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> loss, dy = worst_pair(d, 3, rng=0)
+    >>> bool(loss <= d.epsilon_i_tight[3])
+    True
+    """
+    found = search_worst_pair(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon,
+                              degrees=degrees, sequence=sequence)
+    return found.loss, found.dy
+
+
+def agent_classes(design) -> list[tuple[int, ...]]:
+    """Agents grouped by (degree, g_i, c_i): agents of one class have the same worst pair.
+
+    On switching graphs (a network with ``degree_table``) the degree is the agent's column of
+    the table (its degree in each graph).
+    """
+    table = getattr(design.network, "degree_table", None)
+    degrees = np.asarray(design.network.degrees, float)[:, None] if table is None else np.asarray(table, float).T
+    keys = np.concatenate([degrees, np.asarray(design.g, float)[:, None], np.asarray(design.c, float)[:, None]], axis=1)
+    _, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = np.asarray(inverse).ravel()
+    groups: dict[int, list[int]] = {}
+    for i, key in enumerate(inverse.tolist()):
+        groups.setdefault(key, []).append(i)
+    return [tuple(v) for v in sorted(groups.values(), key=lambda v: v[0])]

@@ -1,0 +1,115 @@
+"""The rate a design's certificates promise for a run, and which switching runs they cover.
+
+References
+----------
+Zong et al., Theorem 2 (mean-square rate, full order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpdesign.core.errors import DpdesignError
+from dpdesign.model.protocol import protocol_matrices
+from dpdesign.model.switching import SwitchingNetwork, as_switching_network, is_graph_list, is_one_graph
+from dpdesign.synthesis.consensus import lyapunov_radius
+
+__all__ = ["claimed_rate", "default_switching"]
+
+
+def _covered(design, switching) -> bool:
+    """The design's certificate covers the run: its own graph, or any switching among its own graphs."""
+    own = design.network
+    if switching is None:
+        return True
+    if not isinstance(own, SwitchingNetwork):
+        return False
+    pair = isinstance(switching, tuple) and len(switching) == 2 and not is_one_graph(switching[1])
+    graphs = switching[0] if pair else switching
+    if not pair and not (isinstance(graphs, SwitchingNetwork) or is_graph_list(graphs)):
+        return True  # indices into the design's own graphs
+    try:
+        run = as_switching_network(graphs)
+    except DpdesignError:
+        return False
+    return _among(run, own)
+
+
+def _among(run, own) -> bool:
+    """Every graph of ``run`` is one of ``own``'s (same adjacency): the certificate covers every signal among
+    ``own``'s graphs, hence every signal among any of them."""
+    def same(a, b) -> bool:
+        return a is b or (a.adjacency.shape == b.adjacency.shape and (a.adjacency != b.adjacency).nnz == 0)
+
+    return all(any(same(g, h) for h in own.graphs) for g in run.graphs)
+
+
+def default_switching(design, switching):
+    """verify's default for a switching design: uniform random switching among its graphs, independently per run.
+
+    The certificate claims consensus for every signal, so runs that draw a fresh random
+    signal each test more of them than one given signal or one chain would.
+    """
+    if switching is not None or not isinstance(design.network, SwitchingNetwork):
+        return switching
+    return SwitchingNetwork(design.network.graphs)
+
+
+def claimed_rate(design, switching=None) -> float:
+    """The mean-square rate the design's certificates promise for a run with ``switching`` (nan: none do).
+
+    A fixed graph: ``design.rate`` (Theorem 2 (mean-square rate, full order)).  A switching
+    design run among its own graphs: the common Lyapunov certificate's per-step contraction
+    ``design.consensus.certified_radius`` in place of the consensus radius (arbitrary
+    switching), with the observer's radius and the noise decay.  Graphs the design was not
+    certified for: nan.
+
+    Parameters
+    ----------
+    design : Design
+    switching : as for :func:`~dpdesign.analysis.simulation.simulate`.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> claimed_rate(d) == d.rate
+    True
+    """
+    if not _covered(design, switching):
+        return float("nan")
+    if not isinstance(design.network, SwitchingNetwork):
+        return float(design.rate)
+    cert = _switching_contraction(design)
+    if not (np.isfinite(cert) and cert < 1):
+        return float("nan")
+    parts = design.rate_parts
+    return float(max(cert, float(parts["observer"]), float(parts["noise"])))
+
+
+def _switching_contraction(design) -> float:
+    """The per-step contraction a switching design's consensus certificate proves, or nan.
+
+    A switching certificate attached to the gain (``design.consensus.switching``, from
+    :func:`~dpdesign.synthesis.switched.switching_consensus_gain`) counts when proven.
+    Without one, the gain's own n x n Lyapunov matrix P proves switching consensus only
+    for undirected graphs and only at the ends of the union of their spectra (one P for
+    every Laplacian mode, whatever the graph); that is checked here from the matrices.
+    """
+    cons = design.consensus
+    cert = getattr(cons, "switching", None)
+    if cert is not None:
+        return float(cert.radius) if cert.proven else float("nan")
+    net, P = design.network, getattr(cons, "lyapunov", None)
+    if net.directed or P is None:
+        return float("nan")
+    run = protocol_matrices(design)
+    ends = (min(g.lambda_2 for g in net.graphs), max(g.lambda_N for g in net.graphs))
+    rho = lyapunov_radius(run.A, run.B, run.K, np.asarray(P, float), ends)
+    return float(rho) if rho < 1 else float("nan")

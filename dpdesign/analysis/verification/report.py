@@ -1,0 +1,263 @@
+"""The results of :func:`~dpdesign.analysis.verification.verify`: the checks, the report text and its figures.
+
+References
+----------
+Zong et al., Theorem 1 (consensus, full order), Theorem 2 (mean-square rate, full order), Theorems 3 and 8
+(differential privacy of the full- and reduced-order protocols); Bichsel et al., S&P 2021.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from dpdesign import plots
+from dpdesign.analysis.audit import AuditResult
+from dpdesign.core.citations import cite, result
+
+__all__ = ["ConsensusCheck", "AccuracyCheck", "ClassTightness", "PrivacyCheck", "SwitchingPrivacyCheck", "VerificationReport",
+           "RATE_CITATION"]
+
+RATE_CITATION = cite("mscr1", name=False) + " / " + result("Theorem", 7).cite(name=False) + ", mean-square rate"
+
+
+@dataclass(frozen=True)
+class ConsensusCheck:
+    """Monte Carlo consensus evidence, and the measured rate against the claimed one.
+
+    ``ms_error[k]`` = mean over runs of ``sum_i ||x_i(k) - mean_j x_j(k)||^2``;
+    ``empirical_rate`` is ``exp(slope / 2)`` of ``log ms_error`` fitted on the second half of the
+    decay, with a bootstrap 95% interval over runs; ``poly_rate`` / ``poly_interval`` / ``poly_power``
+    the fit ``log ms = a + 2 k log r + p log k`` that allows the polynomial factor ``k^p`` of
+    coinciding radii.  ``rate_holds`` is False when both intervals lie above the claimed rate
+    by more than ``rate_tolerance``.  ``as_share`` is the share of runs whose final consensus
+    error is below ``tolerance`` (almost-sure evidence).
+
+    On digraphs the error is still measured from the plain mean (zero exactly at
+    agreement, whatever value the agents agree on).  Under switching the runs' graph
+    sequences are in the report's ``simulation.switching``; ``theoretical_rate`` is
+    :func:`~dpdesign.analysis.verification.claimed_rate`, nan when no certificate covers the graphs that were run (then the
+    rate is measured, not compared, and ``rate_note`` says so).
+    """
+
+    holds: bool
+    ms_error: np.ndarray
+    observer_error: np.ndarray
+    empirical_rate: float
+    rate_interval: tuple[float, float]
+    theoretical_rate: float
+    as_share: float
+    tolerance: float
+    rate_holds: bool = True
+    rate_tolerance: float = 0.0
+    poly_rate: float = float("nan")
+    poly_interval: tuple[float, float] = (float("nan"), float("nan"))
+    poly_power: float = float("nan")
+    coincident: bool = False
+    rate_note: str = ""
+
+
+@dataclass(frozen=True)
+class AccuracyCheck:
+    """Where the agents agree: the exact ``E||xbar(k) - xbar_0(k)||^2`` against a noise-only simulation.
+
+    ``xbar = sum_i r_i x_i`` with r the network's left vector (1/N on undirected graphs, the
+    digraph's own weights otherwise).  With ``x0 = 0`` the noiseless run is identically
+    zero, so the simulated weighted average is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
+    the measured mean at every checkpoint ``steps``; ``measured`` is False-free evidence only
+    when ``trials > 0`` (large networks skip it and say so in ``note``).
+    """
+
+    holds: bool
+    steps: tuple[int, ...]
+    predicted: np.ndarray
+    measured: np.ndarray
+    stderr: np.ndarray
+    trials: int
+    summary: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class ClassTightness:
+    """One agent class (same degree, g_i, c_i): the exact worst pair lies in [worst_found, sound_epsilon].
+
+    ``gap`` = ``sound_epsilon / worst_found - 1``: how much the sound accountant can overstate the
+    loss; ``neglected`` bounds what the search horizons can hide.
+    """
+
+    agents: tuple[int, ...]
+    degree: float
+    g: float
+    c: float
+    worst_found: float
+    sound_epsilon: float
+    claimed_epsilon: float
+    gap: float
+    neglected: float
+
+
+@dataclass(frozen=True)
+class PrivacyCheck:
+    """Worst pairs against the claim, the tightness certificate, and the audit's lower bound."""
+
+    holds: bool
+    claimed_epsilon: float
+    paper_pair_loss: float
+    worst_loss: float
+    worst_agent: int
+    worst_pair: np.ndarray = field(repr=False)
+    audit_lower: float = 0.0
+    audit_step: int = 0
+    tightness: tuple[ClassTightness, ...] = ()
+    sound_holds: bool = True
+    audit: AuditResult | None = field(repr=False, default=None)
+    searched_classes: int = 0
+    total_classes: int = 0
+
+
+def _clean(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (tuple, list)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        obj = obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return "inf" if obj > 0 else ("-inf" if obj < 0 else "nan")
+    return obj
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """Result of :func:`~dpdesign.analysis.verification.verify`.
+
+    Attributes
+    ----------
+    holds : bool
+        Consensus (with the rate), privacy and accuracy checks together.
+    consensus : ConsensusCheck
+    privacy : PrivacyCheck
+    trials, steps : int
+        Monte Carlo size.
+    simulation : Simulation
+        The run the consensus check used.
+    audit_samples : tuple
+        The audit's broadcast samples under y and y' (for the histogram figure).
+    accuracy : AccuracyCheck or None
+        The exact agreement deviation against a noise-only run.
+    """
+
+    holds: bool
+    consensus: ConsensusCheck
+    privacy: PrivacyCheck
+    trials: int
+    steps: int
+    simulation: object = field(repr=False, default=None)
+    audit_samples: tuple = field(repr=False, default=())
+    accuracy: AccuracyCheck | None = None
+
+    def _rate_source(self) -> str:
+        switched = self.simulation is not None and getattr(self.simulation, "switching", None) is not None
+        return "switching certificate: worst case over all signals" if switched else RATE_CITATION
+
+    def report(self) -> str:
+        c, p = self.consensus, self.privacy
+        lo, hi = c.rate_interval
+        plo, phi = c.poly_interval
+        lines = [
+            f"verification over {self.trials} runs x {self.steps} steps: {'HOLDS' if self.holds else 'FAILS'}",
+            f"  consensus: {'holds' if c.holds else 'FAILS'}; {100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
+            f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed ({self._rate_source()}) {c.theoretical_rate:.4f}; "
+            f"measured {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}), with a k^p factor {c.poly_rate:.4f} "
+            f"(95% CI {plo:.4f}..{phi:.4f}, p = {c.poly_power:.2f}); tolerance {c.rate_tolerance:g}",
+        ]
+        if c.rate_note:
+            lines.append(f"             {c.rate_note}")
+        lines.append(f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; claimed epsilon {p.claimed_epsilon:.5g}; "
+                     f"paper's pair (y1' = y1 + m alpha^k) loses {p.paper_pair_loss:.5g}; "
+                     f"worst pair found loses {p.worst_loss:.5g} (agent {p.worst_agent})")
+        if p.audit is not None:
+            a = p.audit
+            lines.append(f"  audit:     lower bound {a.lower:.4g} ({100 * a.confidence:.0f}% confidence) on agent {a.agent} "
+                         f"from {a.trials} broadcast sequences per hypothesis over {a.steps} steps; its pair loses "
+                         f"{a.pair_loss:.4g} (power {a.power:.2f})")
+        else:
+            lines.append("  audit:     skipped (audit_trials=0)")
+        lines.append(f"  tightness: exact worst pair in [found, sound epsilon] per agent class "
+                     f"({p.searched_classes} of {p.total_classes} classes searched)")
+        switching = isinstance(p, SwitchingPrivacyCheck)
+        lines.append(f"    {'agents':>14} {'max deg' if switching else 'degree':>7} {'g_i':>9} {'c_i':>8} {'found':>10} {'sound':>10} "
+                     f"{'claimed':>10} {'gap':>8}")
+        for t in p.tightness:
+            who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
+            lines.append(f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} {t.worst_found:>10.5g} {t.sound_epsilon:>10.5g} "
+                         f"{t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
+        if self.accuracy is not None:
+            a = self.accuracy
+            lines.append(f"  {a.summary}")
+            if a.trials:
+                pairs = ", ".join(f"k={k}: {pr:.4g} vs {me:.4g} +- {se:.2g}" for k, pr, me, se in zip(a.steps, a.predicted, a.measured, a.stderr))
+                lines.append(f"  accuracy check: {'holds' if a.holds else 'FAILS'}; exact E||xbar - xbar_0||^2 vs a noise-only run of "
+                             f"{a.trials} trials ({pairs})")
+            elif a.note:
+                lines.append(f"  accuracy check: {a.note}")
+        if not p.sound_holds:
+            lines.append("  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
+        if not p.holds:
+            lines.append(f"  violating pair (agent {p.worst_agent}), dy(k) for the first steps: {np.round(p.worst_pair[:6], 5).tolist()}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        priv = asdict(self.privacy)
+        audit_d = priv.pop("audit")
+        if audit_d is not None:
+            audit_d.pop("samples", None)
+            audit_d.pop("llr", None)
+        priv["audit"] = audit_d
+        return {"holds": self.holds, "trials": self.trials, "steps": self.steps,
+                "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv),
+                "accuracy": None if self.accuracy is None else _clean(asdict(self.accuracy))}
+
+    def save_figures(self, folder: str) -> list[str]:
+        """Write the paper's figures (observation and consensus errors, histograms, rate fit) and the tightness figure as PNG."""
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: no window, whatever backend the session had chosen
+        import matplotlib.pyplot as plt
+
+        os.makedirs(folder, exist_ok=True)
+        paths = []
+        figures = [("observation_errors", lambda ax: plots.plot_observer_errors(self, ax=ax)),
+                   ("consensus_errors", lambda ax: plots.plot_consensus_errors(self, ax=ax)),
+                   ("rate_fit", lambda ax: plots.plot_rate_fit(self, ax=ax)),
+                   ("tightness", lambda ax: plots.plot_tightness(self, ax=ax))]
+        if self.audit_samples:
+            figures.append(("theta_histograms", lambda ax: plots.plot_histograms(self, ax=ax)))
+        for name, draw in figures:
+            fig, ax = plt.subplots(figsize=(5, 3.2))
+            draw(ax)
+            fig.tight_layout()
+            path = os.path.join(folder, f"{name}.png")
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            paths.append(path)
+        return paths
+
+
+@dataclass(frozen=True)
+class SwitchingPrivacyCheck(PrivacyCheck):
+    """:class:`PrivacyCheck` of a design on switching graphs: the worst pair over the signals tried.
+
+    ``worst_sequence`` is the worst signal found (graph indices of one period, repeated from
+    step 0); ``sequences`` the number of signals searched per agent class (each graph fixed,
+    every periodic signal of period <= 3 over the agent's distinct degrees, and random ones).
+    ``tightness`` rows carry the largest of the class's degrees in ``degree``.
+    """
+
+    worst_sequence: tuple[int, ...] = ()
+    sequences: int = 0

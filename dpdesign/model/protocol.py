@@ -1,0 +1,163 @@
+"""The protocol one agent runs: its matrices, its estimate, its control and one observer update.
+
+Agent i measures ``y_i(k) = C x_i(k)``, keeps an observer state, broadcasts
+``theta_i = xhat_i + eta_i`` and applies ``u_i = K (sum_j a_ij theta_j - d_i xhat_i)``
+(eq. (4)).  The observer is the full-order one of eq. (6),
+
+    xhat(k+1) = A xhat(k) + B u(k) + L (y(k) - C xhat(k)),
+
+with error dynamics ``A - L C``, or the reduced-order one of eq. (24) in the coordinates
+``xbar = T x = [x1; y]`` of eq. (22), which estimates only the ``n - q`` unmeasured
+coordinates ``x1`` from the measured
+
+    ybar(k) = y(k+1) - A22 y(k) - B2 u(k) = A21 x1(k),
+    x1hat(k+1) = A11 x1hat(k) + A12 y(k) + B1 u(k) + Lbar (ybar(k) - A21 x1hat(k)),
+
+with error dynamics ``A11 - Lbar A21`` on the (n - q)-dimensional error ``x1 - x1hat``; its
+estimate of the whole state is ``[x1hat; y]`` (eq. (25)).  The simulator, the exact pair
+losses and the audit all run this one update, so what is verified is what an agent runs.
+
+Arrays are in row-vector layout (a state is the last axis), with any leading axes
+(agents, trials, pairs).
+
+References
+----------
+Zong et al., eqs. (4), (6), (22), (24), (25).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dpdesign.model.system import ReducedCoordinates, System
+
+__all__ = ["ProtocolMatrices", "protocol_matrices", "protocol_pair", "back_map", "estimate", "control", "observer_step",
+           "matmul_rows"]
+
+# Rows per BLAS call in matmul_rows, per entry of the small matrix.
+_BLOCK_ENTRIES = 262_144
+
+
+@dataclass(frozen=True, eq=False)
+class ProtocolMatrices:
+    """The matrices the agents run, in the coordinates the protocol uses (``xbar = T x`` for reduced).
+
+    Attributes
+    ----------
+    A, B, C : the plant, ``(Abar, Bbar, [0 I_q])`` for the reduced observer.
+    K : consensus gain (acts on the estimate of the whole state).
+    L : observer gain, L (n x q) or Lbar ((n - q) x q).
+    F : the observer's error dynamics, ``A - L C`` (n x n) or ``A11 - Lbar A21``
+        ((n - q) x (n - q)).
+    reduced : True for the reduced-order observer.
+    p : dimension of the observer state (n for full order, n - q for reduced).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    L: np.ndarray
+    F: np.ndarray
+    reduced: bool
+    p: int
+
+
+def _plant(system: System, coords: ReducedCoordinates | None) -> tuple[np.ndarray, np.ndarray]:
+    return (system.A, system.B) if coords is None else (coords.Abar, coords.Bbar)
+
+
+def protocol_pair(system: System, coords: ReducedCoordinates | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, back) in the coordinates the protocol runs in; ``back`` maps them to the plant's x.
+
+    ``coords`` is None for the full-order observer (the plant's own coordinates, ``back = I``),
+    else the reduced-order coordinates (``Abar, Bbar`` and ``back = T^-1``).
+    """
+    A, B = _plant(system, coords)
+    return A, B, np.eye(system.n) if coords is None else np.linalg.inv(coords.T)
+
+
+def back_map(back: np.ndarray | None, n: int) -> np.ndarray:
+    """The map from the protocol's coordinates to the plant's: ``back`` as a float array, or I_n when None."""
+    return np.eye(n) if back is None else np.asarray(back, dtype=float)
+
+
+def protocol_matrices(design: Any) -> ProtocolMatrices:
+    """The matrices of :class:`ProtocolMatrices` for a design.
+
+    ``design`` is read duck-typed (this module sits below the design layer and never
+    imports it): it needs ``system`` (a :class:`~dpdesign.model.system.System`),
+    ``observer`` ("full" or "reduced"), ``coordinates`` (the
+    :class:`~dpdesign.model.system.ReducedCoordinates` of a reduced design), ``K`` and
+    ``L`` (Lbar for a reduced design), which a :class:`dpdesign.Design` has.
+
+    Full order: (A, B, C, K, L) as designed.  Reduced: the plant in ``xbar = T x``, ``C = [0 I]``.
+    """
+    system, K, L = design.system, np.asarray(design.K, float), np.asarray(design.L, float)
+    if design.observer == "full":
+        return ProtocolMatrices(system.A, system.B, system.C, K, L, system.A - L @ system.C, False, system.n)
+    co = design.coordinates
+    A, B = _plant(system, co)
+    C = np.hstack([np.zeros((co.q, co.p)), np.eye(co.q)])
+    return ProtocolMatrices(A, B, C, K, L, co.A11 - L @ co.A21, True, co.p)
+
+
+def matmul_rows(a: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``a @ M`` over the last axis, as 2-D products over blocks of rows.
+
+    One product over millions of rows with a 2 x 2 matrix makes OpenBLAS start its threads,
+    which on a shared machine spin for their turn: 1.6 s instead of 0.04 s was seen for
+    (3e6, 2) @ (2, 2).  Blocks below its threading threshold avoid that; rows are independent,
+    so the result is the same.
+    """
+    rows = a.reshape(-1, a.shape[-1])
+    out = np.empty((rows.shape[0], M.shape[1]))
+    block = max(1024, _BLOCK_ENTRIES // max(1, M.size))
+    for start in range(0, rows.shape[0], block):
+        np.matmul(rows[start:start + block], M, out=out[start:start + block])
+    return out.reshape(a.shape[:-1] + (M.shape[1],))
+
+
+def estimate(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """What an agent broadcasts before noise: ``xhat`` (full) or ``[x1hat; y]`` (reduced, eq. (25))."""
+    return np.concatenate([x1hat, y], axis=-1) if P.reduced else x1hat
+
+
+def control(P: ProtocolMatrices, coupling: np.ndarray) -> np.ndarray:
+    """``u = K coupling`` with ``coupling = sum_j a_ij theta_j - d_i xhat_i`` (eq. (4))."""
+    return matmul_rows(coupling, P.K.T)
+
+
+def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next: np.ndarray, u: np.ndarray,
+                  Bu: np.ndarray | None = None) -> np.ndarray:
+    """One observer update from measured outputs: the observer state at k + 1.
+
+    Parameters
+    ----------
+    P : the protocol's matrices.
+    x1hat : (..., p) observer state at k: ``xhat`` (full order) or ``x1hat`` (reduced order).
+    y, y_next : (..., q) measured outputs at k and k + 1 (the full-order update reads only y).
+    u : (..., r) the agent's input at k.
+    Bu : optional (..., n) ``u B'`` when the caller has formed it already (the simulator
+        shares it with the plant); it saves a product and changes nothing else.
+
+    Returns
+    -------
+    (..., p) array.  Full order (eq. (6)): ``(A - L C) xhat + B u + L y``.  Reduced order
+    (eq. (24)): ``A11 x1hat + A12 y + B1 u + Lbar (ybar - A21 x1hat)`` with ``ybar = y(k+1) -
+    A22 y(k) - B2 u(k)`` formed from the measurements; both have the error dynamics ``P.F``.
+    """
+    if Bu is None:
+        Bu = matmul_rows(u, P.B.T)
+    if not P.reduced:
+        out = matmul_rows(x1hat, P.F.T)
+        out += Bu
+        out += matmul_rows(y, P.L.T)
+        return out
+    p, At = P.p, P.A.T
+    ybar = y_next - matmul_rows(y, At[p:, p:]) - Bu[..., p:]
+    innovation = ybar - matmul_rows(x1hat, At[:p, p:])
+    return matmul_rows(x1hat, At[:p, :p]) + matmul_rows(y, At[p:, :p]) + Bu[..., :p] + matmul_rows(innovation, P.L.T)
