@@ -59,10 +59,30 @@ def test_a_horizon_that_cannot_fit_is_refused_with_its_size(design, record):
         simulate(design, steps=10**9, trials=100, record=record)
 
 
-def test_memory_estimate_counts_the_kept_arrays():
-    per_trial, kept = memory_needed(10, 2, 100, 10**9, record="all")
-    assert kept >= 3 * 1e9 * 10 * 100 * 2 * 8  # the three (steps + 1, N, trials, n) arrays of record="all"
-    assert per_trial == memory_needed(10, 2, 1, 5)[0]
+@pytest.mark.parametrize("record", ["all", "stats"])
+def test_memory_estimate_matches_the_arrays_a_run_keeps(design, record):
+    N, n, trials, steps = design.network.N, design.system.n, 300, 30
+    kept = memory_needed(N, n, trials, steps, record=record)[1]
+    sim = simulate(design, steps=steps, trials=trials, rng=0, record=record)
+    arrays = [sim.consensus_trials, sim.observer_trials] + ([sim.x, sim.xhat, sim.theta] if record == "all" else [])
+    held = sum(a.nbytes for a in arrays)
+    # x and xhat hold steps + 1 states, theta only steps broadcasts: the estimate counts steps + 1 for all three
+    assert held <= kept <= held + 8 * N * trials * n
+
+
+@pytest.mark.parametrize("which", ["design", "sparse_design"])
+def test_working_set_estimate_bounds_the_traced_peak(request, which):
+    d = request.getfixturevalue(which)
+    N, n = d.network.N, d.system.n
+    trials, steps = (3000, 30) if N < 100 else (30, 10)
+    per_trial, kept = memory_needed(N, n, trials, steps)
+    simulate(d, steps=2, trials=2, rng=0, record="stats")  # first-call allocations out of the measurement
+    tracemalloc.start()
+    simulate(d, steps=steps, trials=trials, rng=0, record="stats", chunks=1)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    # one chunk of all the trials: its working set plus the statistics, and not so generous that runs are split needlessly
+    assert 0.4 * per_trial * trials <= peak <= per_trial * trials + kept, (peak, per_trial * trials, kept)
 
 
 def test_stats_memory_does_not_grow_with_steps(sparse_design):

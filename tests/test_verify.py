@@ -45,12 +45,18 @@ def test_statistics_mode_removes_only_the_agreement(which):
     assert slope == pytest.approx(d.rate, abs=0.01)
 
 
-def test_default_horizon_follows_the_rate():
+def test_default_horizon_is_the_first_step_where_the_rate_has_fallen_by_1e8():
     from dpdesign.analysis.verification import verification_steps
 
-    assert verification_steps(0.5) == 60 and verification_steps(0.9999) == 5000
-    k = verification_steps(0.95)
-    assert 0.95**k <= 1e-8 < 0.95 ** (k - 1)
+    def brute_force(rate: float) -> int:
+        """The first k with rate^k <= 1e-8, counted step by step, then held in [60, 5000]."""
+        k, power = 0, 1.0
+        while power > 1e-8 and k < 5000:
+            k, power = k + 1, power * rate
+        return min(5000, max(60, k))
+
+    rates = np.r_[np.linspace(0.05, 0.9995, 157), 0.5, 0.95, 0.99, 0.9999]
+    assert [verification_steps(float(r)) for r in rates] == [brute_force(float(r)) for r in rates]
 
 
 def test_noise_reproducible_and_scaled():
