@@ -85,7 +85,7 @@ def run_case(args: tuple) -> list[BenchRecord]:
     """Design one case with every method (a top-level function so processes can run it)."""
     index, seed, opts = args
     from dpdesign.design.api import design_gains
-    from dpdesign.analysis.verification import verify
+    from dpdesign.analysis.verification.api import verify
 
     rng = np.random.default_rng(seed)  # seed: this case's child of SeedSequence(opts seed).spawn
     A, B, C, G = random_case(rng, n_range=opts["n_range"], radius_range=opts["radius_range"],

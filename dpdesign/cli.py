@@ -59,7 +59,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"\n3. The paper's recipe (method='paper') for the same budget reaches rate {paper.rate:.4f}; "
           f"dpdesign's default reaches {design.rate:.4f}.")
     if not args.no_verify:
-        from dpdesign.analysis.verification import verify
+        from dpdesign.analysis.verification.api import verify
 
         report = verify(design, trials=args.trials, steps=60, rng=args.seed, progress=False)
         print("\n4. Verification by closed-loop Monte Carlo:")

@@ -9,8 +9,9 @@ import pytest
 from scipy import stats
 
 import dpdesign as dp
+from dpdesign.analysis.simulation import memory_needed, simulate
+from dpdesign.analysis.simulation.noise import laplace_in_place
 from dpdesign.examples import example1, example2
-from dpdesign.analysis.simulation import _laplace_in_place, memory_needed, simulate
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +49,7 @@ def test_bad_arguments_are_named(design, kwargs, argument):
 
 def test_design_type_is_checked():
     for bad in ({}, None, "design"):
-        with pytest.raises(dp.DpdesignInputError, match="design: expected a dpdesign.Design"):
+        with pytest.raises(dp.DpdesignInputError, match="design: expected a Design"):
             simulate(bad, steps=3, trials=2)
 
 
@@ -58,10 +59,30 @@ def test_a_horizon_that_cannot_fit_is_refused_with_its_size(design, record):
         simulate(design, steps=10**9, trials=100, record=record)
 
 
-def test_memory_estimate_counts_the_kept_arrays():
-    per_trial, kept = memory_needed(10, 2, 100, 10**9, record="all")
-    assert kept >= 3 * 1e9 * 10 * 100 * 2 * 8  # the three (steps + 1, N, trials, n) arrays of record="all"
-    assert per_trial == memory_needed(10, 2, 1, 5)[0]
+@pytest.mark.parametrize("record", ["all", "stats"])
+def test_memory_estimate_matches_the_arrays_a_run_keeps(design, record):
+    N, n, trials, steps = design.network.N, design.system.n, 300, 30
+    kept = memory_needed(N, n, trials, steps, record=record)[1]
+    sim = simulate(design, steps=steps, trials=trials, rng=0, record=record)
+    arrays = [sim.consensus_trials, sim.observer_trials] + ([sim.x, sim.xhat, sim.theta] if record == "all" else [])
+    held = sum(a.nbytes for a in arrays)
+    # x and xhat hold steps + 1 states, theta only steps broadcasts: the estimate counts steps + 1 for all three
+    assert held <= kept <= held + 8 * N * trials * n
+
+
+@pytest.mark.parametrize("which", ["design", "sparse_design"])
+def test_working_set_estimate_bounds_the_traced_peak(request, which):
+    d = request.getfixturevalue(which)
+    N, n = d.network.N, d.system.n
+    trials, steps = (3000, 30) if N < 100 else (30, 10)
+    per_trial, kept = memory_needed(N, n, trials, steps)
+    simulate(d, steps=2, trials=2, rng=0, record="stats")  # first-call allocations out of the measurement
+    tracemalloc.start()
+    simulate(d, steps=steps, trials=trials, rng=0, record="stats", chunks=1)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    # one chunk of all the trials: its working set plus the statistics, and not so generous that runs are split needlessly
+    assert 0.4 * per_trial * trials <= peak <= per_trial * trials + kept, (peak, per_trial * trials, kept)
 
 
 def test_stats_memory_does_not_grow_with_steps(sparse_design):
@@ -114,7 +135,7 @@ def test_laplace_transform_is_the_inverse_cdf_on_a_symmetric_grid():
     import math
 
     js = [0, 1, 2**20, 2**52 - 1, 2**52, 2**53 - 2, 2**53 - 1]
-    out = _laplace_in_place(np.array(js, dtype=float) * 2.0**-53)
+    out = laplace_in_place(np.array(js, dtype=float) * 2.0**-53)
     # reference in exact integers: w = (j + 1/2) 2^-53 - 1/2, so 1 - 2|w| = (2^53 - |2j + 1 - 2^53|) / 2^53
     ref = [math.copysign(-math.log((2**53 - abs(2 * j + 1 - 2**53)) / 2**53), 2 * j + 1 - 2**53) for j in js]
     assert np.allclose(out, ref, rtol=1e-12, atol=1e-300)

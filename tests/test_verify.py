@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.examples import example1, example2
 from dpdesign.analysis.simulation import simulate
 from dpdesign.analysis.verification import verify
+from dpdesign.examples import example1, example2
 
 
 def example_design(which):
@@ -45,12 +45,18 @@ def test_statistics_mode_removes_only_the_agreement(which):
     assert slope == pytest.approx(d.rate, abs=0.01)
 
 
-def test_default_horizon_follows_the_rate():
+def test_default_horizon_is_the_first_step_where_the_rate_has_fallen_by_1e8():
     from dpdesign.analysis.verification import verification_steps
 
-    assert verification_steps(0.5) == 60 and verification_steps(0.9999) == 5000
-    k = verification_steps(0.95)
-    assert 0.95**k <= 1e-8 < 0.95 ** (k - 1)
+    def brute_force(rate: float) -> int:
+        """The first k with rate^k <= 1e-8, counted step by step, then held in [60, 5000]."""
+        k, power = 0, 1.0
+        while power > 1e-8 and k < 5000:
+            k, power = k + 1, power * rate
+        return min(5000, max(60, k))
+
+    rates = np.r_[np.linspace(0.05, 0.9995, 157), 0.5, 0.95, 0.99, 0.9999]
+    assert [verification_steps(float(r)) for r in rates] == [brute_force(float(r)) for r in rates]
 
 
 def test_noise_reproducible_and_scaled():
@@ -171,10 +177,8 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
     """verify's noise-only run measures E||xbar - xbar_0||^2; a wrong prediction (doubled) is caught."""
     from dataclasses import replace
 
-
+    import dpdesign.analysis.verification.checks as V
     from dpdesign.examples import example2
-
-    import dpdesign.analysis.verification as V
 
     ex = example2()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)

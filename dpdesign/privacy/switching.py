@@ -897,7 +897,9 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     -------
     tuple of ClassLooseness
     """
-    from dpdesign.analysis.pairs import MAX_PERIOD, pair_loss, search_worst_pair
+    from dpdesign.analysis.pairs.checks import MAX_PERIOD
+    from dpdesign.analysis.pairs.losses import pair_loss
+    from dpdesign.analysis.pairs.search import search_worst_pair
 
     if priv is None:
         priv = getattr(design, "switching_privacy", None)

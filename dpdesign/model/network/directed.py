@@ -17,28 +17,12 @@ import scipy.sparse.linalg as spla
 
 from dpdesign.core.errors import GraphError, explain
 from dpdesign.model.network.enclosure import (
-    EIGVEC_LIMIT,
-    OSBORNE_LIMIT,
-    UNIT_ROUNDOFF,
-    Enclosure,
-    diag_error,
-    eigvec_enclosure,
-    gamma,
-    gershgorin_support,
-    osborne_scaling,
-    range_enclosure,
+    EIGVEC_LIMIT, OSBORNE_LIMIT, UNIT_ROUNDOFF, Enclosure, diag_error, eigvec_enclosure, gamma, gershgorin_support,
+    osborne_scaling, range_enclosure,
 )
-from dpdesign.model.network.lanczos import (
-    MAX_LANCZOS_STEPS,
-    SPECTRUM_FAILURE_PROBABILITY,
-    lanczos_top,
-)
+from dpdesign.model.network.lanczos import MAX_LANCZOS_STEPS, SPECTRUM_FAILURE_PROBABILITY, lanczos_top
 from dpdesign.model.network.left_vector import left_null_vector, source_components
-from dpdesign.model.network.polygon import (
-    MAX_REGION_VERTICES,
-    half_plane_polygon,
-    region_angles,
-)
+from dpdesign.model.network.polygon import MAX_REGION_VERTICES, half_plane_polygon, region_angles
 
 __all__ = ["DirectedSpectrum", "directed_spectrum"]
 

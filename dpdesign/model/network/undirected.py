@@ -15,11 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from dpdesign.model.network.lanczos import (
-    MAX_LANCZOS_STEPS,
-    SPECTRUM_FAILURE_PROBABILITY,
-    lanczos_top,
-)
+from dpdesign.model.network.lanczos import MAX_LANCZOS_STEPS, SPECTRUM_FAILURE_PROBABILITY, lanczos_top
 
 __all__ = ["SpectrumBounds", "UndirectedSpectrum", "spectral_bounds", "undirected_spectrum"]
 
