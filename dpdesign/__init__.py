@@ -2,28 +2,72 @@
 
 Implements, checks and corrects Zong, Wang, Wang and Zhang, "Observer-based
 Differentially Private Consensus for Linear Multi-agent Systems".
+
+The public names below are imported on first use (PEP 562): ``import dpdesign`` and
+``dpdesign --help`` cost milliseconds, and ``dpdesign.design_gains`` loads the design
+stack the first time it is read.
 """
 
-from dpdesign.design.accuracy import Accuracy
-from dpdesign.design.api import accuracy, analyze, design_gains
-from dpdesign.design.record import load_design
-from dpdesign.design.result import Condition, Design
-from dpdesign.core.errors import (
-    BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
-    NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
-)
-from dpdesign.model.network import Network, as_network
-from dpdesign.model.switching import SwitchingNetwork, as_switching_network
-from dpdesign.analysis.simulation import simulate
-from dpdesign.analysis.verification import VerificationReport, verify
-from dpdesign.synthesis import critical_gamma, solve_mare
-from dpdesign.model.system import System, as_system
-from dpdesign.design.stabilizer import NoisyStabilizer, noisy_stabilizer
-from dpdesign.tradeoff import (
-    AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff,
-)
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from dpdesign.core.version import __version__
+
+if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
+    from dpdesign.analysis.simulation import simulate
+    from dpdesign.analysis.verification import VerificationReport, verify
+    from dpdesign.core.errors import (
+        BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
+        NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
+    )
+    from dpdesign.design.accuracy import Accuracy
+    from dpdesign.design.api import accuracy, analyze, design_gains
+    from dpdesign.design.record import load_design
+    from dpdesign.design.result import Condition, Design
+    from dpdesign.design.stabilizer import NoisyStabilizer, noisy_stabilizer
+    from dpdesign.model.network import Network, as_network
+    from dpdesign.model.switching import SwitchingNetwork, as_switching_network
+    from dpdesign.model.system import System, as_system
+    from dpdesign.synthesis.riccati import critical_gamma, solve_mare
+    from dpdesign.tradeoff import (
+        AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff,
+    )
+
+#: Each public name and the module that defines it.
+_HOME = {
+    "design_gains": "dpdesign.design.api",
+    "analyze": "dpdesign.design.api",
+    "accuracy": "dpdesign.design.api",
+    "load_design": "dpdesign.design.record",
+    "Design": "dpdesign.design.result",
+    "Condition": "dpdesign.design.result",
+    "Accuracy": "dpdesign.design.accuracy",
+    "noisy_stabilizer": "dpdesign.design.stabilizer",
+    "NoisyStabilizer": "dpdesign.design.stabilizer",
+    "simulate": "dpdesign.analysis.simulation",
+    "verify": "dpdesign.analysis.verification",
+    "VerificationReport": "dpdesign.analysis.verification",
+    "rate_tradeoff": "dpdesign.tradeoff",
+    "amplitude_tradeoff": "dpdesign.tradeoff",
+    "accuracy_tradeoff": "dpdesign.tradeoff",
+    "RateTradeoff": "dpdesign.tradeoff",
+    "AmplitudeTradeoff": "dpdesign.tradeoff",
+    "AccuracyTradeoff": "dpdesign.tradeoff",
+    "solve_mare": "dpdesign.synthesis.riccati",
+    "critical_gamma": "dpdesign.synthesis.riccati",
+    "System": "dpdesign.model.system",
+    "as_system": "dpdesign.model.system",
+    "Network": "dpdesign.model.network",
+    "as_network": "dpdesign.model.network",
+    "SwitchingNetwork": "dpdesign.model.switching",
+    "as_switching_network": "dpdesign.model.switching",
+    **{name: "dpdesign.core.errors" for name in (
+        "DpdesignError", "DpdesignInputError", "GraphError", "NotStabilizableError", "NotDetectableError",
+        "InfeasibleDesignError", "NotConsensusableError", "BudgetInfeasibleError", "SolverFailedError", "UnsoundClaimError",
+    )},
+}
 
 __all__ = [
     "design_gains",
@@ -63,3 +107,17 @@ __all__ = [
     "SolverFailedError",
     "UnsoundClaimError",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first access and keep the name here (later reads are plain lookups)."""
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'dpdesign' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,7 +1,7 @@
 """``dpdesign bench``: design random systems with several methods and summarise.
 
-Random systems follow issue #4's recipe: Gaussian (A, B, C) with A scaled to a
-spectral radius drawn from a range, on random connected graphs.  Every record says
+Random systems are Gaussian (A, B, C) with A scaled to a spectral radius drawn from
+a range, on random connected graphs.  Every record says
 whether a certified design was found, why not, its epsilon, rate and time.
 """
 
@@ -15,14 +15,16 @@ import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import networkx as nx
 import numpy as np
 
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.core.parallel import as_executor, spawn_seeds
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = ["BenchRecord", "random_case", "run_case", "run_bench", "summarise", "failure_reasons", "connect_scheduler",
            "add_bench_parser", "GRAPHS", "METHODS"]
@@ -53,6 +55,8 @@ class BenchRecord:
 
 
 def _graph(kind: str, N: int, rng: np.random.Generator) -> nx.Graph:
+    import networkx as nx  # here, not at import: ``dpdesign --help`` builds this module's parser
+
     seed = int(rng.integers(2**31))
     for attempt in range(100):
         if kind == "erdos-renyi":

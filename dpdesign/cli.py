@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
-from dpdesign import __version__
-from dpdesign.design.api import analyze, design_gains
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
-from dpdesign.examples import example1, example2
+from dpdesign.core.version import __version__
+
+# The parser is built from the standard library and dpdesign.core alone, so that ``dpdesign --help``
+# answers at once; each subcommand imports the design and analysis stack (numpy, scipy, Clarabel,
+# matplotlib) in its handler.
 
 __all__ = ["main", "positive_float", "positive_int", "seed_int"]
 
@@ -47,6 +47,9 @@ def seed_int(text: str) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from dpdesign.design.api import analyze, design_gains
+    from dpdesign.examples import example1
+
     ex = example1(rng=args.seed)
     print("dpdesign demo: the paper's Example 1 (A = diag(1.2, 0.5), B = I, C = [1 0]) on the Petersen graph\n")
     given = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
@@ -77,6 +80,11 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _example2(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from dpdesign.design.api import analyze
+    from dpdesign.examples import example2
+
     ex = example2(rng=args.seed)
     print("dpdesign example2: the paper's Example 2 (reduced-order observer, T = [[1, 1], [1, 0]]) with its own gains and noise\n")
     designs = {}
@@ -121,6 +129,8 @@ def _load_system(args: argparse.Namespace):
             raise DpdesignInputError(explain("--system", "a readable .npz file with arrays A, B, C and adjacency", repr(args.system),
                                              f"{fix} ({type(exc).__name__}: {str(exc)[:120]}).")) from None
         return (*arrays, {})
+    from dpdesign.examples import example1, example2
+
     ex = example1() if args.example == "1" else example2()
     return ex.A, ex.B, ex.C, ex.graph, ({"observer": "reduced", "T": ex.T} if ex.observer == "reduced" else {})
 
@@ -167,6 +177,7 @@ def _methods_option(text: str) -> tuple[str, ...]:
 def _tradeoff(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from dpdesign.design.api import design_gains
     from dpdesign.tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
 
     lo, hi, count = _budget_grid(args.eps)

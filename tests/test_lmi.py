@@ -1,5 +1,6 @@
 """The LMI layer (dpdesign.synthesis.lmi): Clarabel's conic form, infeasibility apart from solver failure."""
 
+import clarabel
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -7,7 +8,6 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import dpdesign as dp
-from dpdesign.synthesis import lmi
 from dpdesign.synthesis.lmi import MARGIN_TOL, PrivacyObserverProgram, consensus_program, lyapunov_program
 
 
@@ -25,7 +25,7 @@ def panicking_clarabel(monkeypatch):
         def __init__(self, *args, **kwargs):
             raise FakePanic("thread '<unnamed>' panicked at 'index out of bounds'")
 
-    monkeypatch.setattr(lmi.clarabel, "DefaultSolver", Solver)
+    monkeypatch.setattr(clarabel, "DefaultSolver", Solver)
 
 
 @settings(max_examples=15)
@@ -75,6 +75,6 @@ def test_keyboard_interrupt_is_not_swallowed(monkeypatch):
         def __init__(self, *args, **kwargs):
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(lmi.clarabel, "DefaultSolver", Solver)
+    monkeypatch.setattr(clarabel, "DefaultSolver", Solver)
     with pytest.raises(KeyboardInterrupt):
         lyapunov_program((np.eye(2) * 0.5,)).margin(0.9, what="test")

@@ -197,13 +197,13 @@ def _unconsensusable():
 
 def test_solver_failure_is_not_reported_as_infeasible(monkeypatch):
     """Clarabel panics: the attempts say SOLVER_FAILED and the error advises rescaling, not a method auto already tried."""
-    from dpdesign.synthesis import lmi
+    import clarabel  # solve_conic imports it on each solve, so the patched class is the one called
 
     class Solver:
         def __init__(self, *args, **kwargs):
             raise _FakePanic("panicked")
 
-    monkeypatch.setattr(lmi.clarabel, "DefaultSolver", Solver)
+    monkeypatch.setattr(clarabel, "DefaultSolver", Solver)
     A, B, C, G = _unconsensusable()
     with pytest.raises(dp.NotConsensusableError) as info:
         dp.design_gains(A, B, C, G, 5.0, c=10.0)

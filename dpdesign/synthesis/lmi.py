@@ -26,7 +26,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import clarabel
 import numpy as np
 import scipy.sparse as sp
 
@@ -169,6 +168,8 @@ def solve_conic(program: _Conic, *, what: str) -> tuple[str, np.ndarray | None]:
         Clarabel raised or panicked, or stopped without a finite point and without
         proving the program infeasible.
     """
+    import clarabel  # on the first solve, not at import: a user who never solves an LMI does not load it
+
     b_parts, A_parts, cones = [program.h], [program.G], [clarabel.NonnegativeConeT(program.h.size)]
     for M in program.psd:
         const, coef = _svec(M)

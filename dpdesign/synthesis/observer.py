@@ -17,9 +17,7 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
-import control
 import numpy as np
-import scipy.signal
 
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
@@ -52,9 +50,42 @@ class ObserverGain:
     coordinates: ReducedCoordinates | None = None
 
 
+def _observability_matrix(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """``[C; CA; ...; CA^(n-1)]``, the (n q, n) observability matrix of (A, C)."""
+    blocks = [C]
+    for _ in range(1, A.shape[0]):
+        blocks.append(blocks[-1] @ A)
+    return np.vstack(blocks)
+
+
+def _ackermann(A: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """Ackermann's formula: the row k with ``eig(A - b k)`` = poles, for one input column b (n, 1).
+
+    ``k = e_n' [b, Ab, ..., A^(n-1) b]^-1 p(A)`` with p the monic polynomial whose roots
+    are the poles (its real part: the poles come in conjugate pairs).  Unlike the
+    Kautsky-Nichols method it places a pole any number of times.  The sums and products
+    are those of python-control's ``acker``, so the gains are the same to the last bit.
+    """
+    n = A.shape[0]
+    reach = np.zeros((n, n))  # [b, Ab, ..., A^(n-1) b], filled in place: a strided product rounds like acker's
+    reach[:, :1] = b
+    for k in range(1, n):
+        reach[:, k : k + 1] = A @ reach[:, k - 1 : k]
+    rank = np.linalg.matrix_rank(reach)
+    if rank != n:
+        raise DpdesignInputError(explain("(A, C)", "an observable part whose single-output dual is reachable",
+                                         f"a reachability matrix of rank {rank} < {n}",
+                                         "Rescale the states or outputs: the observable part is numerically near-unobservable."))
+    p = np.real(np.poly(poles))
+    pmat = p[n] * np.linalg.matrix_power(A, 0)
+    for i in range(1, n + 1):
+        pmat = pmat + p[n - i] * np.linalg.matrix_power(A, i)
+    return np.linalg.solve(reach, pmat)[-1, :]
+
+
 def _observability_split(A: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, int]:
     """Orthogonal V = [Vo Vu] with range(Vu) = unobservable subspace, and dim of the observable part."""
-    O = control.obsv(A, C)
+    O = _observability_matrix(A, C)
     _, s, vt = np.linalg.svd(O)
     rank = int(np.sum(s > 1e-9 * max(1.0, s[0])))
     return vt.T, rank
@@ -138,7 +169,7 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str
     q_eff = np.linalg.matrix_rank(Co)
     if q_eff == 1:
         row = _output_row(Co)
-        Lo = np.real(np.atleast_2d(control.acker(Aoo.T, row.T, poles))).reshape(1, -1).T
+        Lo = np.real(_ackermann(Aoo.T, row.T, poles)).reshape(-1, 1)
         Lo = Lo @ np.linalg.pinv(Co @ np.linalg.pinv(row))
     else:
         mult = max(Counter(np.round(poles, 8)).values())
@@ -147,6 +178,8 @@ def place_observer(A: np.ndarray, C: np.ndarray, poles: Any = None, *, name: str
                 explain(name, f"each pole repeated at most {q_eff} times (rank of C)", f"a pole repeated {mult} times",
                         "Spread the repeated poles slightly, e.g. 0.5, 0.49, 0.48.")
             )
+        import scipy.signal  # scipy.signal costs about 0.5 s to import: only placements with several outputs pay it
+
         try:
             Lo = scipy.signal.place_poles(Aoo.T, Co.T, poles.real if np.all(poles.imag == 0) else poles).gain_matrix.T
         except ValueError as exc:
