@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from dpdesign.core.version import __version__
+from dpdesign.core.version import __version__ as __version__  # the alias marks a re-export
 
 if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.analysis.simulation import simulate

@@ -23,7 +23,7 @@ LINT_IMPORTS = shutil.which("lint-imports") or str(Path(sys.executable).with_nam
 
 def _run(args: list[str], *, path: Path = ROOT, cwd: Path = ROOT) -> subprocess.CompletedProcess:
     env = {**os.environ, "PYTHONPATH": str(path)}
-    return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+    return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=300, check=False)
 
 
 def _loaded_after(code: str) -> list[str]:
@@ -71,7 +71,7 @@ def test_every_public_name_comes_from_the_module_that_defines_it():
 @pytest.mark.parametrize("argv", [["--help"], ["demo", "--help"], ["tradeoff", "--help"], ["bench", "--help"], ["--version"]])
 def test_help_builds_the_parser_without_the_design_stack(argv):
     """``dpdesign ... --help`` exits 0 having loaded no heavy package and no design, analysis or synthesis module."""
-    code = ("import dpdesign.cli\ntry:\n    dpdesign.cli.main(%r)\nexcept SystemExit as exc:\n    assert exc.code in (0, None), exc.code" % argv)
+    code = f"import dpdesign.cli\ntry:\n    dpdesign.cli.main({argv!r})\nexcept SystemExit as exc:\n    assert exc.code in (0, None), exc.code"
     loaded = _loaded_after(code)
     assert _heavy(loaded) == []
     stack = [m for m in loaded if m.startswith(("dpdesign.design", "dpdesign.analysis", "dpdesign.synthesis", "scipy"))]
