@@ -9,7 +9,8 @@ import pytest
 import dpdesign as dp
 from dpdesign.examples import example1
 from dpdesign.model.network import as_network
-from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain, riccati_threshold
+from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
+from dpdesign.synthesis.coupling import riccati_threshold
 
 
 def _rho(M):

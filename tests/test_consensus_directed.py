@@ -19,10 +19,11 @@ from scipy.signal import place_poles
 import dpdesign
 from dpdesign.core.errors import NotConsensusableError
 from dpdesign.model.network import Network, as_network
+from dpdesign.synthesis.certificates import consensus_radius
 from dpdesign.synthesis.consensus import (
-    consensus_gain, consensus_radius, given_consensus_gain, lmi_consensus_gain, privacy_aware_consensus_gain,
-    riccati_threshold,
+    consensus_gain, given_consensus_gain, lmi_consensus_gain, privacy_aware_consensus_gain,
 )
+from dpdesign.synthesis.coupling import riccati_threshold
 from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
 
 from .strategies import pairs

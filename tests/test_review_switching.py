@@ -138,7 +138,7 @@ def test_claimed_rate_only_for_the_designs_own_graphs(switched_design):
 
 def test_riccati_skips_a_gamma_whose_riccati_equation_overflows():
     from dpdesign.synthesis import switching_consensus_gain
-    from dpdesign.synthesis.consensus import lyapunov_radius
+    from dpdesign.synthesis.certificates import lyapunov_radius
 
     # union of spectra [2, 6.8e3]: gamma in (0, 5.9e-4]; P_gamma overflowed at the smallest gamma of the grid and
     # the whole Riccati design was refused ("Rescale the model"), though larger gammas of the grid work

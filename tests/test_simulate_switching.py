@@ -12,7 +12,8 @@ import dpdesign as dp
 from dpdesign.examples import example1
 from dpdesign.analysis.simulation import simulate
 from dpdesign.model.switching import as_switching_network
-from dpdesign.synthesis.consensus import lmi_consensus_gain, lyapunov_radius
+from dpdesign.synthesis.certificates import lyapunov_radius
+from dpdesign.synthesis.consensus import lmi_consensus_gain
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ from hypothesis import given
 import dpdesign as dp
 from dpdesign.model.network import as_network
 from dpdesign.synthesis import consensus_gain, observer_gain
-from dpdesign.synthesis.consensus import riccati_threshold
+from dpdesign.synthesis.coupling import riccati_threshold
 from dpdesign.model.system import as_system
 
 from .strategies import connected_graphs, systems

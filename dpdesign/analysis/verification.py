@@ -455,7 +455,7 @@ def _switching_contraction(design) -> float:
     every Laplacian mode, whatever the graph); that is checked here from the matrices.
     """
     from dpdesign.model.agreement import protocol_pair
-    from dpdesign.synthesis.consensus import lyapunov_radius
+    from dpdesign.synthesis.certificates import lyapunov_radius
 
     cons = design.consensus
     cert = getattr(cons, "switching", None)

@@ -59,9 +59,9 @@ from dpdesign.model.network import Network
 from dpdesign.privacy.adjacency import Adjacency
 from dpdesign.privacy.dynamics import full_order_dynamics, reduced_order_dynamics
 from dpdesign.model.system import System
+from dpdesign.synthesis.certificates import consensus_radius
 from dpdesign.synthesis.consensus import (
-    ConsensusGain, consensus_gain, lmi_consensus_gain, consensus_radius, given_consensus_gain,
-    privacy_aware_consensus_gain,
+    ConsensusGain, consensus_gain, lmi_consensus_gain, given_consensus_gain, privacy_aware_consensus_gain,
 )
 from dpdesign.synthesis.lmi import PrivacyObserverProgram
 from dpdesign.synthesis.observer import ObserverGain, observer_gain

@@ -33,7 +33,7 @@ from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain, given_consensus_gain
 from dpdesign.synthesis.observer import ObserverGain, observer_gain
 from dpdesign.synthesis.switched import switching_consensus_certificate, switching_consensus_gain
-from dpdesign.synthesis.consensus import _checked_lyapunov
+from dpdesign.synthesis.certificates import checked_lyapunov
 from dpdesign.synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from dpdesign.model.system import System
 
@@ -245,7 +245,7 @@ def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNe
     """A given K on switching graphs: its worst graph's radius, and its switching certificate (``proven`` = for every signal)."""
     if lyapunov is not None:
         # a user's P is checked as on one fixed graph (it was silently skipped when not P > 0)
-        lyapunov = _checked_lyapunov(lyapunov)
+        lyapunov = checked_lyapunov(lyapunov)
     worst = max((given_consensus_gain(Ac, Bc, K, net) for net in switching.graphs), key=lambda gain: gain.radius)
     cert = switching_consensus_certificate(Ac, Bc, K, switching, lyapunov=lyapunov)
     return replace(worst, method="given", proven=bool(cert.proven), switching=cert,

@@ -1,7 +1,8 @@
 """Gain synthesis: consensus gains K (Riccati or LMI) and observer gains L / Lbar."""
 
 from dpdesign.synthesis.riccati import critical_gamma, riccati_interval, solve_mare
-from dpdesign.synthesis.consensus import ConsensusGain, consensus_gain, consensus_radius, given_consensus_gain
+from dpdesign.synthesis.certificates import consensus_radius
+from dpdesign.synthesis.consensus import ConsensusGain, consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import ObserverGain, observer_gain
 from dpdesign.synthesis.switched import SwitchingConsensus, switching_consensus_certificate, switching_consensus_gain
 

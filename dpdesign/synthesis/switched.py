@@ -48,6 +48,7 @@ quadratic Lyapunov functions).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 import scipy.linalg as sla
@@ -55,11 +56,13 @@ import scipy.linalg as sla
 from dpdesign.core.errors import DpdesignInputError, NotConsensusableError, SolverFailedError, explain
 from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
 from dpdesign.model.switching import SwitchingNetwork, as_switching_network
-from dpdesign.synthesis.consensus import (
-    ConsensusGain, _deg, _ends, _interval_certificate, _lmi_search, _no_coupling, _points_threshold, _riccati_core,
-    _spectrum, consensus_radius, lyapunov_radius,
+from dpdesign.synthesis.certificates import (
+    angle_degrees, best_design, certificate_points, consensus_radius, interval_certificate, lyapunov_radius, spectrum,
 )
+from dpdesign.synthesis.consensus import ConsensusGain
+from dpdesign.synthesis.coupling import no_coupling, points_threshold, riccati_search
 from dpdesign.synthesis.lmi import MARGIN_TOL, stein_program
+from dpdesign.synthesis.lmi_gain import lmi_search
 from dpdesign.synthesis.riccati import critical_gamma, riccati_interval
 
 __all__ = ["SwitchingConsensus", "switching_consensus_gain", "switching_consensus_certificate", "reduced_laplacian",
@@ -327,17 +330,17 @@ def _periodic_bound(mats: list[np.ndarray]) -> tuple[float, tuple[int, ...]]:
 
 
 def _per_graph(A: np.ndarray, B: np.ndarray, K: np.ndarray, switching: SwitchingNetwork) -> tuple[float, ...]:
-    return tuple(consensus_radius(A, B, K, _spectrum(g)) for g in switching.graphs)
+    return tuple(consensus_radius(A, B, K, spectrum(g)) for g in switching.graphs)
 
 
 def _union_ends(switching: SwitchingNetwork) -> np.ndarray:
     """Every graph's certificate points (lambda_2, lambda_N, or region vertices with Im >= 0)."""
-    pts = np.concatenate([np.asarray(_ends(g), dtype=complex) for g in switching.graphs])
+    pts = np.concatenate([np.asarray(certificate_points(g), dtype=complex) for g in switching.graphs])
     return pts.real.copy() if not switching.directed else pts
 
 
 def _union_spectrum(switching: SwitchingNetwork) -> np.ndarray:
-    pts = np.concatenate([np.asarray(_spectrum(g), dtype=complex) for g in switching.graphs])
+    pts = np.concatenate([np.asarray(spectrum(g), dtype=complex) for g in switching.graphs])
     return pts.real.copy() if not switching.directed else pts
 
 
@@ -407,18 +410,19 @@ def switching_consensus_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray,
     base = dict(per_graph_radius=per, worst_graph_radius=float(max(per)), periodic_lower_bound=float(low),
                 periodic_witness=tuple(int(i) for i in witness))
     if switching.directed:
-        return _directed_certificate(A, B, K, switching, P0, mats, base)
+        return _directed_certificate(A, switching, P0, mats, base)
     return _undirected_certificate(A, B, K, switching, P0, base)
 
 
-def _undirected_certificate(A, B, K, switching, P0, base) -> SwitchingConsensus:
+def _undirected_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, switching: SwitchingNetwork, P0: np.ndarray | None,
+                            base: dict) -> SwitchingConsensus:
     """The common certificate over ``[min lambda_2, max lambda_N]`` (the proof in the module docstring)."""
     ends = (min(g.lambda_2 for g in switching.graphs), max(g.lambda_N for g in switching.graphs))
     found = []
     if P0 is not None and np.all(np.linalg.eigvalsh(P0) > 0):
         found.append((lyapunov_radius(A, B, K, P0, ends), P0))
     if not found or not found[0][0] < 1:
-        P, cert = _interval_certificate(A, B, K, ends)
+        P, cert = interval_certificate(A, B, K, ends)
         if P is not None:
             found.append((cert, P))
     # rounding in the generalised eigenvalues of the radius: demand a margin below 1, as the directed check does
@@ -437,7 +441,8 @@ def _undirected_certificate(A, B, K, switching, P0, base) -> SwitchingConsensus:
     return SwitchingConsensus(True, float(cert), method="common-lyapunov", proof=proof, lyapunov=P, **base)
 
 
-def _directed_certificate(A, B, K, switching, P0, mats, base) -> SwitchingConsensus:
+def _directed_certificate(A: np.ndarray, switching: SwitchingNetwork, P0: np.ndarray | None, mats: list[np.ndarray] | None,
+                          base: dict) -> SwitchingConsensus:
     """A network-level common quadratic Lyapunov function of the reduced disagreement dynamics, checked."""
     n = A.shape[0]
     m = (switching.N - 1) * n
@@ -537,19 +542,11 @@ def switching_consensus_gain(A: np.ndarray, B: np.ndarray, switching, *, method:
     if method not in ("riccati", "lmi", "auto"):
         raise DpdesignInputError(explain("method", "'riccati', 'lmi' or 'auto'", repr(method), "Pick one of them."))
     designs = {"riccati": (_switching_riccati,), "lmi": (_switching_lmi,), "auto": (_switching_riccati, _switching_lmi)}[method]
-    found, errors = [], []
-    for design in designs:
-        try:
-            found.append(design(A, B, switching))
-        except (NotConsensusableError, SolverFailedError) as exc:
-            errors.append(str(exc))
-    if not found:
-        raise NotConsensusableError(" | ".join(errors))
 
     def key(g: ConsensusGain) -> tuple:
         return (not g.proven, g.certified_radius if g.proven else np.inf, g.radius)
 
-    return min(found, key=key)
+    return best_design([partial(design, A, B, switching) for design in designs], key=key)
 
 
 def _finish(A, B, switching, K, P, method, **riccati) -> ConsensusGain:
@@ -584,12 +581,12 @@ def _switching_riccati(A: np.ndarray, B: np.ndarray, switching: SwitchingNetwork
     """One coupling s for the union of the graphs' certificate points (the Riccati proof holds pointwise)."""
     crit = critical_gamma(A, B)
     points = _union_ends(switching)
-    top = _points_threshold(points)[0]
+    top = points_threshold(points)[0]
     if crit >= top:
-        raise _no_coupling(crit, points, "union of the graphs' regions")
-    best = _riccati_core(A, B, crit, _union_spectrum(switching), top, lambda g: riccati_interval(g, points))
+        raise no_coupling(crit, points, "union of the graphs' regions")
+    best = riccati_search(A, B, crit, _union_spectrum(switching), top, lambda g: riccati_interval(g, points))
     if best is None:
-        raise _no_coupling(crit, points, "union of the graphs' regions")
+        raise no_coupling(crit, points, "union of the graphs' regions")
     rad, gamma, s, interval, P, F = best
     return _finish(A, B, switching, s * F, P, "riccati", gamma=gamma, s=s, s_interval=interval)
 
@@ -603,9 +600,9 @@ def _switching_lmi(A: np.ndarray, B: np.ndarray, switching: SwitchingNetwork) ->
         return NotConsensusableError(explain(
             "(A, B, switching)", "a common Lyapunov matrix for A - lambda B K at every graph's certificate points",
             f"an infeasible LMI ({len(points)} points, min Re = {points.real.min():.4g}, max |lambda| = {np.abs(points).max():.4g}, "
-            f"widest |arg lambda| = {_deg(widest):.3g} deg; max |eig A| = {spectral_radius(A):.4g})",
+            f"widest |arg lambda| = {angle_degrees(widest):.3g} deg; max |eig A| = {spectral_radius(A):.4g})",
             "The union of the spectra is too wide for one K: drop the graph with the smallest lambda_2 (or the widest "
             "angle), add edges to it, or use more inputs."))
 
-    K, P, _ = _lmi_search(A, B, points, _union_spectrum(switching), (), infeasible)
+    K, P, _ = lmi_search(A, B, points, _union_spectrum(switching), (), infeasible)
     return _finish(A, B, switching, K, P, "lmi")
