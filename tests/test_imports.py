@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -63,7 +64,8 @@ def test_every_public_name_comes_from_the_module_that_defines_it():
     for name in dpdesign.__all__:
         value = getattr(dpdesign, name)
         assert getattr(sys.modules[dpdesign._HOME[name]], name) is value
-    assert dpdesign.__version__ == "0.1.0"
+    declared = re.search(r'^version = "([^"]+)"', (ROOT / "pyproject.toml").read_text(), re.MULTILINE)
+    assert declared is not None and dpdesign.__version__ == declared.group(1)
     with pytest.raises(AttributeError):
         dpdesign.no_such_name  # noqa: B018 - the attribute access is the test
 
