@@ -12,7 +12,7 @@ import numpy as np
 from dpdesign.core.errors import DpdesignError
 from dpdesign.model.protocol import protocol_matrices
 from dpdesign.model.switching import SwitchingNetwork, as_switching_network, is_graph_list, is_one_graph
-from dpdesign.synthesis.consensus import lyapunov_radius
+from dpdesign.synthesis.certificates import lyapunov_radius
 
 __all__ = ["claimed_rate", "default_switching"]
 
