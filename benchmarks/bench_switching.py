@@ -18,7 +18,7 @@ import numpy as np
 
 import dpdesign as dp
 from dpdesign.examples import example1
-from dpdesign.privacy.switching import switching_looseness
+from dpdesign.analysis.looseness import switching_looseness
 
 
 def _platoon(P: int = 8) -> list[nx.Graph]:

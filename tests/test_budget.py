@@ -4,14 +4,15 @@
 import numpy as np
 import pytest
 
+import dpdesign.budget as budget_layer
 import dpdesign.budget.fixed as budget
 import dpdesign.privacy as privacy
+from dpdesign.core.roots import bracketed_root
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.examples import example1
 from dpdesign.privacy import BOUNDS, Adjacency, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon
-
 
 
 def example1_norms():
@@ -73,9 +74,12 @@ def test_contract_names_importable():
                  "full_order_dynamics", "reduced_order_dynamics", "ImpulseNorms", "tight_epsilon", "epsilon_dp1", "epsilon_con2",
                  "epsilon_con3", "epsilon_cdpp", "epsilon_dp2", "epsilon_con4", "epsilon_con5", "epsilon_cdppp", "induced_1norm", "BOUNDS"]:
         assert hasattr(privacy, name), name
-    for name in ["tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN", "GainPrivacy", "gain_privacy",
-                 "paper_design_epsilon", "tight_design_epsilon", "noise_schedule"]:
-        assert hasattr(budget, name), name
+    for name in ["tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN", "paper_design_epsilon",
+                 "tight_design_epsilon", "noise_schedule", "switching_decay", "switching_amplitude", "switching_noise_schedule",
+                 "accuracy_schedule"]:
+        assert name in budget_layer.__all__ and hasattr(budget_layer, name), name
+    # the budget layer re-exports its own names, never the accounting's
+    assert not set(budget_layer.__all__) & set(privacy.__all__)
     assert BOUNDS == ("vertex", "triangle")
 
 
@@ -83,3 +87,52 @@ def test_adjacency_checked_at_the_door():
     for bad in ({"m": 0.0}, {"m": float("nan")}, {"alpha": 1.0}, {"alpha": 0.0}, {"h_constant": -1.0}):
         with pytest.raises(DpdesignInputError):
             Adjacency(**bad)
+
+
+# --------------------------------------------------------------------------- the one root search
+
+
+@pytest.mark.parametrize("method", ["illinois", "bisect"])
+def test_root_search_returns_the_accepted_end_near_a_closed_form_root(method):
+    """phi(x) = 2 - x^2 on [0, 2]: the root is sqrt(2); the answer is never on the refused side."""
+    calls = []
+
+    def phi(x):
+        calls.append(x)
+        return 2.0 - x * x
+
+    x = bracketed_root(phi, 0.0, 2.0, xtol=1e-12, method=method)
+    assert 2.0 - x * x <= 0.0 and x - np.sqrt(2.0) <= 1e-11 * x
+    assert all(0.0 <= p <= 2.0 for p in calls)
+    if method == "illinois":
+        assert len(calls) < 20  # superlinear: bisection needs about 40 for this width
+
+
+def test_root_search_side_by_side_equals_one_at_a_time():
+    """Array brackets are searched together, each as if alone (phi sees the open rows only)."""
+    targets = np.array([0.3, 1.7, 2.9, 4.0])
+    seen_rows = []
+
+    def phi(x, rows):
+        seen_rows.append(rows.copy())
+        return targets[rows] - x**3
+
+    together = bracketed_root(phi, np.zeros(4), np.full(4, 2.0), xtol=1e-13, ftol=1e-12)
+    alone = [bracketed_root(lambda x, t=t: t - x**3, 0.0, 2.0, xtol=1e-13, ftol=1e-12) for t in targets]
+    np.testing.assert_allclose(together, alone, rtol=1e-15)
+    assert np.all(targets - together**3 <= 0) and np.allclose(together, np.cbrt(targets), rtol=1e-11)
+    assert all(set(r) <= set(range(4)) for r in seen_rows)
+
+
+def test_root_search_bisects_a_predicate_to_its_threshold():
+    """A feasible/infeasible predicate (an LMI's answer): bisection halves the bracket down to xtol."""
+    threshold = 0.637
+    x = bracketed_root(lambda r: -1.0 if r >= threshold else 1.0, 0.5, 1.0, xtol=1e-9, method="bisect", steps=60)
+    assert threshold <= x <= threshold * (1 + 1e-9)
+
+
+def test_root_search_keeps_a_bad_top_rather_than_a_failing_point():
+    """phi(hi) > 0 (a wrong bracket): hi comes back as given, never a point that fails."""
+    assert bracketed_root(lambda x: 1.0 - 0.1 * x, 0.0, 2.0, xtol=1e-9) == 2.0
+    with pytest.raises(DpdesignInputError, match="method"):
+        bracketed_root(lambda x: -x, 0.0, 1.0, xtol=1e-9, method="brent")

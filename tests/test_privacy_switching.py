@@ -14,12 +14,12 @@ from hypothesis import strategies as st
 import dpdesign as dp
 from dpdesign.core.errors import BudgetInfeasibleError
 from dpdesign.examples import example1, example2
+from dpdesign.analysis.looseness import switching_looseness
 from dpdesign.analysis.pairs import search_worst_pair
-from dpdesign.privacy import (
-    Adjacency, full_order_dynamics, switching_bound, switching_decay, switching_epsilon, switching_looseness,
-    switching_privacy,
-)
-from dpdesign.privacy.switching import periodic_degree_sequences, product_rates
+from dpdesign.budget.switching import switching_decay, switching_noise_schedule
+from dpdesign.privacy import Adjacency, full_order_dynamics, switching_bound, switching_epsilon, switching_privacy
+from dpdesign.privacy.switching import periodic_degree_sequences
+from dpdesign.privacy.switching_rates import product_rates
 from dpdesign.model.switching import as_switching_network
 from dpdesign.synthesis.lmi import lyapunov_program
 
@@ -279,8 +279,6 @@ def test_verify_privacy_check_on_a_switching_design():
 
 
 def test_noise_schedule_for_switching_graphs():
-    from dpdesign.budget.fixed import switching_noise_schedule
-
     _, priv, _ = full_case(0.9)
     adj = Adjacency(1.0, 0.5)
     g, c = switching_noise_schedule(priv, None, 5.0, adj, np.zeros(4), bound="triangle")

@@ -101,7 +101,7 @@ def test_simulate_refuses_one_graph_as_indices(switched_design):
 
 def test_fixed_degree_agents_need_only_their_own_rate():
     from dpdesign import analyze
-    from dpdesign.privacy.switching import switching_privacy
+    from dpdesign.privacy.switching_rates import switching_privacy
     from dpdesign.synthesis import observer_gain
     from dpdesign.model.system import as_system
 
@@ -167,7 +167,8 @@ def test_an_unreachable_budget_says_what_would_reach_it():
     from dpdesign import design_gains
     from dpdesign.core.errors import BudgetInfeasibleError
     from dpdesign.privacy import Adjacency
-    from dpdesign.privacy.switching import switching_epsilon, switching_privacy
+    from dpdesign.privacy.switching import switching_epsilon
+    from dpdesign.privacy.switching_rates import switching_privacy
     from dpdesign.synthesis import observer_gain
     from dpdesign.model.system import as_system
 
@@ -234,7 +235,8 @@ def test_load_design_reproduces_a_switching_designs_epsilon():
 def test_analyze_takes_the_better_certificate_per_class():
     from dpdesign import analyze
     from dpdesign.privacy import Adjacency
-    from dpdesign.privacy.switching import switching_epsilon, switching_privacy
+    from dpdesign.privacy.switching import switching_epsilon
+    from dpdesign.privacy.switching_rates import switching_privacy
     from dpdesign.synthesis import observer_gain
     from dpdesign.synthesis.lmi import lyapunov_program
     from dpdesign.model.system import as_system

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.model.agreement import accuracy_schedule, average_amplitude, deviation, protocol_pair
+from dpdesign.budget.accuracy import accuracy_schedule
+from dpdesign.model.agreement import average_amplitude, deviation, protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
 from dpdesign.design.accuracy import Accuracy, design_accuracy

@@ -27,8 +27,9 @@ import numpy as np
 from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.adjacency import Adjacency
-from dpdesign.budget.fixed import switching_noise_schedule
-from dpdesign.privacy.switching import SwitchingPrivacy, switching_epsilon, switching_privacy
+from dpdesign.budget.switching import switching_noise_schedule
+from dpdesign.privacy.switching import switching_epsilon
+from dpdesign.privacy.switching_rates import SwitchingPrivacy, switching_privacy
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain, given_consensus_gain
 from dpdesign.synthesis.observer import ObserverGain, observer_gain

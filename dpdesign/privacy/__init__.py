@@ -21,9 +21,11 @@ dynamics and a gain pair's accounting inputs), :mod:`~dpdesign.privacy.impulse`
 and :mod:`~dpdesign.privacy.paper`.
 
 Switching topologies: :mod:`~dpdesign.privacy.switching` prices every switching signal among
-a set of graphs at once (:func:`switching_privacy`, :func:`switching_epsilon`,
-:func:`switching_decay`, :func:`switching_looseness`): a common Lyapunov norm of the degree
-dynamics replaces the time invariance the fixed accountant's remainder uses.
+a set of graphs at once (:func:`switching_epsilon`, :func:`switching_bound`): a common Lyapunov
+norm of the degree dynamics (:mod:`~dpdesign.privacy.switching_rates`, :func:`switching_privacy`)
+replaces the time invariance the fixed accountant's remainder uses.  The budget solve on
+switching graphs is :func:`dpdesign.budget.switching.switching_decay`, the looseness report
+:func:`dpdesign.analysis.looseness.switching_looseness`.
 
 The neighbouring relation is the explicit object :class:`Adjacency`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
@@ -37,18 +39,14 @@ Zong et al., Theorems 3 (differential privacy, full order), 8 (differential priv
 
 from dpdesign.core.linalg import induced_1norm
 from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
-from dpdesign.privacy.dynamics import (
-    DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics,
-)
+from dpdesign.privacy.dynamics import DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.paper import (
     epsilon_cdpp, epsilon_cdppp, epsilon_con2, epsilon_con3, epsilon_con4, epsilon_con5, epsilon_dp1, epsilon_dp2,
 )
 from dpdesign.privacy.sound import BOUNDS, tight_epsilon
-from dpdesign.privacy.switching import (
-    ClassLooseness, SwitchingBound, SwitchingClass, SwitchingPrivacy, switching_bound, switching_decay,
-    switching_epsilon, switching_looseness, switching_privacy,
-)
+from dpdesign.privacy.switching import SwitchingBound, switching_bound, switching_epsilon
+from dpdesign.privacy.switching_rates import SwitchingClass, SwitchingPrivacy, switching_privacy
 
 __all__ = [
     "Adjacency",
@@ -75,10 +73,7 @@ __all__ = [
     "SwitchingClass",
     "SwitchingPrivacy",
     "SwitchingBound",
-    "ClassLooseness",
     "switching_privacy",
     "switching_bound",
     "switching_epsilon",
-    "switching_decay",
-    "switching_looseness",
 ]

@@ -13,19 +13,27 @@ Zong et al., proofs of Theorem 3 (differential privacy, full order) and Theorem 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from dpdesign.core.linalg import induced_1norm
 from dpdesign.model.network import Network
-from dpdesign.model.system import System
+from dpdesign.model.system import ReducedCoordinates, System
 from dpdesign.privacy.impulse import ImpulseNorms
 
-if TYPE_CHECKING:  # only for the annotation: privacy sits below synthesis' users, not above synthesis
-    from dpdesign.synthesis.observer import ObserverGain
+__all__ = ["DifferenceDynamics", "full_order_dynamics", "reduced_order_dynamics", "GainPrivacy", "gain_privacy", "ObserverLike"]
 
-__all__ = ["DifferenceDynamics", "full_order_dynamics", "reduced_order_dynamics", "GainPrivacy", "gain_privacy"]
+
+class ObserverLike(Protocol):
+    """What the accounting reads of an observer gain (:class:`dpdesign.synthesis.observer.ObserverGain` has it).
+
+    Accounting needs no synthesis: any object with these attributes will do.
+    """
+
+    observer: str  # "full" or "reduced"
+    L: np.ndarray  # L (full order) or Lbar (reduced order)
+    coordinates: ReducedCoordinates | None  # the reduced observer's coordinates (None for full order)
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,7 +97,7 @@ class GainPrivacy:
     L_norm: float
 
 
-def gain_privacy(system: System, network: Network, K: np.ndarray, obs: "ObserverGain") -> GainPrivacy:
+def gain_privacy(system: System, network: Network, K: np.ndarray, obs: ObserverLike) -> GainPrivacy:
     """What the accountants need of (K, L): Theorems 3 (differential privacy, full order) / 8 (differential privacy, reduced order) dynamics and the paper's norms.
 
     ``obs`` is used duck-typed: its ``observer`` ("full" or "reduced"), gain ``L`` and

@@ -229,10 +229,11 @@ class ImpulseNorms:
         with np.errstate(divide="ignore", invalid="ignore"):
             tail = np.where(has, last / (1.0 - q), np.inf)
         if lyapunov:
-            start, tail, head = self._lyapunov_alternative(terms, start, tail, head, cum, g, idx)
+            start, tail, head = self._lyapunov_alternative(start, tail, head, cum, g, idx)
         return terms, start, tail, head
 
-    def _lyapunov_alternative(self, terms, start, tail, head, cum, g, idx) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _lyapunov_alternative(self, start: np.ndarray, tail: np.ndarray, head: np.ndarray, cum: np.ndarray, g: np.ndarray,
+                              idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per row, the smaller of the p-step tail and the Lyapunov tail from a = T - 1.
 
         ``sum_{t >= a} seq[t] g^-t = g^-a sum_j ||F^j Y||_1 g^-j`` with ``Y = F^(a-1) X``

@@ -28,27 +28,12 @@ from itertools import product
 import numpy as np
 import scipy.linalg
 
-__all__ = ["contraction_constant", "lyapunov_tail"]
+__all__ = ["lyapunov_tail"]
 
 #: Fractions theta of the way from rho(F) to g at which r = rho + theta (g - rho) is tried.
 _THETAS = (0.3, 0.5, 0.7, 0.85, 0.95)
 #: Up to this dimension c2 is the exact maximum over sign vectors; above, a bound.
 _EXACT_SIGNS = 12
-
-
-def contraction_constant(F: np.ndarray, r: float) -> float:
-    """``kappa`` with ``||F^j y||_1 <= kappa r^j ||y||_1`` for all j >= 0 (inf if not found).
-
-    Parameters
-    ----------
-    F : (n, n) matrix with ``rho(F) < r``.
-    r : the contraction rate.
-    """
-    found = _weighted_norm(F, r)
-    if found is None:
-        return float("inf")
-    P, c2 = found
-    return float(np.sqrt(np.max(np.diag(P)))) * c2
 
 
 def _weighted_norm(F: np.ndarray, r: float) -> tuple[np.ndarray, float] | None:

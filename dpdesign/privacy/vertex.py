@@ -162,11 +162,6 @@ def _shifted(base: np.ndarray, s: int, n: int, r: float) -> np.ndarray:
     return out
 
 
-def _value(vecs: list[np.ndarray], outs: np.ndarray, signs: np.ndarray) -> float:
-    S = sum(signs[s] * vecs[s][outs[s]] for s in range(len(outs)))
-    return float(np.abs(S).sum())
-
-
 def _local_search(vecs: list[np.ndarray], outs: np.ndarray, signs: np.ndarray, sweeps: int = 6) -> tuple[np.ndarray, np.ndarray, float]:
     """Coordinate ascent over steps: each step's vertex replaced by its best given the others."""
     outs, signs = outs.copy(), signs.copy()

@@ -1,0 +1,107 @@
+"""The budget on switching graphs: the noise decay g_i (and amplitude c_i) that meets eps_star for every switching signal.
+
+The switching accountant (:mod:`dpdesign.privacy.switching`) gives each class of agents (the
+same set of in-degrees across the graphs) a unit loss decreasing in g above its certified
+rate, so the solve is the fixed budget's (:func:`dpdesign.budget.decay.least_decay`) with that
+unit loss; only the refusal for dynamics that no g < 1 prices is its own.
+
+References
+----------
+Zong et al., Theorems 5 (design for a privacy budget, full order) and 10 (design for a privacy budget, reduced order),
+applied to the switching accountant.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpdesign.budget.decay import G_MARGIN, least_decay
+from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError, explain
+from dpdesign.core.linalg import ALMOST_ONE
+from dpdesign.core.validation import per_agent
+from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.sound import check_bound
+from dpdesign.privacy.switching import class_epsilon, switching_epsilon
+from dpdesign.privacy.switching_rates import SwitchingPrivacy
+
+__all__ = ["switching_decay", "switching_amplitude", "switching_noise_schedule"]
+
+
+def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjacency, floor, *, bound: str = "vertex",
+                    xtol: float = 1e-6) -> np.ndarray:
+    """Smallest ``g_i >= max(floor_i, max(rate_domain_i, alpha) + G_MARGIN)`` meeting eps_star for every signal.
+
+    One bracketed root per (class, c_i) on the switching bound (decreasing in g), by the
+    solve the fixed budget uses; the returned g always meets the budget
+    (``switching_epsilon(priv, c, g) <= eps_star``), within ``xtol`` (relative width of the
+    last bracket) of the least such g.
+
+    Parameters
+    ----------
+    priv : from :func:`dpdesign.privacy.switching_rates.switching_privacy`.
+    c : (N,) noise amplitudes.
+    eps_star : the budget (> 0).
+    adjacency : the neighbouring relation.
+    floor : (N,) least decays allowed (e.g. the consensus rate).
+    bound, xtol : the bound ("vertex" or "triangle") and the search's relative tolerance.
+
+    Returns
+    -------
+    ndarray (N,)
+
+    Raises
+    ------
+    BudgetInfeasibleError
+        Even ``g -> 1`` misses eps_star for some agents: names them, the least c_i, the
+        largest m and the least eps_star that would be feasible; or some class's dynamics do
+        not contract under every signal.
+    """
+    check_bound(bound)
+    if not (np.isfinite(eps_star) and eps_star > 0):
+        raise DpdesignInputError(explain("eps_star", "a finite budget > 0", repr(eps_star), "Pass e.g. eps_star=2.0."))
+    c = per_agent("c", c, priv.N)
+    floor = np.broadcast_to(np.asarray(floor, dtype=float), (priv.N,))
+    keys, inverse = np.unique(np.column_stack([priv.class_of, c]), axis=0, return_inverse=True)
+    k_class, k_c = keys[:, 0].astype(int), keys[:, 1]
+    lower = np.maximum(np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[k_class], adjacency.alpha)
+
+    def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
+        return np.array([class_epsilon(priv.classes[k_class[r]], float(gr), adjacency, which) for r, gr in zip(rows, g)])
+
+    def unstable(rows: np.ndarray) -> BudgetInfeasibleError:
+        cl = priv.classes[int(k_class[rows[0]])]
+        return BudgetInfeasibleError(explain(
+            "eps_star", "difference dynamics that contract under every switching signal (a rate below 1)",
+            f"agents {list(cl.agents)[:6]} (degrees {cl.degrees}): certified rate {cl.rate_lyapunov:.6g}, joint spectral radius in "
+            f"[{cl.rate_lower:.6g}, {cl.rate_upper:.6g}], alpha = {adjacency.alpha:g}",
+            "No noise decay g < 1 prices every signal: choose gains whose A - LC - d BK are jointly stable over the degrees "
+            "the agent takes, or graphs that give it fewer distinct degrees."))
+
+    return least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, eps_star, adjacency.m, bound=bound,
+                       xtol=xtol, setting="for every switching signal", refuse=unstable)
+
+
+def switching_amplitude(priv: SwitchingPrivacy, g: np.ndarray, eps_star: float, adjacency: Adjacency, *,
+                        bound: str = "vertex") -> np.ndarray:
+    """Least ``c_i`` with the switching epsilon (every signal) at most eps_star at the decays ``g_i`` (epsilon is 1/c)."""
+    return switching_epsilon(priv, np.ones(priv.N), g, adjacency, bound=bound) / eps_star
+
+
+def switching_noise_schedule(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+                             *, bound: str = "vertex", xtol: float = 1e-6):
+    """g_i (and c_i when c is None) meeting eps_star for every switching signal (the sound accountant only).
+
+    With c given: the smallest g_i >= floor_i that meets it (:func:`switching_decay`).  With c
+    None: g_i at the fastest rate the gains allow (``max(floor_i, max(rate_domain_i, alpha) + G_MARGIN)``)
+    and the least c_i there.
+
+    Raises
+    ------
+    BudgetInfeasibleError
+        From :func:`switching_decay`, naming the agents and the c_i, m or eps_star that would do.
+    """
+    check_bound(bound)
+    if c is None:
+        g = np.minimum(np.maximum(np.asarray(floor, dtype=float), np.maximum(priv.rate_domain, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
+        return g, switching_amplitude(priv, g, eps_star, adjacency, bound=bound)
+    return switching_decay(priv, c, eps_star, adjacency, floor, bound=bound, xtol=xtol), np.asarray(c, dtype=float)
