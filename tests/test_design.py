@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.budget.fixed import G_MARGIN
+from dpdesign.budget.decay import G_MARGIN
 from dpdesign.examples import example1, example2
 from dpdesign.analysis.pairs import worst_pair
 
@@ -157,22 +157,29 @@ def test_design_arrays_are_read_only():
 
 @pytest.mark.parametrize("method", ["paper", "riccati", "lmi"])
 def test_paper_accountant_with_c_none_is_finite_or_refused(method, rng):
-    """Random systems: c=None under the paper's accountant returned c = nan, epsilon = nan (30 of 30) before."""
+    """Random systems: c=None under the paper's accountant returned c = nan, epsilon = nan (30 of 30) before.
+
+    Now each random draw is refused (InfeasibleDesignError) or certified with finite numbers;
+    and on Example 1, where the paper's hypotheses hold, the least c is returned: the paper's
+    epsilon is linear in 1/c, so every agent meets the budget with equality.
+    """
     from dpdesign.bench import random_case
 
-    outcomes = []
+    def check(d):
+        assert d.certified and np.all(np.isfinite(d.c)) and np.all(d.c > 0)
+        np.testing.assert_allclose(d.epsilon_i, 5.0, rtol=1e-9)
+        # the sound accountant must not exceed the claim (the rule that makes a paper claim acceptable)
+        assert np.all(d.epsilon_i_tight <= d.epsilon_i * (1 + 1e-9))
+
     for _ in range(6):
         A, B, C, G = random_case(rng)
         try:
             d = dp.design_gains(A, B, C, G, 5.0, c=None, method=method, accountant="paper")
-        except dp.DpdesignError as exc:
-            outcomes.append(type(exc).__name__)
+        except dp.InfeasibleDesignError:
             continue
-        assert d.certified and np.all(np.isfinite(d.c)) and np.all(np.isfinite(d.epsilon_i)) and d.epsilon <= 5 * (1 + 1e-9)
-        # the sound accountant must not exceed the claim (the rule that makes a paper claim acceptable)
-        assert np.all(d.epsilon_i_tight <= d.epsilon_i * (1 + 1e-9))
-        outcomes.append("certified")
-    assert len(outcomes) == 6
+        check(d)
+    ex = example1()
+    check(dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=None, m=ex.m, alpha=ex.alpha, method=method, accountant="paper"))
 
 
 def test_explicit_accountant_is_honoured():
