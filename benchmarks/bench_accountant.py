@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from dpdesign.privacy import (
-    Adjacency, DifferenceDynamics, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon,
+    Neighbouring, DifferenceDynamics, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon,
 )
 
 
@@ -27,10 +27,10 @@ def main() -> None:
         t0 = time.perf_counter()
         norms = ImpulseNorms(full_order_dynamics(A, B, C, K, L, [3.0]))
         sched = ExponentialSchedule(np.array([1.2]), np.array([rho + gap]))
-        eps = tight_epsilon(norms, [0], sched, Adjacency(0.5, 0.3), bound="triangle")[0]
+        eps = tight_epsilon(norms, [0], sched, Neighbouring(0.5, 0.3), bound="triangle")[0]
         dt = time.perf_counter() - t0
         t0 = time.perf_counter()
-        ver = tight_epsilon(norms, [0], sched, Adjacency(0.5, 0.3))[0]
+        ver = tight_epsilon(norms, [0], sched, Neighbouring(0.5, 0.3))[0]
         dv = time.perf_counter() - t0
         base = base or dt
         print(f"{gap:>9.0e} {norms.T:>10d} {dt:>9.4f} {dt / base:>7.1f} {eps:>10.4g} {ver:>10.4g} {dv:>9.4f}")
@@ -41,7 +41,7 @@ def main() -> None:
     exact = g / (g - a) / g * (1.0 / (g * (1 - x) ** 2) + 1.0 / (1 - x))
     for bound in ("triangle", "vertex"):
         t0 = time.perf_counter()
-        eps = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([g])), Adjacency(1.0, a), bound=bound)[0]
+        eps = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([g])), Neighbouring(1.0, a), bound=bound)[0]
         print(f"Jordan block 0.999, g = 0.9991, {bound}: {eps:.6g} (exact {exact:.6g}, +{eps / exact - 1:.1e}), "
               f"{time.perf_counter() - t0:.2f} s, horizon {norms.T}")
 

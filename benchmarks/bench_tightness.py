@@ -26,7 +26,7 @@ import numpy as np
 
 import dpdesign
 from dpdesign.bench import random_case
-from dpdesign.privacy import Adjacency, ExponentialSchedule, gain_privacy, tight_epsilon
+from dpdesign.privacy import Neighbouring, ExponentialSchedule, gain_privacy, tight_epsilon
 from dpdesign.privacy.vertex import vertex_bound
 
 
@@ -79,7 +79,7 @@ def one_design(seed: int, outputs: int) -> dict | None:
     except dpdesign.DpdesignError:
         return None
     priv = gain_privacy(d.system, d.network, d.K, d.observer_gain)
-    adj = Adjacency(1.0, 0.5)
+    adj = Neighbouring(1.0, 0.5)
     norms = priv.norms
     i = int(np.argmax(d.epsilon_i_tight))
     j, g = int(priv.idx[i]), float(d.g[i])

@@ -39,7 +39,7 @@ from dpdesign.design.result import Design
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
 from dpdesign.core.parallel import run_tasks
 from dpdesign.core.figures import new_axes
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.core.validation import choice
 
 __all__ = ["RateTradeoff", "AmplitudeTradeoff", "AccuracyTradeoff", "rate_tradeoff", "amplitude_tradeoff", "accuracy_tradeoff",
@@ -241,7 +241,7 @@ def _unit_amplitude(design: Design, g: float) -> float:
     which threads must not share.
     """
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
-    adjacency = Adjacency(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
+    adjacency = Neighbouring(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
     return float(np.max(tight_amplitude(priv.norms, priv.idx, np.full(design.network.N, g), 1.0, adjacency)))
 
 

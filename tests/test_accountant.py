@@ -15,7 +15,7 @@ from hypothesis.extra.numpy import arrays
 from dpdesign.core.errors import DpdesignInputError
 from dpdesign.examples import example1
 from dpdesign.privacy import (
-    BOUNDS, Adjacency, DifferenceDynamics, ExponentialSchedule, GeneralSchedule, ImpulseNorms, PolynomialSchedule,
+    BOUNDS, Neighbouring, DifferenceDynamics, ExponentialSchedule, GeneralSchedule, ImpulseNorms, PolynomialSchedule,
     full_order_dynamics, tight_epsilon,
 )
 
@@ -67,8 +67,8 @@ def all_vertex_sequences(steps, q, m, alpha):
     return out
 
 
-def unit(norms, g, adj, bound):
-    return float(tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([g])), adj, bound=bound)[0])
+def unit(norms, g, neighbouring, bound):
+    return float(tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([g])), neighbouring, bound=bound)[0])
 
 
 @pytest.mark.parametrize("q, steps, released", [(1, 10, False), (2, 6, False), (1, 9, True), (2, 5, True)])
@@ -79,26 +79,26 @@ def test_vertex_between_exhaustive_search_and_triangle(q, steps, released):
     F *= 0.7 / np.max(np.abs(np.linalg.eigvals(F)))
     G = rng.standard_normal((n, q))
     E = rng.standard_normal((n, q)) * 0.5 if released else None
-    g, adj = 0.85, Adjacency(0.7, 0.5)
+    g, neighbouring = 0.85, Neighbouring(0.7, 0.5)
     norms = dynamics(F, G, E)
-    vertex, triangle = unit(norms, g, adj, "vertex"), unit(norms, g, adj, "triangle")
-    dy = all_vertex_sequences(steps, q, adj.m, adj.alpha)
+    vertex, triangle = unit(norms, g, neighbouring, "vertex"), unit(norms, g, neighbouring, "triangle")
+    dy = all_vertex_sequences(steps, q, neighbouring.m, neighbouring.alpha)
     brute = losses(F, G, E, dy, g ** -np.arange(300.0)).max()
     assert brute <= vertex * (1 + 1e-9)
     assert vertex <= triangle * (1 + 1e-12)
     # The unsearched steps s >= steps carry at most (alpha/g)^steps of the loss: vertex is close to the brute force.
-    assert vertex <= brute * (1 + 3 * (adj.alpha / g) ** steps) + 1e-12
+    assert vertex <= brute * (1 + 3 * (neighbouring.alpha / g) ** steps) + 1e-12
 
 
 def test_vertex_equals_exhaustive_search_for_a_finite_response():
     """F nilpotent: the response of each input ends after two steps; with a fast envelope the first 8 steps are all."""
     F, G = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[2.0, 0.1], [0.1, 1.0]])
-    g, adj = 0.9, Adjacency(1.0, 0.05)
+    g, neighbouring = 0.9, Neighbouring(1.0, 0.05)
     norms = dynamics(F, G)
-    vertex = unit(norms, g, adj, "vertex")
-    brute = losses(F, G, None, all_vertex_sequences(6, 2, adj.m, adj.alpha), g ** -np.arange(40.0)).max()
+    vertex = unit(norms, g, neighbouring, "vertex")
+    brute = losses(F, G, None, all_vertex_sequences(6, 2, neighbouring.m, neighbouring.alpha), g ** -np.arange(40.0)).max()
     assert brute <= vertex <= brute * (1 + 1e-5)
-    assert vertex < unit(norms, g, adj, "triangle")
+    assert vertex < unit(norms, g, neighbouring, "triangle")
 
 
 def test_example1_vertex_bound_between_best_pair_and_triangle():
@@ -107,9 +107,9 @@ def test_example1_vertex_bound_between_best_pair_and_triangle():
     F = ex.A - ex.L @ ex.C - 3.0 * ex.B @ ex.K
     norms = ImpulseNorms(full_order_dynamics(ex.A, ex.B, ex.C, ex.K, ex.L, [3.0]))
     sched = ExponentialSchedule(ex.c, ex.g)
-    adj = Adjacency(ex.m, ex.alpha)
-    vertex = tight_epsilon(norms, np.zeros(10, int), sched, adj)
-    triangle = tight_epsilon(norms, np.zeros(10, int), sched, adj, bound="triangle")
+    neighbouring = Neighbouring(ex.m, ex.alpha)
+    vertex = tight_epsilon(norms, np.zeros(10, int), sched, neighbouring)
+    triangle = tight_epsilon(norms, np.zeros(10, int), sched, neighbouring, bound="triangle")
     i = int(np.argmax(vertex))
     dy = all_vertex_sequences(16, 1, ex.m, ex.alpha)
     brute = losses(F, ex.L, None, dy, 1.0 / (ex.c[i] * ex.g[i] ** np.arange(300.0))).max()
@@ -127,12 +127,12 @@ def test_vertex_bound_sound_against_adversarial_pairs(F, G, gap, seed):
         F = F * 0.9 / max(rho, 1e-9)
         rho = np.max(np.abs(np.linalg.eigvals(F)))
     g = float(min(max(rho, 0.5) + gap, 0.99))
-    adj = Adjacency(1.0, 0.5)
-    vertex = unit(dynamics(F, G), g, adj, "vertex")
+    neighbouring = Neighbouring(1.0, 0.5)
+    vertex = unit(dynamics(F, G), g, neighbouring, "vertex")
     # Adversary: random vertex sequences over 15 steps, then coordinate ascent step by step (a cut horizon only lowers a loss).
     rng = np.random.default_rng(seed)
     steps, weights = 15, g ** -np.arange(150.0)
-    env = adj.m * adj.alpha ** np.arange(steps)
+    env = neighbouring.m * neighbouring.alpha ** np.arange(steps)
     dy = np.zeros((8, steps, 2))
     dy[np.arange(8)[:, None], np.arange(steps)[None], rng.integers(0, 2, (8, steps))] = rng.choice([-1.0, 1.0], (8, steps)) * env
     best = losses(F, G, None, dy, weights)
@@ -157,14 +157,14 @@ def test_near_singular_jordan_block_is_finite_and_close_to_exact():
     exact = g / (g - a) / g * (1.0 / (g * (1 - x) ** 2) + 1.0 / (1 - x))
     norms = dynamics(F, G)
     for bound in BOUNDS:
-        eps = unit(norms, g, Adjacency(1.0, a), bound)
+        eps = unit(norms, g, Neighbouring(1.0, a), bound)
         assert np.isfinite(eps) and exact <= eps <= exact * (1 + 1e-3)
 
 
 def test_bound_keyword_is_validated():
     norms = dynamics(np.array([[0.5]]), np.array([[1.0]]))
     with pytest.raises(DpdesignInputError, match="bound"):
-        tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Adjacency(), bound="sdp")
+        tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Neighbouring(), bound="sdp")
 
 
 # ----------------------------------------------------------------------------- regressions: nothing wrong comes back silently
@@ -182,7 +182,7 @@ def pair_loss_scalar(f, weight, steps=60_000):
 def test_polynomial_tail_starts_at_the_right_scale():
     """A slow difference (0.995) against b = 1/(k+1)^2: the tail after the horizon carries a large share of the loss."""
     norms = dynamics(np.array([[0.995]]), np.array([[1.0]]))
-    eps = tight_epsilon(norms, [0], PolynomialSchedule(np.ones(1)), Adjacency(1.0, 0.5), bound="triangle")[0]
+    eps = tight_epsilon(norms, [0], PolynomialSchedule(np.ones(1)), Neighbouring(1.0, 0.5), bound="triangle")[0]
     exact = pair_loss_scalar(0.995, lambda k: (k + 1.0) ** 2)
     assert exact <= eps < np.inf
 
@@ -191,7 +191,7 @@ def test_general_schedule_first_tail_term():
     """GeneralSchedule p(k) = 1/(k+1): the tail's first weight is 1/p(T), not 1/p(T-1) times the ratio."""
     norms = dynamics(np.array([[0.995]]), np.array([[1.0]]))
     sched = GeneralSchedule(np.ones(1), lambda k: 1.0 / (k + 1.0), ratio=2002.0 / 2001.0, horizon=2000)
-    eps = tight_epsilon(norms, [0], sched, Adjacency(1.0, 0.5), bound="triangle")[0]
+    eps = tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5), bound="triangle")[0]
     exact = pair_loss_scalar(0.995, lambda k: k + 1.0)
     assert exact <= eps < np.inf
 
@@ -200,8 +200,8 @@ def test_exponential_schedule_with_general_envelope():
     """Used to raise AttributeError (growth_bound); must give a sound, finite bound."""
     norms = dynamics(np.array([[0.6]]), np.array([[1.0]]))
     h = lambda k: 0.5 ** np.asarray(k, float)  # noqa: E731
-    eps = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Adjacency(1.0, 0.5, h=h, h_constant=1.0))[0]
-    default = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Adjacency(1.0, 0.5), bound="triangle")[0]
+    eps = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Neighbouring(1.0, 0.5, h=h, h_constant=1.0))[0]
+    default = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.8])), Neighbouring(1.0, 0.5), bound="triangle")[0]
     assert np.isfinite(eps) and default * (1 - 1e-9) <= eps <= default * 1.01
 
 
@@ -210,9 +210,9 @@ def test_general_envelope_promise_is_required_and_checked():
     sched = PolynomialSchedule(np.ones(1))
     jump = lambda k: np.where(np.asarray(k) < 3000, 0.5 ** np.asarray(k, float), 1.0)  # noqa: E731 -- the loss diverges
     with pytest.raises(DpdesignInputError, match="h_constant"):
-        tight_epsilon(norms, [0], sched, Adjacency(1.0, 0.5, h=jump))
-    with pytest.raises(DpdesignInputError, match="adjacency.h"):
-        tight_epsilon(norms, [0], sched, Adjacency(1.0, 0.5, h=jump, h_constant=1.0))
+        tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5, h=jump))
+    with pytest.raises(DpdesignInputError, match="neighbouring.h"):
+        tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5, h=jump, h_constant=1.0))
 
 
 def test_divergent_epsilon_is_inf_without_warnings():
@@ -220,8 +220,8 @@ def test_divergent_epsilon_is_inf_without_warnings():
     norms = dynamics(np.array([[0.6]]), np.array([[1.0]]))
     h = lambda k: 0.5 ** np.asarray(k, float)  # noqa: E731
     with np.errstate(over="raise", invalid="raise", divide="raise"):
-        eps = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.3])), Adjacency(1.0, 0.5, h=h, h_constant=1.0))
+        eps = tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.3])), Neighbouring(1.0, 0.5, h=h, h_constant=1.0))
     assert np.isposinf(eps[0])
     with np.errstate(over="raise", invalid="raise", divide="raise"):
-        eps = tight_epsilon(norms, [0], PolynomialSchedule(np.ones(1), power=1e4), Adjacency(1.0, 0.5))
+        eps = tight_epsilon(norms, [0], PolynomialSchedule(np.ones(1), power=1e4), Neighbouring(1.0, 0.5))
     assert not np.isnan(eps[0])

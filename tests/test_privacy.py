@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 from dpdesign.privacy import (
-    Adjacency, ExponentialSchedule, ImpulseNorms, PolynomialSchedule, epsilon_cdpp, epsilon_cdppp, epsilon_con2,
+    Neighbouring, ExponentialSchedule, ImpulseNorms, PolynomialSchedule, epsilon_cdpp, epsilon_cdppp, epsilon_con2,
     epsilon_con3, epsilon_con4, epsilon_con5, epsilon_dp1, epsilon_dp2, full_order_dynamics, induced_1norm,
     tight_epsilon,
 )
@@ -78,8 +78,8 @@ def test_tight_between_pairs_and_paper(seed):
     gi = float(np.clip(rho + 0.1, 0.55, 0.97))
     c, m, alpha = 1.3, 0.7, 0.5
     norms = ImpulseNorms(full_order_dynamics(A, B, C, K, L, [2.0]))
-    eps = tight_epsilon(norms, [0], ExponentialSchedule(np.array([c]), np.array([gi])), Adjacency(m, alpha))[0]
-    triangle = tight_epsilon(norms, [0], ExponentialSchedule(np.array([c]), np.array([gi])), Adjacency(m, alpha), bound="triangle")[0]
+    eps = tight_epsilon(norms, [0], ExponentialSchedule(np.array([c]), np.array([gi])), Neighbouring(m, alpha))[0]
+    triangle = tight_epsilon(norms, [0], ExponentialSchedule(np.array([c]), np.array([gi])), Neighbouring(m, alpha), bound="triangle")[0]
     assert eps <= triangle * (1 + 1e-12)
     l = induced_1norm(F)
     if l < gi:
@@ -100,7 +100,7 @@ def test_tight_between_pairs_and_paper(seed):
 def test_tight_polynomial_above_pair():
     A, B, C, K, L, F, g = random_full(7)
     norms = ImpulseNorms(full_order_dynamics(A, B, C, K, L, [2.0]))
-    eps = tight_epsilon(norms, [0], PolynomialSchedule(np.array([1.0])), Adjacency(1.0, 0.5))[0]
+    eps = tight_epsilon(norms, [0], PolynomialSchedule(np.array([1.0])), Neighbouring(1.0, 0.5))[0]
     dy = 0.5 ** np.arange(60)[:, None] * np.ones((1, L.shape[1])) / L.shape[1]
     b = 1.0 / (np.arange(2000) + 1.0) ** 2
     assert exact_pair_loss(F, L, dy, b) <= eps
@@ -110,6 +110,6 @@ def test_onset_costs_g_to_the_minus_k0():
     A, B, C, K, L, F, g = random_full(3)
     norms = ImpulseNorms(full_order_dynamics(A, B, C, K, L, [2.0]))
     sched = ExponentialSchedule(np.array([1.0]), np.array([0.95]))
-    base = tight_epsilon(norms, [0], sched, Adjacency(1.0, 0.5))[0]
-    onset = tight_epsilon(norms, [0], sched, Adjacency(1.0, 0.5, max_onset=10))[0]
+    base = tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5))[0]
+    onset = tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5, max_onset=10))[0]
     assert np.isclose(onset, base * 0.95**-10)

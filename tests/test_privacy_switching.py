@@ -17,7 +17,7 @@ from dpdesign.examples import example1, example2
 from dpdesign.analysis.looseness import switching_looseness
 from dpdesign.analysis.pairs import search_worst_pair
 from dpdesign.budget.switching import switching_decay, switching_noise_schedule
-from dpdesign.privacy import Adjacency, full_order_dynamics, switching_bound, switching_epsilon, switching_privacy
+from dpdesign.privacy import Neighbouring, full_order_dynamics, switching_bound, switching_epsilon, switching_privacy
 from dpdesign.privacy.switching import periodic_degree_sequences
 from dpdesign.privacy.switching_rates import product_rates
 from dpdesign.model.switching import as_switching_network
@@ -121,7 +121,7 @@ def test_product_rates_of_a_known_pair():
 
 def test_sound_against_pairs_along_signals_full_order(rng):
     d, priv, dsw = full_case(0.9)
-    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    eps = switching_epsilon(priv, d.c, d.g, Neighbouring(d.m, d.alpha))
     for cl in priv.classes:
         rep = cl.agents[0]
         worst = worst_along(dsw, rep, signals(cl.degrees, rng))
@@ -132,7 +132,7 @@ def test_sound_against_pairs_reduced_order(rng):
     ex = example2()
     d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
     sw, priv, dsw = switching_of(d, [ex.graph, nx.star_graph(d.network.N - 1)])
-    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    eps = switching_epsilon(priv, d.c, d.g, Neighbouring(d.m, d.alpha))
     for cl in priv.classes:
         rep = cl.agents[0]
         worst = worst_along(dsw, rep, signals(cl.degrees, rng, random=1))
@@ -141,8 +141,8 @@ def test_sound_against_pairs_reduced_order(rng):
 
 def test_sound_with_onsets(rng):
     d, priv, dsw = full_case(0.93, max_onset=4)
-    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha, max_onset=4))
-    eps0 = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    eps = switching_epsilon(priv, d.c, d.g, Neighbouring(d.m, d.alpha, max_onset=4))
+    eps0 = switching_epsilon(priv, d.c, d.g, Neighbouring(d.m, d.alpha))
     assert np.all(eps >= eps0)
     cl = priv.classes[0]
     rep = cl.agents[0]
@@ -167,12 +167,12 @@ def test_sound_on_drawn_systems(A, scale, seed, degrees):
     g = 0.5 * (max(cl.rate_lyapunov, 0.5) + 1.0)
     d = small_design(A, B, C, K, L, g=g)
     dsw = dataclasses.replace(d, network=SimpleNamespace(N=4, degree_table=table))
-    eps = switching_epsilon(priv, d.c, d.g, Adjacency(1.0, 0.5))
+    eps = switching_epsilon(priv, d.c, d.g, Neighbouring(1.0, 0.5))
     seqs = periodic_degree_sequences(cl.degrees, 2) + [np.array(cl.degrees, float)[gen.integers(0, len(cl.degrees), size=7)]]
     worst = worst_along(dsw, 0, seqs, candidates=4)
     assert worst <= eps[0] * (1 + 1e-9)
     # the vertex search never exceeds its own one-input (triangle) case
-    tri = switching_epsilon(priv, d.c, d.g, Adjacency(1.0, 0.5), bound="triangle")
+    tri = switching_epsilon(priv, d.c, d.g, Neighbouring(1.0, 0.5), bound="triangle")
     assert eps[0] <= tri[0] * (1 + 1e-12)
 
 
@@ -187,19 +187,19 @@ def test_equals_fixed_accountant_when_the_degree_never_changes():
     assert np.all(np.array([G2.degree(i) for i in range(10)]) == d.network.degrees)
     sw, priv, _ = switching_of(d, [ex.graph, G2])
     assert all(cl.fixed for cl in priv.classes)
-    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    eps = switching_epsilon(priv, d.c, d.g, Neighbouring(d.m, d.alpha))
     np.testing.assert_allclose(eps, d.epsilon_i_tight, rtol=1e-12)
 
 
 def test_at_least_the_fixed_lower_bounds_and_monotone_in_g():
     d, priv, dsw = full_case(0.9)
-    adj = Adjacency(1.0, 0.5)
+    neighbouring = Neighbouring(1.0, 0.5)
     cl = priv.classes[0]
-    values = [switching_bound(cl, g, adj).value for g in (0.85, 0.9, 0.95, 0.99)]
+    values = [switching_bound(cl, g, neighbouring).value for g in (0.85, 0.9, 0.95, 0.99)]
     assert all(a >= b * (1 - 1e-9) for a, b in zip(values, values[1:]))
-    sb = switching_bound(cl, 0.9, adj)
+    sb = switching_bound(cl, 0.9, neighbouring)
     assert sb.lower <= sb.value and sb.lower > 0
-    below = switching_bound(cl, cl.rate_lyapunov * 0.999, adj)
+    below = switching_bound(cl, cl.rate_lyapunov * 0.999, neighbouring)
     assert below.value == np.inf and "common-Lyapunov rate" in below.reason
 
 
@@ -208,17 +208,17 @@ def test_at_least_the_fixed_lower_bounds_and_monotone_in_g():
 
 def budget_case(bound):
     _, priv, _ = full_case(0.9)
-    adj = Adjacency(1.0, 0.5)
+    neighbouring = Neighbouring(1.0, 0.5)
     c = np.full(4, 2.0)
     eps_star = 6.0
-    g = switching_decay(priv, c, eps_star, adj, floor=np.zeros(4), bound=bound)
-    eps = switching_epsilon(priv, c, g, adj, bound=bound)
+    g = switching_decay(priv, c, eps_star, neighbouring, floor=np.zeros(4), bound=bound)
+    eps = switching_epsilon(priv, c, g, neighbouring, bound=bound)
     assert np.all(eps <= eps_star * (1 + 1e-12))
     assert np.all(eps >= eps_star * (1 - 1e-3))
     with pytest.raises(BudgetInfeasibleError, match="Raise c above"):
-        switching_decay(priv, c, 0.05, adj, floor=np.zeros(4), bound=bound)
+        switching_decay(priv, c, 0.05, neighbouring, floor=np.zeros(4), bound=bound)
     # a floor above the root is kept, and still meets the budget
-    g_hi = switching_decay(priv, c, eps_star, adj, floor=np.full(4, 0.99), bound=bound)
+    g_hi = switching_decay(priv, c, eps_star, neighbouring, floor=np.full(4, 0.99), bound=bound)
     assert np.all(g_hi == 0.99)
 
 
@@ -259,7 +259,7 @@ def test_verify_privacy_check_on_a_switching_design():
     from dpdesign.analysis.verification import SwitchingPrivacyCheck, _privacy_check
 
     d, priv, dsw = full_case(0.93)
-    eps = switching_epsilon(priv, d.c, d.g, Adjacency(d.m, d.alpha))
+    eps = switching_epsilon(priv, d.c, d.g, Neighbouring(d.m, d.alpha))
     honest = dataclasses.replace(dsw, epsilon_i=eps, epsilon_i_tight=eps)
     check = _privacy_check(honest, np.random.default_rng(0), 2, 0, {})
     assert isinstance(check, SwitchingPrivacyCheck)
@@ -280,14 +280,14 @@ def test_verify_privacy_check_on_a_switching_design():
 
 def test_noise_schedule_for_switching_graphs():
     _, priv, _ = full_case(0.9)
-    adj = Adjacency(1.0, 0.5)
-    g, c = switching_noise_schedule(priv, None, 5.0, adj, np.zeros(4), bound="triangle")
-    eps = switching_epsilon(priv, c, g, adj, bound="triangle")
+    neighbouring = Neighbouring(1.0, 0.5)
+    g, c = switching_noise_schedule(priv, None, 5.0, neighbouring, np.zeros(4), bound="triangle")
+    eps = switching_epsilon(priv, c, g, neighbouring, bound="triangle")
     np.testing.assert_allclose(eps, 5.0, rtol=1e-12)  # c is explicit: epsilon is proportional to 1/c
     domain = np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[priv.class_of]
     assert np.all(g > np.maximum(domain, 0.5))
-    g2, c2 = switching_noise_schedule(priv, np.full(4, 2.0), 6.0, adj, np.zeros(4), bound="triangle")
-    assert np.all(switching_epsilon(priv, c2, g2, adj, bound="triangle") <= 6.0)
+    g2, c2 = switching_noise_schedule(priv, np.full(4, 2.0), 6.0, neighbouring, np.zeros(4), bound="triangle")
+    assert np.all(switching_epsilon(priv, c2, g2, neighbouring, bound="triangle") <= 6.0)
 
 
 def test_sound_and_close_against_brute_force_over_signals_and_signs():
@@ -300,7 +300,7 @@ def test_sound_and_close_against_brute_force_over_signals_and_signs():
     obs = SimpleNamespace(observer="full", L=L, coordinates=None)
     priv = switching_privacy(dp.as_system(A, B, C), np.array([[1.0], [3.0]]), K, obs)
     g, alpha = 0.9, 0.5
-    eps = float(switching_epsilon(priv, [1.0], [g], Adjacency(1.0, alpha))[0])
+    eps = float(switching_epsilon(priv, [1.0], [g], Neighbouring(1.0, alpha))[0])
     J, S, T = 6, 10, 300
     signs = np.array(list(itertools.product([1.0, -1.0], repeat=J - 1)))
     signs = np.hstack([np.ones((len(signs), 1)), signs])  # dy and -dy lose the same
@@ -332,8 +332,8 @@ def test_budget_refuses_jointly_unstable_dynamics_with_numbers():
     F = full_order_dynamics(A, B, C, K, L, np.array([0.0, 2.0])).F
     assert max(float(np.max(np.abs(np.linalg.eigvals(f)))) for f in F) < 1 <= cl.rate_lower
     with pytest.raises(BudgetInfeasibleError, match="joint spectral radius"):
-        switching_decay(priv, [1.0], 5.0, Adjacency(1.0, 0.5), floor=[0.0])
-    assert switching_bound(cl, 0.99, Adjacency(1.0, 0.5)).value == np.inf
+        switching_decay(priv, [1.0], 5.0, Neighbouring(1.0, 0.5), floor=[0.0])
+    assert switching_bound(cl, 0.99, Neighbouring(1.0, 0.5)).value == np.inf
 
 
 def test_the_search_lower_bound_is_a_real_pair():
@@ -347,12 +347,12 @@ def test_the_search_lower_bound_is_a_real_pair():
             ex = example2()
             d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
             _, priv, dsw = switching_of(d, [ex.graph, nx.star_graph(d.network.N - 1)])
-        adj = Adjacency(d.m, d.alpha)
+        neighbouring = Neighbouring(d.m, d.alpha)
         for cl in priv.classes:
             if cl.fixed:
                 continue
             rep = cl.agents[0]
-            sb = switching_bound(cl, float(d.g[rep]), adj)
+            sb = switching_bound(cl, float(d.g[rep]), neighbouring)
             held = np.array(sb.signal + (sb.signal[-1],) * (MAX_PERIOD - len(sb.signal)))
             exact = pair_loss(dsw, rep, sb.dy, degrees=held)
             assert sb.lower / d.c[rep] <= exact * (1 + 1e-9)

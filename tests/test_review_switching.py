@@ -166,7 +166,7 @@ def test_riccati_on_a_too_wide_union_says_so():
 def test_an_unreachable_budget_says_what_would_reach_it():
     from dpdesign import design_gains
     from dpdesign.core.errors import BudgetInfeasibleError
-    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy import Neighbouring
     from dpdesign.privacy.switching import switching_epsilon
     from dpdesign.privacy.switching_rates import switching_privacy
     from dpdesign.synthesis import observer_gain
@@ -180,7 +180,7 @@ def test_an_unreachable_budget_says_what_would_reach_it():
     # the least eps_star it names is the switching epsilon at g -> 1 (independently recomputed here)
     system = as_system(A2, B2, np.eye(2))
     priv = switching_privacy(system, np.array([[1.0, 2, 2, 1], [2, 2, 2, 2]]), K, observer_gain(system, L=L))
-    at_one = switching_epsilon(priv, np.ones(4), np.full(4, 1 - 1e-9), Adjacency(1.0, 0.5))
+    at_one = switching_epsilon(priv, np.ones(4), np.full(4, 1 - 1e-9), Neighbouring(1.0, 0.5))
     named = float(re.search(r"raise eps_star above ([0-9.e+-]+?)\.?\s", str(info.value)).group(1))
     assert named == pytest.approx(float(np.max(at_one)), rel=1e-3)
 
@@ -234,7 +234,7 @@ def test_load_design_reproduces_a_switching_designs_epsilon():
 
 def test_analyze_takes_the_better_certificate_per_class():
     from dpdesign import analyze
-    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy import Neighbouring
     from dpdesign.privacy.switching import switching_epsilon
     from dpdesign.privacy.switching_rates import switching_privacy
     from dpdesign.synthesis import observer_gain
@@ -247,7 +247,7 @@ def test_analyze_takes_the_better_certificate_per_class():
     system = as_system(A2, B2, np.eye(2))
     table = d.network.degree_table
     each = [switching_epsilon(switching_privacy(system, table, K, observer_gain(system, L=L), lyapunov_program=p),
-                              np.ones(4), np.full(4, 0.97), Adjacency(1.0, 0.5)) for p in (None, lyapunov_program)]
+                              np.ones(4), np.full(4, 0.97), Neighbouring(1.0, 0.5)) for p in (None, lyapunov_program)]
     # both are sound; the claim is never above either, and equals one of them for every agent
     assert np.all(d.epsilon_i <= np.minimum(*each) * (1 + 1e-12))
     assert np.all(np.isclose(d.epsilon_i, each[0], rtol=1e-12) | np.isclose(d.epsilon_i, each[1], rtol=1e-12))

@@ -223,14 +223,14 @@ def test_infeasible_consensus_error_does_not_send_auto_back_to_itself():
 
 def _search(case, **kw):
     from dpdesign.model.network import as_network
-    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy import Neighbouring
     from dpdesign.design.search import privacy_aware_search
     from dpdesign.model.system import as_system
 
     A, B, C, G = case
     s, net = as_system(A, B, C), as_network(G)
     return privacy_aware_search(s, net, observer="full", T=None, eps_star=5.0, c=np.full(net.N, 10.0),
-                                adjacency=Adjacency(m=1.0, alpha=0.5), accountant="tight", consensus_pair=(s.A, s.B), **kw)
+                                adjacency=Neighbouring(m=1.0, alpha=0.5), accountant="tight", consensus_pair=(s.A, s.B), **kw)
 
 
 def test_summary_is_short_lines_with_counts_per_outcome():

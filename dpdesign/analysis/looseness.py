@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpdesign.analysis.pairs import MAX_PERIOD, pair_loss, search_worst_pair
-from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.sound import tight_epsilon
 from dpdesign.privacy.switching import periodic_degree_sequences, switching_bound, switching_epsilon
@@ -80,13 +80,13 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     if priv is None:
         priv = switching_privacy(design.system, design.network.degree_table, design.K, design.observer_gain,
                                  lyapunov_program=lyapunov_program)
-    adj = Adjacency(design.m, design.alpha, max_onset=design.max_onset)
-    eps = switching_epsilon(priv, design.c, design.g, adj, bound=bound)
+    neighbouring = Neighbouring(design.m, design.alpha, max_onset=design.max_onset)
+    eps = switching_epsilon(priv, design.c, design.g, neighbouring, bound=bound)
     out = []
     for cl in priv.classes:
         rep = cl.agents[0]
         g, c = float(design.g[rep]), float(design.c[rep])
-        fixed = float(np.max(_fixed_each(cl, g, adj))) / c
+        fixed = float(np.max(_fixed_each(cl, g, neighbouring))) / c
         worst, worst_seq = 0.0, (cl.degrees[0],)
         for seq in periodic_degree_sequences(cl.degrees, max_period):
             found = search_worst_pair(design, rep, rng=rng, candidates=candidates, degrees=seq)
@@ -96,7 +96,7 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
         lower = 0.0
         if not cl.fixed:
             # the real pair behind the search's lower bound, priced exactly along its signal (then held)
-            sb = switching_bound(cl, g, adj, bound=bound)
+            sb = switching_bound(cl, g, neighbouring, bound=bound)
             if sb.dy.shape[0]:
                 held = np.array(sb.signal + (sb.signal[-1],) * (MAX_PERIOD - len(sb.signal)))
                 lower = float(pair_loss(design, rep, sb.dy, degrees=held))
@@ -105,13 +105,13 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     return tuple(out)
 
 
-def _fixed_each(cl: SwitchingClass, g: float, adjacency: Adjacency) -> np.ndarray:
+def _fixed_each(cl: SwitchingClass, g: float, neighbouring: Neighbouring) -> np.ndarray:
     """The fixed accountant's vertex bound at each of the class's degrees (c = 1)."""
     norms = ImpulseNorms(cl.dyn)
     rho = norms.radius()
     out = np.full(len(cl.degrees), np.inf)
-    ok = (g > rho) & (g > adjacency.alpha) & (g < 1)
+    ok = (g > rho) & (g > neighbouring.alpha) & (g < 1)
     if np.any(ok):
         idx = np.flatnonzero(ok)
-        out[idx] = tight_epsilon(norms, idx, ExponentialSchedule(np.ones(idx.size), np.full(idx.size, g)), adjacency)
+        out[idx] = tight_epsilon(norms, idx, ExponentialSchedule(np.ones(idx.size), np.full(idx.size, g)), neighbouring)
     return out

@@ -25,7 +25,7 @@ from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.model.agreement import protocol_pair, unit_deviation
 from dpdesign.model.network import Network
 from dpdesign.model.system import ReducedCoordinates, System
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.dynamics import GainPrivacy
 
 __all__ = ["SCHEDULE_GRID", "accuracy_schedule"]
@@ -34,17 +34,17 @@ __all__ = ["SCHEDULE_GRID", "accuracy_schedule"]
 SCHEDULE_GRID = 40
 
 
-def _unit_epsilon(priv: GainPrivacy, cls: np.ndarray, g: np.ndarray, adjacency: Adjacency, bound: str | None) -> np.ndarray:
+def _unit_epsilon(priv: GainPrivacy, cls: np.ndarray, g: np.ndarray, neighbouring: Neighbouring, bound: str | None) -> np.ndarray:
     """Sound epsilon at c = 1 of degree classes ``cls`` at decays ``g`` (one value per pair)."""
     sub = replace(priv, idx=np.asarray(cls, dtype=int))
     ones = np.ones(np.size(g))
     g = np.asarray(g, dtype=float)
     if bound is None:
-        return tight_design_epsilon(sub, ones, g, adjacency)
-    return tight_design_epsilon(sub, ones, g, adjacency, bound=bound)
+        return tight_design_epsilon(sub, ones, g, neighbouring)
+    return tight_design_epsilon(sub, ones, g, neighbouring, bound=bound)
 
 
-def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacency: Adjacency, floor: np.ndarray, *,
+def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbouring: Neighbouring, floor: np.ndarray, *,
                       system: System, coords: ReducedCoordinates | None = None, K: np.ndarray, network: Network,
                       max_rate: float | None = None, bound: str | None = None, horizon: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The noise schedule on the sound budget curve that moves the agreement least.
@@ -63,7 +63,7 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacen
     priv : accounting inputs of the gains (:func:`dpdesign.budget.gain_privacy`).
     observer : "full" or "reduced".
     eps_star : budget.
-    adjacency : the neighbouring relation.
+    neighbouring : the neighbouring relation.
     floor : (N,) the gains' own rate per agent (the rate objective's g).
     system, coords : the model and, for the reduced observer, its coordinates.
     K : consensus gain (on ``T x`` for the reduced observer).
@@ -95,7 +95,7 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacen
     G = B @ np.asarray(K, dtype=float)
     floor = np.asarray(floor, dtype=float)
     classes = np.unique(priv.idx)
-    lower = np.maximum(priv.norms.radius()[classes], adjacency.alpha) + G_MARGIN
+    lower = np.maximum(priv.norms.radius()[classes], neighbouring.alpha) + G_MARGIN
     rate_g = np.full(classes.size, ALMOST_ONE)
     np.minimum.at(rate_g, np.searchsorted(classes, priv.idx), floor)
     rate_g = np.minimum(np.maximum(rate_g, lower), ALMOST_ONE)  # what noise_schedule picks for c = None
@@ -108,7 +108,7 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacen
 
     def cost(cls: np.ndarray, g: np.ndarray) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):
-            return _unit_epsilon(priv, cls, g, adjacency, bound) ** 2 * phi(g)
+            return _unit_epsilon(priv, cls, g, neighbouring, bound) ** 2 * phi(g)
 
     best_g = np.minimum(rate_g, hi)
     best = cost(classes, best_g)
@@ -126,5 +126,5 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, adjacen
             if np.isfinite(res.fun) and res.fun < best[k]:
                 best[k], best_g[k] = float(res.fun), float(res.x)
     g = best_g[np.searchsorted(classes, priv.idx)]
-    c = _unit_epsilon(priv, priv.idx, g, adjacency, bound) / eps_star
+    c = _unit_epsilon(priv, priv.idx, g, neighbouring, bound) / eps_star
     return g, c

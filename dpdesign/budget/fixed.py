@@ -17,7 +17,7 @@ import numpy as np
 from dpdesign.budget.decay import G_MARGIN, agents_text, least_decay
 from dpdesign.core.errors import BudgetInfeasibleError, explain
 from dpdesign.core.linalg import ALMOST_ONE
-from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.paper import epsilon_cdpp, epsilon_cdppp
@@ -29,7 +29,7 @@ __all__ = [
 ]
 
 
-def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: float, neighbouring: Neighbouring, floor: np.ndarray,
                 *, xtol: float = 4e-16, bound: str = "vertex") -> np.ndarray:
     """Smallest ``g_i >= max(floor_i, max(rho(M_i), alpha) + G_MARGIN)`` with sound ``epsilon_i(g_i) <= eps_star``.
 
@@ -56,17 +56,17 @@ def tight_decay(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, eps_star: f
     k_idx, k_c = keys[:, 0].astype(int), keys[:, 1]
 
     def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
-        return tight_epsilon(norms, k_idx[rows], ExponentialSchedule(np.ones(rows.size), g), adjacency, bound=which)
+        return tight_epsilon(norms, k_idx[rows], ExponentialSchedule(np.ones(rows.size), g), neighbouring, bound=which)
 
-    lower = np.maximum(norms.radius()[k_idx], adjacency.alpha)
-    return least_decay(unit, k_idx, k_c, lower, inverse.ravel(), floor, eps_star, adjacency.m, bound=bound, xtol=xtol,
+    lower = np.maximum(norms.radius()[k_idx], neighbouring.alpha)
+    return least_decay(unit, k_idx, k_c, lower, inverse.ravel(), floor, eps_star, neighbouring.m, bound=bound, xtol=xtol,
                        setting="(tight accountant)")
 
 
-def tight_amplitude(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, eps_star: float, adjacency: Adjacency,
+def tight_amplitude(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, eps_star: float, neighbouring: Neighbouring,
                     *, bound: str = "vertex") -> np.ndarray:
     """Least ``c_i`` with sound ``epsilon_i <= eps_star`` at the given decays ``g_i`` (explicit: epsilon is 1/c)."""
-    unit = tight_epsilon(norms, idx, ExponentialSchedule(np.ones_like(g), g), adjacency, bound=bound)
+    unit = tight_epsilon(norms, idx, ExponentialSchedule(np.ones_like(g), g), neighbouring, bound=bound)
     return unit / eps_star
 
 
@@ -144,19 +144,19 @@ def paper_design_epsilon(priv: GainPrivacy, observer: str, c: np.ndarray, g: np.
     return out
 
 
-def tight_design_epsilon(priv: GainPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Adjacency, *, bound: str = "vertex") -> np.ndarray:
+def tight_design_epsilon(priv: GainPrivacy, c: np.ndarray, g: np.ndarray, neighbouring: Neighbouring, *, bound: str = "vertex") -> np.ndarray:
     """Sound epsilon_i of every agent (inf where g_i is outside the accountant's domain)."""
     check_bound(bound)
     rho = priv.norms.radius()[priv.idx]
-    ok = (g > rho) & (g > adjacency.alpha) & (g < 1)
+    ok = (g > rho) & (g > neighbouring.alpha) & (g < 1)
     out = np.full(g.shape, np.inf)
     if np.any(ok):
-        sub = tight_epsilon(priv.norms, priv.idx[ok], ExponentialSchedule(c[ok], g[ok]), adjacency, bound=bound)
+        sub = tight_epsilon(priv.norms, priv.idx[ok], ExponentialSchedule(c[ok], g[ok]), neighbouring, bound=bound)
         out[ok] = sub
     return out
 
 
-def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_star: float, neighbouring: Neighbouring, floor: np.ndarray,
                    *, xtol: float = 4e-16, bound: str = "vertex"):
     """g_i (and c_i when c is None) for the budget under the chosen accountant.
 
@@ -167,7 +167,7 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
     """
     check_bound(bound)
     N = priv.idx.size
-    m, alpha = adjacency.m, adjacency.alpha
+    m, alpha = neighbouring.m, neighbouring.alpha
     if c is None:
         lower = np.maximum(priv.norms.radius()[priv.idx], alpha)
         if accountant == "paper":
@@ -175,12 +175,12 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
         g = np.maximum(floor, lower + G_MARGIN)
         g = np.minimum(g, ALMOST_ONE)
         if accountant == "tight":
-            c = tight_amplitude(priv.norms, priv.idx, g, eps_star, adjacency, bound=bound)
+            c = tight_amplitude(priv.norms, priv.idx, g, eps_star, neighbouring, bound=bound)
         else:
             c = paper_design_epsilon(priv, observer, np.ones(N), g, m, alpha) / eps_star
         return g, c
     if accountant == "tight":
-        return tight_decay(priv.norms, priv.idx, c, eps_star, adjacency, floor, xtol=xtol, bound=bound), c
+        return tight_decay(priv.norms, priv.idx, c, eps_star, neighbouring, floor, xtol=xtol, bound=bound), c
     l = priv.paper_l[priv.idx]
     if observer == "full":
         g = paper_decay_full(l, priv.L_norm, c, eps_star, m, alpha)

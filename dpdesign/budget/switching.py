@@ -19,7 +19,7 @@ from dpdesign.budget.decay import G_MARGIN, least_decay
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError, explain
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.core.validation import per_agent
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.sound import check_bound
 from dpdesign.privacy.switching import class_epsilon, switching_epsilon
 from dpdesign.privacy.switching_rates import SwitchingPrivacy
@@ -27,7 +27,7 @@ from dpdesign.privacy.switching_rates import SwitchingPrivacy
 __all__ = ["switching_decay", "switching_amplitude", "switching_noise_schedule"]
 
 
-def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjacency, floor, *, bound: str = "vertex",
+def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Neighbouring, floor, *, bound: str = "vertex",
                     xtol: float = 1e-6) -> np.ndarray:
     """Smallest ``g_i >= max(floor_i, max(rate_domain_i, alpha) + G_MARGIN)`` meeting eps_star for every signal.
 
@@ -41,7 +41,7 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjac
     priv : from :func:`dpdesign.privacy.switching_rates.switching_privacy`.
     c : (N,) noise amplitudes.
     eps_star : the budget (> 0).
-    adjacency : the neighbouring relation.
+    neighbouring : the neighbouring relation.
     floor : (N,) least decays allowed (e.g. the consensus rate).
     bound, xtol : the bound ("vertex" or "triangle") and the search's relative tolerance.
 
@@ -63,31 +63,31 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjac
     floor = np.broadcast_to(np.asarray(floor, dtype=float), (priv.N,))
     keys, inverse = np.unique(np.column_stack([priv.class_of, c]), axis=0, return_inverse=True)
     k_class, k_c = keys[:, 0].astype(int), keys[:, 1]
-    lower = np.maximum(np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[k_class], adjacency.alpha)
+    lower = np.maximum(np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[k_class], neighbouring.alpha)
 
     def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
-        return np.array([class_epsilon(priv.classes[k_class[r]], float(gr), adjacency, which) for r, gr in zip(rows, g)])
+        return np.array([class_epsilon(priv.classes[k_class[r]], float(gr), neighbouring, which) for r, gr in zip(rows, g)])
 
     def unstable(rows: np.ndarray) -> BudgetInfeasibleError:
         cl = priv.classes[int(k_class[rows[0]])]
         return BudgetInfeasibleError(explain(
             "eps_star", "difference dynamics that contract under every switching signal (a rate below 1)",
             f"agents {list(cl.agents)[:6]} (degrees {cl.degrees}): certified rate {cl.rate_lyapunov:.6g}, joint spectral radius in "
-            f"[{cl.rate_lower:.6g}, {cl.rate_upper:.6g}], alpha = {adjacency.alpha:g}",
+            f"[{cl.rate_lower:.6g}, {cl.rate_upper:.6g}], alpha = {neighbouring.alpha:g}",
             "No noise decay g < 1 prices every signal: choose gains whose A - LC - d BK are jointly stable over the degrees "
             "the agent takes, or graphs that give it fewer distinct degrees."))
 
-    return least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, eps_star, adjacency.m, bound=bound,
+    return least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, eps_star, neighbouring.m, bound=bound,
                        xtol=xtol, setting="for every switching signal", refuse=unstable)
 
 
-def switching_amplitude(priv: SwitchingPrivacy, g: np.ndarray, eps_star: float, adjacency: Adjacency, *,
+def switching_amplitude(priv: SwitchingPrivacy, g: np.ndarray, eps_star: float, neighbouring: Neighbouring, *,
                         bound: str = "vertex") -> np.ndarray:
     """Least ``c_i`` with the switching epsilon (every signal) at most eps_star at the decays ``g_i`` (epsilon is 1/c)."""
-    return switching_epsilon(priv, np.ones(priv.N), g, adjacency, bound=bound) / eps_star
+    return switching_epsilon(priv, np.ones(priv.N), g, neighbouring, bound=bound) / eps_star
 
 
-def switching_noise_schedule(priv: SwitchingPrivacy, c, eps_star: float, adjacency: Adjacency, floor: np.ndarray,
+def switching_noise_schedule(priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Neighbouring, floor: np.ndarray,
                              *, bound: str = "vertex", xtol: float = 1e-6):
     """g_i (and c_i when c is None) meeting eps_star for every switching signal (the sound accountant only).
 
@@ -102,6 +102,6 @@ def switching_noise_schedule(priv: SwitchingPrivacy, c, eps_star: float, adjacen
     """
     check_bound(bound)
     if c is None:
-        g = np.minimum(np.maximum(np.asarray(floor, dtype=float), np.maximum(priv.rate_domain, adjacency.alpha) + G_MARGIN), ALMOST_ONE)
-        return g, switching_amplitude(priv, g, eps_star, adjacency, bound=bound)
-    return switching_decay(priv, c, eps_star, adjacency, floor, bound=bound, xtol=xtol), np.asarray(c, dtype=float)
+        g = np.minimum(np.maximum(np.asarray(floor, dtype=float), np.maximum(priv.rate_domain, neighbouring.alpha) + G_MARGIN), ALMOST_ONE)
+        return g, switching_amplitude(priv, g, eps_star, neighbouring, bound=bound)
+    return switching_decay(priv, c, eps_star, neighbouring, floor, bound=bound, xtol=xtol), np.asarray(c, dtype=float)

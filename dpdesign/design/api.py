@@ -24,7 +24,7 @@ from dpdesign.design.result import Design, _cond, _frozen, check_design
 from dpdesign.design.conditions import _conditions, _rate_parts
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from dpdesign.model.switching import SwitchingNetwork, as_topology
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
 from dpdesign.design.search import JointSearch, privacy_aware_search
@@ -141,7 +141,7 @@ def _require_transform(observer: str, T: Any, given: list[str]) -> None:
 
 def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()) -> Design:
     priv = gain_privacy(system, network, cons.K, obs)
-    adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     g, c = _frozen(g), _frozen(c)
     eps_sound = tight_design_epsilon(priv, c, g, adjacency)
     eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
@@ -268,7 +268,7 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
         eps_star = positive_finite("eps_star", eps_star)
     if isinstance(network, SwitchingNetwork):
         _switching_options(accountant)
-        adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+        adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
         cons, cert, priv, eps = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P)
         return _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, "given", eps_star, max_onset)
     cons = given_consensus_gain(Ac, Bc, K, network, P)
@@ -379,7 +379,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         if given_obs.radius >= 1:
             raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given_obs.radius:.6g}",
                                                 "Pass other poles or another L, or let dpdesign design it."))
-    adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     if isinstance(network, SwitchingNetwork):
         return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
                                      accountant, max_onset, objective)

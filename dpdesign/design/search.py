@@ -56,7 +56,7 @@ from dpdesign.core.errors import (
 )
 from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
 from dpdesign.model.network import Network
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.dynamics import full_order_dynamics, reduced_order_dynamics
 from dpdesign.model.system import System
 from dpdesign.synthesis.consensus import (
@@ -210,7 +210,7 @@ class _Problem:
     T: Any
     eps_star: float
     c: np.ndarray | None
-    adjacency: Adjacency
+    adjacency: Neighbouring
     accountant: str
 
     @cached_property
@@ -454,7 +454,7 @@ def _observer_search(problem: _Problem, cons: ConsensusGain, first: np.ndarray, 
 
 
 def privacy_aware_search(system: System, network: Network, *, observer: str, T: Any, eps_star: float,
-                         c: np.ndarray | None, adjacency: Adjacency, accountant: str, consensus_pair: tuple[np.ndarray, np.ndarray],
+                         c: np.ndarray | None, adjacency: Neighbouring, accountant: str, consensus_pair: tuple[np.ndarray, np.ndarray],
                          K: ConsensusGain | None = None, L: np.ndarray | None = None, poles: Any = None) -> JointSearch:
     """Search consensus and observer gains for the fastest certified rate under the budget.
 

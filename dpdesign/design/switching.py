@@ -26,7 +26,7 @@ import numpy as np
 
 from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from dpdesign.core.linalg import ALMOST_ONE
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.budget.switching import switching_noise_schedule
 from dpdesign.privacy.switching import switching_epsilon
 from dpdesign.privacy.switching_rates import SwitchingPrivacy, switching_privacy
@@ -139,7 +139,7 @@ def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency
 
 
 def design_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], *,
-                     eps_star: float, c: np.ndarray | None, adjacency: Adjacency, method: str, observer: ObserverGain,
+                     eps_star: float, c: np.ndarray | None, adjacency: Neighbouring, method: str, observer: ObserverGain,
                      T: Any, K: np.ndarray | None = None, given_L: bool = False) -> list[SwitchingCandidate]:
     """Gain pairs certified for arbitrary switching, fastest rate first (empty when none is).
 
@@ -300,7 +300,7 @@ def switching_conditions(cons: ConsensusGain, cert: Any, obs: ObserverGain, priv
 
 
 def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray,
-                      obs: ObserverGain, g: np.ndarray, c: np.ndarray, adjacency: Adjacency,
+                      obs: ObserverGain, g: np.ndarray, c: np.ndarray, adjacency: Neighbouring,
                       lyapunov: np.ndarray | None = None) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
     """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs.
 
@@ -327,7 +327,7 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
 
 
 def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: ObserverGain, g: np.ndarray, c: np.ndarray,
-           adjacency: Adjacency, accountings: tuple = ()) -> tuple[SwitchingPrivacy, np.ndarray]:
+           adjacency: Neighbouring, accountings: tuple = ()) -> tuple[SwitchingPrivacy, np.ndarray]:
     """The accounting of (K, L) at (g, c), and its sound epsilon: per class the better of the Stein and LMI certificates.
 
     Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two

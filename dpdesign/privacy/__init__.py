@@ -12,7 +12,7 @@ Two accountants:
   Either is never below the exact loss of any adjacent pair and, for the full-order
   observer, never above the paper's value.
 
-Modules, one job each: :mod:`~dpdesign.privacy.adjacency` (the neighbouring relation
+Modules, one job each: :mod:`~dpdesign.privacy.neighbouring` (the neighbouring relation
 and the noise schedules), :mod:`~dpdesign.privacy.dynamics` (the estimate-difference
 dynamics and a gain pair's accounting inputs), :mod:`~dpdesign.privacy.impulse`
 (cached impulse-response norms and their weighted sums), :mod:`~dpdesign.privacy.lyapunov`
@@ -27,7 +27,7 @@ replaces the time invariance the fixed accountant's remainder uses.  The budget 
 switching graphs is :func:`dpdesign.budget.switching.switching_decay`, the looseness report
 :func:`dpdesign.analysis.looseness.switching_looseness`.
 
-The neighbouring relation is the explicit object :class:`Adjacency`: one agent's
+The neighbouring relation is the explicit object :class:`Neighbouring`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
 optionally for every onset up to ``max_onset`` (Definition 3 (adjacent outputs) with a finite
 onset; unbounded onsets admit no finite epsilon with decaying noise).
@@ -38,7 +38,7 @@ Zong et al., Theorems 3 (differential privacy, full order), 8 (differential priv
 """
 
 from dpdesign.core.linalg import induced_1norm
-from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
+from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
 from dpdesign.privacy.dynamics import DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.paper import (
@@ -49,7 +49,7 @@ from dpdesign.privacy.switching import SwitchingBound, switching_bound, switchin
 from dpdesign.privacy.switching_rates import SwitchingClass, SwitchingPrivacy, switching_privacy
 
 __all__ = [
-    "Adjacency",
+    "Neighbouring",
     "ExponentialSchedule",
     "PolynomialSchedule",
     "GeneralSchedule",

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.triangle import check_domain, triangle_exponential, triangle_generic
 from dpdesign.privacy.vertex import vertex_exponential
@@ -30,7 +30,7 @@ def check_bound(bound: str) -> str:
     return bound
 
 
-def tight_epsilon(norms: ImpulseNorms, degree_idx: np.ndarray, schedule, adjacency: Adjacency, *, bound: str = "vertex") -> np.ndarray:
+def tight_epsilon(norms: ImpulseNorms, degree_idx: np.ndarray, schedule, neighbouring: Neighbouring, *, bound: str = "vertex") -> np.ndarray:
     """Sound epsilon_i for every agent (the default accountant).
 
     ``epsilon_i >= sum_k ||beta(k)||_1 / b_i(k)`` for every adjacent pair.
@@ -40,7 +40,7 @@ def tight_epsilon(norms: ImpulseNorms, degree_idx: np.ndarray, schedule, adjacen
     norms : impulse norms of the agents' difference dynamics, one row per distinct degree.
     degree_idx : (N,) index of each agent's degree in ``norms``.
     schedule : Exponential-, Polynomial- or GeneralSchedule.
-    adjacency : the neighbouring relation.
+    neighbouring : the neighbouring relation.
     bound : "vertex" (default, near exact) or "triangle" (``sum_s ||H(k, s)||_1 m h(s)``).
 
     Returns
@@ -58,21 +58,21 @@ def tight_epsilon(norms: ImpulseNorms, degree_idx: np.ndarray, schedule, adjacen
     """
     check_bound(bound)
     degree_idx = np.asarray(degree_idx)
-    if isinstance(schedule, ExponentialSchedule) and adjacency.h is None:
+    if isinstance(schedule, ExponentialSchedule) and neighbouring.h is None:
         # Agents sharing (degree, g) share epsilon up to the factor 1/c: evaluate each distinct pair once at c = 1.
         c = np.asarray(schedule.c, dtype=float)
         g = np.asarray(schedule.g, dtype=float)
         keys, inverse = np.unique(np.column_stack([degree_idx, g]), axis=0, return_inverse=True)
         k_idx, k_g = keys[:, 0].astype(int), keys[:, 1]
         if bound == "triangle":
-            unit = triangle_exponential(norms, k_idx, np.ones(k_idx.size), k_g, adjacency)
+            unit = triangle_exponential(norms, k_idx, np.ones(k_idx.size), k_g, neighbouring)
         else:
-            check_domain(k_g, norms.radius()[k_idx], adjacency.alpha)
-            unit = vertex_exponential(norms, k_idx, k_g, adjacency)
+            check_domain(k_g, norms.radius()[k_idx], neighbouring.alpha)
+            unit = vertex_exponential(norms, k_idx, k_g, neighbouring)
         return unit[inverse.ravel()] / c
-    if adjacency.max_onset:
+    if neighbouring.max_onset:
         raise DpdesignInputError(
-            explain("max_onset", "None for non-exponential schedules or general envelopes", repr(adjacency.max_onset),
+            explain("max_onset", "None for non-exponential schedules or general envelopes", repr(neighbouring.max_onset),
                     "Onset options are implemented for b = c g^k and h = alpha^k.")
         )
-    return triangle_generic(norms, degree_idx, schedule, adjacency)
+    return triangle_generic(norms, degree_idx, schedule, neighbouring)

@@ -79,7 +79,7 @@ import scipy.linalg
 
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import per_agent
-from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.sound import check_bound, tight_epsilon
 from dpdesign.privacy.switching_rates import SwitchingClass, SwitchingPrivacy, degree_products, degree_sequences
@@ -218,7 +218,7 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _F
 
 @dataclass(frozen=True)
 class SwitchingBound:
-    """The switching bound of one class at one decay g, at m = c = 1 times ``adjacency.m``.
+    """The switching bound of one class at one decay g, at m = c = 1 times ``neighbouring.m``.
 
     Attributes
     ----------
@@ -244,14 +244,14 @@ class SwitchingBound:
     dy: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)), repr=False, compare=False)
 
 
-def switching_bound(cl: SwitchingClass, g: float, adjacency: Adjacency, *, bound: str = "vertex") -> SwitchingBound:
+def switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbouring, *, bound: str = "vertex") -> SwitchingBound:
     """The bound of the module docstring for one class at decay ``g`` (``bound="triangle"``: k = 1 only).
 
     Returns inf (with ``reason``) unless ``max(rate_lyapunov, alpha) < g < 1``.
     """
     check_bound(bound)
     g = float(g)
-    alpha = adjacency.alpha
+    alpha = neighbouring.alpha
     if not (np.isfinite(g) and g < 1 and g > alpha and g > cl.rate_lyapunov):
         why = (f"g = {g:.6g} is not above the common-Lyapunov rate {cl.rate_lyapunov:.6g} of degrees {cl.degrees} "
                f"and alpha = {alpha:g}, below 1 (joint spectral radius in [{cl.rate_lower:.6g}, {cl.rate_upper:.6g}])")
@@ -294,20 +294,20 @@ def switching_bound(cl: SwitchingClass, g: float, adjacency: Adjacency, *, bound
     codes = path % width
     codes = codes[codes < 2 * pb.q]
     dy = np.zeros((codes.size, pb.q))
-    dy[np.arange(codes.size), codes % pb.q] = np.where(codes < pb.q, 1.0, -1.0) * adjacency.m * alpha ** np.arange(codes.size)
-    m = adjacency.m
+    dy[np.arange(codes.size), codes % pb.q] = np.where(codes < pb.q, 1.0, -1.0) * neighbouring.m * alpha ** np.arange(codes.size)
+    m = neighbouring.m
     return SwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes), bool(exact),
                           "", signal, dy)
 
 
-def _fixed_unit(cl: SwitchingClass, g: np.ndarray, adjacency: Adjacency, bound: str) -> np.ndarray:
+def _fixed_unit(cl: SwitchingClass, g: np.ndarray, neighbouring: Neighbouring, bound: str) -> np.ndarray:
     """A class whose degree never changes: the fixed accountant itself (c = 1)."""
     norms = ImpulseNorms(cl.dyn)
     rho = norms.radius()[0]
     out = np.full(g.shape, np.inf)
-    ok = (g > rho) & (g > adjacency.alpha) & (g < 1)
+    ok = (g > rho) & (g > neighbouring.alpha) & (g < 1)
     if np.any(ok):
-        out[ok] = tight_epsilon(norms, np.zeros(int(ok.sum()), int), ExponentialSchedule(np.ones(int(ok.sum())), g[ok]), adjacency, bound=bound)
+        out[ok] = tight_epsilon(norms, np.zeros(int(ok.sum()), int), ExponentialSchedule(np.ones(int(ok.sum())), g[ok]), neighbouring, bound=bound)
     return out
 
 
@@ -315,42 +315,42 @@ def _fixed_unit(cl: SwitchingClass, g: np.ndarray, adjacency: Adjacency, bound: 
 _CACHE: dict[tuple, tuple[SwitchingClass, float]] = {}
 
 
-def class_epsilon(cl: SwitchingClass, g: float, adjacency: Adjacency, bound: str) -> float:
+def class_epsilon(cl: SwitchingClass, g: float, neighbouring: Neighbouring, bound: str) -> float:
     """Sound epsilon of one class at c = 1 and decay g for every switching signal, onsets included.
 
     Cached: the budget solve and the checks repeat g's.  inf where ``g`` is outside the
     accountant's domain (:func:`switching_bound` says why).
     """
-    key = (id(cl), float(g), float(adjacency.m), float(adjacency.alpha), adjacency.max_onset, bound)
+    key = (id(cl), float(g), float(neighbouring.m), float(neighbouring.alpha), neighbouring.max_onset, bound)
     hit = _CACHE.get(key)
     if hit is not None and hit[0] is cl:
         return hit[1]
     if len(_CACHE) > 4096:
         _CACHE.clear()
-    value = _unit_uncached(cl, g, adjacency, bound)
+    value = _unit_uncached(cl, g, neighbouring, bound)
     _CACHE[key] = (cl, value)
     return value
 
 
-def _unit_uncached(cl: SwitchingClass, g: float, adjacency: Adjacency, bound: str) -> float:
+def _unit_uncached(cl: SwitchingClass, g: float, neighbouring: Neighbouring, bound: str) -> float:
     if cl.fixed:
-        return float(_fixed_unit(cl, np.array([g]), adjacency, bound)[0])
-    sb = switching_bound(cl, g, adjacency, bound=bound)
-    if adjacency.max_onset and np.isfinite(sb.value):
+        return float(_fixed_unit(cl, np.array([g]), neighbouring, bound)[0])
+    sb = switching_bound(cl, g, neighbouring, bound=bound)
+    if neighbouring.max_onset and np.isfinite(sb.value):
         # an onset k0 <= K0 shifts an all-interior pair by k0 steps along a shifted signal: g^-k0 V*
         with np.errstate(over="ignore"):
-            return max(sb.value, sb.interior * float(np.exp(-adjacency.max_onset * np.log(g))))
+            return max(sb.value, sb.interior * float(np.exp(-neighbouring.max_onset * np.log(g))))
     return sb.value
 
 
-def switching_epsilon(priv: SwitchingPrivacy, c, g, adjacency: Adjacency, *, bound: str = "vertex") -> np.ndarray:
+def switching_epsilon(priv: SwitchingPrivacy, c, g, neighbouring: Neighbouring, *, bound: str = "vertex") -> np.ndarray:
     """Sound epsilon_i for every switching signal among the graphs (the adversary may know the signal).
 
     Parameters
     ----------
     priv : from :func:`~dpdesign.privacy.switching_rates.switching_privacy`.
     c, g : (N,) noise amplitudes and decays, ``b_i(k) = c_i g_i^k``.
-    adjacency : the neighbouring relation (default envelope ``h = alpha^k``; ``max_onset`` allowed).
+    neighbouring : the neighbouring relation (default envelope ``h = alpha^k``; ``max_onset`` allowed).
     bound : "vertex" (default: branch and bound over degree choices and vertices, module
         docstring) or "triangle" (its one-input case: a common-Lyapunov triangle bound).
 
@@ -372,23 +372,23 @@ def switching_epsilon(priv: SwitchingPrivacy, c, g, adjacency: Adjacency, *, bou
     >>> import numpy as np
     >>> from types import SimpleNamespace
     >>> from dpdesign.model.system import as_system
-    >>> from dpdesign.privacy import Adjacency
+    >>> from dpdesign.privacy import Neighbouring
     >>> from dpdesign.privacy.switching_rates import switching_privacy
     >>> sys_ = as_system(np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [1.0]]), np.eye(2))
     >>> obs = SimpleNamespace(observer="full", L=0.5 * np.eye(2), coordinates=None)
     >>> priv = switching_privacy(sys_, np.array([[1.0, 2.0], [2.0, 2.0]]), np.array([[0.1, 0.3]]), obs)
-    >>> eps = switching_epsilon(priv, np.ones(2), np.full(2, 0.9), Adjacency(1.0, 0.5))
+    >>> eps = switching_epsilon(priv, np.ones(2), np.full(2, 0.9), Neighbouring(1.0, 0.5))
     >>> bool(np.all(np.isfinite(eps)))
     True
     """
     check_bound(bound)
-    if adjacency.h is not None:
-        raise DpdesignInputError(explain("adjacency.h", "the default envelope alpha^k for switching graphs", "a general envelope",
+    if neighbouring.h is not None:
+        raise DpdesignInputError(explain("neighbouring.h", "the default envelope alpha^k for switching graphs", "a general envelope",
                                          "Bound the envelope by h_constant alpha^k and scale m by h_constant."))
     c = per_agent("c", c, priv.N)
     g = per_agent("g", g, priv.N)
     keys, inverse = np.unique(np.column_stack([priv.class_of, g]), axis=0, return_inverse=True)
-    unit = np.array([class_epsilon(priv.classes[int(ci)], float(gi), adjacency, bound) for ci, gi in keys])
+    unit = np.array([class_epsilon(priv.classes[int(ci)], float(gi), neighbouring, bound) for ci, gi in keys])
     return unit[np.asarray(inverse).ravel()] / c
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
-from dpdesign.privacy.adjacency import Adjacency, ExponentialSchedule
+from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.impulse import ImpulseNorms
 
 __all__ = ["triangle_exponential", "triangle_generic", "check_domain"]
@@ -36,7 +36,7 @@ def check_domain(g: np.ndarray, rho: np.ndarray, alpha: float) -> None:
         )
 
 
-def triangle_exponential(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, g: np.ndarray, adj: Adjacency) -> np.ndarray:
+def triangle_exponential(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> np.ndarray:
     """Closed form for ``b = c g^k``, ``h = alpha^k``.
 
     With ``S_lag(g) = sum_t lag[t] g^-t`` (so ``g S_lag = sum_t ||F^t L||_1 g^-t`` for full order):
@@ -47,17 +47,17 @@ def triangle_exponential(norms: ImpulseNorms, idx: np.ndarray, c: np.ndarray, g:
     With onsets up to K0: ``g^-K0`` times the loss of a pair whose first step is interior.
     """
     g = np.asarray(g, dtype=float)
-    check_domain(g, norms.radius()[idx], adj.alpha)
-    base, onset = triangle_parts(norms, idx, g, adj)
+    check_domain(g, norms.radius()[idx], neighbouring.alpha)
+    base, onset = triangle_parts(norms, idx, g, neighbouring)
     base, onset = base / c, onset / c
-    if adj.max_onset:
-        return np.maximum(base, onset * g ** (-float(adj.max_onset)))
+    if neighbouring.max_onset:
+        return np.maximum(base, onset * g ** (-float(neighbouring.max_onset)))
     return base
 
 
-def triangle_parts(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, adj: Adjacency) -> tuple[np.ndarray, np.ndarray]:
+def triangle_parts(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> tuple[np.ndarray, np.ndarray]:
     """Triangle bounds at c = 1 of the pair starting at 0 and of an all-interior pair (onset)."""
-    m, a = adj.m, adj.alpha
+    m, a = neighbouring.m, neighbouring.alpha
     s_lag = norms.weighted_sum("lag", g, idx)
     if not norms.dyn.released:
         base = m * s_lag * g / (g - a)
@@ -79,27 +79,27 @@ def _geometric_bound(log_seq: np.ndarray, log_power: np.ndarray, rate: float) ->
     return np.where(cand.any(axis=1), np.max(scaled, axis=1), np.inf)
 
 
-def _envelope_constant(adj: Adjacency, k: np.ndarray, h: np.ndarray) -> float:
+def _envelope_constant(neighbouring: Neighbouring, k: np.ndarray, h: np.ndarray) -> float:
     """The constant C of ``h(k) <= C alpha^k``: 1 for the default envelope, else the checked promise."""
-    if adj.h is None:
+    if neighbouring.h is None:
         return 1.0
-    if adj.h_constant is None:
+    if neighbouring.h_constant is None:
         raise DpdesignInputError(
-            explain("adjacency.h_constant", "the promise h(k) <= C alpha^k for every k (a general envelope h needs it)", "None",
-                    "No finite table proves a bound beyond it; pass Adjacency(h=..., h_constant=C).")
+            explain("neighbouring.h_constant", "the promise h(k) <= C alpha^k for every k (a general envelope h needs it)", "None",
+                    "No finite table proves a bound beyond it; pass Neighbouring(h=..., h_constant=C).")
         )
-    far = adj.envelope(_FAR)
+    far = neighbouring.envelope(_FAR)
     kk = np.concatenate([k, _FAR])
     hh = np.concatenate([h, far])
     with np.errstate(divide="ignore", over="ignore"):
-        ratio = np.exp(np.log(np.maximum(hh, 0.0)) - kk * np.log(adj.alpha))
-    if not np.all(np.isfinite(hh)) or np.any(hh < 0) or np.any(ratio > adj.h_constant * (1 + 1e-12)):
+        ratio = np.exp(np.log(np.maximum(hh, 0.0)) - kk * np.log(neighbouring.alpha))
+    if not np.all(np.isfinite(hh)) or np.any(hh < 0) or np.any(ratio > neighbouring.h_constant * (1 + 1e-12)):
         bad = int(np.argmax(np.where(np.isfinite(ratio), ratio, np.inf)))
         raise DpdesignInputError(
-            explain("adjacency.h", f"h(k) finite, >= 0 and at most h_constant alpha^k = {adj.h_constant:g} * {adj.alpha:g}^k",
+            explain("neighbouring.h", f"h(k) finite, >= 0 and at most h_constant alpha^k = {neighbouring.h_constant:g} * {neighbouring.alpha:g}^k",
                     f"h({kk[bad]:.0f}) = {hh[bad]:.6g}", "Fix the envelope or state a larger h_constant.")
         )
-    return float(adj.h_constant)
+    return float(neighbouring.h_constant)
 
 
 def _growth(schedule, T: int, agents: np.ndarray) -> np.ndarray:
@@ -109,7 +109,7 @@ def _growth(schedule, T: int, agents: np.ndarray) -> np.ndarray:
     return np.full(agents.size, float(schedule.growth_bound(T)))
 
 
-def triangle_generic(norms: ImpulseNorms, idx: np.ndarray, schedule, adj: Adjacency) -> np.ndarray:
+def triangle_generic(norms: ImpulseNorms, idx: np.ndarray, schedule, neighbouring: Neighbouring) -> np.ndarray:
     """Finite-horizon sum of the loss series plus a proven geometric-times-linear tail.
 
     For k >= T, ``conv(k) <= D (k+1) mu^k`` with ``mu = max(rho_bar, alpha)`` where the
@@ -122,8 +122,8 @@ def triangle_generic(norms: ImpulseNorms, idx: np.ndarray, schedule, adj: Adjace
     T = max(norms.T, getattr(schedule, "horizon", 0), 2000)
     norms.extend(T)
     k = np.arange(T)
-    h = adj.envelope(k)
-    h_scale = _envelope_constant(adj, k, h)
+    h = neighbouring.envelope(k)
+    h_scale = _envelope_constant(neighbouring, k, h)
     rho = norms.radius()
     D = norms.dyn.n_degrees
     rho_bar = np.minimum(0.5 * (rho + 1.0), np.maximum(rho * 1.02, rho + 1e-3))
@@ -142,15 +142,15 @@ def triangle_generic(norms: ImpulseNorms, idx: np.ndarray, schedule, adj: Adjace
         agents = np.flatnonzero(idx == j)
         if agents.size == 0:
             continue
-        mu = max(rho_bar[j], adj.alpha)
+        mu = max(rho_bar[j], neighbouring.alpha)
         cg = _geometric_bound(norms.log_lag[j : j + 1, :T], norms.log_power[j : j + 1, :T], rho_bar[j])[0]
         c0 = _geometric_bound(norms.log_first[j : j + 1, :T], norms.log_power[j : j + 1, :T], rho_bar[j])[0] if norms.dyn.released else 0.0
         Dk = h_scale * (cg / mu + c0 / mu + (1.0 if norms.dyn.released else 0.0))
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             terms = np.where(conv[j][None, :] > 0, np.exp(np.log(conv[j])[None, :] - log_b[agents, :T]), 0.0)
-            head = adj.m * np.sum(terms, axis=1)
+            head = neighbouring.m * np.sum(terms, axis=1)
             ratio = _growth(schedule, T, agents) * (T + 2.0) / (T + 1.0) * mu
-            first_tail = adj.m * Dk * np.exp(np.log(T + 1.0) + T * np.log(mu) - log_b[agents, T])
+            first_tail = neighbouring.m * Dk * np.exp(np.log(T + 1.0) + T * np.log(mu) - log_b[agents, T])
             tail = np.where(ratio < 1.0, first_tail / (1.0 - ratio), np.inf)
         total = head + tail
         out[agents] = np.where(np.isfinite(Dk) & ~np.isnan(total), total, np.inf)

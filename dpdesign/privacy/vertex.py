@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.triangle import triangle_parts
 
@@ -101,18 +101,18 @@ class VertexBound:
     signs: np.ndarray
 
 
-def vertex_exponential(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, adj: Adjacency) -> np.ndarray:
+def vertex_exponential(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> np.ndarray:
     """Sound epsilon at c = 1 for each (degree ``idx[i]``, decay ``g[i]``) pair (g in the domain).
 
     With ``max_onset = K0``: ``max(V, g^-K0 V_interior)``, as for the triangle bound.
     """
     out = np.empty(len(g))
     for i, (j, gi) in enumerate(zip(np.asarray(idx), np.asarray(g, dtype=float))):
-        vb = vertex_bound(norms, int(j), float(gi), adj)
+        vb = vertex_bound(norms, int(j), float(gi), neighbouring)
         # g^-K0 overflows to inf for absurd onsets: that is the honest value, not a warning.
         with np.errstate(over="ignore"):
-            onset_factor = float(np.exp(-adj.max_onset * np.log(gi))) if adj.max_onset else 1.0
-        out[i] = max(vb.value, vb.interior * onset_factor) if adj.max_onset else vb.value
+            onset_factor = float(np.exp(-neighbouring.max_onset * np.log(gi))) if neighbouring.max_onset else 1.0
+        out[i] = max(vb.value, vb.interior * onset_factor) if neighbouring.max_onset else vb.value
     return out
 
 
@@ -269,12 +269,12 @@ def _doll_sizes(J: int) -> list[int]:
     return sorted({1, max(1, J // 4), max(1, J // 2), J})
 
 
-def vertex_bound(norms: ImpulseNorms, j: int, g: float, adj: Adjacency) -> VertexBound:
-    """The vertex bound (module docstring) of degree row j at decay g, m = c = 1 times ``adj.m``."""
+def vertex_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbouring) -> VertexBound:
+    """The vertex bound (module docstring) of degree row j at decay g, m = c = 1 times ``neighbouring.m``."""
     dyn = norms.dyn
     F, G, E = dyn.F[j], dyn.G[j], dyn.E[j]
     n, q = G.shape
-    r = adj.alpha / g
+    r = neighbouring.alpha / g
     J = _choose_J(r)
     H = _choose_H(norms, j, g, J)
     while J * q * H * n > _VEC_DOUBLES and (J > 8 or H > J + 1):
@@ -283,7 +283,7 @@ def vertex_bound(norms: ImpulseNorms, j: int, g: float, adj: Adjacency) -> Verte
             J //= 2
         else:
             H = max(J + 1, H // 2)
-    tri_base, tri_int = (float(x[0]) * 1.0 for x in triangle_parts(norms, np.array([j]), np.array([g]), Adjacency(1.0, adj.alpha)))
+    tri_base, tri_int = (float(x[0]) * 1.0 for x in triangle_parts(norms, np.array([j]), np.array([g]), Neighbouring(1.0, neighbouring.alpha)))
     base_int = vertex_response(F, G + F @ E, E, g, H)
     vecs_int = [_shifted(base_int, s, n, r) for s in range(J)]
     # Triangle tails beyond H of each of the first J inputs (interior), proven.
@@ -317,5 +317,5 @@ def vertex_bound(norms: ImpulseNorms, j: int, g: float, adj: Adjacency) -> Verte
         nodes, exact = nodes + nk, exact and ok
         value = min(tri_base, up + rel + float(np.sum(tails_first)) + r**J * interior)
         lower, best = lo + rel, (o1, s1)
-    m = adj.m
+    m = neighbouring.m
     return VertexBound(m * value, m * lower, m * tri_base, m * interior, J, H, nodes, exact, best[0], best[1])

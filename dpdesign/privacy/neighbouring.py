@@ -1,6 +1,6 @@
 """The neighbouring relation and the noise schedules the sound accountant prices.
 
-:class:`Adjacency` is the explicit neighbouring relation (one agent's outputs differ by
+:class:`Neighbouring` is the explicit neighbouring relation (one agent's outputs differ by
 ``||dy(k)||_1 <= m h(k)``); the schedules are the Laplace scales ``b_i(k)`` of the
 broadcast noise.  Each schedule knows its scale, the logarithm of its scale (the
 accountant sums ``1 / b_i(k)`` in log space, so a scale that underflows gives ``inf``,
@@ -21,12 +21,15 @@ import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
 
-__all__ = ["Adjacency", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
+__all__ = ["Neighbouring", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
 
 
 @dataclass(frozen=True)
-class Adjacency:
-    """Adjacent outputs: one agent's ``||y(k) - y'(k)||_1 <= m h(k)`` (Definition 3 (adjacent outputs)).
+class Neighbouring:
+    """The neighbouring relation: one agent's outputs differ by ``||y(k) - y'(k)||_1 <= m h(k)`` (Definition 3 (adjacent outputs)).
+
+    (Called the neighbouring relation, as in dp-accounting, so that it is not confused with
+    the graph's adjacency matrix ``Network.adjacency``.)
 
     Parameters
     ----------
