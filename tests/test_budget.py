@@ -4,14 +4,15 @@
 import numpy as np
 import pytest
 
+import dpdesign.budget as budget_layer
 import dpdesign.budget.fixed as budget
 import dpdesign.privacy as privacy
+from dpdesign.core.roots import bracketed_root
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.examples import example1
-from dpdesign.privacy import BOUNDS, Adjacency, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon
-
+from dpdesign.privacy import BOUNDS, Neighbouring, ExponentialSchedule, ImpulseNorms, full_order_dynamics, tight_epsilon
 
 
 def example1_norms():
@@ -23,63 +24,115 @@ def example1_norms():
 def test_vertex_budget_meets_eps_star_with_no_larger_decay(eps_star, max_onset):
     ex, norms = example1_norms()
     idx = np.zeros(10, int)
-    adj = Adjacency(ex.m, ex.alpha, max_onset=max_onset)
-    g = {b: budget.tight_decay(norms, idx, ex.c, eps_star, adj, np.zeros(10), bound=b) for b in BOUNDS}
+    neighbouring = Neighbouring(ex.m, ex.alpha, max_onset=max_onset)
+    g = {b: budget.tight_decay(norms, idx, ex.c, eps_star, neighbouring, np.zeros(10), bound=b) for b in BOUNDS}
     for b in BOUNDS:
-        eps = tight_epsilon(norms, idx, ExponentialSchedule(ex.c, g[b]), adj, bound=b)
+        eps = tight_epsilon(norms, idx, ExponentialSchedule(ex.c, g[b]), neighbouring, bound=b)
         assert np.all(eps <= eps_star * (1 + 1e-12)) and np.all(eps >= eps_star * (1 - 1e-9))
     assert np.all(g["vertex"] <= g["triangle"]) and np.any(g["vertex"] < g["triangle"] - 1e-3)
 
 
 def test_amplitude_is_proportional_and_vertex_needs_less_noise():
     ex, norms = example1_norms()
-    idx, adj = np.zeros(10, int), Adjacency(ex.m, ex.alpha)
-    c = {b: budget.tight_amplitude(norms, idx, ex.g, 2.0, adj, bound=b) for b in BOUNDS}
+    idx, neighbouring = np.zeros(10, int), Neighbouring(ex.m, ex.alpha)
+    c = {b: budget.tight_amplitude(norms, idx, ex.g, 2.0, neighbouring, bound=b) for b in BOUNDS}
     for b in BOUNDS:  # epsilon is exactly proportional to 1/c: the least c meets the budget with equality
-        assert np.allclose(tight_epsilon(norms, idx, ExponentialSchedule(c[b], ex.g), adj, bound=b), 2.0, rtol=1e-12)
+        assert np.allclose(tight_epsilon(norms, idx, ExponentialSchedule(c[b], ex.g), neighbouring, bound=b), 2.0, rtol=1e-12)
     assert np.all(c["vertex"] < c["triangle"])
 
 
 def test_vertex_feasible_where_triangle_is_not():
     """A budget between the two bounds at g -> 1 is met under the vertex bound and refused under the triangle."""
     ex, norms = example1_norms()
-    idx, adj = np.zeros(1, int), Adjacency(ex.m, ex.alpha)
+    idx, neighbouring = np.zeros(1, int), Neighbouring(ex.m, ex.alpha)
     one = np.array([ALMOST_ONE])
-    tri = float(tight_epsilon(norms, idx, ExponentialSchedule(np.ones(1), one), adj, bound="triangle")[0])
-    ver = float(tight_epsilon(norms, idx, ExponentialSchedule(np.ones(1), one), adj)[0])
+    tri = float(tight_epsilon(norms, idx, ExponentialSchedule(np.ones(1), one), neighbouring, bound="triangle")[0])
+    ver = float(tight_epsilon(norms, idx, ExponentialSchedule(np.ones(1), one), neighbouring)[0])
     eps_star = 0.5 * (tri + ver)
-    g = budget.tight_decay(norms, idx, np.ones(1), eps_star, adj, np.zeros(1))
-    assert float(tight_epsilon(norms, idx, ExponentialSchedule(np.ones(1), g), adj)[0]) <= eps_star
+    g = budget.tight_decay(norms, idx, np.ones(1), eps_star, neighbouring, np.zeros(1))
+    assert float(tight_epsilon(norms, idx, ExponentialSchedule(np.ones(1), g), neighbouring)[0]) <= eps_star
     with pytest.raises(BudgetInfeasibleError):
-        budget.tight_decay(norms, idx, np.ones(1), eps_star, adj, np.zeros(1), bound="triangle")
+        budget.tight_decay(norms, idx, np.ones(1), eps_star, neighbouring, np.zeros(1), bound="triangle")
 
 
 @pytest.mark.parametrize("call", ["decay", "amplitude", "schedule"])
 def test_bound_validated_at_the_door(call):
     ex, norms = example1_norms()
-    idx, adj = np.zeros(10, int), Adjacency(ex.m, ex.alpha)
+    idx, neighbouring = np.zeros(10, int), Neighbouring(ex.m, ex.alpha)
     with pytest.raises(DpdesignInputError, match="bound"):
         if call == "decay":
-            budget.tight_decay(norms, idx, ex.c, 2.0, adj, np.zeros(10), bound="exact")
+            budget.tight_decay(norms, idx, ex.c, 2.0, neighbouring, np.zeros(10), bound="exact")
         elif call == "amplitude":
-            budget.tight_amplitude(norms, idx, ex.g, 2.0, adj, bound=None)
+            budget.tight_amplitude(norms, idx, ex.g, 2.0, neighbouring, bound=None)
         else:
             priv = GainPrivacy(norms, idx, np.array([0.61]), None, 0.95)
-            budget.noise_schedule(priv, "full", "tight", ex.c, 2.0, adj, np.zeros(10), bound="Vertex")
+            budget.noise_schedule(priv, "full", "tight", ex.c, 2.0, neighbouring, np.zeros(10), bound="Vertex")
 
 
 def test_contract_names_importable():
-    for name in ["Adjacency", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule", "DifferenceDynamics",
+    for name in ["Neighbouring", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule", "DifferenceDynamics",
                  "full_order_dynamics", "reduced_order_dynamics", "ImpulseNorms", "tight_epsilon", "epsilon_dp1", "epsilon_con2",
                  "epsilon_con3", "epsilon_cdpp", "epsilon_dp2", "epsilon_con4", "epsilon_con5", "epsilon_cdppp", "induced_1norm", "BOUNDS"]:
         assert hasattr(privacy, name), name
-    for name in ["tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN", "GainPrivacy", "gain_privacy",
-                 "paper_design_epsilon", "tight_design_epsilon", "noise_schedule"]:
-        assert hasattr(budget, name), name
+    for name in ["tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced", "G_MARGIN", "paper_design_epsilon",
+                 "tight_design_epsilon", "noise_schedule", "switching_decay", "switching_amplitude", "switching_noise_schedule",
+                 "accuracy_schedule"]:
+        assert name in budget_layer.__all__ and hasattr(budget_layer, name), name
+    # the budget layer re-exports its own names, never the accounting's
+    assert not set(budget_layer.__all__) & set(privacy.__all__)
     assert BOUNDS == ("vertex", "triangle")
 
 
-def test_adjacency_checked_at_the_door():
+def test_neighbouring_checked_at_the_door():
     for bad in ({"m": 0.0}, {"m": float("nan")}, {"alpha": 1.0}, {"alpha": 0.0}, {"h_constant": -1.0}):
         with pytest.raises(DpdesignInputError):
-            Adjacency(**bad)
+            Neighbouring(**bad)
+
+
+# --------------------------------------------------------------------------- the one root search
+
+
+@pytest.mark.parametrize("method", ["illinois", "bisect"])
+def test_root_search_returns_the_accepted_end_near_a_closed_form_root(method):
+    """phi(x) = 2 - x^2 on [0, 2]: the root is sqrt(2); the answer is never on the refused side."""
+    calls = []
+
+    def phi(x):
+        calls.append(x)
+        return 2.0 - x * x
+
+    x = bracketed_root(phi, 0.0, 2.0, xtol=1e-12, method=method)
+    assert 2.0 - x * x <= 0.0 and x - np.sqrt(2.0) <= 1e-11 * x
+    assert all(0.0 <= p <= 2.0 for p in calls)
+    if method == "illinois":
+        assert len(calls) < 20  # superlinear: bisection needs about 40 for this width
+
+
+def test_root_search_side_by_side_equals_one_at_a_time():
+    """Array brackets are searched together, each as if alone (phi sees the open rows only)."""
+    targets = np.array([0.3, 1.7, 2.9, 4.0])
+    seen_rows = []
+
+    def phi(x, rows):
+        seen_rows.append(rows.copy())
+        return targets[rows] - x**3
+
+    together = bracketed_root(phi, np.zeros(4), np.full(4, 2.0), xtol=1e-13, ftol=1e-12)
+    alone = [bracketed_root(lambda x, t=t: t - x**3, 0.0, 2.0, xtol=1e-13, ftol=1e-12) for t in targets]
+    np.testing.assert_allclose(together, alone, rtol=1e-15)
+    assert np.all(targets - together**3 <= 0) and np.allclose(together, np.cbrt(targets), rtol=1e-11)
+    assert all(set(r) <= set(range(4)) for r in seen_rows)
+
+
+def test_root_search_bisects_a_predicate_to_its_threshold():
+    """A feasible/infeasible predicate (an LMI's answer): bisection halves the bracket down to xtol."""
+    threshold = 0.637
+    x = bracketed_root(lambda r: -1.0 if r >= threshold else 1.0, 0.5, 1.0, xtol=1e-9, method="bisect", steps=60)
+    assert threshold <= x <= threshold * (1 + 1e-9)
+
+
+def test_root_search_keeps_a_bad_top_rather_than_a_failing_point():
+    """phi(hi) > 0 (a wrong bracket): hi comes back as given, never a point that fails."""
+    assert bracketed_root(lambda x: 1.0 - 0.1 * x, 0.0, 2.0, xtol=1e-9) == 2.0
+    with pytest.raises(DpdesignInputError, match="method"):
+        bracketed_root(lambda x: -x, 0.0, 1.0, xtol=1e-9, method="brent")

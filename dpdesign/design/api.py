@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.model.agreement import accuracy_schedule, average_amplitude, deviation
+from dpdesign.budget.accuracy import accuracy_schedule
+from dpdesign.model.agreement import average_amplitude, deviation
 from dpdesign.model.protocol import protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
@@ -24,7 +25,7 @@ from dpdesign.design.result import Design, check_design
 from dpdesign.design.conditions import fixed_conditions, fixed_rate_parts, switching_conditions, switching_rate_parts
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from dpdesign.model.switching import SwitchingNetwork, as_topology
-from dpdesign.privacy.adjacency import Adjacency
+from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
 from dpdesign.design.search import JointSearch, privacy_aware_search
@@ -140,7 +141,7 @@ def _require_transform(observer: str, T: Any, given: list[str]) -> None:
 
 def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()) -> Design:
     priv = gain_privacy(system, network, cons.K, obs)
-    adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     g, c = readonly(g), readonly(c)
     eps_sound = tight_design_epsilon(priv, c, g, adjacency)
     eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
@@ -218,7 +219,7 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     g, c : float or array_like
         Noise decay and amplitude, scalars or one per agent.
     m, alpha : float
-        Adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
+        Neighbouring envelope ``||dy(k)||_1 <= m alpha^k``.
     observer : {"full", "reduced"}
     accountant : {"tight", "paper"}
         "tight" (sound, default) or "paper" (Corollaries 5 (closed-form epsilon, full order) / 10 (closed-form epsilon, reduced order)).
@@ -267,7 +268,7 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
         eps_star = positive_finite("eps_star", eps_star)
     if isinstance(network, SwitchingNetwork):
         _switching_options(accountant)
-        adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+        adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
         cons, cert, priv, eps = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P)
         return _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, "given", eps_star, max_onset)
     cons = given_consensus_gain(Ac, Bc, K, network, P)
@@ -298,7 +299,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     observer : {"full", "reduced"}
         Full-order observer (eq. (6)) or reduced-order (eq. (24)).
     m, alpha : float
-        Adjacency envelope ``||dy(k)||_1 <= m alpha^k``.
+        Neighbouring envelope ``||dy(k)||_1 <= m alpha^k``.
     c : float, array_like or None
         Noise amplitude, scalar or per agent; None picks the least c_i that meets
         eps_star at the fastest rate the gains allow.
@@ -321,7 +322,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         With c None: "rate" (default) takes the fastest decay the gains allow;
         "accuracy" takes the point of the sound budget curve ``c_i = eps_1,i(g_i) / eps_star``
         whose noise moves the agents' agreement least
-        (:func:`dpdesign.model.agreement.accuracy_schedule`; for method="auto" the gains the
+        (:func:`dpdesign.budget.accuracy.accuracy_schedule`; for method="auto" the gains the
         search picks get that schedule).  With c given both objectives coincide.
     max_rate : float, optional
         Ceiling on the noise decays g_i for ``objective="accuracy"``.
@@ -378,7 +379,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         if given_obs.radius >= 1:
             raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given_obs.radius:.6g}",
                                                 "Pass other poles or another L, or let dpdesign design it."))
-    adjacency = Adjacency(m=m, alpha=alpha, max_onset=max_onset)
+    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     if isinstance(network, SwitchingNetwork):
         return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
                                      accountant, max_onset, objective)

@@ -10,7 +10,7 @@ from types import MappingProxyType
 from typing import Mapping
 import numpy as np
 from dpdesign.privacy.dynamics import GainPrivacy
-from dpdesign.privacy.switching import SwitchingPrivacy
+from dpdesign.privacy.switching_rates import SwitchingPrivacy
 from dpdesign.synthesis.switched import SwitchingConsensus
 from dpdesign.design.result import Condition, condition, EPS_SLACK
 from dpdesign.model.network.graph import Network
