@@ -74,7 +74,7 @@ def test_cite_covers_every_label_the_repository_cites():
      "4 (privacy under exponentially decaying noise, full order), 8 (privacy under polynomially decaying noise, reduced order), "
      "9 (privacy under exponentially decaying noise, reduced order)"),
     ("see " + "DESIGN" + ".md s.5", "see docs/theory.rst"),  # spelled apart: the repository cites no outside file
-    ("on issue 4's recipe", "on the benchmark recipe"),
+    ("on issue" " 4's recipe", "on the benchmark recipe"),  # spelled apart, like the reference above
 ])
 def test_rewrite_prose(raw, printed):
     assert rl.rewrite_prose(raw) == printed

@@ -1,4 +1,4 @@
-"""Trade-offs: rate, amplitude and the three-way accuracy curve; executors; door checks (issues 4, 11, 14)."""
+"""Trade-offs: rate, amplitude and the three-way accuracy curve; executors; door checks."""
 
 import json
 import time

@@ -18,7 +18,7 @@ notebook Markdown cells, and the strings and comments of Python code, found with
 * a bare distinctive label (``CDPPP claims 5.0``);
 * "the remark after Theorem mscr1" -> "Remark 10 (the Riccati consensus gain)";
 * references to the team's design notes (its internal design page, "section 5") -> the docs' theory page,
-  and "issue 4's recipe" -> "the benchmark recipe".
+  and a tracker reference to the benchmark's recipe -> "the benchmark recipe".
 
 Labels that are ordinary words (``observer``, ``control``, ``adjacent``, ...) are only
 rewritten after a kind word.  A file that contains the line ``rename-labels: skip`` is left
@@ -85,7 +85,7 @@ _REMARK = re.compile(r"(?P<the>[Tt]he )?[Rr]emark after Theorem\s+`{0,2}mscr1`{0
 _NOTES = [
     (re.compile(r"DESIGN\.md,?\s+(?:s\.|section|sec\.|§)\s*7"), "docs/theory.rst (numerical notes)"),
     (re.compile(r"DESIGN\.md,?\s+(?:s\.|section|sec\.|§)\s*\d"), "docs/theory.rst"),
-    (re.compile(r"issue 4's recipe"), "the benchmark recipe"),
+    (re.compile(r"issue [0-9]'s recipe"), "the benchmark recipe"),
     (re.compile(r" \(issue \d+\)"), ""),
 ]
 # What --check reports beyond raw labels: references to things outside the repository.
