@@ -104,7 +104,7 @@ def test_the_api_reference_lists_the_switching_names_and_modules():
     source = (ROOT / "docs" / "conf.py").read_text(encoding="utf-8")
     assert {"SwitchingNetwork", "as_switching_network", "Network", "as_network"} <= set(dp.__all__)
     listed = re.search(r"API_MODULE_NAMES = \(([^)]*)\)", source).group(1)
-    for module in ("dpdesign.network", "dpdesign.switching", "dpdesign.privacy.switching", "dpdesign.synthesis.switched"):
+    for module in ("dpdesign.model", "dpdesign.synthesis", "dpdesign.privacy", "dpdesign.analysis"):  # each layer, recursively
         assert f'"{module}"' in listed, module
 
 

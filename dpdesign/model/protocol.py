@@ -147,8 +147,8 @@ def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next:
     Returns
     -------
     (..., p) array.  Full order (eq. (6)): ``(A - L C) xhat + B u + L y``.  Reduced order
-    (eq. (24)): ``A11 x1hat + A12 y + B1 u + Lbar (ybar - A21 x1hat)`` with ``ybar = y(k+1) -
-    A22 y(k) - B2 u(k)`` formed from the measurements; both have the error dynamics ``P.F``.
+    (eq. (24)): ``A11 x1hat + A12 y + B1 u + Lbar (ybar - A21 x1hat)`` with
+    ``ybar = y(k+1) - A22 y(k) - B2 u(k)`` formed from the measurements; both have the error dynamics ``P.F``.
     """
     if Bu is None:
         Bu = matmul_rows(u, P.B.T)

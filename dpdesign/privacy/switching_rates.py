@@ -140,7 +140,7 @@ def degree_sequences(D: int, p: int) -> np.ndarray:
 
 
 def degree_products(F: np.ndarray, p: int) -> np.ndarray:
-    """All products ``F[s_p-1] ... F[s_0]`` of length p (s over D^p), shape (D^p, n, n)."""
+    """All products ``F[s_p-1] (...) F[s_0]`` of length p (s over D^p), shape (D^p, n, n)."""
     seqs = degree_sequences(F.shape[0], p)
     out = np.broadcast_to(np.eye(F.shape[1]), (len(seqs),) + F.shape[1:]).copy()
     for t in range(p):

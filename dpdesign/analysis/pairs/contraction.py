@@ -116,7 +116,7 @@ def _long_period_contraction(Fs: np.ndarray) -> tuple[int, float]:
 
 
 def sequence_powers(Fs_T: np.ndarray, phase: int, T: int) -> np.ndarray:
-    """Row-layout transitions from ``phase``: ``out[t] = Fs_T[phase] @ ... @ Fs_T[phase + t - 1]`` (mod period)."""
+    """Row-layout transitions from ``phase``, the products ``Fs_T[phase] @ (...) @ Fs_T[phase + t - 1]`` (mod period)."""
     per, n = Fs_T.shape[0], Fs_T.shape[1]
     out = np.empty((T, n, n))
     out[0] = np.eye(n)

@@ -233,14 +233,14 @@ def range_enclosure(M: np.ndarray, derr: np.ndarray, root: bool, r: np.ndarray |
 
     With a positive diagonal ``G`` every eigenvalue of M lies in the numerical range of
     ``K = G M G^-1`` (similar to M), whose support at angle theta is ``lambda_max`` of the
-    Hermitian part of ``e^(-i theta) K``, and in the union of K's Gershgorin discs.  Grounded
+    Hermitian part of ``e^(-i theta) K``, and in the union of the Gershgorin discs of ``K``.  Grounded
     block: ``G = diag(sqrt(x / y))``, ``x = M^-T 1``, ``y = M^-1 1`` (the weight that makes
     ``H M + M' H`` positive definite for an M-matrix), and discs scaled by ``y`` (radius
     ``d_i - 1 / y_i``).  Root block: ``G = diag(v)``, ``v = sqrt(r)``, and the half-plane
     ``Re z >= mu``: a left eigenvector y of a nonzero eigenvalue has ``1'y = 0`` exactly, so
     ``w = G^-1 y`` is orthogonal to v and ``Re lambda = w* sym(K) w / w* w >= min over v-perp``,
     which is at least ``lambda_min(sym(K) + tau v v')``.  Any positive weights are valid (the
-    computed ones only make the bounds tight).  Margins: the rounding of K (2u |K|), of
+    computed ones only make the bounds tight).  Margins: the rounding of K (``2u |K|``), of
     its Hermitian parts (2 gamma_4 ||K||_F), the eigensolver (``_SOLVER_C n u ||.||_F``) and
     the stored diagonal (``max derr``).
     """
