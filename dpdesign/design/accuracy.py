@@ -150,35 +150,10 @@ class Accuracy:
 
 
 def design_accuracy(design, *, steps: int | None = None) -> Accuracy:
-    """The exact accuracy of a checked design: the agreement's deviation, its offset and the added disagreement.
+    """The exact accuracy of a checked design (see :func:`dpdesign.accuracy` for the parameters and errors).
 
-    The public entry point is :func:`dpdesign.accuracy`, which checks that ``design`` is a
-    Design first; :meth:`Design.report` calls this directly (its own design needs no check).
-
-    Parameters
-    ----------
-    design : a :class:`~dpdesign.design.Design` (from ``design_gains`` or ``analyze``).
-    steps : horizon of the per-step arrays (default: until the slowest term falls by 1e-6).
-
-    Returns
-    -------
-    Accuracy
-
-    Raises
-    ------
-    DpdesignInputError
-        ``design`` is not a Design, or ``steps`` is not an integer in [1, MAX_STEPS], or a
-        switching network whose agreement value depends on the sequence (graphs with
-        different left vectors, a given signal, a Markov chain out of stationarity).
-
-    Examples
-    --------
-    >>> import dpdesign as dp
-    >>> from dpdesign.examples import example1
-    >>> ex = example1()
-    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
-    >>> dp.accuracy(d).offset.kind
-    'unstable'
+    :func:`dpdesign.accuracy` checks that ``design`` is a Design and calls this;
+    :meth:`Design.report` calls it directly (its own design needs no check).
     """
     A, B, back = protocol_pair(design.system, design.coordinates if design.observer == "reduced" else None)
     if steps is None:
