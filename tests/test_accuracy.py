@@ -278,17 +278,32 @@ def test_accuracy_objective_under_a_rate_ceiling_and_with_auto():
     assert accuracy(auto_acc, steps=1).deviation <= accuracy(auto_rate, steps=1).deviation
 
 
-@settings(max_examples=5)
+#: Draws of the current run of the random-systems property: "certified" and "refused".
+RANDOM_OUTCOMES: dict[str, int] = {}
+
+
+@settings(max_examples=5, derandomize=True, database=None)
 @given(seed=st.integers(0, 2**32 - 1))
-def test_accuracy_objective_never_worse_on_random_systems(seed):
+def accuracy_objective_never_worse_on_random_systems(seed):
     A, B, C, G = random_case(np.random.default_rng(seed), n_range=(2, 3), agents_range=(6, 9))
     try:
         rate = dp.design_gains(A, B, C, G, 4.0, c=None, method="riccati")
     except dp.DpdesignError:
+        RANDOM_OUTCOMES["refused"] = RANDOM_OUTCOMES.get("refused", 0) + 1
         return
+    RANDOM_OUTCOMES["certified"] = RANDOM_OUTCOMES.get("certified", 0) + 1
     acc = dp.design_gains(A, B, C, G, 4.0, c=None, method="riccati", objective="accuracy")
     assert acc.certified and acc.epsilon <= 4.0 * (1 + 1e-9) and np.all(np.isfinite(acc.c))
     assert accuracy(acc, steps=1).deviation <= accuracy(rate, steps=1).deviation * (1 + 1e-12)
+
+
+@pytest.mark.slow
+def test_accuracy_objective_never_worse_on_random_systems():
+    """Floor: 2 of the 5 derandomized random cases have a riccati design to compare with (3 today)."""
+    RANDOM_OUTCOMES.clear()
+    accuracy_objective_never_worse_on_random_systems()
+    print(f"random accuracy outcomes: {RANDOM_OUTCOMES}")
+    assert RANDOM_OUTCOMES.get("certified", 0) >= 2, RANDOM_OUTCOMES
 
 
 def test_objective_bad_input():

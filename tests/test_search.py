@@ -59,16 +59,36 @@ def _triangle_epsilon(A, B, C, K, L, degree, c, g, m, alpha, terms=3000):
     return m / (c * (g - alpha)) * total
 
 
-@settings(max_examples=6)
+#: Per property: how many drawn cases were designed ("certified") and refused in the current run.
+OUTCOMES: dict[str, dict[str, int]] = {}
+
+
+def _count(test: str, outcome: str) -> None:
+    OUTCOMES.setdefault(test, {}).setdefault(outcome, 0)
+    OUTCOMES[test][outcome] += 1
+
+
+def _run_with_floor(prop, floor: int) -> None:
+    """Run the hypothesis property ``prop``; at least ``floor`` of its draws must not have returned early."""
+    OUTCOMES.pop(prop.__name__, None)
+    prop()
+    counts = OUTCOMES.get(prop.__name__, {})
+    print(f"{prop.__name__}: {counts}")
+    assert counts.get("certified", 0) >= floor, counts
+
+
+@settings(max_examples=6, derandomize=True, database=None)
 @given(case=SMALL_CASES)
-def test_auto_designs_are_certified_from_scratch(case):
+def auto_designs_are_certified_from_scratch(case):
     """Every auto design holds up against independent checks: radii from numpy eigenvalues of the
     matrices, and a simulated adjacent pair's loss <= epsilon_i <= the triangle bound summed directly."""
     (A, B, C), G = case
     try:
         d = dp.design_gains(A, B, C, G, 5.0, c=10.0)
-    except dp.InfeasibleDesignError:
+    except (dp.InfeasibleDesignError, dp.NotStabilizableError, dp.NotDetectableError):
+        _count("auto_designs_are_certified_from_scratch", "refused")
         return  # some random systems have no design; the benchmark measures how many
+    _count("auto_designs_are_certified_from_scratch", "certified")
     assert d.certified
     observer = _spectral_radius(A - d.L @ C)
     consensus = _brute_consensus_radius(A, B, d.K, G)
@@ -85,15 +105,22 @@ def test_auto_designs_are_certified_from_scratch(case):
     assert np.max(d.epsilon_i) <= 5.0 * (1 + 1e-9)
 
 
-@settings(max_examples=4)
+def test_auto_designs_are_certified_from_scratch():
+    """Floor: 4 of the 6 derandomized cases are designed (5 today)."""
+    _run_with_floor(auto_designs_are_certified_from_scratch, 4)
+
+
+@settings(max_examples=4, derandomize=True, database=None)
 @given(case=SMALL_CASES)
-def test_auto_reduced_order_designs_hold_against_pairs(case):
+def auto_reduced_order_designs_hold_against_pairs(case):
     """Reduced order: independent radii in xbar coordinates, and no adjacent pair beats the claim."""
     (A, B, C), G = case
     try:
         d = dp.design_gains(A, B, C, G, 5.0, c=10.0, observer="reduced")
-    except dp.InfeasibleDesignError:
+    except (dp.InfeasibleDesignError, dp.NotStabilizableError, dp.NotDetectableError):  # the draw has no design
+        _count("auto_reduced_order_designs_hold_against_pairs", "refused")
         return
+    _count("auto_reduced_order_designs_hold_against_pairs", "certified")
     co = d.coordinates
     assert d.certified
     assert _spectral_radius(co.A11 - d.L @ co.A21) < 1
@@ -103,6 +130,13 @@ def test_auto_reduced_order_designs_hold_against_pairs(case):
     assert loss <= d.epsilon_i[agent] * (1 + 1e-9)
 
 
+@pytest.mark.slow
+def test_auto_reduced_order_designs_hold_against_pairs():
+    """Floor: 3 of the 4 derandomized cases are designed (4 today)."""
+    _run_with_floor(auto_reduced_order_designs_hold_against_pairs, 3)
+
+
+@pytest.mark.slow
 def test_auto_never_slower_than_riccati_recipe(rng):
     """The Riccati K with the placed L is one of auto's candidates."""
     for _ in range(3):
@@ -115,6 +149,7 @@ def test_auto_never_slower_than_riccati_recipe(rng):
         assert auto.rate <= ric.rate * (1 + 1e-6)
 
 
+@pytest.mark.slow
 def test_auto_designs_where_the_recipe_cannot():
     """A random system whose Riccati K and placed L leave A - LC - d BK unstable for the largest degrees."""
     A, B, C, G = random_case(np.random.default_rng([0, 0]))
@@ -161,6 +196,7 @@ def test_given_gains_without_stability_rejected(method):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, L=np.zeros((2, 1)), method=method)
 
 
+@pytest.mark.slow
 def test_nonsmooth_fallback_designs_what_the_lmis_cannot():
     """Common Lyapunov matrices are conservative: here only the Nelder-Mead fallback finds a pair."""
     A, B, C, G = random_case(np.random.default_rng([1, 77]))
@@ -173,6 +209,7 @@ def test_nonsmooth_fallback_designs_what_the_lmis_cannot():
     assert loss <= d.epsilon_i[agent] * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_no_design_error_names_what_failed():
     """A case with no stable estimate-difference dynamics: the error names the matrices and the fixes."""
     A, B, C, G = random_case(np.random.default_rng([0, 53]))
@@ -249,17 +286,26 @@ def test_summary_is_short_lines_with_counts_per_outcome():
     assert lines[2].startswith("  best: ") and f"rate {result.candidates[0].rate:.4f}" in lines[2]
 
 
-def test_bound_keyword_only_when_the_budget_takes_it():
-    from dpdesign.design.search import _bound_kw
+def test_the_searchs_cheap_bound_is_the_summed_triangle_bound_and_never_below_the_default():
+    """The bound the search charges (SEARCH_BOUND, the triangle bound) against the series summed
+    directly here, and the default (vertex) bound of the winner between a simulated pair and it."""
+    from dpdesign.budget.fixed import tight_design_epsilon
+    from dpdesign.design.search import SEARCH_BOUND
+    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy.dynamics import gain_privacy
 
-    def old(priv, *, xtol=1.0):
-        return priv
-
-    def new(priv, *, xtol=1.0, bound="vertex"):
-        return priv
-
-    assert _bound_kw("triangle", old) == {}
-    assert _bound_kw("triangle", new) == {"bound": "triangle"}
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati")
+    priv = gain_privacy(d.system, d.network, d.K, d.observer_gain)
+    adjacency = Adjacency(m=ex.m, alpha=ex.alpha)
+    cheap = tight_design_epsilon(priv, d.c, d.g, adjacency, bound=SEARCH_BOUND)
+    default = tight_design_epsilon(priv, d.c, d.g, adjacency)
+    np.testing.assert_allclose(default, d.epsilon_i, rtol=1e-12)
+    for agent in range(d.network.N):
+        args = (ex.A, ex.B, ex.C, d.K, d.L, float(d.network.degrees[agent]), float(d.c[agent]), float(d.g[agent]), ex.m, ex.alpha)
+        assert cheap[agent] == pytest.approx(_triangle_epsilon(*args), rel=1e-6)
+        assert _pair_loss(*args) <= default[agent] * (1 + 1e-9)
+        assert default[agent] <= cheap[agent] * (1 + 1e-12)
 
 
 def test_search_charges_the_cheap_bound_and_the_winner_the_default(monkeypatch):
@@ -280,9 +326,9 @@ def test_search_charges_the_cheap_bound_and_the_winner_the_default(monkeypatch):
     assert calls[:-1] and set(calls[:-1]) == {search.SEARCH_BOUND}
 
 
-@settings(max_examples=10)
+@settings(max_examples=10, derandomize=True, database=None)
 @given(seed=st.integers(0, 2**32 - 1))
-def test_privacy_observer_program_certificate(seed):
+def privacy_observer_program_certificate(seed):
     """rho(F(d)) < r on the whole degree interval and rho(F(0)) < r whenever the LMI returns L."""
     gen = np.random.default_rng(seed)
     n, q = int(gen.integers(2, 5)), 1
@@ -295,6 +341,13 @@ def test_privacy_observer_program_certificate(seed):
     r = 0.95
     L = prog.gain(r)
     if L is None:
+        _count("privacy_observer_program_certificate", "refused")
         return
+    _count("privacy_observer_program_certificate", "certified")
     for d in np.concatenate([[0.0], np.linspace(lo, hi, 9)]):
         assert _spectral_radius(A - d * B @ K - L @ C) < r + 1e-6
+
+
+def test_privacy_observer_program_certificate():
+    """Floor: the LMI returns L for 7 of the 10 derandomized systems (9 today)."""
+    _run_with_floor(privacy_observer_program_certificate, 7)
