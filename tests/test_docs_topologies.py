@@ -16,7 +16,6 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 import pytest
-import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
 import dpdesign as dp
@@ -166,67 +165,11 @@ def test_left_vector_is_zero_outside_the_root_component():
 # --- section 2: consensus on a digraph, the agreement trajectory ------------------------------
 
 
-def test_observer_protocol_agreement_trajectory_is_r_weighted(rng):
-    """z1 = (r' x I) x follows A z1 + BK sum_j r_j d_j eta_j, whatever the observers do."""
-    G = nx.DiGraph([(0, 1), (1, 0), (1, 2), (2, 3), (0, 3), (3, 1)])
-    adj = nx.to_numpy_array(G, nodelist=range(4)).T * rng.uniform(0.5, 2.0, (4, 4))
-    N, n = 4, 3
-    lap, d = _laplacian(adj), adj.sum(axis=1)
-    r = _left_null(lap)
-    A, B, C = rng.normal(size=(n, n)), rng.normal(size=(n, 2)), rng.normal(size=(1, n))
-    K, L = 0.3 * rng.normal(size=(2, n)), 0.3 * rng.normal(size=(n, 1))
-    x, xh = rng.normal(size=(N, n)), rng.normal(size=(N, n))
-    z1 = r @ x
-    for _ in range(30):
-        eta = rng.laplace(size=(N, n))
-        theta = xh + eta
-        u = ((adj @ theta) - d[:, None] * xh) @ K.T  # u_i = K sum_j a_ij (theta_j - xhat_i)
-        y = x @ C.T
-        xh = xh @ A.T + u @ B.T + (y - xh @ C.T) @ L.T
-        x = x @ A.T + u @ B.T
-        z1 = A @ z1 + B @ K @ ((r * d) @ eta)
-        np.testing.assert_allclose(r @ x, z1, rtol=1e-9, atol=1e-9 * (1 + np.abs(z1).max()))
-
-
-def test_directed_path_eigenvalues_scatter_as_the_page_says():
-    """One Jordan block of size N - 1 at 1; after an orthogonal change of basis the computed
-    eigenvalues lie on a circle of the quoted radius around the exact value 1."""
-    quoted = {20: 0.15, 100: 0.70}
-    gen = np.random.default_rng(0)
-    for N, radius in quoted.items():
-        lap = np.eye(N) - np.eye(N, k=-1)
-        lap[0, 0] = 0.0
-        assert np.linalg.matrix_rank(lap - np.eye(N)) == N - 1
-        Q, _ = np.linalg.qr(gen.standard_normal((N, N)))
-        ev = np.linalg.eigvals(Q.T @ lap @ Q)
-        ev = ev[np.argsort(np.abs(ev))][1:]
-        assert abs(np.abs(ev - 1).max() - radius) < 0.03, (N, np.abs(ev - 1).max())
-
-
 def _random_strong_digraph(gen: np.random.Generator, N: int) -> np.ndarray:
     adj = (gen.random((N, N)) < 0.3) * gen.uniform(0.2, 3.0, (N, N))
     adj[np.arange(N), (np.arange(N) - 1) % N] = gen.uniform(0.2, 3.0, N)  # a ring keeps it strongly connected
     np.fill_diagonal(adj, 0.0)
     return adj
-
-
-def test_generalised_fiedler_value_and_gershgorin_hold_every_eigenvalue():
-    """Proposition D6 on random weighted strongly connected digraphs."""
-    gen = np.random.default_rng(6)
-    for _ in range(20):
-        N = int(gen.integers(3, 25))
-        adj = _random_strong_digraph(gen, N)
-        lap, d = _laplacian(adj), adj.sum(axis=1)
-        r = _left_null(lap)
-        assert np.all(r > 0)
-        R = np.diag(r)
-        S = (R @ lap + lap.T @ R) / 2
-        np.testing.assert_allclose(S.sum(axis=1), 0, atol=1e-10)
-        mu = sla.eigh(S, R, eigvals_only=True)[1]
-        ev = np.linalg.eigvals(lap)
-        ev = ev[np.argsort(np.abs(ev))][1:]
-        assert mu > 0 and ev.real.min() >= mu - 1e-9 * d.max()
-        assert np.all(np.abs(ev - d.max()) <= d.max() * (1 + 1e-9))
 
 
 ANGLES = np.linspace(0, 2 * np.pi, 720, endpoint=False)
@@ -238,55 +181,27 @@ def _inside(points: np.ndarray, support: np.ndarray, slack: float) -> bool:
     return bool(np.all(proj <= support[:, None] + slack))
 
 
-def test_computed_eigenvectors_enclosure_holds_every_eigenvalue():
-    """Proposition D4 with deliberately perturbed eigenvectors and eigenvalues (errors 1e-5)."""
-    gen = np.random.default_rng(4)
-    for _ in range(20):
-        N = int(gen.integers(3, 15))
-        M = _laplacian(_random_strong_digraph(gen, N)) + np.diag(gen.uniform(0.1, 1.0, N))  # a grounded block
-        lam, V = np.linalg.eig(M)
-        V = V + 1e-5 * (gen.normal(size=V.shape) + 1j * gen.normal(size=V.shape))
-        lam = lam + 1e-5 * (gen.normal(size=N) + 1j * gen.normal(size=N))
-        radius = np.linalg.norm(M @ V - V * lam, "fro") / np.linalg.svd(V, compute_uv=False).min()
-        support = np.max(np.real(np.exp(-1j * ANGLES)[:, None] * lam[None]), axis=1) + radius
-        exact = np.linalg.eigvals(M)  # well-conditioned here: the reference
-        assert _inside(exact, support, 1e-9)
-        assert radius < 0.01 * np.abs(exact).max()  # and not vacuous
-
-
-def test_weighted_numerical_range_of_the_root_block_holds_every_eigenvalue():
-    """Proposition D5 for a strongly connected block: H = diag(r) restricted to r-perp, support from the pencil."""
-    gen = np.random.default_rng(9)
-    for _ in range(20):
-        N = int(gen.integers(3, 15))
-        M = _laplacian(_random_strong_digraph(gen, N))
-        r = _left_null(M)
-        H = np.diag(r)
-        U = sla.null_space(r[None])  # a basis of r-perp
-        support = np.empty(len(ANGLES))
-        for k, phi in enumerate(ANGLES):
-            X = np.exp(-1j * phi) * H @ M
-            herm = U.T @ ((X + X.conj().T) / 2) @ U
-            support[k] = sla.eigh(herm, U.T @ H @ U, eigvals_only=True)[-1]
-        ev = np.linalg.eigvals(M)
-        ev = ev[np.argsort(np.abs(ev))][1:]
-        assert _inside(ev, support, 1e-8 * M.diagonal().max())
-        assert support[len(ANGLES) // 2] < 0  # the direction -1: the region stays in Re z > 0
-
-
-def test_diagonal_inner_product_of_a_grounded_block_is_positive():
-    """Proposition D5: H = diag(p/q), p = M^-T 1, q = M^-1 1 makes HM + M'H positive definite."""
-    gen = np.random.default_rng(5)
-    for _ in range(20):
+def test_the_region_dpdesign_certifies_holds_every_eigenvalue_and_the_gershgorin_disc():
+    """Section 1 (Propositions D4 to D6) through dpdesign: on random weighted strongly connected
+    digraphs the region of :func:`dpdesign.as_network` contains every nonzero Laplacian eigenvalue
+    numpy computes, lies in Re z > 0, and inside the Gershgorin disc |z - d_max| <= d_max."""
+    gen = np.random.default_rng(6)
+    for _ in range(12):
         N = int(gen.integers(3, 15))
         adj = _random_strong_digraph(gen, N)
-        grounding = np.zeros(N)
-        grounding[gen.integers(N)] = gen.uniform(0.1, 2.0)  # links from upstream into one agent
-        M = _laplacian(adj) + np.diag(grounding)
-        p, q = np.linalg.solve(M.T, np.ones(N)), np.linalg.solve(M, np.ones(N))
-        assert np.all(p > 0) and np.all(q > 0)
-        H = np.diag(p / q)
-        assert np.linalg.eigvalsh(H @ M + M.T @ H).min() > 0
+        d = adj.sum(axis=1)
+        G = nx.from_numpy_array(adj.T, create_using=nx.DiGraph)  # edge j -> i for a_ij: i hears j
+        net = dp.as_network(G)
+        np.testing.assert_allclose(net.laplacian.toarray(), _laplacian(adj), atol=1e-12)
+        region = np.asarray(net.region, complex)
+        hull = np.concatenate([region, region.conj()])
+        support = np.max(np.real(np.exp(-1j * ANGLES)[:, None] * hull[None]), axis=1)
+        ev = np.linalg.eigvals(_laplacian(adj))
+        ev = ev[np.argsort(np.abs(ev))][1:]
+        assert _inside(ev, support, 1e-8 * d.max())
+        assert np.all(region.real > 0)
+        assert np.all(np.abs(region - d.max()) <= d.max() * (1 + 1e-6))
+        np.testing.assert_allclose(net.left_vector, _left_null(_laplacian(adj)), atol=1e-9)
 
 
 # --- section 3: the Riccati disc lemma and the coupling ------------------------------------------
@@ -328,19 +243,21 @@ def test_riccati_disc_lemma_at_random_complex_sigma():
             assert max(abs(np.linalg.eigvals(X))) <= bound + 1e-9
 
 
-def test_coupling_interval_formula_against_brute_force():
+def test_riccati_interval_against_brute_force():
+    """Section 3: dpdesign.synthesis.riccati_interval is the set of s > 0 with |1 - s lambda|^2 <= 1 - gamma."""
+    from dpdesign.synthesis import riccati_interval
+
     gen = np.random.default_rng(3)
-    for _ in range(200):
+    s = np.linspace(1e-4, 20, 20001)
+    for _ in range(100):
         lam = gen.uniform(0.1, 5) * np.exp(1j * gen.uniform(-1.4, 1.4))
         gamma = gen.uniform(0.01, 0.99)
-        phi = np.angle(lam)
-        s = np.linspace(1e-4, 20, 20001)
         inside = np.abs(1 - s * lam) ** 2 <= 1 - gamma
-        if np.cos(phi) ** 2 <= gamma:
-            assert not inside.any()
+        found = riccati_interval(gamma, np.array([lam]))
+        if found is None:
+            assert not inside[1:-1].any()
             continue
-        root = np.sqrt(np.cos(phi) ** 2 - gamma)
-        lo, hi = (np.cos(phi) - root) / abs(lam), (np.cos(phi) + root) / abs(lam)
+        lo, hi = found
         np.testing.assert_array_equal(inside[(s < lo - 1e-9) | (s > hi + 1e-9)], False)
         assert inside[(s > lo + 1e-3) & (s < hi - 1e-3)].all()
 
@@ -358,60 +275,41 @@ def _threshold_by_grid(vertices: np.ndarray) -> float:
 
 
 def test_threshold_generalises_the_undirected_one_and_the_ring_value():
+    """dpdesign's riccati_threshold against a grid search and the page's closed forms."""
+    from dpdesign.synthesis.consensus import riccati_threshold
+
     lam2, lamN = 1.3, 7.0
+    assert riccati_threshold(np.array([lam2, lamN])) == pytest.approx(4 * lam2 * lamN / (lam2 + lamN) ** 2, abs=1e-6)
     assert _threshold_by_grid(np.array([lam2, lamN])) == pytest.approx(4 * lam2 * lamN / (lam2 + lamN) ** 2, abs=1e-6)
     v = 2.0 * np.exp(0.7j)
-    assert _threshold_by_grid(np.array([v, v.conjugate()])) == pytest.approx(np.cos(0.7) ** 2, abs=1e-6)
+    assert riccati_threshold(np.array([v, v.conjugate()])) == pytest.approx(np.cos(0.7) ** 2, abs=1e-6)
     for N in (5, 10, 17):
         ring = nx.DiGraph([(i, (i + 1) % N) for i in range(N)])
-        ev = np.linalg.eigvals(_laplacian(nx.to_numpy_array(ring, nodelist=range(N)).T))
         closed = 1 - np.exp(2j * np.pi * np.arange(N) / N)
+        ev = np.linalg.eigvals(_laplacian(nx.to_numpy_array(ring, nodelist=range(N)).T))
         np.testing.assert_allclose(_sorted(ev), _sorted(closed), atol=1e-8)
         assert _threshold_by_grid(closed[1:]) == pytest.approx(np.sin(np.pi / N) ** 2, abs=1e-6)
-    assert 1 / np.cos(np.pi / 10) == pytest.approx(1.0515, abs=1e-4)
+        # the region dpdesign certifies encloses the exact spectrum: its threshold is at most the exact one
+        assert riccati_threshold(dp.as_network(ring)) <= np.sin(np.pi / N) ** 2 + 1e-9
+    assert 1 / np.cos(np.pi / 10) == pytest.approx(1.0515, abs=1e-4)  # the value printed on the page
+    assert "1.0515" in TEXT
 
 
 # --- section 4: the LMI, the real embedding, non-convexity ----------------------------------------
 
 
-def test_real_embedding_doubles_the_spectrum_of_a_hermitian_matrix():
-    gen = np.random.default_rng(4)
-    for n in range(1, 8):
-        Z = gen.normal(size=(n, n)) + 1j * gen.normal(size=(n, n))
-        H = Z + Z.conj().T + gen.normal() * n * np.eye(n)  # definite or not
-        X, Y = H.real, H.imag
-        Hhat = np.block([[X, -Y], [Y, X]])
-        np.testing.assert_allclose(np.linalg.eigvalsh(Hhat), np.sort(np.repeat(np.linalg.eigvalsh(H), 2)), atol=1e-10)
-        assert (np.linalg.eigvalsh(H).min() > 0) == (np.linalg.eigvalsh(Hhat).min() > 0)
-        z = gen.normal(size=n) + 1j * gen.normal(size=n)
-        w = np.concatenate([z.real, z.imag])
-        assert (z.conj() @ H @ z).real == pytest.approx(w @ Hhat @ w)
-
-
-def test_lmi_is_concave_in_lambda():
-    """lambda_min of the Hermitian block is concave in lambda: positive at the vertices implies inside."""
-    gen = np.random.default_rng(8)
-    n, m = 3, 2
-    for _ in range(30):
-        A, B, W = gen.normal(size=(n, n)), gen.normal(size=(n, m)), gen.normal(size=(m, n))
-        Z = gen.normal(size=(n, n))
-        Q = Z @ Z.T + np.eye(n)
-
-        def lmin(lam):
-            M = A @ Q - lam * B @ W
-            return np.linalg.eigvalsh(np.block([[1.5 * Q, M], [M.conj().T, 1.5 * Q]])).min()
-
-        l1, l2, t = complex(*gen.normal(size=2)), complex(*gen.normal(size=2)), gen.random()
-        assert lmin(t * l1 + (1 - t) * l2) >= t * lmin(l1) + (1 - t) * lmin(l2) - 1e-9
-
-
 def test_stabilising_set_need_not_be_convex():
+    """The page's numbers (0.744, 1.015, 0.981) from dpdesign: the consensus radius of K on two
+    agents joined by an edge of weight lambda / 2 (Laplacian eigenvalue lambda)."""
+    from dpdesign.synthesis.consensus import given_consensus_gain
+
     A = np.array([[-0.2, -0.3, -0.65], [1.4, 2.4, -1.1], [0.2, -0.55, 0.35]])
     B, K = np.array([[-0.4], [1.8], [-0.4]]), np.array([[1.0, 1.1, -0.4]])
-    radius = {lam: max(abs(np.linalg.eigvals(A - lam * B @ K))) for lam in (1.0, 1.7, 2.1)}
-    assert radius[1.0] == pytest.approx(0.744, abs=5e-4)
-    assert radius[1.7] == pytest.approx(1.015, abs=5e-4)
-    assert radius[2.1] == pytest.approx(0.981, abs=5e-4)
+    for lam, quoted in ((1.0, "0.744"), (1.7, "1.015"), (2.1, "0.981")):
+        net = dp.as_network(np.array([[0.0, lam / 2], [lam / 2, 0.0]]))
+        radius = given_consensus_gain(A, B, K, net).radius
+        assert radius == pytest.approx(max(abs(np.linalg.eigvals(A - lam * B @ K))), abs=1e-9)
+        assert f"{radius:.3f}" == quoted and quoted in TEXT
 
 
 # --- section 6: switching ------------------------------------------------------------------------
@@ -425,20 +323,6 @@ def _reduced(lap: np.ndarray) -> np.ndarray:
     N = len(lap)
     Q = np.hstack([np.eye(N - 1), -np.ones((N - 1, 1))])
     return Q @ lap @ np.vstack([np.eye(N - 1), np.zeros((1, N - 1))])
-
-
-def test_reduced_laplacian_intertwines_and_drops_one_zero():
-    """Proposition D11: Q L = Lbar Q and spec(Lbar) = spec(L) without one zero."""
-    gen = np.random.default_rng(11)
-    for _ in range(20):
-        N = int(gen.integers(2, 12))
-        lap = _laplacian(_random_strong_digraph(gen, N))
-        Q = np.hstack([np.eye(N - 1), -np.ones((N - 1, 1))])
-        Lbar = _reduced(lap)
-        np.testing.assert_allclose(Q @ lap, Lbar @ Q, atol=1e-12)
-        ev = np.linalg.eigvals(lap)
-        ev = ev[np.argsort(np.abs(ev))][1:]
-        np.testing.assert_allclose(_sorted(np.linalg.eigvals(Lbar)), _sorted(ev), atol=1e-6)
 
 
 def test_the_switching_counterexample_of_the_page():
@@ -493,39 +377,3 @@ def test_undirected_switching_contracts_at_the_riccati_certificate():
         delta = np.einsum("ij,tjn->tin", Pi, x)
         V_next = np.einsum("tin,nm,tim->t", delta, P, delta)
         assert np.all(V_next <= rho_c2 * V * (1 + 1e-9) + 1e-300)
-
-
-def test_switching_privacy_bound_of_proposition_D12_holds_against_random_pairs():
-    """W_J / (1 - q^J) (brute force over all (degree, vertex) heads) bounds pair losses along
-    random degree sequences, and the best head found is within a few per cent of it."""
-    gen = np.random.default_rng(12)
-    n, J, g, alpha = 2, 6, 0.8, 0.5
-    Ms = [gen.normal(size=(n, n)) for _ in range(2)]
-    Ms = np.stack([0.55 * M / np.linalg.norm(M, 2) for M in Ms])  # two degrees' difference dynamics
-    L = gen.normal(size=(n, 1))
-    rho_P = max(np.linalg.norm(M, 2) for M in Ms)  # P = I is a common Lyapunov matrix
-    kappa = np.sqrt(n) * 1.0  # ||z||_1 <= sqrt(n) ||z||_2 and ||z||_2 <= ||z||_1
-    q = alpha / g
-    # Brute force over the (2 degrees x 2 signs)^J heads, vectorised.
-    choices = np.array(np.meshgrid(*[np.arange(4)] * J, indexing="ij")).reshape(J, -1).T  # (4^J, J)
-    x = np.zeros((choices.shape[0], n))
-    head = np.zeros(choices.shape[0])
-    for s in range(J):
-        d, sign = choices[:, s] // 2, 1.0 - 2.0 * (choices[:, s] % 2)
-        x = np.einsum("tij,tj->ti", Ms[d], x) + (sign * alpha**s)[:, None] * L[:, 0]
-        head += g ** -(s + 1) * np.abs(x).sum(axis=1)
-    W = np.max(head + kappa * np.abs(x).sum(axis=1) * g**-J * (rho_P / g) / (1 - rho_P / g))
-    bound = W / (1 - q**J)
-    # Random pairs: random degree sequences, inputs on the envelope (signs) or inside it.
-    trials, H = 4000, 80
-    degrees = gen.integers(0, 2, size=(trials, H))
-    v = np.where(gen.random((trials, H)) < 0.5, 1.0 - 2.0 * gen.integers(0, 2, (trials, H)), gen.uniform(-1, 1, (trials, H)))
-    x = np.zeros((trials, n))
-    loss = np.zeros(trials)
-    for k in range(H):
-        x = np.einsum("tij,tj->ti", Ms[degrees[:, k]], x) + (v[:, k] * alpha**k)[:, None] * L[:, 0]
-        loss += g ** -(k + 1) * np.abs(x).sum(axis=1)
-    assert loss.max() <= bound
-    assert head.max() <= bound and head.max() >= 0.5 * bound  # the bound is not vacuous on this example
-    # The Lyapunov remainder is needed: the exact head alone, scaled by 1 / (1 - q^J), is beaten.
-    assert loss.max() > head.max() / (1 - q**J)

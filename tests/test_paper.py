@@ -31,12 +31,23 @@ def test_numbers_are_consecutive_per_kind():
     assert len({r.label for r in RESULTS if r.label}) == len([r for r in RESULTS if r.label])
 
 
-def test_the_paper_cites_its_own_corollaries_5_and_10():
-    # The paper's last remarks name "Corollary 5 and Corollary 10" for its two closed forms.
-    assert cite("CDPP", name=False) == "Corollary 5" and cite("CDPPP", name=False) == "Corollary 10"
-    assert cite("mscr1") == "Theorem 2 (mean-square rate, full order)"
-    assert cite("obser2") == "eq. (24)"
-    assert result("Theorem", 7).cite() == "Theorem 7 (mean-square rate, reduced order)"
+def _numbering_table() -> dict[str, str]:
+    """label -> citation, from the table of docs/paper_numbering.rst (verified by hand against the LaTeX source)."""
+    page = (ROOT / "docs" / "paper_numbering.rst").read_text(encoding="utf-8")
+    rows = re.findall(r"^   \* - (.+)\n     - .*\n     - ``([^`]+)``", page, flags=re.M)
+    return {label: citation.strip() for citation, label in rows}
+
+
+def test_every_label_cites_what_the_documented_table_prints():
+    """cite() against the independent table of the docs, and the paper's own cross-references:
+    its closed forms are "Corollary 5 and Corollary 10" and its first equation "the system (1)"."""
+    table = _numbering_table()
+    assert len(table) >= 20 and set(table) == {label for label in LABELS}, set(table) ^ set(LABELS)
+    for label, citation in table.items():
+        assert cite(label) == citation, label
+    closed = [r for r in RESULTS if r.kind == "Corollary" and "closed-form epsilon" in r.cite()]
+    assert [r.number for r in closed] == [5, 10]
+    assert result("eq.", 1).cite(name=False) == "eq. (1)"
 
 
 def test_cite_rejects_unknown_labels():

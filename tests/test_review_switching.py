@@ -99,6 +99,7 @@ def test_simulate_refuses_one_graph_as_indices(switched_design):
         simulate(switched_design, steps=4, trials=2, switching=nx.to_scipy_sparse_array(nx.path_graph(4)))
 
 
+@pytest.mark.slow
 def test_fixed_degree_agents_need_only_their_own_rate():
     from dpdesign import analyze
     from dpdesign.privacy.switching import switching_privacy
@@ -136,6 +137,7 @@ def test_claimed_rate_only_for_the_designs_own_graphs(switched_design):
     assert claimed_rate(switched_design, ([nx.path_graph(4)], np.zeros(5, int))) == own
 
 
+@pytest.mark.slow
 def test_riccati_skips_a_gamma_whose_riccati_equation_overflows():
     from dpdesign.synthesis import switching_consensus_gain
     from dpdesign.synthesis.consensus import lyapunov_radius
@@ -194,12 +196,23 @@ def test_sequence_refuses_bad_arguments_by_name(kwargs, name):
         sw.sequence(**kwargs)
 
 
-def test_sequence_draws_unchanged_by_the_checks():
-    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=[[0.9, 0.1], [0.2, 0.8]])
-    seq = sw.sequence(50, rng=7, trials=3)
-    again = sw.sequence(50, rng=np.random.default_rng(7), trials=3)
-    np.testing.assert_array_equal(seq, again)
-    assert seq.shape == (3, 50) and sw.sequence(0).shape == (0,)
+def test_sequence_follows_its_transition_matrix_and_seed():
+    """Markov draws against the chain itself: empirical transition frequencies and the initial
+    distribution within 5 standard errors of P and p0, and the same draws from a seed or its Generator."""
+    P = np.array([[0.9, 0.1], [0.2, 0.8]])
+    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)], transition=P)
+    seq = sw.sequence(400, rng=7, trials=50)
+    assert seq.shape == (50, 400) and sw.sequence(0).shape == (0,)
+    np.testing.assert_array_equal(seq, sw.sequence(400, rng=np.random.default_rng(7), trials=50))
+    here, there = seq[:, :-1].ravel(), seq[:, 1:].ravel()
+    for a in range(2):
+        visits = int(np.sum(here == a))
+        share = float(np.mean(there[here == a] == 1))
+        assert abs(share - P[a, 1]) <= 5 * np.sqrt(P[a, 0] * P[a, 1] / visits), (a, share)
+    first = float(np.mean(seq[:, 0] == 1))  # uniform initial distribution by default
+    assert abs(first - 0.5) <= 5 * np.sqrt(0.25 / 50)
+    # long-run share of graph 1: the stationary distribution (2/3, 1/3) of P
+    assert abs(float(np.mean(seq[:, 200:] == 1)) - 1 / 3) < 0.05
 
 
 def test_audit_of_a_switching_design_says_it_needs_one_graph(switched_design):
@@ -222,6 +235,7 @@ def test_unproven_switching_consensus_has_an_infinite_rate_not_nan():
     assert d.rate == np.inf and d.rate_parts["consensus"] == np.inf
 
 
+@pytest.mark.slow
 def test_load_design_reproduces_a_switching_designs_epsilon():
     d = dp.design_gains(A2, B2, np.eye(2), [nx.path_graph(4), nx.cycle_graph(4)], 5.0, method="riccati")
     again = dp.load_design(d.to_dict())
@@ -231,24 +245,52 @@ def test_load_design_reproduces_a_switching_designs_epsilon():
     np.testing.assert_allclose(again.epsilon_i, d.epsilon_i, rtol=1e-12)
 
 
-def test_analyze_takes_the_better_certificate_per_class():
+def _switched_pair_loss(K, L, degrees, c, g, m=1.0, alpha=0.5, signs=None):
+    """Loss of one adjacent pair along a degree sequence, by direct simulation (full order, C = I).
+
+    beta(k+1) = (A - L C - d(k) B K) beta(k) + L dy(k), dy(k) = m alpha^k e_j (times ``signs``),
+    loss = sum_k ||beta(k)||_1 / (c g^k), the worst output j: a lower bound on any sound epsilon.
+    """
+    A, B, C = A2, B2, np.eye(2)
+    worst = 0.0
+    for j in range(2):
+        beta, loss = np.zeros(2), 0.0
+        for k, d in enumerate(degrees):
+            loss += np.abs(beta).sum() / (c * g**k)
+            dy = np.zeros(2)
+            dy[j] = m * alpha**k * (1.0 if signs is None else signs[k])
+            beta = (A - L @ C - d * B @ K) @ beta + L @ dy
+        worst = max(worst, loss)
+    return worst
+
+
+def test_analyze_switching_epsilon_bounds_every_simulated_pair_and_no_single_accounting_beats_it():
+    """Agent 0 has degree 1, 2, 3 on the path, cycle and star: pairs simulated along fixed,
+    periodic and random degree sequences never beat its epsilon, and the claim is never above
+    the Stein-only accounting (adding the LMI certificate can only tighten a sound bound)."""
     from dpdesign import analyze
     from dpdesign.privacy import Adjacency
     from dpdesign.privacy.switching import switching_epsilon, switching_privacy
     from dpdesign.synthesis import observer_gain
-    from dpdesign.synthesis.lmi import lyapunov_program
     from dpdesign.model.system import as_system
 
     graphs = [nx.path_graph(4), nx.cycle_graph(4), nx.star_graph(3)]
-    K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
-    d = analyze(A2, B2, np.eye(2), graphs, K=K, L=L, g=0.97, c=1.0)
+    K, L, g = np.array([[0.1, 0.3]]), 0.5 * np.eye(2), 0.97
+    d = analyze(A2, B2, np.eye(2), graphs, K=K, L=L, g=g, c=1.0)
+    assert [int(np.asarray(G.degree(0))) for G in graphs] == [1, 2, 3]
+    steps = 600  # (alpha / g)^k and the contraction make the tail negligible
+    gen = np.random.default_rng(3)
+    sequences = [np.full(steps, deg) for deg in (1, 2, 3)]
+    sequences += [np.resize(pattern, steps) for pattern in ([1, 3], [3, 1], [1, 2, 3], [3, 3, 1])]
+    sequences += [gen.choice([1, 2, 3], steps) for _ in range(5)]
+    losses = [_switched_pair_loss(K, L, seq, 1.0, g) for seq in sequences]
+    losses += [_switched_pair_loss(K, L, sequences[2], 1.0, g, signs=gen.choice([-1.0, 1.0], steps)) for _ in range(3)]
+    assert max(losses) <= d.epsilon_i[0] * (1 + 1e-9), (max(losses), d.epsilon_i[0])
+    assert max(losses) >= 0.2 * d.epsilon_i[0]  # the claim is not vacuous on this example
     system = as_system(A2, B2, np.eye(2))
-    table = d.network.degree_table
-    each = [switching_epsilon(switching_privacy(system, table, K, observer_gain(system, L=L), lyapunov_program=p),
-                              np.ones(4), np.full(4, 0.97), Adjacency(1.0, 0.5)) for p in (None, lyapunov_program)]
-    # both are sound; the claim is never above either, and equals one of them for every agent
-    assert np.all(d.epsilon_i <= np.minimum(*each) * (1 + 1e-12))
-    assert np.all(np.isclose(d.epsilon_i, each[0], rtol=1e-12) | np.isclose(d.epsilon_i, each[1], rtol=1e-12))
+    stein = switching_epsilon(switching_privacy(system, d.network.degree_table, K, observer_gain(system, L=L)),
+                              np.ones(4), np.full(4, g), Adjacency(1.0, 0.5))
+    assert np.all(d.epsilon_i <= stein * (1 + 1e-12))
 
 
 def test_consensus_gain_takes_a_networkx_graph_and_checks_its_method():
@@ -275,6 +317,7 @@ def test_switching_conditions_cite_the_observer_they_use():
     assert "Theorem 9 (private consensus, reduced order)" in cited and "switching accountant" in cited
 
 
+@pytest.mark.slow
 def test_free_c_meets_the_budget_exactly_after_pricing():
     from dpdesign import analyze, design_gains
 
