@@ -181,6 +181,7 @@ def test_report_names_the_topology(directed_design, switching_design):
     assert "switching among 3 graphs" in text and "eps (any signal)" in text
 
 
+@pytest.mark.slow
 def test_directed_switching_set_gets_a_gentler_gain_when_the_designed_one_switches_badly():
     """Two 3-agent digraphs whose per-eigenvalue gains grow under alternation (rho^(1/2) = 1.045 for (0, 1)).
 
