@@ -12,7 +12,7 @@ other than a DpdesignError fails the test, wherever it is raised.
 
 A floor keeps the matrix from passing by refusing everything: the fast slice (one fixed draw
 per observer x (n - q = 1 or >= 2) x topology, in the default run) needs every draw
-certified, and the slow sweep needs a certified design in every (observer, topology) cell and
+certified, and the slow sweep (derandomized hypothesis draws) needs a certified design in every (observer, topology) cell and
 in at least a third of its draws.
 """
 
@@ -174,12 +174,11 @@ def shapes(draw):
                 rng=draw(st.integers(0, 2**32 - 1)))
 
 
-@pytest.mark.slow
 @seed(20261213)
-@settings(max_examples=60, deadline=None, derandomize=True,
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(shape=shapes())
-def test_random_shapes_are_certified_or_refused(shape):
+def random_shapes_are_certified_or_refused(shape):
     gen = np.random.default_rng(shape["rng"])
     A, B, C = random_system(gen, shape["n"], shape["q"], shape["r"])
     graph = random_topology(gen, shape["kind"], shape["agents"])
@@ -192,10 +191,11 @@ def test_random_shapes_are_certified_or_refused(shape):
 
 
 @pytest.mark.slow
-def test_random_shapes_floor():
-    """Runs after the sweep (file order): a certified design in every cell, and in a third of all draws."""
-    if not DRAWS:
-        pytest.skip("the sweep did not run (deselected)")
+def test_random_shapes_are_certified_or_refused():
+    """The sweep, then its floor: a certified design in every (observer, topology) cell and in a third of all draws."""
+    DRAWS.clear()
+    CERTIFIED.clear()
+    random_shapes_are_certified_or_refused()
     for observer in OBSERVERS:
         for kind in TOPOLOGIES:
             assert CERTIFIED[(observer, kind)] >= 1, (observer, kind, dict(DRAWS), dict(CERTIFIED))
