@@ -1,25 +1,31 @@
 """Every protocol shape through the whole pipeline: design, simulate, verify, accuracy, record.
 
-The shapes are observer (full, reduced) x unmeasured states n - q in (1, 2) x topology
-(undirected graph, directed graph, switching list of two graphs), with the Riccati gain and c
-chosen by the budget solver.  For each shape and random system (A with spectral radius
-0.9..1.1, B random n x 2, C random 1 x n of full row rank) on a 5-agent graph, ``dp.design_gains`` either returns a certified design or raises a
+The shapes are observer (full, reduced) x n in 2..5 x q in 1..n-1 x topology (undirected
+graph, directed graph, switching list of 2-3 graphs) x method (auto, riccati, lmi, and paper
+on one fixed graph) x c (given or None).  For each drawn shape and random system (A with
+spectral radius 0.9..1.1, B random n x r, C random q x n of full row rank) on a small graph
+(5-8 agents), ``dp.design_gains`` either returns a certified design or raises a
 :class:`dpdesign.DpdesignError`.  A certified design then goes through ``simulate``,
 ``verify`` (whose privacy claim must hold: no adjacent pair found beats it), ``accuracy``
 and a record round trip that reproduces epsilon_i and is certified again.  Any exception
 other than a DpdesignError fails the test, wherever it is raised.
 
-A floor keeps the matrix from passing by refusing everything: every draw of the slice (one
-fixed draw per observer x (n - q = 1 or 2) x topology, in the default run) must be certified.
+A floor keeps the matrix from passing by refusing everything: the fast slice (one fixed draw
+per observer x (n - q = 1 or >= 2) x topology, in the default run) needs every draw
+certified, and the slow sweep (derandomized hypothesis draws) needs a certified design in every (observer, topology) cell and
+in at least a third of its draws.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections import Counter
 
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import strategies as st
 
 import dpdesign as dp
 
@@ -146,3 +152,51 @@ def test_every_shape_runs_the_whole_pipeline(observer, gap, kind):
                           search_agents=1)
     assert design is not None, "this fixed draw is known to be feasible: a refusal here is a regression"
     assert design.observer == observer and design.switching == (kind == "switching")
+
+
+# --------------------------------------------------------------------------- the slow sweep
+
+CERTIFIED: Counter = Counter()
+DRAWS: Counter = Counter()
+
+
+@st.composite
+def shapes(draw):
+    observer = draw(st.sampled_from(OBSERVERS))
+    kind = draw(st.sampled_from(TOPOLOGIES))
+    n = draw(st.integers(2, 5))
+    q = draw(st.integers(1, n - 1))
+    r = draw(st.integers(1, 2))
+    method = draw(st.sampled_from(methods_for(kind)))
+    c = draw(st.one_of(st.none(), st.floats(2.0, 10.0)))
+    return dict(observer=observer, kind=kind, n=n, q=q, r=r, method=method, c=c,
+                agents=draw(st.integers(5, 8)), m=draw(st.floats(0.5, 1.0)), alpha=draw(st.floats(0.3, 0.5)),
+                rng=draw(st.integers(0, 2**32 - 1)))
+
+
+@seed(20261213)
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(shape=shapes())
+def random_shapes_are_certified_or_refused(shape):
+    gen = np.random.default_rng(shape["rng"])
+    A, B, C = random_system(gen, shape["n"], shape["q"], shape["r"])
+    graph = random_topology(gen, shape["kind"], shape["agents"])
+    cell = (shape["observer"], shape["kind"])
+    DRAWS[cell] += 1
+    design = run_pipeline(A, B, C, graph, observer=shape["observer"], method=shape["method"], c=shape["c"], m=shape["m"],
+                          alpha=shape["alpha"], rng=shape["rng"], audit_trials=200)
+    if design is not None:
+        CERTIFIED[cell] += 1
+
+
+@pytest.mark.slow
+def test_random_shapes_are_certified_or_refused():
+    """The sweep, then its floor: a certified design in every (observer, topology) cell and in a third of all draws."""
+    DRAWS.clear()
+    CERTIFIED.clear()
+    random_shapes_are_certified_or_refused()
+    for observer in OBSERVERS:
+        for kind in TOPOLOGIES:
+            assert CERTIFIED[(observer, kind)] >= 1, (observer, kind, dict(DRAWS), dict(CERTIFIED))
+    assert sum(CERTIFIED.values()) >= sum(DRAWS.values()) / 3, (dict(DRAWS), dict(CERTIFIED))
