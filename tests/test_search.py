@@ -291,13 +291,13 @@ def test_the_searchs_cheap_bound_is_the_summed_triangle_bound_and_never_below_th
     directly here, and the default (vertex) bound of the winner between a simulated pair and it."""
     from dpdesign.budget.fixed import tight_design_epsilon
     from dpdesign.design.search import SEARCH_BOUND
-    from dpdesign.privacy import Adjacency
+    from dpdesign.privacy import Neighbouring
     from dpdesign.privacy.dynamics import gain_privacy
 
     ex = example1()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati")
     priv = gain_privacy(d.system, d.network, d.K, d.observer_gain)
-    adjacency = Adjacency(m=ex.m, alpha=ex.alpha)
+    adjacency = Neighbouring(m=ex.m, alpha=ex.alpha)
     cheap = tight_design_epsilon(priv, d.c, d.g, adjacency, bound=SEARCH_BOUND)
     default = tight_design_epsilon(priv, d.c, d.g, adjacency)
     np.testing.assert_allclose(default, d.epsilon_i, rtol=1e-12)
