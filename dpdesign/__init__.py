@@ -13,15 +13,25 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from dpdesign.core.version import __version__ as __version__  # the alias marks a re-export
+from dpdesign.core.version import (
+    __version__ as __version__,  # the alias marks a re-export
+)
 
 if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.analysis.simulation.api import simulate
     from dpdesign.analysis.verification.api import verify
     from dpdesign.analysis.verification.report import VerificationReport
     from dpdesign.core.errors import (
-        BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
-        NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
+        BudgetInfeasibleError,
+        DpdesignError,
+        DpdesignInputError,
+        GraphError,
+        InfeasibleDesignError,
+        NotConsensusableError,
+        NotDetectableError,
+        NotStabilizableError,
+        SolverFailedError,
+        UnsoundClaimError,
     )
     from dpdesign.design.accuracy import Accuracy
     from dpdesign.design.api import accuracy, analyze, design_gains
@@ -31,9 +41,15 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.model.network.graph import Network, as_network
     from dpdesign.model.switching import SwitchingNetwork, as_switching_network
     from dpdesign.model.system import System, as_system
+    from dpdesign.runtime.fleet import FleetRun, run_fleet
     from dpdesign.synthesis.riccati import critical_gamma, solve_mare
     from dpdesign.tradeoff import (
-        AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff,
+        AccuracyTradeoff,
+        AmplitudeTradeoff,
+        RateTradeoff,
+        accuracy_tradeoff,
+        amplitude_tradeoff,
+        rate_tradeoff,
     )
 
 #: Each public name and the module that defines it.
@@ -48,6 +64,8 @@ _HOME = {
     "noisy_stabilizer": "dpdesign.design.stabilizer",
     "NoisyStabilizer": "dpdesign.design.stabilizer",
     "simulate": "dpdesign.analysis.simulation.api",
+    "run_fleet": "dpdesign.runtime.fleet",
+    "FleetRun": "dpdesign.runtime.fleet",
     "verify": "dpdesign.analysis.verification.api",
     "VerificationReport": "dpdesign.analysis.verification.report",
     "rate_tradeoff": "dpdesign.tradeoff",
@@ -71,42 +89,44 @@ _HOME = {
 }
 
 __all__ = [
-    "design_gains",
-    "analyze",
-    "load_design",
-    "Design",
-    "Condition",
-    "simulate",
-    "verify",
-    "VerificationReport",
-    "rate_tradeoff",
-    "amplitude_tradeoff",
-    "RateTradeoff",
-    "AmplitudeTradeoff",
-    "accuracy",
     "Accuracy",
-    "accuracy_tradeoff",
     "AccuracyTradeoff",
-    "noisy_stabilizer",
-    "NoisyStabilizer",
-    "solve_mare",
-    "critical_gamma",
-    "System",
-    "as_system",
-    "Network",
-    "as_network",
-    "SwitchingNetwork",
-    "as_switching_network",
+    "AmplitudeTradeoff",
+    "BudgetInfeasibleError",
+    "Condition",
+    "Design",
     "DpdesignError",
     "DpdesignInputError",
+    "FleetRun",
     "GraphError",
-    "NotStabilizableError",
-    "NotDetectableError",
     "InfeasibleDesignError",
+    "Network",
+    "NoisyStabilizer",
     "NotConsensusableError",
-    "BudgetInfeasibleError",
+    "NotDetectableError",
+    "NotStabilizableError",
+    "RateTradeoff",
     "SolverFailedError",
+    "SwitchingNetwork",
+    "System",
     "UnsoundClaimError",
+    "VerificationReport",
+    "accuracy",
+    "accuracy_tradeoff",
+    "amplitude_tradeoff",
+    "analyze",
+    "as_network",
+    "as_switching_network",
+    "as_system",
+    "critical_gamma",
+    "design_gains",
+    "load_design",
+    "noisy_stabilizer",
+    "rate_tradeoff",
+    "run_fleet",
+    "simulate",
+    "solve_mare",
+    "verify",
 ]
 
 

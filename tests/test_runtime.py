@@ -1,0 +1,125 @@
+"""The deployable agent, the fleet over its transports, the fault policy and the secure noise.
+
+References are independent of the runtime: :func:`dpdesign.simulate` (its own time loop over
+all agents at once), the closed-form Laplace distribution, and OpenDP's own privacy map.
+"""
+
+import networkx as nx
+import numpy as np
+import pytest
+
+import dpdesign as dp
+from dpdesign.core.errors import DpdesignInputError
+from dpdesign.model.protocol import protocol_matrices
+from dpdesign.runtime import Agent, Fault, SimulationNoise
+
+
+def chain(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A stable chain of n states, one input, the last state measured (q = 1)."""
+    A = 0.6 * np.eye(n) + 0.2 * np.diag(np.ones(n - 1), 1)
+    A[-1, 0] = 0.1
+    B = np.full((n, 1), 0.5)
+    B[-1] = 1.0
+    C = np.zeros((1, n))
+    C[0, -1] = 1.0
+    return A, B, C
+
+
+@pytest.fixture(scope="module")
+def full5():
+    """A full-order design on a directed 5-cycle with a chord (unstable A, two states)."""
+    A = np.array([[1.05, 0.1], [0.0, 0.9]])
+    B = np.eye(2)
+    C = np.array([[1.0, 0.0]])
+    G = nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 4), (4, 0), (0, 2)])
+    return dp.design_gains(A, B, C, G, 5.0, c=1.0, m=1.0, alpha=0.5)
+
+
+@pytest.fixture(scope="module")
+def reduced5():
+    A, B, C = chain(3)
+    return dp.design_gains(A, B, C, nx.cycle_graph(5), 5.0, observer="reduced", c=1.0, m=1.0, alpha=0.5)
+
+
+def same_to_rounding(got: np.ndarray, want: np.ndarray, rtol: float = 1e-9) -> bool:
+    """Equal up to rtol relative to the array's magnitude (entries near zero are rounding-level)."""
+    return bool(np.max(np.abs(got - want)) <= rtol * max(1.0, float(np.max(np.abs(want)))))
+
+
+def assert_simulated(run, sim) -> None:
+    for name in ("x", "xhat", "theta"):
+        assert same_to_rounding(getattr(run, name), getattr(sim, name)[:, :, 0]), name
+
+
+# -- the agent and the in-process fleet ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("which", ["full5", "reduced5"])
+def test_inproc_fleet_reproduces_simulate(which, request):
+    design = request.getfixturevalue(which)
+    for rng in (0, 7):
+        run = dp.run_fleet(design, 40, rng=rng)
+        assert_simulated(run, dp.simulate(design, steps=40, trials=1, rng=rng, record="all"))
+        assert run.certified_steps == 40 and run.missing == () and run.dead == ()
+
+
+def test_given_x0_reproduces_simulate(full5):
+    x0 = np.arange(10.0).reshape(5, 2) - 4
+    run = dp.run_fleet(full5, 25, rng=np.random.default_rng(3), x0=x0)
+    assert_simulated(run, dp.simulate(full5, steps=25, trials=1, rng=np.random.default_rng(3), x0=x0))
+    assert np.array_equal(run.x[0], x0)
+
+
+def test_simulation_noise_claims_no_deployed_privacy(full5):
+    run = dp.run_fleet(full5, 5, rng=0)
+    assert np.all(np.isinf(run.epsilon_i)) and np.allclose(run.design_epsilon_i, full5.epsilon_i)
+
+
+def test_agent_alone_runs_the_observer_error_recursion(reduced5):
+    """One agent fed its plant's outputs: the reduced observer's error obeys e(k+1) = F e(k) whatever it hears."""
+    P = protocol_matrices(reduced5)
+    agent = Agent(reduced5, 2, noise=SimulationNoise(5))
+    x = np.array([1.0, -2.0, 0.5])
+    agent.start(P.C @ x)
+    e = x[: P.p] - agent.xhat[: P.p]
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        agent.broadcast()
+        u = agent.control({j: rng.normal(size=3) for j in agent.in_neighbours})
+        x = P.A @ x + P.B @ u
+        agent.advance(P.C @ x)
+        e = P.F @ e
+        assert np.allclose(x[: P.p] - agent.xhat[: P.p], e, atol=1e-12)
+    assert agent.missing == []
+
+
+def test_agent_with_a_link_down_couples_over_the_links_it_heard(full5):
+    agent = Agent(full5, 2, noise=SimulationNoise(1))
+    assert agent.in_neighbours == (0, 1)
+    agent.start([0.3])
+    xhat = agent.xhat
+    theta1 = np.array([1.0, 2.0])
+    u = agent.control({1: theta1})
+    w = dict(zip(agent.in_neighbours, agent.weights))
+    assert np.allclose(u, full5.K @ (w[1] * (theta1 - xhat)))
+    assert agent.missing == [(0, (0,))]
+
+
+def test_agent_refuses_a_step_out_of_order(full5):
+    agent = Agent(full5, 0, noise=SimulationNoise(1))
+    with pytest.raises(DpdesignInputError):
+        agent.broadcast()
+    agent.start([0.0])
+    with pytest.raises(DpdesignInputError):
+        agent.advance([0.0])
+    with pytest.raises(DpdesignInputError):
+        Agent(full5, 5, noise=SimulationNoise(1))
+
+
+def test_inproc_dropped_message_is_reported_and_bounds_the_certificate(full5):
+    run = dp.run_fleet(full5, 10, rng=0, faults=[Fault("drop", 0, 4)])
+    # agent 0 broadcasts to 1 and 2; they miss it at step 4 only
+    assert run.missing == ((4, 1, (0,)), (4, 2, (0,)))
+    assert run.certified_steps == 4
+    sim = dp.simulate(full5, steps=10, trials=1, rng=0)
+    assert same_to_rounding(run.x[:5], sim.x[:5, :, 0]) and not same_to_rounding(run.x, sim.x[:, :, 0])
