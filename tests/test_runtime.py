@@ -4,6 +4,8 @@ References are independent of the runtime: :func:`dpdesign.simulate` (its own ti
 all agents at once), the closed-form Laplace distribution, and OpenDP's own privacy map.
 """
 
+import importlib.util
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -123,3 +125,93 @@ def test_inproc_dropped_message_is_reported_and_bounds_the_certificate(full5):
     assert run.certified_steps == 4
     sim = dp.simulate(full5, steps=10, trials=1, rng=0)
     assert same_to_rounding(run.x[:5], sim.x[:5, :, 0]) and not same_to_rounding(run.x, sim.x[:, :, 0])
+
+
+# -- the ZeroMQ transport: one process per agent on loopback ------------------------------------
+
+needs_zmq = pytest.mark.skipif(importlib.util.find_spec("zmq") is None or importlib.util.find_spec("psutil") is None,
+                               reason="the fleet extra (pyzmq) and psutil are not installed")
+
+# Every ZeroMQ run ends by itself (its start, steps and shutdown have deadlines); this bounds it.
+ZMQ_RUN_SECONDS = 180.0
+
+
+def agent_processes() -> set[int]:
+    """The pids of this process's children that are not multiprocessing's resource tracker."""
+    import psutil
+
+    out = set()
+    for child in psutil.Process().children(recursive=True):
+        try:
+            if "resource_tracker" not in " ".join(child.cmdline()):
+                out.add(child.pid)
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            pass
+    return out
+
+
+def zmq_run(design, steps, **kwargs):
+    """run_fleet over ZeroMQ, checking it ends in time and leaves no agent process behind."""
+    import time
+
+    before = agent_processes()
+    t0 = time.monotonic()
+    run = dp.run_fleet(design, steps, transport="zmq", **kwargs)
+    assert time.monotonic() - t0 < ZMQ_RUN_SECONDS
+    assert agent_processes() - before == set(), "an agent process outlived the run"
+    return run
+
+
+@needs_zmq
+def test_zmq_fleet_one_process_per_agent_reproduces_simulate(full5):
+    run = zmq_run(full5, 30, rng=4)
+    assert_simulated(run, dp.simulate(full5, steps=30, trials=1, rng=4, record="all"))
+    assert run.missing == () and run.dead == () and run.certified_steps == 30 and run.transport == "zmq"
+
+
+@needs_zmq
+def test_zmq_dropped_message(full5):
+    """Agent 0's broadcast of step 3 never leaves: its out-neighbours 1 and 2 couple without it at step 3 only.
+
+    The others go on; the run matches the certified protocol up to step 2, so the certificate
+    covers the broadcasts of steps 0..2 and nothing after.
+    """
+    run = zmq_run(full5, 8, rng=0, timeout=0.5, faults=[Fault("drop", 0, 3)])
+    assert run.missing == ((3, 1, (0,)), (3, 2, (0,)))
+    assert run.certified_steps == 3 and run.dead == ()
+    sim = dp.simulate(full5, steps=8, trials=1, rng=0)
+    assert same_to_rounding(run.theta[:4], sim.theta[:4, :, 0])  # step 3's broadcasts left before anyone coupled
+    assert not same_to_rounding(run.x[5:], sim.x[5:, :, 0])
+    # the same fault in process gives the same run: the fault policy does not depend on the transport
+    inproc = dp.run_fleet(full5, 8, rng=0, faults=[Fault("drop", 0, 3)])
+    assert same_to_rounding(run.x, inproc.x) and inproc.missing == run.missing
+
+
+@needs_zmq
+def test_zmq_late_agent(full5):
+    """Agent 0 sends its step-3 broadcast after step 3 closed: 1 and 2 couple without it, then discard it as stale.
+
+    It is in time again from step 4 on (it is late by less than a step), so only step 3 lost links.
+    """
+    run = zmq_run(full5, 8, rng=0, timeout=1.0, faults=[Fault("late", 0, 3, delay=0.3)])
+    assert run.missing == ((3, 1, (0,)), (3, 2, (0,)))
+    assert run.stale >= 1 and run.certified_steps == 3 and run.dead == ()
+    inproc = dp.run_fleet(full5, 8, rng=0, faults=[Fault("late", 0, 3)])
+    assert same_to_rounding(run.x, inproc.x)
+
+
+@needs_zmq
+def test_zmq_killed_agent(full5):
+    """Agent 1 crashes at step 3: its only out-neighbour, 2, couples without it from then on; the rest run to the end.
+
+    Its rows stop at step 2; the certificate covers the broadcasts of steps 0..2.
+    """
+    run = zmq_run(full5, 8, rng=0, timeout=0.5, faults=[Fault("kill", 1, 3)])
+    assert run.dead == (1,)
+    assert run.missing == tuple((k, 2, (1,)) for k in range(3, 8))
+    assert run.certified_steps == 3
+    assert np.all(np.isfinite(run.x[:3, 1])) and np.all(np.isnan(run.x[3:, 1]))
+    others = [0, 2, 3, 4]
+    assert np.all(np.isfinite(run.x[:, others]))
+    sim = dp.simulate(full5, steps=8, trials=1, rng=0)
+    assert same_to_rounding(run.x[:4, others], sim.x[:4, others, 0])

@@ -159,8 +159,9 @@ def run_fleet(design: Any, steps: int, *, transport: str = "inproc", noise: str 
         Objects with ``measure() -> y``, ``apply(u)`` and a ``state`` attribute (recorded when
         present); picklable for "zmq".  Default: :class:`~dpdesign.runtime.plant.LinearPlant`.
     timeout : float
-        Seconds an agent waits for its in-neighbours' broadcasts of a step ("zmq"); a link
-        that delivered nothing by then is down for that step.
+        Seconds per step of the time-triggered schedule ("zmq"): step k closes ``(k + 1)
+        timeout`` seconds after the start at the latest, and a link that delivered nothing
+        by then is down for that step.
     faults : sequence of Fault
         Faults to stage (rehearsing the fault policy).
     fraction, bound : float

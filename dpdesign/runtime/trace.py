@@ -20,8 +20,11 @@ __all__ = ["Fault", "Trace"]
 class Fault:
     """A fault staged at step ``step`` of agent ``agent``, to rehearse the fault policy.
 
-    kind : "drop" (its broadcast of that step is never sent), "late" (sent ``delay`` seconds
-        late) or "kill" (its process ends abruptly before sending; in process, it stops).
+    kind : "drop" (its broadcast of that step is never sent), "late" (over ZeroMQ, sent
+        ``delay`` seconds after the step closed; in process, where a step closes only when
+        everything is delivered, a late message is a dropped one) or "kill" (its process ends
+        abruptly at the start of step k, once what it sent before has left; in process, the
+        agent and its plant stop).
     """
 
     kind: str
