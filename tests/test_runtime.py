@@ -215,3 +215,95 @@ def test_zmq_killed_agent(full5):
     assert np.all(np.isfinite(run.x[:, others]))
     sim = dp.simulate(full5, steps=8, trials=1, rng=0)
     assert same_to_rounding(run.x[:4, others], sim.x[:4, others, 0])
+
+
+# -- secure noise -------------------------------------------------------------------------------
+
+needs_opendp = pytest.mark.skipif(importlib.util.find_spec("opendp") is None, reason="the fleet extra (opendp) is not installed")
+
+
+@needs_opendp
+def test_two_secure_runs_broadcast_different_values(full5):
+    a = dp.run_fleet(full5, 10, noise="secure", rng=0)
+    b = dp.run_fleet(full5, 10, noise="secure", rng=0)  # same x0; the noise has no seed to share
+    assert np.array_equal(a.x[0], b.x[0])
+    assert np.all(a.theta != b.theta)
+
+
+@needs_opendp
+def test_secure_noise_over_its_scale_is_standard_laplace(full5):
+    """KS against Laplace(0, 1) of (theta - xhat) / b_i(k) over the early steps, pooled over agents and runs."""
+    from scipy import stats
+
+    early, samples = 12, []
+    for _ in range(4):
+        run = dp.run_fleet(full5, 30, noise="secure", rng=1)
+        k = np.arange(early)
+        b = np.asarray(full5.c)[None, :] * np.asarray(full5.g)[None, :] ** k[:, None]
+        samples.append(((run.theta[:early] - run.xhat[:early]) / b[:, :, None]).ravel())
+    pooled = np.concatenate(samples)
+    assert pooled.size == 4 * early * 5 * 2
+    assert stats.kstest(pooled, "laplace").pvalue > 1e-3
+    # the simulation noise passes the same test (a check of the test itself)
+    run = dp.run_fleet(full5, 30, rng=1)
+    assert stats.kstest(((run.theta[:early] - run.xhat[:early]) / b[:, :, None]).ravel(), "laplace").pvalue > 1e-3
+
+
+@needs_opendp
+def test_secure_epsilon_is_the_designs_plus_at_most_the_stated_fraction(full5):
+    run = dp.run_fleet(full5, 60, noise="secure", rng=0)
+    eps = np.asarray(full5.epsilon_i)
+    assert np.all(np.isfinite(run.epsilon_i))
+    assert np.all(run.epsilon_i >= eps) and np.all(run.epsilon_i <= 1.001 * eps) and np.all(run.epsilon_i <= 1.01 * eps)
+    assert np.all(run.charge_i > 0)
+
+
+@needs_opendp
+def test_secure_charge_is_what_opendps_privacy_map_charges(full5):
+    """OpenDP's own map of each step's mechanism, minus the exact Laplace loss 1 / b, summed: the run's charge."""
+    import opendp.prelude as odp
+
+    from dpdesign.runtime.noise import Schedule, shared_grids
+
+    odp.enable_features("contrib")
+    steps, n = 60, 2
+    run = dp.run_fleet(full5, steps, noise="secure", rng=0)
+    sched = Schedule(0, 5, n, np.asarray(full5.c, float), np.asarray(full5.g, float), np.asarray(full5.epsilon_i, float))
+    exponents, horizon = shared_grids(sched, steps, 1e-3, 2.0**20)
+    assert horizon == run.horizon
+    space = odp.vector_domain(odp.atom_domain(T=float, nan=False), size=n), odp.l1_distance(T=float)
+    for i in range(5):
+        total = 0.0
+        for k in range(horizon):
+            b = float(full5.c[i] * full5.g[i] ** k)
+            m = odp.m.make_laplace(*space, scale=b, k=int(exponents[k, i]))
+            total += m.map(1.0) - 1.0 / b
+        assert run.charge_i[i] == pytest.approx(total, rel=1e-6)
+
+
+@needs_opendp
+def test_secure_broadcasts_end_at_the_horizon_and_the_plants_then_run_open_loop(full5):
+    steps = 120
+    run = dp.run_fleet(full5, steps, noise="secure", rng=0)
+    H = run.horizon
+    assert 0 < H < steps and run.certified_steps == H and run.missing == ()
+    assert np.all(np.isfinite(run.theta[:H])) and np.all(np.isnan(run.theta[H:]))
+    A = np.asarray(full5.system.A)
+    assert np.allclose(run.x[H + 1:], run.x[H:-1] @ A.T, rtol=1e-12, atol=0)
+    assert run.consensus[H] < 1e-3 * run.consensus[0]
+    # the grid of the last broadcast step is still resolved by floats near 2 * bound
+    from dpdesign.runtime.noise import Schedule, shared_grids
+
+    sched = Schedule(0, 5, 2, np.asarray(full5.c, float), np.asarray(full5.g, float), np.asarray(full5.epsilon_i, float))
+    exponents, _ = shared_grids(sched, steps, 1e-3, 2.0**20)
+    spacing = np.spacing(2.0 * 2.0**20)
+    assert np.all(2.0 ** exponents[H - 1].astype(float) >= spacing) and np.any(2.0 ** exponents[H].astype(float) < spacing)
+
+
+@needs_opendp
+@needs_zmq
+def test_secure_noise_over_zmq(full5):
+    run = zmq_run(full5, 10, noise="secure", rng=0)
+    inproc = dp.run_fleet(full5, 10, noise="secure", rng=0)
+    assert np.array_equal(run.epsilon_i, inproc.epsilon_i) and np.all(np.isfinite(run.theta))
+    assert not np.array_equal(run.theta, inproc.theta)

@@ -13,10 +13,13 @@ grid is added (Canonne, Kamath and Steinke 2020).  The rounding moves an output 
 one grid step per component, so step k costs at most ``n 2^k(k) / b_i(k)`` beyond the
 design's accounting (eq. (3): ``b_i(k) = c_i g_i^k``); OpenDP's own privacy map charges
 exactly that.  The grid of step k is the largest power of two below
-``fraction * epsilon_i * b_i(k) / (n * steps)``, so the total charge over a run stays below
-``fraction * epsilon_i``.  The broadcasts end at the horizon, the first step at which some
-agent's grid is finer than the float spacing of values up to ``2 * bound``: past it a
-float could no longer carry a grid point.  The horizon is public (computed from the
+``fraction * epsilon_i * b_i(k) / (n * H)``, so the total charge over the H steps broadcast
+stays below ``fraction * epsilon_i``.  The broadcasts end at the horizon H, the first step at
+which some agent's grid is finer than the float spacing of values up to ``2 * bound``: past
+it a float could no longer carry a grid point (H is the largest horizon consistent with
+sharing the charge over H steps, at most the run's).  From H on nobody broadcasts or
+couples: the agreement reached at H is what the fleet has, and the plants run open loop
+(a neutrally stable A keeps the disagreement, an unstable one lets it grow).  The horizon is public (computed from the
 design alone), so stopping there reveals nothing.
 
 References
@@ -97,15 +100,40 @@ class _SimulationSampler:
         return eta
 
 
-def grid_exponents(schedule: Schedule, steps: int, fraction: float) -> np.ndarray:
-    """(steps, N) integer exponents e of the grids ``2^e``: the largest with ``n 2^e / b_j(k) <= fraction eps_j / steps``."""
+def grid_exponents(schedule: Schedule, steps: int, fraction: float, share: int | None = None) -> np.ndarray:
+    """(steps, N) exponents e of the grids ``2^e``: the largest with ``n 2^e / b_j(k) <= fraction eps_j / share``.
+
+    ``share`` (default ``steps``) is the number of steps the charge is shared over.
+    """
+    share = steps if share is None else share
     out = np.empty((steps, schedule.N), dtype=np.int64)
     for k in range(steps):
-        target = fraction * schedule.epsilon_i * schedule.scales(k) / (schedule.n * steps)
+        target = fraction * schedule.epsilon_i * schedule.scales(k) / (schedule.n * share)
         for j, t in enumerate(target):
             # frexp: t = m 2^e with m in [0.5, 1), so 2^(e - 1) <= t exactly
             out[k, j] = math.frexp(float(t))[1] - 1 if t > 0 else np.iinfo(np.int64).min
     return out
+
+
+def shared_grids(schedule: Schedule, steps: int, fraction: float, bound: float) -> tuple[np.ndarray, int]:
+    """The grids' exponents and the horizon H when the charge is shared over the H steps broadcast.
+
+    Sharing over fewer steps coarsens every grid, which moves the horizon later, so the
+    largest H whose grids reach step H is the fixed point (found by bisection; H = 0 when no
+    step is representable).
+    """
+    def horizon(share: int) -> int:
+        return secure_horizon(grid_exponents(schedule, steps, fraction, share), bound)
+
+    lo, hi = 0, steps  # horizon(share) >= share holds at lo (trivially) and is tested at hi
+    if horizon(steps) >= steps:
+        lo = steps
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if horizon(mid) >= mid else (lo, mid)
+    share = max(lo, 1)
+    exponents = grid_exponents(schedule, steps, fraction, share)
+    return exponents, min(secure_horizon(exponents, bound), share) if lo else 0
 
 
 def secure_horizon(exponents: np.ndarray, bound: float) -> int:
@@ -143,8 +171,12 @@ class SecureNoise:
         if not np.all(np.isfinite(schedule.epsilon_i)) or np.any(schedule.epsilon_i <= 0):
             raise DpdesignInputError(explain("design", "a design with finite, positive epsilon_i (secure noise prices its grid from them)",
                                              f"epsilon_i = {schedule.epsilon_i}", "Design for a finite budget, e.g. design_gains(..., eps_star=5)."))
-        exponents = grid_exponents(schedule, self.steps, self.fraction)
-        return _SecureSampler(schedule, exponents[:, schedule.i], secure_horizon(exponents, self.bound), self.bound)
+        exponents, horizon = shared_grids(schedule, self.steps, self.fraction, self.bound)
+        if horizon == 0:
+            raise DpdesignInputError(explain("bound", "a bound whose floats resolve the first step's grid",
+                                             f"bound = {self.bound:g}, no step representable",
+                                             "Pass a smaller bound or a larger fraction."))
+        return _SecureSampler(schedule, exponents[:, schedule.i], horizon, self.bound)
 
 
 class _SecureSampler:
