@@ -104,6 +104,54 @@ def _example2(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fleet_design(args: argparse.Namespace):
+    """The design to deploy: a saved ``Design.to_dict()`` record (--design) or a paper example with its own gains."""
+    if args.design:
+        import json
+
+        from dpdesign.design.record import load_design
+
+        try:
+            with open(args.design, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except (OSError, ValueError) as exc:
+            raise DpdesignInputError(explain("--design", "a readable JSON file written from design.to_dict()", repr(args.design),
+                                             f"Save one with json.dump(design.to_dict(), f) ({type(exc).__name__}).")) from None
+        return load_design(data)
+    from dpdesign.design.api import analyze
+    from dpdesign.examples import example1, example2
+
+    ex = example1() if args.example == "1" else example2()
+    extra = {"observer": "reduced", "T": ex.T} if ex.observer == "reduced" else {}
+    return analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, **extra)
+
+
+def _fleet(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from dpdesign.runtime.fleet import run_fleet
+
+    _writable("--output", args.output)
+    design = _fleet_design(args)
+    run = run_fleet(design, args.steps, transport=args.transport, noise=args.noise, rng=args.seed, timeout=args.timeout)
+    cons = run.consensus
+    print(f"dpdesign fleet: {design.network.N} agents, {args.steps} steps, transport {run.transport}, noise {run.noise}")
+    print(f"  consensus error sum_i ||x_i - mean x||^2: {cons[0]:.4g} at step 0, {cons[run.horizon]:.4g} at the horizon "
+          f"(step {run.horizon}), {cons[-1]:.4g} at step {args.steps}")
+    if run.noise == "secure":
+        print(f"  deployed epsilon = {run.epsilon:.6g} (the design's {float(np.max(run.design_epsilon_i)):.6g} plus the grid's "
+              f"charge, at most {float(np.max(run.charge_i / run.design_epsilon_i)):.3%} of it)")
+    else:
+        print(f"  deployed epsilon = inf: simulation noise is a seeded, replayable stream (the design claims "
+              f"{float(np.max(run.design_epsilon_i)):.6g}; deploy with --noise secure)")
+    print(f"  certified steps: {run.certified_steps} of {args.steps}; links down: {len(run.missing)}; dead agents: {list(run.dead)}")
+    _write("--output", args.output, lambda path: np.savez(
+        path, x=run.x, xhat=run.xhat, theta=run.theta, epsilon_i=run.epsilon_i, design_epsilon_i=run.design_epsilon_i,
+        charge_i=run.charge_i, horizon=run.horizon, certified_steps=run.certified_steps, consensus=cons))
+    print(f"run written: {args.output}")
+    return 0
+
+
 def _load_system(args: argparse.Namespace):
     """(A, B, C, graph, observer options) from --system FILE.npz or --example."""
     if args.system:
@@ -295,6 +343,20 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also the three-way trade-off: rate and agreement deviation for the rate and accuracy objectives")
     tr.add_argument("--max-rate", type=float, default=None, help="rate ceiling on g_i for the accuracy objective (with --accuracy)")
     tr.set_defaults(func=_tradeoff)
+    fl = sub.add_parser("fleet", help="run a design's agents over a transport and report consensus and the deployed epsilon",
+                        description="Run one agent per node of a design (in process or one process each over ZeroMQ on "
+                                    "127.0.0.1); print the consensus error and the deployed epsilon; write the run (.npz).")
+    which = fl.add_mutually_exclusive_group()
+    which.add_argument("--example", choices=("1", "2"), default="1", help="the paper's Example 1 (default) or 2, with its own gains")
+    which.add_argument("--design", metavar="FILE.json", help="a design saved with json.dump(design.to_dict(), f)")
+    fl.add_argument("--steps", type=positive_int, default=50, help="number of steps >= 1 (default 50)")
+    fl.add_argument("--transport", choices=("inproc", "zmq"), default="inproc", help="inproc (default) or zmq (one process per agent)")
+    fl.add_argument("--noise", choices=("simulation", "secure"), default="simulation",
+                    help="simulation (reproduces simulate; replayable) or secure (OpenDP, operating-system entropy)")
+    fl.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the initial states (and the simulation noise)")
+    fl.add_argument("--timeout", type=positive_float, default=10.0, help="seconds per step over ZeroMQ before a link is down (default 10)")
+    fl.add_argument("--output", metavar="FILE.npz", default="fleet-run.npz", help="where to write the run (default fleet-run.npz)")
+    fl.set_defaults(func=_fleet)
     from dpdesign.bench import add_bench_parser
 
     add_bench_parser(sub)

@@ -307,3 +307,82 @@ def test_secure_noise_over_zmq(full5):
     inproc = dp.run_fleet(full5, 10, noise="secure", rng=0)
     assert np.array_equal(run.epsilon_i, inproc.epsilon_i) and np.all(np.isfinite(run.theta))
     assert not np.array_equal(run.theta, inproc.theta)
+
+
+# -- the command line ---------------------------------------------------------------------------
+
+
+@needs_opendp
+def test_cli_fleet_prints_consensus_and_deployed_epsilon_and_writes_the_run(tmp_path, capsys):
+    from dpdesign.cli import main
+
+    out = tmp_path / "run.npz"
+    assert main(["fleet", "--steps", "12", "--noise", "secure", "--seed", "2", "--output", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "consensus error" in text and "deployed epsilon = " in text
+    with np.load(out) as data:
+        assert data["x"].shape == (13, 10, 2) and data["theta"].shape == (12, 10, 2)
+        eps, design_eps = data["epsilon_i"], data["design_epsilon_i"]
+        assert np.all(eps >= design_eps) and np.all(eps <= 1.001 * design_eps)
+        assert f"{float(eps.max()):.6g}" in text
+
+
+def test_cli_fleet_with_simulation_noise_says_it_is_not_deployable(tmp_path, capsys):
+    from dpdesign.cli import main
+
+    assert main(["fleet", "--steps", "5", "--output", str(tmp_path / "run.npz")]) == 0
+    assert "deployed epsilon = inf" in capsys.readouterr().out
+
+
+def test_cli_fleet_refuses_an_unwritable_output(capsys):
+    from dpdesign.cli import main
+
+    assert main(["fleet", "--steps", "5", "--output", "/nonexistent-folder/run.npz"]) == 2
+    assert "--output" in capsys.readouterr().err
+
+
+# -- every process ends, also on an error or Ctrl-C ---------------------------------------------
+
+
+class FailingPlant:
+    """A linear plant whose actuator fails at step 2 (module level, so a spawned agent can unpickle it)."""
+
+    def __init__(self, P, x0):
+        from dpdesign.runtime.plant import LinearPlant
+
+        self._plant, self._k = LinearPlant(P, x0), 0
+        self.state = self._plant.state
+
+    def measure(self):
+        return self._plant.measure()
+
+    def apply(self, u):
+        self._k += 1
+        if self._k == 2:
+            raise RuntimeError("actuator failed")
+        self._plant.apply(u)
+        self.state = self._plant.state
+
+
+@needs_zmq
+def test_zmq_agent_failure_is_the_runs_error_and_ends_every_process(full5):
+    P = protocol_matrices(full5)
+    plants = [FailingPlant(P, np.ones(2)) for _ in range(5)]
+    before = agent_processes()
+    with pytest.raises(dp.DpdesignError, match="actuator failed"):
+        dp.run_fleet(full5, 6, transport="zmq", plants=plants, timeout=1.0)
+    assert agent_processes() - before == set()
+
+
+@needs_zmq
+def test_zmq_interrupt_ends_every_process(full5, monkeypatch):
+    import dpdesign.runtime.zeromq as zeromq
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(zeromq, "_gather_rows", interrupted)
+    before = agent_processes()
+    with pytest.raises(KeyboardInterrupt):
+        dp.run_fleet(full5, 6, transport="zmq", rng=0)
+    assert agent_processes() - before == set()
