@@ -92,8 +92,8 @@ Modules, layer by layer
 -----------------------
 
 Each layer imports only the layers below it (an import-linter contract in pyproject.toml,
-run by the tests): core, model, synthesis, privacy, budget, design, analysis, and on top
-the plots, trade-offs, benchmark and command line.
+run by the tests): core, model, synthesis, privacy, budget, design, analysis, the runtime, and
+on top the plots, trade-offs, benchmark and command line.
 
 .. autosummary::
    :toctree: generated
@@ -112,6 +112,7 @@ API_MODULE_NAMES = (
     "dpdesign.budget",
     "dpdesign.design",
     "dpdesign.analysis",
+    "dpdesign.runtime",
     "dpdesign.plots",
     "dpdesign.tradeoff",
     "dpdesign.bench",

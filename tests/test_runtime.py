@@ -376,7 +376,7 @@ def test_zmq_agent_failure_is_the_runs_error_and_ends_every_process(full5):
 
 @needs_zmq
 def test_zmq_interrupt_ends_every_process(full5, monkeypatch):
-    import dpdesign.runtime.zeromq as zeromq
+    from dpdesign.runtime import zeromq
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

@@ -8,8 +8,9 @@ transport; ``zeromq`` the ZeroMQ transport on loopback, one operating-system pro
 """
 
 from dpdesign.runtime.agent import Agent
-from dpdesign.runtime.fleet import Fault, FleetRun, run_fleet
+from dpdesign.runtime.fleet import FleetRun, run_fleet
 from dpdesign.runtime.noise import SecureNoise, SimulationNoise
 from dpdesign.runtime.plant import LinearPlant
+from dpdesign.runtime.trace import Fault
 
 __all__ = ["Agent", "Fault", "FleetRun", "LinearPlant", "SecureNoise", "SimulationNoise", "run_fleet"]

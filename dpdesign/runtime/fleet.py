@@ -4,7 +4,7 @@ The in-process transport lives here (every agent in one loop, each step deliveri
 broadcast); the ZeroMQ transport, one operating-system process per agent on loopback, is
 :mod:`dpdesign.runtime.zeromq`.  Both drive the same :class:`~dpdesign.runtime.agent.Agent`.
 
-What the certificate covers.  The design's epsilon_i (Theorems 2 and 4) holds for the
+What the certificate covers.  The design's epsilon_i (Theorems 3 and 8) holds for the
 protocol on the design's graph.  A run in which every link delivered every step is that
 protocol; a run in which some link was down at step k0 (a dropped or late message, an agent
 that died) agrees with it up to step k0 - 1, and since the mechanism is causal its broadcasts
@@ -13,7 +13,7 @@ before k0 are a prefix of a certified release, which is at most as revealing as 
 
 References
 ----------
-Zong et al., eqs. (3), (4); Theorems 2 and 4.
+Zong et al., eqs. (3), (4); Theorems 1, 2 (consensus), 3 and 8 (privacy).
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from dpdesign.runtime.noise import SecureNoise, SimulationNoise
 from dpdesign.runtime.plant import LinearPlant
 from dpdesign.runtime.trace import Fault, Trace
 
-__all__ = ["Fault", "FleetRun", "run_fleet", "run_inproc"]
+__all__ = ["FleetRun", "run_fleet", "run_inproc"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -39,7 +39,7 @@ import numpy as np
 from dpdesign.analysis.simulation.noise import NoiseStream
 from dpdesign.core.errors import DpdesignInputError, explain
 
-__all__ = ["Schedule", "SecureNoise", "SimulationNoise", "grid_exponents", "secure_horizon", "simulator_variates"]
+__all__ = ["Schedule", "SecureNoise", "SimulationNoise", "grid_exponents", "secure_horizon", "shared_grids", "simulator_variates"]
 
 # Mantissa bits of a float64 (with the implicit one): multiples of 2^e below 2^E are exact iff e >= E - 53.
 _MANTISSA = 53
