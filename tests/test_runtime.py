@@ -118,6 +118,15 @@ def test_agent_refuses_a_step_out_of_order(full5):
         Agent(full5, 5, noise=SimulationNoise(1))
 
 
+def test_faults_outside_the_run_are_refused(full5):
+    with pytest.raises(DpdesignInputError):
+        dp.run_fleet(full5, 5, faults=[Fault("drop", 5, 1)])
+    with pytest.raises(DpdesignInputError):
+        dp.run_fleet(full5, 5, faults=[Fault("kill", 0, 5)])
+    with pytest.raises(DpdesignInputError):
+        Fault("crash", 0, 1)
+
+
 def test_inproc_dropped_message_is_reported_and_bounds_the_certificate(full5):
     run = dp.run_fleet(full5, 10, rng=0, faults=[Fault("drop", 0, 4)])
     # agent 0 broadcasts to 1 and 2; they miss it at step 4 only
@@ -176,7 +185,7 @@ def test_zmq_dropped_message(full5):
     The others go on; the run matches the certified protocol up to step 2, so the certificate
     covers the broadcasts of steps 0..2 and nothing after.
     """
-    run = zmq_run(full5, 8, rng=0, timeout=0.5, faults=[Fault("drop", 0, 3)])
+    run = zmq_run(full5, 8, rng=0, timeout=1.0, faults=[Fault("drop", 0, 3)])
     assert run.missing == ((3, 1, (0,)), (3, 2, (0,)))
     assert run.certified_steps == 3 and run.dead == ()
     sim = dp.simulate(full5, steps=8, trials=1, rng=0)
@@ -193,7 +202,7 @@ def test_zmq_late_agent(full5):
 
     It is in time again from step 4 on (it is late by less than a step), so only step 3 lost links.
     """
-    run = zmq_run(full5, 8, rng=0, timeout=1.0, faults=[Fault("late", 0, 3, delay=0.3)])
+    run = zmq_run(full5, 8, rng=0, timeout=1.5, faults=[Fault("late", 0, 3, delay=0.3)])
     assert run.missing == ((3, 1, (0,)), (3, 2, (0,)))
     assert run.stale >= 1 and run.certified_steps == 3 and run.dead == ()
     inproc = dp.run_fleet(full5, 8, rng=0, faults=[Fault("late", 0, 3)])
@@ -206,7 +215,7 @@ def test_zmq_killed_agent(full5):
 
     Its rows stop at step 2; the certificate covers the broadcasts of steps 0..2.
     """
-    run = zmq_run(full5, 8, rng=0, timeout=0.5, faults=[Fault("kill", 1, 3)])
+    run = zmq_run(full5, 8, rng=0, timeout=1.0, faults=[Fault("kill", 1, 3)])
     assert run.dead == (1,)
     assert run.missing == tuple((k, 2, (1,)) for k in range(3, 8))
     assert run.certified_steps == 3

@@ -195,6 +195,10 @@ def run_fleet(design: Any, steps: int, *, transport: str = "inproc", noise: str 
             raise DpdesignInputError(explain("faults", "Fault objects", type(f).__name__, "Pass e.g. faults=[Fault('drop', 0, 3)]."))
     P = protocol_matrices(design)
     N, n = design.network.N, P.A.shape[0]
+    for f in faults:
+        if f.agent >= N or f.step >= steps:
+            raise DpdesignInputError(explain("faults", f"faults of agents 0..{N - 1} at steps 0..{steps - 1}", repr(f),
+                                             "Stage faults inside the run."))
     gen = as_rng(rng)
     # the order simulate draws in: the initial states, then the noise's entropy
     start = gen.standard_normal((N, n)) if x0 is None else _initial(x0, N, n)
