@@ -172,9 +172,11 @@ def zmq_run(design, steps, **kwargs):
 
 
 @needs_zmq
-def test_zmq_fleet_one_process_per_agent_reproduces_simulate(full5):
-    run = zmq_run(full5, 30, rng=4)
-    assert_simulated(run, dp.simulate(full5, steps=30, trials=1, rng=4, record="all"))
+@pytest.mark.parametrize("which", ["full5", "reduced5"])
+def test_zmq_fleet_one_process_per_agent_reproduces_simulate(which, request):
+    design = request.getfixturevalue(which)
+    run = zmq_run(design, 30, rng=4)
+    assert_simulated(run, dp.simulate(design, steps=30, trials=1, rng=4, record="all"))
     assert run.missing == () and run.dead == () and run.certified_steps == 30 and run.transport == "zmq"
 
 
