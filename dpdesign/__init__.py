@@ -13,25 +13,15 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from dpdesign.core.version import (
-    __version__ as __version__,  # the alias marks a re-export
-)
+from dpdesign.core.version import __version__ as __version__  # the alias marks a re-export
 
 if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.analysis.simulation.api import simulate
     from dpdesign.analysis.verification.api import verify
     from dpdesign.analysis.verification.report import VerificationReport
     from dpdesign.core.errors import (
-        BudgetInfeasibleError,
-        DpdesignError,
-        DpdesignInputError,
-        GraphError,
-        InfeasibleDesignError,
-        NotConsensusableError,
-        NotDetectableError,
-        NotStabilizableError,
-        SolverFailedError,
-        UnsoundClaimError,
+        BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
+        NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
     )
     from dpdesign.design.accuracy import Accuracy
     from dpdesign.design.api import accuracy, analyze, design_gains
@@ -44,12 +34,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.runtime.fleet import FleetRun, run_fleet
     from dpdesign.synthesis.riccati import critical_gamma, solve_mare
     from dpdesign.tradeoff import (
-        AccuracyTradeoff,
-        AmplitudeTradeoff,
-        RateTradeoff,
-        accuracy_tradeoff,
-        amplitude_tradeoff,
-        rate_tradeoff,
+        AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff,
     )
 
 #: Each public name and the module that defines it.
@@ -89,44 +74,44 @@ _HOME = {
 }
 
 __all__ = [
-    "Accuracy",
-    "AccuracyTradeoff",
-    "AmplitudeTradeoff",
-    "BudgetInfeasibleError",
-    "Condition",
+    "design_gains",
+    "analyze",
+    "load_design",
     "Design",
+    "Condition",
+    "simulate",
+    "run_fleet",
+    "FleetRun",
+    "verify",
+    "VerificationReport",
+    "rate_tradeoff",
+    "amplitude_tradeoff",
+    "RateTradeoff",
+    "AmplitudeTradeoff",
+    "accuracy",
+    "Accuracy",
+    "accuracy_tradeoff",
+    "AccuracyTradeoff",
+    "noisy_stabilizer",
+    "NoisyStabilizer",
+    "solve_mare",
+    "critical_gamma",
+    "System",
+    "as_system",
+    "Network",
+    "as_network",
+    "SwitchingNetwork",
+    "as_switching_network",
     "DpdesignError",
     "DpdesignInputError",
-    "FleetRun",
     "GraphError",
-    "InfeasibleDesignError",
-    "Network",
-    "NoisyStabilizer",
-    "NotConsensusableError",
-    "NotDetectableError",
     "NotStabilizableError",
-    "RateTradeoff",
+    "NotDetectableError",
+    "InfeasibleDesignError",
+    "NotConsensusableError",
+    "BudgetInfeasibleError",
     "SolverFailedError",
-    "SwitchingNetwork",
-    "System",
     "UnsoundClaimError",
-    "VerificationReport",
-    "accuracy",
-    "accuracy_tradeoff",
-    "amplitude_tradeoff",
-    "analyze",
-    "as_network",
-    "as_switching_network",
-    "as_system",
-    "critical_gamma",
-    "design_gains",
-    "load_design",
-    "noisy_stabilizer",
-    "rate_tradeoff",
-    "run_fleet",
-    "simulate",
-    "solve_mare",
-    "verify",
 ]
 
 
