@@ -31,6 +31,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.model.network.graph import Network, as_network
     from dpdesign.model.switching import SwitchingNetwork, as_switching_network
     from dpdesign.model.system import System, as_system
+    from dpdesign.runtime.fleet import FleetRun, run_fleet
     from dpdesign.synthesis.riccati import critical_gamma, solve_mare
     from dpdesign.tradeoff import (
         AccuracyTradeoff, AmplitudeTradeoff, RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff,
@@ -48,6 +49,8 @@ _HOME = {
     "noisy_stabilizer": "dpdesign.design.stabilizer",
     "NoisyStabilizer": "dpdesign.design.stabilizer",
     "simulate": "dpdesign.analysis.simulation.api",
+    "run_fleet": "dpdesign.runtime.fleet",
+    "FleetRun": "dpdesign.runtime.fleet",
     "verify": "dpdesign.analysis.verification.api",
     "VerificationReport": "dpdesign.analysis.verification.report",
     "rate_tradeoff": "dpdesign.tradeoff",
@@ -77,6 +80,8 @@ __all__ = [
     "Design",
     "Condition",
     "simulate",
+    "run_fleet",
+    "FleetRun",
     "verify",
     "VerificationReport",
     "rate_tradeoff",
