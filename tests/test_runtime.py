@@ -172,7 +172,7 @@ def zmq_run(design, steps, **kwargs):
 
 
 @needs_zmq
-@pytest.mark.parametrize("which", ["full5", "reduced5"])
+@pytest.mark.parametrize("which", ["full5", pytest.param("reduced5", marks=pytest.mark.slow)])
 def test_zmq_fleet_one_process_per_agent_reproduces_simulate(which, request):
     design = request.getfixturevalue(which)
     run = zmq_run(design, 30, rng=4)
@@ -180,6 +180,7 @@ def test_zmq_fleet_one_process_per_agent_reproduces_simulate(which, request):
     assert run.missing == () and run.dead == () and run.certified_steps == 30 and run.transport == "zmq"
 
 
+@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
 @needs_zmq
 def test_zmq_dropped_message(full5):
     """Agent 0's broadcast of step 3 never leaves: its out-neighbours 1 and 2 couple without it at step 3 only.
@@ -198,6 +199,7 @@ def test_zmq_dropped_message(full5):
     assert same_to_rounding(run.x, inproc.x) and inproc.missing == run.missing
 
 
+@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
 @needs_zmq
 def test_zmq_late_agent(full5):
     """Agent 0 sends its step-3 broadcast after step 3 closed: 1 and 2 couple without it, then discard it as stale.
@@ -211,6 +213,7 @@ def test_zmq_late_agent(full5):
     assert same_to_rounding(run.x, inproc.x)
 
 
+@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
 @needs_zmq
 def test_zmq_killed_agent(full5):
     """Agent 1 crashes at step 3: its only out-neighbour, 2, couples without it from then on; the rest run to the end.
@@ -311,6 +314,7 @@ def test_secure_broadcasts_end_at_the_horizon_and_the_plants_then_run_open_loop(
     assert np.all(2.0 ** exponents[H - 1].astype(float) >= spacing) and np.any(2.0 ** exponents[H].astype(float) < spacing)
 
 
+@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
 @needs_opendp
 @needs_zmq
 def test_secure_noise_over_zmq(full5):
@@ -375,6 +379,7 @@ class FailingPlant:
         self.state = self._plant.state
 
 
+@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
 @needs_zmq
 def test_zmq_agent_failure_is_the_runs_error_and_ends_every_process(full5):
     P = protocol_matrices(full5)
@@ -385,6 +390,7 @@ def test_zmq_agent_failure_is_the_runs_error_and_ends_every_process(full5):
     assert agent_processes() - before == set()
 
 
+@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
 @needs_zmq
 def test_zmq_interrupt_ends_every_process(full5, monkeypatch):
     from dpdesign.runtime import zeromq
