@@ -131,7 +131,8 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
     else:  # runs on graphs the design was not certified for: nothing to compare with
         ax.plot([], [], " ", label="no certified rate for these graphs (measured only)")
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - mean_j x_j(k)||^2")
-    verdict = "consensus holds" if c.holds else "consensus NOT shown"
+    verdict = ("consensus holds" if c.holds else "consensus NOT shown") + (
+        "; " + _rate_verdict(c) if np.isfinite(c.theoretical_rate) else "")
     _title(ax, "Consensus error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}, "
                                    f"{100 * c.as_share:.0f}% of runs below {c.tolerance:.2g} at the end")
     ax.legend(fontsize=8, loc="lower left")
@@ -183,6 +184,13 @@ def plot_histograms(report: Any, ax=None, bins: int = 40, *, design: Any = None)
     return ax
 
 
+def _rate_verdict(c: Any) -> str:
+    """The report's own rate verdict (``c.rate_holds``), in words, with the transient allowance it used."""
+    factor = float(getattr(c, "transient_factor", 1.0))
+    allowance = f"claim x{factor:.4f} (transient bias) + {c.rate_tolerance:g}"
+    return f"rate holds: fit's CI starts below {allowance}" if c.rate_holds else f"rate FAILS: fit's CI lies above {allowance}"
+
+
 def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
     """Mean-square consensus error with the fitted rate and the certified rate, kept apart.
 
@@ -208,22 +216,23 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
     c = report.consensus
     ms = np.asarray(c.ms_error, float)
     k = np.arange(ms.size)
-    end = int(np.argmin(np.where(np.isfinite(ms), ms, np.inf)))
-    end = ms.size - 1 if end < 20 else end  # the fit window of verify: second half, up to the error's minimum
-    window = k[end // 2: end + 1]
+    first, end = (int(v) for v in getattr(c, "fit_steps", (0, 0)))
+    if end <= first:  # a report without its fit window: verify's rule, second half up to the error's minimum
+        end = int(np.argmin(np.where(np.isfinite(ms), ms, np.inf)))
+        end = ms.size - 1 if end < 20 else end
+        first = max(1, end // 2)
+    window = k[first: end + 1]
     k0 = int(window[0])
     lo, hi = c.rate_interval
     ax.semilogy(k, ms, color="C0", lw=1.5, alpha=0.7, label=f"Monte Carlo mean of {report.trials} runs")
     ax.semilogy(window, ms[k0] * c.empirical_rate ** (2.0 * (window - k0)), color="C3", lw=2.5,
-                label=f"fit on k = {k0}..{end}: rate {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f})")
+                label=f"fit on k = {k0}..{end} (log-linear, the verdict): rate {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f})")
     certified = bool(np.isfinite(c.theoretical_rate))
     if certified:
         ax.semilogy(window, 4 * ms[k0] * c.theoretical_rate ** (2.0 * (window - k0)), color="k", ls="--", lw=1.5,
                     label=f"certified rate {c.theoretical_rate:.4f} ({_rate_theorem(design)}), shifted x4")
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - mean_j x_j(k)||^2")
-    inside = lo <= c.theoretical_rate <= hi
-    verdict = "certified rate inside the fit's interval" if inside else (
-        "measured faster than certified" if hi < c.theoretical_rate else "measured SLOWER than certified")
+    verdict = _rate_verdict(c)
     if not certified:
         verdict = "no certified rate for these graphs: measured only"
     _title(ax, "Convergence rate: fit against the certified rate",

@@ -374,18 +374,28 @@ def test_grouped_sparse_products_equal_one_run_per_trial():
         assert np.allclose(together.x[:, :, t], alone.x[:, :, 0], rtol=1e-12, atol=1e-12)
 
 
-def test_verify_switches_a_signalled_design_at_random_by_default():
+def test_verify_runs_a_switching_design_under_its_own_model_by_default():
+    """A signalled design is verified along its signal, a Markov-switching one along its chain."""
     from dpdesign.analysis.verification import claimed_rate
     from dpdesign.analysis.verification.claims import default_switching
+    from dpdesign.model.switching import SwitchingNetwork
 
     d, _, _ = _switching_design()
-    signalled = replace(d, network=as_switching_network(list(d.network.graphs), signal=[0, 1, 2]))
-    drawn = default_switching(signalled, None)
-    assert drawn.kind == "uniform random" and drawn.graphs is signalled.network.graphs
-    # the certificate covers every signal among the same graphs, so the claim stands for the random runs
-    assert claimed_rate(signalled, drawn) == claimed_rate(signalled) and np.isfinite(claimed_rate(signalled))
-    report = dp.verify(replace(signalled, c=np.asarray(example1().c, float)), trials=40, steps=250, rng=1,
-                       audit_trials=0, search_agents=1)
+    noisy_c = np.asarray(example1().c, float)
+    signalled = replace(d, network=as_switching_network(list(d.network.graphs), signal=[0, 1, 2]), c=noisy_c)
+    assert default_switching(signalled, None) is signalled.network
+    assert claimed_rate(signalled, signalled.network) == claimed_rate(signalled) and np.isfinite(claimed_rate(signalled))
+    report = dp.verify(signalled, trials=40, steps=250, rng=1, audit_trials=0, search_agents=1)
     seq = np.asarray(report.simulation.switching)
-    assert len({tuple(row) for row in seq}) == 40 and report.consensus.holds
-    assert report.accuracy.trials == 0  # a given signal's accuracy has no closed form: not claimed
+    assert np.array_equal(seq, np.tile(np.resize([0, 1, 2], 250), (40, 1)))  # every run follows the signal, cycled
+    assert report.consensus.holds and "given signal" in report.consensus.rate_note
+    # a chain that never leaves graph 1 once there: the runs are its paths (from a uniform start, then absorbed)
+    stay = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    chained = replace(d, network=as_switching_network(list(d.network.graphs), transition=stay), c=noisy_c)
+    report = dp.verify(chained, trials=40, steps=250, rng=1, audit_trials=0, search_agents=1)
+    seq = np.asarray(report.simulation.switching)
+    assert np.all(seq[:, 1:] == 1) and "Markov chain" in report.consensus.rate_note
+    # uniform random signals stay available by passing the graphs alone
+    uniform = dp.verify(signalled, trials=40, steps=250, rng=1, audit_trials=0, search_agents=1,
+                        switching=SwitchingNetwork(signalled.network.graphs))
+    assert len({tuple(row) for row in np.asarray(uniform.simulation.switching)}) == 40 and uniform.consensus.holds

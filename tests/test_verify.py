@@ -4,8 +4,30 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.analysis.simulation import simulate
-from dpdesign.analysis.verification import verify
+from dpdesign.analysis.verification import verify as _verify
 from dpdesign.examples import example1, example2
+
+
+def _check_headline(report) -> None:
+    """The headline's loss is the table's largest found loss; the named closest class is the table's closest to its claim."""
+    p = report.privacy
+    rows = p.tightness
+    assert p.worst_loss == max(t.worst_found for t in rows)
+    largest = max(rows, key=lambda t: t.worst_found)
+    assert p.worst_agent in largest.agents or any(p.worst_agent in t.agents and t.worst_found == p.worst_loss for t in rows)
+    closest = max(rows, key=lambda t: t.worst_found - t.claimed_epsilon)
+    assert p.closest_loss - next(t.claimed_epsilon for t in rows if p.closest_agent in t.agents) == pytest.approx(
+        closest.worst_found - closest.claimed_epsilon, abs=1e-12)
+    text = report.report()
+    assert f"largest loss found {p.worst_loss:.5g} (agent {p.worst_agent}" in text
+    assert f"closest to its claim: agent {p.closest_agent}, {p.closest_loss:.5g}" in text
+
+
+def verify(design, **kwargs):
+    """verify, with the headline checked against the tightness table on every design these tests build."""
+    report = _verify(design, **kwargs)
+    _check_headline(report)
+    return report
 
 
 def example_design(which):
@@ -192,3 +214,33 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
                                                                           agreement_msd=2 * real(design, steps=steps).agreement_msd))
     wrong = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
     assert not wrong.accuracy.holds and not wrong.holds
+
+
+def test_headline_is_the_largest_loss_on_random_designs():
+    """On random systems and graphs (distinct claims per class), worst_loss is the table's largest found loss."""
+    rng = np.random.default_rng(7)
+    built = 0
+    for seed in range(12):
+        n = int(rng.integers(2, 4))
+        A = np.diag(rng.uniform(0.4, 1.15, n)) + 0.1 * rng.standard_normal((n, n))
+        B = np.eye(n)[:, :1] + 0.1 * rng.standard_normal((n, 1))
+        C = np.eye(n)[:1]
+        G = nx.gnp_random_graph(8, 0.45, seed=seed)
+        if not nx.is_connected(G):
+            continue
+        try:
+            d = dp.design_gains(A, B, C, G, float(rng.uniform(2, 6)), c=float(rng.uniform(0.8, 2)), m=1.0, alpha=0.5)
+        except dp.DpdesignError:
+            continue
+        verify(d, trials=20, steps=40, rng=seed, audit_trials=0)
+        built += 1
+        if built == 3:
+            break
+    assert built == 3
+
+
+def test_tiny_run_measures_the_accuracy_whatever_the_trials():
+    """A 10-agent design with trials=20: the noise-only run takes its own 50 runs (it fits easily) and is measured."""
+    d = example_design(1)
+    r = verify(d, trials=20, steps=40, rng=0, audit_trials=0)
+    assert r.accuracy.trials >= 50 and "memory" not in r.report()

@@ -88,9 +88,10 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     progress : tqdm bar; default on only when stderr is a terminal.
     executor : passed to :func:`~dpdesign.analysis.simulation.simulate` (and the audit) when given.
     switching : the graphs the consensus runs use, as for :func:`~dpdesign.analysis.simulation.simulate`.
-        None: the design's own graph; for a switching design uniform random switching
-        among its graphs, independently per run (pass ``switching=design.network`` to run
-        its own signal or Markov chain instead).  The
+        None: the design's own graph; for a switching design its own switching model (its
+        signal, its Markov chain, or uniform random switching independently per run when it
+        has neither; pass ``switching=SwitchingNetwork(design.network.graphs)`` to draw
+        uniform random signals instead).  The
         claimed rate is :func:`~dpdesign.analysis.verification.claimed_rate`: for switching among a switching design's own
         graphs the certificate's per-step contraction; for graphs a fixed design was not
         certified for none (the rate is then measured, not compared, and the report says so).

@@ -22,8 +22,8 @@ from dpdesign.analysis.audit import audit, auditable_pair
 from dpdesign.analysis.pairs.losses import pair_loss
 from dpdesign.analysis.pairs.search import agent_classes, search_worst_pair
 from dpdesign.analysis.simulation.api import Simulation, simulate
-from dpdesign.analysis.verification.claims import claimed_rate
-from dpdesign.analysis.verification.fit import fit_poly_rate, fit_rate
+from dpdesign.analysis.verification.claims import claimed_rate, switching_contraction
+from dpdesign.analysis.verification.fit import fit_poly_rate, fit_rate, fit_window, transient_bias
 from dpdesign.analysis.verification.report import (
     AccuracyCheck, ClassTightness, ConsensusCheck, PrivacyCheck, SwitchingPrivacyCheck,
 )
@@ -32,32 +32,62 @@ from dpdesign.design.api import accuracy
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.switching import periodic_degree_sequences
 
-__all__ = ["consensus_check", "accuracy_check", "privacy_check", "ACCURACY_ELEMENTS"]
+__all__ = ["consensus_check", "accuracy_check", "privacy_check", "claim_radii", "ACCURACY_ELEMENTS"]
 
 #: Noise-only runs that measure the agreement's deviation hold at most this many values (steps x N x trials x n).
 ACCURACY_ELEMENTS = 4_000_000
+#: The noise-only run's trials: at least this many (fewer make the 4-standard-error test meaningless), at most the max.
+ACCURACY_MIN_TRIALS = 50
+ACCURACY_MAX_TRIALS = 400
 
 
-def _coincident(design) -> bool:
-    parts = sorted(float(v) for v in design.rate_parts.values())
+def _coincident(radii) -> bool:
+    parts = sorted(float(v) for v in radii)
     top = parts[-1]
     return any(abs(top - v) <= 1e-6 * max(top, 1e-300) for v in parts[:-1])
 
 
+def claim_radii(design, claim: float) -> list[float]:
+    """The radii whose largest is the claim: the design's rate parts, the switching certificate's contraction in place of the consensus radius."""
+    parts = dict(design.rate_parts)
+    if isinstance(design.network, SwitchingNetwork) and np.isfinite(claim):
+        parts["consensus"] = switching_contraction(design)
+    return [float(v) for v in parts.values()]
+
+
 def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = None):
+    """The one rate verdict: the log-linear fit's interval against the claim, allowing the fit's transient bias.
+
+    The claim fails when the lower end of the bootstrap interval exceeds
+    ``claim * exp(bias) + rate_tolerance`` with ``bias`` of
+    :func:`~dpdesign.analysis.verification.fit.transient_bias` (the most a ``k^p`` transient of
+    the claim's own radii can raise the fit); an excess within that bias is reported, not failed.
+    The ``k^p`` fit is computed for the report only.
+    """
     est, interval = fit_rate(sim.consensus_trials, gen)
     prate, pinterval, power = fit_poly_rate(sim.consensus_trials, gen)
     claim = float(design.rate) if claim is None else float(claim)
-    # the claim fails only when every fitted model puts its whole interval above it (never for a nan claim: none made)
-    fails = interval[0] > claim + rate_tolerance and pinterval[0] > claim + rate_tolerance
-    coincident = _coincident(design)
-    note = ("the certified rate r is an upper bound: E sum_i ||x_i - mean x||^2 <= C_r' r'^(2k) for every r' > r"
-            + ("; here two of its radii coincide, so the error decays like k^p r^(2k) and the log-linear fit reads high "
-               "by about p / (2k); the k^p fit is the one to compare" if coincident else ""))
+    window = fit_window(sim.consensus_ms)
+    radii = claim_radii(design, claim) if np.isfinite(claim) else [claim]
+    bias = transient_bias(radii, window) if np.isfinite(claim) else 0.0
+    allowed = claim * float(np.exp(bias)) + rate_tolerance
+    fails = bool(interval[0] > allowed)
+    coincident = bool(np.isfinite(claim) and _coincident(radii))
+    excess = interval[0] - (claim + rate_tolerance)
+    note = (f"the verdict is the log-linear fit on k = {window[0]}..{window[-1]} against the certified rate r, an upper bound "
+            f"(E sum_i ||x_i - mean x||^2 <= C_r' r'^(2k) for every r' > r); its transient (the claim's radii "
+            f"{', '.join(f'{v:.4g}' for v in sorted(radii, reverse=True))}"
+            + (", two of them coinciding" if coincident else "")
+            + f") can raise the fit by at most a factor {np.exp(bias):.4f}, so it fails only above {allowed:.4f}")
+    if fails:
+        note += f"; the interval's lower end {interval[0]:.4f} is beyond that transient bias by {interval[0] - allowed:.2g}"
+    elif excess > 0:
+        note += (f"; the interval lies above the claim + tolerance by {excess:.2g}, within the transient bias "
+                 f"({allowed - claim - rate_tolerance:.2g})")
     if not np.isfinite(claim):
         note = ("no certificate covers this switching (the design's rate is for its own graph): the rate is measured, "
                 "not compared")
-    return est, interval, prate, pinterval, power, not fails, coincident, note
+    return est, interval, prate, pinterval, power, not fails, coincident, note, float(np.exp(bias)), (int(window[0]), int(window[-1]))
 
 
 def consensus_check(design, steps: int, trials: int, gen: np.random.Generator, tolerance: float | None, rate_tolerance: float,
@@ -65,7 +95,7 @@ def consensus_check(design, steps: int, trials: int, gen: np.random.Generator, t
     """Monte Carlo consensus (under ``switching``) against :func:`~dpdesign.analysis.verification.claimed_rate`: (ConsensusCheck, Simulation)."""
     sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress, switching=switching, **extra)
     claim = claimed_rate(design, switching)
-    est, interval, prate, pinterval, power, rate_ok, coincident, note = _rate_check(design, sim, gen, rate_tolerance, claim)
+    est, interval, prate, pinterval, power, rate_ok, coincident, note, bias, window = _rate_check(design, sim, gen, rate_tolerance, claim)
     tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance
     share = float(np.mean(sim.consensus_final < tol))
     finite = bool(np.all(np.isfinite(sim.consensus_ms)))
@@ -73,7 +103,7 @@ def consensus_check(design, steps: int, trials: int, gen: np.random.Generator, t
     if sim.switching is not None:
         note += f"; runs switched among {sim.graphs.count} graphs ({_switching_kind(sim.graphs, switching)})"
     cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, claim, share, tol,
-                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note)
+                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note, bias, window)
     return cons, sim
 
 
@@ -91,10 +121,14 @@ def accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) ->
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, "accuracy: not available", str(exc).split(". ")[0])
     N, n = design.network.N, design.system.n
     horizon = exact.steps
-    runs = int(min(trials, 400, ACCURACY_ELEMENTS // max(1, (horizon + 1) * N * n)))
-    if runs < 50:
+    # its own run count: at least ACCURACY_MIN_TRIALS whatever the consensus check's trials, within the memory it may hold
+    fit = ACCURACY_ELEMENTS // max(1, (horizon + 1) * N * n)
+    runs = int(min(max(trials, ACCURACY_MIN_TRIALS), ACCURACY_MAX_TRIALS, fit))
+    if runs < ACCURACY_MIN_TRIALS:
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, exact.summary_line(),
-                             f"not measured: a noise-only run of {N} agents over {horizon} steps exceeds the memory set aside for it")
+                             f"not measured: {ACCURACY_MIN_TRIALS} noise-only runs of {N} agents over {horizon} steps "
+                             f"would record {ACCURACY_MIN_TRIALS * (horizon + 1) * N * n:.3g} values, more than the "
+                             f"{ACCURACY_ELEMENTS:.3g} set aside for this check (at most {fit} runs fit)")
     sim = simulate(design, steps=horizon, trials=runs, rng=gen, x0=np.zeros((N, n)), record="all")
     # (steps + 1, trials, n): the agreement value sum_i r_i x_i (r = 1/N undirected, the left vector of a digraph)
     average = np.einsum("i,kitd->ktd", np.asarray(exact.weights, float), sim.x)
@@ -172,9 +206,23 @@ def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyChec
         holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
         sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
         found.append((res.loss - claim[rep], res.loss, rep, res.dy, tuple(int(x) for x in seq)))
-    _, worst, worst_agent, worst_dy, worst_seq = max(found, key=lambda f: f[0])
-    return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), float(worst), int(worst_agent), worst_dy,
-                                 0.0, 0, tuple(rows), bool(sound_holds), None, len(chosen), len(classes), worst_seq, count)
+    worst, closest = _largest_and_closest(found)
+    return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
+                                 0.0, 0, tuple(rows), bool(sound_holds), None, len(chosen), len(classes),
+                                 closest[1], closest[2], closest[3], worst[4], count)
+
+
+def _largest_and_closest(found: list[tuple]) -> tuple[tuple, tuple]:
+    """(the class with the largest loss found, the class whose loss comes closest to its own claim).
+
+    Each entry of ``found`` is ``(loss - claim, loss, agent, dy, ...)``; both picks are
+    returned as ``(gap, float loss, int agent, dy, ...)``.  They differ whenever the claims
+    differ between classes: the headline loss is the largest, the verdict the closest.
+    """
+    def clean(f: tuple) -> tuple:
+        return (float(f[0]), float(f[1]), int(f[2])) + tuple(f[3:])
+
+    return clean(max(found, key=lambda f: (f[1], f[0]))), clean(max(found, key=lambda f: (f[0], f[1])))
 
 
 def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCheck:
@@ -201,7 +249,7 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
         holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
         sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
         found.append((res.loss - claim[rep], res.loss, rep, res.dy))
-    _, worst, worst_agent, worst_dy = max(found, key=lambda f: f[0])
+    worst, closest = _largest_and_closest(found)
     result = None
     if audit_trials != 0:
         # audit an agent whose pair beats its claim if any, else the largest loss, on the pair it can certify best
@@ -210,6 +258,6 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
         dy = auditable_pair(design, target, target_dy, n_audit, 0.95, gen)
         result = audit(design, agent=target, dy=dy, trials=n_audit, rng=gen, **extra)
         holds = holds and result.lower <= claim[result.agent] * (1 + 1e-9)
-    return PrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), float(worst), int(worst_agent), worst_dy,
+    return PrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
                         0.0 if result is None else float(result.lower), 0 if result is None else int(result.step),
-                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes))
+                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes), closest[1], closest[2], closest[3])

@@ -14,7 +14,7 @@ from dpdesign.model.protocol import protocol_matrices
 from dpdesign.model.switching import SwitchingNetwork, as_switching_network, is_graph_list, is_one_graph
 from dpdesign.synthesis.certificates import lyapunov_radius
 
-__all__ = ["claimed_rate", "default_switching"]
+__all__ = ["claimed_rate", "default_switching", "switching_contraction"]
 
 
 def _covered(design, switching) -> bool:
@@ -45,14 +45,17 @@ def _among(run, own) -> bool:
 
 
 def default_switching(design, switching):
-    """verify's default for a switching design: uniform random switching among its graphs, independently per run.
+    """verify's default for a switching design: the design's own switching model.
 
-    The certificate claims consensus for every signal, so runs that draw a fresh random
-    signal each test more of them than one given signal or one chain would.
+    A design on a :class:`~dpdesign.model.switching.SwitchingNetwork` is run by its own
+    signal, its own Markov chain, or (with neither) uniform random switching drawn
+    independently per run.  The certificate claims consensus for every signal, so any
+    other signal among the same graphs may be passed as ``switching`` (e.g.
+    ``SwitchingNetwork(design.network.graphs)`` for uniform random runs).
     """
     if switching is not None or not isinstance(design.network, SwitchingNetwork):
         return switching
-    return SwitchingNetwork(design.network.graphs)
+    return design.network
 
 
 def claimed_rate(design, switching=None) -> float:
@@ -86,14 +89,14 @@ def claimed_rate(design, switching=None) -> float:
         return float("nan")
     if not isinstance(design.network, SwitchingNetwork):
         return float(design.rate)
-    cert = _switching_contraction(design)
+    cert = switching_contraction(design)
     if not (np.isfinite(cert) and cert < 1):
         return float("nan")
     parts = design.rate_parts
     return float(max(cert, float(parts["observer"]), float(parts["noise"])))
 
 
-def _switching_contraction(design) -> float:
+def switching_contraction(design) -> float:
     """The per-step contraction a switching design's consensus certificate proves, or nan.
 
     A switching certificate attached to the gain (``design.consensus.switching``, from

@@ -11,7 +11,56 @@ import numpy as np
 
 from dpdesign.core.linalg import ALMOST_ONE
 
-__all__ = ["fit_rate", "fit_poly_rate", "verification_steps"]
+__all__ = ["fit_rate", "fit_poly_rate", "verification_steps", "fit_window", "transient_bias"]
+
+
+def fit_window(ms: np.ndarray) -> np.ndarray:
+    """The steps every rate fit of verify uses: the second half of the decay, up to the error's minimum.
+
+    The window ends where the mean-square error is smallest (past it a rounding floor, see
+    :func:`fit_rate`), or at the last step when that minimum comes before step 20.
+    """
+    ms = np.asarray(ms, float)
+    end = int(np.argmin(np.where(np.isfinite(ms), ms, np.inf)))
+    if end < 20:
+        end = ms.size - 1
+    return np.arange(max(1, end // 2), end + 1)
+
+
+def transient_bias(radii, window: np.ndarray) -> float:
+    """Bound on ``log(fitted rate / true rate)`` of the log-linear fit over ``window``, from the cascade's radii.
+
+    The error is a cascade (noise and observer error drive the consensus dynamics), so
+    its amplitude is a divided difference of the powers of the radii ``r_j``.  For two
+    radii ``r_1 >= r_2`` and ``delta = log(r_1 / r_2)``,
+    ``d/dk log((r_1^k - r_2^k) / (r_1 - r_2)) = log r_1 + delta / (e^(delta k) - 1)``, and
+    ``delta / (e^(delta k) - 1) <= 1 / k`` (equality in the limit of coinciding radii, the
+    ``k r^k`` of a double radius).  Each other radius of the claim therefore adds at most the
+    least-squares slope over the window of ``log((1 - e^(-delta k)) / delta)`` (``log k`` when
+    they coincide) to the fitted log-rate; the sum over the radii is returned.  Radii far
+    below the largest add nothing visible (``e^(-delta k)``).  It bounds the cascade's
+    transient, not a Jordan block inside one closed-loop matrix.
+
+    Parameters
+    ----------
+    radii : the claim's radii (e.g. ``design.rate_parts.values()``); the largest is the claim.
+    window : the fitted steps (:func:`fit_window`).
+
+    Returns
+    -------
+    float
+        ``b >= 0``: the fit reads at most ``exp(b)`` times the true rate from the transient.
+    """
+    r = sorted((float(v) for v in radii if np.isfinite(v) and v > 0), reverse=True)
+    k = np.asarray(window, float)
+    if len(r) < 2 or k.size < 2:
+        return 0.0
+    total = 0.0
+    for other in r[1:]:
+        delta = float(np.log(r[0] / other))
+        h = np.log(k) if delta <= 1e-12 else np.log(-np.expm1(-delta * k) / delta)
+        total += max(0.0, float(np.polyfit(k, h, 1)[0]))
+    return total
 
 
 def fit_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, tuple[float, float]]:
@@ -22,11 +71,7 @@ def fit_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, t
     numbers, hits a rounding floor that then grows with it (seen: 1e-20 at k = 60 on
     Example 1, rising at 1.2 per step after it), which is not the protocol's rate.
     """
-    ms_all = np.mean(trials_err, axis=1)
-    end = int(np.argmin(np.where(np.isfinite(ms_all), ms_all, np.inf)))
-    if end < 20:
-        end = trials_err.shape[0] - 1
-    k = np.arange(end // 2, end + 1)
+    k = fit_window(np.mean(trials_err, axis=1))
 
     def rate(sample: np.ndarray) -> float:
         ms = np.mean(sample[k], axis=1)
@@ -52,11 +97,7 @@ def fit_poly_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[flo
     When two of the rate's radii coincide (or a closed-loop matrix has a Jordan block) the
     error decays like ``k^p r^(2k)``; a log-linear fit then reads ``r exp(p / (2 k))`` instead.
     """
-    ms_all = np.mean(trials_err, axis=1)
-    end = int(np.argmin(np.where(np.isfinite(ms_all), ms_all, np.inf)))
-    if end < 20:
-        end = trials_err.shape[0] - 1
-    k = np.arange(max(1, end // 2), end + 1)
+    k = fit_window(np.mean(trials_err, axis=1))
     X = np.stack([np.ones(k.size), k, np.log(k)], axis=1)
 
     def fit(sample: np.ndarray) -> np.ndarray:

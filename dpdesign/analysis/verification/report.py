@@ -31,8 +31,11 @@ class ConsensusCheck:
     ``empirical_rate`` is ``exp(slope / 2)`` of ``log ms_error`` fitted on the second half of the
     decay, with a bootstrap 95% interval over runs; ``poly_rate`` / ``poly_interval`` / ``poly_power``
     the fit ``log ms = a + 2 k log r + p log k`` that allows the polynomial factor ``k^p`` of
-    coinciding radii.  ``rate_holds`` is False when both intervals lie above the claimed rate
-    by more than ``rate_tolerance``.  ``as_share`` is the share of runs whose final consensus
+    coinciding radii, for reference only.  The verdict is the log-linear fit on the steps
+    ``fit_steps`` (first, last): ``rate_holds`` is False when the lower end of
+    ``rate_interval`` exceeds ``theoretical_rate * transient_factor + rate_tolerance``, where
+    ``transient_factor`` bounds how much the transient of the claim's own radii can raise
+    the fit (:func:`~dpdesign.analysis.verification.fit.transient_bias`).  ``as_share`` is the share of runs whose final consensus
     error is below ``tolerance`` (almost-sure evidence).
 
     On digraphs the error is still measured from the plain mean (zero exactly at
@@ -57,6 +60,8 @@ class ConsensusCheck:
     poly_power: float = float("nan")
     coincident: bool = False
     rate_note: str = ""
+    transient_factor: float = 1.0
+    fit_steps: tuple[int, int] = (0, 0)
 
 
 @dataclass(frozen=True)
@@ -101,7 +106,14 @@ class ClassTightness:
 
 @dataclass(frozen=True)
 class PrivacyCheck:
-    """Worst pairs against the claim, the tightness certificate, and the audit's lower bound."""
+    """Worst pairs against the claim, the tightness certificate, and the audit's lower bound.
+
+    ``worst_loss`` is the largest loss found over every searched class (the largest ``found``
+    of the tightness table), ``worst_agent`` its class's representative and ``worst_pair`` its
+    output difference.  ``closest_loss`` / ``closest_agent`` / ``closest_pair`` are those of the
+    class whose loss comes closest to (or goes furthest beyond) its own claim
+    ``epsilon_i``: that class decides ``holds``.
+    """
 
     holds: bool
     claimed_epsilon: float
@@ -116,6 +128,17 @@ class PrivacyCheck:
     audit: AuditResult | None = field(repr=False, default=None)
     searched_classes: int = 0
     total_classes: int = 0
+    closest_loss: float = float("nan")
+    closest_agent: int = 0
+    closest_pair: np.ndarray = field(repr=False, default=None)
+
+
+def _claim_of(p: PrivacyCheck, agent: int) -> float:
+    """The claimed epsilon_i of ``agent``'s class in the tightness table (the design's epsilon if unlisted)."""
+    for t in p.tightness:
+        if agent in t.agents:
+            return float(t.claimed_epsilon)
+    return float(p.claimed_epsilon)
 
 
 def _clean(obj):
@@ -173,14 +196,18 @@ class VerificationReport:
             f"verification over {self.trials} runs x {self.steps} steps: {'HOLDS' if self.holds else 'FAILS'}",
             f"  consensus: {'holds' if c.holds else 'FAILS'}; {100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
             f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed ({self._rate_source()}) {c.theoretical_rate:.4f}; "
-            f"measured {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}), with a k^p factor {c.poly_rate:.4f} "
-            f"(95% CI {plo:.4f}..{phi:.4f}, p = {c.poly_power:.2f}); tolerance {c.rate_tolerance:g}",
+            f"verdict fit (log-linear, k = {c.fit_steps[0]}..{c.fit_steps[1]}) {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}); "
+            f"tolerance {c.rate_tolerance:g}, transient bias at most x{c.transient_factor:.4f}",
+            f"             for reference only (not the verdict): a k^p fit {c.poly_rate:.4f} (95% CI {plo:.4f}..{phi:.4f}, "
+            f"p = {c.poly_power:.2f})",
         ]
         if c.rate_note:
             lines.append(f"             {c.rate_note}")
         lines.append(f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; claimed epsilon {p.claimed_epsilon:.5g}; "
                      f"paper's pair (y1' = y1 + m alpha^k) loses {p.paper_pair_loss:.5g}; "
-                     f"worst pair found loses {p.worst_loss:.5g} (agent {p.worst_agent})")
+                     f"largest loss found {p.worst_loss:.5g} (agent {p.worst_agent}, claimed "
+                     f"{_claim_of(p, p.worst_agent):.5g}); closest to its claim: agent {p.closest_agent}, "
+                     f"{p.closest_loss:.5g} of {_claim_of(p, p.closest_agent):.5g}")
         if p.audit is not None:
             a = p.audit
             lines.append(f"  audit:     lower bound {a.lower:.4g} ({100 * a.confidence:.0f}% confidence) on agent {a.agent} "
@@ -209,7 +236,8 @@ class VerificationReport:
         if not p.sound_holds:
             lines.append("  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
         if not p.holds:
-            lines.append(f"  violating pair (agent {p.worst_agent}), dy(k) for the first steps: {np.round(p.worst_pair[:6], 5).tolist()}")
+            pair = p.worst_pair if p.closest_pair is None else p.closest_pair
+            lines.append(f"  violating pair (agent {p.closest_agent}), dy(k) for the first steps: {np.round(pair[:6], 5).tolist()}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
