@@ -88,3 +88,44 @@ def test_door_checks(kwargs, match):
         audit(d, **kwargs)
     with pytest.raises(dp.DpdesignInputError, match="design"):
         audit({})
+
+
+def test_conditioned_replay_gives_the_whole_network_statistic():
+    """The audit statistic from agent i replayed alone (one fixed history) has the whole-network one's distribution.
+
+    Both are samples of LLR = sum_k (|theta - xhat_y'| - |theta - xhat_y|) / b under y and
+    under y'; the whole-network samples come from 4000 independent simulations of the
+    10-agent network, the conditioned ones from one history.  Means within 5 standard
+    errors of their difference and a two-sample Kolmogorov-Smirnov test at 1e-4.
+    """
+    from scipy import stats
+
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    dy = search_worst_pair(d, 3, rng=0).dy[:3]
+    net = audit(d, agent=3, dy=dy, trials=4000, rng=1, mode="network")
+    alone = audit(d, agent=3, dy=dy, trials=4000, rng=2, mode="conditioned")
+    assert "whole network" in net.conditioning and "fixed history" in alone.conditioning
+    assert net.replay_error < 1e-9 and alone.replay_error < 1e-9
+    for u, v in zip(net.llr, alone.llr):
+        se = np.sqrt(u.var() / u.size + v.var() / v.size)
+        assert abs(u.mean() - v.mean()) <= 5 * se
+        assert stats.ks_2samp(u, v).pvalue > 1e-4
+    # the model's exact mean: E LLR under y = sum (E|eta - w| - E|eta|) = sum (w + e^-w - 1) over the per-coordinate shifts w
+    from dpdesign.analysis.audit import _terms_per_coordinate
+
+    w = _terms_per_coordinate(d, 3, dy, alone.steps)
+    se = alone.llr[0].std() / np.sqrt(alone.llr[0].size)
+    assert abs(alone.llr[0].mean() - np.sum(w + np.exp(-w) - 1)) <= 5 * se
+
+
+def test_large_network_audit_cost_does_not_grow_with_n():
+    """mode="auto" conditions above NETWORK_AGENTS: a 3000-agent audit of 40000 samples takes seconds."""
+    from dpdesign.analysis.audit import NETWORK_AGENTS
+
+    A, B, C = np.array([[1.2, 0.0], [0.0, 0.5]]), np.eye(2), np.array([[1.0, 0.0]])
+    d = dp.design_gains(A, B, C, nx.random_regular_graph(6, 3000, seed=0), 5.0, c=1.0, m=1.0, alpha=0.5)
+    assert d.network.N > NETWORK_AGENTS
+    r = audit(d, rng=0)
+    assert "fixed history" in r.conditioning and r.replay_error < 1e-9
+    assert 0 <= r.lower <= d.epsilon_i_tight[r.agent] * (1 + 1e-9) and r.seconds < 30

@@ -8,6 +8,19 @@ sequence is computable by replaying that agent's observer under both hypotheses:
 
     LLR = sum_k (||theta_i(k) - xhat_y'(k)||_1 - ||theta_i(k) - xhat_y(k)||_1) / b_i(k).
 
+Conditioned replay.  Conditioned on every broadcast agent i hears, the transcript's
+likelihood ratio is the product over k of agent i's own conditional broadcast densities
+(its neighbours' broadcasts depend on the outputs only through what agent i broadcast
+before), and agent i's estimate moves by the same ``Delta(k)`` whatever that history is
+(the protocol is linear).  So the statistic's distribution is the same whether each sample
+comes from its own whole-network run or from agent i replayed alone against one fixed
+history of what it hears.  For large networks (``mode="auto"`` above
+:data:`NETWORK_AGENTS` agents, or ``mode="conditioned"``) the audit takes that history from
+one simulated whole-network run under ``y`` and then draws only agent i's broadcasts,
+at a cost independent of N; small networks run every sample through the whole network
+(``mode="network"``), the black-box check that the implementation factorises this way.
+``AuditResult.conditioning`` says which was done.
+
 The event ``{LLR >= tau}`` is the Neyman-Pearson (optimal) test.  As in DP-Sniper (Bichsel
 et al., S&P 2021) the threshold and direction are fixed on samples that are not used again
 (by default draws of the Laplace model of the pair; or, with ``select="half"``, one half of
@@ -41,7 +54,7 @@ from dpdesign.core.validation import as_rng, integer
 from dpdesign.design.result import check_design
 from dpdesign.model.protocol import control, estimate, observer_step, protocol_matrices
 
-__all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon"]
+__all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon", "NETWORK_AGENTS"]
 
 #: Simulated samples per hypothesis by default.
 DEFAULT_TRIALS = 40000
@@ -55,6 +68,8 @@ MAX_STEPS = 5000
 MODEL_DRAWS = 200_000
 #: Float elements per simulated chunk (three arrays of this size are alive at once).
 _CHUNK_ELEMENTS = 4_000_000
+#: mode="auto" replays the attacked agent alone (conditioned on one history) above this many agents.
+NETWORK_AGENTS = 64
 
 
 @dataclass(frozen=True)
@@ -64,6 +79,8 @@ class AuditResult:
     ``lower`` is the lower confidence bound on epsilon (0 when nothing is detected);
     ``pair_loss`` the exact loss of the audited pair (the largest value any event can reach);
     ``counts`` = (events under y, events under y', samples per hypothesis) on the bounding samples.
+    ``conditioning`` says what the samples condition on (each its own whole-network run, or
+    one fixed history of the broadcasts the agent hears).
     ``samples`` holds the attacked agent's first broadcast coordinate at ``step`` under y and y'
     (the paper's histograms); ``llr`` the statistic's bounding samples under y and y'.
     """
@@ -81,6 +98,7 @@ class AuditResult:
     seconds: float
     step: int = 0
     replay_error: float = 0.0
+    conditioning: str = ""
     samples: tuple = field(repr=False, default=())
     llr: tuple = field(repr=False, default=())
 
@@ -247,7 +265,7 @@ def _check_audit_args(design, agent, dy, trials, steps, confidence):
 
 
 def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TRIALS, steps: int | None = None, rng=None,
-          confidence: float = 0.95, select: str = "model", executor=None) -> AuditResult:
+          confidence: float = 0.95, select: str = "model", executor=None, mode: str = "auto") -> AuditResult:
     """Lower confidence bound on epsilon from simulated broadcasts under adjacent outputs.
 
     Parameters
@@ -265,6 +283,10 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
         samples, as DP-Sniper does (the second half bounds it).  Both are valid; a wrong model
         only costs power.
     executor : passed to :func:`~dpdesign.analysis.simulation.simulate` when given.
+    mode : "auto" (default), "network" or "conditioned": every sample from its own
+        whole-network run, or the attacked agent replayed alone against one fixed history of
+        the broadcasts it hears (cost independent of N; see the module notes).  "auto"
+        conditions above :data:`NETWORK_AGENTS` agents.
 
     Returns
     -------
@@ -284,6 +306,8 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     agent, dy, trials, steps, conf = _check_audit_args(design, agent, dy, trials, steps, confidence)
     if select not in ("model", "half"):
         raise DpdesignInputError(explain("select", "'model' or 'half'", repr(select), "Pass select='model' or select='half'."))
+    if mode not in ("auto", "network", "conditioned"):
+        raise DpdesignInputError(explain("mode", "'auto', 'network' or 'conditioned'", repr(mode), "Pass mode='auto'."))
     gen = as_rng(rng)
     if agent is None:
         agent = int(np.argmax(design.epsilon_i))
@@ -303,13 +327,37 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     b = design.c[agent] * design.g[agent] ** np.arange(steps)
     # record only the broadcasts the attacked agent hears: memory does not grow with N
     recorded = _neighbourhood(design, agent)
+    k_star = int(min(2, steps - 1))
+    conditioned = mode == "conditioned" or (mode == "auto" and N > NETWORK_AGENTS)
+    extra = {} if executor is None else {"executor": executor}
+    if conditioned:
+        a, b_, hist, replay_error = _conditioned_samples(P, design, agent, y0, y1, b, recorded, trials, steps, k_star, gen, extra)
+        conditioning = (f"agent {agent} replayed alone against one fixed history of the {recorded.size - 1} broadcasts it "
+                        f"hears (from one whole-network run under y), {trials} of its own broadcast sequences per hypothesis")
+    else:
+        a, b_, hist, replay_error = _network_samples(P, design, agent, y0, y1, b, recorded, trials, steps, k_star, gen, extra)
+        conditioning = f"none: each sample is its own run of the whole network of {N} agents"
+    if select == "half":
+        lower, tau, direction, counts = _sniper(a, b_, conf)
+        a, b_ = a[trials // 2 :], b_[trials // 2 :]
+    else:
+        # the event is fixed by model draws that never see the simulated broadcasts: all of them bound it
+        w = _terms_per_coordinate(design, agent, dy, steps)
+        _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
+        lower, counts = _bound(a, b_, tau, direction, conf)
+    return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
+                       time.perf_counter() - start, k_star, replay_error, conditioning, hist, (a, b_))
+
+
+def _network_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, b: np.ndarray, recorded: np.ndarray, trials: int,
+                     steps: int, k_star: int, gen: np.random.Generator, extra: dict):
+    """(LLR under y, LLR under y', broadcast histograms, replay error), every sample its own whole-network run."""
+    n = P.A.shape[0]
     here = int(np.searchsorted(recorded, agent))
     chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // ((steps + 1) * recorded.size * n))))
-    k_star = int(min(2, steps - 1))
     llr = {0: [], 1: []}
     hist = {0: [], 1: []}
     replay_error = 0.0
-    extra = {} if executor is None else {"executor": executor}
     for h, y in enumerate((y0, y1)):
         done = 0
         while done < trials:
@@ -323,18 +371,43 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
                 # the replay must reproduce the simulator's own estimates (same protocol, same code path)
                 replay_error = max(replay_error, float(np.max(np.abs(est - sim.xhat[:steps, here]))))
             done += size
-    a, b_ = np.concatenate(llr[0]), np.concatenate(llr[1])
-    if select == "half":
-        lower, tau, direction, counts = _sniper(a, b_, conf)
-        a, b_ = a[trials // 2 :], b_[trials // 2 :]
-    else:
-        # the event is fixed by model draws that never see the simulated broadcasts: all of them bound it
-        w = _terms_per_coordinate(design, agent, dy, steps)
-        _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
-        lower, counts = _bound(a, b_, tau, direction, conf)
-    return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
-                       time.perf_counter() - start, k_star, replay_error,
-                       (np.concatenate(hist[0]), np.concatenate(hist[1])), (a, b_))
+    return (np.concatenate(llr[0]), np.concatenate(llr[1]), (np.concatenate(hist[0]), np.concatenate(hist[1])),
+            replay_error)
+
+
+def _conditioned_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, b: np.ndarray, recorded: np.ndarray, trials: int,
+                         steps: int, k_star: int, gen: np.random.Generator, extra: dict):
+    """The same four as :func:`_network_samples`, with agent i replayed alone against one fixed history.
+
+    One whole-network run under y fixes what agent i hears.  Given it, agent i's estimates
+    under y and y' are deterministic (its observer replayed on the history); its broadcasts
+    are those estimates plus its own Laplace noise of scale b(k), drawn here as the
+    difference of two standard exponentials (exactly Laplace(0, 1)).  The cost is
+    (steps x trials x n), whatever N.
+    """
+    n = P.A.shape[0]
+    here = int(np.searchsorted(recorded, agent))
+    history = simulate(design, steps=steps, trials=1, rng=gen, outputs=y0, record="all", agents=recorded, **extra)
+    _, est0 = _replay(P, design, agent, history.theta, y0[:, agent], b, recorded)
+    _, est1 = _replay(P, design, agent, history.theta, y1[:, agent], b, recorded)
+    replay_error = float(np.max(np.abs(est0 - history.xhat[:steps, here])))
+    e0, e1 = est0[:, 0], est1[:, 0]  # (steps, n): the same for every sample, given the history
+    scale = b[:, None]
+    chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // max(1, steps * n))))
+    llr = {0: [], 1: []}
+    hist = {0: [], 1: []}
+    for h, centre in enumerate((e0, e1)):
+        done = 0
+        while done < trials:
+            size = min(chunk, trials - done)
+            eta = gen.standard_exponential((size, steps, n))
+            eta -= gen.standard_exponential((size, steps, n))
+            theta = centre + scale * eta
+            llr[h].append(((np.abs(theta - e1) - np.abs(theta - e0)) / scale).sum(axis=(1, 2)))
+            hist[h].append(theta[:, k_star, 0].copy())
+            done += size
+    return (np.concatenate(llr[0]), np.concatenate(llr[1]), (np.concatenate(hist[0]), np.concatenate(hist[1])),
+            replay_error)
 
 
 def _choose(a: np.ndarray, b: np.ndarray, n_test: int, conf: float) -> tuple[float, float, int]:

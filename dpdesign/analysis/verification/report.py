@@ -213,6 +213,8 @@ class VerificationReport:
             lines.append(f"  audit:     lower bound {a.lower:.4g} ({100 * a.confidence:.0f}% confidence) on agent {a.agent} "
                          f"from {a.trials} broadcast sequences per hypothesis over {a.steps} steps; its pair loses "
                          f"{a.pair_loss:.4g} (power {a.power:.2f})")
+            if a.conditioning:
+                lines.append(f"             conditioned on: {a.conditioning}")
         else:
             lines.append("  audit:     skipped (audit_trials=0)")
         lines.append(f"  tightness: exact worst pair in [found, sound epsilon] per agent class "
