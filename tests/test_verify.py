@@ -244,3 +244,64 @@ def test_tiny_run_measures_the_accuracy_whatever_the_trials():
     d = example_design(1)
     r = verify(d, trials=20, steps=40, rng=0, audit_trials=0)
     assert r.accuracy.trials >= 50 and "memory" not in r.report()
+
+
+def _ring_with_chords_reduced():
+    """A reduced-order design (n = 3, q = 2) on a directed 6-ring with chords (0, 3), (2, 5), c = 50: g_i = consensus radius."""
+    G = nx.DiGraph()
+    G.add_edges_from([(i, (i + 1) % 6) for i in range(6)] + [(0, 3), (2, 5)])
+    A = np.array([[0.3, 0.2, 0.0], [0.1, 1.05, 0.3], [0.1, 0.0, 0.8]])
+    B, C = np.array([[0.0], [1.0], [0.5]]), np.array([[0, 1.0, 0], [0, 0, 1.0]])
+    return dp.design_gains(A, B, C, G, 5.0, c=50.0, m=1.0, alpha=0.5, observer="reduced")
+
+
+def _false_alarm_designs():
+    ex = example1()
+    return {
+        "example1, g_i = consensus radius": dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha),
+        "paper gains, eps* = 3": dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=1.2, m=ex.m, alpha=ex.alpha, K=ex.K, L=ex.L),
+        "reduced 6-ring with chords": _ring_with_chords_reduced(),
+        "example1's own g_i (distinct radii)": example_design(1),
+    }
+
+
+def test_coinciding_radii_at_40_trials_hold():
+    """The reduced 6-ring whose g_i equals the consensus radius: with 40 runs the plain fit's CI lies above
+    claim + tolerance (the k r^(2k) transient), but not beyond the transient bias bound, so the verdict holds."""
+    from dpdesign.analysis.verification.checks import consensus_check
+    from dpdesign.analysis.verification.fit import verification_steps
+
+    d = _ring_with_chords_reduced()
+    assert d.certified and d.rate_parts["noise"] == pytest.approx(d.rate_parts["consensus"])
+    # the noise-free protocol (c = 0) contracts at the claim over a long window (complex modes make short windows wobble)
+    import dataclasses
+
+    quiet = simulate(dataclasses.replace(d, c=np.zeros(6)), steps=400, trials=1, rng=0, record="stats").consensus_ms
+    assert np.exp(np.polyfit(np.arange(100, 401), np.log(quiet[100:]), 1)[0] / 2) <= d.rate + 1e-3
+    fails = 0
+    for seed in range(5):
+        cons, _ = consensus_check(d, verification_steps(d.rate), 40, np.random.default_rng(seed), None, 1e-3, False, {})
+        fails += not cons.rate_holds
+        assert cons.transient_factor > 1.01 and cons.coincident
+    assert fails == 0
+
+
+@pytest.mark.slow
+def test_rate_verdict_false_alarm_rate_on_certified_designs():
+    """The rate test's false-alarm rate, measured: certified designs (coinciding radii included), 20..500 runs.
+
+    Nominal: at most 2.5% (the lower end of a 95% bootstrap interval above the claim, which the
+    transient allowance only lowers).  160 verdicts; more than 8 false alarms (5%) fails.
+    """
+    from dpdesign.analysis.verification.checks import consensus_check
+    from dpdesign.analysis.verification.fit import verification_steps
+
+    alarms, total = 0, 0
+    for name, d in _false_alarm_designs().items():
+        steps = verification_steps(d.rate)
+        for trials in (20, 40, 100, 500):
+            for seed in range(10):
+                cons, _ = consensus_check(d, steps, trials, np.random.default_rng([seed, trials]), None, 1e-3, False, {})
+                alarms += not cons.rate_holds
+                total += 1
+    assert total == 160 and alarms <= 8, f"{alarms} false alarms in {total}"

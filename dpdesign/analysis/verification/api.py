@@ -19,6 +19,7 @@ import numpy as np
 from dpdesign.analysis.verification.checks import accuracy_check, consensus_check, privacy_check
 from dpdesign.analysis.verification.claims import claimed_rate, default_switching
 from dpdesign.analysis.verification.fit import verification_steps
+from dpdesign.analysis.verification.plan import DEFAULT_TIME_BUDGET, NOMINAL_SECONDS_PER_VALUE, planned_run
 from dpdesign.analysis.verification.report import VerificationReport
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import as_rng, integer
@@ -26,21 +27,40 @@ from dpdesign.design.result import check_design
 
 __all__ = ["verify", "MAX_ELEMENTS", "MAX_STEPS", "MAX_TRIALS"]
 
-#: Largest Monte Carlo size verify accepts: simulate holds (steps, N, trials, n) noise values.
-MAX_ELEMENTS = 500_000_000
+#: Largest Monte Carlo size verify accepts (steps x trials x N x n simulated values): the noise is streamed,
+#: so the limit is time, about an hour at NOMINAL_SECONDS_PER_VALUE.
+MAX_ELEMENTS = 40_000_000_000
 MAX_STEPS = 1_000_000
 MAX_TRIALS = 10_000_000
 
 
-def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress):
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 120 else (f"{seconds / 60:.0f} min" if seconds < 7200 else f"{seconds / 3600:.1f} h")
+
+
+def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress, time_budget):
     check_design(design)
-    trials = integer("trials", trials, minimum=2, maximum=MAX_TRIALS, fix="Pass the number of Monte Carlo runs, e.g. 500.")
+    if trials is not None:
+        trials = integer("trials", trials, minimum=2, maximum=MAX_TRIALS,
+                         fix="Pass the number of Monte Carlo runs, e.g. 500, or None to let verify choose it.")
     if steps is not None:
         steps = integer("steps", steps, minimum=2, maximum=MAX_STEPS, fix="Pass a horizon such as 200, or None for verification_steps(design.rate).")
-    size = (steps or verification_steps(design.rate)) * trials * design.network.N * design.system.n
-    if size > MAX_ELEMENTS:
-        raise DpdesignInputError(explain("steps x trials", f"at most {MAX_ELEMENTS:.0e} simulated values (steps x trials x N x n)",
-                                         f"{size:.3g} ({size * 8 / 2**30:.1f} GiB of noise)", "Reduce steps or trials."))
+    if trials is not None:
+        size = (steps or verification_steps(design.rate)) * trials * design.network.N * design.system.n
+        if size > MAX_ELEMENTS:
+            raise DpdesignInputError(explain(
+                "steps x trials", f"at most {MAX_ELEMENTS:.0e} simulated values (steps x trials x N x n: about "
+                                  f"{_duration(MAX_ELEMENTS * NOMINAL_SECONDS_PER_VALUE)} of simulation at the "
+                                  f"{NOMINAL_SECONDS_PER_VALUE * 1e9:.0f} ns per value measured on a 2-core machine)",
+                f"{size:.3g} (about {_duration(size * NOMINAL_SECONDS_PER_VALUE)})",
+                "Reduce steps or trials, or pass trials=None to let verify choose the runs within time_budget."))
+    try:
+        budget = float(time_budget)
+    except (TypeError, ValueError):
+        budget = float("nan")
+    if not (np.isfinite(budget) and budget > 0):
+        raise DpdesignInputError(explain("time_budget", "a positive number of seconds", repr(time_budget)[:60],
+                                         "Pass e.g. time_budget=40.0 (used when trials is None)."))
     if tolerance is not None:
         try:
             tol = float(tolerance)
@@ -65,19 +85,25 @@ def _check_verify_args(design, trials, steps, tolerance, search_agents, audit_tr
         raise DpdesignInputError(explain("rate_tolerance", "a number in [0, 1)", repr(rate_tolerance), "Pass e.g. rate_tolerance=1e-3."))
     if progress is not None and not isinstance(progress, (bool, np.bool_)):
         raise DpdesignInputError(explain("progress", "None, True or False", repr(progress), "Pass progress=False to hide the bar."))
-    return trials, steps, tolerance, search_agents, audit_trials, rtol
+    return trials, steps, tolerance, search_agents, audit_trials, rtol, budget
 
 
-def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tolerance: float | None = None,
+def verify(design, *, trials: int | None = None, steps: int | None = None, rng=None, tolerance: float | None = None,
            search_agents: int | None = None, audit_trials: int | None = None, rate_tolerance: float = 1e-3,
-           progress: bool | None = None, executor=None, switching=None) -> VerificationReport:
+           progress: bool | None = None, executor=None, switching=None,
+           time_budget: float = DEFAULT_TIME_BUDGET) -> VerificationReport:
     """Check a Design: consensus and its rate by Monte Carlo, privacy by worst pairs and an audit.
 
     Parameters
     ----------
     design : Design
-    trials, steps : Monte Carlo size; steps None picks :func:`~dpdesign.analysis.verification.verification_steps` of the design's rate.
-        ``steps x trials x N x n`` is limited to 5e8 simulated values.
+    trials, steps : Monte Carlo size, honoured when given.  steps None picks
+        :func:`~dpdesign.analysis.verification.verification_steps` of the claimed rate; trials
+        None (default) lets verify choose them (:mod:`~dpdesign.analysis.verification.plan`): a
+        pilot of 4 runs gives the runs that put the rate fit's 95% interval within
+        ``rate_tolerance`` and the mean-square error within 10%, at least 10 and at most 2000,
+        and no more than fit in ``time_budget``.  Given trials, ``steps x trials x N x n`` is
+        limited to 4e10 simulated values (about an hour of simulation).
     rng : None, int or Generator; everything is reproducible from it.
     tolerance : almost-sure threshold on the final consensus error (default: 1e-3 of the initial).
     search_agents : agent classes (same degree, g_i, c_i) searched for a worst pair, largest claimed
@@ -98,6 +124,9 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
         Directed graphs need nothing special: the consensus error is the deviation from
         the plain mean, zero exactly at agreement; the accuracy check weighs the agreement
         value by the left vector r.
+    time_budget : seconds the consensus runs may take when verify chooses ``trials``
+        (default 40); the report states it and the time taken.  The choice depends on the
+        machine's speed only when the budget, not the precision target, binds.
 
     Returns
     -------
@@ -118,8 +147,8 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
     DpdesignInputError
         For any argument out of its range, with what to change.
     """
-    trials, steps, tolerance, search_agents, audit_trials, rate_tolerance = _check_verify_args(
-        design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress)
+    trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, budget = _check_verify_args(
+        design, trials, steps, tolerance, search_agents, audit_trials, rate_tolerance, progress, time_budget)
     gen = as_rng(rng)
     if progress is None:
         progress = sys.stderr.isatty()
@@ -128,9 +157,10 @@ def verify(design, *, trials: int = 500, steps: int | None = None, rng=None, tol
         claim = claimed_rate(design, switching)
         steps = verification_steps(claim if np.isfinite(claim) else design.rate)
     extra = {} if executor is None else {"executor": executor}
-    cons, sim = consensus_check(design, steps, trials, gen, tolerance, rate_tolerance, bool(progress), extra, switching)
+    runs, plan = planned_run(design, steps, trials, gen, budget, bool(progress), extra, switching, rate_tolerance)
+    cons, sim = consensus_check(design, steps, plan.trials, gen, tolerance, rate_tolerance, bool(progress), extra, switching, sim=runs)
     priv = privacy_check(design, gen, search_agents, audit_trials, extra)
     samples = () if priv.audit is None else priv.audit.samples
-    acc = accuracy_check(design, steps, trials, gen)
+    acc = accuracy_check(design, steps, plan.trials, gen)
     holds = bool(cons.holds and priv.holds and (acc is None or acc.holds))
-    return VerificationReport(holds, cons, priv, trials, steps, sim, samples, acc)
+    return VerificationReport(holds, cons, priv, plan.trials, steps, sim, samples, acc, plan)

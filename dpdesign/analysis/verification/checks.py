@@ -91,9 +91,13 @@ def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = N
 
 
 def consensus_check(design, steps: int, trials: int, gen: np.random.Generator, tolerance: float | None, rate_tolerance: float,
-                    progress: bool, extra: dict, switching=None) -> tuple[ConsensusCheck, Simulation]:
-    """Monte Carlo consensus (under ``switching``) against :func:`~dpdesign.analysis.verification.claimed_rate`: (ConsensusCheck, Simulation)."""
-    sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress, switching=switching, **extra)
+                    progress: bool, extra: dict, switching=None, sim: Simulation | None = None) -> tuple[ConsensusCheck, Simulation]:
+    """Monte Carlo consensus (under ``switching``) against :func:`~dpdesign.analysis.verification.claimed_rate`: (ConsensusCheck, Simulation).
+
+    ``sim``: a ``record="stats"`` run already made (e.g. by :mod:`~dpdesign.analysis.verification.plan`); else one is run here.
+    """
+    if sim is None:
+        sim = simulate(design, steps=steps, trials=trials, rng=gen, record="stats", progress=progress, switching=switching, **extra)
     claim = claimed_rate(design, switching)
     est, interval, prate, pinterval, power, rate_ok, coincident, note, bias, window = _rate_check(design, sim, gen, rate_tolerance, claim)
     tol = 1e-3 * float(sim.consensus_ms[0]) if tolerance is None else tolerance

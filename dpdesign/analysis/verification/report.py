@@ -173,6 +173,8 @@ class VerificationReport:
         The audit's broadcast samples under y and y' (for the histogram figure).
     accuracy : AccuracyCheck or None
         The exact agreement deviation against a noise-only run.
+    plan : MonteCarloPlan or None
+        How the runs were sized (given, or chosen for a precision within a time budget).
     """
 
     holds: bool
@@ -183,6 +185,7 @@ class VerificationReport:
     simulation: object = field(repr=False, default=None)
     audit_samples: tuple = field(repr=False, default=())
     accuracy: AccuracyCheck | None = None
+    plan: object = None
 
     def _rate_source(self) -> str:
         switched = self.simulation is not None and getattr(self.simulation, "switching", None) is not None
@@ -194,6 +197,7 @@ class VerificationReport:
         plo, phi = c.poly_interval
         lines = [
             f"verification over {self.trials} runs x {self.steps} steps: {'HOLDS' if self.holds else 'FAILS'}",
+            f"  runs:      {self.plan.summary()}" if self.plan is not None else "  runs:      as given",
             f"  consensus: {'holds' if c.holds else 'FAILS'}; {100 * c.as_share:.1f}% of runs below {c.tolerance:g} at the end",
             f"  rate:      {'holds' if c.rate_holds else 'FAILS'}; claimed ({self._rate_source()}) {c.theoretical_rate:.4f}; "
             f"verdict fit (log-linear, k = {c.fit_steps[0]}..{c.fit_steps[1]}) {c.empirical_rate:.4f} (95% CI {lo:.4f}..{hi:.4f}); "
@@ -250,6 +254,7 @@ class VerificationReport:
             audit_d.pop("llr", None)
         priv["audit"] = audit_d
         return {"holds": self.holds, "trials": self.trials, "steps": self.steps,
+                "plan": None if self.plan is None else _clean(asdict(self.plan)),
                 "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv),
                 "accuracy": None if self.accuracy is None else _clean(asdict(self.accuracy))}
 
