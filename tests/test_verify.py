@@ -297,7 +297,7 @@ def test_rate_verdict_false_alarm_rate_on_certified_designs():
     from dpdesign.analysis.verification.fit import verification_steps
 
     alarms, total = 0, 0
-    for name, d in _false_alarm_designs().items():
+    for d in _false_alarm_designs().values():
         steps = verification_steps(d.rate)
         for trials in (20, 40, 100, 500):
             for seed in range(10):

@@ -317,7 +317,7 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     if steps is None:
         steps = audit_horizon(design, agent, dy)
     P = protocol_matrices(design)
-    N, q, n = design.network.N, design.system.q, P.A.shape[0]
+    N, q = design.network.N, design.system.q
     # a random database (its value does not matter in exact arithmetic); y' moves one agent
     y0 = design.m * gen.standard_normal((steps + 1, N, q))
     shift = np.zeros((steps + 1, q))

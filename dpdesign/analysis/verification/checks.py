@@ -36,6 +36,8 @@ __all__ = ["consensus_check", "accuracy_check", "privacy_check", "claim_radii", 
 
 #: Noise-only runs that measure the agreement's deviation hold at most this many values (steps x N x trials x n).
 ACCURACY_ELEMENTS = 4_000_000
+#: Nominal false-alarm rate of the rate verdict (the lower end of a two-sided 95% bootstrap interval above the allowance).
+RATE_FALSE_ALARM = 0.025
 #: The noise-only run's trials: at least this many (fewer make the 4-standard-error test meaningless), at most the max.
 ACCURACY_MIN_TRIALS = 50
 ACCURACY_MAX_TRIALS = 400
@@ -78,7 +80,8 @@ def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = N
             f"(E sum_i ||x_i - mean x||^2 <= C_r' r'^(2k) for every r' > r); its transient (the claim's radii "
             f"{', '.join(f'{v:.4g}' for v in sorted(radii, reverse=True))}"
             + (", two of them coinciding" if coincident else "")
-            + f") can raise the fit by at most a factor {np.exp(bias):.4f}, so it fails only above {allowed:.4f}")
+            + f") can raise the fit by at most a factor {np.exp(bias):.4f}, so it fails only above {allowed:.4f} "
+            f"(false-alarm rate at most {100 * RATE_FALSE_ALARM:.1f}%: the lower end of a 95% bootstrap interval)")
     if fails:
         note += f"; the interval's lower end {interval[0]:.4f} is beyond that transient bias by {interval[0] - allowed:.2g}"
     elif excess > 0:

@@ -24,8 +24,16 @@ from scipy import stats
 from dpdesign.analysis.simulation.api import Simulation, simulate
 from dpdesign.analysis.verification.fit import fit_window
 
-__all__ = ["MonteCarloPlan", "planned_run", "join_runs", "PILOT_TRIALS", "MIN_TRIALS", "MAX_AUTO_TRIALS", "DEFAULT_TIME_BUDGET",
-           "NOMINAL_SECONDS_PER_VALUE"]
+__all__ = [
+    "DEFAULT_TIME_BUDGET",
+    "MAX_AUTO_TRIALS",
+    "MIN_TRIALS",
+    "NOMINAL_SECONDS_PER_VALUE",
+    "PILOT_TRIALS",
+    "MonteCarloPlan",
+    "join_runs",
+    "planned_run",
+]
 
 #: Runs of the pilot that measures the spread and the time per run.
 PILOT_TRIALS = 4
