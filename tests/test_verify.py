@@ -305,3 +305,38 @@ def test_rate_verdict_false_alarm_rate_on_certified_designs():
                 alarms += not cons.rate_holds
                 total += 1
     assert total == 160 and alarms <= 8, f"{alarms} false alarms in {total}"
+
+
+def test_verify_chooses_its_runs_within_a_stated_budget():
+    """trials=None: a pilot sizes the runs for the precision targets, within the time budget the report states."""
+    from dpdesign.analysis.verification.plan import MAX_AUTO_TRIALS, MIN_TRIALS
+
+    d = example_design(1)
+    r = verify(d, rng=0, audit_trials=0)
+    plan = r.plan
+    assert plan.chosen and MIN_TRIALS <= r.trials <= MAX_AUTO_TRIALS and r.trials == plan.trials
+    assert r.simulation.consensus_trials.shape[1] == r.trials and r.steps == plan.steps
+    assert "time budget of 40 s" in r.report() and r.to_dict()["plan"]["trials"] == r.trials
+    if plan.trials == plan.for_precision:
+        # the precision target: a rate CI half-width near rate_tolerance (twice it, for the pilot's own error)
+        lo, hi = r.consensus.rate_interval
+        assert (hi - lo) / 2 <= 2 * r.consensus.rate_tolerance
+    # a budget no run fits: the floor of runs, and the report says the budget was exceeded
+    tight = verify(d, rng=0, audit_trials=0, time_budget=1e-6)
+    assert tight.trials == MIN_TRIALS and "floor" in tight.report() and "over the budget" in tight.report()
+
+
+def test_explicit_steps_and_trials_are_honoured():
+    d = example_design(1)
+    r = verify(d, trials=30, steps=45, rng=0, audit_trials=0)
+    assert r.trials == 30 and r.steps == 45 and not r.plan.chosen and "as given" in r.report()
+    assert r.simulation.consensus_trials.shape == (46, 30)
+
+
+def test_a_size_refusal_speaks_of_time():
+    d = example_design(1)
+    with pytest.raises(dp.DpdesignInputError, match="of simulation") as info:
+        verify(d, steps=100000, trials=100000)
+    assert "GiB" not in str(info.value) and "time_budget" in str(info.value)
+    with pytest.raises(dp.DpdesignInputError, match="time_budget"):
+        verify(d, time_budget=-1.0)
