@@ -69,7 +69,7 @@ MODEL_DRAWS = 200_000
 #: Float elements per simulated chunk (three arrays of this size are alive at once).
 _CHUNK_ELEMENTS = 4_000_000
 #: mode="auto" replays the attacked agent alone (conditioned on one history) above this many agents.
-NETWORK_AGENTS = 64
+NETWORK_AGENTS = 16
 
 
 @dataclass(frozen=True)
