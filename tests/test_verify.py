@@ -4,8 +4,30 @@ import pytest
 
 import dpdesign as dp
 from dpdesign.analysis.simulation import simulate
-from dpdesign.analysis.verification import verify
+from dpdesign.analysis.verification import verify as _verify
 from dpdesign.examples import example1, example2
+
+
+def _check_headline(report) -> None:
+    """The headline's loss is the table's largest found loss; the named closest class is the table's closest to its claim."""
+    p = report.privacy
+    rows = p.tightness
+    assert p.worst_loss == max(t.worst_found for t in rows)
+    largest = max(rows, key=lambda t: t.worst_found)
+    assert p.worst_agent in largest.agents or any(p.worst_agent in t.agents and t.worst_found == p.worst_loss for t in rows)
+    closest = max(rows, key=lambda t: t.worst_found - t.claimed_epsilon)
+    assert p.closest_loss - next(t.claimed_epsilon for t in rows if p.closest_agent in t.agents) == pytest.approx(
+        closest.worst_found - closest.claimed_epsilon, abs=1e-12)
+    text = report.report()
+    assert f"largest loss found {p.worst_loss:.5g} (agent {p.worst_agent}" in text
+    assert f"closest to its claim: agent {p.closest_agent}, {p.closest_loss:.5g}" in text
+
+
+def verify(design, **kwargs):
+    """verify, with the headline checked against the tightness table on every design these tests build."""
+    report = _verify(design, **kwargs)
+    _check_headline(report)
+    return report
 
 
 def example_design(which):
@@ -192,3 +214,129 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
                                                                           agreement_msd=2 * real(design, steps=steps).agreement_msd))
     wrong = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
     assert not wrong.accuracy.holds and not wrong.holds
+
+
+def test_headline_is_the_largest_loss_on_random_designs():
+    """On random systems and graphs (distinct claims per class), worst_loss is the table's largest found loss."""
+    rng = np.random.default_rng(7)
+    built = 0
+    for seed in range(12):
+        n = int(rng.integers(2, 4))
+        A = np.diag(rng.uniform(0.4, 1.15, n)) + 0.1 * rng.standard_normal((n, n))
+        B = np.eye(n)[:, :1] + 0.1 * rng.standard_normal((n, 1))
+        C = np.eye(n)[:1]
+        G = nx.gnp_random_graph(8, 0.45, seed=seed)
+        if not nx.is_connected(G):
+            continue
+        try:
+            d = dp.design_gains(A, B, C, G, float(rng.uniform(2, 6)), c=float(rng.uniform(0.8, 2)), m=1.0, alpha=0.5)
+        except dp.DpdesignError:
+            continue
+        verify(d, trials=20, steps=40, rng=seed, audit_trials=0)
+        built += 1
+        if built == 3:
+            break
+    assert built == 3
+
+
+def test_tiny_run_measures_the_accuracy_whatever_the_trials():
+    """A 10-agent design with trials=20: the noise-only run takes its own 50 runs (it fits easily) and is measured."""
+    d = example_design(1)
+    r = verify(d, trials=20, steps=40, rng=0, audit_trials=0)
+    assert r.accuracy.trials >= 50 and "memory" not in r.report()
+
+
+def _ring_with_chords_reduced():
+    """A reduced-order design (n = 3, q = 2) on a directed 6-ring with chords (0, 3), (2, 5), c = 50: g_i = consensus radius."""
+    G = nx.DiGraph()
+    G.add_edges_from([(i, (i + 1) % 6) for i in range(6)] + [(0, 3), (2, 5)])
+    A = np.array([[0.3, 0.2, 0.0], [0.1, 1.05, 0.3], [0.1, 0.0, 0.8]])
+    B, C = np.array([[0.0], [1.0], [0.5]]), np.array([[0, 1.0, 0], [0, 0, 1.0]])
+    return dp.design_gains(A, B, C, G, 5.0, c=50.0, m=1.0, alpha=0.5, observer="reduced")
+
+
+def _false_alarm_designs():
+    ex = example1()
+    return {
+        "example1, g_i = consensus radius": dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha),
+        "paper gains, eps* = 3": dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=1.2, m=ex.m, alpha=ex.alpha, K=ex.K, L=ex.L),
+        "reduced 6-ring with chords": _ring_with_chords_reduced(),
+        "example1's own g_i (distinct radii)": example_design(1),
+    }
+
+
+def test_coinciding_radii_at_40_trials_hold():
+    """The reduced 6-ring whose g_i equals the consensus radius: with 40 runs the plain fit's CI lies above
+    claim + tolerance (the k r^(2k) transient), but not beyond the transient bias bound, so the verdict holds."""
+    from dpdesign.analysis.verification.checks import consensus_check
+    from dpdesign.analysis.verification.fit import verification_steps
+
+    d = _ring_with_chords_reduced()
+    assert d.certified and d.rate_parts["noise"] == pytest.approx(d.rate_parts["consensus"])
+    # the noise-free protocol (c = 0) contracts at the claim over a long window (complex modes make short windows wobble)
+    import dataclasses
+
+    quiet = simulate(dataclasses.replace(d, c=np.zeros(6)), steps=400, trials=1, rng=0, record="stats").consensus_ms
+    assert np.exp(np.polyfit(np.arange(100, 401), np.log(quiet[100:]), 1)[0] / 2) <= d.rate + 1e-3
+    fails = 0
+    for seed in range(5):
+        cons, _ = consensus_check(d, verification_steps(d.rate), 40, np.random.default_rng(seed), None, 1e-3, False, {})
+        fails += not cons.rate_holds
+        assert cons.transient_factor > 1.01 and cons.coincident
+    assert fails == 0
+
+
+@pytest.mark.slow
+def test_rate_verdict_false_alarm_rate_on_certified_designs():
+    """The rate test's false-alarm rate, measured: certified designs (coinciding radii included), 20..500 runs.
+
+    Nominal: at most 2.5% (the lower end of a 95% bootstrap interval above the claim, which the
+    transient allowance only lowers).  160 verdicts; more than 8 false alarms (5%) fails.
+    """
+    from dpdesign.analysis.verification.checks import consensus_check
+    from dpdesign.analysis.verification.fit import verification_steps
+
+    alarms, total = 0, 0
+    for d in _false_alarm_designs().values():
+        steps = verification_steps(d.rate)
+        for trials in (20, 40, 100, 500):
+            for seed in range(10):
+                cons, _ = consensus_check(d, steps, trials, np.random.default_rng([seed, trials]), None, 1e-3, False, {})
+                alarms += not cons.rate_holds
+                total += 1
+    assert total == 160 and alarms <= 8, f"{alarms} false alarms in {total}"
+
+
+def test_verify_chooses_its_runs_within_a_stated_budget():
+    """trials=None: a pilot sizes the runs for the precision targets, within the time budget the report states."""
+    from dpdesign.analysis.verification.plan import MAX_AUTO_TRIALS, MIN_TRIALS
+
+    d = example_design(1)
+    r = verify(d, rng=0, audit_trials=0)
+    plan = r.plan
+    assert plan.chosen and MIN_TRIALS <= r.trials <= MAX_AUTO_TRIALS and r.trials == plan.trials
+    assert r.simulation.consensus_trials.shape[1] == r.trials and r.steps == plan.steps
+    assert "time budget of 40 s" in r.report() and r.to_dict()["plan"]["trials"] == r.trials
+    if plan.trials == plan.for_precision:
+        # the precision target: a rate CI half-width near rate_tolerance (twice it, for the pilot's own error)
+        lo, hi = r.consensus.rate_interval
+        assert (hi - lo) / 2 <= 2 * r.consensus.rate_tolerance
+    # a budget no run fits: the floor of runs, and the report says the budget was exceeded
+    tight = verify(d, rng=0, audit_trials=0, time_budget=1e-6)
+    assert tight.trials == MIN_TRIALS and "floor" in tight.report() and "over the budget" in tight.report()
+
+
+def test_explicit_steps_and_trials_are_honoured():
+    d = example_design(1)
+    r = verify(d, trials=30, steps=45, rng=0, audit_trials=0)
+    assert r.trials == 30 and r.steps == 45 and not r.plan.chosen and "as given" in r.report()
+    assert r.simulation.consensus_trials.shape == (46, 30)
+
+
+def test_a_size_refusal_speaks_of_time():
+    d = example_design(1)
+    with pytest.raises(dp.DpdesignInputError, match="of simulation") as info:
+        verify(d, steps=100000, trials=100000)
+    assert "GiB" not in str(info.value) and "time_budget" in str(info.value)
+    with pytest.raises(dp.DpdesignInputError, match="time_budget"):
+        verify(d, time_budget=-1.0)
