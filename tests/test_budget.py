@@ -136,3 +136,60 @@ def test_root_search_keeps_a_bad_top_rather_than_a_failing_point():
     assert bracketed_root(lambda x: 1.0 - 0.1 * x, 0.0, 2.0, xtol=1e-9) == 2.0
     with pytest.raises(DpdesignInputError, match="method"):
         bracketed_root(lambda x: -x, 0.0, 1.0, xtol=1e-9, method="brent")
+
+
+def _priv_of(ex, observer):
+    """The accounting inputs of a paper example's own gains, from the design analyze builds."""
+    import dpdesign as dp
+    from dpdesign.privacy.dynamics import gain_privacy
+
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer=observer,
+                   T=getattr(ex, "T", None), accountant="tight")
+    return gain_privacy(d.system, d.network, d.K, d.observer_gain)
+
+
+@pytest.mark.parametrize("eps_star", [3.0, 5.0])
+def test_noise_schedule_with_c_given_meets_the_budget_under_each_accountant(eps_star):
+    """The decay the solver returns prices at eps_star again under the forward formula: the sound accountant, and the
+    paper's closed forms (Corollary 5 full order, Corollary 10 reduced order: Theorems 5 and 10 solve these)."""
+    from dpdesign.examples import example2
+    from dpdesign.privacy import epsilon_cdpp, epsilon_cdppp
+
+    ex = example1()
+    priv = _priv_of(ex, "full")
+    nb = Neighbouring(ex.m, ex.alpha)
+    c = np.full(10, ex.c)
+    g, c_out = budget.noise_schedule(priv, "full", "tight", c, eps_star, nb, np.zeros(10))
+    assert c_out is c
+    eps = tight_epsilon(priv.norms, priv.idx, ExponentialSchedule(c, g), nb)
+    assert np.all(eps <= eps_star * (1 + 1e-12)) and np.allclose(eps, eps_star, rtol=1e-9)
+    g, _ = budget.noise_schedule(priv, "full", "paper", c, eps_star, nb, np.zeros(10))
+    l = priv.paper_l[priv.idx]
+    assert np.all(g > np.maximum(l, ex.alpha))
+    np.testing.assert_allclose(epsilon_cdpp(l, priv.L_norm, ex.m, c, g, ex.alpha), eps_star, rtol=1e-10)
+
+    ex2 = example2()
+    priv2 = _priv_of(ex2, "reduced")
+    nb2 = Neighbouring(ex2.m, ex2.alpha)
+    N = priv2.idx.size
+    c2 = np.full(N, ex2.c)
+    g2, _ = budget.noise_schedule(priv2, "reduced", "paper", c2, 2 * eps_star, nb2, np.zeros(N))
+    v, w = priv2.paper_l[priv2.idx], priv2.paper_w[priv2.idx]
+    assert np.all(g2 > np.maximum(v, ex2.alpha))
+    np.testing.assert_allclose(epsilon_cdppp(v, w, ex2.m, c2, g2, ex2.alpha), 2 * eps_star, rtol=1e-10)
+
+
+def test_noise_schedule_with_c_free_puts_g_above_the_envelope_decay_and_prices_c_exactly():
+    """With c free, g sits G_MARGIN above max(rho(M_i), alpha) (the sound accountant's domain) and c_i is the least
+    amplitude at that g: epsilon_i equals eps_star there.  Here alpha = 0.9 lies above rho(M_i) (0.5 on Example 1)."""
+    from dpdesign.budget.decay import G_MARGIN
+
+    ex = example1()
+    priv = _priv_of(ex, "full")
+    rho = priv.norms.radius()[priv.idx]
+    nb = Neighbouring(ex.m, 0.9)
+    assert np.all(rho < 0.9)
+    g, c = budget.noise_schedule(priv, "full", "tight", None, 3.0, nb, np.zeros(10))
+    np.testing.assert_allclose(g, 0.9 + G_MARGIN, rtol=0, atol=1e-15)
+    eps = tight_epsilon(priv.norms, priv.idx, ExponentialSchedule(c, g), nb)
+    np.testing.assert_allclose(eps, 3.0, rtol=1e-9)

@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+
+from dpdesign.core.errors import InfeasibleDesignError
 from hypothesis import given, strategies as st
 
 from dpdesign.privacy import (
@@ -113,3 +115,28 @@ def test_onset_costs_g_to_the_minus_k0():
     base = tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5))[0]
     onset = tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5, max_onset=10))[0]
     assert np.isclose(onset, base * 0.95**-10)
+
+
+def _h(b):
+    return 0.5**b
+
+
+@pytest.mark.parametrize("call, argument, result", [
+    (lambda: epsilon_con2(1.2, 0.9, 0.5, 1.0, _h), "l_i", "Corollary 3 "),
+    (lambda: epsilon_con3(0.8, 0.9, 0.5, 1.0, 0.7, _h), "l_i", "Corollary 4 "),
+    (lambda: epsilon_cdpp(0.8, 0.9, 0.5, 1.0, 0.7, 0.5), "l_i", "Corollary 5 "),
+    (lambda: epsilon_cdpp(0.5, 0.9, 0.5, 1.0, 0.7, 0.8), "alpha", "Corollary 5 "),
+    (lambda: epsilon_con4(1.5, 0.3, 0.5, 1.0, _h), "v_i", "Corollary 8 "),
+    (lambda: epsilon_con5(0.8, 0.3, 0.5, 1.0, 0.7, _h), "v_i", "Corollary 9 "),
+    (lambda: epsilon_cdppp(0.8, 0.3, 0.5, 1.0, 0.7, 0.5), "v_i", "Corollary 10 "),
+    (lambda: epsilon_cdppp(0.5, 0.3, 0.5, 1.0, 0.7, 0.8), "alpha", "Corollary 10 "),
+])
+def test_closed_forms_refuse_outside_their_hypothesis(call, argument, result):
+    """Each closed form holds only under its corollary's hypothesis (l_i or v_i below 1 or g_i, alpha below g_i):
+    outside it the paper's formula is not a bound (a negative or meaningless number), so it must refuse, naming
+    the argument and the corollary by its printed number."""
+    with pytest.raises(InfeasibleDesignError) as err:
+        call()
+    message = str(err.value)
+    assert message.startswith(argument + ": expected"), message
+    assert result + "(" in message and "accountant='tight'" in message, message
