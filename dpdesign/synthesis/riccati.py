@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dpdesign.core.roots import bracketed_root
 from dpdesign.core.errors import (
     DpdesignError, DpdesignInputError, InfeasibleDesignError, NotStabilizableError, SolverFailedError, explain,
 )
@@ -293,13 +294,10 @@ def critical_gamma(A, B, *, general: bool = False) -> float:
             explain("(A, B)", "a pair whose modified Riccati equation is solvable for some gamma <= 1",
                     "no feasible gamma", "Check that (A, B) is stabilisable.")
         )
-    lo = lower
-    while hi - lo > 2e-3:
-        mid = (lo + hi) / 2
-        if program.margin(mid, what="critical_gamma") > MARGIN_TOL:
-            hi = mid
-        else:
-            lo = mid
+    # The LMI is feasible above gamma* and not below (quasi-convex): a bisection on its verdict, coarse
+    # because the fixed-point polish below brings the estimate to the equation's own threshold.
+    infeasible = lambda gamma: 1.0 if program.margin(gamma, what="critical_gamma") <= MARGIN_TOL else -1.0  # noqa: E731
+    hi = bracketed_root(infeasible, lower, hi, xtol=2e-3, method="bisect")
     return _polish_critical(A, B, hi, lower)
 
 
