@@ -165,7 +165,7 @@ def test_classes_group_degree_g_c():
     (lambda d: worst_pair(d, 0.5), "agent"),
     (lambda d: worst_pair(d, 0, candidates=-3), "candidates"),
     (lambda d: worst_pair(d, 0, rng="garbage"), "rng"),
-    (lambda d: exact_worst_pair(d, 0, 500), "horizon"),
+    (lambda d: exact_worst_pair(d, 0, 500), "steps"),
 ])
 def test_door_checks(call, match):
     _, d = paper_gains()

@@ -121,7 +121,7 @@ def test_search_with_onset_shifts_the_phase():
 def test_impulse_response_phases_match_simulation():
     d = full_design()
     degs = np.array([1.0, 3.0, 2.0])
-    resp = impulse_response(d, 0, degrees=degs, length=40)
+    resp = impulse_response(d, 0, degrees=degs, steps=40)
     assert resp.period == 3
     for phase in range(3):
         # an impulse e_0 at step s = 3 + phase (phase s % 3) seen t steps later, scaled by g^-t

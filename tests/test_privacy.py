@@ -25,29 +25,29 @@ def series_dp1(l, Ln, m, c, h, p):
 
 def test_dp1_general_series_brute_force():
     h, p = (lambda b: 0.5**b), (lambda k: 0.9**k)
-    assert np.isclose(epsilon_dp1(0.6, 0.95, 0.5, 1.2, h, p, horizon=400), series_dp1(0.6, 0.95, 0.5, 1.2, h, p), rtol=1e-10)
+    assert np.isclose(epsilon_dp1(0.6, 0.95, 0.5, 1.2, h, p, steps=400), series_dp1(0.6, 0.95, 0.5, 1.2, h, p), rtol=1e-10)
 
 
 @pytest.mark.parametrize("l, g, alpha", [(0.61, 0.9, 0.5), (0.3, 0.7, 0.6), (0.8, 0.95, 0.2)])
 def test_cdpp_and_con3_equal_dp1(l, g, alpha):
     h, p = (lambda b: alpha**b), (lambda k: g**k)
-    series = epsilon_dp1(l, 0.95, 0.5, 1.2, h, p, horizon=H)
+    series = epsilon_dp1(l, 0.95, 0.5, 1.2, h, p, steps=H)
     assert np.isclose(epsilon_cdpp(l, 0.95, 0.5, 1.2, g, alpha), series, rtol=1e-8)
     assert np.isclose(epsilon_con3(l, 0.95, 0.5, 1.2, g, h), series, rtol=1e-8)
 
 
 def test_con2_equals_dp1_polynomial():
     h, p = (lambda b: 0.5**b), (lambda k: 1.0 / (k + 1) ** 2)
-    assert np.isclose(epsilon_con2(0.6, 0.95, 0.5, 1.2, h), epsilon_dp1(0.6, 0.95, 0.5, 1.2, h, p, horizon=H), rtol=1e-7)
+    assert np.isclose(epsilon_con2(0.6, 0.95, 0.5, 1.2, h), epsilon_dp1(0.6, 0.95, 0.5, 1.2, h, p, steps=H), rtol=1e-7)
 
 
 @pytest.mark.parametrize("v, w, g, alpha", [(0.1, 0.86, 0.92, 0.5), (0.4, 0.3, 0.8, 0.2)])
 def test_reduced_closed_forms_equal_dp2(v, w, g, alpha):
     h = lambda b: alpha**b
-    series = epsilon_dp2(v, w, 0.5, 0.52, h, lambda k: g**k, horizon=H)
+    series = epsilon_dp2(v, w, 0.5, 0.52, h, lambda k: g**k, steps=H)
     assert np.isclose(epsilon_cdppp(v, w, 0.5, 0.52, g, alpha), series, rtol=1e-8)
     assert np.isclose(epsilon_con5(v, w, 0.5, 0.52, g, h), series, rtol=1e-8)
-    poly = epsilon_dp2(v, w, 0.5, 0.52, h, lambda k: 1.0 / (k + 1) ** 2, horizon=H)
+    poly = epsilon_dp2(v, w, 0.5, 0.52, h, lambda k: 1.0 / (k + 1) ** 2, steps=H)
     assert np.isclose(epsilon_con4(v, w, 0.5, 0.52, h), poly, rtol=1e-7)
 
 

@@ -105,7 +105,7 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbo
         raise InfeasibleDesignError(explain("max_rate", f"a rate ceiling at or above the gains' rate {np.max(floor):.6g} and "
                                             f"the accountant's lower limit {np.max(lower):.6g}", f"{max_rate:g}",
                                             "Raise max_rate, or let the rate objective pick the fastest schedule."))
-    _, phi = unit_deviation(A, G, back=back, horizon=horizon)
+    _, phi = unit_deviation(A, G, back=back, steps=horizon)
 
     def cost(cls: np.ndarray, g: np.ndarray) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):

@@ -385,10 +385,10 @@ def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndar
 # --------------------------------------------------------------------------- the accuracy objective
 
 
-def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = None, horizon: int | None = None):
+def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = None, steps: int | None = None):
     """``(kind, phi)``: the deviation is ``sum_j amplitude_j^2 phi(g_j)`` for one of three measures.
 
-    * ``horizon`` given: ``E||delta(horizon)||^2`` ("msd at k = horizon");
+    * ``steps`` given: ``E||delta(steps)||^2`` ("msd at k = steps");
     * A with unstable or marginal modes: ``E||zeta||^2``, the mean-square offset ("offset");
     * A Schur: ``sum_k E||delta(k)||^2`` ("energy").
 
@@ -396,18 +396,18 @@ def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = No
     """
     n = A.shape[0]
     M = back_map(back, n)
-    if horizon is not None:
-        q = np.empty(horizon)
+    if steps is not None:
+        q = np.empty(steps)
         P = G.copy()
-        for s in range(horizon):  # q_s = ||M A^s G||_F^2
+        for s in range(steps):  # q_s = ||M A^s G||_F^2
             q[s] = np.sum((M @ P) ** 2)
             P = A @ P
-        powers = np.arange(horizon)
+        powers = np.arange(steps)
 
         def phi_h(g: np.ndarray) -> np.ndarray:
             return 2.0 * (np.asarray(g, dtype=float)[:, None] ** (2.0 * powers[None, :])) @ q[::-1]
 
-        return f"msd at k = {horizon}", phi_h
+        return f"msd at k = {steps}", phi_h
     split = _split(np.asarray(A, dtype=float))
     if split.S11.size:
         return "offset", lambda g: np.array([_offset_unit(split, G, M, float(x)) for x in np.atleast_1d(g)])
@@ -419,6 +419,6 @@ def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = No
 def deviation(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *, back: np.ndarray | None = None,
               horizon: int | None = None) -> tuple[str, float]:
     """The measure :func:`dpdesign.budget.accuracy.accuracy_schedule` minimises, for given amplitudes and decays."""
-    kind, phi = unit_deviation(A, G, back=back, horizon=horizon)
+    kind, phi = unit_deviation(A, G, back=back, steps=horizon)
     gu, a2 = _grouped(amplitude, g)
     return kind, float(np.sum(a2 * phi(gu)))

@@ -87,8 +87,8 @@ class ExponentialSchedule:
         c, g = np.asarray(self.c, dtype=float), np.asarray(self.g, dtype=float)
         return np.log(c)[:, None] + np.log(g)[:, None] * np.asarray(k, dtype=float)[None, :]
 
-    def growth_bound(self, T: int) -> float:
-        """Bound on ``b(k) / b(k+1) = 1 / g`` for k >= T (every agent)."""
+    def growth_bound(self, start: int) -> float:
+        """Bound on ``b(k) / b(k+1) = 1 / g`` for k >= start (every agent)."""
         return float(1.0 / np.min(self.g))
 
 
@@ -105,9 +105,9 @@ class PolynomialSchedule:
     def log_scale(self, k: np.ndarray) -> np.ndarray:
         return np.log(np.asarray(self.c, dtype=float))[:, None] - self.power * np.log(np.asarray(k, dtype=float) + 1.0)[None, :]
 
-    def growth_bound(self, T: int) -> float:
-        """Bound on ``p(k)/p(k+1)`` for k >= T."""
-        return ((T + 2.0) / (T + 1.0)) ** self.power
+    def growth_bound(self, start: int) -> float:
+        """Bound on ``p(k)/p(k+1)`` for k >= start."""
+        return ((start + 2.0) / (start + 1.0)) ** self.power
 
 
 @dataclass(frozen=True)
@@ -130,5 +130,6 @@ class GeneralSchedule:
         with np.errstate(divide="ignore"):
             return np.log(np.asarray(self.c, dtype=float))[:, None] + np.log(np.asarray(self.p(np.asarray(k, dtype=float)), dtype=float))[None, :]
 
-    def growth_bound(self, T: int) -> float:
+    def growth_bound(self, start: int) -> float:
+        """The given bound on ``p(k)/p(k+1)`` (the same for every start)."""
         return self.ratio

@@ -35,29 +35,29 @@ def _require(cond: bool, name: str, expected: str, found: str, theorem: str) -> 
         raise InfeasibleDesignError(explain(name, expected + f" (hypothesis of {theorem})", found, f"The paper's {theorem} does not apply; use accountant='tight'."))
 
 
-def epsilon_dp1(l: float, L_norm: float, m: float, c: float, h: Callable, p: Callable, *, horizon: int = 5000) -> float:
-    """Theorem 3 (differential privacy, full order)'s series ``||L||_1 m sum_{k>=1} sum_{b<k} l^(k-b-1) h(b) / (c p(k))``, truncated at ``horizon``.
+def epsilon_dp1(l: float, L_norm: float, m: float, c: float, h: Callable, p: Callable, *, steps: int = 5000) -> float:
+    """Theorem 3 (differential privacy, full order)'s series ``||L||_1 m sum_{k>=1} sum_{b<k} l^(k-b-1) h(b) / (c p(k))``, truncated at ``steps``.
 
     This is the paper's general series evaluated as written (a truncation, not a bound).
     """
-    k = np.arange(1, horizon)
-    hb = np.asarray(h(np.arange(horizon - 1, dtype=float)), dtype=float)
-    conv = np.convolve(l ** np.arange(horizon - 1, dtype=float), hb)[: horizon - 1]
+    k = np.arange(1, steps)
+    hb = np.asarray(h(np.arange(steps - 1, dtype=float)), dtype=float)
+    conv = np.convolve(l ** np.arange(steps - 1, dtype=float), hb)[: steps - 1]
     return L_norm * m * _ratio_sum(conv, c * np.asarray(p(k.astype(float)), dtype=float))
 
 
-def epsilon_con2(l: float, L_norm: float, m: float, c: float, h: Callable, *, horizon: int = 20000) -> float:
+def epsilon_con2(l: float, L_norm: float, m: float, c: float, h: Callable, *, steps: int = 20000) -> float:
     """Corollary 3 (privacy under polynomially decaying noise, full order) (b = c/(k+1)^2): ``||L|| m sum_b h(b) [(b+2)^2 - (2b^2+6b+3) l + (b+1)^2 l^2] / (c (1-l)^3)``."""
     _require(l < 1, "l_i", "l_i = ||A - LC - d_i BK||_1 < 1", f"l_i = {l:.6g}", "Corollary 3 (privacy under polynomially decaying noise, full order)")
-    b = np.arange(horizon, dtype=float)
+    b = np.arange(steps, dtype=float)
     poly = (b + 2) ** 2 - (2 * b**2 + 6 * b + 3) * l + (b + 1) ** 2 * l**2
     return float(L_norm * m * np.sum(np.asarray(h(b), dtype=float) * poly) / (c * (1 - l) ** 3))
 
 
-def epsilon_con3(l: float, L_norm: float, m: float, c: float, g: float, h: Callable, *, horizon: int = 20000) -> float:
+def epsilon_con3(l: float, L_norm: float, m: float, c: float, g: float, h: Callable, *, steps: int = 20000) -> float:
     """Corollary 4 (privacy under exponentially decaying noise, full order) (b = c g^k): ``||L|| m / (c (g - l)) sum_b h(b) g^-b``."""
     _require(l < g, "l_i", "l_i < g_i", f"l_i = {l:.6g}, g_i = {g:.6g}", "Corollary 4 (privacy under exponentially decaying noise, full order)")
-    b = np.arange(horizon, dtype=float)
+    b = np.arange(steps, dtype=float)
     return L_norm * m / (c * (g - l)) * _ratio_sum(np.asarray(h(b), dtype=float), log_den=b * np.log(g))
 
 
@@ -69,28 +69,28 @@ def epsilon_cdpp(l, L_norm, m, c, g, alpha):
     return m * g * L_norm / (c * (g - l) * (g - alpha))
 
 
-def epsilon_dp2(v: float, w: float, m: float, c: float, h: Callable, p: Callable, *, horizon: int = 5000) -> float:
+def epsilon_dp2(v: float, w: float, m: float, c: float, h: Callable, p: Callable, *, steps: int = 5000) -> float:
     """Theorem 8 (differential privacy, reduced order)'s series ``m sum_{k>=1} w sum_{l<k} v^(k-l-1) h(l) / (c p(k)) + m sum_k h(k)/(c p(k))``, truncated."""
-    k = np.arange(horizon, dtype=float)
+    k = np.arange(steps, dtype=float)
     hk = np.asarray(h(k), dtype=float)
     pk = np.asarray(p(k), dtype=float)
-    conv = np.convolve(v ** k[:-1], hk[:-1])[: horizon - 1]
+    conv = np.convolve(v ** k[:-1], hk[:-1])[: steps - 1]
     return m * w * _ratio_sum(conv, c * pk[1:]) + m * _ratio_sum(hk, c * pk)
 
 
-def epsilon_con4(v: float, w: float, m: float, c: float, h: Callable, *, horizon: int = 20000) -> float:
+def epsilon_con4(v: float, w: float, m: float, c: float, h: Callable, *, steps: int = 20000) -> float:
     """Corollary 8 (privacy under polynomially decaying noise, reduced order) (b = c/(k+1)^2)."""
     _require(v < 1, "v_i", "v_i = ||A11 - d_i B1 K1||_1 < 1", f"v_i = {v:.6g}", "Corollary 8 (privacy under polynomially decaying noise, reduced order)")
-    b = np.arange(horizon, dtype=float)
+    b = np.arange(steps, dtype=float)
     hb = np.asarray(h(b), dtype=float)
     poly = (b + 2) ** 2 - (2 * b**2 + 6 * b + 3) * v + (b + 1) ** 2 * v**2
     return float(m * w / (c * (1 - v) ** 3) * np.sum(hb * poly) + m / c * np.sum(hb * (b + 1) ** 2))
 
 
-def epsilon_con5(v: float, w: float, m: float, c: float, g: float, h: Callable, *, horizon: int = 20000) -> float:
+def epsilon_con5(v: float, w: float, m: float, c: float, g: float, h: Callable, *, steps: int = 20000) -> float:
     """Corollary 9 (privacy under exponentially decaying noise, reduced order) (b = c g^k): ``m (w + g - v) / (c (g - v)) sum_b h(b) g^-b``."""
     _require(v < g, "v_i", "v_i < g_i", f"v_i = {v:.6g}, g_i = {g:.6g}", "Corollary 9 (privacy under exponentially decaying noise, reduced order)")
-    b = np.arange(horizon, dtype=float)
+    b = np.arange(steps, dtype=float)
     return m * (w + g - v) / (c * (g - v)) * _ratio_sum(np.asarray(h(b), dtype=float), log_den=b * np.log(g))
 
 

@@ -298,14 +298,14 @@ def _c2(P: np.ndarray) -> float:
     return val * (1.0 + 1e-9 * n)
 
 
-def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: ObserverLike, *,
+def switching_privacy(system: System, degree_table, K: np.ndarray, obs: ObserverLike, *,
                       lyapunov_program=None) -> SwitchingPrivacy:
     """The difference dynamics of every agent on switching graphs, and their joint-spectral-radius bounds.
 
     Parameters
     ----------
     system : the agents' System.
-    degree_sets : (s, N) in-degree table (``SwitchingNetwork.degree_table``), or a SwitchingNetwork.
+    degree_table : (s, N) in-degree table (``SwitchingNetwork.degree_table``), or a SwitchingNetwork.
     K : consensus gain.
     obs : the observer gain (``observer`` "full" or "reduced", ``L``, ``coordinates``), duck-typed.
     lyapunov_program : optional factory of the common-Lyapunov margin LMI,
@@ -337,13 +337,13 @@ def switching_privacy(system: System, degree_sets, K: np.ndarray, obs: ObserverL
     >>> bool(cl.rate_upper >= cl.rate_lower >= cl.rate_fixed - 1e-12)
     True
     """
-    table = getattr(degree_sets, "degree_table", degree_sets)
+    table = getattr(degree_table, "degree_table", degree_table)
     try:
         table = np.array(table, dtype=float)
     except (TypeError, ValueError):
         table = None
     if table is None or table.ndim != 2 or table.size == 0 or not np.all(np.isfinite(table)) or np.any(table < 0):
-        raise DpdesignInputError(explain("degree_sets", "a finite nonnegative (s, N) in-degree table", repr(degree_sets)[:60],
+        raise DpdesignInputError(explain("degree_table", "a finite nonnegative (s, N) in-degree table", repr(degree_table)[:60],
                                          "Pass SwitchingNetwork.degree_table."))
     N = table.shape[1]
     keys = [tuple(sorted(set(table[:, i].tolist()))) for i in range(N)]

@@ -45,11 +45,11 @@ class ExactPair:
     seconds: float
 
 
-def exact_worst_pair(design, agent: int, horizon: int = 12, *, lags: int | None = None, time_limit: float = 60.0) -> ExactPair:
-    """Solve ``max sum_k ||beta(k)||_1 / b(k)`` over dy on the first ``horizon`` steps exactly (MILP).
+def exact_worst_pair(design, agent: int, steps: int = 12, *, lags: int | None = None, time_limit: float = 60.0) -> ExactPair:
+    """Solve ``max sum_k ||beta(k)||_1 / b(k)`` over dy on the first ``steps`` steps exactly (MILP).
 
     v(s) ranges over the l1 ball (continuous: with the signs fixed the objective is linear, so a
-    vertex is optimal); each entry of beta up to ``horizon + lags`` gets a binary sign z with the
+    vertex is optimal); each entry of beta up to ``steps + lags`` gets a binary sign z with the
     big-M pair ``t <= beta + 2M (1 - z)``, ``t <= -beta + 2M z`` (M the entry's largest modulus).
     One sign is fixed because ``dy`` and ``-dy`` lose the same.
 
@@ -57,7 +57,7 @@ def exact_worst_pair(design, agent: int, horizon: int = 12, *, lags: int | None 
     ----------
     design : Design
     agent : int
-    horizon : dy steps (1..64); the binaries grow with ``(horizon + lags) * dim(beta)``.
+    steps : dy steps (1..64); the binaries grow with ``(steps + lags) * dim(beta)``.
     lags : response lags modelled after the last dy step; default: where the response's tail
         falls below 1e-6 of its sum (at most 400).
     time_limit : seconds for HiGHS.
@@ -73,14 +73,14 @@ def exact_worst_pair(design, agent: int, horizon: int = 12, *, lags: int | None 
     """
     check_design(design)
     agent = check_agent(design, agent)
-    horizon = integer("horizon", horizon, minimum=1, maximum=64, fix="Pass a short horizon such as 12 (the MILP grows exponentially with it).")
+    steps = integer("steps", steps, minimum=1, maximum=64, fix="Pass a short steps such as 12 (the MILP grows exponentially with it).")
     resp = impulse_response(design, agent)
     T_full, nb, q = resp.lag.shape
     if lags is None:
         cum = np.cumsum(np.abs(resp.lag).sum(axis=(1, 2))[::-1])[::-1]
         lags = int(min(400, max(8, np.argmax(cum <= 1e-6 * cum[0]) if np.any(cum <= 1e-6 * cum[0]) else T_full)))
     lags = integer("lags", lags, minimum=1, maximum=T_full, fix=f"Pass at most {T_full} lags.")
-    H, Tm = horizon, lags
+    H, Tm = steps, lags
     K = H + Tm
     # Phi[(k, i), (s, j)] = a^s H_s(k - s)[i, j]
     Phi = np.zeros((K, nb, H, q))
@@ -134,7 +134,7 @@ def exact_worst_pair(design, agent: int, horizon: int = 12, *, lags: int | None 
     seconds = time.perf_counter() - start
     if res.x is None:
         raise SolverFailedError(explain("exact_worst_pair", "a feasible MILP solution from HiGHS", f"status {res.status}: {res.message}",
-                                        "Lower horizon or lags, or raise time_limit."))
+                                        "Lower steps or lags, or raise time_limit."))
     v = res.x[:nv] - res.x[nv : 2 * nv]
     v = v.reshape(H, q)
     # round to the best vertex per step (the LP optimum is a vertex up to solver tolerance)

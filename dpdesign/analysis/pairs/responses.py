@@ -143,14 +143,14 @@ def _tail(resp: np.ndarray, p: int, qn: float) -> np.ndarray:
     return last * qn / (1.0 - qn)
 
 
-def impulse_response(design, agent: int, *, length: int | None = None, degrees=None, sequence=None) -> Response:
+def impulse_response(design, agent: int, *, steps: int | None = None, degrees=None, sequence=None) -> Response:
     """Scaled impulse responses of ``agent``'s estimate difference, long enough for a 1e-6 tail.
 
     Parameters
     ----------
     design : Design
     agent : int
-    length : optional number of lags; default: doubled from 64 until the neglected tail of any
+    steps : optional number of lags; default: doubled from 64 until the neglected tail of any
         vertex pair is below ``1e-6`` of the single-impulse pair's loss (at most 2^18).
     degrees : optional 1-D array, the agent's in-degree at each step of one period repeated
         forever (default: its fixed degree); ``design.network.degrees`` is not read then.
@@ -174,7 +174,7 @@ def impulse_response(design, agent: int, *, length: int | None = None, degrees=N
     per = len(degs)
     p, qn = period_contraction(Fs)
     Fs_T = np.swapaxes(Fs, 1, 2)
-    T = max(64, 4 * p) if length is None else int(length)
+    T = max(64, 4 * p) if steps is None else int(steps)
     while True:
         T = min(T, MAX_LAGS)
         if per == 1:
@@ -189,7 +189,7 @@ def impulse_response(design, agent: int, *, length: int | None = None, degrees=N
         nl = np.max([np.abs(x).sum(axis=(0, 1)) for x in lags], axis=0)
         ref = max(float(np.max(nf)), float(np.max(nl)) * min(a, 1.0), 1e-300)  # a single-impulse pair's loss / weight
         neglected = max(float(np.max(tf)), float(np.max(tl))) / max(1.0 - a, 1e-12)
-        if length is not None or T >= MAX_LAGS or neglected <= 0.5 * NEGLECT * ref:
+        if steps is not None or T >= MAX_LAGS or neglected <= 0.5 * NEGLECT * ref:
             phased = (None, None) if per == 1 else (np.stack(lags), powers)
             return Response(first, lag, powers[0], tf, tl, nf + tf, nl + tl, a, design.m / c, g, p, qn, degs, *phased)
         T *= 2
