@@ -29,13 +29,14 @@ from typing import Any
 
 import numpy as np
 
+from dpdesign.core.citations import for_observer
 from dpdesign.core.figures import new_axes
 from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
            "plot_spectrum", "plot_trajectories"]
 
-RATE_THEOREM = "Theorem 2"  # the paper's mean-square rate (Theorem 7 for the reduced observer)
+RATE_THEOREM = for_observer("Theorem", 2, "full", name=False)  # the paper's mean-square rate; Theorem 7 for the reduced observer
 
 
 def _title(ax, main: str, detail: str) -> None:
@@ -54,7 +55,7 @@ def _design_text(design: Any) -> str:
 
 
 def _rate_theorem(design: Any) -> str:
-    return "Theorem 7" if design is not None and design.observer == "reduced" else RATE_THEOREM
+    return RATE_THEOREM if design is None else for_observer("Theorem", 2, design.observer, name=False)
 
 
 def _require_report(report: Any, design: Any = None) -> Any:
@@ -263,7 +264,7 @@ def plot_privacy_loss(design: Any, ax=None, *, report: Any = None):
     extra = []  # legend entries without an artist in the axes
     ax.bar(i - 0.2, tight, width=0.4, color="C0", label=f"sound accountant (max {np.max(tight):.4g})")
     missing = "" if applies.all() else f"; not applicable to {int(np.sum(~applies))} of {N} agents"
-    paper_label = f"paper's Corollary {'5' if design.observer == 'full' else '10'}"
+    paper_label = f"paper's {for_observer('Corollary', 5, design.observer, name=False)}"
     if applies.any():
         ax.bar(i[applies] + 0.2, paper[applies], width=0.4, color="C1",
                label=f"{paper_label} (max {np.max(paper[applies]):.4g}){missing}")

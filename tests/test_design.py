@@ -278,3 +278,43 @@ def test_load_design_validates(edit, match):
         dp.load_design(record)
     with pytest.raises(dp.DpdesignInputError, match="^data: "):
         dp.load_design([1, 2])
+
+
+# --------------------------------------------------------------------------- citations follow the observer
+
+def _cited(text: str) -> set[tuple[str, int]]:
+    return {(kind, int(n)) for kind, n in re.findall(r"\b(Theorem|Corollary) (\d+)\b", text)}
+
+
+def _order_of(kind: str, number: int) -> str:
+    """The paper's own table says which observer a numbered result is about."""
+    from dpdesign.core.citations import result
+    name = result(kind, number).name
+    return "reduced" if name.endswith("reduced order") else ("full" if name.endswith("full order") else "neither")
+
+
+@pytest.mark.parametrize("observer", ["full", "reduced"])
+@pytest.mark.parametrize("accountant", ["tight", "paper"])
+def test_report_cites_only_its_own_observer(observer, accountant):
+    """A reduced-order design cites Theorems 6, 7, 9 and Corollaries 6, 10; a full-order one 1, 2, 4 and 1, 5."""
+    ex = example2() if observer == "reduced" else example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                   observer=observer, T=ex.T, accountant=accountant)
+    cited = _cited(d.report()) | _cited(" ".join(c.theorem for c in d.conditions))
+    assert cited, "the report cites no result"
+    assert {_order_of(*item) for item in cited} == {observer}, sorted(cited)
+    expected = {("Theorem", 1), ("Theorem", 2), ("Theorem", 4), ("Corollary", 1), ("Corollary", 5)}
+    if observer == "reduced":
+        expected = {(kind, n + 5) for kind, n in expected}
+    assert cited == expected
+
+
+def test_plot_rate_citation_follows_the_observer():
+    import matplotlib
+    matplotlib.use("Agg")
+    from dpdesign.plots import _rate_theorem
+    ex = example2()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                   observer="reduced", T=ex.T)
+    assert _rate_theorem(d) == "Theorem 7"
+    assert _rate_theorem(None) == "Theorem 2"

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
 
-__all__ = ["PaperResult", "RESULTS", "LABELS", "cite", "result"]
+__all__ = ["PaperResult", "RESULTS", "LABELS", "cite", "result", "for_observer"]
 
 KINDS = ("Theorem", "Corollary", "Definition", "Lemma", "Remark", "eq.")
 
@@ -207,3 +207,49 @@ def result(kind: str, number: int) -> PaperResult:
             return item
     raise DpdesignInputError(explain("kind, number", f"a numbered item of the paper (kinds {', '.join(KINDS)})",
                                      f"{kind!r} {number!r}", "See dpdesign.core.citations.RESULTS for the table."))
+
+
+#: The paper states each theorem and corollary twice, full order first: item ``n`` (1..5) has its
+#: reduced-order twin at ``n + 5`` (Theorem 1 <-> 6, Corollary 5 <-> 10), in both counters.
+_TWIN_OFFSET = 5
+
+
+def for_observer(kind: str, full_number: int, observer: str, *, name: bool = True) -> str:
+    """The citation of a full-order result, or of its reduced-order twin, for a design's observer.
+
+    Parameters
+    ----------
+    kind : str
+        ``"Theorem"`` or ``"Corollary"``.
+    full_number : int
+        The full-order item's printed number (1..5).
+    observer : str
+        ``"full"`` or ``"reduced"``: the observer of the design being reported.
+    name : bool, default True
+        Append the plain name in parentheses.
+
+    Returns
+    -------
+    str
+        e.g. ``"Theorem 7 (mean-square rate, reduced order)"``.
+
+    Raises
+    ------
+    DpdesignInputError
+        Not a full-order theorem or corollary, or an unknown observer.
+
+    Examples
+    --------
+    >>> for_observer("Theorem", 2, "reduced")
+    'Theorem 7 (mean-square rate, reduced order)'
+    >>> for_observer("Corollary", 5, "full", name=False)
+    'Corollary 5'
+    """
+    from dpdesign.core.errors import DpdesignInputError, explain
+
+    if kind not in ("Theorem", "Corollary") or full_number not in range(1, _TWIN_OFFSET + 1):
+        raise DpdesignInputError(explain("kind, full_number", "a full-order theorem or corollary (numbers 1 to 5)",
+                                         f"{kind!r} {full_number!r}", "Use e.g. ('Theorem', 2) for the mean-square rate."))
+    if observer not in ("full", "reduced"):
+        raise DpdesignInputError(explain("observer", "'full' or 'reduced'", repr(observer), "Pass design.observer."))
+    return result(kind, full_number + (_TWIN_OFFSET if observer == "reduced" else 0)).cite(name=name)

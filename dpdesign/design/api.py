@@ -23,6 +23,7 @@ from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_de
 from dpdesign.design.accuracy import Accuracy, design_accuracy
 from dpdesign.design.result import Design, check_design
 from dpdesign.design.conditions import fixed_conditions, fixed_rate_parts, switching_conditions, switching_rate_parts
+from dpdesign.core.citations import for_observer
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from dpdesign.model.switching import SwitchingNetwork, as_topology
 from dpdesign.privacy.neighbouring import Neighbouring
@@ -117,7 +118,8 @@ def _validate_common(A, B, C, graph, observer, accountant, method, m, alpha, max
             raise DpdesignInputError(explain("max_onset", "None or an integer >= 1", repr(max_onset), "Pass the largest onset step to protect, e.g. 10."))
         if accountant == "paper":
             raise DpdesignInputError(explain("max_onset", "a sound accountant (accountant='tight')", "accountant='paper'",
-                                             "The paper's corollaries drop the onset (their proof of Theorem 3 (differential privacy, full order) is wrong there); use accountant='tight'."))
+                                             "The paper's corollaries drop the onset (their proof of "
+                                             + for_observer("Theorem", 3, observer) + " is wrong there); use accountant='tight'."))
     if T is not None and observer == "full":
         raise DpdesignInputError(explain("T", "None for the full-order observer", "a transform",
                                          "T is the reduced-order coordinate change; drop it, or pass observer='reduced'."))

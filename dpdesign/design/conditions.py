@@ -2,7 +2,8 @@
 
 References
 ----------
-Zong et al., Theorems 1 and 4 (full order), 6 and 9 (reduced order), Corollaries 5 and 10.
+Zong et al., Theorems 1 and 4 (full order), 6 and 9 (reduced order), Corollaries 1 and 5 (full order), 6 and 10
+(reduced order): each condition cites the result of the design's own observer.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dpdesign.privacy.switching_rates import SwitchingPrivacy
 from dpdesign.synthesis.switched import SwitchingConsensus
 from dpdesign.design.result import Condition, condition, EPS_SLACK
 from dpdesign.model.network.graph import Network
+from dpdesign.core.citations import for_observer
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
 
@@ -23,13 +25,14 @@ def fixed_conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, p
                 eps_sound: np.ndarray, eps_paper: np.ndarray, accountant: str, eps_star: float | None,
                 alpha: float) -> tuple[Condition, ...]:
     full = obs.observer == "full"
+    cite = _citer(obs.observer)
     exact = network.spectrum_exact
     where = _region_name(network)
     sampled = "" if exact else (" at the computed eigenvalues" if network.eigenvalues is not None else f" sampled on {where}")
     conds = [
         condition("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
-              "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
-        condition("consensus: rho(I (x) A - Lambda (x) BK)" + sampled, cons.radius, 1.0, "Theorem 1 (consensus, full order)"),
+              cite("Theorem", 1)),
+        condition("consensus: rho(I (x) A - Lambda (x) BK)" + sampled, cons.radius, 1.0, cite("Theorem", 1)),
     ]
     if cons.lyapunov is not None:
         conds.append(condition(f"consensus certificate: Lyapunov radius on {where}", cons.certified_radius, 1.0,
@@ -38,30 +41,35 @@ def fixed_conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, p
         # Without the whole (proven) spectrum, radii at sample points prove nothing between them.
         conds.append(condition(f"consensus certificate on {where}: none (not proven)", float("inf"), 1.0,
                            "Lyapunov (convex in lambda)"))
-    conds.append(condition("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)"))
+    conds.append(condition("noise decays: max g_i", float(np.max(g)), 1.0, cite("Corollary", 1)))
     rho_m = priv.norms.radius()[priv.idx]
     sound, paper = accountant != "paper", accountant == "paper"
     conds.append(condition("sound accountant domain: max_i (max(rho(M_i), alpha) - g_i)", float(np.max(np.maximum(rho_m, alpha) - g)), 0.0,
                        "dpdesign sound accountant", required=sound))
     lname = "l_i = ||A - LC - d_i BK||_1" if full else "v_i = ||A11 - d_i B1 K1||_1"
     lvals = priv.paper_l[priv.idx]
-    conds.append(condition(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, "Corollary 5 (closed-form epsilon, full order)" if full else "Corollary 10 (closed-form epsilon, reduced order)",
+    conds.append(condition(f"paper: max_i ({lname} - g_i)", float(np.max(lvals - g)), 0.0, cite("Corollary", 5),
                        required=paper))
     if full:
-        conds.append(condition(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, "Corollary 5 (closed-form epsilon, full order) (l_i > alpha)",
+        conds.append(condition(f"paper: alpha - min_i {lname.split(' =')[0]}", float(alpha - np.min(lvals)), 0.0, cite("Corollary", 5) + " (l_i > alpha)",
                            required=False))
     conds.append(condition("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"),
                        float("inf"), "noise schedule b_i(k) = c_i g_i^k"))
     claim = eps_sound if sound else eps_paper
-    conds.append(condition(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem 4 (private consensus, full order)"))
+    conds.append(condition(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), cite("Theorem", 4)))
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = _max_or_nan(eps_sound / claim)
     conds.append(condition("no adjacent pair beats the claim: max_i sound epsilon_i / claimed epsilon_i", ratio, 1.0 + EPS_SLACK,
                        "dpdesign sound accountant", strict=False))
     if eps_star is not None:
-        conds.append(condition(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + EPS_SLACK), "Theorem 4 (private consensus, full order)",
+        conds.append(condition(f"privacy: epsilon ({accountant}) <= eps_star", _max_or_nan(claim), eps_star * (1 + EPS_SLACK), cite("Theorem", 4),
                            strict=False))
     return tuple(conds)
+
+
+def _citer(observer: str):
+    """``cite(kind, n)``: the full-order result ``n`` or its reduced-order twin, for this observer."""
+    return lambda kind, number: for_observer(kind, number, observer)
 
 
 def _region_name(network: Network) -> str:
@@ -101,18 +109,18 @@ def switching_conditions(cert: SwitchingConsensus, obs: ObserverGain, priv: Swit
         Ordered so that the first failing one is the cause of the others.
     """
     full = obs.observer == "full"
+    cite = _citer(obs.observer)
     per_graph = float(np.max(cert.per_graph_radius))
     # the paper's privacy theorem is for one fixed graph; every signal is dpdesign's switching accountant
     privacy = ("dpdesign switching accountant (every switching sequence), extending "
-               + ("Theorem 4 (private consensus, full order)" if full else "Theorem 9 (private consensus, reduced order)"))
+               + cite("Theorem", 4))
     conds = [
         condition("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0,
-             "Theorem 1 (consensus, full order)" if full else "Theorem 6 (consensus, reduced order)"),
-        condition("consensus, every graph: max_l rho(I (x) A - Lambda_l (x) BK)", per_graph, 1.0, "Theorem 1 (consensus, full order)"),
+             cite("Theorem", 1)),
+        condition("consensus, every graph: max_l rho(I (x) A - Lambda_l (x) BK)", per_graph, 1.0, cite("Theorem", 1)),
         condition(f"consensus under arbitrary switching: Lyapunov contraction ({cert.method})", cert.radius if cert.proven else float("inf"),
              1.0, "dpdesign switching certificate (common Lyapunov function)"),
-        condition("noise decays: max g_i", float(np.max(g)), 1.0, "Corollary 1 (consensus under exponentially decaying noise, full order)" if full
-             else "Corollary 6 (consensus under exponentially decaying noise, reduced order)"),
+        condition("noise decays: max g_i", float(np.max(g)), 1.0, cite("Corollary", 1)),
         # an agent whose degree never changes is priced by the fixed accountant: g_i > rho(F(d_i)) suffices
         condition("switching accountant domain: max_i (max(rate_i, alpha) - g_i) (rate_i: common Lyapunov, or rho(F) at a fixed degree)",
              float(np.max(np.maximum(priv.rate_domain, alpha) - g)), 0.0, "dpdesign switching accountant"),

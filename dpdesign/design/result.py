@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.accuracy import design_accuracy
+from dpdesign.core.citations import for_observer
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.model.network.graph import Network
 from dpdesign.model.switching import SwitchingNetwork
@@ -74,7 +75,8 @@ class Design:
     epsilon_i : per-agent epsilon under ``accountant``; ``epsilon`` = max.
     epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
         corollary does not apply).
-    rate : mean-square rate of Theorem 2 (mean-square rate, full order); ``rate_parts`` its three terms.
+    rate : mean-square rate of Theorem 2 (mean-square rate, full order), Theorem 7 for the reduced observer;
+        ``rate_parts`` its three terms.
         For switching designs the consensus term is the per-step contraction of the
         switching certificate (a bound on the worst rate over all signals).
     conditions : named certificates.
@@ -145,7 +147,7 @@ class Design:
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
         lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
         source = ("worst case over all switching signals: the certificate's contraction" if self.switching
-                  else "Theorem 2 (mean-square rate, full order)")
+                  else for_observer("Theorem", 2, self.observer))
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
                      f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
         lines.append(f"  {self._accuracy_line()}")
