@@ -318,3 +318,63 @@ def test_plot_rate_citation_follows_the_observer():
                    observer="reduced", T=ex.T)
     assert _rate_theorem(d) == "Theorem 7"
     assert _rate_theorem(None) == "Theorem 2"
+
+
+# --------------------------------------------------------------------------- agent names
+
+NAMES = ["alice", "bob", "carol", "dave", "eve"]
+
+
+def _named(graph: nx.Graph) -> nx.Graph:
+    return nx.relabel_nodes(graph, dict(enumerate(NAMES)))
+
+
+def test_named_agents_are_reported_recorded_and_restored():
+    """Agents keep their networkx names through the report, the JSON record and load_design."""
+    ex = example1()
+    G = _named(nx.cycle_graph(5))
+    d = dp.design_gains(ex.A, ex.B, ex.C, G, 5.0, c=0.5, m=ex.m, alpha=ex.alpha)
+    assert d.network.labels == tuple(NAMES)
+    table = d.report().split("eps paper")[1].split("\n\n")[0]
+    rows = [line.split()[0] for line in table.strip().splitlines()]
+    assert rows == NAMES
+    record = json.loads(json.dumps(d.to_dict()))
+    assert record["labels"] == NAMES
+    back = dp.load_design(record)
+    assert back.network.labels == tuple(NAMES) and back.epsilon == d.epsilon
+    assert [line.split()[0] for line in back.report().split("eps paper")[1].split("\n\n")[0].strip().splitlines()] == NAMES
+
+
+def test_matrix_input_names_agents_by_position_and_old_records_load():
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, nx.to_numpy_array(ex.graph), K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    assert d.network.labels == tuple(range(10))
+    record = d.to_dict()
+    del record["labels"]  # a record written before names were kept
+    assert dp.load_design(record).network.labels == tuple(range(10))
+
+
+def test_tuple_names_survive_json():
+    ex = example1()
+    G = nx.grid_2d_graph(2, 3)
+    d = dp.design_gains(ex.A, ex.B, ex.C, G, 5.0, c=0.5, m=ex.m, alpha=ex.alpha)
+    back = dp.load_design(json.loads(json.dumps(d.to_dict())))
+    assert back.network.labels == tuple(G) == d.network.labels
+
+
+def test_switching_names_agree_across_graphs():
+    from dpdesign.core.errors import GraphError
+    from dpdesign.model.switching import as_switching_network
+    a, b = _named(nx.cycle_graph(5)), _named(nx.path_graph(5))
+    sw = as_switching_network([a, nx.to_numpy_array(nx.star_graph(4)), b])
+    assert sw.labels == tuple(NAMES) and all(g.labels == tuple(NAMES) for g in sw.graphs)
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, [a, b], 8.0, c=0.5, m=ex.m, alpha=ex.alpha)
+    back = dp.load_design(json.loads(json.dumps(d.to_dict())))
+    assert back.network.labels == tuple(NAMES) and all(g.labels == tuple(NAMES) for g in back.network.graphs)
+    other = nx.relabel_nodes(nx.path_graph(5), dict(enumerate("vwxyz")))
+    with pytest.raises(GraphError, match="node labels|agent names"):
+        as_switching_network([a, other])
+    from dpdesign.model.network.graph import as_network
+    with pytest.raises(GraphError, match="agent names"):
+        as_switching_network([as_network(a), as_network(other)])

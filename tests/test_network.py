@@ -26,7 +26,7 @@ def test_weighted_adjacency_matrix():
     "graph, match",
     [
         (nx.DiGraph([(0, 1), (2, 1)]), "spanning tree"),
-        ([[0, 0, 0], [1, 0, 1], [0, 0, 0]], "cannot reach agents"),
+        ([[0, 0, 0], [1, 0, 1], [0, 0, 0]], "cannot reach agent 2[.]"),
         ([[1, 1], [1, 0]], "self-loops"),
         ([[0, -1], [-1, 0]], "nonnegative"),
         ([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]], "connected"),

@@ -11,7 +11,8 @@ from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.api import ACCOUNTANTS, METHODS, OBSERVERS, RECORD_METHODS, analyze
 from dpdesign.design.result import Design
-from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.core.errors import DpdesignInputError, GraphError, explain
+from dpdesign.model.network.graph import as_network
 from dpdesign.model.switching import as_switching_network
 
 
@@ -38,6 +39,28 @@ def _record(data: Any) -> dict:
     if not isinstance(notes, (list, tuple)) or not all(isinstance(n, str) for n in notes):
         raise DpdesignInputError(explain("data['notes']", "a list of strings", repr(notes)[:40], "Pass the unchanged output of Design.to_dict()."))
     return dict(data)
+
+
+def _labels(labels: Any, N: int) -> tuple:
+    """The agents' names of a record (lists back to tuples, as networkx node names were); 0..N-1 when absent."""
+    if labels is None:
+        return tuple(range(N))
+    if not isinstance(labels, (list, tuple)) or len(labels) != N:
+        raise DpdesignInputError(explain("data['labels']", f"a list of {N} agent names", repr(labels)[:60],
+                                         "Pass the unchanged output of Design.to_dict()."))
+
+    def name(x: Any) -> Any:
+        return tuple(name(y) for y in x) if isinstance(x, list) else x
+
+    out = tuple(name(x) for x in labels)
+    try:
+        distinct = len(set(out)) == N
+    except TypeError:  # a dict or another unhashable value
+        distinct = False
+    if not distinct:
+        raise DpdesignInputError(explain("data['labels']", f"{N} distinct agent names", repr(labels)[:60],
+                                         "Pass the unchanged output of Design.to_dict()."))
+    return out
 
 
 def _graph_from_record(data: Mapping[str, Any], N: int, where: str = "data") -> Any:
@@ -109,13 +132,21 @@ def load_design(data: Mapping[str, Any]) -> Design:
     """
     data = _record(data)
     N = data["agents"]
+    labels = _labels(data.get("labels"), N)
     topology = _graph_from_record(data, N)
-    if data.get("switching") is not None:
+    if data.get("switching") is None:
+        topology = replace(as_network(topology), labels=labels)
+    else:
         sw = data["switching"]
         if not isinstance(sw, Mapping) or not isinstance(sw.get("graphs"), (list, tuple)) or not sw["graphs"]:
             raise DpdesignInputError(explain("data['switching']", "a dict with a non-empty 'graphs' list", repr(sw)[:60],
                                              "Pass the unchanged output of Design.to_dict()."))
-        graphs = [_graph_from_record(g, N, f"data['switching']['graphs'][{l}]") for l, g in enumerate(sw["graphs"])]
+        graphs = []
+        for l, g in enumerate(sw["graphs"]):
+            try:
+                graphs.append(replace(as_network(_graph_from_record(g, N, f"data['switching']['graphs'][{l}]")), labels=labels))
+            except GraphError as exc:
+                raise GraphError(f"graph {l} of the switching set: {exc}") from None
         topology = as_switching_network(graphs, signal=sw.get("signal"), transition=sw.get("transition"), initial=sw.get("initial"))
     d = analyze(data["A"], data["B"], data["C"], topology, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                 m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],

@@ -154,15 +154,17 @@ class Design:
         lines.append("")
         eps_head = "eps (any signal)" if self.switching else "eps tight"
         degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
-        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
         N = self.network.N
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
+        names = {i: _agent_name(self.network.labels[i]) for i in show}
+        wide = max(5, *(len(n) for n in names.values()))
+        lines.append(f"  {'agent':>{wide}} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
         for i in show:
             paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
-            lines.append(f"  {i:>5} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
+            lines.append(f"  {names[i]:>{wide}} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
                          f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
         if N > 20:
-            lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
+            lines.insert(len(lines) - 5, f"  {'...':>{wide}} ({N - 15} agents not shown)")
         lines.append("")
         width = max(len(c.name) for c in self.conditions)
         lines.append(f"  {'condition':{width}s} {'value':>11} {'bound':>9}  holds  theorem")
@@ -197,7 +199,7 @@ class Design:
         """JSON-serialisable record; :func:`dpdesign.load_design` rebuilds and re-certifies it."""
         net = self.network
         graphs = net.graphs if isinstance(net, SwitchingNetwork) else (net,)
-        topology = {"agents": int(net.N), **_graph_record(graphs[0])}
+        topology = {"agents": int(net.N), "labels": [_label_record(x) for x in net.labels], **_graph_record(graphs[0])}
         if isinstance(net, SwitchingNetwork):
             topology["switching"] = {
                 "graphs": [_graph_record(g) for g in graphs],
@@ -262,6 +264,27 @@ def _format_matrix(M: np.ndarray) -> str:
 def _num(x: float) -> float | str:
     x = float(x)
     return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
+
+
+def _agent_name(label: Any) -> str:
+    """An agent's name as the report prints it (at most 16 characters)."""
+    text = str(label)
+    return text if len(text) <= 16 else text[:15] + "~"
+
+
+def _label_record(label: Any) -> Any:
+    """A node name as JSON keeps it: strings and numbers as they are, tuples as lists, anything else as its str."""
+    if isinstance(label, (bool, np.bool_)):
+        return bool(label)
+    if isinstance(label, (int, np.integer)):
+        return int(label)
+    if isinstance(label, (float, np.floating)) and np.isfinite(label):
+        return float(label)
+    if isinstance(label, str):
+        return label
+    if isinstance(label, tuple):
+        return [_label_record(x) for x in label]
+    return str(label)
 
 
 def _graph_record(network: Network) -> dict:

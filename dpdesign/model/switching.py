@@ -37,6 +37,7 @@ class SwitchingNetwork:
     transition : (s, s) row-stochastic Markov transition matrix over the graphs, or None.
     initial : (s,) initial distribution of the Markov chain (uniform when not given).
     degree_table : (s, N) read-only: ``degree_table[l, i]`` is agent i's in-degree in graph l.
+    labels : the agents' names (the same in every graph; see :attr:`Network.labels`).
 
     Without a signal or a chain, runs draw the active graph uniformly and
     independently at every step (a stand-in for arbitrary switching).
@@ -51,6 +52,11 @@ class SwitchingNetwork:
     def N(self) -> int:
         """Number of agents."""
         return self.graphs[0].N
+
+    @property
+    def labels(self) -> tuple:
+        """The agents' names, shared by every graph (agent i is ``labels[i]``)."""
+        return self.graphs[0].labels
 
     @property
     def count(self) -> int:
@@ -185,6 +191,7 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if len(sizes) > 1:
         raise GraphError(explain("graphs", "graphs over the same agents", f"agent counts {[net.N for net in nets]}",
                                  "Give every graph all N agents (an agent without links in a graph is still a node of it)."))
+    nets = _same_labels(nets, graphs)
     s = len(nets)
     if signal is not None and transition is not None:
         raise DpdesignInputError(explain("signal, transition", "one of them", "both", "Pass a given signal or a Markov chain, not both."))
@@ -201,6 +208,31 @@ def as_switching_network(graphs: Any, *, signal: Sequence[int] | None = None, tr
     if p0 is not None and P is None:
         raise DpdesignInputError(explain("initial", "a transition matrix with it", "initial alone", "Pass transition= too, or drop initial=."))
     return SwitchingNetwork(tuple(nets), sig, P, p0)
+
+
+def _same_labels(nets: list[Network], graphs: Any) -> list[Network]:
+    """Every graph carries the same agent names: the named graphs' (networkx nodes, or a Network's own), else 0..N-1.
+
+    Matrices are matched by position and take the names of the named graphs.
+
+    Raises
+    ------
+    GraphError
+        Two named graphs name the agents differently (same names in another order were
+        aligned before; these are different names).
+    """
+    from dataclasses import replace
+
+    default = tuple(range(nets[0].N))
+    named = [(l, net.labels) for l, (net, graph) in enumerate(zip(nets, graphs))
+             if (isinstance(graph, Network) or hasattr(graph, "is_directed")) and net.labels != default]
+    if any(labels != named[0][1] for _, labels in named):
+        l = next(l for l, labels in named if labels != named[0][1])
+        raise GraphError(explain("graphs", "the same agent names in every graph",
+                                 f"graph {named[0][0]} names agents {list(named[0][1])[:4]}, graph {l} {list(nets[l].labels)[:4]}",
+                                 "Give every graph the same nodes (relabel with networkx.relabel_nodes)."))
+    labels = named[0][1] if named else default
+    return [net if net.labels == labels else replace(net, labels=labels) for net in nets]
 
 
 def _aligned(graphs: list[Any]) -> list[Any]:

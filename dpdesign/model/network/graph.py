@@ -68,6 +68,9 @@ class Network:
     left_vector : ``r >= 0`` with ``r' L = 0`` and ``sum r = 1`` (the weights of the
         agreement value; ``1/N`` for undirected graphs; for directed graphs exactly zero
         outside the root strongly connected component), or None when not computed.
+    labels : tuple, (N,)
+        The agents' names: agent i is ``labels[i]``, the i-th node of a networkx graph
+        (``list(graph)``), or ``i`` for a matrix input.
 
     Every array (including the adjacency's data, indices and indptr) is read-only.
     """
@@ -84,6 +87,17 @@ class Network:
     directed: bool = False
     region: np.ndarray | None = None
     left_vector: np.ndarray | None = None
+    labels: tuple = ()
+
+    def __post_init__(self) -> None:
+        # a frozen dataclass: the default (no names given) is filled in once, here
+        if not self.labels:
+            object.__setattr__(self, "labels", tuple(range(self.adjacency.shape[0])))
+        elif len(self.labels) != self.adjacency.shape[0] or len(set(self.labels)) != len(self.labels):
+            raise GraphError(explain("labels", f"{self.adjacency.shape[0]} distinct agent names", f"{len(self.labels)} names "
+                                     f"({len(set(self.labels))} distinct)", "Give each agent one name, in the adjacency's order."))
+        else:
+            object.__setattr__(self, "labels", tuple(self.labels))
 
     @property
     def N(self) -> int:
@@ -213,7 +227,7 @@ def _check_spanning_tree(adj: sp.csr_array) -> None:
     raise GraphError(explain(
         "graph", "a directed spanning tree (one agent whose broadcasts reach every agent, edge j -> i: i hears j)",
         f"{len(sources)} groups that hear no one outside themselves; the best root reaches {int(best.sum())} of "
-        f"{adj.shape[0]} agents and cannot reach agents {shown}",
+        f"{adj.shape[0]} agents and cannot reach {'agent' if len(missed) == 1 else 'agents'} {shown}",
         "Add an edge into each unreached group from the rest (a_ij > 0 with i unreached), or reverse edges "
         "that point the wrong way: row i of the adjacency lists the agents i receives from."))
 
@@ -254,8 +268,10 @@ def as_network(graph: Any) -> Network:
     """
     if isinstance(graph, Network):
         return graph
+    labels: tuple = ()
     if hasattr(graph, "is_directed") and hasattr(graph, "edges"):
         adj = _from_networkx(graph)
+        labels = tuple(graph)
     else:
         adj = _from_matrix(graph)
     adj.eliminate_zeros()
@@ -276,4 +292,4 @@ def as_network(graph: Any) -> Network:
     for arr in (degrees, distinct, index, eig, adj.data, adj.indices, adj.indptr, region, left):
         if arr is not None:
             arr.setflags(write=False)
-    return Network(adj, degrees, distinct, index, eig, lam2, lamn, exact, proof, directed, region, left)
+    return Network(adj, degrees, distinct, index, eig, lam2, lamn, exact, proof, directed, region, left, labels)
