@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 import time
 from collections import Counter
@@ -22,6 +21,7 @@ import numpy as np
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.core.parallel import as_executor, spawn_seeds
+from dpdesign.core.records import dump as strict_dump
 
 if TYPE_CHECKING:
     import networkx as nx
@@ -299,7 +299,7 @@ def _bench(args: argparse.Namespace) -> int:
     print_summary(result, args.verify)
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(result, fh, indent=1, default=float)
+            strict_dump(result, fh, indent=1, default=float)  # no NaN in the file: nulls with their reason
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=list(result["records"][0].keys()))

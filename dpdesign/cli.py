@@ -215,13 +215,13 @@ def _tradeoff(args: argparse.Namespace) -> int:
         for j, e in enumerate(acc.eps_star):
             print(f"{e:9.4g} " + " ".join(f"{acc.rate[k][j]:22.4f} {acc.deviation[k][j]:22.4g}" for k in keys))
     if args.json:
-        import json
+        from dpdesign.core.records import dump as strict_dump
 
         record = {"rate": rt.to_dict(), "amplitude": at.to_dict(), **({"accuracy": acc.to_dict()} if acc is not None else {})}
 
         def dump(path: str) -> None:
             with open(path, "w") as fh:
-                json.dump(record, fh, indent=1)
+                strict_dump(record, fh, indent=1)
 
         _write("--json", args.json, dump)
     if args.figure:

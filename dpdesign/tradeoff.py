@@ -39,8 +39,12 @@ from dpdesign.design.result import Design
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
 from dpdesign.core.parallel import run_tasks
 from dpdesign.core.figures import new_axes
+from dpdesign.core.records import strict
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.core.validation import choice
+
+#: What a null in a trade-off record means (the budget's own reason is in ``reasons``).
+_NO_DESIGN = "a null is a budget where that method has no certified design; its reason is in 'reasons' at the same position"
 
 __all__ = ["RateTradeoff", "AmplitudeTradeoff", "AccuracyTradeoff", "rate_tradeoff", "amplitude_tradeoff", "accuracy_tradeoff",
            "MAX_POINTS"]
@@ -112,9 +116,10 @@ class RateTradeoff:
     reasons: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"eps_star": self.eps_star.tolist(), "rate": {k: v.tolist() for k, v in self.rate.items()},
-                "parts": {k: {p: a.tolist() for p, a in v.items()} for k, v in self.parts.items()},
-                "reasons": {k: list(v) for k, v in self.reasons.items()}}
+        """Strict JSON: a budget without a design is null (explained by ``null_why``; its own reason in ``reasons``)."""
+        return strict({"eps_star": self.eps_star.tolist(), "rate": {k: v.tolist() for k, v in self.rate.items()},
+                       "parts": {k: {p: a.tolist() for p, a in v.items()} for k, v in self.parts.items()},
+                       "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
 
     def plot(self, ax=None):
         """Certified rate against epsilon* (log x), one line per method.
@@ -163,8 +168,11 @@ class AmplitudeTradeoff:
     rate: np.ndarray
 
     def to_dict(self) -> dict:
-        return {"eps_star": self.eps_star.tolist(), "decay": self.decay.tolist(), "amplitude": self.amplitude.tolist(),
-                "rate": self.rate.tolist()}
+        """Strict JSON: an amplitude no finite noise reaches is null (``amplitude_why``)."""
+        return strict({"eps_star": self.eps_star.tolist(), "decay": self.decay.tolist(), "amplitude": self.amplitude.tolist(),
+                       "rate": self.rate.tolist()},
+                      why={"amplitude": "no finite noise amplitude meets that budget at that decay (the decay is too fast "
+                                        "for the gains: g must exceed the agents' own dynamics)"})
 
     def plot(self, ax=None):
         """Least noise amplitude against epsilon* on log-log axes, one line per decay.
@@ -333,10 +341,11 @@ class AccuracyTradeoff:
         return self.deviation[f"{method}/rate"] / self.deviation[f"{method}/accuracy"]
 
     def to_dict(self) -> dict:
-        as_list = lambda d: {k: [None if not np.isfinite(x) else float(x) for x in v] for k, v in d.items()}
-        return {"eps_star": self.eps_star.tolist(), "rate": as_list(self.rate), "deviation": as_list(self.deviation),
-                "epsilon": as_list(self.epsilon), "deviation_kind": self.deviation_kind,
-                "reasons": {k: list(v) for k, v in self.reasons.items()}}
+        """Strict JSON: a budget without a design is null (explained by ``null_why``; its own reason in ``reasons``)."""
+        as_list = lambda d: {k: np.asarray(v, dtype=float).tolist() for k, v in d.items()}
+        return strict({"eps_star": self.eps_star.tolist(), "rate": as_list(self.rate), "deviation": as_list(self.deviation),
+                       "epsilon": as_list(self.epsilon), "deviation_kind": self.deviation_kind,
+                       "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
 
     def plot(self, axes=None):
         """Three panels: rate against epsilon*, deviation against epsilon*, and deviation against rate."""

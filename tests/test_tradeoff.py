@@ -46,7 +46,8 @@ def test_rate_tradeoff_auto_against_paper():
     assert np.all(np.diff(ric) <= 1e-12)
     both = np.isfinite(rt.rate["riccati"])
     assert np.all(rt.rate["auto"][both] <= rt.rate["riccati"][both] * (1 + 1e-6))
-    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"}
+    missing = not all(np.all(np.isfinite(r)) for r in rt.rate.values())
+    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"} | ({"null_why"} if missing else set())
 
 
 def test_tradeoff_bad_input():

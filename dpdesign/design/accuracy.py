@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpdesign.core.records import strict
+
 from dpdesign.model.agreement import (
     AgreementOffset, agreement_msd, agreement_offset, average_amplitude, deviation, disagreement_cost, disagreement_ms,
 )
@@ -122,18 +124,19 @@ class Accuracy:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        def num(x):
-            return None if x is None else (float(x) if np.isfinite(x) else ("inf" if x > 0 else "-inf"))
-
-        return {
-            "steps": self.steps, "agreement_msd": self.agreement_msd.tolist(),
-            "offset": {"covariance": self.offset.covariance.tolist(), "mean_square": self.offset.mean_square,
-                       "kind": self.offset.kind, "limit": num(self.offset.limit), "dimension": self.offset.dimension},
-            "deviation": num(self.deviation), "deviation_kind": self.deviation_kind,
+        """Strict JSON (see :func:`dpdesign.core.records.strict`): an infinite limit or cost is null with its reason."""
+        grows = "infinite: the agreement has unstable modes, so the offset's mean square grows without bound"
+        offset = strict({"covariance": self.offset.covariance.tolist(), "mean_square": self.offset.mean_square,
+                         "kind": self.offset.kind, "limit": self.offset.limit, "dimension": self.offset.dimension},
+                        why={"limit": grows})
+        return strict({
+            "steps": self.steps, "agreement_msd": self.agreement_msd.tolist(), "offset": offset,
+            "deviation": self.deviation, "deviation_kind": self.deviation_kind,
             "disagreement_ms": None if self.disagreement_ms is None else self.disagreement_ms.tolist(),
-            "disagreement_cost": num(self.disagreement_cost), "epsilon": num(self.epsilon), "rate": self.rate,
+            "disagreement_cost": self.disagreement_cost, "epsilon": self.epsilon, "rate": self.rate,
             "weights": None if self.weights is None else self.weights.tolist(),
-        }
+        }, why={"deviation": grows, "disagreement_cost": "infinite: the added disagreement does not die out",
+                "epsilon": "no finite epsilon for this design"})
 
     def plot(self, ax=None):
         """The deviation of the agreement (and the added disagreement) against k, log scale."""

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.accuracy import design_accuracy
 from dpdesign.core.citations import for_observer
+from dpdesign.core.records import strict
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.model.network.graph import Network
 from dpdesign.model.switching import SwitchingNetwork
@@ -51,8 +52,9 @@ class Condition:
     required: bool = True
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "value": _num(self.value), "bound": _num(self.bound), "holds": bool(self.holds),
-                "theorem": self.theorem, "required": self.required}
+        """Strict JSON (see :func:`dpdesign.core.records.strict`): a non-finite value or bound is null with its reason."""
+        return strict({"name": self.name, "value": self.value, "bound": self.bound, "holds": bool(self.holds),
+                       "theorem": self.theorem, "required": self.required}, why=_CONDITION_WHY)
 
 
 def condition(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
@@ -207,7 +209,7 @@ class Design:
                 "transition": None if net.transition is None else net.transition.tolist(),
                 "initial": None if net.initial is None else net.initial.tolist(),
             }
-        return {
+        return strict({
             "A": self.system.A.tolist(), "B": self.system.B.tolist(), "C": self.system.C.tolist(),
             **topology,
             "K": self.K.tolist(), "L": self.L.tolist(), "T": None if self.T is None else self.T.tolist(),
@@ -215,12 +217,22 @@ class Design:
             "lyapunov": None if self.consensus.lyapunov is None else self.consensus.lyapunov.tolist(),
             "observer": self.observer, "accountant": self.accountant, "method": self.method,
             "eps_star": self.eps_star, "max_onset": self.max_onset,
-            "epsilon": _num(self.epsilon), "epsilon_i": [_num(x) for x in self.epsilon_i],
-            "epsilon_i_tight": [_num(x) for x in self.epsilon_i_tight], "epsilon_i_paper": [_num(x) for x in self.epsilon_i_paper],
+            "epsilon": self.epsilon, "epsilon_i": self.epsilon_i,
+            "epsilon_i_tight": self.epsilon_i_tight, "epsilon_i_paper": self.epsilon_i_paper,
             "rate": self.rate, "rate_parts": {k: float(v) for k, v in self.rate_parts.items()},
             "conditions": [c.to_dict() for c in self.conditions],
             "notes": list(self.notes),
-        }
+        }, why=self._null_reasons())
+
+    def _null_reasons(self) -> dict[str, str]:
+        """What a null means in :meth:`to_dict`, key by key."""
+        paper = ("the paper's formulas assume one fixed graph" if self.switching else
+                 "the paper's corollary does not apply to that agent (its hypothesis l_i < g_i or alpha < g_i fails)")
+        unpriced = "no finite epsilon: the noise does not decay faster than the agent's own dynamics (g_i too small)"
+        return {"epsilon_i_paper": paper, "epsilon_i": unpriced, "epsilon_i_tight": unpriced, "epsilon": unpriced,
+                "c": "no finite noise amplitude meets the budget for that agent",
+                "rate": "no rate is certified (no consensus certificate was proven)",
+                "rate_parts": "no rate is certified for that part (no consensus certificate was proven)"}
 
 
 #: Relative slack of "epsilon <= bound" comparisons (the budget is met to ~1e-12).
@@ -261,9 +273,9 @@ def _format_matrix(M: np.ndarray) -> str:
     return text.replace("\n", "\n" + " " * 12)
 
 
-def _num(x: float) -> float | str:
-    x = float(x)
-    return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
+#: What a null value or bound of a :class:`Condition` record means.
+_CONDITION_WHY = {"value": "not finite: the quantity is unbounded, undefined or was not proven (the condition fails)",
+                  "bound": "no finite bound: the condition only asks the value to be finite"}
 
 
 def _agent_name(label: Any) -> str:
