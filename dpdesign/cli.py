@@ -231,13 +231,12 @@ def _tradeoff(args: argparse.Namespace) -> int:
         import matplotlib.pyplot as plt
 
         fig, axes = plt.subplots(2 if acc is not None else 1, 3 if acc is not None else 2, figsize=(15 if acc is not None else 12,
-                                                                                                   9 if acc is not None else 4.5), squeeze=False)
+                                                                                                   9 if acc is not None else 4.8), squeeze=False, layout="constrained")
         rt.plot(axes[0, 0])
         at.plot(axes[0, 1])
         if acc is not None:
             axes[0, 2].set_axis_off()
             acc.plot(axes[1])
-        fig.tight_layout()
         _write("--figure", args.figure, lambda path: fig.savefig(path, dpi=110))
         plt.close(fig)
         print(f"\nfigure written: {args.figure}")

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from dpdesign.core.citations import for_observer
-from dpdesign.core.figures import new_axes
+from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
@@ -40,11 +40,8 @@ RATE_THEOREM = for_observer("Theorem", 2, "full", name=False)  # the paper's mea
 
 
 def _title(ax, main: str, detail: str) -> None:
-    """A bold title and a smaller line that says what was run and what it shows."""
-    width = max(40, int(16 * ax.figure.get_figwidth() * ax.get_position().width))  # characters that fit at 8 pt
-    ax.set_title(main, fontsize=10, loc="left", pad=4 + 11 * (1 + len(textwrap.wrap(detail, width))) if detail else 6)
-    if detail:
-        ax.text(0.0, 1.02, textwrap.fill(detail, width), transform=ax.transAxes, fontsize=8, va="bottom", ha="left")
+    """A bold title and a smaller line that says what was run and what it shows (both wrapped to the axes)."""
+    titled(ax, main, detail)
 
 
 def _design_text(design: Any) -> str:
@@ -99,7 +96,7 @@ def plot_observer_errors(report: Any, ax=None, *, design: Any = None):
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - xhat_i(k)||^2")
     _title(ax, "Observation error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; "
                                      "the estimates converge to the states")
-    ax.legend(fontsize=8, loc="lower left")
+    legend_below(ax)
     return ax
 
 
@@ -135,7 +132,7 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
     verdict = "consensus holds" if c.holds else "consensus NOT shown"
     _title(ax, "Consensus error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}, "
                                    f"{100 * c.as_share:.0f}% of runs below {c.tolerance:.2g} at the end")
-    ax.legend(fontsize=8, loc="lower left")
+    legend_below(ax)
     return ax
 
 
@@ -180,7 +177,7 @@ def plot_histograms(report: Any, ax=None, bins: int = 40, *, design: Any = None)
     _title(ax, "Broadcasts under adjacent outputs",
            f"{_design_text(design)}{a.size} broadcasts under each; audit lower bound {p.audit_lower:.3g} <= claimed epsilon {p.claimed_epsilon:.4g}: "
            "the two distributions overlap")
-    ax.legend(fontsize=8, loc="upper right")
+    legend_below(ax)  # under the axes: inside, it would cover a peak
     return ax
 
 
@@ -229,7 +226,7 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
         verdict = "no certified rate for these graphs: measured only"
     _title(ax, "Convergence rate: fit against the certified rate",
            f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}")
-    ax.legend(fontsize=8, loc="lower left")
+    legend_below(ax)
     return ax
 
 
@@ -317,7 +314,7 @@ def plot_tightness(report, ax=None):
     ax.set(xlabel="agent class (first agent)", ylabel="epsilon (privacy loss)",
            title=f"Tightness: the exact worst pair lies in [found, sound]\n"
                  f"{len(rows)} of {n} classes searched, median gap {100 * np.median(gaps):.2g}%")
-    ax.legend(fontsize="small", loc="lower right")
+    legend_below(ax)
     return ax
 
 
@@ -409,7 +406,7 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
     _title(ax, "Laplacian spectrum and consensus region", f"{_design_text(design) if hasattr(design, 'K') else ''}"
            f"N = {graphs[0].N}, {kind}; consensus needs every nonzero eigenvalue inside rho(A - lambda BK) < 1")
     # below the axes: inside, it would hide the top of a region
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    legend_below(ax)
     return ax
 
 
@@ -507,5 +504,6 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
         ax.switching_strip = strip
         detail += f"; switching among {count} graphs (strip: the active graph sigma(k))"
     _title(ax, "State trajectories", detail)
-    ax.legend(fontsize=8, loc="best", ncol=2)
+    # beside the axes: below them sits the switching strip, inside they would cover a trajectory
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax

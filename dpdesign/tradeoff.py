@@ -38,7 +38,7 @@ from dpdesign.design.api import METHODS, design_gains
 from dpdesign.design.result import Design
 from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
 from dpdesign.core.parallel import run_tasks
-from dpdesign.core.figures import new_axes
+from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.records import strict
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.core.validation import choice
@@ -142,11 +142,14 @@ class RateTradeoff:
                 ax.semilogx(self.eps_star[differs], noise[differs], "--", color=line.get_color(), alpha=0.6,
                             label=f"{method}: noise decay max g_i (where below the rate)")
             if np.any(~ok):
-                ax.semilogx(self.eps_star[~ok], np.full(int(np.sum(~ok)), 1.0), "x", color=line.get_color(),
-                            label=f"{method}: no design at {int(np.sum(~ok))} budget(s)")
-        ax.set(xlabel="privacy budget epsilon*", ylabel="certified rate (smaller is faster)",
-               title=f"Certified convergence rate against the privacy budget ({self.eps_star.size} budgets)")
-        ax.legend(fontsize=8)
+                # on the top edge, outside the data (y in axes units): a missing design is not a rate
+                ax.plot(self.eps_star[~ok], np.ones(int(np.sum(~ok))), "x", color=line.get_color(), ms=8, mew=2,
+                        clip_on=False, transform=ax.get_xaxis_transform(),
+                        label=f"{method}: no design at {int(np.sum(~ok))} budget(s) (x on the top edge; not a rate)")
+        ax.set(xlabel="privacy budget epsilon*", ylabel="certified rate (smaller is faster)")
+        titled(ax, "Certified convergence rate against the privacy budget",
+               f"{self.eps_star.size} budgets; each point is the rate a certified design reaches within that budget")
+        legend_below(ax)
         return ax
 
 
@@ -184,9 +187,10 @@ class AmplitudeTradeoff:
         for g, c, r in zip(self.decay, self.amplitude, self.rate):
             label = f"g = {g:.3f}" + ("" if np.isclose(g, r) else f" (rate {r:.3f}, set by the gains)")
             ax.loglog(self.eps_star, c, "o-", label=label)
-        ax.set(xlabel="privacy budget epsilon*", ylabel="least noise amplitude max_i c_i",
-               title="Least noise amplitude against the privacy budget (fixed gains; c is proportional to 1/epsilon*)")
-        ax.legend(title="noise decay g (= certified rate)", fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        ax.set(xlabel="privacy budget epsilon*", ylabel="least noise amplitude max_i c_i")
+        titled(ax, "Least noise amplitude against the privacy budget",
+               "fixed gains; c is proportional to 1/epsilon*; less noise means a more accurate agreement")
+        legend_below(ax, title="noise decay g (= certified rate)")
         return ax
 
 
@@ -352,7 +356,7 @@ class AccuracyTradeoff:
         if axes is None:
             import matplotlib.pyplot as plt
 
-            _, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+            _, axes = plt.subplots(1, 3, figsize=(15, 4.6), layout="constrained")
         ax_rate, ax_dev, ax_pareto = axes
         for key in self.rate:
             style = "o-" if key.endswith("/rate") else "s--"
@@ -362,12 +366,15 @@ class AccuracyTradeoff:
             for e, r, d in zip(self.eps_star, self.rate[key], self.deviation[key]):
                 if np.isfinite(r) and np.isfinite(d):
                     ax_pareto.annotate(f"{e:.3g}", (r, d), fontsize=7, alpha=0.7)
-        ax_rate.set(xlabel="epsilon*", ylabel="certified rate", title="Budget against rate")
+        ax_rate.set(xlabel="epsilon*", ylabel="certified rate")
+        titled(ax_rate, "Budget against rate", "smaller rate: faster agreement")
         ylabel = "E||zeta||^2 (agreement offset)" if self.deviation_kind == "offset" else "sum_k E||xbar - xbar_0||^2"
-        ax_dev.set(xlabel="epsilon*", ylabel=ylabel, title="Budget against accuracy")
-        ax_pareto.set(xlabel="certified rate", ylabel=ylabel, title="Rate against accuracy (labels: epsilon*)")
+        ax_dev.set(xlabel="epsilon*", ylabel=ylabel)
+        titled(ax_dev, "Budget against accuracy", "smaller: the agents agree closer to the noise-free value")
+        ax_pareto.set(xlabel="certified rate", ylabel=ylabel)
+        titled(ax_pareto, "Rate against accuracy", "point labels: the budget epsilon*")
         for ax in axes:
-            ax.legend(fontsize=8)
+            legend_below(ax)
         return axes
 
 

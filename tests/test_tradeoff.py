@@ -219,15 +219,15 @@ def test_tradeoff_figures_say_what_they_show():
              "paper": {k: np.full(3, np.nan) for k in ("consensus", "observer", "noise")}}
     reasons = {"auto": ("BudgetInfeasibleError: too small", "", ""), "paper": ("BudgetInfeasibleError: l_i >= 1",) * 3}
     ax = RateTradeoff(eps, rate, parts, reasons).plot()
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = [" ".join(t.get_text().split()) for t in ax.get_legend().get_texts()]  # labels are wrapped to the axes
     assert labels[0] == "auto: certified rate" and "no design at 1 budget(s)" in labels[-2]
     assert any(lab.startswith("paper: no design at any budget (BudgetInfeasibleError: l_i >= 1") for lab in labels)
     dashed = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
     assert len(dashed) == 1 and np.allclose(dashed[0].get_xdata(), [5.0])  # max g_i only where it is below the rate
-    assert ax.get_xlabel() == "privacy budget epsilon*" and "against the privacy budget" in ax.get_title()
+    assert ax.get_xlabel() == "privacy budget epsilon*" and "against the privacy budget" in ax.get_title(loc="left")
     amp = AmplitudeTradeoff(eps, np.array([0.9, 0.95]), np.array([[3.0, 1.5, 0.6], [2.0, 1.0, 0.4]]), np.array([0.92, 0.95]))
     ax = amp.plot()
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = [" ".join(t.get_text().split()) for t in ax.get_legend().get_texts()]
     assert labels == ["g = 0.900 (rate 0.920, set by the gains)", "g = 0.950"]
     for line, row in zip(ax.get_lines(), amp.amplitude):
         assert np.allclose(line.get_ydata(), row)

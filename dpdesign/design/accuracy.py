@@ -45,7 +45,7 @@ from dpdesign.core.validation import integer, readonly
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.model.network.graph import DENSE_SPECTRUM_LIMIT
-from dpdesign.core.figures import new_axes
+from dpdesign.core.figures import legend_below, new_axes, titled
 
 __all__ = ["Accuracy", "design_accuracy", "MAX_STEPS"]
 
@@ -147,8 +147,10 @@ class Accuracy:
             ax.semilogy(k[1:], self.disagreement_ms[1:], "--", label="added E sum_i ||x_i - xbar||^2")
         if self.offset.limit is not None and 0 < self.offset.limit < np.inf:
             ax.axhline(self.offset.limit, color="k", ls=":", label=f"limit {self.offset.limit:.3g}")
-        ax.set(xlabel="k", ylabel="mean square", title="What the privacy noise does to the agreement")
-        ax.legend()
+        ax.set(xlabel="step k", ylabel="mean square")
+        titled(ax, "What the privacy noise does to the agreement",
+               "how far the agreed value drifts from the noise-free one (smaller is more accurate)")
+        legend_below(ax)
         return ax
 
 
