@@ -259,7 +259,7 @@ def _cell(value: float, fmt: str, width: int) -> str:
 def print_summary(result: dict, verify_trials: int, out=None) -> None:
     """The summary table, what its 'n/a' and '-' mean, and why each method failed (counted)."""
     out = sys.stdout if out is None else out
-    print(f"{'method':8s} {'designed':>9s} {'sound':>7s} {'median s':>9s} {'median rate':>12s} {'paper/tight eps':>16s} {'verified':>9s}", file=out)
+    print(f"{'method':8s} {'designed':>9s} {'sound':>7s} {'median s':>9s} {'median rate':>12s} {'paper eps/sound':>16s} {'verified':>9s}", file=out)
     for method, s in result["summary"].items():
         ver = "-" if s["verified_share"] is None else f"{100 * s['verified_share']:.0f}%"
         print(f"{method:8s} {100 * s['designed_share']:>8.1f}% {100 * s['sound_share']:>6.1f}% {s['median_seconds']:>9.3f} "
@@ -268,9 +268,11 @@ def print_summary(result: dict, verify_trials: int, out=None) -> None:
     if any(not np.isfinite(s["median_rate"]) for s in result["summary"].values()):
         notes.append("n/a in 'median rate': the method designed no system")
     if any(not np.isfinite(s["median_paper_to_tight_epsilon"]) for s in result["summary"].values()):
-        notes.append("n/a in 'paper/tight eps': no design with a finite paper epsilon (none designed, or the paper's formula does not apply)")
+        notes.append("n/a in 'paper eps/sound': no design with a finite paper epsilon (none designed, or the paper's formula does not apply)")
     if any(s["verified_share"] is None for s in result["summary"].values()):
         notes.append("- in 'verified': " + ("not requested (pass --verify TRIALS)" if not verify_trials else "no certified design to verify"))
+    notes.insert(0, "paper eps/sound: the paper's epsilon over the sound one for the same design (above 1: the paper "
+                    "overstates the privacy loss; below 1: its claim is beaten)")
     for note in notes:
         print(f"  {note}", file=out)
     for method, reasons in result["failures"].items():

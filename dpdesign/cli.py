@@ -55,12 +55,16 @@ def _demo(args: argparse.Namespace) -> int:
     given = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
     print("1. The paper's own gains and noise, both accountants (the paper prints epsilon = 23.4):")
     print(given.report())
-    print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c=1.2, m=0.5): gains and g_i designed by dpdesign:")
-    design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=1.2, m=ex.m, alpha=ex.alpha)
+    print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c={args.c:g}, m=0.5): gains and g_i designed by dpdesign:")
+    design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha)
     print(design.report())
-    paper = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=1.2, m=ex.m, alpha=ex.alpha, method="paper")
-    print(f"\n3. The paper's recipe (method='paper') for the same budget reaches rate {paper.rate:.4f}; "
-          f"dpdesign's default reaches {design.rate:.4f}.")
+    try:
+        paper = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha, method="paper")
+        print(f"\n3. The paper's recipe (method='paper') for the same budget reaches rate {paper.rate:.4f}; "
+              f"dpdesign's default reaches {design.rate:.4f} (smaller is faster).")
+    except DpdesignError as exc:  # the comparison is optional: dpdesign's own design above stands
+        print(f"\n3. The paper's recipe (method='paper') finds no design for this budget and c, where dpdesign's default "
+              f"reaches rate {design.rate:.4f}: {exc}")
     if not args.no_verify:
         from dpdesign.analysis.verification.api import verify
 
@@ -198,9 +202,11 @@ def _tradeoff(args: argparse.Namespace) -> int:
     print(f"{'eps*':>9s} " + " ".join(f"{m + ' rate':>14s}" for m in methods))
     for k, e in enumerate(rt.eps_star):
         print(f"{e:9.4g} " + " ".join(f"{rt.rate[m][k]:14.4f}" for m in methods))
-    reference = design_gains(A, B, C, graph, float(np.median(budgets)), **options)
+    middle = float(budgets[(len(budgets) - 1) // 2])  # a budget on the grid: the table's rows are the budgets
+    reference = design_gains(A, B, C, graph, middle, **options)
     at = amplitude_tradeoff(reference, budgets)
-    print(f"\nleast noise amplitude max_i c_i for the auto gains at eps* = {np.median(budgets):.4g}:")
+    print(f"\nleast noise amplitude max_i c_i (less noise: a more accurate agreement), keeping the gains auto designs "
+          f"at the grid's budget eps* = {middle:.4g}; one column per noise decay g:")
     print(f"{'eps*':>9s} " + " ".join(f"{'g=' + format(g, '.3f'):>10s}" for g in at.decay))
     for k, e in enumerate(at.eps_star):
         print(f"{e:9.4g} " + " ".join(f"{c:10.4g}" for c in at.amplitude[:, k]))
@@ -269,13 +275,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="design, report and verify the paper's Example 1 on the Petersen graph")
     demo.add_argument("--eps-star", type=positive_float, default=5.0, help="privacy budget epsilon* > 0 (default 5)")
-    demo.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i and the simulation")
+    demo.add_argument("--c", type=positive_float, default=1.2,
+                      help="noise amplitude c_i > 0 of the designed protocol (default 1.2; more noise allows a smaller budget)")
+    demo.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i and the simulation (default 0)")
     demo.add_argument("--trials", type=positive_int, default=500, help="Monte Carlo trials >= 1 for the verification (default 500)")
     demo.add_argument("--no-verify", action="store_true", help="skip the simulation")
     demo.add_argument("--figures", metavar="DIR", default="dpdesign-output", help="folder for figures (default dpdesign-output)")
     demo.set_defaults(func=_demo)
     ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants")
-    ex2.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i")
+    ex2.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i (default 0)")
     ex2.set_defaults(func=_example2)
     tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",
                         description="Design one system over a range of budgets with each method; print and plot the trade-offs.")

@@ -60,3 +60,18 @@ def test_tradeoff_bad_input_is_named(tmp_path, capsys):
     np.savez(bad, A=np.eye(2))
     assert main(["tradeoff", "--system", str(bad)]) == 2
     assert "missing ['B', 'C', 'adjacency']" in capsys.readouterr().err
+
+
+def test_demo_takes_the_noise_amplitude_its_infeasible_message_names(capsys):
+    """--eps-star 0.01 fails at c = 1.2 and names the c that would do; demo --c takes it, and --help states the defaults."""
+    assert main(["demo", "--eps-star", "0.01", "--no-verify"]) == 2
+    err = capsys.readouterr().err
+    import re
+    need = float(re.search(r"Raise c above ([0-9.]+)", err).group(1))
+    assert main(["demo", "--eps-star", "0.01", "--c", f"{1.5 * need:g}", "--no-verify"]) == 0
+    out = capsys.readouterr().out
+    assert f"c={1.5 * need:g}" in out and "certified: yes" in out.split("2. design_gains")[1]
+    with pytest.raises(SystemExit):
+        main(["demo", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "--c" in help_text and "(default 1.2" in help_text and "simulation (default 0)" in help_text

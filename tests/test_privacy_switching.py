@@ -235,7 +235,7 @@ def test_budget_meets_eps_star_and_is_close_vertex():
 
 
 @pytest.mark.parametrize("which", ["full", "example2"])
-def test_looseness_report(which, capsys):
+def test_looseness_report(which):
     if which == "full":
         _, priv, dsw = full_case(0.93)
     else:
@@ -243,13 +243,12 @@ def test_looseness_report(which, capsys):
         d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, observer="reduced", T=ex.T)
         _, priv, dsw = switching_of(d, [ex.graph, nx.star_graph(d.network.N - 1)])
     rows = switching_looseness(dsw, priv=priv, max_period=3, candidates=8)
-    with capsys.disabled():
-        for r in rows:
-            print(f"\n{which} degrees {r.degrees}: sound {r.sound:.6g}  fixed-graph bound {r.fixed_worst:.6g}  "
-                  f"worst periodic pair {r.periodic_worst:.6g} along {r.periodic_sequence}  search lower {r.search_lower:.6g}  "
-                  f"ratio {r.ratio:.5f}")
     for r in rows:
-        assert r.periodic_worst <= r.sound * (1 + 1e-9) and r.search_lower <= r.sound * (1 + 1e-9) and r.ratio >= 1 - 1e-9
+        # the table is the failure message (pytest -rA or a failure shows it), never printed into the progress dots
+        row = (f"{which} degrees {r.degrees}: sound {r.sound:.6g}  fixed-graph bound {r.fixed_worst:.6g}  "
+               f"worst periodic pair {r.periodic_worst:.6g} along {r.periodic_sequence}  search lower {r.search_lower:.6g}  "
+               f"ratio {r.ratio:.5f}")
+        assert r.periodic_worst <= r.sound * (1 + 1e-9) and r.search_lower <= r.sound * (1 + 1e-9) and r.ratio >= 1 - 1e-9, row
 
 
 # --------------------------------------------------------------------------- verify's privacy check on switching designs

@@ -98,15 +98,27 @@ class Accuracy:
         return self.offset.limit
 
     def summary_line(self) -> str:
-        """One line for ``Design.report()`` and ``verify``: the accuracy beside epsilon and rate."""
+        """One line for ``Design.report()`` and ``verify``: where the agents agree, in words, beside epsilon and rate.
+
+        The noise shifts the value the agents agree on by ``zeta``; its mean square is the
+        number reported (smaller is more accurate).  What that shift does over time depends on
+        A: it dies out on stable modes, stays on marginal ones, and is carried forward and
+        amplified on unstable ones (the agents still agree with each other, on a trajectory
+        that drifts further from the noise-free one).
+        """
         lim = self.offset.limit
-        limit = "no limit (oscillates)" if lim is None else f"limit {lim:.4g}"
-        dis = "" if self.disagreement_cost is None else f", added disagreement cost {self.disagreement_cost:.4g}"
-        energy = "" if self.deviation_kind == "offset" else f", agreement energy sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
+        fate = {"stable": "it dies out (A is stable)",
+                "marginal": f"it stays (A has marginal modes; limit {lim:.4g})" if lim is not None else "it stays (A has marginal modes)",
+                "oscillating": "it stays bounded and oscillates (A has unit-circle modes; no limit)",
+                "unstable": "it grows with time, because A's unstable modes carry every early noise forward (the agents "
+                            "still agree with each other)"}[self.offset.kind]
+        dis = ("" if self.disagreement_cost is None else
+               f"; the noise adds {self.disagreement_cost:.4g} of disagreement between agents over the run (sum_k, smaller is better)")
+        energy = "" if self.deviation_kind == "offset" else f"; sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
         w = self.weights
         weighted = "" if w is None or np.allclose(w, 1.0 / w.size) else " (agreement value r'x, r the left vector)"
-        return (f"accuracy{weighted}: agreement offset E||zeta||^2 = {self.offset.mean_square:.4g} ({self.offset.kind} modes; "
-                f"{limit}){energy}{dis}")
+        return (f"accuracy{weighted}: the noise shifts where the agents agree by E||zeta||^2 = {self.offset.mean_square:.4g} "
+                f"(mean square, smaller is better); {fate}{energy}{dis}")
 
     def report(self) -> str:
         """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost."""

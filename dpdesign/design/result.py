@@ -147,12 +147,14 @@ class Design:
             lines.append(f"  T       = {fmt(self.T)}")
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
-        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
+        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
+                     + "  (the most any agent's output can leak; smaller is more private)")
         source = ("worst case over all switching signals: the certificate's contraction" if self.switching
                   else for_observer("Theorem", 2, self.observer))
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
                      f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
-        lines.append(f"  {self._accuracy_line()}")
+        lines.append("            (errors shrink like rate^k: smaller is faster agreement; the largest of the three sets it)")
+        lines.extend(textwrap.wrap(self._accuracy_line(), width=110, initial_indent="  ", subsequent_indent="            "))
         lines.append("")
         eps_head = "eps (any signal)" if self.switching else "eps tight"
         degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
@@ -255,8 +257,23 @@ def _topology_lines(network: "Network | SwitchingNetwork") -> list[str]:
     else:
         lines = [f"  agents N = {network.N}, lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, degrees {shown}"]
     if not network.spectrum_exact:
-        lines.append(f"  spectrum: {network.spectrum_proof}")
+        lines.append(f"  spectrum: {_summary(network)}")
     return lines
+
+
+#: Longest spectrum note a report prints; the whole proof is ``network.spectrum_proof``.
+_SPECTRUM_NOTE = 160
+
+
+def _summary(network: Network) -> str:
+    """What the spectrum note proves, in one short line (the whole proof stays in ``network.spectrum_proof``)."""
+    proof = network.spectrum_proof
+    if network.directed:
+        return (f"every nonzero eigenvalue is proven to lie in a {len(network.region)}-vertex polygon, where the consensus "
+                "certificate is checked (the proof: design.network.spectrum_proof)")
+    if len(proof) <= _SPECTRUM_NOTE:
+        return proof
+    return textwrap.shorten(proof, _SPECTRUM_NOTE - 45, placeholder=" ...") + " (the proof: design.network.spectrum_proof)"
 
 
 def _degree_text(network: "Network | SwitchingNetwork", agent: int) -> str:
