@@ -3,11 +3,16 @@
 Build: ``python -m pip install ".[docs]"`` then ``python -m sphinx -W -b html docs docs/_build/html``.
 The notebooks are rendered from their committed outputs (myst-nb, execution off); they are
 copied from ``../notebooks`` at build time so that the repository keeps one copy.
+
+Math is typeset by a MathJax bundled into the site (no script from another host, so the pages
+work offline): ``npm install --prefix docs/_mathjax mathjax@3`` (``.ci/run`` does it) or
+``DPDESIGN_MATHJAX`` pointing to an installed ``mathjax`` package folder.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -47,8 +52,12 @@ numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
 
 templates_path: list[str] = []
-exclude_patterns = ["_build", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
+exclude_patterns = ["_build", "_mathjax", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
 suppress_warnings = ["mystnb.unknown_mime_type"]
+
+# A name re-exported by a package page links to its source only from its defining module's page: following
+# re-exports made the source pages link back to anchors (the package's names) on the module pages, where none exist.
+viewcode_follow_imported_members = False
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"dpdesign {release}"
@@ -58,6 +67,42 @@ html_theme_options = {
     "secondary_sidebar_items": ["page-toc"],
 }
 html_static_path: list[str] = []
+
+#: Where ``npm install --prefix docs/_mathjax mathjax@3`` puts MathJax (ignored by git).
+MATHJAX_NPM = HERE / "_mathjax" / "node_modules" / "mathjax"
+#: What the site serves: MathJax's single-file TeX component and the fonts it loads next to it.
+MATHJAX_FILES = ("tex-mml-chtml.js", "output/chtml/fonts/woff-v2")
+
+
+def _bundle_mathjax() -> Path:
+    """Copy MathJax 3 (the script and its fonts) into a static folder of the build and return that folder.
+
+    Raises
+    ------
+    RuntimeError
+        No MathJax installed: says how to install it.
+    """
+    package = Path(os.environ.get("DPDESIGN_MATHJAX", MATHJAX_NPM))
+    es5 = package / "es5"
+    if not (es5 / MATHJAX_FILES[0]).is_file():
+        raise RuntimeError(
+            f"MathJax is not installed at {package}: the site bundles it so that its math renders offline. "
+            "Install it with `npm install --prefix docs/_mathjax mathjax@3` (as .ci/run does), or set DPDESIGN_MATHJAX "
+            "to an installed mathjax package folder (the one holding es5/tex-mml-chtml.js).")
+    static = HERE / "_mathjax" / "static"
+    target = static / "mathjax"
+    for name in MATHJAX_FILES:
+        src, dst = es5 / name, target / name
+        if src.is_dir():
+            shutil.copytree(src, dst, dirs_exist_ok=True)
+        else:
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+    return static
+
+
+html_static_path.append(str(_bundle_mathjax()))
+mathjax_path = "mathjax/tex-mml-chtml.js"  # relative: served from the site's _static folder
 
 
 def _copy_notebooks() -> None:
