@@ -300,10 +300,13 @@ def plot_tightness(report, ax=None):
     lo = np.array([r.worst_found for r in rows])
     hi = np.array([r.sound_epsilon for r in rows])
     ax.vlines(x, lo, hi, lw=6, alpha=0.5, label="[worst pair found, sound epsilon]")
-    ax.plot(x, lo, "v", label="worst pair found")
-    ax.plot(x, hi, "^", label="sound epsilon (epsilon_i_tight)")
-    ax.plot(x, [r.claimed_epsilon for r in rows], "k_", ms=14, label="claimed epsilon_i")
-    ax.set_xticks(x, [f"{r.agents[0]}" + ("+" if len(r.agents) > 1 else "") for r in rows])
+    # side by side: the three values are often equal to the eye, and would hide each other stacked
+    ax.plot(x - 0.15, lo, "v", label="worst pair found")
+    ax.plot(x + 0.15, hi, "^", label="sound epsilon (epsilon_i_tight)")
+    ax.plot(x, [r.claimed_epsilon for r in rows], "k_", ms=22, mew=1.5, label="claimed epsilon_i")
+    ax.set_xlim(-0.6, len(rows) - 0.4)
+    ax.set_xticks(x, [f"agent {r.agents[0]}" if len(r.agents) == 1 else f"{len(r.agents)} agents\n(from {r.agents[0]})"
+                      for r in rows])
     gaps = np.array([r.gap for r in rows])
     n = report.privacy.total_classes
     # Start the axis at 0 and drop matplotlib's offset notation: a 1e-9 gap drawn over the
@@ -311,7 +314,7 @@ def plot_tightness(report, ax=None):
     top = float(np.nanmax(np.r_[hi, [r.claimed_epsilon for r in rows]]))
     ax.set_ylim(0.0, 1.25 * top if np.isfinite(top) and top > 0 else 1.0)
     ax.ticklabel_format(axis="y", useOffset=False)
-    ax.set(xlabel="agent class (first agent)", ylabel="epsilon (privacy loss)",
+    ax.set(xlabel="agent class (agents that share one epsilon)", ylabel="epsilon (privacy loss)",
            title=f"Tightness: the exact worst pair lies in [found, sound]\n"
                  f"{len(rows)} of {n} classes searched, median gap {100 * np.median(gaps):.2g}%")
     legend_below(ax)
