@@ -137,8 +137,8 @@ Modules, layer by layer
 -----------------------
 
 Each layer imports only the layers below it (an import-linter contract in pyproject.toml,
-run by the tests): core, model, synthesis, privacy, budget, design, analysis, and on top
-the plots, trade-offs, benchmark and command line.
+run by the tests): core, model, synthesis, privacy, budget, design, analysis, the runtime, and
+on top the plots, trade-offs, benchmark and command line.
 
 .. autosummary::
    :toctree: generated
@@ -157,6 +157,7 @@ API_MODULE_NAMES = (
     "dpdesign.budget",
     "dpdesign.design",
     "dpdesign.analysis",
+    "dpdesign.runtime",
     "dpdesign.plots",
     "dpdesign.tradeoff",
     "dpdesign.bench",
