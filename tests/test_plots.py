@@ -33,7 +33,8 @@ def _legend(ax) -> dict[str, object]:
     legend = ax.get_legend()
     assert legend is not None, "figure has no legend"
     handles, labels = ax.get_legend_handles_labels()
-    assert [t.get_text() for t in legend.get_texts()] == labels
+    # the legend wraps long labels to the axes' width: the same words, maybe on several lines
+    assert [" ".join(t.get_text().split()) for t in legend.get_texts()] == [" ".join(label.split()) for label in labels]
     return dict(zip(labels, handles))
 
 
