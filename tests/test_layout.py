@@ -187,8 +187,16 @@ def test_demo_figures_lay_out(tmp_path, saved, capsys):
         assert not problems, path + "\n" + "\n".join(problems)
 
 
-@pytest.mark.parametrize("argv", [["tradeoff", "--example", "1", "--eps", "1:10:4"]])
-def test_tradeoff_figure_lays_out(tmp_path, saved, capsys, argv):
+@pytest.mark.parametrize("source", ["example", "system"])
+def test_tradeoff_figure_lays_out(tmp_path, saved, capsys, source):
+    argv = ["tradeoff", "--eps", "1:10:4"]
+    if source == "example":
+        argv += ["--example", "1"]
+    else:  # a system of one's own: the left panel's legend used to run off the figure's edge
+        ex = example1()
+        path = tmp_path / "system.npz"
+        np.savez(path, A=ex.A, B=ex.B, C=ex.C, adjacency=nx.to_numpy_array(nx.cycle_graph(6)))
+        argv += ["--system", str(path)]
     assert main([*argv, "--figure", str(tmp_path / "t.png")]) == 0
     capsys.readouterr()
     assert len(saved) == 1
