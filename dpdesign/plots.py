@@ -29,21 +29,19 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.core.figures import new_axes
+from dpdesign.core.citations import for_observer
+from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
            "plot_spectrum", "plot_trajectories"]
 
-RATE_THEOREM = "Theorem 2"  # the paper's mean-square rate (Theorem 7 for the reduced observer)
+RATE_THEOREM = for_observer("Theorem", 2, "full", name=False)  # the paper's mean-square rate; Theorem 7 for the reduced observer
 
 
 def _title(ax, main: str, detail: str) -> None:
-    """A bold title and a smaller line that says what was run and what it shows."""
-    width = max(40, int(16 * ax.figure.get_figwidth() * ax.get_position().width))  # characters that fit at 8 pt
-    ax.set_title(main, fontsize=10, loc="left", pad=4 + 11 * (1 + len(textwrap.wrap(detail, width))) if detail else 6)
-    if detail:
-        ax.text(0.0, 1.02, textwrap.fill(detail, width), transform=ax.transAxes, fontsize=8, va="bottom", ha="left")
+    """A bold title and a smaller line that says what was run and what it shows (both wrapped to the axes)."""
+    titled(ax, main, detail)
 
 
 def _design_text(design: Any) -> str:
@@ -54,7 +52,7 @@ def _design_text(design: Any) -> str:
 
 
 def _rate_theorem(design: Any) -> str:
-    return "Theorem 7" if design is not None and design.observer == "reduced" else RATE_THEOREM
+    return RATE_THEOREM if design is None else for_observer("Theorem", 2, design.observer, name=False)
 
 
 def _require_report(report: Any, design: Any = None) -> Any:
@@ -98,7 +96,7 @@ def plot_observer_errors(report: Any, ax=None, *, design: Any = None):
     ax.set(xlabel="step k", ylabel="E sum_i ||x_i(k) - xhat_i(k)||^2")
     _title(ax, "Observation error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; "
                                      "the estimates converge to the states")
-    ax.legend(fontsize=8, loc="lower left")
+    legend_below(ax)
     return ax
 
 
@@ -135,7 +133,7 @@ def plot_consensus_errors(report: Any, ax=None, *, design: Any = None):
         "; " + _rate_verdict(c) if np.isfinite(c.theoretical_rate) else "")
     _title(ax, "Consensus error", f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}, "
                                    f"{100 * c.as_share:.0f}% of runs below {c.tolerance:.2g} at the end")
-    ax.legend(fontsize=8, loc="lower left")
+    legend_below(ax)
     return ax
 
 
@@ -180,7 +178,7 @@ def plot_histograms(report: Any, ax=None, bins: int = 40, *, design: Any = None)
     _title(ax, "Broadcasts under adjacent outputs",
            f"{_design_text(design)}{a.size} broadcasts under each; audit lower bound {p.audit_lower:.3g} <= claimed epsilon {p.claimed_epsilon:.4g}: "
            "the two distributions overlap")
-    ax.legend(fontsize=8, loc="upper right")
+    legend_below(ax)  # under the axes: inside, it would cover a peak
     return ax
 
 
@@ -237,7 +235,7 @@ def plot_rate_fit(report: Any, ax=None, *, design: Any = None):
         verdict = "no certified rate for these graphs: measured only"
     _title(ax, "Convergence rate: fit against the certified rate",
            f"{_design_text(design)}{report.trials} runs x {report.steps} steps; {verdict}")
-    ax.legend(fontsize=8, loc="lower left")
+    legend_below(ax)
     return ax
 
 
@@ -272,7 +270,7 @@ def plot_privacy_loss(design: Any, ax=None, *, report: Any = None):
     extra = []  # legend entries without an artist in the axes
     ax.bar(i - 0.2, tight, width=0.4, color="C0", label=f"sound accountant (max {np.max(tight):.4g})")
     missing = "" if applies.all() else f"; not applicable to {int(np.sum(~applies))} of {N} agents"
-    paper_label = f"paper's Corollary {'5' if design.observer == 'full' else '10'}"
+    paper_label = f"paper's {for_observer('Corollary', 5, design.observer, name=False)}"
     if applies.any():
         ax.bar(i[applies] + 0.2, paper[applies], width=0.4, color="C1",
                label=f"{paper_label} (max {np.max(paper[applies]):.4g}){missing}")
@@ -311,10 +309,13 @@ def plot_tightness(report, ax=None):
     lo = np.array([r.worst_found for r in rows])
     hi = np.array([r.sound_epsilon for r in rows])
     ax.vlines(x, lo, hi, lw=6, alpha=0.5, label="[worst pair found, sound epsilon]")
-    ax.plot(x, lo, "v", label="worst pair found")
-    ax.plot(x, hi, "^", label="sound epsilon (epsilon_i_tight)")
-    ax.plot(x, [r.claimed_epsilon for r in rows], "k_", ms=14, label="claimed epsilon_i")
-    ax.set_xticks(x, [f"{r.agents[0]}" + ("+" if len(r.agents) > 1 else "") for r in rows])
+    # side by side: the three values are often equal to the eye, and would hide each other stacked
+    ax.plot(x - 0.15, lo, "v", label="worst pair found")
+    ax.plot(x + 0.15, hi, "^", label="sound epsilon (epsilon_i_tight)")
+    ax.plot(x, [r.claimed_epsilon for r in rows], "k_", ms=22, mew=1.5, label="claimed epsilon_i")
+    ax.set_xlim(-0.6, len(rows) - 0.4)
+    ax.set_xticks(x, [f"agent {r.agents[0]}" if len(r.agents) == 1 else f"{len(r.agents)} agents\n(from {r.agents[0]})"
+                      for r in rows])
     gaps = np.array([r.gap for r in rows])
     n = report.privacy.total_classes
     # Start the axis at 0 and drop matplotlib's offset notation: a 1e-9 gap drawn over the
@@ -322,10 +323,10 @@ def plot_tightness(report, ax=None):
     top = float(np.nanmax(np.r_[hi, [r.claimed_epsilon for r in rows]]))
     ax.set_ylim(0.0, 1.25 * top if np.isfinite(top) and top > 0 else 1.0)
     ax.ticklabel_format(axis="y", useOffset=False)
-    ax.set(xlabel="agent class (first agent)", ylabel="epsilon (privacy loss)",
+    ax.set(xlabel="agent class (agents that share one epsilon)", ylabel="epsilon (privacy loss)",
            title=f"Tightness: the exact worst pair lies in [found, sound]\n"
                  f"{len(rows)} of {n} classes searched, median gap {100 * np.median(gaps):.2g}%")
-    ax.legend(fontsize="small", loc="lower right")
+    legend_below(ax)
     return ax
 
 
@@ -417,7 +418,7 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
     _title(ax, "Laplacian spectrum and consensus region", f"{_design_text(design) if hasattr(design, 'K') else ''}"
            f"N = {graphs[0].N}, {kind}; consensus needs every nonzero eigenvalue inside rho(A - lambda BK) < 1")
     # below the axes: inside, it would hide the top of a region
-    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    legend_below(ax)
     return ax
 
 
@@ -515,5 +516,6 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
         ax.switching_strip = strip
         detail += f"; switching among {count} graphs (strip: the active graph sigma(k))"
     _title(ax, "State trajectories", detail)
-    ax.legend(fontsize=8, loc="best", ncol=2)
+    # beside the axes: below them sits the switching strip, inside they would cover a trajectory
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return ax

@@ -278,3 +278,103 @@ def test_load_design_validates(edit, match):
         dp.load_design(record)
     with pytest.raises(dp.DpdesignInputError, match="^data: "):
         dp.load_design([1, 2])
+
+
+# --------------------------------------------------------------------------- citations follow the observer
+
+def _cited(text: str) -> set[tuple[str, int]]:
+    return {(kind, int(n)) for kind, n in re.findall(r"\b(Theorem|Corollary) (\d+)\b", text)}
+
+
+def _order_of(kind: str, number: int) -> str:
+    """The paper's own table says which observer a numbered result is about."""
+    from dpdesign.core.citations import result
+    name = result(kind, number).name
+    return "reduced" if name.endswith("reduced order") else ("full" if name.endswith("full order") else "neither")
+
+
+@pytest.mark.parametrize("observer", ["full", "reduced"])
+@pytest.mark.parametrize("accountant", ["tight", "paper"])
+def test_report_cites_only_its_own_observer(observer, accountant):
+    """A reduced-order design cites Theorems 6, 7, 9 and Corollaries 6, 10; a full-order one 1, 2, 4 and 1, 5."""
+    ex = example2() if observer == "reduced" else example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                   observer=observer, T=ex.T, accountant=accountant)
+    cited = _cited(d.report()) | _cited(" ".join(c.theorem for c in d.conditions))
+    assert cited, "the report cites no result"
+    assert {_order_of(*item) for item in cited} == {observer}, sorted(cited)
+    expected = {("Theorem", 1), ("Theorem", 2), ("Theorem", 4), ("Corollary", 1), ("Corollary", 5)}
+    if observer == "reduced":
+        expected = {(kind, n + 5) for kind, n in expected}
+    assert cited == expected
+
+
+def test_plot_rate_citation_follows_the_observer():
+    import matplotlib
+    matplotlib.use("Agg")
+    from dpdesign.plots import _rate_theorem
+    ex = example2()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                   observer="reduced", T=ex.T)
+    assert _rate_theorem(d) == "Theorem 7"
+    assert _rate_theorem(None) == "Theorem 2"
+
+
+# --------------------------------------------------------------------------- agent names
+
+NAMES = ["alice", "bob", "carol", "dave", "eve"]
+
+
+def _named(graph: nx.Graph) -> nx.Graph:
+    return nx.relabel_nodes(graph, dict(enumerate(NAMES)))
+
+
+def test_named_agents_are_reported_recorded_and_restored():
+    """Agents keep their networkx names through the report, the JSON record and load_design."""
+    ex = example1()
+    G = _named(nx.cycle_graph(5))
+    d = dp.design_gains(ex.A, ex.B, ex.C, G, 5.0, c=0.5, m=ex.m, alpha=ex.alpha)
+    assert d.network.labels == tuple(NAMES)
+    table = d.report().split("eps paper")[1].split("\n\n")[0]
+    rows = [line.split()[0] for line in table.strip().splitlines()]
+    assert rows == NAMES
+    record = json.loads(json.dumps(d.to_dict()))
+    assert record["labels"] == NAMES
+    back = dp.load_design(record)
+    assert back.network.labels == tuple(NAMES) and back.epsilon == d.epsilon
+    assert [line.split()[0] for line in back.report().split("eps paper")[1].split("\n\n")[0].strip().splitlines()] == NAMES
+
+
+def test_matrix_input_names_agents_by_position_and_old_records_load():
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, nx.to_numpy_array(ex.graph), K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    assert d.network.labels == tuple(range(10))
+    record = d.to_dict()
+    del record["labels"]  # a record written before names were kept
+    assert dp.load_design(record).network.labels == tuple(range(10))
+
+
+def test_tuple_names_survive_json():
+    ex = example1()
+    G = nx.grid_2d_graph(2, 3)
+    d = dp.design_gains(ex.A, ex.B, ex.C, G, 5.0, c=0.5, m=ex.m, alpha=ex.alpha)
+    back = dp.load_design(json.loads(json.dumps(d.to_dict())))
+    assert back.network.labels == tuple(G) == d.network.labels
+
+
+def test_switching_names_agree_across_graphs():
+    from dpdesign.core.errors import GraphError
+    from dpdesign.model.switching import as_switching_network
+    a, b = _named(nx.cycle_graph(5)), _named(nx.path_graph(5))
+    sw = as_switching_network([a, nx.to_numpy_array(nx.star_graph(4)), b])
+    assert sw.labels == tuple(NAMES) and all(g.labels == tuple(NAMES) for g in sw.graphs)
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, [a, b], 8.0, c=0.5, m=ex.m, alpha=ex.alpha)
+    back = dp.load_design(json.loads(json.dumps(d.to_dict())))
+    assert back.network.labels == tuple(NAMES) and all(g.labels == tuple(NAMES) for g in back.network.graphs)
+    other = nx.relabel_nodes(nx.path_graph(5), dict(enumerate("vwxyz")))
+    with pytest.raises(GraphError, match="node labels|agent names"):
+        as_switching_network([a, other])
+    from dpdesign.model.network.graph import as_network
+    with pytest.raises(GraphError, match="agent names"):
+        as_switching_network([as_network(a), as_network(other)])

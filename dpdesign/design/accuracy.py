@@ -34,6 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpdesign.core.records import strict
+
 from dpdesign.model.agreement import (
     AgreementOffset, agreement_msd, agreement_offset, average_amplitude, deviation, disagreement_cost, disagreement_ms,
 )
@@ -43,7 +45,7 @@ from dpdesign.core.validation import integer, readonly
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.model.network.graph import DENSE_SPECTRUM_LIMIT
-from dpdesign.core.figures import new_axes
+from dpdesign.core.figures import legend_below, new_axes, titled
 
 __all__ = ["Accuracy", "design_accuracy", "MAX_STEPS"]
 
@@ -96,15 +98,27 @@ class Accuracy:
         return self.offset.limit
 
     def summary_line(self) -> str:
-        """One line for ``Design.report()`` and ``verify``: the accuracy beside epsilon and rate."""
+        """One line for ``Design.report()`` and ``verify``: where the agents agree, in words, beside epsilon and rate.
+
+        The noise shifts the value the agents agree on by ``zeta``; its mean square is the
+        number reported (smaller is more accurate).  What that shift does over time depends on
+        A: it dies out on stable modes, stays on marginal ones, and is carried forward and
+        amplified on unstable ones (the agents still agree with each other, on a trajectory
+        that drifts further from the noise-free one).
+        """
         lim = self.offset.limit
-        limit = "no limit (oscillates)" if lim is None else f"limit {lim:.4g}"
-        dis = "" if self.disagreement_cost is None else f", added disagreement cost {self.disagreement_cost:.4g}"
-        energy = "" if self.deviation_kind == "offset" else f", agreement energy sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
+        fate = {"stable": "it dies out (A is stable)",
+                "marginal": f"it stays (A has marginal modes; limit {lim:.4g})" if lim is not None else "it stays (A has marginal modes)",
+                "oscillating": "it stays bounded and oscillates (A has unit-circle modes; no limit)",
+                "unstable": "it grows with time, because A's unstable modes carry every early noise forward (the agents "
+                            "still agree with each other)"}[self.offset.kind]
+        dis = ("" if self.disagreement_cost is None else
+               f"; the noise adds {self.disagreement_cost:.4g} of disagreement between agents over the run (sum_k, smaller is better)")
+        energy = "" if self.deviation_kind == "offset" else f"; sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
         w = self.weights
         weighted = "" if w is None or np.allclose(w, 1.0 / w.size) else " (agreement value r'x, r the left vector)"
-        return (f"accuracy{weighted}: agreement offset E||zeta||^2 = {self.offset.mean_square:.4g} ({self.offset.kind} modes; "
-                f"{limit}){energy}{dis}")
+        return (f"accuracy{weighted}: the noise shifts where the agents agree by E||zeta||^2 = {self.offset.mean_square:.4g} "
+                f"(mean square, smaller is better); {fate}{energy}{dis}")
 
     def report(self) -> str:
         """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost."""
@@ -122,18 +136,19 @@ class Accuracy:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        def num(x):
-            return None if x is None else (float(x) if np.isfinite(x) else ("inf" if x > 0 else "-inf"))
-
-        return {
-            "steps": self.steps, "agreement_msd": self.agreement_msd.tolist(),
-            "offset": {"covariance": self.offset.covariance.tolist(), "mean_square": self.offset.mean_square,
-                       "kind": self.offset.kind, "limit": num(self.offset.limit), "dimension": self.offset.dimension},
-            "deviation": num(self.deviation), "deviation_kind": self.deviation_kind,
+        """Strict JSON (see :func:`dpdesign.core.records.strict`): an infinite limit or cost is null with its reason."""
+        grows = "infinite: the agreement has unstable modes, so the offset's mean square grows without bound"
+        offset = strict({"covariance": self.offset.covariance.tolist(), "mean_square": self.offset.mean_square,
+                         "kind": self.offset.kind, "limit": self.offset.limit, "dimension": self.offset.dimension},
+                        why={"limit": grows})
+        return strict({
+            "steps": self.steps, "agreement_msd": self.agreement_msd.tolist(), "offset": offset,
+            "deviation": self.deviation, "deviation_kind": self.deviation_kind,
             "disagreement_ms": None if self.disagreement_ms is None else self.disagreement_ms.tolist(),
-            "disagreement_cost": num(self.disagreement_cost), "epsilon": num(self.epsilon), "rate": self.rate,
+            "disagreement_cost": self.disagreement_cost, "epsilon": self.epsilon, "rate": self.rate,
             "weights": None if self.weights is None else self.weights.tolist(),
-        }
+        }, why={"deviation": grows, "disagreement_cost": "infinite: the added disagreement does not die out",
+                "epsilon": "no finite epsilon for this design"})
 
     def plot(self, ax=None):
         """The deviation of the agreement (and the added disagreement) against k, log scale."""
@@ -144,8 +159,10 @@ class Accuracy:
             ax.semilogy(k[1:], self.disagreement_ms[1:], "--", label="added E sum_i ||x_i - xbar||^2")
         if self.offset.limit is not None and 0 < self.offset.limit < np.inf:
             ax.axhline(self.offset.limit, color="k", ls=":", label=f"limit {self.offset.limit:.3g}")
-        ax.set(xlabel="k", ylabel="mean square", title="What the privacy noise does to the agreement")
-        ax.legend()
+        ax.set(xlabel="step k", ylabel="mean square")
+        titled(ax, "What the privacy noise does to the agreement",
+               "how far the agreed value drifts from the noise-free one (smaller is more accurate)")
+        legend_below(ax)
         return ax
 
 

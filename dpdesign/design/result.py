@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.accuracy import design_accuracy
+from dpdesign.core.citations import for_observer
+from dpdesign.core.records import strict
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.model.network.graph import Network
 from dpdesign.model.switching import SwitchingNetwork
@@ -50,8 +52,9 @@ class Condition:
     required: bool = True
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "value": _num(self.value), "bound": _num(self.bound), "holds": bool(self.holds),
-                "theorem": self.theorem, "required": self.required}
+        """Strict JSON (see :func:`dpdesign.core.records.strict`): a non-finite value or bound is null with its reason."""
+        return strict({"name": self.name, "value": self.value, "bound": self.bound, "holds": bool(self.holds),
+                       "theorem": self.theorem, "required": self.required}, why=_CONDITION_WHY)
 
 
 def condition(name: str, value: float, bound: float, theorem: str, *, strict: bool = True, required: bool = True) -> Condition:
@@ -74,7 +77,8 @@ class Design:
     epsilon_i : per-agent epsilon under ``accountant``; ``epsilon`` = max.
     epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
         corollary does not apply).
-    rate : mean-square rate of Theorem 2 (mean-square rate, full order); ``rate_parts`` its three terms.
+    rate : mean-square rate of Theorem 2 (mean-square rate, full order), Theorem 7 for the reduced observer;
+        ``rate_parts`` its three terms.
         For switching designs the consensus term is the per-step contraction of the
         switching certificate (a bound on the worst rate over all signals).
     conditions : named certificates.
@@ -143,24 +147,28 @@ class Design:
             lines.append(f"  T       = {fmt(self.T)}")
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
-        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
+        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
+                     + "  (the most any agent's output can leak; smaller is more private)")
         source = ("worst case over all switching signals: the certificate's contraction" if self.switching
-                  else "Theorem 2 (mean-square rate, full order)")
+                  else for_observer("Theorem", 2, self.observer))
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
                      f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
-        lines.append(f"  {self._accuracy_line()}")
+        lines.append("            (errors shrink like rate^k: smaller is faster agreement; the largest of the three sets it)")
+        lines.extend(textwrap.wrap(self._accuracy_line(), width=110, initial_indent="  ", subsequent_indent="            "))
         lines.append("")
         eps_head = "eps (any signal)" if self.switching else "eps tight"
         degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
-        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
         N = self.network.N
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
+        names = {i: _agent_name(self.network.labels[i]) for i in show}
+        wide = max(5, *(len(n) for n in names.values()))
+        lines.append(f"  {'agent':>{wide}} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
         for i in show:
             paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
-            lines.append(f"  {i:>5} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
+            lines.append(f"  {names[i]:>{wide}} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
                          f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
         if N > 20:
-            lines.insert(len(lines) - 5, f"  {'...':>5} ({N - 15} agents not shown)")
+            lines.insert(len(lines) - 5, f"  {'...':>{wide}} ({N - 15} agents not shown)")
         lines.append("")
         width = max(len(c.name) for c in self.conditions)
         lines.append(f"  {'condition':{width}s} {'value':>11} {'bound':>9}  holds  theorem")
@@ -195,7 +203,7 @@ class Design:
         """JSON-serialisable record; :func:`dpdesign.load_design` rebuilds and re-certifies it."""
         net = self.network
         graphs = net.graphs if isinstance(net, SwitchingNetwork) else (net,)
-        topology = {"agents": int(net.N), **_graph_record(graphs[0])}
+        topology = {"agents": int(net.N), "labels": [_label_record(x) for x in net.labels], **_graph_record(graphs[0])}
         if isinstance(net, SwitchingNetwork):
             topology["switching"] = {
                 "graphs": [_graph_record(g) for g in graphs],
@@ -203,7 +211,7 @@ class Design:
                 "transition": None if net.transition is None else net.transition.tolist(),
                 "initial": None if net.initial is None else net.initial.tolist(),
             }
-        return {
+        return strict({
             "A": self.system.A.tolist(), "B": self.system.B.tolist(), "C": self.system.C.tolist(),
             **topology,
             "K": self.K.tolist(), "L": self.L.tolist(), "T": None if self.T is None else self.T.tolist(),
@@ -211,12 +219,22 @@ class Design:
             "lyapunov": None if self.consensus.lyapunov is None else self.consensus.lyapunov.tolist(),
             "observer": self.observer, "accountant": self.accountant, "method": self.method,
             "eps_star": self.eps_star, "max_onset": self.max_onset,
-            "epsilon": _num(self.epsilon), "epsilon_i": [_num(x) for x in self.epsilon_i],
-            "epsilon_i_tight": [_num(x) for x in self.epsilon_i_tight], "epsilon_i_paper": [_num(x) for x in self.epsilon_i_paper],
+            "epsilon": self.epsilon, "epsilon_i": self.epsilon_i,
+            "epsilon_i_tight": self.epsilon_i_tight, "epsilon_i_paper": self.epsilon_i_paper,
             "rate": self.rate, "rate_parts": {k: float(v) for k, v in self.rate_parts.items()},
             "conditions": [c.to_dict() for c in self.conditions],
             "notes": list(self.notes),
-        }
+        }, why=self._null_reasons())
+
+    def _null_reasons(self) -> dict[str, str]:
+        """What a null means in :meth:`to_dict`, key by key."""
+        paper = ("the paper's formulas assume one fixed graph" if self.switching else
+                 "the paper's corollary does not apply to that agent (its hypothesis l_i < g_i or alpha < g_i fails)")
+        unpriced = "no finite epsilon: the noise does not decay faster than the agent's own dynamics (g_i too small)"
+        return {"epsilon_i_paper": paper, "epsilon_i": unpriced, "epsilon_i_tight": unpriced, "epsilon": unpriced,
+                "c": "no finite noise amplitude meets the budget for that agent",
+                "rate": "no rate is certified (no consensus certificate was proven)",
+                "rate_parts": "no rate is certified for that part (no consensus certificate was proven)"}
 
 
 #: Relative slack of "epsilon <= bound" comparisons (the budget is met to ~1e-12).
@@ -239,8 +257,23 @@ def _topology_lines(network: "Network | SwitchingNetwork") -> list[str]:
     else:
         lines = [f"  agents N = {network.N}, lambda_2 = {network.lambda_2:.4g}, lambda_N = {network.lambda_N:.4g}, degrees {shown}"]
     if not network.spectrum_exact:
-        lines.append(f"  spectrum: {network.spectrum_proof}")
+        lines.append(f"  spectrum: {_summary(network)}")
     return lines
+
+
+#: Longest spectrum note a report prints; the whole proof is ``network.spectrum_proof``.
+_SPECTRUM_NOTE = 160
+
+
+def _summary(network: Network) -> str:
+    """What the spectrum note proves, in one short line (the whole proof stays in ``network.spectrum_proof``)."""
+    proof = network.spectrum_proof
+    if network.directed:
+        return (f"every nonzero eigenvalue is proven to lie in a {len(network.region)}-vertex polygon, where the consensus "
+                "certificate is checked (the proof: design.network.spectrum_proof)")
+    if len(proof) <= _SPECTRUM_NOTE:
+        return proof
+    return textwrap.shorten(proof, _SPECTRUM_NOTE - 45, placeholder=" ...") + " (the proof: design.network.spectrum_proof)"
 
 
 def _degree_text(network: "Network | SwitchingNetwork", agent: int) -> str:
@@ -257,9 +290,30 @@ def _format_matrix(M: np.ndarray) -> str:
     return text.replace("\n", "\n" + " " * 12)
 
 
-def _num(x: float) -> float | str:
-    x = float(x)
-    return x if np.isfinite(x) else ("inf" if x > 0 else ("-inf" if x < 0 else "nan"))
+#: What a null value or bound of a :class:`Condition` record means.
+_CONDITION_WHY = {"value": "not finite: the quantity is unbounded, undefined or was not proven (the condition fails)",
+                  "bound": "no finite bound: the condition only asks the value to be finite"}
+
+
+def _agent_name(label: Any) -> str:
+    """An agent's name as the report prints it (at most 16 characters)."""
+    text = str(label)
+    return text if len(text) <= 16 else text[:15] + "~"
+
+
+def _label_record(label: Any) -> Any:
+    """A node name as JSON keeps it: strings and numbers as they are, tuples as lists, anything else as its str."""
+    if isinstance(label, (bool, np.bool_)):
+        return bool(label)
+    if isinstance(label, (int, np.integer)):
+        return int(label)
+    if isinstance(label, (float, np.floating)) and np.isfinite(label):
+        return float(label)
+    if isinstance(label, str):
+        return label
+    if isinstance(label, tuple):
+        return [_label_record(x) for x in label]
+    return str(label)
 
 
 def _graph_record(network: Network) -> dict:
