@@ -225,3 +225,23 @@ def test_divergent_epsilon_is_inf_without_warnings():
     with np.errstate(over="raise", invalid="raise", divide="raise"):
         eps = tight_epsilon(norms, [0], PolynomialSchedule(np.ones(1), power=1e4), Neighbouring(1.0, 0.5))
     assert not np.isnan(eps[0])
+
+
+@pytest.mark.parametrize("agent", [0, 4, 9])
+def test_vertex_bound_reports_the_real_pair_behind_its_lower_bound(agent):
+    """The vertex bound's ``lower`` is the loss of a real adjacent pair: the best vertex sequence it returns
+    (``dy(s) = signs[s] m alpha^s e_{outputs[s]}``), priced by the brute-force recursion above at c = 1, gives it
+    again; it lies below the bound, which lies below the triangle bound."""
+    from dpdesign.privacy.vertex import vertex_bound
+
+    ex = example1()
+    g = float(ex.g[agent])
+    F = ex.A - ex.L @ ex.C - 3.0 * ex.B @ ex.K
+    norms = ImpulseNorms(full_order_dynamics(ex.A, ex.B, ex.C, ex.K, ex.L, [3.0]))
+    vb = vertex_bound(norms, 0, g, Neighbouring(ex.m, ex.alpha))
+    steps = len(vb.outputs)
+    dy = np.zeros((1, steps, ex.C.shape[0]))
+    dy[0, np.arange(steps), vb.outputs] = vb.signs * ex.m * ex.alpha ** np.arange(steps)
+    priced = losses(F, ex.L, None, dy, g ** -np.arange(400.0))[0]
+    np.testing.assert_allclose(priced, vb.lower, rtol=1e-9)
+    assert vb.lower <= vb.value <= vb.triangle * (1 + 1e-12)

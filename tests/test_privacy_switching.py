@@ -357,3 +357,33 @@ def test_the_search_lower_bound_is_a_real_pair():
             exact = pair_loss(dsw, rep, sb.dy, degrees=held)
             assert sb.lower / d.c[rep] <= exact * (1 + 1e-9)
             assert exact <= sb.value / d.c[rep] * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("D, max_period", [(2, 6), (3, 4)])
+def test_periodic_sequences_are_exactly_the_primitive_ones(D, max_period):
+    """Each periodic signal is tried once: the sequences whose least period is their length, one per length p up
+    to max_period.  Their count per length is the number of primitive words, sum over d | p of mu(d) D^(p/d)
+    (Moebius inversion), and brute force over all D^p words finds the same set."""
+    import itertools
+
+    from dpdesign.privacy.switching import periodic_degree_sequences
+
+    def mobius(k):
+        out, x, f = 1, k, 2
+        while f * f <= x:
+            if x % f == 0:
+                x //= f
+                if x % f == 0:
+                    return 0
+                out = -out
+            f += 1
+        return -out if x > 1 else out
+
+    degrees = tuple(float(d) for d in range(1, D + 1))
+    got = [tuple(s) for s in periodic_degree_sequences(degrees, max_period)]
+    assert len(got) == len(set(got))
+    for p in range(1, max_period + 1):
+        words = {w for w in itertools.product(degrees, repeat=p)
+                 if not any(p % a == 0 and w == w[:a] * (p // a) for a in range(1, p))}
+        assert {s for s in got if len(s) == p} == words
+        assert len(words) == sum(mobius(d) * D ** (p // d) for d in range(1, p + 1) if p % d == 0)
