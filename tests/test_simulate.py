@@ -10,7 +10,6 @@ from scipy import stats
 
 import dpdesign as dp
 from dpdesign.analysis.simulation import memory_needed, simulate
-from dpdesign.analysis.simulation.noise import laplace_in_place
 from dpdesign.examples import example1, example2
 
 
@@ -129,17 +128,6 @@ def test_broadcast_noise_is_laplace_with_the_schedule(design):
         assert stats.kstest(sample, stats.laplace(scale=scale).cdf).pvalue > 1e-3
     other = (sim.theta[2, 1] - sim.xhat[2, 1]).ravel() / (design.c[1] * design.g[1] ** 2)
     assert abs(np.corrcoef(other, (sim.theta[2, 0] - sim.xhat[2, 0]).ravel())[0, 1]) < 0.1  # independent agents
-
-
-def test_laplace_transform_is_the_inverse_cdf_on_a_symmetric_grid():
-    import math
-
-    js = [0, 1, 2**20, 2**52 - 1, 2**52, 2**53 - 2, 2**53 - 1]
-    out = laplace_in_place(np.array(js, dtype=float) * 2.0**-53)
-    # reference in exact integers: w = (j + 1/2) 2^-53 - 1/2, so 1 - 2|w| = (2^53 - |2j + 1 - 2^53|) / 2^53
-    ref = [math.copysign(-math.log((2**53 - abs(2 * j + 1 - 2**53)) / 2**53), 2 * j + 1 - 2**53) for j in js]
-    assert np.allclose(out, ref, rtol=1e-12, atol=1e-300)
-    assert np.all(np.isfinite(out)) and out[0] == -out[-1] and out[3] == -out[4]
 
 
 def test_recording_a_few_agents_matches_the_full_record(design):

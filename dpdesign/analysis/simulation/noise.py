@@ -1,13 +1,28 @@
-"""The simulator's Laplace noise: one PCG64 stream, each variate at a fixed position.
+"""The simulator's Laplace noise: one PCG64 stream per block of trials, each at its own seed.
 
-All Laplace variates of a run come from one PCG64 stream seeded from ``rng``; the variate
-of (step k, trial t, agent i, coordinate d) sits at position
-``((k * trials + t) * N + i) * n + d`` of that stream.  A chunk of trials jumps to its
-positions (``PCG64.advance``), so the result is bit-identical whatever the chunking and
-the executor.  Each variate uses exactly one uniform double (a symmetric inverse-CDF
-transform, never rejected), which is what makes the positions exact.  This layout
-replaced one stream per agent (drawn all at once, (steps, N, trials, n) in memory):
-for the same ``rng`` the noise, hence every trajectory, differs from dpdesign 0.1.0's.
+Sampler.  A standard Laplace variate is ``s * E`` with ``E`` a standard exponential and
+``s`` an independent fair sign: ``|X|`` of a Laplace(0, 1) variable is Exp(1) and its sign
+is independent of it and fair.  ``E`` comes from numpy's ziggurat
+(``Generator.standard_exponential``, an exact method: its rejections and tail make the
+output exactly exponential up to the rounding of doubles) and ``s`` from the top bit of
+one raw random byte, applied by ``copysign``.  Per variate this is about 1.5 to 3.5 times
+faster than ``Generator.laplace`` (one logarithm per variate), see
+``benchmarks/bench_noise.py``.
+
+Streams.  A ziggurat draw consumes a variable number of raw values, so no variate has a
+fixed position in one stream any more.  Instead the trials of a run are cut into blocks of
+``b`` consecutive trials, ``b`` fixed by the run alone (:func:`block_trials`: about
+``2^12`` variates per step, at most ``trials``).  Block ``j`` has its own PCG64 stream,
+seeded by ``SeedSequence(entropy, spawn_key=(j,))`` (the ``j``-th child of
+``SeedSequence(entropy).spawn``), and yields, step after step, the ``N * b * n``
+exponentials of that step laid out (trial, agent, coordinate) and then their
+``N * b * n`` sign bytes.  A chunk of trials [t0, t1) opens the blocks that cover it and
+keeps its own trials of them (a block cut by a chunk edge is drawn whole by both chunks,
+at most two blocks per chunk and step); it never draws a block outside its range, so the result is
+bit-identical whatever the chunking and the executor (for a given numpy version; numpy
+does not promise the ziggurat's stream across versions).  This layout replaced one
+stream with each variate at a fixed position (one uniform double through the inverse
+CDF): for the same ``rng`` the noise, hence every trajectory, differs from before.
 
 References
 ----------
@@ -18,44 +33,68 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["NoiseStream", "laplace_in_place"]
+__all__ = ["NoiseStream", "block_trials", "laplace_from_streams"]
 
-# 0.5 - 2^-54: shifts the uniforms j 2^-53 onto the symmetric grid (j + 1/2) 2^-53 - 1/2.
-_HALF_MINUS = 0.5 - 2.0**-54
+# Variates per block and step: large enough that the per-call overhead of numpy is a few
+# percent of the sampling, small enough that a chunk edge inside a block wastes little.
+_BLOCK_VARIATES = 2**12
 
 
-def laplace_in_place(u: np.ndarray) -> np.ndarray:
-    """Standard Laplace variates from uniforms ``u = j 2^-53`` (one each, never rejected).
+def block_trials(N: int, n: int, trials: int) -> int:
+    """Trials per noise block of a run of ``trials`` trials of N agents with n states."""
+    return int(min(trials, max(1, -(-_BLOCK_VARIATES // (N * n)))))
 
-    ``w = u - 1/2 + 2^-54`` takes the values ``(j + 1/2) 2^-53 - 1/2``, symmetric about 0 and
-    never 0 or +-1/2, so ``sign(w) * -log(1 - 2|w|)`` is finite; every step is exact
-    except the logarithm.
-    """
-    u -= _HALF_MINUS
-    mag = np.abs(u)
-    mag *= -2.0
-    np.log1p(mag, out=mag)
-    return np.copysign(mag, u, out=mag)
+
+def _block_stream(entropy: int, j: int) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(j,))))
+
+
+def _draw(gen: np.random.Generator, out: np.ndarray, signs: np.ndarray) -> None:
+    """One step of one block: exponentials into ``out``, their sign bytes into ``signs``."""
+    gen.standard_exponential(out=out)
+    raw = gen.bit_generator.random_raw(-(-signs.size // 8))
+    signs[...] = raw.view(np.int8)[: signs.size].reshape(signs.shape)
 
 
 class NoiseStream:
-    """The Laplace variates of trials [t0, t1) of a run, one step at a time."""
+    """The standard Laplace variates of trials [t0, t1) of a run, one step at a time."""
 
     def __init__(self, entropy: int, N: int, n: int, trials: int, t0: int, t1: int):
-        self._bits = np.random.PCG64(np.random.SeedSequence(entropy))
-        self._gen = np.random.Generator(self._bits)
+        b = block_trials(N, n, trials)
         self._shape = (t1 - t0, N, n)
-        self._skip = (trials - (t1 - t0)) * N * n
-        if t0:
-            self._bits.advance(t0 * N * n)
+        # per block: its stream, its width, its trials [a, c) within the block, and where they land
+        self._blocks = []
+        for j in range(t0 // b, max(t0, t1 - 1) // b + 1):
+            lo, hi = j * b, min((j + 1) * b, trials)
+            a, c = max(lo, t0), min(hi, t1)
+            self._blocks.append((_block_stream(entropy, j), hi - lo, a - lo, c - lo, a - t0, c - t0))
+        # a block cut by the chunk's edge is drawn whole into scratch (its stream must stay in step)
+        self._scratch = {blk[1]: (np.empty((blk[1], N, n)), np.empty((blk[1], N, n), np.int8))
+                         for blk in self._blocks if blk[3] - blk[2] < blk[1]}
 
     def next(self) -> np.ndarray:
         """Standard Laplace variates of the next step, laid out (N, t1 - t0, n) (C order)."""
         Tc, N, n = self._shape
-        drawn = laplace_in_place(self._gen.random(self._shape))
-        if self._skip:
-            self._bits.advance(self._skip)
+        out = np.empty(self._shape)
+        signs = np.empty(self._shape, np.int8)
+        for gen, width, a, c, oa, oc in self._blocks:
+            if c - a == width:  # a whole block: drawn in place (trial-major slices are contiguous)
+                _draw(gen, out[oa:oc], signs[oa:oc])
+            else:
+                buf, sbuf = self._scratch[width]
+                _draw(gen, buf, sbuf)
+                out[oa:oc], signs[oa:oc] = buf[a:c], sbuf[a:c]
+        # the sign of a uniformly random byte is a fair coin, independent of the exponential
+        np.copysign(out, signs, out=out)
         # Transposing (trials, agents) with each agent's n coordinates as one opaque item is
         # an order of magnitude faster than numpy's strided float transpose for small n.
-        items = drawn.view(np.dtype((np.void, 8 * n))).reshape(Tc, N)
+        items = out.view(np.dtype((np.void, 8 * n))).reshape(Tc, N)
         return np.ascontiguousarray(items.T).view(np.float64).reshape(N, Tc, n)
+
+
+def laplace_from_streams(entropy: int, size: int) -> np.ndarray:
+    """``size`` standard Laplace variates of one block stream (``entropy``, block 0): the sampler alone."""
+    out = np.empty(size)
+    signs = np.empty(size, np.int8)
+    _draw(_block_stream(entropy, 0), out, signs)
+    return np.copysign(out, signs, out=out)

@@ -1,0 +1,46 @@
+"""The simulator's Laplace sampler: its distribution and its chunk-independent streams."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from dpdesign.analysis.simulation.noise import NoiseStream, block_trials, laplace_from_streams
+
+
+def test_sampler_is_standard_laplace_on_a_million_variates():
+    x = laplace_from_streams(12345, 10**6)
+    assert stats.kstest(x, stats.laplace.cdf).pvalue > 1e-3
+    # the magnitude is Exp(1) and independent of the sign: both halves have the same law
+    pos, neg = x[x > 0], -x[x < 0]
+    assert stats.ks_2samp(pos, neg).pvalue > 1e-3
+    assert abs(pos.size / x.size - 0.5) < 4 * 0.5 / np.sqrt(x.size)
+
+
+def test_stream_variates_are_laplace_and_independent_across_agents_and_steps():
+    # 10^6 variates drawn through the stream (several blocks of trials), in the simulator's layout
+    s = NoiseStream(7, 50, 2, 5000, 0, 5000)
+    a, b = s.next(), s.next()
+    assert stats.kstest(a.ravel(), stats.laplace.cdf).pvalue > 1e-3
+    assert abs(np.corrcoef(a[0].ravel(), a[1].ravel())[0, 1]) < 5 / np.sqrt(a[0].size)
+    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 5 / np.sqrt(a.size)
+
+
+@pytest.mark.parametrize("N, n, trials", [(3, 2, 5000), (700, 3, 40), (5000, 1, 7)])
+def test_a_chunk_draws_exactly_its_trials_of_the_whole_run(N, n, trials):
+    b = block_trials(N, n, trials)
+    whole = NoiseStream(3, N, n, trials, 0, trials)
+    ref = [whole.next() for _ in range(3)]
+    # edges on, just before and just after block boundaries, and single-trial chunks
+    cuts = sorted({0, trials, 1, b, b - 1, b + 1, trials - 1, trials // 2} & set(range(trials + 1)))
+    for t0, t1 in zip(cuts[:-1], cuts[1:]):
+        part = NoiseStream(3, N, n, trials, t0, t1)
+        for k in range(3):
+            assert np.array_equal(part.next(), ref[k][:, t0:t1]), (t0, t1, k)
+
+
+def test_other_entropy_other_noise():
+    a = NoiseStream(1, 4, 2, 10, 0, 10).next()
+    b = NoiseStream(2, 4, 2, 10, 0, 10).next()
+    assert not np.array_equal(a, b)
