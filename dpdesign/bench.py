@@ -22,6 +22,7 @@ import numpy as np
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.core.parallel import as_executor, spawn_seeds
+from dpdesign.core.validation import writable_path
 
 if TYPE_CHECKING:
     import networkx as nx
@@ -199,19 +200,72 @@ def _gather(pool: Any, tasks: list, bar) -> list:
     return out
 
 
-def connect_scheduler(address: str) -> Any:
-    """A ``dask.distributed.Client`` connected to a running scheduler (dask is an optional extra)."""
+#: Seconds :func:`connect_scheduler` waits for a scheduler to answer before it gives up.
+SCHEDULER_TIMEOUT = 10.0
+
+
+def _scheduler_problem(address: str, timeout: float) -> str | None:
+    """Why ``address`` is not a Dask scheduler answering within ``timeout`` seconds, or None.
+
+    The probe opens a connection and asks the scheduler's identity, each step under the
+    timeout, in a daemon thread with its own event loop: dask's own ``Client`` start waits
+    forever on a server that never answers the handshake (an HTTP server), and reads a
+    garbage answer's first bytes as a frame length (allocating exabytes).
+    """
+    import asyncio
+    import threading
+
+    async def probe() -> str | None:
+        from distributed.comm import connect
+
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity"}), timeout)
+            reply = await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+        if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+            return f"it answered {str(reply)[:60]!r}, not a scheduler's identity"
+        return None
+
+    outcome: list[str | None] = []
+
+    def run() -> None:
+        try:
+            outcome.append(asyncio.run(probe()))
+        except BaseException as exc:  # noqa: BLE001 - any failure of the probe is the answer
+            silent = isinstance(exc, (TimeoutError, asyncio.TimeoutError)) and not str(exc)
+            outcome.append(f"no answer within {timeout:g} s" if silent else f"{type(exc).__name__}: {str(exc)[:80]}")
+
+    thread = threading.Thread(target=run, daemon=True, name="dpdesign-scheduler-probe")
+    thread.start()
+    thread.join(3 * timeout + 1.0)
+    return outcome[0] if outcome else f"no answer within {timeout:g} s"
+
+
+def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
+    """A ``dask.distributed.Client`` connected to a running scheduler (dask is an optional extra).
+
+    Fails with a ``--scheduler`` message after at most about ``3 * timeout`` seconds
+    (default ``SCHEDULER_TIMEOUT``, 10 s, per step of the connection) when nothing
+    answers, when the address is not a Dask scheduler, or when it answers garbage.
+    """
     try:
         from dask.distributed import Client
     except ImportError:
         raise DpdesignInputError(explain("--scheduler", "dask.distributed installed", "no dask module",
                                          'Install it with pip install "dpdesign[dask]".')) from None
-    try:
-        return Client(address, timeout=5)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise DpdesignInputError(explain("--scheduler", "the address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786)",
-                                         f"{address!r} ({type(exc).__name__}: {str(exc)[:80]})",
-                                         "Start one with: dask scheduler --host 127.0.0.1, and dask worker ADDRESS.")) from None
+    expected = "the address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786)"
+    fix = "Start one with: dask scheduler --host 127.0.0.1, and dask worker ADDRESS."
+    if not isinstance(address, str):
+        raise DpdesignInputError(explain("--scheduler", expected, type(address).__name__, fix))
+    problem = _scheduler_problem(address, timeout)
+    if problem is None:
+        try:
+            return Client(address, timeout=timeout)
+        except Exception as exc:  # noqa: BLE001 - dask raises OSError, TimeoutError, ValueError and more
+            problem = f"{type(exc).__name__}: {str(exc)[:80]}"
+    raise DpdesignInputError(explain("--scheduler", expected, f"{address!r} ({problem})", fix))
 
 
 def _number(kind: type, low: float, *, strict: bool, high: float | None = None, what: str = ""):
@@ -288,6 +342,8 @@ def _bench(args: argparse.Namespace) -> int:
         "c": args.c, "m": args.m, "alpha": args.alpha, "methods": args.methods, "verify": args.verify,
     }
     progress = not args.no_progress and sys.stderr.isatty()
+    writable_path("--json", args.json)
+    writable_path("--csv", args.csv)
     if args.scheduler:
         client = connect_scheduler(args.scheduler)
         try:

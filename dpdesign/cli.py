@@ -179,21 +179,28 @@ def _load_system(args: argparse.Namespace):
         return (*arrays, {})
     from dpdesign.examples import example1, example2
 
-    ex = example1() if args.example == "1" else example2()
+    ex = example1() if args.example in (None, "1") else example2()
     return ex.A, ex.B, ex.C, ex.graph, ({"observer": "reduced", "T": ex.T} if ex.observer == "reduced" else {})
 
 
-def _writable(option: str, path: str | None) -> None:
-    """Refuse an output path that cannot be written before the (long) computation starts."""
+def _figure_path(option: str, path: str | None) -> None:
+    """Refuse a figure path matplotlib cannot write (no folder, or a format it does not know)."""
     import os
 
+    from dpdesign.core.validation import writable_path
+
+    writable_path(option, path)
     if path is None:
         return
-    folder = os.path.dirname(os.path.abspath(path))
-    if os.path.isdir(path) or not os.path.isdir(folder) or not os.access(folder, os.W_OK) or (
-            os.path.exists(path) and not os.access(path, os.W_OK)):
-        raise DpdesignInputError(explain(option, "a writable file path", repr(path),
-                                         "Pass a file in an existing folder you can write to."))
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    if not ext:  # matplotlib writes its default format (PNG)
+        return
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if ext not in formats:
+        raise DpdesignInputError(explain(option, "a figure file whose extension matplotlib writes (" + ", ".join(sorted(formats)) + ")",
+                                         repr(path), "Use e.g. .png or .pdf."))
 
 
 def _write(option: str, path: str, write) -> None:
@@ -225,6 +232,7 @@ def _methods_option(text: str) -> tuple[str, ...]:
 def _tradeoff(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from dpdesign.core.validation import writable_path
     from dpdesign.design.api import design_gains
     from dpdesign.tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
 
@@ -237,8 +245,11 @@ def _tradeoff(args: argparse.Namespace) -> int:
         if not args.accuracy:
             raise DpdesignInputError(explain("--max-rate", "--accuracy as well", "--max-rate alone", "Add --accuracy, or drop --max-rate."))
         _number_option("--max-rate", args.max_rate, "a number in (0, 1)", lambda x: 0 < x < 1)
-    _writable("--json", args.json)
-    _writable("--figure", args.figure)
+    writable_path("--json", args.json)
+    _figure_path("--figure", args.figure)
+    if args.system and args.example is not None:
+        raise DpdesignInputError(explain("--example, --system", "one source of the system", f"--example {args.example} and --system {args.system}",
+                                         "Drop one of them."))
     A, B, C, graph, extra = _load_system(args)
     budgets = np.geomspace(lo, hi, count)
     options = {"c": args.c, "m": args.m, "alpha": args.alpha, **extra}
@@ -328,9 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex2.set_defaults(func=_example2)
     tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",
                         description="Design one system over a range of budgets with each method; print and plot the trade-offs.")
-    source = tr.add_mutually_exclusive_group()
-    source.add_argument("--example", choices=("1", "2"), default="1", help="the paper's Example 1 (default) or 2")
-    source.add_argument("--system", metavar="FILE.npz", help="your system: an .npz with arrays A, B, C and adjacency")
+    # not an argparse mutually exclusive group: it lets an explicit "--example 1" through (it equals the default)
+    tr.add_argument("--example", choices=("1", "2"), default=None, help="the paper's Example 1 (default) or 2")
+    tr.add_argument("--system", metavar="FILE.npz", help="your system: an .npz with arrays A, B, C and adjacency")
     tr.add_argument("--eps", default="0.5:20:8", help="budgets LO:HI[:COUNT], log-spaced (default 0.5:20:8)")
     tr.add_argument("--methods", default="auto,paper", help="comma-separated design methods (default auto,paper)")
     tr.add_argument("--c", type=float, default=1.2, help="noise amplitude c_i for the rate curve (default 1.2)")

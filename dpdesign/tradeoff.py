@@ -83,6 +83,25 @@ def _methods(methods: Any) -> tuple[str, ...]:
     return out
 
 
+# design_gains' keywords a sweep sets itself: the budget (each point's) and the method (``methods``)
+_SWEPT = {"eps_star": "eps_stars", "method": "methods", "objective": "objectives"}
+
+
+def _design_options(options: dict, swept: tuple[str, ...]) -> dict:
+    """The keyword options of a sweep, checked against :func:`dpdesign.design_gains` before any design runs."""
+    import inspect
+
+    known = [name for name, p in inspect.signature(design_gains).parameters.items() if p.kind is p.KEYWORD_ONLY]
+    for name in options:
+        if name in _SWEPT and _SWEPT[name] in swept:
+            raise DpdesignInputError(explain(name, f"no {name} option (the sweep sets it from {_SWEPT[name]})", f"{name}={options[name]!r}"[:60],
+                                             f"Pass it as {_SWEPT[name]}=... instead."))
+        if name not in known:
+            raise DpdesignInputError(explain(name, "a keyword of dpdesign.design_gains (" + ", ".join(k for k in known if k not in _SWEPT) + ")",
+                                             f"{name}={options[name]!r}"[:60], "Drop it or correct its spelling."))
+    return options
+
+
 def _design_point(A, B, C, graph, eps: float, method: str, options: dict) -> tuple[float, dict, str]:
     """One point of the rate curve: (rate, rate parts, reason), NaN with the reason where no design."""
     try:
@@ -190,11 +209,14 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     ----------
     A, B, C, graph : as for :func:`dpdesign.design_gains`.
     eps_stars : budgets (at most ``MAX_POINTS``; sorted on output).
-    methods : design methods to compare, e.g. ``("auto", "paper")``.
+    methods : design methods to compare, e.g. ``("auto", "paper")``; one name (``"paper"``) is
+        one method.
     progress : show a tqdm bar (serial runs only).
     executor : None (serial) or a ``concurrent.futures`` executor / Dask client; each
         (method, budget) point is one task, the result is the same.
-    **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...).
+    **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...);
+        a name it does not take, or ``eps_star``/``method`` (the sweep's own), is refused
+        before any design runs.
 
     Returns
     -------
@@ -214,6 +236,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)
+    design_options = _design_options(design_options, ("eps_stars", "methods"))
     tasks = [(A, B, C, graph, float(e), method, design_options) for method in methods for e in eps]
     points = _run(_design_point, tasks, executor, progress, "trade-off")
     rate, parts, reasons = {}, {}, {}
@@ -382,7 +405,8 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     ----------
     A, B, C, graph : as for :func:`dpdesign.design_gains`.
     eps_stars : budgets (at most ``MAX_POINTS``).
-    methods : design methods; "paper" has no accuracy objective (its accountant is the paper's).
+    methods : design methods (one name is one method); "paper" has no accuracy objective (its
+        accountant is the paper's).
     objectives : subset of ("rate", "accuracy").
     executor : None or an executor; each (method, objective, budget) point is one task.
     progress : tqdm bar (serial runs only).
@@ -415,7 +439,7 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
         raise DpdesignInputError(explain("objectives", "a non-empty tuple of 'rate' and 'accuracy'", repr(objectives)[:60],
                                          "Pass objectives=('rate', 'accuracy')."))
     objectives = tuple(dict.fromkeys(choice("objectives", o, OBJECTIVES) for o in objectives))
-    options = {"c": None, **design_options}
+    options = {"c": None, **_design_options(design_options, ("eps_stars", "methods", "objectives"))}
     max_rate = options.pop("max_rate", None)
     pairs = [(m, o) for m in methods for o in objectives if not (m == "paper" and o == "accuracy")]
     per_objective = {"rate": options, "accuracy": {**options, "c": None, "max_rate": max_rate}}

@@ -118,3 +118,77 @@ def test_a_real_dask_cluster_gives_the_serial_results(dask_client):
     assert on_cluster.chunks == 4
     assert np.array_equal(serial.consensus_trials, on_cluster.consensus_trials)
     assert np.array_equal(serial.observer_ms, on_cluster.observer_ms)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_non_dask_server_fails_within_the_timeout(capsys):
+    import socket
+    import subprocess
+    import time
+
+    pytest.importorskip("distributed")
+    port = _free_port()
+    server = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):  # wait until it listens
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.05)
+        t0 = time.perf_counter()
+        with pytest.raises(dp.DpdesignInputError, match="--scheduler"):
+            connect_scheduler(f"tcp://127.0.0.1:{port}", timeout=2.0)
+        assert time.perf_counter() - t0 < 3 * 2.0 + 2.0  # the stated bound: 3 x timeout, plus slack
+        assert main(["bench", "--systems", "1", "--scheduler", f"tcp://127.0.0.1:{port}", "--no-progress"]) == 2
+        assert "--scheduler" in capsys.readouterr().err
+    finally:
+        server.terminate()
+        server.wait(10)
+
+
+def test_a_server_answering_garbage_is_refused():
+    import socket
+    import threading
+
+    pytest.importorskip("distributed")
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(4)
+    port = listener.getsockname()[1]
+    stop = threading.Event()
+
+    def answer() -> None:
+        listener.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                conn, _ = listener.accept()
+            except OSError:
+                continue
+            with conn:
+                conn.sendall(b"\xff" * 64)  # read as a frame count, this asked numpy for exabytes
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        with pytest.raises(dp.DpdesignInputError, match="--scheduler"):
+            connect_scheduler(f"tcp://127.0.0.1:{port}", timeout=2.0)
+    finally:
+        stop.set()
+        thread.join(5)
+        listener.close()
+
+
+def test_connect_scheduler_reaches_a_real_scheduler(dask_client):
+    client = connect_scheduler(dask_client.scheduler.address, timeout=5.0)
+    try:
+        assert client.submit(sum, [1, 2]).result() == 3
+    finally:
+        client.close()

@@ -215,3 +215,148 @@ def test_bad_cli_option_exits_2_naming_it(command, option, value, capsys):
     captured = capsys.readouterr()
     assert code == 2, (command, option, value, captured.out[-300:])
     assert option in captured.err and "Traceback" not in captured.err
+
+
+# --------------------------------------------------------------------------- the outside campaign's reproductions
+
+
+def refused(argument: str, fn, *args, **kwargs) -> str:
+    """The call raises a DpdesignError whose message names ``argument``; the message."""
+    with deadline(), warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning instead of a refusal (ComplexWarning) fails too
+        with pytest.raises(dp.DpdesignError) as info:
+            fn(*args, **kwargs)
+    assert str(info.value).startswith(argument + ":"), str(info.value)
+    return str(info.value)
+
+
+class NoFutures:
+    """An executor whose submit returns None."""
+
+    def submit(self, fn, *args):
+        return None
+
+
+def test_an_executor_without_futures_is_named():
+    d = dp.analyze(EX.A, EX.B, EX.C, EX.graph, K=EX.K, L=EX.L, g=EX.g, c=EX.c, m=EX.m, alpha=EX.alpha)
+    refused("executor", dp.simulate, d, steps=3, trials=4, executor=NoFutures())
+    from dpdesign.core.parallel import run_tasks
+
+    refused("executor", run_tasks, abs, [(-1,), (2,)], NoFutures())
+
+
+@pytest.mark.parametrize("max_iter", ["abc", 2.5, 0, True])
+def test_solve_mare_max_iter_is_an_integer(max_iter):
+    from dpdesign.synthesis.riccati import solve_mare
+
+    refused("max_iter", solve_mare, EX.A, EX.B, 0.9, max_iter=max_iter)
+
+
+def test_solve_mare_out_of_iterations_says_so_not_below_gamma_star():
+    from dpdesign.synthesis.riccati import critical_gamma, solve_mare
+
+    # A = 2, B = 1: gamma* = 1 - 1/4 (Sinopoli et al., scalar case); one step from P = I does not reach P(0.8)
+    A, B = [[2.0]], [[1.0]]
+    assert critical_gamma(A, B) == pytest.approx(0.75)
+    assert "max_iter = 1" in refused("max_iter", solve_mare, A, B, 0.8, max_iter=1)
+    assert solve_mare(A, B, 0.8).shape == (1, 1)
+    # below gamma* the refusal stays about gamma, whatever max_iter
+    refused("gamma", solve_mare, A, B, 0.7, max_iter=1)
+
+
+@pytest.mark.parametrize("gamma", [[0.9], np.array([0.9]), 0.9 + 0j, np.complex128(0.9)])
+def test_solve_mare_gamma_is_one_real_number(gamma):
+    from dpdesign.synthesis.riccati import solve_mare
+
+    refused("gamma", solve_mare, EX.A, EX.B, gamma)
+
+
+def test_rate_tradeoff_refuses_unknown_and_swept_options():
+    from dpdesign.tradeoff import accuracy_tradeoff, rate_tradeoff
+
+    refused("foo", rate_tradeoff, EX.A, EX.B, EX.C, EX.graph, [2.0, 5.0], foo=1)
+    refused("eps_star", rate_tradeoff, EX.A, EX.B, EX.C, EX.graph, [2.0, 5.0], eps_star=3.0)
+    refused("method", rate_tradeoff, EX.A, EX.B, EX.C, EX.graph, [2.0, 5.0], method="paper")
+    refused("objective", accuracy_tradeoff, EX.A, EX.B, EX.C, EX.graph, [2.0], objective="rate")
+    refused("foo", accuracy_tradeoff, EX.A, EX.B, EX.C, EX.graph, [2.0], foo=1)
+
+
+def test_rate_tradeoff_takes_one_method_name_as_that_method():
+    from dpdesign.tradeoff import rate_tradeoff
+
+    one = rate_tradeoff(EX.A, EX.B, EX.C, EX.graph, [5.0], methods="paper", c=1.2, m=0.5)
+    both = rate_tradeoff(EX.A, EX.B, EX.C, EX.graph, [5.0], methods=("paper",), c=1.2, m=0.5)
+    assert list(one.rate) == ["paper"] and np.array_equal(one.rate["paper"], both.rate["paper"])
+
+
+def test_ragged_inputs_are_named():
+    refused("c", dp.design_gains, EX.A, EX.B, EX.C, EX.graph, 5.0, c=[[1.2] * 5, [1.2] * 4])
+    refused("B", dp.design_gains, EX.A, [[1.0], [1.0, 2.0]], EX.C, EX.graph, 5.0)
+    refused("A", dp.design_gains, [[1.0, 0.0], [0.0]], EX.B, EX.C, EX.graph, 5.0)
+
+
+@pytest.mark.parametrize("name", ["eps_star", "m", "c", "alpha"])
+def test_complex_scalars_are_refused_even_when_real_valued(name):
+    kwargs = {"eps_star": 5.0, "m": 1.0, "c": 2.0, "alpha": 0.5}
+    kwargs[name] = complex(kwargs[name])
+    eps = kwargs.pop("eps_star")
+    refused(name, dp.design_gains, EX.A, EX.B, EX.C, EX.graph, eps, **kwargs)
+
+
+def test_a_complex_adjacency_is_refused_as_a_complex_networkx_weight_is():
+    W = nx.to_numpy_array(EX.graph)
+    refused("graph", dp.design_gains, EX.A, EX.B, EX.C, W.astype(complex), 5.0)
+    import scipy.sparse as sp
+
+    refused("graph", dp.design_gains, EX.A, EX.B, EX.C, sp.csr_array(W.astype(complex)), 5.0)
+    G = nx.cycle_graph(5)
+    nx.set_edge_attributes(G, 1 + 0j, "weight")
+    refused("graph", dp.design_gains, EX.A, EX.B, EX.C, G, 5.0)
+
+
+def test_analyze_accountant_none_is_the_sound_one_as_documented():
+    args = (EX.A, EX.B, EX.C, EX.graph)
+    opts = {"K": EX.K, "L": EX.L, "g": EX.g, "c": EX.c, "m": EX.m, "alpha": EX.alpha}
+    none, tight = dp.analyze(*args, accountant=None, **opts), dp.analyze(*args, accountant="tight", **opts)
+    assert none.accountant == "tight" and np.array_equal(none.epsilon_i, tight.epsilon_i)
+    assert "None" in dp.analyze.__doc__.split("accountant :")[1].split("T :")[0]
+
+
+@pytest.mark.parametrize("time_limit", [-1.0, 0.0, np.inf, np.nan, "5"])
+def test_exact_worst_pair_time_limit_is_positive(time_limit):
+    from dpdesign.analysis.pairs.milp import exact_worst_pair
+
+    d = dp.analyze(EX.A, EX.B, EX.C, EX.graph, K=EX.K, L=EX.L, g=EX.g, c=EX.c, m=EX.m, alpha=EX.alpha)
+    refused("time_limit", exact_worst_pair, d, 0, steps=2, time_limit=time_limit)
+
+
+def test_a_scalar_a_beside_a_matrix_b_blames_a():
+    message = refused("A", dp.design_gains, 5.0, EX.B, EX.C, EX.graph, 5.0)
+    assert "2 x 2" in message
+    refused("B", dp.design_gains, EX.A, [[1.0], [0.0], [0.0]], EX.C, EX.graph, 5.0)
+    refused("C", dp.design_gains, EX.A, EX.B, [[1.0, 0.0, 0.0]], EX.graph, 5.0)
+
+
+def test_tradeoff_cli_refuses_two_sources_and_bad_figure_extension(tmp_path, capsys):
+    path = tmp_path / "good.npz"
+    np.savez(path, A=EX.A, B=EX.B, C=EX.C, adjacency=nx.to_numpy_array(EX.graph))
+    for example in ("1", "2"):
+        assert main(["tradeoff", "--example", example, "--system", str(path), "--no-progress"]) == 2
+        assert "--example, --system" in capsys.readouterr().err
+    assert main(["tradeoff", "--figure", str(tmp_path / "x.badext"), "--eps", "1:2:2", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--figure" in err and "png" in err
+    assert main(["tradeoff", "--figure", "/nonexistent/x.png", "--eps", "1:2:2", "--no-progress"]) == 2
+    assert "--figure" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option", ["--json", "--csv"])
+def test_bench_refuses_an_unwritable_output_before_running(option, capsys, monkeypatch):
+    from dpdesign import bench
+
+    def never(*args, **kwargs):
+        raise AssertionError("the bench ran before its output path was checked")
+
+    monkeypatch.setattr(bench, "run_bench", never)
+    assert main(["bench", "--systems", "1", option, "/nonexistent/b.json", "--no-progress"]) == 2
+    assert option in capsys.readouterr().err

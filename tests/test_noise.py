@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy import stats
 
-from dpdesign.analysis.simulation.noise import NoiseStream, block_trials, laplace_from_streams
+from dpdesign.analysis.simulation.noise import (
+    NoiseStream,
+    block_trials,
+    laplace_from_streams,
+)
 
 
 def test_sampler_is_standard_laplace_on_a_million_variates():
@@ -34,7 +40,7 @@ def test_a_chunk_draws_exactly_its_trials_of_the_whole_run(N, n, trials):
     ref = [whole.next() for _ in range(3)]
     # edges on, just before and just after block boundaries, and single-trial chunks
     cuts = sorted({0, trials, 1, b, b - 1, b + 1, trials - 1, trials // 2} & set(range(trials + 1)))
-    for t0, t1 in zip(cuts[:-1], cuts[1:]):
+    for t0, t1 in itertools.pairwise(cuts):
         part = NoiseStream(3, N, n, trials, t0, t1)
         for k in range(3):
             assert np.array_equal(part.next(), ref[k][:, t0:t1]), (t0, t1, k)

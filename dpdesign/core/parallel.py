@@ -58,7 +58,15 @@ def run_tasks(fn: Callable[..., T], arguments: Iterable[Sequence[Any]], executor
     arguments = list(arguments)
     if pool is None:
         return [fn(*args) for args in arguments]
-    futures = [pool.submit(fn, *args) for args in arguments]
+    futures = []
+    for args in arguments:
+        future = pool.submit(fn, *args)
+        if not callable(getattr(future, "result", None)):
+            raise DpdesignInputError(explain(
+                "executor", "an executor whose submit returns a future (an object with a result() method)",
+                f"{type(pool).__name__}.submit returned {type(future).__name__}",
+                "Pass a concurrent.futures.Executor (e.g. ThreadPoolExecutor(2)) or a dask.distributed.Client."))
+        futures.append(future)
     return [future.result() for future in futures]
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "integer",
     "readonly",
     "as_rng",
+    "writable_path",
 ]
 
 
@@ -62,31 +63,34 @@ def as_matrix(name: str, value: Any, *, rows: int | None = None, cols: int | Non
 
 
 def _real_array(name: str, value: Any, expected: str, fix: str) -> np.ndarray:
-    """``value`` as a float array; strings, None, objects and complex numbers with an imaginary part are refused."""
+    """``value`` as a float array; strings, None, objects, ragged nests and complex numbers are refused.
+
+    Complex input is refused even with a zero imaginary part (``2 + 0j``), as a complex
+    networkx weight is: dpdesign's models are real, and a complex value is a slip upstream.
+    """
     if value is None or isinstance(value, (str, bytes)):
         raise DpdesignInputError(explain(name, expected, _describe(value), fix))
     try:
         arr = np.asarray(value)
-    except (TypeError, ValueError):
-        raise DpdesignInputError(explain(name, expected, _describe(value), fix)) from None
-    if arr.dtype.kind not in "biufc":
-        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
+    except (TypeError, ValueError):  # ValueError: a ragged nest of lists
+        raise DpdesignInputError(explain(name, expected + " (rows of equal length)", _describe(value), fix)) from None
     if arr.dtype.kind == "c":
-        if np.any(np.imag(arr) != 0):
-            raise DpdesignInputError(explain(name, expected + " (real)", "complex entries with nonzero imaginary part",
-                                             f"Pass the real {name}; dpdesign's models are real."))
-        arr = np.real(arr)
+        raise DpdesignInputError(explain(name, expected + " (real)", f"complex {_describe(value)}",
+                                         f"Pass the real {name} (e.g. its .real); dpdesign's models are real."))
+    if arr.dtype.kind not in "biuf":
+        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
     arr = np.array(arr, dtype=float)
     return arr
 
 
 def _real_scalar(name: str, value: Any, expected: str, fix: str) -> float:
+    """A real number: a 0-d value, never a one-element list or array (those are refused)."""
     if isinstance(value, (bool, np.bool_)):
         raise DpdesignInputError(explain(name, expected, repr(value), fix))
     arr = _real_array(name, value, expected, fix)
-    if arr.ndim != 0 and arr.size != 1:
-        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
-    return float(arr.reshape(()))
+    if arr.ndim != 0:
+        raise DpdesignInputError(explain(name, expected + " (a single number, not a list)", _describe(value), fix))
+    return float(arr)
 
 
 def positive_finite(name: str, value: Any) -> float:
@@ -107,7 +111,8 @@ def open_unit_interval(name: str, value: Any) -> float:
 
 def per_agent(name: str, value: Any, n_agents: int, *, check=positive_finite) -> np.ndarray:
     """Broadcast a scalar or length-N sequence to a length-N float array, each entry checked."""
-    if np.ndim(value) == 0:
+    arr = _real_array(name, value, f"a number or {n_agents} numbers", f"Pass {name} as a scalar or a length-{n_agents} list.")
+    if arr.ndim == 0:
         return np.full(n_agents, check(name, value))
     arr = _real_array(name, value, f"a number or {n_agents} numbers", f"Pass {name} as a scalar or a length-{n_agents} list.")
     if arr.ndim != 1:
@@ -161,3 +166,21 @@ def as_rng(rng: Any) -> np.random.Generator:
             raise DpdesignInputError(explain("rng", "None, a non-negative int or a numpy Generator", repr(rng), "Pass a seed >= 0."))
         return np.random.default_rng(rng)
     raise DpdesignInputError(explain("rng", "None, an int seed or a numpy Generator", _describe(rng), "Pass rng=0 or rng=np.random.default_rng(0)."))
+
+
+def writable_path(option: str, path: str | None) -> None:
+    """Refuse an output path that cannot be written, before the (long) computation starts.
+
+    ``option`` names the argument or command-line option in the message; None is no path.
+    """
+    import os
+
+    if path is None:
+        return
+    if not isinstance(path, (str, os.PathLike)):
+        raise DpdesignInputError(explain(option, "a file path", _describe(path), "Pass a path such as out/result.json."))
+    folder = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path) or not os.path.isdir(folder) or not os.access(folder, os.W_OK) or (
+            os.path.exists(path) and not os.access(path, os.W_OK)):
+        raise DpdesignInputError(explain(option, "a writable file path", repr(path),
+                                         "Pass a file in an existing folder you can write to."))

@@ -199,7 +199,7 @@ def _consensus_pair(system: System, observer: str, T: Any):
 
 
 def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
-            accountant: str = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
+            accountant: str | None = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
             lyapunov=None) -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
@@ -221,8 +221,10 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     m, alpha : float
         Neighbouring envelope ``||dy(k)||_1 <= m alpha^k``.
     observer : {"full", "reduced"}
-    accountant : {"tight", "paper"}
+    accountant : {"tight", "paper"} or None
         "tight" (sound, default) or "paper" (Corollaries 5 (closed-form epsilon, full order) / 10 (closed-form epsilon, reduced order)).
+        None means the gains' own accountant, as in :func:`design_gains`: given gains have
+        no method of their own, so it is the sound "tight".
     T : array_like, optional
         Reduced-order transform the gains are written in; required for ``observer="reduced"``.
     eps_star : float, optional

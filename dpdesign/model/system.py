@@ -202,6 +202,14 @@ class System:
             )
 
 
+def _ndim(value: Any) -> int | None:
+    """``np.ndim(value)``, or None for what numpy cannot read as an array (as_matrix then names it)."""
+    try:
+        return np.ndim(value)
+    except (TypeError, ValueError):
+        return None
+
+
 def as_system(A: Any, B: Any = None, C: Any = None, *, check: bool = True) -> System:
     """Validate (A, B, C), or a discrete-time ``control.StateSpace`` passed as ``A``.
 
@@ -250,8 +258,17 @@ def as_system(A: Any, B: Any = None, C: Any = None, *, check: bool = True) -> Sy
     if A.shape[0] != A.shape[1]:
         raise DpdesignInputError(explain("A", "a square matrix", f"shape {A.shape}", "A must be n x n."))
     n = A.shape[0]
-    B = as_matrix("B", B, rows=n, cols=1 if np.ndim(B) == 1 else None)
-    C = as_matrix("C", C, cols=n)
+    B = as_matrix("B", B, cols=1 if _ndim(B) == 1 else None)
+    C = as_matrix("C", C)
+    # B and C are checked against A, but the odd one out may be A (a scalar A = 5.0 beside a 2 x 1 B)
+    rows, cols = B.shape[0], C.shape[1]
+    if rows == cols != n:
+        raise DpdesignInputError(explain("A", f"{rows} x {rows} (B has {rows} rows and C {cols} columns)", f"shape {A.shape}",
+                                         f"Give A {rows} rows and columns, or fix B and C."))
+    if rows != n:
+        raise DpdesignInputError(explain("B", f"{n} rows (A is {n} x {n})", f"shape {B.shape}", f"Give B {n} rows."))
+    if cols != n:
+        raise DpdesignInputError(explain("C", f"{n} columns (A is {n} x {n})", f"shape {C.shape}", f"Give C {n} columns."))
     for name, M in (("A", A), ("B", B), ("C", C)):
         big = float(np.max(np.abs(M)))
         if big > MAX_ENTRY:

@@ -20,7 +20,7 @@ from dpdesign.core.errors import (
 )
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.model.system import uncontrollable_modes
-from dpdesign.core.validation import as_matrix, positive_finite
+from dpdesign.core.validation import as_matrix, integer, positive_finite
 from dpdesign.synthesis.lmi import MARGIN_TOL, critical_gamma_program
 
 __all__ = ["solve_mare", "critical_gamma", "mare_residual", "riccati_interval", "mare_gain"]
@@ -92,7 +92,7 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
     gamma : float in (0, 1]
         Must exceed :func:`critical_gamma`.
     max_iter : int
-        Fixed-point iterations before giving up.
+        Fixed-point iterations before giving up (an integer >= 1).
     return_gain : bool
         Also return the closed-loop poles and the gain, as ``control.dare`` returns
         ``(X, L, G)``.
@@ -115,6 +115,8 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
     ------
     InfeasibleDesignError
         When gamma is at or below the critical value (the iteration diverges).
+    SolverFailedError
+        When gamma is above it but ``max_iter`` iterations did not reach the solution.
 
     Notes
     -----
@@ -125,7 +127,17 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
     gamma = positive_finite("gamma", gamma)
     if not gamma <= 1:
         raise DpdesignInputError(explain("gamma", "a number in (0, 1]", repr(gamma), "Pass 0 < gamma <= 1."))
-    P = _mare_solution(A, B, gamma, max_iter)
+    max_iter = integer("max_iter", max_iter, minimum=1, fix="Pass max_iter as a positive integer (default 20000).")
+    try:
+        P = _mare_solution(A, B, gamma, max_iter)
+    except InfeasibleDesignError:
+        crit = critical_gamma(A, B)
+        if gamma <= crit:
+            raise
+        # above gamma* the equation has a solution: the iterations ran out before reaching it
+        raise SolverFailedError(explain("max_iter", f"enough iterations to reach the solution at gamma = {gamma:.6g} "
+                                        f"(above gamma* = {crit:.6g}, so one exists)", f"max_iter = {max_iter}",
+                                        "Pass a larger max_iter (default 20000).")) from None
     if not return_gain:
         return P
     F = mare_gain(A, B, P)

@@ -19,7 +19,7 @@ from dpdesign.analysis.pairs.losses import pair_losses
 from dpdesign.analysis.pairs.responses import impulse_response
 from dpdesign.analysis.pairs.vertices import vertex_dy
 from dpdesign.core.errors import SolverFailedError, explain
-from dpdesign.core.validation import integer
+from dpdesign.core.validation import integer, positive_finite
 from dpdesign.design.result import check_design
 
 __all__ = ["ExactPair", "exact_worst_pair"]
@@ -60,7 +60,7 @@ def exact_worst_pair(design, agent: int, steps: int = 12, *, lags: int | None = 
     steps : dy steps (1..64); the binaries grow with ``(steps + lags) * dim(beta)``.
     lags : response lags modelled after the last dy step; default: where the response's tail
         falls below 1e-6 of its sum (at most 400).
-    time_limit : seconds for HiGHS.
+    time_limit : seconds for HiGHS, a positive finite number.
 
     Returns
     -------
@@ -74,6 +74,7 @@ def exact_worst_pair(design, agent: int, steps: int = 12, *, lags: int | None = 
     check_design(design)
     agent = check_agent(design, agent)
     steps = integer("steps", steps, minimum=1, maximum=64, fix="Pass a short steps such as 12 (the MILP grows exponentially with it).")
+    time_limit = positive_finite("time_limit", time_limit)
     resp = impulse_response(design, agent)
     T_full, nb, q = resp.lag.shape
     if lags is None:

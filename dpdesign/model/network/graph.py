@@ -139,6 +139,15 @@ def _from_networkx(graph: Any) -> sp.csr_array:
 
 
 def _from_matrix(graph: Any) -> sp.csr_array:
+    kind = graph.dtype.kind if sp.issparse(graph) else None
+    if kind is None:
+        try:
+            kind = np.asarray(graph).dtype.kind
+        except (TypeError, ValueError):
+            kind = "O"
+    if kind == "c":  # as a complex networkx weight is: numpy would drop the imaginary part with a warning
+        raise GraphError(explain("graph", "real edge weights", "a complex adjacency matrix",
+                                 "Pass the real weights (e.g. W.real); the paper's graphs are real."))
     if sp.issparse(graph):
         mat = sp.csr_array(graph, dtype=float, copy=True)
     else:
