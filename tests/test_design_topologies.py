@@ -203,3 +203,20 @@ def test_directed_switching_set_gets_a_gentler_gain_when_the_designed_one_switch
                 prod = loops[l] @ prod
             worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(prod)))) ** (1 / p))
     assert worst <= d.consensus.switching.radius + 1e-12 < 1
+
+
+def test_switching_budget_refusal_names_the_least_amplitude_that_designs():
+    import re
+
+    A, B, C = [[0.9, 0.2], [0, 1.02]], [[0], [1]], [[1, 0]]
+    graphs = [nx.cycle_graph(8), nx.star_graph(7), nx.path_graph(8)]
+    opts = {"m": 1.0, "alpha": 0.5}
+    with pytest.raises(dp.BudgetInfeasibleError) as info:
+        dp.design_gains(A, B, C, graphs, 5.0, c=2.0, **opts)
+    message = str(info.value)
+    least = float(re.search(r"Raise c to at least ([0-9.]+)", message).group(1))
+    assert 2.0 < least <= 3.5  # c = 3.5 designs (rate 0.991), so the least c is at most that
+    # the named c is enough (it is rounded up) and a percent less is not: it is the least over the pairs tried
+    assert dp.design_gains(A, B, C, graphs, 5.0, c=least, **opts).certified
+    with pytest.raises(dp.BudgetInfeasibleError, match="Raise c to at least"):
+        dp.design_gains(A, B, C, graphs, 5.0, c=0.99 * least, **opts)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
+from dpdesign.core.errors import BudgetInfeasibleError, DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.budget.switching import switching_noise_schedule
@@ -131,10 +131,53 @@ def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency
                                                        "Raise eps_star or c."))
     if reason is not None:
         if why is not None:
-            why.append((label, reason))
+            why.append((label, reason, priv if _budget_only(reason, slowest, floor) else None))
         return None
     rate = float(max(cert.radius, obs.radius, np.max(g)))
     return SwitchingCandidate(cons, obs, cert, priv, g, c, rate, label)
+
+
+def _budget_only(reason: Exception, slowest: float, floor: np.ndarray) -> bool:
+    """Whether a pair failed on the budget alone (its dynamics contract; more noise or budget would do)."""
+    return isinstance(reason, BudgetInfeasibleError) and slowest < ALMOST_ONE and not np.any(floor >= 1)
+
+
+def _round(x: float, up: bool) -> float:
+    """``x`` to 4 significant digits, rounded up (a least value) or down (a largest value)."""
+    scale = 10.0 ** (np.floor(np.log10(abs(x))) - 3)
+    return float((np.ceil if up else np.floor)(x / scale * (1 - 1e-12 if up else 1 + 1e-12)) * scale)
+
+
+def _budget_fix(switching: SwitchingNetwork, tried: list, c: np.ndarray, eps_star: float,
+                adjacency: Neighbouring) -> InfeasibleDesignError | None:
+    """The refusal naming the least c (or largest m, or least eps_star) that works with some pair tried, or None.
+
+    Epsilon is proportional to m / c and decreasing in g (the switching accountant), so a pair
+    that contracts meets the budget exactly when its largest ``epsilon_i`` at ``g -> 1`` is at
+    most eps_star; the factor it misses by is ``s = max_i epsilon_i(g -> 1) / eps_star``, and
+    the least s over the pairs gives the fix.
+    """
+    best = None
+    for label, _, priv in tried:
+        if priv is None:
+            continue
+        eps = switching_epsilon(priv, c, np.full(switching.N, ALMOST_ONE), adjacency)
+        factor = float(np.max(eps)) / eps_star
+        if np.isfinite(factor) and (best is None or factor < best[0]):
+            best = (factor, label)
+    if best is None:
+        return None
+    factor, label = best
+    common = np.ptp(c) == 0
+    amplitude = (f"Raise c to at least {_round(float(c[0]) * factor, True):.4g}" if common else
+                 f"Raise every c_i by a factor of at least {_round(factor, True):.4g}")
+    return BudgetInfeasibleError(explain(
+        "eps_star", "a budget reachable with noise decay g_i < 1 for every switching signal by one of the gain pairs "
+        "with proven switching consensus",
+        f"even g_i -> 1 misses {eps_star:g} with each of the {len(tried)} pairs tried (the closest, {label}, "
+        f"reaches {eps_star * factor:.4g})",
+        f"{amplitude}; or lower m below {_round(adjacency.m / factor, False):.4g}; or raise eps_star above "
+        f"{_round(eps_star * factor, True):.4g} (the least change over all pairs tried; then {label} is certified)."))
 
 
 def design_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], *,
@@ -163,8 +206,9 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     NotConsensusableError
         No K with a proven switching-consensus certificate, with the reasons.
     BudgetInfeasibleError, InfeasibleDesignError
-        Consensus is proven but no gain pair's noise meets eps_star (the first pair's
-        reason, with the c, m or eps_star that would do).
+        Consensus is proven but no gain pair's noise meets eps_star: the least c (or the
+        largest m, or the least eps_star) with which some pair tried is certified; when no
+        pair's dynamics contract, the first pair's reason.
     """
     Ac, Bc = consensus_pair
     gains, reasons = [], []
@@ -197,8 +241,12 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
                     "graphs, or more inputs." + (f" Gains scaled by {', '.join(f'{t:g}' for t in GAIN_SHARES)} were tried too."
                                                   if switching.directed and K is None else "")))
     if not found:
-        # consensus is proven: the budget is what fails; say so with the first pair's numbers (and its error class)
-        label, exc = budget[0]
+        # consensus is proven: the budget is what fails.  Name the least c, m or eps_star that some
+        # pair would meet (as fixed-graph refusals do); only when no pair contracts, the first reason.
+        fix = None if c is None else _budget_fix(switching, budget, np.asarray(c, dtype=float), eps_star, adjacency)
+        if fix is not None:
+            raise fix from None
+        label, exc, _ = budget[0]
         raise type(exc)(f"{exc} (the first of {len(budget)} gain pairs with proven switching consensus: {label})") from None
     found.sort(key=lambda cand: cand.rate)
     if found:
