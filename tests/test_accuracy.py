@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dpdesign as dp
+from dpdesign.core.parallel import spawn_seeds
 from dpdesign.design.api import accuracy
 from dpdesign.model.agreement import agreement_msd, agreement_offset, average_amplitude
 from dpdesign.bench import random_case
@@ -257,7 +258,10 @@ def test_accuracy_objective_beats_rate_and_the_grid(which):
     # brute force: no common decay on a grid does better (each grid point is a fresh analyze)
     lower = max(float(np.max(np.abs(np.linalg.eigvals(rate.system.A - rate.L @ rate.system.C)))) if ex.observer == "full" else 0.0,
                 ex.alpha)
-    for g in np.linspace(max(lower, 0.55), 0.999, 12):
+    # the default rate ceiling: at most twice the rate objective's convergence time
+    ceiling = 1 - (1 - rate.rate) / 2
+    assert np.max(acc.g) <= ceiling and acc.rate <= ceiling
+    for g in np.linspace(max(lower, 0.55), min(0.999, ceiling), 12):
         try:
             dev = _deviation_of(ex, rate.K, rate.L, g, eps_star, **kw)
         except dp.DpdesignError:
@@ -270,7 +274,8 @@ def test_accuracy_objective_under_a_rate_ceiling_and_with_auto():
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=None, m=ex.m, alpha=ex.alpha, method="riccati",
                         objective="accuracy", max_rate=0.9)
     assert np.max(d.g) <= 0.9 and d.rate <= 0.9 and d.certified
-    free = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=None, m=ex.m, alpha=ex.alpha, method="riccati", objective="accuracy")
+    free = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=None, m=ex.m, alpha=ex.alpha, method="riccati", objective="accuracy",
+                           max_rate=0.999)
     assert accuracy(free, steps=1).deviation <= accuracy(d, steps=1).deviation
     auto_rate = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=None, m=ex.m, alpha=ex.alpha)
     auto_acc = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, c=None, m=ex.m, alpha=ex.alpha, objective="accuracy")
@@ -345,3 +350,16 @@ def test_accuracy_result_api(tmp_path):
             accuracy(d, steps=bad)
     with pytest.raises(dp.DpdesignInputError, match="design"):
         accuracy({"K": 1})
+
+
+def test_accuracy_objective_default_ceiling_keeps_a_usable_rate():
+    # without a ceiling the least offset sat at g_i = 1 - 1e-9 (rate printed as 1); the default is
+    # at most twice the rate objective's convergence time, and a higher ceiling is honoured
+    A, B, C, G = random_case(np.random.default_rng(spawn_seeds(0, 10)[0]))
+    rate = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5)
+    acc = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5, objective="accuracy")
+    ceiling = 1 - (1 - rate.rate) / 2
+    assert acc.certified and acc.rate <= ceiling * (1 + 1e-12) and np.max(acc.g) <= ceiling
+    assert accuracy(acc, steps=1).deviation <= accuracy(rate, steps=1).deviation
+    loose = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5, objective="accuracy", max_rate=0.99)
+    assert np.max(loose.g) <= 0.99 and accuracy(loose, steps=1).deviation <= accuracy(acc, steps=1).deviation * (1 + 1e-9)

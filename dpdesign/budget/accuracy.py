@@ -32,7 +32,11 @@ from dpdesign.privacy.dynamics import GainPrivacy
 __all__ = ["SCHEDULE_GRID", "accuracy_schedule"]
 
 #: Coarse grid points per degree class before the bounded 1-D refinement.
-SCHEDULE_GRID = 40
+SCHEDULE_GRID = 12
+
+# Relative tolerance of the refinement in g (the deviation is flat at its minimum: a finer g
+# changes it by the square of the step).
+_XATOL = 1e-6
 
 
 def _unit_epsilon(priv: GainPrivacy, cls: np.ndarray, g: np.ndarray, neighbouring: Neighbouring, bound: str | None) -> np.ndarray:
@@ -57,7 +61,10 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbo
     (eps_1 falls) but keeps it longer (phi rises), so the best g is often interior.  A
     coarse grid of ``SCHEDULE_GRID`` points, then a bounded Brent search around the best
     one, and the rate objective's choice ``max(floor_i, max(rho(M_i), alpha) + G_MARGIN)``
-    is always a candidate, so the result is never worse than it.
+    is always a candidate, so the result is never worse than it.  The grid and the Brent
+    steps price with the triangle bound (a sound upper bound, a thousandth of the vertex
+    bound's cost); the searched decay is then kept only where the requested bound (vertex
+    by default) says it beats the rate objective's, and c comes from the requested bound.
 
     Parameters
     ----------
@@ -106,15 +113,20 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbo
                                             f"the accountant's lower limit {np.max(lower):.6g}", f"{max_rate:g}",
                                             "Raise max_rate, or let the rate objective pick the fastest schedule."))
     _, phi = unit_deviation(A, G, back=back, steps=horizon)
+    # The search prices with the triangle bound (a sound upper bound, milliseconds a point) and only
+    # the final comparison and c use the requested bound (the vertex bound's branch and bound takes
+    # ~50 ms a point: the grid and Brent steps with it took 20 to 80 s a design).
+    search_bound = "triangle" if bound in (None, "vertex") else bound
 
-    def cost(cls: np.ndarray, g: np.ndarray) -> np.ndarray:
+    def cost(cls: np.ndarray, g: np.ndarray, which: str | None) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):
-            return _unit_epsilon(priv, cls, g, neighbouring, bound) ** 2 * phi(g)
+            return _unit_epsilon(priv, cls, g, neighbouring, which) ** 2 * phi(g)
 
-    best_g = np.minimum(rate_g, hi)
-    best = cost(classes, best_g)
+    rate_choice = np.minimum(rate_g, hi)
+    best_g = rate_choice.copy()
+    best = cost(classes, best_g, search_bound)
     grid = np.linspace(0.0, 1.0, SCHEDULE_GRID)[None, :] * (hi - lower)[:, None] + lower[:, None]  # (classes, grid)
-    values = cost(np.repeat(classes, SCHEDULE_GRID), grid.ravel()).reshape(grid.shape)
+    values = cost(np.repeat(classes, SCHEDULE_GRID), grid.ravel(), search_bound).reshape(grid.shape)
     values[~np.isfinite(values)] = np.inf
     for k, cls in enumerate(classes):
         j = int(np.argmin(values[k]))
@@ -122,10 +134,18 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbo
             best[k], best_g[k] = values[k, j], grid[k, j]
         a, b = grid[k, max(j - 1, 0)], grid[k, min(j + 1, SCHEDULE_GRID - 1)]
         if b > a and np.isfinite(values[k, j]):
-            res = scipy.optimize.minimize_scalar(lambda x: float(cost(np.array([cls]), np.array([x]))[0]), bounds=(a, b),
-                                                 method="bounded", options={"xatol": 1e-10 * max(b, 1e-300)})
+            res = scipy.optimize.minimize_scalar(lambda x: float(cost(np.array([cls]), np.array([x]), search_bound)[0]),
+                                                 bounds=(a, b), method="bounded", options={"xatol": _XATOL * max(b, 1e-300)})
             if np.isfinite(res.fun) and res.fun < best[k]:
                 best[k], best_g[k] = float(res.fun), float(res.x)
+    if search_bound != bound:
+        # under the bound that prices c, keep the rate objective's g wherever the searched one is not better
+        searched = np.flatnonzero(best_g != rate_choice)
+        if searched.size:
+            true_new = cost(classes[searched], best_g[searched], bound)
+            true_rate = cost(classes[searched], rate_choice[searched], bound)
+            worse = ~(true_new < true_rate)
+            best_g[searched[worse]] = rate_choice[searched[worse]]
     g = best_g[np.searchsorted(classes, priv.idx)]
     c = _unit_epsilon(priv, priv.idx, g, neighbouring, bound) / eps_star
     return g, c

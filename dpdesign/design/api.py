@@ -327,7 +327,11 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         (:func:`dpdesign.budget.accuracy.accuracy_schedule`; for method="auto" the gains the
         search picks get that schedule).  With c given both objectives coincide.
     max_rate : float, optional
-        Ceiling on the noise decays g_i for ``objective="accuracy"``.
+        Ceiling on the noise decays g_i for ``objective="accuracy"``.  Default: the rate
+        objective's certified rate rho for the same method, slowed to at most
+        ``ACCURACY_SLOWDOWN`` (2) times its convergence time, ``1 - (1 - rho) / 2`` (e.g.
+        0.95 for rho = 0.9): without a ceiling the least offset often sits at g_i -> 1, a
+        protocol that takes forever to agree.
 
     Returns
     -------
@@ -395,7 +399,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         best = _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
         if objective == "accuracy" and c_arr is None:
             return _most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, adjacency,
-                                  max_rate)
+                                  default_max_rate(best.rate) if max_rate is None else max_rate)
         return best
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
@@ -407,6 +411,9 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
     if objective == "accuracy" and c_arr is None:
+        if max_rate is None:  # the rate objective's schedule for these gains sets the default ceiling
+            g_rate, _ = noise_schedule(priv, observer, accountant, None, eps_star, adjacency, floor)
+            max_rate = default_max_rate(max(float(np.max(floor)), float(np.max(g_rate))))
         g, c_arr = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
                                      network=network, max_rate=max_rate)
     else:
@@ -416,6 +423,15 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
 
 #: Gain pairs of the auto search (fastest first) that objective="accuracy" compares by their deviation.
 ACCURACY_CANDIDATES = 6
+
+#: Default rate ceiling of objective="accuracy": at most this many times the rate objective's
+#: convergence time ``1 / (1 - rho)``, i.e. ``max_rate = 1 - (1 - rho) / ACCURACY_SLOWDOWN``.
+ACCURACY_SLOWDOWN = 2.0
+
+
+def default_max_rate(rate: float) -> float:
+    """The default ``max_rate`` of objective="accuracy" from the rate objective's certified rate."""
+    return float(1.0 - (1.0 - rate) / ACCURACY_SLOWDOWN)
 
 
 def _most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
