@@ -258,8 +258,8 @@ def test_accuracy_objective_beats_rate_and_the_grid(which):
     # brute force: no common decay on a grid does better (each grid point is a fresh analyze)
     lower = max(float(np.max(np.abs(np.linalg.eigvals(rate.system.A - rate.L @ rate.system.C)))) if ex.observer == "full" else 0.0,
                 ex.alpha)
-    # the default rate ceiling: at most twice the rate objective's convergence time
-    ceiling = 1 - (1 - rate.rate) / 2
+    # the default rate ceiling: at most ten times the rate objective's convergence time
+    ceiling = 1 - (1 - rate.rate) / 10
     assert np.max(acc.g) <= ceiling and acc.rate <= ceiling
     for g in np.linspace(max(lower, 0.55), min(0.999, ceiling), 12):
         try:
@@ -354,12 +354,12 @@ def test_accuracy_result_api(tmp_path):
 
 def test_accuracy_objective_default_ceiling_keeps_a_usable_rate():
     # without a ceiling the least offset sat at g_i = 1 - 1e-9 (rate printed as 1); the default is
-    # at most twice the rate objective's convergence time, and a higher ceiling is honoured
+    # at most ten times the rate objective's convergence time, and a higher ceiling is honoured
     A, B, C, G = random_case(np.random.default_rng(spawn_seeds(0, 10)[0]))
     rate = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5)
     acc = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5, objective="accuracy")
-    ceiling = 1 - (1 - rate.rate) / 2
+    ceiling = 1 - (1 - rate.rate) / 10
     assert acc.certified and acc.rate <= ceiling * (1 + 1e-12) and np.max(acc.g) <= ceiling
     assert accuracy(acc, steps=1).deviation <= accuracy(rate, steps=1).deviation
-    loose = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5, objective="accuracy", max_rate=0.99)
-    assert np.max(loose.g) <= 0.99 and accuracy(loose, steps=1).deviation <= accuracy(acc, steps=1).deviation * (1 + 1e-9)
+    loose = dp.design_gains(A, B, C, G, 5.0, c=None, m=1.0, alpha=0.5, objective="accuracy", max_rate=0.999)
+    assert np.max(loose.g) <= 0.999 and accuracy(loose, steps=1).deviation <= accuracy(acc, steps=1).deviation * (1 + 1e-9)

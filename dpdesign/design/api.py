@@ -329,9 +329,10 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     max_rate : float, optional
         Ceiling on the noise decays g_i for ``objective="accuracy"``.  Default: the rate
         objective's certified rate rho for the same method, slowed to at most
-        ``ACCURACY_SLOWDOWN`` (2) times its convergence time, ``1 - (1 - rho) / 2`` (e.g.
-        0.95 for rho = 0.9): without a ceiling the least offset often sits at g_i -> 1, a
-        protocol that takes forever to agree.
+        ``ACCURACY_SLOWDOWN`` (10) times its convergence time ``1 / (1 - rho)``:
+        ``1 - (1 - rho) / 10`` (e.g. 0.99 for rho = 0.9).  Without a ceiling the least
+        offset can sit at g_i -> 1 (seen: 1 - 1e-9), a protocol that never agrees; the
+        interior optima seen on the examples and the benchmark systems lie below it.
 
     Returns
     -------
@@ -426,7 +427,7 @@ ACCURACY_CANDIDATES = 6
 
 #: Default rate ceiling of objective="accuracy": at most this many times the rate objective's
 #: convergence time ``1 / (1 - rho)``, i.e. ``max_rate = 1 - (1 - rho) / ACCURACY_SLOWDOWN``.
-ACCURACY_SLOWDOWN = 2.0
+ACCURACY_SLOWDOWN = 10.0
 
 
 def default_max_rate(rate: float) -> float:
