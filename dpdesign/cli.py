@@ -129,9 +129,10 @@ def _fleet_design(args: argparse.Namespace):
 def _fleet(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from dpdesign.core.validation import writable_path
     from dpdesign.runtime.fleet import run_fleet
 
-    _writable("--output", args.output)
+    writable_path("--output", args.output)
     design = _fleet_design(args)
     run = run_fleet(design, args.steps, transport=args.transport, noise=args.noise, rng=args.seed, timeout=args.timeout)
     cons = run.consensus
