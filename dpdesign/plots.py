@@ -24,7 +24,6 @@ Examples
 
 from __future__ import annotations
 
-import textwrap
 from typing import Any
 
 import numpy as np

@@ -15,9 +15,10 @@ drawn before the trials are split into chunks, from their own seed taken from ``
 after the noise's, so they do not depend on the chunking or the executor either;
 :attr:`Simulation.switching` records them.
 
-Randomness.  The noise of every (step, trial, agent, coordinate) sits at a fixed position
-of one stream seeded from ``rng``, so the result is bit-identical whatever the chunking
-and the executor.
+Randomness.  The trials are cut into blocks fixed by the run alone, each with its own PCG64
+stream spawned from ``rng`` (:mod:`dpdesign.analysis.simulation.noise`); a chunk draws only
+the blocks that cover it, so the result is bit-identical whatever the chunking and the
+executor.
 
 References
 ----------
