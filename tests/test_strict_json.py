@@ -82,3 +82,15 @@ def test_bench_json_is_strict(tmp_path, capsys):
     assert main(["bench", "--systems", "3", "--seed", "4", "--methods", "paper,riccati", "--no-progress", "--json", str(path)]) == 0
     capsys.readouterr()
     strict_load(path.read_text())
+
+
+def test_verification_record_is_strict_json():
+    """A verification record with given runs holds a non-finite number (the plan's time per run, undefined when
+    no pilot ran): it is written as null with its reason, and the text parses under a strict reader."""
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    record = dp.verify(d, trials=20, steps=30, rng=0, audit_trials=200).to_dict()
+    text = json.dumps(record, allow_nan=False)
+    again = strict_load(text)
+    assert again["holds"] == record["holds"] and nulls_are_explained(again) == []
+    assert again["plan"]["seconds_per_run"] is None and "seconds_per_run_why" in again["plan"]

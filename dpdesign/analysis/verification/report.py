@@ -15,6 +15,7 @@ import numpy as np
 
 from dpdesign import plots
 from dpdesign.analysis.audit import AuditResult
+from dpdesign.core.records import strict
 from dpdesign.core.citations import cite, result
 
 __all__ = ["ConsensusCheck", "AccuracyCheck", "ClassTightness", "PrivacyCheck", "SwitchingPrivacyCheck", "VerificationReport",
@@ -155,9 +156,7 @@ def _clean(obj):
         return [_clean(v) for v in obj]
     if isinstance(obj, (np.floating, np.integer, np.bool_)):
         obj = obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return "inf" if obj > 0 else ("-inf" if obj < 0 else "nan")
-    return obj
+    return obj  # non-finite floats stay floats: to_dict's strict() writes them as null with the reason
 
 
 @dataclass(frozen=True)
@@ -241,7 +240,8 @@ class VerificationReport:
             if a.trials:
                 pairs = ", ".join(f"k={k}: {pr:.4g} vs {me:.4g} +- {se:.2g}" for k, pr, me, se in zip(a.steps, a.predicted, a.measured, a.stderr))
                 lines.append(f"  accuracy check: {'holds' if a.holds else 'FAILS'}; exact E||xbar - xbar_0||^2 vs a noise-only run of "
-                             f"{a.trials} trials ({pairs})")
+                             f"{a.trials} trials ({pairs}); E||xbar - xbar_0||^2 is how far the noise has moved the point the agents "
+                             f"agree on, and it grows with k where A has unstable or marginal modes")
             elif a.note:
                 lines.append(f"  accuracy check: {a.note}")
         if not p.sound_holds:
@@ -258,10 +258,10 @@ class VerificationReport:
             audit_d.pop("samples", None)
             audit_d.pop("llr", None)
         priv["audit"] = audit_d
-        return {"holds": self.holds, "trials": self.trials, "steps": self.steps,
-                "plan": None if self.plan is None else _clean(asdict(self.plan)),
-                "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv),
-                "accuracy": None if self.accuracy is None else _clean(asdict(self.accuracy))}
+        return strict({"holds": self.holds, "trials": self.trials, "steps": self.steps,
+                       "plan": None if self.plan is None else _clean(asdict(self.plan)),
+                       "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv),
+                       "accuracy": None if self.accuracy is None else _clean(asdict(self.accuracy))})
 
     def save_figures(self, folder: str) -> list[str]:
         """Write the paper's figures (observation and consensus errors, histograms, rate fit) and the tightness figure as PNG."""
@@ -279,9 +279,8 @@ class VerificationReport:
         if self.audit_samples:
             figures.append(("theta_histograms", lambda ax: plots.plot_histograms(self, ax=ax)))
         for name, draw in figures:
-            fig, ax = plt.subplots(figsize=(5, 3.2))
+            fig, ax = plt.subplots(figsize=(5, 3.2), layout="constrained")
             draw(ax)
-            fig.tight_layout()
             path = os.path.join(folder, f"{name}.png")
             fig.savefig(path, dpi=110)
             plt.close(fig)
