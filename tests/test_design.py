@@ -268,6 +268,8 @@ def test_report_has_no_negative_zero():
     (lambda r: r.__setitem__("edges", [[0, 10, 1.0]]), "data\\['edges'\\]"),
     (lambda r: r.__setitem__("edges", [[0, 1, 1.0], [0, 1, 1.0]]), "each edge once"),
     (lambda r: r.__setitem__("agents", "10"), "data\\['agents'\\]"),
+    (lambda r: r.__setitem__("method", "bogus"), "data\\[.method.\\]: expected one of"),
+    (lambda r: r.__setitem__("observer", "partial"), "data\\[.observer.\\]: expected one of"),
     (lambda r: r.__setitem__("g", "fast"), "^g: "),
 ])
 def test_load_design_validates(edit, match):
