@@ -1,0 +1,427 @@
+"""The Gaussian accountant: the sensitivity mu of the broadcasts and its exact (epsilon, delta) curve.
+
+With Gaussian noise of standard deviation ``sigma_i(k) = c_i g_i^k`` on every component
+of agent i's broadcast, and every received broadcast fixed, the whole broadcast sequence
+of agent i is one Gaussian mechanism: an adjacent pair moves its mean by the estimate
+difference ``beta(k)`` of :mod:`dpdesign.privacy.dynamics` (the same response as in the
+Laplace analysis), so the privacy loss of the pair is distributed as ``N(mu^2/2, mu^2)``
+with
+
+    ``mu^2 = sum_k ||beta(k)||_2^2 / sigma_i(k)^2``.
+
+Its exact (epsilon, delta) curve is the analytic Gaussian mechanism's (Balle and Wang
+2018, Theorem 8), :func:`gaussian_delta`, and a design's claim is that curve at the worst
+mu over adjacent pairs, :func:`gaussian_epsilon`.  mu is proportional to m / c, and its
+zCDP value is ``rho = mu^2 / 2``.
+
+**The worst mu.**  Notation as in :mod:`dpdesign.privacy.vertex` (m = c = 1, ``dy(s) =
+alpha^s v(s)``, ``||v(s)||_1 <= 1``, ``r = alpha / g < 1``): ``mu(v)`` is the l2 norm of the
+whole scaled response ``z(v) = (g^-k beta(k))_k``, a vector that is linear in v.  Let
+``a_{s,j}`` be the response of ``v(s) = e_j`` alone, its released part included (cut at
+the horizon H), ``W_J`` the largest ``||sum_{s<J} sigma_s a_{s,j_s}||_2`` over vertex
+sequences, ``tau(t) = sum_{k >= t} g^-k ||H(k)||_1`` the triangle tail of one input (a
+proven bound, :meth:`ImpulseNorms.weighted_tail`) and ``mu*`` the largest mu of an
+all-interior pair.
+
+**Proposition (soundness).**  Every adjacent pair has
+
+    ``mu <= W_J + sum_{s<J} r^s tau(H - s) + r^J mu*``,  and  ``mu* <= (W_J^int + tail^int) / (1 - r^J)``.
+
+*Proof.*  Write ``v = v_head + v_rest`` with ``v_head`` the first J inputs.  z is linear,
+so by the triangle inequality ``mu(v) <= ||z(v_head)||_2 + ||z(v_rest)||_2``.  (i)
+``||z(v_head)||_2`` is a convex function of (v(0), ..., v(J-1)) on a product of l1 balls,
+so it is largest at a product of vertices ``v(s) = +-e_j``.  Split z into its part at
+k < H and its part at k >= H: the first has norm at most W_J, the second at most
+``sum_s r^s ||tail of a_{s,j_s}||_2 <= sum_s r^s tau(H - s)`` (triangle inequality, and
+``||x||_2 <= ||x||_1 <= ||H(k)||_1`` column by column); the released part of the head
+lives at k < J <= H and is inside ``a_{s,j}``.  (ii) The dynamics are time invariant
+after s = 0, and ``g^-(J+k) alpha^(J+s) = r^J g^-k alpha^s``: ``z(v_rest)`` is r^J times
+the response of the all-interior pair ``v(J + .)``, whose norm is at most ``mu*``.
+Applied to an all-interior pair this gives ``mu* <= A + r^J mu*`` with ``mu*`` finite
+(g > rho(F), g > alpha), hence the second claim.  QED.
+
+The bound is proved in the norm mu, not in mu^2: the triangle inequality holds for the
+norm (``||a + b||^2 <= ||a||^2 + ||b||^2`` is false).  It is also capped by the l1
+triangle bound of :mod:`dpdesign.privacy.triangle` (the l1 norm of z bounds its l2
+norm).  The best vertex sequence is a real adjacent pair, so each bound comes with a
+lower bound.  Onsets up to K0 multiply the all-interior value by ``g^-K0``, as for the
+Laplace accountant.
+
+``W_J`` is found by branch and bound over vertex sequences in the Gram space of the
+``a_{s,j}``: a node that fixes v(0..d-1) keeps its squared norm and its inner products
+with every ``a_{t,j}``, and is pruned when ``||S||_2 + r^d W_(J-d) <= incumbent``
+(triangle inequality, and (ii) on the cut horizon).  ``W_1, ..., W_J`` are solved at a
+few sizes and bound the others by ``W_k <= W_a + r^a W_(k-a)``; a search that runs out of
+nodes returns its largest open bound, still sound.
+
+References
+----------
+B. Balle and Y.-X. Wang, "Improving the Gaussian mechanism for differential privacy:
+analytical calibration and optimal denoising", ICML 2018, Theorem 8.
+M. Bun and T. Steinke, "Concentrated differential privacy", TCC 2016 (zCDP, ``rho = mu^2 / 2``).
+Zong et al., proofs of Theorems 3 (differential privacy, full order) and 8 (differential privacy, reduced order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import log_ndtr, ndtri
+
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.core.roots import bracketed_root
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.neighbouring import Neighbouring
+from dpdesign.privacy.triangle import check_domain, triangle_parts
+from dpdesign.privacy.vertex import vertex_response
+
+__all__ = [
+    "GaussianBound",
+    "check_delta",
+    "gaussian_bound",
+    "gaussian_delta",
+    "gaussian_epsilon",
+    "gaussian_mu",
+    "gaussian_sensitivity",
+    "response_norm",
+]
+
+#: Steps searched exactly: the least J with r^J <= _R_TOL, within [1, _J_MAX].
+_R_TOL = 1e-3
+_J_MAX = 60
+#: Response horizon: until the one-input triangle tail is below _H_TOL of its total.
+_H_TOL = 1e-7
+_H_MIN, _H_MAX = 32, 4096
+#: Memory cap of the response vectors, in doubles.
+_VEC_DOUBLES = 1 << 23
+#: Node budget of one branch and bound, children expanded per batch, pruning slack.
+_NODE_BUDGET = 60_000
+_BATCH = 512
+_PRUNE = 1e-12
+#: Relative accuracy of the epsilon and mu roots (the returned end is on the safe side).
+_XTOL = 1e-12
+
+
+def check_delta(delta, name: str = "delta") -> float:
+    """A delta in (0, 1), or a DpdesignInputError."""
+    try:
+        value = float(delta)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if isinstance(delta, bool) or not (0.0 < value < 1.0):
+        raise DpdesignInputError(explain(name, "a probability in (0, 1)", repr(delta), "Pass e.g. delta=1e-6."))
+    return value
+
+
+# --------------------------------------------------------------------------- the (epsilon, delta) curve
+
+
+def _log_delta(eps: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """``log delta(eps; mu)`` in log space: ``Phi(a) - e^eps Phi(b) = Phi(a) (1 - exp(eps + log Phi(b) - log Phi(a)))``."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a = mu / 2.0 - eps / mu
+        b = -mu / 2.0 - eps / mu
+        la, lb = log_ndtr(a), log_ndtr(b)
+        gap = np.minimum(eps + lb - la, 0.0)  # <= 0 exactly; rounding may push it a hair above
+        return la + np.log(-np.expm1(gap))
+
+
+def gaussian_delta(eps, mu) -> np.ndarray | float:
+    """The exact delta of the Gaussian mechanism of sensitivity mu at epsilon (Balle and Wang 2018, Theorem 8).
+
+    ``delta(eps) = Phi(mu/2 - eps/mu) - e^eps Phi(-mu/2 - eps/mu)``, computed in log space
+    (exact for large eps, where both terms underflow).  ``mu = 0`` gives 0, ``mu = inf`` gives 1.
+
+    Examples
+    --------
+    >>> round(float(gaussian_delta(1.0, 1.0)), 6)
+    0.126936
+    """
+    eps, mu = np.broadcast_arrays(np.asarray(eps, dtype=float), np.asarray(mu, dtype=float))
+    out = np.where(mu > 0, np.exp(_log_delta(eps, np.where(mu > 0, mu, 1.0))), 0.0)
+    out = np.where(np.isinf(mu), 1.0, out)
+    return float(out) if out.ndim == 0 else out
+
+
+def gaussian_epsilon(delta: float, mu) -> np.ndarray | float:
+    """The least epsilon >= 0 with ``delta(epsilon; mu) <= delta``, for each mu (inf where mu is inf).
+
+    A bracketed root (:func:`dpdesign.core.roots.bracketed_root`) on ``log delta(eps) - log
+    delta``, which decreases in eps, from the bracket ``[0, mu^2/2 + mu z]``,
+    ``Phi(-z) = delta`` (there ``delta(eps) <= Phi(mu/2 - eps/mu) = delta``); the end
+    returned always meets delta.
+    """
+    delta = check_delta(delta)
+    mu_arr = np.atleast_1d(np.asarray(mu, dtype=float))
+    out = np.zeros(mu_arr.shape)
+    out[~(mu_arr < np.inf)] = np.inf
+    live = np.flatnonzero((mu_arr > 0) & (mu_arr < np.inf))
+    live = live[_log_delta(np.zeros(live.size), mu_arr[live]) > np.log(delta)]
+    if live.size:
+        m = mu_arr[live]
+        z = -float(ndtri(delta))
+        hi = m * m / 2.0 + m * max(z, 0.0) + 1e-300
+        target = np.log(delta)
+        out[live] = bracketed_root(lambda e, rows: _log_delta(e, m[rows]) - target, np.zeros(live.size), hi,
+                                   xtol=_XTOL, steps=200)
+    return float(out[0]) if np.ndim(mu) == 0 else out
+
+
+def gaussian_mu(eps: float, delta: float) -> float:
+    """The largest sensitivity mu whose Gaussian mechanism is (eps, delta)-DP (the budget's target).
+
+    ``delta(eps; mu)`` increases in mu; the root is searched in ``x = 1/mu`` so that the
+    returned end of the bracket is on the safe side (``delta(eps; mu) <= delta``).
+    """
+    delta = check_delta(delta)
+    eps = float(eps)
+    target = np.log(delta)
+    z = -float(ndtri(delta))
+    # mu^2/2 + mu z = eps meets delta (see gaussian_epsilon); doubling finds a mu that does not.
+    safe = -z + np.sqrt(z * z + 2.0 * eps) if z > 0 else np.sqrt(2.0 * eps) + 1e-12
+    unsafe = 2.0 * safe
+    while _log_delta(np.array(eps), np.array(unsafe)) <= target:
+        unsafe *= 2.0
+    x = bracketed_root(lambda x: float(_log_delta(np.array(eps), np.array(1.0 / x))) - target, 1.0 / unsafe, 1.0 / safe,
+                       xtol=_XTOL, steps=200)
+    return 1.0 / x
+
+
+# --------------------------------------------------------------------------- the worst mu
+
+
+@dataclass(frozen=True)
+class GaussianBound:
+    """The Gaussian vertex bound of one (degree, g) at c = 1 (times m).
+
+    Attributes
+    ----------
+    value : the sound upper bound on mu over adjacent pairs.
+    lower : mu of the best vertex pair found (a real pair: a lower bound on the worst mu).
+    interior : the bound on an all-interior pair (the onset case).
+    J, H : steps searched exactly and response horizon.
+    nodes : branch-and-bound nodes expanded; ``exact`` False if a search ran out of nodes.
+    outputs, signs : the best vertex sequence, ``dy(s) = m signs[s] alpha^s e_{outputs[s]}``.
+    """
+
+    value: float
+    lower: float
+    interior: float
+    J: int
+    H: int
+    nodes: int
+    exact: bool
+    outputs: np.ndarray
+    signs: np.ndarray
+
+
+def _choose_J(r: float) -> int:
+    return int(min(_J_MAX, max(1, np.ceil(np.log(_R_TOL) / np.log(r)))))
+
+
+def _choose_H(norms: ImpulseNorms, j: int, g: float, J: int) -> int:
+    total = norms.weighted_sum("lag", np.array([g]), np.array([j]))[0]
+    H = _H_MIN
+    while H < J + _H_MIN:
+        H *= 2
+    while H < _H_MAX and norms.weighted_tail("lag", g, j, H - J)[0] > _H_TOL * total:
+        H *= 2
+    return H
+
+
+def _vectors(base: np.ndarray, first: np.ndarray | None, J: int, n: int, r: float, released: bool) -> np.ndarray:
+    """The (J q, H n [+ J q]) responses ``a_{s,j}``: base delayed by s, times r^s, released part appended."""
+    q, L = base.shape
+    out = np.zeros((J, q, L + (J * q if released else 0)))
+    for s in range(J):
+        src = first if (s == 0 and first is not None) else base
+        out[s, :, s * n : L] = src[:, : L - s * n] * r**s
+        if released:
+            out[s, :, L + s * q : L + (s + 1) * q] = np.eye(q) * r**s
+    return out.reshape(J * q, -1)
+
+
+def _branch_and_bound(gram: np.ndarray, J: int, q: int, rest: np.ndarray, r: float) -> tuple[float, float, np.ndarray, int, bool]:
+    """max over vertex sequences of ``||sum_{s<J} sigma_s a_{s,j_s}||_2`` from the Gram matrix of the a's.
+
+    ``rest[k]`` bounds the norm of k free interior steps.  Returns (upper, lower, choice,
+    nodes, exact) with choice the signed vertex indices (+-(s q + j + 1)).
+    """
+    P = gram.shape[0]
+    diag = np.diag(gram)
+    # Greedy start, then coordinate ascent: a real pair and the first incumbent.
+    choice = np.zeros(J, dtype=int)
+    S = np.zeros(P)
+    sq = 0.0
+    for s in range(J):
+        idx = s * q + np.arange(q)
+        cand = np.concatenate([sq + 2 * S[idx] + diag[idx], sq - 2 * S[idx] + diag[idx]])
+        k = int(np.argmax(cand))
+        sign = 1.0 if k < q else -1.0
+        col = idx[k % q]
+        choice[s] = int(sign) * (col + 1)
+        S, sq = S + sign * gram[col], float(cand[k])
+    for _ in range(6):
+        improved = False
+        for s in range(J):
+            col_old, sign_old = abs(choice[s]) - 1, np.sign(choice[s])
+            S0 = S - sign_old * gram[col_old]
+            sq0 = sq - 2 * sign_old * S[col_old] + diag[col_old]
+            idx = s * q + np.arange(q)
+            cand = np.concatenate([sq0 + 2 * S0[idx] + diag[idx], sq0 - 2 * S0[idx] + diag[idx]])
+            k = int(np.argmax(cand))
+            if cand[k] > sq * (1 + 1e-14):
+                sign = 1.0 if k < q else -1.0
+                choice[s] = int(sign) * (idx[k % q] + 1)
+                S, sq, improved = S0 + sign * gram[idx[k % q]], float(cand[k]), True
+        if not improved:
+            break
+    inc = np.sqrt(max(sq, 0.0))
+    best = choice.copy()
+    # Depth-first by batches; a node: (inner products with all a's, squared norm, choices so far).
+    stack = [(np.zeros((1, P)), np.zeros(1), np.zeros((1, 0), dtype=int), np.array([np.inf]))]
+    nodes = 0
+    while stack:
+        if nodes >= _NODE_BUDGET:
+            open_bound = max(float(np.max(b)) for (_, _, _, b) in stack)
+            return max(inc, open_bound), inc, best, nodes, False
+        Sp, sqp, ch, bnd = stack.pop()
+        keep = bnd > inc * (1 + _PRUNE)
+        if not np.any(keep):
+            continue
+        Sp, sqp, ch = Sp[keep], sqp[keep], ch[keep]
+        d = ch.shape[1]
+        idx = d * q + np.arange(q)
+        signs = (1.0,) if d == 0 else (1.0, -1.0)  # z(-v) = -z(v): fix the first sign
+        kids_sq = np.concatenate([sqp[:, None] + 2 * s * Sp[:, idx] + diag[idx][None] for s in signs], axis=1).reshape(-1)
+        kids_ch = np.concatenate([np.repeat(ch, q * len(signs), axis=0),
+                                  np.tile(np.concatenate([int(s) * (idx + 1) for s in signs]), ch.shape[0])[:, None]], axis=1)
+        parent = np.repeat(np.arange(Sp.shape[0]), q * len(signs))
+        cols = np.abs(kids_ch[:, -1]) - 1
+        sgn = np.sign(kids_ch[:, -1]).astype(float)
+        nodes += kids_sq.size
+        vals = np.sqrt(np.maximum(kids_sq, 0.0))
+        top = int(np.argmax(vals))
+        if vals[top] > inc and d + 1 == J:
+            inc, best = float(vals[top]), kids_ch[top].copy()
+        if d + 1 == J:
+            continue
+        # Free steps R: ||S + R|| <= ||S|| + ||R|| and ||S + R||^2 <= ||S||^2 + 2 max <S, R> + ||R||^2,
+        # where max <S, R> over vertex sequences is a sum of per-step maxima of the kept inner products.
+        free = r ** (d + 1) * rest[J - d - 1]
+        inner = Sp[parent, (d + 1) * q :] + sgn[:, None] * gram[cols, (d + 1) * q :]
+        kid_ahead = np.abs(inner.reshape(-1, J - d - 1, q)).max(axis=2).sum(axis=1)
+        linear = np.sqrt(np.maximum(kids_sq + 2.0 * kid_ahead + free * free, 0.0))
+        bound = np.minimum(vals + free, linear)
+        alive = np.flatnonzero(bound > inc * (1 + _PRUNE))
+        if alive.size == 0:
+            continue
+        order = alive[np.argsort(bound[alive])]  # best bound on top of the stack
+        kids_S = Sp[parent[order]] + sgn[order, None] * gram[cols[order]]
+        for a in range(0, order.size, _BATCH):
+            sl = slice(a, a + _BATCH)
+            stack.append((kids_S[sl], kids_sq[order][sl], kids_ch[order][sl], bound[order][sl]))
+    return inc, inc, best, nodes, True
+
+
+def _doll_sizes(J: int) -> list[int]:
+    return sorted({1, max(1, J // 4), max(1, J // 2), J})
+
+
+def _search(vecs: np.ndarray, J: int, q: int, r: float, W: np.ndarray | None) -> tuple[np.ndarray, float, float, np.ndarray, int, bool]:
+    """W[0..J] for the interior vectors (W None), or (W given) the one search of all J steps."""
+    gram = vecs @ vecs.T
+    if W is not None:
+        up, lo, ch, nodes, ok = _branch_and_bound(gram, J, q, W, r)
+        return W, up, lo, ch, nodes, ok
+    W = np.zeros(J + 1)
+    sizes = _doll_sizes(J)
+    nodes, exact, lo, ch = 0, True, 0.0, np.zeros(0, int)
+    for k in range(1, J + 1):
+        W[k] = min((W[a] + r**a * W[k - a] for a in sizes if a < k), default=np.inf)
+        if k in sizes:
+            sub = gram[: k * q, : k * q]
+            up, lo, ch, nk, ok = _branch_and_bound(sub, k, q, W, r)
+            W[k], nodes, exact = min(W[k], up), nodes + nk, exact and ok
+    return W, W[J], lo, ch, nodes, exact
+
+
+def gaussian_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbouring) -> GaussianBound:
+    """The Gaussian vertex bound (module docstring) on mu of degree row j at decay g, c = 1, times m."""
+    dyn = norms.dyn
+    F, G, E = dyn.F[j], dyn.G[j], dyn.E[j]
+    n, q = G.shape
+    r = neighbouring.alpha / g
+    J = _choose_J(r)
+    H = _choose_H(norms, j, g, J)
+    while J * q * (H * n + J * q) > _VEC_DOUBLES and (J > 8 or H > J + 1):
+        if J > 8:
+            J //= 2
+        else:
+            H = max(J + 1, H // 2)
+    tri_base, tri_int = (float(x[0]) for x in triangle_parts(norms, np.array([j]), np.array([g]), Neighbouring(1.0, neighbouring.alpha)))
+    base = vertex_response(F, G + F @ E, E, g, H)
+    vecs_int = _vectors(base, None, J, n, r, dyn.released)
+    tails_int = norms.weighted_tail("lag", np.full(J, g), np.full(J, j), H - np.arange(J)) * r ** np.arange(J)
+    W, w_int, lo_int, ch_int, nodes, exact = _search(vecs_int, J, q, r, None)
+    interior = min(tri_int, (w_int + float(np.sum(tails_int))) / (1.0 - r**J))
+    if not dyn.released:
+        value, lower, choice = min(tri_base, interior), lo_int, ch_int
+    else:
+        first = vertex_response(F, G, np.zeros_like(E), g, H)
+        vecs_first = _vectors(base, first, J, n, r, True)
+        tails_first = tails_int.copy()
+        tails_first[0] = norms.weighted_tail("first", np.array([g]), np.array([j]), H)[0]
+        _, up, lower, choice, nk, ok = _search(vecs_first, J, q, r, W)
+        nodes, exact = nodes + nk, exact and ok
+        value = min(tri_base, up + float(np.sum(tails_first)) + r**J * interior)
+    outputs = (np.abs(choice) - 1) % q
+    signs = np.sign(choice).astype(float)
+    m = neighbouring.m
+    return GaussianBound(m * value, m * lower, m * interior, J, H, nodes, exact, outputs, signs)
+
+
+def gaussian_sensitivity(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> np.ndarray:
+    """Sound mu at c = 1 of each (degree ``idx[i]``, decay ``g[i]``); divide by c_i for agent i.
+
+    Distinct (degree, g) pairs are bounded once.  With ``max_onset = K0``:
+    ``max(mu, g^-K0 mu_interior)`` (a pair with onset k0 is the interior pair delayed by
+    k0, and the noise is g^k0 smaller there).
+
+    Raises
+    ------
+    InfeasibleDesignError
+        Some g_i outside ``(max(rho(F_i), alpha), 1)``.
+    """
+    idx = np.asarray(idx)
+    g = np.asarray(g, dtype=float)
+    check_domain(g, norms.radius()[idx], neighbouring.alpha)
+    keys, inverse = np.unique(np.column_stack([idx, g]), axis=0, return_inverse=True)
+    out = np.empty(keys.shape[0])
+    for k, (j, gk) in enumerate(keys):
+        b = gaussian_bound(norms, int(j), float(gk), neighbouring)
+        value = b.value
+        if neighbouring.max_onset:
+            with np.errstate(over="ignore"):
+                value = max(value, b.interior * float(np.exp(-neighbouring.max_onset * np.log(gk))))
+        out[k] = value
+    return out[inverse.ravel()]
+
+
+def response_norm(dynamics, j: int, dy: np.ndarray, g: float) -> float:
+    """mu at c = 1 of one pair ``dy`` (steps x q), by running the difference dynamics (a lower bound on its full mu).
+
+    ``x(k+1) = F x(k) + G dy(k) + E dy(k+1)``, ``x(0) = 0``, ``beta(k) = [x(k); R dy(k)]``:
+    ``mu^2 = sum_{k < steps} ||beta(k)||_2^2 g^-2k``.
+    """
+    F, G, E = dynamics.F[j], dynamics.G[j], dynamics.E[j]
+    dy = np.asarray(dy, dtype=float)
+    x = np.zeros(F.shape[0])
+    total = 0.0
+    for k in range(dy.shape[0]):
+        part = float(x @ x) + (float(dy[k] @ dy[k]) if dynamics.released else 0.0)
+        total += part * g ** (-2.0 * k)
+        nxt = dy[k + 1] if k + 1 < dy.shape[0] else np.zeros(dy.shape[1])
+        x = F @ x + G @ dy[k] + E @ nxt
+    return float(np.sqrt(total))

@@ -1,0 +1,155 @@
+"""The Gaussian accountant: mu against brute force, the (epsilon, delta) curve against independent references,
+and soundness against random adjacent pairs."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy import integrate, stats
+
+from dpdesign.privacy.dynamics import DifferenceDynamics
+from dpdesign.privacy.gaussian import (
+    gaussian_bound,
+    gaussian_delta,
+    gaussian_epsilon,
+    gaussian_mu,
+    gaussian_sensitivity,
+)
+from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.neighbouring import Neighbouring
+
+
+def _mu_of_pair(dyn: DifferenceDynamics, j: int, dy: np.ndarray, g: float) -> float:
+    """mu at c = 1 of one pair, simulated from the difference recursion (independent of the accountant)."""
+    F, G, E = dyn.F[j], dyn.G[j], dyn.E[j]
+    x = np.zeros(F.shape[0])
+    total = 0.0
+    for k in range(dy.shape[0] - 1):
+        beta = np.concatenate([x, dy[k]]) if dyn.released else x
+        total += float(beta @ beta) / g ** (2 * k)
+        x = F @ x + G @ dy[k] + E @ dy[k + 1]
+    return float(np.sqrt(total))
+
+
+def _random_dynamics(rng: np.random.Generator, n: int, q: int, released: bool, radius: float) -> DifferenceDynamics:
+    F = rng.standard_normal((n, n))
+    F *= radius / max(abs(np.linalg.eigvals(F)))
+    G = rng.standard_normal((n, q))
+    E = rng.standard_normal((n, q)) if released else np.zeros((n, q))
+    return DifferenceDynamics(F[None], G[None], E[None], released=released)
+
+
+def _vertex_pairs(q: int, steps: int, alpha: float, length: int):
+    """Every vertex sequence dy(s) = +-alpha^s e_j for s < steps (zero after), padded to length."""
+    for outs in itertools.product(range(q), repeat=steps):
+        for signs in itertools.product((1.0, -1.0), repeat=steps - 1):
+            dy = np.zeros((length, q))
+            for s, (j, sg) in enumerate(zip(outs, (1.0,) + signs)):
+                dy[s, j] = sg * alpha**s
+            yield dy
+
+
+@pytest.mark.parametrize("seed, released, q", [(0, False, 1), (1, False, 2), (2, True, 1), (3, True, 2), (4, True, 2)])
+def test_mu_matches_brute_force_over_vertex_sequences(seed, released, q):
+    """With r = alpha/g small, the worst of all vertex sequences of 6 steps is the worst pair to r^6 ~ 1e-5."""
+    rng = np.random.default_rng(seed)
+    dyn = _random_dynamics(rng, n=3, q=q, released=released, radius=0.5)
+    norms = ImpulseNorms(dyn)
+    g, alpha = 0.7, 0.1
+    bound = gaussian_bound(norms, 0, g, Neighbouring(1.0, alpha))
+    brute = max(_mu_of_pair(dyn, 0, dy, g) for dy in _vertex_pairs(q, 6, alpha, 160))
+    assert brute <= bound.value * (1 + 1e-9)
+    assert bound.value <= brute * (1 + 1e-3)
+    assert bound.lower <= bound.value
+    assert bound.lower >= brute * (1 - 1e-3)
+    # the reported best sequence is a real pair with that mu
+    dy = np.zeros((400, q))
+    for s, (j, sg) in enumerate(zip(bound.outputs, bound.signs)):
+        dy[s, j] = sg * alpha**s
+    assert _mu_of_pair(dyn, 0, dy, g) == pytest.approx(bound.lower, rel=1e-6)
+
+
+def test_mu_scales_with_m():
+    rng = np.random.default_rng(5)
+    norms = ImpulseNorms(_random_dynamics(rng, 2, 1, True, 0.6))
+    one = gaussian_bound(norms, 0, 0.8, Neighbouring(1.0, 0.4)).value
+    assert gaussian_bound(norms, 0, 0.8, Neighbouring(2.5, 0.4)).value == pytest.approx(2.5 * one, rel=1e-12)
+
+
+def _delta_by_integration(eps: float, mu: float) -> float:
+    """delta(eps) = E[(1 - e^(eps - L))_+] with the privacy loss L ~ N(mu^2/2, mu^2), integrated numerically."""
+    loss = stats.norm(mu * mu / 2, mu)
+    value, _ = integrate.quad(lambda x: (1.0 - np.exp(eps - x)) * loss.pdf(x), eps, np.inf, epsabs=1e-15, epsrel=1e-11)
+    return value
+
+
+@pytest.mark.parametrize("mu", [0.05, 0.3, 1.0, 2.0, 5.0])
+@pytest.mark.parametrize("eps", [0.0, 0.1, 1.0, 3.0])
+def test_delta_matches_integrated_privacy_loss(mu, eps):
+    expected = _delta_by_integration(eps, mu)
+    assert gaussian_delta(eps, mu) == pytest.approx(expected, rel=1e-7, abs=1e-15)
+
+
+def test_delta_is_finite_and_accurate_for_large_epsilon():
+    """Both terms underflow in linear space; the log-space form keeps the relative accuracy."""
+    mu, eps = 3.0, 60.0
+    expected = _delta_by_integration(eps, mu)
+    assert expected > 0
+    assert gaussian_delta(eps, mu) == pytest.approx(expected, rel=1e-5)
+
+
+def test_conversion_matches_dp_accounting():
+    """Google's dp-accounting privacy loss distribution of the Gaussian mechanism (sensitivity 1, sigma = 1/mu)."""
+    pld = pytest.importorskip("dp_accounting.pld.privacy_loss_distribution")
+    for mu in (0.2, 1.0, 3.0):
+        dist = pld.from_gaussian_mechanism(1.0 / mu, sensitivity=1.0, value_discretization_interval=1e-4)
+        for eps in (0.0, 0.5, 2.0):
+            # the PLD is pessimistic: never below the exact delta, and close to it
+            ref = dist.get_delta_for_epsilon(eps)
+            assert gaussian_delta(eps, mu) <= ref * (1 + 1e-9) + 1e-15
+            assert gaussian_delta(eps, mu) >= ref * (1 - 2e-3) - 1e-12  # the PLD truncates its tails near 1e-15
+        for delta in (1e-3, 1e-6, 1e-9):
+            ref = dist.get_epsilon_for_delta(delta)
+            assert gaussian_epsilon(delta, mu) <= ref * (1 + 1e-9)
+            assert gaussian_epsilon(delta, mu) >= ref * (1 - 2e-3)
+
+
+@pytest.mark.parametrize("delta", [1e-3, 1e-6, 1e-10])
+def test_epsilon_and_mu_are_inverse_and_on_the_safe_side(delta):
+    for mu in (0.01, 0.5, 1.0, 4.0, 30.0):
+        eps = gaussian_epsilon(delta, mu)
+        assert gaussian_delta(eps, mu) <= delta * (1 + 1e-12)
+        assert gaussian_delta(eps * (1 - 1e-6), mu) > delta  # the least such epsilon
+    for eps in (0.1, 1.0, 5.0, 40.0):
+        mu = gaussian_mu(eps, delta)
+        assert gaussian_delta(eps, mu) <= delta * (1 + 1e-12)
+        assert gaussian_delta(eps, mu * (1 + 1e-6)) > delta  # the largest such mu
+    assert gaussian_epsilon(delta, 0.0) == 0.0
+    assert gaussian_epsilon(delta, np.inf) == np.inf
+
+
+@pytest.mark.parametrize("seed, released, onset", [(6, False, None), (7, True, None), (8, True, 3), (9, False, 2)])
+def test_random_pairs_never_beat_the_claim(seed, released, onset):
+    """Random pairs inside the envelope (interior points of the l1 balls, and onsets): delta(eps_claim; mu_pair) <= delta."""
+    rng = np.random.default_rng(seed)
+    q = 2
+    dyn = _random_dynamics(rng, 3, q, released, 0.7)
+    norms = ImpulseNorms(dyn)
+    g, alpha, m, c, delta = 0.85, 0.6, 1.5, 0.8, 1e-6
+    nb = Neighbouring(m, alpha, max_onset=onset)
+    mu_claim = float(gaussian_sensitivity(norms, np.array([0]), np.array([g]), nb)[0]) / c
+    eps_claim = gaussian_epsilon(delta, mu_claim)
+    worst = 0.0
+    for _ in range(300):
+        k0 = int(rng.integers(0, (onset or 0) + 1))
+        dy = np.zeros((300, q))
+        raw = rng.standard_normal((60, q)) * rng.random((60, 1)) ** 0.3
+        raw /= np.maximum(np.abs(raw).sum(axis=1, keepdims=True), 1e-300)
+        raw *= rng.random((60, 1)) ** 0.2  # inside the ball, often near its surface
+        dy[k0 : k0 + 60] = m * raw * alpha ** np.arange(60)[:, None]
+        mu_pair = _mu_of_pair(dyn, 0, dy, g) / c
+        worst = max(worst, mu_pair)
+        assert gaussian_delta(eps_claim, mu_pair) <= delta * (1 + 1e-9)
+    assert worst <= mu_claim
