@@ -25,6 +25,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     )
     from dpdesign.design.accuracy import Accuracy
     from dpdesign.design.api import accuracy, analyze, design_gains
+    from dpdesign.design.composition import compose
     from dpdesign.design.record import load_design
     from dpdesign.design.result import Condition, Design
     from dpdesign.design.stabilizer import NoisyStabilizer, noisy_stabilizer
@@ -41,6 +42,7 @@ _HOME = {
     "design_gains": "dpdesign.design.api",
     "analyze": "dpdesign.design.api",
     "accuracy": "dpdesign.design.api",
+    "compose": "dpdesign.design.composition",
     "load_design": "dpdesign.design.record",
     "Design": "dpdesign.design.result",
     "Condition": "dpdesign.design.result",
@@ -85,6 +87,7 @@ __all__ = [
     "AmplitudeTradeoff",
     "accuracy",
     "Accuracy",
+    "compose",
     "accuracy_tradeoff",
     "AccuracyTradeoff",
     "noisy_stabilizer",

@@ -153,3 +153,91 @@ def test_random_pairs_never_beat_the_claim(seed, released, onset):
         worst = max(worst, mu_pair)
         assert gaussian_delta(eps_claim, mu_pair) <= delta * (1 + 1e-9)
     assert worst <= mu_claim
+
+
+# --------------------------------------------------------------------------- designs under Gaussian noise
+
+import networkx as nx
+from scipy.stats import kurtosis
+
+import dpdesign as dp
+from dpdesign.examples import example1, example2
+
+
+def _digraph_case():
+    ex = example1()
+    G = nx.DiGraph()
+    G.add_edges_from([(j, (j + 1) % 6) for j in range(6)] + [(0, 3), (2, 5), (4, 1)])
+    return ex, G
+
+
+@pytest.mark.parametrize("case", ["full", "reduced", "digraph"])
+@pytest.mark.parametrize("c", [None, 2.0])
+def test_gaussian_design_meets_its_budget(case, c):
+    if case == "digraph":
+        ex, graph = _digraph_case()
+        observer = "full"
+    else:
+        ex = example1() if case == "full" else example2()
+        graph, observer = ex.graph, case
+    d = dp.design_gains(ex.A, ex.B, ex.C, graph, 5.0, m=ex.m, alpha=ex.alpha, c=c, observer=observer, noise="gaussian", delta=1e-6)
+    assert d.certified and d.noise == "gaussian" and d.delta == 1e-6
+    assert d.epsilon <= 5.0 * (1 + 1e-9)
+    assert d.epsilon == pytest.approx(5.0, rel=1e-6)
+    # epsilon_i is the Gaussian mechanism's at delta with the design's mu_i, and the zCDP value is mu^2 / 2
+    assert np.all(gaussian_delta(d.epsilon_i, d.mu_i) <= 1e-6 * (1 + 1e-9))
+    assert np.allclose(d.zcdp_i, d.mu_i**2 / 2)
+    assert "Gaussian" in d.report()
+    back = dp.load_design(d.to_dict())
+    assert back.noise == "gaussian" and back.delta == d.delta and back.certified
+    assert np.allclose(back.epsilon_i, d.epsilon_i, rtol=1e-12) and np.allclose(back.mu_i, d.mu_i, rtol=1e-12)
+
+
+def test_gaussian_and_laplace_designs_of_the_same_gains_differ_only_in_the_noise():
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, m=ex.m, alpha=ex.alpha, c=1.0)
+    g = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=d.K, L=d.L, g=d.g, c=d.c, m=ex.m, alpha=ex.alpha, noise="gaussian", delta=1e-6)
+    assert d.noise == "laplace" and d.delta is None and d.mu_i is None
+    assert g.noise == "gaussian" and np.all(np.isfinite(g.epsilon_i))
+    assert "Laplace" in d.report()
+
+
+def test_simulation_draws_gaussian_noise_for_a_gaussian_design():
+    ex = example1()
+    kw = {"K": ex.K, "L": ex.L, "g": ex.g, "c": ex.c, "m": ex.m, "alpha": ex.alpha}
+    for noise, delta, variance, excess in (("gaussian", 1e-6, 1.0, 0.0), ("laplace", None, 2.0, 3.0)):
+        d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, noise=noise, delta=delta, **kw)
+        sim = dp.simulate(d, steps=3, trials=4000, rng=7)
+        scale = (np.asarray(d.c) * np.asarray(d.g) ** 1)[:, None, None]
+        eta = ((sim.theta[1] - sim.xhat[1]) / scale).ravel()
+        assert np.var(eta) == pytest.approx(variance, rel=0.05)
+        assert kurtosis(eta) == pytest.approx(excess, abs=0.3)
+
+
+def test_gaussian_accuracy_matches_a_noise_only_simulation():
+    """dp.accuracy of a Gaussian design (variance sigma^2, not 2 b^2) against a Monte Carlo of its agreement."""
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, m=ex.m, alpha=ex.alpha, c=1.0, noise="gaussian", delta=1e-6)
+    exact = dp.accuracy(d, steps=8).agreement_msd
+    sim = dp.simulate(d, steps=8, trials=3000, rng=3, x0=np.zeros((ex.graph.number_of_nodes(), ex.A.shape[0])))
+    average = sim.x.mean(axis=1)  # (steps + 1, trials, n): the network average, started at the origin
+    measured = (average**2).sum(axis=2).mean(axis=1)
+    assert measured[8] == pytest.approx(exact[8], rel=0.1)
+
+
+def test_gaussian_refusals():
+    ex = example1()
+    base = {"m": ex.m, "alpha": ex.alpha}
+    with pytest.raises(dp.DpdesignInputError, match="delta"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", **base)
+    with pytest.raises(dp.DpdesignInputError, match="delta"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, delta=1e-6, **base)
+    with pytest.raises(dp.DpdesignInputError, match="noise"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="uniform", **base)
+    with pytest.raises(dp.DpdesignInputError, match="accountant"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, method="paper", **base)
+    with pytest.raises(dp.DpdesignInputError, match="switching"):
+        dp.design_gains(ex.A, ex.B, ex.C, [ex.graph, nx.cycle_graph(ex.graph.number_of_nodes())], 5.0, noise="gaussian", delta=1e-6,
+                        **base)
+    with pytest.raises(dp.DpdesignInputError, match="objective"):
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, objective="accuracy", c=None, **base)

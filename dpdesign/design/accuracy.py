@@ -186,14 +186,16 @@ def design_accuracy(design, *, steps: int | None = None) -> Accuracy:
     else:
         steps = integer("steps", steps, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. steps=200, or None for the default.")
     G = B @ design.K
-    weights, amp = _weights_and_amplitude(design)
+    # The formulas take Laplace scales (variance 2 b^2); Gaussian noise of deviation sigma has variance sigma^2 = 2 (sigma/sqrt 2)^2.
+    c = np.asarray(design.c, float) / np.sqrt(2.0) if design.noise == "gaussian" else design.c
+    weights, amp = _weights_and_amplitude(design, c)
     msd = agreement_msd(A, G, amp, design.g, steps, back=back)
     offset = agreement_offset(A, G, amp, design.g, back=back)
     kind, dev = deviation(A, G, amp, design.g, back=back)
     dis = cost = None
     if _has_disagreement(design.network, A.shape[0]):
-        dis = disagreement_ms(A, G, design.network, design.c, design.g, steps, back=back)
-        cost = disagreement_cost(A, G, design.network, design.c, design.g, back=back)
+        dis = disagreement_ms(A, G, design.network, c, design.g, steps, back=back)
+        cost = disagreement_cost(A, G, design.network, c, design.g, back=back)
     offset = AgreementOffset(readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
     return Accuracy(steps, readonly(msd), offset, dev, kind, None if dis is None else readonly(dis), cost,
                     float(design.epsilon), float(design.rate), readonly(weights))
@@ -214,14 +216,14 @@ def _has_disagreement(network, n: int) -> bool:
 LEFT_VECTOR_TOL = 1e-9
 
 
-def _weights_and_amplitude(design) -> tuple[np.ndarray, np.ndarray]:
+def _weights_and_amplitude(design, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The agreement weights r and the amplitudes ``r_j d_j c_j`` (switching: ``r_j c_j sqrt(E d_j^2)``)."""
     from dpdesign.model.switching import SwitchingNetwork
 
     net = design.network
     if not isinstance(net, SwitchingNetwork):
         r = np.asarray(net.left_vector, float)
-        return r, average_amplitude(net, design.c, r)
+        return r, average_amplitude(net, c, r)
     lefts = np.stack([np.asarray(g.left_vector, float) for g in net.graphs])
     spread = float(np.max(np.abs(lefts - lefts[0])))
     estimate = "Estimate it by Monte Carlo: dpdesign.simulate(design, ...) and the r-weighted average of sim.x."
@@ -238,7 +240,7 @@ def _weights_and_amplitude(design) -> tuple[np.ndarray, np.ndarray]:
             "The noise's weight on the agreement then changes with the step and the sequence. " + estimate))
     r = lefts[0]
     mean_d2 = marginal @ (np.asarray(net.degree_table, float) ** 2)
-    return r, r * np.sqrt(mean_d2) * np.asarray(design.c, float)
+    return r, r * np.sqrt(mean_d2) * np.asarray(c, float)
 
 
 def _switching_marginal(net) -> np.ndarray | None:

@@ -20,8 +20,10 @@ from dpdesign.model.agreement import average_amplitude, deviation
 from dpdesign.model.protocol import protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
+from dpdesign.budget.gaussian import gaussian_design_epsilon, gaussian_design_mu, gaussian_schedule
+from dpdesign.design.composition import MAX_RUNS, composed_epsilon_i
 from dpdesign.design.accuracy import Accuracy, design_accuracy
-from dpdesign.design.result import Design, check_design
+from dpdesign.design.result import EPS_SLACK, Design, check_design, condition
 from dpdesign.design.conditions import fixed_conditions, fixed_rate_parts, switching_conditions, switching_rate_parts
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, UnsoundClaimError, explain
 from dpdesign.model.switching import SwitchingNetwork, as_topology
@@ -33,15 +35,18 @@ from dpdesign.design.switching import analyze_switching, design_switching
 from dpdesign.design.switching import priced as switching_priced
 from dpdesign.privacy.switching import switching_epsilon
 from dpdesign.model.system import System, as_system
-from dpdesign.core.validation import as_matrix, choice, open_unit_interval, per_agent, positive_finite, readonly
+from dpdesign.core.validation import as_matrix, choice, integer, open_unit_interval, per_agent, positive_finite, readonly
+from dpdesign.privacy.gaussian import check_delta
 
-__all__ = ["design_gains", "analyze", "accuracy", "METHODS", "RECORD_METHODS", "ACCOUNTANTS", "OBSERVERS"]
+__all__ = ["design_gains", "analyze", "accuracy", "METHODS", "RECORD_METHODS", "ACCOUNTANTS", "OBSERVERS", "NOISES"]
 
 METHODS = ("auto", "paper", "riccati", "lmi")
 #: Methods a record may carry besides METHODS: "given" for gains priced by :func:`analyze`.
 RECORD_METHODS = ("given",)
 ACCOUNTANTS = ("tight", "paper")
 OBSERVERS = ("full", "reduced")
+#: Noise mechanisms, the default first: Laplace (pure epsilon-DP, the paper's) and Gaussian ((epsilon, delta)-DP).
+NOISES = ("laplace", "gaussian")
 
 
 
@@ -78,6 +83,29 @@ OBSERVERS = ("full", "reduced")
 
 
 
+
+
+def _validate_noise(noise: Any, delta: Any, runs: Any, accountant: str, network: Any) -> tuple[str, float | None, int]:
+    """The noise mechanism, its delta and the number of runs the budget covers."""
+    noise = choice("noise", noise, NOISES)
+    runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
+    if noise == "laplace":
+        if delta is not None:
+            raise DpdesignInputError(explain("delta", "None with noise='laplace' (pure epsilon-DP)", repr(delta),
+                                             "Drop delta, or pass noise='gaussian'."))
+        return noise, None, runs
+    if delta is None:
+        raise DpdesignInputError(explain("delta", "a probability in (0, 1) with noise='gaussian'", "None",
+                                         "Pass e.g. noise='gaussian', delta=1e-6."))
+    delta = check_delta(delta)
+    if accountant == "paper":
+        raise DpdesignInputError(explain("accountant", "'tight' with noise='gaussian'", "'paper'",
+                                         "The paper's formulas are for Laplace noise; use accountant='tight' (or method='auto')."))
+    if isinstance(network, SwitchingNetwork):
+        raise DpdesignInputError(explain("noise", "'laplace' on switching graphs", "'gaussian'",
+                                         "The Gaussian accountant covers one fixed graph (undirected or directed); "
+                                         "use noise='laplace' for a switching set."))
+    return noise, delta, runs
 
 
 def _is_statespace(value: Any) -> bool:
@@ -139,19 +167,40 @@ def _require_transform(observer: str, T: Any, given: list[str]) -> None:
         )
 
 
-def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=()) -> Design:
+def _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=(), *,
+           noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
     priv = gain_privacy(system, network, cons.K, obs)
     adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     g, c = readonly(g), readonly(c)
-    eps_sound = tight_design_epsilon(priv, c, g, adjacency)
-    eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
+    mu = None
+    if noise == "gaussian":
+        mu = readonly(gaussian_design_mu(priv, c, g, adjacency))
+        eps_sound = gaussian_design_epsilon(mu, delta)
+        eps_paper = np.full(g.shape, np.nan)
+        notes = (*notes, "Gaussian noise: the paper's formulas, verify's pair search and the audit are for Laplace noise; "
+                         "epsilon_i is the Gaussian mechanism's at delta with sensitivity mu_i (privacy.gaussian)")
+    else:
+        eps_sound = tight_design_epsilon(priv, c, g, adjacency)
+        eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
     eps = eps_sound if accountant != "paper" else eps_paper
-    conds = fixed_conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star, alpha)
+    conds = fixed_conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star if runs == 1 else None, alpha)
+    if eps_star is not None and runs > 1:
+        conds = (*conds, _runs_condition(noise, eps, mu, delta, runs, eps_star, accountant))
     parts = fixed_rate_parts(cons, obs, g)
     coords = obs.coordinates
     return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   observer, accountant, method, eps_star, readonly(eps), readonly(eps_sound), readonly(eps_paper), max(parts.values()),
-                  parts, conds, cons, obs, max_onset, tuple(notes))
+                  parts, conds, cons, obs, max_onset, tuple(notes), noise=noise, delta=delta, mu_i=mu, runs=runs)
+
+
+def _runs_condition(noise: str, eps: np.ndarray, mu: np.ndarray | None, delta: float | None, runs: int, eps_star: float,
+                    accountant: str):
+    """The budget over ``runs`` runs on the same data (:func:`dpdesign.compose`)."""
+    total = composed_epsilon_i(noise, eps, mu, delta, runs)
+    value = float("nan") if np.any(np.isnan(total)) else float(np.max(total))
+    rule = "Gaussian composition: sensitivity mu sqrt(R)" if noise == "gaussian" else "basic composition: R epsilon"
+    return condition(f"privacy over {runs} runs: epsilon ({accountant}) <= eps_star", value, eps_star * (1 + EPS_SLACK), rule,
+                     strict=False)
 
 
 def _refusal(design: Design) -> InfeasibleDesignError:
@@ -200,7 +249,7 @@ def _consensus_pair(system: System, observer: str, T: Any):
 
 def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
             accountant: str = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
-            lyapunov=None) -> Design:
+            lyapunov=None, noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
     Unlike :func:`design_gains`, ``analyze`` describes any design, certified or not:
@@ -231,6 +280,14 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
         Onset horizon (sound accountant only).
     lyapunov : array_like, optional
         P > 0 to check as a consensus certificate on [lambda_2, lambda_N].
+    noise : {"laplace", "gaussian"}
+        The broadcast noise: Laplace of scale ``c_i g_i^k`` (default, pure epsilon-DP) or
+        Gaussian of standard deviation ``c_i g_i^k`` per component ((epsilon, delta)-DP,
+        fixed graphs, the sound accountant).
+    delta : float, optional
+        The delta of a Gaussian design (required with ``noise="gaussian"``).
+    runs : int
+        Runs on the same private data that ``eps_star`` covers (:func:`dpdesign.compose`).
 
     Returns
     -------
@@ -266,18 +323,24 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     c = per_agent("c", c, network.N)
     if eps_star is not None:
         eps_star = positive_finite("eps_star", eps_star)
+    noise, delta, runs = _validate_noise(noise, delta, runs, accountant, network)
     if isinstance(network, SwitchingNetwork):
         _switching_options(accountant)
+        if runs > 1:
+            raise DpdesignInputError(explain("runs", "1 on switching graphs", repr(runs),
+                                             "Use dpdesign.compose(design, runs=R) on the one-run design."))
         adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
         cons, cert, priv, eps = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P)
         return _build_switching(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, "given", eps_star, max_onset)
     cons = given_consensus_gain(Ac, Bc, K, network, P)
-    return _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset)
+    return _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset,
+                  noise=noise, delta=delta, runs=runs)
 
 
 def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *, observer: str = "full", m: float = 1.0,
                  alpha: float = 0.5, c: Any = 1.0, method: str = "auto", accountant: str | None = None, K=None, L=None, T=None,
-                 poles=None, max_onset: int | None = None, objective: str = "rate", max_rate: float | None = None) -> Design:
+                 poles=None, max_onset: int | None = None, objective: str = "rate", max_rate: float | None = None,
+                 noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
     """Design K, L (or Lbar) and the noise schedule for an epsilon*-private consensus.
 
     The returned Design is certified: every required condition holds and epsilon_i,
@@ -326,6 +389,16 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         search picks get that schedule).  With c given both objectives coincide.
     max_rate : float, optional
         Ceiling on the noise decays g_i for ``objective="accuracy"``.
+    noise : {"laplace", "gaussian"}
+        Laplace noise of scale ``c_i g_i^k`` (default, pure epsilon-DP) or Gaussian noise of
+        standard deviation ``c_i g_i^k`` per component, priced at ``delta`` by the Gaussian
+        accountant (:mod:`dpdesign.privacy.gaussian`; fixed graphs, objective "rate").
+    delta : float, optional
+        The delta of the (eps_star, delta) budget (required with ``noise="gaussian"``).
+    runs : int
+        The design must stay within eps_star over this many runs on the same private data:
+        ``runs * epsilon`` under Laplace, sensitivity ``mu sqrt(runs)`` under Gaussian noise
+        (:func:`dpdesign.compose`).
 
     Returns
     -------
@@ -362,6 +435,15 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     eps_star = positive_finite("eps_star", eps_star)
     _require_transform(observer, T, [name for name, v in (("K", K), ("Lbar", L)) if v is not None])
     objective, max_rate = _check_objective(objective, max_rate, accountant)
+    noise, delta, runs = _validate_noise(noise, delta, runs, accountant, network)
+    if noise == "gaussian" and objective != "rate":
+        raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
+                                         "The accuracy schedule is priced for Laplace noise; use objective='rate'."))
+    if runs > 1 and isinstance(network, SwitchingNetwork):
+        raise DpdesignInputError(explain("runs", "1 on switching graphs", repr(runs),
+                                         "Design for eps_star / runs, or use dpdesign.compose(design, runs=R) on the one-run design."))
+    # Laplace over R runs: each run gets eps_star / R (basic composition); the design records the budget of all R.
+    eps_run = eps_star / runs if noise == "laplace" else eps_star
     if method == "paper" and max_onset:
         raise DpdesignInputError(explain("max_onset", "None with method='paper'", repr(max_onset), "Use method='auto' for onset protection."))
     c_arr = None if c is None else per_agent("c", c, network.N)
@@ -387,13 +469,20 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     if observer == "reduced" and accountant == "paper":
         notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
                      "it can be below the loss of an adjacent pair (see accountant='tight')")
-    if method == "auto":
-        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=c_arr, adjacency=adjacency,
+    if method == "auto" and noise == "gaussian":
+        # The gain search prices Laplace noise: it ranks the pairs at the fastest rate their gains allow (c free, always
+        # within budget), and each of the fastest pairs is then priced under Gaussian noise.
+        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
                                       accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
-        best = _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes)
+        return _gaussian_candidate(system, network, search, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset, adjacency,
+                                   notes)
+    if method == "auto":
+        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_run, c=c_arr, adjacency=adjacency,
+                                      accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
+        best = _certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes, runs=runs)
         if objective == "accuracy" and c_arr is None:
             return _most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, adjacency,
-                                  max_rate)
+                                  max_rate, runs=runs)
         return best
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
@@ -404,12 +493,44 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
                                             "Use method='auto' or 'lmi', or a better-connected graph."))
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
-    if objective == "accuracy" and c_arr is None:
-        g, c_arr = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
+    if noise == "gaussian":
+        g, c_arr = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, floor, runs=runs)
+    elif objective == "accuracy" and c_arr is None:
+        g, c_arr = accuracy_schedule(priv, observer, eps_run, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
                                      network=network, max_rate=max_rate)
     else:
-        g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_star, adjacency, floor)
-    return _certified(_build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes))
+        g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_run, adjacency, floor)
+    return _certified(_build(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes,
+                             noise=noise, delta=delta, runs=runs))
+
+
+#: Gain pairs of the auto search (fastest first) priced under Gaussian noise.
+GAUSSIAN_CANDIDATES = 4
+
+
+def _gaussian_candidate(system, network, search: JointSearch, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
+                        adjacency, notes) -> Design:
+    """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the search's fastest gain pairs."""
+    notes = [*notes, search.summary()]
+    best, first, reasons = None, None, []
+    for cand in search.candidates[:GAUSSIAN_CANDIDATES]:
+        priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
+        try:
+            g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
+        except DpdesignError as exc:
+            reasons.append(str(exc).split(". ")[0])
+            continue
+        design = _build(system, network, cand.consensus, cand.observer, g, c, m, alpha, observer, "tight", "auto", eps_star,
+                        max_onset, notes, noise="gaussian", delta=delta, runs=runs)
+        first = first or design
+        if design.certified and (best is None or design.rate < best.rate):
+            best = design
+    if best is not None:
+        return best
+    if first is not None:
+        raise _refusal(first)
+    raise InfeasibleDesignError(explain("design", "a gain pair whose Gaussian noise meets (eps_star, delta)", "none",
+                                        "; ".join(reasons[:2]) or search.summary()))
 
 
 #: Gain pairs of the auto search (fastest first) that objective="accuracy" compares by their deviation.
@@ -417,7 +538,7 @@ ACCURACY_CANDIDATES = 6
 
 
 def _most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
-                   adjacency, max_rate) -> Design:
+                   adjacency, max_rate, *, runs: int = 1) -> Design:
     """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
     its own accuracy schedule, the certified design whose noise moves the agreement least."""
     pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
@@ -426,11 +547,12 @@ def _most_accurate(system, network, search: JointSearch, best: Design, m, alpha,
         priv = gain_privacy(system, network, cons.K, obs)
         floor = np.full(network.N, max(cons.radius, obs.radius))
         try:
-            g, c = accuracy_schedule(priv, observer, eps_star, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
-                                     network=network, max_rate=max_rate)
+            g, c = accuracy_schedule(priv, observer, eps_star / runs, adjacency, floor, system=system, coords=obs.coordinates,
+                                     K=cons.K, network=network, max_rate=max_rate)
         except DpdesignError:
             continue
-        design = _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "auto", eps_star, max_onset, best.notes)
+        design = _build(system, network, cons, obs, g, c, m, alpha, observer, accountant, "auto", eps_star, max_onset, best.notes,
+                        runs=runs)
         A, B, back = protocol_pair(system, obs.coordinates)
         _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back)
         if design.certified and dev < least:
@@ -515,13 +637,14 @@ def _check_objective(objective: Any, max_rate: Any, accountant: str) -> tuple[st
     return objective, max_rate
 
 
-def _certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes) -> Design:
+def _certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes, *,
+                         runs: int = 1) -> Design:
     """Re-certify the search's candidates from scratch, best rate first; the first that holds, or a refusal."""
     notes = [*notes, search.summary()]
     first = None
     for cand in search.candidates:
         design = _build(system, network, cand.consensus, cand.observer, cand.g, cand.c, m, alpha, observer, accountant,
-                        "auto", eps_star, max_onset, notes)
+                        "auto", eps_star, max_onset, notes, runs=runs)
         if design.certified:
             return design
         first = first or design

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any, Mapping
 import numpy as np
-from dpdesign.design.api import ACCOUNTANTS, METHODS, OBSERVERS, RECORD_METHODS, analyze
+from dpdesign.design.api import ACCOUNTANTS, METHODS, NOISES, OBSERVERS, RECORD_METHODS, analyze
 from dpdesign.design.result import Design
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.model.switching import as_switching_network
@@ -34,6 +34,10 @@ def _record(data: Any) -> dict:
         if not isinstance(data[key], str) or data[key] not in options:
             raise DpdesignInputError(explain(f"data[{key!r}]", "one of " + ", ".join(map(repr, options)), repr(data[key])[:40],
                                              "Pass the unchanged output of Design.to_dict()."))
+    noise = data.get("noise", "laplace")
+    if not isinstance(noise, str) or noise not in NOISES:
+        raise DpdesignInputError(explain("data['noise']", "one of " + ", ".join(map(repr, NOISES)), repr(noise)[:40],
+                                         "Pass the unchanged output of Design.to_dict()."))
     notes = data.get("notes", ())
     if not isinstance(notes, (list, tuple)) or not all(isinstance(n, str) for n in notes):
         raise DpdesignInputError(explain("data['notes']", "a list of strings", repr(notes)[:40], "Pass the unchanged output of Design.to_dict()."))
@@ -119,5 +123,6 @@ def load_design(data: Mapping[str, Any]) -> Design:
         topology = as_switching_network(graphs, signal=sw.get("signal"), transition=sw.get("transition"), initial=sw.get("initial"))
     d = analyze(data["A"], data["B"], data["C"], topology, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                 m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
-                max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"))
+                max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"),
+                noise=data.get("noise", "laplace"), delta=data.get("delta"), runs=data.get("runs", 1))
     return replace(d, method=data["method"], notes=tuple(data.get("notes", ())))

@@ -82,6 +82,14 @@ class Design:
         switching design (:class:`~dpdesign.model.switching.SwitchingNetwork`).
     switching_privacy : for switching designs, the accounting inputs their epsilon was priced
         with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.
+    noise : "laplace" (scale ``b_i(k) = c_i g_i^k``, pure epsilon-DP, the paper's) or
+        "gaussian" (standard deviation ``sigma_i(k) = c_i g_i^k`` per component,
+        (epsilon, delta)-DP, :mod:`dpdesign.privacy.gaussian`).
+    delta : the delta at which a Gaussian design's epsilon_i are stated (None for Laplace).
+    mu_i : a Gaussian design's sound sensitivity per agent (its broadcasts are a Gaussian
+        mechanism of sensitivity at most mu_i); None for Laplace.
+    runs : the number of runs on the same private data the budget eps_star covers
+        (:func:`dpdesign.compose`); epsilon_i is the epsilon of one run.
     consensus : the consensus gain and its certificate; for switching designs
         ``consensus.switching`` is the certificate for arbitrary switching
         (:func:`dpdesign.synthesis.switching_consensus_certificate`).
@@ -111,6 +119,20 @@ class Design:
     max_onset: int | None = None
     notes: tuple[str, ...] = ()
     switching_privacy: Any = field(default=None, repr=False)
+    noise: str = "laplace"
+    delta: float | None = None
+    mu_i: np.ndarray | None = field(default=None, repr=False)
+    runs: int = 1
+
+    @property
+    def mu(self) -> float | None:
+        """``max_i mu_i`` of a Gaussian design (None for Laplace)."""
+        return None if self.mu_i is None else float(np.max(self.mu_i))
+
+    @property
+    def zcdp_i(self) -> np.ndarray | None:
+        """Per agent, the zero-concentrated DP value ``rho_i = mu_i^2 / 2`` of a Gaussian design (None for Laplace)."""
+        return None if self.mu_i is None else np.asarray(self.mu_i, dtype=float) ** 2 / 2.0
 
     @property
     def switching(self) -> bool:
@@ -136,6 +158,9 @@ class Design:
         fmt = _format_matrix
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
+            "  noise: " + ("Gaussian, standard deviation c_i g_i^k per component: (epsilon, delta)-DP at "
+                           f"delta = {self.delta:g} (sensitivity mu = {self.mu:.6g}, zCDP rho = {self.mu ** 2 / 2:.6g})"
+                           if self.noise == "gaussian" else "Laplace, scale c_i g_i^k: pure epsilon-DP"),
             *_topology_lines(self.network),
         ]
         lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
@@ -143,7 +168,9 @@ class Design:
             lines.append(f"  T       = {fmt(self.T)}")
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
-        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else ""))
+        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant}" + (f", delta = {self.delta:g}" if self.noise == "gaussian" else "")
+                     + ", one run)" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
+                     + (f" over {self.runs} runs on the same data" if self.runs > 1 else ""))
         source = ("worst case over all switching signals: the certificate's contraction" if self.switching
                   else "Theorem 2 (mean-square rate, full order)")
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
@@ -152,11 +179,14 @@ class Design:
         lines.append("")
         eps_head = "eps (any signal)" if self.switching else "eps tight"
         degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
-        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'eps paper':>11}")
+        gaussian = self.noise == "gaussian"
+        lines.append(f"  {'agent':>5} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'mu_i' if gaussian else 'eps paper':>11}")
         N = self.network.N
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
         for i in show:
             paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
+            if gaussian:
+                paper = f"{self.mu_i[i]:>11.5g}"
             lines.append(f"  {i:>5} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
                          f"{self.epsilon_i_tight[i]:>11.5g} {paper}")
         if N > 20:
@@ -168,7 +198,9 @@ class Design:
             mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
             lines.append(f"  {c.name:{width}s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
         lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
-        if self.switching:
+        if gaussian:
+            lines.append("  the paper's formulas are for Laplace noise: mu_i is the sensitivity of agent i's broadcasts")
+        elif self.switching:
             lines.append("  eps paper n/a: the paper's formulas assume one fixed graph; degrees are listed per graph")
         elif not np.all(np.isfinite(self.epsilon_i_paper)):
             lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
@@ -216,6 +248,8 @@ class Design:
             "rate": self.rate, "rate_parts": {k: float(v) for k, v in self.rate_parts.items()},
             "conditions": [c.to_dict() for c in self.conditions],
             "notes": list(self.notes),
+            "noise": self.noise, "delta": self.delta, "runs": int(self.runs),
+            "mu_i": None if self.mu_i is None else [_num(x) for x in self.mu_i],
         }
 
 

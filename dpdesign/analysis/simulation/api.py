@@ -225,7 +225,8 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     bounds = np.linspace(0, trials, n_chunks + 1).round().astype(int)
     jobs = [Chunk(P, adj, degrees, np.asarray(design.c, float), np.asarray(design.g, float),
                   start, entropy, trials, int(a), int(b), steps, keep, agents, outputs, output_offset, recentre,
-                  adjacencies, table, None if sequence is None else (sequence if sequence.shape[0] == 1 else sequence[a:b]))
+                  adjacencies, table, None if sequence is None else (sequence if sequence.shape[0] == 1 else sequence[a:b]),
+                  design.noise)
             for a, b in zip(bounds[:-1], bounds[1:])]
     parts = _run_jobs(jobs, pool, progress, steps)
     sim = _assemble(parts, steps, trials, keep, n_chunks)

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
 from dpdesign.analysis.simulation.noise import NoiseStream
 from dpdesign.model.protocol import ProtocolMatrices, control, estimate, matmul_rows, observer_step
 
@@ -64,6 +65,7 @@ class Chunk:
     adjacencies: tuple | None = None
     degree_table: np.ndarray | None = None
     sequence: np.ndarray | None = None
+    noise: str = "laplace"  # the design's mechanism: "laplace" or "gaussian"
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,7 +108,7 @@ def run_chunk(job: Chunk, tick: Callable[[], None] | None = None) -> Partial:
     n = P.A.shape[0]
     adj, deg = job.adjacency, job.degrees[:, None, None]
     At, Bt, Ct = P.A.T, P.B.T, P.C.T
-    noise = NoiseStream(job.entropy, N, n, job.trials, job.t0, job.t1)
+    noise = (GaussianNoiseStream if job.noise == "gaussian" else NoiseStream)(job.entropy, N, n, job.trials, job.t0, job.t1)
     sel = slice(None) if job.agents is None else job.agents
     Na = N if job.agents is None else len(job.agents)
     xs = np.empty((steps + 1, Na, Tc, n)) if job.keep else None
