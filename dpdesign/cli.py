@@ -46,22 +46,57 @@ def seed_int(text: str) -> int:
     return _integer(text, 0)
 
 
+def probability(text: str) -> float:
+    """argparse type: a number in (0, 1) (a delta)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1); found {text!r}") from None
+    if not (0.0 < value < 1.0):
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1); found {text!r}")
+    return value
+
+
+def _noise_options(args: argparse.Namespace) -> dict:
+    """``--noise`` and ``--delta`` as design_gains keywords (a Gaussian design needs its delta)."""
+    if args.noise == "laplace":
+        if args.delta is not None:
+            raise DpdesignInputError(explain("--delta", "--noise gaussian as well", "--delta with Laplace noise",
+                                             "Add --noise gaussian, or drop --delta (Laplace noise is pure epsilon-DP)."))
+        return {}
+    if args.delta is None:
+        raise DpdesignInputError(explain("--delta", "a delta in (0, 1) with --noise gaussian", "none",
+                                         "Pass e.g. --noise gaussian --delta 1e-6."))
+    return {"noise": "gaussian", "delta": args.delta}
+
+
 def _demo(args: argparse.Namespace) -> int:
     from dpdesign.design.api import analyze, design_gains
     from dpdesign.examples import example1
 
+    noise = _noise_options(args)
     ex = example1(rng=args.seed)
     print("dpdesign demo: the paper's Example 1 (A = diag(1.2, 0.5), B = I, C = [1 0]) on the Petersen graph\n")
     given = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
     print("1. The paper's own gains and noise, both accountants (the paper prints epsilon = 23.4):")
     print(given.report())
-    print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c=1.2, m=0.5): gains and g_i designed by dpdesign:")
-    design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=1.2, m=ex.m, alpha=ex.alpha)
+    extra = "".join(f", {k}={v!r}" for k, v in noise.items())
+    print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c=1.2, m=0.5{extra}): gains and g_i designed by dpdesign:")
+    design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=1.2, m=ex.m, alpha=ex.alpha, **noise)
     print(design.report())
     paper = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=1.2, m=ex.m, alpha=ex.alpha, method="paper")
-    print(f"\n3. The paper's recipe (method='paper') for the same budget reaches rate {paper.rate:.4f}; "
+    print(f"\n3. The paper's recipe (method='paper', Laplace noise) for the same budget reaches rate {paper.rate:.4f}; "
           f"dpdesign's default reaches {design.rate:.4f}.")
-    if not args.no_verify:
+    if noise:
+        from dpdesign.design.composition import compose
+
+        print("   Repeated runs on the same data: epsilon of R runs = "
+              + ", ".join(f"{compose(design, runs=R):.4g} (R = {R})" for R in (1, 10, 100))
+              + f"; Laplace noise would cost R x epsilon = {10 * design.epsilon:.4g}, {100 * design.epsilon:.4g}.")
+        if not args.no_verify:
+            print("\n4. Verification skipped: verify's pair search and audit price Laplace noise; "
+                  "dpdesign.simulate(design) runs this design with Gaussian noise.")
+    elif not args.no_verify:
         from dpdesign.analysis.verification.api import verify
 
         report = verify(design, trials=args.trials, steps=60, rng=args.seed, progress=False)
@@ -273,6 +308,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i and the simulation")
     demo.add_argument("--trials", type=positive_int, default=500, help="Monte Carlo trials >= 1 for the verification (default 500)")
     demo.add_argument("--no-verify", action="store_true", help="skip the simulation")
+    demo.add_argument("--noise", choices=("laplace", "gaussian"), default="laplace",
+                      help="broadcast noise of the designed step: laplace (default, pure epsilon-DP) or gaussian ((epsilon, delta)-DP)")
+    demo.add_argument("--delta", type=probability, default=None, help="delta in (0, 1) of a Gaussian design, e.g. 1e-6")
     demo.add_argument("--figures", metavar="DIR", default="dpdesign-output", help="folder for figures (default dpdesign-output)")
     demo.set_defaults(func=_demo)
     ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants")

@@ -241,3 +241,27 @@ def test_gaussian_refusals():
                         **base)
     with pytest.raises(dp.DpdesignInputError, match="objective"):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, objective="accuracy", c=None, **base)
+
+
+# --------------------------------------------------------------------------- command line
+
+from dpdesign.cli import main  # noqa: E402
+
+
+def test_cli_demo_designs_with_gaussian_noise(capsys):
+    assert main(["demo", "--noise", "gaussian", "--delta", "1e-6", "--no-verify"]) == 0
+    out = capsys.readouterr().out
+    assert "noise: Gaussian" in out and "delta = 1e-06" in out and "(R = 100)" in out
+
+
+@pytest.mark.parametrize("argv, message", [(["demo", "--delta", "1e-6"], "--noise gaussian"),
+                                           (["demo", "--noise", "gaussian"], "--delta")])
+def test_cli_noise_options_are_checked(capsys, argv, message):
+    assert main(argv + ["--no-verify"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_refuses_a_delta_outside_the_unit_interval(capsys):
+    with pytest.raises(SystemExit):
+        main(["demo", "--noise", "gaussian", "--delta", "2"])
+    assert "(0, 1)" in capsys.readouterr().err
