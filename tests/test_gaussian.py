@@ -5,10 +5,16 @@ from __future__ import annotations
 
 import itertools
 
+import networkx as nx
 import numpy as np
 import pytest
 from scipy import integrate, stats
+from scipy.stats import kurtosis
 
+import dpdesign as dp
+from dpdesign.cli import main
+from dpdesign.examples import example1, example2
+from dpdesign.model.protocol import control, estimate, observer_step, protocol_matrices
 from dpdesign.privacy.dynamics import DifferenceDynamics
 from dpdesign.privacy.gaussian import (
     gaussian_bound,
@@ -157,11 +163,7 @@ def test_random_pairs_never_beat_the_claim(seed, released, onset):
 
 # --------------------------------------------------------------------------- designs under Gaussian noise
 
-import networkx as nx
-from scipy.stats import kurtosis
 
-import dpdesign as dp
-from dpdesign.examples import example1, example2
 
 
 def _digraph_case():
@@ -245,7 +247,6 @@ def test_gaussian_refusals():
 
 # --------------------------------------------------------------------------- command line
 
-from dpdesign.cli import main  # noqa: E402
 
 
 def test_cli_demo_designs_with_gaussian_noise(capsys):
@@ -265,3 +266,135 @@ def test_cli_refuses_a_delta_outside_the_unit_interval(capsys):
     with pytest.raises(SystemExit):
         main(["demo", "--noise", "gaussian", "--delta", "2"])
     assert "(0, 1)" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- an adversary that does not use the accountant
+
+
+def _broadcast_responses(P, degree: float, sigma0: float, g: float, scale: np.ndarray, q: int) -> np.ndarray:
+    """Per input (s, j), the agent's broadcast-mean difference for ``dy = scale[s] e_j`` at step s, over sigma(k), from its own protocol step.
+
+    Under y' = y + dy and y with the same received broadcasts, linearity cancels y and the
+    broadcasts: the agent is run on dy alone with nothing received, all inputs side by side,
+    until the scaled responses have died out (1e-12 of their peak for 64 steps).
+    """
+    free = scale.size
+    batch = free * q
+    rows = np.arange(batch)
+
+    def inputs(k: int, shift: int = 0) -> np.ndarray:
+        """dy(k + shift) / g^k (the run is kept in units of g^k, which the protocol's linearity allows)."""
+        y = np.zeros((batch, q))
+        if k + shift < free:
+            y[rows[(k + shift) * q : (k + shift + 1) * q], np.arange(q)] = scale[k + shift] * g ** (-k)
+        return y
+
+    x1 = np.zeros((batch, P.p))  # the observer state over g^k
+    out, peak, quiet, k = [], 0.0, 0, 0
+    while quiet < 64 and k < 40_000:
+        mean = estimate(P, x1, inputs(k))
+        out.append(mean / sigma0)
+        size = float(np.abs(mean).max())
+        peak = max(peak, size)
+        quiet = quiet + 1 if (k > free and size < 1e-12 * peak) else 0
+        x1 = observer_step(P, x1, inputs(k), inputs(k, 1), control(P, -degree * mean)) / g
+        k += 1
+    return np.stack(out, axis=1).reshape(batch, -1)
+
+
+def _delta_of_pair(eps: float, mu: float) -> float:
+    """The Gaussian mechanism's delta at eps, written out with scipy.stats (not the accountant's log-space form)."""
+    if mu == 0:
+        return 0.0
+    return float(stats.norm.cdf(mu / 2 - eps / mu) - np.exp(eps) * stats.norm.cdf(-mu / 2 - eps / mu))
+
+
+def _adversary(design, agent: int, rng: np.random.Generator) -> float:
+    """Largest mu found: random vertex sequences, random interior pairs, then coordinate ascent over the vertices.
+
+    The inputs of the first ``free`` steps are searched, until ``(alpha / g)^free`` is below 1e-4.
+    """
+    P = protocol_matrices(design)
+    q = design.system.q
+    free = int(min(400, max(8, np.ceil(np.log(1e-4) / np.log(design.alpha / float(design.g[agent]))))))
+    scale = design.m * design.alpha ** np.arange(free)
+    V = _broadcast_responses(P, float(design.network.degrees[agent]), float(design.c[agent]), float(design.g[agent]), scale, q)
+    gram = V @ V.T
+
+    def mu(weights: np.ndarray) -> float:  # weights (free * q,): dy(s) = sum_j weights[s q + j] scale[s] e_j
+        return float(np.sqrt(max(weights @ gram @ weights, 0.0)))
+
+    def vertex(outs: np.ndarray, signs: np.ndarray) -> np.ndarray:
+        w = np.zeros(free * q)
+        w[np.arange(free) * q + outs] = signs
+        return w
+
+    best, choice = 0.0, None
+    for _ in range(300):
+        outs, signs = rng.integers(0, q, free), rng.choice([-1.0, 1.0], free)
+        value = mu(vertex(outs, signs))
+        if value > best:
+            best, choice = value, (outs, signs)
+    for _ in range(100):  # interior points of the l1 balls
+        raw = rng.standard_normal((free, q))
+        raw *= (rng.random(free) ** 0.2 / np.abs(raw).sum(axis=1))[:, None]
+        best = max(best, mu(raw.ravel()))
+    outs, signs = (a.copy() for a in choice)
+    for _ in range(6):
+        improved = False
+        for s in range(free):
+            for j in range(q):
+                for sg in (1.0, -1.0):
+                    o, sn = outs.copy(), signs.copy()
+                    o[s], sn[s] = j, sg
+                    value = mu(vertex(o, sn))
+                    if value > best * (1 + 1e-12):
+                        best, outs, signs, improved = value, o, sn, True
+        if not improved:
+            break
+    return best
+
+
+def _adversarial_check(design, rng) -> list[float]:
+    """Every pair found meets the claim delta(eps_i; mu_pair) <= delta; returns found / claimed mu per agent class."""
+    ratios = []
+    seen = set()
+    for i in range(design.network.N):
+        key = (round(float(design.network.degrees[i]), 9), float(design.g[i]), float(design.c[i]))
+        if key in seen:
+            continue
+        seen.add(key)
+        mu_found = _adversary(design, i, rng)
+        assert _delta_of_pair(float(design.epsilon_i[i]), mu_found) <= design.delta * (1 + 1e-9)
+        ratios.append(mu_found / float(design.mu_i[i]))
+    return ratios
+
+
+def test_adversary_never_beats_a_gaussian_claim_on_random_systems():
+    from dpdesign.bench import random_case
+
+    rng = np.random.default_rng(11)
+    ratios, designed = [], 0
+    for _ in range(10):
+        A, B, C, graph = random_case(rng, n_range=(2, 3), agents_range=(5, 8))
+        try:
+            d = dp.design_gains(A, B, C, graph, 2.0, c=None, noise="gaussian", delta=1e-6, m=1.0, alpha=0.5)
+        except dp.DpdesignError:
+            continue
+        designed += 1
+        ratios += _adversarial_check(d, rng)
+    assert designed >= 4
+    assert max(ratios) <= 1.0
+    assert np.median(ratios) >= 0.9  # the adversary comes close: the claim is not loose either
+
+
+def test_adversary_never_beats_a_gaussian_claim_on_a_digraph_and_the_reduced_observer():
+    rng = np.random.default_rng(12)
+    ex, graph = _digraph_case()
+    directed = dp.design_gains(ex.A, ex.B, ex.C, graph, 3.0, m=ex.m, alpha=ex.alpha, c=1.5, noise="gaussian", delta=1e-6)
+    ex2 = example2()
+    reduced = dp.design_gains(ex2.A, ex2.B, ex2.C, ex2.graph, 3.0, m=ex2.m, alpha=ex2.alpha, observer="reduced", c=1.5,
+                              noise="gaussian", delta=1e-5)
+    for d in (directed, reduced):
+        ratios = _adversarial_check(d, rng)
+        assert max(ratios) <= 1.0 and min(ratios) >= 0.9
