@@ -398,3 +398,12 @@ def test_adversary_never_beats_a_gaussian_claim_on_a_digraph_and_the_reduced_obs
     for d in (directed, reduced):
         ratios = _adversarial_check(d, rng)
         assert max(ratios) <= 1.0 and min(ratios) >= 0.9
+
+
+def test_a_gaussian_claim_of_zero_epsilon_is_certified():
+    """With a tiny sensitivity, delta(0; mu) <= delta: epsilon_i = 0 is the exact claim, and a budget is met."""
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=0.9, c=1e7, m=ex.m, alpha=ex.alpha, noise="gaussian", delta=1e-6,
+                   eps_star=0.1)
+    assert np.all(d.epsilon_i == 0.0) and d.certified
+    assert np.all(gaussian_delta(0.0, d.mu_i) <= 1e-6)

@@ -55,7 +55,8 @@ def fixed_conditions(network: Network, cons: ConsensusGain, obs: ObserverGain, p
     claim = eps_sound if sound else eps_paper
     conds.append(condition(f"claimed epsilon finite: max_i epsilon_i ({accountant})", _max_or_nan(claim), float("inf"), "Theorem 4 (private consensus, full order)"))
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = _max_or_nan(eps_sound / claim)
+        # a Gaussian claim can be exactly 0 (delta(0; mu) <= delta for a tiny mu): 0 / 0 is a claim met, not a NaN
+        ratio = _max_or_nan(np.where((eps_sound == 0) & (claim == 0), 1.0, eps_sound / claim))
     conds.append(condition("no adjacent pair beats the claim: max_i sound epsilon_i / claimed epsilon_i", ratio, 1.0 + EPS_SLACK,
                        "dpdesign sound accountant", strict=False))
     if eps_star is not None:
