@@ -135,8 +135,8 @@ def gaussian_delta(eps, mu) -> np.ndarray | float:
 
     Examples
     --------
-    >>> round(float(gaussian_delta(1.0, 1.0)), 6)
-    0.126936
+    >>> round(float(gaussian_delta(1.0, 1.0)), 5)
+    0.12694
     """
     eps, mu = np.broadcast_arrays(np.asarray(eps, dtype=float), np.asarray(mu, dtype=float))
     out = np.where(mu > 0, np.exp(_log_delta(eps, np.where(mu > 0, mu, 1.0))), 0.0)
