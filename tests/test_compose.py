@@ -71,11 +71,13 @@ def test_budget_over_runs(designs, noise, delta, c):
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, m=ex.m, alpha=ex.alpha, c=c, noise=noise, delta=delta, runs=R)
     assert d.certified and d.runs == R and d.eps_star == 5.0
     assert dp.compose(d, runs=R) <= 5.0 * (1 + 1e-9)
-    assert dp.compose(d, runs=R) == pytest.approx(5.0, rel=1e-6)  # the budget is spent, not wasted
+    # the budget is spent, not wasted, unless the noise already decays at the gains' own rate
+    floor = max(d.consensus.radius, d.observer_gain.radius)
+    assert dp.compose(d, runs=R) == pytest.approx(5.0, rel=1e-6) or np.allclose(d.g, floor)
     if noise == "laplace":
         assert d.epsilon == pytest.approx(0.5, rel=1e-6)
     else:
-        assert d.epsilon > 0.5 * 2  # a Gaussian run may spend far more than eps_star / R
+        assert dp.compose(d, runs=R) < 0.5 * R * d.epsilon  # runs compose far below R x epsilon
     back = dp.load_design(d.to_dict())
     assert back.runs == R and back.certified and any("runs" in cond.name for cond in back.conditions)
 

@@ -185,7 +185,9 @@ def test_gaussian_design_meets_its_budget(case, c):
     d = dp.design_gains(ex.A, ex.B, ex.C, graph, 5.0, m=ex.m, alpha=ex.alpha, c=c, observer=observer, noise="gaussian", delta=1e-6)
     assert d.certified and d.noise == "gaussian" and d.delta == 1e-6
     assert d.epsilon <= 5.0 * (1 + 1e-9)
-    assert d.epsilon == pytest.approx(5.0, rel=1e-6)
+    # the budget is spent, unless the noise already decays at the gains' own rate
+    floor = max(d.consensus.radius, d.observer_gain.radius)
+    assert d.epsilon == pytest.approx(5.0, rel=1e-6) or np.allclose(d.g, floor)
     # epsilon_i is the Gaussian mechanism's at delta with the design's mu_i, and the zCDP value is mu^2 / 2
     assert np.all(gaussian_delta(d.epsilon_i, d.mu_i) <= 1e-6 * (1 + 1e-9))
     assert np.allclose(d.zcdp_i, d.mu_i**2 / 2)

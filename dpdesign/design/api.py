@@ -20,7 +20,7 @@ from dpdesign.model.agreement import average_amplitude, deviation
 from dpdesign.model.protocol import protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import noise_schedule, paper_design_epsilon, tight_design_epsilon
-from dpdesign.budget.gaussian import gaussian_design_epsilon, gaussian_design_mu, gaussian_schedule
+from dpdesign.budget.gaussian import gaussian_design_epsilon, gaussian_design_mu, gaussian_schedule, gaussian_target
 from dpdesign.design.composition import MAX_RUNS, composed_epsilon_i
 from dpdesign.design.accuracy import Accuracy, design_accuracy
 from dpdesign.design.result import EPS_SLACK, Design, check_design, condition
@@ -470,12 +470,21 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
                      "it can be below the loss of an adjacent pair (see accountant='tight')")
     if method == "auto" and noise == "gaussian":
-        # The gain search prices Laplace noise: it ranks the pairs at the fastest rate their gains allow (c free, always
-        # within budget), and each of the fastest pairs is then priced under Gaussian noise.
-        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
-                                      accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
-        return _gaussian_candidate(system, network, search, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset, adjacency,
-                                   notes)
+        # The gain search prices Laplace noise.  With c given, the pairs whose Laplace epsilon meets mu_star are searched
+        # (the Laplace loss bounds mu, so they meet the Gaussian budget too); the pairs at the fastest rate their gains
+        # allow (c free, always within budget) are added, and the fastest of them are priced under Gaussian noise.
+        searches = []
+        if c_arr is not None:
+            try:
+                searches.append(privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, adjacency=adjacency,
+                                                     eps_star=gaussian_target(eps_star, delta, runs), accountant=accountant,
+                                                     consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles))
+            except DpdesignError:
+                pass
+        searches.append(privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
+                                             accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles))
+        return _gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
+                                   adjacency, notes)
     if method == "auto":
         search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_run, c=c_arr, adjacency=adjacency,
                                       accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
@@ -508,12 +517,13 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
 GAUSSIAN_CANDIDATES = 4
 
 
-def _gaussian_candidate(system, network, search: JointSearch, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
+def _gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
                         adjacency, notes) -> Design:
-    """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the search's fastest gain pairs."""
-    notes = [*notes, search.summary()]
+    """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs."""
+    search = searches[-1]
+    notes = [*notes, *(s.summary() for s in searches)]
     best, first, reasons = None, None, []
-    for cand in search.candidates[:GAUSSIAN_CANDIDATES]:
+    for cand in [cd for s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
             g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
