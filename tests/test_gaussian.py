@@ -203,7 +203,7 @@ def test_gaussian_and_laplace_designs_of_the_same_gains_differ_only_in_the_noise
     g = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=d.K, L=d.L, g=d.g, c=d.c, m=ex.m, alpha=ex.alpha, noise="gaussian", delta=1e-6)
     assert d.noise == "laplace" and d.delta is None and d.mu_i is None
     assert g.noise == "gaussian" and np.all(np.isfinite(g.epsilon_i))
-    assert "Laplace" in d.report()
+    assert "Gaussian" not in d.report() and "Gaussian" in g.report()
 
 
 def test_simulation_draws_gaussian_noise_for_a_gaussian_design():

@@ -158,9 +158,8 @@ class Design:
         fmt = _format_matrix
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
-            "  noise: " + ("Gaussian, standard deviation c_i g_i^k per component: (epsilon, delta)-DP at "
-                           f"delta = {self.delta:g} (sensitivity mu = {self.mu:.6g}, zCDP rho = {self.mu ** 2 / 2:.6g})"
-                           if self.noise == "gaussian" else "Laplace, scale c_i g_i^k: pure epsilon-DP"),
+            *([f"  noise: Gaussian, standard deviation c_i g_i^k per component: (epsilon, delta)-DP at delta = {self.delta:g} "
+               f"(sensitivity mu = {self.mu:.6g}, zCDP rho = {self.mu ** 2 / 2:.6g})"] if self.noise == "gaussian" else []),
             *_topology_lines(self.network),
         ]
         lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
@@ -168,8 +167,10 @@ class Design:
             lines.append(f"  T       = {fmt(self.T)}")
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
-        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant}" + (f", delta = {self.delta:g}" if self.noise == "gaussian" else "")
-                     + ", one run)" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
+        # Laplace noise over one run: the paper's setting, reported as it always was
+        qualifier = (f", delta = {self.delta:g}" if self.noise == "gaussian" else "") + (", one run" if self.noise == "gaussian" or
+                                                                                         self.runs > 1 else "")
+        lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant}{qualifier})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
                      + (f" over {self.runs} runs on the same data" if self.runs > 1 else ""))
         source = ("worst case over all switching signals: the certificate's contraction" if self.switching
                   else "Theorem 2 (mean-square rate, full order)")
