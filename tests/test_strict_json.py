@@ -42,7 +42,7 @@ def _holds_null(values) -> bool:
 
 
 #: Keys whose null is a plain "not given" (an option left out), not a missing number.
-NULL_BY_DESIGN = {"T", "eps_star", "max_onset", "lyapunov", "weights", "disagreement_ms"}
+NULL_BY_DESIGN = {"T", "eps_star", "max_onset", "lyapunov", "weights", "disagreement_ms", "delta", "mu_i"}  # delta, mu_i: Laplace designs
 
 
 def test_tradeoff_json_is_strict_and_failed_entries_are_null(tmp_path, capsys):
