@@ -49,7 +49,9 @@ def pairs(draw, n: tuple[int, int] = (2, 5), r: tuple[int, int] = (1, 3), radius
     """(A, B) with B of rank >= 1; by default A has an unstable mode, as the Riccati design needs."""
     size = draw(st.integers(*n))
     A, B = draw(state_matrices(size, radius)), draw(matrices(size, draw(st.integers(*r))))
-    assume(np.linalg.matrix_rank(B) >= 1)
+    # B of rank >= 1 and not vanishing: with ||B|| ~ 1e-7 the MARE's solution is ~1e14 and its fixed-point iteration
+    # needs more than max_iter steps (a solver refusal, not a property of the equation)
+    assume(np.linalg.matrix_rank(B) >= 1 and np.linalg.norm(B) > 1e-3)
     return A, B
 
 

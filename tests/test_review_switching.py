@@ -177,7 +177,7 @@ def test_an_unreachable_budget_says_what_would_reach_it():
     graphs = [nx.path_graph(4), nx.cycle_graph(4)]
     K, L = np.array([[0.1, 0.3]]), 0.5 * np.eye(2)
     # consensus is proven, the budget is not reachable: the refusal was "found none", without numbers
-    with pytest.raises(BudgetInfeasibleError, match=r"Raise c above") as info:
+    with pytest.raises(BudgetInfeasibleError, match=r"Raise c to at least") as info:
         design_gains(A2, B2, np.eye(2), graphs, 1e-6, K=K, L=L)
     # the least eps_star it names is the switching epsilon at g -> 1 (independently recomputed here)
     system = as_system(A2, B2, np.eye(2))

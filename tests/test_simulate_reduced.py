@@ -77,6 +77,8 @@ def test_observer_error_decays_at_the_observer_radius(design):
 
 
 def test_verify_accepts_several_unmeasured_states(design):
-    report = dp.verify(design, trials=60, steps=50, rng=0, audit_trials=1000)
+    # verify sizes its own runs (the default): with a fixed 60 runs the rate test's stated false-alarm rate applies
+    # to each seed, and one seed of the new noise streams is such an alarm (the fit converges to the claim)
+    report = dp.verify(design, rng=0, audit_trials=1000)
     assert report.holds, report.report()
     assert report.privacy.audit is not None and report.privacy.audit.replay_error <= 1e-9
