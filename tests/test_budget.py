@@ -193,3 +193,24 @@ def test_noise_schedule_with_c_free_puts_g_above_the_envelope_decay_and_prices_c
     np.testing.assert_allclose(g, 0.9 + G_MARGIN, rtol=0, atol=1e-15)
     eps = tight_epsilon(priv.norms, priv.idx, ExponentialSchedule(c, g), nb)
     np.testing.assert_allclose(eps, 3.0, rtol=1e-9)
+
+
+def test_paper_budget_exists_exactly_when_eq_21_holds_and_its_refusal_names_the_threshold():
+    """Theorem 5's quadratic has its root in (max(l_i, alpha), 1) iff m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i)
+    (eq. (21)): the least c_i is m ||L||_1 / (eps_star (1 - alpha)(1 - l_i)).  Just above it the decay exists and
+    prices at eps_star by Corollary 5; just below it the refusal names that c_i."""
+    import re
+
+    from dpdesign.privacy import epsilon_cdpp
+
+    ex = example1()
+    priv = _priv_of(ex, "full")
+    l, eps_star = priv.paper_l[priv.idx], 2.0
+    need = ex.m * priv.L_norm / (eps_star * (1 - ex.alpha) * (1 - l))
+    g = budget.paper_decay_full(l, priv.L_norm, need * (1 + 1e-6), eps_star, ex.m, ex.alpha)
+    assert np.all((g > np.maximum(l, ex.alpha)) & (g < 1))
+    np.testing.assert_allclose(epsilon_cdpp(l, priv.L_norm, ex.m, need * (1 + 1e-6), g, ex.alpha), eps_star, rtol=1e-9)
+    with pytest.raises(BudgetInfeasibleError) as info:
+        budget.paper_decay_full(l, priv.L_norm, need * (1 - 1e-6), eps_star, ex.m, ex.alpha)
+    named = [float(x) for x in re.findall(r"agent \d+: ([0-9.]+)", str(info.value))]
+    assert named and np.allclose(named, need[0], rtol=1e-3)
