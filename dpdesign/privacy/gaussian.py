@@ -74,7 +74,7 @@ from dpdesign.core.roots import bracketed_root
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.triangle import check_domain, triangle_parts
-from dpdesign.privacy.vertex import vertex_response
+from dpdesign.privacy.vertex import choose_exact_steps, choose_horizon, vertex_response
 
 __all__ = [
     "GaussianBound",
@@ -87,12 +87,10 @@ __all__ = [
     "response_norm",
 ]
 
-#: Steps searched exactly: the least J with r^J <= _R_TOL, within [1, _J_MAX].
-_R_TOL = 1e-3
+#: At most this many steps are searched exactly (the vertex bound's rule for J, with its own cap).
 _J_MAX = 60
-#: Response horizon: until the one-input triangle tail is below _H_TOL of its total.
+#: Response horizon: the vertex bound's rule for H, until the one-input triangle tail is below _H_TOL of its total.
 _H_TOL = 1e-7
-_H_MIN, _H_MAX = 32, 4096
 #: Memory cap of the response vectors, in doubles.
 _VEC_DOUBLES = 1 << 23
 #: Node budget of one branch and bound, children expanded per batch, pruning slack.
@@ -214,20 +212,6 @@ class GaussianBound:
     exact: bool
     outputs: np.ndarray
     signs: np.ndarray
-
-
-def _choose_J(r: float) -> int:
-    return int(min(_J_MAX, max(1, np.ceil(np.log(_R_TOL) / np.log(r)))))
-
-
-def _choose_H(norms: ImpulseNorms, j: int, g: float, J: int) -> int:
-    total = norms.weighted_sum("lag", np.array([g]), np.array([j]))[0]
-    H = _H_MIN
-    while H < J + _H_MIN:
-        H *= 2
-    while H < _H_MAX and norms.weighted_tail("lag", g, j, H - J)[0] > _H_TOL * total:
-        H *= 2
-    return H
 
 
 def _vectors(base: np.ndarray, first: np.ndarray | None, J: int, n: int, r: float, released: bool) -> np.ndarray:
@@ -353,8 +337,8 @@ def gaussian_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbou
     F, G, E = dyn.F[j], dyn.G[j], dyn.E[j]
     n, q = G.shape
     r = neighbouring.alpha / g
-    J = _choose_J(r)
-    H = _choose_H(norms, j, g, J)
+    J = choose_exact_steps(r, most=_J_MAX)
+    H = choose_horizon(norms, j, g, J, tol=_H_TOL)
     while J * q * (H * n + J * q) > _VEC_DOUBLES and (J > 8 or H > J + 1):
         if J > 8:
             J //= 2

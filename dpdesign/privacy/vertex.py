@@ -116,17 +116,18 @@ def vertex_exponential(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, neig
     return out
 
 
-def _choose_J(r: float) -> int:
-    return int(min(_J_MAX, max(1, np.ceil(np.log(_R_TOL) / np.log(r)))))
+def choose_exact_steps(r: float, *, most: int = _J_MAX) -> int:
+    """Steps J searched exactly: until ``r^J`` falls below ``_R_TOL`` (r = alpha / g), at most ``most``."""
+    return int(min(most, max(1, np.ceil(np.log(_R_TOL) / np.log(r)))))
 
 
-def _choose_H(norms: ImpulseNorms, j: int, g: float, J: int) -> int:
-    """Least power of two H >= J + _H_MIN whose one-input triangle tail beyond H - J is below _H_TOL of the total."""
+def choose_horizon(norms: ImpulseNorms, j: int, g: float, J: int, *, tol: float = _H_TOL) -> int:
+    """Least power of two H >= J + _H_MIN whose one-input triangle tail beyond H - J is below ``tol`` of the total."""
     total = norms.weighted_sum("lag", np.array([g]), np.array([j]))[0]
     H = _H_MIN
     while H < J + _H_MIN:
         H *= 2
-    while H < _H_MAX and norms.weighted_tail("lag", g, j, H - J)[0] > _H_TOL * total:
+    while H < _H_MAX and norms.weighted_tail("lag", g, j, H - J)[0] > tol * total:
         H *= 2
     return H
 
@@ -275,8 +276,8 @@ def vertex_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbouri
     F, G, E = dyn.F[j], dyn.G[j], dyn.E[j]
     n, q = G.shape
     r = neighbouring.alpha / g
-    J = _choose_J(r)
-    H = _choose_H(norms, j, g, J)
+    J = choose_exact_steps(r)
+    H = choose_horizon(norms, j, g, J)
     while J * q * H * n > _VEC_DOUBLES and (J > 8 or H > J + 1):
         # Large systems: fewer exact steps, then a shorter horizon; the proven remainders grow, soundness does not change.
         if J > 8:
