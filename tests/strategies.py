@@ -66,3 +66,15 @@ def connected_graphs(draw, agents: tuple[int, int] = (4, 9)) -> nx.Graph:
     extra = draw(st.lists(st.tuples(st.integers(0, N - 1), st.integers(0, N - 1)), max_size=2 * N))
     G.add_edges_from((i, j) for i, j in extra if i != j)
     return G
+
+
+def chain(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A fixed reduced-order test plant: a stable chain of n states, one input, the last state measured (q = 1), so n - 1 states are unmeasured."""
+    A = 0.6 * np.eye(n) + 0.2 * np.diag(np.ones(n - 1), 1)
+    A[-1, 0] = 0.1
+    B = np.full((n, 1), 0.5)
+    B[-1] = 1.0
+    C = np.zeros((1, n))
+    C[0, -1] = 1.0
+    return A, B, C
+

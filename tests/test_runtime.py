@@ -11,20 +11,11 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
+
+from .strategies import chain
 from dpdesign.core.errors import DpdesignInputError
 from dpdesign.model.protocol import protocol_matrices
 from dpdesign.runtime import Agent, Fault, SimulationNoise
-
-
-def chain(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A stable chain of n states, one input, the last state measured (q = 1)."""
-    A = 0.6 * np.eye(n) + 0.2 * np.diag(np.ones(n - 1), 1)
-    A[-1, 0] = 0.1
-    B = np.full((n, 1), 0.5)
-    B[-1] = 1.0
-    C = np.zeros((1, n))
-    C[0, -1] = 1.0
-    return A, B, C
 
 
 @pytest.fixture(scope="module")

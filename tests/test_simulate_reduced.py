@@ -12,16 +12,7 @@ import pytest
 
 import dpdesign as dp
 
-
-def chain(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A stable chain of n states, one input, the last state measured (q = 1)."""
-    A = 0.6 * np.eye(n) + 0.2 * np.diag(np.ones(n - 1), 1)
-    A[-1, 0] = 0.1
-    B = np.full((n, 1), 0.5)
-    B[-1] = 1.0
-    C = np.zeros((1, n))
-    C[0, -1] = 1.0
-    return A, B, C
+from .strategies import chain
 
 
 @pytest.fixture(scope="module", params=[3, 4], ids=["n3q1", "n4q1"])
