@@ -147,18 +147,6 @@ def _claim_of(p: PrivacyCheck, agent: int) -> float:
     return float(p.claimed_epsilon)
 
 
-def _clean(obj):
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (tuple, list)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, np.integer, np.bool_)):
-        obj = obj.item()
-    return obj  # non-finite floats stay floats: to_dict's strict() writes them as null with the reason
-
-
 @dataclass(frozen=True)
 class VerificationReport:
     """Result of :func:`~dpdesign.analysis.verification.verify`.
@@ -259,9 +247,9 @@ class VerificationReport:
             audit_d.pop("llr", None)
         priv["audit"] = audit_d
         return strict({"holds": self.holds, "trials": self.trials, "steps": self.steps,
-                       "plan": None if self.plan is None else _clean(asdict(self.plan)),
-                       "consensus": _clean(asdict(self.consensus)), "privacy": _clean(priv),
-                       "accuracy": None if self.accuracy is None else _clean(asdict(self.accuracy))})
+                       "plan": None if self.plan is None else asdict(self.plan),
+                       "consensus": asdict(self.consensus), "privacy": priv,
+                       "accuracy": None if self.accuracy is None else asdict(self.accuracy)})
 
     def save_figures(self, folder: str) -> list[str]:
         """Write the paper's figures (observation and consensus errors, histograms, rate fit) and the tightness figure as PNG."""
