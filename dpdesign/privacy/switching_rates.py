@@ -183,7 +183,11 @@ def _lyapunov_rate(F: np.ndarray, P: np.ndarray) -> tuple[float, np.ndarray] | N
         return None
     if not np.all(np.isfinite(R)):
         return None
-    Rinv = scipy.linalg.solve_triangular(R, np.eye(R.shape[0]))
+    # LAPACK's triangular inverse directly: scipy's solve_triangular spends ~20 ms on an
+    # ill-conditioned 6 x 6 factor (scipy 1.17), and the LMI bisection re-checks hundreds of them
+    Rinv, info = scipy.linalg.lapack.dtrtri(R, lower=0)
+    if info != 0 or not np.all(np.isfinite(Rinv)):
+        return None
     rate = float(np.max(np.linalg.norm(R @ F @ Rinv, 2, axis=(1, 2))))
     return rate * (1.0 + _RATE_SLACK), R
 
