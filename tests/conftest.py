@@ -12,3 +12,62 @@ settings.load_profile("dpdesign")
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+# --------------------------------------------------------------------------- scheduling on the workers
+
+#: The longest items of the default run (nodeid prefixes, longest first, as measured with --durations on the
+#: 2-core machine).  They start first, so that the two workers end together: started last, as collection order
+#: had them (the notebooks come after tests/), one worker ran a 60 s notebook while the other sat idle.
+LONGEST_FIRST = (
+    "tests/test_docs_offline.py",
+    "notebooks/05_",
+    "notebooks/03_",
+    "notebooks/01_",
+    "tests/test_protocol_matrix.py::test_every_shape_runs_the_whole_pipeline[full-gap2-switching]",
+    "tests/test_protocol_matrix.py::test_every_shape_runs_the_whole_pipeline[reduced-gap2-switching]",
+    "tests/test_layout.py::test_demo_figures_lay_out",
+    "tests/test_verify.py::test_headline_is_the_largest_loss_on_random_designs",
+    "notebooks/02_",
+    "notebooks/04_",
+)
+
+
+def _shares_a_module_fixture(item: pytest.Item) -> bool:
+    """Whether the item uses a fixture built once per module (or wider): its module then runs on one worker."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(defs and defs[-1].scope in ("module", "package", "session") and defs[-1].baseid
+               for defs in info.name2fixturedefs.values())
+
+
+def pytest_configure(config):
+    # pytest-xdist's "load" hands out chunks of consecutive items; "loadgroup" hands out one unit at a time
+    # in the order below (longest first), with each module that shares a module-scoped fixture as one unit
+    # so that the fixture is built once, not once per worker.  An explicit --dist other than load is kept.
+    if getattr(config.option, "dist", "no") == "load" and getattr(config.option, "numprocesses", None):
+        config.option.dist = "loadgroup"
+        config.option.loadscopereorder = False
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    """On the controller, for each worker: the workers parse the command line again, so tell them."""
+    if node.config.option.dist == "loadgroup":
+        node.workerinput["dpdesign_longest_first"] = True
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    if not getattr(config, "workerinput", {}).get("dpdesign_longest_first"):
+        return
+    config.option.loadgroup = True  # read by xdist when the worker reports its collection
+    for item in items:
+        if _shares_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+    def rank(item: pytest.Item) -> int:
+        return next((k for k, prefix in enumerate(LONGEST_FIRST) if item.nodeid.startswith(prefix)), len(LONGEST_FIRST))
+
+    items.sort(key=rank)
