@@ -273,17 +273,27 @@ def _tradeoff(args: argparse.Namespace) -> int:
     import numpy as np
 
     from dpdesign.core.validation import writable_path
-    from dpdesign.design.api import design_gains
     from dpdesign.tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff
 
     lo, hi, count = _budget_grid(args.eps)
-    methods = _methods_option(args.methods)
+    noise = _noise_options(args)
+    gaussian = bool(noise)
+    if args.runs > 1:
+        noise["runs"] = args.runs
+    methods = _methods_option(args.methods if args.methods is not None else ("auto" if gaussian else "auto,paper"))
+    if gaussian and "paper" in methods:
+        raise DpdesignInputError(explain("--methods", "methods priced by the sound accountant with --noise gaussian (auto, riccati, lmi)",
+                                         repr(args.methods), "Drop paper: its accountant is the paper's formula for Laplace noise."))
     _number_option("--c", args.c, "a positive number", lambda x: x > 0)
     _number_option("--m", args.m, "a positive number", lambda x: x > 0)
     _number_option("--alpha", args.alpha, "a number in (0, 1)", lambda x: 0 < x < 1)
     if args.max_rate is not None:
         if not args.accuracy:
             raise DpdesignInputError(explain("--max-rate", "--accuracy as well", "--max-rate alone", "Add --accuracy, or drop --max-rate."))
+        if gaussian:
+            raise DpdesignInputError(explain("--max-rate", "Laplace noise (it caps the accuracy objective, which is Laplace-only)",
+                                             "--max-rate with --noise gaussian", "Drop --max-rate: with Gaussian noise --accuracy "
+                                             "gives the rate objective's rate and deviation."))
         _number_option("--max-rate", args.max_rate, "a number in (0, 1)", lambda x: 0 < x < 1)
     writable_path("--json", args.json)
     _figure_path("--figure", args.figure)
@@ -293,32 +303,39 @@ def _tradeoff(args: argparse.Namespace) -> int:
     A, B, C, graph, extra = _load_system(args)
     budgets = np.geomspace(lo, hi, count)
     options = {"c": args.c, "m": args.m, "alpha": args.alpha, **extra}
-    rt = rate_tradeoff(A, B, C, graph, budgets, methods=methods, progress=not args.no_progress and sys.stderr.isatty(), **options)
+    rt = rate_tradeoff(A, B, C, graph, budgets, methods=methods, progress=not args.no_progress and sys.stderr.isatty(), **noise,
+                       **options)
+    print(f"budgets: {rt.budget_text}")
     print(f"{'eps*':>9s} " + " ".join(f"{m + ' rate':>14s}" for m in methods))
     for k, e in enumerate(rt.eps_star):
         print(f"{e:9.4g} " + " ".join(f"{rt.rate[m][k]:14.4f}" for m in methods))
     middle = float(budgets[(len(budgets) - 1) // 2])  # a budget on the grid: the table's rows are the budgets
-    reference = design_gains(A, B, C, graph, middle, **options)
+    reference, amplitude_c = _reference_design(A, B, C, graph, middle, noise, options)
     at = amplitude_tradeoff(reference, budgets)
-    print(f"\nleast noise amplitude max_i c_i (less noise: a more accurate agreement), keeping the gains auto designs "
-          f"at the grid's budget eps* = {middle:.4g}; one column per noise decay g:")
+    print(f"\nleast noise amplitude max_i c_i meeting {at.budget_label} under {at.noise.capitalize()} noise (less noise: a more "
+          f"accurate agreement), keeping the gains auto designs at the grid's budget eps* = {middle:.4g} with {amplitude_c}; "
+          "one column per noise decay g:")
     print(f"{'eps*':>9s} " + " ".join(f"{'g=' + format(g, '.3f'):>10s}" for g in at.decay))
     for k, e in enumerate(at.eps_star):
         print(f"{e:9.4g} " + " ".join(f"{c:10.4g}" for c in at.amplitude[:, k]))
     acc = None
     if args.accuracy:
         acc_methods = tuple(m for m in methods if m != "paper") or ("auto",)
-        acc = accuracy_tradeoff(A, B, C, graph, budgets, methods=acc_methods, max_rate=args.max_rate, **options)
+        limit = {} if gaussian else {"max_rate": args.max_rate}
+        acc = accuracy_tradeoff(A, B, C, graph, budgets, methods=acc_methods, **limit, **noise, **options)
         keys = list(acc.rate)
-        print(f"\nrate and agreement deviation ({acc.deviation_kind}); rate objective at c = {args.c:g}, "
-              "accuracy objective on the budget curve c_i = eps_1,i(g_i) / eps*:")
+        objectives = ("no accuracy objective (it is priced for Laplace noise only)" if gaussian else
+                      "accuracy objective on the budget curve c_i = eps_1,i(g_i) / eps*")
+        print(f"\nrate and agreement deviation ({acc.deviation_kind}), budgets {acc.budget_text}; "
+              f"rate objective at c = {args.c:g}, {objectives}:")
         print(f"{'eps*':>9s} " + " ".join(f"{k + ' rate':>22s} {k + ' dev':>22s}" for k in keys))
         for j, e in enumerate(acc.eps_star):
             print(f"{e:9.4g} " + " ".join(f"{acc.rate[k][j]:22.4f} {acc.deviation[k][j]:22.4g}" for k in keys))
     if args.json:
         from dpdesign.core.records import dump as strict_dump
 
-        record = {"rate": rt.to_dict(), "amplitude": at.to_dict(), **({"accuracy": acc.to_dict()} if acc is not None else {})}
+        record = {"noise": rt.noise, "delta": rt.delta, "runs": rt.runs, "budget": rt.to_dict()["budget"], "rate": rt.to_dict(),
+                  "amplitude": at.to_dict(), **({"accuracy": acc.to_dict()} if acc is not None else {})}
 
         def dump(path: str) -> None:
             with open(path, "w") as fh:
@@ -338,10 +355,24 @@ def _tradeoff(args: argparse.Namespace) -> int:
         if acc is not None:
             axes[0, 2].set_axis_off()
             acc.plot(axes[1])
+        fig.suptitle(f"Trade-offs at {rt.budget_label}: {rt.mechanism_label}", fontsize=11)
         _write("--figure", args.figure, lambda path: fig.savefig(path, dpi=110))
         plt.close(fig)
         print(f"\nfigure written: {args.figure}")
     return 0
+
+
+def _reference_design(A, B, C, graph, eps_star: float, noise: dict, options: dict):
+    """The gains the amplitude sweep keeps: auto at eps_star and --c, else (no design at that c) auto with c free.
+
+    The sweep only needs gains; with c free a design exists whenever the gains do.
+    """
+    from dpdesign.design.api import design_gains
+
+    try:
+        return design_gains(A, B, C, graph, eps_star, **noise, **options), f"c = {options['c']:g}"
+    except DpdesignError:
+        return design_gains(A, B, C, graph, eps_star, **noise, **{**options, "c": None}), f"c free (no design at c = {options['c']:g})"
 
 
 #: Largest --eps COUNT: each budget is a whole design per method.
@@ -389,7 +420,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--example", choices=("1", "2"), default=None, help="the paper's Example 1 (default) or 2")
     tr.add_argument("--system", metavar="FILE.npz", help="your system: an .npz with arrays A, B, C and adjacency")
     tr.add_argument("--eps", default="0.5:20:8", help="budgets LO:HI[:COUNT], log-spaced (default 0.5:20:8)")
-    tr.add_argument("--methods", default="auto,paper", help="comma-separated design methods (default auto,paper)")
+    tr.add_argument("--methods", default=None,
+                    help="comma-separated design methods (default auto,paper; auto with --noise gaussian, as paper prices Laplace noise)")
     tr.add_argument("--c", type=float, default=1.2, help="noise amplitude c_i for the rate curve (default 1.2)")
     tr.add_argument("--m", type=float, default=0.5, help="adjacency amplitude m (default 0.5)")
     tr.add_argument("--alpha", type=float, default=0.5, help="adjacency decay alpha (default 0.5)")
@@ -399,6 +431,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--accuracy", action="store_true",
                     help="also the three-way trade-off: rate and agreement deviation for the rate and accuracy objectives")
     tr.add_argument("--max-rate", type=float, default=None, help="rate ceiling on g_i for the accuracy objective (with --accuracy)")
+    tr.add_argument("--noise", choices=("laplace", "gaussian"), default="laplace",
+                    help="broadcast noise: laplace (default, pure epsilon-DP) or gaussian ((epsilon, delta)-DP, needs --delta)")
+    tr.add_argument("--delta", type=probability, default=None, help="delta in (0, 1) of the Gaussian budgets, e.g. 1e-6")
+    tr.add_argument("--runs", type=positive_int, default=1,
+                    help="each budget holds over this many runs on the same data (default 1; Laplace R epsilon, Gaussian mu sqrt(R))")
     tr.set_defaults(func=_tradeoff)
     fl = sub.add_parser("fleet", help="run a design's agents over a transport and report consensus and the deployed epsilon",
                         description="Run one agent per node of a design (in process or one process each over ZeroMQ on "

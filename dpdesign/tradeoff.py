@@ -13,6 +13,18 @@
   and the agreement deviation of :func:`dpdesign.accuracy`, for the rate and the accuracy
   objectives of :func:`dpdesign.design_gains`.
 
+Each sweep takes the noise mechanism of :func:`dpdesign.design_gains`: ``noise="laplace"``
+(default, pure epsilon-DP) or ``noise="gaussian"`` with its ``delta``, and ``runs=R`` for a
+budget that must hold over R runs on the same private data (Laplace: R epsilon; Gaussian:
+one mechanism of sensitivity ``mu sqrt(R)``, :func:`dpdesign.compose`).  The results record
+the mechanism (``noise``, ``delta``, ``runs``; ``budget_label`` says it in words, e.g.
+"epsilon* at delta = 1e-06") and their figures and ``to_dict()`` state it.  With Gaussian
+noise the amplitude curve is ``c = mu_1(g) sqrt(R) / mu*(epsilon*, delta)``: ``mu_1`` the
+sensitivity at c = 1 and ``mu*`` the largest sensitivity whose Gaussian mechanism is
+(epsilon*, delta)-DP (:func:`dpdesign.privacy.gaussian.gaussian_mu`), no longer a hyperbola
+in epsilon*.  The accuracy objective is priced for Laplace noise only, so the Gaussian
+three-way curve is the rate objective's (its certified rate and its agreement deviation).
+
 All return frozen dataclasses with ``to_dict()`` and ``plot()``.  The points of a sweep are
 independent tasks: ``executor=`` runs them on any ``concurrent.futures`` executor (or a
 Dask client) with the same result as serially.
@@ -25,29 +37,41 @@ Zong et al., Theorem 2 (mean-square rate, full order) (rate) and Theorem 4 (priv
 from __future__ import annotations
 
 import textwrap
-
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from dpdesign.design.api import accuracy
-from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.budget.fixed import tight_amplitude
-from dpdesign.design.api import METHODS, design_gains
-from dpdesign.design.result import Design
-from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, SolverFailedError, explain
-from dpdesign.core.parallel import run_tasks
+from dpdesign.core.errors import (
+    DpdesignInputError,
+    InfeasibleDesignError,
+    SolverFailedError,
+    explain,
+)
 from dpdesign.core.figures import legend_below, new_axes, titled
+from dpdesign.core.parallel import run_tasks
 from dpdesign.core.records import strict
+from dpdesign.core.validation import choice, integer
+from dpdesign.design.api import METHODS, NOISES, accuracy, design_gains
+from dpdesign.design.composition import MAX_RUNS
+from dpdesign.design.result import Design
+from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.privacy.gaussian import check_delta, gaussian_mu, gaussian_sensitivity
 from dpdesign.privacy.neighbouring import Neighbouring
-from dpdesign.core.validation import choice
 
 #: What a null in a trade-off record means (the budget's own reason is in ``reasons``).
 _NO_DESIGN = "a null is a budget where that method has no certified design; its reason is in 'reasons' at the same position"
 
-__all__ = ["RateTradeoff", "AmplitudeTradeoff", "AccuracyTradeoff", "rate_tradeoff", "amplitude_tradeoff", "accuracy_tradeoff",
-           "MAX_POINTS"]
+__all__ = [
+    "MAX_POINTS",
+    "AccuracyTradeoff",
+    "AmplitudeTradeoff",
+    "RateTradeoff",
+    "accuracy_tradeoff",
+    "amplitude_tradeoff",
+    "rate_tradeoff",
+]
 
 #: Most budgets (or decays) one trade-off accepts: each point is a whole design.
 MAX_POINTS = 200
@@ -87,6 +111,64 @@ def _methods(methods: Any) -> tuple[str, ...]:
     return out
 
 
+def _mechanism(noise: Any, delta: Any, runs: Any) -> tuple[str, float | None, int]:
+    """The sweep's noise mechanism (as design_gains checks it), before any design runs."""
+    noise = choice("noise", noise, NOISES)
+    runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
+    if noise == "laplace":
+        if delta is not None:
+            raise DpdesignInputError(explain("delta", "None with noise='laplace' (pure epsilon-DP)", repr(delta)[:40],
+                                             "Drop delta, or pass noise='gaussian'."))
+        return noise, None, runs
+    if delta is None:
+        raise DpdesignInputError(explain("delta", "a probability in (0, 1) with noise='gaussian'", "None",
+                                         "Pass e.g. noise='gaussian', delta=1e-6."))
+    return noise, check_delta(delta), runs
+
+
+def _noise_keywords(noise: str, delta: float | None, runs: int) -> dict:
+    """The mechanism as design_gains keywords (none for the default: Laplace over one run)."""
+    return {"noise": noise, "delta": delta, "runs": runs} if (noise != "laplace" or runs > 1) else {}
+
+
+def _gaussian_methods(methods: tuple[str, ...], noise: str, options: dict) -> None:
+    """method="paper" prices its noise with the paper's Laplace formulas: refused with Gaussian noise unless accountant='tight'."""
+    if noise == "gaussian" and "paper" in methods and options.get("accountant") != "tight":
+        raise DpdesignInputError(explain("methods", "methods priced by the sound accountant with noise='gaussian' (" +
+                                         ", ".join(repr(m) for m in METHODS if m != "paper") + ")", repr(methods)[:60],
+                                         "Drop 'paper' (its accountant is the paper's Laplace formula), or pass accountant='tight' "
+                                         "to price the paper's gains under the Gaussian accountant."))
+
+
+class _Mechanism:
+    """What the trade-off records share: the noise mechanism, said in words for labels and JSON."""
+
+    noise: str
+    delta: float | None
+    runs: int
+
+    @property
+    def budget_label(self) -> str:
+        """The budget in words: "epsilon*", "epsilon* at delta = 1e-06", "... over 10 runs"."""
+        return ("epsilon*" + (f" at delta = {self.delta:g}" if self.noise == "gaussian" else "")
+                + (f" over {self.runs} runs" if self.runs > 1 else ""))
+
+    @property
+    def mechanism_label(self) -> str:
+        """E.g. "Gaussian noise, (epsilon, delta)-DP" or "Laplace noise, pure epsilon-DP"."""
+        return "Gaussian noise, (epsilon, delta)-DP" if self.noise == "gaussian" else "Laplace noise, pure epsilon-DP"
+
+    @property
+    def budget_text(self) -> str:
+        """The budget and the mechanism in one phrase, e.g. "epsilon* at delta = 1e-06 (Gaussian noise, (epsilon, delta)-DP)"."""
+        runs = " on the same private data" if self.runs > 1 else ""
+        return f"{self.budget_label}{runs} ({self.mechanism_label})"
+
+    def _mechanism_record(self) -> dict:
+        """The mechanism's JSON keys (delta is null for Laplace noise: pure epsilon-DP has no delta)."""
+        return {"noise": self.noise, "delta": self.delta, "runs": int(self.runs), "budget": self.budget_text}
+
+
 # design_gains' keywords a sweep sets itself: the budget (each point's) and the method (``methods``)
 _SWEPT = {"eps_star": "eps_stars", "method": "methods", "objective": "objectives"}
 
@@ -118,7 +200,7 @@ def _design_point(A, B, C, graph, eps: float, method: str, options: dict) -> tup
 
 
 @dataclass(frozen=True, eq=False)
-class RateTradeoff:
+class RateTradeoff(_Mechanism):
     """Certified rate against the budget, per method.
 
     Attributes
@@ -127,16 +209,23 @@ class RateTradeoff:
     rate : method -> (P,) certified rate (NaN where no design).
     parts : method -> {"consensus", "observer", "noise"} -> (P,) arrays.
     reasons : method -> P strings ("" where designed).
+    noise, delta, runs : the mechanism each budget is priced for (``budget_label`` in words).
     """
 
     eps_star: np.ndarray
     rate: dict[str, np.ndarray]
     parts: dict[str, dict[str, np.ndarray]]
     reasons: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    noise: str = "laplace"
+    delta: float | None = None
+    runs: int = 1
 
     def to_dict(self) -> dict:
-        """Strict JSON: a budget without a design is null (explained by ``null_why``; its own reason in ``reasons``)."""
-        return strict({"eps_star": self.eps_star.tolist(), "rate": {k: v.tolist() for k, v in self.rate.items()},
+        """Strict JSON: a budget without a design is null (explained by ``null_why``; its own reason in ``reasons``).
+
+        ``noise``, ``delta`` (null for Laplace noise) and ``runs`` give the mechanism, ``budget`` says it in words.
+        """
+        return strict({**self._mechanism_record(), "eps_star": self.eps_star.tolist(), "rate": {k: v.tolist() for k, v in self.rate.items()},
                        "parts": {k: {p: a.tolist() for p, a in v.items()} for k, v in self.parts.items()},
                        "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
 
@@ -165,15 +254,16 @@ class RateTradeoff:
                 ax.plot(self.eps_star[~ok], np.ones(int(np.sum(~ok))), "x", color=line.get_color(), ms=8, mew=2,
                         clip_on=False, transform=ax.get_xaxis_transform(),
                         label=f"{method}: no design at {int(np.sum(~ok))} budget(s) (x on the top edge; not a rate)")
-        ax.set(xlabel="privacy budget epsilon*", ylabel="certified rate (smaller is faster)")
+        ax.set(xlabel=f"privacy budget {self.budget_label} ({self.noise.capitalize()} noise)", ylabel="certified rate (smaller is faster)")
         titled(ax, "Certified convergence rate against the privacy budget",
-               f"{self.eps_star.size} budgets; each point is the rate a certified design reaches within that budget")
+               f"{self.eps_star.size} budgets, {self.mechanism_label}; each point is the rate a certified design reaches within "
+               f"that budget")
         legend_below(ax)
         return ax
 
 
 @dataclass(frozen=True, eq=False)
-class AmplitudeTradeoff:
+class AmplitudeTradeoff(_Mechanism):
     """Least noise amplitude against the budget for fixed gains, one curve per decay.
 
     Attributes
@@ -182,17 +272,21 @@ class AmplitudeTradeoff:
     decay : (G,) noise decays g (common to all agents).
     amplitude : (G, P) least ``max_i c_i`` meeting each budget at each decay.
     rate : (G,) certified rate ``max(rho consensus, rho observer, g)`` of each curve.
+    noise, delta, runs : the mechanism the amplitudes are priced for (``budget_label`` in words).
     """
 
     eps_star: np.ndarray
     decay: np.ndarray
     amplitude: np.ndarray
     rate: np.ndarray
+    noise: str = "laplace"
+    delta: float | None = None
+    runs: int = 1
 
     def to_dict(self) -> dict:
-        """Strict JSON: an amplitude no finite noise reaches is null (``amplitude_why``)."""
-        return strict({"eps_star": self.eps_star.tolist(), "decay": self.decay.tolist(), "amplitude": self.amplitude.tolist(),
-                       "rate": self.rate.tolist()},
+        """Strict JSON: an amplitude no finite noise reaches is null (``amplitude_why``); the mechanism as in RateTradeoff."""
+        return strict({**self._mechanism_record(), "eps_star": self.eps_star.tolist(), "decay": self.decay.tolist(),
+                       "amplitude": self.amplitude.tolist(), "rate": self.rate.tolist()},
                       why={"amplitude": "no finite noise amplitude meets that budget at that decay (the decay is too fast "
                                         "for the gains: g must exceed the agents' own dynamics)"})
 
@@ -206,15 +300,18 @@ class AmplitudeTradeoff:
         for g, c, r in zip(self.decay, self.amplitude, self.rate):
             label = f"g = {g:.3f}" + ("" if np.isclose(g, r) else f" (rate {r:.3f}, set by the gains)")
             ax.loglog(self.eps_star, c, "o-", label=label)
-        ax.set(xlabel="privacy budget epsilon*", ylabel="least noise amplitude max_i c_i")
+        ax.set(xlabel=f"privacy budget {self.budget_label} ({self.noise.capitalize()} noise)", ylabel="least noise amplitude max_i c_i")
+        shape = ("c = mu_1(g) sqrt(R) / mu*(epsilon*, delta), mu* the largest (epsilon*, delta)-DP sensitivity"
+                 if self.noise == "gaussian" else "c is proportional to 1/epsilon*")
         titled(ax, "Least noise amplitude against the privacy budget",
-               "fixed gains; c is proportional to 1/epsilon*; less noise means a more accurate agreement")
+               f"fixed gains, {self.mechanism_label}; {shape}; less noise means a more accurate agreement")
         legend_below(ax, title="noise decay g (= certified rate)")
         return ax
 
 
 def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("auto",), progress: bool = False,
-                  executor: Any = None, **design_options) -> RateTradeoff:
+                  executor: Any = None, noise: str = "laplace", delta: float | None = None, runs: int = 1,
+                  **design_options) -> RateTradeoff:
     """Design at each budget with each method and record the certified rate.
 
     Parameters
@@ -226,6 +323,10 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     progress : show a tqdm bar (serial runs only).
     executor : None (serial) or a ``concurrent.futures`` executor / Dask client; each
         (method, budget) point is one task, the result is the same.
+    noise, delta, runs : the mechanism, as for :func:`dpdesign.design_gains`: each budget is
+        (eps_star, delta) under ``noise="gaussian"``, and holds over ``runs`` runs on the
+        same data.  ``"paper"`` prices Laplace noise and is refused with Gaussian noise
+        (unless ``accountant="tight"``).
     **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...);
         a name it does not take, or ``eps_star``/``method`` (the sweep's own), is refused
         before any design runs.
@@ -241,6 +342,8 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     >>> rt = rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [2.0, 5.0], methods=("riccati",), c=1.2, m=0.5)
     >>> rt.rate["riccati"].shape
     (2,)
+    >>> rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, [5.0], methods="riccati", c=1.2, m=0.5, noise="gaussian", delta=1e-6).budget_label
+    'epsilon* at delta = 1e-06'
 
     References
     ----------
@@ -248,8 +351,11 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)
+    noise, delta, runs = _mechanism(noise, delta, runs)
     design_options = _design_options(design_options, ("eps_stars", "methods"))
-    tasks = [(A, B, C, graph, float(e), method, design_options) for method in methods for e in eps]
+    _gaussian_methods(methods, noise, design_options)
+    options = {**design_options, **_noise_keywords(noise, delta, runs)}
+    tasks = [(A, B, C, graph, float(e), method, options) for method in methods for e in eps]
     points = _run(_design_point, tasks, executor, progress, "trade-off")
     rate, parts, reasons = {}, {}, {}
     for k, method in enumerate(methods):
@@ -257,7 +363,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
         rate[method] = np.array([p[0] for p in block])
         parts[method] = {key: np.array([p[1].get(key, np.nan) for p in block]) for key in ("consensus", "observer", "noise")}
         reasons[method] = tuple(p[2] for p in block)
-    return RateTradeoff(eps, rate, parts, reasons)
+    return RateTradeoff(eps, rate, parts, reasons, noise, delta, runs)
 
 
 def _run(fn, tasks: list, executor: Any, progress: bool, label: str) -> list:
@@ -269,18 +375,31 @@ def _run(fn, tasks: list, executor: Any, progress: bool, label: str) -> list:
     return [fn(*t) for t in tqdm(tasks, desc=label)]
 
 
-def _unit_amplitude(design: Design, g: float) -> float:
-    """Largest sound epsilon_i at c = 1 and common decay g (one point of the amplitude sweep).
+def _unit_amplitude(design: Design, g: float, noise: str = "laplace") -> float:
+    """Largest sound epsilon_i (Laplace) or sensitivity mu_i (Gaussian) at c = 1 and common decay g.
 
-    Each task builds its own accounting inputs: the impulse norms extend a cache as they go,
-    which threads must not share.
+    One point of the amplitude sweep.  Each task builds its own accounting inputs: the
+    impulse norms extend a cache as they go, which threads must not share.
     """
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
     adjacency = Neighbouring(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
-    return float(np.max(tight_amplitude(priv.norms, priv.idx, np.full(design.network.N, g), 1.0, adjacency)))
+    decay = np.full(design.network.N, g)
+    if noise == "gaussian":
+        return float(np.max(gaussian_sensitivity(priv.norms, priv.idx, decay, adjacency)))
+    return float(np.max(tight_amplitude(priv.norms, priv.idx, decay, 1.0, adjacency)))
 
 
-def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: int = 4, executor: Any = None) -> AmplitudeTradeoff:
+def _design_mechanism(design: Design, noise: Any, delta: Any, runs: Any) -> tuple[str, float | None, int]:
+    """The amplitude sweep's mechanism: the design's own unless overridden (its delta only goes with its Gaussian noise)."""
+    if noise is None:
+        noise = design.noise
+    if delta is None and noise == "gaussian" and design.noise == "gaussian":
+        delta = design.delta
+    return _mechanism(noise, delta, design.runs if runs is None else runs)
+
+
+def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: int = 4, executor: Any = None,
+                       noise: str | None = None, delta: float | None = None, runs: int | None = None) -> AmplitudeTradeoff:
     """Least ``max_i c_i`` for each budget at each noise decay, keeping the design's gains.
 
     Parameters
@@ -291,6 +410,13 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
         above that bound (or the gains' own rate, whichever is larger) to 0.99.
     count : number of default decays, an integer in [1, MAX_POINTS].
     executor : None or an executor; each decay is one task.
+    noise, delta, runs : the mechanism to price the amplitudes for; default the design's own
+        (``design.noise``, ``design.delta``, ``design.runs``).  ``noise="gaussian"`` needs a
+        delta (the design's when it is Gaussian itself).  Laplace:
+        ``c = R epsilon_1(g) / epsilon*`` with ``epsilon_1`` the sound loss at c = 1; Gaussian:
+        ``c = sqrt(R) mu_1(g) / mu*(epsilon*, delta)`` with ``mu_1`` the sensitivity at c = 1
+        (mu is proportional to 1/c) and ``mu*`` :func:`dpdesign.privacy.gaussian.gaussian_mu`,
+        the largest sensitivity whose Gaussian mechanism is (epsilon*, delta)-DP.
 
     Returns
     -------
@@ -307,11 +433,13 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
 
     References
     ----------
-    Zong et al., Theorem 4 (private consensus, full order) with ``b_i(k) = c_i g^k`` (Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order)).
+    Zong et al., Theorem 4 (private consensus, full order) with ``b_i(k) = c_i g^k`` (Corollaries 5 (closed-form epsilon, full order), 10 (closed-form epsilon, reduced order));
+    Balle and Wang 2018, Theorem 8 (the Gaussian mechanism's exact (epsilon, delta) curve).
     """
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
                                          "Pass the result of dp.design_gains(...)."))
+    noise, delta, runs = _design_mechanism(design, noise, delta, runs)
     eps = _budgets(eps_stars)
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_POINTS:
         raise DpdesignInputError(explain("count", f"an integer in [1, {MAX_POINTS}]", repr(count)[:40], "Pass e.g. count=4."))
@@ -328,10 +456,13 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     if not np.all(np.isfinite(decays)) or np.any(decays <= lower) or np.any(decays >= 1):
         raise DpdesignInputError(explain("decays", f"values in ({lower:.4g}, 1) (above max(rho(M_i), alpha))",
                                          np.array2string(decays, precision=4), "Drop the decays at or below the bound."))
-    unit = np.array(run_tasks(_unit_amplitude, [(design, float(g)) for g in decays], executor))
-    amplitude = unit[:, None] / eps[None, :]
+    unit = np.array(run_tasks(_unit_amplitude, [(design, float(g), noise) for g in decays], executor))
+    if noise == "gaussian":  # R runs: one mechanism of sensitivity mu sqrt(R), within the largest (eps*, delta) one
+        amplitude = unit[:, None] * np.sqrt(runs) / np.array([gaussian_mu(float(e), delta) for e in eps])[None, :]
+    else:  # R runs: R epsilon (basic composition)
+        amplitude = unit[:, None] * runs / eps[None, :]
     rate = np.maximum(gains_rate, decays)
-    return AmplitudeTradeoff(eps, decays, amplitude, rate)
+    return AmplitudeTradeoff(eps, decays, amplitude, rate, noise, delta, runs)
 
 
 # --------------------------------------------------------------------------- three-way: budget, rate, accuracy
@@ -341,7 +472,7 @@ OBJECTIVES = ("rate", "accuracy")
 
 
 @dataclass(frozen=True, eq=False)
-class AccuracyTradeoff:
+class AccuracyTradeoff(_Mechanism):
     """Budget against certified rate and agreement deviation, per (method, objective).
 
     Attributes
@@ -354,6 +485,8 @@ class AccuracyTradeoff:
     epsilon : "method/objective" -> (P,) the designs' epsilon (at most eps_star).
     deviation_kind : "offset" or "energy".
     reasons : "method/objective" -> P strings ("" where designed).
+    noise, delta, runs : the mechanism (``budget_label`` in words); ``epsilon`` is the one-run
+        epsilon at that delta.
     """
 
     eps_star: np.ndarray
@@ -362,15 +495,24 @@ class AccuracyTradeoff:
     epsilon: dict[str, np.ndarray]
     deviation_kind: str
     reasons: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    noise: str = "laplace"
+    delta: float | None = None
+    runs: int = 1
 
     def ratio(self, method: str = "auto") -> np.ndarray:
         """Deviation of the rate objective over that of the accuracy objective (>= 1 where both designed)."""
+        missing = [k for k in (f"{method}/rate", f"{method}/accuracy") if k not in self.deviation]
+        if missing:
+            raise DpdesignInputError(explain("method", "a method swept with both objectives (" + ", ".join(self.deviation) + ")",
+                                             f"{method!r}: no {' or '.join(missing)}",
+                                             "The accuracy objective is Laplace-only; sweep with noise='laplace' and both objectives."
+                                             if self.noise == "gaussian" else "Pass one of the swept methods."))
         return self.deviation[f"{method}/rate"] / self.deviation[f"{method}/accuracy"]
 
     def to_dict(self) -> dict:
         """Strict JSON: a budget without a design is null (explained by ``null_why``; its own reason in ``reasons``)."""
         as_list = lambda d: {k: np.asarray(v, dtype=float).tolist() for k, v in d.items()}
-        return strict({"eps_star": self.eps_star.tolist(), "rate": as_list(self.rate), "deviation": as_list(self.deviation),
+        return strict({**self._mechanism_record(), "eps_star": self.eps_star.tolist(), "rate": as_list(self.rate), "deviation": as_list(self.deviation),
                        "epsilon": as_list(self.epsilon), "deviation_kind": self.deviation_kind,
                        "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
 
@@ -389,13 +531,14 @@ class AccuracyTradeoff:
             for e, r, d in zip(self.eps_star, self.rate[key], self.deviation[key]):
                 if np.isfinite(r) and np.isfinite(d):
                     ax_pareto.annotate(f"{e:.3g}", (r, d), fontsize=7, alpha=0.7)
-        ax_rate.set(xlabel="epsilon*", ylabel="certified rate")
-        titled(ax_rate, "Budget against rate", "smaller rate: faster agreement")
+        xlabel = f"{self.budget_label} ({self.noise.capitalize()} noise)"
+        ax_rate.set(xlabel=xlabel, ylabel="certified rate")
+        titled(ax_rate, "Budget against rate", f"{self.mechanism_label}; smaller rate: faster agreement")
         ylabel = "E||zeta||^2 (agreement offset)" if self.deviation_kind == "offset" else "sum_k E||xbar - xbar_0||^2"
-        ax_dev.set(xlabel="epsilon*", ylabel=ylabel)
+        ax_dev.set(xlabel=xlabel, ylabel=ylabel)
         titled(ax_dev, "Budget against accuracy", "smaller: the agents agree closer to the noise-free value")
         ax_pareto.set(xlabel="certified rate", ylabel=ylabel)
-        titled(ax_pareto, "Rate against accuracy", "point labels: the budget epsilon*")
+        titled(ax_pareto, "Rate against accuracy", f"point labels: the budget {self.budget_label}")
         for ax in axes:
             legend_below(ax)
         return axes
@@ -413,8 +556,9 @@ def _accuracy_point(A, B, C, graph, eps: float, method: str, objective: str, opt
     return float(d.rate), float(acc.deviation), float(d.epsilon), acc.deviation_kind, ""
 
 
-def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("auto",), objectives: tuple[str, ...] = OBJECTIVES,
-                      executor: Any = None, progress: bool = False, **design_options) -> AccuracyTradeoff:
+def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("auto",), objectives: tuple[str, ...] | None = None,
+                      executor: Any = None, progress: bool = False, noise: str = "laplace", delta: float | None = None,
+                      runs: int = 1, **design_options) -> AccuracyTradeoff:
     """Epsilon* against the certified rate and the agreement deviation, for each method and objective.
 
     Parameters
@@ -423,9 +567,16 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     eps_stars : budgets (at most ``MAX_POINTS``).
     methods : design methods (one name is one method); "paper" has no accuracy objective (its
         accountant is the paper's).
-    objectives : subset of ("rate", "accuracy").
+    objectives : subset of ("rate", "accuracy"); default both, or ("rate",) with Gaussian noise.
     executor : None or an executor; each (method, objective, budget) point is one task.
     progress : tqdm bar (serial runs only).
+    noise, delta, runs : the mechanism, as for :func:`rate_tradeoff`.  The accuracy objective
+        of :func:`dpdesign.design_gains` is priced for Laplace noise only, so with
+        ``noise="gaussian"`` the curve is the rate objective's: the certified rate and the
+        agreement deviation (Gaussian variance ``sigma^2``) of the fastest design at each
+        (eps_star, delta), with the ``c`` given (None: the least c on the Gaussian budget
+        curve).  Asking for ``"accuracy"`` (or ``max_rate``, its ceiling) with Gaussian noise
+        is refused; compare against ``noise="laplace"`` for the accuracy objective.
     **design_options : passed to :func:`dpdesign.design_gains`.  ``c`` (default None, the
         budget curve) applies to the rate objective only: with a fixed amplitude, as in the
         paper, g and the rate follow the budget; the accuracy objective always chooses c on
@@ -449,6 +600,9 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)
+    noise, delta, runs = _mechanism(noise, delta, runs)
+    if objectives is None:
+        objectives = ("rate",) if noise == "gaussian" else OBJECTIVES
     if isinstance(objectives, str):
         objectives = (objectives,)
     if not isinstance(objectives, (tuple, list)) or not objectives:
@@ -456,7 +610,10 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
                                          "Pass objectives=('rate', 'accuracy')."))
     objectives = tuple(dict.fromkeys(choice("objectives", o, OBJECTIVES) for o in objectives))
     options = {"c": None, **_design_options(design_options, ("eps_stars", "methods", "objectives"))}
+    _gaussian_accuracy(noise, objectives, options)
+    _gaussian_methods(methods, noise, options)
     max_rate = options.pop("max_rate", None)
+    options.update(_noise_keywords(noise, delta, runs))
     pairs = [(m, o) for m in methods for o in objectives if not (m == "paper" and o == "accuracy")]
     per_objective = {"rate": options, "accuracy": {**options, "c": None, "max_rate": max_rate}}
     tasks = [(A, B, C, graph, float(e), m, o, per_objective[o]) for m, o in pairs for e in eps]
@@ -470,4 +627,18 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
         dev[key] = np.array([p[1] for p in block])
         epsilon[key] = np.array([p[2] for p in block])
         reasons[key] = tuple(p[4] for p in block)
-    return AccuracyTradeoff(eps, rate, dev, epsilon, kinds.pop() if len(kinds) == 1 else "offset", reasons)
+    return AccuracyTradeoff(eps, rate, dev, epsilon, kinds.pop() if len(kinds) == 1 else "offset", reasons, noise, delta, runs)
+
+
+def _gaussian_accuracy(noise: str, objectives: tuple[str, ...], options: dict) -> None:
+    """The accuracy objective (and its max_rate) is priced for Laplace noise: refused with Gaussian noise, saying what works."""
+    if noise != "gaussian":
+        return
+    if "accuracy" in objectives:
+        raise DpdesignInputError(explain("objectives", "('rate',) with noise='gaussian'", repr(objectives),
+                                         "design_gains prices the accuracy objective for Laplace noise only; pass objectives=('rate',) "
+                                         "(the default with Gaussian noise: the rate objective's rate and agreement deviation at each "
+                                         "(eps_star, delta)), or noise='laplace' for the accuracy objective."))
+    if options.get("max_rate") is not None:
+        raise DpdesignInputError(explain("max_rate", "None with noise='gaussian'", repr(options["max_rate"]),
+                                         "max_rate caps the accuracy objective, which is Laplace-only; drop it (or fix c to slow the decay)."))

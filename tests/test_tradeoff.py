@@ -47,7 +47,9 @@ def test_rate_tradeoff_auto_against_paper():
     both = np.isfinite(rt.rate["riccati"])
     assert np.all(rt.rate["auto"][both] <= rt.rate["riccati"][both] * (1 + 1e-6))
     missing = not all(np.all(np.isfinite(r)) for r in rt.rate.values())
-    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"} | ({"null_why"} if missing else set())
+    record = rt.to_dict()
+    assert set(record) == {"noise", "delta", "runs", "budget", "eps_star", "rate", "parts", "reasons"} | ({"null_why"} if missing else set())
+    assert (record["noise"], record["delta"], record["runs"]) == ("laplace", None, 1) and "Laplace" in record["budget"]
 
 
 def test_tradeoff_bad_input():
@@ -224,7 +226,7 @@ def test_tradeoff_figures_say_what_they_show():
     assert any(lab.startswith("paper: no design at any budget (BudgetInfeasibleError: l_i >= 1") for lab in labels)
     dashed = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
     assert len(dashed) == 1 and np.allclose(dashed[0].get_xdata(), [5.0])  # max g_i only where it is below the rate
-    assert ax.get_xlabel() == "privacy budget epsilon*" and "against the privacy budget" in ax.get_title(loc="left")
+    assert ax.get_xlabel() == "privacy budget epsilon* (Laplace noise)" and "against the privacy budget" in ax.get_title(loc="left")
     amp = AmplitudeTradeoff(eps, np.array([0.9, 0.95]), np.array([[3.0, 1.5, 0.6], [2.0, 1.0, 0.4]]), np.array([0.92, 0.95]))
     ax = amp.plot()
     labels = [" ".join(t.get_text().split()) for t in ax.get_legend().get_texts()]
