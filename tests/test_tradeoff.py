@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.design.api import accuracy
 from dpdesign.cli import main
+from dpdesign.design.api import accuracy
 from dpdesign.examples import example1
 from dpdesign.tradeoff import MAX_POINTS
 
@@ -68,7 +68,7 @@ def test_tradeoff_bad_input():
 def test_sweeps_on_an_executor_equal_the_serial_run():
     ex = example1()
     eps = [1.0, 4.0]
-    opts = dict(c=1.0, m=ex.m, alpha=ex.alpha)
+    opts = {"c": 1.0, "m": ex.m, "alpha": ex.alpha}
     with ThreadPoolExecutor(2) as pool:
         rt_pool = dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, eps, methods=("riccati", "lmi"), executor=pool, **opts)
         d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, method="riccati", **opts)
