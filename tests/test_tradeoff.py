@@ -193,7 +193,8 @@ def test_cli_accuracy_tradeoff(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "riccati/accuracy" in text and fig.stat().st_size > 0
     record = json.loads(out.read_text())
-    assert set(record) == {"rate", "amplitude", "accuracy"}
+    assert set(record) == {"noise", "delta", "runs", "budget", "rate", "amplitude", "accuracy"}
+    assert (record["noise"], record["delta"], record["runs"]) == ("laplace", None, 1)
     dev = record["accuracy"]["deviation"]
     assert all(a <= r for a, r in zip(dev["riccati/accuracy"], dev["riccati/rate"]))
 
