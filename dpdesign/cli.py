@@ -334,7 +334,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
     if args.json:
         from dpdesign.core.records import dump as strict_dump
 
-        record = {"noise": rt.noise, "delta": rt.delta, "runs": rt.runs, "budget": rt.to_dict()["budget"], "rate": rt.to_dict(),
+        record = {"noise": rt.noise, "delta": rt.delta, "runs": rt.runs, "budget": rt.budget_text, "rate": rt.to_dict(),
                   "amplitude": at.to_dict(), **({"accuracy": acc.to_dict()} if acc is not None else {})}
 
         def dump(path: str) -> None:
@@ -371,7 +371,9 @@ def _reference_design(A, B, C, graph, eps_star: float, noise: dict, options: dic
 
     try:
         return design_gains(A, B, C, graph, eps_star, **noise, **options), f"c = {options['c']:g}"
-    except DpdesignError:
+    except DpdesignInputError:
+        raise
+    except DpdesignError:  # no design at that amplitude (infeasible budget or solver): the gains of c free still exist
         return design_gains(A, B, C, graph, eps_star, **noise, **{**options, "c": None}), f"c free (no design at c = {options['c']:g})"
 
 
