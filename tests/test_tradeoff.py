@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.design.api import accuracy
 from dpdesign.cli import main
+from dpdesign.design.api import accuracy
 from dpdesign.examples import example1
 from dpdesign.tradeoff import MAX_POINTS
 
@@ -47,7 +47,9 @@ def test_rate_tradeoff_auto_against_paper():
     both = np.isfinite(rt.rate["riccati"])
     assert np.all(rt.rate["auto"][both] <= rt.rate["riccati"][both] * (1 + 1e-6))
     missing = not all(np.all(np.isfinite(r)) for r in rt.rate.values())
-    assert set(rt.to_dict()) == {"eps_star", "rate", "parts", "reasons"} | ({"null_why"} if missing else set())
+    record = rt.to_dict()
+    assert set(record) == {"noise", "delta", "runs", "budget", "eps_star", "rate", "parts", "reasons"} | ({"null_why"} if missing else set())
+    assert (record["noise"], record["delta"], record["runs"]) == ("laplace", None, 1) and "Laplace" in record["budget"]
 
 
 def test_tradeoff_bad_input():
@@ -66,7 +68,7 @@ def test_tradeoff_bad_input():
 def test_sweeps_on_an_executor_equal_the_serial_run():
     ex = example1()
     eps = [1.0, 4.0]
-    opts = dict(c=1.0, m=ex.m, alpha=ex.alpha)
+    opts = {"c": 1.0, "m": ex.m, "alpha": ex.alpha}
     with ThreadPoolExecutor(2) as pool:
         rt_pool = dp.rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, eps, methods=("riccati", "lmi"), executor=pool, **opts)
         d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, method="riccati", **opts)
@@ -191,7 +193,8 @@ def test_cli_accuracy_tradeoff(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "riccati/accuracy" in text and fig.stat().st_size > 0
     record = json.loads(out.read_text())
-    assert set(record) == {"rate", "amplitude", "accuracy"}
+    assert set(record) == {"noise", "delta", "runs", "budget", "rate", "amplitude", "accuracy"}
+    assert (record["noise"], record["delta"], record["runs"]) == ("laplace", None, 1)
     dev = record["accuracy"]["deviation"]
     assert all(a <= r for a, r in zip(dev["riccati/accuracy"], dev["riccati/rate"]))
 
@@ -224,7 +227,7 @@ def test_tradeoff_figures_say_what_they_show():
     assert any(lab.startswith("paper: no design at any budget (BudgetInfeasibleError: l_i >= 1") for lab in labels)
     dashed = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
     assert len(dashed) == 1 and np.allclose(dashed[0].get_xdata(), [5.0])  # max g_i only where it is below the rate
-    assert ax.get_xlabel() == "privacy budget epsilon*" and "against the privacy budget" in ax.get_title(loc="left")
+    assert ax.get_xlabel() == "privacy budget epsilon* (Laplace noise)" and "against the privacy budget" in ax.get_title(loc="left")
     amp = AmplitudeTradeoff(eps, np.array([0.9, 0.95]), np.array([[3.0, 1.5, 0.6], [2.0, 1.0, 0.4]]), np.array([0.92, 0.95]))
     ax = amp.plot()
     labels = [" ".join(t.get_text().split()) for t in ax.get_legend().get_texts()]
