@@ -6,7 +6,15 @@ search finds).  The attacker sees every broadcast.  Given the broadcasts only th
 agent's estimate depends on its outputs, so the log-likelihood ratio of the whole broadcast
 sequence is computable by replaying that agent's observer under both hypotheses:
 
-    LLR = sum_k (||theta_i(k) - xhat_y'(k)||_1 - ||theta_i(k) - xhat_y(k)||_1) / b_i(k).
+    LLR = sum_k (||theta_i(k) - xhat_y'(k)||_1 - ||theta_i(k) - xhat_y(k)||_1) / b_i(k)
+
+for Laplace noise of scale ``b_i(k)``, and for Gaussian noise of standard deviation
+``sigma_i(k)`` (``design.noise == "gaussian"``)
+
+    LLR = sum_k (||theta_i(k) - xhat_y'(k)||_2^2 - ||theta_i(k) - xhat_y(k)||_2^2) / (2 sigma_i(k)^2),
+
+exactly ``N(mu^2/2, mu^2)`` under y and ``N(-mu^2/2, mu^2)`` under y' with mu the audited
+pair's sensitivity over the audited steps.
 
 Conditioned replay.  Conditioned on every broadcast agent i hears, the transcript's
 likelihood ratio is the product over k of agent i's own conditional broadcast densities
@@ -23,10 +31,14 @@ at a cost independent of N; small networks run every sample through the whole ne
 
 The event ``{LLR >= tau}`` is the Neyman-Pearson (optimal) test.  As in DP-Sniper (Bichsel
 et al., S&P 2021) the threshold and direction are fixed on samples that are not used again
-(by default draws of the Laplace model of the pair; or, with ``select="half"``, one half of
-the simulated samples); on the simulated samples Clopper-Pearson bounds give
-``eps_lcb = log(p1_lcb) - log(p2_ucb)``, the confidence split between the two, so
-``P(eps_lcb > true epsilon) <= 1 - confidence`` whatever statistic or event is used.  Because the samples come from the simulator, the audit also checks that
+(by default draws of the model of the pair under the design's own noise, Laplace or
+Gaussian; or, with ``select="half"``, one half of the simulated samples); on the simulated
+samples Clopper-Pearson bounds give ``eps_lcb = log(p1_lcb) - log(p2_ucb)``, the confidence
+split between the two, so ``P(eps_lcb > true epsilon) <= 1 - confidence`` whatever statistic
+or event is used.  A Gaussian design claims (epsilon, delta)-DP: every event E has
+``P_y(E) <= e^eps P_y'(E) + delta``, so the bound is ``eps_lcb = log((p1_lcb - delta) /
+p2_ucb)`` at the design's delta (no bound when ``p1_lcb <= delta``), a lower confidence
+bound on the epsilon the mechanism has at that delta.  Because the samples come from the simulator, the audit also checks that
 the protocol that runs is the one the accountant models.  An audit can only find violations;
 it never proves privacy.
 
@@ -46,7 +58,7 @@ from scipy import stats
 
 from dpdesign.analysis.pairs.checks import check_agent, check_dy
 from dpdesign.analysis.pairs.contraction import silent_step
-from dpdesign.analysis.pairs.losses import pair_losses
+from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss, pair_losses, pair_sensitivities
 from dpdesign.analysis.pairs.search import search_worst_pair
 from dpdesign.analysis.simulation.api import simulate
 from dpdesign.core.errors import DpdesignInputError, explain
@@ -64,7 +76,7 @@ MAX_TRIALS = 10_000_000
 DEFAULT_MAX_STEPS = 400
 #: Longest audited trajectory.
 MAX_STEPS = 5000
-#: Draws of the Laplace model that fix the audited event (select="model").
+#: Draws of the model of the pair that fix the audited event (select="model").
 MODEL_DRAWS = 200_000
 #: Float elements per simulated chunk (three arrays of this size are alive at once).
 _CHUNK_ELEMENTS = 4_000_000
@@ -83,6 +95,9 @@ class AuditResult:
     one fixed history of the broadcasts the agent hears).
     ``samples`` holds the attacked agent's first broadcast coordinate at ``step`` under y and y'
     (the paper's histograms); ``llr`` the statistic's bounding samples under y and y'.
+    ``noise`` names the mechanism; for a Gaussian design ``delta`` is the design's delta (the
+    bound is on epsilon at that delta, ``pair_loss`` is the pair's epsilon at it) and ``mu``
+    the audited pair's sensitivity over the audited steps (the LLR is ``N(+-mu^2/2, mu^2)``).
     """
 
     lower: float
@@ -101,6 +116,9 @@ class AuditResult:
     conditioning: str = ""
     samples: tuple = field(repr=False, default=())
     llr: tuple = field(repr=False, default=())
+    noise: str = "laplace"
+    delta: float = 0.0
+    mu: float = float("nan")
 
     @property
     def power(self) -> float:
@@ -118,12 +136,21 @@ def clopper_pearson(k: np.ndarray, n: int, level: float) -> tuple[np.ndarray, np
 
 
 def _loss_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
-    """Per-step terms ``||beta(k)||_1 / b(k)`` of one pair for k < steps (the protocol's observer)."""
-    return _coordinate_terms(design, agent, dy, steps).sum(axis=1)
+    """Per-step terms of one pair for k < steps (the protocol's observer): ``||beta(k)||_1 / b(k)``
+    (Laplace), or ``||beta(k)||_2^2 / sigma(k)^2`` (Gaussian, summing to mu^2)."""
+    w = _coordinate_terms(design, agent, dy, steps)
+    return (w * w).sum(axis=1) if is_gaussian(design) else w.sum(axis=1)
+
+
+def _pair_total(design, agent: int, dy: np.ndarray) -> float:
+    """What the terms of :func:`_loss_terms` sum to over all steps: the Laplace loss, or mu^2."""
+    if is_gaussian(design):
+        return float(pair_sensitivities(design, agent, dy[None])[0]) ** 2
+    return float(pair_losses(design, agent, dy[None])[0])
 
 
 def audit_horizon(design, agent: int, dy: np.ndarray) -> int:
-    """Steps that carry all but 1e-3 of the pair's loss, kept where ``g^k >= 1e-8`` (at most 400).
+    """Steps that carry all but 1e-3 of the pair's loss (Gaussian: of its mu^2), kept where ``g^k >= 1e-8`` (at most 400).
 
     Past ``g^k ~ 1e-8`` the noise is eight orders below the states and a float broadcast
     starts to carry the estimate itself; the audit stays in the range where the floating-point
@@ -132,14 +159,18 @@ def audit_horizon(design, agent: int, dy: np.ndarray) -> int:
     g = float(design.g[agent])
     cap = int(min(DEFAULT_MAX_STEPS, max(2, np.floor(np.log(1e-8) / np.log(g)))))
     terms = _loss_terms(design, agent, dy, cap)
-    total = float(pair_losses(design, agent, dy[None])[0])
+    total = _pair_total(design, agent, dy)
     cum = np.cumsum(terms)
     hit = np.flatnonzero(cum >= (1 - 1e-3) * total)
     return int(max(2, hit[0] + 1 if hit.size else cap))
 
 
 def _coordinate_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
-    """``|beta_i(k)| / b(k)`` as a (steps, n) array, by the protocol's observer run on the scaled difference."""
+    """``|beta_i(k)| / b(k)`` as a (steps, n) array, by the protocol's observer run on the scaled difference.
+
+    ``b(k) = c g^k`` is the Laplace scale or the Gaussian standard deviation: these are the
+    per-coordinate shifts of the noise, in its own units, that the pair causes.
+    """
     P = protocol_matrices(design)
     d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
     q = P.C.shape[0]
@@ -161,8 +192,17 @@ def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.
     return _coordinate_terms(design, agent, dy, steps).ravel()
 
 
-def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """The LLR under y and under y' if the protocol were the Laplace model with per-coordinate shifts w."""
+def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator, gaussian: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The LLR under y and under y' if the protocol were the model with per-coordinate shifts w.
+
+    Laplace: the sum of the coordinates' own LLRs.  Gaussian: the LLR of shifts w of unit
+    normals is ``<w, eta> + ||w||^2 / 2``, exactly ``N(mu^2/2, mu^2)`` with ``mu = ||w||_2``
+    (``N(-mu^2/2, mu^2)`` under y'), drawn as such.
+    """
+    if gaussian:
+        mu = float(np.sqrt(np.sum(np.asarray(w, float) ** 2)))
+        z = gen.standard_normal((2, draws))
+        return mu * mu / 2.0 + mu * z[0], -mu * mu / 2.0 + mu * z[1]
     # the terms that carry all but 1e-3 of the loss (at most 200): only the choice of the event uses this
     w = np.sort(w)[::-1]
     keep = int(np.searchsorted(np.cumsum(w), (1 - 1e-3) * w.sum())) + 1
@@ -176,23 +216,26 @@ def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator) -> tup
     return a, b
 
 
-def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Generator) -> float:
+def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Generator, gaussian: bool = False,
+                     delta: float = 0.0) -> float:
     """The bound an audit of ``trials`` samples per hypothesis should reach if the protocol is the model.
 
     Used only to choose what to audit (never for the bound itself, which comes from the
     simulator's samples), so a wrong model costs power, not validity.
     """
-    return _choose(*_model_statistic(w, MODEL_DRAWS // 8, gen), trials, conf)[0]
+    return _choose(*_model_statistic(w, MODEL_DRAWS // 8, gen, gaussian), trials, conf, delta)[0]
 
 
 def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float, rng=None) -> np.ndarray:
     """Among ``dy`` cut after its first K steps (K = 1, 2, ...), the pair an audit of this size bounds best.
 
-    A sampled bound reaches near a pair's loss only if the loss sits in few terms (each
+    A sampled Laplace bound reaches near a pair's loss only if the loss sits in few terms (each
     coordinate's term is at its maximum with probability 1/2); a shorter pair may lose less but
-    be certified higher.
+    be certified higher.  A Gaussian pair's LLR depends on its mu alone, so there the cut
+    with the largest mu wins (usually the whole pair).
     """
     gen = as_rng(rng)
+    gaussian, delta = _mechanism(design)
     steps = audit_horizon(design, agent, dy)
     H = int(np.max(np.flatnonzero(np.any(dy != 0, axis=1)), initial=0)) + 1
     best, best_dy = -1.0, dy
@@ -201,7 +244,7 @@ def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float,
             continue
         cut = dy[:K]
         w = _terms_per_coordinate(design, agent, cut, steps)
-        val = _predicted_lower(w, trials, conf, gen)
+        val = _predicted_lower(w, trials, conf, gen, gaussian, delta)
         if val > best:
             best, best_dy = val, cut
     return best_dy
@@ -215,7 +258,8 @@ def _neighbourhood(design, agent: int) -> np.ndarray:
 
 def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarray,
             recorded: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``sum_k ||theta_i(k) - xhat_i(k)||_1 / b(k)`` with the agent's observer replayed on the broadcasts.
+    """``sum_k ||theta_i(k) - xhat_i(k)||_1 / b(k)`` with the agent's observer replayed on the broadcasts
+    (Gaussian designs: ``sum_k ||theta_i(k) - xhat_i(k)||_2^2 / (2 b(k)^2)``, the negative log density up to a constant).
 
     theta: (steps, N, trials, n), or only the ``recorded`` agents' columns (sorted global
     indices); y: (steps + 1, q) the hypothesised outputs of the agent.
@@ -224,12 +268,13 @@ def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarr
     steps, _, trials, n = theta.shape
     row = design.network.adjacency[[agent], :].toarray()[0]
     nbrs = np.flatnonzero(row)
+    d = float(design.network.degrees[agent])  # read before the columns are renumbered below
     if recorded is not None:
         # theta holds only the recorded agents: read the agent and its neighbours at their columns
         theta = theta[:, np.searchsorted(recorded, np.r_[agent, nbrs])]
         row = np.r_[0.0, row[nbrs]]
         agent, nbrs = 0, np.arange(1, nbrs.size + 1)
-    d = float(design.network.degrees[agent])
+    gaussian = is_gaussian(design)
     x1 = np.zeros((trials, P.p))
     total = np.zeros(trials)
     ests = np.empty((steps, trials, n))
@@ -237,7 +282,8 @@ def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarr
         yk, yk1 = np.broadcast_to(y[k], (trials, y.shape[1])), np.broadcast_to(y[k + 1], (trials, y.shape[1]))
         est = estimate(P, x1, yk)
         ests[k] = est
-        total += np.abs(theta[k, agent] - est).sum(axis=1) / b[k]
+        resid = theta[k, agent] - est
+        total += (resid * resid).sum(axis=1) / (2.0 * b[k] ** 2) if gaussian else np.abs(resid).sum(axis=1) / b[k]
         heard = np.einsum("j,jtn->tn", row[nbrs], theta[k, nbrs])
         x1 = observer_step(P, x1, yk, yk1, control(P, heard - d * est))
     return total, ests
@@ -264,6 +310,12 @@ def _check_audit_args(design, agent, dy, trials, steps, confidence):
     return agent, dy, trials, steps, conf
 
 
+def _mechanism(design) -> tuple[bool, float]:
+    """(Gaussian noise?, the delta the bound subtracts: the design's delta, 0 for Laplace)."""
+    gaussian = is_gaussian(design)
+    return gaussian, float(design.delta) if gaussian else 0.0
+
+
 def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TRIALS, steps: int | None = None, rng=None,
           confidence: float = 0.95, select: str = "model", executor=None, mode: str = "auto") -> AuditResult:
     """Lower confidence bound on epsilon from simulated broadcasts under adjacent outputs.
@@ -278,7 +330,8 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     rng : None, int or Generator.
     confidence : level of the bound (split between the two Clopper-Pearson intervals).
     select : how the event (threshold and direction) is fixed before the samples that bound it:
-        "model" (default) from draws of the Laplace model of the pair, independent of the simulated
+        "model" (default) from draws of the model of the pair (Laplace or Gaussian, the design's
+        noise), independent of the simulated
         broadcasts, so all of them go to the bound; "half" from the first half of the simulated
         samples, as DP-Sniper does (the second half bounds it).  Both are valid; a wrong model
         only costs power.
@@ -290,7 +343,8 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
 
     Returns
     -------
-    AuditResult
+    AuditResult; for a Gaussian design ``lower`` bounds epsilon at the design's delta
+    (``log((p1_lcb - delta) / p2_ucb)``).
 
     Examples
     --------
@@ -309,11 +363,12 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     if mode not in ("auto", "network", "conditioned"):
         raise DpdesignInputError(explain("mode", "'auto', 'network' or 'conditioned'", repr(mode), "Pass mode='auto'."))
     gen = as_rng(rng)
+    gaussian, delta = _mechanism(design)
     if agent is None:
         agent = int(np.argmax(design.epsilon_i))
     if dy is None:
         dy = auditable_pair(design, agent, search_worst_pair(design, agent, rng=gen).dy, trials, conf, gen)
-    loss = float(pair_losses(design, agent, dy[None])[0])
+    loss = pair_loss(design, agent, dy)  # the pair's epsilon (Gaussian: at the design's delta)
     if steps is None:
         steps = audit_horizon(design, agent, dy)
     P = protocol_matrices(design)
@@ -337,16 +392,18 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     else:
         a, b_, hist, replay_error = _network_samples(P, design, agent, y0, y1, b, recorded, trials, steps, k_star, gen, extra)
         conditioning = f"none: each sample is its own run of the whole network of {N} agents"
+    w = _terms_per_coordinate(design, agent, dy, steps)
     if select == "half":
-        lower, tau, direction, counts = _sniper(a, b_, conf)
+        lower, tau, direction, counts = _sniper(a, b_, conf, delta)
         a, b_ = a[trials // 2 :], b_[trials // 2 :]
     else:
         # the event is fixed by model draws that never see the simulated broadcasts: all of them bound it
-        w = _terms_per_coordinate(design, agent, dy, steps)
-        _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
-        lower, counts = _bound(a, b_, tau, direction, conf)
+        _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen, gaussian), trials, conf, delta)
+        lower, counts = _bound(a, b_, tau, direction, conf, delta)
+    mu = float(np.sqrt(np.sum(w * w))) if gaussian else float("nan")
     return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
-                       time.perf_counter() - start, k_star, replay_error, conditioning, hist, (a, b_))
+                       time.perf_counter() - start, k_star, replay_error, conditioning, hist, (a, b_),
+                       "gaussian" if gaussian else "laplace", delta, mu)
 
 
 def _network_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, b: np.ndarray, recorded: np.ndarray, trials: int,
@@ -381,9 +438,9 @@ def _conditioned_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, 
 
     One whole-network run under y fixes what agent i hears.  Given it, agent i's estimates
     under y and y' are deterministic (its observer replayed on the history); its broadcasts
-    are those estimates plus its own Laplace noise of scale b(k), drawn here as the
-    difference of two standard exponentials (exactly Laplace(0, 1)).  The cost is
-    (steps x trials x n), whatever N.
+    are those estimates plus its own noise: Laplace of scale b(k), drawn here as the
+    difference of two standard exponentials (exactly Laplace(0, 1)), or Gaussian of standard
+    deviation b(k) for a Gaussian design.  The cost is (steps x trials x n), whatever N.
     """
     n = P.A.shape[0]
     here = int(np.searchsorted(recorded, agent))
@@ -393,6 +450,7 @@ def _conditioned_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, 
     replay_error = float(np.max(np.abs(est0 - history.xhat[:steps, here])))
     e0, e1 = est0[:, 0], est1[:, 0]  # (steps, n): the same for every sample, given the history
     scale = b[:, None]
+    gaussian = is_gaussian(design)
     chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // max(1, steps * n))))
     llr = {0: [], 1: []}
     hist = {0: [], 1: []}
@@ -400,18 +458,25 @@ def _conditioned_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, 
         done = 0
         while done < trials:
             size = min(chunk, trials - done)
-            eta = gen.standard_exponential((size, steps, n))
-            eta -= gen.standard_exponential((size, steps, n))
-            theta = centre + scale * eta
-            llr[h].append(((np.abs(theta - e1) - np.abs(theta - e0)) / scale).sum(axis=(1, 2)))
+            if gaussian:
+                theta = centre + scale * gen.standard_normal((size, steps, n))
+                r1, r0 = theta - e1, theta - e0
+                llr[h].append(((r1 * r1 - r0 * r0) / (2.0 * scale * scale)).sum(axis=(1, 2)))
+            else:
+                eta = gen.standard_exponential((size, steps, n))
+                eta -= gen.standard_exponential((size, steps, n))
+                theta = centre + scale * eta
+                llr[h].append(((np.abs(theta - e1) - np.abs(theta - e0)) / scale).sum(axis=(1, 2)))
             hist[h].append(theta[:, k_star, 0].copy())
             done += size
     return (np.concatenate(llr[0]), np.concatenate(llr[1]), (np.concatenate(hist[0]), np.concatenate(hist[1])),
             replay_error)
 
 
-def _choose(a: np.ndarray, b: np.ndarray, n_test: int, conf: float) -> tuple[float, float, int]:
+def _choose(a: np.ndarray, b: np.ndarray, n_test: int, conf: float, delta: float = 0.0) -> tuple[float, float, int]:
     """(predicted bound, threshold, direction) that maximise the bound expected on ``n_test`` fresh samples.
+
+    The bound is :func:`_bound`'s ``log((p1_lcb - delta) / p2_ucb)`` (``delta = 0``: pure epsilon).
 
     ``a``, ``b``: selection samples of the statistic under y and y'.  Direction +1 is the event
     ``{LLR >= tau}`` (likely under y), -1 ``{LLR <= -tau}`` (likely under y').  The expected test
@@ -427,29 +492,35 @@ def _choose(a: np.ndarray, b: np.ndarray, n_test: int, conf: float) -> tuple[flo
         f2 = (r.size - np.searchsorted(sel_r, taus, side="left")) / r.size
         lo, _ = clopper_pearson(np.round(f1 * n_test).astype(int), n_test, level)
         _, hi = clopper_pearson(np.round(f2 * n_test).astype(int), n_test, level)
-        with np.errstate(divide="ignore"):
-            val = np.log(lo) - np.log(hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            val = np.where(lo > delta, np.log(np.maximum(lo - delta, 1e-300)) - np.log(hi), -np.inf)
         i = int(np.argmax(val))
         if val[i] > best[0]:
             best = (float(val[i]), float(taus[i]), direction)
     return best
 
 
-def _bound(a: np.ndarray, b: np.ndarray, tau: float, direction: int, conf: float) -> tuple[float, tuple[int, int, int]]:
-    """``log(p1_lcb) - log(p2_ucb)`` of the fixed event on test samples, confidence split between the two."""
+def _bound(a: np.ndarray, b: np.ndarray, tau: float, direction: int, conf: float,
+           delta: float = 0.0) -> tuple[float, tuple[int, int, int]]:
+    """``log((p1_lcb - delta) / p2_ucb)`` of the fixed event on test samples, confidence split between the two.
+
+    (epsilon, delta)-DP gives ``P1 <= e^eps P2 + delta`` for every event, so with both bounds
+    holding ``eps >= log((p1_lcb - delta) / p2_ucb)``; ``delta = 0`` is pure epsilon-DP.  No
+    bound (0) when ``p1_lcb <= delta``.
+    """
     level = 1.0 - (1.0 - conf) / 2.0
     p, r = (a, b) if direction == 1 else (-b, -a)
     n = p.size
     k1, k2 = int(np.sum(p >= tau)), int(np.sum(r >= tau))
     lo, _ = clopper_pearson(np.array(k1), n, level)
     _, hi = clopper_pearson(np.array(k2), n, level)
-    lower = float(np.log(lo) - np.log(hi)) if lo > 0 else 0.0
+    lower = float(np.log(lo - delta) - np.log(hi)) if lo > delta else 0.0
     return max(0.0, lower), (k1, k2, n)
 
 
-def _sniper(a: np.ndarray, b: np.ndarray, conf: float) -> tuple[float, float, int, tuple[int, int, int]]:
+def _sniper(a: np.ndarray, b: np.ndarray, conf: float, delta: float = 0.0) -> tuple[float, float, int, tuple[int, int, int]]:
     """Choose the event on the first halves of the samples, bound it on the second halves."""
     half = a.size // 2
-    _, tau, direction = _choose(a[:half], b[:half], a.size - half, conf)
-    lower, counts = _bound(a[half:], b[half:], tau, direction, conf)
+    _, tau, direction = _choose(a[:half], b[:half], a.size - half, conf, delta)
+    lower, counts = _bound(a[half:], b[half:], tau, direction, conf, delta)
     return lower, tau, direction, counts

@@ -1,10 +1,12 @@
-"""Exact privacy losses of given adjacent pairs.
+"""Exact privacy losses (Laplace) and sensitivities (Gaussian) of given adjacent pairs.
 
 The loss of one adjacent pair (agent ``i`` sees ``y`` or ``y' = y + dy``, every other
 broadcast equal) is ``sum_k ||beta(k)||_1 / b_i(k)`` where ``beta = xhat_y - xhat_y'`` is
 the difference of the agent's two estimates, produced by the protocol's own observer update
 (:mod:`dpdesign.model.protocol`), never by the accountant's formulas, so a wrong model in the
-accountant shows up as a pair that beats it.
+accountant shows up as a pair that beats it.  With Gaussian noise of standard deviation
+``sigma_i(k) = c_i g_i^k`` the same pair is a Gaussian mechanism of sensitivity
+``mu = sqrt(sum_k ||beta(k)||_2^2 / sigma_i(k)^2)`` (:mod:`dpdesign.privacy.gaussian`).
 
 References
 ----------
@@ -19,12 +21,13 @@ from dpdesign.analysis.pairs.checks import MAX_LAGS, check_agent, check_degrees,
 from dpdesign.analysis.pairs.contraction import free_matrices, period_contraction, sequence_powers, silent_step
 from dpdesign.design.result import check_design
 from dpdesign.model.protocol import estimate, protocol_matrices
+from dpdesign.privacy.gaussian import gaussian_epsilon
 
-__all__ = ["pair_losses", "pair_loss"]
+__all__ = ["pair_losses", "pair_loss", "pair_sensitivities", "pair_sensitivity", "is_gaussian"]
 
 
 def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False, degrees=None, sequence=None):
-    """Exact losses of a batch of adjacent pairs ``dy`` (R, H, q) of one agent.
+    """Exact Laplace losses of a batch of adjacent pairs ``dy`` (R, H, q) of one agent.
 
     Runs the protocol's observer on ``dy`` with silent neighbours in scaled coordinates
     ``z(k) = x(k) g^-k`` (no underflow of ``b(k) = c g^k``), then the autonomous part in blocks
@@ -42,10 +45,36 @@ def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False,
     -------
     ndarray (R,), or (losses, upper bounds) with ``with_bound=True``.
     """
+    loss, upper = _scaled_sums(design, agent, dy, degrees, sequence, squared=False)
+    c = float(design.c[agent])
+    loss, upper = loss / c, upper / c
+    return (loss, upper) if with_bound else loss
+
+
+def pair_sensitivities(design, agent: int, dy: np.ndarray, *, with_bound: bool = False, degrees=None, sequence=None):
+    """Exact Gaussian sensitivities ``mu = sqrt(sum_k ||beta(k)||_2^2 / sigma(k)^2)`` of a batch of pairs ``dy`` (R, H, q).
+
+    The same run of the protocol's observer as :func:`pair_losses`, summing squared l2 norms
+    with ``sigma(k) = c g^k``.  Tail: the rest of the sum of squares is at most the square of
+    the rest of the l1 sum (``sum ||x_k||_2^2 <= (sum ||x_k||_1)^2``), which the contraction
+    bounds as in :func:`pair_losses`.
+
+    Returns
+    -------
+    ndarray (R,), or (mu, upper bounds) with ``with_bound=True``.
+    """
+    sq, upper = _scaled_sums(design, agent, dy, degrees, sequence, squared=True)
+    c = float(design.c[agent])
+    mu, upper = np.sqrt(sq) / c, np.sqrt(upper) / c
+    return (mu, upper) if with_bound else mu
+
+
+def _scaled_sums(design, agent: int, dy: np.ndarray, degrees, sequence, squared: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``sum_k ||g^-k beta(k)||_1`` (or ``||.||_2^2`` when ``squared``) per pair, and a proven upper bound."""
     P = protocol_matrices(design)
     degs = check_degrees(design, agent, degrees, sequence)
     per = len(degs)
-    g, c = float(design.g[agent]), float(design.c[agent])
+    g = float(design.g[agent])
     dy = np.asarray(dy, float)
     R, H, q = dy.shape
     logg = np.log(g)
@@ -54,18 +83,22 @@ def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False,
     with np.errstate(divide="ignore", over="ignore", under="ignore", invalid="ignore"):
         scaled = np.where(dy == 0, 0.0, np.sign(dy) * np.exp(np.log(np.abs(dy)) - k[:H, None] * logg))
     scaled = np.concatenate([scaled, np.zeros((R, 1, q))], axis=1)
+
+    def term(beta: np.ndarray) -> np.ndarray:
+        return (beta * beta).sum(axis=-1) if squared else np.abs(beta).sum(axis=-1)
+
     z = np.zeros((R, P.p))
     loss = np.zeros(R)
     for t in range(H):
         # z(t+1) = step(z(t), dy(t) g^-t, dy(t+1) g^-t) / g: the update is linear in all three
-        loss += np.abs(estimate(P, z, scaled[:, t])).sum(axis=1)
+        loss += term(estimate(P, z, scaled[:, t]))
         z = silent_step(P, float(degs[t % per]), z, scaled[:, t], scaled[:, t + 1] * g) / g
     Fs = free_matrices(P, degs) / g
     Fs_T = np.swapaxes(Fs, 1, 2)
     p, qn = period_contraction(Fs)
     # autonomous steps up to the next period boundary, one at a time (beta = [x; 0] after the support)
     for t in range(H, H + (-H) % per):
-        loss += np.abs(z).sum(axis=1)
+        loss += term(z)
         z = z @ Fs_T[t % per]
     B = int(min(max(512, p), 8192))
     B = -(-B // per) * per
@@ -75,24 +108,34 @@ def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False,
     upper = np.full(R, np.inf)
     while done < MAX_LAGS:
         block = np.einsum("rp,bpq->rbq", z, powers)  # (R, B, p), beta = [x; 0] after the support
-        terms = np.abs(block).sum(axis=2)
+        terms = term(block)
         loss += terms.sum(axis=1)
         done += B
         z = block[:, -1] @ last
         if p and p <= B:
-            tail = terms[:, B - p :].sum(axis=1) * qn / (1 - qn)
+            l1 = np.abs(block[:, B - p :]).sum(axis=(1, 2)) * qn / (1 - qn)
+            tail = l1 * l1 if squared else l1
             upper = loss + tail
             if np.all(tail <= 1e-12 * np.maximum(loss, 1e-300)):
                 break
         elif np.all(np.abs(z).sum(axis=1) == 0):
             upper = loss.copy()
             break
-    loss, upper = loss / c, upper / c
-    return (loss, upper) if with_bound else loss
+    return loss, upper
+
+
+def is_gaussian(design) -> bool:
+    """The design's broadcasts carry Gaussian noise (``design.noise == "gaussian"``): (epsilon, delta) pricing."""
+    return getattr(design, "noise", "laplace") == "gaussian"
 
 
 def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
     """Exact privacy loss of one adjacent pair: agent ``agent``'s outputs differ by ``dy`` (steps, q).
+
+    Laplace designs: ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)``, the pair's pure epsilon.
+    Gaussian designs: the pair's exact epsilon at the design's delta,
+    ``gaussian_epsilon(delta, mu)`` with mu from :func:`pair_sensitivity` (the pair is a
+    Gaussian mechanism of sensitivity mu, so this is its exact privacy curve at delta).
 
     Parameters
     ----------
@@ -103,7 +146,7 @@ def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
 
     Returns
     -------
-    float, ``sum_k ||xhat_y(k) - xhat_y'(k)||_1 / b(k)`` to 1e-12 relative.
+    float, to 1e-12 relative.
 
     Examples
     --------
@@ -117,4 +160,28 @@ def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
     check_design(design)
     agent = check_agent(design, agent)
     dy = check_dy(design, dy)
+    if is_gaussian(design):
+        mu = float(pair_sensitivities(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])
+        return float(gaussian_epsilon(float(design.delta), mu))
     return float(pair_losses(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])
+
+
+def pair_sensitivity(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
+    """Exact Gaussian sensitivity ``mu = sqrt(sum_k ||xhat_y(k) - xhat_y'(k)||_2^2 / sigma(k)^2)`` of one pair.
+
+    Any design (mu only prices Gaussian noise of standard deviation ``sigma(k) = c g^k``);
+    see :func:`pair_sensitivities`.
+
+    Examples
+    --------
+    >>> from dpdesign.examples import example1
+    >>> import dpdesign as dp
+    >>> ex = example1()
+    >>> d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, noise="gaussian", delta=1e-6)
+    >>> bool(0 < pair_sensitivity(d, 0, [[0.5]]) <= d.mu_i[0])
+    True
+    """
+    check_design(design)
+    agent = check_agent(design, agent)
+    dy = check_dy(design, dy)
+    return float(pair_sensitivities(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])

@@ -7,13 +7,13 @@ Zong et al., Definition of adjacent outputs, Theorems 3 (differential privacy, f
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from dpdesign.analysis.pairs.checks import check_agent, check_degrees
-from dpdesign.analysis.pairs.losses import pair_losses
-from dpdesign.analysis.pairs.responses import MAX_DY, dy_horizon, impulse_response
+from dpdesign.analysis.pairs.gaussian import search_gaussian_pair
+from dpdesign.analysis.pairs.losses import is_gaussian, pair_losses
+from dpdesign.analysis.pairs.setup import search_setup
 from dpdesign.analysis.pairs.vertices import Vertices, vertex_dy
 from dpdesign.core.validation import as_rng, integer
 from dpdesign.design.result import check_design
@@ -43,13 +43,17 @@ class PairSearch:
 
 
 def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4,
-                      horizon: int | None = None, onset: int | None = None, degrees=None, sequence=None) -> PairSearch:
+                      horizon: int | None = None, onset: int | None = None, degrees=None, sequence=None):
     """Adversarial search for the adjacent pair with the largest loss for ``agent``.
 
     Structured starts (all mass on one output, alternating signs, signs matched to the impulse
     response at reference times, greedy lag by lag) and ``candidates`` random vertex sequences,
     each improved by alternating maximisation; the best few then by coordinate ascent
     (``sweeps`` passes) alternated with further alternating maximisation.
+
+    A Gaussian design (``design.noise == "gaussian"``) is searched in its own geometry by
+    :func:`~dpdesign.analysis.pairs.gaussian.search_gaussian_pair` (the pair maximising mu; its
+    ``loss`` is the pair's epsilon at the design's delta), along the same degree sequence.
 
     Parameters
     ----------
@@ -68,36 +72,18 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
 
     Returns
     -------
-    PairSearch
+    PairSearch, or GaussianPairSearch for a Gaussian design.
     """
     check_design(design)
-    agent = check_agent(design, agent)
+    if is_gaussian(design):
+        return search_gaussian_pair(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon,
+                                    onset=onset, degrees=degrees, sequence=sequence)
     gen = as_rng(rng)
     candidates = integer("candidates", candidates, minimum=0, maximum=1_000_000, fix="Pass a number of random starts such as 64.")
     sweeps = integer("sweeps", sweeps, minimum=0, maximum=10_000, fix="Pass a number of coordinate-ascent passes such as 4.")
-    if horizon is not None:
-        horizon = integer("horizon", horizon, minimum=1, maximum=MAX_DY, fix=f"Pass a dy horizon between 1 and {MAX_DY}, or None.")
-    k0 = int(design.max_onset or 0) if onset is None else integer("onset", onset, minimum=0, maximum=100_000, fix="Pass an onset step >= 0.")
-    degs = check_degrees(design, agent, degrees, sequence)
-    # the search runs in the onset's time frame: the degrees seen from step k0 on
-    resp = impulse_response(design, agent, degrees=np.roll(degs, -(k0 % len(degs))))
-    q = resp.q
-    late = k0 > 0
-    shift = resp.g ** (-k0) if late else 1.0
-    # the loss of one impulse at the first step is a real pair's loss: a lower bound on the worst
-    reference = resp.weight * float(np.max(np.abs(resp.lag if late else resp.first).sum(axis=(0, 1))))
-    H, rest = dy_horizon(resp, reference)
-    if horizon is not None:
-        H = horizon
-        rest = float(np.max(resp.total_lag)) * resp.weight * resp.a**H / (1 - resp.a) if resp.a < 1 else float("inf")
-    # The search ranks sequences on the lags that carry all but 1e-5 of the response (the final
-    # value is re-evaluated exactly); long responses get fewer random starts.
-    norms = np.abs(resp.lag if resp.lag_phase is None else resp.lag_phase).sum(axis=(-2, -1)).reshape(-1, resp.length).max(axis=0)
-    remaining = np.cumsum(norms[::-1])[::-1]
-    Ts = int(min(resp.length, max(64, H + 2, int(np.argmax(remaining <= 1e-5 * remaining[0])) or resp.length)))
-    view = replace(resp, first=resp.first[:Ts], lag=resp.lag[:Ts], powers=resp.powers[:Ts],
-                   lag_phase=None if resp.lag_phase is None else resp.lag_phase[:, :Ts],
-                   powers_phase=None if resp.powers_phase is None else resp.powers_phase[:, :Ts])
+    st = search_setup(design, agent, horizon=horizon, onset=onset, degrees=degrees, sequence=sequence)
+    agent, resp, view, H, k0, late, degs = st.agent, st.resp, st.view, st.H, st.k0, st.late, st.degs
+    q, Ts = resp.q, view.length
     vx = Vertices(view, H, late)
     codes = vx.alternate(vx.starts(gen, candidates if Ts <= 4096 else max(4, candidates * 4096 // Ts)))
     losses = vx.losses(codes)
@@ -116,13 +102,14 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
             best, best_code = val, code
     dy = vertex_dy(design, best_code, q, k0)
     exact = float(pair_losses(design, agent, dy[None], degrees=degs)[0])
-    eval_tail = resp.weight * max(float(np.max(resp.tail_first)), float(np.max(resp.tail_lag))) / max(1 - min(resp.a, 1 - 1e-12), 1e-12)
-    return PairSearch(agent, exact, dy, H, resp.length, shift * (rest + eval_tail), k0, int(len(codes)), degs)
+    return PairSearch(agent, exact, dy, H, resp.length, st.neglected, k0, len(codes), degs)
 
 
 def worst_pair(design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4,
                horizon: int | None = None, degrees=None, sequence=None) -> tuple[float, np.ndarray]:
     """The worst adjacent pair found for ``agent``: ``(exact loss, dy)``; see :func:`search_worst_pair`.
+
+    For a Gaussian design the loss is the pair's epsilon at the design's delta.
 
     Examples
     --------

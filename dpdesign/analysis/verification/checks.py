@@ -19,7 +19,7 @@ import numpy as np
 
 from dpdesign.analysis.audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
 from dpdesign.analysis.audit import audit, auditable_pair
-from dpdesign.analysis.pairs.losses import pair_loss
+from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss
 from dpdesign.analysis.pairs.search import agent_classes, search_worst_pair
 from dpdesign.analysis.simulation.api import Simulation, simulate
 from dpdesign.analysis.verification.claims import claimed_rate, switching_contraction
@@ -30,6 +30,7 @@ from dpdesign.analysis.verification.report import (
 from dpdesign.core.errors import DpdesignError
 from dpdesign.design.api import accuracy
 from dpdesign.model.switching import SwitchingNetwork
+from dpdesign.privacy.gaussian import gaussian_delta
 from dpdesign.privacy.switching import periodic_degree_sequences
 
 __all__ = ["consensus_check", "accuracy_check", "privacy_check", "claim_radii", "ACCURACY_ELEMENTS"]
@@ -188,7 +189,6 @@ def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyChec
     paper_dy = np.zeros((H, q))
     paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
     claim = np.asarray(design.epsilon_i, float)
-    sound_eps = np.asarray(design.epsilon_i_tight, float)
     paper_loss = pair_loss(design, 0, paper_dy, sequence=[0])
     holds = bool(paper_loss <= claim[0] * (1 + 1e-9))
     classes = sorted(_switching_classes(design), key=lambda cl: (-float(np.max(claim[list(cl)])), cl[0]))
@@ -206,17 +206,44 @@ def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyChec
             if best is None or res.loss > best[0].loss:
                 best = (res, seq)
         res, seq = best
-        sound = float(sound_eps[rep])
-        gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
-        rows.append(ClassTightness(tuple(int(i) for i in cl), float(np.max(table[:, rep])), float(design.g[rep]),
-                                   float(design.c[rep]), res.loss, sound, float(claim[rep]), gap, res.neglected))
-        holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
-        sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
-        found.append((res.loss - claim[rep], res.loss, rep, res.dy, tuple(int(x) for x in seq)))
+        row, within, sound_ok = _class_row(design, cl, res, float(np.max(table[:, rep])))
+        rows.append(row)
+        holds, sound_holds = holds and within, sound_holds and sound_ok
+        found.append((res.loss - claim[rep], res.loss, rep, res.dy, tuple(int(x) for x in seq), getattr(res, "mu", np.nan)))
     worst, closest = _largest_and_closest(found)
     return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
                                  0.0, 0, tuple(rows), bool(sound_holds), None, len(chosen), len(classes),
-                                 closest[1], closest[2], closest[3], worst[4], count)
+                                 closest[1], closest[2], closest[3], **_mechanism_fields(design, found),
+                                 worst_sequence=worst[4], sequences=count)
+
+
+def _class_row(design, cl: tuple[int, ...], res, degree: float) -> tuple[ClassTightness, bool, bool]:
+    """(the tightness row of one class, its found pair within the claim, within the sound bound).
+
+    Laplace: the pair's loss against ``epsilon_i`` and ``epsilon_i_tight``.  Gaussian (``res`` a
+    :class:`~dpdesign.analysis.pairs.gaussian.GaussianPairSearch`): the pair's exact delta at the
+    claimed ``epsilon_i`` against the design's delta, and its mu against the sound ``mu_i``.
+    """
+    rep = cl[0]
+    claim, sound = float(design.epsilon_i[rep]), float(design.epsilon_i_tight[rep])
+    gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
+    mus = (float("nan"), float("nan"))
+    if is_gaussian(design):
+        mus = (float(res.mu), float(design.mu_i[rep]))
+        within = bool(gaussian_delta(claim, res.mu) <= float(design.delta) * (1 + 1e-9))
+        sound_ok = bool(res.mu <= mus[1] * (1 + 1e-9))
+    else:
+        within, sound_ok = bool(res.loss <= claim * (1 + 1e-9)), bool(res.loss <= sound * (1 + 1e-9))
+    row = ClassTightness(tuple(int(i) for i in cl), float(degree), float(design.g[rep]), float(design.c[rep]), float(res.loss),
+                         sound, claim, gap, float(res.neglected), *mus)
+    return row, within, sound_ok
+
+
+def _mechanism_fields(design, found: list) -> dict:
+    """The PrivacyCheck fields that name the mechanism: noise, delta and (Gaussian) the largest mu found."""
+    if not is_gaussian(design):
+        return {}
+    return {"noise": "gaussian", "delta": float(design.delta), "worst_mu": float(max(f[-1] for f in found))}
 
 
 def _largest_and_closest(found: list[tuple]) -> tuple[tuple, tuple]:
@@ -248,23 +275,21 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
     sound_holds = True
     for cl in chosen:
         rep = cl[0]
-        res = search_worst_pair(design, rep, rng=gen)
-        sound = float(design.epsilon_i_tight[rep])
-        gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
-        rows.append(ClassTightness(tuple(int(i) for i in cl), float(design.network.degrees[rep]), float(design.g[rep]),
-                                   float(design.c[rep]), res.loss, sound, float(claim[rep]), gap, res.neglected))
-        holds = holds and res.loss <= claim[rep] * (1 + 1e-9)
-        sound_holds = sound_holds and res.loss <= sound * (1 + 1e-9)
-        found.append((res.loss - claim[rep], res.loss, rep, res.dy))
+        res = search_worst_pair(design, rep, rng=gen)  # a Gaussian design is searched for its largest mu
+        row, within, sound_ok = _class_row(design, cl, res, float(design.network.degrees[rep]))
+        rows.append(row)
+        holds, sound_holds = holds and within, sound_holds and sound_ok
+        found.append((res.loss - claim[rep], res.loss, rep, res.dy, getattr(res, "mu", np.nan)))
     worst, closest = _largest_and_closest(found)
     result = None
     if audit_trials != 0:
         # audit an agent whose pair beats its claim if any, else the largest loss, on the pair it can certify best
         n_audit = DEFAULT_AUDIT_TRIALS if audit_trials is None else audit_trials
-        _, _, target, target_dy = max(found, key=lambda f: (f[0] > 0, f[1]))  # a violation, else the largest loss
+        _, _, target, target_dy, _ = max(found, key=lambda f: (f[0] > 0, f[1]))  # a violation, else the largest loss
         dy = auditable_pair(design, target, target_dy, n_audit, 0.95, gen)
         result = audit(design, agent=target, dy=dy, trials=n_audit, rng=gen, **extra)
         holds = holds and result.lower <= claim[result.agent] * (1 + 1e-9)
     return PrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
                         0.0 if result is None else float(result.lower), 0 if result is None else int(result.step),
-                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes), closest[1], closest[2], closest[3])
+                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes), closest[1], closest[2], closest[3],
+                        **_mechanism_fields(design, found))

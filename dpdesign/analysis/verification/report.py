@@ -97,6 +97,11 @@ class ClassTightness:
 
     ``gap`` = ``sound_epsilon / worst_found - 1``: how much the sound accountant can overstate the
     loss; ``neglected`` bounds what the search horizons can hide.
+
+    For a Gaussian design the epsilons are at the design's delta: ``worst_found`` is the found
+    pair's exact epsilon ``gaussian_epsilon(delta, found_mu)``, ``sound_epsilon`` that of the
+    sound ``sound_mu`` (the design's mu_i); ``neglected`` is then in mu.  ``found_mu`` and
+    ``sound_mu`` are nan for Laplace designs.
     """
 
     agents: tuple[int, ...]
@@ -108,6 +113,13 @@ class ClassTightness:
     claimed_epsilon: float
     gap: float
     neglected: float
+    found_mu: float = float("nan")
+    sound_mu: float = float("nan")
+
+    @property
+    def mu_ratio(self) -> float:
+        """``found_mu / sound_mu`` (Gaussian designs; nan otherwise): 1 when the sound mu is reached."""
+        return float(self.found_mu / self.sound_mu) if self.sound_mu > 0 else float("nan")
 
 
 @dataclass(frozen=True)
@@ -119,6 +131,13 @@ class PrivacyCheck:
     output difference.  ``closest_loss`` / ``closest_agent`` / ``closest_pair`` are those of the
     class whose loss comes closest to (or goes furthest beyond) its own claim
     ``epsilon_i``: that class decides ``holds``.
+
+    ``noise`` names the mechanism.  For a Gaussian design (``noise == "gaussian"``) every
+    epsilon is at the design's ``delta``: a loss is a pair's exact epsilon at delta
+    (``gaussian_epsilon(delta, mu)``, ``worst_mu`` the largest mu found), and a class holds
+    when its found pair has ``gaussian_delta(epsilon_i, mu) <= delta``.  The pairs found are
+    real pairs, lower bounds on the worst (maximising mu, a convex quadratic, has no exact
+    program here).
     """
 
     holds: bool
@@ -137,6 +156,9 @@ class PrivacyCheck:
     closest_loss: float = float("nan")
     closest_agent: int = 0
     closest_pair: np.ndarray = field(repr=False, default=None)
+    noise: str = "laplace"
+    delta: float | None = None
+    worst_mu: float = float("nan")
 
 
 def _claim_of(p: PrivacyCheck, agent: int) -> float:
@@ -199,29 +221,7 @@ class VerificationReport:
         ]
         if c.rate_note:
             lines.append(f"             {c.rate_note}")
-        lines.append(f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; claimed epsilon {p.claimed_epsilon:.5g}; "
-                     f"paper's pair (y1' = y1 + m alpha^k) loses {p.paper_pair_loss:.5g}; "
-                     f"largest loss found {p.worst_loss:.5g} (agent {p.worst_agent}, claimed "
-                     f"{_claim_of(p, p.worst_agent):.5g}); closest to its claim: agent {p.closest_agent}, "
-                     f"{p.closest_loss:.5g} of {_claim_of(p, p.closest_agent):.5g}")
-        if p.audit is not None:
-            a = p.audit
-            lines.append(f"  audit:     lower bound {a.lower:.4g} ({100 * a.confidence:.0f}% confidence) on agent {a.agent} "
-                         f"from {a.trials} broadcast sequences per hypothesis over {a.steps} steps; its pair loses "
-                         f"{a.pair_loss:.4g} (power {a.power:.2f})")
-            if a.conditioning:
-                lines.append(f"             conditioned on: {a.conditioning}")
-        else:
-            lines.append("  audit:     skipped (audit_trials=0)")
-        lines.append(f"  tightness: exact worst pair in [found, sound epsilon] per agent class "
-                     f"({p.searched_classes} of {p.total_classes} classes searched)")
-        switching = isinstance(p, SwitchingPrivacyCheck)
-        lines.append(f"    {'agents':>14} {'max deg' if switching else 'degree':>7} {'g_i':>9} {'c_i':>8} {'found':>10} {'sound':>10} "
-                     f"{'claimed':>10} {'gap':>8}")
-        for t in p.tightness:
-            who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
-            lines.append(f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} {t.worst_found:>10.5g} {t.sound_epsilon:>10.5g} "
-                         f"{t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
+        lines += self._privacy_lines() + self._tightness_lines()
         if self.accuracy is not None:
             a = self.accuracy
             lines.append(f"  {a.summary}")
@@ -233,11 +233,72 @@ class VerificationReport:
             elif a.note:
                 lines.append(f"  accuracy check: {a.note}")
         if not p.sound_holds:
-            lines.append("  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
+            lines.append("  SOUND ACCOUNTANT BEATEN: a pair's mu exceeds the sound mu_i (a bug; please report it)" if p.noise == "gaussian"
+                         else "  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
         if not p.holds:
             pair = p.worst_pair if p.closest_pair is None else p.closest_pair
             lines.append(f"  violating pair (agent {p.closest_agent}), dy(k) for the first steps: {np.round(pair[:6], 5).tolist()}")
         return "\n".join(lines)
+
+    def _privacy_lines(self) -> list[str]:
+        p = self.privacy
+        gaussian = p.noise == "gaussian"
+        verdict = f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; "
+        if gaussian:
+            lines = [verdict + (f"Gaussian mechanism, (epsilon, delta)-DP at delta = {p.delta:g}; every epsilon below is at that "
+                                f"delta (a pair of sensitivity mu has epsilon gaussian_epsilon(delta, mu)); claimed epsilon "
+                                f"{p.claimed_epsilon:.5g}; paper's pair (y1' = y1 + m alpha^k) has epsilon {p.paper_pair_loss:.5g}; "
+                                f"largest found {p.worst_loss:.5g} (mu {p.worst_mu:.5g}, agent {p.worst_agent}, claimed "
+                                f"{_claim_of(p, p.worst_agent):.5g}); closest to its claim: agent {p.closest_agent}, "
+                                f"{p.closest_loss:.5g} of {_claim_of(p, p.closest_agent):.5g}"),
+                     ("             the pairs found are real pairs, lower bounds on the worst mu (a convex quadratic over "
+                      "the l1 balls: no exact program; exact_gaussian_pair enumerates short horizons)")]
+        else:
+            lines = [verdict + (f"claimed epsilon {p.claimed_epsilon:.5g}; "
+                                f"paper's pair (y1' = y1 + m alpha^k) loses {p.paper_pair_loss:.5g}; "
+                                f"largest loss found {p.worst_loss:.5g} (agent {p.worst_agent}, claimed "
+                                f"{_claim_of(p, p.worst_agent):.5g}); closest to its claim: agent {p.closest_agent}, "
+                                f"{p.closest_loss:.5g} of {_claim_of(p, p.closest_agent):.5g}")]
+        if p.audit is not None:
+            a = p.audit
+            if gaussian:
+                lines.append(f"  audit:     lower bound {a.lower:.4g} on epsilon at delta = {a.delta:g} (Gaussian likelihood ratio, "
+                             f"log((p1_lcb - delta) / p2_ucb), {100 * a.confidence:.0f}% confidence) on agent {a.agent} "
+                             f"from {a.trials} broadcast sequences per hypothesis over {a.steps} steps; its pair has epsilon "
+                             f"{a.pair_loss:.4g} at delta (mu {a.mu:.4g} over those steps; power {a.power:.2f})")
+            else:
+                lines.append(f"  audit:     lower bound {a.lower:.4g} ({100 * a.confidence:.0f}% confidence) on agent {a.agent} "
+                             f"from {a.trials} broadcast sequences per hypothesis over {a.steps} steps; its pair loses "
+                             f"{a.pair_loss:.4g} (power {a.power:.2f})")
+            if a.conditioning:
+                lines.append(f"             conditioned on: {a.conditioning}")
+        else:
+            lines.append("  audit:     skipped (audit_trials=0)")
+        return lines
+
+    def _tightness_lines(self) -> list[str]:
+        p = self.privacy
+        switching = isinstance(p, SwitchingPrivacyCheck)
+        degree = "max deg" if switching else "degree"
+        if p.noise == "gaussian":
+            lines = [(f"  tightness: exact worst mu in [found, sound mu] per agent class; epsilon at delta = {p.delta:g} "
+                      f"({p.searched_classes} of {p.total_classes} classes searched)"),
+                     (f"    {'agents':>14} {degree:>7} {'g_i':>9} {'c_i':>8} {'found mu':>10} {'sound mu':>10} {'found/snd':>9} "
+                      f"{'found eps':>10} {'claimed':>10} {'gap':>8}")]
+        else:
+            lines = [(f"  tightness: exact worst pair in [found, sound epsilon] per agent class "
+                      f"({p.searched_classes} of {p.total_classes} classes searched)"),
+                     (f"    {'agents':>14} {degree:>7} {'g_i':>9} {'c_i':>8} {'found':>10} {'sound':>10} "
+                      f"{'claimed':>10} {'gap':>8}")]
+        for t in p.tightness:
+            who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
+            head = f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} "
+            if p.noise == "gaussian":
+                lines.append(head + f"{t.found_mu:>10.5g} {t.sound_mu:>10.5g} {t.mu_ratio:>9.4f} {t.worst_found:>10.5g} "
+                                    f"{t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
+            else:
+                lines.append(head + f"{t.worst_found:>10.5g} {t.sound_epsilon:>10.5g} {t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
+        return lines
 
     def to_dict(self) -> dict:
         priv = asdict(self.privacy)
