@@ -203,10 +203,7 @@ class GramVertices:
             rows.append(np.full(H, j))
             rows.append(np.where(s % 2 == 0, j, j + q))
         # the leading eigenvectors of M maximise x' M x over the sphere: round each to the nearest vertex sequence
-        _, V = np.linalg.eigh(self.M)
-        for k in range(1, min(4, V.shape[1]) + 1):
-            vec = V[:, -k]
-            rows.extend(self._best_vertices(np.stack([vec, -vec]))[:1])
+        rows.extend(self._best_vertices(_leading_vectors(self.M, 4, gen).T))
         rows.append(self._greedy())
         rows.extend(gen.integers(0, 2 * q, size=(max(0, candidates), H)))
         return np.unique(np.array(rows, dtype=int), axis=0)
@@ -224,6 +221,19 @@ class GramVertices:
             code[s] = j + q * (sign < 0)
             Mx += sign * self.M[idx[j]]
         return code
+
+
+def _leading_vectors(M: np.ndarray, k: int, gen: np.random.Generator, iters: int = 60) -> np.ndarray:
+    """(n, k) approximations of M's leading eigenvectors by subspace iteration (products with M only).
+
+    Only starts of the search are made from them, so an approximation costs nothing in
+    validity; a dense eigendecomposition would cost O(n^3) for the longest horizons.
+    """
+    k = min(k, M.shape[0])
+    V = np.linalg.qr(gen.standard_normal((M.shape[0], k)))[0]
+    for _ in range(iters):
+        V = np.linalg.qr(M @ V)[0]
+    return V
 
 
 def _check_search_args(design, agent, rng, candidates, sweeps, delta):

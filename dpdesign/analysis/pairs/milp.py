@@ -15,10 +15,10 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_array
 
 from dpdesign.analysis.pairs.checks import check_agent
-from dpdesign.analysis.pairs.losses import pair_losses
+from dpdesign.analysis.pairs.losses import is_gaussian, pair_losses
 from dpdesign.analysis.pairs.responses import impulse_response
 from dpdesign.analysis.pairs.vertices import vertex_dy
-from dpdesign.core.errors import SolverFailedError, explain
+from dpdesign.core.errors import DpdesignInputError, SolverFailedError, explain
 from dpdesign.core.validation import integer, positive_finite
 from dpdesign.design.result import check_design
 
@@ -70,8 +70,16 @@ def exact_worst_pair(design, agent: int, steps: int = 12, *, lags: int | None = 
     ------
     SolverFailedError
         When HiGHS returns no feasible point.
+    DpdesignInputError
+        For a Gaussian design: its worst pair maximises a convex quadratic (mu^2), which no
+        linear program models; :func:`~dpdesign.analysis.pairs.gaussian.exact_gaussian_pair`
+        enumerates short horizons instead.
     """
     check_design(design)
+    if is_gaussian(design):
+        raise DpdesignInputError(explain("design", "a Laplace design (the MILP maximises the l1 loss)", "a Gaussian design",
+                                         "Use exact_gaussian_pair(design, agent, steps) (exhaustive on a short horizon) or "
+                                         "search_worst_pair (a lower bound on the worst mu)."))
     agent = check_agent(design, agent)
     steps = integer("steps", steps, minimum=1, maximum=64, fix="Pass a short steps such as 12 (the MILP grows exponentially with it).")
     time_limit = positive_finite("time_limit", time_limit)
