@@ -19,6 +19,7 @@ from scipy import stats
 
 import dpdesign as dp
 from dpdesign.analysis.audit import _bound, audit, clopper_pearson
+from dpdesign.analysis.looseness import switching_looseness
 from dpdesign.analysis.pairs import (
     agent_classes, exact_gaussian_pair, exact_worst_pair, pair_loss, pair_sensitivity, search_gaussian_pair, search_worst_pair,
 )
@@ -211,6 +212,13 @@ def test_gaussian_llr_has_the_exact_privacy_loss_distribution(mode):
     assert r.pair_loss == pytest.approx(pair_loss(d, agent, dy), rel=1e-12)
 
 
+def test_the_sniper_selection_of_a_gaussian_audit_stays_below_the_claim():
+    d = gaussian_design("example2")
+    r = audit(d, trials=4000, rng=2, mode="conditioned", select="half")
+    assert r.noise == "gaussian" and 0.0 <= r.lower <= d.epsilon_i[r.agent]
+    assert r.counts[2] == 2000
+
+
 def test_the_audit_bound_subtracts_delta():
     """The (epsilon, delta) bound log((p1_lcb - delta) / p2_ucb), and no bound when p1_lcb <= delta."""
     n, conf = 1000, 0.95
@@ -301,6 +309,11 @@ def test_the_switching_check_of_a_gaussian_design_searches_mu_along_the_signals(
         held = search_worst_pair(dsw, rep, rng=0, candidates=8, sequence=[0])
         assert t.found_mu >= held.mu * (1 - 1e-6)  # the signals tried include graph 0 held
         assert t.worst_found == pytest.approx(gaussian_epsilon(DELTA, t.found_mu), rel=1e-12)
+
+
+def test_switching_looseness_refuses_a_gaussian_design():
+    with pytest.raises(DpdesignInputError, match="Laplace"):
+        switching_looseness(_switching(gaussian_design("example1")))
 
 
 def test_the_switching_check_of_a_laplace_design_is_unchanged():

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpdesign.analysis.pairs.checks import MAX_PERIOD
-from dpdesign.analysis.pairs.losses import pair_loss
+from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss
 from dpdesign.analysis.pairs.search import search_worst_pair
+from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.sound import tight_epsilon
@@ -76,7 +77,17 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     Returns
     -------
     tuple of ClassLooseness
+
+    Raises
+    ------
+    DpdesignInputError
+        For a Gaussian design: the switching bounds compared here are the Laplace
+        accountant's (l1 losses), which do not price Gaussian noise.
     """
+    if is_gaussian(design):
+        raise DpdesignInputError(explain("design", "a Laplace design (the switching bounds here are l1 losses)",
+                                         "a Gaussian design", "Use verify(design): its pair search runs in the Gaussian "
+                                         "geometry along the same signals."))
     if priv is None:
         priv = getattr(design, "switching_privacy", None)
     if priv is None:

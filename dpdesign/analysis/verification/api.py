@@ -110,6 +110,10 @@ def verify(design, *, trials: int | None = None, steps: int | None = None, rng=N
         epsilon first; None (default) searches every class.
     audit_trials : broadcast sequences per hypothesis for the audit (default that of
         :func:`~dpdesign.analysis.audit.audit`); 0 skips it.
+        For a Gaussian design (``design.noise == "gaussian"``) the pairs are searched for their
+        sensitivity mu and priced at the design's delta (``gaussian_epsilon(delta, mu)``), and
+        the audit bounds epsilon at that delta from the Gaussian likelihood ratio; the report
+        names the mechanism and delta.
     rate_tolerance : the rate claim fails when the measured intervals lie above it by more than this.
     progress : tqdm bar; default on only when stderr is a terminal.
     executor : passed to :func:`~dpdesign.analysis.simulation.simulate` (and the audit) when given.

@@ -4,7 +4,9 @@ Consensus comes from :func:`~dpdesign.analysis.simulation.simulate` and is compa
 the claimed rate.  Privacy comes from the protocol's own observer run on adjacent outputs
 with the same broadcasts (:mod:`dpdesign.analysis.pairs` searches every agent class for the
 worst pair), and from a black-box audit of the simulated broadcasts
-(:mod:`dpdesign.analysis.audit`), which can only find violations.  Accuracy compares the
+(:mod:`dpdesign.analysis.audit`), which can only find violations.  A Gaussian design is
+checked in its own geometry: pairs of largest sensitivity mu, epsilon at the design's delta,
+the Gaussian likelihood ratio (see :mod:`dpdesign.analysis.pairs.gaussian`).  Accuracy compares the
 exact agreement deviation with a noise-only run.
 
 References
