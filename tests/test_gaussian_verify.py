@@ -49,6 +49,10 @@ def gaussian_design(case: str, seed: int = 7):
         ex = example1() if case == "example1" else example2()
         return dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
                           observer=ex.observer, T=ex.T, noise="gaussian", delta=DELTA)
+    if case == "onset":
+        ex = example1()
+        return dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                          noise="gaussian", delta=DELTA, max_onset=5)
     if case == "digraph":
         ex = example1()
         return dp.analyze(ex.A, ex.B, ex.C, _digraph(), K=ex.K, L=ex.L, g=ex.g[:6], c=ex.c[:6], m=ex.m, alpha=ex.alpha,
@@ -78,14 +82,14 @@ def _protocol_mu(design, agent: int, dy: np.ndarray, degrees, steps: int) -> np.
     return np.sqrt(total)
 
 
-def _all_vertex_pairs(design, H: int) -> np.ndarray:
-    """Every vertex sequence dy(s) = +-m alpha^s e_j, s < H (both signs of the first step: nothing assumed)."""
+def _all_vertex_pairs(design, H: int, onset: int = 0) -> np.ndarray:
+    """Every vertex sequence dy(k0 + s) = +-m alpha^s e_j, s < H (both signs of the first step: nothing assumed)."""
     q = design.system.q
     rows = []
     for outs in itertools.product(range(q), repeat=H):
         for signs in itertools.product((1.0, -1.0), repeat=H):
-            dy = np.zeros((H, q))
-            dy[np.arange(H), outs] = np.array(signs) * design.m * design.alpha ** np.arange(H)
+            dy = np.zeros((onset + H, q))
+            dy[onset + np.arange(H), outs] = np.array(signs) * design.m * design.alpha ** np.arange(H)
             rows.append(dy)
     return np.array(rows)
 
@@ -115,13 +119,14 @@ def test_search_never_beats_the_claim_and_reaches_the_sound_mu(case):
     assert np.median(ratios) >= 0.9 and min(ratios) >= 0.9
 
 
-@pytest.mark.parametrize("case, H", [("example1", 8), ("example2", 8), ("random", 5), ("digraph", 7)])
+@pytest.mark.parametrize("case, H", [("example1", 8), ("example2", 8), ("random", 5), ("digraph", 7), ("onset", 7)])
 def test_search_reaches_the_brute_force_worst_pair_on_a_short_horizon(case, H):
     """(c) brute force over every vertex sequence of H steps (mu by the plain protocol loop) against the search and the enumeration."""
     d = gaussian_design(case)
     agent = int(np.argmax(d.epsilon_i))
     steps = _long_enough(d, agent)
-    pairs = _all_vertex_pairs(d, H)
+    k0 = int(d.max_onset or 0)  # the search starts dy at the worst onset (a later one is g^-k0 larger)
+    pairs = _all_vertex_pairs(d, H, k0)
     brute = float(np.max(_protocol_mu(d, agent, pairs, [d.network.degrees[agent]], steps)))
     found = search_gaussian_pair(d, agent, rng=1, horizon=H, candidates=8)
     assert found.mu == pytest.approx(brute, rel=1e-8)
@@ -132,6 +137,7 @@ def test_search_reaches_the_brute_force_worst_pair_on_a_short_horizon(case, H):
     gen = np.random.default_rng(0)
     raw = gen.standard_normal((200, H, d.system.q))
     raw *= (gen.random((200, H, 1)) / np.abs(raw).sum(axis=2, keepdims=True)) * d.m * d.alpha ** np.arange(H)[None, :, None]
+    raw = np.concatenate([np.zeros((200, k0, d.system.q)), raw], axis=1)
     assert np.max(_protocol_mu(d, agent, raw, [d.network.degrees[agent]], steps)) <= brute * (1 + 1e-9)
 
 
