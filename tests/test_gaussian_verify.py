@@ -15,6 +15,8 @@ import itertools
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from scipy import stats
 
 import dpdesign as dp
@@ -139,6 +141,24 @@ def test_search_reaches_the_brute_force_worst_pair_on_a_short_horizon(case, H):
     raw *= (gen.random((200, H, 1)) / np.abs(raw).sum(axis=2, keepdims=True)) * d.m * d.alpha ** np.arange(H)[None, :, None]
     raw = np.concatenate([np.zeros((200, k0, d.system.q)), raw], axis=1)
     assert np.max(_protocol_mu(d, agent, raw, [d.network.degrees[agent]], steps)) <= brute * (1 + 1e-9)
+
+
+@functools.cache
+def _found(case: str, agent: int) -> float:
+    return search_gaussian_pair(gaussian_design(case), agent, rng=0).mu
+
+
+@given(case=st.sampled_from(["example1", "example2", "digraph"]), agent=st.integers(0, 5),
+       signs=st.lists(st.sampled_from([-1.0, 1.0]), min_size=1, max_size=40),
+       scale=st.floats(0.0, 1.0))
+def test_no_drawn_pair_beats_the_search_or_the_claim(case, agent, signs, scale):
+    """Any pair dy(s) = scale s_k m alpha^s e_0 (a vertex at scale 1, interior below) has mu <= found <= mu_i."""
+    d = gaussian_design(case)
+    H = len(signs)
+    dy = np.zeros((H, d.system.q))
+    dy[:, 0] = scale * np.array(signs) * d.m * d.alpha ** np.arange(H)
+    mu = pair_sensitivity(d, agent, dy)
+    assert mu <= _found(case, agent) * (1 + 1e-9) <= d.mu_i[agent] * (1 + 1e-9) ** 2
 
 
 def test_gaussian_search_along_a_degree_sequence_reaches_brute_force():

@@ -31,8 +31,9 @@ at a cost independent of N; small networks run every sample through the whole ne
 
 The event ``{LLR >= tau}`` is the Neyman-Pearson (optimal) test.  As in DP-Sniper (Bichsel
 et al., S&P 2021) the threshold and direction are fixed on samples that are not used again
-(by default draws of the model of the pair under the design's own noise, Laplace or
-Gaussian; or, with ``select="half"``, one half of the simulated samples); on the simulated
+(by default from the model of the pair under the design's own noise: draws of the Laplace
+model, or the Gaussian model's exact law ``N(+-mu^2/2, mu^2)``; or, with ``select="half"``,
+one half of the simulated samples); on the simulated
 samples Clopper-Pearson bounds give ``eps_lcb = log(p1_lcb) - log(p2_ucb)``, the confidence
 split between the two, so ``P(eps_lcb > true epsilon) <= 1 - confidence`` whatever statistic
 or event is used.  A Gaussian design claims (epsilon, delta)-DP: every event E has
@@ -192,17 +193,8 @@ def _terms_per_coordinate(design, agent: int, dy: np.ndarray, steps: int) -> np.
     return _coordinate_terms(design, agent, dy, steps).ravel()
 
 
-def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator, gaussian: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """The LLR under y and under y' if the protocol were the model with per-coordinate shifts w.
-
-    Laplace: the sum of the coordinates' own LLRs.  Gaussian: the LLR of shifts w of unit
-    normals is ``<w, eta> + ||w||^2 / 2``, exactly ``N(mu^2/2, mu^2)`` with ``mu = ||w||_2``
-    (``N(-mu^2/2, mu^2)`` under y'), drawn as such.
-    """
-    if gaussian:
-        mu = float(np.sqrt(np.sum(np.asarray(w, float) ** 2)))
-        z = gen.standard_normal((2, draws))
-        return mu * mu / 2.0 + mu * z[0], -mu * mu / 2.0 + mu * z[1]
+def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The LLR under y and under y' if the protocol were the Laplace model with per-coordinate shifts w."""
     # the terms that carry all but 1e-3 of the loss (at most 200): only the choice of the event uses this
     w = np.sort(w)[::-1]
     keep = int(np.searchsorted(np.cumsum(w), (1 - 1e-3) * w.sum())) + 1
@@ -216,6 +208,28 @@ def _model_statistic(w: np.ndarray, draws: int, gen: np.random.Generator, gaussi
     return a, b
 
 
+def _gaussian_choice(mu: float, n_test: int, conf: float, delta: float) -> tuple[float, float, int]:
+    """:func:`_choose` for the Gaussian model, from its exact law instead of draws of it.
+
+    The model's LLR is exactly ``N(mu^2/2, mu^2)`` under y and ``N(-mu^2/2, mu^2)`` under y'
+    (shifts w of unit normals: ``<w, eta> + ||w||^2 / 2``, ``mu = ||w||_2``), the limit of
+    :func:`_choose` on infinitely many model draws; the two directions are mirror images, so
+    direction +1 (the event ``{LLR >= tau}``) is enough.
+    """
+    level = 1.0 - (1.0 - conf) / 2.0
+    if not mu > 0:
+        return 0.0, 0.0, 1
+    taus = mu * mu / 2.0 + mu * np.linspace(-2.0, 8.0, 1001)
+    f1 = stats.norm.sf((taus - mu * mu / 2.0) / mu)
+    f2 = stats.norm.sf((taus + mu * mu / 2.0) / mu)
+    lo, _ = clopper_pearson(np.round(f1 * n_test).astype(int), n_test, level)
+    _, hi = clopper_pearson(np.round(f2 * n_test).astype(int), n_test, level)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        val = np.where(lo > delta, np.log(np.maximum(lo - delta, 1e-300)) - np.log(hi), -np.inf)
+    i = int(np.argmax(val))
+    return float(max(val[i], 0.0)), float(taus[i]), 1
+
+
 def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Generator, gaussian: bool = False,
                      delta: float = 0.0) -> float:
     """The bound an audit of ``trials`` samples per hypothesis should reach if the protocol is the model.
@@ -223,7 +237,9 @@ def _predicted_lower(w: np.ndarray, trials: int, conf: float, gen: np.random.Gen
     Used only to choose what to audit (never for the bound itself, which comes from the
     simulator's samples), so a wrong model costs power, not validity.
     """
-    return _choose(*_model_statistic(w, MODEL_DRAWS // 8, gen, gaussian), trials, conf, delta)[0]
+    if gaussian:
+        return _gaussian_choice(float(np.sqrt(np.sum(w * w))), trials, conf, delta)[0]
+    return _choose(*_model_statistic(w, MODEL_DRAWS // 8, gen), trials, conf)[0]
 
 
 def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float, rng=None) -> np.ndarray:
@@ -231,23 +247,23 @@ def auditable_pair(design, agent: int, dy: np.ndarray, trials: int, conf: float,
 
     A sampled Laplace bound reaches near a pair's loss only if the loss sits in few terms (each
     coordinate's term is at its maximum with probability 1/2); a shorter pair may lose less but
-    be certified higher.  A Gaussian pair's LLR depends on its mu alone, so there the cut
-    with the largest mu wins (usually the whole pair).
+    be certified higher.  A Gaussian pair's LLR depends on its mu alone and its prediction is
+    exact (:func:`_gaussian_choice`): there the shortest cut predicted within 1% of the best
+    bound is audited, since a shorter pair needs fewer audited steps.
     """
     gen = as_rng(rng)
     gaussian, delta = _mechanism(design)
     steps = audit_horizon(design, agent, dy)
     H = int(np.max(np.flatnonzero(np.any(dy != 0, axis=1)), initial=0)) + 1
-    best, best_dy = -1.0, dy
-    for K in sorted(set([1, 2, 3, 4, 6, 8, 12, 16, H])):
-        if K > H:
-            continue
-        cut = dy[:K]
-        w = _terms_per_coordinate(design, agent, cut, steps)
-        val = _predicted_lower(w, trials, conf, gen, gaussian, delta)
-        if val > best:
-            best, best_dy = val, cut
-    return best_dy
+    cuts = [K for K in sorted({1, 2, 3, 4, 6, 8, 12, 16, H}) if K <= H]
+    vals = [_predicted_lower(_terms_per_coordinate(design, agent, dy[:K], steps), trials, conf, gen, gaussian, delta)
+            for K in cuts]
+    best = max(vals)
+    if not best > -1.0:  # nothing predicted at all: the whole pair
+        return dy
+    if gaussian:
+        return dy[: next(K for K, v in zip(cuts, vals) if v >= 0.99 * best)]
+    return dy[: cuts[int(np.argmax(vals))]]
 
 
 def _neighbourhood(design, agent: int) -> np.ndarray:
@@ -398,7 +414,10 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
         a, b_ = a[trials // 2 :], b_[trials // 2 :]
     else:
         # the event is fixed by model draws that never see the simulated broadcasts: all of them bound it
-        _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen, gaussian), trials, conf, delta)
+        if gaussian:
+            _, tau, direction = _gaussian_choice(float(np.sqrt(np.sum(w * w))), trials, conf, delta)
+        else:
+            _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
         lower, counts = _bound(a, b_, tau, direction, conf, delta)
     mu = float(np.sqrt(np.sum(w * w))) if gaussian else float("nan")
     return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
