@@ -1,0 +1,108 @@
+"""The choice among the gain pairs of the privacy-aware search: fastest certified, Gaussian-priced, most accurate.
+
+References
+----------
+Zong et al., Theorems 5 (design for a privacy budget, full order), 10 (design for a privacy budget, reduced order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpdesign.budget.accuracy import accuracy_schedule
+from dpdesign.budget.gaussian import gaussian_schedule
+from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, explain
+from dpdesign.design.build import build_design, refusal
+from dpdesign.design.result import Design
+from dpdesign.design.search import JointSearch
+from dpdesign.model.agreement import average_amplitude, deviation
+from dpdesign.model.protocol import protocol_pair
+from dpdesign.privacy.dynamics import gain_privacy
+
+__all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "certified_candidate", "default_max_rate",
+           "gaussian_candidate", "most_accurate"]
+
+#: Gain pairs of the auto search (fastest first) priced under Gaussian noise.
+GAUSSIAN_CANDIDATES = 4
+
+
+def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
+                       adjacency, notes) -> Design:
+    """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs."""
+    search = searches[-1]
+    notes = [*notes, *(s.summary() for s in searches)]
+    best, first, reasons = None, None, []
+    for cand in [cd for s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]:
+        priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
+        try:
+            g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
+        except DpdesignError as exc:
+            reasons.append(str(exc).split(". ")[0])
+            continue
+        design = build_design(system, network, cand.consensus, cand.observer, g, c, m, alpha, observer, "tight", "auto", eps_star,
+                              max_onset, notes, noise="gaussian", delta=delta, runs=runs)
+        first = first or design
+        if design.certified and (best is None or design.rate < best.rate):
+            best = design
+    if best is not None:
+        return best
+    if first is not None:
+        raise refusal(first)
+    raise InfeasibleDesignError(explain("design", "a gain pair whose Gaussian noise meets (eps_star, delta)", "none",
+                                        "; ".join(reasons[:2]) or search.summary()))
+
+
+#: Gain pairs of the auto search (fastest first) that objective="accuracy" compares by their deviation.
+ACCURACY_CANDIDATES = 6
+
+
+#: Default rate ceiling of objective="accuracy": at most this many times the rate objective's
+#: convergence time ``1 / (1 - rho)``, i.e. ``max_rate = 1 - (1 - rho) / ACCURACY_SLOWDOWN``.
+ACCURACY_SLOWDOWN = 10.0
+
+
+def default_max_rate(rate: float) -> float:
+    """The default ``max_rate`` of objective="accuracy" from the rate objective's certified rate."""
+    return float(1.0 - (1.0 - rate) / ACCURACY_SLOWDOWN)
+
+
+def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
+                  adjacency, max_rate, *, runs: int = 1) -> Design:
+    """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
+    its own accuracy schedule, the certified design whose noise moves the agreement least."""
+    pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
+    chosen, least = None, np.inf
+    for cons, obs in pairs[:ACCURACY_CANDIDATES]:
+        priv = gain_privacy(system, network, cons.K, obs)
+        floor = np.full(network.N, max(cons.radius, obs.radius))
+        try:
+            g, c = accuracy_schedule(priv, observer, eps_star / runs, adjacency, floor, system=system, coords=obs.coordinates,
+                                     K=cons.K, network=network, max_rate=max_rate)
+        except DpdesignError:
+            continue
+        design = build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "auto", eps_star, max_onset, best.notes,
+                              runs=runs)
+        A, B, back = protocol_pair(system, obs.coordinates)
+        _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back)
+        if design.certified and dev < least:
+            chosen, least = design, dev
+    if chosen is None:
+        raise InfeasibleDesignError(explain("objective", "an accuracy schedule for one of the search's gain pairs",
+                                            "none certified", "Use objective='rate', or pass c."))
+    return chosen
+
+
+def certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes, *,
+                        runs: int = 1) -> Design:
+    """Re-certify the search's candidates from scratch, best rate first; the first that holds, or a refusal."""
+    notes = [*notes, search.summary()]
+    first = None
+    for cand in search.candidates:
+        design = build_design(system, network, cand.consensus, cand.observer, cand.g, cand.c, m, alpha, observer, accountant,
+                              "auto", eps_star, max_onset, notes, runs=runs)
+        if design.certified:
+            return design
+        first = first or design
+    if first is None:
+        raise InfeasibleDesignError(explain("design", "at least one (K, L) pair from the search", "none", search.summary()))
+    raise refusal(first)
