@@ -240,9 +240,6 @@ def test_gaussian_refusals():
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="uniform", **base)
     with pytest.raises(dp.DpdesignInputError, match="accountant"):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, method="paper", **base)
-    with pytest.raises(dp.DpdesignInputError, match="switching"):
-        dp.design_gains(ex.A, ex.B, ex.C, [ex.graph, nx.cycle_graph(ex.graph.number_of_nodes())], 5.0, noise="gaussian", delta=1e-6,
-                        **base)
     with pytest.raises(dp.DpdesignInputError, match="objective"):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, objective="accuracy", c=None, **base)
 

@@ -10,6 +10,11 @@ for a given g_i is explicit and g_i is a 1-D root, the same solve as the Laplace
 (:func:`dpdesign.budget.decay.least_decay`) with mu in place of epsilon.  Its bracket uses
 the l1 triangle bound, which bounds mu too (``||z||_2 <= ||z||_1``).
 
+On switching graphs (:func:`gaussian_switching_schedule`) the unit sensitivity is the
+switching Gaussian accountant's (:mod:`dpdesign.privacy.gaussian_switching`, every switching
+signal), per class of agents with the same degree set; its "triangle" bound (one input
+searched) is never below its vertex bound and brackets the root.
+
 References
 ----------
 Zong et al., Theorems 5 (design for a privacy budget, full order) and 10 (design for a privacy budget, reduced order), with the Laplace accountant replaced by the Gaussian one.
@@ -20,17 +25,21 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.budget.decay import G_MARGIN, least_decay
+from dpdesign.core.errors import BudgetInfeasibleError, explain
 from dpdesign.core.linalg import ALMOST_ONE
+from dpdesign.core.validation import per_agent
 from dpdesign.privacy.dynamics import GainPrivacy
 from dpdesign.privacy.gaussian import (
     gaussian_epsilon,
     gaussian_mu,
     gaussian_sensitivity,
 )
+from dpdesign.privacy.gaussian_switching import class_mu, gaussian_switching_mu
 from dpdesign.privacy.neighbouring import ExponentialSchedule, Neighbouring
 from dpdesign.privacy.sound import tight_epsilon
+from dpdesign.privacy.switching_rates import SwitchingPrivacy
 
-__all__ = ["gaussian_design_epsilon", "gaussian_design_mu", "gaussian_schedule", "gaussian_target"]
+__all__ = ["gaussian_design_epsilon", "gaussian_design_mu", "gaussian_schedule", "gaussian_switching_schedule", "gaussian_target"]
 
 
 def gaussian_target(eps_star: float, delta: float, runs: int = 1) -> float:
@@ -84,4 +93,46 @@ def gaussian_schedule(priv: GainPrivacy, c, eps_star: float, delta: float, neigh
     key_lower = np.maximum(priv.norms.radius()[k_idx], neighbouring.alpha)
     g = least_decay(unit, k_idx, k_c, key_lower, inverse.ravel(), floor, target, neighbouring.m, bound="vertex", xtol=xtol,
                     setting=f"(Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)")
+    return g, c
+
+
+def gaussian_switching_schedule(priv: SwitchingPrivacy, c, eps_star: float, delta: float, neighbouring: Neighbouring,
+                                floor: np.ndarray, *, runs: int = 1, xtol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """g_i (and c_i when c is None) meeting (eps_star, delta) over ``runs`` runs for every switching signal.
+
+    With c given: the least ``g_i >= floor_i`` with ``mu_i sqrt(runs) <= mu_star``
+    (:func:`~dpdesign.budget.decay.least_decay` on the switching Gaussian unit sensitivity, one
+    root per (class, c_i)).  With c None: g_i at the fastest rate the gains allow
+    (``max(floor_i, max(rate_domain_i, alpha) + G_MARGIN)``) and the least c_i there.
+
+    Raises
+    ------
+    BudgetInfeasibleError
+        Even ``g -> 1`` misses the budget (in terms of mu), or some class's dynamics do not
+        contract under every signal.
+    """
+    target = gaussian_target(eps_star, delta, runs)
+    floor = np.broadcast_to(np.asarray(floor, dtype=float), (priv.N,))
+    if c is None:
+        g = np.minimum(np.maximum(floor, np.maximum(priv.rate_domain, neighbouring.alpha) + G_MARGIN), ALMOST_ONE)
+        return g, gaussian_switching_mu(priv, np.ones(priv.N), g, neighbouring) / target
+    c = per_agent("c", c, priv.N)
+    keys, inverse = np.unique(np.column_stack([priv.class_of, c]), axis=0, return_inverse=True)
+    k_class, k_c = keys[:, 0].astype(int), keys[:, 1]
+    lower = np.maximum(np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[k_class], neighbouring.alpha)
+
+    def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
+        return np.array([class_mu(priv.classes[k_class[r]], float(gr), neighbouring, which) for r, gr in zip(rows, g)])
+
+    def unstable(rows: np.ndarray) -> BudgetInfeasibleError:
+        cl = priv.classes[int(k_class[rows[0]])]
+        return BudgetInfeasibleError(explain(
+            "eps_star", "difference dynamics that contract under every switching signal (a rate below 1)",
+            f"agents {list(cl.agents)[:6]} (degrees {cl.degrees}): certified rate {cl.rate_lyapunov:.6g}, alpha = {neighbouring.alpha:g}",
+            "No noise decay g < 1 prices every signal: choose gains whose A - LC - d BK are jointly stable over the degrees "
+            "the agent takes, or graphs that give it fewer distinct degrees."))
+
+    g = least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, target, neighbouring.m, bound="vertex", xtol=xtol,
+                    setting=f"for every switching signal (Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)",
+                    refuse=unstable)
     return g, c

@@ -44,6 +44,7 @@ from dpdesign.design.arguments import (
     require_transform,
     split_model,
     switching_options,
+    switching_runs,
     validate_common,
     validate_noise,
 )
@@ -64,12 +65,15 @@ from dpdesign.design.candidates import (
 )
 from dpdesign.design.result import Design, check_design
 from dpdesign.design.search import privacy_aware_search
-from dpdesign.design.switching import analyze_switching, design_switching
+from dpdesign.design.switching import (
+    SwitchingNoise,
+    analyze_switching,
+    design_switching,
+)
 from dpdesign.design.switching import priced as switching_priced
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.privacy.neighbouring import Neighbouring
-from dpdesign.privacy.switching import switching_epsilon
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
 
@@ -115,7 +119,8 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     noise : {"laplace", "gaussian"}
         The broadcast noise: Laplace of scale ``c_i g_i^k`` (default, pure epsilon-DP) or
         Gaussian of standard deviation ``c_i g_i^k`` per component ((epsilon, delta)-DP,
-        fixed graphs, the sound accountant).
+        the sound accountant; on switching graphs for every switching signal,
+        :mod:`dpdesign.privacy.gaussian_switching`).
     delta : float, optional
         The delta of a Gaussian design (required with ``noise="gaussian"``).
     runs : int
@@ -155,15 +160,15 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     c = per_agent("c", c, network.N)
     if eps_star is not None:
         eps_star = positive_finite("eps_star", eps_star)
-    noise, delta, runs = validate_noise(noise, delta, runs, accountant, network)
+    noise, delta, runs = validate_noise(noise, delta, runs, accountant)
     if isinstance(network, SwitchingNetwork):
         switching_options(accountant)
-        if runs > 1:
-            raise DpdesignInputError(explain("runs", "1 on switching graphs", repr(runs),
-                                             "Use dpdesign.compose(design, runs=R) on the one-run design."))
+        switching_runs(noise, runs)
         adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
-        cons, cert, priv, eps = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P)
-        return build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, "given", eps_star, max_onset)
+        spec = SwitchingNoise(noise, delta, runs)
+        cons, cert, priv, loss = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P, noise=spec)
+        return build_switching_design(system, network, cons, cert, obs, priv, g, c, spec.epsilon(loss), m, alpha, "given", eps_star,
+                                      max_onset, noise=noise, delta=delta, mu=loss if spec.gaussian else None, runs=runs)
     cons = given_consensus_gain(Ac, Bc, K, network, P)
     return build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset,
                         noise=noise, delta=delta, runs=runs)
@@ -229,7 +234,8 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     noise : {"laplace", "gaussian"}
         Laplace noise of scale ``c_i g_i^k`` (default, pure epsilon-DP) or Gaussian noise of
         standard deviation ``c_i g_i^k`` per component, priced at ``delta`` by the Gaussian
-        accountant (:mod:`dpdesign.privacy.gaussian`; fixed graphs, objective "rate").
+        accountant (:mod:`dpdesign.privacy.gaussian`; on switching graphs
+        :mod:`dpdesign.privacy.gaussian_switching`, every switching signal; objective "rate").
     delta : float, optional
         The delta of the (eps_star, delta) budget (required with ``noise="gaussian"``).
     runs : int
@@ -272,13 +278,12 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     eps_star = positive_finite("eps_star", eps_star)
     require_transform(observer, T, [name for name, v in (("K", K), ("Lbar", L)) if v is not None])
     objective, max_rate = check_objective(objective, max_rate, accountant)
-    noise, delta, runs = validate_noise(noise, delta, runs, accountant, network)
+    noise, delta, runs = validate_noise(noise, delta, runs, accountant)
     if noise == "gaussian" and objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
                                          "The accuracy schedule is priced for Laplace noise; use objective='rate'."))
-    if runs > 1 and isinstance(network, SwitchingNetwork):
-        raise DpdesignInputError(explain("runs", "1 on switching graphs", repr(runs),
-                                         "Design for eps_star / runs, or use dpdesign.compose(design, runs=R) on the one-run design."))
+    if isinstance(network, SwitchingNetwork):
+        switching_runs(noise, runs)
     # Laplace over R runs: each run gets eps_star / R (basic composition); the design records the budget of all R.
     eps_run = eps_star / runs if noise == "laplace" else eps_star
     if method == "paper" and max_onset:
@@ -301,7 +306,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     if isinstance(network, SwitchingNetwork):
         return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
-                                     accountant, max_onset, objective)
+                                     accountant, max_onset, objective, SwitchingNoise(noise, delta, runs))
     notes = []
     if observer == "reduced" and accountant == "paper":
         notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
@@ -354,7 +359,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
 
 
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
-                          max_onset, objective) -> Design:
+                          max_onset, objective, noise: SwitchingNoise) -> Design:
     """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design.switching.design_switching`."""
     # method first: method="paper" implies accountant="paper", and the method is what the user chose
     if method == "paper":
@@ -368,19 +373,22 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
     found = design_switching(system, network, pair, eps_star=eps_star, c=c_arr, adjacency=adjacency, method=method, observer=obs,
-                             T=T, K=K, given_L=L is not None)
+                             T=T, K=K, given_L=L is not None, noise=noise)
     first = None
+    target = noise.target(eps_star)
     for cand in found:
-        # priced like analyze prices it (load_design reproduces the claim); never above the candidate's own sound epsilon
-        priv, eps = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency, cand.accountings)
+        # priced like analyze prices it (load_design reproduces the claim); never above the candidate's own sound loss
+        priv, loss = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency, cand.accountings,
+                                      noise=noise)
         c = cand.c
-        if c_arr is None and np.all(np.isfinite(eps)):
-            # c free: the least c for this pricing (epsilon is exactly 1/c), so every epsilon_i is the budget again
-            c = np.asarray(cand.c, float) * eps / eps_star
-            eps = switching_epsilon(priv, c, cand.g, adjacency)
+        if c_arr is None and np.all(np.isfinite(loss)):
+            # c free: the least c for this pricing (the loss, epsilon or mu, is exactly 1/c), so every loss is the target again
+            c = np.asarray(cand.c, float) * loss / target
+            loss = noise.loss(priv, c, cand.g, adjacency)
         design = build_switching_design(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, c,
-                                        eps, adjacency.m, adjacency.alpha, method,
-                                        eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",))
+                                        noise.epsilon(loss), adjacency.m, adjacency.alpha, method,
+                                        eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",),
+                                        noise=noise.noise, delta=noise.delta, mu=loss if noise.gaussian else None, runs=noise.runs)
         if design.certified:
             return design
         first = first or design

@@ -19,12 +19,12 @@ from dpdesign.core.validation import (
     positive_finite,
 )
 from dpdesign.design.composition import MAX_RUNS
-from dpdesign.model.switching import SwitchingNetwork, as_topology
+from dpdesign.model.switching import as_topology
 from dpdesign.model.system import System, as_system
 from dpdesign.privacy.gaussian import check_delta
 
 __all__ = ["ACCOUNTANTS", "METHODS", "NOISES", "OBSERVERS", "RECORD_METHODS", "check_objective", "consensus_pair", "gain_shapes",
-           "is_statespace", "require_transform", "split_model", "switching_options", "validate_common", "validate_noise"]
+           "is_statespace", "require_transform", "split_model", "switching_options", "switching_runs", "validate_common", "validate_noise"]
 
 METHODS = ("auto", "paper", "riccati", "lmi")
 
@@ -43,7 +43,7 @@ OBSERVERS = ("full", "reduced")
 NOISES = ("laplace", "gaussian")
 
 
-def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str, network: Any) -> tuple[str, float | None, int]:
+def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str) -> tuple[str, float | None, int]:
     """The noise mechanism, its delta and the number of runs the budget covers."""
     noise = choice("noise", noise, NOISES)
     runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
@@ -59,10 +59,6 @@ def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str, network: 
     if accountant == "paper":
         raise DpdesignInputError(explain("accountant", "'tight' with noise='gaussian'", "'paper'",
                                          "The paper's formulas are for Laplace noise; use accountant='tight' (or method='auto')."))
-    if isinstance(network, SwitchingNetwork):
-        raise DpdesignInputError(explain("noise", "'laplace' on switching graphs", "'gaussian'",
-                                         "The Gaussian accountant covers one fixed graph (undirected or directed); "
-                                         "use noise='laplace' for a switching set."))
     return noise, delta, runs
 
 
@@ -143,6 +139,14 @@ def switching_options(accountant: str) -> None:
     if accountant == "paper":
         raise DpdesignInputError(explain("accountant", "'tight' for switching graphs", "'paper'",
                                          "The paper's formulas assume one fixed graph; use accountant='tight' (sound for every switching signal)."))
+
+
+def switching_runs(noise: str, runs: int) -> None:
+    """Several runs on switching graphs: Gaussian designs price them (sensitivity mu sqrt(runs)); Laplace ones do not."""
+    if runs > 1 and noise == "laplace":
+        raise DpdesignInputError(explain("runs", "1 on switching graphs with noise='laplace'", repr(runs),
+                                         "Design for eps_star / runs, use dpdesign.compose(design, runs=R) on the one-run design, "
+                                         "or pass noise='gaussian' (which prices R runs)."))
 
 
 def consensus_pair(system: System, observer: str, T: Any):

@@ -107,12 +107,21 @@ def certified_or_refused(design: Design) -> Design:
     return design
 
 
-def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=()) -> Design:
+def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=(), *,
+                           noise: str = "laplace", delta: float | None = None, mu: np.ndarray | None = None,
+                           runs: int = 1) -> Design:
+    """A switching Design: ``eps`` is the sound epsilon_i of one run for every signal (Gaussian: at delta, from ``mu``)."""
     g, c, eps = readonly(g), readonly(c), readonly(eps)
-    conds = switching_conditions(cert, obs, priv, g, c, eps, eps_star, alpha)
+    conds = switching_conditions(cert, obs, priv, g, c, eps, eps_star if runs == 1 else None, alpha)
+    if eps_star is not None and runs > 1:
+        conds = (*conds, runs_condition(noise, eps, mu, delta, runs, eps_star, "tight"))
+    if noise == "gaussian":
+        notes = (*notes, ("Gaussian noise on switching graphs: epsilon_i is the Gaussian mechanism's at delta with the sensitivity "
+                          "mu_i for every switching signal (privacy.gaussian_switching); verify's pair search and the audit are for "
+                          "Laplace noise"))
     parts = switching_rate_parts(cert, obs, g)
     coords = obs.coordinates
     nan = readonly(np.full(g.shape, np.nan))
     return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
-                  tuple(notes), priv)
+                  tuple(notes), priv, noise=noise, delta=delta, mu_i=None if mu is None else readonly(mu), runs=runs)

@@ -13,7 +13,10 @@ certified when
 
 :func:`design_switching` searches a few gain pairs (Riccati and LMI consensus gains;
 placed and privacy-aware observers over the degree interval of all graphs) and keeps the
-certified pair with the fastest rate.
+certified pair with the fastest rate.  The noise is Laplace (pure epsilon-DP, the switching
+accountant :mod:`dpdesign.privacy.switching`) or Gaussian ((epsilon, delta)-DP, the switching
+Gaussian accountant :mod:`dpdesign.privacy.gaussian_switching`): :class:`SwitchingNoise` says
+which and prices with it.
 """
 
 from __future__ import annotations
@@ -26,7 +29,10 @@ import numpy as np
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.neighbouring import Neighbouring
+from dpdesign.budget.gaussian import gaussian_switching_schedule, gaussian_target
 from dpdesign.budget.switching import switching_noise_schedule
+from dpdesign.privacy.gaussian import gaussian_epsilon
+from dpdesign.privacy.gaussian_switching import gaussian_switching_mu
 from dpdesign.privacy.switching import switching_epsilon
 from dpdesign.privacy.switching_rates import SwitchingPrivacy, switching_privacy
 from dpdesign.model.switching import SwitchingNetwork
@@ -37,7 +43,7 @@ from dpdesign.synthesis.certificates import checked_lyapunov
 from dpdesign.synthesis.lmi import PrivacyObserverProgram, lyapunov_program
 from dpdesign.model.system import System
 
-__all__ = ["SwitchingCandidate", "design_switching", "analyze_switching", "priced"]
+__all__ = ["LAPLACE", "SwitchingCandidate", "SwitchingNoise", "analyze_switching", "design_switching", "priced"]
 
 #: Target observer rates the privacy-aware observer LMI is solved at (over all graphs' degrees).
 OBSERVER_TARGETS = (0.6, 0.75, 0.85, 0.92, 0.97)
@@ -68,6 +74,59 @@ class SwitchingCandidate:
     rate: float
     label: str
     accountings: tuple = ()
+
+
+@dataclass(frozen=True)
+class SwitchingNoise:
+    """The noise a switching design is priced under, and its loss: epsilon_i (Laplace) or the sensitivity mu_i (Gaussian).
+
+    Both losses are ``U_i(g_i) / c_i`` with a unit loss decreasing in g, so every solve and
+    refusal of the search reads the budget as ``loss <= target``.
+
+    Attributes
+    ----------
+    noise : "laplace" or "gaussian".
+    delta : the Gaussian design's delta (None for Laplace).
+    runs : runs on the same data the budget covers (Gaussian: sensitivity ``mu sqrt(runs)``).
+    """
+
+    noise: str = "laplace"
+    delta: float | None = None
+    runs: int = 1
+
+    @property
+    def gaussian(self) -> bool:
+        return self.noise == "gaussian"
+
+    def loss(self, priv: SwitchingPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Neighbouring) -> np.ndarray:
+        """Sound epsilon_i (Laplace) or mu_i (Gaussian) for every switching signal."""
+        if self.gaussian:
+            return gaussian_switching_mu(priv, c, g, adjacency)
+        return switching_epsilon(priv, c, g, adjacency)
+
+    def target(self, eps_star: float) -> float:
+        """The largest loss meeting eps_star: eps_star itself, or the per-run mu of (eps_star, delta) over ``runs``."""
+        return gaussian_target(eps_star, self.delta, self.runs) if self.gaussian else float(eps_star)
+
+    def epsilon(self, loss: np.ndarray) -> np.ndarray:
+        """Per agent, the one-run epsilon of a loss (the Gaussian mechanism's at delta)."""
+        if self.gaussian:
+            return np.asarray(gaussian_epsilon(self.delta, np.asarray(loss, dtype=float)), dtype=float).reshape(np.shape(loss))
+        return np.asarray(loss, dtype=float)
+
+    def reach(self, loss: float) -> float:
+        """The least eps_star a largest loss ``loss`` meets (over ``runs`` runs for Gaussian noise)."""
+        return float(gaussian_epsilon(self.delta, loss * np.sqrt(self.runs))) if self.gaussian else float(loss)
+
+    def schedule(self, priv: SwitchingPrivacy, c, eps_star: float, adjacency: Neighbouring, floor: np.ndarray):
+        """g_i (and c_i when c is None) meeting the budget for every signal."""
+        if self.gaussian:
+            return gaussian_switching_schedule(priv, c, eps_star, self.delta, adjacency, floor, runs=self.runs)
+        return switching_noise_schedule(priv, c, eps_star, adjacency, floor)
+
+
+#: Laplace noise over one run: the switching accountant's setting.
+LAPLACE = SwitchingNoise()
 
 
 def _degree_ends(switching: SwitchingNetwork) -> tuple[float, float]:
@@ -105,7 +164,7 @@ def _observers(system: System, K: np.ndarray, placed: ObserverGain, switching: S
 
 
 def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, priv: SwitchingPrivacy | None = None,
-               why: list | None = None) -> SwitchingCandidate | None:
+               why: list | None = None, noise: SwitchingNoise = LAPLACE) -> SwitchingCandidate | None:
     """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``).
 
     ``priv`` is the pair's accounting when already computed (default: the Stein-certified one).
@@ -122,7 +181,7 @@ def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency
             "Use gains whose A - LC - d BK are jointly stable over each agent's degrees, or a smaller alpha."))
     else:
         try:
-            g, c = switching_noise_schedule(priv, c, eps_star, adjacency, floor)
+            g, c = noise.schedule(priv, c, eps_star, adjacency, floor)
         except DpdesignError as exc:
             reason = exc
         else:
@@ -149,40 +208,44 @@ def _round(x: float, up: bool) -> float:
 
 
 def _budget_fix(switching: SwitchingNetwork, tried: list, c: np.ndarray, eps_star: float,
-                adjacency: Neighbouring) -> InfeasibleDesignError | None:
+                adjacency: Neighbouring, noise: SwitchingNoise = LAPLACE) -> InfeasibleDesignError | None:
     """The refusal naming the least c (or largest m, or least eps_star) that works with some pair tried, or None.
 
-    Epsilon is proportional to m / c and decreasing in g (the switching accountant), so a pair
-    that contracts meets the budget exactly when its largest ``epsilon_i`` at ``g -> 1`` is at
-    most eps_star; the factor it misses by is ``s = max_i epsilon_i(g -> 1) / eps_star``, and
-    the least s over the pairs gives the fix.
+    The loss (epsilon, or the Gaussian sensitivity mu) is proportional to m / c and
+    decreasing in g, so a pair that contracts meets the budget exactly when its largest loss at
+    ``g -> 1`` is at most the target; the factor it misses by is ``s = max_i loss_i(g -> 1) /
+    target``, and the least s over the pairs gives the fix (the least eps_star is the one whose
+    target is that loss).
     """
     best = None
+    target = noise.target(eps_star)
     for label, _, priv in tried:
         if priv is None:
             continue
-        eps = switching_epsilon(priv, c, np.full(switching.N, ALMOST_ONE), adjacency)
-        factor = float(np.max(eps)) / eps_star
+        loss = noise.loss(priv, c, np.full(switching.N, ALMOST_ONE), adjacency)
+        factor = float(np.max(loss)) / target
         if np.isfinite(factor) and (best is None or factor < best[0]):
             best = (factor, label)
     if best is None:
         return None
     factor, label = best
+    reach = noise.reach(target * factor)
     common = np.ptp(c) == 0
     amplitude = (f"Raise c to at least {_round(float(c[0]) * factor, True):.4g}" if common else
                  f"Raise every c_i by a factor of at least {_round(factor, True):.4g}")
     return BudgetInfeasibleError(explain(
         "eps_star", "a budget reachable with noise decay g_i < 1 for every switching signal by one of the gain pairs "
         "with proven switching consensus",
-        f"even g_i -> 1 misses {eps_star:g} with each of the {len(tried)} pairs tried (the closest, {label}, "
-        f"reaches {eps_star * factor:.4g})",
+        f"even g_i -> 1 misses {eps_star:g}" + (f" at delta = {noise.delta:g}" if noise.gaussian else "")
+        + f" with each of the {len(tried)} pairs tried (the closest, {label}, reaches {reach:.4g})",
         f"{amplitude}; or lower m below {_round(adjacency.m / factor, False):.4g}; or raise eps_star above "
-        f"{_round(eps_star * factor, True):.4g} (the least change over all pairs tried; then {label} is certified)."))
+        f"{_round(reach, True):.4g} (the least change over all pairs tried; then {label} is certified)."))
 
 
 def design_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], *,
                      eps_star: float, c: np.ndarray | None, adjacency: Neighbouring, method: str, observer: ObserverGain,
-                     T: Any, K: np.ndarray | None = None, given_L: bool = False) -> list[SwitchingCandidate]:
+                     T: Any, K: np.ndarray | None = None, given_L: bool = False,
+                     noise: SwitchingNoise = LAPLACE) -> list[SwitchingCandidate]:
     """Gain pairs certified for arbitrary switching, fastest rate first (empty when none is).
 
     Parameters
@@ -196,6 +259,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     observer : the placed (or given) observer gain; ``given_L`` keeps it as the only one.
     T : reduced-order transform.
     K : a given consensus gain, or None.
+    noise : the noise and its accountant (default Laplace); Gaussian prices (eps_star, delta) over its runs.
 
     Returns
     -------
@@ -230,7 +294,8 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
             continue
         proven += 1
         for obs, label in _observers(system, cons.K, observer, switching, T, given_L):
-            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency, why=budget)
+            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency, why=budget,
+                              noise=noise)
             if cand is not None:
                 found.append(cand)
     if not proven:
@@ -243,7 +308,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     if not found:
         # consensus is proven: the budget is what fails.  Name the least c, m or eps_star that some
         # pair would meet (as fixed-graph refusals do); only when no pair contracts, the first reason.
-        fix = None if c is None else _budget_fix(switching, budget, np.asarray(c, dtype=float), eps_star, adjacency)
+        fix = None if c is None else _budget_fix(switching, budget, np.asarray(c, dtype=float), eps_star, adjacency, noise)
         if fix is not None:
             raise fix from None
         label, exc, _ = budget[0]
@@ -257,7 +322,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
         both = (best.privacy, lmi)
         found[0] = replace(best, accountings=both)
         sharper = _candidate(system, switching, best.consensus, best.certificate, best.observer, best.label + " (LMI rate)", c,
-                             eps_star, adjacency, priv=lmi)
+                             eps_star, adjacency, priv=lmi, noise=noise)
         if sharper is not None and sharper.rate <= best.rate:
             found.insert(0, replace(sharper, accountings=both))
     return found
@@ -304,7 +369,8 @@ def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNe
 
 def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray,
                       obs: ObserverGain, g: np.ndarray, c: np.ndarray, adjacency: Neighbouring,
-                      lyapunov: np.ndarray | None = None) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
+                      lyapunov: np.ndarray | None = None,
+                      noise: SwitchingNoise = LAPLACE) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
     """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs.
 
     Parameters
@@ -316,22 +382,24 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
     g, c : the noise schedule.
     adjacency : the neighbouring relation.
     lyapunov : a P to check as the switching consensus certificate, or None.
+    noise : the noise and its accountant (default Laplace).
 
     Returns
     -------
     (ConsensusGain, SwitchingConsensus, SwitchingPrivacy, ndarray)
-        The gain with its certificate attached, the certificate, the accounting and epsilon_i.
+        The gain with its certificate attached, the certificate, the accounting and the loss:
+        epsilon_i (Laplace) or mu_i (Gaussian).
     """
     Ac, Bc = consensus_pair
     cons = _given(Ac, Bc, K, switching, lyapunov)
     cert = cons.switching
-    priv, eps = priced(system, switching, K, obs, g, c, adjacency)
-    return cons, cert, priv, eps
+    priv, loss = priced(system, switching, K, obs, g, c, adjacency, noise=noise)
+    return cons, cert, priv, loss
 
 
 def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: ObserverGain, g: np.ndarray, c: np.ndarray,
-           adjacency: Neighbouring, accountings: tuple = ()) -> tuple[SwitchingPrivacy, np.ndarray]:
-    """The accounting of (K, L) at (g, c), and its sound epsilon: per class the better of the Stein and LMI certificates.
+           adjacency: Neighbouring, accountings: tuple = (), *, noise: SwitchingNoise = LAPLACE) -> tuple[SwitchingPrivacy, np.ndarray]:
+    """The accounting of (K, L) at (g, c), and its sound loss: per class the better of the Stein and LMI certificates.
 
     Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two
     accountings is sound; the LMI's lower rate does not always give the smaller epsilon (its P
@@ -346,11 +414,12 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
     g, c : the noise schedule.
     adjacency : the neighbouring relation.
     accountings : (Stein, LMI) accountings of (K, L) already computed, or () to compute them.
+    noise : the noise whose loss is compared (epsilon_i for Laplace, mu_i for Gaussian).
 
     Returns
     -------
     (SwitchingPrivacy, ndarray)
-        The accounting (per class the sharper certificate) and the sound epsilon_i.
+        The accounting (per class the sharper certificate) and the sound loss.
     """
     if accountings:
         stein, lmi = accountings
@@ -358,7 +427,7 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
         table = switching.degree_table
         stein = switching_privacy(system, table, K, obs)
         lmi = switching_privacy(system, table, K, obs, lyapunov_program=lyapunov_program)
-    eps_s, eps_l = switching_epsilon(stein, c, g, adjacency), switching_epsilon(lmi, c, g, adjacency)
+    eps_s, eps_l = noise.loss(stein, c, g, adjacency), noise.loss(lmi, c, g, adjacency)
     if not np.array_equal(stein.class_of, lmi.class_of):
         return stein, eps_s
     classes, eps = [], eps_s.copy()
