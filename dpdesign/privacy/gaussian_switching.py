@@ -66,9 +66,12 @@ What_(k-a)``.  When the node budget runs out the largest bound of an open node i
 (still sound).  Every node with all k inputs placed has ``sqrt(Lambda)``, the truncated mu of
 a real pair along a real signal prefix: a lower bound on the sup, reported with its signal.
 
-How tight: on the switching sets of ``tests/test_gaussian_switching.py`` the bound is within a
-factor of about 1.1 to 1.7 of the best pair that a brute-force adversary (short degree
-sequences x vertex sequences, simulated from the protocol equations) finds.
+How tight: on the switching sets of ``tests/test_gaussian_switching.py`` (cycle/star/path(8),
+Example 1's gains on the Petersen graph and the Petersen graph with two more edges, Example
+2's reduced observer on its graph and a star) a brute-force adversary that does not use the
+bound (degree sequences of 7 steps drawn from the set, held or repeated, x every vertex
+sequence of 4 to 7 inputs, run through the protocol's own update) finds pairs with 0.97 to
+1.00 of the claimed mu; the search's own lower bound is within 1% of the bound.
 
 References
 ----------
