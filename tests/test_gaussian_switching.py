@@ -15,6 +15,8 @@ from types import SimpleNamespace
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import dpdesign as dp
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError
@@ -27,6 +29,8 @@ from dpdesign.privacy.gaussian_switching import (
     gaussian_switching_bound,
     gaussian_switching_mu,
 )
+
+from .strategies import state_matrices
 
 DELTA = 1e-6
 #: The least found / claimed mu measured on the cases below (0.969 to 1.000 was seen); the bound is not vacuous.
@@ -67,8 +71,11 @@ def _case(name):
 CASES = ["double integrator, cycle/star/path(8)", "Example 1, Petersen / Petersen + 2 edges", "Example 2 (reduced), K10-matching / star(10)"]
 
 
-def adversary_mu(system, obs, switching, agent, g, c, m, alpha, *, inputs=4, prefix=7, steps=120):
-    """The largest mu over degree sequences (graph sequences of ``prefix`` steps, then held or repeated) x vertex sequences."""
+def adversary_mu(system, obs, switching, agent, g, c, m, alpha, *, inputs=4, prefix=7, steps=120, onset=0):
+    """The largest mu over degree sequences (graph sequences of ``prefix`` steps, then held or repeated) x vertex sequences.
+
+    ``onset`` k0 delays the pair: ``dy(k0 + s) = +-m alpha^s e_j`` (the envelope ``m alpha^(k - k0)``).
+    """
     P = protocol_matrices(SimpleNamespace(system=system, observer=obs.observer, coordinates=obs.coordinates, K=obs.K, L=obs.L))
     table = switching.degree_table[:, agent]
     graph_seqs = np.array(list(itertools.product(range(switching.count), repeat=prefix)))
@@ -80,7 +87,7 @@ def adversary_mu(system, obs, switching, agent, g, c, m, alpha, *, inputs=4, pre
     choice = np.array(list(itertools.product(range(2 * q), repeat=inputs - 1)))
     choice = np.hstack([np.zeros((len(choice), 1), int), choice])  # dy and -dy give the same mu: fix the first
     dy = np.zeros((len(choice), steps + 1, q))
-    dy[:, :inputs] = units[choice] * (m * alpha ** np.arange(inputs))[None, :, None]
+    dy[:, onset:onset + inputs] = units[choice] * (m * alpha ** np.arange(inputs))[None, :, None]
     x = np.zeros((degrees.shape[0], len(choice), P.p))
     mu2 = np.zeros(x.shape[:2])
     for k in range(steps):
@@ -108,6 +115,46 @@ def test_no_pair_the_adversary_finds_beats_the_claim(name):
         ratios.append(found / mu[i])
     print(f"{name}: found / claimed mu per class {np.round(ratios, 3)}")
     assert min(ratios) >= RATIO_FLOOR
+
+
+def test_onsets_are_covered():
+    """Reduced order (the first input enters differently from a delayed one): pairs starting at k0 <= K0 stay below the claim."""
+    system, obs, sw, g, m, alpha = _case(CASES[2])
+    priv = switching_privacy(system, sw.degree_table, obs.K, obs)
+    K0, c = 3, 1.3
+    mu = gaussian_switching_mu(priv, np.full(sw.N, c), np.full(sw.N, g), Neighbouring(m, alpha, max_onset=K0))
+    plain = gaussian_switching_mu(priv, np.full(sw.N, c), np.full(sw.N, g), Neighbouring(m, alpha))
+    cl = next(cl for cl in priv.classes if not cl.fixed)
+    i = cl.agents[0]
+    found = [adversary_mu(system, obs, sw, i, g, c, m, alpha, inputs=6, prefix=6, onset=k0) for k0 in (1, K0)]
+    assert max(found) <= mu[i] * (1 + 1e-9)
+    assert found[1] > plain[i]  # the onset pair beats the absolute-time claim: the onset bound is needed
+    assert found[1] >= RATIO_FLOOR * mu[i]
+
+
+@settings(max_examples=4, deadline=None)
+@given(A=state_matrices(2, (0.4, 0.9)), seed=st.integers(0, 2**16))
+def test_sound_and_monotone_on_drawn_systems(A, seed):
+    """Random 2-state plants and gains on two degrees: brute force never beats the bound, which decreases in g and
+    is never above its one-input ("triangle") version."""
+    gen = np.random.default_rng(seed)
+    B, C = gen.normal(size=(2, 1)), gen.normal(size=(1, 2))
+    K, L = 0.1 * gen.normal(size=(1, 2)), 0.3 * gen.normal(size=(2, 1))
+    system = dp.as_system(A, B, C)
+    obs = SimpleNamespace(observer="full", L=L, coordinates=None, K=K)
+    sw = as_switching_network([nx.path_graph(3), nx.cycle_graph(3)])  # agents 0 and 2: degrees {1, 2}
+    priv = switching_privacy(system, sw.degree_table, K, obs)
+    cl = priv.classes[int(priv.class_of[0])]
+    g = max(cl.rate_lyapunov, 0.5) + 0.5 * (1 - max(cl.rate_lyapunov, 0.5))
+    assume(g < 0.99)
+    nb = Neighbouring(1.0, 0.5)
+    mu = gaussian_switching_mu(priv, np.ones(3), np.full(3, g), nb)
+    found = adversary_mu(system, obs, sw, 0, g, 1.0, 1.0, 0.5, inputs=6, prefix=6, steps=200)
+    assert found <= mu[0] * (1 + 1e-9)
+    assert found >= 0.5 * mu[0]  # 0.86 to 1.00 (median 0.98) was measured on 18 seeded draws
+    higher = gaussian_switching_mu(priv, np.ones(3), np.full(3, g + 0.3 * (1 - g)), nb)
+    assert higher[0] <= mu[0] * (1 + 1e-9)
+    assert mu[0] <= gaussian_switching_mu(priv, np.ones(3), np.full(3, g), nb, bound="triangle")[0] * (1 + 1e-12)
 
 
 def test_the_bound_s_lower_pair_is_a_real_pair():

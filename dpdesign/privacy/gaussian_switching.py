@@ -24,7 +24,12 @@ d, ``rt = rate_lyapunov / g < 1``, and ``|y|_P <= |y|_*``) and ``c2^2 = max_{|x|
     ``Ubar(y) = c2^2 |y|_*^2 / (1 - rt^2)``
 
 bounds the free squared sum ``sum_t ||Phi(t) y||_2^2`` along every signal and satisfies
-``||y||_2^2 + Ubar(Ft_d y) <= Ubar(y)`` for every d.  The operator ``T[U](y) = ||y||_2^2 +
+``||y||_2^2 + Ubar(Ft_d y) <= Ubar(y)`` for every d.  So does a quadratic ``Ubar(y) = y' Q y``
+with ``Q = kappa S``, ``kappa (S - Ft_d' S Ft_d) >= I`` for every d (S from Stein equations of the
+degrees' matrices, :func:`_quadratic_tail`); it is used instead when it is smaller on the
+states the inputs reach (the Lyapunov one is loose when g is close to the rate and P is
+ill-conditioned: on random 2-state systems it left up to 4x, the quadratic one 1.17x).  The
+choice is made per (class, g) before the search.  The operator ``T[U](y) = ||y||_2^2 +
 max_d U(Ft_d y)`` is monotone, so ``U = T^j[Ubar]`` is again an upper bound of the free
 squared sum, and it is a maximum of positive semidefinite quadratic forms (over the
 continuations and the products in ``|.|_*``).
@@ -71,7 +76,9 @@ Example 1's gains on the Petersen graph and the Petersen graph with two more edg
 2's reduced observer on its graph and a star) a brute-force adversary that does not use the
 bound (degree sequences of 7 steps drawn from the set, held or repeated, x every vertex
 sequence of 4 to 7 inputs, run through the protocol's own update) finds pairs with 0.97 to
-1.00 of the claimed mu; the search's own lower bound is within 1% of the bound.
+1.00 of the claimed mu; the search's own lower bound is within 1% of the bound.  On 18 random
+2-state plants and gains (two degrees, g halfway between the rate and 1) the same adversary
+over 200 steps reaches 0.86 to 1.00 (median 0.98).
 
 References
 ----------
@@ -82,6 +89,7 @@ Jungers, *The Joint Spectral Radius*, Springer 2009 (common quadratic Lyapunov f
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -111,6 +119,8 @@ _SIZES = (1, 2, 3, 4, 6, 8, 12, 16, 24)
 _NODE_BUDGET = 40_000
 _BATCH = 512
 _PRUNE = 1e-12
+#: Scales theta of the Stein candidates of the quadratic tail (above 1: a common S with room to spare for the other degrees).
+_STEIN_SCALES = (1.0, 1.05, 1.2)
 
 
 class _Problem:
@@ -130,6 +140,15 @@ class _Problem:
         # c2^2 = 1 / lambda_min(P), with a relative margin for the eigenvalue's rounding
         lam_min = float(np.min(np.linalg.eigvalsh(P))) * (1.0 - 1e-9 * self.n)
         self.scale = 1.0 / (lam_min * (1.0 - self.rt**2))
+        quadratic = _quadratic_tail(self.Ft, P)
+        if quadratic is not None:
+            probes = np.concatenate([np.eye(self.n), self.Gt.transpose(0, 2, 1).reshape(-1, self.n), self.E.T])
+            lyap = self.scale * np.max(np.einsum("mij,bj->bmi", self.Wn, probes) ** 2, axis=1).sum(axis=1)
+            quad = np.einsum("bi,ij,bj->b", probes, quadratic, probes)
+            if np.max(quad / np.maximum(lyap, 1e-300)) < 1.0:
+                # a quadratic supersolution that is smaller on the states the inputs reach: use it instead
+                self.Wn = scipy.linalg.cholesky(quadratic, lower=False)[None]
+                self.scale = 1.0
         seqs = degree_sequences(self.D, _U_STEPS)
         Phi = np.empty((len(seqs), _U_STEPS + 1, self.n, self.n))
         Phi[:, 0] = np.eye(self.n)
@@ -152,6 +171,38 @@ class _Problem:
         T = (y @ self._term).reshape(b, self._S, self._M, self.n)
         tail = self.scale * np.einsum("bsmi,bsmi->bsm", T, T).max(axis=2)
         return np.max(head + tail, axis=1)
+
+
+def _quadratic_tail(Ft: np.ndarray, P: np.ndarray) -> np.ndarray | None:
+    """A quadratic supersolution ``Q = kappa S`` (``kappa (S - Ft_d' S Ft_d) >= I`` for every d), or None.
+
+    Then ``||y||_2^2 + y' Ft_d' Q Ft_d y <= y' Q y`` for every d, so ``y' Q y`` bounds the free
+    squared sum along every signal like ``Ubar``.  Candidates S: the class's P and the Stein
+    solutions ``S = I + Ft_d' S Ft_d`` of each degree (the exact free sum of a fixed degree) and
+    of the mean matrix; the one with the least ``kappa lambda_max(S)`` is kept.  kappa is taken
+    with a margin over the least eigenvalue of ``S - Ft_d' S Ft_d`` (rounding).
+    """
+    n = Ft.shape[1]
+    candidates = [P]
+    for M, theta in itertools.product((*Ft, Ft.mean(axis=0)), _STEIN_SCALES):
+        try:
+            S = scipy.linalg.solve_discrete_lyapunov(M.T / theta, np.eye(n))
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        if np.all(np.isfinite(S)):
+            candidates.append(0.5 * (S + S.T))
+    best, value = None, np.inf
+    for S in candidates:
+        top = float(np.max(np.linalg.eigvalsh(S)))
+        if not (np.isfinite(top) and top > 0):
+            continue
+        decrease = min(float(np.min(np.linalg.eigvalsh(S - F.T @ S @ F))) for F in Ft) - 1e-10 * top
+        if decrease <= 0 or float(np.min(np.linalg.eigvalsh(S))) <= 0:
+            continue
+        kappa = (1.0 + 1e-9) / decrease
+        if kappa * top < value:
+            best, value = kappa * S, kappa * top
+    return best
 
 
 def _take(queue: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
