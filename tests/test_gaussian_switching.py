@@ -62,13 +62,21 @@ def _case(name):
         system = dp.as_system(ex.A, ex.B, ex.C)
         obs = SimpleNamespace(observer="full", L=ex.L, coordinates=None, K=ex.K)
         return system, obs, as_switching_network([nx.petersen_graph(), _petersen_plus()]), 0.92, ex.m, ex.alpha
+    if name == "directed cycle(6) / cycle + chords":
+        system = dp.as_system(A2, B2, np.eye(2))
+        obs = SimpleNamespace(observer="full", L=0.5 * np.eye(2), coordinates=None, K=np.array([[0.05, 0.1]]))
+        ring = nx.cycle_graph(6, create_using=nx.DiGraph)
+        chords = ring.copy()
+        chords.add_edges_from([(0, 3), (1, 4), (4, 0)])  # in-degrees 2 at agents 0, 3, 4
+        return system, obs, as_switching_network([ring, chords]), 0.9, 1.0, 0.5
     ex = example2()  # reduced order: the measured output is released
     system = dp.as_system(ex.A, ex.B, ex.C)
     obs = SimpleNamespace(observer="reduced", L=ex.L, coordinates=system.reduced(ex.T), K=ex.K)
     return system, obs, as_switching_network([ex.graph, nx.star_graph(9)]), 0.93, ex.m, ex.alpha
 
 
-CASES = ["double integrator, cycle/star/path(8)", "Example 1, Petersen / Petersen + 2 edges", "Example 2 (reduced), K10-matching / star(10)"]
+CASES = ["double integrator, cycle/star/path(8)", "Example 1, Petersen / Petersen + 2 edges", "Example 2 (reduced), K10-matching / star(10)",
+         "directed cycle(6) / cycle + chords"]
 
 
 def adversary_mu(system, obs, switching, agent, g, c, m, alpha, *, inputs=4, prefix=7, steps=120, onset=0):

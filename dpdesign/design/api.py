@@ -124,7 +124,8 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     delta : float, optional
         The delta of a Gaussian design (required with ``noise="gaussian"``).
     runs : int
-        Runs on the same private data that ``eps_star`` covers (:func:`dpdesign.compose`).
+        Runs on the same private data that ``eps_star`` covers (:func:`dpdesign.compose`); on
+        switching graphs only with ``noise="gaussian"``.
 
     Returns
     -------
@@ -241,7 +242,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     runs : int
         The design must stay within eps_star over this many runs on the same private data:
         ``runs * epsilon`` under Laplace, sensitivity ``mu sqrt(runs)`` under Gaussian noise
-        (:func:`dpdesign.compose`).
+        (:func:`dpdesign.compose`).  On switching graphs only with ``noise="gaussian"``.
 
     Returns
     -------

@@ -73,7 +73,8 @@ a real pair along a real signal prefix: a lower bound on the sup, reported with 
 
 How tight: on the switching sets of ``tests/test_gaussian_switching.py`` (cycle/star/path(8),
 Example 1's gains on the Petersen graph and the Petersen graph with two more edges, Example
-2's reduced observer on its graph and a star) a brute-force adversary that does not use the
+2's reduced observer on its graph and a star, a directed 6-cycle and the cycle with three
+chords) a brute-force adversary that does not use the
 bound (degree sequences of 7 steps drawn from the set, held or repeated, x every vertex
 sequence of 4 to 7 inputs, run through the protocol's own update) finds pairs with 0.97 to
 1.00 of the claimed mu; the search's own lower bound is within 1% of the bound.  On 18 random
