@@ -28,8 +28,9 @@ bounds the free squared sum ``sum_t ||Phi(t) y||_2^2`` along every signal and sa
 with ``Q = kappa S``, ``kappa (S - Ft_d' S Ft_d) >= I`` for every d (S from Stein equations of the
 degrees' matrices, :func:`_quadratic_tail`); it is used instead when it is smaller on the
 states the inputs reach (the Lyapunov one is loose when g is close to the rate and P is
-ill-conditioned: on random 2-state systems it left up to 4x, the quadratic one 1.17x).  The
-choice is made per (class, g) before the search.  The operator ``T[U](y) = ||y||_2^2 +
+ill-conditioned: on random 2-state systems the adversary below reached as little as 0.31 of
+the bound with it, and at least 0.86 with the choice).  The choice is made per (class, g)
+before the search, so U is one function in the proof below.  The operator ``T[U](y) = ||y||_2^2 +
 max_d U(Ft_d y)`` is monotone, so ``U = T^j[Ubar]`` is again an upper bound of the free
 squared sum, and it is a maximum of positive semidefinite quadratic forms (over the
 continuations and the products in ``|.|_*``).
@@ -65,7 +66,8 @@ the same in every graph does not switch: it gets the fixed-graph Gaussian accoun
 Branch and bound.  ``What_k`` is searched over nodes ``(t, w(t), Lambda_t)``: below depth k a
 child fixes ``(sigma(t), v(t))``, from depth k to ``k + T_f`` only ``sigma(t)``, and a leaf is
 worth ``sqrt(Lambda + U(w))``.  A node's bound is ``sqrt(Lambda_t + U(w(t))) + r^t What_(k-t)``
-(t < k; the same split applied to the inputs t..k-1), so pruning is sound; ``What_1, What_2,
+(t < k; the same split applied to the inputs t..k-1, and ``U(w(t))`` bounds the free part of
+the first t inputs from t on because ``T[U] <= U``), so pruning is sound; ``What_1, What_2,
 ...`` are found in that order, the sizes between searched ones by ``What_k <= What_a + r^a
 What_(k-a)``.  When the node budget runs out the largest bound of an open node is returned
 (still sound).  Every node with all k inputs placed has ``sqrt(Lambda)``, the truncated mu of
@@ -74,10 +76,10 @@ a real pair along a real signal prefix: a lower bound on the sup, reported with 
 How tight: on the switching sets of ``tests/test_gaussian_switching.py`` (cycle/star/path(8),
 Example 1's gains on the Petersen graph and the Petersen graph with two more edges, Example
 2's reduced observer on its graph and a star, a directed 6-cycle and the cycle with three
-chords) a brute-force adversary that does not use the
-bound (degree sequences of 7 steps drawn from the set, held or repeated, x every vertex
-sequence of 4 to 7 inputs, run through the protocol's own update) finds pairs with 0.97 to
-1.00 of the claimed mu; the search's own lower bound is within 1% of the bound.  On 18 random
+chords) a brute-force adversary that does not use the bound (degree sequences of 7 steps
+drawn from the set, held or repeated, x every vertex sequence of 4 to 7 inputs, run through
+the protocol's own update) finds pairs with 0.97 to 1.00 of the claimed mu; there the
+search's own lower bound is within 1% of the bound.  On 18 random
 2-state plants and gains (two degrees, g halfway between the rate and 1) the same adversary
 over 200 steps reaches 0.86 to 1.00 (median 0.98).
 
@@ -144,7 +146,7 @@ class _Problem:
         quadratic = _quadratic_tail(self.Ft, P)
         if quadratic is not None:
             probes = np.concatenate([np.eye(self.n), self.Gt.transpose(0, 2, 1).reshape(-1, self.n), self.E.T])
-            lyap = self.scale * np.max(np.einsum("mij,bj->bmi", self.Wn, probes) ** 2, axis=1).sum(axis=1)
+            lyap = self.scale * (np.einsum("mij,bj->bmi", self.Wn, probes) ** 2).sum(axis=2).max(axis=1)
             quad = np.einsum("bi,ij,bj->b", probes, quadratic, probes)
             if np.max(quad / np.maximum(lyap, 1e-300)) < 1.0:
                 # a quadratic supersolution that is smaller on the states the inputs reach: use it instead
@@ -197,7 +199,7 @@ def _quadratic_tail(Ft: np.ndarray, P: np.ndarray) -> np.ndarray | None:
         top = float(np.max(np.linalg.eigvalsh(S)))
         if not (np.isfinite(top) and top > 0):
             continue
-        decrease = min(float(np.min(np.linalg.eigvalsh(S - F.T @ S @ F))) for F in Ft) - 1e-10 * top
+        decrease = min(float(np.min(np.linalg.eigvalsh(0.5 * (S - F.T @ S @ F + (S - F.T @ S @ F).T)))) for F in Ft) - 1e-10 * top
         if decrease <= 0 or float(np.min(np.linalg.eigvalsh(S))) <= 0:
             continue
         kappa = (1.0 + 1e-9) / decrease
