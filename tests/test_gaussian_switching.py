@@ -117,7 +117,7 @@ def test_no_pair_the_adversary_finds_beats_the_claim(name):
     ratios = []
     for cl in priv.classes:
         i = cl.agents[0]
-        found = adversary_mu(system, obs, sw, i, g, c, m, alpha, inputs=4 if system.q > 1 else 7)
+        found = adversary_mu(system, obs, sw, i, g, c, m, alpha, inputs=4 if system.q > 1 else 7, prefix=6 if sw.count > 2 else 7)
         assert float(gaussian_delta(eps[i], found)) <= DELTA * (1 + 1e-9)
         assert found <= mu[i] * (1 + 1e-9)
         ratios.append(found / mu[i])
