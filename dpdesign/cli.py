@@ -97,10 +97,7 @@ def _demo(args: argparse.Namespace) -> int:
         print("   Repeated runs on the same data: epsilon of R runs = "
               + ", ".join(f"{compose(design, runs=R):.4g} (R = {R})" for R in (1, 10, 100))
               + f"; Laplace noise would cost R x epsilon = {10 * design.epsilon:.4g}, {100 * design.epsilon:.4g}.")
-        if not args.no_verify:
-            print("\n4. Verification skipped: verify's pair search and audit price Laplace noise; "
-                  "dpdesign.simulate(design) runs this design with Gaussian noise.")
-    elif not args.no_verify:
+    if not args.no_verify:
         from dpdesign.analysis.verification.api import verify
 
         report = verify(design, trials=args.trials, steps=60, rng=args.seed, progress=False)
