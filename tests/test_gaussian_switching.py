@@ -226,6 +226,21 @@ def test_record_round_trip_and_compose(gaussian_design):
     assert dp.compose(d, runs=4) < 4 * d.epsilon
 
 
+def test_verify_holds_on_a_switching_gaussian_design_and_no_pair_beats_it(gaussian_design):
+    """verify's own pair search (by mu, along the agent's switching degrees) and its consensus check on a real design."""
+    report = dp.verify(gaussian_design, rng=5, audit_trials=0)  # steps and trials chosen from its slow rate 0.979
+    assert report.holds, report.report()
+    privacy = report.privacy
+    assert privacy.noise == "gaussian" and privacy.delta == DELTA
+    found_mu = np.array([cl.found_mu for cl in privacy.tightness])
+    found_eps = np.array([cl.worst_found for cl in privacy.tightness])
+    claimed = np.array([cl.claimed_epsilon for cl in privacy.tightness])
+    # every pair found is a real pair: delta(eps_i; mu_pair) <= delta, and the search comes close to the sound mu
+    assert np.all(gaussian_delta(claimed, found_mu) <= DELTA * (1 + 1e-9))
+    assert np.min(found_mu / np.array([cl.sound_mu for cl in privacy.tightness])) >= RATIO_FLOOR
+    assert privacy.worst_loss == pytest.approx(float(np.max(found_eps)), rel=1e-12)
+
+
 def test_markov_switching_is_priced_for_every_signal(small, gaussian_design):
     """A Markov chain's paths are signals: its design is priced like arbitrary switching among the same graphs."""
     s, d = small, gaussian_design
