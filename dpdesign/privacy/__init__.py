@@ -27,6 +27,12 @@ replaces the time invariance the fixed accountant's remainder uses.  The budget 
 switching graphs is :func:`dpdesign.budget.switching.switching_decay`, the looseness report
 :func:`dpdesign.analysis.looseness.switching_looseness`.
 
+Gaussian noise (``noise="gaussian"``, (epsilon, delta)-DP): :mod:`~dpdesign.privacy.gaussian`
+bounds the sensitivity mu of a whole broadcast sequence (:func:`gaussian_sensitivity`) and
+converts it exactly (:func:`gaussian_epsilon`, :func:`gaussian_delta`, :func:`gaussian_mu`,
+the analytic Gaussian mechanism); :mod:`~dpdesign.privacy.gaussian_switching` does the same
+for every switching signal (:func:`gaussian_switching_mu`).
+
 The neighbouring relation is the explicit object :class:`Neighbouring`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
 optionally for every onset up to ``max_onset`` (Definition 3 (adjacent outputs) with a finite
@@ -40,6 +46,8 @@ Zong et al., Theorems 3 (differential privacy, full order), 8 (differential priv
 from dpdesign.core.linalg import induced_1norm
 from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
 from dpdesign.privacy.dynamics import DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics
+from dpdesign.privacy.gaussian import gaussian_delta, gaussian_epsilon, gaussian_mu, gaussian_sensitivity
+from dpdesign.privacy.gaussian_switching import gaussian_switching_mu
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.paper import (
     epsilon_cdpp, epsilon_cdppp, epsilon_con2, epsilon_con3, epsilon_con4, epsilon_con5, epsilon_dp1, epsilon_dp2,
@@ -76,4 +84,9 @@ __all__ = [
     "switching_privacy",
     "switching_bound",
     "switching_epsilon",
+    "gaussian_delta",
+    "gaussian_epsilon",
+    "gaussian_mu",
+    "gaussian_sensitivity",
+    "gaussian_switching_mu",
 ]
