@@ -62,12 +62,12 @@ def tight_epsilon(norms: ImpulseNorms, degree_idx: np.ndarray, schedule, neighbo
         # Agents sharing (degree, g) share epsilon up to the factor 1/c: evaluate each distinct pair once at c = 1.
         c = np.asarray(schedule.c, dtype=float)
         g = np.asarray(schedule.g, dtype=float)
+        check_domain(g, norms.radius()[degree_idx], neighbouring.alpha)  # per agent, so a refusal names the agent
         keys, inverse = np.unique(np.column_stack([degree_idx, g]), axis=0, return_inverse=True)
         k_idx, k_g = keys[:, 0].astype(int), keys[:, 1]
         if bound == "triangle":
             unit = triangle_exponential(norms, k_idx, np.ones(k_idx.size), k_g, neighbouring)
         else:
-            check_domain(k_g, norms.radius()[k_idx], neighbouring.alpha)
             unit = vertex_exponential(norms, k_idx, k_g, neighbouring)
         return unit[inverse.ravel()] / c
     if neighbouring.max_onset:
