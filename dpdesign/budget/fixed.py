@@ -117,7 +117,7 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
         cand = np.roots([a[i], b[i], c0[i]]) if abs(a[i]) > 1e-300 else np.array([-c0[i] / b[i]])
         cand = np.real(cand[np.abs(np.imag(cand)) < 1e-12])
         cand = cand[(cand > floor[i]) & (cand < 1)]
-        roots[i] = np.min(cand) if cand.size else np.nan
+        roots[i] = np.min(cand) if cand.size else _met_at_the_floor(v[i], w[i], c[i], eps_star, m, alpha, floor[i])
     if np.any(~np.isfinite(roots)):
         agents = np.flatnonzero(~np.isfinite(roots))
         raise BudgetInfeasibleError(
@@ -125,6 +125,20 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
                     "Raise c or eps_star, or use accountant='tight'.")
         )
     return roots
+
+
+def _met_at_the_floor(v: float, w: float, c: float, eps_star: float, m: float, alpha: float, floor: float) -> float:
+    """``floor + G_MARGIN`` when Corollary 10 already meets the budget there, else nan.
+
+    With ``w_i = 0`` the factor ``g - v_i`` cancels from Corollary 10 (closed-form epsilon,
+    reduced order): it stays finite down to ``g = v_i`` and the quadratic's roots can all lie
+    below the floor, while every decay above it meets the budget.
+    """
+    g = floor + G_MARGIN
+    if g >= 1:
+        return float("nan")
+    value = float(epsilon_cdppp(np.array([v]), np.array([w]), m, np.array([c]), np.array([g]), alpha)[0])
+    return g if value <= eps_star else float("nan")
 
 
 # --------------------------------------------------------------------------- a design's epsilon and schedule
