@@ -26,7 +26,7 @@ from dpdesign.core.errors import BudgetInfeasibleError, explain
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.core.roots import bracketed_root
 
-__all__ = ["G_MARGIN", "UnitLoss", "agents_text", "least_decay", "unreachable_budget"]
+__all__ = ["G_MARGIN", "UnitLoss", "agents_text", "least_decay", "not_contracting", "unreachable_budget"]
 
 #: g is kept this far above the singular point max(rho(M_i), alpha) (or the switching rate) when it is chosen.
 G_MARGIN = 1e-3
@@ -40,6 +40,21 @@ UnitLoss = Callable[[np.ndarray, np.ndarray, str], np.ndarray]
 def agents_text(agents: np.ndarray, values: np.ndarray, fmt: str = ".4g", limit: int = 6) -> str:
     parts = [f"agent {int(i)}: {values[k]:{fmt}}" for k, i in enumerate(agents[:limit])]
     return ", ".join(parts) + (f" (and {agents.size - limit} more)" if agents.size > limit else "")
+
+
+def not_contracting(agents: np.ndarray, lower: np.ndarray, setting: str) -> BudgetInfeasibleError:
+    """The refusal when some agents' loss is infinite at every ``g < 1``: no amplitude, envelope or budget helps.
+
+    ``lower`` is each named agent's singular point ``max(rho(M_i), alpha)`` (at least 1, or a
+    loss that diverges all the same).
+    """
+    return BudgetInfeasibleError(
+        explain("eps_star", f"a budget reachable with noise decay g_i < 1 {setting}",
+                f"no finite epsilon_i at any g_i < 1 for {agents.size} agent(s): the estimate-difference dynamics "
+                f"do not contract (max(rho(M_i), alpha): {agents_text(agents, lower)})",
+                "No c, m or eps_star helps: choose gains K, L whose difference dynamics are stable (rho(M_i) < 1), "
+                "e.g. method='auto'.")
+    )
 
 
 def unreachable_budget(agents: np.ndarray, c: np.ndarray, eps_at_one: np.ndarray, eps_star: float, m: float,
@@ -102,7 +117,11 @@ def least_decay(unit: UnitLoss, groups: np.ndarray, c: np.ndarray, lower: np.nda
         at_one[retry] = unit(keys[retry], one[retry], "vertex") / c[retry]
     if refuse is not None and np.any(~np.isfinite(at_one)):
         raise refuse(np.flatnonzero(~np.isfinite(at_one)))
-    bad = ~reachable | (at_one > eps_star)
+    stuck = ~reachable | ~np.isfinite(at_one)
+    if np.any(stuck[inverse]):
+        agents = np.flatnonzero(stuck[inverse])
+        raise not_contracting(agents, lower[inverse][agents], setting)
+    bad = at_one > eps_star
     if np.any(bad):
         agents = np.flatnonzero(bad[inverse])
         raise unreachable_budget(agents, c[inverse][agents], at_one[inverse][agents], eps_star, m, setting)
