@@ -98,12 +98,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.core.validation import per_agent
 from dpdesign.privacy.gaussian import gaussian_sensitivity
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.neighbouring import ExponentialSchedule, Neighbouring
 from dpdesign.privacy.sound import check_bound, tight_epsilon
+from dpdesign.privacy.switching import PRUNE, SearchResult, per_class, take_batch
 from dpdesign.privacy.switching_rates import (
     SwitchingClass,
     SwitchingPrivacy,
@@ -120,8 +119,6 @@ _FREE_MAX = 12
 #: within 0.5% of its bound at a third of the time); batch size; pruning slack.
 _SIZES = (1, 2, 3, 4, 6, 8, 12, 16, 24)
 _NODE_BUDGET = 40_000
-_BATCH = 512
-_PRUNE = 1e-12
 #: Scales theta of the Stein candidates of the quadratic tail (above 1: a common S with room to spare for the other degrees).
 _STEIN_SCALES = (1.0, 1.05, 1.2)
 
@@ -208,30 +205,6 @@ def _quadratic_tail(Ft: np.ndarray, P: np.ndarray) -> np.ndarray | None:
     return best
 
 
-def _take(queue: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
-    """Up to _BATCH nodes of one depth, best bounds first (the rest stays queued)."""
-    parts = [np.concatenate([e[j] for e in queue]) for j in range(len(queue[0]))]
-    queue.clear()
-    bnd = parts[2]
-    if bnd.size > _BATCH:
-        order = np.argsort(-bnd)
-        now, later = order[:_BATCH], order[_BATCH:]
-        queue.append(tuple(x[later] for x in parts))
-        parts = [x[now] for x in parts]
-    return tuple(parts)
-
-
-@dataclass(frozen=True)
-class _Found:
-    """One search: ``upper`` (What_k or an open node's bound), ``lower`` (a real pair's truncated mu) and its path."""
-
-    upper: float
-    lower: float
-    nodes: int
-    exact: bool
-    path: np.ndarray  # per step: degree index * (2q + 1) + input code (2q: no input)
-
-
 def _children(pb: _Problem, t: int, k: int, first: bool, w: np.ndarray, lam: np.ndarray):
     """The children of nodes at depth t: states w(t+1), squared sums Lambda_(t+1) and step codes."""
     width = 2 * pb.q + 1
@@ -252,7 +225,7 @@ def _children(pb: _Problem, t: int, k: int, first: bool, w: np.ndarray, lam: np.
     return w2.reshape(-1, pb.n), np.ascontiguousarray(lam2).reshape(-1), codes
 
 
-def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _Found:
+def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> SearchResult:
     """What_k (module docstring), and the truncated mu of the best real pair met (with its path)."""
     depth = k + pb.free
     queues: list[list] = [[] for _ in range(depth)]
@@ -262,13 +235,13 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _F
     while True:
         live = [d for d in range(depth) if queues[d]]
         if not live:
-            return _Found(inc, low, nodes, True, best_path)
+            return SearchResult(inc, low, nodes, True, best_path)
         if nodes >= budget:
             open_bound = max(float(np.max(e[2])) for qd in queues for e in qd)
-            return _Found(max(inc, open_bound), low, nodes, False, best_path)
+            return SearchResult(max(inc, open_bound), low, nodes, False, best_path)
         t = live[-1]
-        w, lam, bnd, path = _take(queues[t])
-        keep = bnd > inc * (1 + _PRUNE)
+        w, lam, bnd, path = take_batch(queues[t])
+        keep = bnd > inc * (1 + PRUNE)
         if not np.any(keep):
             continue
         w, lam, path = w[keep], lam[keep], path[keep]
@@ -285,7 +258,7 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _F
             inc = max(inc, float(np.max(vals)))
             continue
         bound = vals + (pb.r**t2 * W[k - t2] if t2 < k else 0.0)
-        alive = np.flatnonzero(bound > inc * (1 + _PRUNE))
+        alive = np.flatnonzero(bound > inc * (1 + PRUNE))
         if alive.size:
             queues[t2].append((w2[alive], lam2[alive], bound[alive], path2[alive]))
 
@@ -448,12 +421,4 @@ def gaussian_switching_mu(priv: SwitchingPrivacy, c, g, neighbouring: Neighbouri
     >>> bool(np.all(np.isfinite(mu)))
     True
     """
-    check_bound(bound)
-    if neighbouring.h is not None:
-        raise DpdesignInputError(explain("neighbouring.h", "the default envelope alpha^k for switching graphs", "a general envelope",
-                                         "Bound the envelope by h_constant alpha^k and scale m by h_constant."))
-    c = per_agent("c", c, priv.N)
-    g = per_agent("g", g, priv.N)
-    keys, inverse = np.unique(np.column_stack([priv.class_of, g]), axis=0, return_inverse=True)
-    unit = np.array([class_mu(priv.classes[int(ci)], float(gi), neighbouring, bound) for ci, gi in keys])
-    return unit[np.asarray(inverse).ravel()] / c
+    return per_class(priv, c, g, neighbouring, bound, class_mu)

@@ -73,6 +73,7 @@ Jungers, *The Joint Spectral Radius*, Springer 2009 (common quadratic Lyapunov f
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -84,7 +85,8 @@ from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.sound import check_bound, tight_epsilon
 from dpdesign.privacy.switching_rates import SwitchingClass, SwitchingPrivacy, degree_products, degree_sequences
 
-__all__ = ["SwitchingBound", "switching_bound", "switching_epsilon", "class_epsilon", "periodic_degree_sequences"]
+__all__ = ["PRUNE", "SearchResult", "SwitchingBound", "class_epsilon", "per_class", "periodic_degree_sequences", "switching_bound",
+           "switching_epsilon", "take_batch"]
 
 #: Free steps enumerated inside the supersolution U (T^_U_STEPS[Ubar]), and free steps searched after the inputs.
 _U_STEPS = 1
@@ -92,8 +94,8 @@ _FREE_MAX = 12
 #: Input sizes searched exactly (others by recursion); node budget per search; batch size.
 _SIZES = (1, 2, 3, 4, 6, 8, 12, 16, 24)
 _NODE_BUDGET = 120_000
-_BATCH = 512
-_PRUNE = 1e-12
+BATCH = 512
+PRUNE = 1e-12
 
 
 # --------------------------------------------------------------------------- the search
@@ -138,21 +140,21 @@ class _Problem:
         return np.max(head + tail, axis=1)
 
 
-def _take(queue: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
-    """Up to _BATCH nodes of one depth, best bounds first (the rest stays queued)."""
+def take_batch(queue: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+    """Up to BATCH nodes of one depth, best bounds first (the rest stays queued)."""
     parts = [np.concatenate([e[j] for e in queue]) for j in range(len(queue[0]))]
     queue.clear()
     bnd = parts[2]
-    if bnd.size > _BATCH:
+    if bnd.size > BATCH:
         order = np.argsort(-bnd)
-        now, later = order[:_BATCH], order[_BATCH:]
+        now, later = order[:BATCH], order[BATCH:]
         queue.append(tuple(x[later] for x in parts))
         parts = [x[now] for x in parts]
     return tuple(parts)
 
 
 @dataclass(frozen=True)
-class _Found:
+class SearchResult:
     """A search's result: ``upper`` (What_k or an open node's bound), ``lower`` and the path that reaches it."""
 
     upper: float
@@ -162,7 +164,7 @@ class _Found:
     path: np.ndarray  # per step: degree index * (2q + 1) + input code (2q: no input)
 
 
-def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _Found:
+def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> SearchResult:
     """What_k (module docstring), and the truncated loss of the best real pair met (with its path)."""
     depth = k + pb.free
     width = 2 * pb.q + 1
@@ -174,13 +176,13 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _F
     while True:
         live = [d for d in range(depth) if queues[d]]
         if not live:
-            return _Found(inc, low, nodes, True, best_path)
+            return SearchResult(inc, low, nodes, True, best_path)
         if nodes >= budget:
             open_bound = max(float(np.max(e[2])) for qd in queues for e in qd)
-            return _Found(max(inc, open_bound), low, nodes, False, best_path)
+            return SearchResult(max(inc, open_bound), low, nodes, False, best_path)
         t = live[-1]
-        w, lam, bnd, path = _take(queues[t])
-        keep = bnd > inc * (1 + _PRUNE)
+        w, lam, bnd, path = take_batch(queues[t])
+        keep = bnd > inc * (1 + PRUNE)
         if not np.any(keep):
             continue
         w, lam, path = w[keep], lam[keep], path[keep]
@@ -211,7 +213,7 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> _F
             inc = max(inc, float(np.max(vals)))
             continue
         bound = vals + (r**t2 * W[k - t2] if t2 < k else 0.0)
-        alive = np.flatnonzero(bound > inc * (1 + _PRUNE))
+        alive = np.flatnonzero(bound > inc * (1 + PRUNE))
         if alive.size:
             queues[t2].append((w2[alive], lam2[alive], bound[alive], path2[alive]))
 
@@ -381,6 +383,15 @@ def switching_epsilon(priv: SwitchingPrivacy, c, g, neighbouring: Neighbouring, 
     >>> bool(np.all(np.isfinite(eps)))
     True
     """
+    return per_class(priv, c, g, neighbouring, bound, class_epsilon)
+
+
+def per_class(priv: SwitchingPrivacy, c, g, neighbouring: Neighbouring, bound: str,
+              unit: Callable[[SwitchingClass, float, Neighbouring, str], float]) -> np.ndarray:
+    """Each agent's ``unit(class, g_i) / c_i``, evaluated once per distinct (class, g) (the switching accountants' front door).
+
+    Checks the bound, the envelope (the default ``alpha^k`` only) and the per-agent shapes of c and g.
+    """
     check_bound(bound)
     if neighbouring.h is not None:
         raise DpdesignInputError(explain("neighbouring.h", "the default envelope alpha^k for switching graphs", "a general envelope",
@@ -388,8 +399,8 @@ def switching_epsilon(priv: SwitchingPrivacy, c, g, neighbouring: Neighbouring, 
     c = per_agent("c", c, priv.N)
     g = per_agent("g", g, priv.N)
     keys, inverse = np.unique(np.column_stack([priv.class_of, g]), axis=0, return_inverse=True)
-    unit = np.array([class_epsilon(priv.classes[int(ci)], float(gi), neighbouring, bound) for ci, gi in keys])
-    return unit[np.asarray(inverse).ravel()] / c
+    values = np.array([unit(priv.classes[int(ci)], float(gi), neighbouring, bound) for ci, gi in keys])
+    return values[np.asarray(inverse).ravel()] / c
 
 
 def periodic_degree_sequences(degrees: tuple[float, ...], max_period: int) -> list[np.ndarray]:
