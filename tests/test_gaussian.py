@@ -4,6 +4,7 @@ and soundness against random adjacent pairs."""
 from __future__ import annotations
 
 import itertools
+import re
 
 import networkx as nx
 import numpy as np
@@ -242,6 +243,22 @@ def test_gaussian_refusals():
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, method="paper", **base)
     with pytest.raises(dp.DpdesignInputError, match="objective"):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, noise="gaussian", delta=1e-6, objective="accuracy", c=None, **base)
+
+
+@pytest.mark.parametrize("runs", [1, 10])
+def test_an_unreachable_gaussian_budget_names_an_eps_star_and_a_c_that_work(runs):
+    """The refusal's numbers are in the budget's own terms (epsilon at delta over the runs, not mu) and they work."""
+    ex = example1()
+    given = {"K": ex.K, "L": ex.L, "m": ex.m, "alpha": ex.alpha, "noise": "gaussian", "delta": 1e-6, "runs": runs}
+    with pytest.raises(dp.InfeasibleDesignError) as err:
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 0.5, c=1.0, **given)
+    text = str(err.value)
+    least_eps = float(re.search(r"raise eps_star above ([0-9.e+-]+)\.", text).group(1))
+    least_c = max(float(x) for x in re.findall(r"agent \d+: ([0-9.e+-]+)", text))
+    assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, least_eps * 1.01, c=1.0, **given).certified
+    assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 0.5, c=least_c * 1.01, **given).certified
+    with pytest.raises(dp.InfeasibleDesignError):  # and they are the least: just below, the budget is still out of reach
+        dp.design_gains(ex.A, ex.B, ex.C, ex.graph, least_eps * 0.99, c=1.0, **given)
 
 
 # --------------------------------------------------------------------------- command line

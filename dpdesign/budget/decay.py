@@ -58,25 +58,31 @@ def not_contracting(agents: np.ndarray, lower: np.ndarray, setting: str) -> Budg
 
 
 def unreachable_budget(agents: np.ndarray, c: np.ndarray, eps_at_one: np.ndarray, eps_star: float, m: float,
-                       setting: str) -> BudgetInfeasibleError:
+                       setting: str, budget_of: Callable[[float], float] | None = None) -> BudgetInfeasibleError:
     """The refusal when even ``g -> 1`` misses eps_star: the least c_i, the largest m and the least eps_star that would do.
 
-    ``eps_at_one`` is each named agent's epsilon at ``g -> 1`` with its amplitude ``c``;
-    ``setting`` says under what the budget is reached ("(tight accountant)", "for every
-    switching signal").
+    ``eps_at_one`` is each named agent's loss at ``g -> 1`` with its amplitude ``c`` (epsilon,
+    or with ``budget_of`` the Gaussian sensitivity mu, ``eps_star`` then being its target and
+    ``budget_of(mu)`` the eps_star that mu meets); both scale as m / c, so the least c and the
+    largest m follow; ``setting`` says under what the budget is reached ("(tight accountant)",
+    "for every switching signal").
     """
+    worst = float(np.max(eps_at_one))
+    what = "epsilon_i" if budget_of is None else "the sensitivity mu_i"
+    least_budget = worst if budget_of is None else budget_of(worst)
     return BudgetInfeasibleError(
         explain("eps_star", f"a budget reachable with noise decay g_i < 1 {setting}",
-                f"even g_i -> 1 gives epsilon_i above {eps_star:g} for {agents.size} agent(s) (least {float(np.min(eps_at_one)):.4g})",
+                f"even g_i -> 1 gives {what} above {eps_star:g} for {agents.size} agent(s) (least {float(np.min(eps_at_one)):.4g})",
                 f"Raise c above: {agents_text(agents, c * eps_at_one / eps_star)}; "
-                f"or lower m below {m * eps_star / float(np.max(eps_at_one)):.4g}; "
-                f"or raise eps_star above {float(np.max(eps_at_one)):.4g}.")
+                f"or lower m below {m * eps_star / worst:.4g}; "
+                f"or raise eps_star above {least_budget:.4g}.")
     )
 
 
 def least_decay(unit: UnitLoss, groups: np.ndarray, c: np.ndarray, lower: np.ndarray, inverse: np.ndarray, floor: np.ndarray,
                 eps_star: float, m: float, *, bound: str, xtol: float, setting: str,
-                refuse: Callable[[np.ndarray], Exception] | None = None) -> np.ndarray:
+                refuse: Callable[[np.ndarray], Exception] | None = None,
+                budget_of: Callable[[float], float] | None = None) -> np.ndarray:
     """Per agent, the least ``g_i >= max(floor_i, lower + G_MARGIN)`` with ``unit(g_i) / c <= eps_star``.
 
     Parameters
@@ -93,6 +99,8 @@ def least_decay(unit: UnitLoss, groups: np.ndarray, c: np.ndarray, lower: np.nda
     setting : for the refusal (:func:`unreachable_budget`).
     refuse : called with the keys whose loss is infinite even at ``g -> 1``; its exception
         is raised instead of the generic refusal.
+    budget_of : when the unit loss is not epsilon itself (the Gaussian accountant's sensitivity
+        mu), the least eps_star a value of it meets; a refusal names that eps_star.
 
     Returns
     -------
@@ -124,7 +132,7 @@ def least_decay(unit: UnitLoss, groups: np.ndarray, c: np.ndarray, lower: np.nda
     bad = at_one > eps_star
     if np.any(bad):
         agents = np.flatnonzero(bad[inverse])
-        raise unreachable_budget(agents, c[inverse][agents], at_one[inverse][agents], eps_star, m, setting)
+        raise unreachable_budget(agents, c[inverse][agents], at_one[inverse][agents], eps_star, m, setting, budget_of)
     # The loss series needs a horizon ~ 1/log(g/rho(M)): never search below the agents'
     # floor (the gains' own rate) nor within G_MARGIN of the singular point.
     low = np.full(K, ALMOST_ONE)

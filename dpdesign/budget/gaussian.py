@@ -92,7 +92,8 @@ def gaussian_schedule(priv: GainPrivacy, c, eps_star: float, delta: float, neigh
 
     key_lower = np.maximum(priv.norms.radius()[k_idx], neighbouring.alpha)
     g = least_decay(unit, k_idx, k_c, key_lower, inverse.ravel(), floor, target, neighbouring.m, bound="vertex", xtol=xtol,
-                    setting=f"(Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)")
+                    setting=f"(Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)",
+                    budget_of=lambda mu: float(gaussian_epsilon(delta, mu * np.sqrt(runs))))
     return g, c
 
 
@@ -134,5 +135,5 @@ def gaussian_switching_schedule(priv: SwitchingPrivacy, c, eps_star: float, delt
 
     g = least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, target, neighbouring.m, bound="vertex", xtol=xtol,
                     setting=f"for every switching signal (Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)",
-                    refuse=unstable)
+                    refuse=unstable, budget_of=lambda mu: float(gaussian_epsilon(delta, mu * np.sqrt(runs))))
     return g, c

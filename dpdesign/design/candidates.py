@@ -37,7 +37,7 @@ def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, a
         try:
             g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
         except DpdesignError as exc:
-            reasons.append(str(exc).split(". ")[0])
+            reasons.append(str(exc))
             continue
         design = build_design(system, network, cand.consensus, cand.observer, g, c, m, alpha, observer, "tight", "auto", eps_star,
                               max_onset, notes, noise="gaussian", delta=delta, runs=runs)
@@ -48,8 +48,11 @@ def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, a
         return best
     if first is not None:
         raise refusal(first)
-    raise InfeasibleDesignError(explain("design", "a gain pair whose Gaussian noise meets (eps_star, delta)", "none",
-                                        "; ".join(reasons[:2]) or search.summary()))
+    # the fastest gain pair's refusal, whole: the least c, the largest m and the least eps_star at delta for that pair
+    # (a slower pair may need less: its fix is an upper bound on what works)
+    raise InfeasibleDesignError(explain("design", f"one of the {len(reasons) or 'searched'} fastest gain pairs whose Gaussian noise "
+                                        "meets (eps_star, delta)", "none",
+                                        f"For the fastest pair: {reasons[0]}" if reasons else search.summary()))
 
 
 #: Gain pairs of the auto search (fastest first) that objective="accuracy" compares by their deviation.
