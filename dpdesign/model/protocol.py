@@ -35,10 +35,12 @@ import numpy as np
 from dpdesign.model.system import ReducedCoordinates, System
 
 __all__ = ["ProtocolMatrices", "protocol_matrices", "protocol_pair", "back_map", "estimate", "control", "observer_step",
-           "matmul_rows"]
+           "matmul_rows", "StepBlocks", "step_blocks", "matmul_rows_into"]
 
 # Rows per BLAS call in matmul_rows, per entry of the small matrix.
 _BLOCK_ENTRIES = 262_144
+# Rows per BLAS call in matmul_rows_into: a few per cent of call overhead, a small padded tail.
+_FIXED_ROWS = 2048
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,3 +163,105 @@ def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next:
     ybar = y_next - matmul_rows(y, At[p:, p:]) - Bu[..., p:]
     innovation = ybar - matmul_rows(x1hat, At[:p, p:])
     return matmul_rows(x1hat, At[:p, :p]) + matmul_rows(y, At[p:, :p]) + Bu[..., :p] + matmul_rows(innovation, P.L.T)
+
+
+@dataclass(frozen=True, eq=False)
+class StepBlocks:
+    """The protocol step of one agent as one matrix over its row ``[x | xhat | s | e | 0]``.
+
+    When every agent measures its own plant (``y = C x``), the plant update, the observer
+    update and the estimate error are linear in ``(x, xhat, s)``, with ``s`` what the
+    coupling contributes (``s = u`` when ``r = m < n``, else ``s = coupling``)::
+
+        x(k+1)    = A x + B u                      = x A' + s Bp
+        xhat(k+1) = H x + Fh xhat + B u            = x H' + xhat Fh' + s Bp
+        v(k+1)    = xhat(k+1) Kp
+        e(k+1)    = x(k+1) - xhat(k+1)             = x (A - H)' - xhat Fh'
+
+    Full order (eq. (6)): ``H = L C``, ``Fh = A - L C``.  Reduced order (eqs. (24), (25)),
+    with ``xhat = [x1hat; y]``: ``ybar(k) = A21 x1(k)`` gives ``H = [[Lbar A21, A12], [A21,
+    A22]]`` and ``Fh = diag(A11 - Lbar A21, 0)``.  The row layout is ``x`` in columns
+    ``[0, n)``, ``xhat`` in ``[n, 2n)``, ``s`` (on input) or ``v = xhat Kp`` (on output) in
+    ``[2n, 2n + r)``, ``e`` in the next n columns (zero rows: output only), then zero
+    padding up to ``width``.  One product ``row @ M`` is the whole step; the coupling needs
+    ``theta Kp`` only, so with one input (``m < n``) the sparse product has ``m`` columns.
+
+    Attributes
+    ----------
+    M : (width, width) the step, ``row(k+1) = row(k) @ M`` (row-vector layout).
+    Kp : (n, r) what the coupling acts on: ``K'`` (``r = m < n``) or ``I_n``.
+    n, r, width : state dimension, coupling columns, row length.
+    """
+
+    M: np.ndarray
+    Kp: np.ndarray
+    n: int
+    r: int
+    width: int
+
+    @property
+    def x(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def xhat(self) -> slice:
+        return slice(self.n, 2 * self.n)
+
+    @property
+    def s(self) -> slice:
+        return slice(2 * self.n, 2 * self.n + self.r)
+
+    @property
+    def e(self) -> slice:
+        return slice(2 * self.n + self.r, 3 * self.n + self.r)
+
+
+def _observer_blocks(P: ProtocolMatrices) -> tuple[np.ndarray, np.ndarray]:
+    """(H, Fh): ``xhat(k+1) = H x + Fh xhat + B u`` when the measured outputs are ``C x``."""
+    if not P.reduced:
+        return P.L @ P.C, P.F
+    n, p = P.A.shape[0], P.p
+    H = np.empty((n, n))
+    H[:p, :p] = P.L @ P.A[p:, :p]  # Lbar A21: the innovation ybar - A21 x1hat = A21 (x1 - x1hat)
+    H[:p, p:] = P.A[:p, p:]
+    H[p:] = P.A[p:]  # the estimate's y part is the next measured output
+    Fh = np.zeros((n, n))
+    Fh[:p, :p] = P.F
+    return H, Fh
+
+
+def step_blocks(P: ProtocolMatrices, width: int | None = None) -> StepBlocks:
+    """The :class:`StepBlocks` of the protocol ``P``; ``width`` pads the row (default: ``3 n + r``)."""
+    n, m = P.B.shape
+    r = min(n, m)
+    Kp, Bp = (P.K.T, P.B.T) if m < n else (np.eye(n), P.K.T @ P.B.T)
+    H, Fh = _observer_blocks(P)
+    need = 3 * n + r
+    width = need if width is None else max(int(width), need)
+    M = np.zeros((width, width))
+    xs, hs, ss, es = slice(0, n), slice(n, 2 * n), slice(2 * n, 2 * n + r), slice(2 * n + r, need)
+    M[xs, xs], M[xs, hs], M[xs, ss], M[xs, es] = P.A.T, H.T, H.T @ Kp, (P.A - H).T
+    M[hs, hs], M[hs, ss], M[hs, es] = Fh.T, Fh.T @ Kp, -Fh.T
+    M[ss, xs], M[ss, hs], M[ss, ss] = Bp, Bp, Bp @ Kp
+    return StepBlocks(M, np.ascontiguousarray(Kp), n, r, width)
+
+
+def matmul_rows_into(a: np.ndarray, M: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``a @ M`` into ``out`` (2-D, C-ordered), every BLAS call on the same number of rows.
+
+    Blocks stay below OpenBLAS's threading threshold (see :func:`matmul_rows`), and the last
+    partial block is padded with zero rows to a full one: each row is then computed by the
+    same kernel whatever its position, so the result of a row does not depend on how many
+    rows (agents times trials of a chunk) surround it.  Its number of rows (2048, fewer for
+    a matrix of more than 128 entries) depends only on ``M``'s size.
+    """
+    block = min(_FIXED_ROWS, max(64, (_BLOCK_ENTRIES // max(1, M.size)) // 64 * 64))
+    rows = a.shape[0]
+    full = rows - rows % block
+    for start in range(0, full, block):
+        np.matmul(a[start:start + block], M, out=out[start:start + block])
+    if full < rows:
+        pad = np.zeros((block, a.shape[1]))
+        pad[: rows - full] = a[full:]
+        out[full:] = (pad @ M)[: rows - full]
+    return out

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from dpdesign.analysis.simulation.fused import run_fused
 from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
 from dpdesign.analysis.simulation.noise import NoiseStream
 from dpdesign.model.protocol import ProtocolMatrices, control, estimate, matmul_rows, observer_step
@@ -33,6 +34,16 @@ __all__ = ["Chunk", "Partial", "run_chunk", "product_matrix"]
 
 # Below this many agents a dense product with the adjacency beats the sparse one.
 _DENSE_AGENTS = 64
+
+
+def stacked_matrix(adj: Any, degrees: np.ndarray) -> sp.csr_array:
+    """``[A_G, -D]`` in CSR: one product with ``[w; v]`` is ``sum_j a_ij w_j - d_i v_i``.
+
+    Always sparse: its product sums each row's entries in order, column by column, so the
+    result of a trial does not depend on how many trials share the product (a dense BLAS
+    product's kernel does depend on the column count).
+    """
+    return sp.csr_array(sp.hstack([sp.csr_array(adj), sp.diags_array(-np.asarray(degrees, float))], format="csr"))
 
 
 def product_matrix(adj: Any, N: int) -> Any:
@@ -109,6 +120,17 @@ def run_chunk(job: Chunk, tick: Callable[[], None] | None = None) -> Partial:
     adj, deg = job.adjacency, job.degrees[:, None, None]
     At, Bt, Ct = P.A.T, P.B.T, P.C.T
     noise = (GaussianNoiseStream if job.noise == "gaussian" else NoiseStream)(job.entropy, N, n, job.trials, job.t0, job.t1)
+    if job.outputs is None and job.output_offset is None:
+        # the agents measure their own plants: the whole step is one block product (see the fused module)
+        stacked = None if job.sequence is not None else stacked_matrix(adj, job.degrees)
+
+        def coupling(k: int, wv: np.ndarray) -> np.ndarray:
+            if stacked is None:
+                w, v = wv[:N], wv[N:]
+                return _switched_coupling(job, k, w, v).reshape(N, -1)
+            return stacked @ wv.reshape(2 * N, -1)
+
+        return Partial(job.t0, job.t1, *run_fused(job, coupling, noise, tick))
     sel = slice(None) if job.agents is None else job.agents
     Na = N if job.agents is None else len(job.agents)
     xs = np.empty((steps + 1, Na, Tc, n)) if job.keep else None

@@ -35,9 +35,16 @@ class GaussianNoiseStream:
         if t0:
             self._bits.advance(t0 * N * n)
 
-    def next(self) -> np.ndarray:
-        """Standard normal variates of the next step, laid out (N, t1 - t0, n) (C order)."""
-        drawn = normal_in_place(self._gen.random(self._shape))
+    def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Standard normal variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
+
+        ``out``: an optional C-ordered float array of that shape to draw into (and return).
+        """
+        drawn = normal_in_place(self._gen.random(self._shape, out=out))
         if self._skip:
             self._bits.advance(self._skip)
-        return np.ascontiguousarray(drawn.transpose(1, 0, 2))
+        return drawn
+
+    def next(self) -> np.ndarray:
+        """Standard normal variates of the next step, laid out (N, t1 - t0, n) (C order)."""
+        return np.ascontiguousarray(self.next_trials().transpose(1, 0, 2))

@@ -72,10 +72,12 @@ class NoiseStream:
         self._scratch = {blk[1]: (np.empty((blk[1], N, n)), np.empty((blk[1], N, n), np.int8))
                          for blk in self._blocks if blk[3] - blk[2] < blk[1]}
 
-    def next(self) -> np.ndarray:
-        """Standard Laplace variates of the next step, laid out (N, t1 - t0, n) (C order)."""
-        Tc, N, n = self._shape
-        out = np.empty(self._shape)
+    def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Standard Laplace variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
+
+        ``out``: an optional C-ordered float array of that shape to draw into (and return).
+        """
+        out = np.empty(self._shape) if out is None else out
         signs = np.empty(self._shape, np.int8)
         for gen, width, a, c, oa, oc in self._blocks:
             if c - a == width:  # a whole block: drawn in place (trial-major slices are contiguous)
@@ -85,7 +87,12 @@ class NoiseStream:
                 _draw(gen, buf, sbuf)
                 out[oa:oc], signs[oa:oc] = buf[a:c], sbuf[a:c]
         # the sign of a uniformly random byte is a fair coin, independent of the exponential
-        np.copysign(out, signs, out=out)
+        return np.copysign(out, signs, out=out)
+
+    def next(self) -> np.ndarray:
+        """Standard Laplace variates of the next step, laid out (N, t1 - t0, n) (C order)."""
+        Tc, N, n = self._shape
+        out = self.next_trials()
         # Transposing (trials, agents) with each agent's n coordinates as one opaque item is
         # an order of magnitude faster than numpy's strided float transpose for small n.
         items = out.view(np.dtype((np.void, 8 * n))).reshape(Tc, N)
