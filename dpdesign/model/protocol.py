@@ -167,35 +167,41 @@ def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next:
 
 @dataclass(frozen=True, eq=False)
 class StepBlocks:
-    """The protocol step of one agent as one matrix over its row ``[x | xhat | s | e | 0]``.
+    """The protocol step of one agent as one matrix over its row ``[x | e | s | 0]``.
 
-    When every agent measures its own plant (``y = C x``), the plant update, the observer
-    update and the estimate error are linear in ``(x, xhat, s)``, with ``s`` what the
-    coupling contributes (``s = u`` when ``r = m < n``, else ``s = coupling``)::
+    When every agent measures its own plant (``y = C x``), the closed loop of one agent is
+    linear in its state ``x``, its estimation error ``e = x - xhat`` and what the coupling
+    contributes, ``s``: ``s = u`` restricted to the inputs K drives (``r`` of them, when
+    fewer than n), else ``s = coupling`` (``r = n``), with ``B u = s Bp``.  In the
+    row-vector layout::
 
-        x(k+1)    = A x + B u                      = x A' + s Bp
-        xhat(k+1) = H x + Fh xhat + B u            = x H' + xhat Fh' + s Bp
-        v(k+1)    = xhat(k+1) Kp
-        e(k+1)    = x(k+1) - xhat(k+1)             = x (A - H)' - xhat Fh'
+        x(k+1) = A x + B u                 = x A' + s Bp
+        e(k+1) = F e                       = e F'
+        v(k+1) = xhat(k+1) Kp              = x(k+1) Kp - e(k+1) Kp[:p]
 
-    Full order (eq. (6)): ``H = L C``, ``Fh = A - L C``.  Reduced order (eqs. (24), (25)),
-    with ``xhat = [x1hat; y]``: ``ybar(k) = A21 x1(k)`` gives ``H = [[Lbar A21, A12], [A21,
-    A22]]`` and ``Fh = diag(A11 - Lbar A21, 0)``.  The row layout is ``x`` in columns
-    ``[0, n)``, ``xhat`` in ``[n, 2n)``, ``s`` (on input) or ``v = xhat Kp`` (on output) in
-    ``[2n, 2n + r)``, ``e`` in the next n columns (zero rows: output only), then zero
-    padding up to ``width``.  One product ``row @ M`` is the whole step; the coupling needs
-    ``theta Kp`` only, so with one input (``m < n``) the sparse product has ``m`` columns.
+    The error recursion is the observer's: full order (eq. (6)) ``xhat(k+1) = A xhat + B u
+    + L (y - C xhat)`` gives ``e(k+1) = (A - L C) e``; reduced order (eqs. (24), (25)), with
+    ``ybar(k) = A21 x1(k)``, gives ``e1(k+1) = (A11 - Lbar A21) e1`` for ``e1 = x1 - x1hat``,
+    while the estimate's y part is the measured output (its error is 0); so ``e`` has ``p``
+    columns (``p = n`` or ``n - q``) and ``xhat = x - [e, 0]``.  ``v = xhat Kp`` is what
+    the coupling needs: ``s_i = sum_j a_ij theta_j Kp - d_i v_i``.  Row layout: ``x`` in
+    columns ``[0, n)``, ``e`` in ``[n, n + p)``, ``s`` (on input) or ``v`` (on output) in
+    ``[n + p, n + p + r)``, then zero padding up to ``width``.  One product ``row @ M`` is
+    the whole step, and the sparse product with the graph has ``r`` columns per trial.
 
     Attributes
     ----------
-    M : (width, width) the step, ``row(k+1) = row(k) @ M`` (row-vector layout).
-    Kp : (n, r) what the coupling acts on: ``K'`` (``r = m < n``) or ``I_n``.
-    n, r, width : state dimension, coupling columns, row length.
+    M : (width, width) the step, ``[x | e | v](k+1) = [x | e | s](k) @ M``.
+    Kp : (n, r) the map of a broadcast into the coupling: ``K'`` on the driven inputs, or ``I_n``.
+    Bp : (r, n) ``B u = s Bp``.
+    n, p, r, width : state, error and coupling dimensions and the row length.
     """
 
     M: np.ndarray
     Kp: np.ndarray
+    Bp: np.ndarray
     n: int
+    p: int
     r: int
     width: int
 
@@ -204,46 +210,39 @@ class StepBlocks:
         return slice(0, self.n)
 
     @property
-    def xhat(self) -> slice:
-        return slice(self.n, 2 * self.n)
+    def e(self) -> slice:
+        return slice(self.n, self.n + self.p)
 
     @property
     def s(self) -> slice:
-        return slice(2 * self.n, 2 * self.n + self.r)
-
-    @property
-    def e(self) -> slice:
-        return slice(2 * self.n + self.r, 3 * self.n + self.r)
+        return slice(self.n + self.p, self.n + self.p + self.r)
 
 
-def _observer_blocks(P: ProtocolMatrices) -> tuple[np.ndarray, np.ndarray]:
-    """(H, Fh): ``xhat(k+1) = H x + Fh xhat + B u`` when the measured outputs are ``C x``."""
-    if not P.reduced:
-        return P.L @ P.C, P.F
-    n, p = P.A.shape[0], P.p
-    H = np.empty((n, n))
-    H[:p, :p] = P.L @ P.A[p:, :p]  # Lbar A21: the innovation ybar - A21 x1hat = A21 (x1 - x1hat)
-    H[:p, p:] = P.A[:p, p:]
-    H[p:] = P.A[p:]  # the estimate's y part is the next measured output
-    Fh = np.zeros((n, n))
-    Fh[:p, :p] = P.F
-    return H, Fh
+def _coupling_maps(P: ProtocolMatrices) -> tuple[np.ndarray, np.ndarray]:
+    """(Kp, Bp) with ``B K c = (c Kp) Bp`` for a coupling row c: K' on K's nonzero rows when fewer than n, else (I, K'B').
+
+    An input whose row of K is zero is exactly zero (``0 * c = 0``), so dropping it changes no bit.
+    """
+    n = P.A.shape[0]
+    driven = np.flatnonzero(np.any(P.K != 0, axis=1))
+    if driven.size < n:
+        return np.ascontiguousarray(P.K[driven].T), np.ascontiguousarray(P.B[:, driven].T)
+    return np.eye(n), P.K.T @ P.B.T
 
 
 def step_blocks(P: ProtocolMatrices, width: int | None = None) -> StepBlocks:
-    """The :class:`StepBlocks` of the protocol ``P``; ``width`` pads the row (default: ``3 n + r``)."""
-    n, m = P.B.shape
-    r = min(n, m)
-    Kp, Bp = (P.K.T, P.B.T) if m < n else (np.eye(n), P.K.T @ P.B.T)
-    H, Fh = _observer_blocks(P)
-    need = 3 * n + r
+    """The :class:`StepBlocks` of the protocol ``P``; ``width`` pads the row (default and minimum: ``n + p + r``)."""
+    n, p = P.A.shape[0], P.p
+    Kp, Bp = _coupling_maps(P)
+    r = Kp.shape[1]
+    need = n + p + r
     width = need if width is None else max(int(width), need)
+    xs, es, ss = slice(0, n), slice(n, n + p), slice(n + p, need)
     M = np.zeros((width, width))
-    xs, hs, ss, es = slice(0, n), slice(n, 2 * n), slice(2 * n, 2 * n + r), slice(2 * n + r, need)
-    M[xs, xs], M[xs, hs], M[xs, ss], M[xs, es] = P.A.T, H.T, H.T @ Kp, (P.A - H).T
-    M[hs, hs], M[hs, ss], M[hs, es] = Fh.T, Fh.T @ Kp, -Fh.T
-    M[ss, xs], M[ss, hs], M[ss, ss] = Bp, Bp, Bp @ Kp
-    return StepBlocks(M, np.ascontiguousarray(Kp), n, r, width)
+    M[xs, xs], M[xs, ss] = P.A.T, P.A.T @ Kp
+    M[es, es], M[es, ss] = P.F.T, -P.F.T @ Kp[:p]
+    M[ss, xs], M[ss, ss] = Bp, Bp @ Kp
+    return StepBlocks(M, Kp, Bp, n, p, r, width)
 
 
 def matmul_rows_into(a: np.ndarray, M: np.ndarray, out: np.ndarray) -> np.ndarray:

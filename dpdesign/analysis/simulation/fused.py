@@ -1,19 +1,21 @@
 """The time loop of one chunk of trials as one block product per step (outputs measured from the plant).
 
-Each agent of each trial is one row ``[x | xhat | s | e]`` of an (N, trials, width) array
-and the step is one product with the matrix of
-:func:`~dpdesign.model.protocol.step_blocks`; what it needs from the network is
-``s``, the coupling through ``Kp``::
+Each agent of each trial is one row ``[x | e | s]`` of an (N, trials, width) array (its
+state, its estimation error ``e = x - xhat`` and what the coupling contributes) and the
+step is one product with the matrix of :func:`~dpdesign.model.protocol.step_blocks`.
+What it needs from the network is ``s``, the coupling through ``Kp``::
 
     s_i = sum_j a_ij w_j - d_i v_i,   w_j = theta_j Kp = v_j + c_j g_j^k (eta_j Kp),   v_i = xhat_i Kp,
 
-one sparse product with ``r`` columns per trial (``r = m`` when the agents have fewer
-inputs than states).  The noise is turned into ``eta Kp`` in the layout it is drawn in
-(trial, agent), so only those ``r`` columns are transposed.  This is the protocol of
-:mod:`~dpdesign.model.protocol` when the outputs are the plant's own (``y = C x``); runs
-with exogenous or offset outputs take the per-equation loop of
-:mod:`~dpdesign.analysis.simulation.chunk`.  The noise is the same stream; the results
-agree with that loop to rounding.
+one sparse product with ``[A_G, -D]`` on ``[w; v]``, ``r`` columns per trial (``r`` is
+the number of inputs K drives, when fewer than the n states).  The noise is mapped by
+``Kp`` in the layout it is drawn in (trial, agent), so only those ``r`` columns are
+transposed.  This is the protocol of :mod:`~dpdesign.model.protocol` when the outputs are
+the plant's own (``y = C x``); runs with exogenous or offset outputs take the
+per-equation loop of :mod:`~dpdesign.analysis.simulation.chunk`.  The noise is the same
+stream; the results agree with that loop to rounding.  Every product has a shape fixed by
+the run (fixed BLAS row blocks, a CSR product summing each row in order), so a trial's
+result does not depend on the chunk it runs in.
 
 References
 ----------
@@ -32,9 +34,9 @@ from dpdesign.model.protocol import StepBlocks, matmul_rows_into, step_blocks
 __all__ = ["initial_rows", "run_fused"]
 
 
-def _width(n: int, r: int) -> int:
-    """Row length of the block product: ``3 n + r``, except 7 -> 8 (OpenBLAS runs (rows, 8) @ (8, 8) faster than 7)."""
-    need = 3 * n + r
+def _width(n: int, p: int, r: int) -> int:
+    """Row length of the block product: ``n + p + r``, except 7 -> 8 (OpenBLAS runs (rows, 8) @ (8, 8) faster than 7)."""
+    need = n + p + r
     return 8 if need == 7 else need
 
 
@@ -42,10 +44,16 @@ def initial_rows(S: StepBlocks, x0: np.ndarray, xhat0: np.ndarray, Tc: int) -> n
     """(N, Tc, width) rows at step 0: every trial at ``x0`` with estimate ``xhat0`` ((N, n) each)."""
     Z = np.zeros((x0.shape[0], Tc, S.width))
     Z[:, :, S.x] = x0[:, None, :]
-    Z[:, :, S.xhat] = xhat0[:, None, :]
+    Z[:, :, S.e] = (x0 - xhat0)[:, None, : S.p]
     Z[:, :, S.s] = (xhat0 @ S.Kp)[:, None, :]
-    Z[:, :, S.e] = (x0 - xhat0)[:, None, :]
     return Z
+
+
+def estimates(S: StepBlocks, rows: np.ndarray) -> np.ndarray:
+    """``xhat = x - [e, 0]`` of (..., width) rows."""
+    xhat = np.array(rows[..., S.x])
+    xhat[..., : S.p] -= rows[..., S.e]
+    return xhat
 
 
 def _column_squares(Z: np.ndarray) -> np.ndarray:
@@ -68,8 +76,9 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     ``noise`` is the chunk's stream.  Returns (cons, obs, xs, hs, ths) as the per-equation loop does.
     """
     P, N, Tc, steps = job.P, job.x0.shape[0], job.t1 - job.t0, job.steps
-    n, m = P.B.shape
-    S = step_blocks(P, _width(n, min(m, n)))
+    n = P.A.shape[0]
+    S = step_blocks(P)
+    S = step_blocks(P, _width(n, S.p, S.r))
     r = S.r
     x0 = np.asarray(job.x0, float)
     # xhat(0) = 0, or [x1hat(0); y(0)] = [0; C x0] for the reduced observer (eq. (25))
@@ -86,8 +95,8 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     ths = np.empty((steps, Na, Tc, n)) if keep else None
     cons = np.empty((steps + 1, Tc))
     obs = np.empty((steps + 1, Tc))
-    ek = np.empty((Tc, N, r))
     eta = np.empty((Tc, N, n))
+    ek = np.empty((Tc, N, r))
     wv = np.empty((2 * N, Tc, r))
     w_items, v_items = _items(wv[:N], slice(0, r)).reshape(N, Tc), _items(wv[N:], slice(0, r))
     ek_items = _items(ek, slice(0, r)).reshape(Tc, N)
@@ -104,7 +113,7 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
             cons[k] = _column_squares(x).sum(axis=1)
             del x
         if keep:
-            xs[k], hs[k] = Z[sel, :, S.x], Z[sel, :, S.xhat]
+            xs[k], hs[k] = Z[sel, :, S.x], estimates(S, Z[sel])
         if tick is not None:
             tick()
         if k == steps:
@@ -124,11 +133,11 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
         matmul_rows_into(Z.reshape(-1, S.width), S.M, Znext.reshape(-1, S.width))
         Z, Znext = Znext, Z
         if job.recentre:
-            # remove the agreement trajectory [m, m]: the network mean of x, with its exact estimate
+            # remove the agreement trajectory: every agent at the network mean m of x with an
+            # exact estimate (e unchanged, v = xhat Kp shifted by m Kp)
             flat = Z.reshape(N, -1)
             mean = (np.add.reduce(flat, axis=0) / N).reshape(Tc, S.width)
             shift[:, S.x] = mean[:, S.x]
-            shift[:, S.xhat] = mean[:, S.x]
             shift[:, S.s] = mean[:, S.x] @ S.Kp
             flat -= shift.reshape(1, -1)
     return cons, obs, xs, hs, ths
