@@ -194,12 +194,15 @@ class StepBlocks:
     M : (width, width) the step, ``[x | e | v](k+1) = [x | e | s](k) @ M``.
     Kp : (n, r) the map of a broadcast into the coupling: ``K'`` on the driven inputs, or ``I_n``.
     Bp : (r, n) ``B u = s Bp``.
+    read : the coordinates of a broadcast the coupling reads (Kp's nonzero rows; a zero
+        row multiplies its coordinate by exactly 0).
     n, p, r, width : state, error and coupling dimensions and the row length.
     """
 
     M: np.ndarray
     Kp: np.ndarray
     Bp: np.ndarray
+    read: np.ndarray
     n: int
     p: int
     r: int
@@ -242,7 +245,7 @@ def step_blocks(P: ProtocolMatrices, width: int | None = None) -> StepBlocks:
     M[xs, xs], M[xs, ss] = P.A.T, P.A.T @ Kp
     M[es, es], M[es, ss] = P.F.T, -P.F.T @ Kp[:p]
     M[ss, xs], M[ss, ss] = Bp, Bp @ Kp
-    return StepBlocks(M, Kp, Bp, n, p, r, width)
+    return StepBlocks(M, Kp, Bp, np.flatnonzero(np.any(Kp != 0, axis=1)), n, p, r, width)
 
 
 def matmul_rows_into(a: np.ndarray, M: np.ndarray, out: np.ndarray) -> np.ndarray:

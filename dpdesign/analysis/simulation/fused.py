@@ -1,21 +1,27 @@
 """The time loop of one chunk of trials as one block product per step (outputs measured from the plant).
 
-Each agent of each trial is one row ``[x | e | s]`` of an (N, trials, width) array (its
-state, its estimation error ``e = x - xhat`` and what the coupling contributes) and the
-step is one product with the matrix of :func:`~dpdesign.model.protocol.step_blocks`.
-What it needs from the network is ``s``, the coupling through ``Kp``::
+When every agent measures its own plant (``y = C x``) the step is linear in each agent's
+state ``x``, its estimation error ``e = x - xhat`` and what the coupling contributes, ``s``
+(:func:`~dpdesign.model.protocol.step_blocks`).  Two facts of that block form make the loop
+short:
 
-    s_i = sum_j a_ij w_j - d_i v_i,   w_j = theta_j Kp = v_j + c_j g_j^k (eta_j Kp),   v_i = xhat_i Kp,
+- ``e(k+1) = F e(k)`` involves neither the noise nor the coupling (each agent knows its own
+  input), and every trial starts from the same ``x0`` and ``xhat(0)``: the error is the same
+  in every trial, propagated once per agent as an (N, p) array;
+- the coupling reads a broadcast only through ``Kp``: ``s_i = sum_j a_ij w_j - d_i v_i`` with
+  ``w_j = theta_j Kp = v_j + c_j g_j^k (eta_j Kp)`` and ``v_i = xhat_i Kp = x_i Kp - e_i Kp``.
 
-one sparse product with ``[A_G, -D]`` on ``[w; v]``, ``r`` columns per trial (``r`` is
-the number of inputs K drives, when fewer than the n states).  The noise is mapped by
-``Kp`` in the layout it is drawn in (trial, agent), so only those ``r`` columns are
-transposed.  This is the protocol of :mod:`~dpdesign.model.protocol` when the outputs are
-the plant's own (``y = C x``); runs with exogenous or offset outputs take the
-per-equation loop of :mod:`~dpdesign.analysis.simulation.chunk`.  The noise is the same
-stream; the results agree with that loop to rounding.  Every product has a shape fixed by
-the run (fixed BLAS row blocks, a CSR product summing each row in order), so a trial's
-result does not depend on the chunk it runs in.
+So each agent of each trial is one row ``[x | x Kp]`` of an (N, trials, n + r) array,
+advanced by one product with the ``[x | s]`` block of the step matrix (``s`` in the
+``x Kp`` columns on input); the coupling is one sparse product with ``[A_G, -D]`` on
+``[w; v]``, ``r`` columns per trial (``r``: the inputs K drives, when fewer than the n
+states); the noise is mapped by ``Kp`` in the layout it is drawn in (trial, agent), so only
+``r`` columns are transposed, and only the coordinates ``Kp`` reads are signed.  Runs with
+exogenous or offset outputs take the per-equation loop of
+:mod:`~dpdesign.analysis.simulation.chunk`; the noise is the same stream, and the results
+agree with that loop to rounding.  Every product has a shape fixed by the run (fixed BLAS
+row blocks; a CSR product sums each row in order), so a trial's result does not depend on
+the chunk it runs in.
 
 References
 ----------
@@ -31,29 +37,13 @@ import numpy as np
 
 from dpdesign.model.protocol import StepBlocks, matmul_rows_into, step_blocks
 
-__all__ = ["initial_rows", "run_fused"]
+__all__ = ["run_fused", "trial_step"]
 
 
-def _width(n: int, p: int, r: int) -> int:
-    """Row length of the block product: ``n + p + r``, except 7 -> 8 (OpenBLAS runs (rows, 8) @ (8, 8) faster than 7)."""
-    need = n + p + r
-    return 8 if need == 7 else need
-
-
-def initial_rows(S: StepBlocks, x0: np.ndarray, xhat0: np.ndarray, Tc: int) -> np.ndarray:
-    """(N, Tc, width) rows at step 0: every trial at ``x0`` with estimate ``xhat0`` ((N, n) each)."""
-    Z = np.zeros((x0.shape[0], Tc, S.width))
-    Z[:, :, S.x] = x0[:, None, :]
-    Z[:, :, S.e] = (x0 - xhat0)[:, None, : S.p]
-    Z[:, :, S.s] = (xhat0 @ S.Kp)[:, None, :]
-    return Z
-
-
-def estimates(S: StepBlocks, rows: np.ndarray) -> np.ndarray:
-    """``xhat = x - [e, 0]`` of (..., width) rows."""
-    xhat = np.array(rows[..., S.x])
-    xhat[..., : S.p] -= rows[..., S.e]
-    return xhat
+def trial_step(S: StepBlocks) -> np.ndarray:
+    """The (n + r, n + r) block of ``S.M`` on ``[x | s] -> [x | x Kp]``: ``x' = x A' + s Bp``, ``x' Kp``."""
+    idx = np.r_[np.arange(S.n), S.n + S.p + np.arange(S.r)]
+    return np.ascontiguousarray(S.M[np.ix_(idx, idx)])
 
 
 def _column_squares(Z: np.ndarray) -> np.ndarray:
@@ -68,6 +58,51 @@ def _items(a: np.ndarray, cols: slice) -> np.ndarray:
     return a.reshape(-1, a.shape[-1])[:, cols].view(np.dtype((np.void, 8 * width)))[:, 0]
 
 
+class _NoiseMap:
+    """``ek = c g^k (eta Kp)`` in the layout the noise is drawn in, touching only the coordinates the coupling reads.
+
+    Laplace variates come as magnitudes and sign bytes: only the read coordinates are
+    signed unless the broadcasts are recorded (``keep``).  With one coordinate read and
+    one coupling column, ``eta Kp`` is a product with one number, merged with the scale.
+    """
+
+    def __init__(self, S: StepBlocks, Tc: int, N: int, keep: bool, laplace: bool):
+        self.S, self.keep, self.laplace = S, keep, laplace
+        self.all = S.read.size == S.n
+        self.one = S.read.size == 1 and S.r == 1
+        self.col = int(S.read[0]) if S.read.size == 1 else None
+        self.Kread = np.ascontiguousarray(S.Kp[S.read])
+        self.part = None if self.all else np.empty((Tc, N, S.read.size))
+
+    def map(self, noise: Any, eta: np.ndarray, signs: np.ndarray, ek: np.ndarray, scale: np.ndarray) -> None:
+        """Draw the next step into ``eta`` (signed wholly when kept or all read) and set ``ek``."""
+        Tc, N, _ = eta.shape
+        read, r = self.S.read, self.S.r
+        src = eta if self.all else None
+        if not self.laplace:
+            noise.next_trials(out=eta)
+        else:
+            noise.next_parts(eta, signs)
+            if self.keep or self.all:
+                np.copysign(eta, signs, out=eta)
+            elif self.col is not None:  # the other coordinates are multiplied by exactly zero
+                src = self.part
+                np.copysign(eta[..., self.col], signs[..., self.col], out=src[..., 0])
+            else:
+                src = self.part
+                np.copysign(eta[..., read], signs[..., read], out=src)
+        if src is None:
+            src = self.part
+            src[...] = eta[..., read]
+        K = self.S.Kp if self.all else self.Kread
+        ek2 = ek.reshape(Tc, N * r)
+        if self.one:
+            np.multiply(src.reshape(Tc, N), scale * K[0, 0], out=ek2)
+            return
+        matmul_rows_into(src.reshape(-1, src.shape[-1]), K, ek.reshape(-1, r))
+        np.multiply(ek2, np.repeat(scale, r), out=ek2)
+
+
 def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None] | None = None):
     """Simulate trials [t0, t1) of ``job`` (a :class:`~dpdesign.analysis.simulation.chunk.Chunk`).
 
@@ -76,16 +111,16 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     ``noise`` is the chunk's stream.  Returns (cons, obs, xs, hs, ths) as the per-equation loop does.
     """
     P, N, Tc, steps = job.P, job.x0.shape[0], job.t1 - job.t0, job.steps
-    n = P.A.shape[0]
     S = step_blocks(P)
-    S = step_blocks(P, _width(n, S.p, S.r))
-    r = S.r
+    n, p, r = S.n, S.p, S.r
+    M, W = trial_step(S), n + r
+    F, Kpe = S.M[S.e, S.e], np.ascontiguousarray(S.Kp[:p])
     x0 = np.asarray(job.x0, float)
-    # xhat(0) = 0, or [x1hat(0); y(0)] = [0; C x0] for the reduced observer (eq. (25))
-    xhat0 = np.zeros_like(x0)
-    if P.reduced:
-        xhat0[:, P.p:] = x0 @ P.C.T
-    Z = initial_rows(S, x0, xhat0, Tc)
+    # xhat(0) = 0, or [x1hat(0); y(0)] = [0; C x0] for the reduced observer (eq. (25)): e(0) = x1(0)
+    e = x0[:, :p].copy()
+    Z = np.empty((N, Tc, W))
+    Z[:, :, :n] = x0[:, None, :]
+    Z[:, :, n:] = (x0 @ S.Kp)[:, None, :]
     Znext = np.empty_like(Z)
     sel = slice(None) if job.agents is None else job.agents
     Na = N if job.agents is None else len(job.agents)
@@ -96,48 +131,50 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     cons = np.empty((steps + 1, Tc))
     obs = np.empty((steps + 1, Tc))
     eta = np.empty((Tc, N, n))
+    signs = np.empty((Tc, N, n), np.int8)
     ek = np.empty((Tc, N, r))
+    mapper = _NoiseMap(S, Tc, N, keep, job.noise == "laplace")
     wv = np.empty((2 * N, Tc, r))
     w_items, v_items = _items(wv[:N], slice(0, r)).reshape(N, Tc), _items(wv[N:], slice(0, r))
     ek_items = _items(ek, slice(0, r)).reshape(Tc, N)
-    shift = np.zeros((Tc, S.width))
+    s_items = _items(Z, slice(n, W)), _items(Znext, slice(n, W))
+    shift = np.zeros((Tc, W))
     c, g = np.asarray(job.c, float), np.asarray(job.g, float)
     for k in range(steps + 1):
-        sq = _column_squares(Z)
-        obs[k] = sq[:, S.e].sum(axis=1)
+        obs[k] = np.einsum("ij,ij->", e, e)  # the same in every trial
         if job.recentre and k:  # x is its own deviation from the network mean (up to rounding)
-            cons[k] = sq[:, S.x].sum(axis=1)
+            cons[k] = _column_squares(Z)[:, :n].sum(axis=1)
         else:
-            x = np.ascontiguousarray(Z[:, :, S.x])
+            x = np.ascontiguousarray(Z[:, :, :n])
             x -= x.mean(axis=0)
             cons[k] = _column_squares(x).sum(axis=1)
             del x
         if keep:
-            xs[k], hs[k] = Z[sel, :, S.x], estimates(S, Z[sel])
+            xs[k] = hs[k] = Z[sel, :, :n]
+            hs[k][..., :p] -= e[sel, None, :]
         if tick is not None:
             tick()
         if k == steps:
             break
-        noise.next_trials(out=eta)  # (Tc, N, n) as drawn
         scale = c * g**k
+        mapper.map(noise, eta, signs, ek, scale)  # ek = scale * (eta Kp), (Tc, N, r) as drawn
         if keep:
             ths[k] = (eta[:, sel] * scale[sel, None]).transpose(1, 0, 2) + hs[k]
-        matmul_rows_into(eta.reshape(-1, n), S.Kp, ek.reshape(-1, r))
-        # contiguous inner loops only: the scale repeated per column, rows moved as items
-        ek2 = ek.reshape(Tc, N * r)
-        np.multiply(ek2, np.repeat(scale, r), out=ek2)
+        np.copyto(v_items, s_items[0])
+        v = wv[N:]
+        v -= (e @ Kpe)[:, None, :]  # v = x Kp - e Kp: xhat Kp
         np.copyto(w_items, ek_items.T)
-        np.copyto(v_items, _items(Z, S.s))
-        np.add(wv[:N], wv[N:], out=wv[:N])
-        np.copyto(_items(Z, S.s), coupling(k, wv).view(np.dtype((np.void, 8 * r))).reshape(-1))
-        matmul_rows_into(Z.reshape(-1, S.width), S.M, Znext.reshape(-1, S.width))
-        Z, Znext = Znext, Z
+        np.add(wv[:N], v, out=wv[:N])
+        np.copyto(s_items[0], coupling(k, wv).view(np.dtype((np.void, 8 * r))).reshape(-1))
+        matmul_rows_into(Z.reshape(-1, W), M, Znext.reshape(-1, W))
+        Z, Znext, s_items = Znext, Z, s_items[::-1]
+        e = e @ F
         if job.recentre:
             # remove the agreement trajectory: every agent at the network mean m of x with an
-            # exact estimate (e unchanged, v = xhat Kp shifted by m Kp)
+            # exact estimate (e unchanged, x Kp shifted by m Kp)
             flat = Z.reshape(N, -1)
-            mean = (np.add.reduce(flat, axis=0) / N).reshape(Tc, S.width)
-            shift[:, S.x] = mean[:, S.x]
-            shift[:, S.s] = mean[:, S.x] @ S.Kp
+            mean = (np.add.reduce(flat, axis=0) / N).reshape(Tc, W)
+            shift[:, :n] = mean[:, :n]
+            shift[:, n:] = mean[:, :n] @ S.Kp
             flat -= shift.reshape(1, -1)
     return cons, obs, xs, hs, ths

@@ -72,13 +72,12 @@ class NoiseStream:
         self._scratch = {blk[1]: (np.empty((blk[1], N, n)), np.empty((blk[1], N, n), np.int8))
                          for blk in self._blocks if blk[3] - blk[2] < blk[1]}
 
-    def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
-        """Standard Laplace variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
+    def next_parts(self, out: np.ndarray, signs: np.ndarray) -> None:
+        """The next step's variates as magnitudes into ``out`` and sign bytes into ``signs`` ((t1 - t0, N, n), C order).
 
-        ``out``: an optional C-ordered float array of that shape to draw into (and return).
+        ``copysign(out, signs)`` is :meth:`next_trials`; a caller that needs some
+        coordinates only signs those.
         """
-        out = np.empty(self._shape) if out is None else out
-        signs = np.empty(self._shape, np.int8)
         for gen, width, a, c, oa, oc in self._blocks:
             if c - a == width:  # a whole block: drawn in place (trial-major slices are contiguous)
                 _draw(gen, out[oa:oc], signs[oa:oc])
@@ -86,6 +85,15 @@ class NoiseStream:
                 buf, sbuf = self._scratch[width]
                 _draw(gen, buf, sbuf)
                 out[oa:oc], signs[oa:oc] = buf[a:c], sbuf[a:c]
+
+    def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Standard Laplace variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
+
+        ``out``: an optional C-ordered float array of that shape to draw into (and return).
+        """
+        out = np.empty(self._shape) if out is None else out
+        signs = np.empty(self._shape, np.int8)
+        self.next_parts(out, signs)
         # the sign of a uniformly random byte is a fair coin, independent of the exponential
         return np.copysign(out, signs, out=out)
 
