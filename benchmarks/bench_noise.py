@@ -4,7 +4,13 @@
    ``Generator.laplace`` of the same count.
 2. ``simulate(record="stats")`` on 2,000 agents (the paper's Example 1 plant on a random
    6-regular graph), 50 trials x 100 steps: simulated variates per second over
-   ``Generator.laplace`` variates per second (goal: at least 1.5).
+   ``Generator.laplace`` variates per second (goal: at least 1.5), with the paper's gains
+   (K drives one input from one coordinate) and with a dense K (every input driven from
+   every coordinate: the general case of the block-product loop).
+
+Each comparison alternates the two timed calls, ``repeat`` times, and reports the ratio of
+their medians: on a shared machine the load moves between calls, and alternating spreads
+it over both.
 """
 
 from __future__ import annotations
@@ -20,33 +26,39 @@ from dpdesign.analysis.simulation.noise import laplace_from_streams
 from dpdesign.examples import example1
 
 
-def best_of(fn, repeat: int = 5) -> float:
-    times = []
+def medians(first, second, repeat: int) -> tuple[float, float]:
+    """Median wall seconds of ``first()`` and ``second()``, called alternately ``repeat`` times."""
+    a, b = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        first()
+        t1 = time.perf_counter()
+        second()
+        a.append(t1 - t0)
+        b.append(time.perf_counter() - t1)
+    return float(np.median(a)), float(np.median(b))
 
 
 def main() -> None:
     gen = np.random.default_rng(0)
     count = 10**7
-    numpy_s = best_of(lambda: gen.laplace(0.0, 1.0, size=count))
-    ours_s = best_of(lambda: laplace_from_streams(1, count))
+    numpy_s, ours_s = medians(lambda: gen.laplace(0.0, 1.0, size=count), lambda: laplace_from_streams(1, count), 5)
     print(f"sampler alone, {count:,} variates: Generator.laplace {numpy_s:.3f} s, dpdesign {ours_s:.3f} s, "
           f"ratio {numpy_s / ours_s:.2f}")
 
     ex = example1()
     G = nx.random_regular_graph(6, 2000, seed=2)  # lambda_2 ~ 1.5 > 1.11: the paper's K agrees
-    d = dp.analyze(ex.A, ex.B, ex.C, G, K=ex.K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
+    dense_K = np.array([[0.18, 0.01], [0.01, 0.1]])  # agrees on [1.5, 10.5] too; reads both coordinates
     steps, trials, N, n = 100, 50, 2000, 2
     variates = steps * trials * N * n
-    raw = best_of(lambda: gen.laplace(0.0, 1.0, size=variates), 3)
-    sim = best_of(lambda: simulate(d, steps=steps, trials=trials, rng=1, record="stats"), 3)
-    print(f"simulate, 2,000 agents x {trials} trials x {steps} steps ({variates:,} variates): "
-          f"Generator.laplace {raw:.3f} s, simulate {sim:.3f} s, "
-          f"ratio simulate / Generator.laplace (variates per second) {raw / sim:.2f}")
+    for label, K in (("paper's K", ex.K), ("dense K", dense_K)):
+        d = dp.analyze(ex.A, ex.B, ex.C, G, K=K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
+        simulate(d, steps=2, trials=trials, rng=1, record="stats")  # first-call costs out of the timing
+        raw, sim = medians(lambda: gen.laplace(0.0, 1.0, size=variates),
+                           lambda: simulate(d, steps=steps, trials=trials, rng=1, record="stats"), 7)
+        print(f"simulate ({label}), 2,000 agents x {trials} trials x {steps} steps ({variates:,} variates): "
+              f"Generator.laplace {raw:.3f} s, simulate {sim:.3f} s, "
+              f"ratio simulate / Generator.laplace (variates per second, medians of 7) {raw / sim:.2f}")
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from dpdesign.analysis.simulation.chunk import Chunk, Partial, product_matrix, run_chunk
-from dpdesign.analysis.simulation.memory import DEFAULT_MAX_MEMORY, memory_needed, plan_chunks
+from dpdesign.analysis.simulation.memory import DEFAULT_MAX_MEMORY, FUSED_CACHE_FLOATS, memory_needed, plan_chunks
 from dpdesign.analysis.simulation.signals import draw_sequence, index_dtype, switching_plan
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.parallel import as_executor, run_tasks
@@ -204,7 +204,10 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     per_trial, kept = memory_needed(N, n, trials, steps, record=record, agents=None if agents is None else len(agents))
     if graphs is not None:
         kept += float(trials * steps * np.dtype(index_dtype(graphs.count)).itemsize)  # the recorded sequences
-    n_chunks = plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool)
+    # measured outputs: the block-product loop (see the chunk module), which prefers larger chunks
+    fused = outputs is None and output_offset is None
+    n_chunks = plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool,
+                           **({"cache_floats": FUSED_CACHE_FLOATS} if fused else {}))
 
     start = gen.standard_normal((N, n)) if x0 is None else x0
     entropy = int(gen.integers(2**63))

@@ -15,7 +15,7 @@ import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
 
-__all__ = ["DEFAULT_MAX_MEMORY", "memory_needed", "plan_chunks"]
+__all__ = ["DEFAULT_MAX_MEMORY", "FUSED_CACHE_FLOATS", "memory_needed", "plan_chunks"]
 
 #: Default working-set budget of :func:`~dpdesign.analysis.simulation.simulate`, in bytes (2 GiB).
 DEFAULT_MAX_MEMORY = 2 * 1024**3
@@ -23,8 +23,13 @@ DEFAULT_MAX_MEMORY = 2 * 1024**3
 # (N, trials, n)-sized float arrays alive at once in one time step (states, estimates,
 # broadcasts, noise, control, products and temporaries), counted generously.
 _ARRAYS_PER_STEP = 16
-# Serial runs split trials so one (N, trials, n) array holds about this many floats (1 MiB).
+# Serial runs split trials so one (N, trials, n) array holds about this many floats: 1 MiB
+# for the per-equation loop (cache-sized: a third faster at 10^4 agents), 8 MiB for the
+# block-product loop, whose sparse product gains from more columns per stored entry
+# (Example 1 at 2,000 agents: 50 trials per chunk about 20% faster than 25; one chunk of
+# 20 trials at 20,000 agents 30% faster than four).
 _CACHE_FLOATS = 131_072
+FUSED_CACHE_FLOATS = 1_048_576
 
 
 def _gib(nbytes: float) -> str:
@@ -52,8 +57,12 @@ def memory_needed(N: int, n: int, trials: int, steps: int, *, record: str = "sta
     return per_trial, kept
 
 
-def plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, chunks: int | None, pool: Any) -> int:
-    """Number of trial chunks: as few as the budget allows, at least a few per worker on an executor."""
+def plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, chunks: int | None, pool: Any,
+                cache_floats: int = _CACHE_FLOATS) -> int:
+    """Number of trial chunks: as few as the budget allows, at least a few per worker on an executor.
+
+    Serially, chunks whose (N, trials, n) arrays hold about ``cache_floats`` floats.
+    """
     if kept > _physical_memory():
         raise DpdesignInputError(explain(
             "steps, trials", f"results that fit in this machine's {_gib(_physical_memory())} of memory",
@@ -66,6 +75,6 @@ def plan_chunks(per_trial: float, kept: float, trials: int, max_memory: float, c
     needed = -(-trials // fit)
     if chunks is None and pool is not None:
         chunks = 2 * int(getattr(pool, "_max_workers", 0) or 4)
-    elif chunks is None:  # serial: arrays of about _CACHE_FLOATS stay in cache (a third faster at 10^4 agents)
-        chunks = -(-trials // max(1, _CACHE_FLOATS // (per_trial / (8.0 * _ARRAYS_PER_STEP))))
+    elif chunks is None:  # serial: arrays of about cache_floats floats
+        chunks = -(-trials // max(1, cache_floats // (per_trial / (8.0 * _ARRAYS_PER_STEP))))
     return int(min(trials, max(needed, chunks)))
