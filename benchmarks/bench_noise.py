@@ -55,7 +55,7 @@ def main() -> None:
         d = dp.analyze(ex.A, ex.B, ex.C, G, K=K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
         simulate(d, steps=2, trials=trials, rng=1, record="stats")  # first-call costs out of the timing
         raw, sim = medians(lambda: gen.laplace(0.0, 1.0, size=variates),
-                           lambda: simulate(d, steps=steps, trials=trials, rng=1, record="stats"), 7)
+                           lambda d=d: simulate(d, steps=steps, trials=trials, rng=1, record="stats"), 7)
         print(f"simulate ({label}), 2,000 agents x {trials} trials x {steps} steps ({variates:,} variates): "
               f"Generator.laplace {raw:.3f} s, simulate {sim:.3f} s, "
               f"ratio simulate / Generator.laplace (variates per second, medians of 7) {raw / sim:.2f}")

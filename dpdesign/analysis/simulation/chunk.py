@@ -30,7 +30,7 @@ from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
 from dpdesign.analysis.simulation.noise import NoiseStream
 from dpdesign.model.protocol import ProtocolMatrices, control, estimate, matmul_rows, observer_step
 
-__all__ = ["Chunk", "Partial", "run_chunk", "product_matrix"]
+__all__ = ["Chunk", "Partial", "chunk_noise", "product_matrix", "run_block_product", "run_chunk", "run_per_equation", "stacked_matrix"]
 
 # Below this many agents a dense product with the adjacency beats the sparse one.
 _DENSE_AGENTS = 64
@@ -113,24 +113,46 @@ def _per_trial_squares(a: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->j", flat, flat).reshape(a.shape[1], a.shape[2]).sum(axis=1)
 
 
+def chunk_noise(job: Chunk) -> NoiseStream | GaussianNoiseStream:
+    """The noise stream of the chunk's trials (the design's mechanism)."""
+    stream = GaussianNoiseStream if job.noise == "gaussian" else NoiseStream
+    return stream(job.entropy, job.x0.shape[0], job.P.A.shape[0], job.trials, job.t0, job.t1)
+
+
 def run_chunk(job: Chunk, tick: Callable[[], None] | None = None) -> Partial:
-    """Simulate trials [t0, t1): per-trial statistics and, if kept, the recorded arrays."""
+    """Simulate trials [t0, t1): per-trial statistics and, if kept, the recorded arrays.
+
+    With the plant's own outputs measured, the block-product loop of the fused module;
+    with exogenous or offset outputs, :func:`run_per_equation`.
+    """
+    if job.outputs is None and job.output_offset is None:
+        return run_block_product(job, chunk_noise(job), tick)
+    return run_per_equation(job, chunk_noise(job), tick)
+
+
+def run_block_product(job: Chunk, noise: Any, tick: Callable[[], None] | None = None) -> Partial:
+    """The chunk by :func:`~dpdesign.analysis.simulation.fused.run_fused` (outputs measured from the plant)."""
+    N = job.x0.shape[0]
+    if job.sequence is None:
+        stacked = stacked_matrix(job.adjacency, job.degrees)
+
+        def coupling(k: int, wv: np.ndarray) -> np.ndarray:
+            return stacked @ wv.reshape(2 * N, -1)
+    else:
+        stacks = [stacked_matrix(a, d) for a, d in zip(job.adjacencies, job.degree_table, strict=True)]
+
+        def coupling(k: int, wv: np.ndarray) -> np.ndarray:
+            return _switched_stacked(job.sequence[:, k], stacks, wv)
+
+    return Partial(job.t0, job.t1, *run_fused(job, coupling, noise, tick))
+
+
+def run_per_equation(job: Chunk, noise: Any, tick: Callable[[], None] | None = None) -> Partial:
+    """The chunk one protocol equation at a time (:mod:`dpdesign.model.protocol`), from measured or given outputs."""
     P, N, Tc, steps = job.P, job.x0.shape[0], job.t1 - job.t0, job.steps
     n = P.A.shape[0]
     adj, deg = job.adjacency, job.degrees[:, None, None]
     At, Bt, Ct = P.A.T, P.B.T, P.C.T
-    noise = (GaussianNoiseStream if job.noise == "gaussian" else NoiseStream)(job.entropy, N, n, job.trials, job.t0, job.t1)
-    if job.outputs is None and job.output_offset is None:
-        # the agents measure their own plants: the whole step is one block product (see the fused module)
-        stacked = None if job.sequence is not None else stacked_matrix(adj, job.degrees)
-
-        def coupling(k: int, wv: np.ndarray) -> np.ndarray:
-            if stacked is None:
-                w, v = wv[:N], wv[N:]
-                return _switched_coupling(job, k, w, v).reshape(N, -1)
-            return stacked @ wv.reshape(2 * N, -1)
-
-        return Partial(job.t0, job.t1, *run_fused(job, coupling, noise, tick))
     sel = slice(None) if job.agents is None else job.agents
     Na = N if job.agents is None else len(job.agents)
     xs = np.empty((steps + 1, Na, Tc, n)) if job.keep else None
@@ -181,6 +203,24 @@ def run_chunk(job: Chunk, tick: Callable[[], None] | None = None) -> Partial:
         if job.recentre:
             x, y, x1hat = _remove_agreement(P, x, y, x1hat, Ct)
     return Partial(job.t0, job.t1, cons, obs, xs, hs, ths)
+
+
+def _switched_stacked(col: np.ndarray, stacks: list, wv: np.ndarray) -> np.ndarray:
+    """``[A_l, -D_l] [w; v]`` with graph ``l = col[t]`` for trial t, as (N, Tc * r): trials sorted by graph, one product per graph."""
+    N2, Tc, r = wv.shape
+    if col.size == 1:  # every trial on the same graph
+        return stacks[int(col[0])] @ wv.reshape(N2, -1)
+    order = np.argsort(col, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(col, minlength=len(stacks)))])
+    ordered = wv[:, order]
+    heard = np.empty((N2 // 2, Tc, r))
+    for l, stack in enumerate(stacks):
+        a, b = int(bounds[l]), int(bounds[l + 1])
+        if b > a:
+            heard[:, a:b] = (stack @ ordered[:, a:b].reshape(N2, -1)).reshape(N2 // 2, b - a, r)
+    out = np.empty_like(heard)
+    out[:, order] = heard
+    return out.reshape(N2 // 2, -1)
 
 
 def _switched_coupling(job: Chunk, k: int, theta: np.ndarray, xhat: np.ndarray) -> np.ndarray:

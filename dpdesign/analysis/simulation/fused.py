@@ -175,6 +175,7 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
             flat = Z.reshape(N, -1)
             mean = (np.add.reduce(flat, axis=0) / N).reshape(Tc, W)
             shift[:, :n] = mean[:, :n]
-            shift[:, n:] = mean[:, :n] @ S.Kp
+            # m Kp as a plain sum per trial: a BLAS product's kernel could depend on the number of trials
+            shift[:, n:] = np.sum(mean[:, :n, None] * S.Kp, axis=1)
             flat -= shift.reshape(1, -1)
     return cons, obs, xs, hs, ths
