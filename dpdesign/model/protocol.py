@@ -14,8 +14,9 @@ coordinates ``x1`` from the measured
     x1hat(k+1) = A11 x1hat(k) + A12 y(k) + B1 u(k) + Lbar (ybar(k) - A21 x1hat(k)),
 
 with error dynamics ``A11 - Lbar A21`` on the (n - q)-dimensional error ``x1 - x1hat``; its
-estimate of the whole state is ``[x1hat; y]`` (eq. (25)).  The simulator, the exact pair
-losses and the audit all run this one update, so what is verified is what an agent runs.
+estimate of the whole state is ``[x1hat; y]`` (eq. (25)).  The exact pair losses, the audit and
+the simulator's per-equation loop run this one update, so what is verified is what an agent runs;
+the simulator's block-product loop runs its block form, :func:`step_blocks`, tested against it.
 
 Arrays are in row-vector layout (a state is the last axis), with any leading axes
 (agents, trials, pairs).
@@ -210,14 +211,17 @@ class StepBlocks:
 
     @property
     def x(self) -> slice:
+        """Columns of the state x."""
         return slice(0, self.n)
 
     @property
     def e(self) -> slice:
+        """Columns of the estimation error e."""
         return slice(self.n, self.n + self.p)
 
     @property
     def s(self) -> slice:
+        """Columns of s (input rows) and of ``v = xhat Kp`` (output rows)."""
         return slice(self.n + self.p, self.n + self.p + self.r)
 
 

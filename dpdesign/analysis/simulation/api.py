@@ -5,7 +5,8 @@ the protocol as an agent would (:mod:`dpdesign.model.protocol`): plant, observer
 measured outputs (full order eq. (6), or reduced order eq. (24) with ``ybar(k) = y(k+1) -
 A22 y(k) - B2 u(k)``), broadcasts ``theta_i = xhat_i + eta_i`` and the control ``u_i = K
 sum_j a_ij (theta_j - xhat_i)``.  The time loop of a chunk of trials is
-:mod:`~dpdesign.analysis.simulation.chunk`, the noise stream
+:mod:`~dpdesign.analysis.simulation.chunk` (with the plant's own outputs, the block
+product of :mod:`~dpdesign.analysis.simulation.fused`), the noise stream
 :mod:`~dpdesign.analysis.simulation.noise`, the memory budget and the chunking
 :mod:`~dpdesign.analysis.simulation.memory`, the graph sequences of switching runs
 :mod:`~dpdesign.analysis.simulation.signals`.

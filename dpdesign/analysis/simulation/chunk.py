@@ -3,8 +3,12 @@
 Arrays are laid out (agents, trials, dim) so one sparse product with the adjacency
 couples all agents of all trials; there is no Python loop over agents or trials in the
 time loop.  Directed graphs need nothing else: row i of the adjacency lists agent i's
-in-neighbours, so ``A_G @ theta`` is what each agent hears.  Each agent's estimate,
-control and observer update are those of :mod:`dpdesign.model.protocol`.
+in-neighbours, so ``A_G @ theta`` is what each agent hears.  Two loops: when the agents
+measure their own plants, the block-product loop of
+:mod:`~dpdesign.analysis.simulation.fused` (the whole step as one product with the
+block form of the protocol, :func:`~dpdesign.model.protocol.step_blocks`); with exogenous
+or offset outputs, :func:`run_per_equation`, whose estimate, control and observer update
+are the functions of :mod:`dpdesign.model.protocol`.  The two agree to rounding (tested).
 
 Switching topologies.  When a graph ``G_sigma(k)`` is active at step k, agent i applies
 ``u_i = K (sum_j a_ij(sigma(k)) theta_j - d_i(sigma(k)) xhat_i)``.  Each trial may follow
