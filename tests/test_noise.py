@@ -50,3 +50,13 @@ def test_other_entropy_other_noise():
     a = NoiseStream(1, 4, 2, 10, 0, 10).next()
     b = NoiseStream(2, 4, 2, 10, 0, 10).next()
     assert not np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("N, n, trials", [(2000, 2, 50), (700, 3, 40), (16, 1, 300)])
+def test_joined_sign_words_are_the_per_block_sign_bytes(N, n, trials):
+    # whole blocks of a multiple of 8 variates take their sign bytes in one copy: the same variates
+    joined, per_block = NoiseStream(5, N, n, trials, 0, trials), NoiseStream(5, N, n, trials, 0, trials)
+    assert joined._joined
+    per_block._joined = False
+    for _ in range(3):
+        assert np.array_equal(joined.next(), per_block.next())

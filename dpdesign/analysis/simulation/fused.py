@@ -160,11 +160,15 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
         mapper.map(noise, eta, signs, ek, scale)  # ek = scale * (eta Kp), (Tc, N, r) as drawn
         if keep:
             ths[k] = (eta[:, sel] * scale[sel, None]).transpose(1, 0, 2) + hs[k]
-        np.copyto(v_items, s_items[0])
-        v = wv[N:]
-        v -= (e @ Kpe)[:, None, :]  # v = x Kp - e Kp: xhat Kp
-        np.copyto(w_items, ek_items.T)
-        np.add(wv[:N], v, out=wv[:N])
+        corr = e @ Kpe  # v = x Kp - e Kp: xhat Kp
+        if r == 1:  # single columns: read in place (strided, transposed), no copies
+            np.subtract(Z[:, :, n], corr, out=wv[N:, :, 0])
+            np.add(ek[:, :, 0].T, wv[N:, :, 0], out=wv[:N, :, 0])
+        else:
+            np.copyto(v_items, s_items[0])
+            wv[N:] -= corr[:, None, :]
+            np.copyto(w_items, ek_items.T)
+            np.add(wv[:N], wv[N:], out=wv[:N])
         np.copyto(s_items[0], coupling(k, wv).view(np.dtype((np.void, 8 * r))).reshape(-1))
         matmul_rows_into(Z.reshape(-1, W), M, Znext.reshape(-1, W))
         Z, Znext, s_items = Znext, Z, s_items[::-1]

@@ -71,6 +71,8 @@ class NoiseStream:
         # a block cut by the chunk's edge is drawn whole into scratch (its stream must stay in step)
         self._scratch = {blk[1]: (np.empty((blk[1], N, n)), np.empty((blk[1], N, n), np.int8))
                          for blk in self._blocks if blk[3] - blk[2] < blk[1]}
+        # whole blocks of a multiple of 8 variates: their raw sign words are the sign bytes, joined in one copy
+        self._joined = not self._scratch and all(width * N * n % 8 == 0 for _, width, *_ in self._blocks)
 
     def next_parts(self, out: np.ndarray, signs: np.ndarray) -> None:
         """The next step's variates as magnitudes into ``out`` and sign bytes into ``signs`` ((t1 - t0, N, n), C order).
@@ -78,6 +80,13 @@ class NoiseStream:
         ``copysign(out, signs)`` is :meth:`next_trials`; a caller that needs some
         coordinates only signs those.
         """
+        if self._joined:
+            words = []
+            for gen, width, _, _, oa, oc in self._blocks:
+                gen.standard_exponential(out=out[oa:oc])
+                words.append(gen.bit_generator.random_raw(width * out[0].size // 8))
+            np.concatenate(words, out=signs.reshape(-1).view(np.uint64))
+            return
         for gen, width, a, c, oa, oc in self._blocks:
             if c - a == width:  # a whole block: drawn in place (trial-major slices are contiguous)
                 _draw(gen, out[oa:oc], signs[oa:oc])
