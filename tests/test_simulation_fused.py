@@ -68,14 +68,19 @@ class FixedNoise:
         return np.ascontiguousarray(self._take().transpose(1, 0, 2))
 
 
-def protocol(rng: np.random.Generator, n: int, p: int | None, m: int, zero_row: bool) -> ProtocolMatrices:
-    """Random protocol matrices; ``p`` is None for full order, else the reduced observer's n - q."""
+def protocol(rng: np.random.Generator, n: int, p: int | None, m: int, zero_row: str) -> ProtocolMatrices:
+    """Random protocol matrices; ``p`` is None for full order, else the reduced observer's n - q.
+
+    ``zero_row``: "none", "one" (a zero row of K, when m > 1) or "all" (K = 0).
+    """
     A = rng.uniform(-1, 1, (n, n))
     A *= 1.1 / max(np.max(np.abs(np.linalg.eigvals(A))), 1e-9)  # mildly unstable: the agreement grows
     B = rng.uniform(-1, 1, (n, m))
     K = rng.uniform(-0.5, 0.5, (m, n))
-    if zero_row and m > 1:
+    if zero_row == "one" and m > 1:
         K[rng.integers(m)] = 0.0
+    elif zero_row == "all":
+        K[:] = 0.0
     if p is None:
         C = rng.uniform(-1, 1, (int(rng.integers(1, n + 1)), n))
         L = rng.uniform(-0.5, 0.5, (n, C.shape[0]))
@@ -148,9 +153,9 @@ def squares(a: np.ndarray) -> np.ndarray:
 cases = st.fixed_dictionaries({
     "seed": st.integers(0, 2**32 - 1),
     "observer": st.sampled_from([None, 1, 2]),  # full, reduced with n - q = 1, 2
-    "n": st.integers(2, 4),
+    "n": st.integers(1, 4),
     "m": st.integers(1, 5),
-    "zero_row": st.booleans(),
+    "zero_row": st.sampled_from(["none", "one", "one", "all"]),
     "kind": st.sampled_from(["undirected", "directed", "switching"]),
     "noise": st.sampled_from(["laplace", "gaussian"]),
     "N": st.integers(3, 6),
@@ -159,7 +164,7 @@ cases = st.fixed_dictionaries({
 
 
 def draw(case):
-    n = max(case["n"], 3) if case["observer"] == 2 else case["n"]
+    n = case["n"] if case["observer"] is None else max(case["n"], case["observer"] + 1)
     rng = np.random.default_rng(case["seed"])
     P = protocol(rng, n, case["observer"], min(case["m"], n + 1), case["zero_row"])
     N, Tc = case["N"], case["Tc"]
@@ -247,12 +252,13 @@ def test_step_blocks_are_one_step_of_the_agents_functions(case):
     close(out[:, S.s], h_next @ S.Kp, scale)
     # the coupling maps: B K c = (c Kp) Bp, on only the inputs K drives
     close((coupling @ S.Kp) @ S.Bp, u @ P.B.T, scale)
-    assert S.r == min(n, np.count_nonzero(np.any(P.K != 0, axis=1)))
+    # (K = 0 keeps one zero input)
+    assert S.r == max(1, min(n, np.count_nonzero(np.any(P.K != 0, axis=1))))
 
 
 @pytest.mark.parametrize("zero", [[0], [1], [0, 1]])
 def test_a_zero_row_of_k_drops_that_input_and_a_zero_column_that_coordinate(zero):
-    P = protocol(np.random.default_rng(3), 3, None, 3, False)
+    P = protocol(np.random.default_rng(3), 3, None, 3, "none")
     K = P.K.copy()
     K[zero] = 0.0
     S = step_blocks(ProtocolMatrices(P.A, P.B, P.C, K, P.L, P.F, False, 3))

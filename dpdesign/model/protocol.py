@@ -231,7 +231,8 @@ def _coupling_maps(P: ProtocolMatrices) -> tuple[np.ndarray, np.ndarray]:
     An input whose row of K is zero is exactly zero (``0 * c = 0``), so dropping it changes no bit.
     """
     n = P.A.shape[0]
-    driven = np.flatnonzero(np.any(P.K != 0, axis=1))
+    # K = 0 keeps one (zero) input, so the coupling has a column
+    driven = np.flatnonzero(np.any(P.K != 0, axis=1)) if np.any(P.K != 0) else np.arange(1)
     if driven.size < n:
         return np.ascontiguousarray(P.K[driven].T), np.ascontiguousarray(P.B[:, driven].T)
     return np.eye(n), P.K.T @ P.B.T

@@ -88,9 +88,12 @@ class _NoiseMap:
             elif self.col is not None:  # the other coordinates are multiplied by exactly zero
                 src = self.part
                 np.copysign(eta[..., self.col], signs[..., self.col], out=src[..., 0])
-            else:
+            elif read.size:
                 src = self.part
                 np.copysign(eta[..., read], signs[..., read], out=src)
+        if read.size == 0:  # K = 0: the coupling reads nothing
+            ek[...] = 0.0
+            return
         if src is None:
             src = self.part
             src[...] = eta[..., read]
