@@ -138,8 +138,6 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     ek = np.empty((Tc, N, r))
     mapper = _NoiseMap(S, Tc, N, keep, job.noise == "laplace")
     wv = np.empty((2 * N, Tc, r))
-    w_items, v_items = _items(wv[:N], slice(0, r)).reshape(N, Tc), _items(wv[N:], slice(0, r))
-    ek_items = _items(ek, slice(0, r)).reshape(Tc, N)
     s_items = _items(Z, slice(n, W)), _items(Znext, slice(n, W))
     shift = np.zeros((Tc, W))
     c, g = np.asarray(job.c, float), np.asarray(job.g, float)
@@ -164,14 +162,10 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
         if keep:
             ths[k] = (eta[:, sel] * scale[sel, None]).transpose(1, 0, 2) + hs[k]
         corr = e @ Kpe  # v = x Kp - e Kp: xhat Kp
-        if r == 1:  # single columns: read in place (strided, transposed), no copies
-            np.subtract(Z[:, :, n], corr, out=wv[N:, :, 0])
-            np.add(ek[:, :, 0].T, wv[N:, :, 0], out=wv[:N, :, 0])
-        else:
-            np.copyto(v_items, s_items[0])
-            wv[N:] -= corr[:, None, :]
-            np.copyto(w_items, ek_items.T)
-            np.add(wv[:N], wv[N:], out=wv[:N])
+        # one coupling column at a time: long inner loops read in place (strided, transposed), no copies
+        for d in range(r):
+            np.subtract(Z[:, :, n + d], corr[:, d:d + 1], out=wv[N:, :, d])
+            np.add(ek[:, :, d].T, wv[N:, :, d], out=wv[:N, :, d])
         np.copyto(s_items[0], coupling(k, wv).view(np.dtype((np.void, 8 * r))).reshape(-1))
         matmul_rows_into(Z.reshape(-1, W), M, Znext.reshape(-1, W))
         Z, Znext, s_items = Znext, Z, s_items[::-1]
