@@ -31,6 +31,7 @@ from dpdesign.analysis.simulation.chunk import (
     run_block_product,
     run_per_equation,
 )
+from dpdesign.analysis.simulation.fused import reached
 from dpdesign.model.protocol import (
     ProtocolMatrices,
     control,
@@ -68,14 +69,23 @@ class FixedNoise:
         return np.ascontiguousarray(self._take().transpose(1, 0, 2))
 
 
-def protocol(rng: np.random.Generator, n: int, p: int | None, m: int, zero_row: str) -> ProtocolMatrices:
+def protocol(rng: np.random.Generator, n: int, p: int | None, m: int, zero_row: str,
+             apart: str = "no") -> ProtocolMatrices:
     """Random protocol matrices; ``p`` is None for full order, else the reduced observer's n - q.
 
-    ``zero_row``: "none", "one" (a zero row of K, when m > 1) or "all" (K = 0).
+    ``zero_row``: "none", "one" (a zero row of K, when m > 1) or "all" (K = 0).  ``apart``:
+    "yes" makes the last coordinate one the input never reaches (a zero row of B and of A off
+    its diagonal), "one-way" lets it still drive the others (the simulator keeps it per trial).
     """
     A = rng.uniform(-1, 1, (n, n))
+    if apart != "no" and n > 1:
+        A[-1, :-1] = 0.0
+        if apart == "yes":
+            A[:-1, -1] = 0.0
     A *= 1.1 / max(np.max(np.abs(np.linalg.eigvals(A))), 1e-9)  # mildly unstable: the agreement grows
     B = rng.uniform(-1, 1, (n, m))
+    if apart != "no" and n > 1:
+        B[-1] = 0.0
     K = rng.uniform(-0.5, 0.5, (m, n))
     if zero_row == "one" and m > 1:
         K[rng.integers(m)] = 0.0
@@ -160,13 +170,14 @@ cases = st.fixed_dictionaries({
     "noise": st.sampled_from(["laplace", "gaussian"]),
     "N": st.integers(3, 6),
     "Tc": st.integers(1, 4),
+    "apart": st.sampled_from(["no", "yes", "one-way"]),
 })
 
 
 def draw(case):
     n = case["n"] if case["observer"] is None else max(case["n"], case["observer"] + 1)
     rng = np.random.default_rng(case["seed"])
-    P = protocol(rng, n, case["observer"], min(case["m"], n + 1), case["zero_row"])
+    P = protocol(rng, n, case["observer"], min(case["m"], n + 1), case["zero_row"], case["apart"])
     N, Tc = case["N"], case["Tc"]
     adjs = graphs(rng, N, case["kind"])
     x0 = rng.standard_normal((N, n))
@@ -268,3 +279,10 @@ def test_a_zero_row_of_k_drops_that_input_and_a_zero_column_that_coordinate(zero
     Kc[0] = 0.0  # two driven inputs, neither reads coordinate 2
     S = step_blocks(ProtocolMatrices(P.A, P.B, P.C, Kc, P.L, P.F, False, 3))
     assert S.r == 2 and list(S.read) == [0, 1]
+
+
+def test_a_coordinate_the_input_never_reaches_is_found_and_one_that_drives_the_others_is_kept():
+    rng = np.random.default_rng(4)
+    for apart, expected in (("yes", [0, 1]), ("one-way", [0, 1, 2]), ("no", [0, 1, 2])):
+        P = protocol(rng, 3, None, 2, "none", apart)
+        assert list(reached(step_blocks(P), P.A)) == expected, apart

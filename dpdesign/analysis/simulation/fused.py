@@ -37,7 +37,7 @@ import numpy as np
 
 from dpdesign.model.protocol import StepBlocks, matmul_rows_into, step_blocks
 
-__all__ = ["run_fused", "trial_step"]
+__all__ = ["reached", "run_fused", "trial_step"]
 
 
 def trial_step(S: StepBlocks) -> np.ndarray:
@@ -106,24 +106,50 @@ class _NoiseMap:
         np.multiply(ek2, np.repeat(scale, r), out=ek2)
 
 
+def reached(S: StepBlocks, A: np.ndarray) -> np.ndarray:
+    """The coordinates of x the coupling reaches (through Bp, then A's nonzero entries), or all of them.
+
+    The others evolve as ``x_U(k+1) = A_UU x_U(k)``, noise-free and the same in every trial,
+    when no reached coordinate reads them (``A_RU = 0``); else every coordinate is kept per trial.
+    """
+    reach = np.any(S.Bp != 0, axis=0)
+    while True:
+        grown = reach | np.any(A[:, reach] != 0, axis=1)
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    R, U = np.flatnonzero(reach), np.flatnonzero(~reach)
+    if R.size == 0 or U.size == 0 or np.any(A[np.ix_(R, U)] != 0):
+        return np.arange(S.n)
+    return R
+
+
 def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None] | None = None):
     """Simulate trials [t0, t1) of ``job`` (a :class:`~dpdesign.analysis.simulation.chunk.Chunk`).
 
     ``coupling(k, wv)`` is ``sum_j a_ij(k) w_j - d_i(k) v_i`` as an (N, Tc * r) array, from
     the (2N, Tc, r) array ``wv`` holding ``w`` (rows ``[0, N)``) over ``v`` (rows ``[N, 2N)``);
     ``noise`` is the chunk's stream.  Returns (cons, obs, xs, hs, ths) as the per-equation loop does.
+    Coordinates of x the noise never reaches (:func:`reached`) are propagated once per agent, like e.
     """
     P, N, Tc, steps = job.P, job.x0.shape[0], job.t1 - job.t0, job.steps
     S = step_blocks(P)
     n, p, r = S.n, S.p, S.r
-    M, W = trial_step(S), n + r
+    R = reached(S, P.A)
+    U, nR = np.setdiff1d(np.arange(n), R), R.size
+    A_RR, KpR, BpR = P.A[np.ix_(R, R)], np.ascontiguousarray(S.Kp[R]), S.Bp[:, R]
+    W = nR + r
+    M = np.zeros((W, W))  # [x_R | s] -> [x_R | x_R Kp_R]: the trial block of S.M
+    M[:nR, :nR], M[:nR, nR:], M[nR:, :nR], M[nR:, nR:] = A_RR.T, A_RR.T @ KpR, BpR, BpR @ KpR
     F, Kpe = S.M[S.e, S.e], np.ascontiguousarray(S.Kp[:p])
+    AUt, KpU = P.A[np.ix_(U, U)].T, np.ascontiguousarray(S.Kp[U])
     x0 = np.asarray(job.x0, float)
     # xhat(0) = 0, or [x1hat(0); y(0)] = [0; C x0] for the reduced observer (eq. (25)): e(0) = x1(0)
     e = x0[:, :p].copy()
+    xU = x0[:, U].copy()
     Z = np.empty((N, Tc, W))
-    Z[:, :, :n] = x0[:, None, :]
-    Z[:, :, n:] = (x0 @ S.Kp)[:, None, :]
+    Z[:, :, :nR] = x0[:, R][:, None, :]
+    Z[:, :, nR:] = (x0[:, R] @ KpR)[:, None, :]
     Znext = np.empty_like(Z)
     sel = slice(None) if job.agents is None else job.agents
     Na = N if job.agents is None else len(job.agents)
@@ -138,20 +164,23 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     ek = np.empty((Tc, N, r))
     mapper = _NoiseMap(S, Tc, N, keep, job.noise == "laplace")
     wv = np.empty((2 * N, Tc, r))
-    s_items = _items(Z, slice(n, W)), _items(Znext, slice(n, W))
+    s_items = _items(Z, slice(nR, W)), _items(Znext, slice(nR, W))
     shift = np.zeros((Tc, W))
     c, g = np.asarray(job.c, float), np.asarray(job.g, float)
     for k in range(steps + 1):
         obs[k] = np.einsum("ij,ij->", e, e)  # the same in every trial
         if job.recentre and k:  # x is its own deviation from the network mean (up to rounding)
-            cons[k] = _column_squares(Z)[:, :n].sum(axis=1)
+            cons[k] = _column_squares(Z)[:, :nR].sum(axis=1) + np.einsum("ij,ij->", xU, xU)
         else:
-            x = np.ascontiguousarray(Z[:, :, :n])
-            x -= x.mean(axis=0)
-            cons[k] = _column_squares(x).sum(axis=1)
-            del x
+            # whole rows (at least 2 columns): a one-column reduction would take another summation order
+            dev = Z - Z.mean(axis=0)
+            dU = xU - xU.mean(axis=0)
+            cons[k] = _column_squares(dev)[:, :nR].sum(axis=1) + np.einsum("ij,ij->", dU, dU)
+            del dev
         if keep:
-            xs[k] = hs[k] = Z[sel, :, :n]
+            xk = np.empty((Na, Tc, n))
+            xk[..., R], xk[..., U] = Z[sel, :, :nR], xU[sel, None, :]
+            xs[k] = hs[k] = xk
             hs[k][..., :p] -= e[sel, None, :]
         if tick is not None:
             tick()
@@ -161,22 +190,23 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
         mapper.map(noise, eta, signs, ek, scale)  # ek = scale * (eta Kp), (Tc, N, r) as drawn
         if keep:
             ths[k] = (eta[:, sel] * scale[sel, None]).transpose(1, 0, 2) + hs[k]
-        corr = e @ Kpe  # v = x Kp - e Kp: xhat Kp
+        corr = e @ Kpe - xU @ KpU  # v = x_R Kp_R - (e Kp - x_U Kp_U): xhat Kp
         # one coupling column at a time: long inner loops read in place (strided, transposed), no copies
         for d in range(r):
-            np.subtract(Z[:, :, n + d], corr[:, d:d + 1], out=wv[N:, :, d])
+            np.subtract(Z[:, :, nR + d], corr[:, d:d + 1], out=wv[N:, :, d])
             np.add(ek[:, :, d].T, wv[N:, :, d], out=wv[:N, :, d])
         np.copyto(s_items[0], coupling(k, wv).view(np.dtype((np.void, 8 * r))).reshape(-1))
         matmul_rows_into(Z.reshape(-1, W), M, Znext.reshape(-1, W))
         Z, Znext, s_items = Znext, Z, s_items[::-1]
-        e = e @ F
+        e, xU = e @ F, xU @ AUt
         if job.recentre:
             # remove the agreement trajectory: every agent at the network mean m of x with an
             # exact estimate (e unchanged, x Kp shifted by m Kp)
             flat = Z.reshape(N, -1)
             mean = (np.add.reduce(flat, axis=0) / N).reshape(Tc, W)
-            shift[:, :n] = mean[:, :n]
+            shift[:, :nR] = mean[:, :nR]
             # m Kp as a plain sum per trial: a BLAS product's kernel could depend on the number of trials
-            shift[:, n:] = np.sum(mean[:, :n, None] * S.Kp, axis=1)
+            shift[:, nR:] = np.sum(mean[:, :nR, None] * KpR, axis=1)
             flat -= shift.reshape(1, -1)
+            xU -= xU.mean(axis=0)
     return cons, obs, xs, hs, ths
