@@ -14,8 +14,9 @@ coordinates ``x1`` from the measured
     x1hat(k+1) = A11 x1hat(k) + A12 y(k) + B1 u(k) + Lbar (ybar(k) - A21 x1hat(k)),
 
 with error dynamics ``A11 - Lbar A21`` on the (n - q)-dimensional error ``x1 - x1hat``; its
-estimate of the whole state is ``[x1hat; y]`` (eq. (25)).  The simulator, the exact pair
-losses and the audit all run this one update, so what is verified is what an agent runs.
+estimate of the whole state is ``[x1hat; y]`` (eq. (25)).  The exact pair losses, the audit and
+the simulator's per-equation loop run this one update, so what is verified is what an agent runs;
+the simulator's block-product loop runs its block form, :func:`step_blocks`, tested against it.
 
 Arrays are in row-vector layout (a state is the last axis), with any leading axes
 (agents, trials, pairs).
@@ -35,10 +36,12 @@ import numpy as np
 from dpdesign.model.system import ReducedCoordinates, System
 
 __all__ = ["ProtocolMatrices", "protocol_matrices", "protocol_pair", "back_map", "estimate", "control", "observer_step",
-           "matmul_rows"]
+           "matmul_rows", "StepBlocks", "step_blocks", "matmul_rows_into"]
 
 # Rows per BLAS call in matmul_rows, per entry of the small matrix.
 _BLOCK_ENTRIES = 262_144
+# Rows per BLAS call in matmul_rows_into: a few per cent of call overhead, a small padded tail.
+_FIXED_ROWS = 2048
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,3 +164,111 @@ def observer_step(P: ProtocolMatrices, x1hat: np.ndarray, y: np.ndarray, y_next:
     ybar = y_next - matmul_rows(y, At[p:, p:]) - Bu[..., p:]
     innovation = ybar - matmul_rows(x1hat, At[:p, p:])
     return matmul_rows(x1hat, At[:p, :p]) + matmul_rows(y, At[p:, :p]) + Bu[..., :p] + matmul_rows(innovation, P.L.T)
+
+
+@dataclass(frozen=True, eq=False)
+class StepBlocks:
+    """The protocol step of one agent as one matrix over its row ``[x | e | s | 0]``.
+
+    When every agent measures its own plant (``y = C x``), the closed loop of one agent is
+    linear in its state ``x``, its estimation error ``e = x - xhat`` and what the coupling
+    contributes, ``s``: ``s = u`` restricted to the inputs K drives (``r`` of them, when
+    fewer than n), else ``s = coupling`` (``r = n``), with ``B u = s Bp``.  In the
+    row-vector layout::
+
+        x(k+1) = A x + B u                 = x A' + s Bp
+        e(k+1) = F e                       = e F'
+        v(k+1) = xhat(k+1) Kp              = x(k+1) Kp - e(k+1) Kp[:p]
+
+    The error recursion is the observer's: full order (eq. (6)) ``xhat(k+1) = A xhat + B u
+    + L (y - C xhat)`` gives ``e(k+1) = (A - L C) e``; reduced order (eqs. (24), (25)), with
+    ``ybar(k) = A21 x1(k)``, gives ``e1(k+1) = (A11 - Lbar A21) e1`` for ``e1 = x1 - x1hat``,
+    while the estimate's y part is the measured output (its error is 0); so ``e`` has ``p``
+    columns (``p = n`` or ``n - q``) and ``xhat = x - [e, 0]``.  ``v = xhat Kp`` is what
+    the coupling needs: ``s_i = sum_j a_ij theta_j Kp - d_i v_i``.  Row layout: ``x`` in
+    columns ``[0, n)``, ``e`` in ``[n, n + p)``, ``s`` (on input) or ``v`` (on output) in
+    ``[n + p, n + p + r)``, then zero padding up to ``width``.  One product ``row @ M`` is
+    the whole step, and the sparse product with the graph has ``r`` columns per trial.
+
+    Attributes
+    ----------
+    M : (width, width) the step, ``[x | e | v](k+1) = [x | e | s](k) @ M``.
+    Kp : (n, r) the map of a broadcast into the coupling: ``K'`` on the driven inputs, or ``I_n``.
+    Bp : (r, n) ``B u = s Bp``.
+    read : the coordinates of a broadcast the coupling reads (Kp's nonzero rows; a zero
+        row multiplies its coordinate by exactly 0).
+    n, p, r, width : state, error and coupling dimensions and the row length.
+    """
+
+    M: np.ndarray
+    Kp: np.ndarray
+    Bp: np.ndarray
+    read: np.ndarray
+    n: int
+    p: int
+    r: int
+    width: int
+
+    @property
+    def x(self) -> slice:
+        """Columns of the state x."""
+        return slice(0, self.n)
+
+    @property
+    def e(self) -> slice:
+        """Columns of the estimation error e."""
+        return slice(self.n, self.n + self.p)
+
+    @property
+    def s(self) -> slice:
+        """Columns of s (input rows) and of ``v = xhat Kp`` (output rows)."""
+        return slice(self.n + self.p, self.n + self.p + self.r)
+
+
+def _coupling_maps(P: ProtocolMatrices) -> tuple[np.ndarray, np.ndarray]:
+    """(Kp, Bp) with ``B K c = (c Kp) Bp`` for a coupling row c: K' on K's nonzero rows when fewer than n, else (I, K'B').
+
+    An input whose row of K is zero is exactly zero (``0 * c = 0``), so dropping it changes no bit.
+    """
+    n = P.A.shape[0]
+    # K = 0 keeps one (zero) input, so the coupling has a column
+    driven = np.flatnonzero(np.any(P.K != 0, axis=1)) if np.any(P.K != 0) else np.arange(1)
+    if driven.size < n:
+        return np.ascontiguousarray(P.K[driven].T), np.ascontiguousarray(P.B[:, driven].T)
+    return np.eye(n), P.K.T @ P.B.T
+
+
+def step_blocks(P: ProtocolMatrices, width: int | None = None) -> StepBlocks:
+    """The :class:`StepBlocks` of the protocol ``P``; ``width`` pads the row (default and minimum: ``n + p + r``)."""
+    n, p = P.A.shape[0], P.p
+    Kp, Bp = _coupling_maps(P)
+    r = Kp.shape[1]
+    need = n + p + r
+    width = need if width is None else max(int(width), need)
+    xs, es, ss = slice(0, n), slice(n, n + p), slice(n + p, need)
+    M = np.zeros((width, width))
+    M[xs, xs], M[xs, ss] = P.A.T, P.A.T @ Kp
+    M[es, es], M[es, ss] = P.F.T, -P.F.T @ Kp[:p]
+    M[ss, xs], M[ss, ss] = Bp, Bp @ Kp
+    return StepBlocks(M, Kp, Bp, np.flatnonzero(np.any(Kp != 0, axis=1)), n, p, r, width)
+
+
+def matmul_rows_into(a: np.ndarray, M: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``a @ M`` into ``out`` (2-D, C-ordered), every BLAS call on the same number of rows.
+
+    Blocks stay below OpenBLAS's threading threshold (see :func:`matmul_rows`), and the last
+    partial block is padded with zero rows to a full one: each row is then computed by the
+    same kernel whatever its position, so the result of a row does not depend on how many
+    rows (agents times trials of a chunk) surround it.  Its number of rows (2048, fewer for
+    a matrix of more than 128 entries) depends only on ``M``'s size.
+    """
+    block = min(_FIXED_ROWS, max(64, (_BLOCK_ENTRIES // max(1, M.size)) // 64 * 64))
+    rows = a.shape[0]
+    full = rows - rows % block
+    for start in range(0, full, block):
+        np.matmul(a[start:start + block], M, out=out[start:start + block])
+    if full < rows:
+        pad = np.zeros((block, a.shape[1]))
+        pad[: rows - full] = a[full:]
+        out[full:] = (pad @ M)[: rows - full]
+    return out

@@ -5,7 +5,8 @@ the protocol as an agent would (:mod:`dpdesign.model.protocol`): plant, observer
 measured outputs (full order eq. (6), or reduced order eq. (24) with ``ybar(k) = y(k+1) -
 A22 y(k) - B2 u(k)``), broadcasts ``theta_i = xhat_i + eta_i`` and the control ``u_i = K
 sum_j a_ij (theta_j - xhat_i)``.  The time loop of a chunk of trials is
-:mod:`~dpdesign.analysis.simulation.chunk`, the noise stream
+:mod:`~dpdesign.analysis.simulation.chunk` (with the plant's own outputs, the block
+product of :mod:`~dpdesign.analysis.simulation.fused`), the noise stream
 :mod:`~dpdesign.analysis.simulation.noise`, the memory budget and the chunking
 :mod:`~dpdesign.analysis.simulation.memory`, the graph sequences of switching runs
 :mod:`~dpdesign.analysis.simulation.signals`.
@@ -34,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from dpdesign.analysis.simulation.chunk import Chunk, Partial, product_matrix, run_chunk
-from dpdesign.analysis.simulation.memory import DEFAULT_MAX_MEMORY, memory_needed, plan_chunks
+from dpdesign.analysis.simulation.memory import DEFAULT_MAX_MEMORY, FUSED_CACHE_FLOATS, memory_needed, plan_chunks
 from dpdesign.analysis.simulation.signals import draw_sequence, index_dtype, switching_plan
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.parallel import as_executor, run_tasks
@@ -204,7 +205,10 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     per_trial, kept = memory_needed(N, n, trials, steps, record=record, agents=None if agents is None else len(agents))
     if graphs is not None:
         kept += float(trials * steps * np.dtype(index_dtype(graphs.count)).itemsize)  # the recorded sequences
-    n_chunks = plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool)
+    # measured outputs: the block-product loop (see the chunk module), which prefers larger chunks
+    fused = outputs is None and output_offset is None
+    n_chunks = plan_chunks(per_trial, kept, trials, float(max_memory), chunks, pool,
+                           **({"cache_floats": FUSED_CACHE_FLOATS} if fused else {}))
 
     start = gen.standard_normal((N, n)) if x0 is None else x0
     entropy = int(gen.integers(2**63))

@@ -71,12 +71,22 @@ class NoiseStream:
         # a block cut by the chunk's edge is drawn whole into scratch (its stream must stay in step)
         self._scratch = {blk[1]: (np.empty((blk[1], N, n)), np.empty((blk[1], N, n), np.int8))
                          for blk in self._blocks if blk[3] - blk[2] < blk[1]}
+        # whole blocks of a multiple of 8 variates: their raw sign words are the sign bytes, joined in one copy
+        self._joined = not self._scratch and all(width * N * n % 8 == 0 for _, width, *_ in self._blocks)
 
-    def next(self) -> np.ndarray:
-        """Standard Laplace variates of the next step, laid out (N, t1 - t0, n) (C order)."""
-        Tc, N, n = self._shape
-        out = np.empty(self._shape)
-        signs = np.empty(self._shape, np.int8)
+    def next_parts(self, out: np.ndarray, signs: np.ndarray) -> None:
+        """The next step's variates as magnitudes into ``out`` and sign bytes into ``signs`` ((t1 - t0, N, n), C order).
+
+        ``copysign(out, signs)`` is :meth:`next_trials`; a caller that needs some
+        coordinates only signs those.
+        """
+        if self._joined:
+            words = []
+            for gen, width, _, _, oa, oc in self._blocks:
+                gen.standard_exponential(out=out[oa:oc])
+                words.append(gen.bit_generator.random_raw(width * out[0].size // 8))
+            np.concatenate(words, out=signs.reshape(-1).view(np.uint64))
+            return
         for gen, width, a, c, oa, oc in self._blocks:
             if c - a == width:  # a whole block: drawn in place (trial-major slices are contiguous)
                 _draw(gen, out[oa:oc], signs[oa:oc])
@@ -84,8 +94,22 @@ class NoiseStream:
                 buf, sbuf = self._scratch[width]
                 _draw(gen, buf, sbuf)
                 out[oa:oc], signs[oa:oc] = buf[a:c], sbuf[a:c]
+
+    def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Standard Laplace variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
+
+        ``out``: an optional C-ordered float array of that shape to draw into (and return).
+        """
+        out = np.empty(self._shape) if out is None else out
+        signs = np.empty(self._shape, np.int8)
+        self.next_parts(out, signs)
         # the sign of a uniformly random byte is a fair coin, independent of the exponential
-        np.copysign(out, signs, out=out)
+        return np.copysign(out, signs, out=out)
+
+    def next(self) -> np.ndarray:
+        """Standard Laplace variates of the next step, laid out (N, t1 - t0, n) (C order)."""
+        Tc, N, n = self._shape
+        out = self.next_trials()
         # Transposing (trials, agents) with each agent's n coordinates as one opaque item is
         # an order of magnitude faster than numpy's strided float transpose for small n.
         items = out.view(np.dtype((np.void, 8 * n))).reshape(Tc, N)

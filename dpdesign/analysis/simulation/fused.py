@@ -1,0 +1,212 @@
+"""The time loop of one chunk of trials as one block product per step (outputs measured from the plant).
+
+When every agent measures its own plant (``y = C x``) the step is linear in each agent's
+state ``x``, its estimation error ``e = x - xhat`` and what the coupling contributes, ``s``
+(:func:`~dpdesign.model.protocol.step_blocks`).  Two facts of that block form make the loop
+short:
+
+- ``e(k+1) = F e(k)`` involves neither the noise nor the coupling (each agent knows its own
+  input), and every trial starts from the same ``x0`` and ``xhat(0)``: the error is the same
+  in every trial, propagated once per agent as an (N, p) array;
+- the coupling reads a broadcast only through ``Kp``: ``s_i = sum_j a_ij w_j - d_i v_i`` with
+  ``w_j = theta_j Kp = v_j + c_j g_j^k (eta_j Kp)`` and ``v_i = xhat_i Kp = x_i Kp - e_i Kp``.
+
+So each agent of each trial is one row ``[x | x Kp]`` of an (N, trials, n + r) array,
+advanced by one product with the ``[x | s]`` block of the step matrix (``s`` in the
+``x Kp`` columns on input); the coupling is one sparse product with ``[A_G, -D]`` on
+``[w; v]``, ``r`` columns per trial (``r``: the inputs K drives, when fewer than the n
+states); the noise is mapped by ``Kp`` in the layout it is drawn in (trial, agent), so only
+``r`` columns are transposed, and only the coordinates ``Kp`` reads are signed.  Runs with
+exogenous or offset outputs take the per-equation loop of
+:mod:`~dpdesign.analysis.simulation.chunk`; the noise is the same stream, and the results
+agree with that loop to rounding.  Every product has a shape fixed by the run (fixed BLAS
+row blocks; a CSR product sums each row in order), so a trial's result does not depend on
+the chunk it runs in.
+
+References
+----------
+Zong et al., eqs. (1), (3), (4), (6), (24), (25).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from dpdesign.model.protocol import StepBlocks, matmul_rows_into, step_blocks
+
+__all__ = ["reached", "run_fused", "trial_step"]
+
+
+def trial_step(S: StepBlocks) -> np.ndarray:
+    """The (n + r, n + r) block of ``S.M`` on ``[x | s] -> [x | x Kp]``: ``x' = x A' + s Bp``, ``x' Kp``."""
+    idx = np.r_[np.arange(S.n), S.n + S.p + np.arange(S.r)]
+    return np.ascontiguousarray(S.M[np.ix_(idx, idx)])
+
+
+def _column_squares(Z: np.ndarray) -> np.ndarray:
+    """(Tc, width): ``sum_i Z[i, t, c]^2`` (over agents: one pass, rows contiguous)."""
+    flat = Z.reshape(Z.shape[0], -1)
+    return np.einsum("ij,ij->j", flat, flat).reshape(Z.shape[1], Z.shape[2])
+
+
+def _items(a: np.ndarray, cols: slice) -> np.ndarray:
+    """The columns ``cols`` of the rows of ``a`` (..., width) as one opaque item per row (copies run per item, not per float)."""
+    width = cols.stop - cols.start
+    return a.reshape(-1, a.shape[-1])[:, cols].view(np.dtype((np.void, 8 * width)))[:, 0]
+
+
+class _NoiseMap:
+    """``ek = c g^k (eta Kp)`` in the layout the noise is drawn in, touching only the coordinates the coupling reads.
+
+    Laplace variates come as magnitudes and sign bytes: only the read coordinates are
+    signed unless the broadcasts are recorded (``keep``).  With one coordinate read and
+    one coupling column, ``eta Kp`` is a product with one number, merged with the scale.
+    """
+
+    def __init__(self, S: StepBlocks, Tc: int, N: int, keep: bool, laplace: bool):
+        self.S, self.keep, self.laplace = S, keep, laplace
+        self.all = S.read.size == S.n
+        self.one = S.read.size == 1 and S.r == 1
+        self.col = int(S.read[0]) if S.read.size == 1 else None
+        self.Kread = np.ascontiguousarray(S.Kp[S.read])
+        self.part = None if self.all else np.empty((Tc, N, S.read.size))
+
+    def map(self, noise: Any, eta: np.ndarray, signs: np.ndarray, ek: np.ndarray, scale: np.ndarray) -> None:
+        """Draw the next step into ``eta`` (signed wholly when kept or all read) and set ``ek``."""
+        Tc, N, _ = eta.shape
+        read, r = self.S.read, self.S.r
+        src = eta if self.all else None
+        if not self.laplace:
+            noise.next_trials(out=eta)
+        else:
+            noise.next_parts(eta, signs)
+            if self.keep or self.all:
+                np.copysign(eta, signs, out=eta)
+            elif self.col is not None:  # the other coordinates are multiplied by exactly zero
+                src = self.part
+                np.copysign(eta[..., self.col], signs[..., self.col], out=src[..., 0])
+            elif read.size:
+                src = self.part
+                np.copysign(eta[..., read], signs[..., read], out=src)
+        if read.size == 0:  # K = 0: the coupling reads nothing
+            ek[...] = 0.0
+            return
+        if src is None:
+            src = self.part
+            src[...] = eta[..., read]
+        K = self.S.Kp if self.all else self.Kread
+        ek2 = ek.reshape(Tc, N * r)
+        if self.one:
+            np.multiply(src.reshape(Tc, N), scale * K[0, 0], out=ek2)
+            return
+        matmul_rows_into(src.reshape(-1, src.shape[-1]), K, ek.reshape(-1, r))
+        np.multiply(ek2, np.repeat(scale, r), out=ek2)
+
+
+def reached(S: StepBlocks, A: np.ndarray) -> np.ndarray:
+    """The coordinates of x the coupling reaches (through Bp, then A's nonzero entries), or all of them.
+
+    The others evolve as ``x_U(k+1) = A_UU x_U(k)``, noise-free and the same in every trial,
+    when no reached coordinate reads them (``A_RU = 0``); else every coordinate is kept per trial.
+    """
+    reach = np.any(S.Bp != 0, axis=0)
+    while True:
+        grown = reach | np.any(A[:, reach] != 0, axis=1)
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    R, U = np.flatnonzero(reach), np.flatnonzero(~reach)
+    if R.size == 0 or U.size == 0 or np.any(A[np.ix_(R, U)] != 0):
+        return np.arange(S.n)
+    return R
+
+
+def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None] | None = None):
+    """Simulate trials [t0, t1) of ``job`` (a :class:`~dpdesign.analysis.simulation.chunk.Chunk`).
+
+    ``coupling(k, wv)`` is ``sum_j a_ij(k) w_j - d_i(k) v_i`` as an (N, Tc * r) array, from
+    the (2N, Tc, r) array ``wv`` holding ``w`` (rows ``[0, N)``) over ``v`` (rows ``[N, 2N)``);
+    ``noise`` is the chunk's stream.  Returns (cons, obs, xs, hs, ths) as the per-equation loop does.
+    Coordinates of x the noise never reaches (:func:`reached`) are propagated once per agent, like e.
+    """
+    P, N, Tc, steps = job.P, job.x0.shape[0], job.t1 - job.t0, job.steps
+    S = step_blocks(P)
+    n, p, r = S.n, S.p, S.r
+    R = reached(S, P.A)
+    U, nR = np.setdiff1d(np.arange(n), R), R.size
+    A_RR, KpR, BpR = P.A[np.ix_(R, R)], np.ascontiguousarray(S.Kp[R]), S.Bp[:, R]
+    W = nR + r
+    M = np.zeros((W, W))  # [x_R | s] -> [x_R | x_R Kp_R]: the trial block of S.M
+    M[:nR, :nR], M[:nR, nR:], M[nR:, :nR], M[nR:, nR:] = A_RR.T, A_RR.T @ KpR, BpR, BpR @ KpR
+    F, Kpe = S.M[S.e, S.e], np.ascontiguousarray(S.Kp[:p])
+    AUt, KpU = P.A[np.ix_(U, U)].T, np.ascontiguousarray(S.Kp[U])
+    x0 = np.asarray(job.x0, float)
+    # xhat(0) = 0, or [x1hat(0); y(0)] = [0; C x0] for the reduced observer (eq. (25)): e(0) = x1(0)
+    e = x0[:, :p].copy()
+    xU = x0[:, U].copy()
+    Z = np.empty((N, Tc, W))
+    Z[:, :, :nR] = x0[:, R][:, None, :]
+    Z[:, :, nR:] = (x0[:, R] @ KpR)[:, None, :]
+    Znext = np.empty_like(Z)
+    sel = slice(None) if job.agents is None else job.agents
+    Na = N if job.agents is None else len(job.agents)
+    keep = job.keep
+    xs = np.empty((steps + 1, Na, Tc, n)) if keep else None
+    hs = np.empty((steps + 1, Na, Tc, n)) if keep else None
+    ths = np.empty((steps, Na, Tc, n)) if keep else None
+    cons = np.empty((steps + 1, Tc))
+    obs = np.empty((steps + 1, Tc))
+    eta = np.empty((Tc, N, n))
+    signs = np.empty((Tc, N, n), np.int8)
+    ek = np.empty((Tc, N, r))
+    mapper = _NoiseMap(S, Tc, N, keep, job.noise == "laplace")
+    wv = np.empty((2 * N, Tc, r))
+    s_items = _items(Z, slice(nR, W)), _items(Znext, slice(nR, W))
+    shift = np.zeros((Tc, W))
+    c, g = np.asarray(job.c, float), np.asarray(job.g, float)
+    for k in range(steps + 1):
+        obs[k] = np.einsum("ij,ij->", e, e)  # the same in every trial
+        if job.recentre and k:  # x is its own deviation from the network mean (up to rounding)
+            cons[k] = _column_squares(Z)[:, :nR].sum(axis=1) + np.einsum("ij,ij->", xU, xU)
+        else:
+            # whole rows (at least 2 columns): a one-column reduction would take another summation order
+            dev = Z - Z.mean(axis=0)
+            dU = xU - xU.mean(axis=0)
+            cons[k] = _column_squares(dev)[:, :nR].sum(axis=1) + np.einsum("ij,ij->", dU, dU)
+            del dev
+        if keep:
+            xk = np.empty((Na, Tc, n))
+            xk[..., R], xk[..., U] = Z[sel, :, :nR], xU[sel, None, :]
+            xs[k] = hs[k] = xk
+            hs[k][..., :p] -= e[sel, None, :]
+        if tick is not None:
+            tick()
+        if k == steps:
+            break
+        scale = c * g**k
+        mapper.map(noise, eta, signs, ek, scale)  # ek = scale * (eta Kp), (Tc, N, r) as drawn
+        if keep:
+            ths[k] = (eta[:, sel] * scale[sel, None]).transpose(1, 0, 2) + hs[k]
+        corr = e @ Kpe - xU @ KpU  # v = x_R Kp_R - (e Kp - x_U Kp_U): xhat Kp
+        # one coupling column at a time: long inner loops read in place (strided, transposed), no copies
+        for d in range(r):
+            np.subtract(Z[:, :, nR + d], corr[:, d:d + 1], out=wv[N:, :, d])
+            np.add(ek[:, :, d].T, wv[N:, :, d], out=wv[:N, :, d])
+        np.copyto(s_items[0], coupling(k, wv).view(np.dtype((np.void, 8 * r))).reshape(-1))
+        matmul_rows_into(Z.reshape(-1, W), M, Znext.reshape(-1, W))
+        Z, Znext, s_items = Znext, Z, s_items[::-1]
+        e, xU = e @ F, xU @ AUt
+        if job.recentre:
+            # remove the agreement trajectory: every agent at the network mean m of x with an
+            # exact estimate (e unchanged, x Kp shifted by m Kp)
+            flat = Z.reshape(N, -1)
+            mean = (np.add.reduce(flat, axis=0) / N).reshape(Tc, W)
+            shift[:, :nR] = mean[:, :nR]
+            # m Kp as a plain sum per trial: a BLAS product's kernel could depend on the number of trials
+            shift[:, nR:] = np.sum(mean[:, :nR, None] * KpR, axis=1)
+            flat -= shift.reshape(1, -1)
+            xU -= xU.mean(axis=0)
+    return cons, obs, xs, hs, ths
