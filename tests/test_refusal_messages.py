@@ -17,7 +17,7 @@ from dpdesign.core.citations import cite
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignInputError, InfeasibleDesignError
 from dpdesign.examples import example1
 from dpdesign.privacy import (
-    BOUNDS, ExponentialSchedule, ImpulseNorms, Neighbouring, PolynomialSchedule, epsilon_cdpp, epsilon_cdppp, epsilon_con2, epsilon_con4,
+    BOUNDS, DifferenceDynamics, ExponentialSchedule, ImpulseNorms, Neighbouring, PolynomialSchedule, epsilon_cdpp, epsilon_cdppp, epsilon_con2, epsilon_con4,
     epsilon_con5, full_order_dynamics, tight_epsilon,
 )
 
@@ -161,3 +161,33 @@ def test_general_envelope_refusals_name_the_promise():
     with pytest.raises(DpdesignInputError) as err:
         tight_epsilon(norms, [0], sched, Neighbouring(1.0, 0.5, max_onset=3))
     assert str(err.value).startswith("max_onset: expected None for non-exponential schedules or general envelopes; found 3.")
+
+
+# --------------------------------------------------------------------------- unstable difference dynamics
+
+
+def _scalar_norms(*f):
+    """Scalar full-order difference dynamics beta(k+1) = f beta(k) + dy(k), one row per f."""
+    F = np.array(f, dtype=float)[:, None, None]
+    return ImpulseNorms(DifferenceDynamics(F, np.ones_like(F), np.zeros_like(F), False))
+
+
+def test_budget_names_only_the_agent_whose_difference_dynamics_do_not_contract():
+    """rho(F) = 1.05 for agent 1: no g < 1 prices it; the stable agents' budget (eq. (20) at l = 0.6, L = 1, a root
+    of 10 (g - 0.6)(g - 0.5) = g) is untouched, and the refusal names agent 1 alone."""
+    norms = _scalar_norms(0.6, 1.05)
+    nb = Neighbouring(1.0, 0.5)
+    g = budget.tight_decay(norms, np.array([0, 0]), np.ones(2), 10.0, nb, np.zeros(2))
+    np.testing.assert_allclose(g, (12 + np.sqrt(24.0)) / 20, rtol=1e-12)
+    with pytest.raises(BudgetInfeasibleError) as err:
+        budget.tight_decay(norms, np.array([0, 1, 0]), np.ones(3), 10.0, nb, np.zeros(3))
+    message = str(err.value)
+    assert "for 1 agent(s)" in message and "agent 1:" in message and "agent 0" not in message and "agent 2" not in message
+
+
+@pytest.mark.xfail(strict=True, reason="the fixed budget advises 'Raise c above: agent 1: inf; or lower m below 0' for "
+                                       "dynamics with rho(F) >= 1, where no c, m or eps_star helps")
+def test_budget_refusal_for_unstable_dynamics_says_why_instead_of_printing_inf():
+    with pytest.raises(BudgetInfeasibleError) as err:
+        budget.tight_decay(_scalar_norms(0.6, 1.05), np.array([0, 1]), np.ones(2), 10.0, Neighbouring(1.0, 0.5), np.zeros(2))
+    assert "inf" not in str(err.value) and "below 0;" not in str(err.value)
