@@ -66,7 +66,7 @@ def test_energy_schedule_minimises_eq_20_squared_times_the_energy(a):
     f = a - L * C - 2 * B * K  # a cycle: every agent has degree 2
     g, c = schedule(a, nx.cycle_graph(5))
     assert np.all(g == g[0])
-    phi = lambda x: 2 * (B * K) ** 2 / (1 - a * a) / (1 - x * x)  # noqa: E731
+    phi = lambda x: 2 * (B * K) ** 2 / (1 - a * a) / (1 - x * x)
     assert_minimises(g[0], lambda x: eps1(x, f) ** 2 * phi(x), f)
     np.testing.assert_allclose(c, eps1(g, f) / EPS, rtol=1e-12)
 
@@ -75,7 +75,7 @@ def test_each_degree_class_takes_its_own_decay():
     """A path: degrees 1 and 2, two values of f_d, two minimisers; agents of one degree share theirs."""
     a = 0.9
     g, c = schedule(a, nx.path_graph(4))
-    phi = lambda x: 2 * (B * K) ** 2 / (1 - a * a) / (1 - x * x)  # noqa: E731
+    phi = lambda x: 2 * (B * K) ** 2 / (1 - a * a) / (1 - x * x)
     for agents, d in (([0, 3], 1), ([1, 2], 2)):
         f = a - L * C - d * B * K
         assert g[agents[0]] == g[agents[1]]
@@ -98,7 +98,7 @@ def test_horizon_schedule_minimises_the_deviation_at_that_step():
     f = a - L * C - 2 * B * K
     g, _ = schedule(a, nx.cycle_graph(5), horizon=T)
     s = np.arange(T)
-    msd = lambda x: 2 * (B * K) ** 2 * np.sum(a ** (2 * (T - 1 - s))[None] * np.asarray(x)[:, None] ** (2 * s)[None], axis=1)  # noqa: E731
+    msd = lambda x: 2 * (B * K) ** 2 * np.sum(a ** (2 * (T - 1 - s))[None] * np.asarray(x)[:, None] ** (2 * s)[None], axis=1)
     assert_minimises(g[0], lambda x: eps1(x, f) ** 2 * msd(x), f)
 
 

@@ -29,7 +29,7 @@ def test_scales_are_the_closed_forms():
     np.testing.assert_allclose(ExponentialSchedule(c, np.array([0.9, 0.5])).scale(K),
                                [1.5 * 0.9**K, 0.2 * 0.5**K], rtol=1e-14)
     np.testing.assert_allclose(PolynomialSchedule(c, power=3.0).scale(K), [1.5 / (K + 1) ** 3, 0.2 / (K + 1) ** 3], rtol=1e-14)
-    p = lambda k: 1.0 / (k + 2.0)  # noqa: E731
+    p = lambda k: 1.0 / (k + 2.0)
     np.testing.assert_allclose(GeneralSchedule(c, p, ratio=1.5).scale(K), [1.5 / (K + 2), 0.2 / (K + 2)], rtol=1e-15)
     np.testing.assert_allclose(GeneralSchedule(c, p, ratio=1.5).log_scale(K), np.log([1.5 / (K + 2), 0.2 / (K + 2)]), rtol=1e-14)
 
@@ -50,7 +50,7 @@ def test_general_schedule_promise_is_used_only_from_its_horizon():
     """p(k) = 1 up to k = 2500, then 1e-200 (ratio 1 holds only from there, so horizon = 3000): the loss after the
     drop dominates.  The all-plus pair of beta(k+1) = 0.9 beta(k) + 0.5^k (the worst pair of a positive scalar system)
     loses about 1e87; a bound that trusted the ratio from its own 2000 steps on would stop near 10."""
-    p = lambda k: np.where(np.asarray(k) < 2500, 1.0, 1e-200)  # noqa: E731
+    p = lambda k: np.where(np.asarray(k) < 2500, 1.0, 1e-200)
     eps = tight_epsilon(_norms([[0.9]]), [0], GeneralSchedule(np.ones(1), p, ratio=1.0, horizon=3000), Neighbouring(1.0, 0.5))[0]
     beta, loss = 0.0, 0.0
     for k in range(6000):

@@ -127,7 +127,7 @@ def test_class_epsilon_is_computed_once_per_class_and_decay(monkeypatch):
 
 def test_switching_accountant_refuses_a_general_envelope_with_the_fix():
     priv = switched_privacy()
-    h = lambda k: 0.5 ** np.asarray(k, float)  # noqa: E731
+    h = lambda k: 0.5 ** np.asarray(k, float)
     with pytest.raises(dp.DpdesignInputError) as err:
         switching_epsilon(priv, [1.0], [0.95], Neighbouring(1.0, 0.5, h=h, h_constant=1.0))
     assert str(err.value) == ("neighbouring.h: expected the default envelope alpha^k for switching graphs; found a general "
