@@ -134,3 +134,14 @@ def test_paper_schedule_with_c_free_prices_eq_20_at_the_fastest_decay():
     np.testing.assert_allclose(eps, EPS, rtol=1e-12)
     # outside Corollary 5's hypotheses (g_i <= l_i) the paper has no value: nan, not a number
     assert np.all(np.isnan(budget.paper_design_epsilon(priv, "full", c, np.array([0.6, 0.95, 0.55]), M, ALPHA)[[0, 2]]))
+
+
+@pytest.mark.xfail(strict=True, reason="with w_i = 0 and v_i > alpha, Corollary 10 is finite down to g = v_i and meets the "
+                                       "budget there, but the quadratic's roots lie below v_i: the solver refuses a feasible "
+                                       "budget and advises raising c, which moves the root further down")
+def test_theorem_10_with_w_zero_meets_a_budget_that_every_decay_above_v_meets():
+    v, w, c = np.array([0.6]), np.array([0.0]), np.array([2.0])
+    assert M * (w + 1 - v) < EPS * c * (1 - ALPHA) * (1 - v)  # eq. (34) holds
+    assert cor10(v, w, c, v + 1e-6) < EPS  # and so does the budget just above v_i
+    g = budget.paper_decay_reduced(v, w, c, EPS, M, ALPHA)
+    assert np.all((g > v) & (cor10(v, w, c, g) <= EPS * (1 + 1e-12)))

@@ -191,3 +191,12 @@ def test_budget_refusal_for_unstable_dynamics_says_why_instead_of_printing_inf()
     with pytest.raises(BudgetInfeasibleError) as err:
         budget.tight_decay(_scalar_norms(0.6, 1.05), np.array([0, 1]), np.ones(2), 10.0, Neighbouring(1.0, 0.5), np.zeros(2))
     assert "inf" not in str(err.value) and "below 0;" not in str(err.value)
+
+
+def test_decay_at_exactly_the_spectral_radius_is_outside_the_domain():
+    """The domain is open at rho(F): at g = rho(F) = 0.6 (above alpha) the loss series diverges, so it is refused."""
+    norms = _scalar_norms(0.6)
+    assert norms.radius()[0] == 0.6
+    for bound in BOUNDS:
+        with pytest.raises(InfeasibleDesignError, match=re.escape("g[0]: expected a decay in (max(rho(M_i), alpha), 1) = (0.6, 1)")):
+            tight_epsilon(norms, [0], ExponentialSchedule(np.ones(1), np.array([0.6])), Neighbouring(1.0, 0.5), bound=bound)

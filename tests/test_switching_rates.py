@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.privacy import Neighbouring, full_order_dynamics, switching_epsilon
+from dpdesign.privacy import Neighbouring, full_order_dynamics, switching_bound, switching_epsilon
 from dpdesign.privacy import switching as switching_module
 from dpdesign.privacy.switching import class_epsilon
 from dpdesign.privacy.switching_rates import _c2, degree_products, degree_sequences, product_rates, switching_privacy
@@ -132,3 +132,13 @@ def test_switching_accountant_refuses_a_general_envelope_with_the_fix():
         switching_epsilon(priv, [1.0], [0.95], Neighbouring(1.0, 0.5, h=h, h_constant=1.0))
     assert str(err.value) == ("neighbouring.h: expected the default envelope alpha^k for switching graphs; found a general "
                               "envelope. Bound the envelope by h_constant alpha^k and scale m by h_constant.")
+
+
+def test_switching_triangle_bound_searches_one_input_and_is_never_below_the_vertex_bound():
+    (cl,) = switched_privacy().classes
+    nb = Neighbouring(1.0, 0.5)
+    g = 0.5 * (cl.rate_lyapunov + 1.0)
+    tri = switching_bound(cl, g, nb, bound="triangle")
+    ver = switching_bound(cl, g, nb)
+    assert tri.sizes == (1,) and len(ver.sizes) > 1
+    assert ver.lower <= ver.value <= tri.value * (1 + 1e-12)
