@@ -140,7 +140,7 @@ def test_paper_schedule_with_c_free_prices_eq_20_at_the_fastest_decay():
                                        "budget there, but the quadratic's roots lie below v_i: the solver refuses a feasible "
                                        "budget and advises raising c, which moves the root further down")
 def test_theorem_10_with_w_zero_meets_a_budget_that_every_decay_above_v_meets():
-    v, w, c = np.array([0.6]), np.array([0.0]), np.array([2.0])
+    v, w, c = np.array([0.65]), np.array([0.0]), np.array([2.0])  # at v = 0.6 a rounding of the root at v can save it
     assert M * (w + 1 - v) < EPS * c * (1 - ALPHA) * (1 - v)  # eq. (34) holds
     assert cor10(v, w, c, v + 1e-6) < EPS  # and so does the budget just above v_i
     g = budget.paper_decay_reduced(v, w, c, EPS, M, ALPHA)
