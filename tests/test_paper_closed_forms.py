@@ -137,8 +137,9 @@ def test_paper_schedule_with_c_free_prices_eq_20_at_the_fastest_decay():
 
 
 @pytest.mark.xfail(strict=True, reason="with w_i = 0 and v_i > alpha, Corollary 10 is finite down to g = v_i and meets the "
-                                       "budget there, but the quadratic's roots lie below v_i: the solver refuses a feasible "
-                                       "budget and advises raising c, which moves the root further down")
+                                       "budget there, but Theorem 10's quadratic is (g - v_i) times a factor whose root is below "
+                                       "v_i: the root at v_i passes the strict test g > max(v_i, alpha) only by rounding, so a "
+                                       "feasible budget is refused (with the advice to raise c, which moves the other root down)")
 def test_theorem_10_with_w_zero_meets_a_budget_that_every_decay_above_v_meets():
     v, w, c = np.array([0.65]), np.array([0.0]), np.array([2.0])  # at v = 0.6 a rounding of the root at v can save it
     assert M * (w + 1 - v) < EPS * c * (1 - ALPHA) * (1 - v)  # eq. (34) holds
