@@ -7,6 +7,7 @@ only be lower than the best of these, and never below the joint spectral radius'
 Products and their radii are enumerated here with itertools, independently of the module.
 """
 
+import dataclasses
 import functools
 import itertools
 from types import SimpleNamespace
@@ -108,7 +109,7 @@ def test_c2_is_the_largest_l1_norm_on_the_ellipsoid():
 
 def test_class_epsilon_is_computed_once_per_class_and_decay(monkeypatch):
     """The budget solve repeats g's: the second ask of the same (class, g, neighbouring, bound) is a cache hit."""
-    priv = switched_privacy()
+    cl = dataclasses.replace(switched_privacy().classes[0])  # a class object no earlier call has cached
     calls = []
     real = switching_module._unit_uncached
 
@@ -119,9 +120,9 @@ def test_class_epsilon_is_computed_once_per_class_and_decay(monkeypatch):
     monkeypatch.setattr(switching_module, "_unit_uncached", counting)
     nb = Neighbouring(1.0, 0.5)
     g = 0.9731  # a decay no other test asks for
-    first = class_epsilon(priv.classes[0], g, nb, "triangle")
-    assert class_epsilon(priv.classes[0], g, nb, "triangle") == first and calls == [g]
-    class_epsilon(priv.classes[0], g, Neighbouring(2.0, 0.5), "triangle")
+    first = class_epsilon(cl, g, nb, "triangle")
+    assert class_epsilon(cl, g, nb, "triangle") == first and calls == [g]
+    class_epsilon(cl, g, Neighbouring(2.0, 0.5), "triangle")
     assert calls == [g, g]
 
 
