@@ -78,9 +78,11 @@ def test_closed_form_refusal_cites_its_corollary_in_full_and_the_offending_value
     assert f"(hypothesis of {corollary}); found {found}. The paper's {corollary} does not apply; use accountant='tight'." in message
 
 
-def test_full_order_condition_states_the_matrix_norm_it_bounds():
+def test_polynomial_conditions_state_the_matrix_norm_they_bound():
     with pytest.raises(InfeasibleDesignError, match=re.escape("l_i: expected l_i = ||A - LC - d_i BK||_1 < 1 (hypothesis of")):
         epsilon_con2(1.2, 0.9, 0.5, 1.0, lambda b: 0.5**b)
+    with pytest.raises(InfeasibleDesignError, match=re.escape("v_i: expected v_i = ||A11 - d_i B1 K1||_1 < 1 (hypothesis of")):
+        epsilon_con4(1.5, 0.3, 0.5, 1.0, lambda b: 0.5**b)
 
 
 # --------------------------------------------------------------------------- the budget: the sound accountant

@@ -64,3 +64,21 @@ def test_a_transient_longer_than_the_horizon_is_priced_inf_never_nan():
     geometric tail is proven and the general accountant answers inf (sound), without an exception or NaN."""
     eps = tight_epsilon(_norms([[0.99, 1.0], [0.0, 0.99]]), [0], PolynomialSchedule(np.ones(1)), Neighbouring(1.0, 0.5))
     assert np.isposinf(eps[0])
+
+
+@pytest.mark.parametrize("schedule, b", [
+    (PolynomialSchedule(np.ones(1)), lambda k: 1.0 / (k + 1.0) ** 2),
+    (GeneralSchedule(np.ones(1), lambda k: 0.97 ** np.asarray(k, float), ratio=1 / 0.97), lambda k: 0.97**k),
+])
+def test_general_accountant_prices_the_released_output_and_the_first_step(schedule, b):
+    """The reduced observer: x(k+1) = F x(k) + G dy(k) + E dy(k+1), the loss counts ||x(k)||_1 + ||dy(k)||_1, and y(0)
+    enters through G only.  For a positive scalar system the all-plus pair is the worst, and its loss (summed here
+    step by step) is what the general accountant must give, up to its proven tail."""
+    F, G, E, alpha = 0.6, 0.5, 0.3, 0.5
+    norms = ImpulseNorms(DifferenceDynamics(np.full((1, 1, 1), F), np.full((1, 1, 1), G), np.full((1, 1, 1), E), True))
+    eps = tight_epsilon(norms, [0], schedule, Neighbouring(1.0, alpha))[0]
+    x, loss = 0.0, 0.0
+    for k in range(5000):
+        loss += (x + alpha**k) / b(k)
+        x = F * x + G * alpha**k + E * alpha ** (k + 1)
+    assert loss * (1 - 1e-12) <= eps <= loss * (1 + 1e-9)  # the sums differ in rounding only
