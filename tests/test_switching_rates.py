@@ -143,3 +143,28 @@ def test_switching_triangle_bound_searches_one_input_and_is_never_below_the_vert
     ver = switching_bound(cl, g, nb)
     assert tri.sizes == (1,) and len(ver.sizes) > 1
     assert ver.lower <= ver.value <= tri.value * (1 + 1e-12)
+
+
+def test_a_degree_that_never_switches_is_certified_within_the_first_stein_rate():
+    """One degree only (no switched Stein equation to fall back on): the Stein solution at 1.02 rho(F) certifies it."""
+    priv = switching_privacy(dp.as_system(A, B, C), np.array([[2.0], [2.0]]), K, OBS)
+    (cl,) = priv.classes
+    F = A - OBS.L @ C - 2.0 * B @ K
+    assert cl.fixed and np.linalg.norm(F, 2) > 1.5 * radius(F)
+    assert cl.rate_lyapunov <= 1.02 * radius(F) * (1 + 1e-9)
+
+
+def test_switching_bound_is_inf_from_g_equal_1_with_the_reason():
+    (cl,) = switched_privacy().classes
+    for g in (1.0, 1.5):
+        sb = switching_bound(cl, g, Neighbouring(1.0, 0.5))
+        assert sb.value == np.inf and "below 1" in sb.reason
+
+
+@pytest.mark.parametrize("table", [np.array([[1.0, -1.0]]), np.array([1.0, 2.0]), np.zeros((0, 2)), np.array([[1.0, np.nan]])])
+def test_degree_table_refusal_names_it_and_the_fix(table):
+    with pytest.raises(dp.DpdesignInputError) as err:
+        switching_privacy(dp.as_system(A, B, C), table, K, OBS)
+    message = str(err.value)
+    assert message.startswith("degree_table: expected a finite nonnegative (s, N) in-degree table; found ")
+    assert message.endswith(". Pass SwitchingNetwork.degree_table.")
