@@ -136,12 +136,9 @@ def test_paper_schedule_with_c_free_prices_eq_20_at_the_fastest_decay():
     assert np.all(np.isnan(budget.paper_design_epsilon(priv, "full", c, np.array([0.6, 0.95, 0.55]), M, ALPHA)[[0, 2]]))
 
 
-@pytest.mark.xfail(strict=True, reason="with w_i = 0 and v_i > alpha, Corollary 10 is finite down to g = v_i and meets the "
-                                       "budget there, but Theorem 10's quadratic is (g - v_i) times a factor whose root is below "
-                                       "v_i: the root at v_i passes the strict test g > max(v_i, alpha) only by rounding, so a "
-                                       "feasible budget is refused (with the advice to raise c, which moves the other root down)")
-def test_theorem_10_with_w_zero_meets_a_budget_that_every_decay_above_v_meets():
-    v, w, c = np.array([0.65]), np.array([0.0]), np.array([2.0])  # at v = 0.6 a rounding of the root at v can save it
+@pytest.mark.parametrize("v_i", [0.6, 0.65])  # one root is v_i itself: only rounding decided which of these was refused
+def test_theorem_10_with_w_zero_meets_a_budget_that_every_decay_above_v_meets(v_i):
+    v, w, c = np.array([v_i]), np.array([0.0]), np.array([2.0])
     assert M * (w + 1 - v) < EPS * c * (1 - ALPHA) * (1 - v)  # eq. (34) holds
     assert cor10(v, w, c, v + 1e-6) < EPS  # and so does the budget just above v_i
     g = budget.paper_decay_reduced(v, w, c, EPS, M, ALPHA)

@@ -140,7 +140,6 @@ def test_decay_outside_the_domain_names_the_agent_and_the_interval():
                                   "dynamics and alpha.")
 
 
-@pytest.mark.xfail(strict=True, reason="the refusal indexes the distinct (degree, g) pairs, not the agents: it names g[0] for agent 1")
 def test_decay_outside_the_domain_names_the_offending_agent():
     ex, norms = _example1_norms()
     g = np.array([0.9, max(float(norms.radius()[0]), ex.alpha), 0.95])
@@ -187,8 +186,6 @@ def test_budget_names_only_the_agent_whose_difference_dynamics_do_not_contract()
     assert "for 1 agent(s)" in message and "agent 1:" in message and "agent 0" not in message and "agent 2" not in message
 
 
-@pytest.mark.xfail(strict=True, reason="the fixed budget advises 'Raise c above: agent 1: inf; or lower m below 0' for "
-                                       "dynamics with rho(F) >= 1, where no c, m or eps_star helps")
 def test_budget_refusal_for_unstable_dynamics_says_why_instead_of_printing_inf():
     with pytest.raises(BudgetInfeasibleError) as err:
         budget.tight_decay(_scalar_norms(0.6, 1.05), np.array([0, 1]), np.ones(2), 10.0, Neighbouring(1.0, 0.5), np.zeros(2))

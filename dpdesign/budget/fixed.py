@@ -116,7 +116,8 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
     for i in range(v.size):
         cand = np.roots([a[i], b[i], c0[i]]) if abs(a[i]) > 1e-300 else np.array([-c0[i] / b[i]])
         cand = np.real(cand[np.abs(np.imag(cand)) < 1e-12])
-        cand = cand[(cand > floor[i]) & (cand < 1)]
+        # strictly inside: with w_i = 0 one root is v_i itself, which only rounding would put above the floor
+        cand = cand[(cand > floor[i] * (1 + 1e-12)) & (cand < 1)]
         roots[i] = np.min(cand) if cand.size else _met_at_the_floor(v[i], w[i], c[i], eps_star, m, alpha, floor[i])
     if np.any(~np.isfinite(roots)):
         agents = np.flatnonzero(~np.isfinite(roots))
