@@ -5,6 +5,8 @@ Every message has the four parts of :func:`dpdesign.core.errors.explain` ("argum
 number is checked by acting on it: just past it the call succeeds, just short of it the call is refused
 again, so the advice is both right and tight.  Where it prints a threshold of the paper (eq. (21),
 eq. (34)), the threshold is computed here from the paper's formula.
+
+rename-labels: skip (the closed forms are looked up by their labels, to check the printed citation)
 """
 
 import re
