@@ -16,36 +16,30 @@ def rng():
 
 # --------------------------------------------------------------------------- scheduling on the workers
 
-#: The longest items of the default run (nodeid prefixes, longest first, as measured with --durations on the
+#: The longest files of the default run (nodeid prefixes, longest first, as measured with --durations on the
 #: 2-core machine).  They start first, so that the two workers end together: started last, as collection order
-#: had them (the notebooks come after tests/), one worker ran a 60 s notebook while the other sat idle.
+#: had the notebooks (after tests/), one worker ran a 45 s notebook while the other sat idle.
 LONGEST_FIRST = (
     "tests/test_docs_offline.py",
+    "tests/test_gaussian.py",
     "notebooks/05_",
+    "tests/test_bench.py",
+    "tests/test_layout.py",
     "notebooks/03_",
+    "tests/test_privacy_switching.py",
+    "tests/test_audit.py",
+    "tests/test_verify.py",
     "notebooks/01_",
-    "tests/test_protocol_matrix.py::test_every_shape_runs_the_whole_pipeline[full-gap2-switching]",
-    "tests/test_protocol_matrix.py::test_every_shape_runs_the_whole_pipeline[reduced-gap2-switching]",
-    "tests/test_layout.py::test_demo_figures_lay_out",
-    "tests/test_verify.py::test_headline_is_the_largest_loss_on_random_designs",
-    "notebooks/02_",
+    "tests/test_consensus_directed.py",
+    "tests/test_protocol_matrix.py",
     "notebooks/04_",
 )
 
 
-def _shares_a_module_fixture(item: pytest.Item) -> bool:
-    """Whether the item uses a fixture built once per module (or wider): its module then runs on one worker."""
-    info = getattr(item, "_fixtureinfo", None)
-    if info is None:
-        return False
-    return any(defs and defs[-1].scope in ("module", "package", "session") and defs[-1].baseid
-               for defs in info.name2fixturedefs.values())
-
-
 def pytest_configure(config):
-    # pytest-xdist's "load" hands out chunks of consecutive items; "loadgroup" hands out one unit at a time
-    # in the order below (longest first), with each module that shares a module-scoped fixture as one unit
-    # so that the fixture is built once, not once per worker.  An explicit --dist other than load is kept.
+    # pytest-xdist's "load" hands out chunks of consecutive items; "loadgroup" hands out one unit at a time in
+    # the order below (longest first), each test file one unit, so that a file's module-scoped fixtures are
+    # built once, not once per worker.  An explicit --dist other than load is kept.
     if getattr(config.option, "dist", "no") == "load" and getattr(config.option, "numprocesses", None):
         config.option.dist = "loadgroup"
         config.option.loadscopereorder = False
@@ -64,8 +58,7 @@ def pytest_collection_modifyitems(config, items):
         return
     config.option.loadgroup = True  # read by xdist when the worker reports its collection
     for item in items:
-        if _shares_a_module_fixture(item):
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+        item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
     def rank(item: pytest.Item) -> int:
         return next((k for k, prefix in enumerate(LONGEST_FIRST) if item.nodeid.startswith(prefix)), len(LONGEST_FIRST))
