@@ -36,10 +36,21 @@ LONGEST_FIRST = (
 )
 
 
+def _shares_a_module_fixture(item: pytest.Item) -> bool:
+    """Whether the item uses a fixture built once per module (or wider): those items of a file run on one worker."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(defs and defs[-1].scope in ("module", "package", "session") and defs[-1].baseid
+               for defs in info.name2fixturedefs.values())
+
+
 def pytest_configure(config):
     # pytest-xdist's "load" hands out chunks of consecutive items; "loadgroup" hands out one unit at a time in
-    # the order below (longest first), each test file one unit, so that a file's module-scoped fixtures are
-    # built once, not once per worker.  An explicit --dist other than load is kept.
+    # the order below (longest first); the items of a file that share a module-scoped fixture are one unit, so
+    # that the fixture (the docs build, a design) is built once, not once per worker, and every other item is
+    # a unit of its own (a whole file as one unit serialised the -m slow run's files of 5 to 7 long tests).
+    # An explicit --dist other than load is kept.
     if getattr(config.option, "dist", "no") == "load" and getattr(config.option, "numprocesses", None):
         config.option.dist = "loadgroup"
         config.option.loadscopereorder = False
@@ -58,7 +69,8 @@ def pytest_collection_modifyitems(config, items):
         return
     config.option.loadgroup = True  # read by xdist when the worker reports its collection
     for item in items:
-        item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+        if _shares_a_module_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
     def rank(item: pytest.Item) -> int:
         return next((k for k, prefix in enumerate(LONGEST_FIRST) if item.nodeid.startswith(prefix)), len(LONGEST_FIRST))
