@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.budget.decay import G_MARGIN, least_decay
-from dpdesign.core.errors import BudgetInfeasibleError, explain
+from dpdesign.budget.switching import signal_decay
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.core.validation import per_agent
 from dpdesign.privacy.dynamics import GainPrivacy
@@ -118,22 +118,7 @@ def gaussian_switching_schedule(priv: SwitchingPrivacy, c, eps_star: float, delt
         g = np.minimum(np.maximum(floor, np.maximum(priv.rate_domain, neighbouring.alpha) + G_MARGIN), ALMOST_ONE)
         return g, gaussian_switching_mu(priv, np.ones(priv.N), g, neighbouring) / target
     c = per_agent("c", c, priv.N)
-    keys, inverse = np.unique(np.column_stack([priv.class_of, c]), axis=0, return_inverse=True)
-    k_class, k_c = keys[:, 0].astype(int), keys[:, 1]
-    lower = np.maximum(np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[k_class], neighbouring.alpha)
-
-    def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
-        return np.array([class_mu(priv.classes[k_class[r]], float(gr), neighbouring, which) for r, gr in zip(rows, g)])
-
-    def unstable(rows: np.ndarray) -> BudgetInfeasibleError:
-        cl = priv.classes[int(k_class[rows[0]])]
-        return BudgetInfeasibleError(explain(
-            "eps_star", "difference dynamics that contract under every switching signal (a rate below 1)",
-            f"agents {list(cl.agents)[:6]} (degrees {cl.degrees}): certified rate {cl.rate_lyapunov:.6g}, alpha = {neighbouring.alpha:g}",
-            "No noise decay g < 1 prices every signal: choose gains whose A - LC - d BK are jointly stable over the degrees "
-            "the agent takes, or graphs that give it fewer distinct degrees."))
-
-    g = least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, target, neighbouring.m, bound="vertex", xtol=xtol,
-                    setting=f"for every switching signal (Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)",
-                    refuse=unstable, budget_of=lambda mu: float(gaussian_epsilon(delta, mu * np.sqrt(runs))))
+    g = signal_decay(priv, c, target, neighbouring, floor, class_mu, bound="vertex", xtol=xtol,
+                     setting=f"for every switching signal (Gaussian accountant: the budget is the sensitivity mu <= {target:.6g} per run)",
+                     budget_of=lambda mu: float(gaussian_epsilon(delta, mu * np.sqrt(runs))))
     return g, c

@@ -13,6 +13,8 @@ applied to the switching accountant.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from dpdesign.budget.decay import G_MARGIN, least_decay
@@ -22,9 +24,9 @@ from dpdesign.core.validation import per_agent
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.sound import check_bound
 from dpdesign.privacy.switching import class_epsilon, switching_epsilon
-from dpdesign.privacy.switching_rates import SwitchingPrivacy
+from dpdesign.privacy.switching_rates import SwitchingClass, SwitchingPrivacy
 
-__all__ = ["switching_decay", "switching_amplitude", "switching_noise_schedule"]
+__all__ = ["signal_decay", "switching_decay", "switching_amplitude", "switching_noise_schedule"]
 
 
 def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Neighbouring, floor, *, bound: str = "vertex",
@@ -59,6 +61,21 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Ne
     check_bound(bound)
     if not (np.isfinite(eps_star) and eps_star > 0):
         raise DpdesignInputError(explain("eps_star", "a finite budget > 0", repr(eps_star), "Pass e.g. eps_star=2.0."))
+    return signal_decay(priv, c, eps_star, neighbouring, floor, class_epsilon, bound=bound, xtol=xtol,
+                        setting="for every switching signal")
+
+
+def signal_decay(priv: SwitchingPrivacy, c, target: float, neighbouring: Neighbouring, floor,
+                 class_unit: Callable[[SwitchingClass, float, Neighbouring, str], float], *, bound: str, xtol: float,
+                 setting: str, budget_of: Callable[[float], float] | None = None) -> np.ndarray:
+    """The least decays with ``class_unit(class, g_i) / c_i <= target`` for every signal (both switching budgets).
+
+    ``class_unit`` is a class's unit loss at c = 1 (:func:`~dpdesign.privacy.switching.class_epsilon`,
+    or the Gaussian sensitivity :func:`~dpdesign.privacy.gaussian_switching.class_mu` with
+    ``budget_of`` naming the eps_star a sensitivity meets); one root per (class, c_i) by
+    :func:`~dpdesign.budget.decay.least_decay`, and a class whose dynamics do not contract under
+    every signal gets its own refusal.
+    """
     c = per_agent("c", c, priv.N)
     floor = np.broadcast_to(np.asarray(floor, dtype=float), (priv.N,))
     keys, inverse = np.unique(np.column_stack([priv.class_of, c]), axis=0, return_inverse=True)
@@ -66,7 +83,7 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Ne
     lower = np.maximum(np.array([cl.rate_fixed if cl.fixed else cl.rate_lyapunov for cl in priv.classes])[k_class], neighbouring.alpha)
 
     def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
-        return np.array([class_epsilon(priv.classes[k_class[r]], float(gr), neighbouring, which) for r, gr in zip(rows, g)])
+        return np.array([class_unit(priv.classes[k_class[r]], float(gr), neighbouring, which) for r, gr in zip(rows, g)])
 
     def unstable(rows: np.ndarray) -> BudgetInfeasibleError:
         cl = priv.classes[int(k_class[rows[0]])]
@@ -77,8 +94,8 @@ def switching_decay(priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Ne
             "No noise decay g < 1 prices every signal: choose gains whose A - LC - d BK are jointly stable over the degrees "
             "the agent takes, or graphs that give it fewer distinct degrees."))
 
-    return least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, eps_star, neighbouring.m, bound=bound,
-                       xtol=xtol, setting="for every switching signal", refuse=unstable)
+    return least_decay(unit, k_class, k_c, lower, np.asarray(inverse).ravel(), floor, target, neighbouring.m, bound=bound,
+                       xtol=xtol, setting=setting, refuse=unstable, budget_of=budget_of)
 
 
 def switching_amplitude(priv: SwitchingPrivacy, g: np.ndarray, eps_star: float, neighbouring: Neighbouring, *,
