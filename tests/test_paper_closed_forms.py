@@ -69,7 +69,8 @@ def test_theorem_5_refusal_prints_the_least_amplitude_of_eq_21_for_each_failing_
     named = named_amplitudes(message)
     assert sorted(named) == [1, 3]
     np.testing.assert_allclose([named[1], named[3]], need[[1, 3]], rtol=1e-3)
-    assert message.endswith("or use accountant='tight'.")
+    assert message.endswith("; or use accountant='tight'.")
+    assert ">= 1" not in message
 
 
 def test_theorem_5_refuses_any_amplitude_when_l_reaches_1():
@@ -79,9 +80,24 @@ def test_theorem_5_refuses_any_amplitude_when_l_reaches_1():
         budget.paper_decay_full(l, 0.95, np.full(3, 1e6), EPS, M, ALPHA)
     message = str(err.value)
     assert "found violated for 2 agent(s)." in message
-    assert ("l_i = ||A - LC - d_i BK||_1 >= 1 for agents [1, 2] (max 1.2): no c works under the paper's accountant; "
-            "use accountant='tight'.") in message
+    assert message.endswith("found violated for 2 agent(s). l_i = ||A - LC - d_i BK||_1 >= 1 for agents [1, 2] (max 1.2): "
+                            "no c works for them under the paper's accountant; or use accountant='tight'.")
     assert "Raise c" not in message
+
+
+def test_theorem_5_refusal_names_both_kinds_of_failing_agent():
+    """Agents short of eq. (21)'s amplitude and agents with l_i >= 1 fail together: both are named, each with its fix."""
+    l = np.array([0.3, 1.1, 0.7, 0.5])
+    L_norm = 0.95
+    need = M * L_norm / (EPS * (1 - ALPHA) * (1 - l[[0, 2, 3]]))
+    c = np.array([need[0] * 1.1, 1e6, need[1] * 0.9, need[2] * 1.2])  # agent 2 short, agent 1 beyond any c
+    with pytest.raises(BudgetInfeasibleError) as err:
+        budget.paper_decay_full(l, L_norm, c, EPS, M, ALPHA)
+    message = str(err.value)
+    assert "found violated for 2 agent(s). Raise c above: agent 2: " in message
+    assert sorted(named_amplitudes(message)) == [2]
+    np.testing.assert_allclose(named_amplitudes(message)[2], need[1], rtol=1e-3)
+    assert "l_i = ||A - LC - d_i BK||_1 >= 1 for agents [1] (max 1.1)" in message
 
 
 # --------------------------------------------------------------------------- reduced order: Theorem 10, Corollary 10, eq. (34)
@@ -108,7 +124,7 @@ def test_theorem_10_refusal_prints_the_least_amplitude_of_eq_34_for_each_failing
         budget.paper_decay_reduced(V, W, c, EPS, M, ALPHA)
     message = str(err.value)
     assert message.startswith("eps_star: expected m (w_i + 1 - v_i) < eps_star c_i (1 - alpha)(1 - v_i) (Theorem 10 "
-                              "(design for a privacy budget, reduced order)); found violated for 2 agent(s). Raise c above: ")
+                              "(design for a privacy budget, reduced order), eq. (34)); found violated for 2 agent(s). Raise c above: ")
     named = named_amplitudes(message)
     assert sorted(named) == [0, 2]
     np.testing.assert_allclose([named[0], named[2]], NEED[[0, 2]], rtol=1e-3)

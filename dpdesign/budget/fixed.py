@@ -81,16 +81,24 @@ def paper_decay_full(l: np.ndarray, L_norm: float, c: np.ndarray, eps_star: floa
     root = (b + np.sqrt(disc)) / (2 * a)
     ok = (m * L_norm < eps_star * c * (1 - alpha) * (1 - l)) & (l < 1)
     if not np.all(ok):
-        agents = np.flatnonzero(~ok)
-        need = m * L_norm / (eps_star * (1 - alpha) * np.maximum(1 - l[agents], 1e-300))
-        raise BudgetInfeasibleError(
-            explain("eps_star", "m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem 5 (design for a privacy budget, full order), eq. (21))",
-                    f"violated for {agents.size} agent(s)",
-                    (f"Raise c above: {agents_text(agents, need)}, or use accountant='tight'." if np.all(l[agents] < 1) else
-                     f"l_i = ||A - LC - d_i BK||_1 >= 1 for agents {agents[l[agents] >= 1][:6].tolist()} "
-                     f"(max {np.max(l[agents]):.4g}): no c works under the paper's accountant; use accountant='tight'."))
-        )
+        raise BudgetInfeasibleError(_theorem5_refusal(np.flatnonzero(~ok), l, L_norm, eps_star, m, alpha))
     return root
+
+
+def _theorem5_refusal(agents: np.ndarray, l: np.ndarray, L_norm: float, eps_star: float, m: float, alpha: float) -> str:
+    """Why eq. (21) fails for ``agents``: the least c of those with ``l_i < 1``, and those no c can help."""
+    fixable, hopeless = agents[l[agents] < 1], agents[l[agents] >= 1]
+    fixes = []
+    if fixable.size:
+        need = m * L_norm / (eps_star * (1 - alpha) * (1 - l[fixable]))
+        fixes.append(f"Raise c above: {agents_text(fixable, need)}")
+    if hopeless.size:
+        fixes.append(f"l_i = ||A - LC - d_i BK||_1 >= 1 for agents {hopeless[:6].tolist()}"
+                     f"{' (and more)' if hopeless.size > 6 else ''} (max {np.max(l[hopeless]):.4g}): "
+                     "no c works for them under the paper's accountant")
+    fix = "; ".join(fixes) + "; or use accountant='tight'."
+    return explain("eps_star", "m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem 5 (design for a privacy budget, full order), eq. (21))",
+                   f"violated for {agents.size} agent(s)", fix)
 
 
 def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: float, m: float, alpha: float) -> np.ndarray:
@@ -108,7 +116,7 @@ def paper_decay_reduced(v: np.ndarray, w: np.ndarray, c: np.ndarray, eps_star: f
         agents = np.flatnonzero(~ok)
         need = m * (w[agents] + 1 - v[agents]) / (eps_star * (1 - alpha) * np.maximum(1 - v[agents], 1e-300))
         raise BudgetInfeasibleError(
-            explain("eps_star", "m (w_i + 1 - v_i) < eps_star c_i (1 - alpha)(1 - v_i) (Theorem 10 (design for a privacy budget, reduced order))",
+            explain("eps_star", "m (w_i + 1 - v_i) < eps_star c_i (1 - alpha)(1 - v_i) (Theorem 10 (design for a privacy budget, reduced order), eq. (34))",
                     f"violated for {agents.size} agent(s)", f"Raise c above: {agents_text(agents, need)}, or use accountant='tight'.")
         )
     roots = np.empty_like(v)
