@@ -300,9 +300,12 @@ def plot_tightness(report, ax=None):
     """The tightness certificate: per agent class, the interval [worst pair found, sound epsilon].
 
     The exact worst adjacent pair of each class lies in its interval; the claimed epsilon is
-    marked, so a claim below the interval's left end is beaten by a pair.
+    marked, so a claim below the interval's left end is beaten by a pair.  For a Gaussian
+    design every epsilon is at the design's delta (the pairs are ranked by their mu), and the
+    title gives the median ``found mu / sound mu``.
     """
     ax = new_axes(ax)
+    gaussian = report.privacy.noise == "gaussian"
     rows = report.privacy.tightness
     x = np.arange(len(rows))
     lo = np.array([r.worst_found for r in rows])
@@ -322,9 +325,13 @@ def plot_tightness(report, ax=None):
     top = float(np.nanmax(np.r_[hi, [r.claimed_epsilon for r in rows]]))
     ax.set_ylim(0.0, 1.25 * top if np.isfinite(top) and top > 0 else 1.0)
     ax.ticklabel_format(axis="y", useOffset=False)
-    ax.set(xlabel="agent class (agents that share one epsilon)", ylabel="epsilon (privacy loss)",
-           title=f"Tightness: the exact worst pair lies in [found, sound]\n"
-                 f"{len(rows)} of {n} classes searched, median gap {100 * np.median(gaps):.2g}%")
+    if gaussian:
+        ylabel = f"epsilon at delta = {report.privacy.delta:g} (privacy loss)"
+        spread = f"median found/sound mu {np.median([r.mu_ratio for r in rows]):.4g}"
+    else:
+        ylabel, spread = "epsilon (privacy loss)", f"median gap {100 * np.median(gaps):.2g}%"
+    ax.set(xlabel="agent class (agents that share one epsilon)", ylabel=ylabel,
+           title=f"Tightness: the exact worst pair lies in [found, sound]\n{len(rows)} of {n} classes searched, {spread}")
     legend_below(ax)
     return ax
 

@@ -302,6 +302,18 @@ def test_verify_holds_and_reports_epsilon_at_delta(case):
     assert f"lower bound {p.audit.lower:.4g} on epsilon at delta = {DELTA:g}" in text
     assert "found mu" in text and "found/snd" in text
     assert r.to_dict()["privacy"]["noise"] == "gaussian"
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from dpdesign.plots import plot_tightness
+
+    ax = plot_tightness(r)  # the figure names delta and ranks by mu
+    assert ax.get_ylabel() == f"epsilon at delta = {DELTA:g} (privacy loss)"
+    ratio = np.median([t.found_mu / d.mu_i[t.agents[0]] for t in p.tightness])
+    assert f"median found/sound mu {ratio:.4g}" in ax.get_title()
+    plt.close(ax.figure)
 
 
 def test_laplace_reports_are_unchanged_by_the_gaussian_route():
