@@ -13,6 +13,7 @@ from scipy import integrate, stats
 from scipy.stats import kurtosis
 
 import dpdesign as dp
+from dpdesign.bench import random_case
 from dpdesign.cli import main
 from dpdesign.examples import example1, example2
 from dpdesign.model.protocol import control, estimate, observer_step, protocol_matrices
@@ -423,3 +424,33 @@ def test_a_gaussian_claim_of_zero_epsilon_is_certified():
                    eps_star=0.1)
     assert np.all(d.epsilon_i == 0.0) and d.certified
     assert np.all(gaussian_delta(0.0, d.mu_i) <= 1e-6)
+
+
+def test_an_unreachable_auto_gaussian_budget_names_the_least_eps_star_over_the_searched_pairs(rng):
+    """method='auto': each searched gain pair has its own least eps_star; the refusal names the least of them.
+
+    Naming the fastest pair's (what it did before) asked for more budget than a slower pair needs
+    whenever that pair is noisier. Both numbers are printed; both must design, the named one
+    being the smaller.
+    """
+    found = 0
+    for _ in range(12):
+        A, B, C, G = random_case(rng)
+        try:
+            dp.design_gains(A, B, C, G, 0.02, c=1.0, noise="gaussian", delta=1e-6)
+        except dp.InfeasibleDesignError as err:
+            text = str(err)
+        else:
+            continue
+        named = re.search(r"For pair \d+ of \d+ \(fastest first\), which needs the least eps_star: .*"
+                          r"raise eps_star above ([0-9.e+-]+)\. \(The fastest pair needs eps_star above ([0-9.e+-]+)\.\)$", text)
+        if named is None:
+            continue
+        found += 1
+        least, fastest = float(named.group(1)), float(named.group(2))
+        assert least < fastest
+        for budget in (least * 1.01, fastest * 1.01):
+            design = dp.design_gains(A, B, C, G, budget, c=1.0, noise="gaussian", delta=1e-6)
+            assert design.certified and np.all(design.epsilon_i <= budget * (1 + 1e-9))
+        break
+    assert found == 1, "no drawn system had a slower pair needing less budget than the fastest"

@@ -70,13 +70,15 @@ def unreachable_budget(agents: np.ndarray, c: np.ndarray, eps_at_one: np.ndarray
     worst = float(np.max(eps_at_one))
     what = "epsilon_i" if budget_of is None else "the sensitivity mu_i"
     least_budget = worst if budget_of is None else budget_of(worst)
-    return BudgetInfeasibleError(
+    error = BudgetInfeasibleError(
         explain("eps_star", f"a budget reachable with noise decay g_i < 1 {setting}",
                 f"even g_i -> 1 gives {what} above {eps_star:g} for {agents.size} agent(s) (least {float(np.min(eps_at_one)):.4g})",
                 f"Raise c above: {agents_text(agents, c * eps_at_one / eps_star)}; "
                 f"or lower m below {m * eps_star / worst:.4g}; "
                 f"or raise eps_star above {least_budget:.4g}.")
     )
+    error.least_eps_star = float(least_budget)
+    return error
 
 
 def least_decay(unit: UnitLoss, groups: np.ndarray, c: np.ndarray, lower: np.ndarray, inverse: np.ndarray, floor: np.ndarray,

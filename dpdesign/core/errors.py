@@ -63,7 +63,13 @@ class NotConsensusableError(InfeasibleDesignError):
 
 
 class BudgetInfeasibleError(InfeasibleDesignError):
-    """No noise decay g_i < 1 meets the privacy budget eps_star for some agents."""
+    """No noise decay g_i < 1 meets the privacy budget eps_star for some agents.
+
+    When even ``g_i -> 1`` misses the budget, ``least_eps_star`` is the least budget the same
+    gains and amplitudes would meet (the number the message names); otherwise it is None.
+    """
+
+    least_eps_star: float | None = None
 
 
 class SolverFailedError(DpdesignError, RuntimeError):

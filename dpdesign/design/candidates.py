@@ -32,12 +32,13 @@ def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, a
     search = searches[-1]
     notes = [*notes, *(s.summary() for s in searches)]
     best, first, reasons = None, None, []
-    for cand in [cd for s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]:
+    pairs = [cd for s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]
+    for cand in pairs:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
             g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
         except DpdesignError as exc:
-            reasons.append(str(exc))
+            reasons.append(exc)
             continue
         design = build_design(system, network, cand.consensus, cand.observer, g, c, m, alpha, observer, "tight", "auto", eps_star,
                               max_onset, notes, noise="gaussian", delta=delta, runs=runs)
@@ -48,11 +49,26 @@ def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, a
         return best
     if first is not None:
         raise refusal(first)
-    # the fastest gain pair's refusal, whole: the least c, the largest m and the least eps_star at delta for that pair
-    # (a slower pair may need less: its fix is an upper bound on what works)
-    raise InfeasibleDesignError(explain("design", f"one of the {len(reasons) or 'searched'} fastest gain pairs whose Gaussian noise "
-                                        "meets (eps_star, delta)", "none",
-                                        f"For the fastest pair: {reasons[0]}" if reasons else search.summary()))
+    raise InfeasibleDesignError(explain("design", f"one of the {len(pairs) or 'searched'} fastest gain pairs whose Gaussian noise "
+                                        "meets (eps_star, delta)", "none", _least_fix(reasons) if reasons else search.summary()))
+
+
+def _least_fix(reasons: list[DpdesignError]) -> str:
+    """The refusal, whole, of the pair that would need the least eps_star (the fastest pair's when none names one).
+
+    Every pair's refusal names its own least c, largest m and least eps_star; the pair needing
+    the least eps_star is the one a user should raise the budget for.  (The search's pairs depend
+    on eps_star, so a search at a larger budget may find a pair that needs even less.)
+    """
+    budgets = [getattr(exc, "least_eps_star", None) for exc in reasons]
+    known = [k for k, b in enumerate(budgets) if b is not None and np.isfinite(b)]
+    if not known:
+        return f"For the fastest pair: {reasons[0]}"
+    k = min(known, key=lambda j: budgets[j])
+    if k == 0:
+        return f"For the fastest pair: {reasons[0]}"
+    fastest = f" (The fastest pair needs eps_star above {budgets[0]:.4g}.)" if 0 in known else ""
+    return f"For pair {k + 1} of {len(reasons)} (fastest first), which needs the least eps_star: {reasons[k]}{fastest}"
 
 
 #: Gain pairs of the auto search (fastest first) that objective="accuracy" compares by their deviation.
