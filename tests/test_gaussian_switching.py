@@ -241,6 +241,34 @@ def test_verify_holds_on_a_switching_gaussian_design_and_no_pair_beats_it(gaussi
     assert privacy.worst_loss == pytest.approx(float(np.max(found_eps)), rel=1e-12)
 
 
+def test_looseness_of_a_gaussian_switching_design_is_in_mu(small, gaussian_design):
+    """switching_looseness in the Gaussian geometry: every number a mu, real pairs below the sound mu, and close to it.
+
+    The fixed-graph column is checked against an independent route: the same gains and
+    schedule analysed on the one graph (the cycle) where the class's degree is held.
+    """
+    from dpdesign.analysis.looseness import switching_looseness
+
+    d, s = gaussian_design, small
+    rows = switching_looseness(d, max_period=2, candidates=4)
+    assert {r.measure for r in rows} == {"mu"} and sorted(a for r in rows for a in r.agents) == list(range(4))
+    cycle = dp.analyze(s["A"], s["B"], s["C"], GRAPHS[1], K=s["K"], L=s["L"], g=d.g, c=d.c, m=s["m"], alpha=s["alpha"],
+                       noise="gaussian", delta=DELTA)
+    checked = False
+    for r in rows:
+        rep = r.agents[0]
+        row = (f"degrees {r.degrees}: sound {r.sound:.6g} fixed {r.fixed_worst:.6g} periodic {r.periodic_worst:.6g} "
+               f"along {r.periodic_sequence} search lower {r.search_lower:.6g} ratio {r.ratio:.5f}")
+        assert r.sound <= d.mu_i[rep] * (1 + 1e-12), row
+        assert max(r.periodic_worst, r.search_lower) <= r.sound * (1 + 1e-9), row
+        assert 1 - 1e-9 <= r.ratio <= 1 / RATIO_FLOOR, row
+        if r.degrees == (2.0,):  # the middle of the path: degree 2 in both graphs, so its class never switches
+            assert r.fixed_worst == pytest.approx(cycle.mu_i[rep], rel=1e-9), row
+            assert r.sound == pytest.approx(r.fixed_worst, rel=1e-9), row
+            checked = True
+    assert checked
+
+
 def test_markov_switching_is_priced_for_every_signal(small, gaussian_design):
     """A Markov chain's paths are signals: its design is priced like arbitrary switching among the same graphs."""
     s, d = small, gaussian_design

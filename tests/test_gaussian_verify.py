@@ -21,7 +21,6 @@ from scipy import stats
 
 import dpdesign as dp
 from dpdesign.analysis.audit import _bound, audit, clopper_pearson
-from dpdesign.analysis.looseness import switching_looseness
 from dpdesign.analysis.pairs import (
     agent_classes, exact_gaussian_pair, exact_worst_pair, pair_loss, pair_sensitivity, search_gaussian_pair, search_worst_pair,
 )
@@ -347,11 +346,6 @@ def test_the_switching_check_of_a_gaussian_design_searches_mu_along_the_signals(
         held = search_worst_pair(dsw, rep, rng=0, candidates=8, sequence=[0])
         assert t.found_mu >= held.mu * (1 - 1e-6)  # the signals tried include graph 0 held
         assert t.worst_found == pytest.approx(gaussian_epsilon(DELTA, t.found_mu), rel=1e-12)
-
-
-def test_switching_looseness_refuses_a_gaussian_design():
-    with pytest.raises(DpdesignInputError, match="Laplace"):
-        switching_looseness(_switching(gaussian_design("example1")))
 
 
 def test_the_switching_check_of_a_laplace_design_is_unchanged():

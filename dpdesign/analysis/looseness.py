@@ -1,10 +1,14 @@
-"""How loose the switching accountant is: its epsilon against the worst fixed graph and real pairs along periodic signals.
+"""How loose the switching accountant is: its loss against the worst fixed graph and real pairs along periodic signals.
 
 Per class of agents (:class:`~dpdesign.privacy.switching_rates.SwitchingClass`) the sound
-switching epsilon (:func:`dpdesign.privacy.switching.switching_epsilon`) is compared with two
-lower bounds on the true supremum over signals and adjacent pairs: the worst pair the
-worst-pair search (:func:`dpdesign.analysis.pairs.search_worst_pair`) finds along every short
-periodic signal, and the exact loss of the real pair behind the switching bound's own search.
+switching loss is compared with two lower bounds on the true supremum over signals and
+adjacent pairs: the worst pair the worst-pair search
+(:func:`dpdesign.analysis.pairs.search_worst_pair`) finds along every short periodic signal,
+and the exact loss of the real pair behind the switching bound's own search.  The loss is
+epsilon for a Laplace design (:func:`dpdesign.privacy.switching.switching_epsilon`) and the
+sensitivity mu for a Gaussian one
+(:func:`dpdesign.privacy.gaussian_switching.gaussian_switching_mu`): epsilon at delta is an
+increasing function of mu, and mu is what the Gaussian bounds and searches measure.
 
 References
 ----------
@@ -18,9 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from dpdesign.analysis.pairs.checks import MAX_PERIOD
-from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss
+from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss, pair_sensitivity
 from dpdesign.analysis.pairs.search import search_worst_pair
-from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.privacy.gaussian import gaussian_sensitivity
+from dpdesign.privacy.gaussian_switching import gaussian_switching_bound, gaussian_switching_mu
 from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.sound import tight_epsilon
@@ -37,7 +42,9 @@ class ClassLooseness:
     Attributes
     ----------
     agents, degrees : the class.
-    sound : the switching epsilon (sound for every signal).
+    measure : "epsilon" (a Laplace design) or "mu" (a Gaussian design: every number below is a
+        sensitivity mu, and ``ratio`` a ratio of mu).
+    sound : the switching epsilon or mu (sound for every signal).
     fixed_worst : the largest fixed-graph sound epsilon over the class's degrees (the
         fixed vertex bound at each degree: a switching signal may stay on one graph, so the
         true sup is at least the fixed sup, which this bound approaches from above).
@@ -58,11 +65,15 @@ class ClassLooseness:
     periodic_sequence: tuple[float, ...]
     search_lower: float
     ratio: float
+    measure: str = "epsilon"
 
 
 def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: str = "vertex", max_period: int = 3,
                         rng=0, candidates: int = 16, lyapunov_program=None) -> tuple[ClassLooseness, ...]:
-    """Per class: the sound switching epsilon, the worst fixed-graph epsilon and the worst periodic pair found.
+    """Per class: the sound switching loss, the worst fixed-graph loss and the worst periodic pair found.
+
+    The loss is epsilon for a Laplace design and the sensitivity mu for a Gaussian design
+    (``ClassLooseness.measure`` says which).
 
     Parameters
     ----------
@@ -78,53 +89,51 @@ def switching_looseness(design, *, priv: SwitchingPrivacy | None = None, bound: 
     -------
     tuple of ClassLooseness
 
-    Raises
-    ------
-    DpdesignInputError
-        For a Gaussian design: the switching bounds compared here are the Laplace
-        accountant's (l1 losses), which do not price Gaussian noise.
     """
-    if is_gaussian(design):
-        raise DpdesignInputError(explain("design", "a Laplace design (the switching bounds here are l1 losses)",
-                                         "a Gaussian design", "Use verify(design): its pair search runs in the Gaussian "
-                                         "geometry along the same signals."))
     if priv is None:
         priv = getattr(design, "switching_privacy", None)
     if priv is None:
         priv = switching_privacy(design.system, design.network.degree_table, design.K, design.observer_gain,
                                  lyapunov_program=lyapunov_program)
     neighbouring = Neighbouring(design.m, design.alpha, max_onset=design.max_onset)
-    eps = switching_epsilon(priv, design.c, design.g, neighbouring, bound=bound)
+    gaussian = is_gaussian(design)
+    loss_of = pair_sensitivity if gaussian else pair_loss
+    sound_all = (gaussian_switching_mu if gaussian else switching_epsilon)(priv, design.c, design.g, neighbouring, bound=bound)
     out = []
     for cl in priv.classes:
         rep = cl.agents[0]
         g, c = float(design.g[rep]), float(design.c[rep])
-        fixed = float(np.max(_fixed_each(cl, g, neighbouring))) / c
+        fixed = float(np.max(_fixed_each(cl, g, neighbouring, gaussian))) / c
         worst, worst_seq = 0.0, (cl.degrees[0],)
         for seq in periodic_degree_sequences(cl.degrees, max_period):
             found = search_worst_pair(design, rep, rng=rng, candidates=candidates, degrees=seq)
-            if found.loss > worst:
-                worst, worst_seq = found.loss, tuple(float(x) for x in seq)
-        sound = float(eps[rep])
+            value = found.mu if gaussian else found.loss
+            if value > worst:
+                worst, worst_seq = value, tuple(float(x) for x in seq)
+        sound = float(sound_all[rep])
         lower = 0.0
         if not cl.fixed:
             # the real pair behind the search's lower bound, priced exactly along its signal (then held)
-            sb = switching_bound(cl, g, neighbouring, bound=bound)
+            sb = (gaussian_switching_bound if gaussian else switching_bound)(cl, g, neighbouring, bound=bound)
             if sb.dy.shape[0]:
                 held = np.array(sb.signal + (sb.signal[-1],) * (MAX_PERIOD - len(sb.signal)))
-                lower = float(pair_loss(design, rep, sb.dy, degrees=held))
+                lower = float(loss_of(design, rep, sb.dy, degrees=held))
         best = max(worst, lower)
-        out.append(ClassLooseness(cl.agents, cl.degrees, sound, fixed, worst, worst_seq, lower, sound / best if best > 0 else float("inf")))
+        out.append(ClassLooseness(cl.agents, cl.degrees, sound, fixed, worst, worst_seq, lower,
+                                  sound / best if best > 0 else float("inf"), "mu" if gaussian else "epsilon"))
     return tuple(out)
 
 
-def _fixed_each(cl: SwitchingClass, g: float, neighbouring: Neighbouring) -> np.ndarray:
-    """The fixed accountant's vertex bound at each of the class's degrees (c = 1)."""
+def _fixed_each(cl: SwitchingClass, g: float, neighbouring: Neighbouring, gaussian: bool = False) -> np.ndarray:
+    """The fixed accountant's vertex bound (epsilon, or mu for Gaussian noise) at each of the class's degrees (c = 1)."""
     norms = ImpulseNorms(cl.dyn)
     rho = norms.radius()
     out = np.full(len(cl.degrees), np.inf)
     ok = (g > rho) & (g > neighbouring.alpha) & (g < 1)
     if np.any(ok):
         idx = np.flatnonzero(ok)
-        out[idx] = tight_epsilon(norms, idx, ExponentialSchedule(np.ones(idx.size), np.full(idx.size, g)), neighbouring)
+        if gaussian:
+            out[idx] = gaussian_sensitivity(norms, idx, np.full(idx.size, g), neighbouring)
+        else:
+            out[idx] = tight_epsilon(norms, idx, ExponentialSchedule(np.ones(idx.size), np.full(idx.size, g)), neighbouring)
     return out
