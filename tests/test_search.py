@@ -196,6 +196,40 @@ def test_given_gains_without_stability_rejected(method):
         dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 3.0, L=np.zeros((2, 1)), method=method)
 
 
+@pytest.mark.parametrize("observer", ["full", "reduced"])
+def test_the_fallback_objective_is_the_largest_closed_loop_radius(observer, rng):
+    """The objective Nelder-Mead minimises, against each radius from its own whole matrix.
+
+    Consensus: the N n x N n closed loop on the disagreement subspace; the observer error;
+    and ``A - LC - d BK`` (full) or ``A11 - Lbar A21 - d (B1 - Lbar B2) K1`` (reduced) at every
+    degree of the graph, agent by agent.
+    """
+    from dpdesign.design.search import _Problem, _radii_objective
+    from dpdesign.model.network.graph import as_network
+    from dpdesign.model.system import as_system
+    from dpdesign.privacy.neighbouring import Neighbouring
+
+    for _ in range(4):
+        A, B, C, G = random_case(rng)
+        system, network = as_system(A, B, C), as_network(G)
+        problem = _Problem(system, network, observer, None, 3.0, None, Neighbouring(1.0, 0.5), "tight")
+        n, q, r = A.shape[0], C.shape[0], B.shape[1]
+        pair = (A, B) if observer == "full" else (problem.coordinates.Abar, problem.coordinates.Bbar)
+        K = 0.3 * rng.standard_normal((r, n))
+        L = 0.3 * rng.standard_normal((n, q) if observer == "full" else (n - q, q))
+        objective = _radii_objective(problem, pair, K.shape, L.shape)
+        degrees = np.array([d for _, d in G.degree()], dtype=float)
+        if observer == "full":
+            err = A - L @ C
+            diffs = [err - d * B @ K for d in degrees]
+        else:
+            co = problem.coordinates
+            err = co.A11 - L @ co.A21
+            diffs = [err - d * (co.B1 - L @ co.B2) @ K[:, : co.p] for d in degrees]
+        expected = max(_brute_consensus_radius(*pair, K, G), _spectral_radius(err), *map(_spectral_radius, diffs))
+        assert objective(np.concatenate([K.ravel(), L.ravel()])) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
 @pytest.mark.slow
 def test_nonsmooth_fallback_designs_what_the_lmis_cannot():
     """Common Lyapunov matrices are conservative: here only the Nelder-Mead fallback finds a pair."""
