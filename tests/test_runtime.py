@@ -5,6 +5,7 @@ all agents at once), the closed-form Laplace distribution, and OpenDP's own priv
 """
 
 import importlib.util
+import sys
 
 import networkx as nx
 import numpy as np
@@ -346,6 +347,18 @@ def test_cli_fleet_refuses_an_unwritable_output(capsys):
     assert main(["fleet", "--steps", "5", "--output", "/nonexistent-folder/run.npz"]) == 2
     assert "--output" in capsys.readouterr().err
 
+
+
+@pytest.mark.parametrize("argv, module", [(["--noise", "secure"], "opendp"), (["--transport", "zmq"], "zmq")])
+def test_cli_fleet_without_the_fleet_extra_says_what_to_install(argv, module, monkeypatch, capsys):
+    """No traceback when pyzmq or OpenDP is missing: the one-line error names the extra (a missing module is hidden here)."""
+    from dpdesign.cli import main
+
+    monkeypatch.setitem(sys.modules, module, None)  # import and find_spec both see it as not installed
+    assert main(["fleet", "--steps", "5", *argv]) == 2
+    err = capsys.readouterr().err
+    assert f"{module} installed (it comes with the 'fleet' extra)" in err
+    assert 'python -m pip install "dpdesign[fleet]"' in err and "Traceback" not in err
 
 # -- every process ends, also on an error or Ctrl-C ---------------------------------------------
 

@@ -6,6 +6,7 @@ whose message names the argument; nothing from numpy reaches the user.
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Sequence
 from typing import Any
 
@@ -23,6 +24,7 @@ __all__ = [
     "readonly",
     "as_rng",
     "writable_path",
+    "require_module",
 ]
 
 
@@ -184,3 +186,30 @@ def writable_path(option: str, path: str | None) -> None:
             os.path.exists(path) and not os.access(path, os.W_OK)):
         raise DpdesignInputError(explain(option, "a writable file path", repr(path),
                                          "Pass a file in an existing folder you can write to."))
+
+
+def require_module(module: str, extra: str, argument: str, found: str) -> None:
+    """Refuse at the door when an optional dependency is missing, naming the extra that installs it.
+
+    Parameters
+    ----------
+    module : the import name (``"zmq"``, ``"opendp"``).
+    extra : the dpdesign extra that installs it (``"fleet"``).
+    argument, found : what asked for it, for the message (``"transport"``, ``"'zmq'"``).
+
+    Raises
+    ------
+    DpdesignInputError
+        ``module`` cannot be imported.
+
+    Examples
+    --------
+    >>> require_module("numpy", "test", "noise", "'secure'")  # installed: nothing happens
+    """
+    try:
+        missing = importlib.util.find_spec(module) is None
+    except (ImportError, ValueError):  # a parent package missing, or a module entry set to None
+        missing = True
+    if missing:
+        raise DpdesignInputError(explain(argument, f"{module} installed (it comes with the {extra!r} extra)", f"{found} without {module}",
+                                         f'Install it: python -m pip install "dpdesign[{extra}]".'))

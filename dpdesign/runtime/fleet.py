@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.core.validation import as_rng, choice, integer, readonly
+from dpdesign.core.validation import as_rng, choice, integer, readonly, require_module
 from dpdesign.design.result import check_design
 from dpdesign.model.protocol import protocol_matrices
 from dpdesign.runtime.agent import Agent
@@ -187,6 +187,8 @@ def run_fleet(design: Any, steps: int, *, transport: str = "inproc", noise: str 
     steps = integer("steps", steps, minimum=1)
     transport = choice("transport", transport, ("inproc", "zmq"))
     noise = choice("noise", noise, ("simulation", "secure"))
+    if transport == "zmq":
+        require_module("zmq", "fleet", "transport", "'zmq'")
     if not (isinstance(timeout, (int, float)) and 0 < timeout < float("inf")):
         raise DpdesignInputError(explain("timeout", "a finite number of seconds > 0", repr(timeout), "Pass e.g. timeout=5."))
     faults = tuple(faults)

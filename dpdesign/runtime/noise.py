@@ -38,6 +38,7 @@ import numpy as np
 
 from dpdesign.analysis.simulation.noise import NoiseStream
 from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.core.validation import require_module
 
 __all__ = ["Schedule", "SecureNoise", "SimulationNoise", "grid_exponents", "secure_horizon", "shared_grids", "simulator_variates"]
 
@@ -161,6 +162,7 @@ class SecureNoise:
     bound: float = 2.0**20
 
     def __post_init__(self):
+        require_module("opendp", "fleet", "noise", "secure noise")
         if not (0 < self.fraction < 1):
             raise DpdesignInputError(explain("fraction", "a number in (0, 1)", repr(self.fraction), "Pass e.g. fraction=1e-3."))
         if not (0 < self.bound < 2.0**1000):
