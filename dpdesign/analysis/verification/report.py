@@ -272,6 +272,9 @@ class VerificationReport:
                              f"{a.pair_loss:.4g} (power {a.power:.2f})")
             if a.conditioning:
                 lines.append(f"             conditioned on: {a.conditioning}")
+        elif isinstance(p, SwitchingPrivacyCheck):
+            lines.append("  audit:     not run: the audit replays the protocol on one fixed graph; on a switching network the "
+                         "pair search along the signals above is the check")
         else:
             lines.append("  audit:     skipped (audit_trials=0)")
         return lines
