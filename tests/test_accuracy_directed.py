@@ -5,6 +5,8 @@ observer states of every agent, Kronecker form), noise-free runs whose agreement
 known in closed form, and Monte Carlo runs of :func:`dpdesign.simulate`.
 """
 
+import json
+import re
 from dataclasses import replace
 
 import networkx as nx
@@ -219,6 +221,13 @@ def test_switching_whose_agreement_depends_on_the_sequence_is_refused(kind, matc
     with pytest.raises(dp.DpdesignInputError, match=match) as info:
         accuracy(replace(base, network=sw))
     assert "simulate" in str(info.value)
+    if kind == "chain":  # the named start works: it is the chain's stationary law, here the uniform one
+        initial = json.loads(re.search(r"initial=(\[[^\]]*\])", str(info.value)).group(1))
+        assert initial == pytest.approx([0.5, 0.5], abs=1e-6)
+        started = as_switching_network(graphs, transition=[[0.9, 0.1], [0.1, 0.9]], initial=initial)
+        uniform = as_switching_network(graphs)
+        np.testing.assert_allclose(accuracy(replace(base, network=started), steps=20).agreement_msd,
+                                   accuracy(replace(base, network=uniform), steps=20).agreement_msd, rtol=1e-9)
 
 
 def test_an_analyzed_digraph_design_matches_the_stacked_closed_loop_and_verifies():

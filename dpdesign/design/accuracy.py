@@ -226,13 +226,28 @@ def _weights_and_amplitude(design, c: np.ndarray) -> tuple[np.ndarray, np.ndarra
             "The agreement value then depends on the switching sequence itself and has no closed form. " + estimate))
     marginal = _switching_marginal(net)
     if marginal is None:
+        start = ""
+        if net.kind == "Markov chain":
+            pi = _stationary(np.asarray(net.transition, float))
+            start = ("" if pi is None else "Or start the chain in its stationary distribution: "
+                     f"as_switching_network(graphs, transition=..., initial={np.round(pi, 6).tolist()}). ")
         raise DpdesignInputError(explain(
             "design.network", "uniform random switching or a Markov chain started in its stationary distribution",
             f"a {net.kind}" + (" out of stationarity" if net.kind == "Markov chain" else ""),
-            "The noise's weight on the agreement then changes with the step and the sequence. " + estimate))
+            "The noise's weight on the agreement then changes with the step and the sequence. " + start + estimate))
     r = lefts[0]
     mean_d2 = marginal @ (np.asarray(net.degree_table, float) ** 2)
     return r, r * np.sqrt(mean_d2) * np.asarray(c, float)
+
+
+def _stationary(P: np.ndarray) -> np.ndarray | None:
+    """The stationary distribution ``pi P = pi`` of a transition matrix, or None when it is not unique."""
+    s = P.shape[0]
+    eig = np.linalg.eigvals(P.T)
+    if np.sum(np.abs(eig - 1.0) < 1e-9) != 1:
+        return None
+    pi = np.linalg.lstsq(np.vstack([P.T - np.eye(s), np.ones((1, s))]), np.r_[np.zeros(s), 1.0], rcond=None)[0]
+    return np.clip(pi, 0.0, None) / np.sum(np.clip(pi, 0.0, None))
 
 
 def _switching_marginal(net) -> np.ndarray | None:
