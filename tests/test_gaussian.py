@@ -454,3 +454,17 @@ def test_an_unreachable_auto_gaussian_budget_names_the_least_eps_star_over_the_s
             assert design.certified and np.all(design.epsilon_i <= budget * (1 + 1e-9))
         break
     assert found == 1, "no drawn system had a slower pair needing less budget than the fastest"
+
+
+def test_the_notes_of_an_auto_gaussian_design_say_what_was_searched_and_what_won():
+    """The gain searches price Laplace noise; the notes say so, and the chosen pair is the design's own."""
+    ex = example1()
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, noise="gaussian", delta=1e-6, m=ex.m, alpha=ex.alpha)
+    searched = [n for n in d.notes if n.startswith("gain search")]
+    assert len(searched) == 2 and all("(Laplace accountant; its pairs are then priced under Gaussian noise)" in n for n in searched)
+    chosen = re.search(r"chosen: K (\S+), L \[([^\]]*)\], rate ([0-9.]+) \(max g_i ([0-9.]+)\)", d.notes[-1])
+    assert chosen is not None, d.notes[-1]
+    assert chosen.group(1) == d.consensus.method
+    np.testing.assert_allclose([float(x) for x in chosen.group(2).split(",")], np.ravel(d.L), atol=5e-5)
+    assert float(chosen.group(3)) == pytest.approx(d.rate, abs=5e-5)
+    assert float(chosen.group(4)) == pytest.approx(float(np.max(d.g)), abs=5e-5)

@@ -318,14 +318,17 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         # allow (c free, always within budget) are added, and the fastest of them are priced under Gaussian noise.
         searches = []
         if c_arr is not None:
+            mu_star = gaussian_target(eps_star, delta, runs)
             try:
-                searches.append(privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, adjacency=adjacency,
-                                                     eps_star=gaussian_target(eps_star, delta, runs), accountant=accountant,
-                                                     consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles))
+                searches.append((f"gain search at the given c, Laplace epsilon <= mu* = {mu_star:.4g}",
+                                 privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, adjacency=adjacency,
+                                                      eps_star=mu_star, accountant=accountant,
+                                                      consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
             except DpdesignError:
                 pass
-        searches.append(privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
-                                             accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles))
+        searches.append(("gain search with c free (every pair at its fastest rate)",
+                         privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
+                                              accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
         return gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
                                   adjacency, notes)
     if method == "auto":

@@ -7,6 +7,8 @@ Zong et al., Theorems 5 (design for a privacy budget, full order), 10 (design fo
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from dpdesign.budget.accuracy import accuracy_schedule
@@ -26,13 +28,18 @@ __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "c
 GAUSSIAN_CANDIDATES = 4
 
 
-def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
-                       adjacency, notes) -> Design:
-    """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs."""
-    search = searches[-1]
-    notes = [*notes, *(s.summary() for s in searches)]
+def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]], c_arr, m, alpha, observer, eps_star, delta, runs,
+                       max_onset, adjacency, notes) -> Design:
+    """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs.
+
+    ``searches`` are (what the search priced, the search); the gain searches price Laplace
+    noise, so the design's notes say so and name the pair that won under Gaussian noise.
+    """
+    search = searches[-1][1]
+    notes = [*notes, *(f"{label} (Laplace accountant; its pairs are then priced under Gaussian noise):\n{s.summary()}"
+                       for label, s in searches)]
     best, first, reasons = None, None, []
-    pairs = [cd for s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]
+    pairs = [cd for _, s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]
     for cand in pairs:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
@@ -46,7 +53,10 @@ def gaussian_candidate(system, network, searches: list[JointSearch], c_arr, m, a
         if design.certified and (best is None or design.rate < best.rate):
             best = design
     if best is not None:
-        return best
+        chosen = (f"Gaussian pricing: the {len(pairs)} fastest pairs of the searches above priced under Gaussian noise; chosen: "
+                  f"K {best.consensus.method}, L {(np.asarray(best.L).ravel().round(4) + 0.0).tolist()}, rate {best.rate:.4f} "
+                  f"(max g_i {float(np.max(best.g)):.4f})")
+        return replace(best, notes=(*best.notes, chosen))
     if first is not None:
         raise refusal(first)
     raise InfeasibleDesignError(explain("design", f"one of the {len(pairs) or 'searched'} fastest gain pairs whose Gaussian noise "
