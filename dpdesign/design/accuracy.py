@@ -100,25 +100,28 @@ class Accuracy:
     def summary_line(self) -> str:
         """One line for ``Design.report()`` and ``verify``: where the agents agree, in words, beside epsilon and rate.
 
-        The noise shifts the value the agents agree on by ``zeta``; its mean square is the
-        number reported (smaller is more accurate).  What that shift does over time depends on
+        The noise moves the agreement as a shift ``zeta`` of the initial state would
+        (``xbar(k) - xbar_0(k) - A^k zeta -> 0``); its mean square is the number reported
+        (smaller is more accurate).  What that shift does over time depends on
         A: it dies out on stable modes, stays on marginal ones, and is carried forward and
         amplified on unstable ones (the agents still agree with each other, on a trajectory
         that drifts further from the noise-free one).
         """
         lim = self.offset.limit
-        fate = {"stable": "it dies out (A is stable)",
-                "marginal": f"it stays (A has marginal modes; limit {lim:.4g})" if lim is not None else "it stays (A has marginal modes)",
-                "oscillating": "it stays bounded and oscillates (A has unit-circle modes; no limit)",
-                "unstable": "it grows with time, because A's unstable modes carry every early noise forward (the agents "
-                            "still agree with each other)"}[self.offset.kind]
+        fate = {"stable": "the shift dies out (A is stable)",
+                "marginal": (f"the shift stays (A has marginal modes; limit {lim:.4g})" if lim is not None
+                             else "the shift stays (A has marginal modes)"),
+                "oscillating": "the shift stays bounded and oscillates (A has unit-circle modes; no limit)",
+                "unstable": "A's unstable modes amplify that shift, so the gap to the noise-free agreement "
+                            "E||xbar - xbar_0||^2 grows with time (the agents still agree with each other)"}[self.offset.kind]
         dis = ("" if self.disagreement_cost is None else
                f"; the noise adds {self.disagreement_cost:.4g} of disagreement between agents over the run (sum_k, smaller is better)")
         energy = "" if self.deviation_kind == "offset" else f"; sum_k E||xbar - xbar_0||^2 = {self.deviation:.4g}"
         w = self.weights
         weighted = "" if w is None or np.allclose(w, 1.0 / w.size) else " (agreement value r'x, r the left vector)"
-        return (f"accuracy{weighted}: the noise shifts where the agents agree by E||zeta||^2 = {self.offset.mean_square:.4g} "
-                f"(mean square, smaller is better); {fate}{energy}{dis}")
+        return (f"accuracy{weighted}: the noise moves the point the agents agree on as if their initial state were "
+                f"shifted by zeta, E||zeta||^2 = {self.offset.mean_square:.4g} (mean square, smaller is better); "
+                f"{fate}{energy}{dis}")
 
     def report(self) -> str:
         """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost."""
