@@ -71,7 +71,7 @@ class MonteCarloPlan:
     def summary(self) -> str:
         """One line for the report."""
         if not self.chosen:
-            return f"{self.trials} runs x {self.steps} steps as given ({self.seconds:.1f} s)"
+            return f"{self.trials} runs x {self.steps} steps as given ({_seconds(self.seconds)})"
         if self.trials == MIN_TRIALS and min(self.for_precision, self.affordable) <= MIN_TRIALS:
             binding = f"the floor of {MIN_TRIALS} runs"
         elif self.trials == self.for_precision:
@@ -83,8 +83,13 @@ class MonteCarloPlan:
         over = "" if self.seconds <= self.budget else f"; over the budget: the floor of {MIN_TRIALS} runs needs this long"
         return (f"{self.trials} runs x {self.steps} steps chosen by verify ({binding}): {self.for_precision} runs reach the "
                 f"precision targets (rate CI half-width <= rate_tolerance, mean-square error within {100 * MS_PRECISION:.0f}%), "
-                f"{self.affordable} fit the time budget of {self.budget:g} s at {self.seconds_per_run:.3g} s per run (pilot "
-                f"of {PILOT_TRIALS}); took {self.seconds:.1f} s{over}")
+                f"{self.affordable} fit the time budget of {self.budget:g} s at {self.seconds_per_run:.3g} s per run (a pilot "
+                f"of {PILOT_TRIALS}, its fixed costs included, so an overestimate); took {_seconds(self.seconds)}{over}")
+
+
+def _seconds(x: float) -> str:
+    """Two significant digits below a second (0.04 s, not 0.0 s), one decimal above."""
+    return f"{x:.2g} s" if x < 1 else f"{x:.1f} s"
 
 
 def join_runs(a: Simulation, b: Simulation) -> Simulation:
