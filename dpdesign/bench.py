@@ -332,7 +332,8 @@ def print_summary(result: dict, verify_trials: int, out=None) -> None:
     for method, reasons in result["failures"].items():
         if reasons:
             total = sum(n for _, n in reasons)
-            print(f"{method} failed on {total} system{'s' if total > 1 else ''}:", file=out)
+            print(f"{method} failed on {total} system{'s' if total > 1 else ''} (grouped by what was expected; each "
+                  "system's whole message, with its numbers and fix, is in the --json records):", file=out)
             for reason, n in reasons:
                 print(f"  {n:>4d} x {reason}", file=out)
 

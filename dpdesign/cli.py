@@ -240,6 +240,13 @@ def _figure_path(option: str, path: str | None) -> None:
                                          repr(path), "Use e.g. .png or .pdf."))
 
 
+def _cell(value: float, fmt: str) -> str:
+    """A table entry: the number, or "no design" where a method or decay has none (nan)."""
+    import math
+
+    return "no design" if math.isnan(value) else format(value, fmt)
+
+
 def _write(option: str, path: str, write) -> None:
     """Run ``write(path)``; an OSError becomes an error naming the option."""
     try:
@@ -305,7 +312,9 @@ def _tradeoff(args: argparse.Namespace) -> int:
     print(f"budgets: {rt.budget_text}")
     print(f"{'eps*':>9s} " + " ".join(f"{m + ' rate':>14s}" for m in methods))
     for k, e in enumerate(rt.eps_star):
-        print(f"{e:9.4g} " + " ".join(f"{rt.rate[m][k]:14.4f}" for m in methods))
+        print(f"{e:9.4g} " + " ".join(f"{_cell(rt.rate[m][k], '.4f'):>14s}" for m in methods))
+    if any(np.isnan(rt.rate[m]).any() for m in methods):
+        print("(no design: that method has no certified design at that budget; the JSON says why)")
     middle = float(budgets[(len(budgets) - 1) // 2])  # a budget on the grid: the table's rows are the budgets
     reference, amplitude_c = _reference_design(A, B, C, graph, middle, noise, options)
     at = amplitude_tradeoff(reference, budgets)
@@ -314,7 +323,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
           "one column per noise decay g:")
     print(f"{'eps*':>9s} " + " ".join(f"{'g=' + format(g, '.3f'):>10s}" for g in at.decay))
     for k, e in enumerate(at.eps_star):
-        print(f"{e:9.4g} " + " ".join(f"{c:10.4g}" for c in at.amplitude[:, k]))
+        print(f"{e:9.4g} " + " ".join(f"{_cell(c, '.4g'):>10s}" for c in at.amplitude[:, k]))
     acc = None
     if args.accuracy:
         acc_methods = tuple(m for m in methods if m != "paper") or ("auto",)
@@ -327,7 +336,8 @@ def _tradeoff(args: argparse.Namespace) -> int:
               f"rate objective at c = {args.c:g}, {objectives}:")
         print(f"{'eps*':>9s} " + " ".join(f"{k + ' rate':>22s} {k + ' dev':>22s}" for k in keys))
         for j, e in enumerate(acc.eps_star):
-            print(f"{e:9.4g} " + " ".join(f"{acc.rate[k][j]:22.4f} {acc.deviation[k][j]:22.4g}" for k in keys))
+            print(f"{e:9.4g} " + " ".join(f"{_cell(acc.rate[k][j], '.4f'):>22s} {_cell(acc.deviation[k][j], '.4g'):>22s}"
+                                          for k in keys))
     if args.json:
         from dpdesign.core.records import dump as strict_dump
 
@@ -339,6 +349,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
                 strict_dump(record, fh, indent=1)
 
         _write("--json", args.json, dump)
+        print(f"\nJSON written: {args.json}")
     if args.figure:
         import matplotlib
 
@@ -398,7 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
     parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="design, report and verify the paper's Example 1 on the Petersen graph")
+    demo = sub.add_parser("demo", help="design, report and verify the paper's Example 1 on the Petersen graph",
+                          description="Design the paper's Example 1 on the Petersen graph (the paper's gains and dpdesign's), print "
+                                      "the reports, verify by simulation and write the figures.")
     demo.add_argument("--eps-star", type=positive_float, default=5.0, help="privacy budget epsilon* > 0 (default 5)")
     demo.add_argument("--c", type=positive_float, default=1.2,
                       help="noise amplitude c_i > 0 of the designed protocol (default 1.2; more noise allows a smaller budget)")
@@ -410,7 +423,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--delta", type=probability, default=None, help="delta in (0, 1) of a Gaussian design, e.g. 1e-6")
     demo.add_argument("--figures", metavar="DIR", default="dpdesign-output", help="folder for figures (default dpdesign-output)")
     demo.set_defaults(func=_demo)
-    ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants")
+    ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants",
+                         description="The paper's Example 2 (reduced-order observer): its epsilon under the paper's formula "
+                                     "and the sound accountant, with a verdict.")
     ex2.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i (default 0)")
     ex2.set_defaults(func=_example2)
     tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",

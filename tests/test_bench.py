@@ -67,9 +67,12 @@ def test_summary_says_why_cells_are_empty_and_counts_failures(capsys):
     assert "nan" not in out
     assert "n/a in 'median rate': the method designed no system" in out
     assert "- in 'verified': not requested" in out
-    assert "paper failed on 3 systems:" in out
+    assert "paper failed on 3 systems (grouped by what was expected; each system's whole message" in out
     reasons = result["failures"]["paper"]
     assert sum(n for _, n in reasons) == 3 and all("Error" in r for r, _ in reasons)
+    # the records the JSON holds keep each whole message: its numbers and its fix
+    whole = [r["reason"] for r in result["records"] if not r["success"]]
+    assert len(whole) == 3 and all("; found " in w and w.split("; found")[0] in dict(reasons) for w in whole)
 
 
 def test_results_do_not_depend_on_the_executor():
