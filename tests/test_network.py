@@ -39,6 +39,15 @@ def test_bad_graphs(graph, match):
         as_network(graph)
 
 
+def test_a_budget_passed_as_the_graph_is_named_for_what_it_is():
+    """design_gains(A, B, C, 5.0, G): the error says a number came where the graph goes, and the argument order."""
+    with pytest.raises(dp.GraphError) as err:
+        dp.design_gains(np.eye(2), np.eye(2), np.eye(2), 5.0, nx.petersen_graph())
+    assert "found the number 5.0" in str(err.value) and "design_gains(A, B, C, graph, eps_star" in str(err.value)
+    with pytest.raises(dp.GraphError, match="DiGraph, an N x N adjacency array, or a list of them for a switching"):
+        as_network("petersen")
+
+
 def _adjacency(G):
     return sp.csr_array(nx.to_scipy_sparse_array(G, format="csr", dtype=float))
 

@@ -152,6 +152,11 @@ def _from_networkx(graph: Any) -> sp.csr_array:
     return adj
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _from_matrix(graph: Any) -> sp.csr_array:
     kind = graph.dtype.kind if sp.issparse(graph) else None
     if kind is None:
@@ -168,8 +173,14 @@ def _from_matrix(graph: Any) -> sp.csr_array:
         try:
             dense = np.array(graph, dtype=float)
         except (TypeError, ValueError):
-            raise GraphError(explain("graph", "a networkx graph or a numeric adjacency matrix", f"{type(graph).__name__}",
-                                     "Pass networkx.Graph or a symmetric N x N array.")) from None
+            raise GraphError(explain("graph", "a networkx graph or a numeric adjacency matrix",
+                                     f"{type(graph).__name__} {_short(graph)}",
+                                     "Pass a networkx Graph or DiGraph, an N x N adjacency array, or a list of them "
+                                     "for a switching network.")) from None
+        if dense.ndim == 0:
+            raise GraphError(explain("graph", "a square N x N adjacency matrix", f"the number {_short(graph)}",
+                                     "Pass the graph (a networkx graph or an N x N array); the arguments are "
+                                     "design_gains(A, B, C, graph, eps_star, ...)."))
         if dense.ndim != 2 or dense.shape[0] != dense.shape[1]:
             raise GraphError(explain("graph", "a square N x N adjacency matrix", f"shape {dense.shape}", "Pass a square matrix."))
         mat = sp.csr_array(dense)
