@@ -107,6 +107,71 @@ def adversary_mu(system, obs, switching, agent, g, c, m, alpha, *, inputs=4, pre
     return float(np.sqrt(mu2.max()))
 
 
+def responses(system, obs, degrees, g, alpha, steps):
+    """The scaled response ``g^-k beta(k)`` of each single input ``dy(s) = alpha^s e_j`` along a degree sequence.
+
+    Run through the protocol's own update on the difference of two runs, all inputs at once:
+    a (steps q) x (steps p) matrix whose product with a vertex sequence is the pair's response.
+    """
+    P = protocol_matrices(SimpleNamespace(system=system, observer=obs.observer, coordinates=obs.coordinates, K=obs.K, L=obs.L))
+    q = system.q
+    count = steps * q
+    dy = np.zeros((count, steps + 1, q))
+    dy[np.arange(count), np.repeat(np.arange(steps), q), np.tile(np.arange(q), steps)] = np.repeat(alpha ** np.arange(steps), q)
+    x = np.zeros((count, P.p))
+    out = np.zeros((count, steps, P.p))
+    for k in range(steps):
+        beta = estimate(P, x, dy[:, k])
+        out[:, k] = beta / g**k
+        x = observer_step(P, x, dy[:, k], dy[:, k + 1], control(P, -degrees[k] * beta))
+    return out.reshape(count, -1)
+
+
+def alternating_max(M, q, rng, starts=12, sweeps=300):
+    """The largest ||v M|| found over vertex sequences (one +-e_j per step) by alternating maximisation from several starts."""
+    steps = M.shape[0] // q
+    best = 0.0
+    for s in range(starts):
+        v = rng.standard_normal((steps, q)) if s else np.ones((steps, q))
+        value = 0.0
+        for _ in range(sweeps):
+            j = np.argmax(np.abs(v), axis=1)
+            vertex = np.zeros((steps, q))
+            vertex[np.arange(steps), j] = np.where(v[np.arange(steps), j] < 0, -1.0, 1.0)
+            z = vertex.ravel() @ M
+            new = float(np.linalg.norm(z))
+            if new <= value * (1 + 1e-13):
+                break
+            value, v = new, (M @ z).reshape(steps, q)
+        best = max(best, value)
+    return best
+
+
+#: (alpha, g, the most the bound may exceed the best long pair): measured 1.50, 1.69 and 1.0000001 (the triangle bound
+#: alone: 2.25, 2.61 and 1.004).
+SLOW_FADING = [(0.9, 0.95, 1.55), (0.95, 0.99, 1.75), (0.5, 0.99, 1.001)]
+
+
+@pytest.mark.parametrize("alpha, g, within", SLOW_FADING)
+def test_slowly_fading_secrets_long_pairs_stay_below_the_bound_which_stays_close(alpha, g, within, rng):
+    """alpha / g near 1: the worst pairs are long, which short vertex enumerations miss.
+
+    An alternating-maximisation adversary over 300 to 560 steps, along held, alternating and
+    random degree sequences, never beats the bound; and the bound (after the overlap
+    refinement) stays within ``within`` times the best such pair.
+    """
+    system = dp.as_system(A2, B2, np.eye(2))
+    obs = SimpleNamespace(observer="full", L=0.5 * np.eye(2), coordinates=None, K=np.array([[0.1, 0.3]]))
+    sw = as_switching_network([nx.path_graph(4), nx.cycle_graph(4)])  # agents 0 and 3 switch between degrees 1 and 2
+    priv = switching_privacy(system, sw.degree_table, obs.K, obs)
+    mu = gaussian_switching_mu(priv, np.ones(4), np.full(4, g), Neighbouring(1.0, alpha))[0]
+    steps = int(np.ceil(np.log(1e-9) / np.log(alpha / g)))
+    signals = [np.full(steps, 1.0), np.full(steps, 2.0), np.tile([1.0, 2.0], steps)[:steps], *(rng.choice([1.0, 2.0], steps) for _ in range(2))]
+    found = max(alternating_max(responses(system, obs, d, g, alpha, steps), 2, rng, starts=4) for d in signals)
+    assert found <= mu * (1 + 1e-9)
+    assert mu <= within * found, (mu, found)
+
+
 @pytest.mark.parametrize("name", CASES)
 def test_no_pair_the_adversary_finds_beats_the_claim(name):
     system, obs, sw, g, m, alpha = _case(name)

@@ -58,6 +58,29 @@ all-interior pair ``v(k + .)`` along the shifted signal.  The set of signals is 
 invariant, so its norm is at most ``r^k mu*``.  Applied to an all-interior pair this gives
 ``mu* <= What_k + r^k mu*`` with ``mu*`` finite (``g > rate_lyapunov``, ``g > alpha``).  QED.
 
+**Overlap refinement.**  The triangle step adds the whole norm of the head's response to
+that of the rest, but the rest's response lives on steps >= k, where the head's is only its
+free response from ``w(k)``, of norm at most ``A_k = sqrt(Lambda_after + U(w))`` (``Lambda_after``
+the free steps the search enumerates after the inputs).  So along every signal an
+all-interior pair has ``mu^2 <= Lambda_k + (A_k + r^k mu*)^2`` with ``Lambda_k`` its head's
+response before step k, and
+
+    ``mu* <= V_k(mu*)``,  ``V_k(x) = max over vertex heads of sqrt(Lambda_k + (A_k + r^k x)^2)``
+
+(``sqrt(Lambda_k + (A_k + c)^2)`` is the Euclidean norm of two nonnegative convex functions of
+the head's inputs, so it is convex in them and largest at a vertex).  ``V_k`` is increasing
+and convex in x with slope at most ``r^k < 1``, so the x with ``x <= V_k(x)`` form an interval
+``[0, xhat]`` that holds mu*: any x with ``V_k(x) <= x`` is at least mu*, and then so is
+``V_k(x)``.  :func:`_refine` starts from the triangle bound (itself at least mu*), iterates
+``x <- V_k(x)`` and tries Aitken's estimate of the limit.  A node at depth t < k bounds
+``V_k`` by ``sqrt(Lambda_t + (sqrt(U(w(t))) + r^t What_(k-t) + r^k x)^2)`` (its response before
+t is exact; from t on it is the free response of w(t) plus that of the inputs t..k-1); with
+x = 0 this is also the pruning bound of the What_k searches.  A first-step pair (released
+output) is bounded the same way, ``mu <= V_k^first(mu*)``.  The refinement matters where
+``r = alpha / g`` is near 1: at alpha = 0.9, g = 0.95 on the double integrator of the tests it
+lowers the bound from 7.40 to 4.94 (a real pair found: 3.29); at alpha = 0.5 it meets the best
+real pair (0.8817520 against 0.8817520 found).
+
 Onsets up to K0 multiply the all-interior value by ``g^-K0`` (an onset k0 is the interior pair
 delayed by k0 along a shifted signal, with noise ``g^k0`` smaller).  An agent whose degree is
 the same in every graph does not switch: it gets the fixed-graph Gaussian accountant
@@ -119,6 +142,12 @@ _FREE_MAX = 12
 #: within 0.5% of its bound at a third of the time); batch size; pruning slack.
 _SIZES = (1, 2, 3, 4, 6, 8, 12, 16, 24)
 _NODE_BUDGET = 40_000
+#: The overlap refinement of the interior bound: input counts it searches (at least this many inputs), rounds, and the
+#: relative gain below which it stops.
+_REFINE_FROM = 4
+_REFINE_ROUNDS = 4
+_REFINE_TOL = 1e-3
+_REFINE_STEP = 0.01
 #: Scales theta of the Stein candidates of the quadratic tail (above 1: a common S with room to spare for the other degrees).
 _STEIN_SCALES = (1.0, 1.05, 1.2)
 
@@ -225,11 +254,18 @@ def _children(pb: _Problem, t: int, k: int, first: bool, w: np.ndarray, lam: np.
     return w2.reshape(-1, pb.n), np.ascontiguousarray(lam2).reshape(-1), codes
 
 
-def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> SearchResult:
-    """What_k (module docstring), and the truncated mu of the best real pair met (with its path)."""
+def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int, tail: float = 0.0) -> SearchResult:
+    """The largest ``sqrt(Lambda_k + (A_k + tail)^2)`` over k-input heads (module docstring), and the best real pair met.
+
+    ``A_k = sqrt(Lambda_after + U(w))`` bounds the head's response from step k on (``Lambda_after``
+    the free steps searched after the inputs); ``tail = 0`` gives What_k, ``tail = r^k x`` the
+    overlap bound of the refinement.  A node at depth t < k is bounded by
+    ``sqrt(Lambda_t + (sqrt(U(w(t))) + r^t What_(k-t) + tail)^2)``: the head's response before t
+    is exact, and from t on it is the free response of w(t) plus that of the inputs t..k-1.
+    """
     depth = k + pb.free
     queues: list[list] = [[] for _ in range(depth)]
-    queues[0].append((np.zeros((1, pb.n)), np.zeros(1), np.array([np.inf]), np.zeros((1, 0), dtype=np.int64)))
+    queues[0].append((np.zeros((1, pb.n)), np.zeros(1), np.array([np.inf]), np.zeros((1, 0), dtype=np.int64), np.zeros(1)))
     inc, low, nodes = 0.0, 0.0, 0
     best_path = np.zeros(0, dtype=np.int64)
     while True:
@@ -240,27 +276,33 @@ def _search(pb: _Problem, k: int, first: bool, W: np.ndarray, budget: int) -> Se
             open_bound = max(float(np.max(e[2])) for qd in queues for e in qd)
             return SearchResult(max(inc, open_bound), low, nodes, False, best_path)
         t = live[-1]
-        w, lam, bnd, path = take_batch(queues[t])
+        w, lam, bnd, path, lamk = take_batch(queues[t])
         keep = bnd > inc * (1 + PRUNE)
         if not np.any(keep):
             continue
-        w, lam, path = w[keep], lam[keep], path[keep]
+        w, lam, path, lamk = w[keep], lam[keep], path[keep], lamk[keep]
         w2, lam2, codes = _children(pb, t, k, first, w, lam)
         path2 = np.concatenate([np.repeat(path, codes.size, axis=0), np.tile(codes, w.shape[0])[:, None]], axis=1)
         nodes += lam2.size
         t2 = t + 1
+        # Lambda up to step k: the children's own while the inputs are placed, then their parents'
+        lamk2 = lam2 if t2 <= k else np.repeat(lamk, codes.size)
         if t2 >= k:
             top = int(np.argmax(lam2))
             if np.sqrt(lam2[top]) > low:
                 low, best_path = float(np.sqrt(lam2[top])), path2[top].copy()
-        vals = np.sqrt(lam2 + pb.U(w2))
-        if t2 == depth:
-            inc = max(inc, float(np.max(vals)))
-            continue
-        bound = vals + (pb.r**t2 * W[k - t2] if t2 < k else 0.0)
+        u2 = pb.U(w2)
+        if t2 >= k:
+            vals = np.sqrt(lamk2 + (np.sqrt(lam2 - lamk2 + u2) + tail) ** 2)
+            if t2 == depth:
+                inc = max(inc, float(np.max(vals)))
+                continue
+            bound = vals  # T[U] <= U: the free steps below only lower it
+        else:
+            bound = np.sqrt(lam2 + (np.sqrt(u2) + pb.r**t2 * W[k - t2] + tail) ** 2)
         alive = np.flatnonzero(bound > inc * (1 + PRUNE))
         if alive.size:
-            queues[t2].append((w2[alive], lam2[alive], bound[alive], path2[alive]))
+            queues[t2].append((w2[alive], lam2[alive], bound[alive], path2[alive], lamk2[alive]))
 
 
 @dataclass(frozen=True)
@@ -322,20 +364,65 @@ def gaussian_switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbo
             if not found.exact or r**k < 1e-4:
                 break
     interior, best_k = min((W[k] / (1 - r**k), k) for k in searched)
+    if bound != "triangle":
+        interior, best_k, more, refined = _refine(pb, W, searched, interior, best_k)
+        nodes, exact = nodes + more, exact and refined
     value = interior
     if pb.released:
         value = float("inf")  # interior pairs are not pairs of the base problem: the first-step searches give value and lower
         for k in searched:
-            found = _search(pb, k, True, W, _NODE_BUDGET)
+            tail = 0.0 if bound == "triangle" else r**k * interior
+            found = _search(pb, k, True, W, _NODE_BUDGET, tail=tail)
             nodes, exact = nodes + found.nodes, exact and found.exact
-            if found.upper + r**k * interior < value:
-                value, best_k = found.upper + r**k * interior, k
+            candidate = found.upper if tail else found.upper + r**k * interior
+            if candidate < value:
+                value, best_k = candidate, k
             if found.lower > lower:
                 lower, path = found.lower, found.path
     signal, dy = _decode(cl, pb, path, neighbouring)
     m = neighbouring.m
     return GaussianSwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes),
                                   bool(exact), "", signal, dy)
+
+
+def _refine(pb: _Problem, W: np.ndarray, searched: list[int], interior: float, best_k: int) -> tuple[float, int, int, bool]:
+    """The overlap bound on mu* (module docstring), from the triangle one: (bound, its k, nodes, every search exact).
+
+    ``V_k(x)``, the largest ``sqrt(Lambda_k + (A_k + r^k x)^2)`` over k-input heads, is increasing
+    and convex in x with slope at most ``r^k < 1``, and ``mu* <= V_k(mu*)``; so ``mu* <= V_k(x)``
+    for every ``x >= mu*``, and ``V_k(x) <= x`` proves ``x >= mu*`` (the x with ``x <= V_k(x)``
+    form an interval holding mu*).  One pass over the input counts picks k; the iteration
+    ``x <- V_k(x)`` then converges at rate about ``r^k``, so after two steps Aitken's estimate of
+    its limit, raised by ``_REFINE_STEP``, is tried and kept when it proves itself.
+    """
+    nodes, exact = 0, True
+
+    def overlap(k: int, x: float) -> float:
+        nonlocal nodes, exact
+        found = _search(pb, k, False, W, _NODE_BUDGET, tail=pb.r**k * x)
+        nodes, exact = nodes + found.nodes, exact and found.exact
+        return found.upper
+
+    refine = [k for k in searched if k >= _REFINE_FROM] or searched[-1:]
+    y, k = min((overlap(k, interior), k) for k in refine)
+    if y >= interior:
+        return interior, best_k, nodes, exact
+    xs = [interior, y]
+    for _ in range(_REFINE_ROUNDS):
+        if len(xs) >= 3 and xs[-1] - 2 * xs[-2] + xs[-3] > 0:
+            guess = (xs[-1] - (xs[-1] - xs[-2]) ** 2 / (xs[-1] - 2 * xs[-2] + xs[-3])) * (1 + _REFINE_STEP)
+            if guess < xs[-1]:
+                at_guess = overlap(k, guess)
+                if at_guess <= guess:  # guess >= the interval's end >= mu*, so V_k(guess) bounds mu*
+                    xs.append(min(at_guess, xs[-1]))
+                    break
+        y = overlap(k, xs[-1])
+        if y >= xs[-1]:
+            break
+        xs.append(y)
+        if xs[-2] - y < _REFINE_TOL * y:
+            break
+    return xs[-1], k, nodes, exact
 
 
 def _decode(cl: SwitchingClass, pb: _Problem, path: np.ndarray, neighbouring: Neighbouring) -> tuple[tuple[float, ...], np.ndarray]:
