@@ -16,6 +16,7 @@ from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = [
     "as_matrix",
+    "describe",
     "positive_finite",
     "open_unit_interval",
     "per_agent",
@@ -28,7 +29,8 @@ __all__ = [
 ]
 
 
-def _describe(value: Any) -> str:
+def describe(value: Any) -> str:
+    """A short description of a value for an error's 'found' part (an array by its shape and dtype)."""
     if isinstance(value, np.ndarray):
         return f"array of shape {value.shape} and dtype {value.dtype}"
     text = repr(value)
@@ -71,16 +73,16 @@ def _real_array(name: str, value: Any, expected: str, fix: str) -> np.ndarray:
     networkx weight is: dpdesign's models are real, and a complex value is a slip upstream.
     """
     if value is None or isinstance(value, (str, bytes)):
-        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
+        raise DpdesignInputError(explain(name, expected, describe(value), fix))
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):  # ValueError: a ragged nest of lists
-        raise DpdesignInputError(explain(name, expected + " (rows of equal length)", _describe(value), fix)) from None
+        raise DpdesignInputError(explain(name, expected + " (rows of equal length)", describe(value), fix)) from None
     if arr.dtype.kind == "c":
-        raise DpdesignInputError(explain(name, expected + " (real)", f"complex {_describe(value)}",
+        raise DpdesignInputError(explain(name, expected + " (real)", f"complex {describe(value)}",
                                          f"Pass the real {name} (e.g. its .real); dpdesign's models are real."))
     if arr.dtype.kind not in "biuf":
-        raise DpdesignInputError(explain(name, expected, _describe(value), fix))
+        raise DpdesignInputError(explain(name, expected, describe(value), fix))
     arr = np.array(arr, dtype=float)
     return arr
 
@@ -91,7 +93,7 @@ def _real_scalar(name: str, value: Any, expected: str, fix: str) -> float:
         raise DpdesignInputError(explain(name, expected, repr(value), fix))
     arr = _real_array(name, value, expected, fix)
     if arr.ndim != 0:
-        raise DpdesignInputError(explain(name, expected + " (a single number, not a list)", _describe(value), fix))
+        raise DpdesignInputError(explain(name, expected + " (a single number, not a list)", describe(value), fix))
     return float(arr)
 
 
@@ -139,7 +141,7 @@ def integer(name: str, value: Any, *, minimum: int = 1, maximum: int | None = No
     ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     if not ok or value < minimum or (maximum is not None and value > maximum):
         span = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
-        raise DpdesignInputError(explain(name, f"an integer {span}", _describe(value), fix or f"Pass {name} as an integer {span}."))
+        raise DpdesignInputError(explain(name, f"an integer {span}", describe(value), fix or f"Pass {name} as an integer {span}."))
     return int(value)
 
 
@@ -154,7 +156,7 @@ def choice(name: str, value: Any, options: Sequence[str]) -> str:
     """Check that ``value`` is one of ``options``."""
     if not isinstance(value, str) or value not in options:
         raise DpdesignInputError(
-            explain(name, "one of " + ", ".join(repr(o) for o in options), _describe(value), f"Pick one of the listed values for {name}.")
+            explain(name, "one of " + ", ".join(repr(o) for o in options), describe(value), f"Pick one of the listed values for {name}.")
         )
     return value
 
@@ -167,7 +169,7 @@ def as_rng(rng: Any) -> np.random.Generator:
         if isinstance(rng, (int, np.integer)) and rng < 0:
             raise DpdesignInputError(explain("rng", "None, a non-negative int or a numpy Generator", repr(rng), "Pass a seed >= 0."))
         return np.random.default_rng(rng)
-    raise DpdesignInputError(explain("rng", "None, an int seed or a numpy Generator", _describe(rng), "Pass rng=0 or rng=np.random.default_rng(0)."))
+    raise DpdesignInputError(explain("rng", "None, an int seed or a numpy Generator", describe(rng), "Pass rng=0 or rng=np.random.default_rng(0)."))
 
 
 def writable_path(option: str, path: str | None) -> None:
@@ -180,7 +182,7 @@ def writable_path(option: str, path: str | None) -> None:
     if path is None:
         return
     if not isinstance(path, (str, os.PathLike)):
-        raise DpdesignInputError(explain(option, "a file path", _describe(path), "Pass a path such as out/result.json."))
+        raise DpdesignInputError(explain(option, "a file path", describe(path), "Pass a path such as out/result.json."))
     folder = os.path.dirname(os.path.abspath(path))
     if os.path.isdir(path) or not os.path.isdir(folder) or not os.access(folder, os.W_OK) or (
             os.path.exists(path) and not os.access(path, os.W_OK)):

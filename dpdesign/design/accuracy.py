@@ -213,7 +213,7 @@ LEFT_VECTOR_TOL = 1e-9
 
 def _weights_and_amplitude(design, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The agreement weights r and the amplitudes ``r_j d_j c_j`` (switching: ``r_j c_j sqrt(E d_j^2)``)."""
-    from dpdesign.model.switching import SwitchingNetwork
+    from dpdesign.model.switching import SwitchingNetwork, stationary_distribution
 
     net = design.network
     if not isinstance(net, SwitchingNetwork):
@@ -231,7 +231,7 @@ def _weights_and_amplitude(design, c: np.ndarray) -> tuple[np.ndarray, np.ndarra
     if marginal is None:
         start = ""
         if net.kind == "Markov chain":
-            pi = _stationary(np.asarray(net.transition, float))
+            pi = stationary_distribution(net.transition)
             start = ("" if pi is None else "Or start the chain in its stationary distribution: "
                      f"as_switching_network(graphs, transition=..., initial={np.round(pi, 6).tolist()}). ")
         raise DpdesignInputError(explain(
@@ -241,16 +241,6 @@ def _weights_and_amplitude(design, c: np.ndarray) -> tuple[np.ndarray, np.ndarra
     r = lefts[0]
     mean_d2 = marginal @ (np.asarray(net.degree_table, float) ** 2)
     return r, r * np.sqrt(mean_d2) * np.asarray(c, float)
-
-
-def _stationary(P: np.ndarray) -> np.ndarray | None:
-    """The stationary distribution ``pi P = pi`` of a transition matrix, or None when it is not unique."""
-    s = P.shape[0]
-    eig = np.linalg.eigvals(P.T)
-    if np.sum(np.abs(eig - 1.0) < 1e-9) != 1:
-        return None
-    pi = np.linalg.lstsq(np.vstack([P.T - np.eye(s), np.ones((1, s))]), np.r_[np.zeros(s), 1.0], rcond=None)[0]
-    return np.clip(pi, 0.0, None) / np.sum(np.clip(pi, 0.0, None))
 
 
 def _switching_marginal(net) -> np.ndarray | None:

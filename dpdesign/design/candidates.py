@@ -72,9 +72,7 @@ def _least_fix(reasons: list[DpdesignError]) -> str:
     """
     budgets = [getattr(exc, "least_eps_star", None) for exc in reasons]
     known = [k for k, b in enumerate(budgets) if b is not None and np.isfinite(b)]
-    if not known:
-        return f"For the fastest pair: {reasons[0]}"
-    k = min(known, key=lambda j: budgets[j])
+    k = min(known, key=lambda j: budgets[j], default=0)
     if k == 0:
         return f"For the fastest pair: {reasons[0]}"
     fastest = f" (The fastest pair needs eps_star above {budgets[0]:.4g}.)" if 0 in known else ""

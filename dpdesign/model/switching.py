@@ -18,7 +18,7 @@ from dpdesign.core.errors import DpdesignInputError, GraphError, explain
 from dpdesign.model.network.graph import Network, as_network
 from dpdesign.core.validation import as_rng, integer
 
-__all__ = ["SwitchingNetwork", "as_switching_network", "as_topology", "is_graph_list", "is_one_graph"]
+__all__ = ["SwitchingNetwork", "as_switching_network", "as_topology", "is_graph_list", "is_one_graph", "stationary_distribution"]
 
 #: Row sums of a transition matrix may differ from 1 by this much.
 _STOCHASTIC_TOL = 1e-9
@@ -107,6 +107,23 @@ class SwitchingNetwork:
 
     def _initial(self) -> np.ndarray:
         return np.full(self.count, 1.0 / self.count) if self.initial is None else np.asarray(self.initial)
+
+
+def stationary_distribution(transition: np.ndarray) -> np.ndarray | None:
+    """The distribution ``pi`` with ``pi P = pi`` of a row-stochastic matrix, or None when it is not unique.
+
+    Examples
+    --------
+    >>> stationary_distribution(np.array([[0.8, 0.1, 0.1], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5]])).round(6).tolist()
+    [0.714286, 0.142857, 0.142857]
+    """
+    P = np.asarray(transition, dtype=float)
+    s = P.shape[0]
+    if np.sum(np.abs(np.linalg.eigvals(P.T) - 1.0) < 1e-9) != 1:
+        return None
+    pi = np.linalg.lstsq(np.vstack([P.T - np.eye(s), np.ones((1, s))]), np.r_[np.zeros(s), 1.0], rcond=None)[0]
+    pi = np.clip(pi, 0.0, None)
+    return pi / np.sum(pi)
 
 
 def _markov(gen: np.random.Generator, P: np.ndarray, p0: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

@@ -24,6 +24,7 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from dpdesign.core.errors import GraphError, explain
+from dpdesign.core.validation import describe
 from dpdesign.model.network.directed import directed_spectrum
 from dpdesign.model.network.left_vector import source_components
 from dpdesign.model.network.undirected import undirected_spectrum
@@ -152,11 +153,6 @@ def _from_networkx(graph: Any) -> sp.csr_array:
     return adj
 
 
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
 def _from_matrix(graph: Any) -> sp.csr_array:
     kind = graph.dtype.kind if sp.issparse(graph) else None
     if kind is None:
@@ -174,11 +170,11 @@ def _from_matrix(graph: Any) -> sp.csr_array:
             dense = np.array(graph, dtype=float)
         except (TypeError, ValueError):
             raise GraphError(explain("graph", "a networkx graph or a numeric adjacency matrix",
-                                     f"{type(graph).__name__} {_short(graph)}",
+                                     f"{type(graph).__name__} {describe(graph)}",
                                      "Pass a networkx Graph or DiGraph, an N x N adjacency array, or a list of them "
                                      "for a switching network.")) from None
         if dense.ndim == 0:
-            raise GraphError(explain("graph", "a square N x N adjacency matrix", f"the number {_short(graph)}",
+            raise GraphError(explain("graph", "a square N x N adjacency matrix", f"the number {describe(graph)}",
                                      "Pass the graph (a networkx graph or an N x N array); the arguments are "
                                      "design_gains(A, B, C, graph, eps_star, ...)."))
         if dense.ndim != 2 or dense.shape[0] != dense.shape[1]:
