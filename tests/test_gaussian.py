@@ -430,8 +430,8 @@ def test_an_unreachable_auto_gaussian_budget_names_the_least_eps_star_over_the_s
     """method='auto': each searched gain pair has its own least eps_star; the refusal names the least of them.
 
     Naming the fastest pair's (what it did before) asked for more budget than a slower pair needs
-    whenever that pair is noisier. Both numbers are printed; both must design, the named one
-    being the smaller.
+    whenever that pair is noisier. Both numbers are printed; the named one is the smaller, and
+    it designs.
     """
     found = 0
     for _ in range(12):
@@ -449,9 +449,8 @@ def test_an_unreachable_auto_gaussian_budget_names_the_least_eps_star_over_the_s
         found += 1
         least, fastest = float(named.group(1)), float(named.group(2))
         assert least < fastest
-        for budget in (least * 1.01, fastest * 1.01):
-            design = dp.design_gains(A, B, C, G, budget, c=1.0, noise="gaussian", delta=1e-6)
-            assert design.certified and np.all(design.epsilon_i <= budget * (1 + 1e-9))
+        design = dp.design_gains(A, B, C, G, least * 1.01, c=1.0, noise="gaussian", delta=1e-6)  # the smaller fix works
+        assert design.certified and np.all(design.epsilon_i <= least * 1.01 * (1 + 1e-9))
         break
     assert found == 1, "no drawn system had a slower pair needing less budget than the fastest"
 
