@@ -22,7 +22,7 @@ from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.core.parallel import as_executor, spawn_seeds
 from dpdesign.core.records import dump as strict_dump
-from dpdesign.core.validation import writable_path
+from dpdesign.core.validation import require_module, writable_path
 
 if TYPE_CHECKING:
     import networkx as nx
@@ -250,11 +250,8 @@ def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
     (default ``SCHEDULER_TIMEOUT``, 10 s, per step of the connection) when nothing
     answers, when the address is not a Dask scheduler, or when it answers garbage.
     """
-    try:
-        from dask.distributed import Client
-    except ImportError:
-        raise DpdesignInputError(explain("--scheduler", "dask.distributed installed", "no dask module",
-                                         'Install it with pip install "dpdesign[dask]".')) from None
+    require_module("dask.distributed", "dask", "--scheduler", "a scheduler address")
+    from dask.distributed import Client
     expected = "the address of a running Dask scheduler (e.g. tcp://127.0.0.1:8786)"
     fix = "Start one with: dask scheduler --host 127.0.0.1, and dask worker ADDRESS."
     if not isinstance(address, str):
