@@ -59,6 +59,7 @@ from dpdesign.model.network.graph import Network
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.dynamics import full_order_dynamics, reduced_order_dynamics
 from dpdesign.model.system import System
+from dpdesign.synthesis.certificates import as_points
 from dpdesign.synthesis.consensus import (
     ConsensusGain, consensus_gain, lmi_consensus_gain, given_consensus_gain, privacy_aware_consensus_gain,
 )
@@ -536,10 +537,7 @@ def _radii_objective(problem: _Problem, consensus_pair: tuple[np.ndarray, np.nda
     random systems, with the same values to the bit.
     """
     Ac, Bc = consensus_pair
-    lambdas = np.asarray(problem.network.consensus_eigenvalues)
-    if np.iscomplexobj(lambdas) and np.all(lambdas.imag == 0):  # as consensus_radius reads them
-        lambdas = lambdas.real
-    lambdas = lambdas[:, None, None]
+    lambdas = as_points(problem.network.consensus_eigenvalues)[:, None, None]  # as consensus_radius reads them
     degrees = np.asarray(problem.network.distinct_degrees, dtype=float)[:, None, None]
     size = int(np.prod(shape_K))
     s = problem.system

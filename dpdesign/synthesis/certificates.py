@@ -29,7 +29,7 @@ from dpdesign.core.linalg import ALMOST_ONE, spectral_radius
 from dpdesign.model.network.graph import Network
 from dpdesign.synthesis.lmi import MARGIN_TOL, lyapunov_program
 
-__all__ = ["spectrum", "certificate_points", "is_proven", "consensus_radius", "lyapunov_radius", "interval_certificate",
+__all__ = ["as_points", "spectrum", "certificate_points", "is_proven", "consensus_radius", "lyapunov_radius", "interval_certificate",
            "checked_lyapunov", "angle_degrees", "best_design", "INTERVAL_GRID", "SYMMETRY_RTOL"]
 
 #: Points on [lambda_2, lambda_N] at which the radius is sampled when the full spectrum is unknown.
@@ -83,7 +83,7 @@ def is_proven(network: Network, radius: float, certified_radius: float) -> bool:
     return bool(exact or (np.isfinite(certified_radius) and certified_radius < 1))
 
 
-def _as_points(lambdas) -> np.ndarray:
+def as_points(lambdas) -> np.ndarray:
     """Real array for real points (the undirected path, unchanged), complex otherwise."""
     pts = np.asarray(lambdas).ravel()
     if np.iscomplexobj(pts) and np.all(pts.imag == 0):
@@ -113,7 +113,7 @@ def consensus_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, lambdas: np.nd
     0.781025
     """
     BK = B @ K
-    stack = A[None] - _as_points(lambdas)[:, None, None] * BK[None]
+    stack = A[None] - as_points(lambdas)[:, None, None] * BK[None]
     return float(np.max(spectral_radius(stack)))
 
 
@@ -143,7 +143,7 @@ def lyapunov_radius(A: np.ndarray, B: np.ndarray, K: np.ndarray, P: np.ndarray, 
     0.781025
     """
     worst = 0.0
-    for lam in _as_points(ends):
+    for lam in as_points(ends):
         Acl = A - lam * B @ K
         M = Acl.conj().T @ P @ Acl
         worst = max(worst, float(np.max(sla.eigvalsh((M + M.conj().T) / 2, P))))
@@ -186,7 +186,7 @@ def interval_certificate(A: np.ndarray, B: np.ndarray, K: np.ndarray, ends: tupl
     nothing and is dropped.
     """
     found: list[tuple[float, np.ndarray]] = []
-    pts = _as_points(ends)
+    pts = as_points(ends)
     centre = pts.mean().real if np.iscomplexobj(pts) else 0.5 * (pts[0] + pts[-1])
     candidates = (pts[0], centre, pts[-1]) if not np.iscomplexobj(pts) else (centre, *pts)
     for lam in candidates:
