@@ -53,11 +53,12 @@ from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.parallel import run_tasks
 from dpdesign.core.records import strict
 from dpdesign.core.validation import choice, integer
-from dpdesign.design.api import METHODS, NOISES, accuracy, design_gains
+from dpdesign.design.api import METHODS, accuracy, design_gains
 from dpdesign.design.composition import MAX_RUNS
 from dpdesign.design.result import Design
 from dpdesign.privacy.dynamics import gain_privacy
-from dpdesign.privacy.gaussian import check_delta, gaussian_mu, gaussian_sensitivity
+from dpdesign.privacy.gaussian import gaussian_mu, gaussian_sensitivity
+from dpdesign.privacy.mechanism import LAPLACE, Gaussian, Laplace, Mechanism, as_mechanism
 from dpdesign.privacy.neighbouring import Neighbouring
 
 #: What a null in a trade-off record means (the budget's own reason is in ``reasons``).
@@ -111,29 +112,21 @@ def _methods(methods: Any) -> tuple[str, ...]:
     return out
 
 
-def _mechanism(noise: Any, delta: Any, runs: Any) -> tuple[str, float | None, int]:
+def _mechanism(noise: Any, delta: Any, runs: Any) -> tuple[Mechanism, int]:
     """The sweep's noise mechanism (as design_gains checks it), before any design runs."""
-    noise = choice("noise", noise, NOISES)
+    mechanism = as_mechanism(noise, delta)
     runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
-    if noise == "laplace":
-        if delta is not None:
-            raise DpdesignInputError(explain("delta", "None with noise='laplace' (pure epsilon-DP)", repr(delta)[:40],
-                                             "Drop delta, or pass noise='gaussian'."))
-        return noise, None, runs
-    if delta is None:
-        raise DpdesignInputError(explain("delta", "a probability in (0, 1) with noise='gaussian'", "None",
-                                         "Pass e.g. noise='gaussian', delta=1e-6."))
-    return noise, check_delta(delta), runs
+    return mechanism, runs
 
 
-def _noise_keywords(noise: str, delta: float | None, runs: int) -> dict:
+def _noise_keywords(mechanism: Mechanism, runs: int) -> dict:
     """The mechanism as design_gains keywords (none for the default: Laplace over one run)."""
-    return {"noise": noise, "delta": delta, "runs": runs} if (noise != "laplace" or runs > 1) else {}
+    return {"noise": mechanism, "runs": runs} if (not isinstance(mechanism, Laplace) or runs > 1) else {}
 
 
-def _gaussian_methods(methods: tuple[str, ...], noise: str, options: dict) -> None:
+def _gaussian_methods(methods: tuple[str, ...], mechanism: Mechanism, options: dict) -> None:
     """method="paper" prices its noise with the paper's Laplace formulas: refused with Gaussian noise unless accountant='tight'."""
-    if noise == "gaussian" and "paper" in methods and options.get("accountant") != "tight":
+    if isinstance(mechanism, Gaussian) and "paper" in methods and options.get("accountant") != "tight":
         raise DpdesignInputError(explain("methods", "methods priced by the sound accountant with noise='gaussian' (" +
                                          ", ".join(repr(m) for m in METHODS if m != "paper") + ")", repr(methods)[:60],
                                          "Drop 'paper' (its accountant is the paper's Laplace formula), or pass accountant='tight' "
@@ -148,15 +141,20 @@ class _Mechanism:
     runs: int
 
     @property
+    def mechanism(self) -> Mechanism:
+        """The noise mechanism the record was priced for (from its ``noise`` and ``delta``)."""
+        return as_mechanism(self.noise, self.delta)
+
+    @property
     def budget_label(self) -> str:
         """The budget in words: "epsilon*", "epsilon* at delta = 1e-06", "... over 10 runs"."""
-        return ("epsilon*" + (f" at delta = {self.delta:g}" if self.noise == "gaussian" else "")
+        return ("epsilon*" + (f" at delta = {self.delta:g}" if isinstance(self.mechanism, Gaussian) else "")
                 + (f" over {self.runs} runs" if self.runs > 1 else ""))
 
     @property
     def mechanism_label(self) -> str:
         """E.g. "Gaussian noise, (epsilon, delta)-DP" or "Laplace noise, pure epsilon-DP"."""
-        return "Gaussian noise, (epsilon, delta)-DP" if self.noise == "gaussian" else "Laplace noise, pure epsilon-DP"
+        return "Gaussian noise, (epsilon, delta)-DP" if isinstance(self.mechanism, Gaussian) else "Laplace noise, pure epsilon-DP"
 
     @property
     def budget_text(self) -> str:
@@ -302,7 +300,7 @@ class AmplitudeTradeoff(_Mechanism):
             ax.loglog(self.eps_star, c, "o-", label=label)
         ax.set(xlabel=f"privacy budget {self.budget_label} ({self.noise.capitalize()} noise)", ylabel="least noise amplitude max_i c_i")
         shape = ("c = mu_1(g) sqrt(R) / mu*(epsilon*, delta), mu* the largest (epsilon*, delta)-DP sensitivity"
-                 if self.noise == "gaussian" else "c is proportional to 1/epsilon*")
+                 if isinstance(self.mechanism, Gaussian) else "c is proportional to 1/epsilon*")
         titled(ax, "Least noise amplitude against the privacy budget",
                f"fixed gains, {self.mechanism_label}; {shape}; less noise means a more accurate agreement")
         legend_below(ax, title="noise decay g (= certified rate)")
@@ -351,10 +349,10 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)
-    noise, delta, runs = _mechanism(noise, delta, runs)
+    mechanism, runs = _mechanism(noise, delta, runs)
     design_options = _design_options(design_options, ("eps_stars", "methods"))
-    _gaussian_methods(methods, noise, design_options)
-    options = {**design_options, **_noise_keywords(noise, delta, runs)}
+    _gaussian_methods(methods, mechanism, design_options)
+    options = {**design_options, **_noise_keywords(mechanism, runs)}
     tasks = [(A, B, C, graph, float(e), method, options) for method in methods for e in eps]
     points = _run(_design_point, tasks, executor, progress, "trade-off")
     rate, parts, reasons = {}, {}, {}
@@ -363,7 +361,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
         rate[method] = np.array([p[0] for p in block])
         parts[method] = {key: np.array([p[1].get(key, np.nan) for p in block]) for key in ("consensus", "observer", "noise")}
         reasons[method] = tuple(p[2] for p in block)
-    return RateTradeoff(eps, rate, parts, reasons, noise, delta, runs)
+    return RateTradeoff(eps, rate, parts, reasons, mechanism.name, mechanism.delta, runs)
 
 
 def _run(fn, tasks: list, executor: Any, progress: bool, label: str) -> list:
@@ -375,7 +373,7 @@ def _run(fn, tasks: list, executor: Any, progress: bool, label: str) -> list:
     return [fn(*t) for t in tqdm(tasks, desc=label)]
 
 
-def _unit_amplitude(design: Design, g: float, noise: str = "laplace") -> float:
+def _unit_amplitude(design: Design, g: float, mechanism: Mechanism = LAPLACE) -> float:
     """Largest sound epsilon_i (Laplace) or sensitivity mu_i (Gaussian) at c = 1 and common decay g.
 
     One point of the amplitude sweep.  Each task builds its own accounting inputs: the
@@ -384,16 +382,16 @@ def _unit_amplitude(design: Design, g: float, noise: str = "laplace") -> float:
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
     adjacency = Neighbouring(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
     decay = np.full(design.network.N, g)
-    if noise == "gaussian":
+    if isinstance(mechanism, Gaussian):
         return float(np.max(gaussian_sensitivity(priv.norms, priv.idx, decay, adjacency)))
     return float(np.max(tight_amplitude(priv.norms, priv.idx, decay, 1.0, adjacency)))
 
 
-def _design_mechanism(design: Design, noise: Any, delta: Any, runs: Any) -> tuple[str, float | None, int]:
+def _design_mechanism(design: Design, noise: Any, delta: Any, runs: Any) -> tuple[Mechanism, int]:
     """The amplitude sweep's mechanism: the design's own unless overridden (its delta only goes with its Gaussian noise)."""
     if noise is None:
-        noise = design.noise
-    if delta is None and noise == "gaussian" and design.noise == "gaussian":
+        noise = design.mechanism.name
+    if delta is None and noise == "gaussian" and isinstance(design.mechanism, Gaussian):
         delta = design.delta
     return _mechanism(noise, delta, design.runs if runs is None else runs)
 
@@ -439,7 +437,7 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     if not isinstance(design, Design):
         raise DpdesignInputError(explain("design", "a Design from design_gains or analyze", type(design).__name__,
                                          "Pass the result of dp.design_gains(...)."))
-    noise, delta, runs = _design_mechanism(design, noise, delta, runs)
+    mechanism, runs = _design_mechanism(design, noise, delta, runs)
     eps = _budgets(eps_stars)
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_POINTS:
         raise DpdesignInputError(explain("count", f"an integer in [1, {MAX_POINTS}]", repr(count)[:40], "Pass e.g. count=4."))
@@ -456,13 +454,13 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
     if not np.all(np.isfinite(decays)) or np.any(decays <= lower) or np.any(decays >= 1):
         raise DpdesignInputError(explain("decays", f"values in ({lower:.4g}, 1) (above max(rho(M_i), alpha))",
                                          np.array2string(decays, precision=4), "Drop the decays at or below the bound."))
-    unit = np.array(run_tasks(_unit_amplitude, [(design, float(g), noise) for g in decays], executor))
-    if noise == "gaussian":  # R runs: one mechanism of sensitivity mu sqrt(R), within the largest (eps*, delta) one
-        amplitude = unit[:, None] * np.sqrt(runs) / np.array([gaussian_mu(float(e), delta) for e in eps])[None, :]
+    unit = np.array(run_tasks(_unit_amplitude, [(design, float(g), mechanism) for g in decays], executor))
+    if isinstance(mechanism, Gaussian):  # R runs: one mechanism of sensitivity mu sqrt(R), within the largest (eps*, delta) one
+        amplitude = unit[:, None] * np.sqrt(runs) / np.array([gaussian_mu(float(e), mechanism.delta) for e in eps])[None, :]
     else:  # R runs: R epsilon (basic composition)
         amplitude = unit[:, None] * runs / eps[None, :]
     rate = np.maximum(gains_rate, decays)
-    return AmplitudeTradeoff(eps, decays, amplitude, rate, noise, delta, runs)
+    return AmplitudeTradeoff(eps, decays, amplitude, rate, mechanism.name, mechanism.delta, runs)
 
 
 # --------------------------------------------------------------------------- three-way: budget, rate, accuracy
@@ -506,7 +504,7 @@ class AccuracyTradeoff(_Mechanism):
             raise DpdesignInputError(explain("method", "a method swept with both objectives (" + ", ".join(self.deviation) + ")",
                                              f"{method!r}: no {' or '.join(missing)}",
                                              "The accuracy objective is Laplace-only; sweep with noise='laplace' and both objectives."
-                                             if self.noise == "gaussian" else "Pass one of the swept methods."))
+                                             if isinstance(self.mechanism, Gaussian) else "Pass one of the swept methods."))
         return self.deviation[f"{method}/rate"] / self.deviation[f"{method}/accuracy"]
 
     def to_dict(self) -> dict:
@@ -600,9 +598,9 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
     """
     eps = _budgets(eps_stars)
     methods = _methods(methods)
-    noise, delta, runs = _mechanism(noise, delta, runs)
+    mechanism, runs = _mechanism(noise, delta, runs)
     if objectives is None:
-        objectives = ("rate",) if noise == "gaussian" else OBJECTIVES
+        objectives = ("rate",) if isinstance(mechanism, Gaussian) else OBJECTIVES
     if isinstance(objectives, str):
         objectives = (objectives,)
     if not isinstance(objectives, (tuple, list)) or not objectives:
@@ -610,10 +608,10 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
                                          "Pass objectives=('rate', 'accuracy')."))
     objectives = tuple(dict.fromkeys(choice("objectives", o, OBJECTIVES) for o in objectives))
     options = {"c": None, **_design_options(design_options, ("eps_stars", "methods", "objectives"))}
-    _gaussian_accuracy(noise, objectives, options)
-    _gaussian_methods(methods, noise, options)
+    _gaussian_accuracy(mechanism, objectives, options)
+    _gaussian_methods(methods, mechanism, options)
     max_rate = options.pop("max_rate", None)
-    options.update(_noise_keywords(noise, delta, runs))
+    options.update(_noise_keywords(mechanism, runs))
     pairs = [(m, o) for m in methods for o in objectives if not (m == "paper" and o == "accuracy")]
     per_objective = {"rate": options, "accuracy": {**options, "c": None, "max_rate": max_rate}}
     tasks = [(A, B, C, graph, float(e), m, o, per_objective[o]) for m, o in pairs for e in eps]
@@ -627,12 +625,12 @@ def accuracy_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = (
         dev[key] = np.array([p[1] for p in block])
         epsilon[key] = np.array([p[2] for p in block])
         reasons[key] = tuple(p[4] for p in block)
-    return AccuracyTradeoff(eps, rate, dev, epsilon, kinds.pop() if len(kinds) == 1 else "offset", reasons, noise, delta, runs)
+    return AccuracyTradeoff(eps, rate, dev, epsilon, kinds.pop() if len(kinds) == 1 else "offset", reasons, mechanism.name, mechanism.delta, runs)
 
 
-def _gaussian_accuracy(noise: str, objectives: tuple[str, ...], options: dict) -> None:
+def _gaussian_accuracy(mechanism: Mechanism, objectives: tuple[str, ...], options: dict) -> None:
     """The accuracy objective (and its max_rate) is priced for Laplace noise: refused with Gaussian noise, saying what works."""
-    if noise != "gaussian":
+    if not isinstance(mechanism, Gaussian):
         return
     if "accuracy" in objectives:
         raise DpdesignInputError(explain("objectives", "('rate',) with noise='gaussian'", repr(objectives),

@@ -25,6 +25,7 @@ from dpdesign.analysis.pairs import (
     agent_classes, exact_gaussian_pair, exact_worst_pair, pair_loss, pair_sensitivity, search_gaussian_pair, search_worst_pair,
 )
 from dpdesign.analysis.simulation.api import simulate
+from dpdesign.privacy.mechanism import Laplace
 from dpdesign.analysis.verification.checks import privacy_check
 from dpdesign.bench import random_case
 from dpdesign.core.errors import DpdesignInputError
@@ -264,7 +265,7 @@ def test_the_audit_replays_the_attacked_agents_own_degree(noise):
     """On an irregular graph the replayed estimates of an agent whose degree differs from agent 0's equal the simulator's."""
     d = gaussian_design("digraph")
     if noise == "laplace":
-        d = dataclasses.replace(d, noise="laplace", delta=None, mu_i=None)
+        d = dataclasses.replace(d, mechanism=Laplace(), mu_i=None)
     assert len(set(np.asarray(d.network.degrees).tolist())) > 1
     agent = int(np.argmax(np.asarray(d.network.degrees) != d.network.degrees[0]))
     r = audit(d, agent=agent, dy=np.array([[0.5], [0.25]]), trials=400, rng=0, mode="network")

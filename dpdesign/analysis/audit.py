@@ -140,7 +140,7 @@ def _loss_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndarray:
     """Per-step terms of one pair for k < steps (the protocol's observer): ``||beta(k)||_1 / b(k)``
     (Laplace), or ``||beta(k)||_2^2 / sigma(k)^2`` (Gaussian, summing to mu^2)."""
     w = _coordinate_terms(design, agent, dy, steps)
-    return (w * w).sum(axis=1) if is_gaussian(design) else w.sum(axis=1)
+    return (w * w).sum(axis=1) if design.mechanism.norm == 2 else w.sum(axis=1)
 
 
 def _pair_total(design, agent: int, dy: np.ndarray) -> float:
@@ -328,8 +328,8 @@ def _check_audit_args(design, agent, dy, trials, steps, confidence):
 
 def _mechanism(design) -> tuple[bool, float]:
     """(Gaussian noise?, the delta the bound subtracts: the design's delta, 0 for Laplace)."""
-    gaussian = is_gaussian(design)
-    return gaussian, float(design.delta) if gaussian else 0.0
+    delta = design.mechanism.delta
+    return is_gaussian(design), 0.0 if delta is None else float(delta)
 
 
 def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TRIALS, steps: int | None = None, rng=None,
@@ -422,7 +422,7 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     mu = float(np.sqrt(np.sum(w * w))) if gaussian else float("nan")
     return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
                        time.perf_counter() - start, k_star, replay_error, conditioning, hist, (a, b_),
-                       "gaussian" if gaussian else "laplace", delta, mu)
+                       design.noise, delta, mu)
 
 
 def _network_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, b: np.ndarray, recorded: np.ndarray, trials: int,

@@ -46,6 +46,7 @@ from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.linalg import spectral_radius
 from dpdesign.model.network.graph import DENSE_SPECTRUM_LIMIT
 from dpdesign.core.figures import legend_below, new_axes, titled
+from dpdesign.privacy.mechanism import Gaussian
 
 __all__ = ["Accuracy", "design_accuracy", "MAX_STEPS"]
 
@@ -182,7 +183,7 @@ def design_accuracy(design, *, steps: int | None = None) -> Accuracy:
         steps = integer("steps", steps, minimum=1, maximum=MAX_STEPS, fix="Pass e.g. steps=200, or None for the default.")
     G = B @ design.K
     # The formulas take Laplace scales (variance 2 b^2); Gaussian noise of deviation sigma has variance sigma^2 = 2 (sigma/sqrt 2)^2.
-    c = np.asarray(design.c, float) / np.sqrt(2.0) if design.noise == "gaussian" else design.c
+    c = np.asarray(design.c, float) / np.sqrt(2.0) if isinstance(design.mechanism, Gaussian) else design.c
     weights, amp = _weights_and_amplitude(design, c)
     msd = agreement_msd(A, G, amp, design.g, steps, back=back)
     offset = agreement_offset(A, G, amp, design.g, back=back)

@@ -17,7 +17,7 @@ import numpy as np
 
 from dpdesign.budget.accuracy import accuracy_schedule
 from dpdesign.budget.fixed import noise_schedule
-from dpdesign.budget.gaussian import gaussian_schedule, gaussian_target
+from dpdesign.budget.gaussian import gaussian_schedule
 from dpdesign.core.errors import (
     DpdesignError,
     DpdesignInputError,
@@ -73,6 +73,7 @@ from dpdesign.design.switching import (
 from dpdesign.design.switching import priced as switching_priced
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.privacy.mechanism import Gaussian
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
@@ -161,18 +162,18 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     c = per_agent("c", c, network.N)
     if eps_star is not None:
         eps_star = positive_finite("eps_star", eps_star)
-    noise, delta, runs = validate_noise(noise, delta, runs, accountant)
+    mechanism, runs = validate_noise(noise, delta, runs, accountant)
     if isinstance(network, SwitchingNetwork):
         switching_options(accountant)
-        switching_runs(noise, runs)
+        switching_runs(mechanism, runs)
         adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
-        spec = SwitchingNoise(noise, delta, runs)
+        spec = SwitchingNoise(mechanism, runs)
         cons, cert, priv, loss = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P, noise=spec)
         return build_switching_design(system, network, cons, cert, obs, priv, g, c, spec.epsilon(loss), m, alpha, "given", eps_star,
-                                      max_onset, noise=noise, delta=delta, mu=loss if spec.gaussian else None, runs=runs)
+                                      max_onset, mechanism=mechanism, mu=loss if spec.gaussian else None, runs=runs)
     cons = given_consensus_gain(Ac, Bc, K, network, P)
     return build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset,
-                        noise=noise, delta=delta, runs=runs)
+                        mechanism=mechanism, runs=runs)
 
 
 def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *, observer: str = "full", m: float = 1.0,
@@ -279,14 +280,15 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     eps_star = positive_finite("eps_star", eps_star)
     require_transform(observer, T, [name for name, v in (("K", K), ("Lbar", L)) if v is not None])
     objective, max_rate = check_objective(objective, max_rate, accountant)
-    noise, delta, runs = validate_noise(noise, delta, runs, accountant)
-    if noise == "gaussian" and objective != "rate":
+    mechanism, runs = validate_noise(noise, delta, runs, accountant)
+    gaussian = isinstance(mechanism, Gaussian)
+    if gaussian and objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
                                          "The accuracy schedule is priced for Laplace noise; use objective='rate'."))
     if isinstance(network, SwitchingNetwork):
-        switching_runs(noise, runs)
+        switching_runs(mechanism, runs)
     # Laplace over R runs: each run gets eps_star / R (basic composition); the design records the budget of all R.
-    eps_run = eps_star / runs if noise == "laplace" else eps_star
+    eps_run = eps_star if gaussian else mechanism.loss_target(eps_star, runs)
     if method == "paper" and max_onset:
         raise DpdesignInputError(explain("max_onset", "None with method='paper'", repr(max_onset), "Use method='auto' for onset protection."))
     c_arr = None if c is None else per_agent("c", c, network.N)
@@ -307,18 +309,18 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     if isinstance(network, SwitchingNetwork):
         return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
-                                     accountant, max_onset, objective, SwitchingNoise(noise, delta, runs))
+                                     accountant, max_onset, objective, SwitchingNoise(mechanism, runs))
     notes = []
     if observer == "reduced" and accountant == "paper":
         notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
                      "it can be below the loss of an adjacent pair (see accountant='tight')")
-    if method == "auto" and noise == "gaussian":
+    if method == "auto" and gaussian:
         # The gain search prices Laplace noise.  With c given, the pairs whose Laplace epsilon meets mu_star are searched
         # (the Laplace loss bounds mu, so they meet the Gaussian budget too); the pairs at the fastest rate their gains
         # allow (c free, always within budget) are added, and the fastest of them are priced under Gaussian noise.
         searches = []
         if c_arr is not None:
-            mu_star = gaussian_target(eps_star, delta, runs)
+            mu_star = mechanism.loss_target(eps_star, runs)
             try:
                 searches.append((f"gain search at the given c, Laplace epsilon <= mu* = {mu_star:.4g}",
                                  privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, adjacency=adjacency,
@@ -329,7 +331,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         searches.append(("gain search with c free (every pair at its fastest rate)",
                          privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
                                               accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
-        return gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
+        return gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, mechanism, runs, max_onset,
                                   adjacency, notes)
     if method == "auto":
         search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_run, c=c_arr, adjacency=adjacency,
@@ -348,8 +350,8 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
                                             "Use method='auto' or 'lmi', or a better-connected graph."))
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
-    if noise == "gaussian":
-        g, c_arr = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, floor, runs=runs)
+    if gaussian:
+        g, c_arr = gaussian_schedule(priv, c_arr, eps_star, mechanism.delta, adjacency, floor, runs=runs)
     elif objective == "accuracy" and c_arr is None:
         if max_rate is None:  # the rate objective's schedule for these gains sets the default ceiling
             g_rate, _ = noise_schedule(priv, observer, accountant, None, eps_run, adjacency, floor)
@@ -359,7 +361,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     else:
         g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_run, adjacency, floor)
     return certified_or_refused(build_design(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes,
-                             noise=noise, delta=delta, runs=runs))
+                             mechanism=mechanism, runs=runs))
 
 
 def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
@@ -392,7 +394,7 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
         design = build_switching_design(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, c,
                                         noise.epsilon(loss), adjacency.m, adjacency.alpha, method,
                                         eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",),
-                                        noise=noise.noise, delta=noise.delta, mu=loss if noise.gaussian else None, runs=noise.runs)
+                                        mechanism=noise.mechanism, mu=loss if noise.gaussian else None, runs=noise.runs)
         if design.certified:
             return design
         first = first or design

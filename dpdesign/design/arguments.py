@@ -21,7 +21,7 @@ from dpdesign.core.validation import (
 from dpdesign.design.composition import MAX_RUNS
 from dpdesign.model.switching import as_topology
 from dpdesign.model.system import System, as_system
-from dpdesign.privacy.gaussian import check_delta
+from dpdesign.privacy.mechanism import MECHANISMS, Gaussian, Laplace, Mechanism, as_mechanism
 
 __all__ = ["ACCOUNTANTS", "METHODS", "NOISES", "OBSERVERS", "RECORD_METHODS", "check_objective", "consensus_pair", "gain_shapes",
            "is_statespace", "require_transform", "split_model", "switching_options", "switching_runs", "validate_common", "validate_noise"]
@@ -40,26 +40,17 @@ OBSERVERS = ("full", "reduced")
 
 
 #: Noise mechanisms, the default first: Laplace (pure epsilon-DP, the paper's) and Gaussian ((epsilon, delta)-DP).
-NOISES = ("laplace", "gaussian")
+NOISES = MECHANISMS
 
 
-def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str) -> tuple[str, float | None, int]:
-    """The noise mechanism, its delta and the number of runs the budget covers."""
-    noise = choice("noise", noise, NOISES)
+def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str) -> tuple[Mechanism, int]:
+    """The noise mechanism (with its delta) and the number of runs the budget covers."""
+    mechanism = as_mechanism(noise, delta)
     runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
-    if noise == "laplace":
-        if delta is not None:
-            raise DpdesignInputError(explain("delta", "None with noise='laplace' (pure epsilon-DP)", repr(delta),
-                                             "Drop delta, or pass noise='gaussian'."))
-        return noise, None, runs
-    if delta is None:
-        raise DpdesignInputError(explain("delta", "a probability in (0, 1) with noise='gaussian'", "None",
-                                         "Pass e.g. noise='gaussian', delta=1e-6."))
-    delta = check_delta(delta)
-    if accountant == "paper":
+    if isinstance(mechanism, Gaussian) and accountant == "paper":
         raise DpdesignInputError(explain("accountant", "'tight' with noise='gaussian'", "'paper'",
                                          "The paper's formulas are for Laplace noise; use accountant='tight' (or method='auto')."))
-    return noise, delta, runs
+    return mechanism, runs
 
 
 def is_statespace(value: Any) -> bool:
@@ -141,9 +132,9 @@ def switching_options(accountant: str) -> None:
                                          "The paper's formulas assume one fixed graph; use accountant='tight' (sound for every switching signal)."))
 
 
-def switching_runs(noise: str, runs: int) -> None:
+def switching_runs(mechanism: Mechanism, runs: int) -> None:
     """Several runs on switching graphs: Gaussian designs price them (sensitivity mu sqrt(runs)); Laplace ones do not."""
-    if runs > 1 and noise == "laplace":
+    if runs > 1 and isinstance(mechanism, Laplace):
         raise DpdesignInputError(explain("runs", "1 on switching graphs with noise='laplace'", repr(runs),
                                          "Design for eps_star / runs, use dpdesign.compose(design, runs=R) on the one-run design, "
                                          "or pass noise='gaussian' (which prices R runs)."))

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.budget.fixed import paper_design_epsilon, tight_design_epsilon
-from dpdesign.budget.gaussian import gaussian_design_epsilon, gaussian_design_mu
+from dpdesign.budget.gaussian import gaussian_design_mu
 from dpdesign.core.errors import InfeasibleDesignError, UnsoundClaimError, explain
 from dpdesign.core.validation import readonly
 from dpdesign.design.composition import composed_epsilon_i
@@ -25,20 +25,21 @@ from dpdesign.design.conditions import (
 )
 from dpdesign.design.result import EPS_SLACK, Design, condition
 from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.privacy.mechanism import LAPLACE, Gaussian, Mechanism
 from dpdesign.privacy.neighbouring import Neighbouring
 
 __all__ = ["build_design", "build_switching_design", "certified_or_refused", "refusal", "refusal_error", "runs_condition"]
 
 
 def build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=(), *,
-                 noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
+                 mechanism: Mechanism = LAPLACE, runs: int = 1) -> Design:
     priv = gain_privacy(system, network, cons.K, obs)
     adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     g, c = readonly(g), readonly(c)
     mu = None
-    if noise == "gaussian":
+    if isinstance(mechanism, Gaussian):
         mu = readonly(gaussian_design_mu(priv, c, g, adjacency))
-        eps_sound = gaussian_design_epsilon(mu, delta)
+        eps_sound = mechanism.epsilon(mu)
         eps_paper = np.full(g.shape, np.nan)
         notes = (*notes, ("Gaussian noise: epsilon_i is the Gaussian mechanism's at delta with sensitivity mu_i (privacy.gaussian); "
                           "the paper's formulas are for Laplace noise; verify searches pairs by mu and audits the Gaussian "
@@ -49,20 +50,19 @@ def build_design(system, network, cons, obs, g, c, m, alpha, observer, accountan
     eps = eps_sound if accountant != "paper" else eps_paper
     conds = fixed_conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star if runs == 1 else None, alpha)
     if eps_star is not None and runs > 1:
-        conds = (*conds, runs_condition(noise, eps, mu, delta, runs, eps_star, accountant))
+        conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, accountant))
     parts = fixed_rate_parts(cons, obs, g)
     coords = obs.coordinates
     return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   observer, accountant, method, eps_star, readonly(eps), readonly(eps_sound), readonly(eps_paper), max(parts.values()),
-                  parts, conds, cons, obs, max_onset, tuple(notes), noise=noise, delta=delta, mu_i=mu, runs=runs)
+                  parts, conds, cons, obs, max_onset, tuple(notes), mechanism=mechanism, mu_i=mu, runs=runs)
 
 
-def runs_condition(noise: str, eps: np.ndarray, mu: np.ndarray | None, delta: float | None, runs: int, eps_star: float,
-                   accountant: str):
+def runs_condition(mechanism: Mechanism, eps: np.ndarray, mu: np.ndarray | None, runs: int, eps_star: float, accountant: str):
     """The budget over ``runs`` runs on the same data (:func:`dpdesign.compose`)."""
-    total = composed_epsilon_i(noise, eps, mu, delta, runs)
+    total = composed_epsilon_i(mechanism, eps, mu, runs)
     value = float("nan") if np.any(np.isnan(total)) else float(np.max(total))
-    rule = "Gaussian composition: sensitivity mu sqrt(R)" if noise == "gaussian" else "basic composition: R epsilon"
+    rule = "Gaussian composition: sensitivity mu sqrt(R)" if isinstance(mechanism, Gaussian) else "basic composition: R epsilon"
     return condition(f"privacy over {runs} runs: epsilon ({accountant}) <= eps_star", value, eps_star * (1 + EPS_SLACK), rule,
                      strict=False)
 
@@ -109,14 +109,13 @@ def certified_or_refused(design: Design) -> Design:
 
 
 def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=(), *,
-                           noise: str = "laplace", delta: float | None = None, mu: np.ndarray | None = None,
-                           runs: int = 1) -> Design:
+                           mechanism: Mechanism = LAPLACE, mu: np.ndarray | None = None, runs: int = 1) -> Design:
     """A switching Design: ``eps`` is the sound epsilon_i of one run for every signal (Gaussian: at delta, from ``mu``)."""
     g, c, eps = readonly(g), readonly(c), readonly(eps)
     conds = switching_conditions(cert, obs, priv, g, c, eps, eps_star if runs == 1 else None, alpha)
     if eps_star is not None and runs > 1:
-        conds = (*conds, runs_condition(noise, eps, mu, delta, runs, eps_star, "tight"))
-    if noise == "gaussian":
+        conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, "tight"))
+    if isinstance(mechanism, Gaussian):
         notes = (*notes, ("Gaussian noise on switching graphs: epsilon_i is the Gaussian mechanism's at delta with the sensitivity "
                           "mu_i for every switching signal (privacy.gaussian_switching); verify searches pairs by mu and audits "
                           "the Gaussian likelihood ratio"))
@@ -125,4 +124,4 @@ def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m,
     nan = readonly(np.full(g.shape, np.nan))
     return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
-                  tuple(notes), priv, noise=noise, delta=delta, mu_i=None if mu is None else readonly(mu), runs=runs)
+                  tuple(notes), priv, mechanism=mechanism, mu_i=None if mu is None else readonly(mu), runs=runs)

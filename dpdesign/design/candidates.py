@@ -20,6 +20,7 @@ from dpdesign.design.search import JointSearch
 from dpdesign.model.agreement import average_amplitude, deviation
 from dpdesign.model.protocol import protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.privacy.mechanism import Gaussian
 
 __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "certified_candidate", "default_max_rate",
            "gaussian_candidate", "most_accurate"]
@@ -28,8 +29,8 @@ __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "c
 GAUSSIAN_CANDIDATES = 4
 
 
-def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]], c_arr, m, alpha, observer, eps_star, delta, runs,
-                       max_onset, adjacency, notes) -> Design:
+def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]], c_arr, m, alpha, observer, eps_star,
+                       mechanism: Gaussian, runs, max_onset, adjacency, notes) -> Design:
     """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs.
 
     ``searches`` are (what the search priced, the search); the gain searches price Laplace
@@ -43,12 +44,12 @@ def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]],
     for cand in pairs:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
-            g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
+            g, c = gaussian_schedule(priv, c_arr, eps_star, mechanism.delta, adjacency, cand.floor, runs=runs)
         except DpdesignError as exc:
             reasons.append(exc)
             continue
         design = build_design(system, network, cand.consensus, cand.observer, g, c, m, alpha, observer, "tight", "auto", eps_star,
-                              max_onset, notes, noise="gaussian", delta=delta, runs=runs)
+                              max_onset, notes, mechanism=mechanism, runs=runs)
         first = first or design
         if design.certified and (best is None or design.rate < best.rate):
             best = design

@@ -22,11 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from dpdesign.budget.gaussian import gaussian_design_epsilon
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import integer
 from dpdesign.design.result import Design, check_design
 from dpdesign.privacy.gaussian import check_delta
+from dpdesign.privacy.mechanism import Gaussian, Mechanism
 
 __all__ = ["compose", "composed_epsilon_i"]
 
@@ -34,11 +34,12 @@ __all__ = ["compose", "composed_epsilon_i"]
 MAX_RUNS = 10**12
 
 
-def composed_epsilon_i(noise: str, epsilon_i: np.ndarray, mu_i: np.ndarray | None, delta: float | None, runs: int) -> np.ndarray:
-    """Per agent, the epsilon of ``runs`` runs: ``runs epsilon_i`` (Laplace) or the mechanism of ``mu_i sqrt(runs)`` at delta."""
-    if noise == "gaussian":
-        return gaussian_design_epsilon(np.asarray(mu_i, dtype=float), float(delta), runs)
-    return runs * np.asarray(epsilon_i, dtype=float)
+def composed_epsilon_i(mechanism: Mechanism, epsilon_i: np.ndarray, mu_i: np.ndarray | None, runs: int) -> np.ndarray:
+    """Per agent, the epsilon of ``runs`` runs: ``runs epsilon_i`` (Laplace) or the mechanism of ``mu_i sqrt(runs)`` at delta.
+
+    The mechanism's loss is epsilon_i itself (Laplace) or the sensitivity mu_i (Gaussian).
+    """
+    return mechanism.compose(mu_i if isinstance(mechanism, Gaussian) else epsilon_i, runs)
 
 
 def compose(design: Design, runs: int, delta: float | None = None) -> float:
@@ -73,10 +74,11 @@ def compose(design: Design, runs: int, delta: float | None = None) -> float:
     """
     design = check_design(design)
     runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
-    if design.noise != "gaussian":
+    mechanism = design.mechanism
+    if not isinstance(mechanism, Gaussian):
         if delta is not None:
             raise DpdesignInputError(explain("delta", "None for a Laplace design (pure epsilon-DP)", repr(delta),
                                              "Drop delta, or design with noise='gaussian'."))
-        return float(np.max(composed_epsilon_i("laplace", design.epsilon_i, None, None, runs)))
-    delta = design.delta if delta is None else check_delta(delta)
-    return float(np.max(composed_epsilon_i("gaussian", design.epsilon_i, design.mu_i, delta, runs)))
+    elif delta is not None:
+        mechanism = Gaussian(check_delta(delta))  # the same mechanism stated at another delta
+    return float(np.max(composed_epsilon_i(mechanism, design.epsilon_i, design.mu_i, runs)))

@@ -23,6 +23,7 @@ from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
 from dpdesign.model.system import System
+from dpdesign.privacy.mechanism import LAPLACE, Gaussian, Mechanism
 
 
 
@@ -86,10 +87,13 @@ class Design:
         switching design (:class:`~dpdesign.model.switching.SwitchingNetwork`).
     switching_privacy : for switching designs, the accounting inputs their epsilon was priced
         with (:class:`dpdesign.privacy.SwitchingPrivacy`); None otherwise.
-    noise : "laplace" (scale ``b_i(k) = c_i g_i^k``, pure epsilon-DP, the paper's) or
-        "gaussian" (standard deviation ``sigma_i(k) = c_i g_i^k`` per component,
-        (epsilon, delta)-DP, :mod:`dpdesign.privacy.gaussian`).
-    delta : the delta at which a Gaussian design's epsilon_i are stated (None for Laplace).
+    mechanism : the broadcast noise (:class:`~dpdesign.privacy.mechanism.Mechanism`):
+        :class:`~dpdesign.privacy.mechanism.Laplace` (scale ``b_i(k) = c_i g_i^k``, pure
+        epsilon-DP, the paper's) or :class:`~dpdesign.privacy.mechanism.Gaussian` (standard
+        deviation ``sigma_i(k) = c_i g_i^k`` per component, (epsilon, delta)-DP,
+        :mod:`dpdesign.privacy.gaussian`).
+    noise : the mechanism's name, "laplace" or "gaussian" (a property).
+    delta : the delta at which a Gaussian design's epsilon_i are stated (None for Laplace; a property).
     mu_i : a Gaussian design's sound sensitivity per agent (its broadcasts are a Gaussian
         mechanism of sensitivity at most mu_i); None for Laplace.
     runs : the number of runs on the same private data the budget eps_star covers
@@ -123,10 +127,19 @@ class Design:
     max_onset: int | None = None
     notes: tuple[str, ...] = ()
     switching_privacy: Any = field(default=None, repr=False)
-    noise: str = "laplace"
-    delta: float | None = None
+    mechanism: Mechanism = LAPLACE
     mu_i: np.ndarray | None = field(default=None, repr=False)
     runs: int = 1
+
+    @property
+    def noise(self) -> str:
+        """The mechanism's name: ``"laplace"`` or ``"gaussian"`` (``mechanism.name``)."""
+        return self.mechanism.name
+
+    @property
+    def delta(self) -> float | None:
+        """The delta a Gaussian design's epsilon_i are stated at (``mechanism.delta``; None for Laplace)."""
+        return self.mechanism.delta
 
     @property
     def mu(self) -> float | None:
@@ -163,7 +176,7 @@ class Design:
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
             *([f"  noise: Gaussian, standard deviation c_i g_i^k per component: (epsilon, delta)-DP at delta = {self.delta:g} "
-               f"(sensitivity mu = {self.mu:.6g}, zCDP rho = {self.mu ** 2 / 2:.6g})"] if self.noise == "gaussian" else []),
+               f"(sensitivity mu = {self.mu:.6g}, zCDP rho = {self.mu ** 2 / 2:.6g})"] if isinstance(self.mechanism, Gaussian) else []),
             *_topology_lines(self.network),
         ]
         lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
@@ -172,8 +185,8 @@ class Design:
         lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
                      + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
         # Laplace noise over one run: the paper's setting, reported as it always was
-        qualifier = (f", delta = {self.delta:g}" if self.noise == "gaussian" else "") + (", one run" if self.noise == "gaussian" or
-                                                                                         self.runs > 1 else "")
+        gaussian = isinstance(self.mechanism, Gaussian)
+        qualifier = (f", delta = {self.delta:g}" if gaussian else "") + (", one run" if gaussian or self.runs > 1 else "")
         lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant}{qualifier})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
                      + (f" over {self.runs} runs on the same data" if self.runs > 1 else "")
                      + "  (the most any agent's output can leak; smaller is more private)")
@@ -186,7 +199,6 @@ class Design:
         lines.append("")
         eps_head = "eps (any signal)" if self.switching else "eps tight"
         degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
-        gaussian = self.noise == "gaussian"
         N = self.network.N
         show = range(N) if N <= 20 else list(range(10)) + list(range(N - 5, N))
         names = {i: _agent_name(self.network.labels[i]) for i in show}

@@ -29,9 +29,10 @@ import numpy as np
 from dpdesign.core.errors import BudgetInfeasibleError, DpdesignError, InfeasibleDesignError, NotConsensusableError, SolverFailedError, explain
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.neighbouring import Neighbouring
-from dpdesign.budget.gaussian import gaussian_switching_schedule, gaussian_target
+from dpdesign.budget.gaussian import gaussian_switching_schedule
 from dpdesign.budget.switching import switching_noise_schedule
-from dpdesign.privacy.gaussian import gaussian_epsilon
+from dpdesign.privacy.mechanism import LAPLACE as LAPLACE_NOISE
+from dpdesign.privacy.mechanism import Gaussian, Mechanism
 from dpdesign.privacy.gaussian_switching import gaussian_switching_mu
 from dpdesign.privacy.switching import switching_epsilon
 from dpdesign.privacy.switching_rates import SwitchingPrivacy, switching_privacy
@@ -85,18 +86,20 @@ class SwitchingNoise:
 
     Attributes
     ----------
-    noise : "laplace" or "gaussian".
-    delta : the Gaussian design's delta (None for Laplace).
+    mechanism : the broadcast noise (:class:`~dpdesign.privacy.mechanism.Mechanism`).
     runs : runs on the same data the budget covers (Gaussian: sensitivity ``mu sqrt(runs)``).
     """
 
-    noise: str = "laplace"
-    delta: float | None = None
+    mechanism: Mechanism = LAPLACE_NOISE
     runs: int = 1
 
     @property
     def gaussian(self) -> bool:
-        return self.noise == "gaussian"
+        return isinstance(self.mechanism, Gaussian)
+
+    @property
+    def delta(self) -> float | None:
+        return self.mechanism.delta
 
     def loss(self, priv: SwitchingPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Neighbouring) -> np.ndarray:
         """Sound epsilon_i (Laplace) or mu_i (Gaussian) for every switching signal."""
@@ -106,17 +109,16 @@ class SwitchingNoise:
 
     def target(self, eps_star: float) -> float:
         """The largest loss meeting eps_star: eps_star itself, or the per-run mu of (eps_star, delta) over ``runs``."""
-        return gaussian_target(eps_star, self.delta, self.runs) if self.gaussian else float(eps_star)
+        # Laplace designs on switching graphs cover one run (arguments.switching_runs refuses more)
+        return self.mechanism.loss_target(eps_star, self.runs) if self.gaussian else float(eps_star)
 
     def epsilon(self, loss: np.ndarray) -> np.ndarray:
         """Per agent, the one-run epsilon of a loss (the Gaussian mechanism's at delta)."""
-        if self.gaussian:
-            return np.asarray(gaussian_epsilon(self.delta, np.asarray(loss, dtype=float)), dtype=float).reshape(np.shape(loss))
-        return np.asarray(loss, dtype=float)
+        return self.mechanism.epsilon(loss)
 
     def reach(self, loss: float) -> float:
         """The least eps_star a largest loss ``loss`` meets (over ``runs`` runs for Gaussian noise)."""
-        return float(gaussian_epsilon(self.delta, loss * np.sqrt(self.runs))) if self.gaussian else float(loss)
+        return float(self.mechanism.compose(loss, self.runs)) if self.gaussian else float(loss)
 
     def schedule(self, priv: SwitchingPrivacy, c, eps_star: float, adjacency: Neighbouring, floor: np.ndarray):
         """g_i (and c_i when c is None) meeting the budget for every signal."""

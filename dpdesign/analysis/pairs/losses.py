@@ -19,9 +19,9 @@ import numpy as np
 
 from dpdesign.analysis.pairs.checks import MAX_LAGS, check_agent, check_degrees, check_dy
 from dpdesign.analysis.pairs.contraction import free_matrices, period_contraction, sequence_powers, silent_step
-from dpdesign.design.result import check_design
+from dpdesign.design.result import Design, check_design
 from dpdesign.model.protocol import estimate, protocol_matrices
-from dpdesign.privacy.gaussian import gaussian_epsilon
+from dpdesign.privacy.mechanism import Gaussian
 
 __all__ = ["pair_losses", "pair_loss", "pair_sensitivities", "pair_sensitivity", "is_gaussian"]
 
@@ -124,9 +124,13 @@ def _scaled_sums(design, agent: int, dy: np.ndarray, degrees, sequence, squared:
     return loss, upper
 
 
-def is_gaussian(design) -> bool:
-    """The design's broadcasts carry Gaussian noise (``design.noise == "gaussian"``): (epsilon, delta) pricing."""
-    return getattr(design, "noise", "laplace") == "gaussian"
+def is_gaussian(design: Design) -> bool:
+    """The design's broadcasts carry Gaussian noise (``design.mechanism`` a :class:`~dpdesign.privacy.mechanism.Gaussian`).
+
+    Asks the design's mechanism: anything that is not a Design with a mechanism is an error
+    (AttributeError), never quietly a Laplace design.
+    """
+    return isinstance(design.mechanism, Gaussian)
 
 
 def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
@@ -162,7 +166,7 @@ def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
     dy = check_dy(design, dy)
     if is_gaussian(design):
         mu = float(pair_sensitivities(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])
-        return float(gaussian_epsilon(float(design.delta), mu))
+        return float(design.mechanism.epsilon(mu))
     return float(pair_losses(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])
 
 

@@ -245,7 +245,7 @@ def _mechanism_fields(design, found: list) -> dict:
     """The PrivacyCheck fields that name the mechanism: noise, delta and (Gaussian) the largest mu found."""
     if not is_gaussian(design):
         return {}
-    return {"noise": "gaussian", "delta": float(design.delta), "worst_mu": float(max(f[-1] for f in found))}
+    return {"noise": design.noise, "delta": float(design.delta), "worst_mu": float(max(f[-1] for f in found))}
 
 
 def _largest_and_closest(found: list[tuple]) -> tuple[tuple, tuple]:
