@@ -111,8 +111,10 @@ def run_case(args: tuple) -> list[BenchRecord]:
         except (DpdesignError, ValueError, RuntimeError) as exc:
             ok, reason, verified = False, f"{type(exc).__name__}: {str(exc)[:160]}", None
             eps = rate = paper = tight = float("nan")
-        out.append(BenchRecord(index, A.shape[0], B.shape[1], C.shape[0], G.number_of_nodes(), opts["graph"], method, opts["observer"],
-                               bool(ok), reason, float(eps), paper, tight, float(rate), time.perf_counter() - t0, verified))
+        out.append(BenchRecord(system=index, n=A.shape[0], r=B.shape[1], q=C.shape[0], agents=G.number_of_nodes(),
+                               graph=opts["graph"], method=method, observer=opts["observer"], success=bool(ok), reason=reason,
+                               epsilon=float(eps), paper_epsilon=paper, tight_epsilon=tight, rate=float(rate),
+                               seconds=time.perf_counter() - t0, verified=verified))
     return out
 
 

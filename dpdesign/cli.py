@@ -124,14 +124,14 @@ def _example2(args: argparse.Namespace) -> int:
     ex = example2(rng=args.seed)
     print("dpdesign example2: the paper's Example 2 (reduced-order observer, T = [[1, 1], [1, 0]]) with its own gains and noise\n")
     designs = {}
-    for k, acc in enumerate(("paper", "tight"), start=1):
+    for k, acc in enumerate(("paper", "sound"), start=1):
         designs[acc] = d = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
                                    observer="reduced", T=ex.T, accountant=acc)
         title = "the paper's accountant (Corollary 10 (closed-form epsilon, reduced order))" if acc == "paper" else "dpdesign's sound accountant"
         print(f"{k}. {title}:")
         print(d.report())
         print()
-    paper, sound = designs["paper"], designs["tight"]
+    paper, sound = designs["paper"], designs["sound"]
     i = int(np.argmax(sound.epsilon_i / paper.epsilon_i))
     verdict = ("the paper's claim holds here (every agent's sound epsilon is at most its claim)" if paper.certified else
                f"the paper's claim does NOT hold: agent {i} claims {paper.epsilon_i[i]:.4g}, the sound value is {sound.epsilon_i[i]:.4g}")

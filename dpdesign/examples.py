@@ -69,8 +69,8 @@ def example1(rng=0) -> PaperExample:
     gen = as_rng(rng)
     g = gen.uniform(0.9, 0.95, 10)
     c = gen.uniform(1.2, 1.24, 10)
-    return PaperExample(_A, _B, _C, np.array([[0.18, 0.0], [0.0, 0.0]]), np.array([[0.5], [0.45]]), example1_graph(),
-                        g, c, 0.5, 0.5, "full", None, 23.4)
+    return PaperExample(A=_A, B=_B, C=_C, K=np.array([[0.18, 0.0], [0.0, 0.0]]), L=np.array([[0.5], [0.45]]),
+                        graph=example1_graph(), g=g, c=c, m=0.5, alpha=0.5, observer="full", T=None, paper_epsilon=23.4)
 
 
 def example2(rng=0) -> PaperExample:
@@ -78,5 +78,5 @@ def example2(rng=0) -> PaperExample:
     gen = as_rng(rng)
     g = gen.uniform(0.9, 0.95, 10)
     c = gen.uniform(0.5, 0.54, 10)
-    return PaperExample(_A, _B, _C, np.diag([0.05, -0.02]), np.array([[0.03]]), example2_graph(),
-                        g, c, 0.5, 0.5, "reduced", np.array([[1.0, 1.0], [1.0, 0.0]]), 4.4)
+    return PaperExample(A=_A, B=_B, C=_C, K=np.diag([0.05, -0.02]), L=np.array([[0.03]]), graph=example2_graph(), g=g, c=c,
+                        m=0.5, alpha=0.5, observer="reduced", T=np.array([[1.0, 1.0], [1.0, 0.0]]), paper_epsilon=4.4)

@@ -125,11 +125,11 @@ def _noise_keywords(mechanism: Mechanism, runs: int) -> dict:
 
 
 def _gaussian_methods(methods: tuple[str, ...], mechanism: Mechanism, options: dict) -> None:
-    """method="paper" prices its noise with the paper's Laplace formulas: refused with Gaussian noise unless accountant='tight'."""
-    if isinstance(mechanism, Gaussian) and "paper" in methods and options.get("accountant") != "tight":
+    """method="paper" prices its noise with the paper's Laplace formulas: refused with Gaussian noise unless accountant='sound'."""
+    if isinstance(mechanism, Gaussian) and "paper" in methods and options.get("accountant") not in ("sound", "tight"):
         raise DpdesignInputError(explain("methods", "methods priced by the sound accountant with noise='gaussian' (" +
                                          ", ".join(repr(m) for m in METHODS if m != "paper") + ")", repr(methods)[:60],
-                                         "Drop 'paper' (its accountant is the paper's Laplace formula), or pass accountant='tight' "
+                                         "Drop 'paper' (its accountant is the paper's Laplace formula), or pass accountant='sound' "
                                          "to price the paper's gains under the Gaussian accountant."))
 
 
@@ -324,7 +324,7 @@ def rate_tradeoff(A, B, C, graph, eps_stars, *, methods: tuple[str, ...] = ("aut
     noise, delta, runs : the mechanism, as for :func:`dpdesign.design_gains`: each budget is
         (eps_star, delta) under ``noise="gaussian"``, and holds over ``runs`` runs on the
         same data.  ``"paper"`` prices Laplace noise and is refused with Gaussian noise
-        (unless ``accountant="tight"``).
+        (unless ``accountant="sound"``).
     **design_options : passed to :func:`dpdesign.design_gains` (c, m, alpha, observer, ...);
         a name it does not take, or ``eps_star``/``method`` (the sweep's own), is refused
         before any design runs.

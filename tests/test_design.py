@@ -97,7 +97,7 @@ def test_paper_method_with_sound_accountant_is_honoured():
     A, B, C = _cdppp_counterexample()
     d = dp.design_gains(A, B, C, nx.petersen_graph(), 5.0, observer="reduced", T=np.eye(2), L=[[0.3]], c=1.0, method="paper",
                         accountant="tight")
-    assert d.accountant == "tight" and d.certified and d.epsilon <= 5.0 * (1 + 1e-9)
+    assert d.accountant == "sound" and d.certified and d.epsilon <= 5.0 * (1 + 1e-9)
     loss, _ = worst_pair(d, 0, rng=0)
     assert loss <= d.epsilon_i[0] * (1 + 1e-9)
 
@@ -184,10 +184,13 @@ def test_paper_accountant_with_c_none_is_finite_or_refused(method, rng):
 
 def test_explicit_accountant_is_honoured():
     ex = example1()
-    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper", accountant="tight")
-    assert d.accountant == "tight" and np.allclose(d.epsilon_i, d.epsilon_i_tight)
+    d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper", accountant="sound")
+    assert d.accountant == "sound" and np.allclose(d.epsilon_i, d.epsilon_i_tight)
+    # "tight", the sound accountant's earlier name, is an alias: the same design, reported as "sound"
+    alias = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper", accountant="tight")
+    assert alias.accountant == "sound" and np.array_equal(alias.epsilon_i, d.epsilon_i) and np.array_equal(alias.g, d.g)
     assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="paper").accountant == "paper"
-    assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati").accountant == "tight"
+    assert dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati").accountant == "sound"
 
 
 @pytest.mark.parametrize("given", [{"K": np.diag([0.05, -0.02])}, {"L": [[0.03]]}])

@@ -318,7 +318,7 @@ def test_analyze_accountant_none_is_the_sound_one_as_documented():
     args = (EX.A, EX.B, EX.C, EX.graph)
     opts = {"K": EX.K, "L": EX.L, "g": EX.g, "c": EX.c, "m": EX.m, "alpha": EX.alpha}
     none, tight = dp.analyze(*args, accountant=None, **opts), dp.analyze(*args, accountant="tight", **opts)
-    assert none.accountant == "tight" and np.array_equal(none.epsilon_i, tight.epsilon_i)
+    assert none.accountant == "sound" and np.array_equal(none.epsilon_i, tight.epsilon_i)
     assert "None" in dp.analyze.__doc__.split("accountant :")[1].split("T :")[0]
 
 

@@ -70,7 +70,7 @@ def every_call_is_certified_sound_or_refused(system, graph, method, accountant, 
             assert str(exc)
             OUTCOMES["refused"] = OUTCOMES.get("refused", 0) + 1
             return
-    expected = accountant or ("paper" if method == "paper" else "tight")
+    expected = {"tight": "sound"}.get(accountant, accountant) or ("paper" if method == "paper" else "sound")
     assert d.accountant == expected
     for name, value in kwargs.items():
         assert np.allclose(getattr(d, name), value)
@@ -98,5 +98,5 @@ def test_fixed_calls_are_certified_and_sound(which, method, accountant):
         warnings.simplefilter("ignore")
         d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, observer=observer, c=None, m=ex.m, alpha=ex.alpha, method=method,
                             accountant=accountant)
-    assert d.accountant == (accountant or ("paper" if method == "paper" else "tight"))
+    assert d.accountant == ({"tight": "sound"}.get(accountant, accountant) or ("paper" if method == "paper" else "sound"))
     _sound_against_adversary(d)

@@ -402,11 +402,13 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     conditioned = mode == "conditioned" or (mode == "auto" and N > NETWORK_AGENTS)
     extra = {} if executor is None else {"executor": executor}
     if conditioned:
-        a, b_, hist, replay_error = _conditioned_samples(P, design, agent, y0, y1, b, recorded, trials, steps, k_star, gen, extra)
+        a, b_, hist, replay_error = _conditioned_samples(P=P, design=design, agent=agent, y0=y0, y1=y1, b=b, recorded=recorded,
+                                                         trials=trials, steps=steps, k_star=k_star, gen=gen, extra=extra)
         conditioning = (f"agent {agent} replayed alone against one fixed history of the {recorded.size - 1} broadcasts it "
                         f"hears (from one whole-network run under y), {trials} of its own broadcast sequences per hypothesis")
     else:
-        a, b_, hist, replay_error = _network_samples(P, design, agent, y0, y1, b, recorded, trials, steps, k_star, gen, extra)
+        a, b_, hist, replay_error = _network_samples(P=P, design=design, agent=agent, y0=y0, y1=y1, b=b, recorded=recorded,
+                                                     trials=trials, steps=steps, k_star=k_star, gen=gen, extra=extra)
         conditioning = f"none: each sample is its own run of the whole network of {N} agents"
     w = _terms_per_coordinate(design, agent, dy, steps)
     if select == "half":
@@ -420,9 +422,10 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
             _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
         lower, counts = _bound(a, b_, tau, direction, conf, delta)
     mu = float(np.sqrt(np.sum(w * w))) if gaussian else float("nan")
-    return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
-                       time.perf_counter() - start, k_star, replay_error, conditioning, hist, (a, b_),
-                       design.noise, delta, mu)
+    return AuditResult(lower=lower, agent=agent, claimed=float(design.epsilon_i[agent]), pair_loss=loss, threshold=tau,
+                       direction=direction, counts=counts, trials=trials, steps=steps, confidence=conf,
+                       seconds=time.perf_counter() - start, step=k_star, replay_error=replay_error, conditioning=conditioning,
+                       samples=hist, llr=(a, b_), noise=design.noise, delta=delta, mu=mu)
 
 
 def _network_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, b: np.ndarray, recorded: np.ndarray, trials: int,

@@ -23,6 +23,9 @@ from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.paper import epsilon_cdpp, epsilon_cdppp
 from dpdesign.privacy.sound import check_bound, tight_epsilon
 
+#: Names of the sound accountant: "sound", and "tight", its earlier name.
+SOUND_NAMES = ("sound", "tight")
+
 __all__ = [
     "tight_decay", "tight_amplitude", "paper_decay_full", "paper_decay_reduced",
     "paper_design_epsilon", "tight_design_epsilon", "noise_schedule",
@@ -197,12 +200,12 @@ def noise_schedule(priv: GainPrivacy, observer: str, accountant: str, c, eps_sta
             lower = np.maximum(lower, priv.paper_l[priv.idx])
         g = np.maximum(floor, lower + G_MARGIN)
         g = np.minimum(g, ALMOST_ONE)
-        if accountant == "tight":
+        if accountant in SOUND_NAMES:
             c = tight_amplitude(priv.norms, priv.idx, g, eps_star, neighbouring, bound=bound)
         else:
             c = paper_design_epsilon(priv, observer, np.ones(N), g, m, alpha) / eps_star
         return g, c
-    if accountant == "tight":
+    if accountant in SOUND_NAMES:
         return tight_decay(priv.norms, priv.idx, c, eps_star, neighbouring, floor, xtol=xtol, bound=bound), c
     l = priv.paper_l[priv.idx]
     if observer == "full":

@@ -193,8 +193,9 @@ def design_accuracy(design, *, steps: int | None = None) -> Accuracy:
         dis = disagreement_ms(A, G, design.network, c, design.g, steps, back=back)
         cost = disagreement_cost(A, G, design.network, c, design.g, back=back)
     offset = AgreementOffset(readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
-    return Accuracy(steps, readonly(msd), offset, dev, kind, None if dis is None else readonly(dis), cost,
-                    float(design.epsilon), float(design.rate), readonly(weights))
+    return Accuracy(steps=steps, agreement_msd=readonly(msd), offset=offset, deviation=dev, deviation_kind=kind,
+                    disagreement_ms=None if dis is None else readonly(dis), disagreement_cost=cost,
+                    epsilon=float(design.epsilon), rate=float(design.rate), weights=readonly(weights))
 
 
 def _has_disagreement(network, n: int) -> bool:

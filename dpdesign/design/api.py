@@ -11,6 +11,7 @@ Zong et al., Theorems 1 (consensus, full order), 2 (mean-square rate, full order
 
 from __future__ import annotations
 
+from functools import singledispatch
 from typing import Any
 
 import numpy as np
@@ -18,42 +19,16 @@ import numpy as np
 from dpdesign.budget.accuracy import accuracy_schedule
 from dpdesign.budget.fixed import noise_schedule
 from dpdesign.budget.gaussian import gaussian_schedule
-from dpdesign.core.errors import (
-    DpdesignError,
-    DpdesignInputError,
-    InfeasibleDesignError,
-    explain,
-)
-from dpdesign.core.validation import (
-    as_matrix,
-    choice,
-    open_unit_interval,
-    per_agent,
-    positive_finite,
-)
+from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, explain
 from dpdesign.design.accuracy import Accuracy, design_accuracy
-from dpdesign.design.arguments import (
-    ACCOUNTANTS,
-    METHODS,
-    NOISES,
-    OBSERVERS,
-    RECORD_METHODS,
-    check_objective,
-    consensus_pair,
-    gain_shapes,
-    require_transform,
-    split_model,
-    switching_options,
-    switching_runs,
-    validate_common,
-    validate_noise,
-)
+from dpdesign.design.arguments import ACCOUNTANTS, METHODS, NOISES, OBSERVERS, RECORD_METHODS
 from dpdesign.design.build import (
     build_design,
     build_switching_design,
     certified_or_refused,
     refusal,
 )
+from dpdesign.design.parts import GainPair, NoiseSchedule, Provenance
 from dpdesign.design.candidates import (
     ACCURACY_CANDIDATES,
     ACCURACY_SLOWDOWN,
@@ -63,27 +38,26 @@ from dpdesign.design.candidates import (
     gaussian_candidate,
     most_accurate,
 )
+from dpdesign.design.request import DesignRequest, SwitchingGraphs, Topology, analysis_request, design_request
 from dpdesign.design.result import Design, check_design
-from dpdesign.design.search import privacy_aware_search
+from dpdesign.design.search import JointSearch, privacy_aware_search
 from dpdesign.design.switching import (
     SwitchingNoise,
     analyze_switching,
     design_switching,
 )
 from dpdesign.design.switching import priced as switching_priced
-from dpdesign.model.switching import SwitchingNetwork
-from dpdesign.privacy.dynamics import gain_privacy
-from dpdesign.privacy.mechanism import Gaussian
-from dpdesign.privacy.neighbouring import Neighbouring
-from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
-from dpdesign.synthesis.observer import observer_gain
+from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
+from dpdesign.privacy.mechanism import Gaussian, Laplace, Mechanism
+from dpdesign.synthesis.consensus import ConsensusGain, consensus_gain, given_consensus_gain
+from dpdesign.synthesis.observer import ObserverGain, observer_gain
 
 __all__ = ["ACCOUNTANTS", "ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "METHODS", "NOISES", "OBSERVERS",
            "RECORD_METHODS", "accuracy", "analyze", "default_max_rate", "design_gains"]
 
 
 def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
-            accountant: str | None = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
+            accountant: str | None = "sound", T=None, eps_star: float | None = None, max_onset: int | None = None,
             lyapunov=None, noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
@@ -105,10 +79,11 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     m, alpha : float
         Neighbouring envelope ``||dy(k)||_1 <= m alpha^k``.
     observer : {"full", "reduced"}
-    accountant : {"tight", "paper"} or None
-        "tight" (sound, default) or "paper" (Corollaries 5 (closed-form epsilon, full order) / 10 (closed-form epsilon, reduced order)).
+    accountant : {"sound", "paper"} or None
+        "sound" (default) or "paper" (Corollaries 5 (closed-form epsilon, full order) / 10 (closed-form epsilon, reduced order));
+        "tight" is accepted as an alias of "sound".
         None means the gains' own accountant, as in :func:`design_gains`: given gains have
-        no method of their own, so it is the sound "tight".
+        no method of their own, so it is "sound".
     T : array_like, optional
         Reduced-order transform the gains are written in; required for ``observer="reduced"``.
     eps_star : float, optional
@@ -149,31 +124,35 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     >>> bool(d.certified), round(d.epsilon, 2) < round(float(np.max(d.epsilon_i_paper)), 2)
     (True, True)
     """
-    A, B, C, graph, _ = split_model(A, B, C, graph)
-    system, network, observer, accountant, m, alpha = validate_common(A, B, C, graph, observer, accountant, "given", m, alpha,
-                                                                      max_onset, T)
-    require_transform(observer, T, ["K", "Lbar"])
-    k_shape, l_shape = gain_shapes(system, observer)
-    K = as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
-    obs = observer_gain(system, observer=observer, L=as_matrix("L", L, rows=l_shape[0], cols=l_shape[1]), T=T)
-    Ac, Bc = consensus_pair(system, observer, T)
-    P = None if lyapunov is None else as_matrix("lyapunov", lyapunov, rows=Ac.shape[0], cols=Ac.shape[0])
-    g = per_agent("g", g, network.N, check=open_unit_interval)
-    c = per_agent("c", c, network.N)
-    if eps_star is not None:
-        eps_star = positive_finite("eps_star", eps_star)
-    mechanism, runs = validate_noise(noise, delta, runs, accountant)
-    if isinstance(network, SwitchingNetwork):
-        switching_options(accountant)
-        switching_runs(mechanism, runs)
-        adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
-        spec = SwitchingNoise(mechanism, runs)
-        cons, cert, priv, loss = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P, noise=spec)
-        return build_switching_design(system, network, cons, cert, obs, priv, g, c, spec.epsilon(loss), m, alpha, "given", eps_star,
-                                      max_onset, mechanism=mechanism, mu=loss if spec.gaussian else None, runs=runs)
-    cons = given_consensus_gain(Ac, Bc, K, network, P)
-    return build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset,
-                        mechanism=mechanism, runs=runs)
+    request = analysis_request(A, B, C, graph, K=K, L=L, g=g, c=c, m=m, alpha=alpha, observer=observer, accountant=accountant,
+                               T=T, eps_star=eps_star, max_onset=max_onset, lyapunov=lyapunov, noise=noise, delta=delta, runs=runs)
+    return _priced(request.topology, request)
+
+
+@singledispatch
+def _priced(topology: Topology, request: DesignRequest) -> Design:
+    """analyze on one fixed graph (undirected or directed): the given gains and noise, priced and checked."""
+    obs = observer_gain(request.system, observer=request.observer, L=request.gains.L, T=request.T)
+    Ac, Bc = request.consensus_pair
+    cons = given_consensus_gain(Ac, Bc, request.gains.K, topology.network, request.gains.lyapunov)
+    return build_design(request.system, topology.network, gains=GainPair(cons, obs), schedule=_given_schedule(request),
+                        adjacency=request.adjacency, provenance=Provenance(request.accountant, "given", request.eps_star))
+
+
+def _given_schedule(request: DesignRequest) -> NoiseSchedule:
+    return NoiseSchedule(request.g, request.c, request.mechanism, request.runs)
+
+
+@_priced.register
+def _(topology: SwitchingGraphs, request: DesignRequest) -> Design:
+    """analyze on switching graphs: priced for every switching signal."""
+    obs = observer_gain(request.system, observer=request.observer, L=request.gains.L, T=request.T)
+    spec = SwitchingNoise(request.mechanism, request.runs)
+    cons, cert, priv, loss = analyze_switching(request.system, topology.network, request.consensus_pair, request.gains.K, obs,
+                                               request.g, request.c, request.adjacency, request.gains.lyapunov, noise=spec)
+    return build_switching_design(request.system, topology.network, gains=GainPair(cons, obs), certificate=cert, privacy=priv,
+                                  schedule=_given_schedule(request), loss=loss, adjacency=request.adjacency,
+                                  provenance=Provenance("sound", "given", request.eps_star))
 
 
 def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *, observer: str = "full", m: float = 1.0,
@@ -209,9 +188,9 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         "auto" (default): the privacy-aware joint search of :mod:`dpdesign.design.search`;
         "paper": Riccati K, placed L, the paper's accountant and quadratic;
         "riccati" or "lmi": that consensus gain with the placed L.
-    accountant : {"tight", "paper"} or None
+    accountant : {"sound", "paper"} or None
         None (default) means the method's own: "paper" for ``method="paper"``, else the
-        sound "tight".  An explicit value is honoured.  A claim under "paper" must still
+        "sound" ("tight" is accepted as an alias).  An explicit value is honoured.  A claim under "paper" must still
         be at least the sound epsilon of every agent, or the design is refused.
     K, L, T : array_like, optional
         Gains or transform to keep; the rest is designed.  Reduced-order gains need the
@@ -271,130 +250,171 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     >>> bool(d.certified), d.epsilon <= 5.0 * (1 + 1e-9)
     (True, True)
     """
-    A, B, C, graph, eps_star = split_model(A, B, C, graph, eps_star)
-    method = choice("method", method, METHODS)
-    system, network, observer, accountant, m, alpha = validate_common(A, B, C, graph, observer, accountant, method, m, alpha,
-                                                                      max_onset, T)
-    if eps_star is None:
-        raise DpdesignInputError(explain("eps_star", "a privacy budget > 0", "None", "Pass eps_star, e.g. design_gains(A, B, C, G, 5.0)."))
-    eps_star = positive_finite("eps_star", eps_star)
-    require_transform(observer, T, [name for name, v in (("K", K), ("Lbar", L)) if v is not None])
-    objective, max_rate = check_objective(objective, max_rate, accountant)
-    mechanism, runs = validate_noise(noise, delta, runs, accountant)
-    gaussian = isinstance(mechanism, Gaussian)
-    if gaussian and objective != "rate":
-        raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
-                                         "The accuracy schedule is priced for Laplace noise; use objective='rate'."))
-    if isinstance(network, SwitchingNetwork):
-        switching_runs(mechanism, runs)
-    # Laplace over R runs: each run gets eps_star / R (basic composition); the design records the budget of all R.
-    eps_run = eps_star if gaussian else mechanism.loss_target(eps_star, runs)
-    if method == "paper" and max_onset:
-        raise DpdesignInputError(explain("max_onset", "None with method='paper'", repr(max_onset), "Use method='auto' for onset protection."))
-    c_arr = None if c is None else per_agent("c", c, network.N)
-    k_shape, l_shape = gain_shapes(system, observer)
-    L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
-    Ac, Bc = consensus_pair(system, observer, T)
-    K = None if K is None else as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
-    graphs = network.graphs if isinstance(network, SwitchingNetwork) else (network,)
-    given_K = None if K is None else max((given_consensus_gain(Ac, Bc, K, net) for net in graphs), key=lambda gain: gain.radius)
-    if given_K is not None and given_K.radius >= 1:
-        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{given_K.radius:.6g}",
+    request = design_request(A, B, C, graph, eps_star, observer=observer, m=m, alpha=alpha, c=c, method=method, accountant=accountant,
+                             K=K, L=L, T=T, poles=poles, max_onset=max_onset, objective=objective, max_rate=max_rate, noise=noise,
+                             delta=delta, runs=runs)
+    return _designed(request.topology, request)
+
+
+def _given_consensus(request: DesignRequest) -> ConsensusGain | None:
+    """The user's K, certified on every graph (the slowest graph's certificate), or None; a K that fails is refused."""
+    if request.gains.K is None:
+        return None
+    Ac, Bc = request.consensus_pair
+    net = request.network
+    graphs = net.graphs if isinstance(request.topology, SwitchingGraphs) else (net,)
+    given = max((given_consensus_gain(Ac, Bc, request.gains.K, g) for g in graphs), key=lambda gain: gain.radius)
+    if given.radius >= 1:
+        raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{given.radius:.6g}",
                                             "Pass another K or let dpdesign design it."))
-    if L is not None:
-        given_obs = observer_gain(system, observer=observer, T=T, L=L)
-        if given_obs.radius >= 1:
-            raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given_obs.radius:.6g}",
-                                                "Pass other poles or another L, or let dpdesign design it."))
-    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
-    if isinstance(network, SwitchingNetwork):
-        return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
-                                     accountant, max_onset, objective, SwitchingNoise(mechanism, runs))
-    notes = []
-    if observer == "reduced" and accountant == "paper":
-        notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
-                     "it can be below the loss of an adjacent pair (see accountant='tight')")
-    if method == "auto" and gaussian:
-        # The gain search prices Laplace noise.  With c given, the pairs whose Laplace epsilon meets mu_star are searched
-        # (the Laplace loss bounds mu, so they meet the Gaussian budget too); the pairs at the fastest rate their gains
-        # allow (c free, always within budget) are added, and the fastest of them are priced under Gaussian noise.
-        searches = []
-        if c_arr is not None:
-            mu_star = mechanism.loss_target(eps_star, runs)
-            try:
-                searches.append((f"gain search at the given c, Laplace epsilon <= mu* = {mu_star:.4g}",
-                                 privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, adjacency=adjacency,
-                                                      eps_star=mu_star, accountant=accountant,
-                                                      consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
-            except DpdesignError:
-                pass
-        searches.append(("gain search with c free (every pair at its fastest rate)",
-                         privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
-                                              accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
-        return gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, mechanism, runs, max_onset,
-                                  adjacency, notes)
-    if method == "auto":
-        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_run, c=c_arr, adjacency=adjacency,
-                                      accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
-        best = certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes, runs=runs)
-        if objective == "accuracy" and c_arr is None:
-            return most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, adjacency,
-                                 default_max_rate(best.rate) if max_rate is None else max_rate, runs=runs)
-        return best
-    obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
+    return given
+
+
+def _check_given_observer(request: DesignRequest) -> None:
+    """A given L must make the observer converge."""
+    if request.gains.L is None:
+        return
+    given = observer_gain(request.system, observer=request.observer, T=request.T, L=request.gains.L)
+    if given.radius >= 1:
+        raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given.radius:.6g}",
+                                            "Pass other poles or another L, or let dpdesign design it."))
+
+
+def _placed_observer(request: DesignRequest) -> ObserverGain:
+    """The given L, or one placed at ``poles``; refused unless it converges."""
+    obs = observer_gain(request.system, observer=request.observer, poles=request.gains.poles, T=request.T, L=request.gains.L)
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
-    cons = given_K if given_K is not None else consensus_gain(Ac, Bc, network, method={"paper": "riccati"}.get(method, method))
+    return obs
+
+
+@singledispatch
+def _designed(topology: Topology, request: DesignRequest) -> Design:
+    """design_gains on one fixed graph (undirected or directed): the auto search, or a fixed recipe."""
+    given_K = _given_consensus(request)
+    _check_given_observer(request)
+    notes = []
+    if request.observer == "reduced" and request.accountant == "paper":
+        notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
+                     "it can be below the loss of an adjacent pair (see accountant='sound')")
+    if request.method == "auto":
+        return _auto(request.mechanism, request, given_K, notes)
+    return _recipe(request, given_K, notes)
+
+
+def _search(request: DesignRequest, given_K: ConsensusGain | None, eps_star: float, c: np.ndarray | None) -> JointSearch:
+    """The privacy-aware joint gain search at one budget (Laplace accountant) and amplitude."""
+    return privacy_aware_search(request.system, request.network, observer=request.observer, T=request.T, eps_star=eps_star, c=c,
+                                adjacency=request.adjacency, accountant=request.accountant, consensus_pair=request.consensus_pair,
+                                K=given_K, L=request.gains.L, poles=request.gains.poles)
+
+
+@singledispatch
+def _auto(mechanism: Mechanism, request: DesignRequest, given_K: ConsensusGain | None, notes: list[str]) -> Design:
+    raise TypeError(f"no auto design for {type(mechanism).__name__}")  # as_mechanism only makes the registered ones
+
+
+@_auto.register
+def _(mechanism: Laplace, request: DesignRequest, given_K: ConsensusGain | None, notes: list[str]) -> Design:
+    """method="auto" under Laplace noise: the search's fastest certified pair (or, for objective="accuracy", its most accurate)."""
+    eps_run = mechanism.loss_target(request.eps_star, request.runs)  # basic composition: each run gets eps_star / R
+    search = _search(request, given_K, eps_run, request.c)
+    best = certified_candidate(request, search, notes)
+    if request.objective == "accuracy" and request.c is None:
+        return most_accurate(request, search, best, default_max_rate(best.rate) if request.max_rate is None else request.max_rate)
+    return best
+
+
+@_auto.register
+def _(mechanism: Gaussian, request: DesignRequest, given_K: ConsensusGain | None, notes: list[str]) -> Design:
+    """method="auto" under Gaussian noise: the searches' fastest pairs, priced under Gaussian noise.
+
+    The gain search prices Laplace noise.  With c given, the pairs whose Laplace epsilon meets mu_star are searched
+    (the Laplace loss bounds mu, so they meet the Gaussian budget too); the pairs at the fastest rate their gains
+    allow (c free, always within budget) are added, and the fastest of them are priced under Gaussian noise.
+    """
+    searches = []
+    if request.c is not None:
+        mu_star = mechanism.loss_target(request.eps_star, request.runs)
+        try:
+            searches.append((f"gain search at the given c, Laplace epsilon <= mu* = {mu_star:.4g}",
+                             _search(request, given_K, mu_star, request.c)))
+        except DpdesignError:
+            pass
+    searches.append(("gain search with c free (every pair at its fastest rate)", _search(request, given_K, request.eps_star, None)))
+    return gaussian_candidate(request, searches, notes)
+
+
+def _recipe(request: DesignRequest, given_K: ConsensusGain | None, notes: list[str]) -> Design:
+    """method="paper", "riccati" or "lmi": that consensus gain (or the given K), the placed observer and their noise schedule."""
+    obs = _placed_observer(request)
+    Ac, Bc = request.consensus_pair
+    cons = given_K if given_K is not None else consensus_gain(Ac, Bc, request.network, method={"paper": "riccati"}.get(request.method, request.method))
     if cons.radius >= 1:
         raise InfeasibleDesignError(explain("K", "rho(I (x) A - Lambda (x) BK) < 1", f"{cons.radius:.6g}",
                                             "Use method='auto' or 'lmi', or a better-connected graph."))
-    priv = gain_privacy(system, network, cons.K, obs)
-    floor = np.full(network.N, max(cons.radius, obs.radius))
-    if gaussian:
-        g, c_arr = gaussian_schedule(priv, c_arr, eps_star, mechanism.delta, adjacency, floor, runs=runs)
-    elif objective == "accuracy" and c_arr is None:
-        if max_rate is None:  # the rate objective's schedule for these gains sets the default ceiling
-            g_rate, _ = noise_schedule(priv, observer, accountant, None, eps_run, adjacency, floor)
-            max_rate = default_max_rate(max(float(np.max(floor)), float(np.max(g_rate))))
-        g, c_arr = accuracy_schedule(priv, observer, eps_run, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
-                                     network=network, max_rate=max_rate)
-    else:
-        g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_run, adjacency, floor)
-    return certified_or_refused(build_design(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes,
-                             mechanism=mechanism, runs=runs))
+    priv = gain_privacy(request.system, request.network, cons.K, obs)
+    floor = np.full(request.network.N, max(cons.radius, obs.radius))
+    g, c = _schedule(request.mechanism, request, priv, floor, cons, obs)
+    return certified_or_refused(build_design(request.system, request.network, gains=GainPair(cons, obs),
+                                             schedule=NoiseSchedule(g, c, request.mechanism, request.runs), adjacency=request.adjacency,
+                                             provenance=Provenance(request.accountant, request.method, request.eps_star, tuple(notes))))
 
 
-def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
-                          max_onset, objective, noise: SwitchingNoise) -> Design:
+@singledispatch
+def _schedule(mechanism: Mechanism, request: DesignRequest, priv: GainPrivacy, floor: np.ndarray, cons: ConsensusGain,
+              obs: ObserverGain) -> tuple[np.ndarray, np.ndarray]:
+    raise TypeError(f"no noise schedule for {type(mechanism).__name__}")  # as_mechanism only makes the registered ones
+
+
+@_schedule.register
+def _(mechanism: Gaussian, request: DesignRequest, priv: GainPrivacy, floor: np.ndarray, cons: ConsensusGain,
+      obs: ObserverGain) -> tuple[np.ndarray, np.ndarray]:
+    """g_i (and c_i when free) meeting (eps_star, delta) over the runs under Gaussian noise."""
+    return gaussian_schedule(priv, request.c, request.eps_star, mechanism.delta, request.adjacency, floor, runs=request.runs)
+
+
+@_schedule.register
+def _(mechanism: Laplace, request: DesignRequest, priv: GainPrivacy, floor: np.ndarray, cons: ConsensusGain,
+      obs: ObserverGain) -> tuple[np.ndarray, np.ndarray]:
+    """Laplace: the fastest decay meeting eps_star / R, or (objective="accuracy", c free) the most accurate point of the budget curve."""
+    eps_run = mechanism.loss_target(request.eps_star, request.runs)
+    if request.objective != "accuracy" or request.c is not None:
+        return noise_schedule(priv, request.observer, request.accountant, request.c, eps_run, request.adjacency, floor)
+    max_rate = request.max_rate
+    if max_rate is None:  # the rate objective's schedule for these gains sets the default ceiling
+        g_rate, _ = noise_schedule(priv, request.observer, request.accountant, None, eps_run, request.adjacency, floor)
+        max_rate = default_max_rate(max(float(np.max(floor)), float(np.max(g_rate))))
+    return accuracy_schedule(priv, request.observer, eps_run, request.adjacency, floor, system=request.system, coords=obs.coordinates,
+                             K=cons.K, network=request.network, max_rate=max_rate)
+
+
+@_designed.register
+def _(topology: SwitchingGraphs, request: DesignRequest) -> Design:
     """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design.switching.design_switching`."""
-    # method first: method="paper" implies accountant="paper", and the method is what the user chose
-    if method == "paper":
-        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' for switching graphs", "'paper'",
-                                         "The paper's recipe is for one fixed graph; use method='auto'."))
-    switching_options(accountant)
-    if objective != "rate":
-        raise DpdesignInputError(explain("objective", "'rate' for switching graphs", repr(objective),
-                                         "The agreement value depends on the switching signal unless all graphs share r; use objective='rate'."))
-    obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
-    if obs.radius >= 1:
-        raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
-    found = design_switching(system, network, pair, eps_star=eps_star, c=c_arr, adjacency=adjacency, method=method, observer=obs,
-                             T=T, K=K, given_L=L is not None, noise=noise)
+    _given_consensus(request)
+    _check_given_observer(request)
+    obs = _placed_observer(request)
+    noise = SwitchingNoise(request.mechanism, request.runs)
+    found = design_switching(request.system, topology.network, request.consensus_pair, eps_star=request.eps_star, c=request.c,
+                             adjacency=request.adjacency, method=request.method, observer=obs, T=request.T, K=request.gains.K,
+                             given_L=request.gains.L is not None, noise=noise)
     first = None
-    target = noise.target(eps_star)
+    target = noise.target(request.eps_star)
     for cand in found:
         # priced like analyze prices it (load_design reproduces the claim); never above the candidate's own sound loss
-        priv, loss = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency, cand.accountings,
-                                      noise=noise)
+        priv, loss = switching_priced(request.system, topology.network, cand.consensus.K, cand.observer, cand.g, cand.c,
+                                      request.adjacency, cand.accountings, noise=noise)
         c = cand.c
-        if c_arr is None and np.all(np.isfinite(loss)):
+        if request.c is None and np.all(np.isfinite(loss)):
             # c free: the least c for this pricing (the loss, epsilon or mu, is exactly 1/c), so every loss is the target again
             c = np.asarray(cand.c, float) * loss / target
-            loss = noise.loss(priv, c, cand.g, adjacency)
-        design = build_switching_design(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, c,
-                                        noise.epsilon(loss), adjacency.m, adjacency.alpha, method,
-                                        eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",),
-                                        mechanism=noise.mechanism, mu=loss if noise.gaussian else None, runs=noise.runs)
+            loss = noise.loss(priv, c, cand.g, request.adjacency)
+        note = f"switching search: {len(found)} certified pairs; kept {cand.label}"
+        design = build_switching_design(request.system, topology.network, gains=GainPair(cand.consensus, cand.observer),
+                                        certificate=cand.certificate, privacy=priv,
+                                        schedule=NoiseSchedule(cand.g, c, request.mechanism, request.runs), loss=loss,
+                                        adjacency=request.adjacency, provenance=Provenance("sound", request.method, request.eps_star, (note,)))
         if design.certified:
             return design
         first = first or design

@@ -1,30 +1,20 @@
-"""The argument checks of :func:`~dpdesign.design.api.design_gains` and :func:`~dpdesign.design.api.analyze`.
+"""The argument vocabulary of :func:`~dpdesign.design.api.design_gains` and :func:`~dpdesign.design.api.analyze`.
 
-Each check turns one user argument (or a group that must agree) into the validated value the
-design uses, or raises a :class:`~dpdesign.core.errors.DpdesignInputError` that names the fix.
+The names each option accepts, and the checks the request (:mod:`dpdesign.design.request`)
+applies to groups of arguments that must agree; each raises a
+:class:`~dpdesign.core.errors.DpdesignInputError` that names the fix.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from dpdesign.core.citations import for_observer
 from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.core.validation import (
-    choice,
-    integer,
-    open_unit_interval,
-    positive_finite,
-)
-from dpdesign.design.composition import MAX_RUNS
-from dpdesign.model.switching import as_topology
-from dpdesign.model.system import System, as_system
-from dpdesign.privacy.mechanism import MECHANISMS, Gaussian, Laplace, Mechanism, as_mechanism
+from dpdesign.model.system import System
+from dpdesign.privacy.mechanism import MECHANISMS, Laplace, Mechanism
 
-__all__ = ["ACCOUNTANTS", "METHODS", "NOISES", "OBSERVERS", "RECORD_METHODS", "check_objective", "consensus_pair", "gain_shapes",
-           "is_statespace", "require_transform", "split_model", "switching_options", "switching_runs", "validate_common", "validate_noise"]
+__all__ = ["ACCOUNTANTS", "ACCOUNTANT_ALIASES", "METHODS", "NOISES", "OBSERVERS", "RECORD_METHODS", "consensus_pair", "gain_shapes",
+           "is_statespace", "require_transform", "split_model", "switching_options", "switching_runs"]
 
 METHODS = ("auto", "paper", "riccati", "lmi")
 
@@ -33,7 +23,12 @@ METHODS = ("auto", "paper", "riccati", "lmi")
 RECORD_METHODS = ("given",)
 
 
-ACCOUNTANTS = ("tight", "paper")
+#: The accountants, the sound one first; ACCOUNTANT_ALIASES maps earlier names to them.
+ACCOUNTANTS = ("sound", "paper")
+
+
+#: "tight" is the sound accountant's earlier name, still accepted (records and calls that use it).
+ACCOUNTANT_ALIASES = {"tight": "sound"}
 
 
 OBSERVERS = ("full", "reduced")
@@ -41,16 +36,6 @@ OBSERVERS = ("full", "reduced")
 
 #: Noise mechanisms, the default first: Laplace (pure epsilon-DP, the paper's) and Gaussian ((epsilon, delta)-DP).
 NOISES = MECHANISMS
-
-
-def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str) -> tuple[Mechanism, int]:
-    """The noise mechanism (with its delta) and the number of runs the budget covers."""
-    mechanism = as_mechanism(noise, delta)
-    runs = integer("runs", runs, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
-    if isinstance(mechanism, Gaussian) and accountant == "paper":
-        raise DpdesignInputError(explain("accountant", "'tight' with noise='gaussian'", "'paper'",
-                                         "The paper's formulas are for Laplace noise; use accountant='tight' (or method='auto')."))
-    return mechanism, runs
 
 
 def is_statespace(value: Any) -> bool:
@@ -74,30 +59,6 @@ def split_model(A: Any, B: Any, C: Any, graph: Any, rest: Any = None) -> tuple[A
     return A, None, None, graph, rest
 
 
-def validate_common(A, B, C, graph, observer, accountant, method, m, alpha, max_onset, T):
-    system = as_system(A, B, C)
-    if graph is None:
-        raise DpdesignInputError(explain("graph", "a networkx graph or an adjacency matrix", "None", "Pass the communication graph."))
-    network = as_topology(graph)
-    observer = choice("observer", observer, OBSERVERS)
-    if accountant is None:
-        accountant = "paper" if method == "paper" else "tight"
-    accountant = choice("accountant", accountant, ACCOUNTANTS)
-    m = positive_finite("m", m)
-    alpha = open_unit_interval("alpha", alpha)
-    if max_onset is not None:
-        if isinstance(max_onset, bool) or not isinstance(max_onset, (int, np.integer)) or max_onset < 1:
-            raise DpdesignInputError(explain("max_onset", "None or an integer >= 1", repr(max_onset), "Pass the largest onset step to protect, e.g. 10."))
-        if accountant == "paper":
-            raise DpdesignInputError(explain("max_onset", "a sound accountant (accountant='tight')", "accountant='paper'",
-                                             "The paper's corollaries drop the onset (their proof of "
-                                             + for_observer("Theorem", 3, observer) + " is wrong there); use accountant='tight'."))
-    if T is not None and observer == "full":
-        raise DpdesignInputError(explain("T", "None for the full-order observer", "a transform",
-                                         "T is the reduced-order coordinate change; drop it, or pass observer='reduced'."))
-    return system, network, observer, accountant, m, alpha
-
-
 def gain_shapes(system: System, observer: str) -> tuple[tuple[int, int], tuple[int, int]]:
     n, r, q = system.n, system.r, system.q
     return (r, n), ((n, q) if observer == "full" else (n - q, q))
@@ -113,23 +74,11 @@ def require_transform(observer: str, T: Any, given: list[str]) -> None:
         )
 
 
-def check_objective(objective: Any, max_rate: Any, accountant: str) -> tuple[str, float | None]:
-    objective = choice("objective", objective, ("rate", "accuracy"))
-    if max_rate is not None:
-        if objective != "accuracy":
-            raise DpdesignInputError(explain("max_rate", "None unless objective='accuracy'", repr(max_rate), "Pass objective='accuracy'."))
-        max_rate = open_unit_interval("max_rate", max_rate)
-    if objective == "accuracy" and accountant != "tight":
-        raise DpdesignInputError(explain("objective", "'accuracy' with the sound accountant", f"accountant={accountant!r}",
-                                         "Use accountant='tight' (the accuracy schedule lies on the sound budget curve)."))
-    return objective, max_rate
-
-
 def switching_options(accountant: str) -> None:
     """The switching accountant is dpdesign's own: the paper's formulas do not apply."""
     if accountant == "paper":
-        raise DpdesignInputError(explain("accountant", "'tight' for switching graphs", "'paper'",
-                                         "The paper's formulas assume one fixed graph; use accountant='tight' (sound for every switching signal)."))
+        raise DpdesignInputError(explain("accountant", "'sound' for switching graphs", "'paper'",
+                                         "The paper's formulas assume one fixed graph; use accountant='sound' (sound for every switching signal)."))
 
 
 def switching_runs(mechanism: Mechanism, runs: int) -> None:

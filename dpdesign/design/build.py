@@ -10,6 +10,8 @@ Zong et al., Theorems 1 (consensus, full order), 2 (mean-square rate, full order
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from dpdesign.budget.fixed import paper_design_epsilon, tight_design_epsilon
@@ -23,20 +25,30 @@ from dpdesign.design.conditions import (
     switching_conditions,
     switching_rate_parts,
 )
+from dpdesign.design.parts import Accounting, GainPair, NoiseSchedule, Provenance, design_fields
 from dpdesign.design.result import EPS_SLACK, Design, condition
+from dpdesign.model.network.graph import Network
+from dpdesign.model.switching import SwitchingNetwork
+from dpdesign.model.system import System
 from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.privacy.switching_rates import SwitchingPrivacy
+from dpdesign.synthesis.switched import SwitchingConsensus
 from dpdesign.privacy.mechanism import LAPLACE, Gaussian, Mechanism
 from dpdesign.privacy.neighbouring import Neighbouring
 
 __all__ = ["build_design", "build_switching_design", "certified_or_refused", "refusal", "refusal_error", "runs_condition"]
 
 
-def build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=(), *,
-                 mechanism: Mechanism = LAPLACE, runs: int = 1) -> Design:
+def build_design(system: System, network: Network, *, gains: GainPair, schedule: NoiseSchedule, adjacency: Neighbouring,
+                 provenance: Provenance) -> Design:
+    """A fixed-graph Design: the gains and schedule priced by the sound (and the paper's) accountant, and certified."""
+    cons, obs = gains.consensus, gains.observer
     priv = gain_privacy(system, network, cons.K, obs)
-    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
-    g, c = readonly(g), readonly(c)
+    g, c = readonly(schedule.g), readonly(schedule.c)
+    schedule = replace(schedule, g=g, c=c)
+    mechanism, runs, accountant, eps_star = schedule.mechanism, schedule.runs, provenance.accountant, provenance.eps_star
     mu = None
+    notes = provenance.notes
     if isinstance(mechanism, Gaussian):
         mu = readonly(gaussian_design_mu(priv, c, g, adjacency))
         eps_sound = mechanism.epsilon(mu)
@@ -46,16 +58,17 @@ def build_design(system, network, cons, obs, g, c, m, alpha, observer, accountan
                           "likelihood ratio"))
     else:
         eps_sound = tight_design_epsilon(priv, c, g, adjacency)
-        eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
+        eps_paper = (np.full(g.shape, np.nan) if adjacency.max_onset else
+                     paper_design_epsilon(priv, obs.observer, c, g, adjacency.m, adjacency.alpha))
     eps = eps_sound if accountant != "paper" else eps_paper
-    conds = fixed_conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star if runs == 1 else None, alpha)
+    conds = fixed_conditions(network=network, cons=cons, obs=obs, priv=priv, g=g, c=c, eps_sound=eps_sound, eps_paper=eps_paper,
+                             accountant=accountant, eps_star=eps_star if runs == 1 else None, alpha=adjacency.alpha)
     if eps_star is not None and runs > 1:
         conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, accountant))
-    parts = fixed_rate_parts(cons, obs, g)
-    coords = obs.coordinates
-    return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
-                  observer, accountant, method, eps_star, readonly(eps), readonly(eps_sound), readonly(eps_paper), max(parts.values()),
-                  parts, conds, cons, obs, max_onset, tuple(notes), mechanism=mechanism, mu_i=mu, runs=runs)
+    accounting = Accounting(epsilon_i=readonly(eps), epsilon_i_tight=readonly(eps_sound), epsilon_i_paper=readonly(eps_paper), mu_i=mu)
+    fields = design_fields(gains=gains, schedule=schedule, accounting=accounting, provenance=replace(provenance, notes=tuple(notes)),
+                           m=adjacency.m, alpha=adjacency.alpha, max_onset=adjacency.max_onset, rate_parts=fixed_rate_parts(cons, obs, g))
+    return Design(system=system, network=network, conditions=conds, **fields)
 
 
 def runs_condition(mechanism: Mechanism, eps: np.ndarray, mu: np.ndarray | None, runs: int, eps_star: float, accountant: str):
@@ -86,7 +99,7 @@ def refusal_error(design: Design) -> InfeasibleDesignError:
             explain("accountant", "a claim no adjacent pair can beat (sound epsilon_i <= claimed epsilon_i)",
                     f"agent {i}: the {design.accountant} accountant claims {design.epsilon_i[i]:.6g}, the sound accountant gives "
                     f"{design.epsilon_i_tight[i]:.6g}",
-                    "Use accountant='tight' (sound); analyze(..., accountant='paper') still shows the paper's formula for comparison.")
+                    "Use accountant='sound'; analyze(..., accountant='paper') still shows the paper's formula for comparison.")
         )
     # Conditions are ordered from the gains to the claim: the first failure is the cause, the rest follow from it.
     first = failing[0]
@@ -108,20 +121,28 @@ def certified_or_refused(design: Design) -> Design:
     return design
 
 
-def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=(), *,
-                           mechanism: Mechanism = LAPLACE, mu: np.ndarray | None = None, runs: int = 1) -> Design:
-    """A switching Design: ``eps`` is the sound epsilon_i of one run for every signal (Gaussian: at delta, from ``mu``)."""
-    g, c, eps = readonly(g), readonly(c), readonly(eps)
-    conds = switching_conditions(cert, obs, priv, g, c, eps, eps_star if runs == 1 else None, alpha)
+def build_switching_design(system: System, network: SwitchingNetwork, *, gains: GainPair, certificate: SwitchingConsensus,
+                           privacy: SwitchingPrivacy, schedule: NoiseSchedule, loss: np.ndarray, adjacency: Neighbouring,
+                           provenance: Provenance) -> Design:
+    """A switching Design: ``loss`` is the sound loss of one run for every signal (epsilon_i, or a Gaussian design's mu_i).
+
+    The accountant is the switching one, sound for every signal, so the design's accountant is "sound".
+    """
+    obs, mechanism, runs, eps_star = gains.observer, schedule.mechanism, schedule.runs, provenance.eps_star
+    gaussian = isinstance(mechanism, Gaussian)
+    mu = readonly(loss) if gaussian else None
+    g, c, eps = readonly(schedule.g), readonly(schedule.c), readonly(mechanism.epsilon(loss))
+    conds = switching_conditions(certificate, obs, privacy, g, c, eps, eps_star if runs == 1 else None, adjacency.alpha)
     if eps_star is not None and runs > 1:
-        conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, "tight"))
-    if isinstance(mechanism, Gaussian):
+        conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, "sound"))
+    notes = provenance.notes
+    if gaussian:
         notes = (*notes, ("Gaussian noise on switching graphs: epsilon_i is the Gaussian mechanism's at delta with the sensitivity "
                           "mu_i for every switching signal (privacy.gaussian_switching); verify searches pairs by mu and audits "
                           "the Gaussian likelihood ratio"))
-    parts = switching_rate_parts(cert, obs, g)
-    coords = obs.coordinates
     nan = readonly(np.full(g.shape, np.nan))
-    return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
-                  obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
-                  tuple(notes), priv, mechanism=mechanism, mu_i=None if mu is None else readonly(mu), runs=runs)
+    accounting = Accounting(epsilon_i=eps, epsilon_i_tight=eps, epsilon_i_paper=nan, mu_i=mu, switching_privacy=privacy)
+    fields = design_fields(gains=gains, schedule=replace(schedule, g=g, c=c), accounting=accounting,
+                           provenance=replace(provenance, accountant="sound", notes=tuple(notes)), m=adjacency.m,
+                           alpha=adjacency.alpha, max_onset=adjacency.max_onset, rate_parts=switching_rate_parts(certificate, obs, g))
+    return Design(system=system, network=network, conditions=conds, **fields)

@@ -15,12 +15,13 @@ from dpdesign.budget.accuracy import accuracy_schedule
 from dpdesign.budget.gaussian import gaussian_schedule
 from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, explain
 from dpdesign.design.build import build_design, refusal
+from dpdesign.design.parts import GainPair, NoiseSchedule, Provenance
+from dpdesign.design.request import DesignRequest
 from dpdesign.design.result import Design
 from dpdesign.design.search import JointSearch
 from dpdesign.model.agreement import average_amplitude, deviation
 from dpdesign.model.protocol import protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
-from dpdesign.privacy.mechanism import Gaussian
 
 __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "certified_candidate", "default_max_rate",
            "gaussian_candidate", "most_accurate"]
@@ -29,13 +30,13 @@ __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "c
 GAUSSIAN_CANDIDATES = 4
 
 
-def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]], c_arr, m, alpha, observer, eps_star,
-                       mechanism: Gaussian, runs, max_onset, adjacency, notes) -> Design:
+def gaussian_candidate(request: DesignRequest, searches: list[tuple[str, JointSearch]], notes: list[str]) -> Design:
     """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs.
 
     ``searches`` are (what the search priced, the search); the gain searches price Laplace
     noise, so the design's notes say so and name the pair that won under Gaussian noise.
     """
+    system, network, mechanism = request.system, request.network, request.mechanism
     search = searches[-1][1]
     notes = [*notes, *(f"{label} (Laplace accountant; its pairs are then priced under Gaussian noise):\n{s.summary()}"
                        for label, s in searches)]
@@ -44,12 +45,13 @@ def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]],
     for cand in pairs:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
-            g, c = gaussian_schedule(priv, c_arr, eps_star, mechanism.delta, adjacency, cand.floor, runs=runs)
+            g, c = gaussian_schedule(priv, request.c, request.eps_star, mechanism.delta, request.adjacency, cand.floor, runs=request.runs)
         except DpdesignError as exc:
             reasons.append(exc)
             continue
-        design = build_design(system, network, cand.consensus, cand.observer, g, c, m, alpha, observer, "tight", "auto", eps_star,
-                              max_onset, notes, mechanism=mechanism, runs=runs)
+        design = build_design(system, network, gains=GainPair(cand.consensus, cand.observer),
+                              schedule=NoiseSchedule(g, c, mechanism, request.runs), adjacency=request.adjacency,
+                              provenance=Provenance("sound", "auto", request.eps_star, tuple(notes)))
         first = first or design
         if design.certified and (best is None or design.rate < best.rate):
             best = design
@@ -94,22 +96,23 @@ def default_max_rate(rate: float) -> float:
     return float(1.0 - (1.0 - rate) / ACCURACY_SLOWDOWN)
 
 
-def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
-                  adjacency, max_rate, *, runs: int = 1) -> Design:
+def most_accurate(request: DesignRequest, search: JointSearch, best: Design, max_rate: float) -> Design:
     """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
     its own accuracy schedule, the certified design whose noise moves the agreement least."""
+    system, network, runs = request.system, request.network, request.runs
     pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
     chosen, least = None, np.inf
     for cons, obs in pairs[:ACCURACY_CANDIDATES]:
         priv = gain_privacy(system, network, cons.K, obs)
         floor = np.full(network.N, max(cons.radius, obs.radius))
         try:
-            g, c = accuracy_schedule(priv, observer, eps_star / runs, adjacency, floor, system=system, coords=obs.coordinates,
+            g, c = accuracy_schedule(priv, request.observer, request.eps_star / runs, request.adjacency, floor, system=system,
+                                     coords=obs.coordinates,
                                      K=cons.K, network=network, max_rate=max_rate)
         except DpdesignError:
             continue
-        design = build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "auto", eps_star, max_onset, best.notes,
-                              runs=runs)
+        design = build_design(system, network, gains=GainPair(cons, obs), schedule=NoiseSchedule(g, c, request.mechanism, runs),
+                              adjacency=request.adjacency, provenance=Provenance(request.accountant, "auto", request.eps_star, best.notes))
         A, B, back = protocol_pair(system, obs.coordinates)
         _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back)
         if design.certified and dev < least:
@@ -120,14 +123,14 @@ def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, 
     return chosen
 
 
-def certified_candidate(system, network, search: JointSearch, m, alpha, observer, accountant, eps_star, max_onset, notes, *,
-                        runs: int = 1) -> Design:
+def certified_candidate(request: DesignRequest, search: JointSearch, notes: list[str]) -> Design:
     """Re-certify the search's candidates from scratch, best rate first; the first that holds, or a refusal."""
     notes = [*notes, search.summary()]
     first = None
     for cand in search.candidates:
-        design = build_design(system, network, cand.consensus, cand.observer, cand.g, cand.c, m, alpha, observer, accountant,
-                              "auto", eps_star, max_onset, notes, runs=runs)
+        design = build_design(request.system, request.network, gains=GainPair(cand.consensus, cand.observer),
+                              schedule=NoiseSchedule(cand.g, cand.c, request.mechanism, request.runs), adjacency=request.adjacency,
+                              provenance=Provenance(request.accountant, "auto", request.eps_star, tuple(notes)))
         if design.certified:
             return design
         first = first or design

@@ -10,6 +10,7 @@ from dataclasses import replace
 from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.api import ACCOUNTANTS, METHODS, NOISES, OBSERVERS, RECORD_METHODS, analyze
+from dpdesign.design.arguments import ACCOUNTANT_ALIASES
 from dpdesign.design.result import Design
 from dpdesign.core.errors import DpdesignInputError, GraphError, explain
 from dpdesign.model.network.graph import as_network
@@ -31,7 +32,8 @@ def _record(data: Any) -> dict:
     agents = data["agents"]
     if isinstance(agents, bool) or not isinstance(agents, (int, np.integer)) or agents < 2:
         raise DpdesignInputError(explain("data['agents']", "an integer >= 2", repr(agents)[:40], "Pass the unchanged output of Design.to_dict()."))
-    for key, options in (("observer", OBSERVERS), ("accountant", ACCOUNTANTS), ("method", METHODS + RECORD_METHODS)):
+    for key, options in (("observer", OBSERVERS), ("accountant", ACCOUNTANTS + tuple(ACCOUNTANT_ALIASES)),
+                         ("method", METHODS + RECORD_METHODS)):
         if not isinstance(data[key], str) or data[key] not in options:
             raise DpdesignInputError(explain(f"data[{key!r}]", "one of " + ", ".join(map(repr, options)), repr(data[key])[:40],
                                              "Pass the unchanged output of Design.to_dict()."))

@@ -63,7 +63,7 @@ def condition(name: str, value: float, bound: float, theorem: str, *, strict: bo
     return Condition(name, float(value), float(bound), holds, theorem, required)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Design:
     """A certified observer-based differentially private consensus design.
 

@@ -374,7 +374,7 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
     if bound >= incumbent:
         return fail(AttemptOutcome.SKIPPED, f"rate floor {bound:.4g} >= best rate {incumbent:.4g}", bound, floor_reached=True)
     priv = gain_privacy(problem.system, problem.network, cons.K, obs)
-    if np.isfinite(incumbent) and problem.c is not None and problem.accountant == "tight":
+    if np.isfinite(incumbent) and problem.c is not None and problem.accountant != "paper":
         # epsilon_i falls with g: if g = incumbent misses the budget, every g_i that meets it is slower.
         at_best = tight_design_epsilon(priv, problem.c, np.full(problem.network.N, incumbent), problem.adjacency,
                                        **_bound_kw(SEARCH_BOUND, tight_design_epsilon))

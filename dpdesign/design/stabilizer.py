@@ -268,5 +268,6 @@ def noisy_stabilizer(A, B, C, *, c: float, g: float, observer: str = "full", K=N
                   cite("corostab") if full else result("Corollary", 7).cite()),
         Condition("noise decays: g", g, 1.0, True, "b(k) = c g^k"),
     )
-    return NoisyStabilizer(system.A, system.B, system.C, readonly(K), readonly(obs.L), None if coords is None else coords.T,
-                           observer, c, g, rho_k, obs.radius, max(rho_k, obs.radius, g), conds)
+    return NoisyStabilizer(A=system.A, B=system.B, C=system.C, K=readonly(K), L=readonly(obs.L),
+                           T=None if coords is None else coords.T, observer=observer, c=c, g=g, controller_radius=rho_k,
+                           observer_radius=obs.radius, rate=max(rho_k, obs.radius, g), conditions=conds)

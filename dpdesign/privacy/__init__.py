@@ -4,7 +4,7 @@ Two accountants:
 
 * ``"paper"`` -- the closed forms of the paper, each under its theorem's name
   (:mod:`dpdesign.privacy.paper`).
-* ``"tight"`` (the default) -- a sound bound built from the impulse response of the
+* ``"sound"`` (the default; ``"tight"`` is its earlier name, an alias) -- a sound bound built from the impulse response of the
   estimate difference ``beta = xhat_y - xhat_y'`` of the observer *as implemented from
   measured outputs*, with a choice of bound (:data:`BOUNDS`): ``"vertex"`` (default,
   the exact worst vertex sequence of the first steps plus a proven remainder,

@@ -381,8 +381,9 @@ def gaussian_switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbo
                 lower, path = found.lower, found.path
     signal, dy = _decode(cl, pb, path, neighbouring)
     m = neighbouring.m
-    return GaussianSwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes),
-                                  bool(exact), "", signal, dy)
+    return GaussianSwitchingBound(value=m * float(value), interior=m * float(interior), lower=m * float(lower),
+                                  sizes=tuple(searched), best_k=int(best_k), nodes=int(nodes), exact=bool(exact), reason="",
+                                  signal=signal, dy=dy)
 
 
 def _refine(pb: _Problem, W: np.ndarray, searched: list[int], interior: float, best_k: int) -> tuple[float, int, int, bool]:

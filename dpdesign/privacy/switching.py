@@ -298,8 +298,8 @@ def switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbouring, *,
     dy = np.zeros((codes.size, pb.q))
     dy[np.arange(codes.size), codes % pb.q] = np.where(codes < pb.q, 1.0, -1.0) * neighbouring.m * alpha ** np.arange(codes.size)
     m = neighbouring.m
-    return SwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes), bool(exact),
-                          "", signal, dy)
+    return SwitchingBound(value=m * float(value), interior=m * float(interior), lower=m * float(lower), sizes=tuple(searched),
+                          best_k=int(best_k), nodes=int(nodes), exact=bool(exact), reason="", signal=signal, dy=dy)
 
 
 def _fixed_unit(cl: SwitchingClass, g: np.ndarray, neighbouring: Neighbouring, bound: str) -> np.ndarray:

@@ -365,7 +365,8 @@ def switching_privacy(system: System, degree_table, K: np.ndarray, obs: Observer
         R = checked[1] if checked is not None else None
         _, upper_P = product_rates(F, R)
         upper = min(rate_P, upper_P, upper0)
-        classes.append(SwitchingClass(tuple(int(i) for i in np.flatnonzero(class_of == ci)), degs, dyn, P, lift, rate_P,
-                                      min(upper_P, upper0), max(upper, lower), lower, fixed_rate, _c2(P)))
+        classes.append(SwitchingClass(agents=tuple(int(i) for i in np.flatnonzero(class_of == ci)), degrees=degs, dyn=dyn, P=P,
+                                      lift=lift, rate_lyapunov=rate_P, rate_products=min(upper_P, upper0),
+                                      rate_upper=max(upper, lower), rate_lower=lower, rate_fixed=fixed_rate, c2=_c2(P)))
     return SwitchingPrivacy(table, tuple(classes), class_of, bool(classes[0].dyn.released))
 

@@ -319,4 +319,5 @@ def vertex_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbouri
         value = min(tri_base, up + rel + float(np.sum(tails_first)) + r**J * interior)
         lower, best = lo + rel, (o1, s1)
     m = neighbouring.m
-    return VertexBound(m * value, m * lower, m * tri_base, m * interior, J, H, nodes, exact, best[0], best[1])
+    return VertexBound(value=m * value, lower=m * lower, triangle=m * tri_base, interior=m * interior, J=J, H=H, nodes=nodes,
+                       exact=exact, outputs=best[0], signs=best[1])

@@ -295,8 +295,8 @@ def search_gaussian_pair(design, agent: int, *, rng=None, candidates: int = 64, 
     dy = vertex_dy(design, code, st.resp.q, st.k0)
     mu = float(pair_sensitivities(design, agent, dy[None], degrees=st.degs)[0])
     eps = float(gaussian_epsilon(delta, mu)) if delta is not None else float("nan")
-    return GaussianPairSearch(agent, mu, eps, float("nan") if delta is None else delta, dy, st.H, st.resp.length,
-                              st.neglected, st.k0, len(codes), st.degs)
+    return GaussianPairSearch(agent=agent, mu=mu, loss=eps, delta=float("nan") if delta is None else delta, dy=dy, horizon=st.H,
+                              lags=st.resp.length, neglected=st.neglected, onset=st.k0, starts=len(codes), degrees=st.degs)
 
 
 def exact_gaussian_pair(design, agent: int, steps: int = 10, *, onset: int | None = None, degrees=None,

@@ -190,8 +190,10 @@ def impulse_response(design, agent: int, *, steps: int | None = None, degrees=No
         ref = max(float(np.max(nf)), float(np.max(nl)) * min(a, 1.0), 1e-300)  # a single-impulse pair's loss / weight
         neglected = max(float(np.max(tf)), float(np.max(tl))) / max(1.0 - a, 1e-12)
         if steps is not None or T >= MAX_LAGS or neglected <= 0.5 * NEGLECT * ref:
-            phased = (None, None) if per == 1 else (np.stack(lags), powers)
-            return Response(first, lag, powers[0], tf, tl, nf + tf, nl + tl, a, design.m / c, g, p, qn, degs, *phased)
+            lag_phase, powers_phase = (None, None) if per == 1 else (np.stack(lags), powers)
+            return Response(first=first, lag=lag, powers=powers[0], tail_first=tf, tail_lag=tl, total_first=nf + tf, total_lag=nl + tl,
+                            a=a, weight=design.m / c, g=g, power=p, contraction=qn, degrees=degs, lag_phase=lag_phase,
+                            powers_phase=powers_phase)
         T *= 2
 
 

@@ -308,4 +308,6 @@ def as_network(graph: Any) -> Network:
     for arr in (degrees, distinct, index, eig, adj.data, adj.indices, adj.indptr, region, left):
         if arr is not None:
             arr.setflags(write=False)
-    return Network(adj, degrees, distinct, index, eig, lam2, lamn, exact, proof, directed, region, left, labels)
+    return Network(adjacency=adj, degrees=degrees, distinct_degrees=distinct, degree_index=index, eigenvalues=eig,
+                   lambda_2=lam2, lambda_N=lamn, spectrum_exact=exact, spectrum_proof=proof, directed=directed, region=region,
+                   left_vector=left, labels=labels)
