@@ -132,3 +132,15 @@ def test_a_mechanism_object_designs_what_its_name_designs():
     by_object = dp.design_gains(EX.A, EX.B, EX.C, EX.graph, 5.0, noise=LAPLACE, **kw)
     np.testing.assert_array_equal(by_name.g, by_object.g)
     np.testing.assert_array_equal(by_name.epsilon_i, by_object.epsilon_i)
+
+
+def test_a_record_written_with_the_old_accountant_name_loads_as_sound():
+    """Records saved before the rename say "tight": they load, re-certify, and report "sound"; the epsilon is the same."""
+    d = dp.design_gains(EX.A, EX.B, EX.C, EX.graph, 5.0, c=1.2, m=EX.m, alpha=EX.alpha, method="riccati")
+    record = d.to_dict()
+    assert record["accountant"] == "sound"
+    old = {**record, "accountant": "tight"}
+    loaded = dp.load_design(old)
+    assert loaded.accountant == "sound" and loaded.certified
+    np.testing.assert_array_equal(loaded.epsilon_i, d.epsilon_i)
+    assert dp.load_design(record).to_dict() == record

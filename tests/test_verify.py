@@ -209,9 +209,9 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
     assert acc.holds and acc.trials == 200 and "accuracy check: holds" in r.report()
     assert np.all(np.abs(acc.measured - acc.predicted) <= 4 * acc.stderr)
     assert r.to_dict()["accuracy"]["trials"] == 200
-    real = V.accuracy
-    monkeypatch.setattr(V, "accuracy", lambda design, steps=None: replace(real(design, steps=steps),
-                                                                          agreement_msd=2 * real(design, steps=steps).agreement_msd))
+    real = V.design_accuracy  # the exact accuracy the check compares with (dpdesign.accuracy's, without its door check)
+    monkeypatch.setattr(V, "design_accuracy", lambda design, steps=None: replace(real(design, steps=steps),
+                                                                                 agreement_msd=2 * real(design, steps=steps).agreement_msd))
     wrong = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
     assert not wrong.accuracy.holds and not wrong.holds
 

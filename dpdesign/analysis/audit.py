@@ -9,7 +9,7 @@ sequence is computable by replaying that agent's observer under both hypotheses:
     LLR = sum_k (||theta_i(k) - xhat_y'(k)||_1 - ||theta_i(k) - xhat_y(k)||_1) / b_i(k)
 
 for Laplace noise of scale ``b_i(k)``, and for Gaussian noise of standard deviation
-``sigma_i(k)`` (``design.noise == "gaussian"``)
+``sigma_i(k)`` (``design.mechanism`` a :class:`~dpdesign.privacy.mechanism.Gaussian`)
 
     LLR = sum_k (||theta_i(k) - xhat_y'(k)||_2^2 - ||theta_i(k) - xhat_y(k)||_2^2) / (2 sigma_i(k)^2),
 
@@ -59,15 +59,15 @@ from scipy import stats
 
 from dpdesign.analysis.pairs.checks import check_agent, check_dy
 from dpdesign.analysis.pairs.contraction import silent_step
-from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss, pair_losses, pair_sensitivities
-from dpdesign.analysis.pairs.search import search_worst_pair
+from dpdesign.analysis.pairs.losses import design_pair_loss, is_gaussian, pair_losses, pair_sensitivities
+from dpdesign.analysis.pairs.search import worst_pair_search
 from dpdesign.analysis.simulation.api import simulate
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import as_rng, integer
-from dpdesign.design.result import check_design
-from dpdesign.model.protocol import control, estimate, observer_step, protocol_matrices
+from dpdesign.design.result import Design, check_design
+from dpdesign.model.protocol import control, estimate, observer_step
 
-__all__ = ["AuditResult", "audit", "auditable_pair", "clopper_pearson", "audit_horizon", "NETWORK_AGENTS"]
+__all__ = ["AuditResult", "audit", "auditable_pair", "design_audit", "clopper_pearson", "audit_horizon", "NETWORK_AGENTS"]
 
 #: Simulated samples per hypothesis by default.
 DEFAULT_TRIALS = 40000
@@ -172,7 +172,7 @@ def _coordinate_terms(design, agent: int, dy: np.ndarray, steps: int) -> np.ndar
     ``b(k) = c g^k`` is the Laplace scale or the Gaussian standard deviation: these are the
     per-coordinate shifts of the noise, in its own units, that the pair causes.
     """
-    P = protocol_matrices(design)
+    P = design.protocol
     d, g, c = float(design.network.degrees[agent]), float(design.g[agent]), float(design.c[agent])
     q = P.C.shape[0]
     full = np.zeros((steps + 1, q))
@@ -305,9 +305,8 @@ def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarr
     return total, ests
 
 
-def _check_audit_args(design, agent, dy, trials, steps, confidence):
-    check_design(design)
-    if hasattr(design.network, "degree_table"):
+def _check_audit_args(design: Design, agent, dy, trials, steps, confidence):
+    if design.switching:
         # the audit replays the fixed-graph protocol of one agent's neighbourhood
         raise DpdesignInputError(explain("design", "a design on one fixed graph", "a design on switching graphs",
                                          "Use verify(design): it searches worst pairs along fixed, periodic and random signals."))
@@ -372,6 +371,14 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     >>> bool(0 <= r.lower <= d.epsilon_i_tight[r.agent])
     True
     """
+    check_design(design)
+    return design_audit(design, agent=agent, dy=dy, trials=trials, steps=steps, rng=rng, confidence=confidence, select=select,
+                        executor=executor, mode=mode)
+
+
+def design_audit(design: Design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TRIALS, steps: int | None = None,
+                 rng=None, confidence: float = 0.95, select: str = "model", executor=None, mode: str = "auto") -> AuditResult:
+    """:func:`audit` for a caller that already holds a checked Design (the verifier)."""
     start = time.perf_counter()
     agent, dy, trials, steps, conf = _check_audit_args(design, agent, dy, trials, steps, confidence)
     if select not in ("model", "half"):
@@ -383,11 +390,11 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     if agent is None:
         agent = int(np.argmax(design.epsilon_i))
     if dy is None:
-        dy = auditable_pair(design, agent, search_worst_pair(design, agent, rng=gen).dy, trials, conf, gen)
-    loss = pair_loss(design, agent, dy)  # the pair's epsilon (Gaussian: at the design's delta)
+        dy = auditable_pair(design, agent, worst_pair_search(design, agent, rng=gen).dy, trials, conf, gen)
+    loss = design_pair_loss(design, agent, dy)  # the pair's epsilon (Gaussian: at the design's delta)
     if steps is None:
         steps = audit_horizon(design, agent, dy)
-    P = protocol_matrices(design)
+    P = design.protocol
     N, q = design.network.N, design.system.q
     # a random database (its value does not matter in exact arithmetic); y' moves one agent
     y0 = design.m * gen.standard_normal((steps + 1, N, q))

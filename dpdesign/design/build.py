@@ -33,7 +33,7 @@ from dpdesign.model.system import System
 from dpdesign.privacy.dynamics import gain_privacy
 from dpdesign.privacy.switching_rates import SwitchingPrivacy
 from dpdesign.synthesis.switched import SwitchingConsensus
-from dpdesign.privacy.mechanism import LAPLACE, Gaussian, Mechanism
+from dpdesign.privacy.mechanism import Gaussian, Mechanism
 from dpdesign.privacy.neighbouring import Neighbouring
 
 __all__ = ["build_design", "build_switching_design", "certified_or_refused", "refusal", "refusal_error", "runs_condition"]

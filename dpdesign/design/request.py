@@ -140,6 +140,8 @@ class DesignRequest:
     accountant: str
     mechanism: Mechanism
     runs: int
+    # the privacy relation and the noise schedule's family: options that choose them (the kind of neighbouring,
+    # the schedule) are fields of their own here, parsed by rows of PARAMETER_CONSTRAINTS
     adjacency: Neighbouring
     eps_star: float | None
     T: np.ndarray | None

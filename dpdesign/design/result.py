@@ -22,6 +22,7 @@ from dpdesign.model.network.graph import Network
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
+from dpdesign.model.protocol import ProtocolMatrices, build_protocol_matrices
 from dpdesign.model.system import System
 from dpdesign.privacy.mechanism import LAPLACE, Gaussian, Mechanism
 
@@ -101,6 +102,8 @@ class Design:
     consensus : the consensus gain and its certificate; for switching designs
         ``consensus.switching`` is the certificate for arbitrary switching
         (:func:`dpdesign.synthesis.switching_consensus_certificate`).
+    protocol : the matrices the agents run (:class:`~dpdesign.model.protocol.ProtocolMatrices`),
+        built once when the design is made and shared by every reader.
     """
 
     system: System
@@ -130,6 +133,11 @@ class Design:
     mechanism: Mechanism = LAPLACE
     mu_i: np.ndarray | None = field(default=None, repr=False)
     runs: int = 1
+    #: The protocol the agents run (:func:`dpdesign.model.protocol.protocol_matrices`), built once with the design.
+    protocol: ProtocolMatrices = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "protocol", build_protocol_matrices(self))
 
     @property
     def noise(self) -> str:

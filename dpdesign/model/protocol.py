@@ -29,13 +29,13 @@ Zong et al., eqs. (4), (6), (22), (24), (25).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from dpdesign.model.system import ReducedCoordinates, System
 
-__all__ = ["ProtocolMatrices", "protocol_matrices", "protocol_pair", "back_map", "estimate", "control", "observer_step",
+__all__ = ["HoldsProtocol", "ProtocolMatrices", "ProtocolSource", "build_protocol_matrices", "protocol_matrices", "protocol_pair", "back_map", "estimate", "control", "observer_step",
            "matmul_rows", "StepBlocks", "step_blocks", "matmul_rows_into"]
 
 # Rows per BLAS call in matmul_rows, per entry of the small matrix.
@@ -88,14 +88,54 @@ def back_map(back: np.ndarray | None, n: int) -> np.ndarray:
     return np.eye(n) if back is None else np.asarray(back, dtype=float)
 
 
-def protocol_matrices(design: Any) -> ProtocolMatrices:
-    """The matrices of :class:`ProtocolMatrices` for a design.
+class ProtocolSource(Protocol):
+    """What this module reads from a design to build its protocol (a :class:`dpdesign.Design` is one).
 
-    ``design`` is read duck-typed (this module sits below the design layer and never
-    imports it): it needs ``system`` (a :class:`~dpdesign.model.system.System`),
-    ``observer`` ("full" or "reduced"), ``coordinates`` (the
-    :class:`~dpdesign.model.system.ReducedCoordinates` of a reduced design), ``K`` and
-    ``L`` (Lbar for a reduced design), which a :class:`dpdesign.Design` has.
+    This module sits below the design layer and never imports it; any object with these
+    attributes describes a protocol.
+    """
+
+    @property
+    def system(self) -> System: ...
+
+    @property
+    def observer(self) -> str:
+        """"full" or "reduced"."""
+
+    @property
+    def coordinates(self) -> ReducedCoordinates | None:
+        """The reduced-order coordinates ``xbar = T x`` (None for the full-order observer)."""
+
+    @property
+    def K(self) -> np.ndarray: ...
+
+    @property
+    def L(self) -> np.ndarray:
+        """L, or Lbar for the reduced observer."""
+
+
+@runtime_checkable
+class HoldsProtocol(Protocol):
+    """A design that holds its protocol matrices, built once (a frozen :class:`dpdesign.Design` does)."""
+
+    @property
+    def protocol(self) -> ProtocolMatrices: ...
+
+
+def protocol_matrices(design: ProtocolSource | HoldsProtocol) -> ProtocolMatrices:
+    """The matrices of :class:`ProtocolMatrices` for a design: the ones it holds, else built from it.
+
+    A :class:`dpdesign.Design` holds them (``design.protocol``, built once when the frozen design
+    is made), so every reader shares one set; any other :class:`ProtocolSource` gets them built
+    by :func:`build_protocol_matrices`.
+    """
+    if isinstance(design, HoldsProtocol):
+        return design.protocol
+    return build_protocol_matrices(design)
+
+
+def build_protocol_matrices(design: ProtocolSource) -> ProtocolMatrices:
+    """Build the matrices of :class:`ProtocolMatrices` from what a design says.
 
     Full order: (A, B, C, K, L) as designed.  Reduced: the plant in ``xbar = T x``, ``C = [0 I]``.
     """

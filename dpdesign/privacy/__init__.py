@@ -32,6 +32,8 @@ bounds the sensitivity mu of a whole broadcast sequence (:func:`gaussian_sensiti
 converts it exactly (:func:`gaussian_epsilon`, :func:`gaussian_delta`, :func:`gaussian_mu`,
 the analytic Gaussian mechanism); :mod:`~dpdesign.privacy.gaussian_switching` does the same
 for every switching signal (:func:`gaussian_switching_mu`).
+The mechanism itself is a value, :mod:`~dpdesign.privacy.mechanism` (:class:`Laplace`,
+:class:`Gaussian`, :func:`as_mechanism`): its norm, epsilon at delta and composition over runs.
 
 The neighbouring relation is the explicit object :class:`Neighbouring`: one agent's
 output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
@@ -49,6 +51,7 @@ from dpdesign.privacy.dynamics import DifferenceDynamics, GainPrivacy, full_orde
 from dpdesign.privacy.gaussian import gaussian_delta, gaussian_epsilon, gaussian_mu, gaussian_sensitivity
 from dpdesign.privacy.gaussian_switching import gaussian_switching_mu
 from dpdesign.privacy.impulse import ImpulseNorms
+from dpdesign.privacy.mechanism import Gaussian, Laplace, Mechanism, as_mechanism
 from dpdesign.privacy.paper import (
     epsilon_cdpp, epsilon_cdppp, epsilon_con2, epsilon_con3, epsilon_con4, epsilon_con5, epsilon_dp1, epsilon_dp2,
 )
@@ -89,4 +92,8 @@ __all__ = [
     "gaussian_mu",
     "gaussian_sensitivity",
     "gaussian_switching_mu",
+    "Mechanism",
+    "Laplace",
+    "Gaussian",
+    "as_mechanism",
 ]

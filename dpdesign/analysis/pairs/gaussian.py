@@ -47,11 +47,11 @@ from dpdesign.analysis.pairs.setup import search_setup
 from dpdesign.analysis.pairs.vertices import Vertices, vertex_dy
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import as_rng, integer
-from dpdesign.design.result import check_design
+from dpdesign.design.result import Design, check_design
 from dpdesign.privacy.gaussian import check_delta, gaussian_delta, gaussian_epsilon
 
 __all__ = ["MAX_ENUMERATED", "ExactGaussianPair", "GaussianPairSearch", "GramVertices", "exact_gaussian_pair",
-           "search_gaussian_pair"]
+           "gaussian_pair_search", "search_gaussian_pair"]
 
 #: Most vertex sequences :func:`exact_gaussian_pair` enumerates.
 MAX_ENUMERATED = 1 << 21
@@ -236,8 +236,7 @@ def _leading_vectors(M: np.ndarray, k: int, gen: np.random.Generator, iters: int
     return V
 
 
-def _check_search_args(design, agent, rng, candidates, sweeps, delta):
-    check_design(design)
+def _check_search_args(design: Design, agent, rng, candidates, sweeps, delta):
     agent = check_agent(design, agent)
     candidates = integer("candidates", candidates, minimum=0, maximum=1_000_000, fix="Pass a number of random starts such as 64.")
     sweeps = integer("sweeps", sweeps, minimum=0, maximum=10_000, fix="Pass a number of coordinate-ascent passes such as 4.")
@@ -279,6 +278,14 @@ def search_gaussian_pair(design, agent: int, *, rng=None, candidates: int = 64, 
     >>> bool(found.mu <= d.mu_i[0] and found.delta_at(d.epsilon_i[0]) <= d.delta)
     True
     """
+    check_design(design)
+    return gaussian_pair_search(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon, onset=onset,
+                                degrees=degrees, sequence=sequence, delta=delta)
+
+
+def gaussian_pair_search(design: Design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4, horizon: int | None = None,
+                         onset: int | None = None, degrees=None, sequence=None, delta: float | None = None) -> GaussianPairSearch:
+    """:func:`search_gaussian_pair` for a caller that already holds a checked Design (the verifier, the audit)."""
     agent, gen, candidates, sweeps, delta = _check_search_args(design, agent, rng, candidates, sweeps, delta)
     st = search_setup(design, agent, horizon=horizon, onset=onset, degrees=degrees, sequence=sequence, norm="l2")
     Ts = st.view.length

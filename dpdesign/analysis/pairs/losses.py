@@ -20,10 +20,10 @@ import numpy as np
 from dpdesign.analysis.pairs.checks import MAX_LAGS, check_agent, check_degrees, check_dy
 from dpdesign.analysis.pairs.contraction import free_matrices, period_contraction, sequence_powers, silent_step
 from dpdesign.design.result import Design, check_design
-from dpdesign.model.protocol import estimate, protocol_matrices
+from dpdesign.model.protocol import estimate
 from dpdesign.privacy.mechanism import Gaussian
 
-__all__ = ["pair_losses", "pair_loss", "pair_sensitivities", "pair_sensitivity", "is_gaussian"]
+__all__ = ["design_pair_loss", "pair_losses", "pair_loss", "pair_sensitivities", "pair_sensitivity", "is_gaussian"]
 
 
 def pair_losses(design, agent: int, dy: np.ndarray, *, with_bound: bool = False, degrees=None, sequence=None):
@@ -71,7 +71,7 @@ def pair_sensitivities(design, agent: int, dy: np.ndarray, *, with_bound: bool =
 
 def _scaled_sums(design, agent: int, dy: np.ndarray, degrees, sequence, squared: bool) -> tuple[np.ndarray, np.ndarray]:
     """``sum_k ||g^-k beta(k)||_1`` (or ``||.||_2^2`` when ``squared``) per pair, and a proven upper bound."""
-    P = protocol_matrices(design)
+    P = design.protocol
     degs = check_degrees(design, agent, degrees, sequence)
     per = len(degs)
     g = float(design.g[agent])
@@ -162,8 +162,11 @@ def pair_loss(design, agent: int, dy, *, degrees=None, sequence=None) -> float:
     True
     """
     check_design(design)
-    agent = check_agent(design, agent)
-    dy = check_dy(design, dy)
+    return design_pair_loss(design, check_agent(design, agent), check_dy(design, dy), degrees=degrees, sequence=sequence)
+
+
+def design_pair_loss(design: Design, agent: int, dy: np.ndarray, *, degrees=None, sequence=None) -> float:
+    """:func:`pair_loss` for a caller that already holds a checked Design, agent index and ``(steps, q)`` dy."""
     if is_gaussian(design):
         mu = float(pair_sensitivities(design, agent, dy[None], degrees=degrees, sequence=sequence)[0])
         return float(design.mechanism.epsilon(mu))

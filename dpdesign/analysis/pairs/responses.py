@@ -27,10 +27,10 @@ from dpdesign.analysis.pairs.contraction import (
     free_matrices, free_matrix, period_contraction, sequence_powers, silent_step,
 )
 from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.design.result import check_design
-from dpdesign.model.protocol import ProtocolMatrices, estimate, protocol_matrices
+from dpdesign.design.result import Design, check_design
+from dpdesign.model.protocol import ProtocolMatrices, estimate
 
-__all__ = ["NEGLECT", "MAX_DY", "MAX_SEARCH_PERIOD", "Response", "impulse_response", "dy_horizon"]
+__all__ = ["NEGLECT", "MAX_DY", "MAX_SEARCH_PERIOD", "Response", "design_response", "impulse_response", "dy_horizon"]
 
 #: Share of a pair's loss the horizons may neglect (provably).
 NEGLECT = 1e-6
@@ -162,12 +162,17 @@ def impulse_response(design, agent: int, *, steps: int | None = None, degrees=No
     Response
     """
     check_design(design)
+    return design_response(design, agent, steps=steps, degrees=degrees, sequence=sequence)
+
+
+def design_response(design: Design, agent: int, *, steps: int | None = None, degrees=None, sequence=None) -> Response:
+    """:func:`impulse_response` for a caller that already holds a checked Design (the pair search)."""
     agent = check_agent(design, agent)
     degs = check_degrees(design, agent, degrees, sequence)
     if len(degs) > MAX_SEARCH_PERIOD:
         raise DpdesignInputError(explain("degrees", f"a period of at most {MAX_SEARCH_PERIOD} steps for impulse responses and the search",
                                          f"{len(degs)} steps", "Search along a shorter period; pair_losses accepts longer ones."))
-    P = protocol_matrices(design)
+    P = design.protocol
     g, c = float(design.g[agent]), float(design.c[agent])
     a = design.alpha / g
     Fs = free_matrices(P, degs) / g

@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dpdesign.analysis.pairs.gaussian import search_gaussian_pair
+from dpdesign.analysis.pairs.gaussian import gaussian_pair_search
 from dpdesign.analysis.pairs.losses import is_gaussian, pair_losses
 from dpdesign.analysis.pairs.setup import search_setup
 from dpdesign.analysis.pairs.vertices import Vertices, vertex_dy
 from dpdesign.core.validation import as_rng, integer
-from dpdesign.design.result import check_design
+from dpdesign.design.result import Design, check_design
 
 __all__ = ["PairSearch", "search_worst_pair", "worst_pair", "agent_classes"]
 
@@ -51,7 +51,7 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
     each improved by alternating maximisation; the best few then by coordinate ascent
     (``sweeps`` passes) alternated with further alternating maximisation.
 
-    A Gaussian design (``design.noise == "gaussian"``) is searched in its own geometry by
+    A Gaussian design (``design.mechanism`` a ``Gaussian``) is searched in its own geometry by
     :func:`~dpdesign.analysis.pairs.gaussian.search_gaussian_pair` (the pair maximising mu; its
     ``loss`` is the pair's epsilon at the design's delta), along the same degree sequence.
 
@@ -75,8 +75,15 @@ def search_worst_pair(design, agent: int, *, rng=None, candidates: int = 64, swe
     PairSearch, or GaussianPairSearch for a Gaussian design.
     """
     check_design(design)
+    return worst_pair_search(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon, onset=onset,
+                             degrees=degrees, sequence=sequence)
+
+
+def worst_pair_search(design: Design, agent: int, *, rng=None, candidates: int = 64, sweeps: int = 4, horizon: int | None = None,
+                      onset: int | None = None, degrees=None, sequence=None):
+    """:func:`search_worst_pair` for a caller that already holds a checked Design (the verifier, the audit)."""
     if is_gaussian(design):
-        return search_gaussian_pair(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon,
+        return gaussian_pair_search(design, agent, rng=rng, candidates=candidates, sweeps=sweeps, horizon=horizon,
                                     onset=onset, degrees=degrees, sequence=sequence)
     gen = as_rng(rng)
     candidates = integer("candidates", candidates, minimum=0, maximum=1_000_000, fix="Pass a number of random starts such as 64.")

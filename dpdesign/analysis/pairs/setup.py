@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from dpdesign.analysis.pairs.checks import check_agent, check_degrees
-from dpdesign.analysis.pairs.responses import MAX_DY, Response, dy_horizon, impulse_response
+from dpdesign.analysis.pairs.responses import MAX_DY, Response, design_response, dy_horizon
 from dpdesign.core.validation import integer
 
 __all__ = ["SearchSetup", "search_setup"]
@@ -58,7 +58,7 @@ def search_setup(design, agent: int, *, horizon: int | None, onset: int | None, 
     k0 = int(design.max_onset or 0) if onset is None else integer("onset", onset, minimum=0, maximum=100_000, fix="Pass an onset step >= 0.")
     degs = check_degrees(design, agent, degrees, sequence)
     # the search runs in the onset's time frame: the degrees seen from step k0 on
-    resp = impulse_response(design, agent, degrees=np.roll(degs, -(k0 % len(degs))))
+    resp = design_response(design, agent, degrees=np.roll(degs, -(k0 % len(degs))))
     late = k0 > 0
     shift = resp.g ** (-k0) if late else 1.0
     # the value of one impulse at the first step is a real pair's: a lower bound on the worst

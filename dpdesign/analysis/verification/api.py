@@ -110,7 +110,7 @@ def verify(design, *, trials: int | None = None, steps: int | None = None, rng=N
         epsilon first; None (default) searches every class.
     audit_trials : broadcast sequences per hypothesis for the audit (default that of
         :func:`~dpdesign.analysis.audit.audit`); 0 skips it.
-        For a Gaussian design (``design.noise == "gaussian"``) the pairs are searched for their
+        For a Gaussian design (``design.mechanism`` a ``Gaussian``) the pairs are searched for their
         sensitivity mu and priced at the design's delta (``gaussian_epsilon(delta, mu)``), and
         the audit bounds epsilon at that delta from the Gaussian likelihood ratio; the report
         names the mechanism and delta.

@@ -20,9 +20,9 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.analysis.audit import DEFAULT_TRIALS as DEFAULT_AUDIT_TRIALS
-from dpdesign.analysis.audit import audit, auditable_pair
-from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss
-from dpdesign.analysis.pairs.search import agent_classes, search_worst_pair
+from dpdesign.analysis.audit import auditable_pair, design_audit
+from dpdesign.analysis.pairs.losses import design_pair_loss, is_gaussian
+from dpdesign.analysis.pairs.search import agent_classes, worst_pair_search
 from dpdesign.analysis.simulation.api import Simulation, simulate
 from dpdesign.analysis.verification.claims import claimed_rate, switching_contraction
 from dpdesign.analysis.verification.fit import fit_poly_rate, fit_rate, fit_window, transient_bias
@@ -30,7 +30,7 @@ from dpdesign.analysis.verification.report import (
     AccuracyCheck, ClassTightness, ConsensusCheck, PrivacyCheck, SwitchingPrivacyCheck,
 )
 from dpdesign.core.errors import DpdesignError
-from dpdesign.design.api import accuracy
+from dpdesign.design.accuracy import design_accuracy
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.gaussian import gaussian_delta
 from dpdesign.privacy.switching import periodic_degree_sequences
@@ -126,7 +126,7 @@ def _switching_kind(graphs, switching) -> str:
 def accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -> AccuracyCheck | None:
     """Measure the agreement's deviation on a noise-only run and compare it with :func:`dpdesign.accuracy`."""
     try:
-        exact = accuracy(design, steps=min(steps, 60))
+        exact = design_accuracy(design, steps=min(steps, 60))
     except DpdesignError as exc:
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, "accuracy: not available", str(exc).split(". ")[0])
     N, n = design.network.N, design.system.n
@@ -191,7 +191,7 @@ def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyChec
     paper_dy = np.zeros((H, q))
     paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
     claim = np.asarray(design.epsilon_i, float)
-    paper_loss = pair_loss(design, 0, paper_dy, sequence=[0])
+    paper_loss = design_pair_loss(design, 0, paper_dy, sequence=[0])
     holds = bool(paper_loss <= claim[0] * (1 + 1e-9))
     classes = sorted(_switching_classes(design), key=lambda cl: (-float(np.max(claim[list(cl)])), cl[0]))
     chosen = classes if search_agents is None else classes[: min(search_agents, len(classes))]
@@ -204,7 +204,7 @@ def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyChec
         count = max(count, len(signals))
         best = None
         for seq in signals:
-            res = search_worst_pair(design, rep, rng=gen, sequence=seq)
+            res = worst_pair_search(design, rep, rng=gen, sequence=seq)
             if best is None or res.loss > best[0].loss:
                 best = (res, seq)
         res, seq = best
@@ -269,7 +269,7 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
     paper_dy = np.zeros((H, q))
     paper_dy[:, 0] = design.m * design.alpha ** np.arange(H)
     claim = np.asarray(design.epsilon_i, float)
-    paper_loss = pair_loss(design, 0, paper_dy)
+    paper_loss = design_pair_loss(design, 0, paper_dy)
     holds = bool(paper_loss <= claim[0] * (1 + 1e-9))
     classes = sorted(agent_classes(design), key=lambda cl: (-float(np.max(claim[list(cl)])), cl[0]))
     chosen = classes if search_agents is None else classes[: min(search_agents, len(classes))]
@@ -277,7 +277,7 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
     sound_holds = True
     for cl in chosen:
         rep = cl[0]
-        res = search_worst_pair(design, rep, rng=gen)  # a Gaussian design is searched for its largest mu
+        res = worst_pair_search(design, rep, rng=gen)  # a Gaussian design is searched for its largest mu
         row, within, sound_ok = _class_row(design, cl, res, float(design.network.degrees[rep]))
         rows.append(row)
         holds, sound_holds = holds and within, sound_holds and sound_ok
@@ -289,7 +289,7 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
         n_audit = DEFAULT_AUDIT_TRIALS if audit_trials is None else audit_trials
         _, _, target, target_dy, _ = max(found, key=lambda f: (f[0] > 0, f[1]))  # a violation, else the largest loss
         dy = auditable_pair(design, target, target_dy, n_audit, 0.95, gen)
-        result = audit(design, agent=target, dy=dy, trials=n_audit, rng=gen, **extra)
+        result = design_audit(design, agent=target, dy=dy, trials=n_audit, rng=gen, **extra)
         holds = holds and result.lower <= claim[result.agent] * (1 + 1e-9)
     return PrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
                         0.0 if result is None else float(result.lower), 0 if result is None else int(result.step),

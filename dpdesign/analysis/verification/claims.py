@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.core.errors import DpdesignError
-from dpdesign.model.protocol import protocol_matrices
 from dpdesign.model.switching import SwitchingNetwork, as_switching_network, is_graph_list, is_one_graph
 from dpdesign.synthesis.certificates import lyapunov_radius
 
@@ -112,7 +111,7 @@ def switching_contraction(design) -> float:
     net, P = design.network, getattr(cons, "lyapunov", None)
     if net.directed or P is None:
         return float("nan")
-    run = protocol_matrices(design)
+    run = design.protocol
     ends = (min(g.lambda_2 for g in net.graphs), max(g.lambda_N for g in net.graphs))
     rho = lyapunov_radius(run.A, run.B, run.K, np.asarray(P, float), ends)
     return float(rho) if rho < 1 else float("nan")
