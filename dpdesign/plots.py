@@ -31,6 +31,7 @@ import numpy as np
 from dpdesign.core.citations import for_observer
 from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.privacy.mechanism import Gaussian
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
            "plot_spectrum", "plot_trajectories"]
@@ -305,7 +306,7 @@ def plot_tightness(report, ax=None):
     title gives the median ``found mu / sound mu``.
     """
     ax = new_axes(ax)
-    gaussian = report.privacy.noise == "gaussian"
+    gaussian = isinstance(report.privacy.mechanism, Gaussian)
     rows = report.privacy.tightness
     x = np.arange(len(rows))
     lo = np.array([r.worst_found for r in rows])

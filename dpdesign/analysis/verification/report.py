@@ -17,6 +17,7 @@ from dpdesign import plots
 from dpdesign.analysis.audit import AuditResult
 from dpdesign.core.records import strict
 from dpdesign.core.citations import cite, result
+from dpdesign.privacy.mechanism import Gaussian, Mechanism, as_mechanism
 
 __all__ = ["ConsensusCheck", "AccuracyCheck", "ClassTightness", "PrivacyCheck", "SwitchingPrivacyCheck", "VerificationReport",
            "RATE_CITATION"]
@@ -132,7 +133,7 @@ class PrivacyCheck:
     class whose loss comes closest to (or goes furthest beyond) its own claim
     ``epsilon_i``: that class decides ``holds``.
 
-    ``noise`` names the mechanism.  For a Gaussian design (``noise == "gaussian"``) every
+    ``noise`` names the mechanism (``mechanism`` is it).  For a Gaussian design every
     epsilon is at the design's ``delta``: a loss is a pair's exact epsilon at delta
     (``gaussian_epsilon(delta, mu)``, ``worst_mu`` the largest mu found), and a class holds
     when its found pair has ``gaussian_delta(epsilon_i, mu) <= delta``.  The pairs found are
@@ -159,6 +160,11 @@ class PrivacyCheck:
     noise: str = "laplace"
     delta: float | None = None
     worst_mu: float = float("nan")
+
+    @property
+    def mechanism(self) -> Mechanism:
+        """The mechanism the pairs were priced under (from ``noise`` and ``delta``)."""
+        return as_mechanism(self.noise, self.delta)
 
 
 def _claim_of(p: PrivacyCheck, agent: int) -> float:
@@ -233,7 +239,7 @@ class VerificationReport:
             elif a.note:
                 lines.append(f"  accuracy check: {a.note}")
         if not p.sound_holds:
-            lines.append("  SOUND ACCOUNTANT BEATEN: a pair's mu exceeds the sound mu_i (a bug; please report it)" if p.noise == "gaussian"
+            lines.append("  SOUND ACCOUNTANT BEATEN: a pair's mu exceeds the sound mu_i (a bug; please report it)" if isinstance(p.mechanism, Gaussian)
                          else "  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
         if not p.holds:
             pair = p.worst_pair if p.closest_pair is None else p.closest_pair
@@ -242,7 +248,7 @@ class VerificationReport:
 
     def _privacy_lines(self) -> list[str]:
         p = self.privacy
-        gaussian = p.noise == "gaussian"
+        gaussian = isinstance(p.mechanism, Gaussian)
         verdict = f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; "
         if gaussian:
             lines = [verdict + (f"Gaussian mechanism, (epsilon, delta)-DP at delta = {p.delta:g}; every epsilon below is at that "
@@ -283,7 +289,7 @@ class VerificationReport:
         p = self.privacy
         switching = isinstance(p, SwitchingPrivacyCheck)
         degree = "max deg" if switching else "degree"
-        if p.noise == "gaussian":
+        if isinstance(p.mechanism, Gaussian):
             lines = [(f"  tightness: exact worst mu in [found, sound mu] per agent class; epsilon at delta = {p.delta:g} "
                       f"({p.searched_classes} of {p.total_classes} classes searched)"),
                      (f"    {'agents':>14} {degree:>7} {'g_i':>9} {'c_i':>8} {'found mu':>10} {'sound mu':>10} {'found/snd':>9} "
@@ -296,7 +302,7 @@ class VerificationReport:
         for t in p.tightness:
             who = ",".join(str(i) for i in t.agents[:4]) + ("..." if len(t.agents) > 4 else "")
             head = f"    {who:>14} {t.degree:>7.4g} {t.g:>9.6f} {t.c:>8.4g} "
-            if p.noise == "gaussian":
+            if isinstance(p.mechanism, Gaussian):
                 lines.append(head + f"{t.found_mu:>10.5g} {t.sound_mu:>10.5g} {t.mu_ratio:>9.4f} {t.worst_found:>10.5g} "
                                     f"{t.claimed_epsilon:>10.5g} {100 * t.gap:>7.2f}%")
             else:
