@@ -377,9 +377,9 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--observer", choices=("full", "reduced"), default="full", help="observer order (default full)")
     p.add_argument("--eps-star", type=_number(float, 0, strict=True, what="a number > 0"), default=5.0, help="privacy budget (default 5)")
     p.add_argument("--c", type=_number(float, 0, strict=True, what="a number > 0"), default=10.0, help="noise amplitude c_i (default 10)")
-    p.add_argument("--m", type=_number(float, 0, strict=True, what="a number > 0"), default=1.0, help="adjacency amplitude m (default 1)")
+    p.add_argument("--m", type=_number(float, 0, strict=True, what="a number > 0"), default=1.0, help="neighbouring amplitude m (default 1)")
     p.add_argument("--alpha", type=_number(float, 0, strict=True, high=1, what="a number in (0, 1)"), default=0.5,
-                   help="adjacency decay alpha in (0, 1) (default 0.5)")
+                   help="output envelope decay alpha in (0, 1) (default 0.5)")
     p.add_argument("--methods", type=_methods, default=["auto", "paper"], help="comma-separated methods: auto, paper, riccati, lmi (default auto,paper)")
     p.add_argument("--verify", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, metavar="TRIALS",
                    help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")

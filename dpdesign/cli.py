@@ -437,8 +437,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--methods", default=None,
                     help="comma-separated design methods (default auto,paper; auto with --noise gaussian, as paper prices Laplace noise)")
     tr.add_argument("--c", type=float, default=1.2, help="noise amplitude c_i for the rate curve (default 1.2)")
-    tr.add_argument("--m", type=float, default=0.5, help="adjacency amplitude m (default 0.5)")
-    tr.add_argument("--alpha", type=float, default=0.5, help="adjacency decay alpha (default 0.5)")
+    tr.add_argument("--m", type=float, default=0.5, help="neighbouring amplitude m (default 0.5)")
+    tr.add_argument("--alpha", type=float, default=0.5, help="output envelope decay alpha (default 0.5)")
     tr.add_argument("--json", metavar="FILE", help="write both curves as JSON")
     tr.add_argument("--figure", metavar="FILE", help="write both plots (PNG, PDF, ...)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -382,11 +382,11 @@ def _unit_amplitude(design: Design, g: float, noise: str = "laplace") -> float:
     impulse norms extend a cache as they go, which threads must not share.
     """
     priv = gain_privacy(design.system, design.network, design.K, design.observer_gain)
-    adjacency = Neighbouring(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
+    neighbouring = Neighbouring(m=design.m, alpha=design.alpha, max_onset=design.max_onset)
     decay = np.full(design.network.N, g)
     if noise == "gaussian":
-        return float(np.max(gaussian_sensitivity(priv.norms, priv.idx, decay, adjacency)))
-    return float(np.max(tight_amplitude(priv.norms, priv.idx, decay, 1.0, adjacency)))
+        return float(np.max(gaussian_sensitivity(priv.norms, priv.idx, decay, neighbouring)))
+    return float(np.max(tight_amplitude(priv.norms, priv.idx, decay, 1.0, neighbouring)))
 
 
 def _design_mechanism(design: Design, noise: Any, delta: Any, runs: Any) -> tuple[str, float | None, int]:

@@ -301,7 +301,7 @@ def _search(case, **kw):
     A, B, C, G = case
     s, net = as_system(A, B, C), as_network(G)
     return privacy_aware_search(s, net, observer="full", T=None, eps_star=5.0, c=np.full(net.N, 10.0),
-                                adjacency=Neighbouring(m=1.0, alpha=0.5), accountant="tight", consensus_pair=(s.A, s.B), **kw)
+                                neighbouring=Neighbouring(m=1.0, alpha=0.5), accountant="tight", consensus_pair=(s.A, s.B), **kw)
 
 
 def test_summary_is_short_lines_with_counts_per_outcome():

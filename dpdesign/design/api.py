@@ -47,6 +47,7 @@ from dpdesign.design.arguments import (
     switching_runs,
     validate_common,
     validate_noise,
+    validate_relation,
 )
 from dpdesign.design.build import (
     build_design,
@@ -54,6 +55,7 @@ from dpdesign.design.build import (
     certified_or_refused,
     refusal,
 )
+from dpdesign.design.initial_state import analyze_initial_state, design_gains_initial_state, scheduled
 from dpdesign.design.candidates import (
     ACCURACY_CANDIDATES,
     ACCURACY_SLOWDOWN,
@@ -83,7 +85,8 @@ __all__ = ["ACCOUNTANTS", "ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_
 
 def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
             accountant: str | None = "tight", T=None, eps_star: float | None = None, max_onset: int | None = None,
-            lyapunov=None, noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
+            lyapunov=None, noise: str = "laplace", delta: float | None = None, runs: int = 1, neighbouring: str = "output",
+            schedule: str = "private_start") -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
     Unlike :func:`design_gains`, ``analyze`` describes any design, certified or not:
@@ -126,6 +129,14 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     runs : int
         Runs on the same private data that ``eps_star`` covers (:func:`dpdesign.compose`); on
         switching graphs only with ``noise="gaussian"``.
+    neighbouring : {"output", "initial_state"}
+        The privacy relation: "output" (default, the paper's: each agent's whole output
+        trajectory within ``||dy(k)||_1 <= m alpha^k``) or "initial_state" (each agent's initial
+        state within ``||dx_i(0)||_1 <= m``, priced exactly by :mod:`dpdesign.privacy.initial_state`).
+    schedule : {"private_start", "paper"}
+        "private_start" (default): no noise on the broadcasts no neighbouring pair can move
+        (k = 0 for the full-order observer), ``c_i g_i^k`` after; "paper": ``c_i g_i^k`` from k = 0.
+        Every epsilon is the same for both (the dropped steps carry no secret).
 
     Returns
     -------
@@ -162,23 +173,29 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     if eps_star is not None:
         eps_star = positive_finite("eps_star", eps_star)
     noise, delta, runs = validate_noise(noise, delta, runs, accountant)
+    neighbouring, schedule = validate_relation(neighbouring, schedule, accountant, max_onset)
+    if neighbouring == "initial_state":  # its own accountant and conditions (dpdesign.design.initial_state)
+        return analyze_initial_state(system, network, (Ac, Bc), K, obs, g, c, m, alpha, observer, eps_star, P,
+                                     noise=noise, delta=delta, runs=runs, schedule=schedule)
     if isinstance(network, SwitchingNetwork):
         switching_options(accountant)
         switching_runs(noise, runs)
-        adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
+        relation = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
         spec = SwitchingNoise(noise, delta, runs)
-        cons, cert, priv, loss = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, adjacency, P, noise=spec)
+        cons, cert, priv, loss = analyze_switching(system, network, (Ac, Bc), K, obs, g, c, relation, P, noise=spec)
         return build_switching_design(system, network, cons, cert, obs, priv, g, c, spec.epsilon(loss), m, alpha, "given", eps_star,
-                                      max_onset, noise=noise, delta=delta, mu=loss if spec.gaussian else None, runs=runs)
+                                      max_onset, noise=noise, delta=delta, mu=loss if spec.gaussian else None, runs=runs,
+                                      schedule=schedule)
     cons = given_consensus_gain(Ac, Bc, K, network, P)
     return build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "given", eps_star, max_onset,
-                        noise=noise, delta=delta, runs=runs)
+                        noise=noise, delta=delta, runs=runs, schedule=schedule)
 
 
 def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *, observer: str = "full", m: float = 1.0,
                  alpha: float = 0.5, c: Any = 1.0, method: str = "auto", accountant: str | None = None, K=None, L=None, T=None,
                  poles=None, max_onset: int | None = None, objective: str = "rate", max_rate: float | None = None,
-                 noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
+                 noise: str = "laplace", delta: float | None = None, runs: int = 1, neighbouring: str = "output",
+                 schedule: str = "private_start") -> Design:
     """Design K, L (or Lbar) and the noise schedule for an epsilon*-private consensus.
 
     The returned Design is certified: every required condition holds and epsilon_i,
@@ -243,6 +260,13 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         The design must stay within eps_star over this many runs on the same private data:
         ``runs * epsilon`` under Laplace, sensitivity ``mu sqrt(runs)`` under Gaussian noise
         (:func:`dpdesign.compose`).  On switching graphs only with ``noise="gaussian"``.
+    neighbouring : {"output", "initial_state"}
+        The privacy relation (see :func:`analyze`).  With "initial_state" the gain pairs the
+        search proposes (``method="auto"``) or the named method's pair are priced under it and
+        the fastest certified one is kept (:func:`dpdesign.design.initial_state.design_initial_state`);
+        fixed graphs, ``objective="rate"``.
+    schedule : {"private_start", "paper"}
+        Where the noise starts (see :func:`analyze`); the same epsilon either way.
 
     Returns
     -------
@@ -280,6 +304,11 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     require_transform(observer, T, [name for name, v in (("K", K), ("Lbar", L)) if v is not None])
     objective, max_rate = check_objective(objective, max_rate, accountant)
     noise, delta, runs = validate_noise(noise, delta, runs, accountant)
+    neighbouring, schedule = validate_relation(neighbouring, schedule, accountant, max_onset)
+    if neighbouring == "initial_state":  # its own accountant and gain choice (dpdesign.design.initial_state)
+        return design_gains_initial_state(system, network, eps_star, observer=observer, m=m, alpha=alpha, c=c, method=method, K=K,
+                                          L=L, T=T, poles=poles, objective=objective, noise=noise, delta=delta, runs=runs,
+                                          schedule=schedule)
     if noise == "gaussian" and objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
                                          "The accuracy schedule is priced for Laplace noise; use objective='rate'."))
@@ -304,10 +333,10 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         if given_obs.radius >= 1:
             raise InfeasibleDesignError(explain("L", "an observer gain with spectral radius < 1", f"rho = {given_obs.radius:.6g}",
                                                 "Pass other poles or another L, or let dpdesign design it."))
-    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
+    relation = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     if isinstance(network, SwitchingNetwork):
-        return _design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, adjacency, method, observer,
-                                     accountant, max_onset, objective, SwitchingNoise(noise, delta, runs))
+        return scheduled(_design_for_switching(system, network, (Ac, Bc), K, L, T, poles, eps_star, c_arr, relation, method, observer,
+                                               accountant, max_onset, objective, SwitchingNoise(noise, delta, runs)), schedule)
     notes = []
     if observer == "reduced" and accountant == "paper":
         notes.append("the paper's reduced-order formula (Corollary 10 (closed-form epsilon, reduced order)) drops the Lbar terms of the observer as implemented; "
@@ -321,24 +350,24 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
             mu_star = gaussian_target(eps_star, delta, runs)
             try:
                 searches.append((f"gain search at the given c, Laplace epsilon <= mu* = {mu_star:.4g}",
-                                 privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, adjacency=adjacency,
+                                 privacy_aware_search(system, network, observer=observer, T=T, c=c_arr, neighbouring=relation,
                                                       eps_star=mu_star, accountant=accountant,
                                                       consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
             except DpdesignError:
                 pass
         searches.append(("gain search with c free (every pair at its fastest rate)",
-                         privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, adjacency=adjacency,
+                         privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star, c=None, neighbouring=relation,
                                               accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)))
-        return gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
-                                  adjacency, notes)
+        return scheduled(gaussian_candidate(system, network, searches, c_arr, m, alpha, observer, eps_star, delta, runs, max_onset,
+                                            relation, notes), schedule)
     if method == "auto":
-        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_run, c=c_arr, adjacency=adjacency,
+        search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_run, c=c_arr, neighbouring=relation,
                                       accountant=accountant, consensus_pair=(Ac, Bc), K=given_K, L=L, poles=poles)
         best = certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes, runs=runs)
         if objective == "accuracy" and c_arr is None:
-            return most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, adjacency,
-                                 default_max_rate(best.rate) if max_rate is None else max_rate, runs=runs)
-        return best
+            return scheduled(most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, relation,
+                                           default_max_rate(best.rate) if max_rate is None else max_rate, runs=runs), schedule)
+        return scheduled(best, schedule)
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
@@ -349,20 +378,20 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     priv = gain_privacy(system, network, cons.K, obs)
     floor = np.full(network.N, max(cons.radius, obs.radius))
     if noise == "gaussian":
-        g, c_arr = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, floor, runs=runs)
+        g, c_arr = gaussian_schedule(priv, c_arr, eps_star, delta, relation, floor, runs=runs)
     elif objective == "accuracy" and c_arr is None:
         if max_rate is None:  # the rate objective's schedule for these gains sets the default ceiling
-            g_rate, _ = noise_schedule(priv, observer, accountant, None, eps_run, adjacency, floor)
+            g_rate, _ = noise_schedule(priv, observer, accountant, None, eps_run, relation, floor)
             max_rate = default_max_rate(max(float(np.max(floor)), float(np.max(g_rate))))
-        g, c_arr = accuracy_schedule(priv, observer, eps_run, adjacency, floor, system=system, coords=obs.coordinates, K=cons.K,
+        g, c_arr = accuracy_schedule(priv, observer, eps_run, relation, floor, system=system, coords=obs.coordinates, K=cons.K,
                                      network=network, max_rate=max_rate)
     else:
-        g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_run, adjacency, floor)
+        g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_run, relation, floor)
     return certified_or_refused(build_design(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes,
-                             noise=noise, delta=delta, runs=runs))
+                             noise=noise, delta=delta, runs=runs, schedule=schedule))
 
 
-def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, adjacency, method, observer, accountant,
+def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr, relation, method, observer, accountant,
                           max_onset, objective, noise: SwitchingNoise) -> Design:
     """design_gains on switching graphs: the fastest certified pair of :func:`dpdesign.design.switching.design_switching`."""
     # method first: method="paper" implies accountant="paper", and the method is what the user chose
@@ -376,21 +405,21 @@ def _design_for_switching(system, network, pair, K, L, T, poles, eps_star, c_arr
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
         raise InfeasibleDesignError(explain("poles", "observer poles inside the unit circle", f"rho = {obs.radius:.6g}", "Pass other poles."))
-    found = design_switching(system, network, pair, eps_star=eps_star, c=c_arr, adjacency=adjacency, method=method, observer=obs,
+    found = design_switching(system, network, pair, eps_star=eps_star, c=c_arr, neighbouring=relation, method=method, observer=obs,
                              T=T, K=K, given_L=L is not None, noise=noise)
     first = None
     target = noise.target(eps_star)
     for cand in found:
         # priced like analyze prices it (load_design reproduces the claim); never above the candidate's own sound loss
-        priv, loss = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, adjacency, cand.accountings,
+        priv, loss = switching_priced(system, network, cand.consensus.K, cand.observer, cand.g, cand.c, relation, cand.accountings,
                                       noise=noise)
         c = cand.c
         if c_arr is None and np.all(np.isfinite(loss)):
             # c free: the least c for this pricing (the loss, epsilon or mu, is exactly 1/c), so every loss is the target again
             c = np.asarray(cand.c, float) * loss / target
-            loss = noise.loss(priv, c, cand.g, adjacency)
+            loss = noise.loss(priv, c, cand.g, relation)
         design = build_switching_design(system, network, cand.consensus, cand.certificate, cand.observer, priv, cand.g, c,
-                                        noise.epsilon(loss), adjacency.m, adjacency.alpha, method,
+                                        noise.epsilon(loss), relation.m, relation.alpha, method,
                                         eps_star, max_onset, (f"switching search: {len(found)} certified pairs; kept {cand.label}",),
                                         noise=noise.noise, delta=noise.delta, mu=loss if noise.gaussian else None, runs=noise.runs)
         if design.certified:

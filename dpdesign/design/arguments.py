@@ -22,8 +22,9 @@ from dpdesign.design.composition import MAX_RUNS
 from dpdesign.model.switching import as_topology
 from dpdesign.model.system import System, as_system
 from dpdesign.privacy.gaussian import check_delta
+from dpdesign.privacy.neighbouring import NEIGHBOURINGS, SCHEDULES
 
-__all__ = ["ACCOUNTANTS", "METHODS", "NOISES", "OBSERVERS", "RECORD_METHODS", "check_objective", "consensus_pair", "gain_shapes",
+__all__ = ["NEIGHBOURINGS", "SCHEDULES", "validate_relation", "ACCOUNTANTS", "METHODS", "NOISES", "OBSERVERS", "RECORD_METHODS", "check_objective", "consensus_pair", "gain_shapes",
            "is_statespace", "require_transform", "split_model", "switching_options", "switching_runs", "validate_common", "validate_noise"]
 
 METHODS = ("auto", "paper", "riccati", "lmi")
@@ -60,6 +61,20 @@ def validate_noise(noise: Any, delta: Any, runs: Any, accountant: str) -> tuple[
         raise DpdesignInputError(explain("accountant", "'tight' with noise='gaussian'", "'paper'",
                                          "The paper's formulas are for Laplace noise; use accountant='tight' (or method='auto')."))
     return noise, delta, runs
+
+
+def validate_relation(neighbouring: Any, schedule: Any, accountant: str, max_onset: int | None) -> tuple[str, str]:
+    """The privacy relation (:data:`NEIGHBOURINGS`) and the schedule shape (:data:`SCHEDULES`), checked against the rest."""
+    neighbouring = choice("neighbouring", neighbouring, NEIGHBOURINGS)
+    schedule = choice("schedule", schedule, SCHEDULES)
+    if neighbouring == "initial_state":
+        if accountant == "paper":
+            raise DpdesignInputError(explain("accountant", "'tight' with neighbouring='initial_state'", "'paper'",
+                                             "The paper's formulas price output sequences; use accountant='tight' (or None)."))
+        if max_onset:
+            raise DpdesignInputError(explain("max_onset", "None with neighbouring='initial_state'", repr(max_onset),
+                                             "The initial state is fixed at k = 0 and has no onset; drop max_onset."))
+    return neighbouring, schedule
 
 
 def is_statespace(value: Any) -> bool:

@@ -31,20 +31,26 @@ __all__ = ["build_design", "build_switching_design", "certified_or_refused", "re
 
 
 def build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, method, eps_star, max_onset, notes=(), *,
-                 noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
+                 noise: str = "laplace", delta: float | None = None, runs: int = 1, schedule: str = "private_start") -> Design:
+    """A frozen Design under output neighbouring.
+
+    ``schedule`` ("private_start" or "paper") only drops noise on steps no pair moves (the
+    full-order observer's k = 0, where ``beta(0) = 0``), so the output accountant's epsilon
+    is the same for both (:func:`dpdesign.privacy.neighbouring.first_private_step`).
+    """
     priv = gain_privacy(system, network, cons.K, obs)
-    adjacency = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
+    neighbouring = Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
     g, c = readonly(g), readonly(c)
     mu = None
     if noise == "gaussian":
-        mu = readonly(gaussian_design_mu(priv, c, g, adjacency))
+        mu = readonly(gaussian_design_mu(priv, c, g, neighbouring))
         eps_sound = gaussian_design_epsilon(mu, delta)
         eps_paper = np.full(g.shape, np.nan)
         notes = (*notes, ("Gaussian noise: epsilon_i is the Gaussian mechanism's at delta with sensitivity mu_i (privacy.gaussian); "
                           "the paper's formulas are for Laplace noise; verify searches pairs by mu and audits the Gaussian "
                           "likelihood ratio"))
     else:
-        eps_sound = tight_design_epsilon(priv, c, g, adjacency)
+        eps_sound = tight_design_epsilon(priv, c, g, neighbouring)
         eps_paper = np.full(g.shape, np.nan) if max_onset else paper_design_epsilon(priv, observer, c, g, m, alpha)
     eps = eps_sound if accountant != "paper" else eps_paper
     conds = fixed_conditions(network, cons, obs, priv, g, c, eps_sound, eps_paper, accountant, eps_star if runs == 1 else None, alpha)
@@ -54,7 +60,7 @@ def build_design(system, network, cons, obs, g, c, m, alpha, observer, accountan
     coords = obs.coordinates
     return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   observer, accountant, method, eps_star, readonly(eps), readonly(eps_sound), readonly(eps_paper), max(parts.values()),
-                  parts, conds, cons, obs, max_onset, tuple(notes), noise=noise, delta=delta, mu_i=mu, runs=runs)
+                  parts, conds, cons, obs, max_onset, tuple(notes), noise=noise, delta=delta, mu_i=mu, runs=runs, schedule=schedule)
 
 
 def runs_condition(noise: str, eps: np.ndarray, mu: np.ndarray | None, delta: float | None, runs: int, eps_star: float,
@@ -110,7 +116,7 @@ def certified_or_refused(design: Design) -> Design:
 
 def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m, alpha, method, eps_star, max_onset, notes=(), *,
                            noise: str = "laplace", delta: float | None = None, mu: np.ndarray | None = None,
-                           runs: int = 1) -> Design:
+                           runs: int = 1, schedule: str = "private_start") -> Design:
     """A switching Design: ``eps`` is the sound epsilon_i of one run for every signal (Gaussian: at delta, from ``mu``)."""
     g, c, eps = readonly(g), readonly(c), readonly(eps)
     conds = switching_conditions(cert, obs, priv, g, c, eps, eps_star if runs == 1 else None, alpha)
@@ -125,4 +131,5 @@ def build_switching_design(system, network, cons, cert, obs, priv, g, c, eps, m,
     nan = readonly(np.full(g.shape, np.nan))
     return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
                   obs.observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, max_onset,
-                  tuple(notes), priv, noise=noise, delta=delta, mu_i=None if mu is None else readonly(mu), runs=runs)
+                  tuple(notes), priv, noise=noise, delta=delta, mu_i=None if mu is None else readonly(mu), runs=runs,
+                  schedule=schedule)

@@ -29,7 +29,7 @@ GAUSSIAN_CANDIDATES = 4
 
 
 def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]], c_arr, m, alpha, observer, eps_star, delta, runs,
-                       max_onset, adjacency, notes) -> Design:
+                       max_onset, neighbouring, notes) -> Design:
     """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs.
 
     ``searches`` are (what the search priced, the search); the gain searches price Laplace
@@ -43,7 +43,7 @@ def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]],
     for cand in pairs:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
-            g, c = gaussian_schedule(priv, c_arr, eps_star, delta, adjacency, cand.floor, runs=runs)
+            g, c = gaussian_schedule(priv, c_arr, eps_star, delta, neighbouring, cand.floor, runs=runs)
         except DpdesignError as exc:
             reasons.append(exc)
             continue
@@ -94,7 +94,7 @@ def default_max_rate(rate: float) -> float:
 
 
 def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
-                  adjacency, max_rate, *, runs: int = 1) -> Design:
+                  neighbouring, max_rate, *, runs: int = 1) -> Design:
     """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
     its own accuracy schedule, the certified design whose noise moves the agreement least."""
     pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
@@ -103,7 +103,7 @@ def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, 
         priv = gain_privacy(system, network, cons.K, obs)
         floor = np.full(network.N, max(cons.radius, obs.radius))
         try:
-            g, c = accuracy_schedule(priv, observer, eps_star / runs, adjacency, floor, system=system, coords=obs.coordinates,
+            g, c = accuracy_schedule(priv, observer, eps_star / runs, neighbouring, floor, system=system, coords=obs.coordinates,
                                      K=cons.K, network=network, max_rate=max_rate)
         except DpdesignError:
             continue

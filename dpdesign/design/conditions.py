@@ -102,7 +102,7 @@ def switching_conditions(cert: SwitchingConsensus, obs: ObserverGain, priv: Swit
     priv : the accounting inputs the epsilon was priced with.
     g, c : the noise schedule; eps : the sound epsilon_i for every switching signal.
     eps_star : the budget, or None.
-    alpha : the adjacency envelope's decay.
+    alpha : the output envelope's decay.
 
     Returns
     -------

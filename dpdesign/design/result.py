@@ -23,6 +23,7 @@ from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
 from dpdesign.model.system import System
+from dpdesign.privacy.neighbouring import neighbouring_relation, noise_scales, schedule_start
 
 
 
@@ -72,7 +73,7 @@ class Design:
     L : observer gain: L (n x q), or Lbar ((n-q) x q) for the reduced observer.
     T : reduced-order transform (None for full order).
     g, c : noise schedule ``b_i(k) = c_i g_i^k`` per agent.
-    m, alpha : adjacency envelope ``m alpha^k``.
+    m, alpha : output envelope ``m alpha^k`` (neighbouring="output"); m is the initial-state radius under neighbouring="initial_state".
     observer, accountant, method : how it was made.
     epsilon_i : per-agent epsilon under ``accountant``; ``epsilon`` = max.
     epsilon_i_paper, epsilon_i_tight : both accountants (nan where the paper's
@@ -97,6 +98,12 @@ class Design:
     consensus : the consensus gain and its certificate; for switching designs
         ``consensus.switching`` is the certificate for arbitrary switching
         (:func:`dpdesign.synthesis.switching_consensus_certificate`).
+    neighbouring : the privacy relation's kind: "output" (each agent's output trajectory within
+        the envelope ``m alpha^k``, the paper's) or "initial_state" (each agent's initial state
+        within l1 distance m); :attr:`relation` is the relation object.
+    schedule : "private_start" (no noise on the steps no neighbouring pair can move: k = 0 for
+        the full-order observer) or "paper" (``c_i g_i^k`` from k = 0); :meth:`noise_scale` is
+        the table every consumer (simulation, audit, accuracy, fleet) reads.
     """
 
     system: System
@@ -127,6 +134,35 @@ class Design:
     delta: float | None = None
     mu_i: np.ndarray | None = field(default=None, repr=False)
     runs: int = 1
+    neighbouring: str = "output"
+    schedule: str = "private_start"
+
+    @property
+    def relation(self):
+        """The neighbouring relation object (:class:`~dpdesign.privacy.Neighbouring` or :class:`~dpdesign.privacy.InitialState`)."""
+        return neighbouring_relation(self.neighbouring, m=self.m, alpha=self.alpha, max_onset=self.max_onset)
+
+    @property
+    def noise_start(self) -> int:
+        """The first step that carries noise (0 for ``schedule="paper"``, else the first step a pair can move)."""
+        return schedule_start(self.schedule, self.observer)
+
+    def noise_scale(self, steps: int) -> np.ndarray:
+        """The ``(steps, N)`` noise scales ``b_i(k)`` for k = 0..steps-1 (Laplace scale or Gaussian deviation), 0 where noiseless.
+
+        The one place the schedule is spelled out: the simulator, the audit, the accuracy
+        formulas and the fleet read it, so they all run the schedule the claim prices.
+
+        Examples
+        --------
+        >>> import dpdesign as dp
+        >>> from dpdesign.examples import example1
+        >>> ex = example1()
+        >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+        >>> d.noise_scale(3).shape, float(d.noise_scale(3)[0].max())
+        ((3, 10), 0.0)
+        """
+        return noise_scales(self.c, self.g, self.noise_start, steps)
 
     @property
     def mu(self) -> float | None:
@@ -169,14 +205,17 @@ class Design:
         lines += [f"  K       = {fmt(self.K)}", f"  {'Lbar' if self.observer == 'reduced' else 'L':8s}= {fmt(self.L)}"]
         if self.T is not None:
             lines.append(f"  T       = {fmt(self.T)}")
-        lines.append(f"  adjacency: ||dy(k)||_1 <= m alpha^k, m = {self.m:g}, alpha = {self.alpha:g}"
-                     + (f", onsets up to k0 = {self.max_onset}" if self.max_onset else " (absolute time)"))
+        lines.extend(textwrap.wrap(f"protects: {self.relation.describe()} (neighbouring={self.neighbouring!r})", width=110,
+                                   initial_indent="  ", subsequent_indent="            "))
+        lines.extend(textwrap.wrap(f"noise schedule: {self._schedule_text()}", width=110, initial_indent="  ",
+                                   subsequent_indent="            "))
         # Laplace noise over one run: the paper's setting, reported as it always was
         qualifier = (f", delta = {self.delta:g}" if self.noise == "gaussian" else "") + (", one run" if self.noise == "gaussian" or
                                                                                          self.runs > 1 else "")
         lines.append(f"  epsilon = {self.epsilon:.6g} ({self.accountant}{qualifier})" + (f", budget eps_star = {self.eps_star:g}" if self.eps_star else "")
                      + (f" over {self.runs} runs on the same data" if self.runs > 1 else "")
-                     + "  (the most any agent's output can leak; smaller is more private)")
+                     + f"  (the most any agent's {'initial state' if self.neighbouring == 'initial_state' else 'output'} can leak; "
+                       "smaller is more private)")
         source = ("worst case over all switching signals: the certificate's contraction" if self.switching
                   else for_observer("Theorem", 2, self.observer))
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
@@ -211,6 +250,8 @@ class Design:
             lines.append("  the paper's formulas are for Laplace noise: mu_i is the sensitivity of agent i's broadcasts")
         elif self.switching:
             lines.append("  eps paper n/a: the paper's formulas assume one fixed graph; degrees are listed per graph")
+        elif self.neighbouring == "initial_state":
+            lines.append("  eps paper n/a: the paper's formulas price output sequences, not initial states")
         elif not np.all(np.isfinite(self.epsilon_i_paper)):
             lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
         for note in self.notes:
@@ -219,6 +260,16 @@ class Design:
                                            subsequent_indent="        "))
         lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
         return "\n".join(lines)
+
+    def _schedule_text(self) -> str:
+        """The schedule in words: where the noise starts and why."""
+        kind = "Gaussian deviation" if self.noise == "gaussian" else "Laplace scale"
+        if self.noise_start == 0:
+            why = ("the paper's, from k = 0" if self.schedule == "paper" else
+                   "from k = 0: the reduced observer's first broadcast holds y(0), which a neighbouring pair moves")
+            return f"{kind} b_i(k) = c_i g_i^k ({why}; schedule={self.schedule!r})"
+        return (f"{kind} b_i(k) = c_i g_i^k for k >= {self.noise_start}, none before (xhat_i(0) is common to every neighbouring "
+                f"pair, so the first broadcast carries no secret; schedule={self.schedule!r})")
 
     def _accuracy_line(self) -> str:
         """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""
@@ -258,6 +309,7 @@ class Design:
             "conditions": [c.to_dict() for c in self.conditions],
             "notes": list(self.notes),
             "noise": self.noise, "delta": self.delta, "runs": int(self.runs), "mu_i": self.mu_i,
+            "neighbouring": self.neighbouring, "schedule": self.schedule,
         }, why=self._null_reasons())
 
     def _null_reasons(self) -> dict[str, str]:

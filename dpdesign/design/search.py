@@ -140,7 +140,7 @@ class Candidate:
     def refined(self, problem: "_Problem") -> "Candidate":
         """The same gains with g_i solved to machine precision under the accountant's default bound."""
         g, c = noise_schedule(self.privacy, problem.observer, problem.accountant, problem.c, problem.eps_star,
-                              problem.adjacency, self.floor)
+                              problem.neighbouring, self.floor)
         return replace(self, g=g, c=c, rate=_rate(self.consensus, self.observer, g))
 
 
@@ -210,7 +210,7 @@ class _Problem:
     T: Any
     eps_star: float
     c: np.ndarray | None
-    adjacency: Neighbouring
+    neighbouring: Neighbouring
     accountant: str
 
     @cached_property
@@ -370,24 +370,24 @@ def _evaluate(problem: _Problem, cons: ConsensusGain, L: np.ndarray, label: str,
     if rho_m >= 1:
         return fail(AttemptOutcome.DIFFERENCE_UNSTABLE, f"rho(M_d) = {rho_m:.4g} >= 1 for some degree d")
     # g_i > max(rho(M_i), alpha) under either accountant (the paper's l_i >= rho(M_i)).
-    bound = max(floor_value, rho_m, problem.adjacency.alpha)
+    bound = max(floor_value, rho_m, problem.neighbouring.alpha)
     if bound >= incumbent:
         return fail(AttemptOutcome.SKIPPED, f"rate floor {bound:.4g} >= best rate {incumbent:.4g}", bound, floor_reached=True)
     priv = gain_privacy(problem.system, problem.network, cons.K, obs)
     if np.isfinite(incumbent) and problem.c is not None and problem.accountant == "tight":
         # epsilon_i falls with g: if g = incumbent misses the budget, every g_i that meets it is slower.
-        at_best = tight_design_epsilon(priv, problem.c, np.full(problem.network.N, incumbent), problem.adjacency,
+        at_best = tight_design_epsilon(priv, problem.c, np.full(problem.network.N, incumbent), problem.neighbouring,
                                        **_bound_kw(SEARCH_BOUND, tight_design_epsilon))
         if np.any(at_best > problem.eps_star):
             return fail(AttemptOutcome.SKIPPED, f"epsilon {float(np.max(at_best)):.4g} > eps_star at g = best rate {incumbent:.4g}",
                         incumbent)
     floor = np.full(problem.network.N, floor_value)
     try:
-        g, c = noise_schedule(priv, problem.observer, problem.accountant, problem.c, problem.eps_star, problem.adjacency, floor,
+        g, c = noise_schedule(priv, problem.observer, problem.accountant, problem.c, problem.eps_star, problem.neighbouring, floor,
                               xtol=SEARCH_XTOL, **_bound_kw(SEARCH_BOUND))
     except BudgetInfeasibleError as exc:
         c_probe = problem.c if problem.c is not None else np.ones(problem.network.N)
-        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, ALMOST_ONE), problem.adjacency,
+        at_one = float(np.max(tight_design_epsilon(priv, c_probe, np.full(c_probe.shape, ALMOST_ONE), problem.neighbouring,
                                                    **_bound_kw(SEARCH_BOUND, tight_design_epsilon))))
         return fail(AttemptOutcome.BUDGET_UNREACHABLE, str(exc)[:160], at_one=at_one)
     rate = _rate(cons, obs, g)
@@ -411,7 +411,7 @@ def _observer_search(problem: _Problem, cons: ConsensusGain, first: np.ndarray, 
     found: list[Candidate] = []
     got = _evaluate(problem, cons, first, first_label, attempts, incumbent)
     found.extend([] if got.candidate is None else [got.candidate])
-    low = max(problem.adjacency.alpha, cons.radius) + 1e-3
+    low = max(problem.neighbouring.alpha, cons.radius) + 1e-3
     if low >= RATE_CEILING or low >= _best_rate(found, incumbent):
         return found
     program = _family(problem, cons.K)
@@ -454,7 +454,7 @@ def _observer_search(problem: _Problem, cons: ConsensusGain, first: np.ndarray, 
 
 
 def privacy_aware_search(system: System, network: Network, *, observer: str, T: Any, eps_star: float,
-                         c: np.ndarray | None, adjacency: Neighbouring, accountant: str, consensus_pair: tuple[np.ndarray, np.ndarray],
+                         c: np.ndarray | None, neighbouring: Neighbouring, accountant: str, consensus_pair: tuple[np.ndarray, np.ndarray],
                          K: ConsensusGain | None = None, L: np.ndarray | None = None, poles: Any = None) -> JointSearch:
     """Search consensus and observer gains for the fastest certified rate under the budget.
 
@@ -463,7 +463,7 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
     system, network : the validated model.
     observer : "full" or "reduced".
     T : reduced-order transform (None: computed).
-    eps_star, c, adjacency, accountant : the budget problem (c None: least c_i at the fastest rate).
+    eps_star, c, neighbouring, accountant : the budget problem (c None: least c_i at the fastest rate).
     consensus_pair : (A, B) in the coordinates K acts on (``(Abar, Bbar)`` for reduced order).
     K : a consensus gain to keep, or None to try the Riccati and LMI designs.
     L : an observer gain to keep, or None to search.
@@ -488,7 +488,7 @@ def privacy_aware_search(system: System, network: Network, *, observer: str, T: 
     with an observability-Gramian bound (Boyd, El Ghaoui, Feron, Balakrishnan, *Linear
     Matrix Inequalities in System and Control Theory*, SIAM 1994, ch. 5 and 6).
     """
-    problem = _Problem(system, network, observer, T, eps_star, c, adjacency, accountant)
+    problem = _Problem(system, network, observer, T, eps_star, c, neighbouring, accountant)
     attempts: list[Attempt] = []
     found: list[Candidate] = []
     L0 = L if L is not None else observer_gain(system, observer=observer, poles=poles, T=T).L
@@ -621,7 +621,7 @@ def _no_design(problem: _Problem, attempts: list[Attempt]) -> InfeasibleDesignEr
                     f"{len(attempts)} pairs tried; the closest (K {best.consensus}, L {best.observer}) still has "
                     f"epsilon {best.epsilon_at_one:.4g} as g_i -> 1 with c_i <= {c_now:.4g}",
                     f"Raise c above {c_now * factor:.4g} (epsilon is proportional to 1/c), "
-                    f"lower m below {problem.adjacency.m / factor:.4g}, or raise eps_star above {best.epsilon_at_one:.4g}.")
+                    f"lower m below {problem.neighbouring.m / factor:.4g}, or raise eps_star above {best.epsilon_at_one:.4g}.")
         )
     seen = Counter(a.outcome for a in attempts)
     found = "; ".join(f"{n} {o.value}" for o, n in seen.items())

@@ -98,11 +98,11 @@ class SwitchingNoise:
     def gaussian(self) -> bool:
         return self.noise == "gaussian"
 
-    def loss(self, priv: SwitchingPrivacy, c: np.ndarray, g: np.ndarray, adjacency: Neighbouring) -> np.ndarray:
+    def loss(self, priv: SwitchingPrivacy, c: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> np.ndarray:
         """Sound epsilon_i (Laplace) or mu_i (Gaussian) for every switching signal."""
         if self.gaussian:
-            return gaussian_switching_mu(priv, c, g, adjacency)
-        return switching_epsilon(priv, c, g, adjacency)
+            return gaussian_switching_mu(priv, c, g, neighbouring)
+        return switching_epsilon(priv, c, g, neighbouring)
 
     def target(self, eps_star: float) -> float:
         """The largest loss meeting eps_star: eps_star itself, or the per-run mu of (eps_star, delta) over ``runs``."""
@@ -118,11 +118,11 @@ class SwitchingNoise:
         """The least eps_star a largest loss ``loss`` meets (over ``runs`` runs for Gaussian noise)."""
         return float(gaussian_epsilon(self.delta, loss * np.sqrt(self.runs))) if self.gaussian else float(loss)
 
-    def schedule(self, priv: SwitchingPrivacy, c, eps_star: float, adjacency: Neighbouring, floor: np.ndarray):
+    def schedule(self, priv: SwitchingPrivacy, c, eps_star: float, neighbouring: Neighbouring, floor: np.ndarray):
         """g_i (and c_i when c is None) meeting the budget for every signal."""
         if self.gaussian:
-            return gaussian_switching_schedule(priv, c, eps_star, self.delta, adjacency, floor, runs=self.runs)
-        return switching_noise_schedule(priv, c, eps_star, adjacency, floor)
+            return gaussian_switching_schedule(priv, c, eps_star, self.delta, neighbouring, floor, runs=self.runs)
+        return switching_noise_schedule(priv, c, eps_star, neighbouring, floor)
 
 
 #: Laplace noise over one run: the switching accountant's setting.
@@ -163,7 +163,7 @@ def _observers(system: System, K: np.ndarray, placed: ObserverGain, switching: S
     return out
 
 
-def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency, *, priv: SwitchingPrivacy | None = None,
+def _candidate(system, switching, cons, cert, obs, label, c, eps_star, neighbouring, *, priv: SwitchingPrivacy | None = None,
                why: list | None = None, noise: SwitchingNoise = LAPLACE) -> SwitchingCandidate | None:
     """The certified noise schedule of one gain pair, or None (then the reason is appended to ``why``).
 
@@ -172,7 +172,7 @@ def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency
     if priv is None:
         priv = switching_privacy(system, switching.degree_table, cons.K, obs)
     floor = np.full(switching.N, max(cert.radius, obs.radius))
-    slowest = float(np.max(np.maximum(priv.rate_lyapunov, adjacency.alpha)))
+    slowest = float(np.max(np.maximum(priv.rate_lyapunov, neighbouring.alpha)))
     reason = None
     if slowest >= ALMOST_ONE or np.any(floor >= 1):
         reason = InfeasibleDesignError(explain(
@@ -181,7 +181,7 @@ def _candidate(system, switching, cons, cert, obs, label, c, eps_star, adjacency
             "Use gains whose A - LC - d BK are jointly stable over each agent's degrees, or a smaller alpha."))
     else:
         try:
-            g, c = noise.schedule(priv, c, eps_star, adjacency, floor)
+            g, c = noise.schedule(priv, c, eps_star, neighbouring, floor)
         except DpdesignError as exc:
             reason = exc
         else:
@@ -208,7 +208,7 @@ def _round(x: float, up: bool) -> float:
 
 
 def _budget_fix(switching: SwitchingNetwork, tried: list, c: np.ndarray, eps_star: float,
-                adjacency: Neighbouring, noise: SwitchingNoise = LAPLACE) -> InfeasibleDesignError | None:
+                neighbouring: Neighbouring, noise: SwitchingNoise = LAPLACE) -> InfeasibleDesignError | None:
     """The refusal naming the least c (or largest m, or least eps_star) that works with some pair tried, or None.
 
     The loss (epsilon, or the Gaussian sensitivity mu) is proportional to m / c and
@@ -222,7 +222,7 @@ def _budget_fix(switching: SwitchingNetwork, tried: list, c: np.ndarray, eps_sta
     for label, _, priv in tried:
         if priv is None:
             continue
-        loss = noise.loss(priv, c, np.full(switching.N, ALMOST_ONE), adjacency)
+        loss = noise.loss(priv, c, np.full(switching.N, ALMOST_ONE), neighbouring)
         factor = float(np.max(loss)) / target
         if np.isfinite(factor) and (best is None or factor < best[0]):
             best = (factor, label)
@@ -238,12 +238,12 @@ def _budget_fix(switching: SwitchingNetwork, tried: list, c: np.ndarray, eps_sta
         "with proven switching consensus",
         f"even g_i -> 1 misses {eps_star:g}" + (f" at delta = {noise.delta:g}" if noise.gaussian else "")
         + f" with each of the {len(tried)} pairs tried (the closest, {label}, reaches {reach:.4g})",
-        f"{amplitude}; or lower m below {_round(adjacency.m / factor, False):.4g}; or raise eps_star above "
+        f"{amplitude}; or lower m below {_round(neighbouring.m / factor, False):.4g}; or raise eps_star above "
         f"{_round(reach, True):.4g} (the least change over all pairs tried; then {label} is certified)."))
 
 
 def design_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], *,
-                     eps_star: float, c: np.ndarray | None, adjacency: Neighbouring, method: str, observer: ObserverGain,
+                     eps_star: float, c: np.ndarray | None, neighbouring: Neighbouring, method: str, observer: ObserverGain,
                      T: Any, K: np.ndarray | None = None, given_L: bool = False,
                      noise: SwitchingNoise = LAPLACE) -> list[SwitchingCandidate]:
     """Gain pairs certified for arbitrary switching, fastest rate first (empty when none is).
@@ -254,7 +254,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     switching : the graphs.
     consensus_pair : (A, B) K acts on (``(Abar, Bbar)`` for the reduced observer).
     eps_star : budget; c : amplitudes or None (free).
-    adjacency : the neighbouring relation.
+    neighbouring : the neighbouring relation.
     method : "auto" (Riccati and LMI), "riccati" or "lmi".
     observer : the placed (or given) observer gain; ``given_L`` keeps it as the only one.
     T : reduced-order transform.
@@ -294,7 +294,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
             continue
         proven += 1
         for obs, label in _observers(system, cons.K, observer, switching, T, given_L):
-            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, adjacency, why=budget,
+            cand = _candidate(system, switching, cons, cert, obs, f"K {cons.method}, L {label}", c, eps_star, neighbouring, why=budget,
                               noise=noise)
             if cand is not None:
                 found.append(cand)
@@ -308,7 +308,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
     if not found:
         # consensus is proven: the budget is what fails.  Name the least c, m or eps_star that some
         # pair would meet (as fixed-graph refusals do); only when no pair contracts, the first reason.
-        fix = None if c is None else _budget_fix(switching, budget, np.asarray(c, dtype=float), eps_star, adjacency, noise)
+        fix = None if c is None else _budget_fix(switching, budget, np.asarray(c, dtype=float), eps_star, neighbouring, noise)
         if fix is not None:
             raise fix from None
         label, exc, _ = budget[0]
@@ -322,7 +322,7 @@ def design_switching(system: System, switching: SwitchingNetwork, consensus_pair
         both = (best.privacy, lmi)
         found[0] = replace(best, accountings=both)
         sharper = _candidate(system, switching, best.consensus, best.certificate, best.observer, best.label + " (LMI rate)", c,
-                             eps_star, adjacency, priv=lmi, noise=noise)
+                             eps_star, neighbouring, priv=lmi, noise=noise)
         if sharper is not None and sharper.rate <= best.rate:
             found.insert(0, replace(sharper, accountings=both))
     return found
@@ -368,7 +368,7 @@ def _given(Ac: np.ndarray, Bc: np.ndarray, K: np.ndarray, switching: SwitchingNe
 
 
 def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pair: tuple[np.ndarray, np.ndarray], K: np.ndarray,
-                      obs: ObserverGain, g: np.ndarray, c: np.ndarray, adjacency: Neighbouring,
+                      obs: ObserverGain, g: np.ndarray, c: np.ndarray, neighbouring: Neighbouring,
                       lyapunov: np.ndarray | None = None,
                       noise: SwitchingNoise = LAPLACE) -> tuple[ConsensusGain, Any, SwitchingPrivacy, np.ndarray]:
     """Certificate, accounting inputs and sound epsilon of given gains and noise on switching graphs.
@@ -380,7 +380,7 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
     consensus_pair : (A, B) that K acts on.
     K, obs : the gains.
     g, c : the noise schedule.
-    adjacency : the neighbouring relation.
+    neighbouring : the neighbouring relation.
     lyapunov : a P to check as the switching consensus certificate, or None.
     noise : the noise and its accountant (default Laplace).
 
@@ -393,12 +393,12 @@ def analyze_switching(system: System, switching: SwitchingNetwork, consensus_pai
     Ac, Bc = consensus_pair
     cons = _given(Ac, Bc, K, switching, lyapunov)
     cert = cons.switching
-    priv, loss = priced(system, switching, K, obs, g, c, adjacency, noise=noise)
+    priv, loss = priced(system, switching, K, obs, g, c, neighbouring, noise=noise)
     return cons, cert, priv, loss
 
 
 def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: ObserverGain, g: np.ndarray, c: np.ndarray,
-           adjacency: Neighbouring, accountings: tuple = (), *, noise: SwitchingNoise = LAPLACE) -> tuple[SwitchingPrivacy, np.ndarray]:
+           neighbouring: Neighbouring, accountings: tuple = (), *, noise: SwitchingNoise = LAPLACE) -> tuple[SwitchingPrivacy, np.ndarray]:
     """The accounting of (K, L) at (g, c), and its sound loss: per class the better of the Stein and LMI certificates.
 
     Each class's bound is self-contained (its own P, lift and rate), so mixing classes of the two
@@ -412,7 +412,7 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
     switching : the graphs.
     K, obs : the gains.
     g, c : the noise schedule.
-    adjacency : the neighbouring relation.
+    neighbouring : the neighbouring relation.
     accountings : (Stein, LMI) accountings of (K, L) already computed, or () to compute them.
     noise : the noise whose loss is compared (epsilon_i for Laplace, mu_i for Gaussian).
 
@@ -427,7 +427,7 @@ def priced(system: System, switching: SwitchingNetwork, K: np.ndarray, obs: Obse
         table = switching.degree_table
         stein = switching_privacy(system, table, K, obs)
         lmi = switching_privacy(system, table, K, obs, lyapunov_program=lyapunov_program)
-    eps_s, eps_l = noise.loss(stein, c, g, adjacency), noise.loss(lmi, c, g, adjacency)
+    eps_s, eps_l = noise.loss(stein, c, g, neighbouring), noise.loss(lmi, c, g, neighbouring)
     if not np.array_equal(stein.class_of, lmi.class_of):
         return stein, eps_s
     classes, eps = [], eps_s.copy()

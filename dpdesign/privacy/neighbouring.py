@@ -1,8 +1,20 @@
-"""The neighbouring relation and the noise schedules the sound accountant prices.
+"""The neighbouring relations and the noise schedules the sound accountant prices.
 
-:class:`Neighbouring` is the explicit neighbouring relation (one agent's outputs differ by
-``||dy(k)||_1 <= m h(k)``); the schedules are the Laplace scales ``b_i(k)`` of the
-broadcast noise.  Each schedule knows its scale, the logarithm of its scale (the
+Two neighbouring relations, each an explicit named object (as in dp-accounting), with its
+``kind`` the name the API takes (``neighbouring="output"|"initial_state"``):
+
+* :class:`Neighbouring` (kind ``"output"``, the paper's): one agent's outputs differ by
+  ``||dy(k)||_1 <= m h(k)``, its whole output trajectory is the secret;
+* :class:`InitialState` (kind ``"initial_state"``, the consensus literature's): one agent's
+  initial state differs by ``||x_i(0) - x'_i(0)||_1 <= m``, its initial state is the secret.
+
+:func:`first_private_step` is the first step at which some neighbouring pair can move an
+agent's broadcast, and :func:`schedule_start` the first step a schedule puts noise on
+(``schedule="private_start"``, the default, starts there; ``schedule="paper"`` at k = 0);
+:func:`noise_scales` is the ``(steps, N)`` table of scales ``b_i(k)`` every consumer reads.
+
+The schedules below are the Laplace scales ``b_i(k)`` of the broadcast noise as the
+output accountant prices them.  Each schedule knows its scale, the logarithm of its scale (the
 accountant sums ``1 / b_i(k)`` in log space, so a scale that underflows gives ``inf``,
 never NaN) and a bound on the one-step growth ``b(k) / b(k+1)`` of ``1 / b``, which the
 accountant's tail bound needs.
@@ -21,7 +33,14 @@ import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
 
-__all__ = ["Neighbouring", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
+__all__ = ["NEIGHBOURINGS", "SCHEDULES", "Neighbouring", "InitialState", "neighbouring_relation", "first_private_step",
+           "schedule_start", "noise_scales", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
+
+#: The privacy relations, the default first: the paper's output envelope, and one agent's initial state.
+NEIGHBOURINGS = ("output", "initial_state")
+
+#: Noise schedule shapes, the default first: noise from the first step a neighbouring pair can move, or the paper's from k = 0.
+SCHEDULES = ("private_start", "paper")
 
 
 @dataclass(frozen=True)
@@ -69,6 +88,112 @@ class Neighbouring:
         """``h(k)`` (without the factor m)."""
         k = np.asarray(k, dtype=float)
         return self.alpha**k if self.h is None else np.asarray(self.h(k), dtype=float)
+
+    @property
+    def kind(self) -> str:
+        """``"output"``: the name of this relation in the API."""
+        return "output"
+
+    def describe(self) -> str:
+        """The protected secret, in words."""
+        onset = f", for every onset k0 <= {self.max_onset}" if self.max_onset else " (absolute time)"
+        return (f"each agent's whole output trajectory within the envelope m alpha^k (||y_i(k) - y'_i(k)||_1 <= m alpha^k, "
+                f"m = {self.m:g}, alpha = {self.alpha:g}{onset})")
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial-state neighbouring: one agent's initial state differs by ``||x_i(0) - x'_i(0)||_1 <= m``.
+
+    The relation of the consensus literature (Huang, Mitra and Dullerud 2012; Nozari,
+    Tallapragada and Cortes 2017): the secret is each agent's initial state, the outputs are
+    those the plant itself produces from it.  Priced by :mod:`dpdesign.privacy.initial_state`.
+
+    Parameters
+    ----------
+    m : l1 radius > 0 of the initial-state difference, in the plant's coordinates x.
+
+    Raises
+    ------
+    DpdesignInputError
+        m not positive and finite.
+    """
+
+    m: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.m) and self.m > 0):
+            raise DpdesignInputError(explain("m", "a finite initial-state radius > 0", repr(self.m), "Pass e.g. m=1.0."))
+
+    @property
+    def kind(self) -> str:
+        """``"initial_state"``: the name of this relation in the API."""
+        return "initial_state"
+
+    @property
+    def max_onset(self) -> None:
+        """No onset: the secret is fixed at k = 0."""
+        return None
+
+    def describe(self) -> str:
+        """The protected secret, in words."""
+        return f"each agent's initial state within l1 distance m (||x_i(0) - x'_i(0)||_1 <= m, m = {self.m:g})"
+
+
+def neighbouring_relation(kind: str, *, m: float = 1.0, alpha: float = 0.5, max_onset: int | None = None) -> Neighbouring | InitialState:
+    """The relation object named ``kind`` (one of :data:`NEIGHBOURINGS`).
+
+    Raises
+    ------
+    DpdesignInputError
+        An unknown kind, or an onset with initial-state neighbouring (its secret has no onset).
+    """
+    if kind == "output":
+        return Neighbouring(m=m, alpha=alpha, max_onset=max_onset)
+    if kind == "initial_state":
+        if max_onset:
+            raise DpdesignInputError(explain("max_onset", "None with neighbouring='initial_state'", repr(max_onset),
+                                             "The initial state is fixed at k = 0 and has no onset; drop max_onset."))
+        return InitialState(m=m)
+    raise DpdesignInputError(explain("neighbouring", f"one of {NEIGHBOURINGS}", repr(kind),
+                                     "Use neighbouring='output' (the paper's) or 'initial_state'."))
+
+
+def first_private_step(observer: str) -> int:
+    """The first step at which some neighbouring pair can move an agent's broadcast, for both relations.
+
+    Full order: ``xhat_i(0)`` is the observer's data-independent start, common to every pair
+    (output neighbouring: ``beta(0) = 0`` whatever the onset, since ``dy(k)`` first reaches
+    ``xhat(k+1)``; initial-state neighbouring: ``dxh(0) = 0``), so step 0 carries no secret and
+    the first moved broadcast is k = 1.  Reduced order: the broadcast ``[x1hat; y] + eta``
+    holds ``y(0)`` itself, moved by ``dy(0)`` (output) or ``C dx(0)`` (initial state): k = 0.
+    An onset k0 only delays a pair's first moved step, so step 1 (full order) stays the first
+    one that some pair of the relation moves.
+    """
+    return 1 if observer == "full" else 0
+
+
+def schedule_start(schedule: str, observer: str) -> int:
+    """The first noisy step of a schedule: ``"paper"`` at 0, ``"private_start"`` at :func:`first_private_step`."""
+    if schedule not in SCHEDULES:
+        raise DpdesignInputError(explain("schedule", f"one of {SCHEDULES}", repr(schedule),
+                                         "Use schedule='private_start' (default: no noise where no pair moves the broadcast) "
+                                         "or 'paper' (c_i g_i^k from k = 0)."))
+    return 0 if schedule == "paper" else first_private_step(observer)
+
+
+def noise_scales(c: np.ndarray, g: np.ndarray, start: int, steps: int) -> np.ndarray:
+    """The ``(steps, N)`` scales ``b_i(k) = c_i g_i^k`` for ``k >= start``, 0 (noiseless) before.
+
+    Laplace scale or Gaussian standard deviation, per step and agent; computed in log space so
+    a scale far below the float range is 0, never NaN.
+    """
+    c, g = np.asarray(c, dtype=float), np.asarray(g, dtype=float)
+    k = np.arange(int(steps), dtype=float)[:, None]
+    with np.errstate(divide="ignore"):
+        out = np.exp(np.log(c)[None, :] + k * np.log(g)[None, :])
+    out[: min(int(start), int(steps))] = 0.0
+    return out
 
 
 @dataclass(frozen=True)

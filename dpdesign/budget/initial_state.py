@@ -1,0 +1,73 @@
+"""Budget solver under initial-state neighbouring: the decay g_i (and amplitude c_i) that meets eps_star.
+
+The initial-state loss is ``m U_i(g) / c_i`` again, with the unit loss ``U_i`` of
+:func:`dpdesign.privacy.initial_state.initial_state_unit` (epsilon for Laplace noise, the
+sensitivity mu for Gaussian noise), decreasing in g on ``(rho(Phi_i), 1)``: each term
+``||w(k)||/g^k`` decreases in g.  So, as for the output relation, the least c_i for a
+given g_i is explicit and the least g_i for a given c_i is one bracketed root per (degree,
+c_i), :func:`dpdesign.budget.decay.least_decay` (the unit loss is exact, so its "triangle"
+and "vertex" bounds are the same function).
+
+References
+----------
+Zong et al., Theorems 5 (design for a privacy budget, full order) and 10 (design for a privacy budget, reduced order),
+with the initial-state accountant in place of the output one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dpdesign.budget.decay import G_MARGIN, least_decay
+from dpdesign.core.linalg import ALMOST_ONE
+from dpdesign.privacy.initial_state import InitialStateDynamics, initial_state_unit
+
+__all__ = ["initial_state_loss", "initial_state_schedule"]
+
+
+def _norm(noise: str) -> str:
+    return "l2" if noise == "gaussian" else "l1"
+
+
+def initial_state_loss(dyn: InitialStateDynamics, idx: np.ndarray, c: np.ndarray, g: np.ndarray, m: float, *, start: int,
+                       noise: str = "laplace") -> np.ndarray:
+    """Per agent, the sound (and exact to 1e-12) epsilon_i (Laplace) or mu_i (Gaussian) of the schedule ``c_i g_i^k``, k >= start.
+
+    ``inf`` where ``g_i`` is outside ``(rho(Phi_i), 1)``.
+    """
+    g = np.asarray(g, dtype=float)
+    c = np.asarray(c, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return m * initial_state_unit(dyn, idx, g, start=start, norm=_norm(noise)) / c
+
+
+def initial_state_schedule(dyn: InitialStateDynamics, idx: np.ndarray, c, target: float, m: float, floor: np.ndarray, *,
+                           start: int, noise: str = "laplace", xtol: float = 4e-16,
+                           budget_of=None) -> tuple[np.ndarray, np.ndarray]:
+    """g_i (and c_i when c is None) with initial-state loss at most ``target`` (epsilon, or mu for Gaussian noise).
+
+    With c None: g_i at the fastest rate the gains allow, ``max(floor_i, rho(Phi_i) + G_MARGIN)``,
+    and the least c_i there.  With c given: the least such ``g_i >= floor_i`` meeting the target.
+
+    Raises
+    ------
+    BudgetInfeasibleError
+        Even ``g -> 1`` misses the target, or the difference system does not contract.
+    """
+    idx = np.asarray(idx)
+    norm = _norm(noise)
+    lower_agent = dyn.radius[idx]
+    if c is None:
+        g = np.minimum(np.maximum(floor, lower_agent + G_MARGIN), ALMOST_ONE)
+        return g, m * initial_state_unit(dyn, idx, g, start=start, norm=norm) / target
+    c = np.asarray(c, dtype=float)
+    keys, inverse = np.unique(np.column_stack([idx, c]), axis=0, return_inverse=True)
+    k_idx, k_c = keys[:, 0].astype(int), keys[:, 1]
+
+    def unit(rows: np.ndarray, g: np.ndarray, which: str) -> np.ndarray:
+        # exact: the same value for either bound name
+        return m * initial_state_unit(dyn, k_idx[rows], g, start=start, norm=norm)
+
+    g = least_decay(unit, k_idx, k_c, dyn.radius[k_idx], inverse.ravel(), floor, target, m, bound="triangle", xtol=xtol,
+                    setting="(initial-state accountant)", budget_of=budget_of)
+    return g, c

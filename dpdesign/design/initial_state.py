@@ -1,0 +1,224 @@
+"""Designs under initial-state neighbouring: their claim, their conditions and their gains.
+
+``neighbouring="initial_state"`` protects each agent's initial state within l1 distance m
+(:class:`~dpdesign.privacy.neighbouring.InitialState`), priced exactly by
+:mod:`dpdesign.privacy.initial_state` (the worst of the 2n vertices ``+-m e_j``).  The paper has
+no formula for this relation, so the claim is the sound one and ``epsilon_i_paper`` is nan.
+
+:func:`build_initial_state_design` freezes a Design from gains and a schedule (what
+:func:`dpdesign.analyze` and the budget solve return); :func:`design_initial_state` chooses the
+gains for :func:`dpdesign.design_gains`: the gain pairs the privacy-aware search proposes
+(fastest first) and the Riccati/LMI pair with the placed observer are each priced under
+initial-state neighbouring, and the fastest certified design wins.
+
+References
+----------
+Zong et al., Theorems 1 (consensus, full order), 2 (mean-square rate, full order), 4 (private consensus, full order) and
+5 (design for a privacy budget, full order), with the initial-state accountant in place of the output one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from dpdesign.budget.gaussian import gaussian_design_epsilon, gaussian_target
+from dpdesign.budget.initial_state import initial_state_loss, initial_state_schedule
+from dpdesign.core.citations import for_observer
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, explain
+from dpdesign.core.validation import as_matrix, per_agent, readonly
+from dpdesign.design.arguments import consensus_pair, gain_shapes
+from dpdesign.design.build import runs_condition
+from dpdesign.design.conditions import fixed_rate_parts
+from dpdesign.design.result import EPS_SLACK, Condition, Design, condition
+from dpdesign.design.search import privacy_aware_search
+from dpdesign.model.switching import SwitchingNetwork
+from dpdesign.privacy.initial_state import initial_state_dynamics
+from dpdesign.privacy.neighbouring import Neighbouring, schedule_start
+from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
+from dpdesign.synthesis.observer import observer_gain
+
+__all__ = ["INITIAL_STATE_CANDIDATES", "analyze_initial_state", "build_initial_state_design", "design_gains_initial_state",
+           "design_initial_state", "initial_state_conditions", "scheduled"]
+
+#: Gain pairs of the auto search (fastest first) priced under initial-state neighbouring.
+INITIAL_STATE_CANDIDATES = 6
+
+
+def initial_state_conditions(network, cons, obs, radius: np.ndarray, g: np.ndarray, c: np.ndarray, eps: np.ndarray,
+                             eps_star: float | None) -> tuple[Condition, ...]:
+    """The named certificates of an initial-state design, from the gains to the claim (first failure first)."""
+    full = obs.observer == "full"
+    cite = lambda kind, number: for_observer(kind, number, obs.observer)  # noqa: E731 - a one-line citer
+    rule = "dpdesign initial-state accountant (exact at the 2n vertices +-m e_j)"
+    conds = [
+        condition("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0, cite("Theorem", 1)),
+        condition("consensus: rho(I (x) A - Lambda (x) BK)", cons.radius, 1.0, cite("Theorem", 1)),
+    ]
+    if cons.lyapunov is not None:
+        conds.append(condition("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0,
+                               "Lyapunov (convex in lambda)"))
+    elif not network.spectrum_exact:
+        conds.append(condition("consensus certificate on [lambda_2, lambda_N]: none (not proven)", float("inf"), 1.0,
+                               "Lyapunov (convex in lambda)"))
+    conds += [
+        condition("noise decays: max g_i", float(np.max(g)), 1.0, cite("Corollary", 1)),
+        condition("initial-state accountant domain: max_i (rho(Phi_i) - g_i)",
+                  float(np.max(radius - g)), 0.0, rule),
+        condition("noise amplitudes finite: max_i c_i", float(np.max(c)) if np.all(np.isfinite(c)) else float("inf"), float("inf"),
+                  "noise schedule b_i(k) = c_i g_i^k"),
+        condition("claimed epsilon finite: max_i epsilon_i (initial state)",
+                  float("nan") if np.any(np.isnan(eps)) else float(np.max(eps)), float("inf"), rule),
+    ]
+    if eps_star is not None:
+        conds.append(condition("privacy: epsilon (initial state) <= eps_star", float(np.max(eps)), eps_star * (1 + EPS_SLACK), rule,
+                               strict=False))
+    return tuple(conds)
+
+
+def build_initial_state_design(system, network, cons, obs, g, c, m, alpha, observer, method, eps_star, notes=(), *,
+                               noise: str = "laplace", delta: float | None = None, runs: int = 1,
+                               schedule: str = "private_start") -> Design:
+    """A frozen Design under initial-state neighbouring (``epsilon_i`` of one run; ``runs`` composes as for the output relation)."""
+    dyn, idx = initial_state_dynamics(system, network, cons.K, obs)
+    start = schedule_start(schedule, observer)
+    g, c = readonly(np.asarray(g, dtype=float)), readonly(np.asarray(c, dtype=float))
+    mu = None
+    if noise == "gaussian":
+        mu = readonly(initial_state_loss(dyn, idx, c, g, m, start=start, noise="gaussian"))
+        eps = gaussian_design_epsilon(mu, delta)
+        notes = (*notes, "Gaussian noise: epsilon_i is the Gaussian mechanism's at delta with the initial-state sensitivity mu_i")
+    else:
+        eps = initial_state_loss(dyn, idx, c, g, m, start=start)
+    eps = readonly(np.asarray(eps, dtype=float))
+    radius = dyn.radius[idx]
+    conds = initial_state_conditions(network, cons, obs, radius, g, c, eps, eps_star if runs == 1 else None)
+    if eps_star is not None and runs > 1:
+        conds = (*conds, runs_condition(noise, eps, mu, delta, runs, eps_star, "tight"))
+    parts = fixed_rate_parts(cons, obs, g)
+    coords = obs.coordinates
+    nan = readonly(np.full(g.shape, np.nan))
+    notes = (*notes, "initial-state neighbouring: the paper's formulas price output sequences, so 'eps paper' is n/a")
+    return Design(system, network, readonly(cons.K), readonly(obs.L), None if coords is None else readonly(coords.T), g, c, m, alpha,
+                  observer, "tight", method, eps_star, eps, eps, nan, max(parts.values()), parts, conds, cons, obs, None,
+                  tuple(notes), noise=noise, delta=delta, mu_i=mu, runs=runs, neighbouring="initial_state", schedule=schedule)
+
+
+def _schedule_for(system, network, cons, obs, c_arr, eps_star, m, noise, delta, runs, schedule):
+    """g and c for one gain pair: the initial-state budget solve (Laplace: eps_star / runs per run; Gaussian: mu*)."""
+    dyn, idx = initial_state_dynamics(system, network, cons.K, obs)
+    start = schedule_start(schedule, obs.observer)
+    floor = np.full(network.N, max(cons.radius, obs.radius))
+    if noise == "gaussian":
+        target = gaussian_target(eps_star, delta, runs)
+        budget_of = lambda mu: float(gaussian_design_epsilon(np.array([mu]), delta, runs)[0])  # noqa: E731
+        return initial_state_schedule(dyn, idx, c_arr, target, m, floor, start=start, noise="gaussian", budget_of=budget_of)
+    return initial_state_schedule(dyn, idx, c_arr, eps_star / runs, m, floor, start=start)
+
+
+def design_initial_state(system, network, pairs, c_arr, eps_star, m, alpha, observer, method, notes=(), *,
+                         noise: str = "laplace", delta: float | None = None, runs: int = 1,
+                         schedule: str = "private_start") -> Design:
+    """The fastest certified design among gain pairs ``[(label, ConsensusGain, ObserverGain), ...]`` under initial-state neighbouring.
+
+    Raises
+    ------
+    InfeasibleDesignError
+        No pair gives a certified design; the refusal of the first pair (its numbers and fix) is named.
+    """
+    best, reasons = None, []
+    for label, cons, obs in pairs:
+        if cons.radius >= 1 or obs.radius >= 1:
+            continue
+        try:
+            g, c = _schedule_for(system, network, cons, obs, c_arr, eps_star, m, noise, delta, runs, schedule)
+        except DpdesignError as exc:
+            reasons.append(f"{label}: {exc}")
+            continue
+        design = build_initial_state_design(system, network, cons, obs, g, c, m, alpha, observer, method, eps_star,
+                                            (*notes, f"initial-state pricing of {len(pairs)} gain pair(s); kept: {label}"),
+                                            noise=noise, delta=delta, runs=runs, schedule=schedule)
+        if design.certified and (best is None or design.rate < best.rate):
+            best = design
+        elif not design.certified:
+            reasons.append(f"{label}: failing {', '.join(design.failing)}")
+    if best is None:
+        why = reasons[0] if reasons else "no stable gain pair"
+        raise InfeasibleDesignError(explain("design", "a gain pair whose noise meets eps_star for every initial-state pair",
+                                            f"none of {len(pairs)} pair(s); the first: {why[:400]}",
+                                            "Raise c or eps_star, lower m, or pass other gains K, L."))
+    return best
+
+
+def scheduled(design: Design, schedule: str) -> Design:
+    """An output-neighbouring design with its schedule shape set.
+
+    Under output neighbouring the schedules differ only on steps no pair moves
+    (:func:`dpdesign.privacy.neighbouring.first_private_step`), where every adjacent pair's
+    loss term is 0, so the claim, the conditions and the budget solve are the same for both.
+    """
+    return design if design.schedule == schedule else replace(design, schedule=schedule)
+
+
+def _no_switching(network) -> None:
+    if isinstance(network, SwitchingNetwork):
+        raise DpdesignInputError(explain("neighbouring", "'output' on switching graphs", "'initial_state'",
+                                         "The initial-state accountant is for one fixed graph; pass one graph, or neighbouring='output'."))
+
+
+def analyze_initial_state(system, network, pair, K, obs, g, c, m, alpha, observer, eps_star, P, *, noise: str, delta, runs: int,
+                          schedule: str) -> Design:
+    """:func:`dpdesign.analyze` under initial-state neighbouring (fixed graphs)."""
+    _no_switching(network)
+    cons = given_consensus_gain(pair[0], pair[1], K, network, P)
+    return build_initial_state_design(system, network, cons, obs, g, c, m, alpha, observer, "given", eps_star,
+                                      noise=noise, delta=delta, runs=runs, schedule=schedule)
+
+
+def design_gains_initial_state(system, network, eps_star: float, *, observer: str, m: float, alpha: float, c, method: str, K, L, T,
+                               poles, objective: str, noise: str, delta, runs: int, schedule: str) -> Design:
+    """:func:`dpdesign.design_gains` under initial-state neighbouring: the candidate gain pairs, priced by the initial-state accountant.
+
+    Pairs: ``method="auto"``: the privacy-aware search's fastest pairs (it ranks by the output
+    relation; only its gains are used) and the Riccati and LMI consensus gains with the
+    placed (or given) observer; ``"riccati"``/``"lmi"``: that gain with the placed observer.
+    Given K and/or L are kept.
+    """
+    _no_switching(network)
+    if method == "paper":
+        raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' with neighbouring='initial_state'", "'paper'",
+                                         "The paper's recipe prices output sequences; use method='auto'."))
+    if objective != "rate":
+        raise DpdesignInputError(explain("objective", "'rate' with neighbouring='initial_state'", repr(objective),
+                                         "Use objective='rate', or analyze(..., neighbouring='initial_state') with your own g and c."))
+    k_shape, l_shape = gain_shapes(system, observer)
+    K = None if K is None else as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
+    L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
+    Ac, Bc = consensus_pair(system, observer, T)
+    c_arr = None if c is None else per_agent("c", c, network.N)
+    obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
+    pairs = []
+    if K is not None:
+        pairs.append(("K given", given_consensus_gain(Ac, Bc, K, network), obs))
+    else:
+        for name in (("riccati", "lmi") if method == "auto" else (method,)):
+            try:
+                pairs.append((f"K {name}, L placed", consensus_gain(Ac, Bc, network, method=name), obs))
+            except DpdesignError:
+                continue
+    notes = []
+    if method == "auto":
+        try:
+            search = privacy_aware_search(system, network, observer=observer, T=T, eps_star=eps_star / runs, c=None,
+                                          neighbouring=Neighbouring(m=m, alpha=alpha), accountant="tight",
+                                          consensus_pair=(Ac, Bc), K=pairs[0][1] if K is not None else None, L=L, poles=poles)
+            pairs += [(f"search pair {k + 1}: {cd.label}", cd.consensus, cd.observer)
+                      for k, cd in enumerate(search.candidates[:INITIAL_STATE_CANDIDATES])]
+        except DpdesignError as exc:
+            notes.append(f"the privacy-aware search proposed no pair ({str(exc).split('. ')[0][:160]})")
+    if not pairs:
+        raise InfeasibleDesignError(explain("K", "a consensus gain for the graph", "none found",
+                                            "Pass K, or use a better-connected graph."))
+    return design_initial_state(system, network, pairs, c_arr, eps_star, m, alpha, observer, method, notes,
+                                noise=noise, delta=delta, runs=runs, schedule=schedule)
