@@ -69,8 +69,9 @@ def _full_closed_loop(design, steps):
     S = np.zeros((N * n, N * n))
     Z = np.zeros(((N - 1) * n, (N - 1) * n))
     out_avg, out_dis = [0.0], [0.0]
+    scales = design.noise_scale(steps)
     for k in range(steps):
-        W = np.kron(np.diag(2 * (design.c * design.g**k) ** 2), np.eye(n))
+        W = np.kron(np.diag(2 * scales[k] ** 2), np.eye(n))  # the schedule the design runs (0 where noiseless)
         S = F @ S @ F.T + G @ W @ G.T
         Z = Fz @ Z @ Fz.T + Gz @ W @ Gz.T
         out_avg.append(np.trace(avg @ S @ avg.T))
@@ -121,9 +122,10 @@ def test_accuracy_matches_simulation(which):
     assert ok, info
 
 
-def _scalar_design(a, kappa, N, c, g, ell=0.3):
+def _scalar_design(a, kappa, N, c, g, ell=0.3, schedule="paper"):
     A = np.array([[a]])
-    return dp.analyze(A, [[1.0]], [[1.0]], nx.complete_graph(N), K=[[kappa]], L=[[ell]], g=g, c=c, m=1.0, alpha=0.2)
+    return dp.analyze(A, [[1.0]], [[1.0]], nx.complete_graph(N), K=[[kappa]], L=[[ell]], g=g, c=c, m=1.0, alpha=0.2,
+                      schedule=schedule)
 
 
 def test_scalar_closed_forms():
@@ -156,6 +158,29 @@ def test_scalar_closed_forms():
     assert acc.offset.kind == "stable" and acc.limit == 0.0 and acc.offset.mean_square == 0.0
     assert acc.deviation_kind == "energy"
     assert acc.deviation == pytest.approx(s0 / ((1 - g**2) * (1 - 0.8**2)), rel=1e-12)
+
+
+def test_scalar_closed_forms_without_the_first_noise():
+    """The same derivation with no noise at k = 0 (schedule="private_start", full order): every sum over the
+    input steps t starts at t = 1, which drops the t = 0 term of each closed form of test_scalar_closed_forms:
+    E delta(k)^2 = s0 [(a^2k - g^2k) / (a^2 - g^2) - a^(2(k-1))] (k >= 1), E zeta^2 = s0 g^2 / (a^2 (a^2 - g^2)),
+    the disagreement cost and the energy carry a factor g^2, the per-step disagreement loses M^(2(k-1))."""
+    N, c, g, kappa = 6, 0.8, 0.9, 0.15
+    d = N - 1
+    s0 = 2 * kappa**2 * d**2 * c**2 / N
+    k = np.arange(41)
+    first = np.where(k >= 1, 1.0, 0.0)
+    for a in (1.1, 1.0):
+        acc = accuracy(_scalar_design(a, kappa, N, c, g, schedule="private_start"), steps=40)
+        assert np.allclose(acc.agreement_msd, s0 * ((a ** (2 * k) - g ** (2 * k)) / (a**2 - g**2) - first * a ** (2 * (k - 1.0))),
+                           rtol=1e-10, atol=1e-14)
+        assert acc.offset.mean_square == pytest.approx(s0 * g**2 / (a**2 * (a**2 - g**2)), rel=1e-12)
+        M = a - N * kappa
+        assert acc.disagreement_cost == pytest.approx(g**2 * (N - 1) * 2 * kappa**2 * c**2 / ((1 - g**2) * (1 - M**2)), rel=1e-10)
+        assert np.allclose(acc.disagreement_ms, (N - 1) * 2 * kappa**2 * c**2
+                           * ((M ** (2 * k) - g ** (2 * k)) / (M**2 - g**2) - first * M ** (2 * (k - 1.0))), rtol=1e-9, atol=1e-14)
+    acc = accuracy(_scalar_design(0.8, kappa, N, c, g, schedule="private_start"), steps=10)
+    assert acc.deviation == pytest.approx(g**2 * s0 / ((1 - g**2) * (1 - 0.8**2)), rel=1e-12)
 
 
 def test_marginal_scalar_offset_by_simulation():

@@ -73,7 +73,7 @@ def kron_moments(design, steps):
     S = np.zeros((2 * N * n, 2 * N * n))
     agree, dis = np.zeros(steps + 1), np.zeros(steps + 1)
     for k in range(steps):
-        var = np.repeat(2.0 * (design.c * design.g**k) ** 2, n)
+        var = np.repeat(2.0 * design.noise_scale(k + 1)[k] ** 2, n)  # the schedule the design runs
         S = M @ S @ M.T + (H * var) @ H.T
         agree[k + 1] = np.trace(Er @ S @ Er.T)
         dis[k + 1] = np.trace(Pi @ S @ Pi.T)
@@ -183,7 +183,7 @@ def _switching_moments(design, steps):
     S = np.zeros((2 * N * n, 2 * N * n))
     out = np.zeros(steps + 1)
     for k in range(steps):
-        var = np.repeat(2.0 * (design.c * design.g**k) ** 2, n)
+        var = np.repeat(2.0 * design.noise_scale(k + 1)[k] ** 2, n)  # the schedule the design runs
         # sigma(k) is independent of the state at k and of the noise: the moment averages over it
         S = sum(M @ S @ M.T + (H * var) @ H.T for M, H in zip(Ms, Hs)) / len(Ms)
         out[k + 1] = np.trace(Er @ S @ Er.T)

@@ -1,6 +1,7 @@
 """Streaming simulation: checks at the door, memory independent of the horizon, chunk and executor invariance."""
 
 import tracemalloc
+from dataclasses import replace
 from concurrent.futures import ThreadPoolExecutor
 
 import networkx as nx
@@ -120,10 +121,13 @@ def test_same_seed_same_run_other_seed_other_run(design):
 
 
 def test_broadcast_noise_is_laplace_with_the_schedule(design):
-    # theta - xhat of agent i at step k must be Laplace(0, c_i g_i^k) (eq. (3)), whatever the layout
+    # theta - xhat of agent i at step k must be Laplace(0, c_i g_i^k) (eq. (3)), whatever the layout; the default
+    # schedule (full order) sends xhat_i(0) as it is, the paper's adds Laplace(0, c_i) at k = 0 too
     sim = simulate(design, steps=4, trials=3000, rng=9)
-    for k, i in ((0, 0), (3, 7)):
-        sample = (sim.theta[k, i] - sim.xhat[k, i]).ravel()
+    paper = simulate(replace(design, schedule="paper"), steps=4, trials=3000, rng=9)
+    assert design.schedule == "private_start" and np.all(sim.theta[0] == sim.xhat[0])
+    for run, k, i in ((paper, 0, 0), (sim, 3, 7), (paper, 3, 7)):
+        sample = (run.theta[k, i] - run.xhat[k, i]).ravel()
         scale = design.c[i] * design.g[i] ** k
         assert stats.kstest(sample, stats.laplace(scale=scale).cdf).pvalue > 1e-3
     other = (sim.theta[2, 1] - sim.xhat[2, 1]).ravel() / (design.c[1] * design.g[1] ** 2)

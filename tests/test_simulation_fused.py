@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+
+from dpdesign.privacy.neighbouring import NoiseScale
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -115,7 +117,8 @@ def chunk(P, adjs, x0, c, g, Tc, noise, *, keep, recentre, sequence=None, t0=0, 
     N = x0.shape[0]
     degrees = [a.sum(axis=1) for a in adjs]
     switching = sequence is not None
-    return Chunk(P, product_matrix(sp.csr_array(adjs[0]), N), degrees[0], c, g, x0, 0, Tc, t0, Tc if t1 is None else t1, STEPS,
+    scale = NoiseScale(np.asarray(c, float), np.asarray(g, float), 0)  # the reference's c g^k from k = 0
+    return Chunk(P, product_matrix(sp.csr_array(adjs[0]), N), degrees[0], scale, x0, 0, Tc, t0, Tc if t1 is None else t1, STEPS,
                  keep, None, None, None, recentre,
                  tuple(product_matrix(sp.csr_array(a), N) for a in adjs) if switching else None,
                  np.array(degrees) if switching else None,

@@ -51,7 +51,8 @@ def _unit_epsilon(priv: GainPrivacy, cls: np.ndarray, g: np.ndarray, neighbourin
 
 def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbouring: Neighbouring, floor: np.ndarray, *,
                       system: System, coords: ReducedCoordinates | None = None, K: np.ndarray, network: Network,
-                      max_rate: float | None = None, bound: str | None = None, horizon: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      max_rate: float | None = None, bound: str | None = None, horizon: int | None = None,
+                      start: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """The noise schedule on the sound budget curve that moves the agreement least.
 
     On ``c_i = eps_1,i(g_i) / eps_star`` (``eps_1`` the sound loss at c = 1, so epsilon_i
@@ -79,6 +80,8 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbo
     max_rate : optional ceiling on g_i (and so on the noise part of the rate).
     bound : passed to :func:`dpdesign.budget.tight_design_epsilon` when given.
     horizon : minimise the deviation at this step instead of the offset / energy.
+    start : the schedule's first noisy step (:func:`dpdesign.privacy.neighbouring.schedule_start`): the
+        deviation counts the noise from there on, as the design will run it.
 
     The weights ``(r_j d_j)^2`` of the average only scale each agent's term, so the
     schedule is the same for every weighting r (a digraph's left null vector included).
@@ -112,7 +115,7 @@ def accuracy_schedule(priv: GainPrivacy, observer: str, eps_star: float, neighbo
         raise InfeasibleDesignError(explain("max_rate", f"a rate ceiling at or above the gains' rate {np.max(floor):.6g} and "
                                             f"the accountant's lower limit {np.max(lower):.6g}", f"{max_rate:g}",
                                             "Raise max_rate, or let the rate objective pick the fastest schedule."))
-    _, phi = unit_deviation(A, G, back=back, steps=horizon)
+    _, phi = unit_deviation(A, G, back=back, steps=horizon, start=start)
     # The search prices with the triangle bound (a sound upper bound, milliseconds a point) and only
     # the final comparison and c use the requested bound (the vertex bound's branch and bound takes
     # ~50 ms a point: the grid and Brent steps with it took 20 to 80 s a design).

@@ -184,13 +184,14 @@ def design_accuracy(design, *, steps: int | None = None) -> Accuracy:
     # The formulas take Laplace scales (variance 2 b^2); Gaussian noise of deviation sigma has variance sigma^2 = 2 (sigma/sqrt 2)^2.
     c = np.asarray(design.c, float) / np.sqrt(2.0) if design.noise == "gaussian" else design.c
     weights, amp = _weights_and_amplitude(design, c)
-    msd = agreement_msd(A, G, amp, design.g, steps, back=back)
-    offset = agreement_offset(A, G, amp, design.g, back=back)
-    kind, dev = deviation(A, G, amp, design.g, back=back)
+    start = design.noise_start  # the schedule the design runs (Design.noise_scale): no noise before it
+    msd = agreement_msd(A, G, amp, design.g, steps, back=back, start=start)
+    offset = agreement_offset(A, G, amp, design.g, back=back, start=start)
+    kind, dev = deviation(A, G, amp, design.g, back=back, start=start)
     dis = cost = None
     if _has_disagreement(design.network, A.shape[0]):
-        dis = disagreement_ms(A, G, design.network, c, design.g, steps, back=back)
-        cost = disagreement_cost(A, G, design.network, c, design.g, back=back)
+        dis = disagreement_ms(A, G, design.network, c, design.g, steps, back=back, start=start)
+        cost = disagreement_cost(A, G, design.network, c, design.g, back=back, start=start)
     offset = AgreementOffset(readonly(offset.covariance), offset.mean_square, offset.kind, offset.limit, offset.dimension)
     return Accuracy(steps, readonly(msd), offset, dev, kind, None if dis is None else readonly(dis), cost,
                     float(design.epsilon), float(design.rate), readonly(weights))

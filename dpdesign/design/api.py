@@ -75,7 +75,7 @@ from dpdesign.design.switching import (
 from dpdesign.design.switching import priced as switching_priced
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.dynamics import gain_privacy
-from dpdesign.privacy.neighbouring import Neighbouring
+from dpdesign.privacy.neighbouring import Neighbouring, schedule_start
 from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
 
@@ -366,7 +366,8 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         best = certified_candidate(system, network, search, m, alpha, observer, accountant, eps_star, max_onset, notes, runs=runs)
         if objective == "accuracy" and c_arr is None:
             return scheduled(most_accurate(system, network, search, best, m, alpha, observer, accountant, eps_star, max_onset, relation,
-                                           default_max_rate(best.rate) if max_rate is None else max_rate, runs=runs), schedule)
+                                           default_max_rate(best.rate) if max_rate is None else max_rate, runs=runs,
+                                           start=schedule_start(schedule, observer)), schedule)
         return scheduled(best, schedule)
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
     if obs.radius >= 1:
@@ -384,7 +385,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
             g_rate, _ = noise_schedule(priv, observer, accountant, None, eps_run, relation, floor)
             max_rate = default_max_rate(max(float(np.max(floor)), float(np.max(g_rate))))
         g, c_arr = accuracy_schedule(priv, observer, eps_run, relation, floor, system=system, coords=obs.coordinates, K=cons.K,
-                                     network=network, max_rate=max_rate)
+                                     network=network, max_rate=max_rate, start=schedule_start(schedule, observer))
     else:
         g, c_arr = noise_schedule(priv, observer, accountant, c_arr, eps_run, relation, floor)
     return certified_or_refused(build_design(system, network, cons, obs, g, c_arr, m, alpha, observer, accountant, method, eps_star, max_onset, notes,

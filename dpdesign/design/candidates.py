@@ -94,9 +94,10 @@ def default_max_rate(rate: float) -> float:
 
 
 def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, observer, accountant, eps_star, max_onset,
-                  neighbouring, max_rate, *, runs: int = 1) -> Design:
+                  neighbouring, max_rate, *, runs: int = 1, start: int = 0) -> Design:
     """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
-    its own accuracy schedule, the certified design whose noise moves the agreement least."""
+    its own accuracy schedule, the certified design whose noise moves the agreement least (the noise
+    counted from the schedule's first noisy step ``start``)."""
     pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
     chosen, least = None, np.inf
     for cons, obs in pairs[:ACCURACY_CANDIDATES]:
@@ -104,13 +105,13 @@ def most_accurate(system, network, search: JointSearch, best: Design, m, alpha, 
         floor = np.full(network.N, max(cons.radius, obs.radius))
         try:
             g, c = accuracy_schedule(priv, observer, eps_star / runs, neighbouring, floor, system=system, coords=obs.coordinates,
-                                     K=cons.K, network=network, max_rate=max_rate)
+                                     K=cons.K, network=network, max_rate=max_rate, start=start)
         except DpdesignError:
             continue
         design = build_design(system, network, cons, obs, g, c, m, alpha, observer, accountant, "auto", eps_star, max_onset, best.notes,
                               runs=runs)
         A, B, back = protocol_pair(system, obs.coordinates)
-        _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back)
+        _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back, start=start)
         if design.certified and dev < least:
             chosen, least = design, dev
     if chosen is None:

@@ -155,5 +155,7 @@ def load_design(data: Mapping[str, Any]) -> Design:
     d = analyze(data["A"], data["B"], data["C"], topology, K=data["K"], L=data["L"], T=data["T"], g=data["g"], c=data["c"],
                 m=data["m"], alpha=data["alpha"], observer=data["observer"], accountant=data["accountant"],
                 max_onset=data.get("max_onset"), eps_star=data.get("eps_star"), lyapunov=data.get("lyapunov"),
-                noise=data.get("noise", "laplace"), delta=data.get("delta"), runs=data.get("runs", 1))
+                noise=data.get("noise", "laplace"), delta=data.get("delta"), runs=data.get("runs", 1),
+                # a record from before the schedule shapes ran the paper's schedule (noise from k = 0)
+                neighbouring=data.get("neighbouring", "output"), schedule=data.get("schedule", "paper"))
     return replace(d, method=data["method"], notes=tuple(data.get("notes", ())))

@@ -23,7 +23,7 @@ from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.synthesis.consensus import ConsensusGain
 from dpdesign.synthesis.observer import ObserverGain
 from dpdesign.model.system import System
-from dpdesign.privacy.neighbouring import neighbouring_relation, noise_scales, schedule_start
+from dpdesign.privacy.neighbouring import NoiseScale, neighbouring_relation, schedule_start
 
 
 
@@ -162,7 +162,12 @@ class Design:
         >>> d.noise_scale(3).shape, float(d.noise_scale(3)[0].max())
         ((3, 10), 0.0)
         """
-        return noise_scales(self.c, self.g, self.noise_start, steps)
+        return self.noise_schedule.table(steps)
+
+    @property
+    def noise_schedule(self) -> NoiseScale:
+        """The schedule as an object: ``noise_schedule.at(k)`` is row k of :meth:`noise_scale` (a time loop reads it step by step)."""
+        return NoiseScale(np.asarray(self.c, dtype=float), np.asarray(self.g, dtype=float), self.noise_start)
 
     @property
     def mu(self) -> float | None:

@@ -86,7 +86,7 @@ def _grouped(amplitude: np.ndarray, g: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 def agreement_msd(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, steps: int, *,
-                  back: np.ndarray | None = None) -> np.ndarray:
+                  back: np.ndarray | None = None, start: int = 0) -> np.ndarray:
     """``E||back delta(k)||^2`` for k = 0..steps, exactly, by the covariance recursion.
 
     Parameters
@@ -96,6 +96,7 @@ def agreement_msd(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.nda
     g : (N,) noise decays.
     steps : horizon.
     back : map to the plant's coordinates (``T^-1`` for the reduced observer).
+    start : first noisy step of the schedule (``b_j(k) = c_j g_j^k`` for k >= start, 0 before).
 
     Returns
     -------
@@ -105,6 +106,7 @@ def agreement_msd(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.nda
     M = back_map(back, n)
     gu, a2 = _grouped(amplitude, g)
     s = 2.0 * (gu[None, :] ** (2.0 * np.arange(steps)[:, None])) @ a2  # (steps,) input variance per coordinate
+    s[: min(start, steps)] = 0.0  # noiseless steps of the schedule
     GG = G @ G.T
     S = np.zeros((n, n))
     out = np.zeros(steps + 1)
@@ -162,22 +164,30 @@ class AgreementOffset:
     dimension: int
 
 
-def _offset_unit(split: _Split, G: np.ndarray, M: np.ndarray, g: float) -> float:
-    """``2 tr(M Qu X Qu' M')`` with ``X = sum_t g^2t S11^-(t+1) H H' S11^-(t+1)'``, ``H = Eu G`` (a Stein equation)."""
+def _from_start(X: np.ndarray, g: float, Si: np.ndarray, start: int) -> np.ndarray:
+    """The Stein sum without its first ``start`` terms: ``sum_{t >= s} (g Si)^t Y (g Si)^t' = (g Si)^s X (g Si)^s'``."""
+    if start == 0:
+        return X
+    P = np.linalg.matrix_power(g * Si, start)
+    return P @ X @ P.T
+
+
+def _offset_unit(split: _Split, G: np.ndarray, M: np.ndarray, g: float, start: int = 0) -> float:
+    """``2 tr(M Qu X Qu' M')`` with ``X = sum_{t >= start} g^2t S11^-(t+1) H H' S11^-(t+1)'``, ``H = Eu G`` (a Stein equation)."""
     Si = np.linalg.inv(split.S11)
     H = Si @ split.Eu @ G
-    X = scipy.linalg.solve_discrete_lyapunov(g * Si, H @ H.T)
+    X = _from_start(scipy.linalg.solve_discrete_lyapunov(g * Si, H @ H.T), g, Si, start)
     P = M @ split.Qu
     return float(2.0 * np.trace(P @ X @ P.T))
 
 
-def _offset_covariance(split: _Split, G: np.ndarray, M: np.ndarray, gu: np.ndarray, a2: np.ndarray) -> np.ndarray:
+def _offset_covariance(split: _Split, G: np.ndarray, M: np.ndarray, gu: np.ndarray, a2: np.ndarray, start: int = 0) -> np.ndarray:
     n = M.shape[0]
     if split.S11.size == 0:
         return np.zeros((n, n))
     Si = np.linalg.inv(split.S11)
     H = Si @ split.Eu @ G
-    X = sum(2.0 * w * scipy.linalg.solve_discrete_lyapunov(gj * Si, H @ H.T) for gj, w in zip(gu, a2))
+    X = sum(2.0 * w * _from_start(scipy.linalg.solve_discrete_lyapunov(gj * Si, H @ H.T), gj, Si, start) for gj, w in zip(gu, a2))
     P = M @ split.Qu
     cov = P @ X @ P.T
     return (cov + cov.T) / 2
@@ -216,11 +226,13 @@ def _semisimple(S: np.ndarray, *, cluster: float = 1e-6, rank_tol: float = 1e-8)
 
 
 def agreement_offset(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *,
-                     back: np.ndarray | None = None) -> AgreementOffset:
+                     back: np.ndarray | None = None, start: int = 0) -> AgreementOffset:
     """Covariance of the offset the noise adds to the agreement on the unstable and marginal modes.
 
     ``zeta = Qu sum_t S11^-(t+1) Eu G w(t)`` (real Schur form, unstable block first), so per
-    distinct decay g its covariance solves ``X = (g S11^-1) X (g S11^-1)' + S11^-1 H H' S11^-T``.
+    distinct decay g its covariance solves ``X = (g S11^-1) X (g S11^-1)' + S11^-1 H H' S11^-T``.  A schedule
+    that starts at step s (``w(t) = 0`` for t < s) keeps the terms t >= s: ``(g S11^-1)^s X (g S11^-1)^s'``,
+    so the step-t term carries ``b(t)^2`` and dropping k = 0 removes the largest one.
 
     Returns
     -------
@@ -230,7 +242,7 @@ def agreement_offset(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.
     M = back_map(back, n)
     split = _split(np.asarray(A, dtype=float))
     gu, a2 = _grouped(amplitude, g)
-    cov = _offset_covariance(split, G, M, gu, a2)
+    cov = _offset_covariance(split, G, M, gu, a2, start)
     kind = _limit_kind(split)
     ms = float(np.trace(cov))
     limit = {"stable": 0.0, "marginal": ms, "oscillating": None, "unstable": float("inf") if ms > 0 else 0.0}[kind]
@@ -300,7 +312,7 @@ def _directed_inputs(sub: _Subspace, G: np.ndarray, c: np.ndarray, g: np.ndarray
 
 
 def _directed_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, steps: int,
-                 Mb: np.ndarray) -> np.ndarray:
+                 Mb: np.ndarray, start: int = 0) -> np.ndarray:
     sub = _subspace(network, A, G)
     gu, blocks = _directed_inputs(sub, G, c, g)
     Q = np.kron(sub.R, Mb.T @ Mb)
@@ -308,7 +320,7 @@ def _directed_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, 
     out = np.zeros(steps + 1)
     with np.errstate(over="ignore", invalid="ignore"):
         for k in range(steps):
-            S = sub.F @ S @ sub.F.T + sum(2.0 * gl ** (2.0 * k) * Wl for gl, Wl in zip(gu, blocks))
+            S = sub.F @ S @ sub.F.T + (k >= start) * sum(2.0 * gl ** (2.0 * k) * Wl for gl, Wl in zip(gu, blocks))
             out[k + 1] = float(np.sum(Q * S))
             if not np.isfinite(out[k + 1]):
                 out[k + 1:] = np.inf
@@ -316,18 +328,19 @@ def _directed_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, 
     return out
 
 
-def _directed_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, Mb: np.ndarray) -> float:
+def _directed_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, Mb: np.ndarray,
+                   start: int = 0) -> float:
     sub = _subspace(network, A, G)
     if spectral_radius(sub.F) >= 1.0:
         return float("inf")
     gu, blocks = _directed_inputs(sub, G, c, g)
-    # sum_k S(k) solves one Stein equation whose input sums 2 W_g / (1 - g^2) over the decays
-    X = scipy.linalg.solve_discrete_lyapunov(sub.F, sum(2.0 / (1.0 - gl**2) * Wl for gl, Wl in zip(gu, blocks)))
+    # sum_k S(k) solves one Stein equation whose input sums 2 W_g sum_{k >= start} g^2k = 2 W_g g^(2 start) / (1 - g^2)
+    X = scipy.linalg.solve_discrete_lyapunov(sub.F, sum(2.0 * gl ** (2 * start) / (1.0 - gl**2) * Wl for gl, Wl in zip(gu, blocks)))
     return float(np.sum(np.kron(sub.R, Mb.T @ Mb) * X))
 
 
 def disagreement_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, steps: int, *,
-                    back: np.ndarray | None = None) -> np.ndarray:
+                    back: np.ndarray | None = None, start: int = 0) -> np.ndarray:
     """Noise part of ``E sum_i ||back (x_i(k) - mean_j x_j(k))||^2``, k = 0..steps.
 
     In Laplacian modes ``U' x``, mode l evolves by ``A - lambda_l G`` driven by
@@ -340,7 +353,7 @@ def disagreement_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarra
     n = A.shape[0]
     Mb = back_map(back, n)
     if network.directed:
-        return _directed_ms(A, G, network, c, g, steps, Mb)
+        return _directed_ms(A, G, network, c, g, steps, Mb, start)
     lam, W = _modes(network)
     gu, inv = np.unique(np.asarray(g, dtype=float), return_inverse=True)
     onehot = np.zeros((network.N, gu.size))
@@ -351,14 +364,14 @@ def disagreement_ms(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarra
     S = np.zeros((lam.size, n, n))
     out = np.zeros(steps + 1)
     for k in range(steps):
-        v = 2.0 * Wg @ gu ** (2.0 * k)
+        v = 2.0 * Wg @ gu ** (2.0 * k) * (k >= start)  # no noise before the schedule's start
         S = Ml @ S @ Ml.transpose(0, 2, 1) + v[:, None, None] * GG[None]
         out[k + 1] = np.einsum("ij,ljk,ik->", Mb, S, Mb)
     return out
 
 
 def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndarray, g: np.ndarray, *,
-                      back: np.ndarray | None = None) -> float:
+                      back: np.ndarray | None = None, start: int = 0) -> float:
     """``sum_k`` of :func:`disagreement_ms` over k >= 0: one Stein equation per distinct Laplacian eigenvalue.
 
     inf when a disagreement mode ``A - lambda_l G`` is not Schur.  Directed graphs: one
@@ -366,9 +379,10 @@ def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndar
     """
     Mb = back_map(back, A.shape[0])
     if network.directed:
-        return _directed_cost(A, G, network, c, g, Mb)
+        return _directed_cost(A, G, network, c, g, Mb, start)
     lam, W = _modes(network)
-    weight = 2.0 * W @ (np.asarray(c, dtype=float) ** 2 / (1.0 - np.asarray(g, dtype=float) ** 2))
+    gg = np.asarray(g, dtype=float)
+    weight = 2.0 * W @ (np.asarray(c, dtype=float) ** 2 * gg ** (2 * start) / (1.0 - gg**2))  # sum_{k >= start} g^2k
     keys, inv = np.unique(np.round(lam, 10), return_inverse=True)
     per = np.bincount(inv.ravel(), weights=weight, minlength=keys.size)
     total = 0.0
@@ -385,14 +399,15 @@ def disagreement_cost(A: np.ndarray, G: np.ndarray, network: Network, c: np.ndar
 # --------------------------------------------------------------------------- the accuracy objective
 
 
-def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = None, steps: int | None = None):
+def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = None, steps: int | None = None, start: int = 0):
     """``(kind, phi)``: the deviation is ``sum_j amplitude_j^2 phi(g_j)`` for one of three measures.
 
     * ``steps`` given: ``E||delta(steps)||^2`` ("msd at k = steps");
     * A with unstable or marginal modes: ``E||zeta||^2``, the mean-square offset ("offset");
     * A Schur: ``sum_k E||delta(k)||^2`` ("energy").
 
-    ``phi`` maps an array of decays to an array of unit responses.
+    ``phi`` maps an array of decays to an array of unit responses; ``start`` is the schedule's
+    first noisy step (the terms before it are dropped).
     """
     n = A.shape[0]
     M = back_map(back, n)
@@ -405,20 +420,20 @@ def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = No
         powers = np.arange(steps)
 
         def phi_h(g: np.ndarray) -> np.ndarray:
-            return 2.0 * (np.asarray(g, dtype=float)[:, None] ** (2.0 * powers[None, :])) @ q[::-1]
+            return 2.0 * (np.asarray(g, dtype=float)[:, None] ** (2.0 * powers[None, :]) * (powers >= start)[None, :]) @ q[::-1]
 
         return f"msd at k = {steps}", phi_h
     split = _split(np.asarray(A, dtype=float))
     if split.S11.size:
-        return "offset", lambda g: np.array([_offset_unit(split, G, M, float(x)) for x in np.atleast_1d(g)])
+        return "offset", lambda g: np.array([_offset_unit(split, G, M, float(x), start) for x in np.atleast_1d(g)])
     P = scipy.linalg.solve_discrete_lyapunov(A, G @ G.T)
     base = 2.0 * float(np.trace(M @ P @ M.T))
-    return "energy", lambda g: base / (1.0 - np.asarray(g, dtype=float) ** 2)
+    return "energy", lambda g: base * np.asarray(g, dtype=float) ** (2 * start) / (1.0 - np.asarray(g, dtype=float) ** 2)
 
 
 def deviation(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *, back: np.ndarray | None = None,
-              horizon: int | None = None) -> tuple[str, float]:
+              horizon: int | None = None, start: int = 0) -> tuple[str, float]:
     """The measure :func:`dpdesign.budget.accuracy.accuracy_schedule` minimises, for given amplitudes and decays."""
-    kind, phi = unit_deviation(A, G, back=back, steps=horizon)
+    kind, phi = unit_deviation(A, G, back=back, steps=horizon, start=start)
     gu, a2 = _grouped(amplitude, g)
     return kind, float(np.sum(a2 * phi(gu)))

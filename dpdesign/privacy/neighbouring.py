@@ -34,7 +34,7 @@ import numpy as np
 from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["NEIGHBOURINGS", "SCHEDULES", "Neighbouring", "InitialState", "neighbouring_relation", "first_private_step",
-           "schedule_start", "noise_scales", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
+           "schedule_start", "NoiseScale", "noise_scales", "ExponentialSchedule", "PolynomialSchedule", "GeneralSchedule"]
 
 #: The privacy relations, the default first: the paper's output envelope, and one agent's initial state.
 NEIGHBOURINGS = ("output", "initial_state")
@@ -182,18 +182,37 @@ def schedule_start(schedule: str, observer: str) -> int:
     return 0 if schedule == "paper" else first_private_step(observer)
 
 
-def noise_scales(c: np.ndarray, g: np.ndarray, start: int, steps: int) -> np.ndarray:
-    """The ``(steps, N)`` scales ``b_i(k) = c_i g_i^k`` for ``k >= start``, 0 (noiseless) before.
+@dataclass(frozen=True, eq=False)
+class NoiseScale:
+    """The schedule a design runs: ``b_i(k) = c_i g_i^k`` for ``k >= start``, 0 (noiseless) before.
 
-    Laplace scale or Gaussian standard deviation, per step and agent; computed in log space so
-    a scale far below the float range is 0, never NaN.
+    Laplace scale or Gaussian standard deviation, per step and agent (``c_i * g_i**k``: a scale
+    below the float range is 0).  :meth:`table` is the ``(steps, N)``
+    array ``Design.noise_scale`` returns; :meth:`at` one row of it (what a time loop reads, so
+    its memory does not grow with the horizon).
     """
-    c, g = np.asarray(c, dtype=float), np.asarray(g, dtype=float)
-    k = np.arange(int(steps), dtype=float)[:, None]
-    with np.errstate(divide="ignore"):
-        out = np.exp(np.log(c)[None, :] + k * np.log(g)[None, :])
-    out[: min(int(start), int(steps))] = 0.0
-    return out
+
+    c: np.ndarray
+    g: np.ndarray
+    start: int = 0
+
+    def at(self, k: int) -> np.ndarray:
+        """``(N,)`` scales at step k."""
+        if k < self.start:
+            return np.zeros(np.shape(self.c))
+        return np.asarray(self.c, dtype=float) * np.asarray(self.g, dtype=float) ** k
+
+    def table(self, steps: int) -> np.ndarray:
+        """``(steps, N)`` scales for k = 0..steps-1."""
+        k = np.arange(int(steps))[:, None]
+        out = np.asarray(self.c, dtype=float)[None, :] * np.asarray(self.g, dtype=float)[None, :] ** k
+        out[: min(int(self.start), int(steps))] = 0.0
+        return out
+
+
+def noise_scales(c: np.ndarray, g: np.ndarray, start: int, steps: int) -> np.ndarray:
+    """The ``(steps, N)`` scales of :class:`NoiseScale` ``(c, g, start)``."""
+    return NoiseScale(np.asarray(c, dtype=float), np.asarray(g, dtype=float), int(start)).table(steps)
 
 
 @dataclass(frozen=True)

@@ -228,7 +228,7 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     keep = record == "all"
     recentre = not keep and outputs is None and output_offset is None
     bounds = np.linspace(0, trials, n_chunks + 1).round().astype(int)
-    jobs = [Chunk(P, adj, degrees, np.asarray(design.c, float), np.asarray(design.g, float),
+    jobs = [Chunk(P, adj, degrees, design.noise_schedule,
                   start, entropy, trials, int(a), int(b), steps, keep, agents, outputs, output_offset, recentre,
                   adjacencies, table, None if sequence is None else (sequence if sequence.shape[0] == 1 else sequence[a:b]),
                   design.noise)

@@ -62,8 +62,7 @@ class Chunk:
     P: ProtocolMatrices
     adjacency: Any
     degrees: np.ndarray
-    c: np.ndarray
-    g: np.ndarray
+    scale: Any  # the design's noise_schedule: scale.at(k) is row k of Design.noise_scale (0 where noiseless)
     x0: np.ndarray
     entropy: int
     trials: int
@@ -189,7 +188,7 @@ def run_per_equation(job: Chunk, noise: Any, tick: Callable[[], None] | None = N
         if k == steps:
             break
         theta = noise.next()
-        theta *= (job.c * job.g**k)[:, None, None]
+        theta *= job.scale.at(k)[:, None, None]
         theta += xhat
         if job.keep:
             ths[k] = theta[sel]

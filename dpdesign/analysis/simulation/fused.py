@@ -166,7 +166,6 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
     wv = np.empty((2 * N, Tc, r))
     s_items = _items(Z, slice(nR, W)), _items(Znext, slice(nR, W))
     shift = np.zeros((Tc, W))
-    c, g = np.asarray(job.c, float), np.asarray(job.g, float)
     for k in range(steps + 1):
         obs[k] = np.einsum("ij,ij->", e, e)  # the same in every trial
         if job.recentre and k:  # x is its own deviation from the network mean (up to rounding)
@@ -186,7 +185,7 @@ def run_fused(job: Any, coupling: Callable, noise: Any, tick: Callable[[], None]
             tick()
         if k == steps:
             break
-        scale = c * g**k
+        scale = job.scale.at(k)  # row k of Design.noise_scale, the one schedule
         mapper.map(noise, eta, signs, ek, scale)  # ek = scale * (eta Kp), (Tc, N, r) as drawn
         if keep:
             ths[k] = (eta[:, sel] * scale[sel, None]).transpose(1, 0, 2) + hs[k]
