@@ -299,7 +299,8 @@ def _replay(P, design, agent: int, theta: np.ndarray, y: np.ndarray, b: np.ndarr
         est = estimate(P, x1, yk)
         ests[k] = est
         resid = theta[k, agent] - est
-        total += (resid * resid).sum(axis=1) / (2.0 * b[k] ** 2) if gaussian else np.abs(resid).sum(axis=1) / b[k]
+        if b[k] > 0:  # a noiseless step (the schedule's start) moves no pair's broadcast: it carries no evidence
+            total += (resid * resid).sum(axis=1) / (2.0 * b[k] ** 2) if gaussian else np.abs(resid).sum(axis=1) / b[k]
         heard = np.einsum("j,jtn->tn", row[nbrs], theta[k, nbrs])
         x1 = observer_step(P, x1, yk, yk1, control(P, heard - d * est))
     return total, ests
@@ -395,7 +396,7 @@ def audit(design, *, agent: int | None = None, dy=None, trials: int = DEFAULT_TR
     shift[: min(len(dy), steps + 1)] = dy[: steps + 1]
     y1 = y0.copy()
     y1[:, agent] += shift
-    b = design.c[agent] * design.g[agent] ** np.arange(steps)
+    b = design.noise_scale(steps)[:, agent]  # the schedule the design runs (0 where noiseless)
     # record only the broadcasts the attacked agent hears: memory does not grow with N
     recorded = _neighbourhood(design, agent)
     k_star = int(min(2, steps - 1))
@@ -467,10 +468,12 @@ def _conditioned_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, 
     _, est0 = _replay(P, design, agent, history.theta, y0[:, agent], b, recorded)
     _, est1 = _replay(P, design, agent, history.theta, y1[:, agent], b, recorded)
     replay_error = float(np.max(np.abs(est0 - history.xhat[:steps, here])))
-    e0, e1 = est0[:, 0], est1[:, 0]  # (steps, n): the same for every sample, given the history
-    scale = b[:, None]
+    noisy = b > 0  # noiseless steps (the schedule's start) carry the same broadcast under both: no evidence
+    e0, e1 = est0[noisy, 0], est1[noisy, 0]  # (noisy steps, n): the same for every sample, given the history
+    scale = b[noisy, None]
+    k_star = int(np.searchsorted(np.flatnonzero(noisy), k_star))  # the recorded step among the noisy ones
     gaussian = is_gaussian(design)
-    chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // max(1, steps * n))))
+    chunk = int(max(1, min(trials, _CHUNK_ELEMENTS // max(1, int(noisy.sum()) * n))))
     llr = {0: [], 1: []}
     hist = {0: [], 1: []}
     for h, centre in enumerate((e0, e1)):
@@ -478,12 +481,12 @@ def _conditioned_samples(P, design, agent: int, y0: np.ndarray, y1: np.ndarray, 
         while done < trials:
             size = min(chunk, trials - done)
             if gaussian:
-                theta = centre + scale * gen.standard_normal((size, steps, n))
+                theta = centre + scale * gen.standard_normal((size, centre.shape[0], n))
                 r1, r0 = theta - e1, theta - e0
                 llr[h].append(((r1 * r1 - r0 * r0) / (2.0 * scale * scale)).sum(axis=(1, 2)))
             else:
-                eta = gen.standard_exponential((size, steps, n))
-                eta -= gen.standard_exponential((size, steps, n))
+                eta = gen.standard_exponential((size, centre.shape[0], n))
+                eta -= gen.standard_exponential((size, centre.shape[0], n))
                 theta = centre + scale * eta
                 llr[h].append(((np.abs(theta - e1) - np.abs(theta - e0)) / scale).sum(axis=(1, 2)))
             hist[h].append(theta[:, k_star, 0].copy())
