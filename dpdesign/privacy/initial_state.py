@@ -50,8 +50,9 @@ sum_{t >= 0} ||Phi_d^t Z(T) e_j||_1 g^-t``, which :func:`~dpdesign.privacy.lyapu
 bounds in closed form for ``g > rho(Phi_d)`` (a weighted norm in which Phi_d contracts by some
 ``r < g``).  For mu the tail of ``sum ||.||_2^2`` is at most the square of that l1 tail
 (``sum a_k^2 <= (sum a_k)^2`` for ``a_k >= 0``, ``||.||_2 <= ||.||_1``).  T doubles until the
-tail is below 1e-12 of the head; the result is the head plus the tail, an upper bound within
-that of the exact worst vertex, and the head alone is attained by the pair ``m e_j``.
+tail is below 1e-12 of the head; the result is the head plus the tail (plus a relative 1e-11 for
+the rounding of the sums), an upper bound within that of the exact worst vertex, and the head
+alone is attained by the pair ``m e_j``.
 
 Steps before the schedule's start carry no noise; they must carry no shift either, which
 :func:`initial_state_unit` checks (full order: ``S J = 0``).
@@ -82,6 +83,8 @@ __all__ = ["InitialStateDynamics", "full_order_initial", "reduced_order_initial"
 _T_START = 128
 _T_MAX = 1 << 15
 _REL_TAIL = 1e-12
+#: Relative margin added for floating-point rounding of the head sums (2^15 terms of relative error 2^-53 each, with room).
+_ROUNDING = 1e-11
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +239,8 @@ def vertex_losses(dyn: InitialStateDynamics, row: int, g: float, *, start: int =
 
 def _unit(dyn: InitialStateDynamics, row: int, g: float, start: int, norm: str) -> float:
     head, tail = vertex_losses(dyn, row, g, start=start, norm=norm)
-    total = float(np.max(head + tail))
+    # a relative margin for the rounding of the head's sums (at most ~T machine epsilons over T <= 2^15 terms)
+    total = float(np.max(head + tail)) * (1.0 + _ROUNDING)
     if not np.isfinite(total):
         return float("inf")
     return total if norm == "l1" else float(np.sqrt(total))

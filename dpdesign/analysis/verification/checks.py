@@ -25,6 +25,7 @@ from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss
 from dpdesign.analysis.pairs.search import agent_classes, search_worst_pair
 from dpdesign.analysis.simulation.api import Simulation, simulate
 from dpdesign.analysis.verification.claims import claimed_rate, switching_contraction
+from dpdesign.analysis.verification.initial_state import initial_state_privacy_check
 from dpdesign.analysis.verification.fit import fit_poly_rate, fit_rate, fit_window, transient_bias
 from dpdesign.analysis.verification.report import (
     AccuracyCheck, ClassTightness, ConsensusCheck, PrivacyCheck, SwitchingPrivacyCheck,
@@ -262,6 +263,8 @@ def _largest_and_closest(found: list[tuple]) -> tuple[tuple, tuple]:
 
 
 def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyCheck:
+    if getattr(design, "neighbouring", "output") == "initial_state":  # its own pairs (the 2n vertices) and audit
+        return initial_state_privacy_check(design, gen, search_agents, audit_trials, extra)
     if isinstance(design.network, SwitchingNetwork):
         return _switching_privacy_check(design, gen, search_agents)
     q = design.system.q

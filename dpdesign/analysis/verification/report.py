@@ -132,6 +132,10 @@ class PrivacyCheck:
     class whose loss comes closest to (or goes furthest beyond) its own claim
     ``epsilon_i``: that class decides ``holds``.
 
+    ``neighbouring`` names the relation: under "initial_state" the pairs are the exact worst
+    vertices ``m e_j`` of each class (``worst_pair`` is the initial-state difference, a (1, n)
+    array) and there is no paper's pair (``paper_pair_loss`` nan).
+
     ``noise`` names the mechanism.  For a Gaussian design (``noise == "gaussian"``) every
     epsilon is at the design's ``delta``: a loss is a pair's exact epsilon at delta
     (``gaussian_epsilon(delta, mu)``, ``worst_mu`` the largest mu found), and a class holds
@@ -159,6 +163,7 @@ class PrivacyCheck:
     noise: str = "laplace"
     delta: float | None = None
     worst_mu: float = float("nan")
+    neighbouring: str = "output"
 
 
 def _claim_of(p: PrivacyCheck, agent: int) -> float:
@@ -237,14 +242,21 @@ class VerificationReport:
                          else "  SOUND ACCOUNTANT BEATEN: a pair loses more than epsilon_i_tight (a bug; please report it)")
         if not p.holds:
             pair = p.worst_pair if p.closest_pair is None else p.closest_pair
-            lines.append(f"  violating pair (agent {p.closest_agent}), dy(k) for the first steps: {np.round(pair[:6], 5).tolist()}")
+            what = "x_i(0) - x'_i(0)" if p.neighbouring == "initial_state" else "dy(k) for the first steps"
+            lines.append(f"  violating pair (agent {p.closest_agent}), {what}: {np.round(pair[:6], 5).tolist()}")
         return "\n".join(lines)
 
     def _privacy_lines(self) -> list[str]:
         p = self.privacy
         gaussian = p.noise == "gaussian"
         verdict = f"  privacy:   {'holds' if p.holds else 'VIOLATED'}; "
-        if gaussian:
+        if p.neighbouring == "initial_state":
+            lines = [verdict + (f"initial-state neighbouring (||x_i(0) - x'_i(0)||_1 <= m); claimed epsilon {p.claimed_epsilon:.5g}"
+                                + (f" at delta = {p.delta:g}" if gaussian else "") + "; the exact worst pair of each class is one "
+                                f"of its 2n vertices +-m e_j, replayed by the protocol: largest {p.worst_loss:.5g} (agent "
+                                f"{p.worst_agent}, claimed {_claim_of(p, p.worst_agent):.5g}); closest to its claim: agent "
+                                f"{p.closest_agent}, {p.closest_loss:.5g} of {_claim_of(p, p.closest_agent):.5g}")]
+        elif gaussian:
             lines = [verdict + (f"Gaussian mechanism, (epsilon, delta)-DP at delta = {p.delta:g}; every epsilon below is at that "
                                 f"delta (a pair of sensitivity mu has epsilon gaussian_epsilon(delta, mu)); claimed epsilon "
                                 f"{p.claimed_epsilon:.5g}; paper's pair (y1' = y1 + m alpha^k) has epsilon {p.paper_pair_loss:.5g}; "
