@@ -7,6 +7,7 @@ import sys
 
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.version import __version__
+from dpdesign.privacy.neighbouring import NEIGHBOURINGS, SCHEDULES
 
 # The parser is built from the standard library and dpdesign.core alone, so that ``dpdesign --help``
 # answers at once; each subcommand imports the design and analysis stack (numpy, scipy, Clarabel,
@@ -75,22 +76,17 @@ def _demo(args: argparse.Namespace) -> int:
     from dpdesign.examples import example1
 
     noise = _noise_options(args)
+    relation = {"neighbouring": args.neighbouring, "schedule": args.schedule}
     ex = example1(rng=args.seed)
     print("dpdesign demo: the paper's Example 1 (A = diag(1.2, 0.5), B = I, C = [1 0]) on the Petersen graph\n")
-    given = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
-    print("1. The paper's own gains and noise, both accountants (the paper prints epsilon = 23.4):")
+    given = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, **relation)
+    print("1. The paper's own gains and noise, both accountants (the paper prints epsilon = 23.4 for its output neighbouring):")
     print(given.report())
-    extra = "".join(f", {k}={v!r}" for k, v in noise.items())
+    extra = "".join(f", {k}={v!r}" for k, v in {**noise, **relation}.items())
     print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c={args.c:g}, m=0.5{extra}): gains and g_i designed by dpdesign:")
-    design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha, **noise)
+    design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha, **noise, **relation)
     print(design.report())
-    try:
-        paper = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha, method="paper")
-        print(f"\n3. The paper's recipe (method='paper', Laplace noise) for the same budget reaches rate {paper.rate:.4f}; "
-              f"dpdesign's default reaches {design.rate:.4f} (smaller is faster).")
-    except DpdesignError as exc:  # the comparison is optional: dpdesign's own design above stands
-        print(f"\n3. The paper's recipe (method='paper') finds no design for this budget and c, where dpdesign's default "
-              f"reaches rate {design.rate:.4f}: {exc}")
+    _paper_comparison(args, ex, design)
     if noise:
         from dpdesign.design.composition import compose
 
@@ -113,6 +109,23 @@ def _demo(args: argparse.Namespace) -> int:
             for p in paths:
                 print(f"  {p}")
     return 0
+
+
+def _paper_comparison(args: argparse.Namespace, ex, design) -> None:
+    """Step 3 of the demo: the paper's recipe for the same budget (output neighbouring only: it prices output sequences)."""
+    from dpdesign.design.api import design_gains
+
+    if args.neighbouring == "initial_state":
+        print("\n3. The paper's recipe prices output sequences only: no comparison under initial-state neighbouring.")
+        return
+    try:
+        paper = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha, method="paper",
+                             schedule=args.schedule)
+        print(f"\n3. The paper's recipe (method='paper', Laplace noise) for the same budget reaches rate {paper.rate:.4f}; "
+              f"dpdesign's default reaches {design.rate:.4f} (smaller is faster).")
+    except DpdesignError as exc:  # the comparison is optional: dpdesign's own design above stands
+        print(f"\n3. The paper's recipe (method='paper') finds no design for this budget and c, where dpdesign's default "
+              f"reaches rate {design.rate:.4f}: {exc}")
 
 
 def _example2(args: argparse.Namespace) -> int:
@@ -421,6 +434,11 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--noise", choices=("laplace", "gaussian"), default="laplace",
                       help="broadcast noise of the designed step: laplace (default, pure epsilon-DP) or gaussian ((epsilon, delta)-DP)")
     demo.add_argument("--delta", type=probability, default=None, help="delta in (0, 1) of a Gaussian design, e.g. 1e-6")
+    demo.add_argument("--neighbouring", choices=NEIGHBOURINGS, default="output",
+                      help="the protected secret: output (default, each agent's output trajectory within m alpha^k) or "
+                           "initial_state (each agent's initial state within l1 distance m)")
+    demo.add_argument("--schedule", choices=SCHEDULES, default="private_start",
+                      help="private_start (default: no noise on broadcasts no neighbouring pair can move) or paper (c g^k from k = 0)")
     demo.add_argument("--figures", metavar="DIR", default="dpdesign-output", help="folder for figures (default dpdesign-output)")
     demo.set_defaults(func=_demo)
     ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants",
