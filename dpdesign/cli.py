@@ -7,7 +7,10 @@ import sys
 
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.version import __version__
-from dpdesign.privacy.neighbouring import NEIGHBOURINGS, SCHEDULES
+
+# dpdesign.privacy.neighbouring's NEIGHBOURINGS and SCHEDULES (tested equal), spelled here so that --help loads no design stack
+NEIGHBOURINGS = ("output", "initial_state")
+SCHEDULES = ("private_start", "paper")
 
 # The parser is built from the standard library and dpdesign.core alone, so that ``dpdesign --help``
 # answers at once; each subcommand imports the design and analysis stack (numpy, scipy, Clarabel,

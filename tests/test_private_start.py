@@ -56,6 +56,10 @@ def test_example1_offset_falls_by_at_least_g_squared_and_no_claim_is_beaten(rng)
 
 
 def test_demo_takes_the_relation_and_the_schedule(capsys):
+    from dpdesign import cli
+    from dpdesign.privacy import neighbouring
+
+    assert cli.NEIGHBOURINGS == neighbouring.NEIGHBOURINGS and cli.SCHEDULES == neighbouring.SCHEDULES
     assert main(["demo", "--neighbouring", "initial_state", "--schedule", "paper", "--eps-star", "3", "--c", "30", "--no-verify"]) == 0
     out = capsys.readouterr().out
     assert "initial state within l1 distance m" in out and "schedule='paper'" in out

@@ -33,10 +33,12 @@ converts it exactly (:func:`gaussian_epsilon`, :func:`gaussian_delta`, :func:`ga
 the analytic Gaussian mechanism); :mod:`~dpdesign.privacy.gaussian_switching` does the same
 for every switching signal (:func:`gaussian_switching_mu`).
 
-The neighbouring relation is the explicit object :class:`Neighbouring`: one agent's
-output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
+The neighbouring relation is an explicit object: :class:`Neighbouring` (``kind="output"``): one
+agent's output differs by ``||dy(k)||_1 <= m h(k)`` in absolute time (default ``h = alpha^k``),
 optionally for every onset up to ``max_onset`` (Definition 3 (adjacent outputs) with a finite
-onset; unbounded onsets admit no finite epsilon with decaying noise).
+onset; unbounded onsets admit no finite epsilon with decaying noise); or :class:`InitialState`
+(``kind="initial_state"``): one agent's initial state differs by ``||dx_i(0)||_1 <= m``, priced
+exactly by :mod:`~dpdesign.privacy.initial_state` (the worst of the 2n vertices of the l1 ball).
 
 References
 ----------
@@ -44,7 +46,11 @@ Zong et al., Theorems 3 (differential privacy, full order), 8 (differential priv
 """
 
 from dpdesign.core.linalg import induced_1norm
-from dpdesign.privacy.neighbouring import Neighbouring, ExponentialSchedule, GeneralSchedule, PolynomialSchedule
+from dpdesign.privacy.neighbouring import (
+    NEIGHBOURINGS, SCHEDULES, ExponentialSchedule, GeneralSchedule, InitialState, Neighbouring, NoiseScale, PolynomialSchedule,
+    neighbouring_relation,
+)
+from dpdesign.privacy.initial_state import InitialStateDynamics, initial_state_dynamics, initial_state_unit
 from dpdesign.privacy.dynamics import DifferenceDynamics, GainPrivacy, full_order_dynamics, gain_privacy, reduced_order_dynamics
 from dpdesign.privacy.gaussian import gaussian_delta, gaussian_epsilon, gaussian_mu, gaussian_sensitivity
 from dpdesign.privacy.gaussian_switching import gaussian_switching_mu
@@ -57,6 +63,14 @@ from dpdesign.privacy.switching import SwitchingBound, switching_bound, switchin
 from dpdesign.privacy.switching_rates import SwitchingClass, SwitchingPrivacy, switching_privacy
 
 __all__ = [
+    "NEIGHBOURINGS",
+    "SCHEDULES",
+    "InitialState",
+    "NoiseScale",
+    "neighbouring_relation",
+    "InitialStateDynamics",
+    "initial_state_dynamics",
+    "initial_state_unit",
     "Neighbouring",
     "ExponentialSchedule",
     "PolynomialSchedule",

@@ -97,7 +97,7 @@ class Agent:
         self.degree = float(network.degrees[self.i])
         n = self.P.A.shape[0]
         schedule = Schedule(self.i, N, n, np.asarray(design.c, float), np.asarray(design.g, float),
-                            np.asarray(design.epsilon_i, float))
+                            np.asarray(design.epsilon_i, float), design.noise_start)
         self._sampler = noise.for_agent(schedule)
         self.horizon = self._sampler.horizon
         design_eps = float(design.epsilon_i[self.i])

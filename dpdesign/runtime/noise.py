@@ -56,10 +56,11 @@ class Schedule:
     c: np.ndarray
     g: np.ndarray
     epsilon_i: np.ndarray
+    start: int = 0  # the design's first noisy step (Design.noise_start): no noise before it
 
     def scales(self, k: int) -> np.ndarray:
-        """``b_j(k) = c_j g_j^k`` of every agent j (the simulator's expression)."""
-        return self.c * self.g**k
+        """``b_j(k) = c_j g_j^k`` of every agent j from the schedule's start on, 0 before (row k of ``Design.noise_scale``)."""
+        return self.c * self.g**k if k >= self.start else np.zeros_like(self.c)
 
 
 def simulator_variates(stream: NoiseStream) -> np.ndarray:
@@ -109,6 +110,9 @@ def grid_exponents(schedule: Schedule, steps: int, fraction: float, share: int |
     share = steps if share is None else share
     out = np.empty((steps, schedule.N), dtype=np.int64)
     for k in range(steps):
+        if k < schedule.start:  # a noiseless step broadcasts its (data-independent) estimate as it is: no grid, no charge
+            out[k] = np.iinfo(np.int64).max
+            continue
         target = fraction * schedule.epsilon_i * schedule.scales(k) / (schedule.n * share)
         for j, t in enumerate(target):
             # frexp: t = m 2^e with m in [0.5, 1), so 2^(e - 1) <= t exactly
@@ -186,10 +190,13 @@ class _SecureSampler:
 
     def __init__(self, schedule: Schedule, exponents: np.ndarray, horizon: int, bound: float):
         self._schedule, self._exponents, self.horizon, self._bound = schedule, exponents, horizon, bound
-        b = np.array([schedule.scales(k)[schedule.i] for k in range(horizon)])
-        self.charge = float(np.sum(schedule.n * np.exp2(exponents[:horizon].astype(float)) / b)) if horizon else 0.0
+        noisy = np.arange(schedule.start, horizon)
+        b = np.array([schedule.scales(k)[schedule.i] for k in noisy])
+        self.charge = float(np.sum(schedule.n * np.exp2(exponents[noisy].astype(float)) / b)) if noisy.size else 0.0
 
     def theta(self, k: int, xhat: np.ndarray) -> np.ndarray:
+        if k < self._schedule.start:  # no noise where no neighbouring pair moves the broadcast (xhat_i(0) is data-independent)
+            return np.array(xhat, dtype=float)
         import opendp.prelude as odp
 
         odp.enable_features("contrib")
