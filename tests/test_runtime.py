@@ -233,7 +233,9 @@ def test_two_secure_runs_broadcast_different_values(full5):
     a = dp.run_fleet(full5, 10, noise="secure", rng=0)
     b = dp.run_fleet(full5, 10, noise="secure", rng=0)  # same x0; the noise has no seed to share
     assert np.array_equal(a.x[0], b.x[0])
-    assert np.all(a.theta != b.theta)
+    start = full5.noise_start  # the default schedule broadcasts the full-order observer's xhat(0) = 0 as it is
+    assert start == 1 and np.all(a.theta[:start] == 0) and np.all(b.theta[:start] == 0)
+    assert np.all(a.theta[start:] != b.theta[start:])
 
 
 @needs_opendp
@@ -242,17 +244,19 @@ def test_secure_noise_over_its_scale_is_standard_laplace(full5):
     from scipy import stats
 
     early, samples = 12, []
+    start = full5.noise_start  # the noise starts at the first broadcast a neighbouring pair can move (k = 1, full order)
+    k = np.arange(start, early)
+    b = np.asarray(full5.c)[None, :] * np.asarray(full5.g)[None, :] ** k[:, None]
     for _ in range(4):
         run = dp.run_fleet(full5, 30, noise="secure", rng=1)
-        k = np.arange(early)
-        b = np.asarray(full5.c)[None, :] * np.asarray(full5.g)[None, :] ** k[:, None]
-        samples.append(((run.theta[:early] - run.xhat[:early]) / b[:, :, None]).ravel())
+        assert np.all(run.theta[:start] == run.xhat[:start])
+        samples.append(((run.theta[start:early] - run.xhat[start:early]) / b[:, :, None]).ravel())
     pooled = np.concatenate(samples)
-    assert pooled.size == 4 * early * 5 * 2
+    assert pooled.size == 4 * (early - start) * 5 * 2
     assert stats.kstest(pooled, "laplace").pvalue > 1e-3
     # the simulation noise passes the same test (a check of the test itself)
     run = dp.run_fleet(full5, 30, rng=1)
-    assert stats.kstest(((run.theta[:early] - run.xhat[:early]) / b[:, :, None]).ravel(), "laplace").pvalue > 1e-3
+    assert stats.kstest(((run.theta[start:early] - run.xhat[start:early]) / b[:, :, None]).ravel(), "laplace").pvalue > 1e-3
 
 
 @needs_opendp
@@ -274,13 +278,14 @@ def test_secure_charge_is_what_opendps_privacy_map_charges(full5):
     odp.enable_features("contrib")
     steps, n = 60, 2
     run = dp.run_fleet(full5, steps, noise="secure", rng=0)
-    sched = Schedule(0, 5, n, np.asarray(full5.c, float), np.asarray(full5.g, float), np.asarray(full5.epsilon_i, float))
+    sched = Schedule(0, 5, n, np.asarray(full5.c, float), np.asarray(full5.g, float), np.asarray(full5.epsilon_i, float),
+                     full5.noise_start)
     exponents, horizon = shared_grids(sched, steps, 1e-3, 2.0**20)
     assert horizon == run.horizon
     space = odp.vector_domain(odp.atom_domain(T=float, nan=False), size=n), odp.l1_distance(T=float)
     for i in range(5):
         total = 0.0
-        for k in range(horizon):
+        for k in range(full5.noise_start, horizon):  # the noiseless first broadcast runs no mechanism and is charged nothing
             b = float(full5.c[i] * full5.g[i] ** k)
             m = odp.m.make_laplace(*space, scale=b, k=int(exponents[k, i]))
             total += m.map(1.0) - 1.0 / b

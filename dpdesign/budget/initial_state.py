@@ -17,12 +17,13 @@ with the initial-state accountant in place of the output one.
 from __future__ import annotations
 
 import numpy as np
+import scipy.optimize
 
 from dpdesign.budget.decay import G_MARGIN, least_decay
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.initial_state import InitialStateDynamics, initial_state_unit
 
-__all__ = ["initial_state_loss", "initial_state_schedule"]
+__all__ = ["initial_state_accuracy_schedule", "initial_state_loss", "initial_state_schedule"]
 
 
 def _norm(noise: str) -> str:
@@ -71,3 +72,55 @@ def initial_state_schedule(dyn: InitialStateDynamics, idx: np.ndarray, c, target
     g = least_decay(unit, k_idx, k_c, dyn.radius[k_idx], inverse.ravel(), floor, target, m, bound="triangle", xtol=xtol,
                     setting="(initial-state accountant)", budget_of=budget_of)
     return g, c
+
+
+def initial_state_accuracy_schedule(dyn: InitialStateDynamics, idx: np.ndarray, eps_star: float, m: float, floor: np.ndarray,
+                                    phi, *, start: int, max_rate: float | None = None,
+                                    grid: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """The point of the initial-state budget curve ``c_i = m U_i(g_i) / eps_star`` that moves the agreement least.
+
+    As for the output relation (:func:`dpdesign.budget.accuracy.accuracy_schedule`), the deviation
+    is ``sum_j (r_j d_j)^2 c_j^2 phi(g_j)`` with ``phi`` the unit response of
+    :func:`dpdesign.model.agreement.unit_deviation` (counting the noise from ``start``), so each degree
+    class minimises ``U(g)^2 phi(g)`` on ``[rho(Phi) + G_MARGIN, max_rate]`` (noise that decays faster than
+    the gains' own rate ``floor`` costs no speed): a grid, then a bounded Brent search around its best
+    point; the rate objective's g (``max(floor, rho(Phi) + G_MARGIN)``) is always a candidate.
+
+    Returns
+    -------
+    g, c : (N,) arrays; every agent meets eps_star with equality.
+    """
+    idx = np.asarray(idx)
+    floor = np.asarray(floor, dtype=float)
+    classes = np.unique(idx)
+    # the search runs down to the accountant's limit rho(Phi) + G_MARGIN: noise decaying faster than the gains' own rate
+    # does not slow the protocol, and a secret that leaves in a few steps (deadbeat gains) is cheapest with g -> 0
+    lower = np.minimum(dyn.radius[classes] + G_MARGIN, ALMOST_ONE)
+    rate_g = np.minimum(np.maximum(lower, [float(np.max(floor[idx == k])) for k in classes]), ALMOST_ONE)
+    hi = ALMOST_ONE if max_rate is None else min(float(max_rate), ALMOST_ONE)
+    g_class = np.minimum(rate_g, hi)
+
+    def cost(k: int, g: float) -> float:
+        u = float(initial_state_unit(dyn, [k], [g], start=start)[0])
+        with np.errstate(over="ignore", invalid="ignore"):
+            return u * u * float(phi(np.array([g]))[0]) if np.isfinite(u) else np.inf
+
+    for a, k in enumerate(classes):
+        if hi <= lower[a]:
+            continue
+        best_g = float(g_class[a])
+        best = cost(int(k), best_g)  # the rate objective's g is a candidate
+        points = np.linspace(lower[a], hi, grid)
+        values = np.array([cost(int(k), float(x)) for x in points])
+        j = int(np.argmin(values))
+        if values[j] < best:
+            best_g, best = float(points[j]), float(values[j])
+        left, right = points[max(j - 1, 0)], points[min(j + 1, grid - 1)]
+        if right > left and np.isfinite(values[j]):
+            res = scipy.optimize.minimize_scalar(lambda x: cost(int(k), float(x)), bounds=(left, right), method="bounded",
+                                                 options={"xatol": 1e-6 * right})
+            if np.isfinite(res.fun) and res.fun < best:
+                best_g = float(res.x)
+        g_class[a] = best_g
+    g = g_class[np.searchsorted(classes, idx)]
+    return g, m * initial_state_unit(dyn, idx, g, start=start) / eps_star

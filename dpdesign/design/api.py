@@ -264,7 +264,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         The privacy relation (see :func:`analyze`).  With "initial_state" the gain pairs the
         search proposes (``method="auto"``) or the named method's pair are priced under it and
         the fastest certified one is kept (:func:`dpdesign.design.initial_state.design_initial_state`);
-        fixed graphs, ``objective="rate"``.
+        fixed graphs; ``objective="accuracy"`` picks each pair's least-offset point of its budget curve.
     schedule : {"private_start", "paper"}
         Where the noise starts (see :func:`analyze`); the same epsilon either way.
 
@@ -308,7 +308,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     if neighbouring == "initial_state":  # its own accountant and gain choice (dpdesign.design.initial_state)
         return design_gains_initial_state(system, network, eps_star, observer=observer, m=m, alpha=alpha, c=c, method=method, K=K,
                                           L=L, T=T, poles=poles, objective=objective, noise=noise, delta=delta, runs=runs,
-                                          schedule=schedule)
+                                          schedule=schedule, max_rate=max_rate)
     if noise == "gaussian" and objective != "rate":
         raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
                                          "The accuracy schedule is priced for Laplace noise; use objective='rate'."))

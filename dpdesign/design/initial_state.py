@@ -24,15 +24,18 @@ from dataclasses import replace
 import numpy as np
 
 from dpdesign.budget.gaussian import gaussian_design_epsilon, gaussian_target
-from dpdesign.budget.initial_state import initial_state_loss, initial_state_schedule
+from dpdesign.budget.initial_state import initial_state_accuracy_schedule, initial_state_loss, initial_state_schedule
 from dpdesign.core.citations import for_observer
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, InfeasibleDesignError, explain
 from dpdesign.core.validation import as_matrix, per_agent, readonly
 from dpdesign.design.arguments import consensus_pair, gain_shapes
 from dpdesign.design.build import runs_condition
+from dpdesign.design.candidates import default_max_rate
 from dpdesign.design.conditions import fixed_rate_parts
 from dpdesign.design.result import EPS_SLACK, Condition, Design, condition
 from dpdesign.design.search import privacy_aware_search
+from dpdesign.model.agreement import average_amplitude, deviation, unit_deviation
+from dpdesign.model.protocol import protocol_pair
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.initial_state import initial_state_dynamics
 from dpdesign.privacy.neighbouring import Neighbouring, schedule_start
@@ -40,7 +43,7 @@ from dpdesign.synthesis.consensus import consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import observer_gain
 
 __all__ = ["INITIAL_STATE_CANDIDATES", "analyze_initial_state", "build_initial_state_design", "design_gains_initial_state",
-           "design_initial_state", "initial_state_conditions", "scheduled"]
+           "design_initial_state", "initial_state_conditions", "most_accurate_initial_state", "scheduled"]
 
 #: Gain pairs of the auto search (fastest first) priced under initial-state neighbouring.
 INITIAL_STATE_CANDIDATES = 6
@@ -177,21 +180,24 @@ def analyze_initial_state(system, network, pair, K, obs, g, c, m, alpha, observe
 
 
 def design_gains_initial_state(system, network, eps_star: float, *, observer: str, m: float, alpha: float, c, method: str, K, L, T,
-                               poles, objective: str, noise: str, delta, runs: int, schedule: str) -> Design:
+                               poles, objective: str, noise: str, delta, runs: int, schedule: str,
+                               max_rate: float | None = None) -> Design:
     """:func:`dpdesign.design_gains` under initial-state neighbouring: the candidate gain pairs, priced by the initial-state accountant.
 
     Pairs: ``method="auto"``: the privacy-aware search's fastest pairs (it ranks by the output
     relation; only its gains are used) and the Riccati and LMI consensus gains with the
     placed (or given) observer; ``"riccati"``/``"lmi"``: that gain with the placed observer.
-    Given K and/or L are kept.
+    Given K and/or L are kept.  ``objective="accuracy"`` (c None): each pair on the point of its
+    initial-state budget curve that moves the agreement least below ``max_rate`` (default: the rate
+    objective's rate slowed ``ACCURACY_SLOWDOWN`` times), :func:`most_accurate_initial_state`.
     """
     _no_switching(network)
     if method == "paper":
         raise DpdesignInputError(explain("method", "'auto', 'riccati' or 'lmi' with neighbouring='initial_state'", "'paper'",
                                          "The paper's recipe prices output sequences; use method='auto'."))
-    if objective != "rate":
-        raise DpdesignInputError(explain("objective", "'rate' with neighbouring='initial_state'", repr(objective),
-                                         "Use objective='rate', or analyze(..., neighbouring='initial_state') with your own g and c."))
+    if objective == "accuracy" and noise == "gaussian":
+        raise DpdesignInputError(explain("objective", "'rate' with noise='gaussian'", repr(objective),
+                                         "The accuracy schedule is priced for Laplace noise; use objective='rate'."))
     k_shape, l_shape = gain_shapes(system, observer)
     K = None if K is None else as_matrix("K", K, rows=k_shape[0], cols=k_shape[1])
     L = None if L is None else as_matrix("L", L, rows=l_shape[0], cols=l_shape[1])
@@ -220,5 +226,38 @@ def design_gains_initial_state(system, network, eps_star: float, *, observer: st
     if not pairs:
         raise InfeasibleDesignError(explain("K", "a consensus gain for the graph", "none found",
                                             "Pass K, or use a better-connected graph."))
-    return design_initial_state(system, network, pairs, c_arr, eps_star, m, alpha, observer, method, notes,
-                                noise=noise, delta=delta, runs=runs, schedule=schedule)
+    fastest = design_initial_state(system, network, pairs, c_arr, eps_star, m, alpha, observer, method, notes,
+                                   noise=noise, delta=delta, runs=runs, schedule=schedule)
+    if objective != "accuracy" or c_arr is not None:  # with c given both objectives coincide
+        return fastest
+    ceiling = default_max_rate(fastest.rate) if max_rate is None else max_rate
+    return most_accurate_initial_state(system, network, pairs, eps_star / runs, m, alpha, observer, method, fastest, ceiling,
+                                       runs=runs, schedule=schedule)
+
+
+def most_accurate_initial_state(system, network, pairs, eps_run: float, m, alpha, observer, method, fastest: Design,
+                                max_rate: float, *, runs: int, schedule: str) -> Design:
+    """``objective="accuracy"``: each gain pair on its own initial-state accuracy schedule; the certified one whose noise
+    moves the agreement least (the rate objective's design is a candidate, so the result is never worse than it)."""
+    start = schedule_start(schedule, observer)
+    chosen, least = fastest, _deviation(fastest, start)
+    for label, cons, obs in pairs:
+        if max(cons.radius, obs.radius) >= max_rate:
+            continue
+        dyn, idx = initial_state_dynamics(system, network, cons.K, obs)
+        A, B, back = protocol_pair(system, obs.coordinates)
+        _, phi = unit_deviation(A, B @ cons.K, back=back, start=start)
+        floor = np.full(network.N, max(cons.radius, obs.radius))
+        g, c = initial_state_accuracy_schedule(dyn, idx, eps_run, m, floor, phi, start=start, max_rate=max_rate)
+        design = build_initial_state_design(system, network, cons, obs, g, c, m, alpha, observer, method, eps_run * runs,
+                                            (f"accuracy objective (initial state): kept {label}, max_rate {max_rate:.4g}",),
+                                            runs=runs, schedule=schedule)
+        dev = _deviation(design, start)
+        if design.certified and dev < least:
+            chosen, least = design, dev
+    return chosen
+
+
+def _deviation(design: Design, start: int) -> float:
+    A, B, back = protocol_pair(design.system, design.coordinates)
+    return deviation(A, B @ design.K, average_amplitude(design.network, design.c), design.g, back=back, start=start)[1]
