@@ -191,3 +191,23 @@ def test_budget_record_and_refusals():
         dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, neighbouring="outputs")
     with pytest.raises(DpdesignInputError, match="schedule"):
         dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, schedule="late")
+
+
+def test_accuracy_objective_under_initial_state():
+    """On the budget curve every agent meets eps_star exactly; the offset is never above the rate objective's when that
+    design's g is below the ceiling; deadbeat first-order gains on the Petersen graph make the secret a one-shot, where
+    the offset tends to the Laplace family's floor F = Var n eps^2 / (2 m^2) = 1 (one moved broadcast of scale m/eps)."""
+    G = nx.petersen_graph()
+    d = dp.design_gains(np.eye(1), np.eye(1), np.eye(1), G, 0.5, m=1.0, neighbouring="initial_state", c=None,
+                        objective="accuracy", K=[[1 / 3]], L=[[1.0]])
+    assert d.certified and np.allclose(d.epsilon_i, 0.5, rtol=1e-9)
+    F = dp.accuracy(d).offset.mean_square * 10 * 0.5**2 / 2
+    assert 1.0 <= F <= 1.0 + 1e-5  # g at the accountant's limit 1e-3: F = 1 / (1 - g^2)
+    assert F == pytest.approx(1.0 / (1.0 - d.g[0] ** 2), rel=1e-9)
+    ex = example1()
+    rate = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, m=ex.m, alpha=ex.alpha, neighbouring="initial_state", c=None,
+                           method="riccati")
+    acc = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 2.0, m=ex.m, alpha=ex.alpha, neighbouring="initial_state", c=None,
+                          method="riccati", objective="accuracy", max_rate=0.97)
+    assert np.all(acc.g <= 0.97) and np.allclose(acc.epsilon_i, 2.0, rtol=1e-9)
+    assert dp.accuracy(acc).offset.mean_square <= dp.accuracy(rate).offset.mean_square * (1 + 1e-12)

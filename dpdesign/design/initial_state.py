@@ -237,13 +237,13 @@ def design_gains_initial_state(system, network, eps_star: float, *, observer: st
 
 def most_accurate_initial_state(system, network, pairs, eps_run: float, m, alpha, observer, method, fastest: Design,
                                 max_rate: float, *, runs: int, schedule: str) -> Design:
-    """``objective="accuracy"``: each gain pair on its own initial-state accuracy schedule; the certified one whose noise
-    moves the agreement least (the rate objective's design is a candidate, so the result is never worse than it)."""
+    """``objective="accuracy"``: each gain pair on its own initial-state accuracy schedule with ``g_i <= max_rate``; the
+    certified one whose noise moves the agreement least (the rate objective's design is a candidate when its g_i are
+    below the ceiling, so the result is then never worse than it)."""
     start = schedule_start(schedule, observer)
-    chosen, least = fastest, _deviation(fastest, start)
+    # max_rate caps the noise decays g_i (as for the output relation); the rate design competes only below it
+    chosen, least = (fastest, _deviation(fastest, start)) if np.max(fastest.g) <= max_rate else (None, np.inf)
     for label, cons, obs in pairs:
-        if max(cons.radius, obs.radius) >= max_rate:
-            continue
         dyn, idx = initial_state_dynamics(system, network, cons.K, obs)
         A, B, back = protocol_pair(system, obs.coordinates)
         _, phi = unit_deviation(A, B @ cons.K, back=back, start=start)
@@ -255,6 +255,9 @@ def most_accurate_initial_state(system, network, pairs, eps_run: float, m, alpha
         dev = _deviation(design, start)
         if design.certified and dev < least:
             chosen, least = design, dev
+    if chosen is None:
+        raise InfeasibleDesignError(explain("max_rate", "a ceiling on g_i that leaves some gain pair a certified schedule",
+                                            f"{max_rate:g}", "Raise max_rate, or use objective='rate'."))
     return chosen
 
 
