@@ -63,3 +63,13 @@ def test_demo_takes_the_relation_and_the_schedule(capsys):
     assert main(["demo", "--neighbouring", "initial_state", "--schedule", "paper", "--eps-star", "3", "--c", "30", "--no-verify"]) == 0
     out = capsys.readouterr().out
     assert "initial state within l1 distance m" in out and "schedule='paper'" in out
+
+
+def test_records_keep_the_schedule_and_old_records_load_as_the_paper_schedule():
+    ex = example1()
+    for schedule in ("private_start", "paper"):
+        d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, schedule=schedule)
+        back = dp.load_design(d.to_dict())
+        assert back.schedule == schedule and back.neighbouring == "output" and np.array_equal(back.noise_scale(4), d.noise_scale(4))
+    old = {k: v for k, v in d.to_dict().items() if k not in ("schedule", "neighbouring")}
+    assert dp.load_design(old).schedule == "paper"
