@@ -6,7 +6,8 @@ gains, eps_star and rate ceiling, a generic optimiser (scipy SLSQP) then chooses
 ``b(k)`` freely and a geometric tail ``b(29) q^(k - 29)`` with ``q <= CEILING``, per agent class, to
 minimise the same agreement offset ``sum_k u(k) b(k)^2`` under the same exact initial-state budget
 ``m max_j sum_k ||S Phi^k J e_j||_1 / b(k) <= eps_star``.  The column ``geo/opt`` is the geometric
-schedule's offset over the optimiser's (1 = the geometric family is optimal; the goal is <= 1.05).
+schedule's offset over the optimiser's (1 = the geometric family is optimal; the goal is <= 1.05), ``worst
+class`` the same ratio for the agent class where the two differ most.
 
 Printed, not asserted (timed and optimised quantities live here, not in the tests).
 """
