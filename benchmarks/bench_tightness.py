@@ -79,20 +79,20 @@ def one_design(seed: int, outputs: int) -> dict | None:
     except dpdesign.DpdesignError:
         return None
     priv = gain_privacy(d.system, d.network, d.K, d.observer_gain)
-    adj = Neighbouring(1.0, 0.5)
+    relation = Neighbouring(1.0, 0.5)
     norms = priv.norms
     i = int(np.argmax(d.epsilon_i_tight))
     j, g = int(priv.idx[i]), float(d.g[i])
     sched = ExponentialSchedule(np.ones(1), np.array([g]))
     out = {"seed": seed, "n": A.shape[0], "g": g, "rho": float(norms.radius()[j])}
     for bound in ("triangle", "vertex"):
-        tight_epsilon(norms, [j], sched, adj, bound=bound)  # warm the cached norms
+        tight_epsilon(norms, [j], sched, relation, bound=bound)  # warm the cached norms
         t0 = time.perf_counter()
         reps = 3
         for _ in range(reps):
-            out[bound] = float(tight_epsilon(norms, [j], sched, adj, bound=bound)[0])
+            out[bound] = float(tight_epsilon(norms, [j], sched, relation, bound=bound)[0])
         out[bound + "_s"] = (time.perf_counter() - t0) / reps
-    vb = vertex_bound(norms, j, g, adj)
+    vb = vertex_bound(norms, j, g, relation)
     dyn = norms.dyn
     steps_in = min(200, max(3 * vb.J, 40))
     steps_out = min(20000, vb.H + steps_in + int(np.ceil(np.log(1e-9) / np.log(max(out["rho"], 1e-3) / g))))

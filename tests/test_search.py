@@ -331,9 +331,9 @@ def test_the_searchs_cheap_bound_is_the_summed_triangle_bound_and_never_below_th
     ex = example1()
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=1.2, m=ex.m, alpha=ex.alpha, method="riccati")
     priv = gain_privacy(d.system, d.network, d.K, d.observer_gain)
-    adjacency = Neighbouring(m=ex.m, alpha=ex.alpha)
-    cheap = tight_design_epsilon(priv, d.c, d.g, adjacency, bound=SEARCH_BOUND)
-    default = tight_design_epsilon(priv, d.c, d.g, adjacency)
+    neighbouring = Neighbouring(m=ex.m, alpha=ex.alpha)
+    cheap = tight_design_epsilon(priv, d.c, d.g, neighbouring, bound=SEARCH_BOUND)
+    default = tight_design_epsilon(priv, d.c, d.g, neighbouring)
     np.testing.assert_allclose(default, d.epsilon_i, rtol=1e-12)
     for agent in range(d.network.N):
         args = (ex.A, ex.B, ex.C, d.K, d.L, float(d.network.degrees[agent]), float(d.c[agent]), float(d.g[agent]), ex.m, ex.alpha)
