@@ -204,15 +204,15 @@ def design_gains_initial_state(system, network, eps_star: float, *, observer: st
     Ac, Bc = consensus_pair(system, observer, T)
     c_arr = None if c is None else per_agent("c", c, network.N)
     obs = observer_gain(system, observer=observer, poles=poles, T=T, L=L)
-    pairs = []
+    pairs, failures = [], []
     if K is not None:
         pairs.append(("K given", given_consensus_gain(Ac, Bc, K, network), obs))
     else:
         for name in (("riccati", "lmi") if method == "auto" else (method,)):
             try:
                 pairs.append((f"K {name}, L placed", consensus_gain(Ac, Bc, network, method=name), obs))
-            except DpdesignError:
-                continue
+            except DpdesignError as exc:  # kept: the refusal below names it when no pair is left
+                failures.append(exc)
     notes = []
     if method == "auto":
         try:
@@ -224,7 +224,9 @@ def design_gains_initial_state(system, network, eps_star: float, *, observer: st
         except DpdesignError as exc:
             notes.append(f"the privacy-aware search proposed no pair ({str(exc).split('. ')[0][:160]})")
     if not pairs:
-        raise InfeasibleDesignError(explain("K", "a consensus gain for the graph", "none found",
+        if failures:
+            raise failures[0]
+        raise InfeasibleDesignError(explain("K", "a consensus gain for the graph", "no candidate from the search",
                                             "Pass K, or use a better-connected graph."))
     fastest = design_initial_state(system, network, pairs, c_arr, eps_star, m, alpha, observer, method, notes,
                                    noise=noise, delta=delta, runs=runs, schedule=schedule)
