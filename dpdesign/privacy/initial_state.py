@@ -24,11 +24,11 @@ Its observer forms ``ybar(k) = y(k+1) - A22 y(k) - B2 u(k)`` and updates
 ``x1hat(k+1) = A11 x1hat + A12 y + B1 u + Lbar (ybar - A21 x1hat)``.
 
 *Claim.*  With ``z = [dx1; dx2; dx1h]``, ``z(0) = [T v; 0]`` and the broadcast shift
-``[dx1h(k); dx2(k)]`` (moved from k = 0 on, ``dx2(0) = C v``),
+``[dx1h(k); dx2(k)]`` (moved from k = 0 on, ``dx2(0) = C v``), ``z(k+1) = Phi_d z(k)`` with::
 
-    ``z(k+1) = Phi_d z(k)``,  ``Phi_d = [[A11, A12 - d B1 K2, -d B1 K1],
-                                         [A21, A22 - d B2 K2, -d B2 K1],
-                                         [Lbar A21, A12 - d B1 K2, A11 - Lbar A21 - d B1 K1]]``.
+    Phi_d = [[A11,      A12 - d B1 K2, -d B1 K1],
+             [A21,      A22 - d B2 K2, -d B2 K1],
+             [Lbar A21, A12 - d B1 K2, A11 - Lbar A21 - d B1 K1]]
 
 *Proof.*  ``du = -d (K1 dx1h + K2 dx2)``.  The plant gives ``dx1(k+1) = A11 dx1 + A12 dx2 +
 B1 du`` and ``dx2(k+1) = A21 dx1 + A22 dx2 + B2 du`` (rows 1 and 2).  The outputs are the
