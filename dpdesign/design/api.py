@@ -28,6 +28,7 @@ from dpdesign.design.build import (
     certified_or_refused,
     refusal,
 )
+from dpdesign.design.initial_state import analyze_initial_state, design_gains_initial_state
 from dpdesign.design.parts import GainPair, NoiseSchedule, Provenance
 from dpdesign.design.candidates import (
     ACCURACY_CANDIDATES,
@@ -49,6 +50,7 @@ from dpdesign.design.switching import (
 from dpdesign.design.switching import priced as switching_priced
 from dpdesign.privacy.dynamics import GainPrivacy, gain_privacy
 from dpdesign.privacy.mechanism import Gaussian, Laplace, Mechanism
+from dpdesign.privacy.neighbouring import schedule_start
 from dpdesign.synthesis.consensus import ConsensusGain, consensus_gain, given_consensus_gain
 from dpdesign.synthesis.observer import ObserverGain, observer_gain
 
@@ -58,7 +60,8 @@ __all__ = ["ACCOUNTANTS", "ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_
 
 def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha: float = 0.5, observer: str = "full",
             accountant: str | None = "sound", T=None, eps_star: float | None = None, max_onset: int | None = None,
-            lyapunov=None, noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
+            lyapunov=None, noise: str = "laplace", delta: float | None = None, runs: int = 1, neighbouring: str = "output",
+            schedule: str = "private_start") -> Design:
     """Epsilon, rate and conditions of gains and noise the user already has.
 
     Unlike :func:`design_gains`, ``analyze`` describes any design, certified or not:
@@ -102,6 +105,14 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     runs : int
         Runs on the same private data that ``eps_star`` covers (:func:`dpdesign.compose`); on
         switching graphs only with ``noise="gaussian"``.
+    neighbouring : {"output", "initial_state"}
+        The privacy relation: "output" (default, the paper's: each agent's whole output
+        trajectory within ``||dy(k)||_1 <= m alpha^k``) or "initial_state" (each agent's initial
+        state within ``||dx_i(0)||_1 <= m``, priced exactly by :mod:`dpdesign.privacy.initial_state`).
+    schedule : {"private_start", "paper"}
+        "private_start" (default): no noise on the broadcasts no neighbouring pair can move
+        (k = 0 for the full-order observer), ``c_i g_i^k`` after; "paper": ``c_i g_i^k`` from k = 0.
+        Every epsilon is the same for both (the dropped steps carry no secret).
 
     Returns
     -------
@@ -125,7 +136,10 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     (True, True)
     """
     request = analysis_request(A, B, C, graph, K=K, L=L, g=g, c=c, m=m, alpha=alpha, observer=observer, accountant=accountant,
-                               T=T, eps_star=eps_star, max_onset=max_onset, lyapunov=lyapunov, noise=noise, delta=delta, runs=runs)
+                               T=T, eps_star=eps_star, max_onset=max_onset, lyapunov=lyapunov, noise=noise, delta=delta, runs=runs,
+                               neighbouring=neighbouring, schedule=schedule)
+    if request.neighbouring == "initial_state":  # its own accountant and conditions (dpdesign.design.initial_state)
+        return analyze_initial_state(request)
     return _priced(request.topology, request)
 
 
@@ -136,11 +150,11 @@ def _priced(topology: Topology, request: DesignRequest) -> Design:
     Ac, Bc = request.consensus_pair
     cons = given_consensus_gain(Ac, Bc, request.gains.K, topology.network, request.gains.lyapunov)
     return build_design(request.system, topology.network, gains=GainPair(cons, obs), schedule=_given_schedule(request),
-                        adjacency=request.adjacency, provenance=Provenance(request.accountant, "given", request.eps_star))
+                        neighbouring=request.relation, provenance=Provenance(request.accountant, "given", request.eps_star))
 
 
 def _given_schedule(request: DesignRequest) -> NoiseSchedule:
-    return NoiseSchedule(request.g, request.c, request.mechanism, request.runs)
+    return request.noise_schedule(request.g, request.c)
 
 
 @_priced.register
@@ -149,16 +163,17 @@ def _(topology: SwitchingGraphs, request: DesignRequest) -> Design:
     obs = observer_gain(request.system, observer=request.observer, L=request.gains.L, T=request.T)
     spec = SwitchingNoise(request.mechanism, request.runs)
     cons, cert, priv, loss = analyze_switching(request.system, topology.network, request.consensus_pair, request.gains.K, obs,
-                                               request.g, request.c, request.adjacency, request.gains.lyapunov, noise=spec)
+                                               request.g, request.c, request.relation, request.gains.lyapunov, noise=spec)
     return build_switching_design(request.system, topology.network, gains=GainPair(cons, obs), certificate=cert, privacy=priv,
-                                  schedule=_given_schedule(request), loss=loss, adjacency=request.adjacency,
+                                  schedule=_given_schedule(request), loss=loss, neighbouring=request.relation,
                                   provenance=Provenance("sound", "given", request.eps_star))
 
 
 def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *, observer: str = "full", m: float = 1.0,
                  alpha: float = 0.5, c: Any = 1.0, method: str = "auto", accountant: str | None = None, K=None, L=None, T=None,
                  poles=None, max_onset: int | None = None, objective: str = "rate", max_rate: float | None = None,
-                 noise: str = "laplace", delta: float | None = None, runs: int = 1) -> Design:
+                 noise: str = "laplace", delta: float | None = None, runs: int = 1, neighbouring: str = "output",
+                 schedule: str = "private_start") -> Design:
     """Design K, L (or Lbar) and the noise schedule for an epsilon*-private consensus.
 
     The returned Design is certified: every required condition holds and epsilon_i,
@@ -223,6 +238,13 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         The design must stay within eps_star over this many runs on the same private data:
         ``runs * epsilon`` under Laplace, sensitivity ``mu sqrt(runs)`` under Gaussian noise
         (:func:`dpdesign.compose`).  On switching graphs only with ``noise="gaussian"``.
+    neighbouring : {"output", "initial_state"}
+        The privacy relation (see :func:`analyze`).  With "initial_state" the gain pairs the
+        search proposes (``method="auto"``) or the named method's pair are priced under it and
+        the fastest certified one is kept (:func:`dpdesign.design.initial_state.design_initial_state`);
+        fixed graphs; ``objective="accuracy"`` picks each pair's least-offset point of its budget curve.
+    schedule : {"private_start", "paper"}
+        Where the noise starts (see :func:`analyze`); the same epsilon either way.
 
     Returns
     -------
@@ -252,7 +274,9 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
     """
     request = design_request(A, B, C, graph, eps_star, observer=observer, m=m, alpha=alpha, c=c, method=method, accountant=accountant,
                              K=K, L=L, T=T, poles=poles, max_onset=max_onset, objective=objective, max_rate=max_rate, noise=noise,
-                             delta=delta, runs=runs)
+                             delta=delta, runs=runs, neighbouring=neighbouring, schedule=schedule)
+    if request.neighbouring == "initial_state":  # its own accountant and gain choice (dpdesign.design.initial_state)
+        return design_gains_initial_state(request)
     return _designed(request.topology, request)
 
 
@@ -305,7 +329,7 @@ def _designed(topology: Topology, request: DesignRequest) -> Design:
 def _search(request: DesignRequest, given_K: ConsensusGain | None, eps_star: float, c: np.ndarray | None) -> JointSearch:
     """The privacy-aware joint gain search at one budget (Laplace accountant) and amplitude."""
     return privacy_aware_search(request.system, request.network, observer=request.observer, T=request.T, eps_star=eps_star, c=c,
-                                adjacency=request.adjacency, accountant=request.accountant, consensus_pair=request.consensus_pair,
+                                neighbouring=request.relation, accountant=request.accountant, consensus_pair=request.consensus_pair,
                                 K=given_K, L=request.gains.L, poles=request.gains.poles)
 
 
@@ -357,7 +381,7 @@ def _recipe(request: DesignRequest, given_K: ConsensusGain | None, notes: list[s
     floor = np.full(request.network.N, max(cons.radius, obs.radius))
     g, c = _schedule(request.mechanism, request, priv, floor, cons, obs)
     return certified_or_refused(build_design(request.system, request.network, gains=GainPair(cons, obs),
-                                             schedule=NoiseSchedule(g, c, request.mechanism, request.runs), adjacency=request.adjacency,
+                                             schedule=request.noise_schedule(g, c), neighbouring=request.relation,
                                              provenance=Provenance(request.accountant, request.method, request.eps_star, tuple(notes))))
 
 
@@ -371,7 +395,7 @@ def _schedule(mechanism: Mechanism, request: DesignRequest, priv: GainPrivacy, f
 def _(mechanism: Gaussian, request: DesignRequest, priv: GainPrivacy, floor: np.ndarray, cons: ConsensusGain,
       obs: ObserverGain) -> tuple[np.ndarray, np.ndarray]:
     """g_i (and c_i when free) meeting (eps_star, delta) over the runs under Gaussian noise."""
-    return gaussian_schedule(priv, request.c, request.eps_star, mechanism.delta, request.adjacency, floor, runs=request.runs)
+    return gaussian_schedule(priv, request.c, request.eps_star, mechanism.delta, request.relation, floor, runs=request.runs)
 
 
 @_schedule.register
@@ -380,13 +404,13 @@ def _(mechanism: Laplace, request: DesignRequest, priv: GainPrivacy, floor: np.n
     """Laplace: the fastest decay meeting eps_star / R, or (objective="accuracy", c free) the most accurate point of the budget curve."""
     eps_run = mechanism.loss_target(request.eps_star, request.runs)
     if request.objective != "accuracy" or request.c is not None:
-        return noise_schedule(priv, request.observer, request.accountant, request.c, eps_run, request.adjacency, floor)
+        return noise_schedule(priv, request.observer, request.accountant, request.c, eps_run, request.relation, floor)
     max_rate = request.max_rate
     if max_rate is None:  # the rate objective's schedule for these gains sets the default ceiling
-        g_rate, _ = noise_schedule(priv, request.observer, request.accountant, None, eps_run, request.adjacency, floor)
+        g_rate, _ = noise_schedule(priv, request.observer, request.accountant, None, eps_run, request.relation, floor)
         max_rate = default_max_rate(max(float(np.max(floor)), float(np.max(g_rate))))
-    return accuracy_schedule(priv, request.observer, eps_run, request.adjacency, floor, system=request.system, coords=obs.coordinates,
-                             K=cons.K, network=request.network, max_rate=max_rate)
+    return accuracy_schedule(priv, request.observer, eps_run, request.relation, floor, system=request.system, coords=obs.coordinates,
+                             K=cons.K, network=request.network, max_rate=max_rate, start=schedule_start(request.schedule, request.observer))
 
 
 @_designed.register
@@ -397,24 +421,24 @@ def _(topology: SwitchingGraphs, request: DesignRequest) -> Design:
     obs = _placed_observer(request)
     noise = SwitchingNoise(request.mechanism, request.runs)
     found = design_switching(request.system, topology.network, request.consensus_pair, eps_star=request.eps_star, c=request.c,
-                             adjacency=request.adjacency, method=request.method, observer=obs, T=request.T, K=request.gains.K,
+                             neighbouring=request.relation, method=request.method, observer=obs, T=request.T, K=request.gains.K,
                              given_L=request.gains.L is not None, noise=noise)
     first = None
     target = noise.target(request.eps_star)
     for cand in found:
         # priced like analyze prices it (load_design reproduces the claim); never above the candidate's own sound loss
         priv, loss = switching_priced(request.system, topology.network, cand.consensus.K, cand.observer, cand.g, cand.c,
-                                      request.adjacency, cand.accountings, noise=noise)
+                                      request.relation, cand.accountings, noise=noise)
         c = cand.c
         if request.c is None and np.all(np.isfinite(loss)):
             # c free: the least c for this pricing (the loss, epsilon or mu, is exactly 1/c), so every loss is the target again
             c = np.asarray(cand.c, float) * loss / target
-            loss = noise.loss(priv, c, cand.g, request.adjacency)
+            loss = noise.loss(priv, c, cand.g, request.relation)
         note = f"switching search: {len(found)} certified pairs; kept {cand.label}"
         design = build_switching_design(request.system, topology.network, gains=GainPair(cand.consensus, cand.observer),
                                         certificate=cand.certificate, privacy=priv,
-                                        schedule=NoiseSchedule(cand.g, c, request.mechanism, request.runs), loss=loss,
-                                        adjacency=request.adjacency, provenance=Provenance("sound", request.method, request.eps_star, (note,)))
+                                        schedule=request.noise_schedule(cand.g, c), loss=loss,
+                                        neighbouring=request.relation, provenance=Provenance("sound", request.method, request.eps_star, (note,)))
         if design.certified:
             return design
         first = first or design

@@ -39,7 +39,7 @@ from dpdesign.privacy.neighbouring import Neighbouring
 __all__ = ["build_design", "build_switching_design", "certified_or_refused", "refusal", "refusal_error", "runs_condition"]
 
 
-def build_design(system: System, network: Network, *, gains: GainPair, schedule: NoiseSchedule, adjacency: Neighbouring,
+def build_design(system: System, network: Network, *, gains: GainPair, schedule: NoiseSchedule, neighbouring: Neighbouring,
                  provenance: Provenance) -> Design:
     """A fixed-graph Design: the gains and schedule priced by the sound (and the paper's) accountant, and certified."""
     cons, obs = gains.consensus, gains.observer
@@ -50,24 +50,24 @@ def build_design(system: System, network: Network, *, gains: GainPair, schedule:
     mu = None
     notes = provenance.notes
     if isinstance(mechanism, Gaussian):
-        mu = readonly(gaussian_design_mu(priv, c, g, adjacency))
+        mu = readonly(gaussian_design_mu(priv, c, g, neighbouring))
         eps_sound = mechanism.epsilon(mu)
         eps_paper = np.full(g.shape, np.nan)
         notes = (*notes, ("Gaussian noise: epsilon_i is the Gaussian mechanism's at delta with sensitivity mu_i (privacy.gaussian); "
                           "the paper's formulas are for Laplace noise; verify searches pairs by mu and audits the Gaussian "
                           "likelihood ratio"))
     else:
-        eps_sound = tight_design_epsilon(priv, c, g, adjacency)
-        eps_paper = (np.full(g.shape, np.nan) if adjacency.max_onset else
-                     paper_design_epsilon(priv, obs.observer, c, g, adjacency.m, adjacency.alpha))
+        eps_sound = tight_design_epsilon(priv, c, g, neighbouring)
+        eps_paper = (np.full(g.shape, np.nan) if neighbouring.max_onset else
+                     paper_design_epsilon(priv, obs.observer, c, g, neighbouring.m, neighbouring.alpha))
     eps = eps_sound if accountant != "paper" else eps_paper
     conds = fixed_conditions(network=network, cons=cons, obs=obs, priv=priv, g=g, c=c, eps_sound=eps_sound, eps_paper=eps_paper,
-                             accountant=accountant, eps_star=eps_star if runs == 1 else None, alpha=adjacency.alpha)
+                             accountant=accountant, eps_star=eps_star if runs == 1 else None, alpha=neighbouring.alpha)
     if eps_star is not None and runs > 1:
         conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, accountant))
     accounting = Accounting(epsilon_i=readonly(eps), epsilon_i_tight=readonly(eps_sound), epsilon_i_paper=readonly(eps_paper), mu_i=mu)
     fields = design_fields(gains=gains, schedule=schedule, accounting=accounting, provenance=replace(provenance, notes=tuple(notes)),
-                           m=adjacency.m, alpha=adjacency.alpha, max_onset=adjacency.max_onset, rate_parts=fixed_rate_parts(cons, obs, g))
+                           m=neighbouring.m, alpha=neighbouring.alpha, max_onset=neighbouring.max_onset, rate_parts=fixed_rate_parts(cons, obs, g))
     return Design(system=system, network=network, conditions=conds, **fields)
 
 
@@ -122,7 +122,7 @@ def certified_or_refused(design: Design) -> Design:
 
 
 def build_switching_design(system: System, network: SwitchingNetwork, *, gains: GainPair, certificate: SwitchingConsensus,
-                           privacy: SwitchingPrivacy, schedule: NoiseSchedule, loss: np.ndarray, adjacency: Neighbouring,
+                           privacy: SwitchingPrivacy, schedule: NoiseSchedule, loss: np.ndarray, neighbouring: Neighbouring,
                            provenance: Provenance) -> Design:
     """A switching Design: ``loss`` is the sound loss of one run for every signal (epsilon_i, or a Gaussian design's mu_i).
 
@@ -132,7 +132,7 @@ def build_switching_design(system: System, network: SwitchingNetwork, *, gains: 
     gaussian = isinstance(mechanism, Gaussian)
     mu = readonly(loss) if gaussian else None
     g, c, eps = readonly(schedule.g), readonly(schedule.c), readonly(mechanism.epsilon(loss))
-    conds = switching_conditions(certificate, obs, privacy, g, c, eps, eps_star if runs == 1 else None, adjacency.alpha)
+    conds = switching_conditions(certificate, obs, privacy, g, c, eps, eps_star if runs == 1 else None, neighbouring.alpha)
     if eps_star is not None and runs > 1:
         conds = (*conds, runs_condition(mechanism, eps, mu, runs, eps_star, "sound"))
     notes = provenance.notes
@@ -143,6 +143,6 @@ def build_switching_design(system: System, network: SwitchingNetwork, *, gains: 
     nan = readonly(np.full(g.shape, np.nan))
     accounting = Accounting(epsilon_i=eps, epsilon_i_tight=eps, epsilon_i_paper=nan, mu_i=mu, switching_privacy=privacy)
     fields = design_fields(gains=gains, schedule=replace(schedule, g=g, c=c), accounting=accounting,
-                           provenance=replace(provenance, accountant="sound", notes=tuple(notes)), m=adjacency.m,
-                           alpha=adjacency.alpha, max_onset=adjacency.max_onset, rate_parts=switching_rate_parts(certificate, obs, g))
+                           provenance=replace(provenance, accountant="sound", notes=tuple(notes)), m=neighbouring.m,
+                           alpha=neighbouring.alpha, max_onset=neighbouring.max_onset, rate_parts=switching_rate_parts(certificate, obs, g))
     return Design(system=system, network=network, conditions=conds, **fields)

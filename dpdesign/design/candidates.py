@@ -15,13 +15,14 @@ from dpdesign.budget.accuracy import accuracy_schedule
 from dpdesign.budget.gaussian import gaussian_schedule
 from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, explain
 from dpdesign.design.build import build_design, refusal
-from dpdesign.design.parts import GainPair, NoiseSchedule, Provenance
+from dpdesign.design.parts import GainPair, Provenance
 from dpdesign.design.request import DesignRequest
 from dpdesign.design.result import Design
 from dpdesign.design.search import JointSearch
 from dpdesign.model.agreement import average_amplitude, deviation
 from dpdesign.model.protocol import protocol_pair
 from dpdesign.privacy.dynamics import gain_privacy
+from dpdesign.privacy.neighbouring import schedule_start
 
 __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "certified_candidate", "default_max_rate",
            "gaussian_candidate", "most_accurate"]
@@ -45,12 +46,12 @@ def gaussian_candidate(request: DesignRequest, searches: list[tuple[str, JointSe
     for cand in pairs:
         priv = gain_privacy(system, network, cand.consensus.K, cand.observer)
         try:
-            g, c = gaussian_schedule(priv, request.c, request.eps_star, mechanism.delta, request.adjacency, cand.floor, runs=request.runs)
+            g, c = gaussian_schedule(priv, request.c, request.eps_star, mechanism.delta, request.relation, cand.floor, runs=request.runs)
         except DpdesignError as exc:
             reasons.append(exc)
             continue
         design = build_design(system, network, gains=GainPair(cand.consensus, cand.observer),
-                              schedule=NoiseSchedule(g, c, mechanism, request.runs), adjacency=request.adjacency,
+                              schedule=request.noise_schedule(g, c), neighbouring=request.relation,
                               provenance=Provenance("sound", "auto", request.eps_star, tuple(notes)))
         first = first or design
         if design.certified and (best is None or design.rate < best.rate):
@@ -98,23 +99,25 @@ def default_max_rate(rate: float) -> float:
 
 def most_accurate(request: DesignRequest, search: JointSearch, best: Design, max_rate: float) -> Design:
     """``objective="accuracy"`` with ``method="auto"``: among the search's fastest gain pairs, each on
-    its own accuracy schedule, the certified design whose noise moves the agreement least."""
+    its own accuracy schedule, the certified design whose noise moves the agreement least (the noise
+    counted from the schedule's first noisy step)."""
     system, network, runs = request.system, request.network, request.runs
+    start = schedule_start(request.schedule, request.observer)
     pairs = [(best.consensus, best.observer_gain)] + [(cd.consensus, cd.observer) for cd in search.candidates[1:]]
     chosen, least = None, np.inf
     for cons, obs in pairs[:ACCURACY_CANDIDATES]:
         priv = gain_privacy(system, network, cons.K, obs)
         floor = np.full(network.N, max(cons.radius, obs.radius))
         try:
-            g, c = accuracy_schedule(priv, request.observer, request.eps_star / runs, request.adjacency, floor, system=system,
+            g, c = accuracy_schedule(priv, request.observer, request.eps_star / runs, request.relation, floor, system=system,
                                      coords=obs.coordinates,
-                                     K=cons.K, network=network, max_rate=max_rate)
+                                     K=cons.K, network=network, max_rate=max_rate, start=start)
         except DpdesignError:
             continue
-        design = build_design(system, network, gains=GainPair(cons, obs), schedule=NoiseSchedule(g, c, request.mechanism, runs),
-                              adjacency=request.adjacency, provenance=Provenance(request.accountant, "auto", request.eps_star, best.notes))
+        design = build_design(system, network, gains=GainPair(cons, obs), schedule=request.noise_schedule(g, c),
+                              neighbouring=request.relation, provenance=Provenance(request.accountant, "auto", request.eps_star, best.notes))
         A, B, back = protocol_pair(system, obs.coordinates)
-        _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back)
+        _, dev = deviation(A, B @ design.K, average_amplitude(network, design.c), design.g, back=back, start=start)
         if design.certified and dev < least:
             chosen, least = design, dev
     if chosen is None:
@@ -129,7 +132,7 @@ def certified_candidate(request: DesignRequest, search: JointSearch, notes: list
     first = None
     for cand in search.candidates:
         design = build_design(request.system, request.network, gains=GainPair(cand.consensus, cand.observer),
-                              schedule=NoiseSchedule(cand.g, cand.c, request.mechanism, request.runs), adjacency=request.adjacency,
+                              schedule=request.noise_schedule(cand.g, cand.c), neighbouring=request.relation,
                               provenance=Provenance(request.accountant, "auto", request.eps_star, tuple(notes)))
         if design.certified:
             return design

@@ -31,12 +31,17 @@ class GainPair:
 
 @dataclass(frozen=True, eq=False)
 class NoiseSchedule:
-    """The broadcast noise: ``b_i(k) = c_i g_i^k`` of ``mechanism``, and the runs on the same data its budget covers."""
+    """The broadcast noise: ``b_i(k) = c_i g_i^k`` of ``mechanism``, and the runs on the same data its budget covers.
+
+    ``shape`` is where the noise starts: "private_start" (from the first step a neighbouring
+    pair can move) or "paper" (from k = 0); :meth:`dpdesign.design.result.Design.noise_scale`.
+    """
 
     g: np.ndarray
     c: np.ndarray
     mechanism: Mechanism = LAPLACE
     runs: int = 1
+    shape: str = "private_start"
 
 
 @dataclass(frozen=True)
@@ -64,15 +69,19 @@ class Accounting:
 
 
 def design_fields(*, gains: GainPair, schedule: NoiseSchedule, accounting: Accounting, provenance: Provenance, m: float, alpha: float,
-                  max_onset: int | None, rate_parts: Mapping[str, float]) -> dict[str, Any]:
-    """The Design's own fields from its sub-records, by name (the rate is the largest of its parts)."""
+                  max_onset: int | None, rate_parts: Mapping[str, float], neighbouring: str = "output") -> dict[str, Any]:
+    """The Design's own fields from its sub-records, by name (the rate is the largest of its parts).
+
+    ``neighbouring`` is the privacy relation's kind ("output" or "initial_state"); ``m``,
+    ``alpha`` and ``max_onset`` are its parameters.
+    """
     coords = gains.observer.coordinates
     return {"K": readonly(gains.consensus.K), "L": readonly(gains.observer.L), "T": None if coords is None else readonly(coords.T),
             "consensus": gains.consensus, "observer_gain": gains.observer, "observer": gains.observer.observer,
-            "g": schedule.g, "c": schedule.c, "mechanism": schedule.mechanism, "runs": schedule.runs,
+            "g": schedule.g, "c": schedule.c, "mechanism": schedule.mechanism, "runs": schedule.runs, "schedule": schedule.shape,
             "epsilon_i": accounting.epsilon_i, "epsilon_i_tight": accounting.epsilon_i_tight,
             "epsilon_i_paper": accounting.epsilon_i_paper, "mu_i": accounting.mu_i,
             "switching_privacy": accounting.switching_privacy,
             "accountant": provenance.accountant, "method": provenance.method, "eps_star": provenance.eps_star,
-            "notes": tuple(provenance.notes), "m": m, "alpha": alpha, "max_onset": max_onset,
+            "notes": tuple(provenance.notes), "m": m, "alpha": alpha, "max_onset": max_onset, "neighbouring": neighbouring,
             "rate": max(rate_parts.values()), "rate_parts": rate_parts}

@@ -38,11 +38,12 @@ from dpdesign.design.arguments import (
     switching_runs,
 )
 from dpdesign.design.composition import MAX_RUNS
+from dpdesign.design.parts import NoiseSchedule
 from dpdesign.model.network.graph import Network
 from dpdesign.model.switching import SwitchingNetwork, as_topology
 from dpdesign.model.system import System, as_system
 from dpdesign.privacy.mechanism import Gaussian, Mechanism, as_mechanism
-from dpdesign.privacy.neighbouring import Neighbouring
+from dpdesign.privacy.neighbouring import NEIGHBOURINGS, SCHEDULES, Neighbouring
 
 __all__ = ["DesignRequest", "DirectedGraph", "GivenGains", "ANALYSIS_RULES", "DESIGN_RULES", "OBJECTIVES", "PARAMETER_CONSTRAINTS",
            "SwitchingGraphs", "Topology", "UndirectedGraph", "analysis_request", "design_request", "validate_parameters"]
@@ -122,15 +123,15 @@ class DesignRequest:
     accountant : "sound" or "paper" (the method's own when the user passed None; "tight" is read as "sound").
     mechanism : the broadcast noise.
     runs : runs on the same private data that ``eps_star`` covers.
-    adjacency : the neighbouring relation ``||dy(k)||_1 <= m alpha^k`` (onsets up to ``max_onset``).
+    relation : the output neighbouring relation ``||dy(k)||_1 <= m alpha^k`` (onsets up to ``max_onset``); under
+        ``neighbouring="initial_state"`` its ``m`` is the initial state's l1 radius.
     eps_star : the budget (None: analyze without one).
     T : the reduced-order transform the gains are written in (None: the default, or full order).
     gains : the gains the user keeps.
     c, g : the noise amplitude and decay per agent (None: designed).
     objective, max_rate : what a free c optimises, and the accuracy objective's ceiling on g.
-
-    Privacy-relation options that later extend the request (the kind of neighbouring, the
-    noise schedule's family) sit beside ``adjacency``, as fields of their own.
+    neighbouring : the privacy relation protected: "output" or "initial_state".
+    schedule : where the noise starts: "private_start" or "paper".
     """
 
     system: System
@@ -140,9 +141,8 @@ class DesignRequest:
     accountant: str
     mechanism: Mechanism
     runs: int
-    # the privacy relation and the noise schedule's family: options that choose them (the kind of neighbouring,
-    # the schedule) are fields of their own here, parsed by rows of PARAMETER_CONSTRAINTS
-    adjacency: Neighbouring
+    # the output relation's envelope (m, alpha, onsets); `neighbouring` below names which relation is protected
+    relation: Neighbouring
     eps_star: float | None
     T: np.ndarray | None
     gains: GivenGains
@@ -150,6 +150,12 @@ class DesignRequest:
     g: np.ndarray | None = None
     objective: str = "rate"
     max_rate: float | None = None
+    neighbouring: str = "output"
+    schedule: str = "private_start"
+
+    def noise_schedule(self, g: np.ndarray, c: np.ndarray) -> NoiseSchedule:
+        """The noise schedule ``c_i g_i^k`` of this request's mechanism, runs and schedule shape."""
+        return NoiseSchedule(g, c, self.mechanism, self.runs, self.schedule)
 
     @property
     def network(self) -> Network | SwitchingNetwork:
@@ -157,15 +163,15 @@ class DesignRequest:
 
     @property
     def m(self) -> float:
-        return self.adjacency.m
+        return self.relation.m
 
     @property
     def alpha(self) -> float:
-        return self.adjacency.alpha
+        return self.relation.alpha
 
     @property
     def max_onset(self) -> int | None:
-        return self.adjacency.max_onset
+        return self.relation.max_onset
 
     @cached_property
     def consensus_pair(self) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +222,8 @@ PARAMETER_CONSTRAINTS: Mapping[str, Rule] = {
     "objective": _options(OBJECTIVES),
     "max_rate": _optional(open_unit_interval),
     "runs": _runs,
+    "neighbouring": _options(NEIGHBOURINGS),
+    "schedule": _options(SCHEDULES),
 }
 
 
@@ -309,6 +317,18 @@ def _transform_for_kept_gains(p: dict) -> None:
     require_transform(p["observer"], p["T"], [name for name, v in (("K", p["K"]), ("Lbar", p["L"])) if v is not None])
 
 
+def _initial_state_options(p: dict) -> None:
+    """The initial-state relation has its own sound accountant (no paper's formula) and no onset."""
+    if p["neighbouring"] != "initial_state":
+        return
+    if p["accountant"] == "paper":
+        raise DpdesignInputError(explain("accountant", "'sound' with neighbouring='initial_state'", "'paper'",
+                                         "The paper's formulas price output sequences; use accountant='sound' (or None)."))
+    if p["max_onset"]:
+        raise DpdesignInputError(explain("max_onset", "None with neighbouring='initial_state'", repr(p["max_onset"]),
+                                         "The initial state is fixed at k = 0 and has no onset; drop max_onset."))
+
+
 def _mechanism(p: dict) -> None:
     """``noise`` and ``delta`` become one Mechanism."""
     p["mechanism"] = as_mechanism(p.pop("noise"), p.pop("delta"))
@@ -316,13 +336,13 @@ def _mechanism(p: dict) -> None:
 
 #: The rules over several arguments, in the order design_gains applies them (after PARAMETER_CONSTRAINTS).
 DESIGN_RULES: tuple[Callable[[dict], None], ...] = (
-    _default_accountant, _onset_needs_sound, _transform_needs_reduced, _budget_required, _transform_for_kept_gains,
+    _default_accountant, _initial_state_options, _onset_needs_sound, _transform_needs_reduced, _budget_required, _transform_for_kept_gains,
     _objective_options, _mechanism, _gaussian_needs_sound, _gaussian_needs_rate, _switching_runs, _paper_has_no_onsets,
     _switching_method)
 
 #: The same for analyze (gains and noise given: no objective, no method of its own).
 ANALYSIS_RULES: tuple[Callable[[dict], None], ...] = (
-    _default_accountant, _onset_needs_sound, _transform_needs_reduced, _mechanism, _gaussian_needs_sound, _switching_accountant,
+    _default_accountant, _initial_state_options, _onset_needs_sound, _transform_needs_reduced, _mechanism, _gaussian_needs_sound, _switching_accountant,
     _switching_runs)
 
 
@@ -336,7 +356,7 @@ def _model(A: Any, B: Any, C: Any, graph: Any) -> tuple[System, Topology]:
     return system, _topology(as_topology(graph))
 
 
-def _adjacency(p: dict) -> Neighbouring:
+def _relation(p: dict) -> Neighbouring:
     """The neighbouring relation of the request (the output envelope ``m alpha^k``, onsets up to ``max_onset``)."""
     return Neighbouring(m=p["m"], alpha=p["alpha"], max_onset=p["max_onset"])
 
@@ -355,8 +375,9 @@ def design_request(A: Any, B: Any, C: Any, graph: Any, eps_star: Any, **options:
     L = None if p["L"] is None else as_matrix("L", p["L"], rows=l_shape[0], cols=l_shape[1])
     K = None if p["K"] is None else as_matrix("K", p["K"], rows=k_shape[0], cols=k_shape[1])
     return DesignRequest(system=system, topology=topology, observer=p["observer"], method=method, accountant=p["accountant"],
-                         mechanism=p["mechanism"], runs=p["runs"], adjacency=_adjacency(p), eps_star=p["eps_star"], T=p["T"],
-                         gains=GivenGains(K=K, L=L, poles=p["poles"]), c=c, objective=p["objective"], max_rate=p["max_rate"])
+                         mechanism=p["mechanism"], runs=p["runs"], relation=_relation(p), eps_star=p["eps_star"], T=p["T"],
+                         gains=GivenGains(K=K, L=L, poles=p["poles"]), c=c, objective=p["objective"], max_rate=p["max_rate"],
+                         neighbouring=p["neighbouring"], schedule=p["schedule"])
 
 
 def analysis_request(A: Any, B: Any, C: Any, graph: Any, **options: Any) -> DesignRequest:
@@ -376,5 +397,6 @@ def analysis_request(A: Any, B: Any, C: Any, graph: Any, **options: Any) -> Desi
     g = per_agent("g", p["g"], N, check=open_unit_interval)
     c = per_agent("c", p["c"], N)
     return DesignRequest(system=system, topology=topology, observer=p["observer"], method="given", accountant=p["accountant"],
-                         mechanism=p["mechanism"], runs=p["runs"], adjacency=_adjacency(p), eps_star=p["eps_star"], T=p["T"],
-                         gains=GivenGains(K=K, L=L, lyapunov=P), c=c, g=g)
+                         mechanism=p["mechanism"], runs=p["runs"], relation=_relation(p), eps_star=p["eps_star"], T=p["T"],
+                         gains=GivenGains(K=K, L=L, lyapunov=P), c=c, g=g, neighbouring=p["neighbouring"],
+                         schedule=p["schedule"])
