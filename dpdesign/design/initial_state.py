@@ -31,6 +31,7 @@ from dpdesign.core.validation import as_matrix, per_agent, readonly
 from dpdesign.design.arguments import consensus_pair, gain_shapes
 from dpdesign.design.build import runs_condition
 from dpdesign.design.candidates import default_max_rate
+from dpdesign.design.conditions import _region_name as region_name
 from dpdesign.design.conditions import fixed_rate_parts
 from dpdesign.design.result import EPS_SLACK, Condition, Design, condition
 from dpdesign.design.search import privacy_aware_search
@@ -59,11 +60,12 @@ def initial_state_conditions(network, cons, obs, radius: np.ndarray, g: np.ndarr
         condition("observer: rho(A - LC)" if full else "observer: rho(A11 - Lbar A21)", obs.radius, 1.0, cite("Theorem", 1)),
         condition("consensus: rho(I (x) A - Lambda (x) BK)", cons.radius, 1.0, cite("Theorem", 1)),
     ]
+    where = region_name(network)
     if cons.lyapunov is not None:
-        conds.append(condition("consensus certificate: Lyapunov radius on [lambda_2, lambda_N]", cons.certified_radius, 1.0,
+        conds.append(condition(f"consensus certificate: Lyapunov radius on {where}", cons.certified_radius, 1.0,
                                "Lyapunov (convex in lambda)"))
     elif not network.spectrum_exact:
-        conds.append(condition("consensus certificate on [lambda_2, lambda_N]: none (not proven)", float("inf"), 1.0,
+        conds.append(condition(f"consensus certificate on {where}: none (not proven)", float("inf"), 1.0,
                                "Lyapunov (convex in lambda)"))
     conds += [
         condition("noise decays: max g_i", float(np.max(g)), 1.0, cite("Corollary", 1)),

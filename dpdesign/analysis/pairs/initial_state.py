@@ -100,7 +100,10 @@ def _losses(design, agent: int, V: np.ndarray, steps: int | None) -> tuple[np.nd
     H = 256 if steps is None else int(steps)
     gaussian = design.noise == "gaussian"
     while True:
-        shifts, left = initial_state_shifts(design, agent, V, H)
+        with np.errstate(over="ignore", invalid="ignore"):  # g_i <= rho(Phi_i): the scaled replay diverges, the loss is inf
+            shifts, left = initial_state_shifts(design, agent, V, H)
+        if not np.all(np.isfinite(shifts)):
+            return np.full(V.shape[0], np.inf), np.arange(H) >= design.noise_start, H, float("inf")
         # b(k) = c g^k from the schedule's first noisy step on (Design.noise_scale; its far values underflow to 0,
         # so the mask is the schedule's start): the scaled shift over c is the term; a moved noiseless step leaks without bound
         per = (shifts**2).sum(axis=2) if gaussian else np.abs(shifts).sum(axis=2)  # (H, rows)
