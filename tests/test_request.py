@@ -144,3 +144,24 @@ def test_a_record_written_with_the_old_accountant_name_loads_as_sound():
     assert loaded.accountant == "sound" and loaded.certified
     np.testing.assert_array_equal(loaded.epsilon_i, d.epsilon_i)
     assert dp.load_design(record).to_dict() == record
+
+
+def test_no_call_in_the_design_layer_passes_ten_or_more_arguments_by_position():
+    """A swapped argument in a long positional call is a silent wrong design: the design layer calls by keyword."""
+    import ast
+    import pathlib
+
+    root = pathlib.Path(dp.__file__).parent / "design"
+    long_calls = []
+    for path in sorted(root.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and len(node.args) >= 10:
+                long_calls.append(f"{path.name}:{node.lineno} {ast.unparse(node.func)}")
+    assert long_calls == []
+
+
+def test_a_design_is_built_by_keyword_only():
+    d = dp.design_gains(EX.A, EX.B, EX.C, EX.graph, 5.0, c=1.2, m=EX.m, alpha=EX.alpha, method="riccati")
+    fields = [getattr(d, f.name) for f in dataclasses.fields(d) if f.init]
+    with pytest.raises(TypeError):
+        type(d)(*fields)
