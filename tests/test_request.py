@@ -34,7 +34,7 @@ def _request(graph=EX.graph, **changes) -> DesignRequest:
 def test_the_request_is_frozen_and_typed():
     r = _request(noise="gaussian", delta=1e-6)
     assert r.mechanism == Gaussian(1e-6) and r.accountant == "sound" and isinstance(r.topology, UndirectedGraph)
-    assert r.adjacency.m == EX.m and r.adjacency.alpha == EX.alpha and r.c.shape == (10,)
+    assert r.relation.m == EX.m and r.relation.alpha == EX.alpha and r.neighbouring == "output" and r.c.shape == (10,)
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.method = "auto"
 

@@ -131,12 +131,14 @@ def design_initial_state(system, network, pairs, c_arr, eps_star, m, alpha, meth
         if cons.radius >= 1 or obs.radius >= 1:
             continue
         try:
-            g, c = _schedule_for(system, network, cons, obs, c_arr, eps_star, m, mechanism, runs, schedule)
+            g, c = _schedule_for(system, network, cons=cons, obs=obs, c_arr=c_arr, eps_star=eps_star, m=m, mechanism=mechanism,
+                                 runs=runs, schedule=schedule)
         except DpdesignError as exc:
             reasons.append(f"{label}: {exc}")
             continue
-        design = build_initial_state_design(system, network, cons, obs, g, c, m, alpha, method, eps_star,
-                                            (*notes, f"initial-state pricing of {len(pairs)} gain pair(s); kept: {label}"),
+        design = build_initial_state_design(system, network, cons=cons, obs=obs, g=g, c=c, m=m, alpha=alpha, method=method,
+                                            eps_star=eps_star,
+                                            notes=(*notes, f"initial-state pricing of {len(pairs)} gain pair(s); kept: {label}"),
                                             mechanism=mechanism, runs=runs, schedule=schedule)
         if design.certified and (best is None or design.rate < best.rate):
             best = design
@@ -163,8 +165,9 @@ def analyze_initial_state(request: DesignRequest) -> Design:
     obs = observer_gain(request.system, observer=request.observer, L=request.gains.L, T=request.T)
     Ac, Bc = request.consensus_pair
     cons = given_consensus_gain(Ac, Bc, request.gains.K, network, request.gains.lyapunov)
-    return build_initial_state_design(request.system, network, cons, obs, request.g, request.c, request.m, request.alpha, "given",
-                                      request.eps_star, mechanism=request.mechanism, runs=request.runs, schedule=request.schedule)
+    return build_initial_state_design(request.system, network, cons=cons, obs=obs, g=request.g, c=request.c, m=request.m,
+                                      alpha=request.alpha, method="given", eps_star=request.eps_star,
+                                      mechanism=request.mechanism, runs=request.runs, schedule=request.schedule)
 
 
 def design_gains_initial_state(request: DesignRequest) -> Design:
@@ -215,8 +218,9 @@ def design_gains_initial_state(request: DesignRequest) -> Design:
     if request.objective != "accuracy" or c_arr is not None:  # with c given both objectives coincide
         return fastest
     ceiling = default_max_rate(fastest.rate) if request.max_rate is None else request.max_rate
-    return most_accurate_initial_state(system, network, pairs, eps_star / runs, m, alpha, observer, method, fastest, ceiling,
-                                       runs=runs, schedule=schedule)
+    return most_accurate_initial_state(system, network, pairs=pairs, eps_run=eps_star / runs, m=m, alpha=alpha,
+                                       observer=observer, method=method, fastest=fastest, max_rate=ceiling, runs=runs,
+                                       schedule=schedule)
 
 
 def most_accurate_initial_state(system, network, pairs, eps_run: float, m, alpha, observer, method, fastest: Design,
@@ -233,8 +237,9 @@ def most_accurate_initial_state(system, network, pairs, eps_run: float, m, alpha
         _, phi = unit_deviation(A, B @ cons.K, back=back, start=start)
         floor = np.full(network.N, max(cons.radius, obs.radius))
         g, c = initial_state_accuracy_schedule(dyn, idx, eps_run, m, floor, phi, start=start, max_rate=max_rate)
-        design = build_initial_state_design(system, network, cons, obs, g, c, m, alpha, method, eps_run * runs,
-                                            (f"accuracy objective (initial state): kept {label}, max_rate {max_rate:.4g}",),
+        design = build_initial_state_design(system, network, cons=cons, obs=obs, g=g, c=c, m=m, alpha=alpha, method=method,
+                                            eps_star=eps_run * runs,
+                                            notes=(f"accuracy objective (initial state): kept {label}, max_rate {max_rate:.4g}",),
                                             runs=runs, schedule=schedule)
         dev = _deviation(design, start)
         if design.certified and dev < least:

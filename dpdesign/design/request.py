@@ -209,6 +209,10 @@ def _runs(name: str, value: Any) -> int:
     return integer(name, value, minimum=1, maximum=MAX_RUNS, fix="Pass the number of runs on the same data, e.g. runs=10.")
 
 
+#: The privacy relation and the schedule shape when a caller names neither (the public doors always pass both).
+RELATION_DEFAULTS: Mapping[str, str] = {"neighbouring": NEIGHBOURINGS[0], "schedule": SCHEDULES[0]}
+
+
 #: One rule per scalar argument, applied in this order (the first bad argument is the one reported).
 #: ``method`` is "given" for analyze (its own value, not a user's choice).
 PARAMETER_CONSTRAINTS: Mapping[str, Rule] = {
@@ -366,7 +370,7 @@ def design_request(A: Any, B: Any, C: Any, graph: Any, eps_star: Any, **options:
     A, B, C, graph, eps_star = split_model(A, B, C, graph, eps_star)
     method = choice("method", options["method"], METHODS)  # first: the method decides the accountant's default
     system, topology = _model(A, B, C, graph)
-    p = validate_parameters({**options, "method": method, "eps_star": eps_star, "topology": topology})
+    p = validate_parameters({**RELATION_DEFAULTS, **options, "method": method, "eps_star": eps_star, "topology": topology})
     for rule in DESIGN_RULES:
         rule(p)
     N = topology.network.N
@@ -384,7 +388,7 @@ def analysis_request(A: Any, B: Any, C: Any, graph: Any, **options: Any) -> Desi
     """The request of one :func:`~dpdesign.design.api.analyze` call: gains and noise the user already has."""
     A, B, C, graph, _ = split_model(A, B, C, graph)
     system, topology = _model(A, B, C, graph)
-    p = validate_parameters({**options, "method": "given", "topology": topology})
+    p = validate_parameters({**RELATION_DEFAULTS, **options, "method": "given", "topology": topology})
     for rule in ANALYSIS_RULES:
         rule(p)
     require_transform(p["observer"], p["T"], ["K", "Lbar"])
