@@ -142,6 +142,9 @@ def _example2(args: argparse.Namespace) -> int:
 
 def _fleet_design(args: argparse.Namespace):
     """The design to deploy: a saved ``Design.to_dict()`` record (--design) or a paper example with its own gains."""
+    if args.design is not None and args.example is not None:  # enforced whatever the values (argparse lets defaults through)
+        raise DpdesignInputError(explain("--example, --design", "one of them", f"--example {args.example} and --design {args.design}",
+                                         "Pass --design FILE.json for your design, or --example 1|2 for a paper example."))
     if args.design:
         import json
 
@@ -157,7 +160,7 @@ def _fleet_design(args: argparse.Namespace):
     from dpdesign.design.api import analyze
     from dpdesign.examples import example1, example2
 
-    ex = example1() if args.example == "1" else example2()
+    ex = example1() if args.example in (None, "1") else example2()
     extra = {"observer": "reduced", "T": ex.T} if ex.observer == "reduced" else {}
     return analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha, **extra)
 
@@ -170,23 +173,72 @@ def _fleet(args: argparse.Namespace) -> int:
 
     writable_path("--output", args.output)
     design = _fleet_design(args)
-    run = run_fleet(design, args.steps, transport=args.transport, noise=args.noise, rng=args.seed, timeout=args.timeout)
+    if not design.certified and not args.allow_uncertified:
+        from dpdesign.runtime.program import check_certified
+
+        check_certified(design.failing, False, "--allow-uncertified")
+    run = run_fleet(design, args.steps, transport=args.transport, noise=args.noise, rng=args.seed, timeout=args.timeout,
+                    allow_uncertified=args.allow_uncertified)
     cons = run.consensus
-    print(f"dpdesign fleet: {design.network.N} agents, {args.steps} steps, transport {run.transport}, noise {run.noise}")
+    banner = "" if run.certified else " [NOT CERTIFIED]"
+    if not run.certified:
+        print(f"dpdesign fleet: NOT CERTIFIED: the design fails {'; '.join(run.failing)}; nothing below is a guarantee")
+    print(f"dpdesign fleet: {design.network.N} agents, {args.steps} steps, transport {run.transport}, noise {run.noise}{banner}")
+    print(f"  mechanism: {run.mechanism}")
     print(f"  consensus error sum_i ||x_i - mean x||^2: {cons[0]:.4g} at step 0, {cons[run.horizon]:.4g} at the horizon "
           f"(step {run.horizon}), {cons[-1]:.4g} at step {args.steps}")
-    if run.noise == "secure":
-        print(f"  deployed epsilon = {run.epsilon:.6g} (the design's {float(np.max(run.design_epsilon_i)):.6g} plus the grid's "
-              f"charge, at most {float(np.max(run.charge_i / run.design_epsilon_i)):.3%} of it)")
+    if not run.certified:
+        print(f"  deployed epsilon = inf: the design is NOT CERTIFIED (it claims {float(np.max(run.design_epsilon_i)):.6g})")
+    elif run.noise == "secure":
+        print(f"  deployed epsilon = {run.epsilon:.6g} (the design's {float(np.max(run.design_epsilon_i)):.6g} with the grid's "
+              f"charge in, at most {float(np.max(run.charge_i / run.design_epsilon_i)):.3%} of it)")
     else:
         print(f"  deployed epsilon = inf: simulation noise is a seeded, replayable stream (the design claims "
               f"{float(np.max(run.design_epsilon_i)):.6g}; deploy with --noise secure)")
-    print(f"  certified steps: {run.certified_steps} of {args.steps}; links down: {len(run.missing)}; dead agents: {list(run.dead)}")
+    print(f"  certified steps: {run.certified_steps} of {args.steps}; links down: {len(run.missing)}; dead agents: {list(run.dead)}"
+          f"; messages refused: {len(run.rejected)}{banner}")
     _write("--output", args.output, lambda path: np.savez(
         path, x=run.x, xhat=run.xhat, theta=run.theta, epsilon_i=run.epsilon_i, design_epsilon_i=run.design_epsilon_i,
-        charge_i=run.charge_i, horizon=run.horizon, certified_steps=run.certified_steps, consensus=cons))
-    print(f"run written: {args.output}")
+        charge_i=run.charge_i, horizon=run.horizon, certified_steps=run.certified_steps, consensus=cons,
+        certified=run.certified, mechanism=run.mechanism, failing=np.array(run.failing, dtype=str)))
+    print(f"run written: {args.output}{banner}")
     return 0
+
+
+def _agent(args: argparse.Namespace) -> int:
+    from dpdesign.runtime.program import AgentOptions, agent_program
+
+    fields = AgentOptions.__dataclass_fields__
+    return agent_program(AgentOptions(**{k: v for k, v in vars(args).items() if k in fields}))
+
+
+def _add_agent_parser(sub: argparse._SubParsersAction) -> None:
+    ag = sub.add_parser("agent", help="run one agent of a fleet on this host, talking ZeroMQ to the agents listed in PEERS",
+                        description="Run agent --id of a design on this host: it binds its endpoint of PEERS, says hello to every "
+                                    "other agent, then runs --steps steps with its plant (CurveZMQ members only when PEERS lists "
+                                    "keys). See docs/deploying.rst for a two-machine deployment.")
+    ag.add_argument("--design", required=True, metavar="D.json", help="the design (json.dump(design.to_dict(), f)), re-certified here")
+    ag.add_argument("--id", required=True, type=seed_int, help="this agent's id, 0..N-1")
+    ag.add_argument("--peers", required=True, metavar="PEERS.json", help="every agent's endpoint tcp://host:port and public key")
+    ag.add_argument("--key", metavar="FILE", help="this agent's secret key file (agent-I.key_secret of make_keys), for CURVE")
+    ag.add_argument("--plaintext", action="store_true", help="allow PEERS without keys off loopback (a trusted network only)")
+    ag.add_argument("--steps", type=positive_int, default=50, help="number of steps >= 1 (default 50)")
+    ag.add_argument("--noise", choices=("secure", "simulation"), default="secure",
+                    help="secure (default: OpenDP, operating-system entropy) or simulation (replayable, needs --entropy)")
+    ag.add_argument("--entropy", type=seed_int, default=None, help="the simulation noise's entropy (rehearsals)")
+    ag.add_argument("--x0", metavar="JSON", help="initial state of the simulated linear plant, e.g. '[0.5, -1]'")
+    ag.add_argument("--plant", metavar="FILE.pkl", help="a pickled plant object (measure, apply, state) instead of --x0")
+    ag.add_argument("--timeout", type=positive_float, default=1.0, help="seconds per step before a link is down (default 1)")
+    ag.add_argument("--start-timeout", type=positive_float, default=60.0, help="seconds to hear every other agent (default 60)")
+    ag.add_argument("--fraction", type=probability, default=1e-3, help="secure noise: the grid's most relative charge (default 1e-3)")
+    ag.add_argument("--bound", type=positive_float, default=2.0**20, help="secure noise: public bound on the estimates (default 2^20)")
+    ag.add_argument("--output", metavar="FILE.npz", help="write this agent's trace")
+    ag.add_argument("--allow-uncertified", action="store_true", help="run an uncertified design (every line says NOT CERTIFIED)")
+    ag.add_argument("--report", metavar="ENDPOINT", help=argparse.SUPPRESS)  # run_fleet's coordinator
+    ag.add_argument("--parent", type=seed_int, help=argparse.SUPPRESS)  # stop when this process is gone
+    ag.add_argument("--faults", metavar="JSON", help=argparse.SUPPRESS)  # staged faults of a rehearsal
+    ag.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    ag.set_defaults(func=_agent)
 
 
 def _load_system(args: argparse.Namespace):
@@ -452,11 +504,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="each budget holds over this many runs on the same data (default 1; Laplace R epsilon, Gaussian mu sqrt(R))")
     tr.set_defaults(func=_tradeoff)
     fl = sub.add_parser("fleet", help="run a design's agents over a transport and report consensus and the deployed epsilon",
-                        description="Run one agent per node of a design (in process or one process each over ZeroMQ on "
-                                    "127.0.0.1); print the consensus error and the deployed epsilon; write the run (.npz).")
-    which = fl.add_mutually_exclusive_group()
-    which.add_argument("--example", choices=("1", "2"), default="1", help="the paper's Example 1 (default) or 2, with its own gains")
-    which.add_argument("--design", metavar="FILE.json", help="a design saved with json.dump(design.to_dict(), f)")
+                        description="Run one agent per node of a design (in process, or one dpdesign agent program each over "
+                                    "ZeroMQ on loopback); print the consensus error and the deployed epsilon; write the run (.npz).")
+    # checked in the handler, not by an argparse group: a group lets "--example 1" through when it equals the default
+    fl.add_argument("--example", choices=("1", "2"), default=None, help="the paper's Example 1 (default) or 2, with its own gains")
+    fl.add_argument("--design", metavar="FILE.json", help="a design saved with json.dump(design.to_dict(), f) (not with --example)")
     fl.add_argument("--steps", type=positive_int, default=50, help="number of steps >= 1 (default 50)")
     fl.add_argument("--transport", choices=("inproc", "zmq"), default="inproc", help="inproc (default) or zmq (one process per agent)")
     fl.add_argument("--noise", choices=("simulation", "secure"), default="simulation",
@@ -464,7 +516,10 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the initial states (and the simulation noise)")
     fl.add_argument("--timeout", type=positive_float, default=10.0, help="seconds per step over ZeroMQ before a link is down (default 10)")
     fl.add_argument("--output", metavar="FILE.npz", default="fleet-run.npz", help="where to write the run (default fleet-run.npz)")
+    fl.add_argument("--allow-uncertified", action="store_true",
+                    help="run a design that is not certified (refused otherwise); every line then says NOT CERTIFIED")
     fl.set_defaults(func=_fleet)
+    _add_agent_parser(sub)
     from dpdesign.bench import add_bench_parser
 
     add_bench_parser(sub)

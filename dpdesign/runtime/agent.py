@@ -15,6 +15,12 @@ step: the agent couples over the links it heard, with the degree they sum to (a 
 Laplacian of the graph that was up), and :meth:`Agent.control` records which in-neighbours
 were missing, since privacy and consensus are certified only for the design's graph.
 
+Every input is checked at the door: measurements are real, finite and of the output's
+length; ``heard`` is a mapping; a neighbour's message is accepted only if it is a real,
+finite array of the broadcast's shape (:func:`check_message`), otherwise it is refused,
+recorded in :attr:`Agent.rejected` and its link is down for the step; ``control`` is called
+once per step.
+
 References
 ----------
 Zong et al., eqs. (3), (4), (6), (24), (25).
@@ -28,13 +34,38 @@ from typing import Any
 import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
-from dpdesign.core.validation import integer
-from dpdesign.design.result import check_design
-from dpdesign.model.protocol import control, estimate, observer_step, protocol_matrices
-from dpdesign.model.switching import SwitchingNetwork
-from dpdesign.runtime.noise import Schedule, SecureNoise, SimulationNoise
+from dpdesign.core.validation import describe, integer
+from dpdesign.model.protocol import control, estimate, observer_step
+from dpdesign.runtime.noise import SecureNoise, SimulationNoise, deployed_epsilon
+from dpdesign.runtime.spec import FleetSpec
 
-__all__ = ["Agent"]
+__all__ = ["Agent", "check_message"]
+
+
+def check_message(value: Any, n: int) -> tuple[np.ndarray | None, str]:
+    """A neighbour's broadcast as a real, finite (n,) float array, or None and why it is refused.
+
+    The one acceptance rule of every transport: a message that is not exactly a broadcast
+    (a string, a mapping, None, complex or non-finite numbers, another shape) is refused and
+    its link is down for the step, never passed into the control law.
+    """
+    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.shape == (n,):
+        arr = value
+    elif value is None or isinstance(value, (str, bytes, Mapping, bool, np.bool_)):
+        return None, f"not a broadcast: {describe(value)}"
+    else:
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):
+            return None, f"not an array: {describe(value)}"
+        if arr.dtype.kind not in "iuf":
+            return None, f"not real numbers: {describe(value)}"
+        if arr.shape != (n,):
+            return None, f"shape {arr.shape}, the broadcast's is ({n},)"
+        arr = arr.astype(float)
+    if not np.all(np.isfinite(arr)):
+        return None, "non-finite entries"
+    return arr, ""
 
 
 class Agent:
@@ -42,8 +73,9 @@ class Agent:
 
     Parameters
     ----------
-    design : Design
-        A design on one fixed graph (undirected or directed).
+    design : Design or FleetSpec
+        A design on one fixed graph (undirected or directed), or its
+        :class:`~dpdesign.runtime.spec.FleetSpec`.
     i : int
         The agent's index, 0 <= i < N.
     noise : SimulationNoise or SecureNoise
@@ -57,9 +89,9 @@ class Agent:
     weights : (len(in_neighbours),) the weights ``a_ij`` of those links.
     degree : its in-degree ``d_i`` in the design's graph.
     horizon : the step from which it broadcasts nothing (None: never stops).
-    epsilon_i : its deployed epsilon: the design's plus the grid's charge for secure noise,
-        infinite for the replayable simulation noise.
+    charge : what the secure noise's grid adds: to epsilon_i (Laplace) or to mu_i (Gaussian).
     missing : one ``(k, (j, ...))`` per step in which links from in-neighbours were down.
+    rejected : one ``(k, j, reason)`` per message refused at the door.
 
     Examples
     --------
@@ -78,45 +110,50 @@ class Agent:
     """
 
     def __init__(self, design: Any, i: int, *, noise: SimulationNoise | SecureNoise):
-        check_design(design)
-        network = design.network
-        if isinstance(network, SwitchingNetwork):
-            raise DpdesignInputError(explain("design", "a design on one fixed graph", "a switching design",
-                                             "Deploy a design of design_gains on one graph; switching fleets are not run by the runtime."))
-        N = network.N
+        spec = design if isinstance(design, FleetSpec) else FleetSpec.from_design(design)
+        N = spec.N
+        self.spec = spec
         self.i = integer("i", i, minimum=0, maximum=N - 1, fix=f"Pass an agent index in 0..{N - 1}.")
         if not isinstance(noise, (SimulationNoise, SecureNoise)):
             raise DpdesignInputError(explain("noise", "SimulationNoise(entropy) or SecureNoise(steps)", type(noise).__name__,
                                              "Pass noise=SecureNoise(steps) to deploy."))
-        self.P = protocol_matrices(design)
-        adj = network.adjacency
-        lo, hi = int(adj.indptr[self.i]), int(adj.indptr[self.i + 1])
-        order = np.argsort(adj.indices[lo:hi], kind="stable")
-        self.in_neighbours = tuple(int(j) for j in adj.indices[lo:hi][order])
-        self.weights = np.asarray(adj.data[lo:hi], float)[order]
-        self.degree = float(network.degrees[self.i])
-        n = self.P.A.shape[0]
-        schedule = Schedule(self.i, N, n, np.asarray(design.c, float), np.asarray(design.g, float),
-                            np.asarray(design.epsilon_i, float))
-        self._sampler = noise.for_agent(schedule)
+        self.P = spec.P
+        self.in_neighbours = spec.in_neighbours[self.i]
+        self.weights = spec.weights[self.i]
+        self.degree = float(spec.degrees[self.i])
+        self._sampler = noise.for_agent(spec.schedule(self.i), self.P)
         self.horizon = self._sampler.horizon
-        design_eps = float(design.epsilon_i[self.i])
-        self.epsilon_i = design_eps + self._sampler.charge if self._sampler.certified else float("inf")
+        self.charge = float(self._sampler.charge)
         self.k = 0
         self.missing: list[tuple[int, tuple[int, ...]]] = []
+        self.rejected: list[tuple[int, int, str]] = []
         self._x1hat = np.zeros(self.P.p)
         self._y: np.ndarray | None = None
         self._theta: np.ndarray | None = None
         self._u: np.ndarray | None = None
 
+    @property
+    def certified_noise(self) -> bool:
+        """True for secure noise (its epsilon_i is a deployed guarantee), False for the replayable simulation noise."""
+        return bool(self._sampler.certified)
+
+    @property
+    def epsilon_i(self) -> float:
+        """Its deployed epsilon: the design's with the grid's charge in (secure noise), infinite for simulation noise."""
+        if not self._sampler.certified:
+            return float("inf")
+        s = self.spec
+        mu = None if s.mu_i is None else s.mu_i[self.i:self.i + 1]
+        return float(deployed_epsilon(s.noise, s.epsilon_i[self.i:self.i + 1], mu, s.delta, np.array([self.charge]))[0])
+
     # -- the three events of a step -------------------------------------------------------------
 
     def start(self, y0: Any) -> None:
         """Begin at step 0 with the measurement ``y_i(0)``; the observer starts at zero (as in simulate)."""
-        self._y = self._measurement(y0)
+        self._y = self._measurement("y0", y0)
         self.k, self._x1hat = 0, np.zeros(self.P.p)
         self._theta = self._u = None
-        self.missing = []
+        self.missing, self.rejected = [], []
 
     @property
     def xhat(self) -> np.ndarray:
@@ -141,23 +178,36 @@ class Agent:
     def control(self, heard: Mapping[int, Any]) -> np.ndarray:
         """``u_i(k)`` from the broadcasts heard this step, ``{j: theta_j(k)}`` (non-neighbours are ignored).
 
-        Links that delivered nothing are down for this step: the coupling is
-        ``sum_{j heard} a_ij (theta_j - xhat_i)``.  Past the horizon the input is zero.
+        Links that delivered nothing, or a message refused by :func:`check_message`, are down
+        for this step: the coupling is ``sum_{j heard} a_ij (theta_j - xhat_i)``.  Past the
+        horizon the input is zero.  Once per step: a second call raises.
         """
         self._started()
+        if self._u is not None:
+            raise DpdesignInputError(explain("control", "one call per step", f"a second call at step {self.k}",
+                                             "Call broadcast(), then control(heard) once, then advance(y)."))
+        if not isinstance(heard, Mapping):
+            raise DpdesignInputError(explain("heard", "a mapping {j: theta_j(k)} of the broadcasts heard", describe(heard),
+                                             "Pass a dict from in-neighbour index to its broadcast (an empty dict if none)."))
         r = self.P.K.shape[0]
         if not self.broadcasting:
             self._u = np.zeros(r)
             return self._u.copy()
         xhat = self.xhat
-        got = [t for t, j in enumerate(self.in_neighbours) if j in heard and heard[j] is not None]
+        got, thetas = [], []
+        for t, j in enumerate(self.in_neighbours):
+            if j not in heard:
+                continue
+            theta, why = check_message(heard[j], xhat.shape[0])
+            if theta is None:
+                self.rejected.append((self.k, j, why))
+                continue
+            got.append(t)
+            thetas.append(theta)
         if len(got) < len(self.in_neighbours):
-            self.missing.append((self.k, tuple(j for t, j in enumerate(self.in_neighbours) if t not in set(got))))
-        if got:
-            thetas = np.stack([np.asarray(heard[self.in_neighbours[t]], float).reshape(xhat.shape) for t in got])
-            coupling = self.weights[got] @ thetas
-        else:
-            coupling = np.zeros_like(xhat)
+            have = set(got)
+            self.missing.append((self.k, tuple(j for t, j in enumerate(self.in_neighbours) if t not in have)))
+        coupling = self.weights[got] @ np.stack(thetas) if got else np.zeros_like(xhat)
         degree = self.degree if len(got) == len(self.in_neighbours) else float(np.sum(self.weights[got]))
         coupling = coupling - degree * xhat
         self._u = control(self.P, coupling)
@@ -169,7 +219,7 @@ class Agent:
         if self._u is None:
             raise DpdesignInputError(explain("advance", "control(heard) called first in each step", "no input yet this step",
                                              "Call broadcast(), then control(heard), then advance(y) once per step."))
-        y_next = self._measurement(y_next)
+        y_next = self._measurement("y", y_next)
         self._x1hat = observer_step(self.P, self._x1hat, self._y, y_next, self._u)
         self._y, self.k = y_next, self.k + 1
         self._theta = self._u = None
@@ -181,10 +231,16 @@ class Agent:
             raise DpdesignInputError(explain("agent", "start(y0) called before the first step", "an agent not started",
                                              "Call agent.start(y0) with the first measurement."))
 
-    def _measurement(self, y: Any) -> np.ndarray:
+    def _measurement(self, name: str, y: Any) -> np.ndarray:
         q = self.P.C.shape[0]
-        arr = np.asarray(y, dtype=float).reshape(-1)
-        if arr.shape != (q,) or not np.all(np.isfinite(arr)):
-            raise DpdesignInputError(explain("y", f"a finite measurement of {q} entries", f"{np.asarray(y).shape}",
+        if isinstance(y, (list, tuple, np.ndarray)):
+            try:  # a measurement may come as a column or row; its entries are what count
+                flat = np.asarray(y)
+                y = flat.reshape(-1) if flat.dtype.kind in "iuf" else flat
+            except (TypeError, ValueError):
+                pass  # a ragged nest: check_message names it
+        arr, why = check_message(y, q)
+        if arr is None:
+            raise DpdesignInputError(explain(name, f"a real, finite measurement of {q} entries (y = C x)", why,
                                              f"Pass the plant's output y = C x, {q} numbers."))
         return arr

@@ -1,54 +1,86 @@
 """The noise an agent adds to its broadcast: the simulator's stream, or secure noise that keeps the certificate.
 
-:class:`SimulationNoise` draws the variates :func:`dpdesign.simulate` draws for trial 0, so a
-fleet reproduces a simulation to rounding.  It is a seeded pseudo-random stream (anyone with
-the seed replays the noise) and a textbook floating-point sampler, whose pattern of
-representable outputs leaks (Mironov, CCS 2012): a run with it has no deployed privacy
-guarantee, and :attr:`~dpdesign.runtime.fleet.FleetRun.epsilon_i` says so (infinite).
+One schedule.  Agent i's noise at step k has scale ``b_i(k) = c_i g_i^k`` (eq. (3)): the
+Laplace scale, or the Gaussian standard deviation of a design with ``noise="gaussian"``.
+:func:`noise_scale` is the one place the runtime computes it.
 
-:class:`SecureNoise` samples with OpenDP's Laplace mechanism, which draws from the
-operating system's entropy (nothing to seed, nothing to replay) and samples exactly: the
-clipped estimate is rounded to the grid ``2^k`` and a discrete Laplace multiple of the
-grid is added (Canonne, Kamath and Steinke 2020).  The rounding moves an output by at most
-one grid step per component, so step k costs at most ``n 2^k(k) / b_i(k)`` beyond the
-design's accounting (eq. (3): ``b_i(k) = c_i g_i^k``); OpenDP's own privacy map charges
-exactly that.  The grid of step k is the largest power of two below
-``fraction * epsilon_i * b_i(k) / (n * H)``, so the total charge over the H steps broadcast
-stays below ``fraction * epsilon_i``.  The broadcasts end at the horizon H, the first step at
-which some agent's grid is finer than the float spacing of values up to ``2 * bound``: past
-it a float could no longer carry a grid point (H is the largest horizon consistent with
-sharing the charge over H steps, at most the run's).  From H on nobody broadcasts or
-couples: the agreement reached at H is what the fleet has, and the plants run open loop
-(a neutrally stable A keeps the disagreement, an unstable one lets it grow).  The horizon is public (computed from the
+:class:`SimulationNoise` draws the variates :func:`dpdesign.simulate` draws for trial 0, from
+the simulator's own stream for the design's mechanism (the function the simulator opens its
+streams with, :func:`dpdesign.analysis.simulation.chunk.chunk_noise`), so a fleet reproduces a
+simulation to rounding.  It is a seeded pseudo-random stream (anyone with the seed replays the
+noise) and a textbook floating-point sampler, whose pattern of representable outputs leaks
+(Mironov, CCS 2012): a run with it has no deployed privacy guarantee, and
+:attr:`~dpdesign.runtime.fleet.FleetRun.epsilon_i` says so (infinite).
+
+:class:`SecureNoise` samples with OpenDP's mechanism for the design's noise, drawing from the
+operating system's entropy (nothing to seed, nothing to replay) and sampling exactly: the
+clipped estimate is rounded to the grid ``2^e`` and a discrete Laplace (or discrete Gaussian)
+multiple of the grid is added (Canonne, Kamath and Steinke 2020).  Rounding moves each
+component of a released value by at most half a grid step, so two neighbouring inputs' rounded
+values differ by at most one grid step more per component:
+
+* Laplace (l1): step k costs at most ``n 2^e(k) / b_i(k)`` beyond the design's epsilon_i;
+  grids with ``n 2^e(k) / b_i(k) <= fraction epsilon_i / H`` keep the total over the H steps
+  broadcast below ``fraction epsilon_i``.
+* Gaussian (l2): step k's shift grows by at most ``sqrt(n) 2^e(k)`` in l2, so by the triangle
+  inequality in the norm ``sqrt(sum_k ||.||^2 / b_i(k)^2)`` the sensitivity of the whole
+  release is at most ``mu_i + sqrt(sum_k n 4^e(k) / b_i(k)^2)``; grids with
+  ``n 4^e(k) / b_i(k)^2 <= (fraction mu_i)^2 / H`` keep it below ``(1 + fraction) mu_i``, and
+  the deployed epsilon_i is the Gaussian mechanism's at the design's delta with that
+  sensitivity (the Balle-Wang curve of the privacy layer).
+
+OpenDP's own privacy maps charge exactly those per-step terms (the tests compare them).  The
+broadcasts end at the horizon H, the first step at which some agent's grid is finer than the
+float spacing of values up to ``2 * bound``: past it a float could no longer carry a grid
+point (H is the largest horizon consistent with sharing the charge over H steps, at most the
+run's).  From H on nobody broadcasts or couples.  The horizon is public (computed from the
 design alone), so stopping there reveals nothing.
 
 References
 ----------
 Zong et al., eq. (3).  Mironov, "On significance of the least significant bits for
 differential privacy", CCS 2012.  Canonne, Kamath and Steinke, "The discrete Gaussian for
-differential privacy", NeurIPS 2020.
+differential privacy", NeurIPS 2020.  Balle and Wang, ICML 2018 (the Gaussian curve).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from dpdesign.analysis.simulation.noise import NoiseStream
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import require_module
 
-__all__ = ["Schedule", "SecureNoise", "SimulationNoise", "grid_exponents", "secure_horizon", "shared_grids", "simulator_variates"]
+__all__ = ["Schedule", "SecureNoise", "SimulationNoise", "deployed_epsilon", "grid_exponents", "noise_scale",
+           "secure_horizon", "shared_grids"]
 
 # Mantissa bits of a float64 (with the implicit one): multiples of 2^e below 2^E are exact iff e >= E - 53.
 _MANTISSA = 53
 
 
+def noise_scale(c: Any, g: Any, k: Any) -> np.ndarray:
+    """``b_i(k) = c_i g_i^k``: the noise scale of every agent at step(s) k (eq. (3)).
+
+    The Laplace scale, or the standard deviation of a Gaussian design.  ``k`` an int gives
+    (N,); an array of steps gives (len(k), N).  The simulator's expression, the same
+    floating-point operations (``c * g**k``).
+    """
+    c, g = np.asarray(c, float), np.asarray(g, float)
+    if np.ndim(k) == 0:
+        return c * g**k
+    return c[None, :] * g[None, :] ** np.asarray(k)[:, None]
+
+
 @dataclass(frozen=True)
 class Schedule:
-    """What a noise source needs to know of one agent and its fleet (all of it public)."""
+    """What a noise source needs to know of one agent and its fleet (all of it public).
+
+    ``mechanism`` is the design's noise, "laplace" or "gaussian"; ``mu_i`` a Gaussian
+    design's sensitivities (None for Laplace); ``delta`` its delta.
+    """
 
     i: int
     N: int
@@ -56,19 +88,13 @@ class Schedule:
     c: np.ndarray
     g: np.ndarray
     epsilon_i: np.ndarray
+    mechanism: str = "laplace"
+    mu_i: np.ndarray | None = None
+    delta: float | None = None
 
     def scales(self, k: int) -> np.ndarray:
-        """``b_j(k) = c_j g_j^k`` of every agent j (the simulator's expression)."""
-        return self.c * self.g**k
-
-
-def simulator_variates(stream: NoiseStream) -> np.ndarray:
-    """The next step's standard Laplace variates of trial 0 from the simulator's stream, laid out (N, n).
-
-    The one place the runtime reads :mod:`dpdesign.analysis.simulation.noise`: a fleet drawing
-    through it draws what ``simulate(..., trials=1)`` draws, whatever sampler that module uses.
-    """
-    return stream.next()[:, 0, :]
+        """``b_j(k)`` of every agent j (:func:`noise_scale`)."""
+        return noise_scale(self.c, self.g, k)
 
 
 @dataclass(frozen=True)
@@ -80,9 +106,25 @@ class SimulationNoise:
 
     entropy: int
 
-    def for_agent(self, schedule: Schedule) -> _SimulationSampler:
+    def for_agent(self, schedule: Schedule, P: Any) -> _SimulationSampler:
         """A fresh sampler for one agent (each agent keeps its own position in the stream)."""
-        return _SimulationSampler(schedule, NoiseStream(self.entropy, schedule.N, schedule.n, 1, 0, 1))
+        return _SimulationSampler(schedule, simulator_stream(self.entropy, schedule, P))
+
+
+def simulator_stream(entropy: int, schedule: Schedule, P: Any) -> Any:
+    """The stream ``simulate(..., trials=1)`` draws its noise from, opened by the simulator's own function.
+
+    :func:`~dpdesign.analysis.simulation.chunk.chunk_noise` maps a chunk to the stream of its
+    design's mechanism; the fleet hands it a one-trial chunk, so whatever sampler the
+    simulator uses, the fleet draws the same variates.
+    """
+    from dpdesign.analysis.simulation.chunk import Chunk, chunk_noise
+
+    N, n = schedule.N, schedule.n
+    job = Chunk(P=P, adjacency=None, degrees=np.zeros(N), c=schedule.c, g=schedule.g, x0=np.zeros((N, n)), entropy=int(entropy),
+                trials=1, t0=0, t1=1, steps=0, keep=True, agents=None, outputs=None, output_offset=None, recentre=False,
+                noise=schedule.mechanism)
+    return chunk_noise(job)
 
 
 class _SimulationSampler:
@@ -90,27 +132,34 @@ class _SimulationSampler:
     horizon: int | None = None
     charge = 0.0
 
-    def __init__(self, schedule: Schedule, stream: NoiseStream):
+    def __init__(self, schedule: Schedule, stream: Any):
         self._schedule, self._stream = schedule, stream
 
     def theta(self, k: int, xhat: np.ndarray) -> np.ndarray:
         # drawn once per step, in step order: the stream's position is the step's
-        eta = simulator_variates(self._stream)[self._schedule.i].copy()
+        eta = self._stream.next()[self._schedule.i, 0].copy()
         eta *= self._schedule.scales(k)[self._schedule.i]
         eta += xhat
         return eta
 
 
+def _grid_targets(schedule: Schedule, k: int, fraction: float, share: int) -> np.ndarray:
+    """Per agent, the largest grid step 2^e step k may use (see the module's docstring)."""
+    b = schedule.scales(k)
+    if schedule.mechanism == "gaussian":
+        return fraction * np.asarray(schedule.mu_i, float) * b / math.sqrt(schedule.n * share)
+    return fraction * schedule.epsilon_i * b / (schedule.n * share)
+
+
 def grid_exponents(schedule: Schedule, steps: int, fraction: float, share: int | None = None) -> np.ndarray:
-    """(steps, N) exponents e of the grids ``2^e``: the largest with ``n 2^e / b_j(k) <= fraction eps_j / share``.
+    """(steps, N) exponents e of the grids ``2^e``: the largest within each step's share of the charge.
 
     ``share`` (default ``steps``) is the number of steps the charge is shared over.
     """
     share = steps if share is None else share
     out = np.empty((steps, schedule.N), dtype=np.int64)
     for k in range(steps):
-        target = fraction * schedule.epsilon_i * schedule.scales(k) / (schedule.n * share)
-        for j, t in enumerate(target):
+        for j, t in enumerate(_grid_targets(schedule, k, fraction, share)):
             # frexp: t = m 2^e with m in [0.5, 1), so 2^(e - 1) <= t exactly
             out[k, j] = math.frexp(float(t))[1] - 1 if t > 0 else np.iinfo(np.int64).min
     return out
@@ -144,17 +193,45 @@ def secure_horizon(exponents: np.ndarray, bound: float) -> int:
     return int(np.argmax(fine)) if np.any(fine) else exponents.shape[0]
 
 
+def grid_charge(schedule: Schedule, exponents: np.ndarray, horizon: int) -> float:
+    """What agent i's grids (``exponents``: its column, one per step) add: epsilon (Laplace, summed) or sensitivity mu (Gaussian, in l2 over the steps)."""
+    if horizon == 0:
+        return 0.0
+    b = noise_scale(schedule.c, schedule.g, np.arange(horizon))[:, schedule.i]
+    grid = np.exp2(np.asarray(exponents)[:horizon].astype(float))
+    if schedule.mechanism == "gaussian":
+        return float(math.sqrt(schedule.n * float(np.sum((grid / b) ** 2))))
+    return float(np.sum(schedule.n * grid / b))
+
+
+def deployed_epsilon(mechanism: str, design_epsilon_i: np.ndarray, mu_i: np.ndarray | None, delta: float | None,
+                     charge_i: np.ndarray) -> np.ndarray:
+    """Per agent, the epsilon the secure run certifies: the design's with the grids' charge in.
+
+    Laplace: ``epsilon_i + charge_i``.  Gaussian: the Gaussian mechanism's epsilon at delta
+    with sensitivity ``mu_i + charge_i`` (one run; the design's curve,
+    :func:`dpdesign.budget.gaussian.gaussian_design_epsilon`).
+    """
+    if mechanism == "gaussian":
+        from dpdesign.budget.gaussian import gaussian_design_epsilon
+
+        return gaussian_design_epsilon(np.asarray(mu_i, float) + np.asarray(charge_i, float), float(delta), 1)
+    return np.asarray(design_epsilon_i, float) + np.asarray(charge_i, float)
+
+
 @dataclass(frozen=True)
 class SecureNoise:
-    """OpenDP's Laplace sampler from operating-system entropy, on a grid that costs at most ``fraction`` of epsilon_i.
+    """OpenDP's sampler for the design's mechanism, from operating-system entropy, on a grid of stated cost.
 
     Parameters
     ----------
     steps : the run's number of steps (the grid shares the charge out over them).
-    fraction : the most the grid may add to each epsilon_i, relative (default 0.1%).
+    fraction : the most the grid may add, relative: to each epsilon_i (Laplace) or to each
+        sensitivity mu_i (Gaussian); default 0.1%.
     bound : a public bound on the estimates' entries; each estimate is clipped to
-        ``[-bound, bound]`` before the mechanism (1-Lipschitz, so no sensitivity grows) and
-        the horizon is where the grid becomes finer than floats near ``2 bound`` resolve.
+        ``[-bound, bound]`` before the mechanism (1-Lipschitz in every norm, so no
+        sensitivity grows) and the horizon is where the grid becomes finer than floats near
+        ``2 bound`` resolve.
     """
 
     steps: int
@@ -168,33 +245,36 @@ class SecureNoise:
         if not (0 < self.bound < 2.0**1000):
             raise DpdesignInputError(explain("bound", "a finite number > 0", repr(self.bound), "Pass e.g. bound=2**20."))
 
-    def for_agent(self, schedule: Schedule) -> _SecureSampler:
+    def for_agent(self, schedule: Schedule, P: Any = None) -> _SecureSampler:
         """The sampler of one agent: its grids, the fleet's horizon and its charge."""
-        if not np.all(np.isfinite(schedule.epsilon_i)) or np.any(schedule.epsilon_i <= 0):
-            raise DpdesignInputError(explain("design", "a design with finite, positive epsilon_i (secure noise prices its grid from them)",
-                                             f"epsilon_i = {schedule.epsilon_i}", "Design for a finite budget, e.g. design_gains(..., eps_star=5)."))
+        priced = schedule.mu_i if schedule.mechanism == "gaussian" else schedule.epsilon_i
+        name = "mu_i" if schedule.mechanism == "gaussian" else "epsilon_i"
+        if priced is None or not np.all(np.isfinite(priced)) or np.any(np.asarray(priced) <= 0):
+            raise DpdesignInputError(explain("design", f"a design with finite, positive {name} (secure noise prices its grid from them)",
+                                             f"{name} = {priced}", "Design for a finite budget, e.g. design_gains(..., eps_star=5)."))
         exponents, horizon = shared_grids(schedule, self.steps, self.fraction, self.bound)
         if horizon == 0:
             raise DpdesignInputError(explain("bound", "a bound whose floats resolve the first step's grid",
                                              f"bound = {self.bound:g}, no step representable",
                                              "Pass a smaller bound or a larger fraction."))
-        return _SecureSampler(schedule, exponents[:, schedule.i], horizon, self.bound)
+        own = exponents[:, schedule.i]
+        return _SecureSampler(schedule, own, horizon, self.bound, grid_charge(schedule, own, horizon))
 
 
 class _SecureSampler:
     certified = True
 
-    def __init__(self, schedule: Schedule, exponents: np.ndarray, horizon: int, bound: float):
-        self._schedule, self._exponents, self.horizon, self._bound = schedule, exponents, horizon, bound
-        b = np.array([schedule.scales(k)[schedule.i] for k in range(horizon)])
-        self.charge = float(np.sum(schedule.n * np.exp2(exponents[:horizon].astype(float)) / b)) if horizon else 0.0
-
-    def theta(self, k: int, xhat: np.ndarray) -> np.ndarray:
+    def __init__(self, schedule: Schedule, exponents: np.ndarray, horizon: int, bound: float, charge: float):
         import opendp.prelude as odp
 
         odp.enable_features("contrib")
-        n = self._schedule.n
-        space = odp.vector_domain(odp.atom_domain(T=float, nan=False), size=n), odp.l1_distance(T=float)
-        mechanism = odp.m.make_laplace(*space, scale=float(self._schedule.scales(k)[self._schedule.i]), k=int(self._exponents[k]))
+        self._schedule, self._exponents, self.horizon, self._bound, self.charge = schedule, exponents, horizon, bound, charge
+        gaussian = schedule.mechanism == "gaussian"
+        self._make = odp.m.make_gaussian if gaussian else odp.m.make_laplace
+        metric = odp.l2_distance(T=float) if gaussian else odp.l1_distance(T=float)
+        self._space = odp.vector_domain(odp.atom_domain(T=float, nan=False), size=schedule.n), metric
+
+    def theta(self, k: int, xhat: np.ndarray) -> np.ndarray:
+        mechanism = self._make(*self._space, scale=float(self._schedule.scales(k)[self._schedule.i]), k=int(self._exponents[k]))
         clipped = np.clip(np.asarray(xhat, float), -self._bound, self._bound)
-        return np.array(mechanism([float(v) for v in clipped]), dtype=float)
+        return np.array(mechanism(clipped.tolist()), dtype=float)

@@ -1,298 +1,209 @@
-"""The ZeroMQ transport: one operating-system process per agent, broadcasts over loopback.
+"""The ZeroMQ fleet: :func:`run_zmq` starts one ``dpdesign agent`` program per agent and gathers their rows.
 
-Every socket binds or connects on 127.0.0.1 only, on ports the system picks, with LINGER 0.
-The coordinator (the calling process) holds a ROUTER; each agent process a DEALER to it, an
-XPUB it publishes its broadcasts on and a SUB connected to its in-neighbours' XPUBs.
+Each agent is its own operating-system process, started as ``sys.executable -m dpdesign agent
+--design SPEC --id I --peers PEERS ...`` (:mod:`dpdesign.runtime.node` is its body), so
+nothing of the caller's module is imported again and a plain script can run a fleet.  The
+agents bind the endpoints of PEERS (loopback ports by default, any local address when given)
+and talk to each other directly; the calling process only receives their rows, in batches,
+on a ROUTER on 127.0.0.1.
 
-Start (the slow-joiner problem).  A SUB that connects late misses what was published before
-its subscription arrived, so the fleet is synchronised before step 0: every agent reports
-its XPUB port ("ready"); the coordinator sends each agent its in-neighbours' ports; each
-agent connects and waits until its XPUB has seen one subscription per out-neighbour
-(XPUB_VERBOSE passes each one up), then reports "subscribed"; once all have, the coordinator
-sends "go".  An agent that does not join within the start timeout fails the run.
-
-A step.  Agent i publishes ``theta_i(k)`` tagged with (i, k), then waits for its
-in-neighbours' broadcasts of step k until the step closes, ``(k + 1) timeout`` seconds after
-"go" at the latest (a time-triggered schedule, so one agent's wait does not push back the
-deadlines of the agents that hear it).  A link that delivered nothing by then is down for that step (:meth:`~dpdesign.runtime.agent.Agent.control`); a message of an
-earlier step is stale and discarded, one of a later step (a neighbour ahead) is kept for
-its step.  After the step the agent reports its row (state, estimate, broadcast, missing
-links) to the coordinator, so the rows of an agent that dies are kept up to its death.
-
-Ending.  The coordinator stops when every agent has finished or died, and in a ``finally``
-(also on an error or Ctrl-C) terminates, then kills, every agent process still running and
-closes its sockets.  An agent whose coordinator vanished stops by itself: every wait has a
-timeout and the number of steps is finite.
+Ending.  The run stops when every agent has finished or died; it fails with
+:class:`~dpdesign.core.errors.DpdesignError` when an agent fails or the run passes its
+deadline (the start timeout plus ``steps`` timeouts plus a grace).  In a ``finally`` (also
+on Ctrl-C) every agent process still running is terminated, then killed, and waited for.
+The agents run in a session of their own (Ctrl-C in a terminal reaches the coordinator, which
+ends them) and each stops by itself when the coordinator's process is gone.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import struct
+import pickle
+import subprocess
+import sys
+import tempfile
 import time
-import traceback
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from dpdesign.core.errors import DpdesignError
-from dpdesign.runtime.agent import Agent
+from dpdesign.runtime.peers import make_keys, peers_record
+from dpdesign.runtime.spec import FleetSpec
 from dpdesign.runtime.trace import Fault, Trace
 
-__all__ = ["AgentJob", "agent_main", "run_zmq"]
+__all__ = ["ZmqRun", "loopback_endpoints", "run_zmq"]
 
-_HOST = "tcp://127.0.0.1"
-_TAG = struct.Struct("<iq")  # (sender, step)
-# Seconds to join, and to let an agent's last report reach the coordinator.
-START_TIMEOUT = 120.0
-_BYE_TIMEOUT = 10.0
-# Seconds a staged crash leaves ZeroMQ's I/O thread to send what the agent had queued.
-_FLUSH = 0.3
+#: Seconds every agent gets to start and hear every other's hello.
+START_TIMEOUT = 60.0
+# Seconds beyond the schedule before the run is declared stuck, and to let agents leave.
+_GRACE = 10.0
+_BYE = 5.0
 
 
-@dataclass(frozen=True)
-class AgentJob:
-    """What one agent process needs (pickled into it by the spawn start method)."""
+@dataclass
+class ZmqRun:
+    """The traces of a ZeroMQ run and what its agents refused."""
 
-    agent: Agent
-    plant: Any
-    steps: int
-    port: int
-    timeout: float
-    start_timeout: float
-    faults: tuple[Fault, ...]
+    traces: list[Trace]
+    rejected: list[tuple[int, int, int, str]] = field(default_factory=list)  # (receiver, step, claimed sender, why)
+    refused: int = 0  # connections the members-only check refused
+    start_seconds: float = float("nan")
 
 
-def _socket(ctx: Any, kind: int) -> Any:
-    import zmq
+def loopback_endpoints(N: int, hosts: Sequence[str] = ("127.0.0.1",)) -> dict[int, str]:
+    """Free TCP ports on loopback, one endpoint per agent (agent i on ``hosts[i % len(hosts)]``)."""
+    import socket
 
-    sock = ctx.socket(kind)
-    sock.setsockopt(zmq.LINGER, 0)
-    return sock
-
-
-def _recv(sock: Any, seconds: float) -> list[bytes] | None:
-    """One multipart message within ``seconds``, else None."""
-    if sock.poll(max(0, int(seconds * 1000))):
-        return sock.recv_multipart()
-    return None
-
-
-def agent_main(job: AgentJob) -> None:
-    """The body of one agent process: join, run every step, report each row, leave."""
-    import zmq
-
-    agent, plant, i = job.agent, job.plant, job.agent.i
-    ctx = zmq.Context()
-    dealer, pub, sub = _socket(ctx, zmq.DEALER), _socket(ctx, zmq.XPUB), _socket(ctx, zmq.SUB)
+    out, held = {}, []
     try:
-        dealer.setsockopt(zmq.SNDTIMEO, int(1000 * max(job.timeout, 1.0)))
-        dealer.setsockopt(zmq.IDENTITY, str(i).encode())
-        dealer.connect(f"{_HOST}:{job.port}")
-        pub.setsockopt(zmq.XPUB_VERBOSE, 1)
-        pub_port = pub.bind_to_random_port(_HOST)
-        sub.setsockopt(zmq.SUBSCRIBE, b"")
-        try:
-            if not _join(job, dealer, pub, sub, pub_port):
-                return
-            _run_steps(job, agent, plant, dealer, pub, sub)
-            _recv(dealer, _BYE_TIMEOUT)  # the coordinator's "bye": every report has arrived
-        except zmq.Again:  # the coordinator is gone: stop
-            return
-        except Exception:  # a failure in the agent is the run's, not a dead agent's
-            dealer.send_multipart([b"error", traceback.format_exc().encode()], flags=zmq.NOBLOCK)
-            _recv(dealer, 1.0)
-            raise
+        for i in range(N):
+            host = hosts[i % len(hosts)]
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.bind((host, 0))
+            held.append(s)  # held until all are chosen, so no two agents get one port
+            out[i] = f"tcp://{host}:{s.getsockname()[1]}"
     finally:
-        for sock in (dealer, pub, sub):
-            sock.close(0)
-        ctx.term()
+        for s in held:
+            s.close()
+    return out
 
 
-def _join(job: AgentJob, dealer: Any, pub: Any, sub: Any, pub_port: int) -> bool:
-    """The start barrier, agent side; False if the coordinator does not answer in time."""
-    dealer.send_multipart([b"ready", str(pub_port).encode()])
-    msg = _recv(dealer, job.start_timeout)
-    if msg is None or msg[0] != b"peers":
-        return False
-    peers = json.loads(msg[1])
-    for port in peers["ports"]:
-        sub.connect(f"{_HOST}:{port}")
-    deadline, seen = time.monotonic() + job.start_timeout, 0
-    while seen < peers["subscribers"]:
-        event = _recv(pub, deadline - time.monotonic())
-        if event is None:
-            return False
-        seen += event[0][:1] == b"\x01"
-    dealer.send_multipart([b"subscribed"])
-    msg = _recv(dealer, job.start_timeout)
-    return msg is not None and msg[0] == b"go"
-
-
-def _clock(timeout: float) -> Any:
-    """Step k closes ``(k + 1) timeout`` seconds after "go" at the latest: waits do not add up along the graph."""
-    t0 = time.monotonic()
-    return lambda k: t0 + (k + 1) * timeout
-
-
-def _run_steps(job: AgentJob, agent: Agent, plant: Any, dealer: Any, pub: Any, sub: Any) -> None:
-    faults = {f.step: f for f in job.faults}
-    n, pending, stale = agent.P.A.shape[0], {}, 0
-    agent.start(plant.measure())
-    closes = _clock(job.timeout)
-    for k in range(job.steps):
-        theta = agent.broadcast()
-        fault = faults.get(k)
-        if fault is not None and fault.kind == "kill":
-            time.sleep(_FLUSH)  # what it sent before step k has left; nothing of step k will
-            os._exit(1)  # abrupt, as a crash: no socket is closed, no report sent
-        if theta is not None and not (fault is not None and fault.kind == "drop"):
-            if fault is not None and fault.kind == "late":  # sent ``delay`` seconds after its step closed
-                time.sleep(max(0.0, closes(k) + fault.delay - time.monotonic()))
-            pub.send_multipart([_TAG.pack(agent.i, k), theta.tobytes()])
-        heard, late = _collect(agent, sub, k, pending, closes(k)) if agent.broadcasting else ({}, 0)
-        stale += late
-        x, xhat, before = _state(plant, n), agent.xhat, len(agent.missing)
-        plant.apply(agent.control(heard))
-        agent.advance(plant.measure())
-        missing = agent.missing[-1][1] if len(agent.missing) > before else ()
-        sent = np.full(n, np.nan) if theta is None else theta
-        dealer.send_multipart([b"row", str(k).encode(), x.tobytes(), xhat.tobytes(), sent.tobytes(), json.dumps(missing).encode()])
-    dealer.send_multipart([b"row", str(job.steps).encode(), _state(plant, n).tobytes(), agent.xhat.tobytes(),
-                           b"", b"[]"])
-    dealer.send_multipart([b"done", str(stale).encode()])
-
-
-def _collect(agent: Agent, sub: Any, k: int, pending: dict, deadline: float) -> tuple[dict, int]:
-    """The in-neighbours' broadcasts of step k, waiting until ``deadline`` (what is queued is read even after it)."""
-    wanted = set(agent.in_neighbours)
-    heard = {j: t for j, t in pending.pop(k, {}).items() if j in wanted}
-    stale = 0
-    while not wanted <= heard.keys():
-        msg = _recv(sub, deadline - time.monotonic())
-        if msg is None:
-            break
-        j, step = _TAG.unpack(msg[0])
-        theta = np.frombuffer(msg[1], dtype=float).copy()
-        if step == k:
-            heard[j] = theta
-        elif step > k:
-            pending.setdefault(step, {})[j] = theta
-        else:
-            stale += 1
-    return heard, stale
-
-
-def _state(plant: Any, n: int) -> np.ndarray:
-    state = getattr(plant, "state", None)
-    return np.full(n, np.nan) if state is None else np.ascontiguousarray(state, dtype=float).reshape(n)
-
-
-def run_zmq(agents: Sequence[Agent], plants: Sequence[Any], steps: int, faults: Sequence[Fault], timeout: float,
-            start_timeout: float = START_TIMEOUT) -> list[Trace]:
-    """Run the fleet with one spawned process per agent; every process has ended when this returns or raises."""
-    import multiprocessing as mp
-
+def run_zmq(spec: FleetSpec, steps: int, *, x0: np.ndarray, plants: Sequence[Any] | None, noise: str, entropy: int,
+            endpoints: Mapping[int, str], curve: bool, faults: Sequence[Fault], timeout: float, start_timeout: float = START_TIMEOUT,
+            fraction: float = 1e-3, bound: float = 2.0**20, allow_uncertified: bool = False) -> ZmqRun:
+    """Run the fleet with one ``dpdesign agent`` process per agent; every process has ended when this returns or raises."""
     import zmq
 
-    N, n = len(agents), agents[0].P.A.shape[0]
-    traces = [Trace.empty(steps, n) for _ in range(N)]
+    N, n = spec.N, spec.n
+    run = ZmqRun([Trace.empty(steps, n) for _ in range(N)])
     ctx = zmq.Context()
-    router = _socket(ctx, zmq.ROUTER)
-    procs: list[Any] = []
+    router = ctx.socket(zmq.ROUTER)
+    router.setsockopt(zmq.LINGER, 0)
+    procs: list[subprocess.Popen] = []
+    logs: list[Any] = []
     finished = False
-    try:
-        port = router.bind_to_random_port(_HOST)
-        spawn = mp.get_context("spawn")
-        for agent, plant in zip(agents, plants):
-            job = AgentJob(agent, plant, steps, port, timeout, start_timeout, tuple(f for f in faults if f.agent == agent.i))
-            proc = spawn.Process(target=agent_main, args=(job,), name=f"dpdesign-agent-{agent.i}", daemon=True)
-            proc.start()
-            procs.append(proc)
-        _start(router, procs, agents, start_timeout)
-        _gather_rows(router, procs, traces, steps, deadline=time.monotonic() + 30.0 + (steps + 1) * timeout * N)
-        finished = True
-    finally:
-        _end(procs, graceful=finished)
-        router.close(0)
-        ctx.term()
-    return traces
+    with tempfile.TemporaryDirectory(prefix="dpdesign-fleet-") as tmp:
+        try:
+            port = router.bind_to_random_port("tcp://127.0.0.1")
+            common = _write_inputs(tmp, spec, endpoints, curve)
+            t_launch = time.monotonic()
+            for i in range(N):
+                argv = [*common["argv"], "--id", str(i), "--steps", str(steps), "--noise", noise, "--timeout", repr(float(timeout)),
+                        "--start-timeout", repr(float(start_timeout)), "--report", f"tcp://127.0.0.1:{port}",
+                        "--parent", str(os.getpid()), "--fraction", repr(float(fraction)), "--bound", repr(float(bound))]
+                if noise == "simulation":
+                    argv += ["--entropy", str(entropy)]
+                if curve:
+                    argv += ["--key", common["secret"][i]]
+                else:
+                    argv += ["--plaintext"]
+                if plants is None:
+                    argv += ["--x0", json.dumps([float(v) for v in x0[i]])]
+                else:
+                    path = os.path.join(tmp, f"plant-{i}.pkl")
+                    with open(path, "wb") as fh:
+                        pickle.dump(plants[i], fh)
+                    argv += ["--plant", path]
+                mine = [f for f in faults if f.agent == i]
+                if mine:
+                    argv += ["--faults", json.dumps([[f.kind, f.step, f.delay] for f in mine])]
+                if allow_uncertified:
+                    argv += ["--allow-uncertified"]
+                log = open(os.path.join(tmp, f"agent-{i}.log"), "w+b")
+                logs.append(log)
+                procs.append(subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True))
+            deadline = time.monotonic() + start_timeout + steps * timeout + _GRACE
+            _gather(router, procs, logs, run, steps, deadline, t_launch)
+            finished = True
+        finally:
+            _end(procs, graceful=finished)
+            router.close(0)
+            ctx.term()
+            for log in logs:
+                log.close()
+    return run
 
 
-def _await_all(router: Any, procs: Sequence[Any], word: bytes, seconds: float) -> dict[int, list[bytes]]:
-    """One ``word`` message from every agent, or a DpdesignError naming the ones that did not come."""
-    got: dict[int, list[bytes]] = {}
-    deadline = time.monotonic() + seconds
-    while len(got) < len(procs):
-        msg = _recv(router, min(0.2, max(0.0, deadline - time.monotonic())))
-        if msg is not None:
-            i = int(msg[0])
-            if msg[1] == b"error":
-                raise DpdesignError(f"agent {i} failed while joining:\n{msg[2].decode()}")
-            if msg[1] == word:
-                got[i] = msg[2:]
-        gone = [i for i, p in enumerate(procs) if i not in got and not p.is_alive()]
-        if gone or time.monotonic() > deadline:
-            late = gone or [i for i in range(len(procs)) if i not in got]
-            raise DpdesignError(f"the fleet did not start: agents {late} did not report {word.decode()!r} "
-                                f"({'they exited' if gone else f'within {seconds:g} s'}).")
-    return got
+def _write_inputs(tmp: str, spec: FleetSpec, endpoints: Mapping[int, str], curve: bool) -> dict:
+    """The spec, PEERS and (for CURVE) the key files every agent program reads."""
+    spec_path, peers_path = os.path.join(tmp, "spec.json"), os.path.join(tmp, "peers.json")
+    with open(spec_path, "w", encoding="utf-8") as fh:
+        json.dump(spec.to_dict(), fh)
+    public, secret = make_keys(os.path.join(tmp, "keys"), spec.N) if curve else (None, {})
+    with open(peers_path, "w", encoding="utf-8") as fh:
+        json.dump(peers_record(endpoints, public), fh)
+    argv = [sys.executable, "-m", "dpdesign", "agent", "--design", spec_path, "--peers", peers_path, "--quiet"]
+    return {"argv": argv, "secret": secret}
 
 
-def _start(router: Any, procs: Sequence[Any], agents: Sequence[Agent], seconds: float) -> None:
-    """The start barrier, coordinator side (see the module's docstring)."""
-    ready = _await_all(router, procs, b"ready", seconds)
-    ports = {i: int(parts[0]) for i, parts in ready.items()}
-    subscribers = [sum(a.i in b.in_neighbours for b in agents) for a in agents]
-    for a in agents:
-        peers = {"ports": [ports[j] for j in a.in_neighbours], "subscribers": subscribers[a.i]}
-        router.send_multipart([str(a.i).encode(), b"peers", json.dumps(peers).encode()])
-    _await_all(router, procs, b"subscribed", seconds)
-    for a in agents:
-        router.send_multipart([str(a.i).encode(), b"go"])
+def _log_tail(log: Any, lines: int = 12) -> str:
+    log.flush()
+    log.seek(0)
+    text = log.read().decode(errors="replace").strip().splitlines()
+    return "\n".join(text[-lines:])
 
 
-def _gather_rows(router: Any, procs: Sequence[Any], traces: list[Trace], steps: int, deadline: float) -> None:
-    """Every agent's rows until each has finished or died (or the run's deadline passed)."""
+def _gather(router: Any, procs: Sequence[subprocess.Popen], logs: Sequence[Any], run: ZmqRun, steps: int, deadline: float,
+            t_launch: float) -> None:
+    """Every agent's rows until each has finished or died; an agent's failure or the deadline raises."""
     open_ = set(range(len(procs)))
-    while open_ and time.monotonic() < deadline:
-        msg = _recv(router, 0.1)
+    seen: set[int] = set()
+    while open_:
+        if time.monotonic() > deadline:
+            raise DpdesignError(f"the fleet did not finish by its deadline: agents {sorted(open_)} still running "
+                                "(every agent process has been ended).")
+        msg = router.recv_multipart() if router.poll(100) else None
         if msg is None:
-            # no message pending: an agent whose process has exited will send nothing more
-            open_ -= {i for i in open_ if not procs[i].is_alive()}
+            for i in sorted(open_):
+                code = procs[i].poll()
+                if code is None:
+                    continue
+                open_.discard(i)
+                if i not in seen:  # it never reported a row: it did not start
+                    raise DpdesignError(f"the fleet did not start: agent {i} exited (code {code}) before step 0:\n{_log_tail(logs[i])}")
             continue
         i, word = int(msg[0]), msg[1]
-        tr = traces[i]
-        if word == b"row":
-            k = int(msg[2])
-            tr.x[k], tr.xhat[k] = np.frombuffer(msg[3]), np.frombuffer(msg[4])
-            if k < steps:
-                tr.theta[k] = np.frombuffer(msg[5])
-            missing = tuple(json.loads(msg[6]))
-            if missing:
-                tr.missing.append((k, missing))
+        tr = run.traces[i]
+        if word == b"rows":
+            if not seen:
+                run.start_seconds = time.monotonic() - t_launch
+            seen.add(i)
+            a, b = int(msg[2]), int(msg[3])
+            n = tr.x.shape[1]
+            tr.x[a:b] = np.frombuffer(msg[4]).reshape(b - a, n)
+            tr.xhat[a:b] = np.frombuffer(msg[5]).reshape(b - a, n)
+            tb = min(b, steps)
+            if tb > a:
+                tr.theta[a:tb] = np.frombuffer(msg[6]).reshape(tb - a, n)
+            tr.missing.extend((int(k), tuple(js)) for k, js in json.loads(msg[7]))
         elif word == b"done":
-            tr.stale, tr.finished = int(msg[2]), True
+            stats = json.loads(msg[2])
+            tr.stale, tr.finished = int(stats["stale"]), True
+            run.refused += int(stats["refused"])
+            run.rejected.extend((i, int(k), int(j), str(why)) for k, j, why in stats["rejected"])
             open_.discard(i)
-            router.send_multipart([msg[0], b"bye"])
         elif word == b"error":
-            raise DpdesignError(f"agent {i} failed:\n{msg[2].decode()}")
+            raise DpdesignError(f"agent {i} failed:\n{msg[2].decode(errors='replace')}")
 
 
-def _end(procs: Sequence[Any], graceful: bool) -> None:
-    """Terminate, then kill, every agent process still running (after a grace period if the run finished)."""
-    if graceful:  # each agent has its "bye" and is closing its sockets
-        deadline = time.monotonic() + _BYE_TIMEOUT
-        for proc in procs:
-            proc.join(timeout=max(0.0, deadline - time.monotonic()))
+def _end(procs: Sequence[subprocess.Popen], graceful: bool) -> None:
+    """Terminate, then kill, every agent still running (after a short wait for those leaving if the run finished)."""
+    deadline = time.monotonic() + _BYE
+    for proc in procs if graceful else ():
+        try:
+            proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            break
     for proc in procs:
-        if proc.is_alive():
+        if proc.poll() is None:
             proc.terminate()
     for proc in procs:
-        proc.join(timeout=5)
-        if proc.is_alive():
+        try:
+            proc.wait(timeout=3)
+        except subprocess.TimeoutExpired:
             proc.kill()
-            proc.join(timeout=5)
+            proc.wait(timeout=3)

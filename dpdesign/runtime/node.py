@@ -1,0 +1,333 @@
+"""One agent, one program: the ZeroMQ node that runs agent i on whatever host it is started on.
+
+``dpdesign agent --design D.json --id I --peers PEERS`` calls :func:`run_node`.  The node binds
+one PULL socket, its inbox, at its own endpoint of PEERS and connects one PUSH socket to each
+other agent's endpoint (a PUSH queues what it is given until its peer is up, so nothing sent
+to a peer that starts later is lost, and it never blocks: a full queue to a dead peer drops).
+
+Members only.  With CURVE (on by default off loopback, :func:`~dpdesign.runtime.peers.curve_default`)
+the inbox is a CurveZMQ server and every PUSH a client that knows its peer's public key: the
+traffic is encrypted and authenticated.  A ZAP authenticator thread admits only the members'
+public keys and labels each connection with the member's id (its ZMQ ``User-Id``), so a
+process without a member's secret key can neither connect to read nor send, and a member
+cannot pass its messages off as another's.  Refused handshakes are counted and reported.
+
+Start.  Every node sends "hello" to every other, and starts step 0 once it has heard every
+other's hello (within the start timeout): the fleet starts within one message latency, with
+no coordinator.  Step k closes ``(k + 1) timeout`` seconds after that start at the latest (a
+time-triggered schedule, so one node's wait does not push back its neighbours' deadlines).
+
+A step.  The node sends ``theta_i(k)``, tagged (i, k), to its out-neighbours, then reads its
+inbox until it has every in-neighbour's broadcast of step k or the step closes.  A message is
+accepted only from an in-neighbour (its User-Id, with CURVE), of a step not yet closed, with
+exactly n finite float64 entries; anything else is refused and reported (never a crash).  A
+message of a later step (a neighbour ahead) is kept for its step, one of a closed step is stale.
+There is no per-step barrier beyond the in-neighbours' messages the control law needs.
+
+Report.  With ``report`` (a rehearsal coordinator, :func:`dpdesign.run_fleet`) the node sends
+its rows in batches every ``flush`` seconds and at the end; the node always returns its own
+:class:`NodeResult`.  A node started with ``parent`` stops when that process is gone.
+
+References
+----------
+Zong et al., eqs. (3), (4).  ZeroMQ guide, ch. 5 (the slow joiner) and CurveZMQ (rfc 26).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import threading
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dpdesign.core.errors import DpdesignError
+from dpdesign.runtime.agent import Agent
+from dpdesign.runtime.peers import Peer
+from dpdesign.runtime.trace import Fault, Trace
+
+__all__ = ["NodeResult", "run_node"]
+
+TAG = struct.Struct("<iq")  # (sender, step); step -1 is "hello"
+_HELLO = -1
+# Seconds a staged crash leaves ZeroMQ's I/O thread to send what the node had queued.
+_FLUSH_BEFORE_CRASH = 0.3
+
+
+class NodeStopped(DpdesignError):
+    """The node stopped before its last step: its start barrier timed out or its parent is gone."""
+
+
+@dataclass
+class NodeResult:
+    """What one node's run leaves: its trace and what it refused."""
+
+    trace: Trace
+    rejected: list[tuple[int, int, str]] = field(default_factory=list)
+    refused: int = 0
+    stale: int = 0
+
+
+class _Members:
+    """ZAP credentials: the members' public keys, each mapped to its agent id; refusals are counted."""
+
+    def __init__(self, keys: Mapping[bytes, int]):
+        self.keys, self.refused, self._lock = dict(keys), 0, threading.Lock()
+
+    def callback(self, domain: str, key: bytes) -> bool:
+        ok = key in self.keys
+        if not ok:
+            with self._lock:
+                self.refused += 1
+        return ok
+
+
+def _authenticator(ctx: Any, members: _Members) -> Any:
+    from zmq.auth.thread import ThreadAuthenticator
+
+    import zmq.utils.z85 as z85
+
+    class MemberAuthenticator(ThreadAuthenticator):
+        def curve_user_id(self, client_public_key: bytes) -> str:  # the member's agent id, checked per message
+            return str(members.keys.get(z85.encode(client_public_key), -1))
+
+    auth = MemberAuthenticator(ctx)
+    auth.start()
+    auth.configure_curve_callback(domain="*", credentials_provider=members)
+    return auth
+
+
+def _socket(ctx: Any, kind: int, keys: tuple[bytes, bytes] | None, server_key: str | None = None, server: bool = False) -> Any:
+    import zmq
+
+    sock = ctx.socket(kind)
+    sock.setsockopt(zmq.LINGER, 0)
+    if keys is not None:
+        sock.curve_publickey, sock.curve_secretkey = keys
+        if server:
+            sock.curve_server = True
+        else:
+            sock.curve_serverkey = server_key.encode("ascii")
+    return sock
+
+
+def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int, timeout: float, start_timeout: float,
+             keys: tuple[bytes, bytes] | None = None, report: str | None = None, faults: Sequence[Fault] = (),
+             parent: int | None = None, flush: float = 0.05) -> NodeResult:
+    """Run ``agent`` over ZeroMQ for ``steps`` steps with its ``plant``; ``keys`` (public, secret) turn CURVE on.
+
+    Raises
+    ------
+    NodeStopped
+        The other agents did not all say hello within ``start_timeout``, or ``parent`` ended.
+    """
+    import zmq
+
+    i, n = agent.i, agent.P.A.shape[0]
+    ctx = zmq.Context()
+    members = _Members({p.public_key.encode("ascii"): j for j, p in peers.items()}) if keys is not None else None
+    auth = _authenticator(ctx, members) if members is not None else None
+    inbox = _socket(ctx, zmq.PULL, keys, server=True)
+    outs: dict[int, Any] = {}
+    dealer = None
+    try:
+        inbox.setsockopt(zmq.RCVHWM, 0)
+        inbox.bind(peers[i].endpoint)
+        for j, peer in peers.items():
+            if j != i:
+                outs[j] = _socket(ctx, zmq.PUSH, keys, peer.public_key)
+                outs[j].connect(peer.endpoint)
+        if report is not None:
+            dealer = ctx.socket(zmq.DEALER)
+            dealer.setsockopt(zmq.LINGER, 2000)  # the last rows and "done" must leave
+            dealer.setsockopt(zmq.IDENTITY, str(i).encode())
+            dealer.connect(report)
+        node = _Node(agent, plant, inbox, outs, dealer, keys is not None, steps, timeout, faults, parent, flush)
+        try:
+            node.join(start_timeout)
+            node.run()
+        except Exception:
+            if dealer is not None:
+                dealer.send_multipart([b"error", traceback.format_exc().encode()])
+            raise
+        result = NodeResult(node.trace, list(agent.rejected) + node.rejected, members.refused if members else 0, node.stale)
+        if dealer is not None:
+            stats = {"stale": result.stale, "refused": result.refused, "rejected": [list(r) for r in result.rejected]}
+            dealer.send_multipart([b"done", json.dumps(stats).encode()])
+        return result
+    finally:
+        for sock in (inbox, *outs.values()):
+            sock.close(0)
+        if dealer is not None:
+            dealer.close()
+        if auth is not None:
+            auth.stop()
+        ctx.term()
+
+
+class _Node:
+    """The step loop of one node (see the module's docstring)."""
+
+    def __init__(self, agent: Agent, plant: Any, inbox: Any, outs: dict, dealer: Any, curve: bool, steps: int, timeout: float,
+                 faults: Sequence[Fault], parent: int | None, flush: float):
+        self.agent, self.plant, self.inbox, self.outs, self.dealer, self.curve = agent, plant, inbox, outs, dealer, curve
+        self.steps, self.timeout, self.parent, self.flush_every = steps, timeout, parent, flush
+        self.faults = {f.step: f for f in faults}
+        self.n = agent.P.A.shape[0]
+        self.trace = Trace.empty(steps, self.n)
+        self.rejected: list[tuple[int, int, str]] = []
+        self.stale = 0
+        self.pending: dict[int, dict[int, np.ndarray]] = {}
+        self.wanted = frozenset(agent.in_neighbours)
+        self.targets = [outs[j] for j in agent.spec.out_neighbours(agent.i)]
+        self.sent_rows = 0  # rows [0, sent_rows) have been reported
+        self.t0 = 0.0
+
+    # -- start ----------------------------------------------------------------------------------
+
+    def join(self, start_timeout: float) -> None:
+        """Say hello to every other node; return once every other node's hello has arrived."""
+        import zmq
+
+        hello = [TAG.pack(self.agent.i, _HELLO), b""]
+        for sock in self.outs.values():
+            sock.send_multipart(hello, flags=zmq.NOBLOCK)
+        waiting, deadline = set(self.outs), time.monotonic() + start_timeout
+        while waiting:
+            left = deadline - time.monotonic()
+            self._check_parent()
+            if left <= 0:
+                raise NodeStopped(f"agent {self.agent.i}: agents {sorted(waiting)} did not say hello within {start_timeout:g} s "
+                                  "(are they started, and are PEERS and the keys the same on every host?)")
+            msg = self._receive(min(left, 0.5))
+            if msg is not None:
+                j, step, _ = msg
+                if step == _HELLO:
+                    waiting.discard(j)
+                else:  # a node that finished joining first may already be at step 0
+                    self.pending.setdefault(step, {})[j] = msg[2]
+        self.t0 = time.monotonic()
+
+    # -- steps ----------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        import zmq
+
+        agent, plant, tr = self.agent, self.plant, self.trace
+        agent.start(plant.measure())
+        last_flush = time.monotonic()
+        for k in range(self.steps):
+            self._check_parent()
+            theta = agent.broadcast()
+            fault = self.faults.get(k)
+            if fault is not None and fault.kind == "kill":
+                self._send_rows(k)
+                time.sleep(_FLUSH_BEFORE_CRASH)  # what it sent before step k has left; nothing of step k will
+                os._exit(1)  # abrupt, as a crash: no socket is closed, no report sent
+            if theta is not None and not (fault is not None and fault.kind == "drop"):
+                if fault is not None and fault.kind == "late":  # sent ``delay`` seconds after its step closed
+                    time.sleep(max(0.0, self._closes(k) + fault.delay - time.monotonic()))
+                message = [TAG.pack(agent.i, k), theta.tobytes()]
+                for sock in self.targets:
+                    try:
+                        sock.send_multipart(message, flags=zmq.NOBLOCK)
+                    except zmq.Again:  # that peer's queue is full (it is gone): its link is down, ours goes on
+                        pass
+            heard = self._collect(k) if agent.broadcasting else {}
+            tr.x[k], tr.xhat[k] = _state(plant, self.n), agent.xhat
+            before = len(agent.missing)
+            plant.apply(agent.control(heard))
+            agent.advance(plant.measure())
+            if len(agent.missing) > before:
+                tr.missing.append(agent.missing[-1])
+            if theta is not None:
+                tr.theta[k] = theta
+            now = time.monotonic()
+            if self.dealer is not None and (k == 0 or now - last_flush >= self.flush_every):
+                self._send_rows(k + 1)
+                last_flush = now
+        tr.x[self.steps], tr.xhat[self.steps] = _state(plant, self.n), agent.xhat
+        tr.stale, tr.finished = self.stale, True
+        self._send_rows(self.steps + 1)
+
+    def _closes(self, k: int) -> float:
+        return self.t0 + (k + 1) * self.timeout
+
+    def _collect(self, k: int) -> dict[int, np.ndarray]:
+        """The in-neighbours' broadcasts of step k, waiting until the step closes (what is queued is read even after)."""
+        heard = self.pending.pop(k, {})
+        deadline = self._closes(k)
+        while not self.wanted <= heard.keys():
+            msg = self._receive(deadline - time.monotonic())
+            if msg is None:
+                break
+            j, step, theta = msg
+            if step == k:
+                heard[j] = theta
+            elif step > k:
+                self.pending.setdefault(step, {})[j] = theta
+            elif step != _HELLO:
+                self.stale += 1
+        return heard
+
+    def _receive(self, seconds: float) -> tuple[int, int, Any] | None:
+        """One accepted message (sender, step, theta) within ``seconds``; refused ones are recorded and skipped."""
+        end = time.monotonic() + max(0.0, seconds)
+        while True:
+            if not self.inbox.poll(max(0, int(1000 * (end - time.monotonic())))):
+                return None
+            frames = self.inbox.recv_multipart(copy=not self.curve)
+            got = self._accept(frames)
+            if got is not None:
+                return got
+
+    def _accept(self, frames: list) -> tuple[int, int, Any] | None:
+        k = self.agent.k
+        raw = [f if isinstance(f, bytes) else f.bytes for f in frames]
+        if len(raw) != 2 or len(raw[0]) != TAG.size:
+            self.rejected.append((k, -1, f"malformed message ({len(raw)} frames)"))
+            return None
+        j, step = TAG.unpack(raw[0])
+        if self.curve and frames[0].get("User-Id") != str(j):
+            self.rejected.append((k, j, f"sent as agent {j} by member {frames[0].get('User-Id')}"))
+            return None
+        if step == _HELLO:
+            return (j, step, None) if j in self.outs and not raw[1] else self._refuse(k, j, "a hello from no member")
+        if j not in self.wanted:
+            return self._refuse(k, j, f"agent {j} is not an in-neighbour")
+        if step < 0 or len(raw[1]) != 8 * self.n:
+            return self._refuse(k, j, f"step {step}, {len(raw[1])} bytes (a broadcast is {8 * self.n})")
+        theta = np.frombuffer(raw[1], dtype=np.float64)
+        if not np.all(np.isfinite(theta)):
+            return self._refuse(k, j, "non-finite entries")
+        return j, step, theta
+
+    def _refuse(self, k: int, j: int, why: str) -> None:
+        self.rejected.append((k, j, why))
+        return None
+
+    def _send_rows(self, upto: int) -> None:
+        """Report rows [sent_rows, upto) to the coordinator in one message."""
+        if self.dealer is None or upto < self.sent_rows:
+            return
+        a, tr = self.sent_rows, self.trace
+        b_theta = min(upto, self.steps)
+        missing = [[k, list(js)] for k, js in tr.missing if a <= k < upto]
+        self.dealer.send_multipart([b"rows", str(a).encode(), str(upto).encode(), tr.x[a:upto].tobytes(), tr.xhat[a:upto].tobytes(),
+                                    tr.theta[a:b_theta].tobytes(), json.dumps(missing).encode()])
+        self.sent_rows = upto
+
+    def _check_parent(self) -> None:
+        if self.parent is not None and os.getppid() != self.parent:
+            raise NodeStopped(f"agent {self.agent.i}: the process that started it ({self.parent}) is gone")
+
+
+def _state(plant: Any, n: int) -> np.ndarray:
+    state = getattr(plant, "state", None)
+    return np.full(n, np.nan) if state is None else np.ascontiguousarray(state, dtype=float).reshape(n)

@@ -1,0 +1,153 @@
+"""What the agents of a fleet run, as one public record: :class:`FleetSpec`.
+
+A :class:`~dpdesign.design.Design` carries its certificate and the whole design stack behind
+it; an agent needs only the protocol's matrices, its in-neighbours with their weights, the
+noise schedules (``c_j``, ``g_j``) and the privacy figures the secure noise prices its grid
+from.  :meth:`FleetSpec.from_design` extracts them from a design (refusing a switching one);
+:meth:`FleetSpec.to_dict` / :meth:`FleetSpec.from_dict` carry them to an agent program as JSON,
+so an agent process starts with numpy and pyzmq alone.  The record says whether its design was
+certified and which conditions failed, and every agent states it.
+
+References
+----------
+Zong et al., eqs. (3), (4), (6), (24).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dpdesign.core.errors import DpdesignInputError, explain
+from dpdesign.model.protocol import ProtocolMatrices
+from dpdesign.runtime.noise import Schedule
+
+__all__ = ["FleetSpec", "SPEC_KIND"]
+
+#: The ``kind`` field of a fleet record (a design record has none).
+SPEC_KIND = "dpdesign-fleet-spec"
+_MATRICES = ("A", "B", "C", "K", "L", "F")
+
+
+@dataclass(frozen=True, eq=False)
+class FleetSpec:
+    """The public part of a design that its agents run.
+
+    Attributes
+    ----------
+    P : the protocol's matrices (:func:`dpdesign.model.protocol.protocol_matrices`).
+    in_neighbours : per agent, the agents it hears, ascending.
+    weights : per agent, the weights ``a_ij`` of those links.
+    degrees : (N,) in-degrees ``d_i`` of the design's graph.
+    c, g : (N,) the noise schedules ``b_i(k) = c_i g_i^k``.
+    epsilon_i : (N,) the design's epsilon_i.
+    mu_i : (N,) a Gaussian design's sensitivities (None for Laplace).
+    noise : "laplace" or "gaussian" (the design's mechanism).
+    delta : a Gaussian design's delta (None for Laplace).
+    failing : names of the design's required conditions that do not hold (empty: certified).
+    """
+
+    P: ProtocolMatrices
+    in_neighbours: tuple[tuple[int, ...], ...]
+    weights: tuple[np.ndarray, ...]
+    degrees: np.ndarray
+    c: np.ndarray
+    g: np.ndarray
+    epsilon_i: np.ndarray
+    mu_i: np.ndarray | None
+    noise: str
+    delta: float | None
+    failing: tuple[str, ...]
+
+    @property
+    def N(self) -> int:
+        """Number of agents."""
+        return len(self.in_neighbours)
+
+    @property
+    def n(self) -> int:
+        """States per agent (the broadcast's length)."""
+        return int(self.P.A.shape[0])
+
+    @property
+    def certified(self) -> bool:
+        """True when every required condition of the design held."""
+        return not self.failing
+
+    def out_neighbours(self, i: int) -> tuple[int, ...]:
+        """The agents that hear agent i, ascending."""
+        return tuple(j for j in range(self.N) if i in self.in_neighbours[j])
+
+    def schedule(self, i: int) -> Schedule:
+        """Agent i's view of the fleet's noise schedules (:class:`~dpdesign.runtime.noise.Schedule`)."""
+        return Schedule(i, self.N, self.n, self.c, self.g, self.epsilon_i, self.noise, self.mu_i, self.delta)
+
+    def describe_mechanism(self) -> str:
+        """One line: which mechanism the design certifies."""
+        if self.noise == "gaussian":
+            return f"Gaussian, (epsilon, delta)-DP at delta = {self.delta:g}"
+        return "Laplace, pure epsilon-DP"
+
+    @classmethod
+    def from_design(cls, design: Any) -> FleetSpec:
+        """The spec of a design on one fixed graph (a switching design is refused)."""
+        from dpdesign.design.result import check_design
+        from dpdesign.model.protocol import protocol_matrices
+        from dpdesign.model.switching import SwitchingNetwork
+
+        check_design(design)
+        network = design.network
+        if isinstance(network, SwitchingNetwork):
+            raise DpdesignInputError(explain("design", "a design on one fixed graph", "a switching design",
+                                             "Deploy a design of design_gains on one graph; switching fleets are not run by the runtime."))
+        adj = network.adjacency
+        ins, ws = [], []
+        for i in range(network.N):
+            lo, hi = int(adj.indptr[i]), int(adj.indptr[i + 1])
+            order = np.argsort(adj.indices[lo:hi], kind="stable")
+            ins.append(tuple(int(j) for j in adj.indices[lo:hi][order]))
+            ws.append(np.asarray(adj.data[lo:hi], float)[order])
+        mu = None if design.mu_i is None else np.asarray(design.mu_i, float)
+        return cls(protocol_matrices(design), tuple(ins), tuple(ws), np.asarray(network.degrees, float),
+                   np.asarray(design.c, float), np.asarray(design.g, float), np.asarray(design.epsilon_i, float), mu,
+                   str(design.noise), None if design.delta is None else float(design.delta), tuple(design.failing))
+
+    def to_dict(self) -> dict:
+        """A JSON-serialisable record (:meth:`from_dict` reads it back)."""
+        P = self.P
+        return {"kind": SPEC_KIND, "version": 1, **{name: getattr(P, name).tolist() for name in _MATRICES},
+                "reduced": bool(P.reduced), "p": int(P.p), "in_neighbours": [list(js) for js in self.in_neighbours],
+                "weights": [w.tolist() for w in self.weights], "degrees": self.degrees.tolist(), "c": self.c.tolist(),
+                "g": self.g.tolist(), "epsilon_i": [float(e) for e in self.epsilon_i],
+                "mu_i": None if self.mu_i is None else self.mu_i.tolist(), "noise": self.noise, "delta": self.delta,
+                "failing": list(self.failing)}
+
+    @classmethod
+    def from_dict(cls, data: Any, name: str = "spec") -> FleetSpec:
+        """Read a record of :meth:`to_dict`, checking its structure at the door."""
+        def bad(what: str) -> DpdesignInputError:
+            return DpdesignInputError(explain(name, f"a fleet record of FleetSpec.to_dict ({what})", "a record that is not",
+                                              "Write it with FleetSpec.from_design(design).to_dict(), or pass the design record."))
+
+        if not isinstance(data, dict) or data.get("kind") != SPEC_KIND:
+            raise bad(f"kind {SPEC_KIND!r}")
+        try:
+            mats = {k: np.array(data[k], dtype=float, ndmin=2) for k in _MATRICES}
+            P = ProtocolMatrices(**mats, reduced=bool(data["reduced"]), p=int(data["p"]))
+            ins = tuple(tuple(int(j) for j in js) for js in data["in_neighbours"])
+            ws = tuple(np.asarray(w, float).reshape(-1) for w in data["weights"])
+            vec = {k: np.asarray(data[k], float).reshape(-1) for k in ("degrees", "c", "g", "epsilon_i")}
+            mu = None if data["mu_i"] is None else np.asarray(data["mu_i"], float).reshape(-1)
+            noise, delta, failing = str(data["noise"]), data["delta"], tuple(str(f) for f in data["failing"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise bad(f"{type(exc).__name__}: {exc}") from None
+        N = len(ins)
+        if (N < 1 or any(len(w) != len(js) for w, js in zip(ws, ins)) or len(ws) != N
+                or any(v.shape != (N,) for v in vec.values()) or any(not 0 <= j < N for js in ins for j in js)
+                or noise not in ("laplace", "gaussian") or (noise == "gaussian") != (mu is not None and delta is not None)
+                or not all(np.all(np.isfinite(m)) for m in mats.values())):
+            raise bad("consistent shapes, agents and mechanism")
+        return cls(P, ins, ws, vec["degrees"], vec["c"], vec["g"], vec["epsilon_i"], mu, noise,
+                   None if delta is None else float(delta), failing)
