@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
 import time
 from collections import Counter
@@ -163,8 +164,10 @@ def run_bench(opts: dict, *, jobs: int = 1, progress: bool = True, executor: Any
     Each case draws from its own child of ``SeedSequence(opts["seed"]).spawn(systems)``,
     so the records are identical whatever the executor and the number of workers.
     """
-    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise DpdesignInputError(explain("jobs", "an integer >= 1", repr(jobs), "Pass jobs=1 (serial) or the number of processes."))
+    cpus = os.cpu_count() or 1
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or not 1 <= jobs <= cpus:
+        raise DpdesignInputError(explain("jobs", f"an integer in 1..{cpus} (at most the CPU count)", repr(jobs),
+                                         "Pass jobs=1 (serial) or at most os.cpu_count() processes."))
     if executor is not None and jobs > 1:
         raise DpdesignInputError(explain("jobs, executor", "one of them", f"jobs={jobs} and an executor",
                                          "Pass either jobs (a local process pool) or executor."))
@@ -384,7 +387,9 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--verify", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, metavar="TRIALS",
                    help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")
     workers = p.add_mutually_exclusive_group()
-    workers.add_argument("--jobs", type=_number(int, 1, strict=False, what="an integer >= 1"), default=1, help="local worker processes (default 1)")
+    cpus = os.cpu_count() or 1
+    workers.add_argument("--jobs", type=_number(int, 1, strict=False, high=cpus + 1, what=f"an integer in 1..{cpus} (the CPU count)"),
+                         default=1, help=f"local worker processes, at most the CPU count ({cpus} here; default 1)")
     workers.add_argument("--scheduler", metavar="ADDRESS", help='run on a Dask cluster: the address of a running scheduler (pip install "dpdesign[dask]")')
     p.add_argument("--json", metavar="FILE", help="write records and summary as JSON")
     p.add_argument("--csv", metavar="FILE", help="write records as CSV")

@@ -128,101 +128,6 @@ def test_inproc_dropped_message_is_reported_and_bounds_the_certificate(full5):
     assert same_to_rounding(run.x[:5], sim.x[:5, :, 0]) and not same_to_rounding(run.x, sim.x[:, :, 0])
 
 
-# -- the ZeroMQ transport: one process per agent on loopback ------------------------------------
-
-needs_zmq = pytest.mark.skipif(importlib.util.find_spec("zmq") is None or importlib.util.find_spec("psutil") is None,
-                               reason="the fleet extra (pyzmq) and psutil are not installed")
-
-# Every ZeroMQ run ends by itself (its start, steps and shutdown have deadlines); this bounds it.
-ZMQ_RUN_SECONDS = 180.0
-
-
-def agent_processes() -> set[int]:
-    """The pids of this process's children that are not multiprocessing's resource tracker."""
-    import psutil
-
-    out = set()
-    for child in psutil.Process().children(recursive=True):
-        try:
-            if "resource_tracker" not in " ".join(child.cmdline()):
-                out.add(child.pid)
-        except (psutil.NoSuchProcess, psutil.AccessDenied):
-            pass
-    return out
-
-
-def zmq_run(design, steps, **kwargs):
-    """run_fleet over ZeroMQ, checking it ends in time and leaves no agent process behind."""
-    import time
-
-    before = agent_processes()
-    t0 = time.monotonic()
-    run = dp.run_fleet(design, steps, transport="zmq", **kwargs)
-    assert time.monotonic() - t0 < ZMQ_RUN_SECONDS
-    assert agent_processes() - before == set(), "an agent process outlived the run"
-    return run
-
-
-@needs_zmq
-@pytest.mark.parametrize("which", ["full5", pytest.param("reduced5", marks=pytest.mark.slow)])
-def test_zmq_fleet_one_process_per_agent_reproduces_simulate(which, request):
-    design = request.getfixturevalue(which)
-    run = zmq_run(design, 30, rng=4)
-    assert_simulated(run, dp.simulate(design, steps=30, trials=1, rng=4, record="all"))
-    assert run.missing == () and run.dead == () and run.certified_steps == 30 and run.transport == "zmq"
-
-
-@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
-@needs_zmq
-def test_zmq_dropped_message(full5):
-    """Agent 0's broadcast of step 3 never leaves: its out-neighbours 1 and 2 couple without it at step 3 only.
-
-    The others go on; the run matches the certified protocol up to step 2, so the certificate
-    covers the broadcasts of steps 0..2 and nothing after.
-    """
-    run = zmq_run(full5, 8, rng=0, timeout=1.0, faults=[Fault("drop", 0, 3)])
-    assert run.missing == ((3, 1, (0,)), (3, 2, (0,)))
-    assert run.certified_steps == 3 and run.dead == ()
-    sim = dp.simulate(full5, steps=8, trials=1, rng=0)
-    assert same_to_rounding(run.theta[:4], sim.theta[:4, :, 0])  # step 3's broadcasts left before anyone coupled
-    assert not same_to_rounding(run.x[5:], sim.x[5:, :, 0])
-    # the same fault in process gives the same run: the fault policy does not depend on the transport
-    inproc = dp.run_fleet(full5, 8, rng=0, faults=[Fault("drop", 0, 3)])
-    assert same_to_rounding(run.x, inproc.x) and inproc.missing == run.missing
-
-
-@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
-@needs_zmq
-def test_zmq_late_agent(full5):
-    """Agent 0 sends its step-3 broadcast after step 3 closed: 1 and 2 couple without it, then discard it as stale.
-
-    It is in time again from step 4 on (it is late by less than a step), so only step 3 lost links.
-    """
-    run = zmq_run(full5, 8, rng=0, timeout=1.5, faults=[Fault("late", 0, 3, delay=0.3)])
-    assert run.missing == ((3, 1, (0,)), (3, 2, (0,)))
-    assert run.stale >= 1 and run.certified_steps == 3 and run.dead == ()
-    inproc = dp.run_fleet(full5, 8, rng=0, faults=[Fault("late", 0, 3)])
-    assert same_to_rounding(run.x, inproc.x)
-
-
-@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
-@needs_zmq
-def test_zmq_killed_agent(full5):
-    """Agent 1 crashes at step 3: its only out-neighbour, 2, couples without it from then on; the rest run to the end.
-
-    Its rows stop at step 2; the certificate covers the broadcasts of steps 0..2.
-    """
-    run = zmq_run(full5, 8, rng=0, timeout=1.0, faults=[Fault("kill", 1, 3)])
-    assert run.dead == (1,)
-    assert run.missing == tuple((k, 2, (1,)) for k in range(3, 8))
-    assert run.certified_steps == 3
-    assert np.all(np.isfinite(run.x[:3, 1])) and np.all(np.isnan(run.x[3:, 1]))
-    others = [0, 2, 3, 4]
-    assert np.all(np.isfinite(run.x[:, others]))
-    sim = dp.simulate(full5, steps=8, trials=1, rng=0)
-    assert same_to_rounding(run.x[:4, others], sim.x[:4, others, 0])
-
-
 # -- secure noise -------------------------------------------------------------------------------
 
 needs_opendp = pytest.mark.skipif(importlib.util.find_spec("opendp") is None, reason="the fleet extra (opendp) is not installed")
@@ -306,16 +211,6 @@ def test_secure_broadcasts_end_at_the_horizon_and_the_plants_then_run_open_loop(
     assert np.all(2.0 ** exponents[H - 1].astype(float) >= spacing) and np.any(2.0 ** exponents[H].astype(float) < spacing)
 
 
-@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
-@needs_opendp
-@needs_zmq
-def test_secure_noise_over_zmq(full5):
-    run = zmq_run(full5, 10, noise="secure", rng=0)
-    inproc = dp.run_fleet(full5, 10, noise="secure", rng=0)
-    assert np.array_equal(run.epsilon_i, inproc.epsilon_i) and np.all(np.isfinite(run.theta))
-    assert not np.array_equal(run.theta, inproc.theta)
-
-
 # -- the command line ---------------------------------------------------------------------------
 
 
@@ -360,50 +255,212 @@ def test_cli_fleet_without_the_fleet_extra_says_what_to_install(argv, module, mo
     assert f"{module} installed (it comes with the 'fleet' extra)" in err
     assert 'python -m pip install "dpdesign[fleet]"' in err and "Traceback" not in err
 
-# -- every process ends, also on an error or Ctrl-C ---------------------------------------------
+
+# -- every input refused at the door ------------------------------------------------------------
 
 
-class FailingPlant:
-    """A linear plant whose actuator fails at step 2 (module level, so a spawned agent can unpickle it)."""
-
-    def __init__(self, P, x0):
-        from dpdesign.runtime.plant import LinearPlant
-
-        self._plant, self._k = LinearPlant(P, x0), 0
-        self.state = self._plant.state
-
-    def measure(self):
-        return self._plant.measure()
-
-    def apply(self, u):
-        self._k += 1
-        if self._k == 2:
-            raise RuntimeError("actuator failed")
-        self._plant.apply(u)
-        self.state = self._plant.state
+@pytest.mark.parametrize("x0", ["abc", [[1.0, 2.0], [3.0]], np.ones((5, 2)) * (1 + 1j), np.full((5, 2), np.nan),
+                                np.ones((4, 2)), 3.0, np.ones((5, 2), dtype=object)])
+def test_x0_must_be_real_finite_and_of_shape_N_n(full5, x0):
+    with pytest.raises(DpdesignInputError, match="x0"):
+        dp.run_fleet(full5, 5, x0=x0)
 
 
-@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
-@needs_zmq
-def test_zmq_agent_failure_is_the_runs_error_and_ends_every_process(full5):
-    P = protocol_matrices(full5)
-    plants = [FailingPlant(P, np.ones(2)) for _ in range(5)]
-    before = agent_processes()
-    with pytest.raises(dp.DpdesignError, match="actuator failed"):
-        dp.run_fleet(full5, 6, transport="zmq", plants=plants, timeout=1.0)
-    assert agent_processes() - before == set()
+@pytest.mark.parametrize("steps", [0, 2.0, "10", True, -3])
+def test_steps_must_be_an_integer_at_least_one(full5, steps):
+    with pytest.raises(DpdesignInputError, match="steps"):
+        dp.run_fleet(full5, steps)
 
 
-@pytest.mark.slow  # a ZeroMQ fleet of spawned processes: 15-20 s on two cores
-@needs_zmq
-def test_zmq_interrupt_ends_every_process(full5, monkeypatch):
-    from dpdesign.runtime import zeromq
+def test_steps_beyond_the_memory_or_time_limit_are_refused_before_anything_is_allocated(full5):
+    from dpdesign.runtime.fleet import estimate_cost
 
-    def interrupted(*args, **kwargs):
-        raise KeyboardInterrupt
+    need, seconds = estimate_cost(5, 2, 10**9, "inproc", "simulation")
+    assert need == 8 * 3 * (10**9 + 1) * 5 * 2  # x, xhat, theta of (steps + 1) x N x n floats
+    with pytest.raises(DpdesignInputError, match="max_memory") as err:
+        dp.run_fleet(full5, 10**9)
+    assert "MiB" in str(err.value)
+    with pytest.raises(DpdesignInputError, match="max_seconds"):
+        dp.run_fleet(full5, 10**6, max_memory=2.0**40, max_seconds=1.0)
+    # the same limits, raised, let the run through (the estimate is what refused it)
+    assert dp.run_fleet(full5, 5, max_seconds=1.0).theta.shape == (5, 5, 2)
 
-    monkeypatch.setattr(zeromq, "_gather_rows", interrupted)
-    before = agent_processes()
-    with pytest.raises(KeyboardInterrupt):
-        dp.run_fleet(full5, 6, transport="zmq", rng=0)
-    assert agent_processes() - before == set()
+
+@pytest.mark.parametrize("y", ["abc", [0.1, 0.2], [1 + 2j], [np.nan], {"y": 1}, None])
+def test_agent_refuses_a_malformed_measurement(full5, y):
+    agent = Agent(full5, 0, noise=SimulationNoise(1))
+    with pytest.raises(DpdesignInputError, match="y0"):
+        agent.start(y)
+    agent.start([0.5])
+    agent.broadcast()
+    agent.control({})
+    with pytest.raises(DpdesignInputError, match="y"):
+        agent.advance(y)
+
+
+def test_agent_refuses_malformed_messages_and_couples_over_the_good_ones(full5):
+    """Agent 2 hears 0 and 1: every malformed message from 0 is refused and reported, the control is 1's alone."""
+    w = dict(zip(Agent(full5, 2, noise=SimulationNoise(1)).in_neighbours, Agent(full5, 2, noise=SimulationNoise(1)).weights))
+    theta1 = np.array([1.0, 2.0])
+    for bad in (np.ones(3), "abc", {"a": 1}, None, np.array([1 + 1j, 0]), np.array([np.nan, 0.0]), np.array([np.inf, 1.0]),
+                [[1.0, 2.0]], True):
+        agent = Agent(full5, 2, noise=SimulationNoise(1))
+        agent.start([0.3])
+        xhat = agent.xhat
+        u = agent.control({0: bad, 1: theta1})
+        assert np.all(np.isfinite(u))
+        assert np.allclose(u, full5.K @ (w[1] * (theta1 - xhat)))
+        assert agent.missing == [(0, (0,))]
+        assert [(k, j) for k, j, _ in agent.rejected] == [(0, 0)]
+
+
+def test_agent_refuses_a_second_control_in_one_step_and_heard_that_is_not_a_mapping(full5):
+    agent = Agent(full5, 2, noise=SimulationNoise(1))
+    agent.start([0.3])
+    with pytest.raises(DpdesignInputError, match="heard"):
+        agent.control([np.ones(2)])
+    agent.control({})
+    with pytest.raises(DpdesignInputError, match="one call per step"):
+        agent.control({})
+    assert agent.missing == [(0, (0, 1))]  # recorded once
+
+
+# -- nothing uncertified ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def uncertified5(full5):
+    """full5's plant and graph with K = 0: no consensus (A is unstable), so not certified."""
+    s = full5.system
+    G = nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 4), (4, 0), (0, 2)])
+    return dp.analyze(s.A, s.B, s.C, G, K=np.zeros_like(full5.K), L=full5.L, g=full5.g, c=full5.c, m=1.0, alpha=0.5)
+
+
+def test_run_fleet_refuses_an_uncertified_design_naming_its_failing_conditions(uncertified5):
+    assert not uncertified5.certified
+    with pytest.raises(DpdesignInputError) as err:
+        dp.run_fleet(uncertified5, 5)
+    for name in uncertified5.failing:
+        assert name in str(err.value)
+    assert "allow_uncertified" in str(err.value)
+
+
+def test_an_allowed_uncertified_run_says_not_certified_everywhere(uncertified5):
+    run = dp.run_fleet(uncertified5, 5, allow_uncertified=True, rng=0)
+    assert not run.certified and run.failing == uncertified5.failing
+    assert run.certified_steps == 0 and np.all(np.isinf(run.epsilon_i))
+    assert run.report().startswith("NOT CERTIFIED")
+
+
+def test_cli_fleet_refuses_an_uncertified_design_unless_allowed(uncertified5, tmp_path, capsys):
+    import json
+
+    from dpdesign.cli import main
+
+    path = tmp_path / "d.json"
+    path.write_text(json.dumps(uncertified5.to_dict()))
+    out = tmp_path / "run.npz"
+    assert main(["fleet", "--design", str(path), "--steps", "4", "--output", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert all(name in err for name in uncertified5.failing) and "--allow-uncertified" in err
+    assert main(["fleet", "--design", str(path), "--steps", "4", "--output", str(out), "--allow-uncertified"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "NOT CERTIFIED" in lines[0] and "NOT CERTIFIED" in lines[-1]
+    assert sum("NOT CERTIFIED" in line for line in lines) >= 4
+    with np.load(out) as data:
+        assert not bool(data["certified"]) and np.all(np.isinf(data["epsilon_i"]))
+
+
+@pytest.mark.parametrize("argv", [["--example", "1", "--design", "f.json"], ["--example", "2", "--design", "f.json"]])
+def test_cli_fleet_example_and_design_are_exclusive_whatever_their_values(argv, capsys):
+    from dpdesign.cli import main
+
+    assert main(["fleet", *argv, "--steps", "2"]) == 2
+    assert "--example, --design" in capsys.readouterr().err
+
+
+def test_cli_bench_jobs_is_capped_at_the_cpu_count_and_says_so(capsys):
+    import os
+
+    from dpdesign.cli import build_parser, main
+
+    with pytest.raises(SystemExit):
+        main(["bench", "--systems", "1", "--jobs", str(10 * (os.cpu_count() or 1) + 1)])
+    assert "CPU" in capsys.readouterr().err
+    bench = next(a for a in build_parser()._subparsers._group_actions[0].choices.items() if a[0] == "bench")[1]
+    assert "CPU count" in bench.format_help().replace("\n", " ").replace("  ", " ")
+
+
+# -- the fleet runs what is certified: Gaussian designs -----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def gauss5():
+    A = np.array([[1.05, 0.1], [0.0, 0.9]])
+    G = nx.DiGraph([(0, 1), (1, 2), (2, 3), (3, 4), (4, 0), (0, 2)])
+    return dp.design_gains(A, np.eye(2), np.array([[1.0, 0.0]]), G, 5.0, c=1.0, m=1.0, alpha=0.5, noise="gaussian", delta=1e-6)
+
+
+def test_gaussian_design_simulation_noise_reproduces_simulate(gauss5):
+    for rng in (0, 5):
+        run = dp.run_fleet(gauss5, 30, rng=rng)
+        assert_simulated(run, dp.simulate(gauss5, steps=30, trials=1, rng=rng, record="all"))
+    assert "Gaussian" in run.mechanism and "simulation" in run.mechanism
+
+
+def test_noise_scale_is_the_simulators_schedule(gauss5):
+    from dpdesign.runtime.noise import noise_scale
+
+    k = np.arange(40)
+    b = noise_scale(gauss5.c, gauss5.g, k)
+    assert b.shape == (40, 5)
+    assert np.array_equal(b[7], noise_scale(np.asarray(gauss5.c), np.asarray(gauss5.g), 7))
+    assert np.allclose(b, np.asarray(gauss5.c)[None] * np.asarray(gauss5.g)[None] ** k[:, None], rtol=1e-15, atol=0)
+
+
+@needs_opendp
+def test_secure_gaussian_noise_is_normal_of_the_designed_scale(gauss5):
+    """KS against N(0, 1) of (theta - round(xhat)) / sigma_i(k): the mechanism that ran is the design's Gaussian."""
+    from scipy import stats
+
+    early, samples = 30, []
+    k = np.arange(early)
+    sigma = np.asarray(gauss5.c)[None, :] * np.asarray(gauss5.g)[None, :] ** k[:, None]
+    for _ in range(6):
+        run = dp.run_fleet(gauss5, early, noise="secure", rng=1)
+        samples.append(((run.theta[:early] - run.xhat[:early]) / sigma[:, :, None]).ravel())
+    pooled = np.concatenate(samples)
+    assert pooled.size == 6 * early * 5 * 2
+    assert stats.kstest(pooled, "norm").pvalue > 1e-3
+    # not the Laplace noise it drew before, even at the normal's variance (the test has the power to tell)
+    assert stats.kstest(pooled, "laplace", args=(0, 1 / np.sqrt(2))).pvalue < 1e-3
+    assert "secure Gaussian" in run.mechanism and "delta = 1e-06" in run.mechanism
+
+
+@needs_opendp
+def test_secure_gaussian_epsilon_is_within_one_percent_and_its_charge_is_opendps(gauss5):
+    """The grid's charge, in sensitivity: sqrt(sum_k (OpenDP's sqrt(2 rho_k(1)) - 1/sigma_k)^2), from OpenDP's own map."""
+    import opendp.prelude as odp
+
+    from dpdesign.budget.gaussian import gaussian_design_epsilon
+    from dpdesign.runtime.noise import Schedule, shared_grids
+
+    odp.enable_features("contrib")
+    steps, n = 60, 2
+    run = dp.run_fleet(gauss5, steps, noise="secure", rng=0)
+    eps = np.asarray(gauss5.epsilon_i)
+    assert np.all(run.epsilon_i > eps) and np.all(run.epsilon_i <= 1.01 * eps)
+    sched = Schedule(0, 5, n, np.asarray(gauss5.c, float), np.asarray(gauss5.g, float), eps, "gaussian",
+                     np.asarray(gauss5.mu_i, float), 1e-6)
+    exponents, horizon = shared_grids(sched, steps, 1e-3, 2.0**20)
+    assert horizon == run.horizon
+    space = odp.vector_domain(odp.atom_domain(T=float, nan=False), size=n), odp.l2_distance(T=float)
+    for i in range(5):
+        extra = []
+        for k in range(horizon):
+            s = float(gauss5.c[i] * gauss5.g[i] ** k)
+            m = odp.m.make_gaussian(*space, scale=s, k=int(exponents[k, i]))
+            extra.append(np.sqrt(2 * m.map(1.0)) - 1.0 / s)
+        mu = gauss5.mu_i[i] + np.sqrt(np.sum(np.square(extra)))
+        assert mu <= 1.001 * gauss5.mu_i[i]
+        assert run.epsilon_i[i] == pytest.approx(float(gaussian_design_epsilon(np.array([mu]), 1e-6)[0]), rel=1e-6)

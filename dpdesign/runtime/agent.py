@@ -49,8 +49,8 @@ def check_message(value: Any, n: int) -> tuple[np.ndarray | None, str]:
     (a string, a mapping, None, complex or non-finite numbers, another shape) is refused and
     its link is down for the step, never passed into the control law.
     """
-    if isinstance(value, np.ndarray) and value.dtype == np.float64 and value.shape == (n,):
-        arr = value
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        return (value, "") if np.isfinite(value).all() else (None, "non-finite entries")
     elif value is None or isinstance(value, (str, bytes, Mapping, bool, np.bool_)):
         return None, f"not a broadcast: {describe(value)}"
     else:
@@ -63,7 +63,7 @@ def check_message(value: Any, n: int) -> tuple[np.ndarray | None, str]:
         if arr.shape != (n,):
             return None, f"shape {arr.shape}, the broadcast's is ({n},)"
         arr = arr.astype(float)
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         return None, "non-finite entries"
     return arr, ""
 
@@ -128,6 +128,7 @@ class Agent:
         self.missing: list[tuple[int, tuple[int, ...]]] = []
         self.rejected: list[tuple[int, int, str]] = []
         self._x1hat = np.zeros(self.P.p)
+        self._heard = np.zeros((len(self.in_neighbours), spec.n))  # the step's accepted broadcasts, one row each
         self._y: np.ndarray | None = None
         self._theta: np.ndarray | None = None
         self._u: np.ndarray | None = None
@@ -194,7 +195,7 @@ class Agent:
             self._u = np.zeros(r)
             return self._u.copy()
         xhat = self.xhat
-        got, thetas = [], []
+        got, rows = [], self._heard
         for t, j in enumerate(self.in_neighbours):
             if j not in heard:
                 continue
@@ -202,13 +203,16 @@ class Agent:
             if theta is None:
                 self.rejected.append((self.k, j, why))
                 continue
+            rows[len(got)] = theta
             got.append(t)
-            thetas.append(theta)
-        if len(got) < len(self.in_neighbours):
+        if len(got) == len(self.in_neighbours):
+            coupling = self.weights @ rows
+            degree = self.degree
+        else:
             have = set(got)
             self.missing.append((self.k, tuple(j for t, j in enumerate(self.in_neighbours) if t not in have)))
-        coupling = self.weights[got] @ np.stack(thetas) if got else np.zeros_like(xhat)
-        degree = self.degree if len(got) == len(self.in_neighbours) else float(np.sum(self.weights[got]))
+            coupling = self.weights[got] @ rows[:len(got)]
+            degree = float(np.sum(self.weights[got]))
         coupling = coupling - degree * xhat
         self._u = control(self.P, coupling)
         return self._u.copy()

@@ -77,6 +77,7 @@ class FleetRun:
     failing : the design's failing conditions (empty: the design is certified).
     transport, noise : as passed.
     start_seconds : ZeroMQ only: seconds from launching the agent programs to the first row.
+    run_seconds : ZeroMQ only: the slowest agent's seconds from step 0 to its last step.
     """
 
     x: np.ndarray
@@ -97,6 +98,7 @@ class FleetRun:
     mechanism: str = ""
     failing: tuple[str, ...] = ()
     start_seconds: float = float("nan")
+    run_seconds: float = float("nan")
 
     @property
     def certified(self) -> bool:
@@ -300,7 +302,8 @@ def run_fleet(design: Any, steps: int, *, transport: str = "inproc", noise: str 
                        faults=faults, timeout=float(timeout), start_timeout=float(start_timeout or START_TIMEOUT),
                        fraction=fraction, bound=bound, allow_uncertified=allow_uncertified)
         traces = zrun.traces
-        extra = {"rejected": tuple(zrun.rejected), "refused": zrun.refused, "start_seconds": zrun.start_seconds}
+        extra = {"rejected": tuple(zrun.rejected), "refused": zrun.refused, "start_seconds": zrun.start_seconds,
+                 "run_seconds": zrun.run_seconds}
     if transport == "inproc":
         extra["rejected"] = tuple((a.i, k, j, why) for a in agents for k, j, why in a.rejected)
     return _assemble(spec, agents, traces, steps, transport, noise, extra)
@@ -375,8 +378,10 @@ def _assemble(spec: FleetSpec, agents: Sequence[Agent], traces: Sequence[Trace],
         eps = deployed_epsilon(spec.noise, design_eps, spec.mu_i, spec.delta, charge)
     else:
         eps = np.full(spec.N, np.inf)
+    added = np.zeros(spec.N)
+    np.subtract(eps, design_eps, out=added, where=np.isfinite(eps))
     stack = lambda name: readonly(np.stack([getattr(tr, name) for tr in traces], axis=1))
     return FleetRun(stack("x"), stack("xhat"), stack("theta"), readonly(eps), readonly(design_eps.copy()),
-                    readonly(np.where(np.isfinite(eps), eps - design_eps, 0.0)), int(min(horizon, steps)), missing,
+                    readonly(added), int(min(horizon, steps)), missing,
                     int(certified), dead, int(sum(tr.stale for tr in traces)), transport, noise,
                     mechanism=_mechanism(spec, noise), failing=spec.failing, **extra)

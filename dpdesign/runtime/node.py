@@ -72,6 +72,7 @@ class NodeResult:
     rejected: list[tuple[int, int, str]] = field(default_factory=list)
     refused: int = 0
     stale: int = 0
+    seconds: float = 0.0  # from the start of step 0 to the end of the last step
 
 
 class _Members:
@@ -156,9 +157,11 @@ def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int,
             if dealer is not None:
                 dealer.send_multipart([b"error", traceback.format_exc().encode()])
             raise
-        result = NodeResult(node.trace, list(agent.rejected) + node.rejected, members.refused if members else 0, node.stale)
+        result = NodeResult(node.trace, list(agent.rejected) + node.rejected, members.refused if members else 0, node.stale,
+                            node.seconds)
         if dealer is not None:
-            stats = {"stale": result.stale, "refused": result.refused, "rejected": [list(r) for r in result.rejected]}
+            stats = {"stale": result.stale, "refused": result.refused, "rejected": [list(r) for r in result.rejected],
+                     "seconds": result.seconds}
             dealer.send_multipart([b"done", json.dumps(stats).encode()])
         return result
     finally:
@@ -188,6 +191,7 @@ class _Node:
         self.targets = [outs[j] for j in agent.spec.out_neighbours(agent.i)]
         self.sent_rows = 0  # rows [0, sent_rows) have been reported
         self.t0 = 0.0
+        self.seconds = 0.0
 
     # -- start ----------------------------------------------------------------------------------
 
@@ -254,6 +258,7 @@ class _Node:
                 last_flush = now
         tr.x[self.steps], tr.xhat[self.steps] = _state(plant, self.n), agent.xhat
         tr.stale, tr.finished = self.stale, True
+        self.seconds = time.monotonic() - self.t0
         self._send_rows(self.steps + 1)
 
     def _closes(self, k: int) -> float:

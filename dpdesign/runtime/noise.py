@@ -68,6 +68,8 @@ def noise_scale(c: Any, g: Any, k: Any) -> np.ndarray:
     (N,); an array of steps gives (len(k), N).  The simulator's expression, the same
     floating-point operations (``c * g**k``).
     """
+    if isinstance(k, (int, np.integer)) and isinstance(c, np.ndarray) and isinstance(g, np.ndarray):
+        return c * g**k  # the per-step call of every sampler: no conversions
     c, g = np.asarray(c, float), np.asarray(g, float)
     if np.ndim(k) == 0:
         return c * g**k

@@ -46,10 +46,17 @@ class LinearPlant:
 
     def measure(self) -> np.ndarray:
         """``y = C x``."""
-        return matmul_rows(self.state, self._Ct)
+        return _row_product(self.state, self._Ct)
 
     def apply(self, u: np.ndarray) -> None:
         """``x <- A x + B u`` (the simulator's order of operations)."""
-        x_next = matmul_rows(self.state, self._At)
-        x_next += matmul_rows(np.asarray(u, float), self._Bt)
+        x_next = _row_product(self.state, self._At)
+        x_next += _row_product(np.asarray(u, float), self._Bt)
         self.state = x_next
+
+
+def _row_product(v: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``v @ M`` for one state as the one-row product :func:`~dpdesign.model.protocol.matmul_rows` makes (same BLAS call)."""
+    if v.ndim != 1:
+        return matmul_rows(v, M)
+    return np.matmul(v[None, :], M)[0]

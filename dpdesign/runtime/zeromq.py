@@ -9,7 +9,8 @@ on a ROUTER on 127.0.0.1.
 
 Ending.  The run stops when every agent has finished or died; it fails with
 :class:`~dpdesign.core.errors.DpdesignError` when an agent fails or the run passes its
-deadline (the start timeout plus ``steps`` timeouts plus a grace).  In a ``finally`` (also
+deadline (the start timeout until the first step is done, then ``steps`` timeouts, each
+plus a grace).  In a ``finally`` (also
 on Ctrl-C) every agent process still running is terminated, then killed, and waited for.
 The agents run in a session of their own (Ctrl-C in a terminal reaches the coordinator, which
 ends them) and each stops by itself when the coordinator's process is gone.
@@ -52,6 +53,7 @@ class ZmqRun:
     rejected: list[tuple[int, int, int, str]] = field(default_factory=list)  # (receiver, step, claimed sender, why)
     refused: int = 0  # connections the members-only check refused
     start_seconds: float = float("nan")
+    run_seconds: float = 0.0  # the slowest agent's time from step 0 to its last step
 
 
 def loopback_endpoints(N: int, hosts: Sequence[str] = ("127.0.0.1",)) -> dict[int, str]:
@@ -116,8 +118,7 @@ def run_zmq(spec: FleetSpec, steps: int, *, x0: np.ndarray, plants: Sequence[Any
                 log = open(os.path.join(tmp, f"agent-{i}.log"), "w+b")
                 logs.append(log)
                 procs.append(subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=log, start_new_session=True))
-            deadline = time.monotonic() + start_timeout + steps * timeout + _GRACE
-            _gather(router, procs, logs, run, steps, deadline, t_launch)
+            _gather(router, procs, logs, run, steps, (start_timeout, steps * timeout), t_launch)
             finished = True
         finally:
             _end(procs, graceful=finished)
@@ -147,11 +148,16 @@ def _log_tail(log: Any, lines: int = 12) -> str:
     return "\n".join(text[-lines:])
 
 
-def _gather(router: Any, procs: Sequence[subprocess.Popen], logs: Sequence[Any], run: ZmqRun, steps: int, deadline: float,
-            t_launch: float) -> None:
-    """Every agent's rows until each has finished or died; an agent's failure or the deadline raises."""
+def _gather(router: Any, procs: Sequence[subprocess.Popen], logs: Sequence[Any], run: ZmqRun, steps: int,
+            budget: tuple[float, float], t_launch: float) -> None:
+    """Every agent's rows until each has finished or died; an agent's failure or the deadline raises.
+
+    ``budget`` is (start timeout, steps * timeout): the deadline is the start timeout after
+    launch until a first row arrives, then the steps' schedule after it, each plus a grace.
+    """
     open_ = set(range(len(procs)))
     seen: set[int] = set()
+    deadline = t_launch + budget[0] + _GRACE
     while open_:
         if time.monotonic() > deadline:
             raise DpdesignError(f"the fleet did not finish by its deadline: agents {sorted(open_)} still running "
@@ -171,6 +177,7 @@ def _gather(router: Any, procs: Sequence[subprocess.Popen], logs: Sequence[Any],
         if word == b"rows":
             if not seen:
                 run.start_seconds = time.monotonic() - t_launch
+                deadline = time.monotonic() + budget[1] + _GRACE
             seen.add(i)
             a, b = int(msg[2]), int(msg[3])
             n = tr.x.shape[1]
@@ -184,6 +191,7 @@ def _gather(router: Any, procs: Sequence[subprocess.Popen], logs: Sequence[Any],
             stats = json.loads(msg[2])
             tr.stale, tr.finished = int(stats["stale"]), True
             run.refused += int(stats["refused"])
+            run.run_seconds = max(run.run_seconds, float(stats["seconds"]))
             run.rejected.extend((i, int(k), int(j), str(why)) for k, j, why in stats["rejected"])
             open_.discard(i)
         elif word == b"error":
