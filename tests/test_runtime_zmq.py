@@ -196,7 +196,7 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
         k = 0
         while not stop.is_set():
             try:
-                sock.send_multipart([TAG.pack(0, k % steps), np.full(2, 1e6).tobytes()], flags=zmq.NOBLOCK)
+                sock.send(TAG.pack(0, k % steps) + np.full(2, 1e6).tobytes(), flags=zmq.NOBLOCK)
             except zmq.Again:
                 pass
             k += 1
@@ -220,6 +220,48 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
             if i == 1:
                 assert int(data["refused"]) >= 1
     assert "connections refused" in outs[1][0] and "CURVE members only" in outs[1][0]
+
+
+def test_malformed_messages_are_refused_and_reported_without_a_crash(tiny3):
+    """Plaintext on loopback: an outside socket sends agent 1 a short frame, two frames, NaN, the wrong shape and a
+    non-neighbour's tag.  Each is refused and reported; agent 1 couples over the real broadcasts and the run is the simulated one."""
+    import zmq
+
+    from dpdesign.runtime.node import TAG
+
+    endpoints = spread(3)
+    stop = threading.Event()
+
+    def outsider():
+        ctx = zmq.Context()
+        sock = ctx.socket(zmq.PUSH)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.connect(endpoints[1])
+        bad = [[b"xy"], [TAG.pack(0, 0), b"12345678" * 2], [TAG.pack(0, 0) + np.array([np.nan, 1.0]).tobytes()],
+               [TAG.pack(0, 0) + np.ones(3).tobytes()], [TAG.pack(2, 0) + np.ones(2).tobytes()]]
+        while not stop.is_set():
+            for parts in bad:
+                try:
+                    sock.send_multipart(parts, flags=zmq.NOBLOCK)
+                except zmq.Again:
+                    pass
+            time.sleep(0.05)
+        sock.close(0)
+        ctx.term()
+
+    thread = threading.Thread(target=outsider)
+    thread.start()
+    try:
+        run = zmq_run(tiny3, 12, rng=6, timeout=5.0, endpoints=endpoints)
+    finally:
+        stop.set()
+        thread.join()
+    assert_simulated(run, dp.simulate(tiny3, steps=12, trials=1, rng=6, record="all"))
+    assert run.missing == () and run.dead == ()
+    whys = {why.split(" (")[0].split(":")[0] for i, _, _, why in run.rejected if i == 1}
+    assert {"malformed message", "non-finite entries", "agent 2 is not an in-neighbour"} <= whys
+    assert any("bytes (a broadcast is 16)" in why for *_, why in run.rejected)
+    assert all(i == 1 for i, *_ in run.rejected)
 
 
 def test_an_outsider_at_a_members_endpoint_reads_nothing(tiny3, tmp_path):

@@ -17,7 +17,7 @@ other's hello (within the start timeout): the fleet starts within one message la
 no coordinator.  Step k closes ``(k + 1) timeout`` seconds after that start at the latest (a
 time-triggered schedule, so one node's wait does not push back its neighbours' deadlines).
 
-A step.  The node sends ``theta_i(k)``, tagged (i, k), to its out-neighbours, then reads its
+A step.  The node sends ``theta_i(k)``, tagged (i, k), in one frame to its out-neighbours, then reads its
 inbox until it has every in-neighbour's broadcast of step k or the step closes.  A message is
 accepted only from an in-neighbour (its User-Id, with CURVE), of a step not yet closed, with
 exactly n finite float64 entries; anything else is refused and reported (never a crash).  A
@@ -199,9 +199,9 @@ class _Node:
         """Say hello to every other node; return once every other node's hello has arrived."""
         import zmq
 
-        hello = [TAG.pack(self.agent.i, _HELLO), b""]
+        hello = TAG.pack(self.agent.i, _HELLO)
         for sock in self.outs.values():
-            sock.send_multipart(hello, flags=zmq.NOBLOCK)
+            sock.send(hello, flags=zmq.NOBLOCK)
         waiting, deadline = set(self.outs), time.monotonic() + start_timeout
         while waiting:
             left = deadline - time.monotonic()
@@ -237,10 +237,10 @@ class _Node:
             if theta is not None and not (fault is not None and fault.kind == "drop"):
                 if fault is not None and fault.kind == "late":  # sent ``delay`` seconds after its step closed
                     time.sleep(max(0.0, self._closes(k) + fault.delay - time.monotonic()))
-                message = [TAG.pack(agent.i, k), theta.tobytes()]
+                message = TAG.pack(agent.i, k) + theta.tobytes()  # one frame: one send per neighbour
                 for sock in self.targets:
                     try:
-                        sock.send_multipart(message, flags=zmq.NOBLOCK)
+                        sock.send(message, flags=zmq.NOBLOCK)
                     except zmq.Again:  # that peer's queue is full (it is gone): its link is down, ours goes on
                         pass
             heard = self._collect(k) if agent.broadcasting else {}
@@ -283,32 +283,39 @@ class _Node:
 
     def _receive(self, seconds: float) -> tuple[int, int, Any] | None:
         """One accepted message (sender, step, theta) within ``seconds``; refused ones are recorded and skipped."""
+        import zmq
+
         end = time.monotonic() + max(0.0, seconds)
         while True:
-            if not self.inbox.poll(max(0, int(1000 * (end - time.monotonic())))):
-                return None
-            frames = self.inbox.recv_multipart(copy=not self.curve)
-            got = self._accept(frames)
+            try:  # what is queued is read without a poll
+                parts = self.inbox.recv_multipart(flags=zmq.NOBLOCK, copy=not self.curve)
+            except zmq.Again:
+                if not self.inbox.poll(max(0, int(1000 * (end - time.monotonic())))):
+                    return None
+                continue
+            got = self._accept(parts)
             if got is not None:
                 return got
 
-    def _accept(self, frames: list) -> tuple[int, int, Any] | None:
+    def _accept(self, parts: list) -> tuple[int, int, Any] | None:
+        """A message is one frame: the tag (sender, step), then the broadcast's n float64 (none for a hello)."""
         k = self.agent.k
-        raw = [f if isinstance(f, bytes) else f.bytes for f in frames]
-        if len(raw) != 2 or len(raw[0]) != TAG.size:
-            self.rejected.append((k, -1, f"malformed message ({len(raw)} frames)"))
+        raw = parts[0] if isinstance(parts[0], bytes) else parts[0].bytes
+        if len(parts) != 1 or len(raw) < TAG.size:
+            self.rejected.append((k, -1, f"malformed message ({len(parts)} frames, {len(raw)} bytes)"))
             return None
-        j, step = TAG.unpack(raw[0])
-        if self.curve and frames[0].get("User-Id") != str(j):
-            self.rejected.append((k, j, f"sent as agent {j} by member {frames[0].get('User-Id')}"))
+        j, step = TAG.unpack_from(raw)
+        if self.curve and parts[0].get("User-Id") != str(j):
+            self.rejected.append((k, j, f"sent as agent {j} by member {parts[0].get('User-Id')}"))
             return None
+        body = len(raw) - TAG.size
         if step == _HELLO:
-            return (j, step, None) if j in self.outs and not raw[1] else self._refuse(k, j, "a hello from no member")
+            return (j, step, None) if j in self.outs and not body else self._refuse(k, j, "a hello from no member")
         if j not in self.wanted:
             return self._refuse(k, j, f"agent {j} is not an in-neighbour")
-        if step < 0 or len(raw[1]) != 8 * self.n:
-            return self._refuse(k, j, f"step {step}, {len(raw[1])} bytes (a broadcast is {8 * self.n})")
-        theta = np.frombuffer(raw[1], dtype=np.float64)
+        if step < 0 or body != 8 * self.n:
+            return self._refuse(k, j, f"step {step}, {body} bytes (a broadcast is {8 * self.n})")
+        theta = np.frombuffer(raw, dtype=np.float64, offset=TAG.size)
         if not np.all(np.isfinite(theta)):
             return self._refuse(k, j, "non-finite entries")
         return j, step, theta
