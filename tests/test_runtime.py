@@ -464,3 +464,47 @@ def test_secure_gaussian_epsilon_is_within_one_percent_and_its_charge_is_opendps
         mu = gauss5.mu_i[i] + np.sqrt(np.sum(np.square(extra)))
         assert mu <= 1.001 * gauss5.mu_i[i]
         assert run.epsilon_i[i] == pytest.approx(float(gaussian_design_epsilon(np.array([mu]), 1e-6)[0]), rel=1e-6)
+
+
+def test_cli_fleet_steps_beyond_the_memory_limit_are_refused_before_the_run(tmp_path, capsys):
+    from dpdesign.cli import main
+
+    assert main(["fleet", "--steps", "1000000000", "--output", str(tmp_path / "r.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "steps" in err and "max_memory" in err and "MiB" in err
+
+
+@pytest.mark.parametrize("extra, named", [(["--id", "5"], "--id"), (["--x0", "[1, 2, 3]"], "--x0"), (["--x0", "abc"], "--x0"),
+                                          (["--x0", "[1, 2]", "--plant", "p.pkl"], "--x0, --plant"),
+                                          (["--faults", "[[\"drop\", 99, 0]]"], "--faults"), (["--steps", "100000000"], "--steps")])
+def test_cli_agent_refuses_bad_input_before_opening_a_socket(full5, tmp_path, extra, named, capsys):
+    import json
+
+    from dpdesign.cli import main
+
+    (tmp_path / "d.json").write_text(json.dumps(full5.to_dict()))
+    (tmp_path / "p.json").write_text(json.dumps({str(i): f"tcp://127.0.0.1:{45000 + i}" for i in range(5)}))
+    argv = ["agent", "--design", str(tmp_path / "d.json"), "--peers", str(tmp_path / "p.json"), "--noise", "simulation",
+            "--entropy", "1", "--id", "0", "--x0", "[0, 0]", "--start-timeout", "0.1"]
+    if "--x0" in extra:  # replace the default initial state
+        argv = argv[:-4] + argv[-2:]
+    assert main([*argv, *extra]) == 2
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err
+
+
+def test_fleet_spec_round_trips_and_refuses_a_broken_record(full5):
+    import json
+
+    from dpdesign.runtime.spec import FleetSpec
+
+    spec = FleetSpec.from_design(full5)
+    back = FleetSpec.from_dict(json.loads(json.dumps(spec.to_dict())))
+    for name in ("A", "B", "C", "K", "L", "F"):
+        assert np.array_equal(getattr(back.P, name), getattr(spec.P, name))
+    assert back.in_neighbours == spec.in_neighbours and back.failing == () and back.noise == "laplace"
+    assert [spec.out_neighbours(i) for i in range(5)] == [tuple(j for j in range(5) if i in spec.in_neighbours[j]) for i in range(5)]
+    record = spec.to_dict()
+    for key, value in (("kind", "x"), ("c", [1.0]), ("in_neighbours", [[7]] * 5), ("noise", "uniform"), ("A", "abc")):
+        with pytest.raises(DpdesignInputError, match="spec"):
+            FleetSpec.from_dict({**record, key: value})
