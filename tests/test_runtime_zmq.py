@@ -141,13 +141,15 @@ def test_endpoints_are_checked_at_the_door(tiny3):
 # -- members only -------------------------------------------------------------------------------
 
 
-def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0):
+def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0, keys=None):
     """Agents 0..N-1 as `dpdesign agent` programs with keys and PEERS, as a deployment runs them (not run_fleet)."""
     from dpdesign.runtime.peers import make_keys, peers_record
 
     N = design.network.N
     endpoints = spread(N)
     public, secret = make_keys(tmp_path / "keys", N)
+    if keys is not None:
+        keys.update(secret)
     (tmp_path / "peers.json").write_text(json.dumps(peers_record(endpoints, public)))
     (tmp_path / "d.json").write_text(json.dumps(design.to_dict()))
     entropy = int(np.random.default_rng(seed).integers(2**63))  # simulate's entropy when x0 is given
@@ -176,35 +178,43 @@ def finish(procs):
 
 def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lost(tiny3, tmp_path):
     """An outsider knows agent 1's endpoint and public key but holds no member's secret key: its forged broadcasts
-    "from agent 0" are refused at the CurveZMQ handshake, agent 1 reports the refusals, and the run is the simulated one."""
+    "from agent 0" are refused at the CurveZMQ handshake, agent 1 reports the refusals, and the run is the simulated one.
+    Member 2 (holding its own key) passing messages off as agent 0's is refused message by message."""
     import zmq
+    import zmq.auth
 
     from dpdesign.runtime.node import TAG
 
     steps, seed = 15, 3
     x0 = np.arange(6.0).reshape(3, 2) - 2.5
-    procs, endpoints, public = start_agents(tiny3, tmp_path, steps, seed, x0)
+    secret = {}
+    procs, endpoints, public = start_agents(tiny3, tmp_path, steps, seed, x0, keys=secret)
     stop = threading.Event()
 
-    def outsider():
+    def forger():
         ctx = zmq.Context()
-        sock = ctx.socket(zmq.PUSH)
-        sock.setsockopt(zmq.LINGER, 0)
-        sock.curve_publickey, sock.curve_secretkey = zmq.curve_keypair()
-        sock.curve_serverkey = public[1].encode("ascii")
-        sock.connect(endpoints[1])  # agent 1 hears agent 0
+        socks = []
+        for pair in (zmq.curve_keypair(), zmq.auth.load_certificate(secret[2])):  # an outsider's keys, member 2's keys
+            sock = ctx.socket(zmq.PUSH)
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.curve_publickey, sock.curve_secretkey = pair
+            sock.curve_serverkey = public[1].encode("ascii")
+            sock.connect(endpoints[1])  # agent 1 hears agent 0
+            socks.append(sock)
         k = 0
         while not stop.is_set():
-            try:
-                sock.send(TAG.pack(0, k % steps) + np.full(2, 1e6).tobytes(), flags=zmq.NOBLOCK)
-            except zmq.Again:
-                pass
+            for sock in socks:
+                try:
+                    sock.send(TAG.pack(0, k % steps) + np.full(2, 1e6).tobytes(), flags=zmq.NOBLOCK)
+                except zmq.Again:
+                    pass
             k += 1
             time.sleep(0.01)
-        sock.close(0)
+        for sock in socks:
+            sock.close(0)
         ctx.term()
 
-    thread = threading.Thread(target=outsider)
+    thread = threading.Thread(target=forger)
     thread.start()
     try:
         outs = finish(procs)
@@ -216,9 +226,13 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
     for i in range(3):
         with np.load(tmp_path / f"agent-{i}.npz") as data:
             assert same_to_rounding(data["x"], sim.x[:, i, 0]) and same_to_rounding(data["theta"], sim.theta[:, i, 0])
-            assert json.loads(str(data["missing"])) == [] and json.loads(str(data["rejected"])) == []
+            assert json.loads(str(data["missing"])) == []
+            rejected = json.loads(str(data["rejected"]))
             if i == 1:
                 assert int(data["refused"]) >= 1
+                assert rejected and all(why == "sent as agent 0 by member 2" for _, _, why in rejected)
+            else:
+                assert rejected == [] and int(data["refused"]) == 0
     assert "connections refused" in outs[1][0] and "CURVE members only" in outs[1][0]
 
 

@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.core.errors import DpdesignError
+from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.runtime.agent import Agent
 from dpdesign.runtime.peers import Peer
 from dpdesign.runtime.trace import Fault, Trace
@@ -58,6 +58,8 @@ TAG = struct.Struct("<iq")  # (sender, step); step -1 is "hello"
 _HELLO = -1
 # Seconds a staged crash leaves ZeroMQ's I/O thread to send what the node had queued.
 _FLUSH_BEFORE_CRASH = 0.3
+# Milliseconds a closing node gives its queued broadcasts to leave (a dead peer's are dropped then).
+_LINGER_MS = 1000
 
 
 class NodeStopped(DpdesignError):
@@ -139,10 +141,15 @@ def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int,
     dealer = None
     try:
         inbox.setsockopt(zmq.RCVHWM, 0)
-        inbox.bind(peers[i].endpoint)
+        try:
+            inbox.bind(peers[i].endpoint)
+        except zmq.ZMQError as exc:
+            raise DpdesignInputError(explain("--peers", f"an endpoint agent {i} can bind on this host", f"{peers[i].endpoint}: {exc}",
+                                             "Give this agent an address of this host and a free port in PEERS.")) from None
         for j, peer in peers.items():
             if j != i:
                 outs[j] = _socket(ctx, zmq.PUSH, keys, peer.public_key)
+                outs[j].setsockopt(zmq.LINGER, _LINGER_MS)  # the last broadcasts still leave when the node closes
                 outs[j].connect(peer.endpoint)
         if report is not None:
             dealer = ctx.socket(zmq.DEALER)
@@ -165,8 +172,9 @@ def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int,
             dealer.send_multipart([b"done", json.dumps(stats).encode()])
         return result
     finally:
-        for sock in (inbox, *outs.values()):
-            sock.close(0)
+        inbox.close(0)
+        for sock in outs.values():
+            sock.close()
         if dealer is not None:
             dealer.close()
         if auth is not None:
