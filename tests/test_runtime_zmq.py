@@ -450,3 +450,68 @@ def test_zmq_interrupt_ends_every_process(tiny3, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         dp.run_fleet(tiny3, 6, transport="zmq", rng=0)
     assert agent_processes() - before == set()
+
+
+def fleet_script(tmp_path, design, steps: int) -> subprocess.Popen:
+    """A script that runs a ZeroMQ fleet, started as a process of its own (so it can be interrupted or killed)."""
+    (tmp_path / "d.json").write_text(json.dumps(design.to_dict()))
+    script = tmp_path / "long.py"
+    script.write_text(textwrap.dedent(f"""
+        import json
+        import dpdesign as dp
+        from dpdesign.design.record import load_design
+        d = load_design(json.load(open({str(tmp_path / "d.json")!r})))
+        dp.run_fleet(d, {steps}, transport="zmq", rng=1, timeout=5.0)
+    """))
+    return subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+
+
+def wait_for_agents(proc, count: int, seconds: float = 60.0) -> list:
+    import psutil
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        kids = [c for c in psutil.Process(proc.pid).children() if "agent" in " ".join(c.cmdline())]
+        if len(kids) == count:
+            return kids
+        time.sleep(0.2)
+    raise AssertionError("the agents did not start")
+
+
+def assert_all_gone(kids, seconds: float) -> None:
+    import psutil
+
+    gone, alive = psutil.wait_procs(kids, timeout=seconds)
+    for p in alive:
+        p.kill()
+    assert alive == [], "an agent process survived"
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_script_ends_every_agent_process(tiny3, tmp_path):
+    import signal
+
+    proc = fleet_script(tmp_path, tiny3, 100_000)
+    try:
+        kids = wait_for_agents(proc, 3)
+        time.sleep(2.0)  # running
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        assert_all_gone(kids, 10.0)
+    finally:
+        proc.kill()
+    assert "KeyboardInterrupt" in proc.stderr.read().decode()
+
+
+@pytest.mark.slow
+def test_agents_stop_by_themselves_when_their_starter_is_killed(tiny3, tmp_path):
+    proc = fleet_script(tmp_path, tiny3, 100_000)
+    try:
+        kids = wait_for_agents(proc, 3)
+        time.sleep(2.0)
+        proc.kill()  # no finally runs: the agents notice their parent is gone
+        proc.wait(timeout=30)
+        assert_all_gone(kids, 15.0)
+    finally:
+        proc.kill()

@@ -75,6 +75,7 @@ class FleetRun:
     refused : connections the members-only check (CurveZMQ) refused.
     mechanism : the mechanism that ran, e.g. "secure Gaussian (OpenDP), (epsilon, delta)-DP at delta = 1e-06".
     failing : the design's failing conditions (empty: the design is certified).
+    delta : a Gaussian design's delta, at which epsilon_i is stated (None for Laplace).
     transport, noise : as passed.
     start_seconds : ZeroMQ only: seconds from launching the agent programs to the first row.
     run_seconds : ZeroMQ only: the slowest agent's seconds from step 0 to its last step.
@@ -97,6 +98,7 @@ class FleetRun:
     refused: int = 0
     mechanism: str = ""
     failing: tuple[str, ...] = ()
+    delta: float | None = None
     start_seconds: float = float("nan")
     run_seconds: float = float("nan")
 
@@ -126,7 +128,8 @@ class FleetRun:
         if not self.certified:
             lines.insert(0, "NOT CERTIFIED: the design fails " + "; ".join(self.failing) + " (nothing below is a guarantee)")
         if self.noise == "secure" and self.certified:
-            lines.append(f"  deployed epsilon {self.epsilon:.6g} (design {float(np.max(self.design_epsilon_i)):.6g}, "
+            at = f" at delta = {self.delta:g}" if self.delta is not None else ""
+            lines.append(f"  deployed epsilon {self.epsilon:.6g}{at} (design {float(np.max(self.design_epsilon_i)):.6g}, "
                          f"the grid's charge at most {float(np.max(self.charge_i / self.design_epsilon_i)):.3%} of it)")
         else:
             why = "the design is NOT CERTIFIED" if not self.certified else "simulation noise is a seeded, replayable stream"
@@ -384,4 +387,4 @@ def _assemble(spec: FleetSpec, agents: Sequence[Agent], traces: Sequence[Trace],
     return FleetRun(stack("x"), stack("xhat"), stack("theta"), readonly(eps), readonly(design_eps.copy()),
                     readonly(added), int(min(horizon, steps)), missing,
                     int(certified), dead, int(sum(tr.stale for tr in traces)), transport, noise,
-                    mechanism=_mechanism(spec, noise), failing=spec.failing, **extra)
+                    mechanism=_mechanism(spec, noise), failing=spec.failing, delta=spec.delta, **extra)
