@@ -463,8 +463,8 @@ def test_secure_gaussian_epsilon_is_within_one_percent_and_its_charge_is_opendps
             extra.append(np.sqrt(2 * m.map(1.0)) - 1.0 / s)
         mu = gauss5.mu_i[i] + np.sqrt(np.sum(np.square(extra)))
         assert mu <= 1.001 * gauss5.mu_i[i]
-    assert "at delta = 1e-06" in run.report() and run.delta == 1e-6
         assert run.epsilon_i[i] == pytest.approx(float(gaussian_design_epsilon(np.array([mu]), 1e-6)[0]), rel=1e-6)
+    assert "at delta = 1e-06" in run.report() and run.delta == 1e-6
 
 
 def test_cli_fleet_steps_beyond_the_memory_limit_are_refused_before_the_run(tmp_path, capsys):
