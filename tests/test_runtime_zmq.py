@@ -278,6 +278,7 @@ def test_malformed_messages_are_refused_and_reported_without_a_crash(tiny3):
     assert all(i == 1 for i, *_ in run.rejected)
 
 
+@pytest.mark.slow  # two start timeouts: about 12 s
 def test_an_outsider_at_a_members_endpoint_reads_nothing(tiny3, tmp_path):
     """Agent 2 is absent and an outsider binds its endpoint: agent 0 (which sends to 1 only) and 1 (which sends to 2)
     never complete a handshake with it, so it receives no message, and they stop at their start timeout."""
