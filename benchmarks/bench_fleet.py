@@ -7,8 +7,9 @@ on loopback and reports
   (every program imported, bound, heard every other's hello);
 * CPU per step: the agent programs' CPU seconds (user and system, from ``getrusage``) of a
   run, less those of a run of a tenth of the steps, per step; the CPU count over it is the
-  step rate the fleet would have on an idle machine of this kind (the protocol's cost,
-  independent of what else runs);
+  step rate the agents' own CPU time allows ("CPU-implied"): the protocol's cost, less
+  dependent on what else runs than the wall-clock rate, though contention (context
+  switches, caches) still inflates it on a loaded machine;
 * step rate: steps over the slowest agent's seconds from step 0 to its last step, on runs in
   which every step broadcasts (secure noise stops at its horizon, a few dozen steps for these
   designs, so its runs are that long; the simulation noise broadcasts every step).
@@ -81,7 +82,7 @@ def main() -> None:
     ds = designs()
     sizes = (10,) if args.quick else (10, 20, 50)
     print(f"{'agents':>6} {'noise':>10} {'curve':>5} {'start s':>8} {'steps/s':>8} {'wall s':>7} {'steps':>6} {'links down':>10} "
-          f"{'CPU ms/step':>11} {'idle-machine steps/s':>20}")
+          f"{'CPU ms/step':>11} {'CPU-implied steps/s':>20}")
     for N in sizes:
         configs = [("simulation", False), ("simulation", True), ("secure", False)] if N == 10 else [("simulation", False)]
         for noise, curve in configs:

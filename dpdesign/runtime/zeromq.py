@@ -56,18 +56,45 @@ class ZmqRun:
     run_seconds: float = 0.0  # the slowest agent's time from step 0 to its last step
 
 
-def loopback_endpoints(N: int, hosts: Sequence[str] = ("127.0.0.1",)) -> dict[int, str]:
-    """Free TCP ports on loopback, one endpoint per agent (agent i on ``hosts[i % len(hosts)]``)."""
+def _ephemeral_ports() -> tuple[int, int]:
+    """The range the system takes outgoing connections' ports from (Linux's default when unknown)."""
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range", encoding="ascii") as fh:
+            lo, hi = (int(v) for v in fh.read().split())
+        return lo, hi
+    except (OSError, ValueError):
+        return 32768, 60999
+
+
+def loopback_endpoints(N: int, hosts: Sequence[str] = ("127.0.0.1",), rng: Any = None) -> dict[int, str]:
+    """Free TCP ports on loopback, one endpoint per agent (agent i on ``hosts[i % len(hosts)]``).
+
+    The ports are drawn outside the system's ephemeral range: the agents' own outgoing
+    connections take ports from that range, and one could take a port chosen here before its
+    agent binds it (seen with 10 agents).
+    """
+    import random
     import socket
 
+    lo, hi = _ephemeral_ports()
+    low, high = (20000, lo - 1) if lo > 21000 else (hi + 1, 65535)
+    draw = random.Random(rng)
     out, held = {}, []
     try:
         for i in range(N):
             host = hosts[i % len(hosts)]
-            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-            s.bind((host, 0))
-            held.append(s)  # held until all are chosen, so no two agents get one port
-            out[i] = f"tcp://{host}:{s.getsockname()[1]}"
+            for _ in range(1000):
+                s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                try:
+                    s.bind((host, draw.randint(low, high)))
+                except OSError:
+                    s.close()
+                    continue
+                held.append(s)  # held until all are chosen, so no two agents get one port
+                out[i] = f"tcp://{host}:{s.getsockname()[1]}"
+                break
+            else:
+                raise DpdesignError(f"no free port on {host} in {low}..{high}; pass endpoints= to choose them.")
     finally:
         for s in held:
             s.close()
