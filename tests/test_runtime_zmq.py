@@ -505,6 +505,26 @@ def test_ctrl_c_in_a_script_ends_every_agent_process(tiny3, tmp_path):
     assert "KeyboardInterrupt" in proc.stderr.read().decode()
 
 
+def test_sigterm_stops_an_agent_program_cleanly(tiny3, tmp_path):
+    """A service manager's stop: the agent closes its sockets and exits with status 2 and a one-line reason."""
+    import signal
+
+    from dpdesign.runtime.spec import FleetSpec
+
+    (tmp_path / "d.json").write_text(json.dumps(FleetSpec.from_design(tiny3).to_dict()))
+    (tmp_path / "p.json").write_text(json.dumps({str(i): e for i, e in spread(3).items()}))
+    proc = subprocess.Popen([sys.executable, "-m", "dpdesign", "agent", "--design", str(tmp_path / "d.json"), "--id", "0",
+                             "--peers", str(tmp_path / "p.json"), "--x0", "[0, 0]", "--noise", "simulation", "--entropy", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "binding" in proc.stdout.readline()  # it is waiting for the others' hello
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 2 and "stopped by signal" in err and "Traceback" not in err
+
+
 @pytest.mark.slow
 def test_agents_stop_by_themselves_when_their_starter_is_killed(tiny3, tmp_path):
     proc = fleet_script(tmp_path, tiny3, 100_000)

@@ -6,13 +6,16 @@ the design record (a :class:`~dpdesign.runtime.spec.FleetSpec` record, or a desi
 match the agent's public key in PEERS), the initial state or the plant, the steps (with the
 memory the trace takes) and the staged faults.  An uncertified design is refused with its
 failing conditions unless ``allow_uncertified``, and then every line the program prints says
-NOT CERTIFIED.
+NOT CERTIFIED.  SIGTERM (a service manager's stop) closes the node's sockets and exits with
+status 2.
 """
 
 from __future__ import annotations
 
 import json
 import pickle
+import signal
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -152,8 +155,15 @@ def agent_program(opts: AgentOptions) -> int:
     agent = Agent(spec, i, noise=noise)
     plant = _plant(opts, spec)
     faults = _faults(opts.faults, i, steps)
-    from dpdesign.runtime.node import run_node
+    import zmq  # noqa: F401  (imported before the stop handler: a signal during an import would be wrapped by it)
 
+    from dpdesign.runtime.node import NodeStopped, run_node
+
+    def stop(signum: int, frame: Any) -> None:  # a service manager's stop: close the sockets, then exit
+        raise NodeStopped(f"agent {i}: stopped by signal {signum}")
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, stop)
     tag = f" [{banner}]" if banner else ""
     if not opts.quiet:
         print(f"dpdesign agent {i}: {spec.N} agents, {steps} steps, noise {opts.noise} ({spec.describe_mechanism()}), "
