@@ -536,3 +536,18 @@ def test_agents_stop_by_themselves_when_their_starter_is_killed(tiny3, tmp_path)
         assert_all_gone(kids, 15.0)
     finally:
         proc.kill()
+
+
+def test_run_node_refuses_an_uncertified_design_before_opening_a_socket(tiny3):
+    from dpdesign.runtime import Agent, LinearPlant, SimulationNoise
+    from dpdesign.runtime.node import run_node
+    from dpdesign.runtime.peers import load_peers
+
+    s = tiny3.system
+    bad = dp.analyze(s.A, s.B, s.C, nx.DiGraph([(0, 1), (1, 2), (2, 0)]), K=np.zeros_like(tiny3.K), L=tiny3.L, g=tiny3.g,
+                     c=tiny3.c, m=1.0, alpha=0.5)
+    agent = Agent(bad, 0, noise=SimulationNoise(1))
+    peers = load_peers({i: "tcp://127.0.0.1:1" if i == 0 else f"tcp://127.0.0.1:{i + 1}" for i in range(3)}, 3)
+    with pytest.raises(dp.DpdesignInputError) as err:
+        run_node(agent, LinearPlant(agent.P, np.zeros(2)), peers, steps=3, timeout=1.0, start_timeout=1.0)
+    assert all(name in str(err.value) for name in bad.failing)

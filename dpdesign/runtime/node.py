@@ -122,16 +122,24 @@ def _socket(ctx: Any, kind: int, keys: tuple[bytes, bytes] | None, server_key: s
 
 def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int, timeout: float, start_timeout: float,
              keys: tuple[bytes, bytes] | None = None, report: str | None = None, faults: Sequence[Fault] = (),
-             parent: int | None = None, flush: float = 0.05) -> NodeResult:
+             parent: int | None = None, flush: float = 0.05, allow_uncertified: bool = False) -> NodeResult:
     """Run ``agent`` over ZeroMQ for ``steps`` steps with its ``plant``; ``keys`` (public, secret) turn CURVE on.
+
+    An agent of an uncertified design is refused, naming the failing conditions, unless
+    ``allow_uncertified``.
 
     Raises
     ------
+    DpdesignInputError
+        The design is not certified, or the agent's endpoint cannot be bound.
     NodeStopped
         The other agents did not all say hello within ``start_timeout``, or ``parent`` ended.
     """
     import zmq
 
+    from dpdesign.runtime.program import check_certified
+
+    check_certified(agent.spec.failing, allow_uncertified)
     i, n = agent.i, agent.P.A.shape[0]
     ctx = zmq.Context()
     members = _Members({p.public_key.encode("ascii"): j for j, p in peers.items()}) if keys is not None else None

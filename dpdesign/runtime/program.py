@@ -169,7 +169,7 @@ def agent_program(opts: AgentOptions) -> int:
         print(f"dpdesign agent {i}: {spec.N} agents, {steps} steps, noise {opts.noise} ({spec.describe_mechanism()}), "
               f"{'CURVE members only' if keys else 'plaintext'}, binding {peers[i].endpoint}{tag}", flush=True)
     result = run_node(agent, plant, peers, steps=steps, timeout=opts.timeout, start_timeout=opts.start_timeout, keys=keys,
-                      report=opts.report, faults=faults, parent=opts.parent)
+                      report=opts.report, faults=faults, parent=opts.parent, allow_uncertified=opts.allow_uncertified)
     if opts.output is not None:
         tr = result.trace
         np.savez(opts.output, x=tr.x, xhat=tr.xhat, theta=tr.theta, epsilon_i=agent.epsilon_i, certified=not banner,
