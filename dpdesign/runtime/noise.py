@@ -139,7 +139,7 @@ class _SimulationSampler:
 
     def theta(self, k: int, xhat: np.ndarray) -> np.ndarray:
         # drawn once per step, in step order: the stream's position is the step's
-        eta = self._stream.next()[self._schedule.i, 0].copy()
+        eta = self._stream.next_trials()[0, self._schedule.i].copy()  # (trials, agents, n) as drawn: no transpose
         eta *= self._schedule.scales(k)[self._schedule.i]
         eta += xhat
         return eta
