@@ -174,7 +174,7 @@ def _fleet(args: argparse.Namespace) -> int:
     writable_path("--output", args.output)
     design = _fleet_design(args)
     if not design.certified and not args.allow_uncertified:
-        from dpdesign.runtime.program import check_certified
+        from dpdesign.runtime.spec import check_certified
 
         check_certified(design.failing, False, "--allow-uncertified")
     run = run_fleet(design, args.steps, transport=args.transport, noise=args.noise, rng=args.seed, timeout=args.timeout,

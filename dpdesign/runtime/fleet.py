@@ -30,8 +30,7 @@ from dpdesign.core.validation import as_rng, choice, describe, integer, readonly
 from dpdesign.runtime.agent import Agent
 from dpdesign.runtime.noise import SecureNoise, SimulationNoise, deployed_epsilon
 from dpdesign.runtime.plant import LinearPlant
-from dpdesign.runtime.program import check_certified
-from dpdesign.runtime.spec import FleetSpec
+from dpdesign.runtime.spec import FleetSpec, check_certified
 from dpdesign.runtime.trace import Fault, Trace
 
 __all__ = ["FleetRun", "estimate_cost", "run_fleet", "run_inproc"]

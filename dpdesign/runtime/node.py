@@ -50,6 +50,7 @@ import numpy as np
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.runtime.agent import Agent
 from dpdesign.runtime.peers import Peer
+from dpdesign.runtime.spec import check_certified
 from dpdesign.runtime.trace import Fault, Trace
 
 __all__ = ["NodeResult", "run_node"]
@@ -136,8 +137,6 @@ def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int,
         The other agents did not all say hello within ``start_timeout``, or ``parent`` ended.
     """
     import zmq
-
-    from dpdesign.runtime.program import check_certified
 
     check_certified(agent.spec.failing, allow_uncertified)
     i, n = agent.i, agent.P.A.shape[0]

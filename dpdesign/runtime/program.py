@@ -23,10 +23,10 @@ import numpy as np
 
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import describe, integer
-from dpdesign.runtime.spec import SPEC_KIND, FleetSpec
+from dpdesign.runtime.spec import SPEC_KIND, FleetSpec, check_certified
 from dpdesign.runtime.trace import Fault
 
-__all__ = ["AgentOptions", "agent_program", "check_certified", "load_spec"]
+__all__ = ["AgentOptions", "agent_program", "load_spec"]
 
 #: Bytes of trace a single agent program may keep (x, xhat, theta: 3 (steps + 1) n floats).
 AGENT_MAX_MEMORY = 2**30
@@ -71,18 +71,6 @@ def load_spec(path: str, name: str = "--design") -> FleetSpec:
     from dpdesign.design.record import load_design
 
     return FleetSpec.from_design(load_design(data))
-
-
-def check_certified(failing: tuple[str, ...], allow_uncertified: bool, option: str = "allow_uncertified=True") -> str:
-    """Refuse an uncertified design (naming its failing conditions) unless allowed; the banner every output carries."""
-    if not failing:
-        return ""
-    if not allow_uncertified:
-        raise DpdesignInputError(explain("design", "a certified design (every required condition holds)",
-                                         "failing: " + "; ".join(failing),
-                                         f"Fix the design (design_gains finds certified gains), or pass {option} to run it "
-                                         "knowing that nothing is certified."))
-    return "NOT CERTIFIED (failing: " + "; ".join(failing) + ")"
 
 
 def _faults(text: str | None, i: int, steps: int) -> tuple[Fault, ...]:

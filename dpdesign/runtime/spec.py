@@ -24,7 +24,7 @@ from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.model.protocol import ProtocolMatrices
 from dpdesign.runtime.noise import Schedule
 
-__all__ = ["FleetSpec", "SPEC_KIND"]
+__all__ = ["FleetSpec", "SPEC_KIND", "check_certified"]
 
 #: The ``kind`` field of a fleet record (a design record has none).
 SPEC_KIND = "dpdesign-fleet-spec"
@@ -151,3 +151,15 @@ class FleetSpec:
             raise bad("consistent shapes, agents and mechanism")
         return cls(P, ins, ws, vec["degrees"], vec["c"], vec["g"], vec["epsilon_i"], mu, noise,
                    None if delta is None else float(delta), failing)
+
+
+def check_certified(failing: tuple[str, ...], allow_uncertified: bool, option: str = "allow_uncertified=True") -> str:
+    """Refuse an uncertified design (naming its failing conditions) unless allowed; the banner every output carries."""
+    if not failing:
+        return ""
+    if not allow_uncertified:
+        raise DpdesignInputError(explain("design", "a certified design (every required condition holds)",
+                                         "failing: " + "; ".join(failing),
+                                         f"Fix the design (design_gains finds certified gains), or pass {option} to run it "
+                                         "knowing that nothing is certified."))
+    return "NOT CERTIFIED (failing: " + "; ".join(failing) + ")"
