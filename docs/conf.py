@@ -4,15 +4,14 @@ Build: ``python -m pip install ".[docs]"`` then ``python -m sphinx -W -b html do
 The notebooks are rendered from their committed outputs (myst-nb, execution off); they are
 copied from ``../notebooks`` at build time so that the repository keeps one copy.
 
-Math is typeset by a MathJax bundled into the site (no script from another host, so the pages
-work offline): ``npm install --prefix docs/_mathjax mathjax@3`` (``.ci/run`` does it) or
-``DPDESIGN_MATHJAX`` pointing to an installed ``mathjax`` package folder.
+Math is typeset by MathJax 3 bundled into the site (no script from another host, so the pages
+work offline): the pip package ``sphinx-mathjax-offline`` (in the docs extra) copies MathJax and its
+fonts into ``_static/mathjax`` and points ``mathjax_path`` at it; nothing else to install.
 """
 
 from __future__ import annotations
 
 import importlib.util
-import os
 import shutil
 import sys
 from pathlib import Path
@@ -32,6 +31,7 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax 3 from pip, served from the site's _static folder (sets mathjax_path)
     "sphinx.ext.viewcode",
     "numpydoc",
     "myst_nb",
@@ -52,7 +52,7 @@ numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
 
 templates_path: list[str] = []
-exclude_patterns = ["_build", "_mathjax", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
+exclude_patterns = ["_build", "**.ipynb_checkpoints", "Thumbs.db", ".DS_Store"]
 suppress_warnings = ["mystnb.unknown_mime_type"]
 
 # A name re-exported by a package page links to its source only from its defining module's page: following
@@ -67,43 +67,6 @@ html_theme_options = {
     "secondary_sidebar_items": ["page-toc"],
 }
 html_static_path: list[str] = []
-
-#: Where ``npm install --prefix docs/_mathjax mathjax@3`` puts MathJax (ignored by git).
-MATHJAX_NPM = HERE / "_mathjax" / "node_modules" / "mathjax"
-#: What the site serves: MathJax's single-file TeX component and the fonts it loads next to it.
-MATHJAX_FILES = ("tex-mml-chtml.js", "output/chtml/fonts/woff-v2")
-
-
-def _bundle_mathjax() -> Path:
-    """Copy MathJax 3 (the script and its fonts) into a static folder of the build and return that folder.
-
-    Raises
-    ------
-    RuntimeError
-        No MathJax installed: says how to install it.
-    """
-    package = Path(os.environ.get("DPDESIGN_MATHJAX", MATHJAX_NPM))
-    es5 = package / "es5"
-    if not (es5 / MATHJAX_FILES[0]).is_file():
-        raise RuntimeError(
-            f"MathJax is not installed at {package}: the site bundles it so that its math renders offline. "
-            "Install it with `npm install --prefix docs/_mathjax mathjax@3` (as .ci/run does), or set DPDESIGN_MATHJAX "
-            "to an installed mathjax package folder (the one holding es5/tex-mml-chtml.js).")
-    static = HERE / "_mathjax" / "static"
-    target = static / "mathjax"
-    for name in MATHJAX_FILES:
-        src, dst = es5 / name, target / name
-        if src.is_dir():
-            shutil.copytree(src, dst, dirs_exist_ok=True)
-        else:
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(src, dst)
-    return static
-
-
-html_static_path.append(str(_bundle_mathjax()))
-mathjax_path = "mathjax/tex-mml-chtml.js"  # relative: served from the site's _static folder
-
 
 def _copy_notebooks() -> None:
     """Mirror ../notebooks/*.ipynb into docs/notebooks/ (ignored by git)."""

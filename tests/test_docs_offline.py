@@ -1,6 +1,6 @@
 """The documentation site works offline: it builds with warnings as errors, every internal link and anchor
 resolves, every name the README cites has an API entry, and in a browser with the network blocked the
-math is typeset by the bundled MathJax.
+math is typeset by the bundled MathJax (the pip package sphinx-mathjax-offline, in the docs extra).
 
 The browser is headless Chromium (Debian's ``chromium`` package; ``.ci/run`` installs it where
 missing), started with a proxy that goes nowhere, so that a page asking another host for a script
@@ -25,13 +25,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-for _module in ("sphinx", "numpydoc", "pydata_sphinx_theme", "myst_nb"):
+for _module in ("sphinx", "numpydoc", "pydata_sphinx_theme", "myst_nb", "sphinx-mathjax-offline"):
     pytest.importorskip(_module, reason='the docs extra is not installed (python -m pip install ".[docs]")')
-
-MATHJAX = Path(os.environ.get("DPDESIGN_MATHJAX", ROOT / "docs" / "_mathjax" / "node_modules" / "mathjax"))
-if not (MATHJAX / "es5" / "tex-mml-chtml.js").is_file() and not os.environ.get("CI"):
-    pytest.skip("MathJax is not installed for the docs: npm install --prefix docs/_mathjax mathjax@3 (.ci/run does it)",
-                allow_module_level=True)
 
 #: The browser's flags: headless, and no network (every request goes to a closed local port).
 OFFLINE = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
