@@ -1,12 +1,18 @@
 """Design records: :func:`load_design` turns a :meth:`Design.to_dict` record back into a Design.
 
+The record may be given as the dict itself, as its JSON text, or as the path of a JSON file
+(``str`` or :class:`pathlib.Path`), the three forms a saved design takes.
+
 A record holds the inputs and the gains, not the verdicts: loading it re-runs
 :func:`dpdesign.analyze`, so every condition is certified again by today's code, and a record
 that was edited to claim more than its gains give is refused or comes back uncertified.
 """
 
 from __future__ import annotations
+import json
+import os
 from dataclasses import replace
+from pathlib import Path
 from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.api import ACCOUNTANTS, METHODS, NOISES, OBSERVERS, RECORD_METHODS, analyze
@@ -21,9 +27,40 @@ from dpdesign.model.switching import as_switching_network
 _RECORD_KEYS = ("A", "B", "C", "agents", "edges", "K", "L", "T", "g", "c", "m", "alpha", "observer", "accountant", "method")
 
 
+#: What :func:`load_design` accepts, as its error messages name it.
+_FORMS = "a dict from Design.to_dict(), its JSON text, or the path (str or pathlib.Path) of a JSON file holding it"
+_SAVE = "Save a design with json.dump(design.to_dict(), f) (or dpdesign.core.records.dump) and pass the file's path."
+
+
+def _read(source: Any) -> Any:
+    """The record a dict, a JSON text or a JSON file's path holds (a Mapping passes through unread)."""
+    if isinstance(source, Mapping):
+        return source
+    if isinstance(source, str) and source.lstrip().startswith("{"):
+        try:
+            return json.loads(source)
+        except ValueError as exc:
+            raise DpdesignInputError(explain("data", "valid JSON text of a design record", f"text that is not JSON ({exc})",
+                                             _SAVE)) from None
+    if isinstance(source, (str, os.PathLike)) and not isinstance(source, bytes):
+        path = Path(source)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise DpdesignInputError(explain("data", _FORMS, f"the path {str(path)!r}, which cannot be read "
+                                             f"({type(exc).__name__}: {exc.strerror or exc})", _SAVE)) from None
+        try:
+            return json.loads(text)
+        except ValueError as exc:
+            raise DpdesignInputError(explain("data", "a JSON file holding a design record", f"{str(path)!r}, which is not "
+                                             f"JSON ({exc})", _SAVE)) from None
+    raise DpdesignInputError(explain("data", _FORMS, f"a {type(source).__name__}", _SAVE))
+
+
 def _record(data: Any) -> dict:
     if not isinstance(data, Mapping):
-        raise DpdesignInputError(explain("data", "a dict from Design.to_dict()", type(data).__name__, "Pass json.load(...) of a saved design."))
+        raise DpdesignInputError(explain("data", "a JSON object (a dict from Design.to_dict())",
+                                         f"JSON holding a {type(data).__name__}", _SAVE))
     missing = [k for k in _RECORD_KEYS if k not in data]
     if missing:
         raise DpdesignInputError(explain("data", f"the keys {list(_RECORD_KEYS)}", f"missing {missing}",
@@ -106,13 +143,15 @@ def _edge_list(edges: Any, N: int, *, directed: bool = False, where: str = "data
     return e
 
 
-def load_design(data: Mapping[str, Any]) -> Design:
+def load_design(data: Mapping[str, Any] | str | os.PathLike[str]) -> Design:
     """Rebuild a Design from :meth:`Design.to_dict` output by re-running :func:`~dpdesign.analyze` on its gains.
 
     Parameters
     ----------
-    data : mapping
-        The record, e.g. ``json.load(f)`` of a saved ``design.to_dict()``.
+    data : mapping, str or pathlib.Path
+        The record: the dict ``design.to_dict()`` returned (or ``json.load(f)`` of it), its JSON
+        text (a string starting with ``{``), or the path of a JSON file holding it (any other
+        string, or a :class:`pathlib.Path`).
 
     Returns
     -------
@@ -122,8 +161,8 @@ def load_design(data: Mapping[str, Any]) -> Design:
     Raises
     ------
     DpdesignInputError
-        A missing key, a wrong type, an unknown method, or an edge list that does not
-        describe a graph on ``agents`` nodes.
+        Neither a dict, JSON text nor a readable JSON file; a missing key, a wrong type, an
+        unknown method, or an edge list that does not describe a graph on ``agents`` nodes.
 
     Examples
     --------
@@ -133,8 +172,11 @@ def load_design(data: Mapping[str, Any]) -> Design:
     >>> d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 5.0, c=ex.c, m=ex.m, alpha=ex.alpha)
     >>> dp.load_design(d.to_dict()).epsilon == d.epsilon
     True
+    >>> import json
+    >>> dp.load_design(json.dumps(d.to_dict())).epsilon == d.epsilon   # its JSON text; a file's path works too
+    True
     """
-    data = _record(data)
+    data = _record(_read(data))
     N = data["agents"]
     labels = _labels(data.get("labels"), N)
     topology = _graph_from_record(data, N)
