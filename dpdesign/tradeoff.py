@@ -49,6 +49,7 @@ from dpdesign.core.errors import (
     SolverFailedError,
     explain,
 )
+from dpdesign.core.display import cell, curve_html, curve_text, short_repr, wrap_report
 from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.parallel import run_tasks
 from dpdesign.core.records import strict
@@ -168,6 +169,36 @@ class _Mechanism:
         """The mechanism's JSON keys (delta is null for Laplace noise: pure epsilon-DP has no delta)."""
         return {"noise": self.noise, "delta": self.delta, "runs": int(self.runs), "budget": self.budget_text}
 
+    # Displays, shared by the three curves: each names its columns (``_columns``) and its verdict (``_verdict``).
+    def report(self) -> str:
+        """The curve as a text table: one row per budget, one column per curve ("no design" where none)."""
+        return curve_text(f"{type(self).__name__} at {self.budget_text}", self.eps_star, self._columns())
+
+    def summary(self) -> str:
+        """Two lines: what was swept, and the verdict."""
+        return wrap_report(f"{type(self).__name__}: {len(self.eps_star)} budgets {self.eps_star[0]:.4g} to "
+                           f"{self.eps_star[-1]:.4g} ({self.budget_text})\n  {self._verdict()}")
+
+    def __repr__(self) -> str:
+        """One line under 400 characters (``report()`` has the table)."""
+        return short_repr(type(self).__name__, [("budgets", str(len(self.eps_star))), ("eps_star", f"{self.eps_star[0]:.4g}.."
+                          f"{self.eps_star[-1]:.4g}"), ("curves", repr([head for head, _, _ in self._columns()])), ("noise", repr(self.noise))])
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the verdict and the table of budgets against curves, the text folded."""
+        return curve_html(f"{type(self).__name__} ({self.budget_text})", self._verdict(), self.eps_star, self._columns(),
+                          self.report())
+
+
+def _designed(values: np.ndarray, eps_star: np.ndarray) -> str:
+    """"designed at 6 of 8 budgets, rate 0.61 (eps* = 20) to 0.93 (eps* = 0.5)" for one curve."""
+    ok = np.isfinite(values)
+    if not ok.any():
+        return f"no design at any of the {len(values)} budgets"
+    lo, hi = int(np.nanargmin(values)), int(np.nanargmax(values))
+    return (f"designed at {int(ok.sum())} of {len(values)} budgets, {values[lo]:.4g} (eps* = {eps_star[lo]:.4g}) to "
+            f"{values[hi]:.4g} (eps* = {eps_star[hi]:.4g})")
+
 
 # design_gains' keywords a sweep sets itself: the budget (each point's) and the method (``methods``)
 _SWEPT = {"eps_star": "eps_stars", "method": "methods", "objective": "objectives"}
@@ -199,7 +230,7 @@ def _design_point(A, B, C, graph, eps: float, method: str, options: dict) -> tup
     return float(d.rate), dict(d.rate_parts), ""
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class RateTradeoff(_Mechanism):
     """Certified rate against the budget, per method.
 
@@ -228,6 +259,18 @@ class RateTradeoff(_Mechanism):
         return strict({**self._mechanism_record(), "eps_star": self.eps_star.tolist(), "rate": {k: v.tolist() for k, v in self.rate.items()},
                        "parts": {k: {p: a.tolist() for p, a in v.items()} for k, v in self.parts.items()},
                        "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
+
+    def _columns(self):
+        return [(f"{m} rate", self.rate[m], ".4f") for m in self.rate]
+
+    def _verdict(self) -> str:
+        """Each method's range of rates; where auto and paper both design, how often auto is faster."""
+        text = "; ".join(f"{m}: {_designed(np.asarray(r, dtype=float), self.eps_star)}" for m, r in self.rate.items())
+        if "auto" in self.rate and "paper" in self.rate:
+            both = np.isfinite(self.rate["auto"]) & np.isfinite(self.rate["paper"])
+            faster = int(np.sum(self.rate["auto"][both] < self.rate["paper"][both] - 1e-12))
+            text += f"; auto is faster than paper at {faster} of the {int(both.sum())} budgets where both design (smaller rate)"
+        return text
 
     def plot(self, ax=None):
         """Certified rate against epsilon* (log x), one line per method.
@@ -262,7 +305,7 @@ class RateTradeoff(_Mechanism):
         return ax
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class AmplitudeTradeoff(_Mechanism):
     """Least noise amplitude against the budget for fixed gains, one curve per decay.
 
@@ -289,6 +332,16 @@ class AmplitudeTradeoff(_Mechanism):
                        "amplitude": self.amplitude.tolist(), "rate": self.rate.tolist()},
                       why={"amplitude": "no finite noise amplitude meets that budget at that decay (the decay is too fast "
                                         "for the gains: g must exceed the agents' own dynamics)"})
+
+    def _columns(self):
+        return [(f"c at g={g:.3f}", self.amplitude[j], ".4g") for j, g in enumerate(self.decay)]
+
+    def _verdict(self) -> str:
+        """The least amplitude at the smallest and largest budget, at the slowest decay (the least noise of all)."""
+        j = int(np.argmax(self.decay))
+        c = self.amplitude[j]
+        return (f"least noise amplitude at g = {self.decay[j]:.3f} (rate {self.rate[j]:.4f}): {cell(c[0], '.4g')} at eps* = "
+                f"{self.eps_star[0]:.4g}, {cell(c[-1], '.4g')} at eps* = {self.eps_star[-1]:.4g}; a faster decay needs more noise")
 
     def plot(self, ax=None):
         """Least noise amplitude against epsilon* on log-log axes, one line per decay.
@@ -471,7 +524,7 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
 OBJECTIVES = ("rate", "accuracy")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class AccuracyTradeoff(_Mechanism):
     """Budget against certified rate and agreement deviation, per (method, objective).
 
@@ -515,6 +568,21 @@ class AccuracyTradeoff(_Mechanism):
         return strict({**self._mechanism_record(), "eps_star": self.eps_star.tolist(), "rate": as_list(self.rate), "deviation": as_list(self.deviation),
                        "epsilon": as_list(self.epsilon), "deviation_kind": self.deviation_kind,
                        "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
+
+    def _columns(self):
+        return [col for k in self.rate for col in ((f"{k} rate", self.rate[k], ".4f"), (f"{k} dev", self.deviation[k], ".4g"))]
+
+    def _verdict(self) -> str:
+        """How much less the accuracy objective moves the agreement than the rate objective (per method swept with both)."""
+        parts = []
+        for method in dict.fromkeys(k.split("/")[0] for k in self.deviation):
+            if f"{method}/rate" in self.deviation and f"{method}/accuracy" in self.deviation:
+                r = self.ratio(method)
+                if np.isfinite(r).any():
+                    parts.append(f"{method}: the accuracy objective's deviation ({self.deviation_kind}) is {np.nanmin(r):.3g} to "
+                                 f"{np.nanmax(r):.3g} times smaller than the rate objective's")
+        return "; ".join(parts) or "; ".join(f"{k} deviation: {_designed(np.asarray(v, dtype=float), self.eps_star)}"
+                                             for k, v in self.deviation.items())
 
     def plot(self, axes=None):
         """Three panels: rate against epsilon*, deviation against epsilon*, and deviation against rate."""

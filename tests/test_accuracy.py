@@ -339,7 +339,7 @@ def test_accuracy_result_api(tmp_path):
     assert acc.steps >= 50 and np.all(np.isfinite(acc.agreement_msd))
     record = json.loads(json.dumps(acc.to_dict()))
     assert record["offset"]["kind"] == "unstable" and record["offset"]["limit"] is None and "unstable" in record["offset"]["limit_why"]
-    assert acc.summary_line() in acc.report() and "accuracy" in acc.summary_line()
+    assert " ".join(acc.summary_line().split()) in " ".join(acc.report().split()) and "accuracy" in acc.summary_line()
     import matplotlib
 
     matplotlib.use("Agg")

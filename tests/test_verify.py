@@ -18,7 +18,7 @@ def _check_headline(report) -> None:
     closest = max(rows, key=lambda t: t.worst_found - t.claimed_epsilon)
     assert p.closest_loss - next(t.claimed_epsilon for t in rows if p.closest_agent in t.agents) == pytest.approx(
         closest.worst_found - closest.claimed_epsilon, abs=1e-12)
-    text = report.report()
+    text = " ".join(report.report().split())  # the report wraps its lines at 100 characters
     assert f"largest loss found {p.worst_loss:.5g} (agent {p.worst_agent}" in text
     assert f"closest to its claim: agent {p.closest_agent}, {p.closest_loss:.5g}" in text
 

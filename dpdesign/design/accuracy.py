@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dpdesign.core.display import wrap_report
 from dpdesign.core.records import strict
 
 from dpdesign.model.agreement import (
@@ -123,8 +124,32 @@ class Accuracy:
                 f"shifted by zeta, E||zeta||^2 = {self.offset.mean_square:.4g} (mean square, smaller is better); "
                 f"{fate}{energy}{dis}")
 
+    def __repr__(self) -> str:
+        """One line under 400 characters (``report()`` has everything)."""
+        from dpdesign.design.display import accuracy_repr
+
+        return accuracy_repr(self)
+
+    def __str__(self) -> str:
+        return self.report()
+
+    def summary(self) -> str:
+        """A few lines: the agreement's shift, what A does with it, the added disagreement."""
+        from dpdesign.design.display import accuracy_summary
+
+        return accuracy_summary(self)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the numbers as a table and what the shift does, the report folded."""
+        from dpdesign.design.display import accuracy_html
+
+        return accuracy_html(self)
+
     def report(self) -> str:
-        """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost."""
+        """A readable block: the offset, the limit, the deviation at a few steps, the disagreement cost.
+
+        Lines are at most 100 characters.
+        """
         k = np.unique(np.linspace(0, self.steps, 6).astype(int))
         lines = [f"dpdesign accuracy (epsilon = {self.epsilon:.6g}, rate = {self.rate:.6g})",
                  "  " + self.summary_line(),
@@ -136,7 +161,7 @@ class Accuracy:
             if self.disagreement_ms is not None:
                 row += f" {self.disagreement_ms[kk]:>20.6g}"
             lines.append(row)
-        return "\n".join(lines)
+        return wrap_report("\n".join(lines))
 
     def to_dict(self) -> dict:
         """Strict JSON (see :func:`dpdesign.core.records.strict`): an infinite limit or cost is null with its reason."""

@@ -16,6 +16,8 @@ from typing import Any, Mapping
 import numpy as np
 from dpdesign.design.accuracy import design_accuracy
 from dpdesign.core.citations import for_observer
+from dpdesign.core.display import wrap_report
+from dpdesign.design.display import condition_lines, paper_applies
 from dpdesign.core.records import strict
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.model.network.graph import Network
@@ -157,8 +159,32 @@ class Design:
     def coordinates(self):
         return self.observer_gain.coordinates
 
+    def __repr__(self) -> str:
+        """One line under 400 characters (``report()`` has everything)."""
+        from dpdesign.design.display import design_repr
+
+        return design_repr(self)
+
+    def __str__(self) -> str:
+        return self.report()
+
+    def summary(self) -> str:
+        """A few lines: how the design was made, epsilon against the budget, the rate, the verdict."""
+        from dpdesign.design.display import design_summary
+
+        return design_summary(self)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the verdict, the main numbers, the agent classes and conditions, the report folded."""
+        from dpdesign.design.display import design_html
+
+        return design_html(self)
+
     def report(self) -> str:
-        """A readable table: gains, schedule, per-agent epsilon under both accountants, rate, conditions."""
+        """A readable table: gains, schedule, per-agent epsilon under both accountants, rate, conditions.
+
+        Lines are at most 100 characters (longer sentences are wrapped under their label).
+        """
         fmt = _format_matrix
         lines = [
             f"dpdesign design ({self.observer}-order observer, method={self.method}, accountant={self.accountant})",
@@ -182,7 +208,7 @@ class Design:
         lines.append(f"  rate    = {self.rate:.6g}  (consensus {self.rate_parts['consensus']:.4g}, observer {self.rate_parts['observer']:.4g}, "
                      f"noise max g_i {self.rate_parts['noise']:.4g}; {source})")
         lines.append("            (errors shrink like rate^k: smaller is faster agreement; the largest of the three sets it)")
-        lines.extend(textwrap.wrap(self._accuracy_line(), width=110, initial_indent="  ", subsequent_indent="            "))
+        lines.extend(textwrap.wrap(self._accuracy_line(), width=100, initial_indent="  ", subsequent_indent="            "))
         lines.append("")
         eps_head = "eps (any signal)" if self.switching else "eps tight"
         degree_head = "degrees" if self.switching else ("in-deg" if self.network.directed else "degree")
@@ -192,8 +218,9 @@ class Design:
         names = {i: _agent_name(self.network.labels[i]) for i in show}
         wide = max(5, *(len(n) for n in names.values()))
         lines.append(f"  {'agent':>{wide}} {degree_head:>7} {'c_i':>9} {'g_i':>9} {eps_head:>11} {'mu_i' if gaussian else 'eps paper':>11}")
+        applies = paper_applies(self)  # the paper's closed form only where its own hypotheses hold
         for i in show:
-            paper = f"{self.epsilon_i_paper[i]:>11.5g}" if np.isfinite(self.epsilon_i_paper[i]) else f"{'n/a':>11s}"
+            paper = f"{self.epsilon_i_paper[i]:>11.5g}" if applies[i] else f"{'n/a':>11s}"
             if gaussian:
                 paper = f"{self.mu_i[i]:>11.5g}"
             lines.append(f"  {names[i]:>{wide}} {_degree_text(self.network, i):>7s} {self.c[i]:>9.4g} {self.g[i]:>9.6f} "
@@ -201,24 +228,21 @@ class Design:
         if N > 20:
             lines.insert(len(lines) - 5, f"  {'...':>{wide}} ({N - 15} agents not shown)")
         lines.append("")
-        width = max(len(c.name) for c in self.conditions)
-        lines.append(f"  {'condition':{width}s} {'value':>11} {'bound':>9}  holds  theorem")
-        for c in self.conditions:
-            mark = ("yes" if c.holds else "NO ") if c.required else ("(yes)" if c.holds else "(no)")
-            lines.append(f"  {c.name:{width}s} {c.value:>11.5g} {c.bound:>9.4g}  {mark:5s}  {c.theorem}")
+        lines.extend(condition_lines(self.conditions))
         lines.append("  (values in parentheses are shown for comparison and not required by this accountant)")
         if gaussian:
             lines.append("  the paper's formulas are for Laplace noise: mu_i is the sensitivity of agent i's broadcasts")
         elif self.switching:
             lines.append("  eps paper n/a: the paper's formulas assume one fixed graph; degrees are listed per graph")
-        elif not np.all(np.isfinite(self.epsilon_i_paper)):
-            lines.append("  eps paper n/a: the paper's corollary does not apply there (its hypothesis l_i < g_i or alpha < g_i fails)")
+        elif not np.all(applies):
+            lines.append("  eps paper n/a: the paper's corollary does not apply there (one of its hypotheses fails: l_i < g_i, "
+                         "alpha < g_i" + (", or alpha < l_i" if self.observer == "full" else "") + "), so it makes no claim")
         for note in self.notes:
             for k, part in enumerate(note.splitlines()):
                 lines.extend(textwrap.wrap(part, width=100, initial_indent="  note: " if k == 0 else "        ",
                                            subsequent_indent="        "))
         lines.append(f"  certified: {'yes' if self.certified else 'NO (failing: ' + ', '.join(self.failing) + ')'}")
-        return "\n".join(lines)
+        return wrap_report("\n".join(lines))
 
     def _accuracy_line(self) -> str:
         """Where the agents agree, beside epsilon and rate (exact, from :func:`dpdesign.accuracy`)."""

@@ -15,6 +15,7 @@ import numpy as np
 
 from dpdesign import plots
 from dpdesign.analysis.audit import AuditResult
+from dpdesign.core.display import wrap_report
 from dpdesign.core.records import strict
 from dpdesign.core.citations import cite, result
 
@@ -205,7 +206,29 @@ class VerificationReport:
         switched = self.simulation is not None and getattr(self.simulation, "switching", None) is not None
         return "switching certificate: worst case over all signals" if switched else RATE_CITATION
 
+    def __repr__(self) -> str:
+        """One line under 400 characters (``report()`` has everything)."""
+        from dpdesign.analysis.verification.display import report_repr
+
+        return report_repr(self)
+
+    def __str__(self) -> str:
+        return self.report()
+
+    def summary(self) -> str:
+        """A few lines: the verdict, and each check's claim against its evidence."""
+        from dpdesign.analysis.verification.display import report_summary
+
+        return report_summary(self)
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the verdict, the checks as a table, the tightness classes, the report folded."""
+        from dpdesign.analysis.verification.display import report_html
+
+        return report_html(self)
+
     def report(self) -> str:
+        """The whole verification as text, lines of at most 100 characters (see "How to read a report" in the docs)."""
         c, p = self.consensus, self.privacy
         lo, hi = c.rate_interval
         plo, phi = c.poly_interval
@@ -238,7 +261,7 @@ class VerificationReport:
         if not p.holds:
             pair = p.worst_pair if p.closest_pair is None else p.closest_pair
             lines.append(f"  violating pair (agent {p.closest_agent}), dy(k) for the first steps: {np.round(pair[:6], 5).tolist()}")
-        return "\n".join(lines)
+        return wrap_report("\n".join(lines))
 
     def _privacy_lines(self) -> list[str]:
         p = self.privacy
