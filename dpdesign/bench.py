@@ -366,7 +366,11 @@ def _bench(args: argparse.Namespace) -> int:
 
 def add_bench_parser(sub) -> None:
     p = sub.add_parser("bench", help="design random systems with several methods and summarise",
-                       description="Generate random systems and graphs, design each with every method, verify a sample, report.")
+                       description="Generate random systems and graphs, design each with every method, verify a sample, report.",
+                       epilog="Defaults: eps* = 5, c = 10, m = 1, alpha = 0.5, the recipe of the recorded benchmarks (so that a "
+                              "run compares with them).  c is larger than the Python API's design_gains(..., c=1.0) because the "
+                              "random systems have modes up to radius 1.15: with c = 1, auto designs 9 of --systems 10 --seed 0 "
+                              "(one budget out of reach), with c = 10 all 10.")
     p.add_argument("--systems", type=_number(int, 1, strict=False, what="an integer >= 1"), default=20, help="number of random systems (default 20)")
     p.add_argument("--seed", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, help="seed; results are reproducible from it")
     p.add_argument("--n", type=_range_of(int, 1, "integers >= 1"), default=(2, 5),

@@ -78,7 +78,10 @@ def _demo(args: argparse.Namespace) -> int:
     ex = example1(rng=args.seed)
     print("dpdesign demo: the paper's Example 1 (A = diag(1.2, 0.5), B = I, C = [1 0]) on the Petersen graph\n")
     given = analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
-    print("1. The paper's own gains and noise, both accountants (the paper prints epsilon = 23.4):")
+    print("1. The paper's own gains and noise, both accountants.  The paper prints epsilon = 23.4 for them, which its own\n"
+          "   data do not give: its l_i = 0.68 and 0.86 are not ||A - LC - d_i BK||_1 = |0.7 - 0.18 d_i| + 0.45 for any\n"
+          "   integer degree d_i (the paper's graph is missing).  On the Petersen graph (d_i = 3, l_i = 0.61) the column\n"
+          "   'eps paper' is the paper's Corollary 5 (closed-form epsilon, full order) on the printed K, L, c_i, g_i:")
     print(given.report())
     extra = "".join(f", {k}={v!r}" for k, v in noise.items())
     print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c={args.c:g}, m=0.5{extra}): gains and g_i designed by dpdesign:")
@@ -173,8 +176,10 @@ def _fleet(args: argparse.Namespace) -> int:
     run = run_fleet(design, args.steps, transport=args.transport, noise=args.noise, rng=args.seed, timeout=args.timeout)
     cons = run.consensus
     print(f"dpdesign fleet: {design.network.N} agents, {args.steps} steps, transport {run.transport}, noise {run.noise}")
-    print(f"  consensus error sum_i ||x_i - mean x||^2: {cons[0]:.4g} at step 0, {cons[run.horizon]:.4g} at the horizon "
-          f"(step {run.horizon}), {cons[-1]:.4g} at step {args.steps}")
+    horizon = (f"{cons[-1]:.4g} at step {args.steps}, the last (the agents broadcast to the end)" if run.horizon >= args.steps else
+               f"{cons[run.horizon]:.4g} at step {run.horizon} (the horizon: from there on nobody broadcasts), "
+               f"{cons[-1]:.4g} at step {args.steps}")
+    print(f"  consensus error sum_i ||x_i - mean x||^2: {cons[0]:.4g} at step 0, {horizon}")
     if run.noise == "secure":
         print(f"  deployed epsilon = {run.epsilon:.6g} (the design's {float(np.max(run.design_epsilon_i)):.6g} plus the grid's "
               f"charge, at most {float(np.max(run.charge_i / run.design_epsilon_i)):.3%} of it)")
@@ -405,16 +410,24 @@ def _budget_grid(text: str) -> tuple[float, float, int]:
     return lo, hi, count
 
 
+#: Why demo and tradeoff do not use design_gains' own defaults (printed at the end of their --help).
+EXAMPLE_DEFAULTS = ("Defaults: c = 1.2, m = 0.5, alpha = 0.5, the paper's Example 1 (its c_i lie in [1.2, 1.24] and "
+                    "m = alpha = 0.5), so that the numbers compare with the paper's.  The Python API's own defaults, for any "
+                    "system, are design_gains(..., c=1.0, m=1.0, alpha=0.5): a unit secret and unit noise.")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
     parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="design, report and verify the paper's Example 1 on the Petersen graph",
                           description="Design the paper's Example 1 on the Petersen graph (the paper's gains and dpdesign's), print "
-                                      "the reports, verify by simulation and write the figures.")
+                                      "the reports, verify by simulation and write the figures.",
+                          epilog=EXAMPLE_DEFAULTS)
     demo.add_argument("--eps-star", type=positive_float, default=5.0, help="privacy budget epsilon* > 0 (default 5)")
     demo.add_argument("--c", type=positive_float, default=1.2,
-                      help="noise amplitude c_i > 0 of the designed protocol (default 1.2; more noise allows a smaller budget)")
+                      help="noise amplitude c_i > 0 of the designed protocol (default 1.2, Example 1's; more noise allows a "
+                           "smaller budget)")
     demo.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i and the simulation (default 0)")
     demo.add_argument("--trials", type=positive_int, default=500, help="Monte Carlo trials >= 1 for the verification (default 500)")
     demo.add_argument("--no-verify", action="store_true", help="skip the simulation")
@@ -429,15 +442,16 @@ def build_parser() -> argparse.ArgumentParser:
     ex2.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i (default 0)")
     ex2.set_defaults(func=_example2)
     tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",
-                        description="Design one system over a range of budgets with each method; print and plot the trade-offs.")
+                        description="Design one system over a range of budgets with each method; print and plot the trade-offs.",
+                        epilog=EXAMPLE_DEFAULTS + " With --system FILE.npz, pass --c, --m and --alpha for your own system.")
     # not an argparse mutually exclusive group: it lets an explicit "--example 1" through (it equals the default)
     tr.add_argument("--example", choices=("1", "2"), default=None, help="the paper's Example 1 (default) or 2")
     tr.add_argument("--system", metavar="FILE.npz", help="your system: an .npz with arrays A, B, C and adjacency")
     tr.add_argument("--eps", default="0.5:20:8", help="budgets LO:HI[:COUNT], log-spaced (default 0.5:20:8)")
     tr.add_argument("--methods", default=None,
                     help="comma-separated design methods (default auto,paper; auto with --noise gaussian, as paper prices Laplace noise)")
-    tr.add_argument("--c", type=float, default=1.2, help="noise amplitude c_i for the rate curve (default 1.2)")
-    tr.add_argument("--m", type=float, default=0.5, help="adjacency amplitude m (default 0.5)")
+    tr.add_argument("--c", type=float, default=1.2, help="noise amplitude c_i for the rate curve (default 1.2, Example 1's)")
+    tr.add_argument("--m", type=float, default=0.5, help="adjacency amplitude m (default 0.5, Example 1's)")
     tr.add_argument("--alpha", type=float, default=0.5, help="adjacency decay alpha (default 0.5)")
     tr.add_argument("--json", metavar="FILE", help="write both curves as JSON")
     tr.add_argument("--figure", metavar="FILE", help="write both plots (PNG, PDF, ...)")

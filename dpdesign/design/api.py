@@ -101,9 +101,11 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
         Consensus and observer gains (Lbar for ``observer="reduced"``, with K on xbar = T x).
     g, c : float or array_like
         Noise decay and amplitude, scalars or one per agent.
-    m, alpha : float
-        Neighbouring envelope ``||dy(k)||_1 <= m alpha^k``.
-    observer : {"full", "reduced"}
+    m : float, default 1.0
+        How large a change of one agent's outputs stays hidden (``||dy(k)||_1 <= m alpha^k``).
+    alpha : float, default 0.5
+        How fast that change fades, in (0, 1).
+    observer : {"full", "reduced"}, default "full"
     accountant : {"tight", "paper"} or None
         "tight" (sound, default) or "paper" (Corollaries 5 (closed-form epsilon, full order) / 10 (closed-form epsilon, reduced order)).
         None means the gains' own accountant, as in :func:`design_gains`: given gains have
@@ -111,7 +113,8 @@ def analyze(A, B=None, C=None, graph=None, *, K, L, g, c, m: float = 1.0, alpha:
     T : array_like, optional
         Reduced-order transform the gains are written in; required for ``observer="reduced"``.
     eps_star : float, optional
-        Budget; adds the condition epsilon <= eps_star.
+        Budget; adds the condition epsilon <= eps_star.  None (default): no budget, the
+        design's epsilon is reported without a condition on it.
     max_onset : int, optional
         Onset horizon (sound accountant only).
     lyapunov : array_like, optional
@@ -196,12 +199,19 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         :class:`~dpdesign.model.switching.SwitchingNetwork`: gains and noise certified for
         arbitrary switching among them (sound accountant only).
     eps_star : float
-        Privacy budget > 0.
-    observer : {"full", "reduced"}
+        Privacy budget > 0, required.  (The signature's ``None`` only lets a StateSpace take
+        the place of ``A, B, C``, as in ``design_gains(sys, graph, eps_star)``; a missing budget
+        is refused.)
+    observer : {"full", "reduced"}, default "full"
         Full-order observer (eq. (6)) or reduced-order (eq. (24)).
-    m, alpha : float
-        Neighbouring envelope ``||dy(k)||_1 <= m alpha^k``.
-    c : float, array_like or None
+    m : float, default 1.0
+        How large a change of one agent's outputs stays hidden: the neighbouring envelope
+        ``||dy(k)||_1 <= m alpha^k``.
+    alpha : float, default 0.5
+        How fast that change fades, in (0, 1).  (``dpdesign demo`` and ``dpdesign tradeoff``
+        use the paper's Example 1 values m = 0.5, alpha = 0.5, c = 1.2 instead; their
+        ``--help`` says so.)
+    c : float, array_like or None, default 1.0
         Noise amplitude, scalar or per agent; None picks the least c_i that meets
         eps_star at the fastest rate the gains allow.
     method : {"auto", "paper", "riccati", "lmi"}

@@ -27,6 +27,11 @@ __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "c
 #: Gain pairs of the auto search (fastest first) priced under Gaussian noise.
 GAUSSIAN_CANDIDATES = 4
 
+#: Why a search at the given c compares a Laplace epsilon with a sensitivity mu* (said beside that search's label).
+_MU_BOUND = ("; an epsilon beside a sensitivity because, at the same noise scale, a pair's Laplace epsilon "
+             "sum_k ||beta(k)||_1 / sigma(k) bounds its Gaussian sensitivity mu = (sum_k ||beta(k)||_2^2 / sigma(k)^2)^(1/2), "
+             "so pairs within it have mu <= mu*, the largest sensitivity whose Gaussian mechanism meets (eps_star, delta)")
+
 
 def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]], c_arr, m, alpha, observer, eps_star, delta, runs,
                        max_onset, adjacency, notes) -> Design:
@@ -36,8 +41,8 @@ def gaussian_candidate(system, network, searches: list[tuple[str, JointSearch]],
     noise, so the design's notes say so and name the pair that won under Gaussian noise.
     """
     search = searches[-1][1]
-    notes = [*notes, *(f"{label} (Laplace accountant; its pairs are then priced under Gaussian noise):\n{s.summary()}"
-                       for label, s in searches)]
+    notes = [*notes, *(f"{label} (Laplace accountant; its pairs are then priced under Gaussian noise){_MU_BOUND * ('mu*' in label)}:"
+                       f"\n{s.summary()}" for label, s in searches)]
     best, first, reasons = None, None, []
     pairs = [cd for _, s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]
     for cand in pairs:
