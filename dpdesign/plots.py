@@ -33,7 +33,7 @@ from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.errors import DpdesignInputError, explain
 
 __all__ = ["plot_observer_errors", "plot_consensus_errors", "plot_histograms", "plot_rate_fit", "plot_privacy_loss", "plot_tightness",
-           "plot_spectrum", "plot_trajectories"]
+           "plot_spectrum", "plot_trajectories", "plot_paths"]
 
 RATE_THEOREM = for_observer("Theorem", 2, "full", name=False)  # the paper's mean-square rate; Theorem 7 for the reduced observer
 
@@ -332,8 +332,28 @@ def plot_tightness(report, ax=None):
         ylabel, spread = "epsilon (privacy loss)", f"median gap {100 * np.median(gaps):.2g}%"
     ax.set(xlabel="agent class (agents that share one epsilon)", ylabel=ylabel,
            title=f"Tightness: the exact worst pair lies in [found, sound]\n{len(rows)} of {n} classes searched, {spread}")
+    if len(rows) <= TIGHTNESS_TEXT_CLASSES:
+        # Few classes: the three numbers are often equal to the eye, so they are also written out.
+        import textwrap
+
+        width = max(30, int(14 * ax.figure.get_figwidth() * ax.get_position().width))  # characters that fit at 8 pt
+        ax.text(0.01, 0.98, "\n".join(textwrap.fill(_tightness_sentence(r, gaussian), width) for r in rows),
+                transform=ax.transAxes, fontsize=8, va="top", ha="left")
     legend_below(ax)
     return ax
+
+
+#: Up to this many agent classes, :func:`plot_tightness` also writes each class's numbers in the axes.
+TIGHTNESS_TEXT_CLASSES = 3
+
+
+def _tightness_sentence(row: Any, gaussian: bool) -> str:
+    """One class in words: its agents, the claim, the pair found, the sound bound and the gap."""
+    names = ", ".join(str(a) for a in row.agents[:4]) + (", ..." if len(row.agents) > 4 else "")
+    who = f"agent {row.agents[0]}" if len(row.agents) == 1 else f"{len(row.agents)} agents ({names})"
+    sound = f"sound mu {row.sound_mu:.5g} vs found mu {row.found_mu:.5g}" if gaussian else f"sound {row.sound_epsilon:.5g}"
+    return (f"{who}: claimed {row.claimed_epsilon:.5g}, pair found {row.worst_found:.5g}, {sound}; "
+            f"gap {100 * row.gap:.2g}% (how far the bound can lie above the truth)")
 
 
 # --------------------------------------------------------------------------- spectrum and trajectories
@@ -396,24 +416,31 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
     if not (hasattr(network, "graphs") or hasattr(network, "region")):
         raise DpdesignInputError(explain("design", "a Design, Network or SwitchingNetwork", type(design).__name__,
                                          "Pass the result of dp.design_gains(...) or dp.as_network(graph)."))
+    from matplotlib.legend_handler import HandlerTuple
+
     ax = new_axes(ax)
     graphs = _graphs_of(network)
-    points = []
+    points, handles, labels = [], [], []
     for l, net in enumerate(graphs):
         colour = f"C{l % 10}"
         name = f"graph {l}: " if len(graphs) > 1 else ""
         eig = net.consensus_eigenvalues if net.eigenvalues is not None else np.zeros(0)
         eig = np.asarray(eig, complex)
+        drawn = []
         if eig.size:
-            ax.plot(eig.real, eig.imag, "o", color=colour, ms=5, label=f"{name}{eig.size} distinct nonzero eigenvalues"
-                    + (" (computed)" if net.directed else ""))
+            drawn += ax.plot(eig.real, eig.imag, "o", color=colour, ms=5)
         region = np.asarray(net.region, complex)
         if net.directed:
             poly = _closed_polygon(region)
-            ax.plot(poly.real, poly.imag, "-", color=colour, lw=1.2, label=f"{name}region ({region.size} vertices)")
+            drawn += ax.plot(poly.real, poly.imag, "-", color=colour, lw=1.2)
+            shape = f"region of {region.size} vertices"
         else:
-            ax.plot(region.real, np.zeros(region.size), "|-", color=colour, lw=2, ms=12,
-                    label=f"{name}[lambda_2, lambda_N] = [{region.real.min():.3g}, {region.real.max():.3g}]")
+            drawn += ax.plot(region.real, np.zeros(region.size), "|-", color=colour, lw=2, ms=12)
+            shape = f"[lambda_2, lambda_N] = [{region.real.min():.3g}, {region.real.max():.3g}]"
+        # one legend entry per graph (its eigenvalues and its region together), so that the legend of a
+        # switching set stays smaller than the plot
+        handles.append(tuple(drawn))
+        labels.append(f"{name}{shape}" + (f", {eig.size} eigenvalues" + (" (computed)" if net.directed else "") if eig.size else ""))
         points.append(np.r_[eig, region])
     re, im = _box(np.concatenate(points))
     if contour and hasattr(design, "K"):
@@ -424,7 +451,8 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
     _title(ax, "Laplacian spectrum and consensus region", f"{_design_text(design) if hasattr(design, 'K') else ''}"
            f"N = {graphs[0].N}, {kind}; consensus needs every nonzero eigenvalue inside rho(A - lambda BK) < 1")
     # below the axes: inside, it would hide the top of a region
-    legend_below(ax)
+    extra_h, extra_l = ax.get_legend_handles_labels()  # the stability contour's entry, when drawn
+    legend_below(ax, handles + extra_h, labels + extra_l, handler_map={tuple: HandlerTuple(ndivide=None)})
     return ax
 
 
@@ -510,7 +538,9 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
     if seq is not None:
         sigma = np.asarray(seq)[trial]
         count = sim.graphs.count if getattr(sim, "graphs", None) is not None else int(sigma.max()) + 1
-        strip = ax.inset_axes([0.0, -0.32, 1.0, 0.12], sharex=ax)
+        # tall enough for one readable tick label per graph (about 0.06 of the axes each)
+        height = 0.06 * count + 0.04
+        strip = ax.inset_axes([0.0, -0.05 - height, 1.0, height], sharex=ax)
         strip.step(np.arange(sigma.size), sigma, where="post", color="k", lw=1)
         strip.set_yticks(range(count))
         strip.set_ylim(-0.5, count - 0.5)
@@ -524,4 +554,57 @@ def plot_trajectories(sim: Any, ax=None, *, trial: int = 0, coordinate: int = 0,
     _title(ax, "State trajectories", detail)
     # beside the axes: below them sits the switching strip, inside they would cover a trajectory
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return ax
+
+
+def plot_paths(positions: Any, graph: Any, ax=None, *, design: Any = None):
+    """Planar paths of the agents in one run (x at the start, o at the end) and the graph's edges at the end.
+
+    Parameters
+    ----------
+    positions : array_like, (steps + 1, N, 2)
+        Each agent's planar position over time (e.g. a formation's slot plus its agreed state).
+    graph : networkx.Graph or networkx.DiGraph
+        Drawn between the final positions; a directed edge ``j -> i`` (i hears j) as an arrow.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure when None.
+    design : Design, optional
+        Names the design in the title.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Raises
+    ------
+    DpdesignInputError
+        ``positions`` is not a (steps + 1, N, 2) array of finite numbers.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import networkx as nx
+    >>> ax = plot_paths(np.zeros((3, 4, 2)) + np.arange(4)[None, :, None], nx.cycle_graph(4))
+    >>> ax.get_xlabel()
+    'position 1'
+    """
+    xy = np.asarray(positions, dtype=float)
+    if xy.ndim != 3 or xy.shape[2] != 2 or not np.all(np.isfinite(xy)):
+        raise DpdesignInputError(explain("positions", "a (steps + 1, N, 2) array of finite positions", f"shape {xy.shape}",
+                                         "Pass one planar position per agent and step, e.g. run.x[:, :, 0, [0, 2]]."))
+    ax = new_axes(ax)
+    N = xy.shape[1]
+    for i in range(N):
+        colour = f"C{i % 10}"
+        ax.plot(xy[:, i, 0], xy[:, i, 1], lw=1, color=colour)
+        ax.plot(*xy[-1, i], "o", ms=7, color=colour)
+        ax.plot(*xy[0, i], "x", color="0.5")
+    arrow = "->" if graph.is_directed() else "-"
+    for j, i in graph.edges:
+        ax.annotate("", xy=xy[-1, i], xytext=xy[-1, j], arrowprops=dict(arrowstyle=arrow, color="0.6", lw=0.8))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set(xlabel="position 1", ylabel="position 2")
+    edges = "sensing edges j -> i (i hears j)" if graph.is_directed() else "links"
+    _title(ax, "Paths of one noisy run", f"{_design_text(design)}{N} agents: x start, o end; grey: {edges} at the end")
     return ax

@@ -36,7 +36,6 @@ Zong et al., Theorem 2 (mean-square rate, full order) (rate) and Theorem 4 (priv
 
 from __future__ import annotations
 
-import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -190,6 +189,17 @@ class _Mechanism:
                           self.report())
 
 
+def _reason_phrase(reason: str) -> str:
+    """Why a design is missing, whole and short: "needs X; found Y" from an error's "arg: expected X; found Y. Fix"."""
+    import re
+
+    text = re.sub(r"^[A-Za-z]+Error: ", "", reason.strip())
+    parts = re.match(r"^(.*?): expected (.*?); found (.*?)\.(?:\s|$)", text, flags=re.S)
+    if parts:
+        return f"{parts.group(1)} needs {parts.group(2)}; found {parts.group(3)}"
+    return text.split(". ")[0].rstrip(".")
+
+
 def _designed(values: np.ndarray, eps_star: np.ndarray) -> str:
     """"designed at 6 of 8 budgets, rate 0.61 (eps* = 20) to 0.93 (eps* = 0.5)" for one curve."""
     ok = np.isfinite(values)
@@ -284,7 +294,7 @@ class RateTradeoff(_Mechanism):
             ok = np.isfinite(rate)
             if not np.any(ok):
                 reason = next((r for r in self.reasons.get(method, ()) if r), "no certified design")
-                ax.plot([], [], " ", label=f"{method}: no design at any budget ({textwrap.shorten(reason, 60)})")
+                ax.plot([], [], " ", label=f"{method}: no design at any budget ({_reason_phrase(reason)})")
                 continue
             (line,) = ax.semilogx(self.eps_star[ok], rate[ok], "o-", label=f"{method}: certified rate")
             noise = self.parts[method]["noise"]
@@ -598,7 +608,7 @@ class AccuracyTradeoff(_Mechanism):
             ax_pareto.semilogy(self.rate[key], self.deviation[key], style, color=line.get_color(), label=key)
             for e, r, d in zip(self.eps_star, self.rate[key], self.deviation[key]):
                 if np.isfinite(r) and np.isfinite(d):
-                    ax_pareto.annotate(f"{e:.3g}", (r, d), fontsize=7, alpha=0.7)
+                    ax_pareto.annotate(f"{e:.3g}", (r, d), xytext=(4, 4), textcoords="offset points", fontsize=7, alpha=0.7)
         xlabel = f"{self.budget_label} ({self.noise.capitalize()} noise)"
         ax_rate.set(xlabel=xlabel, ylabel="certified rate")
         titled(ax_rate, "Budget against rate", f"{self.mechanism_label}; smaller rate: faster agreement")
@@ -609,8 +619,35 @@ class AccuracyTradeoff(_Mechanism):
         titled(ax_pareto, "Rate against accuracy", f"point labels: the budget {self.budget_label}")
         for ax in axes:
             legend_below(ax)
+        _declutter(ax_pareto)
         return axes
 
+
+#: Offsets (points) a point label may take, tried in turn until it overlaps no label already placed.
+_LABEL_OFFSETS = ((4, 4), (4, -11), (-22, 4), (-22, -11))
+
+
+def _declutter(ax) -> None:
+    """Move each point label of ``ax`` to the first offset where it overlaps no earlier label; hide it where none fits.
+
+    The labels are measured as drawn (the figure is drawn once, after its layout), so what is kept
+    is what a reader sees; ``ax.hidden_labels`` counts the labels left out (their points stay).
+    """
+    fig = ax.figure
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    placed, hidden = [], 0
+    for label in [t for t in ax.texts if hasattr(t, "xy")]:  # the annotations (point labels), not axes texts
+        for offset in _LABEL_OFFSETS:
+            label.set_position(offset)
+            box = label.get_window_extent(renderer)
+            if not any(box.overlaps(other) for other in placed):
+                placed.append(box)
+                break
+        else:
+            label.set_visible(False)
+            hidden += 1
+    ax.hidden_labels = hidden
 
 def _accuracy_point(A, B, C, graph, eps: float, method: str, objective: str, options: dict) -> tuple[float, float, float, str, str]:
     """(rate, deviation, epsilon, deviation kind, reason) of one design; NaN with the reason where none."""

@@ -27,7 +27,7 @@ import dpdesign as dp  # noqa: E402
 from dpdesign import plots  # noqa: E402
 from dpdesign.cli import main  # noqa: E402
 from dpdesign.examples import example1, example2  # noqa: E402
-from dpdesign.tradeoff import accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff  # noqa: E402
+from dpdesign.tradeoff import RateTradeoff, accuracy_tradeoff, amplitude_tradeoff, rate_tradeoff  # noqa: E402
 
 #: Pixels two boxes may share (antialiasing) and a box may stick out of the figure.
 SLACK = 1.0
@@ -38,7 +38,7 @@ def _boxes(fig: Figure) -> list[tuple[str, object]]:
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     found = []
-    for a, ax in enumerate(fig.axes):
+    for a, ax in enumerate(_all_axes(fig)):
         if not ax.get_visible() or not ax.axison and not ax.get_legend():
             continue
         texts = [(f"axes {a} title", t) for t in (ax.title, ax._left_title, ax._right_title)]
@@ -83,6 +83,65 @@ def _points_under_legends(fig: Figure) -> list[str]:
     return hidden
 
 
+def _all_axes(fig: Figure) -> list:
+    """The figure's axes and the axes inset in them (a switching strip is one)."""
+    return [*fig.axes, *(child for ax in fig.axes for child in ax.child_axes)]
+
+
+def _legends_larger_than_their_axes(fig: Figure) -> list[str]:
+    """A legend taller than its axes, or much wider, dwarfs the plot it explains."""
+    renderer = fig.canvas.get_renderer()
+    found = []
+    for a, ax in enumerate(fig.axes):
+        legend = ax.get_legend()
+        if legend is None or not ax.axison:
+            continue
+        box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+        if box.height > frame.height + SLACK or box.width > 1.25 * frame.width + SLACK:
+            found.append(f"axes {a} legend ({box.width:.0f} x {box.height:.0f}) larger than its axes "
+                         f"({frame.width:.0f} x {frame.height:.0f})")
+    return found
+
+
+def _tick_label_overlaps(fig: Figure) -> list[str]:
+    """Tick labels of one axis that run into each other (unreadable ticks), inset axes included."""
+    renderer = fig.canvas.get_renderer()
+    found = []
+    for a, ax in enumerate(_all_axes(fig)):
+        if not ax.get_visible() or not ax.axison:
+            continue
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            labels = [t for t in axis.get_ticklabels() if t.get_visible() and t.get_text().strip()]
+            boxes = [t.get_window_extent(renderer) for t in labels]
+            found += [f"axes {a} {name} tick labels {t1.get_text()!r} and {t2.get_text()!r} overlap"
+                      for (t1, b1), (t2, b2) in itertools.combinations(zip(labels, boxes), 2) if _overlap(b1, b2)]
+    return found
+
+
+def _point_label_overlaps(fig: Figure) -> list[str]:
+    """Texts placed at data points (annotations) that overlap each other."""
+    renderer = fig.canvas.get_renderer()
+    found = []
+    for a, ax in enumerate(fig.axes):
+        texts = [t for t in ax.texts if t.get_visible() and t.get_text().strip() and t.get_transform() is not ax.transAxes]
+        boxes = [t.get_window_extent(renderer) for t in texts]
+        found += [f"axes {a} point labels {t1.get_text()!r} and {t2.get_text()!r} overlap"
+                  for (t1, b1), (t2, b2) in itertools.combinations(zip(texts, boxes), 2) if _overlap(b1, b2)]
+    return found
+
+
+def _truncated_texts(fig: Figure) -> list[str]:
+    """Legend entries and titles cut short ("[...]" or a trailing ellipsis): a reader cannot finish them."""
+    texts = [(f"axes {a} legend", t) for a, ax in enumerate(fig.axes) if ax.get_legend() for t in ax.get_legend().get_texts()]
+    texts += [(f"axes {a} title", ax.get_title(loc=loc)) for a, ax in enumerate(fig.axes) for loc in ("left", "center", "right")]
+    found = []
+    for name, t in texts:
+        text = t if isinstance(t, str) else t.get_text()
+        if "[...]" in text or text.rstrip().endswith("..."):
+            found.append(f"{name} {text[-60:]!r} is cut short")
+    return found
+
+
 def layout_problems(fig: Figure) -> list[str]:
     """Everything wrong with a figure's layout, in words (empty when it lays out)."""
     boxes = _boxes(fig)
@@ -93,6 +152,8 @@ def layout_problems(fig: Figure) -> list[str]:
                 if box.x0 < page.x0 - SLACK or box.y0 < page.y0 - SLACK or box.x1 > page.x1 + SLACK or box.y1 > page.y1 + SLACK]
     problems += [f"{n1} overlaps {n2}" for (n1, b1), (n2, b2) in itertools.combinations(boxes, 2) if _overlap(b1, b2)]
     problems += _points_under_legends(fig)
+    problems += _legends_larger_than_their_axes(fig) + _tick_label_overlaps(fig) + _point_label_overlaps(fig)
+    problems += _truncated_texts(fig)
     return problems
 
 
@@ -116,7 +177,41 @@ def drawn():
     rt = rate_tradeoff(ex.A, ex.B, ex.C, ex.graph, budgets, methods=("auto", "paper"), c=ex.c, m=ex.m, alpha=ex.alpha)
     at = amplitude_tradeoff(design, budgets)
     acc_t = accuracy_tradeoff(ex.A, ex.B, ex.C, ex.graph, budgets[1:3], methods=("riccati",), c=1.2, m=ex.m, alpha=ex.alpha)
+    # The notebooks' figures, composed as the notebooks compose them (constrained layout, panels side by side).
+    slots = 3.0 * np.stack([np.cos(2 * np.pi * np.arange(6) / 6), np.sin(2 * np.pi * np.arange(6) / 6)], axis=1)
+    planar = dp.simulate(directed, steps=30, trials=1, rng=2, record="all")
+    positions = planar.x[:, :, 0, :] + slots[None]  # (steps + 1, N, 2): the state as a planar offset from each slot
+    check_directed = dp.verify(directed, trials=20, steps=40, rng=1, audit_trials=200, search_agents=1)
+    loop = nx.cycle_graph(6)  # four graphs, as notebook 5's platoon: the strip's ticks and the legend must still read
+    links = [loop, *(nx.compose(loop, nx.Graph([chord])) for chord in ((0, 3), (1, 4), (2, 5)))]
+    platoon = dp.design_gains(ex.A, ex.B, ex.C, links, 8.0, c=1.2, m=ex.m, alpha=ex.alpha)
+    check_platoon = dp.verify(platoon, trials=20, steps=40, rng=3, audit_trials=200, search_agents=1)
+    sim_platoon = dp.simulate(platoon, steps=40, trials=1, rng=4, record="all")
+    acc_wide = accuracy_tradeoff(ex.A, ex.B, ex.C, ex.graph, np.geomspace(0.5, 20, 5), methods=("riccati",), c=1.2, m=ex.m,
+                                 alpha=ex.alpha, max_rate=0.95)
+    refusal = ("BudgetInfeasibleError: eps_star: expected m ||L||_1 < eps_star c_i (1 - alpha)(1 - l_i) (Theorem 5 (design for a "
+               "privacy budget, full order), eq. (21)); found violated for 10 agent(s). l_i = ||A - LC - d_i BK||_1 >= 1 for "
+               "agents [0, 1, 2] (max 1.997): no c works for them under the paper's accountant; or use accountant='tight'.")
+    no_paper = RateTradeoff(eps_star=budgets, rate={"auto": rt.rate["auto"], "paper": np.full(budgets.size, np.nan)},
+                            parts={"auto": rt.parts["auto"], "paper": {}}, reasons={"paper": (refusal,) * budgets.size})
+
+    def panels(width: float, *draw):
+        fig, axes = plt.subplots(1, len(draw), figsize=(width, 4.6), layout="constrained")
+        for ax, one in zip(axes, draw):
+            one(ax)
+        return axes
+
     figures = {
+        "notebook 3 rate fit and privacy loss": lambda: panels(12, lambda ax: plots.plot_rate_fit(report, ax=ax, design=design),
+                                                               lambda ax: plots.plot_privacy_loss(design, ax=ax, report=report)),
+        "notebook 3 a method without any design": lambda: no_paper.plot(),
+        "notebook 4 accuracy trade-off": lambda: acc_wide.plot(),
+        "notebook 5 formation": lambda: panels(16, lambda ax: plots.plot_spectrum(directed, ax=ax),
+                                               lambda ax: plots.plot_paths(positions, ring, ax=ax, design=directed),
+                                               lambda ax: plots.plot_consensus_errors(check_directed, ax=ax, design=directed)),
+        "notebook 5 platoon": lambda: panels(16, lambda ax: plots.plot_spectrum(platoon, ax=ax),
+                                             lambda ax: plots.plot_trajectories(sim_platoon, ax=ax, design=platoon),
+                                             lambda ax: plots.plot_consensus_errors(check_platoon, ax=ax, design=platoon)),
         "observer_errors": lambda: plots.plot_observer_errors(report, design=design),
         "consensus_errors": lambda: plots.plot_consensus_errors(report, design=design),
         "histograms": lambda: plots.plot_histograms(report, design=design),
@@ -127,6 +222,7 @@ def drawn():
         "spectrum undirected": lambda: plots.plot_spectrum(design),
         "spectrum directed": lambda: plots.plot_spectrum(directed),
         "spectrum switching": lambda: plots.plot_spectrum(switching),
+        "paths": lambda: plots.plot_paths(positions, ring, design=directed),
         "trajectories": lambda: plots.plot_trajectories(sim, design=design),
         "trajectories switching": lambda: plots.plot_trajectories(sim_switching, design=switching),
         "Accuracy.plot": lambda: dp.accuracy(design).plot(),
@@ -138,12 +234,16 @@ def drawn():
 
 
 PUBLIC_PLOTS = {"observer_errors", "consensus_errors", "histograms", "rate_fit", "privacy_loss", "tightness", "spectrum undirected",
-                "trajectories", "Accuracy.plot", "RateTradeoff.plot", "AmplitudeTradeoff.plot", "AccuracyTradeoff.plot"}
-NAMES = sorted(PUBLIC_PLOTS | {"privacy_loss reduced", "spectrum directed", "spectrum switching", "trajectories switching"})
+                "trajectories", "paths", "Accuracy.plot", "RateTradeoff.plot", "AmplitudeTradeoff.plot", "AccuracyTradeoff.plot"}
+#: The notebooks' figures, drawn as the notebooks draw them.
+NOTEBOOK_FIGURES = {"notebook 3 rate fit and privacy loss", "notebook 3 a method without any design", "notebook 4 accuracy trade-off",
+                    "notebook 5 formation", "notebook 5 platoon"}
+NAMES = sorted(PUBLIC_PLOTS | NOTEBOOK_FIGURES | {"privacy_loss reduced", "spectrum directed", "spectrum switching",
+                                                  "trajectories switching"})
 
 
 def test_every_public_plot_function_is_drawn():
-    covered = {name.split()[0] for name in NAMES}
+    covered = {name.split()[0] for name in NAMES if name not in NOTEBOOK_FIGURES}
     assert {f"plot_{n}" for n in covered if not n[0].isupper()} >= set(plots.__all__)
 
 

@@ -16,15 +16,19 @@ def new_axes(ax: Any = None, *, figsize: tuple[float, float] = (6.4, 4.0)) -> An
     return ax
 
 
-def _points_below_axes() -> float:
-    """Height in points of the x tick labels and the x label under an axes (from the rc settings)."""
+def _points_below_axes(tick_lines: int = 1, label_lines: int = 1) -> float:
+    """Height in points of the x tick labels and the x label under an axes (from the rc settings).
+
+    ``tick_lines`` and ``label_lines`` count the lines of the tallest tick label and of the x label
+    (a tick label "10 agents\n(from 0)" is two lines high and pushes the x label down).
+    """
     import matplotlib as mpl
     from matplotlib.font_manager import FontProperties
 
     rc = mpl.rcParams
     size = lambda key: FontProperties(size=rc[key]).get_size_in_points()
-    return (rc["xtick.major.size"] + rc["xtick.major.pad"] + 1.3 * size("xtick.labelsize")
-            + rc["axes.labelpad"] + 1.3 * size("axes.labelsize") + 4.0)
+    return (rc["xtick.major.size"] + rc["xtick.major.pad"] + 1.3 * size("xtick.labelsize") * tick_lines
+            + rc["axes.labelpad"] + 1.3 * size("axes.labelsize") * label_lines + 4.0)
 
 
 def legend_below(ax: Any, handles: list | None = None, labels: list[str] | None = None, *, fontsize: float = 8,
@@ -57,7 +61,9 @@ def legend_below(ax: Any, handles: list | None = None, labels: list[str] | None 
     labels = [textwrap.fill(t, chars) for t in labels]
     longest = max((len(line) for t in labels for line in t.splitlines()), default=0)
     ncol = 2 if len(labels) > 1 and 2 * longest + 8 < chars else 1
-    drop = _points_below_axes() if ax.get_xlabel() or ax.xaxis.get_ticklabels() else 4.0
+    ticks = [t.get_text() for t in ax.xaxis.get_ticklabels()] if ax.xaxis.get_tick_params().get("labelbottom", True) else []
+    tick_lines = max((t.count("\n") + 1 for t in ticks if t), default=1)
+    drop = _points_below_axes(tick_lines, ax.get_xlabel().count("\n") + 1) if ax.get_xlabel() or ticks else 4.0
     anchor = offset_copy(ax.transAxes, fig=ax.figure, y=-drop, units="points")
     return ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=anchor,
                      fontsize=fontsize, ncol=ncol, **kwargs)
