@@ -636,14 +636,19 @@ def _declutter(ax) -> None:
     fig = ax.figure
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
     placed, hidden = [], 0
     for label in [t for t in ax.texts if hasattr(t, "xy")]:  # the annotations (point labels), not axes texts
+        free = []  # offsets where the label overlaps no label placed so far, and whether it stays inside the axes
         for offset in _LABEL_OFFSETS:
             label.set_position(offset)
             box = label.get_window_extent(renderer)
             if not any(box.overlaps(other) for other in placed):
-                placed.append(box)
-                break
+                free.append((frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, offset, box))
+        if free:
+            _, offset, box = max(free, key=lambda f: f[0])  # inside the axes first, else the first free offset
+            label.set_position(offset)
+            placed.append(box)
         else:
             label.set_visible(False)
             hidden += 1
