@@ -13,9 +13,23 @@ from typing import Any
 import numpy as np
 
 from dpdesign.core.display import html_display, html_table, number, short_repr, wrap_report
+from dpdesign.model.switching import SwitchingNetwork
 
 __all__ = ["design_repr", "design_summary", "design_html", "agent_classes", "accuracy_repr", "accuracy_summary",
-           "accuracy_html"]
+           "accuracy_html", "condition_lines", "paper_applies", "agent_name", "degree_text"]
+
+
+def agent_name(label: Any) -> str:
+    """An agent's name as the reports print it (at most 16 characters)."""
+    text = str(label)
+    return text if len(text) <= 16 else text[:15] + "~"
+
+
+def degree_text(network: Any, agent: int) -> str:
+    """An agent's degree as the reports print it: one number, or one per graph of a switching network."""
+    if isinstance(network, SwitchingNetwork):
+        return "/".join(f"{d:.3g}" for d in network.degree_table[:, agent])
+    return f"{network.degrees[agent]:.4g}"
 
 
 def _mechanism(design: Any) -> str:
@@ -53,15 +67,13 @@ def design_repr(design: Any) -> str:
 
 def agent_classes(design: Any) -> list[tuple[str, str, float, float, float]]:
     """Agents grouped by what their epsilon depends on: (agents, degree text, c_i, g_i, epsilon_i), in agent order."""
-    from dpdesign.design.result import _agent_name, _degree_text
-
     groups: dict[tuple, list[int]] = {}
     for i in range(design.network.N):
-        key = (_degree_text(design.network, i), float(design.c[i]), float(design.g[i]), float(design.epsilon_i[i]))
+        key = (degree_text(design.network, i), float(design.c[i]), float(design.g[i]), float(design.epsilon_i[i]))
         groups.setdefault(key, []).append(i)
     rows = []
     for (degree, c, g, eps), agents in groups.items():
-        names = [_agent_name(design.network.labels[i]) for i in agents]
+        names = [agent_name(design.network.labels[i]) for i in agents]
         who = ", ".join(names[:4]) + (f", ... ({len(names)} agents)" if len(names) > 4 else "")
         rows.append((who, degree, c, g, eps))
     return rows

@@ -17,7 +17,7 @@ import numpy as np
 from dpdesign.design.accuracy import design_accuracy
 from dpdesign.core.citations import for_observer
 from dpdesign.core.display import wrap_report
-from dpdesign.design.display import condition_lines, paper_applies
+from dpdesign.design.display import agent_name as _agent_name, condition_lines, degree_text as _degree_text, paper_applies
 from dpdesign.core.records import strict
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.model.network.graph import Network
@@ -335,12 +335,6 @@ def _summary(network: Network) -> str:
     return textwrap.shorten(proof, _SPECTRUM_NOTE - 45, placeholder=" ...") + " (the proof: design.network.spectrum_proof)"
 
 
-def _degree_text(network: "Network | SwitchingNetwork", agent: int) -> str:
-    if isinstance(network, SwitchingNetwork):
-        return "/".join(f"{d:.3g}" for d in network.degree_table[:, agent])
-    return f"{network.degrees[agent]:.4g}"
-
-
 def _format_matrix(M: np.ndarray) -> str:
     """Rows of a gain as python-control prints them, with rounding residue shown as 0 (never ``-0.``)."""
     M = np.array(M, dtype=float)
@@ -352,12 +346,6 @@ def _format_matrix(M: np.ndarray) -> str:
 #: What a null value or bound of a :class:`Condition` record means.
 _CONDITION_WHY = {"value": "not finite: the quantity is unbounded, undefined or was not proven (the condition fails)",
                   "bound": "no finite bound: the condition only asks the value to be finite"}
-
-
-def _agent_name(label: Any) -> str:
-    """An agent's name as the report prints it (at most 16 characters)."""
-    text = str(label)
-    return text if len(text) <= 16 else text[:15] + "~"
 
 
 def _label_record(label: Any) -> Any:
