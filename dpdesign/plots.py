@@ -436,11 +436,13 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
             shape = f"region of {region.size} vertices"
         else:
             drawn += ax.plot(region.real, np.zeros(region.size), "|-", color=colour, lw=2, ms=12)
-            shape = f"[lambda_2, lambda_N] = [{region.real.min():.3g}, {region.real.max():.3g}]"
+            span = f"[{region.real.min():.3g}, {region.real.max():.3g}]"
+            shape = span if len(graphs) > 1 else f"[lambda_2, lambda_N] = {span}"  # a switching set names it once, in the title
         # one legend entry per graph (its eigenvalues and its region together), so that the legend of a
         # switching set stays smaller than the plot
         handles.append(tuple(drawn))
-        labels.append(f"{name}{shape}" + (f", {eig.size} eigenvalues" + (" (computed)" if net.directed else "") if eig.size else ""))
+        count = f"{eig.size} eigenvalues" + (" (computed)" if net.directed else "") if eig.size else ""
+        labels.append(f"{name}{shape}" + (f", {count}" if count and len(graphs) == 1 else f" ({eig.size})" if count else ""))
         points.append(np.r_[eig, region])
     re, im = _box(np.concatenate(points))
     if contour and hasattr(design, "K"):
@@ -452,7 +454,10 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
            f"N = {graphs[0].N}, {kind}; consensus needs every nonzero eigenvalue inside rho(A - lambda BK) < 1")
     # below the axes: inside, it would hide the top of a region
     extra_h, extra_l = ax.get_legend_handles_labels()  # the stability contour's entry, when drawn
-    legend_below(ax, handles + extra_h, labels + extra_l, handler_map={tuple: HandlerTuple(ndivide=None)})
+    title = ("per graph: [lambda_2, lambda_N] (nonzero eigenvalues)" if len(graphs) > 1 and not graphs[0].directed else
+             "per graph: region (nonzero eigenvalues)" if len(graphs) > 1 else None)
+    legend_below(ax, handles + extra_h, labels + extra_l, handler_map={tuple: HandlerTuple(ndivide=None)}, title=title,
+                 title_fontsize=8)
     return ax
 
 
