@@ -190,14 +190,15 @@ class _Mechanism:
 
 
 def _reason_phrase(reason: str) -> str:
-    """Why a design is missing, whole and short: "needs X; found Y" from an error's "arg: expected X; found Y. Fix"."""
+    """Why a design is missing, whole and short: "Error: arg needs X; found Y" from "Error: arg: expected X; found Y. Fix"."""
     import re
 
-    text = re.sub(r"^[A-Za-z]+Error: ", "", reason.strip())
+    kind = re.match(r"^([A-Za-z]+Error): ", reason.strip())
+    prefix, text = (kind.group(0), reason.strip()[kind.end():]) if kind else ("", reason.strip())
     parts = re.match(r"^(.*?): expected (.*?); found (.*?)\.(?:\s|$)", text, flags=re.S)
     if parts:
-        return f"{parts.group(1)} needs {parts.group(2)}; found {parts.group(3)}"
-    return text.split(". ")[0].rstrip(".")
+        return f"{prefix}{parts.group(1)} needs {parts.group(2)}; found {parts.group(3)}"
+    return prefix + text.split(". ")[0].rstrip(".")
 
 
 def _designed(values: np.ndarray, eps_star: np.ndarray) -> str:
