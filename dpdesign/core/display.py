@@ -153,8 +153,8 @@ def html_display(title: str, verdict: str, ok: bool | None, tables: Sequence[str
             + f"<details><summary>full report</summary><pre>{html.escape(report)}</pre></details></div>")
 
 
-#: A column of a curve's table: its header, one value per budget (nan where nothing was designed), the number format.
-Column = tuple[str, Sequence[float], str]
+# A column of a curve's table: its header, one value per budget (nan where nothing was designed), the number format.
+_Column = tuple[str, Sequence[float], str]
 
 
 def cell(value: float, fmt: str) -> str:
@@ -162,7 +162,7 @@ def cell(value: float, fmt: str) -> str:
     return "no design" if value != value else format(float(value), fmt)
 
 
-def curve_text(title: str, eps_star: Sequence[float], columns: Sequence[Column]) -> str:
+def curve_text(title: str, eps_star: Sequence[float], columns: Sequence[_Column]) -> str:
     """A trade-off curve as text: the title, then one row per budget and one column per curve.
 
     Parameters
@@ -186,7 +186,7 @@ def curve_text(title: str, eps_star: Sequence[float], columns: Sequence[Column])
     return wrap_report("\n".join(lines))
 
 
-def curve_html(title: str, verdict: str, eps_star: Sequence[float], columns: Sequence[Column], report: str) -> str:
+def curve_html(title: str, verdict: str, eps_star: Sequence[float], columns: Sequence[_Column], report: str) -> str:
     """The notebook display of a trade-off curve: the verdict, the table of budgets against curves, the text folded."""
     rows = [[format(float(e), ".4g"), *(cell(vals[k], fmt) for _, vals, fmt in columns)] for k, e in enumerate(eps_star)]
     return html_display(title, verdict, None, [html_table(["eps*", *(head for head, _, _ in columns)], rows)], report)
