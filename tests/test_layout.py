@@ -303,3 +303,18 @@ def test_tradeoff_figure_lays_out(tmp_path, saved, capsys, source):
     path, problems, engine = saved[0]
     assert engine, "no layout engine"
     assert not problems, path + "\n" + "\n".join(problems)
+
+
+def test_tightness_with_few_classes_writes_its_numbers(drawn):
+    """With one class the bar [found, sound] is too thin to see: the claim, the pair found and the gap are written out."""
+    ax = drawn["tightness"]()
+    try:
+        rows = [t.get_text() for t in ax.texts if t.get_transform() is ax.transAxes]
+        text = " ".join(" ".join(rows).split())
+        assert "claimed" in text and "pair found" in text and "gap" in text
+        # the numbers written are those the markers show
+        found = [line for line in ax.get_lines() if line.get_label() == "worst pair found"][0].get_ydata()
+        claimed = [line for line in ax.get_lines() if line.get_label() == "claimed epsilon_i"][0].get_ydata()
+        assert f"pair found {found[0]:.5g}" in text and f"claimed {claimed[0]:.5g}" in text
+    finally:
+        plt.close(ax.figure)
