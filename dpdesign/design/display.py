@@ -177,7 +177,7 @@ def paper_applies(design: Any) -> np.ndarray:
     if design.observer != "full" or design.switching:
         return finite
     s = design.system
-    degrees = np.asarray(design.network.degrees, dtype=float)
+    degrees, which = np.unique(np.asarray(design.network.degrees, dtype=float), return_inverse=True)  # once per degree
     M = (s.A - design.L @ s.C)[None] - degrees[:, None, None] * (s.B @ design.K)[None]
     l = np.max(np.sum(np.abs(M), axis=1), axis=1)  # the induced 1-norm: the largest column sum
-    return finite & (l > design.alpha)
+    return finite & (l[which.ravel()] > design.alpha)
