@@ -140,7 +140,8 @@ def accuracy_html(accuracy: Any) -> str:
     rows = [("E||zeta||^2 (the agreement's shift)", number(accuracy.offset.mean_square, 5)),
             (f"deviation ({accuracy.deviation_kind}, what objective='accuracy' minimises)", number(accuracy.deviation, 5)),
             ("unstable/marginal modes of A", f"{accuracy.offset.dimension} ({accuracy.offset.kind})"),
-            ("limit of E||xbar - xbar_0||^2", number(accuracy.limit, 5) if accuracy.limit is not None else "none (no limit)"),
+            ("limit of E||xbar - xbar_0||^2", "none (it oscillates)" if accuracy.limit is None else
+             "none (it grows without bound)" if np.isinf(accuracy.limit) else number(accuracy.limit, 5)),
             ("added disagreement, summed over k", number(accuracy.disagreement_cost, 5)),
             ("design: epsilon, rate", f"{number(accuracy.epsilon, 5)}, {number(accuracy.rate, 5)}")]
     verdict = {"stable": "the shift dies out: the agents end at the noise-free agreement",
