@@ -84,7 +84,8 @@ def _demo(args: argparse.Namespace) -> int:
           "   'eps paper' is the paper's Corollary 5 (closed-form epsilon, full order) on the printed K, L, c_i, g_i:")
     print(given.report())
     extra = "".join(f", {k}={v!r}" for k, v in noise.items())
-    print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c={args.c:g}, m=0.5{extra}): gains and g_i designed by dpdesign:")
+    print(f"\n2. design_gains(..., eps_star={args.eps_star:g}, c={args.c:g}, m={ex.m:g}, alpha={ex.alpha:g}{extra}): gains and g_i "
+          "designed by dpdesign:")
     design = design_gains(ex.A, ex.B, ex.C, ex.graph, args.eps_star, c=args.c, m=ex.m, alpha=ex.alpha, **noise)
     print(design.report())
     try:
