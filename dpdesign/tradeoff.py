@@ -36,7 +36,6 @@ Zong et al., Theorem 2 (mean-square rate, full order) (rate) and Theorem 4 (priv
 
 from __future__ import annotations
 
-import textwrap
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -49,6 +48,7 @@ from dpdesign.core.errors import (
     SolverFailedError,
     explain,
 )
+from dpdesign.core.display import cell, curve_html, curve_text, short_repr, wrap_report
 from dpdesign.core.figures import legend_below, new_axes, titled
 from dpdesign.core.parallel import run_tasks
 from dpdesign.core.records import strict
@@ -166,6 +166,48 @@ class _Mechanism:
         """The mechanism's JSON keys (delta is null for Laplace noise: pure epsilon-DP has no delta)."""
         return {"noise": self.noise, "delta": self.delta, "runs": int(self.runs), "budget": self.budget_text}
 
+    # Displays, shared by the three curves: each names its columns (``_columns``) and its verdict (``_verdict``).
+    def report(self) -> str:
+        """The curve as a text table: one row per budget, one column per curve ("no design" where none)."""
+        return curve_text(f"{type(self).__name__} at {self.budget_text}", self.eps_star, self._columns())
+
+    def summary(self) -> str:
+        """Two lines: what was swept, and the verdict."""
+        return wrap_report(f"{type(self).__name__}: {len(self.eps_star)} budgets {self.eps_star[0]:.4g} to "
+                           f"{self.eps_star[-1]:.4g} ({self.budget_text})\n  {self._verdict()}")
+
+    def __repr__(self) -> str:
+        """One line under 400 characters (``report()`` has the table)."""
+        return short_repr(type(self).__name__, [("budgets", str(len(self.eps_star))), ("eps_star", f"{self.eps_star[0]:.4g}.."
+                          f"{self.eps_star[-1]:.4g}"), ("curves", repr([head for head, _, _ in self._columns()])), ("noise", repr(self.noise))])
+
+    def _repr_html_(self) -> str:
+        """Jupyter's display: the verdict and the table of budgets against curves, the text folded."""
+        return curve_html(f"{type(self).__name__} ({self.budget_text})", self._verdict(), self.eps_star, self._columns(),
+                          self.report())
+
+
+def _reason_phrase(reason: str) -> str:
+    """Why a design is missing, whole and short: "Error: arg needs X; found Y" from "Error: arg: expected X; found Y. Fix"."""
+    import re
+
+    kind = re.match(r"^([A-Za-z]+Error): ", reason.strip())
+    prefix, text = (kind.group(0), reason.strip()[kind.end():]) if kind else ("", reason.strip())
+    parts = re.match(r"^(.*?): expected (.*?); found (.*?)\.(?:\s|$)", text, flags=re.S)
+    if parts:
+        return f"{prefix}{parts.group(1)} needs {parts.group(2)}; found {parts.group(3)}"
+    return prefix + text.split(". ")[0].rstrip(".")
+
+
+def _designed(values: np.ndarray, eps_star: np.ndarray) -> str:
+    """"designed at 6 of 8 budgets, rate 0.61 (eps* = 20) to 0.93 (eps* = 0.5)" for one curve."""
+    ok = np.isfinite(values)
+    if not ok.any():
+        return f"no design at any of the {len(values)} budgets"
+    lo, hi = int(np.nanargmin(values)), int(np.nanargmax(values))
+    return (f"designed at {int(ok.sum())} of {len(values)} budgets, {values[lo]:.4g} (eps* = {eps_star[lo]:.4g}) to "
+            f"{values[hi]:.4g} (eps* = {eps_star[hi]:.4g})")
+
 
 # design_gains' keywords a sweep sets itself: the budget (each point's) and the method (``methods``)
 _SWEPT = {"eps_star": "eps_stars", "method": "methods", "objective": "objectives"}
@@ -197,7 +239,7 @@ def _design_point(A, B, C, graph, eps: float, method: str, options: dict) -> tup
     return float(d.rate), dict(d.rate_parts), ""
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class RateTradeoff(_Mechanism):
     """Certified rate against the budget, per method.
 
@@ -227,6 +269,18 @@ class RateTradeoff(_Mechanism):
                        "parts": {k: {p: a.tolist() for p, a in v.items()} for k, v in self.parts.items()},
                        "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
 
+    def _columns(self):
+        return [(f"{m} rate", self.rate[m], ".4f") for m in self.rate]
+
+    def _verdict(self) -> str:
+        """Each method's range of rates; where auto and paper both design, how often auto is faster."""
+        text = "; ".join(f"{m}: {_designed(np.asarray(r, dtype=float), self.eps_star)}" for m, r in self.rate.items())
+        if "auto" in self.rate and "paper" in self.rate:
+            both = np.isfinite(self.rate["auto"]) & np.isfinite(self.rate["paper"])
+            faster = int(np.sum(self.rate["auto"][both] < self.rate["paper"][both] - 1e-12))
+            text += f"; auto is faster than paper at {faster} of the {int(both.sum())} budgets where both design (smaller rate)"
+        return text
+
     def plot(self, ax=None):
         """Certified rate against epsilon* (log x), one line per method.
 
@@ -239,7 +293,7 @@ class RateTradeoff(_Mechanism):
             ok = np.isfinite(rate)
             if not np.any(ok):
                 reason = next((r for r in self.reasons.get(method, ()) if r), "no certified design")
-                ax.plot([], [], " ", label=f"{method}: no design at any budget ({textwrap.shorten(reason, 60)})")
+                ax.plot([], [], " ", label=f"{method}: no design at any budget ({_reason_phrase(reason)})")
                 continue
             (line,) = ax.semilogx(self.eps_star[ok], rate[ok], "o-", label=f"{method}: certified rate")
             noise = self.parts[method]["noise"]
@@ -260,7 +314,7 @@ class RateTradeoff(_Mechanism):
         return ax
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class AmplitudeTradeoff(_Mechanism):
     """Least noise amplitude against the budget for fixed gains, one curve per decay.
 
@@ -287,6 +341,16 @@ class AmplitudeTradeoff(_Mechanism):
                        "amplitude": self.amplitude.tolist(), "rate": self.rate.tolist()},
                       why={"amplitude": "no finite noise amplitude meets that budget at that decay (the decay is too fast "
                                         "for the gains: g must exceed the agents' own dynamics)"})
+
+    def _columns(self):
+        return [(f"c at g={g:.3f}", self.amplitude[j], ".4g") for j, g in enumerate(self.decay)]
+
+    def _verdict(self) -> str:
+        """The least amplitude at the smallest and largest budget, at the slowest decay (the least noise of all)."""
+        j = int(np.argmax(self.decay))
+        c = self.amplitude[j]
+        return (f"least noise amplitude at g = {self.decay[j]:.3f} (rate {self.rate[j]:.4f}): {cell(c[0], '.4g')} at eps* = "
+                f"{self.eps_star[0]:.4g}, {cell(c[-1], '.4g')} at eps* = {self.eps_star[-1]:.4g}; a faster decay needs more noise")
 
     def plot(self, ax=None):
         """Least noise amplitude against epsilon* on log-log axes, one line per decay.
@@ -469,7 +533,7 @@ def amplitude_tradeoff(design: Design, eps_stars, *, decays: Any = None, count: 
 OBJECTIVES = ("rate", "accuracy")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class AccuracyTradeoff(_Mechanism):
     """Budget against certified rate and agreement deviation, per (method, objective).
 
@@ -514,6 +578,21 @@ class AccuracyTradeoff(_Mechanism):
                        "epsilon": as_list(self.epsilon), "deviation_kind": self.deviation_kind,
                        "reasons": {k: list(v) for k, v in self.reasons.items()}}, nulls=_NO_DESIGN)
 
+    def _columns(self):
+        return [col for k in self.rate for col in ((f"{k} rate", self.rate[k], ".4f"), (f"{k} dev", self.deviation[k], ".4g"))]
+
+    def _verdict(self) -> str:
+        """How much less the accuracy objective moves the agreement than the rate objective (per method swept with both)."""
+        parts = []
+        for method in dict.fromkeys(k.split("/")[0] for k in self.deviation):
+            if f"{method}/rate" in self.deviation and f"{method}/accuracy" in self.deviation:
+                r = self.ratio(method)
+                if np.isfinite(r).any():
+                    parts.append(f"{method}: the accuracy objective's deviation ({self.deviation_kind}) is {np.nanmin(r):.3g} to "
+                                 f"{np.nanmax(r):.3g} times smaller than the rate objective's")
+        return "; ".join(parts) or "; ".join(f"{k} deviation: {_designed(np.asarray(v, dtype=float), self.eps_star)}"
+                                             for k, v in self.deviation.items())
+
     def plot(self, axes=None):
         """Three panels: rate against epsilon*, deviation against epsilon*, and deviation against rate."""
         if axes is None:
@@ -528,7 +607,7 @@ class AccuracyTradeoff(_Mechanism):
             ax_pareto.semilogy(self.rate[key], self.deviation[key], style, color=line.get_color(), label=key)
             for e, r, d in zip(self.eps_star, self.rate[key], self.deviation[key]):
                 if np.isfinite(r) and np.isfinite(d):
-                    ax_pareto.annotate(f"{e:.3g}", (r, d), fontsize=7, alpha=0.7)
+                    ax_pareto.annotate(f"{e:.3g}", (r, d), xytext=(4, 4), textcoords="offset points", fontsize=7, alpha=0.7)
         xlabel = f"{self.budget_label} ({self.noise.capitalize()} noise)"
         ax_rate.set(xlabel=xlabel, ylabel="certified rate")
         titled(ax_rate, "Budget against rate", f"{self.mechanism_label}; smaller rate: faster agreement")
@@ -539,8 +618,40 @@ class AccuracyTradeoff(_Mechanism):
         titled(ax_pareto, "Rate against accuracy", f"point labels: the budget {self.budget_label}")
         for ax in axes:
             legend_below(ax)
+        _declutter(ax_pareto)
         return axes
 
+
+#: Offsets (points) a point label may take, tried in turn until it overlaps no label already placed.
+_LABEL_OFFSETS = ((4, 4), (4, -11), (-22, 4), (-22, -11))
+
+
+def _declutter(ax) -> None:
+    """Move each point label of ``ax`` to the first offset where it overlaps no earlier label; hide it where none fits.
+
+    The labels are measured as drawn (the figure is drawn once, after its layout), so what is kept
+    is what a reader sees; ``ax.hidden_labels`` counts the labels left out (their points stay).
+    """
+    fig = ax.figure
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    placed, hidden = [], 0
+    for label in [t for t in ax.texts if hasattr(t, "xy")]:  # the annotations (point labels), not axes texts
+        free = []  # offsets where the label overlaps no label placed so far, and whether it stays inside the axes
+        for offset in _LABEL_OFFSETS:
+            label.set_position(offset)
+            box = label.get_window_extent(renderer)
+            if not any(box.overlaps(other) for other in placed):
+                free.append((frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, offset, box))
+        if free:
+            _, offset, box = max(free, key=lambda f: f[0])  # inside the axes first, else the first free offset
+            label.set_position(offset)
+            placed.append(box)
+        else:
+            label.set_visible(False)
+            hidden += 1
+    ax.hidden_labels = hidden
 
 def _accuracy_point(A, B, C, graph, eps: float, method: str, objective: str, options: dict) -> tuple[float, float, float, str, str]:
     """(rate, deviation, epsilon, deviation kind, reason) of one design; NaN with the reason where none."""

@@ -30,6 +30,11 @@ __all__ = ["ACCURACY_CANDIDATES", "ACCURACY_SLOWDOWN", "GAUSSIAN_CANDIDATES", "c
 #: Gain pairs of the auto search (fastest first) priced under Gaussian noise.
 GAUSSIAN_CANDIDATES = 4
 
+#: Why a search at the given c compares a Laplace epsilon with a sensitivity mu* (said beside that search's label).
+_MU_BOUND = ("; an epsilon beside a sensitivity because, at the same noise scale, a pair's Laplace epsilon "
+             "sum_k ||beta(k)||_1 / sigma(k) bounds its Gaussian sensitivity mu = (sum_k ||beta(k)||_2^2 / sigma(k)^2)^(1/2), "
+             "so pairs within it have mu <= mu*, the largest sensitivity whose Gaussian mechanism meets (eps_star, delta)")
+
 
 def gaussian_candidate(request: DesignRequest, searches: list[tuple[str, JointSearch]], notes: list[str]) -> Design:
     """``noise="gaussian"`` with ``method="auto"``: the fastest certified design among the searches' fastest gain pairs.
@@ -39,8 +44,8 @@ def gaussian_candidate(request: DesignRequest, searches: list[tuple[str, JointSe
     """
     system, network, mechanism = request.system, request.network, request.mechanism
     search = searches[-1][1]
-    notes = [*notes, *(f"{label} (Laplace accountant; its pairs are then priced under Gaussian noise):\n{s.summary()}"
-                       for label, s in searches)]
+    notes = [*notes, *(f"{label} (Laplace accountant; its pairs are then priced under Gaussian noise){_MU_BOUND * ('mu*' in label)}:"
+                       f"\n{s.summary()}" for label, s in searches)]
     best, first, reasons = None, None, []
     pairs = [cd for _, s in searches for cd in s.candidates[:GAUSSIAN_CANDIDATES]]
     for cand in pairs:
