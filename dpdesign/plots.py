@@ -428,15 +428,16 @@ def plot_spectrum(design: Any, ax=None, *, contour: bool = True):
         eig = net.consensus_eigenvalues if net.eigenvalues is not None else np.zeros(0)
         eig = np.asarray(eig, complex)
         drawn = []
+        # each line's gid names what it draws (the legend entries are per graph, so labels cannot)
         if eig.size:
-            drawn += ax.plot(eig.real, eig.imag, "o", color=colour, ms=5)
+            drawn += ax.plot(eig.real, eig.imag, "o", color=colour, ms=5, gid=f"{name}eigenvalues")
         region = np.asarray(net.region, complex)
         if net.directed:
             poly = _closed_polygon(region)
-            drawn += ax.plot(poly.real, poly.imag, "-", color=colour, lw=1.2)
+            drawn += ax.plot(poly.real, poly.imag, "-", color=colour, lw=1.2, gid=f"{name}region")
             shape = f"region of {region.size} vertices"
         else:
-            drawn += ax.plot(region.real, np.zeros(region.size), "|-", color=colour, lw=2, ms=12)
+            drawn += ax.plot(region.real, np.zeros(region.size), "|-", color=colour, lw=2, ms=12, gid=f"{name}region")
             span = f"[{region.real.min():.3g}, {region.real.max():.3g}]"
             shape = span if len(graphs) > 1 else f"[lambda_2, lambda_N] = {span}"  # a switching set names it once, in the title
         # one legend entry per graph (its eigenvalues and its region together), so that the legend of a

@@ -127,7 +127,7 @@ def test_spectrum_figure_draws_the_complex_eigenvalues_and_the_region_polygon():
     fig, ax = plt.subplots()
     try:
         plots.plot_spectrum(d, ax=ax)
-        lines = {ln.get_label(): ln for ln in ax.get_lines()}
+        lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}  # the legend is per graph: lines are named by gid
         eig = next(ln for label, ln in lines.items() if "eigenvalues" in label)
         drawn = np.asarray(eig.get_xdata()) + 1j * np.asarray(eig.get_ydata())
         want = UNBALANCED.eigenvalues[1:]
