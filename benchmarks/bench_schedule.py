@@ -14,9 +14,18 @@ sides are priced by the one sound accountant of general schedules, the triangle 
 (:func:`dpdesign.privacy.triangle.triangle_generic` on a ``GeneralSchedule``): its loss is linear in
 ``1 / b(k)``, ``m sum_k conv(k) / b(k)`` plus a proven tail, with ``conv(k) = sum_s ||H(k, s)||_1 alpha^s``.
 The geometric side is the design's decays ``g_i`` with ``c_i`` re-priced by that accountant (``geo``), and
-the best decay of the geometric family under it (``family``, a bounded 1-D search); the optimiser's
+the best decay of the geometric family under it (``family``, a bounded 1-D search); ``own/opt`` is the design
+as it runs (its c_i from the tighter vertex bound, which prices only geometric schedules); the optimiser's
 schedule is re-priced by the same accountant (its proven tail included) and scaled to meet eps_star
 exactly before its offset is taken.
+
+Two other shapes show what would close a gap: ``1st/opt``, a free first noisy scale ``b(start)`` then
+``g^k`` (initial state only), and ``shp/opt``, the response-shaped schedule
+``b(t) = (max_j a_tj / u_t)^(1/3)`` for t < 30 then a geometric tail, ``a_tj`` the loss's weight on
+``1 / b(t)``: for one vertex this is the exact per-step optimum of ``sum_t u_t b_t^2`` under
+``sum_t a_t / b_t <= eps`` (stationarity ``2 u_t b_t = lambda a_t / b_t^2``), so it follows the
+oscillation of the responses the geometric family cannot.  Each ``worst`` column is the ratio of the
+agent class where that shape is furthest from the optimiser.
 
 Printed, not asserted (timed and optimised quantities live here, not in the tests).
 """
@@ -111,6 +120,40 @@ def _optimal(a: np.ndarray, u: np.ndarray, start: int, m: float, eps: float, q_l
     return cost(z), schedule(z)[:FREE], float(np.exp(z[-1]))
 
 
+def _on_budget(a: np.ndarray, u: np.ndarray, b: np.ndarray, start: int, eps: float) -> float:
+    """Offset ``sum_t u_t (s b_t)^2`` of the shape b scaled by s to meet ``max_j sum_t a_tj / (s b_t) = eps`` (truncated sums)."""
+    loss = float(np.max((a[start:] / b[start:, None]).sum(axis=0)))
+    return float(np.sum(u * b * b)) * (loss / eps) ** 2
+
+
+def _first_free(a: np.ndarray, u: np.ndarray, start: int, eps: float, g0: float, q_low: float, ceiling: float) -> float:
+    """Least offset of the two-parameter shape: a free first noisy scale ``b(start)``, then ``g^k`` (k > start)."""
+    k = np.arange(a.shape[0])
+
+    def shape(z: np.ndarray) -> np.ndarray:
+        b = np.where(k > start, np.exp(z[1]) ** (k - start), 0.0)
+        b[start] = np.exp(z[0])
+        return b
+
+    res = scipy.optimize.minimize(lambda z: _on_budget(a, u, shape(z), start, eps), np.r_[0.0, np.log(g0)], method="L-BFGS-B",
+                                  bounds=[(-20.0, 20.0), (np.log(q_low), np.log(ceiling))])
+    return min(float(res.fun), _on_budget(a, u, shape(np.r_[0.0, np.log(g0)]), start, eps))
+
+
+def _response_shaped(a: np.ndarray, u: np.ndarray, start: int, eps: float, q_low: float, ceiling: float) -> float:
+    """Least offset of ``b_t = (max_j a_tj / u_t)^(1/3)`` for t < FREE (the per-step optimum of one vertex:
+    ``d/db (u b^2 + lambda a / b) = 0``), then a geometric tail of ratio ``q in [q_low, ceiling]``."""
+    k = np.arange(a.shape[0])
+    head = np.cbrt(np.max(a[:FREE], axis=1) / u[:FREE])
+    head[:start] = 0.0
+
+    def shape(q: float) -> np.ndarray:
+        return np.where(k < FREE, np.r_[head, np.zeros(k.size - FREE)], head[-1] * q ** np.maximum(k - (FREE - 1), 0))
+
+    res = scipy.optimize.minimize_scalar(lambda q: _on_budget(a, u, shape(q), start, eps), bounds=(q_low, ceiling), method="bounded")
+    return float(res.fun)
+
+
 def _triangle_coefficients(norms, row: int, neighbouring, H: int) -> np.ndarray:
     """conv[t]: the triangle bound's weight on ``1 / b(t)``, t < H (the head of ``triangle_generic``, at m = 1)."""
     norms.extend(H)
@@ -156,7 +199,7 @@ def _output_row(name: str, d, neighbouring, ceiling: float, t0: float) -> str:
     amp2 = (np.asarray(d.network.left_vector, float) * d.network.degrees) ** 2
     start = d.noise_start
     k = np.arange(HORIZON)
-    totals = np.zeros(3)  # geo (design's g), family (best g), optimiser
+    totals = np.zeros(5)  # geo (design's g), family (best g), response-shaped, optimiser, the design's own
     worst = 0.0
     for row in np.unique(idx):
         agents = np.flatnonzero(idx == row)
@@ -177,21 +220,31 @@ def _output_row(name: str, d, neighbouring, ceiling: float, t0: float) -> str:
 
         g_design = float(d.g[i])
         geo = offset_of(*geometric(g_design))
+        own = float(np.sum(u * d.noise_scale(HORIZON)[:, i] ** 2))  # the design as it runs: c_i from the vertex bound
         lo = max(q_low, float(norms.radius()[row]) + 1e-6)
-        fam = scipy.optimize.minimize_scalar(lambda g: offset_of(*geometric(g)), bounds=(lo, ceiling), method="bounded",
-                                             options={"xatol": 1e-5})
+        with np.errstate(invalid="ignore"):  # points outside the accountant's domain cost inf
+            fam = scipy.optimize.minimize_scalar(lambda g: offset_of(*geometric(g)), bounds=(lo, ceiling), method="bounded",
+                                                 options={"xatol": 1e-5})
         family = min(geo, float(fam.fun))
         g_best = float(fam.x) if fam.fun < geo else g_design
         x0 = np.where(k >= start, g_best**k, 0.0)
         x0 *= neighbouring.m * float(np.sum(conv[start:] / x0[start:])) / EPS_STAR  # start on the budget
         _, head, q = _optimal(neighbouring.m * conv[:, None], u, start, 1.0, EPS_STAR, q_low, x0, max(g_best, q_low * 1.0001), ceiling)
         opt = offset_of(head, q)
-        opt = min(opt, family)
+        shaped_head = np.cbrt(neighbouring.m * conv[:FREE] / u[:FREE])  # the one-vertex per-step optimum (see _response_shaped)
+        shaped_head[:start] = 0.0
+        with np.errstate(invalid="ignore"):
+            shp = scipy.optimize.minimize_scalar(lambda q: offset_of(shaped_head, q), bounds=(q_low, ceiling), method="bounded",
+                                                 options={"xatol": 1e-5})
+        shaped = float(shp.fun)
+        opt = min(opt, family, shaped)
         w = amp2[agents].sum()
-        totals += np.array([geo, family, opt]) * w
+        totals += np.array([geo, family, shaped, opt, own]) * w
         worst = max(worst, geo / opt)
-    return (f"{name:>28} {ceiling:>5.2f} {np.unique(idx).size:>7} {totals[0]:>11.4g} {totals[1]:>11.4g} {totals[2]:>11.4g} "
-            f"{totals[0] / totals[2]:>8.4f} {totals[1] / totals[2]:>8.4f} {worst:>11.4f} {time.perf_counter() - t0:>6.1f}")
+    return (f"{name:>28} {ceiling:>5.2f} {np.unique(idx).size:>7} {totals[0]:>11.4g} {totals[1]:>11.4g} {totals[3]:>11.4g} "
+            f"{totals[0] / totals[3]:>8.4f} {totals[1] / totals[3]:>8.4f} {totals[2] / totals[3]:>8.4f} {worst:>11.4f} "
+            f"{totals[4] / totals[3]:>8.4f} "
+            f"{time.perf_counter() - t0:>6.1f}")
 
 
 def _cases():
@@ -205,25 +258,29 @@ def _cases():
 
 
 def _initial_state_row(name: str, d, ceiling: float, t0: float) -> str:
-    """One line of the initial-state table."""
+    """One line of the initial-state table: the design's geometric schedule, two other shapes, the optimiser."""
     dyn, idx = initial_state_dynamics(d.system, d.network, d.K, d.observer_gain)
     u = _step_weights(d, HORIZON)
     amp2 = (np.asarray(d.network.left_vector, float) * d.network.degrees) ** 2
     start = d.noise_start
-    geo_total = opt_total = 0.0
-    worst = 0.0
+    totals = np.zeros(4)  # geometric (the design's), first scale free, response-shaped, optimiser
+    worst = np.zeros(3)
     for row in np.unique(idx):
         agents = np.flatnonzero(idx == row)
         i = int(agents[0])
-        a = _responses(dyn, int(row), HORIZON)
+        a = _responses(dyn, int(row), HORIZON) * d.m
         b_geo = d.noise_scale(HORIZON)[:, i]
+        q_low = max(float(dyn.radius[row]) + 1e-3, 1e-3)
         geo = float(np.sum(u * b_geo**2))
-        opt, _, _ = _optimal(a, u, start, d.m, EPS_STAR, max(float(dyn.radius[row]) + 1e-3, 1e-3), b_geo, float(d.g[i]), ceiling)
-        geo_total += geo * amp2[agents].sum()
-        opt_total += min(opt, geo) * amp2[agents].sum()
-        worst = max(worst, geo / min(opt, geo))
-    return (f"{name:>28} {ceiling:>5.2f} {np.unique(idx).size:>7} {geo_total:>11.4g} {opt_total:>11.4g} {geo_total / opt_total:>8.4f} "
-            f"{worst:>11.4f} {time.perf_counter() - t0:>6.1f}")
+        opt, _, _ = _optimal(a, u, start, 1.0, EPS_STAR, q_low, b_geo, float(d.g[i]), ceiling)
+        first = min(geo, _first_free(a, u, start, EPS_STAR, float(d.g[i]), q_low, ceiling))
+        shaped = _response_shaped(a, u, start, EPS_STAR, q_low, ceiling)
+        opt = min(opt, geo, first, shaped)
+        totals += np.array([geo, first, shaped, opt]) * amp2[agents].sum()
+        worst = np.maximum(worst, np.array([geo, first, shaped]) / opt)
+    ratios = totals[:3] / totals[3]
+    return (f"{name:>28} {ceiling:>5.2f} {np.unique(idx).size:>7} {totals[0]:>11.4g} {totals[3]:>11.4g} "
+            + " ".join(f"{r:>8.4f} {w:>8.4f}" for r, w in zip(ratios, worst)) + f" {time.perf_counter() - t0:>6.1f}")
 
 
 def _design(A, B, C, G, neighbouring: str):
@@ -239,7 +296,8 @@ def _design(A, B, C, G, neighbouring: str):
 
 def main() -> None:
     print("initial-state neighbouring (the design's own exact accountant on both sides)")
-    print(f"{'case':>28} {'ceil':>5} {'classes':>7} {'geo offset':>11} {'opt offset':>11} {'geo/opt':>8} {'worst class':>11} {'s':>6}")
+    print(f"{'case':>28} {'ceil':>5} {'classes':>7} {'geo offset':>11} {'opt offset':>11} {'geo/opt':>8} {'worst':>8} "
+          f"{'1st/opt':>8} {'worst':>8} {'shp/opt':>8} {'worst':>8} {'s':>6}")
     for name, A, B, C, G in _cases():
         t0 = time.perf_counter()
         try:
@@ -250,7 +308,7 @@ def main() -> None:
         print(_initial_state_row(name, d, ceiling, t0))
     print(f"\noutput neighbouring (alpha = {ALPHA:g}; both sides priced by the triangle bound of general schedules)")
     print(f"{'case':>28} {'ceil':>5} {'classes':>7} {'geo offset':>11} {'family':>11} {'opt offset':>11} {'geo/opt':>8} {'fam/opt':>8} "
-          f"{'worst class':>11} {'s':>6}")
+          f"{'shp/opt':>8} {'worst class':>11} {'own/opt':>8} {'s':>6}")
     for name, A, B, C, G in _cases():
         t0 = time.perf_counter()
         try:
