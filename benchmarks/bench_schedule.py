@@ -1,6 +1,6 @@
 """How far the accuracy objective's geometric schedule is from the best schedule of any shape, under both relations.
 
-Per case: ``design_gains(..., neighbouring="initial_state", objective="accuracy", max_rate=CEILING)`` picks
+Initial-state neighbouring, per case: ``design_gains(..., neighbouring="initial_state", objective="accuracy", max_rate=CEILING)`` picks
 gains and a schedule ``b_i(k) = c_i g_i^k`` (no noise before the first moved broadcast).  For the same
 gains, eps_star and rate ceiling, a generic optimiser (scipy SLSQP) then chooses the first 30 scales
 ``b(k)`` freely and a geometric tail ``b(29) q^(k - 29)`` with ``q <= CEILING``, per agent class, to
@@ -18,6 +18,9 @@ the best decay of the geometric family under it (``family``, a bounded 1-D searc
 as it runs (its c_i from the tighter vertex bound, which prices only geometric schedules); the optimiser's
 schedule is re-priced by the same accountant (its proven tail included) and scaled to meet eps_star
 exactly before its offset is taken.
+
+``opt offset`` is the least offset any schedule tried reaches (the optimiser's, started from the
+geometric schedule, or one of the shapes below), so each ratio is at least 1.
 
 Two other shapes show what would close a gap: ``1st/opt``, a free first noisy scale ``b(start)`` then
 ``g^k`` (initial state only), and ``shp/opt``, the response-shaped schedule
