@@ -405,6 +405,87 @@ def _budget_grid(text: str) -> tuple[float, float, int]:
     return lo, hi, count
 
 
+def _compare(args: argparse.Namespace) -> int:
+    from dpdesign.baselines.compare import BASELINES, compare, standard_graphs
+    from dpdesign.core.validation import writable_path
+
+    graphs = standard_graphs(rng=args.graph_seed)
+    names = [g.strip() for g in args.graphs.split(",") if g.strip()] if args.graphs else list(graphs)
+    unknown = [g for g in names if g not in graphs]
+    if unknown:
+        raise DpdesignInputError(explain("--graphs", f"names among {', '.join(graphs)}", ", ".join(unknown), "Correct or drop them."))
+    try:
+        budgets = [float(e) for e in args.eps.split(",") if e.strip()]
+    except ValueError:
+        raise DpdesignInputError(explain("--eps", "comma-separated budgets, e.g. 0.1,0.5,1,2", repr(args.eps), "Pass numbers > 0.")) from None
+    methods = [x.strip() for x in args.methods.split(",") if x.strip()] if args.methods else ["dpdesign", *BASELINES]
+    writable_path("--json", args.json)
+    _figure_path("--figure", args.figure)
+    plants = None
+    if args.higher_order:
+        import numpy as np
+
+        from dpdesign.examples import example1
+
+        ex = example1()
+        plants = {"example1": (ex.A, ex.B, ex.C),
+                  "double integrator": (np.array([[1.0, 1.0], [0.0, 1.0]]), np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]))}
+    table = compare({g: graphs[g] for g in names}, budgets, m=args.m, max_rate=args.max_rate, methods=methods,
+                    audit_trials=args.audit_trials, rng=args.seed, plants=plants,
+                    plant_graph=names[0] if "petersen" not in names else "petersen")
+    print("initial-state neighbouring (each agent's initial state within m); F = Var n eps^2 / (2 m^2), 1 is the least any "
+          "Laplace protocol reaches; 'audit' is an empirical lower bound on epsilon (never above the sound epsilon)")
+    print(table.to_text())
+    if not table.audits_consistent:
+        print("WARNING: an audit found a loss above a sound epsilon", file=sys.stderr)
+    if args.json:
+        from dpdesign.core.records import dump as strict_dump
+
+        def dump(path: str) -> None:
+            with open(path, "w") as fh:
+                strict_dump(table.to_dict(), fh, indent=1)
+
+        _write("--json", args.json, dump)
+        print(f"\nJSON written: {args.json}")
+    if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ax = table.plot()
+        _write("--figure", args.figure, lambda path: ax.figure.savefig(path, dpi=110))
+        plt.close(ax.figure)
+        print(f"figure written: {args.figure}")
+    return 0
+
+
+def _add_compare_parser(sub) -> None:
+    cp = sub.add_parser("compare", help="dpdesign against the literature's private consensus methods (initial-state privacy)",
+                        description="Tune dpdesign and the literature's methods (Huang et al. 2012, Nozari et al. 2017, the "
+                                    "decaying-step family, Mo and Murray 2017) for the same budgets on standard graphs and "
+                                    "tabulate the accuracy each pays (F), its rate, and its epsilon by the sound accountant "
+                                    "and by an audit.")
+    cp.add_argument("--graphs", default=None,
+                    help="comma-separated graphs among petersen, ring10, path10, star10, complete10, random50 (default all)")
+    cp.add_argument("--graph-seed", type=seed_int, default=2026, help="seed of the random 50-node graph (default 2026)")
+    cp.add_argument("--eps", default="0.1,0.5,1,2", help="comma-separated budgets (default 0.1,0.5,1,2)")
+    cp.add_argument("--methods", default=None,
+                    help="comma-separated methods among dpdesign, huang2012, nozari2017, stepsize, mo_murray2017 (default all)")
+    cp.add_argument("--m", type=positive_float, default=1.0, help="initial-state sensitivity m (default 1)")
+    cp.add_argument("--max-rate", type=probability, default=0.99, help="rate ceiling in (0, 1) (default 0.99)")
+    def audit_trials(text: str) -> int:  # 0 turns the audit off; otherwise enough samples for a bound
+        return 0 if text.strip() == "0" else _integer(text, 100)
+
+    cp.add_argument("--audit-trials", type=audit_trials, default=2000, help="audit samples per hypothesis (0: no audit; default 2000)")
+    cp.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 of the audits (default 0)")
+    cp.add_argument("--higher-order", action="store_true",
+                    help="add rows for Example 1's plant and a double integrator (dpdesign against the one-shot perturbation)")
+    cp.add_argument("--json", metavar="FILE", help="write the table as JSON")
+    cp.add_argument("--figure", metavar="FILE", help="write F per graph (PNG, PDF, ...)")
+    cp.set_defaults(func=_compare)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
     parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
@@ -465,6 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--timeout", type=positive_float, default=10.0, help="seconds per step over ZeroMQ before a link is down (default 10)")
     fl.add_argument("--output", metavar="FILE.npz", default="fleet-run.npz", help="where to write the run (default fleet-run.npz)")
     fl.set_defaults(func=_fleet)
+    _add_compare_parser(sub)
     from dpdesign.bench import add_bench_parser
 
     add_bench_parser(sub)

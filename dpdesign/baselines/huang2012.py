@@ -32,7 +32,7 @@ from dpdesign.core.errors import InfeasibleDesignError
 from dpdesign.core.validation import open_unit_interval
 from dpdesign.model.network.graph import Network
 
-__all__ = ["huang2012", "consensus_rate", "step_interval"]
+__all__ = ["huang2012", "consensus_rate", "step_interval", "best_step"]
 
 REFERENCE = ("Huang, Mitra, Dullerud, 'Differentially private iterative synchronous consensus', ACM WPES 2012 "
              "(arXiv:1207.4262), Section 5: epsilon_i = m q / (c (q - |1 - h d_i|))")
@@ -72,7 +72,8 @@ def _merit(h: np.ndarray, d: np.ndarray, max_rate: float) -> np.ndarray:
     return np.mean(s**2 * term, axis=1)
 
 
-def _best_step(net: Network, max_rate: float) -> float:
+def best_step(net: Network, max_rate: float) -> float:
+    """The one coupling step of least F under the rate ceiling (a 4001-point grid, then a bounded refinement)."""
     lo, hi = step_interval(net, max_rate)
     grid = np.linspace(lo, hi, 4001)[1:-1] if hi > lo else np.array([lo])
     values = _merit(grid, net.degrees, max_rate)
@@ -118,7 +119,7 @@ def huang2012(graph, eps_star: float, *, m: float = 1.0, max_rate: float = 0.99,
     """
     net, eps, m = check_budget(graph, eps_star, m)
     max_rate = open_unit_interval("max_rate", max_rate)
-    step = _best_step(net, max_rate) if h is None else float(h)
+    step = best_step(net, max_rate) if h is None else float(h)
     d = np.asarray(net.degrees, dtype=float)
     s = step * d
     r = np.abs(1.0 - s)

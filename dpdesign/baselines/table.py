@@ -1,0 +1,135 @@
+"""The comparison table: one row per method, graph (or plant) and budget, with F, rate and both epsilon checks."""
+
+from __future__ import annotations
+
+import html
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from dpdesign.core.figures import legend_below, new_axes, titled
+from dpdesign.core.records import finite_or_none
+
+__all__ = ["ComparisonRow", "Comparison"]
+
+
+@dataclass(frozen=True)
+class ComparisonRow:
+    """One protocol at one budget on one graph, under initial-state neighbouring.
+
+    Attributes
+    ----------
+    method : the protocol (``"dpdesign"``, ``"huang2012"``, ...).
+    graph : the graph's name; ``plant`` the agents' dynamics (``"first order"`` for the scalar baselines).
+    eps_star : the budget the protocol was tuned for.
+    F : ``Var n epsilon^2 / (2 m^2)`` at the sound epsilon (1: the one-shot optimum; 0 with epsilon inf: exact average).
+    rate : per-step convergence rate (1.0: sub-geometric).
+    epsilon : the sound epsilon of the protocol as run (the accountant's).
+    published_epsilon : the paper's own epsilon (nan where the row has no paper, inf where it claims none).
+    audit_lower : an empirical lower confidence bound on epsilon (nan when not audited); never above ``epsilon``
+        for a sound claim.
+    """
+
+    method: str
+    graph: str
+    eps_star: float
+    F: float
+    rate: float
+    epsilon: float
+    published_epsilon: float
+    audit_lower: float
+    plant: str = "first order"
+    agents: int = 0
+    note: str = ""
+
+    @property
+    def audit_consistent(self) -> bool:
+        """The audit found nothing above the sound epsilon (True when not audited)."""
+        return bool(np.isnan(self.audit_lower) or self.audit_lower <= self.epsilon * (1 + 1e-12))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The rows of :func:`dpdesign.baselines.compare` and the settings they share."""
+
+    rows: tuple[ComparisonRow, ...]
+    m: float
+    max_rate: float
+    audit_trials: int
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def select(self, *, method: str | None = None, graph: str | None = None, plant: str | None = None,
+               eps_star: float | None = None) -> tuple[ComparisonRow, ...]:
+        """The rows that match every criterion given."""
+        return tuple(r for r in self.rows if (method is None or r.method == method) and (graph is None or r.graph == graph)
+                     and (plant is None or r.plant == plant) and (eps_star is None or np.isclose(r.eps_star, eps_star)))
+
+    def F(self, method: str, graph: str, eps_star: float, plant: str = "first order") -> float:
+        """F of one row (KeyError if absent)."""
+        rows = self.select(method=method, graph=graph, plant=plant, eps_star=eps_star)
+        if not rows:
+            raise KeyError(f"no row for {method!r} on {graph!r} ({plant}) at eps_star={eps_star:g}")
+        return rows[0].F
+
+    @property
+    def audits_consistent(self) -> bool:
+        """No audit found a pair above a sound claim."""
+        return all(r.audit_consistent for r in self.rows)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready record (infinities as None)."""
+        def clean(row: ComparisonRow) -> dict:
+            return {k: (finite_or_none(v) if isinstance(v, float) else v) for k, v in asdict(row).items()}
+        return {"neighbouring": "initial_state", "m": self.m, "max_rate": self.max_rate,
+                "audit_trials": self.audit_trials, "rows": [clean(r) for r in self.rows]}
+
+    def to_text(self) -> str:
+        """A fixed-width table."""
+        head = f"{'method':<28} {'plant':<14} {'graph':<11} {'eps*':>5} {'F':>9} {'rate':>7} {'epsilon':>9} {'published':>10} {'audit':>7}"
+        lines = [head, "-" * len(head)]
+        for r in self.rows:
+            lines.append(f"{r.method:<28} {r.plant:<14} {r.graph:<11} {r.eps_star:>5.3g} {r.F:>9.4g} {r.rate:>7.4g} "
+                         f"{r.epsilon:>9.4g} {r.published_epsilon:>10.4g} {r.audit_lower:>7.3g}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.to_text()
+
+    def _repr_html_(self) -> str:
+        cols = ("method", "plant", "graph", "eps_star", "F", "rate", "epsilon", "published_epsilon", "audit_lower")
+        head = "".join(f"<th>{c}</th>" for c in cols)
+        body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(getattr(r, c)))}</td>" for c in cols) + "</tr>" for r in self.rows)
+        return (f"<table><caption>initial-state neighbouring, m = {self.m:g}, rate ceiling {self.max_rate:g}; "
+                f"F = 1 is the least any Laplace protocol reaches</caption><tr>{head}</tr>{body}</table>")
+
+    def plot(self, ax=None, *, eps_star: float | None = None, plant: str = "first order"):
+        """F per graph (log scale), one marker per method, at ``eps_star`` (default: the smallest budget)."""
+        ax = new_axes(ax, figsize=(7.0, 4.2))
+        rows = self.select(plant=plant)
+        if eps_star is None:
+            eps_star = min(r.eps_star for r in rows)
+        rows = [r for r in rows if np.isclose(r.eps_star, eps_star)]
+        graphs = list(dict.fromkeys(r.graph for r in rows))
+        methods = list(dict.fromkeys(r.method for r in rows))
+        width = 0.8 / max(len(methods), 1)
+        for j, method in enumerate(methods):
+            xs, ys = [], []
+            for i, g in enumerate(graphs):
+                for r in rows:
+                    if r.method == method and r.graph == g and np.isfinite(r.F) and r.F > 0:
+                        xs.append(i - 0.4 + width * (j + 0.5))
+                        ys.append(r.F)
+            ax.semilogy(xs, ys, "o", label=method)
+        ax.axhline(1.0, color="0.4", lw=0.8, ls="--", label="F = 1: the one-shot optimum (no Laplace protocol goes below)")
+        ax.set_xticks(range(len(graphs)), graphs)
+        ax.set(xlabel="graph", ylabel="F = Var n eps^2 / (2 m^2)  (smaller is better)")
+        titled(ax, "Accuracy paid for privacy, against the field",
+               f"initial-state neighbouring, eps* = {eps_star:g}, rate ceiling {self.max_rate:g}; exact-average methods (F = 0) not drawn")
+        legend_below(ax)
+        return ax
+
+
+def _fmt(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
