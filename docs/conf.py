@@ -162,6 +162,7 @@ API_MODULE_NAMES = (
     "dpdesign.tradeoff",
     "dpdesign.bench",
     "dpdesign.examples",
+    "dpdesign.baselines",
 )
 
 

@@ -406,7 +406,7 @@ def _budget_grid(text: str) -> tuple[float, float, int]:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from dpdesign.baselines.compare import BASELINES, compare, standard_graphs
+    from dpdesign.baselines.comparison import BASELINES, compare, standard_graphs
     from dpdesign.core.validation import writable_path
 
     graphs = standard_graphs(rng=args.graph_seed)

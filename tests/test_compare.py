@@ -19,7 +19,7 @@ import networkx as nx  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from dpdesign.baselines.compare import compare, standard_graphs  # noqa: E402
+from dpdesign.baselines.comparison import compare, standard_graphs  # noqa: E402
 from dpdesign.baselines.oneshot import one_shot, unstable_projector  # noqa: E402
 from dpdesign.cli import main  # noqa: E402
 from dpdesign.core.errors import DpdesignInputError  # noqa: E402

@@ -12,16 +12,19 @@ designs are compared on the same terms with ``neighbouring="initial_state"``.
 - :func:`stepsize` -- the decaying-step family with persistent noise (Liu, Zhang, Wang 2020; Wang, Ke, Zhang 2024).
 - :func:`mo_murray2017` -- Mo, Murray 2017 (exact average; not differentially private).
 - :func:`audit_baseline` -- an empirical lower bound on epsilon from simulated transcripts.
+- :func:`compare` -- every method and dpdesign on the same graphs and budgets, in one table.
 """
 
 from __future__ import annotations
 
 from dpdesign.baselines.audit import BaselineAudit, audit_baseline
+from dpdesign.baselines.comparison import compare, standard_graphs
 from dpdesign.baselines.huang2012 import huang2012
 from dpdesign.baselines.mo_murray2017 import MoMurray, mo_murray2017
 from dpdesign.baselines.nozari2017 import nozari2017
 from dpdesign.baselines.result import Baseline
 from dpdesign.baselines.stepsize import stepsize
+from dpdesign.baselines.table import Comparison, ComparisonRow
 
-__all__ = ["huang2012", "nozari2017", "stepsize", "mo_murray2017", "audit_baseline", "Baseline", "MoMurray",
-           "BaselineAudit"]
+__all__ = ["huang2012", "nozari2017", "stepsize", "mo_murray2017", "audit_baseline", "compare", "standard_graphs",
+           "Baseline", "MoMurray", "BaselineAudit", "Comparison", "ComparisonRow"]
