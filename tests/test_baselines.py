@@ -29,7 +29,9 @@ def _brute_loss(m, retention_factor, log_scales) -> np.ndarray:
     with np.errstate(divide="ignore"):
         logs = np.log(retention_factor)
     log_prod = np.vstack([np.zeros((1, logs.shape[1])), np.cumsum(logs, axis=0)[:-1]])
-    return m * np.sum(np.exp(log_prod - log_scales), axis=0)
+    with np.errstate(invalid="ignore"):  # a zero difference costs nothing, whatever its noise
+        terms = np.where(np.isneginf(log_prod), 0.0, np.exp(log_prod - log_scales))
+    return m * np.sum(terms, axis=0)
 
 
 def _paper_run(adj, x0, h, s_gain, scales, trials, gen, own_noisy: bool):
@@ -52,8 +54,9 @@ def test_huang_epsilon_is_the_brute_force_sum_and_the_published_form(graph, eps)
     h, c, q = b.parameters["h"], b.parameters["c"], b.parameters["q"]
     r = np.abs(1 - h * d)
     K = 3000
-    with np.errstate(divide="ignore"):
-        log_scales = np.log(c) + np.arange(K)[:, None] * np.log(q)
+    k = np.arange(K)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_scales = np.log(c) + np.where(k == 0, 0.0, k * np.log(q))  # q = 0: noise at k = 0 only
     brute = _brute_loss(0.7, np.tile(r, (K, 1)), log_scales)
     assert np.allclose(b.epsilon_i, brute, rtol=1e-9)
     assert np.allclose(b.published_epsilon_i, eps, rtol=1e-9)
@@ -87,8 +90,17 @@ def test_huang_simulation_from_the_paper_matches_the_variance_and_the_module_sim
     assert np.max(np.abs(theta - theta.mean(axis=1, keepdims=True))) < 1e-3  # the agents agree
 
 
-def test_huang_best_F_matches_the_outside_grid_on_path_and_ring():
+def test_huang_best_F_matches_the_outside_grid_on_path_ring_and_star():
     assert huang2012(nx.path_graph(10), 1.0).F == pytest.approx(1.79, abs=0.01)
+    # the paper's nonnegative weights (h <= 1/d_max) on the star: the hub is a one-shot, the leaves keep 8/9
+    star = huang2012(nx.star_graph(9), 1.0)
+    r = 8.0 / 9.0
+    q = r ** (1.0 / 3.0)
+    leaf = (1.0 / 9.0) ** 2 * q**2 / ((q - r) ** 2 * (1 - q**2))
+    assert star.parameters["h"] == pytest.approx(1.0 / 9.0)
+    assert star.F == pytest.approx((1.0 + 9 * leaf) / 10, rel=1e-9)
+    assert star.F == pytest.approx(25.9, abs=0.05)
+    assert huang2012(nx.star_graph(9), 1.0, steps="stable").F == pytest.approx(20.03, abs=0.01)
     ring = huang2012(nx.cycle_graph(10), 1.0, max_rate=0.99)
     assert ring.F == pytest.approx(1.08, abs=0.01) and ring.rate <= 0.99 + 1e-12
     # deadbeat steps exist on regular non-bipartite graphs: h = 1/d is a one-shot, F -> 1

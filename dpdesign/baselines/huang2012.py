@@ -17,7 +17,8 @@ sum, not the closed form).  ``Var(theta_inf) = (2/n^2) sum_i (h d_i)^2 c_i^2 / (
 Best parameters for a budget.  With ``r_i = |1 - h d_i|`` the budget fixes ``c_i = m q_i /
 (eps (q_i - r_i))`` and ``F = (1/n) sum_i (h d_i)^2 q_i^2 / ((q_i - r_i)^2 (1 - q_i^2))``;
 each term is least at ``q_i = r_i^(1/3)`` (``d/dq log = 0`` gives ``q^3 = r``), capped by the
-rate ceiling, and the one step h is searched on a fine grid then refined.  Per-agent c_i and
+rate ceiling, and the one step h is searched on a fine grid then refined, within the paper's
+weights (``h <= 1 / max d_i``, so that ``1 - h d_i >= 0``) unless ``steps="stable"``.  Per-agent c_i and
 q_i are at least as good as common ones (the paper's), so this is the method at its best.
 """
 
@@ -28,7 +29,7 @@ from scipy.optimize import minimize_scalar
 
 from dpdesign.baselines.frame import geometric_sound_epsilon
 from dpdesign.baselines.result import Baseline, check_budget
-from dpdesign.core.errors import InfeasibleDesignError
+from dpdesign.core.errors import DpdesignInputError, InfeasibleDesignError, explain
 from dpdesign.core.validation import open_unit_interval
 from dpdesign.model.network.graph import Network
 
@@ -72,10 +73,15 @@ def _merit(h: np.ndarray, d: np.ndarray, max_rate: float) -> np.ndarray:
     return np.mean(s**2 * term, axis=1)
 
 
-def best_step(net: Network, max_rate: float) -> float:
-    """The one coupling step of least F under the rate ceiling (a 4001-point grid, then a bounded refinement)."""
+def best_step(net: Network, max_rate: float, *, h_max: float = np.inf) -> float:
+    """The one coupling step of least F under the rate ceiling and ``h <= h_max`` (a 4001-point grid, then a bounded refinement)."""
     lo, hi = step_interval(net, max_rate)
-    grid = np.linspace(lo, hi, 4001)[1:-1] if hi > lo else np.array([lo])
+    if h_max < lo:
+        raise InfeasibleDesignError(
+            f"max_rate: the steps h <= {h_max:.4g} the weights allow reach a rate of at best "
+            f"{float(consensus_rate(net, h_max)):.4g} on this graph, above the ceiling {max_rate:g}. Raise max_rate.")
+    hi = min(hi, h_max)
+    grid = np.linspace(lo, hi, 4001) if hi > lo else np.array([lo])
     values = _merit(grid, net.degrees, max_rate)
     j = int(np.argmin(values))
     if not np.isfinite(values[j]):
@@ -90,7 +96,8 @@ def best_step(net: Network, max_rate: float) -> float:
     return float(res.x) if res.fun <= values[j] else float(grid[j])
 
 
-def huang2012(graph, eps_star: float, *, m: float = 1.0, max_rate: float = 0.99, h: float | None = None) -> Baseline:
+def huang2012(graph, eps_star: float, *, m: float = 1.0, max_rate: float = 0.99, h: float | None = None,
+              steps: str = "paper") -> Baseline:
     """Huang et al.'s protocol with its best parameters for ``eps_star`` (initial-state privacy).
 
     Parameters
@@ -102,6 +109,10 @@ def huang2012(graph, eps_star: float, *, m: float = 1.0, max_rate: float = 0.99,
         least F is approached only as the rate nears 1 on some graphs (bipartite ones), so
         a comparison states its ceiling.
     h : the coupling step; None chooses the one of least F under the ceiling.
+    steps : ``"paper"`` (default): the paper's weights, ``1 - h d_i >= 0`` (a nonnegative,
+        row-stochastic update: ``h <= 1 / max_i d_i``); ``"stable"``: any step with
+        ``rho(I - h L) < 1``, an extension the paper does not make (it helps on irregular
+        graphs, e.g. the star: F 20.0 against 25.9).
 
     Returns
     -------
@@ -119,7 +130,11 @@ def huang2012(graph, eps_star: float, *, m: float = 1.0, max_rate: float = 0.99,
     """
     net, eps, m = check_budget(graph, eps_star, m)
     max_rate = open_unit_interval("max_rate", max_rate)
-    step = best_step(net, max_rate) if h is None else float(h)
+    if steps not in ("paper", "stable"):
+        raise DpdesignInputError(explain("steps", '"paper" or "stable"', repr(steps),
+                                         'Pass steps="paper" (the paper\'s nonnegative weights) or "stable".'))
+    h_max = 1.0 / float(np.max(net.degrees)) if steps == "paper" else np.inf
+    step = best_step(net, max_rate, h_max=h_max) if h is None else float(h)
     d = np.asarray(net.degrees, dtype=float)
     s = step * d
     r = np.abs(1.0 - s)
@@ -140,6 +155,7 @@ def huang2012(graph, eps_star: float, *, m: float = 1.0, max_rate: float = 0.99,
         k = np.arange(steps)[:, None]
         return np.full(steps, step), np.tile(s, (steps, 1)), c[None, :] * q[None, :] ** k
 
-    return Baseline(method="huang2012", network=net, eps_star=eps, m=m, parameters={"h": step, "c": c, "q": q},
+    return Baseline(method="huang2012", network=net, eps_star=eps, m=m,
+                    parameters={"h": step, "c": c, "q": q, "steps": steps},
                     published_epsilon_i=published, epsilon_i=sound, agreement_variance=variance, rate=rate,
                     reference=REFERENCE, schedule=schedule)
