@@ -229,3 +229,25 @@ def test_the_audit_never_beats_the_sound_epsilon_and_finds_most_of_a_one_shot(bu
     assert audit.consistent
     if b.method == "nozari2017" and b.parameters["q"][0] == 0.0:
         assert audit.lower > 0.85 * audit.claimed
+
+
+# ----------------------------------------------------------------------------------------------- the frame
+
+@given(st.integers(1, 6), st.integers(2, 40), st.randoms(use_true_random=False))
+def test_no_laplace_protocol_of_the_frame_beats_F_one(n, steps, rnd):
+    """The Cauchy-Schwarz bound of the frame: sum_k s^2 b^2 >= m^2 / epsilon^2 for any gains and scales."""
+    from dpdesign.baselines.frame import figure_of_merit, prefix_retention, sound_epsilon
+
+    gen = np.random.default_rng(rnd.randint(0, 2**32 - 1))
+    s = gen.uniform(-0.5, 2.5, (steps, n))
+    s[-1] = 1.0  # the difference is gone after the horizon, so the finite sum is the whole epsilon
+    b = gen.uniform(0.05, 3.0, (steps, n))
+    eps_i = sound_epsilon(prefix_retention(s)[:-1], b, 1.0, np.zeros(n))
+    variance = np.sum(s**2 * 2 * b**2) / n**2
+    assert figure_of_merit(variance, n, float(np.max(eps_i)), 1.0) >= 1.0 - 1e-12
+
+
+def test_the_simulated_rate_of_nozari_matches_rho_of_the_coupling():
+    b = nozari2017(nx.cycle_graph(8), 1.0, S=0.9, q=0.3)  # q below rho(I - h L): the coupling sets the rate
+    run = b.simulate(steps=120, trials=200, rng=8)
+    assert run.empirical_rate == pytest.approx(b.rate, abs=0.02)

@@ -30,7 +30,7 @@ from dpdesign.baselines.mo_murray2017 import MoMurray
 from dpdesign.baselines.result import Baseline
 from dpdesign.core.validation import as_rng, integer, open_unit_interval
 
-__all__ = ["BaselineAudit", "audit_baseline"]
+__all__ = ["BaselineAudit", "audit_baseline", "bound_event"]
 
 #: Longest audited horizon (a shorter transcript is post-processing of the whole: still a valid bound).
 MAX_STEPS = 300
@@ -61,7 +61,7 @@ class BaselineAudit:
         return bool(self.lower <= self.claimed * (1.0 + 1e-12))
 
 
-def _bound_event(a: np.ndarray, b: np.ndarray, confidence: float) -> tuple[float, tuple[int, int, int]]:
+def bound_event(a: np.ndarray, b: np.ndarray, confidence: float) -> tuple[float, tuple[int, int, int]]:
     """Choose ``{stat >= tau}`` (or its mirror) on the first halves, bound it on the second halves."""
     level = 1.0 - (1.0 - confidence) / 2.0
     half = a.size // 2
@@ -169,7 +169,7 @@ def audit_baseline(baseline: Baseline, *, agent: int = 0, trials: int = 20000, s
     b = sample(baseline, agent, x, baseline.m, steps, trials, gen)
     if mo:  # larger averages point to the moved dataset: orient the statistic like the LLR (large under x0)
         a, b = -a, -b
-    lower, counts = _bound_event(a, b, confidence)
+    lower, counts = bound_event(a, b, confidence)
     return BaselineAudit(method=baseline.method, agent=agent, lower=lower, claimed=float(baseline.epsilon_i[agent]),
                          trials=trials, steps=steps, confidence=confidence, counts=counts,
                          statistic="final message average" if mo else "log-likelihood ratio of the transcript",

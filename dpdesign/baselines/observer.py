@@ -29,7 +29,7 @@ from dpdesign.core.errors import DpdesignError
 from dpdesign.design.api import accuracy, analyze, design_gains
 from dpdesign.model.network.graph import as_network
 
-__all__ = ["first_order_design", "first_order_row", "higher_order_rows", "G_FLOOR"]
+__all__ = ["first_order_design", "first_order_row", "higher_order_rows", "audit_initial_state", "G_FLOOR"]
 
 #: The least noise decay used where the secret is a one-shot (any g > 0 is private there; F = 1/(1 - g^2)).
 G_FLOOR = 0.01
@@ -57,7 +57,7 @@ def first_order_design(graph, eps_star: float, *, m: float = 1.0, max_rate: floa
 
 def first_order_row(gname: str, graph, eps_star: float, *, m: float, max_rate: float, audit_trials: int = 0,
                     rng=None) -> ComparisonRow:
-    """The comparison row of :func:`first_order_design` (its audit: dpdesign's own, under the design's relation)."""
+    """The comparison row of :func:`first_order_design`, audited by :func:`audit_initial_state` (dpdesign's simulator)."""
     net = as_network(graph)
     try:
         d = first_order_design(net, eps_star, m=m, max_rate=max_rate)
@@ -67,9 +67,7 @@ def first_order_row(gname: str, graph, eps_star: float, *, m: float, max_rate: f
     variance = float(accuracy(d).offset.mean_square)
     lower = float("nan")
     if audit_trials:
-        from dpdesign.analysis.audit import audit
-
-        lower = float(audit(d, agent=int(np.argmax(d.epsilon_i)), trials=audit_trials, rng=rng).lower)
+        lower = audit_initial_state(d, agent=int(np.argmax(d.epsilon_i)), trials=audit_trials, rng=rng)
     return ComparisonRow("dpdesign", gname, eps_star, figure_of_merit(variance, net.N, d.epsilon, m), float(d.rate),
                          float(d.epsilon), float("nan"), lower, agents=net.N,
                          note=f"K = {float(d.K[0, 0]):.4g}, L = 1, max g = {float(np.max(d.g)):.3g}")
@@ -114,3 +112,51 @@ def higher_order_rows(pname: str, A, B, C, gname: str, graph, eps_star: float, *
                               agents=net.N, note=f"{shot.steps} silent noisy input step(s), then the noiseless protocol "
                                                  "with dpdesign's gains"))
     return rows
+
+
+def audit_initial_state(design, *, agent: int = 0, coordinate: int = 0, trials: int = 2000, steps: int = 40, rng=None,
+                        confidence: float = 0.95) -> float:
+    """A lower confidence bound on a full-order design's epsilon under initial-state neighbouring, from its simulator.
+
+    ``dp.simulate`` runs the design from ``x0 = 0`` and from ``x0 + m e_coordinate`` at
+    ``agent``; given the broadcasts, the agent's plant and estimate are functions of its initial
+    state (``u_i = K sum_j a_ij (theta_j - xhat_i)``), so both hypotheses are replayed from the
+    broadcasts and the transcript's log-likelihood ratio ``sum_k (||theta_i - xhat'_i||_1 -
+    ||theta_i - xhat_i||_1) / b_i(k)`` is bounded as in :func:`dpdesign.baselines.audit_baseline`.
+    The replays differ by ``[dx; dxh](k+1) = [[A, -d_i BK], [LC, A - LC - d_i BK]] [dx; dxh]``
+    whatever the broadcasts, which is carried apart so that an exact zero stays zero.
+    """
+    from dpdesign.analysis.simulation.api import simulate
+    from dpdesign.baselines.audit import bound_event
+
+    A, B, C = design.system.A, design.system.B, design.system.C
+    K, L = np.asarray(design.K), np.asarray(design.L)
+    net = design.network
+    n, N = A.shape[0], net.N
+    d_i = float(net.degrees[agent])
+    row = net.adjacency[[agent], :].toarray()[0]
+    phi = np.block([[A, -d_i * B @ K], [L @ C, A - L @ C - d_i * B @ K]])
+    scales = design.noise_scale(steps)[:, agent]
+    gen = np.random.default_rng(rng)
+    samples = []
+    for moved in (0.0, design.m):
+        x0 = np.zeros((N, n))
+        x0[agent, coordinate] = moved
+        theta = simulate(design, steps=steps, trials=trials, rng=gen, x0=x0).theta  # (steps, N, trials, n)
+        x, xh = np.zeros((trials, n)), np.zeros((trials, n))  # the replay under x0 = 0
+        shift = np.zeros(2 * n)
+        shift[coordinate] = design.m
+        llr = np.zeros(trials)
+        for k in range(steps):
+            own = theta[k, agent]
+            dev0 = np.abs(own - xh).sum(axis=1)
+            dev1 = np.abs(own - xh - shift[n:]).sum(axis=1)
+            if scales[k] > 0:
+                llr += (dev1 - dev0) / scales[k]
+            elif np.any(shift[n:] != 0):
+                llr += np.where(dev0 == 0, np.inf, np.where(dev1 == 0, -np.inf, 0.0))
+            u = (np.tensordot(row, theta[k], axes=(0, 0)) - d_i * xh) @ K.T
+            x, xh = x @ A.T + u @ B.T, xh @ A.T + u @ B.T + (x - xh) @ C.T @ L.T
+            shift = phi @ shift
+        samples.append(llr)
+    return bound_event(samples[0], samples[1], confidence)[0]
