@@ -50,6 +50,7 @@ def test_compare_table_record_and_figure():
     record = json.loads(json.dumps(table.to_dict(), allow_nan=False))
     assert record["neighbouring"] == "initial_state" and len(record["rows"]) == len(table)
     assert "<table>" in table._repr_html_() and "huang2012" in table.to_text()
+    assert "nozari2017 (first order): F petersen 1, star10 1" in table.summary()
     ax = table.plot()
     assert ax.get_yscale() == "log" and len(ax.get_xticks()) == 2
     plt.close(ax.figure)

@@ -85,6 +85,17 @@ class Comparison:
         return {"neighbouring": "initial_state", "m": self.m, "max_rate": self.max_rate,
                 "audit_trials": self.audit_trials, "rows": [clean(r) for r in self.rows]}
 
+    def summary(self) -> str:
+        """One line per method and plant: its F on each graph (at the smallest budget; F does not depend on it)."""
+        lines = []
+        for plant in dict.fromkeys(r.plant for r in self.rows):
+            rows = self.select(plant=plant)
+            eps = min(r.eps_star for r in rows)
+            for method in dict.fromkeys(r.method for r in rows):
+                cells = ", ".join(f"{r.graph} {r.F:.4g}" for r in rows if r.method == method and np.isclose(r.eps_star, eps))
+                lines.append(f"{method} ({plant}): F {cells}")
+        return "\n".join(lines)
+
     def to_text(self) -> str:
         """A fixed-width table."""
         head = f"{'method':<28} {'plant':<14} {'graph':<11} {'eps*':>5} {'F':>9} {'rate':>7} {'epsilon':>9} {'published':>10} {'audit':>7}"
