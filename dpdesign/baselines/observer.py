@@ -92,7 +92,7 @@ def higher_order_rows(pname: str, A, B, C, gname: str, graph, eps_star: float, *
     for schedule in ("private_start", "paper"):
         label = "dpdesign" if schedule == "private_start" else "dpdesign (paper schedule)"
         try:
-            d = design_gains(A, B, C, net, eps_star, m=m, neighbouring="initial_state", objective="accuracy",
+            d = design_gains(A, B, C, net, eps_star, m=m, c=None, neighbouring="initial_state", objective="accuracy",
                              max_rate=max_rate, schedule=schedule)
         except DpdesignError as exc:
             rows.append(ComparisonRow(label, gname, eps_star, nan, nan, nan, nan, nan, plant=pname, agents=net.N,
