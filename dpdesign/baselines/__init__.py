@@ -19,11 +19,11 @@ from __future__ import annotations
 
 from dpdesign.baselines.audit import BaselineAudit, audit_baseline
 from dpdesign.baselines.comparison import compare, standard_graphs
-from dpdesign.baselines.huang2012 import huang2012
-from dpdesign.baselines.mo_murray2017 import MoMurray, mo_murray2017
-from dpdesign.baselines.nozari2017 import nozari2017
+from dpdesign.baselines.huang import huang2012
+from dpdesign.baselines.mo_murray import MoMurray, mo_murray2017
+from dpdesign.baselines.nozari import nozari2017
 from dpdesign.baselines.result import Baseline
-from dpdesign.baselines.stepsize import stepsize
+from dpdesign.baselines.decaying_step import stepsize
 from dpdesign.baselines.table import Comparison, ComparisonRow
 
 __all__ = ["huang2012", "nozari2017", "stepsize", "mo_murray2017", "audit_baseline", "compare", "standard_graphs",

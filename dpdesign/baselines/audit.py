@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 from dpdesign.analysis.audit import clopper_pearson
 from dpdesign.baselines.frame import check_run_args, laplace, prefix_retention
-from dpdesign.baselines.mo_murray2017 import MoMurray
+from dpdesign.baselines.mo_murray import MoMurray
 from dpdesign.baselines.result import Baseline
 from dpdesign.core.validation import as_rng, integer, open_unit_interval
 

@@ -17,11 +17,11 @@ import networkx as nx
 import numpy as np
 
 from dpdesign.baselines.audit import audit_baseline
-from dpdesign.baselines.huang2012 import huang2012
-from dpdesign.baselines.mo_murray2017 import mo_murray2017
-from dpdesign.baselines.nozari2017 import nozari2017
+from dpdesign.baselines.huang import huang2012
+from dpdesign.baselines.mo_murray import mo_murray2017
+from dpdesign.baselines.nozari import nozari2017
 from dpdesign.baselines.result import Baseline
-from dpdesign.baselines.stepsize import stepsize
+from dpdesign.baselines.decaying_step import stepsize
 from dpdesign.baselines.table import Comparison, ComparisonRow
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
 from dpdesign.core.parallel import spawn_seeds

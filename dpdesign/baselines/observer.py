@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.baselines.frame import figure_of_merit
-from dpdesign.baselines.huang2012 import best_step
+from dpdesign.baselines.huang import best_step
 from dpdesign.baselines.oneshot import one_shot
 from dpdesign.baselines.table import ComparisonRow
 from dpdesign.core.errors import DpdesignError

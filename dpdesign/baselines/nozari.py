@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from dpdesign.baselines.frame import geometric_sound_epsilon
-from dpdesign.baselines.huang2012 import consensus_rate
+from dpdesign.baselines.huang import consensus_rate
 from dpdesign.baselines.result import Baseline, check_budget
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.validation import per_agent

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from dpdesign.baselines.frame import FirstOrderRun, check_run_args
-from dpdesign.baselines.huang2012 import consensus_rate
+from dpdesign.baselines.huang import consensus_rate
 from dpdesign.baselines.result import Baseline, check_budget
 from dpdesign.core.validation import as_rng, open_unit_interval, positive_finite
 
