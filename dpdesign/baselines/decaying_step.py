@@ -8,7 +8,7 @@ noiselessly:
     theta_i(k+1) = theta_i(k) + a_k sum_j a_ij (xi_j(k) - theta_i(k)),
 
 the frame of :mod:`dpdesign.baselines.frame` with ``h(k) = a_k`` and ``s_i(k) = a_k d_i``.  Their
-privacy bound is the frame's sum,
+privacy bound is the frame's sum::
 
     epsilon_i = m sum_k prod_{t<k} |1 - a_t d_i| / b_i,
 

@@ -13,7 +13,7 @@ Privacy of the initial state (two datasets differ in one agent's initial state b
 ``m``).  With every message ``xi`` fixed, the other agents' states are the same under both
 datasets, and agent i's noise must absorb the whole difference: ``d eta_i(k) = -d theta_i(k)``,
 so ``d theta_i(k+1) = (1 - s_i(k)) d theta_i(k)`` and the log-likelihood ratio of the whole
-transcript is at most (and approaches)
+transcript is at most (and approaches)::
 
     epsilon_i = m sum_k prod_{t<k} |1 - s_i(t)| / b_i(k),
 

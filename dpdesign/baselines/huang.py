@@ -6,7 +6,7 @@ own state (noiseless) and its neighbours' messages:
     theta_i(k+1) = theta_i(k) + h sum_j a_ij (xi_j(k) - theta_i(k)),
 
 which is the frame of :mod:`dpdesign.baselines.frame` with ``s_i = h d_i``.  With every message
-fixed the difference of agent i's initial state decays by ``|1 - h d_i|`` per step, so
+fixed the difference of agent i's initial state decays by ``|1 - h d_i|`` per step, so::
 
     epsilon_i = m q_i / (c_i (q_i - |1 - h d_i|)),      q_i in (|1 - h d_i|, 1),
 

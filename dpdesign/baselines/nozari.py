@@ -3,7 +3,7 @@
 Algorithm 1 of the paper is the frame of :mod:`dpdesign.baselines.frame` itself: ``xi_i =
 theta_i + eta_i``, ``eta_i(k) ~ Lap(c_i q_i^k)``, ``theta_i(k+1) = theta_i(k) - h sum_j a_ij
 (xi_i - xi_j) + S_i eta_i(k)``.  Its privacy theorem: for ``q_i in (|1 - S_i|, 1)`` the
-algorithm is epsilon-DP with
+algorithm is epsilon-DP with::
 
     epsilon_i = m q_i / (c_i (q_i - |1 - S_i|)),
 
