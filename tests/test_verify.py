@@ -206,14 +206,16 @@ def test_verify_measures_the_agreement_deviation(monkeypatch):
     d = dp.design_gains(ex.A, ex.B, ex.C, ex.graph, 6.0, observer="reduced", T=ex.T, c=ex.c, m=ex.m, alpha=ex.alpha)
     r = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
     acc = r.accuracy
-    assert acc.holds and acc.trials == 200 and "accuracy check: holds" in r.report()
-    assert np.all(np.abs(acc.measured - acc.predicted) <= 4 * acc.stderr)
-    assert r.to_dict()["accuracy"]["trials"] == 200
+    assert acc.holds and acc.trials == V.ACCURACY_RUNS and "accuracy check: holds" in r.report()
+    assert np.all((acc.lower <= acc.measured) & (acc.measured <= acc.upper))
+    assert np.all((acc.lower < acc.predicted) & (acc.predicted < acc.upper))
+    assert r.to_dict()["accuracy"]["trials"] == V.ACCURACY_RUNS
     real = V.accuracy
-    monkeypatch.setattr(V, "accuracy", lambda design, steps=None: replace(real(design, steps=steps),
-                                                                          agreement_msd=2 * real(design, steps=steps).agreement_msd))
-    wrong = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
-    assert not wrong.accuracy.holds and not wrong.holds
+    for factor in (2.0, 0.5):  # a doubled and a halved prediction are both caught
+        monkeypatch.setattr(V, "accuracy", lambda design, steps=None, f=factor: replace(
+            real(design, steps=steps), agreement_msd=f * real(design, steps=steps).agreement_msd))
+        wrong = verify(d, trials=200, steps=40, rng=1, audit_trials=0)
+        assert not wrong.accuracy.holds and not wrong.holds, factor
 
 
 def test_headline_is_the_largest_loss_on_random_designs():

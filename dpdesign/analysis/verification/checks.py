@@ -24,7 +24,7 @@ from dpdesign.analysis.audit import audit, auditable_pair
 from dpdesign.analysis.pairs.losses import is_gaussian, pair_loss
 from dpdesign.analysis.pairs.search import agent_classes, search_worst_pair
 from dpdesign.analysis.simulation.api import Simulation, simulate
-from dpdesign.analysis.verification.claims import claimed_rate, switching_contraction
+from dpdesign.analysis.verification.claims import claimed_rate, jordan_chain_radii, switching_contraction
 from dpdesign.analysis.verification.fit import fit_poly_rate, fit_rate, fit_window, transient_bias
 from dpdesign.analysis.verification.report import (
     AccuracyCheck, ClassTightness, ConsensusCheck, PrivacyCheck, SwitchingPrivacyCheck,
@@ -35,15 +35,17 @@ from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.gaussian import gaussian_delta
 from dpdesign.privacy.switching import periodic_degree_sequences
 
-__all__ = ["consensus_check", "accuracy_check", "privacy_check", "claim_radii", "ACCURACY_ELEMENTS"]
+__all__ = ["consensus_check", "accuracy_check", "privacy_check", "claim_radii", "accuracy_interval", "ACCURACY_ELEMENTS"]
 
 #: Noise-only runs that measure the agreement's deviation hold at most this many values (steps x N x trials x n).
 ACCURACY_ELEMENTS = 4_000_000
 #: Nominal false-alarm rate of the rate verdict (the lower end of a two-sided 95% bootstrap interval above the allowance).
 RATE_FALSE_ALARM = 0.025
-#: The noise-only run's trials: at least this many (fewer make the 4-standard-error test meaningless), at most the max.
+#: The noise-only run's trials: this many when they fit (or the consensus check's trials if more); not measured below the min.
+ACCURACY_RUNS = 2000
 ACCURACY_MIN_TRIALS = 50
-ACCURACY_MAX_TRIALS = 400
+#: The accuracy verdict's false-alarm rate bound, at any number of runs (see accuracy_interval).
+ACCURACY_FALSE_ALARM = 0.05
 
 
 def _coincident(radii) -> bool:
@@ -53,11 +55,16 @@ def _coincident(radii) -> bool:
 
 
 def claim_radii(design, claim: float) -> list[float]:
-    """The radii whose largest is the claim: the design's rate parts, the switching certificate's contraction in place of the consensus radius."""
+    """The radii of the cascade behind the consensus error, whose largest is the claim.
+
+    The design's rate parts (the switching certificate's contraction in place of the consensus
+    radius), and the chained copies of a mode that a defective directed Laplacian adds
+    (:func:`~dpdesign.analysis.verification.claims.jordan_chain_radii`).
+    """
     parts = dict(design.rate_parts)
     if isinstance(design.network, SwitchingNetwork) and np.isfinite(claim):
         parts["consensus"] = switching_contraction(design)
-    return [float(v) for v in parts.values()]
+    return [float(v) for v in parts.values()] + [v for v in jordan_chain_radii(design) if v <= max(parts.values())]
 
 
 def _rate_check(design, sim, gen, rate_tolerance: float, claim: float | None = None):
@@ -123,17 +130,86 @@ def _switching_kind(graphs, switching) -> str:
     return graphs.kind + (", independently per run" if graphs.kind != "given signal" else "")
 
 
+def _spread(design) -> tuple[float, float]:
+    """``(kurtosis excess of the noise, rho)``: what bounds the moments of ``S = ||xbar(k) - xbar_0(k)||^2``.
+
+    With ``x0 = 0`` the deviation is ``X = Phi xi``, linear in the noise's standardised,
+    independent variates ``xi`` (excess kurtosis ``kappa``: 3 for Laplace, 0 for Gaussian),
+    so ``S = xi' M xi`` with ``M = Phi' Phi`` positive semidefinite and ``E S = tr M``.  For
+    such a quadratic form ``Var S = 2 tr M^2 + kappa sum_i M_ii^2 <= (2 + kappa) tr M^2 <=
+    (2 + kappa) (tr M)^2``.  On a switching network the signal, drawn independently of the
+    noise, only rescales agent j's variates by its degree, so ``tr M <= rho E S`` for every
+    signal with ``rho = max_j max_l d_j(l)^2 / E d_j^2`` (1 on a fixed graph); then
+    ``E S^2 <= (3 + kappa) rho^2 (E S)^2``.
+    """
+    kappa = 0.0 if is_gaussian(design) else 3.0
+    net = design.network
+    if not isinstance(net, SwitchingNetwork):
+        return kappa, 1.0
+    d2 = np.asarray(net.degree_table, float) ** 2  # (graphs, N)
+    mean = d2.mean(axis=0) if net.kind == "uniform random" else d2.min(axis=0)  # E d^2, or a lower bound on it
+    spread = np.where(mean > 0, d2.max(axis=0) / np.where(mean > 0, mean, 1.0), np.where(d2.max(axis=0) > 0, np.inf, 1.0))
+    return kappa, float(np.max(spread))
+
+
+def accuracy_interval(predicted: np.ndarray, runs: int, kappa: float, rho: float,
+                      false_alarm: float = ACCURACY_FALSE_ALARM) -> tuple[np.ndarray, np.ndarray]:
+    """Where the mean of ``runs`` noise-only values of S must fall at each checkpoint, whatever the tails.
+
+    The false-alarm rate (a correct prediction outside its interval at one checkpoint or
+    more) is at most ``false_alarm`` at any number of runs, split evenly over the checkpoints
+    and the two sides (Bonferroni).  Each side uses only the moment bounds of :func:`_spread`,
+    no normal approximation:
+
+    * below (``S >= 0``): ``e^(-x) <= 1 - x + x^2 / 2`` for ``x >= 0`` gives
+      ``E e^(-lam S) <= exp(-lam E S + lam^2 E S^2 / 2)``, so by Chernoff
+      ``P(mean <= E S - t) <= exp(-runs t^2 / (2 E S^2))`` (Maurer's lower tail);
+    * above: Cantelli's inequality, ``P(mean >= E S + t) <= v / (v + t^2)`` with
+      ``v = Var S / runs``.
+
+    Parameters
+    ----------
+    predicted : (checkpoints,) the exact ``E S``.
+    runs : noise-only runs averaged.
+    kappa, rho : from :func:`_spread`.
+    false_alarm : the rate bound over all checkpoints.
+
+    Returns
+    -------
+    (lower, upper) : arrays like ``predicted``.
+
+    Examples
+    --------
+    >>> lo, hi = accuracy_interval(np.array([1.0]), 2000, 3.0, 1.0)
+    >>> bool(0.8 < lo[0] < 1 < hi[0] < 1.6)
+    True
+    """
+    mu = np.asarray(predicted, float)
+    each = false_alarm / (2 * mu.size)
+    second = (3.0 + kappa) * rho**2 * mu**2  # E S^2
+    variance = np.maximum(second - mu**2, 0.0)
+    below = np.sqrt(2.0 * second * np.log(1.0 / each) / runs)
+    above = np.sqrt(variance * (1.0 / each - 1.0) / runs)
+    return mu - below, mu + above
+
+
 def accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) -> AccuracyCheck | None:
-    """Measure the agreement's deviation on a noise-only run and compare it with :func:`dpdesign.accuracy`."""
+    """Measure the agreement's deviation on a noise-only run and compare it with :func:`dpdesign.accuracy`.
+
+    The run takes ``max(trials, ACCURACY_RUNS)`` runs, as many as fit in ``ACCURACY_ELEMENTS``
+    recorded values (not measured below ``ACCURACY_MIN_TRIALS``), and holds when every
+    checkpoint's mean lies in :func:`accuracy_interval`: a false-alarm rate of at most
+    ``ACCURACY_FALSE_ALARM`` whatever the number of runs and however heavy the tails.
+    """
     try:
         exact = accuracy(design, steps=min(steps, 60))
     except DpdesignError as exc:
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, "accuracy: not available", str(exc).split(". ")[0])
     N, n = design.network.N, design.system.n
     horizon = exact.steps
-    # its own run count: at least ACCURACY_MIN_TRIALS whatever the consensus check's trials, within the memory it may hold
+    # its own run count, whatever the consensus check's trials: the most that fit, up to ACCURACY_RUNS (or trials)
     fit = ACCURACY_ELEMENTS // max(1, (horizon + 1) * N * n)
-    runs = int(min(max(trials, ACCURACY_MIN_TRIALS), ACCURACY_MAX_TRIALS, fit))
+    runs = int(min(max(trials, ACCURACY_RUNS), fit))
     if runs < ACCURACY_MIN_TRIALS:
         return AccuracyCheck(True, (), np.empty(0), np.empty(0), np.empty(0), 0, exact.summary_line(),
                              f"not measured: {ACCURACY_MIN_TRIALS} noise-only runs of {N} agents over {horizon} steps "
@@ -148,9 +224,12 @@ def accuracy_check(design, steps: int, trials: int, gen: np.random.Generator) ->
     checkpoints = tuple(sorted({max(1, horizon // 4), max(1, horizon // 2), horizon}))
     idx = list(checkpoints)
     measured, stderr = sq[idx].mean(axis=1), sq[idx].std(axis=1, ddof=1) / np.sqrt(runs)
-    predicted = exact.agreement_msd[idx]
-    holds = bool(np.all(np.abs(measured - predicted) <= 4 * stderr + 1e-9 * predicted))
-    return AccuracyCheck(holds, checkpoints, predicted, measured, stderr, runs, exact.summary_line())
+    predicted = np.asarray(exact.agreement_msd[idx], float)
+    kappa, rho = _spread(design)
+    lower, upper = accuracy_interval(predicted, runs, kappa, rho)
+    slack = 1e-9 * predicted  # rounding of the exact recursion
+    holds = bool(np.all((measured >= lower - slack) & (measured <= upper + slack)))
+    return AccuracyCheck(holds, checkpoints, predicted, measured, stderr, runs, exact.summary_line(), lower=lower, upper=upper)
 
 
 #: Random signals tried per class, and their period (steps), by the switching privacy check.

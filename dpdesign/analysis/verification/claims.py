@@ -14,7 +14,10 @@ from dpdesign.model.protocol import protocol_matrices
 from dpdesign.model.switching import SwitchingNetwork, as_switching_network, is_graph_list, is_one_graph
 from dpdesign.synthesis.certificates import lyapunov_radius
 
-__all__ = ["claimed_rate", "default_switching", "switching_contraction"]
+__all__ = ["claimed_rate", "default_switching", "switching_contraction", "jordan_chain_radii", "JORDAN_LIMIT"]
+
+#: Largest directed network whose Laplacian's Jordan structure the rate check reads (a dense eigen-decomposition).
+JORDAN_LIMIT = 2000
 
 
 def _covered(design, switching) -> bool:
@@ -116,3 +119,63 @@ def switching_contraction(design) -> float:
     ends = (min(g.lambda_2 for g in net.graphs), max(g.lambda_N for g in net.graphs))
     rho = lyapunov_radius(run.A, run.B, run.K, np.asarray(P, float), ends)
     return float(rho) if rho < 1 else float("nan")
+
+
+def _jordan_sizes(lap: np.ndarray) -> list[tuple[complex, int]]:
+    """Nonzero eigenvalues of a Laplacian with an upper bound on their largest Jordan block, where it exceeds 1.
+
+    Eigenvalues within ``1e-4 max(1, |lambda|)`` of each other form one cluster (a Jordan block
+    of size s is split by rounding into s values about ``eps^(1/s)`` apart); a cluster of
+    algebraic multiplicity m whose ``L - lambda I`` has g singular values below
+    ``1e-7 max(1, ||L||)`` has no Jordan block longer than ``m - g + 1``.  Overcounting only
+    widens the rate check's allowance.
+    """
+    lam = np.linalg.eigvals(lap)
+    scale = max(1.0, float(np.linalg.norm(lap, 2)))
+    out, used = [], np.zeros(lam.size, bool)
+    for i in np.argsort(-np.abs(lam)):
+        if used[i] or abs(lam[i]) <= 1e-9 * scale:
+            continue
+        near = (~used) & (np.abs(lam - lam[i]) <= 1e-4 * max(1.0, abs(lam[i])))
+        used |= near
+        m = int(near.sum())
+        if m < 2:
+            continue
+        centre = complex(np.mean(lam[near]))
+        sv = np.linalg.svd(lap - centre * np.eye(lap.shape[0]), compute_uv=False)
+        geometric = max(1, int(np.sum(sv <= 1e-7 * scale)))
+        if m - geometric + 1 > 1:
+            out.append((centre, m - geometric + 1))
+    return out
+
+
+def jordan_chain_radii(design) -> list[float]:
+    """Radii that a defective directed Laplacian adds to the cascade behind the consensus error.
+
+    A Jordan block of size s of the Laplacian at eigenvalue lambda couples s copies of the
+    mode ``A - lambda B K`` in a chain (``(I (x) A - J_s(lambda) (x) B K)``), so its error grows
+    like ``k^(s-1) rho(A - lambda B K)^k`` before it decays: the rate fit's transient then
+    has s radii ``rho(A - lambda B K)`` more (:func:`~dpdesign.analysis.verification.fit.transient_bias`
+    reads them), whatever the asymptotic rate (Zong et al., Theorem 2 (mean-square rate, full
+    order), holds as a limit).  Undirected graphs (symmetric L), switching networks, diagonalisable
+    Laplacians and networks above ``JORDAN_LIMIT`` agents add none.
+
+    Examples
+    --------
+    >>> import dpdesign as dp
+    >>> from dpdesign.examples import example1
+    >>> ex = example1()
+    >>> d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    >>> jordan_chain_radii(d)
+    []
+    """
+    net = design.network
+    if isinstance(net, SwitchingNetwork) or not net.directed or net.N > JORDAN_LIMIT:
+        return []
+    run = protocol_matrices(design)
+    G = run.B @ run.K
+    radii: list[float] = []
+    for lam, size in _jordan_sizes(net.laplacian.toarray()):
+        rho = float(np.max(np.abs(np.linalg.eigvals(run.A - lam * G))))
+        radii += [rho] * size
+    return radii

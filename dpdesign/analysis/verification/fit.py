@@ -8,10 +8,12 @@ Zong et al., Theorem 2 (mean-square rate, full order).
 from __future__ import annotations
 
 import numpy as np
+from scipy import stats
 
 from dpdesign.core.linalg import ALMOST_ONE
 
-__all__ = ["fit_rate", "fit_poly_rate", "verification_steps", "fit_window", "transient_bias"]
+__all__ = ["fit_rate", "fit_poly_rate", "verification_steps", "fit_window", "transient_bias", "expanded_quantiles",
+           "BOOTSTRAP_RESAMPLES"]
 
 
 def fit_window(ms: np.ndarray) -> np.ndarray:
@@ -63,23 +65,57 @@ def transient_bias(radii, window: np.ndarray) -> float:
     return total
 
 
+#: Bootstrap resamples behind each rate interval.
+BOOTSTRAP_RESAMPLES = 1000
+
+
+def _resample_means(trials_err: np.ndarray, k: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """(len(k), BOOTSTRAP_RESAMPLES) mean-square errors of runs resampled with replacement, as one product."""
+    T = trials_err.shape[1]
+    flat = rng.integers(0, T, (BOOTSTRAP_RESAMPLES, T)) + T * np.arange(BOOTSTRAP_RESAMPLES)[:, None]
+    counts = np.bincount(flat.ravel(), minlength=BOOTSTRAP_RESAMPLES * T).reshape(BOOTSTRAP_RESAMPLES, T)
+    return np.asarray(trials_err[k], float) @ (counts.T / T)
+
+
+def expanded_quantiles(boots: np.ndarray, runs: int, level: float = 0.95) -> tuple[float, float]:
+    """Hesterberg's expanded percentile interval of bootstrap replicates ``boots`` from ``runs`` runs.
+
+    The plain percentile interval is too narrow in small samples (it lacks the ``sqrt(n / (n - 1))``
+    of the standard deviation and Student's t quantile in place of the normal's).  The expanded
+    interval takes the percentiles at ``a / 2`` and ``1 - a / 2`` with
+    ``a / 2 = Phi(-sqrt(n / (n - 1)) t_(n-1, (1 + level) / 2))``, which gives a t interval's width
+    for a symmetric statistic and keeps the bootstrap's account of skewness (T. Hesterberg, "What
+    teachers should know about the bootstrap", The American Statistician 69, 2015, section 6).
+
+    Examples
+    --------
+    >>> lo, hi = expanded_quantiles(np.linspace(0.0, 1.0, 1001), 10)
+    >>> bool(lo < 0.025 and hi > 0.975)
+    True
+    """
+    n = max(int(runs), 2)
+    tail = float(stats.norm.cdf(-np.sqrt(n / (n - 1)) * stats.t.ppf((1 + level) / 2, n - 1)))
+    return float(np.quantile(boots, tail)), float(np.quantile(boots, 1 - tail))
+
+
 def fit_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[float, tuple[float, float]]:
-    """Log-linear fit of the mean-square error over the second half of its decay.
+    """Log-linear fit of the mean-square error over the second half of its decay, with a 95% bootstrap interval.
 
     The window ends where the mean-square error is smallest: with an unstable A the
     agreement value grows like rho(A)^k and the disagreement, a difference of large
     numbers, hits a rounding floor that then grows with it (seen: 1e-20 at k = 60 on
     Example 1, rising at 1.2 per step after it), which is not the protocol's rate.
+    The interval is :func:`expanded_quantiles` of ``BOOTSTRAP_RESAMPLES`` resampled fits.
     """
     k = fit_window(np.mean(trials_err, axis=1))
+    kf = k.astype(float)
 
-    def rate(sample: np.ndarray) -> float:
-        ms = np.mean(sample[k], axis=1)
-        return float(np.exp(np.polyfit(k, np.log(np.maximum(ms, 1e-300)), 1)[0] / 2))
+    def rates(ms: np.ndarray) -> np.ndarray:
+        return np.exp(np.polyfit(kf, np.log(np.maximum(ms, 1e-300)), 1)[0] / 2)
 
-    est = rate(trials_err)
-    boots = [rate(trials_err[:, rng.integers(0, trials_err.shape[1], trials_err.shape[1])]) for _ in range(200)]
-    return est, (float(np.quantile(boots, 0.025)), float(np.quantile(boots, 0.975)))
+    est = float(rates(np.mean(trials_err[k], axis=1)))
+    boots = rates(_resample_means(trials_err, k, rng))
+    return est, expanded_quantiles(boots, trials_err.shape[1])
 
 
 def verification_steps(rate: float) -> int:
@@ -100,11 +136,9 @@ def fit_poly_rate(trials_err: np.ndarray, rng: np.random.Generator) -> tuple[flo
     k = fit_window(np.mean(trials_err, axis=1))
     X = np.stack([np.ones(k.size), k, np.log(k)], axis=1)
 
-    def fit(sample: np.ndarray) -> np.ndarray:
-        ms = np.mean(sample[k], axis=1)
+    def fit(ms: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(X, np.log(np.maximum(ms, 1e-300)), rcond=None)[0]
 
-    coef = fit(trials_err)
-    boots = np.array([fit(trials_err[:, rng.integers(0, trials_err.shape[1], trials_err.shape[1])])[1] for _ in range(200)])
-    rates = np.exp(boots / 2)
-    return float(np.exp(coef[1] / 2)), (float(np.quantile(rates, 0.025)), float(np.quantile(rates, 0.975))), float(coef[2])
+    coef = fit(np.mean(trials_err[k], axis=1))
+    rates = np.exp(fit(_resample_means(trials_err, k, rng))[1] / 2)
+    return float(np.exp(coef[1] / 2)), expanded_quantiles(rates, trials_err.shape[1]), float(coef[2])

@@ -76,9 +76,13 @@ class AccuracyCheck:
 
     ``xbar = sum_i r_i x_i`` with r the network's left vector (1/N on undirected graphs, the
     digraph's own weights otherwise).  With ``x0 = 0`` the noiseless run is identically
-    zero, so the simulated weighted average is the deviation itself.  ``holds`` when the prediction lies within 4 standard errors of
-    the measured mean at every checkpoint ``steps``; ``measured`` is False-free evidence only
-    when ``trials > 0`` (large networks skip it and say so in ``note``).
+    zero, so the simulated weighted average is the deviation itself.  ``holds`` when the
+    measured mean lies in ``[lower, upper]`` at every checkpoint ``steps``: intervals from
+    moment bounds of the exact distribution, not a normal approximation, so a correct
+    prediction fails with probability at most 5% at any number of runs, heavy tails included
+    (:func:`~dpdesign.analysis.verification.checks.accuracy_interval`).  ``stderr`` is the
+    runs' standard error, for the report only.  ``measured`` is evidence only when
+    ``trials > 0`` (large networks skip it and say so in ``note``).
     """
 
     holds: bool
@@ -89,6 +93,8 @@ class AccuracyCheck:
     trials: int
     summary: str
     note: str = ""
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -226,9 +232,10 @@ class VerificationReport:
             a = self.accuracy
             lines.append(f"  {a.summary}")
             if a.trials:
-                pairs = ", ".join(f"k={k}: {pr:.4g} vs {me:.4g} +- {se:.2g}" for k, pr, me, se in zip(a.steps, a.predicted, a.measured, a.stderr))
+                pairs = ", ".join(f"k={k}: {pr:.4g} vs {me:.4g} +- {se:.2g}, allowed [{lo:.4g}, {hi:.4g}]"
+                                  for k, pr, me, se, lo, hi in zip(a.steps, a.predicted, a.measured, a.stderr, a.lower, a.upper))
                 lines.append(f"  accuracy check: {'holds' if a.holds else 'FAILS'}; exact E||xbar - xbar_0||^2 vs a noise-only run of "
-                             f"{a.trials} trials ({pairs}); E||xbar - xbar_0||^2 is how far the noise has moved the point the agents "
+                             f"{a.trials} trials ({pairs}; 5% false-alarm intervals from moment bounds, no normal approximation); E||xbar - xbar_0||^2 is how far the noise has moved the point the agents "
                              f"agree on, and it grows with k where A has unstable or marginal modes")
             elif a.note:
                 lines.append(f"  accuracy check: {a.note}")

@@ -1,0 +1,105 @@
+"""Verdicts that hold at any trial count: the accuracy interval, the rate check's small-sample and Jordan allowances.
+
+The accuracy interval is checked against brute-force sampling of the quadratic forms it is
+built for (Laplace variates, the heaviest case of its moment bound); the rate check's
+allowance for a defective directed Laplacian against the Jordan structure of closed-form
+Laplacians; and the designs of the protocol-shape matrix against their false-alarm rate.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import dpdesign as dp
+from dpdesign.analysis.verification.checks import ACCURACY_FALSE_ALARM, accuracy_interval
+from dpdesign.analysis.verification.claims import _jordan_sizes
+from dpdesign.analysis.verification.fit import expanded_quantiles
+
+
+def _laplace_quadratic(rng: np.random.Generator, Phi: np.ndarray, size: tuple[int, ...]) -> np.ndarray:
+    """Samples of ``||Phi xi||^2`` with xi standard Laplace scaled to unit variance."""
+    xi = rng.laplace(0.0, 1.0 / np.sqrt(2.0), size + (Phi.shape[1],))
+    return np.sum((xi @ Phi.T) ** 2, axis=-1)
+
+
+@pytest.mark.parametrize("runs", [10, 20, 40, 80])
+def test_accuracy_interval_false_alarm_on_the_heaviest_tail(runs):
+    """S = xi^2 (one Laplace variate: Var S = (2 + kappa) (E S)^2, the bound's equality case): at most 5% outside."""
+    rng = np.random.default_rng(runs)
+    Phi = np.array([[1.0]])
+    means = _laplace_quadratic(rng, Phi, (20_000, runs)).mean(axis=1)
+    lo, hi = accuracy_interval(np.array([1.0]), runs, 3.0, 1.0)
+    outside = float(np.mean((means < lo[0]) | (means > hi[0])))
+    assert outside <= ACCURACY_FALSE_ALARM, outside
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 3), variates=st.integers(1, 30))
+def test_accuracy_interval_false_alarm_on_random_forms(seed, n, variates):
+    """Three checkpoints of random ||Phi xi||^2 with their exact means tr(Phi Phi'): at most 5% of verdicts fail."""
+    rng = np.random.default_rng(seed)
+    Phis = [rng.standard_normal((n, variates)) * rng.uniform(0.1, 10) for _ in range(3)]
+    runs = int(rng.integers(10, 100))
+    exact = np.array([np.trace(P @ P.T) for P in Phis])
+    lo, hi = accuracy_interval(exact, runs, 3.0, 1.0)
+    means = np.stack([_laplace_quadratic(rng, P, (4000, runs)).mean(axis=1) for P in Phis])
+    fails = np.any((means < lo[:, None]) | (means > hi[:, None]), axis=0)
+    assert float(np.mean(fails)) <= ACCURACY_FALSE_ALARM
+
+
+def test_accuracy_interval_catches_a_factor_two_at_2000_runs():
+    """Power: with 2000 runs a prediction off by a factor 2 either way lies outside the interval of the truth's mean."""
+    rng = np.random.default_rng(3)
+    mean = float(_laplace_quadratic(rng, np.eye(2)[:, :1], (1, 2000)).mean())  # E = 1
+    for wrong in (2.0, 0.5):
+        lo, hi = accuracy_interval(np.array([wrong]), 2000, 3.0, 1.0)
+        assert not lo[0] <= mean <= hi[0], wrong
+
+
+def test_expanded_percentiles_widen_small_samples():
+    """The expanded interval of 10 runs reaches beyond the plain 2.5% percentiles; at 10^6 runs it is the plain one."""
+    boots = np.random.default_rng(0).standard_normal(100_000)
+    lo10, hi10 = expanded_quantiles(boots, 10)
+    plain = np.quantile(boots, [0.025, 0.975])
+    assert lo10 < plain[0] - 0.3 and hi10 > plain[1] + 0.3
+    np.testing.assert_allclose(expanded_quantiles(boots, 10**6), plain, atol=0.01)
+
+
+def test_jordan_sizes_of_closed_form_laplacians():
+    """A directed path of N agents has one Jordan block of size N - 1 at 1; a directed cycle and a complete graph none."""
+    for N in (3, 4, 5):
+        lap = np.eye(N) - np.eye(N, k=-1)
+        lap[0, 0] = 0.0  # L = D - A: agent 0 hears no one, agent i hears i - 1
+        sizes = _jordan_sizes(lap)
+        assert len(sizes) == 1 and abs(sizes[0][0] - 1) < 1e-4 and sizes[0][1] == N - 1, (N, sizes)
+    cycle = np.eye(5) - np.roll(np.eye(5), 1, axis=1)
+    assert _jordan_sizes(cycle) == []
+    complete = 5 * np.eye(5) - np.ones((5, 5))  # eigenvalue 5 four times, diagonalisable
+    assert _jordan_sizes(complete) == []
+
+
+def test_defective_directed_design_passes_its_rate_check():
+    """The matrix's reduced n = 3 design on a digraph whose Laplacian has a triple eigenvalue 1 (a Jordan chain):
+
+    its fitted rate (about 0.577 over k = 30..60) is above the certified 0.5586 with the old allowance
+    (factor 1.024) at every trial count; with the chained radii the verdict holds.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from tests.test_protocol_matrix import SLICE, slice_draw
+
+    key = ("reduced", 2, "directed")
+    A, B, C, graph = slice_draw(*key, SLICE[key])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        d = dp.design_gains(A, B, C, graph, 8.0, observer="reduced", method="riccati", c=None, m=0.5, alpha=0.4)
+    report = dp.verify(d, trials=40, rng=0, audit_trials=0, search_agents=1)
+    c = report.consensus
+    assert c.rate_holds and c.holds, report.report()
+    assert c.empirical_rate > d.rate * 1.024 + 1e-3  # the transient the old allowance missed is really there
