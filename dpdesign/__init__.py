@@ -8,14 +8,12 @@ The public names below are imported on first use (PEP 562): ``import dpdesign`` 
 stack the first time it is read.
 """
 
-from __future__ import annotations
-
-import importlib
-from typing import TYPE_CHECKING, Any
+import importlib as _importlib
+import typing as _typing
 
 from dpdesign.core.version import __version__ as __version__  # the alias marks a re-export
 
-if TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
+if _typing.TYPE_CHECKING:  # the same names, eagerly, for type checkers and editors
     from dpdesign.analysis.simulation.api import simulate
     from dpdesign.analysis.verification.api import verify
     from dpdesign.analysis.verification.report import VerificationReport
@@ -118,15 +116,23 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name's module on first access and keep the name here (later reads are plain lookups)."""
+#: The subpackages and public modules ``dir(dpdesign)`` lists beside ``__all__`` (imported on first use).
+_SUBMODULES = ("analysis", "bench", "budget", "cli", "core", "design", "examples", "model", "plots", "privacy", "runtime",
+               "synthesis", "tradeoff")
+
+
+def __getattr__(name: str) -> object:
+    """Import a public name's module (or a subpackage) on first access and keep the name here (later reads are plain lookups)."""
+    if name in _SUBMODULES:
+        return _importlib.import_module(f"dpdesign.{name}")
     home = _HOME.get(name)
     if home is None:
         raise AttributeError(f"module 'dpdesign' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
+    value = getattr(_importlib.import_module(home), name)
     globals()[name] = value
     return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    """``__all__`` and the subpackages: what a user may reach, not this module's helpers (``_importlib``, ``_typing``)."""
+    return sorted(set(__all__) | set(_SUBMODULES))

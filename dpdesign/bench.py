@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     import networkx as nx
 
 __all__ = ["BenchRecord", "random_case", "run_case", "run_bench", "summarise", "failure_reasons", "connect_scheduler",
-           "add_bench_parser", "GRAPHS", "METHODS"]
+           "bench_command", "print_summary", "GRAPHS", "METHODS"]
 
 METHODS = ("auto", "paper", "riccati", "lmi")
 
@@ -265,43 +265,6 @@ def connect_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> Any:
     raise DpdesignInputError(explain("--scheduler", expected, f"{address!r} ({problem})", fix))
 
 
-def _number(kind: type, low: float, *, strict: bool, high: float | None = None, what: str = ""):
-    """An argparse type: a number of ``kind`` above ``low`` (and below ``high``); argparse names the option."""
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what or kind.__name__}; found {text!r}") from None
-        if not np.isfinite(value) or (value <= low if strict else value < low) or (high is not None and value >= high):
-            raise argparse.ArgumentTypeError(f"expected {what}; found {text!r}")
-        return value
-
-    return parse
-
-
-def _range_of(kind: type, low: float, what: str):
-    """An argparse type for LO:HI with low <= LO <= HI."""
-    def parse(text: str):
-        lo, _, hi = text.partition(":")
-        try:
-            pair = (kind(lo), kind(hi or lo))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected LO:HI with {what}; found {text!r}") from None
-        if not (np.isfinite(pair[0]) and np.isfinite(pair[1])) or pair[0] < low or pair[0] > pair[1] or (kind is float and pair[0] <= 0):
-            raise argparse.ArgumentTypeError(f"expected LO:HI with {what} and LO <= HI; found {text!r}")
-        return pair
-
-    return parse
-
-
-def _methods(text: str) -> list[str]:
-    methods = [m.strip() for m in text.split(",") if m.strip()]
-    unknown = [m for m in methods if m not in METHODS]
-    if not methods or unknown:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(METHODS)}; found {unknown or text!r}")
-    return list(dict.fromkeys(methods))
-
-
 def _cell(value: float, fmt: str, width: int) -> str:
     """A number, or 'n/a' (explained under the table) when nothing was designed."""
     return f"{'n/a':>{width}s}" if not np.isfinite(value) else f"{value:>{width}{fmt}}"
@@ -335,7 +298,8 @@ def print_summary(result: dict, verify_trials: int, out=None) -> None:
                 print(f"  {n:>4d} x {reason}", file=out)
 
 
-def _bench(args: argparse.Namespace) -> int:
+def bench_command(args: argparse.Namespace) -> int:
+    """``dpdesign bench``: run the sweep its options describe, print the summary, write --json and --csv."""
     opts = {
         "systems": args.systems, "seed": args.seed, "n_range": args.n, "radius_range": args.radius,
         "agents_range": args.agents, "graph": args.graph, "observer": args.observer, "eps_star": args.eps_star,
@@ -362,31 +326,3 @@ def _bench(args: argparse.Namespace) -> int:
             writer.writeheader()
             writer.writerows(result["records"])
     return 0
-
-
-def add_bench_parser(sub) -> None:
-    p = sub.add_parser("bench", help="design random systems with several methods and summarise",
-                       description="Generate random systems and graphs, design each with every method, verify a sample, report.")
-    p.add_argument("--systems", type=_number(int, 1, strict=False, what="an integer >= 1"), default=20, help="number of random systems (default 20)")
-    p.add_argument("--seed", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, help="seed; results are reproducible from it")
-    p.add_argument("--n", type=_range_of(int, 1, "integers >= 1"), default=(2, 5),
-                   help="state dimension range LO:HI (default 2:5); inputs and outputs are drawn in 1..n-1")
-    p.add_argument("--radius", type=_range_of(float, 0, "numbers > 0"), default=(0.9, 1.15), help="spectral radius range of A (default 0.9:1.15)")
-    p.add_argument("--agents", type=_range_of(int, 5, "integers >= 5"), default=(8, 30), help="number of agents range LO:HI (default 8:30)")
-    p.add_argument("--graph", choices=GRAPHS, default="erdos-renyi", help="random graph family (default erdos-renyi)")
-    p.add_argument("--observer", choices=("full", "reduced"), default="full", help="observer order (default full)")
-    p.add_argument("--eps-star", type=_number(float, 0, strict=True, what="a number > 0"), default=5.0, help="privacy budget (default 5)")
-    p.add_argument("--c", type=_number(float, 0, strict=True, what="a number > 0"), default=10.0, help="noise amplitude c_i (default 10)")
-    p.add_argument("--m", type=_number(float, 0, strict=True, what="a number > 0"), default=1.0, help="adjacency amplitude m (default 1)")
-    p.add_argument("--alpha", type=_number(float, 0, strict=True, high=1, what="a number in (0, 1)"), default=0.5,
-                   help="adjacency decay alpha in (0, 1) (default 0.5)")
-    p.add_argument("--methods", type=_methods, default=["auto", "paper"], help="comma-separated methods: auto, paper, riccati, lmi (default auto,paper)")
-    p.add_argument("--verify", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, metavar="TRIALS",
-                   help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")
-    workers = p.add_mutually_exclusive_group()
-    workers.add_argument("--jobs", type=_number(int, 1, strict=False, what="an integer >= 1"), default=1, help="local worker processes (default 1)")
-    workers.add_argument("--scheduler", metavar="ADDRESS", help='run on a Dask cluster: the address of a running scheduler (pip install "dpdesign[dask]")')
-    p.add_argument("--json", metavar="FILE", help="write records and summary as JSON")
-    p.add_argument("--csv", metavar="FILE", help="write records as CSV")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=_bench)

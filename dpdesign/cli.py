@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
@@ -405,10 +406,8 @@ def _budget_grid(text: str) -> tuple[float, float, int]:
     return lo, hi, count
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
-    parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+def _demo_parser(sub) -> None:
+    """``dpdesign demo``."""
     demo = sub.add_parser("demo", help="design, report and verify the paper's Example 1 on the Petersen graph",
                           description="Design the paper's Example 1 on the Petersen graph (the paper's gains and dpdesign's), print "
                                       "the reports, verify by simulation and write the figures.")
@@ -423,11 +422,19 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--delta", type=probability, default=None, help="delta in (0, 1) of a Gaussian design, e.g. 1e-6")
     demo.add_argument("--figures", metavar="DIR", default="dpdesign-output", help="folder for figures (default dpdesign-output)")
     demo.set_defaults(func=_demo)
+
+
+def _example2_parser(sub) -> None:
+    """``dpdesign example2``."""
     ex2 = sub.add_parser("example2", help="the paper's Example 2 (reduced order) under both accountants",
                          description="The paper's Example 2 (reduced-order observer): its epsilon under the paper's formula "
                                      "and the sound accountant, with a verdict.")
     ex2.add_argument("--seed", type=seed_int, default=0, help="seed >= 0 for the paper's random c_i, g_i (default 0)")
     ex2.set_defaults(func=_example2)
+
+
+def _tradeoff_parser(sub) -> None:
+    """``dpdesign tradeoff``."""
     tr = sub.add_parser("tradeoff", help="epsilon* against the certified rate, and c against epsilon*, for one system",
                         description="Design one system over a range of budgets with each method; print and plot the trade-offs.")
     # not an argparse mutually exclusive group: it lets an explicit "--example 1" through (it equals the default)
@@ -451,6 +458,10 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--runs", type=positive_int, default=1,
                     help="each budget holds over this many runs on the same data (default 1; Laplace R epsilon, Gaussian mu sqrt(R))")
     tr.set_defaults(func=_tradeoff)
+
+
+def _fleet_parser(sub) -> None:
+    """``dpdesign fleet``."""
     fl = sub.add_parser("fleet", help="run a design's agents over a transport and report consensus and the deployed epsilon",
                         description="Run one agent per node of a design (in process or one process each over ZeroMQ on "
                                     "127.0.0.1); print the consensus error and the deployed epsilon; write the run (.npz).")
@@ -465,9 +476,98 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--timeout", type=positive_float, default=10.0, help="seconds per step over ZeroMQ before a link is down (default 10)")
     fl.add_argument("--output", metavar="FILE.npz", default="fleet-run.npz", help="where to write the run (default fleet-run.npz)")
     fl.set_defaults(func=_fleet)
-    from dpdesign.bench import add_bench_parser
 
-    add_bench_parser(sub)
+
+#: ``dpdesign bench``'s choices (dpdesign.bench.METHODS and GRAPHS, tested equal): plain constants, so --help needs no numpy.
+BENCH_METHODS = ("auto", "paper", "riccati", "lmi")
+BENCH_GRAPHS = ("erdos-renyi", "watts-strogatz", "random-regular", "ring")
+
+
+def _number(kind: type, low: float, *, strict: bool, high: float | None = None, what: str = ""):
+    """An argparse type: a number of ``kind`` above ``low`` (and below ``high``); argparse names the option."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what or kind.__name__}; found {text!r}") from None
+        if not math.isfinite(value) or (value <= low if strict else value < low) or (high is not None and value >= high):
+            raise argparse.ArgumentTypeError(f"expected {what}; found {text!r}")
+        return value
+
+    return parse
+
+
+def _range_of(kind: type, low: float, what: str):
+    """An argparse type for LO:HI with low <= LO <= HI."""
+    def parse(text: str):
+        lo, _, hi = text.partition(":")
+        try:
+            pair = (kind(lo), kind(hi or lo))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected LO:HI with {what}; found {text!r}") from None
+        if not (math.isfinite(pair[0]) and math.isfinite(pair[1])) or pair[0] < low or pair[0] > pair[1] or (kind is float and pair[0] <= 0):
+            raise argparse.ArgumentTypeError(f"expected LO:HI with {what} and LO <= HI; found {text!r}")
+        return pair
+
+    return parse
+
+
+def _bench_methods(text: str) -> list[str]:
+    methods = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in BENCH_METHODS]
+    if not methods or unknown:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(BENCH_METHODS)}; found {unknown or text!r}")
+    return list(dict.fromkeys(methods))
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from dpdesign.bench import bench_command
+
+    return bench_command(args)
+
+
+def _bench_parser(sub) -> None:
+    """``dpdesign bench`` (its handler, in dpdesign.bench, is imported only when it runs)."""
+    p = sub.add_parser("bench", help="design random systems with several methods and summarise",
+                       description="Generate random systems and graphs, design each with every method, verify a sample, report.")
+    p.add_argument("--systems", type=_number(int, 1, strict=False, what="an integer >= 1"), default=20, help="number of random systems (default 20)")
+    p.add_argument("--seed", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, help="seed; results are reproducible from it")
+    p.add_argument("--n", type=_range_of(int, 1, "integers >= 1"), default=(2, 5),
+                   help="state dimension range LO:HI (default 2:5); inputs and outputs are drawn in 1..n-1")
+    p.add_argument("--radius", type=_range_of(float, 0, "numbers > 0"), default=(0.9, 1.15), help="spectral radius range of A (default 0.9:1.15)")
+    p.add_argument("--agents", type=_range_of(int, 5, "integers >= 5"), default=(8, 30), help="number of agents range LO:HI (default 8:30)")
+    p.add_argument("--graph", choices=BENCH_GRAPHS, default="erdos-renyi", help="random graph family (default erdos-renyi)")
+    p.add_argument("--observer", choices=("full", "reduced"), default="full", help="observer order (default full)")
+    p.add_argument("--eps-star", type=_number(float, 0, strict=True, what="a number > 0"), default=5.0, help="privacy budget (default 5)")
+    p.add_argument("--c", type=_number(float, 0, strict=True, what="a number > 0"), default=10.0, help="noise amplitude c_i (default 10)")
+    p.add_argument("--m", type=_number(float, 0, strict=True, what="a number > 0"), default=1.0, help="adjacency amplitude m (default 1)")
+    p.add_argument("--alpha", type=_number(float, 0, strict=True, high=1, what="a number in (0, 1)"), default=0.5,
+                   help="adjacency decay alpha in (0, 1) (default 0.5)")
+    p.add_argument("--methods", type=_bench_methods, default=["auto", "paper"],
+                   help="comma-separated methods: auto, paper, riccati, lmi (default auto,paper)")
+    p.add_argument("--verify", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, metavar="TRIALS",
+                   help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")
+    workers = p.add_mutually_exclusive_group()
+    workers.add_argument("--jobs", type=_number(int, 1, strict=False, what="an integer >= 1"), default=1, help="local worker processes (default 1)")
+    workers.add_argument("--scheduler", metavar="ADDRESS", help='run on a Dask cluster: the address of a running scheduler (pip install "dpdesign[dask]")')
+    p.add_argument("--json", metavar="FILE", help="write records and summary as JSON")
+    p.add_argument("--csv", metavar="FILE", help="write records as CSV")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_bench)
+
+
+#: One function per subcommand, each adding its own parser (and handler) to the subparsers: a new subcommand is one
+#: function and one entry here.
+SUBCOMMANDS = (_demo_parser, _example2_parser, _tradeoff_parser, _fleet_parser, _bench_parser)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``dpdesign`` parser, from the standard library and dpdesign.core alone (no numpy: ``--help`` answers at once)."""
+    parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
+    parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in SUBCOMMANDS:
+        add(sub)
     return parser
 
 

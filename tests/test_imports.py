@@ -80,15 +80,38 @@ def test_help_builds_the_parser_without_the_design_stack(argv):
     assert stack == []
 
 
-def test_python_m_dpdesign_help_under_importtime():
-    """The real entry point: exit 0, usage printed, and ``-X importtime`` (one line per module loaded) names none of the three."""
-    done = _run([sys.executable, "-X", "importtime", "-m", "dpdesign", "--help"])
+@pytest.mark.parametrize("argv", [["--help"], ["bench", "--help"], ["demo", "--help"]])
+def test_python_m_dpdesign_help_under_importtime(argv):
+    """The real entry point: exit 0, usage printed, and ``-X importtime`` (one line per module loaded) names no heavy
+    package and not numpy: the parser (bench's included) is the standard library and dpdesign.core alone."""
+    done = _run([sys.executable, "-X", "importtime", "-m", "dpdesign", *argv])
     assert done.returncode == 0, done.stderr
-    assert "usage: dpdesign" in done.stdout and "demo" in done.stdout
+    assert "usage: dpdesign" in done.stdout and ("demo" in done.stdout or argv[0] != "--help")
     lines = [line for line in done.stderr.splitlines() if line.startswith("import time:")]
     names = [line.rsplit("|", 1)[1].strip() for line in lines[1:]]
     assert "dpdesign.cli" in names
     assert _heavy(names) == []
+    assert [n for n in names if n.split(".")[0] == "numpy"] == []
+    assert "numpy" in _loaded_after("import numpy")  # the probe would see it
+
+
+def test_dir_of_the_package_is_its_public_names_and_subpackages():
+    """``dir(dpdesign)``: ``__all__`` and the subpackages and public modules on disk, no helper (Any, importlib, ...)."""
+    import dpdesign
+
+    on_disk = {p.stem for p in (ROOT / "dpdesign").iterdir()
+               if not p.name.startswith("_") and (p.suffix == ".py" or (p / "__init__.py").exists())}
+    assert set(dir(dpdesign)) == set(dpdesign.__all__) | on_disk
+    assert not {"Any", "TYPE_CHECKING", "annotations", "importlib"} & set(dir(dpdesign))
+    for name in on_disk:  # every name dir lists can be read
+        assert getattr(dpdesign, name).__name__ == f"dpdesign.{name}"
+
+
+def test_bench_choices_at_the_door_are_the_bench_constants():
+    """The command line's numpy-free copies of dpdesign.bench's METHODS and GRAPHS are the same tuples."""
+    from dpdesign import bench, cli
+
+    assert cli.BENCH_METHODS == bench.METHODS and cli.BENCH_GRAPHS == bench.GRAPHS
 
 
 # --------------------------------------------------------------------------- the layer contract
