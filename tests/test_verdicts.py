@@ -103,3 +103,21 @@ def test_defective_directed_design_passes_its_rate_check():
     c = report.consensus
     assert c.rate_holds and c.holds, report.report()
     assert c.empirical_rate > d.rate * 1.024 + 1e-3  # the transient the old allowance missed is really there
+
+
+def test_one_laplacian_decomposition_per_verify(monkeypatch):
+    """verify of an undirected design decomposes its Laplacian once (the accuracy's disagreement and its cost share it)."""
+    import dpdesign.model.agreement as agreement
+    from dpdesign.examples import example1
+
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    calls = []
+    real = agreement._laplacian_modes
+    monkeypatch.setattr(agreement, "_laplacian_modes", lambda net: calls.append(net) or real(net))
+    agreement._MODES.pop(d.network, None)
+    report = dp.verify(d, trials=10, steps=30, rng=0, audit_trials=0, search_agents=1)
+    assert report.accuracy is not None and dp.accuracy(d).disagreement_cost is not None
+    assert len(calls) == 1
+    lam, W = agreement._modes(d.network)
+    np.testing.assert_allclose(np.sort(lam), np.sort(np.linalg.eigvalsh(d.network.laplacian.toarray()))[1:], atol=1e-12)

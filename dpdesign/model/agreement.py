@@ -42,6 +42,7 @@ Theorem 2 (mean-square rate, full order) (consensus of the disagreement modes).
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -240,18 +241,34 @@ def agreement_offset(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.
 # --------------------------------------------------------------------------- disagreement
 
 
+#: The Laplacian modes of each network already decomposed (a frozen Network is hashed by identity; entries go with it).
+_MODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def _modes(network: Network) -> tuple[np.ndarray, np.ndarray]:
     """Laplacian eigenvalues l >= 2 and the squared entries of ``U' A_G`` (rows: modes, columns: agents).
 
     Undirected graphs only: the modes are orthogonal, so the disagreement splits over them.
+    One dense eigen-decomposition per network: the (read-only) result is kept with the
+    frozen network, so ``disagreement_ms`` and ``disagreement_cost`` of one verify share it.
     """
+    cached = _MODES.get(network)
+    if cached is None:
+        cached = _MODES[network] = _laplacian_modes(network)
+    return cached
+
+
+def _laplacian_modes(network: Network) -> tuple[np.ndarray, np.ndarray]:
     if network.N > DENSE_SPECTRUM_LIMIT:
         raise DpdesignInputError(explain("network", f"at most {DENSE_SPECTRUM_LIMIT} agents for the disagreement cost",
                                          f"N = {network.N}", "It needs the whole Laplacian eigen-decomposition; use a smaller graph."))
     lap = network.laplacian.toarray()
     lam, U = np.linalg.eigh(lap)
     W = (U.T @ network.adjacency.toarray()) ** 2
-    return lam[1:], W[1:]
+    lam, W = lam[1:], W[1:]
+    lam.setflags(write=False)
+    W.setflags(write=False)
+    return lam, W
 
 
 @dataclass(frozen=True, eq=False)

@@ -13,6 +13,7 @@ with intermittent observations", IEEE TAC 49(9), 2004, Theorems 1, 3 and 5.
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 
 from dpdesign.core.roots import bracketed_root
 from dpdesign.core.errors import (
@@ -63,20 +64,53 @@ def mare_residual(A, B, P, gamma: float) -> float:
 
 
 def _policy_step(A: np.ndarray, B: np.ndarray, F: np.ndarray, gamma: float) -> np.ndarray | None:
-    """Solve ``P = (1-g) A'PA + g (A-BF)'P(A-BF) + g F'F + I`` for fixed F, or None if unstable.
+    """Solve ``P = (1-g) A'PA + g (A-BF)'P(A-BF) + g F'F + I`` for fixed F, or None if the map is not stable.
 
     The MARE's right-hand side is the minimum over F of this linear map, so iterating
     F -> P -> F is Newton's method (Hewer's algorithm for gamma = 1).
+
+    Stability of ``T(X) = (1-g) A'XA + g Acl'X Acl`` (``rho(T) < 1``) is decided without the
+    eigenvalues of its n^2 x n^2 matrix:
+
+    * ``g = 1``: T is ``X -> Acl'X Acl``, whose eigenvalues are the products ``l_i l_j`` of
+      those of Acl, so ``rho(T) = rho(Acl)^2``: an n x n eigenvalue problem, and P is the
+      Stein equation's solution (Bartels-Stewart, O(n^3)).
+    * ``g < 1``: T is a positive map (a sum of congruences maps positive semidefinite X to
+      positive semidefinite T(X)), and ``Q = g F'F + I`` is positive definite.  If
+      ``rho(T) < 1`` the equation has the unique solution ``P = sum_k T^k(Q) >= Q > 0``.
+      Conversely, if ``P - T(P) = Q`` with ``P > 0``, then ``Q >= e P`` with
+      ``e = lambda_min(Q) / lambda_max(P) > 0``, so ``T(P) <= (1 - e) P`` and, T being
+      positive, ``0 <= T^k(P) <= (1 - e)^k P``; every symmetric X lies between
+      ``-||X|| P / lambda_min(P)`` and ``+||X|| P / lambda_min(P)``, hence
+      ``||T^k(X)|| <= c (1 - e)^k ||X||`` and ``rho(T) <= 1 - e < 1``.  So ``rho(T) < 1``
+      iff the linear equation is nonsingular and its solution is positive definite: the
+      solve is the certificate (no eigenvalues of T).  ``rho(T) >= g rho(Acl)^2`` (T is at
+      least its second congruence on the positive cone) rules out a gain cheaply first.
     """
     n = A.shape[0]
-    Acl = A - B @ F
-    T = (1 - gamma) * np.kron(A.T, A.T) + gamma * np.kron(Acl.T, Acl.T)
-    if spectral_radius(T) >= 1 - 1e-12:
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging gain: non-finite entries say "not stable"
+        Acl = A - B @ F
+        Q = gamma * F.T @ F + np.eye(n)
+    if not (np.all(np.isfinite(Acl)) and np.all(np.isfinite(Q))):
         return None
-    Q = gamma * F.T @ F + np.eye(n)
-    p = np.linalg.solve(np.eye(n * n) - T, Q.reshape(-1))
-    P = p.reshape(n, n)
-    return (P + P.T) / 2
+    if spectral_radius(Acl) >= np.sqrt((1 - 1e-12) / gamma):  # g rho(Acl)^2 >= 1, without squaring a huge radius
+        return None
+    if gamma == 1.0:
+        P = scipy.linalg.solve_discrete_lyapunov(Acl.T, Q)
+    else:
+        T = (1 - gamma) * np.kron(A.T, A.T) + gamma * np.kron(Acl.T, Acl.T)
+        try:
+            P = np.linalg.solve(np.eye(n * n) - T, Q.reshape(-1)).reshape(n, n)
+        except np.linalg.LinAlgError:
+            return None
+    P = (P + P.T) / 2
+    if not np.all(np.isfinite(P)):
+        return None
+    try:
+        np.linalg.cholesky(P)  # positive definite: the certificate that rho(T) < 1
+    except np.linalg.LinAlgError:
+        return None
+    return P
 
 
 def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
@@ -120,8 +154,10 @@ def solve_mare(A, B, gamma: float, *, max_iter: int = 20000,
 
     Notes
     -----
-    Fixed-point iteration from ``P = 0`` (monotone, Sinopoli et al. Theorem 1), switched
-    to Newton (policy) iteration as soon as the current gain makes the linear map stable.
+    Fixed-point iteration from ``P = I`` (monotone, Sinopoli et al. Theorem 1), switched
+    to Newton (policy) iteration as soon as the current gain makes the linear map stable; each Newton step certifies that stability by an n x n
+    spectral radius (``gamma = 1``) or by the positive definiteness of its own solution
+    (``gamma < 1``, proof in ``_policy_step``), never by the eigenvalues of the n^2 x n^2 map.
     """
     A, B = _check_pair(A, B)
     gamma = positive_finite("gamma", gamma)
@@ -179,7 +215,8 @@ def _iterate(A: np.ndarray, B: np.ndarray, gamma: float, max_iter: int, crit: fl
             Pn = _newton(A, B, P, gamma)
             if Pn is not None:
                 return Pn
-        P_next = _mare_map(A, B, P, gamma)
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence below gamma* is caught just below
+            P_next = _mare_map(A, B, P, gamma)
         if not np.all(np.isfinite(P_next)) or np.linalg.norm(P_next) > _DIVERGED:
             raise _below_critical(gamma, critical_gamma(A, B) if crit is None else crit)
         if np.linalg.norm(P_next - P) <= 1e-13 * np.linalg.norm(P_next):
@@ -293,10 +330,11 @@ def critical_gamma(A, B, *, general: bool = False) -> float:
     unstable = _unstable_moduli(A)
     if unstable.size == 0:
         return 0.0
-    lower = 1.0 - 1.0 / np.max(unstable) ** 2
+    # squares of inverses: the square of a huge modulus overflows (a RuntimeWarning), that of its inverse underflows to 0
+    lower = 1.0 - (1.0 / float(np.max(unstable))) ** 2
     n, r = B.shape
     if not general and r == 1:
-        return float(1.0 - 1.0 / np.prod(unstable) ** 2)
+        return float(1.0 - float(np.prod(1.0 / unstable)) ** 2)
     if not general and (unstable.size == 1 or (r == n and np.linalg.matrix_rank(B) == n)):
         return float(lower)
     program = critical_gamma_program(A, B)
