@@ -33,7 +33,6 @@ def test_detects_false_reduced_order_claim():
     assert r.lower > d.epsilon_i[0]
     assert r.lower <= r.pair_loss <= d.epsilon_i_tight[0] * (1 + 1e-9)
     assert r.replay_error < 1e-9  # the replayed observer is the simulator's
-    assert r.seconds < 60
 
 
 def test_half_split_selection_is_also_valid_and_detects():
@@ -120,7 +119,10 @@ def test_conditioned_replay_gives_the_whole_network_statistic():
 
 
 def test_large_network_audit_cost_does_not_grow_with_n():
-    """mode="auto" conditions above NETWORK_AGENTS: a 3000-agent audit of 40000 samples takes seconds."""
+    """mode="auto" conditions above NETWORK_AGENTS: a 3000-agent audit replays one agent against a fixed history.
+
+    Its time (seconds, independent of N) is measured in benchmarks/bench_verify_scale.py, not asserted here.
+    """
     from dpdesign.analysis.audit import NETWORK_AGENTS
 
     A, B, C = np.array([[1.2, 0.0], [0.0, 0.5]]), np.eye(2), np.array([[1.0, 0.0]])
@@ -128,4 +130,4 @@ def test_large_network_audit_cost_does_not_grow_with_n():
     assert d.network.N > NETWORK_AGENTS
     r = audit(d, rng=0)
     assert "fixed history" in r.conditioning and r.replay_error < 1e-9
-    assert 0 <= r.lower <= d.epsilon_i_tight[r.agent] * (1 + 1e-9) and r.seconds < 30
+    assert 0 <= r.lower <= d.epsilon_i_tight[r.agent] * (1 + 1e-9)

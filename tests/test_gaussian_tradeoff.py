@@ -1,7 +1,6 @@
 """Trade-offs and the tradeoff command under Gaussian noise and repeated runs."""
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -115,9 +114,21 @@ def test_gaussian_accuracy_tradeoff_is_the_rate_objective(ex):
         at.ratio("riccati")
 
 
-def test_gaussian_options_checked_before_any_design(ex, laplace_design):
+def _no_design(monkeypatch):
+    """Any design the sweeps or the command line start fails the test: the options must be refused before it."""
+    import dpdesign.design.api
+    import dpdesign.tradeoff
+
+    def design(*args, **kwargs):
+        raise AssertionError("a design started before the options were refused")
+
+    for module in (dpdesign.tradeoff, dpdesign.design.api):
+        monkeypatch.setattr(module, "design_gains", design)
+
+
+def test_gaussian_options_checked_before_any_design(ex, laplace_design, monkeypatch):
     args = (ex.A, ex.B, ex.C, ex.graph, [1.0])
-    t0 = time.perf_counter()
+    _no_design(monkeypatch)
     for sweep in (dp.rate_tradeoff, dp.accuracy_tradeoff):
         with pytest.raises(dp.DpdesignInputError, match="delta: expected None with noise='laplace'"):
             sweep(*args, delta=DELTA)
@@ -141,7 +152,6 @@ def test_gaussian_options_checked_before_any_design(ex, laplace_design):
         dp.amplitude_tradeoff(laplace_design, [1.0], delta=DELTA)  # a Laplace design: delta needs noise='gaussian'
     with pytest.raises(dp.DpdesignInputError, match="delta: expected a probability"):
         dp.amplitude_tradeoff(laplace_design, [1.0], noise="gaussian")
-    assert time.perf_counter() - t0 < 5
 
 
 def test_figures_name_the_mechanism():
@@ -200,10 +210,9 @@ def test_cli_runs_are_stated(tmp_path, capsys):
 @pytest.mark.parametrize("argv, option", [(["--delta", "1e-6"], "--delta"), (["--noise", "gaussian"], "--delta"),
                                           (["--noise", "gaussian", "--delta", "1e-6", "--methods", "auto,paper"], "--methods"),
                                           (["--noise", "gaussian", "--delta", "1e-6", "--accuracy", "--max-rate", "0.9"], "--max-rate")])
-def test_cli_gaussian_options_refused_before_the_work(argv, option, capsys):
-    t0 = time.perf_counter()
+def test_cli_gaussian_options_refused_before_the_work(argv, option, capsys, monkeypatch):
+    _no_design(monkeypatch)
     assert main(["tradeoff", *argv]) == 2
-    assert time.perf_counter() - t0 < 5
     err = capsys.readouterr().err
     assert option in err and "Traceback" not in err
 

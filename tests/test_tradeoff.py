@@ -1,7 +1,6 @@
 """Trade-offs: rate, amplitude and the three-way accuracy curve; executors; door checks."""
 
 import json
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -141,10 +140,22 @@ def test_methods_decays_count_checked_at_the_door():
             dp.amplitude_tradeoff(d, [1.0], decays=bad)
 
 
-def test_cli_bounds_the_budget_count(capsys):
-    t0 = time.perf_counter()
+def _no_work(monkeypatch):
+    """Make any design or trade-off sweep fail the test: a refusal at the door must come before the work."""
+    import dpdesign.design.api
+    import dpdesign.tradeoff
+
+    def work(*args, **kwargs):
+        raise AssertionError("the work started before the option was refused")
+
+    for module, name in ((dpdesign.tradeoff, "rate_tradeoff"), (dpdesign.tradeoff, "amplitude_tradeoff"),
+                         (dpdesign.tradeoff, "accuracy_tradeoff"), (dpdesign.design.api, "design_gains")):
+        monkeypatch.setattr(module, name, work)
+
+
+def test_cli_bounds_the_budget_count(capsys, monkeypatch):
+    _no_work(monkeypatch)
     assert main(["tradeoff", "--eps", "0.5:20:100000"]) == 2
-    assert time.perf_counter() - t0 < 5
     assert "--eps" in capsys.readouterr().err
     for bad in ("0.5", "2:1", "0.5:20:1", "a:b", "0.5:20:3:4", "0.5:inf"):
         assert main(["tradeoff", "--eps", bad]) == 2
@@ -156,11 +167,10 @@ def test_cli_methods_option(capsys):
     assert "--methods" in capsys.readouterr().err
 
 
-def test_cli_unwritable_outputs_fail_before_the_work(tmp_path, capsys):
+def test_cli_unwritable_outputs_fail_before_the_work(tmp_path, capsys, monkeypatch):
+    _no_work(monkeypatch)
     for option in ("--json", "--figure"):
-        t0 = time.perf_counter()
         assert main(["tradeoff", option, str(tmp_path / "missing" / "out.x")]) == 2
-        assert time.perf_counter() - t0 < 5
         assert option in capsys.readouterr().err
         assert main(["tradeoff", option, str(tmp_path)]) == 2  # a folder
         assert option in capsys.readouterr().err
