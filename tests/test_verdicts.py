@@ -121,3 +121,26 @@ def test_one_laplacian_decomposition_per_verify(monkeypatch):
     assert len(calls) == 1
     lam, W = agreement._modes(d.network)
     np.testing.assert_allclose(np.sort(lam), np.sort(np.linalg.eigvalsh(d.network.laplacian.toarray()))[1:], atol=1e-12)
+
+
+@pytest.mark.slow
+def test_false_alarm_rate_across_the_protocol_matrix():
+    """Certified designs of the matrix's fast slice (and the heavy-tailed reduced c = 50 case) at trials 10, 20, 40, 80,
+    two seeds each: every check's failures stay within what a 5% false-alarm rate allows (binomial 99.9% quantile)."""
+    from scipy import stats
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from benchmarks.bench_false_alarms import CHECKS, designs, verdicts
+
+    cases = designs()
+    assert len(cases) >= 10  # the floor: the matrix's slice is certified
+    fails = dict.fromkeys(CHECKS, 0)
+    count = 0
+    for trials in (10, 20, 40, 80):
+        for _, d in cases:
+            for seed in (100, 101):
+                for check, failed in verdicts(d, trials, seed, 0).items():
+                    fails[check] += failed
+                count += 1
+    allowed = int(stats.binom.ppf(0.999, count, ACCURACY_FALSE_ALARM))
+    assert all(v <= allowed for v in fails.values()), (fails, count, allowed)
