@@ -6,7 +6,8 @@
    6-regular graph), 50 trials x 100 steps: simulated variates per second over
    ``Generator.laplace`` variates per second (goal: at least 1.5), with the paper's gains
    (K drives one input from one coordinate) and with a dense K (every input driven from
-   every coordinate: the general case of the block-product loop).
+   every coordinate: the general case of the block-product loop), and with the gains of
+   ``design_gains`` (method auto, eps* = 5, c = 1.2).
 
 Each comparison alternates the two timed calls, ``repeat`` times, and reports the ratio of
 their medians: on a shared machine the load moves between calls, and alternating spreads
@@ -51,8 +52,9 @@ def main() -> None:
     dense_K = np.array([[0.18, 0.01], [0.01, 0.1]])  # agrees on [1.5, 10.5] too; reads both coordinates
     steps, trials, N, n = 100, 50, 2000, 2
     variates = steps * trials * N * n
-    for label, K in (("paper's K", ex.K), ("dense K", dense_K)):
-        d = dp.analyze(ex.A, ex.B, ex.C, G, K=K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
+    auto = dp.design_gains(ex.A, ex.B, ex.C, G, 5.0, c=1.2, m=ex.m, alpha=ex.alpha)  # its K: diagonal plus 1e-20 residue
+    for label, K in (("paper's K", ex.K), ("dense K", dense_K), ("design_gains auto K", None)):
+        d = auto if K is None else dp.analyze(ex.A, ex.B, ex.C, G, K=K, L=ex.L, g=0.92, c=1.2, m=ex.m, alpha=ex.alpha)
         simulate(d, steps=2, trials=trials, rng=1, record="stats")  # first-call costs out of the timing
         raw, sim = medians(lambda: gen.laplace(0.0, 1.0, size=variates),
                            lambda d=d: simulate(d, steps=steps, trials=trials, rng=1, record="stats"), 7)

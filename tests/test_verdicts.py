@@ -144,3 +144,19 @@ def test_false_alarm_rate_across_the_protocol_matrix():
                 count += 1
     allowed = int(stats.binom.ppf(0.999, count, ACCURACY_FALSE_ALARM))
     assert all(v <= allowed for v in fails.values()), (fails, count, allowed)
+
+
+def test_rounding_residue_in_a_gain_is_no_structure():
+    """A gain with entries of 1e-20 beside 0.2 has the block structure of its clean twin (the paper's one-row K)."""
+    from dpdesign.examples import example1
+    from dpdesign.model.protocol import protocol_matrices, step_blocks
+
+    ex = example1()
+    clean = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    residue = np.asarray(ex.K, float) + np.where(np.asarray(ex.K) == 0, 3e-18 * np.max(np.abs(ex.K)) / 0.3, 0.0)
+    noisy = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=residue, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha)
+    a, b = step_blocks(protocol_matrices(clean)), step_blocks(protocol_matrices(noisy))
+    assert (a.r, a.read.tolist()) == (b.r, b.read.tolist()) == (1, [0])
+    sa = dp.simulate(clean, steps=20, trials=6, rng=3, record="stats")
+    sb = dp.simulate(noisy, steps=20, trials=6, rng=3, record="stats")
+    np.testing.assert_allclose(sb.consensus_ms, sa.consensus_ms, rtol=1e-12)

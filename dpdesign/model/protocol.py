@@ -36,7 +36,7 @@ import numpy as np
 from dpdesign.model.system import ReducedCoordinates, System
 
 __all__ = ["ProtocolMatrices", "protocol_matrices", "protocol_pair", "back_map", "estimate", "control", "observer_step",
-           "matmul_rows", "StepBlocks", "step_blocks", "matmul_rows_into"]
+           "matmul_rows", "StepBlocks", "step_blocks", "matmul_rows_into", "structural_gain", "NEGLIGIBLE_GAIN"]
 
 # Rows per BLAS call in matmul_rows, per entry of the small matrix.
 _BLOCK_ENTRIES = 262_144
@@ -231,11 +231,35 @@ def _coupling_maps(P: ProtocolMatrices) -> tuple[np.ndarray, np.ndarray]:
     An input whose row of K is zero is exactly zero (``0 * c = 0``), so dropping it changes no bit.
     """
     n = P.A.shape[0]
+    K = structural_gain(P.K)
     # K = 0 keeps one (zero) input, so the coupling has a column
-    driven = np.flatnonzero(np.any(P.K != 0, axis=1)) if np.any(P.K != 0) else np.arange(1)
+    driven = np.flatnonzero(np.any(K != 0, axis=1)) if np.any(K != 0) else np.arange(1)
     if driven.size < n:
-        return np.ascontiguousarray(P.K[driven].T), np.ascontiguousarray(P.B[:, driven].T)
-    return np.eye(n), P.K.T @ P.B.T
+        return np.ascontiguousarray(K[driven].T), np.ascontiguousarray(P.B[:, driven].T)
+    return np.eye(n), K.T @ P.B.T
+
+
+#: Entries of a gain at most this fraction of its largest are structural zeros for the block-product loop.
+NEGLIGIBLE_GAIN = float(np.finfo(float).eps)
+
+
+def structural_gain(K: np.ndarray) -> np.ndarray:
+    """K with the entries at most ``NEGLIGIBLE_GAIN max|K|`` set to zero: the structure the simulator exploits.
+
+    A designed gain carries rounding residue (entries of 1e-20 beside 0.2 from the solver's
+    arithmetic) where the design is structurally zero.  Such an entry changes ``u = K x`` by at
+    most ``eps max|K| ||x||_1``, the size of the rounding of that product itself, so dropping it
+    keeps the simulation equal to the per-equation loop to rounding, while the coupling reads
+    fewer coordinates and inputs.
+
+    Examples
+    --------
+    >>> structural_gain(np.array([[0.2, -1e-20], [0.0, 0.05]])).tolist()
+    [[0.2, 0.0], [0.0, 0.05]]
+    """
+    K = np.asarray(K, dtype=float)
+    top = float(np.max(np.abs(K))) if K.size else 0.0
+    return np.where(np.abs(K) <= NEGLIGIBLE_GAIN * top, 0.0, K)
 
 
 def step_blocks(P: ProtocolMatrices, width: int | None = None) -> StepBlocks:
