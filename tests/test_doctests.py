@@ -4,19 +4,33 @@ from __future__ import annotations
 
 import doctest
 import importlib
+import importlib.util
 import pkgutil
+from pathlib import Path
 
 import pytest
 
 import dpdesign
 
-MODULES = sorted(m.name for m in pkgutil.walk_packages(dpdesign.__path__, "dpdesign.") if not m.name.endswith("__main__"))
+ALL_MODULES = sorted(m.name for m in pkgutil.walk_packages(dpdesign.__path__, "dpdesign.") if not m.name.endswith("__main__"))
+
+
+def _source(name: str) -> str:
+    """A module's source text, read from its file without importing it."""
+    spec = importlib.util.find_spec(name)
+    return Path(spec.origin).read_text(encoding="utf-8")
+
+
+#: Only the modules whose docstrings hold examples: a parametrisation that runs none would pass whatever the code does.
+MODULES = [name for name in ALL_MODULES if ">>> " in _source(name)]
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples_run(name):
+    """Every example of the module runs and gives its printed output; at least one runs (so the test can fail)."""
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, report=False)
+    assert result.attempted > 0, f"{name} has '>>> ' in its source but doctest found no example in its docstrings"
     assert result.failed == 0, f"{result.failed} of {result.attempted} doctest examples in {name} fail"
 
 
