@@ -199,15 +199,17 @@ def _load_system(args: argparse.Namespace):
 
         fix = "Write it with numpy.savez(path, A=A, B=B, C=C, adjacency=W)"
         try:
-            data = np.load(args.system, allow_pickle=False)
-            if not hasattr(data, "files"):  # a bare .npy array
-                raise DpdesignInputError(explain("--system", "an .npz archive (numpy.savez)", "a single array (.npy)", f"{fix}."))
-            with data:
-                missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
-                if missing:
-                    raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
-                                                     f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
-                arrays = [np.array(data[k]) for k in ("A", "B", "C", "adjacency")]
+            # our own handle: numpy leaves the file open (a ResourceWarning) when a truncated archive fails to parse
+            with open(args.system, "rb") as handle:
+                data = np.load(handle, allow_pickle=False)
+                if not hasattr(data, "files"):  # a bare .npy array
+                    raise DpdesignInputError(explain("--system", "an .npz archive (numpy.savez)", "a single array (.npy)", f"{fix}."))
+                with data:
+                    missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
+                    if missing:
+                        raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
+                                                         f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
+                    arrays = [np.array(data[k]) for k in ("A", "B", "C", "adjacency")]
         except DpdesignInputError:
             raise
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
