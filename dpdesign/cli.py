@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 
 from dpdesign.core.errors import DpdesignError, DpdesignInputError, explain
@@ -272,15 +274,17 @@ def _load_system(args: argparse.Namespace):
 
         fix = "Write it with numpy.savez(path, A=A, B=B, C=C, adjacency=W)"
         try:
-            data = np.load(args.system, allow_pickle=False)
-            if not hasattr(data, "files"):  # a bare .npy array
-                raise DpdesignInputError(explain("--system", "an .npz archive (numpy.savez)", "a single array (.npy)", f"{fix}."))
-            with data:
-                missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
-                if missing:
-                    raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
-                                                     f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
-                arrays = [np.array(data[k]) for k in ("A", "B", "C", "adjacency")]
+            # our own handle: numpy leaves the file open (a ResourceWarning) when a truncated archive fails to parse
+            with open(args.system, "rb") as handle:
+                data = np.load(handle, allow_pickle=False)
+                if not hasattr(data, "files"):  # a bare .npy array
+                    raise DpdesignInputError(explain("--system", "an .npz archive (numpy.savez)", "a single array (.npy)", f"{fix}."))
+                with data:
+                    missing = [k for k in ("A", "B", "C", "adjacency") if k not in data]
+                    if missing:
+                        raise DpdesignInputError(explain("--system", "arrays A, B, C and adjacency in the .npz file",
+                                                         f"missing {missing} (found {sorted(data.files)})", "Add them with numpy.savez."))
+                    arrays = [np.array(data[k]) for k in ("A", "B", "C", "adjacency")]
         except DpdesignInputError:
             raise
         except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
@@ -564,6 +568,89 @@ def _add_compare_parser(sub) -> None:
     cp.set_defaults(func=_compare)
 
 
+BENCH_METHODS = ("auto", "paper", "riccati", "lmi")
+BENCH_GRAPHS = ("erdos-renyi", "watts-strogatz", "random-regular", "ring")
+
+
+def _number(kind: type, low: float, *, strict: bool, high: float | None = None, what: str = ""):
+    """An argparse type: a number of ``kind`` above ``low`` (and below ``high``); argparse names the option."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what or kind.__name__}; found {text!r}") from None
+        if not math.isfinite(value) or (value <= low if strict else value < low) or (high is not None and value >= high):
+            raise argparse.ArgumentTypeError(f"expected {what}; found {text!r}")
+        return value
+
+    return parse
+
+
+def _range_of(kind: type, low: float, what: str):
+    """An argparse type for LO:HI with low <= LO <= HI."""
+    def parse(text: str):
+        lo, _, hi = text.partition(":")
+        try:
+            pair = (kind(lo), kind(hi or lo))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected LO:HI with {what}; found {text!r}") from None
+        if not (math.isfinite(pair[0]) and math.isfinite(pair[1])) or pair[0] < low or pair[0] > pair[1] or (kind is float and pair[0] <= 0):
+            raise argparse.ArgumentTypeError(f"expected LO:HI with {what} and LO <= HI; found {text!r}")
+        return pair
+
+    return parse
+
+
+def _bench_methods(text: str) -> list[str]:
+    methods = [m.strip() for m in text.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in BENCH_METHODS]
+    if not methods or unknown:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(BENCH_METHODS)}; found {unknown or text!r}")
+    return list(dict.fromkeys(methods))
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from dpdesign.bench import bench_command
+
+    return bench_command(args)
+
+
+def _bench_parser(sub) -> None:
+    """``dpdesign bench`` (its handler, in dpdesign.bench, is imported only when it runs)."""
+    p = sub.add_parser("bench", help="design random systems with several methods and summarise",
+                       description="Generate random systems and graphs, design each with every method, verify a sample, report.",
+                       epilog="Defaults: eps* = 5, c = 10, m = 1, alpha = 0.5, the recipe of the recorded benchmarks (so that a "
+                              "run compares with them).  c is larger than the Python API's design_gains(..., c=1.0) because the "
+                              "random systems have modes up to radius 1.15: with c = 1, auto designs 9 of --systems 10 --seed 0 "
+                              "(one budget out of reach), with c = 10 all 10.")
+    p.add_argument("--systems", type=_number(int, 1, strict=False, what="an integer >= 1"), default=20, help="number of random systems (default 20)")
+    p.add_argument("--seed", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, help="seed; results are reproducible from it")
+    p.add_argument("--n", type=_range_of(int, 1, "integers >= 1"), default=(2, 5),
+                   help="state dimension range LO:HI (default 2:5); inputs and outputs are drawn in 1..n-1")
+    p.add_argument("--radius", type=_range_of(float, 0, "numbers > 0"), default=(0.9, 1.15), help="spectral radius range of A (default 0.9:1.15)")
+    p.add_argument("--agents", type=_range_of(int, 5, "integers >= 5"), default=(8, 30), help="number of agents range LO:HI (default 8:30)")
+    p.add_argument("--graph", choices=BENCH_GRAPHS, default="erdos-renyi", help="random graph family (default erdos-renyi)")
+    p.add_argument("--observer", choices=("full", "reduced"), default="full", help="observer order (default full)")
+    p.add_argument("--eps-star", type=_number(float, 0, strict=True, what="a number > 0"), default=5.0, help="privacy budget (default 5)")
+    p.add_argument("--c", type=_number(float, 0, strict=True, what="a number > 0"), default=10.0, help="noise amplitude c_i (default 10)")
+    p.add_argument("--m", type=_number(float, 0, strict=True, what="a number > 0"), default=1.0, help="neighbouring amplitude m (default 1)")
+    p.add_argument("--alpha", type=_number(float, 0, strict=True, high=1, what="a number in (0, 1)"), default=0.5,
+                   help="output envelope decay alpha in (0, 1) (default 0.5)")
+    p.add_argument("--methods", type=_bench_methods, default=["auto", "paper"],
+                   help="comma-separated methods: auto, paper, riccati, lmi (default auto,paper)")
+    p.add_argument("--verify", type=_number(int, 0, strict=False, what="an integer >= 0"), default=0, metavar="TRIALS",
+                   help="verify each certified design with TRIALS Monte Carlo runs (default 0: off)")
+    workers = p.add_mutually_exclusive_group()
+    cpus = os.cpu_count() or 1
+    workers.add_argument("--jobs", type=_number(int, 1, strict=False, high=cpus + 1, what=f"an integer in 1..{cpus} (the CPU count)"),
+                         default=1, help=f"local worker processes, at most the CPU count ({cpus} here; default 1)")
+    workers.add_argument("--scheduler", metavar="ADDRESS", help='run on a Dask cluster: the address of a running scheduler (pip install "dpdesign[dask]")')
+    p.add_argument("--json", metavar="FILE", help="write records and summary as JSON")
+    p.add_argument("--csv", metavar="FILE", help="write records as CSV")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_bench)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dpdesign", description="Observer-based differentially private consensus design.")
     parser.add_argument("--version", action="version", version=f"dpdesign {__version__}")
@@ -636,9 +723,7 @@ def build_parser() -> argparse.ArgumentParser:
     fl.set_defaults(func=_fleet)
     _add_agent_parser(sub)
     _add_compare_parser(sub)
-    from dpdesign.bench import add_bench_parser
-
-    add_bench_parser(sub)
+    _bench_parser(sub)
     return parser
 
 
