@@ -117,7 +117,7 @@ __all__ = [
 
 
 #: The subpackages and public modules ``dir(dpdesign)`` lists beside ``__all__`` (imported on first use).
-_SUBMODULES = ("analysis", "bench", "budget", "cli", "core", "design", "examples", "model", "plots", "privacy", "runtime",
+_SUBMODULES = ("analysis", "baselines", "bench", "budget", "cli", "core", "design", "examples", "model", "plots", "privacy", "runtime",
                "synthesis", "tradeoff")
 
 

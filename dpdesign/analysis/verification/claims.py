@@ -171,7 +171,7 @@ def jordan_chain_radii(design) -> list[float]:
     net = design.network
     if isinstance(net, SwitchingNetwork) or not net.directed or net.N > JORDAN_LIMIT:
         return []
-    run = protocol_matrices(design)
+    run = design.protocol
     G = run.B @ run.K
     radii: list[float] = []
     for lam, size in _jordan_sizes(net.laplacian.toarray()):
