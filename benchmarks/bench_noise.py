@@ -1,4 +1,4 @@
-"""The simulator's Laplace sampler against numpy's ``Generator.laplace``, in one run.
+"""The simulator's Laplace and Gaussian samplers against numpy's ``Generator.laplace`` / ``Generator.normal``, in one run.
 
 1. The sampler alone: ``10^7`` standard Laplace variates (exponential and sign byte) against
    ``Generator.laplace`` of the same count.
@@ -7,6 +7,10 @@
    ``Generator.laplace`` variates per second (goal: at least 1.5), with the paper's gains
    (K drives one input from one coordinate) and with a dense K (every input driven from
    every coordinate: the general case of the block-product loop).
+3. The Gaussian sampler alone (``Generator.standard_normal`` on the block streams) against
+   ``Generator.normal`` of the same count, and ``simulate(record="stats")`` of a Gaussian design
+   of ``method="auto"`` (``design_gains(..., noise="gaussian")``) on the same 2,000 agents against
+   ``Generator.normal`` of the same number of variates (goal: at least 1.0).
 
 Each comparison alternates the two timed calls, ``repeat`` times, and reports the ratio of
 their medians: on a shared machine the load moves between calls, and alternating spreads
@@ -22,6 +26,7 @@ import numpy as np
 
 import dpdesign as dp
 from dpdesign.analysis.simulation import simulate
+from dpdesign.analysis.simulation.gaussian_noise import normal_from_streams
 from dpdesign.analysis.simulation.noise import laplace_from_streams
 from dpdesign.examples import example1
 
@@ -59,6 +64,23 @@ def main() -> None:
         print(f"simulate ({label}), 2,000 agents x {trials} trials x {steps} steps ({variates:,} variates): "
               f"Generator.laplace {raw:.3f} s, simulate {sim:.3f} s, "
               f"ratio simulate / Generator.laplace (variates per second, medians of 7) {raw / sim:.2f}")
+    _gaussian(gen, ex, G, steps, trials)
+
+
+def _gaussian(gen: np.random.Generator, ex, G, steps: int, trials: int) -> None:
+    """Section 3: the Gaussian sampler alone, then simulate of a Gaussian auto design, against Generator.normal."""
+    count = 10**7
+    numpy_s, ours_s = medians(lambda: gen.normal(0.0, 1.0, size=count), lambda: normal_from_streams(1, count), 5)
+    print(f"Gaussian sampler alone, {count:,} variates: Generator.normal {numpy_s:.3f} s, dpdesign {ours_s:.3f} s, "
+          f"ratio {numpy_s / ours_s:.2f}")
+    d = dp.design_gains(ex.A, ex.B, ex.C, G, 5.0, m=ex.m, alpha=ex.alpha, noise="gaussian", delta=1e-6)
+    variates = steps * trials * G.number_of_nodes() * ex.A.shape[0]
+    simulate(d, steps=2, trials=trials, rng=1, record="stats")
+    raw, sim = medians(lambda: gen.normal(0.0, 1.0, size=variates),
+                       lambda: simulate(d, steps=steps, trials=trials, rng=1, record="stats"), 7)
+    print(f"simulate (Gaussian auto design), 2,000 agents x {trials} trials x {steps} steps ({variates:,} variates): "
+          f"Generator.normal {raw:.3f} s, simulate {sim:.3f} s, "
+          f"ratio simulate / Generator.normal (variates per second, medians of 7) {raw / sim:.2f}")
 
 
 if __name__ == "__main__":

@@ -467,3 +467,16 @@ def test_the_notes_of_an_auto_gaussian_design_say_what_was_searched_and_what_won
     np.testing.assert_allclose([float(x) for x in chosen.group(2).split(",")], np.ravel(d.L), atol=5e-5)
     assert float(chosen.group(3)) == pytest.approx(d.rate, abs=5e-5)
     assert float(chosen.group(4)) == pytest.approx(float(np.max(d.g)), abs=5e-5)
+
+
+@pytest.mark.parametrize("record", ["all", "stats"])
+def test_a_gaussian_simulation_is_bit_identical_in_one_chunk_or_two(record):
+    ex = example1()
+    d = dp.analyze(ex.A, ex.B, ex.C, ex.graph, K=ex.K, L=ex.L, g=ex.g, c=ex.c, m=ex.m, alpha=ex.alpha,
+                   noise="gaussian", delta=1e-6)
+    one = dp.simulate(d, steps=12, trials=9, rng=5, record=record, chunks=1)
+    two = dp.simulate(d, steps=12, trials=9, rng=5, record=record, chunks=2)
+    assert two.chunks == 2
+    for field in ("consensus_trials", "observer_trials", "consensus_ms", "observer_ms", "consensus_final", "x", "xhat", "theta"):
+        a, b = getattr(one, field), getattr(two, field)
+        assert (a is None and b is None) or np.array_equal(a, b), field

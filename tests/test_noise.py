@@ -60,3 +60,52 @@ def test_joined_sign_words_are_the_per_block_sign_bytes(N, n, trials):
     per_block._joined = False
     for _ in range(3):
         assert np.array_equal(joined.next(), per_block.next())
+
+
+# --------------------------------------------------------------------------- Gaussian noise
+
+
+def test_gaussian_sampler_is_standard_normal_on_a_million_variates():
+    from dpdesign.analysis.simulation.gaussian_noise import normal_from_streams
+
+    x = normal_from_streams(12345, 10**6)
+    assert stats.kstest(x, stats.norm.cdf).pvalue > 1e-3
+    assert abs(np.mean(x)) < 5 / np.sqrt(x.size) and abs(np.var(x) - 1.0) < 5 * np.sqrt(2.0 / x.size)
+
+
+def test_gaussian_stream_variates_are_normal_and_independent_across_agents_and_steps():
+    from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
+
+    s = GaussianNoiseStream(7, 50, 2, 5000, 0, 5000)
+    a, b = s.next(), s.next()
+    assert stats.kstest(a.ravel(), stats.norm.cdf).pvalue > 1e-3
+    assert abs(np.corrcoef(a[0].ravel(), a[1].ravel())[0, 1]) < 5 / np.sqrt(a[0].size)
+    assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 5 / np.sqrt(a.size)
+
+
+@pytest.mark.parametrize("N, n, trials", [(3, 2, 5000), (700, 3, 40), (5000, 1, 7)])
+def test_a_gaussian_chunk_draws_exactly_its_trials_of_the_whole_run(N, n, trials):
+    from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
+
+    b = block_trials(N, n, trials)
+    whole = GaussianNoiseStream(3, N, n, trials, 0, trials)
+    ref = [whole.next() for _ in range(3)]
+    cuts = sorted({0, trials, 1, b, b - 1, b + 1, trials - 1, trials // 2} & set(range(trials + 1)))
+    for t0, t1 in itertools.pairwise(cuts):
+        part = GaussianNoiseStream(3, N, n, trials, t0, t1)
+        for k in range(3):
+            assert np.array_equal(part.next(), ref[k][:, t0:t1]), (t0, t1, k)
+
+
+def test_gaussian_streams_are_the_laplace_block_streams():
+    # block j of both mechanisms is the same PCG64 stream: its first normals are standard_normal of that seed
+    from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
+    from dpdesign.analysis.simulation.noise import block_stream
+
+    N, n, trials = 700, 3, 40
+    b = block_trials(N, n, trials)
+    first = GaussianNoiseStream(11, N, n, trials, 0, trials).next_trials()
+    for j in range(-(-trials // b)):
+        width = min(b, trials - j * b)
+        expect = block_stream(11, j).standard_normal((width, N, n))
+        assert np.array_equal(first[j * b : j * b + width], expect)

@@ -1,50 +1,63 @@
-"""The simulator's Gaussian noise, for designs with ``noise="gaussian"``: the same stream layout as the Laplace noise.
+"""The simulator's Gaussian noise, for designs with ``noise="gaussian"``: the block streams of the Laplace noise.
 
-The variate of (step k, trial t, agent i, coordinate d) sits at the same position of one
-PCG64 stream as in :mod:`dpdesign.analysis.simulation.noise` and uses exactly one uniform
-double, turned into a standard normal variate by the inverse CDF on the symmetric grid
-``(j + 1/2) 2^-53`` (never 0 or 1, so every variate is finite): runs are bit-identical
-whatever the chunking and the executor, as for Laplace noise.
+Sampler.  A standard normal variate comes from numpy's ziggurat
+(``Generator.standard_normal``, an exact method: its rejections and tails make the output
+exactly normal up to the rounding of doubles), drawn straight into the simulator's buffer.
+It replaced one uniform double through the inverse CDF (``ndtri``), about three times
+slower per variate; for the same ``rng`` the noise, hence every trajectory of a Gaussian
+design, differs from before.
+
+Streams.  Exactly the layout of :mod:`dpdesign.analysis.simulation.noise`: the trials of a
+run are cut into blocks of :func:`~dpdesign.analysis.simulation.noise.block_trials`
+trials, block ``j`` draws from its own PCG64 stream ``SeedSequence(entropy,
+spawn_key=(j,))``, step after step, the ``N * b * n`` normals of that step laid out
+(trial, agent, coordinate).  A chunk opens only the blocks that cover its trials and
+draws a block cut by its edge whole, so the result is bit-identical whatever the chunking
+and the executor (for a given numpy version; numpy does not promise the ziggurat's
+stream across versions).
+
+References
+----------
+Zong et al., eq. (3) (the noise ``eta_i(k)``, here normal of standard deviation ``c_i g_i^k``).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ndtri
 
-__all__ = ["GaussianNoiseStream", "normal_in_place"]
+from dpdesign.analysis.simulation.noise import BlockLayout, block_stream
 
-#: 2^-54: shifts the uniforms j 2^-53 onto the grid (j + 1/2) 2^-53, symmetric about 1/2.
-_HALF_STEP = 2.0**-54
-
-
-def normal_in_place(u: np.ndarray) -> np.ndarray:
-    """Standard normal variates from uniforms ``u = j 2^-53`` (one each, never rejected)."""
-    u += _HALF_STEP
-    return ndtri(u, out=u)
+__all__ = ["GaussianNoiseStream", "normal_from_streams"]
 
 
 class GaussianNoiseStream:
-    """The standard normal variates of trials [t0, t1) of a run, one step at a time (the layout of ``NoiseStream``)."""
+    """The standard normal variates of trials [t0, t1) of a run, one step at a time (the blocks of ``NoiseStream``)."""
 
     def __init__(self, entropy: int, N: int, n: int, trials: int, t0: int, t1: int):
-        self._bits = np.random.PCG64(np.random.SeedSequence(entropy))
-        self._gen = np.random.Generator(self._bits)
+        self._layout = BlockLayout(entropy, N, n, trials, t0, t1)
         self._shape = (t1 - t0, N, n)
-        self._skip = (trials - (t1 - t0)) * N * n
-        if t0:
-            self._bits.advance(t0 * N * n)
+        self._scratch = {width: np.empty((width, N, n)) for width in self._layout.cut_widths()}
 
     def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
         """Standard normal variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
 
         ``out``: an optional C-ordered float array of that shape to draw into (and return).
         """
-        drawn = normal_in_place(self._gen.random(self._shape, out=out))
-        if self._skip:
-            self._bits.advance(self._skip)
-        return drawn
+        out = np.empty(self._shape) if out is None else out
+        for block in self._layout.blocks:
+            if block.whole:  # trial-major slices of a whole block are contiguous: drawn in place
+                block.gen.standard_normal(out=out[block.out_lo : block.out_hi])
+            else:  # cut by the chunk's edge: drawn whole, so the block's stream stays in step
+                buf = self._scratch[block.width]
+                block.gen.standard_normal(out=buf)
+                out[block.out_lo : block.out_hi] = buf[block.lo : block.hi]
+        return out
 
     def next(self) -> np.ndarray:
         """Standard normal variates of the next step, laid out (N, t1 - t0, n) (C order)."""
         return np.ascontiguousarray(self.next_trials().transpose(1, 0, 2))
+
+
+def normal_from_streams(entropy: int, size: int) -> np.ndarray:
+    """``size`` standard normal variates of one block stream (``entropy``, block 0): the sampler alone."""
+    return block_stream(entropy, 0).standard_normal(size)

@@ -31,9 +31,11 @@ Zong et al., eq. (3) (the Laplace noise ``eta_i(k)`` of scale ``c_i g_i^k``).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["NoiseStream", "block_trials", "laplace_from_streams"]
+__all__ = ["Block", "BlockLayout", "NoiseStream", "block_stream", "block_trials", "laplace_from_streams"]
 
 # Variates per block and step: large enough that the per-call overhead of numpy is a few
 # percent of the sampling, small enough that a chunk edge inside a block wastes little.
@@ -45,8 +47,42 @@ def block_trials(N: int, n: int, trials: int) -> int:
     return int(min(trials, max(1, -(-_BLOCK_VARIATES // (N * n)))))
 
 
-def _block_stream(entropy: int, j: int) -> np.random.Generator:
+def block_stream(entropy: int, j: int) -> np.random.Generator:
+    """The PCG64 generator of block ``j`` of a run: ``SeedSequence(entropy, spawn_key=(j,))``."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(entropy, spawn_key=(j,))))
+
+
+@dataclass
+class Block:
+    """One noise block a chunk opens: its stream, its width, its trials [lo, hi) in the block, where they land [out_lo, out_hi)."""
+
+    gen: np.random.Generator
+    width: int
+    lo: int
+    hi: int
+    out_lo: int
+    out_hi: int
+
+    @property
+    def whole(self) -> bool:
+        """True if the chunk keeps every trial of the block."""
+        return self.hi - self.lo == self.width
+
+
+class BlockLayout:
+    """The blocks that cover trials [t0, t1) of a run (shared by the Laplace and the Gaussian streams)."""
+
+    def __init__(self, entropy: int, N: int, n: int, trials: int, t0: int, t1: int):
+        b = block_trials(N, n, trials)
+        self.blocks: list[Block] = []
+        for j in range(t0 // b, max(t0, t1 - 1) // b + 1):
+            lo, hi = j * b, min((j + 1) * b, trials)
+            a, c = max(lo, t0), min(hi, t1)
+            self.blocks.append(Block(block_stream(entropy, j), hi - lo, a - lo, c - lo, a - t0, c - t0))
+
+    def cut_widths(self) -> set[int]:
+        """Widths of the blocks the chunk's edges cut (each needs a scratch buffer of its width)."""
+        return {blk.width for blk in self.blocks if not blk.whole}
 
 
 def _draw(gen: np.random.Generator, out: np.ndarray, signs: np.ndarray) -> None:
@@ -60,14 +96,10 @@ class NoiseStream:
     """The standard Laplace variates of trials [t0, t1) of a run, one step at a time."""
 
     def __init__(self, entropy: int, N: int, n: int, trials: int, t0: int, t1: int):
-        b = block_trials(N, n, trials)
         self._shape = (t1 - t0, N, n)
         # per block: its stream, its width, its trials [a, c) within the block, and where they land
-        self._blocks = []
-        for j in range(t0 // b, max(t0, t1 - 1) // b + 1):
-            lo, hi = j * b, min((j + 1) * b, trials)
-            a, c = max(lo, t0), min(hi, t1)
-            self._blocks.append((_block_stream(entropy, j), hi - lo, a - lo, c - lo, a - t0, c - t0))
+        self._blocks = [(blk.gen, blk.width, blk.lo, blk.hi, blk.out_lo, blk.out_hi)
+                        for blk in BlockLayout(entropy, N, n, trials, t0, t1).blocks]
         # a block cut by the chunk's edge is drawn whole into scratch (its stream must stay in step)
         self._scratch = {blk[1]: (np.empty((blk[1], N, n)), np.empty((blk[1], N, n), np.int8))
                          for blk in self._blocks if blk[3] - blk[2] < blk[1]}
@@ -120,5 +152,5 @@ def laplace_from_streams(entropy: int, size: int) -> np.ndarray:
     """``size`` standard Laplace variates of one block stream (``entropy``, block 0): the sampler alone."""
     out = np.empty(size)
     signs = np.empty(size, np.int8)
-    _draw(_block_stream(entropy, 0), out, signs)
+    _draw(block_stream(entropy, 0), out, signs)
     return np.copysign(out, signs, out=out)
