@@ -54,6 +54,13 @@ with every ``a_{t,j}``, and is pruned when ``||S||_2 + r^d W_(J-d) <= incumbent`
 few sizes and bound the others by ``W_k <= W_a + r^a W_(k-a)``; a search that runs out of
 nodes returns its largest open bound, still sound.
 
+**Slow fade.**  ``1 / (1 - r^J)`` grows without limit as ``r = alpha / g -> 1``, where a
+c-free design puts g (the fastest rate the gains allow, just above alpha).  The l2-gain
+bound of :mod:`dpdesign.privacy.gaussian_gain` (a verified storage function of the scaled
+response: ``mu^2 <= Omega_J^2 + gamma^2 r^(2J) / (1 - r^2)``, proved there) does not; both
+bounds are sound, and :func:`gaussian_bound` returns the least of the two, for every pair
+and for the all-interior pairs of the onset.
+
 References
 ----------
 B. Balle and Y.-X. Wang, "Improving the Gaussian mechanism for differential privacy:
@@ -71,6 +78,8 @@ from scipy.special import log_ndtr, ndtri
 
 from dpdesign.core.errors import DpdesignInputError, explain
 from dpdesign.core.roots import bracketed_root
+from dpdesign.privacy.gaussian_gain import gain_bound
+from dpdesign.privacy.gram_search import branch_and_bound
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.neighbouring import Neighbouring
 from dpdesign.privacy.triangle import check_domain, triangle_parts
@@ -93,10 +102,6 @@ _J_MAX = 60
 _H_TOL = 1e-7
 #: Memory cap of the response vectors, in doubles.
 _VEC_DOUBLES = 1 << 23
-#: Node budget of one branch and bound, children expanded per batch, pruning slack.
-_NODE_BUDGET = 60_000
-_BATCH = 512
-_PRUNE = 1e-12
 #: Relative accuracy of the epsilon and mu roots (the returned end is on the safe side).
 _XTOL = 1e-12
 
@@ -191,7 +196,7 @@ def gaussian_mu(eps: float, delta: float) -> float:
 
 @dataclass(frozen=True)
 class GaussianBound:
-    """The Gaussian vertex bound of one (degree, g) at c = 1 (times m).
+    """The Gaussian bound of one (degree, g) at c = 1 (times m): the least of the vertex and the l2-gain bound.
 
     Attributes
     ----------
@@ -201,6 +206,9 @@ class GaussianBound:
     J, H : steps searched exactly and response horizon.
     nodes : branch-and-bound nodes expanded; ``exact`` False if a search ran out of nodes.
     outputs, signs : the best vertex sequence, ``dy(s) = m signs[s] alpha^s e_{outputs[s]}``.
+    vertex, vertex_interior : the vertex bound alone (any pair, all-interior pairs).
+    gain, gain_interior : the l2-gain bound alone (:mod:`dpdesign.privacy.gaussian_gain`; inf
+        where no certificate passed).  ``value`` and ``interior`` are the least of the two.
     """
 
     value: float
@@ -212,6 +220,10 @@ class GaussianBound:
     exact: bool
     outputs: np.ndarray
     signs: np.ndarray
+    vertex: float = np.inf
+    vertex_interior: float = np.inf
+    gain: float = np.inf
+    gain_interior: float = np.inf
 
 
 def _vectors(base: np.ndarray, first: np.ndarray | None, J: int, n: int, r: float, released: bool) -> np.ndarray:
@@ -226,89 +238,6 @@ def _vectors(base: np.ndarray, first: np.ndarray | None, J: int, n: int, r: floa
     return out.reshape(J * q, -1)
 
 
-def _branch_and_bound(gram: np.ndarray, J: int, q: int, rest: np.ndarray, r: float) -> tuple[float, float, np.ndarray, int, bool]:
-    """max over vertex sequences of ``||sum_{s<J} sigma_s a_{s,j_s}||_2`` from the Gram matrix of the a's.
-
-    ``rest[k]`` bounds the norm of k free interior steps.  Returns (upper, lower, choice,
-    nodes, exact) with choice the signed vertex indices (+-(s q + j + 1)).
-    """
-    P = gram.shape[0]
-    diag = np.diag(gram)
-    # Greedy start, then coordinate ascent: a real pair and the first incumbent.
-    choice = np.zeros(J, dtype=int)
-    S = np.zeros(P)
-    sq = 0.0
-    for s in range(J):
-        idx = s * q + np.arange(q)
-        cand = np.concatenate([sq + 2 * S[idx] + diag[idx], sq - 2 * S[idx] + diag[idx]])
-        k = int(np.argmax(cand))
-        sign = 1.0 if k < q else -1.0
-        col = idx[k % q]
-        choice[s] = int(sign) * (col + 1)
-        S, sq = S + sign * gram[col], float(cand[k])
-    for _ in range(6):
-        improved = False
-        for s in range(J):
-            col_old, sign_old = abs(choice[s]) - 1, np.sign(choice[s])
-            S0 = S - sign_old * gram[col_old]
-            sq0 = sq - 2 * sign_old * S[col_old] + diag[col_old]
-            idx = s * q + np.arange(q)
-            cand = np.concatenate([sq0 + 2 * S0[idx] + diag[idx], sq0 - 2 * S0[idx] + diag[idx]])
-            k = int(np.argmax(cand))
-            if cand[k] > sq * (1 + 1e-14):
-                sign = 1.0 if k < q else -1.0
-                choice[s] = int(sign) * (idx[k % q] + 1)
-                S, sq, improved = S0 + sign * gram[idx[k % q]], float(cand[k]), True
-        if not improved:
-            break
-    inc = np.sqrt(max(sq, 0.0))
-    best = choice.copy()
-    # Depth-first by batches; a node: (inner products with all a's, squared norm, choices so far).
-    stack = [(np.zeros((1, P)), np.zeros(1), np.zeros((1, 0), dtype=int), np.array([np.inf]))]
-    nodes = 0
-    while stack:
-        if nodes >= _NODE_BUDGET:
-            open_bound = max(float(np.max(b)) for (_, _, _, b) in stack)
-            return max(inc, open_bound), inc, best, nodes, False
-        Sp, sqp, ch, bnd = stack.pop()
-        keep = bnd > inc * (1 + _PRUNE)
-        if not np.any(keep):
-            continue
-        Sp, sqp, ch = Sp[keep], sqp[keep], ch[keep]
-        d = ch.shape[1]
-        idx = d * q + np.arange(q)
-        signs = (1.0,) if d == 0 else (1.0, -1.0)  # z(-v) = -z(v): fix the first sign
-        kids_sq = np.concatenate([sqp[:, None] + 2 * s * Sp[:, idx] + diag[idx][None] for s in signs], axis=1).reshape(-1)
-        kids_ch = np.concatenate([np.repeat(ch, q * len(signs), axis=0),
-                                  np.tile(np.concatenate([int(s) * (idx + 1) for s in signs]), ch.shape[0])[:, None]], axis=1)
-        parent = np.repeat(np.arange(Sp.shape[0]), q * len(signs))
-        cols = np.abs(kids_ch[:, -1]) - 1
-        sgn = np.sign(kids_ch[:, -1]).astype(float)
-        nodes += kids_sq.size
-        vals = np.sqrt(np.maximum(kids_sq, 0.0))
-        top = int(np.argmax(vals))
-        if vals[top] > inc and d + 1 == J:
-            inc, best = float(vals[top]), kids_ch[top].copy()
-        if d + 1 == J:
-            continue
-        # Free steps R: ||S + R|| <= ||S|| + ||R|| and ||S + R||^2 <= ||S||^2 + 2 max <S, R> + ||R||^2,
-        # where max <S, R> over vertex sequences is a sum of per-step maxima of the kept inner products.
-        free = r ** (d + 1) * rest[J - d - 1]
-        inner = Sp[parent, (d + 1) * q :] + sgn[:, None] * gram[cols, (d + 1) * q :]
-        kid_ahead = np.abs(inner.reshape(-1, J - d - 1, q)).max(axis=2).sum(axis=1)
-        linear = np.sqrt(np.maximum(kids_sq + 2.0 * kid_ahead + free * free, 0.0))
-        bound = np.minimum(vals + free, linear)
-        alive = np.flatnonzero(bound > inc * (1 + _PRUNE))
-        if alive.size == 0:
-            continue
-        order = alive[np.argsort(bound[alive])]  # best bound on top of the stack
-        kids_S = Sp[parent[order]] + sgn[order, None] * gram[cols[order]]
-        for a in range(0, order.size, _BATCH):
-            sl = slice(a, a + _BATCH)
-            stack.append((kids_S[sl], kids_sq[order][sl], kids_ch[order][sl], bound[order][sl]))
-    return inc, inc, best, nodes, True
-
-
 def _doll_sizes(J: int) -> list[int]:
     return sorted({1, max(1, J // 4), max(1, J // 2), J})
 
@@ -317,7 +246,7 @@ def _search(vecs: np.ndarray, J: int, q: int, r: float, W: np.ndarray | None) ->
     """W[0..J] for the interior vectors (W None), or (W given) the one search of all J steps."""
     gram = vecs @ vecs.T
     if W is not None:
-        up, lo, ch, nodes, ok = _branch_and_bound(gram, J, q, W, r)
+        up, lo, ch, nodes, ok = branch_and_bound(gram, J, q, W, r)
         return W, up, lo, ch, nodes, ok
     W = np.zeros(J + 1)
     sizes = _doll_sizes(J)
@@ -326,13 +255,17 @@ def _search(vecs: np.ndarray, J: int, q: int, r: float, W: np.ndarray | None) ->
         W[k] = min((W[a] + r**a * W[k - a] for a in sizes if a < k), default=np.inf)
         if k in sizes:
             sub = gram[: k * q, : k * q]
-            up, lo, ch, nk, ok = _branch_and_bound(sub, k, q, W, r)
+            up, lo, ch, nk, ok = branch_and_bound(sub, k, q, W, r)
             W[k], nodes, exact = min(W[k], up), nodes + nk, exact and ok
     return W, W[J], lo, ch, nodes, exact
 
 
 def gaussian_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbouring) -> GaussianBound:
-    """The Gaussian vertex bound (module docstring) on mu of degree row j at decay g, c = 1, times m."""
+    """The Gaussian bound (module docstring) on mu of degree row j at decay g, c = 1, times m.
+
+    The least of the vertex bound and the l2-gain bound of :mod:`dpdesign.privacy.gaussian_gain`
+    (both sound; the second does not degrade as ``r = alpha / g -> 1``).
+    """
     dyn = norms.dyn
     F, G, E = dyn.F[j], dyn.G[j], dyn.E[j]
     n, q = G.shape
@@ -360,10 +293,13 @@ def gaussian_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbou
         _, up, lower, choice, nk, ok = _search(vecs_first, J, q, r, W)
         nodes, exact = nodes + nk, exact and ok
         value = min(tri_base, up + float(np.sum(tails_first)) + r**J * interior)
+    gain = gain_bound(F, G, E, dyn.released, g, neighbouring.alpha)
+    gain_value, gain_interior = (gain.value, gain.interior) if gain is not None else (np.inf, np.inf)
     outputs = (np.abs(choice) - 1) % q
     signs = np.sign(choice).astype(float)
     m = neighbouring.m
-    return GaussianBound(m * value, m * lower, m * interior, J, H, nodes, exact, outputs, signs)
+    return GaussianBound(m * min(value, gain_value), m * lower, m * min(interior, gain_interior), J, H, nodes, exact,
+                         outputs, signs, m * value, m * interior, m * gain_value, m * gain_interior)
 
 
 def gaussian_sensitivity(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> np.ndarray:

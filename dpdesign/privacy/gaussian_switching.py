@@ -81,6 +81,16 @@ output) is bounded the same way, ``mu <= V_k^first(mu*)``.  The refinement matte
 lowers the bound from 7.40 to 4.94 (a real pair found: 3.29); at alpha = 0.5 it meets the best
 real pair (0.8817520 against 0.8817520 found).
 
+**Common l2 gain.**  The storage-function bound of :mod:`dpdesign.privacy.gaussian_gain` holds
+along every signal when one storage function serves every degree (``M_d(P, gamma) <= 0`` for
+each d, verified; its lemma is then applied step by step whatever degree acts), with the head
+``Omega_J`` maximised over degree sequences too (enumerated):
+``mu^2 <= Omega_J^2 + gamma^2 r^(2J) / (1 - r^2)`` (:func:`~dpdesign.privacy.gaussian_gain.switching_gain_bound`).
+It does not degrade as r -> 1; the vertex bound (with its refinement) and it are both sound and
+the least is returned (the triangle bound keeps its one-input form, so it is never below).
+At alpha = 0.9 on the double integrator of the path/cycle(4) tests (c free, g = 0.979) it
+lowers the ends' mu from 0.875 to 0.665 (a real pair: 0.607).
+
 Onsets up to K0 multiply the all-interior value by ``g^-K0`` (an onset k0 is the interior pair
 delayed by k0 along a shifted signal, with noise ``g^k0`` smaller).  An agent whose degree is
 the same in every graph does not switch: it gets the fixed-graph Gaussian accountant
@@ -122,6 +132,7 @@ import numpy as np
 import scipy.linalg
 
 from dpdesign.privacy.gaussian import gaussian_sensitivity
+from dpdesign.privacy.gaussian_gain import switching_gain_bound
 from dpdesign.privacy.impulse import ImpulseNorms
 from dpdesign.privacy.neighbouring import ExponentialSchedule, Neighbouring
 from dpdesign.privacy.sound import check_bound, tight_epsilon
@@ -379,6 +390,11 @@ def gaussian_switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbo
                 value, best_k = candidate, k
             if found.lower > lower:
                 lower, path = found.lower, found.path
+    if bound != "triangle":  # the common l2-gain bound (module note): sound too, the least is kept
+        gain = switching_gain_bound(cl.dyn.F, cl.dyn.G, cl.dyn.E[0], pb.released, g, alpha,
+                                    lyapunov=cl.P if cl.lift == 1 else None)
+        if gain is not None:
+            value, interior = min(value, gain.value), min(interior, gain.interior)
     signal, dy = _decode(cl, pb, path, neighbouring)
     m = neighbouring.m
     return GaussianSwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes),

@@ -1,0 +1,388 @@
+"""A Gaussian bound that does not degrade as ``r = alpha / g -> 1``: an l2-gain (storage-function) certificate.
+
+The vertex bound of :mod:`dpdesign.privacy.gaussian` closes its recursion with
+``mu* <= (W_J + tail) / (1 - r^J)``: every later block of J inputs is added in norm, as if
+it aligned with all the earlier ones, and the factor ``1 / (1 - r^J)`` grows without limit
+as the secret fades slowly (r near 1).  This module bounds the same mu by energy instead.
+
+**The scaled response as a linear system.**  Notation of :mod:`dpdesign.privacy.gaussian`
+(m = c = 1, ``dy(s) = alpha^s v(s)``, ``||v(s)||_1 <= 1``), and ``u(k) = g^-k dy(k) = r^k
+v(k)``.  The difference dynamics ``x(k+1) = F x(k) + G dy(k) + E dy(k+1)`` in the state
+``xi(k) = g^-k (x(k) - E dy(k))`` read
+
+    ``xi(k+1) = As xi(k) + Bs u(k)``,   ``z(k) = Cs xi(k) + Ds u(k)``,
+
+``As = F / g``, ``Bs = (G + F E) / g``, ``Cs = [I; 0]``, ``Ds = [E; I]`` (the second block
+row, the released output, only for the reduced observer), and ``mu^2 = sum_k ||z(k)||_2^2``.
+An all-interior pair starts at ``xi(0) = 0``; a pair whose first output is the one at step 0
+(the estimate starts equal, ``x(0) = 0``) starts at ``xi(0) = -E u(0)``.
+
+**Lemma (dissipation).**  If ``P >= 0`` and ``gamma > 0`` satisfy the bounded-real matrix
+inequality
+
+    ``M(P, gamma) = [[As'P As - P + Cs'Cs, As'P Bs + Cs'Ds], [Bs'P As + Ds'Cs, Bs'P Bs + Ds'Ds - gamma^2 I]] <= 0``,
+
+then along every input ``V(xi) = xi' P xi`` obeys ``V(xi(k+1)) - V(xi(k)) + ||z(k)||^2 <=
+gamma^2 ||u(k)||^2`` (the quadratic form of M at ``[xi(k); u(k)]``), so for every t and N
+
+    ``sum_{t <= k < N} ||z(k)||^2 <= V(xi(t)) + gamma^2 sum_{t <= k < N} ||u(k)||^2``   (V >= 0 dropped at N).
+
+gamma is then at least the H-infinity norm of the map u -> z (the l2 gain), and for every
+gamma above that norm the bounded-real Riccati equation has a stabilising solution P with
+``M <= 0`` (discrete bounded-real lemma).  :func:`l2_certificate` computes P from that
+Riccati equation (with ``Cs'Cs + epsilon I`` for a strict margin) and **verifies** ``M <= 0``
+and ``P >= 0`` itself, with a rounding margin; a gamma whose check fails is not used.
+
+**Proposition (soundness).**  With a certificate (P, gamma), ``P = Lp Lp'``, and any J >= 0,
+let ``Omega_J`` be the largest, over vertex sequences ``v(s) = +-e_j`` (s < J), of
+``sqrt(sum_{k<J} ||z(k)||^2 + ||Lp' xi(J)||^2)`` for the response of the head (the first J
+inputs, the rest zero), and ``Omega_J^first`` the same from ``xi(0) = -E u(0)``.  Then every
+all-interior pair has
+
+    ``mu^2 <= Omega_J^2 + gamma^2 r^(2J) / (1 - r^2)``,
+
+and every adjacent pair the same with ``Omega_J^first`` (for J = 0: ``Omega_0^first`` is
+``max_j ||Lp' E e_j||``, the storage of the initial state).
+
+*Proof.*  Split the sum at J.  The steps k < J and the state ``xi(J)`` depend on the head
+inputs only (``z(k)`` reads ``u(0..k)``).  By the lemma from t = J, ``sum_{k >= J} ||z(k)||^2
+<= V(xi(J)) + gamma^2 sum_{k >= J} ||u(k)||^2``, and ``||u(k)||_2 <= ||u(k)||_1 <= r^k`` gives
+``sum_{k >= J} ||u(k)||^2 <= r^(2J) / (1 - r^2)``.  The rest, ``sum_{k<J} ||z(k)||^2 +
+V(xi(J))``, is a convex quadratic form of the head inputs on a product of l1 balls, so it is
+largest at a vertex sequence, where it is at most ``Omega_J^2``.  QED.
+
+Nothing is added in norm: the head and the rest meet in one sum of squares, and the only
+loss is the l2 gain's (the worst input of the rest is at most as strong as a pure frequency)
+and ``||.||_2 <= ||.||_1`` on the inputs.  At J = 0 the bound is ``||T||_Hinf m sqrt(sum_s
+r^(2s)) / c`` plus the step-0 storage of the reduced observer.
+
+``Omega_J`` is found by the branch and bound of :mod:`dpdesign.privacy.gaussian` on the Gram
+matrix of the head responses ``a_{s,j}`` (``z(0..J-1)`` and ``Lp' xi(J)`` of ``v(s) = e_j``).
+Its free-steps bound ``rest[k]`` (the largest norm of k free inputs, delayed by ``d + 1`` and
+scaled by ``r^(d+1)``) is the k-step problem of its own, ``Omega_k`` on k steps with the
+storage at k (time invariance), and never more than ``gamma sqrt((1 - r^(2k)) / (1 - r^2))``
+(the lemma from a zero state).  ``Omega_k`` on k steps bounds the k inputs measured over
+J > k steps because the free steps between k and J cost at most ``V(xi(k)) - V(xi(J))``
+(the lemma with u = 0), which is also why ``Omega_k <= Omega_a + r^a Omega_(k-a)``.
+
+References
+----------
+K. Zhou, J. C. Doyle and K. Glover, *Robust and Optimal Control*, Prentice Hall 1996, ch. 21 (the discrete bounded-real lemma).
+Zong et al., proofs of Theorems 3 (differential privacy, full order) and 8 (differential privacy, reduced order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from dpdesign.privacy.gram_search import branch_and_bound
+
+__all__ = ["GainBound", "L2Certificate", "l2_certificate", "gain_bound", "scaled_system"]
+
+#: Frequencies of the grid that estimates the H-infinity norm (the estimate is only a starting point).
+_GRID = 1024
+#: Factors above the grid's peak tried for gamma, in order, until _KEEP are certified (the smallest gamma nearly
+#: always gives the least bound: within 0.1% on the benchmark's cases; a larger one only if the smaller fail).
+_FACTORS = (1.0 + 1e-4, 1.0 + 1e-3, 1.01, 1.05, 1.2, 1.5, 2.0, 4.0, 16.0)
+_KEEP = 2
+#: Margins tau W added to the Riccati solution (relative to ||P|| / ||W||), smallest first, and the check's rounding margin.
+_TAUS = (1e-9, 1e-7, 1e-5, 1e-3, 1e-1)
+_EPS_RICCATI = 1e-7
+_EPS_CHECK = 1e-11
+#: Head steps searched exactly, at most, and the node budget of one search.
+_J_MAX = 16
+_NODES = 40_000
+
+
+def scaled_system(F: np.ndarray, G: np.ndarray, E: np.ndarray, g: float, released: bool) -> tuple[np.ndarray, ...]:
+    """(As, Bs, Cs, Ds) of the scaled response (module docstring) of one degree at decay g."""
+    n, q = G.shape
+    As, Bs = F / g, (G + F @ E) / g
+    Cs, Ds = np.eye(n), E.copy()
+    if released:
+        Cs = np.vstack([Cs, np.zeros((q, n))])
+        Ds = np.vstack([Ds, np.eye(q)])
+    return As, Bs, Cs, Ds
+
+
+@dataclass(frozen=True)
+class L2Certificate:
+    """A verified storage function: ``M(P, gamma) <= 0`` and ``P = Lp Lp' >= 0`` (module lemma)."""
+
+    gamma: float
+    Lp: np.ndarray
+
+    @property
+    def P(self) -> np.ndarray:
+        return self.Lp @ self.Lp.T
+
+
+def _peak_gain(As, Bs, Cs, Ds) -> float:
+    """The largest singular value of ``Cs (zI - As)^-1 Bs + Ds`` on a grid of the unit circle (a lower bound on the l2 gain)."""
+    w = np.linspace(0.0, np.pi, _GRID)
+    n = As.shape[0]
+    z = np.exp(1j * w)[:, None, None]
+    resolvent = np.linalg.solve(z * np.eye(n)[None] - As[None], np.broadcast_to(Bs, (w.size,) + Bs.shape).astype(complex))
+    T = Cs[None] @ resolvent + Ds[None]
+    return float(np.max(np.linalg.svd(T, compute_uv=False)))
+
+
+def _dissipation_matrix(As, Bs, Cs, Ds, P, gamma) -> np.ndarray:
+    q = Bs.shape[1]
+    top = np.hstack([As.T @ P @ As - P + Cs.T @ Cs, As.T @ P @ Bs + Cs.T @ Ds])
+    bottom = np.hstack([Bs.T @ P @ As + Ds.T @ Cs, Bs.T @ P @ Bs + Ds.T @ Ds - gamma**2 * np.eye(q)])
+    M = np.vstack([top, bottom])
+    return (M + M.T) / 2.0
+
+
+def _verified(As, Bs, Cs, Ds, P, gamma) -> L2Certificate | None:
+    """The certificate of (P, gamma) if ``M(P, gamma) <= 0`` holds with a rounding margin, else None."""
+    w, V = np.linalg.eigh((P + P.T) / 2.0)
+    if not np.all(np.isfinite(w)):
+        return None
+    Lp = V * np.sqrt(np.maximum(w, 0.0))
+    Pc = Lp @ Lp.T  # the P that is used: PSD by construction
+    M = _dissipation_matrix(As, Bs, Cs, Ds, Pc, gamma)
+    size = (np.linalg.norm(As, 2) + 1.0) ** 2 * np.linalg.norm(Pc, 2) * (1.0 + np.linalg.norm(Bs, 2)) ** 2
+    size += (np.linalg.norm(Cs, 2) + np.linalg.norm(Ds, 2)) ** 2 + gamma**2
+    if np.max(np.linalg.eigvalsh(M)) > -_EPS_CHECK * size:
+        return None
+    return L2Certificate(float(gamma), Lp)
+
+
+def l2_certificate(As, Bs, Cs, Ds) -> list[L2Certificate]:
+    """Verified certificates (P, gamma) of the scaled response, gamma from just above the grid's peak gain upwards.
+
+    A small gamma has a large storage P and a large gamma a small one: the bound uses the
+    best of them.  P is the bounded-real Riccati solution with ``Cs'Cs + epsilon I`` (a strict
+    margin), or, where the solver's rounding defeats that margin, the solution plus ``tau W``,
+    ``W = As' W As + I`` (a Stein equation, As stable), which adds ``-tau I`` to the top-left
+    block of M, at the smallest tau that passes the check.  Every candidate is verified;
+    empty if none passes (the bound is then not used).
+    """
+    peak = _peak_gain(As, Bs, Cs, Ds)
+    if not (np.isfinite(peak) and peak > 0.0):
+        return []
+    q = Bs.shape[1]
+    W = scipy.linalg.solve_discrete_lyapunov(As.T, np.eye(As.shape[0]))
+    margin = _EPS_RICCATI * (np.linalg.norm(Cs, 2) ** 2 + np.linalg.norm(Ds, 2) ** 2) * np.eye(As.shape[0])
+    out = []
+    for factor in _FACTORS:
+        gamma = peak * factor
+        strict, plain = (_riccati(As, Bs, Cs, Ds, gamma, extra) for extra in (margin, 0.0))
+        cert = _verified(As, Bs, Cs, Ds, strict, gamma) if strict is not None else None
+        if cert is None:
+            base = plain if plain is not None else np.zeros_like(As)
+            scale = max(np.linalg.norm(base, 2), 1.0) / np.linalg.norm(W, 2)
+            cert = next((c for c in (_verified(As, Bs, Cs, Ds, base + tau * scale * W, gamma) for tau in _TAUS)
+                         if c is not None), None)
+        if cert is not None:
+            out.append(cert)
+            if len(out) == _KEEP:
+                break
+    return out
+
+
+def _riccati(As, Bs, Cs, Ds, gamma: float, extra) -> np.ndarray | None:
+    """The bounded-real Riccati solution at gamma with ``Cs'Cs + extra``, or None where the solver fails."""
+    q = Bs.shape[1]
+    try:
+        with np.errstate(all="ignore"):
+            P = scipy.linalg.solve_discrete_are(As, Bs, Cs.T @ Cs + extra, Ds.T @ Ds - gamma**2 * np.eye(q), s=Cs.T @ Ds)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    return P if np.all(np.isfinite(P)) else None
+
+
+@dataclass(frozen=True)
+class GainBound:
+    """The l2-gain bound of one (degree, g) at c = 1 (times m): ``value`` (any pair), ``interior`` (all-interior pairs)."""
+
+    value: float
+    interior: float
+    gamma: float
+    J: int
+    exact: bool
+
+
+def _head_vectors(As, Bs, Cs, Ds, Lp, E, J: int, r: float, first: bool) -> np.ndarray:
+    """(J q, J p + n) responses ``a_{s,j}``: ``z(0..J-1)`` and ``Lp' xi(J)`` of ``v(s) = e_j`` (``u(s) = r^s e_j``)."""
+    n, q = Bs.shape
+    p = Cs.shape[0]
+    out = np.zeros((J, q, J * p + Lp.shape[1]))
+    for s in range(J):
+        xi = np.zeros((n, q))
+        if s == 0 and first:
+            xi = -E.copy()
+        u = np.eye(q)
+        for k in range(J):
+            zk = Cs @ xi + (Ds @ u if k == s else 0.0)
+            out[s, :, k * p : (k + 1) * p] = zk.T * r**s
+            xi = As @ xi + (Bs @ u if k == s else 0.0)
+        out[s, :, J * p :] = (Lp.T @ xi).T * r**s
+    return out.reshape(J * q, -1)
+
+
+def _omega(cert: L2Certificate, system, E, J: int, r: float, first: bool, rest: np.ndarray) -> tuple[float, bool]:
+    """``Omega_J`` (or ``Omega_J^first``) by branch and bound; ``rest[k]`` bounds k free inputs (module docstring)."""
+    q = system[1].shape[1]
+    if J == 0:
+        if not first:
+            return 0.0, True
+        return float(np.max(np.linalg.norm(cert.Lp.T @ E, axis=0))), True
+    vecs = _head_vectors(*system, cert.Lp, E, J, r, first)
+    upper, _, _, _, exact = branch_and_bound(vecs @ vecs.T, J, q, rest, r, budget=_NODES)
+    return float(upper), exact
+
+
+def _doll_sizes(J: int) -> list[int]:
+    return sorted({1, 2, max(1, J // 4), max(1, J // 2), J} - {0})
+
+
+def _interior_omegas(cert: L2Certificate, system, E, J: int, r: float) -> tuple[np.ndarray, bool]:
+    """``Omega_0..Omega_J`` of all-interior heads, each on its own k steps (searched at a few sizes, the rest by the split)."""
+    geo = cert.gamma * np.sqrt((1.0 - r ** (2.0 * np.arange(J + 1))) / (1.0 - r * r))
+    W = geo.copy()
+    W[0] = 0.0
+    exact = True
+    sizes = _doll_sizes(J)
+    for k in range(1, J + 1):
+        W[k] = min(W[k], min((W[a] + r**a * W[k - a] for a in sizes if a < k), default=np.inf))
+        if k in sizes:
+            up, ok = _omega(cert, system, E, k, r, False, W)
+            W[k], exact = min(W[k], up), exact and ok
+    return W, exact
+
+
+def gain_bound(F: np.ndarray, G: np.ndarray, E: np.ndarray, released: bool, g: float, alpha: float, *,
+               steps: int | None = None) -> GainBound | None:
+    """The l2-gain bound (module proposition) on mu of one degree at decay g, m = c = 1, or None if no certificate passes.
+
+    ``steps``: head steps J searched exactly (default: from r, at most 16).
+    """
+    r = alpha / g
+    system = scaled_system(F, G, E, g, released)
+    certs = l2_certificate(*system)
+    if not certs:
+        return None
+    q = G.shape[1]
+    J = steps if steps is not None else int(min(_J_MAX, max(1, np.ceil(np.log(1e-3) / np.log(r)) // max(1, q))))
+    best_int, best_first, best_gamma, exact_all = np.inf, np.inf, np.nan, True
+    tail = r ** (2 * J) / (1.0 - r * r)
+    for cert in certs:
+        W, exact = _interior_omegas(cert, system, E, J, r)
+        interior = float(np.sqrt(W[J] ** 2 + cert.gamma**2 * tail))
+        if released and np.any(E):
+            up, ok = _omega(cert, system, E, J, r, True, W)
+            first, exact = float(np.sqrt(up**2 + cert.gamma**2 * tail)), exact and ok
+        else:
+            first = interior  # x(0) = 0 is xi(0) = 0 when E = 0
+        if first < best_first:
+            best_gamma = cert.gamma
+        best_int, best_first, exact_all = min(best_int, interior), min(best_first, first), exact_all and exact
+    return GainBound(best_first, best_int, best_gamma, J, exact_all)
+
+
+# --------------------------------------------------------------------------- switching: a common storage function
+
+
+def _least_gamma(systems, P: np.ndarray) -> float:
+    """The least gamma with ``M_d(P, gamma) <= 0`` for every degree d (inf if a top-left block is not negative definite).
+
+    With ``M_d = [[X, Y], [Y', Z0 - gamma^2 I]]`` and ``X < 0``, ``M_d <= 0`` iff ``gamma^2 >=
+    lambda_max(Z0 - Y' X^-1 Y)`` (Schur complement).  Only a candidate: the result is verified.
+    """
+    worst = 0.0
+    for As, Bs, Cs, Ds in systems:
+        M = _dissipation_matrix(As, Bs, Cs, Ds, P, 0.0)
+        n = As.shape[0]
+        X, Y, Z0 = M[:n, :n], M[:n, n:], M[n:, n:]
+        if np.max(np.linalg.eigvalsh(X)) >= 0.0:
+            return np.inf
+        worst = max(worst, float(np.max(np.linalg.eigvalsh(Z0 - Y.T @ np.linalg.solve(X, Y)))))
+    return float(np.sqrt(max(worst, 0.0)))
+
+
+def common_certificate(systems, lyapunov: np.ndarray | None) -> L2Certificate | None:
+    """A storage function common to every degree's scaled system, verified for each (or None).
+
+    Candidates: each degree's bounded-real Riccati solution at just above its own peak gain,
+    plus ``tau`` times a common Lyapunov matrix of the degrees' ``As`` (strictness for all of
+    them); gamma is the least that the Schur complement allows, raised by a hair, and every
+    degree's ``M_d(P, gamma) <= 0`` is checked as in :func:`l2_certificate`.
+    """
+    bases = []
+    for As, Bs, Cs, Ds in systems:
+        peak = _peak_gain(As, Bs, Cs, Ds)
+        for factor in (1.0 + 1e-3, 1.05):
+            P = _riccati(As, Bs, Cs, Ds, peak * factor, 0.0)
+            if P is not None:
+                bases.append(P)
+    extra = lyapunov if lyapunov is not None else np.eye(systems[0][0].shape[0])
+    best = None
+    for base in bases:
+        scale = max(np.linalg.norm(base, 2), 1.0) / np.linalg.norm(extra, 2)
+        for tau in _TAUS:
+            P = base + tau * scale * extra
+            gamma = _least_gamma(systems, P)
+            if not np.isfinite(gamma):
+                continue
+            gamma *= 1.0 + 1e-6
+            certs = [_verified(*sysd, P, gamma) for sysd in systems]
+            if all(c is not None for c in certs) and (best is None or gamma < best.gamma):
+                best = certs[0]
+            break
+    return best
+
+
+def _enumerated_head(systems, E: np.ndarray, Lp: np.ndarray, J: int, r: float, first: bool) -> float:
+    """``Omega_J`` over every degree sequence and vertex sequence of J steps, by enumeration (``(D 2q)^J`` heads)."""
+    n, q = systems[0][1].shape
+    units = np.concatenate([np.eye(q), -np.eye(q)])
+    xi = np.zeros((1, n))
+    lam = np.zeros(1)
+    for s in range(J):
+        u = units * r**s  # (2q, q)
+        if s == 0 and first:
+            start = -u @ E.T  # xi(0) = -E u(0)
+        else:
+            start = np.repeat(xi, 2 * q, axis=0)
+            u = np.tile(u, (xi.shape[0], 1))
+        lam_s = np.repeat(lam, 2 * q) if not (s == 0 and first) else np.zeros(2 * q)
+        nxt, lam_next = [], []
+        for As, Bs, Cs, Ds in systems:
+            z = start @ Cs.T + u @ Ds.T
+            nxt.append(start @ As.T + u @ Bs.T)
+            lam_next.append(lam_s + np.einsum("bi,bi->b", z, z))
+        xi, lam = np.concatenate(nxt), np.concatenate(lam_next)
+    if J == 0:
+        store = (-np.concatenate([np.eye(q), -np.eye(q)]) @ E.T) if first else xi
+        return float(np.sqrt(np.max(np.einsum("bi,bi->b", store @ Lp, store @ Lp))))
+    return float(np.sqrt(np.max(lam + np.einsum("bi,bi->b", xi @ Lp, xi @ Lp))))
+
+
+def switching_gain_bound(F: np.ndarray, G: np.ndarray, E: np.ndarray, released: bool, g: float, alpha: float, *,
+                         lyapunov: np.ndarray | None = None, most_heads: int = 1 << 14) -> GainBound | None:
+    """The l2-gain bound under arbitrary switching among the degrees (F, G stacked on axis 0, E common).
+
+    The module's proposition holds along every signal with a storage function common to
+    every degree (the lemma is applied step by step, whatever degree acts), and ``Omega_J``
+    maximised over degree sequences too; J is the most steps whose ``(D 2q)^J`` heads
+    number at most ``most_heads`` (enumerated).
+    """
+    r = alpha / g
+    systems = [scaled_system(F[d], G[d], E, g, released) for d in range(F.shape[0])]
+    cert = common_certificate(systems, lyapunov)
+    if cert is None:
+        return None
+    q = G.shape[2]
+    J = int(np.floor(np.log(most_heads) / np.log(F.shape[0] * 2 * q)))
+    tail = cert.gamma**2 * r ** (2 * J) / (1.0 - r * r)
+    interior = float(np.sqrt(_enumerated_head(systems, E, cert.Lp, J, r, False) ** 2 + tail))
+    first = interior
+    if released and np.any(E):
+        first = float(np.sqrt(_enumerated_head(systems, E, cert.Lp, J, r, True) ** 2 + tail))
+    return GainBound(first, interior, cert.gamma, J, True)
