@@ -109,3 +109,13 @@ def test_gaussian_streams_are_the_laplace_block_streams():
         width = min(b, trials - j * b)
         expect = block_stream(11, j).standard_normal((width, N, n))
         assert np.array_equal(first[j * b : j * b + width], expect)
+
+
+def test_gaussian_steps_drawn_ahead_are_the_steps_drawn_in_place():
+    from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
+
+    ahead, in_place = GaussianNoiseStream(9, 2000, 2, 50, 0, 50), GaussianNoiseStream(9, 2000, 2, 50, 0, 50)
+    assert ahead._ahead
+    in_place._ahead = False
+    for _ in range(4):
+        assert np.array_equal(ahead.next(), in_place.next())
