@@ -244,3 +244,23 @@ def test_common_gain_bound_is_above_pairs_along_constant_and_alternating_signals
     for signal in ([0], [1], [0, 1], [0, 0, 1]):
         found = ascend_along(cl.dyn, signal, g, alpha, rng=0)
         assert found <= gain.value * (1 + 1e-9) and found <= value * (1 + 1e-9)
+
+
+def test_a_mixed_supply_is_a_dissipation_inequality_and_lowers_the_weight_with_two_outputs(rng):
+    """With two outputs the supply S = t (I + rho (s s' - I)) has diagonal t below gamma^2; the inequality holds on inputs."""
+    F = np.array([[0.6, 0.5, 0.0], [-0.5, 0.6, 0.2], [0.0, 0.1, 0.3]])
+    G = np.array([[1.0, 0.8], [0.3, -0.9], [0.5, 0.5]])
+    As, Bs, Cs, Ds = scaled_system(F, G, np.zeros((3, 2)), 0.95, False)
+    certs = l2_certificate(As, Bs, Cs, Ds)
+    assert min(c.weight for c in certs) < min(c.gamma for c in certs) ** 2
+    for cert in certs:
+        for _trial in range(20):
+            xi = np.zeros(3)
+            U = np.sign(rng.standard_normal((150, 2))) * rng.random((150, 1))  # both outputs at once
+            energy = 0.0
+            for u in U:
+                z = Cs @ xi + Ds @ u
+                energy += float(z @ z)
+                xi = As @ xi + Bs @ u
+            # u' S u <= weight ||u||_1^2 on the l1 ball
+            assert energy <= cert.weight * float(np.sum(np.abs(U).sum(axis=1) ** 2)) * (1 + 1e-9)

@@ -51,6 +51,16 @@ inputs only (``z(k)`` reads ``u(0..k)``).  By the lemma from t = J, ``sum_{k >= 
 V(xi(J))``, is a convex quadratic form of the head inputs on a product of l1 balls, so it is
 largest at a vertex sequence, where it is at most ``Omega_J^2``.  QED.
 
+**The l1 ball.**  ``gamma^2 I`` may be replaced by any supply matrix ``S >= 0`` with
+``M_S(P) <= 0`` (S in place of ``gamma^2 I``): the lemma then reads ``... + sum u(k)' S
+u(k)``, and ``u' S u``, convex, is largest on the ball ``||u||_1 <= rho`` at a vertex, where
+it is ``rho^2 S_jj``; so ``gamma^2`` in the proposition becomes ``max_j S_jj``, never more
+than ``lambda_max(S)``.  For the verified P the least S is the Schur complement ``S* = Z0 -
+Y' X^-1 Y`` of ``M_0(P) = [[X, Y], [Y', Z0]]`` (``X < 0``); :func:`_supply_weight` raises it
+by a hair, checks ``S >= 0`` and ``M_S(P) <= 0`` again, and uses its largest diagonal entry
+(else ``gamma^2``).  With two or more outputs this is what the l2 gain misses: its worst
+input mixes the outputs, which the l1 ball does not allow at full strength.
+
 Nothing is added in norm: the head and the rest meet in one sum of squares, and the only
 loss is the l2 gain's (the worst input of the rest is at most as strong as a pure frequency)
 and ``||.||_2 <= ||.||_1`` on the inputs.  At J = 0 the bound is ``||T||_Hinf m sqrt(sum_s
@@ -88,6 +98,9 @@ _GRID = 1024
 #: always gives the least bound: within 0.1% on the benchmark's cases; a larger one only if the smaller fail).
 _FACTORS = (1.0 + 1e-4, 1.0 + 1e-3, 1.01, 1.05, 1.2, 1.5, 2.0, 4.0, 16.0)
 _KEEP = 2
+#: Mixing of the supply along the worst input's sign pattern tried with two or more outputs, and bisection steps on t.
+_RHOS = (0.3, 0.6, 0.85)
+_BISECT = 10
 #: Margins tau W added to the Riccati solution (relative to ||P|| / ||W||), smallest first, and the check's rounding margin.
 _TAUS = (1e-9, 1e-7, 1e-5, 1e-3, 1e-1)
 _EPS_RICCATI = 1e-7
@@ -110,10 +123,16 @@ def scaled_system(F: np.ndarray, G: np.ndarray, E: np.ndarray, g: float, release
 
 @dataclass(frozen=True)
 class L2Certificate:
-    """A verified storage function: ``M(P, gamma) <= 0`` and ``P = Lp Lp' >= 0`` (module lemma)."""
+    """A verified storage function: ``M(P, gamma) <= 0`` and ``P = Lp Lp' >= 0`` (module lemma).
+
+    ``weight`` (at most ``gamma^2``) is the largest diagonal entry of a verified supply matrix
+    ``S >= 0`` with ``M_S(P) <= 0`` (``S`` in place of ``gamma^2 I``, module note on the l1
+    ball); the bounds multiply the inputs' energy by it.
+    """
 
     gamma: float
     Lp: np.ndarray
+    weight: float
 
     @property
     def P(self) -> np.ndarray:
@@ -130,12 +149,38 @@ def _peak_gain(As, Bs, Cs, Ds) -> float:
     return float(np.max(np.linalg.svd(T, compute_uv=False)))
 
 
-def _dissipation_matrix(As, Bs, Cs, Ds, P, gamma) -> np.ndarray:
+def _dissipation_matrix(As, Bs, Cs, Ds, P, supply) -> np.ndarray:
+    """``M_S(P)``: the bounded-real matrix with the supply ``S`` (a q x q matrix, or gamma for ``gamma^2 I``)."""
     q = Bs.shape[1]
+    S = np.asarray(supply, dtype=float)
+    S = S**2 * np.eye(q) if S.ndim == 0 else S
     top = np.hstack([As.T @ P @ As - P + Cs.T @ Cs, As.T @ P @ Bs + Cs.T @ Ds])
-    bottom = np.hstack([Bs.T @ P @ As + Ds.T @ Cs, Bs.T @ P @ Bs + Ds.T @ Ds - gamma**2 * np.eye(q)])
+    bottom = np.hstack([Bs.T @ P @ As + Ds.T @ Cs, Bs.T @ P @ Bs + Ds.T @ Ds - S])
     M = np.vstack([top, bottom])
     return (M + M.T) / 2.0
+
+
+def _holds(As, Bs, Cs, Ds, P, supply, gamma) -> bool:
+    """Whether ``M_S(P) <= 0`` holds with a rounding margin."""
+    M = _dissipation_matrix(As, Bs, Cs, Ds, P, supply)
+    size = (np.linalg.norm(As, 2) + 1.0) ** 2 * np.linalg.norm(P, 2) * (1.0 + np.linalg.norm(Bs, 2)) ** 2
+    size += (np.linalg.norm(Cs, 2) + np.linalg.norm(Ds, 2)) ** 2 + gamma**2
+    return bool(np.max(np.linalg.eigvalsh(M)) <= -_EPS_CHECK * size)
+
+
+def _supply_weight(As, Bs, Cs, Ds, P, gamma) -> float:
+    """The largest diagonal entry of the least supply S for P (its Schur complement, raised by a hair), if verified; else gamma^2."""
+    n = As.shape[0]
+    M0 = _dissipation_matrix(As, Bs, Cs, Ds, P, np.zeros((Bs.shape[1],) * 2))
+    X, Y, Z0 = M0[:n, :n], M0[:n, n:], M0[n:, n:]
+    if not np.max(np.linalg.eigvalsh(X)) < 0.0:
+        return gamma**2
+    S = Z0 - Y.T @ np.linalg.solve(X, Y)
+    S = (S + S.T) / 2.0
+    S += 1e-7 * max(float(np.max(np.diag(S))), 1e-300) * np.eye(S.shape[0])
+    if np.min(np.linalg.eigvalsh(S)) < 0.0 or not _holds(As, Bs, Cs, Ds, P, S, gamma):
+        return gamma**2
+    return float(min(gamma**2, np.max(np.diag(S))))
 
 
 def _verified(As, Bs, Cs, Ds, P, gamma) -> L2Certificate | None:
@@ -145,12 +190,9 @@ def _verified(As, Bs, Cs, Ds, P, gamma) -> L2Certificate | None:
         return None
     Lp = V * np.sqrt(np.maximum(w, 0.0))
     Pc = Lp @ Lp.T  # the P that is used: PSD by construction
-    M = _dissipation_matrix(As, Bs, Cs, Ds, Pc, gamma)
-    size = (np.linalg.norm(As, 2) + 1.0) ** 2 * np.linalg.norm(Pc, 2) * (1.0 + np.linalg.norm(Bs, 2)) ** 2
-    size += (np.linalg.norm(Cs, 2) + np.linalg.norm(Ds, 2)) ** 2 + gamma**2
-    if np.max(np.linalg.eigvalsh(M)) > -_EPS_CHECK * size:
+    if not _holds(As, Bs, Cs, Ds, Pc, gamma, gamma):
         return None
-    return L2Certificate(float(gamma), Lp)
+    return L2Certificate(float(gamma), Lp, _supply_weight(As, Bs, Cs, Ds, Pc, gamma))
 
 
 def l2_certificate(As, Bs, Cs, Ds) -> list[L2Certificate]:
@@ -183,15 +225,67 @@ def l2_certificate(As, Bs, Cs, Ds) -> list[L2Certificate]:
             out.append(cert)
             if len(out) == _KEEP:
                 break
+    if q > 1 and out:
+        mixed = _mixed_supply(As, Bs, Cs, Ds, margin, out[0].gamma)
+        if mixed is not None:
+            out.append(mixed)
     return out
 
 
-def _riccati(As, Bs, Cs, Ds, gamma: float, extra) -> np.ndarray | None:
-    """The bounded-real Riccati solution at gamma with ``Cs'Cs + extra``, or None where the solver fails."""
+def _mixed_supply(As, Bs, Cs, Ds, margin, gamma: float) -> L2Certificate | None:
+    """A supply ``S = t (I + rho (s s' - I))`` (diagonal t, more supply along the worst input's sign pattern s), verified.
+
+    s is the sign pattern of the worst input direction at the grid's peak; for each rho the
+    least t whose Riccati solution passes the check is bisected (``t = gamma^2 / (1 - rho)``
+    makes ``S >= gamma^2 I``, feasible).  Returns the certificate of least t, or None.
+    """
     q = Bs.shape[1]
+    w = np.linspace(0.0, np.pi, _GRID)
+    n = As.shape[0]
+    T = Cs[None] @ np.linalg.solve(np.exp(1j * w)[:, None, None] * np.eye(n)[None] - As[None],
+                                   np.broadcast_to(Bs, (w.size,) + Bs.shape).astype(complex)) + Ds[None]
+    top = int(np.argmax(np.linalg.svd(T, compute_uv=False)[:, 0]))
+    v = np.linalg.svd(T[top])[2][0].conj()
+    sign = np.where(np.real(v * np.conj(v[int(np.argmax(np.abs(v)))])) >= 0, 1.0, -1.0)
+    pattern = np.outer(sign, sign) - np.eye(q)
+    best = None
+    for rho in _RHOS:
+        lo, hi = gamma**2 / (1.0 + rho * (q - 1)), gamma**2 / (1.0 - rho) * (1.0 + 1e-6)
+        found = None
+        for _ in range(_BISECT):
+            t = 0.5 * (lo + hi) if found is not None or _ > 0 else hi
+            S = t * (np.eye(q) + rho * pattern)
+            P = _riccati(As, Bs, Cs, Ds, S, margin)
+            cert = _verified_supply(As, Bs, Cs, Ds, P, S) if P is not None else None
+            if cert is not None:
+                found, hi = cert, t
+            else:
+                lo = t
+        if found is not None and (best is None or found.weight < best.weight):
+            best = found
+    return best
+
+
+def _verified_supply(As, Bs, Cs, Ds, P, S) -> L2Certificate | None:
+    """The certificate of (P, S) if ``S >= 0`` and ``M_S(P) <= 0`` hold with a rounding margin (weight: max diag S)."""
+    w, V = np.linalg.eigh((P + P.T) / 2.0)
+    if not (np.all(np.isfinite(w)) and np.min(np.linalg.eigvalsh(S)) >= 0.0):
+        return None
+    Lp = V * np.sqrt(np.maximum(w, 0.0))
+    gamma = float(np.sqrt(np.max(np.linalg.eigvalsh(S))))
+    if not _holds(As, Bs, Cs, Ds, Lp @ Lp.T, S, gamma):
+        return None
+    return L2Certificate(gamma, Lp, float(np.max(np.diag(S))))
+
+
+def _riccati(As, Bs, Cs, Ds, gamma, extra) -> np.ndarray | None:
+    """The bounded-real Riccati solution at gamma (or a supply matrix) with ``Cs'Cs + extra``, or None where the solver fails."""
+    q = Bs.shape[1]
+    S = np.asarray(gamma, dtype=float)
+    S = S**2 * np.eye(q) if S.ndim == 0 else S
     try:
         with np.errstate(all="ignore"):
-            P = scipy.linalg.solve_discrete_are(As, Bs, Cs.T @ Cs + extra, Ds.T @ Ds - gamma**2 * np.eye(q), s=Cs.T @ Ds)
+            P = scipy.linalg.solve_discrete_are(As, Bs, Cs.T @ Cs + extra, Ds.T @ Ds - S, s=Cs.T @ Ds)
     except (np.linalg.LinAlgError, ValueError):
         return None
     return P if np.all(np.isfinite(P)) else None
@@ -244,7 +338,7 @@ def _doll_sizes(J: int) -> list[int]:
 
 def _interior_omegas(cert: L2Certificate, system, E, J: int, r: float) -> tuple[np.ndarray, bool]:
     """``Omega_0..Omega_J`` of all-interior heads, each on its own k steps (searched at a few sizes, the rest by the split)."""
-    geo = cert.gamma * np.sqrt((1.0 - r ** (2.0 * np.arange(J + 1))) / (1.0 - r * r))
+    geo = np.sqrt(cert.weight * (1.0 - r ** (2.0 * np.arange(J + 1))) / (1.0 - r * r))
     W = geo.copy()
     W[0] = 0.0
     exact = True
@@ -274,10 +368,10 @@ def gain_bound(F: np.ndarray, G: np.ndarray, E: np.ndarray, released: bool, g: f
     tail = r ** (2 * J) / (1.0 - r * r)
     for cert in certs:
         W, exact = _interior_omegas(cert, system, E, J, r)
-        interior = float(np.sqrt(W[J] ** 2 + cert.gamma**2 * tail))
+        interior = float(np.sqrt(W[J] ** 2 + cert.weight * tail))
         if released and np.any(E):
             up, ok = _omega(cert, system, E, J, r, True, W)
-            first, exact = float(np.sqrt(up**2 + cert.gamma**2 * tail)), exact and ok
+            first, exact = float(np.sqrt(up**2 + cert.weight * tail)), exact and ok
         else:
             first = interior  # x(0) = 0 is xi(0) = 0 when E = 0
         if first < best_first:
@@ -333,7 +427,7 @@ def common_certificate(systems, lyapunov: np.ndarray | None) -> L2Certificate | 
             gamma *= 1.0 + 1e-6
             certs = [_verified(*sysd, P, gamma) for sysd in systems]
             if all(c is not None for c in certs) and (best is None or gamma < best.gamma):
-                best = certs[0]
+                best = L2Certificate(certs[0].gamma, certs[0].Lp, certs[0].gamma**2)  # one supply gamma^2 I for every d
             break
     return best
 
@@ -380,7 +474,7 @@ def switching_gain_bound(F: np.ndarray, G: np.ndarray, E: np.ndarray, released: 
         return None
     q = G.shape[2]
     J = int(np.floor(np.log(most_heads) / np.log(F.shape[0] * 2 * q)))
-    tail = cert.gamma**2 * r ** (2 * J) / (1.0 - r * r)
+    tail = cert.gamma**2 * r ** (2 * J) / (1.0 - r * r)  # the common certificate's weight is gamma^2 (one S for all d)
     interior = float(np.sqrt(_enumerated_head(systems, E, cert.Lp, J, r, False) ** 2 + tail))
     first = interior
     if released and np.any(E):
