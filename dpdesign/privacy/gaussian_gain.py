@@ -17,7 +17,7 @@ row, the released output, only for the reduced observer), and ``mu^2 = sum_k ||z
 An all-interior pair starts at ``xi(0) = 0``; a pair whose first output is the one at step 0
 (the estimate starts equal, ``x(0) = 0``) starts at ``xi(0) = -E u(0)``.
 
-**Lemma (dissipation).**  If ``P >= 0`` and ``gamma > 0`` satisfy the bounded-real matrix
+**The dissipation lemma.**  If ``P >= 0`` and ``gamma > 0`` satisfy the bounded-real matrix
 inequality
 
     ``M(P, gamma) = [[As'P As - P + Cs'Cs, As'P Bs + Cs'Ds], [Bs'P As + Ds'Cs, Bs'P Bs + Ds'Ds - gamma^2 I]] <= 0``,

@@ -88,8 +88,10 @@ each d, verified; its lemma is then applied step by step whatever degree acts), 
 ``mu^2 <= Omega_J^2 + gamma^2 r^(2J) / (1 - r^2)`` (:func:`~dpdesign.privacy.gaussian_gain.switching_gain_bound`).
 It does not degrade as r -> 1; the vertex bound (with its refinement) and it are both sound and
 the least is returned (the triangle bound keeps its one-input form, so it is never below).
-At alpha = 0.9 on the double integrator of the path/cycle(4) tests (c free, g = 0.979) it
-lowers the ends' mu from 0.875 to 0.665 (a real pair: 0.607).
+On the double integrator of the path/cycle(4) tests it lowers the ends' mu at alpha = 0.9,
+g = 0.95 from 4.94 to 3.290 (a real pair along a constant or alternating signal, found by
+best-response ascent over thousands of steps: 3.285) and at alpha = 0.95, g = 0.99 from 5.88
+to 3.479 (pair: 3.475); at alpha = 0.5 the vertex bound stays the least.
 
 Onsets up to K0 multiply the all-interior value by ``g^-K0`` (an onset k0 is the interior pair
 delayed by k0 along a shifted signal, with noise ``g^k0`` smaller).  An agent whose degree is
