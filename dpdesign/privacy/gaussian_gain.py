@@ -66,6 +66,14 @@ loss is the l2 gain's (the worst input of the rest is at most as strong as a pur
 and ``||.||_2 <= ||.||_1`` on the inputs.  At J = 0 the bound is ``||T||_Hinf m sqrt(sum_s
 r^(2s)) / c`` plus the step-0 storage of the reduced observer.
 
+How tight (``benchmarks/bench_gaussian_tightness.py``, against a best-response adversary over
+thousands of steps, :mod:`dpdesign.analysis.pairs.gaussian_ascent`): on the benchmark class
+the least of this and the vertex bound is within 1% of a real pair at ``alpha / g <= 0.9``,
+within 5% at 0.95 (the vertex bound alone: down to 0.53 of it) and at a median of 2.5% at
+0.98 (the vertex bound alone: 0.55).  What remains is the step from the l1 ball to
+energy: where the gain peaks at an intermediate frequency, a vertex sequence (+-1 per step)
+puts at most ``8 / pi^2`` of its energy at one frequency, so up to about 10% can remain.
+
 ``Omega_J`` is found by the branch and bound of :mod:`dpdesign.privacy.gaussian` on the Gram
 matrix of the head responses ``a_{s,j}`` (``z(0..J-1)`` and ``Lp' xi(J)`` of ``v(s) = e_j``).
 Its free-steps bound ``rest[k]`` (the largest norm of k free inputs, delayed by ``d + 1`` and
