@@ -227,6 +227,9 @@ def test_triangle_is_never_below_vertex_on_reduced_switching_sets(graphs):
             assert sb.lower <= sb.value * (1 + 1e-12)  # a real pair along a real signal
             tb = gaussian_switching_bound(cl, g, nb, bound="triangle")
             assert tb.value >= sb.value * (1 - 1e-12) and tb.lower <= tb.value * (1 + 1e-12)
+            assert tb.value >= sb.vertex * (1 - 1e-12)  # the triangle is the vertex search's one-input case
+            assert tb.value == tb.vertex  # the triangle bound is not mixed with the l2 gain
+            assert sb.value == min(sb.vertex, sb.value) and sb.interior <= sb.vertex_interior
 
 
 @pytest.mark.parametrize("alpha", [0.5, 0.9])
@@ -239,11 +242,17 @@ def test_common_gain_bound_is_above_pairs_along_constant_and_alternating_signals
     gain = switching_gain_bound(cl.dyn.F, cl.dyn.G, cl.dyn.E[0], cl.dyn.released, g, alpha,
                                 lyapunov=cl.P if cl.lift == 1 else None)
     assert gain is not None
-    value = gaussian_switching_bound(cl, g, Neighbouring(1.0, alpha)).value
-    assert value <= gain.value * (1 + 1e-12)
+    sb = gaussian_switching_bound(cl, g, Neighbouring(1.0, alpha))
+    value = sb.value
+    assert value <= gain.value * (1 + 1e-12) and value <= sb.vertex * (1 + 1e-12)
+    found = 0.0
     for signal in ([0], [1], [0, 1], [0, 0, 1]):
-        found = ascend_along(cl.dyn, signal, g, alpha, rng=0)
-        assert found <= gain.value * (1 + 1e-9) and found <= value * (1 + 1e-9)
+        pair = ascend_along(cl.dyn, signal, g, alpha, rng=0)
+        assert pair <= gain.value * (1 + 1e-9) and pair <= sb.vertex * (1 + 1e-9)
+        found = max(found, pair)
+    assert gain.value <= found * 1.02  # the common l2 gain meets a real pair here (0.1% at alpha 0.9)
+    if alpha == 0.5:
+        assert sb.vertex <= found * 1.02  # and so does the refined vertex bound alone at fast fade
 
 
 def test_a_mixed_supply_is_a_dissipation_inequality_and_lowers_the_weight_with_two_outputs(rng):

@@ -332,6 +332,9 @@ class GaussianSwitchingBound:
     reason : why the value is inf ("" otherwise).
     signal : the degrees of the pair behind ``lower``, step by step; ``dy`` (steps, q) its output
         difference (vertices ``+-m alpha^s e_j``).
+    vertex, vertex_interior : the branch-and-bound bound alone (``bound="triangle"``: the
+        triangle bound); ``value`` and ``interior`` are the least of it and the common l2-gain
+        bound (vertex only; inf where no common certificate passed).
     """
 
     value: float
@@ -344,6 +347,8 @@ class GaussianSwitchingBound:
     reason: str = ""
     signal: tuple[float, ...] = ()
     dy: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)), repr=False, compare=False)
+    vertex: float = float("inf")
+    vertex_interior: float = float("inf")
 
 
 def gaussian_switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbouring, *,
@@ -392,6 +397,7 @@ def gaussian_switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbo
                 value, best_k = candidate, k
             if found.lower > lower:
                 lower, path = found.lower, found.path
+    vertex, vertex_interior = float(value), float(interior)
     if bound != "triangle":  # the common l2-gain bound (module note): sound too, the least is kept
         gain = switching_gain_bound(cl.dyn.F, cl.dyn.G, cl.dyn.E[0], pb.released, g, alpha,
                                     lyapunov=cl.P if cl.lift == 1 else None)
@@ -400,7 +406,7 @@ def gaussian_switching_bound(cl: SwitchingClass, g: float, neighbouring: Neighbo
     signal, dy = _decode(cl, pb, path, neighbouring)
     m = neighbouring.m
     return GaussianSwitchingBound(m * float(value), m * float(interior), m * float(lower), tuple(searched), int(best_k), int(nodes),
-                                  bool(exact), "", signal, dy)
+                                  bool(exact), "", signal, dy, m * vertex, m * vertex_interior)
 
 
 def _refine(pb: _Problem, W: np.ndarray, searched: list[int], interior: float, best_k: int) -> tuple[float, int, int, bool]:
