@@ -273,3 +273,23 @@ def test_a_mixed_supply_is_a_dissipation_inequality_and_lowers_the_weight_with_t
                 xi = As @ xi + Bs @ u
             # u' S u <= weight ||u||_1^2 on the l1 ball
             assert energy <= cert.weight * float(np.sum(np.abs(U).sum(axis=1) ** 2)) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("released", [False, True])
+def test_response_norm_is_the_simulated_mu_of_the_pair(released):
+    """``response_norm`` (the accountant's own pair pricing) against the difference recursion run here, to the last step."""
+    from dpdesign.privacy.gaussian import response_norm
+
+    rng = np.random.default_rng(31)
+    dyn = _random_dynamics(rng, n=2, q=2, released=released, radius=0.6)
+    dy = rng.standard_normal((7, 2)) * 0.5 ** np.arange(7)[:, None]
+    padded = np.vstack([dy, np.zeros((1, 2))])  # _mu_of_pair sums steps 0..len-2
+    assert response_norm(dyn, 0, dy, 0.8) == pytest.approx(_mu_of_pair(dyn, 0, padded, 0.8), rel=1e-12)
+
+
+def test_a_pair_that_moves_nothing_costs_no_delta():
+    """mu = 0: the two output distributions are equal, delta(eps) = 0 at every eps; mu = inf: delta = 1."""
+    from dpdesign.privacy.gaussian import gaussian_delta
+
+    assert gaussian_delta(0.0, 0.0) == 0.0 and gaussian_delta(2.0, 0.0) == 0.0
+    assert np.array_equal(gaussian_delta(np.array([0.0, 1.0]), np.array([0.0, np.inf])), np.array([0.0, 1.0]))
