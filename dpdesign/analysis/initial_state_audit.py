@@ -165,11 +165,13 @@ def audit_initial_state(design, *, agent: int | None = None, v=None, trials: int
     extra = {} if executor is None else {"executor": executor}
     conditioned = mode == "conditioned" or (mode == "auto" and N > NETWORK_AGENTS)
     if conditioned:
-        a, b_, replay_error = _conditioned(P, design, agent, X0, X1, b, recorded, here, trials, steps, gen, extra)
+        a, b_, replay_error = _conditioned(P, design, agent=agent, X0=X0, X1=X1, b=b, recorded=recorded, here=here,
+                                           trials=trials, steps=steps, gen=gen, extra=extra)
         conditioning = (f"agent {agent} replayed alone against one fixed history of the {recorded.size - 1} broadcasts it hears "
                         f"(from one whole-network run from X), {trials} of its own broadcast sequences per hypothesis")
     else:
-        a, b_, replay_error = _network(P, design, agent, X0, X1, b, recorded, here, trials, steps, gen, extra)
+        a, b_, replay_error = _network(P, design, agent=agent, X0=X0, X1=X1, b=b, recorded=recorded, here=here, trials=trials,
+                                       steps=steps, gen=gen, extra=extra)
         conditioning = f"none: each sample is its own run of the whole network of {N} agents from X or X'"
     w = _shift_terms(design, agent, v, steps).ravel()
     if gaussian:
@@ -178,9 +180,10 @@ def audit_initial_state(design, *, agent: int | None = None, v=None, trials: int
         _, tau, direction = _choose(*_model_statistic(w, MODEL_DRAWS, gen), trials, conf)
     lower, counts = _bound(a, b_, tau, direction, conf, delta)
     mu = float(np.sqrt(np.sum(w * w))) if gaussian else float("nan")
-    return AuditResult(lower, agent, float(design.epsilon_i[agent]), loss, tau, direction, counts, trials, steps, conf,
-                       time.perf_counter() - start_time, 0, replay_error, conditioning, (), (a, b_),
-                       "gaussian" if gaussian else "laplace", delta, mu)
+    return AuditResult(lower, agent, claimed=float(design.epsilon_i[agent]), pair_loss=loss, threshold=tau,
+                       direction=direction, counts=counts, trials=trials, steps=steps, confidence=conf,
+                       seconds=time.perf_counter() - start_time, step=0, replay_error=replay_error, conditioning=conditioning,
+                       samples=(), llr=(a, b_), noise="gaussian" if gaussian else "laplace", delta=delta, mu=mu)
 
 
 def _network(P, design, agent, X0, X1, b, recorded, here, trials, steps, gen, extra):

@@ -22,16 +22,18 @@ import scipy.optimize
 from dpdesign.budget.decay import G_MARGIN, least_decay
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.privacy.initial_state import InitialStateDynamics, initial_state_unit
+from dpdesign.privacy.mechanism import LAPLACE, Mechanism
 
 __all__ = ["initial_state_accuracy_schedule", "initial_state_loss", "initial_state_schedule"]
 
 
-def _norm(noise: str) -> str:
-    return "l2" if noise == "gaussian" else "l1"
+def _norm(mechanism: Mechanism) -> str:
+    """The norm the mechanism's accountant sums the broadcast shift in (Laplace l1, Gaussian l2)."""
+    return f"l{mechanism.norm}"
 
 
 def initial_state_loss(dyn: InitialStateDynamics, idx: np.ndarray, c: np.ndarray, g: np.ndarray, m: float, *, start: int,
-                       noise: str = "laplace") -> np.ndarray:
+                       mechanism: Mechanism = LAPLACE) -> np.ndarray:
     """Per agent, the sound (and exact to 1e-12) epsilon_i (Laplace) or mu_i (Gaussian) of the schedule ``c_i g_i^k``, k >= start.
 
     ``inf`` where ``g_i`` is outside ``(rho(Phi_i), 1)``.
@@ -39,11 +41,11 @@ def initial_state_loss(dyn: InitialStateDynamics, idx: np.ndarray, c: np.ndarray
     g = np.asarray(g, dtype=float)
     c = np.asarray(c, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return m * initial_state_unit(dyn, idx, g, start=start, norm=_norm(noise)) / c
+        return m * initial_state_unit(dyn, idx, g, start=start, norm=_norm(mechanism)) / c
 
 
 def initial_state_schedule(dyn: InitialStateDynamics, idx: np.ndarray, c, target: float, m: float, floor: np.ndarray, *,
-                           start: int, noise: str = "laplace", xtol: float = 4e-16,
+                           start: int, mechanism: Mechanism = LAPLACE, xtol: float = 4e-16,
                            budget_of=None) -> tuple[np.ndarray, np.ndarray]:
     """g_i (and c_i when c is None) with initial-state loss at most ``target`` (epsilon, or mu for Gaussian noise).
 
@@ -56,7 +58,7 @@ def initial_state_schedule(dyn: InitialStateDynamics, idx: np.ndarray, c, target
         Even ``g -> 1`` misses the target, or the difference system does not contract.
     """
     idx = np.asarray(idx)
-    norm = _norm(noise)
+    norm = _norm(mechanism)
     lower_agent = dyn.radius[idx]
     if c is None:
         g = np.minimum(np.maximum(floor, lower_agent + G_MARGIN), ALMOST_ONE)

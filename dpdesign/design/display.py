@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from dpdesign.privacy.mechanism import Gaussian
 from dpdesign.core.display import html_display, html_table, number, short_repr, wrap_report
 from dpdesign.model.switching import SwitchingNetwork
 
@@ -33,7 +34,7 @@ def degree_text(network: Any, agent: int) -> str:
 
 
 def _mechanism(design: Any) -> str:
-    if design.noise == "gaussian":
+    if isinstance(design.mechanism, Gaussian):
         return f"Gaussian noise, (epsilon, delta)-DP at delta = {design.delta:g}"
     return "Laplace noise, pure epsilon-DP"
 

@@ -87,7 +87,7 @@ def build_initial_state_design(system, network, cons, obs, g, c, m, alpha, metho
     dyn, idx = initial_state_dynamics(system, network, cons.K, obs)
     start = schedule_start(schedule, obs.observer)
     g, c = readonly(np.asarray(g, dtype=float)), readonly(np.asarray(c, dtype=float))
-    loss = initial_state_loss(dyn, idx, c, g, m, start=start, noise=mechanism.name)
+    loss = initial_state_loss(dyn, idx, c, g, m, start=start, mechanism=mechanism)
     mu = readonly(loss) if isinstance(mechanism, Gaussian) else None
     if mu is not None:
         notes = (*notes, "Gaussian noise: epsilon_i is the Gaussian mechanism's at delta with the initial-state sensitivity mu_i")
@@ -113,7 +113,7 @@ def _schedule_for(system, network, cons, obs, c_arr, eps_star, m, mechanism: Mec
     target = mechanism.loss_target(eps_star, runs)
     if isinstance(mechanism, Gaussian):
         budget_of = lambda mu: float(mechanism.compose(np.array([mu]), runs)[0])  # noqa: E731
-        return initial_state_schedule(dyn, idx, c_arr, target, m, floor, start=start, noise="gaussian", budget_of=budget_of)
+        return initial_state_schedule(dyn, idx, c_arr, target, m, floor, start=start, mechanism=mechanism, budget_of=budget_of)
     return initial_state_schedule(dyn, idx, c_arr, target, m, floor, start=start)
 
 

@@ -298,8 +298,9 @@ def gaussian_bound(norms: ImpulseNorms, j: int, g: float, neighbouring: Neighbou
     outputs = (np.abs(choice) - 1) % q
     signs = np.sign(choice).astype(float)
     m = neighbouring.m
-    return GaussianBound(m * min(value, gain_value), m * lower, m * min(interior, gain_interior), J, H, nodes, exact,
-                         outputs, signs, m * value, m * interior, m * gain_value, m * gain_interior)
+    return GaussianBound(m * min(value, gain_value), m * lower, interior=m * min(interior, gain_interior), J=J, H=H,
+                         nodes=nodes, exact=exact, outputs=outputs, signs=signs, vertex=m * value,
+                         vertex_interior=m * interior, gain=m * gain_value, gain_interior=m * gain_interior)
 
 
 def gaussian_sensitivity(norms: ImpulseNorms, idx: np.ndarray, g: np.ndarray, neighbouring: Neighbouring) -> np.ndarray:

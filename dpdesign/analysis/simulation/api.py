@@ -228,10 +228,11 @@ def simulate(design, *, steps: int = 100, trials: int = 100, rng=None, x0: np.nd
     keep = record == "all"
     recentre = not keep and outputs is None and output_offset is None
     bounds = np.linspace(0, trials, n_chunks + 1).round().astype(int)
-    jobs = [Chunk(P, adj, degrees, design.noise_schedule,
-                  start, entropy, trials, int(a), int(b), steps, keep, agents, outputs, output_offset, recentre,
-                  adjacencies, table, None if sequence is None else (sequence if sequence.shape[0] == 1 else sequence[a:b]),
-                  design.noise)
+    jobs = [Chunk(P, adj, degrees=degrees, scale=design.noise_schedule, x0=start, entropy=entropy, trials=trials, t0=int(a),
+                  t1=int(b), steps=steps, keep=keep, agents=agents, outputs=outputs, output_offset=output_offset,
+                  recentre=recentre, adjacencies=adjacencies, degree_table=table,
+                  sequence=None if sequence is None else (sequence if sequence.shape[0] == 1 else sequence[a:b]),
+                  noise=design.noise)
             for a, b in zip(bounds[:-1], bounds[1:])]
     parts = _run_jobs(jobs, pool, progress, steps)
     sim = _assemble(parts, steps, trials, keep, n_chunks)

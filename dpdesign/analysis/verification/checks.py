@@ -120,8 +120,10 @@ def consensus_check(design, steps: int, trials: int, gen: np.random.Generator, t
     converges = bool(finite and sim.consensus_ms[-1] < sim.consensus_ms[0] and est < 1 and share > 0.95)
     if sim.switching is not None:
         note += f"; runs switched among {sim.graphs.count} graphs ({_switching_kind(sim.graphs, switching)})"
-    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, sim.observer_ms, est, interval, claim, share, tol,
-                          bool(rate_ok), rate_tolerance, prate, pinterval, power, coincident, note, bias, window)
+    cons = ConsensusCheck(bool(converges and rate_ok), sim.consensus_ms, observer_error=sim.observer_ms, empirical_rate=est,
+                          rate_interval=interval, theoretical_rate=claim, as_share=share, tolerance=tol,
+                          rate_holds=bool(rate_ok), rate_tolerance=rate_tolerance, poly_rate=prate, poly_interval=pinterval,
+                          poly_power=power, coincident=coincident, rate_note=note, transient_factor=bias, fit_steps=window)
     return cons, sim
 
 
@@ -293,9 +295,11 @@ def _switching_privacy_check(design, gen, search_agents) -> SwitchingPrivacyChec
         holds, sound_holds = holds and within, sound_holds and sound_ok
         found.append((res.loss - claim[rep], res.loss, rep, res.dy, tuple(int(x) for x in seq), getattr(res, "mu", np.nan)))
     worst, closest = _largest_and_closest(found)
-    return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
-                                 0.0, 0, tuple(rows), bool(sound_holds), None, len(chosen), len(classes),
-                                 closest[1], closest[2], closest[3], **_mechanism_fields(design, found),
+    return SwitchingPrivacyCheck(bool(holds), float(design.epsilon), paper_pair_loss=float(paper_loss), worst_loss=worst[1],
+                                 worst_agent=worst[2], worst_pair=worst[3], audit_lower=0.0, audit_step=0,
+                                 tightness=tuple(rows), sound_holds=bool(sound_holds), audit=None,
+                                 searched_classes=len(chosen), total_classes=len(classes), closest_loss=closest[1],
+                                 closest_agent=closest[2], closest_pair=closest[3], **_mechanism_fields(design, found),
                                  worst_sequence=worst[4], sequences=count)
 
 
@@ -316,8 +320,9 @@ def _class_row(design, cl: tuple[int, ...], res, degree: float) -> tuple[ClassTi
         sound_ok = bool(res.mu <= mus[1] * (1 + 1e-9))
     else:
         within, sound_ok = bool(res.loss <= claim * (1 + 1e-9)), bool(res.loss <= sound * (1 + 1e-9))
-    row = ClassTightness(tuple(int(i) for i in cl), float(degree), float(design.g[rep]), float(design.c[rep]), float(res.loss),
-                         sound, claim, gap, float(res.neglected), *mus)
+    row = ClassTightness(agents=tuple(int(i) for i in cl), degree=float(degree), g=float(design.g[rep]), c=float(design.c[rep]),
+                         worst_found=float(res.loss), sound_epsilon=sound, claimed_epsilon=claim, gap=gap,
+                         neglected=float(res.neglected), found_mu=mus[0], sound_mu=mus[1])
     return row, within, sound_ok
 
 
@@ -373,7 +378,9 @@ def privacy_check(design, gen, search_agents, audit_trials, extra) -> PrivacyChe
         dy = auditable_pair(design, target, target_dy, n_audit, 0.95, gen)
         result = design_audit(design, agent=target, dy=dy, trials=n_audit, rng=gen, **extra)
         holds = holds and result.lower <= claim[result.agent] * (1 + 1e-9)
-    return PrivacyCheck(bool(holds), float(design.epsilon), float(paper_loss), worst[1], worst[2], worst[3],
-                        0.0 if result is None else float(result.lower), 0 if result is None else int(result.step),
-                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes), closest[1], closest[2], closest[3],
+    return PrivacyCheck(bool(holds), float(design.epsilon), paper_pair_loss=float(paper_loss), worst_loss=worst[1],
+                        worst_agent=worst[2], worst_pair=worst[3], audit_lower=0.0 if result is None else float(result.lower),
+                        audit_step=0 if result is None else int(result.step), tightness=tuple(rows),
+                        sound_holds=bool(sound_holds), audit=result, searched_classes=len(chosen), total_classes=len(classes),
+                        closest_loss=closest[1], closest_agent=closest[2], closest_pair=closest[3],
                         **_mechanism_fields(design, found))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from dpdesign.privacy.mechanism import Gaussian
 from dpdesign.core.display import html_display, html_table, number, short_repr, wrap_report
 
 __all__ = ["report_repr", "report_summary", "report_html", "check_rows"]
@@ -36,7 +37,7 @@ def check_rows(report: Any) -> list[tuple[str, str, str, str]]:
     """One row per check: (check, verdict, claim, evidence)."""
     c, p = report.consensus, report.privacy
     lo, hi = c.rate_interval
-    gaussian = p.noise == "gaussian"
+    gaussian = isinstance(p.mechanism, Gaussian)
     at = f" at delta = {p.delta:g}" if gaussian else ""
     rows = [("consensus", _word(c.holds), f"every run agrees (tolerance {c.tolerance:.3g})",
              f"{100 * c.as_share:.1f}% of runs below it at the end"),

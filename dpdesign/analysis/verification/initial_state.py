@@ -48,8 +48,10 @@ def initial_state_privacy_check(design, gen, search_agents: int | None, audit_tr
         else:
             within, sound_ok = res.loss <= claimed * (1 + _SLACK), res.loss <= sound * (1 + _SLACK)
         gap = sound / res.loss - 1.0 if res.loss > 0 else float("inf")
-        rows.append(ClassTightness(tuple(int(i) for i in cl), float(design.network.degrees[rep]), float(design.g[rep]),
-                                   float(design.c[rep]), float(res.loss), sound, claimed, gap, float(res.neglected), mu_found, mu_sound))
+        rows.append(ClassTightness(tuple(int(i) for i in cl), float(design.network.degrees[rep]), g=float(design.g[rep]),
+                                   c=float(design.c[rep]), worst_found=float(res.loss), sound_epsilon=sound,
+                                   claimed_epsilon=claimed, gap=gap, neglected=float(res.neglected), found_mu=mu_found,
+                                   sound_mu=mu_sound))
         holds, sound_holds = holds and within, sound_holds and sound_ok
         found.append((res.loss - claimed, res.loss, rep, res.dy, mu_found))
     worst = max(found, key=lambda f: (f[1], f[0]))
@@ -61,7 +63,10 @@ def initial_state_privacy_check(design, gen, search_agents: int | None, audit_tr
         result = audit_initial_state(design, agent=target, v=v, trials=n_audit, rng=gen, **extra)
         holds = holds and result.lower <= claim[result.agent] * (1 + _SLACK)
     fields = {"noise": "gaussian", "delta": float(design.delta), "worst_mu": float(max(f[-1] for f in found))} if gaussian else {}
-    return PrivacyCheck(bool(holds), float(design.epsilon), float("nan"), float(worst[1]), int(worst[2]), worst[3],
-                        0.0 if result is None else float(result.lower), 0 if result is None else int(result.step),
-                        tuple(rows), bool(sound_holds), result, len(chosen), len(classes), float(closest[1]), int(closest[2]),
-                        closest[3], neighbouring="initial_state", **fields)
+    return PrivacyCheck(bool(holds), float(design.epsilon), paper_pair_loss=float("nan"), worst_loss=float(worst[1]),
+                        worst_agent=int(worst[2]), worst_pair=worst[3],
+                        audit_lower=0.0 if result is None else float(result.lower),
+                        audit_step=0 if result is None else int(result.step), tightness=tuple(rows),
+                        sound_holds=bool(sound_holds), audit=result, searched_classes=len(chosen), total_classes=len(classes),
+                        closest_loss=float(closest[1]), closest_agent=int(closest[2]), closest_pair=closest[3],
+                        neighbouring="initial_state", **fields)
