@@ -21,7 +21,7 @@ if _typing.TYPE_CHECKING:  # the same names, eagerly, for type checkers and edit
         BudgetInfeasibleError, DpdesignError, DpdesignInputError, GraphError, InfeasibleDesignError, NotConsensusableError,
         NotDetectableError, NotStabilizableError, SolverFailedError, UnsoundClaimError,
     )
-    from dpdesign.design.accuracy import Accuracy
+    from dpdesign.design.agreement_offset import Accuracy
     from dpdesign.design.api import accuracy, analyze, design_gains
     from dpdesign.design.composition import compose
     from dpdesign.design.record import load_design
@@ -45,7 +45,7 @@ _HOME = {
     "load_design": "dpdesign.design.record",
     "Design": "dpdesign.design.result",
     "Condition": "dpdesign.design.result",
-    "Accuracy": "dpdesign.design.accuracy",
+    "Accuracy": "dpdesign.design.agreement_offset",
     "noisy_stabilizer": "dpdesign.design.stabilizer",
     "NoisyStabilizer": "dpdesign.design.stabilizer",
     "simulate": "dpdesign.analysis.simulation.api",

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import dpdesign as dp
-from dpdesign.budget.accuracy import accuracy_schedule
+from dpdesign.budget.offset_schedule import accuracy_schedule
 from dpdesign.budget.decay import G_MARGIN
 from dpdesign.core.linalg import ALMOST_ONE
 from dpdesign.model.network.graph import as_network

@@ -81,7 +81,7 @@ def initial_state_accuracy_schedule(dyn: InitialStateDynamics, idx: np.ndarray, 
                                     grid: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """The point of the initial-state budget curve ``c_i = m U_i(g_i) / eps_star`` that moves the agreement least.
 
-    As for the output relation (:func:`dpdesign.budget.accuracy.accuracy_schedule`), the deviation
+    As for the output relation (:func:`dpdesign.budget.offset_schedule.accuracy_schedule`), the deviation
     is ``sum_j (r_j d_j)^2 c_j^2 phi(g_j)`` with ``phi`` the unit response of
     :func:`dpdesign.model.agreement.unit_deviation` (counting the noise from ``start``), so each degree
     class minimises ``U(g)^2 phi(g)`` on ``[rho(Phi) + G_MARGIN, max_rate]`` (noise that decays faster than

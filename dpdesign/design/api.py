@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from dpdesign.budget.accuracy import accuracy_schedule
+from dpdesign.budget.offset_schedule import accuracy_schedule
 from dpdesign.budget.fixed import noise_schedule
 from dpdesign.budget.gaussian import gaussian_schedule
 from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, explain
-from dpdesign.design.accuracy import Accuracy, design_accuracy
+from dpdesign.design.agreement_offset import Accuracy, design_accuracy
 from dpdesign.design.arguments import ACCOUNTANTS, METHODS, NOISES, OBSERVERS, RECORD_METHODS
 from dpdesign.design.build import (
     build_design,
@@ -229,7 +229,7 @@ def design_gains(A, B=None, C=None, graph=None, eps_star: float | None = None, *
         With c None: "rate" (default) takes the fastest decay the gains allow;
         "accuracy" takes the point of the sound budget curve ``c_i = eps_1,i(g_i) / eps_star``
         whose noise moves the agents' agreement least
-        (:func:`dpdesign.budget.accuracy.accuracy_schedule`; for method="auto" the gains the
+        (:func:`dpdesign.budget.offset_schedule.accuracy_schedule`; for method="auto" the gains the
         search picks get that schedule).  With c given both objectives coincide.
     max_rate : float, optional
         Ceiling on the noise decays g_i for ``objective="accuracy"``.  Default: the rate

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from dpdesign.budget.accuracy import accuracy_schedule
+from dpdesign.budget.offset_schedule import accuracy_schedule
 from dpdesign.budget.gaussian import gaussian_schedule
 from dpdesign.core.errors import DpdesignError, InfeasibleDesignError, explain
 from dpdesign.design.build import build_design, refusal

@@ -1,4 +1,4 @@
-"""How a :class:`~dpdesign.Design` and an :class:`~dpdesign.design.accuracy.Accuracy` show themselves:
+"""How a :class:`~dpdesign.Design` and an :class:`~dpdesign.design.agreement_offset.Accuracy` show themselves:
 a short ``repr``, a ``summary()`` of a few lines, and a notebook table (``_repr_html_``).
 
 The full text stays ``report()``; these displays only choose what a reader looks at first: whether the

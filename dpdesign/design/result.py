@@ -14,7 +14,7 @@ import textwrap
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 import numpy as np
-from dpdesign.design.accuracy import design_accuracy
+from dpdesign.design.agreement_offset import design_accuracy
 from dpdesign.core.citations import for_observer
 from dpdesign.core.display import wrap_report
 from dpdesign.design.display import agent_name as _agent_name, condition_lines, degree_text as _degree_text, paper_applies

@@ -28,7 +28,7 @@ response ``phi`` that does not depend on the agent.
   directed graphs by an eigenvector-free formula on the disagreement subspace
   (``(N - 1) n <= DIRECTED_DISAGREEMENT_LIMIT``; a directed Laplacian may be defective).
 * :func:`unit_deviation` / :func:`deviation`: the measure that
-  :func:`dpdesign.budget.accuracy.accuracy_schedule` minimises on the sound budget curve.
+  :func:`dpdesign.budget.offset_schedule.accuracy_schedule` minimises on the sound budget curve.
 
 Coordinates: the protocol runs in ``z = T x`` for the reduced observer (the broadcast is
 the n-dimensional ``[x1hat; y]`` in those coordinates), so A, B are ``(Abar, Bbar)`` there
@@ -450,7 +450,7 @@ def unit_deviation(A: np.ndarray, G: np.ndarray, *, back: np.ndarray | None = No
 
 def deviation(A: np.ndarray, G: np.ndarray, amplitude: np.ndarray, g: np.ndarray, *, back: np.ndarray | None = None,
               horizon: int | None = None, start: int = 0) -> tuple[str, float]:
-    """The measure :func:`dpdesign.budget.accuracy.accuracy_schedule` minimises, for given amplitudes and decays."""
+    """The measure :func:`dpdesign.budget.offset_schedule.accuracy_schedule` minimises, for given amplitudes and decays."""
     kind, phi = unit_deviation(A, G, back=back, steps=horizon, start=start)
     gu, a2 = _grouped(amplitude, g)
     return kind, float(np.sum(a2 * phi(gu)))

@@ -31,7 +31,7 @@ from dpdesign.analysis.verification.report import (
     AccuracyCheck, ClassTightness, ConsensusCheck, PrivacyCheck, SwitchingPrivacyCheck,
 )
 from dpdesign.core.errors import DpdesignError
-from dpdesign.design.accuracy import design_accuracy
+from dpdesign.design.agreement_offset import design_accuracy
 from dpdesign.model.switching import SwitchingNetwork
 from dpdesign.privacy.gaussian import gaussian_delta
 from dpdesign.privacy.switching import periodic_degree_sequences
