@@ -6,7 +6,7 @@ Laplace scale, or the Gaussian standard deviation of a design with ``noise="gaus
 
 :class:`SimulationNoise` draws the variates :func:`dpdesign.simulate` draws for trial 0, from
 the simulator's own stream for the design's mechanism (the function the simulator opens its
-streams with, :func:`dpdesign.analysis.simulation.chunk.chunk_noise`), so a fleet reproduces a
+streams with, :func:`dpdesign.analysis.simulation.noise.open_noise_stream`), so a fleet reproduces a
 simulation to rounding.  It is a seeded pseudo-random stream (anyone with the seed replays the
 noise) and a textbook floating-point sampler, whose pattern of representable outputs leaks
 (Mironov, CCS 2012): a run with it has no deployed privacy guarantee, and
@@ -112,23 +112,20 @@ class SimulationNoise:
 
     def for_agent(self, schedule: Schedule, P: Any) -> _SimulationSampler:
         """A fresh sampler for one agent (each agent keeps its own position in the stream)."""
-        return _SimulationSampler(schedule, simulator_stream(self.entropy, schedule, P))
+        return _SimulationSampler(schedule, simulator_stream(self.entropy, schedule))
 
 
-def simulator_stream(entropy: int, schedule: Schedule, P: Any) -> Any:
+def simulator_stream(entropy: int, schedule: Schedule) -> Any:
     """The stream ``simulate(..., trials=1)`` draws its noise from, opened by the simulator's own function.
 
-    :func:`~dpdesign.analysis.simulation.chunk.chunk_noise` maps a chunk to the stream of its
-    design's mechanism; the fleet hands it a one-trial chunk, so whatever sampler the
-    simulator uses, the fleet draws the same variates.
+    :func:`~dpdesign.analysis.simulation.noise.open_noise_stream` opens the stream of a
+    design's mechanism for the simulator's chunks; the fleet opens a one-trial stream with
+    it, so whatever sampler the simulator uses, the fleet draws the same variates.  That
+    module needs numpy only (no simulator, no design stack): an agent program starts fast.
     """
-    from dpdesign.analysis.simulation.chunk import Chunk, chunk_noise
+    from dpdesign.analysis.simulation.noise import open_noise_stream
 
-    N, n = schedule.N, schedule.n
-    job = Chunk(P=P, adjacency=None, degrees=np.zeros(N), scale=None, x0=np.zeros((N, n)), entropy=int(entropy),
-                trials=1, t0=0, t1=1, steps=0, keep=True, agents=None, outputs=None, output_offset=None, recentre=False,
-                noise=schedule.mechanism)
-    return chunk_noise(job)
+    return open_noise_stream(schedule.mechanism, int(entropy), schedule.N, schedule.n, 1, 0, 1)
 
 
 class _SimulationSampler:

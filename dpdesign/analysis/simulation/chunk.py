@@ -31,7 +31,7 @@ import scipy.sparse as sp
 
 from dpdesign.analysis.simulation.fused import run_fused
 from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
-from dpdesign.analysis.simulation.noise import NoiseStream
+from dpdesign.analysis.simulation.noise import NoiseStream, open_noise_stream
 from dpdesign.model.protocol import ProtocolMatrices, control, estimate, matmul_rows, observer_step
 
 __all__ = ["Chunk", "Partial", "chunk_noise", "product_matrix", "run_block_product", "run_chunk", "run_per_equation", "stacked_matrix"]
@@ -118,8 +118,7 @@ def _per_trial_squares(a: np.ndarray) -> np.ndarray:
 
 def chunk_noise(job: Chunk) -> NoiseStream | GaussianNoiseStream:
     """The noise stream of the chunk's trials (the design's mechanism)."""
-    stream = GaussianNoiseStream if job.noise == "gaussian" else NoiseStream
-    return stream(job.entropy, job.x0.shape[0], job.P.A.shape[0], job.trials, job.t0, job.t1)
+    return open_noise_stream(job.noise, job.entropy, job.x0.shape[0], job.P.A.shape[0], job.trials, job.t0, job.t1)
 
 
 def run_chunk(job: Chunk, tick: Callable[[], None] | None = None) -> Partial:
