@@ -36,6 +36,7 @@ Zong et al., eqs. (3), (4).  ZeroMQ guide, ch. 5 (the slow joiner) and CurveZMQ 
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 import threading
@@ -207,6 +208,12 @@ class _Node:
         self.sent_rows = 0  # rows [0, sent_rows) have been reported
         self.t0 = 0.0
         self.seconds = 0.0
+        self._frame = TAG.size + 8 * self.n  # bytes of a broadcast's one frame
+        self._entries = struct.Struct(f"<{self.n}d")  # its n float64, read without an array for the finiteness check
+        self._poller = _poller(inbox)
+        import zmq
+
+        self._noblock, self._again = zmq.NOBLOCK, zmq.Again  # bound once: the step loop uses them for every message
 
     # -- start ----------------------------------------------------------------------------------
 
@@ -224,7 +231,7 @@ class _Node:
             if left <= 0:
                 raise NodeStopped(f"agent {self.agent.i}: agents {sorted(waiting)} did not say hello within {start_timeout:g} s "
                                   "(are they started, and are PEERS and the keys the same on every host?)")
-            msg = self._receive(min(left, 0.5))
+            msg = self._receive(time.monotonic() + min(left, 0.5))
             if msg is not None:
                 j, step, _ = msg
                 if step == _HELLO:
@@ -284,7 +291,7 @@ class _Node:
         heard = self.pending.pop(k, {})
         deadline = self._closes(k)
         while not self.wanted <= heard.keys():
-            msg = self._receive(deadline - time.monotonic())
+            msg = self._receive(deadline)
             if msg is None:
                 break
             j, step, theta = msg
@@ -296,18 +303,25 @@ class _Node:
                 self.stale += 1
         return heard
 
-    def _receive(self, seconds: float) -> tuple[int, int, Any] | None:
-        """One accepted message (sender, step, theta) within ``seconds``; refused ones are recorded and skipped."""
-        import zmq
+    def _receive(self, until: float) -> tuple[int, int, Any] | None:
+        """One accepted message (sender, step, theta) by the time ``until``; refused ones are recorded and skipped.
 
-        end = time.monotonic() + max(0.0, seconds)
+        What is queued is read without a poll (one call per message); the poller waits only
+        when the inbox is empty.  A message is read frame by frame so that a one-frame
+        broadcast costs a single receive (with CURVE as a frame, for its User-Id).
+        """
+        inbox, copy, again = self.inbox, not self.curve, self._again
         while True:
-            try:  # what is queued is read without a poll
-                parts = self.inbox.recv_multipart(flags=zmq.NOBLOCK, copy=not self.curve)
-            except zmq.Again:
-                if not self.inbox.poll(max(0, int(1000 * (end - time.monotonic())))):
+            try:
+                first = inbox.recv(self._noblock, copy=copy)
+            except again:
+                wait = until - time.monotonic()
+                if wait <= 0 or not self._poller.poll(int(1000 * wait)):
                     return None
                 continue
+            parts = [first]
+            while inbox.rcvmore:  # a message of several frames is malformed: read it whole, then refuse it
+                parts.append(inbox.recv(copy=copy))
             got = self._accept(parts)
             if got is not None:
                 return got
@@ -323,17 +337,16 @@ class _Node:
         if self.curve and parts[0].get("User-Id") != str(j):
             self.rejected.append((k, j, f"sent as agent {j} by member {parts[0].get('User-Id')}"))
             return None
-        body = len(raw) - TAG.size
         if step == _HELLO:
-            return (j, step, None) if j in self.outs and not body else self._refuse(k, j, "a hello from no member")
+            return (j, step, None) if j in self.outs and len(raw) == TAG.size else self._refuse(k, j, "a hello from no member")
         if j not in self.wanted:
             return self._refuse(k, j, f"agent {j} is not an in-neighbour")
-        if step < 0 or body != 8 * self.n:
-            return self._refuse(k, j, f"step {step}, {body} bytes (a broadcast is {8 * self.n})")
-        theta = np.frombuffer(raw, dtype=np.float64, offset=TAG.size)
-        if not np.all(np.isfinite(theta)):
+        if step < 0 or len(raw) != self._frame:
+            return self._refuse(k, j, f"step {step}, {len(raw) - TAG.size} bytes (a broadcast is {8 * self.n})")
+        # n is 2 or 3 in practice: math.isfinite over the unpacked floats costs a fraction of numpy's isfinite + all
+        if not all(map(math.isfinite, self._entries.unpack_from(raw, TAG.size))):
             return self._refuse(k, j, "non-finite entries")
-        return j, step, theta
+        return j, step, np.frombuffer(raw, dtype=np.float64, offset=TAG.size)
 
     def _refuse(self, k: int, j: int, why: str) -> None:
         self.rejected.append((k, j, why))
@@ -353,6 +366,15 @@ class _Node:
     def _check_parent(self) -> None:
         if self.parent is not None and os.getppid() != self.parent:
             raise NodeStopped(f"agent {self.agent.i}: the process that started it ({self.parent}) is gone")
+
+
+def _poller(inbox: Any) -> Any:
+    """A poller of the inbox, made once (``Socket.poll`` makes a new one at every call)."""
+    import zmq
+
+    poller = zmq.Poller()
+    poller.register(inbox, zmq.POLLIN)
+    return poller
 
 
 def _state(plant: Any, n: int) -> np.ndarray:
