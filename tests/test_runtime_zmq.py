@@ -141,8 +141,11 @@ def test_endpoints_are_checked_at_the_door(tiny3):
 # -- members only -------------------------------------------------------------------------------
 
 
-def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0, keys=None):
-    """Agents 0..N-1 as `dpdesign agent` programs with keys and PEERS, as a deployment runs them (not run_fleet)."""
+def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0, keys=None, first=None, before_rest=None):
+    """Agents 0..N-1 as `dpdesign agent` programs with keys and PEERS, as a deployment runs them (not run_fleet).
+
+    With ``first``, that agent is started alone and ``before_rest(endpoints, public)`` runs before the others start
+    (the first one waits for their hellos meanwhile)."""
     from dpdesign.runtime.peers import make_keys, peers_record
 
     N = design.network.N
@@ -153,14 +156,17 @@ def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=3
     (tmp_path / "peers.json").write_text(json.dumps(peers_record(endpoints, public)))
     (tmp_path / "d.json").write_text(json.dumps(design.to_dict()))
     entropy = int(np.random.default_rng(seed).integers(2**63))  # simulate's entropy when x0 is given
-    procs = []
-    for i in range(N):
+    procs = {}
+    for i in ([first] if first is not None else []) + [i for i in range(N) if i != first]:
+        if i != first and first is not None and before_rest is not None:
+            before_rest(endpoints, public)
+            before_rest = None
         argv = [sys.executable, "-m", "dpdesign", "agent", "--design", str(tmp_path / "d.json"), "--id", str(i), "--peers",
                 str(tmp_path / "peers.json"), "--key", secret[i], "--steps", str(steps), "--noise", "simulation", "--entropy",
                 str(entropy), "--x0", json.dumps(list(x0[i])), "--timeout", str(timeout), "--start-timeout", str(start_timeout),
                 "--output", str(tmp_path / f"agent-{i}.npz")]
-        procs.append(subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-    return procs, endpoints, public
+        procs[i] = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return [procs[i] for i in range(N)], endpoints, public
 
 
 def finish(procs):
@@ -188,17 +194,24 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
     steps, seed = 15, 3
     x0 = np.arange(6.0).reshape(3, 2) - 2.5
     secret = {}
-    procs, endpoints, public = start_agents(tiny3, tmp_path, steps, seed, x0, keys=secret)
     stop = threading.Event()
+    # The handshakes the forger's two sockets saw: refused (the outsider) and accepted (member 2).  Agent 1 starts
+    # alone and the others only once both were seen, so the refusal and the forged messages fall inside agent 1's run
+    # whatever the agents' speed (a fast fleet could otherwise finish before the forger's first connection).
+    seen = {"refused": threading.Event(), "accepted": threading.Event()}
+    wanted = {"refused": zmq.EVENT_HANDSHAKE_FAILED_AUTH, "accepted": zmq.EVENT_HANDSHAKE_SUCCEEDED}
 
-    def forger():
+    def forger(endpoints, public):
+        from zmq.utils.monitor import recv_monitor_message
+
         ctx = zmq.Context()
-        socks = []
-        for pair in (zmq.curve_keypair(), zmq.auth.load_certificate(secret[2])):  # an outsider's keys, member 2's keys
+        socks, monitors = [], []
+        for pair, label in ((zmq.curve_keypair(), "refused"), (zmq.auth.load_certificate(secret[2]), "accepted")):  # an outsider's keys, member 2's
             sock = ctx.socket(zmq.PUSH)
             sock.setsockopt(zmq.LINGER, 0)
             sock.curve_publickey, sock.curve_secretkey = pair
             sock.curve_serverkey = public[1].encode("ascii")
+            monitors.append((sock.get_monitor_socket(wanted[label]), label))
             sock.connect(endpoints[1])  # agent 1 hears agent 0
             socks.append(sock)
         k = 0
@@ -208,19 +221,34 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
                     sock.send(TAG.pack(0, k % steps) + np.full(2, 1e6).tobytes(), flags=zmq.NOBLOCK)
                 except zmq.Again:
                     pass
+            for monitor, label in monitors:
+                while monitor.poll(0):
+                    if recv_monitor_message(monitor)["event"] == wanted[label]:
+                        seen[label].set()
             k += 1
             time.sleep(0.01)
         for sock in socks:
+            sock.disable_monitor()
             sock.close(0)
+        for monitor, _ in monitors:
+            monitor.close(0)
         ctx.term()
 
-    thread = threading.Thread(target=forger)
-    thread.start()
+    threads = []
+
+    def before_rest(endpoints, public):
+        threads.append(threading.Thread(target=forger, args=(endpoints, public)))
+        threads[0].start()
+        for label, event in seen.items():
+            assert event.wait(60), f"the forger's {label} handshake was not seen"
+
     try:
+        procs, endpoints, public = start_agents(tiny3, tmp_path, steps, seed, x0, keys=secret, first=1, before_rest=before_rest)
         outs = finish(procs)
     finally:
         stop.set()
-        thread.join()
+        for thread in threads:
+            thread.join()
     assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
     sim = dp.simulate(tiny3, steps=steps, trials=1, rng=seed, x0=x0, record="all")
     for i in range(3):

@@ -195,6 +195,9 @@ class Agent:
             self._u = np.zeros(r)
             return self._u.copy()
         xhat = self.xhat
+        if self._heard_all(heard, xhat.shape[0]):  # every link delivered a clean broadcast: the design's row, checked at once
+            self._u = control(self.P, self.weights @ self._heard - self.degree * xhat)
+            return self._u.copy()
         got, rows = [], self._heard
         for t, j in enumerate(self.in_neighbours):
             if j not in heard:
@@ -229,6 +232,23 @@ class Agent:
         self._theta = self._u = None
 
     # -- helpers --------------------------------------------------------------------------------
+
+    def _heard_all(self, heard: Mapping[int, Any], n: int) -> bool:
+        """True when every in-neighbour's message is a finite float64 (n,) array; they are then the rows of ``_heard``.
+
+        The common step's check in one finiteness test over the block instead of one per
+        message; anything else (a link down, a message of another type or shape, a non-finite
+        entry) returns False and :meth:`control` checks message by message as before.
+        """
+        rows = self._heard
+        for t, j in enumerate(self.in_neighbours):
+            if j not in heard:
+                return False
+            value = heard[j]
+            if type(value) is not np.ndarray or value.dtype != np.float64 or value.shape != (n,):
+                return False
+            rows[t] = value
+        return bool(np.isfinite(rows).all())
 
     def _started(self) -> None:
         if self._y is None:

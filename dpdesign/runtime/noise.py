@@ -135,11 +135,12 @@ class _SimulationSampler:
 
     def __init__(self, schedule: Schedule, stream: Any):
         self._schedule, self._stream = schedule, stream
+        self._drawn = np.empty((1, schedule.N, schedule.n))  # one step of the stream, drawn into the same buffer each step
 
     def theta(self, k: int, xhat: np.ndarray) -> np.ndarray:
         # drawn once per step, in step order: the stream's position is the step's
-        eta = self._stream.next_trials()[0, self._schedule.i].copy()  # (trials, agents, n) as drawn: no transpose
-        eta *= self._schedule.scales(k)[self._schedule.i]
+        drawn = self._stream.next_trials(self._drawn)  # (trials, agents, n) as drawn: no transpose
+        eta = drawn[0, self._schedule.i] * self._schedule.scales(k)[self._schedule.i]
         eta += xhat
         return eta
 
