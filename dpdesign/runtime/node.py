@@ -2,7 +2,7 @@
 
 ``dpdesign agent --design D.json --id I --peers PEERS`` calls :func:`run_node`.  The node binds
 one PULL socket, its inbox, at its own endpoint of PEERS and connects one PUSH socket to each
-other agent's endpoint (a PUSH queues what it is given until its peer is up, so nothing sent
+neighbour's endpoint (in- or out-neighbour; a PUSH queues what it is given until its peer is up, so nothing sent
 to a peer that starts later is lost, and it never blocks: a full queue to a dead peer drops).
 
 Members only.  With CURVE (on by default off loopback, :func:`~dpdesign.runtime.peers.curve_default`)
@@ -12,9 +12,11 @@ public keys and labels each connection with the member's id (its ZMQ ``User-Id``
 process without a member's secret key can neither connect to read nor send, and a member
 cannot pass its messages off as another's.  Refused handshakes are counted and reported.
 
-Start.  Every node sends "hello" to every other, and starts step 0 once it has heard every
-other's hello (within the start timeout): the fleet starts within one message latency, with
-no coordinator.  Step k closes ``(k + 1) timeout`` seconds after that start at the latest (a
+Start.  Every node says "hello" to its neighbours with the set of nodes it knows are up
+(itself at first), tells them again whenever that set grows, and starts step 0 once the set
+holds every node of the fleet (within the start timeout): the sets fill along the graph's
+links (connected, as consensus needs), so the fleet starts within its diameter in message
+latencies, with no coordinator and no link between agents that are not neighbours.  Step k closes ``(k + 1) timeout`` seconds after that start at the latest (a
 time-triggered schedule, so one node's wait does not push back its neighbours' deadlines).
 
 A step.  The node sends ``theta_i(k)``, tagged (i, k), in one frame to its out-neighbours, then reads its
@@ -154,8 +156,11 @@ def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int,
         except zmq.ZMQError as exc:
             raise DpdesignInputError(explain("--peers", f"an endpoint agent {i} can bind on this host", f"{peers[i].endpoint}: {exc}",
                                              "Give this agent an address of this host and a free port in PEERS.")) from None
+        # Links only to the neighbours (in or out): the per-step cost depends on the agent's degree alone, and the
+        # start needs no link to any other agent (the hellos spread along the graph).
+        near = set(agent.in_neighbours) | set(agent.spec.out_neighbours(i))
         for j, peer in peers.items():
-            if j != i:
+            if j in near and j != i:
                 outs[j] = _socket(ctx, zmq.PUSH, keys, peer.public_key)
                 outs[j].setsockopt(zmq.LINGER, _LINGER_MS)  # the last broadcasts still leave when the node closes
                 outs[j].connect(peer.endpoint)
@@ -209,6 +214,7 @@ class _Node:
         self.t0 = 0.0
         self.seconds = 0.0
         self._frame = TAG.size + 8 * self.n  # bytes of a broadcast's one frame
+        self._hello = TAG.size + -(-agent.spec.N // 8)  # bytes of a hello: the tag and a bitmask of the agents known up
         self._entries = struct.Struct(f"<{self.n}d")  # its n float64, read without an array for the finiteness check
         self._poller = _poller(inbox)
         import zmq
@@ -218,27 +224,40 @@ class _Node:
     # -- start ----------------------------------------------------------------------------------
 
     def join(self, start_timeout: float) -> None:
-        """Say hello to every other node; return once every other node's hello has arrived."""
-        import zmq
+        """Return once this node knows that every node of the fleet is up (see the module's docstring, Start).
 
-        hello = TAG.pack(self.agent.i, _HELLO)
-        for sock in self.outs.values():
-            sock.send(hello, flags=zmq.NOBLOCK)
-        waiting, deadline = set(self.outs), time.monotonic() + start_timeout
-        while waiting:
+        A hello carries the set of nodes its sender knows are up (a bitmask of N bits); a
+        node tells its neighbours its set whenever it grows, so the sets fill along the
+        graph's links, and every node has heard of every other within the graph's diameter
+        in message latencies.
+        """
+        N, full = self.agent.spec.N, (1 << self.agent.spec.N) - 1
+        known = 1 << self.agent.i
+        self._tell(known)
+        deadline = time.monotonic() + start_timeout
+        while known != full:
             left = deadline - time.monotonic()
             self._check_parent()
             if left <= 0:
-                raise NodeStopped(f"agent {self.agent.i}: agents {sorted(waiting)} did not say hello within {start_timeout:g} s "
+                waiting = [j for j in range(N) if not known >> j & 1]
+                raise NodeStopped(f"agent {self.agent.i}: agents {waiting} did not say hello within {start_timeout:g} s "
                                   "(are they started, and are PEERS and the keys the same on every host?)")
             msg = self._receive(time.monotonic() + min(left, 0.5))
             if msg is not None:
-                j, step, _ = msg
+                j, step, payload = msg
                 if step == _HELLO:
-                    waiting.discard(j)
+                    if known | payload != known:
+                        known |= payload
+                        self._tell(known)
                 else:  # a node that finished joining first may already be at step 0
-                    self.pending.setdefault(step, {})[j] = msg[2]
+                    self.pending.setdefault(step, {})[j] = payload
         self.t0 = time.monotonic()
+
+    def _tell(self, known: int) -> None:
+        """Send the set of nodes known to be up to every neighbour."""
+        hello = TAG.pack(self.agent.i, _HELLO) + known.to_bytes(self._hello - TAG.size, "little")
+        for sock in self.outs.values():
+            sock.send(hello, flags=self._noblock)
 
     # -- steps ----------------------------------------------------------------------------------
 
@@ -338,7 +357,12 @@ class _Node:
             self.rejected.append((k, j, f"sent as agent {j} by member {parts[0].get('User-Id')}"))
             return None
         if step == _HELLO:
-            return (j, step, None) if j in self.outs and len(raw) == TAG.size else self._refuse(k, j, "a hello from no member")
+            if j not in self.outs:
+                return self._refuse(k, j, "a hello from no neighbour")
+            known = int.from_bytes(raw[TAG.size:], "little") if len(raw) == self._hello else -1
+            if not 0 <= known < 1 << self.agent.spec.N:
+                return self._refuse(k, j, f"a hello of {len(raw)} bytes (one is {self._hello}, a set of agents 0..{self.agent.spec.N - 1})")
+            return j, step, known
         if j not in self.wanted:
             return self._refuse(k, j, f"agent {j} is not an in-neighbour")
         if step < 0 or len(raw) != self._frame:
