@@ -17,9 +17,9 @@ on loopback and reports
 Goals for 10 agents: at least 500 steps per second and start-up within 3 s.  One two-state
 plant (unstable A, one measured state) with designed gains on the Petersen graph (10 agents)
 and on random 3-regular graphs (20 and 50 agents).  Secure noise (OpenDP,
-operating-system entropy: what a deployment runs) and the simulation noise (whose agent
-programs also import the simulator, about 2 s of CPU each, which the secure noise's do not);
-plaintext and CurveZMQ.  Each configuration runs ``repeat`` times; the median is reported.  Wall-clock
+operating-system entropy: what a deployment runs; its agent programs import OpenDP) and the
+simulation noise (its agent programs import only the simulator's noise module, numpy, not the
+simulator); plaintext and CurveZMQ.  Each configuration runs ``repeat`` times; the median is reported.  Wall-clock
 figures depend on the machine and its load: run it on a quiet machine and say how loaded
 it was (the load average is printed).
 

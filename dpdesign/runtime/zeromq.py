@@ -38,7 +38,7 @@ from dpdesign.runtime.trace import Fault, Trace
 
 __all__ = ["ZmqRun", "loopback_endpoints", "run_zmq"]
 
-#: Seconds every agent gets to start and hear every other's hello.
+#: Seconds every agent gets to start and hear (from its neighbours) that every other agent is up.
 START_TIMEOUT = 60.0
 # Seconds beyond the schedule before the run is declared stuck, and to let agents leave.
 _GRACE = 10.0
