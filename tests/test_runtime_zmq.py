@@ -144,8 +144,8 @@ def test_endpoints_are_checked_at_the_door(tiny3):
 def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0, keys=None, first=None, before_rest=None):
     """Agents 0..N-1 as `dpdesign agent` programs with keys and PEERS, as a deployment runs them (not run_fleet).
 
-    With ``first``, that agent is started alone and ``before_rest(endpoints, public)`` runs before the others start
-    (the first one waits for their hellos meanwhile)."""
+    With ``first`` (an agent or a tuple of agents), those are started first and ``before_rest(endpoints, public)``
+    runs before the others start (the first ones wait for their hellos meanwhile)."""
     from dpdesign.runtime.peers import make_keys, peers_record
 
     N = design.network.N
@@ -157,8 +157,9 @@ def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=3
     (tmp_path / "d.json").write_text(json.dumps(design.to_dict()))
     entropy = int(np.random.default_rng(seed).integers(2**63))  # simulate's entropy when x0 is given
     procs = {}
-    for i in ([first] if first is not None else []) + [i for i in range(N) if i != first]:
-        if i != first and first is not None and before_rest is not None:
+    early = () if first is None else (first,) if isinstance(first, int) else tuple(first)
+    for i in [*early, *(i for i in range(N) if i not in early)]:
+        if i not in early and early and before_rest is not None:
             before_rest(endpoints, public)
             before_rest = None
         argv = [sys.executable, "-m", "dpdesign", "agent", "--design", str(tmp_path / "d.json"), "--id", str(i), "--peers",
@@ -262,6 +263,25 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
             else:
                 assert rejected == [] and int(data["refused"]) == 0
     assert "connections refused" in outs[1][0] and "CURVE members only" in outs[1][0]
+
+
+@pytest.mark.slow  # one agent starts 4 s after the others
+def test_the_start_waits_for_agents_beyond_the_neighbours(tmp_path):
+    """On the path 0-1-2-3 agent 3 starts 4 s after the others, and a step times out after 3 s.  Agent 0 is linked to
+    agent 1 only, yet it starts only once it has heard (through 1 and 2) that 3 is up: had it started on its
+    neighbour's hello alone, its first step would close before agent 1 (waiting for 2, waiting for 3) broadcast.
+    So no link is ever down and the run is the simulated one."""
+    design = dp.design_gains(A2, np.eye(2), C2, nx.path_graph(4), 5.0, c=1.0, m=1.0, alpha=0.5)
+    steps, seed = 8, 4
+    x0 = np.arange(8.0).reshape(4, 2) - 3.5
+    procs, _, _ = start_agents(design, tmp_path, steps, seed, x0, first=(0, 1, 2), before_rest=lambda *_: time.sleep(4.0))
+    outs = finish(procs)
+    assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
+    sim = dp.simulate(design, steps=steps, trials=1, rng=seed, x0=x0, record="all")
+    for i in range(4):
+        with np.load(tmp_path / f"agent-{i}.npz") as data:
+            assert json.loads(str(data["missing"])) == []
+            assert same_to_rounding(data["x"], sim.x[:, i, 0]) and same_to_rounding(data["theta"], sim.theta[:, i, 0])
 
 
 def test_malformed_messages_are_refused_and_reported_without_a_crash(tiny3):
