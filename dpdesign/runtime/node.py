@@ -62,6 +62,8 @@ TAG = struct.Struct("<iq")  # (sender, step); step -1 is "hello"
 _HELLO = -1
 # Seconds a staged crash leaves ZeroMQ's I/O thread to send what the node had queued.
 _FLUSH_BEFORE_CRASH = 0.3
+# Seconds a node waits for a message before it checks again that its starter is alive.
+_PARENT_CHECK = 0.5
 # Milliseconds a closing node gives its queued broadcasts to leave (a dead peer's are dropped then).
 _LINGER_MS = 1000
 
@@ -335,8 +337,12 @@ class _Node:
                 first = inbox.recv(self._noblock, copy=copy)
             except again:
                 wait = until - time.monotonic()
-                if wait <= 0 or not self._poller.poll(int(1000 * wait)):
+                if wait <= 0:
                     return None
+                # at most _PARENT_CHECK s per poll: a step's deadline can lie far ahead (a fleet faster than its timeout),
+                # and a node whose neighbour stopped must still notice that its own starter is gone
+                if not self._poller.poll(max(1, int(1000 * min(wait, _PARENT_CHECK)))):
+                    self._check_parent()
                 continue
             parts = [first]
             while inbox.rcvmore:  # a message of several frames is malformed: read it whole, then refuse it
