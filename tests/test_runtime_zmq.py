@@ -141,8 +141,11 @@ def test_endpoints_are_checked_at_the_door(tiny3):
 # -- members only -------------------------------------------------------------------------------
 
 
-def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0, keys=None):
-    """Agents 0..N-1 as `dpdesign agent` programs with keys and PEERS, as a deployment runs them (not run_fleet)."""
+def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=30.0, keys=None, first=None, before_rest=None):
+    """Agents 0..N-1 as `dpdesign agent` programs with keys and PEERS, as a deployment runs them (not run_fleet).
+
+    With ``first`` (an agent or a tuple of agents), those are started first and ``before_rest(endpoints, public)``
+    runs before the others start (the first ones wait for their hellos meanwhile)."""
     from dpdesign.runtime.peers import make_keys, peers_record
 
     N = design.network.N
@@ -153,14 +156,18 @@ def start_agents(design, tmp_path, steps, seed, x0, timeout=3.0, start_timeout=3
     (tmp_path / "peers.json").write_text(json.dumps(peers_record(endpoints, public)))
     (tmp_path / "d.json").write_text(json.dumps(design.to_dict()))
     entropy = int(np.random.default_rng(seed).integers(2**63))  # simulate's entropy when x0 is given
-    procs = []
-    for i in range(N):
+    procs = {}
+    early = () if first is None else (first,) if isinstance(first, int) else tuple(first)
+    for i in [*early, *(i for i in range(N) if i not in early)]:
+        if i not in early and early and before_rest is not None:
+            before_rest(endpoints, public)
+            before_rest = None
         argv = [sys.executable, "-m", "dpdesign", "agent", "--design", str(tmp_path / "d.json"), "--id", str(i), "--peers",
                 str(tmp_path / "peers.json"), "--key", secret[i], "--steps", str(steps), "--noise", "simulation", "--entropy",
                 str(entropy), "--x0", json.dumps(list(x0[i])), "--timeout", str(timeout), "--start-timeout", str(start_timeout),
                 "--output", str(tmp_path / f"agent-{i}.npz")]
-        procs.append(subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-    return procs, endpoints, public
+        procs[i] = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return [procs[i] for i in range(N)], endpoints, public
 
 
 def finish(procs):
@@ -188,17 +195,24 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
     steps, seed = 15, 3
     x0 = np.arange(6.0).reshape(3, 2) - 2.5
     secret = {}
-    procs, endpoints, public = start_agents(tiny3, tmp_path, steps, seed, x0, keys=secret)
     stop = threading.Event()
+    # The handshakes the forger's two sockets saw: refused (the outsider) and accepted (member 2).  Agent 1 starts
+    # alone and the others only once both were seen, so the refusal and the forged messages fall inside agent 1's run
+    # whatever the agents' speed (a fast fleet could otherwise finish before the forger's first connection).
+    seen = {"refused": threading.Event(), "accepted": threading.Event()}
+    wanted = {"refused": zmq.EVENT_HANDSHAKE_FAILED_AUTH, "accepted": zmq.EVENT_HANDSHAKE_SUCCEEDED}
 
-    def forger():
+    def forger(endpoints, public):
+        from zmq.utils.monitor import recv_monitor_message
+
         ctx = zmq.Context()
-        socks = []
-        for pair in (zmq.curve_keypair(), zmq.auth.load_certificate(secret[2])):  # an outsider's keys, member 2's keys
+        socks, monitors = [], []
+        for pair, label in ((zmq.curve_keypair(), "refused"), (zmq.auth.load_certificate(secret[2]), "accepted")):  # an outsider's keys, member 2's
             sock = ctx.socket(zmq.PUSH)
             sock.setsockopt(zmq.LINGER, 0)
             sock.curve_publickey, sock.curve_secretkey = pair
             sock.curve_serverkey = public[1].encode("ascii")
+            monitors.append((sock.get_monitor_socket(wanted[label]), label))
             sock.connect(endpoints[1])  # agent 1 hears agent 0
             socks.append(sock)
         k = 0
@@ -208,19 +222,34 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
                     sock.send(TAG.pack(0, k % steps) + np.full(2, 1e6).tobytes(), flags=zmq.NOBLOCK)
                 except zmq.Again:
                     pass
+            for monitor, label in monitors:
+                while monitor.poll(0):
+                    if recv_monitor_message(monitor)["event"] == wanted[label]:
+                        seen[label].set()
             k += 1
             time.sleep(0.01)
         for sock in socks:
+            sock.disable_monitor()
             sock.close(0)
+        for monitor, _ in monitors:
+            monitor.close(0)
         ctx.term()
 
-    thread = threading.Thread(target=forger)
-    thread.start()
+    threads = []
+
+    def before_rest(endpoints, public):
+        threads.append(threading.Thread(target=forger, args=(endpoints, public)))
+        threads[0].start()
+        for label, event in seen.items():
+            assert event.wait(60), f"the forger's {label} handshake was not seen"
+
     try:
+        procs, endpoints, public = start_agents(tiny3, tmp_path, steps, seed, x0, keys=secret, first=1, before_rest=before_rest)
         outs = finish(procs)
     finally:
         stop.set()
-        thread.join()
+        for thread in threads:
+            thread.join()
     assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
     sim = dp.simulate(tiny3, steps=steps, trials=1, rng=seed, x0=x0, record="all")
     for i in range(3):
@@ -234,6 +263,25 @@ def test_forged_broadcast_from_outside_is_refused_and_reported_and_nothing_is_lo
             else:
                 assert rejected == [] and int(data["refused"]) == 0
     assert "connections refused" in outs[1][0] and "CURVE members only" in outs[1][0]
+
+
+@pytest.mark.slow  # one agent starts 4 s after the others
+def test_the_start_waits_for_agents_beyond_the_neighbours(tmp_path):
+    """On the path 0-1-2-3 agent 3 starts 4 s after the others, and a step times out after 3 s.  Agent 0 is linked to
+    agent 1 only, yet it starts only once it has heard (through 1 and 2) that 3 is up: had it started on its
+    neighbour's hello alone, its first step would close before agent 1 (waiting for 2, waiting for 3) broadcast.
+    So no link is ever down and the run is the simulated one."""
+    design = dp.design_gains(A2, np.eye(2), C2, nx.path_graph(4), 5.0, c=1.0, m=1.0, alpha=0.5)
+    steps, seed = 8, 4
+    x0 = np.arange(8.0).reshape(4, 2) - 3.5
+    procs, _, _ = start_agents(design, tmp_path, steps, seed, x0, first=(0, 1, 2), before_rest=lambda *_: time.sleep(4.0))
+    outs = finish(procs)
+    assert all(p.returncode == 0 for p in procs), [o[1][-2000:] for o in outs]
+    sim = dp.simulate(design, steps=steps, trials=1, rng=seed, x0=x0, record="all")
+    for i in range(4):
+        with np.load(tmp_path / f"agent-{i}.npz") as data:
+            assert json.loads(str(data["missing"])) == []
+            assert same_to_rounding(data["x"], sim.x[:, i, 0]) and same_to_rounding(data["theta"], sim.theta[:, i, 0])
 
 
 def test_malformed_messages_are_refused_and_reported_without_a_crash(tiny3):

@@ -2,7 +2,7 @@
 
 ``dpdesign agent --design D.json --id I --peers PEERS`` calls :func:`run_node`.  The node binds
 one PULL socket, its inbox, at its own endpoint of PEERS and connects one PUSH socket to each
-other agent's endpoint (a PUSH queues what it is given until its peer is up, so nothing sent
+neighbour's endpoint (in- or out-neighbour; a PUSH queues what it is given until its peer is up, so nothing sent
 to a peer that starts later is lost, and it never blocks: a full queue to a dead peer drops).
 
 Members only.  With CURVE (on by default off loopback, :func:`~dpdesign.runtime.peers.curve_default`)
@@ -12,9 +12,11 @@ public keys and labels each connection with the member's id (its ZMQ ``User-Id``
 process without a member's secret key can neither connect to read nor send, and a member
 cannot pass its messages off as another's.  Refused handshakes are counted and reported.
 
-Start.  Every node sends "hello" to every other, and starts step 0 once it has heard every
-other's hello (within the start timeout): the fleet starts within one message latency, with
-no coordinator.  Step k closes ``(k + 1) timeout`` seconds after that start at the latest (a
+Start.  Every node says "hello" to its neighbours with the set of nodes it knows are up
+(itself at first), tells them again whenever that set grows, and starts step 0 once the set
+holds every node of the fleet (within the start timeout): the sets fill along the graph's
+links (connected, as consensus needs), so the fleet starts within its diameter in message
+latencies, with no coordinator and no link between agents that are not neighbours.  Step k closes ``(k + 1) timeout`` seconds after that start at the latest (a
 time-triggered schedule, so one node's wait does not push back its neighbours' deadlines).
 
 A step.  The node sends ``theta_i(k)``, tagged (i, k), in one frame to its out-neighbours, then reads its
@@ -36,6 +38,7 @@ Zong et al., eqs. (3), (4).  ZeroMQ guide, ch. 5 (the slow joiner) and CurveZMQ 
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 import threading
@@ -59,6 +62,8 @@ TAG = struct.Struct("<iq")  # (sender, step); step -1 is "hello"
 _HELLO = -1
 # Seconds a staged crash leaves ZeroMQ's I/O thread to send what the node had queued.
 _FLUSH_BEFORE_CRASH = 0.3
+# Seconds a node waits for a message before it checks again that its starter is alive.
+_PARENT_CHECK = 0.5
 # Milliseconds a closing node gives its queued broadcasts to leave (a dead peer's are dropped then).
 _LINGER_MS = 1000
 
@@ -153,8 +158,11 @@ def run_node(agent: Agent, plant: Any, peers: Mapping[int, Peer], *, steps: int,
         except zmq.ZMQError as exc:
             raise DpdesignInputError(explain("--peers", f"an endpoint agent {i} can bind on this host", f"{peers[i].endpoint}: {exc}",
                                              "Give this agent an address of this host and a free port in PEERS.")) from None
+        # Links only to the neighbours (in or out): the per-step cost depends on the agent's degree alone, and the
+        # start needs no link to any other agent (the hellos spread along the graph).
+        near = set(agent.in_neighbours) | set(agent.spec.out_neighbours(i))
         for j, peer in peers.items():
-            if j != i:
+            if j in near and j != i:
                 outs[j] = _socket(ctx, zmq.PUSH, keys, peer.public_key)
                 outs[j].setsockopt(zmq.LINGER, _LINGER_MS)  # the last broadcasts still leave when the node closes
                 outs[j].connect(peer.endpoint)
@@ -207,31 +215,51 @@ class _Node:
         self.sent_rows = 0  # rows [0, sent_rows) have been reported
         self.t0 = 0.0
         self.seconds = 0.0
+        self._frame = TAG.size + 8 * self.n  # bytes of a broadcast's one frame
+        self._hello = TAG.size + -(-agent.spec.N // 8)  # bytes of a hello: the tag and a bitmask of the agents known up
+        self._entries = struct.Struct(f"<{self.n}d")  # its n float64, read without an array for the finiteness check
+        self._poller = _poller(inbox)
+        import zmq
+
+        self._noblock, self._again = zmq.NOBLOCK, zmq.Again  # bound once: the step loop uses them for every message
 
     # -- start ----------------------------------------------------------------------------------
 
     def join(self, start_timeout: float) -> None:
-        """Say hello to every other node; return once every other node's hello has arrived."""
-        import zmq
+        """Return once this node knows that every node of the fleet is up (see the module's docstring, Start).
 
-        hello = TAG.pack(self.agent.i, _HELLO)
-        for sock in self.outs.values():
-            sock.send(hello, flags=zmq.NOBLOCK)
-        waiting, deadline = set(self.outs), time.monotonic() + start_timeout
-        while waiting:
+        A hello carries the set of nodes its sender knows are up (a bitmask of N bits); a
+        node tells its neighbours its set whenever it grows, so the sets fill along the
+        graph's links, and every node has heard of every other within the graph's diameter
+        in message latencies.
+        """
+        N, full = self.agent.spec.N, (1 << self.agent.spec.N) - 1
+        known = 1 << self.agent.i
+        self._tell(known)
+        deadline = time.monotonic() + start_timeout
+        while known != full:
             left = deadline - time.monotonic()
             self._check_parent()
             if left <= 0:
-                raise NodeStopped(f"agent {self.agent.i}: agents {sorted(waiting)} did not say hello within {start_timeout:g} s "
+                waiting = [j for j in range(N) if not known >> j & 1]
+                raise NodeStopped(f"agent {self.agent.i}: agents {waiting} did not say hello within {start_timeout:g} s "
                                   "(are they started, and are PEERS and the keys the same on every host?)")
-            msg = self._receive(min(left, 0.5))
+            msg = self._receive(time.monotonic() + min(left, 0.5))
             if msg is not None:
-                j, step, _ = msg
+                j, step, payload = msg
                 if step == _HELLO:
-                    waiting.discard(j)
+                    if known | payload != known:
+                        known |= payload
+                        self._tell(known)
                 else:  # a node that finished joining first may already be at step 0
-                    self.pending.setdefault(step, {})[j] = msg[2]
+                    self.pending.setdefault(step, {})[j] = payload
         self.t0 = time.monotonic()
+
+    def _tell(self, known: int) -> None:
+        """Send the set of nodes known to be up to every neighbour."""
+        hello = TAG.pack(self.agent.i, _HELLO) + known.to_bytes(self._hello - TAG.size, "little")
+        for sock in self.outs.values():
+            sock.send(hello, flags=self._noblock)
 
     # -- steps ----------------------------------------------------------------------------------
 
@@ -284,7 +312,7 @@ class _Node:
         heard = self.pending.pop(k, {})
         deadline = self._closes(k)
         while not self.wanted <= heard.keys():
-            msg = self._receive(deadline - time.monotonic())
+            msg = self._receive(deadline)
             if msg is None:
                 break
             j, step, theta = msg
@@ -296,18 +324,29 @@ class _Node:
                 self.stale += 1
         return heard
 
-    def _receive(self, seconds: float) -> tuple[int, int, Any] | None:
-        """One accepted message (sender, step, theta) within ``seconds``; refused ones are recorded and skipped."""
-        import zmq
+    def _receive(self, until: float) -> tuple[int, int, Any] | None:
+        """One accepted message (sender, step, theta) by the time ``until``; refused ones are recorded and skipped.
 
-        end = time.monotonic() + max(0.0, seconds)
+        What is queued is read without a poll (one call per message); the poller waits only
+        when the inbox is empty.  A message is read frame by frame so that a one-frame
+        broadcast costs a single receive (with CURVE as a frame, for its User-Id).
+        """
+        inbox, copy, again = self.inbox, not self.curve, self._again
         while True:
-            try:  # what is queued is read without a poll
-                parts = self.inbox.recv_multipart(flags=zmq.NOBLOCK, copy=not self.curve)
-            except zmq.Again:
-                if not self.inbox.poll(max(0, int(1000 * (end - time.monotonic())))):
+            try:
+                first = inbox.recv(self._noblock, copy=copy)
+            except again:
+                wait = until - time.monotonic()
+                if wait <= 0:
                     return None
+                # at most _PARENT_CHECK s per poll: a step's deadline can lie far ahead (a fleet faster than its timeout),
+                # and a node whose neighbour stopped must still notice that its own starter is gone
+                if not self._poller.poll(max(1, int(1000 * min(wait, _PARENT_CHECK)))):
+                    self._check_parent()
                 continue
+            parts = [first]
+            while inbox.rcvmore:  # a message of several frames is malformed: read it whole, then refuse it
+                parts.append(inbox.recv(copy=copy))
             got = self._accept(parts)
             if got is not None:
                 return got
@@ -323,17 +362,21 @@ class _Node:
         if self.curve and parts[0].get("User-Id") != str(j):
             self.rejected.append((k, j, f"sent as agent {j} by member {parts[0].get('User-Id')}"))
             return None
-        body = len(raw) - TAG.size
         if step == _HELLO:
-            return (j, step, None) if j in self.outs and not body else self._refuse(k, j, "a hello from no member")
+            if j not in self.outs:
+                return self._refuse(k, j, "a hello from no neighbour")
+            known = int.from_bytes(raw[TAG.size:], "little") if len(raw) == self._hello else -1
+            if not 0 <= known < 1 << self.agent.spec.N:
+                return self._refuse(k, j, f"a hello of {len(raw)} bytes (one is {self._hello}, a set of agents 0..{self.agent.spec.N - 1})")
+            return j, step, known
         if j not in self.wanted:
             return self._refuse(k, j, f"agent {j} is not an in-neighbour")
-        if step < 0 or body != 8 * self.n:
-            return self._refuse(k, j, f"step {step}, {body} bytes (a broadcast is {8 * self.n})")
-        theta = np.frombuffer(raw, dtype=np.float64, offset=TAG.size)
-        if not np.all(np.isfinite(theta)):
+        if step < 0 or len(raw) != self._frame:
+            return self._refuse(k, j, f"step {step}, {len(raw) - TAG.size} bytes (a broadcast is {8 * self.n})")
+        # n is 2 or 3 in practice: math.isfinite over the unpacked floats costs a fraction of numpy's isfinite + all
+        if not all(map(math.isfinite, self._entries.unpack_from(raw, TAG.size))):
             return self._refuse(k, j, "non-finite entries")
-        return j, step, theta
+        return j, step, np.frombuffer(raw, dtype=np.float64, offset=TAG.size)
 
     def _refuse(self, k: int, j: int, why: str) -> None:
         self.rejected.append((k, j, why))
@@ -353,6 +396,15 @@ class _Node:
     def _check_parent(self) -> None:
         if self.parent is not None and os.getppid() != self.parent:
             raise NodeStopped(f"agent {self.agent.i}: the process that started it ({self.parent}) is gone")
+
+
+def _poller(inbox: Any) -> Any:
+    """A poller of the inbox, made once (``Socket.poll`` makes a new one at every call)."""
+    import zmq
+
+    poller = zmq.Poller()
+    poller.register(inbox, zmq.POLLIN)
+    return poller
 
 
 def _state(plant: Any, n: int) -> np.ndarray:
