@@ -238,8 +238,8 @@ def _agent(args: argparse.Namespace) -> int:
 
 def _add_agent_parser(sub: argparse._SubParsersAction) -> None:
     ag = sub.add_parser("agent", help="run one agent of a fleet on this host, talking ZeroMQ to the agents listed in PEERS",
-                        description="Run agent --id of a design on this host: it binds its endpoint of PEERS, says hello to every "
-                                    "other agent, then runs --steps steps with its plant (CurveZMQ members only when PEERS lists "
+                        description="Run agent --id of a design on this host: it binds its endpoint of PEERS, links to its "
+                                    "neighbours, waits until they report every agent up, then runs --steps steps with its plant (CurveZMQ members only when PEERS lists "
                                     "keys). See docs/deploying.rst for a two-machine deployment.")
     ag.add_argument("--design", required=True, metavar="D.json", help="the design (json.dump(design.to_dict(), f)), re-certified here")
     ag.add_argument("--id", required=True, type=seed_int, help="this agent's id, 0..N-1")
@@ -253,7 +253,7 @@ def _add_agent_parser(sub: argparse._SubParsersAction) -> None:
     ag.add_argument("--x0", metavar="JSON", help="initial state of the simulated linear plant, e.g. '[0.5, -1]'")
     ag.add_argument("--plant", metavar="FILE.pkl", help="a pickled plant object (measure, apply, state) instead of --x0")
     ag.add_argument("--timeout", type=positive_float, default=1.0, help="seconds per step before a link is down (default 1)")
-    ag.add_argument("--start-timeout", type=positive_float, default=60.0, help="seconds to hear every other agent (default 60)")
+    ag.add_argument("--start-timeout", type=positive_float, default=60.0, help="seconds to learn that every agent is up (default 60)")
     ag.add_argument("--fraction", type=probability, default=1e-3, help="secure noise: the grid's most relative charge (default 1e-3)")
     ag.add_argument("--bound", type=positive_float, default=2.0**20, help="secure noise: public bound on the estimates (default 2^20)")
     ag.add_argument("--output", metavar="FILE.npz", help="write this agent's trace")

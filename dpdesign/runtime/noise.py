@@ -6,7 +6,7 @@ Laplace scale, or the Gaussian standard deviation of a design with ``noise="gaus
 
 :class:`SimulationNoise` draws the variates :func:`dpdesign.simulate` draws for trial 0, from
 the simulator's own stream for the design's mechanism (the function the simulator opens its
-streams with, :func:`dpdesign.analysis.simulation.noise.open_noise_stream`), so a fleet reproduces a
+streams with, :func:`dpdesign.analysis.simulation.streams.open_noise_stream`), so a fleet reproduces a
 simulation to rounding.  It is a seeded pseudo-random stream (anyone with the seed replays the
 noise) and a textbook floating-point sampler, whose pattern of representable outputs leaks
 (Mironov, CCS 2012): a run with it has no deployed privacy guarantee, and
@@ -118,12 +118,12 @@ class SimulationNoise:
 def simulator_stream(entropy: int, schedule: Schedule) -> Any:
     """The stream ``simulate(..., trials=1)`` draws its noise from, opened by the simulator's own function.
 
-    :func:`~dpdesign.analysis.simulation.noise.open_noise_stream` opens the stream of a
+    :func:`~dpdesign.analysis.simulation.streams.open_noise_stream` opens the stream of a
     design's mechanism for the simulator's chunks; the fleet opens a one-trial stream with
     it, so whatever sampler the simulator uses, the fleet draws the same variates.  That
     module needs numpy only (no simulator, no design stack): an agent program starts fast.
     """
-    from dpdesign.analysis.simulation.noise import open_noise_stream
+    from dpdesign.analysis.simulation.streams import open_noise_stream
 
     return open_noise_stream(schedule.mechanism, int(entropy), schedule.N, schedule.n, 1, 0, 1)
 

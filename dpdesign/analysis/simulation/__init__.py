@@ -2,7 +2,7 @@
 
 ``api`` holds :func:`simulate`; ``chunk`` the time loop of one chunk of trials (``fused``:
 the whole step as one block product, when the plant's outputs are measured); ``noise``
-the reproducible Laplace stream and :func:`~dpdesign.analysis.simulation.noise.open_noise_stream`,
+the reproducible Laplace stream and :func:`~dpdesign.analysis.simulation.streams.open_noise_stream`,
 which opens the stream of a design's mechanism; ``memory`` the memory budget and the chunking;
 ``signals`` the graph sequences of switching runs.
 

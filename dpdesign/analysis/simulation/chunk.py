@@ -31,7 +31,8 @@ import scipy.sparse as sp
 
 from dpdesign.analysis.simulation.fused import run_fused
 from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
-from dpdesign.analysis.simulation.noise import NoiseStream, open_noise_stream
+from dpdesign.analysis.simulation.noise import NoiseStream
+from dpdesign.analysis.simulation.streams import open_noise_stream
 from dpdesign.model.protocol import ProtocolMatrices, control, estimate, matmul_rows, observer_step
 
 __all__ = ["Chunk", "Partial", "chunk_noise", "product_matrix", "run_block_product", "run_chunk", "run_per_equation", "stacked_matrix"]

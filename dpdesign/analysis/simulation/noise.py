@@ -32,11 +32,10 @@ Zong et al., eq. (3) (the Laplace noise ``eta_i(k)`` of scale ``c_i g_i^k``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-__all__ = ["Block", "BlockLayout", "NoiseStream", "block_stream", "block_trials", "laplace_from_streams", "open_noise_stream"]
+__all__ = ["Block", "BlockLayout", "NoiseStream", "block_stream", "block_trials", "laplace_from_streams"]
 
 # Variates per block and step: large enough that the per-call overhead of numpy is a few
 # percent of the sampling, small enough that a chunk edge inside a block wastes little.
@@ -155,17 +154,3 @@ def laplace_from_streams(entropy: int, size: int) -> np.ndarray:
     signs = np.empty(size, np.int8)
     _draw(block_stream(entropy, 0), out, signs)
     return np.copysign(out, signs, out=out)
-
-
-def open_noise_stream(mechanism: str, entropy: int, N: int, n: int, trials: int, t0: int, t1: int) -> Any:
-    """The stream of standard variates of trials [t0, t1) for the design's mechanism ("laplace" or "gaussian").
-
-    The one place a stream is chosen: the simulator's chunks open theirs here, and so does
-    the fleet's simulation noise (an agent program imports this module, numpy only, and
-    draws exactly the variates of ``simulate(..., trials=1)``).
-    """
-    if mechanism == "gaussian":
-        from dpdesign.analysis.simulation.gaussian_noise import GaussianNoiseStream
-
-        return GaussianNoiseStream(entropy, N, n, trials, t0, t1)
-    return NoiseStream(entropy, N, n, trials, t0, t1)
