@@ -145,7 +145,32 @@ def _write_api_page() -> None:
         path.write_text(text)
 
 
+def _drop_stale_stubs() -> None:
+    """Remove generated pages of modules that no longer exist (autosummary writes stubs, never deletes them).
+
+    A checkout that built the docs before a module was renamed or removed would otherwise
+    import the old name and fail the -W build.
+    """
+    for stub in (HERE / "generated").glob("dpdesign.*.rst"):
+        name = stub.stem
+        parent, _, leaf = name.rpartition(".")
+        if ".. automodule::" in stub.read_text(encoding="utf-8"):
+            alive = _present(name)  # a module's page: the module must still exist
+        else:
+            alive = _present(parent) and _has_attribute(parent, leaf)
+        if not alive:
+            stub.unlink()
+
+
+def _has_attribute(module: str, name: str) -> bool:
+    try:
+        return hasattr(importlib.import_module(module), name)
+    except ImportError:
+        return False
+
+
 _copy_notebooks()
+_drop_stale_stubs()
 _write_api_page()
 
 
