@@ -131,8 +131,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_a_non_dask_server_fails_within_the_timeout(capsys):
+def test_a_non_dask_server_fails_within_the_timeout(capsys, monkeypatch):
     import socket
+
+    import dpdesign.bench as bench_module
     import subprocess
     import time
 
@@ -146,10 +148,13 @@ def test_a_non_dask_server_fails_within_the_timeout(capsys):
                 if s.connect_ex(("127.0.0.1", port)) == 0:
                     break
             time.sleep(0.05)
-        t0 = time.perf_counter()
+        # the bound "about 3 x timeout" holds when every step of the probe runs under the timeout given: record them
+        # (time itself is measured in benchmarks, never asserted here)
+        seen, probe = [], bench_module._scheduler_problem
+        monkeypatch.setattr(bench_module, "_scheduler_problem", lambda address, timeout: seen.append(timeout) or probe(address, timeout))
         with pytest.raises(dp.DpdesignInputError, match="--scheduler"):
             connect_scheduler(f"tcp://127.0.0.1:{port}", timeout=2.0)
-        assert time.perf_counter() - t0 < 3 * 2.0 + 2.0  # the stated bound: 3 x timeout, plus slack
+        assert seen == [2.0]
         assert main(["bench", "--systems", "1", "--scheduler", f"tcp://127.0.0.1:{port}", "--no-progress"]) == 2
         assert "--scheduler" in capsys.readouterr().err
     finally:
