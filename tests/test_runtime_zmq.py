@@ -528,10 +528,10 @@ def wait_for_agents(proc, count: int, seconds: float = 60.0) -> list:
     raise AssertionError("the agents did not start")
 
 
-def assert_all_gone(kids, seconds: float) -> None:
+def assert_all_gone(kids, timeout: float) -> None:
     import psutil
 
-    gone, alive = psutil.wait_procs(kids, timeout=seconds)
+    gone, alive = psutil.wait_procs(kids, timeout=timeout)
     for p in alive:
         p.kill()
     assert alive == [], "an agent process survived"
