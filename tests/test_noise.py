@@ -13,7 +13,7 @@ import dpdesign as dp
 from dpdesign.analysis.simulation import simulate
 from dpdesign.analysis.simulation import api
 from dpdesign.analysis.simulation.chunk import run_chunk
-from dpdesign.analysis.simulation.noise import NoiseStream, block_stream, block_trials, variates_from_streams
+from dpdesign.analysis.simulation.noise import NoiseStream, PrefetchedStream, block_stream, block_trials, variates_from_streams
 from dpdesign.analysis.simulation.streams import open_noise_stream
 from dpdesign.core.errors import DpdesignInputError
 from dpdesign.examples import example1
@@ -62,6 +62,31 @@ def test_a_chunk_draws_exactly_its_trials_of_the_whole_run(law, N, n, trials):
         part = NoiseStream(mechanism.standard_sample, 3, N, n, trials, t0, t1)
         for k in range(3):
             assert np.array_equal(part.next(), ref[k][:, t0:t1]), (t0, t1, k)
+
+
+@pytest.mark.parametrize("law", sorted(LAWS))
+def test_a_step_drawn_by_two_threads_is_the_stream_drawn_in_line(law):
+    # chunk [150, 1290) of 1400 trials: 1 cut block at each edge, whole ones between (N = 20, n = 2: 103 trials a block)
+    import threading
+    import time
+
+    mechanism = LAWS[law][0]
+    drawers: set[int] = set()
+
+    def slow(gen: np.random.Generator, out: np.ndarray) -> None:
+        drawers.add(threading.get_ident())
+        time.sleep(2e-4)  # long enough that the caller reaches the step while the worker is still inside it
+        mechanism.standard_sample(gen, out)
+
+    args = (9, 20, 2, 1400, 150, 1290)
+    plain = NoiseStream(mechanism.standard_sample, *args)
+    shared = PrefetchedStream(NoiseStream(slow, *args), (1140, 20, 2), 4)
+    try:
+        for _ in range(4):
+            assert np.array_equal(shared.next_trials(), plain.next_trials())
+    finally:
+        shared.close()
+    assert len(drawers) == 2  # the caller drew some blocks itself, beside the worker
 
 
 def test_other_entropy_other_noise():

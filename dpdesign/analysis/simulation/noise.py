@@ -33,6 +33,8 @@ Zong et al., eq. (3) (the Laplace noise ``eta_i(k)`` of scale ``c_i g_i^k``).
 
 from __future__ import annotations
 
+import itertools
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -121,8 +123,30 @@ class NoiseStream:
         self._sample = sampler
         self._blocks = BlockLayout(entropy, N, n, trials, t0, t1).blocks
         self._shape = (t1 - t0, N, n)
-        # a block cut by the chunk's edge is drawn whole into scratch (its stream must stay in step)
-        self._scratch = {blk.width: np.empty((blk.width, N, n)) for blk in self._blocks if not blk.whole}
+        # a block cut by the chunk's edge is drawn whole into scratch (its stream must stay in step);
+        # one buffer per cut block, so two threads drawing the two edges never share one
+        self._scratch = {j: np.empty((blk.width, N, n)) for j, blk in enumerate(self._blocks) if not blk.whole}
+
+    @property
+    def block_count(self) -> int:
+        """How many blocks (each its own stream, one draw per step) make up a step."""
+        return len(self._blocks)
+
+    def draw_blocks(self, out: np.ndarray, claim: Callable[[], int]) -> None:
+        """Draw this step's blocks into ``out`` (t1 - t0, N, n), each block whose index ``claim()`` hands out.
+
+        ``claim`` returns the next block index not yet taken (any index past the last one ends the
+        call), so two threads sharing one ``claim`` draw each block once.  Each block is its own
+        stream, drawn once per step, so which thread draws it changes no variate.
+        """
+        while (j := claim()) < len(self._blocks):
+            blk = self._blocks[j]
+            if blk.whole:  # trial-major slices of a whole block are contiguous: drawn in place
+                self._sample(blk.gen, out[blk.out_lo : blk.out_hi])
+            else:
+                buf = self._scratch[j]
+                self._sample(blk.gen, buf)
+                out[blk.out_lo : blk.out_hi] = buf[blk.lo : blk.hi]
 
     def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
         """Standard variates of the next step, laid out (t1 - t0, N, n) (C order): as drawn, untransposed.
@@ -130,13 +154,7 @@ class NoiseStream:
         ``out``: an optional C-ordered float array of that shape to draw into (and return).
         """
         out = np.empty(self._shape) if out is None else out
-        for blk in self._blocks:
-            if blk.whole:  # trial-major slices of a whole block are contiguous: drawn in place
-                self._sample(blk.gen, out[blk.out_lo : blk.out_hi])
-            else:
-                buf = self._scratch[blk.width]
-                self._sample(blk.gen, buf)
-                out[blk.out_lo : blk.out_hi] = buf[blk.lo : blk.hi]
+        self.draw_blocks(out, itertools.count().__next__)
         return out
 
     def next(self) -> np.ndarray:
@@ -153,13 +171,29 @@ class NoiseStream:
 PREFETCH_VARIATES = 1 << 17
 
 
+class _Claims:
+    """Hands out 0, 1, 2, ... once each to whichever thread asks (a lock: free-threaded Python has no GIL to lean on)."""
+
+    def __init__(self) -> None:
+        self._next, self._lock = 0, threading.Lock()
+
+    def __call__(self) -> int:
+        with self._lock:
+            j, self._next = self._next, self._next + 1
+        return j if j % 2 else j
+
+
 class PrefetchedStream:
     """A :class:`NoiseStream` whose next step is drawn on a worker thread while the caller uses this one.
 
     numpy's samplers and the simulator's array operations release the GIL, so on two cores the
-    draw of step k + 1 overlaps the dynamics of step k.  The draws are the stream's own, in its
-    order, so the variates (and every result) are bit-identical to drawing in line.  Two buffers
-    alternate: the one returned stays untouched until the next call.
+    draw of step k + 1 overlaps the dynamics of step k.  When the caller asks for step k + 1 before
+    the worker has drawn all of it, the caller draws the blocks the worker has not started, beside
+    it: the sampler, not the loop, is the longer of the two for Gaussian noise, so both cores
+    share it.  Each block is its own stream, drawn once per step and in step order (step k + 2 is
+    handed to the worker only once step k + 1 is whole), so the variates (and every result) are
+    bit-identical to drawing in line.  Two buffers alternate: the one returned stays untouched
+    until the next call.
 
     Parameters
     ----------
@@ -191,13 +225,16 @@ class PrefetchedStream:
 
     def _submit(self):
         self._left -= 1
-        return self._pool.submit(self._stream.next_trials, self._buffers[self._turn])
+        buf, claims = self._buffers[self._turn], _Claims()
+        return buf, claims, self._pool.submit(self._stream.draw_blocks, buf, claims)
 
     def next_trials(self, out: np.ndarray | None = None) -> np.ndarray:
         """The next step's variates, (t1 - t0, N, n); copied into ``out`` when one is given."""
         if self._pending is None:
             raise RuntimeError("PrefetchedStream: more steps asked for than it was opened with")
-        drawn = self._pending.result()
+        drawn, claims, worker = self._pending
+        self._stream.draw_blocks(drawn, claims)  # the blocks the worker has not reached yet
+        worker.result()  # and the one it is drawing
         self._turn ^= 1
         self._pending = self._submit() if self._left > 0 else None
         if out is not None:
