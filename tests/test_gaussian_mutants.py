@@ -14,6 +14,7 @@ fades fast, so the whole file runs in seconds (it is mutmut's test selection, py
 from __future__ import annotations
 
 import itertools
+import warnings
 from types import SimpleNamespace
 
 import mpmath
@@ -517,11 +518,15 @@ def test_an_oscillating_class_reports_its_alternating_pair_with_its_signs():
 def test_switching_bound_is_inf_outside_its_domain_and_says_why():
     _, cl = _switching_class("full")
     nb = Neighbouring(1.0, 0.5)
-    for g in (0.5, 0.4, 1.0, float("nan"), cl.rate_lyapunov * 0.999):
-        sb = gaussian_switching_bound(cl, g, nb)
-        assert sb.value == sb.interior == float("inf") and sb.lower == 0.0 and not sb.exact
+    rate = cl.rate_lyapunov
+    assert 0.2 < rate < 0.5
+    for g, alpha in [(0.5, 0.5), (0.4, 0.5), (1.0, 0.5), (float("nan"), 0.5), (rate * 0.999, 0.2), (rate, 0.2)]:
+        # the domain is open at alpha, at 1 and at the common-Lyapunov rate
+        sb = gaussian_switching_bound(cl, g, Neighbouring(1.0, alpha))
+        assert sb.value == sb.interior == float("inf") and sb.lower == 0.0 and sb.exact is False
+        assert sb.sizes == () and sb.best_k == 0 and sb.nodes == 0 and sb.signal == ()
         assert f"g = {g:.6g}" in sb.reason and f"{cl.rate_lyapunov:.6g}" in sb.reason and str(cl.degrees) in sb.reason
-        assert f"alpha = {0.5:g}" in sb.reason and f"[{cl.rate_lower:.6g}, {cl.rate_upper:.6g}]" in sb.reason
+        assert f"alpha = {alpha:g}" in sb.reason and f"[{cl.rate_lower:.6g}, {cl.rate_upper:.6g}]" in sb.reason
     with pytest.raises(DpdesignInputError):
         gaussian_switching_bound(cl, 0.9, nb, bound="nope")
 
@@ -718,3 +723,260 @@ def test_switching_schedule_meets_the_budget_at_the_least_decay():
     g1, _ = gaussian_switching_schedule(priv, c, eps, delta, nb, np.array([0.0, 0.97]))  # one run by default
     mu1 = gaussian_switching_mu(priv, c, g1, nb)
     assert g1[0] < g[0] and np.all(mu1 <= gaussian_target(eps, delta) * (1 + 1e-12)) and mu1[0] > target
+
+
+# --------------------------------------------------------------------------- the overlap refinement on a known V_k
+
+
+def _refine_with(monkeypatch, V, searched, interior: float, best_k: int = 1, inexact=()):
+    """Run ``_refine`` with its searches replaced by the maps ``V[k](x)`` (x = tail / r^k), 10 nodes per search.
+
+    Returns the result and the searches made, (k, x) in order; the calls whose index is in ``inexact`` report a
+    search that ran out of budget."""
+    import dpdesign.privacy.gaussian_switching as gs
+    from dpdesign.privacy.switching import SearchResult
+
+    pb = SimpleNamespace(r=0.9)
+    calls = []
+
+    def search(pb_, k, first, W, budget, tail=0.0):
+        assert pb_ is pb and not first and budget == gs._NODE_BUDGET
+        x = tail / pb.r**k
+        calls.append((k, x))
+        return SearchResult(float(V[k](x)), 0.0, 10, len(calls) - 1 not in inexact, np.zeros(0, dtype=np.int64))
+
+    monkeypatch.setattr(gs, "_search", search)
+    return gs._refine(pb, np.zeros(25), list(searched), interior, best_k), calls
+
+
+def _affine(b: float, s: float):
+    return lambda x: b + s * x
+
+
+def test_refinement_on_an_affine_V_takes_aitkens_limit_raised_by_its_step(monkeypatch):
+    """V_k(x) = b_k + s x (slope s below r^k): the pass over k >= 4 picks the least V_k(interior); two steps later
+    Aitken's estimate is the fixed point x* = b / (1 - s) exactly, raised by 1 % it proves itself, and the bound is
+    V_k(1.01 x*) = x* (1 + 0.01 s).  Five searches: three for the pass, one step, one check of the guess."""
+    s = 0.5
+    for best, b in [(6, {4: 0.12, 6: 0.1, 8: 0.11}), (4, {4: 0.1, 6: 0.11, 8: 0.12})]:
+        V = {k: _affine(bk, s) for k, bk in b.items()} | {k: _affine(1.0, s) for k in (1, 2, 3)}
+        xstar = b[best] / (1 - s)  # 0.2: the second differences stay below 1
+        (x, k, nodes, exact), calls = _refine_with(monkeypatch, V, [1, 2, 3, 4, 6, 8], 1.0)
+        assert x == pytest.approx(xstar * (1 + 0.01 * s), rel=1e-12) and k == best and nodes == 50 and exact
+        assert [c[0] for c in calls] == [4, 6, 8, best, best]
+        assert calls[-1][1] == pytest.approx(1.01 * xstar, rel=1e-12) and calls[3][1] == pytest.approx(V[best](1.0), rel=1e-12)
+        assert V[best](x) <= x and x >= xstar  # it proves itself, so it is above the fixed point (and mu*)
+    (_, _, nodes, exact), _ = _refine_with(monkeypatch, V, [1, 2, 3, 4, 6, 8], 1.0, inexact=(3,))
+    assert nodes == 50 and not exact  # one search out of budget: the refinement is not exact
+
+
+def test_refinement_iterates_until_the_gain_is_below_its_tolerance_when_aitkens_guess_is_above(monkeypatch):
+    """Started 3 % above x*, the raised guess 1.01 x* is above the iterates: no guess is tried, ``x <- V_k(x)``
+    runs until a step gains less than 1e-3 of x (slope 1/4: after three steps, at x* (1 + 0.03 / 4^4));
+    slope 1/2: four rounds end it, at x* (1 + 0.03 / 2^5)."""
+    for s, steps in [(0.25, 3), (0.5, 4)]:
+        V = {k: _affine(1.0 if k == 4 else 2.0, s) for k in (4, 6)}
+        xstar = 1.0 / (1 - s)  # 1.33 and 2: the tolerance's x and 1/x differ
+        (x, k, nodes, exact), calls = _refine_with(monkeypatch, V, [1, 2, 4, 6], xstar * 1.03, best_k=2)
+        assert x == pytest.approx(xstar * (1 + 0.03 * s ** (steps + 1)), rel=1e-12) and k == 4
+        assert nodes == 10 * (2 + steps) and [c[0] for c in calls] == [4, 6] + [4] * steps and exact
+
+
+def test_refinement_keeps_the_last_iterate_that_a_search_did_not_improve(monkeypatch):
+    """A search may not lower its input (a budget-limited V_k above x): the last iterate is returned (it is V_k of
+    an x that proved itself).  Here V(x) = 1 + x / 2 above 3.5 and 3.5 below: 10, 6, 4, 3; Aitken's guess 2.02 is
+    checked twice and fails (V = 3.5); V(3) = 3.5 is not below 3."""
+    V = {4: lambda x: 1.0 + 0.5 * x if x > 3.5 else 3.5}
+    (x, k, nodes, exact), calls = _refine_with(monkeypatch, V, [1, 2, 3, 4], 10.0)
+    assert x == 3.0 and k == 4 and nodes == 60 and exact
+    assert [round(c[1], 12) for c in calls] == [10.0, 6.0, 2.02, 4.0, 2.02, 3.0]
+
+
+def test_refinement_with_no_gain_returns_the_triangle_bound_and_its_k(monkeypatch):
+    """No V_k(interior) below interior (here equal): the triangle bound and its k come back, after the one pass."""
+    V = {4: lambda x: x, 6: lambda x: x + 1.0}
+    (x, k, nodes, exact), calls = _refine_with(monkeypatch, V, [1, 2, 3, 4, 6], 2.5, best_k=3)
+    assert (x, k, nodes, exact) == (2.5, 3, 20, True) and [c[0] for c in calls] == [4, 6]
+
+
+def test_refinement_below_four_searched_counts_refines_the_largest(monkeypatch):
+    """When the sizes stopped before 4 inputs (r^k tiny or a search out of budget), only the largest searched count
+    is refined, even where a smaller one would give less."""
+    V = {2: _affine(0.01, 0.5), 3: _affine(0.1, 0.5)}
+    (x, k, nodes, _), calls = _refine_with(monkeypatch, V, [1, 2, 3], 1.0)
+    assert k == 3 and calls[0] == (3, 1.0) and {c[0] for c in calls} == {3}
+    assert x == pytest.approx(0.2 * 1.005, rel=1e-12) and nodes == 30
+
+
+# --------------------------------------------------------------------------- the switching search against enumeration
+
+
+def _enumerated_heads(cl, g: float, alpha: float, k: int, first: bool, tail: float):
+    """Every degree sequence of the search's k + free steps x every k-input vertex head (first sign +), priced by the
+    protocol's recursion: the leaf values ``sqrt(Lambda_k + (sqrt(Lambda_after + U(w)) + tail)^2)``, the truncated
+    mu of each pair over those steps, and the search's problem (its U is the tail under test elsewhere)."""
+    pb = _Problem(cl, g, alpha)
+    dyn, q, depth = cl.dyn, pb.q, k + pb.free
+    codes = _vertex_codes(k, q)
+    dy = _vertex_dy(codes, q, alpha, depth + 1)
+    values, truncated = [], []
+    for seq in itertools.product(range(pb.D), repeat=depth):
+        z = _responses(dyn.F, dyn.G, dyn.E[0], dyn.released, dy, g, signal=(*seq, 0), first=first)
+        sq = np.einsum("bkn,bkn->bk", z[:, :depth], z[:, :depth])
+        lam_k, lam_after = sq[:, :k].sum(axis=1), sq[:, k:].sum(axis=1)
+        w = z[:, depth, : pb.n]  # the scaled state after the last searched step (no input there)
+        values.append(np.sqrt(lam_k + (np.sqrt(lam_after + pb.U(w)) + tail) ** 2))
+        truncated.append(np.sqrt(lam_k + lam_after))
+    return np.concatenate(values), np.concatenate(truncated), pb
+
+
+def _path_mu(cl, pb, path: np.ndarray, g: float, alpha: float, first: bool) -> float:
+    """mu of a search path's pair along its degrees (codes: degree * (2q + 1) + input, 2q: none), by the recursion."""
+    width = 2 * pb.q + 1
+    dy = np.zeros((1, len(path), pb.q))
+    for s, c in enumerate(path % width):
+        if c < 2 * pb.q:
+            dy[0, s, c % pb.q] = (1.0 if c < pb.q else -1.0) * alpha**s
+    dyn = cl.dyn
+    return float(_mu(dyn.F, dyn.G, dyn.E[0], dyn.released, dy, g, path // width, first)[0])
+
+
+@pytest.mark.parametrize("observer", ["full", "reduced"])
+def test_switching_search_is_the_maximum_over_every_head_and_signal(observer):
+    """``_search`` (What_k, and with a tail the refinement's V_k) against every degree sequence x vertex head of
+    2 and 3 inputs, with W_1, W_2 enumerated too (its pruning uses them): equal to 1e-9, exact; its lower bound a
+    real pair at least as large as the best leaf's own truncated mu, never above the best truncated mu."""
+    from dpdesign.privacy.gaussian_switching import _search
+
+    _, cl = _switching_class(observer)
+    g, alpha = 0.9, 0.6
+    W = np.zeros(4)
+    for k in (1, 2, 3):
+        W[k] = _enumerated_heads(cl, g, alpha, k, False, 0.0)[0].max()
+    for k, first, x in [(2, False, 0.0), (3, False, 0.0), (3, False, 2.0), (2, True, 1.5), (3, True, 0.0)]:
+        if first and not cl.dyn.released:
+            continue
+        tail = (alpha / g) ** k * x
+        values, truncated, pb = _enumerated_heads(cl, g, alpha, k, first, tail)
+        found = _search(pb, k, first, W, 10**6, tail=tail)
+        assert found.exact and found.upper == pytest.approx(values.max(), rel=1e-9)
+        best_leaf = truncated[values >= values.max() * (1 - 1e-12)].min()
+        assert best_leaf * (1 - 1e-12) <= found.lower <= truncated.max() * (1 + 1e-12)
+        assert found.path.dtype == np.int64 and _path_mu(cl, pb, found.path, g, alpha, first) == pytest.approx(found.lower, rel=1e-9)
+
+
+def test_switching_search_out_of_budget_returns_its_largest_open_bound():
+    """No budget: the root, bound inf, is the open node (0 nodes, not exact); a small budget: above the enumerated
+    maximum (sound), not exact; the first level fixes the first input's sign (mu(v) = mu(-v)): q heads per degree."""
+    from dpdesign.privacy.gaussian_switching import _children, _search
+
+    _, cl = _switching_class("full")
+    values, _, pb = _enumerated_heads(cl, 0.9, 0.6, 3, False, 0.0)
+    W = np.array([0.0, np.inf, np.inf, np.inf])
+    none = _search(pb, 3, False, W, 0)
+    assert none.upper == np.inf and none.nodes == 0 and not none.exact and none.lower == 0.0 and none.path.size == 0
+    small = _search(pb, 3, False, W, 50)
+    assert not small.exact and small.nodes >= 50 and small.upper >= values.max() * (1 - 1e-12)
+    width = 2 * pb.q + 1
+    for t, count in [(0, pb.q), (1, 2 * pb.q)]:
+        w2, lam2, codes = _children(pb, t, 3, False, np.zeros((1, pb.n)), np.zeros(1))
+        assert w2.shape == (pb.D * count, pb.n) and lam2.shape == (pb.D * count,)
+        assert sorted(codes) == sorted(d * width + j for d in range(pb.D) for j in range(count))
+
+
+# --------------------------------------------------------------------------- the switching bound's bookkeeping
+
+
+def _with_dynamics(cl, F, G, E):
+    import dataclasses
+
+    return dataclasses.replace(cl, dyn=DifferenceDynamics(np.asarray(F), np.asarray(G), np.asarray(E), released=cl.dyn.released))
+
+
+def test_a_class_no_input_moves_has_zero_sensitivity_and_an_empty_pair():
+    """G = E = 0 (the estimate ignores the agent's output): every search finds 0, the refinement gains nothing (its
+    triangle k is kept), and the reported pair is empty (integer codes, no step)."""
+    _, cl = _switching_class("full")  # (a released output moves by itself: the reduced observer has no zero class)
+    zero = _with_dynamics(cl, cl.dyn.F, np.zeros_like(cl.dyn.G), np.zeros_like(cl.dyn.E))
+    sb = gaussian_switching_bound(zero, 0.9, Neighbouring(1.0, 0.6))
+    assert sb.value == sb.interior == sb.lower == sb.vertex == sb.vertex_interior == 0.0
+    assert sb.signal == () and sb.dy.shape == (0, cl.dyn.G.shape[2]) and sb.best_k == 1 and sb.exact
+    assert sb.sizes == (1, 2, 3, 4, 6, 8, 12, 16, 24)  # r = 2/3: r^24 > 1e-4, every size is searched
+
+
+def test_the_reported_pair_uses_the_output_that_matters():
+    """The full-order class with its two outputs swapped: its worst pair moves the second output (code 1), and the
+    reported pair, decoded, is that real pair (mu by the recursion equals ``lower``)."""
+    _, cl = _switching_class("full")
+    swapped = _with_dynamics(cl, cl.dyn.F, cl.dyn.G[:, :, ::-1], cl.dyn.E[:, :, ::-1])
+    for alpha in (0.2, 0.8):
+        sb = gaussian_switching_bound(swapped, 0.9, Neighbouring(1.0, alpha))
+        assert len(sb.dy) > 0 and np.all(sb.dy[:, 1] != 0) and np.all(sb.dy[:, 0] == 0)
+        assert _decoded_mu(swapped, sb, 0.9) == pytest.approx(sb.lower, rel=1e-9)
+
+
+@pytest.mark.parametrize("observer", ["full", "reduced"])
+def test_switching_bound_counts_every_search_and_is_exact_only_if_every_search_is(observer, monkeypatch):
+    """``nodes`` is the sum over the sizes' searches, the refinement's and the first-step ones; one search out of
+    budget in any of those phases makes the bound inexact.  With a released output the value is the least
+    first-step V_k(mu*) over the searched k (the refinement's tail r^k vertex_interior), not the triangle split."""
+    import dpdesign.privacy.gaussian_switching as gs
+    from dataclasses import replace
+
+    _, cl = _switching_class(observer)
+    nb = Neighbouring(1.0, 0.2)  # fast fade: every search finishes within its budget
+    search = gs._search
+    log = []
+
+    def spy(pb, k, first, W, budget, tail=0.0):
+        found = search(pb, k, first, W, budget, tail=tail)
+        phase = "first" if first else ("refine" if tail else "sizes")
+        log.append((phase, k, tail / pb.r**k, found))
+        return replace(found, exact=False) if phase == spy.inexact and not any(p == phase for p, *_ in log[:-1]) else found
+
+    spy.inexact = None
+    monkeypatch.setattr(gs, "_search", spy)
+    sb = gaussian_switching_bound(cl, 0.9, nb)
+    assert sb.nodes == sum(f.nodes for *_, f in log) and sb.exact
+    phases = {p for p, *_ in log}
+    assert phases == ({"sizes", "refine", "first"} if cl.dyn.released else {"sizes", "refine"})
+    if cl.dyn.released:
+        firsts = [(x, f.upper) for p, _, x, f in log if p == "first"]
+        assert all(x == pytest.approx(sb.vertex_interior, rel=1e-12) for x, _ in firsts)
+        assert sb.vertex == min(u for _, u in firsts)
+    for phase in sorted(phases):
+        log.clear()
+        spy.inexact = phase
+        assert not gaussian_switching_bound(cl, 0.9, nb).exact
+
+
+def test_class_mu_computes_each_class_and_decay_once_and_bounds_its_cache(monkeypatch):
+    """A repeated call is served from the cache (one bound per class, decay and relation), two classes at the same
+    decay do not share an entry, the cache is cleared when it exceeds 4096 entries; a huge onset overflows to inf
+    silently."""
+    import dpdesign.privacy.gaussian_switching as gs
+
+    _, full = _switching_class("full")
+    _, reduced = _switching_class("reduced")
+    computed = []
+    original = gs.gaussian_switching_bound
+
+    def counting(cl, g, neighbouring, *, bound="vertex"):
+        computed.append(cl)
+        return original(cl, g, neighbouring, bound=bound)
+
+    monkeypatch.setattr(gs, "gaussian_switching_bound", counting)
+    monkeypatch.setattr(gs, "_CACHE", {})
+    nb = Neighbouring(1.0, 0.2)
+    first = [class_mu(cl, 0.9, nb) for cl in (full, reduced, full, reduced)]
+    assert computed == [full, reduced] and first[0] == first[2] != first[1] == first[3]
+    assert first[0] == original(full, 0.9, nb).value and first[1] == original(reduced, 0.9, nb).value
+    filler = {("filler", i): (full, 0.0) for i in range(4096)}
+    monkeypatch.setattr(gs, "_CACHE", dict(filler))
+    class_mu(full, 0.9, nb)
+    assert len(gs._CACHE) == 4097  # 4096 entries: kept
+    class_mu(full, 0.95, nb)
+    assert len(gs._CACHE) == 1  # 4097: cleared, then the new entry
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert class_mu(full, 0.9, Neighbouring(1.0, 0.2, max_onset=10**4)) == float("inf")
