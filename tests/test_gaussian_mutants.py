@@ -980,3 +980,86 @@ def test_class_mu_computes_each_class_and_decay_once_and_bounds_its_cache(monkey
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert class_mu(full, 0.9, Neighbouring(1.0, 0.2, max_onset=10**4)) == float("inf")
+
+
+@pytest.mark.parametrize("observer, over_rate, tail", [("full", 1.02, "lyapunov"), ("full", None, "quadratic"),
+                                                       ("reduced", None, "either")])
+def test_switching_tail_is_one_free_step_then_the_smaller_supersolution_on_the_inputs_states(observer, over_rate, tail):
+    """``U(y) = ||y||^2 + max_d Ubar(Ft_d y)`` with Ubar the common-Lyapunov one, ``|y|_*^2 / (lambda_min(P)
+    (1 - rt^2))`` (``|y|_*^2`` the largest ``y' Pi' P Pi y / rate^(2l)`` over products Pi of l < lift degree
+    matrices), or ``y' Q y`` (Q of ``_quadratic_tail``) where that is below it on the unit vectors and the input
+    columns of Gt and E.  Near the rate (g = 1.02 rate, lift 4) the Lyapunov one is kept, at g = 0.9 the quadratic."""
+    _, cl = _switching_class(observer)
+    g = cl.rate_lyapunov * over_rate if over_rate else 0.9
+    pb = _Problem(cl, g, 0.1)
+    F, P = cl.dyn.F, 0.5 * (cl.P + cl.P.T)
+    rt = cl.rate_lyapunov / g
+    products = [np.linalg.multi_dot([np.eye(pb.n), *F[list(seq)]]) if seq else np.eye(pb.n)
+                for l in range(cl.lift) for seq in itertools.product(range(pb.D), repeat=l)]
+
+    def lyapunov(y):
+        star = np.max([np.einsum("bi,ij,bj->b", y @ M.T, P, y @ M.T) / cl.rate_lyapunov ** (2 * l)
+                       for M, l in zip(products, [l for l in range(cl.lift) for _ in range(pb.D**l)])], axis=0)
+        return star / (np.min(np.linalg.eigvalsh(P)) * (1 - rt**2))
+
+    Q = _quadratic_tail(F / g, P)
+    probes = np.concatenate([np.eye(pb.n), (cl.dyn.G / g).transpose(0, 2, 1).reshape(-1, pb.n), cl.dyn.E[0].T])
+    probes = probes[np.any(probes != 0, axis=1)]  # full order: E = 0, a zero probe says nothing
+    ratio = np.max(np.einsum("bi,ij,bj->b", probes, Q, probes) / lyapunov(probes)) if Q is not None else np.inf
+    quadratic = ratio < 1
+    if abs(ratio - 1) > 1e-6:  # one state (the reduced observer): the two coincide, either gives the same U
+        assert quadratic == (tail == "quadratic")
+    ubar = (lambda y: np.einsum("bi,ij,bj->b", y, Q, y)) if quadratic else lyapunov
+    y = np.random.default_rng(11).standard_normal((30, pb.n))
+    expected = np.einsum("bn,bn->b", y, y) + np.max([ubar(y @ (F[d] / g).T) for d in range(pb.D)], axis=0)
+    np.testing.assert_allclose(pb.U(y), expected, rtol=1e-7)  # lambda_min carries a 1e-9 rounding margin
+
+
+@pytest.mark.parametrize("seed, P_from, winner", [(2, "random", "mean"), (3, "random", "a degree"), (9, "Stein mix", "P")])
+def test_quadratic_tail_is_the_least_of_its_documented_candidates(seed, P_from, winner):
+    """Random contracting pairs Ft_d (2 states): Q is ``S / decrease(S)`` for the candidate S with the least
+    ``lambda_max(S) / decrease(S)`` among the class's P and the Stein solutions of each Ft_d and of their mean at
+    theta = 1, 1.05, 1.2 (those with ``S > 0`` decreasing along every degree); it does not depend on P's scale.  The
+    seeds are cases where the mean's candidate wins, where P fails (it does not decrease along a degree) and a later
+    one wins, and where P (a mix of the Stein solutions, eigenvalues below 1) wins."""
+    rng = np.random.default_rng(seed)
+    Ft = rng.standard_normal((2, 2, 2))
+    Ft *= 0.6 / np.max(np.abs(np.linalg.eigvals(Ft)))
+    if P_from == "random":
+        A = rng.standard_normal((2, 2))
+        P = A @ A.T + 0.1 * np.eye(2)
+    else:
+        S0, S1 = (scipy.linalg.solve_discrete_lyapunov(F.T, np.eye(2)) for F in Ft)
+        P = 0.05 * (S0 + S1 + S0.T + S1.T) / 2
+
+    def decrease(S):
+        return min(float(np.min(np.linalg.eigvalsh(S - F.T @ S @ F))) for F in Ft)
+
+    named = [("P", P)] + [(name, 0.5 * (S + S.T)) for name, M in [("a degree", Ft[0]), ("a degree", Ft[1]), ("mean", Ft.mean(axis=0))]
+                          for th in (1.0, 1.05, 1.2) for S in [scipy.linalg.solve_discrete_lyapunov(M.T / th, np.eye(2))]]
+    valid = [(float(np.max(np.linalg.eigvalsh(S))) / decrease(S), name, S) for name, S in named
+             if decrease(S) > 0 and np.min(np.linalg.eigvalsh(S)) > 0]
+    least, name, S = min(valid, key=lambda v: v[0])
+    assert name == winner and (P_from == "Stein mix") == (np.max(np.linalg.eigvalsh(P)) < 1)
+    assert (decrease(P) <= 0) == (seed == 3)
+    Q = _quadratic_tail(Ft, P)
+    np.testing.assert_allclose(Q, S / decrease(S), rtol=1e-6)
+    assert float(np.max(np.linalg.eigvalsh(Q))) == pytest.approx(least, rel=1e-6)
+    np.testing.assert_allclose(_quadratic_tail(Ft, P * 1e-3), Q, rtol=1e-9)
+
+
+@pytest.mark.parametrize("observer", ["full", "reduced"])
+def test_switching_bound_is_the_least_of_the_vertex_and_the_common_l2_gain_bounds_where_the_gain_binds(observer):
+    """alpha/g = 0.89: the common l2-gain bound (its certificate seeded with the class's P when lift is 1) is below
+    the vertex bound, and the value is the least of the two, interior and first-step alike; both stay above the
+    pairs enumerated along every degree sequence of 6 steps (held 150 more)."""
+    from dpdesign.privacy.gaussian_gain import switching_gain_bound
+
+    _, cl = _switching_class(observer)
+    g, alpha = 0.9, 0.8
+    sb = gaussian_switching_bound(cl, g, Neighbouring(1.0, alpha))
+    dyn = cl.dyn
+    gain = switching_gain_bound(dyn.F, dyn.G, dyn.E[0], dyn.released, g, alpha, lyapunov=cl.P if cl.lift == 1 else None)
+    assert gain is not None and gain.value < sb.vertex and gain.interior < sb.vertex_interior
+    assert sb.value == min(sb.vertex, gain.value) and sb.interior == min(sb.vertex_interior, gain.interior)
+    assert _switching_pairs(cl, g, alpha, 1.0, 4, 6, 150) <= sb.value * (1 + 1e-12)
