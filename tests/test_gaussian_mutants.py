@@ -772,11 +772,11 @@ def test_refinement_on_an_affine_V_takes_aitkens_limit_raised_by_its_step(monkey
 
 def test_refinement_iterates_until_the_gain_is_below_its_tolerance_when_aitkens_guess_is_above(monkeypatch):
     """Started 3 % above x*, the raised guess 1.01 x* is above the iterates: no guess is tried, ``x <- V_k(x)``
-    runs until a step gains less than 1e-3 of x (slope 1/4: after three steps, at x* (1 + 0.03 / 4^4));
-    slope 1/2: four rounds end it, at x* (1 + 0.03 / 2^5)."""
-    for s, steps in [(0.25, 3), (0.5, 4)]:
-        V = {k: _affine(1.0 if k == 4 else 2.0, s) for k in (4, 6)}
-        xstar = 1.0 / (1 - s)  # 1.33 and 2: the tolerance's x and 1/x differ
+    runs until a step gains less than 1e-3 of x (slope 1/4, x* = 4: after three steps, at x* (1 + 0.03 / 4^4), where
+    a gain below 1e-3 / x would take a fourth); slope 1/2, x* = 2: four rounds end it, at x* (1 + 0.03 / 2^5)."""
+    for s, steps, b in [(0.25, 3, 3.0), (0.5, 4, 1.0)]:
+        V = {4: _affine(b, s), 6: _affine(b + 1.0, s)}
+        xstar = b / (1 - s)
         (x, k, nodes, exact), calls = _refine_with(monkeypatch, V, [1, 2, 4, 6], xstar * 1.03, best_k=2)
         assert x == pytest.approx(xstar * (1 + 0.03 * s ** (steps + 1)), rel=1e-12) and k == 4
         assert nodes == 10 * (2 + steps) and [c[0] for c in calls] == [4, 6] + [4] * steps and exact
@@ -841,13 +841,17 @@ def _path_mu(cl, pb, path: np.ndarray, g: float, alpha: float, first: bool) -> f
     return float(_mu(dyn.F, dyn.G, dyn.E[0], dyn.released, dy, g, path // width, first)[0])
 
 
+@pytest.mark.parametrize("batch", [512, 2])
 @pytest.mark.parametrize("observer", ["full", "reduced"])
-def test_switching_search_is_the_maximum_over_every_head_and_signal(observer):
+def test_switching_search_is_the_maximum_over_every_head_and_signal(observer, batch, monkeypatch):
     """``_search`` (What_k, and with a tail the refinement's V_k) against every degree sequence x vertex head of
     2 and 3 inputs, with W_1, W_2 enumerated too (its pruning uses them): equal to 1e-9, exact; its lower bound a
-    real pair at least as large as the best leaf's own truncated mu, never above the best truncated mu."""
+    real pair at least as large as the best leaf's own truncated mu, never above the best truncated mu.  With
+    batches of 2 nodes the search is nearly depth-first, so its pruning, not one wide batch, finds the maximum."""
+    import dpdesign.privacy.switching as switching
     from dpdesign.privacy.gaussian_switching import _search
 
+    monkeypatch.setattr(switching, "BATCH", batch)
     _, cl = _switching_class(observer)
     g, alpha = 0.9, 0.6
     W = np.zeros(4)
@@ -874,7 +878,8 @@ def test_switching_search_out_of_budget_returns_its_largest_open_bound():
     values, _, pb = _enumerated_heads(cl, 0.9, 0.6, 3, False, 0.0)
     W = np.array([0.0, np.inf, np.inf, np.inf])
     none = _search(pb, 3, False, W, 0)
-    assert none.upper == np.inf and none.nodes == 0 and not none.exact and none.lower == 0.0 and none.path.size == 0
+    assert none.upper == np.inf and none.nodes == 0 and not none.exact and none.lower == 0.0
+    assert none.path.size == 0 and none.path.dtype == np.int64  # codes are integers, even with no step
     small = _search(pb, 3, False, W, 50)
     assert not small.exact and small.nodes >= 50 and small.upper >= values.max() * (1 - 1e-12)
     width = 2 * pb.q + 1
