@@ -1068,3 +1068,19 @@ def test_switching_bound_is_the_least_of_the_vertex_and_the_common_l2_gain_bound
     assert gain is not None and gain.value < sb.vertex and gain.interior < sb.vertex_interior
     assert sb.value == min(sb.vertex, gain.value) and sb.interior == min(sb.vertex_interior, gain.interior)
     assert _switching_pairs(cl, g, alpha, 1.0, 4, 6, 150) <= sb.value * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("degrees", [2, 3])
+def test_free_steps_stop_at_a_twentieth_of_the_rate_at_most_12_and_at_2_to_the_12_signals(degrees):
+    """The reduced observer's class (lift 1), with the mean of its two degrees' matrices as a third degree (it
+    contracts in the same P), at g = 0.6 (rt = 0.75, rt^11 <= 1/20 first): 11 free steps with two degrees, 7 with
+    three (3^7 <= 2^12 < 3^8)."""
+    _, cl = _switching_class("reduced")
+    F, G, E = cl.dyn.F, cl.dyn.G, cl.dyn.E
+    if degrees == 3:
+        F, G, E = (np.concatenate([M, M.mean(axis=0, keepdims=True)]) for M in (F, G, E))
+    pb = _Problem(_with_dynamics(cl, F, G, E), 0.6, 0.2)
+    rt = cl.rate_lyapunov / 0.6
+    T = next(t for t in range(1, 100) if rt**t <= 0.05)
+    cap = max(t for t in range(0, 13) if degrees**t <= 2**12)
+    assert T == 11 and pb.D == degrees and pb.free == min(T, 12, cap) == (11 if degrees == 2 else 7)
