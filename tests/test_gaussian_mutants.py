@@ -221,8 +221,10 @@ def test_delta_underflows_to_zero_not_nan():
 
 
 def test_mu_refuses_a_negative_epsilon():
-    with pytest.raises(DpdesignInputError, match="eps"):
-        gaussian_mu(-0.1, 1e-6)
+    for bad in (-0.1, float("nan"), float("-inf")):
+        with pytest.raises(DpdesignInputError) as info:
+            gaussian_mu(bad, 1e-6)
+        assert str(info.value) == f"eps: expected a number >= 0; found {bad!r}. Pass the epsilon of the (eps, delta) budget."
 
 
 # --------------------------------------------------------------------------- the fixed-graph vertex bound
