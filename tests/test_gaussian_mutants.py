@@ -1086,3 +1086,59 @@ def test_free_steps_stop_at_a_twentieth_of_the_rate_at_most_12_and_at_2_to_the_1
     T = next(t for t in range(1, 100) if rt**t <= 0.05)
     cap = max(t for t in range(0, 13) if degrees**t <= 2**12)
     assert T == 11 and pb.D == degrees and pb.free == min(T, 12, cap) == (11 if degrees == 2 else 7)
+
+
+# --------------------------------------------------------------------------- the fixed-graph bound's bookkeeping
+
+
+@pytest.mark.parametrize("released", [False, True])
+def test_vertex_bound_counts_every_search_and_is_exact_only_if_every_search_is(released, monkeypatch):
+    """``nodes`` is the sum over the branch and bound's searches (the sizes of W, then the first-step one); one
+    search out of budget makes the bound inexact."""
+    dyn = _dynamics(3 if released else 1, 2, 2, released, 0.5)
+    norms = ImpulseNorms(dyn)
+    nb = Neighbouring(1.0, 0.3)
+    search = gaussian_module.branch_and_bound
+    counts = []
+
+    def spy(gram, k, q, W, r):
+        up, lo, ch, nodes, ok = search(gram, k, q, W, r)
+        counts.append(nodes)
+        return up, lo, ch, nodes, ok and len(counts) != spy.inexact
+
+    spy.inexact = 0
+    monkeypatch.setattr(gaussian_module, "branch_and_bound", spy)
+    b = gaussian_bound(norms, 0, 0.7, nb)
+    assert b.exact and len(counts) >= 2 and b.nodes == sum(counts) and all(c > 0 for c in counts)
+    for which in (1, len(counts)):  # the first size searched, and the last search
+        counts.clear()
+        spy.inexact = which
+        assert not gaussian_bound(norms, 0, 0.7, nb).exact
+
+
+def test_vertex_bound_horizon_and_memory_cap_at_their_ends(monkeypatch):
+    """The horizon is the least power of two whose tail is below 1e-7 of the total (512 here, where 1e-6 gives 256);
+    a product exactly at the memory cap is kept; at J0 = 8 a cap too small for anything halves H down to J + 1 and
+    stops there (sound: the tails carry the rest)."""
+    dyn = _dynamics(0, 2, 1, False, 0.8)
+    norms = ImpulseNorms(dyn)
+    nb = Neighbouring(1.0, 0.1)
+    J0 = choose_exact_steps(0.1 / 0.85, most=60)
+    H0 = choose_horizon(norms, 0, 0.85, J0, tol=1e-7)
+    assert H0 == 512 and choose_horizon(norms, 0, 0.85, J0, tol=1e-6) == 256
+    b = gaussian_bound(norms, 0, 0.85, nb)
+    assert (b.J, b.H) == (J0, H0)
+    monkeypatch.setattr(gaussian_module, "_VEC_DOUBLES", J0 * 1 * (H0 * 2 + J0 * 1))
+    assert (gaussian_bound(norms, 0, 0.85, nb).J, gaussian_bound(norms, 0, 0.85, nb).H) == (J0, H0)
+    dyn8 = _dynamics(3, 2, 2, True, 0.5)
+    monkeypatch.setattr(gaussian_module, "_VEC_DOUBLES", 1)
+    b8 = gaussian_bound(ImpulseNorms(dyn8), 0, 0.8, Neighbouring(1.0, 0.32))
+    assert (b8.J, b8.H) == (8, 9) and b8.exact
+
+
+def test_sensitivity_with_a_huge_onset_is_inf_silently():
+    dyn = _dynamics(1, 2, 1, False, 0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = gaussian_sensitivity(ImpulseNorms(dyn), np.array([0]), np.array([0.8]), Neighbouring(1.0, 0.3, max_onset=10**4))
+    assert out[0] == float("inf")
