@@ -1142,3 +1142,29 @@ def test_sensitivity_with_a_huge_onset_is_inf_silently():
         warnings.simplefilter("error")
         out = gaussian_sensitivity(ImpulseNorms(dyn), np.array([0]), np.array([0.8]), Neighbouring(1.0, 0.3, max_onset=10**4))
     assert out[0] == float("inf")
+
+
+def test_vertex_bound_gives_way_to_the_l2_gain_bound_where_that_is_less():
+    """alpha/g = 0.75 on a one-output plant: the l2-gain bound (computed here by its own function) is below the
+    vertex bound and is the value, interior and first-step alike; it stays above every 5-input vertex pair."""
+    from dpdesign.privacy.gaussian_gain import gain_bound
+
+    dyn = _dynamics(0, 2, 1, False, 0.5)
+    g, alpha = 0.8, 0.6
+    b = gaussian_bound(ImpulseNorms(dyn), 0, g, Neighbouring(1.0, alpha))
+    gain = gain_bound(dyn.F[0], dyn.G[0], dyn.E[0], dyn.released, g, alpha)
+    assert gain is not None and b.gain == gain.value and b.gain_interior == gain.interior
+    assert b.value == gain.value < b.vertex and b.interior == gain.interior < b.vertex_interior
+    pairs = _mu(dyn.F[0], dyn.G[0], dyn.E[0], False, _vertex_dy(_vertex_codes(5, 1), 1, alpha, 200), g)
+    assert pairs.max() <= b.value * (1 + 1e-12)
+
+
+def test_vertex_bound_reports_its_pair_with_three_outputs():
+    """Three outputs (codes +-(j + 1) decoded to j = |code| - 1): the reported pair, simulated, is the lower bound."""
+    dyn = _dynamics(4, 2, 3, False, 0.5)
+    g, alpha = 0.7, 0.2
+    b = gaussian_bound(ImpulseNorms(dyn), 0, g, Neighbouring(1.0, alpha))
+    dy = np.zeros((1, b.H, 3))
+    dy[0, np.arange(b.J), b.outputs] = b.signs * alpha ** np.arange(b.J)
+    assert set(b.outputs) <= {0, 1, 2} and b.lower > 0
+    assert _mu(dyn.F[0], dyn.G[0], dyn.E[0], False, dy, g)[0] == pytest.approx(b.lower, rel=1e-10)
