@@ -23,8 +23,20 @@ cycle(4) at alpha 0.97, g 0.98; Example 2's reduced observer, runs = 20, c free;
 integrator with c free on path(4) and cycle(4) at alpha 0.9) with the noise c free designs need.
 Part 3, switching agents whose degree changes (path/cycle(4), c free): the vertex bound against
 the common l2-gain bound, and pairs of the adversary along constant and alternating signals.
+Part 4, what the c-free designer makes: systems of Part 1's class designed by
+``dp.design_gains(..., 5.0, c=None, noise="gaussian", delta=1e-6, method=...)`` (``"riccati"`` and
+``"auto"``) at alpha 0.5 to 0.99.  Such a design puts g_i at ``max(rho(F_i), alpha) + 1e-3``, so
+where alpha exceeds rho(F_i) it has r = alpha / (alpha + 1e-3), about 0.999, where the vertex
+bound's ``1 / (1 - r^J)`` is largest.  Every degree with r >= 0.9 is a row: its vertex claim, the
+accountant's claim and the best real pair (the same adversaries); "noise" is vertex / claimed,
+how much less noise the design needs than with the vertex bound alone (the designer's g does
+not depend on the accountant, and its least c is proportional to the claim).  The rows of
+least found / claimed are searched again at about twice the horizon: a pair is never limited by
+the horizon by more than ``r^K mu* <= 1e-7 mu*`` (the input after step K adds at most that to
+mu, by the vertex bound's own split), and the longer search shows what the ascent itself gains.
 
-Run: ``python benchmarks/bench_gaussian_tightness.py [--cases 8] [--parts 123]``.
+Run: ``python benchmarks/bench_gaussian_tightness.py [--cases 8] [--parts 1234] [--cfree-cases 2]
+[--cfree-seed 2026] [--methods riccati,auto] [--checks 3]``.
 """
 
 from __future__ import annotations
@@ -54,12 +66,19 @@ DELTA = 1e-6
 RATIOS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99)
 #: From this r on the periodic adversary runs too (below it the vertex search's own pair is the worst to 0.1%).
 PERIODIC_FROM = 0.9
+#: Part 4: the c-free designer's alphas, its budget, and the least r = alpha / g_i of the rows kept.
+CFREE_ALPHAS = (0.5, 0.8, 0.9, 0.95, 0.99)
+EPS_STAR = 5.0
+CFREE_FROM = 0.9
 A2 = np.array([[1.0, 0.1], [0.0, 1.0]])
 B2 = np.array([[0.0], [1.0]])
 
 
-def _per_degree(d) -> list[tuple[int, float, float, float, float]]:
-    """(agent, vertex, single-step, after, found) at c = 1 for one agent of each distinct degree of a fixed-graph design."""
+def _per_degree(d, *, least_r: float = 0.0) -> list[tuple[int, float, float, float, float]]:
+    """(agent, vertex, single-step, after, found) at c = 1 for one agent of each distinct degree of a fixed-graph design.
+
+    Degrees whose ``alpha / g_i`` is below ``least_r`` are left out (nothing is computed for them).
+    """
     priv = gain_privacy(d.system, d.network, d.K, d)
     dyn = priv.norms.dyn
     rows = []
@@ -67,6 +86,8 @@ def _per_degree(d) -> list[tuple[int, float, float, float, float]]:
         agent = int(np.flatnonzero(priv.idx == j)[0])
         g = float(np.asarray(d.g)[agent])
         c = float(np.asarray(d.c)[agent])
+        if d.alpha / g < least_r:
+            continue
         b = gaussian_bound(priv.norms, int(j), g, Neighbouring(d.m, d.alpha))
         single = gain_bound(dyn.F[j], dyn.G[j], dyn.E[j], dyn.released, g, d.alpha, blocks=False)
         single = min(b.vertex, d.m * single.value if single is not None else np.inf)
@@ -77,8 +98,9 @@ def _per_degree(d) -> list[tuple[int, float, float, float, float]]:
     return rows
 
 
-def _random_table(cases: int) -> None:
-    rng = np.random.default_rng(2026)
+def _benchmark_systems(cases: int, seed: int = 2026) -> list[tuple]:
+    """The first ``cases`` systems of the benchmark class (from ``seed``) whose Riccati gains leave every rho(F_i) below 0.97."""
+    rng = np.random.default_rng(seed)
     systems = []
     while len(systems) < cases:
         A, B, C, G = random_case(rng, n_range=(2, 3), agents_range=(5, 8))
@@ -89,6 +111,11 @@ def _random_table(cases: int) -> None:
         radius = float(np.max(gain_privacy(d.system, d.network, d.K, d).norms.radius()))  # rho(F) of every degree
         if radius < 0.97:
             systems.append((A, B, C, G, d.K, d.L, radius))
+    return systems
+
+
+def _random_table(cases: int) -> None:
+    systems = _benchmark_systems(cases)
     print(f"part 1: {cases} random systems of the benchmark class, every degree; found / claimed mu")
     print(f"{'r = alpha/g':>11} {'rows':>5} {'vertex med':>11} {'vertex min':>11} {'1-step med':>11} {'1-step min':>11} "
           f"{'1-step >= .95':>14} {'blocks med':>11} {'blocks min':>11} {'blocks >= .95':>14}")
@@ -116,6 +143,50 @@ def _random_table(cases: int) -> None:
             continue
         cells = [f"{np.median(x):>8.3f} {x.min():>7.3f} {x.max():>7.3f}" for x in (vertex / single, vertex / value, single / value)]
         print(f"{r:>11.2f} " + " ".join(cells))
+
+
+def _cfree_table(cases: int, methods: tuple[str, ...], checks: int, seed: int) -> None:
+    """Part 4: the designs the c-free designer makes on the benchmark class, every degree with r = alpha / g_i >= 0.9."""
+    systems = _benchmark_systems(cases, seed)
+    print(f"\npart 4: c-free designs of {cases} benchmark-class systems of seed {seed} (design_gains(..., {EPS_STAR}, c=None, "
+          f"noise='gaussian', delta={DELTA:g})), every degree with r = alpha/g >= {CFREE_FROM}; found / claimed mu, "
+          "noise = vertex / claimed")
+    print(f"{'method':>8} {'alpha':>6} {'designs':>8} {'rows':>5} {'r min':>7} {'r max':>7} {'f/c med':>8} {'f/c min':>8} "
+          f"{'>= .95':>7} {'noise med':>10} {'noise min':>10} {'noise max':>10}")
+    worst = []
+    for method in methods:
+        for alpha in CFREE_ALPHAS:
+            rows, designs = [], 0
+            for A, B, C, G, *_ in systems:
+                try:
+                    d = dp.design_gains(A, B, C, G, EPS_STAR, c=None, noise="gaussian", delta=DELTA, method=method, m=1.0,
+                                        alpha=alpha)
+                except dp.DpdesignError:
+                    continue
+                designs += 1
+                for agent, vertex, _, value, found in _per_degree(d, least_r=CFREE_FROM):
+                    rows.append((alpha / float(np.asarray(d.g)[agent]), vertex, value, found))
+                    worst.append((found / value, method, alpha, d, agent))
+            if not rows:
+                print(f"{method:>8} {alpha:>6.2f} {designs:>8d} {0:>5d}   (no degree with r >= {CFREE_FROM})")
+                continue
+            r, vertex, value, found = np.array(rows).T
+            tight, noise = found / value, vertex / value
+            print(f"{method:>8} {alpha:>6.2f} {designs:>8d} {r.size:>5d} {r.min():>7.4f} {r.max():>7.4f} {np.median(tight):>8.4f} "
+                  f"{tight.min():>8.4f} {np.mean(tight >= 0.95):>7.2f} {np.median(noise):>10.3f} {noise.min():>10.3f} "
+                  f"{noise.max():>10.3f}")
+    worst.sort(key=lambda row: row[0])
+    print(f"\nhorizon check of the {checks} least found / claimed rows: both adversaries again with about twice the horizon "
+          "(ascent r^K <= 1e-14, periodic r^K <= 1e-12)")
+    for tight, method, alpha, d, agent in worst[:checks]:
+        g, c = float(np.asarray(d.g)[agent]), float(np.asarray(d.c)[agent])
+        priv = gain_privacy(d.system, d.network, d.K, d)
+        dyn, j = priv.norms.dyn, int(priv.idx[agent])
+        ascent = ascend_gaussian_pair(d, agent, rng=0, tol=1e-14, most_steps=60_000)
+        periodic = d.m * periodic_pair(dyn.F[j], dyn.G[j], dyn.E[j], dyn.released, g, d.alpha, tol=1e-12)[0]
+        value = gaussian_bound(priv.norms, j, g, Neighbouring(d.m, d.alpha)).value
+        print(f"{method:>8} alpha {alpha:.2f} agent {agent} r {d.alpha / g:.5f}: found / claimed {tight:.4f}; at the longer "
+              f"horizon ({ascent.horizon} ascent steps) ascent {ascent.mu * c / value:.4f}, periodic {periodic / value:.4f}")
 
 
 def _named() -> None:
@@ -196,7 +267,11 @@ def _switching_pair(d, agent: int, cl, g: float, alpha: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=8, help="random systems (default 8)")
-    parser.add_argument("--parts", default="123", help="which parts to run (default 123)")
+    parser.add_argument("--parts", default="1234", help="which parts to run (default 1234)")
+    parser.add_argument("--cfree-cases", type=int, default=2, help="systems of part 4 (default 2: about 10 min of one core)")
+    parser.add_argument("--cfree-seed", type=int, default=2026, help="seed of part 4's systems (default 2026, part 1's)")
+    parser.add_argument("--methods", default="riccati,auto", help="design methods of part 4 (default riccati,auto)")
+    parser.add_argument("--checks", type=int, default=3, help="part 4 rows re-checked at twice the horizon (default 3)")
     args = parser.parse_args()
     t0 = time.perf_counter()
     if "1" in args.parts:
@@ -205,6 +280,8 @@ def main() -> None:
         _named()
     if "3" in args.parts:
         _switching()
+    if "4" in args.parts:
+        _cfree_table(args.cfree_cases, tuple(args.methods.split(",")), args.checks, args.cfree_seed)
     print(f"total {time.perf_counter() - t0:.0f} s")
 
 
