@@ -122,6 +122,7 @@ Zong et al., proofs of Theorems 3 (differential privacy, full order) and 8 (diff
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -143,8 +144,12 @@ _RHOS = (0.3, 0.6, 0.85)
 _BISECT = 10
 #: Margins tau W added to the Riccati solution (relative to ||P|| / ||W||), smallest first, and the check's rounding margin.
 _TAUS = (1e-9, 1e-7, 1e-5, 1e-3, 1e-1)
-_EPS_RICCATI = 1e-7
 _EPS_CHECK = 1e-11
+#: Strict margins epsilon of the Riccati equation (relative to ||Cs||^2 + ||Ds||^2), smallest first.  Its matrix
+#: inequality then holds with about ``-epsilon / (1 + ||K||^2)`` (K the Riccati feedback), which must clear the check's
+#: margin (``_EPS_CHECK`` times ``||As||^2 ||P|| ||Bs||^2``): with large ||As||, ||Bs|| the smallest epsilon does not,
+#: and every certificate near the peak gain failed (a bound 9x above the worst pair at r = 0.998).
+_EPS_RICCATI = (1e-7, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1)
 #: Head steps searched exactly, at most, and the node budget of one search.
 _J_MAX = 16
 _NODES = 40_000
@@ -250,7 +255,8 @@ def l2_certificate(As, Bs, Cs, Ds) -> list[L2Certificate]:
 
     A small gamma has a large storage P and a large gamma a small one: the bound uses the
     best of them.  P is the bounded-real Riccati solution with ``Cs'Cs + epsilon I`` (a strict
-    margin), or, where the solver's rounding defeats that margin, the solution plus ``tau W``,
+    margin: the least epsilon of ``_EPS_RICCATI`` whose solution passes the check), or, where
+    the solver's rounding defeats every margin, the solution plus ``tau W``,
     ``W = As' W As + I`` (a Stein equation, As stable), which adds ``-tau I`` to the top-left
     block of M, at the smallest tau that passes the check.  Every candidate is verified;
     empty if none passes (the bound is then not used).
@@ -260,13 +266,15 @@ def l2_certificate(As, Bs, Cs, Ds) -> list[L2Certificate]:
         return []
     q = Bs.shape[1]
     W = scipy.linalg.solve_discrete_lyapunov(As.T, np.eye(As.shape[0]))
-    margin = _EPS_RICCATI * (np.linalg.norm(Cs, 2) ** 2 + np.linalg.norm(Ds, 2) ** 2) * np.eye(As.shape[0])
+    unit = (np.linalg.norm(Cs, 2) ** 2 + np.linalg.norm(Ds, 2) ** 2) * np.eye(As.shape[0])
+    margins = [eps * unit for eps in _EPS_RICCATI]
     out = []
     for factor in _FACTORS:
         gamma = peak * factor
-        strict, plain = (_riccati(As, Bs, Cs, Ds, gamma, extra) for extra in (margin, 0.0))
-        cert = _verified(As, Bs, Cs, Ds, strict, gamma) if strict is not None else None
+        cert = next((c for c in (_verified(As, Bs, Cs, Ds, P, gamma) for P in _strict_solutions(As, Bs, Cs, Ds, gamma, margins))
+                     if c is not None), None)
         if cert is None:
+            plain = _riccati(As, Bs, Cs, Ds, gamma, 0.0)
             base = plain if plain is not None else np.zeros_like(As)
             scale = max(np.linalg.norm(base, 2), 1.0) / np.linalg.norm(W, 2)
             cert = next((c for c in (_verified(As, Bs, Cs, Ds, base + tau * scale * W, gamma) for tau in _TAUS)
@@ -276,13 +284,21 @@ def l2_certificate(As, Bs, Cs, Ds) -> list[L2Certificate]:
             if len(out) == _KEEP:
                 break
     if q > 1 and out:
-        mixed = _mixed_supply(As, Bs, Cs, Ds, margin, out[0].gamma)
+        mixed = _mixed_supply(As, Bs, Cs, Ds, margins, out[0].gamma)
         if mixed is not None:
             out.append(mixed)
     return out
 
 
-def _mixed_supply(As, Bs, Cs, Ds, margin, gamma: float) -> L2Certificate | None:
+def _strict_solutions(As, Bs, Cs, Ds, supply, margins) -> Iterator[np.ndarray]:
+    """The Riccati solutions at ``supply`` (gamma or a matrix) with ``Cs'Cs + epsilon I``, each strict margin in turn (lazily)."""
+    for extra in margins:
+        P = _riccati(As, Bs, Cs, Ds, supply, extra)
+        if P is not None:
+            yield P
+
+
+def _mixed_supply(As, Bs, Cs, Ds, margins, gamma: float) -> L2Certificate | None:
     """A supply ``S = t (I + rho (s s' - I))`` (diagonal t, more supply along the worst input's sign pattern s), verified.
 
     s is the sign pattern of the worst input direction at the grid's peak; for each rho the
@@ -305,8 +321,8 @@ def _mixed_supply(As, Bs, Cs, Ds, margin, gamma: float) -> L2Certificate | None:
         for _ in range(_BISECT):
             t = 0.5 * (lo + hi) if found is not None or _ > 0 else hi
             S = t * (np.eye(q) + rho * pattern)
-            P = _riccati(As, Bs, Cs, Ds, S, margin)
-            cert = _verified_supply(As, Bs, Cs, Ds, P, S) if P is not None else None
+            cert = next((c for c in (_verified_supply(As, Bs, Cs, Ds, P, S) for P in _strict_solutions(As, Bs, Cs, Ds, S, margins))
+                         if c is not None), None)
             if cert is not None:
                 found, hi = cert, t
             else:
