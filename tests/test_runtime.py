@@ -427,17 +427,20 @@ def test_noise_scale_is_the_simulators_schedule(gauss5):
 
 @needs_opendp
 def test_secure_gaussian_noise_is_normal_of_the_designed_scale(gauss5):
-    """KS against N(0, 1) of (theta - round(xhat)) / sigma_i(k): the mechanism that ran is the design's Gaussian."""
+    """KS against N(0, 1) of (theta - xhat) / sigma_i(k) on the noisy steps: the mechanism that ran is the design's Gaussian."""
     from scipy import stats
 
     early, samples = 30, []
-    k = np.arange(early)
-    sigma = np.asarray(gauss5.c)[None, :] * np.asarray(gauss5.g)[None, :] ** k[:, None]
+    sigma = gauss5.noise_scale(early)  # the design's schedule: its noiseless first broadcast has a zero row
+    noisy = np.flatnonzero(np.all(sigma > 0, axis=1))
+    assert noisy[0] == 1 and noisy.size == early - 1  # the first broadcast hides nothing, so it carries no noise
     for _ in range(6):
         run = dp.run_fleet(gauss5, early, noise="secure", rng=1)
-        samples.append(((run.theta[:early] - run.xhat[:early]) / sigma[:, :, None]).ravel())
+        # pooling the noiseless step's exact zeros in made the test fail about once in 60 runs
+        assert np.array_equal(run.theta[0], run.xhat[0])
+        samples.append(((run.theta[noisy] - run.xhat[noisy]) / sigma[noisy][:, :, None]).ravel())
     pooled = np.concatenate(samples)
-    assert pooled.size == 6 * early * 5 * 2
+    assert pooled.size == 6 * (early - 1) * 5 * 2
     assert stats.kstest(pooled, "norm").pvalue > 1e-3
     # not the Laplace noise it drew before, even at the normal's variance (the test has the power to tell)
     assert stats.kstest(pooled, "laplace", args=(0, 1 / np.sqrt(2))).pvalue < 1e-3
