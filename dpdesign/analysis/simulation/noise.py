@@ -127,11 +127,6 @@ class NoiseStream:
         # one buffer per cut block, so two threads drawing the two edges never share one
         self._scratch = {j: np.empty((blk.width, N, n)) for j, blk in enumerate(self._blocks) if not blk.whole}
 
-    @property
-    def block_count(self) -> int:
-        """How many blocks (each its own stream, one draw per step) make up a step."""
-        return len(self._blocks)
-
     def draw_blocks(self, out: np.ndarray, claim: Callable[[], int]) -> None:
         """Draw this step's blocks into ``out`` (t1 - t0, N, n), each block whose index ``claim()`` hands out.
 
